@@ -1,0 +1,1 @@
+"""Cooperative controllers: one module per family."""

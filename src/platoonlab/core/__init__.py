@@ -1,0 +1,1 @@
+"""State arrays, time grid, the tick loop, integrators, random streams and errors."""

@@ -1,0 +1,149 @@
+"""The closed-loop tick (DESIGN.md §1), vectorized over runs B and vehicles N.
+
+Each step k:  record state -> beacons/channel (or prescribed delays) -> link view ->
+controller -> leader command -> saturation -> collision check -> integrator.
+The beacon of step k carries the state at t_k and the command applied over the previous
+step (the newest command a vehicle has actuated when it samples its beacon).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..network.beacons import BeaconConfig, BeaconNetwork
+from ..network.prescribed import PrescribedDelays
+from ..network.topology import Links
+from ..vehicles.dynamics import VehicleParams, make_integrator
+from .history import StateHistory
+from .rng import RunKey
+from .timegrid import TimeGrid
+
+
+@dataclass(frozen=True)
+class PrescribedConfig:
+    laws: list  # one delay law per link
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything the loop needs, as plain arrays (validated before it is built)."""
+
+    grid: TimeGrid
+    vehicles: VehicleParams
+    integrator: str
+    initial: np.ndarray  # (3, N): position [m], speed [m/s], acceleration [m/s^2]
+    leader_speed: np.ndarray  # (K+1,) v_ref [m/s]
+    leader_accel: np.ndarray  # (K+1,) a_ref [m/s^2]
+    leader_gain: float  # k_v [1/s]
+    disturbance: np.ndarray  # (K+1, N) w_i(t) on a_i'
+    links: Links
+    network: BeaconConfig | PrescribedConfig
+    controller: object
+    desired_gap: Callable[[np.ndarray], np.ndarray]  # follower speeds -> desired gaps [m]
+
+
+@dataclass
+class CollisionEvent:
+    run: int
+    vehicle: int  # the follower whose front reached its predecessor's rear
+    time: float  # [s]
+    gap: float  # [m] bumper gap at detection (<= 0)
+
+
+@dataclass
+class SimResult:
+    """Recorded trajectories (R = number of recorded instants)."""
+
+    time: np.ndarray  # (R,)
+    position: np.ndarray  # (R, B, N)
+    speed: np.ndarray
+    acceleration: np.ndarray
+    control: np.ndarray
+    age: np.ndarray  # (R, B, E) information age [s]
+    gains: np.ndarray | None  # (R, 3, B, E) adaptive gains, if the controller has them
+    min_gap: np.ndarray  # (B, N-1) smallest bumper gap over every step [m]
+    collisions: list[CollisionEvent] = field(default_factory=list)
+    model: Model | None = None
+
+    @property
+    def gap(self) -> np.ndarray:
+        """Bumper-to-bumper gap of each follower to its predecessor (R, B, N-1) [m]."""
+        length = self.model.vehicles.length
+        return self.position[:, :, :-1] - length[:-1] - self.position[:, :, 1:]
+
+    @property
+    def spacing_error(self) -> np.ndarray:
+        """gap - desired gap of each follower (R, B, N-1) [m]; positive = too far back."""
+        return self.gap - self.model.desired_gap(self.speed[:, :, 1:])
+
+
+def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None) -> SimResult:
+    """Run the scenario for every replica in ``keys`` at once."""
+    grid, veh = model.grid, model.vehicles
+    n_runs, n = len(keys), veh.n
+    dt, K = grid.dt, grid.n_steps
+
+    r = np.repeat(model.initial[0][None], n_runs, axis=0)
+    v = np.repeat(model.initial[1][None], n_runs, axis=0)
+    a = np.repeat(model.initial[2][None], n_runs, axis=0)
+    u = np.zeros((n_runs, n))
+    fields = np.stack([r, v, a, u])
+
+    if isinstance(model.network, BeaconConfig):
+        network = BeaconNetwork(model.network, model.links, keys, dt, fields)
+    else:
+        network = PrescribedDelays(model.network.laws, model.links, keys, dt, K)
+    history = StateHistory(network.history_depth, fields)
+    integrator = make_integrator(model.integrator, veh.lag, dt)
+    controller = model.controller
+    ctrl_state = controller.init(n_runs)
+    # Disturbance enters as u_eff = u + T w (dynamics module docstring).
+    lag_w = model.disturbance * veh.lag
+    has_disturbance = bool(np.any(lag_w))
+    length_ahead = veh.length[:-1]
+
+    rec_steps = grid.record_steps
+    n_rec = rec_steps.size
+    E = model.links.size
+    out = {name: np.empty((n_rec, n_runs, n)) for name in ("position", "speed", "acceleration", "control")}
+    ages = np.empty((n_rec, n_runs, E))
+    gains = np.empty((n_rec, 3, n_runs, E)) if getattr(controller, "records_gains", False) else None
+    min_gap = np.full((n_runs, n - 1), np.inf)
+    in_contact = np.zeros((n_runs, n - 1), dtype=bool)
+    events: list[CollisionEvent] = []
+    every = grid.record_every
+    progress_every = max(1, K // 100)
+
+    for k in range(K + 1):
+        if k:
+            history.write(k, np.stack([r, v, a, u]))
+        view = network.step(k, history)
+        u, ctrl_state = controller.step(view, ctrl_state)
+        u[:, 0] = model.leader_accel[k] + model.leader_gain * (model.leader_speed[k] - v[:, 0])
+        np.clip(u, veh.u_min, veh.u_max, out=u)
+
+        gap = r[:, :-1] - length_ahead - r[:, 1:]
+        np.minimum(min_gap, gap, out=min_gap)
+        contact = gap <= 0.0
+        if contact.any():
+            for b, i in zip(*np.nonzero(contact & ~in_contact)):
+                events.append(CollisionEvent(int(b), int(i) + 1, k * dt, float(gap[b, i])))
+        in_contact = contact
+
+        if k % every == 0:
+            row = k // every
+            out["position"][row], out["speed"][row] = r, v
+            out["acceleration"][row], out["control"][row] = a, u
+            ages[row] = view.age
+            if gains is not None:
+                gains[row] = ctrl_state.gains
+        if k < K:
+            r, v, a = integrator.step(r, v, a, u + lag_w[k] if has_disturbance else u)
+        if progress is not None and k % progress_every == 0:
+            progress(k)
+
+    return SimResult(time=rec_steps * dt, age=ages, gains=gains, min_gap=min_gap, collisions=events,
+                     model=model, **out)

@@ -1,0 +1,58 @@
+"""Per-run random streams that make a batch of B runs equal B single runs.
+
+Run ``b`` of a scenario with seed ``s`` owns ``SeedSequence(s, spawn_key=(b,))``, the
+b-th child that ``SeedSequence(s).spawn(...)`` would give. Every random consumer
+(a loss model, a latency model ...) draws from its own named sub-stream of each run, so
+adding a consumer or changing the batch size never shifts another consumer's numbers.
+Draws are buffered per run in chunks, so the hot loop makes one numpy call per draw
+instead of one per run.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RunKey:
+    """Identity of one Monte Carlo replica: the scenario seed and the replica index."""
+
+    seed: int
+    index: int
+
+    def sequence(self, consumer: str) -> np.random.SeedSequence:
+        # A stable 32-bit tag per consumer name (zlib.crc32 is stable across processes).
+        tag = zlib.crc32(consumer.encode())
+        return np.random.SeedSequence(self.seed, spawn_key=(self.index, tag))
+
+
+def run_keys(seed: int, runs: int) -> list[RunKey]:
+    return [RunKey(seed, b) for b in range(runs)]
+
+
+class UniformStream:
+    """Uniform [0, 1) draws of shape (B, width) per call, one independent stream per run.
+
+    Each run's sequence of draws is the same whatever B is: the chunk refill draws
+    ``(chunk, width)`` from that run's own generator.
+    """
+
+    def __init__(self, keys: list[RunKey], consumer: str, width: int, chunk: int = 512):
+        self._gens = [np.random.Generator(np.random.PCG64(k.sequence(consumer))) for k in keys]
+        self._width = width
+        self._chunk = chunk
+        self._buffer = np.empty((chunk, len(keys), width))
+        self._next = chunk
+
+    def draw(self) -> np.ndarray:
+        """Next (B, width) block of uniforms."""
+        if self._next == self._chunk:
+            for b, gen in enumerate(self._gens):
+                self._buffer[:, b, :] = gen.random((self._chunk, self._width))
+            self._next = 0
+        out = self._buffer[self._next]
+        self._next += 1
+        return out

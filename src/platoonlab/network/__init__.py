@@ -1,0 +1,1 @@
+"""Topologies, beaconing, latency and loss models, and the receiver's view."""

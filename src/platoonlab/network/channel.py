@@ -1,0 +1,105 @@
+"""Per-link latency and loss models, vectorized over (runs, links).
+
+Every link e (receiver <- sender) has its own parameters, held in arrays of shape (E,):
+
+Loss: a two-state Gilbert-Elliott chain per link, advanced once per transmitted
+beacon. From Good the chain moves to Bad with probability ``p``, from Bad back to Good
+with probability ``r``; a beacon is lost with probability ``loss_good`` or ``loss_bad``
+in the state reached. A Bernoulli channel with loss probability q is the same chain
+with loss_good = loss_bad = q (the state then does not matter). With p + r = 1 the
+next state no longer depends on the current one, so losses are i.i.d. with rate
+p loss_bad + r loss_good (property-tested).
+
+Latency [s]: constant, uniform in [low, high] drawn per beacon (bounded time-varying),
+or a trace L(t_gen) interpolated from samples. A beacon is usable from the first step
+at or after its arrival: its delay in steps is ceil(L / dt).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core.rng import RunKey, UniformStream
+
+
+@dataclass(frozen=True)
+class LatencyTrace:
+    time: np.ndarray  # [s]
+    latency: np.ndarray  # [s]
+
+    def at(self, t: float) -> float:
+        return float(np.interp(t, self.time, self.latency))
+
+
+@dataclass(frozen=True)
+class LinkChannelParams:
+    """Channel parameters per link, shape (E,) each."""
+
+    p: np.ndarray
+    r: np.ndarray
+    loss_good: np.ndarray
+    loss_bad: np.ndarray
+    latency_low: np.ndarray  # [s]
+    latency_high: np.ndarray  # [s]
+    # Links whose latency follows a trace: link index -> trace.
+    traces: dict[int, LatencyTrace] = field(default_factory=dict)
+
+    @property
+    def max_latency(self) -> float:
+        bounds = [float(np.max(self.latency_high, initial=0.0))]
+        bounds += [float(np.max(tr.latency)) for tr in self.traces.values()]
+        return max(bounds)
+
+    @property
+    def lossless(self) -> bool:
+        return bool(np.all(self.loss_good == 0) and np.all(self.loss_bad == 0))
+
+
+class LinkChannel:
+    """Decides, for the beacons a group of links carries at one instant, loss and delay.
+
+    ``edges`` are the link indices of the group (links whose senders beacon together);
+    each group draws from its own per-run random streams.
+    """
+
+    def __init__(self, params: LinkChannelParams, edges: np.ndarray, keys: list[RunKey], dt: float, name: str):
+        self.edges = edges
+        self.dt = dt
+        sel = lambda x: x[edges]  # noqa: E731
+        self.p, self.r = sel(params.p), sel(params.r)
+        self.loss_good, self.loss_bad = sel(params.loss_good), sel(params.loss_bad)
+        self.low, self.high = sel(params.latency_low), sel(params.latency_high)
+        self.random_latency = bool(np.any(self.high > self.low))
+        self.traces = {pos: params.traces[e] for pos, e in enumerate(edges) if e in params.traces}
+        self.has_losses = bool(np.any(self.loss_good > 0) or np.any(self.loss_bad > 0))
+        self.markov = self.has_losses and bool(np.any(self.loss_good != self.loss_bad))
+        width = edges.size
+        self.bad = np.zeros((len(keys), width), dtype=bool)  # every chain starts in Good
+        self._loss_draws = UniformStream(keys, f"{name}/loss", width) if self.has_losses else None
+        self._state_draws = UniformStream(keys, f"{name}/ge-state", width) if self.markov else None
+        self._latency_draws = UniformStream(keys, f"{name}/latency", width) if self.random_latency else None
+        self._n_runs = len(keys)
+
+    def transmit(self, t_gen: float):
+        """Return (delivered (B, W) bool, delay_steps (B, W) int) for one beacon per link."""
+        shape = (self._n_runs, self.edges.size)
+        if self.has_losses:
+            if self.markov:
+                u = self._state_draws.draw()
+                self.bad = np.where(self.bad, u >= self.r, u < self.p)
+                loss_prob = np.where(self.bad, self.loss_bad, self.loss_good)
+            else:
+                loss_prob = self.loss_good
+            delivered = self._loss_draws.draw() >= loss_prob
+        else:
+            delivered = np.ones(shape, dtype=bool)
+        if self.random_latency:
+            latency = self.low + (self.high - self.low) * self._latency_draws.draw()
+        else:
+            latency = np.broadcast_to(self.low, shape).copy()
+        for pos, trace in self.traces.items():
+            latency[:, pos] = trace.at(t_gen)
+        delay_steps = np.ceil(latency / self.dt - 1e-9).astype(np.int64)
+        return delivered, delay_steps

@@ -1,0 +1,118 @@
+"""Prescribed-delay mode: tau_ij(t) given as a function, states read from history.
+
+This is the setting of the seed's theorems (Theorem 1: bounded time-varying delays
+tau_ij(t) <= tau*): the receiver sees r_j(t - tau_ij(t)) and its own r_i(t - tau_ij(t)),
+linearly interpolated between grid points (exact when tau is a multiple of dt, so a
+constant delay is an exact time shift). Before t = 0 the initial state holds.
+
+Delay laws per link:
+- constant tau;
+- sinusoid tau(t) = mean + amplitude sin(omega t + phase) (mean +- amplitude within [0, tau*]);
+- random walk: tau(t + dt) = clip(tau(t) + step * (2U - 1), 0, bound), per run;
+- trace: tau(t) interpolated from samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.history import StateHistory
+from ..core.rng import RunKey, UniformStream
+from .topology import Links
+from .view import LinkView
+
+
+@dataclass(frozen=True)
+class ConstantDelay:
+    value: float  # [s]
+
+    @property
+    def bound(self) -> float:
+        return self.value
+
+
+@dataclass(frozen=True)
+class SinusoidDelay:
+    mean: float  # [s]
+    amplitude: float  # [s]
+    omega: float = 1.0  # [rad/s]
+    phase: float = 0.0  # [rad]
+
+    @property
+    def bound(self) -> float:
+        return self.mean + abs(self.amplitude)
+
+
+@dataclass(frozen=True)
+class RandomWalkDelay:
+    initial: float  # [s]
+    step: float  # largest change per time step [s]
+    bound: float  # tau* [s]
+
+
+@dataclass(frozen=True)
+class TraceDelay:
+    time: np.ndarray
+    delay: np.ndarray
+
+    @property
+    def bound(self) -> float:
+        return float(np.max(self.delay))
+
+
+class PrescribedDelays:
+    """Prescribed-delay mode of the information model: one delay law per link."""
+
+    def __init__(self, laws: list, links: Links, keys: list[RunKey], dt: float, n_steps: int):
+        self.links = links
+        self.dt = dt
+        self.n_runs = len(keys)
+        time = np.arange(n_steps + 1) * dt
+        # Deterministic laws are tabulated on the grid, shape (K+1, E).
+        self.table = np.zeros((n_steps + 1, links.size))
+        self.walk_edges = np.array([e for e, law in enumerate(laws) if isinstance(law, RandomWalkDelay)], dtype=int)
+        for e, law in enumerate(laws):
+            if isinstance(law, ConstantDelay):
+                self.table[:, e] = law.value
+            elif isinstance(law, SinusoidDelay):
+                self.table[:, e] = np.maximum(law.mean + law.amplitude * np.sin(law.omega * time + law.phase), 0.0)
+            elif isinstance(law, TraceDelay):
+                self.table[:, e] = np.interp(time, law.time, law.delay)
+        walks = [laws[e] for e in self.walk_edges]
+        self.walk = np.array([[w.initial for w in walks]] * self.n_runs, dtype=float).reshape(self.n_runs, -1)
+        self.walk_step = np.array([w.step for w in walks])
+        self.walk_bound = np.array([w.bound for w in walks])
+        self._walk_draws = UniformStream(keys, "prescribed/random-walk", len(walks)) if walks else None
+        bound = max([float(np.max(self.table, initial=0.0))] + [w.bound for w in walks])
+        self.history_depth = int(np.ceil(bound / dt)) + 2
+        self._runs = np.broadcast_to(np.arange(self.n_runs)[:, None], (self.n_runs, links.size))
+        self._senders = np.broadcast_to(links.sender, (self.n_runs, links.size))
+        self._receivers = np.broadcast_to(links.receiver, (self.n_runs, links.size))
+        self._has_walk = bool(walks)
+
+    def delays(self, k: int) -> np.ndarray:
+        """tau (B, E) [s] at step k (advances the random walks once per step)."""
+        tau = np.broadcast_to(self.table[k], (self.n_runs, self.links.size))
+        if self._has_walk:
+            if k > 0:
+                u = self._walk_draws.draw()
+                self.walk = np.clip(self.walk + self.walk_step * (2 * u - 1), 0.0, self.walk_bound)
+            tau = tau.copy()
+            tau[:, self.walk_edges] = self.walk
+        return tau
+
+    def step(self, k: int, history: StateHistory) -> LinkView:
+        tau = self.delays(k)
+        back = k - tau / self.dt
+        low = np.floor(back + 1e-9)
+        frac = back - low
+        low = low.astype(np.int64)
+        high = np.minimum(low + 1, k)
+        s_lo = history.at_steps(low, self._runs, self._senders)
+        s_hi = history.at_steps(high, self._runs, self._senders)
+        o_lo = history.at_steps(low, self._runs, self._receivers)
+        o_hi = history.at_steps(high, self._runs, self._receivers)
+        frac = np.where(low < 0, 0.0, frac)  # before t = 0: the initial state
+        return LinkView(sender=s_lo + frac * (s_hi - s_lo), own=o_lo + frac * (o_hi - o_lo), age=np.array(tau))

@@ -1,0 +1,1 @@
+"""Vehicle dynamics, leader profiles and external disturbances."""
