@@ -12,7 +12,6 @@ Every profile is evaluated once on the whole time grid before the loop.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -20,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import InputError
+from ..core.series import read_series
 
 KMH = 1.0 / 3.6
 
@@ -124,47 +124,9 @@ class SpeedTrace:
 
 
 def read_speed_csv(path: str | Path, field: str = "leader.file") -> SpeedTrace:
-    """Read a ``time,speed`` CSV ([s], [m/s]); '#' lines are comments.
-
-    Bad files raise :class:`InputError` naming the file, the column and the row.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"cannot read speed trace: {exc.strerror}", source=str(path), field=field) from None
-    rows = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
-    reader = list(csv.reader(rows))
-    if not reader:
-        raise InputError("empty speed trace", source=str(path))
-    header = [h.strip() for h in reader[0]]
-    for column in ("time", "speed"):
-        if column not in header:
-            raise InputError(f"missing column {column!r} (header is {','.join(header)})", source=str(path))
-    it, iv = header.index("time"), header.index("speed")
-    times, speeds = [], []
-    for n, row in enumerate(reader[1:], start=2):
-        for column, idx, sink in (("time", it, times), ("speed", iv, speeds)):
-            cell = row[idx].strip() if idx < len(row) else ""
-            if cell == "":
-                raise InputError(f"row {n}: missing value", source=str(path), field=column)
-            try:
-                value = float(cell)
-            except ValueError:
-                raise InputError(f"row {n}: not a number: {cell!r}", source=str(path), field=column) from None
-            if not np.isfinite(value):
-                raise InputError(f"row {n}: not finite: {cell!r}", source=str(path), field=column)
-            sink.append(value)
-    if len(times) < 2:
-        raise InputError("needs at least two samples", source=str(path), field="time")
-    t = np.asarray(times)
-    bad = np.flatnonzero(np.diff(t) <= 0)
-    if bad.size:
-        raise InputError(f"row {bad[0] + 3}: time is not strictly increasing", source=str(path), field="time")
-    v = np.asarray(speeds)
-    if np.any(v < 0):
-        raise InputError(f"row {np.flatnonzero(v < 0)[0] + 2}: negative speed", source=str(path), field="speed")
-    return SpeedTrace(time=t, speed=v)
+    """A leader speed trace from a ``time,speed`` CSV ([s], [m/s])."""
+    time, speed = read_series(path, "speed", field=field, nonnegative=True)
+    return SpeedTrace(time=time, speed=speed)
 
 
 WLTC_PHASES = ("low", "medium", "high", "extra_high")

@@ -1,0 +1,1 @@
+"""Metrics, string stability and (later) certificates computed from results."""

@@ -1,0 +1,112 @@
+"""Performance and safety metrics of a simulated platoon.
+
+Per follower i and run b, over the recorded instants (spacing error e_i = gap_i - s_i):
+
+- spacing_error_rms, spacing_error_max: RMS and max of |e_i| [m]
+- settling_time: the first instant after which |e_i| stays within the band [s]
+  (None when it is outside the band at the end)
+- min_gap: smallest bumper-to-bumper gap over *every* simulation step [m]
+- collisions: collision onsets (gap <= 0) detected over every step
+- max_abs_jerk: max |a_i'| with a_i' = (u_i - a_i)/T_i + w_i, the model's jerk [m/s^3]
+- speed_error_rms: RMS of v_i - v_0 [m/s]
+- string_amplification: ||e_i||_inf / ||e_{i-1}||_inf for i >= 2 [-]; the platoon-wide
+  value is the largest ratio (> 1 means errors grow along the platoon)
+
+Aggregation: a vehicle's entry is the worst value over runs; "overall" is the worst over
+vehicles (max, or min for min_gap; collisions are summed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.engine import SimResult
+
+WORST_IS_MIN = {"min_gap"}
+METRICS = ("spacing_error_rms", "spacing_error_max", "settling_time", "min_gap", "collisions",
+           "max_abs_jerk", "speed_error_rms", "string_amplification")
+
+
+def per_run_vehicle(result: SimResult, band: float) -> dict[str, np.ndarray]:
+    """Each metric as a (B, N-1) array over runs and followers (NaN where undefined)."""
+    model = result.model
+    e = result.spacing_error  # (R, B, N-1)
+    abs_e = np.abs(e)
+    out: dict[str, np.ndarray] = {}
+    out["spacing_error_rms"] = np.sqrt(np.mean(e * e, axis=0))
+    out["spacing_error_max"] = abs_e.max(axis=0)
+    outside = abs_e > band
+    any_outside = outside.any(axis=0)
+    last_out = outside.shape[0] - 1 - np.argmax(outside[::-1], axis=0)  # last recorded index outside
+    settle_idx = np.where(any_outside, last_out + 1, 0)
+    settled = settle_idx < outside.shape[0]
+    out["settling_time"] = np.where(settled, result.time[np.minimum(settle_idx, outside.shape[0] - 1)], np.nan)
+    out["min_gap"] = result.min_gap
+    collisions = np.zeros(result.min_gap.shape)
+    for ev in result.collisions:
+        collisions[ev.run, ev.vehicle - 1] += 1
+    out["collisions"] = collisions
+    rec_k = np.minimum(np.round(result.time / model.grid.dt).astype(int), model.grid.n_steps)
+    w = model.disturbance[rec_k][:, None, :]  # (R, 1, N)
+    jerk = (result.control - result.acceleration) / model.vehicles.lag + w
+    out["max_abs_jerk"] = np.abs(jerk[:, :, 1:]).max(axis=0)
+    dv = result.speed[:, :, 1:] - result.speed[:, :, :1]
+    out["speed_error_rms"] = np.sqrt(np.mean(dv * dv, axis=0))
+    peak = out["spacing_error_max"]
+    ratio = np.full(peak.shape, np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio[:, 1:] = np.where(peak[:, :-1] > 1e-12, peak[:, 1:] / peak[:, :-1], np.nan)
+    out["string_amplification"] = ratio
+    return out
+
+
+def _worst(name: str, values: np.ndarray, axis):
+    if name == "collisions":
+        return np.sum(values, axis=axis)
+    if name == "settling_time":
+        # Any run that never settles makes the worst case "not settled".
+        return np.where(np.isnan(values).any(axis=axis), np.nan, np.nanmax(values, axis=axis, initial=0.0))
+    if np.all(np.isnan(values)):
+        return np.nan
+    fn = np.nanmin if name in WORST_IS_MIN else np.nanmax
+    with np.errstate(all="ignore"):
+        return fn(values, axis=axis)
+
+
+def _json_value(name: str, value) -> float | int | None:
+    value = float(value)
+    if np.isnan(value):
+        return None
+    return int(value) if name == "collisions" else value
+
+
+def compute_metrics(result: SimResult, band: float = 0.1) -> dict:
+    """metrics.json content: overall and per-vehicle worst cases, plus collision events."""
+    table = per_run_vehicle(result, band)
+    n_followers = result.min_gap.shape[1]
+    vehicles = []
+    for i in range(n_followers):
+        row = {"vehicle": i + 1}
+        for name in METRICS:
+            row[name] = _json_value(name, _worst(name, table[name][:, i], axis=0))
+        vehicles.append(row)
+    overall = {}
+    for name in METRICS:
+        per_vehicle = np.array([np.nan if v[name] is None else v[name] for v in vehicles], dtype=float)
+        overall[name] = _json_value(name, _worst(name, per_vehicle, axis=0))
+    metrics = {
+        "runs": int(result.min_gap.shape[0]),
+        "settling_band": band,
+        "overall": overall,
+        "vehicles": vehicles,
+        "collision_events": [ev.__dict__ for ev in result.collisions],
+    }
+    if metrics["runs"] > 1:
+        metrics["per_run"] = {
+            name: [_json_value(name, x) for x in _per_run_overall(name, table[name])] for name in METRICS
+        }
+    return metrics
+
+
+def _per_run_overall(name: str, values: np.ndarray) -> np.ndarray:
+    return np.array([_worst(name, row, axis=0) for row in values], dtype=float)

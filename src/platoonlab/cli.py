@@ -1,0 +1,180 @@
+"""Command line: a thin layer over the library. Exit codes: 0 ok, 2 bad input, 1 internal error."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .core.errors import InputError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="platoonlab: simulate, certify and attack-test cooperative driving controllers.")
+
+SetOption = typer.Option(None, "--set", help="override a scenario field, e.g. --set network.loss.p=0.2")
+
+
+def _fail_input(exc: InputError) -> None:
+    typer.echo(f"error: {exc}", err=True)
+    raise typer.Exit(2)
+
+
+def _guard(fn):
+    """Map user errors to exit 2 and internal faults to exit 1 (one line unless debugging)."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except InputError as exc:
+            _fail_input(exc)
+        except typer.Exit:
+            raise
+        except KeyboardInterrupt:
+            typer.echo("interrupted", err=True)
+            raise typer.Exit(130)
+        except Exception as exc:  # noqa: BLE001 - the last line of defence
+            if os.environ.get("PLATOONLAB_DEBUG"):
+                raise
+            typer.echo(f"internal error: {type(exc).__name__}: {exc} (set PLATOONLAB_DEBUG=1 for a traceback)",
+                       err=True)
+            raise typer.Exit(1)
+
+    return wrapper
+
+
+class _LazyProgress:
+    """A rich progress bar that appears only once a run has taken more than a second."""
+
+    def __init__(self, total: int, label: str):
+        self.total, self.label = total, label
+        self.start = time.perf_counter()
+        self.bar = None
+        self.task = None
+
+    def __call__(self, step: int) -> None:
+        if self.bar is None:
+            if time.perf_counter() - self.start < 1.0:
+                return
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                                TimeRemainingColumn(), transient=True)
+            self.bar.start()
+            self.task = self.bar.add_task(self.label, total=self.total)
+        self.bar.update(self.task, completed=step)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+@app.command()
+@_guard
+def run(
+    target: str = typer.Argument(..., help="scenario file, or the name of a built-in scenario"),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="run folder (default runs/NAME-TIMESTAMP)"),
+    set_: Optional[list[str]] = SetOption,
+    force: bool = typer.Option(False, "--force", help="replace an existing run folder"),
+    no_report: bool = typer.Option(False, "--no-report", help="skip plots and report.html"),
+):
+    """Simulate a scenario and write its run folder (results, metrics, plots, report)."""
+    from .run.results import write_run_folder
+    from .run.runner import execute
+    from .scenario.load import load
+
+    loaded = load(target, set_ or [])
+    sc = loaded.scenario
+    if out is None:
+        out = Path("runs") / f"{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    if out.exists() and not force:
+        raise InputError("already exists (use --force to replace it)", source=str(out), field="--out")
+    steps = int(round(sc.simulation.duration / sc.simulation.dt))
+    progress = _LazyProgress(steps, f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
+    try:
+        output = execute(loaded, progress=progress)
+    finally:
+        progress.close()
+    folder = write_run_folder(output, out, force=force, report=not no_report)
+    metrics = json.loads((folder / "metrics.json").read_text())["overall"]
+    typer.echo(f"{sc.name}: simulated {sc.runs} x {steps} steps in {output.elapsed:.2f} s")
+    typer.echo("  max |spacing error| {:.3f} m, min gap {:.3f} m, collisions {}".format(
+        metrics["spacing_error_max"], metrics["min_gap"], metrics["collisions"]))
+    typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
+
+
+@app.command()
+@_guard
+def validate(
+    target: str = typer.Argument(..., help="scenario file or built-in name"),
+    set_: Optional[list[str]] = SetOption,
+):
+    """Check a scenario (schema, links, data files) without running it."""
+    from .scenario.build import build_model
+    from .scenario.load import load
+
+    loaded = load(target, set_ or [])
+    build_model(loaded)
+    typer.echo(f"{loaded.source}: ok ({loaded.scenario.name})")
+
+
+@app.command("list")
+@_guard
+def list_():
+    """List the built-in scenarios with a one-line description."""
+    from .scenario.load import library_names, load
+
+    names = library_names()
+    width = max(len(n) for n in names)
+    for name in names:
+        typer.echo(f"{name:<{width}}  {load(name).scenario.description}")
+
+
+@app.command()
+@_guard
+def show(name: str = typer.Argument(..., help="built-in scenario name")):
+    """Print a built-in scenario, to start a new one from."""
+    from .scenario.load import library_text
+
+    typer.echo(library_text(name), nl=False)
+
+
+@app.command()
+@_guard
+def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write to a file instead of stdout")):
+    """Export the scenario JSON Schema (for editors)."""
+    from .scenario.schema import Scenario
+
+    text = json.dumps(Scenario.model_json_schema(), indent=2) + "\n"
+    if out is None:
+        typer.echo(text, nl=False)
+    else:
+        out.write_text(text)
+
+
+@app.command()
+@_guard
+def report(run_dir: Path = typer.Argument(..., help="a run folder written by `platoonlab run`")):
+    """Re-render the plots and report.html of a run folder."""
+    from .report.html import write_report
+
+    for name in ("manifest.json", "metrics.json", "timeseries.parquet"):
+        if not (run_dir / name).is_file():
+            raise InputError(f"not a run folder: {name} is missing", source=str(run_dir))
+    path = write_report(run_dir)
+    typer.echo(f"report: {path}")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

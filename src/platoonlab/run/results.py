@@ -1,0 +1,125 @@
+"""The run folder: resolved scenario, manifest, tidy time series, metrics (plots are added
+by :mod:`platoonlab.report`).
+
+A folder is written under a hidden temporary name and renamed into place only when
+complete, so an interrupted or failed run never leaves a folder that looks finished.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import shutil
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .. import __version__
+from ..analysis.metrics import compute_metrics
+from ..core.engine import BeaconConfig
+from ..core.errors import InputError
+from ..scenario.load import dump
+from .runner import RunOutput
+
+
+def timeseries_table(output: RunOutput) -> pa.Table:
+    """Tidy long table, one row per (run, time, vehicle), sorted in that order."""
+    res = output.result
+    R, B, N = res.position.shape
+    order = lambda x: np.ascontiguousarray(np.transpose(x, (1, 0, 2))).ravel()  # noqa: E731
+    nan_leader = lambda x: np.concatenate([np.full((R, B, 1), np.nan), x], axis=2)  # noqa: E731
+    columns = {
+        "run": np.repeat(np.arange(B, dtype=np.int32), R * N),
+        "time": np.tile(np.repeat(res.time, N), B),
+        "vehicle": np.tile(np.arange(N, dtype=np.int32), R * B),
+        "position": order(res.position),
+        "speed": order(res.speed),
+        "acceleration": order(res.acceleration),
+        "control": order(res.control),
+        "spacing_error": order(nan_leader(res.spacing_error)),
+        "gap": order(nan_leader(res.gap)),
+        "speed_error": order(res.speed - res.speed[:, :, :1]),
+    }
+    return pa.table(columns)
+
+
+def links_table(output: RunOutput) -> pa.Table:
+    """Per-link information age (and adaptive gains), one row per (run, time, link)."""
+    res = output.result
+    links = output.model.links
+    R, B, E = res.age.shape
+    order = lambda x: np.ascontiguousarray(np.transpose(x, (1, 0, 2))).ravel()  # noqa: E731
+    columns = {
+        "run": np.repeat(np.arange(B, dtype=np.int32), R * E),
+        "time": np.tile(np.repeat(res.time, E), B),
+        "receiver": np.tile(links.receiver.astype(np.int32), R * B),
+        "sender": np.tile(links.sender.astype(np.int32), R * B),
+        "age": order(res.age),
+    }
+    if res.gains is not None:
+        for g, name in enumerate(("rho", "beta", "gamma")):
+            columns[name] = order(res.gains[:, g])
+    return pa.table(columns)
+
+
+def manifest(output: RunOutput, resolved_toml: str) -> dict:
+    sc = output.loaded.scenario
+    model = output.model
+    network = "beacon" if isinstance(model.network, BeaconConfig) else "prescribed-delay"
+    return {
+        "platoonlab_version": __version__,
+        "scenario_name": sc.name,
+        "description": sc.description,
+        "source": output.loaded.source,
+        "scenario_sha256": hashlib.sha256(resolved_toml.encode()).hexdigest(),
+        "seed": sc.seed,
+        "runs": sc.runs,
+        "run_seeds": "run b uses numpy SeedSequence(seed, spawn_key=(b, crc32(consumer)))",
+        "integrator": model.integrator,
+        "dt": model.grid.dt,
+        "duration": model.grid.n_steps * model.grid.dt,
+        "record_period": model.grid.record_every * model.grid.dt,
+        "n_vehicles": model.vehicles.n,
+        "topology": sc.topology.type,
+        "controller": sc.controller.type,
+        "network": network,
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "elapsed_seconds": round(output.elapsed, 4),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
+
+
+def write_run_folder(output: RunOutput, out_dir: Path, force: bool = False, report: bool = True) -> Path:
+    """Write the complete run folder at ``out_dir`` (atomically renamed into place)."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not force:
+        raise InputError("already exists (use --force to replace it)", field="--out", source=str(out_dir))
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        resolved = dump(output.loaded.scenario)
+        (tmp / "scenario.toml").write_text(resolved)
+        (tmp / "manifest.json").write_text(json.dumps(manifest(output, resolved), indent=2) + "\n")
+        metrics = compute_metrics(output.result, output.loaded.scenario.metrics.settling_band)
+        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        pq.write_table(timeseries_table(output), tmp / "timeseries.parquet")
+        pq.write_table(links_table(output), tmp / "links.parquet")
+        if report:
+            from ..report.html import write_report
+
+            write_report(tmp)
+        if out_dir.exists():
+            shutil.rmtree(out_dir)
+        os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir

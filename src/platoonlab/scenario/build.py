@@ -1,0 +1,237 @@
+"""Turn a validated scenario into the engine's :class:`~platoonlab.core.engine.Model`.
+
+Checks that need more than one field (links that exist, periods on the step grid,
+reachability of the leader, data files) happen here and raise InputError naming the field.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..control.adaptive_sync import AdaptiveSync
+from ..control.spacing import SpacingPolicy
+from ..core.engine import Model, PrescribedConfig
+from ..core.errors import InputError
+from ..core.series import read_series
+from ..core.timegrid import TimeGrid, to_steps
+from ..network import prescribed as pd
+from ..network.beacons import BeaconConfig
+from ..network.channel import LatencyTrace, LinkChannelParams
+from ..network.topology import Links, adjacency
+from ..vehicles import disturbances as dist
+from ..vehicles import profiles
+from ..vehicles.dynamics import VehicleParams
+from . import schema as S
+from .load import LoadedScenario
+
+
+def build_model(loaded: LoadedScenario) -> Model:
+    try:
+        return _build(loaded.scenario, loaded.base_dir)
+    except InputError as exc:
+        raise exc.located(source=loaded.source) from None
+
+
+def _build(sc: S.Scenario, base: Path) -> Model:
+    grid = TimeGrid.build(sc.simulation.dt, sc.simulation.duration, sc.simulation.record_period)
+    time = grid.time
+    n = sc.platoon.followers + 1
+    vehicles = VehicleParams(
+        lag=_per_vehicle(sc.platoon.lag, n),
+        length=_per_vehicle(sc.platoon.length, n),
+        u_min=_per_vehicle(sc.platoon.u_min, n),
+        u_max=_per_vehicle(sc.platoon.u_max, n),
+    )
+    if np.any(vehicles.u_min >= vehicles.u_max):
+        raise InputError("u_min must be below u_max for every vehicle", field="platoon.u_min")
+
+    profile = _leader_profile(sc.leader, base)
+    v_ref, a_ref = profile.reference(time)
+    spacing = _spacing(sc.spacing)
+
+    alpha = adjacency(sc.topology.type, n, sc.topology.weight, sc.topology.matrix)
+    links = Links.from_adjacency(alpha)
+
+    initial = np.zeros((3, n))
+    speed0 = v_ref[0] if sc.platoon.initial.speed is None else sc.platoon.initial.speed
+    initial[0] = spacing.initial_positions(vehicles.length, speed0)
+    initial[1] = speed0
+    if sc.platoon.initial.position_error is not None:
+        initial[0, 1:] += np.asarray(sc.platoon.initial.position_error)
+    if sc.platoon.initial.speed_error is not None:
+        initial[1, 1:] += np.asarray(sc.platoon.initial.speed_error)
+    if np.any(initial[1] < 0):
+        raise InputError("initial speeds must be >= 0", field="platoon.initial.speed_error")
+
+    if isinstance(sc.network, S.BeaconNetworkSpec):
+        network = _beacon_network(sc.network, links, grid, base)
+    else:
+        network = PrescribedConfig(laws=_prescribed_laws(sc.network, links, base))
+
+    d_const, d_speed = spacing.link_terms(links, vehicles.length)
+    controller = _controller(sc.controller, links, d_const, d_speed, grid.dt)
+
+    return Model(
+        grid=grid, vehicles=vehicles, integrator=sc.simulation.integrator, initial=initial,
+        leader_speed=v_ref, leader_accel=a_ref, leader_gain=sc.leader.speed_gain,
+        disturbance=_disturbances(sc.disturbances, n, time, base),
+        links=links, network=network, controller=controller, desired_gap=spacing.desired_gap,
+    )
+
+
+def _per_vehicle(value, n: int) -> np.ndarray:
+    return np.asarray(value if isinstance(value, list) else [value] * n, dtype=float)
+
+
+def _leader_profile(spec, base: Path):
+    if isinstance(spec, S.ConstantLeader):
+        return profiles.ConstantSpeed(spec.speed)
+    if isinstance(spec, S.TrapezoidLeader):
+        return profiles.Trapezoid(spec.v_initial, spec.v_cruise, spec.v_final, spec.accel, spec.decel,
+                                  spec.t_start, spec.cruise_time)
+    if isinstance(spec, S.SinusoidLeader):
+        return profiles.Sinusoid(spec.mean, spec.amplitude, spec.frequency, spec.t_start)
+    if isinstance(spec, S.BrakingLeader):
+        if spec.v_final > spec.speed:
+            raise InputError("must not exceed the cruise speed", field="leader.v_final")
+        return profiles.EmergencyBraking(spec.speed, spec.t_brake, spec.decel, spec.v_final)
+    if isinstance(spec, S.TraceLeader):
+        return profiles.read_speed_csv(base / spec.file, field="leader.file")
+    if isinstance(spec, S.WltcLeader):
+        return profiles.wltc_class3b(spec.phases)
+    raise AssertionError(spec)
+
+
+def _spacing(spec) -> SpacingPolicy:
+    if isinstance(spec, S.ConstantDistance):
+        return SpacingPolicy(standstill=spec.distance)
+    return SpacingPolicy(standstill=spec.standstill, headway=spec.headway)
+
+
+def _link_index(links: Links, ref: S.LinkRef, field: str) -> int:
+    try:
+        return links.index(ref.receiver, ref.sender)
+    except KeyError:
+        raise InputError(f"the topology has no link {ref.receiver} <- {ref.sender}", field=field) from None
+
+
+def _beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base: Path) -> BeaconConfig:
+    period = to_steps(spec.period, grid.dt, "network.period", allow_zero=False)
+    if spec.phase == "aligned":
+        phase = np.zeros(links.n, dtype=np.int64)
+    elif spec.phase == "staggered":
+        phase = np.arange(links.n, dtype=np.int64) % period
+    else:
+        if len(spec.phase) != links.n:
+            raise InputError(f"needs {links.n} offsets (leader first), got {len(spec.phase)}", field="network.phase")
+        phase = np.array([to_steps(x, grid.dt, f"network.phase[{j}]") for j, x in enumerate(spec.phase)]) % period
+    E = links.size
+    arrays = {k: np.zeros(E) for k in ("p", "r", "loss_good", "loss_bad", "latency_low", "latency_high")}
+    arrays["r"][:] = 1.0
+    traces: dict[int, LatencyTrace] = {}
+    cache: dict[str, LatencyTrace] = {}
+
+    def set_latency(edges, lat, field):
+        if isinstance(lat, S.ConstantLatency):
+            arrays["latency_low"][edges] = arrays["latency_high"][edges] = lat.value
+        elif isinstance(lat, S.UniformLatency):
+            arrays["latency_low"][edges], arrays["latency_high"][edges] = lat.low, lat.high
+        else:
+            if lat.file not in cache:
+                t, x = read_series(base / lat.file, "latency", field=f"{field}.file", nonnegative=True)
+                cache[lat.file] = LatencyTrace(t, x)
+            for e in np.atleast_1d(np.arange(E)[edges]):
+                traces[int(e)] = cache[lat.file]
+        if not isinstance(lat, S.TraceLatency):
+            for e in np.atleast_1d(np.arange(E)[edges]):
+                traces.pop(int(e), None)
+
+    def set_loss(edges, loss):
+        if isinstance(loss, S.NoLoss):
+            values = (0.0, 1.0, 0.0, 0.0)
+        elif isinstance(loss, S.BernoulliLoss):
+            values = (0.0, 1.0, loss.p, loss.p)
+        else:
+            values = (loss.p, loss.r, loss.loss_good, loss.loss_bad)
+        for key, value in zip(("p", "r", "loss_good", "loss_bad"), values):
+            arrays[key][edges] = value
+
+    everything = slice(None)
+    set_latency(everything, spec.latency, "network.latency")
+    set_loss(everything, spec.loss)
+    for i, override in enumerate(spec.links):
+        e = _link_index(links, override, f"network.links[{i}]")
+        if override.latency is not None:
+            set_latency(e, override.latency, f"network.links[{i}].latency")
+        if override.loss is not None:
+            set_loss(e, override.loss)
+    channel = LinkChannelParams(traces=traces, **arrays)
+    return BeaconConfig(period_steps=period, phase_steps=phase, channel=channel)
+
+
+def _delay_law(spec, base: Path, field: str):
+    if isinstance(spec, S.ConstantDelaySpec):
+        return pd.ConstantDelay(spec.value)
+    if isinstance(spec, S.SinusoidDelaySpec):
+        return pd.SinusoidDelay(spec.mean, spec.amplitude, spec.omega, spec.phase)
+    if isinstance(spec, S.RandomWalkDelaySpec):
+        if spec.initial > spec.bound:
+            raise InputError("initial must be <= bound", field=f"{field}.initial")
+        return pd.RandomWalkDelay(spec.initial, spec.step, spec.bound)
+    t, x = read_series(base / spec.file, "delay", field=f"{field}.file", nonnegative=True)
+    return pd.TraceDelay(t, x)
+
+
+def _prescribed_laws(spec: S.PrescribedNetworkSpec, links: Links, base: Path) -> list:
+    default = _delay_law(spec.delay, base, "network.delay")
+    laws = [default] * links.size
+    for i, override in enumerate(spec.links):
+        laws[_link_index(links, override, f"network.links[{i}]")] = _delay_law(
+            override.delay, base, f"network.links[{i}].delay")
+    return laws
+
+
+def _controller(spec: S.AdaptiveSyncSpec, links: Links, d_const, d_speed, dt: float):
+    E = links.size
+    gains = np.tile(np.asarray(spec.gains, dtype=float)[:, None], (1, E))
+    zeta = np.tile(np.asarray(spec.zeta, dtype=float)[:, None], (1, E))
+    for i, override in enumerate(spec.links):
+        e = _link_index(links, override, f"controller.links[{i}]")
+        if override.gains is not None:
+            gains[:, e] = override.gains
+        if override.zeta is not None:
+            zeta[:, e] = override.zeta
+    adaptive = spec.type == "adaptive-sync"
+    if not adaptive and np.any(zeta):
+        raise InputError("a linear-consensus controller has fixed gains: zeta must be 0", field="controller.zeta")
+    if np.any(zeta < 0):
+        raise InputError("adaptation rates must be >= 0", field="controller.zeta")
+    return AdaptiveSync(links, d_const, d_speed, gains, zeta, dt, adaptive=adaptive)
+
+
+def _disturbances(specs: list, n: int, time: np.ndarray, base: Path) -> np.ndarray:
+    w = np.zeros((time.size, n))
+    for i, spec in enumerate(specs):
+        field = f"disturbances[{i}]"
+        for vehicle in spec.vehicles:
+            if not 0 <= vehicle < n:
+                raise InputError(f"vehicle {vehicle} does not exist (0..{n - 1})", field=f"{field}.vehicles")
+        if isinstance(spec, S.SinusoidDisturbanceSpec):
+            amps = spec.amplitude if isinstance(spec.amplitude, list) else [spec.amplitude] * len(spec.vehicles)
+            if len(amps) != len(spec.vehicles):
+                raise InputError(f"needs one amplitude per vehicle ({len(spec.vehicles)})", field=f"{field}.amplitude")
+            models = [dist.SinusoidDisturbance(a, spec.omega, spec.phase, spec.t_start) for a in amps]
+        elif isinstance(spec, S.StepDisturbanceSpec):
+            models = [dist.StepDisturbance(spec.value, spec.t_start, np.inf if spec.t_end is None else spec.t_end)]
+        elif isinstance(spec, S.ConstantDisturbanceSpec):
+            models = [dist.ConstantDisturbance(spec.value)]
+        else:
+            t, x = read_series(base / spec.file, "value", field=f"{field}.file")
+            models = [dist.TraceDisturbance(t, x)]
+        if len(models) == 1:
+            models = models * len(spec.vehicles)
+        for vehicle, model in zip(spec.vehicles, models):
+            w[:, vehicle] += model.evaluate(time)
+    return w

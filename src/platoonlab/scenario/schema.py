@@ -1,0 +1,338 @@
+"""Scenario files: the pydantic schema (TOML -> validated models).
+
+Unknown keys are rejected everywhere, unions are discriminated on ``type``, and every
+field states its unit. The builder (:mod:`platoonlab.scenario.build`) turns a validated
+scenario into the plain arrays the engine runs on.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
+
+SCHEMA_VERSION = 1
+
+NonNeg = Annotated[float, Field(ge=0)]
+Prob = Annotated[float, Field(ge=0, le=1)]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# --------------------------------------------------------------------------- simulation
+class Simulation(Strict):
+    dt: PositiveFloat = Field(0.01, description="integration step [s]")
+    duration: PositiveFloat = Field(description="simulated horizon [s]")
+    record_period: PositiveFloat | None = Field(
+        None, description="recording period [s], a multiple of dt (default: every step)")
+    integrator: Literal["zoh", "plexe-euler", "plexe-ballistic"] = Field(
+        "zoh", description="exact zero-order hold, or SUMO/PLEXE's lag + Euler/ballistic update")
+
+
+# --------------------------------------------------------------------------- vehicles
+PerVehicle = Union[float, list[float]]
+
+
+class Initial(Strict):
+    speed: NonNeg | None = Field(None, description="common initial speed [m/s] (default: the leader profile's at t=0)")
+    position_error: list[float] | None = Field(
+        None, description="per follower offset from the desired position [m] (positive = ahead)")
+    speed_error: list[float] | None = Field(None, description="per follower offset from the initial speed [m/s]")
+
+
+class Platoon(Strict):
+    followers: PositiveInt = Field(description="number of followers N (the platoon has N + 1 vehicles)")
+    lag: PerVehicle = Field(0.5, description="engine lag T_i [s], one value or a list leader first")
+    length: PerVehicle = Field(4.0, description="vehicle length [m], one value or a list leader first")
+    u_min: PerVehicle = Field(-8.0, description="lowest acceleration command [m/s^2]")
+    u_max: PerVehicle = Field(2.5, description="highest acceleration command [m/s^2]")
+    initial: Initial = Initial()
+
+    @model_validator(mode="after")
+    def _lists_match_size(self):
+        n = self.followers + 1
+        for name in ("lag", "length", "u_min", "u_max"):
+            value = getattr(self, name)
+            if isinstance(value, list) and len(value) != n:
+                raise ValueError(f"{name}: needs {n} values (leader first), got {len(value)}")
+        for name in ("lag", "length"):
+            value = getattr(self, name)
+            if any(x <= 0 for x in (value if isinstance(value, list) else [value])):
+                raise ValueError(f"{name}: must be > 0")
+        for name in ("position_error", "speed_error"):
+            value = getattr(self.initial, name)
+            if value is not None and len(value) != self.followers:
+                raise ValueError(f"initial.{name}: needs {self.followers} values (one per follower), got {len(value)}")
+        return self
+
+
+# --------------------------------------------------------------------------- leader
+class LeaderBase(Strict):
+    speed_gain: PositiveFloat = Field(1.0, description="speed-tracking gain k_v of the leader's command [1/s]")
+
+
+class ConstantLeader(LeaderBase):
+    type: Literal["constant"]
+    speed: NonNeg = Field(description="[m/s]")
+
+
+class TrapezoidLeader(LeaderBase):
+    type: Literal["trapezoid"]
+    v_initial: NonNeg = Field(description="speed before the manoeuvre [m/s]")
+    v_cruise: NonNeg = Field(description="cruise speed [m/s]")
+    v_final: NonNeg = Field(description="speed after the deceleration [m/s]")
+    accel: PositiveFloat = Field(description="acceleration rate [m/s^2]")
+    decel: PositiveFloat = Field(description="deceleration rate (positive) [m/s^2]")
+    t_start: NonNeg = Field(description="start of the acceleration [s]")
+    cruise_time: NonNeg = Field(description="time at cruise speed [s]")
+
+
+class SinusoidLeader(LeaderBase):
+    type: Literal["sinusoid"]
+    mean: NonNeg = Field(100 / 3.6, description="mean speed [m/s] (PLEXE: 100 km/h)")
+    amplitude: NonNeg = Field(10 / 3.6, description="speed amplitude [m/s] (PLEXE: 10 km/h)")
+    frequency: PositiveFloat = Field(0.2, description="[Hz] (PLEXE: 0.2 Hz)")
+    t_start: NonNeg = Field(0.0, description="[s]")
+
+
+class BrakingLeader(LeaderBase):
+    type: Literal["emergency-braking"]
+    speed: PositiveFloat = Field(description="cruise speed before braking [m/s]")
+    t_brake: NonNeg = Field(description="braking onset [s]")
+    decel: PositiveFloat = Field(description="deceleration (positive) [m/s^2]")
+    v_final: NonNeg = Field(0.0, description="speed at the end of braking [m/s]")
+
+
+class TraceLeader(LeaderBase):
+    type: Literal["trace"]
+    file: str = Field(description="CSV with columns time [s], speed [m/s]; relative to the scenario file")
+
+
+class WltcLeader(LeaderBase):
+    type: Literal["wltc"]
+    phases: list[Literal["low", "medium", "high", "extra_high"]] = Field(
+        ["low", "medium", "high", "extra_high"], min_length=1,
+        description="WLTC class 3b phases, concatenated in this order")
+
+
+Leader = Annotated[Union[ConstantLeader, TrapezoidLeader, SinusoidLeader, BrakingLeader, TraceLeader, WltcLeader],
+                   Field(discriminator="type")]
+
+
+# --------------------------------------------------------------------------- spacing
+class ConstantDistance(Strict):
+    type: Literal["constant-distance"]
+    distance: NonNeg = Field(description="desired bumper-to-bumper gap s0 [m]")
+
+
+class ConstantHeadway(Strict):
+    type: Literal["constant-headway"]
+    standstill: NonNeg = Field(description="gap at standstill s0 [m]")
+    headway: PositiveFloat = Field(description="time headway h [s]")
+
+
+Spacing = Annotated[Union[ConstantDistance, ConstantHeadway], Field(discriminator="type")]
+
+
+# --------------------------------------------------------------------------- topology
+class Topology(Strict):
+    type: Literal["lpf", "pf", "blf", "br", "custom"] = Field(
+        description="lpf leader-predecessor-follower, pf predecessor-follower, "
+                    "blf bidirectional-leader-follower, br broadcast, custom adjacency")
+    weight: PositiveFloat = Field(1.0, description="alpha_ij of every link of a named topology [-]")
+    matrix: list[list[float]] | None = Field(None, description="custom alpha[i][j] >= 0 (i receives from j), leader row 0")
+
+
+# --------------------------------------------------------------------------- network
+class ConstantLatency(Strict):
+    type: Literal["constant"]
+    value: NonNeg = Field(description="[s]")
+
+
+class UniformLatency(Strict):
+    type: Literal["uniform"]
+    low: NonNeg = Field(description="[s]")
+    high: NonNeg = Field(description="[s]")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.high < self.low:
+            raise ValueError("high must be >= low")
+        return self
+
+
+class TraceLatency(Strict):
+    type: Literal["trace"]
+    file: str = Field(description="CSV with columns time [s], latency [s]")
+
+
+Latency = Annotated[Union[ConstantLatency, UniformLatency, TraceLatency], Field(discriminator="type")]
+
+
+class NoLoss(Strict):
+    type: Literal["none"]
+
+
+class BernoulliLoss(Strict):
+    type: Literal["bernoulli"]
+    p: Prob = Field(description="loss probability of each beacon [-]")
+
+
+class GilbertElliottLoss(Strict):
+    type: Literal["gilbert-elliott"]
+    p: Prob = Field(description="P(Good -> Bad) per beacon [-]")
+    r: Prob = Field(description="P(Bad -> Good) per beacon [-]")
+    loss_good: Prob = Field(0.0, description="loss probability in Good [-]")
+    loss_bad: Prob = Field(1.0, description="loss probability in Bad [-]")
+
+
+Loss = Annotated[Union[NoLoss, BernoulliLoss, GilbertElliottLoss], Field(discriminator="type")]
+
+
+class LinkRef(Strict):
+    receiver: int = Field(ge=0, description="vehicle index i of the receiver")
+    sender: int = Field(ge=0, description="vehicle index j of the sender")
+
+
+class BeaconLinkOverride(LinkRef):
+    latency: Latency | None = None
+    loss: Loss | None = None
+
+
+class BeaconNetworkSpec(Strict):
+    type: Literal["beacon"]
+    period: PositiveFloat = Field(0.1, description="beacon period [s], a multiple of dt")
+    phase: Literal["aligned", "staggered"] | list[NonNeg] = Field(
+        "staggered", description="sender offsets: aligned (all 0), staggered (vehicle j at j*dt mod period), "
+                                 "or a list [s] leader first")
+    latency: Latency = ConstantLatency(type="constant", value=0.0)
+    loss: Loss = NoLoss(type="none")
+    links: list[BeaconLinkOverride] = Field([], description="per-link latency/loss overrides")
+
+
+class ConstantDelaySpec(Strict):
+    type: Literal["constant"]
+    value: NonNeg = Field(description="tau [s]")
+
+
+class SinusoidDelaySpec(Strict):
+    type: Literal["sinusoid"]
+    mean: NonNeg = Field(description="[s]")
+    amplitude: NonNeg = Field(description="[s], at most mean")
+    omega: PositiveFloat = Field(1.0, description="[rad/s]")
+    phase: float = Field(0.0, description="[rad]")
+
+    @model_validator(mode="after")
+    def _positive(self):
+        if self.amplitude > self.mean:
+            raise ValueError("amplitude must be <= mean so that tau(t) >= 0")
+        return self
+
+
+class RandomWalkDelaySpec(Strict):
+    type: Literal["random-walk"]
+    initial: NonNeg = Field(description="tau(0) [s]")
+    step: NonNeg = Field(description="largest change per time step [s]")
+    bound: NonNeg = Field(description="upper bound tau* [s]")
+
+
+class TraceDelaySpec(Strict):
+    type: Literal["trace"]
+    file: str = Field(description="CSV with columns time [s], delay [s]")
+
+
+Delay = Annotated[Union[ConstantDelaySpec, SinusoidDelaySpec, RandomWalkDelaySpec, TraceDelaySpec],
+                  Field(discriminator="type")]
+
+
+class PrescribedLinkOverride(LinkRef):
+    delay: Delay
+
+
+class PrescribedNetworkSpec(Strict):
+    type: Literal["prescribed"]
+    delay: Delay = Field(description="tau_ij(t) of every link")
+    links: list[PrescribedLinkOverride] = Field([], description="per-link delay overrides")
+
+
+Network = Annotated[Union[BeaconNetworkSpec, PrescribedNetworkSpec], Field(discriminator="type")]
+
+
+# --------------------------------------------------------------------------- controller
+Gains = Annotated[list[float], Field(min_length=3, max_length=3)]
+
+
+class ControllerLinkOverride(LinkRef):
+    gains: Gains | None = None
+    zeta: Gains | None = None
+
+
+class AdaptiveSyncSpec(Strict):
+    type: Literal["adaptive-sync", "linear-consensus"] = Field(
+        description="adaptive gains (seed's protocol) or the same law with fixed gains")
+    gains: Gains = Field(description="initial (rho [1/s^2], beta [1/s], gamma [-]) of every link")
+    zeta: Gains = Field([0.0, 0.0, 0.0], description="adaptation rates zeta_1..3 (adaptive-sync only)")
+    links: list[ControllerLinkOverride] = Field([], description="per-link gain overrides")
+
+
+Controller = Annotated[Union[AdaptiveSyncSpec], Field(discriminator="type")]
+
+
+# --------------------------------------------------------------------------- disturbances
+class DisturbanceBase(Strict):
+    vehicles: list[int] = Field(min_length=1, description="vehicle indices it acts on")
+
+
+class SinusoidDisturbanceSpec(DisturbanceBase):
+    type: Literal["sinusoid"]
+    amplitude: float | list[float] = Field(description="A_i (one, or one per listed vehicle)")
+    omega: PositiveFloat = Field(1.0, description="[rad/s]")
+    phase: float = Field(0.0, description="[rad]")
+    t_start: NonNeg = Field(0.0, description="[s]")
+
+
+class StepDisturbanceSpec(DisturbanceBase):
+    type: Literal["step"]
+    value: float
+    t_start: NonNeg = 0.0
+    t_end: float | None = None
+
+
+class ConstantDisturbanceSpec(DisturbanceBase):
+    type: Literal["constant"]
+    value: float
+
+
+class TraceDisturbanceSpec(DisturbanceBase):
+    type: Literal["trace"]
+    file: str = Field(description="CSV with columns time [s], value")
+
+
+Disturbance = Annotated[Union[SinusoidDisturbanceSpec, StepDisturbanceSpec, ConstantDisturbanceSpec,
+                              TraceDisturbanceSpec], Field(discriminator="type")]
+
+
+# --------------------------------------------------------------------------- metrics
+class MetricsSpec(Strict):
+    settling_band: PositiveFloat = Field(0.1, description="|spacing error| band for the settling time [m]")
+
+
+# --------------------------------------------------------------------------- scenario
+class Scenario(Strict):
+    schema_version: Literal[1] = Field(description="version of this schema")
+    name: str = Field(description="short identifier")
+    description: str = Field("", description="one line shown by `platoonlab list`")
+    notes: str = Field("", description="where the parameter values come from")
+    seed: int = Field(0, ge=0, description="root seed; run b uses SeedSequence(seed, spawn_key=(b, ...))")
+    runs: PositiveInt = Field(1, description="Monte Carlo replicas, simulated as one batch")
+    simulation: Simulation
+    platoon: Platoon
+    leader: Leader
+    spacing: Spacing
+    topology: Topology
+    network: Network
+    controller: Controller
+    disturbances: list[Disturbance] = []
+    metrics: MetricsSpec = MetricsSpec()
