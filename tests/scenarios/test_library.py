@@ -1,0 +1,46 @@
+"""Every built-in scenario validates, builds and runs (short horizon)."""
+
+import numpy as np
+import pytest
+
+from platoonlab.run.runner import execute
+from platoonlab.scenario.load import library_names, load
+
+NAMES = library_names()
+
+
+def test_the_library_covers_the_seed_numerical_analysis():
+    for topo in ("lpf", "pf", "blf", "br"):
+        assert f"{topo}-trapezoid" in NAMES and f"{topo}-wltc" in NAMES
+    for name in ("lpf-trapezoid-bernoulli", "lpf-trapezoid-gilbert-elliott", "lpf-disturbance"):
+        assert name in NAMES
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_builtin_scenario_runs(name):
+    loaded = load(name, ["simulation.duration=20", "runs=1"])
+    assert loaded.scenario.description
+    out = execute(loaded)
+    res = out.result
+    assert np.isfinite(res.position).all() and np.isfinite(res.speed).all()
+    assert res.min_gap.min() > 0 and not res.collisions
+    n = out.model.vehicles.n
+    assert res.position.shape[2] == n
+
+
+def test_seed_platoon_sizes_and_disturbance_amplitudes():
+    for name in NAMES:
+        sc = load(name).scenario
+        assert sc.platoon.followers == (5 if name == "lpf-disturbance" else 7)
+    sc = load("lpf-disturbance").scenario
+    (dist,) = sc.disturbances
+    assert dist.amplitude == [2.0, 3.0, 1.0, 1.5, 2.5] and dist.t_start == 20.0 and dist.omega == 1.0
+
+
+def test_disturbance_case_excites_the_followers_only_after_20_s():
+    out = execute(load("lpf-disturbance", ["simulation.duration=40"]))
+    res = out.result
+    e = np.abs(res.spacing_error[:, 0])
+    before = e[(res.time > 5) & (res.time < 10)].max()  # the leader cruises before t = 10 s
+    after = e[res.time > 21].max()
+    assert before < 1e-6 < after
