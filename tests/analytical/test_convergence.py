@@ -49,7 +49,7 @@ def test_adaptive_platoon_converges_and_gains_settle_under_delays_and_losses(los
     # Errors decay to zero (tolerance: 1e-4 m, far below any physical meaning, and
     # ~1e4 times smaller than the initial errors).
     assert np.abs(final_window(e, t, 10.0)).max() < 1e-4
-    gains = res.gains  # (R, 3, B, E)
+    gains = res.gains  # (R, B, E, 3)
     # Gains never decrease (their rates are squares) and grew from the initial values.
     assert np.all(np.diff(gains, axis=0) >= 0)
     assert np.all(gains[-1] >= gains[0])

@@ -25,7 +25,7 @@ def test_zoh_equals_matrix_exponential(lag, dt):
     phi = augmented_expm(lag, dt)
     expected = np.einsum("ij,jb->ib", phi, np.vstack([x[:, :, 0], u[:, 0]]))[:3]
     zoh = ZeroOrderHold(np.array([lag]), dt)
-    got = np.array(zoh.step(x[0], x[1], x[2], u))[:, :, 0]
+    got = zoh.step(np.concatenate([x[:, :, 0].T, u], axis=1)[:, None, :])[:, 0, :].T
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
 
 
@@ -33,9 +33,10 @@ def test_zoh_step_response_of_the_lag_is_exact_over_many_steps():
     # a(t) = u (1 - exp(-t/T)), v(t) = u (t - T (1 - exp(-t/T))) from rest.
     lag, dt, u = 0.5, 0.01, 2.0
     zoh = ZeroOrderHold(np.array([lag]), dt)
-    r = v = a = np.zeros((1, 1))
+    state = np.array([[[0.0, 0.0, 0.0, u]]])
     for _ in range(300):
-        r, v, a = zoh.step(r, v, a, np.full((1, 1), u))
+        state[..., :3] = zoh.step(state)
+    r, v, a = state[..., 0], state[..., 1], state[..., 2]
     t = 300 * dt
     e = np.exp(-t / lag)
     assert a[0, 0] == pytest.approx(u * (1 - e), rel=1e-12)
@@ -47,13 +48,11 @@ def test_plexe_lag_is_the_discrete_first_order_filter():
     # a_k = u (1 - (T/(T+dt))^k) for the SUMO/PLEXE update a+ = a + dt/(T+dt)(u - a).
     lag, dt, u = 0.5, 0.1, 1.5
     plexe = PlexeEuler(np.array([lag]), dt)
-    r = a = np.zeros((1, 1))
-    v = np.full((1, 1), 10.0)
-    speeds = []
+    state = np.array([[[0.0, 10.0, 0.0, u]]])
     for _ in range(20):
-        r_prev, v_prev = r, v
-        r, v, a = plexe.step(r, v, a, np.full((1, 1), u))
-        speeds.append(v[0, 0])
+        r_prev, v_prev = state[..., 0].copy(), state[..., 1].copy()
+        state[..., :3] = plexe.step(state)
+        r, v, a = state[..., 0], state[..., 1], state[..., 2]
         assert v[0, 0] == pytest.approx(v_prev[0, 0] + dt * a[0, 0])  # speed from the new acceleration
         assert r[0, 0] == pytest.approx(r_prev[0, 0] + dt * v[0, 0])  # Euler position from the new speed
     assert a[0, 0] == pytest.approx(u * (1 - (lag / (lag + dt)) ** 20), rel=1e-12)
@@ -61,7 +60,7 @@ def test_plexe_lag_is_the_discrete_first_order_filter():
 
 def test_plexe_ballistic_uses_the_mean_speed_and_never_reverses():
     plexe = PlexeEuler(np.array([0.5]), 0.1, ballistic=True)
-    r, v, a = np.zeros((1, 1)), np.full((1, 1), 0.1), np.zeros((1, 1))
-    r1, v1, a1 = plexe.step(r, v, a, np.full((1, 1), -9.0))
+    nxt = plexe.step(np.array([[[0.0, 0.1, 0.0, -9.0]]]))
+    r1, v1 = nxt[..., 0], nxt[..., 1]
     assert v1[0, 0] == 0.0  # would be negative: clamped like SUMO
     assert r1[0, 0] == pytest.approx(0.1 * (0.1 + 0.0) / 2)

@@ -22,7 +22,7 @@ def test_a_batch_of_k_runs_equals_k_single_runs():
         single = simulate(model, [RunKey(data["seed"], b)])
         for name in ("position", "speed", "acceleration", "control", "age"):
             np.testing.assert_array_equal(getattr(single, name)[:, 0], getattr(batch, name)[:, b], err_msg=name)
-        np.testing.assert_array_equal(single.gains[:, :, 0], batch.gains[:, :, b])
+        np.testing.assert_array_equal(single.gains[:, 0], batch.gains[:, b])
 
 
 def test_random_walk_delays_batch_equals_singles():

@@ -28,7 +28,7 @@ from ..network.view import LinkView
 
 @dataclass
 class AdaptiveSyncState:
-    gains: np.ndarray  # (3, B, E): rho [1/s^2], beta [1/s], gamma [-]
+    gains: np.ndarray  # (B, E, 3): rho [1/s^2], beta [1/s], gamma [-]
 
 
 class AdaptiveSync:
@@ -41,32 +41,30 @@ class AdaptiveSync:
                  zeta: np.ndarray, dt: float, adaptive: bool = True):
         """initial_gains, zeta: (3, E) per link; d_const [m], d_speed [s] per link (E,)."""
         self.links = links
-        self.weight = links.weight
         self.d_const = d_const
         self.d_speed = d_speed
         self.initial_gains = np.asarray(initial_gains, dtype=float)
-        self.zeta_dt = np.asarray(zeta, dtype=float)[:, None, :] * dt
+        self.zeta_dt = np.asarray(zeta, dtype=float).T * dt  # (E, 3)
         self.adaptive = adaptive
         self.linear = not adaptive
         self.name = "adaptive-sync" if adaptive else "linear-consensus"
-        # Sums over a receiver's links as one matrix product: (B, E) @ (E, N).
+        # -sum_j alpha_ij (...) over a receiver's links as one matrix product: (B, E) @ (E, N).
         self.to_receiver = np.zeros((links.size, links.n))
-        self.to_receiver[np.arange(links.size), links.receiver] = 1.0
+        self.to_receiver[np.arange(links.size), links.receiver] = -links.weight
 
     def init(self, n_runs: int) -> AdaptiveSyncState:
-        return AdaptiveSyncState(gains=np.repeat(self.initial_gains[:, None, :], n_runs, axis=1))
+        return AdaptiveSyncState(gains=np.repeat(self.initial_gains.T[None], n_runs, axis=0))
 
     def errors(self, view: LinkView) -> np.ndarray:
-        """Delayed errors (3, B, E): position (minus d_ij), speed, acceleration."""
-        own, snd = view.own, view.sender
-        e_pos = own[POS] - snd[POS] - (self.d_const + self.d_speed * own[SPD])
-        return np.stack([e_pos, own[SPD] - snd[SPD], own[ACC] - snd[ACC]])
+        """Delayed errors (B, E, 3): position (minus d_ij), speed, acceleration."""
+        err = view.own[..., POS:ACC + 1] - view.sender[..., POS:ACC + 1]
+        err[..., POS] -= self.d_const + self.d_speed * view.own[..., SPD]
+        return err
 
     def step(self, view: LinkView, state: AdaptiveSyncState):
         err = self.errors(view)
         gains = state.gains
-        contrib = self.weight * np.einsum("gbe,gbe->be", gains, err)
-        u = -(contrib @ self.to_receiver)
+        u = np.einsum("bef,bef->be", gains, err) @ self.to_receiver
         if self.adaptive:
             gains = gains + self.zeta_dt * err * err
         return u, AdaptiveSyncState(gains=gains)

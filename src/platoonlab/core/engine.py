@@ -17,7 +17,7 @@ from ..network.beacons import BeaconConfig, BeaconNetwork
 from ..network.prescribed import PrescribedDelays
 from ..network.topology import Links
 from ..vehicles.dynamics import VehicleParams, make_integrator
-from .history import StateHistory
+from .history import ACC, CTL, POS, SPD, StateHistory
 from .rng import RunKey
 from .timegrid import TimeGrid
 
@@ -58,15 +58,30 @@ class SimResult:
     """Recorded trajectories (R = number of recorded instants)."""
 
     time: np.ndarray  # (R,)
-    position: np.ndarray  # (R, B, N)
-    speed: np.ndarray
-    acceleration: np.ndarray
-    control: np.ndarray
+    states: np.ndarray  # (R, B, N, 4): position [m], speed [m/s], acceleration [m/s^2], control [m/s^2]
     age: np.ndarray  # (R, B, E) information age [s]
-    gains: np.ndarray | None  # (R, 3, B, E) adaptive gains, if the controller has them
+    gains: np.ndarray | None  # (R, B, E, 3) adaptive gains (rho, beta, gamma), if the controller has them
     min_gap: np.ndarray  # (B, N-1) smallest bumper gap over every step [m]
     collisions: list[CollisionEvent] = field(default_factory=list)
     model: Model | None = None
+
+    @property
+    def position(self) -> np.ndarray:
+        """(R, B, N) [m], front bumper."""
+        return self.states[..., POS]
+
+    @property
+    def speed(self) -> np.ndarray:
+        return self.states[..., SPD]
+
+    @property
+    def acceleration(self) -> np.ndarray:
+        return self.states[..., ACC]
+
+    @property
+    def control(self) -> np.ndarray:
+        """Command after saturation, held over the step that follows [m/s^2]."""
+        return self.states[..., CTL]
 
     @property
     def gap(self) -> np.ndarray:
@@ -86,17 +101,13 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     n_runs, n = len(keys), veh.n
     dt, K = grid.dt, grid.n_steps
 
-    r = np.repeat(model.initial[0][None], n_runs, axis=0)
-    v = np.repeat(model.initial[1][None], n_runs, axis=0)
-    a = np.repeat(model.initial[2][None], n_runs, axis=0)
-    u = np.zeros((n_runs, n))
-    fields = np.stack([r, v, a, u])
-
+    state = np.zeros((n_runs, n, 4))  # [r, v, a, u]; u = command applied over the previous step
+    state[..., :3] = model.initial.T
     if isinstance(model.network, BeaconConfig):
-        network = BeaconNetwork(model.network, model.links, keys, dt, fields)
+        network = BeaconNetwork(model.network, model.links, keys, dt, state)
     else:
         network = PrescribedDelays(model.network.laws, model.links, keys, dt, K)
-    history = StateHistory(network.history_depth, fields)
+    history = StateHistory(network.history_depth, state)
     integrator = make_integrator(model.integrator, veh.lag, dt)
     controller = model.controller
     ctrl_state = controller.init(n_runs)
@@ -104,27 +115,28 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     lag_w = model.disturbance * veh.lag
     has_disturbance = bool(np.any(lag_w))
     length_ahead = veh.length[:-1]
+    leader_u = model.leader_accel + model.leader_gain * model.leader_speed  # minus k_v v_0 at run time
 
     rec_steps = grid.record_steps
-    n_rec = rec_steps.size
+    every = grid.record_every
     E = model.links.size
-    out = {name: np.empty((n_rec, n_runs, n)) for name in ("position", "speed", "acceleration", "control")}
-    ages = np.empty((n_rec, n_runs, E))
-    gains = np.empty((n_rec, 3, n_runs, E)) if getattr(controller, "records_gains", False) else None
+    states = np.empty((rec_steps.size, n_runs, n, 4))
+    ages = np.empty((rec_steps.size, n_runs, E))
+    gains = np.empty((rec_steps.size, n_runs, E, 3)) if getattr(controller, "records_gains", False) else None
     min_gap = np.full((n_runs, n - 1), np.inf)
     in_contact = np.zeros((n_runs, n - 1), dtype=bool)
     events: list[CollisionEvent] = []
-    every = grid.record_every
     progress_every = max(1, K // 100)
 
     for k in range(K + 1):
         if k:
-            history.write(k, np.stack([r, v, a, u]))
+            history.write(k, state)
         view = network.step(k, history)
         u, ctrl_state = controller.step(view, ctrl_state)
-        u[:, 0] = model.leader_accel[k] + model.leader_gain * (model.leader_speed[k] - v[:, 0])
-        np.clip(u, veh.u_min, veh.u_max, out=u)
+        u[:, 0] = leader_u[k] - model.leader_gain * state[:, 0, SPD]
+        np.minimum(np.maximum(u, veh.u_min, out=u), veh.u_max, out=u)  # saturation
 
+        r = state[..., POS]
         gap = r[:, :-1] - length_ahead - r[:, 1:]
         np.minimum(min_gap, gap, out=min_gap)
         contact = gap <= 0.0
@@ -133,17 +145,21 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
                 events.append(CollisionEvent(int(b), int(i) + 1, k * dt, float(gap[b, i])))
         in_contact = contact
 
+        state[..., CTL] = u + lag_w[k] if has_disturbance else u
         if k % every == 0:
             row = k // every
-            out["position"][row], out["speed"][row] = r, v
-            out["acceleration"][row], out["control"][row] = a, u
+            states[row] = state
+            states[row, ..., CTL] = u
             ages[row] = view.age
             if gains is not None:
                 gains[row] = ctrl_state.gains
         if k < K:
-            r, v, a = integrator.step(r, v, a, u + lag_w[k] if has_disturbance else u)
+            following = np.empty_like(state)
+            following[..., :3] = integrator.step(state)
+            following[..., CTL] = u
+            state = following
         if progress is not None and k % progress_every == 0:
             progress(k)
 
-    return SimResult(time=rec_steps * dt, age=ages, gains=gains, min_gap=min_gap, collisions=events,
-                     model=model, **out)
+    return SimResult(time=rec_steps * dt, states=states, age=ages, gains=gains, min_gap=min_gap,
+                     collisions=events, model=model)

@@ -17,7 +17,7 @@ from ..core.history import StateHistory
 from ..core.rng import RunKey
 from .channel import LinkChannel, LinkChannelParams
 from .topology import Links
-from .view import LinkView
+from .view import BeaconView, LinkView
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,7 @@ class BeaconNetwork:
     """Beacon mode of the information model."""
 
     def __init__(self, config: BeaconConfig, links: Links, keys: list[RunKey], dt: float, initial: np.ndarray):
-        """initial: (F, B, N) state at step 0, which every receiver knows at start."""
+        """initial: (B, N, F) state at step 0, which every receiver knows at start."""
         self.links = links
         self.dt = dt
         self.period = config.period_steps
@@ -46,12 +46,7 @@ class BeaconNetwork:
             self.groups[int(phase)] = LinkChannel(config.channel, edges, keys, dt, name=f"beacon/phase{phase}")
         self.pending = np.full((self.depth, n_runs, links.size), -1, dtype=np.int64)
         self.fresh = np.zeros((n_runs, links.size), dtype=np.int64)  # platoon engaged at t = 0
-        self.view = LinkView(
-            sender=initial[:, :, links.sender].copy(),
-            own=initial[:, :, links.receiver].copy(),
-            age=np.zeros((n_runs, links.size)),
-        )
-        self._runs = np.arange(n_runs)[:, None]
+        self.view = BeaconView(initial[:, links.sender].copy(), initial[:, links.receiver].copy(), self.fresh, dt)
 
     def step(self, k: int, history: StateHistory) -> LinkView:
         """Transmit the beacons of step k, deliver what arrives at k, return the view."""
@@ -69,8 +64,8 @@ class BeaconNetwork:
             runs, edges = np.nonzero(newer)
             gen = arrived[runs, edges]
             self.fresh[runs, edges] = gen
-            self.view.sender[:, runs, edges] = history.at_steps(gen, runs, self.links.sender[edges])
-            self.view.own[:, runs, edges] = history.at_steps(gen, runs, self.links.receiver[edges])
+            self.view.sender[runs, edges] = history.at_steps(gen, runs, self.links.sender[edges])
+            self.view.own[runs, edges] = history.at_steps(gen, runs, self.links.receiver[edges])
         arrived.fill(-1)
-        self.view.age = (k - self.fresh) * self.dt
+        self.view.step = k
         return self.view

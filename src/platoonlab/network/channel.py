@@ -81,6 +81,8 @@ class LinkChannel:
         self._state_draws = UniformStream(keys, f"{name}/ge-state", width) if self.markov else None
         self._latency_draws = UniformStream(keys, f"{name}/latency", width) if self.random_latency else None
         self._n_runs = len(keys)
+        self._all_delivered = np.ones((len(keys), width), dtype=bool)
+        self._constant_delay = np.ceil(np.broadcast_to(self.low, (len(keys), width)) / dt - 1e-9).astype(np.int64)
 
     def transmit(self, t_gen: float):
         """Return (delivered (B, W) bool, delay_steps (B, W) int) for one beacon per link."""
@@ -94,12 +96,13 @@ class LinkChannel:
                 loss_prob = self.loss_good
             delivered = self._loss_draws.draw() >= loss_prob
         else:
-            delivered = np.ones(shape, dtype=bool)
+            delivered = self._all_delivered
+        if not self.random_latency and not self.traces:
+            return delivered, self._constant_delay
         if self.random_latency:
             latency = self.low + (self.high - self.low) * self._latency_draws.draw()
         else:
             latency = np.broadcast_to(self.low, shape).copy()
         for pos, trace in self.traces.items():
             latency[:, pos] = trace.at(t_gen)
-        delay_steps = np.ceil(latency / self.dt - 1e-9).astype(np.int64)
-        return delivered, delay_steps
+        return delivered, np.ceil(latency / self.dt - 1e-9).astype(np.int64)

@@ -16,6 +16,18 @@ import numpy as np
 
 @dataclass
 class LinkView:
-    sender: np.ndarray  # (F, B, E) sender fields at t_gen
-    own: np.ndarray  # (F, B, E) receiver's own fields at t_gen
+    sender: np.ndarray  # (B, E, F) sender fields at t_gen
+    own: np.ndarray  # (B, E, F) receiver's own fields at t_gen
     age: np.ndarray  # (B, E) information age [s]
+
+
+class BeaconView(LinkView):
+    """A view whose age is computed only when read: t - t_gen from the generation steps."""
+
+    def __init__(self, sender: np.ndarray, own: np.ndarray, gen_step: np.ndarray, dt: float):
+        self.sender, self.own, self.gen_step, self.dt = sender, own, gen_step, dt
+        self.step = 0
+
+    @property
+    def age(self) -> np.ndarray:
+        return (self.step - self.gen_step) * self.dt

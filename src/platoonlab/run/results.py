@@ -63,7 +63,7 @@ def links_table(output: RunOutput) -> pa.Table:
     }
     if res.gains is not None:
         for g, name in enumerate(("rho", "beta", "gamma")):
-            columns[name] = order(res.gains[:, g])
+            columns[name] = order(res.gains[..., g])
     return pa.table(columns)
 
 

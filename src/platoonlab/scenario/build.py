@@ -51,7 +51,12 @@ def _build(sc: S.Scenario, base: Path) -> Model:
     v_ref, a_ref = profile.reference(time)
     spacing = _spacing(sc.spacing)
 
-    alpha = adjacency(sc.topology.type, n, sc.topology.weight, sc.topology.matrix)
+    try:
+        alpha = adjacency(sc.topology.type, n, sc.topology.weight, sc.topology.matrix)
+    except InputError as exc:
+        if sc.topology.type == "custom" and exc.field == "topology":
+            raise InputError(exc.message, field="topology.matrix") from None  # the matrix is what is wrong
+        raise
     links = Links.from_adjacency(alpha)
 
     initial = np.zeros((3, n))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import re
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -41,9 +43,11 @@ def load(target: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Loa
     if path.suffix == ".toml" or path.exists():
         source = str(path)
         try:
-            text = path.read_text()
+            text = path.read_text(encoding="utf-8")
         except OSError as exc:
-            raise InputError(f"cannot read scenario: {exc.strerror}", source=source) from None
+            raise InputError(f"cannot read scenario: {exc.strerror or exc}", source=source) from None
+        except UnicodeDecodeError as exc:
+            raise InputError(f"cannot read scenario: not UTF-8 text (byte {exc.start})", source=source) from None
         base_dir = path.resolve().parent
     else:
         source = f"builtin:{target}"
@@ -51,7 +55,10 @@ def load(target: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Loa
         base_dir = Path(".").resolve()
     data = parse_toml(text, source)
     for item in overrides:
-        apply_override(data, item)
+        try:
+            apply_override(data, item)
+        except InputError as exc:
+            raise exc.located(source=source) from None
     return LoadedScenario(scenario=validate(data, source), source=source, base_dir=base_dir)
 
 
@@ -64,19 +71,59 @@ def parse_toml(text: str, source: str) -> dict:
 
 def validate(data: dict, source: str) -> Scenario:
     try:
-        return Scenario.model_validate(data)
+        scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        field = _field_path(data, err["loc"])
+        errors = exc.errors()
+        field = _field_path(data, errors[0]["loc"])
+        err = errors[0]
+        # A value that matches no member of a plain union gives one error per member; report
+        # the one that got furthest into the value (e.g. lag[3] of a list, not "not a float").
+        for other in errors[1:]:
+            other_field = _field_path(data, other["loc"])
+            if other_field.startswith((field + ".", field + "[")):
+                err, field = other, other_field
         message = err["msg"]
         if err["type"] == "extra_forbidden":
             message = "unknown key"
         elif err["type"] == "missing":
             message = "required field is missing"
-        elif "input" in err and err["type"] not in ("value_error", "union_tag_invalid") and not isinstance(
-                err["input"], (dict, list)):
+        elif err["type"] == "value_error":
+            message = message.removeprefix("Value error, ")
+            named = re.match(r"([A-Za-z_][\w.]*): (.+)$", message)
+            if named:  # "lag: needs 8 values" raised by a model validator: name the field itself
+                field, message = f"{field}.{named.group(1)}" if field != "scenario" else named.group(1), named.group(2)
+        elif err["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            ctx = err.get("ctx", {})
+            field = f"{field}.{ctx.get('discriminator', 'type')}".replace("'", "")
+            expected = ctx.get("expected_tags", "")
+            message = (f"unknown type {ctx.get('tag')!r}" if err["type"] == "union_tag_invalid"
+                       else "required field is missing") + (f"; expected one of {expected}" if expected else "")
+        elif "input" in err and not isinstance(err["input"], (dict, list)):
             message = f"{message} (got {err['input']!r})"
         raise InputError(message, source=source, field=field) from None
+    _check_finite(scenario.model_dump(mode="python"), source)
+    return scenario
+
+
+# Times at which something starts or stops may be infinite ("never"); every other number must
+# be finite (inf/nan would otherwise fail deep inside the simulation, or silently give NaN).
+_MAY_BE_INFINITE = {"t_end", "t_start", "t_brake", "cruise_time"}
+
+
+def _check_finite(node: Any, source: str, path: str = "", key: str = "") -> None:
+    if isinstance(node, dict):
+        for k, v in node.items():
+            _check_finite(v, source, f"{path}.{k}" if path else str(k), str(k))
+    elif isinstance(node, (list, tuple)):
+        for i, v in enumerate(node):
+            _check_finite(v, source, f"{path}[{i}]", key)
+    elif isinstance(node, float) and not math.isfinite(node):
+        if math.isnan(node) or key not in _MAY_BE_INFINITE:
+            raise InputError(f"must be a finite number (got {node})", source=source, field=path)
+
+
+# Labels pydantic puts in the location of an error inside one member of a plain union.
+_UNION_LABEL = re.compile(r"^(float|int|str|bool|none|literal\[.*\]|[a-z-]+\[.*\]|constrained-\w+)$")
 
 
 def _field_path(data: Any, loc: tuple) -> str:
@@ -84,8 +131,11 @@ def _field_path(data: Any, loc: tuple) -> str:
     parts: list[str] = []
     node = data
     for item in loc:
-        if isinstance(node, dict) and isinstance(item, str) and item not in node and node.get("type") == item:
-            continue  # a discriminated-union tag, not a key of the file
+        if isinstance(item, str) and not (isinstance(node, dict) and item in node):
+            if isinstance(node, dict) and node.get("type") == item:
+                continue  # a discriminated-union tag, not a key of the file
+            if _UNION_LABEL.match(item):
+                continue  # the member of a plain union (float | list[float] ...) pydantic tried
         if isinstance(node, list) and isinstance(item, int):
             parts.append(f"[{item}]")
             node = node[item] if item < len(node) else None
@@ -98,7 +148,7 @@ def _field_path(data: Any, loc: tuple) -> str:
 def apply_override(data: dict, item: str) -> None:
     """Apply ``a.b.c=value``; the value is read as TOML (number, string, list ...) or a bare string."""
     if "=" not in item:
-        raise InputError(f"override {item!r} is not of the form key=value", field="--set")
+        raise InputError(f"{item!r} is not of the form key=value", field="--set")
     key, raw = item.split("=", 1)
     key = key.strip()
     try:
@@ -106,36 +156,32 @@ def apply_override(data: dict, item: str) -> None:
     except tomllib.TOMLDecodeError:
         value = raw.strip()
     parts = key.split(".")
-    if not key or any(not p for p in parts):
-        raise InputError(f"override key {key!r} is empty or malformed", field="--set")
+    if not key or any(not p.strip() for p in parts):
+        raise InputError(f"key {key!r} is empty or malformed (expected a.b.c=value)", field="--set")
+    field = f"--set {key}"
     node: Any = data
     for depth, part in enumerate(parts[:-1]):
         if isinstance(node, list):
-            node = _list_item(node, part, ".".join(parts[: depth + 1]))
+            node = node[_list_index(node, part, field)]
         else:
             node = node.setdefault(part, {})
         if not isinstance(node, (dict, list)):
-            raise InputError(f"{'.'.join(parts[:depth + 1])} is not a table", field=f"--set {key}")
+            raise InputError(f"{'.'.join(parts[:depth + 1])} is not a table", field=field)
     last = parts[-1]
     if isinstance(node, list):
-        index = _list_index(node, last, key)
-        node[index] = value
+        node[_list_index(node, last, field)] = value
     else:
         node[last] = value
 
 
-def _list_index(node: list, part: str, key: str) -> int:
+def _list_index(node: list, part: str, field: str) -> int:
     try:
         index = int(part)
     except ValueError:
-        raise InputError(f"{key}: {part!r} must be a list index", field="--set") from None
+        raise InputError(f"{part!r} must be a list index", field=field) from None
     if not 0 <= index < len(node):
-        raise InputError(f"{key}: index {index} out of range (list has {len(node)} items)", field="--set")
+        raise InputError(f"index {index} out of range (the list has {len(node)} items)", field=field)
     return index
-
-
-def _list_item(node: list, part: str, key: str):
-    return node[_list_index(node, part, key)]
 
 
 def dump(scenario: Scenario) -> str:

@@ -46,7 +46,8 @@ class ZeroOrderHold:
         v+ = v + T (1 - e) a + (dt - T (1 - e)) u
         r+ = r + dt v + T (dt - T (1 - e)) a + (dt^2/2 - T dt + T^2 (1 - e)) u
 
-    (tests compare it with the matrix exponential of the augmented system).
+    (tests compare it with the matrix exponential of the augmented system), applied as
+    one (3 x 4) matrix per vehicle to the stacked state [r, v, a, u].
     """
 
     name = "zoh"
@@ -54,20 +55,21 @@ class ZeroOrderHold:
     def __init__(self, lag: np.ndarray, dt: float):
         lag = np.asarray(lag, dtype=float)
         one_minus_e = -np.expm1(-dt / lag)
-        self.a_a = 1.0 - one_minus_e
-        self.a_u = one_minus_e
-        self.v_a = lag * one_minus_e
-        self.v_u = dt - lag * one_minus_e
-        self.r_a = lag * (dt - lag * one_minus_e)
-        self.r_u = dt * dt / 2.0 - lag * dt + lag * lag * one_minus_e
+        phi = np.zeros((lag.size, 3, 4))
+        phi[:, 0, 0] = phi[:, 1, 1] = 1.0
+        phi[:, 0, 1] = dt
+        phi[:, 0, 2] = lag * (dt - lag * one_minus_e)
+        phi[:, 0, 3] = dt * dt / 2.0 - lag * dt + lag * lag * one_minus_e
+        phi[:, 1, 2] = lag * one_minus_e
+        phi[:, 1, 3] = dt - lag * one_minus_e
+        phi[:, 2, 2] = 1.0 - one_minus_e
+        phi[:, 2, 3] = one_minus_e
+        self.phi = phi
         self.dt = dt
 
-    def step(self, r: np.ndarray, v: np.ndarray, a: np.ndarray, u: np.ndarray):
-        """Advance (B, N) states by one step under (B, N) held input u [m/s^2]."""
-        r_next = r + self.dt * v + self.r_a * a + self.r_u * u
-        v_next = v + self.v_a * a + self.v_u * u
-        a_next = self.a_a * a + self.a_u * u
-        return r_next, v_next, a_next
+    def step(self, state: np.ndarray) -> np.ndarray:
+        """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held [m/s^2]."""
+        return (self.phi @ state[..., None])[..., 0]
 
 
 class PlexeEuler:
@@ -86,14 +88,18 @@ class PlexeEuler:
         self.ballistic = ballistic
         self.name = "plexe-ballistic" if ballistic else "plexe-euler"
 
-    def step(self, r: np.ndarray, v: np.ndarray, a: np.ndarray, u: np.ndarray):
-        a_next = a + self.alpha * (u - a)
-        v_next = np.maximum(v + self.dt * a_next, 0.0)
+    def step(self, state: np.ndarray) -> np.ndarray:
+        r, v, a, u = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
+        out = np.empty(state.shape[:-1] + (3,))
+        a_next = out[..., 2]
+        np.add(a, self.alpha * (u - a), out=a_next)
+        v_next = out[..., 1]
+        np.maximum(v + self.dt * a_next, 0.0, out=v_next)
         if self.ballistic:
-            r_next = r + self.dt * 0.5 * (v + v_next)
+            out[..., 0] = r + self.dt * 0.5 * (v + v_next)
         else:
-            r_next = r + self.dt * v_next
-        return r_next, v_next, a_next
+            out[..., 0] = r + self.dt * v_next
+        return out
 
 
 INTEGRATORS = ("zoh", "plexe-euler", "plexe-ballistic")
