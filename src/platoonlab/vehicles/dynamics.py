@@ -65,11 +65,13 @@ class ZeroOrderHold:
         phi[:, 2, 2] = 1.0 - one_minus_e
         phi[:, 2, 3] = one_minus_e
         self.phi = phi
+        self.phi_t = np.ascontiguousarray(phi.transpose(0, 2, 1))  # (N, 4, 3)
         self.dt = dt
 
     def step(self, state: np.ndarray) -> np.ndarray:
         """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held [m/s^2]."""
-        return (self.phi @ state[..., None])[..., 0]
+        # One (B, 4) @ (4, 3) product per vehicle: far faster than B*N tiny products.
+        return np.matmul(state.transpose(1, 0, 2), self.phi_t).transpose(1, 0, 2)
 
 
 class PlexeEuler:
