@@ -256,6 +256,12 @@ def _finish(fig, ax, path: Path, n_entries: int, cmap=None, cbar_label: str = "v
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=ncol,
                   fontsize="x-small", frameon=False)
         layout = True
+    elif n_entries > 0 and len(fig.axes) > 1:
+        # Stacked subplots: one legend for the figure, right of all of them.
+        fig.set_layout_engine("constrained")
+        fig.legend(handles=handles or ax.get_legend_handles_labels()[0], loc="outside right upper",
+                   fontsize="small")
+        layout = False
     elif n_entries > 0:
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small",
                   borderaxespad=0.0)
@@ -372,7 +378,7 @@ def _link_plot(path, title, t, ylabels, cubes, styles, colours, cmap, n_links_to
     n_runs = cubes[0].shape[0]
     note = _run_note(n_runs, False)
     if n_links_total > len(styles):
-        note += f" — first {len(styles)} of {n_links_total} links"
+        note += f" — {len(styles)} of {n_links_total} links"
     for ax, ylabel, cube in zip(axes, ylabels, cubes):
         tt, yy = _thin(t, cube[0])
         dense = _dense(yy)
@@ -455,16 +461,17 @@ def write_plots(run_dir: Path) -> list[Path]:
             n = max(n_vehicles, int(recv.max()) + 1, base)
             if n != n_vehicles:
                 colours, cmap = _colour_table(n)
-            shown = min(len(lkeys), MAX_LINKS)
-            styles = _link_styles(recv[:shown], send[:shown], colours)
-            gains = [g for g in GAINS if g in cube and not np.isnan(cube[g][0, :shown]).all()]
+            # Too many links: an evenly spread subset (over receivers, then senders).
+            shown = np.unique(np.linspace(0, len(lkeys) - 1, min(len(lkeys), MAX_LINKS)).round().astype(int))
+            styles = _link_styles(recv[shown], send[shown], colours)
+            gains = [g for g in GAINS if g in cube and not np.isnan(cube[g][0, shown]).all()]
             if gains:
                 written.append(_link_plot(plots / "gains.png", f"{name}: adaptive gains", t,
-                                          [f"{g} [-]" for g in gains], [cube[g][:, :shown] for g in gains],
+                                          [f"{g} [-]" for g in gains], [cube[g][:, shown] for g in gains],
                                           styles, colours, cmap, len(lkeys)))
             if "age" in cube:
                 written.append(_link_plot(plots / "information_age.png", f"{name}: information age", t,
-                                          ["information age [s]"], [cube["age"][:, :shown]],
+                                          ["information age [s]"], [cube["age"][:, shown]],
                                           styles, colours, cmap, len(lkeys)))
 
     kept = {p.stem for p in written}
