@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import sys
 import time
 from datetime import datetime
@@ -11,17 +12,59 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+from typer.core import TyperGroup
+
+try:  # typer vendors click since 0.2x
+    from typer._click import exceptions as _click_exceptions
+except ImportError:  # pragma: no cover - typer on top of an installed click
+    from click import exceptions as _click_exceptions
 
 from .core.errors import InputError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+
+def _one_line(text: str) -> str:
+    """Keep an error to one line of stderr, whatever the message contains."""
+    return re.sub(r"\s*[\r\n]+\s*", " ", str(text).strip())
+
+
+def _command_path(ctx) -> str:
+    """``platoonlab run`` (not ``python -m platoonlab.cli run``) for the context of an error."""
+    names = []
+    while ctx is not None and ctx.parent is not None:
+        names.insert(0, ctx.info_name)
+        ctx = ctx.parent
+    return " ".join(["platoonlab", *names])
+
+
+class _OneLineErrors(TyperGroup):
+    """Report command-line mistakes (unknown option, missing argument, unknown command ...)
+    like every other bad input: one ``error:`` line on stderr and exit code 2."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except _click_exceptions.NoArgsIsHelpError as exc:  # the help has been printed already
+            sys.exit(exc.exit_code)
+        except _click_exceptions.ClickException as exc:
+            typer.echo(_one_line(f"error: {_command_path(getattr(exc, 'ctx', None))}: {exc.format_message()}"),
+                       err=True)
+            sys.exit(2 if isinstance(exc, _click_exceptions.UsageError) else exc.exit_code)
+        except typer.Abort:
+            typer.echo("aborted", err=True)
+            sys.exit(1)
+        sys.exit(code if isinstance(code, int) else 0)
+
+
+app = typer.Typer(cls=_OneLineErrors, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="platoonlab: simulate, certify and attack-test cooperative driving controllers.")
 
 SetOption = typer.Option(None, "--set", help="override a scenario field, e.g. --set network.loss.p=0.2")
 
 
 def _fail_input(exc: InputError) -> None:
-    typer.echo(f"error: {exc}", err=True)
+    typer.echo(_one_line(f"error: {exc}"), err=True)
     raise typer.Exit(2)
 
 
@@ -40,11 +83,17 @@ def _guard(fn):
         except KeyboardInterrupt:
             typer.echo("interrupted", err=True)
             raise typer.Exit(130)
+        except BrokenPipeError:  # e.g. `platoonlab list | head -1`: the reader went away, not a fault
+            try:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            except (OSError, ValueError):
+                pass
+            raise typer.Exit(1)
         except Exception as exc:  # noqa: BLE001 - the last line of defence
             if os.environ.get("PLATOONLAB_DEBUG"):
                 raise
-            typer.echo(f"internal error: {type(exc).__name__}: {exc} (set PLATOONLAB_DEBUG=1 for a traceback)",
-                       err=True)
+            typer.echo(_one_line(f"internal error: {type(exc).__name__}: {exc} "
+                                 "(set PLATOONLAB_DEBUG=1 for a traceback)"), err=True)
             raise typer.Exit(1)
 
     return wrapper
@@ -94,8 +143,7 @@ def run(
     sc = loaded.scenario
     if out is None:
         out = Path("runs") / f"{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
-    if out.exists() and not force:
-        raise InputError("already exists (use --force to replace it)", source=str(out), field="--out")
+    _check_out(out, force)
     steps = int(round(sc.simulation.duration / sc.simulation.dt))
     progress = _LazyProgress(steps, f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
     try:
@@ -105,9 +153,33 @@ def run(
     folder = write_run_folder(output, out, force=force, report=not no_report)
     metrics = json.loads((folder / "metrics.json").read_text())["overall"]
     typer.echo(f"{sc.name}: simulated {sc.runs} x {steps} steps in {output.elapsed:.2f} s")
-    typer.echo("  max |spacing error| {:.3f} m, min gap {:.3f} m, collisions {}".format(
-        metrics["spacing_error_max"], metrics["min_gap"], metrics["collisions"]))
+    typer.echo("  max |spacing error| {} m, min gap {} m, collisions {}".format(
+        _num(metrics.get("spacing_error_max")), _num(metrics.get("min_gap")), metrics.get("collisions")))
     typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
+
+
+def _num(value) -> str:
+    """A metric for the summary line; metrics.json holds null where the run gave NaN (diverged)."""
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+def _check_out(out: Path, force: bool) -> None:
+    """Refuse an unusable --out before simulating, rather than failing after the run."""
+    if out.exists() or out.is_symlink():
+        if not force:
+            raise InputError("already exists (use --force to replace it)", source=str(out), field="--out")
+        if not out.is_dir() or out.is_symlink():
+            raise InputError("exists and is not a folder; refusing to replace it", source=str(out), field="--out")
+        if any(out.iterdir()) and not (out / "manifest.json").is_file():
+            raise InputError("exists and is not a run folder (no manifest.json); refusing to replace it",
+                             source=str(out), field="--out")
+    ancestor = out.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise InputError(f"{ancestor} is not a folder", source=str(out), field="--out")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise InputError(f"cannot write in {ancestor}", source=str(out), field="--out")
 
 
 @app.command()
@@ -156,18 +228,21 @@ def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write t
     if out is None:
         typer.echo(text, nl=False)
     else:
-        out.write_text(text)
+        try:
+            out.write_text(text)
+        except OSError as exc:
+            raise InputError(f"cannot write: {exc.strerror or exc}", source=str(out), field="--out") from None
 
 
 @app.command()
 @_guard
 def report(run_dir: Path = typer.Argument(..., help="a run folder written by `platoonlab run`")):
     """Re-render the plots and report.html of a run folder."""
-    from .report.html import write_report
-
     for name in ("manifest.json", "metrics.json", "timeseries.parquet"):
         if not (run_dir / name).is_file():
             raise InputError(f"not a run folder: {name} is missing", source=str(run_dir))
+    from .report.html import write_report
+
     path = write_report(run_dir)
     typer.echo(f"report: {path}")
 

@@ -27,6 +27,7 @@ PLOT_NAMES = ("positions", "spacing_errors", "speeds", "accelerations", "gains",
 FIGSIZE = (9.0, 4.5)
 DPI = 110
 GAINS = ("rho", "beta", "gamma")
+GAIN_UNITS = {"rho": "1/s²", "beta": "1/s", "gamma": "-"}
 MAX_LINKS = 64  # more links than this are not drawn one by one (unreadable and slow)
 MAX_LEGEND = 40  # more entries than this get a colour bar instead of a legend
 DENSE_TURNS = 150  # lines reversing direction more often than this are drawn solid
@@ -467,7 +468,7 @@ def write_plots(run_dir: Path) -> list[Path]:
             gains = [g for g in GAINS if g in cube and not np.isnan(cube[g][0, shown]).all()]
             if gains:
                 written.append(_link_plot(plots / "gains.png", f"{name}: adaptive gains", t,
-                                          [f"{g} [-]" for g in gains], [cube[g][:, shown] for g in gains],
+                                          [f"{g} [{GAIN_UNITS[g]}]" for g in gains], [cube[g][:, shown] for g in gains],
                                           styles, colours, cmap, len(lkeys)))
             if "age" in cube:
                 written.append(_link_plot(plots / "information_age.png", f"{name}: information age", t,
