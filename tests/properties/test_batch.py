@@ -25,6 +25,26 @@ def test_a_batch_of_k_runs_equals_k_single_runs():
         np.testing.assert_array_equal(single.gains[:, 0], batch.gains[:, b])
 
 
+def test_batch_equals_singles_with_weighted_dense_topologies_and_heterogeneous_vehicles():
+    # Sums over many weighted links are where a batched BLAS product would round differently.
+    rng = np.random.default_rng(5)
+    n = 6
+    matrix = np.where(rng.random((n, n)) < 0.7, rng.uniform(0.1, 2.0, (n, n)), 0.0)
+    matrix[0] = 0.0
+    np.fill_diagonal(matrix, 0.0)
+    matrix[np.arange(1, n), np.arange(n - 1)] += 0.3  # keep the leader reachable
+    data = scenario(runs=5, **{**RANDOM, "platoon.followers": n - 1,
+                               "platoon.lag": list(rng.uniform(0.2, 0.9, n)),
+                               "platoon.initial": {"position_error": list(rng.normal(size=n - 1))},
+                               "topology": {"type": "custom", "matrix": matrix.tolist()},
+                               "controller.gains": [0.3, 0.7, 0.1]})
+    batch = run(data)
+    model = model_of(data)
+    for b in range(5):
+        single = simulate(model, [RunKey(data["seed"], b)])
+        np.testing.assert_array_equal(single.states[:, 0], batch.states[:, b])
+
+
 def test_random_walk_delays_batch_equals_singles():
     data = scenario(runs=3, **{"network": {"type": "prescribed",
                                            "delay": {"type": "random-walk", "initial": 0.1, "step": 0.01, "bound": 0.3}},

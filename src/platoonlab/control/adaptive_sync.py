@@ -64,7 +64,8 @@ class AdaptiveSync:
     def step(self, view: LinkView, state: AdaptiveSyncState):
         err = self.errors(view)
         gains = state.gains
-        u = np.einsum("bef,bef->be", gains, err) @ self.to_receiver
+        # One (1, E) @ (E, N) product per run: batch-size independent rounding.
+        u = (np.einsum("bef,bef->be", gains, err)[:, None, :] @ self.to_receiver)[:, 0, :]
         if self.adaptive:
             gains = gains + self.zeta_dt * err * err
         return u, AdaptiveSyncState(gains=gains)

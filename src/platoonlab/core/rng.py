@@ -40,18 +40,24 @@ class UniformStream:
     ``(chunk, width)`` from that run's own generator.
     """
 
-    def __init__(self, keys: list[RunKey], consumer: str, width: int, chunk: int = 512):
+    def __init__(self, keys: list[RunKey], consumer: str, width: int, chunk: int = 512, transform=None):
+        """``transform`` maps a whole (chunk, B, width) block of uniforms to what ``draw``
+        returns (e.g. delays in steps), so elementwise work is done once per chunk."""
         self._gens = [np.random.Generator(np.random.PCG64(k.sequence(consumer))) for k in keys]
         self._width = width
         self._chunk = chunk
-        self._buffer = np.empty((chunk, len(keys), width))
+        self._uniforms = np.empty((chunk, len(keys), width))
+        self._transform = transform
+        self._buffer = self._uniforms
         self._next = chunk
 
     def draw(self) -> np.ndarray:
-        """Next (B, width) block of uniforms."""
+        """Next (B, width) block (uniforms, or their transform)."""
         if self._next == self._chunk:
             for b, gen in enumerate(self._gens):
-                self._buffer[:, b, :] = gen.random((self._chunk, self._width))
+                self._uniforms[:, b, :] = gen.random((self._chunk, self._width))
+            if self._transform is not None:
+                self._buffer = self._transform(self._uniforms)
             self._next = 0
         out = self._buffer[self._next]
         self._next += 1

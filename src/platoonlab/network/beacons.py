@@ -56,7 +56,8 @@ class BeaconNetwork:
             runs, cols = np.nonzero(delivered)
             edges = group.edges[cols]
             slots = (k + delay[runs, cols]) % self.depth
-            self.pending[slots, runs, edges] = np.maximum(self.pending[slots, runs, edges], k)
+            # k is newer than anything already waiting in a slot: no max needed.
+            self.pending[slots, runs, edges] = k
         slot = k % self.depth
         arrived = self.pending[slot]
         newer = arrived > self.fresh

@@ -77,9 +77,16 @@ class LinkChannel:
         self.markov = self.has_losses and bool(np.any(self.loss_good != self.loss_bad))
         width = edges.size
         self.bad = np.zeros((len(keys), width), dtype=bool)  # every chain starts in Good
-        self._loss_draws = UniformStream(keys, f"{name}/loss", width) if self.has_losses else None
         self._state_draws = UniformStream(keys, f"{name}/ge-state", width) if self.markov else None
-        self._latency_draws = UniformStream(keys, f"{name}/latency", width) if self.random_latency else None
+        # Memoryless draws are turned into outcomes a chunk at a time.
+        if self.has_losses and not self.markov:
+            self._loss_draws = UniformStream(keys, f"{name}/loss", width, transform=lambda u: u >= self.loss_good)
+        else:
+            self._loss_draws = UniformStream(keys, f"{name}/loss", width) if self.has_losses else None
+        self._latency_draws = UniformStream(
+            keys, f"{name}/latency", width,
+            transform=lambda u: np.ceil((self.low + (self.high - self.low) * u) / dt - 1e-9).astype(np.int64),
+        ) if self.random_latency else None
         self._n_runs = len(keys)
         self._all_delivered = np.ones((len(keys), width), dtype=bool)
         self._constant_delay = np.ceil(np.broadcast_to(self.low, (len(keys), width)) / dt - 1e-9).astype(np.int64)
@@ -87,22 +94,19 @@ class LinkChannel:
     def transmit(self, t_gen: float):
         """Return (delivered (B, W) bool, delay_steps (B, W) int) for one beacon per link."""
         shape = (self._n_runs, self.edges.size)
-        if self.has_losses:
-            if self.markov:
-                u = self._state_draws.draw()
-                self.bad = np.where(self.bad, u >= self.r, u < self.p)
-                loss_prob = np.where(self.bad, self.loss_bad, self.loss_good)
-            else:
-                loss_prob = self.loss_good
-            delivered = self._loss_draws.draw() >= loss_prob
+        if self.markov:
+            u = self._state_draws.draw()
+            self.bad = np.where(self.bad, u >= self.r, u < self.p)
+            delivered = self._loss_draws.draw() >= np.where(self.bad, self.loss_bad, self.loss_good)
+        elif self.has_losses:
+            delivered = self._loss_draws.draw()
         else:
             delivered = self._all_delivered
-        if not self.random_latency and not self.traces:
-            return delivered, self._constant_delay
         if self.random_latency:
-            latency = self.low + (self.high - self.low) * self._latency_draws.draw()
-        else:
-            latency = np.broadcast_to(self.low, shape).copy()
+            return delivered, self._latency_draws.draw()
+        if not self.traces:
+            return delivered, self._constant_delay
+        latency = np.broadcast_to(self.low, shape).copy()
         for pos, trace in self.traces.items():
             latency[:, pos] = trace.at(t_gen)
         return delivered, np.ceil(latency / self.dt - 1e-9).astype(np.int64)

@@ -46,8 +46,11 @@ class ZeroOrderHold:
         v+ = v + T (1 - e) a + (dt - T (1 - e)) u
         r+ = r + dt v + T (dt - T (1 - e)) a + (dt^2/2 - T dt + T^2 (1 - e)) u
 
-    (tests compare it with the matrix exponential of the augmented system), applied as
-    one (3 x 4) matrix per vehicle to the stacked state [r, v, a, u].
+    (tests compare it with the matrix exponential of the augmented system), applied as one
+    (3 x 4) matrix per vehicle to the stacked state [r, v, a, u]: a stack of B*N small
+    products, each computed alike whatever B is, so a batch of runs equals the same runs
+    one by one, bit for bit (a single (B, 4) x (4, 3) BLAS product would round
+    differently for different B).
     """
 
     name = "zoh"
@@ -65,13 +68,11 @@ class ZeroOrderHold:
         phi[:, 2, 2] = 1.0 - one_minus_e
         phi[:, 2, 3] = one_minus_e
         self.phi = phi
-        self.phi_t = np.ascontiguousarray(phi.transpose(0, 2, 1))  # (N, 4, 3)
         self.dt = dt
 
     def step(self, state: np.ndarray) -> np.ndarray:
         """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held [m/s^2]."""
-        # One (B, 4) @ (4, 3) product per vehicle: far faster than B*N tiny products.
-        return np.matmul(state.transpose(1, 0, 2), self.phi_t).transpose(1, 0, 2)
+        return (self.phi @ state[..., None])[..., 0]
 
 
 class PlexeEuler:
