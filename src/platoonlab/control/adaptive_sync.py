@@ -43,6 +43,7 @@ class AdaptiveSync:
         self.links = links
         self.d_const = d_const
         self.d_speed = d_speed
+        self.speed_dependent = bool(np.any(d_speed))
         self.initial_gains = np.asarray(initial_gains, dtype=float)
         self.zeta_dt = np.asarray(zeta, dtype=float).T * dt  # (E, 3)
         self.adaptive = adaptive
@@ -58,7 +59,10 @@ class AdaptiveSync:
     def errors(self, view: LinkView) -> np.ndarray:
         """Delayed errors (B, E, 3): position (minus d_ij), speed, acceleration."""
         err = view.own[..., POS:ACC + 1] - view.sender[..., POS:ACC + 1]
-        err[..., POS] -= self.d_const + self.d_speed * view.own[..., SPD]
+        if self.speed_dependent:
+            err[..., POS] -= self.d_const + self.d_speed * view.own[..., SPD]
+        else:
+            err[..., POS] -= self.d_const
         return err
 
     def step(self, view: LinkView, state: AdaptiveSyncState):

@@ -46,6 +46,7 @@ class BeaconNetwork:
             self.groups[int(phase)] = LinkChannel(config.channel, edges, keys, dt, name=f"beacon/phase{phase}")
         self.pending = np.full((self.depth, n_runs, links.size), -1, dtype=np.int64)
         self.fresh = np.zeros((n_runs, links.size), dtype=np.int64)  # platoon engaged at t = 0
+        self._ends = np.stack([links.sender, links.receiver])
         self.view = BeaconView(initial[:, links.sender].copy(), initial[:, links.receiver].copy(), self.fresh, dt)
 
     def step(self, k: int, history: StateHistory) -> LinkView:
@@ -65,8 +66,10 @@ class BeaconNetwork:
             runs, edges = np.nonzero(newer)
             gen = arrived[runs, edges]
             self.fresh[runs, edges] = gen
-            self.view.sender[runs, edges] = history.at_steps(gen, runs, self.links.sender[edges])
-            self.view.own[runs, edges] = history.at_steps(gen, runs, self.links.receiver[edges])
+            # Sender's and receiver's states at generation time, in one gather (2, M, F).
+            both = history.buffer[gen % history.depth, runs, self._ends[:, edges]]
+            self.view.sender[runs, edges] = both[0]
+            self.view.own[runs, edges] = both[1]
         arrived.fill(-1)
         self.view.step = k
         return self.view
