@@ -165,6 +165,8 @@ def _num(value) -> str:
 
 def _check_out(out: Path, force: bool) -> None:
     """Refuse an unusable --out before simulating, rather than failing after the run."""
+    if out.name in ("", ".", ".."):  # the folder is replaced by renaming a sibling into place
+        raise InputError("must name a new folder, not . or ..", source=str(out), field="--out")
     if out.exists() or out.is_symlink():
         if not force:
             raise InputError("already exists (use --force to replace it)", source=str(out), field="--out")

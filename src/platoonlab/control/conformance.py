@@ -1,0 +1,83 @@
+"""A public conformance check for controllers (in the spirit of Gymnasium's env checker).
+
+Every controller takes the link view (DESIGN.md §3) and its own state and returns the
+command of every vehicle. ``check_controller`` verifies the contract on random views:
+shapes, finite output, no mutation of its inputs, determinism, and the capabilities the
+controller declares (``linear = True`` means u is linear in the view when its spacing
+offsets are zero and its state is fixed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..network.topology import Links
+from ..network.view import LinkView
+
+FIELD_COUNT = 4
+
+
+def random_view(links: Links, n_runs: int, rng: np.random.Generator) -> LinkView:
+    shape = (n_runs, links.size, FIELD_COUNT)
+    return LinkView(sender=rng.normal(size=shape), own=rng.normal(size=shape),
+                    age=rng.uniform(0.0, 0.3, size=(n_runs, links.size)))
+
+
+def _copy(view: LinkView) -> LinkView:
+    return LinkView(view.sender.copy(), view.own.copy(), np.array(view.age, copy=True))
+
+
+def _same(a: LinkView, b: LinkView) -> bool:
+    return all(np.array_equal(x, y) for x, y in ((a.sender, b.sender), (a.own, b.own), (a.age, b.age)))
+
+
+def _state_arrays(state) -> list[np.ndarray]:
+    if state is None:
+        return []
+    return [v for v in vars(state).values() if isinstance(v, np.ndarray)]
+
+
+def check_controller(controller, links: Links, n_runs: int = 3, seed: int = 0) -> None:
+    """Raise AssertionError describing the first broken rule."""
+    rng = np.random.default_rng(seed)
+    name = getattr(controller, "name", type(controller).__name__)
+    state = controller.init(n_runs)
+    for _ in range(3):
+        view = random_view(links, n_runs, rng)
+        before = _copy(view)
+        state_before = [a.copy() for a in _state_arrays(state)]
+        u, new_state = controller.step(view, state)
+        assert isinstance(u, np.ndarray) and u.shape == (n_runs, links.n), \
+            f"{name}: u has shape {getattr(u, 'shape', None)}, expected {(n_runs, links.n)}"
+        assert np.all(np.isfinite(u)), f"{name}: u is not finite"
+        assert _same(view, before), f"{name}: step mutated the link view"
+        assert all(np.array_equal(a, b) for a, b in zip(_state_arrays(state), state_before)), \
+            f"{name}: step mutated its input state"
+        u_again, _ = controller.step(_copy(before), state)
+        assert np.array_equal(u, u_again), f"{name}: step is not deterministic"
+        assert [a.shape for a in _state_arrays(new_state)] == [a.shape for a in _state_arrays(state)], \
+            f"{name}: the state changed shape"
+        state = new_state
+    if getattr(controller, "linear", False):
+        _check_linearity(controller, links, n_runs, rng, name)
+
+
+def _check_linearity(controller, links, n_runs, rng, name) -> None:
+    """u(a x + b y) = a u(x) + b u(y) for views x, y (spacing offsets removed)."""
+    offsets = {}
+    for attr in ("d_const", "d_speed"):
+        if hasattr(controller, attr):
+            offsets[attr] = getattr(controller, attr)
+            setattr(controller, attr, np.zeros_like(offsets[attr]))
+    try:
+        state = controller.init(n_runs)
+        x, y = random_view(links, n_runs, rng), random_view(links, n_runs, rng)
+        a, b = 1.7, -0.6
+        mix = LinkView(a * x.sender + b * y.sender, a * x.own + b * y.own, x.age)
+        ux, _ = controller.step(x, state)
+        uy, _ = controller.step(LinkView(y.sender, y.own, x.age), state)
+        um, _ = controller.step(mix, state)
+        assert np.allclose(um, a * ux + b * uy, rtol=1e-10, atol=1e-12), f"{name}: declared linear but is not"
+    finally:
+        for attr, value in offsets.items():
+            setattr(controller, attr, value)
