@@ -41,4 +41,4 @@ class SpacingPolicy:
     def initial_positions(self, length: np.ndarray, speed: float) -> np.ndarray:
         """Front positions [m] of a platoon at its desired spacing, leader at 0."""
         gaps = self.desired_gap(np.full(length.size - 1, speed))
-        return -np.concatenate([[0.0], np.cumsum(length[:-1] + gaps)])
+        return np.concatenate([[0.0], -np.cumsum(length[:-1] + gaps)])

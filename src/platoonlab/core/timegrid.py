@@ -26,6 +26,9 @@ class TimeGrid:
             raise InputError("must be > 0", field="simulation.dt")
         if not duration > 0:
             raise InputError("must be > 0", field="simulation.duration")
+        if duration / dt > 50_000_000:
+            raise InputError(f"duration / dt = {duration / dt:.3g} steps; at most 5e7 are allowed",
+                             field="simulation.duration")
         n_steps = to_steps(duration, dt, "simulation.duration")
         every = 1 if record_period is None else to_steps(record_period, dt, "simulation.record_period")
         if every < 1:

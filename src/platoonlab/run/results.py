@@ -45,6 +45,9 @@ def timeseries_table(output: RunOutput) -> pa.Table:
         "gap": order(nan_leader(res.gap)),
         "speed_error": order(res.speed - res.speed[:, :, :1]),
     }
+    # The leader has no predecessor: its gap and spacing error are null, not NaN.
+    for name in ("spacing_error", "gap"):
+        columns[name] = pa.array(columns[name], mask=np.isnan(columns[name]))
     return pa.table(columns)
 
 

@@ -27,11 +27,37 @@ from . import schema as S
 from .load import LoadedScenario
 
 
+# Limits that turn absurd inputs into a clear error instead of an exhausted machine.
+MAX_STEPS = 50_000_000
+MAX_RECORDING_BYTES = 16 * 2**30
+
+
 def build_model(loaded: LoadedScenario) -> Model:
     try:
-        return _build(loaded.scenario, loaded.base_dir)
+        model = _build(loaded.scenario, loaded.base_dir)
+        _check_sizes(model, loaded.scenario.runs)
+        return model
     except InputError as exc:
         raise exc.located(source=loaded.source) from None
+
+
+def _check_sizes(model: Model, runs: int) -> None:
+    """Refuse runs that cannot fit: step count, delay buffers and recorded arrays."""
+    grid = model.grid
+    if isinstance(model.network, BeaconConfig):
+        longest, field = model.network.channel.max_latency, "network.latency"
+    else:
+        bounds = [getattr(law, "bound", 0.0) for law in model.network.laws]
+        longest, field = max(bounds, default=0.0), "network.delay"
+    if longest > grid.n_steps * grid.dt:
+        raise InputError(f"a delay of {longest:g} s is longer than the whole run "
+                         f"({grid.n_steps * grid.dt:g} s)", field=field)
+    n_rec = grid.n_steps // grid.record_every + 1
+    per_instant = runs * (model.vehicles.n * 4 + model.links.size * 4) * 8
+    need = n_rec * per_instant
+    if need > MAX_RECORDING_BYTES:
+        raise InputError(f"recording would need {need / 2**30:.1f} GiB (limit {MAX_RECORDING_BYTES / 2**30:.0f}); "
+                         "raise simulation.record_period or lower runs", field="simulation.record_period")
 
 
 def _build(sc: S.Scenario, base: Path) -> Model:
@@ -123,6 +149,9 @@ def _link_index(links: Links, ref: S.LinkRef, field: str) -> int:
 
 
 def _beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base: Path) -> BeaconConfig:
+    if spec.period > grid.n_steps * grid.dt:
+        raise InputError(f"{spec.period:g} s is longer than the whole run ({grid.n_steps * grid.dt:g} s)",
+                         field="network.period")
     period = to_steps(spec.period, grid.dt, "network.period", allow_zero=False)
     if spec.phase == "aligned":
         phase = np.zeros(links.n, dtype=np.int64)

@@ -43,7 +43,7 @@ class Initial(Strict):
 
 
 class Platoon(Strict):
-    followers: PositiveInt = Field(description="number of followers N (the platoon has N + 1 vehicles)")
+    followers: int = Field(ge=1, le=2000, description="number of followers N (the platoon has N + 1 vehicles)")
     lag: PerVehicle = Field(0.5, description="engine lag T_i [s], one value or a list leader first")
     length: PerVehicle = Field(4.0, description="vehicle length [m], one value or a list leader first")
     u_min: PerVehicle = Field(-8.0, description="lowest acceleration command [m/s^2]")
