@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tests.helpers import run, scenario
+from tests.helpers import model_of, run, scenario
 from tests.probe import ViewProbe
 
 PRESCRIBED_ZERO = {"type": "prescribed", "delay": {"type": "constant", "value": 0.0}}
@@ -59,6 +59,23 @@ def test_latency_trace_sets_the_delay_of_each_beacon(tmp_path):
     late = age[drops][time[drops] > 1.7]
     np.testing.assert_allclose(early, 0.02, atol=1e-12)
     np.testing.assert_allclose(late, 0.07, atol=1e-12)
+
+
+def test_a_latency_trace_on_one_link_beside_random_latencies(tmp_path):
+    (tmp_path / "lat.csv").write_text("time,latency\n0,0.08\n100,0.08\n")
+    data = scenario(**{"simulation.duration": 3.0, "network.period": 0.1, "network.phase": "aligned",
+                       "network.latency": {"type": "uniform", "low": 0.0, "high": 0.03},
+                       "network.links": [{"receiver": 2, "sender": 1,
+                                          "latency": {"type": "trace", "file": "lat.csv"}}]})
+    probe = ViewProbe(4)
+    res = run(data, base_dir=tmp_path, controller=probe)
+    links = model_of(data, tmp_path).links
+    traced = links.index(2, 1)
+    age = np.array(probe.age)[:, 0, :]
+    drops = np.flatnonzero(np.diff(age[:, traced]) < 0) + 1
+    np.testing.assert_allclose(age[drops, traced], 0.08, atol=1e-12)
+    others = np.delete(age, traced, axis=1)
+    assert others.max() <= 0.03 + 0.1 + 1e-9 and res.time.size == age.shape[0]
 
 
 def test_disturbance_trace_and_step_add_to_the_jerk(tmp_path):

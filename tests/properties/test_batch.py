@@ -1,6 +1,5 @@
 """Monte Carlo batches: a batch of K runs equals K single runs; same seed, same numbers."""
 
-from dataclasses import replace
 
 import numpy as np
 

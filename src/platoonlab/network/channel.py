@@ -52,10 +52,6 @@ class LinkChannelParams:
         bounds += [float(np.max(tr.latency)) for tr in self.traces.values()]
         return max(bounds)
 
-    @property
-    def lossless(self) -> bool:
-        return bool(np.all(self.loss_good == 0) and np.all(self.loss_bad == 0))
-
 
 class LinkChannel:
     """Decides, for the beacons a group of links carries at one instant, loss and delay.
@@ -87,13 +83,11 @@ class LinkChannel:
             keys, f"{name}/latency", width,
             transform=lambda u: np.ceil((self.low + (self.high - self.low) * u) / dt - 1e-9).astype(np.int64),
         ) if self.random_latency else None
-        self._n_runs = len(keys)
         self._all_delivered = np.ones((len(keys), width), dtype=bool)
         self._constant_delay = np.ceil(np.broadcast_to(self.low, (len(keys), width)) / dt - 1e-9).astype(np.int64)
 
     def transmit(self, t_gen: float):
         """Return (delivered (B, W) bool, delay_steps (B, W) int) for one beacon per link."""
-        shape = (self._n_runs, self.edges.size)
         if self.markov:
             u = self._state_draws.draw()
             self.bad = np.where(self.bad, u >= self.r, u < self.p)
@@ -102,11 +96,9 @@ class LinkChannel:
             delivered = self._loss_draws.draw()
         else:
             delivered = self._all_delivered
-        if self.random_latency:
-            return delivered, self._latency_draws.draw()
-        if not self.traces:
-            return delivered, self._constant_delay
-        latency = np.broadcast_to(self.low, shape).copy()
-        for pos, trace in self.traces.items():
-            latency[:, pos] = trace.at(t_gen)
-        return delivered, np.ceil(latency / self.dt - 1e-9).astype(np.int64)
+        delay = self._latency_draws.draw() if self.random_latency else self._constant_delay
+        if self.traces:
+            delay = delay.copy()
+            for pos, trace in self.traces.items():
+                delay[:, pos] = int(np.ceil(trace.at(t_gen) / self.dt - 1e-9))
+        return delivered, delay
