@@ -399,6 +399,53 @@ def _link_plot(path, title, t, ylabels, cubes, styles, colours, cmap, n_links_to
                    handles=handles)
 
 
+def _age_plot(path, title, t, age, styles, n_links_total, window: float = 2.0, traced: int = 3):
+    """Information age: the sawtooth over the first seconds, and per-link statistics.
+
+    Over a whole run the age of 10 Hz beacons is a solid band; what a reader wants is
+    its shape (left: first ``window`` s of run 0, a few links) and how old each link's
+    information gets (right: mean, 95th percentile and maximum over all runs and times).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    n = len(styles)
+    fig = Figure(figsize=(FIGSIZE[0], max(FIGSIZE[1], 1.0 + 0.22 * n)), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    left, right = fig.subplots(1, 2, width_ratios=[1.3, 1.0])
+    early = t <= (t[0] + window if t.size else 0.0)
+    for k, (c, ls, label) in enumerate(styles[:traced]):
+        left.step(t[early], age[0, k, early], where="post", color=c, linestyle=ls, linewidth=1.0, label=label)
+    left.set_xlabel("time [s]")
+    left.set_ylabel("information age [s]")
+    left.set_title(f"first {window:g} s, run 0", fontsize="small")
+    left.legend(fontsize="x-small", loc="upper right")
+    left.grid(True, alpha=0.3, linewidth=0.6)
+    flat = age.transpose(1, 0, 2).reshape(n, -1)
+    with np.errstate(all="ignore"):
+        mean, p95, top = np.nanmean(flat, axis=1), np.nanpercentile(flat, 95, axis=1), np.nanmax(flat, axis=1)
+    y = np.arange(n)
+    right.barh(y, mean, color=[c for c, _, _ in styles], alpha=0.7, label="mean")
+    right.plot(p95, y, "k|", markersize=9, label="95th percentile")
+    right.plot(top, y, "kx", markersize=5, label="max")
+    right.set_yticks(y, [label for _, _, label in styles], fontsize="x-small")
+    right.invert_yaxis()
+    right.set_xlabel("information age [s]")
+    note = f" ({n} of {n_links_total} links)" if n_links_total > n else ""
+    right.set_title("per link, all runs" + note, fontsize="small")
+    right.legend(fontsize="x-small", ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.12), frameon=False)
+    right.grid(True, axis="x", alpha=0.3, linewidth=0.6)
+    fig.suptitle(title, fontsize="medium")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        fig.savefig(tmp, format="png", dpi=DPI)
+        os.replace(tmp, path)
+    finally:
+        fig.clear()
+    return path
+
+
 # --------------------------------------------------------------------------- public
 
 
@@ -471,9 +518,8 @@ def write_plots(run_dir: Path) -> list[Path]:
                                           [f"{g} [{GAIN_UNITS[g]}]" for g in gains], [cube[g][:, shown] for g in gains],
                                           styles, colours, cmap, len(lkeys)))
             if "age" in cube:
-                written.append(_link_plot(plots / "information_age.png", f"{name}: information age", t,
-                                          ["information age [s]"], [cube["age"][:, shown]],
-                                          styles, colours, cmap, len(lkeys)))
+                written.append(_age_plot(plots / "information_age.png", f"{name}: information age", t,
+                                         cube["age"][:, shown], styles, len(lkeys)))
 
     kept = {p.stem for p in written}
     for stale in PLOT_NAMES:
