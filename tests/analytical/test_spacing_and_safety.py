@@ -41,6 +41,12 @@ def test_a_collision_is_detected_and_reported_with_run_vehicle_and_time():
     first = res.collisions[0]
     assert first.run == 0 and first.vehicle == 1 and first.time > 2.0 and first.gap <= 0.0
     assert res.min_gap[0, 0] < 0
+    # Exact to the step: the first recorded instant (every step is recorded) with gap <= 0.
+    gap = res.gap[:, 0, 0]
+    first_contact = np.flatnonzero(gap <= 0)[0]
+    assert first.time == pytest.approx(res.time[first_contact]) and first.gap == gap[first_contact]
+    assert first_contact > 256  # past the monitor's first block of steps
+    assert res.min_gap[0, 0] == gap.min()
     # One event per collision onset, not one per step in contact.
     assert len({(ev.run, ev.vehicle) for ev in res.collisions}) == len(res.collisions)
 

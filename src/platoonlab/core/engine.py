@@ -17,6 +17,7 @@ from ..network.beacons import BeaconConfig, BeaconNetwork
 from ..network.prescribed import PrescribedDelays
 from ..network.topology import Links
 from ..vehicles.dynamics import VehicleParams, make_integrator
+from .collisions import CollisionEvent, CollisionMonitor  # noqa: F401 (re-exported)
 from .history import ACC, CTL, POS, SPD, StateHistory
 from .rng import RunKey
 from .timegrid import TimeGrid
@@ -43,14 +44,6 @@ class Model:
     network: BeaconConfig | PrescribedConfig
     controller: object
     desired_gap: Callable[[np.ndarray], np.ndarray]  # follower speeds -> desired gaps [m]
-
-
-@dataclass
-class CollisionEvent:
-    run: int
-    vehicle: int  # the follower whose front reached its predecessor's rear
-    time: float  # [s]
-    gap: float  # [m] bumper gap at detection (<= 0)
 
 
 @dataclass
@@ -104,17 +97,17 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     state = np.zeros((n_runs, n, 4))  # [r, v, a, u]; u = command applied over the previous step
     state[..., :3] = model.initial.T
     if isinstance(model.network, BeaconConfig):
-        network = BeaconNetwork(model.network, model.links, keys, dt, state)
+        network = BeaconNetwork(model.network, model.links, keys, dt, state, K)
     else:
         network = PrescribedDelays(model.network.laws, model.links, keys, dt, K)
     history = StateHistory(network.history_depth, state)
+    state = history.slot(0)
     integrator = make_integrator(model.integrator, veh.lag, dt)
     controller = model.controller
     ctrl_state = controller.init(n_runs)
     # Disturbance enters as u_eff = u + T w (dynamics module docstring).
     lag_w = model.disturbance * veh.lag
     has_disturbance = bool(np.any(lag_w))
-    length_ahead = veh.length[:-1]
     leader_u = model.leader_accel + model.leader_gain * model.leader_speed  # minus k_v v_0 at run time
 
     rec_steps = grid.record_steps
@@ -123,43 +116,34 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     states = np.empty((rec_steps.size, n_runs, n, 4))
     ages = np.empty((rec_steps.size, n_runs, E))
     gains = np.empty((rec_steps.size, n_runs, E, 3)) if getattr(controller, "records_gains", False) else None
-    min_gap = np.full((n_runs, n - 1), np.inf)
-    in_contact = np.zeros((n_runs, n - 1), dtype=bool)
-    events: list[CollisionEvent] = []
+    collisions = CollisionMonitor(n_runs, veh.length, dt)
     progress_every = max(1, K // 100)
 
     for k in range(K + 1):
-        if k:
-            history.write(k, state)
+        # ``state`` is the history's slot of step k: the integrator writes each new state
+        # straight into the next slot, so recording the history costs nothing.
         view = network.step(k, history)
         u, ctrl_state = controller.step(view, ctrl_state)
         u[:, 0] = leader_u[k] - model.leader_gain * state[:, 0, SPD]
         np.minimum(np.maximum(u, veh.u_min, out=u), veh.u_max, out=u)  # saturation
 
-        r = state[..., POS]
-        gap = r[:, :-1] - length_ahead - r[:, 1:]
-        np.minimum(min_gap, gap, out=min_gap)
-        contact = gap <= 0.0
-        if contact.any():
-            for b, i in zip(*np.nonzero(contact & ~in_contact)):
-                events.append(CollisionEvent(int(b), int(i) + 1, k * dt, float(gap[b, i])))
-        in_contact = contact
-
+        collisions.record(state[..., POS])
         state[..., CTL] = u + lag_w[k] if has_disturbance else u
         if k % every == 0:
             row = k // every
             states[row] = state
             states[row, ..., CTL] = u
-            ages[row] = view.age
+            view.age_into(ages[row])
             if gains is not None:
                 gains[row] = ctrl_state.gains
         if k < K:
-            following = np.empty_like(state)
+            following = history.slot(k + 1)
             following[..., :3] = integrator.step(state)
             following[..., CTL] = u
             state = following
         if progress is not None and k % progress_every == 0:
             progress(k)
 
-    return SimResult(time=rec_steps * dt, states=states, age=ages, gains=gains, min_gap=min_gap,
-                     collisions=events, model=model)
+    collisions.flush()
+    return SimResult(time=rec_steps * dt, states=states, age=ages, gains=gains, min_gap=collisions.min_gap,
+                     collisions=collisions.events, model=model)

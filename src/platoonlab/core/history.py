@@ -18,12 +18,10 @@ class StateHistory:
         """initial: (B, N, F) state at step 0."""
         self.depth = int(depth)
         self.buffer = np.repeat(initial[None], self.depth, axis=0)
-        self.latest = 0
 
-    def write(self, k: int, fields: np.ndarray) -> None:
-        """Store the (B, N, F) state of step k (steps must be written in order)."""
-        self.buffer[k % self.depth] = fields
-        self.latest = k
+    def slot(self, k: int) -> np.ndarray:
+        """The (B, N, F) array that holds step k: write step k's state into it, in order."""
+        return self.buffer[k % self.depth]
 
     def at_steps(self, steps: np.ndarray, runs: np.ndarray, vehicles: np.ndarray) -> np.ndarray:
         """States (*shape, F) at integer steps for (run, vehicle) index arrays of one shape.

@@ -51,14 +51,30 @@ class UniformStream:
         self._buffer = self._uniforms
         self._next = chunk
 
+    def draw_many(self, count: int) -> np.ndarray:
+        """The next ``count`` draws at once, shape (count, B, width): the same values
+        ``count`` calls of :meth:`draw` would return."""
+        parts = []
+        while count > 0:
+            if self._next == self._chunk:
+                self._refill()
+            take = min(count, self._chunk - self._next)
+            parts.append(self._buffer[self._next:self._next + take])
+            self._next += take
+            count -= take
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    def _refill(self) -> None:
+        for b, gen in enumerate(self._gens):
+            self._uniforms[:, b, :] = gen.random((self._chunk, self._width))
+        if self._transform is not None:
+            self._buffer = self._transform(self._uniforms)
+        self._next = 0
+
     def draw(self) -> np.ndarray:
         """Next (B, width) block (uniforms, or their transform)."""
         if self._next == self._chunk:
-            for b, gen in enumerate(self._gens):
-                self._uniforms[:, b, :] = gen.random((self._chunk, self._width))
-            if self._transform is not None:
-                self._buffer = self._transform(self._uniforms)
-            self._next = 0
+            self._refill()
         out = self._buffer[self._next]
         self._next += 1
         return out

@@ -1,10 +1,18 @@
 """Beaconing over lossy, delayed links: the receiver keeps the freshest delivered beacon.
 
 Sender j broadcasts every ``period`` with phase ``phase_j`` (both whole steps): at those
-steps each outgoing link's channel decides loss and delay. Deliveries wait in a
-per-link calendar of ``depth`` future slots; at each step the beacons that arrive
-replace the link's current information if they are fresher (an older beacon arriving
-late is dropped, as a receiver keeping the freshest beacon would).
+steps each outgoing link's channel decides loss and delay. The receiver's information on
+a link at step k comes from the freshest beacon delivered by then (an older beacon that
+arrives late changes nothing).
+
+Channels do not depend on the vehicles' states, so *when* each link's information
+changes, and to which generation step, is planned ahead for a block of steps at a time,
+vectorized over beacons, runs and links:
+
+    arrived[k, b, e] = newest generation step of the beacons arriving at step k
+    fresh[k, b, e]   = max(fresh[k-1, b, e], arrived[k, b, e])
+
+and the loop only copies states out of the history where ``fresh`` changed.
 """
 
 from __future__ import annotations
@@ -17,7 +25,9 @@ from ..core.history import StateHistory
 from ..core.rng import RunKey
 from .channel import LinkChannel, LinkChannelParams
 from .topology import Links
-from .view import BeaconView, LinkView
+from .view import BeaconView
+
+PLAN_BLOCK = 256  # steps planned at once
 
 
 @dataclass(frozen=True)
@@ -27,49 +37,74 @@ class BeaconConfig:
     channel: LinkChannelParams
 
 
+@dataclass
+class _Plan:
+    start: int  # first step of the block
+    fresh: np.ndarray  # (L, B, E) generation step of each link's information
+    runs: np.ndarray  # (M,) run of each change, sorted by step
+    edges: np.ndarray  # (M,) link of each change
+    bounds: np.ndarray  # (L + 1,) changes of block step i are [bounds[i], bounds[i+1])
+
+
 class BeaconNetwork:
     """Beacon mode of the information model."""
 
-    def __init__(self, config: BeaconConfig, links: Links, keys: list[RunKey], dt: float, initial: np.ndarray):
+    def __init__(self, config: BeaconConfig, links: Links, keys: list[RunKey], dt: float, initial: np.ndarray,
+                 n_steps: int):
         """initial: (B, N, F) state at step 0, which every receiver knows at start."""
         self.links = links
         self.dt = dt
         self.period = config.period_steps
+        self.n_steps = n_steps
         n_runs = len(keys)
-        max_delay = int(np.ceil(config.channel.max_latency / dt - 1e-9))
-        self.depth = max_delay + 1
-        self.history_depth = max_delay + 1
+        self.max_delay = int(np.ceil(config.channel.max_latency / dt - 1e-9))
+        self.history_depth = self.max_delay + 1
         phase_of_link = config.phase_steps[links.sender] % self.period
-        self.groups: dict[int, LinkChannel] = {}
-        for phase in np.unique(phase_of_link):
-            edges = np.flatnonzero(phase_of_link == phase)
-            self.groups[int(phase)] = LinkChannel(config.channel, edges, keys, dt, name=f"beacon/phase{phase}")
-        self.pending = np.full((self.depth, n_runs, links.size), -1, dtype=np.int64)
-        self.fresh = np.zeros((n_runs, links.size), dtype=np.int64)  # platoon engaged at t = 0
+        self.groups = [(int(phase), LinkChannel(config.channel, np.flatnonzero(phase_of_link == phase), keys, dt,
+                                                name=f"beacon/phase{phase}"))
+                       for phase in np.unique(phase_of_link)]
+        # Arrivals scheduled past the current block, for steps [block end, block end + max_delay).
+        self._carry = np.full((self.max_delay, n_runs, links.size), -1, dtype=np.int64)
+        self._fresh = np.zeros((n_runs, links.size), dtype=np.int64)  # platoon engaged at t = 0
         self._ends = np.stack([links.sender, links.receiver])
-        self.view = BeaconView(initial[:, links.sender].copy(), initial[:, links.receiver].copy(), self.fresh, dt)
+        self._plan: _Plan | None = None
+        self.view = BeaconView(initial[:, links.sender].copy(), initial[:, links.receiver].copy(), self._fresh, dt)
 
-    def step(self, k: int, history: StateHistory) -> LinkView:
-        """Transmit the beacons of step k, deliver what arrives at k, return the view."""
-        group = self.groups.get(k % self.period)
-        if group is not None:
-            delivered, delay = group.transmit(k * self.dt)
-            runs, cols = np.nonzero(delivered)
-            edges = group.edges[cols]
-            slots = (k + delay[runs, cols]) % self.depth
-            # k is newer than anything already waiting in a slot: no max needed.
-            self.pending[slots, runs, edges] = k
-        slot = k % self.depth
-        arrived = self.pending[slot]
-        newer = arrived > self.fresh
-        if newer.any():
-            runs, edges = np.nonzero(newer)
-            gen = arrived[runs, edges]
-            self.fresh[runs, edges] = gen
+    def _plan_block(self, start: int) -> _Plan:
+        stop = min(start + PLAN_BLOCK, self.n_steps + 1)
+        length = stop - start
+        arrived = np.full((length + self.max_delay,) + self._fresh.shape, -1, dtype=np.int64)
+        arrived[: self.max_delay] = self._carry
+        for phase, channel in self.groups:
+            first = start + (phase - start) % self.period
+            gen = np.arange(first, stop, self.period)
+            if gen.size == 0:
+                continue
+            delivered, delay = channel.transmit(gen * self.dt)
+            beacon, runs, cols = np.nonzero(delivered)
+            slot = gen[beacon] + delay[beacon, runs, cols] - start
+            np.maximum.at(arrived, (slot, runs, channel.edges[cols]), gen[beacon])
+        self._carry = arrived[length:].copy()
+        fresh = np.maximum.accumulate(np.concatenate([self._fresh[None], arrived[:length]]), axis=0)
+        steps, runs, edges = np.nonzero(fresh[1:] != fresh[:-1])
+        self._fresh = fresh[-1]
+        return _Plan(start, fresh[1:], runs, edges, np.searchsorted(steps, np.arange(length + 1)))
+
+    def step(self, k: int, history: StateHistory) -> BeaconView:
+        """The view at step k (the beacons of step k are sent, those arriving at k delivered)."""
+        plan = self._plan
+        if plan is None or k - plan.start >= plan.fresh.shape[0]:
+            plan = self._plan = self._plan_block(k)
+        i = k - plan.start
+        lo, hi = plan.bounds[i], plan.bounds[i + 1]
+        fresh = plan.fresh[i]
+        if hi > lo:
+            runs, edges = plan.runs[lo:hi], plan.edges[lo:hi]
+            gen = fresh[runs, edges]
             # Sender's and receiver's states at generation time, in one gather (2, M, F).
             both = history.buffer[gen % history.depth, runs, self._ends[:, edges]]
             self.view.sender[runs, edges] = both[0]
             self.view.own[runs, edges] = both[1]
-        arrived.fill(-1)
+        self.view.gen_step = fresh
         self.view.step = k
         return self.view

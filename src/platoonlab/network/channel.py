@@ -86,19 +86,32 @@ class LinkChannel:
         self._all_delivered = np.ones((len(keys), width), dtype=bool)
         self._constant_delay = np.ceil(np.broadcast_to(self.low, (len(keys), width)) / dt - 1e-9).astype(np.int64)
 
-    def transmit(self, t_gen: float):
-        """Return (delivered (B, W) bool, delay_steps (B, W) int) for one beacon per link."""
+    def transmit(self, t_gen: np.ndarray):
+        """Loss and delay of the beacons generated at the instants ``t_gen`` (n,) [s], in order.
+
+        Returns (delivered (n, B, W) bool, delay_steps (n, B, W) int); one beacon per link
+        and instant. The draws are the same whether instants come one or many at a time.
+        """
+        t_gen = np.atleast_1d(np.asarray(t_gen, dtype=float))
+        n = t_gen.size
         if self.markov:
-            u = self._state_draws.draw()
-            self.bad = np.where(self.bad, u >= self.r, u < self.p)
-            delivered = self._loss_draws.draw() >= np.where(self.bad, self.loss_bad, self.loss_good)
+            # The chain is sequential: one state update per beacon.
+            states = self._state_draws.draw_many(n)
+            lossy = self._loss_draws.draw_many(n)
+            delivered = np.empty(lossy.shape, dtype=bool)
+            for i in range(n):
+                self.bad = np.where(self.bad, states[i] >= self.r, states[i] < self.p)
+                delivered[i] = lossy[i] >= np.where(self.bad, self.loss_bad, self.loss_good)
         elif self.has_losses:
-            delivered = self._loss_draws.draw()
+            delivered = self._loss_draws.draw_many(n)
         else:
-            delivered = self._all_delivered
-        delay = self._latency_draws.draw() if self.random_latency else self._constant_delay
+            delivered = np.broadcast_to(self._all_delivered, (n,) + self._all_delivered.shape)
+        if self.random_latency:
+            delay = self._latency_draws.draw_many(n)
+        else:
+            delay = np.broadcast_to(self._constant_delay, (n,) + self._constant_delay.shape)
         if self.traces:
             delay = delay.copy()
             for pos, trace in self.traces.items():
-                delay[:, pos] = int(np.ceil(trace.at(t_gen) / self.dt - 1e-9))
+                delay[:, :, pos] = np.ceil(np.interp(t_gen, trace.time, trace.latency) / self.dt - 1e-9)[:, None]
         return delivered, delay

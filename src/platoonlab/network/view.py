@@ -20,6 +20,9 @@ class LinkView:
     own: np.ndarray  # (B, E, F) receiver's own fields at t_gen
     age: np.ndarray  # (B, E) information age [s]
 
+    def age_into(self, out: np.ndarray) -> None:
+        out[...] = self.age
+
 
 class BeaconView(LinkView):
     """A view whose age is computed only when read: t - t_gen from the generation steps."""
@@ -31,3 +34,7 @@ class BeaconView(LinkView):
     @property
     def age(self) -> np.ndarray:
         return (self.step - self.gen_step) * self.dt
+
+    def age_into(self, out: np.ndarray) -> None:
+        np.subtract(self.step, self.gen_step, out=out)
+        out *= self.dt
