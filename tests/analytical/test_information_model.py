@@ -17,17 +17,17 @@ def test_constant_prescribed_delay_is_an_exact_time_shift(tau):
     res = run(data, controller=probe)
     links = model_of(data).links
     shift = int(round(tau / 0.01))
-    sender = np.array(probe.sender)  # (K+1, B, E, F)
+    sender = np.array(probe.sender)  # (K+1, F, B, E)
     own = np.array(probe.own)
     fields = [res.position, res.speed, res.acceleration]
     for f, rec in enumerate(fields):
         for e in range(links.size):
             j, i = links.sender[e], links.receiver[e]
             # After the delay has elapsed the view is the recorded trajectory, shifted.
-            np.testing.assert_array_equal(sender[shift:, 0, e, f], rec[: rec.shape[0] - shift, 0, j])
-            np.testing.assert_array_equal(own[shift:, 0, e, f], rec[: rec.shape[0] - shift, 0, i])
+            np.testing.assert_array_equal(sender[shift:, f, 0, e], rec[: rec.shape[0] - shift, 0, j])
+            np.testing.assert_array_equal(own[shift:, f, 0, e], rec[: rec.shape[0] - shift, 0, i])
             # Before it, the constant initial function.
-            np.testing.assert_array_equal(sender[:shift, 0, e, f], rec[0, 0, j])
+            np.testing.assert_array_equal(sender[:shift, f, 0, e], rec[0, 0, j])
     np.testing.assert_allclose(np.array(probe.age), tau)
 
 
@@ -61,7 +61,7 @@ def test_beacon_information_age_is_a_sawtooth_from_latency_to_latency_plus_perio
     gen = np.where(k >= steps_l, ((k - steps_l) // steps_p) * steps_p, 0)
     np.testing.assert_allclose(age, ((k - gen) * 0.01)[:, None] * np.ones(age.shape[1]), atol=1e-12)
     # The payload is the sender's state at generation time.
-    sender = np.array(probe.sender)[:, 0, :, 0]
+    sender = np.array(probe.sender)[:, 0, 0, :]
     links = model_of(data).links
     for e in range(links.size):
         np.testing.assert_array_equal(sender[:, e], res.position[gen, 0, links.sender[e]])

@@ -28,7 +28,7 @@ from ..network.view import LinkView
 
 @dataclass
 class AdaptiveSyncState:
-    gains: np.ndarray  # (B, E, 3): rho [1/s^2], beta [1/s], gamma [-]
+    gains: np.ndarray  # (3, B, E): rho [1/s^2], beta [1/s], gamma [-]
 
 
 class AdaptiveSync:
@@ -45,7 +45,7 @@ class AdaptiveSync:
         self.d_speed = d_speed
         self.speed_dependent = bool(np.any(d_speed))
         self.initial_gains = np.asarray(initial_gains, dtype=float)
-        self.zeta_dt = np.asarray(zeta, dtype=float).T * dt  # (E, 3)
+        self.zeta_dt = np.asarray(zeta, dtype=float)[:, None, :] * dt  # (3, 1, E)
         self.adaptive = adaptive
         self.linear = not adaptive
         self.name = "adaptive-sync" if adaptive else "linear-consensus"
@@ -54,22 +54,22 @@ class AdaptiveSync:
         self.to_receiver[np.arange(links.size), links.receiver] = -links.weight
 
     def init(self, n_runs: int) -> AdaptiveSyncState:
-        return AdaptiveSyncState(gains=np.repeat(self.initial_gains.T[None], n_runs, axis=0))
+        return AdaptiveSyncState(gains=np.repeat(self.initial_gains[:, None, :], n_runs, axis=1))
 
     def errors(self, view: LinkView) -> np.ndarray:
-        """Delayed errors (B, E, 3): position (minus d_ij), speed, acceleration."""
-        err = view.own[..., POS:ACC + 1] - view.sender[..., POS:ACC + 1]
+        """Delayed errors (3, B, E): position (minus d_ij), speed, acceleration."""
+        err = view.own[POS:ACC + 1] - view.sender[POS:ACC + 1]
         if self.speed_dependent:
-            err[..., POS] -= self.d_const + self.d_speed * view.own[..., SPD]
+            err[POS] -= self.d_const + self.d_speed * view.own[SPD]
         else:
-            err[..., POS] -= self.d_const
+            err[POS] -= self.d_const
         return err
 
     def step(self, view: LinkView, state: AdaptiveSyncState):
         err = self.errors(view)
         gains = state.gains
         # One (1, E) @ (E, N) product per run: batch-size independent rounding.
-        u = (np.einsum("bef,bef->be", gains, err)[:, None, :] @ self.to_receiver)[:, 0, :]
+        u = (np.einsum("fbe,fbe->be", gains, err)[:, None, :] @ self.to_receiver)[:, 0, :]
         if self.adaptive:
             gains = gains + self.zeta_dt * err * err
         return u, AdaptiveSyncState(gains=gains)

@@ -18,7 +18,7 @@ FIELD_COUNT = 4
 
 
 def random_view(links: Links, n_runs: int, rng: np.random.Generator) -> LinkView:
-    shape = (n_runs, links.size, FIELD_COUNT)
+    shape = (FIELD_COUNT, n_runs, links.size)
     return LinkView(sender=rng.normal(size=shape), own=rng.normal(size=shape),
                     age=rng.uniform(0.0, 0.3, size=(n_runs, links.size)))
 

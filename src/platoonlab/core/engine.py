@@ -135,7 +135,7 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
             states[row, ..., CTL] = u
             view.age_into(ages[row])
             if gains is not None:
-                gains[row] = ctrl_state.gains
+                gains[row] = ctrl_state.gains.transpose(1, 2, 0)
         if k < K:
             following = history.slot(k + 1)
             following[..., :3] = integrator.step(state)

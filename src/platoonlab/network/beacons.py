@@ -64,16 +64,20 @@ class BeaconNetwork:
                                                 name=f"beacon/phase{phase}"))
                        for phase in np.unique(phase_of_link)]
         # Arrivals scheduled past the current block, for steps [block end, block end + max_delay).
-        self._carry = np.full((self.max_delay, n_runs, links.size), -1, dtype=np.int64)
-        self._fresh = np.zeros((n_runs, links.size), dtype=np.int64)  # platoon engaged at t = 0
+        # Generation steps as int32 (at most 5e7 steps per run): half the memory traffic.
+        self._carry = np.full((self.max_delay, n_runs, links.size), -1, dtype=np.int32)
+        self._fresh = np.zeros((n_runs, links.size), dtype=np.int32)  # platoon engaged at t = 0
         self._ends = np.stack([links.sender, links.receiver])
         self._plan: _Plan | None = None
-        self.view = BeaconView(initial[:, links.sender].copy(), initial[:, links.receiver].copy(), self._fresh, dt)
+        # Views are fields first, (F, B, E): each field a contiguous array for the controllers.
+        fields_first = np.moveaxis(initial, -1, 0)
+        self.view = BeaconView(fields_first[:, :, links.sender].copy(), fields_first[:, :, links.receiver].copy(),
+                               self._fresh, dt)
 
     def _plan_block(self, start: int) -> _Plan:
         stop = min(start + PLAN_BLOCK, self.n_steps + 1)
         length = stop - start
-        arrived = np.full((length + self.max_delay,) + self._fresh.shape, -1, dtype=np.int64)
+        arrived = np.full((length + self.max_delay,) + self._fresh.shape, -1, dtype=np.int32)
         arrived[: self.max_delay] = self._carry
         for phase, channel in self.groups:
             first = start + (phase - start) % self.period
@@ -83,12 +87,16 @@ class BeaconNetwork:
             delivered, delay = channel.transmit(gen * self.dt)
             beacon, runs, cols = np.nonzero(delivered)
             slot = gen[beacon] + delay[beacon, runs, cols] - start
-            np.maximum.at(arrived, (slot, runs, channel.edges[cols]), gen[beacon])
+            np.maximum.at(arrived, (slot, runs, channel.edges[cols]), gen[beacon].astype(np.int32))
         self._carry = arrived[length:].copy()
-        fresh = np.maximum.accumulate(np.concatenate([self._fresh[None], arrived[:length]]), axis=0)
-        steps, runs, edges = np.nonzero(fresh[1:] != fresh[:-1])
-        self._fresh = fresh[-1]
-        return _Plan(start, fresh[1:], runs, edges, np.searchsorted(steps, np.arange(length + 1)))
+        arrived[0] = np.maximum(arrived[0], self._fresh)
+        fresh = np.maximum.accumulate(arrived[:length], axis=0)
+        changed = np.empty(fresh.shape, dtype=bool)
+        np.not_equal(fresh[0], self._fresh, out=changed[0])
+        np.not_equal(fresh[1:], fresh[:-1], out=changed[1:])
+        steps, runs, edges = np.nonzero(changed)
+        self._fresh = fresh[-1].copy()
+        return _Plan(start, fresh, runs, edges, np.searchsorted(steps, np.arange(length + 1)))
 
     def step(self, k: int, history: StateHistory) -> BeaconView:
         """The view at step k (the beacons of step k are sent, those arriving at k delivered)."""
@@ -103,8 +111,8 @@ class BeaconNetwork:
             gen = fresh[runs, edges]
             # Sender's and receiver's states at generation time, in one gather (2, M, F).
             both = history.buffer[gen % history.depth, runs, self._ends[:, edges]]
-            self.view.sender[runs, edges] = both[0]
-            self.view.own[runs, edges] = both[1]
+            self.view.sender[:, runs, edges] = both[0].T
+            self.view.own[:, runs, edges] = both[1].T
         self.view.gen_step = fresh
         self.view.step = k
         return self.view

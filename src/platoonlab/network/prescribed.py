@@ -115,4 +115,6 @@ class PrescribedDelays:
         o_lo = history.at_steps(low, self._runs, self._receivers)
         o_hi = history.at_steps(high, self._runs, self._receivers)
         frac = np.where(low < 0, 0.0, frac)[..., None]  # before t = 0: the initial state
-        return LinkView(sender=s_lo + frac * (s_hi - s_lo), own=o_lo + frac * (o_hi - o_lo), age=np.array(tau))
+        sender = np.moveaxis(s_lo + frac * (s_hi - s_lo), -1, 0)
+        own = np.moveaxis(o_lo + frac * (o_hi - o_lo), -1, 0)
+        return LinkView(sender=np.ascontiguousarray(sender), own=np.ascontiguousarray(own), age=np.array(tau))

@@ -16,8 +16,8 @@ import numpy as np
 
 @dataclass
 class LinkView:
-    sender: np.ndarray  # (B, E, F) sender fields at t_gen
-    own: np.ndarray  # (B, E, F) receiver's own fields at t_gen
+    sender: np.ndarray  # (F, B, E) sender fields at t_gen (F = position, speed, acceleration, control)
+    own: np.ndarray  # (F, B, E) receiver's own fields at t_gen
     age: np.ndarray  # (B, E) information age [s]
 
     def age_into(self, out: np.ndarray) -> None:
