@@ -269,9 +269,14 @@ def _finish(fig, ax, path: Path, n_entries: int, cmap=None, cbar_label: str = "v
         layout = True
     else:
         layout = True
+    if layout:
+        fig.tight_layout()
+    return _save(fig, path)
+
+
+def _save(fig, path: Path) -> Path:
+    """Write the figure as PNG atomically (temporary name, then rename) and free it."""
     try:
-        if layout:
-            fig.tight_layout()
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")
         fig.savefig(tmp, format="png", dpi=DPI)
@@ -436,14 +441,7 @@ def _age_plot(path, title, t, age, styles, n_links_total, window: float = 2.0, t
     right.legend(fontsize="x-small", ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.12), frameon=False)
     right.grid(True, axis="x", alpha=0.3, linewidth=0.6)
     fig.suptitle(title, fontsize="medium")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        fig.savefig(tmp, format="png", dpi=DPI)
-        os.replace(tmp, path)
-    finally:
-        fig.clear()
-    return path
+    return _save(fig, path)
 
 
 # --------------------------------------------------------------------------- public
