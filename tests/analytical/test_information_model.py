@@ -77,3 +77,18 @@ def test_a_fresher_beacon_is_never_replaced_by_an_older_one_arriving_late():
     steps = np.diff(age, axis=0)
     assert np.all((np.abs(steps - 0.01) < 1e-9) | (steps <= 1e-12))
     assert age.max() <= 0.35 + 0.1 + 1e-9
+
+
+def test_a_beacon_carries_the_command_applied_over_the_step_before_it():
+    # The leader is driven (and disturbed): its command is non-zero and u + T w differs from u.
+    data = scenario(**{"leader": SINE_LEADER, "simulation.duration": 3.0, "network.phase": "aligned",
+                       "network.latency": {"type": "constant", "value": 0.05},
+                       "disturbances": [{"type": "sinusoid", "vehicles": [0], "amplitude": 2.0}]})
+    probe = ViewProbe(4)
+    res = run(data, controller=probe)
+    control = np.array(probe.sender)[:, 3, 0, 0]  # link 0 is 1 <- 0
+    k = np.arange(control.size)
+    gen = np.where(k >= 5, ((k - 5) // 10) * 10, 0)
+    later = gen >= 10
+    np.testing.assert_array_equal(control[later], res.control[gen[later] - 1, 0, 0])
+    assert np.abs(res.control[:, 0, 0]).max() > 0.1

@@ -117,18 +117,18 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     ages = np.empty((rec_steps.size, n_runs, E))
     gains = np.empty((rec_steps.size, n_runs, E, 3)) if getattr(controller, "records_gains", False) else None
     collisions = CollisionMonitor(n_runs, veh.length, dt)
+    drive = np.empty_like(state)
     progress_every = max(1, K // 100)
 
     for k in range(K + 1):
-        # ``state`` is the history's slot of step k: the integrator writes each new state
-        # straight into the next slot, so recording the history costs nothing.
+        # ``state`` is the history's slot of step k (its control field: u_{k-1}); the
+        # integrator writes each new state straight into the next slot.
         view = network.step(k, history)
         u, ctrl_state = controller.step(view, ctrl_state)
         u[:, 0] = leader_u[k] - model.leader_gain * state[:, 0, SPD]
         np.minimum(np.maximum(u, veh.u_min, out=u), veh.u_max, out=u)  # saturation
 
         collisions.record(state[..., POS])
-        state[..., CTL] = u + lag_w[k] if has_disturbance else u
         if k % every == 0:
             row = k // every
             states[row] = state
@@ -137,8 +137,11 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
             if gains is not None:
                 gains[row] = ctrl_state.gains.transpose(1, 2, 0)
         if k < K:
+            # The integrator reads [r, v, a, u_eff]; the history keeps u_{k-1} at step k.
+            drive[..., :3] = state[..., :3]
+            drive[..., CTL] = u + lag_w[k] if has_disturbance else u
             following = history.slot(k + 1)
-            following[..., :3] = integrator.step(state)
+            following[..., :3] = integrator.step(drive)
             following[..., CTL] = u
             state = following
         if progress is not None and k % progress_every == 0:
