@@ -14,7 +14,7 @@ class ViewProbe:
     def init(self, n_runs):
         return None
 
-    def step(self, view, state):
+    def step(self, view, sensors, state):
         self.sender.append(view.sender.copy())
         self.own.append(view.own.copy())
         self.age.append(np.array(view.age, copy=True))

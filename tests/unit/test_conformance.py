@@ -33,7 +33,9 @@ def test_adaptive_controller_is_not_declared_linear_and_would_fail_if_it_were():
     rng = np.random.default_rng(1)
     from platoonlab.control.conformance import random_view
 
-    _, state = adaptive.step(random_view(links, 3, rng), state)
+    from platoonlab.control.conformance import random_sensors
+
+    _, state = adaptive.step(random_view(links, 3, rng), random_sensors(5, 3, rng), state)
     assert not np.allclose(state.gains, adaptive.init(3).gains)  # ... but the gains moved
 
 
@@ -44,7 +46,7 @@ class Mutator:
     def init(self, n_runs):
         return None
 
-    def step(self, view, state):
+    def step(self, view, sensors, state):
         view.sender[...] = 0.0
         return np.zeros((view.age.shape[0], 5)), state
 

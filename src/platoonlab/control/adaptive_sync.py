@@ -36,6 +36,7 @@ class AdaptiveSync:
 
     linear = False
     records_gains = True
+    needs_radar = False
 
     def __init__(self, links: Links, d_const: np.ndarray, d_speed: np.ndarray, initial_gains: np.ndarray,
                  zeta: np.ndarray, dt: float, adaptive: bool = True):
@@ -65,7 +66,8 @@ class AdaptiveSync:
             err[POS] -= self.d_const
         return err
 
-    def step(self, view: LinkView, state: AdaptiveSyncState):
+    def step(self, view: LinkView, sensors, state: AdaptiveSyncState):
+        """Only delayed information is used: ``sensors`` (own state now, radar) are not."""
         err = self.errors(view)
         gains = state.gains
         # One (1, E) @ (E, N) product per run: batch-size independent rounding.

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..network.topology import Links
 from ..network.view import LinkView
+from .sensors import Sensors
 
 FIELD_COUNT = 4
 
@@ -21,6 +22,24 @@ def random_view(links: Links, n_runs: int, rng: np.random.Generator) -> LinkView
     shape = (FIELD_COUNT, n_runs, links.size)
     return LinkView(sender=rng.normal(size=shape), own=rng.normal(size=shape),
                     age=rng.uniform(0.0, 0.3, size=(n_runs, links.size)))
+
+
+def random_sensors(n_vehicles: int, n_runs: int, rng: np.random.Generator) -> Sensors:
+    own = rng.normal(size=(n_runs, n_vehicles, FIELD_COUNT))
+    own[..., 1] = rng.uniform(0.0, 30.0, size=(n_runs, n_vehicles))  # speeds are >= 0
+    gap = rng.uniform(1.0, 30.0, size=(n_runs, n_vehicles))
+    gap[:, 0] = np.inf
+    rel = rng.normal(size=(n_runs, n_vehicles))
+    rel[:, 0] = 0.0
+    return Sensors(own=own, gap=gap, rel_speed=rel, time=1.0)
+
+
+def _copy_sensors(s: Sensors) -> Sensors:
+    return Sensors(s.own.copy(), s.gap.copy(), s.rel_speed.copy(), s.time)
+
+
+def _same_sensors(a: Sensors, b: Sensors) -> bool:
+    return all(np.array_equal(x, y) for x, y in ((a.own, b.own), (a.gap, b.gap), (a.rel_speed, b.rel_speed)))
 
 
 def _copy(view: LinkView) -> LinkView:
@@ -44,16 +63,18 @@ def check_controller(controller, links: Links, n_runs: int = 3, seed: int = 0) -
     state = controller.init(n_runs)
     for _ in range(3):
         view = random_view(links, n_runs, rng)
-        before = _copy(view)
+        sensors = random_sensors(links.n, n_runs, rng)
+        before, sensors_before = _copy(view), _copy_sensors(sensors)
         state_before = [a.copy() for a in _state_arrays(state)]
-        u, new_state = controller.step(view, state)
+        u, new_state = controller.step(view, sensors, state)
         assert isinstance(u, np.ndarray) and u.shape == (n_runs, links.n), \
             f"{name}: u has shape {getattr(u, 'shape', None)}, expected {(n_runs, links.n)}"
         assert np.all(np.isfinite(u)), f"{name}: u is not finite"
         assert _same(view, before), f"{name}: step mutated the link view"
+        assert _same_sensors(sensors, sensors_before), f"{name}: step mutated the sensors"
         assert all(np.array_equal(a, b) for a, b in zip(_state_arrays(state), state_before)), \
             f"{name}: step mutated its input state"
-        u_again, _ = controller.step(_copy(before), state)
+        u_again, _ = controller.step(_copy(before), _copy_sensors(sensors_before), state)
         assert np.array_equal(u, u_again), f"{name}: step is not deterministic"
         assert [a.shape for a in _state_arrays(new_state)] == [a.shape for a in _state_arrays(state)], \
             f"{name}: the state changed shape"
@@ -72,11 +93,16 @@ def _check_linearity(controller, links, n_runs, rng, name) -> None:
     try:
         state = controller.init(n_runs)
         x, y = random_view(links, n_runs, rng), random_view(links, n_runs, rng)
+        sx, sy = random_sensors(links.n, n_runs, rng), random_sensors(links.n, n_runs, rng)
         a, b = 1.7, -0.6
         mix = LinkView(a * x.sender + b * y.sender, a * x.own + b * y.own, x.age)
-        ux, _ = controller.step(x, state)
-        uy, _ = controller.step(LinkView(y.sender, y.own, x.age), state)
-        um, _ = controller.step(mix, state)
+        finite = lambda g: np.where(np.isinf(g), 0.0, g)  # noqa: E731 - the leader's gap is inf
+        smix = Sensors(a * sx.own + b * sy.own, a * finite(sx.gap) + b * finite(sy.gap),
+                       a * sx.rel_speed + b * sy.rel_speed, 1.0)
+        smix.gap[:, 0] = np.inf
+        ux, _ = controller.step(x, sx, state)
+        uy, _ = controller.step(LinkView(y.sender, y.own, x.age), sy, state)
+        um, _ = controller.step(mix, smix, state)
         assert np.allclose(um, a * ux + b * uy, rtol=1e-10, atol=1e-12), f"{name}: declared linear but is not"
     finally:
         for attr, value in offsets.items():

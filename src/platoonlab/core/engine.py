@@ -13,6 +13,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..control.sensors import Radar, RadarNoise
 from ..network.beacons import BeaconConfig, BeaconNetwork
 from ..network.prescribed import PrescribedDelays
 from ..network.topology import Links
@@ -44,6 +45,7 @@ class Model:
     network: BeaconConfig | PrescribedConfig
     controller: object
     desired_gap: Callable[[np.ndarray], np.ndarray]  # follower speeds -> desired gaps [m]
+    radar_noise: RadarNoise | None = None
 
 
 @dataclass
@@ -105,6 +107,8 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     integrator = make_integrator(model.integrator, veh.lag, dt)
     controller = model.controller
     ctrl_state = controller.init(n_runs)
+    radar = Radar(veh.length, keys, model.radar_noise)
+    needs_radar = getattr(controller, "needs_radar", False)
     # Disturbance enters as u_eff = u + T w (dynamics module docstring).
     lag_w = model.disturbance * veh.lag
     has_disturbance = bool(np.any(lag_w))
@@ -124,7 +128,8 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
         # ``state`` is the history's slot of step k (its control field: u_{k-1}); the
         # integrator writes each new state straight into the next slot.
         view = network.step(k, history)
-        u, ctrl_state = controller.step(view, ctrl_state)
+        sensors = radar.measure(state, k * dt) if needs_radar else radar.own_only(state, k * dt)
+        u, ctrl_state = controller.step(view, sensors, ctrl_state)
         u[:, 0] = leader_u[k] - model.leader_gain * state[:, 0, SPD]
         np.minimum(np.maximum(u, veh.u_min, out=u), veh.u_max, out=u)  # saturation
 

@@ -33,17 +33,21 @@ def run_keys(seed: int, runs: int) -> list[RunKey]:
     return [RunKey(seed, b) for b in range(runs)]
 
 
-class UniformStream:
-    """Uniform [0, 1) draws of shape (B, width) per call, one independent stream per run.
+class RandomStream:
+    """Random draws (uniform [0, 1) or standard normal) of shape (B, width) per call, one
+    independent stream per run.
 
     Each run's sequence of draws is the same whatever B is: the chunk refill draws
     ``(chunk, width)`` from that run's own generator.
     """
 
-    def __init__(self, keys: list[RunKey], consumer: str, width: int, chunk: int = 512, transform=None):
-        """``transform`` maps a whole (chunk, B, width) block of uniforms to what ``draw``
-        returns (e.g. delays in steps), so elementwise work is done once per chunk."""
+    def __init__(self, keys: list[RunKey], consumer: str, width: int, chunk: int = 512, transform=None,
+                 distribution: str = "uniform"):
+        """``transform`` maps a whole (chunk, B, width) block of draws to what ``draw``
+        returns (e.g. delays in steps), so elementwise work is done once per chunk.
+        ``distribution``: "uniform" on [0, 1) or "normal" (standard)."""
         self._gens = [np.random.Generator(np.random.PCG64(k.sequence(consumer))) for k in keys]
+        self._normal = distribution == "normal"
         self._width = width
         self._chunk = chunk
         self._uniforms = np.empty((chunk, len(keys), width))
@@ -66,7 +70,8 @@ class UniformStream:
 
     def _refill(self) -> None:
         for b, gen in enumerate(self._gens):
-            self._uniforms[:, b, :] = gen.random((self._chunk, self._width))
+            shape = (self._chunk, self._width)
+            self._uniforms[:, b, :] = gen.standard_normal(shape) if self._normal else gen.random(shape)
         if self._transform is not None:
             self._buffer = self._transform(self._uniforms)
         self._next = 0

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.rng import RunKey, UniformStream
+from ..core.rng import RunKey, RandomStream
 
 
 @dataclass(frozen=True)
@@ -73,13 +73,13 @@ class LinkChannel:
         self.markov = self.has_losses and bool(np.any(self.loss_good != self.loss_bad))
         width = edges.size
         self.bad = np.zeros((len(keys), width), dtype=bool)  # every chain starts in Good
-        self._state_draws = UniformStream(keys, f"{name}/ge-state", width) if self.markov else None
+        self._state_draws = RandomStream(keys, f"{name}/ge-state", width) if self.markov else None
         # Memoryless draws are turned into outcomes a chunk at a time.
         if self.has_losses and not self.markov:
-            self._loss_draws = UniformStream(keys, f"{name}/loss", width, transform=lambda u: u >= self.loss_good)
+            self._loss_draws = RandomStream(keys, f"{name}/loss", width, transform=lambda u: u >= self.loss_good)
         else:
-            self._loss_draws = UniformStream(keys, f"{name}/loss", width) if self.has_losses else None
-        self._latency_draws = UniformStream(
+            self._loss_draws = RandomStream(keys, f"{name}/loss", width) if self.has_losses else None
+        self._latency_draws = RandomStream(
             keys, f"{name}/latency", width,
             transform=lambda u: np.ceil((self.low + (self.high - self.low) * u) / dt - 1e-9).astype(np.int64),
         ) if self.random_latency else None

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.history import StateHistory
-from ..core.rng import RunKey, UniformStream
+from ..core.rng import RunKey, RandomStream
 from .topology import Links
 from .view import LinkView
 
@@ -84,7 +84,7 @@ class PrescribedDelays:
         self.walk = np.array([[w.initial for w in walks]] * self.n_runs, dtype=float).reshape(self.n_runs, -1)
         self.walk_step = np.array([w.step for w in walks])
         self.walk_bound = np.array([w.bound for w in walks])
-        self._walk_draws = UniformStream(keys, "prescribed/random-walk", len(walks)) if walks else None
+        self._walk_draws = RandomStream(keys, "prescribed/random-walk", len(walks)) if walks else None
         bound = max([float(np.max(self.table, initial=0.0))] + [w.bound for w in walks])
         self.history_depth = int(np.ceil(bound / dt)) + 2
         self._runs = np.broadcast_to(np.arange(self.n_runs)[:, None], (self.n_runs, links.size))
