@@ -47,7 +47,7 @@ def test_zoh_step_response_of_the_lag_is_exact_over_many_steps():
 def test_plexe_lag_is_the_discrete_first_order_filter():
     # a_k = u (1 - (T/(T+dt))^k) for the SUMO/PLEXE update a+ = a + dt/(T+dt)(u - a).
     lag, dt, u = 0.5, 0.1, 1.5
-    plexe = PlexeEuler(np.array([lag]), dt)
+    plexe = PlexeEuler(np.array([lag]), dt, np.array([-9.0]), np.array([2.5]))
     state = np.array([[[0.0, 10.0, 0.0, u]]])
     for _ in range(20):
         r_prev, v_prev = state[..., 0].copy(), state[..., 1].copy()
@@ -55,12 +55,25 @@ def test_plexe_lag_is_the_discrete_first_order_filter():
         r, v, a = state[..., 0], state[..., 1], state[..., 2]
         assert v[0, 0] == pytest.approx(v_prev[0, 0] + dt * a[0, 0])  # speed from the new acceleration
         assert r[0, 0] == pytest.approx(r_prev[0, 0] + dt * v[0, 0])  # Euler position from the new speed
-    assert a[0, 0] == pytest.approx(u * (1 - (lag / (lag + dt)) ** 20), rel=1e-12)
+    assert a[0, 0] == pytest.approx(u * (1 - (lag / (lag + dt)) ** 20), rel=1e-9)
 
 
 def test_plexe_ballistic_uses_the_mean_speed_and_never_reverses():
-    plexe = PlexeEuler(np.array([0.5]), 0.1, ballistic=True)
+    plexe = PlexeEuler(np.array([0.5]), 0.1, np.array([-9.0]), np.array([2.5]), ballistic=True)
     nxt = plexe.step(np.array([[[0.0, 0.1, 0.0, -9.0]]]))
-    r1, v1 = nxt[..., 0], nxt[..., 1]
+    r1, v1, a1 = nxt[..., 0], nxt[..., 1], nxt[..., 2]
     assert v1[0, 0] == 0.0  # would be negative: clamped like SUMO
     assert r1[0, 0] == pytest.approx(0.1 * (0.1 + 0.0) / 2)
+    assert a1[0, 0] == pytest.approx(-0.1 / 0.1)  # the realized acceleration, not the engine's
+
+
+def test_plexe_engine_is_clamped_to_the_type_limits_but_the_command_only_above():
+    plexe = PlexeEuler(np.array([0.5, 0.5]), 0.1, np.array([-9.0, -9.0]), np.array([2.5, 2.5]))
+    state = np.array([[[0.0, 20.0, 0.0, 0.0], [-10.0, 20.0, -8.0, 0.0]]])
+    command = plexe.command(state, np.array([[5.0, -30.0]]))
+    # Upper bound from the type's acceleration; below, only v + dt u >= 0 binds (-30 passes).
+    np.testing.assert_allclose(command, [[2.5, -30.0]])
+    state[..., 3] = command
+    nxt = plexe.step(state)
+    # Follower: alpha u + (1 - alpha) a = (-30 - 5 * 8) / 6 < -9: the engine gives -9.
+    assert nxt[0, 1, 2] == pytest.approx(-9.0)

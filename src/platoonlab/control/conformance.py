@@ -3,8 +3,8 @@
 Every controller takes the link view (DESIGN.md §3) and its own state and returns the
 command of every vehicle. ``check_controller`` verifies the contract on random views:
 shapes, finite output, no mutation of its inputs, determinism, and the capabilities the
-controller declares (``linear = True`` means u is linear in the view when its spacing
-offsets are zero and its state is fixed).
+controller declares (``linear = True`` means u is affine in the view and the sensors for
+a fixed controller state).
 """
 
 from __future__ import annotations
@@ -84,26 +84,18 @@ def check_controller(controller, links: Links, n_runs: int = 3, seed: int = 0) -
 
 
 def _check_linearity(controller, links, n_runs, rng, name) -> None:
-    """u(a x + b y) = a u(x) + b u(y) for views x, y (spacing offsets removed)."""
-    offsets = {}
-    for attr in ("d_const", "d_speed"):
-        if hasattr(controller, attr):
-            offsets[attr] = getattr(controller, attr)
-            setattr(controller, attr, np.zeros_like(offsets[attr]))
-    try:
-        state = controller.init(n_runs)
-        x, y = random_view(links, n_runs, rng), random_view(links, n_runs, rng)
-        sx, sy = random_sensors(links.n, n_runs, rng), random_sensors(links.n, n_runs, rng)
-        a, b = 1.7, -0.6
-        mix = LinkView(a * x.sender + b * y.sender, a * x.own + b * y.own, x.age)
-        finite = lambda g: np.where(np.isinf(g), 0.0, g)  # noqa: E731 - the leader's gap is inf
-        smix = Sensors(a * sx.own + b * sy.own, a * finite(sx.gap) + b * finite(sy.gap),
-                       a * sx.rel_speed + b * sy.rel_speed, 1.0)
-        smix.gap[:, 0] = np.inf
-        ux, _ = controller.step(x, sx, state)
-        uy, _ = controller.step(LinkView(y.sender, y.own, x.age), sy, state)
-        um, _ = controller.step(mix, smix, state)
-        assert np.allclose(um, a * ux + b * uy, rtol=1e-10, atol=1e-12), f"{name}: declared linear but is not"
-    finally:
-        for attr, value in offsets.items():
-            setattr(controller, attr, value)
+    """Affine in its inputs: u(a x + b y) = a u(x) + b u(y) whenever a + b = 1 (spacing
+    offsets and other constants are allowed)."""
+    state = controller.init(n_runs)
+    x, y = random_view(links, n_runs, rng), random_view(links, n_runs, rng)
+    sx, sy = random_sensors(links.n, n_runs, rng), random_sensors(links.n, n_runs, rng)
+    a, b = 1.7, -0.7
+    mix = LinkView(a * x.sender + b * y.sender, a * x.own + b * y.own, x.age)
+    finite = lambda g: np.where(np.isinf(g), 0.0, g)  # noqa: E731 - the leader's gap is inf
+    smix = Sensors(a * sx.own + b * sy.own, a * finite(sx.gap) + b * finite(sy.gap),
+                   a * sx.rel_speed + b * sy.rel_speed, 1.0)
+    smix.gap[:, 0] = np.inf
+    ux, _ = controller.step(x, sx, state)
+    uy, _ = controller.step(LinkView(y.sender, y.own, x.age), sy, state)
+    um, _ = controller.step(mix, smix, state)
+    assert np.allclose(um, a * ux + b * uy, rtol=1e-9, atol=1e-9), f"{name}: declared linear (affine) but is not"

@@ -37,8 +37,3 @@ class SpacingPolicy:
         d_const = offset[links.sender] - offset[links.receiver]
         d_speed = -self.headway * (links.receiver - links.sender).astype(float)
         return d_const, d_speed
-
-    def initial_positions(self, length: np.ndarray, speed: float) -> np.ndarray:
-        """Front positions [m] of a platoon at its desired spacing, leader at 0."""
-        gaps = self.desired_gap(np.full(length.size - 1, speed))
-        return np.concatenate([[0.0], -np.cumsum(length[:-1] + gaps)])

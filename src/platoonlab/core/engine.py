@@ -104,7 +104,7 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
         network = PrescribedDelays(model.network.laws, model.links, keys, dt, K)
     history = StateHistory(network.history_depth, state)
     state = history.slot(0)
-    integrator = make_integrator(model.integrator, veh.lag, dt)
+    integrator = make_integrator(model.integrator, veh, dt)
     controller = model.controller
     ctrl_state = controller.init(n_runs)
     radar = Radar(veh.length, keys, model.radar_noise)
@@ -131,7 +131,7 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
         sensors = radar.measure(state, k * dt) if needs_radar else radar.own_only(state, k * dt)
         u, ctrl_state = controller.step(view, sensors, ctrl_state)
         u[:, 0] = leader_u[k] - model.leader_gain * state[:, 0, SPD]
-        np.minimum(np.maximum(u, veh.u_min, out=u), veh.u_max, out=u)  # saturation
+        u = integrator.command(state, u)  # saturation, as the integrator's vehicle applies it
 
         collisions.record(state[..., POS])
         if k % every == 0:

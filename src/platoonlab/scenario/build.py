@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control import plexe
 from ..control.adaptive_sync import AdaptiveSync
 from ..control.spacing import SpacingPolicy
 from ..core.engine import Model, PrescribedConfig
@@ -75,8 +76,6 @@ def _build(sc: S.Scenario, base: Path) -> Model:
 
     profile = _leader_profile(sc.leader, base)
     v_ref, a_ref = profile.reference(time)
-    spacing = _spacing(sc.spacing)
-
     try:
         alpha = adjacency(sc.topology.type, n, sc.topology.weight, sc.topology.matrix)
     except InputError as exc:
@@ -85,9 +84,23 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         raise
     links = Links.from_adjacency(alpha)
 
+    if isinstance(sc.controller, S.PlexeSpec):
+        if sc.spacing is not None:
+            raise InputError(f"the {sc.controller.type} controller defines its own spacing; remove [spacing]",
+                             field="spacing")
+        controller = _plexe_controller(sc.controller, links, grid.dt)
+        desired_gap = controller.desired_gap
+    else:
+        if sc.spacing is None:
+            raise InputError(f"required by the {sc.controller.type} controller", field="spacing")
+        spacing = _spacing(sc.spacing)
+        controller = _adaptive_controller(sc.controller, links, *spacing.link_terms(links, vehicles.length),
+                                          grid.dt)
+        desired_gap = spacing.desired_gap
+
     initial = np.zeros((3, n))
     speed0 = v_ref[0] if sc.platoon.initial.speed is None else sc.platoon.initial.speed
-    initial[0] = spacing.initial_positions(vehicles.length, speed0)
+    initial[0] = formation(vehicles.length, desired_gap(np.full(n - 1, speed0)))
     initial[1] = speed0
     if sc.platoon.initial.position_error is not None:
         initial[0, 1:] += np.asarray(sc.platoon.initial.position_error)
@@ -101,14 +114,12 @@ def _build(sc: S.Scenario, base: Path) -> Model:
     else:
         network = PrescribedConfig(laws=_prescribed_laws(sc.network, links, base))
 
-    d_const, d_speed = spacing.link_terms(links, vehicles.length)
-    controller = _controller(sc.controller, links, d_const, d_speed, grid.dt)
-
     return Model(
         grid=grid, vehicles=vehicles, integrator=sc.simulation.integrator, initial=initial,
-        leader_speed=v_ref, leader_accel=a_ref, leader_gain=sc.leader.speed_gain,
+        leader_speed=v_ref, leader_accel=a_ref,
+        leader_gain=0.0 if sc.leader.command == "acceleration" else sc.leader.speed_gain,
         disturbance=_disturbances(sc.disturbances, n, time, base),
-        links=links, network=network, controller=controller, desired_gap=spacing.desired_gap,
+        links=links, network=network, controller=controller, desired_gap=desired_gap,
     )
 
 
@@ -227,7 +238,33 @@ def _prescribed_laws(spec: S.PrescribedNetworkSpec, links: Links, base: Path) ->
     return laws
 
 
-def _controller(spec: S.AdaptiveSyncSpec, links: Links, d_const, d_speed, dt: float):
+def formation(length: np.ndarray, gaps: np.ndarray) -> np.ndarray:
+    """Front positions [m] of a platoon with the given follower gaps, leader at 0."""
+    return np.concatenate([[0.0], -np.cumsum(length[:-1] + gaps)])
+
+
+def _plexe_controller(spec: S.PlexeSpec, links: Links, dt: float):
+    params = {}
+    for name, (default, _, _) in plexe.PARAMETER_DEFAULTS.items():
+        value = getattr(spec, name)
+        params[name] = _per_vehicle(default if value is None else value, links.n)
+        if params[name].size != links.n:
+            raise InputError(f"needs {links.n} values (leader first), got {params[name].size}",
+                             field=f"controller.{name}")
+    if spec.type == "cacc" and np.any(params["xi"] < 1):
+        raise InputError("must be >= 1 (the CACC gains use sqrt(xi^2 - 1))", field="controller.xi")
+    for name in ("acc_headway", "ploeg_h"):
+        if np.any(params[name] <= 0):
+            raise InputError("must be > 0", field=f"controller.{name}")
+    params["use_controller_acceleration"] = params["use_controller_acceleration"] != 0
+    fallback = plexe.Fallback(spec.fallback.kind, spec.fallback.max_age)
+    try:
+        return plexe.CONTROLLERS[spec.type](links, params, dt, fallback)
+    except ValueError as exc:
+        raise InputError(str(exc), field="topology") from None
+
+
+def _adaptive_controller(spec: S.AdaptiveSyncSpec, links: Links, d_const, d_speed, dt: float):
     E = links.size
     gains = np.tile(np.asarray(spec.gains, dtype=float)[:, None], (1, E))
     zeta = np.tile(np.asarray(spec.zeta, dtype=float)[:, None], (1, E))

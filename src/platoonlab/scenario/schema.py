@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, create_model, model_validator
 
 SCHEMA_VERSION = 1
 
@@ -71,6 +71,9 @@ class Platoon(Strict):
 # --------------------------------------------------------------------------- leader
 class LeaderBase(Strict):
     speed_gain: PositiveFloat = Field(1.0, description="speed-tracking gain k_v of the leader's command [1/s]")
+    command: Literal["track-speed", "acceleration"] = Field(
+        "track-speed", description="track-speed: u_0 = a_ref + k_v (v_ref - v_0); acceleration: u_0 = a_ref "
+                                   "(SUMO's fixed-acceleration leader)")
 
 
 class ConstantLeader(LeaderBase):
@@ -277,7 +280,32 @@ class AdaptiveSyncSpec(Strict):
     links: list[ControllerLinkOverride] = Field([], description="per-link gain overrides")
 
 
-Controller = Annotated[Union[AdaptiveSyncSpec], Field(discriminator="type")]
+class FallbackSpec(Strict):
+    kind: Literal["none", "acc", "hold"] = Field(
+        "none", description="when a link read by the controller is older than max_age: none (use it), "
+                            "acc (ACC on the radar), hold (keep the last command)")
+    max_age: PositiveFloat = Field(0.5, description="information age that triggers the fallback [s]")
+
+
+def _plexe_fields() -> dict:
+    from ..control.plexe import PARAMETER_DEFAULTS
+
+    return {name: (PerVehicle | None, Field(None, description=f"{meaning} [{unit}], default {default:g} "
+                                                                 "(SUMO CC); one value or a list leader first"))
+            for name, (default, unit, meaning) in PARAMETER_DEFAULTS.items()}
+
+
+PlexeParams = create_model("PlexeParams", __base__=Strict, **_plexe_fields())
+
+
+class PlexeSpec(PlexeParams):
+    """A PLEXE controller of SUMO's CC model; every parameter optional (SUMO's default)."""
+
+    type: Literal["acc", "cacc", "ploeg", "flatbed"] = Field(description="PLEXE controller")
+    fallback: FallbackSpec = FallbackSpec()
+
+
+Controller = Annotated[Union[AdaptiveSyncSpec, PlexeSpec], Field(discriminator="type")]
 
 
 # --------------------------------------------------------------------------- disturbances
@@ -330,7 +358,8 @@ class Scenario(Strict):
     simulation: Simulation
     platoon: Platoon
     leader: Leader
-    spacing: Spacing
+    spacing: Spacing | None = Field(None, description="spacing policy (adaptive-sync / linear-consensus); "
+                                                    "the PLEXE controllers define their own")
     topology: Topology
     network: Network
     controller: Controller

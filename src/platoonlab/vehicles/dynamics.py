@@ -8,6 +8,10 @@ where w_i is the external disturbance on the acceleration channel (E = [0 0 1]^T
 seed's "Robustness w.r.t. External Disturbances"). Writing u_eff = u + T w, the input
 enters only through B = [0 0 1/T]^T, so both integrators below take u_eff.
 
+Each integrator has two parts: ``command`` turns the controller's u into the command the
+vehicle actuates and records (the saturation, in the integrator's own order), and
+``step`` advances the state under it.
+
 The leader has the same model; its command comes from the leader profile
 (:mod:`platoonlab.vehicles.profiles`), which is the seed's a_0' = -a_0 / T plus a command.
 """
@@ -55,8 +59,11 @@ class ZeroOrderHold:
 
     name = "zoh"
 
-    def __init__(self, lag: np.ndarray, dt: float):
+    def __init__(self, lag: np.ndarray, dt: float, u_min: np.ndarray | None = None,
+                 u_max: np.ndarray | None = None):
         lag = np.asarray(lag, dtype=float)
+        self.u_min = np.full(lag.size, -np.inf) if u_min is None else u_min
+        self.u_max = np.full(lag.size, np.inf) if u_max is None else u_max
         one_minus_e = -np.expm1(-dt / lag)
         phi = np.zeros((lag.size, 3, 4))
         phi[:, 0, 0] = phi[:, 1, 1] = 1.0
@@ -70,49 +77,71 @@ class ZeroOrderHold:
         self.phi = phi
         self.dt = dt
 
+    def command(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The actuator's saturation: u clipped to [u_min, u_max] (in place)."""
+        return np.minimum(np.maximum(u, self.u_min, out=u), self.u_max, out=u)
+
     def step(self, state: np.ndarray) -> np.ndarray:
         """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held [m/s^2]."""
         return (self.phi @ state[..., None])[..., 0]
 
 
 class PlexeEuler:
-    """The integration SUMO's CC model (PLEXE) applies each step.
+    """The vehicle update of SUMO's CC model (PLEXE), step for step as SUMO 1.28 does it.
 
-    The engine is the discrete first-order lag a+ = a + dt/(T + dt) (u - a); the speed
-    integrates the new acceleration, v+ = max(0, v + dt a+) (SUMO forbids reversing);
-    the position is updated with the new speed (SUMO's default Euler, r+ = r + dt v+) or,
-    when ``ballistic``, with the mean speed r+ = r + dt (v + v+)/2.
+    Command (``command``): the controller's u becomes the speed SUMO plans,
+    v_cf = max(0, v + dt u), capped by the vehicle type's acceleration,
+    v_pos = min(v + dt u_max, v_cf); the leader, which SUMO drives on the last edge of
+    its route, is floored at 1 mm/s there (a stopped SUMO leader creeps). The command
+    the vehicle records, and its neighbours and PLOEG read, is u = (v_pos - v)/dt: bounded
+    above by u_max and below only by -v/dt.
+
+    Engine and motion (``step``): a+ = clip(alpha u + (1 - alpha) a, u_min, u_max) with
+    alpha = dt/(T + dt) (SUMO's FirstOrderLagModel, clamped to the type's decel/accel);
+    v+ = max(0, v + a+ dt), zeroed below 1e-4 dt; the acceleration kept is the realized
+    (v+ - v)/dt; the position moves by v+ dt (Euler, SUMO's default) or by
+    (v + (v+ - v)/2) dt (``ballistic``). The order of the floating-point operations is
+    SUMO's, so trajectories agree with SUMO's to the last bit when inputs agree.
     """
 
-    def __init__(self, lag: np.ndarray, dt: float, ballistic: bool = False):
+    LEADER_FLOOR = 0.001  # [m/s] SUMO's NUMERICAL_EPS on the final edge of a route
+
+    def __init__(self, lag: np.ndarray, dt: float, u_min: np.ndarray, u_max: np.ndarray, ballistic: bool = False):
         lag = np.asarray(lag, dtype=float)
         self.alpha = dt / (lag + dt)
         self.dt = dt
+        self.u_min, self.u_max = u_min, u_max
         self.ballistic = ballistic
         self.name = "plexe-ballistic" if ballistic else "plexe-euler"
+
+    def command(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
+        v = state[..., 1]
+        v_cf = np.maximum(v + self.dt * u, 0.0)
+        v_cf[:, 0] = np.maximum(v_cf[:, 0], self.LEADER_FLOOR)
+        v_pos = np.minimum(v + self.dt * self.u_max, v_cf)
+        return (v_pos - v) / self.dt
 
     def step(self, state: np.ndarray) -> np.ndarray:
         r, v, a, u = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
         out = np.empty(state.shape[:-1] + (3,))
-        a_next = out[..., 2]
-        np.add(a, self.alpha * (u - a), out=a_next)
-        v_next = out[..., 1]
-        np.maximum(v + self.dt * a_next, 0.0, out=v_next)
+        engine = np.minimum(np.maximum(self.alpha * u + (1.0 - self.alpha) * a, self.u_min), self.u_max)
+        v_next = np.maximum(v + engine * self.dt, 0.0)
+        v_next[np.abs(v_next) < 1e-4 * self.dt] = 0.0
+        out[..., 1] = v_next
+        out[..., 2] = (v_next - v) / self.dt
         if self.ballistic:
-            out[..., 0] = r + self.dt * 0.5 * (v + v_next)
+            out[..., 0] = r + (v + 0.5 * ((v_next - v) / self.dt) * self.dt) * self.dt
         else:
-            out[..., 0] = r + self.dt * v_next
+            out[..., 0] = r + v_next * self.dt
         return out
 
 
 INTEGRATORS = ("zoh", "plexe-euler", "plexe-ballistic")
 
 
-def make_integrator(name: str, lag: np.ndarray, dt: float):
+def make_integrator(name: str, vehicles: VehicleParams, dt: float):
     if name == "zoh":
-        return ZeroOrderHold(lag, dt)
-    if name == "plexe-euler":
-        return PlexeEuler(lag, dt, ballistic=False)
-    if name == "plexe-ballistic":
-        return PlexeEuler(lag, dt, ballistic=True)
+        return ZeroOrderHold(vehicles.lag, dt, vehicles.u_min, vehicles.u_max)
+    if name in ("plexe-euler", "plexe-ballistic"):
+        return PlexeEuler(vehicles.lag, dt, vehicles.u_min, vehicles.u_max, ballistic=name == "plexe-ballistic")
     raise ValueError(f"unknown integrator {name!r}; expected one of {INTEGRATORS}")

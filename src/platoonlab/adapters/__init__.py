@@ -1,0 +1,1 @@
+"""Optional bridges to external systems (never imported by the core)."""

@@ -1,0 +1,1 @@
+"""SUMO bridge (the ``[sumo]`` extra: eclipse-sumo + libsumo)."""

@@ -1,0 +1,41 @@
+"""Locating SUMO's binaries and building the straight road every SUMO run here uses."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+from ...core.errors import PlatoonlabError
+
+ROAD_LENGTH = 100_000.0  # [m]: long enough for any test or benchmark here
+ROAD_SPEED = 70.0  # [m/s]: a lane speed limit that never binds
+
+
+class SumoUnavailable(PlatoonlabError):
+    """SUMO (the [sumo] extra) is not installed."""
+
+
+def sumo_home() -> Path:
+    try:
+        import sumo
+    except ImportError:
+        raise SumoUnavailable("SUMO is not installed: pip install 'platoonlab[sumo]'") from None
+    return Path(sumo.SUMO_HOME)
+
+
+def binary(name: str) -> Path:
+    path = sumo_home() / "bin" / name
+    if not path.exists():
+        raise SumoUnavailable(f"SUMO binary {name} not found under {path.parent}")
+    return path
+
+
+def straight_road(folder: Path, length: float = ROAD_LENGTH, speed: float = ROAD_SPEED) -> Path:
+    """A one-lane straight edge ``road`` from x = 0 to x = length, built with netconvert."""
+    folder.mkdir(parents=True, exist_ok=True)
+    nodes, edges, net = folder / "road.nod.xml", folder / "road.edg.xml", folder / "road.net.xml"
+    nodes.write_text(f'<nodes>\n  <node id="a" x="0" y="0"/>\n  <node id="b" x="{length:.1f}" y="0"/>\n</nodes>\n')
+    edges.write_text(f'<edges>\n  <edge id="road" from="a" to="b" numLanes="1" speed="{speed:.1f}"/>\n</edges>\n')
+    subprocess.run([str(binary("netconvert")), "-n", str(nodes), "-e", str(edges), "-o", str(net),
+                    "--no-warnings", "--no-turnarounds"], check=True, capture_output=True)
+    return net

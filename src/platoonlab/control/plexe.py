@@ -1,0 +1,240 @@
+"""The PLEXE controllers of SUMO's car-following model "CC" (MSCFModel_CC), as data.
+
+Equations and default parameters are those of SUMO's CC model (PLEXE); every gain is a
+per-vehicle array (heterogeneous platoons), any topology can feed the controllers that
+use several neighbours, and a link whose information is older than ``max_age`` makes the
+controller fall back (to ACC on the radar, or to holding its last command).
+
+Notation for follower i: v, a its speed and actual acceleration, u_prev its last applied
+command; gap and v_ahead = v + rel_speed from the radar (no network delay); v_p, a_p and
+v_l, a_l the predecessor's and the leader's speed and acceleration from their beacons
+(``use_controller_acceleration``: their commanded instead of actual acceleration), dt the
+step.
+
+- CC (Rajamani eq. 5.5, no integral term): u_cc = clip(-k_p (v - v_des), -ccDecel, ccAccel)
+- ACC (Rajamani eq. 6.18, 2 m standstill distance):
+      u_acc = -(1/h) (v - v_ahead + lambda (-gap + h v + 2))
+  and the ACC mode applies u_cc when gap > 250 m (radar range) or u_cc < u_acc, else u_acc.
+- CACC (Rajamani eq. 7.39, PATH): eps = s - gap, eps' = v - v_p,
+      u = alpha1 a_p + alpha2 a_l + alpha3 eps' + alpha4 (v - v_l) + alpha5 eps
+      alpha1 = 1 - C1, alpha2 = C1, alpha3 = -(2 xi - C1 (xi + sqrt(xi^2 - 1))) omega_n,
+      alpha4 = -(xi + sqrt(xi^2 - 1)) omega_n C1, alpha5 = -omega_n^2
+- PLOEG (Ploeg et al. 2011; SUMO integrates the controller's u' over one step):
+      u = u_prev + (dt/h) (-u_prev + k_p (gap - (2 + h v)) + k_d (v_ahead - v - h a) + a_p)
+- FLATBED: u = -k_a a + k_v (v_p - v) + k_p (gap - d - h (v - v_l))
+- CONSENSUS (Santini et al., IEEE TVT 2017): see :class:`Consensus`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.history import ACC, CTL, POS, SPD
+from ..network.topology import Links
+from ..network.view import LinkView
+from .sensors import Sensors
+
+RADAR_RANGE = 250.0  # [m] beyond it ACC drives on cruise control (SUMO CC model)
+STANDSTILL = 2.0  # [m] ACC's and PLOEG's standstill distance, fixed in SUMO's CC model
+
+
+@dataclass(frozen=True)
+class Fallback:
+    """What to do when a link's information is older than ``max_age`` [s].
+
+    kind: "none" (use it anyway), "acc" (the ACC law on the radar, with the controller's
+    ACC parameters), "hold" (keep the last applied command).
+    """
+
+    kind: str = "none"
+    max_age: float = np.inf
+
+
+def _per_link_index(links: Links, sender_of: np.ndarray) -> np.ndarray:
+    """For each vehicle i, the index of link i <- sender_of[i] (-1 if absent)."""
+    index = np.full(links.n, -1, dtype=np.int64)
+    for e, (i, j) in enumerate(zip(links.receiver, links.sender)):
+        if sender_of[i] == j:
+            index[i] = e
+    return index
+
+
+class _PlexeBase:
+    linear = True
+    records_gains = False
+    needs_radar = True
+    #: Links the controller reads, for each vehicle: "leader" (i <- 0), "front" (i <- i-1).
+    uses: tuple[str, ...] = ()
+
+    def __init__(self, links: Links, params: dict[str, np.ndarray], dt: float, fallback: Fallback = Fallback()):
+        self.links = links
+        self.p = params
+        self.dt = dt
+        self.fallback = fallback
+        n = links.n
+        self.leader_link = _per_link_index(links, np.zeros(n, dtype=np.int64))
+        self.front_link = _per_link_index(links, np.arange(n) - 1)
+        for role in self.uses:
+            index = self.leader_link if role == "leader" else self.front_link
+            missing = np.flatnonzero(index[1:] < 0) + 1
+            if missing.size:
+                raise ValueError(f"{self.name} needs the {role} link for vehicle(s) "
+                                 f"{', '.join(map(str, missing))}; the topology lacks it")
+        if fallback.kind != "none" and not self.uses:
+            self.fallback = Fallback()  # nothing received, nothing to fall back from
+        if self.fallback.kind != "none":
+            self.linear = False
+
+    def init(self, n_runs: int):
+        return None
+
+    def _received(self, view: LinkView, role: str) -> np.ndarray:
+        """(F, B, N) fields of the leader's or the predecessor's freshest beacon per follower."""
+        index = self.leader_link if role == "leader" else self.front_link
+        out = view.sender[:, :, np.maximum(index, 0)]
+        out[:, :, index < 0] = np.nan
+        return out
+
+    def _accel(self, received: np.ndarray) -> np.ndarray:
+        """A neighbour's commanded or actual acceleration (B, N), per follower's setting."""
+        return np.where(self.p["use_controller_acceleration"], received[CTL], received[ACC])
+
+    def _age(self, view: LinkView) -> np.ndarray:
+        """(B, N) age of the oldest link the controller reads per follower."""
+        age = np.zeros((view.sender.shape[1], self.links.n))
+        for role in self.uses:
+            index = self.leader_link if role == "leader" else self.front_link
+            link_age = np.asarray(view.age)[:, np.maximum(index, 0)]
+            age = np.maximum(age, np.where(index < 0, 0.0, link_age))
+        return age
+
+    def acc_law(self, sensors: Sensors) -> np.ndarray:
+        """Rajamani eq. 6.18 on the radar, with ACC's cruise-control override."""
+        p = self.p
+        v = sensors.own[..., SPD]
+        v_ahead = v + sensors.rel_speed
+        h = p["acc_headway"]
+        gap = sensors.gap
+        with np.errstate(invalid="ignore"):
+            u_acc = -1.0 / h * (v - v_ahead + p["acc_lambda"] * (-gap + h * v + STANDSTILL))
+        u_cc = np.clip(-p["cc_kp"] * (v - p["cc_desired_speed"]), -p["cc_decel"], p["cc_accel"])
+        return np.where((gap > RADAR_RANGE) | (u_cc < u_acc), u_cc, u_acc)
+
+    def step(self, view: LinkView, sensors: Sensors, state):
+        u = self.law(view, sensors)
+        if self.fallback.kind != "none":
+            stale = self._age(view) > self.fallback.max_age
+            if stale.any():
+                backup = self.acc_law(sensors) if self.fallback.kind == "acc" else sensors.own[..., CTL]
+                u = np.where(stale, backup, u)
+        u[:, 0] = 0.0
+        return u, state
+
+
+class Acc(_PlexeBase):
+    """ACC: radar only (no beacons)."""
+
+    name = "acc"
+    linear = False  # the cruise-control override is a min
+
+    def law(self, view, sensors):
+        return self.acc_law(sensors)
+
+    def desired_gap(self, speed: np.ndarray) -> np.ndarray:
+        return STANDSTILL + self.p["acc_headway"][1:] * speed
+
+
+class Cacc(_PlexeBase):
+    """CACC (PATH): predecessor and leader beacons, radar gap."""
+
+    name = "cacc"
+    uses = ("leader", "front")
+
+    def __init__(self, links, params, dt, fallback=Fallback()):
+        super().__init__(links, params, dt, fallback)
+        c1, xi, wn = params["c1"], params["xi"], params["omega_n"]
+        root = np.sqrt(xi * xi - 1.0)
+        self.alpha = (1.0 - c1, c1, -(2.0 * xi - c1 * (xi + root)) * wn, -(xi + root) * wn * c1, -wn * wn)
+
+    def desired_gap(self, speed: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.p["spacing"][1:], speed.shape)
+
+    def law(self, view, sensors):
+        front, leader = self._received(view, "front"), self._received(view, "leader")
+        v = sensors.own[..., SPD]
+        a1, a2, a3, a4, a5 = self.alpha
+        eps = self.p["spacing"] - sensors.gap
+        eps_dot = v - front[SPD]
+        with np.errstate(invalid="ignore"):
+            return (a1 * self._accel(front) + a2 * self._accel(leader) + a3 * eps_dot + a4 * (v - leader[SPD])
+                    + a5 * eps)
+
+
+class Ploeg(_PlexeBase):
+    """PLOEG: constant time-headway CACC, the predecessor's acceleration from its beacon."""
+
+    name = "ploeg"
+    uses = ("front",)
+
+    def law(self, view, sensors):
+        p = self.p
+        front = self._received(view, "front")
+        own = sensors.own
+        v, a, u_prev = own[..., SPD], own[..., ACC], own[..., CTL]
+        v_ahead = v + sensors.rel_speed
+        h = p["ploeg_h"]
+        with np.errstate(invalid="ignore"):
+            du = (1.0 / h) * (-u_prev + p["ploeg_kp"] * (sensors.gap - (STANDSTILL + h * v))
+                              + p["ploeg_kd"] * (v_ahead - v - h * a) + self._accel(front))
+        return u_prev + du * self.dt
+
+    def desired_gap(self, speed: np.ndarray) -> np.ndarray:
+        return STANDSTILL + self.p["ploeg_h"][1:] * speed
+
+
+class Flatbed(_PlexeBase):
+    """FLATBED: predecessor and leader speeds from beacons, radar gap."""
+
+    name = "flatbed"
+    uses = ("leader", "front")
+
+    def desired_gap(self, speed: np.ndarray) -> np.ndarray:
+        """Steady state (every speed equal): gap = d."""
+        return np.broadcast_to(self.p["flatbed_d"][1:], speed.shape)
+
+    def law(self, view, sensors):
+        p = self.p
+        front, leader = self._received(view, "front"), self._received(view, "leader")
+        own = sensors.own
+        v, a = own[..., SPD], own[..., ACC]
+        with np.errstate(invalid="ignore"):
+            return (-p["flatbed_ka"] * a + p["flatbed_kv"] * (front[SPD] - v)
+                    + p["flatbed_kp"] * (sensors.gap - p["flatbed_d"] - p["flatbed_h"] * (v - leader[SPD])))
+
+
+PARAMETER_DEFAULTS = {
+    # name: (default, unit, meaning) — SUMO CC model defaults
+    "cc_kp": (1.0, "1/s", "cruise-control speed gain"),
+    "cc_accel": (1.5, "m/s^2", "cruise-control acceleration bound"),
+    "cc_decel": (1.5, "m/s^2", "cruise-control deceleration bound"),
+    "cc_desired_speed": (36.111, "m/s", "cruise-control set speed (130 km/h)"),
+    "acc_headway": (1.5, "s", "ACC time headway h"),
+    "acc_lambda": (0.1, "1/s", "ACC gain lambda"),
+    "spacing": (5.0, "m", "CACC constant spacing"),
+    "c1": (0.5, "-", "CACC weight of the leader C1"),
+    "xi": (1.0, "-", "CACC damping ratio xi"),
+    "omega_n": (0.2, "rad/s", "CACC bandwidth omega_n"),
+    "ploeg_h": (0.5, "s", "PLOEG time headway h"),
+    "ploeg_kp": (0.2, "1/s^2", "PLOEG gap gain k_p"),
+    "ploeg_kd": (0.7, "1/s", "PLOEG speed gain k_d"),
+    "flatbed_ka": (2.4, "1/s", "FLATBED acceleration gain"),
+    "flatbed_kv": (0.6, "1/s", "FLATBED speed gain"),
+    "flatbed_kp": (12.0, "1/s^2", "FLATBED gap gain"),
+    "flatbed_h": (4.0, "s", "FLATBED headway on the speed difference to the leader"),
+    "flatbed_d": (5.0, "m", "FLATBED distance"),
+    "use_controller_acceleration": (1.0, "-", "1: use neighbours' commanded accelerations, 0: actual"),
+}
+
+CONTROLLERS = {"acc": Acc, "cacc": Cacc, "ploeg": Ploeg, "flatbed": Flatbed}
