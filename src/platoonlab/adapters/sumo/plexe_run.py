@@ -1,0 +1,119 @@
+"""Run a platoonlab platoon of PLEXE controllers in real SUMO (the cross-check).
+
+The platoon drives SUMO's CC car-following model on a straight one-lane road: one vehicle
+type per vehicle (its lag as ``tauEngine``, u_max / -u_min as accel / decel, minGap 0 so
+SUMO's gap is platoonlab's bumper gap), the controllers selected and parametrized through
+the CC model's parameters (full-precision text), followers auto-fed with their leader's
+and predecessor's data (the undelayed information of platoonlab's prescribed delay 0),
+and the leader driven by the profile's acceleration as a fixed CC acceleration.
+
+SUMO inserts a vehicle departing at t = 0 at the end of its first step without moving
+it, so SUMO time (k + 1) dt corresponds to platoonlab step k.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ...control import plexe
+from ...core.engine import Model
+from .tools import straight_road
+
+CONTROLLER_CODES = {"acc": 1, "cacc": 2, "ploeg": 4, "consensus": 5, "flatbed": 6}
+ROAD_OFFSET = 1000.0  # [m] platoonlab's leader position 0 is this lane position in SUMO
+SPEED_CAP = 100.0  # [m/s] vType maxSpeed and CC desired speed: caps that never bind here
+
+# platoonlab parameter -> CC vehicle parameter key (set per vehicle, full precision)
+VEHICLE_KEYS = {"spacing": "ccsp", "acc_headway": "ccaht", "xi": "ccxi", "omega_n": "ccon", "c1": "ccc1",
+                "ploeg_h": "ccph", "ploeg_kp": "ccpkp", "ploeg_kd": "ccpkd", "flatbed_ka": "ccfka",
+                "flatbed_kv": "ccfkv", "flatbed_kp": "ccfkp", "flatbed_h": "ccfh", "flatbed_d": "ccfd"}
+# platoonlab parameter -> vType attribute (no per-vehicle key exists for these)
+TYPE_ATTRIBUTES = {"cc_kp": "kp", "acc_lambda": "lambda", "cc_accel": "ccAccel", "cc_decel": "ccDecel"}
+
+
+@dataclass
+class SumoTrajectories:
+    time: np.ndarray  # (K+1,) platoonlab time [s]
+    position: np.ndarray  # (K+1, N) platoonlab coordinates [m]
+    speed: np.ndarray
+    acceleration: np.ndarray
+
+
+def _text(x: float) -> str:
+    return repr(float(x))
+
+
+def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories:
+    """Simulate ``model`` (a PLEXE controller, prescribed delay 0, leader in acceleration
+    mode) in SUMO through libsumo and return every step's trajectories."""
+    import libsumo
+
+    controller = model.controller
+    if controller.name not in CONTROLLER_CODES:
+        raise ValueError(f"no SUMO counterpart for controller {controller.name!r}")
+    veh, grid = model.vehicles, model.grid
+    n, dt = veh.n, grid.dt
+    params = controller.p
+    ids = [f"v{i}" for i in range(n)]
+    with tempfile.TemporaryDirectory(prefix="platoonlab-sumo-") as tmp:
+        folder = Path(tmp)
+        net = straight_road(folder)
+        types, vehicles = [], []
+        for i in range(n):
+            extra = "".join(f' {attr}="{_text(params[name][i])}"' for name, attr in TYPE_ATTRIBUTES.items())
+            types.append(f'<vType id="t{i}" carFollowModel="CC" lanesCount="1" tauEngine="{_text(veh.lag[i])}" '
+                         f'accel="{_text(veh.u_max[i])}" decel="{_text(-veh.u_min[i])}" length="{_text(veh.length[i])}" '
+                         f'minGap="0" maxSpeed="{SPEED_CAP}" speedFactor="1" speedDev="0"{extra}/>')
+            vehicles.append(f'<vehicle id="{ids[i]}" type="t{i}" route="r" depart="0" '
+                            f'departPos="{_text(model.initial[0, i] + ROAD_OFFSET)}" '
+                            f'departSpeed="{_text(model.initial[1, i])}"/>')
+        routes = folder / "platoon.rou.xml"
+        routes.write_text("<routes>\n" + "\n".join(types) + '\n<route id="r" edges="road"/>\n'
+                          + "\n".join(vehicles) + "\n</routes>\n")
+        options = ["sumo", "-n", str(net), "-r", str(routes), "--step-length", _text(dt), "--no-step-log",
+                   "--no-warnings", "--duration-log.disable", "--collision.action", "none"]
+        if ballistic:
+            options += ["--step-method.ballistic", "true"]
+        libsumo.start(options)
+        try:
+            libsumo.simulationStep()  # insertion: vehicles appear, do not move
+            present = set(libsumo.vehicle.getIDList())
+            if present != set(ids):
+                raise RuntimeError(f"SUMO inserted {sorted(present)} of {ids}")
+            _configure(libsumo, ids, controller, params)
+            K = grid.n_steps
+            out = np.empty((3, K + 1, n))
+            _record(libsumo, ids, out, 0)
+            for k in range(K):
+                libsumo.vehicle.setParameter(ids[0], "carFollowModel.ccfa", f"1:{_text(model.leader_accel[k])}")
+                libsumo.simulationStep()
+                _record(libsumo, ids, out, k + 1)
+        finally:
+            libsumo.close()
+    out[0] -= ROAD_OFFSET
+    return SumoTrajectories(grid.time, out[0], out[1], out[2])
+
+
+def _configure(libsumo, ids, controller, params) -> None:
+    set_ = libsumo.vehicle.setParameter
+    set_(ids[0], "carFollowModel.ccac", "1")  # any non-driver controller: ccfa overrides it
+    code = str(CONTROLLER_CODES[controller.name])
+    for i, vid in enumerate(ids[1:], start=1):
+        set_(vid, "carFollowModel.ccds", _text(params["cc_desired_speed"][i]))
+        set_(vid, "carFollowModel.ccca", "1" if params["use_controller_acceleration"][i] else "0")
+        for name, key in VEHICLE_KEYS.items():
+            set_(vid, f"carFollowModel.{key}", _text(params[name][i]))
+        set_(vid, "carFollowModel.ccac", code)
+        if controller.uses:
+            set_(vid, "carFollowModel.ccaf", f"1:{ids[0]}:{ids[i - 1]}")
+
+
+def _record(libsumo, ids, out, row) -> None:
+    for i, vid in enumerate(ids):
+        out[0, row, i] = libsumo.vehicle.getLanePosition(vid)
+        out[1, row, i] = libsumo.vehicle.getSpeed(vid)
+        out[2, row, i] = libsumo.vehicle.getAcceleration(vid)
