@@ -1,8 +1,10 @@
 """platoonlab's PLEXE controllers against real SUMO (eclipse-sumo + libsumo, CC model).
 
 Same platoon, same step, SUMO's vehicle update (``plexe-euler`` / ``plexe-ballistic``),
-undelayed neighbour data (SUMO's auto-feeding = prescribed delay 0), the leader driven by
-the profile's acceleration: the trajectories must agree at every step.
+undelayed neighbour data (SUMO's auto-feeding = prescribed delay 0; CONSENSUS gets every
+car's current state each step), the leader driven by the profile's acceleration: the
+trajectories must agree at every step. CONSENSUS runs with SUMO's fixed gains and L-P-F
+matrices (SUMO cannot change them).
 
 Tolerance: both sides evaluate the same IEEE-754 double operations in the same order, so
 the only difference left is where positions live: SUMO's lane positions are offset by
@@ -55,7 +57,7 @@ def compare(data: dict):
 
 @pytest.mark.parametrize("dt", [0.01, 0.1])
 @pytest.mark.parametrize("integrator", ["plexe-euler", "plexe-ballistic"])
-@pytest.mark.parametrize("controller", ["acc", "cacc", "ploeg", "flatbed"])
+@pytest.mark.parametrize("controller", ["acc", "cacc", "ploeg", "flatbed", "consensus"])
 @pytest.mark.parametrize("leader", ["sinusoid", "braking"])
 def test_trajectories_equal_sumos(controller, integrator, dt, leader):
     deviation, mine = compare(scenario(controller, integrator, dt, leader))

@@ -22,7 +22,7 @@ step.
 - PLOEG (Ploeg et al. 2011; SUMO integrates the controller's u' over one step):
       u = u_prev + (dt/h) (-u_prev + k_p (gap - (2 + h v)) + k_d (v_ahead - v - h a) + a_p)
 - FLATBED: u = -k_a a + k_v (v_p - v) + k_p (gap - d - h (v - v_l))
-- CONSENSUS (Santini et al., IEEE TVT 2017): see :class:`Consensus`.
+- CONSENSUS (Santini et al., IEEE TVT 2017): see :class:`Consensus`; any topology.
 """
 
 from __future__ import annotations
@@ -214,6 +214,76 @@ class Flatbed(_PlexeBase):
                     + p["flatbed_kp"] * (sensors.gap - p["flatbed_d"] - p["flatbed_h"] * (v - leader[SPD])))
 
 
+class Consensus(_PlexeBase):
+    """CONSENSUS (Santini et al., IEEE TVT 2017) as SUMO's CC model computes it.
+
+    For follower i with neighbours j (L_ij = alpha_ij > 0), deg_i = sum_j L_ij, the
+    reference speed v_0 (the leader's, from its beacon; without a leader link, the
+    predecessor's), positions predicted to the end of the step (own: x_i + v_i dt;
+    neighbour: x_j + (age_ij + dt) v_j) and the desired distances
+
+        d_ij = +sum_{k=j..i-1} (h_k v_0 + L_k + s0)   for j ahead (j < i),
+        d_ij = -sum_{k=i..j-1} (h_k v_0 + L_k + s0)   for j behind,
+
+    (L_k the vehicle lengths, s0 = 15 m in SUMO), the command is
+
+        u_i = [ -b_i (v_i - v_0)
+                - (1/deg_i) sum_j K_ij L_ij d_ij
+                - (1/deg_i) sum_j K_ij L_ij sgn(j - i) |P_i - P_j| ] / 1000
+
+    with SUMO's gains in its units: b = 1800, h = 0.8 s, K = 460 (vehicle 1 <- leader),
+    80 (others <- leader), 860 (between followers). The steady gap is s0 + h_{i-1} v_0.
+    """
+
+    name = "consensus"
+    uses = ()
+    SCALE = 1e-3  # SUMO divides the consensus sum by 1000 (its gains carry the factor)
+
+    def __init__(self, links, params, dt, fallback=Fallback()):
+        super().__init__(links, params, dt, fallback)
+        rec, snd = links.receiver, links.sender
+        self.k = np.where(snd == 0, np.where(rec == 1, params["consensus_k_first"][rec],
+                                             params["consensus_k_leader"][rec]),
+                          params["consensus_k_neighbour"][rec])
+        self.kl = self.k * links.weight
+        self.degree = np.bincount(rec, weights=links.weight, minlength=links.n)
+        self.sign = np.sign(snd - rec).astype(float)
+        # Offsets of d_ij: sum over the vehicles between, of (h_k, L_k + s0).
+        h, length, s0 = params["consensus_h"], params["vehicle_length"], params["consensus_standstill"]
+        lo, hi = np.minimum(rec, snd), np.maximum(rec, snd)
+        cum_h = np.concatenate([[0.0], np.cumsum(h)])
+        cum_c = np.concatenate([[0.0], np.cumsum(length + s0)])
+        toward = np.where(snd < rec, 1.0, -1.0)
+        self.d_h = toward * (cum_h[hi] - cum_h[lo])  # (E,) coefficient of v_0
+        self.d_c = toward * (cum_c[hi] - cum_c[lo])  # (E,) constant part [m]
+        self.to_receiver = np.zeros((links.size, links.n))
+        self.to_receiver[np.arange(links.size), rec] = 1.0
+        has_leader = self.leader_link >= 0
+        self.reference_link = np.where(has_leader, self.leader_link, self.front_link)
+
+    def desired_gap(self, speed: np.ndarray) -> np.ndarray:
+        """Steady state (all at the leader's speed): s0 + h_{i-1} v."""
+        return self.p["consensus_standstill"][1:] + self.p["consensus_h"][:-1] * speed
+
+    def law(self, view, sensors):
+        p = self.p
+        rec = self.links.receiver
+        own = sensors.own
+        v, x = own[..., SPD], own[..., POS]
+        ref = view.sender[SPD][:, np.maximum(self.reference_link, 0)]  # (B, N) v_0 as each follower knows it
+        v0_link = ref[:, rec]  # (B, E)
+        age = np.asarray(view.age)
+        predicted_j = view.sender[POS] + (age + self.dt) * view.sender[SPD]
+        predicted_i = (x + v * self.dt)[:, rec]
+        desired = self.d_h * v0_link + self.d_c
+        actual = self.sign * np.abs(predicted_i - predicted_j)
+        per_link = self.kl * (desired + actual)
+        sums = (per_link[:, None, :] @ self.to_receiver)[:, 0, :]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = (-p["consensus_b"] * (v - ref) - sums / self.degree) * self.SCALE
+        return u
+
+
 PARAMETER_DEFAULTS = {
     # name: (default, unit, meaning) — SUMO CC model defaults
     "cc_kp": (1.0, "1/s", "cruise-control speed gain"),
@@ -235,6 +305,12 @@ PARAMETER_DEFAULTS = {
     "flatbed_h": (4.0, "s", "FLATBED headway on the speed difference to the leader"),
     "flatbed_d": (5.0, "m", "FLATBED distance"),
     "use_controller_acceleration": (1.0, "-", "1: use neighbours' commanded accelerations, 0: actual"),
+    "consensus_b": (1800.0, "1/s x 1000", "CONSENSUS speed gain b"),
+    "consensus_h": (0.8, "s", "CONSENSUS time headway h"),
+    "consensus_k_first": (460.0, "1/s^2 x 1000", "CONSENSUS gain of vehicle 1 on the leader"),
+    "consensus_k_leader": (80.0, "1/s^2 x 1000", "CONSENSUS gain of followers 2.. on the leader"),
+    "consensus_k_neighbour": (860.0, "1/s^2 x 1000", "CONSENSUS gain between followers"),
+    "consensus_standstill": (15.0, "m", "CONSENSUS standstill distance s0"),
 }
 
-CONTROLLERS = {"acc": Acc, "cacc": Cacc, "ploeg": Ploeg, "flatbed": Flatbed}
+CONTROLLERS = {"acc": Acc, "cacc": Cacc, "ploeg": Ploeg, "flatbed": Flatbed, "consensus": Consensus}

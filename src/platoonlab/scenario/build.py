@@ -88,7 +88,7 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         if sc.spacing is not None:
             raise InputError(f"the {sc.controller.type} controller defines its own spacing; remove [spacing]",
                              field="spacing")
-        controller = _plexe_controller(sc.controller, links, grid.dt)
+        controller = _plexe_controller(sc.controller, links, vehicles, grid.dt)
         desired_gap = controller.desired_gap
     else:
         if sc.spacing is None:
@@ -243,7 +243,7 @@ def formation(length: np.ndarray, gaps: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], -np.cumsum(length[:-1] + gaps)])
 
 
-def _plexe_controller(spec: S.PlexeSpec, links: Links, dt: float):
+def _plexe_controller(spec: S.PlexeSpec, links: Links, vehicles: VehicleParams, dt: float):
     params = {}
     for name, (default, _, _) in plexe.PARAMETER_DEFAULTS.items():
         value = getattr(spec, name)
@@ -257,6 +257,7 @@ def _plexe_controller(spec: S.PlexeSpec, links: Links, dt: float):
         if np.any(params[name] <= 0):
             raise InputError("must be > 0", field=f"controller.{name}")
     params["use_controller_acceleration"] = params["use_controller_acceleration"] != 0
+    params["vehicle_length"] = vehicles.length
     fallback = plexe.Fallback(spec.fallback.kind, spec.fallback.max_age)
     try:
         return plexe.CONTROLLERS[spec.type](links, params, dt, fallback)

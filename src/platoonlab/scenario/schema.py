@@ -301,7 +301,7 @@ PlexeParams = create_model("PlexeParams", __base__=Strict, **_plexe_fields())
 class PlexeSpec(PlexeParams):
     """A PLEXE controller of SUMO's CC model; every parameter optional (SUMO's default)."""
 
-    type: Literal["acc", "cacc", "ploeg", "flatbed"] = Field(description="PLEXE controller")
+    type: Literal["acc", "cacc", "ploeg", "flatbed", "consensus"] = Field(description="PLEXE controller")
     fallback: FallbackSpec = FallbackSpec()
 
 

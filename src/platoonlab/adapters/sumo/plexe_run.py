@@ -88,8 +88,11 @@ def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories
             K = grid.n_steps
             out = np.empty((3, K + 1, n))
             _record(libsumo, ids, out, 0)
+            consensus = controller.name == "consensus"
             for k in range(K):
                 libsumo.vehicle.setParameter(ids[0], "carFollowModel.ccfa", f"1:{_text(model.leader_accel[k])}")
+                if consensus:
+                    _feed_consensus(libsumo, ids, veh.length)
                 libsumo.simulationStep()
                 _record(libsumo, ids, out, k + 1)
         finally:
@@ -107,9 +110,28 @@ def _configure(libsumo, ids, controller, params) -> None:
         set_(vid, "carFollowModel.ccca", "1" if params["use_controller_acceleration"][i] else "0")
         for name, key in VEHICLE_KEYS.items():
             set_(vid, f"carFollowModel.{key}", _text(params[name][i]))
+        if controller.name == "consensus":
+            set_(vid, "carFollowModel.ccps", str(len(ids)))
+            set_(vid, "carFollowModel.ccvp", str(i))
         set_(vid, "carFollowModel.ccac", code)
         if controller.uses:
             set_(vid, "carFollowModel.ccaf", f"1:{ids[0]}:{ids[i - 1]}")
+
+
+def _feed_consensus(libsumo, ids, length) -> None:
+    """CONSENSUS reads every car's data (its 'ccvd' parameter); SUMO does not auto-feed it.
+    Each step every follower gets every other car's current state, stamped with now."""
+    now = libsumo.simulation.getTime()
+    records = []
+    for j, vid in enumerate(ids):
+        x, y = libsumo.vehicle.getPosition(vid)
+        speed = libsumo.vehicle.getSpeed(vid)
+        fields = (j, speed, libsumo.vehicle.getAcceleration(vid), x, y, now, length[j], 0.0, speed, 0.0, 90.0)
+        records.append(":".join(str(f) if isinstance(f, int) else _text(f) for f in fields))
+    for i, vid in enumerate(ids[1:], start=1):
+        for j, record in enumerate(records):
+            if j != i:
+                libsumo.vehicle.setParameter(vid, "carFollowModel.ccvd", record)
 
 
 def _record(libsumo, ids, out, row) -> None:
