@@ -237,6 +237,7 @@ class Consensus(_PlexeBase):
 
     name = "consensus"
     uses = ()
+    linear = False  # |P_i - P_j|
     SCALE = 1e-3  # SUMO divides the consensus sum by 1000 (its gains carry the factor)
 
     def __init__(self, links, params, dt, fallback=Fallback()):
