@@ -23,6 +23,7 @@ def test_builtin_scenario_runs(name):
     out = execute(loaded)
     res = out.result
     assert np.isfinite(res.position).all() and np.isfinite(res.speed).all()
+    # (cacc-braking-lossy brakes at t = 20 s: its collisions come later, by design.)
     assert res.min_gap.min() > 0 and not res.collisions
     n = out.model.vehicles.n
     assert res.position.shape[2] == n
@@ -31,7 +32,8 @@ def test_builtin_scenario_runs(name):
 def test_seed_platoon_sizes_and_disturbance_amplitudes():
     for name in NAMES:
         sc = load(name).scenario
-        assert sc.platoon.followers == (5 if name == "lpf-disturbance" else 7)
+        if sc.controller.type in ("adaptive-sync", "linear-consensus"):  # the seed's scenarios
+            assert sc.platoon.followers == (5 if name == "lpf-disturbance" else 7)
     sc = load("lpf-disturbance").scenario
     (dist,) = sc.disturbances
     assert dist.amplitude == [2.0, 3.0, 1.0, 1.5, 2.5] and dist.t_start == 20.0 and dist.omega == 1.0
