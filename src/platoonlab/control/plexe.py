@@ -76,6 +76,10 @@ class _PlexeBase:
         n = links.n
         self.leader_link = _per_link_index(links, np.zeros(n, dtype=np.int64))
         self.front_link = _per_link_index(links, np.arange(n) - 1)
+        self._leader_gather = np.maximum(self.leader_link, 0)
+        self._front_gather = np.maximum(self.front_link, 0)
+        use_ctl = np.asarray(params.get("use_controller_acceleration", True), dtype=bool)
+        self._accel_field = CTL if use_ctl.all() else (ACC if not use_ctl.any() else None)
         for role in self.uses:
             index = self.leader_link if role == "leader" else self.front_link
             missing = np.flatnonzero(index[1:] < 0) + 1
@@ -91,14 +95,17 @@ class _PlexeBase:
         return None
 
     def _received(self, view: LinkView, role: str) -> np.ndarray:
-        """(F, B, N) fields of the leader's or the predecessor's freshest beacon per follower."""
-        index = self.leader_link if role == "leader" else self.front_link
-        out = view.sender[:, :, np.maximum(index, 0)]
-        out[:, :, index < 0] = np.nan
-        return out
+        """(F, B, N) fields of the leader's or the predecessor's freshest beacon per follower.
+
+        Vehicles without that link (only the leader: the others are checked at
+        construction) get link 0's data; the engine overwrites the leader's command."""
+        index = self._leader_gather if role == "leader" else self._front_gather
+        return view.sender[:, :, index]
 
     def _accel(self, received: np.ndarray) -> np.ndarray:
         """A neighbour's commanded or actual acceleration (B, N), per follower's setting."""
+        if self._accel_field is not None:
+            return received[self._accel_field]
         return np.where(self.p["use_controller_acceleration"], received[CTL], received[ACC])
 
     def _age(self, view: LinkView) -> np.ndarray:
@@ -167,9 +174,7 @@ class Cacc(_PlexeBase):
         a1, a2, a3, a4, a5 = self.alpha
         eps = self.p["spacing"] - sensors.gap
         eps_dot = v - front[SPD]
-        with np.errstate(invalid="ignore"):
-            return (a1 * self._accel(front) + a2 * self._accel(leader) + a3 * eps_dot + a4 * (v - leader[SPD])
-                    + a5 * eps)
+        return a1 * self._accel(front) + a2 * self._accel(leader) + a3 * eps_dot + a4 * (v - leader[SPD]) + a5 * eps
 
 
 class Ploeg(_PlexeBase):
@@ -185,7 +190,7 @@ class Ploeg(_PlexeBase):
         v, a, u_prev = own[..., SPD], own[..., ACC], own[..., CTL]
         v_ahead = v + sensors.rel_speed
         h = p["ploeg_h"]
-        with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore"):  # the leader's gap is inf
             du = (1.0 / h) * (-u_prev + p["ploeg_kp"] * (sensors.gap - (STANDSTILL + h * v))
                               + p["ploeg_kd"] * (v_ahead - v - h * a) + self._accel(front))
         return u_prev + du * self.dt

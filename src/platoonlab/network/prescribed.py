@@ -91,6 +91,14 @@ class PrescribedDelays:
         self._senders = np.broadcast_to(links.sender, (self.n_runs, links.size))
         self._receivers = np.broadcast_to(links.receiver, (self.n_runs, links.size))
         self._has_walk = bool(walks)
+        # Fast path: one constant delay, a whole number of steps, on every link (e.g. the
+        # undelayed "auto-fed" information of SUMO's PLEXE): a plain copy from history.
+        values = {law.value for law in laws if isinstance(law, ConstantDelay)}
+        shift = next(iter(values)) / dt if len(values) == 1 and len(laws) == links.size else None
+        self.shift = None
+        if shift is not None and all(isinstance(law, ConstantDelay) for law in laws) and abs(shift - round(shift)) < 1e-9:
+            self.shift = int(round(shift))
+            self._age = np.full((self.n_runs, links.size), self.shift * dt)
 
     def delays(self, k: int) -> np.ndarray:
         """tau (B, E) [s] at step k (advances the random walks once per step)."""
@@ -104,6 +112,9 @@ class PrescribedDelays:
         return tau
 
     def step(self, k: int, history: StateHistory) -> LinkView:
+        if self.shift is not None:
+            past = history.slot(max(k - self.shift, 0)).transpose(2, 0, 1)  # (F, B, N), a view
+            return LinkView(sender=past[:, :, self.links.sender], own=past[:, :, self.links.receiver], age=self._age)
         tau = self.delays(k)
         back = k - tau / self.dt
         low = np.floor(back + 1e-9)

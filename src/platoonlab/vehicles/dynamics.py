@@ -109,6 +109,7 @@ class PlexeEuler:
     def __init__(self, lag: np.ndarray, dt: float, u_min: np.ndarray, u_max: np.ndarray, ballistic: bool = False):
         lag = np.asarray(lag, dtype=float)
         self.alpha = dt / (lag + dt)
+        self.keep = 1.0 - self.alpha
         self.dt = dt
         self.u_min, self.u_max = u_min, u_max
         self.ballistic = ballistic
@@ -124,9 +125,9 @@ class PlexeEuler:
     def step(self, state: np.ndarray) -> np.ndarray:
         r, v, a, u = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
         out = np.empty(state.shape[:-1] + (3,))
-        engine = np.minimum(np.maximum(self.alpha * u + (1.0 - self.alpha) * a, self.u_min), self.u_max)
+        engine = np.minimum(np.maximum(self.alpha * u + self.keep * a, self.u_min), self.u_max)
         v_next = np.maximum(v + engine * self.dt, 0.0)
-        v_next[np.abs(v_next) < 1e-4 * self.dt] = 0.0
+        v_next[v_next < 1e-4 * self.dt] = 0.0  # SUMO's NUMERICAL_EPS_SPEED (v_next >= 0 here)
         out[..., 1] = v_next
         out[..., 2] = (v_next - v) / self.dt
         if self.ballistic:

@@ -14,6 +14,7 @@ it, so SUMO time (k + 1) dt corresponds to platoonlab step k.
 from __future__ import annotations
 
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +42,7 @@ class SumoTrajectories:
     position: np.ndarray  # (K+1, N) platoonlab coordinates [m]
     speed: np.ndarray
     acceleration: np.ndarray
+    stepping_seconds: float = 0.0  # wall time of the stepping loop (states read every step)
 
 
 def _text(x: float) -> str:
@@ -89,16 +91,18 @@ def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories
             out = np.empty((3, K + 1, n))
             _record(libsumo, ids, out, 0)
             consensus = controller.name == "consensus"
+            start = time.perf_counter()
             for k in range(K):
                 libsumo.vehicle.setParameter(ids[0], "carFollowModel.ccfa", f"1:{_text(model.leader_accel[k])}")
                 if consensus:
                     _feed_consensus(libsumo, ids, veh.length)
                 libsumo.simulationStep()
                 _record(libsumo, ids, out, k + 1)
+            stepping = time.perf_counter() - start
         finally:
             libsumo.close()
     out[0] -= ROAD_OFFSET
-    return SumoTrajectories(grid.time, out[0], out[1], out[2])
+    return SumoTrajectories(grid.time, out[0], out[1], out[2], stepping)
 
 
 def _configure(libsumo, ids, controller, params) -> None:
