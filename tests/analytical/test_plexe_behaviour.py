@@ -95,3 +95,12 @@ def test_cacc_falls_back_to_acc_when_beacons_stop():
     # braking leader; the ACC fallback brakes on the radar and does not.
     assert not acc.collisions and acc.min_gap.min() > 0
     assert stale.collisions and hold.collisions
+
+
+def test_radar_noise_perturbs_only_radar_controllers_and_is_reproducible():
+    noisy = plexe({"type": "acc"}, SINE, duration=10.0, sensors={"radar_gap_std": 0.5, "radar_speed_std": 0.1})
+    clean = run(plexe({"type": "acc"}, SINE, duration=10.0))
+    first, second = run(noisy), run(noisy)
+    np.testing.assert_array_equal(first.position, second.position)  # same seed, same noise
+    assert np.abs(first.position - clean.position).max() > 1e-3
+    np.testing.assert_array_equal(first.position[:, :, 0], clean.position[:, :, 0])  # the leader has no radar

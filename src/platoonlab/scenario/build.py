@@ -12,6 +12,7 @@ import numpy as np
 
 from ..control import plexe
 from ..control.adaptive_sync import AdaptiveSync
+from ..control.sensors import RadarNoise
 from ..control.spacing import SpacingPolicy
 from ..core.engine import Model, PrescribedConfig
 from ..core.errors import InputError
@@ -120,6 +121,7 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         leader_gain=0.0 if sc.leader.command == "acceleration" else sc.leader.speed_gain,
         disturbance=_disturbances(sc.disturbances, n, time, base),
         links=links, network=network, controller=controller, desired_gap=desired_gap,
+        radar_noise=RadarNoise(sc.sensors.radar_gap_std, sc.sensors.radar_speed_std),
     )
 
 

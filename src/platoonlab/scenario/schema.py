@@ -342,6 +342,12 @@ Disturbance = Annotated[Union[SinusoidDisturbanceSpec, StepDisturbanceSpec, Cons
                               TraceDisturbanceSpec], Field(discriminator="type")]
 
 
+# --------------------------------------------------------------------------- sensors
+class SensorsSpec(Strict):
+    radar_gap_std: NonNeg = Field(0.0, description="Gaussian noise on the radar gap [m]")
+    radar_speed_std: NonNeg = Field(0.0, description="Gaussian noise on the radar relative speed [m/s]")
+
+
 # --------------------------------------------------------------------------- metrics
 class MetricsSpec(Strict):
     settling_band: PositiveFloat = Field(0.1, description="|spacing error| band for the settling time [m]")
@@ -364,4 +370,5 @@ class Scenario(Strict):
     network: Network
     controller: Controller
     disturbances: list[Disturbance] = []
+    sensors: SensorsSpec = SensorsSpec()
     metrics: MetricsSpec = MetricsSpec()
