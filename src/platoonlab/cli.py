@@ -186,6 +186,28 @@ def _check_out(out: Path, force: bool) -> None:
 
 @app.command()
 @_guard
+def compare(
+    target: str = typer.Argument(..., help="scenario file or built-in name"),
+    controller: list[str] = typer.Option(..., "--controller", "-c",
+                                         help="acc, cacc, ploeg, flatbed, consensus or scenario (repeat)"),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="folder (default runs/NAME-compare-TIMESTAMP)"),
+    set_: Optional[list[str]] = SetOption,
+    force: bool = typer.Option(False, "--force", help="replace an existing folder"),
+):
+    """Run several controllers on one scenario: metrics table and overlaid plots."""
+    from .run.compare import compare as run_compare
+    from .scenario.load import load
+
+    loaded = load(target, set_ or [])
+    if out is None:
+        out = Path("runs") / f"{loaded.scenario.name}-compare-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    folder = run_compare(loaded, controller, out, force=force, progress=lambda name: typer.echo(f"  running {name}"))
+    typer.echo((folder / "compare.md").read_text(), nl=False)
+    typer.echo(f"report: {folder / 'report.html'}")
+
+
+@app.command()
+@_guard
 def validate(
     target: str = typer.Argument(..., help="scenario file or built-in name"),
     set_: Optional[list[str]] = SetOption,

@@ -1,0 +1,77 @@
+"""Several controllers on one scenario: one run folder each, a table and overlaid plots.
+
+Every variant is the scenario with its ``[controller]`` table replaced: PLEXE controllers
+keep the scenario's shared PLEXE parameters (e.g. ``cc_desired_speed``) and drop the
+spacing policy (they define their own); ``"scenario"`` is the scenario's own controller.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Callable
+
+from ..analysis.metrics import compute_metrics
+from ..core.errors import InputError
+from ..scenario.load import LoadedScenario, validate
+from ..scenario.schema import PlexeSpec
+from .results import write_run_folder
+from .runner import RunOutput, execute
+
+PLEXE_TYPES = ("acc", "cacc", "ploeg", "flatbed", "consensus")
+
+
+def variant(loaded: LoadedScenario, controller: str) -> LoadedScenario:
+    """The scenario with ``controller`` in place of its own."""
+    if controller == "scenario":
+        return loaded
+    if controller not in PLEXE_TYPES:
+        raise InputError(f"unknown controller {controller!r}; expected scenario or one of {', '.join(PLEXE_TYPES)}",
+                         field="--controller")
+    data = loaded.scenario.model_dump(mode="json", exclude_none=True)
+    shared = {k: v for k, v in data["controller"].items() if k != "type"} if isinstance(
+        loaded.scenario.controller, PlexeSpec) else {}
+    data = copy.deepcopy(data)
+    data["controller"] = {**shared, "type": controller}
+    data.pop("spacing", None)
+    data["name"] = f"{loaded.scenario.name}-{controller}"
+    return LoadedScenario(validate(data, loaded.source), loaded.source, loaded.base_dir)
+
+
+def compare(loaded: LoadedScenario, controllers: list[str], out_dir: Path, force: bool = False,
+            progress: Callable[[str], None] | None = None) -> Path:
+    """Run every variant, write ``out_dir`` (atomically) and return it."""
+    if not controllers:
+        raise InputError("give at least one --controller", field="--controller")
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not force:
+        raise InputError("already exists (use --force to replace it)", source=str(out_dir), field="--out")
+    variants = {c: variant(loaded, c) for c in controllers}  # validate all before running any
+    tmp = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    (tmp / "runs").mkdir(parents=True)
+    try:
+        outputs: dict[str, RunOutput] = {}
+        table = {}
+        for name, scenario in variants.items():
+            if progress:
+                progress(name)
+            output = execute(scenario)
+            outputs[name] = output
+            write_run_folder(output, tmp / "runs" / name)
+            table[name] = compute_metrics(output.result, scenario.scenario.metrics.settling_band)["overall"]
+        (tmp / "compare.json").write_text(json.dumps({"scenario": loaded.scenario.name, "metrics": table},
+                                                     indent=2) + "\n")
+        from ..report.compare import write_compare_report
+
+        write_compare_report(tmp, loaded.scenario.name, table, outputs)
+        if out_dir.exists():
+            shutil.rmtree(out_dir)
+        os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
