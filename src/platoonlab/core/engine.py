@@ -90,8 +90,13 @@ class SimResult:
         return self.gap - self.model.desired_gap(self.speed[:, :, 1:])
 
 
-def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None) -> SimResult:
-    """Run the scenario for every replica in ``keys`` at once."""
+def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,
+             plant=None) -> SimResult:
+    """Run the scenario for every replica in ``keys`` at once.
+
+    ``plant`` replaces the integrator that moves the vehicles (e.g. SUMO, from the
+    adapters); it has the integrator's ``command`` and ``advance``.
+    """
     grid, veh = model.grid, model.vehicles
     n_runs, n = len(keys), veh.n
     dt, K = grid.dt, grid.n_steps
@@ -104,7 +109,8 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
         network = PrescribedDelays(model.network.laws, model.links, keys, dt, K)
     history = StateHistory(network.history_depth, state)
     state = history.slot(0)
-    integrator = make_integrator(model.integrator, veh, dt)
+    integrator = make_integrator(model.integrator, veh, dt) if plant is None else plant
+    takes_raw = getattr(integrator, "takes_raw_command", False)
     controller = model.controller
     ctrl_state = controller.init(n_runs)
     radar = Radar(veh.length, keys, model.radar_noise)
@@ -121,7 +127,6 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     ages = np.empty((rec_steps.size, n_runs, E))
     gains = np.empty((rec_steps.size, n_runs, E, 3)) if getattr(controller, "records_gains", False) else None
     collisions = CollisionMonitor(n_runs, veh.length, dt)
-    drive = np.empty_like(state)
     progress_every = max(1, K // 100)
 
     for k in range(K + 1):
@@ -131,6 +136,7 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
         sensors = radar.measure(state, k * dt) if needs_radar else radar.own_only(state, k * dt)
         u, ctrl_state = controller.step(view, sensors, ctrl_state)
         u[:, 0] = leader_u[k] - model.leader_gain * state[:, 0, SPD]
+        u_raw = u.copy() if takes_raw else u  # only a plant with its own command path needs it
         u = integrator.command(state, u)  # saturation, as the integrator's vehicle applies it
 
         collisions.record(state[..., POS])
@@ -142,11 +148,9 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
             if gains is not None:
                 gains[row] = ctrl_state.gains.transpose(1, 2, 0)
         if k < K:
-            # The integrator reads [r, v, a, u_eff]; the history keeps u_{k-1} at step k.
-            drive[..., :3] = state[..., :3]
-            drive[..., CTL] = u + lag_w[k] if has_disturbance else u
+            # The history keeps u_{k-1} at step k: the integrator gets the commands apart.
             following = history.slot(k + 1)
-            following[..., :3] = integrator.step(drive)
+            following[..., :3] = integrator.advance(state, u_raw, u, lag_w[k] if has_disturbance else None)
             following[..., CTL] = u
             state = following
         if progress is not None and k % progress_every == 0:

@@ -41,7 +41,26 @@ class VehicleParams:
         return int(self.lag.shape[0])
 
 
-class ZeroOrderHold:
+class _Integrator:
+    """``advance``: the next (B, N, 3) state from the state of step k and its commands.
+
+    u_raw is the controller's output, u_cmd what ``command`` made of it; lag_w the
+    disturbance term T w (or None). Native integrators integrate u_cmd + T w; a plant
+    that applies its own command path (SUMO) takes u_raw.
+    """
+
+    _drive: np.ndarray | None = None
+
+    def advance(self, state: np.ndarray, u_raw: np.ndarray, u_cmd: np.ndarray, lag_w) -> np.ndarray:
+        if self._drive is None or self._drive.shape != state.shape:
+            self._drive = np.empty_like(state)
+        drive = self._drive
+        drive[..., :3] = state[..., :3]
+        drive[..., 3] = u_cmd if lag_w is None else u_cmd + lag_w
+        return self.step(drive)
+
+
+class ZeroOrderHold(_Integrator):
     """Exact discretization of the lag model with the input held over each step.
 
     With e = exp(-dt/T) the solution of the model over one step is, in closed form,
@@ -86,7 +105,7 @@ class ZeroOrderHold:
         return (self.phi @ state[..., None])[..., 0]
 
 
-class PlexeEuler:
+class PlexeEuler(_Integrator):
     """The vehicle update of SUMO's CC model (PLEXE), step for step as SUMO 1.28 does it.
 
     Command (``command``): the controller's u becomes the speed SUMO plans,
