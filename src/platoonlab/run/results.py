@@ -91,6 +91,7 @@ def manifest(output: RunOutput, resolved_toml: str) -> dict:
         "topology": sc.topology.type,
         "controller": sc.controller.type,
         "network": network,
+        "backend": sc.backend.type,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "elapsed_seconds": round(output.elapsed, 4),
         "python": platform.python_version(),
@@ -115,6 +116,8 @@ def write_run_folder(output: RunOutput, out_dir: Path, force: bool = False, repo
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         pq.write_table(timeseries_table(output), tmp / "timeseries.parquet")
         pq.write_table(links_table(output), tmp / "links.parquet")
+        for name, folder in output.extra_dirs.items():
+            shutil.copytree(folder, tmp / name)
         if report:
             from ..report.html import write_report
 

@@ -342,6 +342,23 @@ Disturbance = Annotated[Union[SinusoidDisturbanceSpec, StepDisturbanceSpec, Cons
                               TraceDisturbanceSpec], Field(discriminator="type")]
 
 
+# --------------------------------------------------------------------------- backend
+class NativeBackendSpec(Strict):
+    type: Literal["native"]
+
+
+class SumoBackendSpec(Strict):
+    type: Literal["sumo"]
+    net: str | None = Field(None, description="a SUMO .net.xml (relative to the scenario file); "
+                                              "default: a generated straight one-lane road")
+    route: list[str] = Field([], description="edge ids of the platoon's route on that network")
+    depart_offset: NonNeg | None = Field(None, description="lane position of the leader at t = 0 on the "
+                                                           "route's first edge [m]")
+
+
+Backend = Annotated[Union[NativeBackendSpec, SumoBackendSpec], Field(discriminator="type")]
+
+
 # --------------------------------------------------------------------------- sensors
 class SensorsSpec(Strict):
     radar_gap_std: NonNeg = Field(0.0, description="Gaussian noise on the radar gap [m]")
@@ -370,5 +387,7 @@ class Scenario(Strict):
     network: Network
     controller: Controller
     disturbances: list[Disturbance] = []
+    backend: Backend = Field(NativeBackendSpec(type="native"),
+                             description="who moves the vehicles: platoonlab (native) or SUMO (co-simulation)")
     sensors: SensorsSpec = SensorsSpec()
     metrics: MetricsSpec = MetricsSpec()

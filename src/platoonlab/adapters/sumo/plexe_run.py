@@ -22,11 +22,11 @@ import numpy as np
 
 from ...control import plexe
 from ...core.engine import Model
+from .platoon import text, vehicle_ids, write_routes
 from .tools import straight_road
 
 CONTROLLER_CODES = {"acc": 1, "cacc": 2, "ploeg": 4, "consensus": 5, "flatbed": 6}
 ROAD_OFFSET = 1000.0  # [m] platoonlab's leader position 0 is this lane position in SUMO
-SPEED_CAP = 100.0  # [m/s] vType maxSpeed and CC desired speed: caps that never bind here
 
 # platoonlab parameter -> CC vehicle parameter key (set per vehicle, full precision)
 VEHICLE_KEYS = {"spacing": "ccsp", "acc_headway": "ccaht", "xi": "ccxi", "omega_n": "ccon", "c1": "ccc1",
@@ -45,10 +45,6 @@ class SumoTrajectories:
     stepping_seconds: float = 0.0  # wall time of the stepping loop (states read every step)
 
 
-def _text(x: float) -> str:
-    return repr(float(x))
-
-
 def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories:
     """Simulate ``model`` (a PLEXE controller, prescribed delay 0, leader in acceleration
     mode) in SUMO through libsumo and return every step's trajectories."""
@@ -60,23 +56,13 @@ def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories
     veh, grid = model.vehicles, model.grid
     n, dt = veh.n, grid.dt
     params = controller.p
-    ids = [f"v{i}" for i in range(n)]
+    ids = vehicle_ids(n)
     with tempfile.TemporaryDirectory(prefix="platoonlab-sumo-") as tmp:
         folder = Path(tmp)
         net = straight_road(folder)
-        types, vehicles = [], []
-        for i in range(n):
-            extra = "".join(f' {attr}="{_text(params[name][i])}"' for name, attr in TYPE_ATTRIBUTES.items())
-            types.append(f'<vType id="t{i}" carFollowModel="CC" lanesCount="1" tauEngine="{_text(veh.lag[i])}" '
-                         f'accel="{_text(veh.u_max[i])}" decel="{_text(-veh.u_min[i])}" length="{_text(veh.length[i])}" '
-                         f'minGap="0" maxSpeed="{SPEED_CAP}" speedFactor="1" speedDev="0"{extra}/>')
-            vehicles.append(f'<vehicle id="{ids[i]}" type="t{i}" route="r" depart="0" '
-                            f'departPos="{_text(model.initial[0, i] + ROAD_OFFSET)}" '
-                            f'departSpeed="{_text(model.initial[1, i])}"/>')
-        routes = folder / "platoon.rou.xml"
-        routes.write_text("<routes>\n" + "\n".join(types) + '\n<route id="r" edges="road"/>\n'
-                          + "\n".join(vehicles) + "\n</routes>\n")
-        options = ["sumo", "-n", str(net), "-r", str(routes), "--step-length", _text(dt), "--no-step-log",
+        attributes = [{attr: params[name][i] for name, attr in TYPE_ATTRIBUTES.items()} for i in range(n)]
+        routes = write_routes(model, folder / "platoon.rou.xml", ["road"], ROAD_OFFSET, attributes)
+        options = ["sumo", "-n", str(net), "-r", str(routes), "--step-length", text(dt), "--no-step-log",
                    "--no-warnings", "--duration-log.disable", "--collision.action", "none"]
         if ballistic:
             options += ["--step-method.ballistic", "true"]
@@ -93,7 +79,7 @@ def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories
             consensus = controller.name == "consensus"
             start = time.perf_counter()
             for k in range(K):
-                libsumo.vehicle.setParameter(ids[0], "carFollowModel.ccfa", f"1:{_text(model.leader_accel[k])}")
+                libsumo.vehicle.setParameter(ids[0], "carFollowModel.ccfa", f"1:{text(model.leader_accel[k])}")
                 if consensus:
                     _feed_consensus(libsumo, ids, veh.length)
                 libsumo.simulationStep()
@@ -110,10 +96,10 @@ def _configure(libsumo, ids, controller, params) -> None:
     set_(ids[0], "carFollowModel.ccac", "1")  # any non-driver controller: ccfa overrides it
     code = str(CONTROLLER_CODES[controller.name])
     for i, vid in enumerate(ids[1:], start=1):
-        set_(vid, "carFollowModel.ccds", _text(params["cc_desired_speed"][i]))
+        set_(vid, "carFollowModel.ccds", text(params["cc_desired_speed"][i]))
         set_(vid, "carFollowModel.ccca", "1" if params["use_controller_acceleration"][i] else "0")
         for name, key in VEHICLE_KEYS.items():
-            set_(vid, f"carFollowModel.{key}", _text(params[name][i]))
+            set_(vid, f"carFollowModel.{key}", text(params[name][i]))
         if controller.name == "consensus":
             set_(vid, "carFollowModel.ccps", str(len(ids)))
             set_(vid, "carFollowModel.ccvp", str(i))
@@ -131,7 +117,7 @@ def _feed_consensus(libsumo, ids, length) -> None:
         x, y = libsumo.vehicle.getPosition(vid)
         speed = libsumo.vehicle.getSpeed(vid)
         fields = (j, speed, libsumo.vehicle.getAcceleration(vid), x, y, now, length[j], 0.0, speed, 0.0, 90.0)
-        records.append(":".join(str(f) if isinstance(f, int) else _text(f) for f in fields))
+        records.append(":".join(str(f) if isinstance(f, int) else text(f) for f in fields))
     for i, vid in enumerate(ids[1:], start=1):
         for j, record in enumerate(records):
             if j != i:
