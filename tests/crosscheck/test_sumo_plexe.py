@@ -29,6 +29,9 @@ LEADERS = {
     "sinusoid": {"type": "sinusoid", "command": "acceleration", "mean": 25.0, "amplitude": 3.0, "frequency": 0.2},
     "braking": {"type": "emergency-braking", "command": "acceleration", "speed": 25.0, "t_brake": 5.0,
                 "decel": 8.0},
+    # A speed profile: the leader tracks v_ref(t) with u_0 = a_ref + k_v (v_ref - v_0).
+    "trapezoid-speed": {"type": "trapezoid", "command": "track-speed", "v_initial": 20.0, "v_cruise": 28.0,
+                        "v_final": 15.0, "accel": 1.5, "decel": 2.0, "t_start": 2.0, "cruise_time": 5.0},
 }
 
 
@@ -58,7 +61,7 @@ def compare(data: dict):
 @pytest.mark.parametrize("dt", [0.01, 0.1])
 @pytest.mark.parametrize("integrator", ["plexe-euler", "plexe-ballistic"])
 @pytest.mark.parametrize("controller", ["acc", "cacc", "ploeg", "flatbed", "consensus"])
-@pytest.mark.parametrize("leader", ["sinusoid", "braking"])
+@pytest.mark.parametrize("leader", ["sinusoid", "braking", "trapezoid-speed"])
 def test_trajectories_equal_sumos(controller, integrator, dt, leader):
     deviation, mine = compare(scenario(controller, integrator, dt, leader))
     for name, limit in TOLERANCE.items():

@@ -5,7 +5,8 @@ type per vehicle (its lag as ``tauEngine``, u_max / -u_min as accel / decel, min
 SUMO's gap is platoonlab's bumper gap), the controllers selected and parametrized through
 the CC model's parameters (full-precision text), followers auto-fed with their leader's
 and predecessor's data (the undelayed information of platoonlab's prescribed delay 0),
-and the leader driven by the profile's acceleration as a fixed CC acceleration.
+and the leader driven by platoonlab's leader command (the profile's acceleration, or its
+speed-tracking law) as a fixed CC acceleration.
 
 SUMO inserts a vehicle departing at t = 0 at the end of its first step without moving
 it, so SUMO time (k + 1) dt corresponds to platoonlab step k.
@@ -46,8 +47,10 @@ class SumoTrajectories:
 
 
 def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories:
-    """Simulate ``model`` (a PLEXE controller, prescribed delay 0, leader in acceleration
-    mode) in SUMO through libsumo and return every step's trajectories."""
+    """Simulate ``model`` (a PLEXE controller, prescribed delay 0) in SUMO through libsumo
+    and return every step's trajectories. The leader gets platoonlab's leader command as
+    a fixed CC acceleration each step: the profile's acceleration, or the speed-tracking
+    law evaluated on SUMO's leader speed."""
     import libsumo
 
     controller = model.controller
@@ -78,8 +81,11 @@ def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories
             _record(libsumo, ids, out, 0)
             consensus = controller.name == "consensus"
             start = time.perf_counter()
+            # The leader's command, as platoonlab's engine forms it (acceleration mode: gain 0).
+            leader_u = model.leader_accel + model.leader_gain * model.leader_speed
             for k in range(K):
-                libsumo.vehicle.setParameter(ids[0], "carFollowModel.ccfa", f"1:{text(model.leader_accel[k])}")
+                u0 = leader_u[k] - model.leader_gain * libsumo.vehicle.getSpeed(ids[0])
+                libsumo.vehicle.setParameter(ids[0], "carFollowModel.ccfa", f"1:{text(u0)}")
                 if consensus:
                     _feed_consensus(libsumo, ids, veh.length)
                 libsumo.simulationStep()
