@@ -4,7 +4,7 @@ import numpy as np
 
 
 class ViewProbe:
-    records_gains = False
+
     linear = True
 
     def __init__(self, n_vehicles: int):

@@ -19,7 +19,7 @@ def make_result(errors: np.ndarray, dt_rec: float = 1.0):
     states[..., 3] = 0.0
     time = np.arange(R) * dt_rec
     gaps = states[:, 0, :-1, 0] - 4.0 - states[:, 0, 1:, 0]
-    return SimResult(time=time, states=states, age=np.zeros((R, 1, 5)), gains=None,
+    return SimResult(time=time, states=states, age=np.zeros((R, 1, 5)), link_records={},
                      min_gap=gaps.min(axis=0)[None], model=model)
 
 

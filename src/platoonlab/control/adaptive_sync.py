@@ -35,7 +35,7 @@ class AdaptiveSync:
     """u (B, N) from the link view; row 0 (leader) is left at 0 for the leader law."""
 
     linear = False
-    records_gains = True
+    link_records = ("rho", "beta", "gamma")
     needs_radar = False
 
     def __init__(self, links: Links, d_const: np.ndarray, d_speed: np.ndarray, initial_gains: np.ndarray,
@@ -65,6 +65,10 @@ class AdaptiveSync:
         else:
             err[POS] -= self.d_const
         return err
+
+    def link_values(self, state: AdaptiveSyncState):
+        """The recorded per-link quantities, (B, E) each, in the order of ``link_records``."""
+        return state.gains[0], state.gains[1], state.gains[2]
 
     def step(self, view: LinkView, sensors, state: AdaptiveSyncState):
         """Only delayed information is used: ``sensors`` (own state now, radar) are not."""

@@ -63,7 +63,6 @@ def _per_link_index(links: Links, sender_of: np.ndarray) -> np.ndarray:
 
 class _PlexeBase:
     linear = True
-    records_gains = False
     needs_radar = True
     #: Links the controller reads, for each vehicle: "leader" (i <- 0), "front" (i <- i-1).
     uses: tuple[str, ...] = ()

@@ -55,10 +55,17 @@ class SimResult:
     time: np.ndarray  # (R,)
     states: np.ndarray  # (R, B, N, 4): position [m], speed [m/s], acceleration [m/s^2], control [m/s^2]
     age: np.ndarray  # (R, B, E) information age [s]
-    gains: np.ndarray | None  # (R, B, E, 3) adaptive gains (rho, beta, gamma), if the controller has them
+    link_records: dict[str, np.ndarray]  # per-link controller quantities (R, B, E), e.g. adaptive gains
     min_gap: np.ndarray  # (B, N-1) smallest bumper gap over every step [m]
     collisions: list[CollisionEvent] = field(default_factory=list)
     model: Model | None = None
+
+    @property
+    def gains(self) -> np.ndarray | None:
+        """(R, B, E, 3) adaptive gains (rho, beta, gamma), if the controller has them."""
+        if not all(name in self.link_records for name in ("rho", "beta", "gamma")):
+            return None
+        return np.stack([self.link_records[name] for name in ("rho", "beta", "gamma")], axis=-1)
 
     @property
     def position(self) -> np.ndarray:
@@ -125,7 +132,8 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     E = model.links.size
     states = np.empty((rec_steps.size, n_runs, n, 4))
     ages = np.empty((rec_steps.size, n_runs, E))
-    gains = np.empty((rec_steps.size, n_runs, E, 3)) if getattr(controller, "records_gains", False) else None
+    record_names = tuple(getattr(controller, "link_records", ()))
+    link_records = {name: np.empty((rec_steps.size, n_runs, E)) for name in record_names}
     collisions = CollisionMonitor(n_runs, veh.length, dt)
     progress_every = max(1, K // 100)
 
@@ -145,8 +153,9 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
             states[row] = state
             states[row, ..., CTL] = u
             view.age_into(ages[row])
-            if gains is not None:
-                gains[row] = ctrl_state.gains.transpose(1, 2, 0)
+            if record_names:
+                for name, values in zip(record_names, controller.link_values(ctrl_state)):
+                    link_records[name][row] = values
         if k < K:
             # The history keeps u_{k-1} at step k: the integrator gets the commands apart.
             following = history.slot(k + 1)
@@ -157,5 +166,6 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
             progress(k)
 
     collisions.flush()
-    return SimResult(time=rec_steps * dt, states=states, age=ages, gains=gains, min_gap=collisions.min_gap,
+    return SimResult(time=rec_steps * dt, states=states, age=ages, link_records=link_records,
+                     min_gap=collisions.min_gap,
                      collisions=collisions.events, model=model)

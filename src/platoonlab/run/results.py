@@ -64,9 +64,8 @@ def links_table(output: RunOutput) -> pa.Table:
         "sender": np.tile(links.sender.astype(np.int32), R * B),
         "age": order(res.age),
     }
-    if res.gains is not None:
-        for g, name in enumerate(("rho", "beta", "gamma")):
-            columns[name] = order(res.gains[..., g])
+    for name, values in res.link_records.items():
+        columns[name] = order(values)
     return pa.table(columns)
 
 

@@ -75,5 +75,6 @@ def _stack(results: list[SimResult]) -> SimResult:
             collisions.append(event)
     cat = lambda name: np.concatenate([getattr(r, name) for r in results], axis=1)  # noqa: E731
     return SimResult(time=first.time, states=cat("states"), age=cat("age"),
-                     gains=None if first.gains is None else cat("gains"),
+                     link_records={name: np.concatenate([r.link_records[name] for r in results], axis=1)
+                                   for name in first.link_records},
                      min_gap=np.concatenate([r.min_gap for r in results]), collisions=collisions, model=first.model)
