@@ -13,6 +13,10 @@ from typing import Callable
 
 import numpy as np
 
+from ..attacks import split_attacks
+from ..attacks.actuator import actuator_offsets
+from ..attacks.channel import ChannelAttacks
+from ..attacks.payload import PayloadAttacks
 from ..control.sensors import Radar, RadarNoise
 from ..network.beacons import BeaconConfig, BeaconNetwork
 from ..network.prescribed import PrescribedDelays
@@ -46,6 +50,7 @@ class Model:
     controller: object
     desired_gap: Callable[[np.ndarray], np.ndarray]  # follower speeds -> desired gaps [m]
     radar_noise: RadarNoise | None = None
+    attacks: list = field(default_factory=list)  # platoonlab.attacks objects
 
 
 @dataclass
@@ -110,10 +115,13 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
 
     state = np.zeros((n_runs, n, 4))  # [r, v, a, u]; u = command applied over the previous step
     state[..., :3] = model.initial.T
+    payload, channel, actuator = split_attacks(model.attacks)
+    payload_attacks = PayloadAttacks(payload, model.links.sender, keys, dt) if payload else None
     if isinstance(model.network, BeaconConfig):
-        network = BeaconNetwork(model.network, model.links, keys, dt, state, K)
+        channel_attacks = ChannelAttacks(channel, model.links.receiver, keys, dt, K) if channel else None
+        network = BeaconNetwork(model.network, model.links, keys, dt, state, K, payload_attacks, channel_attacks)
     else:
-        network = PrescribedDelays(model.network.laws, model.links, keys, dt, K)
+        network = PrescribedDelays(model.network.laws, model.links, keys, dt, K, payload_attacks)
     history = StateHistory(network.history_depth, state)
     state = history.slot(0)
     integrator = make_integrator(model.integrator, veh, dt) if plant is None else plant
@@ -124,6 +132,8 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     needs_radar = getattr(controller, "needs_radar", False)
     # Disturbance enters as u_eff = u + T w (dynamics module docstring).
     lag_w = model.disturbance * veh.lag
+    if actuator:  # spoofing: an offset on the actuated acceleration command
+        lag_w = lag_w + actuator_offsets(actuator, grid.time, n)
     has_disturbance = bool(np.any(lag_w))
     leader_u = model.leader_accel + model.leader_gain * model.leader_speed  # minus k_v v_0 at run time
 

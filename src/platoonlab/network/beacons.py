@@ -50,15 +50,21 @@ class BeaconNetwork:
     """Beacon mode of the information model."""
 
     def __init__(self, config: BeaconConfig, links: Links, keys: list[RunKey], dt: float, initial: np.ndarray,
-                 n_steps: int):
-        """initial: (B, N, F) state at step 0, which every receiver knows at start."""
+                 n_steps: int, payload_attacks=None, channel_attacks=None):
+        """initial: (B, N, F) state at step 0, which every receiver knows at start.
+
+        payload_attacks / channel_attacks: :mod:`platoonlab.attacks` applied to the copies
+        received / to the channel's decisions."""
         self.links = links
         self.dt = dt
         self.period = config.period_steps
         self.n_steps = n_steps
         n_runs = len(keys)
-        self.max_delay = int(np.ceil(config.channel.max_latency / dt - 1e-9))
-        self.history_depth = self.max_delay + 1
+        self.payload_attacks, self.channel_attacks = payload_attacks, channel_attacks
+        extra = 0.0 if channel_attacks is None else channel_attacks.max_extra
+        self.max_delay = int(np.ceil((config.channel.max_latency + extra) / dt - 1e-9))
+        replay = 0 if payload_attacks is None else payload_attacks.max_lag_steps
+        self.history_depth = self.max_delay + 1 + replay
         phase_of_link = config.phase_steps[links.sender] % self.period
         self.groups = [(int(phase), LinkChannel(config.channel, np.flatnonzero(phase_of_link == phase), keys, dt,
                                                 name=f"beacon/phase{phase}"))
@@ -85,6 +91,8 @@ class BeaconNetwork:
             if gen.size == 0:
                 continue
             delivered, delay = channel.transmit(gen * self.dt)
+            if self.channel_attacks is not None:
+                delivered, delay = self.channel_attacks.apply(delivered, delay, gen, channel.edges, f"phase{phase}")
             beacon, runs, cols = np.nonzero(delivered)
             slot = gen[beacon] + delay[beacon, runs, cols] - start
             np.maximum.at(arrived, (slot, runs, channel.edges[cols]), gen[beacon].astype(np.int32))
@@ -111,6 +119,8 @@ class BeaconNetwork:
             gen = fresh[runs, edges]
             # Sender's and receiver's states at generation time, in one gather (2, M, F).
             both = history.buffer[gen % history.depth, runs, self._ends[:, edges]]
+            if self.payload_attacks is not None:
+                self.payload_attacks.apply(both[0].T, gen, runs, edges, history)  # in place, on the copy
             self.view.sender[:, runs, edges] = both[0].T
             self.view.own[:, runs, edges] = both[1].T
         self.view.gen_step = fresh

@@ -65,7 +65,7 @@ class TraceDelay:
 class PrescribedDelays:
     """Prescribed-delay mode of the information model: one delay law per link."""
 
-    def __init__(self, laws: list, links: Links, keys: list[RunKey], dt: float, n_steps: int):
+    def __init__(self, laws: list, links: Links, keys: list[RunKey], dt: float, n_steps: int, payload_attacks=None):
         self.links = links
         self.dt = dt
         self.n_runs = len(keys)
@@ -86,7 +86,9 @@ class PrescribedDelays:
         self.walk_bound = np.array([w.bound for w in walks])
         self._walk_draws = RandomStream(keys, "prescribed/random-walk", len(walks)) if walks else None
         bound = max([float(np.max(self.table, initial=0.0))] + [w.bound for w in walks])
-        self.history_depth = int(np.ceil(bound / dt)) + 2
+        self.payload_attacks = payload_attacks
+        replay = 0 if payload_attacks is None else payload_attacks.max_lag_steps
+        self.history_depth = int(np.ceil(bound / dt)) + 2 + replay
         self._runs = np.broadcast_to(np.arange(self.n_runs)[:, None], (self.n_runs, links.size))
         self._senders = np.broadcast_to(links.sender, (self.n_runs, links.size))
         self._receivers = np.broadcast_to(links.receiver, (self.n_runs, links.size))
@@ -112,6 +114,16 @@ class PrescribedDelays:
         return tau
 
     def step(self, k: int, history: StateHistory) -> LinkView:
+        view = self._undisturbed(k, history)
+        if self.payload_attacks is not None:
+            gen = k - np.asarray(view.age) / self.dt  # generation step of each copy, (B, E)
+            flat = view.sender.reshape(view.sender.shape[0], -1)  # (F, B*E), a view
+            runs = np.repeat(np.arange(self.n_runs), self.links.size)
+            edges = np.tile(np.arange(self.links.size), self.n_runs)
+            self.payload_attacks.apply(flat, gen.ravel(), runs, edges, history)
+        return view
+
+    def _undisturbed(self, k: int, history: StateHistory) -> LinkView:
         if self.shift is not None:
             past = history.slot(max(k - self.shift, 0)).transpose(2, 0, 1)  # (F, B, N), a view
             return LinkView(sender=past[:, :, self.links.sender], own=past[:, :, self.links.receiver], age=self._age)

@@ -122,6 +122,7 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         disturbance=_disturbances(sc.disturbances, n, time, base),
         links=links, network=network, controller=controller, desired_gap=desired_gap,
         radar_noise=RadarNoise(sc.sensors.radar_gap_std, sc.sensors.radar_speed_std),
+        attacks=_attacks(sc.attacks, n, grid),
     )
 
 
@@ -283,6 +284,37 @@ def _adaptive_controller(spec: S.AdaptiveSyncSpec, links: Links, d_const, d_spee
     if np.any(zeta < 0):
         raise InputError("adaptation rates must be >= 0", field="controller.zeta")
     return AdaptiveSync(links, d_const, d_speed, gains, zeta, dt, adaptive=adaptive)
+
+
+def _attacks(specs: list, n: int, grid: TimeGrid) -> list:
+    from ..attacks import actuator, channel, payload
+    from ..attacks.schedule import Schedule
+
+    out = []
+    for i, spec in enumerate(specs):
+        field = f"attacks[{i}]"
+        schedule = Schedule(spec.start, np.inf if spec.stop is None else spec.stop, spec.period, spec.duration)
+        targets = tuple(range(1, n))
+        if getattr(spec, "targets", "all") != "all":
+            targets = tuple(spec.targets)
+            for v in targets:
+                if not 0 <= v < n:
+                    raise InputError(f"vehicle {v} does not exist (0..{n - 1})", field=f"{field}.targets")
+        if isinstance(spec, S.FalsificationSpec):
+            out.append(payload.Falsification(targets, schedule, spec.field, spec.offset, spec.ramp, spec.noise_std))
+        elif isinstance(spec, S.ReplaySpec):
+            out.append(payload.Replay(targets, schedule, spec.lag))
+        elif isinstance(spec, S.SpoofingSpec):
+            out.append(actuator.Spoofing(targets, schedule, spec.offset))
+        elif isinstance(spec, S.DosSpec):
+            out.append(channel.DenialOfService(targets, schedule, spec.delivery))
+        elif isinstance(spec, S.BurstSpec):
+            if spec.high < spec.low:
+                raise InputError("must be >= low", field=f"{field}.high")
+            out.append(channel.Burst(schedule, spec.low, spec.high, spec.hold))
+        else:
+            out.append(channel.DelayInjection(targets, schedule, spec.extra))
+    return out
 
 
 def _disturbances(specs: list, n: int, time: np.ndarray, base: Path) -> np.ndarray:

@@ -342,6 +342,69 @@ Disturbance = Annotated[Union[SinusoidDisturbanceSpec, StepDisturbanceSpec, Cons
                               TraceDisturbanceSpec], Field(discriminator="type")]
 
 
+# --------------------------------------------------------------------------- attacks
+Targets = Union[Literal["all"], Annotated[list[int], Field(min_length=1)]]
+
+
+class AttackBase(Strict):
+    start: NonNeg = Field(0.0, description="attack start [s]")
+    stop: float | None = Field(None, description="attack end [s] (default: never)")
+    period: PositiveFloat | None = Field(None, description="repeat every period [s] (with duration)")
+    duration: PositiveFloat | None = Field(None, description="active time in each period [s]")
+
+    @model_validator(mode="after")
+    def _windows(self):
+        if (self.period is None) != (self.duration is None):
+            raise ValueError("period and duration go together")
+        if self.stop is not None and self.stop <= self.start:
+            raise ValueError("stop must be after start")
+        return self
+
+
+class FalsificationSpec(AttackBase):
+    type: Literal["falsification"]
+    targets: Targets = Field(description="senders whose beacons are falsified (vehicle indices, or all followers)")
+    field: Literal["position", "speed", "acceleration", "control"] = "position"
+    offset: float = Field(0.0, description="added to the field (seed: +5 m on the position) [field unit]")
+    ramp: float = Field(0.0, description="added per second since the start [field unit/s]")
+    noise_std: NonNeg = Field(0.0, description="Gaussian noise on each received copy [field unit]")
+
+
+class ReplaySpec(AttackBase):
+    type: Literal["replay"]
+    targets: Targets
+    lag: PositiveFloat = Field(description="the beacons replay the target's state this long before [s]")
+
+
+class SpoofingSpec(AttackBase):
+    type: Literal["spoofing"]
+    targets: Targets = Field(description="vehicles whose actuator is hijacked")
+    offset: float = Field(description="added to the acceleration command (seed: +3.5) [m/s^2]")
+
+
+class DosSpec(AttackBase):
+    type: Literal["dos"]
+    targets: Targets = Field(description="receivers flooded (they get only a fraction of the beacons)")
+    delivery: Annotated[float, Field(ge=0, le=1)] = Field(description="fraction still received (seed: 0.7) [-]")
+
+
+class BurstSpec(AttackBase):
+    type: Literal["burst"]
+    low: Prob = Field(0.4, description="lowest loss rate [-]")
+    high: Prob = Field(0.6, description="highest loss rate [-]")
+    hold: PositiveFloat = Field(1.0, description="a drawn loss rate holds this long [s]")
+
+
+class DelayInjectionSpec(AttackBase):
+    type: Literal["delay-injection"]
+    targets: Targets = Field(description="receivers whose beacons are held back")
+    extra: PositiveFloat = Field(description="extra delay [s]")
+
+
+Attack = Annotated[Union[FalsificationSpec, ReplaySpec, SpoofingSpec, DosSpec, BurstSpec, DelayInjectionSpec],
+                   Field(discriminator="type")]
+
+
 # --------------------------------------------------------------------------- backend
 class NativeBackendSpec(Strict):
     type: Literal["native"]
@@ -387,6 +450,7 @@ class Scenario(Strict):
     network: Network
     controller: Controller
     disturbances: list[Disturbance] = []
+    attacks: list[Attack] = Field([], description="cyber-attacks on payloads, channel or actuators")
     backend: Backend = Field(NativeBackendSpec(type="native"),
                              description="who moves the vehicles: platoonlab (native) or SUMO (co-simulation)")
     sensors: SensorsSpec = SensorsSpec()
