@@ -95,8 +95,11 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         if sc.spacing is None:
             raise InputError(f"required by the {sc.controller.type} controller", field="spacing")
         spacing = _spacing(sc.spacing)
-        controller = _adaptive_controller(sc.controller, links, *spacing.link_terms(links, vehicles.length),
-                                          grid.dt)
+        terms = spacing.link_terms(links, vehicles.length)
+        if isinstance(sc.controller, S.ResilientSpec):
+            controller = _resilient_controller(sc.controller, links, *terms, grid.dt)
+        else:
+            controller = _adaptive_controller(sc.controller, links, *terms, grid.dt)
         desired_gap = spacing.desired_gap
 
     initial = np.zeros((3, n))
@@ -264,6 +267,19 @@ def _plexe_controller(spec: S.PlexeSpec, links: Links, vehicles: VehicleParams, 
     fallback = plexe.Fallback(spec.fallback.kind, spec.fallback.max_age)
     try:
         return plexe.CONTROLLERS[spec.type](links, params, dt, fallback)
+    except ValueError as exc:
+        raise InputError(str(exc), field="topology") from None
+
+
+def _resilient_controller(spec: S.ResilientSpec, links: Links, d_const, d_speed, dt: float):
+    from ..control.resilient import ResilientConsensus
+
+    b = _per_vehicle(spec.b, links.n)
+    if b.size != links.n:
+        raise InputError(f"needs {links.n} values (leader first), got {b.size}", field="controller.b")
+    try:
+        return ResilientConsensus(links, d_const, d_speed, b, np.full(links.size, spec.k), dt, spec.delta,
+                                  spec.mitigation, spec.sequential, spec.readmit_below, spec.readmit_after)
     except ValueError as exc:
         raise InputError(str(exc), field="topology") from None
 

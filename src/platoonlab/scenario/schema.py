@@ -305,7 +305,22 @@ class PlexeSpec(PlexeParams):
     fallback: FallbackSpec = FallbackSpec()
 
 
-Controller = Annotated[Union[AdaptiveSyncSpec, PlexeSpec], Field(discriminator="type")]
+class ResilientSpec(Strict):
+    """Petrillo 2018 seed: resilient consensus with collaborative detection (Algorithm 1)."""
+
+    type: Literal["resilient-consensus"]
+    b: PerVehicle = Field(description="speed gain b [1/s], one value or a list leader first")
+    k: PositiveFloat = Field(description="consensus gain k_ij of every link [1/s^2]")
+    delta: PositiveFloat = Field(0.5, description="detection threshold delta [m] (seed: 0.5)")
+    mitigation: bool = Field(True, description="discard detected vehicles' information (false: detect only)")
+    sequential: bool = Field(False, description="flag the worst neighbour first and recompute the belief "
+                                                "(beyond the seed)")
+    readmit_below: PositiveFloat | None = Field(None, description="re-admit a flagged vehicle whose eps stays "
+                                                                  "below this [m] (beyond the seed)")
+    readmit_after: PositiveFloat = Field(1.0, description="... for this long [s]")
+
+
+Controller = Annotated[Union[AdaptiveSyncSpec, PlexeSpec, ResilientSpec], Field(discriminator="type")]
 
 
 # --------------------------------------------------------------------------- disturbances

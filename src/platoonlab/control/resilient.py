@@ -1,0 +1,139 @@
+"""Resilient consensus with collaborative detection (Petrillo 2018 seed, "Resilient
+Cooperative Control Strategy" and Algorithm 1; Petrillo, Pescapé, Santini, Computer
+Communications 122, 2018).
+
+For follower i, neighbours j (alpha_ij > 0), the leader's speed v0 (from its beacon),
+information ages tau_ij(t) and the spacing policy s_ij:
+
+    d_ij(t)     = r_i(t) - r_j(t - tau_ij(t)) - s_ij
+    gamma_ij(t) = d_ij(t) - tau_ij(t) v0          (the information age compensated)
+    u_i(t)      = -b (v_i(t) - v0) - (1/Delta_i) sum_{j not in M_i} k_ij alpha_ij gamma_ij(t)
+
+Algorithm 1 (collaborative detection), at every step: the belief
+d_bar_i = (1/Delta_i) sum_j alpha_ij gamma_ij, and every follower j (the leader is
+trusted) with eps_ij = |d_bar_i - gamma_ij| > delta is added to M_i; from then on its
+information is discarded (``mitigation``; off: flags are recorded, nothing discarded).
+
+Choices where the seed is silent (documented):
+- Delta_i and the belief run over the links not yet in M_i (a discarded neighbour stops
+  corrupting the belief and the normalization keeps the consensus gain);
+- the seed flags every j of one pass against the same belief (``sequential = false``).
+  With many neighbours one liar shifts the belief and honest neighbours cross delta in
+  the same pass; ``sequential = true`` (beyond the seed) flags the worst neighbour,
+  recomputes the belief and repeats;
+- optional re-admission (beyond the seed): a flagged j whose eps stays below
+  ``readmit_below`` for ``readmit_after`` seconds is trusted again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.history import POS, SPD
+from ..network.topology import Links
+from ..network.view import LinkView
+
+
+@dataclass
+class DetectionState:
+    flagged: np.ndarray  # (B, E) j in M_i
+    first_flag: np.ndarray  # (B, E) time of the first flag [s] (nan: never)
+    epsilon: np.ndarray  # (B, E) |d_bar_i - gamma_ij| of the last step [m]
+    calm: np.ndarray  # (B, E) time eps has stayed below readmit_below [s]
+
+
+class ResilientConsensus:
+    linear = False
+    needs_radar = False
+    link_records = ("epsilon", "flagged")
+    name = "resilient-consensus"
+
+    def __init__(self, links: Links, d_const: np.ndarray, d_speed: np.ndarray, b: np.ndarray, k: np.ndarray,
+                 dt: float, delta: float = 0.5, mitigation: bool = True, sequential: bool = False,
+                 readmit_below: float | None = None, readmit_after: float = 1.0):
+        """b: (N,) [1/s]; k: (E,) [1/s^2]; d_const, d_speed: spacing s_ij = d_const + d_speed v_i."""
+        self.links, self.dt = links, dt
+        self.d_const, self.d_speed = d_const, d_speed
+        self.b, self.k = b, k
+        self.delta, self.mitigation, self.sequential = delta, mitigation, sequential
+        self.readmit_below, self.readmit_after = readmit_below, readmit_after
+        rec, snd = links.receiver, links.sender
+        leader_link = np.full(links.n, -1)
+        leader_link[rec[snd == 0]] = np.flatnonzero(snd == 0)
+        missing = np.flatnonzero(leader_link[1:] < 0) + 1
+        if missing.size:
+            raise ValueError(f"the resilient controller needs the leader's speed: vehicle(s) "
+                             f"{', '.join(map(str, missing))} lack the link i <- 0")
+        self.v0_link = np.maximum(leader_link, 0)[rec]  # (E,) the leader link of each link's receiver
+        self.v0_vehicle = np.maximum(leader_link, 0)  # (N,)
+        self.to_receiver = np.zeros((links.size, links.n))
+        self.to_receiver[np.arange(links.size), rec] = 1.0
+        self.can_flag = snd != 0
+
+    def init(self, n_runs: int) -> DetectionState:
+        E = self.links.size
+        return DetectionState(np.zeros((n_runs, E), bool), np.full((n_runs, E), np.nan), np.zeros((n_runs, E)),
+                              np.zeros((n_runs, E)))
+
+    def link_values(self, state: DetectionState):
+        return state.epsilon, state.flagged.astype(float)
+
+    def _per_receiver(self, x: np.ndarray) -> np.ndarray:
+        return (x[:, None, :] @ self.to_receiver)[:, 0, :]  # (B, E) -> (B, N), batch-invariant
+
+    def _belief(self, gamma, active):
+        w = self.links.weight * active
+        degree = self._per_receiver(w)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            belief = self._per_receiver(w * gamma) / degree
+        return belief, degree
+
+    def step(self, view: LinkView, sensors, state: DetectionState):
+        links = self.links
+        rec = links.receiver
+        own = sensors.own
+        r_i, v_i = own[..., POS], own[..., SPD]
+        tau = np.asarray(view.age)
+        v0_links = view.sender[SPD][:, self.v0_link]  # (B, E)
+        spacing = self.d_const + self.d_speed * v_i[:, rec]
+        gamma = r_i[:, rec] - view.sender[POS] - spacing - tau * v0_links
+        flagged = state.flagged.copy()
+        first = state.first_flag.copy()
+        active = ~flagged if self.mitigation else np.ones_like(flagged)
+        belief, _ = self._belief(gamma, active)
+        eps = np.abs(belief[:, rec] - gamma)
+        t = sensors.time
+        candidates = (eps > self.delta) & self.can_flag & ~flagged
+        if self.sequential and self.mitigation:
+            while candidates.any():
+                # Worst neighbour of each receiver first, then recompute the belief.
+                worst = np.where(candidates, eps, -np.inf)
+                best = np.full((worst.shape[0], links.n), -np.inf)
+                np.maximum.at(best, (slice(None), rec), worst)
+                pick = candidates & (worst == best[:, rec])
+                flagged |= pick
+                first = np.where(pick & np.isnan(first), t, first)
+                active = ~flagged
+                belief, _ = self._belief(gamma, active)
+                eps = np.abs(belief[:, rec] - gamma)
+                candidates = (eps > self.delta) & self.can_flag & ~flagged
+        else:
+            flagged |= candidates
+            first = np.where(candidates & np.isnan(first), t, first)
+        calm = state.calm
+        if self.readmit_below is not None:
+            calm = np.where(flagged & (eps < self.readmit_below), calm + self.dt, 0.0)
+            back = flagged & (calm >= self.readmit_after)
+            flagged &= ~back
+            calm = np.where(back, 0.0, calm)
+        active = ~flagged if self.mitigation else np.ones_like(flagged)
+        w = links.weight * active
+        degree = self._per_receiver(w)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            consensus = np.where(degree > 0, self._per_receiver(self.k * w * gamma) / degree, 0.0)
+        v0 = view.sender[SPD][:, self.v0_vehicle]  # (B, N) leader speed known by each follower
+        u = -self.b * (v_i - v0) - consensus
+        u[:, 0] = 0.0
+        return u, DetectionState(flagged, first, eps, calm)
