@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.engine import SimResult
+from .detection import detection_metrics
 
 WORST_IS_MIN = {"min_gap"}
 METRICS = ("spacing_error_rms", "spacing_error_max", "settling_time", "min_gap", "collisions",
@@ -101,6 +102,9 @@ def compute_metrics(result: SimResult, band: float = 0.1) -> dict:
         "vehicles": vehicles,
         "collision_events": [ev.__dict__ for ev in result.collisions],
     }
+    detection = detection_metrics(result, getattr(result.model.controller, "delta", 0.5))
+    if detection is not None:
+        metrics["detection"] = detection
     if metrics["runs"] > 1:
         metrics["per_run"] = {
             name: [_json_value(name, x) for x in _per_run_overall(name, table[name])] for name in METRICS
