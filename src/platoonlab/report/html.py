@@ -41,6 +41,10 @@ CAPTIONS = {
     "accelerations": "Acceleration of each vehicle (solid) and its control command (thin dashed, same colour).",
     "gains": "Adaptive gains ρ, β, γ on each link (i←j: vehicle i uses information from vehicle j).",
     "information_age": "Age of the freshest information on each link i←j.",
+    "detection": "Collaborative detection (Algorithm 1): while filled, observer i has flagged j and "
+                 "(with mitigation) discards its information; shaded: attack windows.",
+    "roc": "Detection rate of attacked links against false-alarm rate of honest links as the threshold δ varies "
+           "(largest ε per run and link).",
 }
 
 CSS = """

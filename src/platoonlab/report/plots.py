@@ -22,7 +22,8 @@ import numpy as np
 from ..core.errors import InputError
 
 #: Every plot this module can write, in report order.
-PLOT_NAMES = ("positions", "spacing_errors", "speeds", "accelerations", "gains", "information_age")
+PLOT_NAMES = ("positions", "spacing_errors", "speeds", "accelerations", "gains", "information_age", "detection",
+              "roc")
 
 FIGSIZE = (9.0, 4.5)
 DPI = 110
@@ -292,9 +293,23 @@ def _run_note(n_runs: int, envelope: bool) -> str:
     return f" (run 0; shaded: min–max over {n_runs} runs)" if envelope else f" (run 0 of {n_runs})"
 
 
+def _attack_windows(run_dir: Path) -> list[tuple[float, float]]:
+    try:
+        manifest = json.loads((run_dir / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return []
+    return [tuple(w) for a in manifest.get("attack_windows", []) for w in a.get("windows", [])]
+
+
+def _shade(ax, windows) -> None:
+    for i, (a, b) in enumerate(windows):
+        ax.axvspan(a, b, color="#d62728", alpha=0.08, linewidth=0, label="attack" if i == 0 else None)
+
+
 def _vehicle_plot(path, title, ylabel, t, keys, cube, colours, cmap, envelope=False, skip_leader=False,
-                  band=None):
+                  band=None, windows=()):
     fig, (ax,) = _new_figure()
+    _shade(ax, windows)
     n_runs = cube.shape[0]
     drawn = 0
     with np.errstate(all="ignore"):
@@ -325,6 +340,7 @@ def _vehicle_plot(path, title, ylabel, t, keys, cube, colours, cmap, envelope=Fa
         ax.set_xlim(t[0], t[-1])
     if drawn <= MAX_LEGEND:
         handles, _ = ax.get_legend_handles_labels()
+        drawn += bool(windows)
         if band is not None:
             from matplotlib.lines import Line2D
 
@@ -444,6 +460,59 @@ def _age_plot(path, title, t, age, styles, n_links_total, window: float = 2.0, t
     return _save(fig, path)
 
 
+def _detection_plot(path, title, t, flagged, recv, send, windows):
+    """Which neighbours each observer has flagged, over time (run 0): one row per link
+    that was ever flagged, filled while flagged; attack windows shaded."""
+    fig, (ax,) = _new_figure(height=max(2.6, 1.2 + 0.3 * max(1, int((flagged > 0.5).any(axis=1).sum()))))
+    _shade(ax, windows)
+    rows = np.flatnonzero((flagged > 0.5).any(axis=1))
+    for y, k in enumerate(rows):
+        on = flagged[k] > 0.5
+        ax.fill_between(t, y - 0.35, y + 0.35, where=on, step="post", color="#d62728", linewidth=0)
+    ax.set_yticks(range(len(rows)), [f"{recv[k]}←{send[k]}" for k in rows], fontsize="small")
+    ax.set_ylim(-0.8, max(len(rows), 1) - 0.2)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("observer ← flagged")
+    if t.size:
+        ax.set_xlim(t[0], t[-1])
+    note = "" if rows.size else " — nobody flagged"
+    ax.set_title(title + " (run 0)" + note, fontsize="medium")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _roc_data(run_dir: Path):
+    try:
+        metrics = json.loads((run_dir / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    roc = metrics.get("detection", {}).get("roc")
+    if not roc or all(x is None for x in roc["detection_rate"]):
+        return None
+    return roc
+
+
+def _roc_plot(path, title, roc):
+    fig, (ax,) = _new_figure()
+    fpr = np.array([np.nan if x is None else x for x in roc["false_alarm_rate"]])
+    tpr = np.array([np.nan if x is None else x for x in roc["detection_rate"]])
+    delta = np.array(roc["delta"])
+    ax.plot(fpr, tpr, "o-", markersize=3, linewidth=1.2, color="#1f77b4")
+    for d, offset in ((0.5, (6, -12)), (2.0, (6, 6))):  # the seed's delta, and a cautious one
+        k = np.argmin(np.abs(delta - d))
+        if np.isfinite(fpr[k]) and np.isfinite(tpr[k]):
+            ax.annotate(f"δ = {delta[k]:g} m", (fpr[k], tpr[k]), textcoords="offset points", xytext=offset,
+                        fontsize="x-small")
+    ax.plot([0, 1], [0, 1], color="0.6", linestyle=":", linewidth=0.9)
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("false-alarm rate (honest links)")
+    ax.set_ylabel("detection rate (attacked links)")
+    ax.set_title(title, fontsize="medium")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 # --------------------------------------------------------------------------- public
 
 
@@ -481,10 +550,12 @@ def write_plots(run_dir: Path) -> list[Path]:
         if "spacing_error" in cube:
             written.append(_vehicle_plot(plots / "spacing_errors.png", f"{name}: spacing errors",
                                          "spacing error [m]", t, keys, cube["spacing_error"], colours, cmap,
-                                         envelope=True, skip_leader=True, band=_settling_band(run_dir)))
+                                         envelope=True, skip_leader=True, band=_settling_band(run_dir),
+                                         windows=_attack_windows(run_dir)))
         if "speed" in cube:
             written.append(_vehicle_plot(plots / "speeds.png", f"{name}: speeds", "speed [m/s]",
-                                         t, keys, cube["speed"], colours, cmap, envelope=True))
+                                         t, keys, cube["speed"], colours, cmap, envelope=True,
+                                         windows=_attack_windows(run_dir)))
         if "acceleration" in cube:
             written.append(_accel_plot(plots / "accelerations.png", f"{name}: accelerations and control",
                                        t, keys, cube["acceleration"], cube.get("control"), colours, cmap))
@@ -494,7 +565,7 @@ def write_plots(run_dir: Path) -> list[Path]:
 
     links_path = run_dir / "links.parquet"
     if links_path.is_file():
-        data, n_rows = _read(links_path, ("run", "time", "receiver", "sender", "age") + GAINS)
+        data, n_rows = _read(links_path, ("run", "time", "receiver", "sender", "age", "flagged") + GAINS)
         if n_rows and {"time", "receiver", "sender"} <= data.keys():
             run = data.pop("run", np.zeros(n_rows, dtype=np.int64))
             time = data.pop("time").astype(float, copy=False)
@@ -518,6 +589,12 @@ def write_plots(run_dir: Path) -> list[Path]:
             if "age" in cube:
                 written.append(_age_plot(plots / "information_age.png", f"{name}: information age", t,
                                          cube["age"][:, shown], styles, len(lkeys)))
+            if "flagged" in cube:
+                written.append(_detection_plot(plots / "detection.png", f"{name}: detected vehicles", t,
+                                               cube["flagged"][0], recv, send, _attack_windows(run_dir)))
+    roc = _roc_data(run_dir)
+    if roc is not None:
+        written.append(_roc_plot(plots / "roc.png", f"{name}: detection ROC over delta", roc))
 
     kept = {p.stem for p in written}
     for stale in PLOT_NAMES:

@@ -91,11 +91,28 @@ def manifest(output: RunOutput, resolved_toml: str) -> dict:
         "controller": sc.controller.type,
         "network": network,
         "backend": sc.backend.type,
+        "attack_windows": attack_windows(model),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "elapsed_seconds": round(output.elapsed, 4),
         "python": platform.python_version(),
         "numpy": np.__version__,
     }
+
+
+def attack_windows(model) -> list[dict]:
+    """Every attack's active intervals [start, stop) within the run, for plots and reports."""
+    horizon = model.grid.n_steps * model.grid.dt
+    out = []
+    for attack in model.attacks:
+        s = attack.schedule
+        if s.period is None:
+            spans = [(s.start, min(s.stop, horizon))]
+        else:
+            starts = np.arange(s.start, min(s.stop, horizon), s.period)
+            spans = [(a, min(a + s.duration, s.stop, horizon)) for a in starts]
+        out.append({"type": type(attack).__name__, "targets": list(getattr(attack, "targets", ())),
+                    "windows": [[float(a), float(b)] for a, b in spans if b > a]})
+    return out
 
 
 def write_run_folder(output: RunOutput, out_dir: Path, force: bool = False, report: bool = True) -> Path:
