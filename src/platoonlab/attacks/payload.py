@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.history import FIELDS, StateHistory
-from ..core.rng import RandomStream, RunKey
+from ..core.rng import RunKey
 from .schedule import Schedule
 
 

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import copy
 import json
-import os
-import shutil
 from pathlib import Path
 from typing import Callable
 
@@ -18,6 +16,7 @@ from ..analysis.metrics import compute_metrics
 from ..core.errors import InputError
 from ..scenario.load import LoadedScenario, validate
 from ..scenario.schema import PlexeSpec
+from .folders import atomic_folder
 from .results import write_run_folder
 from .runner import RunOutput, execute
 
@@ -46,14 +45,8 @@ def compare(loaded: LoadedScenario, controllers: list[str], out_dir: Path, force
     """Run every variant, write ``out_dir`` (atomically) and return it."""
     if not controllers:
         raise InputError("give at least one --controller", field="--controller")
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not force:
-        raise InputError("already exists (use --force to replace it)", source=str(out_dir), field="--out")
     variants = {c: variant(loaded, c) for c in controllers}  # validate all before running any
-    tmp = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    (tmp / "runs").mkdir(parents=True)
-    try:
+    with atomic_folder(out_dir, force) as tmp:
         outputs: dict[str, RunOutput] = {}
         table = {}
         for name, scenario in variants.items():
@@ -68,10 +61,4 @@ def compare(loaded: LoadedScenario, controllers: list[str], out_dir: Path, force
         from ..report.compare import write_compare_report
 
         write_compare_report(tmp, loaded.scenario.name, table, outputs)
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out_dir
+    return Path(out_dir)

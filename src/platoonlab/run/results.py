@@ -1,15 +1,11 @@
 """The run folder: resolved scenario, manifest, tidy time series, metrics (plots are added
-by :mod:`platoonlab.report`).
-
-A folder is written under a hidden temporary name and renamed into place only when
-complete, so an interrupted or failed run never leaves a folder that looks finished.
+by :mod:`platoonlab.report`), written with :func:`platoonlab.run.folders.atomic_folder`.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import platform
 import shutil
 from datetime import datetime, timezone
@@ -22,8 +18,8 @@ import pyarrow.parquet as pq
 from .. import __version__
 from ..analysis.metrics import compute_metrics
 from ..core.engine import BeaconConfig
-from ..core.errors import InputError
 from ..scenario.load import dump
+from .folders import atomic_folder
 from .runner import RunOutput
 
 
@@ -117,14 +113,7 @@ def attack_windows(model) -> list[dict]:
 
 def write_run_folder(output: RunOutput, out_dir: Path, force: bool = False, report: bool = True) -> Path:
     """Write the complete run folder at ``out_dir`` (atomically renamed into place)."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not force:
-        raise InputError("already exists (use --force to replace it)", field="--out", source=str(out_dir))
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    try:
+    with atomic_folder(out_dir, force) as tmp:
         resolved = dump(output.loaded.scenario)
         (tmp / "scenario.toml").write_text(resolved)
         (tmp / "manifest.json").write_text(json.dumps(manifest(output, resolved), indent=2) + "\n")
@@ -138,10 +127,4 @@ def write_run_folder(output: RunOutput, out_dir: Path, force: bool = False, repo
             from ..report.html import write_report
 
             write_report(tmp)
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out_dir
+    return Path(out_dir)

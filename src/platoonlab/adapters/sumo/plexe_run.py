@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ...control import plexe
 from ...core.engine import Model
 from .platoon import text, vehicle_ids, write_routes
 from .tools import straight_road
