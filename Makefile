@@ -1,4 +1,5 @@
 # Quick start: `make demo` and `make test` each build their own virtual environment.
+# The demo needs only the core; the tests also install their extras (SUMO 1.28 included).
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -6,24 +7,29 @@ DEMO_OUT ?= runs/demo
 
 .PHONY: demo test venv bench clean
 
-$(BIN)/activate: pyproject.toml
+$(VENV)/.core: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e .
+	touch $@
+
+$(VENV)/.test: $(VENV)/.core pyproject.toml
 	$(BIN)/pip install --quiet -e ".[test]"
-	touch $(BIN)/activate
+	touch $@
 
-venv: $(BIN)/activate
+venv: $(VENV)/.core
 
-demo: venv
+demo: $(VENV)/.core
 	rm -rf $(DEMO_OUT)
 	$(BIN)/platoonlab run lpf-trapezoid --out $(DEMO_OUT)
 	@echo "report: $(DEMO_OUT)/report.html"
 
-test: venv
+test: $(VENV)/.test
 	$(BIN)/python -m pytest -n 2 --durations=15
 
-bench: venv
+bench: $(VENV)/.test
 	$(BIN)/python benchmarks/throughput.py
+	$(BIN)/python benchmarks/plexe_vs_sumo.py
 
 clean:
 	rm -rf $(VENV) runs build *.egg-info src/*.egg-info
