@@ -1,0 +1,180 @@
+"""The virtual platoon and its finite-time controller, and the crossing simulation.
+
+Each vehicle i drives its route; x_i = s_i - s_in,i is its position relative to its CA
+entry (x_i = -p_i, the seed's distance to the CA with the sign flipped so that x grows as
+it advances). Vehicles r' = v, v' = u / M_i with acceleration and speed limits.
+
+Virtual platoon (seed, "... as Virtual Platoon"): when a vehicle's p_i falls below the CZ
+radius it joins the platoon at its tail: rank = number of vehicles that joined before it
+(vehicles entering in the same step are ranked by p, closest first = crosses first).
+Rank r's slot trails the virtual leader by D_r = sum_{q < r} (inside length_q + length_q +
+margin) (rank q must clear the CA before rank q+1 enters, at the common speed). The virtual
+leader starts on the first member, x_0(t) = x_0(t_0) + v* (t - t_0); its
+position and the crossing speed v* are known to every member without delay. Every vehicle
+keeps its own slot, also when its route does not conflict with its neighbours' (a
+conservative choice: sharing slots between non-conflicting routes is not done).
+
+Finite-time controller (seed, "Cooperative driving control strategy at traffic junction"),
+on the members' delayed beacons (x_j, v_j at t - tau_ij) and the virtual leader (index L):
+
+    u_i / M_i = - k_p sum_j a_ij sig(x_i - x_j - x*_ij)^a_x - k_v sum_j a_ij sig(v_i - v_j)^a_v,
+    sig(z)^a = sign(z) |z|^a
+
+The seed prints a_x = 2 alpha/(1 + alpha), a_v = alpha. That law is not homogeneous and
+converges only polynomially; the finite-time law of the literature (Bhat & Bernstein,
+SIAM J. Control Optim. 2005; Wang & Xiao, IEEE TAC 2010) has a_x = alpha,
+a_v = 2 alpha/(1 + alpha). Both are available (``exponents``); "homogeneous" is the default.
+
+with x*_ij = D_j - D_i, a_ij = 1 between members and to the virtual leader. (The seed
+writes the law as a force; k_p, k_v [1/s^2, 1/s] scale it as an acceleration.) Outside
+the CZ, and after leaving the CA, a vehicle tracks its own desired speed:
+u / M = k_c (v_des - v). The uncoordinated baseline does that everywhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.history import StateHistory
+from ..core.rng import RunKey
+from ..network.beacons import BeaconConfig, BeaconNetwork
+from ..network.topology import Links
+from .geometry import Junction, Route
+
+
+@dataclass(frozen=True)
+class CrossingVehicle:
+    route: Route
+    mass: float  # [kg]
+    length: float  # [m]
+    a_min: float  # [m/s^2] (negative)
+    a_max: float  # [m/s^2]
+    v_max: float  # [m/s]
+    v_des: float  # [m/s] own cruise speed
+    s0: float = 0.0  # [m] arc length at t = 0
+    v0: float | None = None  # [m/s] speed at t = 0 (default v_des)
+
+
+@dataclass(frozen=True)
+class FiniteTimeGains:
+    alpha: float = 0.6  # in (0, 1)
+    #: "homogeneous": sig(position)^alpha and sig(speed)^(2 alpha/(1 + alpha)), the
+    #: finite-time law of Bhat & Bernstein (2005) / Wang & Xiao; "seed": the exponents as
+    #: the seed prints them (position 2 alpha/(1 + alpha), speed alpha), which is not
+    #: homogeneous and converges only polynomially (tests/junction).
+    exponents: str = "homogeneous"
+    k_p: float = 1.0  # [1/s^2]
+    k_v: float = 1.5  # [1/s]
+    k_c: float = 0.5  # [1/s] cruise
+    crossing_speed: float = 10.0  # v* [m/s]
+    margin: float = 4.0  # [m] between one vehicle leaving the CA and the next entering
+
+
+def sig(z: np.ndarray, a: float) -> np.ndarray:
+    return np.sign(z) * np.abs(z) ** a
+
+
+@dataclass
+class CrossingResult:
+    time: np.ndarray  # (R,)
+    s: np.ndarray  # (R, B, N) arc length [m]
+    v: np.ndarray  # (R, B, N) [m/s]
+    a: np.ndarray  # (R, B, N) [m/s^2]
+    rank: np.ndarray  # (R, B, N) virtual-platoon rank (-1: not a member yet)
+    vehicles: list[CrossingVehicle]
+    junction: Junction
+    coordinated: bool
+
+    @property
+    def x(self) -> np.ndarray:
+        """Position relative to each vehicle's CA entry (R, B, N) [m]."""
+        return self.s - np.array([veh.route.s_in for veh in self.vehicles])
+
+    @property
+    def p(self) -> np.ndarray:
+        """The seed's signed distance to the CA (R, B, N) [m]."""
+        return -self.x
+
+
+def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains: FiniteTimeGains, dt: float,
+                      duration: float, beacons: BeaconConfig, keys: list[RunKey], coordinated: bool = True,
+                      record_every: int = 1) -> CrossingResult:
+    n, n_runs = len(vehicles), len(keys)
+    K = int(round(duration / dt))
+    s_in = np.array([v.route.s_in for v in vehicles])
+    inside = np.array([v.route.inside for v in vehicles])
+    length = np.array([v.length for v in vehicles])
+    a_min, a_max = np.array([v.a_min for v in vehicles]), np.array([v.a_max for v in vehicles])
+    v_max, v_des = np.array([v.v_max for v in vehicles]), np.array([v.v_des for v in vehicles])
+    slot = inside + length + gains.margin  # how far rank r+1 trails rank r
+
+    state = np.zeros((n_runs, n, 4))  # [x, v, a, u] with x relative to the CA entry
+    state[..., 0] = np.array([v.s0 for v in vehicles]) - s_in
+    state[..., 1] = [v_des[i] if veh.v0 is None else veh.v0 for i, veh in enumerate(vehicles)]
+    alpha = np.ones((n, n)) - np.eye(n)
+    links = Links.from_adjacency(alpha)  # every vehicle hears every other (cellular)
+    network = BeaconNetwork(beacons, links, keys, dt, state, K)
+    history = StateHistory(network.history_depth, state)
+    state = history.slot(0)
+
+    rank = np.full((n_runs, n), -1)
+    offset = np.zeros((n_runs, n))  # D of each member's slot behind the virtual leader
+    leader_x = np.full(n_runs, np.nan)  # virtual leader, per run
+    next_rank = np.zeros(n_runs, dtype=int)
+    tail = np.zeros(n_runs)  # D of the last slot given
+    last_slot = np.zeros(n_runs)  # what the last member needs to clear the CA [m]
+    other = 2 * gains.alpha / (1 + gains.alpha)
+    if gains.exponents == "seed":
+        exp_pos, exp_vel = other, gains.alpha
+    else:
+        exp_pos, exp_vel = gains.alpha, other
+    rec = list(range(0, K + 1, record_every))
+    out = {k: np.empty((len(rec), n_runs, n)) for k in ("s", "v", "a", "rank")}
+    row = 0
+    for k in range(K + 1):
+        x, v = state[..., 0], state[..., 1]
+        view = network.step(k, history)
+        if coordinated:
+            joining = (rank < 0) & (-x <= junction.cz_radius)
+            for b in np.flatnonzero(joining.any(axis=1)):
+                new = np.flatnonzero(joining[b])
+                for i in new[np.argsort(-x[b, new])]:  # closest to the CA first
+                    if next_rank[b] == 0:
+                        leader_x[b] = x[b, i]  # the virtual leader starts on the first member
+                        offset[b, i] = 0.0
+                    else:  # behind the previous tail by what that one needs to clear the CA
+                        offset[b, i] = tail[b] + last_slot[b]
+                    tail[b], last_slot[b] = offset[b, i], slot[i]
+                    rank[b, i] = next_rank[b]
+                    next_rank[b] += 1
+        member = (rank >= 0) & (x - length <= inside)  # in the platoon until it has cleared the CA
+        u = gains.k_c * (v_des - v)
+        if coordinated and member.any():
+            xj, vj = view.sender[0], view.sender[1]  # (B, E) delayed beacons
+            rec_i, snd_j = links.receiver, links.sender
+            both = member[:, rec_i] & member[:, snd_j]
+            e_pos = x[:, rec_i] - xj - (offset[:, snd_j] - offset[:, rec_i])
+            e_vel = v[:, rec_i] - vj
+            terms = np.where(both, gains.k_p * sig(e_pos, exp_pos) + gains.k_v * sig(e_vel, exp_vel), 0.0)
+            consensus = np.zeros((n_runs, n))
+            np.add.at(consensus, (slice(None), rec_i), terms)
+            target = leader_x[:, None] - offset  # the virtual leader: no delay
+            lead = gains.k_p * sig(x - target, exp_pos) + gains.k_v * sig(v - gains.crossing_speed, exp_vel)
+            u = np.where(member, -(consensus + lead), u)
+        u = np.clip(u, a_min, a_max)
+        if k % record_every == 0:
+            out["s"][row], out["v"][row], out["a"][row], out["rank"][row] = x + s_in, v, u, rank
+            row += 1
+        if k < K:
+            nxt = history.slot(k + 1)
+            v_new = np.clip(v + u * dt, 0.0, v_max)
+            nxt[..., 0] = x + 0.5 * (v + v_new) * dt
+            nxt[..., 1] = v_new
+            nxt[..., 2] = (v_new - v) / dt
+            nxt[..., 3] = u
+            state = nxt
+            leader_x = leader_x + gains.crossing_speed * dt
+    return CrossingResult(np.array(rec) * dt, out["s"], out["v"], out["a"], out["rank"].astype(int), vehicles,
+                          junction, coordinated)
