@@ -144,6 +144,8 @@ def run(
     if out is None:
         out = Path("runs") / f"{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     _check_out(out, force)
+    if getattr(sc, "kind", "platoon") == "junction":
+        return _run_junction(loaded, out, force, no_report)
     steps = int(round(sc.simulation.duration / sc.simulation.dt))
     progress = _LazyProgress(steps, f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
     try:
@@ -155,6 +157,19 @@ def run(
     typer.echo(f"{sc.name}: simulated {sc.runs} x {steps} steps in {output.elapsed:.2f} s")
     typer.echo("  max |spacing error| {} m, min gap {} m, collisions {}".format(
         _num(metrics.get("spacing_error_max")), _num(metrics.get("min_gap")), metrics.get("collisions")))
+    typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
+
+
+def _run_junction(loaded, out: Path, force: bool, no_report: bool) -> None:
+    from .junction.run import execute_junction, write_junction_folder
+
+    output = execute_junction(loaded)
+    folder = write_junction_folder(output, out, force=force, report=not no_report)
+    m = output.metrics["overall"]
+    sc = loaded.scenario
+    typer.echo(f"{sc.name}: {sc.runs} run{'s' if sc.runs > 1 else ''} in {output.elapsed:.2f} s")
+    typer.echo(f"  conflicts {m['conflicts']}, min crossing gap {_num(m.get('min_crossing_gap'))} s, "
+               f"mean delay {_num(m.get('mean_delay'))} s")
     typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
 
 
@@ -217,7 +232,12 @@ def validate(
     from .scenario.load import load
 
     loaded = load(target, set_ or [])
-    build_model(loaded)
+    if getattr(loaded.scenario, "kind", "platoon") == "junction":
+        from .junction.build import check_junction
+
+        check_junction(loaded)
+    else:
+        build_model(loaded)
     typer.echo(f"{loaded.source}: ok ({loaded.scenario.name})")
 
 
@@ -244,10 +264,15 @@ def show(name: str = typer.Argument(..., help="built-in scenario name")):
 
 @app.command()
 @_guard
-def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write to a file instead of stdout")):
+def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write to a file instead of stdout"),
+           kind: str = typer.Option("platoon", "--kind", help="platoon or junction scenarios")):
     """Export the scenario JSON Schema (for editors)."""
     from .scenario.schema import Scenario
 
+    if kind not in ("platoon", "junction"):
+        raise InputError(f"unknown kind {kind!r}; expected platoon or junction", field="--kind")
+    if kind == "junction":
+        from .junction.schema import JunctionScenario as Scenario  # noqa: N814
     text = json.dumps(Scenario.model_json_schema(), indent=2) + "\n"
     if out is None:
         typer.echo(text, nl=False)

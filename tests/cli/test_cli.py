@@ -176,10 +176,12 @@ def test_schema_is_json_and_accepts_every_builtin(tmp: Path):
     assert "schema_version" in schema["properties"]
     assert "schema_version" in schema["required"]
     assert schema.get("additionalProperties") is False
+    junction = json.loads(ok("schema", "--kind", "junction").stdout)
     for name in library_names():
         data = tomllib.loads(library_text(name))
-        assert set(data) <= set(schema["properties"]), name
-        assert _schema_errors(data, schema, schema) == [], name
+        which = junction if data.get("kind") == "junction" else schema
+        assert set(data) <= set(which["properties"]), name
+        assert _schema_errors(data, which, which) == [], name
     # the checker itself refuses what the scenario loader refuses
     bad = tomllib.loads(library_text(BUILTIN))
     bad["simulation"]["speed"] = 1.0

@@ -6,7 +6,8 @@ it advances). Vehicles r' = v, v' = u / M_i with acceleration and speed limits.
 
 Virtual platoon (seed, "... as Virtual Platoon"): when a vehicle's p_i falls below the CZ
 radius it joins the platoon at its tail: rank = number of vehicles that joined before it
-(vehicles entering in the same step are ranked by p, closest first = crosses first).
+(vehicles entering in the same step are ranked by p, closest first = crosses first); a
+latecomer already further back than the tail slot gets a slot where it is.
 Rank r's slot trails the virtual leader by D_r = sum_{q < r} (inside length_q + length_q +
 margin) (rank q must clear the CA before rank q+1 enters, at the common speed). The virtual
 leader starts on the first member, x_0(t) = x_0(t_0) + v* (t - t_0); its
@@ -144,8 +145,9 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
                     if next_rank[b] == 0:
                         leader_x[b] = x[b, i]  # the virtual leader starts on the first member
                         offset[b, i] = 0.0
-                    else:  # behind the previous tail by what that one needs to clear the CA
-                        offset[b, i] = tail[b] + last_slot[b]
+                    else:  # behind the previous tail by what that one needs to clear the CA, or,
+                        # for a latecomer already further back, where it is (no catching up)
+                        offset[b, i] = max(tail[b] + last_slot[b], leader_x[b] - x[b, i])
                     tail[b], last_slot[b] = offset[b, i], slot[i]
                     rank[b, i] = next_rank[b]
                     next_rank[b] += 1

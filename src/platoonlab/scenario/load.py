@@ -69,9 +69,15 @@ def parse_toml(text: str, source: str) -> dict:
         raise InputError(f"malformed TOML: {exc}", source=source) from None
 
 
-def validate(data: dict, source: str) -> Scenario:
+def validate(data: dict, source: str):
+    """A :class:`Scenario`, or a junction scenario when ``kind = "junction"``."""
+    model = Scenario
+    if isinstance(data, dict) and data.get("kind") == "junction":
+        from ..junction.schema import JunctionScenario
+
+        model = JunctionScenario
     try:
-        scenario = Scenario.model_validate(data)
+        scenario = model.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors()
         field = _field_path(data, errors[0]["loc"])

@@ -451,6 +451,7 @@ class MetricsSpec(Strict):
 # --------------------------------------------------------------------------- scenario
 class Scenario(Strict):
     schema_version: Literal[1] = Field(description="version of this schema")
+    kind: Literal["platoon"] = Field("platoon", description="platoon (this schema) or junction")
     name: str = Field(description="short identifier")
     description: str = Field("", description="one line shown by `platoonlab list`")
     notes: str = Field("", description="where the parameter values come from")

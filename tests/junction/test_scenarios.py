@@ -1,0 +1,61 @@
+"""Junction scenarios end to end: built-ins, the run folder, bad input."""
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+from typer.testing import CliRunner
+
+from platoonlab.cli import app
+from platoonlab.junction.run import execute_junction
+from platoonlab.scenario.load import load
+
+runner = CliRunner()
+
+
+def test_seed_junction_runs_to_a_report_with_an_animation(tmp_path):
+    out = tmp_path / "seed"
+    result = runner.invoke(app, ["run", "junction-seed-5g", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    for name in ("scenario.toml", "manifest.json", "metrics.json", "timeseries.parquet", "report.html",
+                 "animation.gif", "plots/distance_to_ca.png", "plots/occupancy.png", "plots/speeds.png",
+                 "plots/occupancy_baseline.png"):
+        assert (out / name).is_file(), name
+    metrics = json.loads((out / "metrics.json").read_text())["overall"]
+    assert metrics["conflicts"] == 0 and metrics["conflicts_baseline"] > 0
+    table = pq.read_table(out / "timeseries.parquet").to_pydict()
+    assert set(table["route"]) == {"S-straight", "W-straight", "N-left"}
+    assert 'src="animation.gif"' in (out / "report.html").read_text()
+
+
+def test_random_arrivals_monte_carlo_without_conflicts():
+    out = execute_junction(load("junction-random", ["runs=5", "duration=70"]))
+    m = out.metrics["overall"]
+    assert m["cleared"] == 5 * 16 and m["conflicts"] == 0 and m["min_crossing_gap"] > 0
+    assert m["conflicts_baseline"] > 0
+    # Each run drew its own arrivals.
+    first = [v.route.name for v in out.results[0].vehicles]
+    assert any([v.route.name for v in r.vehicles] != first for r in out.results[1:])
+
+
+def test_uncoordinated_baseline_scenario_shows_conflicts():
+    out = execute_junction(load("junction-seed-uncoordinated"))
+    assert out.metrics["overall"]["conflicts"] == 3  # all three pairs conflict and overlap
+
+
+def test_validate_and_bad_input(tmp_path):
+    assert runner.invoke(app, ["validate", "junction-random"]).exit_code == 0
+    bad = runner.invoke(app, ["validate", "junction-seed-5g", "--set", "junction.cz_radius=400"])
+    assert bad.exit_code == 2 and "junction" in bad.output and "cz_radius" in bad.output
+    bad = runner.invoke(app, ["validate", "junction-seed-5g", "--set", "control.alpha=1.5"])
+    assert bad.exit_code == 2 and "control.alpha" in bad.output
+    out = tmp_path / "x"
+    bad = runner.invoke(app, ["run", "junction-seed-5g", "--set", "vehicles.0.arm=Q", "--out", str(out)])
+    assert bad.exit_code == 2 and "vehicles[0].arm" in bad.output and not out.exists()
+
+
+def test_same_seed_same_numbers():
+    a = execute_junction(load("junction-random", ["runs=2", "duration=30", "baseline=false"]))
+    b = execute_junction(load("junction-random", ["runs=2", "duration=30", "baseline=false"]))
+    for ra, rb in zip(a.results, b.results):
+        np.testing.assert_array_equal(ra.s, rb.s)
