@@ -3,7 +3,6 @@ animation (GIF, and MP4 where ffmpeg is available) and the report page."""
 
 from __future__ import annotations
 
-import json
 import shutil
 from html import escape
 from pathlib import Path
