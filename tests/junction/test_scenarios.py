@@ -59,3 +59,14 @@ def test_same_seed_same_numbers():
     b = execute_junction(load("junction-random", ["runs=2", "duration=30", "baseline=false"]))
     for ra, rb in zip(a.results, b.results):
         np.testing.assert_array_equal(ra.s, rb.s)
+
+
+def test_a_falsified_position_makes_the_virtual_platoon_collide():
+    # Vehicle 1 claims to be 30 m further from the CA than it is: the vehicle behind it in
+    # the virtual platoon closes up on a slot that is not there.
+    clean = execute_junction(load("junction-seed-5g", ["baseline=false", "animation=false"]))
+    lied = execute_junction(load("junction-seed-5g", ["baseline=false", "animation=false",
+                                                     'attacks=[{type="falsification", targets=[1], start=5.0, '
+                                                     'offset=-30.0}]']))
+    assert clean.metrics["overall"]["conflicts"] == 0
+    assert lied.metrics["overall"]["conflicts"] >= 1 and lied.metrics["overall"]["min_crossing_gap"] < 0

@@ -38,6 +38,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..attacks import split_attacks
+from ..attacks.channel import ChannelAttacks
+from ..attacks.payload import PayloadAttacks
 from ..core.history import StateHistory
 from ..core.rng import RunKey
 from ..network.beacons import BeaconConfig, BeaconNetwork
@@ -101,7 +104,9 @@ class CrossingResult:
 
 def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains: FiniteTimeGains, dt: float,
                       duration: float, beacons: BeaconConfig, keys: list[RunKey], coordinated: bool = True,
-                      record_every: int = 1) -> CrossingResult:
+                      record_every: int = 1, attacks: list | None = None) -> CrossingResult:
+    """Simulate the crossing for the replicas ``keys``; ``attacks``: payload and channel
+    attacks of :mod:`platoonlab.attacks` on the beacons (positions are x, speeds v)."""
     n, n_runs = len(vehicles), len(keys)
     K = int(round(duration / dt))
     s_in = np.array([v.route.s_in for v in vehicles])
@@ -116,7 +121,10 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
     state[..., 1] = [v_des[i] if veh.v0 is None else veh.v0 for i, veh in enumerate(vehicles)]
     alpha = np.ones((n, n)) - np.eye(n)
     links = Links.from_adjacency(alpha)  # every vehicle hears every other (cellular)
-    network = BeaconNetwork(beacons, links, keys, dt, state, K)
+    payload, channel, _ = split_attacks(attacks or [])
+    network = BeaconNetwork(beacons, links, keys, dt, state, K,
+                            PayloadAttacks(payload, links.sender, keys, dt) if payload else None,
+                            ChannelAttacks(channel, links.receiver, keys, dt, K) if channel else None)
     history = StateHistory(network.history_depth, state)
     state = history.slot(0)
 

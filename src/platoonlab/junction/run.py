@@ -16,6 +16,8 @@ from .. import __version__
 from ..core.rng import run_keys
 from ..run.folders import atomic_folder
 from ..scenario.load import LoadedScenario, dump
+from ..core.timegrid import TimeGrid
+from ..scenario.build import _attacks
 from .build import gains_of, junction_of, network_of, vehicles_of
 from .crossing import CrossingResult, simulate_crossing
 from .metrics import crossing_metrics, occupancy
@@ -40,15 +42,25 @@ def execute_junction(loaded: LoadedScenario) -> JunctionOutput:
     for key in run_keys(sc.seed, sc.runs):
         vehicles = vehicles_of(sc, junction, key)
         net = network_of(sc, len(vehicles), loaded.base_dir)
-        res = simulate_crossing(junction, vehicles, gains, sc.dt, sc.duration, net, [key], coordinated, every)
+        # "all" targets every vehicle here (there is no leader to spare).
+        specs = [a.model_copy(update={"targets": list(range(len(vehicles)))})
+                 if getattr(a, "targets", None) == "all" else a for a in sc.attacks]
+        attacks = _attacks(specs, len(vehicles), grid_of(sc))
+        res = simulate_crossing(junction, vehicles, gains, sc.dt, sc.duration, net, [key], coordinated, every,
+                                attacks)
         base = None
         if sc.baseline and coordinated:
-            base = simulate_crossing(junction, vehicles, gains, sc.dt, sc.duration, net, [key], False, every)
+            base = simulate_crossing(junction, vehicles, gains, sc.dt, sc.duration, net, [key], False, every,
+                                     attacks)
         results.append(res)
         baselines.append(base)
         per_run.append(crossing_metrics(res, base))
     metrics = _aggregate(per_run)
     return JunctionOutput(loaded, results, baselines, metrics, time.perf_counter() - start)
+
+
+def grid_of(sc) -> TimeGrid:
+    return TimeGrid.build(sc.dt, sc.duration, sc.record_period)
 
 
 def _aggregate(per_run: list[dict]) -> dict:

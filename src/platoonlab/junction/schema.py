@@ -6,7 +6,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import Field, PositiveFloat, PositiveInt, model_validator
 
-from ..scenario.schema import BeaconNetworkSpec, NonNeg, Prob, Strict
+from ..scenario.schema import Attack, BeaconNetworkSpec, NonNeg, Prob, Strict
 
 # Documented vehicle models (the seed's experiment: a Volvo XC90, a Volvo S90, a Volvo FH16).
 # Masses and lengths: manufacturer figures (XC90 curb weight ~2,050 kg, 4.95 m; S90 ~1,850 kg,
@@ -85,6 +85,7 @@ class JunctionScenario(Strict):
     control: ControlSpec
     vehicles: list[VehicleSpec] = []
     arrivals: RandomArrivals | None = None
+    attacks: list[Attack] = Field([], description="payload and channel attacks on the vehicles' beacons")
     baseline: bool = Field(True, description="also run the uncoordinated baseline (delay, energy, conflicts)")
     animation: bool = Field(True, description="write a bird's-eye GIF of run 0")
 
