@@ -9,6 +9,9 @@ import numpy as np
 from .errors import InputError
 
 
+MAX_STEPS = 50_000_000  # a run longer than this is a mistake, not a simulation
+
+
 @dataclass(frozen=True)
 class TimeGrid:
     """Uniform grid ``time[k] = k * dt`` for ``k = 0 .. n_steps``.
@@ -26,8 +29,8 @@ class TimeGrid:
             raise InputError("must be > 0", field="simulation.dt")
         if not duration > 0:
             raise InputError("must be > 0", field="simulation.duration")
-        if duration / dt > 50_000_000:
-            raise InputError(f"duration / dt = {duration / dt:.3g} steps; at most 5e7 are allowed",
+        if duration / dt > MAX_STEPS:
+            raise InputError(f"duration / dt = {duration / dt:.3g} steps; at most {MAX_STEPS:.0e} are allowed",
                              field="simulation.duration")
         n_steps = to_steps(duration, dt, "simulation.duration")
         every = 1 if record_period is None else to_steps(record_period, dt, "simulation.record_period")

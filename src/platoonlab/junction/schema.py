@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 from pydantic import Field, PositiveFloat, PositiveInt, model_validator
 
@@ -95,5 +95,3 @@ class JunctionScenario(Strict):
             raise ValueError("give either [[vehicles]] or [arrivals]")
         return self
 
-
-Kind = Union[Literal["platoon"], Literal["junction"]]

@@ -30,7 +30,6 @@ from .load import LoadedScenario
 
 
 # Limits that turn absurd inputs into a clear error instead of an exhausted machine.
-MAX_STEPS = 50_000_000
 MAX_RECORDING_BYTES = 16 * 2**30
 
 
