@@ -78,3 +78,14 @@ def test_readmission_with_hysteresis_trusts_a_vehicle_again_after_the_attack():
     flagged = res.link_records["flagged"][:, 0, res.model.links.index(5, 4)]
     t = res.time
     assert flagged[(t > 71) & (t < 80)].all() and not flagged[t > 85].any()
+
+
+def test_the_report_shows_detection_the_detected_set_and_the_roc(tmp_path):
+    from platoonlab.run.results import write_run_folder
+
+    out = execute(load("resilient-falsification-v4-lpf", ["simulation.duration=75"]))
+    folder = write_run_folder(out, tmp_path / "run")
+    html = (folder / "report.html").read_text()
+    assert "<h2>Detection</h2>" in html and "5&lt;-4" in html
+    for plot in ("detection", "roc", "spacing_errors"):
+        assert (folder / "plots" / f"{plot}.png").is_file()

@@ -260,6 +260,25 @@ def _plots_section(plots_dir: Path, runs) -> str:
     return "\n".join(figures)
 
 
+def _detection_section(det: dict) -> str:
+    """Algorithm 1's outcome: per attacked link, when it was detected; false positives."""
+    head = (f'<p class="note">Threshold delta = {escape(_fmt_number(det.get("delta")))} m over '
+            f'{escape(str(det.get("runs")))} run(s): {escape(str(det.get("false_positives")))} false positive(s) '
+            f'in {escape(str(det.get("false_alarm_runs")))} run(s)')
+    fp = det.get("false_positive_links") or []
+    head += (f" (links {escape(', '.join(fp[:12]))}{' ...' if len(fp) > 12 else ''})" if fp else "") + ".</p>"
+    links = det.get("attacked_links") or {}
+    if not links:
+        return head + '<p class="note">No payload or actuator attack in this scenario.</p>'
+    rows = ["<tr><th class='row'>observer ← attacked</th><th>attack start [s]</th><th>detected runs</th>"
+            "<th>time to detect, mean [s]</th><th>max [s]</th></tr>"]
+    for link, v in links.items():
+        cells = [v.get("attack_start"), v.get("detected_runs"), v.get("time_to_detect_mean"), v.get("time_to_detect_max")]
+        rows.append(f"<tr><td class='row'>{escape(link)}</td>" + "".join(
+            f"<td>{'—' if c is None else escape(_fmt_number(c))}</td>" for c in cells) + "</tr>")
+    return head + "<table class='metrics'>" + "".join(rows) + "</table>"
+
+
 def render_report(run_dir: Path) -> str:
     """The HTML text of the report of ``run_dir`` (plots are referenced, not regenerated)."""
     run_dir = Path(run_dir)
@@ -283,6 +302,10 @@ def render_report(run_dir: Path) -> str:
     out.append("<h2>Metrics</h2>")
     out.append(_metrics_section(metrics) if metrics is not None
                else '<p class="note">No metrics.json in this folder.</p>')
+
+    if metrics is not None and isinstance(metrics.get("detection"), dict):
+        out.append("<h2>Detection</h2>")
+        out.append(_detection_section(metrics["detection"]))
 
     out.append("<h2>Plots</h2>")
     runs = metrics.get("runs") if metrics else manifest.get("runs")
