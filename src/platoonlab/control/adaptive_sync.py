@@ -66,9 +66,9 @@ class AdaptiveSync:
             err[POS] -= self.d_const
         return err
 
-    def link_values(self, state: AdaptiveSyncState):
-        """The recorded per-link quantities, (B, E) each, in the order of ``link_records``."""
-        return state.gains[0], state.gains[1], state.gains[2]
+    def link_values(self, state: AdaptiveSyncState) -> np.ndarray:
+        """The recorded per-link quantities (len(link_records), B, E)."""
+        return state.gains
 
     def step(self, view: LinkView, sensors, state: AdaptiveSyncState):
         """Only delayed information is used: ``sensors`` (own state now, radar) are not."""

@@ -77,8 +77,8 @@ class ResilientConsensus:
         return DetectionState(np.zeros((n_runs, E), bool), np.full((n_runs, E), np.nan), np.zeros((n_runs, E)),
                               np.zeros((n_runs, E)))
 
-    def link_values(self, state: DetectionState):
-        return state.epsilon, state.flagged.astype(float)
+    def link_values(self, state: DetectionState) -> np.ndarray:
+        return np.stack([state.epsilon, state.flagged])
 
     def _per_receiver(self, x: np.ndarray) -> np.ndarray:
         return (x[:, None, :] @ self.to_receiver)[:, 0, :]  # (B, E) -> (B, N), batch-invariant

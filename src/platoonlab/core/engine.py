@@ -143,7 +143,7 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     states = np.empty((rec_steps.size, n_runs, n, 4))
     ages = np.empty((rec_steps.size, n_runs, E))
     record_names = tuple(getattr(controller, "link_records", ()))
-    link_records = {name: np.empty((rec_steps.size, n_runs, E)) for name in record_names}
+    records = np.empty((rec_steps.size, len(record_names), n_runs, E)) if record_names else None
     collisions = CollisionMonitor(n_runs, veh.length, dt)
     progress_every = max(1, K // 100)
 
@@ -163,9 +163,8 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
             states[row] = state
             states[row, ..., CTL] = u
             view.age_into(ages[row])
-            if record_names:
-                for name, values in zip(record_names, controller.link_values(ctrl_state)):
-                    link_records[name][row] = values
+            if records is not None:
+                records[row] = controller.link_values(ctrl_state)
         if k < K:
             # The history keeps u_{k-1} at step k: the integrator gets the commands apart.
             following = history.slot(k + 1)
@@ -176,6 +175,7 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
             progress(k)
 
     collisions.flush()
+    link_records = {name: records[:, q] for q, name in enumerate(record_names)}
     return SimResult(time=rec_steps * dt, states=states, age=ages, link_records=link_records,
                      min_gap=collisions.min_gap,
                      collisions=collisions.events, model=model)
