@@ -223,6 +223,35 @@ def compare(
 
 @app.command()
 @_guard
+def certify(
+    target: str = typer.Argument(..., help="scenario file or built-in name (the seed's protocol)"),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="folder for certificate.json"),
+    set_: Optional[list[str]] = SetOption,
+    tau: float = typer.Option(0.15, "--tau", help="delay for the string-stability peaks [s]"),
+    horizon: float = typer.Option(300.0, "--horizon", help="simulated horizon of the empirical margins [s]"),
+    force: bool = typer.Option(False, "--force", help="replace an existing folder"),
+):
+    """Delay bounds side by side: LMI certificate, empirical margins, string stability."""
+    from .run.certify import certify_scenario, write_certificate
+    from .scenario.load import load
+
+    loaded = load(target, set_ or [])
+    result = certify_scenario(loaded, tau, horizon)
+    lmi, emp = result["lmi_reference"], result["empirical"]
+    typer.echo(f"{loaded.scenario.name} ({result['gains']}):")
+    typer.echo(f"  LMI reference (Jensen LK): tau <= {lmi['tau']:.3f} s  [{lmi['solver']}, margin {lmi['margin']:.2e}]")
+    typer.echo(f"  empirical margin: constant {emp['constant']:.3f} s, sinusoidal bound {emp['sinusoid_bound']:.3f} s")
+    peaks = ", ".join(f"{x:.3f}" for x in result["string_stability"]["peak_spacing_error_gain"])
+    typer.echo(f"  spacing-error peaks at tau = {tau:g} s: {peaks}")
+    if result["lmi_exceeds_empirical"]:
+        typer.echo("  WARNING: the certificate exceeds the empirical margin: a bug to report", err=True)
+    if out is not None:
+        folder = write_certificate(result, out, force=force)
+        typer.echo(f"  written: {folder / 'certificate.json'}")
+
+
+@app.command()
+@_guard
 def validate(
     target: str = typer.Argument(..., help="scenario file or built-in name"),
     set_: Optional[list[str]] = SetOption,
