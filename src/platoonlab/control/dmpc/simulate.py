@@ -1,0 +1,120 @@
+"""The delay-free DMPC platoon of Yan et al. 2020 (Algorithm 1 with n_k = 0), on the
+linearized model: dual mode (Problem 1 outside the terminal set, u = K x~ + u_des inside),
+assumed trajectories (23) exchanged every step, a failed solve falling back to the shifted
+previous plan, then to K x~ + u_des (counted).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .model import DmpcVehicle
+from .problem import Bounds, FollowerProblem
+from .terminal import terminal_ingredients
+
+
+@dataclass
+class DmpcRun:
+    time: np.ndarray  # (K+1,)
+    states: np.ndarray  # (K+1, n, 3) leader first: p, v, a
+    inputs: np.ndarray  # (K, n) applied u
+    desired: np.ndarray  # (K+1, n, 3)
+    mode: np.ndarray  # (K, n-1): 0 solved, 1 terminal law, 2 shifted plan, 3 fallback law
+    fallbacks: int = 0
+    notes: list = field(default_factory=list)
+
+
+def paper_example(steps: int = 100, jerk_per_step: bool = False) -> DmpcRun:
+    """Section 5.1: 6 vehicles, L-P-F-like topology, T = 0.1 s, N = 20, d0 = 5 m (no delays)."""
+    varsigma = [0.5, 0.5, 0.6, 0.4, 0.2, 0.8]
+    x0 = [np.array([25.0, 5.0, 0.0]), np.array([22.0, 6.0, 1.0]), np.array([17.0, 7.0, 0.0]),
+          np.array([12.0, 3.0, 2.0]), np.array([3.0, 6.0, 1.0]), np.array([0.0, 2.0, 1.0])]
+    neighbours = {1: [], 2: [1], 3: [2], 4: [3], 5: [4]}  # plus the leader through x_des
+    return simulate_dmpc(varsigma, x0, neighbours, T=0.1, N=20, d0=5.0, steps=steps, eps=0.3,
+                         Q=4 * np.eye(3), R=0.1, M=np.eye(3), Nw=0.1 * np.eye(3), a=0.01,
+                         bounds=Bounds(), jerk_per_step=jerk_per_step)
+
+
+def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a, bounds, jerk_per_step=False):
+    n = len(varsigma)
+    models = [DmpcVehicle(s).discrete(T) for s in varsigma]
+    terms = [terminal_ingredients(A, B, Q, np.array([[R]])) for A, B in models]
+    # Leader: plans ahead at constant speed (u_0 = a_0 = 0), known for 2N (Remark 5).
+    horizon = steps + 2 * N + 2
+    leader = np.zeros((horizon, 3))
+    leader[0] = x0[0]
+    A0, B0 = models[0]
+    for k in range(horizon - 1):
+        leader[k + 1] = A0 @ leader[k]
+    des = lambda i, k0, length: leader[k0:k0 + length].T - np.array([[i * d0], [0.0], [0.0]])  # noqa: E731
+    problems = {}
+    for i in range(1, n):
+        A, B = models[i]
+        offs = [np.array([(j - i) * d0, 0.0, 0.0]) for j in neighbours[i]]
+        problems[i] = FollowerProblem(A, B, terms[i].P, T, N, Q, R, M, Nw, [a] * len(offs), offs, bounds, eps,
+                                      jerk_per_step)
+
+    def rollout(i, x_start, k0, u_first=None):
+        """Trajectory (3, N+1) from x_start: the given inputs, then the terminal law."""
+        A, B = models[i]
+        K = terms[i].K
+        xs = np.zeros((3, N + 1))
+        xs[:, 0] = x_start
+        for p in range(N):
+            if u_first is not None and p < len(u_first):
+                u = u_first[p]
+            else:
+                u = float((K @ (xs[:, p] - des(i, k0 + p, 1)[:, 0]))[0])  # u_des = 0 (leader u0 = a0 = 0)
+            xs[:, p + 1] = A @ xs[:, p] + (B * u).ravel()
+        return xs
+
+    states = np.zeros((steps + 1, n, 3))
+    inputs = np.zeros((steps, n))
+    desired = np.zeros((steps + 1, n, 3))
+    mode = np.zeros((steps, n - 1), dtype=int)
+    states[0] = np.array(x0)
+    plans = {i: None for i in range(1, n)}  # last optimal input sequences
+    assumed = {i: rollout(i, states[0, i], 0) for i in range(1, n)}
+    fallbacks = 0
+    for k in range(steps):
+        desired[k] = np.array([des(i, k, 1)[:, 0] for i in range(n)])
+        new_plans, new_traj = {}, {}
+        for i in range(1, n):
+            x = states[k, i]
+            e = x - desired[k, i]
+            if e @ terms[i].P @ e <= eps * eps:
+                u = float((terms[i].K @ e)[0])
+                mode[k, i - 1] = 1
+                new_plans[i] = None
+                new_traj[i] = rollout(i, x, k)
+            else:
+                sol = problems[i].solve(x, des(i, k, N + 1), np.zeros(N), assumed[i],
+                                        [assumed[j] for j in neighbours[i]])
+                if sol is not None:
+                    u_seq, traj = sol
+                    u = float(u_seq[0])
+                    new_plans[i], new_traj[i] = u_seq, traj
+                elif plans[i] is not None:
+                    u_seq = np.concatenate([plans[i][1:], [0.0]])
+                    u = float(u_seq[0])
+                    new_plans[i], new_traj[i] = u_seq, rollout(i, x, k, u_seq[:-1])
+                    mode[k, i - 1] = 2
+                    fallbacks += 1
+                else:
+                    u = float((terms[i].K @ e)[0])
+                    new_plans[i], new_traj[i] = None, rollout(i, x, k)
+                    mode[k, i - 1] = 3
+                    fallbacks += 1
+            inputs[k, i] = u
+        for i in range(n):
+            A, B = models[i]
+            states[k + 1, i] = A @ states[k, i] + (B * inputs[k, i]).ravel()
+        # Assumed trajectories for k + 1 (23): the optimal plan shifted, closed by the terminal law.
+        for i in range(1, n):
+            seq = None if new_plans[i] is None else new_plans[i][1:]
+            assumed[i] = rollout(i, states[k + 1, i], k + 1, seq)
+        plans = new_plans
+    desired[steps] = np.array([des(i, steps, 1)[:, 0] for i in range(n)])
+    return DmpcRun(np.arange(steps + 1) * T, states, inputs, desired, mode, fallbacks)
