@@ -115,7 +115,7 @@ def _configure(libsumo, ids, controller, params) -> None:
 
 def _feed_consensus(libsumo, ids, length) -> None:
     """CONSENSUS reads every car's data (its 'ccvd' parameter); SUMO does not auto-feed it.
-    Each step every follower gets every other car's current state, stamped with now."""
+    Each step every follower gets every car's current state, stamped with now."""
     now = libsumo.simulation.getTime()
     records = []
     for j, vid in enumerate(ids):
@@ -123,10 +123,12 @@ def _feed_consensus(libsumo, ids, length) -> None:
         speed = libsumo.vehicle.getSpeed(vid)
         fields = (j, speed, libsumo.vehicle.getAcceleration(vid), x, y, now, length[j], 0.0, speed, 0.0, 90.0)
         records.append(":".join(str(f) if isinstance(f, int) else text(f) for f in fields))
-    for i, vid in enumerate(ids[1:], start=1):
-        for j, record in enumerate(records):
-            if j != i:
-                libsumo.vehicle.setParameter(vid, "carFollowModel.ccvd", record)
+    # Every record, the receiver's own included: SUMO's CONSENSUS reads its own entry's
+    # length in d_ij (multiplied by a zero gain for vehicles behind it, but 0 * garbage is
+    # NaN when the uninitialized memory happens to hold NaN or inf: a rare, random failure).
+    for vid in ids[1:]:
+        for record in records:
+            libsumo.vehicle.setParameter(vid, "carFollowModel.ccvd", record)
 
 
 def _record(libsumo, ids, out, row) -> None:
