@@ -13,6 +13,9 @@ most 10^4 steps to < 1e-9 m and feeds the speeds and accelerations through the g
 Measured deviations are ~1e-11 m (see the closing notes), far inside these bounds.
 """
 
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+
 import numpy as np
 import pytest
 
@@ -51,11 +54,23 @@ def scenario(controller: str, integrator: str, dt: float, leader: str, duration:
     }
 
 
+def _model(data: dict):
+    return build_model(LoadedScenario(validate(data, "xcheck"), "xcheck", None))
+
+
+def sumo_run(data: dict) -> dict:
+    """SUMO's trajectories of the scenario (runs in a fresh process, see ``compare``)."""
+    sumo = run_plexe_in_sumo(_model(data), ballistic=data["simulation"]["integrator"] == "plexe-ballistic")
+    return {name: getattr(sumo, name) for name in TOLERANCE}
+
+
 def compare(data: dict):
-    model = build_model(LoadedScenario(validate(data, "xcheck"), "xcheck", None))
-    mine = simulate(model, run_keys(0, 1))
-    sumo = run_plexe_in_sumo(model, ballistic=data["simulation"]["integrator"] == "plexe-ballistic")
-    return {name: float(np.abs(getattr(mine, name)[:, 0] - getattr(sumo, name)).max()) for name in TOLERANCE}, mine
+    # Each SUMO run in a process of its own: libsumo is a process-wide singleton, and SUMO's
+    # CC model reads memory it never initialized (see the harness), so nothing carries over.
+    with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
+        sumo = pool.submit(sumo_run, data).result()
+    mine = simulate(_model(data), run_keys(0, 1))
+    return {name: float(np.abs(getattr(mine, name)[:, 0] - sumo[name]).max()) for name in TOLERANCE}, mine
 
 
 @pytest.mark.parametrize("dt", [0.01, 0.1])
