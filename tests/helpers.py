@@ -49,3 +49,25 @@ def run(data: dict, base_dir: Path | None = None, controller=None):
 
         model = replace(model, controller=controller)
     return simulate(model, run_keys(data.get("seed", 0), data.get("runs", 1)))
+
+
+def exact_delay_margin(k: float, gains=(1.0, 2.0, 0.5), lag: float = 0.5) -> float:
+    """Smallest tau with a root of s^2 (T s + 1) + k p(s) e^{-s tau} on the imaginary axis,
+    p = rho + beta s + gamma s^2: the exact margin of one follower listening to k links
+    (the reference the analysis tests compare with, computed independently of them)."""
+    import numpy as np
+    from scipy.optimize import brentq
+
+    rho, beta, gamma = gains
+    p = lambda s: rho + beta * s + gamma * s * s  # noqa: E731
+    plant = lambda s: s * s * (lag * s + 1)  # noqa: E731
+    f = lambda w: abs(k * p(1j * w)) - abs(plant(1j * w))  # noqa: E731
+    ws = np.logspace(-2, 2, 4000)
+    values = [f(w) for w in ws]
+    taus = []
+    for a, b, fa, fb in zip(ws[:-1], ws[1:], values[:-1], values[1:]):
+        if fa * fb < 0:
+            w = brentq(f, a, b)
+            phase = np.angle(-plant(1j * w) / (k * p(1j * w)))
+            taus.append(((-phase) % (2 * np.pi)) / w)
+    return min(taus)

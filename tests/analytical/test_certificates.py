@@ -4,24 +4,16 @@ import warnings
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 from platoonlab.analysis.certificates import certify, check, closed_loop, largest_certified_delay
 from platoonlab.network.topology import adjacency
+from tests.helpers import exact_delay_margin
 
 T, GAINS = 0.5, (1.0, 2.0, 0.5)
 
 
 def exact_margin(k: float) -> float:
-    """Smallest tau with a root of s^2 (T s + 1) + k p(s) e^{-s tau} on the imaginary axis."""
-    p = lambda s: GAINS[0] + GAINS[1] * s + GAINS[2] * s * s  # noqa: E731
-    plant = lambda s: s * s * (T * s + 1)  # noqa: E731
-    f = lambda w: abs(k * p(1j * w)) - abs(plant(1j * w))  # noqa: E731
-    ws = np.logspace(-2, 2, 4000)
-    vals = [f(w) for w in ws]
-    taus = [((-np.angle(-plant(1j * w) / (k * p(1j * w)))) % (2 * np.pi)) / w
-            for w in (brentq(f, a, b) for a, b, fa, fb in zip(ws[:-1], ws[1:], vals[:-1], vals[1:]) if fa * fb < 0)]
-    return min(taus)
+    return exact_delay_margin(k, GAINS, T)
 
 
 def test_closed_loop_matrices_of_one_follower():

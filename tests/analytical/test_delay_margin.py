@@ -1,11 +1,9 @@
 """The empirical delay margin against the exact margin of the characteristic equation."""
 
-import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 from platoonlab.analysis.delay_margin import converges, empirical_delay_margin
-from tests.helpers import scenario
+from tests.helpers import exact_delay_margin, scenario
 from platoonlab.scenario.load import LoadedScenario, validate
 
 T = 0.5
@@ -13,19 +11,7 @@ GAINS = (1.0, 2.0, 0.5)
 
 
 def exact_margin(k: float) -> float:
-    """Smallest tau with a root of s^2 (T s + 1) + k p(s) e^{-s tau} on the imaginary axis."""
-    p = lambda s: GAINS[0] + GAINS[1] * s + GAINS[2] * s * s  # noqa: E731
-    plant = lambda s: s * s * (T * s + 1)  # noqa: E731
-    f = lambda w: abs(k * p(1j * w)) - abs(plant(1j * w))  # noqa: E731
-    ws = np.logspace(-2, 2, 4000)
-    values = [f(w) for w in ws]
-    taus = []
-    for a, b, fa, fb in zip(ws[:-1], ws[1:], values[:-1], values[1:]):
-        if fa * fb < 0:
-            w = brentq(f, a, b)
-            phase = np.angle(-plant(1j * w) / (k * p(1j * w)))
-            taus.append(((-phase) % (2 * np.pi)) / w)
-    return min(taus)
+    return exact_delay_margin(k, GAINS, T)
 
 
 def loaded():
