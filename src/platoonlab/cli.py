@@ -178,8 +178,10 @@ def _num(value) -> str:
     return "n/a" if value is None else f"{value:.3f}"
 
 
-def _check_out(out: Path, force: bool) -> None:
-    """Refuse an unusable --out before simulating, rather than failing after the run."""
+def _check_out(out: Path, force: bool, marker: str = "manifest.json", kind: str = "run") -> None:
+    """Refuse an unusable --out before simulating, rather than failing after the run.
+
+    ``marker``: the file that identifies a folder this command wrote (and may replace)."""
     if out.name in ("", ".", ".."):  # the folder is replaced by renaming a sibling into place
         raise InputError("must name a new folder, not . or ..", source=str(out), field="--out")
     if out.exists() or out.is_symlink():
@@ -187,8 +189,8 @@ def _check_out(out: Path, force: bool) -> None:
             raise InputError("already exists (use --force to replace it)", source=str(out), field="--out")
         if not out.is_dir() or out.is_symlink():
             raise InputError("exists and is not a folder; refusing to replace it", source=str(out), field="--out")
-        if any(out.iterdir()) and not (out / "manifest.json").is_file():
-            raise InputError("exists and is not a run folder (no manifest.json); refusing to replace it",
+        if any(out.iterdir()) and not (out / marker).is_file():
+            raise InputError(f"exists and is not a {kind} folder (no {marker}); refusing to replace it",
                              source=str(out), field="--out")
     ancestor = out.absolute().parent
     while not ancestor.exists():
@@ -216,6 +218,7 @@ def compare(
     loaded = load(target, set_ or [])
     if out is None:
         out = Path("runs") / f"{loaded.scenario.name}-compare-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    _check_out(out, force, "compare.json", "comparison")
     folder = run_compare(loaded, controller, out, force=force, progress=lambda name: typer.echo(f"  running {name}"))
     typer.echo((folder / "compare.md").read_text(), nl=False)
     typer.echo(f"report: {folder / 'report.html'}")
@@ -236,6 +239,8 @@ def certify(
     from .scenario.load import load
 
     loaded = load(target, set_ or [])
+    if out is not None:
+        _check_out(out, force, "certificate.json", "certificate")  # before minutes of bisection, not after
     result = certify_scenario(loaded, tau, horizon)
     lmi, emp = result["lmi_reference"], result["empirical"]
     typer.echo(f"{loaded.scenario.name} ({result['gains']}):")

@@ -27,3 +27,14 @@ def test_certify_puts_the_certificate_below_the_empirical_margin(tmp_path):
 def test_certify_refuses_controllers_it_does_not_cover(tmp_path):
     result = runner.invoke(app, ["certify", "cacc-sinusoid"])
     assert result.exit_code == 2 and "controller.type" in result.output
+
+
+def test_certify_refuses_an_existing_out_before_computing(tmp_path):
+    out = tmp_path / "cert"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    result = runner.invoke(app, ["certify", "lpf-trapezoid-linear", "--out", str(out)])
+    assert result.exit_code == 2 and "already exists" in result.output
+    result = runner.invoke(app, ["certify", "lpf-trapezoid-linear", "--out", str(out), "--force"])
+    assert result.exit_code == 2 and "certificate.json" in result.output
+    assert (out / "keep.txt").read_text() == "mine"
