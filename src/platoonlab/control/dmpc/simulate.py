@@ -6,7 +6,7 @@ previous plan, then to K x~ + u_des (counted).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,7 +23,6 @@ class DmpcRun:
     desired: np.ndarray  # (K+1, n, 3)
     mode: np.ndarray  # (K, n-1): 0 solved, 1 terminal law, 2 shifted plan, 3 fallback law
     fallbacks: int = 0
-    notes: list = field(default_factory=list)
 
 
 def paper_example(steps: int = 100, jerk_per_step: bool = False) -> DmpcRun:
@@ -45,7 +44,7 @@ def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a
     horizon = steps + 2 * N + 2
     leader = np.zeros((horizon, 3))
     leader[0] = x0[0]
-    A0, B0 = models[0]
+    A0 = models[0][0]
     for k in range(horizon - 1):
         leader[k + 1] = A0 @ leader[k]
     des = lambda i, k0, length: leader[k0:k0 + length].T - np.array([[i * d0], [0.0], [0.0]])  # noqa: E731
