@@ -1,0 +1,271 @@
+"""Fast solver of the DMPC follower problem of Yan et al. 2020, Problem 1 (21)-(22).
+
+Same problem as :class:`~platoonlab.control.dmpc.problem.FollowerProblem` (the cvxpy
+reference, which the tests compare against), solved in three stages:
+
+1. **Condensed QP** (eqs. (21b), (22), (21e)). The dynamics (21b) are eliminated,
+   x = Phi x(0) + Gamma u, with x(0) = x_i(k). The cost (22) is then
+   0.5 u^T H u + f^T u + const with the Hessian
+
+       H = 2 (Gamma^T W Gamma + R I),
+       W = blkdiag_p(Q + M + sum_j a_ij N, ..., P)  (p = 0..N-1, then the terminal P),
+
+   computed once in ``__init__``; the linear term f is affine in the data
+   (x(0), x_des, u_des, x^a_i, x^a_j, the offsets d_ij), f = F z + f_0, with F and f_0
+   precomputed, so a solve costs one (N x |z|) product. The constraints (21e) -- bounds on
+   u, on v and a at p = 1..N, and on a(p) - a(p-1) (the jerk bound, times T unless per
+   step) -- become C u in [l - C_x x(0), h - C_x x(0)] with C, C_x fixed. The QP is solved
+   by DAQP (dual active set) through one persistent ``daqp.Model`` per follower: each
+   solve only updates f and the bounds, and DAQP starts from the previous active set
+   (warm start).
+
+2. **Terminal set (21f), exactly.** If the QP solution already satisfies
+   ||x(N) - x_des(N)||_P <= eps (often: the terminal cost of (22) pulls x(N) there), it
+   is the solution of Problem 1. Otherwise the constraint is active at the optimum and,
+   Problem 1 being a convex QCQP with a single quadratic constraint and Slater's
+   condition holding, by the KKT conditions its solution is the minimizer of the QP whose
+   terminal weight is (1 + mu) P, for the multiplier mu > 0 at which
+   ||x(N) - x_des(N)||_P = eps. The map mu -> ||e_N(mu)||_P is continuous and
+   nonincreasing, and 1 / ||e_N(mu)||_P is nearly affine in mu (exactly affine when no
+   linear constraint is active and the terminal error is 1-D, as for the trust-region
+   secular equation), so mu is found by a safeguarded secant iteration on
+   psi(mu) = 1/||e_N(mu)||_P - 1/eps, each step one warm-started DAQP solve on a second
+   model (the first keeps H). Stopping rule: | ||e_N||_P - eps | <= ``terminal_rtol`` eps.
+
+3. **Fallback: SOCP with Clarabel.** If the secant does not converge, or no mu up to
+   ``mu_max`` reaches the terminal set (the terminal set may not be reachable within the
+   linear constraints), the problem is solved as an SOCP by Clarabel's direct API (the
+   condensed QP with the second-order cone ||L^T e_N|| <= eps, L = chol(P)), built once
+   on first use; later calls update only q and b. Clarabel's status decides
+   infeasibility.
+
+After each ``solve`` the attributes ``solver`` ("daqp", "daqp+mu" or "clarabel"),
+``status`` ("optimal", "infeasible" or a solver failure), ``iterations`` (QP iterations
+summed over the stages, or Clarabel's), ``solve_time`` (wall time of the call [s]),
+``mu`` (the terminal multiplier, 0 if inactive) and ``terminal_active`` describe it;
+``counts`` accumulates the outcomes; ``tolerances`` records the settings used.
+On an infeasible or failed solve ``solve`` returns None (the caller falls back).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+
+import numpy as np
+
+from .problem import Bounds
+
+_DAQP_INF = 1e30
+_DAQP_STATUS = {1: "optimal", 2: "optimal", -1: "infeasible", -2: "cycling", -3: "unbounded",
+                -4: "iteration_limit", -5: "nonconvex", -6: "overdetermined_start"}
+
+
+class FastFollowerProblem:
+    """Drop-in replacement of ``FollowerProblem`` (same constructor and ``solve``)."""
+
+    terminal_rtol = 1e-9  # relative accuracy of ||e_N||_P = eps when the terminal set is active
+    mu_max = 1e8
+    max_secant = 40
+
+    def __init__(self, A, B, P, T: float, N: int, Q, R: float, M, Nw, weights: list[float], offsets: list,
+                 bounds: Bounds, eps: float, jerk_per_step: bool = False):
+        import daqp
+
+        A, B, P = np.asarray(A, float), np.asarray(B, float).reshape(3, 1), np.asarray(P, float)
+        Q, M, Nw = np.asarray(Q, float), np.asarray(M, float), np.asarray(Nw, float)
+        self.N, self.eps, self.P = N, float(eps), P
+        n1 = N + 1
+        # Prediction x(p) = A^p x0 + sum_{q<p} A^(p-1-q) B u(q), stored component-major:
+        # row c * (N+1) + p of Phi/Gamma is component c of x(p) (so X.reshape(3, N+1) is x).
+        phi = np.zeros((n1, 3, 3))
+        gam = np.zeros((n1, 3, N))
+        phi[0] = np.eye(3)
+        for p in range(N):
+            phi[p + 1] = A @ phi[p]
+            gam[p + 1] = A @ gam[p]
+            gam[p + 1, :, p] = B[:, 0]
+        Phi = phi.transpose(1, 0, 2).reshape(3 * n1, 3)
+        Gamma = gam.transpose(1, 0, 2).reshape(3 * n1, N)
+        self._Phi, self._Gamma = Phi, Gamma
+        stage = np.diag(np.r_[np.ones(N), 0.0])  # p = 0..N-1 (p = 0 is a constant)
+        last = np.zeros((n1, n1))
+        last[N, N] = 1.0
+        WQ, WM, WN, WP = np.kron(Q, stage), np.kron(M, stage), np.kron(Nw, stage), np.kron(P, last)
+        wsum = float(np.sum(weights))
+        W = WQ + WM + wsum * WN + WP
+        GtW = Gamma.T @ W
+        self.H = 2.0 * (GtW @ Gamma + R * np.eye(N))
+        self.H = (self.H + self.H.T) / 2
+        # f = F z + f0, z = [x0, x_des, u_des, x_own, x_nb_1, ...] (each (3, N+1) ravelled C-order).
+        blocks = [2.0 * GtW @ Phi, -2.0 * Gamma.T @ (WQ + WP), -2.0 * R * np.eye(N), -2.0 * Gamma.T @ WM]
+        GtWN = -2.0 * Gamma.T @ WN
+        f0 = np.zeros(N)
+        for w, d in zip(weights, offsets):
+            blocks.append(w * GtWN)
+            f0 += w * GtWN @ np.repeat(np.asarray(d, float), n1)  # d_ij at every p (component-major)
+        self._F = np.ascontiguousarray(np.hstack(blocks))
+        self._f0 = f0
+        self._n_nb = len(weights)
+        # Linear constraints (21e): v(p), a(p) for p = 1..N and a(p) - a(p-1).
+        iv = 1 * n1 + np.arange(1, n1)
+        ia = 2 * n1 + np.arange(1, n1)
+        C = np.vstack([Gamma[iv], Gamma[ia], Gamma[ia] - Gamma[ia - 1]])
+        Cx = np.vstack([Phi[iv], Phi[ia], Phi[ia] - Phi[ia - 1]])
+        js = 1.0 if jerk_per_step else T
+        ones = np.ones(N)
+        hi = np.r_[bounds.u[1] * ones, bounds.v[1] * ones, bounds.a[1] * ones, bounds.jerk[1] * js * ones]
+        lo = np.r_[bounds.u[0] * ones, bounds.v[0] * ones, bounds.a[0] * ones, bounds.jerk[0] * js * ones]
+        self._C = np.ascontiguousarray(C)
+        self._Cx = np.vstack([np.zeros((N, 3)), Cx])  # simple bounds on u first (DAQP convention)
+        self._hi, self._lo = np.clip(hi, -_DAQP_INF, _DAQP_INF), np.clip(lo, -_DAQP_INF, _DAQP_INF)
+        # Terminal error e_N = G u + Phi_N x0 - x_des(N).
+        iN = np.arange(3) * n1 + N
+        self._G, self._PhiN = np.ascontiguousarray(Gamma[iN]), np.ascontiguousarray(Phi[iN])
+        self._GtP2 = 2.0 * self._G.T @ P  # d f / d mu = GtP2 @ c
+        self._Hp = 2.0 * self._G.T @ P @ self._G  # d H / d mu
+        S = self._G @ np.linalg.solve(self.H, self._G.T)  # G H^-1 G^T, for the first mu guess
+        self._PSP = P @ S @ P
+        self.L = np.linalg.cholesky(P)
+
+        self._daqp = daqp
+        self._model = daqp.Model()
+        zero = np.zeros(N)
+        self._model.setup(self.H, zero, self._C, self._hi.copy(), self._lo.copy())
+        self._model_mu = None  # second model for the terminal multiplier, built on first use
+        self._clarabel = None  # SOCP fallback, built on first use
+        self.tolerances = {"daqp": dict(self._model.settings), "terminal_rtol": self.terminal_rtol,
+                           "mu_max": self.mu_max, "clarabel": None}
+        self.solver = None
+        self.status = None
+        self.iterations = 0
+        self.solve_time = float("nan")
+        self.mu = 0.0
+        self.terminal_active = False
+        self.counts: Counter = Counter()
+
+    # -- the three stages ---------------------------------------------------------------
+    def _terminal_radius(self, u, c):
+        e = self._G @ u + c
+        return float(np.sqrt(e @ self.P @ e)), e
+
+    def _solve_mu(self, f, bu, bl, c, u0, r0, e0):
+        """Secant on psi(mu) = 1/r(mu) - 1/eps; returns (u, mu, iterations) or None."""
+        eps = self.eps
+        if self._model_mu is None:
+            self._model_mu = self._daqp.Model()
+            self._model_mu.setup(self.H, f, self._C, bu, bl)
+        model = self._model_mu
+        fp = self._GtP2 @ c
+        # First guess: r(mu) ~ r0 / (1 + 2 mu s) with s the Rayleigh quotient of S P.
+        Pe = self.P @ e0
+        s = float(e0 @ self._PSP @ e0) / float(e0 @ Pe)
+        mu = (r0 / eps - 1.0) / (2.0 * s) if s > 0 else 1.0
+        mu_lo, psi_lo = 0.0, 1.0 / r0 - 1.0 / eps
+        mu_hi = psi_hi = None
+        prev = (mu_lo, psi_lo)
+        its = 0
+        for _ in range(self.max_secant):
+            mu = min(max(mu, 0.0), self.mu_max)
+            model.update(H=self.H + mu * self._Hp, f=f + mu * fp, bupper=bu, blower=bl)
+            u, _, flag, info = model.solve()
+            its += info["iterations"]
+            if flag < 1:
+                return None
+            r, _ = self._terminal_radius(u, c)
+            psi = 1.0 / r - 1.0 / eps
+            if abs(r - eps) <= self.terminal_rtol * eps:
+                return u, mu, its
+            if psi < 0:
+                mu_lo, psi_lo = mu, psi
+                if mu >= self.mu_max:
+                    return None  # the terminal set looks unreachable: let the SOCP decide
+            else:
+                mu_hi, psi_hi = mu, psi
+            # Secant through the last two points, kept inside the bracket.
+            mu_prev, psi_prev = prev
+            prev = (mu, psi)
+            step_ok = psi != psi_prev
+            nxt = mu - psi * (mu - mu_prev) / (psi - psi_prev) if step_ok else np.nan
+            if mu_hi is None:
+                if not np.isfinite(nxt) or nxt <= mu:
+                    nxt = 10.0 * max(mu, 1e-6)
+                nxt = min(nxt, 100.0 * max(mu, 1e-6))
+            else:
+                if not (np.isfinite(nxt) and mu_lo < nxt < mu_hi):
+                    # regula falsi on the bracket, then bisection if it stalls
+                    nxt = mu_lo - psi_lo * (mu_hi - mu_lo) / (psi_hi - psi_lo)
+                    if not mu_lo < nxt < mu_hi:
+                        nxt = 0.5 * (mu_lo + mu_hi)
+            mu = nxt
+        return None
+
+    def _solve_socp(self, f, bu, bl, c):
+        import clarabel
+        import scipy.sparse as sp
+
+        N = self.N
+        ident = np.eye(N)
+        Cfull = np.vstack([ident, self._C])
+        fin_hi, fin_lo = bu < _DAQP_INF, bl > -_DAQP_INF
+        b = np.r_[bu[fin_hi], -bl[fin_lo], self.eps, self.L.T @ c]
+        if self._clarabel is None:
+            Amat = np.vstack([Cfull[fin_hi], -Cfull[fin_lo], np.zeros((1, N)), -self.L.T @ self._G])
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            cones = [clarabel.NonnegativeConeT(int(fin_hi.sum() + fin_lo.sum())), clarabel.SecondOrderConeT(4)]
+            solver = clarabel.DefaultSolver(sp.triu(sp.csc_matrix(self.H)).tocsc(), f.copy(),
+                                            sp.csc_matrix(Amat), b, cones, settings)
+            self._clarabel = solver
+            self.tolerances["clarabel"] = {"tol_gap_abs": settings.tol_gap_abs, "tol_gap_rel": settings.tol_gap_rel,
+                                           "tol_feas": settings.tol_feas}
+        else:
+            self._clarabel.update(q=f, b=b)
+        sol = self._clarabel.solve()
+        status = str(sol.status)
+        return (np.asarray(sol.x) if status in ("Solved", "AlmostSolved") else None), status, sol.iterations
+
+    # -- public ---------------------------------------------------------------------------
+    def solve(self, x0, x_des, u_des, x_own, x_neighbours, solver: str | None = None):
+        """Return (u (N,), x (3, N+1)) or None if the solve failed (infeasible, error).
+
+        ``solver`` is accepted for signature compatibility with ``FollowerProblem`` and ignored.
+        """
+        start = time.perf_counter()
+        x0 = np.asarray(x0, float)
+        x_des = np.asarray(x_des, float)
+        parts = [x0, x_des.ravel(), np.asarray(u_des, float).ravel(), np.asarray(x_own, float).ravel()]
+        parts += [np.asarray(v, float).ravel() for v in x_neighbours]
+        f = self._F @ np.concatenate(parts) + self._f0
+        shift = self._Cx @ x0
+        bu, bl = self._hi - shift, self._lo - shift
+        self._model.update(f=f, bupper=bu, blower=bl)
+        u, _, flag, info = self._model.solve()
+        self.iterations = info["iterations"]
+        self.mu, self.terminal_active = 0.0, False
+        self.solver = "daqp"
+        if flag < 1:
+            return self._finish(start, _DAQP_STATUS.get(flag, f"daqp_{flag}"), None)
+        c = self._PhiN @ x0 - x_des[:, self.N]
+        r, e = self._terminal_radius(u, c)
+        if r > self.eps * (1.0 + self.terminal_rtol):
+            self.terminal_active = True
+            out = self._solve_mu(f, bu, bl, c, u, r, e)
+            if out is not None:
+                u, self.mu, its = out
+                self.iterations += its
+                self.solver = "daqp+mu"
+            else:
+                self.solver = "clarabel"
+                u, status, its = self._solve_socp(f, bu, bl, c)
+                self.iterations += its
+                if u is None:
+                    return self._finish(start, "infeasible" if "Infeasible" in status else status, None)
+        x = (self._Phi @ x0 + self._Gamma @ u).reshape(3, self.N + 1)
+        return self._finish(start, "optimal", (u, x))
+
+    def _finish(self, start, status, result):
+        self.status = status
+        self.counts[(self.solver, status)] += 1
+        self.solve_time = time.perf_counter() - start
+        return result
