@@ -1,5 +1,5 @@
 """The DMPC problem of Yan et al. 2020, Problem 1 (21)-(22), solved with cvxpy (the
-reference solver path; a DAQP/Clarabel fast path is still to come).
+reference solver path; the fast path is :mod:`.fast`, tested against this one).
 
 For follower i at time k, over the horizon p = 0..N-1, with the desired trajectory
 x_des (the leader's plan shifted by i d0) and u_des (16), its own assumed trajectory x^a_i
@@ -12,11 +12,14 @@ and its neighbours' x^a_j (23), and d_ij = [(j - i) d0, 0, 0]^T:
          jerk (a(p+1) - a(p)) / T in [j_min, j_max],
          ||x(N) - x_des(N)||_P^2 <= eps^2          (the terminal set, exactly: an SOC)
 
-built once with cvxpy Parameters (DPP), so each solve only updates data.
+built once with cvxpy Parameters (DPP), so each solve only updates data. After each
+solve, ``solver``, ``status`` (cvxpy's), ``iterations`` and ``solve_time`` (wall time of
+the call, cvxpy's canonicalization included [s]) describe it.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,16 +65,29 @@ class FollowerProblem:
                 cp.norm(L.T @ terminal) <= eps]
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         self.x, self.u = x, u
+        self.solver, self.status, self.iterations, self.solve_time = None, None, 0, float("nan")
 
     def solve(self, x0, x_des, u_des, x_own, x_neighbours, solver: str = "CLARABEL"):
         """Return (u (N,), x (3, N+1)) or None if the solve failed (infeasible, error)."""
+        start = time.perf_counter()
+        self.solver = f"cvxpy-{solver.lower()}"
+        try:
+            return self._solve(x0, x_des, u_des, x_own, x_neighbours, solver)
+        finally:
+            self.solve_time = time.perf_counter() - start
+
+    def _solve(self, x0, x_des, u_des, x_own, x_neighbours, solver):
         self.x0.value, self.x_des.value, self.u_des.value, self.x_own.value = x0, x_des, u_des, x_own
         for par, value in zip(self.x_nb, x_neighbours):
             par.value = value
         try:
             self.problem.solve(solver=solver)
         except self.cp.error.SolverError:
+            self.status, self.iterations = "solver_error", 0
             return None
+        self.status = self.problem.status
+        stats = self.problem.solver_stats
+        self.iterations = int(stats.num_iters) if stats is not None and stats.num_iters is not None else 0
         if self.problem.status not in ("optimal", "optimal_inaccurate") or self.u.value is None:
             return None
         return np.asarray(self.u.value).ravel(), np.asarray(self.x.value)

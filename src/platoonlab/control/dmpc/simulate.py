@@ -2,6 +2,11 @@
 linearized model: dual mode (Problem 1 outside the terminal set, u = K x~ + u_des inside),
 assumed trajectories (23) exchanged every step, a failed solve falling back to the shifted
 previous plan, then to K x~ + u_des (counted).
+
+``solver="fast"`` (default) solves Problem 1 with :class:`.fast.FastFollowerProblem`
+(condensed QP, DAQP, exact terminal set), ``solver="cvxpy"`` with the cvxpy/Clarabel
+reference :class:`.problem.FollowerProblem`. The run records each solve's wall time and
+the solvers' outcomes.
 """
 
 from __future__ import annotations
@@ -10,8 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .fast import FastFollowerProblem
 from .model import DmpcVehicle
 from .problem import Bounds, FollowerProblem
+
+SOLVERS = {"fast": FastFollowerProblem, "cvxpy": FollowerProblem}
 from .terminal import terminal_ingredients
 
 
@@ -23,9 +31,12 @@ class DmpcRun:
     desired: np.ndarray  # (K+1, n, 3)
     mode: np.ndarray  # (K, n-1): 0 solved, 1 terminal law, 2 shifted plan, 3 fallback law
     fallbacks: int = 0
+    solver: str = "fast"
+    solve_time: np.ndarray | None = None  # (K, n-1) wall time of each solve [s], NaN if none
+    outcomes: dict | None = None  # (solver, status) -> count, over all followers
 
 
-def paper_example(steps: int = 100, jerk_per_step: bool = False) -> DmpcRun:
+def paper_example(steps: int = 100, jerk_per_step: bool = False, solver: str = "fast") -> DmpcRun:
     """Section 5.1: 6 vehicles, L-P-F-like topology, T = 0.1 s, N = 20, d0 = 5 m (no delays)."""
     varsigma = [0.5, 0.5, 0.6, 0.4, 0.2, 0.8]
     x0 = [np.array([25.0, 5.0, 0.0]), np.array([22.0, 6.0, 1.0]), np.array([17.0, 7.0, 0.0]),
@@ -33,10 +44,14 @@ def paper_example(steps: int = 100, jerk_per_step: bool = False) -> DmpcRun:
     neighbours = {1: [], 2: [1], 3: [2], 4: [3], 5: [4]}  # plus the leader through x_des
     return simulate_dmpc(varsigma, x0, neighbours, T=0.1, N=20, d0=5.0, steps=steps, eps=0.3,
                          Q=4 * np.eye(3), R=0.1, M=np.eye(3), Nw=0.1 * np.eye(3), a=0.01,
-                         bounds=Bounds(), jerk_per_step=jerk_per_step)
+                         bounds=Bounds(), jerk_per_step=jerk_per_step, solver=solver)
 
 
-def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a, bounds, jerk_per_step=False):
+def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a, bounds, jerk_per_step=False,
+                  solver: str = "fast"):
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {sorted(SOLVERS)}, not {solver!r}")
+    Problem = SOLVERS[solver]
     n = len(varsigma)
     models = [DmpcVehicle(s).discrete(T) for s in varsigma]
     terms = [terminal_ingredients(A, B, Q, np.array([[R]])) for A, B in models]
@@ -52,7 +67,7 @@ def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a
     for i in range(1, n):
         A, B = models[i]
         offs = [np.array([(j - i) * d0, 0.0, 0.0]) for j in neighbours[i]]
-        problems[i] = FollowerProblem(A, B, terms[i].P, T, N, Q, R, M, Nw, [a] * len(offs), offs, bounds, eps,
+        problems[i] = Problem(A, B, terms[i].P, T, N, Q, R, M, Nw, [a] * len(offs), offs, bounds, eps,
                                       jerk_per_step)
 
     def rollout(i, x_start, k0, u_first=None):
@@ -73,6 +88,8 @@ def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a
     inputs = np.zeros((steps, n))
     desired = np.zeros((steps + 1, n, 3))
     mode = np.zeros((steps, n - 1), dtype=int)
+    solve_time = np.full((steps, n - 1), np.nan)
+    outcomes: dict = {}
     states[0] = np.array(x0)
     plans = {i: None for i in range(1, n)}  # last optimal input sequences
     assumed = {i: rollout(i, states[0, i], 0) for i in range(1, n)}
@@ -89,8 +106,11 @@ def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a
                 new_plans[i] = None
                 new_traj[i] = rollout(i, x, k)
             else:
-                sol = problems[i].solve(x, des(i, k, N + 1), np.zeros(N), assumed[i],
-                                        [assumed[j] for j in neighbours[i]])
+                prob = problems[i]
+                sol = prob.solve(x, des(i, k, N + 1), np.zeros(N), assumed[i], [assumed[j] for j in neighbours[i]])
+                solve_time[k, i - 1] = prob.solve_time
+                key = (prob.solver, prob.status)
+                outcomes[key] = outcomes.get(key, 0) + 1
                 if sol is not None:
                     u_seq, traj = sol
                     u = float(u_seq[0])
@@ -116,4 +136,4 @@ def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a
             assumed[i] = rollout(i, states[k + 1, i], k + 1, seq)
         plans = new_plans
     desired[steps] = np.array([des(i, steps, 1)[:, 0] for i in range(n)])
-    return DmpcRun(np.arange(steps + 1) * T, states, inputs, desired, mode, fallbacks)
+    return DmpcRun(np.arange(steps + 1) * T, states, inputs, desired, mode, fallbacks, solver, solve_time, outcomes)
