@@ -124,17 +124,20 @@ class FastFollowerProblem:
         self._G, self._PhiN = np.ascontiguousarray(Gamma[iN]), np.ascontiguousarray(Phi[iN])
         self._GtP2 = 2.0 * self._G.T @ P  # d f / d mu = GtP2 @ c
         self._Hp = 2.0 * self._G.T @ P @ self._G  # d H / d mu
-        S = self._G @ np.linalg.solve(self.H, self._G.T)  # G H^-1 G^T, for the first mu guess
-        self._PSP = P @ S @ P
         self.L = np.linalg.cholesky(P)
+        self._GtL = self._G.T @ self.L
+        self._Aall = np.vstack([np.eye(N), self._C])  # rows of DAQP's constraints (bounds first)
+        Hinv = np.linalg.inv(self.H)
+        Y0 = Hinv @ self._Aall.T
+        self._Gm = self._Aall @ Y0  # A H^-1 A^T
+        self._Z0 = self._GtL.T @ Y0  # L^T G H^-1 A^T
+        self._T00 = self._GtL.T @ Hinv @ self._GtL  # L^T G H^-1 G^T L
 
         self._daqp = daqp
-        self._model = daqp.Model()
-        zero = np.zeros(N)
-        self._model.setup(self.H, zero, self._C, self._hi.copy(), self._lo.copy())
-        self._model_mu = None  # second model for the terminal multiplier, built on first use
+        # Two persistent DAQP models: "qp" keeps H, "mu" takes H + mu H_P. None: (re)set up next.
+        self._models = {"qp": None, "mu": None}
         self._clarabel = None  # SOCP fallback, built on first use
-        self.tolerances = {"daqp": dict(self._model.settings), "terminal_rtol": self.terminal_rtol,
+        self.tolerances = {"daqp": dict(daqp.Model().settings), "terminal_rtol": self.terminal_rtol,
                            "mu_max": self.mu_max, "clarabel": None}
         self.solver = None
         self.status = None
@@ -144,60 +147,119 @@ class FastFollowerProblem:
         self.terminal_active = False
         self.counts: Counter = Counter()
 
+    def _daqp_solve(self, which, H, f, bu, bl):
+        """One solve on a persistent model: update the data (warm start from the previous
+        active set), or set the model up afresh (first use, or after a failed update: DAQP
+        rejects an update whose bounds it finds infeasible and would keep the old solution)."""
+        model = self._models[which]
+        if model is not None:
+            flag = model.update(f=f, bupper=bu, blower=bl) if H is None else model.update(H=H, f=f, bupper=bu,
+                                                                                          blower=bl)
+            if flag < 0:
+                model = None
+        if model is None:
+            model = self._daqp.Model()
+            flag, _ = model.setup(self.H if H is None else H, f, self._C, bu, bl)
+            if flag < 0:
+                self._models[which] = None
+                return None, flag, {"iterations": 0}
+            self._models[which] = model
+        u, _, flag, info = model.solve()
+        return u, flag, info
+
     # -- the three stages ---------------------------------------------------------------
     def _terminal_radius(self, u, c):
         e = self._G @ u + c
         return float(np.sqrt(e @ self.P @ e)), e
 
-    def _solve_mu(self, f, bu, bl, c, u0, r0, e0):
-        """Secant on psi(mu) = 1/r(mu) - 1/eps; returns (u, mu, iterations) or None."""
+    def _secular_step(self, mu, lam, y):
+        """Exact multiplier change for the current active set (None if degenerate).
+
+        With the active rows A_S held as equalities, raising the terminal weight by d mu
+        gives y(d mu) = (I + 2 d mu T_mu)^-1 y, y = L^T e_N, T_mu = L^T G K_mu^-1 G^T L and
+        K_mu the KKT matrix [[H + mu H_P, A_S^T], [A_S, 0]] (Woodbury: the weight is a
+        rank-3 change), and T_mu = T_0 (I + 2 mu T_0)^-1 with T_0 from the precomputed
+        H^-1 (Schur complement on the active rows). Solve ||y(d mu)|| = eps for d mu by
+        Newton on 1/||y|| - 1/eps in the eigenbasis of T_0 (concave, increasing: no overshoot).
+        """
+        act = np.flatnonzero(lam)
+        if act.size >= self.N:
+            return None
+        if act.size:
+            Zs = self._Z0[:, act]
+            try:
+                T0 = self._T00 - Zs @ np.linalg.solve(self._Gm[np.ix_(act, act)], Zs.T)
+            except np.linalg.LinAlgError:
+                return None
+        else:
+            T0 = self._T00
+        w, V = np.linalg.eigh(T0)
+        w = np.maximum(w, 0.0)
+        w = w / (1.0 + 2.0 * mu * w)
+        z2 = (V.T @ y) ** 2
+        w0, w1, w2 = (float(v) for v in w)
+        q0, q1, q2 = (float(v) for v in z2)
+        inv_eps = 1.0 / self.eps
+        lower = -0.5 / w2 if w2 > 0 else -np.inf  # keep 1 + 2 d w_i > 0
+        d = 0.0
+        for _ in range(30):
+            a0, a1, a2 = 1.0 + 2 * d * w0, 1.0 + 2 * d * w1, 1.0 + 2 * d * w2
+            ssum = q0 / (a0 * a0) + q1 / (a1 * a1) + q2 / (a2 * a2)
+            h = ssum ** -0.5 - inv_eps
+            dh = 2.0 * ssum ** -1.5 * (w0 * q0 / a0 ** 3 + w1 * q1 / a1 ** 3 + w2 * q2 / a2 ** 3)
+            if dh <= 0:
+                return None
+            step = h / dh
+            d_new = d - step
+            if d_new <= lower:
+                d_new = 0.5 * (d + lower)
+            if abs(d_new - d) <= 1e-13 * max(1.0, abs(d)):
+                return d_new
+            if d_new > self.mu_max:
+                return None  # ||y|| stays above eps for this active set
+            d = d_new
+        return d
+
+    def _solve_mu(self, f, bu, bl, c, u, r, lam):
+        """The multiplier mu of the terminal constraint; returns (u, mu, iterations) or None.
+
+        Each iteration proposes the exact mu for the current active set (``_secular_step``)
+        and re-solves the QP there; a bracket [mu_lo, mu_hi] with r(mu_lo) > eps >= r(mu_hi)
+        safeguards it (secant/bisection steps when the proposal leaves the bracket).
+        """
         eps = self.eps
-        if self._model_mu is None:
-            self._model_mu = self._daqp.Model()
-            self._model_mu.setup(self.H, f, self._C, bu, bl)
-        model = self._model_mu
         fp = self._GtP2 @ c
-        # First guess: r(mu) ~ r0 / (1 + 2 mu s) with s the Rayleigh quotient of S P.
-        Pe = self.P @ e0
-        s = float(e0 @ self._PSP @ e0) / float(e0 @ Pe)
-        mu = (r0 / eps - 1.0) / (2.0 * s) if s > 0 else 1.0
-        mu_lo, psi_lo = 0.0, 1.0 / r0 - 1.0 / eps
+        mu = 0.0
+        mu_lo, psi_lo = 0.0, 1.0 / r - 1.0 / eps
         mu_hi = psi_hi = None
-        prev = (mu_lo, psi_lo)
         its = 0
         for _ in range(self.max_secant):
-            mu = min(max(mu, 0.0), self.mu_max)
-            model.update(H=self.H + mu * self._Hp, f=f + mu * fp, bupper=bu, blower=bl)
-            u, _, flag, info = model.solve()
+            y = self.L.T @ (self._G @ u + c)
+            d = self._secular_step(mu, lam, y)
+            nxt = np.nan if d is None else mu + d
+            if not (np.isfinite(nxt) and mu_lo < nxt and (mu_hi is None or nxt < mu_hi)):
+                if mu_hi is None:
+                    nxt = 10.0 * max(mu_lo, 1.0)
+                else:
+                    nxt = mu_lo - psi_lo * (mu_hi - mu_lo) / (psi_hi - psi_lo)
+                    if not mu_lo < nxt < mu_hi:
+                        nxt = 0.5 * (mu_lo + mu_hi)
+            mu = min(nxt, self.mu_max)
+            u, flag, info = self._daqp_solve("mu", self.H + mu * self._Hp, f + mu * fp, bu, bl)
             its += info["iterations"]
             if flag < 1:
                 return None
+            lam = info["lam"]
             r, _ = self._terminal_radius(u, c)
-            psi = 1.0 / r - 1.0 / eps
             if abs(r - eps) <= self.terminal_rtol * eps:
                 return u, mu, its
+            psi = 1.0 / r - 1.0 / eps
             if psi < 0:
                 mu_lo, psi_lo = mu, psi
                 if mu >= self.mu_max:
                     return None  # the terminal set looks unreachable: let the SOCP decide
             else:
                 mu_hi, psi_hi = mu, psi
-            # Secant through the last two points, kept inside the bracket.
-            mu_prev, psi_prev = prev
-            prev = (mu, psi)
-            step_ok = psi != psi_prev
-            nxt = mu - psi * (mu - mu_prev) / (psi - psi_prev) if step_ok else np.nan
-            if mu_hi is None:
-                if not np.isfinite(nxt) or nxt <= mu:
-                    nxt = 10.0 * max(mu, 1e-6)
-                nxt = min(nxt, 100.0 * max(mu, 1e-6))
-            else:
-                if not (np.isfinite(nxt) and mu_lo < nxt < mu_hi):
-                    # regula falsi on the bracket, then bisection if it stalls
-                    nxt = mu_lo - psi_lo * (mu_hi - mu_lo) / (psi_hi - psi_lo)
-                    if not mu_lo < nxt < mu_hi:
-                        nxt = 0.5 * (mu_lo + mu_hi)
-            mu = nxt
         return None
 
     def _solve_socp(self, f, bu, bl, c):
@@ -239,18 +301,17 @@ class FastFollowerProblem:
         f = self._F @ np.concatenate(parts) + self._f0
         shift = self._Cx @ x0
         bu, bl = self._hi - shift, self._lo - shift
-        self._model.update(f=f, bupper=bu, blower=bl)
-        u, _, flag, info = self._model.solve()
+        u, flag, info = self._daqp_solve("qp", None, f, bu, bl)
         self.iterations = info["iterations"]
         self.mu, self.terminal_active = 0.0, False
         self.solver = "daqp"
         if flag < 1:
             return self._finish(start, _DAQP_STATUS.get(flag, f"daqp_{flag}"), None)
         c = self._PhiN @ x0 - x_des[:, self.N]
-        r, e = self._terminal_radius(u, c)
+        r, _ = self._terminal_radius(u, c)
         if r > self.eps * (1.0 + self.terminal_rtol):
             self.terminal_active = True
-            out = self._solve_mu(f, bu, bl, c, u, r, e)
+            out = self._solve_mu(f, bu, bl, c, u, r, info["lam"])
             if out is not None:
                 u, self.mu, its = out
                 self.iterations += its

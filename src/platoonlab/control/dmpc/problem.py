@@ -67,21 +67,23 @@ class FollowerProblem:
         self.x, self.u = x, u
         self.solver, self.status, self.iterations, self.solve_time = None, None, 0, float("nan")
 
-    def solve(self, x0, x_des, u_des, x_own, x_neighbours, solver: str = "CLARABEL"):
-        """Return (u (N,), x (3, N+1)) or None if the solve failed (infeasible, error)."""
+    def solve(self, x0, x_des, u_des, x_own, x_neighbours, solver: str = "CLARABEL", **options):
+        """Return (u (N,), x (3, N+1)) or None if the solve failed (infeasible, error).
+
+        ``options`` go to the solver (e.g. Clarabel's tol_gap_abs, tol_gap_rel, tol_feas)."""
         start = time.perf_counter()
         self.solver = f"cvxpy-{solver.lower()}"
         try:
-            return self._solve(x0, x_des, u_des, x_own, x_neighbours, solver)
+            return self._solve(x0, x_des, u_des, x_own, x_neighbours, solver, options)
         finally:
             self.solve_time = time.perf_counter() - start
 
-    def _solve(self, x0, x_des, u_des, x_own, x_neighbours, solver):
+    def _solve(self, x0, x_des, u_des, x_own, x_neighbours, solver, options):
         self.x0.value, self.x_des.value, self.u_des.value, self.x_own.value = x0, x_des, u_des, x_own
         for par, value in zip(self.x_nb, x_neighbours):
             par.value = value
         try:
-            self.problem.solve(solver=solver)
+            self.problem.solve(solver=solver, **options)
         except self.cp.error.SolverError:
             self.status, self.iterations = "solver_error", 0
             return None
