@@ -70,19 +70,29 @@ def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a
         problems[i] = Problem(A, B, terms[i].P, T, N, Q, R, M, Nw, [a] * len(offs), offs, bounds, eps,
                                       jerk_per_step)
 
+    # The rollouts are 3-state recursions: in Python floats (numpy's per-call overhead on
+    # 3-vectors would dominate the run), the same arithmetic as x(p+1) = A x(p) + B u.
+    coeffs = {i: ([[float(v) for v in row] for row in models[i][0]], [float(v) for v in models[i][1][:, 0]],
+                  [float(v) for v in terms[i].K[0]]) for i in range(1, n)}
+
     def rollout(i, x_start, k0, u_first=None):
         """Trajectory (3, N+1) from x_start: the given inputs, then the terminal law."""
-        A, B = models[i]
-        K = terms[i].K
-        xs = np.zeros((3, N + 1))
-        xs[:, 0] = x_start
+        (a0, a1, a2), (b0, b1, b2), (k0_, k1, k2) = coeffs[i]
+        ref = des(i, k0, N + 1).T.tolist()  # x_des(k0 + p), p = 0..N
+        n_first = 0 if u_first is None else len(u_first)
+        p_, v_, acc = (float(v) for v in x_start)
+        out = [(p_, v_, acc)]
         for p in range(N):
-            if u_first is not None and p < len(u_first):
-                u = u_first[p]
+            if p < n_first:
+                u = float(u_first[p])
             else:
-                u = float((K @ (xs[:, p] - des(i, k0 + p, 1)[:, 0]))[0])  # u_des = 0 (leader u0 = a0 = 0)
-            xs[:, p + 1] = A @ xs[:, p] + (B * u).ravel()
-        return xs
+                r = ref[p]
+                u = k0_ * (p_ - r[0]) + k1 * (v_ - r[1]) + k2 * (acc - r[2])  # u_des = 0 (leader u0 = a0 = 0)
+            p_, v_, acc = (a0[0] * p_ + a0[1] * v_ + a0[2] * acc + b0 * u,
+                           a1[0] * p_ + a1[1] * v_ + a1[2] * acc + b1 * u,
+                           a2[0] * p_ + a2[1] * v_ + a2[2] * acc + b2 * u)
+            out.append((p_, v_, acc))
+        return np.array(out).T
 
     states = np.zeros((steps + 1, n, 3))
     inputs = np.zeros((steps, n))
