@@ -26,11 +26,15 @@ reference, which the tests compare against), solved in three stages:
    condition holding, by the KKT conditions its solution is the minimizer of the QP whose
    terminal weight is (1 + mu) P, for the multiplier mu > 0 at which
    ||x(N) - x_des(N)||_P = eps. The map mu -> ||e_N(mu)||_P is continuous and
-   nonincreasing, and 1 / ||e_N(mu)||_P is nearly affine in mu (exactly affine when no
-   linear constraint is active and the terminal error is 1-D, as for the trust-region
-   secular equation), so mu is found by a safeguarded secant iteration on
-   psi(mu) = 1/||e_N(mu)||_P - 1/eps, each step one warm-started DAQP solve on a second
-   model (the first keeps H). Stopping rule: | ||e_N||_P - eps | <= ``terminal_rtol`` eps.
+   nonincreasing. For a fixed active set of the linear constraints, raising the weight is
+   a rank-3 change of the KKT matrix, so (Woodbury) y = L^T e_N moves as
+   y(mu + d) = (I + 2 d T_mu)^-1 y(mu) with a 3 x 3 matrix T_mu obtained from the
+   precomputed H^-1 and the active rows; the scalar equation ||y(mu + d)|| = eps is solved
+   by Newton on 1/||y|| - 1/eps (as for the trust-region secular equation). The QP is then
+   re-solved at the new mu (a second persistent DAQP model, which takes H + mu H_P); if the
+   active set did not change, ||e_N||_P = eps and this is the solution, else the step is
+   repeated from there. A bracket on mu (secant / bisection steps) safeguards the
+   iteration. Stopping rule: | ||e_N||_P - eps | <= ``terminal_rtol`` eps.
 
 3. **Fallback: SOCP with Clarabel.** If the secant does not converge, or no mu up to
    ``mu_max`` reaches the terminal set (the terminal set may not be reachable within the
