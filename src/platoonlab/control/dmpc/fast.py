@@ -36,7 +36,7 @@ reference, which the tests compare against), solved in three stages:
    repeated from there. A bracket on mu (secant / bisection steps) safeguards the
    iteration. Stopping rule: | ||e_N||_P - eps | <= ``terminal_rtol`` eps.
 
-3. **Fallback: SOCP with Clarabel.** If the secant does not converge, or no mu up to
+3. **Fallback: SOCP with Clarabel.** If that iteration does not converge, or no mu up to
    ``mu_max`` reaches the terminal set (the terminal set may not be reachable within the
    linear constraints), the problem is solved as an SOCP by Clarabel's direct API (the
    condensed QP with the second-order cone ||L^T e_N|| <= eps, L = chol(P)), built once
