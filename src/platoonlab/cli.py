@@ -6,6 +6,7 @@ import json
 import os
 import re
 import sys
+import tempfile
 import time
 from datetime import datetime
 from pathlib import Path
@@ -133,6 +134,8 @@ def run(
     set_: Optional[list[str]] = SetOption,
     force: bool = typer.Option(False, "--force", help="replace an existing run folder"),
     no_report: bool = typer.Option(False, "--no-report", help="skip plots and report.html"),
+    with_certificate: bool = typer.Option(False, "--certify",
+                                          help="also certify the delay bounds (certificate/ and a report section)"),
 ):
     """Simulate a scenario and write its run folder (results, metrics, plots, report)."""
     from .run.results import write_run_folder
@@ -152,7 +155,13 @@ def run(
         output = execute(loaded, progress=progress)
     finally:
         progress.close()
-    folder = write_run_folder(output, out, force=force, report=not no_report)
+    with tempfile.TemporaryDirectory() as scratch:
+        if with_certificate:
+            from .run.certify import certify_scenario, write_certificate_files
+
+            result = certify_scenario(loaded, say=typer.echo)
+            output.extra_dirs["certificate"] = write_certificate_files(result, Path(scratch) / "certificate")
+        folder = write_run_folder(output, out, force=force, report=not no_report)
     metrics = json.loads((folder / "metrics.json").read_text())["overall"]
     typer.echo(f"{sc.name}: simulated {sc.runs} x {steps} steps in {output.elapsed:.2f} s")
     typer.echo("  max |spacing error| {} m, min gap {} m, collisions {}".format(
@@ -227,29 +236,31 @@ def compare(
 @app.command()
 @_guard
 def certify(
-    target: str = typer.Argument(..., help="scenario file or built-in name (the seed's protocol)"),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="folder for certificate.json"),
+    target: str = typer.Argument(..., help="scenario file or built-in name (adaptive-sync, linear-consensus, "
+                                           "resilient-consensus)"),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="folder for certificate.json and plots"),
     set_: Optional[list[str]] = SetOption,
-    tau: float = typer.Option(0.15, "--tau", help="delay for the string-stability peaks [s]"),
+    tau: float = typer.Option(0.15, "--tau", help="delay bound for the L2 gain and string stability [s]"),
     horizon: float = typer.Option(300.0, "--horizon", help="simulated horizon of the empirical margins [s]"),
+    gains: str = typer.Option("initial", "--gains", help="initial, final (of a run) or box (initial..final)"),
+    grouping: str = typer.Option("single", "--grouping",
+                                 help="delays: single (one on every link), common (one per kind), per-link"),
     force: bool = typer.Option(False, "--force", help="replace an existing folder"),
 ):
-    """Delay bounds side by side: LMI certificate, empirical margins, string stability."""
+    """Delay bounds side by side: seed theorems, reference LMI, empirical margins, string stability."""
     from .run.certify import certify_scenario, write_certificate
     from .scenario.load import load
 
     loaded = load(target, set_ or [])
+    if tau <= 0:
+        raise InputError("must be > 0", field="--tau")
+    if horizon <= 0:
+        raise InputError("must be > 0", field="--horizon")
     if out is not None:
         _check_out(out, force, "certificate.json", "certificate")  # before minutes of bisection, not after
-    result = certify_scenario(loaded, tau, horizon)
-    lmi, emp = result["lmi_reference"], result["empirical"]
-    typer.echo(f"{loaded.scenario.name} ({result['gains']}):")
-    typer.echo(f"  LMI reference (Jensen LK): tau <= {lmi['tau']:.3f} s  [{lmi['solver']}, margin {lmi['margin']:.2e}]")
-    typer.echo(f"  empirical margin: constant {emp['constant']:.3f} s, sinusoidal bound {emp['sinusoid_bound']:.3f} s")
-    peaks = ", ".join(f"{x:.3f}" for x in result["string_stability"]["peak_spacing_error_gain"])
-    typer.echo(f"  spacing-error peaks at tau = {tau:g} s: {peaks}")
-    if result["lmi_exceeds_empirical"]:
-        typer.echo("  WARNING: the certificate exceeds the empirical margin: a bug to report", err=True)
+    result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
+    for finding in result["findings"]:
+        typer.echo(f"  FINDING: {finding}", err=True)
     if out is not None:
         folder = write_certificate(result, out, force=force)
         typer.echo(f"  written: {folder / 'certificate.json'}")

@@ -1,47 +1,144 @@
-"""The reference LMI certificate: sound (never above the exact margin), checked independently."""
+"""Certificates on cases with known answers: sound reference conditions, the seed's
+printed conditions measured against exact margins, and the independent check."""
 
-import warnings
+import copy
 
 import numpy as np
 import pytest
 
-from platoonlab.analysis.certificates import certify, check, closed_loop, largest_certified_delay
-from platoonlab.network.topology import adjacency
+from platoonlab.analysis.certificates import (l2_gain_at_constant_delay, largest_certified_delay,
+                                              reference_check, reference_l2_gain, reference_stability)
+from platoonlab.analysis.closed_loop import ClosedLoop, DelayTerm, box_vertices, consensus_closed_loop
+from platoonlab.analysis.seed_theorems import (largest_theorem3_delay, theorem1, theorem1_check,
+                                               theorem1_condition, theorem2)
+from platoonlab.network.topology import Links, adjacency
 from tests.helpers import exact_delay_margin
 
 T, GAINS = 0.5, (1.0, 2.0, 0.5)
 
 
-def exact_margin(k: float) -> float:
-    return exact_delay_margin(k, GAINS, T)
+def scalar(a: float) -> ClosedLoop:
+    """x' = -a x(t - tau): exact delay margin pi / (2 a)."""
+    return ClosedLoop(np.zeros((1, 1)), (DelayTerm(np.array([[-a]]), "leader", (0,)),), np.ones((1, 1)))
 
 
-def test_closed_loop_matrices_of_one_follower():
-    A0, Ad = closed_loop(adjacency("lpf", 2), np.full(2, T), GAINS)
-    np.testing.assert_array_equal(A0, [[0, 1, 0], [0, 0, 1], [0, 0, -1 / T]])
-    np.testing.assert_allclose(Ad, [[0, 0, 0], [0, 0, 0], [-GAINS[0] / T, -GAINS[1] / T, -GAINS[2] / T]])
+def lpf(n: int, gains=GAINS, grouping="single") -> ClosedLoop:
+    return consensus_closed_loop(Links.from_adjacency(adjacency("lpf", n)), np.full(n, T), gains, grouping)
+
+
+def test_closed_loop_of_one_follower_matches_the_seed():
+    loop = lpf(2)
+    np.testing.assert_array_equal(loop.A0, [[0, 1, 0], [0, 0, 1], [0, 0, -1 / T]])
+    (term,) = loop.terms
+    np.testing.assert_allclose(term.matrix[2], [-GAINS[0] / T, -GAINS[1] / T, -GAINS[2] / T])
+    assert term.kind == "leader" and (loop.q, loop.m) == (1, 0)
     # Delay-free: the roots of T s^3 + (1 + gamma) s^2 + beta s + rho.
     roots = np.sort_complex(np.roots([T, 1 + GAINS[2], GAINS[1], GAINS[0]]))
-    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A0 + Ad)), roots, atol=1e-9)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(loop.F)), roots, atol=1e-9)
+
+
+def test_groupings_split_the_same_closed_loop_into_delay_terms():
+    loops = {g: lpf(4, grouping=g) for g in ("single", "common", "per-link")}
+    assert [len(loops[g].terms) for g in ("single", "common", "per-link")] == [1, 2, 5]
+    assert (loops["common"].q, loops["common"].m) == (1, 1)
+    for loop in loops.values():  # the delay-free loop does not depend on the grouping
+        np.testing.assert_allclose(loop.F, loops["single"].F)
+
+
+def test_a_stable_delay_free_loop_is_certified_and_an_unstable_one_is_not():
+    assert reference_stability(lpf(3), 0.0).feasible
+    assert not reference_stability(lpf(3, gains=(1.0, -2.0, 0.5)), 0.0).feasible
+    assert not reference_stability(scalar(-1.0), 0.0).feasible  # x' = +x: unstable
+
+
+@pytest.mark.parametrize("a", [0.5, 1.0, 5.0])
+def test_scalar_reference_margin_is_sound_and_close(a):
+    exact = np.pi / (2 * a)
+    cert = largest_certified_delay(reference_stability, scalar(a), 0.0, high=4 * exact, resolution=exact / 500)
+    assert cert.feasible and cert.margin < 0
+    assert 0.85 * exact <= cert.value <= exact  # Jensen gives sqrt(2)/a = 0.90 of the exact margin
 
 
 @pytest.mark.parametrize("n, links", [(2, 1.0), (4, 2.0)])
-def test_certified_delay_never_exceeds_the_exact_margin(n, links):
-    A0, Ad = closed_loop(adjacency("lpf", n), np.full(n, T), GAINS)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        cert = largest_certified_delay(A0, Ad, high=1.0)
-    exact = min(exact_margin(1.0), exact_margin(links))
+def test_platoon_reference_never_exceeds_the_exact_margin(n, links):
+    cert = largest_certified_delay(reference_stability, lpf(n), 0.0, high=1.0)
+    exact = min(exact_delay_margin(1.0, GAINS, T), exact_delay_margin(links, GAINS, T))
+    assert cert.feasible and 0.85 * exact <= cert.value <= exact
+    assert cert.solver in ("CLARABEL", "SCS", "MOSEK")
+
+
+def test_beyond_the_exact_margin_no_reference_certificate_is_accepted():
+    assert not reference_stability(lpf(4), 0.45).feasible  # exact margin 0.409 s
+
+
+def test_a_rate_bound_or_fast_variation_only_shrinks_the_certified_delay():
+    loop = lpf(3)
+    slow = largest_certified_delay(reference_stability, loop, 0.0, high=1.0).value
+    varying = largest_certified_delay(reference_stability, loop, lambda h: h / 2, high=1.0).value
+    fast = largest_certified_delay(reference_stability, loop, None, high=1.0).value
+    assert 0 < fast <= varying <= slow
+
+
+def test_the_independent_check_rejects_a_tampered_certificate():
+    loop = lpf(3)
+    cert = reference_stability(loop, 0.3)
+    assert cert.feasible and reference_check([loop], 0.3, 0.0, cert.matrices) == pytest.approx(cert.margin)
+    tampered = copy.deepcopy(cert.matrices)
+    tampered["P"][0, 0] = -tampered["P"][0, 0]
+    assert reference_check([loop], 0.3, 0.0, tampered) > 0
+    assert reference_check([loop], 0.6, 0.0, cert.matrices) > 0  # the same matrices at a longer delay
+
+
+def test_gain_box_certificate_holds_at_every_vertex_and_is_no_larger_than_any_vertex_alone():
+    low, high = np.array([[1.0, 2.0, 0.5]]), np.array([[1.5, 3.0, 1.0]])
+    links = Links.from_adjacency(adjacency("lpf", 2))
+    loops = [consensus_closed_loop(links, np.full(2, T), v) for v in box_vertices(low, high)]
+    assert len(loops) == 8
+    box = largest_certified_delay(reference_stability, loops, 0.0, high=1.0)
+    singles = [largest_certified_delay(reference_stability, loop, 0.0, high=1.0).value for loop in loops]
+    assert box.feasible and box.value <= min(singles) + 1e-9
+
+
+def test_reference_l2_gain_is_an_upper_bound_of_the_exact_one():
+    loop = lpf(3)
+    cert = reference_l2_gain(loop, 0.1)
+    exact = max(l2_gain_at_constant_delay(loop, tau) for tau in (0.0, 0.05, 0.1))
+    assert cert.feasible and exact <= cert.value <= 1.2 * exact
+
+
+# The seed's printed conditions, measured against exact answers (findings, see docs/certificates.md).
+
+def test_theorem1_as_printed_certifies_the_same_delay_for_every_eta():
+    loop = lpf(3)
+    taus = [largest_certified_delay(theorem1_condition, loop, 0.0, high=2.0, resolution=0.01, eta=eta).value
+            for eta in (0.1, 1.0, 10.0)]
+    assert max(taus) - min(taus) <= 0.011  # Q -> eta Q maps the solutions onto each other
+
+
+def test_theorem1_as_printed_is_not_time_scale_invariant():
+    # For x' = -a x(t - tau) the printed LMIs reduce to tau* < 1/sqrt(1.5) for every a:
+    # sound for a = 1 (exact 1.571 s), above the exact margin for a = 5 (0.314 s).
+    for a in (1.0, 5.0):
+        cert = largest_certified_delay(theorem1_condition, scalar(a), 0.0, high=3.0, resolution=1e-3)
+        assert cert.value == pytest.approx(1 / np.sqrt(1.5), abs=2e-3)
+        assert theorem1_check([scalar(a)], cert.value, 0.0, 1.0, cert.matrices) < 0  # not a solver artefact
+    assert 1 / np.sqrt(1.5) > np.pi / (2 * 5.0)
+
+
+def test_theorem2_as_printed_gives_an_attenuation_below_the_exact_l2_gain():
+    loop = lpf(3)
+    printed = theorem2(loop, 0.1)
+    assert printed.feasible  # its LMIs hold ...
+    assert printed.value < 0.1 * l2_gain_at_constant_delay(loop, 0.1)  # ... at a gamma no system attains
+
+
+def test_theorem3_as_read_is_sound_for_a_slow_loop_and_not_for_a_fast_one():
+    slow, fast = largest_theorem3_delay(scalar(1.0)), largest_theorem3_delay(scalar(5.0))
+    assert slow.feasible and slow.value == pytest.approx(1.0, abs=1e-3) and slow.value < np.pi / 2
+    assert fast.value == pytest.approx(10 / 26, abs=1e-3) and fast.value > np.pi / 10
+
+
+def test_theorem1_solution_passes_its_check_in_the_original_form():
+    cert = theorem1(lpf(3), 0.1)
     assert cert.feasible and cert.margin < 0
-    assert 0.85 * exact <= cert.tau <= exact  # sound, and not far from exact (Jensen's conservatism)
-    # The independent check: recomputed at the returned matrices, every LMI holds.
-    assert check(A0, Ad, cert.tau, cert.P, cert.Q, cert.R) == pytest.approx(cert.margin)
-    assert cert.solver in ("CLARABEL", "SCS")
-
-
-def test_beyond_the_exact_margin_no_certificate_is_accepted():
-    A0, Ad = closed_loop(adjacency("lpf", 4), np.full(4, T), GAINS)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        cert = certify(A0, Ad, 0.45)  # exact margin 0.409 s
-    assert not cert.feasible
+    assert theorem1_check([lpf(3)], 0.1, 0.0, 1.0, cert.matrices) == pytest.approx(cert.margin)

@@ -1,122 +1,207 @@
-"""A delay-dependent stability certificate for the fixed-gain platoon (issue 5, first piece).
+"""Reference delay-dependent certificates for x' = A_0 x + sum_k A_k x(t - tau_k(t)) (+ E w).
 
-Error coordinates of the seed ("Closed-loop Dynamics"): for followers i = 1..N with the
-linear consensus law and one delay tau on every link,
+A standard condition (not the seed's): the Lyapunov-Krasovskii functional
 
-    x~' = A_0 x~ + A_d x~(t - tau),    A_0 = I_N (x) A,    A_d = -(H (x) B k^T),
+    V = x^T P x + sum_k int_{t-tau_k(t)}^t x^T Q_k x ds + h sum_k int_{-h}^0 int_{t+th}^t x'^T R_k x' ds dth
 
-with A = [[0, 1, 0], [0, 0, 1], [0, 0, -1/T]], B = [0, 0, 1/T]^T, k = (rho, beta, gamma)
-and H = D - A_ff the followers' Laplacian pinned to the leader (D the degrees including
-the leader link). For heterogeneous lags A_0 and A_d are block-diagonal per vehicle.
+with Jensen's inequality h int_{t-tau_k}^t x'^T R_k x' >= (x - x_k)^T R_k (x - x_k) (Gu,
+Kharitonov & Chen, *Stability of Time-Delay Systems*, 2003; Fridman, *Introduction to
+Time-Delay Systems*, 2014, Sect. 3.6, here with one Q_k, R_k per delay). For delays
+0 <= tau_k(t) <= h with tau_k' <= d < 1 (d = None: fast-varying, no rate bound, Q_k = 0)
+and xi = [x, x_1 .. x_K], V' <= xi^T (Psi + h^2 L^T R L) xi < 0 with R = sum_k R_k,
+L = [A_0, A_1 .. A_K] and
 
-Reference condition (a standard one, not the seed's Theorem 1): the Lyapunov-Krasovskii
-functional V = x^T P x + int_{t-tau}^t x^T Q x + tau int_{-tau}^0 int_{t+theta}^t x'^T R x'
-with Jensen's inequality (Gu, Kharitonov & Chen, *Stability of Time-Delay Systems*, 2003;
-Fridman, *Introduction to Time-Delay Systems*, 2014, Sect. 3.6) certifies stability for a
-constant delay tau if P, Q, R > 0 and
+    Psi = [ P A_0 + A_0^T P + sum Q_k - sum R_k    P A_k + R_k              ]
+          [ *                                      -(1 - d) Q_k - R_k (diag) ],
 
-    [ P A_0 + A_0^T P + Q - R    P A_d + R      tau A_0^T R ]
-    [ *                          -Q - R         tau A_d^T R ]  < 0.
-    [ *                          *              -R          ]
+an LMI as it stands (L is constant, so h^2 L^T R L is affine in the R_k).
 
-It is solved with cvxpy (Clarabel by default, SCS as fallback; the ``[lmi]`` extra), and a
-solution is accepted only after an independent check: the eigenvalues of every LMI at the
-returned matrices, with the margin stated. The largest certified tau is found by bisection.
+The L2 gain (Theorem 2's question, answered soundly): with w and z = x, V' + z^T z -
+gamma^2 w^T w < 0 adds I to the (x, x) block, P E to (x, w), -gamma^2 I to (w, w) and E to L;
+minimizing gamma^2 gives an upper bound of sup ||x||_2 / ||w||_2 over all such delays.
+It can never be below the frequency-domain gain at a constant delay (a member of the
+class), :func:`l2_gain_at_constant_delay`, which the tests use as the ground truth.
+
+Several closed loops (the vertices of a gain box) share one functional: the conditions
+are affine in the A_k, so a common (P, Q_k, R_k) certifies every convex combination.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
 
 import numpy as np
 
+from .closed_loop import ClosedLoop
+from .lmi import Certificate, bisect, largest_eigenvalue, solve
 
-def closed_loop(alpha: np.ndarray, lag: np.ndarray, gains) -> tuple[np.ndarray, np.ndarray]:
-    """(A_0, A_d) of the followers' error dynamics, each (3N, 3N)."""
-    n = alpha.shape[0]
-    f = np.arange(1, n)
-    gains = np.broadcast_to(np.asarray(gains, dtype=float), (n, 3))
-    H = np.diag(alpha[f].sum(axis=1)) - alpha[np.ix_(f, f)]
-    blocks_a, blocks_bk = [], []
-    for i in f:
-        T = lag[i]
-        A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0 / T]])
-        B = np.array([[0.0], [0.0], [1.0 / T]])
-        blocks_a.append(A)
-        blocks_bk.append(B @ gains[i][None, :])
-    m = len(f)
-    A0 = np.zeros((3 * m, 3 * m))
-    Ad = np.zeros((3 * m, 3 * m))
-    for r in range(m):
-        A0[3 * r:3 * r + 3, 3 * r:3 * r + 3] = blocks_a[r]
-        for c in range(m):
-            Ad[3 * r:3 * r + 3, 3 * c:3 * c + 3] = -H[r, c] * blocks_bk[r]
-    return A0, Ad
+REFERENCE = "reference (Jensen LK)"
+REFERENCE_HINF = "reference H-inf (Jensen LK)"
 
 
-@dataclass
-class Certificate:
-    tau: float  # certified delay [s]
-    feasible: bool
-    solver: str
-    status: str
-    margin: float  # largest eigenvalue of the LMIs at the solution (negative: holds)
-    P: np.ndarray | None = None
-    Q: np.ndarray | None = None
-    R: np.ndarray | None = None
+def _blocks(loop: ClosedLoop, h: float, d, P, Q, R, gamma2=None, with_w=False):
+    """The blocks of Psi + h^2 L^T R L (numpy or cvxpy), and L, R_sum for the Schur form."""
+    K = len(loop.terms)
+    A = [t.matrix for t in loop.terms]
+    A0 = loop.A0
+    rate = 0.0 if d is None else d
+    R_sum = sum(R[1:], R[0])
+    top = P @ A0 + A0.T @ P - R_sum
+    if d is not None:
+        top = top + sum(Q[1:], Q[0])
+    if with_w:
+        top = top + np.eye(loop.size)
+    n_blk = K + 1 + (1 if with_w else 0)
+    psi = [[None] * n_blk for _ in range(n_blk)]
+    psi[0][0] = top
+    for k in range(K):
+        psi[0][k + 1] = P @ A[k] + R[k]
+        psi[k + 1][0] = (P @ A[k] + R[k]).T
+        for j in range(K):
+            psi[k + 1][j + 1] = (-(1 - rate) * Q[k] - R[k]) if (j == k and d is not None) else (
+                -R[k] if j == k else np.zeros_like(A0))
+    L = [A0] + A
+    if with_w:
+        w = loop.E.shape[1]
+        psi[0][K + 1] = P @ loop.E
+        psi[K + 1][0] = (P @ loop.E).T
+        for k in range(K):
+            psi[k + 1][K + 1] = np.zeros((loop.size, w))
+            psi[K + 1][k + 1] = np.zeros((w, loop.size))
+        psi[K + 1][K + 1] = -gamma2 * np.eye(w)
+        L = L + [loop.E]
+    return psi, L, R_sum
 
 
-def _lmi_blocks(A0, Ad, tau, P, Q, R):
-    return [[P @ A0 + A0.T @ P + Q - R, P @ Ad + R, tau * A0.T @ R],
-            [(P @ Ad + R).T, -Q - R, tau * Ad.T @ R],
-            [(tau * A0.T @ R).T, (tau * Ad.T @ R).T, -R]]
+def reference_check(loops: list[ClosedLoop], h: float, d, mats: dict, gamma2=None) -> float:
+    """Largest eigenvalue over the LMIs (original form) and -P, -Q_k, -R_k at given matrices."""
+    P, Q, R = mats["P"], mats["Q"], mats["R"]
+    with_w = gamma2 is not None
+    values = [-P] + [-Rk for Rk in R] + ([-Qk for Qk in Q] if d is not None else [])
+    for loop in loops:
+        psi, L, R_sum = _blocks(loop, h, d, P, Q, R, gamma2, with_w)
+        Lm = np.hstack(L)
+        values.append(np.block(psi) + h * h * Lm.T @ R_sum @ Lm)
+    return largest_eigenvalue(values)
 
 
-def check(A0, Ad, tau, P, Q, R) -> float:
-    """Largest eigenvalue over the LMI and -P, -Q, -R at given matrices (< 0: certified)."""
-    big = np.block(_lmi_blocks(A0, Ad, tau, P, Q, R))
-    values = [np.linalg.eigvalsh((big + big.T) / 2).max()]
-    values += [np.linalg.eigvalsh(-(M + M.T) / 2).max() for M in (P, Q, R)]
-    return float(max(values))
-
-
-def certify(A0: np.ndarray, Ad: np.ndarray, tau: float, solver: str | None = None, eps: float = 1e-6) -> Certificate:
+def _variables(n: int, K: int):
     import cvxpy as cp
 
-    n = A0.shape[0]
-    P, Q, R = (cp.Variable((n, n), symmetric=True) for _ in range(3))
-    blocks = _lmi_blocks(A0, Ad, tau, P, Q, R)
-    lmi = cp.bmat(blocks)
-    I = np.eye(n)
-    constraints = [P >> eps * I, Q >> eps * I, R >> eps * I, (lmi + lmi.T) / 2 << -eps * np.eye(3 * n),
-                   cp.trace(P) <= 1e4]  # normalization (the LMIs are homogeneous)
-    problem = cp.Problem(cp.Minimize(0), constraints)
-    chosen = solver or ("CLARABEL" if "CLARABEL" in cp.installed_solvers() else "SCS")
-    try:
-        problem.solve(solver=chosen)
-    except cp.error.SolverError:
-        chosen = "SCS"
-        problem.solve(solver=chosen)
+    P = cp.Variable((n, n), symmetric=True)
+    Q = [cp.Variable((n, n), symmetric=True) for _ in range(K)]
+    R = [cp.Variable((n, n), symmetric=True) for _ in range(K)]
+    return P, Q, R
+
+
+def reference_stability(loops: list[ClosedLoop] | ClosedLoop, h: float, d: float | None = 0.0,
+                        solver: str | None = None, eps: float = 1e-6) -> Certificate:
+    """Is every loop stable for all delays in [0, h] with rate <= d? (the LK/Jensen LMI)."""
+    import cvxpy as cp
+
+    loops = [loops] if isinstance(loops, ClosedLoop) else loops
+    n, K = loops[0].size, len(loops[0].terms)
+    P, Q, R = _variables(n, K)
+    cons = [P >> eps * np.eye(n), cp.trace(P) <= 1e4]  # normalization: the LMIs are homogeneous
+    cons += [Rk >> eps * np.eye(n) for Rk in R]
+    if d is not None:
+        cons += [Qk >> eps * np.eye(n) for Qk in Q]
+    for loop in loops:
+        psi, L, R_sum = _blocks(loop, h, d, P, Q, R)
+        Lm = np.hstack(L)
+        big = cp.bmat(psi) + h * h * Lm.T @ R_sum @ Lm  # affine in R: no Schur complement needed
+        cons.append((big + big.T) / 2 << -eps * np.eye(big.shape[0]))
+    problem = cp.Problem(cp.Minimize(0), cons)
+    used, status, seconds = solve(problem, solver)
+    params = {"h": h, "d": d, "vertices": len(loops), "delays": K, "grouping": loops[0].grouping}
     if P.value is None:
-        return Certificate(tau, False, chosen, str(problem.status), np.inf)
-    margin = check(A0, Ad, tau, P.value, Q.value, R.value)
-    return Certificate(tau, margin < 0, chosen, str(problem.status), margin, P.value, Q.value, R.value)
+        return Certificate(REFERENCE, h, False, used, status, np.inf, seconds, parameters=params)
+    mats = {"P": P.value, "Q": [q.value for q in Q] if d is not None else [], "R": [r.value for r in R]}
+    if d is None:
+        mats["Q"] = [np.zeros((n, n))] * K
+    margin = reference_check(loops, h, d, mats)
+    return Certificate(REFERENCE, h, margin < 0, used, status, margin, seconds, mats, params)
 
 
-def largest_certified_delay(A0, Ad, high: float = 2.0, resolution: float = 0.005) -> Certificate:
-    """Bisection on tau; the returned certificate is the last accepted one (tau = 0 if none)."""
-    best = certify(A0, Ad, 0.0)
-    if not best.feasible:
-        return best
-    low = 0.0
-    top = certify(A0, Ad, high)
-    if top.feasible:
-        return top
-    while high - low > resolution:
-        mid = 0.5 * (low + high)
-        cert = certify(A0, Ad, mid)
-        if cert.feasible:
-            low, best = mid, cert
-        else:
-            high = mid
+def reference_l2_gain(loop: ClosedLoop, h: float, d: float | None = 0.0, solver: str | None = None,
+                      eps: float = 1e-7) -> Certificate:
+    """Smallest certified gamma with ||x||_2 < gamma ||w||_2 for all delays in [0, h], rate <= d.
+
+    gamma^2 is minimized; if the independent check fails at the (inaccurate) optimum, the
+    LMIs are solved again as a feasibility problem at gamma 2 %, then 10 % above it.
+    """
+    import cvxpy as cp
+
+    n, K = loop.size, len(loop.terms)
+    params = {"h": h, "d": d, "delays": K, "grouping": loop.grouping}
+    target, total = None, 0.0
+    for factor in (None, 1.02, 1.1):
+        P, Q, R = _variables(n, K)
+        g = cp.Variable(nonneg=True)
+        cons = [P >> eps * np.eye(n)] + [Rk >> eps * np.eye(n) for Rk in R]
+        if d is not None:
+            cons += [Qk >> eps * np.eye(n) for Qk in Q]
+        if factor is not None:
+            cons.append(g == target * factor ** 2)
+        psi, L, R_sum = _blocks(loop, h, d, P, Q, R, g, with_w=True)
+        Lm = np.hstack(L)
+        big = cp.bmat(psi) + h * h * Lm.T @ R_sum @ Lm
+        cons.append((big + big.T) / 2 << -eps * np.eye(big.shape[0]))
+        problem = cp.Problem(cp.Minimize(g if factor is None else 0), cons)
+        used, status, seconds = solve(problem, solver)
+        total += seconds
+        if P.value is None or g.value is None:
+            return Certificate(REFERENCE_HINF, np.inf, False, used, status, np.inf, total, parameters=params)
+        mats = {"P": P.value, "Q": [q.value for q in Q] if d is not None else [np.zeros((n, n))] * K,
+                "R": [r.value for r in R]}
+        gamma2 = float(g.value) * (1 + 1e-6) + 1e-9  # the check at a hair above the optimum
+        margin = reference_check([loop], h, d, mats, gamma2)
+        params["retries"] = 0 if factor is None else (1 if factor == 1.02 else 2)
+        if margin < 0:
+            break
+        target = float(g.value) if target is None else target
+    return Certificate(REFERENCE_HINF, float(np.sqrt(gamma2)), margin < 0, used, status, margin, total,
+                       mats, params)
+
+
+def l2_gain_at_constant_delay(loop: ClosedLoop, tau: float, omega: np.ndarray | None = None) -> float:
+    """sup_w sigma_max((jw I - A_0 - sum A_k e^{-jw tau})^{-1} E): the exact L2 gain w -> x when
+    every delay is the constant tau (a lower bound of any sound gamma for delays <= tau)."""
+    omega = np.logspace(-3, 2, 2000) if omega is None else omega
+    A_sum = sum((t.matrix for t in loop.terms), np.zeros_like(loop.A0))
+    eye = np.eye(loop.size)
+    best = 0.0
+    for w in np.concatenate([[0.0], omega]):
+        G = np.linalg.solve(1j * w * eye - loop.A0 - A_sum * np.exp(-1j * w * tau), loop.E)
+        best = max(best, float(np.linalg.svd(G, compute_uv=False)[0]))
+    return best
+
+
+def largest_certified_delay(condition: Callable[..., Certificate], loops, d: float | Callable | None = 0.0,
+                            high: float = 2.0, resolution: float = 0.005, **kwargs) -> Certificate:
+    """Bisection on the delay bound h of a stability condition(loops, h, d, ...).
+
+    d: a rate bound, or a function of h (e.g. h/2 for tau(t) = h/2 (1 + sin t)); a rate at
+    or above 1 is not certifiable by a condition needing d < 1 (rejected, not extrapolated).
+    """
+    total, solves = [0.0], [0]
+
+    def accepts(h):
+        rate = d(h) if callable(d) else d
+        if rate is not None and rate >= 1.0:
+            return False, None
+        cert = condition(loops, h, rate, **kwargs)
+        total[0] += cert.solve_time
+        solves[0] += 1
+        return cert.feasible, cert
+
+    h, best = bisect(accepts, 0.0, high, resolution)
+    if best is None:
+        fail = condition(loops, 0.0, 0.0 if d is not None else None, **kwargs)
+        fail.value, fail.feasible = 0.0, False
+        fail.solve_time += total[0]
+        return fail
+    best.value = h
+    best.solve_time = total[0]
+    best.parameters.update({"resolution": resolution, "solves": solves[0]})
     return best

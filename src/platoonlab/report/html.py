@@ -307,6 +307,12 @@ def render_report(run_dir: Path) -> str:
         out.append("<h2>Detection</h2>")
         out.append(_detection_section(metrics["detection"]))
 
+    certificate = _load_json(run_dir / "certificate" / "certificate.json")
+    if isinstance(certificate, dict) and "bounds" in certificate:
+        from .certificate import certificate_section
+
+        out.append(certificate_section(certificate, "certificate/plots"))
+
     out.append("<h2>Plots</h2>")
     runs = metrics.get("runs") if metrics else manifest.get("runs")
     out.append(_plots_section(run_dir / "plots", runs))

@@ -1,0 +1,97 @@
+"""Solving LMIs through cvxpy, and the independent check every certificate must pass.
+
+Solvers (the ``[lmi]`` extra): MOSEK when installed, else Clarabel; SCS as the fallback
+when the first one fails or returns neither a solution nor a proof of infeasibility. A
+solver's word is never taken: a certificate is accepted only when the eigenvalues of
+every LMI, recomputed with numpy at the returned matrices (in the condition's original,
+not the Schur-complemented form), are negative; the largest one is the stated margin.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SOLVED = ("optimal", "optimal_inaccurate")
+
+
+@dataclass
+class Certificate:
+    condition: str  # e.g. "theorem-1 (as printed)", "reference (Jensen LK)"
+    value: float  # the certified delay bound tau* [s] or attenuation gamma
+    feasible: bool  # accepted: solved and the independent check holds
+    solver: str
+    status: str
+    margin: float  # largest eigenvalue over the LMIs at the solution (< 0: they hold)
+    solve_time: float = 0.0  # [s], all solves of the search
+    matrices: dict = field(default_factory=dict)
+    parameters: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        return {"condition": self.condition, "value": self.value, "accepted": bool(self.feasible),
+                "solver": self.solver, "status": self.status, "margin": self.margin,
+                "solve_time": self.solve_time, "parameters": self.parameters}
+
+
+def solver_chain(requested: str | None = None) -> list[str]:
+    import cvxpy as cp
+
+    installed = cp.installed_solvers()
+    if requested:
+        if requested.upper() not in installed:
+            raise ValueError(f"solver {requested} is not installed (have: {', '.join(installed)})")
+        return [requested.upper()]
+    first = "MOSEK" if "MOSEK" in installed else "CLARABEL"
+    return [s for s in (first, "SCS") if s in installed]
+
+
+def solve(problem, requested: str | None = None) -> tuple[str, str, float]:
+    """Solve a cvxpy problem along the solver chain: (solver, status, seconds)."""
+    import cvxpy as cp
+
+    start = time.perf_counter()
+    status, used = "not solved", "none"
+    for name in solver_chain(requested):
+        used = name
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # accuracy notes: the independent check decides
+                problem.solve(solver=name)
+            status = str(problem.status)
+        except cp.error.SolverError as exc:
+            status = f"solver error: {exc}".splitlines()[0]
+            continue
+        if status in SOLVED or status == "infeasible":
+            break
+    return used, status, time.perf_counter() - start
+
+
+def largest_eigenvalue(matrices) -> float:
+    """max over the matrices of lambda_max of their symmetric part (< 0: all negative definite)."""
+    return float(max(np.linalg.eigvalsh((M + M.T) / 2).max() for M in matrices))
+
+
+def bisect(accepts, low: float, high: float, resolution: float):
+    """Largest x in [low, high] with accepts(x) -> (bool, result); stability assumed lost once.
+
+    Returns (x, result of the last accepted call, or None), x = low if nothing is accepted.
+    """
+    best = None
+    ok, result = accepts(high)
+    if ok:
+        return high, result
+    ok, result = accepts(low)
+    if not ok:
+        return low, None
+    best = result
+    while high - low > resolution:
+        mid = 0.5 * (low + high)
+        ok, result = accepts(mid)
+        if ok:
+            low, best = mid, result
+        else:
+            high = mid
+    return low, best

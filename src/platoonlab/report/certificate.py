@@ -1,0 +1,117 @@
+"""Plots of a certificate (certificate.json of `platoonlab certify`), and its report section.
+
+- ``bounds.png``: every condition's certified delay next to the empirical margins, for
+  constant and sinusoidal delays (a bound above the empirical margin drawn in red);
+- ``eta_grid.png``: Theorem 1's tau* over eta;
+- ``string_stability.png``: spacing-error peak gains (frequency domain) and the simulated
+  peak errors along the platoon.
+"""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+import numpy as np
+
+from .plots import DPI, FIGSIZE
+
+
+def _figure(height=FIGSIZE[1]):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(FIGSIZE[0], height), dpi=DPI)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _bounds_plot(result: dict, path: Path) -> Path:
+    fig = _figure()
+    ax = fig.add_subplot(1, 1, 1)
+    rows = result["bounds"]
+    labels = [f"{b['condition']}\n{b['delays']}" for b in rows]
+    y = np.arange(len(rows))
+    colours = ["tab:red" if b["exceeds_empirical"] else ("tab:blue" if b["accepted"] else "tab:gray") for b in rows]
+    ax.barh(y, [b["value"] for b in rows], color=colours, height=0.6)
+    emp = result["empirical"]
+    ax.axvline(emp["constant"], color="k", ls="--", lw=1.2, label=f"empirical, constant {emp['constant']:.3f} s")
+    ax.axvline(emp["sinusoid_bound"], color="k", ls=":", lw=1.2,
+               label=f"empirical, sinusoid bound {emp['sinusoid_bound']:.3f} s")
+    ax.set_yticks(y, labels, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("certified delay bound tau* [s]")
+    ax.set_title(f"{result['scenario']}: delay bounds (red: above the empirical margin)")
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
+def _eta_plot(result: dict, path: Path) -> Path:
+    fig = _figure(3.5)
+    ax = fig.add_subplot(1, 1, 1)
+    grid = result["theorem1_eta_grid"]
+    ax.semilogx([g["eta"] for g in grid], [g["tau"] for g in grid], "o-", label="theorem 1 (as printed)")
+    ax.axhline(result["empirical"]["constant"], color="k", ls="--", lw=1, label="empirical, constant")
+    ax.set_xlabel("eta")
+    ax.set_ylabel("tau* [s]")
+    ax.set_title("Theorem 1 over eta (as printed, eta cancels out)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
+def _string_plot(result: dict, path: Path) -> Path:
+    s = result["string_stability"]
+    fig = _figure()
+    ax = fig.add_subplot(1, 2, 1)
+    idx = np.arange(1, len(s["peak_spacing_error_gain"]) + 1)
+    ax.plot(idx, s["peak_spacing_error_gain"], "o-")
+    ax.set_xlabel("follower i")
+    ax.set_ylabel("sup_w |E_i(jw) / X_0(jw)|")
+    ax.set_title(f"frequency domain, tau = {s['tau']:g} s")
+    bx = fig.add_subplot(1, 2, 2)
+    bx.plot(idx, s["time_domain_peak_error"], "s-", color="tab:orange")
+    bx.set_xlabel("follower i")
+    bx.set_ylabel("max_t |e_i| [m]")
+    bx.set_title("simulation, scenario's leader")
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
+def write_certificate_plots(result: dict, folder: Path) -> list[Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = [_bounds_plot(result, folder / "bounds.png")]
+    if "theorem1_eta_grid" in result:
+        paths.append(_eta_plot(result, folder / "eta_grid.png"))
+    if "string_stability" in result:
+        paths.append(_string_plot(result, folder / "string_stability.png"))
+    return paths
+
+
+def certificate_section(result: dict, plots_prefix: str | None = None) -> str:
+    """HTML: the bounds table, the findings and (if given) the plots."""
+    rows = "".join(
+        f"<tr><td>{html.escape(b['condition'])}</td><td>{b['delays']}</td><td>{b['value']:.3f}</td>"
+        f"<td>{b['empirical']:.3f}</td><td>{'yes' if b['accepted'] else 'no'}</td><td>{html.escape(b['solver'])}</td>"
+        f"<td>{b['margin']:.1e}</td><td>{b['solve_time']:.1f}</td>"
+        f"<td>{'ABOVE' if b['exceeds_empirical'] else ''}</td></tr>" for b in result["bounds"])
+    out = ["<h2>Delay certificates</h2>",
+           f"<p>{html.escape(result['controller'])} closed loop, {result['states']} states, q = {result['q']}, "
+           f"m = {result['m']}, {html.escape(result['gains']['note'])}, grouping {result['grouping']}.</p>",
+           "<table><tr><th>condition</th><th>delays</th><th>tau* [s]</th><th>empirical [s]</th><th>accepted</th>"
+           "<th>solver</th><th>check margin</th><th>solve [s]</th><th></th></tr>" + rows + "</table>"]
+    att = result.get("attenuation")
+    if att:
+        out.append(f"<p>L2 gain w &rarr; x for delays &le; {att['tau']:g} s: theorem 2 (as printed) "
+                   f"gamma* = {att['theorem2']['value']:.3g}, reference {att['reference']['value']:.3f}, "
+                   f"exact at constant delays {att['exact_at_constant_delays']:.3f}.</p>")
+    if result.get("findings"):
+        out.append("<ul>" + "".join(f"<li>{html.escape(f)}</li>" for f in result["findings"]) + "</ul>")
+    if plots_prefix is not None:
+        for name in ("bounds", "eta_grid", "string_stability"):
+            out.append(f'<img src="{plots_prefix}/{name}.png" alt="{name}" onerror="this.remove()">')
+    return "\n".join(out)
