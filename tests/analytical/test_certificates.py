@@ -142,3 +142,17 @@ def test_theorem1_solution_passes_its_check_in_the_original_form():
     cert = theorem1(lpf(3), 0.1)
     assert cert.feasible and cert.margin < 0
     assert theorem1_check([lpf(3)], 0.1, 0.0, 1.0, cert.matrices) == pytest.approx(cert.margin)
+
+
+def test_resilient_closed_loop_of_one_follower_is_the_undelayed_third_order_loop():
+    from platoonlab.analysis.closed_loop import resilient_closed_loop
+
+    b, k = 3.0, 2.0
+    loop = resilient_closed_loop(Links.from_adjacency(adjacency("lpf", 2)), np.full(2, T), b, k)
+    assert loop.terms == ()  # the leader link carries no delayed term (age compensation)
+    roots = np.sort_complex(np.roots([T, 1.0, b, k]))  # T s^3 + s^2 + b s + k
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(loop.F)), roots, atol=1e-9)
+    three = resilient_closed_loop(Links.from_adjacency(adjacency("lpf", 3)), np.full(3, T), b, k)
+    (term,) = three.terms  # follower 2 <- follower 1, weight k alpha / Delta = k / 2 on its position
+    assert term.kind == "neighbour" and term.matrix[5, 0] == pytest.approx(k / 2 / T)
+    assert np.count_nonzero(term.matrix) == 1

@@ -129,7 +129,7 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
         say(f"  {cert.condition:28s} {delays:8s} tau* = {cert.value:.3f} s  [{cert.solver}, {cert.status}, "
             f"margin {cert.margin:.1e}, {cert.solve_time:.1f} s]{flag}")
 
-    high_c, high_v = min(2.0, max(2 * constant, 0.1)), min(1.99, max(2 * varying, 0.1))
+    high_c, high_v = 2.0, 1.99  # not capped by the empirical margins: a bound above them must show
     record(largest_certified_delay(reference_stability, loops, 0.0, high=high_c), "constant", constant)
     record(largest_certified_delay(reference_stability, loops, lambda h: h / 2, high=high_v), "sinusoid", varying)
     if kind == "consensus":
