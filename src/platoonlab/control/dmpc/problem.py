@@ -93,3 +93,17 @@ class FollowerProblem:
         if self.problem.status not in ("optimal", "optimal_inaccurate") or self.u.value is None:
             return None
         return np.asarray(self.u.value).ravel(), np.asarray(self.x.value)
+
+
+def objective(u, x, x_des, u_des, x_own, x_nb, Q, R: float, M, Nw, weights, offsets, P) -> float:
+    """The cost (22) of a trajectory (u (N,), x (3, N+1)), evaluated directly from the data."""
+    N = len(u)
+    e = x[:, :N] - x_des[:, :N]
+    own = x[:, :N] - x_own[:, :N]
+    J = float(np.einsum("ip,ij,jp->", e, Q, e) + R * np.sum((np.asarray(u) - u_des[:N]) ** 2)
+              + np.einsum("ip,ij,jp->", own, M, own))
+    for w, xj, d in zip(weights, x_nb, offsets):
+        g = x[:, :N] - xj[:, :N] - np.asarray(d, float)[:, None]
+        J += w * float(np.einsum("ip,ij,jp->", g, Nw, g))
+    eN = x[:, N] - x_des[:, N]
+    return J + float(eN @ P @ eN)
