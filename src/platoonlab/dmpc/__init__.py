@@ -1,0 +1,1 @@
+"""DMPC scenarios (``kind = "dmpc"``): schema, build, run folder, metrics, plots."""
