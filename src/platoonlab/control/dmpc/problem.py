@@ -61,8 +61,9 @@ class FollowerProblem:
                 u >= bounds.u[0], u <= bounds.u[1],
                 x[1, 1:] >= bounds.v[0], x[1, 1:] <= bounds.v[1],
                 x[2, 1:] >= bounds.a[0], x[2, 1:] <= bounds.a[1],
-                x[2, 1:] - x[2, :-1] >= bounds.jerk[0] * jerk_scale, x[2, 1:] - x[2, :-1] <= bounds.jerk[1] * jerk_scale,
-                cp.norm(L.T @ terminal) <= eps]
+                x[2, 1:] - x[2, :-1] >= bounds.jerk[0] * jerk_scale, x[2, 1:] - x[2, :-1] <= bounds.jerk[1] * jerk_scale]
+        if np.isfinite(eps):  # eps = inf: Problem 1 without the terminal constraint (21f)
+            cons.append(cp.norm(L.T @ terminal) <= eps)
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         self.x, self.u = x, u
         self.solver, self.status, self.iterations, self.solve_time = None, None, 0, float("nan")

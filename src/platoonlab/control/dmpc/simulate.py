@@ -18,8 +18,12 @@ its linear model (so x^a(k'|k') = x*(k'|k), as in the paper, which on the nonlin
 differs from the measured x(k')). Desired trajectory: the leader's plan (constant speed,
 so u_des = a_des = 0, eq. (16)), known 2N ahead (Remark 5), shifted by i d0.
 
-A failed solve falls back to the previous plan's remaining inputs (mode 2, "shifted_plan"),
-or, when none remain, to the terminal law (mode 3, "terminal_law"), both counted.
+A failed solve (Problem 1 infeasible: the terminal set out of reach within N steps, i.e.
+Assumption 5 fails, or a solver failure) falls back, in this order, to: Problem 1 without
+the terminal constraint (21f), keeping the constraints (21e) (mode 5, "relaxed_terminal";
+no feasibility/stability guarantee of Theorems 1-2 for that step); the previous plan's
+remaining inputs (mode 2, "shifted_plan"); the terminal law (mode 3, "terminal_law"). Each
+is counted in ``fallback_kinds``.
 """
 
 from __future__ import annotations
@@ -37,7 +41,8 @@ from .problem import Bounds, FollowerProblem, objective
 SOLVERS = {"fast": FastFollowerProblem, "cvxpy": FollowerProblem}
 from .terminal import terminal_ingredients  # noqa: E402
 
-SOLVED, TERMINAL, SHIFTED, FALLBACK_LAW, STORED = 0, 1, 2, 3, 4
+SOLVED, TERMINAL, SHIFTED, FALLBACK_LAW, STORED, RELAXED = 0, 1, 2, 3, 4, 5
+RELAXED_EPS = float("inf")  # no terminal set: Problem 1 without (21f)
 PAPER_DELAYS = [1.3, 1.0, 1.7, 1.1, 0.9, 1.5, 1.6, 1.2, 1.9, 0.9, 1.4, 1.8, 1.1, 1.2]  # eq. (34) [s]
 
 
@@ -47,7 +52,8 @@ class DmpcRun:
     states: np.ndarray  # (K+1, n, 3) leader first: p, v, a
     inputs: np.ndarray  # (K, n) applied u
     desired: np.ndarray  # (K+1, n, 3)
-    mode: np.ndarray  # (K, n-1): 0 solved, 1 terminal law, 2 shifted plan, 3 fallback law, 4 stored plan
+    mode: np.ndarray  # (K, n-1): 0 solved, 1 terminal law, 2 shifted plan, 3 fallback law, 4 stored plan,
+    #                      5 relaxed (Problem 1 without the terminal constraint)
     fallbacks: int = 0
     solver: str = "fast"
     solve_time: np.ndarray | None = None  # (K, n-1) wall time of each solve [s], NaN if none
@@ -146,7 +152,8 @@ def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a
     solve_time = np.full((steps, n - 1), np.nan)
     cost = np.full((steps, n - 1), np.nan)
     outcomes: dict = {}
-    kinds = {"shifted_plan": 0, "terminal_law": 0}
+    kinds = {"relaxed_terminal": 0, "shifted_plan": 0, "terminal_law": 0}
+    relaxed: dict = {}  # follower -> Problem 1 without (21f), built on first need
     rounds, plans_log = [], {}
     states[0] = np.array(x0)
     # Before the first instant every vehicle is assumed to follow its terminal law (Assumption 5).
@@ -191,6 +198,20 @@ def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a
                     plans_log[(k, i)] = u_seq
                     new_sent[i] = (k, traj)
                     continue
+                if i not in relaxed:
+                    relaxed[i] = Problem(*models[i], terms[i].P, T, N, Q, R, M, Nw, weights[i], offsets[i], bounds,
+                                         RELAXED_EPS, jerk_per_step)
+                sol = relaxed[i].solve(x, x_des, np.zeros(N), own[i], nb[i])
+                solve_time[k, i - 1] += relaxed[i].solve_time
+                key = (relaxed[i].solver + " (relaxed)", relaxed[i].status)
+                outcomes[key] = outcomes.get(key, 0) + 1
+                if sol is not None:
+                    u_seq = np.asarray(sol[0], float)
+                    plan[i] = (k, u_seq)
+                    kinds["relaxed_terminal"] += 1
+                    mode[k, i - 1] = -2
+                    new_sent[i] = (k, rollout(i, x, k, u_seq))
+                    continue
                 old = plan[i]
                 rest = [] if old is None else list(old[1][k - old[0]:])
                 if rest:
@@ -206,7 +227,10 @@ def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a
             x = states[k, i]
             p = plan[i]
             fallback = mode[k, i - 1] == -1
-            if p is not None and k - p[0] < len(p[1]):
+            if mode[k, i - 1] == -2:
+                u = float(p[1][0])
+                mode[k, i - 1] = RELAXED
+            elif p is not None and k - p[0] < len(p[1]):
                 u = float(p[1][k - p[0]])
                 mode[k, i - 1] = SHIFTED if fallback else (SOLVED if k == p[0] else STORED)
             else:
@@ -219,6 +243,6 @@ def simulate_dmpc(varsigma, x0, neighbours, T, N, d0, steps, eps, Q, R, M, Nw, a
         if progress is not None:
             progress(k + 1)
     desired[steps] = np.array([des(i, steps, 1)[:, 0] for i in range(n)])
-    fallbacks = kinds["shifted_plan"] + kinds["terminal_law"]
+    fallbacks = sum(kinds.values())
     return DmpcRun(np.arange(steps + 1) * T, states, inputs, desired, mode, fallbacks, solver, solve_time, outcomes,
                    rounds, cost, plans_log, kinds)
