@@ -6,7 +6,7 @@ import pytest
 from platoonlab.run.runner import execute
 from platoonlab.scenario.load import library_names, load
 
-NAMES = [n for n in library_names() if not n.startswith("junction-")]  # junctions: tests/junction
+NAMES = [n for n in library_names() if not n.startswith(("junction-", "dmpc-"))]  # tests/junction, tests/dmpc
 
 
 def test_the_library_covers_the_seed_numerical_analysis():
