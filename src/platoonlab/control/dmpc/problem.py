@@ -61,8 +61,9 @@ class FollowerProblem:
                 u >= bounds.u[0], u <= bounds.u[1],
                 x[1, 1:] >= bounds.v[0], x[1, 1:] <= bounds.v[1],
                 x[2, 1:] >= bounds.a[0], x[2, 1:] <= bounds.a[1],
-                x[2, 1:] - x[2, :-1] >= bounds.jerk[0] * jerk_scale, x[2, 1:] - x[2, :-1] <= bounds.jerk[1] * jerk_scale,
-                cp.norm(L.T @ terminal) <= eps]
+                x[2, 1:] - x[2, :-1] >= bounds.jerk[0] * jerk_scale, x[2, 1:] - x[2, :-1] <= bounds.jerk[1] * jerk_scale]
+        if np.isfinite(eps):  # eps = inf: Problem 1 without the terminal constraint (21f)
+            cons.append(cp.norm(L.T @ terminal) <= eps)
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         self.x, self.u = x, u
         self.solver, self.status, self.iterations, self.solve_time = None, None, 0, float("nan")
@@ -93,3 +94,17 @@ class FollowerProblem:
         if self.problem.status not in ("optimal", "optimal_inaccurate") or self.u.value is None:
             return None
         return np.asarray(self.u.value).ravel(), np.asarray(self.x.value)
+
+
+def objective(u, x, x_des, u_des, x_own, x_nb, Q, R: float, M, Nw, weights, offsets, P) -> float:
+    """The cost (22) of a trajectory (u (N,), x (3, N+1)), evaluated directly from the data."""
+    N = len(u)
+    e = x[:, :N] - x_des[:, :N]
+    own = x[:, :N] - x_own[:, :N]
+    J = float(np.einsum("ip,ij,jp->", e, Q, e) + R * np.sum((np.asarray(u) - u_des[:N]) ** 2)
+              + np.einsum("ip,ij,jp->", own, M, own))
+    for w, xj, d in zip(weights, x_nb, offsets):
+        g = x[:, :N] - xj[:, :N] - np.asarray(d, float)[:, None]
+        J += w * float(np.einsum("ip,ij,jp->", g, Nw, g))
+    eN = x[:, N] - x_des[:, N]
+    return J + float(eN @ P @ eN)
