@@ -147,6 +147,8 @@ def run(
     if out is None:
         out = Path("runs") / f"{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     _check_out(out, force)
+    if with_certificate and getattr(sc, "kind", "platoon") != "platoon":
+        raise InputError("--certify covers platoon scenarios only", source=loaded.source, field="--certify")
     if getattr(sc, "kind", "platoon") == "junction":
         return _run_junction(loaded, out, force, no_report)
     if getattr(sc, "kind", "platoon") == "dmpc":

@@ -70,3 +70,8 @@ def test_certify_refuses_an_existing_out_before_computing(tmp_path):
     result = runner.invoke(app, ["certify", "lpf-trapezoid-linear", "--out", str(out), "--force"])
     assert result.exit_code == 2 and "certificate.json" in result.output
     assert (out / "keep.txt").read_text() == "mine"
+
+
+def test_certify_refuses_other_scenario_kinds():
+    result = runner.invoke(app, ["certify", "dmpc-paper"])
+    assert result.exit_code == 2 and "kind" in result.output

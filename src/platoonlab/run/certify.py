@@ -74,6 +74,9 @@ def closed_loops(loaded: LoadedScenario, gains: str = "initial", grouping: str =
         raise InputError(f"must be one of {', '.join(GAIN_CHOICES)}", field="--gains")
     if grouping not in GROUPINGS:
         raise InputError(f"must be one of {', '.join(GROUPINGS)}", field="--grouping")
+    kind = getattr(loaded.scenario, "kind", "platoon")
+    if kind != "platoon":
+        raise InputError(f"certificates cover platoon scenarios, not kind = {kind!r}", source=loaded.source, field="kind")
     model = build_model(loaded)
     ctrl, links, lag = model.controller, model.links, model.vehicles.lag
     if isinstance(ctrl, AdaptiveSync):
