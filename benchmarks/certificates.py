@@ -27,6 +27,10 @@ def _bound(result: dict, condition: str, delays: str) -> dict:
     return next(b for b in result["bounds"] if b["condition"].startswith(condition) and b["delays"] == delays)
 
 
+def _num(value) -> str:
+    return "unstable" if value is None else f"{value:.3g}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--horizon", type=float, default=300.0)
@@ -51,7 +55,7 @@ def main() -> None:
         line = (f"| {name} | {th1['value']:.3f} | {ref['value']:.3f} | {result['empirical']['constant']:.3f} "
                 f"| {th1s['value']:.3f} / {refs['value']:.3f} | {result['empirical']['sinusoid_bound']:.3f} "
                 f"| {att['theorem2']['value']:.2g} | {att['reference']['value']:.3g} "
-                f"| {att['exact_at_constant_delays']:.3g} | {per_solve[0]:.2f} / {per_solve[1]:.2f} | {wall:.0f} |")
+                f"| {_num(att['exact_at_constant_delays'])} | {per_solve[0]:.2f} / {per_solve[1]:.2f} | {wall:.0f} |")
         print(line, flush=True)
         lines.append(line)
         result.pop("matrices")

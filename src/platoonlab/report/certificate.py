@@ -92,12 +92,17 @@ def write_certificate_plots(result: dict, folder: Path) -> list[Path]:
     return paths
 
 
+def _fmt(value, spec: str) -> str:
+    """certificate.json holds null where a value is infinite (e.g. the margin of a failed solve)."""
+    return "—" if value is None else format(value, spec)
+
+
 def certificate_section(result: dict, plots_prefix: str | None = None) -> str:
     """HTML: the bounds table, the findings and (if given) the plots."""
     rows = "".join(
-        f"<tr><td>{html.escape(b['condition'])}</td><td>{b['delays']}</td><td>{b['value']:.3f}</td>"
-        f"<td>{b['empirical']:.3f}</td><td>{'yes' if b['accepted'] else 'no'}</td><td>{html.escape(b['solver'])}</td>"
-        f"<td>{b['margin']:.1e}</td><td>{b['solve_time']:.1f}</td>"
+        f"<tr><td>{html.escape(b['condition'])}</td><td>{b['delays']}</td><td>{_fmt(b['value'], '.3f')}</td>"
+        f"<td>{_fmt(b['empirical'], '.3f')}</td><td>{'yes' if b['accepted'] else 'no'}</td>"
+        f"<td>{html.escape(b['solver'])}</td><td>{_fmt(b['margin'], '.1e')}</td><td>{b['solve_time']:.1f}</td>"
         f"<td>{'ABOVE' if b['exceeds_empirical'] else ''}</td></tr>" for b in result["bounds"])
     out = ["<h2>Delay certificates</h2>",
            f"<p>{html.escape(result['controller'])} closed loop, {result['states']} states, q = {result['q']}, "
@@ -106,9 +111,12 @@ def certificate_section(result: dict, plots_prefix: str | None = None) -> str:
            "<th>solver</th><th>check margin</th><th>solve [s]</th><th></th></tr>" + rows + "</table>"]
     att = result.get("attenuation")
     if att:
+        exact = att["exact_at_constant_delays"]
+        exact_text = "unstable at this delay" if exact is None else f"exact at constant delays {exact:.3f}"
+        ref = att["reference"]["value"]
+        ref_text = "not certified" if ref is None or not att["reference"]["accepted"] else f"{ref:.3f}"
         out.append(f"<p>L2 gain w &rarr; x for delays &le; {att['tau']:g} s: theorem 2 (as printed) "
-                   f"gamma* = {att['theorem2']['value']:.3g}, reference {att['reference']['value']:.3f}, "
-                   f"exact at constant delays {att['exact_at_constant_delays']:.3f}.</p>")
+                   f"gamma* = {att['theorem2']['value']:.3g}, reference {ref_text}, {exact_text}.</p>")
     if result.get("findings"):
         out.append("<ul>" + "".join(f"<li>{html.escape(f)}</li>" for f in result["findings"]) + "</ul>")
     if plots_prefix is not None:

@@ -148,13 +148,16 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     result["bounds"] = bounds
 
     if kind == "consensus" and len(loops) == 1:
-        exact = max(l2_gain_at_constant_delay(loop, t) for t in np.linspace(0.0, tau, 4))
+        # The frequency-domain gain means something only where the loop is stable.
+        stable = tau <= constant
+        exact = max(l2_gain_at_constant_delay(loop, t) for t in np.linspace(0.0, tau, 4)) if stable else None
         printed, ref = theorem2(loop, tau), reference_l2_gain(loop, tau)
         result["attenuation"] = {"tau": tau, "exact_at_constant_delays": exact, "theorem2": printed.summary(),
                                  "reference": ref.summary(),
-                                 "theorem2_below_exact": bool(printed.feasible and printed.value < exact)}
+                                 "theorem2_below_exact": bool(stable and printed.feasible and printed.value < exact)}
+        exact_text = f"exact at constant delays >= {exact:.3f}" if stable else "unstable at this delay (empirical)"
         say(f"  L2 gain w -> x at tau <= {tau:g} s: theorem 2 gamma* = {printed.value:.3g}, reference "
-            f"{ref.value:.3f} [{ref.solve_time:.1f} s], exact at constant delays >= {exact:.3f}")
+            f"{ref.value:.3f} [{ref.solve_time:.1f} s], {exact_text}")
         model = build_model(loaded)
         per_vehicle = np.zeros((model.links.n, 3))
         gains_now = np.asarray(gain_record.get("values", gain_record.get("low")))
