@@ -4,7 +4,8 @@
 
 For the seed platoon (7 followers + leader) on L-P-F, P-F, B-L-F and BR, and the seed's
 disturbance case (5 followers, L-P-F): Theorem 1 as printed, the reference Jensen LMI,
-the empirical margin (constant delays; and for the sinusoid family), Theorem 2's gamma*
+the empirical margin (constant delays; and for the sinusoid family), the exact margin
+for one constant delay on every link (characteristic roots), Theorem 2's gamma*
 and the reference L2 gain at tau = 0.15 s, next to the exact L2 gain at constant delays,
 and the time per LMI solve. Every row comes from `certify_scenario`, the code behind
 `platoonlab certify`.
@@ -39,10 +40,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "certificates.json")
     args = parser.parse_args()
     rows = []
-    header = ("| scenario | Th. 1 tau* [s] | reference tau* [s] | empirical [s] | Th. 1 / ref. tau*, sinusoid [s] "
+    header = ("| scenario | Th. 1 tau* [s] | reference tau* [s] | empirical [s] | exact [s] "
+              "| Th. 1 / ref. tau*, sinusoid [s] "
               "| empirical, sinusoid [s] | Th. 2 gamma* | reference gamma | exact gamma (const.) "
               "| s per LMI solve (Th. 1 / ref.) | wall [s] |")
-    lines = [header, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [header, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     print(header)
     for name in SCENARIOS:
         start = time.perf_counter()
@@ -53,6 +55,7 @@ def main() -> None:
         att = result["attenuation"]
         per_solve = [b["solve_time"] / max(1, b["parameters"].get("solves", 1)) for b in (th1, ref)]
         line = (f"| {name} | {th1['value']:.3f} | {ref['value']:.3f} | {result['empirical']['constant']:.3f} "
+                f"| {result['exact_constant']:.3f} "
                 f"| {th1s['value']:.3f} / {refs['value']:.3f} | {result['empirical']['sinusoid_bound']:.3f} "
                 f"| {att['theorem2']['value']:.2g} | {att['reference']['value']:.3g} "
                 f"| {_num(att['exact_at_constant_delays'])} | {per_solve[0]:.2f} / {per_solve[1]:.2f} | {wall:.0f} |")

@@ -156,3 +156,22 @@ def test_resilient_closed_loop_of_one_follower_is_the_undelayed_third_order_loop
     (term,) = three.terms  # follower 2 <- follower 1, weight k alpha / Delta = k / 2 on its position
     assert term.kind == "neighbour" and term.matrix[5, 0] == pytest.approx(k / 2 / T)
     assert np.count_nonzero(term.matrix) == 1
+
+
+@pytest.mark.parametrize("a", [1.0, 5.0])
+def test_spectral_margin_of_the_scalar_delay_equation(a):
+    from platoonlab.analysis.spectrum import exact_delay_margin as spectral
+
+    assert spectral(scalar(a), high=4 / a, resolution=1e-5) == pytest.approx(np.pi / (2 * a), rel=1e-4)
+
+
+def test_spectral_margin_of_a_platoon_matches_its_characteristic_equation():
+    from platoonlab.analysis.spectrum import exact_delay_margin as spectral
+
+    exact = min(exact_delay_margin(1.0, GAINS, T), exact_delay_margin(2.0, GAINS, T))
+    assert spectral(lpf(4), high=1.0, resolution=1e-5) == pytest.approx(exact, abs=1e-4)
+    # BLF is not triangular: the reference certificate stays below its spectral margin.
+    blf = consensus_closed_loop(Links.from_adjacency(adjacency("blf", 4)), np.full(4, T), GAINS, "single")
+    margin = spectral(blf, high=1.0)
+    cert = largest_certified_delay(reference_stability, blf, 0.0, high=1.0)
+    assert 0 < cert.value <= margin

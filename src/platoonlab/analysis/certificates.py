@@ -58,8 +58,12 @@ def _blocks(loop: ClosedLoop, h: float, d, P, Q, R, gamma2=None, with_w=False):
         psi[0][k + 1] = P @ A[k] + R[k]
         psi[k + 1][0] = (P @ A[k] + R[k]).T
         for j in range(K):
-            psi[k + 1][j + 1] = (-(1 - rate) * Q[k] - R[k]) if (j == k and d is not None) else (
-                -R[k] if j == k else np.zeros_like(A0))
+            if j != k:
+                psi[k + 1][j + 1] = np.zeros_like(A0)
+            elif d is None:  # fast-varying: no Q_k term
+                psi[k + 1][j + 1] = -R[k]
+            else:
+                psi[k + 1][j + 1] = -(1 - rate) * Q[k] - R[k]
     L = [A0] + A
     if with_w:
         w = loop.E.shape[1]

@@ -32,12 +32,15 @@ def _bounds_plot(result: dict, path: Path) -> Path:
     rows = result["bounds"]
     labels = [f"{b['condition']}\n{b['delays']}" for b in rows]
     y = np.arange(len(rows))
-    colours = ["tab:red" if b["exceeds_empirical"] else ("tab:blue" if b["accepted"] else "tab:gray") for b in rows]
+    colours = ["tab:red" if b["exceeds_empirical"] or b.get("exceeds_exact") else ("tab:blue" if b["accepted"] else "tab:gray") for b in rows]
     ax.barh(y, [b["value"] for b in rows], color=colours, height=0.6)
     emp = result["empirical"]
     ax.axvline(emp["constant"], color="k", ls="--", lw=1.2, label=f"empirical, constant {emp['constant']:.3f} s")
     ax.axvline(emp["sinusoid_bound"], color="k", ls=":", lw=1.2,
                label=f"empirical, sinusoid bound {emp['sinusoid_bound']:.3f} s")
+    if result.get("exact_constant") is not None:
+        ax.axvline(result["exact_constant"], color="tab:green", ls="-", lw=1.2,
+                   label=f"exact, constant {result['exact_constant']:.3f} s")
     ax.set_yticks(y, labels, fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel("certified delay bound tau* [s]")
@@ -106,7 +109,8 @@ def certificate_section(result: dict, plots_prefix: str | None = None) -> str:
         f"<td>{'ABOVE' if b['exceeds_empirical'] else ''}</td></tr>" for b in result["bounds"])
     out = ["<h2>Delay certificates</h2>",
            f"<p>{html.escape(result['controller'])} closed loop, {result['states']} states, q = {result['q']}, "
-           f"m = {result['m']}, {html.escape(result['gains']['note'])}, grouping {result['grouping']}.</p>",
+           f"m = {result['m']}, {html.escape(result['gains']['note'])}, grouping {result['grouping']}; "
+           f"exact margin for one constant delay on every link {_fmt(result.get('exact_constant'), '.3f')} s.</p>",
            "<table><tr><th>condition</th><th>delays</th><th>tau* [s]</th><th>empirical [s]</th><th>accepted</th>"
            "<th>solver</th><th>check margin</th><th>solve [s]</th><th></th></tr>" + rows + "</table>"]
     att = result.get("attenuation")

@@ -3,7 +3,8 @@
 For the seed's protocol (``adaptive-sync`` / ``linear-consensus``) and the resilient
 controller, from the scenario's topology, lags and gains:
 - the empirical delay margins by simulation (constant and sinusoidal delays), first,
-  because every certificate is measured against them;
+  because every certificate is measured against them, and the exact margin for one
+  constant delay on every link (characteristic roots, analysis/spectrum.py);
 - the reference LMI (analysis/certificates.py) and the seed's printed theorems
   (analysis/seed_theorems.py), for constant delays (d = 0) and for the sinusoid family
   tau(t) = h/2 (1 + sin t) (rate bound d = h/2); a bound above the empirical margin is
@@ -32,6 +33,7 @@ from ..analysis.certificates import (l2_gain_at_constant_delay, largest_certifie
 from ..analysis.closed_loop import GROUPINGS, box_vertices, consensus_closed_loop, resilient_closed_loop
 from ..analysis.delay_margin import empirical_delay_margin, fixed_gain_controller, prescribed_variant
 from ..analysis.seed_theorems import largest_theorem3_delay, theorem1_condition, theorem2
+from ..analysis.spectrum import exact_delay_margin
 from ..analysis.string_stability import peak_gains
 from ..control.adaptive_sync import AdaptiveSync
 from ..control.resilient import ResilientConsensus
@@ -115,7 +117,10 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     varying = min(empirical_delay_margin(loaded, "sinusoid", high=4.0, duration=horizon, controller=law)
                   for law in simulated_laws)
     result["empirical"] = {"constant": constant, "sinusoid_bound": varying, "horizon": horizon}
-    say(f"  empirical margin: constant {constant:.3f} s, sinusoidal bound {varying:.3f} s")
+    exact = min(exact_delay_margin(lp, high=2.0) for lp in loops)
+    result["exact_constant"] = exact
+    say(f"  empirical margin: constant {constant:.3f} s, sinusoidal bound {varying:.3f} s; exact (characteristic "
+        f"roots, one constant delay on every link) {exact:.3f} s")
 
     bounds, matrices = [], {}
 
@@ -123,6 +128,8 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
         entry = cert.summary()
         entry.update({"delays": delays, "empirical": empirical,
                       "exceeds_empirical": bool(cert.feasible and cert.value > empirical + 0.01)})
+        if delays == "constant":
+            entry["exceeds_exact"] = bool(cert.feasible and cert.value > exact + 0.01)
         bounds.append(entry)
         if cert.matrices:
             matrices[f"{cert.condition} / {delays}"] = {
@@ -138,10 +145,11 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     if kind == "consensus":
         record(largest_certified_delay(theorem1_condition, loops, 0.0, high=high_c), "constant", constant)
         record(largest_certified_delay(theorem1_condition, loops, lambda h: h / 2, high=high_v), "sinusoid", varying)
-        grid = [{"eta": eta, "tau": largest_certified_delay(theorem1_condition, loops, 0.0, high=high_c,
-                                                            resolution=0.01, eta=eta).value} for eta in ETA_GRID]
-        result["theorem1_eta_grid"] = grid
-        say("  theorem 1 over eta: " + ", ".join(f"eta {g['eta']:g}: {g['tau']:.3f} s" for g in grid))
+        if len(loops) == 1:  # eta is provably immaterial (seed_theorems.py): shown, not repeated per vertex
+            grid = [{"eta": eta, "tau": largest_certified_delay(theorem1_condition, loops, 0.0, high=high_c,
+                                                                resolution=0.01, eta=eta).value} for eta in ETA_GRID]
+            result["theorem1_eta_grid"] = grid
+            say("  theorem 1 over eta: " + ", ".join(f"eta {g['eta']:g}: {g['tau']:.3f} s" for g in grid))
     else:
         record(largest_theorem3_delay(loop, 0.0, high=high_c), "constant", constant)
         record(largest_theorem3_delay(loop, lambda h: h / 2, high=high_v), "sinusoid", varying)
@@ -180,7 +188,10 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
 def _findings(result: dict) -> list[str]:
     out = []
     for b in result["bounds"]:
-        if b["exceeds_empirical"]:
+        if b.get("exceeds_exact"):
+            out.append(f"{b['condition']} (constant delays) certifies {b['value']:.3f} s, above the exact margin "
+                       f"{result['exact_constant']:.3f} s: not a valid bound here")
+        elif b["exceeds_empirical"]:
             out.append(f"{b['condition']} ({b['delays']} delays) certifies {b['value']:.3f} s, above the "
                        f"empirical margin {b['empirical']:.3f} s: not a valid bound here")
     att = result.get("attenuation")
