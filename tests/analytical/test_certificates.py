@@ -97,6 +97,11 @@ def test_gain_box_certificate_holds_at_every_vertex_and_is_no_larger_than_any_ve
     box = largest_certified_delay(reference_stability, loops, 0.0, high=1.0)
     singles = [largest_certified_delay(reference_stability, loop, 0.0, high=1.0).value for loop in loops]
     assert box.feasible and box.value <= min(singles) + 1e-9
+    from platoonlab.analysis.certificates import largest_certified_delay_over_vertices
+
+    fast = largest_certified_delay_over_vertices(reference_stability, loops, 0.0, high=1.0)
+    assert fast.feasible and 0.8 * box.value <= fast.value <= min(singles) + 1e-9
+    assert reference_check(loops, fast.value, 0.0, fast.matrices) < 0  # one functional for every vertex
 
 
 def test_reference_l2_gain_is_an_upper_bound_of_the_exact_one():

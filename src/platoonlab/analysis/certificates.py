@@ -209,3 +209,28 @@ def largest_certified_delay(condition: Callable[..., Certificate], loops, d: flo
     best.solve_time = total[0]
     best.parameters.update({"resolution": resolution, "solves": solves[0]})
     return best
+
+
+def largest_certified_delay_over_vertices(condition: Callable[..., Certificate], loops: list[ClosedLoop],
+                                          d: float | Callable | None = 0.0, high: float = 2.0,
+                                          resolution: float = 0.005, **kwargs) -> Certificate:
+    """The delay bound certified for every vertex at once (one common functional).
+
+    A joint solve costs far more than one per vertex (8 vertices: ~50x), so the joint
+    bound is searched below the smallest single-vertex bound m (which it cannot exceed):
+    m, then 0.95 m, 0.9 m, 0.8 m, ... until the joint LMIs are accepted.
+    """
+    singles = [largest_certified_delay(condition, [loop], d, high, resolution, **kwargs) for loop in loops]
+    total = sum(c.solve_time for c in singles)
+    smallest = min(c.value for c in singles)
+    for factor in (1.0, 0.95, 0.9, 0.8, 0.6, 0.4, 0.2, 0.0):
+        h = smallest * factor
+        rate = d(h) if callable(d) else d
+        cert = condition(loops, h, rate, **kwargs)
+        total += cert.solve_time
+        if cert.feasible:
+            cert.value, cert.solve_time = h, total
+            cert.parameters.update({"vertex_bounds": [c.value for c in singles], "below_smallest_vertex": factor})
+            return cert
+    cert.value, cert.feasible, cert.solve_time = 0.0, False, total
+    return cert

@@ -1,7 +1,7 @@
 """Plots of a certificate (certificate.json of `platoonlab certify`), and its report section.
 
 - ``bounds.png``: every condition's certified delay next to the empirical margins, for
-  constant and sinusoidal delays (a bound above the empirical margin drawn in red);
+  constant and sinusoidal delays (a bound above the empirical or exact margin drawn in red);
 - ``eta_grid.png``: Theorem 1's tau* over eta;
 - ``string_stability.png``: spacing-error peak gains (frequency domain) and the simulated
   peak errors along the platoon.
@@ -44,7 +44,7 @@ def _bounds_plot(result: dict, path: Path) -> Path:
     ax.set_yticks(y, labels, fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel("certified delay bound tau* [s]")
-    ax.set_title(f"{result['scenario']}: delay bounds (red: above the empirical margin)")
+    ax.set_title(f"{result['scenario']}: delay bounds (red: above the empirical or exact margin)")
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path)

@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.certificates import (l2_gain_at_constant_delay, largest_certified_delay, reference_l2_gain,
-                                     reference_stability)
+from ..analysis.certificates import (l2_gain_at_constant_delay, largest_certified_delay,
+                                     largest_certified_delay_over_vertices, reference_l2_gain, reference_stability)
 from ..analysis.closed_loop import GROUPINGS, box_vertices, consensus_closed_loop, resilient_closed_loop
 from ..analysis.delay_margin import empirical_delay_margin, fixed_gain_controller, prescribed_variant
 from ..analysis.seed_theorems import largest_theorem3_delay, theorem1_condition, theorem2
@@ -61,7 +61,9 @@ def _consensus_gains(loaded: LoadedScenario, model, choice: str) -> tuple[list[n
         raise InputError("the run's adaptive gains diverged: nothing to certify at them", field="controller")
     if choice == "final":
         return [final], {"at": "final", "note": "gains at the end of a run of the scenario", "values": final.tolist()}
-    return list(box_vertices(initial, final)), {
+    corners = box_vertices(initial, final)
+    distinct = [c for k, c in enumerate(corners) if not any(np.array_equal(c, o) for o in corners[:k])]
+    return distinct, {
         "at": "box", "note": "8 corners of the box [initial, final] (all links together)",
         "low": initial.tolist(), "high": final.tolist()}
 
@@ -140,11 +142,12 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
             f"margin {cert.margin:.1e}, {cert.solve_time:.1f} s]{flag}")
 
     high_c, high_v = 2.0, 1.99  # not capped by the empirical margins: a bound above them must show
-    record(largest_certified_delay(reference_stability, loops, 0.0, high=high_c), "constant", constant)
-    record(largest_certified_delay(reference_stability, loops, lambda h: h / 2, high=high_v), "sinusoid", varying)
+    search = largest_certified_delay if len(loops) == 1 else largest_certified_delay_over_vertices
+    record(search(reference_stability, loops, 0.0, high=high_c), "constant", constant)
+    record(search(reference_stability, loops, lambda h: h / 2, high=high_v), "sinusoid", varying)
     if kind == "consensus":
-        record(largest_certified_delay(theorem1_condition, loops, 0.0, high=high_c), "constant", constant)
-        record(largest_certified_delay(theorem1_condition, loops, lambda h: h / 2, high=high_v), "sinusoid", varying)
+        record(search(theorem1_condition, loops, 0.0, high=high_c), "constant", constant)
+        record(search(theorem1_condition, loops, lambda h: h / 2, high=high_v), "sinusoid", varying)
         if len(loops) == 1:  # eta is provably immaterial (seed_theorems.py): shown, not repeated per vertex
             grid = [{"eta": eta, "tau": largest_certified_delay(theorem1_condition, loops, 0.0, high=high_c,
                                                                 resolution=0.01, eta=eta).value} for eta in ETA_GRID]
