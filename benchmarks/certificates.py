@@ -4,7 +4,8 @@
 
 For the seed platoon (7 followers + leader) on L-P-F, P-F, B-L-F and BR, and the seed's
 disturbance case (5 followers, L-P-F): Theorem 1 as printed, the reference Jensen LMI,
-the empirical margin (constant delays; and for the sinusoid family), the exact margin
+the empirical margin (constant delays; the sinusoid family; the sawtooth = sampled-and-held
+age, certified by the reference without a rate bound), the exact margin
 for one constant delay on every link (characteristic roots), Theorem 2's gamma*
 and the reference L2 gain at tau = 0.15 s, next to the exact L2 gain at constant delays,
 and the time per LMI solve. Every row comes from `certify_scenario`, the code behind
@@ -42,9 +43,10 @@ def main() -> None:
     rows = []
     header = ("| scenario | Th. 1 tau* [s] | reference tau* [s] | empirical [s] | exact [s] "
               "| Th. 1 / ref. tau*, sinusoid [s] "
-              "| empirical, sinusoid [s] | Th. 2 gamma* | reference gamma | exact gamma (const.) "
+              "| empirical, sinusoid [s] | ref. tau* / empirical, sawtooth [s] "
+              "| Th. 2 gamma* | reference gamma | exact gamma (const.) "
               "| s per LMI solve (Th. 1 / ref.) | wall [s] |")
-    lines = [header, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [header, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     print(header)
     for name in SCENARIOS:
         start = time.perf_counter()
@@ -52,11 +54,13 @@ def main() -> None:
         wall = time.perf_counter() - start
         th1, ref = _bound(result, "theorem 1", "constant"), _bound(result, "reference", "constant")
         th1s, refs = _bound(result, "theorem 1", "sinusoid"), _bound(result, "reference", "sinusoid")
+        reff = _bound(result, "reference", "sawtooth")
         att = result["attenuation"]
         per_solve = [b["solve_time"] / max(1, b["parameters"].get("solves", 1)) for b in (th1, ref)]
         line = (f"| {name} | {th1['value']:.3f} | {ref['value']:.3f} | {result['empirical']['constant']:.3f} "
                 f"| {result['exact_constant']:.3f} "
                 f"| {th1s['value']:.3f} / {refs['value']:.3f} | {result['empirical']['sinusoid_bound']:.3f} "
+                f"| {reff['value']:.3f} / {result['empirical']['sawtooth_bound']:.3f} "
                 f"| {att['theorem2']['value']:.2g} | {att['reference']['value']:.3g} "
                 f"| {_num(att['exact_at_constant_delays'])} | {per_solve[0]:.2f} / {per_solve[1]:.2f} | {wall:.0f} |")
         print(line, flush=True)

@@ -1,7 +1,8 @@
 """Empirical delay margin by simulation (issue 5, item 6).
 
 The scenario runs in the prescribed-delay mode (every link delayed by the same tau: a
-constant, or a sinusoid tau(t) = tau*/2 (1 + sin t) bounded by tau*), with the leader at
+constant, a sinusoid tau(t) = tau*/2 (1 + sin t) bounded by tau*, or a sawtooth rising at
+1 s/s from 0 to tau*, the age of data sampled and held every tau*), with the leader at
 constant speed, the followers displaced +-0.1 m from formation and the saturation lifted
 to +-1e12 m/s^2 (the margin of the linear loop: saturation turns an instability into a
 bounded limit cycle that could pass for stable).
@@ -70,8 +71,15 @@ def prescribed_variant(loaded: LoadedScenario, delay: dict, keep_leader: bool = 
 def _variant(loaded: LoadedScenario, tau: float, kind: str, duration: float, controller=None) -> LoadedScenario:
     if kind == "constant":
         delay = {"type": "constant", "value": tau}
-    else:
+    elif kind == "sawtooth":
+        if tau <= 0:
+            delay = {"type": "constant", "value": 0.0}
+        else:
+            delay = {"type": "sawtooth", "low": 0.0, "high": tau}
+    elif kind == "sinusoid":
         delay = {"type": "sinusoid", "mean": tau / 2, "amplitude": tau / 2, "omega": 1.0}
+    else:
+        raise ValueError(f"unknown delay family {kind!r}")
     return prescribed_variant(loaded, delay, duration=duration, controller=controller)
 
 

@@ -8,6 +8,7 @@ constant delay is an exact time shift). Before t = 0 the initial state holds.
 Delay laws per link:
 - constant tau;
 - sinusoid tau(t) = mean + amplitude sin(omega t + phase) (mean +- amplitude within [0, tau*]);
+- sawtooth tau(t) = low + (t mod (high - low)): the age of sampled-and-held data;
 - random walk: tau(t + dt) = clip(tau(t) + step * (2U - 1), 0, bound), per run;
 - trace: tau(t) interpolated from samples.
 """
@@ -46,6 +47,19 @@ class SinusoidDelay:
 
 
 @dataclass(frozen=True)
+class SawtoothDelay:
+    """The age of sampled-and-held information: refreshed every high - low seconds with
+    latency low, it rises at 1 s/s from low to high (rate bound d = 1)."""
+
+    low: float  # [s]
+    high: float  # [s]
+
+    @property
+    def bound(self) -> float:
+        return self.high
+
+
+@dataclass(frozen=True)
 class RandomWalkDelay:
     initial: float  # [s]
     step: float  # largest change per time step [s]
@@ -78,6 +92,8 @@ class PrescribedDelays:
                 self.table[:, e] = law.value
             elif isinstance(law, SinusoidDelay):
                 self.table[:, e] = np.maximum(law.mean + law.amplitude * np.sin(law.omega * time + law.phase), 0.0)
+            elif isinstance(law, SawtoothDelay):  # (+1e-12: a refresh instant k dt = m period is a refresh)
+                self.table[:, e] = law.low + np.mod(time + 1e-12, law.high - law.low)
             elif isinstance(law, TraceDelay):
                 self.table[:, e] = np.interp(time, law.time, law.delay)
         walks = [laws[e] for e in self.walk_edges]

@@ -38,6 +38,9 @@ def _bounds_plot(result: dict, path: Path) -> Path:
     ax.axvline(emp["constant"], color="k", ls="--", lw=1.2, label=f"empirical, constant {emp['constant']:.3f} s")
     ax.axvline(emp["sinusoid_bound"], color="k", ls=":", lw=1.2,
                label=f"empirical, sinusoid bound {emp['sinusoid_bound']:.3f} s")
+    if emp.get("sawtooth_bound") is not None:
+        ax.axvline(emp["sawtooth_bound"], color="tab:purple", ls="-.", lw=1.2,
+                   label=f"empirical, sawtooth bound {emp['sawtooth_bound']:.3f} s")
     if result.get("exact_constant") is not None:
         ax.axvline(result["exact_constant"], color="tab:green", ls="-", lw=1.2,
                    label=f"exact, constant {result['exact_constant']:.3f} s")

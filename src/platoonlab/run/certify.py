@@ -4,7 +4,9 @@ For the seed's protocol (``adaptive-sync`` / ``linear-consensus``) and the resil
 controller, from the scenario's topology, lags and gains:
 - the empirical delay margins by simulation (constant and sinusoidal delays), first,
   because every certificate is measured against them, and the exact margin for one
-  constant delay on every link (characteristic roots, analysis/spectrum.py);
+  constant delay on every link (characteristic roots, analysis/spectrum.py); the
+  sawtooth family (the age of data sampled and held every h: rate 1) is certified by the
+  reference without a rate bound, Theorems 1 and 3 need d < 1 and do not apply;
 - the reference LMI (analysis/certificates.py) and the seed's printed theorems
   (analysis/seed_theorems.py), for constant delays (d = 0) and for the sinusoid family
   tau(t) = h/2 (1 + sin t) (rate bound d = h/2); a bound above the empirical margin is
@@ -118,10 +120,14 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
                    for law in simulated_laws)
     varying = min(empirical_delay_margin(loaded, "sinusoid", high=4.0, duration=horizon, controller=law)
                   for law in simulated_laws)
-    result["empirical"] = {"constant": constant, "sinusoid_bound": varying, "horizon": horizon}
+    sawtooth = min(empirical_delay_margin(loaded, "sawtooth", high=2.0, duration=horizon, controller=law)
+                   for law in simulated_laws)
+    result["empirical"] = {"constant": constant, "sinusoid_bound": varying, "sawtooth_bound": sawtooth,
+                           "horizon": horizon}
     exact = min(exact_delay_margin(lp, high=2.0) for lp in loops)
     result["exact_constant"] = exact
-    say(f"  empirical margin: constant {constant:.3f} s, sinusoidal bound {varying:.3f} s; exact (characteristic "
+    say(f"  empirical margin: constant {constant:.3f} s, sinusoidal bound {varying:.3f} s, sawtooth (sampled age) "
+        f"bound {sawtooth:.3f} s; exact (characteristic "
         f"roots, one constant delay on every link) {exact:.3f} s")
 
     bounds, matrices = [], {}
@@ -145,6 +151,7 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     search = largest_certified_delay if len(loops) == 1 else largest_certified_delay_over_vertices
     record(search(reference_stability, loops, 0.0, high=high_c), "constant", constant)
     record(search(reference_stability, loops, lambda h: h / 2, high=high_v), "sinusoid", varying)
+    record(search(reference_stability, loops, None, high=high_c), "sawtooth", sawtooth)  # rate 1: fast-varying
     if kind == "consensus":
         record(search(theorem1_condition, loops, 0.0, high=high_c), "constant", constant)
         record(search(theorem1_condition, loops, lambda h: h / 2, high=high_v), "sinusoid", varying)

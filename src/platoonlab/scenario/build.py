@@ -226,6 +226,8 @@ def _delay_law(spec, base: Path, field: str):
         return pd.ConstantDelay(spec.value)
     if isinstance(spec, S.SinusoidDelaySpec):
         return pd.SinusoidDelay(spec.mean, spec.amplitude, spec.omega, spec.phase)
+    if isinstance(spec, S.SawtoothDelaySpec):
+        return pd.SawtoothDelay(spec.low, spec.high)
     if isinstance(spec, S.RandomWalkDelaySpec):
         if spec.initial > spec.bound:
             raise InputError("initial must be <= bound", field=f"{field}.initial")

@@ -232,6 +232,18 @@ class SinusoidDelaySpec(Strict):
         return self
 
 
+class SawtoothDelaySpec(Strict):
+    type: Literal["sawtooth"]
+    low: NonNeg = Field(0.0, description="tau right after a refresh [s] (the latency)")
+    high: PositiveFloat = Field(description="tau just before a refresh [s]: tau rises at 1 s/s from low to high")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.high <= self.low:
+            raise ValueError("high must be > low")
+        return self
+
+
 class RandomWalkDelaySpec(Strict):
     type: Literal["random-walk"]
     initial: NonNeg = Field(description="tau(0) [s]")
@@ -244,7 +256,7 @@ class TraceDelaySpec(Strict):
     file: str = Field(description="CSV with columns time [s], delay [s]")
 
 
-Delay = Annotated[Union[ConstantDelaySpec, SinusoidDelaySpec, RandomWalkDelaySpec, TraceDelaySpec],
+Delay = Annotated[Union[ConstantDelaySpec, SinusoidDelaySpec, SawtoothDelaySpec, RandomWalkDelaySpec, TraceDelaySpec],
                   Field(discriminator="type")]
 
 
