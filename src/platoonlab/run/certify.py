@@ -166,33 +166,46 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     result["bounds"] = bounds
 
     if kind == "consensus" and len(loops) == 1:
-        # The frequency-domain gain means something only where the loop is stable.
-        stable = tau <= constant
-        exact = max(l2_gain_at_constant_delay(loop, t) for t in np.linspace(0.0, tau, 4)) if stable else None
-        printed, ref = theorem2(loop, tau), reference_l2_gain(loop, tau)
-        result["attenuation"] = {"tau": tau, "exact_at_constant_delays": exact, "theorem2": printed.summary(),
-                                 "reference": ref.summary(),
-                                 "theorem2_below_exact": bool(stable and printed.feasible and printed.value < exact)}
-        exact_text = f"exact at constant delays >= {exact:.3f}" if stable else "unstable at this delay (empirical)"
-        say(f"  L2 gain w -> x at tau <= {tau:g} s: theorem 2 gamma* = {printed.value:.3g}, reference "
-            f"{ref.value:.3f} [{ref.solve_time:.1f} s], {exact_text}")
-        model = build_model(loaded)
-        per_vehicle = np.zeros((model.links.n, 3))
-        gains_now = np.asarray(gain_record.get("values", gain_record.get("low")))
-        for i in range(1, model.links.n):
-            per_vehicle[i] = gains_now[model.links.receiver == i][0]
-        peaks = peak_gains(model.links.adjacency(), model.vehicles.lag, per_vehicle, tau)
-        simulated = time_domain_peaks(loaded, tau, simulated_laws[0])
-        result["string_stability"] = {
-            "tau": tau, "peak_spacing_error_gain": [float(x) for x in peaks],
-            "strictly_string_stable": bool(np.all(np.diff(peaks) <= 1e-9)),
-            "time_domain_peak_error": simulated,
-            "time_domain_ratios": [b / a if a > 0 else float("nan") for a, b in zip(simulated[:-1], simulated[1:])]}
-        say("  spacing-error peak gains |E_i/X_0|: " + ", ".join(f"{x:.3f}" for x in peaks))
-        say("  simulated peak |e_i| [m]: " + ", ".join(f"{x:.3f}" for x in simulated))
+        result["attenuation"] = _attenuation(loop, tau, constant, say)
+        result["string_stability"] = _string_stability(loaded, gain_record, tau, simulated_laws[0], say)
     result["findings"] = _findings(result)
     result["matrices"] = matrices
     return result
+
+
+def _attenuation(loop, tau: float, margin: float, say) -> dict:
+    """Theorem 2's gamma and the reference L2 gain for delays <= tau, next to the exact gain."""
+    stable = tau <= margin  # the frequency-domain gain means something only where the loop is stable
+    exact = max(l2_gain_at_constant_delay(loop, t) for t in np.linspace(0.0, tau, 4)) if stable else None
+    printed, ref = theorem2(loop, tau), reference_l2_gain(loop, tau)
+    exact_text = f"exact at constant delays >= {exact:.3f}" if stable else "unstable at this delay (empirical)"
+    say(f"  L2 gain w -> x at tau <= {tau:g} s: theorem 2 gamma* = {printed.value:.3g}, reference "
+        f"{ref.value:.3f} [{ref.solve_time:.1f} s], {exact_text}")
+    return {"tau": tau, "exact_at_constant_delays": exact, "theorem2": printed.summary(), "reference": ref.summary(),
+            "theorem2_below_exact": bool(stable and printed.feasible and printed.value < exact)}
+
+
+def _string_stability(loaded: LoadedScenario, gain_record: dict, tau: float, law, say) -> dict:
+    """Frequency-domain spacing-error peaks (one gain vector per vehicle: its first link's)
+    and the simulated peaks under the scenario's leader, every link delayed tau."""
+    model = build_model(loaded)
+    links = model.links
+    gains = np.asarray(gain_record["values"])
+    per_vehicle = np.zeros((links.n, 3))
+    uniform = True
+    for i in range(1, links.n):
+        mine = gains[links.receiver == i]
+        per_vehicle[i] = mine[0]
+        uniform &= bool(np.allclose(mine, mine[0]))
+    peaks = peak_gains(links.adjacency(), model.vehicles.lag, per_vehicle, tau)
+    simulated = time_domain_peaks(loaded, tau, law)
+    say("  spacing-error peak gains |E_i/X_0|: " + ", ".join(f"{x:.3f}" for x in peaks))
+    say("  simulated peak |e_i| [m]: " + ", ".join(f"{x:.3f}" for x in simulated))
+    return {"tau": tau, "peak_spacing_error_gain": [float(x) for x in peaks],
+            "strictly_string_stable": bool(np.all(np.diff(peaks) <= 1e-9)),
+            "gains_per_vehicle": "as the links" if uniform else "first link of each receiver (links differ)",
+            "time_domain_peak_error": simulated,
+            "time_domain_ratios": [b / a if a > 0 else float("nan") for a, b in zip(simulated[:-1], simulated[1:])]}
 
 
 def _findings(result: dict) -> list[str]:
