@@ -24,7 +24,7 @@ closed loop, see :func:`resilient_closed_loop`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -46,7 +46,6 @@ class ClosedLoop:
     terms: tuple[DelayTerm, ...]
     E: np.ndarray  # (n, N) disturbance input
     grouping: str = "common"
-    notes: dict = field(default_factory=dict)
 
     @property
     def size(self) -> int:

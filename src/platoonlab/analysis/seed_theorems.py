@@ -105,8 +105,10 @@ def theorem1(loops: list[ClosedLoop] | ClosedLoop, tau: float, d: float = 0.0, e
 
 
 def theorem1_condition(loops, h, d, eta: float = 1.0, solver=None):
-    """Adapter for certificates.largest_certified_delay."""
-    return theorem1(loops, h, 0.0 if d is None else d, eta, solver)
+    """Adapter for certificates.largest_certified_delay (d = None, no rate bound: not covered)."""
+    if d is None:
+        return Certificate(THEOREM1, h, False, "none", "needs a rate bound d < 1", np.inf)
+    return theorem1(loops, h, d, eta, solver)
 
 
 def theorem2_check(loop: ClosedLoop, tau: float, d: float, gamma2: float, mats: dict) -> float:
