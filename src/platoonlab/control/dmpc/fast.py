@@ -136,6 +136,7 @@ class FastFollowerProblem:
         self._Gm = self._Aall @ Y0  # A H^-1 A^T
         self._Z0 = self._GtL.T @ Y0  # L^T G H^-1 A^T
         self._T00 = self._GtL.T @ Hinv @ self._GtL  # L^T G H^-1 G^T L
+        self._T00_eig = np.linalg.eigh(self._T00)  # most multiplier steps have no active row: reused
 
         self._daqp = daqp
         # Two persistent DAQP models: "qp" keeps H, "mu" takes H + mu H_P. None: (re)set up next.
@@ -195,9 +196,9 @@ class FastFollowerProblem:
                 T0 = self._T00 - Zs @ np.linalg.solve(self._Gm[np.ix_(act, act)], Zs.T)
             except np.linalg.LinAlgError:
                 return None
+            w, V = np.linalg.eigh(T0)
         else:
-            T0 = self._T00
-        w, V = np.linalg.eigh(T0)
+            w, V = self._T00_eig
         w = np.maximum(w, 0.0)
         w = w / (1.0 + 2.0 * mu * w)
         z2 = (V.T @ y) ** 2
