@@ -45,8 +45,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
+from .certificates import largest_certified_delay
 from .closed_loop import ClosedLoop
-from .lmi import Certificate, bisect, largest_eigenvalue, solve
+from .lmi import Certificate, largest_eigenvalue, solve
 
 THEOREM1 = "theorem 1 (as printed)"
 THEOREM2 = "theorem 2 (as printed)"
@@ -178,16 +179,12 @@ def theorem3(loop: ClosedLoop, tau: float, d: float = 0.0) -> Certificate:
                        {"tau": tau, "d": d, "bound": bound})
 
 
-def largest_theorem3_delay(loop: ClosedLoop, d=0.0, high: float = 5.0, resolution: float = 1e-4) -> Certificate:
-    def accepts(tau):
-        rate = d(tau) if callable(d) else d
-        if rate >= 1:
-            return False, None
-        cert = theorem3(loop, tau, rate)
-        return cert.feasible, cert
+def theorem3_condition(loops, h, d):
+    """Adapter for certificates.largest_certified_delay (d = None, no rate bound: not covered)."""
+    if d is None:
+        return Certificate(THEOREM3, h, False, "closed form", "needs a rate bound d < 1", np.inf)
+    return theorem3(loops[0], h, d)
 
-    tau, best = bisect(accepts, 0.0, high, resolution)
-    if best is None:
-        return Certificate(THEOREM3, 0.0, False, "closed form", "not certified at any delay", np.inf)
-    best.value = tau
-    return best
+
+def largest_theorem3_delay(loop: ClosedLoop, d=0.0, high: float = 5.0, resolution: float = 1e-4) -> Certificate:
+    return largest_certified_delay(theorem3_condition, [loop], d, high, resolution)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 import warnings
@@ -13,9 +12,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .. import __version__
 from ..control.dmpc.simulate import DmpcRun, simulate_dmpc
 from ..run.folders import atomic_folder
+from ..run.results import scenario_identity
 from ..scenario.load import LoadedScenario, dump
 from .build import DmpcSetup, setup_of
 from .metrics import dmpc_metrics
@@ -70,12 +69,9 @@ def write_dmpc_folder(output: DmpcOutput, out_dir: Path, force: bool = False, re
     with atomic_folder(out_dir, force) as tmp:
         resolved = dump(sc)
         (tmp / "scenario.toml").write_text(resolved)
-        manifest = {"platoonlab_version": __version__, "kind": "dmpc", "scenario_name": sc.name,
-                    "description": sc.description, "source": output.loaded.source,
-                    "scenario_sha256": hashlib.sha256(resolved.encode()).hexdigest(), "T": sc.T,
+        manifest = {**scenario_identity(output.loaded, resolved, output.elapsed), "kind": "dmpc", "T": sc.T,
                     "horizon": sc.horizon, "duration": sc.duration, "steps": output.setup.steps,
-                    "solver": sc.solver, "plant": sc.plant.type, "delays": sc.delays.type,
-                    "elapsed_seconds": round(output.elapsed, 4)}
+                    "solver": sc.solver, "plant": sc.plant.type, "delays": sc.delays.type}
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
         metrics = dict(output.metrics)
         metrics["rounds_detail"] = [{"k": int(k), "n_k": int(n), "stale": len(s)} for k, n, s in output.run.rounds]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from dataclasses import dataclass
@@ -12,9 +11,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .. import __version__
 from ..core.rng import run_keys
 from ..run.folders import atomic_folder
+from ..run.results import scenario_identity
 from ..scenario.load import LoadedScenario, dump
 from ..core.timegrid import TimeGrid
 from ..scenario.build import _attacks
@@ -86,11 +85,9 @@ def write_junction_folder(output: JunctionOutput, out_dir: Path, force: bool = F
     with atomic_folder(out_dir, force) as tmp:
         resolved = dump(sc)
         (tmp / "scenario.toml").write_text(resolved)
-        manifest = {"platoonlab_version": __version__, "kind": "junction", "scenario_name": sc.name,
-                    "description": sc.description, "source": output.loaded.source,
-                    "scenario_sha256": hashlib.sha256(resolved.encode()).hexdigest(), "seed": sc.seed,
-                    "runs": sc.runs, "dt": sc.dt, "duration": sc.duration, "record_period": sc.record_period,
-                    "control": sc.control.type, "elapsed_seconds": round(output.elapsed, 4)}
+        manifest = {**scenario_identity(output.loaded, resolved, output.elapsed), "kind": "junction",
+                    "seed": sc.seed, "runs": sc.runs, "dt": sc.dt, "duration": sc.duration,
+                    "record_period": sc.record_period, "control": sc.control.type}
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
         metrics = dict(output.metrics)
         metrics["occupancy_run0"] = _occupancy_table(output.results[0])

@@ -65,16 +65,25 @@ def links_table(output: RunOutput) -> pa.Table:
     return pa.table(columns)
 
 
+def scenario_identity(loaded, resolved_toml: str, elapsed: float) -> dict:
+    """The manifest fields every kind of run folder shares (platoon, junction, DMPC)."""
+    sc = loaded.scenario
+    return {
+        "platoonlab_version": __version__,
+        "scenario_name": sc.name,
+        "description": sc.description,
+        "source": loaded.source,
+        "scenario_sha256": hashlib.sha256(resolved_toml.encode()).hexdigest(),
+        "elapsed_seconds": round(elapsed, 4),
+    }
+
+
 def manifest(output: RunOutput, resolved_toml: str) -> dict:
     sc = output.loaded.scenario
     model = output.model
     network = "beacon" if isinstance(model.network, BeaconConfig) else "prescribed-delay"
     return {
-        "platoonlab_version": __version__,
-        "scenario_name": sc.name,
-        "description": sc.description,
-        "source": output.loaded.source,
-        "scenario_sha256": hashlib.sha256(resolved_toml.encode()).hexdigest(),
+        **scenario_identity(output.loaded, resolved_toml, output.elapsed),
         "seed": sc.seed,
         "runs": sc.runs,
         "run_seeds": "run b uses numpy SeedSequence(seed, spawn_key=(b, crc32(consumer)))",
@@ -89,7 +98,6 @@ def manifest(output: RunOutput, resolved_toml: str) -> dict:
         "backend": sc.backend.type,
         "attack_windows": attack_windows(model),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "elapsed_seconds": round(output.elapsed, 4),
         "python": platform.python_version(),
         "numpy": np.__version__,
     }
