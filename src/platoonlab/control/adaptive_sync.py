@@ -50,9 +50,7 @@ class AdaptiveSync:
         self.adaptive = adaptive
         self.linear = not adaptive
         self.name = "adaptive-sync" if adaptive else "linear-consensus"
-        # -sum_j alpha_ij (...) over a receiver's links as one matrix product: (B, E) @ (E, N).
-        self.to_receiver = np.zeros((links.size, links.n))
-        self.to_receiver[np.arange(links.size), links.receiver] = -links.weight
+        self.neg_weight = -links.weight  # (E,) the -alpha_ij of the law
 
     def init(self, n_runs: int) -> AdaptiveSyncState:
         return AdaptiveSyncState(gains=np.repeat(self.initial_gains[:, None, :], n_runs, axis=1))
@@ -74,8 +72,10 @@ class AdaptiveSync:
         """Only delayed information is used: ``sensors`` (own state now, radar) are not."""
         err = self.errors(view)
         gains = state.gains
-        # One (1, E) @ (E, N) product per run: batch-size independent rounding.
-        u = (np.einsum("fbe,fbe->be", gains, err)[:, None, :] @ self.to_receiver)[:, 0, :]
+        # k_ij^T e_ij summed over f in order, then -alpha_ij times it summed over each
+        # receiver's links in link order (Links.receiver_sum): batch-size independent.
+        dot = (gains[0] * err[0] + gains[1] * err[1]) + gains[2] * err[2]
+        u = self.links.receiver_sum(dot * self.neg_weight)
         if self.adaptive:
             gains = gains + self.zeta_dt * err * err
         return u, AdaptiveSyncState(gains=gains)

@@ -261,8 +261,6 @@ class Consensus(_PlexeBase):
         toward = np.where(snd < rec, 1.0, -1.0)
         self.d_h = toward * (cum_h[hi] - cum_h[lo])  # (E,) coefficient of v_0
         self.d_c = toward * (cum_c[hi] - cum_c[lo])  # (E,) constant part [m]
-        self.to_receiver = np.zeros((links.size, links.n))
-        self.to_receiver[np.arange(links.size), rec] = 1.0
         has_leader = self.leader_link >= 0
         self.reference_link = np.where(has_leader, self.leader_link, self.front_link)
 
@@ -283,7 +281,7 @@ class Consensus(_PlexeBase):
         desired = self.d_h * v0_link + self.d_c
         actual = self.sign * np.abs(predicted_i - predicted_j)
         per_link = self.kl * (desired + actual)
-        sums = (per_link[:, None, :] @ self.to_receiver)[:, 0, :]
+        sums = self.links.receiver_sum(per_link)
         with np.errstate(invalid="ignore", divide="ignore"):
             u = (-p["consensus_b"] * (v - ref) - sums / self.degree) * self.SCALE
         return u

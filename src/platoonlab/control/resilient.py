@@ -68,8 +68,6 @@ class ResilientConsensus:
                              f"{', '.join(map(str, missing))} lack the link i <- 0")
         self.v0_link = np.maximum(leader_link, 0)[rec]  # (E,) the leader link of each link's receiver
         self.v0_vehicle = np.maximum(leader_link, 0)  # (N,)
-        self.to_receiver = np.zeros((links.size, links.n))
-        self.to_receiver[np.arange(links.size), rec] = 1.0
         self.can_flag = snd != 0
 
     def init(self, n_runs: int) -> DetectionState:
@@ -81,7 +79,7 @@ class ResilientConsensus:
         return np.stack([state.epsilon, state.flagged])
 
     def _per_receiver(self, x: np.ndarray) -> np.ndarray:
-        return (x[:, None, :] @ self.to_receiver)[:, 0, :]  # (B, E) -> (B, N), batch-invariant
+        return self.links.receiver_sum(x)  # (B, E) -> (B, N) in link order, batch-invariant
 
     def _belief(self, gamma, active):
         w = self.links.weight * active

@@ -14,6 +14,7 @@ topology without it is refused.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -47,6 +48,29 @@ class Links:
         alpha = np.zeros((self.n, self.n))
         alpha[self.receiver, self.sender] = self.weight
         return alpha
+
+    def receiver_sum(self, values: np.ndarray) -> np.ndarray:
+        """Sum of per-link values over each receiver's links, (..., E) -> (..., N).
+
+        Each receiver's sum runs over its links in link order, left to right from 0.0:
+        one defined floating-point order, the same for every batch size and in both
+        engines (a matrix product would leave the order to BLAS). Receivers without
+        links get 0.0.
+        """
+        out = np.zeros(values.shape[:-1] + (self.n,))
+        for links, receivers in self._receiver_slots:
+            out[..., receivers] += values[..., links]
+        return out
+
+    @cached_property
+    def _receiver_slots(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Slot s: the s-th link (in link order) of every receiver that has one, with its
+        receiver; within a slot no receiver repeats, so one fancy-indexed add per slot."""
+        order = np.argsort(self.receiver, kind="stable")
+        rec = self.receiver[order]
+        first = np.searchsorted(rec, rec)  # position of each receiver's first link
+        slot = np.arange(rec.size) - first
+        return [(order[slot == s], rec[slot == s]) for s in range(int(slot.max(initial=-1)) + 1)]
 
     def index(self, receiver: int, sender: int) -> int:
         hit = np.flatnonzero((self.receiver == receiver) & (self.sender == sender))

@@ -69,11 +69,11 @@ class ZeroOrderHold(_Integrator):
         v+ = v + T (1 - e) a + (dt - T (1 - e)) u
         r+ = r + dt v + T (dt - T (1 - e)) a + (dt^2/2 - T dt + T^2 (1 - e)) u
 
-    (tests compare it with the matrix exponential of the augmented system), applied as one
-    (3 x 4) matrix per vehicle to the stacked state [r, v, a, u]: a stack of B*N small
-    products, each computed alike whatever B is, so a batch of runs equals the same runs
-    one by one, bit for bit (a single (B, 4) x (4, 3) BLAS product would round
-    differently for different B).
+    (tests compare it with the matrix exponential of the augmented system): the (3 x 4)
+    matrix ``phi`` of each vehicle applied to [r, v, a, u], written out term by term in
+    the order above so that the rounding is defined (the same for every batch size, and
+    the same in the compiled engine; a BLAS product leaves the order, and fused
+    multiply-adds, to the library).
     """
 
     name = "zoh"
@@ -102,7 +102,13 @@ class ZeroOrderHold(_Integrator):
 
     def step(self, state: np.ndarray) -> np.ndarray:
         """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held [m/s^2]."""
-        return (self.phi @ state[..., None])[..., 0]
+        phi = self.phi
+        r, v, a, u = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
+        out = np.empty(state.shape[:-1] + (3,))
+        out[..., 0] = r + phi[:, 0, 1] * v + phi[:, 0, 2] * a + phi[:, 0, 3] * u
+        out[..., 1] = v + phi[:, 1, 2] * a + phi[:, 1, 3] * u
+        out[..., 2] = phi[:, 2, 2] * a + phi[:, 2, 3] * u
+        return out
 
 
 class PlexeEuler(_Integrator):
