@@ -60,7 +60,8 @@ class ChannelAttacks:
                     gen = np.random.Generator(np.random.PCG64(key.sequence(f"burst{a}/rate")))
                     rates[b] = gen.uniform(attack.low, attack.high, windows)
                 self._burst_rates[a] = rates
-        self.max_extra = max([x.extra for x in attacks if isinstance(x, DelayInjection)], default=0.0)
+        # Injections add up where they overlap, each rounded up to whole steps.
+        self.extra_steps = sum(int(np.ceil(x.extra / dt - 1e-9)) for x in attacks if isinstance(x, DelayInjection))
 
     def _stream(self, a: int, group: str, width: int) -> RandomStream:
         key = (a, group)

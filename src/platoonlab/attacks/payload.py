@@ -45,11 +45,11 @@ class PayloadAttacks:
         self.attacks = attacks
         self.dt = dt
         self.senders = senders  # (E,) sender of each link
-        self._noise = {}
+        self.noise_generators = {}  # attack index -> one generator per run
         for a, attack in enumerate(attacks):
             if isinstance(attack, Falsification) and attack.noise_std > 0:
-                self._noise[a] = [np.random.Generator(np.random.PCG64(k.sequence(f"falsification{a}")))
-                                  for k in keys]
+                self.noise_generators[a] = [np.random.Generator(np.random.PCG64(k.sequence(f"falsification{a}")))
+                                            for k in keys]
         self.max_lag_steps = max([int(np.ceil(x.lag / dt)) for x in attacks if isinstance(x, Replay)], default=0)
 
     def apply(self, fields: np.ndarray, gen_steps: np.ndarray, runs: np.ndarray, edges: np.ndarray,
@@ -69,8 +69,8 @@ class PayloadAttacks:
                 continue
             f = FIELDS.index(attack.field)
             change = attack.offset + attack.ramp * (t_gen[hit] - attack.schedule.start)
-            if a in self._noise:
-                draws = np.array([self._noise[a][b].standard_normal() for b in runs[hit]])
+            if a in self.noise_generators:
+                draws = np.array([self.noise_generators[a][b].standard_normal() for b in runs[hit]])
                 change = change + attack.noise_std * draws
             fields[f, hit] += change
         return fields

@@ -43,8 +43,8 @@ class Radar:
                                rel_speed=np.zeros((n_runs, n)))
         self.noise = noise if noise is not None and noise.active else None
         if self.noise is not None:
-            self._gap_draws = RandomStream(keys, "radar/gap", n - 1, distribution="normal")
-            self._speed_draws = RandomStream(keys, "radar/speed", n - 1, distribution="normal")
+            self.gap_draws = RandomStream(keys, "radar/gap", n - 1, distribution="normal")
+            self.speed_draws = RandomStream(keys, "radar/speed", n - 1, distribution="normal")
 
     def own_only(self, state: np.ndarray, time: float) -> Sensors:
         """For controllers without a radar: only the own state is refreshed."""
@@ -61,6 +61,6 @@ class Radar:
         s.gap[:, 1:] -= self.length_ahead
         np.subtract(v[:, :-1], v[:, 1:], out=s.rel_speed[:, 1:])
         if self.noise is not None:
-            s.gap[:, 1:] += self.noise.gap_std * self._gap_draws.draw()
-            s.rel_speed[:, 1:] += self.noise.speed_std * self._speed_draws.draw()
+            s.gap[:, 1:] += self.noise.gap_std * self.gap_draws.draw()
+            s.rel_speed[:, 1:] += self.noise.speed_std * self.speed_draws.draw()
         return s

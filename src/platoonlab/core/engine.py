@@ -1,9 +1,15 @@
-"""The closed-loop tick (DESIGN.md §1), vectorized over runs B and vehicles N.
+"""The closed-loop tick, vectorized over runs B and vehicles N.
 
 Each step k:  record state -> beacons/channel (or prescribed delays) -> link view ->
 controller -> leader command -> saturation -> collision check -> integrator.
 The beacon of step k carries the state at t_k and the command applied over the previous
 step (the newest command a vehicle has actuated when it samples its beacon).
+
+Two implementations of this one specification (docs/engine.md): :func:`simulate_numpy`,
+the reference, written with numpy over (B, N) and (B, E) arrays, and the compiled tick
+(:mod:`platoonlab.core.compiled`, Numba), which runs the same arithmetic in the same
+order one run at a time. :func:`simulate` picks one (``Model.engine``) and records which
+ran in ``SimResult.engine``; tests hold the two together to 1e-12 m.
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ class Model:
     desired_gap: Callable[[np.ndarray], np.ndarray]  # follower speeds -> desired gaps [m]
     radar_noise: RadarNoise | None = None
     attacks: list = field(default_factory=list)  # platoonlab.attacks objects
+    engine: str = "compiled"  # "compiled" (falls back to "numpy" where it cannot run) or "numpy"
 
 
 @dataclass
@@ -64,6 +71,7 @@ class SimResult:
     min_gap: np.ndarray  # (B, N-1) smallest bumper gap over every step [m]
     collisions: list[CollisionEvent] = field(default_factory=list)
     model: Model | None = None
+    engine: str = "numpy"  # which implementation ran: "compiled" or "numpy"
 
     @property
     def gains(self) -> np.ndarray | None:
@@ -104,7 +112,24 @@ class SimResult:
 
 def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,
              plant=None) -> SimResult:
-    """Run the scenario for every replica in ``keys`` at once.
+    """Run the scenario for every replica in ``keys`` on the engine ``model.engine`` asks for.
+
+    The compiled tick runs when asked for and able to: Numba is importable, the
+    controller has a compiled kernel (a user's Python controller has none) and no
+    ``plant`` replaces the integrator. Otherwise the numpy loop runs; Numba missing is
+    said once as a warning. ``result.engine`` records which ran.
+    """
+    if model.engine == "compiled" and plant is None:
+        from . import compiled
+
+        if compiled.can_run(model):
+            return compiled.simulate(model, keys, progress)
+    return simulate_numpy(model, keys, progress, plant)
+
+
+def simulate_numpy(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,
+                   plant=None) -> SimResult:
+    """The reference loop: every replica in ``keys`` at once, vectorized over runs.
 
     ``plant`` replaces the integrator that moves the vehicles (e.g. SUMO, from the
     adapters); it has the integrator's ``command`` and ``advance``.
@@ -178,4 +203,4 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     link_records = {name: records[:, q] for q, name in enumerate(record_names)}
     return SimResult(time=rec_steps * dt, states=states, age=ages, link_records=link_records,
                      min_gap=collisions.min_gap,
-                     collisions=collisions.events, model=model)
+                     collisions=collisions.events, model=model, engine="numpy")

@@ -57,13 +57,14 @@ class RandomStream:
 
     def draw_many(self, count: int) -> np.ndarray:
         """The next ``count`` draws at once, shape (count, B, width): the same values
-        ``count`` calls of :meth:`draw` would return."""
+        ``count`` calls of :meth:`draw` would return, in an array of their own (the chunk
+        buffer is refilled in place, so a view of it would change under the caller)."""
         parts = []
         while count > 0:
             if self._next == self._chunk:
                 self._refill()
             take = min(count, self._chunk - self._next)
-            parts.append(self._buffer[self._next:self._next + take])
+            parts.append(self._buffer[self._next:self._next + take].copy())
             self._next += take
             count -= take
         return parts[0] if len(parts) == 1 else np.concatenate(parts)

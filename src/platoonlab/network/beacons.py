@@ -46,6 +46,22 @@ class _Plan:
     bounds: np.ndarray  # (L + 1,) changes of block step i are [bounds[i], bounds[i+1])
 
 
+def channel_groups(config: BeaconConfig, links: Links, keys: list[RunKey], dt: float) -> list[tuple[int, LinkChannel]]:
+    """(phase, channel) per group of links whose senders beacon at the same phase; each
+    group draws from its own named random streams (``beacon/phase<p>``)."""
+    phase_of_link = config.phase_steps[links.sender] % config.period_steps
+    return [(int(phase), LinkChannel(config.channel, np.flatnonzero(phase_of_link == phase), keys, dt,
+                                     name=f"beacon/phase{phase}"))
+            for phase in np.unique(phase_of_link)]
+
+
+def max_delay_steps(config: BeaconConfig, dt: float, channel_attacks=None) -> int:
+    """The longest delay [steps] a beacon can take: the latency's, plus every delay
+    injection's (each rounded up to whole steps on its own, as they are applied)."""
+    steps = int(np.ceil(config.channel.max_latency / dt - 1e-9))
+    return steps + (0 if channel_attacks is None else channel_attacks.extra_steps)
+
+
 class BeaconNetwork:
     """Beacon mode of the information model."""
 
@@ -61,14 +77,10 @@ class BeaconNetwork:
         self.n_steps = n_steps
         n_runs = len(keys)
         self.payload_attacks, self.channel_attacks = payload_attacks, channel_attacks
-        extra = 0.0 if channel_attacks is None else channel_attacks.max_extra
-        self.max_delay = int(np.ceil((config.channel.max_latency + extra) / dt - 1e-9))
+        self.max_delay = max_delay_steps(config, dt, channel_attacks)
         replay = 0 if payload_attacks is None else payload_attacks.max_lag_steps
         self.history_depth = self.max_delay + 1 + replay
-        phase_of_link = config.phase_steps[links.sender] % self.period
-        self.groups = [(int(phase), LinkChannel(config.channel, np.flatnonzero(phase_of_link == phase), keys, dt,
-                                                name=f"beacon/phase{phase}"))
-                       for phase in np.unique(phase_of_link)]
+        self.groups = channel_groups(config, links, keys, dt)
         # Arrivals scheduled past the current block, for steps [block end, block end + max_delay).
         # Generation steps as int32 (at most 5e7 steps per run): half the memory traffic.
         self._carry = np.full((self.max_delay, n_runs, links.size), -1, dtype=np.int32)

@@ -100,7 +100,7 @@ class PrescribedDelays:
         self.walk = np.array([[w.initial for w in walks]] * self.n_runs, dtype=float).reshape(self.n_runs, -1)
         self.walk_step = np.array([w.step for w in walks])
         self.walk_bound = np.array([w.bound for w in walks])
-        self._walk_draws = RandomStream(keys, "prescribed/random-walk", len(walks)) if walks else None
+        self.walk_draws = RandomStream(keys, "prescribed/random-walk", len(walks)) if walks else None
         bound = max([float(np.max(self.table, initial=0.0))] + [w.bound for w in walks])
         self.payload_attacks = payload_attacks
         replay = 0 if payload_attacks is None else payload_attacks.max_lag_steps
@@ -123,7 +123,7 @@ class PrescribedDelays:
         tau = np.broadcast_to(self.table[k], (self.n_runs, self.links.size))
         if self._has_walk:
             if k > 0:
-                u = self._walk_draws.draw()
+                u = self.walk_draws.draw()
                 self.walk = np.clip(self.walk + self.walk_step * (2 * u - 1), 0.0, self.walk_bound)
             tau = tau.copy()
             tau[:, self.walk_edges] = self.walk

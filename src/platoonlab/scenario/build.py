@@ -118,7 +118,8 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         network = PrescribedConfig(laws=_prescribed_laws(sc.network, links, base))
 
     return Model(
-        grid=grid, vehicles=vehicles, integrator=sc.simulation.integrator, initial=initial,
+        grid=grid, vehicles=vehicles, integrator=sc.simulation.integrator, engine=sc.simulation.engine,
+        initial=initial,
         leader_speed=v_ref, leader_accel=a_ref,
         leader_gain=0.0 if sc.leader.command == "acceleration" else sc.leader.speed_gain,
         disturbance=_disturbances(sc.disturbances, n, time, base),

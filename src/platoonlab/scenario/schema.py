@@ -27,6 +27,8 @@ class Simulation(Strict):
         None, description="recording period [s], a multiple of dt (default: every step)")
     integrator: Literal["zoh", "plexe-euler", "plexe-ballistic"] = Field(
         "zoh", description="exact zero-order hold, or SUMO/PLEXE's lag + Euler/ballistic update")
+    engine: Literal["compiled", "numpy"] = Field(
+        "compiled", description="the compiled tick (Numba), or the numpy reference loop; both give the same numbers")
 
 
 # --------------------------------------------------------------------------- vehicles

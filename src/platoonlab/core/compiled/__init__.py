@@ -1,0 +1,56 @@
+"""The compiled tick: the loop of :func:`platoonlab.core.engine.simulate_numpy` as Numba
+kernels, one module per concern (docs/engine.md):
+
+- :mod:`.plan`      numpy draws every random number, as the reference does, per block;
+- :mod:`.network`   beacons and channel decisions, prescribed delays, payload attacks;
+- :mod:`.adaptive`, :mod:`.resilient`, :mod:`.plexe`   the controllers;
+- :mod:`.plant`     leader command, saturation, integrators;
+- :mod:`.loop`      the tick itself, collisions and recording;
+- :mod:`.driver`    arrays in, blocks, threads, :class:`SimResult` out.
+
+Numba is imported only when a compiled run starts; without it the numpy loop runs.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+from ...control import plexe as _plexe
+from ...control.adaptive_sync import AdaptiveSync
+from ...control.resilient import ResilientConsensus
+
+#: Controllers with a compiled kernel (exact types: a subclass may change ``step``).
+COMPILED_CONTROLLERS = (AdaptiveSync, ResilientConsensus, *_plexe.CONTROLLERS.values())
+
+_numba_missing: str | None = None
+_checked = False
+
+
+def numba_available() -> bool:
+    """Whether Numba imports; the first failure is reported once as a warning."""
+    global _checked, _numba_missing
+    if not _checked:
+        _checked = True
+        try:
+            import numba  # noqa: F401
+        except ImportError as exc:
+            _numba_missing = str(exc)
+            warnings.warn(f"numba is not available ({exc}); the numpy engine runs instead "
+                          "(same numbers, slower; pip install numba)", RuntimeWarning, stacklevel=3)
+    return _numba_missing is None
+
+
+def has_kernel(controller) -> bool:
+    return type(controller) in COMPILED_CONTROLLERS
+
+
+def can_run(model) -> bool:
+    """The compiled tick can run ``model``: a compiled controller and Numba importable."""
+    return has_kernel(model.controller) and numba_available()
+
+
+def simulate(model, keys, progress=None, threads: int | None = None):
+    """:func:`platoonlab.core.engine.simulate_numpy`'s result, computed by the kernels."""
+    from .driver import simulate as run
+
+    return run(model, keys, progress, threads)

@@ -1,0 +1,218 @@
+"""Runs a :class:`~platoonlab.core.engine.Model` on the compiled tick.
+
+Python prepares arrays (vehicles, links, controller, attacks) once, then for each block
+of steps draws the block's random numbers (:mod:`.plan`) and lets the kernel advance
+every run through the block, runs spread over the cores in threads (the kernels release
+the GIL; runs are independent, so the thread count cannot change a number).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable
+
+import numpy as np
+
+from ...attacks import split_attacks
+from ...attacks.actuator import actuator_offsets
+from ...attacks.channel import ChannelAttacks
+from ...attacks.payload import Falsification, PayloadAttacks
+from ...control.sensors import Radar
+from ...core.history import FIELDS
+from ...network.beacons import BeaconConfig
+from ...network.prescribed import PrescribedDelays
+from ..collisions import CollisionEvent
+from ..engine import Model, SimResult
+from ..rng import RunKey
+from . import adaptive, plant, plexe, resilient
+from .loop import Collisions, Recording, run_block
+from .network import FALSIFICATION, REPLAY, Beacons, LinkEnds, Payload, Prescribed, View
+from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
+
+
+def cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class CompiledRun:
+    """The arrays of one simulation on the compiled tick, for every run of ``keys``."""
+
+    def __init__(self, model: Model, keys: list[RunKey], threads: int | None = None):
+        grid, veh, links = model.grid, model.vehicles, model.links
+        self.model, self.keys = model, keys
+        B, N, E, K, dt = len(keys), veh.n, links.size, grid.n_steps, grid.dt
+        self.n_runs, self.n_steps, self.dt = B, K, dt
+        self.threads = max(1, min(threads or cores(), B))
+        self.ends = LinkEnds(np.ascontiguousarray(links.sender, dtype=np.int64),
+                             np.ascontiguousarray(links.receiver, dtype=np.int64))
+        initial = np.zeros((B, N, 4))
+        initial[..., :3] = model.initial.T
+
+        payload, channel, actuator = split_attacks(model.attacks)
+        payload_attacks = PayloadAttacks(payload, links.sender, keys, dt) if payload else None
+        self.beacon_plan = self.delays = None
+        if isinstance(model.network, BeaconConfig):
+            channel_attacks = ChannelAttacks(channel, links.receiver, keys, dt, K) if channel else None
+            self.beacon_plan = BeaconPlan(model.network, links, keys, dt, channel_attacks)
+            replay = 0 if payload_attacks is None else payload_attacks.max_lag_steps
+            depth = self.beacon_plan.max_delay + 1 + replay
+            period = self.beacon_plan.period
+        else:  # channel attacks act on beacons only, as in the reference
+            self.delays = PrescribedDelays(model.network.laws, links, keys, dt, K, payload_attacks)
+            depth, period = self.delays.history_depth, 1
+        self.history = np.ascontiguousarray(np.repeat(initial[:, None], depth, axis=1))
+        self.view = View(np.ascontiguousarray(initial[:, links.sender]), np.ascontiguousarray(initial[:, links.receiver]),
+                         np.zeros((B, E)))
+
+        controller = model.controller
+        self.adaptive = self.resilient = self.plexe = None
+        self.radar = None
+        if type(controller) is adaptive.AdaptiveSync:
+            self.adaptive = adaptive.pack(controller, B)
+        elif type(controller) is resilient.ResilientConsensus:
+            self.resilient = resilient.pack(controller, B)
+        else:
+            self.plexe = plexe.pack(controller, B, veh.length, model.radar_noise)
+            self.radar = Radar(veh.length, keys, model.radar_noise)
+        lag_w = model.disturbance * veh.lag
+        if actuator:
+            lag_w = lag_w + actuator_offsets(actuator, grid.time, N)
+        self.plant = plant.pack(model, lag_w)
+
+        noisy_radar = self.radar is not None and self.radar.noise is not None
+        walks = 0 if self.delays is None else self.delays.walk.shape[1]
+        bytes_per_step = (E * 4 / period) + (16 * (N - 1) if noisy_radar else 0) + 8 * walks
+        self.block = block_length(B, period, bytes_per_step, K)
+        self.noise = FalsificationNoise(payload_attacks, B, self._noise_bound(payload, links))
+        self.payload = self._payload(payload, links)
+
+        self.u = np.zeros((B, N))
+        capacity = max(64, 4 * (N - 1))
+        self.collisions = Collisions(
+            length=np.ascontiguousarray(veh.length, dtype=float), min_gap=np.full((B, N - 1), np.inf),
+            in_contact=np.zeros((B, N - 1), dtype=np.bool_), count=np.zeros(B, dtype=np.int64),
+            step=np.zeros((B, capacity), dtype=np.int64), vehicle=np.zeros((B, capacity), dtype=np.int64),
+            gap=np.zeros((B, capacity)))
+        self.events: list[tuple[int, int, int, float]] = []
+        R = grid.record_steps.size
+        self.record_names = tuple(getattr(controller, "link_records", ()))
+        self.recording = Recording(every=int(grid.record_every), states=np.empty((R, B, N, 4)),
+                                   age=np.empty((R, B, E)), link_records=np.empty((R, len(self.record_names), B, E)))
+        self.next_step = np.zeros(B, dtype=np.int64)
+        self.pending = np.full((B, E, self.beacon_plan.max_delay + 1), -1, dtype=np.int64) \
+            if self.beacon_plan is not None else None
+        self.fresh = np.zeros((B, E), dtype=np.int64)
+
+    # ------------------------------------------------------------------ set-up helpers
+    def _noise_bound(self, payload: list, links) -> int:
+        """Most copies one noisy falsification can corrupt in one run and block."""
+        targeted = [int(np.isin(links.sender, a.targets).sum()) for a in payload
+                    if isinstance(a, Falsification) and a.noise_std > 0]
+        if not targeted:
+            return 0
+        if self.beacon_plan is not None:  # one copy per beacon that can arrive in the block
+            per_link = -(-(self.block + self.beacon_plan.max_delay) // self.beacon_plan.period) + 1
+        else:  # one copy per step
+            per_link = self.block
+        return max(targeted) * per_link
+
+    def _payload(self, attacks: list, links) -> Payload:
+        A = len(attacks)
+        kind = np.zeros(A, dtype=np.int64)
+        targeted = np.zeros((A, links.size), dtype=np.bool_)
+        window = np.zeros((A, 4))
+        field, lag, slot = (np.zeros(A, dtype=np.int64) for _ in range(3))
+        offset, ramp, noise_std = np.zeros(A), np.zeros(A), np.zeros(A)
+        for a, attack in enumerate(attacks):
+            s = attack.schedule
+            window[a] = (s.start, s.stop, 0.0 if s.period is None else s.period,
+                         0.0 if s.duration is None else s.duration)
+            targeted[a] = np.isin(links.sender, attack.targets)
+            slot[a] = self.noise.slot_of(a)
+            if isinstance(attack, Falsification):
+                kind[a] = FALSIFICATION
+                field[a] = FIELDS.index(attack.field)
+                offset[a], ramp[a], noise_std[a] = attack.offset, attack.ramp, attack.noise_std
+            else:
+                kind[a] = REPLAY
+                lag[a] = int(round(attack.lag / self.dt))
+        return Payload(kind, targeted, window, field, offset, ramp, noise_std, lag, slot, self.noise.buffer,
+                       self.noise.next)
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, progress: Callable[[int], None] | None = None) -> SimResult:
+        pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+        try:
+            for k0 in range(0, self.n_steps + 1, self.block):
+                k1 = min(k0 + self.block, self.n_steps + 1)
+                self._advance(k0, k1, self._block_inputs(k0, k1), pool)
+                if progress is not None:
+                    progress(k1 - 1)
+        finally:
+            if pool is not None:
+                pool.shutdown()
+        return self._result()
+
+    def _block_inputs(self, k0: int, k1: int) -> tuple:
+        beacons = prescribed = plexe_block = None
+        if self.beacon_plan is not None:
+            beacons = Beacons(self.beacon_plan.period, self.beacon_plan.phase, self.beacon_plan.decisions(k0, k1),
+                              self.pending, self.fresh)
+        else:
+            d = self.delays
+            walk_column = np.full(self.model.links.size, -1, dtype=np.int64)
+            walk_column[d.walk_edges] = np.arange(d.walk_edges.size)
+            prescribed = Prescribed(-1 if d.shift is None else int(d.shift), d.table, walk_column, d.walk,
+                                    np.ascontiguousarray(d.walk_step, dtype=float),
+                                    np.ascontiguousarray(d.walk_bound, dtype=float),
+                                    walk_draws(d, k0, k1, self.n_runs))
+        if self.plexe is not None:
+            gap_noise, speed_noise = radar_draws(self.radar, k0, k1, self.n_runs, self.model.vehicles.n - 1)
+            plexe_block = self.plexe._replace(gap_noise=gap_noise, speed_noise=speed_noise)
+        self.noise.top_up()
+        return beacons, prescribed, plexe_block
+
+    def _advance(self, k0: int, k1: int, inputs: tuple, pool) -> None:
+        beacons, prescribed, plexe_block = inputs
+
+        def work(first: int, last: int) -> None:
+            run_block(first, last, k0, k1, self.n_steps, self.dt, self.next_step, self.history, self.ends, self.view,
+                      beacons, prescribed, self.payload, self.adaptive, self.resilient, plexe_block, self.plant,
+                      self.u, self.collisions, self.recording)
+
+        bounds = np.linspace(0, self.n_runs, self.threads + 1).astype(int)
+        while True:
+            if pool is None:
+                work(0, self.n_runs)
+            else:
+                for done in [pool.submit(work, a, b) for a, b in zip(bounds[:-1], bounds[1:])]:
+                    done.result()
+            self._collect_collisions()
+            if np.all(self.next_step >= k1):
+                return
+
+    def _collect_collisions(self) -> None:
+        col = self.collisions
+        for b in np.flatnonzero(col.count):
+            n = col.count[b]
+            self.events += [(int(s), int(b), int(i), float(g))
+                            for s, i, g in zip(col.step[b, :n], col.vehicle[b, :n], col.gap[b, :n])]
+            col.count[b] = 0
+
+    def _result(self) -> SimResult:
+        grid = self.model.grid
+        events = [CollisionEvent(run, vehicle, step * self.dt, gap) for step, run, vehicle, gap in sorted(self.events)]
+        rec = self.recording
+        return SimResult(time=grid.record_steps * self.dt, states=rec.states, age=rec.age,
+                         link_records={name: rec.link_records[:, q] for q, name in enumerate(self.record_names)},
+                         min_gap=self.collisions.min_gap, collisions=events, model=self.model, engine="compiled")
+
+
+def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,
+             threads: int | None = None) -> SimResult:
+    return CompiledRun(model, keys, threads).run(progress)
+

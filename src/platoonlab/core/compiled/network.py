@@ -1,0 +1,137 @@
+"""Kernels of the information model: the link view of one run at step k.
+
+Mirrors :mod:`platoonlab.network.beacons`, :mod:`platoonlab.network.prescribed` and
+:mod:`platoonlab.attacks.payload` (the numpy reference). Everything random (loss and
+latency of each beacon, channel attacks, random-walk delays, falsification noise) is
+drawn by numpy beforehand (:mod:`.plan`); these kernels do the deterministic part.
+
+Arrays of one run are indexed ``[b, ...]``; fields last: (B, E, 4) for the view.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from ._jit import kernel, maximum, minimum, round_half_even
+
+FIELD_COUNT = 4  # position, speed, acceleration, control (core.history.FIELDS)
+
+LinkEnds = namedtuple("LinkEnds", "sender receiver")  # (E,) int64 each
+View = namedtuple("View", "sender own age")  # (B, E, 4), (B, E, 4), (B, E) [s]
+# decisions[j, b, e]: delay [steps] of link e's j-th beacon of the block (the one generated
+# at k0 + phase[e] + j * period, k0 the block's first step), or -1 if lost; pending[b, e, s]: newest
+# generation step arriving at a step = s (mod pending depth), -1 for none.
+Beacons = namedtuple("Beacons", "period phase decisions pending fresh")
+# shift >= 0: every link delayed by exactly ``shift`` steps (a copy from history);
+# otherwise tau = table[k, e], or the random walk walk[b, walk_column[e]] where >= 0,
+# moved at step k by the uniforms walk_draws[k - k0, b].
+Prescribed = namedtuple("Prescribed", "shift table walk_column walk walk_step walk_bound walk_draws")
+# Payload attacks, one row each (kind 0 falsification, 1 replay); window = (start, stop,
+# period or 0, duration); noise[slot, b, :] pre-drawn normals consumed from noise_next[slot, b].
+Payload = namedtuple("Payload", "kind targeted window field offset ramp noise_std lag_steps noise_slot noise noise_next")
+
+FALSIFICATION, REPLAY = 0, 1
+
+
+@kernel
+def attack_active(t, window):
+    """Schedule.active(t) for one instant t [s]."""
+    on = t >= window[0] and t < window[1]
+    if window[2] > 0.0:
+        on = on and ((t - window[0]) % window[2]) < window[3]
+    return on
+
+
+@kernel
+def corrupt(payload, history, ends, b, e, gen, t_gen, view):
+    """PayloadAttacks.apply to link e's copy in run b, generated at step ``gen`` (a float
+    in prescribed mode) at t_gen [s]: attacks in order, each on the result of the last."""
+    depth = history.shape[1]
+    for a in range(payload.kind.size):
+        if not payload.targeted[a, e] or not attack_active(t_gen, payload.window[a]):
+            continue
+        if payload.kind[a] == REPLAY:
+            past = max(round_half_even(gen) - payload.lag_steps[a], 0) % depth
+            for f in range(FIELD_COUNT):
+                view.sender[b, e, f] = history[b, past, ends.sender[e], f]
+            continue
+        change = payload.offset[a] + payload.ramp[a] * (t_gen - payload.window[a, 0])
+        slot = payload.noise_slot[a]
+        if slot >= 0:
+            draw = payload.noise[slot, b, payload.noise_next[slot, b]]
+            payload.noise_next[slot, b] += 1
+            change = change + payload.noise_std[a] * draw
+        view.sender[b, e, payload.field[a]] += change
+
+
+@kernel
+def beacon_view(beacons, payload, ends, history, b, k, k0, dt, view):
+    """BeaconNetwork.step: send the beacons of step k, deliver those arriving at k; where a
+    link's freshest generation step rises, copy sender's and receiver's states of that step."""
+    depth = history.shape[1]
+    pending = beacons.pending
+    ring = pending.shape[2]
+    arrive_slot = k % ring
+    for e in range(ends.sender.size):
+        phase = beacons.phase[e]
+        if k >= phase and (k - phase) % beacons.period == 0:
+            delay = beacons.decisions[(k - k0 - phase) // beacons.period, b, e]
+            if delay >= 0:
+                slot = (k + delay) % ring
+                if pending[b, e, slot] < k:
+                    pending[b, e, slot] = k
+        arrived = pending[b, e, arrive_slot]
+        pending[b, e, arrive_slot] = -1
+        if arrived > beacons.fresh[b, e]:
+            beacons.fresh[b, e] = arrived
+            src = arrived % depth
+            for f in range(FIELD_COUNT):
+                view.sender[b, e, f] = history[b, src, ends.sender[e], f]
+                view.own[b, e, f] = history[b, src, ends.receiver[e], f]
+            if payload.kind.size:
+                corrupt(payload, history, ends, b, e, float(arrived), arrived * dt, view)
+        view.age[b, e] = (k - beacons.fresh[b, e]) * dt
+
+
+@kernel
+def prescribed_view(pres, payload, ends, history, b, k, k0, dt, view):
+    """PrescribedDelays.step: states at t - tau_ij(t), linearly interpolated in history."""
+    depth = history.shape[1]
+    n_links = ends.sender.size
+    if pres.shift >= 0:
+        src = max(k - pres.shift, 0) % depth
+        for e in range(n_links):
+            for f in range(FIELD_COUNT):
+                view.sender[b, e, f] = history[b, src, ends.sender[e], f]
+                view.own[b, e, f] = history[b, src, ends.receiver[e], f]
+            view.age[b, e] = pres.shift * dt
+    else:
+        if k > 0:
+            draws = pres.walk_draws[k - k0, b]
+            for w in range(pres.walk.shape[1]):
+                moved = pres.walk[b, w] + pres.walk_step[w] * (2 * draws[w] - 1)
+                pres.walk[b, w] = minimum(maximum(moved, 0.0), pres.walk_bound[w])
+        for e in range(n_links):
+            column = pres.walk_column[e]
+            tau = pres.table[k, e] if column < 0 else pres.walk[b, column]
+            back = k - tau / dt
+            low = np.floor(back + 1e-9)
+            frac = back - low
+            lo = int(low)
+            hi = min(lo + 1, k)
+            if lo < 0:
+                frac = 0.0
+            s_lo, s_hi = max(lo, 0) % depth, max(hi, 0) % depth
+            for f in range(FIELD_COUNT):
+                a, c = history[b, s_lo, ends.sender[e], f], history[b, s_hi, ends.sender[e], f]
+                view.sender[b, e, f] = a + frac * (c - a)
+                a, c = history[b, s_lo, ends.receiver[e], f], history[b, s_hi, ends.receiver[e], f]
+                view.own[b, e, f] = a + frac * (c - a)
+            view.age[b, e] = tau
+    if payload.kind.size:
+        for e in range(n_links):
+            gen = k - view.age[b, e] / dt
+            corrupt(payload, history, ends, b, e, gen, gen * dt, view)
+

@@ -1,0 +1,107 @@
+"""Everything random, drawn by numpy before each block of steps, as the reference draws it.
+
+The compiled kernels get arrays of decisions and draws; the draws come from the numpy
+engine's own objects (``LinkChannel`` per beacon group, ``ChannelAttacks``, the random
+walk's and the radar's ``RandomStream``, the falsification generators), called in the same
+order per consumer. A stream's numbers do not depend on how many are drawn at once, so
+blocks of any length give the reference's numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...network.beacons import BeaconConfig, channel_groups, max_delay_steps
+from ...network.topology import Links
+from ..rng import RunKey
+
+BLOCK_BYTES = 32 * 2**20  # per-block planning memory, all runs together
+
+
+def block_length(n_runs: int, period: int, bytes_per_step: float, n_steps: int) -> int:
+    """Steps per block: a multiple of ``period`` (blocks start on beacon instants of
+    phase 0) within BLOCK_BYTES, at most the whole run."""
+    per_run_step = max(bytes_per_step, 1.0)
+    steps = int(BLOCK_BYTES / (n_runs * per_run_step))
+    whole = -(-(n_steps + 1) // period) * period
+    return min(max(period, steps // period * period), whole)
+
+
+class BeaconPlan:
+    """The channel's decisions for the beacons of a block, per link and run."""
+
+    def __init__(self, config: BeaconConfig, links: Links, keys: list[RunKey], dt: float, channel_attacks=None):
+        self.period = config.period_steps
+        self.phase = np.ascontiguousarray(config.phase_steps[links.sender] % self.period, dtype=np.int64)
+        self.groups = channel_groups(config, links, keys, dt)
+        self.channel_attacks = channel_attacks
+        self.max_delay = max_delay_steps(config, dt, channel_attacks)
+        self.dt = dt
+        self.shape = (len(keys), links.size)
+
+    def decisions(self, k0: int, k1: int) -> np.ndarray:
+        """(M, B, E) int32: delay [steps] of the j-th beacon of each link generated in
+        [k0, k1) (at k0 + phase + j period), -1 where lost or not sent."""
+        assert k0 % self.period == 0
+        out = np.full((-(-(k1 - k0) // self.period),) + self.shape, -1, dtype=np.int32)
+        for phase, channel in self.groups:
+            gen = np.arange(k0 + (phase - k0) % self.period, k1, self.period)
+            if gen.size == 0:
+                continue
+            delivered, delay = channel.transmit(gen * self.dt)
+            if self.channel_attacks is not None:
+                delivered, delay = self.channel_attacks.apply(delivered, delay, gen, channel.edges, f"phase{phase}")
+            out[:gen.size, :, channel.edges] = np.where(delivered, delay, -1)
+        return out
+
+
+def walk_draws(delays, k0: int, k1: int, n_runs: int) -> np.ndarray:
+    """(k1 - k0, B, W) uniforms of the random-walk delays; row k - k0 moves the walk at step
+    k >= 1 (the reference draws once per step from step 1)."""
+    width = delays.walk.shape[1]
+    out = np.zeros((k1 - k0, n_runs, width))
+    if delays.walk_draws is not None and delays.shift is None:
+        first = max(k0, 1)
+        if k1 > first:
+            out[first - k0:] = delays.walk_draws.draw_many(k1 - first)
+    return out
+
+
+def radar_draws(radar, k0: int, k1: int, n_runs: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """(k1 - k0, B, N-1) standard normals of the radar's gap and speed noise (one per step)."""
+    if radar.noise is None:
+        return np.zeros((0, n_runs, width)), np.zeros((0, n_runs, width))
+    return radar.gap_draws.draw_many(k1 - k0), radar.speed_draws.draw_many(k1 - k0)
+
+
+class FalsificationNoise:
+    """Pre-drawn normals of the noisy falsifications, per attack slot and run.
+
+    The reference draws one normal per corrupted copy, as it goes, from the run's own
+    generator. Before each block this tops each run's buffer up to an upper bound of the
+    copies the block can corrupt; the kernel consumes them in order from ``next``.
+    """
+
+    def __init__(self, payload_attacks, n_runs: int, bound: int):
+        generators = {} if payload_attacks is None else payload_attacks.noise_generators
+        self.attacks = sorted(generators)
+        self.generators = [generators[a] for a in self.attacks]
+        self.bound = bound
+        self.buffer = np.zeros((len(self.attacks), n_runs, bound if self.attacks else 0))
+        self.next = np.zeros((len(self.attacks), n_runs), dtype=np.int64)
+        self.filled = np.zeros((len(self.attacks), n_runs), dtype=np.int64)
+
+    def slot_of(self, attack: int) -> int:
+        return self.attacks.index(attack) if attack in self.attacks else -1
+
+    def top_up(self) -> None:
+        for s, generators in enumerate(self.generators):
+            for b, gen in enumerate(generators):
+                start, stop = self.next[s, b], self.filled[s, b]
+                left = stop - start
+                self.buffer[s, b, :left] = self.buffer[s, b, start:stop]
+                need = self.bound - left
+                if need > 0:
+                    self.buffer[s, b, left:self.bound] = gen.standard_normal(need)
+                self.filled[s, b] = max(left, self.bound)
+                self.next[s, b] = 0

@@ -1,0 +1,91 @@
+"""Kernels of the vehicles (:mod:`platoonlab.vehicles.dynamics`): the leader's command,
+the actuator's saturation (``command``) and one step of the integrator (``advance``).
+
+Coefficients come from the numpy integrators themselves (their ``phi``, ``alpha``), so
+both engines multiply by the very same numbers.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from ...vehicles.dynamics import PlexeEuler, make_integrator
+from ..history import ACC, CTL, POS, SPD
+from ._jit import kernel, maximum, minimum
+
+ZOH, PLEXE_EULER, PLEXE_BALLISTIC = range(3)
+LEADER_FLOOR = PlexeEuler.LEADER_FLOOR  # [m/s]
+
+# zoh (N, 7): phi entries r_v, r_a, r_u, v_a, v_u, a_a, a_u; alpha, keep (N,): PLEXE's lag;
+# lag_w (K+1, N) the disturbance T w plus actuator offsets (only read if disturbed).
+Plant = namedtuple("Plant", "kind dt zoh alpha keep u_min u_max leader_u leader_gain lag_w disturbed")
+
+
+def pack(model, lag_w: np.ndarray) -> Plant:
+    integrator = make_integrator(model.integrator, model.vehicles, model.grid.dt)
+    n = model.vehicles.n
+    zoh, alpha, keep = np.zeros((n, 7)), np.zeros(n), np.zeros(n)
+    if isinstance(integrator, PlexeEuler):
+        kind = PLEXE_BALLISTIC if integrator.ballistic else PLEXE_EULER
+        alpha[:], keep[:] = integrator.alpha, integrator.keep
+    else:
+        kind = ZOH
+        phi = integrator.phi
+        zoh = np.stack([phi[:, 0, 1], phi[:, 0, 2], phi[:, 0, 3], phi[:, 1, 2], phi[:, 1, 3], phi[:, 2, 2],
+                        phi[:, 2, 3]], axis=1)
+    disturbed = bool(np.any(lag_w))
+    f64 = lambda x: np.ascontiguousarray(x, dtype=float)  # noqa: E731
+    return Plant(kind=kind, dt=float(model.grid.dt), zoh=f64(zoh), alpha=f64(alpha), keep=f64(keep),
+                 u_min=f64(integrator.u_min), u_max=f64(integrator.u_max),
+                 leader_u=f64(model.leader_accel + model.leader_gain * model.leader_speed),
+                 leader_gain=float(model.leader_gain),
+                 lag_w=f64(lag_w if disturbed else np.zeros((1, n))), disturbed=disturbed)
+
+
+@kernel
+def command(plant, state, b, k, u):
+    """Leader's command u_0 = a_ref + k_v v_ref - k_v v_0, then every command as the
+    vehicle applies it: clipped to [u_min, u_max] (zoh) or SUMO's speed-planned command."""
+    u[b, 0] = plant.leader_u[k] - plant.leader_gain * state[0, SPD]
+    dt = plant.dt
+    for i in range(u.shape[1]):
+        if plant.kind == ZOH:
+            u[b, i] = minimum(maximum(u[b, i], plant.u_min[i]), plant.u_max[i])
+        else:
+            v = state[i, SPD]
+            v_cf = maximum(v + dt * u[b, i], 0.0)
+            if i == 0:
+                v_cf = maximum(v_cf, LEADER_FLOOR)
+            v_pos = minimum(v + dt * plant.u_max[i], v_cf)
+            u[b, i] = (v_pos - v) / dt
+
+
+@kernel
+def advance(plant, state, k, u_b, following):
+    """following (N, 4) = the state of step k+1 from ``state`` (N, 4) under u held; the
+    two may be the same array (a history one step deep)."""
+    dt = plant.dt
+    for i in range(u_b.size):
+        r, v, a = state[i, POS], state[i, SPD], state[i, ACC]
+        drive = u_b[i] + plant.lag_w[k, i] if plant.disturbed else u_b[i]
+        if plant.kind == ZOH:
+            c = plant.zoh[i]
+            r_next = r + c[0] * v + c[1] * a + c[2] * drive
+            v_next = v + c[3] * a + c[4] * drive
+            a_next = c[5] * a + c[6] * drive
+        else:
+            engine = minimum(maximum(plant.alpha[i] * drive + plant.keep[i] * a, plant.u_min[i]), plant.u_max[i])
+            v_next = maximum(v + engine * dt, 0.0)
+            if v_next < 1e-4 * dt:
+                v_next = 0.0
+            a_next = (v_next - v) / dt
+            if plant.kind == PLEXE_BALLISTIC:
+                r_next = r + (v + 0.5 * ((v_next - v) / dt) * dt) * dt
+            else:
+                r_next = r + v_next * dt
+        following[i, POS] = r_next
+        following[i, SPD] = v_next
+        following[i, ACC] = a_next
+        following[i, CTL] = u_b[i]

@@ -1,0 +1,174 @@
+"""Kernels of the PLEXE controllers (:mod:`platoonlab.control.plexe`, SUMO's CC model):
+the radar, ACC (Rajamani eq. 6.18) with its cruise-control override, CACC (Rajamani eq.
+7.39), PLOEG, FLATBED, CONSENSUS (Santini et al. 2017), and the fallback on stale links.
+The equations are in that module's docstring; each line below keeps its operation order.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from ...control import plexe as reference
+from ..history import ACC, CTL, POS, SPD
+from ._jit import kernel, maximum, minimum
+
+ACC_LAW, CACC, PLOEG, FLATBED, CONSENSUS = range(5)
+KINDS = {reference.Acc: ACC_LAW, reference.Cacc: CACC, reference.Ploeg: PLOEG, reference.Flatbed: FLATBED,
+         reference.Consensus: CONSENSUS}
+FALLBACK_NONE, FALLBACK_ACC, FALLBACK_HOLD = range(3)
+_FALLBACKS = {"none": FALLBACK_NONE, "acc": FALLBACK_ACC, "hold": FALLBACK_HOLD}
+
+# p: (P, N) per-vehicle parameters, rows named by PARAM; alpha: (5, N) CACC gains;
+# per link (E,): consensus kl, sign, d_h, d_c; per vehicle (N,): links read, degree.
+Plexe = namedtuple("Plexe", [
+    "kind", "p", "accel_field", "leader_link", "front_link", "uses_leader", "uses_front",
+    "fallback", "max_age", "alpha", "kl", "sign", "d_h", "d_c", "degree", "reference_link", "sums",
+    "gap", "rel_speed", "gap_noise", "speed_noise", "gap_std", "speed_std", "length", "dt"])
+# Radar(gap, rel_speed) (B, N) scratch; gap_noise / speed_noise (L, B, N-1) standard
+# normals of the block (empty without radar noise).
+
+PARAM = ("cc_kp", "cc_accel", "cc_decel", "cc_desired_speed", "acc_headway", "acc_lambda", "spacing",
+         "ploeg_h", "ploeg_kp", "ploeg_kd", "flatbed_ka", "flatbed_kv", "flatbed_kp", "flatbed_h", "flatbed_d",
+         "consensus_b")
+(CC_KP, CC_ACCEL, CC_DECEL, CC_DESIRED_SPEED, ACC_HEADWAY, ACC_LAMBDA, SPACING, PLOEG_H, PLOEG_KP, PLOEG_KD,
+ FLATBED_KA, FLATBED_KV, FLATBED_KP, FLATBED_H, FLATBED_D, CONSENSUS_B) = range(len(PARAM))
+
+RADAR_RANGE, STANDSTILL = reference.RADAR_RANGE, reference.STANDSTILL
+
+
+def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
+    links = controller.links
+    N, E = links.n, links.size
+    p = np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(controller.p[name], dtype=float), (N,))
+                                       for name in PARAM]))
+    use_ctl = np.broadcast_to(np.asarray(controller.p["use_controller_acceleration"], dtype=bool), (N,))
+    kind = KINDS[type(controller)]
+    zeros_e, zeros_n = np.zeros(E), np.zeros(N)
+    alpha = np.stack([np.broadcast_to(a, (N,)) for a in controller.alpha]) if kind == CACC else np.zeros((5, N))
+    consensus = kind == CONSENSUS
+    noisy = radar_noise is not None and radar_noise.active
+    return Plexe(
+        kind=kind, p=p, accel_field=np.where(use_ctl, CTL, ACC).astype(np.int64),
+        leader_link=np.ascontiguousarray(controller.leader_link, dtype=np.int64),
+        front_link=np.ascontiguousarray(controller.front_link, dtype=np.int64),
+        uses_leader="leader" in controller.uses, uses_front="front" in controller.uses,
+        fallback=_FALLBACKS[controller.fallback.kind], max_age=float(controller.fallback.max_age),
+        alpha=np.ascontiguousarray(alpha, dtype=float),
+        kl=np.ascontiguousarray(controller.kl if consensus else zeros_e, dtype=float),
+        sign=np.ascontiguousarray(controller.sign if consensus else zeros_e, dtype=float),
+        d_h=np.ascontiguousarray(controller.d_h if consensus else zeros_e, dtype=float),
+        d_c=np.ascontiguousarray(controller.d_c if consensus else zeros_e, dtype=float),
+        degree=np.ascontiguousarray(controller.degree if consensus else zeros_n, dtype=float),
+        reference_link=np.ascontiguousarray(np.maximum(controller.reference_link, 0) if consensus
+                                            else np.zeros(N), dtype=np.int64),
+        sums=np.zeros((n_runs, N)), gap=np.full((n_runs, N), np.inf), rel_speed=np.zeros((n_runs, N)),
+        gap_noise=np.zeros((0, n_runs, N - 1)), speed_noise=np.zeros((0, n_runs, N - 1)),
+        gap_std=float(radar_noise.gap_std) if noisy else 0.0,
+        speed_std=float(radar_noise.speed_std) if noisy else 0.0,
+        length=np.ascontiguousarray(length, dtype=float), dt=float(controller.dt))
+
+
+@kernel
+def radar(c, state, b, step_in_block):
+    """Sensors: bumper gap and relative speed to the vehicle ahead, plus noise."""
+    noisy = c.gap_noise.shape[0] > 0
+    for i in range(1, state.shape[0]):
+        gap = state[i - 1, POS] - state[i, POS]
+        gap = gap - c.length[i - 1]
+        rel = state[i - 1, SPD] - state[i, SPD]
+        if noisy:
+            gap = gap + c.gap_std * c.gap_noise[step_in_block, b, i - 1]
+            rel = rel + c.speed_std * c.speed_noise[step_in_block, b, i - 1]
+        c.gap[b, i] = gap
+        c.rel_speed[b, i] = rel
+
+
+@kernel
+def _received_accel(c, view, b, link, i):
+    """A neighbour's commanded or actual acceleration, per follower i's setting."""
+    return view.sender[b, link, c.accel_field[i]]
+
+
+@kernel
+def acc_law(c, state, b, i):
+    p = c.p
+    v = state[i, SPD]
+    v_ahead = v + c.rel_speed[b, i]
+    h = p[ACC_HEADWAY, i]
+    gap = c.gap[b, i]
+    u_acc = -1.0 / h * (v - v_ahead + p[ACC_LAMBDA, i] * (-gap + h * v + STANDSTILL))
+    u_cc = minimum(maximum(-p[CC_KP, i] * (v - p[CC_DESIRED_SPEED, i]), -p[CC_DECEL, i]), p[CC_ACCEL, i])
+    return u_cc if (gap > RADAR_RANGE or u_cc < u_acc) else u_acc
+
+
+@kernel
+def _law(c, view, state, b, i):
+    p = c.p
+    kind = c.kind
+    if kind == ACC_LAW:
+        return acc_law(c, state, b, i)
+    v = state[i, SPD]
+    front, leader = max(c.front_link[i], 0), max(c.leader_link[i], 0)
+    if kind == CACC:
+        al = c.alpha
+        eps = p[SPACING, i] - c.gap[b, i]
+        eps_dot = v - view.sender[b, front, SPD]
+        return (al[0, i] * _received_accel(c, view, b, front, i) + al[1, i] * _received_accel(c, view, b, leader, i)
+                + al[2, i] * eps_dot + al[3, i] * (v - view.sender[b, leader, SPD]) + al[4, i] * eps)
+    if kind == PLOEG:
+        a, u_prev = state[i, ACC], state[i, CTL]
+        v_ahead = v + c.rel_speed[b, i]
+        h = p[PLOEG_H, i]
+        du = (1.0 / h) * (-u_prev + p[PLOEG_KP, i] * (c.gap[b, i] - (STANDSTILL + h * v))
+                          + p[PLOEG_KD, i] * (v_ahead - v - h * a) + _received_accel(c, view, b, front, i))
+        return u_prev + du * c.dt
+    # FLATBED
+    a = state[i, ACC]
+    return (-p[FLATBED_KA, i] * a + p[FLATBED_KV, i] * (view.sender[b, front, SPD] - v)
+            + p[FLATBED_KP, i] * (c.gap[b, i] - p[FLATBED_D, i] - p[FLATBED_H, i] * (v - view.sender[b, leader, SPD])))
+
+
+@kernel
+def _consensus(c, ends, view, state, b, u):
+    """CONSENSUS over every link of the topology (plexe.Consensus.law)."""
+    dt = c.dt
+    for i in range(u.shape[1]):
+        c.sums[b, i] = 0.0
+    for e in range(ends.receiver.size):
+        i = ends.receiver[e]
+        v0 = view.sender[b, c.reference_link[i], SPD]
+        predicted_j = view.sender[b, e, POS] + (view.age[b, e] + dt) * view.sender[b, e, SPD]
+        predicted_i = state[i, POS] + state[i, SPD] * dt
+        desired = c.d_h[e] * v0 + c.d_c[e]
+        actual = c.sign[e] * abs(predicted_i - predicted_j)
+        c.sums[b, i] += c.kl[e] * (desired + actual)
+    for i in range(1, u.shape[1]):
+        ref = view.sender[b, c.reference_link[i], SPD]
+        u[b, i] = (-c.p[CONSENSUS_B, i] * (state[i, SPD] - ref) - c.sums[b, i] / c.degree[i]) * 1e-3
+
+
+@kernel
+def _oldest(c, view, b, i):
+    """Age of the oldest link the controller reads for follower i (0 for missing links)."""
+    oldest = 0.0
+    if c.uses_leader:
+        oldest = maximum(oldest, view.age[b, c.leader_link[i]] if c.leader_link[i] >= 0 else 0.0)
+    if c.uses_front:
+        oldest = maximum(oldest, view.age[b, c.front_link[i]] if c.front_link[i] >= 0 else 0.0)
+    return oldest
+
+
+@kernel
+def command(c, ends, view, state, b, u):
+    """u[b] of every follower (the leader's row 0, set by the engine afterwards)."""
+    u[b, 0] = 0.0
+    if c.kind == CONSENSUS:
+        _consensus(c, ends, view, state, b, u)
+        return
+    for i in range(1, u.shape[1]):
+        value = _law(c, view, state, b, i)
+        if c.fallback != FALLBACK_NONE and _oldest(c, view, b, i) > c.max_age:
+            value = acc_law(c, state, b, i) if c.fallback == FALLBACK_ACC else state[i, CTL]
+        u[b, i] = value
