@@ -14,24 +14,25 @@ import numpy as np
 
 from ...control.adaptive_sync import AdaptiveSync
 from ..history import ACC, POS, SPD
-from ._jit import kernel
+from ._arrays import owned
+from ._jit import part
 
 # gains (B, E, 3) the controller state; zeta_dt (E, 3); d_const, d_speed, neg_weight (E,).
 Adaptive = namedtuple("Adaptive", "gains zeta_dt d_const d_speed neg_weight adaptive speed_dependent")
 
 
 def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
-    initial = np.ascontiguousarray(controller.initial_gains.T, dtype=float)  # (E, 3)
+    initial = owned(controller.initial_gains.T)  # (E, 3)
     return Adaptive(
-        gains=np.ascontiguousarray(np.repeat(initial[None], n_runs, axis=0)),
-        zeta_dt=np.ascontiguousarray(controller.zeta_dt[:, 0, :].T, dtype=float),
-        d_const=np.ascontiguousarray(np.broadcast_to(controller.d_const, initial.shape[:1]), dtype=float),
-        d_speed=np.ascontiguousarray(np.broadcast_to(controller.d_speed, initial.shape[:1]), dtype=float),
-        neg_weight=np.ascontiguousarray(controller.neg_weight, dtype=float),
+        gains=owned(np.repeat(initial[None], n_runs, axis=0)),
+        zeta_dt=owned(controller.zeta_dt[:, 0, :].T),
+        d_const=owned(np.broadcast_to(controller.d_const, initial.shape[:1])),
+        d_speed=owned(np.broadcast_to(controller.d_speed, initial.shape[:1])),
+        neg_weight=owned(controller.neg_weight),
         adaptive=bool(controller.adaptive), speed_dependent=bool(controller.speed_dependent))
 
 
-@kernel
+@part
 def command(ctrl, ends, view, b, u):
     """u[b] of every vehicle (the leader's row stays 0), then the gains' Euler step."""
     for i in range(u.shape[1]):
@@ -55,7 +56,7 @@ def command(ctrl, ends, view, b, u):
             g[b, e, 2] = g[b, e, 2] + z[e, 2] * err2 * err2
 
 
-@kernel
+@part
 def record(ctrl, b, row, link_records):
     """link_records[row, f, b, :] = rho, beta, gamma after this step's update."""
     for e in range(ctrl.gains.shape[1]):

@@ -26,6 +26,7 @@ from ..collisions import CollisionEvent
 from ..engine import Model, SimResult
 from ..rng import RunKey
 from . import adaptive, plant, plexe, resilient
+from ._arrays import owned
 from .loop import Collisions, Recording, run_block
 from .network import FALSIFICATION, REPLAY, Beacons, LinkEnds, Payload, Prescribed, View
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
@@ -47,8 +48,8 @@ class CompiledRun:
         B, N, E, K, dt = len(keys), veh.n, links.size, grid.n_steps, grid.dt
         self.n_runs, self.n_steps, self.dt = B, K, dt
         self.threads = max(1, min(threads or cores(), B))
-        self.ends = LinkEnds(np.ascontiguousarray(links.sender, dtype=np.int64),
-                             np.ascontiguousarray(links.receiver, dtype=np.int64))
+        self.ends = LinkEnds(owned(links.sender, np.int64),
+                             owned(links.receiver, np.int64))
         initial = np.zeros((B, N, 4))
         initial[..., :3] = model.initial.T
 
@@ -64,8 +65,8 @@ class CompiledRun:
         else:  # channel attacks act on beacons only, as in the reference
             self.delays = PrescribedDelays(model.network.laws, links, keys, dt, K, payload_attacks)
             depth, period = self.delays.history_depth, 1
-        self.history = np.ascontiguousarray(np.repeat(initial[:, None], depth, axis=1))
-        self.view = View(np.ascontiguousarray(initial[:, links.sender]), np.ascontiguousarray(initial[:, links.receiver]),
+        self.history = owned(np.repeat(initial[:, None], depth, axis=1))
+        self.view = View(owned(initial[:, links.sender]), owned(initial[:, links.receiver]),
                          np.zeros((B, E)))
 
         controller = model.controller
@@ -93,19 +94,19 @@ class CompiledRun:
         self.u = np.zeros((B, N))
         capacity = max(64, 4 * (N - 1))
         self.collisions = Collisions(
-            length=np.ascontiguousarray(veh.length, dtype=float), min_gap=np.full((B, N - 1), np.inf),
-            in_contact=np.zeros((B, N - 1), dtype=np.bool_), count=np.zeros(B, dtype=np.int64),
-            step=np.zeros((B, capacity), dtype=np.int64), vehicle=np.zeros((B, capacity), dtype=np.int64),
+            length=owned(veh.length), min_gap=np.full((B, N - 1), np.inf),
+            in_contact=np.zeros((B, N - 1), np.bool_), count=np.zeros(B, np.int64),
+            step=np.zeros((B, capacity), np.int64), vehicle=np.zeros((B, capacity), np.int64),
             gap=np.zeros((B, capacity)))
         self.events: list[tuple[int, int, int, float]] = []
         R = grid.record_steps.size
         self.record_names = tuple(getattr(controller, "link_records", ()))
         self.recording = Recording(every=int(grid.record_every), states=np.empty((R, B, N, 4)),
                                    age=np.empty((R, B, E)), link_records=np.empty((R, len(self.record_names), B, E)))
-        self.next_step = np.zeros(B, dtype=np.int64)
-        self.pending = np.full((B, E, self.beacon_plan.max_delay + 1), -1, dtype=np.int64) \
-            if self.beacon_plan is not None else None
-        self.fresh = np.zeros((B, E), dtype=np.int64)
+        self.next_step = np.zeros(B, np.int64)
+        # Arrivals wait at the history slot of their arrival step (delays < history depth).
+        self.pending = np.full((B, E, depth), -1, np.int64) if self.beacon_plan is not None else None
+        self.fresh = np.zeros((B, E), np.int64)
 
     # ------------------------------------------------------------------ set-up helpers
     def _noise_bound(self, payload: list, links) -> int:
@@ -122,10 +123,10 @@ class CompiledRun:
 
     def _payload(self, attacks: list, links) -> Payload:
         A = len(attacks)
-        kind = np.zeros(A, dtype=np.int64)
-        targeted = np.zeros((A, links.size), dtype=np.bool_)
+        kind = np.zeros(A, np.int64)
+        targeted = np.zeros((A, links.size), np.bool_)
         window = np.zeros((A, 4))
-        field, lag, slot = (np.zeros(A, dtype=np.int64) for _ in range(3))
+        field, lag, slot = (np.zeros(A, np.int64) for _ in range(3))
         offset, ramp, noise_std = np.zeros(A), np.zeros(A), np.zeros(A)
         for a, attack in enumerate(attacks):
             s = attack.schedule
@@ -160,15 +161,15 @@ class CompiledRun:
     def _block_inputs(self, k0: int, k1: int) -> tuple:
         beacons = prescribed = plexe_block = None
         if self.beacon_plan is not None:
-            beacons = Beacons(self.beacon_plan.period, self.beacon_plan.phase, self.beacon_plan.decisions(k0, k1),
-                              self.pending, self.fresh)
+            plan = self.beacon_plan
+            beacons = Beacons(plan.phase, *plan.sending(k0, k1), plan.decisions(k0, k1), self.pending, self.fresh)
         else:
             d = self.delays
-            walk_column = np.full(self.model.links.size, -1, dtype=np.int64)
+            walk_column = np.full(self.model.links.size, -1, np.int64)
             walk_column[d.walk_edges] = np.arange(d.walk_edges.size)
             prescribed = Prescribed(-1 if d.shift is None else int(d.shift), d.table, walk_column, d.walk,
-                                    np.ascontiguousarray(d.walk_step, dtype=float),
-                                    np.ascontiguousarray(d.walk_bound, dtype=float),
+                                    owned(d.walk_step),
+                                    owned(d.walk_bound),
                                     walk_draws(d, k0, k1, self.n_runs))
         if self.plexe is not None:
             gap_noise, speed_noise = radar_draws(self.radar, k0, k1, self.n_runs, self.model.vehicles.n - 1)

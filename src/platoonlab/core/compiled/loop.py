@@ -18,7 +18,7 @@ from . import adaptive as adaptive_kernels
 from . import plant as plant_kernels
 from . import plexe as plexe_kernels
 from . import resilient as resilient_kernels
-from ._jit import kernel, minimum
+from ._jit import kernel, minimum, part
 from .network import beacon_view, prescribed_view
 
 # every: recording period [steps]; states (R, B, N, 4), age (R, B, E), link_records (R, Q, B, E).
@@ -27,7 +27,7 @@ Recording = namedtuple("Recording", "every states age link_records")
 Collisions = namedtuple("Collisions", "length min_gap in_contact count step vehicle gap")
 
 
-@kernel
+@part
 def check_collisions(col, state, b, k):
     """CollisionMonitor.record for one step: smallest gap and each onset of contact."""
     for i in range(1, state.shape[0]):
@@ -42,7 +42,7 @@ def check_collisions(col, state, b, k):
         col.in_contact[b, i - 1] = contact
 
 
-@kernel
+@part
 def record(rec, state, view, u, b, row):
     for i in range(state.shape[0]):
         for f in range(CTL):
@@ -63,16 +63,21 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
     depth = history.shape[1]
     n = u.shape[1]
     capacity = collisions.step.shape[1]
+    every = recording.every
     for b in range(first_run, last_run):
         k = next_step[b]
+        slot = k % depth  # history slot of step k, then advanced without a division
+        row = -(-k // every)  # next recording row, and its step
+        next_record = row * every
         while k < stop:
             if collisions.count[b] + n - 1 > capacity:
                 break
-            state = history[b, k % depth]
+            following = slot + 1 if slot + 1 < depth else 0
+            state = history[b, slot]
             if beacons is not None:
-                beacon_view(beacons, payload, ends, history, b, k, k0, dt, view)
+                beacon_view(beacons, payload, ends, history, b, k, k0, slot, dt, view)
             if prescribed is not None:
-                prescribed_view(prescribed, payload, ends, history, b, k, k0, dt, view)
+                prescribed_view(prescribed, payload, ends, history, b, k, k0, slot, dt, view)
             if adaptive is not None:
                 adaptive_kernels.command(adaptive, ends, view, b, u)
             if resilient is not None:
@@ -82,14 +87,16 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
                 plexe_kernels.command(plexe, ends, view, state, b, u)
             plant_kernels.command(plant, state, b, k, u)
             check_collisions(collisions, state, b, k)
-            if k % recording.every == 0:
-                row = k // recording.every
+            if k == next_record:
                 record(recording, state, view, u, b, row)
                 if adaptive is not None:
                     adaptive_kernels.record(adaptive, b, row, recording.link_records)
                 if resilient is not None:
                     resilient_kernels.record(resilient, b, row, recording.link_records)
+                row += 1
+                next_record += every
             if k < n_steps:
-                plant_kernels.advance(plant, state, k, u[b], history[b, (k + 1) % depth])
+                plant_kernels.advance(plant, state, k, u[b], history[b, following])
             k += 1
+            slot = following
         next_step[b] = k

@@ -14,16 +14,17 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import kernel, maximum, minimum, round_half_even
+from ._jit import part, maximum, minimum, round_half_even
 
 FIELD_COUNT = 4  # position, speed, acceleration, control (core.history.FIELDS)
 
 LinkEnds = namedtuple("LinkEnds", "sender receiver")  # (E,) int64 each
 View = namedtuple("View", "sender own age")  # (B, E, 4), (B, E, 4), (B, E) [s]
 # decisions[j, b, e]: delay [steps] of link e's j-th beacon of the block (the one generated
-# at k0 + phase[e] + j * period, k0 the block's first step), or -1 if lost; pending[b, e, s]: newest
-# generation step arriving at a step = s (mod pending depth), -1 for none.
-Beacons = namedtuple("Beacons", "period phase decisions pending fresh")
+# at k0 + phase[e] + j * period, k0 the block's first step), or -1 if lost; at step k the
+# links with phase[e] == sending_phase[k - k0] send their beacon_index[k - k0]-th beacon.
+# pending[b, e, s]: newest generation step arriving at the step held in history slot s.
+Beacons = namedtuple("Beacons", "phase sending_phase beacon_index decisions pending fresh")
 # shift >= 0: every link delayed by exactly ``shift`` steps (a copy from history);
 # otherwise tau = table[k, e], or the random walk walk[b, walk_column[e]] where >= 0,
 # moved at step k by the uniforms walk_draws[k - k0, b].
@@ -35,22 +36,35 @@ Payload = namedtuple("Payload", "kind targeted window field offset ramp noise_st
 FALSIFICATION, REPLAY = 0, 1
 
 
-@kernel
-def attack_active(t, window):
-    """Schedule.active(t) for one instant t [s]."""
-    on = t >= window[0] and t < window[1]
-    if window[2] > 0.0:
-        on = on and ((t - window[0]) % window[2]) < window[3]
+@part
+def attack_active(t, window, a):
+    """Schedule.active(t) of attack a (its row of ``window``) for one instant t [s]."""
+    on = t >= window[a, 0] and t < window[a, 1]
+    if window[a, 2] > 0.0:
+        on = on and ((t - window[a, 0]) % window[a, 2]) < window[a, 3]
     return on
 
 
-@kernel
+@part
+def ring_slot(step, k, slot_k, depth):
+    """History slot of ``step`` (k - depth < step <= k) when step k is in slot_k: the ring
+    index without an integer division (one per link and step would cost more than the
+    rest of the tick)."""
+    slot = slot_k - (k - step)
+    if slot < 0:
+        slot += depth
+        if slot < 0:  # older than the ring: where step % depth points, as numpy reads it
+            slot %= depth
+    return slot
+
+
+@part
 def corrupt(payload, history, ends, b, e, gen, t_gen, view):
     """PayloadAttacks.apply to link e's copy in run b, generated at step ``gen`` (a float
     in prescribed mode) at t_gen [s]: attacks in order, each on the result of the last."""
     depth = history.shape[1]
     for a in range(payload.kind.size):
-        if not payload.targeted[a, e] or not attack_active(t_gen, payload.window[a]):
+        if not payload.targeted[a, e] or not attack_active(t_gen, payload.window, a):
             continue
         if payload.kind[a] == REPLAY:
             past = max(round_half_even(gen) - payload.lag_steps[a], 0) % depth
@@ -66,27 +80,30 @@ def corrupt(payload, history, ends, b, e, gen, t_gen, view):
         view.sender[b, e, payload.field[a]] += change
 
 
-@kernel
-def beacon_view(beacons, payload, ends, history, b, k, k0, dt, view):
+@part
+def beacon_view(beacons, payload, ends, history, b, k, k0, slot_k, dt, view):
     """BeaconNetwork.step: send the beacons of step k, deliver those arriving at k; where a
-    link's freshest generation step rises, copy sender's and receiver's states of that step."""
+    link's freshest generation step rises, copy sender's and receiver's states of that step.
+
+    Arrivals wait in ``pending`` at the history slot of their arrival step (a delay is at
+    most depth - 1 steps)."""
     depth = history.shape[1]
     pending = beacons.pending
-    ring = pending.shape[2]
-    arrive_slot = k % ring
+    sending = beacons.sending_phase[k - k0]
+    j = beacons.beacon_index[k - k0]
     for e in range(ends.sender.size):
-        phase = beacons.phase[e]
-        if k >= phase and (k - phase) % beacons.period == 0:
-            delay = beacons.decisions[(k - k0 - phase) // beacons.period, b, e]
+        if beacons.phase[e] == sending:
+            delay = beacons.decisions[j, b, e]
             if delay >= 0:
-                slot = (k + delay) % ring
+                slot = slot_k + delay
+                slot = slot - depth if slot >= depth else slot
                 if pending[b, e, slot] < k:
                     pending[b, e, slot] = k
-        arrived = pending[b, e, arrive_slot]
-        pending[b, e, arrive_slot] = -1
+        arrived = pending[b, e, slot_k]
+        pending[b, e, slot_k] = -1
         if arrived > beacons.fresh[b, e]:
             beacons.fresh[b, e] = arrived
-            src = arrived % depth
+            src = ring_slot(arrived, k, slot_k, depth)
             for f in range(FIELD_COUNT):
                 view.sender[b, e, f] = history[b, src, ends.sender[e], f]
                 view.own[b, e, f] = history[b, src, ends.receiver[e], f]
@@ -95,13 +112,13 @@ def beacon_view(beacons, payload, ends, history, b, k, k0, dt, view):
         view.age[b, e] = (k - beacons.fresh[b, e]) * dt
 
 
-@kernel
-def prescribed_view(pres, payload, ends, history, b, k, k0, dt, view):
+@part
+def prescribed_view(pres, payload, ends, history, b, k, k0, slot_k, dt, view):
     """PrescribedDelays.step: states at t - tau_ij(t), linearly interpolated in history."""
     depth = history.shape[1]
     n_links = ends.sender.size
     if pres.shift >= 0:
-        src = max(k - pres.shift, 0) % depth
+        src = ring_slot(max(k - pres.shift, 0), k, slot_k, depth)
         for e in range(n_links):
             for f in range(FIELD_COUNT):
                 view.sender[b, e, f] = history[b, src, ends.sender[e], f]
@@ -109,9 +126,8 @@ def prescribed_view(pres, payload, ends, history, b, k, k0, dt, view):
             view.age[b, e] = pres.shift * dt
     else:
         if k > 0:
-            draws = pres.walk_draws[k - k0, b]
             for w in range(pres.walk.shape[1]):
-                moved = pres.walk[b, w] + pres.walk_step[w] * (2 * draws[w] - 1)
+                moved = pres.walk[b, w] + pres.walk_step[w] * (2 * pres.walk_draws[k - k0, b, w] - 1)
                 pres.walk[b, w] = minimum(maximum(moved, 0.0), pres.walk_bound[w])
         for e in range(n_links):
             column = pres.walk_column[e]
@@ -123,7 +139,8 @@ def prescribed_view(pres, payload, ends, history, b, k, k0, dt, view):
             hi = min(lo + 1, k)
             if lo < 0:
                 frac = 0.0
-            s_lo, s_hi = max(lo, 0) % depth, max(hi, 0) % depth
+            s_lo = ring_slot(max(lo, 0), k, slot_k, depth)
+            s_hi = ring_slot(max(hi, 0), k, slot_k, depth)
             for f in range(FIELD_COUNT):
                 a, c = history[b, s_lo, ends.sender[e], f], history[b, s_hi, ends.sender[e], f]
                 view.sender[b, e, f] = a + frac * (c - a)
@@ -134,4 +151,3 @@ def prescribed_view(pres, payload, ends, history, b, k, k0, dt, view):
         for e in range(n_links):
             gen = k - view.age[b, e] / dt
             corrupt(payload, history, ends, b, e, gen, gen * dt, view)
-

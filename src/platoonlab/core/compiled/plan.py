@@ -14,6 +14,7 @@ import numpy as np
 from ...network.beacons import BeaconConfig, channel_groups, max_delay_steps
 from ...network.topology import Links
 from ..rng import RunKey
+from ._arrays import owned
 
 BLOCK_BYTES = 32 * 2**20  # per-block planning memory, all runs together
 
@@ -32,12 +33,18 @@ class BeaconPlan:
 
     def __init__(self, config: BeaconConfig, links: Links, keys: list[RunKey], dt: float, channel_attacks=None):
         self.period = config.period_steps
-        self.phase = np.ascontiguousarray(config.phase_steps[links.sender] % self.period, dtype=np.int64)
+        self.phase = owned(config.phase_steps[links.sender] % self.period, np.int64)
         self.groups = channel_groups(config, links, keys, dt)
         self.channel_attacks = channel_attacks
         self.max_delay = max_delay_steps(config, dt, channel_attacks)
         self.dt = dt
         self.shape = (len(keys), links.size)
+
+    def sending(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per step of [k0, k1): the phase whose links send, and the index of their beacon
+        within the block (so the kernel needs no division per step)."""
+        index, phase = np.divmod(np.arange(k1 - k0, dtype=np.int64), self.period)
+        return phase, index
 
     def decisions(self, k0: int, k1: int) -> np.ndarray:
         """(M, B, E) int32: delay [steps] of the j-th beacon of each link generated in
@@ -88,8 +95,8 @@ class FalsificationNoise:
         self.generators = [generators[a] for a in self.attacks]
         self.bound = bound
         self.buffer = np.zeros((len(self.attacks), n_runs, bound if self.attacks else 0))
-        self.next = np.zeros((len(self.attacks), n_runs), dtype=np.int64)
-        self.filled = np.zeros((len(self.attacks), n_runs), dtype=np.int64)
+        self.next = np.zeros((len(self.attacks), n_runs), np.int64)
+        self.filled = np.zeros((len(self.attacks), n_runs), np.int64)
 
     def slot_of(self, attack: int) -> int:
         return self.attacks.index(attack) if attack in self.attacks else -1

@@ -13,7 +13,8 @@ import numpy as np
 
 from ...vehicles.dynamics import PlexeEuler, make_integrator
 from ..history import ACC, CTL, POS, SPD
-from ._jit import kernel, maximum, minimum
+from ._arrays import owned
+from ._jit import part, maximum, minimum
 
 ZOH, PLEXE_EULER, PLEXE_BALLISTIC = range(3)
 LEADER_FLOOR = PlexeEuler.LEADER_FLOOR  # [m/s]
@@ -36,7 +37,7 @@ def pack(model, lag_w: np.ndarray) -> Plant:
         zoh = np.stack([phi[:, 0, 1], phi[:, 0, 2], phi[:, 0, 3], phi[:, 1, 2], phi[:, 1, 3], phi[:, 2, 2],
                         phi[:, 2, 3]], axis=1)
     disturbed = bool(np.any(lag_w))
-    f64 = lambda x: np.ascontiguousarray(x, dtype=float)  # noqa: E731
+    f64 = lambda x: owned(x)  # noqa: E731
     return Plant(kind=kind, dt=float(model.grid.dt), zoh=f64(zoh), alpha=f64(alpha), keep=f64(keep),
                  u_min=f64(integrator.u_min), u_max=f64(integrator.u_max),
                  leader_u=f64(model.leader_accel + model.leader_gain * model.leader_speed),
@@ -44,7 +45,7 @@ def pack(model, lag_w: np.ndarray) -> Plant:
                  lag_w=f64(lag_w if disturbed else np.zeros((1, n))), disturbed=disturbed)
 
 
-@kernel
+@part
 def command(plant, state, b, k, u):
     """Leader's command u_0 = a_ref + k_v v_ref - k_v v_0, then every command as the
     vehicle applies it: clipped to [u_min, u_max] (zoh) or SUMO's speed-planned command."""
@@ -62,7 +63,7 @@ def command(plant, state, b, k, u):
             u[b, i] = (v_pos - v) / dt
 
 
-@kernel
+@part
 def advance(plant, state, k, u_b, following):
     """following (N, 4) = the state of step k+1 from ``state`` (N, 4) under u held; the
     two may be the same array (a history one step deep)."""
@@ -71,10 +72,10 @@ def advance(plant, state, k, u_b, following):
         r, v, a = state[i, POS], state[i, SPD], state[i, ACC]
         drive = u_b[i] + plant.lag_w[k, i] if plant.disturbed else u_b[i]
         if plant.kind == ZOH:
-            c = plant.zoh[i]
-            r_next = r + c[0] * v + c[1] * a + c[2] * drive
-            v_next = v + c[3] * a + c[4] * drive
-            a_next = c[5] * a + c[6] * drive
+            c = plant.zoh
+            r_next = r + c[i, 0] * v + c[i, 1] * a + c[i, 2] * drive
+            v_next = v + c[i, 3] * a + c[i, 4] * drive
+            a_next = c[i, 5] * a + c[i, 6] * drive
         else:
             engine = minimum(maximum(plant.alpha[i] * drive + plant.keep[i] * a, plant.u_min[i]), plant.u_max[i])
             v_next = maximum(v + engine * dt, 0.0)

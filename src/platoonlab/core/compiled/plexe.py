@@ -12,7 +12,8 @@ import numpy as np
 
 from ...control import plexe as reference
 from ..history import ACC, CTL, POS, SPD
-from ._jit import kernel, maximum, minimum
+from ._arrays import owned
+from ._jit import part, maximum, minimum
 
 ACC_LAW, CACC, PLOEG, FLATBED, CONSENSUS = range(5)
 KINDS = {reference.Acc: ACC_LAW, reference.Cacc: CACC, reference.Ploeg: PLOEG, reference.Flatbed: FLATBED,
@@ -41,7 +42,7 @@ RADAR_RANGE, STANDSTILL = reference.RADAR_RANGE, reference.STANDSTILL
 def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
     links = controller.links
     N, E = links.n, links.size
-    p = np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(controller.p[name], dtype=float), (N,))
+    p = owned(np.stack([np.broadcast_to(np.asarray(controller.p[name]), (N,))
                                        for name in PARAM]))
     use_ctl = np.broadcast_to(np.asarray(controller.p["use_controller_acceleration"], dtype=bool), (N,))
     kind = KINDS[type(controller)]
@@ -51,26 +52,26 @@ def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
     noisy = radar_noise is not None and radar_noise.active
     return Plexe(
         kind=kind, p=p, accel_field=np.where(use_ctl, CTL, ACC).astype(np.int64),
-        leader_link=np.ascontiguousarray(controller.leader_link, dtype=np.int64),
-        front_link=np.ascontiguousarray(controller.front_link, dtype=np.int64),
+        leader_link=owned(controller.leader_link, np.int64),
+        front_link=owned(controller.front_link, np.int64),
         uses_leader="leader" in controller.uses, uses_front="front" in controller.uses,
         fallback=_FALLBACKS[controller.fallback.kind], max_age=float(controller.fallback.max_age),
-        alpha=np.ascontiguousarray(alpha, dtype=float),
-        kl=np.ascontiguousarray(controller.kl if consensus else zeros_e, dtype=float),
-        sign=np.ascontiguousarray(controller.sign if consensus else zeros_e, dtype=float),
-        d_h=np.ascontiguousarray(controller.d_h if consensus else zeros_e, dtype=float),
-        d_c=np.ascontiguousarray(controller.d_c if consensus else zeros_e, dtype=float),
-        degree=np.ascontiguousarray(controller.degree if consensus else zeros_n, dtype=float),
-        reference_link=np.ascontiguousarray(np.maximum(controller.reference_link, 0) if consensus
-                                            else np.zeros(N), dtype=np.int64),
+        alpha=owned(alpha),
+        kl=owned(controller.kl if consensus else zeros_e),
+        sign=owned(controller.sign if consensus else zeros_e),
+        d_h=owned(controller.d_h if consensus else zeros_e),
+        d_c=owned(controller.d_c if consensus else zeros_e),
+        degree=owned(controller.degree if consensus else zeros_n),
+        reference_link=owned(np.maximum(controller.reference_link, 0) if consensus
+                                            else np.zeros(N), np.int64),
         sums=np.zeros((n_runs, N)), gap=np.full((n_runs, N), np.inf), rel_speed=np.zeros((n_runs, N)),
         gap_noise=np.zeros((0, n_runs, N - 1)), speed_noise=np.zeros((0, n_runs, N - 1)),
         gap_std=float(radar_noise.gap_std) if noisy else 0.0,
         speed_std=float(radar_noise.speed_std) if noisy else 0.0,
-        length=np.ascontiguousarray(length, dtype=float), dt=float(controller.dt))
+        length=owned(length), dt=float(controller.dt))
 
 
-@kernel
+@part
 def radar(c, state, b, step_in_block):
     """Sensors: bumper gap and relative speed to the vehicle ahead, plus noise."""
     noisy = c.gap_noise.shape[0] > 0
@@ -85,13 +86,13 @@ def radar(c, state, b, step_in_block):
         c.rel_speed[b, i] = rel
 
 
-@kernel
+@part
 def _received_accel(c, view, b, link, i):
     """A neighbour's commanded or actual acceleration, per follower i's setting."""
     return view.sender[b, link, c.accel_field[i]]
 
 
-@kernel
+@part
 def acc_law(c, state, b, i):
     p = c.p
     v = state[i, SPD]
@@ -103,7 +104,7 @@ def acc_law(c, state, b, i):
     return u_cc if (gap > RADAR_RANGE or u_cc < u_acc) else u_acc
 
 
-@kernel
+@part
 def _law(c, view, state, b, i):
     p = c.p
     kind = c.kind
@@ -130,7 +131,7 @@ def _law(c, view, state, b, i):
             + p[FLATBED_KP, i] * (c.gap[b, i] - p[FLATBED_D, i] - p[FLATBED_H, i] * (v - view.sender[b, leader, SPD])))
 
 
-@kernel
+@part
 def _consensus(c, ends, view, state, b, u):
     """CONSENSUS over every link of the topology (plexe.Consensus.law)."""
     dt = c.dt
@@ -149,7 +150,7 @@ def _consensus(c, ends, view, state, b, u):
         u[b, i] = (-c.p[CONSENSUS_B, i] * (state[i, SPD] - ref) - c.sums[b, i] / c.degree[i]) * 1e-3
 
 
-@kernel
+@part
 def _oldest(c, view, b, i):
     """Age of the oldest link the controller reads for follower i (0 for missing links)."""
     oldest = 0.0
@@ -160,7 +161,7 @@ def _oldest(c, view, b, i):
     return oldest
 
 
-@kernel
+@part
 def command(c, ends, view, state, b, u):
     """u[b] of every follower (the leader's row 0, set by the engine afterwards)."""
     u[b, 0] = 0.0

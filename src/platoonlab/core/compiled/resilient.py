@@ -17,7 +17,8 @@ import numpy as np
 
 from ...control.resilient import ResilientConsensus
 from ..history import POS, SPD
-from ._jit import kernel
+from ._arrays import owned
+from ._jit import part
 
 Resilient = namedtuple("Resilient", [
     "flagged", "first_flag", "epsilon", "calm",  # (B, E) detection state
@@ -29,25 +30,25 @@ Resilient = namedtuple("Resilient", [
 def pack(controller: ResilientConsensus, n_runs: int) -> Resilient:
     links = controller.links
     E, N = links.size, links.n
-    f64 = lambda x: np.ascontiguousarray(np.broadcast_to(x, (E,)), dtype=float)  # noqa: E731
+    f64 = lambda x: owned(np.broadcast_to(x, (E,)))  # noqa: E731
     readmit = controller.readmit_below is not None
     return Resilient(
-        flagged=np.zeros((n_runs, E), dtype=np.bool_), first_flag=np.full((n_runs, E), np.nan),
+        flagged=np.zeros((n_runs, E), np.bool_), first_flag=np.full((n_runs, E), np.nan),
         epsilon=np.zeros((n_runs, E)), calm=np.zeros((n_runs, E)),
         gamma=np.zeros((n_runs, E)), degree=np.zeros((n_runs, N)), belief=np.zeros((n_runs, N)),
         best=np.zeros((n_runs, N)),
-        weight=f64(links.weight), k=f64(controller.k), b_gain=np.ascontiguousarray(controller.b, dtype=float),
+        weight=f64(links.weight), k=f64(controller.k), b_gain=owned(controller.b),
         d_const=f64(controller.d_const), d_speed=f64(controller.d_speed),
-        v0_link=np.ascontiguousarray(controller.v0_link, dtype=np.int64),
-        v0_vehicle=np.ascontiguousarray(controller.v0_vehicle, dtype=np.int64),
-        can_flag=np.ascontiguousarray(controller.can_flag, dtype=np.bool_),
+        v0_link=owned(controller.v0_link, np.int64),
+        v0_vehicle=owned(controller.v0_vehicle, np.int64),
+        can_flag=owned(controller.can_flag, np.bool_),
         delta=float(controller.delta), mitigation=bool(controller.mitigation),
         sequential=bool(controller.sequential), readmit=readmit,
         readmit_below=float(controller.readmit_below) if readmit else 0.0,
         readmit_after=float(controller.readmit_after), dt=float(controller.dt))
 
 
-@kernel
+@part
 def _belief(c, ends, b):
     """degree_i = sum_j alpha_ij active_ij and belief_i = sum_j alpha_ij active_ij gamma_ij
     / degree_i (link order), then epsilon_ij = |belief_i - gamma_ij|."""
@@ -65,12 +66,12 @@ def _belief(c, ends, b):
         c.epsilon[b, e] = abs(c.belief[b, ends.receiver[e]] - c.gamma[b, e])
 
 
-@kernel
+@part
 def _is_candidate(c, b, e):
     return c.epsilon[b, e] > c.delta and c.can_flag[e] and not c.flagged[b, e]
 
 
-@kernel
+@part
 def command(c, ends, view, state, b, t, u):
     """u[b] from the current own state ``state`` (N, 4) and the view; updates M_i."""
     n_links = ends.receiver.size
@@ -131,7 +132,7 @@ def command(c, ends, view, state, b, t, u):
         u[b, i] = -c.b_gain[i] * (state[i, SPD] - v0) - consensus
 
 
-@kernel
+@part
 def record(c, b, row, link_records):
     """link_records[row, :, b, :] = epsilon, flagged (as 0/1) after this step."""
     for e in range(c.epsilon.shape[1]):
