@@ -134,6 +134,7 @@ class PrescribedDelays:
         if self.payload_attacks is not None:
             gen = k - np.asarray(view.age) / self.dt  # generation step of each copy, (B, E)
             flat = view.sender.reshape(view.sender.shape[0], -1)  # (F, B*E), a view
+            assert np.shares_memory(flat, view.sender)
             runs = np.repeat(np.arange(self.n_runs), self.links.size)
             edges = np.tile(np.arange(self.links.size), self.n_runs)
             self.payload_attacks.apply(flat, gen.ravel(), runs, edges, history)
@@ -142,7 +143,10 @@ class PrescribedDelays:
     def _undisturbed(self, k: int, history: StateHistory) -> LinkView:
         if self.shift is not None:
             past = history.slot(max(k - self.shift, 0)).transpose(2, 0, 1)  # (F, B, N), a view
-            return LinkView(sender=past[:, :, self.links.sender], own=past[:, :, self.links.receiver], age=self._age)
+            # C-ordered copies: step() corrupts the sender copy through a flat reshape, which
+            # must be a view of it (on the transposed gather it was a copy, and attacks were lost).
+            return LinkView(sender=np.ascontiguousarray(past[:, :, self.links.sender]),
+                            own=np.ascontiguousarray(past[:, :, self.links.receiver]), age=self._age)
         tau = self.delays(k)
         back = k - tau / self.dt
         low = np.floor(back + 1e-9)
