@@ -122,3 +122,31 @@ def test_periodic_schedule_switches_on_and_off():
     on = (t >= 1.0) & (np.mod(t - 1.0, 2.0) < 0.5)
     jerk_on = np.diff(res.acceleration[:, 0, 1]) > 0
     assert np.array_equal(jerk_on, on[:-1])
+
+
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_a_delay_injection_adds_its_whole_steps_to_latencies_that_round_up(engine):
+    # 0.045 s -> 5 steps and 0.025 s -> 3 steps: 8 steps in all, one more than
+    # ceil((0.045 + 0.025) / dt) = 7 (the arrival plan once ran out of room here).
+    data = scenario(**{"simulation.engine": engine, "network.latency": {"type": "constant", "value": 0.045},
+                       "network.phase": "aligned", "simulation.duration": 4.0,
+                       "attacks": [{"type": "delay-injection", "targets": [2], "start": 1.0, "extra": 0.025}]})
+    res = run(data)
+    links = model_of(data).links
+    late = res.time >= 2.0
+    to_target, others = links.receiver == 2, links.receiver != 2
+    # Freshest information right after each arrival: 5 steps old, 8 steps to the target.
+    assert res.age[late][:, 0, to_target].min() == pytest.approx(0.08)
+    assert res.age[late][:, 0, others].min() == pytest.approx(0.05)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_payload_attacks_act_in_every_run_with_a_constant_whole_step_delay(engine):
+    # Several runs and a delay of whole steps (the history copy path): once the copies
+    # were a strided gather and the attack corrupted a temporary instead of the view.
+    attack = {"type": "falsification", "targets": [1], "start": 1.0, "offset": 5.0}
+    clean = run(scenario(runs=2, network=UNDELAYED, **{"simulation.engine": engine}))
+    hit = run(scenario(runs=2, network=UNDELAYED, attacks=[attack], **{"simulation.engine": engine}))
+    assert hit.engine == engine
+    for b in range(2):
+        assert np.abs(hit.position[:, b] - clean.position[:, b]).max() > 0.1

@@ -208,6 +208,7 @@ def test_run_writes_the_data_files(short_run: Path):
     manifest = json.loads((short_run / "manifest.json").read_text())
     assert manifest["scenario_name"] == BUILTIN
     assert manifest["duration"] == pytest.approx(2.0)
+    assert manifest["engine"] == "compiled"  # which implementation of the tick ran
     metrics = json.loads((short_run / "metrics.json").read_text())
     assert "overall" in metrics
     resolved = tomllib.loads((short_run / "scenario.toml").read_text())

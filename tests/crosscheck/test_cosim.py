@@ -20,6 +20,7 @@ def test_cosimulation_equals_the_native_sumo_update_under_delays_and_losses():
     native = execute(load("cacc-sinusoid-lossy", LOSSY)).result
     cosim = execute(load("cacc-sinusoid-lossy", LOSSY + ["backend.type=sumo"])).result
     assert cosim.states.shape == native.states.shape
+    assert (native.engine, cosim.engine) == ("compiled", "numpy")  # SUMO plants run on the numpy loop
     assert np.abs(native.age).max() > 0.2  # the network really delayed and lost beacons
     # Same command path and update on both sides (SUMO applies platoonlab's accelerations
     # through its CC model): only float rounding of SUMO's 1000 m lane offset remains.

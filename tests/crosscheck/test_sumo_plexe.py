@@ -70,6 +70,7 @@ def compare(data: dict):
     with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
         sumo = pool.submit(sumo_run, data).result()
     mine = simulate(_model(data), run_keys(0, 1))
+    assert mine.engine == "compiled"  # the default engine is the one held against SUMO
     return {name: float(np.abs(getattr(mine, name)[:, 0] - sumo[name]).max()) for name in TOLERANCE}, mine
 
 

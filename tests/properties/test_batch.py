@@ -2,6 +2,7 @@
 
 
 import numpy as np
+import pytest
 
 from platoonlab.core.engine import simulate
 from platoonlab.core.rng import RunKey
@@ -12,8 +13,9 @@ RANDOM = {"network.loss": {"type": "gilbert-elliott", "p": 0.1, "r": 0.3, "loss_
           "platoon.initial": {"position_error": [1.0, 0.0, -1.0]}, "simulation.duration": 15.0}
 
 
-def test_a_batch_of_k_runs_equals_k_single_runs():
-    data = scenario(runs=4, **RANDOM)
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_a_batch_of_k_runs_equals_k_single_runs(engine):
+    data = scenario(runs=4, **RANDOM, **{"simulation.engine": engine})
     batch = run(data)
     model = model_of(data)
     assert not np.array_equal(batch.position[:, 0], batch.position[:, 1])  # replicas differ
@@ -24,7 +26,8 @@ def test_a_batch_of_k_runs_equals_k_single_runs():
         np.testing.assert_array_equal(single.gains[:, 0], batch.gains[:, b])
 
 
-def test_batch_equals_singles_with_weighted_dense_topologies_and_heterogeneous_vehicles():
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_batch_equals_singles_with_weighted_dense_topologies_and_heterogeneous_vehicles(engine):
     # Sums over many weighted links are where a batched BLAS product would round differently.
     rng = np.random.default_rng(5)
     n = 6
@@ -36,7 +39,7 @@ def test_batch_equals_singles_with_weighted_dense_topologies_and_heterogeneous_v
                                "platoon.lag": list(rng.uniform(0.2, 0.9, n)),
                                "platoon.initial": {"position_error": list(rng.normal(size=n - 1))},
                                "topology": {"type": "custom", "matrix": matrix.tolist()},
-                               "controller.gains": [0.3, 0.7, 0.1]})
+                               "controller.gains": [0.3, 0.7, 0.1], "simulation.engine": engine})
     batch = run(data)
     model = model_of(data)
     for b in range(5):

@@ -88,6 +88,7 @@ def manifest(output: RunOutput, resolved_toml: str) -> dict:
         "runs": sc.runs,
         "run_seeds": "run b uses numpy SeedSequence(seed, spawn_key=(b, crc32(consumer)))",
         "integrator": model.integrator,
+        "engine": output.result.engine,
         "dt": model.grid.dt,
         "duration": model.grid.n_steps * model.grid.dt,
         "record_period": model.grid.record_every * model.grid.dt,

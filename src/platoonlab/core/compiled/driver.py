@@ -32,6 +32,9 @@ from .network import FALSIFICATION, REPLAY, Beacons, LinkEnds, Payload, Prescrib
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
 
 
+COLLISION_BUFFER = 64  # contact onsets a run holds before the kernel stops to hand them over
+
+
 def cores() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -92,7 +95,7 @@ class CompiledRun:
         self.payload = self._payload(payload, links)
 
         self.u = np.zeros((B, N))
-        capacity = max(64, 4 * (N - 1))
+        capacity = max(COLLISION_BUFFER, 2 * (N - 1))  # at least one step's worth of onsets
         self.collisions = Collisions(
             length=owned(veh.length), min_gap=np.full((B, N - 1), np.inf),
             in_contact=np.zeros((B, N - 1), np.bool_), count=np.zeros(B, np.int64),

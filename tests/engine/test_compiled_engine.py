@@ -1,0 +1,128 @@
+"""The compiled tick as an engine: batches, threads, fallbacks, and the records it keeps."""
+
+import sys
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from platoonlab.control.adaptive_sync import AdaptiveSync
+from platoonlab.core import compiled
+from platoonlab.core.engine import simulate, simulate_numpy
+from platoonlab.core.rng import RunKey, run_keys
+from tests.engine.agreement import assert_engines_agree
+from tests.helpers import model_of, scenario
+
+RANDOM = {"network.loss": {"type": "gilbert-elliott", "p": 0.1, "r": 0.3, "loss_good": 0.05},
+          "network.latency": {"type": "uniform", "low": 0.0, "high": 0.2},
+          "platoon.initial": {"position_error": [1.0, 0.0, -1.0]}, "simulation.duration": 15.0,
+          "attacks": [{"type": "falsification", "targets": [2], "start": 3.0, "offset": 1.0, "noise_std": 0.5},
+                      {"type": "burst", "start": 5.0, "low": 0.3, "high": 0.6}]}
+
+
+def test_a_compiled_batch_equals_its_runs_one_by_one_bit_for_bit():
+    data = scenario(runs=4, **RANDOM)
+    model = model_of(data)
+    batch = compiled.simulate(model, run_keys(data["seed"], 4))
+    assert not np.array_equal(batch.position[:, 0], batch.position[:, 1])  # the replicas differ
+    for b in range(4):
+        single = compiled.simulate(model, [RunKey(data["seed"], b)])
+        np.testing.assert_array_equal(single.states[:, 0], batch.states[:, b])
+        np.testing.assert_array_equal(single.age[:, 0], batch.age[:, b])
+        np.testing.assert_array_equal(single.gains[:, 0], batch.gains[:, b])
+
+
+def test_the_thread_count_changes_no_number():
+    data = scenario(runs=5, **RANDOM)
+    model, keys = model_of(data), run_keys(data["seed"], 5)
+    one = compiled.simulate(model, keys, threads=1)
+    for threads in (2, 3):
+        many = compiled.simulate(model, keys, threads=threads)
+        np.testing.assert_array_equal(one.states, many.states)
+        np.testing.assert_array_equal(one.age, many.age)
+        np.testing.assert_array_equal(one.gains, many.gains)
+
+
+def test_short_planning_blocks_change_no_number(monkeypatch):
+    # Blocks of one beacon period: the channel's and the attacks' draws cross many block
+    # (and random-stream chunk) boundaries.
+    from platoonlab.core.compiled import plan
+
+    data = scenario(runs=2, **RANDOM)
+    model, keys = model_of(data), run_keys(data["seed"], 2)
+    whole = compiled.simulate(model, keys)
+    monkeypatch.setattr(plan, "BLOCK_BYTES", 1)
+    short = compiled.simulate(model, keys)
+    np.testing.assert_array_equal(whole.states, short.states)
+    np.testing.assert_array_equal(whole.age, short.age)
+
+
+def test_the_default_engine_is_compiled_and_numpy_is_selectable():
+    assert simulate(model_of(scenario()), run_keys(0, 1)).engine == "compiled"
+    data = scenario(**{"simulation.engine": "numpy"})
+    assert simulate(model_of(data), run_keys(0, 1)).engine == "numpy"
+
+
+class DampedFollower:
+    """A user's controller in plain Python: no compiled kernel exists for it."""
+
+    linear, needs_radar, link_records = True, False, ()
+
+    def init(self, n_runs):
+        return None
+
+    def step(self, view, sensors, state):
+        u = -0.5 * (sensors.own[..., 1] - 20.0)
+        u[:, 0] = 0.0
+        return u, None
+
+
+def test_a_controller_without_a_kernel_runs_on_the_numpy_loop():
+    model = replace(model_of(scenario()), controller=DampedFollower())
+    result = simulate(model, run_keys(0, 1))
+    assert result.engine == "numpy"
+    assert abs(result.speed[-1, 0, 1] - 20.0) < 0.1
+
+
+def test_a_subclass_of_a_compiled_controller_is_not_taken_for_it():
+    class Louder(AdaptiveSync):
+        def step(self, view, sensors, state):
+            u, state = super().step(view, sensors, state)
+            return 2.0 * u, state
+
+    base = model_of(scenario())
+    c = base.controller
+    louder = Louder(c.links, c.d_const, c.d_speed, c.initial_gains, c.zeta_dt[:, 0, :] / base.grid.dt, base.grid.dt)
+    result = simulate(replace(base, controller=louder), run_keys(0, 1))
+    assert result.engine == "numpy"
+
+
+def test_without_numba_the_numpy_loop_runs_with_a_warning(monkeypatch):
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba -> ImportError
+    monkeypatch.setattr(compiled, "_checked", False)
+    monkeypatch.setattr(compiled, "_numba_missing", None)
+    with pytest.warns(RuntimeWarning, match="numba is not available"):
+        result = simulate(model_of(scenario()), run_keys(0, 1))
+    assert result.engine == "numpy"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # said once, not at every run
+        assert simulate(model_of(scenario()), run_keys(0, 1)).engine == "numpy"
+
+
+def test_many_collisions_are_all_reported_as_the_reference_reports_them(monkeypatch):
+    # Followers 0.3 m apart, their actuators spoofed +2 then -2 m/s^2 every 4 s: contact
+    # begins and ends every cycle. With room for 4 onsets per run the kernel stops and is
+    # resumed many times to hand them over.
+    from platoonlab.core.compiled import driver
+
+    monkeypatch.setattr(driver, "COLLISION_BUFFER", 4)
+    spoof = {"type": "spoofing", "targets": [1, 2], "period": 4.0, "duration": 2.0}
+    data = scenario(runs=2, **{"platoon.followers": 2, "spacing.distance": 0.3, "simulation.duration": 60.0,
+                               "network.latency": {"type": "constant", "value": 0.0},
+                               "controller": {"type": "linear-consensus", "gains": [1.0, 2.0, 0.5], "zeta": [0, 0, 0]},
+                               "attacks": [{**spoof, "offset": 2.0}, {**spoof, "offset": -2.0, "start": 2.0}]})
+    model, keys = model_of(data), run_keys(0, 2)
+    fast, reference = compiled.simulate(model, keys), simulate_numpy(model, keys)
+    assert len(reference.collisions) > 5 * 4
+    assert_engines_agree(fast, reference)
