@@ -33,32 +33,36 @@ def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
 
 
 @part
-def command(ctrl, ends, view, b, u):
-    """u[b] of every vehicle (the leader's row stays 0), then the gains' Euler step."""
-    for i in range(u.shape[1]):
-        u[b, i] = 0.0
-    snd, own = view.sender, view.own
-    for e in range(ends.sender.size):
-        err0 = own[b, e, POS] - snd[b, e, POS]
-        if ctrl.speed_dependent:
-            err0 = err0 - (ctrl.d_const[e] + ctrl.d_speed[e] * own[b, e, SPD])
-        else:
-            err0 = err0 - ctrl.d_const[e]
-        err1 = own[b, e, SPD] - snd[b, e, SPD]
-        err2 = own[b, e, ACC] - snd[b, e, ACC]
-        g = ctrl.gains
-        dot = (g[b, e, 0] * err0 + g[b, e, 1] * err1) + g[b, e, 2] * err2
-        u[b, ends.receiver[e]] += dot * ctrl.neg_weight[e]
-        if ctrl.adaptive:
-            z = ctrl.zeta_dt
-            g[b, e, 0] = g[b, e, 0] + z[e, 0] * err0 * err0
-            g[b, e, 1] = g[b, e, 1] + z[e, 1] * err1 * err1
-            g[b, e, 2] = g[b, e, 2] + z[e, 2] * err2 * err2
+def of_run(ctrl, b):
+    return Adaptive(ctrl.gains[b], ctrl.zeta_dt, ctrl.d_const, ctrl.d_speed, ctrl.neg_weight, ctrl.adaptive,
+                    ctrl.speed_dependent)
 
 
 @part
-def record(ctrl, b, row, link_records):
-    """link_records[row, f, b, :] = rho, beta, gamma after this step's update."""
-    for e in range(ctrl.gains.shape[1]):
+def command(ctrl, ends, view, u):
+    """u of every vehicle (the leader's row stays 0), then the gains' Euler step; one run."""
+    for i in range(u.size):
+        u[i] = 0.0
+    snd, own, g, z = view.sender, view.own, ctrl.gains, ctrl.zeta_dt
+    for e in range(ends.sender.size):
+        err0 = own[e, POS] - snd[e, POS]
+        if ctrl.speed_dependent:
+            err0 = err0 - (ctrl.d_const[e] + ctrl.d_speed[e] * own[e, SPD])
+        else:
+            err0 = err0 - ctrl.d_const[e]
+        err1 = own[e, SPD] - snd[e, SPD]
+        err2 = own[e, ACC] - snd[e, ACC]
+        dot = (g[e, 0] * err0 + g[e, 1] * err1) + g[e, 2] * err2
+        u[ends.receiver[e]] += dot * ctrl.neg_weight[e]
+        if ctrl.adaptive:
+            g[e, 0] = g[e, 0] + z[e, 0] * err0 * err0
+            g[e, 1] = g[e, 1] + z[e, 1] * err1 * err1
+            g[e, 2] = g[e, 2] + z[e, 2] * err2 * err2
+
+
+@part
+def record(ctrl, row, link_records):
+    """link_records[row, f, :] = rho, beta, gamma after this step's update (one run's (R, 3, E))."""
+    for e in range(ctrl.gains.shape[0]):
         for f in range(3):
-            link_records[row, f, b, e] = ctrl.gains[b, e, f]
+            link_records[row, f, e] = ctrl.gains[e, f]

@@ -19,7 +19,8 @@ from . import plant as plant_kernels
 from . import plexe as plexe_kernels
 from . import resilient as resilient_kernels
 from ._jit import kernel, minimum, part
-from .network import beacon_view, prescribed_view
+from .network import (beacon_view, beacons_of_run, payload_of_run, prescribed_of_run, prescribed_view,
+                      view_of_run)
 
 # every: recording period [steps]; states (R, B, N, 4), age (R, B, E), link_records (R, Q, B, E).
 Recording = namedtuple("Recording", "every states age link_records")
@@ -28,28 +29,39 @@ Collisions = namedtuple("Collisions", "length min_gap in_contact count step vehi
 
 
 @part
-def check_collisions(col, state, b, k):
-    """CollisionMonitor.record for one step: smallest gap and each onset of contact."""
-    for i in range(1, state.shape[0]):
-        gap = state[i - 1, 0] - state[i, 0]
-        gap = gap - col.length[i - 1]
-        col.min_gap[b, i - 1] = minimum(col.min_gap[b, i - 1], gap)
-        contact = gap <= 0.0
-        if contact and not col.in_contact[b, i - 1]:
-            n = col.count[b]
-            col.step[b, n], col.vehicle[b, n], col.gap[b, n] = k, i, gap
-            col.count[b] = n + 1
-        col.in_contact[b, i - 1] = contact
+def collisions_of_run(col, b):
+    return Collisions(col.length, col.min_gap[b], col.in_contact[b], col.count[b:b + 1], col.step[b],
+                      col.vehicle[b], col.gap[b])
 
 
 @part
-def record(rec, state, view, u, b, row):
+def recording_of_run(rec, b):
+    return Recording(rec.every, rec.states[:, b], rec.age[:, b], rec.link_records[:, :, b])
+
+
+@part
+def check_collisions(col, state, k):
+    """CollisionMonitor.record for one step of one run: smallest gap and each onset of contact."""
+    for i in range(1, state.shape[0]):
+        gap = state[i - 1, 0] - state[i, 0]
+        gap = gap - col.length[i - 1]
+        col.min_gap[i - 1] = minimum(col.min_gap[i - 1], gap)
+        contact = gap <= 0.0
+        if contact and not col.in_contact[i - 1]:
+            n = col.count[0]
+            col.step[n], col.vehicle[n], col.gap[n] = k, i, gap
+            col.count[0] = n + 1
+        col.in_contact[i - 1] = contact
+
+
+@part
+def record(rec, state, view, u, row):
     for i in range(state.shape[0]):
         for f in range(CTL):
-            rec.states[row, b, i, f] = state[i, f]
-        rec.states[row, b, i, CTL] = u[b, i]
-    for e in range(view.age.shape[1]):
-        rec.age[row, b, e] = view.age[b, e]
+            rec.states[row, i, f] = state[i, f]
+        rec.states[row, i, CTL] = u[i]
+    for e in range(view.age.size):
+        rec.age[row, e] = view.age[e]
 
 
 @kernel
@@ -65,38 +77,51 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
     capacity = collisions.step.shape[1]
     every = recording.every
     for b in range(first_run, last_run):
+        # One run's slices, so that the parts index without the run axis.
+        hist, v, u_b = history[b], view_of_run(view, b), u[b]
+        col, rec, attacks = collisions_of_run(collisions, b), recording_of_run(recording, b), payload_of_run(payload, b)
+        if beacons is not None:
+            beacons_b = beacons_of_run(beacons, b)
+        if prescribed is not None:
+            prescribed_b = prescribed_of_run(prescribed, b)
+        if adaptive is not None:
+            adaptive_b = adaptive_kernels.of_run(adaptive, b)
+        if resilient is not None:
+            resilient_b = resilient_kernels.of_run(resilient, b)
+        if plexe is not None:
+            plexe_b = plexe_kernels.of_run(plexe, b)
         k = next_step[b]
         slot = k % depth  # history slot of step k, then advanced without a division
         row = -(-k // every)  # next recording row, and its step
         next_record = row * every
         while k < stop:
-            if collisions.count[b] + n - 1 > capacity:
+            if col.count[0] + n - 1 > capacity:
                 break
             following = slot + 1 if slot + 1 < depth else 0
-            state = history[b, slot]
+            state = hist[slot]
             if beacons is not None:
-                beacon_view(beacons, payload, ends, history, b, k, k0, slot, dt, view)
+                beacon_view(beacons_b, attacks, ends, hist, k, k0, slot, dt, v)
             if prescribed is not None:
-                prescribed_view(prescribed, payload, ends, history, b, k, k0, slot, dt, view)
+                prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v)
             if adaptive is not None:
-                adaptive_kernels.command(adaptive, ends, view, b, u)
+                adaptive_kernels.command(adaptive_b, ends, v, u_b)
             if resilient is not None:
-                resilient_kernels.command(resilient, ends, view, state, b, k * dt, u)
+                resilient_kernels.command(resilient_b, ends, v, state, k * dt, u_b)
             if plexe is not None:
-                plexe_kernels.radar(plexe, state, b, k - k0)
-                plexe_kernels.command(plexe, ends, view, state, b, u)
-            plant_kernels.command(plant, state, b, k, u)
-            check_collisions(collisions, state, b, k)
+                plexe_kernels.radar(plexe_b, state, k - k0)
+                plexe_kernels.command(plexe_b, ends, v, state, u_b)
+            plant_kernels.command(plant, state, k, u_b)
+            check_collisions(col, state, k)
             if k == next_record:
-                record(recording, state, view, u, b, row)
+                record(rec, state, v, u_b, row)
                 if adaptive is not None:
-                    adaptive_kernels.record(adaptive, b, row, recording.link_records)
+                    adaptive_kernels.record(adaptive_b, row, rec.link_records)
                 if resilient is not None:
-                    resilient_kernels.record(resilient, b, row, recording.link_records)
+                    resilient_kernels.record(resilient_b, row, rec.link_records)
                 row += 1
                 next_record += every
             if k < n_steps:
-                plant_kernels.advance(plant, state, k, u[b], history[b, following])
+                plant_kernels.advance(plant, state, k, u_b, hist[following])
             k += 1
             slot = following
         next_step[b] = k

@@ -5,7 +5,8 @@ Mirrors :mod:`platoonlab.network.beacons`, :mod:`platoonlab.network.prescribed` 
 latency of each beacon, channel attacks, random-walk delays, falsification noise) is
 drawn by numpy beforehand (:mod:`.plan`); these kernels do the deterministic part.
 
-Arrays of one run are indexed ``[b, ...]``; fields last: (B, E, 4) for the view.
+Arrays hold every run, run first; ``*_of_run`` take one run's slices, which the parts
+of the tick work on (fields last: the view is (E, 4) per run).
 """
 
 from __future__ import annotations
@@ -14,26 +15,49 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import part, maximum, minimum, round_half_even
+from ._jit import maximum, minimum, part, round_half_even
 
 FIELD_COUNT = 4  # position, speed, acceleration, control (core.history.FIELDS)
 
 LinkEnds = namedtuple("LinkEnds", "sender receiver")  # (E,) int64 each
 View = namedtuple("View", "sender own age")  # (B, E, 4), (B, E, 4), (B, E) [s]
-# decisions[j, b, e]: delay [steps] of link e's j-th beacon of the block (the one generated
+# decisions[b, j, e]: delay [steps] of link e's j-th beacon of the block (the one generated
 # at k0 + phase[e] + j * period, k0 the block's first step), or -1 if lost; at step k the
 # links with phase[e] == sending_phase[k - k0] send their beacon_index[k - k0]-th beacon.
 # pending[b, e, s]: newest generation step arriving at the step held in history slot s.
 Beacons = namedtuple("Beacons", "phase sending_phase beacon_index decisions pending fresh")
 # shift >= 0: every link delayed by exactly ``shift`` steps (a copy from history);
 # otherwise tau = table[k, e], or the random walk walk[b, walk_column[e]] where >= 0,
-# moved at step k by the uniforms walk_draws[k - k0, b].
+# moved at step k by the uniforms walk_draws[b, k - k0].
 Prescribed = namedtuple("Prescribed", "shift table walk_column walk walk_step walk_bound walk_draws")
 # Payload attacks, one row each (kind 0 falsification, 1 replay); window = (start, stop,
-# period or 0, duration); noise[slot, b, :] pre-drawn normals consumed from noise_next[slot, b].
+# period or 0, duration); noise[b, slot, :] pre-drawn normals consumed from noise_next[b, slot].
 Payload = namedtuple("Payload", "kind targeted window field offset ramp noise_std lag_steps noise_slot noise noise_next")
 
 FALSIFICATION, REPLAY = 0, 1
+
+
+@part
+def view_of_run(view, b):
+    return View(view.sender[b], view.own[b], view.age[b])
+
+
+@part
+def beacons_of_run(beacons, b):
+    return Beacons(beacons.phase, beacons.sending_phase, beacons.beacon_index, beacons.decisions[b],
+                   beacons.pending[b], beacons.fresh[b])
+
+
+@part
+def prescribed_of_run(pres, b):
+    return Prescribed(pres.shift, pres.table, pres.walk_column, pres.walk[b], pres.walk_step, pres.walk_bound,
+                      pres.walk_draws[b])
+
+
+@part
+def payload_of_run(payload, b):
+    return Payload(payload.kind, payload.targeted, payload.window, payload.field, payload.offset, payload.ramp,
+                   payload.noise_std, payload.lag_steps, payload.noise_slot, payload.noise[b], payload.noise_next[b])
 
 
 @part
@@ -59,79 +83,79 @@ def ring_slot(step, k, slot_k, depth):
 
 
 @part
-def corrupt(payload, history, ends, b, e, gen, t_gen, view):
-    """PayloadAttacks.apply to link e's copy in run b, generated at step ``gen`` (a float
-    in prescribed mode) at t_gen [s]: attacks in order, each on the result of the last."""
-    depth = history.shape[1]
+def corrupt(payload, history, ends, e, gen, t_gen, view):
+    """PayloadAttacks.apply to link e's copy, generated at step ``gen`` (a float in
+    prescribed mode) at t_gen [s]: attacks in order, each on the result of the last."""
+    depth = history.shape[0]
     for a in range(payload.kind.size):
         if not payload.targeted[a, e] or not attack_active(t_gen, payload.window, a):
             continue
         if payload.kind[a] == REPLAY:
             past = max(round_half_even(gen) - payload.lag_steps[a], 0) % depth
             for f in range(FIELD_COUNT):
-                view.sender[b, e, f] = history[b, past, ends.sender[e], f]
+                view.sender[e, f] = history[past, ends.sender[e], f]
             continue
         change = payload.offset[a] + payload.ramp[a] * (t_gen - payload.window[a, 0])
         slot = payload.noise_slot[a]
         if slot >= 0:
-            draw = payload.noise[slot, b, payload.noise_next[slot, b]]
-            payload.noise_next[slot, b] += 1
+            draw = payload.noise[slot, payload.noise_next[slot]]
+            payload.noise_next[slot] += 1
             change = change + payload.noise_std[a] * draw
-        view.sender[b, e, payload.field[a]] += change
+        view.sender[e, payload.field[a]] += change
 
 
 @part
-def beacon_view(beacons, payload, ends, history, b, k, k0, slot_k, dt, view):
+def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view):
     """BeaconNetwork.step: send the beacons of step k, deliver those arriving at k; where a
     link's freshest generation step rises, copy sender's and receiver's states of that step.
 
     Arrivals wait in ``pending`` at the history slot of their arrival step (a delay is at
     most depth - 1 steps)."""
-    depth = history.shape[1]
-    pending = beacons.pending
+    depth = history.shape[0]
+    pending, fresh = beacons.pending, beacons.fresh
     sending = beacons.sending_phase[k - k0]
     j = beacons.beacon_index[k - k0]
     for e in range(ends.sender.size):
         if beacons.phase[e] == sending:
-            delay = beacons.decisions[j, b, e]
+            delay = beacons.decisions[j, e]
             if delay >= 0:
                 slot = slot_k + delay
                 slot = slot - depth if slot >= depth else slot
-                if pending[b, e, slot] < k:
-                    pending[b, e, slot] = k
-        arrived = pending[b, e, slot_k]
-        pending[b, e, slot_k] = -1
-        if arrived > beacons.fresh[b, e]:
-            beacons.fresh[b, e] = arrived
+                if pending[e, slot] < k:
+                    pending[e, slot] = k
+        arrived = pending[e, slot_k]
+        pending[e, slot_k] = -1
+        if arrived > fresh[e]:
+            fresh[e] = arrived
             src = ring_slot(arrived, k, slot_k, depth)
             for f in range(FIELD_COUNT):
-                view.sender[b, e, f] = history[b, src, ends.sender[e], f]
-                view.own[b, e, f] = history[b, src, ends.receiver[e], f]
+                view.sender[e, f] = history[src, ends.sender[e], f]
+                view.own[e, f] = history[src, ends.receiver[e], f]
             if payload.kind.size:
-                corrupt(payload, history, ends, b, e, float(arrived), arrived * dt, view)
-        view.age[b, e] = (k - beacons.fresh[b, e]) * dt
+                corrupt(payload, history, ends, e, float(arrived), arrived * dt, view)
+        view.age[e] = (k - fresh[e]) * dt
 
 
 @part
-def prescribed_view(pres, payload, ends, history, b, k, k0, slot_k, dt, view):
+def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view):
     """PrescribedDelays.step: states at t - tau_ij(t), linearly interpolated in history."""
-    depth = history.shape[1]
+    depth = history.shape[0]
     n_links = ends.sender.size
     if pres.shift >= 0:
         src = ring_slot(max(k - pres.shift, 0), k, slot_k, depth)
         for e in range(n_links):
             for f in range(FIELD_COUNT):
-                view.sender[b, e, f] = history[b, src, ends.sender[e], f]
-                view.own[b, e, f] = history[b, src, ends.receiver[e], f]
-            view.age[b, e] = pres.shift * dt
+                view.sender[e, f] = history[src, ends.sender[e], f]
+                view.own[e, f] = history[src, ends.receiver[e], f]
+            view.age[e] = pres.shift * dt
     else:
         if k > 0:
-            for w in range(pres.walk.shape[1]):
-                moved = pres.walk[b, w] + pres.walk_step[w] * (2 * pres.walk_draws[k - k0, b, w] - 1)
-                pres.walk[b, w] = minimum(maximum(moved, 0.0), pres.walk_bound[w])
+            for w in range(pres.walk.size):
+                moved = pres.walk[w] + pres.walk_step[w] * (2 * pres.walk_draws[k - k0, w] - 1)
+                pres.walk[w] = minimum(maximum(moved, 0.0), pres.walk_bound[w])
         for e in range(n_links):
             column = pres.walk_column[e]
-            tau = pres.table[k, e] if column < 0 else pres.walk[b, column]
+            tau = pres.table[k, e] if column < 0 else pres.walk[column]
             back = k - tau / dt
             low = np.floor(back + 1e-9)
             frac = back - low
@@ -142,12 +166,12 @@ def prescribed_view(pres, payload, ends, history, b, k, k0, slot_k, dt, view):
             s_lo = ring_slot(max(lo, 0), k, slot_k, depth)
             s_hi = ring_slot(max(hi, 0), k, slot_k, depth)
             for f in range(FIELD_COUNT):
-                a, c = history[b, s_lo, ends.sender[e], f], history[b, s_hi, ends.sender[e], f]
-                view.sender[b, e, f] = a + frac * (c - a)
-                a, c = history[b, s_lo, ends.receiver[e], f], history[b, s_hi, ends.receiver[e], f]
-                view.own[b, e, f] = a + frac * (c - a)
-            view.age[b, e] = tau
+                a, c = history[s_lo, ends.sender[e], f], history[s_hi, ends.sender[e], f]
+                view.sender[e, f] = a + frac * (c - a)
+                a, c = history[s_lo, ends.receiver[e], f], history[s_hi, ends.receiver[e], f]
+                view.own[e, f] = a + frac * (c - a)
+            view.age[e] = tau
     if payload.kind.size:
         for e in range(n_links):
-            gen = k - view.age[b, e] / dt
-            corrupt(payload, history, ends, b, e, gen, gen * dt, view)
+            gen = k - view.age[e] / dt
+            corrupt(payload, history, ends, e, gen, gen * dt, view)

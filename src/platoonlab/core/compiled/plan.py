@@ -47,10 +47,11 @@ class BeaconPlan:
         return phase, index
 
     def decisions(self, k0: int, k1: int) -> np.ndarray:
-        """(M, B, E) int32: delay [steps] of the j-th beacon of each link generated in
+        """(B, M, E) int32: delay [steps] of the j-th beacon of each link generated in
         [k0, k1) (at k0 + phase + j period), -1 where lost or not sent."""
         assert k0 % self.period == 0
-        out = np.full((-(-(k1 - k0) // self.period),) + self.shape, -1, dtype=np.int32)
+        n_runs, n_links = self.shape
+        out = np.full((n_runs, -(-(k1 - k0) // self.period), n_links), -1, dtype=np.int32)
         for phase, channel in self.groups:
             gen = np.arange(k0 + (phase - k0) % self.period, k1, self.period)
             if gen.size == 0:
@@ -58,27 +59,27 @@ class BeaconPlan:
             delivered, delay = channel.transmit(gen * self.dt)
             if self.channel_attacks is not None:
                 delivered, delay = self.channel_attacks.apply(delivered, delay, gen, channel.edges, f"phase{phase}")
-            out[:gen.size, :, channel.edges] = np.where(delivered, delay, -1)
+            out[:, :gen.size, channel.edges] = np.where(delivered, delay, -1).transpose(1, 0, 2)
         return out
 
 
 def walk_draws(delays, k0: int, k1: int, n_runs: int) -> np.ndarray:
-    """(k1 - k0, B, W) uniforms of the random-walk delays; row k - k0 moves the walk at step
+    """(B, k1 - k0, W) uniforms of the random-walk delays; row k - k0 moves the walk at step
     k >= 1 (the reference draws once per step from step 1)."""
     width = delays.walk.shape[1]
-    out = np.zeros((k1 - k0, n_runs, width))
+    out = np.zeros((n_runs, k1 - k0, width))
     if delays.walk_draws is not None and delays.shift is None:
         first = max(k0, 1)
         if k1 > first:
-            out[first - k0:] = delays.walk_draws.draw_many(k1 - first)
+            out[:, first - k0:] = delays.walk_draws.draw_many(k1 - first).transpose(1, 0, 2)
     return out
 
 
 def radar_draws(radar, k0: int, k1: int, n_runs: int, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """(k1 - k0, B, N-1) standard normals of the radar's gap and speed noise (one per step)."""
+    """(B, k1 - k0, N-1) standard normals of the radar's gap and speed noise (one per step)."""
     if radar.noise is None:
-        return np.zeros((0, n_runs, width)), np.zeros((0, n_runs, width))
-    return radar.gap_draws.draw_many(k1 - k0), radar.speed_draws.draw_many(k1 - k0)
+        return np.zeros((n_runs, 0, width)), np.zeros((n_runs, 0, width))
+    return tuple(owned(stream.draw_many(k1 - k0).transpose(1, 0, 2)) for stream in (radar.gap_draws, radar.speed_draws))
 
 
 class FalsificationNoise:
@@ -94,9 +95,9 @@ class FalsificationNoise:
         self.attacks = sorted(generators)
         self.generators = [generators[a] for a in self.attacks]
         self.bound = bound
-        self.buffer = np.zeros((len(self.attacks), n_runs, bound if self.attacks else 0))
-        self.next = np.zeros((len(self.attacks), n_runs), np.int64)
-        self.filled = np.zeros((len(self.attacks), n_runs), np.int64)
+        self.buffer = np.zeros((n_runs, len(self.attacks), bound if self.attacks else 0))  # (B, S, bound)
+        self.next = np.zeros((n_runs, len(self.attacks)), np.int64)
+        self.filled = np.zeros((n_runs, len(self.attacks)), np.int64)
 
     def slot_of(self, attack: int) -> int:
         return self.attacks.index(attack) if attack in self.attacks else -1
@@ -104,11 +105,11 @@ class FalsificationNoise:
     def top_up(self) -> None:
         for s, generators in enumerate(self.generators):
             for b, gen in enumerate(generators):
-                start, stop = self.next[s, b], self.filled[s, b]
+                start, stop = self.next[b, s], self.filled[b, s]
                 left = stop - start
-                self.buffer[s, b, :left] = self.buffer[s, b, start:stop]
+                self.buffer[b, s, :left] = self.buffer[b, s, start:stop]
                 need = self.bound - left
                 if need > 0:
-                    self.buffer[s, b, left:self.bound] = gen.standard_normal(need)
-                self.filled[s, b] = max(left, self.bound)
-                self.next[s, b] = 0
+                    self.buffer[b, s, left:self.bound] = gen.standard_normal(need)
+                self.filled[b, s] = max(left, self.bound)
+                self.next[b, s] = 0

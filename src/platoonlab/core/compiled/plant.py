@@ -46,31 +46,31 @@ def pack(model, lag_w: np.ndarray) -> Plant:
 
 
 @part
-def command(plant, state, b, k, u):
-    """Leader's command u_0 = a_ref + k_v v_ref - k_v v_0, then every command as the
-    vehicle applies it: clipped to [u_min, u_max] (zoh) or SUMO's speed-planned command."""
-    u[b, 0] = plant.leader_u[k] - plant.leader_gain * state[0, SPD]
+def command(plant, state, k, u):
+    """Leader's command u_0 = a_ref + k_v v_ref - k_v v_0, then every command (N,) of one
+    run as the vehicle applies it: clipped to [u_min, u_max] (zoh) or SUMO's speed-planned one."""
+    u[0] = plant.leader_u[k] - plant.leader_gain * state[0, SPD]
     dt = plant.dt
-    for i in range(u.shape[1]):
+    for i in range(u.size):
         if plant.kind == ZOH:
-            u[b, i] = minimum(maximum(u[b, i], plant.u_min[i]), plant.u_max[i])
+            u[i] = minimum(maximum(u[i], plant.u_min[i]), plant.u_max[i])
         else:
             v = state[i, SPD]
-            v_cf = maximum(v + dt * u[b, i], 0.0)
+            v_cf = maximum(v + dt * u[i], 0.0)
             if i == 0:
                 v_cf = maximum(v_cf, LEADER_FLOOR)
             v_pos = minimum(v + dt * plant.u_max[i], v_cf)
-            u[b, i] = (v_pos - v) / dt
+            u[i] = (v_pos - v) / dt
 
 
 @part
-def advance(plant, state, k, u_b, following):
+def advance(plant, state, k, u, following):
     """following (N, 4) = the state of step k+1 from ``state`` (N, 4) under u held; the
     two may be the same array (a history one step deep)."""
     dt = plant.dt
-    for i in range(u_b.size):
+    for i in range(u.size):
         r, v, a = state[i, POS], state[i, SPD], state[i, ACC]
-        drive = u_b[i] + plant.lag_w[k, i] if plant.disturbed else u_b[i]
+        drive = u[i] + plant.lag_w[k, i] if plant.disturbed else u[i]
         if plant.kind == ZOH:
             c = plant.zoh
             r_next = r + c[i, 0] * v + c[i, 1] * a + c[i, 2] * drive
@@ -89,4 +89,4 @@ def advance(plant, state, k, u_b, following):
         following[i, POS] = r_next
         following[i, SPD] = v_next
         following[i, ACC] = a_next
-        following[i, CTL] = u_b[i]
+        following[i, CTL] = u[i]

@@ -27,7 +27,7 @@ Plexe = namedtuple("Plexe", [
     "kind", "p", "accel_field", "leader_link", "front_link", "uses_leader", "uses_front",
     "fallback", "max_age", "alpha", "kl", "sign", "d_h", "d_c", "degree", "reference_link", "sums",
     "gap", "rel_speed", "gap_noise", "speed_noise", "gap_std", "speed_std", "length", "dt"])
-# Radar(gap, rel_speed) (B, N) scratch; gap_noise / speed_noise (L, B, N-1) standard
+# Radar(gap, rel_speed) (B, N) scratch; gap_noise / speed_noise (B, L, N-1) standard
 # normals of the block (empty without radar noise).
 
 PARAM = ("cc_kp", "cc_accel", "cc_decel", "cc_desired_speed", "acc_headway", "acc_lambda", "spacing",
@@ -65,14 +65,21 @@ def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
         reference_link=owned(np.maximum(controller.reference_link, 0) if consensus
                                             else np.zeros(N), np.int64),
         sums=np.zeros((n_runs, N)), gap=np.full((n_runs, N), np.inf), rel_speed=np.zeros((n_runs, N)),
-        gap_noise=np.zeros((0, n_runs, N - 1)), speed_noise=np.zeros((0, n_runs, N - 1)),
+        gap_noise=np.zeros((n_runs, 0, N - 1)), speed_noise=np.zeros((n_runs, 0, N - 1)),
         gap_std=float(radar_noise.gap_std) if noisy else 0.0,
         speed_std=float(radar_noise.speed_std) if noisy else 0.0,
         length=owned(length), dt=float(controller.dt))
 
 
 @part
-def radar(c, state, b, step_in_block):
+def of_run(c, b):
+    return Plexe(c.kind, c.p, c.accel_field, c.leader_link, c.front_link, c.uses_leader, c.uses_front, c.fallback,
+                 c.max_age, c.alpha, c.kl, c.sign, c.d_h, c.d_c, c.degree, c.reference_link, c.sums[b], c.gap[b],
+                 c.rel_speed[b], c.gap_noise[b], c.speed_noise[b], c.gap_std, c.speed_std, c.length, c.dt)
+
+
+@part
+def radar(c, state, step_in_block):
     """Sensors: bumper gap and relative speed to the vehicle ahead, plus noise."""
     noisy = c.gap_noise.shape[0] > 0
     for i in range(1, state.shape[0]):
@@ -80,96 +87,97 @@ def radar(c, state, b, step_in_block):
         gap = gap - c.length[i - 1]
         rel = state[i - 1, SPD] - state[i, SPD]
         if noisy:
-            gap = gap + c.gap_std * c.gap_noise[step_in_block, b, i - 1]
-            rel = rel + c.speed_std * c.speed_noise[step_in_block, b, i - 1]
-        c.gap[b, i] = gap
-        c.rel_speed[b, i] = rel
+            gap = gap + c.gap_std * c.gap_noise[step_in_block, i - 1]
+            rel = rel + c.speed_std * c.speed_noise[step_in_block, i - 1]
+        c.gap[i] = gap
+        c.rel_speed[i] = rel
 
 
 @part
-def _received_accel(c, view, b, link, i):
+def _received_accel(c, view, link, i):
     """A neighbour's commanded or actual acceleration, per follower i's setting."""
-    return view.sender[b, link, c.accel_field[i]]
+    return view.sender[link, c.accel_field[i]]
 
 
 @part
-def acc_law(c, state, b, i):
+def acc_law(c, state, i):
     p = c.p
     v = state[i, SPD]
-    v_ahead = v + c.rel_speed[b, i]
+    v_ahead = v + c.rel_speed[i]
     h = p[ACC_HEADWAY, i]
-    gap = c.gap[b, i]
+    gap = c.gap[i]
     u_acc = -1.0 / h * (v - v_ahead + p[ACC_LAMBDA, i] * (-gap + h * v + STANDSTILL))
     u_cc = minimum(maximum(-p[CC_KP, i] * (v - p[CC_DESIRED_SPEED, i]), -p[CC_DECEL, i]), p[CC_ACCEL, i])
     return u_cc if (gap > RADAR_RANGE or u_cc < u_acc) else u_acc
 
 
 @part
-def _law(c, view, state, b, i):
+def _law(c, view, state, i):
     p = c.p
     kind = c.kind
     if kind == ACC_LAW:
-        return acc_law(c, state, b, i)
+        return acc_law(c, state, i)
     v = state[i, SPD]
     front, leader = max(c.front_link[i], 0), max(c.leader_link[i], 0)
+    snd = view.sender
     if kind == CACC:
         al = c.alpha
-        eps = p[SPACING, i] - c.gap[b, i]
-        eps_dot = v - view.sender[b, front, SPD]
-        return (al[0, i] * _received_accel(c, view, b, front, i) + al[1, i] * _received_accel(c, view, b, leader, i)
-                + al[2, i] * eps_dot + al[3, i] * (v - view.sender[b, leader, SPD]) + al[4, i] * eps)
+        eps = p[SPACING, i] - c.gap[i]
+        eps_dot = v - snd[front, SPD]
+        return (al[0, i] * _received_accel(c, view, front, i) + al[1, i] * _received_accel(c, view, leader, i)
+                + al[2, i] * eps_dot + al[3, i] * (v - snd[leader, SPD]) + al[4, i] * eps)
     if kind == PLOEG:
         a, u_prev = state[i, ACC], state[i, CTL]
-        v_ahead = v + c.rel_speed[b, i]
+        v_ahead = v + c.rel_speed[i]
         h = p[PLOEG_H, i]
-        du = (1.0 / h) * (-u_prev + p[PLOEG_KP, i] * (c.gap[b, i] - (STANDSTILL + h * v))
-                          + p[PLOEG_KD, i] * (v_ahead - v - h * a) + _received_accel(c, view, b, front, i))
+        du = (1.0 / h) * (-u_prev + p[PLOEG_KP, i] * (c.gap[i] - (STANDSTILL + h * v))
+                          + p[PLOEG_KD, i] * (v_ahead - v - h * a) + _received_accel(c, view, front, i))
         return u_prev + du * c.dt
     # FLATBED
     a = state[i, ACC]
-    return (-p[FLATBED_KA, i] * a + p[FLATBED_KV, i] * (view.sender[b, front, SPD] - v)
-            + p[FLATBED_KP, i] * (c.gap[b, i] - p[FLATBED_D, i] - p[FLATBED_H, i] * (v - view.sender[b, leader, SPD])))
+    return (-p[FLATBED_KA, i] * a + p[FLATBED_KV, i] * (snd[front, SPD] - v)
+            + p[FLATBED_KP, i] * (c.gap[i] - p[FLATBED_D, i] - p[FLATBED_H, i] * (v - snd[leader, SPD])))
 
 
 @part
-def _consensus(c, ends, view, state, b, u):
+def _consensus(c, ends, view, state, u):
     """CONSENSUS over every link of the topology (plexe.Consensus.law)."""
     dt = c.dt
-    for i in range(u.shape[1]):
-        c.sums[b, i] = 0.0
+    snd = view.sender
+    c.sums[:] = 0.0
     for e in range(ends.receiver.size):
         i = ends.receiver[e]
-        v0 = view.sender[b, c.reference_link[i], SPD]
-        predicted_j = view.sender[b, e, POS] + (view.age[b, e] + dt) * view.sender[b, e, SPD]
+        v0 = snd[c.reference_link[i], SPD]
+        predicted_j = snd[e, POS] + (view.age[e] + dt) * snd[e, SPD]
         predicted_i = state[i, POS] + state[i, SPD] * dt
         desired = c.d_h[e] * v0 + c.d_c[e]
         actual = c.sign[e] * abs(predicted_i - predicted_j)
-        c.sums[b, i] += c.kl[e] * (desired + actual)
-    for i in range(1, u.shape[1]):
-        ref = view.sender[b, c.reference_link[i], SPD]
-        u[b, i] = (-c.p[CONSENSUS_B, i] * (state[i, SPD] - ref) - c.sums[b, i] / c.degree[i]) * 1e-3
+        c.sums[i] += c.kl[e] * (desired + actual)
+    for i in range(1, u.size):
+        ref = snd[c.reference_link[i], SPD]
+        u[i] = (-c.p[CONSENSUS_B, i] * (state[i, SPD] - ref) - c.sums[i] / c.degree[i]) * 1e-3
 
 
 @part
-def _oldest(c, view, b, i):
+def _oldest(c, view, i):
     """Age of the oldest link the controller reads for follower i (0 for missing links)."""
     oldest = 0.0
     if c.uses_leader:
-        oldest = maximum(oldest, view.age[b, c.leader_link[i]] if c.leader_link[i] >= 0 else 0.0)
+        oldest = maximum(oldest, view.age[c.leader_link[i]] if c.leader_link[i] >= 0 else 0.0)
     if c.uses_front:
-        oldest = maximum(oldest, view.age[b, c.front_link[i]] if c.front_link[i] >= 0 else 0.0)
+        oldest = maximum(oldest, view.age[c.front_link[i]] if c.front_link[i] >= 0 else 0.0)
     return oldest
 
 
 @part
-def command(c, ends, view, state, b, u):
-    """u[b] of every follower (the leader's row 0, set by the engine afterwards)."""
-    u[b, 0] = 0.0
+def command(c, ends, view, state, u):
+    """u of every follower of one run (the leader's row 0, set by the engine afterwards)."""
+    u[0] = 0.0
     if c.kind == CONSENSUS:
-        _consensus(c, ends, view, state, b, u)
+        _consensus(c, ends, view, state, u)
         return
-    for i in range(1, u.shape[1]):
-        value = _law(c, view, state, b, i)
-        if c.fallback != FALLBACK_NONE and _oldest(c, view, b, i) > c.max_age:
-            value = acc_law(c, state, b, i) if c.fallback == FALLBACK_ACC else state[i, CTL]
-        u[b, i] = value
+    for i in range(1, u.size):
+        value = _law(c, view, state, i)
+        if c.fallback != FALLBACK_NONE and _oldest(c, view, i) > c.max_age:
+            value = acc_law(c, state, i) if c.fallback == FALLBACK_ACC else state[i, CTL]
+        u[i] = value

@@ -49,92 +49,105 @@ def pack(controller: ResilientConsensus, n_runs: int) -> Resilient:
 
 
 @part
-def _belief(c, ends, b):
+def of_run(c, b):
+    return Resilient(c.flagged[b], c.first_flag[b], c.epsilon[b], c.calm[b], c.gamma[b], c.degree[b], c.belief[b],
+                     c.best[b], c.weight, c.k, c.b_gain, c.d_const, c.d_speed, c.v0_link, c.v0_vehicle, c.can_flag,
+                     c.delta, c.mitigation, c.sequential, c.readmit, c.readmit_below, c.readmit_after, c.dt)
+
+
+@part
+def _weight(c, e):
+    """alpha_ij of a link still trusted (or of every link without mitigation), else 0."""
+    return c.weight[e] * (0.0 if (c.mitigation and c.flagged[e]) else 1.0)
+
+
+@part
+def _belief(c, ends):
     """degree_i = sum_j alpha_ij active_ij and belief_i = sum_j alpha_ij active_ij gamma_ij
     / degree_i (link order), then epsilon_ij = |belief_i - gamma_ij|."""
-    for i in range(c.degree.shape[1]):
-        c.degree[b, i] = 0.0
-        c.belief[b, i] = 0.0
+    c.degree[:] = 0.0
+    c.belief[:] = 0.0
     for e in range(ends.receiver.size):
-        w = c.weight[e] * (0.0 if (c.mitigation and c.flagged[b, e]) else 1.0)
+        w = _weight(c, e)
         i = ends.receiver[e]
-        c.degree[b, i] += w
-        c.belief[b, i] += w * c.gamma[b, e]
-    for i in range(c.degree.shape[1]):
-        c.belief[b, i] = c.belief[b, i] / c.degree[b, i]
+        c.degree[i] += w
+        c.belief[i] += w * c.gamma[e]
+    for i in range(c.degree.size):
+        c.belief[i] = c.belief[i] / c.degree[i]
     for e in range(ends.receiver.size):
-        c.epsilon[b, e] = abs(c.belief[b, ends.receiver[e]] - c.gamma[b, e])
+        c.epsilon[e] = abs(c.belief[ends.receiver[e]] - c.gamma[e])
 
 
 @part
-def _is_candidate(c, b, e):
-    return c.epsilon[b, e] > c.delta and c.can_flag[e] and not c.flagged[b, e]
+def _is_candidate(c, e):
+    return c.epsilon[e] > c.delta and c.can_flag[e] and not c.flagged[e]
 
 
 @part
-def command(c, ends, view, state, b, t, u):
-    """u[b] from the current own state ``state`` (N, 4) and the view; updates M_i."""
+def _flag(c, e, t):
+    c.flagged[e] = True
+    if np.isnan(c.first_flag[e]):
+        c.first_flag[e] = t
+
+
+@part
+def command(c, ends, view, state, t, u):
+    """u of one run from its current own state ``state`` (N, 4) and its view; updates M_i."""
     n_links = ends.receiver.size
     for e in range(n_links):
         i = ends.receiver[e]
         spacing = c.d_const[e] + c.d_speed[e] * state[i, SPD]
-        v0 = view.sender[b, c.v0_link[e], SPD]
-        c.gamma[b, e] = state[i, POS] - view.sender[b, e, POS] - spacing - view.age[b, e] * v0
-    _belief(c, ends, b)
+        v0 = view.sender[c.v0_link[e], SPD]
+        c.gamma[e] = state[i, POS] - view.sender[e, POS] - spacing - view.age[e] * v0
+    _belief(c, ends)
     if c.sequential and c.mitigation:
-        # Worst candidate of each receiver first, then the belief again (numpy: best via maximum.at).
+        # The worst candidate of each receiver first, then the belief again.
         while True:
             found = False
-            for i in range(c.best.shape[1]):
-                c.best[b, i] = -np.inf
+            c.best[:] = -np.inf
             for e in range(n_links):
-                if _is_candidate(c, b, e):
+                if _is_candidate(c, e):
                     found = True
                     i = ends.receiver[e]
-                    if c.epsilon[b, e] > c.best[b, i]:
-                        c.best[b, i] = c.epsilon[b, e]
+                    if c.epsilon[e] > c.best[i]:
+                        c.best[i] = c.epsilon[e]
             if not found:
                 break
             for e in range(n_links):
-                if _is_candidate(c, b, e) and c.epsilon[b, e] == c.best[b, ends.receiver[e]]:
-                    c.flagged[b, e] = True
-                    if np.isnan(c.first_flag[b, e]):
-                        c.first_flag[b, e] = t
-            _belief(c, ends, b)
+                if _is_candidate(c, e) and c.epsilon[e] == c.best[ends.receiver[e]]:
+                    _flag(c, e, t)
+            _belief(c, ends)
     else:
         for e in range(n_links):
-            if _is_candidate(c, b, e):
-                c.flagged[b, e] = True
-                if np.isnan(c.first_flag[b, e]):
-                    c.first_flag[b, e] = t
+            if _is_candidate(c, e):
+                _flag(c, e, t)
     if c.readmit:
         for e in range(n_links):
-            if c.flagged[b, e] and c.epsilon[b, e] < c.readmit_below:
-                c.calm[b, e] = c.calm[b, e] + c.dt
+            if c.flagged[e] and c.epsilon[e] < c.readmit_below:
+                c.calm[e] = c.calm[e] + c.dt
             else:
-                c.calm[b, e] = 0.0
-            if c.flagged[b, e] and c.calm[b, e] >= c.readmit_after:
-                c.flagged[b, e] = False
-                c.calm[b, e] = 0.0
+                c.calm[e] = 0.0
+            if c.flagged[e] and c.calm[e] >= c.readmit_after:
+                c.flagged[e] = False
+                c.calm[e] = 0.0
     # Consensus over the links still trusted: degree and sum k alpha gamma, link order.
-    for i in range(u.shape[1]):
-        c.degree[b, i] = 0.0
-        c.belief[b, i] = 0.0  # reused for the weighted sum
+    c.degree[:] = 0.0
+    c.belief[:] = 0.0  # reused for the weighted sum
     for e in range(n_links):
-        w = c.weight[e] * (0.0 if (c.mitigation and c.flagged[b, e]) else 1.0)
+        w = _weight(c, e)
         i = ends.receiver[e]
-        c.degree[b, i] += w
-        c.belief[b, i] += c.k[e] * w * c.gamma[b, e]
-    u[b, 0] = 0.0
-    for i in range(1, u.shape[1]):
-        consensus = c.belief[b, i] / c.degree[b, i] if c.degree[b, i] > 0 else 0.0
-        v0 = view.sender[b, c.v0_vehicle[i], SPD]
-        u[b, i] = -c.b_gain[i] * (state[i, SPD] - v0) - consensus
+        c.degree[i] += w
+        c.belief[i] += c.k[e] * w * c.gamma[e]
+    u[0] = 0.0
+    for i in range(1, u.size):
+        consensus = c.belief[i] / c.degree[i] if c.degree[i] > 0 else 0.0
+        v0 = view.sender[c.v0_vehicle[i], SPD]
+        u[i] = -c.b_gain[i] * (state[i, SPD] - v0) - consensus
 
 
 @part
-def record(c, b, row, link_records):
-    """link_records[row, :, b, :] = epsilon, flagged (as 0/1) after this step."""
-    for e in range(c.epsilon.shape[1]):
-        link_records[row, 0, b, e] = c.epsilon[b, e]
-        link_records[row, 1, b, e] = 1.0 if c.flagged[b, e] else 0.0
+def record(c, row, link_records):
+    """link_records[row, :, :] = epsilon, flagged (as 0/1) after this step (one run's (R, 2, E))."""
+    for e in range(c.epsilon.size):
+        link_records[row, 0, e] = c.epsilon[e]
+        link_records[row, 1, e] = 1.0 if c.flagged[e] else 0.0
