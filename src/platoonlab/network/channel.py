@@ -53,6 +53,19 @@ class LinkChannelParams:
         return max(bounds)
 
 
+def gilbert_elliott(bad, states, lossy, p, r, loss_good, loss_bad):
+    """Advance the chains through n beacons: delivered (n, B, W) from the state draws and
+    loss draws (n, B, W) each; ``bad`` (B, W), the chains' states, is updated in place.
+
+    The chain is sequential: one state update per beacon (a compiled twin of this loop
+    lives in platoonlab.core.compiled.channel, with the same comparisons)."""
+    delivered = np.empty(lossy.shape, dtype=bool)
+    for i in range(lossy.shape[0]):
+        bad[...] = np.where(bad, states[i] >= r, states[i] < p)
+        delivered[i] = lossy[i] >= np.where(bad, loss_bad, loss_good)
+    return delivered
+
+
 class LinkChannel:
     """Decides, for the beacons a group of links carries at one instant, loss and delay.
 
@@ -67,10 +80,11 @@ class LinkChannel:
         self.p, self.r = sel(params.p), sel(params.r)
         self.loss_good, self.loss_bad = sel(params.loss_good), sel(params.loss_bad)
         self.low, self.high = sel(params.latency_low), sel(params.latency_high)
-        self.random_latency = bool(np.any(self.high > self.low))
+        self.random_latency = bool((self.high > self.low).any())
         self.traces = {pos: params.traces[e] for pos, e in enumerate(edges) if e in params.traces}
-        self.has_losses = bool(np.any(self.loss_good > 0) or np.any(self.loss_bad > 0))
-        self.markov = self.has_losses and bool(np.any(self.loss_good != self.loss_bad))
+        self.has_losses = bool((self.loss_good > 0).any() or (self.loss_bad > 0).any())
+        self.markov = self.has_losses and bool((self.loss_good != self.loss_bad).any())
+        self.chain = gilbert_elliott  # a faster twin may replace it (same comparisons, same results)
         width = edges.size
         self.bad = np.zeros((len(keys), width), dtype=bool)  # every chain starts in Good
         self._state_draws = RandomStream(keys, f"{name}/ge-state", width) if self.markov else None
@@ -98,10 +112,7 @@ class LinkChannel:
             # The chain is sequential: one state update per beacon.
             states = self._state_draws.draw_many(n)
             lossy = self._loss_draws.draw_many(n)
-            delivered = np.empty(lossy.shape, dtype=bool)
-            for i in range(n):
-                self.bad = np.where(self.bad, states[i] >= self.r, states[i] < self.p)
-                delivered[i] = lossy[i] >= np.where(self.bad, self.loss_bad, self.loss_good)
+            delivered = self.chain(self.bad, states, lossy, self.p, self.r, self.loss_good, self.loss_bad)
         elif self.has_losses:
             delivered = self._loss_draws.draw_many(n)
         else:

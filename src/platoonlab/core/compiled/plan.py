@@ -15,6 +15,7 @@ from ...network.beacons import BeaconConfig, channel_groups, max_delay_steps
 from ...network.topology import Links
 from ..rng import RunKey
 from ._arrays import owned
+from .channel import gilbert_elliott as compiled_chain
 
 BLOCK_BYTES = 32 * 2**20  # per-block planning memory, all runs together
 
@@ -35,6 +36,8 @@ class BeaconPlan:
         self.period = config.period_steps
         self.phase = owned(config.phase_steps[links.sender] % self.period, np.int64)
         self.groups = channel_groups(config, links, keys, dt)
+        for _, channel in self.groups:
+            channel.chain = compiled_chain
         self.channel_attacks = channel_attacks
         self.max_delay = max_delay_steps(config, dt, channel_attacks)
         self.dt = dt
