@@ -2,8 +2,8 @@
 
 A 10 km straight one-lane road built with SUMO's netconvert; vehicles of type
 carFollowModel="CC" (SUMO's PLEXE model, default controller), the leader's speed set
-every step from the trapezoid profile; positions, speeds and accelerations of every
-vehicle read every 0.1 s, as platoonlab records them.
+every step from the trapezoid profile; optionally positions, speeds and accelerations of
+every vehicle read back every few steps, or SUMO's FCD output written.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 import subprocess
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,8 +32,18 @@ def build_network(folder: Path) -> Path:
     return net
 
 
-def run_sumo(n_vehicles: int, duration: float, dt: float, log_every: int, v_ref: np.ndarray) -> float:
-    """Wall time [s] of the SUMO run (network building excluded)."""
+@dataclass(frozen=True)
+class SumoTiming:
+    stepping: float  # [s] the stepping loop alone
+    whole: float  # [s] start-up, stepping and shutdown (files flushed); not netconvert
+
+
+def run_sumo(n_vehicles: int, duration: float, dt: float, log_every: int, v_ref: np.ndarray,
+             fcd: Path | None = None) -> SumoTiming:
+    """Wall times of one SUMO run (network building excluded).
+
+    log_every: read every vehicle's position, speed and acceleration back every that many
+    steps (0: never, the simulation alone); fcd: SUMO writes its FCD output there."""
     import libsumo
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -45,8 +56,10 @@ def run_sumo(n_vehicles: int, duration: float, dt: float, log_every: int, v_ref:
         (folder / "platoon.rou.xml").write_text(
             '<routes><vType id="cc" carFollowModel="CC" lanesCount="1" accel="2.5" decel="9" length="4" minGap="0" '
             f'maxSpeed="50"/><route id="r" edges="road"/>{vehicles}</routes>\n')
-        libsumo.start(["sumo", "-n", str(net), "-r", str(folder / "platoon.rou.xml"), "--step-length", str(dt),
-                       "--no-step-log", "--no-warnings", "--duration-log.disable"])
+        options = ["sumo", "-n", str(net), "-r", str(folder / "platoon.rou.xml"), "--step-length", str(dt),
+                   "--no-step-log", "--no-warnings", "--duration-log.disable"]
+        begin = time.perf_counter()
+        libsumo.start(options + ([] if fcd is None else ["--fcd-output", str(fcd)]))
         try:
             ids = [f"v{i}" for i in range(n_vehicles)]
             log = []
@@ -55,11 +68,12 @@ def run_sumo(n_vehicles: int, duration: float, dt: float, log_every: int, v_ref:
             for k in range(steps):
                 libsumo.vehicle.setSpeed("v0", float(v_ref[k]))
                 libsumo.simulationStep()
-                if k % log_every == 0:
+                if log_every and k % log_every == 0:
                     log.append([(libsumo.vehicle.getLanePosition(v), libsumo.vehicle.getSpeed(v),
                                  libsumo.vehicle.getAcceleration(v)) for v in ids])
             elapsed = time.perf_counter() - start
         finally:
             libsumo.close()
-    assert len(log) == (steps + log_every - 1) // log_every
-    return elapsed
+        whole = time.perf_counter() - begin
+    assert len(log) == ((steps + log_every - 1) // log_every if log_every else 0)
+    return SumoTiming(elapsed, whole)

@@ -1,85 +1,103 @@
-"""Simulated vehicle-steps per wall second: platoonlab single run and batch, SUMO beside it.
+"""Simulated vehicle-steps per wall second: the compiled tick, the numpy loop and SUMO.
 
-    python benchmarks/throughput.py [--batch 1000] [--repeat 5] [--out benchmarks/results/throughput.json]
+    python benchmarks/throughput.py [--repeat 5] [--batch 1000] [--out benchmarks/results/throughput.json]
 
-The scenario is the built-in 8-vehicle L-P-F trapezoid (100 s, dt = 0.01 s, beacons at
-10 Hz with random latency). The single run records every step; the batch records every
-0.1 s. SUMO (eclipse-sumo + libsumo, the [sumo] extra) runs the same platoon in the same
-process as the reference, logging every 0.1 s; without it that row is skipped.
+The built-in 8-vehicle L-P-F trapezoid (adaptive synchronization, 10 Hz staggered beacons
+with uniform 10-50 ms latency, 100 s at dt = 0.01 s), measured in one process:
+
+- one run, every step recorded: compiled and numpy engines (simulation alone, and end to
+  end with the run folder written) beside SUMO 1.28 through libsumo (the same 8 vehicles,
+  CC model, the leader's speed set every step; simulation alone: nothing read back; end to
+  end: FCD output of every step written);
+- a batch of ``--batch`` runs recorded every 0.1 s (every core);
+- one run of 1000 vehicles recorded every 0.1 s.
+
+Reference of each ratio: SUMO's vehicle-steps per second in the same process (per-core
+engines on one run; the batch uses every core). Median of ``--repeat`` (fewer for the
+long cases). No wall-clock assertion anywhere: the figures go to the JSON file.
 """
 
 from __future__ import annotations
 
 import os
 
-# One core: the figures are per core (BLAS must not spread the small products over threads).
+# BLAS stays on one core: the numpy engine's small products must not spread over threads.
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse
-import json
-import platform
-import statistics
-import time
-from pathlib import Path
+import argparse  # noqa: E402
+import json  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
 
-import numpy as np
+from engines import (end_to_end, environment, median_reported, median_wall, print_table,  # noqa: E402
+                     simulation, vehicle_steps)
 
-import platoonlab
-from platoonlab.run.runner import execute
-from platoonlab.scenario.load import load
-
-
-def timed(fn, repeat: int) -> list[float]:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return times
+SCENARIO = "lpf-trapezoid"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--batch", type=int, default=1000)
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--batch", type=int, default=1000)
+    parser.add_argument("--big", type=int, default=1000, help="vehicles of the one large run")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "throughput.json")
     args = parser.parse_args()
+    rows = []
 
-    single = load("lpf-trapezoid")
-    n = single.scenario.platoon.followers + 1
-    steps = int(round(single.scenario.simulation.duration / single.scenario.simulation.dt))
-    execute(single)  # warm-up (imports, caches)
-    rows = {}
-    t_single = timed(lambda: execute(single), args.repeat)
-    rows["platoonlab single run (full recording)"] = (statistics.median(t_single), 1)
-    batch = load("lpf-trapezoid", [f"runs={args.batch}", "simulation.record_period=0.1"])
-    t_batch = timed(lambda: execute(batch), max(1, args.repeat // 2))
-    rows[f"platoonlab batch of {args.batch} (recording every 0.1 s)"] = (statistics.median(t_batch), args.batch)
+    def row(case, wall, model, runs=1, reference=None):
+        rate = runs * vehicle_steps(model) / wall
+        rows.append({"case": case, "wall_s": wall, "runs": runs, "vehicles": model.vehicles.n,
+                     "vehicle_steps_per_s": rate, "speedup_vs_reference": None if reference is None else rate / reference})
+        return rate
 
+    compiled, model = simulation(SCENARIO, [], "compiled")
+    numpy_run, _ = simulation(SCENARIO, [], "numpy")
+    t_compiled = median_wall(compiled, args.repeat)
+    t_numpy = median_wall(numpy_run, args.repeat)
+    t_compiled_e2e = median_wall(end_to_end(SCENARIO, [], "compiled"), args.repeat)
+    t_numpy_e2e = median_wall(end_to_end(SCENARIO, [], "numpy"), args.repeat)
+
+    sumo_rate = None
     try:
         from sumo_reference import run_sumo
 
-        model = execute(single).model
-        t_sumo = [run_sumo(n, 100.0, 0.01, 10, model.leader_speed) for _ in range(args.repeat)]
-        rows["SUMO 1.28 via libsumo, CC model (logging every 0.1 s)"] = (statistics.median(t_sumo), 1)
+        n, dt, duration = model.vehicles.n, model.grid.dt, model.grid.n_steps * model.grid.dt
+        t_sumo, = median_reported(lambda: run_sumo(n, duration, dt, 0, model.leader_speed), args.repeat, "stepping")
+        with tempfile.TemporaryDirectory() as tmp:
+            t_sumo_e2e, = median_reported(lambda: run_sumo(n, duration, dt, 0, model.leader_speed, Path(tmp) / "fcd.xml"),
+                                          args.repeat, "whole")
+        sumo_rate = row("SUMO 1.28 via libsumo, CC model: simulation alone (reference)", t_sumo, model)
+        rows[-1]["speedup_vs_reference"] = 1.0
+        row("SUMO 1.28 end to end (start-up, FCD output every step)", t_sumo_e2e, model, reference=sumo_rate)
     except ImportError as exc:
         print(f"SUMO reference skipped: {exc}")
 
-    sumo_key = next((k for k in rows if k.startswith("SUMO")), None)
-    print(f"{'case':<58} {'wall [s]':>9} {'veh-steps/s':>13} {'vs SUMO':>8}")
-    results = []
-    for name, (wall, runs) in rows.items():
-        rate = runs * n * steps / wall
-        ratio = rows[sumo_key][0] / wall * runs if sumo_key else None
-        results.append({"case": name, "wall_s": wall, "runs": runs, "vehicle_steps_per_s": rate,
-                        "throughput_vs_sumo": ratio})
-        print(f"{name:<58} {wall:>9.3f} {rate:>13.3e} {ratio if ratio else float('nan'):>8.1f}")
+    row("compiled, one run, every step recorded: simulation alone", t_compiled, model, reference=sumo_rate)
+    row("numpy, one run, every step recorded: simulation alone", t_numpy, model, reference=sumo_rate)
+    row("compiled, one run: end to end (build, simulate, run folder)", t_compiled_e2e, model, reference=sumo_rate)
+    row("numpy, one run: end to end (build, simulate, run folder)", t_numpy_e2e, model, reference=sumo_rate)
+
+    batch_over = [f"runs={args.batch}", "simulation.record_period=0.1"]
+    batch, batch_model = simulation(SCENARIO, batch_over, "compiled")
+    row(f"compiled, batch of {args.batch} runs recorded every 0.1 s (all cores)",
+        median_wall(batch, max(1, args.repeat // 2)), batch_model, runs=args.batch, reference=sumo_rate)
+    numpy_batch, _ = simulation(SCENARIO, [f"runs={max(1, args.batch // 10)}", "simulation.record_period=0.1"], "numpy")
+    row(f"numpy, batch of {max(1, args.batch // 10)} runs recorded every 0.1 s", median_wall(numpy_batch, 1),
+        batch_model, runs=max(1, args.batch // 10), reference=sumo_rate)
+
+    big_over = [f"platoon.followers={args.big - 1}", "simulation.record_period=0.1"]
+    big, big_model = simulation(SCENARIO, big_over, "compiled")
+    row(f"compiled, one run of {args.big} vehicles recorded every 0.1 s", median_wall(big, max(1, args.repeat // 2)),
+        big_model, reference=sumo_rate)
+    numpy_big, _ = simulation(SCENARIO, big_over, "numpy")
+    row(f"numpy, one run of {args.big} vehicles recorded every 0.1 s", median_wall(numpy_big, 1), big_model,
+        reference=sumo_rate)
+
+    print_table(rows)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({
-        "platoonlab": platoonlab.__version__, "python": platform.python_version(), "numpy": np.__version__,
-        "machine": platform.machine(), "cpus": os.cpu_count(), "vehicles": n, "steps": steps,
-        "date": time.strftime("%Y-%m-%d"), "results": results}, indent=2) + "\n")
+    args.out.write_text(json.dumps({**environment(), "scenario": SCENARIO, "steps": model.grid.n_steps,
+                                    "results": rows}, indent=2) + "\n")
     print(f"written {args.out}")
 
 

@@ -42,14 +42,19 @@ class SumoTrajectories:
     position: np.ndarray  # (K+1, N) platoonlab coordinates [m]
     speed: np.ndarray
     acceleration: np.ndarray
-    stepping_seconds: float = 0.0  # wall time of the stepping loop (states read every step)
+    stepping_seconds: float = 0.0  # wall time of the stepping loop (with the reads asked for)
+    whole_seconds: float = 0.0  # wall time from SUMO's start to its close (network building excluded)
 
 
-def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories:
+def run_plexe_in_sumo(model: Model, ballistic: bool = False, record: bool = True,
+                      fcd: Path | None = None) -> SumoTrajectories:
     """Simulate ``model`` (a PLEXE controller, prescribed delay 0) in SUMO through libsumo
     and return every step's trajectories. The leader gets platoonlab's leader command as
     a fixed CC acceleration each step: the profile's acceleration, or the speed-tracking
-    law evaluated on SUMO's leader speed."""
+    law evaluated on SUMO's leader speed.
+
+    ``record=False`` reads no state back (only step 0; the benchmarks' simulation alone);
+    ``fcd`` has SUMO write its FCD output (every vehicle, every step) to that file."""
     import libsumo
 
     controller = model.controller
@@ -68,6 +73,9 @@ def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories
                    "--no-warnings", "--duration-log.disable", "--collision.action", "none"]
         if ballistic:
             options += ["--step-method.ballistic", "true"]
+        if fcd is not None:
+            options += ["--fcd-output", str(fcd)]
+        begin = time.perf_counter()
         libsumo.start(options)
         try:
             libsumo.simulationStep()  # insertion: vehicles appear, do not move
@@ -76,7 +84,7 @@ def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories
                 raise RuntimeError(f"SUMO inserted {sorted(present)} of {ids}")
             _configure(libsumo, ids, controller, params)
             K = grid.n_steps
-            out = np.empty((3, K + 1, n))
+            out = np.empty((3, K + 1 if record else 1, n))
             _record(libsumo, ids, out, 0)
             consensus = controller.name == "consensus"
             start = time.perf_counter()
@@ -88,12 +96,14 @@ def run_plexe_in_sumo(model: Model, ballistic: bool = False) -> SumoTrajectories
                 if consensus:
                     _feed_consensus(libsumo, ids, veh.length)
                 libsumo.simulationStep()
-                _record(libsumo, ids, out, k + 1)
+                if record:
+                    _record(libsumo, ids, out, k + 1)
             stepping = time.perf_counter() - start
         finally:
             libsumo.close()
+        whole = time.perf_counter() - begin
     out[0] -= ROAD_OFFSET
-    return SumoTrajectories(grid.time, out[0], out[1], out[2], stepping)
+    return SumoTrajectories(grid.time[:out.shape[1]], out[0], out[1], out[2], stepping, whole)
 
 
 def _configure(libsumo, ids, controller, params) -> None:
