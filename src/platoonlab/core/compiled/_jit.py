@@ -51,19 +51,19 @@ kernel = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 part = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False, inline="always")
 
 
-@part
+@kernel
 def maximum(a, b):
     """np.maximum of two floats: nan if either is nan."""
     return a if (a >= b or a != a) else b
 
 
-@part
+@kernel
 def minimum(a, b):
     """np.minimum of two floats: nan if either is nan."""
     return a if (a <= b or a != a) else b
 
 
-@part
+@kernel
 def round_half_even(x):
     """np.round(x) as an integer (ties to even), for finite x."""
     low = float(int(x // 1.0))

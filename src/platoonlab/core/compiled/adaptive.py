@@ -15,7 +15,7 @@ import numpy as np
 from ...control.adaptive_sync import AdaptiveSync
 from ..history import ACC, POS, SPD
 from ._arrays import owned
-from ._jit import part
+from ._jit import kernel, part
 
 # gains (B, E, 3) the controller state; zeta_dt (E, 3); d_const, d_speed, neg_weight (E,).
 Adaptive = namedtuple("Adaptive", "gains zeta_dt d_const d_speed neg_weight adaptive speed_dependent")
@@ -32,7 +32,7 @@ def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
         adaptive=bool(controller.adaptive), speed_dependent=bool(controller.speed_dependent))
 
 
-@part
+@kernel
 def of_run(ctrl, b):
     return Adaptive(ctrl.gains[b], ctrl.zeta_dt, ctrl.d_const, ctrl.d_speed, ctrl.neg_weight, ctrl.adaptive,
                     ctrl.speed_dependent)

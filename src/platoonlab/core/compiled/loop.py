@@ -28,13 +28,13 @@ Recording = namedtuple("Recording", "every states age link_records")
 Collisions = namedtuple("Collisions", "length min_gap in_contact count step vehicle gap")
 
 
-@part
+@kernel
 def collisions_of_run(col, b):
     return Collisions(col.length, col.min_gap[b], col.in_contact[b], col.count[b:b + 1], col.step[b],
                       col.vehicle[b], col.gap[b])
 
 
-@part
+@kernel
 def recording_of_run(rec, b):
     return Recording(rec.every, rec.states[:, b], rec.age[:, b], rec.link_records[:, :, b])
 

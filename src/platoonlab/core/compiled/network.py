@@ -15,7 +15,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import maximum, minimum, part, round_half_even
+from ._jit import kernel, maximum, minimum, part, round_half_even
 
 FIELD_COUNT = 4  # position, speed, acceleration, control (core.history.FIELDS)
 
@@ -37,30 +37,30 @@ Payload = namedtuple("Payload", "kind targeted window field offset ramp noise_st
 FALSIFICATION, REPLAY = 0, 1
 
 
-@part
+@kernel
 def view_of_run(view, b):
     return View(view.sender[b], view.own[b], view.age[b])
 
 
-@part
+@kernel
 def beacons_of_run(beacons, b):
     return Beacons(beacons.phase, beacons.sending_phase, beacons.beacon_index, beacons.decisions[b],
                    beacons.pending[b], beacons.fresh[b])
 
 
-@part
+@kernel
 def prescribed_of_run(pres, b):
     return Prescribed(pres.shift, pres.table, pres.walk_column, pres.walk[b], pres.walk_step, pres.walk_bound,
                       pres.walk_draws[b])
 
 
-@part
+@kernel
 def payload_of_run(payload, b):
     return Payload(payload.kind, payload.targeted, payload.window, payload.field, payload.offset, payload.ramp,
                    payload.noise_std, payload.lag_steps, payload.noise_slot, payload.noise[b], payload.noise_next[b])
 
 
-@part
+@kernel
 def attack_active(t, window, a):
     """Schedule.active(t) of attack a (its row of ``window``) for one instant t [s]."""
     on = t >= window[a, 0] and t < window[a, 1]
@@ -69,7 +69,7 @@ def attack_active(t, window, a):
     return on
 
 
-@part
+@kernel
 def ring_slot(step, k, slot_k, depth):
     """History slot of ``step`` (k - depth < step <= k) when step k is in slot_k: the ring
     index without an integer division (one per link and step would cost more than the

@@ -13,7 +13,7 @@ import numpy as np
 from ...control import plexe as reference
 from ..history import ACC, CTL, POS, SPD
 from ._arrays import owned
-from ._jit import part, maximum, minimum
+from ._jit import kernel, part, maximum, minimum
 
 ACC_LAW, CACC, PLOEG, FLATBED, CONSENSUS = range(5)
 KINDS = {reference.Acc: ACC_LAW, reference.Cacc: CACC, reference.Ploeg: PLOEG, reference.Flatbed: FLATBED,
@@ -71,7 +71,7 @@ def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
         length=owned(length), dt=float(controller.dt))
 
 
-@part
+@kernel
 def of_run(c, b):
     return Plexe(c.kind, c.p, c.accel_field, c.leader_link, c.front_link, c.uses_leader, c.uses_front, c.fallback,
                  c.max_age, c.alpha, c.kl, c.sign, c.d_h, c.d_c, c.degree, c.reference_link, c.sums[b], c.gap[b],
@@ -94,12 +94,6 @@ def radar(c, state, step_in_block):
 
 
 @part
-def _received_accel(c, view, link, i):
-    """A neighbour's commanded or actual acceleration, per follower i's setting."""
-    return view.sender[link, c.accel_field[i]]
-
-
-@part
 def acc_law(c, state, i):
     p = c.p
     v = state[i, SPD]
@@ -119,19 +113,19 @@ def _law(c, view, state, i):
         return acc_law(c, state, i)
     v = state[i, SPD]
     front, leader = max(c.front_link[i], 0), max(c.leader_link[i], 0)
-    snd = view.sender
+    snd = view.sender  # a neighbour's commanded or actual acceleration: snd[link, accel_field[i]]
     if kind == CACC:
         al = c.alpha
         eps = p[SPACING, i] - c.gap[i]
         eps_dot = v - snd[front, SPD]
-        return (al[0, i] * _received_accel(c, view, front, i) + al[1, i] * _received_accel(c, view, leader, i)
+        return (al[0, i] * snd[front, c.accel_field[i]] + al[1, i] * snd[leader, c.accel_field[i]]
                 + al[2, i] * eps_dot + al[3, i] * (v - snd[leader, SPD]) + al[4, i] * eps)
     if kind == PLOEG:
         a, u_prev = state[i, ACC], state[i, CTL]
         v_ahead = v + c.rel_speed[i]
         h = p[PLOEG_H, i]
         du = (1.0 / h) * (-u_prev + p[PLOEG_KP, i] * (c.gap[i] - (STANDSTILL + h * v))
-                          + p[PLOEG_KD, i] * (v_ahead - v - h * a) + _received_accel(c, view, front, i))
+                          + p[PLOEG_KD, i] * (v_ahead - v - h * a) + snd[front, c.accel_field[i]])
         return u_prev + du * c.dt
     # FLATBED
     a = state[i, ACC]

@@ -18,7 +18,7 @@ import numpy as np
 from ...control.resilient import ResilientConsensus
 from ..history import POS, SPD
 from ._arrays import owned
-from ._jit import part
+from ._jit import kernel, part
 
 Resilient = namedtuple("Resilient", [
     "flagged", "first_flag", "epsilon", "calm",  # (B, E) detection state
@@ -48,17 +48,17 @@ def pack(controller: ResilientConsensus, n_runs: int) -> Resilient:
         readmit_after=float(controller.readmit_after), dt=float(controller.dt))
 
 
-@part
+@kernel
 def of_run(c, b):
     return Resilient(c.flagged[b], c.first_flag[b], c.epsilon[b], c.calm[b], c.gamma[b], c.degree[b], c.belief[b],
                      c.best[b], c.weight, c.k, c.b_gain, c.d_const, c.d_speed, c.v0_link, c.v0_vehicle, c.can_flag,
                      c.delta, c.mitigation, c.sequential, c.readmit, c.readmit_below, c.readmit_after, c.dt)
 
 
-@part
-def _weight(c, e):
+@kernel
+def _trusted_weight(weight, mitigation, flagged):
     """alpha_ij of a link still trusted (or of every link without mitigation), else 0."""
-    return c.weight[e] * (0.0 if (c.mitigation and c.flagged[e]) else 1.0)
+    return weight * (0.0 if (mitigation and flagged) else 1.0)
 
 
 @part
@@ -68,7 +68,7 @@ def _belief(c, ends):
     c.degree[:] = 0.0
     c.belief[:] = 0.0
     for e in range(ends.receiver.size):
-        w = _weight(c, e)
+        w = _trusted_weight(c.weight[e], c.mitigation, c.flagged[e])
         i = ends.receiver[e]
         c.degree[i] += w
         c.belief[i] += w * c.gamma[e]
@@ -78,9 +78,9 @@ def _belief(c, ends):
         c.epsilon[e] = abs(c.belief[ends.receiver[e]] - c.gamma[e])
 
 
-@part
-def _is_candidate(c, e):
-    return c.epsilon[e] > c.delta and c.can_flag[e] and not c.flagged[e]
+@kernel
+def _candidate(epsilon, delta, can_flag, flagged):
+    return epsilon > delta and can_flag and not flagged
 
 
 @part
@@ -106,7 +106,7 @@ def command(c, ends, view, state, t, u):
             found = False
             c.best[:] = -np.inf
             for e in range(n_links):
-                if _is_candidate(c, e):
+                if _candidate(c.epsilon[e], c.delta, c.can_flag[e], c.flagged[e]):
                     found = True
                     i = ends.receiver[e]
                     if c.epsilon[e] > c.best[i]:
@@ -114,12 +114,12 @@ def command(c, ends, view, state, t, u):
             if not found:
                 break
             for e in range(n_links):
-                if _is_candidate(c, e) and c.epsilon[e] == c.best[ends.receiver[e]]:
+                if _candidate(c.epsilon[e], c.delta, c.can_flag[e], c.flagged[e]) and c.epsilon[e] == c.best[ends.receiver[e]]:
                     _flag(c, e, t)
             _belief(c, ends)
     else:
         for e in range(n_links):
-            if _is_candidate(c, e):
+            if _candidate(c.epsilon[e], c.delta, c.can_flag[e], c.flagged[e]):
                 _flag(c, e, t)
     if c.readmit:
         for e in range(n_links):
@@ -134,7 +134,7 @@ def command(c, ends, view, state, t, u):
     c.degree[:] = 0.0
     c.belief[:] = 0.0  # reused for the weighted sum
     for e in range(n_links):
-        w = _weight(c, e)
+        w = _trusted_weight(c.weight[e], c.mitigation, c.flagged[e])
         i = ends.receiver[e]
         c.degree[i] += w
         c.belief[i] += c.k[e] * w * c.gamma[e]
