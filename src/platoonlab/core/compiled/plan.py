@@ -18,13 +18,14 @@ from ._arrays import owned
 from .channel import gilbert_elliott as compiled_chain
 
 BLOCK_BYTES = 32 * 2**20  # per-block planning memory, all runs together
+BLOCK_STEPS = 2**15  # at most, so that a long run reports progress between blocks
 
 
 def block_length(n_runs: int, period: int, bytes_per_step: float, n_steps: int) -> int:
     """Steps per block: a multiple of ``period`` (blocks start on beacon instants of
-    phase 0) within BLOCK_BYTES, at most the whole run."""
+    phase 0) within BLOCK_BYTES and BLOCK_STEPS, at most the whole run."""
     per_run_step = max(bytes_per_step, 1.0)
-    steps = int(BLOCK_BYTES / (n_runs * per_run_step))
+    steps = min(int(BLOCK_BYTES / (n_runs * per_run_step)), BLOCK_STEPS)
     whole = -(-(n_steps + 1) // period) * period
     return min(max(period, steps // period * period), whole)
 
