@@ -51,8 +51,7 @@ class CompiledRun:
         B, N, E, K, dt = len(keys), veh.n, links.size, grid.n_steps, grid.dt
         self.n_runs, self.n_steps, self.dt = B, K, dt
         self.threads = max(1, min(threads or cores(), B))
-        self.ends = LinkEnds(owned(links.sender, np.int64),
-                             owned(links.receiver, np.int64))
+        self.ends = LinkEnds(owned(links.sender, np.int64), owned(links.receiver, np.int64))
         initial = np.zeros((B, N, 4))
         initial[..., :3] = model.initial.T
 
@@ -79,10 +78,13 @@ class CompiledRun:
             self.adaptive = adaptive.pack(controller, B)
         elif type(controller) is resilient.ResilientConsensus:
             self.resilient = resilient.pack(controller, B)
-        else:
+        elif type(controller) in plexe.KINDS:
             self.plexe = plexe.pack(controller, B, veh.length, model.radar_noise)
             self.radar = Radar(veh.length, keys, model.radar_noise)
-        lag_w = model.disturbance * veh.lag
+        else:
+            raise TypeError(f"no compiled kernel for {type(controller).__name__}: run it on the numpy engine")
+        # Disturbance as u_eff = u + T w, plus the spoofing offsets (as the reference forms them).
+        lag_w = model.disturbance * veh.lag if model.disturbance.any() else np.zeros((1, N))
         if actuator:
             lag_w = lag_w + actuator_offsets(actuator, grid.time, N)
         self.plant = plant.pack(model, lag_w)
@@ -171,9 +173,7 @@ class CompiledRun:
             walk_column = np.full(self.model.links.size, -1, np.int64)
             walk_column[d.walk_edges] = np.arange(d.walk_edges.size)
             prescribed = Prescribed(-1 if d.shift is None else int(d.shift), d.table, walk_column, d.walk,
-                                    owned(d.walk_step),
-                                    owned(d.walk_bound),
-                                    walk_draws(d, k0, k1, self.n_runs))
+                                    owned(d.walk_step), owned(d.walk_bound), walk_draws(d, k0, k1, self.n_runs))
         if self.plexe is not None:
             gap_noise, speed_noise = radar_draws(self.radar, k0, k1, self.n_runs, self.model.vehicles.n - 1)
             plexe_block = self.plexe._replace(gap_noise=gap_noise, speed_noise=speed_noise)
