@@ -95,6 +95,10 @@ class ZeroOrderHold(_Integrator):
         phi[:, 2, 3] = one_minus_e
         self.phi = phi
         self.dt = dt
+        # The non-trivial entries of phi as contiguous vectors, for step().
+        self._r_v, self._r_a, self._r_u = (np.ascontiguousarray(phi[:, 0, c]) for c in (1, 2, 3))
+        self._v_a, self._v_u = np.ascontiguousarray(phi[:, 1, 2]), np.ascontiguousarray(phi[:, 1, 3])
+        self._a_a, self._a_u = np.ascontiguousarray(phi[:, 2, 2]), np.ascontiguousarray(phi[:, 2, 3])
 
     def command(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The actuator's saturation: u clipped to [u_min, u_max] (in place)."""
@@ -102,12 +106,11 @@ class ZeroOrderHold(_Integrator):
 
     def step(self, state: np.ndarray) -> np.ndarray:
         """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held [m/s^2]."""
-        phi = self.phi
         r, v, a, u = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
         out = np.empty(state.shape[:-1] + (3,))
-        out[..., 0] = r + phi[:, 0, 1] * v + phi[:, 0, 2] * a + phi[:, 0, 3] * u
-        out[..., 1] = v + phi[:, 1, 2] * a + phi[:, 1, 3] * u
-        out[..., 2] = phi[:, 2, 2] * a + phi[:, 2, 3] * u
+        out[..., 0] = r + self._r_v * v + self._r_a * a + self._r_u * u
+        out[..., 1] = v + self._v_a * a + self._v_u * u
+        out[..., 2] = self._a_a * a + self._a_u * u
         return out
 
 
