@@ -8,7 +8,9 @@ from ._version import __version__
 from .core.engine import Model, SimResult, simulate
 from .core.errors import InputError, PlatoonlabError
 from .core.rng import RunKey, run_keys
-from .scenario.build import build_model
+from .kinds import build as build_model
+from .kinds import get_kind, kind_names
+from .run.pipeline import execute, run_scenario
 from .scenario.load import load
 
 __all__ = [
@@ -19,7 +21,11 @@ __all__ = [
     "RunKey",
     "SimResult",
     "build_model",
+    "execute",
+    "get_kind",
+    "kind_names",
     "load",
     "run_keys",
+    "run_scenario",
     "simulate",
 ]

@@ -103,13 +103,13 @@ def _guard(fn):
 class _LazyProgress:
     """A rich progress bar that appears only once a run has taken more than a second."""
 
-    def __init__(self, total: int, label: str):
-        self.total, self.label = total, label
+    def __init__(self, label: str):
+        self.label = label
         self.start = time.perf_counter()
         self.bar = None
         self.task = None
 
-    def __call__(self, step: int) -> None:
+    def __call__(self, done: int, total: int) -> None:
         if self.bar is None:
             if time.perf_counter() - self.start < 1.0:
                 return
@@ -118,12 +118,26 @@ class _LazyProgress:
             self.bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                                 TimeRemainingColumn(), transient=True)
             self.bar.start()
-            self.task = self.bar.add_task(self.label, total=self.total)
-        self.bar.update(self.task, completed=step)
+            self.task = self.bar.add_task(self.label, total=total)
+        self.bar.update(self.task, completed=done, total=total)
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.stop()
+
+
+def _prepare(target: str, overrides, command: str):
+    """Load the scenario and refuse, before any work, what its kind cannot do here:
+    an unsupported command (exit 2) or a missing optional package (exit 2, with pip command)."""
+    from .kinds import check_requirements, kind_of, require_command
+    from .scenario.load import load
+
+    loaded = load(target, overrides or [])
+    kind = kind_of(loaded.scenario)
+    require_command(kind, command, loaded.source)
+    check_requirements(kind.requirements(loaded.scenario), loaded.source)
+    check_requirements(kind.command_requirements(command), loaded.source)
+    return loaded, kind
 
 
 @app.command()
@@ -138,25 +152,20 @@ def run(
                                           help="also certify the delay bounds (certificate/ and a report section)"),
 ):
     """Simulate a scenario and write its run folder (results, metrics, plots, report)."""
-    from .run.results import write_run_folder
-    from .run.runner import execute
-    from .scenario.load import load
+    from .kinds import check_requirements, require_command
+    from .run.pipeline import execute, write_run_folder
 
-    loaded = load(target, set_ or [])
+    loaded, kind = _prepare(target, set_, "run")
     sc = loaded.scenario
+    if with_certificate:
+        require_command(kind, "certify", loaded.source)
+        check_requirements(kind.command_requirements("certify"), loaded.source)
     if out is None:
         out = Path("runs") / f"{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     _check_out(out, force)
-    if with_certificate and getattr(sc, "kind", "platoon") != "platoon":
-        raise InputError("--certify covers platoon scenarios only", source=loaded.source, field="--certify")
-    if getattr(sc, "kind", "platoon") == "junction":
-        return _run_junction(loaded, out, force, no_report)
-    if getattr(sc, "kind", "platoon") == "dmpc":
-        return _run_dmpc(loaded, out, force, no_report)
-    steps = int(round(sc.simulation.duration / sc.simulation.dt))
-    progress = _LazyProgress(steps, f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
+    progress = _LazyProgress(f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
     try:
-        output = execute(loaded, progress=progress)
+        execution = execute(loaded, progress=progress)
     finally:
         progress.close()
     with tempfile.TemporaryDirectory() as scratch:
@@ -164,45 +173,11 @@ def run(
             from .run.certify import certify_scenario, write_certificate_files
 
             result = certify_scenario(loaded, say=typer.echo)
-            output.extra_dirs["certificate"] = write_certificate_files(result, Path(scratch) / "certificate")
-        folder = write_run_folder(output, out, force=force, report=not no_report)
-    metrics = json.loads((folder / "metrics.json").read_text())["overall"]
-    typer.echo(f"{sc.name}: simulated {sc.runs} x {steps} steps in {output.elapsed:.2f} s")
-    typer.echo("  max |spacing error| {} m, min gap {} m, collisions {}".format(
-        _num(metrics.get("spacing_error_max")), _num(metrics.get("min_gap")), metrics.get("collisions")))
+            execution.extra_dirs["certificate"] = write_certificate_files(result, Path(scratch) / "certificate")
+        folder = write_run_folder(loaded, execution, out, force=force, report=not no_report)
+    for line in execution.summary:
+        typer.echo(line)
     typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
-
-
-def _run_junction(loaded, out: Path, force: bool, no_report: bool) -> None:
-    from .junction.run import execute_junction, write_junction_folder
-
-    output = execute_junction(loaded)
-    folder = write_junction_folder(output, out, force=force, report=not no_report)
-    m = output.metrics["overall"]
-    sc = loaded.scenario
-    typer.echo(f"{sc.name}: {sc.runs} run{'s' if sc.runs > 1 else ''} in {output.elapsed:.2f} s")
-    typer.echo(f"  conflicts {m['conflicts']}, min crossing gap {_num(m.get('min_crossing_gap'))} s, "
-               f"mean delay {_num(m.get('mean_delay'))} s")
-    typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
-
-
-def _run_dmpc(loaded, out: Path, force: bool, no_report: bool) -> None:
-    from .dmpc.run import execute_dmpc, write_dmpc_folder
-
-    output = execute_dmpc(loaded)
-    folder = write_dmpc_folder(output, out, force=force, report=not no_report)
-    m = output.metrics
-    sc = loaded.scenario
-    conv = m["convergence_time"]
-    typer.echo(f"{sc.name}: {output.setup.steps} steps, {m['solves']} solves in {output.elapsed:.2f} s")
-    typer.echo("  converged: position {} s, speed {} s, acceleration {} s; fallbacks {}".format(
-        _num(conv["position"]), _num(conv["speed"]), _num(conv["acceleration"]), sum(m["fallbacks"].values())))
-    typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
-
-
-def _num(value) -> str:
-    """A metric for the summary line; metrics.json holds null where the run gave NaN (diverged)."""
-    return "n/a" if value is None else f"{value:.3f}"
 
 
 def _check_out(out: Path, force: bool, marker: str = "manifest.json", kind: str = "run") -> None:
@@ -240,9 +215,8 @@ def compare(
 ):
     """Run several controllers on one scenario: metrics table and overlaid plots."""
     from .run.compare import compare as run_compare
-    from .scenario.load import load
 
-    loaded = load(target, set_ or [])
+    loaded, _ = _prepare(target, set_, "compare")
     if out is None:
         out = Path("runs") / f"{loaded.scenario.name}-compare-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     _check_out(out, force, "compare.json", "comparison")
@@ -267,9 +241,8 @@ def certify(
 ):
     """Delay bounds side by side: seed theorems, reference LMI, empirical margins, string stability."""
     from .run.certify import certify_scenario, write_certificate
-    from .scenario.load import load
 
-    loaded = load(target, set_ or [])
+    loaded, _ = _prepare(target, set_, "certify")
     if tau <= 0:
         raise InputError("must be > 0", field="--tau")
     if horizon <= 0:
@@ -290,22 +263,10 @@ def validate(
     target: str = typer.Argument(..., help="scenario file or built-in name"),
     set_: Optional[list[str]] = SetOption,
 ):
-    """Check a scenario (schema, links, data files) without running it."""
-    from .scenario.build import build_model
-    from .scenario.load import load
-
-    loaded = load(target, set_ or [])
-    if getattr(loaded.scenario, "kind", "platoon") == "junction":
-        from .junction.build import check_junction
-
-        check_junction(loaded)
-    elif getattr(loaded.scenario, "kind", "platoon") == "dmpc":
-        from .dmpc.build import check_dmpc
-
-        check_dmpc(loaded)
-    else:
-        build_model(loaded)
-    typer.echo(f"{loaded.source}: ok ({loaded.scenario.name})")
+    """Check a scenario (schema, links, data files, optional packages) without running it."""
+    loaded, kind = _prepare(target, set_, "validate")
+    kind.check(loaded)
+    typer.echo(f"{loaded.source}: ok ({loaded.scenario.name}, {kind.name})")
 
 
 @app.command("list")
@@ -317,7 +278,8 @@ def list_():
     names = library_names()
     width = max(len(n) for n in names)
     for name in names:
-        typer.echo(f"{name:<{width}}  {load(name).scenario.description}")
+        sc = load(name).scenario
+        typer.echo(f"{name:<{width}}  {sc.kind:<8}  {sc.description}")
 
 
 @app.command()
@@ -332,16 +294,11 @@ def show(name: str = typer.Argument(..., help="built-in scenario name")):
 @app.command()
 @_guard
 def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write to a file instead of stdout"),
-           kind: str = typer.Option("platoon", "--kind", help="platoon, junction or dmpc scenarios")):
-    """Export the scenario JSON Schema (for editors)."""
-    from .scenario.schema import Scenario
+           kind: str = typer.Option("platoon", "--kind", help="the scenario kind: platoon, junction ...")):
+    """Export the scenario JSON Schema of a kind (for editors)."""
+    from .kinds import get_kind
 
-    if kind not in ("platoon", "junction", "dmpc"):
-        raise InputError(f"unknown kind {kind!r}; expected platoon, junction or dmpc", field="--kind")
-    if kind == "junction":
-        from .junction.schema import JunctionScenario as Scenario  # noqa: N814
-    elif kind == "dmpc":
-        from .dmpc.schema import DmpcScenario as Scenario  # noqa: N814
+    Scenario = get_kind(kind, field="--kind").schema  # noqa: N806
     text = json.dumps(Scenario.model_json_schema(), indent=2) + "\n"
     if out is None:
         typer.echo(text, nl=False)
@@ -355,11 +312,8 @@ def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write t
 @app.command()
 @_guard
 def report(run_dir: Path = typer.Argument(..., help="a run folder written by `platoonlab run`")):
-    """Re-render the plots and report.html of a run folder."""
-    for name in ("manifest.json", "metrics.json", "timeseries.parquet"):
-        if not (run_dir / name).is_file():
-            raise InputError(f"not a run folder: {name} is missing", source=str(run_dir))
-    from .report.html import write_report
+    """Re-render the plots and report.html of a run folder (of any kind) from its files."""
+    from .report.render import write_report
 
     path = write_report(run_dir)
     typer.echo(f"report: {path}")

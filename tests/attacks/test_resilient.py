@@ -81,10 +81,9 @@ def test_readmission_with_hysteresis_trusts_a_vehicle_again_after_the_attack():
 
 
 def test_the_report_shows_detection_the_detected_set_and_the_roc(tmp_path):
-    from platoonlab.run.results import write_run_folder
+    from platoonlab.run.pipeline import run_scenario
 
-    out = execute(load("resilient-falsification-v4-lpf", ["simulation.duration=75"]))
-    folder = write_run_folder(out, tmp_path / "run")
+    folder, _ = run_scenario(load("resilient-falsification-v4-lpf", ["simulation.duration=75"]), tmp_path / "run")
     html = (folder / "report.html").read_text()
     assert "<h2>Detection</h2>" in html and "5&lt;-4" in html
     for plot in ("detection", "roc", "spacing_errors"):

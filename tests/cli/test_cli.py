@@ -93,8 +93,9 @@ def test_list_shows_every_builtin_with_its_description():
     lines = ok("list").stdout.splitlines()
     assert len(lines) == len(files)
     for name, line in zip(files, lines):
-        listed, _, description = line.partition(" ")
+        listed, kind, description = line.split(maxsplit=2)
         assert listed == name
+        assert kind == load(name).scenario.kind
         assert description.strip(), f"{name} has no description"
         assert description.strip() == load(name).scenario.description
 
@@ -360,12 +361,12 @@ def test_internal_fault_exits_1_with_one_line(tmp: Path, monkeypatch):
 
 
 def test_fault_while_writing_leaves_no_folder(tmp: Path, monkeypatch):
-    import platoonlab.run.results as results_module
+    import platoonlab.run.pipeline as pipeline_module
 
     def boom(*args, **kwargs):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(results_module, "compute_metrics", boom)
+    monkeypatch.setattr(pipeline_module, "write_table", boom)
     out = tmp / "runs" / "run"
     line = one_error_line(cli("run", BUILTIN, "--out", str(out), "--no-report", *SHORT), code=1)
     assert "disk on fire" in line

@@ -9,7 +9,7 @@ import pytest
 
 from platoonlab.adapters.sumo.tools import binary
 from platoonlab.core.errors import InputError
-from platoonlab.run.results import write_run_folder
+from platoonlab.run.pipeline import run_scenario
 from platoonlab.run.runner import execute
 from platoonlab.scenario.load import load
 
@@ -53,8 +53,8 @@ def test_a_users_network_and_route(tmp_path):
 
 
 def test_run_folder_has_fcd_a_sumocfg_and_a_replay(tmp_path):
-    output = execute(load("cacc-sinusoid", ["simulation.duration=2", "backend.type=sumo"]))
-    folder = write_run_folder(output, tmp_path / "run", report=False)
+    folder, _ = run_scenario(load("cacc-sinusoid", ["simulation.duration=2", "backend.type=sumo"]),
+                             tmp_path / "run", report=False)
     sumo = folder / "sumo" / "run0"
     for name in ("fcd.xml", "run.sumocfg", "platoon.rou.xml", "road.net.xml", "replay.py"):
         assert (sumo / name).is_file(), name

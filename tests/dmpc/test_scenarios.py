@@ -26,7 +26,7 @@ def one_error_line(result) -> str:
 
 def test_run_dmpc_paper_writes_the_folder(tmp_path):
     out = tmp_path / "paper"
-    result = runner.invoke(app, ["run", "dmpc-paper", "--set", "duration=5", "--out", str(out)])
+    result = runner.invoke(app, ["run", "dmpc-paper", "--set", "simulation.duration=5", "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert "converged: position" in result.stdout
     for name in ("scenario.toml", "manifest.json", "metrics.json", "timeseries.parquet", "report.html",

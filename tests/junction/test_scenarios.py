@@ -18,18 +18,18 @@ def test_seed_junction_runs_to_a_report_with_an_animation(tmp_path):
     result = runner.invoke(app, ["run", "junction-seed-5g", "--out", str(out)])
     assert result.exit_code == 0, result.output
     for name in ("scenario.toml", "manifest.json", "metrics.json", "timeseries.parquet", "report.html",
-                 "animation.gif", "plots/distance_to_ca.png", "plots/occupancy.png", "plots/speeds.png",
+                 "plots/animation.gif", "plots/distance_to_ca.png", "plots/occupancy.png", "plots/speeds.png",
                  "plots/occupancy_baseline.png"):
         assert (out / name).is_file(), name
     metrics = json.loads((out / "metrics.json").read_text())["overall"]
     assert metrics["conflicts"] == 0 and metrics["conflicts_baseline"] > 0
     table = pq.read_table(out / "timeseries.parquet").to_pydict()
     assert set(table["route"]) == {"S-straight", "W-straight", "N-left"}
-    assert 'src="animation.gif"' in (out / "report.html").read_text()
+    assert 'src="plots/animation.gif"' in (out / "report.html").read_text()
 
 
 def test_random_arrivals_monte_carlo_without_conflicts():
-    out = execute_junction(load("junction-random", ["runs=5", "duration=70"]))
+    out = execute_junction(load("junction-random", ["runs=5", "simulation.duration=70"]))
     m = out.metrics["overall"]
     assert m["cleared"] == 5 * 16 and m["conflicts"] == 0 and m["min_crossing_gap"] > 0
     assert m["conflicts_baseline"] > 0
@@ -55,8 +55,8 @@ def test_validate_and_bad_input(tmp_path):
 
 
 def test_same_seed_same_numbers():
-    a = execute_junction(load("junction-random", ["runs=2", "duration=30", "baseline=false"]))
-    b = execute_junction(load("junction-random", ["runs=2", "duration=30", "baseline=false"]))
+    a = execute_junction(load("junction-random", ["runs=2", "simulation.duration=30", "baseline=false"]))
+    b = execute_junction(load("junction-random", ["runs=2", "simulation.duration=30", "baseline=false"]))
     for ra, rb in zip(a.results, b.results):
         np.testing.assert_array_equal(ra.s, rb.s)
 

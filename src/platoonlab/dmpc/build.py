@@ -17,6 +17,7 @@ from ..control.dmpc.plant import LinearPlant, NonlinearPlant
 from ..control.dmpc.problem import Bounds
 from ..control.dmpc.terminal import largest_epsilon, terminal_ingredients
 from ..core.errors import InputError
+from ..core.rng import RunKey
 from .schema import DmpcScenario
 
 
@@ -105,7 +106,8 @@ def setup_of(sc: DmpcScenario) -> DmpcSetup:
         delays = SequenceDelays(d.values, T, N, field="delays.values")
     else:
         links = [(i, j) for i in neighbours for j in [0, *neighbours[i]]]
-        delays = ChannelDelays(links, T, N, d.latency.low, d.latency.high, d.loss, d.seed, field="delays")
+        seed = RunKey(sc.seed, 0).sequence("dmpc/channel")  # the seeding rule of docs/conventions.md
+        delays = ChannelDelays(links, T, N, d.latency.low, d.latency.high, d.loss, seed, field="delays")
     if sc.plant.type == "linear":
         plants = {i: LinearPlant(vehicles[i], T) for i in range(1, n + 1)}
     else:

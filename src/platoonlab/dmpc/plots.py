@@ -9,14 +9,13 @@ matplotlib Figures through FigureCanvasAgg (no pyplot state), like report/plots.
 from __future__ import annotations
 
 import json
-from html import escape
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..report.html import CSS, _fmt_number
-from ..report.plots import DPI, FIGSIZE, _save
-from .metrics import delta_a
+from ..core.errors import InputError
+from ..report.style import DPI, FIGSIZE, save_figure
 
 
 def _figure(panels: int):
@@ -57,7 +56,7 @@ def state_figure(path: Path, run, c: int, name: str, unit: str, bounds=None, tit
     ax.set_title("(a)", fontsize="small")
     ax_e.set_title("(b)", fontsize="small")
     fig.suptitle(title, fontsize="medium")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def series_figure(path: Path, t, values, ylabel: str, bounds, title: str) -> Path:
@@ -67,7 +66,7 @@ def series_figure(path: Path, t, values, ylabel: str, bounds, title: str) -> Pat
     ax.legend(fontsize="x-small", ncol=2)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize="medium")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def delays_figure(path: Path, run, T: float, title: str) -> Path:
@@ -77,16 +76,69 @@ def delays_figure(path: Path, run, T: float, title: str) -> Path:
     ax.stem(k * T, n * T, basefmt=" ")
     ax.set_ylabel("delay n_k T [s]")
     ax.set_title(title, fontsize="medium")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def write_plots(folder: Path, output) -> list[Path]:
-    sc, run = output.loaded.scenario, output.run
+@dataclass
+class _FileRun:
+    """The parts of a DmpcRun the figures draw, rebuilt from the run folder's files."""
+
+    time: np.ndarray  # (K+1,)
+    states: np.ndarray  # (K+1, n, 3)
+    desired: np.ndarray  # (K+1, n, 3)
+    inputs: np.ndarray  # (K, n)
+    rounds: list  # (k, n_k, ()) per optimization instant
+
+
+def _read_run(run_dir: Path) -> _FileRun:
+    import pyarrow.parquet as pq
+
+    path = run_dir / "timeseries.parquet"
+    columns = ("time", "vehicle", "position", "speed", "acceleration", "position_error", "speed_error",
+               "acceleration_error", "control")
+    data = pq.read_table(path)
+    missing = [c for c in columns if c not in data.column_names]
+    if missing:
+        raise InputError(f"needs columns {', '.join(missing)}", source=str(path))
+    n = int(pc_max(data["vehicle"])) + 1
+    get = lambda c: data[c].to_numpy(zero_copy_only=False).astype(float).reshape(-1, n)  # noqa: E731
+    states = np.stack([get("position"), get("speed"), get("acceleration")], axis=-1)
+    errors = np.stack([get("position_error"), get("speed_error"), get("acceleration_error")], axis=-1)
+    metrics = json.loads((run_dir / "metrics.json").read_text(encoding="utf-8"))
+    rounds = [(r["k"], r["n_k"], ()) for r in metrics.get("rounds_detail", [])]
+    return _FileRun(get("time")[:, 0], states, states - errors, get("control")[:-1], rounds)
+
+
+def pc_max(column) -> int:
+    import pyarrow.compute as pc
+
+    return pc.max(column).as_py()
+
+
+#: The figures :func:`write_plots` draws (the paper's Figs. 2-6 and the delays), with captions.
+CAPTIONS = {
+    "positions.png": "(a) positions of the leader L0 and followers F1..Fn; (b) errors to the desired positions "
+                     "(Fig. 2).",
+    "speeds.png": "(a) speeds with the speed bounds; (b) speed errors (Fig. 3).",
+    "accelerations.png": "(a) accelerations with their bounds; (b) acceleration errors (Fig. 4).",
+    "jerks.png": "Change of acceleration per sample with the jerk bounds (Fig. 5).",
+    "inputs.png": "Applied inputs u with their bounds (Fig. 6).",
+    "delays.png": "Optimization instants k_r and the delay n_k T waited after each (Algorithm 1).",
+}
+
+
+def write_plots(run_dir: Path) -> list[Path]:
+    """Draw the DMPC run folder ``run_dir``'s figures from its files alone."""
+    from ..scenario.load import parse_toml, validate
+
+    toml = run_dir / "scenario.toml"
+    sc = validate(parse_toml(toml.read_text(encoding="utf-8"), str(toml)), str(toml))
+    run = _read_run(run_dir)
     b = sc.bounds
-    plots = folder / "plots"
+    plots = run_dir / "plots"
     plots.mkdir(exist_ok=True)
     jerk_unit = "Δa per step [m/s²]" if b.jerk_per_step else "jerk [m/s³]"
-    jerk = delta_a(run) / (1.0 if b.jerk_per_step else sc.T)
+    jerk = np.diff(run.states[:, 1:, 2], axis=0) / (1.0 if b.jerk_per_step else sc.T)
     return [
         state_figure(plots / "positions.png", run, 0, "position", "m", title=f"{sc.name}: positions (Fig. 2)"),
         state_figure(plots / "speeds.png", run, 1, "speed", "m/s", b.v, f"{sc.name}: speeds (Fig. 3)"),
@@ -97,30 +149,3 @@ def write_plots(folder: Path, output) -> list[Path]:
                       f"{sc.name}: inputs (Fig. 6)"),
         delays_figure(plots / "delays.png", run, sc.T, f"{sc.name}: optimization instants and delays n_k T"),
     ]
-
-
-def write_dmpc_report(folder: Path, output) -> Path:
-    sc = output.loaded.scenario
-    images = write_plots(folder, output)
-    metrics = {k: v for k, v in output.metrics.items()}
-    rows = "".join(f"<tr><th>{escape(k)}</th><td>{escape(_cell(v))}</td></tr>" for k, v in metrics.items())
-    figs = "".join(f'<figure><img src="plots/{p.name}" alt="{escape(p.stem)}"></figure>' for p in images)
-    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{escape(sc.name)}</title>"
-            f"<style>{CSS}</style></head><body><h1>{escape(sc.name)}</h1>"
-            f"<p class='description'>{escape(sc.description)}</p><h2>Metrics</h2>"
-            f"<table class='kv'>{rows}</table><h2>Plots</h2>{figs}"
-            f"<h2>Scenario</h2><details><summary>scenario.toml</summary><pre>"
-            f"{escape((folder / 'scenario.toml').read_text())}</pre></details></body></html>\n")
-    path = folder / "report.html"
-    path.write_text(page)
-    return path
-
-
-def _cell(value) -> str:
-    if value is None:
-        return "—"
-    if isinstance(value, (dict, list)):
-        return json.dumps(value)
-    if isinstance(value, str):
-        return value
-    return _fmt_number(value)

@@ -11,7 +11,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import Field, PositiveFloat, PositiveInt, model_validator
 
-from ..scenario.schema import NonNeg, Prob, Strict
+from ..scenario.header import NonNeg, Prob, ScenarioHeader, Strict, TimeBlock
 
 Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
 Weight = Union[PositiveFloat, Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]]
@@ -81,8 +81,8 @@ class Latency(Strict):
 class ChannelSpec(Strict):
     type: Literal["channel"]
     latency: Latency
-    loss: Prob = Field(0.0, description="Bernoulli loss probability per packet")
-    seed: int = Field(0, ge=0)
+    loss: Prob = Field(0.0, description="Bernoulli loss probability per packet (drawn from the run's "
+                                         "random stream \"dmpc/channel\")")
 
 
 DelaySpec = Annotated[Union[NoDelaySpec, SequenceSpec, ChannelSpec], Field(discriminator="type")]
@@ -101,15 +101,16 @@ class Tolerances(Strict):
     acceleration: PositiveFloat = Field(0.05, description="[m/s^2]")
 
 
-class DmpcScenario(Strict):
+class DmpcSimulation(TimeBlock):
+    dt: PositiveFloat = Field(description="sampling period T [s] of the discrete model (9)-(10)")
+    record_period: None = Field(None, description="every sample is recorded")
+
+
+class DmpcScenario(ScenarioHeader):
     schema_version: Literal[1]
     kind: Literal["dmpc"]
-    name: str
-    description: str = ""
-    notes: str = ""
-    T: PositiveFloat = Field(description="sampling period [s]")
+    simulation: DmpcSimulation
     horizon: PositiveInt = Field(description="prediction horizon N [steps]")
-    duration: PositiveFloat = Field(description="[s]")
     d0: NonNeg = Field(description="desired spacing [m]")
     leader: LeaderSpec
     vehicles: list[VehicleSpec] = Field(min_length=1, description="the followers 1..n")
@@ -123,8 +124,19 @@ class DmpcScenario(Strict):
     plant: PlantSpec = PlantSpec()
     convergence: Tolerances = Tolerances()
 
+    @property
+    def T(self) -> float:
+        """The sampling period [s] (``simulation.dt``)."""
+        return self.simulation.dt
+
+    @property
+    def duration(self) -> float:
+        return self.simulation.duration
+
     @model_validator(mode="after")
     def _sizes(self):
+        if self.runs != 1:
+            raise ValueError("runs: the dmpc kind runs one replica (runs = 1)")
         n = len(self.vehicles)
         if len(self.topology.neighbours) != n:
             raise ValueError(f"topology.neighbours: needs {n} lists (one per follower), got "

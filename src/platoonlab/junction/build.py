@@ -9,7 +9,7 @@ from ..core.rng import RunKey
 from ..core.timegrid import TimeGrid
 from ..network.beacons import BeaconConfig
 from ..network.topology import Links
-from ..scenario.build import _beacon_network
+from ..scenario.build import beacon_network
 from .crossing import CrossingVehicle, FiniteTimeGains
 from .geometry import ARMS, TURNS, Junction, Route
 from .schema import MODELS, JunctionScenario
@@ -63,10 +63,10 @@ def vehicles_of(sc: JunctionScenario, junction: Junction, key: RunKey) -> list[C
 
 
 def network_of(sc: JunctionScenario, n: int, base) -> BeaconConfig:
-    grid = TimeGrid.build(sc.dt, sc.duration, sc.record_period)
+    grid = TimeGrid.build(sc.simulation.dt, sc.simulation.duration, sc.simulation.record_period)
     links = Links.from_adjacency(np.ones((n, n)) - np.eye(n))
     try:
-        return _beacon_network(sc.network, links, grid, base)
+        return beacon_network(sc.network, links, grid, base)
     except InputError as exc:
         raise exc.located(field="network") from None
 

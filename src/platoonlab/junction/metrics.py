@@ -56,18 +56,20 @@ def crossing_metrics(res: CrossingResult, baseline: CrossingResult | None = None
     if baseline is not None:
         base = occupancy(baseline)
         delay = occ[..., 1] - base[..., 1]
-        out["mean_delay"] = float(np.nanmean(delay))
+        out["mean_delay"] = float(np.nanmean(delay)) if np.isfinite(delay).any() else None
         out["energy_baseline"] = crossing_metrics(baseline)["energy"]
         out["conflicts_baseline"] = crossing_metrics(baseline)["conflicts"]
     return out
 
 
-def _settled(res: CrossingResult, occ: np.ndarray, tol: float) -> float:
+def _settled(res: CrossingResult, occ: np.ndarray, tol: float) -> float | None:
     """Fraction of runs where, when the first vehicle entered the CA, every member was
     within ``tol`` of its slot spacing from the member ahead."""
     x, rank = res.x, res.rank
     ok = []
     for b in range(x.shape[1]):
+        if np.isnan(occ[b, :, 0]).all():
+            continue  # nobody entered the CA in this run: nothing to be settled for
         t_first = np.nanmin(occ[b, :, 0])
         k = np.searchsorted(res.time, t_first)
         members = np.flatnonzero(rank[k, b] >= 0)
@@ -80,4 +82,4 @@ def _settled(res: CrossingResult, occ: np.ndarray, tol: float) -> float:
         inside = np.array([v.route.inside for v in res.vehicles])
         needed = inside[order[:-1]] + length[order[:-1]]
         ok.append(bool(np.all(spacing >= needed - tol)))
-    return float(np.mean(ok))
+    return float(np.mean(ok)) if ok else None

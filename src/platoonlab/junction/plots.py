@@ -1,30 +1,26 @@
-"""Junction plots (distance to the CA, speeds, CA occupancy timeline), the bird's-eye
-animation (GIF, and MP4 where ffmpeg is available) and the report page."""
+"""Junction plots (distance to the CA, speeds, CA occupancy timeline) and the bird's-eye
+animation (GIF, and MP4 where ffmpeg is available), drawn from a run folder's files alone:
+the crossing of run 0 is rebuilt from timeseries.parquet, vehicles.parquet (routes and
+models), baseline.parquet (the uncoordinated baseline, if run) and scenario.toml (geometry)."""
 
 from __future__ import annotations
 
 import shutil
-from html import escape
 from pathlib import Path
 
 import numpy as np
 
-from ..report.html import CSS, _fmt_number
-from ..report.plots import DPI, FIGSIZE, _save
-from .geometry import conflict_table
+from ..core.errors import InputError
+from ..report.style import FIGSIZE, new_figure, save_figure
+from .crossing import CrossingResult, CrossingVehicle
+from .geometry import Junction, Route, conflict_table
 from .metrics import occupancy
 
 ROUTE_COLOURS = {"straight": "#1f77b4", "right": "#2ca02c", "left": "#d62728"}
 
 
 def _figure(height=FIGSIZE[1]):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(FIGSIZE[0], height), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    ax.grid(True, alpha=0.3, linewidth=0.6)
+    fig, (ax,) = new_figure(height, layout="constrained")
     return fig, ax
 
 
@@ -44,7 +40,7 @@ def distance_plot(path: Path, res, title: str) -> Path:
     ax.set_ylabel("distance to the CA p [m]")
     ax.set_title(title, fontsize="medium")
     ax.legend(fontsize="x-small", ncol=2 if len(res.vehicles) > 8 else 1, loc="upper right")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def speed_plot(path: Path, res, title: str) -> Path:
@@ -55,7 +51,7 @@ def speed_plot(path: Path, res, title: str) -> Path:
     ax.set_ylabel("speed [m/s]")
     ax.set_title(title, fontsize="medium")
     ax.legend(fontsize="x-small", ncol=2 if len(res.vehicles) > 8 else 1)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def occupancy_plot(path: Path, res, title: str) -> Path:
@@ -75,7 +71,7 @@ def occupancy_plot(path: Path, res, title: str) -> Path:
     ax.invert_yaxis()
     ax.set_xlabel("time [s]")
     ax.set_title(title + " (hatched: overlaps a conflicting vehicle)", fontsize="medium")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def animation(folder: Path, res, title: str, fps: int = 8) -> list[Path]:
@@ -133,36 +129,75 @@ def animation(folder: Path, res, title: str, fps: int = 8) -> list[Path]:
     return written
 
 
-def write_junction_report(folder: Path, output, animation: bool = True) -> Path:
-    sc = output.loaded.scenario
-    res = output.results[0]
-    plots = folder / "plots"
+#: Every file :func:`write_plots` can write under plots/, in page order, with its caption.
+CAPTIONS = {
+    "animation.gif": "Bird's-eye view: vehicles coloured by turn (blue straight, green right, red left); "
+                     "red square: conflicting area; dotted circle: cooperation zone.",
+    "distance_to_ca.png": "Distance of each vehicle to the conflicting area (negative: inside or past it).",
+    "speeds.png": "Speed of each vehicle.",
+    "occupancy.png": "When each vehicle occupies the conflicting area; hatched: overlaps a conflicting vehicle.",
+    "occupancy_baseline.png": "The same without coordination (each vehicle at its own cruise speed).",
+}
+
+
+def _read_run(run_dir: Path, table: str, run: int, junction: Junction, vehicles: list[CrossingVehicle],
+              coordinated: bool) -> CrossingResult:
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    path = run_dir / table
+    data = pq.read_table(path)
+    needed = {"run", "time", "vehicle", "position", "speed", "control", "rank"}
+    if not needed <= set(data.column_names):
+        raise InputError(f"needs columns {', '.join(sorted(needed - set(data.column_names)))}", source=str(path))
+    data = data.filter(pc.equal(data["run"], run))
+    n = len(vehicles)
+    cube = lambda name: data[name].to_numpy().reshape(-1, 1, n)  # noqa: E731 - rows are (time, vehicle)
+    time = data["time"].to_numpy()[::n]
+    return CrossingResult(time, cube("position").astype(float), cube("speed").astype(float),
+                          cube("control").astype(float), cube("rank").astype(int), vehicles, junction, coordinated)
+
+
+def _vehicles(run_dir: Path, junction: Junction, run: int) -> list[CrossingVehicle]:
+    import pyarrow.parquet as pq
+
+    path = run_dir / "vehicles.parquet"
+    rows = [r for r in pq.read_table(path).to_pylist() if r["run"] == run]
+    if not rows:
+        raise InputError(f"no vehicles of run {run}", source=str(path))
+    rows.sort(key=lambda r: r["vehicle"])
+    nan_none = lambda x: None if x is None or x != x else x  # noqa: E731
+    return [CrossingVehicle(Route(junction, r["arm"], r["turn"]), r["mass"], r["length"], r["a_min"], r["a_max"],
+                            r["v_max"], r["v_des"], r["s0"], nan_none(r["v0"])) for r in rows]
+
+
+def write_plots(run_dir: Path) -> list[Path]:
+    """Draw run 0 of the junction run folder ``run_dir`` into ``run_dir/plots``."""
+    from ..scenario.load import parse_toml, validate
+
+    run_dir = Path(run_dir)
+    toml = run_dir / "scenario.toml"
+    sc = validate(parse_toml(toml.read_text(encoding="utf-8"), str(toml)), str(toml))
+    from .build import junction_of
+
+    junction = junction_of(sc)
+    vehicles = _vehicles(run_dir, junction, 0)
+    coordinated = sc.control.type == "virtual-platoon"
+    res = _read_run(run_dir, "timeseries.parquet", 0, junction, vehicles, coordinated)
+    plots = run_dir / "plots"
     plots.mkdir(exist_ok=True)
-    note = " (run 0)" if len(output.results) > 1 else ""
-    images = [distance_plot(plots / "distance_to_ca.png", res, f"{sc.name}: distance to the CA{note}"),
-              speed_plot(plots / "speeds.png", res, f"{sc.name}: speeds{note}"),
-              occupancy_plot(plots / "occupancy.png", res, f"{sc.name}: CA occupancy{note}")]
-    base = output.baselines[0]
-    if base is not None:
-        images.append(occupancy_plot(plots / "occupancy_baseline.png", base,
-                                     f"{sc.name}: CA occupancy without coordination{note}"))
-    movies = _animate(folder, res, sc.name) if animation else []
-    overall = output.metrics["overall"]
-    rows = "".join(f"<tr><th>{escape(k)}</th><td>{'—' if v is None else escape(_fmt_number(v))}</td></tr>"
-                   for k, v in overall.items())
-    figs = "".join(f'<figure><img src="plots/{p.name}" alt="{escape(p.stem)}"></figure>' for p in images)
-    movie = "".join(f'<figure><img src="{p.name}" alt="animation"><figcaption>Bird\'s-eye view{note}.'
-                    f"</figcaption></figure>" for p in movies if p.suffix == ".gif")
-    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{escape(sc.name)}</title>"
-            f"<style>{CSS}</style></head><body><h1>{escape(sc.name)}</h1>"
-            f"<p class='description'>{escape(sc.description)}</p><h2>Metrics ({output.metrics['runs']} runs)</h2>"
-            f"<table class='kv'>{rows}</table><h2>Plots</h2>{movie}{figs}"
-            f"<h2>Scenario</h2><details><summary>scenario.toml</summary><pre>"
-            f"{escape((folder / 'scenario.toml').read_text())}</pre></details></body></html>\n")
-    path = folder / "report.html"
-    path.write_text(page)
-    return path
-
-
-def _animate(folder, res, name):
-    return animation(folder, res, f"{name}: bird's-eye view (run 0)")
+    note = " (run 0)" if sc.runs > 1 else ""
+    written = [distance_plot(plots / "distance_to_ca.png", res, f"{sc.name}: distance to the CA{note}"),
+               speed_plot(plots / "speeds.png", res, f"{sc.name}: speeds{note}"),
+               occupancy_plot(plots / "occupancy.png", res, f"{sc.name}: CA occupancy{note}")]
+    if (run_dir / "baseline.parquet").is_file():
+        base = _read_run(run_dir, "baseline.parquet", 0, junction, vehicles, False)
+        written.append(occupancy_plot(plots / "occupancy_baseline.png", base,
+                                      f"{sc.name}: CA occupancy without coordination{note}"))
+    if sc.animation:
+        written += animation(plots, res, f"{sc.name}: bird's-eye view{note}")
+    kept = {p.name for p in written}
+    for stale in CAPTIONS:
+        if stale not in kept:
+            (plots / stale).unlink(missing_ok=True)
+    return written

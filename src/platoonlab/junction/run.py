@@ -1,22 +1,17 @@
-"""Run a junction scenario and write its run folder (data, metrics, plots, animation)."""
+"""Run a junction scenario: one crossing per run (and its uncoordinated baseline), metrics and tables."""
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ..core.rng import run_keys
-from ..run.folders import atomic_folder
-from ..run.results import scenario_identity
-from ..scenario.load import LoadedScenario, dump
 from ..core.timegrid import TimeGrid
-from ..scenario.build import _attacks
+from ..scenario.build import attack_models
+from ..scenario.load import LoadedScenario
 from .build import gains_of, junction_of, network_of, vehicles_of
 from .crossing import CrossingResult, simulate_crossing
 from .metrics import crossing_metrics, occupancy
@@ -31,11 +26,13 @@ class JunctionOutput:
     elapsed: float
 
 
-def execute_junction(loaded: LoadedScenario) -> JunctionOutput:
+def execute_junction(loaded: LoadedScenario, progress=None) -> JunctionOutput:
+    """Every run's crossing; ``progress(done, total)`` after each run."""
     sc = loaded.scenario
     junction, gains = junction_of(sc), gains_of(sc)
     coordinated = sc.control.type == "virtual-platoon"
-    every = max(1, int(round(sc.record_period / sc.dt)))
+    sim = sc.simulation
+    every = max(1, int(round(sim.record_period / sim.dt)))
     start = time.perf_counter()
     results, baselines, per_run = [], [], []
     for key in run_keys(sc.seed, sc.runs):
@@ -44,22 +41,24 @@ def execute_junction(loaded: LoadedScenario) -> JunctionOutput:
         # "all" targets every vehicle here (there is no leader to spare).
         specs = [a.model_copy(update={"targets": list(range(len(vehicles)))})
                  if getattr(a, "targets", None) == "all" else a for a in sc.attacks]
-        attacks = _attacks(specs, len(vehicles), grid_of(sc))
-        res = simulate_crossing(junction, vehicles, gains, sc.dt, sc.duration, net, [key], coordinated, every,
+        attacks = attack_models(specs, len(vehicles), grid_of(sc))
+        res = simulate_crossing(junction, vehicles, gains, sim.dt, sim.duration, net, [key], coordinated, every,
                                 attacks)
         base = None
         if sc.baseline and coordinated:
-            base = simulate_crossing(junction, vehicles, gains, sc.dt, sc.duration, net, [key], False, every,
+            base = simulate_crossing(junction, vehicles, gains, sim.dt, sim.duration, net, [key], False, every,
                                      attacks)
         results.append(res)
         baselines.append(base)
         per_run.append(crossing_metrics(res, base))
+        if progress is not None:
+            progress(key.index + 1, sc.runs)
     metrics = _aggregate(per_run)
     return JunctionOutput(loaded, results, baselines, metrics, time.perf_counter() - start)
 
 
 def grid_of(sc) -> TimeGrid:
-    return TimeGrid.build(sc.dt, sc.duration, sc.record_period)
+    return TimeGrid.build(sc.simulation.dt, sc.simulation.duration, sc.simulation.record_period)
 
 
 def _aggregate(per_run: list[dict]) -> dict:
@@ -80,38 +79,22 @@ def _aggregate(per_run: list[dict]) -> dict:
     return out
 
 
-def write_junction_folder(output: JunctionOutput, out_dir: Path, force: bool = False, report: bool = True) -> Path:
-    sc = output.loaded.scenario
-    with atomic_folder(out_dir, force) as tmp:
-        resolved = dump(sc)
-        (tmp / "scenario.toml").write_text(resolved)
-        manifest = {**scenario_identity(output.loaded, resolved, output.elapsed), "kind": "junction",
-                    "seed": sc.seed, "runs": sc.runs, "dt": sc.dt, "duration": sc.duration,
-                    "record_period": sc.record_period, "control": sc.control.type}
-        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-        metrics = dict(output.metrics)
-        metrics["occupancy_run0"] = _occupancy_table(output.results[0])
-        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-        pq.write_table(_table(output.results), tmp / "timeseries.parquet")
-        if report:
-            from .plots import write_junction_report
-
-            write_junction_report(tmp, output, animation=sc.animation)
-    return Path(out_dir)
+def _num(x):
+    return None if np.isnan(x) else float(x)
 
 
-def _occupancy_table(res: CrossingResult) -> list[dict]:
+def occupancy_rows(res: CrossingResult) -> list[dict]:
+    """CA entry and exit of every vehicle of one run, for metrics.json."""
     occ = occupancy(res)[0]
     return [{"vehicle": i, "route": v.route.name, "mass": v.mass, "ca_entry": _num(occ[i, 0]),
              "ca_exit": _num(occ[i, 1])} for i, v in enumerate(res.vehicles)]
 
 
-def _num(x):
-    return None if np.isnan(x) else float(x)
-
-
-def _table(results: list[CrossingResult]) -> pa.Table:
-    cols = {k: [] for k in ("run", "time", "vehicle", "route", "s", "distance_to_ca", "speed", "acceleration",
+def crossing_table(results: list[CrossingResult]) -> pa.Table:
+    """Tidy long table, one row per (run, time, vehicle): position is the arc length along
+    the vehicle's route [m], distance_to_ca the seed's p_i [m], control the applied
+    (saturated) acceleration command [m/s^2], rank the virtual-platoon rank (-1: none yet)."""
+    cols = {k: [] for k in ("run", "time", "vehicle", "route", "position", "distance_to_ca", "speed", "control",
                             "rank")}
     for b, res in enumerate(results):
         R, _, n = res.s.shape
@@ -119,9 +102,26 @@ def _table(results: list[CrossingResult]) -> pa.Table:
         cols["time"].append(np.repeat(res.time, n))
         cols["vehicle"].append(np.tile(np.arange(n, dtype=np.int32), R))
         cols["route"].append(np.tile(np.array([v.route.name for v in res.vehicles]), R))
-        cols["s"].append(res.s[:, 0].ravel())
+        cols["position"].append(res.s[:, 0].ravel())
         cols["distance_to_ca"].append(res.p[:, 0].ravel())
         cols["speed"].append(res.v[:, 0].ravel())
-        cols["acceleration"].append(res.a[:, 0].ravel())
+        cols["control"].append(res.a[:, 0].ravel())
         cols["rank"].append(res.rank[:, 0].ravel().astype(np.int32))
     return pa.table({k: np.concatenate(v) for k, v in cols.items()})
+
+
+VEHICLE_COLUMNS = ("arm", "turn", "mass", "length", "a_min", "a_max", "v_max", "v_des", "s0", "v0")
+
+
+def vehicles_table(results: list[CrossingResult]) -> pa.Table:
+    """One row per (run, vehicle): its route and model, what the plots need to redraw a run."""
+    rows = [(b, i, v) for b, res in enumerate(results) for i, v in enumerate(res.vehicles)]
+    table = {"run": np.array([b for b, _, _ in rows], dtype=np.int32),
+             "vehicle": np.array([i for _, i, _ in rows], dtype=np.int32)}
+    for name in VEHICLE_COLUMNS:
+        if name in ("arm", "turn"):
+            table[name] = [getattr(v.route, name) for _, _, v in rows]
+        else:
+            table[name] = np.array([np.nan if getattr(v, name) is None else getattr(v, name) for _, _, v in rows],
+                                   dtype=float)
+    return pa.table(table)

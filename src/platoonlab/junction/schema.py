@@ -6,7 +6,8 @@ from typing import Annotated, Literal
 
 from pydantic import Field, PositiveFloat, PositiveInt, model_validator
 
-from ..scenario.schema import Attack, BeaconNetworkSpec, NonNeg, Prob, Strict
+from ..scenario.header import NonNeg, Prob, ScenarioHeader, Strict, TimeBlock
+from ..scenario.schema import Attack, BeaconNetworkSpec
 
 # Documented vehicle models (the seed's experiment: a Volvo XC90, a Volvo S90, a Volvo FH16).
 # Masses and lengths: manufacturer figures (XC90 curb weight ~2,050 kg, 4.95 m; S90 ~1,850 kg,
@@ -69,17 +70,16 @@ class ControlSpec(Strict):
     margin: NonNeg = Field(4.0, description="between one vehicle clearing the CA and the next entering [m]")
 
 
-class JunctionScenario(Strict):
+class JunctionSimulation(TimeBlock):
+    record_period: PositiveFloat = Field(0.05, description="recording period [s], a multiple of dt")
+
+
+class JunctionScenario(ScenarioHeader):
+    """Vehicles crossing an unsignalized junction as a virtual platoon (``kind = "junction"``)."""
+
     schema_version: Literal[1]
     kind: Literal["junction"]
-    name: str
-    description: str = ""
-    notes: str = ""
-    seed: int = Field(0, ge=0)
-    runs: PositiveInt = 1
-    dt: PositiveFloat = Field(0.01, description="[s]")
-    duration: PositiveFloat = Field(description="[s]")
-    record_period: PositiveFloat = Field(0.05, description="[s]")
+    simulation: JunctionSimulation
     junction: JunctionGeometry = JunctionGeometry()
     network: BeaconNetworkSpec
     control: ControlSpec

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .html import CSS, METRIC_COLUMNS, _fmt_number
-from .plots import DPI, FIGSIZE, _save
+from .page import CSS, fmt_number
+from .platoon import METRIC_COLUMNS
+from .style import DPI, FIGSIZE, save_figure
 
 
 def write_compare_report(folder: Path, scenario: str, table: dict, outputs: dict) -> Path:
@@ -23,7 +24,7 @@ def write_compare_report(folder: Path, scenario: str, table: dict, outputs: dict
     head = "".join(f"<th>{escape(label)}{f' [{unit}]' if unit else ''}</th>" for label, unit in METRIC_COLUMNS.values())
     rows = []
     for name, metrics in table.items():
-        cells = "".join(f"<td>{'—' if metrics.get(k) is None else escape(_fmt_number(metrics[k]))}</td>"
+        cells = "".join(f"<td>{'—' if metrics.get(k) is None else escape(fmt_number(metrics[k]))}</td>"
                         for k in METRIC_COLUMNS)
         rows.append(f'<tr><td class="row"><a href="runs/{escape(name)}/report.html">{escape(name)}</a></td>{cells}</tr>')
     figures = "".join(f'<figure><img src="plots/{p.name}" alt="{escape(p.stem)}"></figure>' for p in written)
@@ -44,7 +45,7 @@ def _markdown(table: dict) -> str:
     lines = ["| controller | " + " | ".join(METRIC_COLUMNS[k][0] for k in keys) + " |",
              "|---|" + "---:|" * len(keys)]
     for name, m in table.items():
-        lines.append(f"| {name} | " + " | ".join("—" if m.get(k) is None else _fmt_number(m[k]) for k in keys) + " |")
+        lines.append(f"| {name} | " + " | ".join("—" if m.get(k) is None else fmt_number(m[k]) for k in keys) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -74,7 +75,7 @@ def _overlay(path: Path, outputs: dict, what: str, ylabel: str, title: str) -> P
     ax.set_ylabel(ylabel)
     ax.set_title(title + " (run 0)", fontsize="medium")
     ax.legend(fontsize="small")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _bars(path: Path, outputs: dict, scenario: str) -> Path:
@@ -89,4 +90,4 @@ def _bars(path: Path, outputs: dict, scenario: str) -> Path:
     ax.set_ylabel("peak |spacing error| [m]")
     ax.set_title(f"{scenario}: peak spacing error along the platoon (run 0)", fontsize="medium")
     ax.legend(fontsize="small")
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -14,19 +14,17 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
 from ..core.errors import InputError
+from .style import DPI, FIGSIZE, new_figure, save_figure  # noqa: F401 (DPI, FIGSIZE re-exported)
 
 #: Every plot this module can write, in report order.
 PLOT_NAMES = ("positions", "spacing_errors", "speeds", "accelerations", "gains", "information_age", "detection",
               "roc")
 
-FIGSIZE = (9.0, 4.5)
-DPI = 110
 GAINS = ("rho", "beta", "gamma")
 GAIN_UNITS = {"rho": "1/s²", "beta": "1/s", "gamma": "-"}
 MAX_LINKS = 64  # more links than this are not drawn one by one (unreadable and slow)
@@ -210,17 +208,7 @@ def _thin_band(t, lo, hi, buckets: int = THIN_BUCKETS):
 
 
 def _new_figure(height: float = FIGSIZE[1], nrows: int = 1):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(FIGSIZE[0], height), dpi=DPI)
-    FigureCanvasAgg(fig)
-    axes = [fig.add_subplot(nrows, 1, 1)]
-    for i in range(2, nrows + 1):
-        axes.append(fig.add_subplot(nrows, 1, i, sharex=axes[0]))
-    for ax in axes:
-        ax.grid(True, alpha=0.3, linewidth=0.6)
-    return fig, axes
+    return new_figure(height, nrows)
 
 
 def _colour_table(n: int):
@@ -272,19 +260,7 @@ def _finish(fig, ax, path: Path, n_entries: int, cmap=None, cbar_label: str = "v
         layout = True
     if layout:
         fig.tight_layout()
-    return _save(fig, path)
-
-
-def _save(fig, path: Path) -> Path:
-    """Write the figure as PNG atomically (temporary name, then rename) and free it."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        fig.savefig(tmp, format="png", dpi=DPI)
-        os.replace(tmp, path)
-    finally:
-        fig.clear()
-    return path
+    return save_figure(fig, path)
 
 
 def _run_note(n_runs: int, envelope: bool) -> str:
@@ -457,7 +433,7 @@ def _age_plot(path, title, t, age, styles, n_links_total, window: float = 2.0, t
     right.legend(fontsize="x-small", ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.12), frameon=False)
     right.grid(True, axis="x", alpha=0.3, linewidth=0.6)
     fig.suptitle(title, fontsize="medium")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _detection_plot(path, title, t, flagged, recv, send, windows):
@@ -478,7 +454,7 @@ def _detection_plot(path, title, t, flagged, recv, send, windows):
     note = "" if rows.size else " — nobody flagged"
     ax.set_title(title + " (run 0)" + note, fontsize="medium")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _roc_data(run_dir: Path):
@@ -510,7 +486,7 @@ def _roc_plot(path, title, roc):
     ax.set_ylabel("detection rate (attacked links)")
     ax.set_title(title, fontsize="medium")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------- public

@@ -12,13 +12,11 @@ import json
 from pathlib import Path
 from typing import Callable
 
-from ..analysis.metrics import compute_metrics
 from ..core.errors import InputError
 from ..scenario.load import LoadedScenario, validate
 from ..scenario.schema import PlexeSpec
 from .folders import atomic_folder
-from .results import write_run_folder
-from .runner import RunOutput, execute
+from .pipeline import execute, write_run_folder
 
 PLEXE_TYPES = ("acc", "cacc", "ploeg", "flatbed", "consensus")
 
@@ -47,15 +45,15 @@ def compare(loaded: LoadedScenario, controllers: list[str], out_dir: Path, force
         raise InputError("give at least one --controller", field="--controller")
     variants = {c: variant(loaded, c) for c in controllers}  # validate all before running any
     with atomic_folder(out_dir, force) as tmp:
-        outputs: dict[str, RunOutput] = {}
+        outputs = {}
         table = {}
         for name, scenario in variants.items():
             if progress:
                 progress(name)
-            output = execute(scenario)
-            outputs[name] = output
-            write_run_folder(output, tmp / "runs" / name)
-            table[name] = compute_metrics(output.result, scenario.scenario.metrics.settling_band)["overall"]
+            execution = execute(scenario)
+            outputs[name] = execution.result
+            write_run_folder(scenario, execution, tmp / "runs" / name)
+            table[name] = execution.metrics["overall"]
         (tmp / "compare.json").write_text(json.dumps({"scenario": loaded.scenario.name, "metrics": table},
                                                      indent=2) + "\n")
         from ..report.compare import write_compare_report

@@ -113,7 +113,7 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         raise InputError("initial speeds must be >= 0", field="platoon.initial.speed_error")
 
     if isinstance(sc.network, S.BeaconNetworkSpec):
-        network = _beacon_network(sc.network, links, grid, base)
+        network = beacon_network(sc.network, links, grid, base)
     else:
         network = PrescribedConfig(laws=_prescribed_laws(sc.network, links, base))
 
@@ -124,7 +124,7 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         disturbance=_disturbances(sc.disturbances, n, time, base),
         links=links, network=network, controller=controller, desired_gap=desired_gap,
         radar_noise=RadarNoise(sc.sensors.radar_gap_std, sc.sensors.radar_speed_std),
-        attacks=_attacks(sc.attacks, n, grid),
+        attacks=attack_models(sc.attacks, n, grid),
     )
 
 
@@ -164,7 +164,7 @@ def _link_index(links: Links, ref: S.LinkRef, field: str) -> int:
         raise InputError(f"the topology has no link {ref.receiver} <- {ref.sender}", field=field) from None
 
 
-def _beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base: Path) -> BeaconConfig:
+def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base: Path) -> BeaconConfig:
     if spec.period > grid.n_steps * grid.dt:
         raise InputError(f"{spec.period:g} s is longer than the whole run ({grid.n_steps * grid.dt:g} s)",
                          field="network.period")
@@ -303,7 +303,7 @@ def _adaptive_controller(spec: S.AdaptiveSyncSpec, links: Links, d_const, d_spee
     return AdaptiveSync(links, d_const, d_speed, gains, zeta, dt, adaptive=adaptive)
 
 
-def _attacks(specs: list, n: int, grid: TimeGrid) -> list:
+def attack_models(specs: list, n: int, grid: TimeGrid) -> list:
     from ..attacks import actuator, channel, payload
     from ..attacks.schedule import Schedule
 

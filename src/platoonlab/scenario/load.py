@@ -14,12 +14,11 @@ import tomli_w
 from pydantic import ValidationError
 
 from ..core.errors import InputError
-from .schema import Scenario
 
 
 @dataclass(frozen=True)
 class LoadedScenario:
-    scenario: Scenario
+    scenario: object  # the validated model of its kind (a ScenarioHeader subclass)
     source: str  # file path, or "builtin:NAME"
     base_dir: Path  # where relative data files are resolved
 
@@ -40,7 +39,8 @@ def library_text(name: str) -> str:
 def load(target: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> LoadedScenario:
     """Load a scenario file, or a built-in scenario by name, applying ``a.b=value`` overrides."""
     path = Path(target)
-    if path.suffix == ".toml" or path.exists():
+    builtin = path.suffix != ".toml" and not path.is_file() and str(target) in library_names()
+    if not builtin and (path.suffix == ".toml" or path.exists()):
         source = str(path)
         try:
             text = path.read_text(encoding="utf-8")
@@ -70,16 +70,12 @@ def parse_toml(text: str, source: str) -> dict:
 
 
 def validate(data: dict, source: str):
-    """A :class:`Scenario`, or a junction / DMPC scenario when ``kind = "junction"`` / ``"dmpc"``."""
-    model = Scenario
-    if isinstance(data, dict) and data.get("kind") == "junction":
-        from ..junction.schema import JunctionScenario
+    """The validated scenario of the kind ``data`` names (``kind``, default platoon)."""
+    from ..kinds import DEFAULT_KIND, get_kind
 
-        model = JunctionScenario
-    elif isinstance(data, dict) and data.get("kind") == "dmpc":
-        from ..dmpc.schema import DmpcScenario
-
-        model = DmpcScenario
+    if not isinstance(data, dict):
+        raise InputError("a scenario is a TOML table", source=source)
+    model = get_kind(data.get("kind", DEFAULT_KIND), field="kind", source=source).schema
     try:
         scenario = model.model_validate(data)
     except ValidationError as exc:
@@ -194,6 +190,6 @@ def _list_index(node: list, part: str, field: str) -> int:
     return index
 
 
-def dump(scenario: Scenario) -> str:
+def dump(scenario) -> str:
     """The resolved scenario as TOML (every default filled in)."""
     return tomli_w.dumps(scenario.model_dump(mode="json", exclude_none=True))

@@ -9,22 +9,13 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, create_model, model_validator
+from pydantic import Field, PositiveFloat, create_model, model_validator
 
-NonNeg = Annotated[float, Field(ge=0)]
-Prob = Annotated[float, Field(ge=0, le=1)]
-
-
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+from .header import NonNeg, Prob, ScenarioHeader, Strict, TimeBlock  # noqa: F401 (re-exported to the kinds)
 
 
 # --------------------------------------------------------------------------- simulation
-class Simulation(Strict):
-    dt: PositiveFloat = Field(0.01, description="integration step [s]")
-    duration: PositiveFloat = Field(description="simulated horizon [s]")
-    record_period: PositiveFloat | None = Field(
-        None, description="recording period [s], a multiple of dt (default: every step)")
+class Simulation(TimeBlock):
     integrator: Literal["zoh", "plexe-euler", "plexe-ballistic"] = Field(
         "zoh", description="exact zero-order hold, or SUMO/PLEXE's lag + Euler/ballistic update")
 
@@ -459,14 +450,11 @@ class MetricsSpec(Strict):
 
 
 # --------------------------------------------------------------------------- scenario
-class Scenario(Strict):
+class Scenario(ScenarioHeader):
+    """A platoon behind a leader (``kind = "platoon"``, the default)."""
+
     schema_version: Literal[1] = Field(description="version of this schema")
-    kind: Literal["platoon"] = Field("platoon", description="platoon (this schema) or junction")
-    name: str = Field(description="short identifier")
-    description: str = Field("", description="one line shown by `platoonlab list`")
-    notes: str = Field("", description="where the parameter values come from")
-    seed: int = Field(0, ge=0, description="root seed; run b uses SeedSequence(seed, spawn_key=(b, ...))")
-    runs: PositiveInt = Field(1, description="Monte Carlo replicas, simulated as one batch")
+    kind: Literal["platoon"] = Field("platoon", description="platoon (this schema)")
     simulation: Simulation
     platoon: Platoon
     leader: Leader

@@ -1,0 +1,92 @@
+"""The junction kind: vehicles crossing an unsignalized junction as a virtual platoon
+(Petrillo 2018 seed, "Cooperative driving at traffic junction ... as Virtual Platoon").
+
+Run folder: ``timeseries.parquet`` (run, time, vehicle, route, position = arc length along
+the route, distance_to_ca, speed, control, rank), ``vehicles.parquet`` (each run's
+vehicles: route, model), ``baseline.parquet`` (the uncoordinated baseline, when run),
+metrics from :mod:`platoonlab.junction.metrics`.
+"""
+
+from __future__ import annotations
+
+from html import escape
+from pathlib import Path
+
+from .contract import Execution, ScenarioKind
+
+
+def _num(value) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+class JunctionKind(ScenarioKind):
+    name = "junction"
+    summary = "vehicles from the arms of an unsignalized junction crossing as a virtual platoon"
+    commands = frozenset({"run", "validate", "report"})
+    required_files = ("metrics.json", "timeseries.parquet", "vehicles.parquet", "scenario.toml")
+
+    @property
+    def schema(self):
+        from ..junction.schema import JunctionScenario
+
+        return JunctionScenario
+
+    def build(self, loaded):
+        """Run 0's setup: (junction, vehicles, network), raising InputError located in the file."""
+        from ..core.errors import InputError
+        from ..core.rng import run_keys
+        from ..junction.build import junction_of, network_of, vehicles_of
+
+        sc = loaded.scenario
+        try:
+            junction = junction_of(sc)
+            vehicles = vehicles_of(sc, junction, run_keys(sc.seed, 1)[0])
+            return junction, vehicles, network_of(sc, len(vehicles), loaded.base_dir)
+        except InputError as exc:
+            raise exc.located(source=loaded.source) from None
+
+    def execute(self, loaded, progress=None) -> Execution:
+        from ..junction.run import crossing_table, execute_junction, occupancy_rows, vehicles_table
+
+        self.build(loaded)
+        output = execute_junction(loaded, progress)
+        sc = loaded.scenario
+        metrics = dict(output.metrics)
+        metrics["occupancy_run0"] = occupancy_rows(output.results[0])
+        tables = {"timeseries": crossing_table(output.results), "vehicles": vehicles_table(output.results)}
+        if all(b is not None for b in output.baselines):
+            tables["baseline"] = crossing_table(output.baselines)
+        m = metrics["overall"]
+        summary = [f"{sc.name}: {sc.runs} run{'s' if sc.runs > 1 else ''} in {output.elapsed:.2f} s",
+                   f"  conflicts {m['conflicts']}, min crossing gap {_num(m.get('min_crossing_gap'))} s, "
+                   f"mean delay {_num(m.get('mean_delay'))} s"]
+        manifest = {"control": sc.control.type, "n_vehicles": [len(r.vehicles) for r in output.results],
+                    "baseline": "baseline" in tables}
+        return Execution(manifest, metrics, tables, summary, output.elapsed, result=output)
+
+    def write_plots(self, run_dir: Path) -> list[Path]:
+        from ..junction.plots import write_plots
+
+        return write_plots(run_dir)
+
+    def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        from ..report.page import Section, kv_table
+
+        if metrics is None:
+            return [Section("Metrics", '<p class="note">No metrics.json in this folder.</p>')]
+        runs = metrics.get("runs")
+        note = (f'<p class="note">Over {escape(str(runs))} run(s): conflicts and cleared vehicles summed, '
+                "min crossing gap the smallest, the others averaged.</p>")
+        return [Section("Metrics", note + kv_table(metrics.get("overall") or {}))]
+
+    def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        from ..junction.plots import CAPTIONS
+        from ..report.page import Figure
+
+        runs = manifest.get("runs")
+        note = " Run 0 shown." if isinstance(runs, int) and runs > 1 else ""
+        return [Figure(f"plots/{name}", caption + note) for name, caption in CAPTIONS.items()
+                if (run_dir / "plots" / name).is_file()]
+
+
+KIND = JunctionKind()

@@ -1,0 +1,201 @@
+"""The platoon kind's part of ``report.html``: the metrics table, Algorithm 1's detection
+outcome, the certificate, and the figures with their captions (the page shell is
+:mod:`platoonlab.report.page`). Everything is read from the run folder's files.
+"""
+
+from __future__ import annotations
+
+import math
+from html import escape
+from pathlib import Path
+
+from .page import Figure, Section, fmt_number, fmt_value, load_json
+from .plots import PLOT_NAMES
+
+#: Metric columns: key -> (label, unit).
+METRIC_COLUMNS = {
+    "spacing_error_rms": ("spacing error RMS", "m"),
+    "spacing_error_max": ("spacing error max", "m"),
+    "settling_time": ("settling time", "s"),
+    "min_gap": ("min gap", "m"),
+    "collisions": ("collisions", ""),
+    "max_abs_jerk": ("max |jerk|", "m/s³"),
+    "speed_error_rms": ("speed error RMS", "m/s"),
+    "string_amplification": ("string amplification", "-"),
+}
+_NULL_TITLE = {"settling_time": "not settled", "string_amplification": "undefined"}
+MAX_EVENTS = 20
+
+CAPTIONS = {
+    "positions": "Position of each vehicle over time.",
+    "spacing_errors": "Spacing error of each follower (gap minus desired spacing); dotted lines: settling band.",
+    "speeds": "Speed of each vehicle.",
+    "accelerations": "Acceleration of each vehicle (solid) and its control command (thin dashed, same colour).",
+    "gains": "Adaptive gains ρ, β, γ on each link (i←j: vehicle i uses information from vehicle j).",
+    "information_age": "Age of the freshest information on each link i←j.",
+    "detection": "Collaborative detection (Algorithm 1): while filled, observer i has flagged j and "
+                 "(with mitigation) discards its information; shaded: attack windows.",
+    "roc": "Detection rate of attacked links against false-alarm rate of honest links as the threshold δ varies "
+           "(largest ε per run and link).",
+}
+
+def _metric_cell(key: str, value) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        title = _NULL_TITLE.get(key, "undefined")
+        return f'<td class="na" title="{escape(title)}">—</td>'
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return f"<td>{escape(fmt_value(value))}</td>"
+    cls = ""
+    if key == "collisions" and value > 0:
+        cls = "bad"
+    elif key == "min_gap" and value <= 0:
+        cls = "bad"
+    elif key == "string_amplification" and value > 1:
+        cls = "warn"
+    if isinstance(value, int) or (key == "collisions" and float(value).is_integer()):
+        text = str(int(value))
+    elif math.isinf(value):
+        text = "∞" if value > 0 else "−∞"
+    else:
+        text = f"{value:.4g}"
+    attr = f' class="{cls}"' if cls else ""
+    return f"<td{attr}>{escape(text)}</td>"
+
+
+def _metric_header(key: str) -> str:
+    label, unit = METRIC_COLUMNS.get(key, (key.replace("_", " "), None))
+    unit_html = f'<br><span class="unit">[{escape(unit)}]</span>' if unit else ""
+    return f'<th title="{escape(key)}">{escape(label)}{unit_html}</th>'
+
+
+def _metrics_section(metrics: dict) -> str:
+    parts = []
+    events = metrics.get("collision_events") or []
+    if isinstance(events, list) and events:
+        items = []
+        for ev in events[:MAX_EVENTS]:
+            items.append(f"<li>{escape(_fmt_event(ev))}</li>")
+        more = len(events) - MAX_EVENTS
+        if more > 0:
+            items.append(f"<li>... and {more} more</li>")
+        noun = "collision" if len(events) == 1 else "collisions"
+        parts.append(f'<div class="alert"><strong>{len(events)} {noun} detected</strong> '
+                     f"(gap ≤ 0 m):\n<ul>\n" + "\n".join(items) + "\n</ul></div>")
+
+    overall = metrics.get("overall") if isinstance(metrics.get("overall"), dict) else {}
+    vehicles = [v for v in (metrics.get("vehicles") or []) if isinstance(v, dict)]
+    columns = [k for k in METRIC_COLUMNS if k in overall or any(k in v for v in vehicles)]
+    for row in [overall, *vehicles]:
+        columns += [k for k in row if k != "vehicle" and k not in columns]
+
+    notes = []
+    runs = metrics.get("runs")
+    if isinstance(runs, int):
+        notes.append("worst case over " + ("1 run" if runs == 1 else f"{runs} runs"))
+    band = metrics.get("settling_band")
+    if isinstance(band, (int, float)) and not isinstance(band, bool):
+        notes.append(f"settling band ±{fmt_number(band)} m")
+    notes.append("overall: worst over vehicles (collisions summed)")
+    parts.append(f'<p class="note">{escape("; ".join(notes))}.</p>')
+
+    if columns:
+        head = '<tr><th class="row">vehicle</th>' + "".join(_metric_header(k) for k in columns) + "</tr>"
+        body = []
+        if overall:
+            body.append('<tr class="overall"><td class="row">overall</td>'
+                        + "".join(_metric_cell(k, overall.get(k)) for k in columns) + "</tr>")
+        for v in vehicles:
+            label = f"vehicle {v['vehicle']}" if "vehicle" in v else "vehicle ?"
+            body.append(f'<tr><td class="row">{escape(label)}</td>'
+                        + "".join(_metric_cell(k, v.get(k)) for k in columns) + "</tr>")
+        parts.append('<table class="metrics">\n<thead>' + head + "</thead>\n<tbody>\n"
+                     + "\n".join(body) + "\n</tbody>\n</table>")
+
+    per_run = metrics.get("per_run")
+    if isinstance(per_run, dict) and per_run:
+        keys = [k for k in METRIC_COLUMNS if k in per_run] + [k for k in per_run if k not in METRIC_COLUMNS]
+        n = max((len(v) for v in per_run.values() if isinstance(v, list)), default=0)
+        if n:
+            head = '<tr><th class="row">run</th>' + "".join(_metric_header(k) for k in keys) + "</tr>"
+            body = []
+            for b in range(n):
+                cells = []
+                for k in keys:
+                    vals = per_run[k] if isinstance(per_run[k], list) else []
+                    cells.append(_metric_cell(k, vals[b] if b < len(vals) else None))
+                body.append(f'<tr><td class="row">run {b}</td>' + "".join(cells) + "</tr>")
+            parts.append("<details><summary>Per run (worst over vehicles)</summary>\n"
+                         '<table class="metrics">\n<thead>' + head + "</thead>\n<tbody>\n"
+                         + "\n".join(body) + "\n</tbody>\n</table></details>")
+    return "\n".join(parts)
+
+
+def _fmt_event(ev) -> str:
+    if not isinstance(ev, dict):
+        return fmt_value(ev)
+    bits = []
+    if "run" in ev:
+        bits.append(f"run {fmt_value(ev['run'])}")
+    if "vehicle" in ev:
+        bits.append(f"vehicle {fmt_value(ev['vehicle'])}")
+    if isinstance(ev.get("time"), (int, float)):
+        bits.append(f"t = {ev['time']:.3f} s")
+    elif "time" in ev:
+        bits.append(f"t = {fmt_value(ev['time'])}")
+    if isinstance(ev.get("gap"), (int, float)):
+        bits.append(f"gap = {ev['gap']:.4g} m")
+    elif "gap" in ev:
+        bits.append(f"gap = {fmt_value(ev['gap'])}")
+    bits += [f"{k} = {fmt_value(v)}" for k, v in ev.items() if k not in ("run", "vehicle", "time", "gap")]
+    return ", ".join(bits)
+
+
+def _detection_section(det: dict) -> str:
+    """Algorithm 1's outcome: per attacked link, when it was detected; false positives."""
+    head = (f'<p class="note">Threshold delta = {escape(fmt_number(det.get("delta")))} m over '
+            f'{escape(str(det.get("runs")))} run(s): {escape(str(det.get("false_positives")))} false positive(s) '
+            f'in {escape(str(det.get("false_alarm_runs")))} run(s)')
+    fp = det.get("false_positive_links") or []
+    head += (f" (links {escape(', '.join(fp[:12]))}{' ...' if len(fp) > 12 else ''})" if fp else "") + ".</p>"
+    links = det.get("attacked_links") or {}
+    if not links:
+        return head + '<p class="note">No payload or actuator attack in this scenario.</p>'
+    rows = ["<tr><th class='row'>observer ← attacked</th><th>attack start [s]</th><th>detected runs</th>"
+            "<th>time to detect, mean [s]</th><th>max [s]</th></tr>"]
+    for link, v in links.items():
+        cells = [v.get("attack_start"), v.get("detected_runs"), v.get("time_to_detect_mean"), v.get("time_to_detect_max")]
+        rows.append(f"<tr><td class='row'>{escape(link)}</td>" + "".join(
+            f"<td>{'—' if c is None else escape(fmt_number(c))}</td>" for c in cells) + "</tr>")
+    return head + "<table class='metrics'>" + "".join(rows) + "</table>"
+
+
+def figures(run_dir: Path, runs) -> list[Figure]:
+    """The plots of ``run_dir/plots`` in report order, with their captions."""
+    plots_dir = run_dir / "plots"
+    names = [n for n in PLOT_NAMES if (plots_dir / f"{n}.png").is_file()]
+    extra = sorted(p.stem for p in plots_dir.glob("*.png") if p.stem not in PLOT_NAMES) if plots_dir.is_dir() else []
+    multi = isinstance(runs, int) and runs > 1
+    out = []
+    for name in names + extra:
+        caption = CAPTIONS.get(name, name.replace("_", " "))
+        if multi:
+            caption += (f" Lines: run 0; shaded: min–max over {runs} runs." if name in ("spacing_errors", "speeds")
+                        else " Run 0 shown.")
+        out.append(Figure(f"plots/{name}.png", caption))
+    return out
+
+
+def sections(run_dir: Path, metrics: dict | None) -> list[Section]:
+    """Metrics, Detection (when Algorithm 1 ran) and Certificate (when ``run --certify``)."""
+    out = [Section("Metrics", _metrics_section(metrics) if metrics is not None
+                   else '<p class="note">No metrics.json in this folder.</p>')]
+    if metrics is not None and isinstance(metrics.get("detection"), dict):
+        out.append(Section("Detection", _detection_section(metrics["detection"])))
+    certificate = load_json(run_dir / "certificate" / "certificate.json")
+    if isinstance(certificate, dict) and "bounds" in certificate:
+        from .certificate import certificate_section
+
+        html = certificate_section(certificate, "certificate/plots")
+        heading, _, body = html.partition("</h2>")
+        out.append(Section(heading.replace("<h2>", "").strip() or "Certificate", body))
+    return out

@@ -1,0 +1,42 @@
+"""Render any run folder's plots and ``report.html`` from its files, with the kind the
+manifest names (folders written before manifests named their kind are platoon runs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..core.errors import InputError
+from ..kinds import DEFAULT_KIND, get_kind, require_command
+from .page import load_json, render_page, write_text_atomically
+
+
+def folder_kind(run_dir: Path):
+    """The kind of the run folder ``run_dir``, after checking it holds what that kind needs."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        what = "not a folder" if run_dir.exists() else "no such folder"
+        raise InputError(f"not a run folder ({what})", source=str(run_dir))
+    manifest = load_json(run_dir / "manifest.json")
+    if not isinstance(manifest, dict):
+        raise InputError("not a run folder: manifest.json is missing or not an object", source=str(run_dir))
+    kind = get_kind(manifest.get("kind", DEFAULT_KIND), field="kind", source=str(run_dir / "manifest.json"))
+    require_command(kind, "report", str(run_dir))
+    for name in kind.required_files:
+        if not (run_dir / name).is_file():
+            raise InputError(f"not a run folder: {name} is missing (a {kind.name} run folder holds "
+                             f"{', '.join(('manifest.json',) + kind.required_files)})", source=str(run_dir))
+    return kind, manifest
+
+
+def write_report(run_dir: Path, replot: bool = True) -> Path:
+    """Write ``run_dir/report.html`` (atomically) and return its path; the plots are drawn
+    again first when ``replot`` is true or ``run_dir/plots`` is missing."""
+    run_dir = Path(run_dir)
+    kind, manifest = folder_kind(run_dir)
+    if replot or not (run_dir / "plots").is_dir():
+        kind.write_plots(run_dir)
+    metrics = load_json(run_dir / "metrics.json")
+    metrics = metrics if isinstance(metrics, dict) else None
+    text = render_page(run_dir, manifest, kind.report_sections(run_dir, manifest, metrics),
+                       kind.report_figures(run_dir, manifest, metrics))
+    return write_text_atomically(run_dir / "report.html", text)
