@@ -37,7 +37,10 @@ def detection_metrics(result: SimResult, delta: float, thresholds: np.ndarray | 
     time = result.time
     liars = [a for a in model.attacks if isinstance(a, LIAR_ATTACKS)]
     start = np.full(links.size, np.inf)  # earliest start of an attack on each link's sender
+    horizon = time[-1] if time.size else 0.0
     for attack in liars:
+        if attack.schedule.start > horizon:
+            continue  # starts after the run: the link is honest throughout
         for e in np.flatnonzero(np.isin(links.sender, attack.targets)):
             start[e] = min(start[e], attack.schedule.start)
     attacked = np.isfinite(start)

@@ -15,7 +15,7 @@ inside length. Its signed distance to the CA is p = s_in - s (the seed's p_i(t))
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -114,9 +114,11 @@ class Route:
         return self.point(np.linspace(self.s_in, self.s_out, 200))
 
 
+@lru_cache(maxsize=4096)
 def conflict(a: Route, b: Route) -> bool:
     """Do two routes conflict inside the CA: the same entry lane, or paths closer than a
-    vehicle width somewhere inside it."""
+    vehicle width somewhere inside it. (Cached: a junction has at most 12 x 12 route pairs,
+    and every run of a Monte Carlo asks again.)"""
     if a.arm == b.arm:
         return True
     d = np.linalg.norm(a.inside_samples[:, None, :] - b.inside_samples[None, :, :], axis=-1)
