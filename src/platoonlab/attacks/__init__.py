@@ -1,5 +1,5 @@
-"""Cyber-attacks at the three points of DESIGN.md §3: the payload a sender emits
-(falsification, replay), the channel (DoS, burst losses, delay injection) and the
+"""Cyber-attacks at the three points of the information model (docs/architecture.md): the
+payload a sender emits (falsification, replay), the channel (DoS, burst losses, delay injection) and the
 actuator (spoofing). Each has a schedule and a target set."""
 
 

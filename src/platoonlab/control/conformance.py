@@ -1,7 +1,7 @@
 """A public conformance check for controllers (in the spirit of Gymnasium's env checker).
 
-Every controller takes the link view (DESIGN.md §3) and its own state and returns the
-command of every vehicle. ``check_controller`` verifies the contract on random views:
+Every controller takes the link view (the information model of docs/architecture.md) and
+its own state and returns the command of every vehicle. ``check_controller`` verifies the contract on random views:
 shapes, finite output, no mutation of its inputs, determinism, and the capabilities the
 controller declares (``linear = True`` means u is affine in the view and the sensors for
 a fixed controller state).

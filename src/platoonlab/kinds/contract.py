@@ -14,15 +14,16 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
-
-import pyarrow as pa
+from typing import TYPE_CHECKING, Any, Union
 
 from ..core.errors import InputError
 
+if TYPE_CHECKING:  # pyarrow is loaded only when a run folder is written
+    import pyarrow as pa
+
 #: A table of the run folder: a whole table, or its record batches one after the other
 #: (streamed to the Parquet file, so that a long run need not be held in memory twice).
-TableSource = Union[pa.Table, Iterable[pa.RecordBatch]]
+TableSource = Union["pa.Table", Iterable["pa.RecordBatch"]]
 
 #: Every command a kind may support; ``run``, ``validate`` and ``report`` are required.
 COMMANDS = ("run", "validate", "report", "compare", "certify")

@@ -1,4 +1,5 @@
-"""What each receiver knows about each neighbour, and how old it is (DESIGN.md §3).
+"""What each receiver knows about each neighbour, and how old it is (the information model
+of docs/architecture.md).
 
 For every link e (receiver <- sender) and run b the view holds the sender's state at
 the generation time t_gen of the freshest information, the receiver's own state at that

@@ -20,8 +20,6 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from .. import __version__
 from ..kinds import Execution, check_requirements, kind_of, require_command
@@ -66,6 +64,9 @@ def manifest(loaded: LoadedScenario, execution: Execution, resolved_toml: str) -
 
 def write_table(source, path: Path) -> None:
     """A whole table, or record batches streamed one after the other, as Parquet."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     if isinstance(source, pa.Table):
         pq.write_table(source, path)
         return
