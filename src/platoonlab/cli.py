@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import signal
 import re
 import sys
-import tempfile
 import time
 from datetime import datetime
 from pathlib import Path
@@ -69,6 +70,24 @@ def _fail_input(exc: InputError) -> None:
     raise typer.Exit(2)
 
 
+class _Terminated(BaseException):
+    """SIGTERM / SIGHUP, raised in the main thread so that every ``finally`` and context
+    manager on the way out runs (partial folders and scratch folders are removed)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _on_signal(signum, frame):
+    raise _Terminated(signum)
+
+
+#: OSError numbers a user can cause or fix (full disk, permissions, read-only file system ...): exit 2.
+_USER_OS_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENAMETOOLONG,
+                   errno.ENOTDIR, errno.EISDIR, errno.EMFILE}
+
+
 def _guard(fn):
     """Map user errors to exit 2 and internal faults to exit 1 (one line unless debugging)."""
     import functools
@@ -84,6 +103,15 @@ def _guard(fn):
         except KeyboardInterrupt:
             typer.echo("interrupted", err=True)
             raise typer.Exit(130)
+        except _Terminated as exc:
+            typer.echo(f"terminated by signal {exc.signum}", err=True)
+            raise typer.Exit(128 + exc.signum)
+        except OSError as exc:
+            if exc.errno not in _USER_OS_ERRORS or os.environ.get("PLATOONLAB_DEBUG"):
+                raise
+            where = f"{exc.filename}: " if exc.filename else ""
+            typer.echo(_one_line(f"error: {where}{exc.strerror or exc} (nothing was left half-written)"), err=True)
+            raise typer.Exit(2)
         except BrokenPipeError:  # e.g. `platoonlab list | head -1`: the reader went away, not a fault
             try:
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -93,6 +121,10 @@ def _guard(fn):
         except Exception as exc:  # noqa: BLE001 - the last line of defence
             if os.environ.get("PLATOONLAB_DEBUG"):
                 raise
+            if isinstance(getattr(exc, "__cause__", None), OSError) and exc.__cause__.errno in _USER_OS_ERRORS:
+                cause = exc.__cause__  # e.g. pyarrow's ArrowIOError from a full disk
+                typer.echo(_one_line(f"error: {cause.strerror or cause} (nothing was left half-written)"), err=True)
+                raise typer.Exit(2)
             typer.echo(_one_line(f"internal error: {type(exc).__name__}: {exc} "
                                  "(set PLATOONLAB_DEBUG=1 for a traceback)"), err=True)
             raise typer.Exit(1)
@@ -126,12 +158,25 @@ class _LazyProgress:
             self.bar.stop()
 
 
+def _require_utf8(text, field: str) -> None:
+    """Arguments that are not valid UTF-8 reach Python as lone surrogates: refuse them now,
+    not when they are written out after the simulation."""
+    try:
+        str(text).encode("utf-8")
+    except UnicodeEncodeError:
+        raise InputError(f"{str(text).encode('utf-8', 'backslashreplace').decode()!r} is not valid UTF-8",
+                         field=field) from None
+
+
 def _prepare(target: str, overrides, command: str):
     """Load the scenario and refuse, before any work, what its kind cannot do here:
     an unsupported command (exit 2) or a missing optional package (exit 2, with pip command)."""
     from .kinds import check_requirements, kind_of, require_command
     from .scenario.load import load
 
+    for item in overrides or []:
+        _require_utf8(item, "--set")
+    _require_utf8(target, "scenario")
     loaded = load(target, overrides or [])
     kind = kind_of(loaded.scenario)
     require_command(kind, command, loaded.source)
@@ -153,7 +198,8 @@ def run(
 ):
     """Simulate a scenario and write its run folder (results, metrics, plots, report)."""
     from .kinds import check_requirements, require_command
-    from .run.pipeline import execute, write_run_folder
+    from .run.folders import atomic_folder
+    from .run.pipeline import execute, write_into
 
     loaded, kind = _prepare(target, set_, "run")
     sc = loaded.scenario
@@ -162,45 +208,44 @@ def run(
         check_requirements(kind.command_requirements("certify"), loaded.source)
     if out is None:
         out = Path("runs") / f"{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
-    _check_out(out, force)
-    progress = _LazyProgress(f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
-    try:
-        execution = execute(loaded, progress=progress)
-    finally:
-        progress.close()
-    with tempfile.TemporaryDirectory() as scratch:
+    _require_utf8(out, "--out")
+    failure = None
+    with atomic_folder(out, force) as tmp:  # claimed now: a second run on --out is refused at once
+        progress = _LazyProgress(f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
+        try:
+            execution = execute(loaded, progress=progress)
+        finally:
+            progress.close()
         if with_certificate:
-            from .run.certify import certify_scenario, write_certificate_files
-
-            result = certify_scenario(loaded, say=typer.echo)
-            execution.extra_dirs["certificate"] = write_certificate_files(result, Path(scratch) / "certificate")
-        folder = write_run_folder(loaded, execution, out, force=force, report=not no_report)
+            failure = _certify_into(loaded, execution, tmp)
+        write_into(tmp, loaded, execution, report=not no_report)
     for line in execution.summary:
         typer.echo(line)
-    typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
+    typer.echo(f"  results: {out}" + ("" if no_report else f"  report: {out / 'report.html'}"))
+    if failure is not None:  # the run folder is kept; the certificate's failure is the exit code
+        raise failure
 
 
-def _check_out(out: Path, force: bool, marker: str = "manifest.json", kind: str = "run") -> None:
-    """Refuse an unusable --out before simulating, rather than failing after the run.
+def _certify_into(loaded, execution, folder: Path):
+    """Certify into ``folder/certificate`` and print the findings; a failure is returned (to be
+    raised once the run folder is written), not raised: the simulation is not thrown away."""
+    from .run.certify import certify_scenario, write_certificate_files
 
-    ``marker``: the file that identifies a folder this command wrote (and may replace)."""
-    if out.name in ("", ".", ".."):  # the folder is replaced by renaming a sibling into place
-        raise InputError("must name a new folder, not . or ..", source=str(out), field="--out")
-    if out.exists() or out.is_symlink():
-        if not force:
-            raise InputError("already exists (use --force to replace it)", source=str(out), field="--out")
-        if not out.is_dir() or out.is_symlink():
-            raise InputError("exists and is not a folder; refusing to replace it", source=str(out), field="--out")
-        if any(out.iterdir()) and not (out / marker).is_file():
-            raise InputError(f"exists and is not a {kind} folder (no {marker}); refusing to replace it",
-                             source=str(out), field="--out")
-    ancestor = out.absolute().parent
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise InputError(f"{ancestor} is not a folder", source=str(out), field="--out")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise InputError(f"cannot write in {ancestor}", source=str(out), field="--out")
+    try:
+        result = certify_scenario(loaded, say=typer.echo)
+    except InputError as exc:
+        typer.echo(_one_line(f"certificate failed: {exc} (the run folder is kept)"), err=True)
+        return typer.Exit(2)
+    except Exception as exc:  # noqa: BLE001 - reported, the run folder still written
+        if os.environ.get("PLATOONLAB_DEBUG"):
+            raise
+        typer.echo(_one_line(f"internal error: certificate failed: {type(exc).__name__}: {exc} "
+                             "(the run folder is kept)"), err=True)
+        return typer.Exit(1)
+    for finding in result["findings"]:
+        typer.echo(f"  FINDING: {finding}", err=True)
+    write_certificate_files(result, folder / "certificate")
+    return None
 
 
 @app.command()
@@ -219,7 +264,7 @@ def compare(
     loaded, _ = _prepare(target, set_, "compare")
     if out is None:
         out = Path("runs") / f"{loaded.scenario.name}-compare-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
-    _check_out(out, force, "compare.json", "comparison")
+    _require_utf8(out, "--out")
     folder = run_compare(loaded, controller, out, force=force, progress=lambda name: typer.echo(f"  running {name}"))
     typer.echo((folder / "compare.md").read_text(), nl=False)
     typer.echo(f"report: {folder / 'report.html'}")
@@ -240,21 +285,25 @@ def certify(
     force: bool = typer.Option(False, "--force", help="replace an existing folder"),
 ):
     """Delay bounds side by side: seed theorems, reference LMI, empirical margins, string stability."""
-    from .run.certify import certify_scenario, write_certificate
+    from .run.certify import certify_scenario, write_certificate_files
+    from .run.folders import atomic_folder
 
     loaded, _ = _prepare(target, set_, "certify")
     if tau <= 0:
         raise InputError("must be > 0", field="--tau")
     if horizon <= 0:
         raise InputError("must be > 0", field="--horizon")
-    if out is not None:
-        _check_out(out, force, "certificate.json", "certificate")  # before minutes of bisection, not after
-    result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
+    if out is None:
+        result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
+    else:
+        _require_utf8(out, "--out")
+        with atomic_folder(out, force) as tmp:  # claimed before minutes of bisection, not after
+            result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
+            write_certificate_files(result, tmp)
     for finding in result["findings"]:
         typer.echo(f"  FINDING: {finding}", err=True)
     if out is not None:
-        folder = write_certificate(result, out, force=force)
-        typer.echo(f"  written: {folder / 'certificate.json'}")
+        typer.echo(f"  written: {out / 'certificate.json'}")
 
 
 @app.command()
@@ -320,6 +369,8 @@ def report(run_dir: Path = typer.Argument(..., help="a run folder written by `pl
 
 
 def main() -> None:
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, _on_signal)
     app()
 
 

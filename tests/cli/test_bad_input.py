@@ -394,7 +394,7 @@ def test_force_refuses_to_replace_a_folder_that_is_not_a_run(tmp: Path):
     out.mkdir()
     (out / "thesis.tex").write_text("years of work\n")
     result = runner.invoke(app, ["run", BUILTIN, "--out", str(out), "--force", "--no-report", *SHORT])
-    assert_one_error_line(result.exit_code, result.stdout, result.stderr, [str(out), "--out", "not a run folder"])
+    assert_one_error_line(result.exit_code, result.stdout, result.stderr, [str(out), "--out", "thesis.tex", "did not write"])
     assert (out / "thesis.tex").read_text() == "years of work\n"
     assert sorted(p.name for p in tmp.iterdir()) == ["precious"]
 

@@ -68,7 +68,7 @@ def test_certify_refuses_an_existing_out_before_computing(tmp_path):
     result = runner.invoke(app, ["certify", "lpf-trapezoid-linear", "--out", str(out)])
     assert result.exit_code == 2 and "already exists" in result.output
     result = runner.invoke(app, ["certify", "lpf-trapezoid-linear", "--out", str(out), "--force"])
-    assert result.exit_code == 2 and "certificate.json" in result.output
+    assert result.exit_code == 2 and "keep.txt" in result.output and "did not write" in result.output
     assert (out / "keep.txt").read_text() == "mine"
 
 

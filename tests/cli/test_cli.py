@@ -293,10 +293,20 @@ def test_existing_non_run_folder_without_force_is_untouched(tmp: Path):
 def test_force_replaces_a_run_folder(tmp: Path):
     out = tmp / "run"
     ok("run", BUILTIN, "--out", str(out), "--no-report", *SHORT)
-    (out / "stale.txt").write_text("from before\n")
     ok("run", BUILTIN, "--out", str(out), "--no-report", "--force", "--set", "simulation.duration=1")
-    assert not (out / "stale.txt").exists()
     assert json.loads((out / "manifest.json").read_text())["duration"] == pytest.approx(1.0)
+    no_leftovers(tmp, {"run"})
+
+
+def test_force_never_deletes_a_file_platoonlab_did_not_write(tmp: Path):
+    out = tmp / "run"
+    ok("run", BUILTIN, "--out", str(out), "--no-report", *SHORT)
+    (out / "plots").mkdir(exist_ok=True)
+    (out / "plots" / "my-figure.svg").write_text("mine\n")
+    before = snapshot(out)
+    line = one_error_line(cli("run", BUILTIN, "--out", str(out), "--no-report", "--force", *SHORT))
+    assert "plots/my-figure.svg" in line and "did not write" in line and str(out) in line
+    assert snapshot(out) == before
     no_leftovers(tmp, {"run"})
 
 

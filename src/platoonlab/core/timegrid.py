@@ -33,6 +33,9 @@ class TimeGrid:
             raise InputError(f"duration / dt = {duration / dt:.3g} steps; at most {MAX_STEPS:.0e} are allowed",
                              field="simulation.duration")
         n_steps = to_steps(duration, dt, "simulation.duration")
+        if n_steps < 2:
+            raise InputError(f"{duration:g} s is {n_steps} step(s) of dt = {dt:g} s; a run needs at least two",
+                             field="simulation.duration")
         every = 1 if record_period is None else to_steps(record_period, dt, "simulation.record_period")
         if every < 1:
             raise InputError("must be at least one step", field="simulation.record_period")

@@ -11,8 +11,17 @@ from __future__ import annotations
 
 from html import escape
 from pathlib import Path
+from typing import NamedTuple
 
 from .contract import Execution, ScenarioKind
+
+
+class JunctionModel(NamedTuple):
+    """What run 0 of a junction scenario simulates."""
+
+    junction: object  # junction.geometry.Junction
+    vehicles: list  # junction.crossing.CrossingVehicle of run 0 (random arrivals differ per run)
+    network: object  # network.beacons.BeaconConfig
 
 
 def _num(value) -> str:
@@ -32,7 +41,7 @@ class JunctionKind(ScenarioKind):
         return JunctionScenario
 
     def build(self, loaded):
-        """Run 0's setup: (junction, vehicles, network), raising InputError located in the file."""
+        """Run 0's :class:`JunctionModel`, raising InputError located in the file."""
         from ..core.errors import InputError
         from ..core.rng import run_keys
         from ..junction.build import junction_of, network_of, vehicles_of
@@ -41,7 +50,7 @@ class JunctionKind(ScenarioKind):
         try:
             junction = junction_of(sc)
             vehicles = vehicles_of(sc, junction, run_keys(sc.seed, 1)[0])
-            return junction, vehicles, network_of(sc, len(vehicles), loaded.base_dir)
+            return JunctionModel(junction, vehicles, network_of(sc, len(vehicles), loaded.base_dir))
         except InputError as exc:
             raise exc.located(source=loaded.source) from None
 

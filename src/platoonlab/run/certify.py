@@ -44,7 +44,6 @@ from ..core.errors import InputError
 from ..core.rng import run_keys
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario
-from .folders import atomic_folder
 
 GAIN_CHOICES = ("initial", "final", "box")
 ETA_GRID = (0.1, 1.0, 10.0)
@@ -245,9 +244,3 @@ def write_certificate_files(result: dict, folder: Path) -> Path:
     (folder / "certificate.json").write_text(json.dumps(_finite(result), indent=2) + "\n")
     write_certificate_plots(result, folder / "plots")
     return folder
-
-
-def write_certificate(result: dict, out_dir: Path, force: bool = False) -> Path:
-    with atomic_folder(out_dir, force) as tmp:
-        write_certificate_files(result, tmp)
-    return Path(out_dir)

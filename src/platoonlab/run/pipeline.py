@@ -81,27 +81,37 @@ def write_table(source, path: Path) -> None:
             writer.close()
 
 
+def write_into(folder: Path, loaded: LoadedScenario, execution: Execution, report: bool = True) -> Path:
+    """Write the run folder's files into ``folder`` (a partial folder of :func:`atomic_folder`)."""
+    folder = Path(folder)
+    resolved = dump(loaded.scenario)
+    (folder / "scenario.toml").write_text(resolved, encoding="utf-8")
+    (folder / "manifest.json").write_text(json.dumps(manifest(loaded, execution, resolved), indent=2) + "\n")
+    (folder / "metrics.json").write_text(json.dumps(execution.metrics, indent=2) + "\n")
+    for name, table in execution.tables.items():
+        write_table(table, folder / f"{name}.parquet")
+    for name, extra in execution.extra_dirs.items():
+        shutil.copytree(extra, folder / name)
+    if report:
+        from ..report.render import write_report
+
+        write_report(folder)
+    return folder
+
+
 def write_run_folder(loaded: LoadedScenario, execution: Execution, out_dir: Path, force: bool = False,
                      report: bool = True) -> Path:
     """Write the complete run folder at ``out_dir`` (atomically renamed into place)."""
     with atomic_folder(out_dir, force) as tmp:
-        resolved = dump(loaded.scenario)
-        (tmp / "scenario.toml").write_text(resolved, encoding="utf-8")
-        (tmp / "manifest.json").write_text(json.dumps(manifest(loaded, execution, resolved), indent=2) + "\n")
-        (tmp / "metrics.json").write_text(json.dumps(execution.metrics, indent=2) + "\n")
-        for name, table in execution.tables.items():
-            write_table(table, tmp / f"{name}.parquet")
-        for name, folder in execution.extra_dirs.items():
-            shutil.copytree(folder, tmp / name)
-        if report:
-            from ..report.render import write_report
-
-            write_report(tmp)
+        write_into(tmp, loaded, execution, report)
     return Path(out_dir)
 
 
 def run_scenario(loaded: LoadedScenario, out_dir: Path, force: bool = False, report: bool = True,
                  progress: Callable[[int, int], None] | None = None) -> tuple[Path, Execution]:
-    """Execute ``loaded`` and write its run folder: (folder, execution)."""
-    execution = execute(loaded, progress)
-    return write_run_folder(loaded, execution, out_dir, force, report), execution
+    """Execute ``loaded`` and write its run folder: (folder, execution). ``out_dir`` is
+    claimed before the simulation starts, so a second run on it is refused at once."""
+    with atomic_folder(out_dir, force) as tmp:
+        execution = execute(loaded, progress)
+        write_into(tmp, loaded, execution, report)
+    return Path(out_dir), execution

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +15,7 @@ from ..core.rng import RunKey, run_keys
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario
 from ..scenario.schema import SumoBackendSpec
+from .folders import ScratchDir
 
 
 @dataclass
@@ -53,8 +53,8 @@ def _cosimulate(loaded, model, keys, spec: SumoBackendSpec, progress, start) -> 
     if net is not None and not net.is_file():
         raise InputError(f"no such network file: {net}", field="backend.net")
     backend = SumoBackend(net, tuple(spec.route), spec.depart_offset)
-    tmp = tempfile.TemporaryDirectory(prefix="platoonlab-cosim-")
-    folder = Path(tmp.name)
+    tmp = ScratchDir("cosim")
+    folder = tmp.path
     results = []
     for key in keys:
         plant = SumoPlant(model, backend, folder / f"run{key.index}", ballistic=model.integrator == "plexe-ballistic")
