@@ -371,7 +371,14 @@ def report(run_dir: Path = typer.Argument(..., help="a run folder written by `pl
 def main() -> None:
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, _on_signal)
-    app()
+    try:
+        app()
+    except _Terminated as exc:  # between commands' guards (e.g. while importing)
+        typer.echo(f"terminated by signal {exc.signum}", err=True)
+        sys.exit(128 + exc.signum)
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        sys.exit(130)
 
 
 if __name__ == "__main__":
