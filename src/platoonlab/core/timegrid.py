@@ -39,6 +39,9 @@ class TimeGrid:
         every = 1 if record_period is None else to_steps(record_period, dt, "simulation.record_period")
         if every < 1:
             raise InputError("must be at least one step", field="simulation.record_period")
+        if every > n_steps:
+            raise InputError(f"{record_period:g} s is longer than the run ({duration:g} s)",
+                             field="simulation.record_period")
         return cls(dt=float(dt), n_steps=n_steps, record_every=every)
 
     @property
@@ -55,6 +58,8 @@ class TimeGrid:
 def to_steps(value: float, dt: float, field: str, *, allow_zero: bool = True) -> int:
     """Convert a duration [s] to a whole number of steps, refusing values off the grid."""
     steps = value / dt
+    if not np.isfinite(steps) or abs(steps) > 1e15:
+        raise InputError(f"{value} s is {steps:.3g} steps of dt = {dt} s: not a usable number of steps", field=field)
     n = int(round(steps))
     if abs(steps - n) > 1e-6 * max(1.0, abs(steps)):
         raise InputError(f"{value} s is not a multiple of the step dt = {dt} s", field=field)

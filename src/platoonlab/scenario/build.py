@@ -111,6 +111,9 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         initial[1, 1:] += np.asarray(sc.platoon.initial.speed_error)
     if np.any(initial[1] < 0):
         raise InputError("initial speeds must be >= 0", field="platoon.initial.speed_error")
+    if not np.isfinite(initial).all():
+        raise InputError("the initial formation overflows (positions not finite): lengths, gaps or offsets too large",
+                         field="platoon")
 
     if isinstance(sc.network, S.BeaconNetworkSpec):
         network = beacon_network(sc.network, links, grid, base)
