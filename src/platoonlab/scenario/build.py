@@ -35,7 +35,8 @@ MAX_RECORDING_BYTES = 16 * 2**30
 
 def build_model(loaded: LoadedScenario) -> Model:
     try:
-        model = _build(loaded.scenario, loaded.base_dir)
+        with np.errstate(over="ignore", invalid="ignore"):  # absurd sizes are refused below, not warned about
+            model = _build(loaded.scenario, loaded.base_dir)
         _check_sizes(model, loaded.scenario.runs)
         return model
     except InputError as exc:
