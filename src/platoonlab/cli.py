@@ -200,6 +200,7 @@ def run(
     from .kinds import check_requirements, require_command
     from .run.folders import atomic_folder
     from .run.pipeline import execute, write_into
+    from .run.sink import ParquetSink
 
     loaded, kind = _prepare(target, set_, "run")
     sc = loaded.scenario
@@ -213,7 +214,8 @@ def run(
     with atomic_folder(out, force) as tmp:  # claimed now: a second run on --out is refused at once
         progress = _LazyProgress(f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
         try:
-            execution = execute(loaded, progress=progress)
+            with ParquetSink(tmp) as sink:
+                execution = execute(loaded, progress, sink, folder=tmp)
         finally:
             progress.close()
         if with_certificate:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.engine import SimResult
-from .detection import detection_metrics
+from .detection import attack_starts, detection_runs, summarize_detection
 
 WORST_IS_MIN = {"min_gap"}
 METRICS = ("spacing_error_rms", "spacing_error_max", "settling_time", "min_gap", "collisions",
@@ -81,35 +81,66 @@ def _json_value(name: str, value) -> float | int | None:
     return int(value) if name == "collisions" else value
 
 
+class MetricsAccumulator:
+    """metrics.json of a scenario simulated in batches of runs (one batch or many: the same
+    numbers): each batch is reduced to per-run values at once, the summary made at the end."""
+
+    def __init__(self, band: float = 0.1):
+        self.band = band
+        self.tables: list[dict[str, np.ndarray]] = []
+        self.events: list[dict] = []
+        self.detection = None  # DetectionRuns over the runs so far
+        self.detection_context = None  # (attack starts, links, delta)
+        self.runs = 0
+
+    def add(self, result: SimResult) -> None:
+        """Reduce one batch (its runs follow those added before)."""
+        self.tables.append(per_run_vehicle(result, self.band))
+        for ev in result.collisions:
+            self.events.append({**ev.__dict__, "run": ev.run + self.runs})
+        batch = detection_runs(result)
+        if batch is not None:
+            self.detection = batch if self.detection is None else self.detection.concat(batch)
+            horizon = result.time[-1] if result.time.size else 0.0
+            self.detection_context = (attack_starts(result.model, horizon), result.model.links,
+                                      getattr(result.model.controller, "delta", 0.5))
+        self.runs += int(result.min_gap.shape[0])
+
+    def finish(self) -> dict:
+        table = {name: np.concatenate([t[name] for t in self.tables]) for name in METRICS}
+        n_followers = table["min_gap"].shape[1]
+        vehicles = []
+        for i in range(n_followers):
+            row = {"vehicle": i + 1}
+            for name in METRICS:
+                row[name] = _json_value(name, _worst(name, table[name][:, i], axis=0))
+            vehicles.append(row)
+        overall = {}
+        for name in METRICS:
+            per_vehicle = np.array([np.nan if v[name] is None else v[name] for v in vehicles], dtype=float)
+            overall[name] = _json_value(name, _worst(name, per_vehicle, axis=0))
+        metrics = {
+            "runs": self.runs,
+            "settling_band": self.band,
+            "overall": overall,
+            "vehicles": vehicles,
+            "collision_events": self.events,
+        }
+        if self.detection is not None:
+            start, links, delta = self.detection_context
+            metrics["detection"] = summarize_detection(self.detection, start, links, delta)
+        if self.runs > 1:
+            metrics["per_run"] = {
+                name: [_json_value(name, x) for x in _per_run_overall(name, table[name])] for name in METRICS
+            }
+        return metrics
+
+
 def compute_metrics(result: SimResult, band: float = 0.1) -> dict:
     """metrics.json content: overall and per-vehicle worst cases, plus collision events."""
-    table = per_run_vehicle(result, band)
-    n_followers = result.min_gap.shape[1]
-    vehicles = []
-    for i in range(n_followers):
-        row = {"vehicle": i + 1}
-        for name in METRICS:
-            row[name] = _json_value(name, _worst(name, table[name][:, i], axis=0))
-        vehicles.append(row)
-    overall = {}
-    for name in METRICS:
-        per_vehicle = np.array([np.nan if v[name] is None else v[name] for v in vehicles], dtype=float)
-        overall[name] = _json_value(name, _worst(name, per_vehicle, axis=0))
-    metrics = {
-        "runs": int(result.min_gap.shape[0]),
-        "settling_band": band,
-        "overall": overall,
-        "vehicles": vehicles,
-        "collision_events": [ev.__dict__ for ev in result.collisions],
-    }
-    detection = detection_metrics(result, getattr(result.model.controller, "delta", 0.5))
-    if detection is not None:
-        metrics["detection"] = detection
-    if metrics["runs"] > 1:
-        metrics["per_run"] = {
-            name: [_json_value(name, x) for x in _per_run_overall(name, table[name])] for name in METRICS
-        }
-    return metrics
+    acc = MetricsAccumulator(band)
+    acc.add(result)
+    return acc.finish()
 
 
 def _per_run_overall(name: str, values: np.ndarray) -> np.ndarray:

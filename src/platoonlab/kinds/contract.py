@@ -59,7 +59,7 @@ class Execution:
 
     manifest: dict[str, Any]  # kind-specific manifest entries (the shared identity is added by the writer)
     metrics: dict[str, Any]  # metrics.json
-    tables: dict[str, TableSource]  # NAME -> NAME.parquet
+    tables: dict[str, TableSource]  # NAME -> NAME.parquet, when kept in memory (else streamed to the sink)
     summary: list[str]  # what the terminal shows after the run
     elapsed: float  # wall time of the simulation [s]
     result: Any = None  # the in-memory result, for library users (SimResult, crossing results ...)
@@ -103,9 +103,15 @@ class ScenarioKind(ABC):
         """Everything a run would refuse, refused now (``validate``)."""
         self.build(loaded)
 
+    def footprint(self, loaded):
+        """Memory and disk a run will need (a :class:`platoonlab.run.resources.Footprint`),
+        or None when the kind's runs are small whatever the scenario."""
+        return None
+
     @abstractmethod
-    def execute(self, loaded, progress: Callable[[int, int], None] | None = None) -> Execution:
-        """Simulate the scenario; ``progress(done, total)`` is called along the way."""
+    def execute(self, loaded, progress: Callable[[int, int], None] | None, sink) -> Execution:
+        """Simulate the scenario, writing its tables to ``sink`` (``sink.write(name, table)``,
+        one or several batches of rows per table); ``progress(done, total)`` along the way."""
 
     @abstractmethod
     def write_plots(self, run_dir: Path) -> list[Path]:

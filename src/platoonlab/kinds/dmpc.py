@@ -46,7 +46,7 @@ class DmpcKind(ScenarioKind):
         except InputError as exc:
             raise exc.located(source=loaded.source) from None
 
-    def execute(self, loaded, progress=None) -> Execution:
+    def execute(self, loaded, progress=None, sink=None) -> Execution:
         from ..dmpc.run import execute_dmpc, table
 
         sc = loaded.scenario
@@ -62,8 +62,8 @@ class DmpcKind(ScenarioKind):
                        sum(m["fallbacks"].values()))]
         manifest = {"horizon": sc.horizon, "steps": output.setup.steps, "solver": sc.solver,
                     "plant": sc.plant.type, "delays": sc.delays.type, "n_vehicles": len(sc.vehicles) + 1}
-        return Execution(manifest, metrics, {"timeseries": table(output.run)}, summary, output.elapsed,
-                         result=output)
+        sink.write("timeseries", table(output.run))
+        return Execution(manifest, metrics, {}, summary, output.elapsed, result=output)
 
     def write_plots(self, run_dir: Path) -> list[Path]:
         from ..dmpc.plots import write_plots

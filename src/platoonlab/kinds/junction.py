@@ -54,7 +54,7 @@ class JunctionKind(ScenarioKind):
         except InputError as exc:
             raise exc.located(source=loaded.source) from None
 
-    def execute(self, loaded, progress=None) -> Execution:
+    def execute(self, loaded, progress=None, sink=None) -> Execution:
         from ..junction.run import crossing_table, execute_junction, occupancy_rows, vehicles_table
 
         self.build(loaded)
@@ -65,13 +65,15 @@ class JunctionKind(ScenarioKind):
         tables = {"timeseries": crossing_table(output.results), "vehicles": vehicles_table(output.results)}
         if all(b is not None for b in output.baselines):
             tables["baseline"] = crossing_table(output.baselines)
+        for name, table in tables.items():
+            sink.write(name, table)
         m = metrics["overall"]
         summary = [f"{sc.name}: {sc.runs} run{'s' if sc.runs > 1 else ''} in {output.elapsed:.2f} s",
                    f"  conflicts {m['conflicts']}, min crossing gap {_num(m.get('min_crossing_gap'))} s, "
                    f"mean delay {_num(m.get('mean_delay'))} s"]
         manifest = {"control": sc.control.type, "n_vehicles": [len(r.vehicles) for r in output.results],
                     "baseline": "baseline" in tables}
-        return Execution(manifest, metrics, tables, summary, output.elapsed, result=output)
+        return Execution(manifest, metrics, {}, summary, output.elapsed, result=output)
 
     def write_plots(self, run_dir: Path) -> list[Path]:
         from ..junction.plots import write_plots

@@ -15,9 +15,10 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from ..analysis.metrics import compute_metrics
+from ..analysis.metrics import MetricsAccumulator
 from ..network.beacons import BeaconConfig
 from ..scenario.schema import Scenario, SumoBackendSpec
+from ..run.resources import Footprint, gib, runs_per_chunk
 from .contract import Execution, Requirement, ScenarioKind
 
 
@@ -26,12 +27,13 @@ def _order(x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.transpose(x, (1, 0, 2))).ravel()
 
 
-def timeseries_table(result) -> pa.Table:
-    """Tidy long table, one row per (run, time, vehicle), sorted in that order."""
+def timeseries_table(result, first_run: int = 0) -> pa.Table:
+    """Tidy long table, one row per (run, time, vehicle), sorted in that order; the batch's
+    runs are numbered from ``first_run``."""
     R, B, N = result.position.shape
     nan_leader = lambda x: np.concatenate([np.full((R, B, 1), np.nan), x], axis=2)  # noqa: E731
     columns = {
-        "run": np.repeat(np.arange(B, dtype=np.int32), R * N),
+        "run": np.repeat(np.arange(first_run, first_run + B, dtype=np.int32), R * N),
         "time": np.tile(np.repeat(result.time, N), B),
         "vehicle": np.tile(np.arange(N, dtype=np.int32), R * B),
         "position": _order(result.position),
@@ -50,11 +52,11 @@ def timeseries_table(result) -> pa.Table:
     return pa.table(columns)
 
 
-def links_table(result, links) -> pa.Table:
+def links_table(result, links, first_run: int = 0) -> pa.Table:
     """Per-link information age (and controller records), one row per (run, time, link)."""
     R, B, E = result.age.shape
     columns = {
-        "run": np.repeat(np.arange(B, dtype=np.int32), R * E),
+        "run": np.repeat(np.arange(first_run, first_run + B, dtype=np.int32), R * E),
         "time": np.tile(np.repeat(result.time, E), B),
         "receiver": np.tile(links.receiver.astype(np.int32), R * B),
         "sender": np.tile(links.sender.astype(np.int32), R * B),
@@ -79,6 +81,29 @@ def attack_windows(model) -> list[dict]:
         out.append({"type": type(attack).__name__, "targets": list(getattr(attack, "targets", ())),
                     "windows": [[float(a), float(b)] for a, b in spans if b > a]})
     return out
+
+
+#: Tables larger than this get a note with the record-period hint [B].
+LARGE_TABLES = 512 * 2**20
+
+
+def footprint(model) -> Footprint:
+    """Memory of one run while simulated and tabled, and its tidy rows (docs/architecture.md).
+
+    Recorded: states (N x 4), ages and per-link records (E x (1 + L)), per-vehicle records
+    (N x V), float64 at every recorded instant; tables: 4 + 8 + 4 bytes of keys and 8 per
+    float per row, built from transposed copies (twice the size while converting)."""
+    grid = model.grid
+    n_rec = grid.n_steps // grid.record_every + 1
+    n, e = model.vehicles.n, model.links.size
+    link_fields = 1 + len(getattr(model.controller, "link_records", ()))
+    vehicle_fields = len(getattr(model.controller, "vehicle_records", ()))
+    recorded = n_rec * (n * (4 + vehicle_fields) + e * link_fields) * 8
+    tables = n_rec * (n * (16 + 8 * (7 + vehicle_fields)) + e * (20 + 8 * link_fields))
+    every = grid.record_every * grid.dt
+    hint = (f"simulation.record_period = {10 * every:g} s (now {every:g} s) records 10x less"
+            if n_rec > 20 else "fewer runs or vehicles")
+    return Footprint(memory_per_run=recorded + 2 * tables, table_bytes_per_run=tables, hint=hint)
 
 
 def _num(value) -> str:
@@ -113,22 +138,49 @@ class PlatoonKind(ScenarioKind):
 
         return build_model(loaded)
 
-    def execute(self, loaded, progress=None) -> Execution:
-        from ..run.runner import execute
+    def footprint(self, loaded) -> Footprint:
+        return footprint(self.build(loaded))
+
+    def execute(self, loaded, progress=None, sink=None) -> Execution:
+        """Simulate in chunks of runs (batch == singles, bit for bit, so the chunking changes
+        no number), each chunk's rows written to ``sink`` and reduced to metrics at once."""
+        from ..core.rng import run_keys
+        from ..run.runner import execute_runs
 
         sc = loaded.scenario
-        steps = int(round(sc.simulation.duration / sc.simulation.dt))
-        output = execute(loaded, progress=None if progress is None else (lambda k: progress(k, steps)))
-        result, model = output.result, output.model
-        metrics = compute_metrics(result, sc.metrics.settling_band)
+        model = self.build(loaded)
+        keys = run_keys(sc.seed, sc.runs)
+        steps = model.grid.n_steps
+        fp = footprint(model)
+        # A SUMO back-end keeps one folder per run; a controller with its own metrics reads every run.
+        whole = isinstance(sc.backend, SumoBackendSpec) or hasattr(model.controller, "extra_metrics")
+        chunk = len(keys) if whole else runs_per_chunk(fp, len(keys))
+        metrics = MetricsAccumulator(sc.metrics.settling_band)
+        elapsed, output = 0.0, None
+        for first in range(0, len(keys), chunk):
+            batch = keys[first:first + chunk]
+            done = first // chunk * (steps + 1)
+            report = None if progress is None else (
+                lambda k, done=done: progress(done + k, -(-len(keys) // chunk) * (steps + 1)))
+            output = execute_runs(loaded, model, batch, report)
+            elapsed += output.elapsed
+            metrics.add(output.result)
+            sink.write("timeseries", timeseries_table(output.result, first))
+            sink.write("links", links_table(output.result, model.links, first))
+        result = output.result
+        metrics = metrics.finish()
         extra = getattr(model.controller, "extra_metrics", None)
         if extra is not None:
             metrics["controller"] = extra(result)
         overall = metrics["overall"]
-        summary = [f"{sc.name}: simulated {sc.runs} x {steps} steps in {output.elapsed:.2f} s",
+        summary = [f"{sc.name}: simulated {sc.runs} x {steps} steps in {elapsed:.2f} s"
+                   + (f" ({-(-len(keys) // chunk)} chunks of {chunk} runs)" if chunk < len(keys) else ""),
                    "  max |spacing error| {} m, min gap {} m, collisions {}".format(
                        _num(overall.get("spacing_error_max")), _num(overall.get("min_gap")),
                        overall.get("collisions"))]
+        tables = fp.table_bytes_per_run * len(keys)
+        if tables > LARGE_TABLES:
+            summary.append(f"  note: {gib(tables)} of tables before compression; {fp.hint}")
         manifest = {
             "engine": getattr(result, "engine", "numpy"),
             "integrator": model.integrator,
@@ -138,9 +190,10 @@ class PlatoonKind(ScenarioKind):
             "network": "beacon" if isinstance(model.network, BeaconConfig) else "prescribed-delay",
             "backend": sc.backend.type,
             "attack_windows": attack_windows(model),
+            "runs_per_chunk": chunk,
         }
-        tables = {"timeseries": timeseries_table(result), "links": links_table(result, model.links)}
-        return Execution(manifest, metrics, tables, summary, output.elapsed, result=output,
+        one_batch = chunk == len(keys)
+        return Execution(manifest, metrics, {}, summary, elapsed, result=output if one_batch else None,
                          extra_dirs=dict(output.extra_dirs), keep=list(output._keep))
 
     def write_plots(self, run_dir: Path) -> list[Path]:

@@ -24,15 +24,31 @@ import numpy as np
 from .. import __version__
 from ..kinds import Execution, check_requirements, kind_of, require_command
 from ..scenario.load import LoadedScenario, dump
+from ..core.errors import InputError
 from .folders import atomic_folder
+from .resources import check_resources
+from .sink import MemorySink, ParquetSink
 
 
-def execute(loaded: LoadedScenario, progress: Callable[[int, int], None] | None = None) -> Execution:
-    """Run ``loaded`` with its kind (its optional packages checked first)."""
+def execute(loaded: LoadedScenario, progress: Callable[[int, int], None] | None = None, sink=None,
+            folder: Path | None = None) -> Execution:
+    """Run ``loaded`` with its kind: optional packages, then memory (and the disk of
+    ``folder``) checked first. Tables go to ``sink`` (default: kept in ``execution.tables``)."""
     kind = kind_of(loaded.scenario)
     require_command(kind, "run", loaded.source)
     check_requirements(kind.requirements(loaded.scenario), loaded.source)
-    return kind.execute(loaded, progress)
+    footprint = kind.footprint(loaded)
+    if footprint is not None:
+        try:
+            check_resources(footprint, loaded.scenario.runs, folder, field="runs")
+        except InputError as exc:
+            raise exc.located(source=loaded.source) from None
+    memory = sink is None
+    sink = MemorySink() if memory else sink
+    execution = kind.execute(loaded, progress, sink)
+    if memory:
+        execution.tables = sink.tables()
+    return execution
 
 
 def manifest(loaded: LoadedScenario, execution: Execution, resolved_toml: str) -> dict:
@@ -110,8 +126,10 @@ def write_run_folder(loaded: LoadedScenario, execution: Execution, out_dir: Path
 def run_scenario(loaded: LoadedScenario, out_dir: Path, force: bool = False, report: bool = True,
                  progress: Callable[[int, int], None] | None = None) -> tuple[Path, Execution]:
     """Execute ``loaded`` and write its run folder: (folder, execution). ``out_dir`` is
-    claimed before the simulation starts, so a second run on it is refused at once."""
+    claimed before the simulation starts, so a second run on it is refused at once; the
+    tables are streamed into it while the runs are simulated."""
     with atomic_folder(out_dir, force) as tmp:
-        execution = execute(loaded, progress)
+        with ParquetSink(tmp) as sink:
+            execution = execute(loaded, progress, sink, folder=tmp)
         write_into(tmp, loaded, execution, report)
     return Path(out_dir), execution

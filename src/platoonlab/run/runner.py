@@ -30,8 +30,14 @@ class RunOutput:
 
 
 def execute(loaded: LoadedScenario, progress: Callable[[int], None] | None = None) -> RunOutput:
+    """Every run of ``loaded`` in one batch."""
     model = build_model(loaded)
-    keys = run_keys(loaded.scenario.seed, loaded.scenario.runs)
+    return execute_runs(loaded, model, run_keys(loaded.scenario.seed, loaded.scenario.runs), progress)
+
+
+def execute_runs(loaded: LoadedScenario, model: Model, keys: list[RunKey],
+                 progress: Callable[[int], None] | None = None) -> RunOutput:
+    """The runs ``keys`` of ``loaded`` (a chunk of its runs: batch == singles, bit for bit)."""
     backend = loaded.scenario.backend
     start = time.perf_counter()
     if isinstance(backend, SumoBackendSpec):

@@ -37,13 +37,13 @@ def build_model(loaded: LoadedScenario) -> Model:
     try:
         with np.errstate(over="ignore", invalid="ignore"):  # absurd sizes are refused below, not warned about
             model = _build(loaded.scenario, loaded.base_dir)
-        _check_sizes(model, loaded.scenario.runs)
+        _check_sizes(model)
         return model
     except InputError as exc:
         raise exc.located(source=loaded.source) from None
 
 
-def _check_sizes(model: Model, runs: int) -> None:
+def _check_sizes(model: Model) -> None:
     """Refuse runs that cannot fit: step count, delay buffers and recorded arrays."""
     grid = model.grid
     if isinstance(model.network, BeaconConfig):
@@ -55,11 +55,11 @@ def _check_sizes(model: Model, runs: int) -> None:
         raise InputError(f"a delay of {longest:g} s is longer than the whole run "
                          f"({grid.n_steps * grid.dt:g} s)", field=field)
     n_rec = grid.n_steps // grid.record_every + 1
-    per_instant = runs * (model.vehicles.n * 4 + model.links.size * 4) * 8
-    need = n_rec * per_instant
+    need = n_rec * (model.vehicles.n * 4 + model.links.size * 4) * 8  # one run (runs are simulated in chunks)
     if need > MAX_RECORDING_BYTES:
-        raise InputError(f"recording would need {need / 2**30:.1f} GiB (limit {MAX_RECORDING_BYTES / 2**30:.0f}); "
-                         "raise simulation.record_period or lower runs", field="simulation.record_period")
+        raise InputError(f"recording one run would need {need / 2**30:.1f} GiB (limit "
+                         f"{MAX_RECORDING_BYTES / 2**30:.0f}); raise simulation.record_period",
+                         field="simulation.record_period")
 
 
 def _build(sc: S.Scenario, base: Path) -> Model:
