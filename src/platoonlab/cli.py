@@ -62,7 +62,8 @@ class _OneLineErrors(TyperGroup):
 app = typer.Typer(cls=_OneLineErrors, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="platoonlab: simulate, certify and attack-test cooperative driving controllers.")
 
-SetOption = typer.Option(None, "--set", help="override a scenario field, e.g. --set network.loss.p=0.2")
+SetOption = typer.Option(None, "--set", help="override a scenario field, e.g. --set runs=20 or "
+                                             "--set network.loss='{type=\"bernoulli\", p=0.2}'")
 
 
 def _fail_input(exc: InputError) -> None:
@@ -158,6 +159,37 @@ class _LazyProgress:
             self.bar.stop()
 
 
+class _Phase:
+    """A spinner with the elapsed time for a phase without steps to count (plots, report,
+    certificates), shown on stderr only once the phase has taken more than a second."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self._status = None
+        self._timer = None
+
+    def _show(self) -> None:
+        from rich.console import Console
+
+        self._status = Console(stderr=True).status(f"{self.label} ...")
+        self._status.start()
+
+    def __enter__(self) -> "_Phase":
+        import threading
+
+        if sys.stderr.isatty():  # a spinner in a log file is noise
+            self._timer = threading.Timer(1.0, self._show)
+            self._timer.daemon = True
+            self._timer.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+        if self._status is not None:
+            self._status.stop()
+
+
 def _require_utf8(text, field: str) -> None:
     """Arguments that are not valid UTF-8 reach Python as lone surrogates: refuse them now,
     not when they are written out after the simulation."""
@@ -183,6 +215,20 @@ def _prepare(target: str, overrides, command: str):
     check_requirements(kind.requirements(loaded.scenario), loaded.source)
     check_requirements(kind.command_requirements(command), loaded.source)
     return loaded, kind
+
+
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        typer.echo(f"platoonlab {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print the version and exit")) -> None:
+    """platoonlab: simulate, certify and attack-test cooperative driving controllers."""
 
 
 @app.command()
@@ -219,8 +265,15 @@ def run(
         finally:
             progress.close()
         if with_certificate:
-            failure = _certify_into(loaded, execution, tmp)
-        write_into(tmp, loaded, execution, report=not no_report)
+            with _Phase("certifying"):
+                failure = _certify_into(loaded, execution, tmp)
+        with _Phase("writing the run folder"):
+            write_into(tmp, loaded, execution, report=False)
+        if not no_report:
+            from .report.render import write_report
+
+            with _Phase("drawing plots and report.html"):
+                write_report(tmp)
     for line in execution.summary:
         typer.echo(line)
     typer.echo(f"  results: {out}" + ("" if no_report else f"  report: {out / 'report.html'}"))
@@ -296,11 +349,13 @@ def certify(
     if horizon <= 0:
         raise InputError("must be > 0", field="--horizon")
     if out is None:
-        result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
+        with _Phase("certifying"):
+            result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
     else:
         _require_utf8(out, "--out")
         with atomic_folder(out, force) as tmp:  # claimed before minutes of bisection, not after
-            result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
+            with _Phase("certifying"):
+                result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
             write_certificate_files(result, tmp)
     for finding in result["findings"]:
         typer.echo(f"  FINDING: {finding}", err=True)
@@ -366,7 +421,8 @@ def report(run_dir: Path = typer.Argument(..., help="a run folder written by `pl
     """Re-render the plots and report.html of a run folder (of any kind) from its files."""
     from .report.render import write_report
 
-    path = write_report(run_dir)
+    with _Phase("drawing plots and report.html"):
+        path = write_report(run_dir)
     typer.echo(f"report: {path}")
 
 
