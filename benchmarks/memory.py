@@ -44,7 +44,7 @@ def main() -> None:
     parser.add_argument("--no-reference", action="store_true")
     opts = parser.parse_args()
     rows = []
-    with tempfile.TemporaryDirectory(dir=HERE.parent) as tmp:
+    with tempfile.TemporaryDirectory(prefix="platoonlab-bench-") as tmp:
         for runs in opts.runs:
             for one_batch in ([False, True] if runs == min(opts.runs) and not opts.no_reference else [False]):
                 out = Path(tmp) / f"r{runs}-{one_batch}"

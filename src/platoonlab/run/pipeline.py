@@ -27,7 +27,7 @@ from ..scenario.load import LoadedScenario, dump
 from ..core.errors import InputError
 from .folders import atomic_folder
 from .resources import check_resources
-from .sink import MemorySink, ParquetSink
+from .sink import MemorySink, ParquetSink, key_columns
 
 
 def execute(loaded: LoadedScenario, progress: Callable[[int, int], None] | None = None, sink=None,
@@ -84,13 +84,13 @@ def write_table(source, path: Path) -> None:
     import pyarrow.parquet as pq
 
     if isinstance(source, pa.Table):
-        pq.write_table(source, path)
+        pq.write_table(source, path, use_dictionary=key_columns(source.schema))
         return
     writer = None
     try:
         for batch in source:
             if writer is None:
-                writer = pq.ParquetWriter(path, batch.schema)
+                writer = pq.ParquetWriter(path, batch.schema, use_dictionary=key_columns(batch.schema))
             writer.write_batch(batch)
     finally:
         if writer is not None:

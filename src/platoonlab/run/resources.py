@@ -14,8 +14,10 @@ from pathlib import Path
 
 from ..core.errors import InputError
 
-#: Memory one chunk of runs may take while it is simulated and turned into tables.
-CHUNK_BYTES = 384 * 2**20
+#: Memory one chunk of runs may take while it is simulated and turned into tables. Larger
+#: chunks amortize the numpy engine's per-step overhead over more runs (200 runs of
+#: lpf-trapezoid: 118 s simulating in chunks of 12, 38 s in one batch; benchmarks/README.md).
+CHUNK_BYTES = 768 * 2**20
 #: Tidy float columns compress to about this fraction in Parquet (measured on lpf-trapezoid:
 #: benchmarks/README.md); the disk check uses a conservative value.
 PARQUET_RATIO = 0.6

@@ -7,6 +7,15 @@ from __future__ import annotations
 from pathlib import Path
 
 
+def key_columns(schema) -> list[str]:
+    """Columns worth dictionary-encoding: integer and text keys (run, vehicle, route ...).
+    Float columns have millions of distinct values: encoding them as dictionaries doubles
+    the write time for nothing (measured: benchmarks/README.md)."""
+    import pyarrow as pa
+
+    return [f.name for f in schema if pa.types.is_integer(f.type) or pa.types.is_string(f.type)]
+
+
 class ParquetSink:
     """One Parquet file per table name in ``folder``, appended to batch after batch."""
 
@@ -20,7 +29,8 @@ class ParquetSink:
 
         writer = self._writers.get(name)
         if writer is None:
-            writer = self._writers[name] = pq.ParquetWriter(self.folder / f"{name}.parquet", table.schema)
+            writer = self._writers[name] = pq.ParquetWriter(self.folder / f"{name}.parquet", table.schema,
+                                                            use_dictionary=key_columns(table.schema))
         writer.write_table(table)
         self.rows[name] = self.rows.get(name, 0) + table.num_rows
 
