@@ -44,6 +44,69 @@ class DetectionState:
     calm: np.ndarray  # (B, E) time eps has stayed below readmit_below [s]
 
 
+@dataclass(frozen=True)
+class DetectionParams:
+    """Algorithm 1's settings (see the module docstring)."""
+
+    delta: float  # threshold on eps [m]
+    mitigation: bool  # discard the information of flagged senders
+    sequential: bool  # flag the worst neighbour first, then recompute the belief
+    readmit_below: float | None  # [m] re-admit below this eps ... (None: never)
+    readmit_after: float  # ... held for this long [s]
+    dt: float  # step [s]
+
+
+def per_receiver(x: np.ndarray, to_receiver: np.ndarray) -> np.ndarray:
+    """Sum (B, E) link values into (B, N) receivers; a matrix product, so batch-invariant."""
+    return (x[:, None, :] @ to_receiver)[:, 0, :]
+
+
+def _belief(gamma, weight, active, to_receiver):
+    w = weight * active
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return per_receiver(w * gamma, to_receiver) / per_receiver(w, to_receiver)
+
+
+def collaborative_detection(gamma: np.ndarray, weight: np.ndarray, can_flag: np.ndarray, receiver: np.ndarray,
+                            to_receiver: np.ndarray, state: DetectionState, t: float,
+                            params: DetectionParams) -> DetectionState:
+    """One step of Algorithm 1 for every receiver at once.
+
+    gamma: (B, E) the delay-compensated spacing error each receiver reads on each link [m];
+    weight: (E,) or (B, E) a_ij (0: the link takes no part); can_flag: (E,) or (B, E) links
+    that may be flagged (the leader's may not); receiver: (E,); to_receiver: (E, N) one-hot.
+    Returns the new flags, first-flag times, eps [m] and re-admission clocks.
+    """
+    flagged = state.flagged.copy()
+    first = state.first_flag.copy()
+    active = ~flagged if params.mitigation else np.ones_like(flagged)
+    belief = _belief(gamma, weight, active, to_receiver)
+    eps = np.abs(belief[:, receiver] - gamma)
+    candidates = (eps > params.delta) & can_flag & ~flagged
+    if params.sequential and params.mitigation:
+        while candidates.any():
+            # Worst neighbour of each receiver first, then recompute the belief.
+            worst = np.where(candidates, eps, -np.inf)
+            best = np.full((worst.shape[0], to_receiver.shape[1]), -np.inf)
+            np.maximum.at(best, (slice(None), receiver), worst)
+            pick = candidates & (worst == best[:, receiver])
+            flagged |= pick
+            first = np.where(pick & np.isnan(first), t, first)
+            belief = _belief(gamma, weight, ~flagged, to_receiver)
+            eps = np.abs(belief[:, receiver] - gamma)
+            candidates = (eps > params.delta) & can_flag & ~flagged
+    else:
+        flagged |= candidates
+        first = np.where(candidates & np.isnan(first), t, first)
+    calm = state.calm
+    if params.readmit_below is not None:
+        calm = np.where(flagged & (eps < params.readmit_below), calm + params.dt, 0.0)
+        back = flagged & (calm >= params.readmit_after)
+        flagged &= ~back
+        calm = np.where(back, 0.0, calm)
+    return DetectionState(flagged, first, eps, calm)
+
+
 class ResilientConsensus:
     linear = False
     needs_radar = False
@@ -57,6 +120,7 @@ class ResilientConsensus:
         self.links, self.dt = links, dt
         self.d_const, self.d_speed = d_const, d_speed
         self.b, self.k = b, k
+        self.params = DetectionParams(delta, mitigation, sequential, readmit_below, readmit_after, dt)
         self.delta, self.mitigation, self.sequential = delta, mitigation, sequential
         self.readmit_below, self.readmit_after = readmit_below, readmit_after
         rec, snd = links.receiver, links.sender
@@ -80,16 +144,6 @@ class ResilientConsensus:
     def link_values(self, state: DetectionState) -> np.ndarray:
         return np.stack([state.epsilon, state.flagged])
 
-    def _per_receiver(self, x: np.ndarray) -> np.ndarray:
-        return (x[:, None, :] @ self.to_receiver)[:, 0, :]  # (B, E) -> (B, N), batch-invariant
-
-    def _belief(self, gamma, active):
-        w = self.links.weight * active
-        degree = self._per_receiver(w)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            belief = self._per_receiver(w * gamma) / degree
-        return belief, degree
-
     def step(self, view: LinkView, sensors, state: DetectionState):
         links = self.links
         rec = links.receiver
@@ -99,41 +153,15 @@ class ResilientConsensus:
         v0_links = view.sender[SPD][:, self.v0_link]  # (B, E)
         spacing = self.d_const + self.d_speed * v_i[:, rec]
         gamma = r_i[:, rec] - view.sender[POS] - spacing - tau * v0_links
-        flagged = state.flagged.copy()
-        first = state.first_flag.copy()
-        active = ~flagged if self.mitigation else np.ones_like(flagged)
-        belief, _ = self._belief(gamma, active)
-        eps = np.abs(belief[:, rec] - gamma)
-        t = sensors.time
-        candidates = (eps > self.delta) & self.can_flag & ~flagged
-        if self.sequential and self.mitigation:
-            while candidates.any():
-                # Worst neighbour of each receiver first, then recompute the belief.
-                worst = np.where(candidates, eps, -np.inf)
-                best = np.full((worst.shape[0], links.n), -np.inf)
-                np.maximum.at(best, (slice(None), rec), worst)
-                pick = candidates & (worst == best[:, rec])
-                flagged |= pick
-                first = np.where(pick & np.isnan(first), t, first)
-                active = ~flagged
-                belief, _ = self._belief(gamma, active)
-                eps = np.abs(belief[:, rec] - gamma)
-                candidates = (eps > self.delta) & self.can_flag & ~flagged
-        else:
-            flagged |= candidates
-            first = np.where(candidates & np.isnan(first), t, first)
-        calm = state.calm
-        if self.readmit_below is not None:
-            calm = np.where(flagged & (eps < self.readmit_below), calm + self.dt, 0.0)
-            back = flagged & (calm >= self.readmit_after)
-            flagged &= ~back
-            calm = np.where(back, 0.0, calm)
+        state = collaborative_detection(gamma, links.weight, self.can_flag, rec, self.to_receiver, state,
+                                        sensors.time, self.params)
+        flagged = state.flagged
         active = ~flagged if self.mitigation else np.ones_like(flagged)
         w = links.weight * active
-        degree = self._per_receiver(w)
+        degree = per_receiver(w, self.to_receiver)
         with np.errstate(invalid="ignore", divide="ignore"):
-            consensus = np.where(degree > 0, self._per_receiver(self.k * w * gamma) / degree, 0.0)
+            consensus = np.where(degree > 0, per_receiver(self.k * w * gamma, self.to_receiver) / degree, 0.0)
         v0 = view.sender[SPD][:, self.v0_vehicle]  # (B, N) leader speed known by each follower
         u = -self.b * (v_i - v0) - consensus
         u[:, 0] = 0.0
-        return u, DetectionState(flagged, first, eps, calm)
+        return u, state
