@@ -10,7 +10,9 @@ from ..core.timegrid import TimeGrid
 from ..network.beacons import BeaconConfig
 from ..network.topology import Links
 from ..scenario.build import _beacon_network
+from ..control.resilient import DetectionParams
 from .crossing import CrossingVehicle, FiniteTimeGains
+from .detection import CrossingDetection
 from .geometry import ARMS, TURNS, Junction, Route
 from .schema import MODELS, JunctionScenario
 
@@ -23,6 +25,14 @@ def junction_of(sc: JunctionScenario) -> Junction:
 def gains_of(sc: JunctionScenario) -> FiniteTimeGains:
     c = sc.control
     return FiniteTimeGains(c.alpha, c.exponents, c.k_p, c.k_v, c.k_c, c.crossing_speed, c.margin)
+
+
+def detection_of(sc: JunctionScenario) -> CrossingDetection | None:
+    d = sc.detection
+    if d is None or not d.enabled:
+        return None
+    params = DetectionParams(d.delta, d.mitigation, d.sequential, d.readmit_below, d.readmit_after, sc.dt)
+    return CrossingDetection(params, d.engage_after)
 
 
 def _vehicle(junction: Junction, arm, turn, model, distance, v_des, **overrides) -> CrossingVehicle:

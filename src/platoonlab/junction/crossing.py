@@ -34,7 +34,7 @@ u / M = k_c (v_des - v). The uncoordinated baseline does that everywhere.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -45,6 +45,7 @@ from ..core.history import StateHistory
 from ..core.rng import RunKey
 from ..network.beacons import BeaconConfig, BeaconNetwork
 from ..network.topology import Links
+from .detection import CrossingDetection, VirtualPlatoonDetection
 from .geometry import Junction, Route
 
 
@@ -90,6 +91,12 @@ class CrossingResult:
     vehicles: list[CrossingVehicle]
     junction: Junction
     coordinated: bool
+    links: Links | None = None  # the beacon links i <- j (every ordered pair)
+    attacks: list = field(default_factory=list)  # the attacks run (payload and channel)
+    detection: CrossingDetection | None = None  # Algorithm 1's settings, if it ran
+    epsilon: np.ndarray | None = None  # (R, B, E) eps_ij [m] (nan: not both members)
+    flagged: np.ndarray | None = None  # (R, B, E) j in M_i
+    engaged: np.ndarray | None = None  # (R, B, E) link i <- j has engaged (junction/detection.py)
 
     @property
     def x(self) -> np.ndarray:
@@ -104,9 +111,12 @@ class CrossingResult:
 
 def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains: FiniteTimeGains, dt: float,
                       duration: float, beacons: BeaconConfig, keys: list[RunKey], coordinated: bool = True,
-                      record_every: int = 1, attacks: list | None = None) -> CrossingResult:
+                      record_every: int = 1, attacks: list | None = None,
+                      detection: CrossingDetection | None = None) -> CrossingResult:
     """Simulate the crossing for the replicas ``keys``; ``attacks``: payload and channel
-    attacks of :mod:`platoonlab.attacks` on the beacons (positions are x, speeds v)."""
+    attacks of :mod:`platoonlab.attacks` on the beacons (positions are x, speeds v);
+    ``detection``: the members run Algorithm 1 on each other's beacons (junction/detection.py)
+    and, with mitigation, drop flagged members from the consensus (the virtual leader stays)."""
     n, n_runs = len(vehicles), len(keys)
     K = int(round(duration / dt))
     s_in = np.array([v.route.s_in for v in vehicles])
@@ -141,6 +151,13 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
         exp_pos, exp_vel = gains.alpha, other
     rec = list(range(0, K + 1, record_every))
     out = {k: np.empty((len(rec), n_runs, n)) for k in ("s", "v", "a", "rank")}
+    detector = VirtualPlatoonDetection(links, detection) if coordinated and detection is not None else None
+    if detector is not None:
+        checks = detector.init(n_runs)
+        discard = detection.params.mitigation
+        out["epsilon"] = np.empty((len(rec), n_runs, links.size))
+        out["flagged"] = np.empty((len(rec), n_runs, links.size), bool)
+        out["engaged"] = np.empty((len(rec), n_runs, links.size), bool)
     row = 0
     for k in range(K + 1):
         x, v = state[..., 0], state[..., 1]
@@ -160,12 +177,22 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
                     rank[b, i] = next_rank[b]
                     next_rank[b] += 1
         member = (rank >= 0) & (x - length <= inside)  # in the platoon until it has cleared the CA
+        if detector is not None:
+            checks = detector.step(k * dt, x, view.sender[0], view.age, member, offset, leader_x,
+                                   gains.crossing_speed, checks)
         u = gains.k_c * (v_des - v)
         if coordinated and member.any():
             xj, vj = view.sender[0], view.sender[1]  # (B, E) delayed beacons
             rec_i, snd_j = links.receiver, links.sender
             both = member[:, rec_i] & member[:, snd_j]
+            if detector is not None and discard:
+                # Mitigation: i counts j's beacons once the link has engaged and until j is flagged.
+                both = both & checks.engaged & ~checks.flagged
             e_pos = x[:, rec_i] - xj - (offset[:, snd_j] - offset[:, rec_i])
+            if detector is not None:
+                # The seed's resilient law acts on gamma_ij = d_ij - tau_ij v0, the quantity
+                # Algorithm 1 checks; uncompensated, the formation trails the virtual leader.
+                e_pos = e_pos - view.age * gains.crossing_speed
             e_vel = v[:, rec_i] - vj
             terms = np.where(both, gains.k_p * sig(e_pos, exp_pos) + gains.k_v * sig(e_vel, exp_vel), 0.0)
             consensus = np.zeros((n_runs, n))
@@ -176,6 +203,9 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
         u = np.clip(u, a_min, a_max)
         if k % record_every == 0:
             out["s"][row], out["v"][row], out["a"][row], out["rank"][row] = x + s_in, v, u, rank
+            if detector is not None:
+                out["epsilon"][row], out["flagged"][row], out["engaged"][row] = (checks.epsilon, checks.flagged,
+                                                                                 checks.engaged)
             row += 1
         if k < K:
             nxt = history.slot(k + 1)
@@ -187,4 +217,6 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
             state = nxt
             leader_x = leader_x + gains.crossing_speed * dt
     return CrossingResult(np.array(rec) * dt, out["s"], out["v"], out["a"], out["rank"].astype(int), vehicles,
-                          junction, coordinated)
+                          junction, coordinated, links, list(attacks or []),
+                          detection if detector is not None else None, out.get("epsilon"), out.get("flagged"),
+                          out.get("engaged"))

@@ -17,9 +17,9 @@ from ..run.results import scenario_identity
 from ..scenario.load import LoadedScenario, dump
 from ..core.timegrid import TimeGrid
 from ..scenario.build import _attacks
-from .build import gains_of, junction_of, network_of, vehicles_of
+from .build import detection_of, gains_of, junction_of, network_of, vehicles_of
 from .crossing import CrossingResult, simulate_crossing
-from .metrics import crossing_metrics, occupancy
+from .metrics import aggregate_detection, crossing_metrics, occupancy
 
 
 @dataclass
@@ -46,7 +46,7 @@ def execute_junction(loaded: LoadedScenario) -> JunctionOutput:
                  if getattr(a, "targets", None) == "all" else a for a in sc.attacks]
         attacks = _attacks(specs, len(vehicles), grid_of(sc))
         res = simulate_crossing(junction, vehicles, gains, sc.dt, sc.duration, net, [key], coordinated, every,
-                                attacks)
+                                attacks, detection_of(sc))
         base = None
         if sc.baseline and coordinated:
             base = simulate_crossing(junction, vehicles, gains, sc.dt, sc.duration, net, [key], False, every,
@@ -68,7 +68,9 @@ def _aggregate(per_run: list[dict]) -> dict:
     summary = {}
     for k in keys:
         values = [r[k] for r in per_run if r.get(k) is not None]
-        if not values:
+        if k == "detection":
+            summary[k] = aggregate_detection(values)
+        elif not values:
             summary[k] = None
         elif k in ("conflicts", "conflicts_baseline", "cleared"):
             summary[k] = int(np.sum(values))

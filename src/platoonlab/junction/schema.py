@@ -69,6 +69,22 @@ class ControlSpec(Strict):
     margin: NonNeg = Field(4.0, description="between one vehicle clearing the CA and the next entering [m]")
 
 
+class DetectionSpec(Strict):
+    """Algorithm 1 of the Petrillo 2018 seed on the virtual platoon (docs/junction.md)."""
+
+    enabled: bool = Field(True, description="members run the collaborative detection on each other's beacons")
+    delta: PositiveFloat = Field(0.5, description="detection threshold delta on eps_ij [m] (seed: 0.5)")
+    mitigation: bool = Field(True, description="discard detected vehicles' beacons; the observer keeps its "
+                                               "slot on the virtual leader (false: detect only)")
+    sequential: bool = Field(True, description="flag the worst neighbour first and recompute the belief "
+                                               "(beyond the seed; on by default here, see docs)")
+    readmit_below: PositiveFloat | None = Field(None, description="re-admit a flagged vehicle whose eps stays "
+                                                                  "below this [m] (beyond the seed)")
+    readmit_after: PositiveFloat = Field(1.0, description="... for this long [s]")
+    engage_after: NonNeg = Field(1.0, description="a link is tested once its eps has stayed <= delta this long "
+                                                  "[s] (the seed's 'platoon engaged')")
+
+
 class JunctionScenario(Strict):
     schema_version: Literal[1]
     kind: Literal["junction"]
@@ -86,6 +102,8 @@ class JunctionScenario(Strict):
     vehicles: list[VehicleSpec] = []
     arrivals: RandomArrivals | None = None
     attacks: list[Attack] = Field([], description="payload and channel attacks on the vehicles' beacons")
+    detection: DetectionSpec | None = Field(None, description="collaborative detection and isolation "
+                                                              "(default: none)")
     baseline: bool = Field(True, description="also run the uncoordinated baseline (delay, energy, conflicts)")
     animation: bool = Field(True, description="write a bird's-eye GIF of run 0")
 
@@ -93,5 +111,7 @@ class JunctionScenario(Strict):
     def _who(self):
         if bool(self.vehicles) == (self.arrivals is not None):
             raise ValueError("give either [[vehicles]] or [arrivals]")
+        if self.detection is not None and self.detection.enabled and self.control.type != "virtual-platoon":
+            raise ValueError("detection needs control.type = \"virtual-platoon\" (there is no platoon to check)")
         return self
 
