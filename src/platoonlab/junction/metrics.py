@@ -95,6 +95,16 @@ def _settled(res: CrossingResult, occ: np.ndarray, tol: float) -> float:
     return float(np.mean(ok))
 
 
+def liar_starts(res: CrossingResult) -> np.ndarray:
+    """(E,) the earliest start of a falsification or replay of each link's sender [s] (inf: honest)."""
+    start = np.full(res.links.size, np.inf)
+    for attack in res.attacks:
+        if isinstance(attack, (Falsification, Replay)):
+            hit = np.isin(res.links.sender, attack.targets)
+            start[hit] = np.minimum(start[hit], attack.schedule.start)
+    return start
+
+
 def detection_metrics(res: CrossingResult) -> dict:
     """Per run b of ``res``: false positives and, per attacked link, time to detect."""
     links, time = res.links, res.time
@@ -103,11 +113,7 @@ def detection_metrics(res: CrossingResult) -> dict:
     cleared = res.x - np.array([v.length for v in res.vehicles]) > np.array([v.route.inside for v in res.vehicles])
     member &= ~cleared
     pair = member[:, :, links.receiver] & member[:, :, links.sender]  # (R, B, E)
-    start = np.full(links.size, np.inf)  # earliest start of a lie on each link's sender
-    for attack in res.attacks:
-        if isinstance(attack, (Falsification, Replay)):
-            hit = np.isin(links.sender, attack.targets)
-            start[hit] = np.minimum(start[hit], attack.schedule.start)
+    start = liar_starts(res)
     attacked = np.isfinite(start)
     ever = flagged.any(axis=0)  # (B, E)
     first = np.where(ever, time[np.argmax(flagged, axis=0)], np.inf)

@@ -1,5 +1,5 @@
-"""Junction plots (distance to the CA, speeds, CA occupancy timeline), the bird's-eye
-animation (GIF, and MP4 where ffmpeg is available) and the report page."""
+"""Junction plots (distance to the CA, speeds, CA occupancy timeline, detection statistics),
+the bird's-eye animation (GIF, and MP4 where ffmpeg is available) and the report page."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 from ..report.html import CSS, _fmt_number
 from ..report.plots import DPI, FIGSIZE, _save
 from .geometry import conflict_table
-from .metrics import occupancy
+from .metrics import liar_starts, occupancy
 
 ROUTE_COLOURS = {"straight": "#1f77b4", "right": "#2ca02c", "left": "#d62728"}
 
@@ -75,6 +75,34 @@ def occupancy_plot(path: Path, res, title: str) -> Path:
     ax.invert_yaxis()
     ax.set_xlabel("time [s]")
     ax.set_title(title + " (hatched: overlaps a conflicting vehicle)", fontsize="medium")
+    return _save(fig, path)
+
+
+def detection_plot(path: Path, res, title: str) -> Path:
+    """eps_ij of run 0 on every link while both ends are members (red: the sender lies),
+    the threshold delta, the lies' start and the instants a link is first flagged."""
+    fig, ax = _figure()
+    links, t = res.links, res.time
+    start = liar_starts(res)
+    floor = 1e-3  # eps reaches 0 in the settled formation; a log axis needs a floor [m]
+    for e in range(links.size):
+        eps = res.epsilon[:, 0, e]
+        if not np.isfinite(eps).any():
+            continue
+        lying = np.isfinite(start[e])
+        ax.plot(t, np.maximum(eps, floor), linewidth=1.0 if lying else 0.6, color="#d62728" if lying else "0.55",
+                alpha=1.0 if lying else 0.6)
+        flagged = res.flagged[:, 0, e]
+        if flagged.any():
+            k = np.argmax(flagged)
+            ax.plot(t[k], max(eps[k], floor), "kx", markersize=6)
+    for s0 in np.unique(start[np.isfinite(start)]):
+        ax.axvline(s0, color="#d62728", linestyle=":", linewidth=0.9)
+    ax.axhline(res.detection.params.delta, color="black", linestyle="--", linewidth=0.9)
+    ax.set_yscale("log")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("eps_ij [m]")
+    ax.set_title(title + " (red: lying sender; dashed: delta; x: flagged)", fontsize="medium")
     return _save(fig, path)
 
 
@@ -146,22 +174,41 @@ def write_junction_report(folder: Path, output, animation: bool = True) -> Path:
     if base is not None:
         images.append(occupancy_plot(plots / "occupancy_baseline.png", base,
                                      f"{sc.name}: CA occupancy without coordination{note}"))
+    if res.flagged is not None:
+        images.append(detection_plot(plots / "detection.png", res, f"{sc.name}: collaborative detection{note}"))
     movies = _animate(folder, res, sc.name) if animation else []
     overall = output.metrics["overall"]
     rows = "".join(f"<tr><th>{escape(k)}</th><td>{'—' if v is None else escape(_fmt_number(v))}</td></tr>"
-                   for k, v in overall.items())
+                   for k, v in overall.items() if not isinstance(v, dict))
+    detection = _detection_table(overall.get("detection"))
     figs = "".join(f'<figure><img src="plots/{p.name}" alt="{escape(p.stem)}"></figure>' for p in images)
     movie = "".join(f'<figure><img src="{p.name}" alt="animation"><figcaption>Bird\'s-eye view{note}.'
                     f"</figcaption></figure>" for p in movies if p.suffix == ".gif")
     page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{escape(sc.name)}</title>"
             f"<style>{CSS}</style></head><body><h1>{escape(sc.name)}</h1>"
             f"<p class='description'>{escape(sc.description)}</p><h2>Metrics ({output.metrics['runs']} runs)</h2>"
-            f"<table class='kv'>{rows}</table><h2>Plots</h2>{movie}{figs}"
+            f"<table class='kv'>{rows}</table>{detection}<h2>Plots</h2>{movie}{figs}"
             f"<h2>Scenario</h2><details><summary>scenario.toml</summary><pre>"
             f"{escape((folder / 'scenario.toml').read_text())}</pre></details></body></html>\n")
     path = folder / "report.html"
     path.write_text(page)
     return path
+
+
+def _detection_table(d: dict | None) -> str:
+    if d is None:
+        return ""
+    head = (f"<h2>Detection (delta = {_fmt_number(d['delta'])} m)</h2><p>False positives: {d['false_positives']} "
+            f"in {d['false_alarm_runs']} of {d['runs']} runs.</p>")
+    if not d["attacked_links"]:
+        return head
+    cells = ("attack_start", "exposed_runs", "detected_runs", "never_engaged_runs", "time_to_detect_mean",
+             "time_to_detect_max")
+    rows = "".join(f"<tr><th>{escape(link)}</th>" + "".join(
+        f"<td>{'—' if row[c] is None else escape(_fmt_number(row[c]))}</td>" for c in cells) + "</tr>"
+        for link, row in d["attacked_links"].items())
+    titles = "".join(f"<th>{escape(c)}</th>" for c in cells)
+    return head + f"<table><tr><th>attacked link</th>{titles}</tr>{rows}</table>"
 
 
 def _animate(folder, res, name):

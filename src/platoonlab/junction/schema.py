@@ -81,7 +81,7 @@ class DetectionSpec(Strict):
     readmit_below: PositiveFloat | None = Field(None, description="re-admit a flagged vehicle whose eps stays "
                                                                   "below this [m] (beyond the seed)")
     readmit_after: PositiveFloat = Field(1.0, description="... for this long [s]")
-    engage_after: NonNeg = Field(1.0, description="a link is tested once its eps has stayed <= delta this long "
+    engage_after: NonNeg = Field(2.0, description="a link is tested once its eps has stayed <= delta this long "
                                                   "[s] (the seed's 'platoon engaged')")
 
 
