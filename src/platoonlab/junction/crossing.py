@@ -30,6 +30,11 @@ with x*_ij = D_j - D_i, a_ij = 1 between members and to the virtual leader. (The
 writes the law as a force; k_p, k_v [1/s^2, 1/s] scale it as an acceleration.) Outside
 the CZ, and after leaving the CA, a vehicle tracks its own desired speed:
 u / M = k_c (v_des - v). The uncoordinated baseline does that everywhere.
+
+With ``detection`` (Algorithm 1, junction/detection.py) the consensus acts on the
+delay-compensated gamma_ij = x_i - x_j(t - tau_ij) - x*_ij - tau_ij v* (the seed's resilient
+law) and, with mitigation, only over the members whose link has engaged and who are not
+flagged; the virtual leader term is unchanged. Without it the loop is untouched.
 """
 
 from __future__ import annotations
