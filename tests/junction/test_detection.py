@@ -116,6 +116,18 @@ def test_a_lie_told_before_the_platoon_engaged_is_never_trusted():
         assert link["never_engaged_runs"] == link["exposed_runs"] == 5 and link["detected_runs"] == 0
 
 
+def test_readmission_after_the_lie_stops():
+    # The lie stops at 17 s; a flagged link whose eps stays below 0.3 m for 1 s is trusted again.
+    out = execute_junction(load("junction-falsification-v1", QUIET + [
+        "runs=1", "attacks.0.stop=17.0", "detection.readmit_below=0.3", "detection.readmit_after=1.0"]))
+    res = out.results[0]
+    liar_links = res.links.sender == 1
+    flagged = res.flagged[:, 0][:, liar_links]
+    on = res.time[flagged.any(axis=1)]
+    assert 14.0 <= on.min() <= 14.3 and 18.0 <= on.max() <= 18.5  # 17 s + 1 s calm (+ a beacon)
+    assert not flagged[-1].any() and out.metrics["overall"]["conflicts"] == 0
+
+
 @pytest.mark.parametrize("name, overrides", [("junction-seed-5g", ["runs=5"]),
                                              ("junction-random", ["runs=3", "duration=70"])])
 def test_no_false_positives_in_the_nominal_builtins(name, overrides):

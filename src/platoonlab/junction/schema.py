@@ -74,8 +74,9 @@ class DetectionSpec(Strict):
 
     enabled: bool = Field(True, description="members run the collaborative detection on each other's beacons")
     delta: PositiveFloat = Field(0.5, description="detection threshold delta on eps_ij [m] (seed: 0.5)")
-    mitigation: bool = Field(True, description="discard detected vehicles' beacons; the observer keeps its "
-                                               "slot on the virtual leader (false: detect only)")
+    mitigation: bool = Field(True, description="count a member's beacons only once its link has engaged and "
+                                               "until it is detected; the observer keeps its slot on the "
+                                               "virtual leader (false: detect only)")
     sequential: bool = Field(True, description="flag the worst neighbour first and recompute the belief "
                                                "(beyond the seed; on by default here, see docs)")
     readmit_below: PositiveFloat | None = Field(None, description="re-admit a flagged vehicle whose eps stays "
