@@ -1,7 +1,8 @@
-"""Junction plots (distance to the CA, speeds, CA occupancy timeline) and the bird's-eye
+"""Junction plots (distance to the CA, speeds, CA occupancy timeline, detection statistics) and the bird's-eye
 animation (GIF, and MP4 where ffmpeg is available), drawn from a run folder's files alone:
 the crossing of run 0 is rebuilt from timeseries.parquet, vehicles.parquet (routes and
-models), baseline.parquet (the uncoordinated baseline, if run) and scenario.toml (geometry)."""
+models), baseline.parquet (the uncoordinated baseline, if run), links.parquet (the detection's
+eps_ij and flags, if it ran) and scenario.toml (geometry)."""
 
 from __future__ import annotations
 
@@ -74,6 +75,34 @@ def occupancy_plot(path: Path, res, title: str) -> Path:
     return save_figure(fig, path)
 
 
+def detection_plot(path: Path, t: np.ndarray, epsilon: np.ndarray, flagged_all: np.ndarray, start: np.ndarray,
+                   delta: float, title: str) -> Path:
+    """eps_ij (R, E) of run 0 on every link while both ends are members (red: the sender
+    lies from ``start`` (E,), inf: honest), the threshold delta, the lies' start and the
+    instants a link is first flagged."""
+    fig, ax = _figure()
+    floor = 1e-3  # eps reaches 0 in the settled formation; a log axis needs a floor [m]
+    for e in range(epsilon.shape[1]):
+        eps = epsilon[:, e]
+        if not np.isfinite(eps).any():
+            continue
+        lying = np.isfinite(start[e])
+        ax.plot(t, np.maximum(eps, floor), linewidth=1.0 if lying else 0.6, color="#d62728" if lying else "0.55",
+                alpha=1.0 if lying else 0.6)
+        flagged = flagged_all[:, e]
+        if flagged.any():
+            k = np.argmax(flagged)
+            ax.plot(t[k], max(eps[k], floor), "kx", markersize=6)
+    for s0 in np.unique(start[np.isfinite(start)]):
+        ax.axvline(s0, color="#d62728", linestyle=":", linewidth=0.9)
+    ax.axhline(delta, color="black", linestyle="--", linewidth=0.9)
+    ax.set_yscale("log")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("eps_ij [m]")
+    ax.set_title(title + " (red: lying sender; dashed: delta; x: flagged)", fontsize="medium")
+    return save_figure(fig, path)
+
+
 def animation(folder: Path, res, title: str, fps: int = 8) -> list[Path]:
     """Bird's-eye view of run 0: roads, CA, CZ circle, vehicles as oriented rectangles."""
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
@@ -137,6 +166,9 @@ CAPTIONS = {
     "speeds.png": "Speed of each vehicle.",
     "occupancy.png": "When each vehicle occupies the conflicting area; hatched: overlaps a conflicting vehicle.",
     "occupancy_baseline.png": "The same without coordination (each vehicle at its own cruise speed).",
+    "detection.png": "Collaborative detection (Algorithm 1) on the virtual platoon: eps_ij of every link while "
+                     "both ends are members (red: the sender lies; dotted: the lie starts; dashed: the threshold "
+                     "delta; x: first flagged).",
 }
 
 
@@ -171,6 +203,22 @@ def _vehicles(run_dir: Path, junction: Junction, run: int) -> list[CrossingVehic
                             r["v_max"], r["v_des"], r["s0"], nan_none(r["v0"])) for r in rows]
 
 
+def _read_detection(run_dir: Path):
+    """(time, eps (R, E), flagged (R, E), lie start (E,)) of run 0 from links.parquet, or None."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    path = run_dir / "links.parquet"
+    if not path.is_file():
+        return None
+    data = pq.read_table(path, columns=["run", "time", "receiver", "sender", "epsilon", "flagged", "lie_start"])
+    data = data.filter(pc.equal(data["run"], 0))
+    pairs = data["receiver"].to_numpy().astype(np.int64) * 100_000 + data["sender"].to_numpy()
+    n_links = np.unique(pairs).size
+    cube = lambda name: data[name].to_numpy().reshape(-1, n_links)  # noqa: E731 - rows are (time, link)
+    return cube("time")[:, 0], cube("epsilon"), cube("flagged") > 0, cube("lie_start")[0]
+
+
 def write_plots(run_dir: Path) -> list[Path]:
     """Draw run 0 of the junction run folder ``run_dir`` into ``run_dir/plots``."""
     from ..scenario.load import parse_toml, validate
@@ -194,6 +242,10 @@ def write_plots(run_dir: Path) -> list[Path]:
         base = _read_run(run_dir, "baseline.parquet", 0, junction, vehicles, False)
         written.append(occupancy_plot(plots / "occupancy_baseline.png", base,
                                       f"{sc.name}: CA occupancy without coordination{note}"))
+    detection = _read_detection(run_dir)
+    if detection is not None:
+        written.append(detection_plot(plots / "detection.png", *detection, sc.detection.delta,
+                                      f"{sc.name}: collaborative detection{note}"))
     if sc.animation:
         written += animation(plots, res, f"{sc.name}: bird's-eye view{note}")
     kept = {p.name for p in written}

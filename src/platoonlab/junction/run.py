@@ -12,9 +12,9 @@ from ..core.rng import run_keys
 from ..core.timegrid import TimeGrid
 from ..scenario.build import attack_models
 from ..scenario.load import LoadedScenario
-from .build import gains_of, junction_of, network_of, vehicles_of
+from .build import detection_of, gains_of, junction_of, network_of, vehicles_of
 from .crossing import CrossingResult, simulate_crossing
-from .metrics import crossing_metrics, occupancy
+from .metrics import aggregate_detection, crossing_metrics, liar_starts, occupancy
 
 
 @dataclass
@@ -43,7 +43,7 @@ def execute_junction(loaded: LoadedScenario, progress=None) -> JunctionOutput:
                  if getattr(a, "targets", None) == "all" else a for a in sc.attacks]
         attacks = attack_models(specs, len(vehicles), grid_of(sc))
         res = simulate_crossing(junction, vehicles, gains, sim.dt, sim.duration, net, [key], coordinated, every,
-                                attacks)
+                                attacks, detection_of(sc))
         base = None
         if sc.baseline and coordinated:
             base = simulate_crossing(junction, vehicles, gains, sim.dt, sim.duration, net, [key], False, every,
@@ -67,7 +67,9 @@ def _aggregate(per_run: list[dict]) -> dict:
     summary = {}
     for k in keys:
         values = [r[k] for r in per_run if r.get(k) is not None]
-        if not values:
+        if k == "detection":
+            summary[k] = aggregate_detection(values)
+        elif not values:
             summary[k] = None
         elif k in ("conflicts", "conflicts_baseline", "cleared"):
             summary[k] = int(np.sum(values))
@@ -107,6 +109,26 @@ def crossing_table(results: list[CrossingResult]) -> pa.Table:
         cols["speed"].append(res.v[:, 0].ravel())
         cols["control"].append(res.a[:, 0].ravel())
         cols["rank"].append(res.rank[:, 0].ravel().astype(np.int32))
+    return pa.table({k: np.concatenate(v) for k, v in cols.items()})
+
+
+def detection_table(results: list[CrossingResult]) -> pa.Table | None:
+    """One row per (run, time, link) of the runs' collaborative detection (None if it did not
+    run): eps_ij [m] (NaN while not both members), flagged and engaged (0/1), and lie_start,
+    the start of a falsification or replay of the sender [s] (inf: honest)."""
+    if any(res.epsilon is None for res in results):
+        return None
+    cols = {k: [] for k in ("run", "time", "receiver", "sender", "epsilon", "flagged", "engaged", "lie_start")}
+    for b, res in enumerate(results):
+        R, _, E = res.epsilon.shape
+        cols["run"].append(np.full(R * E, b, dtype=np.int32))
+        cols["time"].append(np.repeat(res.time, E))
+        cols["receiver"].append(np.tile(res.links.receiver.astype(np.int32), R))
+        cols["sender"].append(np.tile(res.links.sender.astype(np.int32), R))
+        cols["epsilon"].append(res.epsilon[:, 0].ravel())
+        cols["flagged"].append(res.flagged[:, 0].ravel().astype(np.int8))
+        cols["engaged"].append(res.engaged[:, 0].ravel().astype(np.int8))
+        cols["lie_start"].append(np.tile(liar_starts(res), R))
     return pa.table({k: np.concatenate(v) for k, v in cols.items()})
 
 

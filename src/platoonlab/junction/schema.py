@@ -70,6 +70,23 @@ class ControlSpec(Strict):
     margin: NonNeg = Field(4.0, description="between one vehicle clearing the CA and the next entering [m]")
 
 
+class DetectionSpec(Strict):
+    """Algorithm 1 of the Petrillo 2018 seed on the virtual platoon (docs/junction.md)."""
+
+    enabled: bool = Field(True, description="members run the collaborative detection on each other's beacons")
+    delta: PositiveFloat = Field(0.5, description="detection threshold delta on eps_ij [m] (seed: 0.5)")
+    mitigation: bool = Field(True, description="count a member's beacons only once its link has engaged and "
+                                               "until it is detected; the observer keeps its slot on the "
+                                               "virtual leader (false: detect only)")
+    sequential: bool = Field(True, description="flag the worst neighbour first and recompute the belief "
+                                               "(beyond the seed; on by default here, see docs)")
+    readmit_below: PositiveFloat | None = Field(None, description="re-admit a flagged vehicle whose eps stays "
+                                                                  "below this [m] (beyond the seed)")
+    readmit_after: PositiveFloat = Field(1.0, description="... for this long [s]")
+    engage_after: NonNeg = Field(2.0, description="a link is tested once its eps has stayed <= delta this long "
+                                                  "[s] (the seed's 'platoon engaged')")
+
+
 class JunctionSimulation(TimeBlock):
     record_period: PositiveFloat = Field(0.05, description="recording period [s], a multiple of dt")
 
@@ -86,6 +103,8 @@ class JunctionScenario(ScenarioHeader):
     vehicles: list[VehicleSpec] = []
     arrivals: RandomArrivals | None = None
     attacks: list[Attack] = Field([], description="payload and channel attacks on the vehicles' beacons")
+    detection: DetectionSpec | None = Field(None, description="collaborative detection and isolation "
+                                                              "(default: none)")
     baseline: bool = Field(True, description="also run the uncoordinated baseline (delay, energy, conflicts)")
     animation: bool = Field(True, description="write a bird's-eye GIF of run 0")
 
@@ -93,5 +112,7 @@ class JunctionScenario(ScenarioHeader):
     def _who(self):
         if bool(self.vehicles) == (self.arrivals is not None):
             raise ValueError("give either [[vehicles]] or [arrivals]")
+        if self.detection is not None and self.detection.enabled and self.control.type != "virtual-platoon":
+            raise ValueError("detection needs control.type = \"virtual-platoon\" (there is no platoon to check)")
         return self
 

@@ -28,6 +28,23 @@ def _num(value) -> str:
     return "n/a" if value is None else f"{value:.3f}"
 
 
+def _detection_table(d: dict) -> str:
+    """Algorithm 1 on the virtual platoon: false positives, and per attacked link when it was detected."""
+    from ..report.page import fmt_number
+
+    head = (f'<p class="note">Threshold delta = {escape(fmt_number(d["delta"]))} m. False positives: '
+            f'{d["false_positives"]} in {d["false_alarm_runs"]} of {d["runs"]} runs.</p>')
+    if not d["attacked_links"]:
+        return head
+    cells = ("attack_start", "exposed_runs", "detected_runs", "never_engaged_runs", "time_to_detect_mean",
+             "time_to_detect_max")
+    rows = "".join(f"<tr><td class='row'>{escape(link)}</td>" + "".join(
+        f"<td>{'—' if row[c] is None else escape(fmt_number(row[c]))}</td>" for c in cells) + "</tr>"
+        for link, row in d["attacked_links"].items())
+    titles = "".join(f"<th>{escape(c.replace('_', ' '))}</th>" for c in cells)
+    return head + f"<table class='metrics'><tr><th class='row'>observer ← attacked</th>{titles}</tr>{rows}</table>"
+
+
 class JunctionKind(ScenarioKind):
     name = "junction"
     summary = "vehicles from the arms of an unsignalized junction crossing as a virtual platoon"
@@ -55,7 +72,7 @@ class JunctionKind(ScenarioKind):
             raise exc.located(source=loaded.source) from None
 
     def execute(self, loaded, progress=None, sink=None) -> Execution:
-        from ..junction.run import crossing_table, execute_junction, occupancy_rows, vehicles_table
+        from ..junction.run import crossing_table, detection_table, execute_junction, occupancy_rows, vehicles_table
 
         self.build(loaded)
         output = execute_junction(loaded, progress)
@@ -65,6 +82,9 @@ class JunctionKind(ScenarioKind):
         tables = {"timeseries": crossing_table(output.results), "vehicles": vehicles_table(output.results)}
         if all(b is not None for b in output.baselines):
             tables["baseline"] = crossing_table(output.baselines)
+        detection = detection_table(output.results)
+        if detection is not None:
+            tables["links"] = detection
         for name, table in tables.items():
             sink.write(name, table)
         m = metrics["overall"]
@@ -86,9 +106,13 @@ class JunctionKind(ScenarioKind):
         if metrics is None:
             return [Section("Metrics", '<p class="note">No metrics.json in this folder.</p>')]
         runs = metrics.get("runs")
+        overall = metrics.get("overall") or {}
         note = (f'<p class="note">Over {escape(str(runs))} run(s): conflicts and cleared vehicles summed, '
                 "min crossing gap the smallest, the others averaged.</p>")
-        return [Section("Metrics", note + kv_table(metrics.get("overall") or {}))]
+        out = [Section("Metrics", note + kv_table({k: v for k, v in overall.items() if not isinstance(v, dict)}))]
+        if isinstance(overall.get("detection"), dict):
+            out.append(Section("Detection", _detection_table(overall["detection"])))
+        return out
 
     def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
         from ..junction.plots import CAPTIONS
