@@ -13,8 +13,9 @@ Memory does not grow with the number of runs: the Parquet files are read in reco
 batches, one run at a time (rows come grouped by run, as the run folder writer orders
 them), and only what a figure draws is kept: run 0's series, per (vehicle, instant) the
 min and max over runs and a fixed-size histogram for the percentiles, per link the age
-statistics. The percentile histogram needs the min and max first, so timeseries.parquet
-and links.parquet are each read twice.
+statistics. Each file is read as: run 0 alone (every column it draws), then the columns
+the spread needs twice over all runs (the histograms bin between the min and max of the
+first of these passes).
 """
 
 from __future__ import annotations
@@ -67,8 +68,8 @@ def envelope_caption(n_runs: int) -> str:
         return ""
     return (f" Lines: run 0; dashed: median over {n_runs} runs; shaded: min–max (light) and 5th–95th "
             f"percentile (darker) over {n_runs} runs at each instant. The median and percentiles are "
-            f"estimated from a {SKETCH_BINS}-bin histogram per vehicle and instant: each is within "
-            f"1/{SKETCH_BINS} of that instant's min–max spread of the exact value.")
+            f"estimated from a {SKETCH_BINS}-bin histogram per vehicle and instant: each lies within "
+            f"1/{SKETCH_BINS} of that instant's min–max spread from the exact value.")
 
 
 # --------------------------------------------------------------------------- reading
