@@ -10,7 +10,7 @@ from html import escape
 from pathlib import Path
 
 from .page import Figure, Section, fmt_number, fmt_value, load_json
-from .plots import PLOT_NAMES
+from .plots import PLOT_NAMES, envelope_caption
 
 #: Metric columns: key -> (label, unit).
 METRIC_COLUMNS = {
@@ -179,7 +179,7 @@ def figures(run_dir: Path, runs) -> list[Figure]:
     for name in names + extra:
         caption = CAPTIONS.get(name, name.replace("_", " "))
         if multi:
-            caption += (f" Lines: run 0; shaded: min–max over {runs} runs." if name in ("spacing_errors", "speeds")
+            caption += (envelope_caption(runs) if name in ("spacing_errors", "speeds")
                         else " Run 0 shown.")
         out.append(Figure(f"plots/{name}.png", caption))
     return out
