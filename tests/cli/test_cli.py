@@ -362,7 +362,7 @@ def test_internal_fault_exits_1_with_one_line(tmp: Path, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("simulated fault")
 
-    monkeypatch.setattr(runner_module, "execute", boom)
+    monkeypatch.setattr(runner_module, "execute_runs", boom)
     out = tmp / "run"
     line = one_error_line(cli("run", BUILTIN, "--out", str(out), "--no-report", *SHORT), code=1)
     assert line.startswith("internal error: RuntimeError: simulated fault")
@@ -390,7 +390,7 @@ def test_debug_env_shows_the_exception(monkeypatch, tmp: Path):
     def boom(*args, **kwargs):
         raise RuntimeError("simulated fault")
 
-    monkeypatch.setattr(runner_module, "execute", boom)
+    monkeypatch.setattr(runner_module, "execute_runs", boom)
     monkeypatch.setenv("PLATOONLAB_DEBUG", "1")
     result = runner.invoke(app, ["run", BUILTIN, "--out", str(tmp / "run"), "--no-report", *SHORT])
     assert isinstance(result.exception, RuntimeError)
