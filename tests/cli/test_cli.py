@@ -371,12 +371,12 @@ def test_internal_fault_exits_1_with_one_line(tmp: Path, monkeypatch):
 
 
 def test_fault_while_writing_leaves_no_folder(tmp: Path, monkeypatch):
-    import platoonlab.run.pipeline as pipeline_module
+    from platoonlab.run.sink import ParquetSink
 
     def boom(*args, **kwargs):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(pipeline_module, "write_table", boom)
+    monkeypatch.setattr(ParquetSink, "write", boom)
     out = tmp / "runs" / "run"
     line = one_error_line(cli("run", BUILTIN, "--out", str(out), "--no-report", *SHORT), code=1)
     assert "disk on fire" in line

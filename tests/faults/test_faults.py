@@ -122,12 +122,12 @@ def test_a_full_disk_exits_2_with_one_line_and_leaves_nothing(tmp_path: Path, mo
     mounted = _small_disk(disk)
     try:
         if not mounted:  # not root, or no mount here: inject the OSError a full disk raises
-            import platoonlab.run.pipeline as pipeline
+            from platoonlab.run.sink import ParquetSink
 
             def full(*args, **kwargs):
                 raise OSError(errno.ENOSPC, "No space left on device", str(disk / "x" / "timeseries.parquet"))
 
-            monkeypatch.setattr(pipeline, "write_table", full)
+            monkeypatch.setattr(ParquetSink, "write", full)
             disk.mkdir(exist_ok=True)
         result = CliRunner().invoke(app, [*RUN, "--out", str(disk / "x")])
         assert result.exit_code == 2, result.output
