@@ -422,7 +422,7 @@ def test_subprocess_help_and_no_arguments(tmp: Path):
 def test_subprocess_internal_fault_exits_1_without_traceback(tmp: Path):
     code = ("import sys, platoonlab.run.runner as r\n"
             "def boom(*a, **k): raise RuntimeError('simulated fault')\n"
-            "r.execute = boom\n"
+            "r.execute_runs = boom\n"
             "from platoonlab.cli import main\n"
             "sys.argv = ['platoonlab', 'run', 'lpf-trapezoid', '--out', 'run', '--no-report']\n"
             "sys.exit(main())\n")
