@@ -64,6 +64,9 @@ class SimResult:
     min_gap: np.ndarray  # (B, N-1) smallest bumper gap over every step [m]
     collisions: list[CollisionEvent] = field(default_factory=list)
     model: Model | None = None
+    # Per-vehicle controller quantities (R, B, N), e.g. the DMPC's mode and cost; empty for
+    # controllers without ``vehicle_records``.
+    vehicle_records: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def gains(self) -> np.ndarray | None:
@@ -144,6 +147,8 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
     ages = np.empty((rec_steps.size, n_runs, E))
     record_names = tuple(getattr(controller, "link_records", ()))
     records = np.empty((rec_steps.size, len(record_names), n_runs, E)) if record_names else None
+    vehicle_names = tuple(getattr(controller, "vehicle_records", ()))
+    per_vehicle = np.empty((rec_steps.size, len(vehicle_names), n_runs, n)) if vehicle_names else None
     collisions = CollisionMonitor(n_runs, veh.length, dt)
     progress_every = max(1, K // 100)
 
@@ -165,6 +170,8 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
             view.age_into(ages[row])
             if records is not None:
                 records[row] = controller.link_values(ctrl_state)
+            if per_vehicle is not None:
+                per_vehicle[row] = controller.vehicle_values(ctrl_state)
         if k < K:
             # The history keeps u_{k-1} at step k: the integrator gets the commands apart.
             following = history.slot(k + 1)
@@ -176,6 +183,7 @@ def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] |
 
     collisions.flush()
     link_records = {name: records[:, q] for q, name in enumerate(record_names)}
+    vehicle_records = {name: per_vehicle[:, q] for q, name in enumerate(vehicle_names)}
     return SimResult(time=rec_steps * dt, states=states, age=ages, link_records=link_records,
                      min_gap=collisions.min_gap,
-                     collisions=collisions.events, model=model)
+                     collisions=collisions.events, model=model, vehicle_records=vehicle_records)

@@ -10,7 +10,14 @@ Delay laws per link:
 - sinusoid tau(t) = mean + amplitude sin(omega t + phase) (mean +- amplitude within [0, tau*]);
 - sawtooth tau(t) = low + (t mod (high - low)): the age of sampled-and-held data;
 - random walk: tau(t + dt) = clip(tau(t) + step * (2U - 1), 0, bound), per run;
-- trace: tau(t) interpolated from samples.
+- trace: tau(t) interpolated from samples;
+- stop-and-wait: samples that wait for each other. Sample r is taken ``interval`` after
+  sample r - 1 was delivered (t = 0 counts as the delivery of the initial state) and
+  arrives ``latency[r]`` later (the list repeats). On the step grid (a delay is usable from
+  step ceil(L / dt), as a beacon's): s_r = d_{r-1} + ceil(interval / dt),
+  d_r = s_r + ceil(latency[r] / dt), d_{-1} = 0, and tau = (k - s_r) dt from step d_r on
+  (tau = k dt before d_0). With interval = T this is the delay sequence (34) of Yan et al.
+  2020 read as the delay of successive DMPC rounds (docs/dmpc.md).
 """
 
 from __future__ import annotations
@@ -76,6 +83,30 @@ class TraceDelay:
         return float(np.max(self.delay))
 
 
+@dataclass(frozen=True)
+class StopAndWaitDelay:
+    latency: tuple[float, ...]  # [s] of successive samples, cyclic
+    interval: float  # from a delivery to the next sample [s]
+
+    @property
+    def bound(self) -> float:
+        """An upper bound of tau [s] (the grid rounds each term up by less than dt)."""
+        return 2 * max(self.latency) + self.interval
+
+    def table(self, n_points: int, dt: float) -> np.ndarray:
+        """tau (n_points,) [s] on the grid k dt."""
+        up = lambda x: int(np.ceil(x / dt - 1e-9))  # noqa: E731 - robust to 1.3 / 0.1 = 13.000000000000002
+        steps = np.arange(n_points)
+        sample = np.zeros(n_points, dtype=np.int64)  # generation step of the information at each step
+        delivered, r = 0, 0
+        while delivered < n_points:
+            taken = delivered + up(self.interval)
+            arrives = taken + up(self.latency[r % len(self.latency)])
+            sample[arrives:] = taken
+            delivered, r = arrives, r + 1
+        return (steps - sample) * dt
+
+
 class PrescribedDelays:
     """Prescribed-delay mode of the information model: one delay law per link."""
 
@@ -96,6 +127,8 @@ class PrescribedDelays:
                 self.table[:, e] = law.low + np.mod(time + 1e-12, law.high - law.low)
             elif isinstance(law, TraceDelay):
                 self.table[:, e] = np.interp(time, law.time, law.delay)
+            elif isinstance(law, StopAndWaitDelay):
+                self.table[:, e] = law.table(n_steps + 1, dt)
         walks = [laws[e] for e in self.walk_edges]
         self.walk = np.array([[w.initial for w in walks]] * self.n_runs, dtype=float).reshape(self.n_runs, -1)
         self.walk_step = np.array([w.step for w in walks])

@@ -77,4 +77,6 @@ def _stack(results: list[SimResult]) -> SimResult:
     return SimResult(time=first.time, states=cat("states"), age=cat("age"),
                      link_records={name: np.concatenate([r.link_records[name] for r in results], axis=1)
                                    for name in first.link_records},
-                     min_gap=np.concatenate([r.min_gap for r in results]), collisions=collisions, model=first.model)
+                     min_gap=np.concatenate([r.min_gap for r in results]), collisions=collisions, model=first.model,
+                     vehicle_records={name: np.concatenate([r.vehicle_records[name] for r in results], axis=1)
+                                      for name in first.vehicle_records})

@@ -70,9 +70,13 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         length=_per_vehicle(sc.platoon.length, n),
         u_min=_per_vehicle(sc.platoon.u_min, n),
         u_max=_per_vehicle(sc.platoon.u_max, n),
+        body=_body(sc.platoon.dynamics, n),
     )
     if np.any(vehicles.u_min >= vehicles.u_max):
         raise InputError("u_min must be below u_max for every vehicle", field="platoon.u_min")
+    if (vehicles.body is not None) != (sc.simulation.integrator == "rk4"):
+        raise InputError("the nonlinear model (platoon.dynamics) is integrated by rk4, and rk4 integrates only it",
+                         field="simulation.integrator")
 
     profile = _leader_profile(sc.leader, base)
     v_ref, a_ref = profile.reference(time)
@@ -84,7 +88,12 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         raise
     links = Links.from_adjacency(alpha)
 
-    if isinstance(sc.controller, S.PlexeSpec):
+    if isinstance(sc.controller, S.DmpcSpec):
+        if sc.spacing is None:
+            raise InputError("required by the dmpc controller (constant-distance: the paper's d_0)", field="spacing")
+        controller = None  # built once the network and the attacks are known
+        desired_gap = _spacing(sc.spacing).desired_gap
+    elif isinstance(sc.controller, S.PlexeSpec):
         if sc.spacing is not None:
             raise InputError(f"the {sc.controller.type} controller defines its own spacing; remove [spacing]",
                              field="spacing")
@@ -111,21 +120,41 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         initial[1, 1:] += np.asarray(sc.platoon.initial.speed_error)
     if np.any(initial[1] < 0):
         raise InputError("initial speeds must be >= 0", field="platoon.initial.speed_error")
+    if sc.platoon.initial.acceleration is not None:
+        initial[2, 1:] = np.asarray(sc.platoon.initial.acceleration)
 
     if isinstance(sc.network, S.BeaconNetworkSpec):
         network = _beacon_network(sc.network, links, grid, base)
     else:
         network = PrescribedConfig(laws=_prescribed_laws(sc.network, links, base))
+    attacks = _attacks(sc.attacks, n, grid)
+    leader_gain = 0.0 if sc.leader.command == "acceleration" else sc.leader.speed_gain
+    if controller is None:
+        from .dmpc import build_dmpc
+
+        controller = build_dmpc(sc.controller, sc, links, vehicles, grid, v_ref, a_ref, leader_gain, network, attacks,
+                                sc.simulation.integrator)
 
     return Model(
         grid=grid, vehicles=vehicles, integrator=sc.simulation.integrator, initial=initial,
         leader_speed=v_ref, leader_accel=a_ref,
-        leader_gain=0.0 if sc.leader.command == "acceleration" else sc.leader.speed_gain,
+        leader_gain=leader_gain,
         disturbance=_disturbances(sc.disturbances, n, time, base),
         links=links, network=network, controller=controller, desired_gap=desired_gap,
         radar_noise=RadarNoise(sc.sensors.radar_gap_std, sc.sensors.radar_speed_std),
-        attacks=_attacks(sc.attacks, n, grid),
+        attacks=attacks,
     )
+
+
+def _body(spec, n: int):
+    """The nonlinear model's parameters (Yan 2020 eqs. 1-7), or None for the lag model."""
+    if not isinstance(spec, S.NonlinearDynamics):
+        return None
+    from ..vehicles.nonlinear import BodyParams
+
+    return BodyParams(mass=_per_vehicle(spec.mass, n), area=_per_vehicle(spec.area, n), drag=_per_vehicle(spec.drag, n),
+                      rolling=_per_vehicle(spec.rolling, n), mass_error=_per_vehicle(spec.mass_error, n),
+                      substeps=spec.substeps)
 
 
 def _per_vehicle(value, n: int) -> np.ndarray:
@@ -228,6 +257,8 @@ def _delay_law(spec, base: Path, field: str):
         return pd.SinusoidDelay(spec.mean, spec.amplitude, spec.omega, spec.phase)
     if isinstance(spec, S.SawtoothDelaySpec):
         return pd.SawtoothDelay(spec.low, spec.high)
+    if isinstance(spec, S.StopAndWaitDelaySpec):
+        return pd.StopAndWaitDelay(tuple(spec.latency), spec.interval)
     if isinstance(spec, S.RandomWalkDelaySpec):
         if spec.initial > spec.bound:
             raise InputError("initial must be <= bound", field=f"{field}.initial")

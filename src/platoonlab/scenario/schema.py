@@ -25,8 +25,9 @@ class Simulation(Strict):
     duration: PositiveFloat = Field(description="simulated horizon [s]")
     record_period: PositiveFloat | None = Field(
         None, description="recording period [s], a multiple of dt (default: every step)")
-    integrator: Literal["zoh", "plexe-euler", "plexe-ballistic"] = Field(
-        "zoh", description="exact zero-order hold, or SUMO/PLEXE's lag + Euler/ballistic update")
+    integrator: Literal["zoh", "euler", "plexe-euler", "plexe-ballistic", "rk4"] = Field(
+        "zoh", description="lag model: exact zero-order hold, forward Euler (Yan 2020 eqs. 9-10), or SUMO/PLEXE's "
+                           "lag + Euler/ballistic update; rk4: the nonlinear model (platoon.dynamics)")
 
 
 # --------------------------------------------------------------------------- vehicles
@@ -38,6 +39,29 @@ class Initial(Strict):
     position_error: list[float] | None = Field(
         None, description="per follower offset from the desired position [m] (positive = ahead)")
     speed_error: list[float] | None = Field(None, description="per follower offset from the initial speed [m/s]")
+    acceleration: list[float] | None = Field(None, description="per follower initial acceleration [m/s^2] "
+                                                               "(default 0)")
+
+
+class LagDynamics(Strict):
+    type: Literal["lag"] = Field(description="third-order lag model a' = (u - a) / T_i (docs/model.md)")
+
+
+class NonlinearDynamics(Strict):
+    """Yan et al. 2020 eqs. (1)-(7): engine, drag and rolling resistance, driven by the
+    feedback-linearizing throttle (docs/dmpc.md). Needs simulation.integrator = "rk4"."""
+
+    type: Literal["nonlinear"]
+    mass: PerVehicle = Field(1500.0, description="m_i [kg], one value or a list leader first")
+    area: PerVehicle = Field(2.2, description="frontal area A_i [m^2]")
+    drag: PerVehicle = Field(0.35, description="air drag coefficient c_di [-]")
+    rolling: PerVehicle = Field(0.01, description="rolling coefficient c_r [-]")
+    mass_error: PerVehicle = Field(0.0, description="relative error of the mass estimate in the linearizing "
+                                                    "throttle (7) [-], > -1")
+    substeps: PositiveInt = Field(20, description="RK4 steps per simulation step")
+
+
+Dynamics = Annotated[Union[LagDynamics, NonlinearDynamics], Field(discriminator="type")]
 
 
 class Platoon(Strict):
@@ -47,6 +71,7 @@ class Platoon(Strict):
     u_min: PerVehicle = Field(-8.0, description="lowest acceleration command [m/s^2]")
     u_max: PerVehicle = Field(2.5, description="highest acceleration command [m/s^2]")
     initial: Initial = Initial()
+    dynamics: Dynamics = Field(LagDynamics(type="lag"), description="vehicle model: lag (default) or nonlinear")
 
     @model_validator(mode="after")
     def _lists_match_size(self):
@@ -55,11 +80,20 @@ class Platoon(Strict):
             value = getattr(self, name)
             if isinstance(value, list) and len(value) != n:
                 raise ValueError(f"{name}: needs {n} values (leader first), got {len(value)}")
+        if isinstance(self.dynamics, NonlinearDynamics):
+            for name in ("mass", "area", "drag", "rolling", "mass_error"):
+                value = getattr(self.dynamics, name)
+                values = value if isinstance(value, list) else [value]
+                if isinstance(value, list) and len(value) != n:
+                    raise ValueError(f"dynamics.{name}: needs {n} values (leader first), got {len(value)}")
+                low, strict = (-1.0, True) if name == "mass_error" else (0.0, name in ("mass", "area"))
+                if any(x <= low if strict else x < low for x in values):
+                    raise ValueError(f"dynamics.{name}: must be {'>' if strict else '>='} {low:g}")
         for name in ("lag", "length"):
             value = getattr(self, name)
             if any(x <= 0 for x in (value if isinstance(value, list) else [value])):
                 raise ValueError(f"{name}: must be > 0")
-        for name in ("position_error", "speed_error"):
+        for name in ("position_error", "speed_error", "acceleration"):
             value = getattr(self.initial, name)
             if value is not None and len(value) != self.followers:
                 raise ValueError(f"initial.{name}: needs {self.followers} values (one per follower), got {len(value)}")
@@ -256,8 +290,16 @@ class TraceDelaySpec(Strict):
     file: str = Field(description="CSV with columns time [s], delay [s]")
 
 
-Delay = Annotated[Union[ConstantDelaySpec, SinusoidDelaySpec, SawtoothDelaySpec, RandomWalkDelaySpec, TraceDelaySpec],
-                  Field(discriminator="type")]
+class StopAndWaitDelaySpec(Strict):
+    type: Literal["stop-and-wait"]
+    latency: list[NonNeg] = Field(min_length=1, description="latency of successive samples [s], repeated "
+                                                            "(Yan 2020's delay sequence (34))")
+    interval: PositiveFloat = Field(description="from a delivery to the next sample [s] (the DMPC period T "
+                                                "gives Yan 2020's rounds)")
+
+
+Delay = Annotated[Union[ConstantDelaySpec, SinusoidDelaySpec, SawtoothDelaySpec, RandomWalkDelaySpec, TraceDelaySpec,
+                        StopAndWaitDelaySpec], Field(discriminator="type")]
 
 
 class PrescribedLinkOverride(LinkRef):
@@ -330,7 +372,56 @@ class ResilientSpec(Strict):
     readmit_after: PositiveFloat = Field(1.0, description="... for this long [s]")
 
 
-Controller = Annotated[Union[AdaptiveSyncSpec, PlexeSpec, ResilientSpec], Field(discriminator="type")]
+Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
+DmpcWeight = Union[PositiveFloat, Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]]
+
+
+class DmpcWeights(Strict):
+    Q: DmpcWeight = Field(description="Q_i of the cost (22): a multiple of I, or its diagonal (p, v, a)")
+    R: PositiveFloat = Field(description="R_i of the cost (22)")
+    M: DmpcWeight = Field(description="M_i: weight of the own assumed trajectory in (22)")
+    N: DmpcWeight = Field(description="N_i: weight of the neighbours' assumed trajectories in (22)")
+
+
+class DmpcTolerances(Strict):
+    position: PositiveFloat = Field(0.05, description="[m]")
+    speed: PositiveFloat = Field(0.05, description="[m/s]")
+    acceleration: PositiveFloat = Field(0.05, description="[m/s^2]")
+
+
+class DmpcSpec(Strict):
+    """Distributed MPC of Yan et al. 2020 (docs/dmpc.md): Problem 1 every period T, the
+    assumed trajectories (23) over the beacon network, the waiting mechanism of Algorithm 1.
+    The input bounds are platoon.u_min / u_max; a_ij is the topology's link weight."""
+
+    type: Literal["dmpc"]
+    period: PositiveFloat = Field(description="sampling period T of the optimization [s], a multiple of "
+                                              "simulation.dt; the command is held in between")
+    horizon: Annotated[int, Field(ge=2)] = Field(description="prediction horizon N [periods T]")
+    weights: DmpcWeights
+    eps: Union[PositiveFloat, Literal["auto"], list[PositiveFloat]] = Field(
+        "auto", description="terminal set radius eps_i: one, one per follower, or auto (Lemma 1's largest)")
+    speed: Pair = Field([0.0, 8.0], description="[v_min, v_max] [m/s] (21e)")
+    accel: Pair = Field([-6.0, 6.0], description="[a_min, a_max] [m/s^2] (21e)")
+    jerk: Pair = Field([-3.0, 3.0], description="[Delta a_min, Delta a_max] (21e): per sample [m/s^2], or "
+                                                "[m/s^3] with jerk_per_step = false")
+    jerk_per_step: bool = Field(True, description="jerk bound on a(k+1) - a(k) (the paper's reading) or on "
+                                                  "(a(k+1) - a(k)) / T")
+    solver: Literal["fast", "cvxpy"] = Field("fast", description="fast: condensed QP on DAQP; cvxpy: the "
+                                                                 "reference (both need the [mpc] extra)")
+    convergence: DmpcTolerances = Field(DmpcTolerances(), description="error tolerances of the convergence "
+                                                                      "times in the DMPC metrics")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        for name in ("speed", "accel", "jerk"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ValueError(f"{name}: needs lower < upper")
+        return self
+
+
+Controller = Annotated[Union[AdaptiveSyncSpec, PlexeSpec, ResilientSpec, DmpcSpec], Field(discriminator="type")]
 
 
 # --------------------------------------------------------------------------- disturbances

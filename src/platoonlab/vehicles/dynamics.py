@@ -6,7 +6,9 @@ Petrillo 2018 (seed, "Autonomous Vehicles Platoon"), with per-vehicle engine lag
 
 where w_i is the external disturbance on the acceleration channel (E = [0 0 1]^T in the
 seed's "Robustness w.r.t. External Disturbances"). Writing u_eff = u + T w, the input
-enters only through B = [0 0 1/T]^T, so both integrators below take u_eff.
+enters only through B = [0 0 1/T]^T, so every integrator below takes u_eff. The
+nonlinear longitudinal model of Yan et al. 2020 (integrator ``rk4``) is in
+:mod:`platoonlab.vehicles.nonlinear`.
 
 Each integrator has two parts: ``command`` turns the controller's u into the command the
 vehicle actuates and records (the saturation, in the integrator's own order), and
@@ -19,8 +21,12 @@ The leader has the same model; its command comes from the leader profile
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .nonlinear import BodyParams
 
 
 @dataclass(frozen=True)
@@ -35,6 +41,7 @@ class VehicleParams:
     length: np.ndarray
     u_min: np.ndarray
     u_max: np.ndarray
+    body: "BodyParams | None" = None  # the nonlinear longitudinal model's parameters (integrator "rk4")
 
     @property
     def n(self) -> int:
@@ -105,6 +112,36 @@ class ZeroOrderHold(_Integrator):
         return (self.phi @ state[..., None])[..., 0]
 
 
+class ForwardEuler(_Integrator):
+    """Forward Euler of the lag model with step dt, the discretization Yan et al. 2020
+    print as eqs. (9)-(10) (docs/dmpc.md) with T = dt:
+
+        r+ = r + dt v
+        v+ = v + dt a
+        a+ = (1 - dt/T) a + (dt/T) u
+
+    written as the rows of A_i, B_i of (10), so that a DMPC predicting with that model and
+    step dt reproduces the plant to the last bit. Saturation as the zero-order hold's.
+    """
+
+    name = "euler"
+    command = ZeroOrderHold.command
+
+    def __init__(self, lag: np.ndarray, dt: float, u_min: np.ndarray, u_max: np.ndarray):
+        lag = np.asarray(lag, dtype=float)
+        self.keep = 1.0 - dt / lag  # A_i[2, 2] of (10)
+        self.gain = dt / lag  # B_i[2] of (10)
+        self.dt = dt
+        self.u_min, self.u_max = u_min, u_max
+
+    def step(self, state: np.ndarray) -> np.ndarray:
+        out = np.empty(state.shape[:-1] + (3,))
+        out[..., 0] = state[..., 0] + self.dt * state[..., 1]
+        out[..., 1] = state[..., 1] + self.dt * state[..., 2]
+        out[..., 2] = self.keep * state[..., 2] + self.gain * state[..., 3]
+        return out
+
+
 class PlexeEuler(_Integrator):
     """The vehicle update of SUMO's CC model (PLEXE), step for step as SUMO 1.28 does it.
 
@@ -156,12 +193,20 @@ class PlexeEuler(_Integrator):
         return out
 
 
-INTEGRATORS = ("zoh", "plexe-euler", "plexe-ballistic")
+INTEGRATORS = ("zoh", "euler", "plexe-euler", "plexe-ballistic", "rk4")
 
 
 def make_integrator(name: str, vehicles: VehicleParams, dt: float):
     if name == "zoh":
         return ZeroOrderHold(vehicles.lag, dt, vehicles.u_min, vehicles.u_max)
+    if name == "euler":
+        return ForwardEuler(vehicles.lag, dt, vehicles.u_min, vehicles.u_max)
+    if name == "rk4":
+        from .nonlinear import NonlinearLongitudinal
+
+        if vehicles.body is None:
+            raise ValueError("the rk4 integrator moves the nonlinear model: VehicleParams.body is required")
+        return NonlinearLongitudinal(vehicles.lag, vehicles.body, dt, vehicles.u_min, vehicles.u_max)
     if name in ("plexe-euler", "plexe-ballistic"):
         return PlexeEuler(vehicles.lag, dt, vehicles.u_min, vehicles.u_max, ballistic=name == "plexe-ballistic")
     raise ValueError(f"unknown integrator {name!r}; expected one of {INTEGRATORS}")

@@ -49,6 +49,7 @@ summed over the stages, or Clarabel's), ``solve_time`` (wall time of the call [s
 ``mu`` (the terminal multiplier, 0 if inactive) and ``terminal_active`` describe it;
 ``counts`` accumulates the outcomes; ``tolerances`` records the settings used.
 On an infeasible or failed solve ``solve`` returns None (the caller falls back).
+``warm_start = False`` sets DAQP up afresh at every solve (no dependence on earlier solves).
 """
 
 from __future__ import annotations
@@ -69,6 +70,9 @@ class FastFollowerProblem:
     """Drop-in replacement of ``FollowerProblem`` (same constructor and ``solve``)."""
 
     terminal_rtol = 1e-9  # relative accuracy of ||e_N||_P = eps when the terminal set is active
+    # False: every solve starts DAQP afresh, so its result depends on its data only (the
+    # platoon controller's runs must not depend on which problems a solver saw before).
+    warm_start = True
     mu_max = 1e8
     max_secant = 40
 
@@ -156,7 +160,7 @@ class FastFollowerProblem:
         """One solve on a persistent model: update the data (warm start from the previous
         active set), or set the model up afresh (first use, or after a failed update: DAQP
         rejects an update whose bounds it finds infeasible and would keep the old solution)."""
-        model = self._models[which]
+        model = self._models[which] if self.warm_start else None
         if model is not None:
             flag = model.update(f=f, bupper=bu, blower=bl) if H is None else model.update(H=H, f=f, bupper=bu,
                                                                                           blower=bl)

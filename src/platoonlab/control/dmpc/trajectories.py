@@ -1,0 +1,118 @@
+"""Predicted trajectories of the DMPC (Yan et al. 2020, eqs. 9-10, 16, 23), vectorized over
+pairs (run, vehicle) or (run, link).
+
+Every trajectory is sampled at the optimization period T: column p is the time k + p T.
+Rollouts use the model (9)-(10), x(p+1) = A x(p) + B u(p), written as explicit sums in the
+order of the rows of A so that every pair is computed alike, whatever the batch (a batch of
+runs equals the same runs one by one, bit for bit). Where no input is given (NaN) the
+terminal law of Lemma 1 applies, u = K (x - x_des) + u_des.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def desired_input(varsigma: np.ndarray, leader_varsigma: float, a0: np.ndarray, u0: np.ndarray) -> np.ndarray:
+    """Eq. (16): u_des,i = (1 - varsigma_i / varsigma_0) a_0 + (varsigma_i / varsigma_0) u_0.
+
+    varsigma: (M,) followers' time constants; a0, u0: (M, L) the leader's plan."""
+    ratio = (varsigma / leader_varsigma)[:, None]
+    return (1.0 - ratio) * a0 + ratio * u0
+
+
+def rollout(A: np.ndarray, B: np.ndarray, K: np.ndarray, x0: np.ndarray, u: np.ndarray, x_des: np.ndarray,
+            u_des: np.ndarray) -> np.ndarray:
+    """States (M, 3, L+1) from x0 (M, 3) under inputs u (M, L), NaN = terminal law.
+
+    A (M, 3, 3), B (M, 3), K (M, 3) per pair; x_des (M, 3, >= L) and u_des (M, >= L) are
+    the desired trajectory at the same sample times."""
+    M, L = u.shape
+    out = np.empty((M, 3, L + 1))
+    out[:, :, 0] = x0
+    p_, v_, a_ = x0[:, 0].copy(), x0[:, 1].copy(), x0[:, 2].copy()
+    for t in range(L):
+        law = (K[:, 0] * (p_ - x_des[:, 0, t]) + K[:, 1] * (v_ - x_des[:, 1, t]) + K[:, 2] * (a_ - x_des[:, 2, t])
+               + u_des[:, t])
+        ut = np.where(np.isnan(u[:, t]), law, u[:, t])
+        p_, v_, a_ = (A[:, 0, 0] * p_ + A[:, 0, 1] * v_ + A[:, 0, 2] * a_ + B[:, 0] * ut,
+                      A[:, 1, 0] * p_ + A[:, 1, 1] * v_ + A[:, 1, 2] * a_ + B[:, 1] * ut,
+                      A[:, 2, 0] * p_ + A[:, 2, 1] * v_ + A[:, 2, 2] * a_ + B[:, 2] * ut)
+        out[:, 0, t + 1], out[:, 1, t + 1], out[:, 2, t + 1] = p_, v_, a_
+    return out
+
+
+def shifted(traj: np.ndarray, q: np.ndarray, A: np.ndarray, B: np.ndarray, K: np.ndarray, x_des: np.ndarray,
+            u_des: np.ndarray) -> np.ndarray:
+    """The assumed trajectory (23) at the current instant k from one made q periods earlier.
+
+    traj (M, 3, N+1) made at k - q T (0 <= q <= N); the result x^a(k + p | k), p = 0..N, is
+    traj from column q on, continued for the last q periods by the owner's terminal law
+    (A, B, K of the vehicle that made it), with x_des (M, 3, >= N+1) and u_des (M, >= N+1)
+    sampled at k + p T. So x^a(k | k) = x*(k | k - qT), as printed in (23)."""
+    M, _, n1 = traj.shape
+    N = n1 - 1
+    rows = np.arange(M)
+    out = np.empty_like(traj)
+    for c in range(n1):  # out[:, :, c] = traj[:, :, q + c] where q + c <= N
+        src = np.minimum(q + c, N)
+        out[:, :, c] = traj[rows, :, src]
+    if not q.any():
+        return out
+    p_, v_, a_ = traj[:, 0, N].copy(), traj[:, 1, N].copy(), traj[:, 2, N].copy()
+    for t in range(int(q.max())):
+        col = N - q + t  # sample index of the state the law acts on
+        live = t < q
+        colc = np.minimum(np.maximum(col, 0), N)
+        xd = x_des[rows, :, colc]
+        law = K[:, 0] * (p_ - xd[:, 0]) + K[:, 1] * (v_ - xd[:, 1]) + K[:, 2] * (a_ - xd[:, 2]) + u_des[rows, colc]
+        p_, v_, a_ = (A[:, 0, 0] * p_ + A[:, 0, 1] * v_ + A[:, 0, 2] * a_ + B[:, 0] * law,
+                      A[:, 1, 0] * p_ + A[:, 1, 1] * v_ + A[:, 1, 2] * a_ + B[:, 1] * law,
+                      A[:, 2, 0] * p_ + A[:, 2, 1] * v_ + A[:, 2, 2] * a_ + B[:, 2] * law)
+        dest = np.minimum(col + 1, N)
+        out[rows[live], 0, dest[live]] = p_[live]
+        out[rows[live], 1, dest[live]] = v_[live]
+        out[rows[live], 2, dest[live]] = a_[live]
+    return out
+
+
+class LeaderPlan:
+    """The leader's planned trajectory (Assumption 3, Remark 5): its state at the generation
+    time of a received beacon, moved forward by the leader's own integrator under its
+    known command law u_0 = a_ref + k_v (v_ref - v_0) (docs/model.md), sampled every T.
+
+    ``integrator`` is the leader's (B = pairs, N = 1) integrator; the reference arrays are
+    on the simulation grid and held at their last value beyond the run."""
+
+    def __init__(self, integrator, v_ref: np.ndarray, a_ref: np.ndarray, gain: float, every: int, samples: int):
+        self.integrator = integrator
+        self.v_ref, self.a_ref, self.gain = v_ref, a_ref, gain
+        self.feed = a_ref + gain * v_ref  # as the engine forms the leader's command
+        self.every, self.samples = every, samples
+
+    def _ref(self, array: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        return array[np.minimum(steps, array.size - 1)]
+
+    def sample(self, start: np.ndarray, gen: np.ndarray, k: int):
+        """x_0 (M, 3, S) and u_0 (M, S) at k + p T, p = 0..S-1, from states (M, 3) at steps gen (M,) <= k."""
+        M, S, m = start.shape[0], self.samples, self.every
+        last = k + (S - 1) * m
+        x = np.zeros((M, 1, 4))
+        x[:, 0, :3] = start
+        xs = np.empty((M, 3, S))
+        us = np.empty((M, S))
+        for s in range(int(gen.min()), last + 1):
+            # The command of step s, saturated as the leader's actuator does it.
+            u = (self._ref(self.feed, np.array([s])) - self.gain * x[:, :, 1])
+            u = self.integrator.command(x, u)
+            if s >= k and (s - k) % m == 0:
+                p = (s - k) // m
+                xs[:, :, p] = x[:, 0, :3]
+                us[:, p] = u[:, 0]
+            if s == last:
+                break
+            x[:, 0, 3] = u[:, 0]
+            nxt = self.integrator.step(x)
+            live = gen <= s
+            x[live, :, :3] = nxt[live]
+        return xs, us
