@@ -69,6 +69,10 @@ class SumoPlant:
     def __init__(self, model: Model, backend: SumoBackend, folder: Path, ballistic: bool):
         import libsumo
 
+        if np.any(model.initial[2] != 0):
+            from ...core.errors import InputError
+
+            raise InputError("SUMO inserts every vehicle with zero acceleration", field="platoon.initial.acceleration")
         self.libsumo = libsumo
         folder.mkdir(parents=True, exist_ok=True)
         if backend.net is None:
