@@ -1,71 +1,96 @@
-"""Yan et al. 2020 with the delay sequence (34): the waiting mechanism (Algorithm 1, Figure 1),
-constraints, Theorem 2, the delay bound of Assumption 4."""
-
-import warnings
+"""Yan et al. 2020 with communication delays: the waiting mechanism (Algorithm 1, Figure 1)
+driven by the information ages the network delivers, the delay sequence (34), Theorem 2."""
 
 import numpy as np
 import pytest
 
-from platoonlab.control.dmpc.delays import ChannelDelays, SequenceDelays, delay_steps
-from platoonlab.control.dmpc.simulate import PAPER_DELAYS, SOLVED, STORED, paper_example
-from platoonlab.core.errors import InputError
+from platoonlab.control.dmpc.controller import SOLVED, STORED
+from platoonlab.core.engine import simulate
+from platoonlab.core.rng import run_keys
+from platoonlab.network.prescribed import StopAndWaitDelay
+from platoonlab.scenario.build import build_model
+from platoonlab.scenario.load import load
+from tests.dmpc.helpers import NO_DELAY, errors, instants, run
 
-TOL = 1e-9  # the fast solver meets the constraints to rounding
+TOL = 1e-9
+PAPER_STEPS = [13, 10, 17, 11, 9, 15, 16, 12, 19, 9, 14, 18, 11, 12]  # ceil(tau / T) of (34), T = 0.1 s
 
 
 @pytest.fixture(scope="module")
 def delayed():
-    return paper_example(steps=200, jerk_per_step=True, delays=SequenceDelays(PAPER_DELAYS, 0.1, 20))
+    """dmpc-paper (delays (34)) with the solutions of every solve, in order."""
+    loaded = load("dmpc-paper")
+    model = build_model(loaded)
+    solutions = []
+    for i, problem in model.controller.problems.items():
+        def recording(*data, _solve=problem.solve, _i=i):
+            sol = _solve(*data)
+            solutions.append((_i, None if sol is None else np.array(sol[0])))
+            return sol
+        problem.solve = recording
+    result = simulate(model, run_keys(0, 1))
+    return result, result.vehicle_records, solutions
 
 
 @pytest.fixture(scope="module")
 def free():
-    return paper_example(steps=200, jerk_per_step=True)
+    return run("dmpc-paper", NO_DELAY)[1:]
 
 
-def test_the_papers_sequence_gives_rounds_that_fill_the_20_s():
-    steps = SequenceDelays(PAPER_DELAYS, 0.1, 20).steps
-    assert steps == [13, 10, 17, 11, 9, 15, 16, 12, 19, 9, 14, 18, 11, 12]  # ceil(tau / T), robust to 1.3/0.1
-    assert sum(1 + n for n in steps) == 200  # 14 rounds of 1 + n_k steps = 20 s at T = 0.1 s
-    assert max(steps) == 20 - 1  # 1.9 s = (N - 1) T: the bound of Assumption 4, reached
-    assert delay_steps(0.0, 0.1) == 0 and delay_steps(0.1000001, 0.1) == 2
+def test_stop_and_wait_ages_by_hand():
+    # interval 0.1 s, latencies 0.3 s, 0.1 s at dt = 0.1 s: sample 0 taken at step 1 arrives
+    # at 4; sample 1 taken at 5 arrives at 6; sample 2 (0.3 s again) taken at 7 arrives at 10.
+    tau = StopAndWaitDelay((0.3, 0.1), 0.1).table(12, 0.1)
+    expected = [0, 1, 2, 3, 3, 4, 1, 2, 3, 4, 3, 4]  # steps
+    np.testing.assert_allclose(tau, np.array(expected) * 0.1, atol=1e-12)
 
 
-def test_optimizations_happen_at_k_plus_1_plus_n_k(delayed):
-    ks = [k for k, _, _ in delayed.rounds]
-    ns = [n for _, n, _ in delayed.rounds]
-    assert ks[0] == 0 and all(b == a + 1 + n for a, b, n in zip(ks, ks[1:], ns))
-    assert ns == SequenceDelays(PAPER_DELAYS, 0.1, 20).steps
+def test_the_papers_sequence_gives_its_rounds_which_fill_the_20_s(delayed):
+    res, rec, _ = delayed
+    n_k = rec["dmpc_n_k"][:, 0, 1]
+    assert n_k[np.isfinite(n_k)].astype(int).tolist() == PAPER_STEPS
+    ks = instants(rec)
+    assert ks[0] == 0 and all(b == a + 1 + n for a, b, n in zip(ks, ks[1:], PAPER_STEPS))
+    assert ks[-1] == 200 == sum(1 + n for n in PAPER_STEPS)  # 14 rounds of 1 + n_k steps = 20 s
+    assert max(PAPER_STEPS) == 20 - 1  # 1.9 s = (N - 1) T: the bound of Assumption 4, reached
     # Between the instants no follower solves.
-    solved_at = set(np.flatnonzero(np.isfinite(delayed.solve_time).any(axis=1)))
+    solved_at = set(np.flatnonzero(np.isfinite(rec["dmpc_cost"][:, 0, 1:]).any(axis=1)))
     assert solved_at <= set(ks) and len(solved_at) >= 3
 
 
 def test_during_the_wait_the_stored_plan_is_applied(delayed):
+    res, rec, solutions = delayed
+    cost, mode = rec["dmpc_cost"][:, 0], rec["dmpc_mode"][:, 0]
+    ks = instants(rec)
+    solved = iter(solutions)
     checked = 0
-    for k, n, _ in delayed.rounds:
+    for k, n in zip(ks, PAPER_STEPS):
         for i in range(1, 6):
-            plan = delayed.plans.get((k, i))
-            if plan is None:
+            if mode[k, i] != SOLVED:
                 continue
-            np.testing.assert_array_equal(delayed.inputs[k:k + n + 1, i], plan[:n + 1])  # u*(k + p | k), p = 0..n_k
-            assert delayed.mode[k, i - 1] == SOLVED and (delayed.mode[k + 1:k + n + 1, i - 1] == STORED).all()
+            j, plan = next(solved)
+            assert j == i and np.isfinite(cost[k, i])
+            # u*(k + p | k), p = 0..n_k, as the actuator applies it (saturated at +-25; the solver
+            # meets the bound to ~1e-14)
+            np.testing.assert_array_equal(res.control[k:k + n + 1, 0, i], np.clip(plan[:n + 1], -25.0, 25.0))
+            assert (mode[k + 1:k + n + 1, i] == STORED).all()
             checked += n
     assert checked >= 100  # the wait was exercised (n_k = 13, 10, 17 in the first rounds)
 
 
 def test_every_applied_input_state_and_jerk_satisfies_the_constraints(delayed):
-    u, x = delayed.inputs[:, 1:], delayed.states[:, 1:]
-    assert delayed.fallbacks == 0
+    res, rec, _ = delayed
+    u, x = res.control[:, 0, 1:], res.states[:, 0, 1:]
+    assert sum(rec[name][-1, 0, 1:].sum() for name in ("dmpc_relaxed", "dmpc_shifted", "dmpc_terminal_law")) == 0
     assert u.min() >= -25 - TOL and u.max() <= 25 + TOL
     assert x[..., 1].min() >= 0 - TOL and x[..., 1].max() <= 8 + TOL
     assert x[..., 2].min() >= -6 - TOL and x[..., 2].max() <= 6 + TOL
     delta_a = np.diff(x[..., 2], axis=0)
     assert delta_a.min() >= -3 - TOL and delta_a.max() <= 3 + TOL
     assert np.abs(u).max() > 20 and np.abs(x[..., 2]).max() > 5.9  # bounds approached, not vacuous
-    # and the platoon converges (Fig. 2-4): within 5 cm, 5 cm/s, 5 cm/s^2 by 4 s
-    err = np.abs(delayed.states[:, 1:] - delayed.desired[:, 1:])
-    assert err[delayed.time >= 4.0].max() < 0.05
+    # and the platoon converges (Figs. 2-4): within 5 cm, 5 cm/s, 5 cm/s^2 by 4 s
+    err = np.abs(errors(res))
+    assert err[res.time >= 4.0].max() < 0.05
     assert err[-1].max() < 1e-6
 
 
@@ -74,50 +99,61 @@ def test_theorem_2_the_sum_of_optimal_costs_decreases(which, request):
     """Theorem 2: outside the terminal sets, sum_i J*_i(k + 1 + n_k) < sum_i J*_i(k). Checked
     between consecutive optimization instants over the followers that solved at both (a
     follower that entered its terminal set leaves the sum)."""
-    run = request.getfixturevalue(which)
-    ks = [k for k, _, _ in run.rounds]
-    J = run.cost[ks]
+    res, rec = request.getfixturevalue(which)[:2]
+    J = rec["dmpc_cost"][instants(rec), 0, 1:]
     pairs = 0
-    for r in range(len(ks) - 1):
+    for r in range(len(J) - 1):
         both = np.isfinite(J[r]) & np.isfinite(J[r + 1])
         if both.any():
-            assert J[r + 1][both].sum() < J[r][both].sum(), ks[r]
+            assert J[r + 1][both].sum() < J[r][both].sum(), r
             pairs += 1
     assert pairs >= (30 if which == "free" else 2)
+    assert rec["dmpc_cost_increases"][-1, 0, 1] == 0  # the controller's own count agrees
     # The theorem's condition M_i > a_ji sum_j N_j: M = I, a = 0.01, N = 0.1 I, one successor each.
     assert 1.0 > 0.01 * 0.1
 
 
-def test_delays_beyond_the_bound_are_refused():
-    SequenceDelays([1.9], 0.1, 20)  # (N - 1) T itself is allowed
-    with pytest.raises(InputError) as err:
-        SequenceDelays([1.0, 2.0], 0.1, 20)
-    assert err.value.field == "delays.sequence[1]" and "(N - 1) T" in str(err.value)
-    with pytest.raises(InputError) as err:
-        ChannelDelays([(1, 0)], 0.1, 20, 0.01, 1.95, 0.0)
-    assert err.value.field == "delays.latency.high"
+BEACONS = ['network={ type = "beacon", period = 0.1, phase = "aligned", latency = { type = "constant", value = 0.25 } }',
+           "simulation.duration=3.0"]
 
 
-def test_channel_delays_first_delivery_and_stale_links():
-    links = [(1, 0), (2, 0), (2, 1)]
-    fixed = ChannelDelays(links, 0.1, 20, 0.25, 0.25, 0.0)
-    assert all(fixed.round(r) == (3, frozenset()) for r in range(5))  # ceil(0.25 / 0.1) on every link
-    lossy = ChannelDelays(links, 0.1, 5, 0.0, 0.1, 0.8, seed=3)
-    rounds = [lossy.round(r) for r in range(200)]
-    assert all(0 <= n <= 4 for n, _ in rounds)  # capped at N - 1
-    stale = [s for _, s in rounds if s]
-    assert stale and all(n == 4 for n, s in rounds if s)  # undelivered by the deadline: stale
-    # without losses the wait is the largest latency in steps
-    plain = ChannelDelays(links, 0.1, 20, 0.0, 0.3, 0.0, seed=1)
-    assert max(plain.round(r)[0] for r in range(50)) <= 3
+def test_the_wait_follows_the_beacon_latency():
+    # Beacons every step, 0.25 s latency: usable ceil(0.25 / 0.1) = 3 steps after generation.
+    # x*_j(.|k) leaves with the beacon of k + 1 and is usable at k + 4: n^ij = 3 on the
+    # predecessor links; the leader's beacon of k itself is usable at k + 3: n^i0 = 2.
+    _, res, rec = run("dmpc-paper", *BEACONS)
+    ks = instants(rec)
+    n_k, n_i = rec["dmpc_n_k"][ks[1:], 0], rec["dmpc_n_i_k"][ks[1:], 0]
+    assert (n_k[:, 1:] == 3).all() and np.diff(ks).tolist() == [4] * (len(ks) - 1)
+    assert (n_i[:, 2:] == 3).all() and (n_i[1:, 1] == 2).all()  # follower 1 hears only the leader ...
+    assert n_i[0, 1] == 0  # ... whose state at step 0 every follower knows from the start
+    assert rec["dmpc_stale"][-1, 0, 1:].sum() == 0
+
+
+def test_a_prescribed_delay_gives_the_same_wait():
+    # tau = 0.3 s on every link: the information generated after k is read from k + 4 on.
+    _, _, rec = run("dmpc-paper", 'network.delay={ type = "constant", value = 0.3 }', "simulation.duration=3.0")
+    ks = instants(rec)
+    assert np.diff(ks).tolist() == [4] * (len(ks) - 1)
+
+
+def test_latency_beyond_the_bound_of_assumption_4_caps_the_wait_and_leaves_stale_links():
+    sets = ['network={ type = "beacon", period = 0.1, latency = { type = "constant", value = 2.5 } }',
+            "simulation.duration=6.0"]
+    _, res, rec = run("dmpc-paper", *sets)
+    n_k = rec["dmpc_n_k"][:, 0, 1]
+    assert (n_k[np.isfinite(n_k)] == 19).all()  # N - 1: the stored plan runs out
+    stale = rec["dmpc_stale"][-1, 0]
+    assert stale[1] > 0 and (stale[2:] > stale[1]).all()  # the leader's link too; two links behind follower 1
 
 
 def test_stale_neighbour_information_keeps_the_constraints():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        links = [(i, j) for i, nb in {1: [], 2: [1], 3: [2], 4: [3], 5: [4]}.items() for j in [0, *nb]]
-        run = paper_example(steps=80, jerk_per_step=True, delays=ChannelDelays(links, 0.1, 20, 0.0, 0.5, 0.9, seed=2))
-    assert sum(len(s) for _, _, s in run.rounds) > 0
-    x = run.states[:, 1:]
-    assert run.inputs[:, 1:].max() <= 25 + TOL and x[..., 1].min() >= -TOL and x[..., 1].max() <= 8 + TOL
+    sets = ['network={ type = "beacon", period = 0.1, latency = { type = "uniform", low = 0.0, high = 0.5 }, '
+            'loss = { type = "bernoulli", p = 0.9 } }', "simulation.duration=8.0", "seed=2"]
+    _, res, rec = run("dmpc-paper", *sets)
+    assert rec["dmpc_stale"][-1, 0, 1:].sum() > 0
+    n_k = rec["dmpc_n_k"][:, 0, 1]
+    assert n_k[np.isfinite(n_k)].max() <= 19
+    x = res.states[:, 0, 1:]
+    assert res.control[:, 0, 1:].max() <= 25 + TOL and x[..., 1].min() >= -TOL and x[..., 1].max() <= 8 + TOL
     assert np.abs(np.diff(x[..., 2], axis=0)).max() <= 3 + TOL
