@@ -85,9 +85,12 @@ def build_dmpc(spec: S.DmpcSpec, sc: S.Scenario, links: Links, vehicles: Vehicle
         problem.warm_start = False  # a run must not depend on what the solver saw before
         return problem
 
-    leader_only = VehicleParams(vehicles.lag[:1], vehicles.length[:1], vehicles.u_min[:1], vehicles.u_max[:1],
-                                None if vehicles.body is None else _first(vehicles.body))
-    plan = LeaderPlan(make_integrator(integrator, leader_only, dt), v_ref, a_ref, leader_gain, every, 2 * N + 1)
+    leader_only = VehicleParams(vehicles.lag[:1], vehicles.length[:1], vehicles.u_min[:1], vehicles.u_max[:1])
+    # The leader plans with its own integrator; under the nonlinear model with feedback
+    # linearization it plans with the lag model (8) that the linearization produces (exact
+    # for its exact mass, and 80 times cheaper than the RK4 substeps).
+    planner = "zoh" if integrator == "rk4" else integrator
+    plan = LeaderPlan(make_integrator(planner, leader_only, dt), v_ref, a_ref, leader_gain, every, 2 * N + 1)
     payload = [a for a in attacks if isinstance(a, (Falsification, Replay))]
     replays = tuple((tuple(a.targets), a.schedule, int(round(a.lag / dt))) for a in payload if isinstance(a, Replay))
     depth = _oldest_arrival(network, attacks, dt) + every + max([r[2] for r in replays], default=0) + 2
@@ -100,12 +103,6 @@ def build_dmpc(spec: S.DmpcSpec, sc: S.Scenario, links: Links, vehicles: Vehicle
     controller.spec = spec
     controller.eps_largest = largest
     return controller
-
-
-def _first(body):
-    from dataclasses import replace
-
-    return replace(body, **{f: getattr(body, f)[:1] for f in ("mass", "area", "drag", "rolling", "mass_error")})
 
 
 def _largest_eps(spec: S.DmpcSpec, vehicles: VehicleParams, models, terms, v_ref, a_ref, dt: float, T: float):
