@@ -68,3 +68,19 @@ def test_run_folder_has_fcd_a_sumocfg_and_a_replay(tmp_path):
 def test_cosimulation_refuses_an_integrator_sumo_does_not_have():
     with pytest.raises(InputError, match="simulation.integrator"):
         execute(load("lpf-trapezoid", ["simulation.duration=1", "backend.type=sumo"]))
+
+
+def test_the_dmpc_drives_in_sumo_over_lossy_beacons():
+    sets = ["simulation.duration=20", "simulation.integrator=plexe-euler", "runs=2"]
+    native = execute(load("dmpc-turtlebot", sets)).result
+    cosim = execute(load("dmpc-turtlebot", sets + ["backend.type=sumo"])).result
+    assert np.abs(native.age).max() > 0.2 and native.vehicle_records["dmpc_relaxed"][-1, :, 1:].sum() > 0
+    np.testing.assert_allclose(cosim.position, native.position, atol=1e-9, rtol=0)
+    np.testing.assert_array_equal(cosim.age, native.age)
+    for name in ("dmpc_mode", "dmpc_n_k", "dmpc_solves", "dmpc_rounds"):  # the same decisions on both sides
+        np.testing.assert_array_equal(cosim.vehicle_records[name], native.vehicle_records[name], err_msg=name)
+
+
+def test_sumo_refuses_initial_accelerations():
+    with pytest.raises(InputError, match="platoon.initial.acceleration"):
+        execute(load("dmpc-paper", ["simulation.duration=1", "simulation.integrator=plexe-euler", "backend.type=sumo"]))

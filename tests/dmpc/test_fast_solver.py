@@ -9,11 +9,15 @@ import warnings
 import numpy as np
 import pytest
 
-from platoonlab.control.dmpc import simulate
+from platoonlab.control.dmpc import problem as problem_module
+from platoonlab.control.dmpc.controller import SOLVED
 from platoonlab.control.dmpc.fast import FastFollowerProblem
 from platoonlab.control.dmpc.model import DmpcVehicle
 from platoonlab.control.dmpc.problem import Bounds, FollowerProblem
 from platoonlab.control.dmpc.terminal import terminal_ingredients
+from platoonlab.core.errors import InputError
+from platoonlab.scenario.load import load
+from tests.dmpc.helpers import NO_DELAY, run
 
 T, N = 0.1, 20
 Q, R, M, NW = 4 * np.eye(3), 0.1, np.eye(3), 0.1 * np.eye(3)
@@ -95,13 +99,12 @@ def paper_solves(steps):
                                              [np.array(v, copy=True) for v in d] for d in data)))
             return super().solve(*data)
 
-    simulate.SOLVERS["recorder"] = Recorder
+    original = problem_module.FollowerProblem
+    problem_module.FollowerProblem = Recorder  # what the DMPC builder constructs for solver = "cvxpy"
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            simulate.paper_example(steps=steps, jerk_per_step=True, solver="recorder")
+        run("dmpc-paper", NO_DELAY, f"simulation.duration={(steps - 1) * T}", "controller.solver=cvxpy")
     finally:
-        del simulate.SOLVERS["recorder"]
+        problem_module.FollowerProblem = original
     return records
 
 
@@ -185,28 +188,33 @@ def test_an_unreachable_terminal_set_is_infeasible_through_the_socp():
     assert fast.tolerances["clarabel"] is not None
 
 
+def paper_run(solver: str, *sets: str):
+    output, res, rec = run("dmpc-paper", NO_DELAY, f"controller.solver={solver}", *sets)
+    return output.model.controller, res, rec
+
+
 def test_the_simulation_gives_the_same_run_with_either_solver():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ref = simulate.paper_example(steps=15, jerk_per_step=True, solver="cvxpy")
-    fast = simulate.paper_example(steps=15, jerk_per_step=True, solver="fast")
-    np.testing.assert_array_equal(fast.mode, ref.mode)
-    np.testing.assert_allclose(fast.states, ref.states, atol=1e-5)
-    np.testing.assert_allclose(fast.inputs, ref.inputs, atol=1e-4)
-    assert fast.solver == "fast" and ref.solver == "cvxpy"
-    solved = fast.mode == 0
-    assert np.isfinite(fast.solve_time[solved]).all() and np.isnan(fast.solve_time[~solved]).all()
-    assert sum(fast.outcomes.values()) == solved.sum()
-    assert set(k[1] for k in fast.outcomes) == {"optimal"}
-    with pytest.raises(ValueError):
-        simulate.paper_example(steps=1, solver="osqp")
+    ref_controller, ref, ref_rec = paper_run("cvxpy", "simulation.duration=1.4")
+    fast_controller, fast, fast_rec = paper_run("fast", "simulation.duration=1.4")
+    np.testing.assert_array_equal(fast_rec["dmpc_mode"], ref_rec["dmpc_mode"])
+    np.testing.assert_allclose(fast.states[..., :3], ref.states[..., :3], atol=1e-5)
+    np.testing.assert_allclose(fast.control, ref.control, atol=1e-4)
+    assert fast_controller.solver == "fast" and ref_controller.solver == "cvxpy"
+    solved = fast_rec["dmpc_mode"] == SOLVED
+    assert np.isfinite(fast_rec["dmpc_cost"][solved]).all() and np.isnan(fast_rec["dmpc_cost"][~solved]).all()
+    assert sum(fast_controller.outcomes.values()) == solved.sum()
+    assert set(k[1] for k in fast_controller.outcomes) == {"optimal"}
+    with pytest.raises(InputError) as err:
+        load("dmpc-paper", ["controller.solver=osqp"])
+    assert err.value.field == "controller.solver"
 
 
 def test_the_strict_jerk_start_falls_back_with_either_solver():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ref = simulate.paper_example(steps=3, jerk_per_step=False, solver="cvxpy")
-    fast = simulate.paper_example(steps=3, jerk_per_step=False, solver="fast")
-    assert fast.fallbacks == ref.fallbacks > 0
-    np.testing.assert_array_equal(fast.mode, ref.mode)
-    assert any(status == "infeasible" for _, status in fast.outcomes)
+    sets = ("simulation.duration=0.2", "controller.jerk_per_step=false")
+    ref_controller, _, ref = paper_run("cvxpy", *sets)
+    fast_controller, _, fast = paper_run("fast", *sets)
+    kinds = ("dmpc_relaxed", "dmpc_shifted", "dmpc_terminal_law")
+    assert [fast[k][-1, 0, 1:].sum() for k in kinds] == [ref[k][-1, 0, 1:].sum() for k in kinds]
+    assert sum(fast[k][-1, 0, 1:].sum() for k in kinds) > 0
+    np.testing.assert_array_equal(fast["dmpc_mode"], ref["dmpc_mode"])
+    assert any(status == "infeasible" for _, status in fast_controller.outcomes)

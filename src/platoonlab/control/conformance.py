@@ -72,7 +72,8 @@ def check_controller(controller, links: Links, n_runs: int = 3, seed: int = 0) -
         assert np.all(np.isfinite(u)), f"{name}: u is not finite"
         assert _same(view, before), f"{name}: step mutated the link view"
         assert _same_sensors(sensors, sensors_before), f"{name}: step mutated the sensors"
-        assert all(np.array_equal(a, b) for a, b in zip(_state_arrays(state), state_before)), \
+        # equal_nan: a state may use nan for "none" (the DMPC's plans, costs, modes)
+        assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(_state_arrays(state), state_before)), \
             f"{name}: step mutated its input state"
         u_again, _ = controller.step(_copy(before), _copy_sensors(sensors_before), state)
         assert np.array_equal(u, u_again), f"{name}: step is not deterministic"

@@ -48,7 +48,9 @@ def _check_sizes(model: Model, runs: int) -> None:
     if isinstance(model.network, BeaconConfig):
         longest, field = model.network.channel.max_latency, "network.latency"
     else:
-        bounds = [getattr(law, "bound", 0.0) for law in model.network.laws]
+        # A law tabulated on the grid (stop-and-wait) is judged by the ages it reaches in this run.
+        bounds = [float(law.table(grid.n_steps + 1, grid.dt).max()) if hasattr(law, "table") else
+                  getattr(law, "bound", 0.0) for law in model.network.laws]
         longest, field = max(bounds, default=0.0), "network.delay"
     if longest > grid.n_steps * grid.dt:
         raise InputError(f"a delay of {longest:g} s is longer than the whole run "
