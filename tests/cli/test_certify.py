@@ -73,5 +73,7 @@ def test_certify_refuses_an_existing_out_before_computing(tmp_path):
 
 
 def test_certify_refuses_other_scenario_kinds():
-    result = runner.invoke(app, ["certify", "dmpc-paper"])
+    result = runner.invoke(app, ["certify", "junction-random"])
     assert result.exit_code == 2 and "kind" in result.output
+    result = runner.invoke(app, ["certify", "dmpc-paper"])  # a platoon scenario, with a controller it does not cover
+    assert result.exit_code == 2 and "controller.type" in result.output
