@@ -1,14 +1,14 @@
 """DMPC solve times: the fast path (condensed QP, DAQP, exact terminal set) against the cvxpy reference.
 
-    python benchmarks/dmpc.py [--steps 200] [--repeat 5] [--out benchmarks/results/dmpc.json]
+    python benchmarks/dmpc.py [--duration 20] [--repeat 5] [--out benchmarks/results/dmpc.json]
 
-The paper example of Yan et al. 2020, Section 5.1 (6 vehicles, 5 followers, T = 0.1 s,
-N = 20; jerk bound read per step, the reading under which the paper's start is feasible),
-200 steps = 20 s, run with ``solver="fast"`` and with ``solver="cvxpy"`` (cvxpy + Clarabel,
-the tests' reference) in the same process. Per-solve time is the wall time of one
-follower's ``solve`` call (data update, solve, trajectory); steps where a follower is in
-its terminal set (terminal law, no solve) are not solves. The whole-example wall time
-includes model set-up, the terminal ingredients and the rollouts.
+The paper example of Yan et al. 2020, Section 5.1 (built-in ``dmpc-paper``: 6 vehicles, 5
+followers, T = 0.1 s, N = 20; jerk bound per step), here without delays (every period is an
+optimization instant), 20 s, run on the platoon controller with ``controller.solver =
+"fast"`` and ``"cvxpy"`` (cvxpy + Clarabel, the tests' reference) in the same process. Per-
+solve time is the wall time of one follower's ``solve`` call; periods where a follower is in
+its terminal set (terminal law, no solve) are not solves. The whole-example wall time is the
+engine's simulation (the controller's rollouts, leader plans and solves), without the build.
 """
 
 from __future__ import annotations
@@ -30,44 +30,56 @@ from pathlib import Path
 import numpy as np
 
 import platoonlab
-from platoonlab.control.dmpc.simulate import paper_example
+from platoonlab.core.engine import simulate
+from platoonlab.core.rng import run_keys
+from platoonlab.scenario.build import build_model
+from platoonlab.scenario.load import load
+
+NO_DELAY = 'network.delay={ type = "constant", value = 0.0 }'
 
 
-def measure(solver: str, steps: int, repeat: int):
-    walls, runs = [], []
+def paper(solver: str, duration: float):
+    return build_model(load("dmpc-paper", [NO_DELAY, f"controller.solver={solver}",
+                                           f"simulation.duration={duration}"]))
+
+
+def measure(solver: str, duration: float, repeat: int):
+    walls, times, last = [], [], None
     for _ in range(repeat):
+        model = paper(solver, duration)
         start = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            run = paper_example(steps=steps, jerk_per_step=True, solver=solver)
+            result = simulate(model, run_keys(0, 1))
         walls.append(time.perf_counter() - start)
-        runs.append(run)
-    times = np.concatenate([r.solve_time[np.isfinite(r.solve_time)] for r in runs])
-    last = runs[-1]
+        times.extend(model.controller.solve_times)
+        last = (model.controller, result)
+    controller, result = last
+    times = np.array(times)
+    rec = result.vehicle_records
     return {
         "solver": solver, "repeat": repeat, "wall_s": statistics.median(walls), "wall_all_s": walls,
-        "solves_per_run": int(np.isfinite(last.solve_time).sum()),
+        "solves_per_run": int(rec["dmpc_solves"][-1, 0, 1:].sum()),
         "solve_median_us": float(np.median(times) * 1e6), "solve_p99_us": float(np.percentile(times, 99) * 1e6),
-        "solve_max_us": float(times.max() * 1e6), "fallbacks": last.fallbacks,
-        "outcomes": {f"{k[0]}/{k[1]}": v for k, v in sorted(last.outcomes.items())},
-    }, last
+        "solve_max_us": float(times.max() * 1e6),
+        "fallbacks": int(sum(rec[k][-1, 0, 1:].sum() for k in ("dmpc_relaxed", "dmpc_shifted", "dmpc_terminal_law"))),
+        "outcomes": {f"{k[0]}/{k[1]}": v for k, v in sorted(controller.outcomes.items())},
+    }, result
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--duration", type=float, default=20.0, help="[s]")
     parser.add_argument("--repeat", type=int, default=5, help="runs of the fast path (median wall)")
     parser.add_argument("--repeat-cvxpy", type=int, default=1)
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "dmpc.json")
     args = parser.parse_args()
 
-    paper_example(steps=3, solver="fast")  # warm-up (imports, caches)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        paper_example(steps=1, solver="cvxpy")
-    fast, run_fast = measure("fast", args.steps, args.repeat)
-    ref, run_ref = measure("cvxpy", args.steps, args.repeat_cvxpy)
-    agreement = float(np.abs(run_fast.states - run_ref.states).max())
+    measure("fast", 0.3, 1)  # warm-up (imports, caches)
+    measure("cvxpy", 0.1, 1)
+    fast, run_fast = measure("fast", args.duration, args.repeat)
+    ref, run_ref = measure("cvxpy", args.duration, args.repeat_cvxpy)
+    agreement = float(np.abs(run_fast.states[..., :3] - run_ref.states[..., :3]).max())
     ratio = {"wall": ref["wall_s"] / fast["wall_s"], "solve_median": ref["solve_median_us"] / fast["solve_median_us"],
              "solve_p99": ref["solve_p99_us"] / fast["solve_p99_us"]}
     print(f"{'solver':<8} {'wall [s]':>9} {'solves':>7} {'median [us]':>12} {'p99 [us]':>10} {'max [us]':>10}")
@@ -80,7 +92,7 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({
         "platoonlab": platoonlab.__version__, "python": platform.python_version(), "numpy": np.__version__,
-        "machine": platform.machine(), "cpus": os.cpu_count(), "followers": 5, "steps": args.steps,
+        "machine": platform.machine(), "cpus": os.cpu_count(), "followers": 5, "duration": args.duration,
         "date": time.strftime("%Y-%m-%d"), "fast": fast, "cvxpy": ref, "ratio_cvxpy_over_fast": ratio,
         "max_state_difference": agreement}, indent=2) + "\n")
     print(f"written {args.out}")

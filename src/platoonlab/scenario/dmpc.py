@@ -90,7 +90,7 @@ def build_dmpc(spec: S.DmpcSpec, sc: S.Scenario, links: Links, vehicles: Vehicle
     # linearization it plans with the lag model (8) that the linearization produces (exact
     # for its exact mass, and 80 times cheaper than the RK4 substeps).
     planner = "zoh" if integrator == "rk4" else integrator
-    plan = LeaderPlan(make_integrator(planner, leader_only, dt), v_ref, a_ref, leader_gain, every, 2 * N + 1)
+    plan = LeaderPlan(make_integrator(planner, leader_only, dt), v_ref, a_ref, leader_gain, every, N + 1)
     payload = [a for a in attacks if isinstance(a, (Falsification, Replay))]
     replays = tuple((tuple(a.targets), a.schedule, int(round(a.lag / dt))) for a in payload if isinstance(a, Replay))
     depth = _oldest_arrival(network, attacks, dt) + every + max([r[2] for r in replays], default=0) + 2

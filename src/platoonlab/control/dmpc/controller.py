@@ -152,7 +152,10 @@ class DmpcController:
         self.neighbour_links = {i: neighbour_links(links, i) for i in range(1, n)}
         self.problems = {i: make_problem(i, float(params.eps[i])) for i in range(1, n)}
         self.follower_links = np.flatnonzero(~self.from_leader)
-        self.samples = 2 * params.horizon + 1  # the leader's plan reaches 2N ahead (Remark 5)
+        # The leader's plan covers the horizon (the paper's leader sends 2N, Remark 5; only N
+        # periods ahead of an optimization instant are ever read).
+        self.samples = params.leader_plan.samples
+        assert self.samples >= params.horizon + 1
 
     # -- protocol -------------------------------------------------------------------------
     def init(self, n_runs: int) -> DmpcState:

@@ -95,12 +95,23 @@ class LeaderPlan:
 
     def sample(self, start: np.ndarray, gen: np.ndarray, k: int):
         """x_0 (M, 3, S) and u_0 (M, S) at k + p T, p = 0..S-1, from states (M, 3) at steps gen (M,) <= k."""
+        # Followers that got the same leader beacon share its plan: roll each distinct one once.
+        keys = np.concatenate([gen[:, None].astype(float), start], axis=1)
+        unique, inverse = np.unique(keys, axis=0, return_inverse=True)
+        if unique.shape[0] < keys.shape[0]:
+            xs, us = self._sample(unique[:, 1:], unique[:, 0].astype(np.int64), k)
+            inverse = inverse.ravel()
+            return xs[inverse], us[inverse]
+        return self._sample(start, gen, k)
+
+    def _sample(self, start: np.ndarray, gen: np.ndarray, k: int):
         M, S, m = start.shape[0], self.samples, self.every
         last = k + (S - 1) * m
         x = np.zeros((M, 1, 4))
         x[:, 0, :3] = start
         xs = np.empty((M, 3, S))
         us = np.empty((M, S))
+        first_common = int(gen.max())  # from here on every plan moves
         for s in range(int(gen.min()), last + 1):
             # The command of step s, saturated as the leader's actuator does it.
             u = (self._ref(self.feed, np.array([s])) - self.gain * x[:, :, 1])
@@ -113,6 +124,9 @@ class LeaderPlan:
                 break
             x[:, 0, 3] = u[:, 0]
             nxt = self.integrator.step(x)
-            live = gen <= s
-            x[live, :, :3] = nxt[live]
+            if s >= first_common:
+                x[:, :, :3] = nxt
+            else:
+                live = gen <= s
+                x[live, :, :3] = nxt[live]
         return xs, us
