@@ -30,6 +30,17 @@ GRAVITY = 9.81  # g [m/s^2]
 AIR_DENSITY = 1.2  # rho [kg/m^3]
 
 
+def linearizing_throttle(u, v, a, mass_estimate, drag_coef, rolling, varsigma):
+    """Eq. (7): c = u m^ + rho A c_d v^2 / 2 + c_r m^ g + varsigma rho A c_d v a (drag_coef = rho A c_d)."""
+    return u * mass_estimate + drag_coef * v * v / 2 + rolling * mass_estimate * GRAVITY + varsigma * drag_coef * v * a
+
+
+def jerk(v, a, throttle, mass, drag_coef, rolling, varsigma):
+    """Eqs. (5)-(6): a' = f(v, a) + g c."""
+    f = -(a + drag_coef * v * v / (2 * mass) + rolling * GRAVITY) / varsigma - drag_coef * v * a / mass
+    return f + throttle / (varsigma * mass)
+
+
 @dataclass(frozen=True)
 class BodyParams:
     """Per-vehicle parameters (N,) of eqs. (1)-(7), leader first."""
@@ -61,11 +72,8 @@ class NonlinearLongitudinal(_Integrator):
 
     def jerk(self, v: np.ndarray, a: np.ndarray, u: np.ndarray) -> np.ndarray:
         """a' of (5)-(6) under the linearizing throttle (7)."""
-        k, m, s = self.drag_coef, self.mass, self.varsigma
-        throttle = u * self.mass_estimate + k * v * v / 2 + self.rolling * self.mass_estimate * GRAVITY \
-            + s * k * v * a
-        f = -(a + k * v * v / (2 * m) + self.rolling * GRAVITY) / s - k * v * a / m
-        return f + throttle / (s * m)
+        c = linearizing_throttle(u, v, a, self.mass_estimate, self.drag_coef, self.rolling, self.varsigma)
+        return jerk(v, a, c, self.mass, self.drag_coef, self.rolling, self.varsigma)
 
     def step(self, state: np.ndarray) -> np.ndarray:
         """Next (B, N, 3) state from [p, v, a, u] with u held over dt."""

@@ -12,8 +12,9 @@ and the exact feedback linearization (7)
 
     c_i = u_i m_i + rho A_i c_di v^2 / 2 + c_r m_i g + varsigma_i rho A_i c_di v a,
 
-which turns it into (8): a' = -a / varsigma_i + u / varsigma_i. Discretized with period T
-as printed in (9)-(10) (forward Euler): A_i = [[1, T, 0], [0, 1, T], [0, 0, 1 - T/varsigma_i]],
+which turns it into (8): a' = -a / varsigma_i + u / varsigma_i (the equations themselves are
+in :mod:`platoonlab.vehicles.nonlinear`, which the platoon's nonlinear dynamics integrate).
+Discretized with period T as printed in (9)-(10) (forward Euler): A_i = [[1, T, 0], [0, 1, T], [0, 0, 1 - T/varsigma_i]],
 B_i = [0, 0, T/varsigma_i]^T.
 """
 
@@ -23,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GRAVITY = 9.81  # [m/s^2]
-AIR_DENSITY = 1.2  # rho [kg/m^3]
+from ...vehicles import nonlinear
+from ...vehicles.nonlinear import AIR_DENSITY, GRAVITY  # noqa: F401 (re-exported)
 
 
 @dataclass(frozen=True)
@@ -39,14 +40,13 @@ class DmpcVehicle:
         """Eq. (7): the throttle that makes a' = (u - a)/varsigma; ``mass_estimate`` models a
         wrong mass in the controller (model mismatch)."""
         m = self.mass if mass_estimate is None else mass_estimate
-        k = AIR_DENSITY * self.area * self.drag
-        return u * m + k * v * v / 2 + self.rolling * m * GRAVITY + self.varsigma * k * v * a
+        return nonlinear.linearizing_throttle(u, v, a, m, AIR_DENSITY * self.area * self.drag, self.rolling,
+                                              self.varsigma)
 
     def jerk(self, v, a, throttle):
         """Eqs. (5)-(6): a' of the nonlinear plant under a throttle c_i."""
-        k = AIR_DENSITY * self.area * self.drag
-        f = -(a + k * v * v / (2 * self.mass) + self.rolling * GRAVITY) / self.varsigma - k * v * a / self.mass
-        return f + throttle / (self.varsigma * self.mass)
+        return nonlinear.jerk(v, a, throttle, self.mass, AIR_DENSITY * self.area * self.drag, self.rolling,
+                              self.varsigma)
 
     def discrete(self, T: float):
         """(A_i, B_i) of eqs. (9)-(10)."""
