@@ -69,7 +69,7 @@ def build_dmpc(spec: S.DmpcSpec, sc: S.Scenario, links: Links, vehicles: Vehicle
     terms = [terminal_ingredients(A, B, Q, np.array([[R]])) for A, B in models]
     bounds = [Bounds(u=(float(lo), float(hi)), v=tuple(spec.speed), a=tuple(spec.accel), jerk=tuple(spec.jerk))
               for lo, hi in zip(vehicles.u_min, vehicles.u_max)]
-    largest = _largest_eps(spec, vehicles, models, terms, v_ref, a_ref, dt, T)
+    largest = _largest_eps(spec, vehicles, models, terms, v_ref, a_ref, T)
     eps = _eps(spec, largest, n)
 
     def make_problem(i: int, radius: float):
@@ -105,14 +105,19 @@ def build_dmpc(spec: S.DmpcSpec, sc: S.Scenario, links: Links, vehicles: Vehicle
     return controller
 
 
-def _largest_eps(spec: S.DmpcSpec, vehicles: VehicleParams, models, terms, v_ref, a_ref, dt: float, T: float):
+def _largest_eps(spec: S.DmpcSpec, vehicles: VehicleParams, models, terms, v_ref, a_ref, T: float):
     """Lemma 1: per follower, the largest eps_i with Omega_i(eps_i) inside the constraints (17)
-    along the leader's reference (x_des = [., v_0, a_0], u_des by (16) with u_0 = a_0)."""
+    along the leader's reference (x_des = [., v_0, a_0], u_des by (16) with u_0 = a_0; for a
+    leader that changes speed, the range of its profile: an approximation, exact for a
+    constant speed)."""
     v_lo, v_hi = spec.speed
     if not (v_lo < v_ref.min() and v_ref.max() < v_hi):
         raise InputError(f"the leader's reference speed [{v_ref.min():g}, {v_ref.max():g}] m/s must lie inside "
                          f"the speed bounds {list(spec.speed)}", field="controller.speed")
-    leader_jerk = np.diff(a_ref) / dt if a_ref.size > 1 else np.zeros(1)
+    # The leader's jerk through its lag: |a_0'| = |u_0 - a_0| / varsigma_0 <= spread(a_ref) / varsigma_0
+    # (its command follows a_ref; a step of a_ref is smoothed by the lag, eq. 8).
+    spread = float(a_ref.max() - a_ref.min()) / float(vehicles.lag[0])
+    leader_jerk = np.array([-spread, spread])
     for name, (lo, hi), ref in (("controller.accel", spec.accel, a_ref),
                                 ("controller.jerk", spec.jerk, leader_jerk * (T if spec.jerk_per_step else 1.0))):
         if not (lo < ref.min() and ref.max() < hi):
