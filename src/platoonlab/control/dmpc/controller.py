@@ -87,6 +87,18 @@ class DmpcParams:
     M: np.ndarray
     Nw: np.ndarray
     leader_plan: LeaderPlan
+
+    @property
+    def T(self) -> float:
+        return float(self.A[0, 0, 1])  # the period as it sits in (10)
+
+    @property
+    def keep(self) -> np.ndarray:
+        return self.A[:, 2, 2]  # 1 - T/varsigma_i
+
+    @property
+    def gain(self) -> np.ndarray:
+        return self.B[:, 2]  # T/varsigma_i
     depth: int  # steps: the oldest generation step a control instant may need, plus margin
     replays: tuple = ()  # (targets, schedule, lag steps) of replay attacks
     payload_attacks: bool = False  # any falsification or replay: received trajectories may be moved
@@ -238,7 +250,7 @@ class DmpcController:
         owner = np.tile(np.arange(1, n), runs.size)
         x_des, u_des = self._desired(lx[:, 1:].reshape(-1, 3, self.samples), lu[:, 1:].reshape(-1, self.samples), owner)
         x0 = own[:, 1:, :3].reshape(-1, 3)
-        traj = rollout(p.A[owner], p.B[owner], p.K[owner], x0, np.full((owner.size, N), np.nan), x_des, u_des)
+        traj = rollout(p.T, p.keep[owner], p.gain[owner], p.K[owner], x0, np.full((owner.size, N), np.nan), x_des, u_des)
         published = s.published.copy()
         published[:, 1:] = traj.reshape(runs.size, n - 1, 3, N + 1)
         # Made "at step -1": older than anything computed at step 0, anchored at step 0.
@@ -316,7 +328,7 @@ class DmpcController:
         rr, ii = np.repeat(runs, n - 1), np.tile(followers, runs.size)
         x_des_i, u_des_i = self._desired(s.leader_x[rr, ii], s.leader_u[rr, ii], ii)
         q = (k - np.maximum(s.made[rr, ii], 0)) // m
-        own_assumed = shifted(s.published[rr, ii], q, p.A[ii], p.B[ii], p.K[ii], x_des_i, u_des_i)
+        own_assumed = shifted(s.published[rr, ii], q, p.T, p.keep[ii], p.gain[ii], p.K[ii], x_des_i, u_des_i)
         own_assumed = own_assumed.reshape(runs.size, n - 1, 3, N + 1)
         fl = self.follower_links
         if fl.size:
@@ -328,7 +340,7 @@ class DmpcController:
             sender, receiver = p.links.sender[ee], p.links.receiver[ee]
             x_des_j, u_des_j = self._desired(s.leader_x[re, receiver], s.leader_u[re, receiver], sender)
             q = (k - anchor) // m
-            s.assumed[re, ee] = shifted(source, q, p.A[sender], p.B[sender], p.K[sender], x_des_j, u_des_j)
+            s.assumed[re, ee] = shifted(source, q, p.T, p.keep[sender], p.gain[sender], p.K[sender], x_des_j, u_des_j)
             s.assumed_info[re, ee] = info
         # Problem 1 per follower and run.
         plan = np.full((runs.size, n, N), np.nan)
@@ -369,7 +381,7 @@ class DmpcController:
                     s.counts[3, b, i] += 1
         # Publish x_i(.|k): the plan's inputs, then the terminal law.
         x0 = own[rr, ii, :3]
-        traj = rollout(p.A[ii], p.B[ii], p.K[ii], np.array(x0, dtype=float), plan[:, 1:].reshape(-1, N), x_des_i,
+        traj = rollout(p.T, p.keep[ii], p.gain[ii], p.K[ii], np.array(x0, dtype=float), plan[:, 1:].reshape(-1, N), x_des_i,
                        u_des_i).reshape(runs.size, n - 1, 3, N + 1)
         for a, b in enumerate(runs):
             for i in followers:

@@ -2,9 +2,9 @@
 pairs (run, vehicle) or (run, link).
 
 Every trajectory is sampled at the optimization period T: column p is the time k + p T.
-Rollouts use the model (9)-(10), x(p+1) = A x(p) + B u(p), written as explicit sums in the
-order of the rows of A so that every pair is computed alike, whatever the batch (a batch of
-runs equals the same runs one by one, bit for bit). Where no input is given (NaN) the
+Rollouts use the model (9)-(10), x(p+1) = A x(p) + B u(p), elementwise per pair so that every
+pair is computed alike, whatever the batch (a batch of runs equals the same runs one by one,
+bit for bit). Where no input is given (NaN) the
 terminal law of Lemma 1 applies, u = K (x - x_des) + u_des.
 """
 
@@ -21,58 +21,64 @@ def desired_input(varsigma: np.ndarray, leader_varsigma: float, a0: np.ndarray, 
     return (1.0 - ratio) * a0 + ratio * u0
 
 
-def rollout(A: np.ndarray, B: np.ndarray, K: np.ndarray, x0: np.ndarray, u: np.ndarray, x_des: np.ndarray,
-            u_des: np.ndarray) -> np.ndarray:
+def _advance(T: float, keep: np.ndarray, gain: np.ndarray, p_, v_, a_, u):
+    """One period of (9)-(10): p + T v, v + T a, (1 - T/varsigma) a + (T/varsigma) u (the rows
+    of A_i, B_i without their zeros: the same floating-point operations as the product)."""
+    return p_ + T * v_, v_ + T * a_, keep * a_ + gain * u
+
+
+def rollout(T: float, keep: np.ndarray, gain: np.ndarray, K: np.ndarray, x0: np.ndarray, u: np.ndarray,
+            x_des: np.ndarray, u_des: np.ndarray) -> np.ndarray:
     """States (M, 3, L+1) from x0 (M, 3) under inputs u (M, L), NaN = terminal law.
 
-    A (M, 3, 3), B (M, 3), K (M, 3) per pair; x_des (M, 3, >= L) and u_des (M, >= L) are
-    the desired trajectory at the same sample times."""
+    keep = 1 - T/varsigma and gain = T/varsigma (M,) of (10), K (M, 3) per pair; x_des (M, 3, >= L)
+    and u_des (M, >= L) are the desired trajectory at the same sample times."""
     M, L = u.shape
     out = np.empty((M, 3, L + 1))
     out[:, :, 0] = x0
     p_, v_, a_ = x0[:, 0].copy(), x0[:, 1].copy(), x0[:, 2].copy()
+    given = ~np.isnan(u)
     for t in range(L):
-        law = (K[:, 0] * (p_ - x_des[:, 0, t]) + K[:, 1] * (v_ - x_des[:, 1, t]) + K[:, 2] * (a_ - x_des[:, 2, t])
-               + u_des[:, t])
-        ut = np.where(np.isnan(u[:, t]), law, u[:, t])
-        p_, v_, a_ = (A[:, 0, 0] * p_ + A[:, 0, 1] * v_ + A[:, 0, 2] * a_ + B[:, 0] * ut,
-                      A[:, 1, 0] * p_ + A[:, 1, 1] * v_ + A[:, 1, 2] * a_ + B[:, 1] * ut,
-                      A[:, 2, 0] * p_ + A[:, 2, 1] * v_ + A[:, 2, 2] * a_ + B[:, 2] * ut)
+        if given[:, t].all():
+            ut = u[:, t]
+        else:
+            law = (K[:, 0] * (p_ - x_des[:, 0, t]) + K[:, 1] * (v_ - x_des[:, 1, t])
+                   + K[:, 2] * (a_ - x_des[:, 2, t]) + u_des[:, t])
+            ut = np.where(given[:, t], u[:, t], law)
+        p_, v_, a_ = _advance(T, keep, gain, p_, v_, a_, ut)
         out[:, 0, t + 1], out[:, 1, t + 1], out[:, 2, t + 1] = p_, v_, a_
     return out
 
 
-def shifted(traj: np.ndarray, q: np.ndarray, A: np.ndarray, B: np.ndarray, K: np.ndarray, x_des: np.ndarray,
-            u_des: np.ndarray) -> np.ndarray:
+def shifted(traj: np.ndarray, q: np.ndarray, T: float, keep: np.ndarray, gain: np.ndarray, K: np.ndarray,
+            x_des: np.ndarray, u_des: np.ndarray) -> np.ndarray:
     """The assumed trajectory (23) at the current instant k from one made q periods earlier.
 
     traj (M, 3, N+1) made at k - q T (0 <= q <= N); the result x^a(k + p | k), p = 0..N, is
     traj from column q on, continued for the last q periods by the owner's terminal law
-    (A, B, K of the vehicle that made it), with x_des (M, 3, >= N+1) and u_des (M, >= N+1)
-    sampled at k + p T. So x^a(k | k) = x*(k | k - qT), as printed in (23)."""
+    (keep, gain, K of the vehicle that made it), with x_des (M, 3, >= N+1) and u_des
+    (M, >= N+1) sampled at k + p T. So x^a(k | k) = x*(k | k - qT), as printed in (23)."""
     M, _, n1 = traj.shape
     N = n1 - 1
-    rows = np.arange(M)
-    out = np.empty_like(traj)
-    for c in range(n1):  # out[:, :, c] = traj[:, :, q + c] where q + c <= N
-        src = np.minimum(q + c, N)
-        out[:, :, c] = traj[rows, :, src]
-    if not q.any():
+    rows = np.arange(M)[:, None]
+    source = np.minimum(q[:, None] + np.arange(n1), N)  # out[:, :, c] = traj[:, :, q + c] while q + c <= N
+    out = np.ascontiguousarray(traj[rows, :, source].transpose(0, 2, 1))
+    steps = int(q.max()) if q.size else 0
+    if steps == 0:
         return out
+    cols = np.clip(N - q[:, None] + np.arange(steps), 0, N)  # the sample the law acts on at each step
+    xd = x_des[rows, :, cols]  # (M, steps, 3)
+    ud = u_des[rows, cols]
+    cont = np.empty((M, 3, steps))
     p_, v_, a_ = traj[:, 0, N].copy(), traj[:, 1, N].copy(), traj[:, 2, N].copy()
-    for t in range(int(q.max())):
-        col = N - q + t  # sample index of the state the law acts on
-        live = t < q
-        colc = np.minimum(np.maximum(col, 0), N)
-        xd = x_des[rows, :, colc]
-        law = K[:, 0] * (p_ - xd[:, 0]) + K[:, 1] * (v_ - xd[:, 1]) + K[:, 2] * (a_ - xd[:, 2]) + u_des[rows, colc]
-        p_, v_, a_ = (A[:, 0, 0] * p_ + A[:, 0, 1] * v_ + A[:, 0, 2] * a_ + B[:, 0] * law,
-                      A[:, 1, 0] * p_ + A[:, 1, 1] * v_ + A[:, 1, 2] * a_ + B[:, 1] * law,
-                      A[:, 2, 0] * p_ + A[:, 2, 1] * v_ + A[:, 2, 2] * a_ + B[:, 2] * law)
-        dest = np.minimum(col + 1, N)
-        out[rows[live], 0, dest[live]] = p_[live]
-        out[rows[live], 1, dest[live]] = v_[live]
-        out[rows[live], 2, dest[live]] = a_[live]
+    for t in range(steps):
+        law = (K[:, 0] * (p_ - xd[:, t, 0]) + K[:, 1] * (v_ - xd[:, t, 1]) + K[:, 2] * (a_ - xd[:, t, 2])
+               + ud[:, t])
+        p_, v_, a_ = _advance(T, keep, gain, p_, v_, a_, law)
+        cont[:, 0, t], cont[:, 1, t], cont[:, 2, t] = p_, v_, a_
+    live = np.arange(steps)[None, :] < q[:, None]  # pair m continues for q[m] periods
+    pair, t = np.nonzero(live)
+    out[pair, :, N - q[pair] + t + 1] = cont[pair, :, t]
     return out
 
 
