@@ -151,8 +151,6 @@ def run(
         raise InputError("--certify covers platoon scenarios only", source=loaded.source, field="--certify")
     if getattr(sc, "kind", "platoon") == "junction":
         return _run_junction(loaded, out, force, no_report)
-    if getattr(sc, "kind", "platoon") == "dmpc":
-        return _run_dmpc(loaded, out, force, no_report)
     steps = int(round(sc.simulation.duration / sc.simulation.dt))
     progress = _LazyProgress(steps, f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
     try:
@@ -183,20 +181,6 @@ def _run_junction(loaded, out: Path, force: bool, no_report: bool) -> None:
     typer.echo(f"{sc.name}: {sc.runs} run{'s' if sc.runs > 1 else ''} in {output.elapsed:.2f} s")
     typer.echo(f"  conflicts {m['conflicts']}, min crossing gap {_num(m.get('min_crossing_gap'))} s, "
                f"mean delay {_num(m.get('mean_delay'))} s")
-    typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
-
-
-def _run_dmpc(loaded, out: Path, force: bool, no_report: bool) -> None:
-    from .dmpc.run import execute_dmpc, write_dmpc_folder
-
-    output = execute_dmpc(loaded)
-    folder = write_dmpc_folder(output, out, force=force, report=not no_report)
-    m = output.metrics
-    sc = loaded.scenario
-    conv = m["convergence_time"]
-    typer.echo(f"{sc.name}: {output.setup.steps} steps, {m['solves']} solves in {output.elapsed:.2f} s")
-    typer.echo("  converged: position {} s, speed {} s, acceleration {} s; fallbacks {}".format(
-        _num(conv["position"]), _num(conv["speed"]), _num(conv["acceleration"]), sum(m["fallbacks"].values())))
     typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
 
 
@@ -299,10 +283,6 @@ def validate(
         from .junction.build import check_junction
 
         check_junction(loaded)
-    elif getattr(loaded.scenario, "kind", "platoon") == "dmpc":
-        from .dmpc.build import check_dmpc
-
-        check_dmpc(loaded)
     else:
         build_model(loaded)
     typer.echo(f"{loaded.source}: ok ({loaded.scenario.name})")
@@ -332,16 +312,14 @@ def show(name: str = typer.Argument(..., help="built-in scenario name")):
 @app.command()
 @_guard
 def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write to a file instead of stdout"),
-           kind: str = typer.Option("platoon", "--kind", help="platoon, junction or dmpc scenarios")):
+           kind: str = typer.Option("platoon", "--kind", help="platoon or junction scenarios")):
     """Export the scenario JSON Schema (for editors)."""
     from .scenario.schema import Scenario
 
-    if kind not in ("platoon", "junction", "dmpc"):
-        raise InputError(f"unknown kind {kind!r}; expected platoon, junction or dmpc", field="--kind")
+    if kind not in ("platoon", "junction"):
+        raise InputError(f"unknown kind {kind!r}; expected platoon or junction", field="--kind")
     if kind == "junction":
         from .junction.schema import JunctionScenario as Scenario  # noqa: N814
-    elif kind == "dmpc":
-        from .dmpc.schema import DmpcScenario as Scenario  # noqa: N814
     text = json.dumps(Scenario.model_json_schema(), indent=2) + "\n"
     if out is None:
         typer.echo(text, nl=False)

@@ -70,16 +70,12 @@ def parse_toml(text: str, source: str) -> dict:
 
 
 def validate(data: dict, source: str):
-    """A :class:`Scenario`, or a junction / DMPC scenario when ``kind = "junction"`` / ``"dmpc"``."""
+    """A :class:`Scenario`, or a junction scenario when ``kind = "junction"``."""
     model = Scenario
     if isinstance(data, dict) and data.get("kind") == "junction":
         from ..junction.schema import JunctionScenario
 
         model = JunctionScenario
-    elif isinstance(data, dict) and data.get("kind") == "dmpc":
-        from ..dmpc.schema import DmpcScenario
-
-        model = DmpcScenario
     try:
         scenario = model.model_validate(data)
     except ValidationError as exc:

@@ -1,1 +1,0 @@
-"""DMPC scenarios (``kind = "dmpc"``): schema, build, run folder, metrics, plots."""
