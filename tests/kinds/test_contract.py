@@ -159,8 +159,8 @@ MISSING = {
     "sumo": (["run", "cacc-sinusoid", "--set", "backend.type=sumo"], "libsumo", "backend.type", "sumo"),
     "certify": (["certify", "lpf-trapezoid"], "cvxpy", "certify", "lmi"),
     "run --certify": (["run", "lpf-trapezoid", "--certify"], "cvxpy", "certify", "lmi"),
-    "dmpc": (["run", "dmpc-paper"], "daqp", "solver", "mpc"),
-    "validate dmpc": (["validate", "dmpc-paper"], "daqp", "solver", "mpc"),
+    "dmpc": (["run", "dmpc-paper"], "daqp", "controller.solver", "mpc"),
+    "validate dmpc": (["validate", "dmpc-paper"], "daqp", "controller.solver", "mpc"),
     "validate sumo": (["validate", "cacc-sinusoid", "--set", "backend.type=sumo"], "libsumo", "backend.type",
                       "sumo"),
 }
@@ -169,16 +169,14 @@ MISSING = {
 @pytest.mark.parametrize("case", sorted(MISSING))
 def test_a_missing_optional_package_exits_2_with_the_pip_command_before_any_work(case, tmp_path, monkeypatch):
     args, module, field, extra = MISSING[case]
-    if "dmpc" in case and "dmpc" not in kind_names():
-        pytest.skip("no dmpc kind")
     real = Requirement.missing
     monkeypatch.setattr(Requirement, "missing", lambda self: self.module == module or real(self))
-    import platoonlab.kinds.platoon as platoon_kind
+    import platoonlab.run.runner as runner
 
     def no_work(*a, **k):
         raise AssertionError("simulated before checking the requirements")
 
-    monkeypatch.setattr(platoon_kind, "compute_metrics", no_work)
+    monkeypatch.setattr(runner, "execute_runs", no_work)
     out = tmp_path / "x"
     extra_args = ["--out", str(out)] if args[0] in ("run", "certify") else []
     line = one_line_exit_2(invoke(*args, *extra_args))

@@ -17,7 +17,6 @@ from .contract import COMMANDS, Execution, Requirement, ScenarioKind, check_requ
 REGISTRY: dict[str, str] = {
     "platoon": "platoonlab.kinds.platoon:KIND",
     "junction": "platoonlab.kinds.junction:KIND",
-    "dmpc": "platoonlab.kinds.dmpc:KIND",
 }
 DEFAULT_KIND = "platoon"
 _LOADED: dict[str, ScenarioKind] = {}

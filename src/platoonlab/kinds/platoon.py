@@ -111,6 +111,21 @@ def _num(value) -> str:
     return "n/a" if value is None else f"{value:.3f}"
 
 
+#: Controllers with figures of their own, drawn after the platoon's: type -> "module:function:CAPTIONS".
+CONTROLLER_PLOTS = {"dmpc": "platoonlab.report.dmpc_plots:write_dmpc_plots:CAPTIONS"}
+
+
+def _controller_plots(controller: str | None):
+    """(write_plots(run_dir), captions) of a controller with its own figures, else None."""
+    if controller not in CONTROLLER_PLOTS:
+        return None
+    import importlib
+
+    module, function, captions = CONTROLLER_PLOTS[controller].split(":")
+    mod = importlib.import_module(module)
+    return getattr(mod, function), getattr(mod, captions)
+
+
 class PlatoonKind(ScenarioKind):
     name = "platoon"
     summary = "a leader and N followers under one controller, network, attacks and back-end"
@@ -122,10 +137,16 @@ class PlatoonKind(ScenarioKind):
         return Scenario
 
     def requirements(self, scenario) -> list[Requirement]:
+        out = []
         if isinstance(scenario.backend, SumoBackendSpec):
-            return [Requirement("libsumo", "sumo", "backend.type", "the SUMO back-end"),
+            out += [Requirement("libsumo", "sumo", "backend.type", "the SUMO back-end"),
                     Requirement("sumo", "sumo", "backend.type", "the SUMO back-end")]
-        return []
+        solver = getattr(scenario.controller, "solver", None)
+        if scenario.controller.type == "dmpc" and solver is not None:
+            from ..scenario.dmpc import SOLVER_MODULES
+
+            out += [Requirement(m, "mpc", "controller.solver", f"the {solver} DMPC solver") for m in SOLVER_MODULES[solver]]
+        return out
 
     def command_requirements(self, command: str) -> list[Requirement]:
         if command == "certify":
@@ -197,9 +218,14 @@ class PlatoonKind(ScenarioKind):
                          extra_dirs=dict(output.extra_dirs), keep=list(output._keep))
 
     def write_plots(self, run_dir: Path) -> list[Path]:
+        from ..report.page import load_json
         from ..report.plots import write_plots
 
-        return write_plots(run_dir)
+        written = write_plots(run_dir)
+        extra = _controller_plots((load_json(run_dir / "manifest.json") or {}).get("controller"))
+        if extra is not None:
+            written += extra[0](run_dir)
+        return written
 
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
         from ..report.platoon import sections
@@ -207,9 +233,17 @@ class PlatoonKind(ScenarioKind):
         return sections(run_dir, metrics)
 
     def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        from ..report.page import Figure
         from ..report.platoon import figures
 
-        return figures(run_dir, (metrics or {}).get("runs", manifest.get("runs")))
+        out = figures(run_dir, (metrics or {}).get("runs", manifest.get("runs")))
+        extra = _controller_plots(manifest.get("controller"))
+        if extra is not None:  # the controller's own figures replace the generic ones' place in the list
+            names = set(extra[1])
+            out = [f for f in out if Path(f.path).name not in names]
+            out += [Figure(f"plots/{name}", caption) for name, caption in extra[1].items()
+                    if (run_dir / "plots" / name).is_file()]
+        return out
 
 
 KIND = PlatoonKind()
