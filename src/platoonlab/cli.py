@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import signal
 import re
 import sys
-import tempfile
 import time
 from datetime import datetime
 from pathlib import Path
@@ -61,12 +62,31 @@ class _OneLineErrors(TyperGroup):
 app = typer.Typer(cls=_OneLineErrors, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="platoonlab: simulate, certify and attack-test cooperative driving controllers.")
 
-SetOption = typer.Option(None, "--set", help="override a scenario field, e.g. --set network.loss.p=0.2")
+SetOption = typer.Option(None, "--set", help="override a scenario field, e.g. --set runs=20 or "
+                                             "--set network.loss='{type=\"bernoulli\", p=0.2}'")
 
 
 def _fail_input(exc: InputError) -> None:
     typer.echo(_one_line(f"error: {exc}"), err=True)
     raise typer.Exit(2)
+
+
+class _Terminated(BaseException):
+    """SIGTERM / SIGHUP, raised in the main thread so that every ``finally`` and context
+    manager on the way out runs (partial folders and scratch folders are removed)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _on_signal(signum, frame):
+    raise _Terminated(signum)
+
+
+#: OSError numbers a user can cause or fix (full disk, permissions, read-only file system ...): exit 2.
+_USER_OS_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENAMETOOLONG,
+                   errno.ENOTDIR, errno.EISDIR, errno.EMFILE}
 
 
 def _guard(fn):
@@ -84,6 +104,15 @@ def _guard(fn):
         except KeyboardInterrupt:
             typer.echo("interrupted", err=True)
             raise typer.Exit(130)
+        except _Terminated as exc:
+            typer.echo(f"terminated by signal {exc.signum}", err=True)
+            raise typer.Exit(128 + exc.signum)
+        except OSError as exc:
+            if exc.errno not in _USER_OS_ERRORS or os.environ.get("PLATOONLAB_DEBUG"):
+                raise
+            where = f"{exc.filename}: " if exc.filename else ""
+            typer.echo(_one_line(f"error: {where}{exc.strerror or exc} (nothing was left half-written)"), err=True)
+            raise typer.Exit(2)
         except BrokenPipeError:  # e.g. `platoonlab list | head -1`: the reader went away, not a fault
             try:
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -93,6 +122,10 @@ def _guard(fn):
         except Exception as exc:  # noqa: BLE001 - the last line of defence
             if os.environ.get("PLATOONLAB_DEBUG"):
                 raise
+            if isinstance(getattr(exc, "__cause__", None), OSError) and exc.__cause__.errno in _USER_OS_ERRORS:
+                cause = exc.__cause__  # e.g. pyarrow's ArrowIOError from a full disk
+                typer.echo(_one_line(f"error: {cause.strerror or cause} (nothing was left half-written)"), err=True)
+                raise typer.Exit(2)
             typer.echo(_one_line(f"internal error: {type(exc).__name__}: {exc} "
                                  "(set PLATOONLAB_DEBUG=1 for a traceback)"), err=True)
             raise typer.Exit(1)
@@ -103,13 +136,13 @@ def _guard(fn):
 class _LazyProgress:
     """A rich progress bar that appears only once a run has taken more than a second."""
 
-    def __init__(self, total: int, label: str):
-        self.total, self.label = total, label
+    def __init__(self, label: str):
+        self.label = label
         self.start = time.perf_counter()
         self.bar = None
         self.task = None
 
-    def __call__(self, step: int) -> None:
+    def __call__(self, done: int, total: int) -> None:
         if self.bar is None:
             if time.perf_counter() - self.start < 1.0:
                 return
@@ -118,12 +151,84 @@ class _LazyProgress:
             self.bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                                 TimeRemainingColumn(), transient=True)
             self.bar.start()
-            self.task = self.bar.add_task(self.label, total=self.total)
-        self.bar.update(self.task, completed=step)
+            self.task = self.bar.add_task(self.label, total=total)
+        self.bar.update(self.task, completed=done, total=total)
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.stop()
+
+
+class _Phase:
+    """A spinner with the elapsed time for a phase without steps to count (plots, report,
+    certificates), shown on stderr only once the phase has taken more than a second."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self._status = None
+        self._timer = None
+
+    def _show(self) -> None:
+        from rich.console import Console
+
+        self._status = Console(stderr=True).status(f"{self.label} ...")
+        self._status.start()
+
+    def __enter__(self) -> "_Phase":
+        import threading
+
+        if sys.stderr.isatty():  # a spinner in a log file is noise
+            self._timer = threading.Timer(1.0, self._show)
+            self._timer.daemon = True
+            self._timer.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+        if self._status is not None:
+            self._status.stop()
+
+
+def _require_utf8(text, field: str) -> None:
+    """Arguments that are not valid UTF-8 reach Python as lone surrogates: refuse them now,
+    not when they are written out after the simulation."""
+    try:
+        str(text).encode("utf-8")
+    except UnicodeEncodeError:
+        raise InputError(f"{str(text).encode('utf-8', 'backslashreplace').decode()!r} is not valid UTF-8",
+                         field=field) from None
+
+
+def _prepare(target: str, overrides, command: str):
+    """Load the scenario and refuse, before any work, what its kind cannot do here:
+    an unsupported command (exit 2) or a missing optional package (exit 2, with pip command)."""
+    from .kinds import check_requirements, kind_of, require_command
+    from .scenario.load import load
+
+    for item in overrides or []:
+        _require_utf8(item, "--set")
+    _require_utf8(target, "scenario")
+    loaded = load(target, overrides or [])
+    kind = kind_of(loaded.scenario)
+    require_command(kind, command, loaded.source)
+    check_requirements(kind.requirements(loaded.scenario), loaded.source)
+    check_requirements(kind.command_requirements(command), loaded.source)
+    return loaded, kind
+
+
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        typer.echo(f"platoonlab {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print the version and exit")) -> None:
+    """platoonlab: simulate, certify and attack-test cooperative driving controllers."""
 
 
 @app.command()
@@ -138,94 +243,64 @@ def run(
                                           help="also certify the delay bounds (certificate/ and a report section)"),
 ):
     """Simulate a scenario and write its run folder (results, metrics, plots, report)."""
-    from .run.results import write_run_folder
-    from .run.runner import execute
-    from .scenario.load import load
+    from .kinds import check_requirements, require_command
+    from .run.folders import atomic_folder
+    from .run.pipeline import execute, write_into
+    from .run.sink import ParquetSink
 
-    loaded = load(target, set_ or [])
+    loaded, kind = _prepare(target, set_, "run")
     sc = loaded.scenario
+    if with_certificate:
+        require_command(kind, "certify", loaded.source)
+        check_requirements(kind.command_requirements("certify"), loaded.source)
     if out is None:
         out = Path("runs") / f"{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
-    _check_out(out, force)
-    if with_certificate and getattr(sc, "kind", "platoon") != "platoon":
-        raise InputError("--certify covers platoon scenarios only", source=loaded.source, field="--certify")
-    if getattr(sc, "kind", "platoon") == "junction":
-        return _run_junction(loaded, out, force, no_report)
-    if getattr(sc, "kind", "platoon") == "dmpc":
-        return _run_dmpc(loaded, out, force, no_report)
-    steps = int(round(sc.simulation.duration / sc.simulation.dt))
-    progress = _LazyProgress(steps, f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
-    try:
-        output = execute(loaded, progress=progress)
-    finally:
-        progress.close()
-    with tempfile.TemporaryDirectory() as scratch:
+    _require_utf8(out, "--out")
+    failure = None
+    with atomic_folder(out, force) as tmp:  # claimed now: a second run on --out is refused at once
+        progress = _LazyProgress(f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
+        try:
+            with ParquetSink(tmp) as sink:
+                execution = execute(loaded, progress, sink, folder=tmp)
+        finally:
+            progress.close()
         if with_certificate:
-            from .run.certify import certify_scenario, write_certificate_files
+            with _Phase("certifying"):
+                failure = _certify_into(loaded, execution, tmp)
+        with _Phase("writing the run folder"):
+            write_into(tmp, loaded, execution, report=False)
+        if not no_report:
+            from .report.render import write_report
 
-            result = certify_scenario(loaded, say=typer.echo)
-            output.extra_dirs["certificate"] = write_certificate_files(result, Path(scratch) / "certificate")
-        folder = write_run_folder(output, out, force=force, report=not no_report)
-    metrics = json.loads((folder / "metrics.json").read_text())["overall"]
-    typer.echo(f"{sc.name}: simulated {sc.runs} x {steps} steps in {output.elapsed:.2f} s")
-    typer.echo("  max |spacing error| {} m, min gap {} m, collisions {}".format(
-        _num(metrics.get("spacing_error_max")), _num(metrics.get("min_gap")), metrics.get("collisions")))
-    typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
-
-
-def _run_junction(loaded, out: Path, force: bool, no_report: bool) -> None:
-    from .junction.run import execute_junction, write_junction_folder
-
-    output = execute_junction(loaded)
-    folder = write_junction_folder(output, out, force=force, report=not no_report)
-    m = output.metrics["overall"]
-    sc = loaded.scenario
-    typer.echo(f"{sc.name}: {sc.runs} run{'s' if sc.runs > 1 else ''} in {output.elapsed:.2f} s")
-    typer.echo(f"  conflicts {m['conflicts']}, min crossing gap {_num(m.get('min_crossing_gap'))} s, "
-               f"mean delay {_num(m.get('mean_delay'))} s")
-    typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
+            with _Phase("drawing plots and report.html"):
+                write_report(tmp)
+    for line in execution.summary:
+        typer.echo(line)
+    typer.echo(f"  results: {out}" + ("" if no_report else f"  report: {out / 'report.html'}"))
+    if failure is not None:  # the run folder is kept; the certificate's failure is the exit code
+        raise failure
 
 
-def _run_dmpc(loaded, out: Path, force: bool, no_report: bool) -> None:
-    from .dmpc.run import execute_dmpc, write_dmpc_folder
+def _certify_into(loaded, execution, folder: Path):
+    """Certify into ``folder/certificate`` and print the findings; a failure is returned (to be
+    raised once the run folder is written), not raised: the simulation is not thrown away."""
+    from .run.certify import certify_scenario, write_certificate_files
 
-    output = execute_dmpc(loaded)
-    folder = write_dmpc_folder(output, out, force=force, report=not no_report)
-    m = output.metrics
-    sc = loaded.scenario
-    conv = m["convergence_time"]
-    typer.echo(f"{sc.name}: {output.setup.steps} steps, {m['solves']} solves in {output.elapsed:.2f} s")
-    typer.echo("  converged: position {} s, speed {} s, acceleration {} s; fallbacks {}".format(
-        _num(conv["position"]), _num(conv["speed"]), _num(conv["acceleration"]), sum(m["fallbacks"].values())))
-    typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
-
-
-def _num(value) -> str:
-    """A metric for the summary line; metrics.json holds null where the run gave NaN (diverged)."""
-    return "n/a" if value is None else f"{value:.3f}"
-
-
-def _check_out(out: Path, force: bool, marker: str = "manifest.json", kind: str = "run") -> None:
-    """Refuse an unusable --out before simulating, rather than failing after the run.
-
-    ``marker``: the file that identifies a folder this command wrote (and may replace)."""
-    if out.name in ("", ".", ".."):  # the folder is replaced by renaming a sibling into place
-        raise InputError("must name a new folder, not . or ..", source=str(out), field="--out")
-    if out.exists() or out.is_symlink():
-        if not force:
-            raise InputError("already exists (use --force to replace it)", source=str(out), field="--out")
-        if not out.is_dir() or out.is_symlink():
-            raise InputError("exists and is not a folder; refusing to replace it", source=str(out), field="--out")
-        if any(out.iterdir()) and not (out / marker).is_file():
-            raise InputError(f"exists and is not a {kind} folder (no {marker}); refusing to replace it",
-                             source=str(out), field="--out")
-    ancestor = out.absolute().parent
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise InputError(f"{ancestor} is not a folder", source=str(out), field="--out")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise InputError(f"cannot write in {ancestor}", source=str(out), field="--out")
+    try:
+        result = certify_scenario(loaded, say=typer.echo)
+    except InputError as exc:
+        typer.echo(_one_line(f"certificate failed: {exc} (the run folder is kept)"), err=True)
+        return typer.Exit(2)
+    except Exception as exc:  # noqa: BLE001 - reported, the run folder still written
+        if os.environ.get("PLATOONLAB_DEBUG"):
+            raise
+        typer.echo(_one_line(f"internal error: certificate failed: {type(exc).__name__}: {exc} "
+                             "(the run folder is kept)"), err=True)
+        return typer.Exit(1)
+    for finding in result["findings"]:
+        typer.echo(f"  FINDING: {finding}", err=True)
+    write_certificate_files(result, folder / "certificate")
+    return None
 
 
 @app.command()
@@ -240,12 +315,11 @@ def compare(
 ):
     """Run several controllers on one scenario: metrics table and overlaid plots."""
     from .run.compare import compare as run_compare
-    from .scenario.load import load
 
-    loaded = load(target, set_ or [])
+    loaded, _ = _prepare(target, set_, "compare")
     if out is None:
         out = Path("runs") / f"{loaded.scenario.name}-compare-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
-    _check_out(out, force, "compare.json", "comparison")
+    _require_utf8(out, "--out")
     folder = run_compare(loaded, controller, out, force=force, progress=lambda name: typer.echo(f"  running {name}"))
     typer.echo((folder / "compare.md").read_text(), nl=False)
     typer.echo(f"report: {folder / 'report.html'}")
@@ -266,22 +340,27 @@ def certify(
     force: bool = typer.Option(False, "--force", help="replace an existing folder"),
 ):
     """Delay bounds side by side: seed theorems, reference LMI, empirical margins, string stability."""
-    from .run.certify import certify_scenario, write_certificate
-    from .scenario.load import load
+    from .run.certify import certify_scenario, write_certificate_files
+    from .run.folders import atomic_folder
 
-    loaded = load(target, set_ or [])
+    loaded, _ = _prepare(target, set_, "certify")
     if tau <= 0:
         raise InputError("must be > 0", field="--tau")
     if horizon <= 0:
         raise InputError("must be > 0", field="--horizon")
-    if out is not None:
-        _check_out(out, force, "certificate.json", "certificate")  # before minutes of bisection, not after
-    result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
+    if out is None:
+        with _Phase("certifying"):
+            result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
+    else:
+        _require_utf8(out, "--out")
+        with atomic_folder(out, force) as tmp:  # claimed before minutes of bisection, not after
+            with _Phase("certifying"):
+                result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
+            write_certificate_files(result, tmp)
     for finding in result["findings"]:
         typer.echo(f"  FINDING: {finding}", err=True)
     if out is not None:
-        folder = write_certificate(result, out, force=force)
-        typer.echo(f"  written: {folder / 'certificate.json'}")
+        typer.echo(f"  written: {out / 'certificate.json'}")
 
 
 @app.command()
@@ -290,22 +369,10 @@ def validate(
     target: str = typer.Argument(..., help="scenario file or built-in name"),
     set_: Optional[list[str]] = SetOption,
 ):
-    """Check a scenario (schema, links, data files) without running it."""
-    from .scenario.build import build_model
-    from .scenario.load import load
-
-    loaded = load(target, set_ or [])
-    if getattr(loaded.scenario, "kind", "platoon") == "junction":
-        from .junction.build import check_junction
-
-        check_junction(loaded)
-    elif getattr(loaded.scenario, "kind", "platoon") == "dmpc":
-        from .dmpc.build import check_dmpc
-
-        check_dmpc(loaded)
-    else:
-        build_model(loaded)
-    typer.echo(f"{loaded.source}: ok ({loaded.scenario.name})")
+    """Check a scenario (schema, links, data files, optional packages) without running it."""
+    loaded, kind = _prepare(target, set_, "validate")
+    kind.check(loaded)
+    typer.echo(f"{loaded.source}: ok ({loaded.scenario.name}, {kind.name})")
 
 
 @app.command("list")
@@ -317,7 +384,8 @@ def list_():
     names = library_names()
     width = max(len(n) for n in names)
     for name in names:
-        typer.echo(f"{name:<{width}}  {load(name).scenario.description}")
+        sc = load(name).scenario
+        typer.echo(f"{name:<{width}}  {sc.kind:<8}  {sc.description}")
 
 
 @app.command()
@@ -332,16 +400,11 @@ def show(name: str = typer.Argument(..., help="built-in scenario name")):
 @app.command()
 @_guard
 def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write to a file instead of stdout"),
-           kind: str = typer.Option("platoon", "--kind", help="platoon, junction or dmpc scenarios")):
-    """Export the scenario JSON Schema (for editors)."""
-    from .scenario.schema import Scenario
+           kind: str = typer.Option("platoon", "--kind", help="the scenario kind: platoon, junction ...")):
+    """Export the scenario JSON Schema of a kind (for editors)."""
+    from .kinds import get_kind
 
-    if kind not in ("platoon", "junction", "dmpc"):
-        raise InputError(f"unknown kind {kind!r}; expected platoon, junction or dmpc", field="--kind")
-    if kind == "junction":
-        from .junction.schema import JunctionScenario as Scenario  # noqa: N814
-    elif kind == "dmpc":
-        from .dmpc.schema import DmpcScenario as Scenario  # noqa: N814
+    Scenario = get_kind(kind, field="--kind").schema  # noqa: N806
     text = json.dumps(Scenario.model_json_schema(), indent=2) + "\n"
     if out is None:
         typer.echo(text, nl=False)
@@ -355,18 +418,25 @@ def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write t
 @app.command()
 @_guard
 def report(run_dir: Path = typer.Argument(..., help="a run folder written by `platoonlab run`")):
-    """Re-render the plots and report.html of a run folder."""
-    for name in ("manifest.json", "metrics.json", "timeseries.parquet"):
-        if not (run_dir / name).is_file():
-            raise InputError(f"not a run folder: {name} is missing", source=str(run_dir))
-    from .report.html import write_report
+    """Re-render the plots and report.html of a run folder (of any kind) from its files."""
+    from .report.render import write_report
 
-    path = write_report(run_dir)
+    with _Phase("drawing plots and report.html"):
+        path = write_report(run_dir)
     typer.echo(f"report: {path}")
 
 
 def main() -> None:
-    app()
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, _on_signal)
+    try:
+        app()
+    except _Terminated as exc:  # between commands' guards (e.g. while importing)
+        typer.echo(f"terminated by signal {exc.signum}", err=True)
+        sys.exit(128 + exc.signum)
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        sys.exit(130)
 
 
 if __name__ == "__main__":

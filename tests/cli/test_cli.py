@@ -93,8 +93,9 @@ def test_list_shows_every_builtin_with_its_description():
     lines = ok("list").stdout.splitlines()
     assert len(lines) == len(files)
     for name, line in zip(files, lines):
-        listed, _, description = line.partition(" ")
+        listed, kind, description = line.split(maxsplit=2)
         assert listed == name
+        assert kind == load(name).scenario.kind
         assert description.strip(), f"{name} has no description"
         assert description.strip() == load(name).scenario.description
 
@@ -177,10 +178,9 @@ def test_schema_is_json_and_accepts_every_builtin(tmp: Path):
     assert "schema_version" in schema["required"]
     assert schema.get("additionalProperties") is False
     junction = json.loads(ok("schema", "--kind", "junction").stdout)
-    dmpc = json.loads(ok("schema", "--kind", "dmpc").stdout)
     for name in library_names():
         data = tomllib.loads(library_text(name))
-        which = {"junction": junction, "dmpc": dmpc}.get(data.get("kind"), schema)
+        which = {"junction": junction}.get(data.get("kind"), schema)
         assert set(data) <= set(which["properties"]), name
         assert _schema_errors(data, which, which) == [], name
     # the checker itself refuses what the scenario loader refuses
@@ -293,10 +293,20 @@ def test_existing_non_run_folder_without_force_is_untouched(tmp: Path):
 def test_force_replaces_a_run_folder(tmp: Path):
     out = tmp / "run"
     ok("run", BUILTIN, "--out", str(out), "--no-report", *SHORT)
-    (out / "stale.txt").write_text("from before\n")
     ok("run", BUILTIN, "--out", str(out), "--no-report", "--force", "--set", "simulation.duration=1")
-    assert not (out / "stale.txt").exists()
     assert json.loads((out / "manifest.json").read_text())["duration"] == pytest.approx(1.0)
+    no_leftovers(tmp, {"run"})
+
+
+def test_force_never_deletes_a_file_platoonlab_did_not_write(tmp: Path):
+    out = tmp / "run"
+    ok("run", BUILTIN, "--out", str(out), "--no-report", *SHORT)
+    (out / "plots").mkdir(exist_ok=True)
+    (out / "plots" / "my-figure.svg").write_text("mine\n")
+    before = snapshot(out)
+    line = one_error_line(cli("run", BUILTIN, "--out", str(out), "--no-report", "--force", *SHORT))
+    assert "plots/my-figure.svg" in line and "did not write" in line and str(out) in line
+    assert snapshot(out) == before
     no_leftovers(tmp, {"run"})
 
 
@@ -352,7 +362,7 @@ def test_internal_fault_exits_1_with_one_line(tmp: Path, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("simulated fault")
 
-    monkeypatch.setattr(runner_module, "execute", boom)
+    monkeypatch.setattr(runner_module, "execute_runs", boom)
     out = tmp / "run"
     line = one_error_line(cli("run", BUILTIN, "--out", str(out), "--no-report", *SHORT), code=1)
     assert line.startswith("internal error: RuntimeError: simulated fault")
@@ -361,12 +371,12 @@ def test_internal_fault_exits_1_with_one_line(tmp: Path, monkeypatch):
 
 
 def test_fault_while_writing_leaves_no_folder(tmp: Path, monkeypatch):
-    import platoonlab.run.results as results_module
+    from platoonlab.run.sink import ParquetSink
 
     def boom(*args, **kwargs):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(results_module, "compute_metrics", boom)
+    monkeypatch.setattr(ParquetSink, "write", boom)
     out = tmp / "runs" / "run"
     line = one_error_line(cli("run", BUILTIN, "--out", str(out), "--no-report", *SHORT), code=1)
     assert "disk on fire" in line
@@ -380,7 +390,7 @@ def test_debug_env_shows_the_exception(monkeypatch, tmp: Path):
     def boom(*args, **kwargs):
         raise RuntimeError("simulated fault")
 
-    monkeypatch.setattr(runner_module, "execute", boom)
+    monkeypatch.setattr(runner_module, "execute_runs", boom)
     monkeypatch.setenv("PLATOONLAB_DEBUG", "1")
     result = runner.invoke(app, ["run", BUILTIN, "--out", str(tmp / "run"), "--no-report", *SHORT])
     assert isinstance(result.exception, RuntimeError)
@@ -412,7 +422,7 @@ def test_subprocess_help_and_no_arguments(tmp: Path):
 def test_subprocess_internal_fault_exits_1_without_traceback(tmp: Path):
     code = ("import sys, platoonlab.run.runner as r\n"
             "def boom(*a, **k): raise RuntimeError('simulated fault')\n"
-            "r.execute = boom\n"
+            "r.execute_runs = boom\n"
             "from platoonlab.cli import main\n"
             "sys.argv = ['platoonlab', 'run', 'lpf-trapezoid', '--out', 'run', '--no-report']\n"
             "sys.exit(main())\n")

@@ -9,7 +9,7 @@ import pytest
 
 from platoonlab.adapters.sumo.tools import binary
 from platoonlab.core.errors import InputError
-from platoonlab.run.results import write_run_folder
+from platoonlab.run.pipeline import run_scenario
 from platoonlab.run.runner import execute
 from platoonlab.scenario.load import load
 
@@ -54,8 +54,8 @@ def test_a_users_network_and_route(tmp_path):
 
 
 def test_run_folder_has_fcd_a_sumocfg_and_a_replay(tmp_path):
-    output = execute(load("cacc-sinusoid", ["simulation.duration=2", "backend.type=sumo"]))
-    folder = write_run_folder(output, tmp_path / "run", report=False)
+    folder, _ = run_scenario(load("cacc-sinusoid", ["simulation.duration=2", "backend.type=sumo"]),
+                             tmp_path / "run", report=False)
     sumo = folder / "sumo" / "run0"
     for name in ("fcd.xml", "run.sumocfg", "platoon.rou.xml", "road.net.xml", "replay.py"):
         assert (sumo / name).is_file(), name
@@ -69,3 +69,19 @@ def test_run_folder_has_fcd_a_sumocfg_and_a_replay(tmp_path):
 def test_cosimulation_refuses_an_integrator_sumo_does_not_have():
     with pytest.raises(InputError, match="simulation.integrator"):
         execute(load("lpf-trapezoid", ["simulation.duration=1", "backend.type=sumo"]))
+
+
+def test_the_dmpc_drives_in_sumo_over_lossy_beacons():
+    sets = ["simulation.duration=20", "simulation.integrator=plexe-euler", "runs=2"]
+    native = execute(load("dmpc-turtlebot", sets)).result
+    cosim = execute(load("dmpc-turtlebot", sets + ["backend.type=sumo"])).result
+    assert np.abs(native.age).max() > 0.2 and native.vehicle_records["dmpc_relaxed"][-1, :, 1:].sum() > 0
+    np.testing.assert_allclose(cosim.position, native.position, atol=1e-9, rtol=0)
+    np.testing.assert_array_equal(cosim.age, native.age)
+    for name in ("dmpc_mode", "dmpc_n_k", "dmpc_solves", "dmpc_rounds"):  # the same decisions on both sides
+        np.testing.assert_array_equal(cosim.vehicle_records[name], native.vehicle_records[name], err_msg=name)
+
+
+def test_sumo_refuses_initial_accelerations():
+    with pytest.raises(InputError, match="platoon.initial.acceleration"):
+        execute(load("dmpc-paper", ["simulation.duration=1", "simulation.integrator=plexe-euler", "backend.type=sumo"]))

@@ -1,8 +1,11 @@
-"""The compiled tick and the numpy loop agree on every built-in platoon scenario."""
+"""The compiled tick and the numpy loop agree on every built-in platoon scenario; the
+scenarios without a compiled kernel (the DMPC controller) run on the numpy loop."""
 
 import numpy as np
 import pytest
 
+from platoonlab.core import compiled
+from platoonlab.core.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import library_names, load
@@ -16,7 +19,18 @@ def platoon_scenarios() -> list[str]:
     return [name for name in library_names() if load(name).scenario.kind == "platoon"]
 
 
-@pytest.mark.parametrize("name", platoon_scenarios())
+def compiled_scenarios(kernel: bool) -> list[str]:
+    return [name for name in platoon_scenarios() if compiled.can_run(build_model(load(name))) == kernel]
+
+
+@pytest.mark.parametrize("name", compiled_scenarios(kernel=False))
+def test_a_builtin_scenario_without_a_kernel_runs_on_the_numpy_loop(name):
+    loaded = load(name, ["simulation.duration=1.0"])
+    result = simulate(build_model(loaded), run_keys(loaded.scenario.seed, 1))
+    assert result.engine == "numpy"
+
+
+@pytest.mark.parametrize("name", compiled_scenarios(kernel=True))
 def test_engines_agree_on_the_builtin_scenario(name):
     loaded = load(name)
     sc = loaded.scenario
@@ -30,7 +44,7 @@ def test_engines_agree_on_the_builtin_scenario(name):
     assert_engines_agree(fast, reference)
 
 
-def test_the_scenario_list_has_every_platoon_controller():
-    controllers = {load(name).scenario.controller.type for name in platoon_scenarios()}
+def test_the_compared_scenarios_have_every_compiled_controller():
+    controllers = {load(name).scenario.controller.type for name in compiled_scenarios(kernel=True)}
     assert {"adaptive-sync", "linear-consensus", "resilient-consensus", "acc", "cacc", "ploeg", "flatbed",
             "consensus"} <= controllers

@@ -1,7 +1,7 @@
 """A public conformance check for controllers (in the spirit of Gymnasium's env checker).
 
-Every controller takes the link view (DESIGN.md §3) and its own state and returns the
-command of every vehicle. ``check_controller`` verifies the contract on random views:
+Every controller takes the link view (the information model of docs/architecture.md) and
+its own state and returns the command of every vehicle. ``check_controller`` verifies the contract on random views:
 shapes, finite output, no mutation of its inputs, determinism, and the capabilities the
 controller declares (``linear = True`` means u is affine in the view and the sensors for
 a fixed controller state).
@@ -72,7 +72,8 @@ def check_controller(controller, links: Links, n_runs: int = 3, seed: int = 0) -
         assert np.all(np.isfinite(u)), f"{name}: u is not finite"
         assert _same(view, before), f"{name}: step mutated the link view"
         assert _same_sensors(sensors, sensors_before), f"{name}: step mutated the sensors"
-        assert all(np.array_equal(a, b) for a, b in zip(_state_arrays(state), state_before)), \
+        # equal_nan: a state may use nan for "none" (the DMPC's plans, costs, modes)
+        assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(_state_arrays(state), state_before)), \
             f"{name}: step mutated its input state"
         u_again, _ = controller.step(_copy(before), _copy_sensors(sensors_before), state)
         assert np.array_equal(u, u_again), f"{name}: step is not deterministic"

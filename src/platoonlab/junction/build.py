@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..control.resilient import DetectionParams
 from ..core.errors import InputError
 from ..core.rng import RunKey
 from ..core.timegrid import TimeGrid
 from ..network.beacons import BeaconConfig
 from ..network.topology import Links
-from ..scenario.build import _beacon_network
+from ..scenario.build import beacon_network
 from .crossing import CrossingVehicle, FiniteTimeGains
+from .detection import CrossingDetection
 from .geometry import ARMS, TURNS, Junction, Route
 from .schema import MODELS, JunctionScenario
 
@@ -23,6 +25,14 @@ def junction_of(sc: JunctionScenario) -> Junction:
 def gains_of(sc: JunctionScenario) -> FiniteTimeGains:
     c = sc.control
     return FiniteTimeGains(c.alpha, c.exponents, c.k_p, c.k_v, c.k_c, c.crossing_speed, c.margin)
+
+
+def detection_of(sc: JunctionScenario) -> CrossingDetection | None:
+    d = sc.detection
+    if d is None or not d.enabled:
+        return None
+    params = DetectionParams(d.delta, d.mitigation, d.sequential, d.readmit_below, d.readmit_after, sc.simulation.dt)
+    return CrossingDetection(params, d.engage_after)
 
 
 def _vehicle(junction: Junction, arm, turn, model, distance, v_des, **overrides) -> CrossingVehicle:
@@ -63,10 +73,10 @@ def vehicles_of(sc: JunctionScenario, junction: Junction, key: RunKey) -> list[C
 
 
 def network_of(sc: JunctionScenario, n: int, base) -> BeaconConfig:
-    grid = TimeGrid.build(sc.dt, sc.duration, sc.record_period)
+    grid = TimeGrid.build(sc.simulation.dt, sc.simulation.duration, sc.simulation.record_period)
     links = Links.from_adjacency(np.ones((n, n)) - np.eye(n))
     try:
-        return _beacon_network(sc.network, links, grid, base)
+        return beacon_network(sc.network, links, grid, base)
     except InputError as exc:
         raise exc.located(field="network") from None
 

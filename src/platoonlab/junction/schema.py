@@ -6,7 +6,8 @@ from typing import Annotated, Literal
 
 from pydantic import Field, PositiveFloat, PositiveInt, model_validator
 
-from ..scenario.schema import Attack, BeaconNetworkSpec, NonNeg, Prob, Strict
+from ..scenario.header import NonNeg, Prob, ScenarioHeader, Strict, TimeBlock
+from ..scenario.schema import Attack, BeaconNetworkSpec
 
 # Documented vehicle models (the seed's experiment: a Volvo XC90, a Volvo S90, a Volvo FH16).
 # Masses and lengths: manufacturer figures (XC90 curb weight ~2,050 kg, 4.95 m; S90 ~1,850 kg,
@@ -69,23 +70,41 @@ class ControlSpec(Strict):
     margin: NonNeg = Field(4.0, description="between one vehicle clearing the CA and the next entering [m]")
 
 
-class JunctionScenario(Strict):
+class DetectionSpec(Strict):
+    """Algorithm 1 of the Petrillo 2018 seed on the virtual platoon (docs/junction.md)."""
+
+    enabled: bool = Field(True, description="members run the collaborative detection on each other's beacons")
+    delta: PositiveFloat = Field(0.5, description="detection threshold delta on eps_ij [m] (seed: 0.5)")
+    mitigation: bool = Field(True, description="count a member's beacons only once its link has engaged and "
+                                               "until it is detected; the observer keeps its slot on the "
+                                               "virtual leader (false: detect only)")
+    sequential: bool = Field(True, description="flag the worst neighbour first and recompute the belief "
+                                               "(beyond the seed; on by default here, see docs)")
+    readmit_below: PositiveFloat | None = Field(None, description="re-admit a flagged vehicle whose eps stays "
+                                                                  "below this [m] (beyond the seed)")
+    readmit_after: PositiveFloat = Field(1.0, description="... for this long [s]")
+    engage_after: NonNeg = Field(2.0, description="a link is tested once its eps has stayed <= delta this long "
+                                                  "[s] (the seed's 'platoon engaged')")
+
+
+class JunctionSimulation(TimeBlock):
+    record_period: PositiveFloat = Field(0.05, description="recording period [s], a multiple of dt")
+
+
+class JunctionScenario(ScenarioHeader):
+    """Vehicles crossing an unsignalized junction as a virtual platoon (``kind = "junction"``)."""
+
     schema_version: Literal[1]
     kind: Literal["junction"]
-    name: str
-    description: str = ""
-    notes: str = ""
-    seed: int = Field(0, ge=0)
-    runs: PositiveInt = 1
-    dt: PositiveFloat = Field(0.01, description="[s]")
-    duration: PositiveFloat = Field(description="[s]")
-    record_period: PositiveFloat = Field(0.05, description="[s]")
+    simulation: JunctionSimulation
     junction: JunctionGeometry = JunctionGeometry()
     network: BeaconNetworkSpec
     control: ControlSpec
     vehicles: list[VehicleSpec] = []
     arrivals: RandomArrivals | None = None
     attacks: list[Attack] = Field([], description="payload and channel attacks on the vehicles' beacons")
+    detection: DetectionSpec | None = Field(None, description="collaborative detection and isolation "
+                                                              "(default: none)")
     baseline: bool = Field(True, description="also run the uncoordinated baseline (delay, energy, conflicts)")
     animation: bool = Field(True, description="write a bird's-eye GIF of run 0")
 
@@ -93,5 +112,7 @@ class JunctionScenario(Strict):
     def _who(self):
         if bool(self.vehicles) == (self.arrivals is not None):
             raise ValueError("give either [[vehicles]] or [arrivals]")
+        if self.detection is not None and self.detection.enabled and self.control.type != "virtual-platoon":
+            raise ValueError("detection needs control.type = \"virtual-platoon\" (there is no platoon to check)")
         return self
 

@@ -14,7 +14,7 @@ topology without it is refused.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import lru_cache
 
 import numpy as np
 
@@ -50,33 +50,41 @@ class Links:
         return alpha
 
     def receiver_sum(self, values: np.ndarray) -> np.ndarray:
-        """Sum of per-link values over each receiver's links, (..., E) -> (..., N).
-
-        Each receiver's sum runs over its links in link order, left to right from 0.0:
-        one defined floating-point order, the same for every batch size and in both
-        engines (a matrix product would leave the order to BLAS). Receivers without
-        links get 0.0.
-        """
-        out = np.zeros(values.shape[:-1] + (self.n,))
-        for links, receivers in self._receiver_slots:
-            out[..., receivers] += values[..., links]
-        return out
-
-    @cached_property
-    def _receiver_slots(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Slot s: the s-th link (in link order) of every receiver that has one, with its
-        receiver; within a slot no receiver repeats, so one fancy-indexed add per slot."""
-        order = np.argsort(self.receiver, kind="stable")
-        rec = self.receiver[order]
-        first = np.searchsorted(rec, rec)  # position of each receiver's first link
-        slot = np.arange(rec.size) - first
-        return [(order[slot == s], rec[slot == s]) for s in range(int(slot.max(initial=-1)) + 1)]
+        """Sum of per-link values over each receiver's links, (..., E) -> (..., N); see
+        :func:`sum_by_receiver`."""
+        return sum_by_receiver(values, self.receiver, self.n)
 
     def index(self, receiver: int, sender: int) -> int:
         hit = np.flatnonzero((self.receiver == receiver) & (self.sender == sender))
         if hit.size == 0:
             raise KeyError((receiver, sender))
         return int(hit[0])
+
+
+def sum_by_receiver(values: np.ndarray, receiver: np.ndarray, n: int) -> np.ndarray:
+    """Sum per-link values (..., E) into their receivers (..., n).
+
+    Each receiver's sum runs over its links in link order, left to right from 0.0: one
+    defined floating-point order, the same for every batch size and in both engines (a
+    matrix product would leave the order, and fused multiply-adds, to BLAS). Receivers
+    without links get 0.0.
+    """
+    out = np.zeros(values.shape[:-1] + (n,))
+    for links, receivers in _receiver_slots(np.asarray(receiver, dtype=np.int64).tobytes()):
+        out[..., receivers] += values[..., links]
+    return out
+
+
+@lru_cache(maxsize=64)
+def _receiver_slots(receiver_bytes: bytes) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Slot s: the s-th link (in link order) of every receiver that has one, with its
+    receiver; within a slot no receiver repeats, so one fancy-indexed add per slot."""
+    receiver = np.frombuffer(receiver_bytes, dtype=np.int64)
+    order = np.argsort(receiver, kind="stable")
+    rec = receiver[order]
+    first = np.searchsorted(rec, rec)  # position of each receiver's first link
+    slot = np.arange(rec.size) - first
+    return [(order[slot == s], rec[slot == s]) for s in range(int(slot.max(initial=-1)) + 1)]
 
 
 def adjacency(kind: str, n_vehicles: int, weight: float = 1.0, matrix=None, field: str = "topology") -> np.ndarray:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +15,7 @@ from ..core.rng import RunKey, run_keys
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario
 from ..scenario.schema import SumoBackendSpec
+from .folders import ScratchDir
 
 
 @dataclass
@@ -30,8 +30,14 @@ class RunOutput:
 
 
 def execute(loaded: LoadedScenario, progress: Callable[[int], None] | None = None) -> RunOutput:
+    """Every run of ``loaded`` in one batch."""
     model = build_model(loaded)
-    keys = run_keys(loaded.scenario.seed, loaded.scenario.runs)
+    return execute_runs(loaded, model, run_keys(loaded.scenario.seed, loaded.scenario.runs), progress)
+
+
+def execute_runs(loaded: LoadedScenario, model: Model, keys: list[RunKey],
+                 progress: Callable[[int], None] | None = None) -> RunOutput:
+    """The runs ``keys`` of ``loaded`` (a chunk of its runs: batch == singles, bit for bit)."""
     backend = loaded.scenario.backend
     start = time.perf_counter()
     if isinstance(backend, SumoBackendSpec):
@@ -53,8 +59,8 @@ def _cosimulate(loaded, model, keys, spec: SumoBackendSpec, progress, start) -> 
     if net is not None and not net.is_file():
         raise InputError(f"no such network file: {net}", field="backend.net")
     backend = SumoBackend(net, tuple(spec.route), spec.depart_offset)
-    tmp = tempfile.TemporaryDirectory(prefix="platoonlab-cosim-")
-    folder = Path(tmp.name)
+    tmp = ScratchDir("cosim")
+    folder = tmp.path
     results = []
     for key in keys:
         plant = SumoPlant(model, backend, folder / f"run{key.index}", ballistic=model.integrator == "plexe-ballistic")
@@ -77,4 +83,6 @@ def _stack(results: list[SimResult]) -> SimResult:
     return SimResult(time=first.time, states=cat("states"), age=cat("age"),
                      link_records={name: np.concatenate([r.link_records[name] for r in results], axis=1)
                                    for name in first.link_records},
-                     min_gap=np.concatenate([r.min_gap for r in results]), collisions=collisions, model=first.model)
+                     min_gap=np.concatenate([r.min_gap for r in results]), collisions=collisions, model=first.model,
+                     vehicle_records={name: np.concatenate([r.vehicle_records[name] for r in results], axis=1)
+                                      for name in first.vehicle_records})

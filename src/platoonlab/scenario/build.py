@@ -35,30 +35,33 @@ MAX_RECORDING_BYTES = 16 * 2**30
 
 def build_model(loaded: LoadedScenario) -> Model:
     try:
-        model = _build(loaded.scenario, loaded.base_dir)
-        _check_sizes(model, loaded.scenario.runs)
+        with np.errstate(over="ignore", invalid="ignore"):  # absurd sizes are refused below, not warned about
+            model = _build(loaded.scenario, loaded.base_dir)
+        _check_sizes(model)
         return model
     except InputError as exc:
         raise exc.located(source=loaded.source) from None
 
 
-def _check_sizes(model: Model, runs: int) -> None:
+def _check_sizes(model: Model) -> None:
     """Refuse runs that cannot fit: step count, delay buffers and recorded arrays."""
     grid = model.grid
     if isinstance(model.network, BeaconConfig):
         longest, field = model.network.channel.max_latency, "network.latency"
     else:
-        bounds = [getattr(law, "bound", 0.0) for law in model.network.laws]
+        # A law tabulated on the grid (stop-and-wait) is judged by the ages it reaches in this run.
+        bounds = [float(law.table(grid.n_steps + 1, grid.dt).max()) if hasattr(law, "table") else
+                  getattr(law, "bound", 0.0) for law in model.network.laws]
         longest, field = max(bounds, default=0.0), "network.delay"
     if longest > grid.n_steps * grid.dt:
         raise InputError(f"a delay of {longest:g} s is longer than the whole run "
                          f"({grid.n_steps * grid.dt:g} s)", field=field)
     n_rec = grid.n_steps // grid.record_every + 1
-    per_instant = runs * (model.vehicles.n * 4 + model.links.size * 4) * 8
-    need = n_rec * per_instant
+    need = n_rec * (model.vehicles.n * 4 + model.links.size * 4) * 8  # one run (runs are simulated in chunks)
     if need > MAX_RECORDING_BYTES:
-        raise InputError(f"recording would need {need / 2**30:.1f} GiB (limit {MAX_RECORDING_BYTES / 2**30:.0f}); "
-                         "raise simulation.record_period or lower runs", field="simulation.record_period")
+        raise InputError(f"recording one run would need {need / 2**30:.1f} GiB (limit "
+                         f"{MAX_RECORDING_BYTES / 2**30:.0f}); raise simulation.record_period",
+                         field="simulation.record_period")
 
 
 def _build(sc: S.Scenario, base: Path) -> Model:
@@ -70,9 +73,13 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         length=_per_vehicle(sc.platoon.length, n),
         u_min=_per_vehicle(sc.platoon.u_min, n),
         u_max=_per_vehicle(sc.platoon.u_max, n),
+        body=_body(sc.platoon.dynamics, n),
     )
     if np.any(vehicles.u_min >= vehicles.u_max):
         raise InputError("u_min must be below u_max for every vehicle", field="platoon.u_min")
+    if (vehicles.body is not None) != (sc.simulation.integrator == "rk4"):
+        raise InputError("the nonlinear model (platoon.dynamics) is integrated by rk4, and rk4 integrates only it",
+                         field="simulation.integrator")
 
     profile = _leader_profile(sc.leader, base)
     v_ref, a_ref = profile.reference(time)
@@ -84,7 +91,12 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         raise
     links = Links.from_adjacency(alpha)
 
-    if isinstance(sc.controller, S.PlexeSpec):
+    if isinstance(sc.controller, S.DmpcSpec):
+        if sc.spacing is None:
+            raise InputError("required by the dmpc controller (constant-distance: the paper's d_0)", field="spacing")
+        controller = None  # built once the network and the attacks are known
+        desired_gap = _spacing(sc.spacing).desired_gap
+    elif isinstance(sc.controller, S.PlexeSpec):
         if sc.spacing is not None:
             raise InputError(f"the {sc.controller.type} controller defines its own spacing; remove [spacing]",
                              field="spacing")
@@ -111,22 +123,45 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         initial[1, 1:] += np.asarray(sc.platoon.initial.speed_error)
     if np.any(initial[1] < 0):
         raise InputError("initial speeds must be >= 0", field="platoon.initial.speed_error")
+    if sc.platoon.initial.acceleration is not None:
+        initial[2, 1:] = np.asarray(sc.platoon.initial.acceleration)
+    if not np.isfinite(initial).all():
+        raise InputError("the initial formation overflows (positions not finite): lengths, gaps or offsets too large",
+                         field="platoon")
 
     if isinstance(sc.network, S.BeaconNetworkSpec):
-        network = _beacon_network(sc.network, links, grid, base)
+        network = beacon_network(sc.network, links, grid, base)
     else:
         network = PrescribedConfig(laws=_prescribed_laws(sc.network, links, base))
+    attacks = attack_models(sc.attacks, n, grid)
+    leader_gain = 0.0 if sc.leader.command == "acceleration" else sc.leader.speed_gain
+    if controller is None:
+        from .dmpc import build_dmpc
+
+        controller = build_dmpc(sc.controller, sc, links, vehicles, grid, v_ref, a_ref, leader_gain, network, attacks,
+                                sc.simulation.integrator)
 
     return Model(
         grid=grid, vehicles=vehicles, integrator=sc.simulation.integrator, engine=sc.simulation.engine,
         initial=initial,
         leader_speed=v_ref, leader_accel=a_ref,
-        leader_gain=0.0 if sc.leader.command == "acceleration" else sc.leader.speed_gain,
+        leader_gain=leader_gain,
         disturbance=_disturbances(sc.disturbances, n, time, base),
         links=links, network=network, controller=controller, desired_gap=desired_gap,
         radar_noise=RadarNoise(sc.sensors.radar_gap_std, sc.sensors.radar_speed_std),
-        attacks=_attacks(sc.attacks, n, grid),
+        attacks=attacks,
     )
+
+
+def _body(spec, n: int):
+    """The nonlinear model's parameters (Yan 2020 eqs. 1-7), or None for the lag model."""
+    if not isinstance(spec, S.NonlinearDynamics):
+        return None
+    from ..vehicles.nonlinear import BodyParams
+
+    return BodyParams(mass=_per_vehicle(spec.mass, n), area=_per_vehicle(spec.area, n), drag=_per_vehicle(spec.drag, n),
+                      rolling=_per_vehicle(spec.rolling, n), mass_error=_per_vehicle(spec.mass_error, n),
+                      substeps=spec.substeps)
 
 
 def _per_vehicle(value, n: int) -> np.ndarray:
@@ -165,7 +200,7 @@ def _link_index(links: Links, ref: S.LinkRef, field: str) -> int:
         raise InputError(f"the topology has no link {ref.receiver} <- {ref.sender}", field=field) from None
 
 
-def _beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base: Path) -> BeaconConfig:
+def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base: Path) -> BeaconConfig:
     if spec.period > grid.n_steps * grid.dt:
         raise InputError(f"{spec.period:g} s is longer than the whole run ({grid.n_steps * grid.dt:g} s)",
                          field="network.period")
@@ -229,6 +264,8 @@ def _delay_law(spec, base: Path, field: str):
         return pd.SinusoidDelay(spec.mean, spec.amplitude, spec.omega, spec.phase)
     if isinstance(spec, S.SawtoothDelaySpec):
         return pd.SawtoothDelay(spec.low, spec.high)
+    if isinstance(spec, S.StopAndWaitDelaySpec):
+        return pd.StopAndWaitDelay(tuple(spec.latency), spec.interval)
     if isinstance(spec, S.RandomWalkDelaySpec):
         if spec.initial > spec.bound:
             raise InputError("initial must be <= bound", field=f"{field}.initial")
@@ -304,7 +341,7 @@ def _adaptive_controller(spec: S.AdaptiveSyncSpec, links: Links, d_const, d_spee
     return AdaptiveSync(links, d_const, d_speed, gains, zeta, dt, adaptive=adaptive)
 
 
-def _attacks(specs: list, n: int, grid: TimeGrid) -> list:
+def attack_models(specs: list, n: int, grid: TimeGrid) -> list:
     from ..attacks import actuator, channel, payload
     from ..attacks.schedule import Schedule
 

@@ -44,9 +44,14 @@ def has_kernel(controller) -> bool:
     return type(controller) in COMPILED_CONTROLLERS
 
 
+#: Integrators with a compiled kernel (rk4, the nonlinear model, runs on numpy).
+COMPILED_INTEGRATORS = ("zoh", "euler", "plexe-euler", "plexe-ballistic")
+
+
 def can_run(model) -> bool:
-    """The compiled tick can run ``model``: a compiled controller and Numba importable."""
-    return has_kernel(model.controller) and numba_available()
+    """The compiled tick can run ``model``: a compiled controller and integrator, and
+    Numba importable."""
+    return has_kernel(model.controller) and model.integrator in COMPILED_INTEGRATORS and numba_available()
 
 
 def simulate(model, keys, progress=None, threads: int | None = None):

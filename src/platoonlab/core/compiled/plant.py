@@ -11,15 +11,16 @@ from collections import namedtuple
 
 import numpy as np
 
-from ...vehicles.dynamics import PlexeEuler, make_integrator
+from ...vehicles.dynamics import ForwardEuler, PlexeEuler, make_integrator
 from ..history import ACC, CTL, POS, SPD
 from ._arrays import owned
 from ._jit import part, maximum, minimum
 
-ZOH, PLEXE_EULER, PLEXE_BALLISTIC = range(3)
+ZOH, PLEXE_EULER, PLEXE_BALLISTIC, EULER = range(4)
 LEADER_FLOOR = PlexeEuler.LEADER_FLOOR  # [m/s]
 
-# zoh (N, 7): phi entries r_v, r_a, r_u, v_a, v_u, a_a, a_u; alpha, keep (N,): PLEXE's lag;
+# zoh (N, 7): phi entries r_v, r_a, r_u, v_a, v_u, a_a, a_u; alpha, keep (N,): PLEXE's lag
+# (forward Euler: alpha = dt/T, keep = 1 - dt/T);
 # lag_w (K+1, N) the disturbance T w plus actuator offsets (only read if disturbed).
 Plant = namedtuple("Plant", "kind dt zoh alpha keep u_min u_max leader_u leader_gain lag_w disturbed")
 
@@ -31,6 +32,9 @@ def pack(model, lag_w: np.ndarray) -> Plant:
     if isinstance(integrator, PlexeEuler):
         kind = PLEXE_BALLISTIC if integrator.ballistic else PLEXE_EULER
         alpha[:], keep[:] = integrator.alpha, integrator.keep
+    elif isinstance(integrator, ForwardEuler):
+        kind = EULER
+        alpha[:], keep[:] = integrator.gain, integrator.keep
     else:
         kind = ZOH
         phi = integrator.phi
@@ -52,7 +56,7 @@ def command(plant, state, k, u):
     u[0] = plant.leader_u[k] - plant.leader_gain * state[0, SPD]
     dt = plant.dt
     for i in range(u.size):
-        if plant.kind == ZOH:
+        if plant.kind == ZOH or plant.kind == EULER:
             u[i] = minimum(maximum(u[i], plant.u_min[i]), plant.u_max[i])
         else:
             v = state[i, SPD]
@@ -76,6 +80,10 @@ def advance(plant, state, k, u, following):
             r_next = r + c[i, 0] * v + c[i, 1] * a + c[i, 2] * drive
             v_next = v + c[i, 3] * a + c[i, 4] * drive
             a_next = c[i, 5] * a + c[i, 6] * drive
+        elif plant.kind == EULER:  # dynamics.ForwardEuler, Yan et al. 2020 eqs. (9)-(10)
+            r_next = r + dt * v
+            v_next = v + dt * a
+            a_next = plant.keep[i] * a + plant.alpha[i] * drive
         else:
             engine = minimum(maximum(plant.alpha[i] * drive + plant.keep[i] * a, plant.u_min[i]), plant.u_max[i])
             v_next = maximum(v + engine * dt, 0.0)

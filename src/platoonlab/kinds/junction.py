@@ -1,0 +1,127 @@
+"""The junction kind: vehicles crossing an unsignalized junction as a virtual platoon
+(Petrillo 2018 seed, "Cooperative driving at traffic junction ... as Virtual Platoon").
+
+Run folder: ``timeseries.parquet`` (run, time, vehicle, route, position = arc length along
+the route, distance_to_ca, speed, control, rank), ``vehicles.parquet`` (each run's
+vehicles: route, model), ``baseline.parquet`` (the uncoordinated baseline, when run),
+metrics from :mod:`platoonlab.junction.metrics`.
+"""
+
+from __future__ import annotations
+
+from html import escape
+from pathlib import Path
+from typing import NamedTuple
+
+from .contract import Execution, ScenarioKind
+
+
+class JunctionModel(NamedTuple):
+    """What run 0 of a junction scenario simulates."""
+
+    junction: object  # junction.geometry.Junction
+    vehicles: list  # junction.crossing.CrossingVehicle of run 0 (random arrivals differ per run)
+    network: object  # network.beacons.BeaconConfig
+
+
+def _num(value) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+def _detection_table(d: dict) -> str:
+    """Algorithm 1 on the virtual platoon: false positives, and per attacked link when it was detected."""
+    from ..report.page import fmt_number
+
+    head = (f'<p class="note">Threshold delta = {escape(fmt_number(d["delta"]))} m. False positives: '
+            f'{d["false_positives"]} in {d["false_alarm_runs"]} of {d["runs"]} runs.</p>')
+    if not d["attacked_links"]:
+        return head
+    cells = ("attack_start", "exposed_runs", "detected_runs", "never_engaged_runs", "time_to_detect_mean",
+             "time_to_detect_max")
+    rows = "".join(f"<tr><td class='row'>{escape(link)}</td>" + "".join(
+        f"<td>{'—' if row[c] is None else escape(fmt_number(row[c]))}</td>" for c in cells) + "</tr>"
+        for link, row in d["attacked_links"].items())
+    titles = "".join(f"<th>{escape(c.replace('_', ' '))}</th>" for c in cells)
+    return head + f"<table class='metrics'><tr><th class='row'>observer ← attacked</th>{titles}</tr>{rows}</table>"
+
+
+class JunctionKind(ScenarioKind):
+    name = "junction"
+    summary = "vehicles from the arms of an unsignalized junction crossing as a virtual platoon"
+    commands = frozenset({"run", "validate", "report"})
+    required_files = ("metrics.json", "timeseries.parquet", "vehicles.parquet", "scenario.toml")
+
+    @property
+    def schema(self):
+        from ..junction.schema import JunctionScenario
+
+        return JunctionScenario
+
+    def build(self, loaded):
+        """Run 0's :class:`JunctionModel`, raising InputError located in the file."""
+        from ..core.errors import InputError
+        from ..core.rng import run_keys
+        from ..junction.build import junction_of, network_of, vehicles_of
+
+        sc = loaded.scenario
+        try:
+            junction = junction_of(sc)
+            vehicles = vehicles_of(sc, junction, run_keys(sc.seed, 1)[0])
+            return JunctionModel(junction, vehicles, network_of(sc, len(vehicles), loaded.base_dir))
+        except InputError as exc:
+            raise exc.located(source=loaded.source) from None
+
+    def execute(self, loaded, progress=None, sink=None) -> Execution:
+        from ..junction.run import crossing_table, detection_table, execute_junction, occupancy_rows, vehicles_table
+
+        self.build(loaded)
+        output = execute_junction(loaded, progress)
+        sc = loaded.scenario
+        metrics = dict(output.metrics)
+        metrics["occupancy_run0"] = occupancy_rows(output.results[0])
+        tables = {"timeseries": crossing_table(output.results), "vehicles": vehicles_table(output.results)}
+        if all(b is not None for b in output.baselines):
+            tables["baseline"] = crossing_table(output.baselines)
+        detection = detection_table(output.results)
+        if detection is not None:
+            tables["links"] = detection
+        for name, table in tables.items():
+            sink.write(name, table)
+        m = metrics["overall"]
+        summary = [f"{sc.name}: {sc.runs} run{'s' if sc.runs > 1 else ''} in {output.elapsed:.2f} s",
+                   f"  conflicts {m['conflicts']}, min crossing gap {_num(m.get('min_crossing_gap'))} s, "
+                   f"mean delay {_num(m.get('mean_delay'))} s"]
+        manifest = {"control": sc.control.type, "n_vehicles": [len(r.vehicles) for r in output.results],
+                    "baseline": "baseline" in tables}
+        return Execution(manifest, metrics, {}, summary, output.elapsed, result=output)
+
+    def write_plots(self, run_dir: Path) -> list[Path]:
+        from ..junction.plots import write_plots
+
+        return write_plots(run_dir)
+
+    def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        from ..report.page import Section, kv_table
+
+        if metrics is None:
+            return [Section("Metrics", '<p class="note">No metrics.json in this folder.</p>')]
+        runs = metrics.get("runs")
+        overall = metrics.get("overall") or {}
+        note = (f'<p class="note">Over {escape(str(runs))} run(s): conflicts and cleared vehicles summed, '
+                "min crossing gap the smallest, the others averaged.</p>")
+        out = [Section("Metrics", note + kv_table({k: v for k, v in overall.items() if not isinstance(v, dict)}))]
+        if isinstance(overall.get("detection"), dict):
+            out.append(Section("Detection", _detection_table(overall["detection"])))
+        return out
+
+    def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        from ..junction.plots import CAPTIONS
+        from ..report.page import Figure
+
+        runs = manifest.get("runs")
+        note = " Run 0 shown." if isinstance(runs, int) and runs > 1 else ""
+        return [Figure(f"plots/{name}", caption + note) for name, caption in CAPTIONS.items()
+                if (run_dir / "plots" / name).is_file()]
+
+
+KIND = JunctionKind()

@@ -1,0 +1,249 @@
+"""The platoon kind: a leader and N followers, any controller (the seed's adaptive
+synchronization, the PLEXE family, resilient consensus ...), the beacon network or
+prescribed delays, attacks, Monte Carlo runs, and the SUMO back-end.
+
+Run folder: ``timeseries.parquet`` (run, time, vehicle, position, speed, acceleration,
+control, spacing_error, gap, speed_error [+ per-vehicle controller records]),
+``links.parquet`` (run, time, receiver, sender, age [+ per-link controller records]),
+metrics from :mod:`platoonlab.analysis.metrics`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from ..analysis.metrics import MetricsAccumulator
+from ..network.beacons import BeaconConfig
+from ..scenario.schema import Scenario, SumoBackendSpec
+from ..run.resources import Footprint, gib, runs_per_chunk
+from .contract import Execution, Requirement, ScenarioKind
+
+
+def _order(x: np.ndarray) -> np.ndarray:
+    """(R, B, M) -> rows ordered (run, time, m)."""
+    return np.ascontiguousarray(np.transpose(x, (1, 0, 2))).ravel()
+
+
+def timeseries_table(result, first_run: int = 0) -> pa.Table:
+    """Tidy long table, one row per (run, time, vehicle), sorted in that order; the batch's
+    runs are numbered from ``first_run``."""
+    R, B, N = result.position.shape
+    nan_leader = lambda x: np.concatenate([np.full((R, B, 1), np.nan), x], axis=2)  # noqa: E731
+    columns = {
+        "run": np.repeat(np.arange(first_run, first_run + B, dtype=np.int32), R * N),
+        "time": np.tile(np.repeat(result.time, N), B),
+        "vehicle": np.tile(np.arange(N, dtype=np.int32), R * B),
+        "position": _order(result.position),
+        "speed": _order(result.speed),
+        "acceleration": _order(result.acceleration),
+        "control": _order(result.control),
+        "spacing_error": _order(nan_leader(result.spacing_error)),
+        "gap": _order(nan_leader(result.gap)),
+        "speed_error": _order(result.speed - result.speed[:, :, :1]),
+    }
+    for name, values in getattr(result, "vehicle_records", {}).items():
+        columns[name] = _order(values)
+    # The leader has no predecessor: its gap and spacing error are null, not NaN.
+    for name in ("spacing_error", "gap"):
+        columns[name] = pa.array(columns[name], mask=np.isnan(columns[name]))
+    return pa.table(columns)
+
+
+def links_table(result, links, first_run: int = 0) -> pa.Table:
+    """Per-link information age (and controller records), one row per (run, time, link)."""
+    R, B, E = result.age.shape
+    columns = {
+        "run": np.repeat(np.arange(first_run, first_run + B, dtype=np.int32), R * E),
+        "time": np.tile(np.repeat(result.time, E), B),
+        "receiver": np.tile(links.receiver.astype(np.int32), R * B),
+        "sender": np.tile(links.sender.astype(np.int32), R * B),
+        "age": _order(result.age),
+    }
+    for name, values in result.link_records.items():
+        columns[name] = _order(values)
+    return pa.table(columns)
+
+
+def attack_windows(model) -> list[dict]:
+    """Every attack's active intervals [start, stop) within the run, for plots and reports."""
+    horizon = model.grid.n_steps * model.grid.dt
+    out = []
+    for attack in model.attacks:
+        s = attack.schedule
+        if s.period is None:
+            spans = [(s.start, min(s.stop, horizon))]
+        else:
+            starts = np.arange(s.start, min(s.stop, horizon), s.period)
+            spans = [(a, min(a + s.duration, s.stop, horizon)) for a in starts]
+        out.append({"type": type(attack).__name__, "targets": list(getattr(attack, "targets", ())),
+                    "windows": [[float(a), float(b)] for a, b in spans if b > a]})
+    return out
+
+
+#: Tables larger than this get a note with the record-period hint [B].
+LARGE_TABLES = 512 * 2**20
+
+
+def footprint(model) -> Footprint:
+    """Memory of one run while simulated and tabled, and its tidy rows (docs/architecture.md).
+
+    Recorded: states (N x 4), ages and per-link records (E x (1 + L)), per-vehicle records
+    (N x V), float64 at every recorded instant; tables: 4 + 8 + 4 bytes of keys and 8 per
+    float per row, built from transposed copies (twice the size while converting)."""
+    grid = model.grid
+    n_rec = grid.n_steps // grid.record_every + 1
+    n, e = model.vehicles.n, model.links.size
+    link_fields = 1 + len(getattr(model.controller, "link_records", ()))
+    vehicle_fields = len(getattr(model.controller, "vehicle_records", ()))
+    recorded = n_rec * (n * (4 + vehicle_fields) + e * link_fields) * 8
+    tables = n_rec * (n * (16 + 8 * (7 + vehicle_fields)) + e * (20 + 8 * link_fields))
+    every = grid.record_every * grid.dt
+    hint = (f"simulation.record_period = {10 * every:g} s (now {every:g} s) records 10x less"
+            if n_rec > 20 else "fewer runs or vehicles")
+    return Footprint(memory_per_run=recorded + 2 * tables, table_bytes_per_run=tables, hint=hint)
+
+
+def _num(value) -> str:
+    """A metric for the summary line; metrics.json holds null where the run gave NaN (diverged)."""
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+#: Controllers with figures of their own, drawn after the platoon's: type -> "module:function:CAPTIONS".
+CONTROLLER_PLOTS = {"dmpc": "platoonlab.report.dmpc_plots:write_dmpc_plots:CAPTIONS"}
+
+
+def _controller_plots(controller: str | None):
+    """(write_plots(run_dir), captions) of a controller with its own figures, else None."""
+    if controller not in CONTROLLER_PLOTS:
+        return None
+    import importlib
+
+    module, function, captions = CONTROLLER_PLOTS[controller].split(":")
+    mod = importlib.import_module(module)
+    return getattr(mod, function), getattr(mod, captions)
+
+
+class PlatoonKind(ScenarioKind):
+    name = "platoon"
+    summary = "a leader and N followers under one controller, network, attacks and back-end"
+    commands = frozenset({"run", "validate", "report", "compare", "certify"})
+    required_files = ("metrics.json", "timeseries.parquet", "links.parquet")
+
+    @property
+    def schema(self):
+        return Scenario
+
+    def requirements(self, scenario) -> list[Requirement]:
+        out = []
+        if isinstance(scenario.backend, SumoBackendSpec):
+            out += [Requirement("libsumo", "sumo", "backend.type", "the SUMO back-end"),
+                    Requirement("sumo", "sumo", "backend.type", "the SUMO back-end")]
+        solver = getattr(scenario.controller, "solver", None)
+        if scenario.controller.type == "dmpc" and solver is not None:
+            from ..scenario.dmpc import SOLVER_MODULES
+
+            out += [Requirement(m, "mpc", "controller.solver", f"the {solver} DMPC solver") for m in SOLVER_MODULES[solver]]
+        return out
+
+    def command_requirements(self, command: str) -> list[Requirement]:
+        if command == "certify":
+            return [Requirement("cvxpy", "lmi", "certify", "certification (LMI solves)"),
+                    Requirement("clarabel", "lmi", "certify", "certification (LMI solves)")]
+        return []
+
+    def build(self, loaded):
+        from ..scenario.build import build_model
+
+        return build_model(loaded)
+
+    def footprint(self, loaded) -> Footprint:
+        return footprint(self.build(loaded))
+
+    def execute(self, loaded, progress=None, sink=None) -> Execution:
+        """Simulate in chunks of runs (batch == singles, bit for bit, so the chunking changes
+        no number), each chunk's rows written to ``sink`` and reduced to metrics at once."""
+        from ..core.rng import run_keys
+        from ..run.runner import execute_runs
+
+        sc = loaded.scenario
+        model = self.build(loaded)
+        keys = run_keys(sc.seed, sc.runs)
+        steps = model.grid.n_steps
+        fp = footprint(model)
+        # A SUMO back-end keeps one folder per run; a controller with its own metrics reads every run.
+        whole = isinstance(sc.backend, SumoBackendSpec) or hasattr(model.controller, "extra_metrics")
+        chunk = len(keys) if whole else runs_per_chunk(fp, len(keys))
+        metrics = MetricsAccumulator(sc.metrics.settling_band)
+        elapsed, output = 0.0, None
+        for first in range(0, len(keys), chunk):
+            batch = keys[first:first + chunk]
+            done = first // chunk * (steps + 1)
+            report = None if progress is None else (
+                lambda k, done=done: progress(done + k, -(-len(keys) // chunk) * (steps + 1)))
+            output = execute_runs(loaded, model, batch, report)
+            elapsed += output.elapsed
+            metrics.add(output.result)
+            sink.write("timeseries", timeseries_table(output.result, first))
+            sink.write("links", links_table(output.result, model.links, first))
+        result = output.result
+        metrics = metrics.finish()
+        extra = getattr(model.controller, "extra_metrics", None)
+        if extra is not None:
+            metrics["controller"] = extra(result)
+        overall = metrics["overall"]
+        summary = [f"{sc.name}: simulated {sc.runs} x {steps} steps in {elapsed:.2f} s"
+                   + (f" ({-(-len(keys) // chunk)} chunks of {chunk} runs)" if chunk < len(keys) else ""),
+                   "  max |spacing error| {} m, min gap {} m, collisions {}".format(
+                       _num(overall.get("spacing_error_max")), _num(overall.get("min_gap")),
+                       overall.get("collisions"))]
+        tables = fp.table_bytes_per_run * len(keys)
+        if tables > LARGE_TABLES:
+            summary.append(f"  note: {gib(tables)} of tables before compression; {fp.hint}")
+        manifest = {
+            "engine": getattr(result, "engine", "numpy"),
+            "integrator": model.integrator,
+            "n_vehicles": model.vehicles.n,
+            "topology": sc.topology.type,
+            "controller": sc.controller.type,
+            "network": "beacon" if isinstance(model.network, BeaconConfig) else "prescribed-delay",
+            "backend": sc.backend.type,
+            "attack_windows": attack_windows(model),
+            "runs_per_chunk": chunk,
+        }
+        one_batch = chunk == len(keys)
+        return Execution(manifest, metrics, {}, summary, elapsed, result=output if one_batch else None,
+                         extra_dirs=dict(output.extra_dirs), keep=list(output._keep))
+
+    def write_plots(self, run_dir: Path) -> list[Path]:
+        from ..report.page import load_json
+        from ..report.plots import write_plots
+
+        written = write_plots(run_dir)
+        extra = _controller_plots((load_json(run_dir / "manifest.json") or {}).get("controller"))
+        if extra is not None:
+            written += extra[0](run_dir)
+        return written
+
+    def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        from ..report.platoon import sections
+
+        return sections(run_dir, metrics)
+
+    def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        from ..report.page import Figure
+        from ..report.platoon import figures
+
+        out = figures(run_dir, (metrics or {}).get("runs", manifest.get("runs")))
+        extra = _controller_plots(manifest.get("controller"))
+        if extra is not None:  # the controller's own figures replace the generic ones' place in the list
+            names = set(extra[1])
+            out = [f for f in out if Path(f.path).name not in names]
+            out += [Figure(f"plots/{name}", caption) for name, caption in extra[1].items()
+                    if (run_dir / "plots" / name).is_file()]
+        return out
+
+
+KIND = PlatoonKind()
