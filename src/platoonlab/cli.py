@@ -370,8 +370,19 @@ def validate(
     set_: Optional[list[str]] = SetOption,
 ):
     """Check a scenario (schema, links, data files, optional packages) without running it."""
+    from .run.resources import check_resources
+
     loaded, kind = _prepare(target, set_, "validate")
     kind.check(loaded)
+    footprint = kind.footprint(loaded)
+    if footprint is not None:  # what a run into the default folder (runs/) would refuse
+        default = Path("runs").absolute()
+        while not default.exists():
+            default = default.parent
+        try:
+            check_resources(footprint, loaded.scenario.runs, default, field="runs")
+        except InputError as exc:
+            raise exc.located(source=loaded.source) from None
     typer.echo(f"{loaded.source}: ok ({loaded.scenario.name}, {kind.name})")
 
 

@@ -134,7 +134,7 @@ SCENARIO_CASES: dict[str, Callable[[Path], Bad]] = {
         "network", {"type": "prescribed", "delay": {"type": "constant", "value": 1e6}},
         "network.delay", "longer than the whole run"),
     "too many followers": field_case("platoon.followers", 100_000_000, "platoon.followers", "2000"),
-    "recording that cannot fit": field_case("runs", 10_000_000, "simulation.record_period", "GiB"),
+    "recording that cannot fit": field_case("runs", 10_000_000, "runs", "GiB"),
     "negative step": field_case("simulation.dt", -0.01, "simulation.dt"),
     "zero duration": field_case("simulation.duration", 0.0, "simulation.duration"),
     "negative record period": field_case("simulation.record_period", -0.1, "simulation.record_period"),

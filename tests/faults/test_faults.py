@@ -118,9 +118,21 @@ def _small_disk(path: Path) -> bool:
 
 
 def test_a_full_disk_exits_2_with_one_line_and_leaves_nothing(tmp_path: Path, monkeypatch):
+    import platoonlab.run.resources as resources
+
     disk = tmp_path / "disk"
     mounted = _small_disk(disk)
     try:
+        # Refused before any work: the estimate of the folder does not fit.
+        result = CliRunner().invoke(app, [*RUN, "--out", str(disk / "x")])
+        if mounted:
+            assert result.exit_code == 2, result.output
+            lines = result.stderr.strip().splitlines()
+            assert len(lines) == 1 and "would take" in lines[0] and "free" in lines[0], result.stderr
+            assert list(disk.iterdir()) == []
+        # The estimate passes (as a smaller one could) but the disk fills while writing.
+        monkeypatch.setattr(resources, "PARQUET_RATIO", 0.0)
+        monkeypatch.setattr(resources, "REPORT_BYTES", 0)
         if not mounted:  # not root, or no mount here: inject the OSError a full disk raises
             from platoonlab.run.sink import ParquetSink
 
