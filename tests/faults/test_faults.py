@@ -63,7 +63,7 @@ def test_a_signal_at_any_point_leaves_a_complete_folder_or_nothing(sig, at: floa
     else:
         assert proc.returncode in (130, 128 + sig, -sig), (proc.returncode, stderr)
         assert "Traceback" not in stderr
-        if out.exists():
+        if out.exists() and not ((out / INDEX).is_file() and complete(out)):  # complete: killed once in place
             # Only possible as an empty claim (SIGKILL before the rename), never a partial-looking run folder.
             assert sig == signal.SIGKILL and [p.name for p in out.iterdir()] == [".platoonlab-owner"]
         if sig != signal.SIGKILL:
