@@ -21,8 +21,7 @@ import numpy as np
 import platoonlab
 from platoonlab.core.engine import simulate
 from platoonlab.core.rng import run_keys
-from platoonlab.run.results import write_run_folder
-from platoonlab.run.runner import execute
+from platoonlab.run.pipeline import run_scenario
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import load
 
@@ -62,8 +61,9 @@ def end_to_end(name: str, overrides: list[str], engine: str):
     """Load, build, simulate and write the run folder (no report) into a scratch folder."""
     def run():
         with tempfile.TemporaryDirectory() as tmp:
-            output = execute(load(name, overrides + [f"simulation.engine={engine}"]))
-            write_run_folder(output, Path(tmp) / "run", report=False)
+            _, execution = run_scenario(load(name, overrides + [f"simulation.engine={engine}"]), Path(tmp) / "run",
+                                        report=False)
+            assert execution.manifest["engine"] == engine
     return run
 
 
