@@ -25,8 +25,9 @@ from .core.errors import InputError
 
 
 def _one_line(text: str) -> str:
-    """Keep an error to one line of stderr, whatever the message contains."""
-    return re.sub(r"\s*[\r\n]+\s*", " ", str(text).strip())
+    """Keep an error to one line of stderr, whatever the message contains: every line break
+    Python knows (\\n, \\r, \\v, \\f, \\x1c-\\x1e, \\x85, \\u2028, \\u2029) becomes a space."""
+    return re.sub(r"\s*(?:\r\n|[\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029])+\s*", " ", str(text).strip())
 
 
 def _command_path(ctx) -> str:
