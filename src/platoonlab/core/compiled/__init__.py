@@ -13,7 +13,10 @@ Numba is imported only when a compiled run starts; without it the numpy loop run
 
 from __future__ import annotations
 
+import signal
+import threading
 import warnings
+from contextlib import contextmanager
 
 from ...control import plexe as _plexe
 from ...control.adaptive_sync import AdaptiveSync
@@ -26,13 +29,30 @@ _numba_missing: str | None = None
 _checked = False
 
 
+@contextmanager
+def _signals_deferred():
+    """Hold SIGINT/SIGTERM/SIGHUP while Numba's native extensions initialize: an interrupt
+    inside an extension's initialization leaves it half-made ("ImportError: initialization
+    failed") and can abort the interpreter at exit. Pending signals arrive right after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def numba_available() -> bool:
     """Whether Numba imports; the first failure is reported once as a warning."""
     global _checked, _numba_missing
     if not _checked:
         _checked = True
         try:
-            import numba  # noqa: F401
+            with _signals_deferred():
+                import numba  # noqa: F401
         except ImportError as exc:
             _numba_missing = str(exc)
             warnings.warn(f"numba is not available ({exc}); the numpy engine runs instead "
@@ -56,6 +76,7 @@ def can_run(model) -> bool:
 
 def simulate(model, keys, progress=None, threads: int | None = None):
     """:func:`platoonlab.core.engine.simulate_numpy`'s result, computed by the kernels."""
-    from .driver import simulate as run
+    with _signals_deferred():
+        from .driver import simulate as run
 
     return run(model, keys, progress, threads)
