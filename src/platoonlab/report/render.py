@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..core.errors import InputError
+from ..core.signals import signals_deferred
 from ..kinds import DEFAULT_KIND, get_kind, require_command
 from .page import load_json, render_page, write_text_atomically
 
@@ -33,6 +34,9 @@ def write_report(run_dir: Path, replot: bool = True) -> Path:
     again first when ``replot`` is true or ``run_dir/plots`` is missing."""
     run_dir = Path(run_dir)
     kind, manifest = folder_kind(run_dir)
+    with signals_deferred():  # matplotlib's and pyarrow's native parts, whichever plot imports them first
+        import matplotlib.backends.backend_agg  # noqa: F401
+        import pyarrow.parquet  # noqa: F401
     if replot or not (run_dir / "plots").is_dir():
         kind.write_plots(run_dir)
     metrics = load_json(run_dir / "metrics.json")

@@ -10,14 +10,17 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..core.signals import signals_deferred
+
 FIGSIZE = (9.0, 4.5)  # [in]
 DPI = 110
 
 
 def new_figure(height: float = FIGSIZE[1], nrows: int = 1, width: float = FIGSIZE[0], layout: str | None = None):
     """A figure with ``nrows`` stacked axes sharing x, each with a light grid: (fig, [axes])."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    with signals_deferred():
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
     fig = Figure(figsize=(width, height), dpi=DPI, layout=layout)
     FigureCanvasAgg(fig)

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..core.signals import signals_deferred
+
 
 def key_columns(schema) -> list[str]:
     """Columns worth dictionary-encoding: integer and text keys (run, vehicle, route ...).
@@ -25,7 +27,8 @@ class ParquetSink:
         self.rows: dict[str, int] = {}
 
     def write(self, name: str, table) -> None:
-        import pyarrow.parquet as pq
+        with signals_deferred():
+            import pyarrow.parquet as pq
 
         writer = self._writers.get(name)
         if writer is None:

@@ -13,14 +13,12 @@ Numba is imported only when a compiled run starts; without it the numpy loop run
 
 from __future__ import annotations
 
-import signal
-import threading
 import warnings
-from contextlib import contextmanager
 
 from ...control import plexe as _plexe
 from ...control.adaptive_sync import AdaptiveSync
 from ...control.resilient import ResilientConsensus
+from ..signals import signals_deferred
 
 #: Controllers with a compiled kernel (exact types: a subclass may change ``step``).
 COMPILED_CONTROLLERS = (AdaptiveSync, ResilientConsensus, *_plexe.CONTROLLERS.values())
@@ -29,29 +27,13 @@ _numba_missing: str | None = None
 _checked = False
 
 
-@contextmanager
-def _signals_deferred():
-    """Hold SIGINT/SIGTERM/SIGHUP while Numba's native extensions initialize: an interrupt
-    inside an extension's initialization leaves it half-made ("ImportError: initialization
-    failed") and can abort the interpreter at exit. Pending signals arrive right after."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    held = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-
-
 def numba_available() -> bool:
     """Whether Numba imports; the first failure is reported once as a warning."""
     global _checked, _numba_missing
     if not _checked:
         _checked = True
         try:
-            with _signals_deferred():
+            with signals_deferred():
                 import numba  # noqa: F401
         except ImportError as exc:
             _numba_missing = str(exc)
@@ -76,7 +58,7 @@ def can_run(model) -> bool:
 
 def simulate(model, keys, progress=None, threads: int | None = None):
     """:func:`platoonlab.core.engine.simulate_numpy`'s result, computed by the kernels."""
-    with _signals_deferred():
+    with signals_deferred():
         from .driver import simulate as run
 
     return run(model, keys, progress, threads)
