@@ -326,6 +326,91 @@ def compare(
     typer.echo(f"report: {folder / 'report.html'}")
 
 
+class _UnitProgress:
+    """One bar over a campaign's units, with the rate and the time remaining (stderr)."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self.bar = None
+        self.task = None
+
+    def __call__(self, done: int, total: int, where: str) -> None:
+        if self.bar is None:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
+                TimeRemainingColumn
+
+            self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                TextColumn("units"), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(),
+                                console=Console(stderr=True), transient=False)
+            self.bar.start()
+            self.task = self.bar.add_task(f"{self.label} on {where}", total=total, completed=done)
+        self.bar.update(self.task, completed=done, total=total)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+@app.command()
+@_guard
+def sweep(
+    target: str = typer.Argument(..., help="scenario file or built-in name (its [sweep] table, or --vary)"),
+    vary: Optional[list[str]] = typer.Option(None, "--vary", help="KEY=V1,V2,... values as in --set (repeat; "
+                                                                 "replaces the file's [sweep] axes)"),
+    zipped: bool = typer.Option(False, "--zip", help="the i-th values of every axis together (default: the grid)"),
+    runs: Optional[int] = typer.Option(None, "--runs", help="Monte Carlo runs per point (default: the scenario's)"),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="campaign folder (default runs/NAME-sweep)"),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="local worker processes (default: every core)"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="a Dask scheduler, tcp://HOST:PORT"),
+    resume: bool = typer.Option(False, "--resume", help="run only the units the folder lacks (the default "
+                                                        "whenever it holds the same campaign)"),
+    force: bool = typer.Option(False, "--force", help="replace another campaign in --out"),
+    chunk: Optional[int] = typer.Option(None, "--chunk", help="runs per work unit (default 100)"),
+    timeseries: Optional[float] = typer.Option(None, "--timeseries",
+                                               help="also keep every run's time series, every this many s"),
+    plot: Optional[list[str]] = typer.Option(None, "--plot", help="a metric to plot against each parameter (repeat)"),
+    set_: Optional[list[str]] = SetOption,
+):
+    """Sweep a scenario over a grid of values x runs per point: summary with intervals, plots, report."""
+    from .campaign import build_campaign, make_backend, run_campaign
+    from .kinds import check_requirements, get_kind, require_command
+
+    for item in (vary or []) + (set_ or []):
+        _require_utf8(item, "--vary")
+    _require_utf8(target, "scenario")
+    with _Phase("checking every point"):
+        campaign = build_campaign(target, vary, zipped or None, runs, chunk, timeseries, set_ or [])
+    kind = get_kind(campaign.kind)
+    require_command(kind, "run", campaign.source)
+    if plot:
+        from .campaign.plots import DEFAULT_METRICS
+
+        known = set(DEFAULT_METRICS) | {"spacing_error_rms", "settling_time", "max_abs_jerk", "speed_error_rms",
+                                        "string_amplification", "collisions", "false_positives", "energy",
+                                        "cleared", "conflicts_baseline", "energy_baseline",
+                                        "settled_before_first_entry"}
+        for name in plot:
+            if name not in known:
+                raise InputError(f"unknown metric {name!r} (known: {', '.join(sorted(known))})", field="--plot")
+    if out is None:
+        out = Path("runs") / f"{campaign.base.get('name', 'campaign')}-sweep"
+    _require_utf8(out, "--out")
+    backend = make_backend(jobs, scheduler)
+    progress = _UnitProgress(f"{len(campaign.points)} points x {campaign.runs} runs")
+    try:
+        result = run_campaign(campaign, out, backend, force=force, resume=resume, progress=progress,
+                              plot_metrics=plot)
+    finally:
+        progress.close()
+        backend.close()
+    runs_done = result.ran and sum(u.stop - u.first for u in campaign.units) * result.ran // len(campaign.units)
+    rate = f", {runs_done / result.elapsed:.0f} runs/s" if result.ran and result.elapsed > 0 else ""
+    typer.echo(f"{len(campaign.points)} points x {campaign.runs} runs: {result.ran} units run, "
+               f"{result.skipped} already done, in {result.elapsed:.1f} s on {result.backend}{rate}")
+    typer.echo(f"  summary: {out / 'summary.csv'}  report: {out / 'report.html'}")
+
+
 @app.command()
 @_guard
 def certify(

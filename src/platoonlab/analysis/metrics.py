@@ -106,6 +106,29 @@ class MetricsAccumulator:
                                       getattr(result.model.controller, "delta", 0.5))
         self.runs += int(result.min_gap.shape[0])
 
+    def per_run(self) -> dict[str, np.ndarray]:
+        """One scalar per run and metric, the worst over followers (what ``per_run`` of
+        metrics.json lists), plus ``collided`` (0/1) and, where the controller detects,
+        ``detected`` (0/1: an attacked link flagged after its attack's start),
+        ``detection_time`` (the earliest such flag after its start [s]) and
+        ``false_positives`` (honest links flagged, attacked links flagged before the start)."""
+        table = {name: np.concatenate([t[name] for t in self.tables]) for name in METRICS}
+        out = {name: _per_run_overall(name, table[name]) for name in METRICS}
+        out["collided"] = (out["collisions"] > 0).astype(float)
+        if self.detection is not None:
+            start = self.detection_context[0]
+            attacked = np.isfinite(start)
+            runs = self.detection
+            ever = np.isfinite(runs.first_flag)
+            early = attacked[None, :] & ever & (runs.first_flag < start[None, :] - 1e-9)
+            out["false_positives"] = ((ever & ~attacked[None, :]) | early).sum(axis=1).astype(float)
+            if attacked.any():
+                ttd = runs.first_flag_after_start[:, attacked] - start[None, attacked]
+                hit = np.isfinite(ttd)
+                out["detected"] = hit.any(axis=1).astype(float)
+                out["detection_time"] = np.where(hit.any(axis=1), np.min(np.where(hit, ttd, np.inf), axis=1), np.nan)
+        return out
+
     def finish(self) -> dict:
         table = {name: np.concatenate([t[name] for t in self.tables]) for name in METRICS}
         n_followers = table["min_gap"].shape[1]

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyarrow as pa
 
-from ..core.rng import run_keys
+from ..core.rng import RunKey
 from ..core.timegrid import TimeGrid
 from ..scenario.build import attack_models
 from ..scenario.load import LoadedScenario
@@ -26,8 +26,8 @@ class JunctionOutput:
     elapsed: float
 
 
-def execute_junction(loaded: LoadedScenario, progress=None) -> JunctionOutput:
-    """Every run's crossing; ``progress(done, total)`` after each run."""
+def execute_junction(loaded: LoadedScenario, progress=None, runs: range | None = None) -> JunctionOutput:
+    """Every run's crossing (or those of ``runs``); ``progress(done, total)`` after each run."""
     sc = loaded.scenario
     junction, gains = junction_of(sc), gains_of(sc)
     coordinated = sc.control.type == "virtual-platoon"
@@ -35,7 +35,8 @@ def execute_junction(loaded: LoadedScenario, progress=None) -> JunctionOutput:
     every = max(1, int(round(sim.record_period / sim.dt)))
     start = time.perf_counter()
     results, baselines, per_run = [], [], []
-    for key in run_keys(sc.seed, sc.runs):
+    keys = [RunKey(sc.seed, b) for b in (range(sc.runs) if runs is None else runs)]
+    for done, key in enumerate(keys, 1):
         vehicles = vehicles_of(sc, junction, key)
         net = network_of(sc, len(vehicles), loaded.base_dir)
         # "all" targets every vehicle here (there is no leader to spare).
@@ -52,7 +53,7 @@ def execute_junction(loaded: LoadedScenario, progress=None) -> JunctionOutput:
         baselines.append(base)
         per_run.append(crossing_metrics(res, base))
         if progress is not None:
-            progress(key.index + 1, sc.runs)
+            progress(done, len(keys))
     metrics = _aggregate(per_run)
     return JunctionOutput(loaded, results, baselines, metrics, time.perf_counter() - start)
 
@@ -92,13 +93,13 @@ def occupancy_rows(res: CrossingResult) -> list[dict]:
              "ca_exit": _num(occ[i, 1])} for i, v in enumerate(res.vehicles)]
 
 
-def crossing_table(results: list[CrossingResult]) -> pa.Table:
+def crossing_table(results: list[CrossingResult], first_run: int = 0) -> pa.Table:
     """Tidy long table, one row per (run, time, vehicle): position is the arc length along
     the vehicle's route [m], distance_to_ca the seed's p_i [m], control the applied
     (saturated) acceleration command [m/s^2], rank the virtual-platoon rank (-1: none yet)."""
     cols = {k: [] for k in ("run", "time", "vehicle", "route", "position", "distance_to_ca", "speed", "control",
                             "rank")}
-    for b, res in enumerate(results):
+    for b, res in enumerate(results, first_run):
         R, _, n = res.s.shape
         cols["run"].append(np.full(R * n, b, dtype=np.int32))
         cols["time"].append(np.repeat(res.time, n))
@@ -112,14 +113,14 @@ def crossing_table(results: list[CrossingResult]) -> pa.Table:
     return pa.table({k: np.concatenate(v) for k, v in cols.items()})
 
 
-def detection_table(results: list[CrossingResult]) -> pa.Table | None:
+def detection_table(results: list[CrossingResult], first_run: int = 0) -> pa.Table | None:
     """One row per (run, time, link) of the runs' collaborative detection (None if it did not
     run): eps_ij [m] (NaN while not both members), flagged and engaged (0/1), and lie_start,
     the start of a falsification or replay of the sender [s] (inf: honest)."""
     if any(res.epsilon is None for res in results):
         return None
     cols = {k: [] for k in ("run", "time", "receiver", "sender", "epsilon", "flagged", "engaged", "lie_start")}
-    for b, res in enumerate(results):
+    for b, res in enumerate(results, first_run):
         R, _, E = res.epsilon.shape
         cols["run"].append(np.full(R * E, b, dtype=np.int32))
         cols["time"].append(np.repeat(res.time, E))
@@ -135,9 +136,9 @@ def detection_table(results: list[CrossingResult]) -> pa.Table | None:
 VEHICLE_COLUMNS = ("arm", "turn", "mass", "length", "a_min", "a_max", "v_max", "v_des", "s0", "v0")
 
 
-def vehicles_table(results: list[CrossingResult]) -> pa.Table:
+def vehicles_table(results: list[CrossingResult], first_run: int = 0) -> pa.Table:
     """One row per (run, vehicle): its route and model, what the plots need to redraw a run."""
-    rows = [(b, i, v) for b, res in enumerate(results) for i, v in enumerate(res.vehicles)]
+    rows = [(b, i, v) for b, res in enumerate(results, first_run) for i, v in enumerate(res.vehicles)]
     table = {"run": np.array([b for b, _, _ in rows], dtype=np.int32),
              "vehicle": np.array([i for _, i, _ in rows], dtype=np.int32)}
     for name in VEHICLE_COLUMNS:

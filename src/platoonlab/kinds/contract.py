@@ -65,6 +65,9 @@ class Execution:
     result: Any = None  # the in-memory result, for library users (SimResult, crossing results ...)
     extra_dirs: dict[str, Path] = field(default_factory=dict)  # folders copied into the run folder
     keep: list = field(default_factory=list, repr=False)  # owners of temporary folders
+    #: One scalar per run of each per-run metric (NaN where undefined), in run order: what a
+    #: campaign aggregates (:mod:`platoonlab.campaign`). Names ending in ``_time`` are [s].
+    per_run: dict[str, Any] = field(default_factory=dict)
 
 
 class ScenarioKind(ABC):
@@ -109,9 +112,13 @@ class ScenarioKind(ABC):
         return None
 
     @abstractmethod
-    def execute(self, loaded, progress: Callable[[int, int], None] | None, sink) -> Execution:
+    def execute(self, loaded, progress: Callable[[int, int], None] | None, sink,
+                runs: range | None = None) -> Execution:
         """Simulate the scenario, writing its tables to ``sink`` (``sink.write(name, table)``,
-        one or several batches of rows per table); ``progress(done, total)`` along the way."""
+        one or several batches of rows per table, only for the names ``sink.accepts``);
+        ``progress(done, total)`` along the way. ``runs``: the replicas to simulate (default
+        all, ``range(scenario.runs)``); run b is seeded by (seed, b) alone, so a campaign's
+        chunks of runs give the numbers of one batch. ``execution.per_run`` is filled."""
 
     @abstractmethod
     def write_plots(self, run_dir: Path) -> list[Path]:

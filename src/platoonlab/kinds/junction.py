@@ -45,6 +45,25 @@ def _detection_table(d: dict) -> str:
     return head + f"<table class='metrics'><tr><th class='row'>observer ← attacked</th>{titles}</tr>{rows}</table>"
 
 
+def per_run_values(per_run: list[dict]) -> dict:
+    """Each run's scalar metrics as arrays in run order (None -> NaN), detection flattened:
+    ``detected`` (0/1, any attacked link detected), ``detection_time`` (earliest [s]) and
+    ``false_positives``."""
+    import numpy as np
+
+    scalar = [k for k, v in per_run[0].items() if isinstance(v, (int, float)) or v is None]
+    out = {k: np.array([np.nan if r.get(k) is None else float(r[k]) for r in per_run]) for k in scalar}
+    if isinstance(per_run[0].get("detection"), dict):
+        det = [r["detection"] for r in per_run]
+        out["false_positives"] = np.array([float(d.get("false_positives", 0)) for d in det])
+        times = [[row.get("time_to_detect_mean") for row in d.get("attacked_links", {}).values()] for d in det]
+        if any(t for t in times):
+            first = [min((x for x in t if x is not None), default=None) for t in times]
+            out["detected"] = np.array([0.0 if f is None else 1.0 for f in first])
+            out["detection_time"] = np.array([np.nan if f is None else f for f in first])
+    return out
+
+
 class JunctionKind(ScenarioKind):
     name = "junction"
     summary = "vehicles from the arms of an unsignalized junction crossing as a virtual platoon"
@@ -71,29 +90,32 @@ class JunctionKind(ScenarioKind):
         except InputError as exc:
             raise exc.located(source=loaded.source) from None
 
-    def execute(self, loaded, progress=None, sink=None) -> Execution:
+    def execute(self, loaded, progress=None, sink=None, runs: range | None = None) -> Execution:
         from ..junction.run import crossing_table, detection_table, execute_junction, occupancy_rows, vehicles_table
 
         self.build(loaded)
-        output = execute_junction(loaded, progress)
+        output = execute_junction(loaded, progress, runs)
         sc = loaded.scenario
+        first = 0 if runs is None else runs.start
         metrics = dict(output.metrics)
         metrics["occupancy_run0"] = occupancy_rows(output.results[0])
-        tables = {"timeseries": crossing_table(output.results), "vehicles": vehicles_table(output.results)}
+        tables = {"timeseries": lambda: crossing_table(output.results, first),
+                  "vehicles": lambda: vehicles_table(output.results, first)}
         if all(b is not None for b in output.baselines):
-            tables["baseline"] = crossing_table(output.baselines)
-        detection = detection_table(output.results)
-        if detection is not None:
-            tables["links"] = detection
+            tables["baseline"] = lambda: crossing_table(output.baselines, first)
+        if all(res.epsilon is not None for res in output.results):
+            tables["links"] = lambda: detection_table(output.results, first)
         for name, table in tables.items():
-            sink.write(name, table)
+            if sink.accepts(name):
+                sink.write(name, table())
         m = metrics["overall"]
         summary = [f"{sc.name}: {sc.runs} run{'s' if sc.runs > 1 else ''} in {output.elapsed:.2f} s",
                    f"  conflicts {m['conflicts']}, min crossing gap {_num(m.get('min_crossing_gap'))} s, "
                    f"mean delay {_num(m.get('mean_delay'))} s"]
         manifest = {"control": sc.control.type, "n_vehicles": [len(r.vehicles) for r in output.results],
                     "baseline": "baseline" in tables}
-        return Execution(manifest, metrics, {}, summary, output.elapsed, result=output)
+        return Execution(manifest, metrics, {}, summary, output.elapsed, result=output,
+                         per_run=per_run_values(metrics["per_run"]))
 
     def write_plots(self, run_dir: Path) -> list[Path]:
         from ..junction.plots import write_plots

@@ -162,21 +162,22 @@ class PlatoonKind(ScenarioKind):
     def footprint(self, loaded) -> Footprint:
         return footprint(self.build(loaded))
 
-    def execute(self, loaded, progress=None, sink=None) -> Execution:
+    def execute(self, loaded, progress=None, sink=None, runs: range | None = None) -> Execution:
         """Simulate in chunks of runs (batch == singles, bit for bit, so the chunking changes
         no number), each chunk's rows written to ``sink`` and reduced to metrics at once."""
-        from ..core.rng import run_keys
+        from ..core.rng import RunKey
         from ..run.runner import execute_runs
 
         sc = loaded.scenario
         model = self.build(loaded)
-        keys = run_keys(sc.seed, sc.runs)
+        keys = [RunKey(sc.seed, b) for b in (range(sc.runs) if runs is None else runs)]
         steps = model.grid.n_steps
         fp = footprint(model)
         # A SUMO back-end keeps one folder per run; a controller with its own metrics reads every run.
         whole = isinstance(sc.backend, SumoBackendSpec) or hasattr(model.controller, "extra_metrics")
         chunk = len(keys) if whole else runs_per_chunk(fp, len(keys))
         metrics = MetricsAccumulator(sc.metrics.settling_band)
+        wanted = {name: sink.accepts(name) for name in ("timeseries", "links")}
         elapsed, output = 0.0, None
         for first in range(0, len(keys), chunk):
             batch = keys[first:first + chunk]
@@ -186,9 +187,12 @@ class PlatoonKind(ScenarioKind):
             output = execute_runs(loaded, model, batch, report)
             elapsed += output.elapsed
             metrics.add(output.result)
-            sink.write("timeseries", timeseries_table(output.result, first))
-            sink.write("links", links_table(output.result, model.links, first))
+            if wanted["timeseries"]:
+                sink.write("timeseries", timeseries_table(output.result, batch[0].index))
+            if wanted["links"]:
+                sink.write("links", links_table(output.result, model.links, batch[0].index))
         result = output.result
+        per_run = metrics.per_run()
         metrics = metrics.finish()
         extra = getattr(model.controller, "extra_metrics", None)
         if extra is not None:
@@ -215,7 +219,7 @@ class PlatoonKind(ScenarioKind):
         }
         one_batch = chunk == len(keys)
         return Execution(manifest, metrics, {}, summary, elapsed, result=output if one_batch else None,
-                         extra_dirs=dict(output.extra_dirs), keep=list(output._keep))
+                         extra_dirs=dict(output.extra_dirs), keep=list(output._keep), per_run=per_run)
 
     def write_plots(self, run_dir: Path) -> list[Path]:
         from ..report.page import load_json

@@ -26,6 +26,9 @@ class ParquetSink:
         self._writers: dict = {}
         self.rows: dict[str, int] = {}
 
+    def accepts(self, name: str) -> bool:
+        return True
+
     def write(self, name: str, table) -> None:
         with signals_deferred():
             import pyarrow.parquet as pq
@@ -55,6 +58,9 @@ class MemorySink:
     def __init__(self):
         self._parts: dict[str, list] = {}
 
+    def accepts(self, name: str) -> bool:
+        return True
+
     def write(self, name: str, table) -> None:
         self._parts.setdefault(name, []).append(table)
 
@@ -62,6 +68,19 @@ class MemorySink:
         import pyarrow as pa
 
         return {name: parts[0] if len(parts) == 1 else pa.concat_tables(parts) for name, parts in self._parts.items()}
+
+    def close(self) -> None:
+        pass
+
+
+class DiscardSink:
+    """No tables: a campaign that keeps per-run metrics only (the kind skips building them)."""
+
+    def accepts(self, name: str) -> bool:
+        return False
+
+    def write(self, name: str, table) -> None:
+        raise AssertionError(f"table {name!r} written to a sink that accepts none")
 
     def close(self) -> None:
         pass

@@ -10,7 +10,7 @@ same for every kind, and the run folder's manifest identifies every run alike.
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, StringConstraints
 
@@ -35,6 +35,17 @@ class TimeBlock(Strict):
         None, description="recording period [s], a multiple of dt (default: every step)")
 
 
+class SweepTable(Strict):
+    """A campaign over this scenario (`platoonlab sweep`, docs/campaigns.md); `run` ignores it."""
+
+    vary: dict[str, list[Any]] = Field(
+        description='scenario key -> its values, e.g. {"network.loss.p" = [0.0, 0.1, 0.2]}')
+    mode: Literal["grid", "zip"] = Field("grid", description="every combination (grid) or the i-th values together (zip)")
+    runs: Annotated[int, Field(ge=1, strict=True)] | None = Field(None, description="runs per point (default: runs)")
+    timeseries_period: PositiveFloat | None = Field(
+        None, description="also keep each run's time series, every this many seconds [s] (default: metrics only)")
+
+
 class ScenarioHeader(Strict):
     """The fields every kind shares. ``kind`` is narrowed to a literal by each kind."""
 
@@ -47,3 +58,4 @@ class ScenarioHeader(Strict):
         0, description="root seed; run b uses SeedSequence(seed, spawn_key=(b, ...))")
     runs: Annotated[int, Field(ge=1, strict=True)] = Field(1, description="Monte Carlo replicas")
     simulation: TimeBlock
+    sweep: SweepTable | None = Field(None, description="a parameter sweep over this scenario (`platoonlab sweep`)")

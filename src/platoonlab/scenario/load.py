@@ -38,6 +38,17 @@ def library_text(name: str) -> str:
 
 def load(target: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> LoadedScenario:
     """Load a scenario file, or a built-in scenario by name, applying ``a.b=value`` overrides."""
+    data, source, base_dir = read_data(target)
+    for item in overrides:
+        try:
+            apply_override(data, item)
+        except InputError as exc:
+            raise exc.located(source=source) from None
+    return LoadedScenario(scenario=validate(data, source), source=source, base_dir=base_dir)
+
+
+def read_data(target: str | Path) -> tuple[dict, str, Path]:
+    """The parsed TOML of a scenario file or built-in, before validation: (data, source, base_dir)."""
     path = Path(target)
     builtin = path.suffix != ".toml" and not path.is_file() and str(target) in library_names()
     if not builtin and (path.suffix == ".toml" or path.exists()):
@@ -53,13 +64,7 @@ def load(target: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Loa
         source = f"builtin:{target}"
         text = library_text(str(target))
         base_dir = Path(".").resolve()
-    data = parse_toml(text, source)
-    for item in overrides:
-        try:
-            apply_override(data, item)
-        except InputError as exc:
-            raise exc.located(source=source) from None
-    return LoadedScenario(scenario=validate(data, source), source=source, base_dir=base_dir)
+    return parse_toml(text, source), source, base_dir
 
 
 def parse_toml(text: str, source: str) -> dict:
@@ -161,10 +166,14 @@ def apply_override(data: dict, item: str) -> None:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw.strip()
+    set_key(data, key, value, f"--set {key}")
+
+
+def set_key(data: dict, key: str, value: Any, field: str) -> None:
+    """Set the dotted ``key`` (list items by index) of ``data`` to ``value``, creating tables."""
     parts = key.split(".")
     if not key or any(not p.strip() for p in parts):
-        raise InputError(f"key {key!r} is empty or malformed (expected a.b.c=value)", field="--set")
-    field = f"--set {key}"
+        raise InputError(f"key {key!r} is empty or malformed (expected a.b.c=value)", field=field)
     node: Any = data
     for depth, part in enumerate(parts[:-1]):
         if isinstance(node, list):

@@ -36,6 +36,11 @@ COLLISION_BUFFER = 64  # contact onsets a run holds before the kernel stops to h
 
 
 def cores() -> int:
+    """The threads a batch is spread over: ``PLATOONLAB_THREADS`` when set (a campaign's
+    workers run one unit per core and set it to 1), else the cores this process may use."""
+    preset = os.environ.get("PLATOONLAB_THREADS", "")
+    if preset.isdigit() and int(preset) > 0:
+        return int(preset)
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux

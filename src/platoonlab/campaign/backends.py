@@ -1,0 +1,139 @@
+"""Where a campaign's units run: in this process, in a pool of local processes (the default,
+one per core), or on a Dask cluster (``--scheduler tcp://HOST:PORT``, the ``[dask]`` extra).
+Every backend calls the same :func:`~platoonlab.campaign.unit.run_unit` on the same tasks,
+and a run's numbers depend on its point and index alone, so they all give the same bits.
+
+Each yields :class:`~platoonlab.campaign.unit.UnitOutput` as units finish, in any order,
+and keeps at most a few units in flight per worker so that results do not pile up in memory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+
+from ..core.errors import InputError
+from .unit import UnitOutput, UnitTask, run_unit
+
+
+def local_cores() -> int:
+    from ..core.compiled.driver import cores
+
+    import os
+
+    saved = os.environ.pop("PLATOONLAB_THREADS", None)  # the machine's cores, not a worker's setting
+    try:
+        return cores()
+    finally:
+        if saved is not None:
+            os.environ["PLATOONLAB_THREADS"] = saved
+
+
+class InlineBackend:
+    """Every unit in this process, one after the other (``--jobs 1``)."""
+
+    description = "this process"
+    workers = 1
+
+    def run(self, tasks: Iterable[UnitTask]) -> Iterator[UnitOutput]:
+        for task in tasks:
+            yield run_unit(task)
+
+    def close(self) -> None:
+        pass
+
+
+class PoolBackend:
+    """A pool of ``jobs`` local processes (spawned: a clean interpreter each, no forked threads)."""
+
+    def __init__(self, jobs: int):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.workers = jobs
+        self.description = f"{jobs} local processes"
+        self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+
+    def run(self, tasks: Iterable[UnitTask]) -> Iterator[UnitOutput]:
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        queue = iter(tasks)
+        in_flight = set()
+        try:
+            while True:
+                while len(in_flight) < 2 * self.workers:
+                    task = next(queue, None)
+                    if task is None:
+                        break
+                    in_flight.add(self._pool.submit(run_unit, task))
+                if not in_flight:
+                    return
+                finished, in_flight = wait(in_flight, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    yield future.result()
+        except BrokenProcessPool:
+            raise RuntimeError("a worker process died (out of memory?); the finished units are kept: "
+                               "run the same command again to resume") from None
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskBackend:
+    """Units as tasks of a Dask distributed scheduler; a worker lost mid-unit has its units
+    run again elsewhere by the scheduler (a unit is a pure function of its task)."""
+
+    def __init__(self, address: str, timeout: float = 20.0):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise InputError("needs the optional package 'distributed': pip install 'platoonlab[dask]'",
+                             field="--scheduler") from None
+        try:
+            self._client = Client(address, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise InputError(f"cannot reach the Dask scheduler at {address}: {exc}", field="--scheduler") from None
+        workers = self._client.scheduler_info().get("workers", {})
+        self.workers = max(1, sum(w.get("nthreads", 1) for w in workers.values()))
+        self.description = f"Dask at {address} ({len(workers)} workers, {self.workers} threads)"
+        import uuid
+
+        self._tag = uuid.uuid4().hex[:12]  # task keys unique to this driver
+
+    def run(self, tasks: Iterable[UnitTask]) -> Iterator[UnitOutput]:
+        from distributed import as_completed
+
+        queue = iter(tasks)
+        futures = as_completed()
+        in_flight = 0
+
+        def submit() -> bool:
+            task = next(queue, None)
+            if task is None:
+                return False
+            # pure=False: a unit is never served from another campaign's cache by key.
+            futures.add(self._client.submit(run_unit, task, pure=False, retries=2, key=f"platoonlab-{self._tag}-{task.name}"))
+            return True
+
+        while in_flight < 2 * self.workers and submit():
+            in_flight += 1
+        for future in futures:
+            output = future.result()
+            future.release()
+            yield output
+            submit()
+
+    def close(self) -> None:
+        self._client.close()
+
+
+def make_backend(jobs: int | None, scheduler: str | None):
+    """The backend the options ask for (``--jobs`` and ``--scheduler`` exclude each other)."""
+    if scheduler is not None:
+        if jobs is not None:
+            raise InputError("--jobs is for the local pool; a Dask cluster's size is its workers'", field="--jobs")
+        return DaskBackend(scheduler)
+    jobs = local_cores() if jobs is None else jobs
+    if jobs < 1:
+        raise InputError("must be at least 1", field="--jobs")
+    return InlineBackend() if jobs == 1 else PoolBackend(jobs)

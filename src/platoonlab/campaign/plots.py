@@ -1,0 +1,113 @@
+"""A campaign's figures, from its summary rows: each chosen metric against each varied
+parameter, the mean with its 95 % confidence interval and a p5-p95 band across runs (a
+proportion with its Wilson interval), one line per value of the other parameters."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..report.style import new_figure, save_figure
+from .grid import canonical, label
+from .spec import Campaign
+from .summary import RATES
+
+#: What a campaign plots unless told: the first of these its runs have, in this order.
+DEFAULT_METRICS = ("spacing_error_max", "min_gap", "collided", "detected", "detection_time", "min_crossing_gap",
+                   "conflicts", "mean_delay")
+UNITS = {"spacing_error_max": "m", "spacing_error_rms": "m", "min_gap": "m", "detection_time": "s",
+         "settling_time": "s", "min_crossing_gap": "s", "mean_delay": "s", "max_abs_jerk": "m/s^3",
+         "speed_error_rms": "m/s"}
+MAX_LINES = 10
+
+
+def available(rows: list[dict]) -> list[str]:
+    """Metrics (per-run names) the summary rows hold."""
+    names = set()
+    for row in rows:
+        for key in row:
+            if key.endswith("_mean"):
+                names.add(key[:-5])
+        names.update(r for r, out in RATES.items() if out in row)
+    return sorted(names)
+
+
+def chosen_metrics(rows: list[dict], asked: list[str] | None) -> list[str]:
+    have = available(rows)
+    if asked:
+        return [m for m in asked if m in have]
+    return [m for m in DEFAULT_METRICS if m in have][:4]
+
+
+def _series(rows, metric):
+    """(centre, low, high, band_low, band_high) columns of a metric in the summary rows."""
+    if metric in RATES:
+        out = RATES[metric]
+        get = lambda r, k: r.get(k, math.nan)  # noqa: E731
+        return ([get(r, out) for r in rows], [get(r, f"{out}_low") for r in rows], [get(r, f"{out}_high") for r in rows],
+                None, None)
+    g = lambda r, s: r.get(f"{metric}_{s}", math.nan)  # noqa: E731
+    return ([g(r, "mean") for r in rows], [g(r, "ci_low") for r in rows], [g(r, "ci_high") for r in rows],
+            [g(r, "p5") for r in rows], [g(r, "p95") for r in rows])
+
+
+def write_campaign_plots(campaign: Campaign, rows: list[dict], folder: Path,
+                         metrics: list[str] | None = None) -> list[tuple[Path, str]]:
+    """PNG figures into folder/plots: [(path, caption)]."""
+    out = []
+    for metric in chosen_metrics(rows, metrics):
+        for axis in campaign.axes:
+            path, caption = _plot(campaign, rows, metric, axis, Path(folder) / "plots")
+            out.append((path, caption))
+    return out
+
+
+def _plot(campaign, rows, metric, axis, plots_dir):
+    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in axis.values)
+    labels = axis.labels()
+    position = {canonical(v): i for i, v in enumerate(axis.values)}
+    others = [a for a in campaign.axes if a.key != axis.key]
+    groups: dict[str, list[dict]] = {}
+    for row in rows:
+        values = campaign.points[row["point"]]
+        groups.setdefault(", ".join(f"{a.key}={label(values[a.key])}" for a in others), []).append(row)
+    fig, (ax,) = new_figure()
+    shown = list(groups.items())[:MAX_LINES]
+    for i, (name, group) in enumerate(shown):
+        def x_of(r):
+            value = campaign.points[r["point"]][axis.key]
+            return float(value) if numeric else position[canonical(value)]
+
+        group = sorted(group, key=x_of)
+        x = np.array([x_of(r) for r in group], dtype=float)
+        centre, low, high, band_low, band_high = (None if c is None else np.array(c, dtype=float)
+                                                  for c in _series(group, metric))
+        color = f"C{i % 10}"
+        if band_low is not None and len(x) > 1:
+            ax.fill_between(x, band_low, band_high, color=color, alpha=0.12, linewidth=0,
+                            label="p5-p95 of runs" if i == 0 else None)
+        err = np.vstack([centre - low, high - centre])
+        err = np.where(np.isfinite(err), err, 0.0)
+        ax.errorbar(x, centre, yerr=err, color=color, marker="o", markersize=4, capsize=3, linewidth=1.4,
+                    label=name or ("mean, 95 % CI" if metric not in RATES else "rate, 95 % Wilson interval"))
+    if not numeric:
+        ax.set_xticks(range(len(labels)), labels, rotation=20 if max(len(s) for s in labels) > 8 else 0,
+                      ha="right" if max(len(s) for s in labels) > 8 else "center")
+    title = RATES.get(metric, metric).replace("_", " ")
+    unit = UNITS.get(metric)
+    ax.set_ylabel(title + (f" [{unit}]" if unit else ""))
+    ax.set_xlabel(axis.key)
+    if metric in RATES:
+        ax.set_ylim(-0.03, 1.03)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    stem = f"{RATES.get(metric, metric)}-vs-{axis.key.replace('.', '_')}"
+    path = save_figure(fig, plots_dir / f"{stem}.png")
+    more = f" (first {MAX_LINES} of {len(groups)} lines)" if len(groups) > MAX_LINES else ""
+    what = ("proportion of runs, 95 % Wilson interval" if metric in RATES
+            else "mean over runs with its 95 % confidence interval, band p5-p95 of runs")
+    caption = f"{title} against {axis.key}: {what}" + (", one line per value of the other parameters" if others
+                                                          else "") + more + "."
+    return path, caption

@@ -1,0 +1,194 @@
+"""What a campaign is: a base scenario, the points of its grid, runs per point, and the work
+units (a point and a chunk of its runs) they split into.
+
+Seeds: point p runs with the seed ``SeedSequence(seed, spawn_key=(crc32(point),))`` draws,
+where ``point`` is the canonical text of its values, and its run b with that seed and b
+(:mod:`platoonlab.core.rng`). A run's numbers depend on its point and index alone: not on
+the chunk it falls in, on the order units run in, or on the machine that runs them.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..core.errors import InputError
+from ..scenario.load import LoadedScenario, dump, read_data, set_key, validate
+from .grid import Axis, canonical, check_axes, label, make_axis, parse_vary, points
+
+#: Runs per work unit when not chosen: large enough that a unit's fixed costs (model build,
+#: process hop) vanish, small enough that a killed unit loses little and the bar moves.
+DEFAULT_CHUNK = 100
+
+
+@dataclass(frozen=True)
+class Unit:
+    point: int
+    first: int  # runs [first, stop) of the point
+    stop: int
+
+    @property
+    def name(self) -> str:
+        return f"p{self.point:05d}-r{self.first:07d}-{self.stop:07d}"
+
+
+@dataclass
+class Campaign:
+    """A validated campaign: every point's scenario has been checked by its kind."""
+
+    kind: str
+    source: str
+    base_dir: Path
+    base: dict  # the base scenario's data (TOML parsed, no [sweep])
+    axes: list[Axis]
+    zipped: bool
+    runs: int  # per point
+    chunk: int
+    timeseries_period: float | None
+    points: list[dict[str, Any]]
+    seeds: list[int]
+    base_toml: str  # the resolved base scenario
+    units: list[Unit] = field(default_factory=list)
+
+    def point_data(self, p: int) -> dict:
+        """The scenario data of point ``p``: the base with its values, its seed and runs."""
+        data = copy.deepcopy(self.base)
+        for key, value in self.points[p].items():
+            set_key(data, key, copy.deepcopy(value), f"--vary {key}")
+        data["seed"] = self.seeds[p]
+        data["runs"] = self.runs
+        return data
+
+    def point_label(self, p: int) -> str:
+        return ", ".join(f"{k}={label(v)}" for k, v in self.points[p].items()) or "(base)"
+
+    def identity(self) -> dict:
+        """What must match for a folder's units to belong to this campaign (resume)."""
+        return {"kind": self.kind, "base_scenario_sha256": hashlib.sha256(self.base_toml.encode()).hexdigest(),
+                "axes": [{"key": a.key, "values": list(a.values)} for a in self.axes],
+                "mode": "zip" if self.zipped else "grid", "runs": self.runs, "chunk": self.chunk,
+                "timeseries_period": self.timeseries_period}
+
+    def identity_sha(self) -> str:
+        return hashlib.sha256(canonical(self.identity()).encode()).hexdigest()
+
+    def describe(self) -> dict:
+        """campaign.json's fixed part."""
+        return {"platoonlab_version": __version__, "source": self.source, **self.identity(),
+                "identity_sha256": self.identity_sha(), "base_scenario": self.base_toml,
+                "points": [{"point": p, "values": self.points[p], "label": self.point_label(p), "seed": self.seeds[p]}
+                           for p in range(len(self.points))]}
+
+
+def point_seed(seed: int, point: dict) -> int:
+    """A point's seed from the scenario's and the point's values (see the module docstring)."""
+    tag = zlib.crc32(canonical(point).encode())
+    return int(np.random.SeedSequence(seed, spawn_key=(tag,)).generate_state(1, np.uint32)[0])
+
+
+def build_campaign(target: str, vary: list[str] | None = None, zipped: bool | None = None, runs: int | None = None,
+                   chunk: int | None = None, timeseries_period: float | None = None,
+                   overrides: list[str] | tuple[str, ...] = ()) -> Campaign:
+    """Read the scenario, its ``[sweep]`` table and the command line's axes, and check every
+    point with its kind before any work (InputError naming the file and field)."""
+    from ..kinds import get_kind
+    from ..scenario.load import apply_override
+
+    data, source, base_dir = read_data(target)
+    for item in overrides:
+        try:
+            apply_override(data, item)
+        except InputError as exc:
+            raise exc.located(source=source) from None
+    table = data.pop("sweep", None)
+    base = validate(data, source)  # the base scenario on its own, located errors
+    sweep = None
+    if table is not None:
+        sweep = validate({**data, "sweep": table}, source).sweep
+    if vary:
+        axes = [parse_vary(item) for item in vary]
+    elif sweep is not None:
+        axes = [make_axis(key, list(values), f"sweep.vary.{key}") for key, values in sweep.vary.items()]
+    else:
+        raise InputError("nothing to vary: give --vary KEY=V1,V2,... or a [sweep] table", field="--vary",
+                         source=source)
+    if zipped is None:
+        zipped = sweep is not None and sweep.mode == "zip"
+    try:
+        check_axes(axes, zipped)
+    except InputError as exc:
+        raise exc.located(source=source) from None
+    runs = runs if runs is not None else (sweep.runs if sweep is not None and sweep.runs else base.runs)
+    if runs < 1:
+        raise InputError("must be at least 1", field="--runs")
+    if timeseries_period is None and sweep is not None:
+        timeseries_period = sweep.timeseries_period
+    if timeseries_period is not None and timeseries_period <= 0:
+        raise InputError("must be a positive period [s]", field="--timeseries")
+    if chunk is not None and chunk < 1:
+        raise InputError("must be at least 1", field="--chunk")
+    kind = get_kind(base.kind, field="kind", source=source)
+    grid = points(axes, zipped)
+    campaign = Campaign(kind=base.kind, source=source, base_dir=base_dir, base=data, axes=axes, zipped=zipped,
+                        runs=runs, chunk=min(chunk or DEFAULT_CHUNK, runs), timeseries_period=timeseries_period,
+                        points=grid, seeds=[point_seed(base.seed, p) for p in grid], base_toml=dump(base))
+    from ..kinds import check_requirements
+
+    for p in range(len(grid)):
+        loaded = campaign_point(campaign, p)
+        try:
+            check_requirements(kind.requirements(loaded.scenario), source)
+            kind.check(loaded)
+        except InputError as exc:
+            raise _at_point(exc, campaign, p) from None
+        if timeseries_period is not None:
+            _check_period(timeseries_period, loaded.scenario, source)
+    campaign.units = [Unit(p, first, min(first + campaign.chunk, runs))
+                      for p in range(len(grid)) for first in range(0, runs, campaign.chunk)]
+    return campaign
+
+
+def campaign_point(campaign: Campaign, p: int) -> LoadedScenario:
+    """Point ``p`` as a loaded scenario (validated; errors name the varied key when it is the cause)."""
+    try:
+        scenario = validate(campaign.point_data(p), campaign.source)
+    except InputError as exc:
+        raise _at_point(exc, campaign, p) from None
+    return LoadedScenario(scenario=scenario, source=campaign.source, base_dir=campaign.base_dir)
+
+
+def _at_point(exc: InputError, campaign: Campaign, p: int) -> InputError:
+    """An error of one point names the axis whose key it is in, and the point's values."""
+    where = f" (at {campaign.point_label(p)})" if campaign.points[p] else ""
+    for axis in campaign.axes:
+        if exc.field and (exc.field == axis.key or exc.field.startswith((axis.key + ".", axis.key + "["))):
+            return InputError(f"{exc.message}{where}", source=campaign.source, field=f"--vary {axis.key}")
+    return InputError(f"{exc.message}{where}", source=exc.source or campaign.source, field=exc.field)
+
+
+def _check_period(period: float, scenario, source: str) -> None:
+    sim = scenario.simulation
+    recorded = sim.record_period if sim.record_period is not None else sim.dt
+    ratio = period / recorded
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise InputError(f"must be a multiple of the record period ({recorded:g} s)", field="--timeseries",
+                         source=source)
+
+
+def campaign_json_path(folder: Path) -> Path:
+    return Path(folder) / "campaign.json"
+
+
+def read_campaign_json(folder: Path) -> dict | None:
+    try:
+        return json.loads(campaign_json_path(folder).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
