@@ -343,8 +343,9 @@ class _UnitProgress:
             self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                                 TextColumn("units"), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(),
                                 console=Console(stderr=True), transient=False)
+            self.bar.console.print(f"{self.label} on {where}")
             self.bar.start()
-            self.task = self.bar.add_task(f"{self.label} on {where}", total=total, completed=done)
+            self.task = self.bar.add_task("sweep", total=total, completed=done)
         self.bar.update(self.task, completed=done, total=total)
 
     def close(self) -> None:

@@ -104,24 +104,26 @@ class DaskBackend:
         from distributed import as_completed
 
         queue = iter(tasks)
-        futures = as_completed()
-        in_flight = 0
 
-        def submit() -> bool:
+        def submit():
             task = next(queue, None)
             if task is None:
-                return False
+                return None
             # pure=False: a unit is never served from another campaign's cache by key.
-            futures.add(self._client.submit(run_unit, task, pure=False, retries=2, key=f"platoonlab-{self._tag}-{task.name}"))
-            return True
+            return self._client.submit(run_unit, task, pure=False, retries=2, key=f"platoonlab-{self._tag}-{task.name}")
 
-        while in_flight < 2 * self.workers and submit():
-            in_flight += 1
+        first = [f for f in (submit() for _ in range(2 * self.workers)) if f is not None]
+        if not first:
+            return
+        futures = as_completed(first, loop=self._client.loop)
+        del first
         for future in futures:
             output = future.result()
-            future.release()
+            del future  # the scheduler forgets the result once no one holds its future
             yield output
-            submit()
+            more = submit()
+            if more is not None:
+                futures.add(more)
 
     def close(self) -> None:
         self._client.close()

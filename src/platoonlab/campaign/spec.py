@@ -169,7 +169,8 @@ def _at_point(exc: InputError, campaign: Campaign, p: int) -> InputError:
     """An error of one point names the axis whose key it is in, and the point's values."""
     where = f" (at {campaign.point_label(p)})" if campaign.points[p] else ""
     for axis in campaign.axes:
-        if exc.field and (exc.field == axis.key or exc.field.startswith((axis.key + ".", axis.key + "["))):
+        f = exc.field or ""
+        if f and (f == axis.key or f.startswith((axis.key + ".", axis.key + "[")) or axis.key.startswith(f + ".")):
             return InputError(f"{exc.message}{where}", source=campaign.source, field=f"--vary {axis.key}")
     return InputError(f"{exc.message}{where}", source=exc.source or campaign.source, field=exc.field)
 
