@@ -98,3 +98,13 @@ def test_mean_interval_is_students_t_and_percentiles_skip_nan():
     assert d["n"] == 40 and d["ci_low"] == pytest.approx(lo, rel=1e-12) and d["ci_high"] == pytest.approx(hi, rel=1e-12)
     assert d["p50"] == pytest.approx(np.median(x)) and d["std"] == pytest.approx(np.std(x, ddof=1))
     assert math.isnan(describe(np.array([np.nan]))["mean"])
+
+
+def test_a_base_that_needs_the_grid_to_be_valid_is_accepted():
+    # The loss model's p is the axis: the base alone (bernoulli without p) is not a scenario.
+    campaign = build_campaign("lpf-trapezoid", ["network.loss.p=0,0.2"], overrides=["network.loss.type=bernoulli"])
+    assert [p["network.loss.p"] for p in campaign.points] == [0, 0.2]
+    assert 'type = "bernoulli"' in campaign.base_toml
+    from platoonlab.campaign.spec import campaign_point
+
+    assert campaign_point(campaign, 1).scenario.network.loss.p == 0.2

@@ -109,10 +109,9 @@ def build_campaign(target: str, vary: list[str] | None = None, zipped: bool | No
         except InputError as exc:
             raise exc.located(source=source) from None
     table = data.pop("sweep", None)
-    base = validate(data, source)  # the base scenario on its own, located errors
     sweep = None
     if table is not None:
-        sweep = validate({**data, "sweep": table}, source).sweep
+        sweep = _sweep_table(data, table, source)
     if vary:
         axes = [parse_vary(item) for item in vary]
     elif sweep is not None:
@@ -126,6 +125,8 @@ def build_campaign(target: str, vary: list[str] | None = None, zipped: bool | No
         check_axes(axes, zipped)
     except InputError as exc:
         raise exc.located(source=source) from None
+    grid = points(axes, zipped)
+    base, base_toml = _base(data, grid[0], axes, source)
     runs = runs if runs is not None else (sweep.runs if sweep is not None and sweep.runs else base.runs)
     if runs < 1:
         raise InputError("must be at least 1", field="--runs")
@@ -136,10 +137,9 @@ def build_campaign(target: str, vary: list[str] | None = None, zipped: bool | No
     if chunk is not None and chunk < 1:
         raise InputError("must be at least 1", field="--chunk")
     kind = get_kind(base.kind, field="kind", source=source)
-    grid = points(axes, zipped)
     campaign = Campaign(kind=base.kind, source=source, base_dir=base_dir, base=data, axes=axes, zipped=zipped,
                         runs=runs, chunk=min(chunk or DEFAULT_CHUNK, runs), timeseries_period=timeseries_period,
-                        points=grid, seeds=[point_seed(base.seed, p) for p in grid], base_toml=dump(base))
+                        points=grid, seeds=[point_seed(base.seed, p) for p in grid], base_toml=base_toml)
     from ..kinds import check_requirements
 
     for p in range(len(grid)):
@@ -156,6 +156,44 @@ def build_campaign(target: str, vary: list[str] | None = None, zipped: bool | No
     return campaign
 
 
+def _sweep_table(data: dict, table, source: str):
+    """The file's [sweep] table, validated by the header's schema (errors located in the file)."""
+    from pydantic import ValidationError
+
+    from ..scenario.header import SweepTable
+
+    if not isinstance(table, dict):
+        raise InputError("must be a table", source=source, field="sweep")
+    try:
+        return SweepTable.model_validate(table)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(x) for x in err["loc"])
+        message = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+        raise InputError(message, source=source, field=f"sweep.{where}" if where else "sweep") from None
+
+
+def _base(data: dict, first: dict, axes: list[Axis], source: str):
+    """(header, text) of the base scenario: resolved when it validates on its own, else (it
+    needs the grid's values, e.g. a loss model whose p is varied) as written, with the
+    header read from the first point."""
+    import tomli_w
+
+    try:
+        base = validate(copy.deepcopy(data), source)
+        return base, dump(base)
+    except InputError:
+        pass
+    probe = copy.deepcopy(data)
+    for key, value in first.items():
+        set_key(probe, key, copy.deepcopy(value), f"--vary {key}")
+    try:
+        header = validate(probe, source)
+    except InputError as exc:
+        raise located_at_point(exc, axes, first, source) from None
+    return header, tomli_w.dumps(data)
+
+
 def campaign_point(campaign: Campaign, p: int) -> LoadedScenario:
     """Point ``p`` as a loaded scenario (validated; errors name the varied key when it is the cause)."""
     try:
@@ -166,13 +204,17 @@ def campaign_point(campaign: Campaign, p: int) -> LoadedScenario:
 
 
 def _at_point(exc: InputError, campaign: Campaign, p: int) -> InputError:
+    return located_at_point(exc, campaign.axes, campaign.points[p], campaign.source)
+
+
+def located_at_point(exc: InputError, axes: list[Axis], point: dict, source: str) -> InputError:
     """An error of one point names the axis whose key it is in, and the point's values."""
-    where = f" (at {campaign.point_label(p)})" if campaign.points[p] else ""
-    for axis in campaign.axes:
-        f = exc.field or ""
+    where = f" (at {', '.join(f'{k}={label(v)}' for k, v in point.items())})" if point else ""
+    f = exc.field or ""
+    for axis in axes:
         if f and (f == axis.key or f.startswith((axis.key + ".", axis.key + "[")) or axis.key.startswith(f + ".")):
-            return InputError(f"{exc.message}{where}", source=campaign.source, field=f"--vary {axis.key}")
-    return InputError(f"{exc.message}{where}", source=exc.source or campaign.source, field=exc.field)
+            return InputError(f"{exc.message}{where}", source=source, field=f"--vary {axis.key}")
+    return InputError(f"{exc.message}{where}", source=exc.source or source, field=exc.field)
 
 
 def _check_period(period: float, scenario, source: str) -> None:
