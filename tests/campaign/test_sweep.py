@@ -165,11 +165,18 @@ KILL_ARGS = ["lpf-trapezoid", "--vary", "network.period=0.1,0.2,0.3", "--runs", 
              "--set", "simulation.duration=20", "--set", "simulation.engine=numpy"]
 
 
-@pytest.mark.slow
-def test_kill_9_of_the_driver_then_resume_gives_the_uninterrupted_summary(tmp_path: Path):
-    reference = tmp_path / "ref"
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> Path:
+    """KILL_ARGS's campaign run in this process, never interrupted."""
+    reference = tmp_path_factory.mktemp("campaign") / "ref"
     done = CliRunner().invoke(app, ["sweep", *KILL_ARGS, "--jobs", "1", "--out", str(reference)])
     assert done.exit_code == 0, done.output
+    return reference
+
+
+@pytest.mark.slow
+def test_kill_9_of_the_driver_then_resume_gives_the_uninterrupted_summary(tmp_path: Path, uninterrupted: Path):
+    reference = uninterrupted
     out = tmp_path / "c"
     cmd = [sys.executable, "-m", "platoonlab.cli", "sweep", *KILL_ARGS, "--jobs", "1", "--out", str(out)]
     proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -189,6 +196,27 @@ def test_kill_9_of_the_driver_then_resume_gives_the_uninterrupted_summary(tmp_pa
     assert not list(out.rglob(".tmp-*")) and not (out / ".platoonlab-owner").exists()
 
 
+def _children(pid: int) -> list[int]:
+    out = subprocess.run(["pgrep", "-P", str(pid), "-f", "spawn_main"], capture_output=True, text=True).stdout
+    return [int(x) for x in out.split()]
+
+
+@pytest.mark.slow
+def test_a_pool_worker_killed_mid_sweep_is_replaced_and_its_units_run_again(tmp_path: Path, uninterrupted: Path):
+    out = tmp_path / "c"
+    cmd = [sys.executable, "-m", "platoonlab.cli", "sweep", *KILL_ARGS, "--jobs", "2", "--out", str(out)]
+    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    before = _wait_for_units(out, 2, proc)
+    workers = _children(proc.pid)
+    assert workers and proc.poll() is None, "the sweep ended before a worker could be killed"
+    os.kill(workers[0], signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=600)
+    assert proc.returncode == 0, stderr
+    assert before < 18 and "18 units run, 0 already done" in stdout, stdout
+    assert_same_units(out, uninterrupted)
+    assert same_numbers(summary(out), summary(uninterrupted))
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -196,7 +224,7 @@ def _free_port() -> int:
 
 
 @pytest.mark.slow
-def test_dask_with_a_worker_killed_mid_sweep_gives_the_local_pools_numbers(tmp_path: Path):
+def test_dask_with_a_worker_killed_mid_sweep_gives_the_local_numbers(tmp_path: Path, uninterrupted: Path):
     pytest.importorskip("distributed")
     dask = Path(sys.executable).with_name("dask")
     port = _free_port()
@@ -233,8 +261,5 @@ def test_dask_with_a_worker_killed_mid_sweep_gives_the_local_pools_numbers(tmp_p
             except ProcessLookupError:
                 pass
             p.wait(timeout=30)
-    local = tmp_path / "local"
-    done = CliRunner().invoke(app, ["sweep", *KILL_ARGS, "--jobs", "2", "--out", str(local)])
-    assert done.exit_code == 0, done.output
-    assert_same_units(out, local)
-    assert same_numbers(summary(out), summary(local))
+    assert_same_units(out, uninterrupted)  # this process's numbers (the local pool's are the same: above)
+    assert same_numbers(summary(out), summary(uninterrupted))

@@ -43,37 +43,63 @@ class InlineBackend:
 
 
 class PoolBackend:
-    """A pool of ``jobs`` local processes (spawned: a clean interpreter each, no forked threads)."""
+    """A pool of ``jobs`` local processes (spawned: a clean interpreter each, no forked threads).
+    A worker that dies (killed, out of memory) takes the pool down with it: the pool is
+    started again and the units that were in flight run again, up to ``RETRIES`` times each."""
+
+    RETRIES = 2
 
     def __init__(self, jobs: int):
+        self.workers = jobs
+        self.description = f"{jobs} local processes"
+        self.restarts = 0
+        self._pool = self._start()
+
+    def _start(self):
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        self.workers = jobs
-        self.description = f"{jobs} local processes"
-        self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
 
     def run(self, tasks: Iterable[UnitTask]) -> Iterator[UnitOutput]:
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
         queue = iter(tasks)
-        in_flight = set()
-        try:
-            while True:
-                while len(in_flight) < 2 * self.workers:
-                    task = next(queue, None)
-                    if task is None:
-                        break
-                    in_flight.add(self._pool.submit(run_unit, task))
-                if not in_flight:
-                    return
-                finished, in_flight = wait(in_flight, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    yield future.result()
-        except BrokenProcessPool:
-            raise RuntimeError("a worker process died (out of memory?); the finished units are kept: "
-                               "run the same command again to resume") from None
+        retry: list[UnitTask] = []
+        failures: dict[str, int] = {}
+        in_flight: dict = {}  # future -> task
+        while True:
+            while len(in_flight) < 2 * self.workers:
+                task = retry.pop() if retry else next(queue, None)
+                if task is None:
+                    break
+                in_flight[self._pool.submit(run_unit, task)] = task
+            if not in_flight:
+                return
+            finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+            broken = False
+            for future in finished:
+                task = in_flight.pop(future)
+                try:
+                    output = future.result()
+                except BrokenProcessPool:
+                    broken = True
+                    retry.append(task)
+                    continue
+                yield output
+            if broken:  # every unit still in flight is lost with the pool
+                retry += list(in_flight.values())
+                in_flight.clear()
+                for task in retry:
+                    failures[task.name] = failures.get(task.name, 0) + 1
+                    if failures[task.name] > self.RETRIES:
+                        raise RuntimeError(f"unit {task.name} lost its worker {failures[task.name]} times (out of "
+                                           "memory?); the finished units are kept: run the same command again "
+                                           "to resume") from None
+                self._pool.shutdown(wait=True, cancel_futures=True)
+                self._pool = self._start()
+                self.restarts += 1
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
