@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.history import POS, SPD
+from ..core.history import FIELDS, POS, SPD
 from ..network.topology import Links, sum_by_receiver
 from ..network.view import LinkView
 
@@ -114,6 +114,7 @@ class ResilientConsensus:
     needs_radar = False
     link_records = ("epsilon", "flagged")
     name = "resilient-consensus"
+    detector = "seed"
 
     def __init__(self, links: Links, d_const: np.ndarray, d_speed: np.ndarray, b: np.ndarray, k: np.ndarray,
                  dt: float, delta: float = 0.5, mitigation: bool = True, sequential: bool = False,
@@ -146,6 +147,20 @@ class ResilientConsensus:
     def link_values(self, state: DetectionState) -> np.ndarray:
         return np.stack([state.epsilon, state.flagged])
 
+    def link_fields(self) -> np.ndarray:
+        """(F, E) which payload fields the controller reads on each link (analysis/detection.py
+        uses it to tell an attack that changes what the controller reads from one that does
+        not): the law and Algorithm 1 read positions, and the leader's speed v0 on i <- 0."""
+        reads = np.zeros((len(FIELDS), self.links.size), bool)
+        reads[POS] = True
+        reads[SPD, self.v0_link] = True
+        return reads
+
+    def detect(self, view: LinkView, sensors, gamma: np.ndarray, state):
+        """Algorithm 1 as printed (``detector = "seed"``)."""
+        return collaborative_detection(gamma, self.links.weight, self.can_flag, self.links.receiver,
+                                       self.to_receiver, state, sensors.time, self.params)
+
     def step(self, view: LinkView, sensors, state: DetectionState):
         links = self.links
         rec = links.receiver
@@ -155,8 +170,7 @@ class ResilientConsensus:
         v0_links = view.sender[SPD][:, self.v0_link]  # (B, E)
         spacing = self.d_const + self.d_speed * v_i[:, rec]
         gamma = r_i[:, rec] - view.sender[POS] - spacing - tau * v0_links
-        state = collaborative_detection(gamma, links.weight, self.can_flag, rec, self.to_receiver, state,
-                                        sensors.time, self.params)
+        state = self.detect(view, sensors, gamma, state)
         flagged = state.flagged
         active = ~flagged if self.mitigation else np.ones_like(flagged)
         w = links.weight * active

@@ -108,7 +108,7 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         spacing = _spacing(sc.spacing)
         terms = spacing.link_terms(links, vehicles.length)
         if isinstance(sc.controller, S.ResilientSpec):
-            controller = _resilient_controller(sc.controller, links, *terms, grid.dt)
+            controller = _resilient_controller(sc.controller, links, *terms, grid.dt, vehicles.lag)
         else:
             controller = _adaptive_controller(sc.controller, links, *terms, grid.dt)
         desired_gap = spacing.desired_gap
@@ -310,13 +310,21 @@ def _plexe_controller(spec: S.PlexeSpec, links: Links, vehicles: VehicleParams, 
         raise InputError(str(exc), field="topology") from None
 
 
-def _resilient_controller(spec: S.ResilientSpec, links: Links, d_const, d_speed, dt: float):
+def _resilient_controller(spec: S.ResilientSpec, links: Links, d_const, d_speed, dt: float, lag: np.ndarray):
     from ..control.resilient import ResilientConsensus
 
     b = _per_vehicle(spec.b, links.n)
     if b.size != links.n:
         raise InputError(f"needs {links.n} values (leader first), got {b.size}", field="controller.b")
     try:
+        if spec.detector == "predictive":
+            from ..control.predictive_detection import PredictiveParams, PredictiveResilientConsensus
+
+            p = spec.predictive
+            params = PredictiveParams(p.command_change, p.command_rate, p.position_tolerance, p.speed_tolerance,
+                                      p.acceleration_tolerance, p.readmit_score, p.readmit_after, spec.mitigation)
+            return PredictiveResilientConsensus(links, d_const, d_speed, b, np.full(links.size, spec.k), dt, lag,
+                                                params)
         return ResilientConsensus(links, d_const, d_speed, b, np.full(links.size, spec.k), dt, spec.delta,
                                   spec.mitigation, spec.sequential, spec.readmit_below, spec.readmit_after)
     except ValueError as exc:

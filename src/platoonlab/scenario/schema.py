@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import Field, PositiveFloat, PositiveInt, create_model, model_validator
+from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, create_model, model_validator
 
 from .header import NonNeg, Prob, ScenarioHeader, Strict, TimeBlock  # noqa: F401 (re-exported to the kinds)
 
@@ -350,10 +350,28 @@ class PlexeSpec(PlexeParams):
     fallback: FallbackSpec = FallbackSpec()
 
 
+class PredictiveSpec(Strict):
+    """The predictive detector's settings (docs/attacks.md, "Predictive detection")."""
+
+    command_change: NonNegativeFloat = Field(0.8, description="D0: how far an honest command moves between "
+                                                                "two beacons [m/s^2]")
+    command_rate: NonNegativeFloat = Field(1.5, description="J: ... plus this per second of gap [m/s^3]")
+    position_tolerance: PositiveFloat = Field(0.1, description="tol_r: localisation noise bound [m]")
+    speed_tolerance: PositiveFloat = Field(0.05, description="tol_v [m/s]")
+    acceleration_tolerance: PositiveFloat = Field(0.1, description="tol_a [m/s^2]")
+    readmit_score: float = Field(0.5, gt=0.0, lt=1.0, description="re-admit a flagged vehicle whose score "
+                                                                 "stays below this [-] ...")
+    readmit_after: PositiveFloat = Field(2.0, description="... for this long [s]")
+
+
 class ResilientSpec(Strict):
     """Petrillo 2018 seed: resilient consensus with collaborative detection (Algorithm 1)."""
 
     type: Literal["resilient-consensus"]
+    detector: Literal["seed", "predictive"] = Field(
+        "seed", description='"seed": Algorithm 1 as printed (delta, sequential, readmit_*); "predictive": '
+                            "each neighbour's beacons checked against its own last beacon ([controller.predictive])")
+    predictive: PredictiveSpec = PredictiveSpec()
     b: PerVehicle = Field(description="speed gain b [1/s], one value or a list leader first")
     k: PositiveFloat = Field(description="consensus gain k_ij of every link [1/s^2]")
     delta: PositiveFloat = Field(0.5, description="detection threshold delta [m] (seed: 0.5)")
@@ -363,6 +381,16 @@ class ResilientSpec(Strict):
     readmit_below: PositiveFloat | None = Field(None, description="re-admit a flagged vehicle whose eps stays "
                                                                   "below this [m] (beyond the seed)")
     readmit_after: PositiveFloat = Field(1.0, description="... for this long [s]")
+
+    @model_validator(mode="after")
+    def _one_detector(self):
+        seed_only = {"sequential", "readmit_below", "readmit_after"} & self.model_fields_set  # delta: kept for the ROC
+        if self.detector == "predictive" and seed_only:
+            raise ValueError(f"{', '.join(sorted(seed_only))}: Algorithm 1's settings, not the predictive "
+                             "detector's (set [controller.predictive] instead)")
+        if self.detector == "seed" and "predictive" in self.model_fields_set:
+            raise ValueError('[controller.predictive] needs detector = "predictive"')
+        return self
 
 
 Pair = Annotated[list[float], Field(min_length=2, max_length=2)]

@@ -1,0 +1,173 @@
+"""A detector that stays silent through manoeuvres and losses (``detector = "predictive"``,
+beyond the seed; docs/attacks.md, "Predictive detection").
+
+Algorithm 1 compares each neighbour's spacing error with the others' (the belief): during
+a manoeuvre honest spacing errors legitimately differ along the platoon and the
+information-age compensation ``tau v0`` uses the leader's speed, not the neighbour's, so
+honest links cross delta (issue 14). This detector asks instead whether each neighbour's
+*own* beacons are consistent with the third-order lag model every platoon member obeys
+(r' = v, v' = a, a' = (u - a)/T_j, T_j the sender's engine lag, shared at platoon
+formation), given the command it declares.
+
+Per link i <- j, when a beacon newer than the last one arrives (generation times t_{k-1},
+t_k, gap h = t_k - t_{k-1}; claimed y = (r, v, a) and declared command u):
+
+    g1 = 1 - e^{-h/T},  g2 = h - T g1,  g3 = h^2/2 - T h + T^2 g1
+    prediction  a^ = a e^{-h/T} + u g1
+                v^ = v + a T g1 + u g2
+                r^ = r + v h + a T g2 + u g3          (exact for u held over the gap)
+    innovation  nu = y_k - y^_k
+
+The command held in the prediction is u_{k-1}, the one the previous beacon declares
+(a beacon carries the command applied over the step before it); the new beacon declares
+u_k, the command at the end of the gap, and du = u_k - u_{k-1}. An honest command jumps
+when its sender's own information updates (a fresh leader beacon moves v0, a fresh
+neighbour beacon moves gamma), so between the two declared values it may switch at any
+instant: one switch at time s moves the innovation by du (g_f(h) - g_f(h - s)), anywhere
+between 0 and du g_f(h) (g_r = g3, g_v = g2, g_a = g1). Beyond one switch, an honest
+command stays within D(h) = D0 + J h of that path (D0, J: calibrated on honest runs of
+the seed's manoeuvre with losses and bursts, benchmarks/detection.py; the allowance grows
+with the gap because a longer gap holds more of the sender's own updates). With a
+tolerance tol_f for the localisation noise and integrator error the simulator does not
+otherwise model, an honest innovation satisfies, field by field,
+
+    |nu_f - du g_f / 2| <= bound_f = |du| g_f / 2 + D(h) g_f + tol_f
+
+and a beacon inside these bounds is *consistent*. A spoofed vehicle declares the
+command its controller computed while its actuator adds an offset O: its acceleration
+innovation carries O g1 beyond any declared switch, so it is inconsistent once
+O > D(h) (detected for gaps h < (O - D0) / J); a position lie of L metres is
+inconsistent once L > bound_r (about tol_r for 10 Hz beacons). The detector keeps per link the offset o
+between the claims and a trusted track of the sender: the track follows consistent
+innovations and ignores inconsistent ones, so o propagates with the model's transition
+(o_a <- e^{-h/T} o_a, o_v <- o_v + T g1 o_a, o_r <- o_r + h o_v + T g2 o_a) and grows by
+nu only when a beacon is inconsistent. An honest sender has o = 0 exactly. The score is
+max_f |o_f| / bound_f; j joins M_i when it exceeds 1 (the leader is trusted, as in
+Algorithm 1). Hysteresis: a flagged j is re-admitted once its score stays below
+``readmit_score`` (< 1) for ``readmit_after`` seconds of beacons: a lie that stops jumps
+the claims back onto the track (o returns to 0); a lie that persists keeps o (a constant
++5 m offset stays +5 m); a vehicle whose motion departed from its declared command keeps
+the offset it built and stays distrusted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.history import ACC, CTL, FIELDS, POS, SPD
+from ..network.topology import Links
+from ..network.view import LinkView
+from .resilient import ResilientConsensus
+
+
+@dataclass(frozen=True)
+class PredictiveParams:
+    """The predictive detector's settings (module docstring; units in brackets)."""
+
+    command_change: float  # D0 [m/s^2] an honest command's change between two beacons ...
+    command_rate: float  # J [m/s^3] ... plus this per second of gap
+    position_tolerance: float  # tol_r [m]
+    speed_tolerance: float  # tol_v [m/s]
+    acceleration_tolerance: float  # tol_a [m/s^2]
+    readmit_score: float  # re-admit below this score ... [-]
+    readmit_after: float  # ... held for this long [s]
+    mitigation: bool
+
+
+@dataclass
+class PredictiveState:
+    flagged: np.ndarray  # (B, E) j in M_i
+    first_flag: np.ndarray  # (B, E) time of the first flag [s] (nan: never)
+    epsilon: np.ndarray  # (B, E) the score of the last beacon [-]
+    calm: np.ndarray  # (B, E) time the score has stayed below readmit_score [s]
+    last: np.ndarray  # (F, B, E) the last beacon's claim (r, v, a, u)
+    last_gen: np.ndarray  # (B, E) its generation time [s] (nan: none yet)
+    offset: np.ndarray  # (3, B, E) o = claims - trusted track (r, v, a)
+
+
+def gap_terms(h: np.ndarray, lag: np.ndarray):
+    """e^{-h/T}, g1, g2, g3 of the module docstring for gaps h [s] and lags T [s]."""
+    g1 = -np.expm1(-h / lag)
+    return 1.0 - g1, g1, h - lag * g1, 0.5 * h * h - lag * h + lag * lag * g1
+
+
+def innovation_bounds(h: np.ndarray, du: np.ndarray, lag: np.ndarray, params: PredictiveParams):
+    """(3, ...) centre and half-width of an honest (nu_r, nu_v, nu_a) after a gap h [s] whose
+    declared command moved by du [m/s^2] (module docstring)."""
+    _, g1, g2, g3 = gap_terms(h, lag)
+    g = np.stack([g3, g2, g1])
+    allow = params.command_change + params.command_rate * h
+    tol = np.array([params.position_tolerance, params.speed_tolerance, params.acceleration_tolerance])
+    tol = tol.reshape((3,) + (1,) * np.ndim(h))
+    return 0.5 * du * g, 0.5 * np.abs(du) * g + allow * g + tol
+
+
+def predictive_detection(claim: np.ndarray, gen: np.ndarray, lag: np.ndarray, can_flag: np.ndarray,
+                         state: PredictiveState, t: float, params: PredictiveParams,
+                         resolution: float) -> PredictiveState:
+    """One step for every link at once.
+
+    claim: (F, B, E) the freshest delivered beacon's fields; gen: (B, E) its generation
+    time [s]; lag: (E,) the sender's engine lag [s]; can_flag: (E,) links that may be
+    flagged; resolution [s]: generation times closer than this are the same beacon (half a
+    step: t - age is recomputed every step). Links without a new beacon keep their state.
+    """
+    first_seen = np.isnan(state.last_gen)
+    new = ~first_seen & (gen > state.last_gen + resolution)
+    h = np.where(new, gen - state.last_gen, 0.0)
+    decay, g1, g2, g3 = gap_terms(h, lag)
+    r, v, a, u = state.last[POS], state.last[SPD], state.last[ACC], state.last[CTL]
+    predicted = np.stack([r + v * h + a * lag * g2 + u * g3, v + a * lag * g1 + u * g2, a * decay + u * g1])
+    nu = claim[:ACC + 1] - predicted
+    centre, bound = innovation_bounds(h, claim[CTL] - u, lag, params)
+    consistent = (np.abs(nu - centre) <= bound).all(axis=0)
+    o = state.offset
+    carried = np.stack([o[0] + h * o[1] + lag * g2 * o[2], o[1] + lag * g1 * o[2], decay * o[2]])
+    offset = np.where(new, np.where(consistent, carried, carried + nu), o)
+    score = np.where(new, (np.abs(offset) / bound).max(axis=0), state.epsilon)
+
+    flagged = state.flagged.copy()
+    raise_flag = new & (score > 1.0) & can_flag & ~flagged
+    flagged |= raise_flag
+    first = np.where(raise_flag & np.isnan(state.first_flag), t, state.first_flag)
+    calm = np.where(new, np.where(flagged & (score < params.readmit_score), state.calm + h, 0.0), state.calm)
+    back = flagged & (calm >= params.readmit_after)
+    flagged &= ~back
+    calm = np.where(back, 0.0, calm)
+
+    fresh = new | first_seen
+    last = np.where(fresh, claim, state.last)
+    last_gen = np.where(fresh, gen, state.last_gen)
+    return PredictiveState(flagged, first, score, calm, last, last_gen, offset)
+
+
+class PredictiveResilientConsensus(ResilientConsensus):
+    """The resilient law of :mod:`.resilient` with the predictive detector in place of
+    Algorithm 1 (runs on the numpy engine: no compiled kernel, docs/engine.md)."""
+
+    detector = "predictive"
+
+    def __init__(self, links: Links, d_const: np.ndarray, d_speed: np.ndarray, b: np.ndarray, k: np.ndarray,
+                 dt: float, lag: np.ndarray, params: PredictiveParams):
+        """lag: (N,) engine lag T_j of every vehicle [s]; see ResilientConsensus for the rest."""
+        super().__init__(links, d_const, d_speed, b, k, dt, mitigation=params.mitigation)
+        self.predictive = params
+        self.sender_lag = np.asarray(lag, dtype=float)[links.sender]
+
+    def link_fields(self) -> np.ndarray:
+        """The law reads positions and v0; the detector reads every field of every link."""
+        return np.ones((len(FIELDS), self.links.size), bool)
+
+    def init(self, n_runs: int) -> PredictiveState:
+        E = self.links.size
+        zeros = lambda *shape: np.zeros(shape)  # noqa: E731
+        return PredictiveState(np.zeros((n_runs, E), bool), np.full((n_runs, E), np.nan), zeros(n_runs, E),
+                               zeros(n_runs, E), zeros(len(FIELDS), n_runs, E), np.full((n_runs, E), np.nan),
+                               zeros(3, n_runs, E))
+
+    def detect(self, view: LinkView, sensors, gamma: np.ndarray, state: PredictiveState) -> PredictiveState:
+        gen = sensors.time - np.asarray(view.age)
+        return predictive_detection(view.sender, gen, self.sender_lag, self.can_flag, state, sensors.time,
+                                    self.predictive, 0.5 * self.dt)
