@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.engine import SimResult
-from .detection import attack_starts, detection_runs, summarize_detection
+from .detection import attack_effects, attack_starts, detection_runs, detector_of, summarize_detection
 
 WORST_IS_MIN = {"min_gap"}
 METRICS = ("spacing_error_rms", "spacing_error_max", "settling_time", "min_gap", "collisions",
@@ -90,7 +90,7 @@ class MetricsAccumulator:
         self.tables: list[dict[str, np.ndarray]] = []
         self.events: list[dict] = []
         self.detection = None  # DetectionRuns over the runs so far
-        self.detection_context = None  # (attack starts, links, delta)
+        self.detection_context = None  # (attack starts, links, delta, attack effects, detector)
         self.runs = 0
 
     def add(self, result: SimResult) -> None:
@@ -103,7 +103,8 @@ class MetricsAccumulator:
             self.detection = batch if self.detection is None else self.detection.concat(batch)
             horizon = result.time[-1] if result.time.size else 0.0
             self.detection_context = (attack_starts(result.model, horizon), result.model.links,
-                                      getattr(result.model.controller, "delta", 0.5))
+                                      getattr(result.model.controller, "delta", 0.5),
+                                      attack_effects(result.model, horizon), detector_of(result.model))
         self.runs += int(result.min_gap.shape[0])
 
     def finish(self) -> dict:
@@ -127,8 +128,8 @@ class MetricsAccumulator:
             "collision_events": self.events,
         }
         if self.detection is not None:
-            start, links, delta = self.detection_context
-            metrics["detection"] = summarize_detection(self.detection, start, links, delta)
+            start, links, delta, effects, detector = self.detection_context
+            metrics["detection"] = summarize_detection(self.detection, start, links, delta, None, effects, detector)
         if self.runs > 1:
             metrics["per_run"] = {
                 name: [_json_value(name, x) for x in _per_run_overall(name, table[name])] for name in METRICS

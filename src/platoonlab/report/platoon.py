@@ -150,6 +150,31 @@ def _fmt_event(ev) -> str:
     return ", ".join(bits)
 
 
+EFFECTS = {"content": "changes what the controller reads", "motion": "hijacks the target's motion",
+           "availability": "fewer or later beacons, all true (nothing to detect)",
+           "none": "changes nothing the controller reads (no effect)"}
+
+
+def _attack_effects(attacks: list) -> str:
+    """One row per attack: its effect on what the controller reads, and its detection."""
+    if not attacks:
+        return ""
+    rows = ["<tr><th class='row'>attack</th><th>targets</th><th>start [s]</th><th>effect</th>"
+            "<th>detected</th><th>time to detect, mean / max [s]</th></tr>"]
+    for a in attacks:
+        d = a.get("detection")
+        if isinstance(d, dict):
+            found = f"{d.get('detected')} of {d.get('of')}"
+            ttd = " / ".join("—" if d.get(k) is None else fmt_number(d.get(k))
+                             for k in ("time_to_detect_mean", "time_to_detect_max"))
+        else:
+            found, ttd = "n/a", "n/a"
+        cells = [a.get("targets"), fmt_number(a.get("start")), EFFECTS.get(a.get("effect"), a.get("effect")), found, ttd]
+        rows.append(f"<tr><td class='row'>{escape(str(a.get('type')))}</td>"
+                    + "".join(f"<td>{escape(str(c))}</td>" for c in cells) + "</tr>")
+    return "<table class='metrics'>" + "".join(rows) + "</table>"
+
+
 def _detection_section(det: dict) -> str:
     """Algorithm 1's outcome: per attacked link, when it was detected; false positives."""
     head = (f'<p class="note">Threshold delta = {escape(fmt_number(det.get("delta")))} m over '
@@ -157,9 +182,10 @@ def _detection_section(det: dict) -> str:
             f'in {escape(str(det.get("false_alarm_runs")))} run(s)')
     fp = det.get("false_positive_links") or []
     head += (f" (links {escape(', '.join(fp[:12]))}{' ...' if len(fp) > 12 else ''})" if fp else "") + ".</p>"
+    head += _attack_effects(det.get("attacks") or [])
     links = det.get("attacked_links") or {}
     if not links:
-        return head + '<p class="note">No payload or actuator attack in this scenario.</p>'
+        return head + '<p class="note">No attack changes what the controller reads.</p>'
     rows = ["<tr><th class='row'>observer ← attacked</th><th>attack start [s]</th><th>detected runs</th>"
             "<th>time to detect, mean [s]</th><th>max [s]</th></tr>"]
     for link, v in links.items():
