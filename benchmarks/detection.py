@@ -1,49 +1,202 @@
-"""Detection figures of the seed's attack scenarios (issue 4's note).
+"""Detection figures: the seed's steady-formation attack scenarios, and both detectors under
+the seed's manoeuvre (issue 14).
 
-    .venv/bin/python benchmarks/detection.py [--runs 100]
+    .venv/bin/python benchmarks/detection.py [--runs 100] [--part builtins|manoeuvre|all]
 
-For every built-in resilient scenario: Monte Carlo over ``runs`` seeds (the scenarios'
-10 Hz beacons, 10-50 ms latency, 10 % loss): time to detect per attacked link, false
-positives and false-alarm runs, minimum gap and collisions, with and without mitigation.
+``builtins``: every built-in resilient scenario (Algorithm 1 as printed, steady formation),
+Monte Carlo over ``runs`` seeds: time to detect per attacked link, false positives and
+false-alarm runs, minimum gap and collisions, with and without mitigation.
+
+``manoeuvre``: the trapezoid leader of lpf-trapezoid (20 -> 30 -> 20 m/s at 1 m/s^2,
+accelerating over 10-20 s and braking over 60-70 s), 10 Hz beacons, 10-50 ms latency, 10 %
+loss, mitigation on, L-P-F and BR, ``runs`` seeds, for ``detector = "seed"`` and
+``"predictive"``: no attack, the seed's attacks (spoofing v3 +3.5 m/s^2, falsification v4
++5 m, spoofing all, DoS v3, burst) and a replay of vehicle 3's state 1 s old. Spoofing,
+falsification and replay start at t = 65 s, in the middle of the braking (the seed's
+70 s is the end of it); DoS and burst keep the seed's schedule (from t = 2 s). Per case:
+false-alarm runs, false positives, detection rate over (run, attacked link), runs with
+every attacked link detected, time to detect mean / max (from the attack's start: an
+upper bound of the time from the first changed beacon), collisions and minimum gap. The
+honest runs of the predictive detector (no attack, DoS, burst) also give the calibration
+of its allowance D(h) = D0 + J h: the largest command change an honest innovation implies,
+per range of the gap h.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 
-from platoonlab.analysis.metrics import compute_metrics
+import numpy as np
+
+from platoonlab.analysis.metrics import MetricsAccumulator, compute_metrics
+from platoonlab.control import predictive_detection as predictive
+from platoonlab.core.engine import simulate
+from platoonlab.core.rng import run_keys
 from platoonlab.run.runner import execute
+from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import library_names, load
 
+TRAPEZOID = ('leader={type="trapezoid",v_initial=20.0,v_cruise=30.0,v_final=20.0,accel=1.0,decel=1.0,'
+             't_start=10.0,cruise_time=40.0}')
+# attack -> (built-in it starts from, overrides)
+ATTACKS = {
+    "none": ("resilient-nominal-{topo}", []),
+    "spoofing v3": ("resilient-spoofing-v3-{topo}", ["attacks.0.start=65.0"]),
+    "falsification v4": ("resilient-falsification-v4-{topo}", ["attacks.0.start=65.0"]),
+    "spoofing all": ("resilient-spoofing-all-{topo}", ["attacks.0.start=65.0"]),
+    "dos v3": ("resilient-dos-v3-{topo}", []),
+    "burst": ("resilient-burst-{topo}", []),
+    "replay v3": ("resilient-nominal-{topo}", ['attacks=[{type="replay",targets=[3],start=65.0,lag=1.0}]']),
+}
+HONEST = ("none", "dos v3", "burst")
+GAP_BINS = (0.0, 0.15, 0.25, 0.35, 0.55, 1.05, 5.0)  # [s]
+CHUNK = 20  # runs per simulation call (memory: records every 0.01 s)
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=100)
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "detection.json")
-    args = parser.parse_args()
+
+class Calibration:
+    """Collects (h, implied command change) of every new beacon on flaggable links while
+    the predictive detector runs (it only reads what the detector computes)."""
+
+    def __init__(self):
+        self.samples: list[np.ndarray] = []
+        self._original = predictive.predictive_detection
+
+    def __enter__(self):
+        original = self._original
+
+        def wrapped(claim, gen, lag, can_flag, state, t, params, resolution):
+            new, h, nu, centre, _ = predictive.innovation(claim, gen, lag, state, params, resolution)
+            new = new & can_flag
+            if new.any():
+                implied = predictive.implied_command_change(h, nu, centre, claim[3] - state.last[3], lag)
+                self.samples.append(np.stack([h[new], implied[new]]))
+            return original(claim, gen, lag, can_flag, state, t, params, resolution)
+
+        predictive.predictive_detection = wrapped
+        return self
+
+    def __exit__(self, *exc):
+        predictive.predictive_detection = self._original
+
+    def table(self) -> list[dict]:
+        h, d = np.concatenate(self.samples, axis=1) if self.samples else np.zeros((2, 0))
+        rows = []
+        for lo, hi in zip(GAP_BINS[:-1], GAP_BINS[1:]):
+            s = (h > lo) & (h <= hi)
+            if s.any():
+                rows.append({"gap": [lo, hi], "beacons": int(s.sum()), "implied_max": float(d[s].max()),
+                             "implied_p999": float(np.quantile(d[s], 0.999)),
+                             "gap_max": float(h[s].max())})
+        return rows
+
+
+def run_case(topo: str, attack: str, detector: str, runs: int) -> dict:
+    name, sets = ATTACKS[attack]
+    sets = [TRAPEZOID, "simulation.record_period=0.01", f"controller.detector={detector}", *sets]
+    loaded = load(name.format(topo=topo), sets)
+    model = build_model(loaded)
+    keys = run_keys(loaded.scenario.seed, runs)
+    acc = MetricsAccumulator(0.1)
+    engine = None
+    for first in range(0, runs, CHUNK):
+        result = simulate(model, keys[first:first + CHUNK])
+        engine = result.engine
+        acc.add(result)
+        del result
+    m = acc.finish()
+    det = m["detection"]
+    row = {"topology": topo, "attack": attack, "detector": detector, "engine": engine, "runs": runs,
+           "false_alarm_runs": det["false_alarm_runs"], "false_positives": det["false_positives"],
+           "false_positive_links": det["false_positive_links"],
+           "collisions": m["overall"]["collisions"], "min_gap": m["overall"]["min_gap"],
+           "effect": "none", "detection": "n/a"}
+    if det["attacks"]:
+        a = det["attacks"][0]
+        row["effect"], row["detection"] = a["effect"], a["detection"]
+    return row
+
+
+def _fmt(x, spec=".2f"):
+    return "—" if x is None else format(x, spec)
+
+
+def manoeuvre(runs: int) -> dict:
+    rows, calibration = [], {}
+    print("| topology | attack | detector | effect | false-alarm runs | false positives | detection rate "
+          "| runs all links detected | time to detect mean / max [s] | collisions | min gap [m] | wall [s] |")
+    print("|---|---|---|---|---:|---:|---:|---:|---|---:|---:|---:|")
+    for topo in ("lpf", "br"):
+        cal = Calibration()
+        for attack in ATTACKS:
+            for detector in ("seed", "predictive"):
+                start = time.perf_counter()
+                if detector == "predictive" and attack in HONEST:
+                    with cal:
+                        row = run_case(topo, attack, detector, runs)
+                else:
+                    row = run_case(topo, attack, detector, runs)
+                row["wall"] = time.perf_counter() - start
+                rows.append(row)
+                d = row["detection"]
+                rate, alld, ttd = ("n/a",) * 3
+                if isinstance(d, dict):
+                    rate = f"{d['detected']}/{d['of']}"
+                    alld = f"{d['runs_all_links_detected']}/{runs}"
+                    ttd = f"{_fmt(d['time_to_detect_mean'])} / {_fmt(d['time_to_detect_max'])}"
+                print(f"| {topo} | {attack} | {detector} | {row['effect']} | {row['false_alarm_runs']}/{runs} | "
+                      f"{row['false_positives']} | {rate} | {alld} | {ttd} | {row['collisions']} | "
+                      f"{row['min_gap']:.2f} | {row['wall']:.0f} |", flush=True)
+        calibration[topo] = cal.table()
+    print("\nHonest innovations of the predictive detector (no attack, DoS, burst): implied command change")
+    print("| topology | gap h [s] | beacons | largest h [s] | implied D, max [m/s^2] | 99.9 % | allowance D0 + J h at the bin's top |")
+    print("|---|---|---:|---:|---:|---:|---:|")
+    spec = load("resilient-nominal-lpf").scenario.controller.predictive
+    for topo, table in calibration.items():
+        for r in table:
+            allow = spec.command_change + spec.command_rate * r["gap_max"]
+            print(f"| {topo} | ({r['gap'][0]}, {r['gap'][1]}] | {r['beacons']} | {r['gap_max']:.2f} | "
+                  f"{r['implied_max']:.3f} | {r['implied_p999']:.3f} | {allow:.2f} |")
+    return {"rows": rows, "calibration": calibration,
+            "allowance": {"D0": spec.command_change, "J": spec.command_rate}}
+
+
+def builtins(runs: int) -> list[dict]:
     rows = []
     print("| scenario | runs | time to detect (mean / max) [s] | detected runs | false positives "
           "| false-alarm runs | min gap [m] | collisions |")
     print("|---|---:|---|---:|---:|---:|---:|---:|")
-    for name in [n for n in library_names() if n.startswith("resilient-")]:
-        out = execute(load(name, [f"runs={args.runs}", "simulation.record_period=0.01"]))
+    for name in [n for n in library_names() if n.startswith("resilient-") and "manoeuvre" not in n]:
+        out = execute(load(name, [f"runs={runs}", "simulation.record_period=0.01"]))
         m = compute_metrics(out.result, 0.1)
         det = m["detection"]
         links = det["attacked_links"]
         ttd = "; ".join(f"{k}: {v['time_to_detect_mean']:.2f} / {v['time_to_detect_max']:.2f}"
                         for k, v in list(links.items())[:3] if v["time_to_detect_mean"] is not None) or "—"
         detected = min((v["detected_runs"] for v in links.values()), default=None)
-        row = {"scenario": name, "runs": args.runs, "attacked_links": links,
+        row = {"scenario": name, "runs": runs, "attacked_links": links,
                "false_positives": det["false_positives"], "false_alarm_runs": det["false_alarm_runs"],
                "min_gap": m["overall"]["min_gap"], "collisions": m["overall"]["collisions"]}
         rows.append(row)
-        print(f"| {name} | {args.runs} | {ttd} | {'—' if detected is None else detected} | "
+        print(f"| {name} | {runs} | {ttd} | {'—' if detected is None else detected} | "
               f"{det['false_positives']} | {det['false_alarm_runs']} | {row['min_gap']:.2f} | {row['collisions']} |",
               flush=True)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(rows, indent=2) + "\n")
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--part", choices=("builtins", "manoeuvre", "all"), default="all")
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.part in ("builtins", "all"):
+        (args.out / "detection.json").write_text(json.dumps(builtins(args.runs), indent=2) + "\n")
+    if args.part in ("manoeuvre", "all"):
+        (args.out / "detection_manoeuvre.json").write_text(json.dumps(manoeuvre(args.runs), indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -104,6 +104,29 @@ def innovation_bounds(h: np.ndarray, du: np.ndarray, lag: np.ndarray, params: Pr
     return 0.5 * du * g, 0.5 * np.abs(du) * g + allow * g + tol
 
 
+def innovation(claim: np.ndarray, gen: np.ndarray, lag: np.ndarray, state: PredictiveState,
+               params: PredictiveParams, resolution: float):
+    """Which links got a new beacon, its gap h [s], the innovation nu (3, B, E) and the
+    honest centre and half-width of nu (module docstring)."""
+    new = ~np.isnan(state.last_gen) & (gen > state.last_gen + resolution)
+    h = np.where(new, gen - state.last_gen, 0.0)
+    decay, g1, g2, g3 = gap_terms(h, lag)
+    r, v, a, u = state.last[POS], state.last[SPD], state.last[ACC], state.last[CTL]
+    predicted = np.stack([r + v * h + a * lag * g2 + u * g3, v + a * lag * g1 + u * g2, a * decay + u * g1])
+    centre, bound = innovation_bounds(h, claim[CTL] - u, lag, params)
+    return new, h, claim[:ACC + 1] - predicted, centre, bound
+
+
+def implied_command_change(h, nu, centre, du, lag) -> np.ndarray:
+    """The smallest D that makes an innovation consistent without tolerances: max over the
+    fields of (|nu_f - du g_f / 2| - |du| g_f / 2) / g_f [m/s^2] (calibration of D0 and J,
+    benchmarks/detection.py)."""
+    _, g1, g2, g3 = gap_terms(h, lag)
+    g = np.stack([g3, g2, g1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return ((np.abs(nu - centre) - 0.5 * np.abs(du) * g) / g).max(axis=0)
+
+
 def predictive_detection(claim: np.ndarray, gen: np.ndarray, lag: np.ndarray, can_flag: np.ndarray,
                          state: PredictiveState, t: float, params: PredictiveParams,
                          resolution: float) -> PredictiveState:
@@ -115,13 +138,8 @@ def predictive_detection(claim: np.ndarray, gen: np.ndarray, lag: np.ndarray, ca
     step: t - age is recomputed every step). Links without a new beacon keep their state.
     """
     first_seen = np.isnan(state.last_gen)
-    new = ~first_seen & (gen > state.last_gen + resolution)
-    h = np.where(new, gen - state.last_gen, 0.0)
-    decay, g1, g2, g3 = gap_terms(h, lag)
-    r, v, a, u = state.last[POS], state.last[SPD], state.last[ACC], state.last[CTL]
-    predicted = np.stack([r + v * h + a * lag * g2 + u * g3, v + a * lag * g1 + u * g2, a * decay + u * g1])
-    nu = claim[:ACC + 1] - predicted
-    centre, bound = innovation_bounds(h, claim[CTL] - u, lag, params)
+    new, h, nu, centre, bound = innovation(claim, gen, lag, state, params, resolution)
+    decay, g1, g2, _ = gap_terms(h, lag)
     consistent = (np.abs(nu - centre) <= bound).all(axis=0)
     o = state.offset
     carried = np.stack([o[0] + h * o[1] + lag * g2 * o[2], o[1] + lag * g1 * o[2], decay * o[2]])
