@@ -37,17 +37,17 @@ and a beacon inside these bounds is *consistent*. A spoofed vehicle declares the
 command its controller computed while its actuator adds an offset O: its acceleration
 innovation carries O g1 beyond any declared switch, so it is inconsistent once
 O > D(h) (detected for gaps h < (O - D0) / J); a position lie of L metres is
-inconsistent once L > bound_r (about tol_r for 10 Hz beacons). The detector keeps per link the offset o
-between the claims and a trusted track of the sender: the track follows consistent
-innovations and ignores inconsistent ones, so o propagates with the model's transition
-(o_a <- e^{-h/T} o_a, o_v <- o_v + T g1 o_a, o_r <- o_r + h o_v + T g2 o_a) and grows by
-nu only when a beacon is inconsistent. An honest sender has o = 0 exactly. The score is
-max_f |o_f| / bound_f; j joins M_i when it exceeds 1 (the leader is trusted, as in
-Algorithm 1). Hysteresis: a flagged j is re-admitted once its score stays below
-``readmit_score`` (< 1) for ``readmit_after`` seconds of beacons: a lie that stops jumps
-the claims back onto the track (o returns to 0); a lie that persists keeps o (a constant
-+5 m offset stays +5 m); a vehicle whose motion departed from its declared command keeps
-the offset it built and stays distrusted.
+inconsistent once L > bound_r (about tol_r for 10 Hz beacons).
+
+The detector keeps per link and field the offset o_f: the sum of the innovations' excess
+beyond their honest interval, nu_f - clip(nu_f, c_f - bound_f, c_f + bound_f) (0 for a
+consistent beacon; an honest sender has o = 0). The score is max_f |o_f| / bound_f; j
+joins M_i when it exceeds 1 (the leader is trusted, as in Algorithm 1). A lie that
+persists keeps its offset (a +5 m position lie: o_r = 5 m - bound_r at its first beacon,
+then consistent beacons); a lie that stops jumps back and cancels it (o returns to 0); a
+vehicle whose motion departs from its declared command adds to o_a at every beacon and
+stays distrusted. Hysteresis: a flagged j is re-admitted once its score stays below
+``readmit_score`` (< 1) for ``readmit_after`` seconds of beacons.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ class PredictiveState:
     calm: np.ndarray  # (B, E) time the score has stayed below readmit_score [s]
     last: np.ndarray  # (F, B, E) the last beacon's claim (r, v, a, u)
     last_gen: np.ndarray  # (B, E) its generation time [s] (nan: none yet)
-    offset: np.ndarray  # (3, B, E) o = claims - trusted track (r, v, a)
+    offset: np.ndarray  # (3, B, E) o: the accumulated excess of the innovations (r, v, a)
 
 
 def gap_terms(h: np.ndarray, lag: np.ndarray):
@@ -139,11 +139,8 @@ def predictive_detection(claim: np.ndarray, gen: np.ndarray, lag: np.ndarray, ca
     """
     first_seen = np.isnan(state.last_gen)
     new, h, nu, centre, bound = innovation(claim, gen, lag, state, params, resolution)
-    decay, g1, g2, _ = gap_terms(h, lag)
-    consistent = (np.abs(nu - centre) <= bound).all(axis=0)
-    o = state.offset
-    carried = np.stack([o[0] + h * o[1] + lag * g2 * o[2], o[1] + lag * g1 * o[2], decay * o[2]])
-    offset = np.where(new, np.where(consistent, carried, carried + nu), o)
+    excess = nu - np.clip(nu, centre - bound, centre + bound)  # 0 for a consistent beacon
+    offset = np.where(new, state.offset + excess, state.offset)
     score = np.where(new, (np.abs(offset) / bound).max(axis=0), state.epsilon)
 
     flagged = state.flagged.copy()
