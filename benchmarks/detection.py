@@ -1,7 +1,7 @@
 """Detection figures: the seed's steady-formation attack scenarios, and both detectors under
 the seed's manoeuvre (issue 14).
 
-    .venv/bin/python benchmarks/detection.py [--runs 100] [--part builtins|manoeuvre|all]
+    .venv/bin/python benchmarks/detection.py [--runs 100] [--part builtins|manoeuvre|all] [--topology lpf br]
 
 ``builtins``: every built-in resilient scenario (Algorithm 1 as printed, steady formation),
 Monte Carlo over ``runs`` seeds: time to detect per attacked link, false positives and
@@ -123,12 +123,12 @@ def _fmt(x, spec=".2f"):
     return "—" if x is None else format(x, spec)
 
 
-def manoeuvre(runs: int) -> dict:
+def manoeuvre(runs: int, topologies=("lpf", "br")) -> dict:
     rows, calibration = [], {}
     print("| topology | attack | detector | effect | false-alarm runs | false positives | detection rate "
           "| runs all links detected | time to detect mean / max [s] | collisions | min gap [m] | wall [s] |")
     print("|---|---|---|---|---:|---:|---:|---:|---|---:|---:|---:|")
-    for topo in ("lpf", "br"):
+    for topo in topologies:
         cal = Calibration()
         for attack in ATTACKS:
             for detector in ("seed", "predictive"):
@@ -190,13 +190,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--part", choices=("builtins", "manoeuvre", "all"), default="all")
+    parser.add_argument("--topology", choices=("lpf", "br"), nargs="*", default=["lpf", "br"])
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.part in ("builtins", "all"):
         (args.out / "detection.json").write_text(json.dumps(builtins(args.runs), indent=2) + "\n")
     if args.part in ("manoeuvre", "all"):
-        (args.out / "detection_manoeuvre.json").write_text(json.dumps(manoeuvre(args.runs), indent=2) + "\n")
+        suffix = "" if len(args.topology) == 2 else "_" + "_".join(args.topology)
+        (args.out / f"detection_manoeuvre{suffix}.json").write_text(
+            json.dumps(manoeuvre(args.runs, args.topology), indent=2) + "\n")
 
 
 if __name__ == "__main__":
