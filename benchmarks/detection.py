@@ -68,11 +68,15 @@ class Calibration:
         original = self._original
 
         def wrapped(claim, gen, lag, can_flag, state, t, params, resolution):
-            new, h, nu, centre, _ = predictive.innovation(claim, gen, lag, state, params, resolution)
-            new = new & can_flag
-            if new.any():
-                implied = predictive.implied_command_change(h, nu, centre, claim[3] - state.last[3], lag)
-                self.samples.append(np.stack([h[new], implied[new]]))
+            b, e = predictive.new_beacons(gen, state, resolution)
+            keep = can_flag[e]
+            b, e = b[keep], e[keep]
+            if b.size:
+                last, now = state.last[:, b, e], claim[:, b, e]
+                h = gen[b, e] - state.last_gen[b, e]
+                nu, centre, _ = predictive.innovation(now, last, h, lag[e], params)
+                implied = predictive.implied_command_change(h, nu, centre, now[3] - last[3], lag[e])
+                self.samples.append(np.stack([h, implied]))
             return original(claim, gen, lag, can_flag, state, t, params, resolution)
 
         predictive.predictive_detection = wrapped

@@ -104,17 +104,15 @@ def innovation_bounds(h: np.ndarray, du: np.ndarray, lag: np.ndarray, params: Pr
     return 0.5 * du * g, 0.5 * np.abs(du) * g + allow * g + tol
 
 
-def innovation(claim: np.ndarray, gen: np.ndarray, lag: np.ndarray, state: PredictiveState,
-               params: PredictiveParams, resolution: float):
-    """Which links got a new beacon, its gap h [s], the innovation nu (3, B, E) and the
-    honest centre and half-width of nu (module docstring)."""
-    new = ~np.isnan(state.last_gen) & (gen > state.last_gen + resolution)
-    h = np.where(new, gen - state.last_gen, 0.0)
+def innovation(claim: np.ndarray, last: np.ndarray, h: np.ndarray, lag: np.ndarray, params: PredictiveParams):
+    """The innovation nu (3, n) of n new beacons ``claim`` (F, n) after the previous ones
+    ``last`` (F, n), gaps h (n,) [s], sender lags (n,) [s], and its honest centre and
+    half-width (module docstring)."""
     decay, g1, g2, g3 = gap_terms(h, lag)
-    r, v, a, u = state.last[POS], state.last[SPD], state.last[ACC], state.last[CTL]
+    r, v, a, u = last[POS], last[SPD], last[ACC], last[CTL]
     predicted = np.stack([r + v * h + a * lag * g2 + u * g3, v + a * lag * g1 + u * g2, a * decay + u * g1])
     centre, bound = innovation_bounds(h, claim[CTL] - u, lag, params)
-    return new, h, claim[:ACC + 1] - predicted, centre, bound
+    return claim[:ACC + 1] - predicted, centre, bound
 
 
 def implied_command_change(h, nu, centre, du, lag) -> np.ndarray:
@@ -127,6 +125,12 @@ def implied_command_change(h, nu, centre, du, lag) -> np.ndarray:
         return ((np.abs(nu - centre) - 0.5 * np.abs(du) * g) / g).max(axis=0)
 
 
+def new_beacons(gen: np.ndarray, state: PredictiveState, resolution: float):
+    """(runs, links) indices of the links whose freshest beacon is newer than the last one
+    seen (generation times closer than ``resolution`` [s] are the same beacon)."""
+    return np.nonzero(gen > state.last_gen + resolution)  # NaN (none seen yet) compares False
+
+
 def predictive_detection(claim: np.ndarray, gen: np.ndarray, lag: np.ndarray, can_flag: np.ndarray,
                          state: PredictiveState, t: float, params: PredictiveParams,
                          resolution: float) -> PredictiveState:
@@ -135,27 +139,37 @@ def predictive_detection(claim: np.ndarray, gen: np.ndarray, lag: np.ndarray, ca
     claim: (F, B, E) the freshest delivered beacon's fields; gen: (B, E) its generation
     time [s]; lag: (E,) the sender's engine lag [s]; can_flag: (E,) links that may be
     flagged; resolution [s]: generation times closer than this are the same beacon (half a
-    step: t - age is recomputed every step). Links without a new beacon keep their state.
+    step: t - age is recomputed every step). Only the links with a new beacon change.
     """
+    state = PredictiveState(*(x.copy() for x in (state.flagged, state.first_flag, state.epsilon, state.calm,
+                                                   state.last, state.last_gen, state.offset)))
     first_seen = np.isnan(state.last_gen)
-    new, h, nu, centre, bound = innovation(claim, gen, lag, state, params, resolution)
+    state.last[:, first_seen] = claim[:, first_seen]
+    state.last_gen[first_seen] = gen[first_seen]
+    b, e = new_beacons(gen, state, resolution)
+    if b.size == 0:
+        return state
+    h = gen[b, e] - state.last_gen[b, e]
+    nu, centre, bound = innovation(claim[:, b, e], state.last[:, b, e], h, lag[e], params)
     excess = nu - np.clip(nu, centre - bound, centre + bound)  # 0 for a consistent beacon
-    offset = np.where(new, state.offset + excess, state.offset)
-    score = np.where(new, (np.abs(offset) / bound).max(axis=0), state.epsilon)
-
-    flagged = state.flagged.copy()
-    raise_flag = new & (score > 1.0) & can_flag & ~flagged
-    flagged |= raise_flag
-    first = np.where(raise_flag & np.isnan(state.first_flag), t, state.first_flag)
-    calm = np.where(new, np.where(flagged & (score < params.readmit_score), state.calm + h, 0.0), state.calm)
+    offset = state.offset[:, b, e] + excess
+    score = (np.abs(offset) / bound).max(axis=0)
+    flagged = state.flagged[b, e]
+    raise_flag = (score > 1.0) & can_flag[e] & ~flagged
+    flagged = flagged | raise_flag
+    first = state.first_flag[b, e]
+    first = np.where(raise_flag & np.isnan(first), t, first)
+    calm = np.where(flagged & (score < params.readmit_score), state.calm[b, e] + h, 0.0)
     back = flagged & (calm >= params.readmit_after)
-    flagged &= ~back
-    calm = np.where(back, 0.0, calm)
 
-    fresh = new | first_seen
-    last = np.where(fresh, claim, state.last)
-    last_gen = np.where(fresh, gen, state.last_gen)
-    return PredictiveState(flagged, first, score, calm, last, last_gen, offset)
+    state.offset[:, b, e] = offset
+    state.epsilon[b, e] = score
+    state.flagged[b, e] = flagged & ~back
+    state.first_flag[b, e] = first
+    state.calm[b, e] = np.where(back, 0.0, calm)
+    state.last[:, b, e] = claim[:, b, e]
+    state.last_gen[b, e] = gen[b, e]
+    return state
 
 
 class PredictiveResilientConsensus(ResilientConsensus):
