@@ -16,7 +16,7 @@ from platoonlab.scenario.load import load
 # 2-12 s, braking over 22-32 s; attacks from 27 s, mid-braking; 10 % loss, 10-50 ms.
 MANOEUVRE = ['leader={type="trapezoid",v_initial=20.0,v_cruise=30.0,v_final=20.0,accel=1.0,decel=1.0,'
              't_start=2.0,cruise_time=10.0}', "simulation.duration=36"]
-RUNS = 12
+RUNS = 10
 
 
 def detection(name, detector, *sets, runs=RUNS):

@@ -176,8 +176,10 @@ def _attack_effects(attacks: list) -> str:
 
 
 def _detection_section(det: dict) -> str:
-    """Algorithm 1's outcome: per attacked link, when it was detected; false positives."""
-    head = (f'<p class="note">Threshold delta = {escape(fmt_number(det.get("delta")))} m over '
+    """The detector's outcome: each attack's effect, per attacked link when it was detected; false positives."""
+    rule = ("Predictive detector (flag when the score exceeds 1)" if det.get("detector") == "predictive"
+            else f'Algorithm 1, threshold delta = {escape(fmt_number(det.get("delta")))} m')
+    head = (f'<p class="note">{rule}, over '
             f'{escape(str(det.get("runs")))} run(s): {escape(str(det.get("false_positives")))} false positive(s) '
             f'in {escape(str(det.get("false_alarm_runs")))} run(s)')
     fp = det.get("false_positive_links") or []
