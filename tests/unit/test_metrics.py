@@ -57,3 +57,16 @@ def test_collisions_are_counted_per_vehicle():
     m = compute_metrics(res)
     assert [v["collisions"] for v in m["vehicles"]] == [0, 2, 0]
     assert m["overall"]["collisions"] == 2 and len(m["collision_events"]) == 2
+
+
+def test_string_amplification_needs_a_predecessor_error_at_the_floor():
+    # peaks 2 mm, 4 mm (below the 1 cm floor), then 1 cm (at it), 3 cm
+    e = np.array([[0.0, 0.0, 0.0, 0.0], [0.002, -0.004, 0.01, 0.03], [0.0, 0.0, 0.0, 0.0]])
+    res = make_result(e[:, :3])
+    m = compute_metrics(res)
+    assert [v["string_amplification"] for v in m["vehicles"]] == [None, None, None]
+    assert m["overall"]["string_amplification"] is None
+    m = compute_metrics(res, floor=0.001)
+    assert [v["string_amplification"] for v in m["vehicles"]] == [None, pytest.approx(2.0), pytest.approx(2.5)]
+    m = compute_metrics(make_result(e[:, 1:]))
+    assert [v["string_amplification"] for v in m["vehicles"]] == [None, None, pytest.approx(3.0)]

@@ -9,8 +9,12 @@ Per follower i and run b, over the recorded instants (spacing error e_i = gap_i 
 - collisions: collision onsets (gap <= 0) detected over every step
 - max_abs_jerk: max |a_i'| with a_i' = (u_i - a_i)/T_i + w_i, the model's jerk [m/s^3]
 - speed_error_rms: RMS of v_i - v_0 [m/s]
-- string_amplification: ||e_i||_inf / ||e_{i-1}||_inf for i >= 2 [-]; the platoon-wide
-  value is the largest ratio (> 1 means errors grow along the platoon)
+- string_amplification: ||e_i||_inf / ||e_{i-1}||_inf for i >= 2 [-], the sup norm over the
+  recorded instants of one run, defined only where the predecessor's ||e_{i-1}||_inf is at
+  least ``floor`` (default 1 cm, docs/model.md "String amplification"): a ratio of errors
+  below it is a ratio of numerical and transient residue, not a measure of a disturbance
+  propagating, so it is None ("n/a"). A ratio > 1 thus always compares two errors above the
+  floor. The platoon-wide value is the largest ratio (> 1 means errors grow along the platoon)
 
 Aggregation: a vehicle's entry is the worst value over runs; "overall" is the worst over
 vehicles (max, or min for min_gap; collisions are summed).
@@ -24,12 +28,19 @@ from ..core.engine import SimResult
 from .detection import attack_starts, detection_runs, summarize_detection
 
 WORST_IS_MIN = {"min_gap"}
+#: Smallest predecessor peak spacing error [m] a string amplification ratio is computed from
+#: (docs/model.md, "String amplification"): 1 cm, an order below automotive radar range
+#: accuracy (~0.1 m), and far above the integrator's rounding (~1e-12 m).
+STRING_AMPLIFICATION_FLOOR = 0.01
 METRICS = ("spacing_error_rms", "spacing_error_max", "settling_time", "min_gap", "collisions",
            "max_abs_jerk", "speed_error_rms", "string_amplification")
 
 
-def per_run_vehicle(result: SimResult, band: float) -> dict[str, np.ndarray]:
-    """Each metric as a (B, N-1) array over runs and followers (NaN where undefined)."""
+def per_run_vehicle(result: SimResult, band: float,
+                    floor: float = STRING_AMPLIFICATION_FLOOR) -> dict[str, np.ndarray]:
+    """Each metric as a (B, N-1) array over runs and followers (NaN where undefined).
+
+    ``floor`` [m]: string amplification only where the predecessor's peak error reaches it."""
     model = result.model
     e = result.spacing_error  # (R, B, N-1)
     abs_e = np.abs(e)
@@ -56,7 +67,7 @@ def per_run_vehicle(result: SimResult, band: float) -> dict[str, np.ndarray]:
     peak = out["spacing_error_max"]
     ratio = np.full(peak.shape, np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio[:, 1:] = np.where(peak[:, :-1] > 1e-12, peak[:, 1:] / peak[:, :-1], np.nan)
+        ratio[:, 1:] = np.where(peak[:, :-1] >= floor, peak[:, 1:] / peak[:, :-1], np.nan)
     out["string_amplification"] = ratio
     return out
 
@@ -85,8 +96,9 @@ class MetricsAccumulator:
     """metrics.json of a scenario simulated in batches of runs (one batch or many: the same
     numbers): each batch is reduced to per-run values at once, the summary made at the end."""
 
-    def __init__(self, band: float = 0.1):
+    def __init__(self, band: float = 0.1, floor: float = STRING_AMPLIFICATION_FLOOR):
         self.band = band
+        self.floor = floor
         self.tables: list[dict[str, np.ndarray]] = []
         self.events: list[dict] = []
         self.detection = None  # DetectionRuns over the runs so far
@@ -95,7 +107,7 @@ class MetricsAccumulator:
 
     def add(self, result: SimResult) -> None:
         """Reduce one batch (its runs follow those added before)."""
-        self.tables.append(per_run_vehicle(result, self.band))
+        self.tables.append(per_run_vehicle(result, self.band, self.floor))
         for ev in result.collisions:
             self.events.append({**ev.__dict__, "run": ev.run + self.runs})
         batch = detection_runs(result)
@@ -122,6 +134,7 @@ class MetricsAccumulator:
         metrics = {
             "runs": self.runs,
             "settling_band": self.band,
+            "string_amplification_floor": self.floor,
             "overall": overall,
             "vehicles": vehicles,
             "collision_events": self.events,
@@ -136,9 +149,9 @@ class MetricsAccumulator:
         return metrics
 
 
-def compute_metrics(result: SimResult, band: float = 0.1) -> dict:
+def compute_metrics(result: SimResult, band: float = 0.1, floor: float = STRING_AMPLIFICATION_FLOOR) -> dict:
     """metrics.json content: overall and per-vehicle worst cases, plus collision events."""
-    acc = MetricsAccumulator(band)
+    acc = MetricsAccumulator(band, floor)
     acc.add(result)
     return acc.finish()
 

@@ -176,7 +176,7 @@ class PlatoonKind(ScenarioKind):
         # A SUMO back-end keeps one folder per run; a controller with its own metrics reads every run.
         whole = isinstance(sc.backend, SumoBackendSpec) or hasattr(model.controller, "extra_metrics")
         chunk = len(keys) if whole else runs_per_chunk(fp, len(keys))
-        metrics = MetricsAccumulator(sc.metrics.settling_band)
+        metrics = MetricsAccumulator(sc.metrics.settling_band, sc.metrics.string_amplification_floor)
         elapsed, output = 0.0, None
         for first in range(0, len(keys), chunk):
             batch = keys[first:first + chunk]

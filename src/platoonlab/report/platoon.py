@@ -23,7 +23,10 @@ METRIC_COLUMNS = {
     "speed_error_rms": ("speed error RMS", "m/s"),
     "string_amplification": ("string amplification", "-"),
 }
-_NULL_TITLE = {"settling_time": "not settled", "string_amplification": "undefined"}
+_NULL_TITLE = {"settling_time": "not settled",
+               "string_amplification": "n/a: the predecessor's peak spacing error is below the floor"}
+#: Text of an empty cell where "—" would read as missing data.
+_NULL_TEXT = {"string_amplification": "n/a"}
 MAX_EVENTS = 20
 
 CAPTIONS = {
@@ -42,7 +45,7 @@ CAPTIONS = {
 def _metric_cell(key: str, value) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         title = _NULL_TITLE.get(key, "undefined")
-        return f'<td class="na" title="{escape(title)}">—</td>'
+        return f'<td class="na" title="{escape(title)}">{escape(_NULL_TEXT.get(key, "—"))}</td>'
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         return f"<td>{escape(fmt_value(value))}</td>"
     cls = ""
@@ -95,6 +98,10 @@ def _metrics_section(metrics: dict) -> str:
     band = metrics.get("settling_band")
     if isinstance(band, (int, float)) and not isinstance(band, bool):
         notes.append(f"settling band ±{fmt_number(band)} m")
+    floor = metrics.get("string_amplification_floor")
+    if isinstance(floor, (int, float)) and not isinstance(floor, bool):
+        notes.append(f"string amplification n/a where the predecessor's peak spacing error is below "
+                     f"{fmt_number(floor)} m")
     notes.append("overall: worst over vehicles (collisions summed)")
     parts.append(f'<p class="note">{escape("; ".join(notes))}.</p>')
 

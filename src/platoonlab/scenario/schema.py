@@ -540,6 +540,9 @@ class SensorsSpec(Strict):
 # --------------------------------------------------------------------------- metrics
 class MetricsSpec(Strict):
     settling_band: PositiveFloat = Field(0.1, description="|spacing error| band for the settling time [m]")
+    string_amplification_floor: PositiveFloat = Field(
+        0.01, description="smallest predecessor peak spacing error a string amplification ratio is computed "
+                          "from; below it the ratio is n/a [m] (docs/model.md)")
 
 
 # --------------------------------------------------------------------------- scenario
