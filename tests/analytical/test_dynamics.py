@@ -25,7 +25,7 @@ def test_zoh_equals_matrix_exponential(lag, dt):
     phi = augmented_expm(lag, dt)
     expected = np.einsum("ij,jb->ib", phi, np.vstack([x[:, :, 0], u[:, 0]]))[:3]
     zoh = ZeroOrderHold(np.array([lag]), dt)
-    got = zoh.step(np.concatenate([x[:, :, 0].T, u], axis=1)[:, None, :])[:, 0, :].T
+    got = zoh.linear_step(np.concatenate([x[:, :, 0].T, u], axis=1)[:, None, :])[:, 0, :].T  # no standstill
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
 
 

@@ -25,6 +25,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .standstill import zoh_standstill
+
 if TYPE_CHECKING:
     from .nonlinear import BodyParams
 
@@ -81,6 +83,13 @@ class ZeroOrderHold(_Integrator):
     the order above so that the rounding is defined (the same for every batch size, and
     the same in the compiled engine; a BLAS product leaves the order, and fused
     multiply-adds, to the library).
+
+    A vehicle does not reverse: where the speed of a vehicle moving forward would reach 0
+    within the step (v+ < 0, or a dip below 0 and back: a < 0 < a+ with v + a dt < 0, the
+    only case in which v can dip, as v(t) >= v + a t there), the step is redone exactly
+    with the stop at its time t* in the step (:mod:`platoonlab.vehicles.standstill`):
+    stopped at r(t*) with v = a = 0, driven off again from rest if u > 0.
+    ``linear_step`` is the plain map above, without the stop.
     """
 
     name = "zoh"
@@ -102,6 +111,7 @@ class ZeroOrderHold(_Integrator):
         phi[:, 2, 3] = one_minus_e
         self.phi = phi
         self.dt = dt
+        self.lag = lag
         # The non-trivial entries of phi as contiguous vectors, for step().
         self._r_v, self._r_a, self._r_u = (np.ascontiguousarray(phi[:, 0, c]) for c in (1, 2, 3))
         self._v_a, self._v_u = np.ascontiguousarray(phi[:, 1, 2]), np.ascontiguousarray(phi[:, 1, 3])
@@ -111,13 +121,33 @@ class ZeroOrderHold(_Integrator):
         """The actuator's saturation: u clipped to [u_min, u_max] (in place)."""
         return np.minimum(np.maximum(u, self.u_min, out=u), self.u_max, out=u)
 
-    def step(self, state: np.ndarray) -> np.ndarray:
-        """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held [m/s^2]."""
+    def linear_step(self, state: np.ndarray) -> np.ndarray:
+        """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held
+        [m/s^2], by the linear map alone (speeds may turn negative)."""
         r, v, a, u = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
         out = np.empty(state.shape[:-1] + (3,))
         out[..., 0] = r + self._r_v * v + self._r_a * a + self._r_u * u
         out[..., 1] = v + self._v_a * a + self._v_u * u
         out[..., 2] = self._a_a * a + self._a_u * u
+        return out
+
+    def step(self, state: np.ndarray) -> np.ndarray:
+        """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held
+        [m/s^2]: ``linear_step`` with the stops within the step handled exactly."""
+        out = self.linear_step(state)
+        v, a = state[..., 1], state[..., 2]
+        stops = (v >= 0.0) & ((out[..., 1] < 0.0) | ((a < 0.0) & (out[..., 2] > 0.0) & (v + a * self.dt < 0.0)))
+        if stops.any():
+            # At rest and held there (the common case through a stop), without the scalar call.
+            held = stops & (v == 0.0) & (a <= 0.0) & (state[..., 3] <= 0.0)
+            out[held, 1:] = 0.0
+            out[held, 0] = state[held, 0]
+            lag, dt = self.lag, self.dt
+            for at in map(tuple, np.argwhere(stops & ~held)):  # (..., vehicle)
+                r_, v_, a_, u_ = (float(x) for x in state[at][:4])
+                lin = out[at]
+                lin[0], lin[1], lin[2], _ = zoh_standstill(r_, v_, a_, u_, float(lag[at[-1]]), dt,
+                                                           float(lin[0]), float(lin[1]), float(lin[2]))
         return out
 
 

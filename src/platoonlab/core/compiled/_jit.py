@@ -26,7 +26,8 @@ _PACKAGE = _HERE.parents[1]
 # Modules whose code or constants the kernels compile in: Numba's cache checks only the
 # file of each function itself, not what it calls or the globals it froze.
 _SOURCES = sorted(_HERE.glob("*.py")) + [_PACKAGE / "core" / "history.py", _PACKAGE / "control" / "plexe.py",
-                                          _PACKAGE / "vehicles" / "dynamics.py"]
+                                          _PACKAGE / "vehicles" / "dynamics.py",
+                                          _PACKAGE / "vehicles" / "standstill.py"]
 
 
 def _drop_stale_cache() -> None:

@@ -12,23 +12,27 @@ from collections import namedtuple
 import numpy as np
 
 from ...vehicles.dynamics import ForwardEuler, PlexeEuler, make_integrator
+from ...vehicles.standstill import zoh_standstill
 from ..history import ACC, CTL, POS, SPD
 from ._arrays import owned
-from ._jit import part, maximum, minimum
+from ._jit import kernel, part, maximum, minimum
+
+# The stop within a ZOH step: the numpy engine's own function, compiled as it is.
+standstill = kernel(zoh_standstill)
 
 ZOH, PLEXE_EULER, PLEXE_BALLISTIC, EULER = range(4)
 LEADER_FLOOR = PlexeEuler.LEADER_FLOOR  # [m/s]
 
-# zoh (N, 7): phi entries r_v, r_a, r_u, v_a, v_u, a_a, a_u; alpha, keep (N,): PLEXE's lag
+# zoh (N, 7): phi entries r_v, r_a, r_u, v_a, v_u, a_a, a_u; lag (N,) T; alpha, keep (N,): PLEXE's lag
 # (forward Euler: alpha = dt/T, keep = 1 - dt/T);
 # lag_w (K+1, N) the disturbance T w plus actuator offsets (only read if disturbed).
-Plant = namedtuple("Plant", "kind dt zoh alpha keep u_min u_max leader_u leader_gain lag_w disturbed")
+Plant = namedtuple("Plant", "kind dt zoh lag alpha keep u_min u_max leader_u leader_gain lag_w disturbed")
 
 
 def pack(model, lag_w: np.ndarray) -> Plant:
     integrator = make_integrator(model.integrator, model.vehicles, model.grid.dt)
     n = model.vehicles.n
-    zoh, alpha, keep = np.zeros((n, 7)), np.zeros(n), np.zeros(n)
+    zoh, alpha, keep, lag = np.zeros((n, 7)), np.zeros(n), np.zeros(n), np.ones(n)
     if isinstance(integrator, PlexeEuler):
         kind = PLEXE_BALLISTIC if integrator.ballistic else PLEXE_EULER
         alpha[:], keep[:] = integrator.alpha, integrator.keep
@@ -38,11 +42,12 @@ def pack(model, lag_w: np.ndarray) -> Plant:
     else:
         kind = ZOH
         phi = integrator.phi
+        lag = integrator.lag
         zoh = np.stack([phi[:, 0, 1], phi[:, 0, 2], phi[:, 0, 3], phi[:, 1, 2], phi[:, 1, 3], phi[:, 2, 2],
                         phi[:, 2, 3]], axis=1)
     disturbed = bool(np.any(lag_w))
     f64 = lambda x: owned(x)  # noqa: E731
-    return Plant(kind=kind, dt=float(model.grid.dt), zoh=f64(zoh), alpha=f64(alpha), keep=f64(keep),
+    return Plant(kind=kind, dt=float(model.grid.dt), zoh=f64(zoh), lag=f64(lag), alpha=f64(alpha), keep=f64(keep),
                  u_min=f64(integrator.u_min), u_max=f64(integrator.u_max),
                  leader_u=f64(model.leader_accel + model.leader_gain * model.leader_speed),
                  leader_gain=float(model.leader_gain),
@@ -80,6 +85,9 @@ def advance(plant, state, k, u, following):
             r_next = r + c[i, 0] * v + c[i, 1] * a + c[i, 2] * drive
             v_next = v + c[i, 3] * a + c[i, 4] * drive
             a_next = c[i, 5] * a + c[i, 6] * drive
+            # ZeroOrderHold.step: a stop within the step, handled exactly (vehicles/standstill.py)
+            if v >= 0.0 and (v_next < 0.0 or (a < 0.0 and a_next > 0.0 and v + a * dt < 0.0)):
+                r_next, v_next, a_next, _ = standstill(r, v, a, drive, plant.lag[i], dt, r_next, v_next, a_next)
         elif plant.kind == EULER:  # dynamics.ForwardEuler, Yan et al. 2020 eqs. (9)-(10)
             r_next = r + dt * v
             v_next = v + dt * a
