@@ -92,7 +92,7 @@ def scenarios(draw):
     data = {
         "schema_version": 1, "name": "generated", "seed": draw(st.integers(0, 2**31)), "runs": draw(st.integers(1, 3)),
         "simulation": {"dt": dt, "duration": draw(st.sampled_from([3.0, 6.0])),
-                       "integrator": draw(st.sampled_from(["zoh", "euler", "plexe-euler", "plexe-ballistic"]))},
+                       "integrator": draw(st.sampled_from(["zoh", "zoh-linear", "euler", "plexe-euler", "plexe-ballistic"]))},
         "platoon": {"followers": n_followers, "lag": [draw(st.floats(0.2, 0.8)) for _ in range(n)], "length": 4.0,
                     "u_min": -8.0, "u_max": 2.5,
                     "initial": {"position_error": [draw(st.floats(-2.0, 2.0)) for _ in range(n_followers)]}},

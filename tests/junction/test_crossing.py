@@ -92,3 +92,61 @@ def test_occupancy_intervals_follow_the_geometry():
                             FiniteTimeGains(), 0.01, 20.0, channel(2), run_keys(0, 1), coordinated=False)
     entry, leave = occupancy(res)[0, 0]
     assert entry == pytest.approx(5.0, abs=0.011) and leave == pytest.approx(5.0 + (7.0 + 5.0) / 10.0, abs=0.011)
+
+
+def two_arms(s0_south, s0_west, v=10.0, v_des=None, a_max=3.0, k_c=0.5):
+    j = Junction()
+    south, west = Route(j, "S", "straight"), Route(j, "W", "straight")
+    vehicles = [CrossingVehicle(south, 2000, 5.0, -6, a_max, 40.0, v if v_des is None else v_des,
+                                s0=south.s_in - s0_south, v0=v),
+                CrossingVehicle(west, 2000, 5.0, -6, a_max, 40.0, v if v_des is None else v_des,
+                                s0=west.s_in - s0_west, v0=v)]
+    return j, vehicles, FiniteTimeGains(k_c=k_c)
+
+
+def test_an_overlap_shorter_than_the_record_period_is_a_conflict():
+    # South vehicle occupies the CA over [5.05, 6.25] s (7 m inside + 5 m long at 10 m/s);
+    # the west one enters at 6.22 s: a 30 ms overlap. On a 0.1 s grid both read 6.3 s.
+    j, vehicles, gains = two_arms(50.5, 62.2)
+    assert vehicles[0].route.inside == pytest.approx(7.0)
+    for every in (1, 10):
+        res = simulate_crossing(j, vehicles, gains, 0.01, 10.0, channel(2), run_keys(0, 1), coordinated=False,
+                                record_every=every)
+        np.testing.assert_allclose(occupancy(res)[0], [[5.05, 6.25], [6.22, 7.42]], rtol=0, atol=1e-9)
+        m = crossing_metrics(res)
+        assert m["conflicts"] == 1 and m["min_crossing_gap"] == pytest.approx(-0.03, abs=1e-9)
+    # What the recording grid alone (the former metric) saw: no conflict, a 0 s gap.
+    from dataclasses import replace
+
+    grid_only = crossing_metrics(replace(res, ca_times=None))
+    assert grid_only["conflicts"] == 0 and grid_only["min_crossing_gap"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_ca_times_under_constant_acceleration_match_the_closed_form():
+    # Saturated at a_max from 5 m/s: x(t) = x0 + v0 t + a t^2 / 2 exactly (the speed ramps
+    # linearly in every step), entry where x = 0 and exit where x = inside + L.
+    a, v0, d = 1.0, 5.0, 60.0
+    j, vehicles, gains = two_arms(d, 400.0, v=v0, v_des=40.0, a_max=a, k_c=100.0)
+    res = simulate_crossing(j, vehicles, gains, 0.01, 12.0, channel(2), run_keys(0, 1), coordinated=False,
+                            record_every=7)
+    assert np.all(res.a[:, 0, 0] == a)  # saturated throughout
+    reach = lambda dist: (-v0 + np.sqrt(v0 * v0 + 2 * a * dist)) / a  # noqa: E731
+    entry, leave = occupancy(res)[0, 0]
+    assert entry == pytest.approx(reach(d), abs=1e-9)
+    assert leave == pytest.approx(reach(d + 7.0 + 5.0), abs=1e-9)
+
+
+def test_junction_safety_metrics_do_not_depend_on_the_record_period():
+    j = Junction()
+    vehicles = seed_experiment(j, offset=3.0)
+    keys = run_keys(5, 3)
+    net = channel(3, low=0.01, high=0.05, loss=0.1, period=10)
+    out = []
+    for every in (1, 10):
+        coordinated = simulate_crossing(j, vehicles, FiniteTimeGains(), 0.01, 40.0, net, keys, record_every=every)
+        baseline = simulate_crossing(j, vehicles, FiniteTimeGains(), 0.01, 40.0, net, keys, coordinated=False,
+                                     record_every=every)
+        m = crossing_metrics(coordinated, baseline)
+        out.append((m["conflicts"], m["min_crossing_gap"], m["conflicts_baseline"], occupancy(coordinated).tolist()))
+    assert out[0] == out[1]
+    assert out[0][0] == 0 and out[0][1] > 0.0 and out[0][2] > 0

@@ -15,8 +15,13 @@ def test_full_profile_is_tracked_without_collision_and_gains_stay_bounded(topolo
     out = execute(load(f"{topology}-{profile}"))
     res = out.result
     assert not res.collisions and res.min_gap.min() > 2.0
-    # 5 m desired gaps; the worst transient (P-F on the WLTC cycle) stays under 3 m.
-    assert np.abs(res.spacing_error).max() < 3.0
+    # 5 m desired gaps; the worst transient stays under 3 m, except P-F on the WLTC cycle
+    # (5.74 m): when it drives off after the stop at ~600 s. Its followers came to rest
+    # 0.78 m closer than their gaps (they stop, they no longer reverse to correct it: the
+    # reversing model gave 2.70 m), and with predecessor information only each starts
+    # ~0.5 s after the one ahead; the last one trails by 5.7 m before it catches up.
+    bound = 6.0 if (topology, profile) == ("pf", "wltc") else 3.0
+    assert np.abs(res.spacing_error).max() < bound
     # Adaptive gains grow (the squares of the errors feed them) and stay bounded: the
     # worst, broadcast with 7 links per vehicle, reaches ~17x its initial rho.
     g = res.gains[:, 0]

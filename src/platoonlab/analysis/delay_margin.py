@@ -3,9 +3,10 @@
 The scenario runs in the prescribed-delay mode (every link delayed by the same tau: a
 constant, a sinusoid tau(t) = tau*/2 (1 + sin t) bounded by tau*, or a sawtooth rising at
 1 s/s from 0 to tau*, the age of data sampled and held every tau*), with the leader at
-constant speed, the followers displaced +-0.1 m from formation and the saturation lifted
-to +-1e12 m/s^2 (the margin of the linear loop: saturation turns an instability into a
-bounded limit cycle that could pass for stable).
+constant speed, the followers displaced +-0.1 m from formation, the saturation lifted
+to +-1e12 m/s^2 and the zero-order hold's standstill off (integrator "zoh-linear"): the
+margin of the linear loop (saturation, and vehicles that stop instead of reversing, turn
+an instability into a bounded limit cycle that could pass for stable).
 
 Criterion: the platoon diverges when its largest |spacing error| grows beyond 1e8 times
 the initial displacement (far past any physical meaning); it *converges* when the envelope
@@ -59,6 +60,8 @@ def prescribed_variant(loaded: LoadedScenario, delay: dict, keep_leader: bool = 
         n = data["platoon"]["followers"]
         data["platoon"]["initial"] = {"position_error": [0.1 if i % 2 == 0 else -0.1 for i in range(n)]}
         data["platoon"]["u_min"], data["platoon"]["u_max"] = -1e12, 1e12
+        if data["simulation"].get("integrator", "zoh") == "zoh":
+            data["simulation"]["integrator"] = "zoh-linear"  # no standstill either: the linear loop
     if duration is not None:
         data["simulation"]["duration"] = duration
     data["simulation"]["record_period"] = 0.1

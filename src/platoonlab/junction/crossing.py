@@ -102,6 +102,7 @@ class CrossingResult:
     epsilon: np.ndarray | None = None  # (R, B, E) eps_ij [m] (nan: not both members)
     flagged: np.ndarray | None = None  # (R, B, E) j in M_i
     engaged: np.ndarray | None = None  # (R, B, E) link i <- j has engaged (junction/detection.py)
+    ca_times: np.ndarray | None = None  # (B, N, 2) CA entry and exit [s], exact between steps (nan: never)
 
     @property
     def x(self) -> np.ndarray:
@@ -163,6 +164,10 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
         out["epsilon"] = np.empty((len(rec), n_runs, links.size))
         out["flagged"] = np.empty((len(rec), n_runs, links.size), bool)
         out["engaged"] = np.empty((len(rec), n_runs, links.size), bool)
+    ca_times = np.full((n_runs, n, 2), np.nan)
+    thresholds = np.stack([np.zeros(n), inside + length])  # x at the CA entry, and at its exit
+    ca_times[..., 0] = np.where(state[..., 0] >= thresholds[0], 0.0, np.nan)
+    ca_times[..., 1] = np.where(state[..., 0] > thresholds[1], 0.0, np.nan)
     row = 0
     for k in range(K + 1):
         x, v = state[..., 0], state[..., 1]
@@ -215,13 +220,34 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
         if k < K:
             nxt = history.slot(k + 1)
             v_new = np.clip(v + u * dt, 0.0, v_max)
-            nxt[..., 0] = x + 0.5 * (v + v_new) * dt
-            nxt[..., 1] = v_new
+            x_new = x + 0.5 * (v + v_new) * dt
+            _crossings(ca_times, k * dt, dt, x, v, x_new, v_new, thresholds)  # before nxt may overwrite x
             nxt[..., 2] = (v_new - v) / dt
+            nxt[..., 0] = x_new
+            nxt[..., 1] = v_new
             nxt[..., 3] = u
             state = nxt
             leader_x = leader_x + gains.crossing_speed * dt
     return CrossingResult(np.array(rec) * dt, out["s"], out["v"], out["a"], out["rank"].astype(int), vehicles,
                           junction, coordinated, links, list(attacks or []),
                           detection if detector is not None else None, out.get("epsilon"), out.get("flagged"),
-                          out.get("engaged"))
+                          out.get("engaged"), ca_times)
+
+
+def _crossings(ca_times, t, dt, x, v, x_new, v_new, thresholds) -> None:
+    """Fill the CA entry (column 0) and exit (column 1) times first reached in the step
+    [t, t + dt] from x to x_new (module docstring: the root of the within-step quadratic)."""
+    for col, strict in ((0, False), (1, True)):
+        X = thresholds[col]
+        crossed = (x_new > X) if strict else (x_new >= X)
+        hit = np.isnan(ca_times[..., col]) & crossed
+        if not hit.any():
+            continue
+        b, i = np.nonzero(hit)
+        d = X[i] - x[b, i]  # > 0 (not yet crossed at t), <= the step's advance
+        v0 = v[b, i]
+        c = (v_new[b, i] - v0) / dt
+        root = np.sqrt(np.maximum(v0 * v0 + 2.0 * c * d, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(v0 + root > 0.0, 2.0 * d / (v0 + root), dt)
+        ca_times[b, i, col] = t + np.clip(s, 0.0, dt)

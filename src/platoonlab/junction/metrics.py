@@ -2,7 +2,9 @@
 
 Vehicle i occupies the CA while its front has entered (x_i >= 0) and its rear has not left
 (x_i - L_i <= inside length). Two conflicting vehicles whose occupancy intervals overlap
-are a collision. Travel-time delay: the time to clear the CA against the uncoordinated
+are a collision. The entry and exit times are exact between simulation steps (found in the
+simulation loop, junction/crossing.py), so conflicts and the minimum crossing gap do not
+depend on the recording period. Travel-time delay: the time to clear the CA against the uncoordinated
 baseline (each vehicle at its own speed); energy: traction work sum_i M_i int max(0, a v) dt.
 
 Detection (Algorithm 1 on the virtual platoon, junction/detection.py), with the platoon's
@@ -25,7 +27,11 @@ from .geometry import conflict_table
 
 
 def occupancy(res: CrossingResult) -> np.ndarray:
-    """(B, N, 2) CA entry and exit times [s] (nan if never)."""
+    """(B, N, 2) CA entry and exit times [s] (nan if never): exact between simulation steps
+    when the simulation found them (``ca_times``, junction/crossing.py), else (a result
+    re-read from the recorded table) the first recorded instant inside, and outside after."""
+    if res.ca_times is not None:
+        return res.ca_times
     x = res.x
     length = np.array([v.length for v in res.vehicles])
     inside = np.array([v.route.inside for v in res.vehicles])

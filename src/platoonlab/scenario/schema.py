@@ -16,9 +16,11 @@ from .header import NonNeg, Prob, ScenarioHeader, Strict, TimeBlock  # noqa: F40
 
 # --------------------------------------------------------------------------- simulation
 class Simulation(TimeBlock):
-    integrator: Literal["zoh", "euler", "plexe-euler", "plexe-ballistic", "rk4"] = Field(
-        "zoh", description="lag model: exact zero-order hold, forward Euler (Yan 2020 eqs. 9-10), or SUMO/PLEXE's "
-                           "lag + Euler/ballistic update; rk4: the nonlinear model (platoon.dynamics)")
+    integrator: Literal["zoh", "zoh-linear", "euler", "plexe-euler", "plexe-ballistic", "rk4"] = Field(
+        "zoh", description="lag model: exact zero-order hold (vehicles stop, never reverse), zoh-linear (the same "
+                           "without the stop: the linear model, speeds may turn negative), forward Euler (Yan 2020 "
+                           "eqs. 9-10), or SUMO/PLEXE's lag + Euler/ballistic update; rk4: the nonlinear model "
+                           "(platoon.dynamics)")
     engine: Literal["compiled", "numpy"] = Field(
         "compiled", description="the compiled tick (Numba), or the numpy reference loop; both give the same numbers")
 

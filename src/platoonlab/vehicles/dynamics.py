@@ -89,14 +89,16 @@ class ZeroOrderHold(_Integrator):
     only case in which v can dip, as v(t) >= v + a t there), the step is redone exactly
     with the stop at its time t* in the step (:mod:`platoonlab.vehicles.standstill`):
     stopped at r(t*) with v = a = 0, driven off again from rest if u > 0.
-    ``linear_step`` is the plain map above, without the stop.
+    ``linear_step`` is the plain map above, without the stop; ``standstill=False``
+    (integrator ``zoh-linear``) steps by it alone: the linear loop, whose delay margins
+    the analysis measures (a stop, like saturation, would bound a growing oscillation).
     """
 
-    name = "zoh"
-
     def __init__(self, lag: np.ndarray, dt: float, u_min: np.ndarray | None = None,
-                 u_max: np.ndarray | None = None):
+                 u_max: np.ndarray | None = None, standstill: bool = True):
         lag = np.asarray(lag, dtype=float)
+        self.standstill = standstill
+        self.name = "zoh" if standstill else "zoh-linear"
         self.u_min = np.full(lag.size, -np.inf) if u_min is None else u_min
         self.u_max = np.full(lag.size, np.inf) if u_max is None else u_max
         one_minus_e = -np.expm1(-dt / lag)
@@ -135,6 +137,8 @@ class ZeroOrderHold(_Integrator):
         """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held
         [m/s^2]: ``linear_step`` with the stops within the step handled exactly."""
         out = self.linear_step(state)
+        if not self.standstill:
+            return out
         v, a = state[..., 1], state[..., 2]
         stops = (v >= 0.0) & ((out[..., 1] < 0.0) | ((a < 0.0) & (out[..., 2] > 0.0) & (v + a * self.dt < 0.0)))
         if stops.any():
@@ -232,12 +236,12 @@ class PlexeEuler(_Integrator):
         return out
 
 
-INTEGRATORS = ("zoh", "euler", "plexe-euler", "plexe-ballistic", "rk4")
+INTEGRATORS = ("zoh", "zoh-linear", "euler", "plexe-euler", "plexe-ballistic", "rk4")
 
 
 def make_integrator(name: str, vehicles: VehicleParams, dt: float):
-    if name == "zoh":
-        return ZeroOrderHold(vehicles.lag, dt, vehicles.u_min, vehicles.u_max)
+    if name in ("zoh", "zoh-linear"):
+        return ZeroOrderHold(vehicles.lag, dt, vehicles.u_min, vehicles.u_max, standstill=name == "zoh")
     if name == "euler":
         return ForwardEuler(vehicles.lag, dt, vehicles.u_min, vehicles.u_max)
     if name == "rk4":

@@ -47,7 +47,7 @@ def has_kernel(controller) -> bool:
 
 
 #: Integrators with a compiled kernel (rk4, the nonlinear model, runs on numpy).
-COMPILED_INTEGRATORS = ("zoh", "euler", "plexe-euler", "plexe-ballistic")
+COMPILED_INTEGRATORS = ("zoh", "zoh-linear", "euler", "plexe-euler", "plexe-ballistic")
 
 
 def can_run(model) -> bool:

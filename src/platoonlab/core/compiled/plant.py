@@ -26,7 +26,7 @@ LEADER_FLOOR = PlexeEuler.LEADER_FLOOR  # [m/s]
 # zoh (N, 7): phi entries r_v, r_a, r_u, v_a, v_u, a_a, a_u; lag (N,) T; alpha, keep (N,): PLEXE's lag
 # (forward Euler: alpha = dt/T, keep = 1 - dt/T);
 # lag_w (K+1, N) the disturbance T w plus actuator offsets (only read if disturbed).
-Plant = namedtuple("Plant", "kind dt zoh lag alpha keep u_min u_max leader_u leader_gain lag_w disturbed")
+Plant = namedtuple("Plant", "kind dt zoh lag standstill alpha keep u_min u_max leader_u leader_gain lag_w disturbed")
 
 
 def pack(model, lag_w: np.ndarray) -> Plant:
@@ -47,7 +47,8 @@ def pack(model, lag_w: np.ndarray) -> Plant:
                         phi[:, 2, 3]], axis=1)
     disturbed = bool(np.any(lag_w))
     f64 = lambda x: owned(x)  # noqa: E731
-    return Plant(kind=kind, dt=float(model.grid.dt), zoh=f64(zoh), lag=f64(lag), alpha=f64(alpha), keep=f64(keep),
+    return Plant(kind=kind, dt=float(model.grid.dt), zoh=f64(zoh), lag=f64(lag),
+                 standstill=bool(getattr(integrator, "standstill", False)), alpha=f64(alpha), keep=f64(keep),
                  u_min=f64(integrator.u_min), u_max=f64(integrator.u_max),
                  leader_u=f64(model.leader_accel + model.leader_gain * model.leader_speed),
                  leader_gain=float(model.leader_gain),
@@ -86,7 +87,7 @@ def advance(plant, state, k, u, following):
             v_next = v + c[i, 3] * a + c[i, 4] * drive
             a_next = c[i, 5] * a + c[i, 6] * drive
             # ZeroOrderHold.step: a stop within the step, handled exactly (vehicles/standstill.py)
-            if v >= 0.0 and (v_next < 0.0 or (a < 0.0 and a_next > 0.0 and v + a * dt < 0.0)):
+            if plant.standstill and v >= 0.0 and (v_next < 0.0 or (a < 0.0 and a_next > 0.0 and v + a * dt < 0.0)):
                 r_next, v_next, a_next, _ = standstill(r, v, a, drive, plant.lag[i], dt, r_next, v_next, a_next)
         elif plant.kind == EULER:  # dynamics.ForwardEuler, Yan et al. 2020 eqs. (9)-(10)
             r_next = r + dt * v
