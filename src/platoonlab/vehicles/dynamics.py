@@ -140,7 +140,10 @@ class ZeroOrderHold(_Integrator):
         if not self.standstill:
             return out
         v, a = state[..., 1], state[..., 2]
-        stops = (v >= 0.0) & ((out[..., 1] < 0.0) | ((a < 0.0) & (out[..., 2] > 0.0) & (v + a * self.dt < 0.0)))
+        negative, low = out[..., 1] < 0.0, v + a * self.dt < 0.0
+        if not (negative.any() or low.any()):  # the usual step: nobody near standstill
+            return out
+        stops = (v >= 0.0) & (negative | ((a < 0.0) & (out[..., 2] > 0.0) & low))
         if stops.any():
             # At rest and held there (the common case through a stop), without the scalar call.
             held = stops & (v == 0.0) & (a <= 0.0) & (state[..., 3] <= 0.0)
