@@ -37,6 +37,9 @@ from .lmi import Certificate, bisect, largest_eigenvalue, solve
 
 REFERENCE = "reference (Jensen LK)"
 REFERENCE_HINF = "reference H-inf (Jensen LK)"
+WHY_REFERENCE = ("Lyapunov-Krasovskii functional with Jensen's inequality (Fridman 2014, Sect. 3.6), "
+                 "dimensionally consistent (scaling time by c scales the bound by 1/c); accepted only after "
+                 "the eigenvalues of every LMI at the returned matrices are checked negative")
 
 
 def _blocks(loop: ClosedLoop, h: float, d, P, Q, R, gamma2=None, with_w=False):
@@ -119,12 +122,12 @@ def reference_stability(loops: list[ClosedLoop] | ClosedLoop, h: float, d: float
     used, status, seconds = solve(problem, solver)
     params = {"h": h, "d": d, "vertices": len(loops), "delays": K, "grouping": loops[0].grouping}
     if P.value is None:
-        return Certificate(REFERENCE, h, False, used, status, np.inf, seconds, parameters=params)
+        return Certificate(REFERENCE, h, False, used, status, np.inf, seconds, parameters=params, why=WHY_REFERENCE)
     mats = {"P": P.value, "Q": [q.value for q in Q] if d is not None else [], "R": [r.value for r in R]}
     if d is None:
         mats["Q"] = [np.zeros((n, n))] * K
     margin = reference_check(loops, h, d, mats)
-    return Certificate(REFERENCE, h, margin < 0, used, status, margin, seconds, mats, params)
+    return Certificate(REFERENCE, h, margin < 0, used, status, margin, seconds, mats, params, why=WHY_REFERENCE)
 
 
 def reference_l2_gain(loop: ClosedLoop, h: float, d: float | None = 0.0, solver: str | None = None,
@@ -155,7 +158,8 @@ def reference_l2_gain(loop: ClosedLoop, h: float, d: float | None = 0.0, solver:
         used, status, seconds = solve(problem, solver)
         total += seconds
         if P.value is None or g.value is None:
-            return Certificate(REFERENCE_HINF, np.inf, False, used, status, np.inf, total, parameters=params)
+            return Certificate(REFERENCE_HINF, np.inf, False, used, status, np.inf, total, parameters=params,
+                               why=WHY_REFERENCE)
         mats = {"P": P.value, "Q": [q.value for q in Q] if d is not None else [np.zeros((n, n))] * K,
                 "R": [r.value for r in R]}
         gamma2 = float(g.value) * (1 + 1e-6) + 1e-9  # the check at a hair above the optimum
@@ -165,7 +169,7 @@ def reference_l2_gain(loop: ClosedLoop, h: float, d: float | None = 0.0, solver:
             break
         target = float(g.value) if target is None else target
     return Certificate(REFERENCE_HINF, float(np.sqrt(gamma2)), margin < 0, used, status, margin, total,
-                       mats, params)
+                       mats, params, why=WHY_REFERENCE)
 
 
 def l2_gain_at_constant_delay(loop: ClosedLoop, tau: float, omega: np.ndarray | None = None) -> float:
@@ -182,11 +186,15 @@ def l2_gain_at_constant_delay(loop: ClosedLoop, tau: float, omega: np.ndarray | 
 
 
 def largest_certified_delay(condition: Callable[..., Certificate], loops, d: float | Callable | None = 0.0,
-                            high: float = 2.0, resolution: float = 0.005, **kwargs) -> Certificate:
+                            high: float = 2.0, resolution: float = 0.005, first_guess: float | None = None,
+                            **kwargs) -> Certificate:
     """Bisection on the delay bound h of a stability condition(loops, h, d, ...).
 
     d: a rate bound, or a function of h (e.g. h/2 for tau(t) = h/2 (1 + sin t)); a rate at
     or above 1 is not certifiable by a condition needing d < 1 (rejected, not extrapolated).
+    ``high`` brackets the search (a sound bound never exceeds the exact margin, which is
+    passed here); ``first_guess`` (e.g. 0.9 high: Jensen's condition reaches 85-100 % of it)
+    is tried after ``high`` to halve the bracket in one solve.
     """
     total, solves = [0.0], [0]
 
@@ -199,7 +207,7 @@ def largest_certified_delay(condition: Callable[..., Certificate], loops, d: flo
         solves[0] += 1
         return cert.feasible, cert
 
-    h, best = bisect(accepts, 0.0, high, resolution)
+    h, best = bisect(accepts, 0.0, high, resolution, first_guess)
     if best is None:
         fail = condition(loops, 0.0, 0.0 if d is not None else None, **kwargs)
         fail.value, fail.feasible = 0.0, False
@@ -234,3 +242,74 @@ def largest_certified_delay_over_vertices(condition: Callable[..., Certificate],
             return cert
     cert.value, cert.feasible, cert.solve_time = 0.0, False, total
     return cert
+
+
+def _block_diagonal(form, mode_mats: list[dict], groups, d) -> dict:
+    """P, Q, R of system (2) of analysis/modal.py: each block gets its group's mode matrices."""
+    n = form.S.shape[0] * form.m
+    P, Q, R = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    for group, mats in zip(groups, mode_mats):
+        for block in group:
+            sl = slice(block[0] * form.m, (block[-1] + 1) * form.m)
+            P[sl, sl], R[sl, sl] = mats["P"], mats["R"][0]
+            if d is not None:
+                Q[sl, sl] = mats["Q"][0]
+    return {"P": P, "Q": [Q], "R": [R]}
+
+
+def modal_full_check(forms, h: float, d, mode_mats: list[dict], groups) -> tuple[float, float]:
+    """(margin, eps): the reference LMIs of the whole platoon, system (2) of analysis/modal.py, at
+    the block-diagonal matrices built from the mode certificates, for the largest eps in
+    1e-1 .. 1e-14 at which they hold (the couplings are O(eps)); margin > 0 if none."""
+    mats = _block_diagonal(forms[0], mode_mats, groups, d)
+    margin = np.inf
+    for k in range(1, 15):
+        eps = 10.0 ** -k
+        margin = reference_check([f.scaled_loop(eps) for f in forms], h, d, mats)
+        if margin < 0:
+            return margin, eps
+    return margin, 0.0
+
+
+def largest_modal_certified_delay(forms, d: float | Callable | None, high: float, resolution: float,
+                                  mode_highs: list[float] | None = None) -> Certificate:
+    """The reference bound for identical vehicles, one small LMI per distinct eigenvalue.
+
+    forms: the modal forms (analysis/modal.py) of the loop or of every gain-box vertex, one
+    coupling matrix. The bound is the smallest over the modes; the modes are taken in the
+    order of their exact margins (``mode_highs``, which also bracket each search), and a mode
+    is first tried at the bound found so far: one solve when it does not bind. Feasibility at
+    h carries over to every smaller h (the LMI matrix grows with h, d(h) grows with h), so the
+    last matrices of every mode are valid at the final bound, where the whole platoon's LMIs
+    (system (2)) are checked at their block-diagonal assembly.
+    """
+    groups = forms[0].distinct()
+    highs = list(mode_highs) if mode_highs is not None else [high] * len(groups)
+    order = sorted(range(len(groups)), key=lambda g: highs[g])
+    total, solves, bound = 0.0, 0, high
+    found: dict[int, Certificate] = {}
+    for g in order:
+        loops = [f.mode_loop(groups[g][0]) for f in forms]
+        top = min(bound, highs[g], high)
+        cert = largest_certified_delay(reference_stability, loops, d, high=top, resolution=resolution,
+                                       first_guess=0.9 * top)
+        total += cert.solve_time
+        solves += cert.parameters.get("solves", 1)
+        if not cert.feasible:
+            cert.value, cert.solve_time = 0.0, total
+            cert.parameters.update({"decomposition": forms[0].method, "modes": len(groups), "solves": solves})
+            return cert
+        found[g] = cert
+        bound = min(bound, cert.value)
+    rate = d(bound) if callable(d) else d
+    mode_mats = [found[g].matrices for g in range(len(groups))]
+    margin, eps = modal_full_check(forms, bound, rate, mode_mats, groups)
+    first = found[order[0]]
+    params = {"h": bound, "d": rate, "vertices": len(forms), "delays": 1, "grouping": "single",
+              "decomposition": forms[0].method, "modes": len(groups), "solves": solves,
+              "resolution": resolution, "coupling_eps": eps, "full_check": "whole platoon, modal coordinates",
+              "mode_bounds": [found[g].value for g in range(len(groups))]}
+    mats = {"modes": [{"P": m["P"], "Q": m["Q"], "R": m["R"]} for m in mode_mats], "U": forms[0].U}
+    return Certificate(REFERENCE, bound, bool(margin < 0), first.solver, first.status, float(margin), total,
+                       mats, params, why=WHY_REFERENCE + "; per eigenvalue of the coupling (analysis/modal.py), "
+                       "the whole platoon's LMIs checked in the modal coordinates")

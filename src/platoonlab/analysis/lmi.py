@@ -1,7 +1,8 @@
 """Solving LMIs through cvxpy, and the independent check every certificate must pass.
 
 Solvers (the ``[lmi]`` extra): MOSEK when installed, else Clarabel; SCS as the fallback
-when the first one fails or returns neither a solution nor a proof of infeasibility. A
+when the first one fails (a solver error, or a status that is neither a solution nor
+infeasible / infeasible_inaccurate). A
 solver's word is never taken: a certificate is accepted only when the eigenvalues of
 every LMI, recomputed with numpy at the returned matrices (in the condition's original,
 not the Schur-complemented form), are negative; the largest one is the stated margin.
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 SOLVED = ("optimal", "optimal_inaccurate")
+INFEASIBLE = ("infeasible", "infeasible_inaccurate")
 
 
 @dataclass
@@ -29,9 +31,14 @@ class Certificate:
     solve_time: float = 0.0  # [s], all solves of the search
     matrices: dict = field(default_factory=dict)
     parameters: dict = field(default_factory=dict)
+    sound: bool = True  # a proven condition (its derivation holds); the seed's printed theorems: False
+    why: str = ""  # the reason for ``sound``, written into certificate.json
 
     def summary(self) -> dict:
-        return {"condition": self.condition, "value": self.value, "accepted": bool(self.feasible),
+        """``accepted``: a certificate, i.e. sound and its LMIs checked; ``lmis_hold``: the LMIs
+        alone passed the independent check (all a printed, unsound condition can show)."""
+        return {"condition": self.condition, "value": self.value, "sound": bool(self.sound), "why": self.why,
+                "accepted": bool(self.feasible and self.sound), "lmis_hold": bool(self.feasible),
                 "solver": self.solver, "status": self.status, "margin": self.margin,
                 "solve_time": self.solve_time, "parameters": self.parameters}
 
@@ -64,7 +71,10 @@ def solve(problem, requested: str | None = None) -> tuple[str, str, float]:
         except cp.error.SolverError as exc:
             status = f"solver error: {exc}".splitlines()[0]
             continue
-        if status in SOLVED or status == "infeasible":
+        if status in SOLVED or status in INFEASIBLE:
+            # infeasible_inaccurate is taken as infeasible, not sent on to SCS (~3 s each): the
+            # caller's independent check still decides if a point came back, and a rejection
+            # can only lower a bisection's bound, never make it unsound.
             break
     return used, status, time.perf_counter() - start
 
@@ -74,15 +84,31 @@ def largest_eigenvalue(matrices) -> float:
     return float(max(np.linalg.eigvalsh((M + M.T) / 2).max() for M in matrices))
 
 
-def bisect(accepts, low: float, high: float, resolution: float):
+def bisect(accepts, low: float, high: float, resolution: float, first_guess: float | None = None):
     """Largest x in [low, high] with accepts(x) -> (bool, result); stability assumed lost once.
 
     Returns (x, result of the last accepted call, or None), x = low if nothing is accepted.
+    ``first_guess`` in (low, high), tried after ``high``, narrows the bracket from one side.
     """
     best = None
     ok, result = accepts(high)
     if ok:
         return high, result
+    if first_guess is not None and low < first_guess < high and high - low > resolution:
+        ok, result = accepts(first_guess)
+        if ok:
+            low, best = first_guess, result
+        else:
+            high = first_guess
+        if best is not None:
+            while high - low > resolution:
+                mid = 0.5 * (low + high)
+                ok, result = accepts(mid)
+                if ok:
+                    low, best = mid, result
+                else:
+                    high = mid
+            return low, best
     ok, result = accepts(low)
     if not ok:
         return low, None

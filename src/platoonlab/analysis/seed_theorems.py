@@ -49,9 +49,25 @@ from .certificates import largest_certified_delay
 from .closed_loop import ClosedLoop
 from .lmi import Certificate, largest_eigenvalue, solve
 
-THEOREM1 = "theorem 1 (as printed)"
-THEOREM2 = "theorem 2 (as printed)"
-THEOREM3 = "theorem 3 (as printed)"
+THEOREM1 = "theorem 1 (as transcribed, dimensionally inconsistent)"
+THEOREM2 = "theorem 2 (as transcribed, dimensionally inconsistent)"
+THEOREM3 = "theorem 3 (as transcribed, dimensionally inconsistent)"
+
+# Why none of them is a certificate (docs/certificates.md, "The seed's theorems"): never accepted.
+WHY = {
+    THEOREM1: "as transcribed, M adds R (units of P) to P C R^-1 C^T P (units of P/s^2): scaling the loop's "
+              "time by c maps solutions (P, Q, R) to (P, cQ, cR) at the same tau*, while the true margin "
+              "scales as 1/c, so for fast enough loops tau* exceeds it; not a proof",
+    THEOREM2: "as transcribed, nothing couples gamma to P: M -> 0 satisfies every LMI whenever F is Hurwitz, "
+              "so the infimum of gamma is 0, below the exact L2 gain of any loop; not a proof",
+    THEOREM3: "as read, P/2 (units of P) next to P C P^-1 C^T P (units of P/s^2): not invariant to the time "
+              "unit, above the exact margin for x' = -5 x(t - tau); not a proof",
+}
+
+
+def _printed(cert: Certificate) -> Certificate:
+    cert.sound, cert.why = False, WHY[cert.condition]
+    return cert
 
 
 def _count(loop: ClosedLoop, kind: str) -> int:
@@ -99,16 +115,16 @@ def theorem1(loops: list[ClosedLoop] | ClosedLoop, tau: float, d: float = 0.0, e
     used, status, seconds = solve(problem, solver)
     params = {"tau": tau, "d": d, "eta": eta, "q": loops[0].q, "m": loops[0].m, "vertices": len(loops)}
     if P.value is None:
-        return Certificate(THEOREM1, tau, False, used, status, np.inf, seconds, parameters=params)
+        return _printed(Certificate(THEOREM1, tau, False, used, status, np.inf, seconds, parameters=params))
     mats = {"P": P.value, "R": R.value, "Q": [q.value for q in Q]}
     margin = theorem1_check(loops, tau, d, eta, mats)
-    return Certificate(THEOREM1, tau, margin < 0, used, status, margin, seconds, mats, params)
+    return _printed(Certificate(THEOREM1, tau, margin < 0, used, status, margin, seconds, mats, params))
 
 
 def theorem1_condition(loops, h, d, eta: float = 1.0, solver=None):
     """Adapter for certificates.largest_certified_delay (d = None, no rate bound: not covered)."""
     if d is None:
-        return Certificate(THEOREM1, h, False, "none", "needs a rate bound d < 1", np.inf)
+        return _printed(Certificate(THEOREM1, h, False, "none", "needs a rate bound d < 1", np.inf))
     return theorem1(loops, h, d, eta, solver)
 
 
@@ -146,11 +162,12 @@ def theorem2(loop: ClosedLoop, tau: float, d: float = 0.0, solver: str | None = 
     used, status, seconds = solve(problem, solver)
     params = {"tau": tau, "d": d, "eps": eps}
     if P.value is None or g.value is None:
-        return Certificate(THEOREM2, np.inf, False, used, status, np.inf, seconds, parameters=params)
+        return _printed(Certificate(THEOREM2, np.inf, False, used, status, np.inf, seconds, parameters=params))
     mats = {"P": P.value, "Q": [q.value for q in Q], "M": [m.value for m in M]}
     gamma2 = float(g.value) * (1 + 1e-6) + 1e-12
     margin = theorem2_check(loop, tau, d, gamma2, mats)
-    return Certificate(THEOREM2, float(np.sqrt(gamma2)), margin < 0, used, status, margin, seconds, mats, params)
+    return _printed(Certificate(THEOREM2, float(np.sqrt(gamma2)), margin < 0, used, status, margin, seconds,
+                                mats, params))
 
 
 def theorem3_bound(loop: ClosedLoop, tau: float, d: float = 0.0, Q: np.ndarray | None = None) -> tuple[float, dict]:
@@ -172,17 +189,17 @@ def theorem3_bound(loop: ClosedLoop, tau: float, d: float = 0.0, Q: np.ndarray |
 def theorem3(loop: ClosedLoop, tau: float, d: float = 0.0) -> Certificate:
     bound, mats = theorem3_bound(loop, tau, d)
     if not mats:
-        return Certificate(THEOREM3, tau, False, "closed form", "F not Hurwitz", np.inf)
+        return _printed(Certificate(THEOREM3, tau, False, "closed form", "F not Hurwitz", np.inf))
     values = [-mats["P"]] + [tau / 2 * mats["P"] - (1 - d) * s for s in mats["S"]]
     margin = max(largest_eigenvalue(values), tau - bound)
-    return Certificate(THEOREM3, tau, margin < 0, "closed form", "evaluated", margin, 0.0, mats,
-                       {"tau": tau, "d": d, "bound": bound})
+    return _printed(Certificate(THEOREM3, tau, margin < 0, "closed form", "evaluated", margin, 0.0, mats,
+                                {"tau": tau, "d": d, "bound": bound}))
 
 
 def theorem3_condition(loops, h, d):
     """Adapter for certificates.largest_certified_delay (d = None, no rate bound: not covered)."""
     if d is None:
-        return Certificate(THEOREM3, h, False, "closed form", "needs a rate bound d < 1", np.inf)
+        return _printed(Certificate(THEOREM3, h, False, "closed form", "needs a rate bound d < 1", np.inf))
     return theorem3(loops[0], h, d)
 
 
