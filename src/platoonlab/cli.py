@@ -326,6 +326,31 @@ def compare(
     typer.echo(f"report: {folder / 'report.html'}")
 
 
+class _StepBar:
+    """A rich progress bar over the certify steps (stderr, only on a terminal)."""
+
+    def __init__(self):
+        self.bar = self.task = None
+
+    def __call__(self, done: int, total: int, label: str) -> None:
+        if not sys.stderr.isatty():
+            return
+        if self.bar is None:
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.bar = Progress(TextColumn("certify"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                                TextColumn("{task.description}"), TimeElapsedColumn(),
+                                console=Console(stderr=True), transient=True)
+            self.bar.start()
+            self.task = self.bar.add_task(label, total=total)
+        self.bar.update(self.task, completed=done, total=total, description=label)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
 @app.command()
 @_guard
 def certify(
@@ -334,13 +359,19 @@ def certify(
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="folder for certificate.json and plots"),
     set_: Optional[list[str]] = SetOption,
     tau: float = typer.Option(0.15, "--tau", help="delay bound for the L2 gain and string stability [s]"),
-    horizon: float = typer.Option(300.0, "--horizon", help="simulated horizon of the empirical margins [s]"),
+    horizon: float = typer.Option(300.0, "--horizon", help="simulated horizon of the margin simulations [s]"),
     gains: str = typer.Option("initial", "--gains", help="initial, final (of a run) or box (initial..final)"),
     grouping: str = typer.Option("single", "--grouping",
                                  help="delays: single (one on every link), common (one per kind), per-link"),
+    printed: bool = typer.Option(False, "--printed", help="also evaluate the seed's Theorems 1-3 as transcribed "
+                                                         "(not sound: never counted as certificates)"),
+    empirical: bool = typer.Option(False, "--empirical", help="also search the empirical margins by simulation "
+                                                             "(constant, sinusoid, sawtooth; minutes)"),
+    l2_bound: bool = typer.Option(False, "--l2-bound", help="also bound the L2 gain over time-varying delays "
+                                                           "(the reference LMI of the whole platoon)"),
     force: bool = typer.Option(False, "--force", help="replace an existing folder"),
 ):
-    """Delay bounds side by side: seed theorems, reference LMI, empirical margins, string stability."""
+    """Delay bounds, each against the exact margin of its delay class (docs/certificates.md)."""
     from .run.certify import certify_scenario, write_certificate_files
     from .run.folders import atomic_folder
 
@@ -349,15 +380,18 @@ def certify(
         raise InputError("must be > 0", field="--tau")
     if horizon <= 0:
         raise InputError("must be > 0", field="--horizon")
-    if out is None:
-        with _Phase("certifying"):
-            result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
-    else:
-        _require_utf8(out, "--out")
-        with atomic_folder(out, force) as tmp:  # claimed before minutes of bisection, not after
-            with _Phase("certifying"):
-                result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo)
-            write_certificate_files(result, tmp)
+    bar = _StepBar()
+    options = {"printed": printed, "empirical": empirical, "l2_bound": l2_bound, "progress": bar}
+    try:
+        if out is None:
+            result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo, **options)
+        else:
+            _require_utf8(out, "--out")
+            with atomic_folder(out, force) as tmp:  # claimed before the computation, not after
+                result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo, **options)
+                write_certificate_files(result, tmp)
+    finally:
+        bar.close()
     for finding in result["findings"]:
         typer.echo(f"  FINDING: {finding}", err=True)
     if out is not None:

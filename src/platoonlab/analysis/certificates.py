@@ -47,7 +47,7 @@ def _blocks(loop: ClosedLoop, h: float, d, P, Q, R, gamma2=None, with_w=False):
     K = len(loop.terms)
     A = [t.matrix for t in loop.terms]
     A0 = loop.A0
-    rate = 0.0 if d is None else d
+    rate = 0.0 if d is None else d  # a number, or a cvxpy parameter expression (reference_stability)
     R_sum = sum(R[1:], R[0])
     top = P @ A0 + A0.T @ P - R_sum
     if d is not None:
@@ -101,24 +101,44 @@ def _variables(n: int, K: int):
     return P, Q, R
 
 
+_PROBLEMS: dict = {}  # compiled reference problems, reused across a bisection (h, d are parameters)
+
+
+def _reference_problem(loops: list[ClosedLoop], fast: bool, eps: float):
+    """The reference LMI of ``loops`` with h^2 and 1 - d as cvxpy parameters (DPP): compiled once,
+    then each solve of a bisection only changes two numbers (cvxpy's compilation, not the solver,
+    was most of the time of a small LMI)."""
+    import cvxpy as cp
+
+    key = (tuple((lp.A0.tobytes(), tuple(t.matrix.tobytes() for t in lp.terms)) for lp in loops), fast, eps)
+    if key in _PROBLEMS:
+        return _PROBLEMS[key]
+    n, K = loops[0].size, len(loops[0].terms)
+    P, Q, R = _variables(n, K)
+    h2, keep = cp.Parameter(nonneg=True), cp.Parameter(nonneg=True)  # h^2 and 1 - d
+    cons = [P >> eps * np.eye(n), cp.trace(P) <= 1e4]  # normalization: the LMIs are homogeneous
+    cons += [Rk >> eps * np.eye(n) for Rk in R]
+    if not fast:
+        cons += [Qk >> eps * np.eye(n) for Qk in Q]
+    for loop in loops:
+        psi, L, R_sum = _blocks(loop, 0.0, None if fast else 1 - keep, P, Q, R)
+        Lm = np.hstack(L)
+        big = cp.bmat(psi) + h2 * (Lm.T @ R_sum @ Lm)  # affine in R: no Schur complement needed
+        cons.append((big + big.T) / 2 << -eps * np.eye(big.shape[0]))
+    problem = (cp.Problem(cp.Minimize(0), cons), P, Q, R, h2, keep)
+    if len(_PROBLEMS) > 64:
+        _PROBLEMS.clear()
+    _PROBLEMS[key] = problem
+    return problem
+
+
 def reference_stability(loops: list[ClosedLoop] | ClosedLoop, h: float, d: float | None = 0.0,
                         solver: str | None = None, eps: float = 1e-6) -> Certificate:
     """Is every loop stable for all delays in [0, h] with rate <= d? (the LK/Jensen LMI)."""
-    import cvxpy as cp
-
     loops = [loops] if isinstance(loops, ClosedLoop) else loops
     n, K = loops[0].size, len(loops[0].terms)
-    P, Q, R = _variables(n, K)
-    cons = [P >> eps * np.eye(n), cp.trace(P) <= 1e4]  # normalization: the LMIs are homogeneous
-    cons += [Rk >> eps * np.eye(n) for Rk in R]
-    if d is not None:
-        cons += [Qk >> eps * np.eye(n) for Qk in Q]
-    for loop in loops:
-        psi, L, R_sum = _blocks(loop, h, d, P, Q, R)
-        Lm = np.hstack(L)
-        big = cp.bmat(psi) + h * h * Lm.T @ R_sum @ Lm  # affine in R: no Schur complement needed
-        cons.append((big + big.T) / 2 << -eps * np.eye(big.shape[0]))
-    problem = cp.Problem(cp.Minimize(0), cons)
+    problem, P, Q, R, h2, keep = _reference_problem(loops, d is None, eps)
+    h2.value, keep.value = h * h, 1.0 if d is None else 1.0 - d
     used, status, seconds = solve(problem, solver)
     params = {"h": h, "d": d, "vertices": len(loops), "delays": K, "grouping": loops[0].grouping}
     if P.value is None:

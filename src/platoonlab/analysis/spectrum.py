@@ -1,4 +1,6 @@
-"""Characteristic roots of x' = A_0 x + (sum_k A_k) x(t - tau), one constant delay on every term.
+"""Characteristic roots by collocation: a cross-check of analysis/exact_margin.py, not the margin.
+
+x' = A_0 x + (sum_k A_k) x(t - tau), one constant delay on every term.
 
 The rightmost roots are computed by spectral collocation of the infinitesimal generator
 of the delay equation (Breda, Maset & Vermiglio, SIAM J. Sci. Comput. 27 (2005); *Stability
@@ -12,7 +14,10 @@ theta < 0 and the equation itself at theta = 0:
 whose eigenvalues converge (spectrally in M) to the characteristic roots of
 det(s I - A_0 - A_d e^{-s tau}) = 0. The exact delay margin is the smallest tau at which
 the rightmost root reaches the imaginary axis (bisection; stability assumed lost once).
-This is the ground truth the certificates and the empirical margin are compared with.
+Where roots repeat (identical vehicles on P-F or L-P-F: Jordan blocks of size up to N) a
+k-fold root of the discretized operator moves by ~eps^(1/k): for the 11-follower P-F the
+bisection gives 0.374 s against the exact 0.3997 s. ``certify`` therefore only evaluates
+the rightmost root on both sides of the exact margin and reports M with it.
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ from __future__ import annotations
 import numpy as np
 
 from .closed_loop import ClosedLoop
+
+COLLOCATION_POINTS = 24  # M: Chebyshev points of the cross-check
 
 
 def chebyshev_derivative(M: int) -> tuple[np.ndarray, np.ndarray]:
@@ -34,7 +41,7 @@ def chebyshev_derivative(M: int) -> tuple[np.ndarray, np.ndarray]:
     return D, x
 
 
-def rightmost_real_part(loop: ClosedLoop, tau: float, M: int = 24) -> float:
+def rightmost_real_part(loop: ClosedLoop, tau: float, M: int = COLLOCATION_POINTS) -> float:
     A_d = sum((t.matrix for t in loop.terms), np.zeros_like(loop.A0))
     if tau <= 0:
         return float(np.linalg.eigvals(loop.A0 + A_d).real.max())
@@ -47,8 +54,30 @@ def rightmost_real_part(loop: ClosedLoop, tau: float, M: int = 24) -> float:
     return float(np.linalg.eigvals(G).real.max())
 
 
-def exact_delay_margin(loop: ClosedLoop, high: float = 5.0, resolution: float = 1e-4, M: int = 24) -> float:
-    """Largest tau in [0, high] up to which every characteristic root has Re < 0 (0 if unstable)."""
+def _generator(loop: ClosedLoop, tau: float, M: int):
+    from scipy import sparse
+
+    A_d = sum((t.matrix for t in loop.terms), np.zeros_like(loop.A0))
+    n = loop.size
+    D, _ = chebyshev_derivative(M)
+    rows = sparse.kron(sparse.csr_matrix((2.0 / tau) * D[1:]), sparse.identity(n))
+    top = sparse.hstack([sparse.csr_matrix(loop.A0), sparse.csr_matrix((n, (M - 1) * n)), sparse.csr_matrix(A_d)])
+    return sparse.vstack([top, rows]).tocsc()
+
+
+def roots_near(loop: ClosedLoop, tau: float, s0: complex, k: int = 6, M: int = COLLOCATION_POINTS) -> np.ndarray:
+    """The k collocated characteristic roots nearest s0 (shift-invert on the sparse generator):
+    the cross-check at the crossing frequency the exact method found, without the dense
+    eigenvalue problem of size (M + 1) n."""
+    from scipy.sparse.linalg import eigs
+
+    G = _generator(loop, tau, M).astype(complex)
+    return eigs(G, k=min(k, G.shape[0] - 2), sigma=s0, return_eigenvectors=False)
+
+
+def collocation_delay_margin(loop: ClosedLoop, high: float = 5.0, resolution: float = 1e-4,
+                             M: int = COLLOCATION_POINTS) -> float:
+    """Largest tau in [0, high] at which the collocated rightmost root has Re < 0 (bisection)."""
     if rightmost_real_part(loop, 0.0) >= 0:
         return 0.0
     if rightmost_real_part(loop, high, M) < 0:

@@ -26,28 +26,36 @@ def _figure(height=FIGSIZE[1]):
     return fig
 
 
+def _rows(result: dict) -> list[dict]:
+    return list(result["bounds"]) + [b for b in result.get("printed_conditions", []) if "delays" in b]
+
+
 def _bounds_plot(result: dict, path: Path) -> Path:
     fig = _figure()
     ax = fig.add_subplot(1, 1, 1)
-    rows = result["bounds"]
+    rows = _rows(result)
     labels = [f"{b['condition']}\n{b['delays']}" for b in rows]
     y = np.arange(len(rows))
-    colours = ["tab:red" if b["exceeds_empirical"] or b.get("exceeds_exact") else ("tab:blue" if b["accepted"] else "tab:gray") for b in rows]
-    ax.barh(y, [b["value"] for b in rows], color=colours, height=0.6)
-    emp = result["empirical"]
-    ax.axvline(emp["constant"], color="k", ls="--", lw=1.2, label=f"empirical, constant {emp['constant']:.3f} s")
-    ax.axvline(emp["sinusoid_bound"], color="k", ls=":", lw=1.2,
-               label=f"empirical, sinusoid bound {emp['sinusoid_bound']:.3f} s")
-    if emp.get("sawtooth_bound") is not None:
-        ax.axvline(emp["sawtooth_bound"], color="tab:purple", ls="-.", lw=1.2,
-                   label=f"empirical, sawtooth bound {emp['sawtooth_bound']:.3f} s")
-    if result.get("exact_constant") is not None:
-        ax.axvline(result["exact_constant"], color="tab:green", ls="-", lw=1.2,
-                   label=f"exact, constant {result['exact_constant']:.3f} s")
-    ax.set_yticks(y, labels, fontsize=8)
+    colours = ["tab:red" if b["exceeds_exact"] or b.get("exceeds_empirical") or not b["sound"]
+               else ("tab:blue" if b["accepted"] else "tab:gray") for b in rows]
+    ax.barh(y, [b["value"] or 0.0 for b in rows], color=colours, height=0.6)
+    exact = result.get("exact", {})
+    if exact.get("constant", {}).get("value") is not None:
+        ax.axvline(exact["constant"]["value"], color="tab:green", ls="-", lw=1.2,
+                   label=f"exact, constant {exact['constant']['value']:.3f} s")
+    if exact.get("sampled", {}).get("value") is not None:
+        ax.axvline(exact["sampled"]["value"], color="tab:purple", ls="-.", lw=1.2,
+                   label=f"exact, t mod h {exact['sampled']['value']:.3f} s")
+    emp = result.get("empirical")
+    if emp:
+        ax.axvline(emp["constant"], color="k", ls="--", lw=1.0, label=f"empirical, constant {emp['constant']:.3f} s")
+        ax.axvline(emp["sinusoid_bound"], color="k", ls=":", lw=1.0,
+                   label=f"empirical, sinusoid bound {emp['sinusoid_bound']:.3f} s")
+    ax.set_yticks(y, labels, fontsize=7)
     ax.invert_yaxis()
-    ax.set_xlabel("certified delay bound tau* [s]")
-    ax.set_title(f"{result['scenario']}: delay bounds (red: above the empirical or exact margin)")
+    ax.set_xlabel("delay bound tau* [s]")
+    ax.set_title(f"{result['scenario']}: delay bounds (blue: certificate; red: not sound or above the exact margin)",
+                 fontsize=9)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path)
@@ -57,12 +65,12 @@ def _bounds_plot(result: dict, path: Path) -> Path:
 def _eta_plot(result: dict, path: Path) -> Path:
     fig = _figure(3.5)
     ax = fig.add_subplot(1, 1, 1)
-    grid = result["theorem1_eta_grid"]
-    ax.semilogx([g["eta"] for g in grid], [g["tau"] for g in grid], "o-", label="theorem 1 (as printed)")
-    ax.axhline(result["empirical"]["constant"], color="k", ls="--", lw=1, label="empirical, constant")
+    grid = _eta_grid(result)
+    ax.semilogx([g["eta"] for g in grid], [g["tau"] for g in grid], "o-", label="theorem 1 (as transcribed)")
+    ax.axhline(result["exact_constant"], color="tab:green", lw=1, label="exact margin, constant")
     ax.set_xlabel("eta")
     ax.set_ylabel("tau* [s]")
-    ax.set_title("Theorem 1 over eta (as printed, eta cancels out)")
+    ax.set_title("Theorem 1 over eta (as transcribed, not sound; eta cancels out)")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
@@ -88,10 +96,14 @@ def _string_plot(result: dict, path: Path) -> Path:
     return path
 
 
+def _eta_grid(result: dict):
+    return next((b["eta_grid"] for b in result.get("printed_conditions", []) if "eta_grid" in b), None)
+
+
 def write_certificate_plots(result: dict, folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     paths = [_bounds_plot(result, folder / "bounds.png")]
-    if "theorem1_eta_grid" in result:
+    if _eta_grid(result):
         paths.append(_eta_plot(result, folder / "eta_grid.png"))
     if "string_stability" in result:
         paths.append(_string_plot(result, folder / "string_stability.png"))
@@ -104,26 +116,39 @@ def _fmt(value, spec: str) -> str:
 
 
 def certificate_section(result: dict, plots_prefix: str | None = None) -> str:
-    """HTML: the bounds table, the findings and (if given) the plots."""
-    rows = "".join(
-        f"<tr><td>{html.escape(b['condition'])}</td><td>{b['delays']}</td><td>{_fmt(b['value'], '.3f')}</td>"
-        f"<td>{_fmt(b['empirical'], '.3f')}</td><td>{'yes' if b['accepted'] else 'no'}</td>"
-        f"<td>{html.escape(b['solver'])}</td><td>{_fmt(b['margin'], '.1e')}</td><td>{b['solve_time']:.1f}</td>"
-        f"<td>{'ABOVE' if b['exceeds_empirical'] else ''}</td></tr>" for b in result["bounds"])
+    """HTML: the bounds table (sound conditions, then the printed ones if computed), the findings, the plots."""
+    def row(b):
+        return (f"<tr><td>{html.escape(b['condition'])}</td><td>{b['delays']}</td><td>{_fmt(b['value'], '.4f')}</td>"
+                f"<td>{_fmt(b['exact_of_class'], '.4f')}</td><td>{_fmt(b['ratio'], '.2f')}</td>"
+                f"<td>{'yes' if b['sound'] else 'no'}</td><td>{'yes' if b['accepted'] else 'no'}</td>"
+                f"<td>{html.escape(b['solver'])}</td><td>{_fmt(b['margin'], '.1e')}</td><td>{b['solve_time']:.1f}</td>"
+                f"<td>{'ABOVE' if b['exceeds_exact'] else ''}</td></tr>")
+    rows = "".join(row(b) for b in _rows(result))
+    exact = result.get("exact", {})
+    col = result.get("collocation", {})
     out = ["<h2>Delay certificates</h2>",
            f"<p>{html.escape(result['controller'])} closed loop, {result['states']} states, q = {result['q']}, "
            f"m = {result['m']}, {html.escape(result['gains']['note'])}, grouping {result['grouping']}; "
-           f"exact margin for one constant delay on every link {_fmt(result.get('exact_constant'), '.3f')} s.</p>",
-           "<table><tr><th>condition</th><th>delays</th><th>tau* [s]</th><th>empirical [s]</th><th>accepted</th>"
-           "<th>solver</th><th>check margin</th><th>solve [s]</th><th></th></tr>" + rows + "</table>"]
+           f"exact margin for one constant delay on every link {_fmt(result.get('exact_constant'), '.4f')} s "
+           f"({html.escape(exact.get('constant', {}).get('method', ''))}), for t mod h "
+           f"{_fmt(exact.get('sampled', {}).get('value'), '.4f')} s; collocation cross-check with M = "
+           f"{col.get('M', '—')}.</p>",
+           "<table><tr><th>condition</th><th>delays</th><th>tau* [s]</th><th>exact of class [s]</th><th>ratio</th>"
+           "<th>sound</th><th>accepted</th><th>solver</th><th>check margin</th><th>solve [s]</th><th></th></tr>"
+           + rows + "</table>",
+           "<p>" + "<br>".join(f"{html.escape(b['condition'])}: {html.escape(b['why'])}"
+                              for b in {b['condition']: b for b in _rows(result)}.values()) + "</p>"]
     att = result.get("attenuation")
     if att:
-        exact = att["exact_at_constant_delays"]
-        exact_text = "unstable at this delay" if exact is None else f"exact at constant delays {exact:.3f}"
-        ref = att["reference"]["value"]
-        ref_text = "not certified" if ref is None or not att["reference"]["accepted"] else f"{ref:.3f}"
-        out.append(f"<p>L2 gain w &rarr; x for delays &le; {att['tau']:g} s: theorem 2 (as printed) "
-                   f"gamma* = {att['theorem2']['value']:.3g}, reference {ref_text}, {exact_text}.</p>")
+        exact_gain = att["exact_at_constant_delays"]
+        text = "unstable at this delay" if exact_gain is None else f"{exact_gain:.3f} (exact, constant delays)"
+        if att.get("reference"):
+            ref = att["reference"]["value"]
+            text += "; reference bound " + ("not certified" if ref is None or not att["reference"]["accepted"]
+                                            else f"{ref:.3f}")
+        if att.get("theorem2"):
+            text += f"; theorem 2 as transcribed (not sound) gamma* = {att['theorem2']['value']:.3g}"
+        out.append(f"<p>L2 gain w &rarr; x for delays &le; {att['tau']:g} s: {text}.</p>")
     if result.get("findings"):
         out.append("<ul>" + "".join(f"<li>{html.escape(f)}</li>" for f in result["findings"]) + "</ul>")
     if plots_prefix is not None:

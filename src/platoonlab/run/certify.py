@@ -1,20 +1,27 @@
-"""`platoonlab certify`: every applicable delay bound of a scenario, side by side.
+"""`platoonlab certify`: every applicable delay bound of a scenario, each against the exact
+margin of its own delay class.
 
 For the seed's protocol (``adaptive-sync`` / ``linear-consensus``) and the resilient
-controller, from the scenario's topology, lags and gains:
-- the empirical delay margins by simulation (constant and sinusoidal delays), first,
-  because every certificate is measured against them, and the exact margin for one
-  constant delay on every link (characteristic roots, analysis/spectrum.py); the
-  sawtooth family (the age of data sampled and held every h: rate 1) is certified by the
-  reference without a rate bound, Theorems 1 and 3 need d < 1 and do not apply;
-- the reference LMI (analysis/certificates.py) and the seed's printed theorems
-  (analysis/seed_theorems.py), for constant delays (d = 0) and for the sinusoid family
-  tau(t) = h/2 (1 + sin t) (rate bound d = h/2); a bound above the empirical margin is
-  flagged as a finding, never clipped;
-- Theorem 1 over a grid of eta; Theorem 2's gamma and the reference L2 gain at ``tau``
-  next to the exact gain at that constant delay;
-- string stability at ``tau``: frequency-domain peaks and the time-domain peaks of a
-  simulation in the prescribed-delay mode.
+controller, from the scenario's topology, lags and gains (docs/certificates.md):
+
+1. exact margins (analysis/exact_margin.py): one constant delay on every link (per
+   eigenvalue of the coupling in closed form when the vehicles are identical, a crossing
+   search with a root count otherwise) and the sampled-and-held age tau(t) = t mod h
+   (spectral radius); the spectral collocation (analysis/spectrum.py, M = 24) evaluated on
+   both sides of the constant margin as a cross-check;
+2. the sound condition, the reference Jensen LMI (analysis/certificates.py; one small LMI
+   per eigenvalue when the vehicles are identical, analysis/modal.py), for three delay
+   classes, each searched by bisection bracketed by the exact margin of a member of its
+   class: constant delays (the constant margin), rate <= h/2 (contains every constant delay:
+   the constant margin), any variation in [0, h] (contains the constants and t mod h: the
+   smaller of the two). Ratio bound / exact reported; a sound bound above it is a FINDING;
+3. simulations: by default two, just below and above the exact constant margin (the
+   simulation must converge, then diverge); ``empirical=True``: the bisections of
+   analysis/delay_margin.py for the constant, sinusoid and sawtooth families;
+4. the L2 gain at constant delays <= ``tau`` (exact, frequency domain) and, on request, the
+   reference LMI's bound over time-varying ones; string stability at ``tau``;
+5. ``printed=True`` only: the seed's Theorems 1-3 as transcribed (analysis/seed_theorems.py),
+   each ``"sound": false`` with why, never accepted, compared with the same exact margins.
 
 Gains: ``initial`` (the scenario's; for adaptive-sync the adaptation starts there),
 ``final`` (the gains a run of the scenario converged to) or ``box`` (every gain between
@@ -25,17 +32,21 @@ stay in that box; the 8 corners are certified with one functional, see closed_lo
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from ..analysis.certificates import (l2_gain_at_constant_delay, largest_certified_delay,
-                                     largest_certified_delay_over_vertices, reference_l2_gain, reference_stability)
+                                     largest_certified_delay_over_vertices, largest_modal_certified_delay,
+                                     reference_l2_gain, reference_stability)
 from ..analysis.closed_loop import GROUPINGS, box_vertices, consensus_closed_loop, resilient_closed_loop
-from ..analysis.delay_margin import empirical_delay_margin, fixed_gain_controller, prescribed_variant
+from ..analysis.delay_margin import converges, empirical_delay_margin, fixed_gain_controller, prescribed_variant
+from ..analysis.exact_margin import exact_delay_margin, sampled_data_margin
+from ..analysis.modal import shared_modal_form
 from ..analysis.seed_theorems import largest_theorem3_delay, theorem1_condition, theorem2
-from ..analysis.spectrum import exact_delay_margin
+from ..analysis.spectrum import COLLOCATION_POINTS, roots_near
 from ..analysis.string_stability import peak_gains
 from ..control.adaptive_sync import AdaptiveSync
 from ..control.resilient import ResilientConsensus
@@ -47,8 +58,14 @@ from ..scenario.load import LoadedScenario
 
 GAIN_CHOICES = ("initial", "final", "box")
 ETA_GRID = (0.1, 1.0, 10.0)
-SINUSOID = "sinusoid tau(t) = h/2 (1 + sin t), d = h/2"
-
+SEARCH_TOP = 2.0  # [s] the searches' ceiling where no exact margin brackets them
+CLASSES = {  # delay family -> (rate bound as a function of h, class, member margins that bound it)
+    "constant": (0.0, "constant delays tau in [0, h]", ("constant",)),
+    "sinusoid": (lambda h: h / 2, "tau(t) in [0, h], rate <= h/2 (e.g. h/2 (1 + sin t)); contains every "
+                 "constant delay <= h", ("constant",)),
+    "sawtooth": (None, "tau(t) in [0, h], any rate (e.g. t mod h, sampled and held); contains every constant "
+                 "delay <= h and t mod h", ("constant", "sampled")),
+}
 
 def _consensus_gains(loaded: LoadedScenario, model, choice: str) -> tuple[list[np.ndarray], dict]:
     ctrl = model.controller
@@ -106,82 +123,241 @@ def time_domain_peaks(loaded: LoadedScenario, tau: float, controller: dict | Non
     return [float(x) for x in e.max(axis=0)]
 
 
+
+class _Steps:
+    """Progress over the certify steps: ``progress(done, total, label)`` and wall time per step."""
+
+    def __init__(self, total: int, progress: Callable[[int, int, str], None] | None):
+        self.total, self.done, self.progress, self.timing = total, 0, progress, {}
+        self._start = time.perf_counter()
+
+    def begin(self, label: str) -> None:
+        self._label, self._start = label, time.perf_counter()
+        if self.progress:
+            self.progress(self.done, self.total, label)
+
+    def end(self) -> None:
+        self.timing[self._label] = time.perf_counter() - self._start
+        self.done += 1
+        if self.progress:
+            self.progress(self.done, self.total, self._label)
+
+
+def _class_reference(delays: str, exact: dict) -> tuple[float, str]:
+    members = CLASSES[delays][2]
+    pairs = [(exact[m]["value"], m) for m in members]
+    value, member = min(pairs)
+    return value, {"constant": "constant delay (exact, characteristic roots)",
+                   "sampled": "tau(t) = t mod h (exact, sampled-data spectral radius)"}[member]
+
+
+def _near_exact(loaded, exact: float, dt: float, horizon: float, laws) -> dict:
+    """The simulation just below and just above the exact constant margin: must converge, then diverge.
+    (The discrete-time loop holds its input over a step: its margin sits about dt below.)"""
+    if not np.isfinite(exact) or exact <= 0:
+        tau = SEARCH_TOP
+        ok = all(converges(loaded, tau, "constant", horizon, law) for law in laws)
+        return {"below": tau, "converges_below": ok, "above": None, "diverges_above": None, "agrees": ok}
+    below, above = min(0.95 * exact, exact - 2 * dt), max(1.05 * exact, exact + dt)
+    below = max(below, 0.5 * exact)
+    conv = all(converges(loaded, below, "constant", horizon, law) for law in laws)
+    div = not all(converges(loaded, above, "constant", horizon, law) for law in laws)
+    return {"below": below, "converges_below": conv, "above": above, "diverges_above": div,
+            "agrees": bool(conv and div), "horizon": horizon}
+
+
 def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float = 300.0, gains: str = "initial",
-                     grouping: str = "single", say: Callable[[str], None] = lambda _: None) -> dict:
+                     grouping: str = "single", say: Callable[[str], None] = lambda _: None, printed: bool = False,
+                     empirical: bool = False, l2_bound: bool = False,
+                     progress: Callable[[int, int, str], None] | None = None) -> dict:
     kind, loops, gain_record, simulated_laws = closed_loops(loaded, gains, grouping)
     loop = loops[0]
+    steps = _Steps(6 + (1 if empirical else 0) + (1 if printed else 0) + (1 if l2_bound else 0), progress)
     result = {"scenario": loaded.scenario.name, "controller": kind, "gains": gain_record, "grouping": grouping,
-              "q": loop.q, "m": loop.m, "states": loop.size,
+              "q": loop.q, "m": loop.m, "states": loop.size, "printed": printed,
               "delay_free_abscissa": max(lp.delay_free_abscissa() for lp in loops)}
     say(f"{loaded.scenario.name}: {kind} closed loop, {loop.size} states, q = {loop.q}, m = {loop.m}, "
         f"{len(loops)} vertex(es), {gain_record['note']}")
-    constant = min(empirical_delay_margin(loaded, "constant", high=2.0, duration=horizon, controller=law)
-                   for law in simulated_laws)
-    varying = min(empirical_delay_margin(loaded, "sinusoid", high=4.0, duration=horizon, controller=law)
-                  for law in simulated_laws)
-    sawtooth = min(empirical_delay_margin(loaded, "sawtooth", high=2.0, duration=horizon, controller=law)
-                   for law in simulated_laws)
-    result["empirical"] = {"constant": constant, "sinusoid_bound": varying, "sawtooth_bound": sawtooth,
-                           "horizon": horizon}
-    exact = min(exact_delay_margin(lp, high=2.0) for lp in loops)
-    result["exact_constant"] = exact
-    say(f"  empirical margin: constant {constant:.3f} s, sinusoidal bound {varying:.3f} s, sawtooth (sampled age) "
-        f"bound {sawtooth:.3f} s; exact (characteristic "
-        f"roots, one constant delay on every link) {exact:.3f} s")
 
+    steps.begin("exact margins")
+    margins = [exact_delay_margin(lp) for lp in loops]
+    constant = min(margins, key=lambda m: m.value)
+    sampled = min((sampled_data_margin(lp) for lp in loops), key=lambda m: m.value)
+    exact = {"constant": constant.summary(), "sampled": sampled.summary()}
+    result["exact"] = exact
+    result["exact_constant"] = constant.value
+    steps.end()
+    say(f"  exact margin, one constant delay on every link: {constant.value:.4f} s [{constant.method}]; "
+        f"sampled and held (t mod h): {sampled.value:.4f} s")
+
+    steps.begin("collocation cross-check")
+    result["collocation"] = _collocation(loops, margins)
+    steps.end()
+    col = result["collocation"]
+    if col["rightmost"]:
+        say(f"  cross-check, spectral collocation M = {col['M']}: Re of the roots nearest {col['near']}: "
+            + ", ".join(f"{r:+.2e} at {t:.4f} s" for t, r in zip(col["at"], col["rightmost"]))
+            + ("" if col["agrees"] else "  (disagrees: see docs/certificates.md, repeated roots)"))
+
+    steps.begin("reference LMI")
+    forms = shared_modal_form(loops) if grouping == "single" else None
     bounds, matrices = [], {}
-
-    def record(cert, delays: str, empirical: float):
-        entry = cert.summary()
-        entry.update({"delays": delays, "empirical": empirical,
-                      "exceeds_empirical": bool(cert.feasible and cert.value > empirical + 0.01)})
-        if delays == "constant":
-            entry["exceeds_exact"] = bool(cert.feasible and cert.value > exact + 0.01)
+    for delays, (d, label, _) in CLASSES.items():
+        ref_value, ref_member = _class_reference(delays, exact)
+        cert = _reference_bound(loops, forms, d, ref_value, [m.details.get("modes") for m in margins])
+        entry = _entry(cert, delays, label, ref_value, ref_member)
         bounds.append(entry)
-        if cert.matrices:
-            matrices[f"{cert.condition} / {delays}"] = {
-                k: (v.tolist() if isinstance(v, np.ndarray) else [m.tolist() for m in v])
-                for k, v in cert.matrices.items()}
-        flag = "  ABOVE THE EMPIRICAL MARGIN" if entry["exceeds_empirical"] else ""
-        say(f"  {cert.condition:28s} {delays:8s} tau* = {cert.value:.3f} s  [{cert.solver}, {cert.status}, "
-            f"margin {cert.margin:.1e}, {cert.solve_time:.1f} s]{flag}")
+        _keep(matrices, cert, delays)
+        say(_line(entry))
+    steps.end()
 
-    high_c, high_v = 2.0, 1.99  # not capped by the empirical margins: a bound above them must show
-    search = largest_certified_delay if len(loops) == 1 else largest_certified_delay_over_vertices
-    record(search(reference_stability, loops, 0.0, high=high_c), "constant", constant)
-    record(search(reference_stability, loops, lambda h: h / 2, high=high_v), "sinusoid", varying)
-    record(search(reference_stability, loops, None, high=high_c), "sawtooth", sawtooth)  # rate 1: fast-varying
-    if kind == "consensus":
-        record(search(theorem1_condition, loops, 0.0, high=high_c), "constant", constant)
-        record(search(theorem1_condition, loops, lambda h: h / 2, high=high_v), "sinusoid", varying)
-        if len(loops) == 1:  # eta is provably immaterial (seed_theorems.py): shown, not repeated per vertex
-            grid = [{"eta": eta, "tau": largest_certified_delay(theorem1_condition, loops, 0.0, high=high_c,
-                                                                resolution=0.01, eta=eta).value} for eta in ETA_GRID]
-            result["theorem1_eta_grid"] = grid
-            say("  theorem 1 over eta: " + ", ".join(f"eta {g['eta']:g}: {g['tau']:.3f} s" for g in grid))
-    else:
-        record(largest_theorem3_delay(loop, 0.0, high=high_c), "constant", constant)
-        record(largest_theorem3_delay(loop, lambda h: h / 2, high=high_v), "sinusoid", varying)
+    steps.begin("simulations near the exact margin")
+    dt = float(loaded.scenario.simulation.dt)
+    result["simulation_near_exact"] = _near_exact(loaded, constant.value, dt, horizon, simulated_laws)
+    steps.end()
+    near = result["simulation_near_exact"]
+    say(f"  simulation (constant delay): converges at {near['below']:.4f} s: {near['converges_below']}"
+        + (f", diverges at {near['above']:.4f} s: {near['diverges_above']}" if near["above"] else ""))
+
+    if empirical:
+        steps.begin("empirical margins")
+        emp = {fam: min(empirical_delay_margin(loaded, fam, high=4.0 if fam == "sinusoid" else SEARCH_TOP,
+                                               duration=horizon, controller=law) for law in simulated_laws)
+               for fam in ("constant", "sinusoid", "sawtooth")}
+        result["empirical"] = {"constant": emp["constant"], "sinusoid_bound": emp["sinusoid"],
+                               "sawtooth_bound": emp["sawtooth"], "horizon": horizon}
+        for b in bounds:
+            b["empirical"] = emp[b["delays"]]
+            b["exceeds_empirical"] = bool(b["lmis_hold"] and b["value"] > b["empirical"] + 0.01)
+        steps.end()
+        say(f"  empirical margins (simulation): constant {emp['constant']:.3f} s, sinusoid bound "
+            f"{emp['sinusoid']:.3f} s, sawtooth bound {emp['sawtooth']:.3f} s")
     result["bounds"] = bounds
 
+    if printed:
+        steps.begin("printed theorems (as transcribed)")
+        result["printed_conditions"] = _printed(kind, loops, exact, matrices, say)
+        steps.end()
+
+    steps.begin("L2 gain and string stability")
     if kind == "consensus" and len(loops) == 1:
-        result["attenuation"] = _attenuation(loop, tau, constant, say)
+        result["attenuation"] = _attenuation(loop, tau, constant.value, say, printed)
         result["string_stability"] = _string_stability(loaded, gain_record, tau, simulated_laws[0], say)
+    steps.end()
+    if l2_bound and kind == "consensus" and len(loops) == 1:
+        steps.begin("reference L2 gain (LMI)")
+        ref = reference_l2_gain(loop, tau)
+        result["attenuation"]["reference"] = ref.summary()
+        steps.end()
+        say(f"  reference L2 gain bound (time-varying delays <= {tau:g} s): {ref.value:.3f} [{ref.solve_time:.1f} s]")
     result["findings"] = _findings(result)
     result["matrices"] = matrices
+    result["timing"] = steps.timing
     return result
 
 
-def _attenuation(loop, tau: float, margin: float, say) -> dict:
-    """Theorem 2's gamma and the reference L2 gain for delays <= tau, next to the exact gain."""
-    stable = tau <= margin  # the frequency-domain gain means something only where the loop is stable
+def _collocation(loops, margins) -> dict:
+    """Cross-check by collocation (analysis/spectrum.py, M points): the collocated roots nearest
+    the exact crossing j w, just below and just above the exact margin, of the binding vertex."""
+    binding = min(range(len(loops)), key=lambda k: margins[k].value)
+    exact, w = margins[binding].value, margins[binding].frequency
+    if not np.isfinite(exact) or exact <= 0 or not np.isfinite(w):
+        return {"M": COLLOCATION_POINTS, "at": [], "rightmost": [], "agrees": None}
+    at = [0.98 * exact, 1.02 * exact]
+    values = [float(roots_near(loops[binding], t, 1j * w).real.max()) for t in at]
+    return {"M": COLLOCATION_POINTS, "at": at, "near": f"j {w:.4f} rad/s", "rightmost": values,
+            "agrees": bool(values[0] < 0 < values[1])}
+
+
+def _reference_bound(loops, forms, d, class_margin: float, mode_details):
+    """The reference bound, bracketed just above the exact margin of its class (a sound bound must
+    stay below; the bracket's top is tried first, so one above it would show as a FINDING)."""
+    top = min(SEARCH_TOP if d is None or not callable(d) else 1.99, 1.05 * class_margin) \
+        if np.isfinite(class_margin) else SEARCH_TOP
+    resolution = max(1e-3, min(0.005, 0.01 * top))
+    if forms is not None:
+        modes = mode_details[0] or []
+        highs = [min(top, 1.05 * m["value"]) if np.isfinite(m["value"]) else top for m in modes] or None
+        if highs is not None and len(highs) != len(forms[0].distinct()):
+            highs = None
+        return largest_modal_certified_delay(forms, d, top, resolution, highs)
+    if len(loops) == 1:
+        return largest_certified_delay(reference_stability, loops, d, high=top, resolution=resolution,
+                                       first_guess=0.85 * top)
+    return largest_certified_delay_over_vertices(reference_stability, loops, d, high=top, resolution=resolution)
+
+
+def _entry(cert, delays: str, label: str, ref_value: float, ref_member: str) -> dict:
+    entry = cert.summary()
+    ratio = cert.value / ref_value if np.isfinite(ref_value) and ref_value > 0 else None
+    entry.update({"delays": delays, "class": label, "exact_of_class": ref_value, "exact_member": ref_member,
+                  "ratio": ratio,
+                  "exceeds_exact": bool(cert.feasible and np.isfinite(ref_value) and cert.value > ref_value + 1e-3)})
+    return entry
+
+
+def _keep(matrices: dict, cert, delays: str) -> None:
+    if cert.matrices:
+        def listed(v):
+            if isinstance(v, np.ndarray):
+                return v.tolist()
+            if isinstance(v, dict):
+                return {k: listed(x) for k, x in v.items()}
+            if isinstance(v, (list, tuple)):
+                return [listed(x) for x in v]
+            return v
+        matrices[f"{cert.condition} / {delays}"] = listed(cert.matrices)
+
+
+def _line(entry: dict) -> str:
+    ratio = "" if entry["ratio"] is None else f", {entry['ratio']:.2f} of the exact {entry['exact_of_class']:.4f} s"
+    tag = "sound" if entry["sound"] else "NOT SOUND"
+    verdict = "accepted" if entry["accepted"] else ("LMIs hold, not a certificate" if entry["lmis_hold"]
+                                                    else "not certified")
+    flag = "  ABOVE THE EXACT MARGIN" if entry["exceeds_exact"] else ""
+    return (f"  {entry['condition']:28s} {entry['delays']:8s} tau* = {entry['value']:.4f} s{ratio} [{tag}, "
+            f"{verdict}, {entry['solver']}, margin {entry['margin']:.1e}, {entry['solve_time']:.1f} s]{flag}")
+
+
+def _printed(kind: str, loops, exact: dict, matrices: dict, say) -> list[dict]:
+    """The seed's theorems as transcribed: computed, compared, never accepted."""
+    out = []
+    families = (("constant", 0.0), ("sinusoid", lambda h: h / 2))
+    for delays, d in families:
+        ref_value, ref_member = _class_reference(delays, exact)
+        high = SEARCH_TOP if delays == "constant" else 1.99  # not capped: a bound above the margin must show
+        if kind == "consensus":
+            search = largest_certified_delay if len(loops) == 1 else largest_certified_delay_over_vertices
+            cert = search(theorem1_condition, loops, d, high=high)
+        else:
+            cert = largest_theorem3_delay(loops[0], d, high=high)
+        entry = _entry(cert, delays, CLASSES[delays][1], ref_value, ref_member)
+        out.append(entry)
+        _keep(matrices, cert, delays)
+        say(_line(entry))
+    if kind == "consensus" and len(loops) == 1:  # eta is provably immaterial (seed_theorems.py): shown once
+        grid = [{"eta": eta, "tau": largest_certified_delay(theorem1_condition, loops, 0.0, high=SEARCH_TOP,
+                                                            resolution=0.01, eta=eta).value} for eta in ETA_GRID]
+        out.append({"condition": "theorem 1 eta grid", "eta_grid": grid, "sound": False,
+                    "why": "as transcribed; eta cancels out (Q -> eta Q)"})
+        say("  theorem 1 (as transcribed) over eta: " + ", ".join(f"eta {g['eta']:g}: {g['tau']:.3f} s" for g in grid))
+    return out
+
+
+def _attenuation(loop, tau: float, margin: float, say, printed: bool) -> dict:
+    """The exact L2 gain w -> x at constant delays <= tau (frequency domain); Theorem 2's gamma
+    (as transcribed) only when printed; the reference LMI bound is added on request."""
+    stable = tau < margin  # the frequency-domain gain means something only where the loop is stable
     exact = max(l2_gain_at_constant_delay(loop, t) for t in np.linspace(0.0, tau, 4)) if stable else None
-    printed, ref = theorem2(loop, tau), reference_l2_gain(loop, tau)
-    exact_text = f"exact at constant delays >= {exact:.3f}" if stable else "unstable at this delay (empirical)"
-    say(f"  L2 gain w -> x at tau <= {tau:g} s: theorem 2 gamma* = {printed.value:.3g}, reference "
-        f"{ref.value:.3f} [{ref.solve_time:.1f} s], {exact_text}")
-    return {"tau": tau, "exact_at_constant_delays": exact, "theorem2": printed.summary(), "reference": ref.summary(),
-            "theorem2_below_exact": bool(stable and printed.feasible and printed.value < exact)}
+    out = {"tau": tau, "exact_at_constant_delays": exact}
+    text = f"{exact:.3f}" if stable else "unstable at this delay (exact margin)"
+    if printed:
+        th2 = theorem2(loop, tau)
+        out["theorem2"] = th2.summary()
+        out["theorem2_below_exact"] = bool(stable and th2.feasible and th2.value < exact)
+        text += f"; theorem 2 (as transcribed, not sound) gamma* = {th2.value:.3g}"
+    say(f"  L2 gain w -> x, constant delays <= {tau:g} s (exact): {text}")
+    return out
 
 
 def _string_stability(loaded: LoadedScenario, gain_record: dict, tau: float, law, say) -> dict:
@@ -209,17 +385,26 @@ def _string_stability(loaded: LoadedScenario, gain_record: dict, tau: float, law
 
 def _findings(result: dict) -> list[str]:
     out = []
-    for b in result["bounds"]:
-        if b.get("exceeds_exact"):
-            out.append(f"{b['condition']} (constant delays) certifies {b['value']:.3f} s, above the exact margin "
-                       f"{result['exact_constant']:.3f} s: not a valid bound here")
-        elif b["exceeds_empirical"]:
+    for b in result["bounds"]:  # sound conditions: above the exact margin of the class is a bug
+        if b["exceeds_exact"]:
+            out.append(f"{b['condition']} ({b['delays']} delays) certifies {b['value']:.4f} s, above the exact "
+                       f"margin {b['exact_of_class']:.4f} s of a member of its class: a bug, please report it")
+        elif b.get("exceeds_empirical"):
             out.append(f"{b['condition']} ({b['delays']} delays) certifies {b['value']:.3f} s, above the "
-                       f"empirical margin {b['empirical']:.3f} s: not a valid bound here")
+                       f"empirical margin {b['empirical']:.3f} s")
+    near = result.get("simulation_near_exact")
+    if near and not near["agrees"]:
+        out.append(f"the simulation does not bracket the exact margin {result['exact_constant']:.4f} s "
+                   f"(converges at {near['below']}: {near['converges_below']}, diverges at {near['above']}: "
+                   f"{near['diverges_above']})")
+    for b in result.get("printed_conditions", []):
+        if b.get("lmis_hold") and b.get("exceeds_exact"):
+            out.append(f"{b['condition']} ({b['delays']} delays) gives {b['value']:.3f} s, "
+                       f"{b['ratio']:.1f}x the exact margin {b['exact_of_class']:.4f} s of its class: not a bound")
     att = result.get("attenuation")
-    if att and att["theorem2_below_exact"]:
-        out.append(f"theorem 2 (as printed) gives gamma* = {att['theorem2']['value']:.3g}, below the exact L2 gain "
-                   f"{att['exact_at_constant_delays']:.3f} at a constant delay: not a valid bound")
+    if att and att.get("theorem2_below_exact"):
+        out.append(f"theorem 2 (as transcribed) gives gamma* = {att['theorem2']['value']:.3g}, below the exact L2 "
+                   f"gain {att['exact_at_constant_delays']:.3f} at a constant delay: not a bound")
     return out
 
 
