@@ -164,14 +164,14 @@ def test_resilient_closed_loop_of_one_follower_is_the_undelayed_third_order_loop
 
 
 @pytest.mark.parametrize("a", [1.0, 5.0])
-def test_spectral_margin_of_the_scalar_delay_equation(a):
-    from platoonlab.analysis.spectrum import exact_delay_margin as spectral
+def test_collocation_margin_of_the_scalar_delay_equation(a):
+    from platoonlab.analysis.spectrum import collocation_delay_margin as spectral
 
     assert spectral(scalar(a), high=4 / a, resolution=1e-5) == pytest.approx(np.pi / (2 * a), rel=1e-4)
 
 
-def test_spectral_margin_of_a_platoon_matches_its_characteristic_equation():
-    from platoonlab.analysis.spectrum import exact_delay_margin as spectral
+def test_collocation_margin_of_a_platoon_matches_its_characteristic_equation():
+    from platoonlab.analysis.spectrum import collocation_delay_margin as spectral
 
     exact = min(exact_delay_margin(1.0, GAINS, T), exact_delay_margin(2.0, GAINS, T))
     assert spectral(lpf(4), high=1.0, resolution=1e-5) == pytest.approx(exact, abs=1e-4)
@@ -180,3 +180,98 @@ def test_spectral_margin_of_a_platoon_matches_its_characteristic_equation():
     margin = spectral(blf, high=1.0)
     cert = largest_certified_delay(reference_stability, blf, 0.0, high=1.0)
     assert 0 < cert.value <= margin
+
+
+# Soundness labels, the scaling argument, and the per-eigenvalue certificate.
+
+def _scaled(loop: ClosedLoop, c: float) -> ClosedLoop:
+    """The loop with time scaled by 1/c: x'(t) = c A_0 x + c A_d x(t - tau) (c times faster)."""
+    return ClosedLoop(c * loop.A0, tuple(DelayTerm(c * t.matrix, t.kind, t.links) for t in loop.terms), loop.E,
+                      loop.grouping)
+
+
+def test_scaling_time_leaves_printed_theorem1_unchanged_while_the_true_margin_shrinks():
+    # docs/certificates.md: (P, Q, R) -> (P, cQ, cR) maps Theorem 1's solutions for (A_0, C) onto
+    # (c A_0, c C) at the same tau*, while x(t) -> x(c t) maps the margin tau onto tau / c.
+    from platoonlab.analysis.exact_margin import exact_delay_margin as exact
+
+    loop, c = lpf(2), 4.0
+    printed = [largest_certified_delay(theorem1_condition, lp, 0.0, high=3.0, resolution=2e-3).value
+               for lp in (loop, _scaled(loop, c))]
+    true = [exact(lp).value for lp in (loop, _scaled(loop, c))]
+    assert printed[1] == pytest.approx(printed[0], abs=4e-3)
+    assert true[1] == pytest.approx(true[0] / c, rel=1e-9)
+    assert printed[1] > true[1]  # so the printed condition is above the true margin of the fast loop
+    sound = [largest_certified_delay(reference_stability, lp, 0.0, high=2 * t, resolution=t / 200).value
+             for lp, t in zip((loop, _scaled(loop, c)), true)]
+    assert sound[1] == pytest.approx(sound[0] / c, rel=0.02) and sound[0] <= true[0]  # consistent: 1/c
+
+
+def test_every_condition_says_whether_it_is_sound_and_printed_ones_are_never_accepted():
+    loop = lpf(3)
+    ref = reference_stability(loop, 0.1).summary()
+    th1 = theorem1(loop, 0.1).summary()
+    th2 = theorem2(loop, 0.1).summary()
+    assert ref["sound"] and ref["accepted"] and "Jensen" in ref["why"]
+    for printed in (th1, th2):
+        assert printed["lmis_hold"] and not printed["sound"] and not printed["accepted"]
+        assert "as transcribed" in printed["condition"] and "not a proof" in printed["why"]
+    th3 = largest_theorem3_delay(scalar(1.0)).summary()
+    assert th3["lmis_hold"] and not th3["accepted"] and not th3["sound"]
+
+
+def _modal(n, topology="lpf", d=0.0):
+    from platoonlab.analysis.certificates import largest_modal_certified_delay
+    from platoonlab.analysis.exact_margin import exact_delay_margin as exact
+    from platoonlab.analysis.modal import modal_form
+
+    loop = consensus_closed_loop(Links.from_adjacency(adjacency(topology, n)), np.full(n, T), GAINS, "single")
+    form = modal_form(loop)
+    margin = exact(loop).value
+    return loop, form, margin, largest_modal_certified_delay([form], d, 1.05 * margin, 1e-3)
+
+
+@pytest.mark.parametrize("topology", ["lpf", "pf", "blf", "br"])
+def test_per_eigenvalue_certificate_is_below_the_exact_margin_and_close_to_it(topology):
+    loop, form, margin, cert = _modal(6, topology)
+    assert cert.feasible and cert.margin < 0 and cert.sound
+    assert 0.8 * margin <= cert.value <= margin
+
+
+def test_per_eigenvalue_certificate_mapped_back_holds_for_the_original_platoon():
+    # x = (U D_eps (x) I) xi: the LK matrices of the original coordinates are T^-T (.) T^-1; the
+    # reference LMIs of the original loop (the whole platoon, 3 followers) hold at them.
+    loop, form, margin, cert = _modal(4, "lpf")
+    eps = cert.parameters["coupling_eps"]
+    from platoonlab.analysis.certificates import _block_diagonal
+
+    groups = form.distinct()
+    mats = _block_diagonal(form, cert.matrices["modes"], groups, 0.0)
+    level = np.zeros(3)
+    for b, idx in enumerate(form.blocks):
+        level[list(idx)] = b
+    Ti = np.linalg.inv(np.kron(form.U @ np.diag(eps ** level), np.eye(3)))
+    back = {k: ([Ti.T @ m @ Ti for m in v] if isinstance(v, list) else Ti.T @ v @ Ti) for k, v in mats.items()}
+    assert reference_check([loop], cert.value, 0.0, back) < 0
+    assert reference_check([loop], 1.1 * margin, 0.0, back) > 0  # not at a delay beyond the exact margin
+    tampered = [dict(m) for m in cert.matrices["modes"]]
+    tampered[0] = {**tampered[0], "R": [-tampered[0]["R"][0]]}
+    from platoonlab.analysis.certificates import modal_full_check
+
+    assert modal_full_check([form], cert.value, 0.0, tampered, groups)[0] > 0
+
+
+def test_infeasible_inaccurate_is_not_sent_to_the_next_solver():
+    from platoonlab.analysis import lmi
+
+    calls = []
+
+    class Stub:
+        status = None
+
+        def solve(self, solver):
+            calls.append(solver)
+            self.status = "infeasible_inaccurate"
+
+    used, status, _ = lmi.solve(Stub())
+    assert status == "infeasible_inaccurate" and calls == [lmi.solver_chain()[0]]
