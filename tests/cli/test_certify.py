@@ -15,38 +15,66 @@ def _bound(cert, condition, delays):
     return next(b for b in cert["bounds"] if b["condition"].startswith(condition) and b["delays"] == delays)
 
 
-@pytest.mark.slow
-def test_certify_puts_the_reference_below_the_empirical_margin_and_flags_the_printed_theorems(tmp_path):
+def test_certify_compares_the_sound_bound_with_the_exact_margin_of_its_class(tmp_path):
     out = tmp_path / "cert"
     result = runner.invoke(app, ["certify", "lpf-trapezoid-linear", *SETS, "--horizon", "150", "--out", str(out)])
     assert result.exit_code == 0, result.output
     cert = json.loads((out / "certificate.json").read_text())
-    ref, emp = _bound(cert, "reference", "constant"), cert["empirical"]["constant"]
-    assert ref["accepted"] and not ref["exceeds_empirical"]
-    assert 0.3 < ref["value"] <= emp <= 0.41  # exact margin of this loop: 0.409 s
-    assert emp < cert["empirical"]["sinusoid_bound"]  # a varying delay of the same bound is easier
-    assert _bound(cert, "reference", "sinusoid")["value"] <= cert["empirical"]["sinusoid_bound"]
-    # Theorem 2 as printed: a gamma below the exact L2 gain, reported as a finding.
-    att = cert["attenuation"]
-    assert att["theorem2_below_exact"] and att["reference"]["value"] >= att["exact_at_constant_delays"]
-    assert any("theorem 2" in f for f in cert["findings"]) and "FINDING" in result.output
+    exact = cert["exact"]["constant"]
+    assert exact["value"] == pytest.approx(0.4090, abs=1e-3)  # the one-link equation, tests/helpers.py
+    assert "closed form" in exact["method"] and cert["exact"]["sampled"]["value"] == pytest.approx(0.906, abs=2e-3)
+    assert cert["collocation"]["M"] == 24 and cert["collocation"]["agrees"]
+    assert [b["delays"] for b in cert["bounds"]] == ["constant", "sinusoid", "sawtooth"]
+    for b in cert["bounds"]:
+        assert b["sound"] and b["accepted"] and b["why"] and not b["exceeds_exact"]
+        assert 0.5 < b["ratio"] <= 1.0 and b["value"] == pytest.approx(b["ratio"] * b["exact_of_class"])
+    assert cert["bounds"][0]["ratio"] > 0.85
+    # The sawtooth class contains t mod h and the constants: bounded by the smaller (the constant) margin.
+    assert cert["bounds"][2]["exact_of_class"] == pytest.approx(exact["value"])
+    near = cert["simulation_near_exact"]
+    assert near["converges_below"] and near["diverges_above"] and near["below"] < exact["value"] < near["above"]
+    assert "printed_conditions" not in cert and "empirical" not in cert  # on request only
+    assert not any("theorem" in b["condition"] for b in cert["bounds"])
     assert cert["string_stability"]["peak_spacing_error_gain"][0] > 1.0
-    assert len(cert["string_stability"]["time_domain_peak_error"]) == 3
-    for name in ("bounds", "eta_grid", "string_stability"):
+    for name in ("bounds", "string_stability"):
         assert (out / "plots" / f"{name}.png").stat().st_size > 1000
 
 
 @pytest.mark.slow
-def test_resilient_scenario_gets_theorem3_next_to_the_reference(tmp_path):
+def test_printed_theorems_only_on_request_never_accepted(tmp_path):
+    out = tmp_path / "cert"
+    result = runner.invoke(app, ["certify", "lpf-trapezoid-linear", *SETS, "--printed", "--empirical",
+                                 "--horizon", "150", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    cert = json.loads((out / "certificate.json").read_text())
+    printed = [b for b in cert["printed_conditions"] if "delays" in b]
+    assert {b["delays"] for b in printed} == {"constant", "sinusoid"}
+    for b in printed:
+        assert not b["sound"] and not b["accepted"] and "dimensionally inconsistent" in b["condition"]
+    emp = cert["empirical"]
+    ref = _bound(cert, "reference", "constant")
+    assert ref["value"] <= emp["constant"] <= cert["exact"]["constant"]["value"] + 0.005
+    att = cert["attenuation"]
+    assert att["theorem2_below_exact"] and not att["theorem2"]["accepted"]
+    assert any("theorem 2" in f for f in cert["findings"]) and "FINDING" in result.output
+    assert (out / "plots" / "eta_grid.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_resilient_scenario_gets_the_reference_and_theorem3_on_request(tmp_path):
     out = tmp_path / "cert"
     result = runner.invoke(app, ["certify", "resilient-nominal-lpf", "--set", "platoon.followers=3",
-                                 "--horizon", "100", "--out", str(out)])
+                                 "--printed", "--horizon", "100", "--out", str(out)])
     assert result.exit_code == 0, result.output
     cert = json.loads((out / "certificate.json").read_text())
     assert cert["controller"] == "resilient" and cert["m"] == 1
-    th3, ref = _bound(cert, "theorem 3", "constant"), _bound(cert, "reference", "constant")
-    assert ref["accepted"] and ref["value"] <= cert["empirical"]["constant"] + 0.01
-    assert th3["value"] > 0
+    # L-P-F with age compensation is a cascade whose delayed terms sit below the diagonal: every
+    # eigenvalue of the coupling is 0, stable for every constant delay (exact margin: none).
+    assert cert["exact"]["constant"]["value"] is None
+    assert cert["simulation_near_exact"]["converges_below"]
+    th3 = next(b for b in cert["printed_conditions"] if b["condition"].startswith("theorem 3"))
+    assert not th3["accepted"] and th3["value"] > 0
+    assert _bound(cert, "reference", "constant")["accepted"]
 
 
 def test_bad_certify_options_name_the_option(tmp_path):
