@@ -1,75 +1,130 @@
-"""Delay certificates of the seed platoons (issue 5's table).
+"""Delay certificates of the built-in scenarios: sound bound, exact margin, ratio, wall time.
 
-    .venv/bin/python benchmarks/certificates.py [--horizon 300] [--grouping single]
+    OMP_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python benchmarks/certificates.py [--baseline OLD_PLATOONLAB]
 
-For the seed platoon (7 followers + leader) on L-P-F, P-F, B-L-F and BR, and the seed's
-disturbance case (5 followers, L-P-F): Theorem 1 as printed, the reference Jensen LMI,
-the empirical margin (constant delays; the sinusoid family; the sawtooth = sampled-and-held
-age, certified by the reference without a rate bound), the exact margin
-for one constant delay on every link (characteristic roots), Theorem 2's gamma*
-and the reference L2 gain at tau = 0.15 s, next to the exact L2 gain at constant delays,
-and the time per LMI solve. Every row comes from `certify_scenario`, the code behind
-`platoonlab certify`.
+Every built-in scenario `platoonlab certify` supports (scenarios with the same closed loop
+are certified once and listed together), plus N = 12 cases (lpf-trapezoid and pf-trapezoid
+with 11 followers), each through `certify_scenario` + `write_certificate_files` (the code
+behind `platoonlab certify`, default options) in this process: the reference bound of each
+delay class, the exact margin of that class, their ratio, and the wall and CPU time.
+Then `platoonlab certify lpf-trapezoid --out ...` end to end as a separate process (start-up,
+imports, plots), for 8 and 12 vehicles; with ``--baseline``, the same command of another
+installation (e.g. main's `.venv/bin/platoonlab`) timed in the same run as the reference.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
-from platoonlab.run.certify import _finite, certify_scenario
-from platoonlab.scenario.load import load
+from platoonlab.core.errors import InputError
+from platoonlab.run.certify import _finite, certify_scenario, closed_loops, write_certificate_files
+from platoonlab.scenario.load import library_names, load
 
-SCENARIOS = ("lpf-trapezoid", "pf-trapezoid", "blf-trapezoid", "br-trapezoid", "lpf-disturbance")
-
-
-def _bound(result: dict, condition: str, delays: str) -> dict:
-    return next(b for b in result["bounds"] if b["condition"].startswith(condition) and b["delays"] == delays)
+EXTRA = (("lpf-trapezoid", ["platoon.followers=11"]), ("pf-trapezoid", ["platoon.followers=11"]))
 
 
-def _num(value) -> str:
-    return "unstable" if value is None else f"{value:.3g}"
+def _fingerprint(loaded) -> bytes | None:
+    try:
+        kind, loops, record, _ = closed_loops(loaded)
+    except InputError:
+        return None
+    return b"".join(lp.A0.tobytes() + b"".join(t.matrix.tobytes() for t in lp.terms) for lp in loops) + kind.encode()
+
+
+def _cases():
+    seen: dict[bytes, list[str]] = {}
+    cases = []
+    for name in library_names():
+        loaded = load(name, [])
+        if getattr(loaded.scenario, "kind", "platoon") != "platoon":
+            continue
+        key = _fingerprint(loaded)
+        if key is None:
+            continue
+        if key in seen:
+            seen[key].append(name)
+            continue
+        seen[key] = [name]
+        cases.append((name, [], seen[key]))
+    for name, sets in EXTRA:
+        cases.append((name, sets, [f"{name} {' '.join('--set ' + s for s in sets)}"]))
+    return cases
+
+
+def _num(value, spec=".4f") -> str:
+    return "none (any delay)" if value is None else format(value, spec)
+
+
+def _cli(executable: str, args: list[str]) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        proc = subprocess.run([executable, "certify", *args, "--out", str(Path(tmp) / "c")],
+                              capture_output=True, text=True)
+        wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"command": f"{executable} certify {' '.join(args)} --out DIR", "exit": proc.returncode,
+            "wall": wall, "cpu": cpu}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--horizon", type=float, default=300.0)
-    parser.add_argument("--grouping", default="single")
-    parser.add_argument("--tau", type=float, default=0.15)
+    parser.add_argument("--baseline", help="another platoonlab executable to time on lpf-trapezoid (minutes)")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "certificates.json")
     args = parser.parse_args()
+    header = ("| scenario(s) | vehicles | exact, constant [s] (method) | exact, t mod h [s] "
+              "| ref. constant [s] (ratio) | ref. rate <= h/2 [s] (ratio) | ref. any rate [s] (ratio) "
+              "| simulation brackets exact | wall [s] | CPU [s] |")
+    lines = [header, "|---|---:|---|---:|---:|---:|---:|---|---:|---:|"]
+    print(header, flush=True)
     rows = []
-    header = ("| scenario | Th. 1 tau* [s] | reference tau* [s] | empirical [s] | exact [s] "
-              "| Th. 1 / ref. tau*, sinusoid [s] "
-              "| empirical, sinusoid [s] | ref. tau* / empirical, sawtooth [s] "
-              "| Th. 2 gamma* | reference gamma | exact gamma (const.) "
-              "| s per LMI solve (Th. 1 / ref.) | wall [s] |")
-    lines = [header, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    print(header)
-    for name in SCENARIOS:
-        start = time.perf_counter()
-        result = certify_scenario(load(name, []), args.tau, args.horizon, "initial", args.grouping)
-        wall = time.perf_counter() - start
-        th1, ref = _bound(result, "theorem 1", "constant"), _bound(result, "reference", "constant")
-        th1s, refs = _bound(result, "theorem 1", "sinusoid"), _bound(result, "reference", "sinusoid")
-        reff = _bound(result, "reference", "sawtooth")
-        att = result["attenuation"]
-        per_solve = [b["solve_time"] / max(1, b["parameters"].get("solves", 1)) for b in (th1, ref)]
-        line = (f"| {name} | {th1['value']:.3f} | {ref['value']:.3f} | {result['empirical']['constant']:.3f} "
-                f"| {result['exact_constant']:.3f} "
-                f"| {th1s['value']:.3f} / {refs['value']:.3f} | {result['empirical']['sinusoid_bound']:.3f} "
-                f"| {reff['value']:.3f} / {result['empirical']['sawtooth_bound']:.3f} "
-                f"| {att['theorem2']['value']:.2g} | {att['reference']['value']:.3g} "
-                f"| {_num(att['exact_at_constant_delays'])} | {per_solve[0]:.2f} / {per_solve[1]:.2f} | {wall:.0f} |")
+    for name, sets, names in _cases():
+        loaded = load(name, sets)
+        with tempfile.TemporaryDirectory() as tmp:
+            cpu0, start = time.process_time(), time.perf_counter()
+            result = certify_scenario(loaded, horizon=args.horizon)
+            write_certificate_files(result, Path(tmp) / "c")
+            wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
+        b = {x["delays"]: x for x in result["bounds"]}
+        exact = result["exact"]
+
+        def cell(delays):
+            x = b[delays]
+            ratio = "" if x["ratio"] is None else f" ({x['ratio']:.2f})"
+            return f"{x['value']:.4f}{ratio}" + ("" if x["accepted"] else " not accepted")
+
+        method = "closed form" if "closed form" in exact["constant"]["method"] else "crossing search"
+        line = (f"| {', '.join(names)} | {result['states'] // 3 + 1} | {_num(exact['constant']['value'])} ({method}) "
+                f"| {_num(exact['sampled']['value'])} | {cell('constant')} | {cell('sinusoid')} | {cell('sawtooth')} "
+                f"| {'yes' if result['simulation_near_exact']['agrees'] else 'NO'} | {wall:.1f} | {cpu:.1f} |")
         print(line, flush=True)
         lines.append(line)
         result.pop("matrices")
-        rows.append({"scenario": name, "wall": wall, "result": result})
+        rows.append({"scenarios": names, "sets": sets, "wall": wall, "cpu": cpu, "result": result})
+    cli = [_cli(str(Path(sys.executable).with_name("platoonlab")), ["lpf-trapezoid"]),
+           _cli(str(Path(sys.executable).with_name("platoonlab")), ["lpf-trapezoid", "--set", "platoon.followers=11"])]
+    if args.baseline:
+        cli.append(_cli(args.baseline, ["lpf-trapezoid"]))
+    lines += ["", "| command (end to end, separate process) | exit | wall [s] | CPU [s] |", "|---|---:|---:|---:|"]
+    for c in cli:
+        lines.append(f"| `{c['command']}` | {c['exit']} | {c['wall']:.1f} | {c['cpu']:.1f} |")
+        print(lines[-1], flush=True)
+    load_avg = os.getloadavg()
+    lines.append(f"\nload average at the end: {load_avg[0]:.1f} / {load_avg[1]:.1f} / {load_avg[2]:.1f}")
+    print(lines[-1])
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(_finite({"tau": args.tau, "horizon": args.horizon, "grouping": args.grouping,
-                                            "rows": rows}), indent=2) + "\n")
+    args.out.write_text(json.dumps(_finite({"horizon": args.horizon, "rows": rows, "cli": cli,
+                                            "load_average": load_avg}), indent=2) + "\n")
     args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
 
 
