@@ -22,7 +22,7 @@ INFEASIBLE = ("infeasible", "infeasible_inaccurate")
 
 @dataclass
 class Certificate:
-    condition: str  # e.g. "theorem-1 (as printed)", "reference (Jensen LK)"
+    condition: str  # e.g. "theorem 1 (as transcribed, ...)", "reference (Jensen LK)"
     value: float  # the certified delay bound tau* [s] or attenuation gamma
     feasible: bool  # accepted: solved and the independent check holds
     solver: str

@@ -1,4 +1,8 @@
-"""The seed's stability conditions, Theorems 1-3, exactly as printed (Petrillo 2018 seed).
+"""The seed's stability conditions, Theorems 1-3, as transcribed (Petrillo 2018 seed): not sound.
+
+Every Certificate made here has ``sound = False`` and a ``why`` (dimensionally inconsistent as
+transcribed; the scaling argument is in docs/certificates.md): ``certify`` computes them only
+with ``--printed`` and never accepts them.
 
 What was taken, and why (the presentation states the LMIs without proofs; the proofs
 are in TR-C 86 (2018), CDC 2018 and Computer Communications 122 (2018), not available
