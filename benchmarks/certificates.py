@@ -59,8 +59,11 @@ def _cases():
     return cases
 
 
-def _num(value, spec=".4f") -> str:
-    return "none (any delay)" if value is None else format(value, spec)
+def _num(margin: dict) -> str:
+    value = margin["value"]
+    if value is None or value == float("inf"):
+        return "none (any delay)"
+    return (">= " if margin.get("at_least") else "") + f"{value:.4f}"
 
 
 def _cli(executable: str, args: list[str]) -> dict:
@@ -104,8 +107,8 @@ def main() -> None:
             return f"{x['value']:.4f}{ratio}" + ("" if x["accepted"] else " not accepted")
 
         method = "closed form" if "closed form" in exact["constant"]["method"] else "crossing search"
-        line = (f"| {', '.join(names)} | {result['states'] // 3 + 1} | {_num(exact['constant']['value'])} ({method}) "
-                f"| {_num(exact['sampled']['value'])} | {cell('constant')} | {cell('sinusoid')} | {cell('sawtooth')} "
+        line = (f"| {', '.join(names)} | {result['states'] // 3 + 1} | {_num(exact['constant'])} ({method}) "
+                f"| {_num(exact['sampled'])} | {cell('constant')} | {cell('sinusoid')} | {cell('sawtooth')} "
                 f"| {'yes' if result['simulation_near_exact']['agrees'] else 'NO'} | {wall:.1f} | {cpu:.1f} |")
         print(line, flush=True)
         lines.append(line)

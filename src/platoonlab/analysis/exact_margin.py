@@ -268,7 +268,8 @@ def sampled_data_margin(loop: ClosedLoop, high: float = 4.0, step: float = 0.005
             break
         low, h = h, h + step
     else:
-        return Margin(high, "sampled-data spectral radius", details={"note": f"stable up to the scan's end {high} s"})
+        return Margin(high, "sampled-data spectral radius",
+                      details={"at_least": True, "note": f"stable up to the scan's end {high} s: a lower bound"})
     hi = h
     while hi - low > tol:
         mid = 0.5 * (low + hi)

@@ -145,7 +145,7 @@ class _Steps:
 
 def _class_reference(delays: str, exact: dict) -> tuple[float, str]:
     members = CLASSES[delays][2]
-    pairs = [(exact[m]["value"], m) for m in members]
+    pairs = [(np.inf if exact[m].get("at_least") else exact[m]["value"], m) for m in members]
     value, member = min(pairs)
     return value, {"constant": "constant delay (exact, characteristic roots)",
                    "sampled": "tau(t) = t mod h (exact, sampled-data spectral radius)"}[member]
