@@ -31,6 +31,7 @@ from ..scenario.load import LoadedScenario, validate
 
 
 GROWTH_LIMIT = 1e8  # growth beyond this factor: unstable (limits are lifted to 1e12 m/s^2)
+NOISE = 1e-8  # [m] a spacing error this small at the end has decayed (rounding leaves ~1e-10 m at 300 s)
 
 
 def fixed_gain_controller(links, gains: np.ndarray) -> dict:
@@ -42,7 +43,8 @@ def fixed_gain_controller(links, gains: np.ndarray) -> dict:
 
 
 def prescribed_variant(loaded: LoadedScenario, delay: dict, keep_leader: bool = False,
-                       duration: float | None = None, controller: dict | None = None) -> LoadedScenario:
+                       duration: float | None = None, controller: dict | None = None,
+                       displacement: float = 0.1) -> LoadedScenario:
     """The scenario with every link delayed by a prescribed law, one run, no attack or disturbance.
 
     keep_leader = False (the margin's test): leader at constant speed, followers displaced
@@ -57,7 +59,7 @@ def prescribed_variant(loaded: LoadedScenario, delay: dict, keep_leader: bool = 
         speed = data["leader"].get("v_initial", data["leader"].get("speed", 20.0))
         data["leader"] = {"type": "constant", "speed": speed}
         n = data["platoon"]["followers"]
-        data["platoon"]["initial"] = {"position_error": [0.1 if i % 2 == 0 else -0.1 for i in range(n)]}
+        data["platoon"]["initial"] = {"position_error": [displacement * (1 if i % 2 == 0 else -1) for i in range(n)]}
         data["platoon"]["u_min"], data["platoon"]["u_max"] = -1e12, 1e12
     if duration is not None:
         data["simulation"]["duration"] = duration
@@ -68,7 +70,8 @@ def prescribed_variant(loaded: LoadedScenario, delay: dict, keep_leader: bool = 
     return LoadedScenario(validate(data, loaded.source), loaded.source, loaded.base_dir)
 
 
-def _variant(loaded: LoadedScenario, tau: float, kind: str, duration: float, controller=None) -> LoadedScenario:
+def _variant(loaded: LoadedScenario, tau: float, kind: str, duration: float, controller=None,
+             displacement: float = 0.1) -> LoadedScenario:
     if kind == "constant":
         delay = {"type": "constant", "value": tau}
     elif kind == "sawtooth":
@@ -80,21 +83,24 @@ def _variant(loaded: LoadedScenario, tau: float, kind: str, duration: float, con
         delay = {"type": "sinusoid", "mean": tau / 2, "amplitude": tau / 2, "omega": 1.0}
     else:
         raise ValueError(f"unknown delay family {kind!r}")
-    return prescribed_variant(loaded, delay, duration=duration, controller=controller)
+    return prescribed_variant(loaded, delay, duration=duration, controller=controller, displacement=displacement)
 
 
 def converges(loaded: LoadedScenario, tau: float, kind: str = "constant", duration: float = 300.0,
-              controller: dict | None = None) -> bool:
-    model = build_model(_variant(loaded, tau, kind, duration, controller))
+              controller: dict | None = None, displacement: float = 0.1, growth_limit: float = GROWTH_LIMIT) -> bool:
+    """displacement [m] of the followers at t = 0; growth_limit: growth factor taken as divergence.
+    A long cascade (P-F, 11 followers) amplifies a displacement ~1e12-fold near the margin before
+    it decays: checked near the exact margin with displacement 1e-9 m and growth_limit 1e15."""
+    model = build_model(_variant(loaded, tau, kind, duration, controller, displacement))
     e = np.abs(simulate(model, run_keys(0, 1)).spacing_error[:, 0])
     if not np.all(np.isfinite(e)):
         return False
     start = e[0].max()
-    if e.max() > GROWTH_LIMIT * start:  # left the small-signal regime: growth into the (lifted) limits
+    if e.max() > growth_limit * start:  # left the small-signal regime: growth into the (lifted) limits
         return False
     half = e[e.shape[0] // 2:].max(axis=1)
     windows = np.array([w.max() for w in np.array_split(half, 10)])
-    if windows[-1] < 1e-9 * start:  # decayed to rounding noise
+    if windows[-1] < max(1e-9 * start, NOISE):  # decayed to rounding noise
         return True
     if not np.all(windows > 0):
         return True

@@ -151,17 +151,22 @@ def _class_reference(delays: str, exact: dict) -> tuple[float, str]:
                    "sampled": "tau(t) = t mod h (exact, sampled-data spectral radius)"}[member]
 
 
+NEAR = {"displacement": 1e-9, "growth_limit": 1e15}  # [m], factor: room for a cascade's transient
+
+
 def _near_exact(loaded, exact: float, dt: float, horizon: float, laws) -> dict:
     """The simulation just below and just above the exact constant margin: must converge, then diverge.
-    (The discrete-time loop holds its input over a step: its margin sits about dt below.)"""
+    (The discrete-time loop holds its input over a step: its margin sits about dt below.) The
+    followers start 1e-9 m off with room for 1e15-fold growth: a long cascade (P-F, 11
+    followers) amplifies a displacement ~1e12-fold near the margin before it decays."""
     if not np.isfinite(exact) or exact <= 0:
         tau = SEARCH_TOP
-        ok = all(converges(loaded, tau, "constant", horizon, law) for law in laws)
+        ok = all(converges(loaded, tau, "constant", horizon, law, **NEAR) for law in laws)
         return {"below": tau, "converges_below": ok, "above": None, "diverges_above": None, "agrees": ok}
     below, above = min(0.95 * exact, exact - 2 * dt), max(1.05 * exact, exact + dt)
     below = max(below, 0.5 * exact)
-    conv = all(converges(loaded, below, "constant", horizon, law) for law in laws)
-    div = not all(converges(loaded, above, "constant", horizon, law) for law in laws)
+    conv = all(converges(loaded, below, "constant", horizon, law, **NEAR) for law in laws)
+    div = not all(converges(loaded, above, "constant", horizon, law, **NEAR) for law in laws)
     return {"below": below, "converges_below": conv, "above": above, "diverges_above": div,
             "agrees": bool(conv and div), "horizon": horizon}
 
