@@ -199,9 +199,12 @@ def l2_gain_at_constant_delay(loop: ClosedLoop, tau: float, omega: np.ndarray | 
     A_sum = sum((t.matrix for t in loop.terms), np.zeros_like(loop.A0))
     eye = np.eye(loop.size)
     best = 0.0
-    for w in np.concatenate([[0.0], omega]):
-        G = np.linalg.solve(1j * w * eye - loop.A0 - A_sum * np.exp(-1j * w * tau), loop.E)
-        best = max(best, float(np.linalg.svd(G, compute_uv=False)[0]))
+    w = np.concatenate([[0.0], omega])
+    for chunk in np.array_split(w, max(1, w.size // 250)):  # batched solves, bounded memory
+        s = 1j * chunk[:, None, None]
+        M = s * eye - loop.A0 - A_sum * np.exp(-s * tau)
+        G = np.linalg.solve(M, np.broadcast_to(loop.E, (chunk.size,) + loop.E.shape))
+        best = max(best, float(np.linalg.svd(G, compute_uv=False)[:, 0].max()))
     return best
 
 
