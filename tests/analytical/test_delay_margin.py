@@ -193,10 +193,27 @@ def test_heterogeneous_crossing_search_agrees_with_collocation_and_counts_roots(
     margin = exact_delay_margin(loop)
     assert margin.method == "crossing search" and margin.details["root_count_check_passed"]
     assert rightmost_real_part(loop, 0.995 * margin.value) < 0 < rightmost_real_part(loop, 1.005 * margin.value)
-    assert unstable_root_count(loop, 0.9 * margin.value) == 0 and unstable_root_count(loop, 1.1 * margin.value) == 2
+    assert unstable_root_count(loop, 0.9 * margin.value) == 0
+    for factor in (1.01, 1.1, 1.5):  # the argument principle's count = collocation's (simple roots here)
+        tau = factor * margin.value
+        assert unstable_root_count(loop, tau) == _collocated_unstable(loop, tau) > 0
     # P-F is a cascade: the margin is the smallest one-vehicle margin, each its own lag.
     singles = [crossing_margin(_loop("pf", 2, lag=np.array([0.5, T_i]))).value for T_i in (0.4, 0.6, 0.35, 0.55)]
     assert margin.value == pytest.approx(min(singles), rel=1e-8)
+
+
+def _collocated_unstable(loop, tau: float, M: int = 24) -> int:
+    import numpy as np
+
+    from platoonlab.analysis.spectrum import chebyshev_derivative
+
+    n = loop.size
+    A_d = sum(t.matrix for t in loop.terms)
+    D, _ = chebyshev_derivative(M)
+    G = np.kron((2.0 / tau) * D, np.eye(n))
+    G[:n, :] = 0.0
+    G[:n, :n], G[:n, M * n:] = loop.A0, A_d
+    return int(np.sum(np.linalg.eigvals(G).real > 1e-9))
 
 
 def test_modal_form_reproduces_the_coupling_and_its_triangular_order():
@@ -218,5 +235,5 @@ def test_sampled_data_margin_of_the_test_loop():
     from platoonlab.analysis.exact_margin import sampled_data_margin as bisected
     from tests.analytical.test_certificates import lpf
 
-    loop = lpf(4)
-    assert bisected(loop).value == pytest.approx(sampled_data_margin(loop), abs=1.5e-3)  # the 1 ms scan above
+    # 0.906 s: the independent 1 ms scan of test_sampled_and_held_information_matches_the_sampled_data_margin
+    assert bisected(lpf(4)).value == pytest.approx(0.906, abs=1.5e-3)
