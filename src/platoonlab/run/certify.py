@@ -177,7 +177,7 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
                      progress: Callable[[int, int, str], None] | None = None) -> dict:
     kind, loops, gain_record, simulated_laws = closed_loops(loaded, gains, grouping)
     loop = loops[0]
-    steps = _Steps(6 + (1 if empirical else 0) + (1 if printed else 0) + (1 if l2_bound else 0), progress)
+    steps = _Steps(5 + (1 if empirical else 0) + (1 if printed else 0) + (1 if l2_bound else 0), progress)
     result = {"scenario": loaded.scenario.name, "controller": kind, "gains": gain_record, "grouping": grouping,
               "q": loop.q, "m": loop.m, "states": loop.size, "printed": printed,
               "delay_free_abscissa": max(lp.delay_free_abscissa() for lp in loops)}
