@@ -18,6 +18,7 @@ from .unit import UnitTask
 class CampaignResult:
     folder: Path
     ran: int  # units run by this call
+    runs_ran: int  # their runs
     skipped: int  # units found done (resumed)
     elapsed: float  # [s] of this call's unit phase
     rows: list[dict]  # the summary rows
@@ -71,6 +72,7 @@ def run_campaign(campaign: Campaign, folder: Path, backend, force: bool = False,
 
             plots = write_campaign_plots(campaign, rows, store.folder, plot_metrics)
             write_campaign_report(campaign, rows, store.folder, plots)
-        return CampaignResult(store.folder, len(pending), skipped, elapsed, rows, backend.description, plots)
+        return CampaignResult(store.folder, len(pending), sum(u.stop - u.first for u in pending), skipped, elapsed,
+                              rows, backend.description, plots)
     finally:
         store.release()
