@@ -75,6 +75,7 @@ class SimResult:
     # controllers without ``vehicle_records``.
     vehicle_records: dict[str, np.ndarray] = field(default_factory=dict)
     engine: str = "numpy"  # which implementation ran: "compiled" or "numpy"
+    radio: object = None  # an 802.11p channel's per-link counts (network/radio/stats.py), else None
 
     @property
     def gains(self) -> np.ndarray | None:
@@ -211,4 +212,5 @@ def simulate_numpy(model: Model, keys: list[RunKey], progress: Callable[[int], N
     vehicle_records = {name: per_vehicle[:, q] for q, name in enumerate(vehicle_names)}
     return SimResult(time=rec_steps * dt, states=states, age=ages, link_records=link_records,
                      min_gap=collisions.min_gap,
-                     collisions=collisions.events, model=model, vehicle_records=vehicle_records, engine="numpy")
+                     collisions=collisions.events, model=model, vehicle_records=vehicle_records, engine="numpy",
+                     radio=network.radio_stats() if hasattr(network, "radio_stats") else None)

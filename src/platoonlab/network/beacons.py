@@ -35,6 +35,8 @@ class BeaconConfig:
     period_steps: int
     phase_steps: np.ndarray  # (N,) per-sender offset in steps, 0 <= phase < period
     channel: LinkChannelParams
+    # An 802.11p channel (network/radio/) replaces ``channel``'s loss and latency when set.
+    radio: object = None
 
 
 @dataclass
@@ -58,12 +60,31 @@ def channel_groups(config: BeaconConfig, links: Links, keys: list[RunKey], dt: f
 def max_delay_steps(config: BeaconConfig, dt: float, channel_attacks=None) -> int:
     """The longest delay [steps] a beacon can take: the latency's, plus every delay
     injection's (each rounded up to whole steps on its own, as they are applied)."""
-    steps = int(np.ceil(config.channel.max_latency / dt - 1e-9))
+    if config.radio is not None:
+        from .radio.frame import max_latency as frame_latency
+        from .radio.analytical import max_latency
+
+        longest = (max_latency(config.radio) if config.radio.level == "analytical"
+                   else frame_latency(config.radio, config.period_steps * dt))
+        steps = int(np.ceil(longest / dt - 1e-9))
+    else:
+        steps = int(np.ceil(config.channel.max_latency / dt - 1e-9))
     return steps + (0 if channel_attacks is None else channel_attacks.extra_steps)
 
 
 class BeaconNetwork:
-    """Beacon mode of the information model."""
+    """Beacon mode of the information model.
+
+    With an 802.11p channel (``config.radio``) the beacons are decided as they are sent,
+    from the vehicles' distances: ``BeaconNetwork(...)`` then makes a
+    :class:`~platoonlab.network.radio.beacons.RadioBeaconNetwork`."""
+
+    def __new__(cls, config, *args, **kwargs):
+        if cls is BeaconNetwork and config.radio is not None:
+            from .radio.beacons import RadioBeaconNetwork
+
+            cls = RadioBeaconNetwork
+        return super().__new__(cls)
 
     def __init__(self, config: BeaconConfig, links: Links, keys: list[RunKey], dt: float, initial: np.ndarray,
                  n_steps: int, payload_attacks=None, channel_attacks=None):

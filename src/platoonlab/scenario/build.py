@@ -48,6 +48,10 @@ def _check_sizes(model: Model) -> None:
     grid = model.grid
     if isinstance(model.network, BeaconConfig):
         longest, field = model.network.channel.max_latency, "network.latency"
+        if model.network.radio is not None:
+            from ..network.beacons import max_delay_steps
+
+            longest, field = max_delay_steps(model.network, grid.dt) * grid.dt, "network.channel"
     else:
         # A law tabulated on the grid (stop-and-wait) is judged by the ages it reaches in this run.
         bounds = [float(law.table(grid.n_steps + 1, grid.dt).max()) if hasattr(law, "table") else
@@ -254,7 +258,30 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
         if override.loss is not None:
             set_loss(e, override.loss)
     channel = LinkChannelParams(traces=traces, **arrays)
-    return BeaconConfig(period_steps=period, phase_steps=phase, channel=channel)
+    radio = None if spec.channel is None else radio_params(spec.channel)
+    return BeaconConfig(period_steps=period, phase_steps=phase, channel=channel, radio=radio)
+
+
+def radio_params(spec: S.Channel80211pSpec):
+    """The 802.11p channel's frozen parameters (network/radio/params.py)."""
+    from ..network.radio.params import Background, Radio80211p
+
+    fading = spec.fading
+    if isinstance(fading, S.NoFading):
+        m_from, m_bands = (), ()
+    elif isinstance(fading.m, list):
+        m_from, m_bands = tuple(float(a) for a, _ in fading.m), tuple(float(m) for _, m in fading.m)
+    else:
+        m_from, m_bands = (0.0,), (float(fading.m),)
+    loss = spec.pathloss
+    return Radio80211p(
+        level=spec.level, tx_power_dbm=spec.tx_power_dbm, frequency_ghz=spec.frequency_ghz, pathloss=loss.type,
+        alpha=getattr(loss, "alpha", 2.0), epsilon_r=getattr(loss, "epsilon_r", 1.02),
+        antenna_height=getattr(loss, "antenna_height", 1.895), m_from=m_from, m_bands=m_bands,
+        sensitivity_dbm=spec.sensitivity_dbm, noise_dbm=spec.noise_dbm, snr_threshold_db=spec.snr_threshold_db,
+        error_model=spec.error_model, beacon_bytes=spec.beacon_bytes, aifsn=spec.aifsn, cw_min=spec.cw_min,
+        slot=spec.slot, cca_threshold_dbm=spec.cca_threshold_dbm,
+        background=tuple(Background(b.x, b.y, b.rate, b.size) for b in spec.background))
 
 
 def _delay_law(spec, base: Path, field: str):

@@ -229,6 +229,74 @@ class BeaconLinkOverride(LinkRef):
     loss: Loss | None = None
 
 
+class FreeSpacePathloss(Strict):
+    type: Literal["free-space"]
+    alpha: PositiveFloat = Field(2.0, description="path-loss exponent [-] (2: Friis)")
+
+
+class TwoRayPathloss(Strict):
+    type: Literal["two-ray"]
+    epsilon_r: PositiveFloat = Field(1.02, description="relative permittivity of the ground [-] (Veins' default)")
+    antenna_height: PositiveFloat = Field(1.895, description="height of every antenna [m]")
+
+
+Pathloss = Annotated[Union[FreeSpacePathloss, TwoRayPathloss], Field(discriminator="type")]
+
+
+class NakagamiFading(Strict):
+    type: Literal["nakagami"]
+    m: PositiveFloat | list[tuple[NonNeg, PositiveFloat]] = Field(
+        [(0.0, 1.5), (80.0, 0.75)],
+        description="shape m [-], or bands [[from_distance [m], m], ...] from 0 m, increasing (PLEXE: 1.5 below 80 m, "
+                    "0.75 beyond)")
+
+    @model_validator(mode="after")
+    def _bands(self):
+        if isinstance(self.m, list):
+            starts = [a for a, _ in self.m]
+            if not starts or starts[0] != 0.0 or any(b <= a for a, b in zip(starts, starts[1:])):
+                raise ValueError("m bands must start at 0 m and increase")
+        return self
+
+
+class NoFading(Strict):
+    type: Literal["none"]
+
+
+Fading = Annotated[Union[NakagamiFading, NoFading], Field(discriminator="type")]
+
+
+class BackgroundSpec(Strict):
+    x: float = Field(description="position along the road [m] (the platoon's coordinate; the leader starts at 0)")
+    y: float = Field(0.0, description="lateral offset [m]")
+    rate: PositiveFloat = Field(description="frames per second [1/s]")
+    size: PositiveInt = Field(200, description="frame body [bytes]")
+
+
+class Channel80211pSpec(Strict):
+    """IEEE 802.11p beacons (docs/network.md); defaults as PLEXE/Veins and ns-3."""
+
+    type: Literal["80211p"]
+    level: Literal["analytical", "frame"] = Field(
+        "analytical", description="analytical: per-link PDR(d) closed form + access delay; frame: the shared medium, "
+                                  "CSMA/CA and interference (numpy engine)")
+    tx_power_dbm: float = Field(20.0, description="transmit power [dBm]")
+    frequency_ghz: PositiveFloat = Field(5.89, description="carrier [GHz]")
+    pathloss: Pathloss = FreeSpacePathloss(type="free-space")
+    fading: Fading = NakagamiFading(type="nakagami")
+    sensitivity_dbm: float = Field(-94.0, description="weakest frame a receiver locks on [dBm]")
+    noise_dbm: float = Field(-97.0, description="thermal noise in 10 MHz with a 7 dB noise figure [dBm]")
+    snr_threshold_db: float = Field(4.0, description="SNR a frame needs (threshold model; preamble detection) [dB]")
+    error_model: Literal["threshold", "nist"] = Field(
+        "threshold", description="threshold: decoded iff SNR >= snr_threshold_db; nist: ns-3's OFDM chunk model")
+    beacon_bytes: PositiveInt = Field(200, description="beacon frame body [bytes] (MAC header, LLC, FCS added: 36)")
+    aifsn: PositiveInt = Field(2, description="AIFS = 32 us + aifsn x slot [-]")
+    cw_min: PositiveInt = Field(15, description="contention window [slots]")
+    slot: PositiveFloat = Field(13e-6, description="slot time [s]")
+    cca_threshold_dbm: float = Field(-62.0, description="energy that makes the medium busy without a preamble [dBm]")
+    background: list[BackgroundSpec] = Field([], description="transmitters outside the platoon")
+
+
 class BeaconNetworkSpec(Strict):
     type: Literal["beacon"]
     period: PositiveFloat = Field(0.1, description="beacon period [s], a multiple of dt")
@@ -238,6 +306,15 @@ class BeaconNetworkSpec(Strict):
     latency: Latency = ConstantLatency(type="constant", value=0.0)
     loss: Loss = NoLoss(type="none")
     links: list[BeaconLinkOverride] = Field([], description="per-link latency/loss overrides")
+    channel: Channel80211pSpec | None = Field(None, description="an 802.11p channel instead of latency and loss")
+
+    @model_validator(mode="after")
+    def _one_channel(self):
+        if self.channel is not None:
+            given = sorted({"latency", "loss", "links"} & self.model_fields_set)
+            if given:
+                raise ValueError(f"network.channel (802.11p) decides loss and latency: remove {', '.join(given)}")
+        return self
 
 
 class ConstantDelaySpec(Strict):

@@ -1,0 +1,112 @@
+"""Beacons over an 802.11p channel in the numpy engine (the reference).
+
+Unlike the stochastic channel, delivery depends on where the vehicles are when a beacon
+is generated, so nothing is planned ahead: at step k the links whose senders beacon now
+are decided from the distances at k (analytical level: uniform < PDR(d); frame level:
+the medium of :mod:`.frame`), their arrivals wait in ``pending`` at the arrival step's
+history slot, and the view takes the freshest beacon delivered by k. The compiled
+kernel (core/compiled/network.py, ``beacon_view``) makes the same decisions from the same
+numbers, one run at a time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...core.history import POS, StateHistory
+from ..beacons import BeaconNetwork
+from ..view import BeaconView
+from . import draws
+from .analytical import pdr_table
+from .stats import RadioStats
+
+
+class RadioBeaconNetwork(BeaconNetwork):
+    def __init__(self, config, links, keys, dt, initial, n_steps, payload_attacks=None, channel_attacks=None):
+        radio = config.radio
+        self.radio, self.links, self.dt, self.n_steps = radio, links, dt, n_steps
+        self.period = config.period_steps
+        self.payload_attacks, self.channel_attacks = payload_attacks, channel_attacks
+        from ..beacons import max_delay_steps
+
+        self.max_delay = max_delay_steps(config, dt, channel_attacks)
+        replay = 0 if payload_attacks is None else payload_attacks.max_lag_steps
+        self.history_depth = self.max_delay + 1 + replay
+        B, E, N = len(keys), links.size, initial.shape[1]
+        self.pending = np.full((B, E, self.history_depth), -1, dtype=np.int64)
+        self._fresh = np.zeros((B, E), dtype=np.int64)
+        self._ends = np.stack([links.sender, links.receiver])
+        fields_first = np.moveaxis(initial, -1, 0)
+        self.view = BeaconView(fields_first[:, :, links.sender].copy(), fields_first[:, :, links.receiver].copy(),
+                               self._fresh, dt)
+        self.stats = RadioStats(radio.level, np.zeros((B, E), np.int64), np.zeros((B, E), np.int64),
+                                np.zeros((B, E)))
+        self.n_vehicles = N
+        if radio.level == "analytical":
+            self.table = pdr_table(radio)
+            self.groups = dict(draws.groups(radio, config.phase_steps, self.period, links, keys, dt, N))
+            self.stats.latency_hist = np.zeros((N, draws.latency_bins(radio)), np.int64)
+            self.medium = None
+        else:
+            from .frame import PlatoonMedium
+
+            self.groups = {}
+            self.medium = PlatoonMedium(radio, config.phase_steps, self.period, links, keys, dt, N)
+
+    def _send(self, k: int, position: np.ndarray) -> None:
+        """Decide the beacons generated at step k and queue their arrivals."""
+        runs_edges_delay = None
+        if self.medium is not None:
+            runs_edges_delay = self.medium.step(k, position, self.stats)
+        else:
+            phase = k % self.period
+            group = self.groups.get(phase)
+            if group is None:
+                return
+            u, latency, delay = group.transmit(1)
+            edges = group.edges
+            delivered = np.ones(delay.shape, dtype=bool)
+            if self.channel_attacks is not None:
+                delivered, delay = self.channel_attacks.apply(delivered, delay, np.array([k]), edges, f"phase{phase}")
+            distance = np.abs(position[:, self.links.sender[edges]] - position[:, self.links.receiver[edges]])
+            ok = delivered[0] & (u[0] < self.table.at(distance))
+            self.stats.sent[:, edges] += 1
+            self.stats.distance_sum[:, edges] += distance
+            self.stats.delivered[:, edges] += ok
+            draws.add_latencies(self.stats.latency_hist, group.senders, latency)
+            runs, cols = np.nonzero(ok)
+            runs_edges_delay = runs, edges[cols], delay[0][runs, cols]
+        runs, edges, delay = runs_edges_delay
+        self.pending[runs, edges, (k + delay) % self.history_depth] = k
+
+    def step(self, k: int, history: StateHistory) -> BeaconView:
+        self._send(k, history.slot(k)[..., POS])
+        slot = k % self.history_depth
+        arrived = self.pending[:, :, slot].copy()
+        self.pending[:, :, slot] = -1
+        runs, edges = np.nonzero(arrived > self._fresh)
+        if runs.size:
+            gen = arrived[runs, edges]
+            self._fresh[runs, edges] = gen
+            both = history.buffer[gen % history.depth, runs, self._ends[:, edges]]
+            if self.payload_attacks is not None:
+                self.payload_attacks.apply(both[0].T, gen, runs, edges, history)
+            self.view.sender[:, runs, edges] = both[0].T
+            self.view.own[:, runs, edges] = both[1].T
+        self.view.gen_step = self._fresh
+        self.view.step = k
+        return self.view
+
+    def radio_stats(self) -> RadioStats:
+        """The channel's counts, summed over the runs."""
+        s = self.stats
+        duration = (self.n_steps + 1) * self.dt * s.sent.shape[0] * self.n_vehicles
+        if self.medium is None:
+            busy = self.groups[next(iter(self.groups))].rho * duration if self.groups else 0.0
+            observed = duration
+            samples = []
+        else:
+            busy, observed = self.medium.busy_time(), self.medium.observed_time()
+            samples = self.medium.latency_samples()
+        return RadioStats(s.level, s.sent.sum(0), s.delivered.sum(0), s.distance_sum.sum(0), s.latency_hist,
+                          samples, busy, observed)

@@ -1,0 +1,36 @@
+"""Nakagami-m fading (docs/network.md, "Fading").
+
+With Nakagami-m amplitude fading the received power P of a frame whose mean is Pbar is
+Gamma distributed with shape m and scale Pbar / m (Nakagami 1960; Veins' NakagamiFading,
+ns-3's NakagamiPropagationLossModel), so the probability that it exceeds a threshold T is
+
+    P(P >= T) = Q(m, m T / Pbar)                                               (F-1)
+
+with Q the regularized upper incomplete gamma function (scipy.special.gammaincc). m may
+change with distance (PLEXE/Veins: 1.5 below 80 m, 0.75 beyond).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import gammaincc
+
+from .params import Radio80211p
+
+
+def exceed_probability(radio: Radio80211p, mean_w, threshold_w, d) -> np.ndarray:
+    """(F-1): P(received power >= threshold_w) at distance d [m], mean power mean_w [W]."""
+    mean_w = np.asarray(mean_w, dtype=float)
+    if not radio.m_bands:  # no fading: the mean is the power
+        return (mean_w >= threshold_w).astype(float)
+    m = radio.m_at(d)
+    return gammaincc(m, m * threshold_w / mean_w)
+
+
+def draw_power(radio: Radio80211p, mean_w, d, rng: np.random.Generator) -> np.ndarray:
+    """One faded received power [W] per entry of mean_w (Gamma(m, mean / m))."""
+    mean_w = np.asarray(mean_w, dtype=float)
+    if not radio.m_bands:
+        return mean_w.copy()
+    m = radio.m_at(d)
+    return rng.gamma(m, mean_w / m)
