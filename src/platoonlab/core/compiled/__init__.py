@@ -51,8 +51,11 @@ COMPILED_INTEGRATORS = ("zoh", "euler", "plexe-euler", "plexe-ballistic")
 
 
 def can_run(model) -> bool:
-    """The compiled tick can run ``model``: a compiled controller and integrator, and
-    Numba importable."""
+    """The compiled tick can run ``model``: a compiled controller and integrator, no
+    frame-level 802.11p medium (an event model of its own, in numpy), and Numba importable."""
+    radio = getattr(model.network, "radio", None)
+    if radio is not None and radio.level == "frame":
+        return False
     return has_kernel(model.controller) and model.integrator in COMPILED_INTEGRATORS and numba_available()
 
 

@@ -91,7 +91,8 @@ class CompiledRun:
 
         noisy_radar = self.radar is not None and self.radar.noise is not None
         walks = 0 if self.delays is None else self.delays.walk.shape[1]
-        bytes_per_step = (E * 4 / period) + (16 * (N - 1) if noisy_radar else 0) + 8 * walks
+        radio = self.beacon_plan is not None and self.beacon_plan.radio is not None
+        bytes_per_step = (E * (12 if radio else 4) / period) + (16 * (N - 1) if noisy_radar else 0) + 8 * walks
         self.block = block_length(B, period, bytes_per_step, K)
         self.noise = FalsificationNoise(payload_attacks, B, self._noise_bound(payload, links))
         self.payload = self._payload(payload, links)
@@ -112,6 +113,8 @@ class CompiledRun:
         # Arrivals wait at the history slot of their arrival step (delays < history depth).
         self.pending = np.full((B, E, depth), -1, np.int64) if self.beacon_plan is not None else None
         self.fresh = np.zeros((B, E), np.int64)
+        # 802.11p: beacons sent and delivered per link, and the distances they were sent over.
+        self.radio_counts = (np.zeros((B, E), np.int64), np.zeros((B, E), np.int64), np.zeros((B, E)))
 
     # ------------------------------------------------------------------ set-up helpers
     def _noise_bound(self, payload: list, links) -> int:
@@ -167,7 +170,9 @@ class CompiledRun:
         beacons = prescribed = plexe_block = None
         if self.beacon_plan is not None:
             plan = self.beacon_plan
-            beacons = Beacons(plan.phase, *plan.sending(k0, k1), plan.decisions(k0, k1), self.pending, self.fresh)
+            decisions, uniforms = plan.decisions(k0, k1)
+            beacons = Beacons(plan.phase, *plan.sending(k0, k1), decisions, self.pending, self.fresh, uniforms,
+                              plan.pdr, plan.pdr_inv_step, *self.radio_counts)
         else:
             d = self.delays
             walk_column = np.full(self.model.links.size, -1, np.int64)
@@ -213,7 +218,19 @@ class CompiledRun:
         rec = self.recording
         return SimResult(time=grid.record_steps * self.dt, states=rec.states, age=rec.age,
                          link_records={name: rec.link_records[:, q] for q, name in enumerate(self.record_names)},
-                         min_gap=self.collisions.min_gap, collisions=events, model=self.model, engine="compiled")
+                         min_gap=self.collisions.min_gap, collisions=events, model=self.model, engine="compiled",
+                         radio=self._radio_stats())
+
+    def _radio_stats(self):
+        plan = self.beacon_plan
+        if plan is None or plan.radio is None:
+            return None
+        from ...network.radio.stats import RadioStats
+
+        sent, delivered, distance = self.radio_counts
+        observed = (self.n_steps + 1) * self.dt * self.n_runs * self.model.vehicles.n
+        return RadioStats("analytical", sent.sum(0), delivered.sum(0), distance.sum(0), plan.latency_hist, [],
+                          plan.rho * observed, observed)
 
 
 def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,

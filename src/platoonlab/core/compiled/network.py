@@ -25,7 +25,11 @@ View = namedtuple("View", "sender own age")  # (B, E, 4), (B, E, 4), (B, E) [s]
 # at k0 + phase[e] + j * period, k0 the block's first step), or -1 if lost; at step k the
 # links with phase[e] == sending_phase[k - k0] send their beacon_index[k - k0]-th beacon.
 # pending[b, e, s]: newest generation step arriving at the step held in history slot s.
-Beacons = namedtuple("Beacons", "phase sending_phase beacon_index decisions pending fresh")
+# 802.11p (analytical): a sent beacon is delivered when radio_u[b, j, e] < PDR(d), d the
+# distance at generation, read from the table ``pdr`` (spacing 1 / pdr_inv_step); sent,
+# delivered and distance_sum (B, E) count what the channel did. pdr.size == 0: no radio.
+Beacons = namedtuple("Beacons", "phase sending_phase beacon_index decisions pending fresh "
+                                "radio_u pdr pdr_inv_step sent delivered distance_sum")
 # shift >= 0: every link delayed by exactly ``shift`` steps (a copy from history);
 # otherwise tau = table[k, e], or the random walk walk[b, walk_column[e]] where >= 0,
 # moved at step k by the uniforms walk_draws[b, k - k0].
@@ -45,7 +49,23 @@ def view_of_run(view, b):
 @kernel
 def beacons_of_run(beacons, b):
     return Beacons(beacons.phase, beacons.sending_phase, beacons.beacon_index, beacons.decisions[b],
-                   beacons.pending[b], beacons.fresh[b])
+                   beacons.pending[b], beacons.fresh[b], beacons.radio_u[b], beacons.pdr, beacons.pdr_inv_step,
+                   beacons.sent[b], beacons.delivered[b], beacons.distance_sum[b])
+
+
+@kernel
+def pdr_at(table, inv_step, d):
+    """PdrTable.at (network/radio/analytical.py) for one distance d [m], operation for operation."""
+    x = d * inv_step
+    last = table.size - 1
+    if not x < last:  # beyond the table, or nan
+        return 0.0
+    low = np.floor(x)
+    i = int(low)
+    frac = x - low
+    a = table[i]
+    c = table[min(i + 1, last)]
+    return a + frac * (c - a)
 
 
 @kernel
@@ -118,6 +138,14 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view):
     for e in range(ends.sender.size):
         if beacons.phase[e] == sending:
             delay = beacons.decisions[j, e]
+            if beacons.pdr.size:
+                d = abs(history[slot_k, ends.sender[e], 0] - history[slot_k, ends.receiver[e], 0])
+                beacons.sent[e] += 1
+                beacons.distance_sum[e] += d
+                if delay >= 0 and not beacons.radio_u[j, e] < pdr_at(beacons.pdr, beacons.pdr_inv_step, d):
+                    delay = -1
+                if delay >= 0:
+                    beacons.delivered[e] += 1
             if delay >= 0:
                 slot = slot_k + delay
                 slot = slot - depth if slot >= depth else slot

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from ...network.beacons import BeaconConfig, channel_groups, max_delay_steps
+from ...network.radio import draws as radio_draws
+from ...network.radio.analytical import pdr_table
 from ...network.topology import Links
 from ..rng import RunKey
 from ._arrays import owned
@@ -36,9 +38,20 @@ class BeaconPlan:
     def __init__(self, config: BeaconConfig, links: Links, keys: list[RunKey], dt: float, channel_attacks=None):
         self.period = config.period_steps
         self.phase = owned(config.phase_steps[links.sender] % self.period, np.int64)
-        self.groups = channel_groups(config, links, keys, dt)
-        for _, channel in self.groups:
-            channel.chain = compiled_chain
+        self.radio = config.radio
+        if self.radio is not None:  # 802.11p, analytical level: uniforms here, PDR(d) in the kernel
+            n_vehicles = config.phase_steps.size
+            self.groups = radio_draws.groups(self.radio, config.phase_steps, self.period, links, keys, dt, n_vehicles)
+            self.pdr = owned(pdr_table(self.radio).values)
+            self.pdr_inv_step = pdr_table(self.radio).inv_step
+            self.latency_hist = np.zeros((n_vehicles, radio_draws.latency_bins(self.radio)), np.int64)
+            self.rho = self.groups[0][1].rho if self.groups else 0.0
+        else:
+            self.groups = channel_groups(config, links, keys, dt)
+            for _, channel in self.groups:
+                channel.chain = compiled_chain
+            self.pdr = np.zeros(0)
+            self.pdr_inv_step = 0.0
         self.channel_attacks = channel_attacks
         self.max_delay = max_delay_steps(config, dt, channel_attacks)
         self.dt = dt
@@ -50,21 +63,29 @@ class BeaconPlan:
         index, phase = np.divmod(np.arange(k1 - k0, dtype=np.int64), self.period)
         return phase, index
 
-    def decisions(self, k0: int, k1: int) -> np.ndarray:
+    def decisions(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
         """(B, M, E) int32: delay [steps] of the j-th beacon of each link generated in
-        [k0, k1) (at k0 + phase + j period), -1 where lost or not sent."""
+        [k0, k1) (at k0 + phase + j period), -1 where lost or not sent; and, for 802.11p,
+        (B, M, E) the fading uniforms the kernel compares with PDR(d) (else (B, 0, 0))."""
         assert k0 % self.period == 0
         n_runs, n_links = self.shape
         out = np.full((n_runs, -(-(k1 - k0) // self.period), n_links), -1, dtype=np.int32)
+        uniforms = np.ones(out.shape if self.radio is not None else (n_runs, 0, 0))
         for phase, channel in self.groups:
             gen = np.arange(k0 + (phase - k0) % self.period, k1, self.period)
             if gen.size == 0:
                 continue
-            delivered, delay = channel.transmit(gen * self.dt)
+            if self.radio is not None:
+                u, latency, delay = channel.transmit(gen.size)
+                radio_draws.add_latencies(self.latency_hist, channel.senders, latency)
+                uniforms[:, :gen.size, channel.edges] = u.transpose(1, 0, 2)
+                delivered = np.ones(delay.shape, dtype=bool)
+            else:
+                delivered, delay = channel.transmit(gen * self.dt)
             if self.channel_attacks is not None:
                 delivered, delay = self.channel_attacks.apply(delivered, delay, gen, channel.edges, f"phase{phase}")
             out[:, :gen.size, channel.edges] = np.where(delivered, delay, -1).transpose(1, 0, 2)
-        return out
+        return out, uniforms
 
 
 def walk_draws(delays, k0: int, k1: int, n_runs: int) -> np.ndarray:
