@@ -116,6 +116,6 @@ def test_engines_agree_on_80211p_beacons_with_attacks():
 def test_channel_replaces_latency_and_loss():
     from platoonlab.core.errors import InputError
 
-    data = scenario(**{"network.channel": {"type": "80211p"}})  # BASE gives latency and loss
-    with pytest.raises(InputError, match="network: .*remove latency, loss"):
+    data = scenario(**{"network.channel": {"type": "80211p"}})  # BASE gives a latency
+    with pytest.raises(InputError, match="network: .*remove latency$"):
         model_of(data)

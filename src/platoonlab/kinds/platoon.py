@@ -126,6 +126,14 @@ def _controller_plots(controller: str | None):
     return getattr(mod, function), getattr(mod, captions)
 
 
+def _channel(model) -> str | None:
+    """The beacons' channel: "80211p analytical" / "80211p frame", "stochastic", or None."""
+    if not isinstance(model.network, BeaconConfig):
+        return None
+    radio = model.network.radio
+    return "stochastic" if radio is None else f"80211p {radio.level}"
+
+
 class PlatoonKind(ScenarioKind):
     name = "platoon"
     summary = "a leader and N followers under one controller, network, attacks and back-end"
@@ -177,7 +185,7 @@ class PlatoonKind(ScenarioKind):
         whole = isinstance(sc.backend, SumoBackendSpec) or hasattr(model.controller, "extra_metrics")
         chunk = len(keys) if whole else runs_per_chunk(fp, len(keys))
         metrics = MetricsAccumulator(sc.metrics.settling_band)
-        elapsed, output = 0.0, None
+        elapsed, output, radio = 0.0, None, None
         for first in range(0, len(keys), chunk):
             batch = keys[first:first + chunk]
             done = first // chunk * (steps + 1)
@@ -186,6 +194,9 @@ class PlatoonKind(ScenarioKind):
             output = execute_runs(loaded, model, batch, report)
             elapsed += output.elapsed
             metrics.add(output.result)
+            part = getattr(output.result, "radio", None)  # an 802.11p channel's counts
+            if part is not None:
+                radio = part if radio is None else radio.merge(part)
             sink.write("timeseries", timeseries_table(output.result, first))
             sink.write("links", links_table(output.result, model.links, first))
         result = output.result
@@ -193,6 +204,8 @@ class PlatoonKind(ScenarioKind):
         extra = getattr(model.controller, "extra_metrics", None)
         if extra is not None:
             metrics["controller"] = extra(result)
+        if radio is not None:
+            metrics["network"] = radio.links(model.links.receiver, model.links.sender)
         overall = metrics["overall"]
         summary = [f"{sc.name}: simulated {sc.runs} x {steps} steps in {elapsed:.2f} s"
                    + (f" ({-(-len(keys) // chunk)} chunks of {chunk} runs)" if chunk < len(keys) else ""),
@@ -209,6 +222,7 @@ class PlatoonKind(ScenarioKind):
             "topology": sc.topology.type,
             "controller": sc.controller.type,
             "network": "beacon" if isinstance(model.network, BeaconConfig) else "prescribed-delay",
+            "channel": _channel(model),
             "backend": sc.backend.type,
             "attack_windows": attack_windows(model),
             "runs_per_chunk": chunk,
@@ -221,7 +235,12 @@ class PlatoonKind(ScenarioKind):
         from ..report.page import load_json
         from ..report.plots import write_plots
 
+        from ..network.radio.plot import write_pdr_plot
+
         written = write_plots(run_dir)
+        pdr = write_pdr_plot(run_dir)  # 802.11p channels: PDR against distance
+        if pdr is not None:
+            written.append(pdr)
         extra = _controller_plots((load_json(run_dir / "manifest.json") or {}).get("controller"))
         if extra is not None:
             written += extra[0](run_dir)
@@ -237,6 +256,10 @@ class PlatoonKind(ScenarioKind):
         from ..report.platoon import figures
 
         out = figures(run_dir, (metrics or {}).get("runs", manifest.get("runs")))
+        if (run_dir / "plots" / "pdr.png").is_file():
+            from ..network.radio.plot import CAPTION
+
+            out.append(Figure("plots/pdr.png", CAPTION))
         extra = _controller_plots(manifest.get("controller"))
         if extra is not None:  # the controller's own figures replace the generic ones' place in the list
             names = set(extra[1])

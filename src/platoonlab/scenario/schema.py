@@ -311,7 +311,10 @@ class BeaconNetworkSpec(Strict):
     @model_validator(mode="after")
     def _one_channel(self):
         if self.channel is not None:
-            given = sorted({"latency", "loss", "links"} & self.model_fields_set)
+            # Only non-default values conflict (a resolved scenario.toml spells the defaults out).
+            given = [name for name, default in (("latency", ConstantLatency(type="constant", value=0.0)),
+                                                ("loss", NoLoss(type="none")), ("links", []))
+                     if getattr(self, name) != default]
             if given:
                 raise ValueError(f"network.channel (802.11p) decides loss and latency: remove {', '.join(given)}")
         return self

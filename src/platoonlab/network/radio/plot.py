@@ -1,0 +1,57 @@
+"""PDR against distance (plots/pdr.png), drawn from a run folder's files alone: each link's
+delivered fraction at its mean distance (metrics.json ``network.links``) over the channel's
+PDR(d) closed form (A-1)/(A-2), rebuilt from the resolved scenario.toml."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+CAPTION = ("Beacon delivery ratio of each link against its mean sender-receiver distance, over the "
+           "802.11p channel's isolated-link PDR(d) (no interference)")
+
+
+def write_pdr_plot(run_dir: Path) -> Path | None:
+    run_dir = Path(run_dir)
+    try:
+        network = json.loads((run_dir / "metrics.json").read_text()).get("network")
+    except (OSError, ValueError):
+        return None
+    if not network or not network.get("links"):
+        (run_dir / "plots" / "pdr.png").unlink(missing_ok=True)
+        return None
+    from ...report.style import new_figure, save_figure
+
+    links = [x for x in network["links"] if x["pdr"] is not None]
+    d = np.array([x["distance_mean"] for x in links])
+    pdr = np.array([x["pdr"] for x in links])
+    fig, (ax,) = new_figure()
+    curve = _model_curve(run_dir, max(float(d.max(initial=1.0)) * 1.5, 100.0))
+    if curve is not None:
+        ax.plot(*curve, color="0.4", linewidth=1.2, label="PDR(d), isolated link")
+    ax.plot(d, pdr, "o", markersize=4, label=f"links ({network.get('level')} level)")
+    ax.set_xlabel("mean distance [m]")
+    ax.set_ylabel("packet delivery ratio [-]")
+    ax.set_ylim(-0.02, 1.02)
+    busy = network.get("busy_ratio")
+    ax.set_title("802.11p beacons" + ("" if busy is None else f", channel busy ratio {busy:.3f}"))
+    ax.legend(loc="lower left")
+    return save_figure(fig, run_dir / "plots" / "pdr.png")
+
+
+def _model_curve(run_dir: Path, reach: float):
+    from ...core.errors import InputError
+    from ...scenario.build import radio_params
+    from ...scenario.load import load
+    from .analytical import pdr_exact
+
+    try:
+        channel = load(run_dir / "scenario.toml").scenario.network.channel
+    except (InputError, OSError, AttributeError):
+        return None
+    if channel is None:
+        return None
+    d = np.linspace(1.0, reach, 400)
+    return d, pdr_exact(radio_params(channel), d)
