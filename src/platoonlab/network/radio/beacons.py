@@ -55,9 +55,13 @@ class RadioBeaconNetwork(BeaconNetwork):
 
     def _send(self, k: int, position: np.ndarray) -> None:
         """Decide the beacons generated at step k and queue their arrivals."""
-        runs_edges_delay = None
         if self.medium is not None:
-            runs_edges_delay = self.medium.step(k, position, self.stats)
+            runs, edges, gen, arrival = self.medium.step(k, position, self.stats)
+            slots = arrival % self.history_depth
+            # Receptions of one link may land in one slot: the newest generation wins.
+            order = np.argsort(gen, kind="stable")
+            self.pending[runs[order], edges[order], slots[order]] = np.maximum(
+                self.pending[runs[order], edges[order], slots[order]], gen[order])
         else:
             phase = k % self.period
             group = self.groups.get(phase)
@@ -75,9 +79,7 @@ class RadioBeaconNetwork(BeaconNetwork):
             self.stats.delivered[:, edges] += ok
             draws.add_latencies(self.stats.latency_hist, group.senders, latency)
             runs, cols = np.nonzero(ok)
-            runs_edges_delay = runs, edges[cols], delay[0][runs, cols]
-        runs, edges, delay = runs_edges_delay
-        self.pending[runs, edges, (k + delay) % self.history_depth] = k
+            self.pending[runs, edges[cols], (k + delay[0][runs, cols]) % self.history_depth] = k
 
     def step(self, k: int, history: StateHistory) -> BeaconView:
         self._send(k, history.slot(k)[..., POS])
@@ -106,7 +108,7 @@ class RadioBeaconNetwork(BeaconNetwork):
             observed = duration
             samples = []
         else:
-            busy, observed = self.medium.busy_time(), self.medium.observed_time()
+            busy, observed = self.medium.busy_time(), duration
             samples = self.medium.latency_samples()
         return RadioStats(s.level, s.sent.sum(0), s.delivered.sum(0), s.distance_sum.sum(0), s.latency_hist,
                           samples, busy, observed)
