@@ -4,9 +4,10 @@ Every station (each vehicle, each background transmitter) sends its frames over 
 medium, in continuous time:
 
 - Access (IEEE 802.11-2016 10.3.4, DCF broadcast, no retransmission): a frame that finds
-  the medium idle for AIFS is sent at once; one that finds it busy draws a backoff of
-  K ~ U{0..CW} slots, counted down only while the medium has been idle for AIFS, frozen
-  while busy. After each transmission the station draws a new backoff (post-backoff). A
+  the medium idle is sent once the medium has stayed idle for AIFS from its arrival (as
+  ns-3 3.44 does: a backoff of 0 slots started at the arrival); one that finds it busy
+  draws a backoff of K ~ U{0..CW} slots, counted down only while the medium has been idle
+  for AIFS, frozen while busy. After each transmission the station draws a new backoff (post-backoff). A
   station's queue holds one beacon: a beacon not yet sent when the next is generated is
   dropped (Veins' beacons).
 - Carrier sense: a station finds the medium busy while it transmits, while it receives a
@@ -116,7 +117,7 @@ class Medium:
         if self.busy[s] > 0:
             self.backoff[s] = self.rng.integers(0, self.cw + 1)
         else:
-            self.access[s] = max(t, self.idle_since[s] + self.aifs)
+            self.access[s] = max(t, self.idle_since[s]) + self.aifs
 
     def _access(self, t: float) -> None:
         due = np.flatnonzero(self.access <= t + TIE)
@@ -319,9 +320,10 @@ class PlatoonMedium:
 
 
 def line_experiment(radio: Radio80211p, n: int, spacing: float, rate: float, duration: float, seed: int,
-                    warmup: float = 1.0) -> dict:
+                    warmup: float = 1.0, offsets: np.ndarray | None = None) -> dict:
     """Stations in a line ``spacing`` apart, each broadcasting ``rate`` frames per second
-    from a random offset in its first period (ns-3's case in benchmarks/ns3_80211p.py).
+    from its offset in the first period (given, or drawn uniformly), ns-3's case in
+    benchmarks/ns3_80211p.py.
 
     Returns per ordered pair (receiver, sender): ``distance`` (n, n) [m], ``sent`` and
     ``delivered`` (n, n) counts over the frames generated after ``warmup`` and at least
@@ -332,7 +334,7 @@ def line_experiment(radio: Radio80211p, n: int, spacing: float, rate: float, dur
     xy[:, 0] = -spacing * np.arange(n)
     size = frame_bytes(radio)
     period = 1.0 / rate
-    offsets = rng.random(n) * period
+    offsets = rng.random(n) * period if offsets is None else np.asarray(offsets, dtype=float)
     times = [(offsets[j] + i * period, j) for j in range(n) for i in range(int((duration - offsets[j]) / period) + 1)]
     times.sort()
     bg_times = [(rng.random() / bg.rate + i / bg.rate, n + q) for q, bg in enumerate(radio.background)
