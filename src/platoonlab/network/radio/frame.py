@@ -71,6 +71,7 @@ class Medium:
         self.receiving = np.zeros(n, bool)
         self.rx_frame: list[_Frame | None] = [None] * n  # the frame a station is locked on
         self.queued: list[_Frame | None] = [None] * n
+        self.has_queued = np.zeros(n, bool)
         self.air: list[_Frame] = []  # frames on the medium
         self.recent: list[_Frame] = []  # frames that may still overlap one on the air
         self._ready: list = []  # heap of (time, seq, frame, positions)
@@ -112,6 +113,7 @@ class Medium:
         if self.queued[s] is not None:
             self.dropped.append(self.queued[s])
         self.queued[s] = frame
+        self.has_queued[s] = True
         if self.backoff[s] >= 0 or self.transmitting[s]:
             return  # the pending backoff (or post-backoff after this transmission) sends it
         if self.busy[s] > 0:
@@ -121,11 +123,10 @@ class Medium:
 
     def _access(self, t: float) -> None:
         due = np.flatnonzero(self.access <= t + TIE)
-        sending = [s for s in due if self.queued[s] is not None]
-        for s in due:
-            if self.queued[s] is None:  # post-backoff over, nothing to send
-                self.backoff[s] = -1
-                self.access[s] = np.inf
+        sending = [s for s in due if self.has_queued[s]]
+        done = due[~self.has_queued[due]]  # post-backoff over, nothing to send
+        self.backoff[done] = -1
+        self.access[done] = np.inf
         if sending:
             self._transmit(sending, t)
 
@@ -135,6 +136,7 @@ class Medium:
         for s in senders:
             frame = self.queued[s]
             self.queued[s] = None
+            self.has_queued[s] = False
             self.backoff[s], self.access[s] = -1, np.inf
             self.transmitting[s] = True
             if self.receiving[s]:  # a station that transmits loses what it was receiving
@@ -165,18 +167,17 @@ class Medium:
         """Stations in ``mask`` sense one more frame from t: the idle ones freeze their backoff."""
         starting = mask & (self.busy == 0)
         self.busy += mask
-        for s in np.flatnonzero(starting):
-            self.busy_from[s] = t
-            if self.access[s] <= t + TIE:
-                continue  # it transmits at t as well: it cannot have sensed this frame
-            if self.backoff[s] >= 0 and np.isfinite(self.access[s]):
-                counted_from = self.idle_since[s] + self.aifs
-                if t > counted_from:
-                    self.backoff[s] -= int((t - counted_from) / self.slot)
-                    self.backoff[s] = max(self.backoff[s], 0)
-            elif self.queued[s] is not None:  # deferring for AIFS: the medium turned busy
-                self.backoff[s] = self.rng.integers(0, self.cw + 1)
-            self.access[s] = np.inf
+        self.busy_from[starting] = t
+        # Stations that transmit at t as well cannot have sensed this frame.
+        freeze = starting & (self.access > t + TIE)
+        counting = freeze & (self.backoff >= 0) & np.isfinite(self.access)
+        if counting.any():
+            slots = np.floor(np.maximum(t - (self.idle_since[counting] + self.aifs), 0.0) / self.slot)
+            self.backoff[counting] = np.maximum(self.backoff[counting] - slots.astype(np.int64), 0)
+        deferring = freeze & (self.backoff < 0) & self.has_queued  # waiting for AIFS: the medium turned busy
+        if deferring.any():
+            self.backoff[deferring] = self.rng.integers(0, self.cw + 1, int(deferring.sum()))
+        self.access[freeze] = np.inf
 
     def _end(self, frame: _Frame, t: float) -> None:
         self.air.remove(frame)
@@ -192,11 +193,10 @@ class Medium:
         idle = frame.sensed & (self.busy == 0)
         self.idle_since[idle] = t
         self.busy_time[idle] += t - self.busy_from[idle]
-        for st in np.flatnonzero(idle):
-            if self.backoff[st] >= 0:
-                self.access[st] = t + self.aifs + self.backoff[st] * self.slot
-            elif self.queued[st] is not None:
-                self.access[st] = t + self.aifs
+        counting = idle & (self.backoff >= 0)
+        self.access[counting] = t + self.aifs + self.backoff[counting] * self.slot
+        waiting = idle & (self.backoff < 0) & self.has_queued
+        self.access[waiting] = t + self.aifs
         first = min((f.start for f in self.air), default=t)
         self.recent = [f for f in self.recent if f.end > first and f is not frame]
 

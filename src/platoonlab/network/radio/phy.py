@@ -46,8 +46,11 @@ def airtime(frame_bytes: int) -> float:
 
 def _coded_error(p):
     """(P-3): the decoded bit error probability for an uncoded one p."""
-    D = np.sqrt(4.0 * p * (1.0 - p))
-    pe = 0.5 * sum(a * D**d for d, a in _SPECTRUM)
+    D2 = 4.0 * p * (1.0 - p)  # D^2
+    poly = np.zeros_like(D2)
+    for _, a in reversed(_SPECTRUM):  # Horner in D^2: D^10 (a_10 + D^2 (a_12 + ...))
+        poly = poly * D2 + a
+    pe = 0.5 * D2**5 * poly
     return np.minimum(pe, 1.0)
 
 
