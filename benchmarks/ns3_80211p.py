@@ -1,6 +1,7 @@
 """802.11p beacons: the frame level against ns-3 3.44 on the same case, and their speed.
 
     python benchmarks/ns3_80211p.py [--duration 20] [--spacing 9 40] [--vehicles 8 50] [--model-only]
+    python benchmarks/ns3_80211p.py --speed [--repeat 5] [--runs 20]
 
 The case (docs/network.md, "Validation"): n vehicles in a line ``spacing`` m apart
 (front bumper to front bumper), each broadcasting a 200-byte beacon at 10 Hz from its
@@ -11,6 +12,11 @@ of SNR; NIST error model; noise figure 7 dB. ns-3: AdhocWifiMac (DCF, no QoS) wi
 WIFI_STANDARD_80211p over YansWifiChannel; the beacons go to the broadcast address
 straight through the WifiNetDevice (LLC/SNAP + MAC header + FCS = 36 bytes on top).
 platoonlab: ``network.radio.frame.line_experiment`` with the same parameters.
+
+``--speed``: the cost of the analytical level in the platoon loop. cacc-sinusoid-80211p-50
+(50 vehicles, 100 s, CACC, compiled engine) against the same scenario with today's
+stochastic channel (uniform 0.4-1 ms latency, Bernoulli 5 % loss) instead of the radio,
+``--runs`` runs each, median wall time of ``--repeat`` (after a warm-up run that compiles).
 
 Per case: PDR per 50 m distance bin (over every ordered pair of the bin and every beacon
 generated after the first second), latency p50/p99 (hand-off to the MAC to the end of
@@ -180,6 +186,38 @@ def summary(out: dict) -> dict:
             "latency_p99": float(np.quantile(lat, 0.99)), "receptions": int(lat.size), "wall": out["wall"]}
 
 
+def speed(repeat: int, runs: int) -> dict:
+    """Analytical 802.11p vs the stochastic channel: median simulation wall time [s]."""
+    from platoonlab.core.engine import simulate
+    from platoonlab.core.rng import run_keys
+    from platoonlab.scenario.build import build_model
+    from platoonlab.scenario.load import load
+
+    from platoonlab.scenario import schema as S
+    from platoonlab.scenario.load import LoadedScenario
+
+    radio = load("cacc-sinusoid-80211p-50", [f"runs={runs}"])
+    net = radio.scenario.network.model_copy(update={
+        "channel": None, "latency": S.UniformLatency(type="uniform", low=0.0004, high=0.001),
+        "loss": S.BernoulliLoss(type="bernoulli", p=0.05)})
+    stochastic = LoadedScenario(radio.scenario.model_copy(update={"network": net}), radio.source, radio.base_dir)
+    out = {}
+    for label, loaded in (("stochastic", stochastic), ("80211p-analytical", radio)):
+        model = build_model(loaded)
+        keys = run_keys(loaded.scenario.seed, runs)
+        simulate(model, keys[:1])  # compile
+        walls = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            result = simulate(model, keys)
+            walls.append(time.perf_counter() - t0)
+        assert result.engine == "compiled"
+        out[label] = float(np.median(walls))
+    out["ratio"] = out["80211p-analytical"] / out["stochastic"]
+    out.update({"runs": runs, "repeat": repeat, "vehicles": 50, "steps": 10001})
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=20.0, help="simulated seconds per case")
@@ -187,8 +225,16 @@ def main() -> None:
     parser.add_argument("--vehicles", type=int, nargs="+", default=[8, 50])
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--model-only", action="store_true", help="keep the stored ns-3 figures")
+    parser.add_argument("--speed", action="store_true", help="analytical level vs the stochastic channel")
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--runs", type=int, default=20)
     args = parser.parse_args()
     stored = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {"cases": {}}
+    if args.speed:
+        stored["speed"] = speed(args.repeat, args.runs)
+        print(json.dumps(stored["speed"], indent=1))
+        RESULTS.write_text(json.dumps(stored, indent=1) + "\n")
+        return
     cases = stored["cases"]
     for spacing in args.spacing:
         for n in args.vehicles:

@@ -17,12 +17,12 @@ Both engines read PDR(d) from one table on a uniform distance grid (0.25 m; 1 m 
 same bit for bit; at the nodes the table is (A-1) or (A-2) itself (beyond the last node,
 where PDR < 1e-12, it is 0).
 
-Access delay: a beacon that finds the medium idle for AIFS goes at once; one that finds
-it busy (probability rho, the channel busy ratio: every transmitter's airtime per second)
-waits for the end of the frame on air (uniform over its airtime), AIFS, and a backoff of
-K ~ U{0..CW_min} slots (IEEE 802.11-2016 10.3.4.3):
+Access delay: a beacon that finds the medium idle goes after AIFS (as ns-3 3.44 does);
+one that finds it busy (probability rho, the channel busy ratio: every transmitter's
+airtime per second) waits for the end of the frame on air (uniform over its airtime),
+AIFS, and a backoff of K ~ U{0..CW_min} slots (IEEE 802.11-2016 10.3.4.3):
 
-    L = airtime + B (U airtime + AIFS + K slot),  B ~ Bernoulli(rho), U ~ U[0, 1)  (A-3)
+    L = airtime + AIFS + B (U airtime + K slot),  B ~ Bernoulli(rho), U ~ U[0, 1)  (A-3)
 """
 
 from __future__ import annotations
@@ -111,8 +111,8 @@ def access_latency(radio: Radio80211p, rho: float, busy_u, residual_u, backoff_u
     """(A-3) [s] from three uniforms per beacon."""
     t_air = airtime(frame_bytes(radio))
     k = np.floor(backoff_u * (radio.cw_min + 1))
-    wait = residual_u * t_air + radio.aifs + k * radio.slot
-    return t_air + np.where(busy_u < rho, wait, 0.0)
+    wait = residual_u * t_air + k * radio.slot
+    return t_air + radio.aifs + np.where(busy_u < rho, wait, 0.0)
 
 
 def max_latency(radio: Radio80211p) -> float:
