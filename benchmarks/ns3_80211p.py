@@ -201,20 +201,22 @@ def speed(repeat: int, runs: int) -> dict:
         "channel": None, "latency": S.UniformLatency(type="uniform", low=0.0004, high=0.001),
         "loss": S.BernoulliLoss(type="bernoulli", p=0.05)})
     stochastic = LoadedScenario(radio.scenario.model_copy(update={"network": net}), radio.source, radio.base_dir)
-    out = {}
-    for label, loaded in (("stochastic", stochastic), ("80211p-analytical", radio)):
-        model = build_model(loaded)
-        keys = run_keys(loaded.scenario.seed, runs)
-        simulate(model, keys[:1])  # compile
-        walls = []
-        for _ in range(repeat):
+    from platoonlab.core import compiled
+
+    models = {label: build_model(loaded) for label, loaded in (("stochastic", stochastic), ("80211p-analytical", radio))}
+    keys = run_keys(radio.scenario.seed, runs)
+    for model in models.values():
+        compiled.simulate(model, keys[:1], threads=1)  # compile
+    walls = {label: [] for label in models}
+    for _ in range(repeat):  # interleaved, one thread: drifts of a shared machine's load hit both alike
+        for label, model in models.items():
             t0 = time.perf_counter()
-            result = simulate(model, keys)
-            walls.append(time.perf_counter() - t0)
-        assert result.engine == "compiled"
-        out[label] = float(np.median(walls))
-    out["ratio"] = out["80211p-analytical"] / out["stochastic"]
-    out.update({"runs": runs, "repeat": repeat, "vehicles": 50, "steps": 10001})
+            compiled.simulate(model, keys, threads=1)
+            walls[label].append(time.perf_counter() - t0)
+    out = {label: float(np.median(w)) for label, w in walls.items()}
+    out["ratio"] = float(np.median(np.array(walls["80211p-analytical"]) / np.array(walls["stochastic"])))
+    out.update({"runs": runs, "repeat": repeat, "vehicles": 50, "steps": 10001, "threads": 1,
+                "load_average": list(__import__("os").getloadavg())})
     return out
 
 

@@ -30,6 +30,12 @@ def assert_matches(reference: dict, model: dict) -> None:
         p = ref["pdr"]
         spread = 4.5 * math.sqrt(max(p * (1 - p), 1e-4) * (1 / ref["beacons"] + 1 / got["beacons"]))
         assert abs(got["pdr"] - p) <= max(0.02, spread), (b, got["pdr"], p)
+    # All bins together: a shift of the model that short runs' spreads could hide per bin.
+    pooled = [sum(x["pdr"] * x["beacons"] for x in r["pdr_by_bin"].values()) /
+              sum(x["beacons"] for x in r["pdr_by_bin"].values()) for r in (reference, model)]
+    n = [sum(x["beacons"] for x in r["pdr_by_bin"].values()) for r in (reference, model)]
+    p = pooled[0]
+    assert abs(pooled[1] - p) <= max(0.005, 4.5 * math.sqrt(p * (1 - p) * (1 / n[0] + 1 / n[1]))), pooled
     for q in ("latency_p50", "latency_p99"):
         assert model[q] == pytest.approx(reference[q], rel=0.10), q
 
@@ -40,10 +46,10 @@ def test_stored_ns3_figures_cover_the_issue_cases():
         assert c["ns3"]["receptions"] > 1000 and c["ns3"]["pdr_by_bin"]
 
 
-@pytest.mark.parametrize("key, duration", [("n8-s40", None), ("n8-s9", None), ("n50-s40", 4.0)])
+@pytest.mark.parametrize("key, duration", [("n8-s40", 30.0), ("n50-s9", 4.0), ("n50-s40", 4.0)])
 def test_frame_level_matches_the_stored_ns3_figures(key, duration):
     stored = STORED["cases"][key]
-    model = case.summary(case.model_case(stored["vehicles"], stored["spacing"], duration or stored["duration"], 1))
+    model = case.summary(case.model_case(stored["vehicles"], stored["spacing"], duration, 1))
     assert_matches(stored["ns3"], model)
 
 

@@ -135,10 +135,11 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view):
     pending, fresh = beacons.pending, beacons.fresh
     sending = beacons.sending_phase[k - k0]
     j = beacons.beacon_index[k - k0]
+    radio = beacons.pdr.size > 0
     for e in range(ends.sender.size):
         if beacons.phase[e] == sending:
             delay = beacons.decisions[j, e]
-            if beacons.pdr.size:
+            if radio:
                 d = abs(history[slot_k, ends.sender[e], 0] - history[slot_k, ends.receiver[e], 0])
                 beacons.sent[e] += 1
                 beacons.distance_sum[e] += d

@@ -70,7 +70,8 @@ class BeaconPlan:
         assert k0 % self.period == 0
         n_runs, n_links = self.shape
         out = np.full((n_runs, -(-(k1 - k0) // self.period), n_links), -1, dtype=np.int32)
-        uniforms = np.ones(out.shape if self.radio is not None else (n_runs, 0, 0))
+        # Rows a link does not send in are never read: left as they come.
+        uniforms = np.empty(out.shape if self.radio is not None else (n_runs, 0, 0))
         for phase, channel in self.groups:
             gen = np.arange(k0 + (phase - k0) % self.period, k1, self.period)
             if gen.size == 0:
@@ -84,7 +85,10 @@ class BeaconPlan:
                 delivered, delay = channel.transmit(gen * self.dt)
             if self.channel_attacks is not None:
                 delivered, delay = self.channel_attacks.apply(delivered, delay, gen, channel.edges, f"phase{phase}")
-            out[:, :gen.size, channel.edges] = np.where(delivered, delay, -1).transpose(1, 0, 2)
+            if self.radio is not None and self.channel_attacks is None:  # nothing lost before the fading
+                out[:, :gen.size, channel.edges] = delay.transpose(1, 0, 2)
+            else:
+                out[:, :gen.size, channel.edges] = np.where(delivered, delay, -1).transpose(1, 0, 2)
         return out, uniforms
 
 

@@ -107,12 +107,15 @@ def busy_ratio(radio: Radio80211p, n_vehicles: int, period: float) -> float:
     return float(min(load, 1.0))
 
 
-def access_latency(radio: Radio80211p, rho: float, busy_u, residual_u, backoff_u) -> np.ndarray:
-    """(A-3) [s] from three uniforms per beacon."""
+def access_latency(radio: Radio80211p, rho: float, u) -> np.ndarray:
+    """(A-3) [s] from one uniform u per beacon: busy when u < rho; then v = u / rho is
+    uniform on [0, 1), and so are its integer and fractional parts' sources, so
+    K = floor(v (CW + 1)) and U = v (CW + 1) - K are independent draws of (A-3)."""
     t_air = airtime(frame_bytes(radio))
-    k = np.floor(backoff_u * (radio.cw_min + 1))
-    wait = residual_u * t_air + k * radio.slot
-    return t_air + radio.aifs + np.where(busy_u < rho, wait, 0.0)
+    scaled = (u / rho if rho > 0 else u) * (radio.cw_min + 1)
+    k = np.floor(scaled)
+    wait = (scaled - k) * t_air + k * radio.slot
+    return t_air + radio.aifs + np.where(u < rho, wait, 0.0)
 
 
 def max_latency(radio: Radio80211p) -> float:

@@ -3,7 +3,7 @@ same phase, from named per-run streams (so the numpy engine, drawing a beacon at
 and the compiled plan, drawing a block at a time, get the same numbers).
 
 Per beacon: one uniform per link for the fading (delivered when it is below PDR(d),
-the sender-receiver distance known only when the beacon is generated), and three per
+the sender-receiver distance known only when the beacon is generated), and one per
 sender for the access delay (A-3), shared by the sender's links (one frame, one access).
 """
 
@@ -23,15 +23,13 @@ class AnalyticalGroup:
         self.radio, self.edges, self.dt, self.rho = radio, edges, dt, rho
         self.senders, self.column = np.unique(link_sender[edges], return_inverse=True)
         self._fading = RandomStream(keys, f"{name}/80211p-fading", edges.size)
-        self._access = RandomStream(keys, f"{name}/80211p-access", 3 * self.senders.size)
+        self._access = RandomStream(keys, f"{name}/80211p-access", self.senders.size)
 
     def transmit(self, n: int):
         """The next n beacons of the group: fading uniforms (n, B, W) per link, latency [s]
         (n, B, S) per sender, and delay [steps] (n, B, W) per link."""
-        u = self._fading.draw_many(n).copy()
-        access = self._access.draw_many(n)
-        S = self.senders.size
-        latency = access_latency(self.radio, self.rho, access[..., :S], access[..., S:2 * S], access[..., 2 * S:])
+        u = self._fading.draw_many(n)  # an array of its own
+        latency = access_latency(self.radio, self.rho, self._access.draw_many(n))
         steps = np.ceil(latency / self.dt - 1e-9).astype(np.int32)
         return u, latency, steps[..., self.column]
 
@@ -51,6 +49,7 @@ def latency_bins(radio: Radio80211p) -> int:
 
 def add_latencies(hist: np.ndarray, senders: np.ndarray, latency: np.ndarray) -> None:
     """Histogram (N, H) += the latencies (n, B, S) of ``senders`` (S,)."""
-    bins = np.minimum((latency / LATENCY_BIN).astype(np.int64), hist.shape[1] - 1)
-    cols = np.broadcast_to(senders, bins.shape)
-    np.add.at(hist, (cols.ravel(), bins.ravel()), 1)
+    width = hist.shape[1]
+    bins = np.minimum((latency / LATENCY_BIN).astype(np.int64), width - 1)
+    flat = (senders * width + bins).ravel()  # (sender, bin) as one index: one bincount
+    hist += np.bincount(flat, minlength=hist.size).reshape(hist.shape)
