@@ -188,7 +188,6 @@ def summary(out: dict) -> dict:
 
 def speed(repeat: int, runs: int) -> dict:
     """Analytical 802.11p vs the stochastic channel: median simulation wall time [s]."""
-    from platoonlab.core.engine import simulate
     from platoonlab.core.rng import run_keys
     from platoonlab.scenario.build import build_model
     from platoonlab.scenario.load import load

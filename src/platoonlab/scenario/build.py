@@ -48,10 +48,7 @@ def _check_sizes(model: Model) -> None:
     grid = model.grid
     if isinstance(model.network, BeaconConfig):
         longest, field = model.network.channel.max_latency, "network.latency"
-        if model.network.radio is not None:
-            from ..network.beacons import max_delay_steps
 
-            longest, field = max_delay_steps(model.network, grid.dt) * grid.dt, "network.channel"
     else:
         # A law tabulated on the grid (stop-and-wait) is judged by the ages it reaches in this run.
         bounds = [float(law.table(grid.n_steps + 1, grid.dt).max()) if hasattr(law, "table") else
@@ -257,8 +254,14 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
             set_latency(e, override.latency, f"network.links[{i}].latency")
         if override.loss is not None:
             set_loss(e, override.loss)
-    channel = LinkChannelParams(traces=traces, **arrays)
     radio = None if spec.channel is None else radio_params(spec.channel)
+    if radio is not None:  # the radio's longest latency, for whoever sizes delay buffers from the channel
+        from ..network.radio.analytical import max_latency
+        from ..network.radio.frame import max_latency as frame_latency
+
+        longest = max_latency(radio) if radio.level == "analytical" else frame_latency(radio, period * grid.dt)
+        arrays["latency_low"][:] = arrays["latency_high"][:] = longest
+    channel = LinkChannelParams(traces=traces, **arrays)
     return BeaconConfig(period_steps=period, phase_steps=phase, channel=channel, radio=radio)
 
 

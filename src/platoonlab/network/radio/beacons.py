@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...core.history import POS, StateHistory
-from ..beacons import BeaconNetwork
+from ..beacons import BeaconNetwork, max_delay_steps
 from ..view import BeaconView
 from . import draws
 from .analytical import pdr_table
@@ -27,8 +27,6 @@ class RadioBeaconNetwork(BeaconNetwork):
         self.radio, self.links, self.dt, self.n_steps = radio, links, dt, n_steps
         self.period = config.period_steps
         self.payload_attacks, self.channel_attacks = payload_attacks, channel_attacks
-        from ..beacons import max_delay_steps
-
         self.max_delay = max_delay_steps(config, dt, channel_attacks)
         replay = 0 if payload_attacks is None else payload_attacks.max_lag_steps
         self.history_depth = self.max_delay + 1 + replay

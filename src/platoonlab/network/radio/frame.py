@@ -34,7 +34,7 @@ from .analytical import decode_threshold_w, frame_bytes
 from .fading import draw_power
 from .params import SPEED_OF_LIGHT, Radio80211p
 from .pathloss import dbm_to_watt, mean_power
-from .phy import DATA_BITS_PER_SYMBOL, HEADER_BITS, PREAMBLE, SIGNAL, SYMBOL, airtime, chunk_success
+from .phy import DATA_BITS_PER_SYMBOL, PREAMBLE, SIGNAL, SYMBOL, airtime, chunk_success
 
 TIE = 1e-12  # [s] accesses this close start together (neither can sense the other)
 
@@ -219,7 +219,7 @@ class Medium:
                 h = max(0.0, min(b, header[1]) - max(a, header[0]))
                 dta = max(0.0, b - max(a, header[1]))
                 if h > 0:
-                    success *= chunk_success(sinr, h * 3e6, "bpsk")  # SIGNAL at 3 Mbit/s
+                    success *= chunk_success(sinr, h * 3e6, "bpsk")  # SIGNAL: 24 bits in 8 us
                 if dta > 0:
                     success *= chunk_success(sinr, dta * DATA_BITS_PER_SYMBOL / SYMBOL, "qpsk")
         if not nist:
@@ -233,9 +233,6 @@ class Medium:
     def take_dropped(self) -> list[_Frame]:
         out, self.dropped = self.dropped, []
         return out
-
-
-_ = HEADER_BITS  # the SIGNAL field's 24 bits are 8 us at 3 Mbit/s (see _decode)
 
 
 class PlatoonMedium:
