@@ -61,9 +61,12 @@ def test_run_folder_has_fcd_a_sumocfg_and_a_replay(tmp_path):
         assert (sumo / name).is_file(), name
     assert (sumo / "fcd.xml").read_text().count("<timestep") == 201
     replay = subprocess.run([sys.executable, "replay.py"], cwd=sumo, capture_output=True, text=True,
-                            env={**os.environ, "SUMO_BINARY": "sumo"}, timeout=120)
+                            env={**os.environ, "SUMO_BINARY": "sumo", "REPLAY_CHECK": "1"}, timeout=120)
     assert replay.returncode == 0, replay.stderr
-    assert "replayed 201 steps" in replay.stdout
+    # Every vehicle where fcd.xml has it at every step, and SUMO has nothing to warn about
+    # (the first replay script drew ~4000 emergency-braking warnings on a 20 s run).
+    assert "replayed 201 steps, max position deviation 0 m" in replay.stdout, replay.stdout
+    assert "warning" not in (replay.stdout + replay.stderr).lower(), replay.stderr[:2000]
 
 
 def test_cosimulation_refuses_an_integrator_sumo_does_not_have():

@@ -26,9 +26,15 @@ ROAD_OFFSET = 1000.0  # [m] lane position of the leader at t = 0 on the generate
 
 # Written next to run.sumocfg: the config alone would let SUMO drive the platoon with
 # its own models; this replays the co-simulated motion from fcd.xml through TraCI.
+# moveToXY alone moves a vehicle but leaves its speed to SUMO's car-following model, which
+# then brakes against the imposed motion: ~4000 'emergency braking' warnings on a 20 s run.
+# Each step's FCD speed is set as well (speed mode 0: no checks), and step k is placed
+# before the simulation step that reaches t_k (a moveToXY takes effect in the next step;
+# placed after it, every vehicle trailed by one step, 0.3 m at 30 m/s).
 REPLAY = '''"""Replay this co-simulated run in sumo-gui: python replay.py  (needs eclipse-sumo and traci).
 
-Set SUMO_BINARY=sumo to replay without a display.
+Set SUMO_BINARY=sumo to replay without a display, REPLAY_CHECK=1 to print how far the
+replayed positions are from fcd.xml.
 """
 import os
 import xml.etree.ElementTree as ET
@@ -39,18 +45,25 @@ import traci
 
 here = Path(__file__).resolve().parent
 binary = Path(sumo.SUMO_HOME) / "bin" / os.environ.get("SUMO_BINARY", "sumo-gui")
-steps = [[(v.get("id"), float(v.get("x")), float(v.get("y")), float(v.get("angle"))) for v in ts.iter("vehicle")]
-         for ts in ET.parse(here / "fcd.xml").getroot().iter("timestep")]
-traci.start([str(binary), "-c", str(here / "run.sumocfg"), "--start", "--quit-on-end"])
-for vehicles in steps:
+check = os.environ.get("REPLAY_CHECK") == "1"
+steps = [[(v.get("id"), float(v.get("x")), float(v.get("y")), float(v.get("angle")), float(v.get("speed")))
+          for v in ts.iter("vehicle")] for ts in ET.parse(here / "fcd.xml").getroot().iter("timestep")]
+traci.start([str(binary), "-c", str(here / "run.sumocfg"), "--start", "--quit-on-end", "--no-step-log"])
+traci.simulationStep()  # step 0: SUMO inserts the vehicles where FCD step 0 has them
+for vid in traci.vehicle.getIDList():
+    traci.vehicle.setSpeedMode(vid, 0)  # no safe-speed or deceleration checks: the replay is the truth
+deviation = 0.0
+for vehicles in steps[1:]:
+    for vid, x, y, angle, speed in vehicles:
+        traci.vehicle.setSpeed(vid, speed)
+        traci.vehicle.moveToXY(vid, "", -1, x, y, angle, keepRoute=2)
     traci.simulationStep()
-    present = set(traci.vehicle.getIDList())
-    for vid, x, y, angle in vehicles:
-        if vid in present:
-            traci.vehicle.setSpeedMode(vid, 0)
-            traci.vehicle.moveToXY(vid, "", -1, x, y, angle, keepRoute=2)
+    if check:
+        for vid, x, y, _, _ in vehicles:
+            px, py = traci.vehicle.getPosition(vid)
+            deviation = max(deviation, abs(px - x), abs(py - y))
 traci.close()
-print(f"replayed {len(steps)} steps")
+print(f"replayed {len(steps)} steps" + (f", max position deviation {deviation:.3g} m" if check else ""))
 '''
 
 
