@@ -218,10 +218,19 @@ class PlatoonKind(ScenarioKind):
                          extra_dirs=dict(output.extra_dirs), keep=list(output._keep))
 
     def write_plots(self, run_dir: Path) -> list[Path]:
+        """The PNGs, the interactive figures (plots/figures.json) and the bird's-eye animation,
+        from one batched read of the Parquet files; then the controller's own figures."""
+        from ..report.birdseye import write_animation
+        from ..report.interactive import write_figures
         from ..report.page import load_json
-        from ..report.plots import write_plots
+        from ..report.platoon_figures import build_figures
+        from ..report.plots import _scenario_name, read_series, write_plots
 
-        written = write_plots(run_dir)
+        series = read_series(run_dir)
+        written = write_plots(run_dir, series)
+        written.append(write_figures(run_dir / "plots", build_figures(run_dir, *series)))
+        if series[0] is not None:
+            written += write_animation(run_dir, series[0], series[1], f"{_scenario_name(run_dir)}: bird's-eye view")
         extra = _controller_plots((load_json(run_dir / "manifest.json") or {}).get("controller"))
         if extra is not None:
             written += extra[0](run_dir)
@@ -233,14 +242,19 @@ class PlatoonKind(ScenarioKind):
         return sections(run_dir, metrics)
 
     def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        """The animation, the interactive figures (each with its PNG), the PNGs that have no
+        interactive counterpart, then the controller's own figures."""
         from ..report.page import Figure
-        from ..report.platoon import figures
+        from ..report.platoon import animation_figures, figures, interactive_figures
 
-        out = figures(run_dir, (metrics or {}).get("runs", manifest.get("runs")))
+        interactive = interactive_figures(run_dir)
+        covered = {f.path for f in interactive if f.path}
+        out = animation_figures(run_dir) + interactive
+        out += [f for f in figures(run_dir, (metrics or {}).get("runs", manifest.get("runs"))) if f.path not in covered]
         extra = _controller_plots(manifest.get("controller"))
         if extra is not None:  # the controller's own figures replace the generic ones' place in the list
             names = set(extra[1])
-            out = [f for f in out if Path(f.path).name not in names]
+            out = [f for f in out if Path(f.path or "").name not in names]
             out += [Figure(f"plots/{name}", caption) for name, caption in extra[1].items()
                     if (run_dir / "plots" / name).is_file()]
         return out

@@ -1,7 +1,8 @@
 """The page shell every kind's ``report.html`` shares: one stylesheet, the run's manifest,
 the kind's own sections, its figures with captions, the resolved scenario and a footer.
 
-The page is self-contained (inline CSS, no JavaScript, no external resources) and is
+The page loads nothing from the network: inline CSS, and for the interactive figures
+plotly.js from ``report_assets/`` beside it (:mod:`platoonlab.report.interactive`). It is
 rendered only from the files of a run folder, so it can be re-rendered at any time.
 """
 
@@ -40,7 +41,9 @@ td.warn { color: #a85b00; }
 .alert ul { margin: 0.3em 0; }
 .note { color: #666; font-size: 0.9em; }
 figure { margin: 1.2em 0; }
-figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
+figure img, figure video { max-width: 100%; height: auto; border: 1px solid #eee; }
+div.plotly-figure { width: 100%; border: 1px solid #eee; }
+figcaption a { margin-left: 0.4em; }
 figcaption { color: #444; font-size: 0.9em; }
 pre { background: #f7f7f7; border: 1px solid #e4e4e4; padding: 0.8em; overflow-x: auto; font-size: 0.85em; }
 code, .mono { font-family: ui-monospace, SFMono-Regular, Menlo, monospace; }
@@ -64,10 +67,18 @@ class Section:
 
 @dataclass(frozen=True)
 class Figure:
-    """One figure of the page: a file relative to the run folder and its caption."""
+    """One figure of the page: a file relative to the run folder (a PNG, a GIF, or an MP4
+    shown as a video) and its caption; with ``plot`` (a Plotly figure: ``data`` and
+    ``layout``) it is drawn interactively when the page has plotly.js, the file linked."""
 
-    path: str
+    path: str | None
     caption: str
+    plot: dict | None = None
+    name: str | None = None  # the element id's stem when ``path`` is None
+
+    @property
+    def stem(self) -> str:
+        return self.name or Path(self.path or "figure").stem
 
 
 def load_json(path: Path):
@@ -128,14 +139,38 @@ def manifest_section(manifest: dict) -> Section:
     return Section("Run", kv_table(items, MANIFEST_UNITS, mono=("scenario_sha256", "source")))
 
 
-def figures_section(figures: list[Figure], heading: str = "Plots") -> Section:
+def _media(path: str, stem: str) -> str:
+    if path.endswith(".mp4"):
+        return (f'<video src="{escape(path)}" controls loop muted playsinline preload="metadata" '
+                f'aria-label="{escape(stem)}"></video>')
+    return f'<img src="{escape(path)}" alt="{escape(stem)}">'
+
+
+def figures_section(figures: list[Figure], heading: str = "Plots", interactive: bool = False) -> Section:
+    """The figures; with ``interactive`` those with a Plotly ``plot`` are drawn by plotly.js
+    (their PNG linked for papers), otherwise their PNG is shown (figures with no PNG are left
+    out, and a note says how to get the interactive page)."""
     if not figures:
         return Section(heading, '<p class="note">No plots.</p>')
+    from .interactive import PIP_REPORT, embed_json
+
     parts = []
+    if not interactive and any(fig.plot is not None for fig in figures):
+        parts.append(f'<p class="note">Static figures: the interactive ones (zoom, pan, values on hover, '
+                     f'vehicles toggled in the legend) need Plotly: <code>{escape(PIP_REPORT)}</code>, '
+                     f'then <code>platoonlab report DIR</code>.</p>')
     for fig in figures:
-        stem = Path(fig.path).stem
-        parts.append(f'<figure id="plot-{escape(stem)}"><img src="{escape(fig.path)}" alt="{escape(stem)}" '
-                     f'loading="lazy"><figcaption>{escape(fig.caption)}</figcaption></figure>')
+        stem = fig.stem
+        if interactive and fig.plot is not None:
+            height = int(fig.plot.get("layout", {}).get("height", 430))
+            link = f'<a href="{escape(fig.path)}">PNG</a>' if fig.path else ""
+            parts.append(f'<figure id="plot-{escape(stem)}"><div class="plotly-figure" id="fig-{escape(stem)}" '
+                         f'style="height:{height}px"></div>\n<script type="application/json" '
+                         f'id="fig-{escape(stem)}-data">{embed_json({k: fig.plot[k] for k in ("data", "layout", "x") if k in fig.plot})}'
+                         f'</script><figcaption>{escape(fig.caption)}{link}</figcaption></figure>')
+        elif fig.path:
+            parts.append(f'<figure id="plot-{escape(stem)}">{_media(fig.path, stem)}'
+                         f'<figcaption>{escape(fig.caption)}</figcaption></figure>')
     return Section(heading, "\n".join(parts))
 
 
@@ -151,8 +186,11 @@ def scenario_section(run_dir: Path) -> Section:
                                f"<pre><code>{escape(toml)}</code></pre></details>")
 
 
-def render_page(run_dir: Path, manifest: dict, sections: list[Section], figures: list[Figure]) -> str:
-    """The whole page: title, description, Run, the kind's sections, Plots, Scenario."""
+def render_page(run_dir: Path, manifest: dict, sections: list[Section], figures: list[Figure],
+                interactive: bool = False) -> str:
+    """The whole page: title, description, Run, the kind's sections, Plots, Scenario. With
+    ``interactive`` the page loads ``report_assets/plotly.min.js`` (written beside it by
+    :func:`platoonlab.report.interactive.write_plotly_asset`) and draws the Plotly figures."""
     name = str(manifest.get("scenario_name") or Path(run_dir).name)
     description = manifest.get("description")
     out = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
@@ -161,11 +199,17 @@ def render_page(run_dir: Path, manifest: dict, sections: list[Section], figures:
            f"<h1>{escape(name)}</h1>"]
     if description:
         out.append(f'<p class="description">{escape(str(description))}</p>')
-    shell = [manifest_section(manifest), *sections, figures_section(figures), scenario_section(Path(run_dir))]
+    interactive = interactive and any(fig.plot is not None for fig in figures)
+    shell = [manifest_section(manifest), *sections, figures_section(figures, interactive=interactive),
+             scenario_section(Path(run_dir))]
     for section in shell:
         out += [f"<h2>{escape(section.heading)}</h2>", section.body]
     out.append(f"<footer>Rendered by platoonlab {escape(__version__)} from the files of this run folder."
                "</footer>")
+    if interactive:
+        from .interactive import ASSET_DIR, DRAW_SCRIPT, PLOTLY_JS
+
+        out += [f'<script src="{ASSET_DIR}/{PLOTLY_JS}" charset="utf-8"></script>', f"<script>{DRAW_SCRIPT}</script>"]
     out += ["</body>", "</html>", ""]
     return "\n".join(out)
 

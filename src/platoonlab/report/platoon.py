@@ -185,6 +185,28 @@ def figures(run_dir: Path, runs) -> list[Figure]:
     return out
 
 
+def interactive_figures(run_dir: Path) -> list[Figure]:
+    """The interactive figures of ``plots/figures.json``, each with its PNG when there is one."""
+    from .interactive import read_figures
+
+    out = []
+    for spec in read_figures(run_dir):
+        png = spec.get("png")
+        png = png if isinstance(png, str) and (run_dir / png).is_file() else None
+        out.append(Figure(png, str(spec.get("caption", "")), plot=spec, name=str(spec.get("name", "figure"))))
+    return out
+
+
+def animation_figures(run_dir: Path) -> list[Figure]:
+    """The bird's-eye animation (MP4 or GIF), when it was drawn."""
+    from .birdseye import ANIMATION_CAPTION
+
+    for name in ("animation.mp4", "animation.gif"):
+        if (run_dir / "plots" / name).is_file():
+            return [Figure(f"plots/{name}", ANIMATION_CAPTION)]
+    return []
+
+
 def sections(run_dir: Path, metrics: dict | None) -> list[Section]:
     """Metrics, Detection (when Algorithm 1 ran) and Certificate (when ``run --certify``)."""
     out = [Section("Metrics", _metrics_section(metrics) if metrics is not None

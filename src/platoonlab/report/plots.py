@@ -378,6 +378,7 @@ class AgeStats:
     max: np.ndarray
     p95_binned: bool
     p95_resolution: np.ndarray
+    resets: np.ndarray | None = None  # per shown link, over all runs: how often the age fell (a fresher beacon)
 
 
 @dataclass
@@ -441,6 +442,7 @@ class _AgeSummary:
 
     def __init__(self, n_links: int, dt: float | None):
         self.total, self.count = np.zeros(n_links), np.zeros(n_links, dtype=np.int64)
+        self.resets = np.zeros(n_links, dtype=np.int64)
         self.extremes = _Extremes(n_links)
         self.dt, self.on_lattice = dt, dt is not None
 
@@ -448,6 +450,8 @@ class _AgeSummary:
         """Add ``age`` (links, T) of one run."""
         self.total += np.nansum(age, axis=1)
         self.count += (~np.isnan(age)).sum(axis=1)
+        with np.errstate(invalid="ignore"):
+            self.resets += (np.diff(age, axis=1) < 0).sum(axis=1)  # a fresher beacon arrived
         self.extremes.add(age, axis=1)
         self.on_lattice = self.on_lattice and _on_lattice(age, self.dt)
 
@@ -488,7 +492,7 @@ def accumulate_links(path: Path, dt: float | None = None, max_links: int = MAX_L
         with np.errstate(all="ignore"):
             mean = summary.total / summary.count
         resolution = np.zeros(shown.size) if histogram.lattice else histogram.width
-        age = AgeStats(mean, p95, summary.extremes.high, not histogram.lattice, resolution)
+        age = AgeStats(mean, p95, summary.extremes.high, not histogram.lattice, resolution, summary.resets)
         return LinkSeries(grid.times, grid.keys // _LINK_SHIFT, grid.keys % _LINK_SHIFT, n_runs, first,
                           shown, age)
 
@@ -878,16 +882,9 @@ def _roc_plot(path, title, roc):
 # --------------------------------------------------------------------------- public
 
 
-def write_plots(run_dir: Path) -> list[Path]:
-    """Render ``run_dir``'s files into ``run_dir/plots/*.png``; return the written paths.
-
-    Reads ``timeseries.parquet`` (required), ``links.parquet`` (optional: information age,
-    adaptive gains, detection), ``manifest.json`` (scenario name, dt, attack windows) and
-    ``metrics.json`` (settling band, ROC), each Parquet file in batches. A missing required
-    column or an unreadable Parquet file raises :class:`InputError` before anything is
-    drawn. Plots of :data:`PLOT_NAMES` that the data do not support are not written, and a
-    stale copy of one from an earlier rendering is removed.
-    """
+def read_series(run_dir: Path) -> tuple[VehicleSeries | None, LinkSeries | None]:
+    """What the platoon's figures draw, read from ``run_dir``'s Parquet files in batches:
+    ``timeseries.parquet`` (required) and ``links.parquet`` (optional)."""
     run_dir = Path(run_dir)
     ts_path = run_dir / "timeseries.parquet"
     if not ts_path.is_file():
@@ -895,6 +892,22 @@ def write_plots(run_dir: Path) -> list[Path]:
     vehicles = accumulate_timeseries(ts_path)
     links_path = run_dir / "links.parquet"
     links = accumulate_links(links_path, _manifest_dt(run_dir)) if links_path.is_file() else None
+    return vehicles, links
+
+
+def write_plots(run_dir: Path, series: tuple[VehicleSeries | None, LinkSeries | None] | None = None) -> list[Path]:
+    """Render ``run_dir``'s files into ``run_dir/plots/*.png``; return the written paths.
+
+    Reads ``timeseries.parquet`` (required), ``links.parquet`` (optional: information age,
+    adaptive gains, detection), ``manifest.json`` (scenario name, dt, attack windows) and
+    ``metrics.json`` (settling band, ROC), each Parquet file in batches (or takes ``series``,
+    what :func:`read_series` returned). A missing required
+    column or an unreadable Parquet file raises :class:`InputError` before anything is
+    drawn. Plots of :data:`PLOT_NAMES` that the data do not support are not written, and a
+    stale copy of one from an earlier rendering is removed.
+    """
+    run_dir = Path(run_dir)
+    vehicles, links = read_series(run_dir) if series is None else series
 
     plots = run_dir / "plots"
     plots.mkdir(parents=True, exist_ok=True)

@@ -8,6 +8,7 @@ from pathlib import Path
 from ..core.errors import InputError
 from ..core.signals import signals_deferred
 from ..kinds import DEFAULT_KIND, get_kind, require_command
+from .interactive import plotly_available, write_plotly_asset
 from .page import load_json, render_page, write_text_atomically
 
 
@@ -41,6 +42,9 @@ def write_report(run_dir: Path, replot: bool = True) -> Path:
         kind.write_plots(run_dir)
     metrics = load_json(run_dir / "metrics.json")
     metrics = metrics if isinstance(metrics, dict) else None
-    text = render_page(run_dir, manifest, kind.report_sections(run_dir, manifest, metrics),
-                       kind.report_figures(run_dir, manifest, metrics))
+    figures = kind.report_figures(run_dir, manifest, metrics)
+    interactive = any(f.plot is not None for f in figures) and plotly_available()
+    if interactive:
+        write_plotly_asset(run_dir)
+    text = render_page(run_dir, manifest, kind.report_sections(run_dir, manifest, metrics), figures, interactive)
     return write_text_atomically(run_dir / "report.html", text)

@@ -1,0 +1,260 @@
+"""The bird's-eye animation of a platoon run (run 0): the vehicles as boxes on the road, the
+gap ahead of each follower coloured by its spacing error, and the beacon links i←j as arcs
+above the road, coloured by the age of the information they carry (flagged links red).
+
+Written as ``plots/animation.mp4`` when ffmpeg is on PATH (H.264, frames piped to it),
+``plots/animation.gif`` otherwise (Pillow); the page plays either. Cheap by construction:
+at most :data:`MAX_FRAMES` frames, evenly spaced in time, on a small matplotlib figure
+whose still parts are drawn once and whose moving artists alone are drawn per frame.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from ..core.signals import signals_deferred
+
+MAX_FRAMES = 200
+FPS = 10  # frames per second of the video: 200 frames play in 20 s
+FRAME_PERIOD = 0.1  # [s] of simulated time between frames when the run is short enough (real time)
+FIGSIZE = (8.0, 2.6)  # [in]
+DPI = 80
+ROAD_HALF_WIDTH = 1.9  # [m]
+CAR_HALF_WIDTH = 0.9  # [m]
+MARK_SPACING = 12.0  # [m] between lane-marking dashes (they move: the platoon is seen from a moving camera)
+FRESH, STALE, LOST, FLAGGED = "#2ca02c", "#ff7f0e", "#9a9a9a", "#d62728"
+
+
+def frame_indices(n_records: int, times: np.ndarray, max_frames: int = MAX_FRAMES) -> np.ndarray:
+    """Record indices of the frames: one per FRAME_PERIOD of simulated time, or fewer (evenly
+    spaced, both ends included) so that there are at most ``max_frames``."""
+    if n_records <= 1:
+        return np.zeros(min(n_records, 1), dtype=int)
+    duration = float(times[-1] - times[0])
+    count = int(min(max_frames, max(2, math.floor(duration / FRAME_PERIOD + 1e-9) + 1), n_records))
+    return np.unique(np.linspace(0, n_records - 1, count).round().astype(int))
+
+
+def _lengths(run_dir: Path, n: int) -> tuple[np.ndarray, float]:
+    """Vehicle lengths (leader first) [m] and the beacon period [s] from scenario.toml."""
+    try:
+        sc = tomllib.loads((run_dir / "scenario.toml").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        sc = {}
+    length = sc.get("platoon", {}).get("length", 4.0)
+    length = np.asarray(length if isinstance(length, list) else [length] * n, dtype=float)
+    if length.size != n:
+        length = np.full(n, float(length.ravel()[0]) if length.size else 4.0)
+    period = sc.get("network", {}).get("period", 0.1)
+    return length, float(period) if isinstance(period, (int, float)) and period > 0 else 0.1
+
+
+def _arc(x0: float, x1: float, height: float, points: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    s = np.linspace(0.0, 1.0, points)
+    return x0 + (x1 - x0) * s, ROAD_HALF_WIDTH + 0.3 + height * 4 * s * (1 - s)
+
+
+def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int = MAX_FRAMES) -> list[Path]:
+    """Draw run 0 of ``vehicles`` (a :class:`platoonlab.report.plots.VehicleSeries`) and
+    ``links`` (a LinkSeries, or None) into ``run_dir/plots/animation.{mp4,gif}``."""
+    with signals_deferred():
+        from matplotlib import colormaps
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+        from matplotlib.figure import Figure
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Rectangle
+
+    run_dir = Path(run_dir)
+    plots = run_dir / "plots"
+    position, error = vehicles.first_run["position"], vehicles.first_run["spacing_error"]
+    keys = vehicles.vehicles.astype(int)
+    order = np.argsort(keys)
+    keys, position, error = keys[order], position[order], error[order]
+    n = keys.size
+    length, period = _lengths(run_dir, int(keys.max()) + 1 if n else 1)
+    length = length[keys]
+    t = vehicles.times
+    frames = frame_indices(t.size, t, max_frames)
+    if frames.size == 0 or n == 0:
+        return []
+
+    rear = position - length[:, None]
+    extent = np.nanmax(position[:, frames], axis=0) - np.nanmin(rear[:, frames], axis=0)
+    width = float(np.nanmax(extent)) if np.isfinite(extent).any() else 50.0
+    width = max(width, 20.0) * 1.12 + 8.0  # the whole platoon in every frame, with a margin
+    e_max = float(np.nanmax(np.abs(error[:, frames]))) if np.isfinite(error[:, frames]).any() else 0.0
+    norm = Normalize(-max(e_max, 0.05), max(e_max, 0.05))
+    cmap = colormaps["RdBu"]  # red: closer than desired (e < 0), blue: farther
+
+    fig = Figure(figsize=FIGSIZE, dpi=DPI)  # fixed axes: no layout engine re-run at every frame
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.015, 0.19, 0.885, 0.70))
+    cax = fig.add_axes((0.915, 0.19, 0.014, 0.70))
+    ax.set_facecolor("#e8efe6")
+    ax.set_xlim(-width / 2, width / 2)
+    max_span = int(keys.max() - keys.min()) if n > 1 else 1
+    arc_height = lambda span: 1.0 + 1.6 * math.log2(1 + span)  # noqa: E731
+    ax.set_ylim(-ROAD_HALF_WIDTH - 1.0, ROAD_HALF_WIDTH + 1.0 + arc_height(max_span))
+    ax.set_yticks([])
+    ax.set_xlabel("position relative to the platoon's centre [m]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.add_patch(Rectangle((-width, -ROAD_HALF_WIDTH), 2 * width, 2 * ROAD_HALF_WIDTH, color="#c4c4c4", zorder=0))
+    marks = Line2D([], [], color="white", linewidth=1.5, zorder=1)
+    ax.add_line(marks)
+    gaps = [ax.add_patch(Rectangle((0, -0.35), 0, 0.7, color="white", zorder=2)) for _ in range(n - 1)]
+    boxes = [ax.add_patch(Rectangle((0, -CAR_HALF_WIDTH), length[k], 2 * CAR_HALF_WIDTH, facecolor="#334a66"
+                                    if keys[k] else "#1b1b1b", edgecolor="black", linewidth=0.6, zorder=3))
+             for k in range(n)]
+
+    link_rows, arcs = [], []
+    if links is not None:
+        index = {int(v): k for k, v in enumerate(keys)}
+        for k in links.shown:
+            r, s = int(links.receivers[k]), int(links.senders[k])
+            if r in index and s in index:
+                link_rows.append((k, index[r], index[s], arc_height(abs(r - s))))
+                arcs.append(ax.add_line(Line2D([], [], linewidth=1.0, zorder=2)))
+    age = links.first_run["age"] if links is not None else None
+    flagged = links.first_run.get("flagged") if links is not None else None
+    link_frames = None
+    if links is not None and links.times.size:  # links are recorded on the same instants, but look them up
+        link_frames = np.minimum(np.searchsorted(links.times, t[frames] - 1e-9), links.times.size - 1)
+
+    sm = ScalarMappable(norm=norm, cmap=cmap)
+    bar = fig.colorbar(sm, cax=cax)
+    bar.set_label("spacing error [m]", fontsize=7)
+    bar.ax.tick_params(labelsize=6)
+    if arcs:
+        handles = [Line2D([], [], color=FRESH, label=f"age ≤ {1.5 * period:g} s"),
+                   Line2D([], [], color=STALE, label="older"),
+                   Line2D([], [], color=LOST, linestyle=":", label=f"> {5 * period:g} s")]
+        if flagged is not None:
+            handles.append(Line2D([], [], color=FLAGGED, linewidth=2, label="flagged"))
+        ax.legend(handles=handles, loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=6, ncol=len(handles),
+                  frameon=False, title="beacon links i←j", title_fontsize=6, borderaxespad=0.2)
+    stamp = ax.text(0.01, 0.96, "", transform=ax.transAxes, va="top", fontsize=8)
+    ax.set_title(title, fontsize=9, loc="left")
+
+    def draw(f):
+        k = frames[f]
+        x, back = position[:, k], rear[:, k]
+        centre = 0.5 * (np.nanmax(x) + np.nanmin(back)) if np.isfinite(x).any() else 0.0
+        lo = math.floor((centre - width) / MARK_SPACING) * MARK_SPACING
+        xs = np.arange(lo, centre + width, MARK_SPACING) - centre
+        dashes = np.c_[xs, xs + 3.0, np.full(xs.size, np.nan)].ravel()
+        edge = ROAD_HALF_WIDTH - 0.25
+        marks.set_data(np.r_[dashes, np.nan, dashes], np.r_[np.full(dashes.size, edge), np.nan,
+                                                            np.full(dashes.size, -edge)])
+        for i in range(n):
+            boxes[i].set_x(back[i] - centre)
+        for i in range(1, n):  # the gap ahead of follower i, coloured by its spacing error
+            gaps[i - 1].set_x(x[i] - centre)
+            gaps[i - 1].set_width(max(back[i - 1] - x[i], 0.0))
+            e = error[i, k]
+            gaps[i - 1].set_color(cmap(norm(e)) if np.isfinite(e) else "white")
+        if link_frames is not None:
+            lk = link_frames[f]
+            for arc, (row, ri, si, h) in zip(arcs, link_rows):
+                xa, ya = _arc(x[si] - length[si] / 2 - centre, x[ri] - length[ri] / 2 - centre, h)
+                arc.set_data(xa, ya)
+                a = age[row, lk]
+                if flagged is not None and flagged[row, lk] > 0.5:
+                    style = (FLAGGED, 2.0, "-")
+                elif np.isfinite(a) and a <= 1.5 * period:
+                    style = (FRESH, 1.0, "-")
+                elif np.isfinite(a) and a <= 5 * period:
+                    style = (STALE, 1.0, "-")
+                else:
+                    style = (LOST, 1.0, ":")
+                arc.set_color(style[0])  # the set_* methods: Artist.set() is slow (it parses docstrings)
+                arc.set_linewidth(style[1])
+                arc.set_linestyle(style[2])
+        speed = vehicles.first_run["speed"][order][0, k] if "speed" in vehicles.first_run else float("nan")
+        stamp.set_text(f"t = {t[k]:6.1f} s   leader {speed:5.1f} m/s")
+        return []
+
+    # The still parts (road, axes, colour bar, legend) are drawn once; each frame restores
+    # them and draws only the moving artists (a tenth of a full redraw).
+    moving = [marks, *gaps, *boxes, *arcs, stamp]
+    for artist in moving:
+        artist.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    width_px, height_px = canvas.get_width_height()
+
+    def frame(f) -> np.ndarray:
+        canvas.restore_region(background)
+        draw(f)
+        for artist in moving:
+            ax.draw_artist(artist)
+        return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
+
+    mp4, gif = plots / "animation.mp4", plots / "animation.gif"
+    ffmpeg = shutil.which("ffmpeg")
+    target = mp4 if ffmpeg else gif
+    tmp = target.with_name(target.stem + ".tmp" + target.suffix)
+    try:
+        if ffmpeg:
+            _write_mp4(ffmpeg, tmp, (frame(f) for f in range(frames.size)), width_px, height_px)
+        else:
+            _write_gif(tmp, (frame(f) for f in range(frames.size)))
+        tmp.replace(target)
+    finally:
+        tmp.unlink(missing_ok=True)
+        fig.clear()
+    (gif if ffmpeg else mp4).unlink(missing_ok=True)  # a stale one (written where ffmpeg was, or was not)
+    return [target]
+
+
+def _write_gif(path: Path, frames) -> None:
+    """A looping GIF, every frame on the first frame's palette (one quantization: fast and
+    deterministic)."""
+    from PIL import Image
+
+    images, palette = [], None
+    for rgb in frames:
+        image = Image.fromarray(rgb, mode="RGB")
+        if palette is None:
+            palette = image.quantize(colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+            images.append(palette)
+        else:
+            images.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / FPS), loop=0,
+                   optimize=False, disposal=1)
+
+
+def _write_mp4(ffmpeg: str, path: Path, frames, width: int, height: int) -> None:
+    """H.264 in MP4 (yuv420p: what browsers play), frames piped to ffmpeg as raw RGB."""
+    import subprocess
+
+    command = [ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}",
+               "-r", str(FPS), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264",
+               "-pix_fmt", "yuv420p", "-movflags", "+faststart", "-fflags", "+bitexact", "-flags:v", "+bitexact",
+               "-map_metadata", "-1", "-f", "mp4", str(path)]
+    process = subprocess.Popen(command, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        for rgb in frames:
+            process.stdin.write(rgb.tobytes())
+        process.stdin.close()
+        error = process.stderr.read().decode(errors="replace")
+        if process.wait() != 0:
+            raise RuntimeError(f"ffmpeg failed writing {path.name}: {error.strip()[-300:]}")
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        process.stderr.close()
+
+
+ANIMATION_CAPTION = ("Bird's-eye view of run 0 (a moving camera centred on the platoon): vehicles as boxes "
+                     "(the leader black, driving to the right), the gap ahead of each follower coloured "
+                     "by its spacing error (red: closer than desired, blue: farther), and the beacon links i←j as arcs, "
+                     "coloured by the age of the information they carry (red: flagged by the detection).")
