@@ -96,9 +96,17 @@ class JunctionKind(ScenarioKind):
         return Execution(manifest, metrics, {}, summary, output.elapsed, result=output)
 
     def write_plots(self, run_dir: Path) -> list[Path]:
+        """The PNGs and the animation, then the interactive figures (plots/figures.json)."""
         from ..junction.plots import write_plots
+        from ..report.interactive import write_figures
+        from ..report.junction_figures import build_figures
+        from ..report.page import load_json
+        from ..report.plots import _scenario_name
 
-        return write_plots(run_dir)
+        written = write_plots(run_dir)
+        runs = (load_json(Path(run_dir) / "manifest.json") or {}).get("runs")
+        written.append(write_figures(Path(run_dir) / "plots", build_figures(run_dir, _scenario_name(Path(run_dir)), runs)))
+        return written
 
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
         from ..report.page import Section, kv_table
@@ -115,13 +123,27 @@ class JunctionKind(ScenarioKind):
         return out
 
     def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        """The animation (the MP4 where ffmpeg wrote one, the GIF named in its caption), the
+        interactive figures with their PNGs, then the other PNGs."""
         from ..junction.plots import CAPTIONS
         from ..report.page import Figure
+        from ..report.platoon import interactive_figures
 
         runs = manifest.get("runs")
         note = " Run 0 shown." if isinstance(runs, int) and runs > 1 else ""
-        return [Figure(f"plots/{name}", caption + note) for name, caption in CAPTIONS.items()
-                if (run_dir / "plots" / name).is_file()]
+        plots = run_dir / "plots"
+        out = []
+        for name, caption in CAPTIONS.items():
+            if not (plots / name).is_file():
+                continue
+            if name == "animation.gif" and (plots / "animation.mp4").is_file():
+                out.append(Figure("plots/animation.mp4", caption + note + " Also as plots/animation.gif."))
+            else:
+                out.append(Figure(f"plots/{name}", caption + note))
+        interactive = interactive_figures(run_dir)
+        covered = {f.path for f in interactive if f.path}
+        animation = [f for f in out if Path(f.path).stem == "animation"]
+        return animation + interactive + [f for f in out if f not in animation and f.path not in covered]
 
 
 KIND = JunctionKind()

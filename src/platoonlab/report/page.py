@@ -152,9 +152,12 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
     out, and a note says how to get the interactive page)."""
     if not figures:
         return Section(heading, '<p class="note">No plots.</p>')
-    from .interactive import PIP_REPORT, embed_json
+    from .interactive import FIGURES_FILE, PIP_REPORT, embed_json
 
     parts = []
+    if any(fig.plot is not None for fig in figures):
+        parts.append(f'<p class="note">Figure data, decimated for this page: <a href="plots/{FIGURES_FILE}">'
+                     f'plots/{FIGURES_FILE}</a>; at full resolution in the Parquet files.</p>')
     if not interactive and any(fig.plot is not None for fig in figures):
         parts.append(f'<p class="note">Static figures: the interactive ones (zoom, pan, values on hover, '
                      f'vehicles toggled in the legend) need Plotly: <code>{escape(PIP_REPORT)}</code>, '
