@@ -1,5 +1,6 @@
 # Quick start: `make demo` and `make test` each build their own virtual environment.
-# The demo needs only the core; the tests also install their extras (SUMO 1.28 included).
+# The demo installs the core and the [report] extra (interactive figures); the tests also
+# install their extras (SUMO 1.28 included).
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -13,13 +14,17 @@ $(VENV)/.core: pyproject.toml
 	$(BIN)/pip install --quiet -e .
 	touch $@
 
+$(VENV)/.report: $(VENV)/.core pyproject.toml
+	$(BIN)/pip install --quiet -e ".[report]"
+	touch $@
+
 $(VENV)/.test: $(VENV)/.core pyproject.toml
 	$(BIN)/pip install --quiet -e ".[test]"
 	touch $@
 
 venv: $(VENV)/.core
 
-demo: $(VENV)/.core
+demo: $(VENV)/.report
 	rm -rf $(DEMO_OUT)
 	$(BIN)/platoonlab run lpf-trapezoid --out $(DEMO_OUT)
 	@echo "report: $(DEMO_OUT)/report.html"
