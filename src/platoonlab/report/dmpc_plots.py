@@ -63,7 +63,9 @@ def _read(run_dir: Path):
     import pyarrow.parquet as pq
 
     scenario = tomllib.loads((run_dir / "scenario.toml").read_text())
-    table = pq.read_table(run_dir / "timeseries.parquet")
+    # Run 0 only: the filter skips the row groups of other runs (rows are grouped by run), so
+    # memory does not grow with the number of runs.
+    table = pq.read_table(run_dir / "timeseries.parquet", filters=[("run", "==", 0)])
     run = table.column("run").to_numpy()
     keep = run == 0
     n = int(scenario["platoon"]["followers"]) + 1
@@ -134,7 +136,7 @@ def write_dmpc_plots(run_dir: Path) -> list[Path]:
     paths.append(_save(fig, plots / "dmpc_inputs.png"))
 
     fig, (ax,) = _figure(1)
-    links = pq.read_table(run_dir / "links.parquet")
+    links = pq.read_table(run_dir / "links.parquet", filters=[("run", "==", 0)])
     lr = links.column("run").to_numpy() == 0
     lt = links.column("time").to_numpy()[lr]
     rec, snd = links.column("receiver").to_numpy()[lr], links.column("sender").to_numpy()[lr]
