@@ -34,6 +34,7 @@ FIGURES_JS = r"""
     src: v.getAttribute("src"), ready: v.readyState, width: v.videoWidth, error: v.error ? v.error.code : null }));
   return JSON.stringify({plots, images, videos, figures: document.querySelectorAll("figure").length,
                          drawn: document.body.dataset.figuresDrawn || null,
+                         start: document.body.dataset.figuresStart || null,
                          drawError: document.body.dataset.figuresError || null,
                          interactive: !!window.Plotly});
 })()
@@ -57,6 +58,7 @@ class PageVisit:
     figures: dict = field(default_factory=dict)
     load_ms: float | None = None  # navigation start to the load event, in the page's clock
     drawn_ms: float | None = None  # navigation start to every figure drawn
+    start_ms: float | None = None  # navigation start to plotly.js loaded (the figures start drawing)
     screenshot: Path | None = None
 
 
@@ -164,6 +166,7 @@ class Chromium:
             timing = json.loads(evaluate("JSON.stringify(performance.getEntriesByType('navigation')[0])") or "{}")
             visit.load_ms = timing.get("loadEventEnd")
             visit.drawn_ms = float(visit.figures["drawn"]) if visit.figures.get("drawn") else None
+            visit.start_ms = float(visit.figures["start"]) if visit.figures.get("start") else None
             if screenshot is not None:
                 metrics = call("Page.getLayoutMetrics")
                 height = int(min(metrics["cssContentSize"]["height"], 16000))

@@ -266,6 +266,7 @@ DRAW_SCRIPT = """
   var config = {responsive: true, displaylogo: false, scrollZoom: false,
                 toImageButtonOptions: {format: "png", scale: 2}};
   var drawn = [];
+  document.body.dataset.figuresStart = String(Math.round(performance.now()));  // plotly.js is loaded
   document.querySelectorAll("div.plotly-figure").forEach(function (div) {
     var spec = JSON.parse(document.getElementById(div.id + "-data").textContent);
     spec.data.forEach(function (trace) {  // the time axis the traces share, written once

@@ -85,6 +85,7 @@ def vehicle_figure(name: str, title: str, unit: str, series: VehicleSeries, colu
         data.append(ix.line(grid, spread.median[k], _label(v), c, group=group, unit=unit))
         data.append(ix.line(grid, first[k], "run 0", c, dash="dot", width=1.0, group="run0", visible="legendonly",
                             showlegend=not first_run_shown, unit=unit))
+        data[-1]["legendrank"] = 2000  # after the vehicles in the legend
         first_run_shown = True
     for r, s, at in onsets:  # Algorithm 1's flags: where observer r flagged s (run 0)
         if column == "spacing_error" and at.size:
@@ -281,9 +282,9 @@ def metric_distributions_figure(metrics: dict | None) -> dict | None:
 
 
 CAPTIONS = {
-    "spacing_errors": "Spacing error of each follower (gap minus desired spacing); dotted lines: settling band; "
-                      "shaded red: attack windows. Click a vehicle in the legend to hide it, double-click to "
-                      "show it alone; drag to zoom.",
+    "spacing_errors": "Spacing error of each follower (gap minus desired spacing); dotted lines: settling band"
+                      "; shaded red: attack windows; x: where the detection flags a link. Click a vehicle in the "
+                      "legend to hide it, double-click to show it alone; drag to zoom.",
     "speeds": "Speed of each vehicle; shaded red: attack windows.",
     "accelerations": "Acceleration of each vehicle (solid) and its control command (dashed, same colour).",
     "information_age": "Age of the freshest information on each link i←j (i receives from j).",
@@ -329,6 +330,10 @@ def build_figures(run_dir: Path, vehicles: VehicleSeries | None, links: LinkSeri
     n_runs = vehicles.n_runs if vehicles is not None else 1
     for f in out:
         f["caption"] = CAPTIONS.get(f["name"], f["name"].replace("_", " "))
+        if not windows:  # no attack: no shading to explain
+            f["caption"] = f["caption"].replace("; shaded red: attack windows", "")
+        if not onsets:
+            f["caption"] = f["caption"].replace("; x: where the detection flags a link", "")
         if n_runs > 1 and f["name"] in ("spacing_errors", "speeds"):
             f["caption"] += _band_note(n_runs)
         if f["name"] == "link_statistics" and not any(d.get("xaxis") == "x2" for d in f["data"]):
