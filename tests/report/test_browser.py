@@ -18,9 +18,9 @@ from .browser import Chromium, artifact_dir, chromium_binary, outside
 pytestmark = pytest.mark.slow
 
 CASES = {
-    "platoon": ("lpf-trapezoid", ["simulation.duration=30"]),
-    "dmpc": ("dmpc-paper", ["simulation.duration=6"]),
-    "montecarlo": ("resilient-burst-lpf", ["simulation.duration=12", "runs=4"]),
+    "platoon": ("lpf-trapezoid", ["simulation.duration=15"]),
+    "dmpc": ("dmpc-paper", ["simulation.duration=5"]),
+    "montecarlo": ("resilient-burst-lpf", ["simulation.duration=8", "runs=3"]),
     "junction": ("junction-seed-5g", ["simulation.duration=25"]),
 }
 

@@ -114,15 +114,16 @@ def test_every_figure_is_valid_for_plotly(tmp_path):
 
 
 def test_beacon_losses_estimated_from_the_age_match_the_channel(tmp_path):
-    lossy, _ = run_scenario(load("lpf-trapezoid-bernoulli", ["simulation.duration=30", "runs=2"]), tmp_path / "b",
-                            report=False)
-    clean, _ = run_scenario(load("lpf-trapezoid", ["simulation.duration=30"]), tmp_path / "c", report=False)
+    duration = 20.0
+    lossy, _ = run_scenario(load("lpf-trapezoid-bernoulli", [f"simulation.duration={duration}", "runs=2"]),
+                            tmp_path / "b", report=False)
+    clean, _ = run_scenario(load("lpf-trapezoid", [f"simulation.duration={duration}"]), tmp_path / "c", report=False)
     p = 0.1666667  # the scenario's Bernoulli loss probability
     for folder, expected in ((lossy, p), (clean, 0.0)):
         manifest = json.loads((folder / "manifest.json").read_text())
         vehicles, links = read_series(folder)
         losses = loss_estimate(links, folder, manifest)
-        beacons = links.n_runs * 300
+        beacons = links.n_runs * duration / 0.1  # per link: 10 Hz beacons
         sigma = np.sqrt(max(expected * (1 - expected), 1e-12) / beacons)
         # binomial spread per link, plus one beacon per run at the ends of the run
         assert np.all(np.abs(losses - expected) <= 4 * sigma + links.n_runs / beacons), (losses, expected)

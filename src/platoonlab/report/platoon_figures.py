@@ -204,6 +204,7 @@ def gains_figure(links: LinkSeries, windows) -> dict | None:
         for k, (r, s, c) in zip(links.shown, _link_styles(links)):
             data.append(ix.line(grid, links.first_run[g][k], f"{r}←{s}", c, width=1.0, group=f"{r}←{s}",
                                 showlegend=row == 0, unit=GAIN_UNITS[g], yaxis=f"y{axis}"))
+    lay["xaxis"]["anchor"] = f"y{n if n > 1 else ''}"  # the time axis under the lowest panel
     lay["shapes"] = ix.windows_shapes(windows)
     return ix.spec("gains", "", data, lay, png="plots/gains.png", grid=grid)
 
