@@ -123,8 +123,8 @@ class JunctionKind(ScenarioKind):
         return out
 
     def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
-        """The animation (the MP4 where ffmpeg wrote one, the GIF named in its caption), the
-        interactive figures with their PNGs, then the other PNGs."""
+        """The animation (the GIF; the MP4 that ffmpeg wrote beside it named in its caption),
+        the interactive figures with their PNGs, then the other PNGs."""
         from ..junction.plots import CAPTIONS
         from ..report.page import Figure
         from ..report.platoon import interactive_figures
@@ -137,7 +137,7 @@ class JunctionKind(ScenarioKind):
             if not (plots / name).is_file():
                 continue
             if name == "animation.gif" and (plots / "animation.mp4").is_file():
-                out.append(Figure("plots/animation.mp4", caption + note + " Also as plots/animation.gif."))
+                out.append(Figure("plots/animation.gif", caption + note + " Also as plots/animation.mp4."))
             else:
                 out.append(Figure(f"plots/{name}", caption + note))
         interactive = interactive_figures(run_dir)
