@@ -12,6 +12,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
 import urllib.request
 from dataclasses import dataclass, field
@@ -94,9 +95,18 @@ class Chromium:
             seen.append(line)
             match = re.search(r"DevTools listening on ws://[^:]+:(\d+)/", line)
             if match:
+                # Keep reading its stderr: a full pipe would block the browser.
+                threading.Thread(target=self._drain, daemon=True).start()
                 return int(match.group(1))
         self.close()
         raise RuntimeError("chromium did not start: " + "".join(seen[-20:]))
+
+    def _drain(self) -> None:
+        try:
+            for _ in self.process.stderr:
+                pass
+        except (OSError, ValueError):  # closed by close()
+            pass
 
     def _http(self, path: str, method: str = "GET"):
         request = urllib.request.Request(f"http://127.0.0.1:{self.port}{path}", method=method)
