@@ -97,9 +97,11 @@ class Calibration:
         return rows
 
 
-def run_case(topo: str, attack: str, detector: str, runs: int) -> dict:
+def run_case(topo: str, attack: str, detector: str, runs: int, extra=()) -> dict:
     name, sets = ATTACKS[attack]
     sets = [TRAPEZOID, "simulation.record_period=0.01", f"controller.detector={detector}", *sets]
+    if detector == "predictive":
+        sets += list(extra)  # e.g. controller.predictive.command_rate=3.5
     loaded = load(name.format(topo=topo), sets)
     model = build_model(loaded)
     keys = run_keys(loaded.scenario.seed, runs)
@@ -127,21 +129,22 @@ def _fmt(x, spec=".2f"):
     return "—" if x is None else format(x, spec)
 
 
-def manoeuvre(runs: int, topologies=("lpf", "br")) -> dict:
+def manoeuvre(runs: int, topologies=("lpf", "br"), attacks=tuple(ATTACKS), detectors=("seed", "predictive"),
+              extra=()) -> dict:
     rows, calibration = [], {}
     print("| topology | attack | detector | effect | false-alarm runs | false positives | detection rate "
           "| runs all links detected | time to detect mean / max [s] | collisions | min gap [m] | wall [s] |")
     print("|---|---|---|---|---:|---:|---:|---:|---|---:|---:|---:|")
     for topo in topologies:
         cal = Calibration()
-        for attack in ATTACKS:
-            for detector in ("seed", "predictive"):
+        for attack in attacks:
+            for detector in detectors:
                 start = time.perf_counter()
                 if detector == "predictive" and attack in HONEST:
                     with cal:
-                        row = run_case(topo, attack, detector, runs)
+                        row = run_case(topo, attack, detector, runs, extra)
                 else:
-                    row = run_case(topo, attack, detector, runs)
+                    row = run_case(topo, attack, detector, runs, extra)
                 row["wall"] = time.perf_counter() - start
                 rows.append(row)
                 d = row["detection"]
@@ -195,6 +198,10 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--part", choices=("builtins", "manoeuvre", "all"), default="all")
     parser.add_argument("--topology", choices=("lpf", "br"), nargs="*", default=["lpf", "br"])
+    parser.add_argument("--attack", choices=tuple(ATTACKS), nargs="*", default=list(ATTACKS))
+    parser.add_argument("--detector", choices=("seed", "predictive"), nargs="*", default=["seed", "predictive"])
+    parser.add_argument("--set", dest="extra", action="append", default=[],
+                        help="an override of the predictive detector's runs, e.g. controller.predictive.command_rate=3.5")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -202,8 +209,11 @@ def main() -> None:
         (args.out / "detection.json").write_text(json.dumps(builtins(args.runs), indent=2) + "\n")
     if args.part in ("manoeuvre", "all"):
         suffix = "" if len(args.topology) == 2 else "_" + "_".join(args.topology)
-        (args.out / f"detection_manoeuvre{suffix}.json").write_text(
-            json.dumps(manoeuvre(args.runs, args.topology), indent=2) + "\n")
+        if args.extra or len(args.attack) < len(ATTACKS) or len(args.detector) < 2:
+            suffix += "_variant"
+        table = manoeuvre(args.runs, args.topology, args.attack, args.detector, args.extra)
+        table["overrides"] = args.extra
+        (args.out / f"detection_manoeuvre{suffix}.json").write_text(json.dumps(table, indent=2) + "\n")
 
 
 if __name__ == "__main__":
