@@ -355,7 +355,7 @@ class PredictiveSpec(Strict):
 
     command_change: NonNegativeFloat = Field(0.8, description="D0: how far an honest command moves between "
                                                                 "two beacons [m/s^2]")
-    command_rate: NonNegativeFloat = Field(1.5, description="J: ... plus this per second of gap [m/s^3]")
+    command_rate: NonNegativeFloat = Field(3.5, description="J: ... plus this per second of gap [m/s^3]")
     position_tolerance: PositiveFloat = Field(0.1, description="tol_r: localisation noise bound [m]")
     speed_tolerance: PositiveFloat = Field(0.05, description="tol_v [m/s]")
     acceleration_tolerance: PositiveFloat = Field(0.1, description="tol_a [m/s^2]")
