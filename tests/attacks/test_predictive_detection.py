@@ -91,3 +91,6 @@ def test_algorithm_1_settings_are_refused_with_the_predictive_detector():
         load("resilient-nominal-lpf", ["controller.detector=predictive", "controller.sequential=true"])
     with pytest.raises(InputError, match="predictive"):
         load("resilient-nominal-lpf", ["controller.predictive.readmit_after=3.0"])
+    # A resolved scenario.toml writes every default: those load (certify and re-runs read it).
+    load("resilient-manoeuvre-nominal-lpf", ["controller.sequential=false", "controller.readmit_after=1.0"])
+    load("resilient-nominal-lpf", ["controller.predictive.readmit_after=2.0"])

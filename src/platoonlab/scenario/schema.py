@@ -384,11 +384,14 @@ class ResilientSpec(Strict):
 
     @model_validator(mode="after")
     def _one_detector(self):
-        seed_only = {"sequential", "readmit_below", "readmit_after"} & self.model_fields_set  # delta: kept for the ROC
+        # Only values that differ from the defaults: a resolved scenario.toml holds every field.
+        fields = type(self).model_fields
+        seed_only = [name for name in ("sequential", "readmit_below", "readmit_after")
+                     if getattr(self, name) != fields[name].default]  # delta: kept for the ROC
         if self.detector == "predictive" and seed_only:
-            raise ValueError(f"{', '.join(sorted(seed_only))}: Algorithm 1's settings, not the predictive "
+            raise ValueError(f"{', '.join(seed_only)}: Algorithm 1's settings, not the predictive "
                              "detector's (set [controller.predictive] instead)")
-        if self.detector == "seed" and "predictive" in self.model_fields_set:
+        if self.detector == "seed" and self.predictive != PredictiveSpec():
             raise ValueError('[controller.predictive] needs detector = "predictive"')
         return self
 
