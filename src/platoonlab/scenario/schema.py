@@ -437,7 +437,7 @@ class PredictiveSpec(Strict):
 
     command_change: NonNegativeFloat = Field(0.8, description="D0: how far an honest command moves between "
                                                                 "two beacons [m/s^2]")
-    command_rate: NonNegativeFloat = Field(1.5, description="J: ... plus this per second of gap [m/s^3]")
+    command_rate: NonNegativeFloat = Field(3.5, description="J: ... plus this per second of gap [m/s^3]")
     position_tolerance: PositiveFloat = Field(0.1, description="tol_r: localisation noise bound [m]")
     speed_tolerance: PositiveFloat = Field(0.05, description="tol_v [m/s]")
     acceleration_tolerance: PositiveFloat = Field(0.1, description="tol_a [m/s^2]")
@@ -466,11 +466,14 @@ class ResilientSpec(Strict):
 
     @model_validator(mode="after")
     def _one_detector(self):
-        seed_only = {"sequential", "readmit_below", "readmit_after"} & self.model_fields_set  # delta: kept for the ROC
+        # Only values that differ from the defaults: a resolved scenario.toml holds every field.
+        fields = type(self).model_fields
+        seed_only = [name for name in ("sequential", "readmit_below", "readmit_after")
+                     if getattr(self, name) != fields[name].default]  # delta: kept for the ROC
         if self.detector == "predictive" and seed_only:
-            raise ValueError(f"{', '.join(sorted(seed_only))}: Algorithm 1's settings, not the predictive "
+            raise ValueError(f"{', '.join(seed_only)}: Algorithm 1's settings, not the predictive "
                              "detector's (set [controller.predictive] instead)")
-        if self.detector == "seed" and "predictive" in self.model_fields_set:
+        if self.detector == "seed" and self.predictive != PredictiveSpec():
             raise ValueError('[controller.predictive] needs detector = "predictive"')
         return self
 
