@@ -16,16 +16,13 @@ from .unit import UnitOutput, UnitTask, run_unit
 
 
 def local_cores() -> int:
-    from ..core.compiled.driver import cores
-
+    """The cores this process may use (not the one-thread setting of a worker)."""
     import os
 
-    saved = os.environ.pop("PLATOONLAB_THREADS", None)  # the machine's cores, not a worker's setting
     try:
-        return cores()
-    finally:
-        if saved is not None:
-            os.environ["PLATOONLAB_THREADS"] = saved
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 class InlineBackend:
