@@ -101,6 +101,8 @@ def numbers(values, significant: int = SIGNIFICANT) -> list:
     if top == 0.0:
         return [0.0 if ok else None for ok in finite.tolist()]
     exponent = math.floor(math.log10(top)) - (significant - 1)
+    if exponent < -300:  # a subnormal scale: 10^-exponent is no float; such values print short as they are
+        return [float(v) if ok else None for v, ok in zip(a.tolist(), finite.tolist())]
     with np.errstate(invalid="ignore"):
         steps = np.round(a / 10.0 ** exponent)
     if exponent >= 0:
