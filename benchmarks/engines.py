@@ -93,3 +93,55 @@ def print_table(rows: list[dict]) -> None:
         ratio = r.get("speedup_vs_reference")
         print(f"{r['case']:<62} {r['wall_s']:>10.4f} {r['vehicle_steps_per_s']:>12.3e} "
               f"{'' if ratio is None else f'{ratio:8.1f}'}")
+
+
+class Rows:
+    """The table of one script: each case's wall time and vehicle-steps per second, and its
+    ratio to the reference rate (SUMO's simulation alone) when there is one."""
+
+    def __init__(self):
+        self.rows: list[dict] = []
+
+    def add(self, case: str, wall: float, model, runs: int = 1, reference: float | None = None) -> float:
+        rate = runs * vehicle_steps(model) / wall
+        self.rows.append({"case": case, "wall_s": wall, "runs": runs, "vehicles": model.vehicles.n,
+                          "vehicle_steps_per_s": rate,
+                          "speedup_vs_reference": None if reference is None else rate / reference})
+        return rate
+
+    def reference(self, case: str, wall: float, model) -> float:
+        rate = self.add(case, wall, model)
+        self.rows[-1]["speedup_vs_reference"] = 1.0
+        return rate
+
+
+def engine_cases(rows: Rows, name: str, model, repeat: int, batch: int, big: int, reference: float | None) -> None:
+    """The cases every throughput script runs on the scenario ``name`` (its built ``model``):
+    one run on each engine (simulation alone, end to end), a batch of runs and one large
+    platoon, each recorded every 0.1 s but the single runs (every step)."""
+    compiled, _ = simulation(name, [], "compiled")
+    numpy_run, _ = simulation(name, [], "numpy")
+    rows.add("compiled, one run, every step recorded: simulation alone", median_wall(compiled, repeat), model,
+             reference=reference)
+    rows.add("numpy, one run, every step recorded: simulation alone", median_wall(numpy_run, repeat), model,
+             reference=reference)
+    rows.add("compiled, one run: end to end (build, simulate, run folder)",
+             median_wall(end_to_end(name, [], "compiled"), repeat), model, reference=reference)
+    rows.add("numpy, one run: end to end (build, simulate, run folder)",
+             median_wall(end_to_end(name, [], "numpy"), repeat), model, reference=reference)
+
+    compiled_batch, batch_model = simulation(name, [f"runs={batch}", "simulation.record_period=0.1"], "compiled")
+    rows.add(f"compiled, batch of {batch} runs recorded every 0.1 s (all cores)",
+             median_wall(compiled_batch, max(1, repeat // 2)), batch_model, runs=batch, reference=reference)
+    small = max(1, batch // 10)
+    numpy_batch, _ = simulation(name, [f"runs={small}", "simulation.record_period=0.1"], "numpy")
+    rows.add(f"numpy, batch of {small} runs recorded every 0.1 s", median_wall(numpy_batch, 1), batch_model,
+             runs=small, reference=reference)
+
+    big_over = [f"platoon.followers={big - 1}", "simulation.record_period=0.1"]
+    compiled_big, big_model = simulation(name, big_over, "compiled")
+    rows.add(f"compiled, one run of {big} vehicles recorded every 0.1 s", median_wall(compiled_big, max(1, repeat // 2)),
+             big_model, reference=reference)
+    numpy_big, _ = simulation(name, big_over, "numpy")
+    rows.add(f"numpy, one run of {big} vehicles recorded every 0.1 s", median_wall(numpy_big, 1), big_model,
+             reference=reference)

@@ -29,8 +29,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from engines import (end_to_end, environment, median_reported, median_wall, print_table,  # noqa: E402
-                     simulation, vehicle_steps)
+from engines import Rows, engine_cases, environment, median_reported, print_table, simulation  # noqa: E402
 
 SCENARIO = "cacc-sinusoid"
 
@@ -42,17 +41,8 @@ def main() -> None:
     parser.add_argument("--big", type=int, default=1000)
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "plexe_vs_sumo.json")
     args = parser.parse_args()
-    rows = []
-
-    def row(case, wall, model, runs=1, reference=None):
-        rate = runs * vehicle_steps(model) / wall
-        rows.append({"case": case, "wall_s": wall, "runs": runs, "vehicles": model.vehicles.n,
-                     "vehicle_steps_per_s": rate, "speedup_vs_reference": None if reference is None else rate / reference})
-        return rate
-
+    rows = Rows()
     compiled, model = simulation(SCENARIO, [], "compiled")
-    numpy_run, _ = simulation(SCENARIO, [], "numpy")
-
     sumo_rate = deviation = None
     try:
         from platoonlab.adapters.sumo.plexe_run import run_plexe_in_sumo
@@ -61,44 +51,20 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             t_sumo_e2e, = median_reported(lambda: run_plexe_in_sumo(model, record=False, fcd=Path(tmp) / "fcd.xml"),
                                           args.repeat, "whole_seconds")
-        sumo_rate = row("SUMO 1.28 via libsumo, CC model: simulation alone (reference)", t_sumo, model)
-        rows[-1]["speedup_vs_reference"] = 1.0
-        row("SUMO 1.28 end to end (start-up, FCD output every step)", t_sumo_e2e, model, reference=sumo_rate)
+        sumo_rate = rows.reference("SUMO 1.28 via libsumo, CC model: simulation alone (reference)", t_sumo, model)
+        rows.add("SUMO 1.28 end to end (start-up, FCD output every step)", t_sumo_e2e, model, reference=sumo_rate)
         deviation = float(np.abs(compiled().position[:, 0] - run_plexe_in_sumo(model).position).max())
     except ImportError as exc:
         print(f"SUMO reference skipped: {exc}")
 
-    row("compiled, one run, every step recorded: simulation alone", median_wall(compiled, args.repeat), model,
-        reference=sumo_rate)
-    row("numpy, one run, every step recorded: simulation alone", median_wall(numpy_run, args.repeat), model,
-        reference=sumo_rate)
-    row("compiled, one run: end to end (build, simulate, run folder)",
-        median_wall(end_to_end(SCENARIO, [], "compiled"), args.repeat), model, reference=sumo_rate)
-    row("numpy, one run: end to end (build, simulate, run folder)",
-        median_wall(end_to_end(SCENARIO, [], "numpy"), args.repeat), model, reference=sumo_rate)
+    engine_cases(rows, SCENARIO, model, args.repeat, args.batch, args.big, sumo_rate)
 
-    batch, batch_model = simulation(SCENARIO, [f"runs={args.batch}", "simulation.record_period=0.1"], "compiled")
-    row(f"compiled, batch of {args.batch} runs recorded every 0.1 s (all cores)",
-        median_wall(batch, max(1, args.repeat // 2)), batch_model, runs=args.batch, reference=sumo_rate)
-    small = max(1, args.batch // 10)
-    numpy_batch, _ = simulation(SCENARIO, [f"runs={small}", "simulation.record_period=0.1"], "numpy")
-    row(f"numpy, batch of {small} runs recorded every 0.1 s", median_wall(numpy_batch, 1), batch_model, runs=small,
-        reference=sumo_rate)
-
-    big_over = [f"platoon.followers={args.big - 1}", "simulation.record_period=0.1"]
-    big, big_model = simulation(SCENARIO, big_over, "compiled")
-    row(f"compiled, one run of {args.big} vehicles recorded every 0.1 s", median_wall(big, max(1, args.repeat // 2)),
-        big_model, reference=sumo_rate)
-    numpy_big, _ = simulation(SCENARIO, big_over, "numpy")
-    row(f"numpy, one run of {args.big} vehicles recorded every 0.1 s", median_wall(numpy_big, 1), big_model,
-        reference=sumo_rate)
-
-    print_table(rows)
+    print_table(rows.rows)
     if deviation is not None:
         print(f"largest |compiled - SUMO| position: {deviation:.2e} m")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({**environment(), "scenario": SCENARIO, "steps": model.grid.n_steps,
-                                    "max_position_deviation_vs_sumo_m": deviation, "results": rows}, indent=2) + "\n")
+                                    "max_position_deviation_vs_sumo_m": deviation, "results": rows.rows}, indent=2) + "\n")
     print(f"written {args.out}")
 
 

@@ -410,12 +410,11 @@ def sweep(
     kind = get_kind(campaign.kind)
     require_command(kind, "run", campaign.source)
     if plot:
+        from .analysis.metrics import METRICS
         from .campaign.plots import DEFAULT_METRICS
 
-        known = set(DEFAULT_METRICS) | {"spacing_error_rms", "settling_time", "max_abs_jerk", "speed_error_rms",
-                                        "string_amplification", "collisions", "false_positives", "energy",
-                                        "cleared", "conflicts_baseline", "energy_baseline",
-                                        "settled_before_first_entry"}
+        known = set(DEFAULT_METRICS) | set(METRICS) | {"false_positives", "energy", "cleared", "conflicts_baseline",
+                                                       "energy_baseline", "settled_before_first_entry"}
         for name in plot:
             if name not in known:
                 raise InputError(f"unknown metric {name!r} (known: {', '.join(sorted(known))})", field="--plot")

@@ -164,14 +164,20 @@ def _latency(ttd: np.ndarray) -> dict:
             "time_to_detect_max": float(np.nanmax(ttd)) if detected.any() else None}
 
 
+def false_positives(runs: DetectionRuns, start: np.ndarray) -> np.ndarray:
+    """(B, E) flags that are not detections: on a link no attack changed, or before its attack's start."""
+    attacked = np.isfinite(start)
+    ever = np.isfinite(runs.first_flag)
+    early = attacked[None, :] & ever & (runs.first_flag < start[None, :] - 1e-9)
+    return (ever & ~attacked[None, :]) | early
+
+
 def summarize_detection(runs: DetectionRuns, start: np.ndarray, links, delta: float,
                         thresholds: np.ndarray | None = None, effects: list[dict] | None = None,
                         detector: str = "seed") -> dict:
     attacked = np.isfinite(start)
     first = runs.first_flag
-    ever = np.isfinite(first)
-    early = attacked[None, :] & ever & (first < start[None, :] - 1e-9)
-    false_pos = (ever & ~attacked[None, :]) | early
+    false_pos = false_positives(runs, start)
     out = {"detector": detector, "delta": delta, "runs": int(first.shape[0]),
            "false_positives": int(false_pos.sum()),
            "false_alarm_runs": int(false_pos.any(axis=1).sum()),

@@ -100,15 +100,19 @@ def bisect(accepts, low: float, high: float, resolution: float, first_guess: flo
             low, best = first_guess, result
         else:
             high = first_guess
-        if best is not None:
-            while high - low > resolution:
-                mid = 0.5 * (low + high)
-                ok, result = accepts(mid)
-                if ok:
-                    low, best = mid, result
-                else:
-                    high = mid
-            return low, best
+    if best is None:  # low itself not yet known to be accepted
+        ok, result = accepts(low)
+        if not ok:
+            return low, None
+        best = result
+    while high - low > resolution:
+        mid = 0.5 * (low + high)
+        ok, result = accepts(mid)
+        if ok:
+            low, best = mid, result
+        else:
+            high = mid
+    return low, best
     ok, result = accepts(low)
     if not ok:
         return low, None

@@ -25,7 +25,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.engine import SimResult
-from .detection import attack_effects, attack_starts, detection_runs, detector_of, summarize_detection
+from .detection import (attack_effects, attack_starts, detection_runs, detector_of, false_positives,
+                        summarize_detection)
 
 WORST_IS_MIN = {"min_gap"}
 #: Smallest predecessor peak spacing error [m] a string amplification ratio is computed from
@@ -132,9 +133,7 @@ class MetricsAccumulator:
             start = self.detection_context[0]
             attacked = np.isfinite(start)
             runs = self.detection
-            ever = np.isfinite(runs.first_flag)
-            early = attacked[None, :] & ever & (runs.first_flag < start[None, :] - 1e-9)
-            out["false_positives"] = ((ever & ~attacked[None, :]) | early).sum(axis=1).astype(float)
+            out["false_positives"] = false_positives(runs, start).sum(axis=1).astype(float)
             if attacked.any():
                 ttd = runs.first_flag_after_start[:, attacked] - start[None, attacked]
                 hit = np.isfinite(ttd)

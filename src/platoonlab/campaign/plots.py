@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..report.platoon import METRIC_COLUMNS
 from ..report.style import new_figure, save_figure
 from .grid import canonical, label
 from .spec import Campaign
@@ -17,9 +18,9 @@ from .summary import RATES
 #: What a campaign plots unless told: the first of these its runs have, in this order.
 DEFAULT_METRICS = ("spacing_error_max", "min_gap", "collided", "detected", "detection_time", "min_crossing_gap",
                    "conflicts", "mean_delay")
-UNITS = {"spacing_error_max": "m", "spacing_error_rms": "m", "min_gap": "m", "detection_time": "s",
-         "settling_time": "s", "min_crossing_gap": "s", "mean_delay": "s", "max_abs_jerk": "m/s^3",
-         "speed_error_rms": "m/s"}
+#: Units of the per-run metrics: the platoon report's, and those only campaigns plot.
+UNITS = {**{k: unit for k, (_, unit) in METRIC_COLUMNS.items() if unit not in ("", "-")},
+         "detection_time": "s", "min_crossing_gap": "s", "mean_delay": "s"}
 MAX_LINES = 10
 
 

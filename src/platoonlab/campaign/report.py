@@ -50,8 +50,9 @@ def _points_table(campaign: Campaign, rows: list[dict], metrics: list[str]) -> s
             "<p class='note'>All statistics of every metric: summary.csv / summary.parquet (one row per point).</p>")
 
 
-def write_campaign_report(campaign: Campaign, rows: list[dict], folder: Path,
-                          plots: list[tuple[Path, str]]) -> Path:
+def write_campaign_report(campaign: Campaign, rows: list[dict], folder: Path, plots: list[tuple[Path, str]],
+                          metrics: list[str] | None = None) -> Path:
+    """``metrics``: the ones asked for the figures (default: :func:`chosen_metrics`'s)."""
     folder = Path(folder)
     done = sum(r["runs"] for r in rows)
     manifest = {"kind": f"{campaign.kind} campaign", "scenario_name": _name(campaign),
@@ -65,22 +66,10 @@ def write_campaign_report(campaign: Campaign, rows: list[dict], folder: Path,
     missing = len(campaign.points) * campaign.runs - done
     note = (f"<div class='alert'>{missing} runs are missing: the campaign is not finished "
             "(run the same command again to resume).</div>" if missing > 0 else "")
-    sections = [Section("Grid", grid), Section("Results per point", note + _points_table(
-        campaign, rows, chosen_metrics(rows, None) if not plots else _plotted(plots, rows)))]
+    sections = [Section("Grid", grid),
+                Section("Results per point", note + _points_table(campaign, rows, chosen_metrics(rows, metrics)))]
     figures = [Figure(str(path.relative_to(folder)), caption) for path, caption in plots]
     return write_text_atomically(folder / "report.html", render_page(folder, manifest, sections, figures))
-
-
-def _plotted(plots, rows) -> list[str]:
-    """The metrics of the figures, in their order (names as the per-run columns)."""
-    inverse = {out: m for m, out in RATES.items()}
-    out = []
-    for path, _ in plots:
-        metric = path.stem.split("-vs-")[0]
-        metric = inverse.get(metric, metric)
-        if metric not in out:
-            out.append(metric)
-    return out
 
 
 def _name(campaign: Campaign) -> str:

@@ -100,14 +100,8 @@ def build_campaign(target: str, vary: list[str] | None = None, zipped: bool | No
     """Read the scenario, its ``[sweep]`` table and the command line's axes, and check every
     point with its kind before any work (InputError naming the file and field)."""
     from ..kinds import get_kind
-    from ..scenario.load import apply_override
 
-    data, source, base_dir = read_data(target)
-    for item in overrides:
-        try:
-            apply_override(data, item)
-        except InputError as exc:
-            raise exc.located(source=source) from None
+    data, source, base_dir = read_data(target, overrides)
     table = data.pop("sweep", None)
     sweep = None
     if table is not None:

@@ -26,18 +26,8 @@ import numpy as np
 
 from . import interactive as ix
 from .page import load_json
+from .platoon import METRIC_COLUMNS
 from .plots import SKETCH_BINS, GAIN_UNITS, LinkSeries, VehicleSeries
-
-METRIC_LABELS = {
-    "spacing_error_rms": ("spacing error RMS", "m"),
-    "spacing_error_max": ("spacing error max", "m"),
-    "settling_time": ("settling time", "s"),
-    "min_gap": ("min gap", "m"),
-    "collisions": ("collisions", ""),
-    "max_abs_jerk": ("max |jerk|", "m/s³"),
-    "speed_error_rms": ("speed error RMS", "m/s"),
-    "string_amplification": ("string amplification", "-"),
-}
 
 
 def _label(v: int) -> str:
@@ -246,7 +236,7 @@ def metric_distributions_figure(metrics: dict | None) -> dict | None:
     per_run = (metrics or {}).get("per_run")
     if not isinstance(per_run, dict):
         return None
-    keys = [k for k in METRIC_LABELS if k in per_run] + [k for k in per_run if k not in METRIC_LABELS]
+    keys = [k for k in METRIC_COLUMNS if k in per_run] + [k for k in per_run if k not in METRIC_COLUMNS]
     values = {}
     for k in keys:
         v = per_run[k] if isinstance(per_run[k], list) else []
@@ -267,7 +257,7 @@ def metric_distributions_figure(metrics: dict | None) -> dict | None:
     for i, (k, (v, missing)) in enumerate(values.items()):
         row, col = divmod(i, ncol)
         axis = "" if i == 0 else str(i + 1)
-        label, unit = METRIC_LABELS.get(k, (k.replace("_", " "), ""))
+        label, unit = METRIC_COLUMNS.get(k, (k.replace("_", " "), ""))
         title = f"{label} [{unit}]" if unit else label
         if missing:
             title += f" ({missing} undefined)"

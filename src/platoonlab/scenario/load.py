@@ -38,17 +38,13 @@ def library_text(name: str) -> str:
 
 def load(target: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> LoadedScenario:
     """Load a scenario file, or a built-in scenario by name, applying ``a.b=value`` overrides."""
-    data, source, base_dir = read_data(target)
-    for item in overrides:
-        try:
-            apply_override(data, item)
-        except InputError as exc:
-            raise exc.located(source=source) from None
+    data, source, base_dir = read_data(target, overrides)
     return LoadedScenario(scenario=validate(data, source), source=source, base_dir=base_dir)
 
 
-def read_data(target: str | Path) -> tuple[dict, str, Path]:
-    """The parsed TOML of a scenario file or built-in, before validation: (data, source, base_dir)."""
+def read_data(target: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> tuple[dict, str, Path]:
+    """The parsed TOML of a scenario file or built-in with ``a.b=value`` overrides applied,
+    before validation: (data, source, base_dir)."""
     path = Path(target)
     builtin = path.suffix != ".toml" and not path.is_file() and str(target) in library_names()
     if not builtin and (path.suffix == ".toml" or path.exists()):
@@ -64,7 +60,13 @@ def read_data(target: str | Path) -> tuple[dict, str, Path]:
         source = f"builtin:{target}"
         text = library_text(str(target))
         base_dir = Path(".").resolve()
-    return parse_toml(text, source), source, base_dir
+    data = parse_toml(text, source)
+    for item in overrides:
+        try:
+            apply_override(data, item)
+        except InputError as exc:
+            raise exc.located(source=source) from None
+    return data, source, base_dir
 
 
 def parse_toml(text: str, source: str) -> dict:
