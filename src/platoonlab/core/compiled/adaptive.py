@@ -17,8 +17,11 @@ from ..history import ACC, POS, SPD
 from ._arrays import owned
 from ._jit import kernel, part
 
-# gains (B, E, 3) the controller state; zeta_dt (E, 3); d_const, d_speed, neg_weight (E,).
-Adaptive = namedtuple("Adaptive", "gains zeta_dt d_const d_speed neg_weight adaptive speed_dependent")
+# gains (B, E, 3) the controller state; zeta_dt (E, 3); d_const, d_speed, neg_weight (E,);
+# errors, increments (B, E, 3): each link's errors and gain steps zeta_dt * err * err, which
+# change only with the link's copy (View.changed), computed then with the same operations.
+Adaptive = namedtuple("Adaptive", "gains zeta_dt d_const d_speed neg_weight adaptive speed_dependent errors "
+                                  "increments")
 
 
 def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
@@ -29,13 +32,30 @@ def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
         d_const=owned(np.broadcast_to(controller.d_const, initial.shape[:1])),
         d_speed=owned(np.broadcast_to(controller.d_speed, initial.shape[:1])),
         neg_weight=owned(controller.neg_weight),
-        adaptive=bool(controller.adaptive), speed_dependent=bool(controller.speed_dependent))
+        adaptive=bool(controller.adaptive), speed_dependent=bool(controller.speed_dependent),
+        errors=np.zeros((n_runs,) + initial.shape), increments=np.zeros((n_runs,) + initial.shape))
 
 
 @kernel
 def of_run(ctrl, b):
     return Adaptive(ctrl.gains[b], ctrl.zeta_dt, ctrl.d_const, ctrl.d_speed, ctrl.neg_weight, ctrl.adaptive,
-                    ctrl.speed_dependent)
+                    ctrl.speed_dependent, ctrl.errors[b], ctrl.increments[b])
+
+
+@part
+def errors_of_link(ctrl, view, e):
+    """Link e's errors [r_i - r_j - d_ij, v_i - v_j, a_i - a_j] and gain steps, from its copy."""
+    snd, own, z, err, inc = view.sender, view.own, ctrl.zeta_dt, ctrl.errors, ctrl.increments
+    err0 = own[e, POS] - snd[e, POS]
+    if ctrl.speed_dependent:
+        err0 = err0 - (ctrl.d_const[e] + ctrl.d_speed[e] * own[e, SPD])
+    else:
+        err0 = err0 - ctrl.d_const[e]
+    err[e, 0] = err0
+    err[e, 1] = own[e, SPD] - snd[e, SPD]
+    err[e, 2] = own[e, ACC] - snd[e, ACC]
+    for f in range(3):
+        inc[e, f] = z[e, f] * err[e, f] * err[e, f]
 
 
 @part
@@ -43,21 +63,17 @@ def command(ctrl, ends, view, u):
     """u of every vehicle (the leader's row stays 0), then the gains' Euler step; one run."""
     for i in range(u.size):
         u[i] = 0.0
-    snd, own, g, z = view.sender, view.own, ctrl.gains, ctrl.zeta_dt
+    g, err, inc = ctrl.gains, ctrl.errors, ctrl.increments
     for e in range(ends.sender.size):
-        err0 = own[e, POS] - snd[e, POS]
-        if ctrl.speed_dependent:
-            err0 = err0 - (ctrl.d_const[e] + ctrl.d_speed[e] * own[e, SPD])
-        else:
-            err0 = err0 - ctrl.d_const[e]
-        err1 = own[e, SPD] - snd[e, SPD]
-        err2 = own[e, ACC] - snd[e, ACC]
-        dot = (g[e, 0] * err0 + g[e, 1] * err1) + g[e, 2] * err2
+        if view.changed[e]:
+            errors_of_link(ctrl, view, e)
+            view.changed[e] = False
+        dot = (g[e, 0] * err[e, 0] + g[e, 1] * err[e, 1]) + g[e, 2] * err[e, 2]
         u[ends.receiver[e]] += dot * ctrl.neg_weight[e]
         if ctrl.adaptive:
-            g[e, 0] = g[e, 0] + z[e, 0] * err0 * err0
-            g[e, 1] = g[e, 1] + z[e, 1] * err1 * err1
-            g[e, 2] = g[e, 2] + z[e, 2] * err2 * err2
+            g[e, 0] = g[e, 0] + inc[e, 0]
+            g[e, 1] = g[e, 1] + inc[e, 1]
+            g[e, 2] = g[e, 2] + inc[e, 2]
 
 
 @part

@@ -74,7 +74,7 @@ class CompiledRun:
             depth, period = self.delays.history_depth, 1
         self.history = owned(np.repeat(initial[:, None], depth, axis=1))
         self.view = View(owned(initial[:, links.sender]), owned(initial[:, links.receiver]),
-                         np.zeros((B, E)))
+                         np.zeros((B, E)), np.ones((B, E), np.bool_))
 
         controller = model.controller
         self.adaptive = self.resilient = self.plexe = None
@@ -117,6 +117,8 @@ class CompiledRun:
         self.next_step = np.zeros(B, np.int64)
         # Arrivals wait at the history slot of their arrival step (delays < history depth).
         self.pending = np.full((B, E, depth), -1, np.int64) if self.beacon_plan is not None else None
+        self.queue = np.zeros((B, depth, E), np.int64)
+        self.queue_count = np.zeros((B, depth), np.int64)
         self.fresh = np.zeros((B, E), np.int64)
         # 802.11p: beacons sent and delivered per link, and the distances they were sent over.
         self.radio_counts = (np.zeros((B, E), np.int64), np.zeros((B, E), np.int64), np.zeros((B, E)))
@@ -176,8 +178,9 @@ class CompiledRun:
         if self.beacon_plan is not None:
             plan = self.beacon_plan
             decisions, uniforms = plan.decisions(k0, k1)
-            beacons = Beacons(plan.phase, *plan.sending(k0, k1), decisions, self.pending, self.fresh, uniforms,
-                              plan.pdr, plan.pdr_inv_step, *self.radio_counts)
+            beacons = Beacons(plan.phase_start, plan.phase_links, *plan.sending(k0, k1), decisions, self.pending,
+                              self.queue, self.queue_count, self.fresh, uniforms, plan.pdr, plan.pdr_inv_step,
+                              *self.radio_counts)
         else:
             d = self.delays
             walk_column = np.full(self.model.links.size, -1, np.int64)

@@ -100,7 +100,8 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             following = slot + 1 if slot + 1 < depth else 0
             state = hist[slot]
             if beacons is not None:
-                beacon_view(beacons_b, attacks, ends, hist, k, k0, slot, dt, v)
+                # The adaptive law reads no age: ages are computed only to be recorded.
+                beacon_view(beacons_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is None or k == next_record)
             if prescribed is not None:
                 prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v)
             if adaptive is not None:

@@ -20,16 +20,22 @@ from ._jit import kernel, maximum, minimum, part, round_half_even
 FIELD_COUNT = 4  # position, speed, acceleration, control (core.history.FIELDS)
 
 LinkEnds = namedtuple("LinkEnds", "sender receiver")  # (E,) int64 each
-View = namedtuple("View", "sender own age")  # (B, E, 4), (B, E, 4), (B, E) [s]
+# changed[b, e]: link e's copy was replaced since a controller last read it (the adaptive
+# law recomputes its errors only then; every other part reads the copy every step).
+View = namedtuple("View", "sender own age changed")  # (B, E, 4), (B, E, 4), (B, E) [s], (B, E) bool
 # decisions[b, j, e]: delay [steps] of link e's j-th beacon of the block (the one generated
 # at k0 + phase[e] + j * period, k0 the block's first step), or -1 if lost; at step k the
 # links with phase[e] == sending_phase[k - k0] send their beacon_index[k - k0]-th beacon.
-# pending[b, e, s]: newest generation step arriving at the step held in history slot s.
+# The links of phase p are phase_links[phase_start[p]:phase_start[p + 1]], in link order.
+# pending[b, e, s]: newest generation step arriving at the step held in history slot s
+# (-1: none); queue[b, s, :queue_count[b, s]] the links with such an arrival, in link order,
+# so that a step visits only the links that send or receive (their ages are computed
+# only where read: ``need_age``).
 # 802.11p (analytical): a sent beacon is delivered when radio_u[b, j, e] < PDR(d), d the
 # distance at generation, read from the table ``pdr`` (spacing 1 / pdr_inv_step); sent,
 # delivered and distance_sum (B, E) count what the channel did. pdr.size == 0: no radio.
-Beacons = namedtuple("Beacons", "phase sending_phase beacon_index decisions pending fresh "
-                                "radio_u pdr pdr_inv_step sent delivered distance_sum")
+Beacons = namedtuple("Beacons", "phase_start phase_links sending_phase beacon_index decisions pending queue "
+                                "queue_count fresh radio_u pdr pdr_inv_step sent delivered distance_sum")
 # shift >= 0: every link delayed by exactly ``shift`` steps (a copy from history);
 # otherwise tau = table[k, e], or the random walk walk[b, walk_column[e]] where >= 0,
 # moved at step k by the uniforms walk_draws[b, k - k0].
@@ -43,14 +49,15 @@ FALSIFICATION, REPLAY = 0, 1
 
 @kernel
 def view_of_run(view, b):
-    return View(view.sender[b], view.own[b], view.age[b])
+    return View(view.sender[b], view.own[b], view.age[b], view.changed[b])
 
 
 @kernel
 def beacons_of_run(beacons, b):
-    return Beacons(beacons.phase, beacons.sending_phase, beacons.beacon_index, beacons.decisions[b],
-                   beacons.pending[b], beacons.fresh[b], beacons.radio_u[b], beacons.pdr, beacons.pdr_inv_step,
-                   beacons.sent[b], beacons.delivered[b], beacons.distance_sum[b])
+    return Beacons(beacons.phase_start, beacons.phase_links, beacons.sending_phase, beacons.beacon_index,
+                   beacons.decisions[b], beacons.pending[b], beacons.queue[b], beacons.queue_count[b],
+                   beacons.fresh[b], beacons.radio_u[b], beacons.pdr, beacons.pdr_inv_step, beacons.sent[b],
+                   beacons.delivered[b], beacons.distance_sum[b])
 
 
 @kernel
@@ -125,33 +132,44 @@ def corrupt(payload, history, ends, e, gen, t_gen, view):
 
 
 @part
-def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view):
+def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_age):
     """BeaconNetwork.step: send the beacons of step k, deliver those arriving at k; where a
     link's freshest generation step rises, copy sender's and receiver's states of that step.
 
     Arrivals wait in ``pending`` at the history slot of their arrival step (a delay is at
-    most depth - 1 steps)."""
+    most depth - 1 steps). Links are independent, so sending every beacon of the step
+    before delivering gives the reference's per-link order; deliveries go in link order
+    (a noisy falsification draws its normals in that order)."""
     depth = history.shape[0]
-    pending, fresh = beacons.pending, beacons.fresh
+    pending, fresh, queue, queue_count = beacons.pending, beacons.fresh, beacons.queue, beacons.queue_count
     sending = beacons.sending_phase[k - k0]
     j = beacons.beacon_index[k - k0]
     radio = beacons.pdr.size > 0
-    for e in range(ends.sender.size):
-        if beacons.phase[e] == sending:
-            delay = beacons.decisions[j, e]
-            if radio:
-                d = abs(history[slot_k, ends.sender[e], 0] - history[slot_k, ends.receiver[e], 0])
-                beacons.sent[e] += 1
-                beacons.distance_sum[e] += d
-                if delay >= 0 and not beacons.radio_u[j, e] < pdr_at(beacons.pdr, beacons.pdr_inv_step, d):
-                    delay = -1
-                if delay >= 0:
-                    beacons.delivered[e] += 1
+    for p in range(beacons.phase_start[sending], beacons.phase_start[sending + 1]):
+        e = beacons.phase_links[p]
+        delay = beacons.decisions[j, e]
+        if radio:
+            d = abs(history[slot_k, ends.sender[e], 0] - history[slot_k, ends.receiver[e], 0])
+            beacons.sent[e] += 1
+            beacons.distance_sum[e] += d
+            if delay >= 0 and not beacons.radio_u[j, e] < pdr_at(beacons.pdr, beacons.pdr_inv_step, d):
+                delay = -1
             if delay >= 0:
-                slot = slot_k + delay
-                slot = slot - depth if slot >= depth else slot
-                if pending[e, slot] < k:
-                    pending[e, slot] = k
+                beacons.delivered[e] += 1
+        if delay >= 0:
+            slot = slot_k + delay
+            slot = slot - depth if slot >= depth else slot
+            if pending[e, slot] < 0:  # the link joins the slot's queue, which stays in link order
+                q = queue_count[slot]
+                while q > 0 and queue[slot, q - 1] > e:
+                    queue[slot, q] = queue[slot, q - 1]
+                    q -= 1
+                queue[slot, q] = e
+                queue_count[slot] += 1
+            if pending[e, slot] < k:
+                pending[e, slot] = k
+    for q in range(queue_count[slot_k]):
+        e = queue[slot_k, q]
         arrived = pending[e, slot_k]
         pending[e, slot_k] = -1
         if arrived > fresh[e]:
@@ -160,9 +178,13 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view):
             for f in range(FIELD_COUNT):
                 view.sender[e, f] = history[src, ends.sender[e], f]
                 view.own[e, f] = history[src, ends.receiver[e], f]
+            view.changed[e] = True
             if payload.kind.size:
                 corrupt(payload, history, ends, e, float(arrived), arrived * dt, view)
-        view.age[e] = (k - fresh[e]) * dt
+    queue_count[slot_k] = 0
+    if need_age:
+        for e in range(ends.sender.size):
+            view.age[e] = (k - fresh[e]) * dt
 
 
 @part
@@ -177,6 +199,7 @@ def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view):
                 view.sender[e, f] = history[src, ends.sender[e], f]
                 view.own[e, f] = history[src, ends.receiver[e], f]
             view.age[e] = pres.shift * dt
+            view.changed[e] = True
     else:
         if k > 0:
             for w in range(pres.walk.size):
@@ -200,6 +223,7 @@ def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view):
                 a, c = history[s_lo, ends.receiver[e], f], history[s_hi, ends.receiver[e], f]
                 view.own[e, f] = a + frac * (c - a)
             view.age[e] = tau
+            view.changed[e] = True
     if payload.kind.size:
         for e in range(n_links):
             gen = k - view.age[e] / dt

@@ -38,6 +38,9 @@ class BeaconPlan:
     def __init__(self, config: BeaconConfig, links: Links, keys: list[RunKey], dt: float, channel_attacks=None):
         self.period = config.period_steps
         self.phase = owned(config.phase_steps[links.sender] % self.period, np.int64)
+        # The links of each phase, in link order: phase_links[phase_start[p]:phase_start[p + 1]].
+        self.phase_links = owned(np.argsort(self.phase, kind="stable"), np.int64)
+        self.phase_start = owned(np.searchsorted(self.phase[self.phase_links], np.arange(self.period + 1)), np.int64)
         self.radio = config.radio
         if self.radio is not None:  # 802.11p, analytical level: uniforms here, PDR(d) in the kernel
             n_vehicles = config.phase_steps.size
