@@ -5,7 +5,9 @@ b-th child that ``SeedSequence(s).spawn(...)`` would give. Every random consumer
 (a loss model, a latency model ...) draws from its own named sub-stream of each run, so
 adding a consumer or changing the batch size never shifts another consumer's numbers.
 Draws are buffered per run in chunks, so the hot loop makes one numpy call per draw
-instead of one per run.
+instead of one per run. Uniform streams are drawn by :mod:`platoonlab.core.pcg64` when
+Numba is there: numpy's own numbers (PCG64 seeded by the same SeedSequence), for every
+run in one compiled call, without a numpy generator object per run and consumer.
 """
 
 from __future__ import annotations
@@ -46,8 +48,10 @@ class RandomStream:
         """``transform`` maps a whole (chunk, B, width) block of draws to what ``draw``
         returns (e.g. delays in steps), so elementwise work is done once per chunk.
         ``distribution``: "uniform" on [0, 1) or "normal" (standard)."""
-        self._gens = [np.random.Generator(np.random.PCG64(k.sequence(consumer))) for k in keys]
         self._normal = distribution == "normal"
+        self._states = None if self._normal else _compiled_states(keys, consumer)
+        if self._states is None:
+            self._gens = [np.random.Generator(np.random.PCG64(k.sequence(consumer))) for k in keys]
         self._width = width
         self._chunk = chunk
         self._uniforms = np.empty((chunk, len(keys), width))
@@ -70,12 +74,18 @@ class RandomStream:
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
     def _refill(self) -> None:
-        for b, gen in enumerate(self._gens):
-            shape = (self._chunk, self._width)
-            self._uniforms[:, b, :] = gen.standard_normal(shape) if self._normal else gen.random(shape)
+        if self._states is not None:
+            _fill_uniforms(self._states, self._uniforms)
+        else:
+            self._fill_from_generators()
         if self._transform is not None:
             self._buffer = self._transform(self._uniforms)
         self._next = 0
+
+    def _fill_from_generators(self) -> None:
+        for b, gen in enumerate(self._gens):
+            shape = (self._chunk, self._width)
+            self._uniforms[:, b, :] = gen.standard_normal(shape) if self._normal else gen.random(shape)
 
     def draw(self) -> np.ndarray:
         """Next (B, width) block (uniforms, or their transform)."""
@@ -84,3 +94,25 @@ class RandomStream:
         out = self._buffer[self._next]
         self._next += 1
         return out
+
+
+_fill_uniforms = None
+
+
+def _compiled_states(keys: list[RunKey], consumer: str):
+    """(B, 4) PCG64 states of the uniform streams of ``consumer``, or None without Numba
+    (the numpy generators then draw the same numbers)."""
+    global _fill_uniforms
+    if _fill_uniforms is None:
+        try:
+            from .signals import signals_deferred
+
+            with signals_deferred():
+                from .pcg64 import fill_uniforms
+        except ImportError:
+            return None
+        _fill_uniforms = fill_uniforms
+    from .pcg64 import pcg64_states
+
+    tag = zlib.crc32(consumer.encode())
+    return pcg64_states([k.seed for k in keys], [(k.index, tag) for k in keys])
