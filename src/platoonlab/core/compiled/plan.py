@@ -18,6 +18,7 @@ from ...network.topology import Links
 from ..rng import RunKey
 from ._arrays import owned
 from .channel import gilbert_elliott as compiled_chain
+from .draws import DirectDraws, direct
 
 BLOCK_BYTES = 32 * 2**20  # per-block planning memory, all runs together
 BLOCK_STEPS = 2**15  # at most, so that a long run reports progress between blocks
@@ -42,7 +43,15 @@ class BeaconPlan:
         self.phase_links = owned(np.argsort(self.phase, kind="stable"), np.int64)
         self.phase_start = owned(np.searchsorted(self.phase[self.phase_links], np.arange(self.period + 1)), np.int64)
         self.radio = config.radio
-        if self.radio is not None:  # 802.11p, analytical level: uniforms here, PDR(d) in the kernel
+        # The common channel is drawn by one kernel per block (draws.py), any other by the
+        # reference's LinkChannel objects, group by group.
+        self.direct = None
+        if self.radio is None and channel_attacks is None and direct(config.channel):
+            self.direct = DirectDraws(config.channel, self.phase, keys, dt)
+            self.groups = []
+            self.pdr = np.zeros(0)
+            self.pdr_inv_step = 0.0
+        elif self.radio is not None:  # 802.11p, analytical level: uniforms here, PDR(d) in the kernel
             n_vehicles = config.phase_steps.size
             self.groups = radio_draws.groups(self.radio, config.phase_steps, self.period, links, keys, dt, n_vehicles)
             self.pdr = owned(pdr_table(self.radio).values)
@@ -59,6 +68,7 @@ class BeaconPlan:
         self.max_delay = max_delay_steps(config, dt, channel_attacks)
         self.dt = dt
         self.shape = (len(keys), links.size)
+        self._out = np.empty((0, 0, 0), np.int32)  # the decisions' buffer, kept from block to block
 
     def sending(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
         """Per step of [k0, k1): the phase whose links send, and the index of their beacon
@@ -72,7 +82,14 @@ class BeaconPlan:
         (B, M, E) the fading uniforms the kernel compares with PDR(d) (else (B, 0, 0))."""
         assert k0 % self.period == 0
         n_runs, n_links = self.shape
-        out = np.full((n_runs, -(-(k1 - k0) // self.period), n_links), -1, dtype=np.int32)
+        shape = (n_runs, -(-(k1 - k0) // self.period), n_links)
+        if self.direct is not None:
+            if self._out.shape != shape:
+                self._out = np.empty(shape, np.int32)
+            # Every beacon sent in the block is written; rows a link does not send in are never read.
+            self.direct.fill(k0, k1, self.period, self._out)
+            return self._out, np.empty((n_runs, 0, 0))
+        out = np.full(shape, -1, dtype=np.int32)
         # Rows a link does not send in are never read: left as they come.
         uniforms = np.empty(out.shape if self.radio is not None else (n_runs, 0, 0))
         for phase, channel in self.groups:

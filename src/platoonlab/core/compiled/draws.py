@@ -1,0 +1,88 @@
+"""The beacon channel's decisions drawn in one compiled call per block, for the common
+channel: independent (Bernoulli) or no losses, constant or uniform latency, no latency
+trace, no 802.11p, no channel attack.
+
+The numbers are those of the numpy engine's ``LinkChannel`` (network/channel.py), which
+draws, per beacon group (links whose senders share a phase) and run, two streams of
+numpy's PCG64 uniforms, ``beacon/phase<p>/loss`` and ``beacon/phase<p>/latency``, one
+(beacons, links) row per beacon, and maps them elementwise:
+
+    delivered = u_loss >= loss_good
+    delay     = ceil((low + (high - low) * u_latency) / dt - 1e-9)   [steps]
+
+Here the same streams (:mod:`platoonlab.core.pcg64`) are drawn in that order and mapped
+with the same operations, straight into the kernel's (B, M, E) layout, without a
+``LinkChannel`` and its chunk buffers per group. Any other channel keeps the reference's
+objects (:class:`~platoonlab.core.compiled.plan.BeaconPlan`).
+"""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+
+from ...network.channel import LinkChannelParams
+from ..pcg64 import _next_double, pcg64_states
+from ..rng import RunKey
+from ._arrays import owned
+from ._jit import kernel
+
+
+def direct(params: LinkChannelParams) -> bool:
+    """Whether this channel's decisions can be drawn here: no Gilbert-Elliott chain
+    (loss_good == loss_bad on every link) and no latency trace."""
+    return not params.traces and bool(np.all(params.loss_good == params.loss_bad))
+
+
+class DirectDraws:
+    """Per beacon group g: its links group_links[group_start[g]:group_start[g + 1]] and the
+    PCG64 states (G, B, 4) of its loss and latency streams, for every run."""
+
+    def __init__(self, params: LinkChannelParams, phase_of_link: np.ndarray, keys: list[RunKey], dt: float):
+        phases = np.unique(phase_of_link)
+        members = [np.flatnonzero(phase_of_link == p) for p in phases]
+        self.group_phase = owned(phases, np.int64)
+        self.group_start = owned(np.cumsum([0] + [m.size for m in members]), np.int64)
+        self.group_links = owned(np.concatenate(members), np.int64)
+        self.low, self.high = owned(params.latency_low), owned(params.latency_high)
+        self.loss = owned(params.loss_good)
+        self.lossy = owned([bool((params.loss_good[m] > 0).any() or (params.loss_bad[m] > 0).any())
+                            for m in members], np.bool_)
+        self.random_latency = owned([bool((params.latency_high[m] > params.latency_low[m]).any()) for m in members],
+                                    np.bool_)
+        self.dt = float(dt)
+        self.loss_states = self._states(keys, phases, "loss")
+        self.latency_states = self._states(keys, phases, "latency")
+
+    @staticmethod
+    def _states(keys: list[RunKey], phases: np.ndarray, stream: str) -> np.ndarray:
+        tags = [zlib.crc32(f"beacon/phase{int(p)}/{stream}".encode()) for p in phases]
+        states = pcg64_states([k.seed for _ in tags for k in keys], [(k.index, t) for t in tags for k in keys])
+        return states.reshape(len(tags), len(keys), 4)
+
+    def fill(self, k0: int, k1: int, period: int, out: np.ndarray) -> None:
+        """out (B, M, E): delay [steps] of each link's j-th beacon generated in [k0, k1), or -1 if lost."""
+        _fill(k0, k1, period, self.group_phase, self.group_start, self.group_links, self.lossy, self.random_latency,
+              self.loss, self.low, self.high, self.dt, self.loss_states, self.latency_states, out)
+
+
+@kernel
+def _fill(k0, k1, period, group_phase, group_start, group_links, lossy, random_latency, loss, low, high, dt,
+          loss_states, latency_states, out):
+    for g in range(group_phase.size):
+        first = k0 + (group_phase[g] - k0) % period
+        count = 0 if first >= k1 else (k1 - 1 - first) // period + 1
+        for b in range(out.shape[0]):
+            loss_b, latency_b = loss_states[g], latency_states[g]
+            for j in range(count):
+                for p in range(group_start[g], group_start[g + 1]):
+                    e = group_links[p]
+                    delivered = True
+                    if lossy[g]:
+                        delivered = _next_double(loss_b, b) >= loss[e]
+                    if random_latency[g]:
+                        latency = low[e] + (high[e] - low[e]) * _next_double(latency_b, b)
+                    else:
+                        latency = low[e]
+                    out[b, j, e] = int(np.ceil(latency / dt - 1e-9)) if delivered else -1
