@@ -19,13 +19,15 @@ from ._jit import kernel, part
 
 # gains (B, E, 3) the controller state; zeta_dt (E, 3); d_const, d_speed, neg_weight (E,);
 # errors, increments (B, E, 3): each link's errors and gain steps zeta_dt * err * err, which
-# change only with the link's copy (View.changed), computed then with the same operations.
+# change only with the link's copy (View.changed), computed then with the same operations;
+# by_receiver[receiver_start[i]:receiver_start[i + 1]]: vehicle i's links in link order.
 Adaptive = namedtuple("Adaptive", "gains zeta_dt d_const d_speed neg_weight adaptive speed_dependent errors "
-                                  "increments")
+                                  "increments by_receiver receiver_start")
 
 
 def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
     initial = owned(controller.initial_gains.T)  # (E, 3)
+    receiver, n_vehicles = controller.links.receiver, controller.links.n
     return Adaptive(
         gains=owned(np.repeat(initial[None], n_runs, axis=0)),
         zeta_dt=owned(controller.zeta_dt[:, 0, :].T),
@@ -33,13 +35,15 @@ def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
         d_speed=owned(np.broadcast_to(controller.d_speed, initial.shape[:1])),
         neg_weight=owned(controller.neg_weight),
         adaptive=bool(controller.adaptive), speed_dependent=bool(controller.speed_dependent),
-        errors=np.zeros((n_runs,) + initial.shape), increments=np.zeros((n_runs,) + initial.shape))
+        errors=np.zeros((n_runs,) + initial.shape), increments=np.zeros((n_runs,) + initial.shape),
+        by_receiver=owned(np.argsort(receiver, kind="stable"), np.int64),
+        receiver_start=owned(np.searchsorted(np.sort(receiver), np.arange(n_vehicles + 1)), np.int64))
 
 
 @kernel
 def of_run(ctrl, b):
     return Adaptive(ctrl.gains[b], ctrl.zeta_dt, ctrl.d_const, ctrl.d_speed, ctrl.neg_weight, ctrl.adaptive,
-                    ctrl.speed_dependent, ctrl.errors[b], ctrl.increments[b])
+                    ctrl.speed_dependent, ctrl.errors[b], ctrl.increments[b], ctrl.by_receiver, ctrl.receiver_start)
 
 
 @part
@@ -60,20 +64,23 @@ def errors_of_link(ctrl, view, e):
 
 @part
 def command(ctrl, ends, view, u):
-    """u of every vehicle (the leader's row stays 0), then the gains' Euler step; one run."""
-    for i in range(u.size):
-        u[i] = 0.0
+    """u of every vehicle, then the gains' Euler step; one run. Each receiver's sum runs
+    over its links in link order from 0.0, as Links.receiver_sum does (the leader, with
+    no links, gets 0)."""
+    for q in range(view.n_changed[0]):
+        errors_of_link(ctrl, view, view.changed[q])
     g, err, inc = ctrl.gains, ctrl.errors, ctrl.increments
-    for e in range(ends.sender.size):
-        if view.changed[e]:
-            errors_of_link(ctrl, view, e)
-            view.changed[e] = False
-        dot = (g[e, 0] * err[e, 0] + g[e, 1] * err[e, 1]) + g[e, 2] * err[e, 2]
-        u[ends.receiver[e]] += dot * ctrl.neg_weight[e]
-        if ctrl.adaptive:
-            g[e, 0] = g[e, 0] + inc[e, 0]
-            g[e, 1] = g[e, 1] + inc[e, 1]
-            g[e, 2] = g[e, 2] + inc[e, 2]
+    for i in range(u.size):
+        total = 0.0
+        for p in range(ctrl.receiver_start[i], ctrl.receiver_start[i + 1]):
+            e = ctrl.by_receiver[p]
+            dot = (g[e, 0] * err[e, 0] + g[e, 1] * err[e, 1]) + g[e, 2] * err[e, 2]
+            total += dot * ctrl.neg_weight[e]
+            if ctrl.adaptive:
+                g[e, 0] = g[e, 0] + inc[e, 0]
+                g[e, 1] = g[e, 1] + inc[e, 1]
+                g[e, 2] = g[e, 2] + inc[e, 2]
+        u[i] = total
 
 
 @part

@@ -74,7 +74,8 @@ class CompiledRun:
             depth, period = self.delays.history_depth, 1
         self.history = owned(np.repeat(initial[:, None], depth, axis=1))
         self.view = View(owned(initial[:, links.sender]), owned(initial[:, links.receiver]),
-                         np.zeros((B, E)), np.ones((B, E), np.bool_))
+                         np.zeros((B, E)), np.tile(np.arange(2 * E, dtype=np.int64) % max(E, 1), (B, 1)),
+                         np.full((B, 1), E, np.int64))
 
         controller = model.controller
         self.adaptive = self.resilient = self.plexe = None
@@ -112,8 +113,11 @@ class CompiledRun:
         self.events: list[tuple[int, int, int, float]] = []
         R = grid.record_steps.size
         self.record_names = tuple(getattr(controller, "link_records", ()))
-        self.recording = Recording(every=int(grid.record_every), states=np.empty((R, B, N, 4)),
-                                   age=np.empty((R, B, E)), link_records=np.empty((R, len(self.record_names), B, E)))
+        # Run first: each run writes its own contiguous block, row after row. Laid out time
+        # first, every record of a run lands on pages of its own (5 per record), and on a
+        # batch the page walks cost more than the tick (3 ms a run for 1000 runs here).
+        self.recording = Recording(every=int(grid.record_every), states=np.empty((B, R, N, 4)),
+                                   age=np.empty((B, R, E)), link_records=np.empty((B, R, len(self.record_names), E)))
         self.next_step = np.zeros(B, np.int64)
         # Arrivals wait at the history slot of their arrival step (delays < history depth).
         self.pending = np.full((B, E, depth), -1, np.int64) if self.beacon_plan is not None else None
@@ -224,8 +228,11 @@ class CompiledRun:
         grid = self.model.grid
         events = [CollisionEvent(run, vehicle, step * self.dt, gap) for step, run, vehicle, gap in sorted(self.events)]
         rec = self.recording
-        return SimResult(time=grid.record_steps * self.dt, states=rec.states, age=rec.age,
-                         link_records={name: rec.link_records[:, q] for q, name in enumerate(self.record_names)},
+        # The result's axes are (time, run, ...): views of the run-first recording.
+        return SimResult(time=grid.record_steps * self.dt, states=rec.states.transpose(1, 0, 2, 3),
+                         age=rec.age.transpose(1, 0, 2),
+                         link_records={name: rec.link_records[:, :, q].transpose(1, 0, 2)
+                                       for q, name in enumerate(self.record_names)},
                          min_gap=self.collisions.min_gap, collisions=events, model=self.model, engine="compiled",
                          radio=self._radio_stats())
 

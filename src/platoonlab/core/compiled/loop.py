@@ -22,7 +22,7 @@ from ._jit import kernel, minimum, part
 from .network import (beacon_view, beacons_of_run, payload_of_run, prescribed_of_run, prescribed_view,
                       view_of_run)
 
-# every: recording period [steps]; states (R, B, N, 4), age (R, B, E), link_records (R, Q, B, E).
+# every: recording period [steps]; states (B, R, N, 4), age (B, R, E), link_records (B, R, Q, E).
 Recording = namedtuple("Recording", "every states age link_records")
 # Onsets of contact (bumper gap <= 0) of run b: count[b] of them in step/vehicle/gap[b, :].
 Collisions = namedtuple("Collisions", "length min_gap in_contact count step vehicle gap")
@@ -36,7 +36,7 @@ def collisions_of_run(col, b):
 
 @kernel
 def recording_of_run(rec, b):
-    return Recording(rec.every, rec.states[:, b], rec.age[:, b], rec.link_records[:, :, b])
+    return Recording(rec.every, rec.states[b], rec.age[b], rec.link_records[b])
 
 
 @part
@@ -111,6 +111,7 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             if plexe is not None:
                 plexe_kernels.radar(plexe_b, state, k - k0)
                 plexe_kernels.command(plexe_b, ends, v, state, u_b)
+            v.n_changed[0] = 0  # the controller has read this step's new copies
             plant_kernels.command(plant, state, k, u_b)
             check_collisions(col, state, k)
             if k == next_record:

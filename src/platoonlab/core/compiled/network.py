@@ -20,9 +20,11 @@ from ._jit import kernel, maximum, minimum, part, round_half_even
 FIELD_COUNT = 4  # position, speed, acceleration, control (core.history.FIELDS)
 
 LinkEnds = namedtuple("LinkEnds", "sender receiver")  # (E,) int64 each
-# changed[b, e]: link e's copy was replaced since a controller last read it (the adaptive
-# law recomputes its errors only then; every other part reads the copy every step).
-View = namedtuple("View", "sender own age changed")  # (B, E, 4), (B, E, 4), (B, E) [s], (B, E) bool
+# changed[b, :n_changed[b, 0]]: the links whose copy was replaced since the controller last
+# ran (the tick empties the list after it; the adaptive law recomputes its errors for
+# them alone, every other part reads the copies every step). At most 2E: the start
+# lists every link, and step 0 may add each again.
+View = namedtuple("View", "sender own age changed n_changed")  # (B, E, 4) x2, (B, E) [s], (B, 2E), (B, 1)
 # decisions[b, j, e]: delay [steps] of link e's j-th beacon of the block (the one generated
 # at k0 + phase[e] + j * period, k0 the block's first step), or -1 if lost; at step k the
 # links with phase[e] == sending_phase[k - k0] send their beacon_index[k - k0]-th beacon.
@@ -49,7 +51,7 @@ FALSIFICATION, REPLAY = 0, 1
 
 @kernel
 def view_of_run(view, b):
-    return View(view.sender[b], view.own[b], view.age[b], view.changed[b])
+    return View(view.sender[b], view.own[b], view.age[b], view.changed[b], view.n_changed[b])
 
 
 @kernel
@@ -107,6 +109,13 @@ def ring_slot(step, k, slot_k, depth):
         if slot < 0:  # older than the ring: where step % depth points, as numpy reads it
             slot %= depth
     return slot
+
+
+@part
+def mark_changed(view, e):
+    n = view.n_changed[0]
+    view.changed[n] = e
+    view.n_changed[0] = n + 1
 
 
 @part
@@ -178,7 +187,7 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
             for f in range(FIELD_COUNT):
                 view.sender[e, f] = history[src, ends.sender[e], f]
                 view.own[e, f] = history[src, ends.receiver[e], f]
-            view.changed[e] = True
+            mark_changed(view, e)
             if payload.kind.size:
                 corrupt(payload, history, ends, e, float(arrived), arrived * dt, view)
     queue_count[slot_k] = 0
@@ -199,7 +208,7 @@ def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view):
                 view.sender[e, f] = history[src, ends.sender[e], f]
                 view.own[e, f] = history[src, ends.receiver[e], f]
             view.age[e] = pres.shift * dt
-            view.changed[e] = True
+            mark_changed(view, e)
     else:
         if k > 0:
             for w in range(pres.walk.size):
@@ -223,7 +232,7 @@ def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view):
                 a, c = history[s_lo, ends.receiver[e], f], history[s_hi, ends.receiver[e], f]
                 view.own[e, f] = a + frac * (c - a)
             view.age[e] = tau
-            view.changed[e] = True
+            mark_changed(view, e)
     if payload.kind.size:
         for e in range(n_links):
             gen = k - view.age[e] / dt
