@@ -5,21 +5,36 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 DEMO_OUT ?= runs/demo
+# The installer: uv (from PyPI, put into the venv by its stock pip) installs the wheels in
+# parallel and leaves byte-compiling to the first import: a fresh clone's install takes ~5 s
+# instead of 25-50 s with pip (benchmarks/README.md, make demo). pip takes over when uv
+# cannot be installed or fails (an index only pip.conf knows, no network to PyPI for uv);
+# INSTALLER=pip forces pip.
+INSTALLER ?= uv
+PIP := $(BIN)/pip --disable-pip-version-check
+
+# One line of shell: `$(call install,ARGS)` installs ARGS with uv, else with pip.
+install = if [ "$(INSTALLER)" = uv ] && [ -x $(BIN)/uv ] && $(BIN)/uv pip install --quiet --python $(BIN)/python $(1); then :; \
+	else $(PIP) install --quiet $(1); fi
 
 .PHONY: demo test venv bench clean
 
-$(VENV)/.core: pyproject.toml
+$(VENV)/.base:
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e .
+	$(if $(filter uv,$(INSTALLER)),$(PIP) install --quiet uv || echo "note: uv not installed: pip installs" >&2)
 	touch $@
 
-$(VENV)/.report: $(VENV)/.core pyproject.toml
-	$(BIN)/pip install --quiet -e ".[report]"
+$(VENV)/.core: $(VENV)/.base pyproject.toml
+	$(call install,-e .)
 	touch $@
 
-$(VENV)/.test: $(VENV)/.core pyproject.toml
-	$(BIN)/pip install --quiet -e ".[test]"
+# One installer call for the core and the extra: the editable build and the resolution run once.
+$(VENV)/.report: $(VENV)/.base pyproject.toml
+	$(call install,-e ".[report]")
+	touch $@
+
+$(VENV)/.test: $(VENV)/.base pyproject.toml
+	$(call install,-e ".[test]")
 	touch $@
 
 venv: $(VENV)/.core
