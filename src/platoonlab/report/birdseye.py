@@ -5,7 +5,9 @@ above the road, coloured by the age of the information they carry (flagged links
 Written as ``plots/animation.mp4`` when ffmpeg is on PATH (H.264, frames piped to it),
 ``plots/animation.gif`` otherwise (Pillow); the page plays either. Cheap by construction:
 at most :data:`MAX_FRAMES` frames, evenly spaced in time, on a small matplotlib figure
-whose still parts are drawn once and whose moving artists alone are drawn per frame.
+whose still parts are drawn once and whose moving artists alone are drawn per frame: one
+collection for the gaps, one for the vehicles, one for the links (matplotlib's cost is per
+artist drawn, ~0.1 ms each, so 30 rectangles and arcs per frame cost more than the pixels).
 """
 
 from __future__ import annotations
@@ -54,6 +56,17 @@ def _lengths(run_dir: Path, n: int) -> tuple[np.ndarray, float]:
     return length, float(period) if isinstance(period, (int, float)) and period > 0 else 0.1
 
 
+WHITE = np.array([1.0, 1.0, 1.0, 1.0])
+
+
+def _rectangles(left: np.ndarray, width: np.ndarray, bottom: float, height: float) -> np.ndarray:
+    """Axis-aligned rectangles (k, 4 corners, xy) from their left edges and widths."""
+    right = left + width
+    xs = np.column_stack((left, right, right, left))
+    ys = np.broadcast_to(np.array([bottom, bottom, bottom + height, bottom + height]), xs.shape)
+    return np.stack((xs, ys), axis=-1)
+
+
 def _arc(x0: float, x1: float, height: float, points: int = 24) -> tuple[np.ndarray, np.ndarray]:
     s = np.linspace(0.0, 1.0, points)
     return x0 + (x1 - x0) * s, ROAD_HALF_WIDTH + 0.3 + height * 4 * s * (1 - s)
@@ -66,6 +79,7 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
         from matplotlib import colormaps
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.cm import ScalarMappable
+        from matplotlib.collections import LineCollection, PolyCollection
         from matplotlib.colors import Normalize
         from matplotlib.figure import Figure
         from matplotlib.lines import Line2D
@@ -108,10 +122,11 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
     ax.add_patch(Rectangle((-width, -ROAD_HALF_WIDTH), 2 * width, 2 * ROAD_HALF_WIDTH, color="#c4c4c4", zorder=0))
     marks = Line2D([], [], color="white", linewidth=1.5, zorder=1)
     ax.add_line(marks)
-    gaps = [ax.add_patch(Rectangle((0, -0.35), 0, 0.7, color="white", zorder=2)) for _ in range(n - 1)]
-    boxes = [ax.add_patch(Rectangle((0, -CAR_HALF_WIDTH), length[k], 2 * CAR_HALF_WIDTH, facecolor="#334a66"
-                                    if keys[k] else "#1b1b1b", edgecolor="black", linewidth=0.6, zorder=3))
-             for k in range(n)]
+    # The gap ahead of each follower (face and edge in its colour, as a patch's set_color) and
+    # the vehicles (the leader black), each a collection of rectangles moved every frame.
+    gaps = ax.add_collection(PolyCollection([], linewidths=1.0, zorder=2), autolim=False)
+    boxes = ax.add_collection(PolyCollection([], facecolors=["#334a66" if keys[k] else "#1b1b1b" for k in range(n)],
+                                             edgecolors="black", linewidths=0.6, zorder=3), autolim=False)
 
     link_rows, arcs = [], []
     if links is not None:
@@ -120,7 +135,9 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
             r, s = int(links.receivers[k]), int(links.senders[k])
             if r in index and s in index:
                 link_rows.append((k, index[r], index[s], arc_height(abs(r - s))))
-                arcs.append(ax.add_line(Line2D([], [], linewidth=1.0, zorder=2)))
+    if link_rows:
+        arcs.append(ax.add_collection(LineCollection([], linewidths=1.0, capstyle="projecting", joinstyle="round",
+                                                     zorder=2), autolim=False))
     age = links.first_run["age"] if links is not None else None
     flagged = links.first_run.get("flagged") if links is not None else None
     link_frames = None
@@ -152,37 +169,40 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
         edge = ROAD_HALF_WIDTH - 0.25
         marks.set_data(np.r_[dashes, np.nan, dashes], np.r_[np.full(dashes.size, edge), np.nan,
                                                             np.full(dashes.size, -edge)])
-        for i in range(n):
-            boxes[i].set_x(back[i] - centre)
-        for i in range(1, n):  # the gap ahead of follower i, coloured by its spacing error
-            gaps[i - 1].set_x(x[i] - centre)
-            gaps[i - 1].set_width(max(back[i - 1] - x[i], 0.0))
-            e = error[i, k]
-            gaps[i - 1].set_color(cmap(norm(e)) if np.isfinite(e) else "white")
-        if link_frames is not None:
+        boxes.set_verts(_rectangles(back - centre, length, -CAR_HALF_WIDTH, 2 * CAR_HALF_WIDTH))
+        # the gap ahead of follower i, coloured by its spacing error
+        e = error[1:, k]
+        colours = np.where(np.isfinite(e)[:, None], cmap(norm(np.nan_to_num(e))), WHITE)
+        gaps.set_verts(_rectangles(x[1:] - centre, np.maximum(back[:-1] - x[1:], 0.0), -0.35, 0.7))
+        gaps.set_facecolor(colours)
+        gaps.set_edgecolor(colours)
+        if arcs and link_frames is not None:
             lk = link_frames[f]
-            for arc, (row, ri, si, h) in zip(arcs, link_rows):
+            segments, styles = [], []
+            for row, ri, si, h in link_rows:
                 xa, ya = _arc(x[si] - length[si] / 2 - centre, x[ri] - length[ri] / 2 - centre, h)
-                arc.set_data(xa, ya)
+                segments.append(np.column_stack((xa, ya)))
                 a = age[row, lk]
                 if flagged is not None and flagged[row, lk] > 0.5:
-                    style = (FLAGGED, 2.0, "-")
+                    styles.append((FLAGGED, 2.0, "-"))
                 elif np.isfinite(a) and a <= 1.5 * period:
-                    style = (FRESH, 1.0, "-")
+                    styles.append((FRESH, 1.0, "-"))
                 elif np.isfinite(a) and a <= 5 * period:
-                    style = (STALE, 1.0, "-")
+                    styles.append((STALE, 1.0, "-"))
                 else:
-                    style = (LOST, 1.0, ":")
-                arc.set_color(style[0])  # the set_* methods: Artist.set() is slow (it parses docstrings)
-                arc.set_linewidth(style[1])
-                arc.set_linestyle(style[2])
+                    styles.append((LOST, 1.0, ":"))
+            colour, linewidth, linestyle = zip(*styles)
+            arcs[0].set_segments(segments)
+            arcs[0].set_color(colour)  # the set_* methods: Artist.set() is slow (it parses docstrings)
+            arcs[0].set_linewidth(linewidth)
+            arcs[0].set_linestyle(linestyle)
         speed = vehicles.first_run["speed"][order][0, k] if "speed" in vehicles.first_run else float("nan")
         stamp.set_text(f"t = {t[k]:6.1f} s   leader {speed:5.1f} m/s")
         return []
 
     # The still parts (road, axes, colour bar, legend) are drawn once; each frame restores
     # them and draws only the moving artists (a tenth of a full redraw).
-    moving = [marks, *gaps, *boxes, *arcs, stamp]
+    moving = [marks, gaps, boxes, *arcs, stamp]
     for artist in moving:
         artist.set_animated(True)
     canvas = fig.canvas
@@ -232,12 +252,14 @@ def _write_gif(path: Path, frames) -> None:
 
 
 def _write_mp4(ffmpeg: str, path: Path, frames, width: int, height: int) -> None:
-    """H.264 in MP4 (yuv420p: what browsers play), frames piped to ffmpeg as raw RGB."""
+    """H.264 in MP4 (yuv420p: what browsers play), frames piped to ffmpeg as raw RGB. The
+    veryfast preset: 2/3 of the default's CPU time for these flat-coloured frames, at the
+    same quality (constant rate factor 23) and a file no larger."""
     import subprocess
 
     command = [ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}",
                "-r", str(FPS), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264",
-               "-pix_fmt", "yuv420p", "-movflags", "+faststart", "-fflags", "+bitexact", "-flags:v", "+bitexact",
+               "-preset", "veryfast", "-pix_fmt", "yuv420p", "-movflags", "+faststart", "-fflags", "+bitexact", "-flags:v", "+bitexact",
                "-map_metadata", "-1", "-f", "mp4", str(path)]
     process = subprocess.Popen(command, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
