@@ -259,19 +259,12 @@ def run(
     _require_utf8(out, "--out")
     failure = None
     with atomic_folder(out, force) as tmp:  # claimed now: a second run on --out is refused at once
-        report_imports = None
-        if not no_report:  # the report's imports overlap the simulation (and its first compilation)
-            from .report.render import import_in_background
-
-            report_imports = import_in_background()
         progress = _LazyProgress(f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
         try:
             with ParquetSink(tmp) as sink:
                 execution = execute(loaded, progress, sink, folder=tmp)
         finally:
             progress.close()
-            if report_imports is not None:  # no import left half-done, even on the way out
-                report_imports.join()
         if with_certificate:
             with _Phase("certifying"):
                 failure = _certify_into(loaded, execution, tmp)

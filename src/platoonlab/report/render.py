@@ -3,43 +3,13 @@ manifest names (folders written before manifests named their kind are platoon ru
 
 from __future__ import annotations
 
-import importlib
-import signal
-import threading
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..core.signals import HELD, signals_deferred
+from ..core.signals import signals_deferred
 from ..kinds import DEFAULT_KIND, get_kind, require_command
 from .interactive import plotly_available, write_plotly_asset
 from .page import load_json, render_page, write_text_atomically
-
-
-#: What drawing a platoon report imports first (matplotlib's and pyarrow's native parts
-#: among them): ~1 s in a warm process, more on a fresh install's first import.
-REPORT_MODULES = ("matplotlib.backends.backend_agg", "matplotlib.figure", "matplotlib.collections",
-                  "pyarrow.parquet", "platoonlab.report.plots", "platoonlab.report.birdseye",
-                  "platoonlab.report.platoon_figures")
-
-
-def import_in_background() -> threading.Thread:
-    """Import :data:`REPORT_MODULES` in a daemon thread, while the simulation runs: the first
-    Numba compilation spends most of its time in LLVM, which releases the GIL, so the imports
-    take the idle time. Join the thread before drawing. An import that fails here is left
-    for the drawing to raise (it imports the same modules). The thread blocks the held
-    signals, so an interrupt still reaches the main thread only where it is not deferred."""
-
-    def work() -> None:
-        signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
-        for name in REPORT_MODULES:
-            try:
-                importlib.import_module(name)
-            except Exception:  # noqa: BLE001 - raised again, where it matters, by the drawing
-                return
-
-    thread = threading.Thread(target=work, name="platoonlab-report-imports", daemon=True)
-    thread.start()
-    return thread
 
 
 def folder_kind(run_dir: Path):
