@@ -5,16 +5,19 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 DEMO_OUT ?= runs/demo
-# The installer: uv (from PyPI, put into the venv by its stock pip) installs the wheels in
-# parallel and leaves byte-compiling to the first import: a fresh clone's install takes ~5 s
-# instead of 25-50 s with pip (benchmarks/README.md, make demo). pip takes over when uv
-# cannot be installed or fails (an index only pip.conf knows, no network to PyPI for uv);
-# INSTALLER=pip forces pip.
+# The installer: uv (from PyPI, put into the venv by its stock pip) resolves and installs
+# the wheels in parallel: a fresh clone's install takes 3-5x less time than with pip
+# (benchmarks/README.md, `make demo`). pip takes over when uv cannot be installed or fails
+# (an index only pip.conf knows, no network to PyPI); INSTALLER=pip forces pip.
 INSTALLER ?= uv
 PIP := $(BIN)/pip --disable-pip-version-check
+# Bytecode: Python writes it at the first import of each module. Where the environment
+# forbids that (PYTHONDONTWRITEBYTECODE), uv compiles every module at install, as pip
+# does (~10 s here); otherwise every run would compile its ~1900 modules again (+2.6 s).
+UV_BYTECODE := $(if $(PYTHONDONTWRITEBYTECODE),--compile-bytecode)
 
 # One line of shell: `$(call install,ARGS)` installs ARGS with uv, else with pip.
-install = if [ "$(INSTALLER)" = uv ] && [ -x $(BIN)/uv ] && $(BIN)/uv pip install --quiet --python $(BIN)/python $(1); then :; \
+install = if [ "$(INSTALLER)" = uv ] && [ -x $(BIN)/uv ] && $(BIN)/uv pip install --quiet $(UV_BYTECODE) --python $(BIN)/python $(1); then :; \
 	else $(PIP) install --quiet $(1); fi
 
 .PHONY: demo test venv bench clean
