@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiled._jit import kernel
+from .compiled._jit import kernel, part
 
 _MASK32 = 0xFFFFFFFF
 _INIT_A, _MULT_A = 0x43B0D7E5, 0x931E8875
@@ -71,7 +71,7 @@ def pcg64_states(seeds: list[int], spawn_keys: list[tuple[int, ...]]) -> np.ndar
     return out
 
 
-@kernel
+@part
 def _mul_hi(a, b):
     """High 64 bits of the 128-bit product of two uint64."""
     mask = np.uint64(0xFFFFFFFF)
@@ -84,7 +84,7 @@ def _mul_hi(a, b):
     return a_hi * b_hi + (mid1 >> np.uint64(32)) + (mid2 >> np.uint64(32)) + carry
 
 
-@kernel
+@part
 def _step(s_hi, s_lo, inc_hi, inc_lo):
     """state * multiplier + inc (mod 2**128)."""
     m_hi, m_lo = np.uint64(_MULT_HI), np.uint64(_MULT_LO)
@@ -96,7 +96,7 @@ def _step(s_hi, s_lo, inc_hi, inc_lo):
 
 
 # SeedSequence's hash in uint32 arithmetic, held in uint64 and masked after each product.
-@kernel
+@part
 def _hashmix(value, hash_const):
     """(hashed value, next hash constant)."""
     mask = np.uint64(_MASK32)
@@ -106,7 +106,7 @@ def _hashmix(value, hash_const):
     return value ^ (value >> np.uint64(16)), hash_const
 
 
-@kernel
+@part
 def _mix(x, y):
     mask = np.uint64(_MASK32)
     result = ((np.uint64(_MIX_L) * x) - (np.uint64(_MIX_R) * y)) & mask
@@ -152,7 +152,7 @@ def _seed_kernel(words, lengths, pool, state, out):
         out[k, 0], out[k, 1], out[k, 2], out[k, 3] = s_hi, s_lo, inc_hi, inc_lo
 
 
-@kernel
+@part
 def _next_double(states, k):
     s_hi, s_lo = _step(states[k, 0], states[k, 1], states[k, 2], states[k, 3])
     states[k, 0], states[k, 1] = s_hi, s_lo

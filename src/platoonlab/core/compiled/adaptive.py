@@ -17,25 +17,31 @@ from ..history import ACC, POS, SPD
 from ._arrays import owned
 from ._jit import kernel, part
 
-# gains (B, E, 3) the controller state; zeta_dt (E, 3); d_const, d_speed, neg_weight (E,);
-# errors, increments (B, E, 3): each link's errors and gain steps zeta_dt * err * err, which
+# Fields first (structure of arrays): the per-link loops of a step run over contiguous
+# rows, which the compiler turns into vector instructions (each lane one link, every
+# operation the scalar one: the same numbers).
+# gains (B, 3, E) the controller state; zeta_dt (3, E); d_const, d_speed, neg_weight (E,);
+# errors, increments (B, 3, E): each link's errors and gain steps zeta_dt * err * err, which
 # change only with the link's copy (View.changed), computed then with the same operations;
-# by_receiver[receiver_start[i]:receiver_start[i + 1]]: vehicle i's links in link order.
+# terms (B, E): -alpha_ij k_ij^T e_ij of the step; by_receiver[receiver_start[i]:
+# receiver_start[i + 1]]: vehicle i's links in link order.
 Adaptive = namedtuple("Adaptive", "gains zeta_dt d_const d_speed neg_weight adaptive speed_dependent errors "
-                                  "increments by_receiver receiver_start")
+                                  "increments terms by_receiver receiver_start")
 
 
 def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
-    initial = owned(controller.initial_gains.T)  # (E, 3)
+    initial = owned(controller.initial_gains)  # (3, E)
     receiver, n_vehicles = controller.links.receiver, controller.links.n
+    n_links = initial.shape[1]
     return Adaptive(
         gains=owned(np.repeat(initial[None], n_runs, axis=0)),
-        zeta_dt=owned(controller.zeta_dt[:, 0, :].T),
-        d_const=owned(np.broadcast_to(controller.d_const, initial.shape[:1])),
-        d_speed=owned(np.broadcast_to(controller.d_speed, initial.shape[:1])),
+        zeta_dt=owned(controller.zeta_dt[:, 0, :]),
+        d_const=owned(np.broadcast_to(controller.d_const, (n_links,))),
+        d_speed=owned(np.broadcast_to(controller.d_speed, (n_links,))),
         neg_weight=owned(controller.neg_weight),
         adaptive=bool(controller.adaptive), speed_dependent=bool(controller.speed_dependent),
         errors=np.zeros((n_runs,) + initial.shape), increments=np.zeros((n_runs,) + initial.shape),
+        terms=np.zeros((n_runs, n_links)),
         by_receiver=owned(np.argsort(receiver, kind="stable"), np.int64),
         receiver_start=owned(np.searchsorted(np.sort(receiver), np.arange(n_vehicles + 1)), np.int64))
 
@@ -43,7 +49,8 @@ def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
 @kernel
 def of_run(ctrl, b):
     return Adaptive(ctrl.gains[b], ctrl.zeta_dt, ctrl.d_const, ctrl.d_speed, ctrl.neg_weight, ctrl.adaptive,
-                    ctrl.speed_dependent, ctrl.errors[b], ctrl.increments[b], ctrl.by_receiver, ctrl.receiver_start)
+                    ctrl.speed_dependent, ctrl.errors[b], ctrl.increments[b], ctrl.terms[b], ctrl.by_receiver,
+                    ctrl.receiver_start)
 
 
 @part
@@ -55,11 +62,11 @@ def errors_of_link(ctrl, view, e):
         err0 = err0 - (ctrl.d_const[e] + ctrl.d_speed[e] * own[e, SPD])
     else:
         err0 = err0 - ctrl.d_const[e]
-    err[e, 0] = err0
-    err[e, 1] = own[e, SPD] - snd[e, SPD]
-    err[e, 2] = own[e, ACC] - snd[e, ACC]
+    err[0, e] = err0
+    err[1, e] = own[e, SPD] - snd[e, SPD]
+    err[2, e] = own[e, ACC] - snd[e, ACC]
     for f in range(3):
-        inc[e, f] = z[e, f] * err[e, f] * err[e, f]
+        inc[f, e] = z[f, e] * err[f, e] * err[f, e]
 
 
 @part
@@ -69,23 +76,27 @@ def command(ctrl, ends, view, u):
     no links, gets 0)."""
     for q in range(view.n_changed[0]):
         errors_of_link(ctrl, view, view.changed[q])
-    g, err, inc = ctrl.gains, ctrl.errors, ctrl.increments
+    g0, g1, g2 = ctrl.gains[0], ctrl.gains[1], ctrl.gains[2]
+    e0, e1, e2 = ctrl.errors[0], ctrl.errors[1], ctrl.errors[2]
+    terms, weight = ctrl.terms, ctrl.neg_weight
+    for e in range(terms.size):
+        terms[e] = ((g0[e] * e0[e] + g1[e] * e1[e]) + g2[e] * e2[e]) * weight[e]
+    if ctrl.adaptive:
+        i0, i1, i2 = ctrl.increments[0], ctrl.increments[1], ctrl.increments[2]
+        for e in range(terms.size):
+            g0[e] = g0[e] + i0[e]
+            g1[e] = g1[e] + i1[e]
+            g2[e] = g2[e] + i2[e]
     for i in range(u.size):
         total = 0.0
         for p in range(ctrl.receiver_start[i], ctrl.receiver_start[i + 1]):
-            e = ctrl.by_receiver[p]
-            dot = (g[e, 0] * err[e, 0] + g[e, 1] * err[e, 1]) + g[e, 2] * err[e, 2]
-            total += dot * ctrl.neg_weight[e]
-            if ctrl.adaptive:
-                g[e, 0] = g[e, 0] + inc[e, 0]
-                g[e, 1] = g[e, 1] + inc[e, 1]
-                g[e, 2] = g[e, 2] + inc[e, 2]
+            total += terms[ctrl.by_receiver[p]]
         u[i] = total
 
 
 @part
 def record(ctrl, row, link_records):
     """link_records[row, f, :] = rho, beta, gamma after this step's update (one run's (R, 3, E))."""
-    for e in range(ctrl.gains.shape[0]):
-        for f in range(3):
-            link_records[row, f, e] = ctrl.gains[e, f]
+    for f in range(3):
+        for e in range(ctrl.gains.shape[1]):
+            link_records[row, f, e] = ctrl.gains[f, e]
