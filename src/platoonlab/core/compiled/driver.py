@@ -73,9 +73,10 @@ class CompiledRun:
             self.delays = PrescribedDelays(model.network.laws, links, keys, dt, K, payload_attacks)
             depth, period = self.delays.history_depth, 1
         self.history = owned(np.repeat(initial[:, None], depth, axis=1))
-        self.view = View(owned(initial[:, links.sender]), owned(initial[:, links.receiver]),
-                         np.zeros((B, E)), np.tile(np.arange(2 * E, dtype=np.int64) % max(E, 1), (B, 1)),
-                         np.full((B, 1), E, np.int64))
+        changed = np.zeros((B, 2 * E), np.int64)
+        changed[:, :E] = np.arange(E)  # every copy is new at the start
+        self.view = View(owned(initial[:, links.sender]), owned(initial[:, links.receiver]), np.zeros((B, E)),
+                         changed, np.full((B, 1), E, np.int64))
 
         controller = model.controller
         self.adaptive = self.resilient = self.plexe = None
@@ -120,9 +121,10 @@ class CompiledRun:
                                    age=np.empty((B, R, E)), link_records=np.empty((B, R, len(self.record_names), E)))
         self.next_step = np.zeros(B, np.int64)
         # Arrivals wait at the history slot of their arrival step (delays < history depth).
-        self.pending = np.full((B, E, depth), -1, np.int64) if self.beacon_plan is not None else None
-        self.queue = np.zeros((B, depth, E), np.int64)
-        self.queue_count = np.zeros((B, depth), np.int64)
+        beacons = self.beacon_plan is not None
+        self.pending = np.full((B, E, depth), -1, np.int64) if beacons else None
+        self.queue = np.zeros((B, depth, E) if beacons else (B, 0, 0), np.int64)
+        self.queue_count = np.zeros((B, depth) if beacons else (B, 0), np.int64)
         self.fresh = np.zeros((B, E), np.int64)
         # 802.11p: beacons sent and delivered per link, and the distances they were sent over.
         self.radio_counts = (np.zeros((B, E), np.int64), np.zeros((B, E), np.int64), np.zeros((B, E)))
