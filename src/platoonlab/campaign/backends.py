@@ -56,7 +56,10 @@ class PoolBackend:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
+        from .heap import keep_freed_memory
+
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=keep_freed_memory)
 
     def run(self, tasks: Iterable[UnitTask]) -> Iterator[UnitOutput]:
         from concurrent.futures import FIRST_COMPLETED, wait
@@ -161,4 +164,9 @@ def make_backend(jobs: int | None, scheduler: str | None):
     jobs = local_cores() if jobs is None else jobs
     if jobs < 1:
         raise InputError("must be at least 1", field="--jobs")
-    return InlineBackend() if jobs == 1 else PoolBackend(jobs)
+    if jobs == 1:
+        from .heap import keep_freed_memory
+
+        keep_freed_memory()  # the units run in the sweep command's own process
+        return InlineBackend()
+    return PoolBackend(jobs)
