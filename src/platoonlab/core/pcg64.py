@@ -60,7 +60,7 @@ def pcg64_states(seeds: list[int], spawn_keys: list[tuple[int, ...]]) -> np.ndar
     """(K, 4) uint64 [state_hi, state_lo, inc_hi, inc_lo] of
     ``PCG64(SeedSequence(seeds[k], spawn_key=spawn_keys[k]))`` for every k."""
     entropy = [_entropy(s, key) for s, key in zip(seeds, spawn_keys)]
-    width = max(len(e) for e in entropy)
+    width = max((len(e) for e in entropy), default=0)
     words = np.zeros((len(entropy), width), np.uint64)
     lengths = np.empty(len(entropy), np.int64)
     for k, e in enumerate(entropy):

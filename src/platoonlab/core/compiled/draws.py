@@ -70,19 +70,22 @@ class DirectDraws:
 @kernel
 def _fill(k0, k1, period, group_phase, group_start, group_links, lossy, random_latency, loss, low, high, dt,
           loss_states, latency_states, out):
+    """Group by group, run by run, beacon by beacon, link by link (each stream's own order,
+    as LinkChannel draws its (beacons, links) rows): the loss draw, the latency draw, and
+    the delay in steps, or -1 if lost."""
     for g in range(group_phase.size):
         first = k0 + (group_phase[g] - k0) % period
         count = 0 if first >= k1 else (k1 - 1 - first) // period + 1
+        loss_g, latency_g = loss_states[g], latency_states[g]  # (B, 4) each
         for b in range(out.shape[0]):
-            loss_b, latency_b = loss_states[g], latency_states[g]
             for j in range(count):
                 for p in range(group_start[g], group_start[g + 1]):
                     e = group_links[p]
                     delivered = True
                     if lossy[g]:
-                        delivered = _next_double(loss_b, b) >= loss[e]
+                        delivered = _next_double(loss_g, b) >= loss[e]
                     if random_latency[g]:
-                        latency = low[e] + (high[e] - low[e]) * _next_double(latency_b, b)
+                        latency = low[e] + (high[e] - low[e]) * _next_double(latency_g, b)
                     else:
                         latency = low[e]
                     out[b, j, e] = int(np.ceil(latency / dt - 1e-9)) if delivered else -1
