@@ -113,15 +113,3 @@ def bisect(accepts, low: float, high: float, resolution: float, first_guess: flo
         else:
             high = mid
     return low, best
-    ok, result = accepts(low)
-    if not ok:
-        return low, None
-    best = result
-    while high - low > resolution:
-        mid = 0.5 * (low + high)
-        ok, result = accepts(mid)
-        if ok:
-            low, best = mid, result
-        else:
-            high = mid
-    return low, best
