@@ -48,12 +48,17 @@ class _Plan:
     bounds: np.ndarray  # (L + 1,) changes of block step i are [bounds[i], bounds[i+1])
 
 
+def group_name(phase: int) -> str:
+    """The prefix of a beacon group's random streams (``<name>/loss``, ``<name>/latency`` ...)."""
+    return f"beacon/phase{int(phase)}"
+
+
 def channel_groups(config: BeaconConfig, links: Links, keys: list[RunKey], dt: float) -> list[tuple[int, LinkChannel]]:
     """(phase, channel) per group of links whose senders beacon at the same phase; each
     group draws from its own named random streams (``beacon/phase<p>``)."""
     phase_of_link = config.phase_steps[links.sender] % config.period_steps
     return [(int(phase), LinkChannel(config.channel, np.flatnonzero(phase_of_link == phase), keys, dt,
-                                     name=f"beacon/phase{phase}"))
+                                     name=group_name(phase)))
             for phase in np.unique(phase_of_link)]
 
 

@@ -46,6 +46,18 @@ class LinkChannelParams:
     # Links whose latency follows a trace: link index -> trace.
     traces: dict[int, LatencyTrace] = field(default_factory=dict)
 
+    # What a group of links (``edges``) draws: shared by LinkChannel and the compiled
+    # tick's direct draws (core/compiled/draws.py).
+    def has_losses(self, edges) -> bool:
+        return bool((self.loss_good[edges] > 0).any() or (self.loss_bad[edges] > 0).any())
+
+    def markov(self, edges) -> bool:
+        """A Gilbert-Elliott chain to follow: its two states lose differently."""
+        return self.has_losses(edges) and bool((self.loss_good[edges] != self.loss_bad[edges]).any())
+
+    def random_latency(self, edges) -> bool:
+        return bool((self.latency_high[edges] > self.latency_low[edges]).any())
+
     @property
     def max_latency(self) -> float:
         bounds = [float(np.max(self.latency_high, initial=0.0))]
@@ -80,10 +92,10 @@ class LinkChannel:
         self.p, self.r = sel(params.p), sel(params.r)
         self.loss_good, self.loss_bad = sel(params.loss_good), sel(params.loss_bad)
         self.low, self.high = sel(params.latency_low), sel(params.latency_high)
-        self.random_latency = bool((self.high > self.low).any())
+        self.random_latency = params.random_latency(edges)
         self.traces = {pos: params.traces[e] for pos, e in enumerate(edges) if e in params.traces}
-        self.has_losses = bool((self.loss_good > 0).any() or (self.loss_bad > 0).any())
-        self.markov = self.has_losses and bool((self.loss_good != self.loss_bad).any())
+        self.has_losses = params.has_losses(edges)
+        self.markov = params.markov(edges)
         self.chain = gilbert_elliott  # a faster twin may replace it (same comparisons, same results)
         width = edges.size
         self.bad = np.zeros((len(keys), width), dtype=bool)  # every chain starts in Good

@@ -70,7 +70,7 @@ def errors_of_link(ctrl, view, e):
 
 
 @part
-def command(ctrl, ends, view, u):
+def command(ctrl, view, u):
     """u of every vehicle, then the gains' Euler step; one run. Each receiver's sum runs
     over its links in link order from 0.0, as Links.receiver_sum does (the leader, with
     no links, gets 0)."""

@@ -22,6 +22,7 @@ import zlib
 
 import numpy as np
 
+from ...network.beacons import group_name
 from ...network.channel import LinkChannelParams
 from ..pcg64 import _next_double, pcg64_states
 from ..rng import RunKey
@@ -30,9 +31,9 @@ from ._jit import kernel
 
 
 def direct(params: LinkChannelParams) -> bool:
-    """Whether this channel's decisions can be drawn here: no Gilbert-Elliott chain
-    (loss_good == loss_bad on every link) and no latency trace."""
-    return not params.traces and bool(np.all(params.loss_good == params.loss_bad))
+    """Whether this channel's decisions can be drawn here: no Gilbert-Elliott chain and no
+    latency trace."""
+    return not params.traces and not params.markov(slice(None))
 
 
 class DirectDraws:
@@ -47,17 +48,15 @@ class DirectDraws:
         self.group_links = owned(np.concatenate(members), np.int64)
         self.low, self.high = owned(params.latency_low), owned(params.latency_high)
         self.loss = owned(params.loss_good)
-        self.lossy = owned([bool((params.loss_good[m] > 0).any() or (params.loss_bad[m] > 0).any())
-                            for m in members], np.bool_)
-        self.random_latency = owned([bool((params.latency_high[m] > params.latency_low[m]).any()) for m in members],
-                                    np.bool_)
+        self.lossy = owned([params.has_losses(m) for m in members], np.bool_)
+        self.random_latency = owned([params.random_latency(m) for m in members], np.bool_)
         self.dt = float(dt)
         self.loss_states = self._states(keys, phases, "loss")
         self.latency_states = self._states(keys, phases, "latency")
 
     @staticmethod
     def _states(keys: list[RunKey], phases: np.ndarray, stream: str) -> np.ndarray:
-        tags = [zlib.crc32(f"beacon/phase{int(p)}/{stream}".encode()) for p in phases]
+        tags = [zlib.crc32(f"{group_name(p)}/{stream}".encode()) for p in phases]
         states = pcg64_states([k.seed for _ in tags for k in keys], [(k.index, t) for t in tags for k in keys])
         return states.reshape(len(tags), len(keys), 4)
 

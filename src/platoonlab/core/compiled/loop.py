@@ -105,7 +105,7 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             if prescribed is not None:
                 prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v)
             if adaptive is not None:
-                adaptive_kernels.command(adaptive_b, ends, v, u_b)
+                adaptive_kernels.command(adaptive_b, v, u_b)
             if resilient is not None:
                 resilient_kernels.command(resilient_b, ends, v, state, k * dt, u_b)
             if plexe is not None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...core.rng import RandomStream, RunKey
+from ..beacons import group_name
 from .analytical import access_latency, busy_ratio, max_latency
 from .params import Radio80211p
 from .stats import LATENCY_BIN
@@ -39,7 +40,7 @@ def groups(radio: Radio80211p, phase_steps: np.ndarray, period_steps: int, links
     rho = busy_ratio(radio, n_vehicles, period_steps * dt)
     phase_of_link = phase_steps[links.sender] % period_steps
     return [(int(p), AnalyticalGroup(radio, np.flatnonzero(phase_of_link == p), links.sender, keys, dt, rho,
-                                     f"beacon/phase{p}"))
+                                     group_name(p)))
             for p in np.unique(phase_of_link)]
 
 
