@@ -30,9 +30,11 @@ View = namedtuple("View", "sender own age changed n_changed")  # (B, E, 4) x2, (
 # links with phase[e] == sending_phase[k - k0] send their beacon_index[k - k0]-th beacon.
 # The links of phase p are phase_links[phase_start[p]:phase_start[p + 1]], in link order.
 # pending[b, e, s]: newest generation step arriving at the step held in history slot s
-# (-1: none); queue[b, s, :queue_count[b, s]] the links with such an arrival, in link order,
-# so that a step visits only the links that send or receive (their ages are computed
-# only where read: ``need_age``).
+# (-1: none); queue[b, s, :queue_count[b, s]] the links with such an arrival, so that a step
+# visits only the links that send or receive (their ages are computed only where read:
+# ``need_age``). The queue is kept in link order only under payload attacks, whose noisy
+# falsification draws its normals in that order; without them links are independent
+# and the order of their deliveries cannot change a number.
 # 802.11p (analytical): a sent beacon is delivered when radio_u[b, j, e] < PDR(d), d the
 # distance at generation, read from the table ``pdr`` (spacing 1 / pdr_inv_step); sent,
 # delivered and distance_sum (B, E) count what the channel did. pdr.size == 0: no radio.
@@ -147,13 +149,15 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
 
     Arrivals wait in ``pending`` at the history slot of their arrival step (a delay is at
     most depth - 1 steps). Links are independent, so sending every beacon of the step
-    before delivering gives the reference's per-link order; deliveries go in link order
-    (a noisy falsification draws its normals in that order)."""
+    before delivering gives the reference's per-link order; under payload attacks the
+    deliveries go in link order (a noisy falsification draws its normals in that order).
+    Sorting the queue costs a third of a 1000-vehicle run, so it is skipped without them."""
     depth = history.shape[0]
     pending, fresh, queue, queue_count = beacons.pending, beacons.fresh, beacons.queue, beacons.queue_count
     sending = beacons.sending_phase[k - k0]
     j = beacons.beacon_index[k - k0]
     radio = beacons.pdr.size > 0
+    in_link_order = payload.kind.size > 0
     for p in range(beacons.phase_start[sending], beacons.phase_start[sending + 1]):
         e = beacons.phase_links[p]
         delay = beacons.decisions[j, e]
@@ -168,9 +172,9 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
         if delay >= 0:
             slot = slot_k + delay
             slot = slot - depth if slot >= depth else slot
-            if pending[e, slot] < 0:  # the link joins the slot's queue, which stays in link order
+            if pending[e, slot] < 0:  # the link joins the slot's queue
                 q = queue_count[slot]
-                while q > 0 and queue[slot, q - 1] > e:
+                while in_link_order and q > 0 and queue[slot, q - 1] > e:
                     queue[slot, q] = queue[slot, q - 1]
                     q -= 1
                 queue[slot, q] = e
