@@ -22,6 +22,9 @@ draws; without it :class:`~platoonlab.core.rng.RandomStream` keeps numpy's gener
 from __future__ import annotations
 
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
 
 from .compiled._jit import kernel, part
 
@@ -71,17 +74,18 @@ def pcg64_states(seeds: list[int], spawn_keys: list[tuple[int, ...]]) -> np.ndar
     return out
 
 
-@part
-def _mul_hi(a, b):
-    """High 64 bits of the 128-bit product of two uint64."""
-    mask = np.uint64(0xFFFFFFFF)
-    a_lo, a_hi = a & mask, a >> np.uint64(32)
-    b_lo, b_hi = b & mask, b >> np.uint64(32)
-    lo_lo = a_lo * b_lo
-    mid1 = a_hi * b_lo
-    mid2 = a_lo * b_hi
-    carry = ((lo_lo >> np.uint64(32)) + (mid1 & mask) + (mid2 & mask)) >> np.uint64(32)
-    return a_hi * b_hi + (mid1 >> np.uint64(32)) + (mid2 >> np.uint64(32)) + carry
+@intrinsic
+def _mul_hi(typingctx, a, b):
+    """High 64 bits of the 128-bit product of two uint64: LLVM's i128 multiply, one
+    instruction (``mul``/``mulx``) where the four 32-bit products it replaces took ~4x longer."""
+    if a != types.uint64 or b != types.uint64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        wide = ir.IntType(128)
+        product = builder.mul(builder.zext(args[0], wide), builder.zext(args[1], wide))
+        return builder.trunc(builder.lshr(product, ir.Constant(wide, 64)), ir.IntType(64))
+    return types.uint64(types.uint64, types.uint64), codegen
 
 
 @part
@@ -153,13 +157,20 @@ def _seed_kernel(words, lengths, pool, state, out):
 
 
 @part
-def _next_double(states, k):
-    s_hi, s_lo = _step(states[k, 0], states[k, 1], states[k, 2], states[k, 3])
-    states[k, 0], states[k, 1] = s_hi, s_lo
+def _draw(s_hi, s_lo, inc_hi, inc_lo):
+    """(new state, the uniform it gives): one step of a stream held in registers."""
+    s_hi, s_lo = _step(s_hi, s_lo, inc_hi, inc_lo)
     x = s_hi ^ s_lo
     rot = s_hi >> np.uint64(58)
     x = (x >> rot) | (x << ((np.uint64(64) - rot) & np.uint64(63)))
-    return float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    return s_hi, s_lo, float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@part
+def _next_double(states, k):
+    s_hi, s_lo, u = _draw(states[k, 0], states[k, 1], states[k, 2], states[k, 3])
+    states[k, 0], states[k, 1] = s_hi, s_lo
+    return u
 
 
 @kernel

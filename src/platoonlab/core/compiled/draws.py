@@ -24,7 +24,7 @@ import numpy as np
 
 from ...network.beacons import group_name
 from ...network.channel import LinkChannelParams
-from ..pcg64 import _next_double, pcg64_states
+from ..pcg64 import _draw, pcg64_states
 from ..rng import RunKey
 from ._arrays import owned
 from ._jit import kernel
@@ -77,14 +77,21 @@ def _fill(k0, k1, period, group_phase, group_start, group_links, lossy, random_l
         count = 0 if first >= k1 else (k1 - 1 - first) // period + 1
         loss_g, latency_g = loss_states[g], latency_states[g]  # (B, 4) each
         for b in range(out.shape[0]):
+            # Each stream's state in registers for the whole block.
+            l_hi, l_lo, l_inc_hi, l_inc_lo = loss_g[b, 0], loss_g[b, 1], loss_g[b, 2], loss_g[b, 3]
+            t_hi, t_lo, t_inc_hi, t_inc_lo = latency_g[b, 0], latency_g[b, 1], latency_g[b, 2], latency_g[b, 3]
             for j in range(count):
                 for p in range(group_start[g], group_start[g + 1]):
                     e = group_links[p]
                     delivered = True
                     if lossy[g]:
-                        delivered = _next_double(loss_g, b) >= loss[e]
+                        l_hi, l_lo, u = _draw(l_hi, l_lo, l_inc_hi, l_inc_lo)
+                        delivered = u >= loss[e]
                     if random_latency[g]:
-                        latency = low[e] + (high[e] - low[e]) * _next_double(latency_g, b)
+                        t_hi, t_lo, u = _draw(t_hi, t_lo, t_inc_hi, t_inc_lo)
+                        latency = low[e] + (high[e] - low[e]) * u
                     else:
                         latency = low[e]
                     out[b, j, e] = int(np.ceil(latency / dt - 1e-9)) if delivered else -1
+            loss_g[b, 0], loss_g[b, 1] = l_hi, l_lo
+            latency_g[b, 0], latency_g[b, 1] = t_hi, t_lo
