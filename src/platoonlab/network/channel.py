@@ -48,15 +48,23 @@ class LinkChannelParams:
 
     # What a group of links (``edges``) draws: shared by LinkChannel and the compiled
     # tick's direct draws (core/compiled/draws.py).
+    def lossy_links(self) -> np.ndarray:
+        """(E,) bool: the links that can lose a beacon."""
+        return (self.loss_good > 0) | (self.loss_bad > 0)
+
+    def random_latency_links(self) -> np.ndarray:
+        """(E,) bool: the links whose latency is drawn per beacon."""
+        return self.latency_high > self.latency_low
+
     def has_losses(self, edges) -> bool:
-        return bool((self.loss_good[edges] > 0).any() or (self.loss_bad[edges] > 0).any())
+        return bool(self.lossy_links()[edges].any())
 
     def markov(self, edges) -> bool:
         """A Gilbert-Elliott chain to follow: its two states lose differently."""
         return self.has_losses(edges) and bool((self.loss_good[edges] != self.loss_bad[edges]).any())
 
     def random_latency(self, edges) -> bool:
-        return bool((self.latency_high[edges] > self.latency_low[edges]).any())
+        return bool(self.random_latency_links()[edges].any())
 
     @property
     def max_latency(self) -> float:

@@ -41,15 +41,17 @@ class DirectDraws:
     PCG64 states (G, B, 4) of its loss and latency streams, for every run."""
 
     def __init__(self, params: LinkChannelParams, phase_of_link: np.ndarray, keys: list[RunKey], dt: float):
-        phases = np.unique(phase_of_link)
-        members = [np.flatnonzero(phase_of_link == p) for p in phases]
+        phases, sizes = np.unique(phase_of_link, return_counts=True)
         self.group_phase = owned(phases, np.int64)
-        self.group_start = owned(np.cumsum([0] + [m.size for m in members]), np.int64)
-        self.group_links = owned(np.concatenate(members), np.int64)
+        self.group_start = owned(np.concatenate([[0], np.cumsum(sizes)]), np.int64)
+        self.group_links = owned(np.argsort(phase_of_link, kind="stable"), np.int64)  # in link order per group
         self.low, self.high = owned(params.latency_low), owned(params.latency_high)
         self.loss = owned(params.loss_good)
-        self.lossy = owned([params.has_losses(m) for m in members], np.bool_)
-        self.random_latency = owned([params.random_latency(m) for m in members], np.bool_)
+        # A group draws a stream when any of its links needs it, as LinkChannel decides for its group.
+        first = self.group_start[:-1]
+        self.lossy = owned(np.logical_or.reduceat(params.lossy_links()[self.group_links], first), np.bool_)
+        self.random_latency = owned(np.logical_or.reduceat(params.random_latency_links()[self.group_links], first),
+                                    np.bool_)
         self.dt = float(dt)
         self.loss_states = self._states(keys, phases, "loss")
         self.latency_states = self._states(keys, phases, "latency")

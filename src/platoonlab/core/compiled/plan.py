@@ -69,12 +69,16 @@ class BeaconPlan:
         self.dt = dt
         self.shape = (len(keys), links.size)
         self._out = np.empty((0, 0, 0), np.int32)  # the decisions' buffer, kept from block to block
+        self._sending: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def sending(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
         """Per step of [k0, k1): the phase whose links send, and the index of their beacon
         within the block (so the kernel needs no division per step)."""
-        index, phase = np.divmod(np.arange(k1 - k0, dtype=np.int64), self.period)
-        return phase, index
+        n = k1 - k0
+        if n not in self._sending:  # blocks have one length but the last: made once each
+            index, phase = np.divmod(np.arange(n, dtype=np.int64), self.period)
+            self._sending[n] = (phase, index)
+        return self._sending[n]
 
     def decisions(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
         """(B, M, E) int32: delay [steps] of the j-th beacon of each link generated in
