@@ -11,13 +11,15 @@ DEMO_OUT ?= runs/demo
 # (an index only pip.conf knows, no network to PyPI); INSTALLER=pip forces pip.
 INSTALLER ?= uv
 PIP := $(BIN)/pip --disable-pip-version-check
-# Bytecode: Python writes it at the first import of each module. Where the environment
-# forbids that (PYTHONDONTWRITEBYTECODE), uv compiles every module at install, as pip
-# does (~10 s here); otherwise every run would compile its ~1900 modules again (+2.6 s).
-UV_BYTECODE := $(if $(PYTHONDONTWRITEBYTECODE),--compile-bytecode)
+# Bytecode: Python writes it at the first import of each module, into this venv and the
+# checkout's (git-ignored) __pycache__. Where the environment forbids that
+# (PYTHONDONTWRITEBYTECODE), every run would compile its ~1900 modules again (+2.6 s), so
+# the commands below allow it for themselves: only what they import is compiled, once,
+# instead of the whole environment at install (uv --compile-bytecode: +10-25 s here).
+WRITE_BYTECODE := PYTHONDONTWRITEBYTECODE=
 
 # One line of shell: `$(call install,ARGS)` installs ARGS with uv, else with pip.
-install = if [ "$(INSTALLER)" = uv ] && [ -x $(BIN)/uv ] && $(BIN)/uv pip install --quiet $(UV_BYTECODE) --python $(BIN)/python $(1); then :; \
+install = if [ "$(INSTALLER)" = uv ] && [ -x $(BIN)/uv ] && $(BIN)/uv pip install --quiet --python $(BIN)/python $(1); then :; \
 	else $(PIP) install --quiet $(1); fi
 
 .PHONY: demo test venv bench clean
@@ -44,15 +46,15 @@ venv: $(VENV)/.core
 
 demo: $(VENV)/.report
 	rm -rf $(DEMO_OUT)
-	$(BIN)/platoonlab run lpf-trapezoid --out $(DEMO_OUT)
+	$(WRITE_BYTECODE) $(BIN)/platoonlab run lpf-trapezoid --out $(DEMO_OUT)
 	@echo "report: $(DEMO_OUT)/report.html"
 
 test: $(VENV)/.test
-	$(BIN)/python -m pytest -n 2 --durations=15
+	$(WRITE_BYTECODE) $(BIN)/python -m pytest -n 2 --durations=15
 
 bench: $(VENV)/.test
-	$(BIN)/python benchmarks/throughput.py
-	$(BIN)/python benchmarks/plexe_vs_sumo.py
+	$(WRITE_BYTECODE) $(BIN)/python benchmarks/throughput.py
+	$(WRITE_BYTECODE) $(BIN)/python benchmarks/plexe_vs_sumo.py
 
 clean:
 	rm -rf $(VENV) runs build *.egg-info src/*.egg-info
