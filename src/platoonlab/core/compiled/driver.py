@@ -25,13 +25,14 @@ from ...network.prescribed import PrescribedDelays
 from ..collisions import CollisionEvent
 from ..engine import Model, SimResult
 from ..rng import RunKey
-from . import adaptive, plant, plexe, resilient
+from . import adaptive, plant, plexe, records, resilient
 from ._arrays import owned
 from .loop import Collisions, Recording, run_block
 from .network import FALSIFICATION, REPLAY, Beacons, LinkEnds, Payload, Prescribed, View
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
 
 
+SLICES_PER_THREAD = 8  # of a batch's runs, for each block
 COLLISION_BUFFER = 64  # contact onsets a run holds before the kernel stops to hand them over
 
 
@@ -117,8 +118,11 @@ class CompiledRun:
         # Run first: each run writes its own contiguous block, row after row. Laid out time
         # first, every record of a run lands on pages of its own (5 per record), and on a
         # batch the page walks cost more than the tick (3 ms a run for 1000 runs here).
-        self.recording = Recording(every=int(grid.record_every), states=np.empty((B, R, N, 4)),
-                                   age=np.empty((B, R, E)), link_records=np.empty((B, R, len(self.record_names), E)))
+        # The buffers come from the records pool: a loop of simulations does not touch
+        # fresh memory for every run.
+        self.recording = Recording(every=int(grid.record_every), states=records.empty((B, R, N, 4)),
+                                   age=records.empty((B, R, E)),
+                                   link_records=records.empty((B, R, len(self.record_names), E)))
         self.next_step = np.zeros(B, np.int64)
         # Arrivals wait at the history slot of their arrival step (delays < history depth).
         beacons = self.beacon_plan is not None
@@ -207,7 +211,11 @@ class CompiledRun:
                       beacons, prescribed, self.payload, self.adaptive, self.resilient, plexe_block, self.plant,
                       self.u, self.collisions, self.recording)
 
-        bounds = np.linspace(0, self.n_runs, self.threads + 1).astype(int)
+        # Several slices per thread, taken in turn by whichever thread is free: a core that
+        # runs slower (another job, a busy hypervisor: this VM's second vCPU intermittently
+        # runs at ~60 %) does not hold the whole batch back.
+        slices = min(self.n_runs, self.threads * SLICES_PER_THREAD) if pool is not None else 1
+        bounds = np.linspace(0, self.n_runs, slices + 1).astype(int)
         while True:
             if pool is None:
                 work(0, self.n_runs)

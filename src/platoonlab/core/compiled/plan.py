@@ -16,6 +16,7 @@ from ...network.radio import draws as radio_draws
 from ...network.radio.analytical import pdr_table
 from ...network.topology import Links
 from ..rng import RunKey
+from . import records
 from ._arrays import owned
 from .channel import gilbert_elliott as compiled_chain
 from .draws import DirectDraws, direct
@@ -89,7 +90,7 @@ class BeaconPlan:
         shape = (n_runs, -(-(k1 - k0) // self.period), n_links)
         if self.direct is not None:
             if self._out.shape != shape:
-                self._out = np.empty(shape, np.int32)
+                self._out = records.empty(shape, np.int32)
             # Every beacon sent in the block is written; rows a link does not send in are never read.
             self.direct.fill(k0, k1, self.period, self._out)
             return self._out, np.empty((n_runs, 0, 0))
