@@ -9,6 +9,8 @@ blocks of any length give the reference's numbers.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ...network.beacons import BeaconConfig, channel_groups, max_delay_steps
@@ -70,16 +72,11 @@ class BeaconPlan:
         self.dt = dt
         self.shape = (len(keys), links.size)
         self._out = np.empty((0, 0, 0), np.int32)  # the decisions' buffer, kept from block to block
-        self._sending: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def sending(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
         """Per step of [k0, k1): the phase whose links send, and the index of their beacon
         within the block (so the kernel needs no division per step)."""
-        n = k1 - k0
-        if n not in self._sending:  # blocks have one length but the last: made once each
-            index, phase = np.divmod(np.arange(n, dtype=np.int64), self.period)
-            self._sending[n] = (phase, index)
-        return self._sending[n]
+        return _sending(k1 - k0, self.period)
 
     def decisions(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
         """(B, M, E) int32: delay [steps] of the j-th beacon of each link generated in
@@ -115,6 +112,14 @@ class BeaconPlan:
             else:
                 out[:, :gen.size, channel.edges] = np.where(delivered, delay, -1).transpose(1, 0, 2)
         return out, uniforms
+
+
+@functools.lru_cache(maxsize=16)
+def _sending(n_steps: int, period: int) -> tuple[np.ndarray, np.ndarray]:
+    """BeaconPlan.sending for a block of ``n_steps``: made once per length and period (the
+    kernels only read it; runs and blocks share it)."""
+    index, phase = np.divmod(np.arange(n_steps, dtype=np.int64), period)
+    return phase, index
 
 
 def walk_draws(delays, k0: int, k1: int, n_runs: int) -> np.ndarray:

@@ -17,6 +17,7 @@ turns the pool off), the least recently used dropped first; :func:`clear` drops 
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import threading
@@ -46,7 +47,7 @@ def empty(shape: tuple[int, ...], dtype=np.float64) -> np.ndarray:
     """An uninitialized C-ordered array, as ``np.empty``, on a buffer used before when one
     of its size is free."""
     dtype = np.dtype(dtype)
-    nbytes = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+    nbytes = math.prod(shape) * dtype.itemsize
     cap = _cap_bytes()
     if cap <= 0 or nbytes == 0:
         return np.empty(shape, dtype)
