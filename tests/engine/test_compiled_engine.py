@@ -11,6 +11,7 @@ from platoonlab.control.adaptive_sync import AdaptiveSync
 from platoonlab.core import compiled
 from platoonlab.core.engine import simulate, simulate_numpy
 from platoonlab.core.rng import RunKey, run_keys
+from platoonlab.network.prescribed import PrescribedDelays
 from tests.engine.agreement import assert_engines_agree
 from tests.helpers import model_of, scenario
 
@@ -126,3 +127,16 @@ def test_many_collisions_are_all_reported_as_the_reference_reports_them(monkeypa
     fast, reference = compiled.simulate(model, keys), simulate_numpy(model, keys)
     assert len(reference.collisions) > 5 * 4
     assert_engines_agree(fast, reference)
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.03, 0.033])
+def test_constant_prescribed_delays_held_as_one_row_agree_with_the_reference(delay):
+    # Whole steps take the kernel's copy from history, a fraction of a step its interpolation,
+    # both from the table's single row (network/prescribed.py: ``constant``).
+    data = scenario(runs=2, **{"network": {"type": "prescribed", "delay": {"type": "constant", "value": delay}},
+                               "simulation.duration": 10.0})
+    model, keys = model_of(data), run_keys(3, 2)
+    assert model.network.laws and PrescribedDelays(model.network.laws, model.links, keys, 0.01, 10).constant
+    fast, reference = compiled.simulate(model, keys), simulate_numpy(model, keys)
+    assert_engines_agree(fast, reference)
+    assert np.allclose(fast.age[1:], delay)

@@ -115,10 +115,17 @@ class PrescribedDelays:
         self.dt = dt
         self.n_runs = len(keys)
         time = np.arange(n_steps + 1) * dt
-        # Deterministic laws are tabulated on the grid, shape (K+1, E).
-        self.table = np.zeros((n_steps + 1, links.size))
+        # Deterministic laws are tabulated on the grid, shape (K+1, E); constant delays on
+        # every link as one row broadcast over the grid (``constant``: a 1000-vehicle platoon's
+        # table would be 160 MB, filled column by column).
         self.walk_edges = np.array([e for e, law in enumerate(laws) if isinstance(law, RandomWalkDelay)], dtype=int)
-        for e, law in enumerate(laws):
+        self.constant = all(isinstance(law, ConstantDelay) for law in laws)
+        if self.constant:
+            row = np.array([law.value for law in laws], dtype=float)
+            self.table = np.broadcast_to(row, (n_steps + 1, links.size))
+        else:
+            self.table = np.zeros((n_steps + 1, links.size))
+        for e, law in enumerate(laws if not self.constant else ()):
             if isinstance(law, ConstantDelay):
                 self.table[:, e] = law.value
             elif isinstance(law, SinusoidDelay):
@@ -134,7 +141,8 @@ class PrescribedDelays:
         self.walk_step = np.array([w.step for w in walks])
         self.walk_bound = np.array([w.bound for w in walks])
         self.walk_draws = RandomStream(keys, "prescribed/random-walk", len(walks)) if walks else None
-        bound = max([float(np.max(self.table, initial=0.0))] + [w.bound for w in walks])
+        bound = max([float(np.max(self.table[:1] if self.constant else self.table, initial=0.0))]
+                    + [w.bound for w in walks])
         self.payload_attacks = payload_attacks
         replay = 0 if payload_attacks is None else payload_attacks.max_lag_steps
         self.history_depth = int(np.ceil(bound / dt)) + 2 + replay

@@ -195,7 +195,8 @@ class CompiledRun:
             d = self.delays
             walk_column = np.full(self.model.links.size, -1, np.int64)
             walk_column[d.walk_edges] = np.arange(d.walk_edges.size)
-            prescribed = Prescribed(-1 if d.shift is None else int(d.shift), d.table, walk_column, d.walk,
+            table = owned(d.table[:1]) if d.constant else d.table  # one row: constant in time
+            prescribed = Prescribed(-1 if d.shift is None else int(d.shift), table, walk_column, d.walk,
                                     owned(d.walk_step), owned(d.walk_bound), walk_draws(d, k0, k1, self.n_runs))
         if self.plexe is not None:
             gap_noise, speed_noise = radar_draws(self.radar, k0, k1, self.n_runs, self.model.vehicles.n - 1)

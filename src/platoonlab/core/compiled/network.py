@@ -41,8 +41,9 @@ View = namedtuple("View", "sender own age changed n_changed")  # (B, E, 4) x2, (
 Beacons = namedtuple("Beacons", "phase_start phase_links sending_phase beacon_index decisions pending queue "
                                 "queue_count fresh radio_u pdr pdr_inv_step sent delivered distance_sum")
 # shift >= 0: every link delayed by exactly ``shift`` steps (a copy from history);
-# otherwise tau = table[k, e], or the random walk walk[b, walk_column[e]] where >= 0,
-# moved at step k by the uniforms walk_draws[b, k - k0].
+# otherwise tau = table[k, e] (table[0, e] if it has one row: constant delays), or the
+# random walk walk[b, walk_column[e]] where >= 0, moved at step k by the uniforms
+# walk_draws[b, k - k0].
 Prescribed = namedtuple("Prescribed", "shift table walk_column walk walk_step walk_bound walk_draws")
 # Payload attacks, one row each (kind 0 falsification, 1 replay); window = (start, stop,
 # period or 0, duration); noise[b, slot, :] pre-drawn normals consumed from noise_next[b, slot].
@@ -218,9 +219,10 @@ def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view):
             for w in range(pres.walk.size):
                 moved = pres.walk[w] + pres.walk_step[w] * (2 * pres.walk_draws[k - k0, w] - 1)
                 pres.walk[w] = minimum(maximum(moved, 0.0), pres.walk_bound[w])
+        row = k if pres.table.shape[0] > 1 else 0
         for e in range(n_links):
             column = pres.walk_column[e]
-            tau = pres.table[k, e] if column < 0 else pres.walk[column]
+            tau = pres.table[row, e] if column < 0 else pres.walk[column]
             back = k - tau / dt
             low = np.floor(back + 1e-9)
             frac = back - low
