@@ -62,23 +62,34 @@ class DirectDraws:
         states = pcg64_states([k.seed for _ in tags for k in keys], [(k.index, t) for t in tags for k in keys])
         return states.reshape(len(tags), len(keys), 4)
 
-    def fill(self, k0: int, k1: int, period: int, out: np.ndarray) -> None:
-        """out (B, M, E): delay [steps] of each link's j-th beacon generated in [k0, k1), or -1 if lost."""
-        _fill(k0, k1, period, self.group_phase, self.group_start, self.group_links, self.lossy, self.random_latency,
-              self.loss, self.low, self.high, self.dt, self.loss_states, self.latency_states, out)
+    def fill(self, k0: int, k1: int, period: int, out: np.ndarray, pool=None, slices: int = 1) -> None:
+        """out (B, M, E): delay [steps] of each link's j-th beacon generated in [k0, k1), or -1
+        if lost; with a thread ``pool``, runs in ``slices`` (each run's streams are its own)."""
+        def fill_runs(first: int, last: int) -> None:
+            _fill(first, last, k0, k1, period, self.group_phase, self.group_start, self.group_links, self.lossy,
+                  self.random_latency, self.loss, self.low, self.high, self.dt, self.loss_states,
+                  self.latency_states, out)
+
+        n_runs = out.shape[0]
+        if pool is None or slices <= 1 or n_runs < 2:
+            fill_runs(0, n_runs)
+            return
+        bounds = np.linspace(0, n_runs, min(slices, n_runs) + 1).astype(int)
+        for done in [pool.submit(fill_runs, a, b) for a, b in zip(bounds[:-1], bounds[1:])]:
+            done.result()
 
 
 @kernel
-def _fill(k0, k1, period, group_phase, group_start, group_links, lossy, random_latency, loss, low, high, dt,
-          loss_states, latency_states, out):
-    """Group by group, run by run, beacon by beacon, link by link (each stream's own order,
-    as LinkChannel draws its (beacons, links) rows): the loss draw, the latency draw, and
-    the delay in steps, or -1 if lost."""
+def _fill(first_run, last_run, k0, k1, period, group_phase, group_start, group_links, lossy, random_latency, loss,
+          low, high, dt, loss_states, latency_states, out):
+    """Group by group, run by run (runs [first_run, last_run)), beacon by beacon, link by
+    link (each stream's own order, as LinkChannel draws its (beacons, links) rows): the loss
+    draw, the latency draw, and the delay in steps, or -1 if lost."""
     for g in range(group_phase.size):
         first = k0 + (group_phase[g] - k0) % period
         count = 0 if first >= k1 else (k1 - 1 - first) // period + 1
         loss_g, latency_g = loss_states[g], latency_states[g]  # (B, 4) each
-        for b in range(out.shape[0]):
+        for b in range(first_run, last_run):
             # Each stream's state in registers for the whole block.
             l_hi, l_lo, l_inc_hi, l_inc_lo = loss_g[b, 0], loss_g[b, 1], loss_g[b, 2], loss_g[b, 3]
             t_hi, t_lo, t_inc_hi, t_inc_lo = latency_g[b, 0], latency_g[b, 1], latency_g[b, 2], latency_g[b, 3]

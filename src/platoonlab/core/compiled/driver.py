@@ -175,7 +175,7 @@ class CompiledRun:
         try:
             for k0 in range(0, self.n_steps + 1, self.block):
                 k1 = min(k0 + self.block, self.n_steps + 1)
-                self._advance(k0, k1, self._block_inputs(k0, k1), pool)
+                self._advance(k0, k1, self._block_inputs(k0, k1, pool), pool)
                 if progress is not None:
                     progress(k1 - 1)
         finally:
@@ -183,11 +183,11 @@ class CompiledRun:
                 pool.shutdown()
         return self._result()
 
-    def _block_inputs(self, k0: int, k1: int) -> tuple:
+    def _block_inputs(self, k0: int, k1: int, pool=None) -> tuple:
         beacons = prescribed = plexe_block = None
         if self.beacon_plan is not None:
             plan = self.beacon_plan
-            decisions, uniforms = plan.decisions(k0, k1)
+            decisions, uniforms = plan.decisions(k0, k1, pool, self.threads)
             beacons = Beacons(plan.phase_start, plan.phase_links, *plan.sending(k0, k1), decisions, self.pending,
                               self.queue, self.queue_count, self.fresh, uniforms, plan.pdr, plan.pdr_inv_step,
                               *self.radio_counts)

@@ -78,10 +78,11 @@ class BeaconPlan:
         within the block (so the kernel needs no division per step)."""
         return _sending(k1 - k0, self.period)
 
-    def decisions(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
+    def decisions(self, k0: int, k1: int, pool=None, slices: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """(B, M, E) int32: delay [steps] of the j-th beacon of each link generated in
         [k0, k1) (at k0 + phase + j period), -1 where lost or not sent; and, for 802.11p,
-        (B, M, E) the fading uniforms the kernel compares with PDR(d) (else (B, 0, 0))."""
+        (B, M, E) the fading uniforms the kernel compares with PDR(d) (else (B, 0, 0)). The
+        direct draws spread the runs over ``pool``'s threads in ``slices``."""
         assert k0 % self.period == 0
         n_runs, n_links = self.shape
         shape = (n_runs, -(-(k1 - k0) // self.period), n_links)
@@ -89,7 +90,7 @@ class BeaconPlan:
             if self._out.shape != shape:
                 self._out = records.empty(shape, np.int32)
             # Every beacon sent in the block is written; rows a link does not send in are never read.
-            self.direct.fill(k0, k1, self.period, self._out)
+            self.direct.fill(k0, k1, self.period, self._out, pool, slices)
             return self._out, np.empty((n_runs, 0, 0))
         out = np.full(shape, -1, dtype=np.int32)
         # Rows a link does not send in are never read: left as they come.
