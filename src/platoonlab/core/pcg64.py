@@ -77,7 +77,8 @@ def pcg64_states(seeds: list[int], spawn_keys: list[tuple[int, ...]]) -> np.ndar
 @intrinsic
 def _mul_hi(typingctx, a, b):
     """High 64 bits of the 128-bit product of two uint64: LLVM's i128 multiply, one
-    instruction (``mul``/``mulx``) where the four 32-bit products it replaces took ~4x longer."""
+    instruction (``mul``/``mulx``) instead of four 32-bit products and their carries
+    (1e6 uniforms: 2.5 ms instead of 4.0 ms)."""
     if a != types.uint64 or b != types.uint64:
         return None
 

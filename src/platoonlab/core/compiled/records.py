@@ -3,10 +3,11 @@
 A run's records are its largest arrays (8 vehicles recorded every step: 7.4 MB; a batch
 of 1000 runs recorded every 0.1 s: 670 MB), written once by the kernel and handed to the
 caller inside the :class:`~platoonlab.core.engine.SimResult`. Fresh memory costs its first
-touch: glibc gives large blocks back to the system when they are freed and maps new ones
-for the next run, whose page faults and zeroing cost ~0.5 ms of a 2.7 ms single run here,
-and 6 ms when the hypervisor had taken the pages back meanwhile (this VM reports freed
-pages to its host: virtio-balloon free page reporting; see benchmarks/README.md).
+touch: glibc maps blocks above its mmap threshold (at most 32 MB) afresh at each allocation
+and gives them back to the system when they are freed, so every batch paid page faults and
+zeroing for its records again; on this VM, memory the host took back meanwhile costs
+~6 s/GB to touch again (free page reporting; benchmarks/README.md). Measured: a batch of
+1000 runs recorded every 0.1 s, 2.1 s -> 1.4 s; one run of 1000 vehicles, 0.22 -> 0.21 s.
 
 So :func:`empty` keeps every buffer it makes, and hands one out again, to a request of the
 same size, once nothing but the pool refers to it: the caller has dropped every array of
