@@ -30,20 +30,31 @@ _SOURCES = sorted(_HERE.glob("*.py")) + [_PACKAGE / "core" / "history.py", _PACK
                                           _PACKAGE / "vehicles" / "standstill.py"]
 
 
+def _cache_dirs() -> list[Path]:
+    """Where Numba keeps this package's machine code: ``__pycache__`` beside the sources,
+    or its folder under ``NUMBA_CACHE_DIR`` when that is set."""
+    if numba.config.CACHE_DIR:
+        from numba.core.caching import UserProvidedCacheLocator
+
+        sub = UserProvidedCacheLocator.get_suitable_cache_subpath(str(_HERE / "loop.py"))
+        return [Path(numba.config.CACHE_DIR) / sub]
+    return [_HERE / "__pycache__"]
+
+
 def _drop_stale_cache() -> None:
     """Delete this package's cached machine code when any source above changed."""
-    cache = _HERE / "__pycache__"
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES if p.is_file())).hexdigest()
-    stamp = cache / "kernel-sources.sha256"
-    try:
-        if stamp.is_file() and stamp.read_text() == digest:
-            return
-        for old in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
-            old.unlink(missing_ok=True)
-        cache.mkdir(exist_ok=True)
-        stamp.write_text(digest)
-    except OSError:  # a read-only install: its sources do not change either
-        pass
+    for cache in _cache_dirs():
+        stamp = cache / "kernel-sources.sha256"
+        try:
+            if stamp.is_file() and stamp.read_text() == digest:
+                continue
+            for old in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
+                old.unlink(missing_ok=True)
+            cache.mkdir(parents=True, exist_ok=True)
+            stamp.write_text(digest)
+        except OSError:  # a read-only install: its sources do not change either
+            pass
 
 
 _drop_stale_cache()
