@@ -101,9 +101,10 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             state = hist[slot]
             if beacons is not None:
                 # The adaptive law reads no age: ages are computed only to be recorded.
-                beacon_view(beacons_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is None or k == next_record)
+                beacon_view(beacons_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is None or k == next_record,
+                            adaptive is not None)
             if prescribed is not None:
-                prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v)
+                prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is not None)
             if adaptive is not None:
                 adaptive_kernels.command(adaptive_b, v, u_b)
             if resilient is not None:

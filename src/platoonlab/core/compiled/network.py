@@ -23,7 +23,8 @@ LinkEnds = namedtuple("LinkEnds", "sender receiver")  # (E,) int64 each
 # changed[b, :n_changed[b, 0]]: the links whose copy was replaced since the controller last
 # ran (the tick empties the list after it; the adaptive law recomputes its errors for
 # them alone, every other part reads the copies every step). At most 2E: the start
-# lists every link, and step 0 may add each again.
+# lists every link, and step 0 may add each again. ``own`` and ``changed`` are kept up to
+# date for the adaptive law only: no other law reads them.
 View = namedtuple("View", "sender own age changed n_changed")  # (B, E, 4) x2, (B, E) [s], (B, 2E), (B, 1)
 # decisions[b, j, e]: delay [steps] of link e's j-th beacon of the block (the one generated
 # at k0 + phase[e] + j * period, k0 the block's first step), or -1 if lost; at step k the
@@ -122,6 +123,18 @@ def mark_changed(view, e):
 
 
 @part
+def copy_link(history, ends, e, src, view, adaptive_law):
+    """Link e's copy of the sender's state held in history slot ``src``; for the adaptive
+    law also the receiver's own state of that step, and e in the changed links."""
+    for f in range(FIELD_COUNT):
+        view.sender[e, f] = history[src, ends.sender[e], f]
+    if adaptive_law:
+        for f in range(FIELD_COUNT):
+            view.own[e, f] = history[src, ends.receiver[e], f]
+        mark_changed(view, e)
+
+
+@part
 def corrupt(payload, history, ends, e, gen, t_gen, view):
     """PayloadAttacks.apply to link e's copy, generated at step ``gen`` (a float in
     prescribed mode) at t_gen [s]: attacks in order, each on the result of the last."""
@@ -144,7 +157,7 @@ def corrupt(payload, history, ends, e, gen, t_gen, view):
 
 
 @part
-def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_age):
+def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_age, adaptive_law):
     """BeaconNetwork.step: send the beacons of step k, deliver those arriving at k; where a
     link's freshest generation step rises, copy sender's and receiver's states of that step.
 
@@ -152,7 +165,9 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
     most depth - 1 steps). Links are independent, so sending every beacon of the step
     before delivering gives the reference's per-link order; under payload attacks the
     deliveries go in link order (a noisy falsification draws its normals in that order).
-    Sorting the queue costs a third of a 1000-vehicle run, so it is skipped without them."""
+    Sorting the queue costs a third of a 1000-vehicle run, so it is skipped without them.
+    The receiver's own copy and the list of changed links are kept for the adaptive law
+    alone (``adaptive_law``): no other law reads them."""
     depth = history.shape[0]
     pending, fresh, queue, queue_count = beacons.pending, beacons.fresh, beacons.queue, beacons.queue_count
     sending = beacons.sending_phase[k - k0]
@@ -189,10 +204,7 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
         if arrived > fresh[e]:
             fresh[e] = arrived
             src = ring_slot(arrived, k, slot_k, depth)
-            for f in range(FIELD_COUNT):
-                view.sender[e, f] = history[src, ends.sender[e], f]
-                view.own[e, f] = history[src, ends.receiver[e], f]
-            mark_changed(view, e)
+            copy_link(history, ends, e, src, view, adaptive_law)
             if payload.kind.size:
                 corrupt(payload, history, ends, e, float(arrived), arrived * dt, view)
     queue_count[slot_k] = 0
@@ -202,18 +214,17 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
 
 
 @part
-def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view):
-    """PrescribedDelays.step: states at t - tau_ij(t), linearly interpolated in history."""
+def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view, adaptive_law):
+    """PrescribedDelays.step: states at t - tau_ij(t), linearly interpolated in history
+    (the receiver's own copy and the changed links for the adaptive law alone, as in
+    beacon_view)."""
     depth = history.shape[0]
     n_links = ends.sender.size
     if pres.shift >= 0:
         src = ring_slot(max(k - pres.shift, 0), k, slot_k, depth)
         for e in range(n_links):
-            for f in range(FIELD_COUNT):
-                view.sender[e, f] = history[src, ends.sender[e], f]
-                view.own[e, f] = history[src, ends.receiver[e], f]
+            copy_link(history, ends, e, src, view, adaptive_law)
             view.age[e] = pres.shift * dt
-            mark_changed(view, e)
     else:
         if k > 0:
             for w in range(pres.walk.size):
@@ -235,10 +246,12 @@ def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view):
             for f in range(FIELD_COUNT):
                 a, c = history[s_lo, ends.sender[e], f], history[s_hi, ends.sender[e], f]
                 view.sender[e, f] = a + frac * (c - a)
-                a, c = history[s_lo, ends.receiver[e], f], history[s_hi, ends.receiver[e], f]
-                view.own[e, f] = a + frac * (c - a)
+            if adaptive_law:
+                for f in range(FIELD_COUNT):
+                    a, c = history[s_lo, ends.receiver[e], f], history[s_hi, ends.receiver[e], f]
+                    view.own[e, f] = a + frac * (c - a)
+                mark_changed(view, e)
             view.age[e] = tau
-            mark_changed(view, e)
     if payload.kind.size:
         for e in range(n_links):
             gen = k - view.age[e] / dt
