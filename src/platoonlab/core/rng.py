@@ -25,10 +25,12 @@ class RunKey:
     seed: int
     index: int
 
-    def sequence(self, consumer: str) -> np.random.SeedSequence:
+    def spawn_key(self, consumer: str) -> tuple[int, int]:
         # A stable 32-bit tag per consumer name (zlib.crc32 is stable across processes).
-        tag = zlib.crc32(consumer.encode())
-        return np.random.SeedSequence(self.seed, spawn_key=(self.index, tag))
+        return self.index, zlib.crc32(consumer.encode())
+
+    def sequence(self, consumer: str) -> np.random.SeedSequence:
+        return np.random.SeedSequence(self.seed, spawn_key=self.spawn_key(consumer))
 
 
 def run_keys(seed: int, runs: int) -> list[RunKey]:
@@ -112,7 +114,13 @@ def _compiled_states(keys: list[RunKey], consumer: str):
         except ImportError:
             return None
         _fill_uniforms = fill_uniforms
+    return stream_states(keys, [consumer])[0]
+
+
+def stream_states(keys: list[RunKey], consumers: list[str]) -> np.ndarray:
+    """(C, B, 4) PCG64 states of each consumer's stream in every run: the state of
+    ``PCG64(key.sequence(consumer))``, for :mod:`platoonlab.core.pcg64`'s compiled draws."""
     from .pcg64 import pcg64_states
 
-    tag = zlib.crc32(consumer.encode())
-    return pcg64_states([k.seed for k in keys], [(k.index, tag) for k in keys])
+    states = pcg64_states([k.seed for _ in consumers for k in keys], [k.spawn_key(c) for c in consumers for k in keys])
+    return states.reshape(len(consumers), len(keys), 4)

@@ -18,14 +18,12 @@ objects (:class:`~platoonlab.core.compiled.plan.BeaconPlan`).
 
 from __future__ import annotations
 
-import zlib
-
 import numpy as np
 
 from ...network.beacons import group_name
 from ...network.channel import LinkChannelParams
-from ..pcg64 import _draw, pcg64_states
-from ..rng import RunKey
+from ..pcg64 import _draw
+from ..rng import RunKey, stream_states
 from ._arrays import owned
 from ._jit import kernel
 
@@ -53,30 +51,16 @@ class DirectDraws:
         self.random_latency = owned(np.logical_or.reduceat(params.random_latency_links()[self.group_links], first),
                                     np.bool_)
         self.dt = float(dt)
-        self.loss_states = self._states(keys, phases, "loss")
-        self.latency_states = self._states(keys, phases, "latency")
+        self.loss_states = stream_states(keys, [f"{group_name(p)}/loss" for p in phases])
+        self.latency_states = stream_states(keys, [f"{group_name(p)}/latency" for p in phases])
 
-    @staticmethod
-    def _states(keys: list[RunKey], phases: np.ndarray, stream: str) -> np.ndarray:
-        tags = [zlib.crc32(f"{group_name(p)}/{stream}".encode()) for p in phases]
-        states = pcg64_states([k.seed for _ in tags for k in keys], [(k.index, t) for t in tags for k in keys])
-        return states.reshape(len(tags), len(keys), 4)
-
-    def fill(self, k0: int, k1: int, period: int, out: np.ndarray, pool=None, slices: int = 1) -> None:
-        """out (B, M, E): delay [steps] of each link's j-th beacon generated in [k0, k1), or -1
-        if lost; with a thread ``pool``, runs in ``slices`` (each run's streams are its own)."""
-        def fill_runs(first: int, last: int) -> None:
-            _fill(first, last, k0, k1, period, self.group_phase, self.group_start, self.group_links, self.lossy,
-                  self.random_latency, self.loss, self.low, self.high, self.dt, self.loss_states,
-                  self.latency_states, out)
-
-        n_runs = out.shape[0]
-        if pool is None or slices <= 1 or n_runs < 2:
-            fill_runs(0, n_runs)
-            return
-        bounds = np.linspace(0, n_runs, min(slices, n_runs) + 1).astype(int)
-        for done in [pool.submit(fill_runs, a, b) for a, b in zip(bounds[:-1], bounds[1:])]:
-            done.result()
+    def fill(self, k0: int, k1: int, period: int, out: np.ndarray, first_run: int, last_run: int) -> None:
+        """out[first_run:last_run] (of (B, M, E)): delay [steps] of each link's j-th beacon
+        generated in [k0, k1), or -1 if lost. Each run's streams are its own, so slices of
+        runs may be filled by different threads."""
+        _fill(first_run, last_run, k0, k1, period, self.group_phase, self.group_start, self.group_links, self.lossy,
+              self.random_latency, self.loss, self.low, self.high, self.dt, self.loss_states, self.latency_states,
+              out)
 
 
 @kernel

@@ -187,7 +187,7 @@ class CompiledRun:
         beacons = prescribed = plexe_block = None
         if self.beacon_plan is not None:
             plan = self.beacon_plan
-            decisions, uniforms = plan.decisions(k0, k1, pool, self.threads)
+            decisions, uniforms = plan.decisions(k0, k1, lambda work: self._over_runs(work, pool))
             beacons = Beacons(plan.phase_start, plan.phase_links, *plan.sending(k0, k1), decisions, self.pending,
                               self.queue, self.queue_count, self.fresh, uniforms, plan.pdr, plan.pdr_inv_step,
                               *self.radio_counts)
@@ -212,20 +212,24 @@ class CompiledRun:
                       beacons, prescribed, self.payload, self.adaptive, self.resilient, plexe_block, self.plant,
                       self.u, self.collisions, self.recording)
 
-        # Several slices per thread, taken in turn by whichever thread is free: a core that
-        # runs slower (another job, a busy hypervisor: this VM's second vCPU intermittently
-        # runs at ~60 %) does not hold the whole batch back.
-        slices = min(self.n_runs, self.threads * SLICES_PER_THREAD) if pool is not None else 1
-        bounds = np.linspace(0, self.n_runs, slices + 1).astype(int)
         while True:
-            if pool is None:
-                work(0, self.n_runs)
-            else:
-                for done in [pool.submit(work, a, b) for a, b in zip(bounds[:-1], bounds[1:])]:
-                    done.result()
+            self._over_runs(work, pool)
             self._collect_collisions()
             if np.all(self.next_step >= k1):
                 return
+
+    def _over_runs(self, work: Callable[[int, int], None], pool) -> None:
+        """work(first, last) over every run: in one call without a pool, else in several
+        slices per thread, taken in turn by whichever thread is free, so that a core that
+        runs slower (another job, a busy hypervisor: this VM's second vCPU intermittently
+        runs at ~60 %) does not hold the whole batch back."""
+        if pool is None:
+            work(0, self.n_runs)
+            return
+        slices = min(self.n_runs, self.threads * SLICES_PER_THREAD)
+        bounds = np.linspace(0, self.n_runs, slices + 1).astype(int)
+        for done in [pool.submit(work, a, b) for a, b in zip(bounds[:-1], bounds[1:])]:
+            done.result()
 
     def _collect_collisions(self) -> None:
         col = self.collisions

@@ -78,19 +78,26 @@ class BeaconPlan:
         within the block (so the kernel needs no division per step)."""
         return _sending(k1 - k0, self.period)
 
-    def decisions(self, k0: int, k1: int, pool=None, slices: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    def decisions(self, k0: int, k1: int, over_runs=None) -> tuple[np.ndarray, np.ndarray]:
         """(B, M, E) int32: delay [steps] of the j-th beacon of each link generated in
         [k0, k1) (at k0 + phase + j period), -1 where lost or not sent; and, for 802.11p,
         (B, M, E) the fading uniforms the kernel compares with PDR(d) (else (B, 0, 0)). The
-        direct draws spread the runs over ``pool``'s threads in ``slices``."""
+        direct draws go through ``over_runs(work)``, which calls work(first, last) over
+        slices of the runs (the driver's threads), when it is given."""
         assert k0 % self.period == 0
         n_runs, n_links = self.shape
         shape = (n_runs, -(-(k1 - k0) // self.period), n_links)
         if self.direct is not None:
             if self._out.shape != shape:
                 self._out = records.empty(shape, np.int32)
+            def fill(first: int, last: int) -> None:
+                self.direct.fill(k0, k1, self.period, self._out, first, last)
+
             # Every beacon sent in the block is written; rows a link does not send in are never read.
-            self.direct.fill(k0, k1, self.period, self._out, pool, slices)
+            if over_runs is None:
+                fill(0, n_runs)
+            else:
+                over_runs(fill)
             return self._out, np.empty((n_runs, 0, 0))
         out = np.full(shape, -1, dtype=np.int32)
         # Rows a link does not send in are never read: left as they come.
