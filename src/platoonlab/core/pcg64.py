@@ -62,16 +62,40 @@ def _entropy(seed: int, spawn_key: tuple[int, ...]) -> list[int]:
 def pcg64_states(seeds: list[int], spawn_keys: list[tuple[int, ...]]) -> np.ndarray:
     """(K, 4) uint64 [state_hi, state_lo, inc_hi, inc_lo] of
     ``PCG64(SeedSequence(seeds[k], spawn_key=spawn_keys[k]))`` for every k."""
-    entropy = [_entropy(s, key) for s, key in zip(seeds, spawn_keys)]
-    width = max((len(e) for e in entropy), default=0)
-    words = np.zeros((len(entropy), width), np.uint64)
-    lengths = np.empty(len(entropy), np.int64)
-    for k, e in enumerate(entropy):
-        words[k, :len(e)] = e
-        lengths[k] = len(e)
-    out = np.empty((len(entropy), 4), _U64)
+    words = _one_word_entropy(seeds, spawn_keys)
+    if words is None:
+        entropy = [_entropy(s, key) for s, key in zip(seeds, spawn_keys)]
+        width = max((len(e) for e in entropy), default=0)
+        words = np.zeros((len(entropy), width), np.uint64)
+        lengths = np.empty(len(entropy), np.int64)
+        for k, e in enumerate(entropy):
+            words[k, :len(e)] = e
+            lengths[k] = len(e)
+    else:
+        lengths = np.full(len(words), words.shape[1], np.int64)
+    out = np.empty((len(words), 4), _U64)
     _seed_kernel(words, lengths, np.empty(_POOL, _U64), np.empty(8, _U64), out)
     return out
+
+
+def _one_word_entropy(seeds: list[int], spawn_keys: list[tuple[int, ...]]) -> np.ndarray | None:
+    """The entropy of :func:`_entropy` for every stream at once, when each seed and each
+    spawn-key value is one uint32 word and the keys are of one length (a batch's
+    streams: 14 000 of them for 1000 runs took 60 ms one by one); else None."""
+    try:
+        seed = np.array(seeds, dtype=np.int64)
+        key = np.array(spawn_keys, dtype=np.int64)
+    except (OverflowError, ValueError):  # a huge int, or keys of different lengths
+        return None
+    if seed.ndim != 1 or key.ndim != 2 or len(key) != len(seed) or seed.size == 0:
+        return None
+    if seed.min() < 0 or seed.max() > _MASK32 or (key.size and (key.min() < 0 or key.max() > _MASK32)):
+        return None
+    width = _POOL + key.shape[1] if key.shape[1] else 1  # the seed zero-padded to the pool before a key
+    words = np.zeros((len(seed), width), np.uint64)
+    words[:, 0] = seed
+    words[:, width - key.shape[1]:] = key
+    return words
 
 
 @intrinsic

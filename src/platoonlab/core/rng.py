@@ -26,11 +26,15 @@ class RunKey:
     index: int
 
     def spawn_key(self, consumer: str) -> tuple[int, int]:
-        # A stable 32-bit tag per consumer name (zlib.crc32 is stable across processes).
-        return self.index, zlib.crc32(consumer.encode())
+        return self.index, consumer_tag(consumer)
 
     def sequence(self, consumer: str) -> np.random.SeedSequence:
         return np.random.SeedSequence(self.seed, spawn_key=self.spawn_key(consumer))
+
+
+def consumer_tag(consumer: str) -> int:
+    """A stable 32-bit tag per consumer name (zlib.crc32 is stable across processes)."""
+    return zlib.crc32(consumer.encode())
 
 
 def run_keys(seed: int, runs: int) -> list[RunKey]:
@@ -122,5 +126,6 @@ def stream_states(keys: list[RunKey], consumers: list[str]) -> np.ndarray:
     ``PCG64(key.sequence(consumer))``, for :mod:`platoonlab.core.pcg64`'s compiled draws."""
     from .pcg64 import pcg64_states
 
-    states = pcg64_states([k.seed for _ in consumers for k in keys], [k.spawn_key(c) for c in consumers for k in keys])
+    tags = [consumer_tag(c) for c in consumers]  # RunKey.spawn_key, without a crc32 per run
+    states = pcg64_states([k.seed for _ in consumers for k in keys], [(k.index, t) for t in tags for k in keys])
     return states.reshape(len(consumers), len(keys), 4)

@@ -23,57 +23,60 @@ from ._jit import kernel, part
 # gains (B, 3, E) the controller state; zeta_dt (3, E); d_const, d_speed, neg_weight (E,);
 # errors, increments (B, 3, E): each link's errors and gain steps zeta_dt * err * err, which
 # change only with the link's copy (View.changed), computed then with the same operations;
-# terms (B, E): -alpha_ij k_ij^T e_ij of the step; by_receiver[receiver_start[i]:
-# receiver_start[i + 1]]: vehicle i's links in link order.
+# terms (B, E): -alpha_ij k_ij^T e_ij of the step; receiver (E,) uint64 each link's receiver;
+# flat_gains, flat_increments (B, 3E): views of gains and increments.
 Adaptive = namedtuple("Adaptive", "gains zeta_dt d_const d_speed neg_weight adaptive speed_dependent errors "
-                                  "increments terms by_receiver receiver_start")
+                                  "increments terms receiver flat_gains flat_increments")
 
 
 def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
     initial = owned(controller.initial_gains)  # (3, E)
-    receiver, n_vehicles = controller.links.receiver, controller.links.n
     n_links = initial.shape[1]
+    gains = owned(np.repeat(initial[None], n_runs, axis=0))
+    increments = np.zeros((n_runs,) + initial.shape)
     return Adaptive(
-        gains=owned(np.repeat(initial[None], n_runs, axis=0)),
+        gains=gains,
         zeta_dt=owned(controller.zeta_dt[:, 0, :]),
         d_const=owned(np.broadcast_to(controller.d_const, (n_links,))),
         d_speed=owned(np.broadcast_to(controller.d_speed, (n_links,))),
         neg_weight=owned(controller.neg_weight),
         adaptive=bool(controller.adaptive), speed_dependent=bool(controller.speed_dependent),
-        errors=np.zeros((n_runs,) + initial.shape), increments=np.zeros((n_runs,) + initial.shape),
+        errors=np.zeros((n_runs,) + initial.shape), increments=increments,
         terms=np.zeros((n_runs, n_links)),
-        by_receiver=owned(np.argsort(receiver, kind="stable"), np.int64),
-        receiver_start=owned(np.searchsorted(np.sort(receiver), np.arange(n_vehicles + 1)), np.int64))
+        # unsigned: an index the compiler need not check for a negative value
+        receiver=owned(controller.links.receiver, np.uint64),
+        flat_gains=gains.reshape(n_runs, -1), flat_increments=increments.reshape(n_runs, -1))
 
 
 @kernel
 def of_run(ctrl, b):
     return Adaptive(ctrl.gains[b], ctrl.zeta_dt, ctrl.d_const, ctrl.d_speed, ctrl.neg_weight, ctrl.adaptive,
-                    ctrl.speed_dependent, ctrl.errors[b], ctrl.increments[b], ctrl.terms[b], ctrl.by_receiver,
-                    ctrl.receiver_start)
+                    ctrl.speed_dependent, ctrl.errors[b], ctrl.increments[b], ctrl.terms[b], ctrl.receiver,
+                    ctrl.flat_gains[b], ctrl.flat_increments[b])
 
 
 @part
 def errors_of_link(ctrl, view, e):
     """Link e's errors [r_i - r_j - d_ij, v_i - v_j, a_i - a_j] and gain steps, from its copy."""
-    snd, own, z, err, inc = view.sender, view.own, ctrl.zeta_dt, ctrl.errors, ctrl.increments
-    err0 = own[e, POS] - snd[e, POS]
+    snd, own, z, err, inc = view.sender[e], view.own[e], ctrl.zeta_dt, ctrl.errors, ctrl.increments
+    err0 = own[POS] - snd[POS]
     if ctrl.speed_dependent:
-        err0 = err0 - (ctrl.d_const[e] + ctrl.d_speed[e] * own[e, SPD])
+        err0 = err0 - (ctrl.d_const[e] + ctrl.d_speed[e] * own[SPD])
     else:
         err0 = err0 - ctrl.d_const[e]
-    err[0, e] = err0
-    err[1, e] = own[e, SPD] - snd[e, SPD]
-    err[2, e] = own[e, ACC] - snd[e, ACC]
-    for f in range(3):
-        inc[f, e] = z[f, e] * err[f, e] * err[f, e]
+    err1, err2 = own[SPD] - snd[SPD], own[ACC] - snd[ACC]
+    err[0, e], err[1, e], err[2, e] = err0, err1, err2
+    inc[0, e] = z[0, e] * err0 * err0
+    inc[1, e] = z[1, e] * err1 * err1
+    inc[2, e] = z[2, e] * err2 * err2
 
 
 @part
 def command(ctrl, view, u):
     """u of every vehicle, then the gains' Euler step; one run. Each receiver's sum runs
     over its links in link order from 0.0, as Links.receiver_sum does (the leader, with
-    no links, gets 0)."""
+    no links, gets 0): added in one pass over the links, in link order, without the
+    short loop per receiver whose exits the branch predictor missed (15 % of the tick)."""
     for q in range(view.n_changed[0]):
         errors_of_link(ctrl, view, view.changed[q])
     g0, g1, g2 = ctrl.gains[0], ctrl.gains[1], ctrl.gains[2]
@@ -82,16 +85,16 @@ def command(ctrl, view, u):
     for e in range(terms.size):
         terms[e] = ((g0[e] * e0[e] + g1[e] * e1[e]) + g2[e] * e2[e]) * weight[e]
     if ctrl.adaptive:
-        i0, i1, i2 = ctrl.increments[0], ctrl.increments[1], ctrl.increments[2]
-        for e in range(terms.size):
-            g0[e] = g0[e] + i0[e]
-            g1[e] = g1[e] + i1[e]
-            g2[e] = g2[e] + i2[e]
+        # One loop over the 3E gains (flat views of the same memory): the compiler
+        # vectorizes it; three rows of E = 14 links in one loop it left scalar.
+        gains, increments = ctrl.flat_gains, ctrl.flat_increments
+        for q in range(gains.size):
+            gains[q] = gains[q] + increments[q]
     for i in range(u.size):
-        total = 0.0
-        for p in range(ctrl.receiver_start[i], ctrl.receiver_start[i + 1]):
-            total += terms[ctrl.by_receiver[p]]
-        u[i] = total
+        u[i] = 0.0
+    receiver = ctrl.receiver
+    for e in range(terms.size):
+        u[receiver[e]] += terms[e]
 
 
 @part

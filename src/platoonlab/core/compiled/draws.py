@@ -51,8 +51,15 @@ class DirectDraws:
         self.random_latency = owned(np.logical_or.reduceat(params.random_latency_links()[self.group_links], first),
                                     np.bool_)
         self.dt = float(dt)
-        self.loss_states = stream_states(keys, [f"{group_name(p)}/loss" for p in phases])
-        self.latency_states = stream_states(keys, [f"{group_name(p)}/latency" for p in phases])
+        self.loss_states = self._states(keys, phases, "loss", self.lossy)
+        self.latency_states = self._states(keys, phases, "latency", self.random_latency)
+
+    @staticmethod
+    def _states(keys: list[RunKey], phases: np.ndarray, stream: str, drawn: np.ndarray) -> np.ndarray:
+        """(G, B, 4) states of each group's ``stream``; zeros where no group draws it (never read)."""
+        if not drawn.any():
+            return np.zeros((phases.size, len(keys), 4), np.uint64)
+        return stream_states(keys, [f"{group_name(p)}/{stream}" for p in phases])
 
     def fill(self, k0: int, k1: int, period: int, out: np.ndarray, first_run: int, last_run: int) -> None:
         """out[first_run:last_run] (of (B, M, E)): delay [steps] of each link's j-th beacon

@@ -74,7 +74,7 @@ class CompiledRun:
             self.delays = PrescribedDelays(model.network.laws, links, keys, dt, K, payload_attacks)
             depth, period = self.delays.history_depth, 1
         self.history = owned(np.repeat(initial[:, None], depth, axis=1))
-        changed = np.zeros((B, 2 * E), np.int64)
+        changed = np.zeros((B, 2 * E), np.uint64)  # link indices unsigned: see network.View
         changed[:, :E] = np.arange(E)  # every copy is new at the start
         self.view = View(owned(initial[:, links.sender]), owned(initial[:, links.receiver]), np.zeros((B, E)),
                          changed, np.full((B, 1), E, np.int64))
@@ -127,7 +127,7 @@ class CompiledRun:
         # Arrivals wait at the history slot of their arrival step (delays < history depth).
         beacons = self.beacon_plan is not None
         self.pending = np.full((B, E, depth), -1, np.int64) if beacons else None
-        self.queue = np.zeros((B, depth, E) if beacons else (B, 0, 0), np.int64)
+        self.queue = np.zeros((B, depth, E) if beacons else (B, 0, 0), np.uint64)
         self.queue_count = np.zeros((B, depth) if beacons else (B, 0), np.int64)
         self.fresh = np.zeros((B, E), np.int64)
         # 802.11p: beacons sent and delivered per link, and the distances they were sent over.

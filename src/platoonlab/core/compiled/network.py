@@ -25,6 +25,9 @@ LinkEnds = namedtuple("LinkEnds", "sender receiver")  # (E,) int64 each
 # them alone, every other part reads the copies every step). At most 2E: the start
 # lists every link, and step 0 may add each again. ``own`` and ``changed`` are kept up to
 # date for the adaptive law only: no other law reads them.
+# Arrays of link indices (changed, Beacons.phase_links and queue) are unsigned: a link
+# indexes a dozen arrays in a step, and a signed index costs three more instructions
+# at each (the test for a negative, Python-style index).
 View = namedtuple("View", "sender own age changed n_changed")  # (B, E, 4) x2, (B, E) [s], (B, 2E), (B, 1)
 # decisions[b, j, e]: delay [steps] of link e's j-th beacon of the block (the one generated
 # at k0 + phase[e] + j * period, k0 the block's first step), or -1 if lost; at step k the
@@ -125,12 +128,16 @@ def mark_changed(view, e):
 @part
 def copy_link(history, ends, e, src, view, adaptive_law):
     """Link e's copy of the sender's state held in history slot ``src``; for the adaptive
-    law also the receiver's own state of that step, and e in the changed links."""
+    law also the receiver's own state of that step, and e in the changed links. (Rows are
+    taken once: indexed in the loop, the vehicle's index was loaded again for every field,
+    as a store to the copy might have changed it.)"""
+    state, copy = history[src, ends.sender[e]], view.sender[e]
     for f in range(FIELD_COUNT):
-        view.sender[e, f] = history[src, ends.sender[e], f]
+        copy[f] = state[f]
     if adaptive_law:
+        state, copy = history[src, ends.receiver[e]], view.own[e]
         for f in range(FIELD_COUNT):
-            view.own[e, f] = history[src, ends.receiver[e], f]
+            copy[f] = state[f]
         mark_changed(view, e)
 
 
@@ -188,14 +195,15 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
         if delay >= 0:
             slot = slot_k + delay
             slot = slot - depth if slot >= depth else slot
-            if pending[e, slot] < 0:  # the link joins the slot's queue
+            waiting = pending[e, slot]
+            if waiting < 0:  # the link joins the slot's queue
                 q = queue_count[slot]
                 while in_link_order and q > 0 and queue[slot, q - 1] > e:
                     queue[slot, q] = queue[slot, q - 1]
                     q -= 1
                 queue[slot, q] = e
                 queue_count[slot] += 1
-            if pending[e, slot] < k:
+            if waiting < k:
                 pending[e, slot] = k
     for q in range(queue_count[slot_k]):
         e = queue[slot_k, q]

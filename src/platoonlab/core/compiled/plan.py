@@ -43,7 +43,7 @@ class BeaconPlan:
         self.period = config.period_steps
         self.phase = owned(config.phase_steps[links.sender] % self.period, np.int64)
         # The links of each phase, in link order: phase_links[phase_start[p]:phase_start[p + 1]].
-        self.phase_links = owned(np.argsort(self.phase, kind="stable"), np.int64)
+        self.phase_links = owned(np.argsort(self.phase, kind="stable"), np.uint64)  # see network.View
         self.phase_start = owned(np.searchsorted(self.phase[self.phase_links], np.arange(self.period + 1)), np.int64)
         self.radio = config.radio
         # The common channel is drawn by one kernel per block (draws.py), any other by the

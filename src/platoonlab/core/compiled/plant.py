@@ -58,19 +58,51 @@ def pack(model, lag_w: np.ndarray) -> Plant:
 @part
 def command(plant, state, k, u):
     """Leader's command u_0 = a_ref + k_v v_ref - k_v v_0, then every command (N,) of one
-    run as the vehicle applies it: clipped to [u_min, u_max] (zoh) or SUMO's speed-planned one."""
+    run as the vehicle applies it: clipped to [u_min, u_max] (zoh) or SUMO's speed-planned one.
+    (The integrator's kind is tested once, outside the vehicles' loops: inside, the
+    compiler kept the test per vehicle.)"""
     u[0] = plant.leader_u[k] - plant.leader_gain * state[0, SPD]
     dt = plant.dt
-    for i in range(u.size):
-        if plant.kind == ZOH or plant.kind == EULER:
+    if plant.kind == ZOH or plant.kind == EULER:
+        for i in range(u.size):
             u[i] = minimum(maximum(u[i], plant.u_min[i]), plant.u_max[i])
-        else:
-            v = state[i, SPD]
-            v_cf = maximum(v + dt * u[i], 0.0)
-            if i == 0:
-                v_cf = maximum(v_cf, LEADER_FLOOR)
-            v_pos = minimum(v + dt * plant.u_max[i], v_cf)
-            u[i] = (v_pos - v) / dt
+        return
+    for i in range(u.size):
+        v = state[i, SPD]
+        v_cf = maximum(v + dt * u[i], 0.0)
+        if i == 0:
+            v_cf = maximum(v_cf, LEADER_FLOOR)
+        v_pos = minimum(v + dt * plant.u_max[i], v_cf)
+        u[i] = (v_pos - v) / dt
+
+
+@part
+def drive(plant, k, u, i):
+    """The command vehicle i's actuator follows over step k: u_i plus T w_i(k) and any offsets."""
+    return u[i] + plant.lag_w[k, i] if plant.disturbed else u[i]
+
+
+@part
+def store(following, i, r_next, v_next, a_next, u_i):
+    following[i, POS] = r_next
+    following[i, SPD] = v_next
+    following[i, ACC] = a_next
+    following[i, CTL] = u_i
+
+
+@part
+def zoh_steps(plant, state, k, u, following, stops):
+    """ZeroOrderHold.step for every vehicle; ``stops`` (a constant where inlined): the exact
+    stop within a step (vehicles/standstill.py)."""
+    dt, c = plant.dt, plant.zoh
+    for i in range(u.size):
+        r, v, a, w = state[i, POS], state[i, SPD], state[i, ACC], drive(plant, k, u, i)
+        r_next = r + c[i, 0] * v + c[i, 1] * a + c[i, 2] * w
+        v_next = v + c[i, 3] * a + c[i, 4] * w
+        a_next = c[i, 5] * a + c[i, 6] * w
+        if stops and v >= 0.0 and (v_next < 0.0 or (a < 0.0 and a_next > 0.0 and v + a * dt < 0.0)):
+            r_next, v_next, a_next, _ = standstill(r, v, a, w, plant.lag[i], dt, r_next, v_next, a_next)
+        store(following, i, r_next, v_next, a_next, u[i])
 
 
 @part
@@ -78,32 +110,28 @@ def advance(plant, state, k, u, following):
     """following (N, 4) = the state of step k+1 from ``state`` (N, 4) under u held; the
     two may be the same array (a history one step deep)."""
     dt = plant.dt
-    for i in range(u.size):
-        r, v, a = state[i, POS], state[i, SPD], state[i, ACC]
-        drive = u[i] + plant.lag_w[k, i] if plant.disturbed else u[i]
-        if plant.kind == ZOH:
-            c = plant.zoh
-            r_next = r + c[i, 0] * v + c[i, 1] * a + c[i, 2] * drive
-            v_next = v + c[i, 3] * a + c[i, 4] * drive
-            a_next = c[i, 5] * a + c[i, 6] * drive
-            # ZeroOrderHold.step: a stop within the step, handled exactly (vehicles/standstill.py)
-            if plant.standstill and v >= 0.0 and (v_next < 0.0 or (a < 0.0 and a_next > 0.0 and v + a * dt < 0.0)):
-                r_next, v_next, a_next, _ = standstill(r, v, a, drive, plant.lag[i], dt, r_next, v_next, a_next)
-        elif plant.kind == EULER:  # dynamics.ForwardEuler, Yan et al. 2020 eqs. (9)-(10)
-            r_next = r + dt * v
-            v_next = v + dt * a
-            a_next = plant.keep[i] * a + plant.alpha[i] * drive
+    if plant.kind == ZOH:
+        # Two copies of the loop, with the stop test and without, so that neither
+        # tests the flag for every vehicle.
+        if plant.standstill:
+            zoh_steps(plant, state, k, u, following, True)
         else:
-            engine = minimum(maximum(plant.alpha[i] * drive + plant.keep[i] * a, plant.u_min[i]), plant.u_max[i])
+            zoh_steps(plant, state, k, u, following, False)
+    elif plant.kind == EULER:  # dynamics.ForwardEuler, Yan et al. 2020 eqs. (9)-(10)
+        for i in range(u.size):
+            r, v, a = state[i, POS], state[i, SPD], state[i, ACC]
+            store(following, i, r + dt * v, v + dt * a, plant.keep[i] * a + plant.alpha[i] * drive(plant, k, u, i),
+                  u[i])
+    else:
+        for i in range(u.size):
+            r, v, a = state[i, POS], state[i, SPD], state[i, ACC]
+            engine = minimum(maximum(plant.alpha[i] * drive(plant, k, u, i) + plant.keep[i] * a, plant.u_min[i]),
+                             plant.u_max[i])
             v_next = maximum(v + engine * dt, 0.0)
             if v_next < 1e-4 * dt:
                 v_next = 0.0
-            a_next = (v_next - v) / dt
             if plant.kind == PLEXE_BALLISTIC:
                 r_next = r + (v + 0.5 * ((v_next - v) / dt) * dt) * dt
             else:
                 r_next = r + v_next * dt
-        following[i, POS] = r_next
-        following[i, SPD] = v_next
-        following[i, ACC] = a_next
-        following[i, CTL] = u[i]
+            store(following, i, r_next, v_next, (v_next - v) / dt, u[i])
