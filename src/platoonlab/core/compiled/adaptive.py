@@ -98,8 +98,9 @@ def command(ctrl, view, u):
 
 
 @part
-def record(ctrl, row, link_records):
-    """link_records[row, f, :] = rho, beta, gamma after this step's update (one run's (R, 3, E))."""
-    for f in range(3):
-        for e in range(ctrl.gains.shape[1]):
-            link_records[row, f, e] = ctrl.gains[f, e]
+def record(ctrl, row, link_flat):
+    """link_flat[row] = rho, beta, gamma (E each) after this step's update: one run's (R, 3E)
+    view of its link records, filled in one loop from the flat gains."""
+    out, gains = link_flat[row], ctrl.flat_gains
+    for q in range(gains.size):
+        out[q] = gains[q]

@@ -120,9 +120,10 @@ class CompiledRun:
         # batch the page walks cost more than the tick (3 ms a run for 1000 runs here).
         # The buffers come from the records pool: a loop of simulations does not touch
         # fresh memory for every run.
+        link_records = records.empty((B, R, len(self.record_names), E))
         self.recording = Recording(every=int(grid.record_every), states=records.empty((B, R, N, 4)),
-                                   age=records.empty((B, R, E)),
-                                   link_records=records.empty((B, R, len(self.record_names), E)))
+                                   age=records.empty((B, R, E)), link_records=link_records,
+                                   link_flat=link_records.reshape(B, R, -1))
         self.next_step = np.zeros(B, np.int64)
         # Arrivals wait at the history slot of their arrival step (delays < history depth).
         beacons = self.beacon_plan is not None

@@ -22,8 +22,9 @@ from ._jit import kernel, minimum, part
 from .network import (beacon_view, beacons_of_run, payload_of_run, prescribed_of_run, prescribed_view,
                       view_of_run)
 
-# every: recording period [steps]; states (B, R, N, 4), age (B, R, E), link_records (B, R, Q, E).
-Recording = namedtuple("Recording", "every states age link_records")
+# every: recording period [steps]; states (B, R, N, 4), age (B, R, E), link_records (B, R, Q, E)
+# and link_flat, its (B, R, Q E) view.
+Recording = namedtuple("Recording", "every states age link_records link_flat")
 # Onsets of contact (bumper gap <= 0) of run b: count[b] of them in step/vehicle/gap[b, :].
 Collisions = namedtuple("Collisions", "length min_gap in_contact count step vehicle gap")
 
@@ -36,7 +37,7 @@ def collisions_of_run(col, b):
 
 @kernel
 def recording_of_run(rec, b):
-    return Recording(rec.every, rec.states[b], rec.age[b], rec.link_records[b])
+    return Recording(rec.every, rec.states[b], rec.age[b], rec.link_records[b], rec.link_flat[b])
 
 
 @part
@@ -56,10 +57,12 @@ def check_collisions(col, state, k):
 
 @part
 def record(rec, state, view, u, row):
+    out = rec.states[row]
     for i in range(state.shape[0]):
-        for f in range(CTL):
-            rec.states[row, i, f] = state[i, f]
-        rec.states[row, i, CTL] = u[i]
+        # All four fields (one vector move), then the control over it: this step's command.
+        for f in range(CTL + 1):
+            out[i, f] = state[i, f]
+        out[i, CTL] = u[i]
     for e in range(view.age.size):
         rec.age[row, e] = view.age[e]
 
@@ -118,7 +121,7 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             if k == next_record:
                 record(rec, state, v, u_b, row)
                 if adaptive is not None:
-                    adaptive_kernels.record(adaptive_b, row, rec.link_records)
+                    adaptive_kernels.record(adaptive_b, row, rec.link_flat)
                 if resilient is not None:
                     resilient_kernels.record(resilient_b, row, rec.link_records)
                 row += 1

@@ -43,8 +43,7 @@ def pack(model, lag_w: np.ndarray) -> Plant:
         kind = ZOH
         phi = integrator.phi
         lag = integrator.lag
-        zoh = np.stack([phi[:, 0, 1], phi[:, 0, 2], phi[:, 0, 3], phi[:, 1, 2], phi[:, 1, 3], phi[:, 2, 2],
-                        phi[:, 2, 3]], axis=1)
+        zoh = phi[:, [0, 0, 0, 1, 1, 2, 2], [1, 2, 3, 2, 3, 2, 3]]  # r_v, r_a, r_u, v_a, v_u, a_a, a_u
     disturbed = bool(np.any(lag_w))
     f64 = lambda x: owned(x)  # noqa: E731
     return Plant(kind=kind, dt=float(model.grid.dt), zoh=f64(zoh), lag=f64(lag),
