@@ -14,6 +14,7 @@ import platform
 import statistics
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,40 @@ def median_wall(fn, repeat: int) -> float:
         fn()
         times.append(time.perf_counter() - start)
     return statistics.median(times)
+
+
+@contextmanager
+def one_core():
+    """Run the per-core cases on one CPU (the first this process may use), the reference
+    and the measured alike. This VM's second vCPU intermittently runs at ~60 % speed
+    (benchmarks/README.md): unpinned, a ratio depended on where the scheduler happened to
+    put each of its two sides."""
+    if not hasattr(os, "sched_setaffinity"):
+        yield
+        return
+    cpus = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(cpus)})
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, cpus)
+
+
+def alternated(reference, measured, repeat: int, per_reference: int = 5) -> tuple[float, float]:
+    """Medians of ``reference()`` (seconds it reports) and of ``measured()``'s wall time,
+    the calls alternated (one reference call, then ``per_reference`` measured ones, after a
+    warm-up of each), so that both medians come from the same minutes of a machine whose
+    speed changes from minute to minute."""
+    reference()
+    measured()
+    ref, times = [], []
+    for _ in range(repeat):
+        ref.append(reference())
+        for _ in range(per_reference):
+            start = time.perf_counter()
+            measured()
+            times.append(time.perf_counter() - start)
+    return statistics.median(ref), statistics.median(times)
 
 
 def median_reported(fn, repeat: int, *fields: str) -> list[float]:
@@ -115,20 +150,27 @@ class Rows:
         return rate
 
 
-def engine_cases(rows: Rows, name: str, model, repeat: int, batch: int, big: int, reference: float | None) -> None:
+def engine_cases(rows: Rows, name: str, model, repeat: int, batch: int, big: int, reference: float | None,
+                 compiled_single: float | None = None) -> None:
     """The cases every throughput script runs on the scenario ``name`` (its built ``model``):
     one run on each engine (simulation alone, end to end), a batch of runs and one large
-    platoon, each recorded every 0.1 s but the single runs (every step)."""
-    compiled, _ = simulation(name, [], "compiled")
-    numpy_run, _ = simulation(name, [], "numpy")
-    rows.add("compiled, one run, every step recorded: simulation alone", median_wall(compiled, repeat), model,
-             reference=reference)
-    rows.add("numpy, one run, every step recorded: simulation alone", median_wall(numpy_run, repeat), model,
-             reference=reference)
-    rows.add("compiled, one run: end to end (build, simulate, run folder)",
-             median_wall(end_to_end(name, [], "compiled"), repeat), model, reference=reference)
-    rows.add("numpy, one run: end to end (build, simulate, run folder)",
-             median_wall(end_to_end(name, [], "numpy"), repeat), model, reference=reference)
+    platoon, each recorded every 0.1 s but the single runs (every step). The single runs and
+    the large platoon run on one core (:func:`one_core`), the batch on every core.
+    ``compiled_single``: the compiled one run's time when measured alternated with the
+    reference (:func:`alternated`)."""
+    with one_core():
+        if compiled_single is None:
+            compiled, _ = simulation(name, [], "compiled")
+            compiled_single = median_wall(compiled, repeat)
+        numpy_run, _ = simulation(name, [], "numpy")
+        rows.add("compiled, one run, every step recorded: simulation alone", compiled_single, model,
+                 reference=reference)
+        rows.add("numpy, one run, every step recorded: simulation alone", median_wall(numpy_run, repeat), model,
+                 reference=reference)
+        rows.add("compiled, one run: end to end (build, simulate, run folder)",
+                 median_wall(end_to_end(name, [], "compiled"), repeat), model, reference=reference)
+        rows.add("numpy, one run: end to end (build, simulate, run folder)",
+                 median_wall(end_to_end(name, [], "numpy"), repeat), model, reference=reference)
 
     compiled_batch, batch_model = simulation(name, [f"runs={batch}", "simulation.record_period=0.1"], "compiled")
     rows.add(f"compiled, batch of {batch} runs recorded every 0.1 s (all cores)",
@@ -139,9 +181,10 @@ def engine_cases(rows: Rows, name: str, model, repeat: int, batch: int, big: int
              runs=small, reference=reference)
 
     big_over = [f"platoon.followers={big - 1}", "simulation.record_period=0.1"]
-    compiled_big, big_model = simulation(name, big_over, "compiled")
-    rows.add(f"compiled, one run of {big} vehicles recorded every 0.1 s", median_wall(compiled_big, max(1, repeat // 2)),
-             big_model, reference=reference)
-    numpy_big, _ = simulation(name, big_over, "numpy")
-    rows.add(f"numpy, one run of {big} vehicles recorded every 0.1 s", median_wall(numpy_big, 1), big_model,
-             reference=reference)
+    with one_core():
+        compiled_big, big_model = simulation(name, big_over, "compiled")
+        rows.add(f"compiled, one run of {big} vehicles recorded every 0.1 s",
+                 median_wall(compiled_big, max(1, repeat // 2)), big_model, reference=reference)
+        numpy_big, _ = simulation(name, big_over, "numpy")
+        rows.add(f"numpy, one run of {big} vehicles recorded every 0.1 s", median_wall(numpy_big, 1), big_model,
+                 reference=reference)

@@ -29,7 +29,8 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from engines import Rows, engine_cases, environment, median_reported, print_table, simulation  # noqa: E402
+from engines import (Rows, alternated, engine_cases, environment, median_reported, one_core, print_table,  # noqa: E402
+                     simulation)
 
 SCENARIO = "cacc-sinusoid"
 
@@ -43,21 +44,23 @@ def main() -> None:
     args = parser.parse_args()
     rows = Rows()
     compiled, model = simulation(SCENARIO, [], "compiled")
-    sumo_rate = deviation = None
+    sumo_rate = deviation = t_compiled = None
     try:
         from platoonlab.adapters.sumo.plexe_run import run_plexe_in_sumo
 
-        t_sumo, = median_reported(lambda: run_plexe_in_sumo(model, record=False), args.repeat, "stepping_seconds")
-        with tempfile.TemporaryDirectory() as tmp:
-            t_sumo_e2e, = median_reported(lambda: run_plexe_in_sumo(model, record=False, fcd=Path(tmp) / "fcd.xml"),
-                                          args.repeat, "whole_seconds")
+        with one_core():
+            t_sumo, t_compiled = alternated(lambda: run_plexe_in_sumo(model, record=False).stepping_seconds, compiled,
+                                            args.repeat)
+            with tempfile.TemporaryDirectory() as tmp:
+                t_sumo_e2e, = median_reported(lambda: run_plexe_in_sumo(model, record=False, fcd=Path(tmp) / "fcd.xml"),
+                                              args.repeat, "whole_seconds")
         sumo_rate = rows.reference("SUMO 1.28 via libsumo, CC model: simulation alone (reference)", t_sumo, model)
         rows.add("SUMO 1.28 end to end (start-up, FCD output every step)", t_sumo_e2e, model, reference=sumo_rate)
         deviation = float(np.abs(compiled().position[:, 0] - run_plexe_in_sumo(model).position).max())
     except ImportError as exc:
         print(f"SUMO reference skipped: {exc}")
 
-    engine_cases(rows, SCENARIO, model, args.repeat, args.batch, args.big, sumo_rate)
+    engine_cases(rows, SCENARIO, model, args.repeat, args.batch, args.big, sumo_rate, t_compiled)
 
     print_table(rows.rows)
     if deviation is not None:

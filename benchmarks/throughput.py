@@ -30,7 +30,8 @@ import json  # noqa: E402
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from engines import Rows, engine_cases, environment, median_reported, print_table, simulation  # noqa: E402
+from engines import (Rows, alternated, engine_cases, environment, median_reported, one_core, print_table,  # noqa: E402
+                     simulation)
 
 SCENARIO = "lpf-trapezoid"
 
@@ -43,22 +44,24 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "throughput.json")
     args = parser.parse_args()
     rows = Rows()
-    _, model = simulation(SCENARIO, [], "compiled")
-    sumo_rate = None
+    compiled, model = simulation(SCENARIO, [], "compiled")
+    sumo_rate = t_compiled = None
     try:
         from sumo_reference import run_sumo
 
         n, dt, duration = model.vehicles.n, model.grid.dt, model.grid.n_steps * model.grid.dt
-        t_sumo, = median_reported(lambda: run_sumo(n, duration, dt, 0, model.leader_speed), args.repeat, "stepping")
-        with tempfile.TemporaryDirectory() as tmp:
-            t_sumo_e2e, = median_reported(lambda: run_sumo(n, duration, dt, 0, model.leader_speed, Path(tmp) / "fcd.xml"),
-                                          args.repeat, "whole")
+        with one_core():
+            t_sumo, t_compiled = alternated(lambda: run_sumo(n, duration, dt, 0, model.leader_speed).stepping,
+                                            compiled, args.repeat)
+            with tempfile.TemporaryDirectory() as tmp:
+                t_sumo_e2e, = median_reported(
+                    lambda: run_sumo(n, duration, dt, 0, model.leader_speed, Path(tmp) / "fcd.xml"), args.repeat, "whole")
         sumo_rate = rows.reference("SUMO 1.28 via libsumo, CC model: simulation alone (reference)", t_sumo, model)
         rows.add("SUMO 1.28 end to end (start-up, FCD output every step)", t_sumo_e2e, model, reference=sumo_rate)
     except ImportError as exc:
         print(f"SUMO reference skipped: {exc}")
 
-    engine_cases(rows, SCENARIO, model, args.repeat, args.batch, args.big, sumo_rate)
+    engine_cases(rows, SCENARIO, model, args.repeat, args.batch, args.big, sumo_rate, t_compiled)
 
     print_table(rows.rows)
     args.out.parent.mkdir(parents=True, exist_ok=True)

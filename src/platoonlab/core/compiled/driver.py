@@ -95,7 +95,7 @@ class CompiledRun:
         lag_w = model.disturbance * veh.lag if model.disturbance.any() else np.zeros((1, N))
         if actuator:
             lag_w = lag_w + actuator_offsets(actuator, grid.time, N)
-        self.plant = plant.pack(model, lag_w)
+        self.plant, self.zoh, self.lag = plant.pack(model, lag_w)
 
         noisy_radar = self.radar is not None and self.radar.noise is not None
         walks = 0 if self.delays is None else self.delays.walk.shape[1]
@@ -211,7 +211,7 @@ class CompiledRun:
         def work(first: int, last: int) -> None:
             run_block(first, last, k0, k1, self.n_steps, self.dt, self.next_step, self.history, self.ends, self.view,
                       beacons, prescribed, self.payload, self.adaptive, self.resilient, plexe_block, self.plant,
-                      self.u, self.collisions, self.recording)
+                      self.zoh, self.lag, self.u, self.collisions, self.recording)
 
         while True:
             self._over_runs(work, pool)

@@ -5,8 +5,9 @@ Per step k of run b, in the reference's order: link view (beacons or prescribed 
 payload attacks) -> controller -> leader command and saturation -> collision check ->
 recording -> integrator into the history slot of step k+1.
 
-Arguments that do not apply are None (e.g. ``resilient`` for a CACC run); Numba then
-compiles the loop without that branch, so a scenario compiles only the kernels it uses.
+Arguments that do not apply are None (e.g. ``resilient`` for a CACC run, ``lag`` for the
+ZOH integrator); Numba then compiles the loop without that branch, so a scenario
+compiles only the kernels it uses.
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ def record(rec, state, view, u, row):
 
 @kernel
 def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, ends, view, beacons, prescribed,
-              payload, adaptive, resilient, plexe, plant, u, collisions, recording):
+              payload, adaptive, resilient, plexe, plant, zoh, lag, u, collisions, recording):
     """Advance runs [first_run, last_run) from next_step[b] up to step ``stop`` (excluded).
 
     A run stops early, with next_step[b] at the step it did not start, when its collision
@@ -116,7 +117,11 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
                 plexe_kernels.radar(plexe_b, state, k - k0)
                 plexe_kernels.command(plexe_b, ends, v, state, u_b)
             v.n_changed[0] = 0  # the controller has read this step's new copies
-            plant_kernels.command(plant, state, k, u_b)
+            plant_kernels.leader_command(plant, state, k, u_b)
+            if zoh is not None:  # one of zoh and lag: each test prunes where its argument is None
+                plant_kernels.clip(plant, u_b)
+            if lag is not None:
+                plant_kernels.lag_command(plant, lag, state, u_b)
             check_collisions(col, state, k)
             if k == next_record:
                 record(rec, state, v, u_b, row)
@@ -127,7 +132,10 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
                 row += 1
                 next_record += every
             if k < n_steps:
-                plant_kernels.advance(plant, state, k, u_b, hist[following])
+                if zoh is not None:
+                    plant_kernels.zoh_advance(plant, zoh, state, k, u_b, hist[following])
+                if lag is not None:
+                    plant_kernels.lag_advance(plant, lag, state, k, u_b, hist[following])
             k += 1
             slot = following
         next_step[b] = k

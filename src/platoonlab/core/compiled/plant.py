@@ -3,6 +3,11 @@ the actuator's saturation (``command``) and one step of the integrator (``advanc
 
 Coefficients come from the numpy integrators themselves (their ``phi``, ``alpha``), so
 both engines multiply by the very same numbers.
+
+The integrator comes in one of two arguments, the other None: ``zoh`` (the exact
+discretization) or ``lag`` (the forward-Euler lags: PLEXE's and Yan et al.'s). The loop
+tests which is None, so Numba compiles only the integrator a scenario uses (the others
+cost a second of first compilation).
 """
 
 from __future__ import annotations
@@ -20,52 +25,63 @@ from ._jit import kernel, part, maximum, minimum
 # The stop within a ZOH step: the numpy engine's own function, compiled as it is.
 standstill = kernel(zoh_standstill)
 
-ZOH, PLEXE_EULER, PLEXE_BALLISTIC, EULER = range(4)
+PLEXE_EULER, PLEXE_BALLISTIC, EULER = range(3)
 LEADER_FLOOR = PlexeEuler.LEADER_FLOOR  # [m/s]
 
-# zoh (N, 7): phi entries r_v, r_a, r_u, v_a, v_u, a_a, a_u; lag (N,) T; alpha, keep (N,): PLEXE's lag
-# (forward Euler: alpha = dt/T, keep = 1 - dt/T);
-# lag_w (K+1, N) the disturbance T w plus actuator offsets (only read if disturbed).
-Plant = namedtuple("Plant", "kind dt zoh lag standstill alpha keep u_min u_max leader_u leader_gain lag_w disturbed")
+# What every integrator reads: lag_w (K+1, N) the disturbance T w plus actuator offsets
+# (only read if disturbed).
+Plant = namedtuple("Plant", "dt u_min u_max leader_u leader_gain lag_w disturbed")
+# phi (N, 7): entries r_v, r_a, r_u, v_a, v_u, a_a, a_u of the ZOH transition; lag (N,) T;
+# standstill: whether a stop within a step is handled exactly.
+Zoh = namedtuple("Zoh", "phi lag standstill")
+# kind PLEXE_EULER, PLEXE_BALLISTIC or EULER; the lag a' = alpha u + keep a (forward Euler:
+# alpha = dt/T, keep = 1 - dt/T).
+Lag = namedtuple("Lag", "kind alpha keep")
 
 
-def pack(model, lag_w: np.ndarray) -> Plant:
+def pack(model, lag_w: np.ndarray) -> tuple[Plant, Zoh | None, Lag | None]:
+    """(plant, zoh, lag), one of zoh and lag None."""
     integrator = make_integrator(model.integrator, model.vehicles, model.grid.dt)
     n = model.vehicles.n
-    zoh, alpha, keep, lag = np.zeros((n, 7)), np.zeros(n), np.zeros(n), np.ones(n)
+    zoh = lag = None
     if isinstance(integrator, PlexeEuler):
-        kind = PLEXE_BALLISTIC if integrator.ballistic else PLEXE_EULER
-        alpha[:], keep[:] = integrator.alpha, integrator.keep
+        lag = Lag(PLEXE_BALLISTIC if integrator.ballistic else PLEXE_EULER, owned(integrator.alpha * np.ones(n)),
+                  owned(integrator.keep * np.ones(n)))
     elif isinstance(integrator, ForwardEuler):
-        kind = EULER
-        alpha[:], keep[:] = integrator.gain, integrator.keep
+        lag = Lag(EULER, owned(integrator.gain * np.ones(n)), owned(integrator.keep * np.ones(n)))
     else:
-        kind = ZOH
         phi = integrator.phi
-        lag = integrator.lag
-        zoh = phi[:, [0, 0, 0, 1, 1, 2, 2], [1, 2, 3, 2, 3, 2, 3]]  # r_v, r_a, r_u, v_a, v_u, a_a, a_u
+        zoh = Zoh(owned(phi[:, [0, 0, 0, 1, 1, 2, 2], [1, 2, 3, 2, 3, 2, 3]]), owned(integrator.lag),
+                  bool(getattr(integrator, "standstill", False)))
     disturbed = bool(np.any(lag_w))
-    f64 = lambda x: owned(x)  # noqa: E731
-    return Plant(kind=kind, dt=float(model.grid.dt), zoh=f64(zoh), lag=f64(lag),
-                 standstill=bool(getattr(integrator, "standstill", False)), alpha=f64(alpha), keep=f64(keep),
-                 u_min=f64(integrator.u_min), u_max=f64(integrator.u_max),
-                 leader_u=f64(model.leader_accel + model.leader_gain * model.leader_speed),
-                 leader_gain=float(model.leader_gain),
-                 lag_w=f64(lag_w if disturbed else np.zeros((1, n))), disturbed=disturbed)
+    plant = Plant(dt=float(model.grid.dt), u_min=owned(integrator.u_min), u_max=owned(integrator.u_max),
+                  leader_u=owned(model.leader_accel + model.leader_gain * model.leader_speed),
+                  leader_gain=float(model.leader_gain), lag_w=owned(lag_w if disturbed else np.zeros((1, n))),
+                  disturbed=disturbed)
+    return plant, zoh, lag
 
 
 @part
-def command(plant, state, k, u):
-    """Leader's command u_0 = a_ref + k_v v_ref - k_v v_0, then every command (N,) of one
-    run as the vehicle applies it: clipped to [u_min, u_max] (zoh) or SUMO's speed-planned one.
-    (The integrator's kind is tested once, outside the vehicles' loops: inside, the
-    compiler kept the test per vehicle.)"""
+def leader_command(plant, state, k, u):
+    """u_0 = a_ref + k_v v_ref - k_v v_0."""
     u[0] = plant.leader_u[k] - plant.leader_gain * state[0, SPD]
-    dt = plant.dt
-    if plant.kind == ZOH or plant.kind == EULER:
-        for i in range(u.size):
-            u[i] = minimum(maximum(u[i], plant.u_min[i]), plant.u_max[i])
+
+
+@part
+def clip(plant, u):
+    """Every command (N,) of one run as the vehicle applies it: clipped to [u_min, u_max]."""
+    for i in range(u.size):
+        u[i] = minimum(maximum(u[i], plant.u_min[i]), plant.u_max[i])
+
+
+@part
+def lag_command(plant, lag, state, u):
+    """Every command (N,) as the vehicle applies it: clipped (forward Euler) or SUMO's
+    speed-planned one (PLEXE)."""
+    if lag.kind == EULER:
+        clip(plant, u)
         return
+    dt = plant.dt
     for i in range(u.size):
         v = state[i, SPD]
         v_cf = maximum(v + dt * u[i], 0.0)
@@ -90,47 +106,39 @@ def store(following, i, r_next, v_next, a_next, u_i):
 
 
 @part
-def zoh_steps(plant, state, k, u, following, stops):
-    """ZeroOrderHold.step for every vehicle; ``stops`` (a constant where inlined): the exact
-    stop within a step (vehicles/standstill.py)."""
-    dt, c = plant.dt, plant.zoh
+def zoh_advance(plant, zoh, state, k, u, following):
+    """following (N, 4) = the state of step k+1 from ``state`` (N, 4) under u held
+    (ZeroOrderHold.step); the two may be the same array (a history one step deep)."""
+    dt, c = plant.dt, zoh.phi
     for i in range(u.size):
         r, v, a, w = state[i, POS], state[i, SPD], state[i, ACC], drive(plant, k, u, i)
         r_next = r + c[i, 0] * v + c[i, 1] * a + c[i, 2] * w
         v_next = v + c[i, 3] * a + c[i, 4] * w
         a_next = c[i, 5] * a + c[i, 6] * w
-        if stops and v >= 0.0 and (v_next < 0.0 or (a < 0.0 and a_next > 0.0 and v + a * dt < 0.0)):
-            r_next, v_next, a_next, _ = standstill(r, v, a, w, plant.lag[i], dt, r_next, v_next, a_next)
+        # A stop within the step, handled exactly (vehicles/standstill.py)
+        if zoh.standstill and v >= 0.0 and (v_next < 0.0 or (a < 0.0 and a_next > 0.0 and v + a * dt < 0.0)):
+            r_next, v_next, a_next, _ = standstill(r, v, a, w, zoh.lag[i], dt, r_next, v_next, a_next)
         store(following, i, r_next, v_next, a_next, u[i])
 
 
 @part
-def advance(plant, state, k, u, following):
-    """following (N, 4) = the state of step k+1 from ``state`` (N, 4) under u held; the
-    two may be the same array (a history one step deep)."""
+def lag_advance(plant, lag, state, k, u, following):
+    """zoh_advance for the forward-Euler lags."""
     dt = plant.dt
-    if plant.kind == ZOH:
-        # Two copies of the loop, with the stop test and without, so that neither
-        # tests the flag for every vehicle.
-        if plant.standstill:
-            zoh_steps(plant, state, k, u, following, True)
+    if lag.kind == EULER:  # dynamics.ForwardEuler, Yan et al. 2020 eqs. (9)-(10)
+        for i in range(u.size):
+            r, v, a = state[i, POS], state[i, SPD], state[i, ACC]
+            store(following, i, r + dt * v, v + dt * a, lag.keep[i] * a + lag.alpha[i] * drive(plant, k, u, i), u[i])
+        return
+    for i in range(u.size):  # dynamics.PlexeEuler: SUMO's CC vehicle update
+        r, v, a = state[i, POS], state[i, SPD], state[i, ACC]
+        engine = minimum(maximum(lag.alpha[i] * drive(plant, k, u, i) + lag.keep[i] * a, plant.u_min[i]),
+                         plant.u_max[i])
+        v_next = maximum(v + engine * dt, 0.0)
+        if v_next < 1e-4 * dt:
+            v_next = 0.0
+        if lag.kind == PLEXE_BALLISTIC:
+            r_next = r + (v + 0.5 * ((v_next - v) / dt) * dt) * dt
         else:
-            zoh_steps(plant, state, k, u, following, False)
-    elif plant.kind == EULER:  # dynamics.ForwardEuler, Yan et al. 2020 eqs. (9)-(10)
-        for i in range(u.size):
-            r, v, a = state[i, POS], state[i, SPD], state[i, ACC]
-            store(following, i, r + dt * v, v + dt * a, plant.keep[i] * a + plant.alpha[i] * drive(plant, k, u, i),
-                  u[i])
-    else:
-        for i in range(u.size):
-            r, v, a = state[i, POS], state[i, SPD], state[i, ACC]
-            engine = minimum(maximum(plant.alpha[i] * drive(plant, k, u, i) + plant.keep[i] * a, plant.u_min[i]),
-                             plant.u_max[i])
-            v_next = maximum(v + engine * dt, 0.0)
-            if v_next < 1e-4 * dt:
-                v_next = 0.0
-            if plant.kind == PLEXE_BALLISTIC:
-                r_next = r + (v + 0.5 * ((v_next - v) / dt) * dt) * dt
-            else:
-                r_next = r + v_next * dt
-            store(following, i, r_next, v_next, (v_next - v) / dt, u[i])
+            r_next = r + v_next * dt
+        store(following, i, r_next, v_next, (v_next - v) / dt, u[i])
