@@ -54,16 +54,20 @@ def one_core():
         os.sched_setaffinity(0, cpus)
 
 
-def alternated(reference, measured, repeat: int, per_reference: int = 5) -> tuple[float, float]:
+def alternated(reference, measured, repeat: int, per_reference: int = 5, warm: int = 4) -> tuple[float, float]:
     """Medians of ``reference()`` (seconds it reports) and of ``measured()``'s wall time,
-    the calls alternated (one reference call, then ``per_reference`` measured ones, after a
-    warm-up of each), so that both medians come from the same minutes of a machine whose
-    speed changes from minute to minute."""
+    the calls alternated, so that both medians come from the same minutes of a machine
+    whose speed changes from minute to minute: one reference call, then ``warm`` measured
+    calls not timed and ``per_reference`` timed ones. The reference (SUMO, 30x longer)
+    leaves caches and predictors to its own code: the calls after it took 3.2, 2.7, 2.4,
+    2.3 ms, then 2.25 ms from the fifth on, the time of back-to-back calls."""
     reference()
     measured()
     ref, times = [], []
     for _ in range(repeat):
         ref.append(reference())
+        for _ in range(warm):
+            measured()
         for _ in range(per_reference):
             start = time.perf_counter()
             measured()
