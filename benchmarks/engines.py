@@ -178,7 +178,7 @@ def engine_cases(rows: Rows, name: str, model, repeat: int, batch: int, big: int
 
     compiled_batch, batch_model = simulation(name, [f"runs={batch}", "simulation.record_period=0.1"], "compiled")
     rows.add(f"compiled, batch of {batch} runs recorded every 0.1 s (all cores)",
-             median_wall(compiled_batch, max(1, repeat // 2)), batch_model, runs=batch, reference=reference)
+             median_wall(compiled_batch, repeat), batch_model, runs=batch, reference=reference)
     small = max(1, batch // 10)
     numpy_batch, _ = simulation(name, [f"runs={small}", "simulation.record_period=0.1"], "numpy")
     rows.add(f"numpy, batch of {small} runs recorded every 0.1 s", median_wall(numpy_batch, 1), batch_model,
@@ -188,7 +188,7 @@ def engine_cases(rows: Rows, name: str, model, repeat: int, batch: int, big: int
     with one_core():
         compiled_big, big_model = simulation(name, big_over, "compiled")
         rows.add(f"compiled, one run of {big} vehicles recorded every 0.1 s",
-                 median_wall(compiled_big, max(1, repeat // 2)), big_model, reference=reference)
+                 median_wall(compiled_big, repeat), big_model, reference=reference)
         numpy_big, _ = simulation(name, big_over, "numpy")
         rows.add(f"numpy, one run of {big} vehicles recorded every 0.1 s", median_wall(numpy_big, 1), big_model,
                  reference=reference)

@@ -20,7 +20,7 @@ from . import plant as plant_kernels
 from . import plexe as plexe_kernels
 from . import resilient as resilient_kernels
 from ._jit import kernel, minimum, part
-from .network import (beacon_view, beacons_of_run, payload_of_run, prescribed_of_run, prescribed_view,
+from .network import (beacon_view, beacons_of_run, payload_of_run, prescribed_of_run, prescribed_view, ring_slot,
                       view_of_run)
 
 # every: recording period [steps]; states (B, R, N, 4), age (B, R, E), link_records (B, R, Q, E)
@@ -86,8 +86,13 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
         col, rec, attacks = collisions_of_run(collisions, b), recording_of_run(recording, b), payload_of_run(payload, b)
         if beacons is not None:
             beacons_b = beacons_of_run(beacons, b)
+        shift = -1
         if prescribed is not None:
             prescribed_b = prescribed_of_run(prescribed, b)
+            shift = prescribed_b.shift
+        # A PLEXE law under a constant delay without payload attacks reads the history's
+        # row of step k - shift itself, instead of a copy of it per link.
+        direct = plexe is not None and shift >= 0 and attacks.kind.size == 0
         if adaptive is not None:
             adaptive_b = adaptive_kernels.of_run(adaptive, b)
         if resilient is not None:
@@ -108,14 +113,16 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
                 beacon_view(beacons_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is None or k == next_record,
                             adaptive is not None)
             if prescribed is not None:
-                prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is not None)
+                prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is not None,
+                                not direct)
             if adaptive is not None:
                 adaptive_kernels.command(adaptive_b, v, u_b)
             if resilient is not None:
                 resilient_kernels.command(resilient_b, ends, v, state, k * dt, u_b)
             if plexe is not None:
                 plexe_kernels.radar(plexe_b, state, k - k0)
-                plexe_kernels.command(plexe_b, ends, v, state, u_b)
+                snd = hist[ring_slot(max(k - shift, 0), k, slot, depth)] if direct else v.sender
+                plexe_kernels.command(plexe_b, ends, v, snd, direct, state, u_b)
             v.n_changed[0] = 0  # the controller has read this step's new copies
             plant_kernels.leader_command(plant, state, k, u_b)
             if zoh is not None:  # one of zoh and lag: each test prunes where its argument is None

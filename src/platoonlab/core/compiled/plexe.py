@@ -22,11 +22,14 @@ FALLBACK_NONE, FALLBACK_ACC, FALLBACK_HOLD = range(3)
 _FALLBACKS = {"none": FALLBACK_NONE, "acc": FALLBACK_ACC, "hold": FALLBACK_HOLD}
 
 # p: (P, N) per-vehicle parameters, rows named by PARAM; alpha: (5, N) CACC gains;
-# per link (E,): consensus kl, sign, d_h, d_c; per vehicle (N,): links read, degree.
+# per link (E,): consensus kl, sign, d_h, d_c; per vehicle (N,): links read (-1: none), degree.
+# Where a law reads a link's copy, *_rows (2, N) or (2, E), uint64: row 0 the row of the
+# copy in the view (the link, 0 for none), row 1 in history (the link's sender; see command).
 Plexe = namedtuple("Plexe", [
     "kind", "p", "accel_field", "leader_link", "front_link", "uses_leader", "uses_front",
     "fallback", "max_age", "alpha", "kl", "sign", "d_h", "d_c", "degree", "reference_link", "sums",
-    "gap", "rel_speed", "gap_noise", "speed_noise", "gap_std", "speed_std", "length", "dt"])
+    "gap", "rel_speed", "gap_noise", "speed_noise", "gap_std", "speed_std", "length", "dt",
+    "front_rows", "leader_rows", "reference_rows", "link_rows"])
 # Radar(gap, rel_speed) (B, N) scratch; gap_noise / speed_noise (B, L, N-1) standard
 # normals of the block (empty without radar noise).
 
@@ -50,6 +53,11 @@ def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
     alpha = np.stack([np.broadcast_to(a, (N,)) for a in controller.alpha]) if kind == CACC else np.zeros((5, N))
     consensus = kind == CONSENSUS
     noisy = radar_noise is not None and radar_noise.active
+    reference_link = np.maximum(controller.reference_link, 0) if consensus else np.zeros(N, np.int64)
+
+    def rows(link):  # the copy's row in the view, and in history (a platoon without links reads none)
+        link = np.maximum(np.asarray(link, np.int64), 0)
+        return owned(np.stack([link, links.sender[link] if E else link]), np.uint64)
     return Plexe(
         kind=kind, p=p, accel_field=np.where(use_ctl, CTL, ACC).astype(np.int64),
         leader_link=owned(controller.leader_link, np.int64),
@@ -62,20 +70,22 @@ def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
         d_h=owned(controller.d_h if consensus else zeros_e),
         d_c=owned(controller.d_c if consensus else zeros_e),
         degree=owned(controller.degree if consensus else zeros_n),
-        reference_link=owned(np.maximum(controller.reference_link, 0) if consensus
-                                            else np.zeros(N), np.int64),
+        reference_link=owned(reference_link, np.int64),
         sums=np.zeros((n_runs, N)), gap=np.full((n_runs, N), np.inf), rel_speed=np.zeros((n_runs, N)),
         gap_noise=np.zeros((n_runs, 0, N - 1)), speed_noise=np.zeros((n_runs, 0, N - 1)),
         gap_std=float(radar_noise.gap_std) if noisy else 0.0,
         speed_std=float(radar_noise.speed_std) if noisy else 0.0,
-        length=owned(length), dt=float(controller.dt))
+        length=owned(length), dt=float(controller.dt),
+        front_rows=rows(controller.front_link), leader_rows=rows(controller.leader_link),
+        reference_rows=rows(reference_link), link_rows=rows(np.arange(E)))
 
 
 @kernel
 def of_run(c, b):
     return Plexe(c.kind, c.p, c.accel_field, c.leader_link, c.front_link, c.uses_leader, c.uses_front, c.fallback,
                  c.max_age, c.alpha, c.kl, c.sign, c.d_h, c.d_c, c.degree, c.reference_link, c.sums[b], c.gap[b],
-                 c.rel_speed[b], c.gap_noise[b], c.speed_noise[b], c.gap_std, c.speed_std, c.length, c.dt)
+                 c.rel_speed[b], c.gap_noise[b], c.speed_noise[b], c.gap_std, c.speed_std, c.length, c.dt,
+                 c.front_rows, c.leader_rows, c.reference_rows, c.link_rows)
 
 
 @part
@@ -106,14 +116,14 @@ def acc_law(c, state, i):
 
 
 @part
-def _law(c, view, state, i):
+def _law(c, snd, side, state, i):
     p = c.p
     kind = c.kind
     if kind == ACC_LAW:
         return acc_law(c, state, i)
     v = state[i, SPD]
-    front, leader = max(c.front_link[i], 0), max(c.leader_link[i], 0)
-    snd = view.sender  # a neighbour's commanded or actual acceleration: snd[link, accel_field[i]]
+    # a neighbour's commanded or actual acceleration: snd[row, accel_field[i]]
+    front, leader = c.front_rows[side, i], c.leader_rows[side, i]
     if kind == CACC:
         al = c.alpha
         eps = p[SPACING, i] - c.gap[i]
@@ -134,21 +144,21 @@ def _law(c, view, state, i):
 
 
 @part
-def _consensus(c, ends, view, state, u):
+def _consensus(c, ends, view, snd, side, state, u):
     """CONSENSUS over every link of the topology (plexe.Consensus.law)."""
     dt = c.dt
-    snd = view.sender
     c.sums[:] = 0.0
     for e in range(ends.receiver.size):
         i = ends.receiver[e]
-        v0 = snd[c.reference_link[i], SPD]
-        predicted_j = snd[e, POS] + (view.age[e] + dt) * snd[e, SPD]
+        v0 = snd[c.reference_rows[side, i], SPD]
+        j = c.link_rows[side, e]
+        predicted_j = snd[j, POS] + (view.age[e] + dt) * snd[j, SPD]
         predicted_i = state[i, POS] + state[i, SPD] * dt
         desired = c.d_h[e] * v0 + c.d_c[e]
         actual = c.sign[e] * abs(predicted_i - predicted_j)
         c.sums[i] += c.kl[e] * (desired + actual)
     for i in range(1, u.size):
-        ref = snd[c.reference_link[i], SPD]
+        ref = snd[c.reference_rows[side, i], SPD]
         u[i] = (-c.p[CONSENSUS_B, i] * (state[i, SPD] - ref) - c.sums[i] / c.degree[i]) * 1e-3
 
 
@@ -164,14 +174,19 @@ def _oldest(c, view, i):
 
 
 @part
-def command(c, ends, view, state, u):
-    """u of every follower of one run (the leader's row 0, set by the engine afterwards)."""
+def command(c, ends, view, snd, direct, state, u):
+    """u of every follower of one run (the leader's row 0, set by the engine afterwards).
+    The links' copies are read from ``snd``: the view's (one row per link), or, when
+    ``direct``, the history's row of the step every link's copy would have been taken
+    from (one row per vehicle: prescribed constant delays without payload attacks, whose
+    copies were a step's states copied link by link, a tenth of a CACC platoon's tick)."""
     u[0] = 0.0
+    side = np.uint64(1) if direct else np.uint64(0)  # the row of *_rows to read
     if c.kind == CONSENSUS:
-        _consensus(c, ends, view, state, u)
+        _consensus(c, ends, view, snd, side, state, u)
         return
     for i in range(1, u.size):
-        value = _law(c, view, state, i)
+        value = _law(c, snd, side, state, i)
         if c.fallback != FALLBACK_NONE and _oldest(c, view, i) > c.max_age:
             value = acc_law(c, state, i) if c.fallback == FALLBACK_ACC else state[i, CTL]
         u[i] = value
