@@ -12,6 +12,7 @@ run in one compiled call, without a numpy generator object per run and consumer.
 
 from __future__ import annotations
 
+import functools
 import zlib
 from dataclasses import dataclass
 
@@ -32,8 +33,10 @@ class RunKey:
         return np.random.SeedSequence(self.seed, spawn_key=self.spawn_key(consumer))
 
 
+@functools.lru_cache(maxsize=4096)
 def consumer_tag(consumer: str) -> int:
-    """A stable 32-bit tag per consumer name (zlib.crc32 is stable across processes)."""
+    """A stable 32-bit tag per consumer name (zlib.crc32 is stable across processes),
+    computed once per name: a batch asks for it once per run and stream."""
     return zlib.crc32(consumer.encode())
 
 
@@ -126,6 +129,5 @@ def stream_states(keys: list[RunKey], consumers: list[str]) -> np.ndarray:
     ``PCG64(key.sequence(consumer))``, for :mod:`platoonlab.core.pcg64`'s compiled draws."""
     from .pcg64 import pcg64_states
 
-    tags = [consumer_tag(c) for c in consumers]  # RunKey.spawn_key, without a crc32 per run
-    states = pcg64_states([k.seed for _ in consumers for k in keys], [(k.index, t) for t in tags for k in keys])
+    states = pcg64_states([k.seed for _ in consumers for k in keys], [k.spawn_key(c) for c in consumers for k in keys])
     return states.reshape(len(consumers), len(keys), 4)
