@@ -44,7 +44,8 @@ class DirectDraws:
         sizes = counts[phases]
         self.group_phase = owned(phases, np.int64)
         self.group_start = owned(np.concatenate([[0], np.cumsum(sizes)]), np.int64)
-        self.group_links = owned(np.argsort(phase_of_link, kind="stable"), np.int64)  # in link order per group
+        # in link order per group; unsigned, as link indices in the tick (network.View)
+        self.group_links = owned(np.argsort(phase_of_link, kind="stable"), np.uint64)
         self.low, self.high = owned(params.latency_low), owned(params.latency_high)
         self.loss = owned(params.loss_good)
         # A group draws a stream when any of its links needs it, as LinkChannel decides for its group.
