@@ -85,6 +85,19 @@ def _on_signal(signum, frame):
     raise _Terminated(signum)
 
 
+def _quiet_llvm_finalizers() -> None:
+    """After an interrupt: an LLVM object that the signal left half-made, in the middle
+    of a first compilation, fails in its finalizer at exit ("Exception ignored in
+    ObjectRef.__del__"). That is the interrupt's echo, not a fault: it is not printed."""
+    default = sys.unraisablehook
+
+    def hook(unraisable):
+        if (getattr(unraisable.object, "__module__", None) or "").startswith("llvmlite"):
+            return
+        default(unraisable)
+    sys.unraisablehook = hook
+
+
 #: OSError numbers a user can cause or fix (full disk, permissions, read-only file system ...): exit 2.
 _USER_OS_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENAMETOOLONG,
                    errno.ENOTDIR, errno.EISDIR, errno.EMFILE}
@@ -103,9 +116,11 @@ def _guard(fn):
         except typer.Exit:
             raise
         except KeyboardInterrupt:
+            _quiet_llvm_finalizers()
             typer.echo("interrupted", err=True)
             raise typer.Exit(130)
         except _Terminated as exc:
+            _quiet_llvm_finalizers()
             typer.echo(f"terminated by signal {exc.signum}", err=True)
             raise typer.Exit(128 + exc.signum)
         except OSError as exc:
@@ -562,9 +577,11 @@ def main() -> None:
     try:
         app()
     except _Terminated as exc:  # between commands' guards (e.g. while importing)
+        _quiet_llvm_finalizers()
         typer.echo(f"terminated by signal {exc.signum}", err=True)
         sys.exit(128 + exc.signum)
     except KeyboardInterrupt:
+        _quiet_llvm_finalizers()
         typer.echo("interrupted", err=True)
         sys.exit(130)
 
