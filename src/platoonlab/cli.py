@@ -85,6 +85,12 @@ def _on_signal(signum, frame):
     raise _Terminated(signum)
 
 
+def _stopped(message: str) -> None:
+    """Say why the run stopped (an interrupt or a termination signal), quietly."""
+    _quiet_llvm_finalizers()
+    typer.echo(message, err=True)
+
+
 def _quiet_llvm_finalizers() -> None:
     """After an interrupt: an LLVM object that the signal left half-made, in the middle
     of a first compilation, fails in its finalizer at exit ("Exception ignored in
@@ -116,12 +122,10 @@ def _guard(fn):
         except typer.Exit:
             raise
         except KeyboardInterrupt:
-            _quiet_llvm_finalizers()
-            typer.echo("interrupted", err=True)
+            _stopped("interrupted")
             raise typer.Exit(130)
         except _Terminated as exc:
-            _quiet_llvm_finalizers()
-            typer.echo(f"terminated by signal {exc.signum}", err=True)
+            _stopped(f"terminated by signal {exc.signum}")
             raise typer.Exit(128 + exc.signum)
         except OSError as exc:
             if exc.errno not in _USER_OS_ERRORS or os.environ.get("PLATOONLAB_DEBUG"):
@@ -577,12 +581,10 @@ def main() -> None:
     try:
         app()
     except _Terminated as exc:  # between commands' guards (e.g. while importing)
-        _quiet_llvm_finalizers()
-        typer.echo(f"terminated by signal {exc.signum}", err=True)
+        _stopped(f"terminated by signal {exc.signum}")
         sys.exit(128 + exc.signum)
     except KeyboardInterrupt:
-        _quiet_llvm_finalizers()
-        typer.echo("interrupted", err=True)
+        _stopped("interrupted")
         sys.exit(130)
 
 

@@ -225,17 +225,18 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
 def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view, adaptive_law, copies):
     """PrescribedDelays.step: states at t - tau_ij(t), linearly interpolated in history
     (the receiver's own copy and the changed links for the adaptive law alone, as in
-    beacon_view). Without ``copies`` a constant delay sets its constant ages once, at
-    step 0: the controller reads the history's row itself (plexe.command)."""
+    beacon_view). A constant delay's ages are constant, set once at step 0; without
+    ``copies`` the controller reads the history's row itself (plexe.command)."""
     depth = history.shape[0]
     n_links = ends.sender.size
     if pres.shift >= 0:
-        src = ring_slot(max(k - pres.shift, 0), k, slot_k, depth)
-        if copies or k == 0:
+        if k == 0:
             for e in range(n_links):
-                if copies:
-                    copy_link(history, ends, e, src, view, adaptive_law)
                 view.age[e] = pres.shift * dt
+        if copies:
+            src = ring_slot(max(k - pres.shift, 0), k, slot_k, depth)
+            for e in range(n_links):
+                copy_link(history, ends, e, src, view, adaptive_law)
     else:
         if k > 0:
             for w in range(pres.walk.size):

@@ -27,7 +27,7 @@ _FALLBACKS = {"none": FALLBACK_NONE, "acc": FALLBACK_ACC, "hold": FALLBACK_HOLD}
 # copy in the view (the link, 0 for none), row 1 in history (the link's sender; see command).
 Plexe = namedtuple("Plexe", [
     "kind", "p", "accel_field", "leader_link", "front_link", "uses_leader", "uses_front",
-    "fallback", "max_age", "alpha", "kl", "sign", "d_h", "d_c", "degree", "reference_link", "sums",
+    "fallback", "max_age", "alpha", "kl", "sign", "d_h", "d_c", "degree", "sums",
     "gap", "rel_speed", "gap_noise", "speed_noise", "gap_std", "speed_std", "length", "dt",
     "front_rows", "leader_rows", "reference_rows", "link_rows"])
 # Radar(gap, rel_speed) (B, N) scratch; gap_noise / speed_noise (B, L, N-1) standard
@@ -53,7 +53,6 @@ def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
     alpha = np.stack([np.broadcast_to(a, (N,)) for a in controller.alpha]) if kind == CACC else np.zeros((5, N))
     consensus = kind == CONSENSUS
     noisy = radar_noise is not None and radar_noise.active
-    reference_link = np.maximum(controller.reference_link, 0) if consensus else np.zeros(N, np.int64)
 
     def rows(link):  # the copy's row in the view, and in history (a platoon without links reads none)
         link = np.maximum(np.asarray(link, np.int64), 0)
@@ -70,20 +69,19 @@ def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
         d_h=owned(controller.d_h if consensus else zeros_e),
         d_c=owned(controller.d_c if consensus else zeros_e),
         degree=owned(controller.degree if consensus else zeros_n),
-        reference_link=owned(reference_link, np.int64),
         sums=np.zeros((n_runs, N)), gap=np.full((n_runs, N), np.inf), rel_speed=np.zeros((n_runs, N)),
         gap_noise=np.zeros((n_runs, 0, N - 1)), speed_noise=np.zeros((n_runs, 0, N - 1)),
         gap_std=float(radar_noise.gap_std) if noisy else 0.0,
         speed_std=float(radar_noise.speed_std) if noisy else 0.0,
         length=owned(length), dt=float(controller.dt),
         front_rows=rows(controller.front_link), leader_rows=rows(controller.leader_link),
-        reference_rows=rows(reference_link), link_rows=rows(np.arange(E)))
+        reference_rows=rows(controller.reference_link if consensus else np.zeros(N, np.int64)), link_rows=rows(np.arange(E)))
 
 
 @kernel
 def of_run(c, b):
     return Plexe(c.kind, c.p, c.accel_field, c.leader_link, c.front_link, c.uses_leader, c.uses_front, c.fallback,
-                 c.max_age, c.alpha, c.kl, c.sign, c.d_h, c.d_c, c.degree, c.reference_link, c.sums[b], c.gap[b],
+                 c.max_age, c.alpha, c.kl, c.sign, c.d_h, c.d_c, c.degree, c.sums[b], c.gap[b],
                  c.rel_speed[b], c.gap_noise[b], c.speed_noise[b], c.gap_std, c.speed_std, c.length, c.dt,
                  c.front_rows, c.leader_rows, c.reference_rows, c.link_rows)
 
