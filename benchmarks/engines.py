@@ -113,8 +113,20 @@ def vehicle_steps(model) -> int:
 def environment() -> dict:
     return {"platoonlab": platoonlab.__version__, "python": platform.python_version(), "numpy": np.__version__,
             "numba": _version("numba"), "sumo": _version("libsumo"), "machine": platform.machine(),
-            "cpus": len(os.sched_getaffinity(0)), "load_average_1min": round(os.getloadavg()[0], 2),
+            "cpu": _cpu(), "cpus": len(os.sched_getaffinity(0)), "load_average_1min": round(os.getloadavg()[0], 2),
             "date": time.strftime("%Y-%m-%d")}
+
+
+def _cpu() -> str | None:
+    """The processor's name and widest vector extension: the VM is not always on the same
+    host, and Numba compiles for what it finds (AVX-512 or AVX2)."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return None
+    name = next((line.split(":", 1)[1].strip() for line in info.splitlines() if line.startswith("model name")), "?")
+    flags = next((line.split(":", 1)[1].split() for line in info.splitlines() if line.startswith("flags")), [])
+    return f"{name}, {'AVX-512' if 'avx512f' in flags else 'AVX2' if 'avx2' in flags else 'no AVX2'}"
 
 
 def _version(module: str) -> str | None:
