@@ -4,6 +4,7 @@ the detection metrics, bad input."""
 
 import hashlib
 import json
+import platform
 
 import numpy as np
 import pytest
@@ -150,21 +151,41 @@ def test_no_false_positives_in_the_nominal_builtins(name, overrides):
 
 
 # SHA-256 of (s, v, a, rank) of every run and baseline, computed with platoonlab at main
-# cd58f1f (before the detection existed), same cases and digest as below.
+# cd58f1f (before the detection existed), same cases and digest as below. numpy's AVX-512
+# kernels (its X86_V4 dispatch target) round some transcendental functions otherwise than
+# its AVX2 and baseline ones, so the same code has other last bits there: one digest for
+# each. "avx512": the hosts of 2026-12-14; "x86": an AMD EPYC (Zen 3, AVX2), 2026-12-23,
+# where cd58f1f and main gave the same digests, with and without numpy's AVX2 kernels
+# (NPY_DISABLE_CPU_FEATURES=X86_V3).
 TODAY = {
     "seed-5g": ("junction-seed-5g", [],
-                "01a073323320b99a8d6b10f35b39568c2b37bf14c3b5e53ca85ad4a725d3bfb9"),
+                {"avx512": "01a073323320b99a8d6b10f35b39568c2b37bf14c3b5e53ca85ad4a725d3bfb9",
+                 "x86": "20116d61f9fa74ed5bd40ce91d6195862419f5e20546671d18f66e5afaf04594"}),
     "seed-5g-falsified": ("junction-seed-5g", ["seed=7", "runs=2", 'attacks=[{type="falsification", targets=[1], '
                                                                    'start=12.0, offset=30.0}]'],
-                          "f4e28a1c95da3ac2f18279179eb76e3aec13c4485f4d91a720c71a3537ab9079"),
+                          {"avx512": "f4e28a1c95da3ac2f18279179eb76e3aec13c4485f4d91a720c71a3537ab9079",
+                           "x86": "77a74ecf459d01c347fdb430e5b591d1c454ef8f1ea4c1f3426717fef854ecc4"}),
     "seed-5g-noisy-lie-burst": ("junction-seed-5g", ['attacks=[{type="falsification", targets=[2], start=0.0, '
                                                      'offset=-20.0, noise_std=0.5}, {type="burst", start=2.0}]'],
-                                "146f0154bc9d656096549b16a91aa77f06bd862767dce5eee17f616ab3dfa308"),
+                                {"avx512": "146f0154bc9d656096549b16a91aa77f06bd862767dce5eee17f616ab3dfa308",
+                                 "x86": "8bf3f95f776f01e3b39c9e11597dc602e65e38f120f24bbb86d733496814e1ee"}),
     "seed-5g-replay": ("junction-seed-5g", ['attacks=[{type="replay", targets=[0], start=8.0, lag=1.0}]'],
-                       "4093a149e668cae8088d9a00c4b69a3ca925da9be832d5b5cd31f88e7d5d1e21"),
+                       {"avx512": "4093a149e668cae8088d9a00c4b69a3ca925da9be832d5b5cd31f88e7d5d1e21",
+                        "x86": "5fe62d08f6f105b4aa25d8affa2cee0967db98663dac1ad38c6d7524f9fb1eec"}),
     "random": ("junction-random", ["runs=2", "simulation.duration=40"],
-               "23638e775c3788806adce552f8548e80fe6d791a4c7830427a5503477740c893"),
+               {"avx512": "23638e775c3788806adce552f8548e80fe6d791a4c7830427a5503477740c893",
+                "x86": "638f6cf5c16ca191031a4ac93a1365c014dc210d74d1a41c5e650ff2a3a48f0a"}),
 }
+
+
+def numpy_kernels() -> str | None:
+    """Which digests of TODAY this machine's numpy reproduces: "avx512" where it runs its
+    X86_V4 kernels, "x86" on other x86 CPUs, None elsewhere (no digest recorded)."""
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return None
+    return "avx512" if __cpu_features__.get("X86_V4") else "x86"
 
 
 def trajectory_digest(output) -> str:
@@ -180,7 +201,12 @@ def trajectory_digest(output) -> str:
 def test_detection_off_leaves_todays_trajectories_bit_identical(case, table):
     name, overrides, expected = TODAY[case]
     out = execute_junction(load(name, ["animation=false"] + overrides + table))
-    assert trajectory_digest(out) == expected
+    kernels = numpy_kernels()
+    if kernels is None:  # no digest of cd58f1f here: detection off equals no detection table
+        reference = trajectory_digest(execute_junction(load(name, ["animation=false"] + overrides)))
+    else:
+        reference = expected[kernels]
+    assert trajectory_digest(out) == reference
     assert out.results[0].flagged is None and "detection" not in out.metrics["overall"]
 
 
