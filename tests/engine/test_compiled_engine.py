@@ -59,6 +59,32 @@ def test_short_planning_blocks_change_no_number(monkeypatch):
     np.testing.assert_array_equal(whole.age, short.age)
 
 
+def test_the_adaptive_sums_clipped_in_registers_equal_the_sums_by_receiver_index(monkeypatch):
+    # Under the ZOH plant the adaptive law clips each follower's sum as it leaves its
+    # register (adaptive.link_runs: links in runs of one receiver); other link orders add
+    # into u by receiver index and clip after. Same numbers, commands at both bounds too.
+    from platoonlab.core.compiled import adaptive
+
+    data = scenario(runs=2, **RANDOM, **{"platoon.u_min": -1.0, "platoon.u_max": 0.5})
+    model, keys = model_of(data), run_keys(data["seed"], 2)
+    in_registers = compiled.simulate(model, keys)
+    u = in_registers.states[..., 1:, 3]  # the followers' applied commands
+    assert (u == 0.5).any() and (u == -1.0).any()
+    monkeypatch.setattr(adaptive, "link_runs", lambda receiver, n_vehicles: np.zeros(0, np.bool_))
+    by_index = compiled.simulate(model, keys)
+    np.testing.assert_array_equal(in_registers.states, by_index.states)
+    np.testing.assert_array_equal(in_registers.gains, by_index.gains)
+    assert_engines_agree(in_registers, simulate_numpy(model, keys))
+
+
+def test_link_runs_only_where_every_follower_has_a_run_of_links():
+    from platoonlab.core.compiled.adaptive import link_runs
+
+    np.testing.assert_array_equal(link_runs(np.array([1, 2, 2, 3, 3]), 4), [False, False, True, False, True])
+    assert link_runs(np.array([2, 1, 3]), 4).size == 0  # out of receiver order
+    assert link_runs(np.array([1, 3, 3]), 4).size == 0  # vehicle 2 without a link
+
+
 def test_the_default_engine_is_compiled_and_numpy_is_selectable():
     assert simulate(model_of(scenario()), run_keys(0, 1)).engine == "compiled"
     data = scenario(**{"simulation.engine": "numpy"})

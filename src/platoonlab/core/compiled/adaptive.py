@@ -15,7 +15,8 @@ import numpy as np
 from ...control.adaptive_sync import AdaptiveSync
 from ..history import ACC, POS, SPD
 from ._arrays import owned
-from ._jit import kernel, part
+from . import plant as plant_kernels
+from ._jit import kernel, maximum, minimum, part
 
 # Fields first (structure of arrays): the per-link loops of a step run over contiguous
 # rows, which the compiler turns into vector instructions (each lane one link, every
@@ -24,9 +25,11 @@ from ._jit import kernel, part
 # errors, increments (B, 3, E): each link's errors and gain steps zeta_dt * err * err, which
 # change only with the link's copy (View.changed), computed then with the same operations;
 # terms (B, E): -alpha_ij k_ij^T e_ij of the step; receiver (E,) uint64 each link's receiver;
+# same (E,) bool: link e has the receiver of link e - 1 (see link_runs; (0,) if the links
+# are not in runs of one receiver each);
 # flat_gains, flat_increments (B, 3E): views of gains and increments.
 Adaptive = namedtuple("Adaptive", "gains zeta_dt d_const d_speed neg_weight adaptive speed_dependent errors "
-                                  "increments terms receiver flat_gains flat_increments")
+                                  "increments terms receiver same flat_gains flat_increments")
 
 
 def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
@@ -45,14 +48,28 @@ def pack(controller: AdaptiveSync, n_runs: int) -> Adaptive:
         terms=np.zeros((n_runs, n_links)),
         # unsigned: an index the compiler need not check for a negative value
         receiver=owned(controller.links.receiver, np.uint64),
+        same=link_runs(controller.links.receiver, controller.links.n),
         flat_gains=gains.reshape(n_runs, -1), flat_increments=increments.reshape(n_runs, -1))
+
+
+def link_runs(receiver: np.ndarray, n_vehicles: int) -> np.ndarray:
+    """(E,) bool: whether link e has the receiver of link e - 1, when the links come in runs
+    of one receiver each (Links.from_adjacency's order) and every follower has a link: then
+    command keeps each receiver's sum in a register. Else (0,), and command adds the terms
+    into u by receiver index."""
+    degree = np.bincount(receiver, minlength=n_vehicles)
+    if np.any(np.diff(receiver) < 0) or np.any(degree[1:] == 0):
+        return np.zeros(0, np.bool_)
+    same = np.zeros(receiver.size, np.bool_)
+    same[1:] = receiver[1:] == receiver[:-1]
+    return same
 
 
 @kernel
 def of_run(ctrl, b):
     return Adaptive(ctrl.gains[b], ctrl.zeta_dt, ctrl.d_const, ctrl.d_speed, ctrl.neg_weight, ctrl.adaptive,
                     ctrl.speed_dependent, ctrl.errors[b], ctrl.increments[b], ctrl.terms[b], ctrl.receiver,
-                    ctrl.flat_gains[b], ctrl.flat_increments[b])
+                    ctrl.same, ctrl.flat_gains[b], ctrl.flat_increments[b])
 
 
 @part
@@ -72,11 +89,17 @@ def errors_of_link(ctrl, view, e):
 
 
 @part
-def command(ctrl, view, u):
+def command(ctrl, view, u, plant, saturate):
     """u of every vehicle, then the gains' Euler step; one run. Each receiver's sum runs
     over its links in link order from 0.0, as Links.receiver_sum does (the leader, with
-    no links, gets 0): added in one pass over the links, in link order, without the
-    short loop per receiver whose exits the branch predictor missed (15 % of the tick)."""
+    no links, gets 0), in one pass over the links (a loop per receiver had exits that the
+    branch predictor missed: 15 % of the tick).
+
+    ``saturate`` (the ZOH plant, whose command is a plain clip): the followers' sums leave
+    clipped to [u_min, u_max], and the loop clips only the leader's command. plant.clip's
+    vector load of u, just after the scalar stores of the sums, waited for them to reach
+    the cache: 4 % of the tick's samples, 3-5 % of a batch's time with it gone. (Not under
+    the lag integrators: PLEXE's speed plan takes the unclipped command.)"""
     for q in range(view.n_changed[0]):
         errors_of_link(ctrl, view, view.changed[q])
     g0, g1, g2 = ctrl.gains[0], ctrl.gains[1], ctrl.gains[2]
@@ -90,11 +113,22 @@ def command(ctrl, view, u):
         gains, increments = ctrl.flat_gains, ctrl.flat_increments
         for q in range(gains.size):
             gains[q] = gains[q] + increments[q]
+    receiver, same = ctrl.receiver, ctrl.same
+    if saturate and same.size > 0:
+        # Each receiver's running sum in a register, stored clipped after each of its links
+        # (the last store is the clipped sum): no reload of u, no vector load of it after.
+        total = 0.0
+        for e in range(terms.size):
+            total = (total if same[e] else 0.0) + terms[e]
+            r = receiver[e]
+            u[r] = minimum(maximum(total, plant.u_min[r]), plant.u_max[r])
+        return
     for i in range(u.size):
         u[i] = 0.0
-    receiver = ctrl.receiver
     for e in range(terms.size):
         u[receiver[e]] += terms[e]
+    if saturate:
+        plant_kernels.clip(plant, u)
 
 
 @part

@@ -116,7 +116,7 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
                 prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is not None,
                                 not direct)
             if adaptive is not None:
-                adaptive_kernels.command(adaptive_b, v, u_b)
+                adaptive_kernels.command(adaptive_b, v, u_b, plant, zoh is not None)
             if resilient is not None:
                 resilient_kernels.command(resilient_b, ends, v, state, k * dt, u_b)
             if plexe is not None:
@@ -126,7 +126,10 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             v.n_changed[0] = 0  # the controller has read this step's new copies
             plant_kernels.leader_command(plant, state, k, u_b)
             if zoh is not None:  # one of zoh and lag: each test prunes where its argument is None
-                plant_kernels.clip(plant, u_b)
+                if adaptive is None:
+                    plant_kernels.clip(plant, u_b)
+                else:  # the law has clipped the others' commands (adaptive.command)
+                    plant_kernels.clip_one(plant, u_b, 0)
             if lag is not None:
                 plant_kernels.lag_command(plant, lag, state, u_b)
             check_collisions(col, state, k)

@@ -71,7 +71,12 @@ def leader_command(plant, state, k, u):
 def clip(plant, u):
     """Every command (N,) of one run as the vehicle applies it: clipped to [u_min, u_max]."""
     for i in range(u.size):
-        u[i] = minimum(maximum(u[i], plant.u_min[i]), plant.u_max[i])
+        clip_one(plant, u, i)
+
+
+@part
+def clip_one(plant, u, i):
+    u[i] = minimum(maximum(u[i], plant.u_min[i]), plant.u_max[i])
 
 
 @part
