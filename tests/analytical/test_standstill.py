@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.special import lambertw
@@ -67,6 +67,22 @@ def hybrid_reference(r, v, a, u, lag, dt):
     return x, t_star
 
 
+def shallow_dip(v, a, u, lag, dt):
+    """Whether the lag model's speed, braking (a < 0) against a forward command (u > 0),
+    dips below zero within the step by less than 1e-12 m/s. The reference cannot place
+    such a stop: its event is located on the solver's dense output, whose error (atol
+    1e-14 on a dip a few 1e-15 deep) moves it anywhere in the dip, and the drive-off
+    after it with it (hypothesis found v = 1e-291 m/s, a = -2^-24 m/s^2, u = 1 m/s^2: the
+    stop is at ~1e-284 s, the reference put it at 6e-8 s)."""
+    if not a < 0.0 < u:
+        return False
+    t = lag * math.log((u - a) / u)  # where the speed is lowest: u + (a - u) e^{-t/T} = 0
+    if t >= dt:
+        return False
+    lowest = v + u * t - lag * math.expm1(-t / lag) * (a - u)
+    return -1e-12 < lowest < 0.0
+
+
 speeds = st.floats(0.0, 3.0)
 accels = st.floats(-9.0, 3.0)
 commands = st.floats(-9.0, 3.0)
@@ -78,6 +94,7 @@ steps = st.sampled_from([0.001, 0.01, 0.05, 0.1])
 @settings(max_examples=150, deadline=None)
 @given(speeds, accels, commands, lags, steps)
 def test_one_step_equals_the_event_located_hybrid_model(v, a, u, lag, dt):
+    assume(not shallow_dip(v, a, u, lag, dt))
     zoh = ZeroOrderHold(np.array([lag]), dt)
     got = zoh.step(np.array([[[100.0, v, a, u]]]))[0, 0]
     expected, t_star = hybrid_reference(100.0, v, a, u, lag, dt)

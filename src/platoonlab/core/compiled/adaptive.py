@@ -98,7 +98,7 @@ def command(ctrl, view, u, plant, saturate):
     ``saturate`` (the ZOH plant, whose command is a plain clip): the followers' sums leave
     clipped to [u_min, u_max], and the loop clips only the leader's command. plant.clip's
     vector load of u, just after the scalar stores of the sums, waited for them to reach
-    the cache: 4 % of the tick's samples, 3-5 % of a batch's time with it gone. (Not under
+    the cache: 4 % of the tick's samples, 2-7 % of a batch's time with it gone. (Not under
     the lag integrators: PLEXE's speed plan takes the unclipped command.)"""
     for q in range(view.n_changed[0]):
         errors_of_link(ctrl, view, view.changed[q])
