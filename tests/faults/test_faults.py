@@ -109,6 +109,24 @@ def test_a_run_killed_outright_is_cleaned_up_by_the_next_one(tmp_path: Path):
     assert third.communicate(timeout=120) and third.returncode == 0
 
 
+def test_a_partial_folder_killed_before_its_owner_file_is_swept_by_the_pid_in_its_name(tmp_path: Path):
+    # The window the kill above can land in (CI, once): the partial folder made, its owner
+    # file not yet written, or half. The pid in the folder's name stands in for it.
+    from platoonlab.run.folders import OWNER, sweep_partials
+
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    empty, half = tmp_path / f".a.partial-{gone.pid}", tmp_path / f".b.partial-{gone.pid}"
+    live = tmp_path / f".c.partial-{os.getpid()}"
+    written = tmp_path / f".d.partial-{gone.pid}"  # files but no owner: not judged by its name
+    for folder in (empty, half, live, written):
+        folder.mkdir()
+    (half / OWNER).write_text('{"pid": ', encoding="utf-8")
+    (written / "metrics.json").write_text("{}", encoding="utf-8")
+    assert sorted(sweep_partials(tmp_path)) == [empty, half]
+    assert live.is_dir() and written.is_dir()
+
+
 def _small_disk(path: Path) -> bool:
     if os.geteuid() != 0:
         return False

@@ -81,7 +81,25 @@ def _write_owner(folder: Path) -> None:
 
 def _abandoned(folder: Path) -> bool:
     owner = _read_owner(folder)
+    if owner is None and _at_most_an_owner(folder):
+        # Killed between making the folder and writing its owner, or while writing it:
+        # the pid in the folder's name is its owner's (on this host; a live process of
+        # another host sharing the folder would only lose an empty folder and fail).
+        owner = _owner_named_by(folder.name)
     return owner is not None and not _owner_alive(owner)
+
+
+def _at_most_an_owner(folder: Path) -> bool:
+    try:
+        return all(entry.name == OWNER for entry in folder.iterdir())
+    except OSError:
+        return False
+
+
+def _owner_named_by(name: str) -> dict | None:
+    """The owner a partial or scratch folder's name gives: ``...{PARTIAL}{pid}[-...]``."""
+    pid = name.rsplit(PARTIAL, 1)[-1].split("-", 1)[0]
+    return {"pid": int(pid), "start": None, "host": socket.gethostname()} if pid.isdigit() else None
 
 
 def sweep_partials(parent: Path) -> list[Path]:
