@@ -181,11 +181,15 @@ TODAY = {
 def numpy_kernels() -> str | None:
     """Which digests of TODAY this machine's numpy reproduces: "avx512" where it runs its
     X86_V4 kernels, "x86" on other x86 CPUs, None elsewhere (no digest recorded)."""
-    from numpy._core._multiarray_umath import __cpu_features__
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__
+    except ImportError:  # numpy 1.x
+        from numpy.core._multiarray_umath import __cpu_features__
 
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return None
-    return "avx512" if __cpu_features__.get("X86_V4") else "x86"
+    # X86_V4 in numpy 2 (AVX512F/CD/VL/BW/DQ); numpy 1.x names the same set AVX512_SKX
+    return "avx512" if __cpu_features__.get("X86_V4") or __cpu_features__.get("AVX512_SKX") else "x86"
 
 
 def trajectory_digest(output) -> str:

@@ -16,7 +16,7 @@ from ...control.adaptive_sync import AdaptiveSync
 from ..history import ACC, POS, SPD
 from ._arrays import owned
 from . import plant as plant_kernels
-from ._jit import kernel, maximum, minimum, part
+from ._jit import kernel, part
 
 # Fields first (structure of arrays): the per-link loops of a step run over contiguous
 # rows, which the compiler turns into vector instructions (each lane one link, every
@@ -121,7 +121,7 @@ def command(ctrl, view, u, plant, saturate):
         for e in range(terms.size):
             total = (total if same[e] else 0.0) + terms[e]
             r = receiver[e]
-            u[r] = minimum(maximum(total, plant.u_min[r]), plant.u_max[r])
+            u[r] = plant_kernels.clipped(plant, total, r)
         return
     for i in range(u.size):
         u[i] = 0.0

@@ -76,7 +76,13 @@ def clip(plant, u):
 
 @part
 def clip_one(plant, u, i):
-    u[i] = minimum(maximum(u[i], plant.u_min[i]), plant.u_max[i])
+    u[i] = clipped(plant, u[i], i)
+
+
+@part
+def clipped(plant, x, i):
+    """Command x of vehicle i clipped to [u_min_i, u_max_i] (nan stays nan)."""
+    return minimum(maximum(x, plant.u_min[i]), plant.u_max[i])
 
 
 @part
