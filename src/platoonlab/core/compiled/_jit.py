@@ -1,7 +1,8 @@
 """The one way kernels are compiled, and the scalar numpy semantics they rely on.
 
 - ``cache=True``: machine code is kept in ``__pycache__`` next to these sources, so only
-  the first process on a machine compiles (see :func:`_drop_stale_cache`).
+  the first process on a machine compiles; each entry is keyed on the sources it was
+  compiled from (:class:`SourceKeyedCache`).
 - ``nogil=True``: the runs of a batch go to threads.
 - ``error_model="numpy"``: x / 0 gives inf or nan as in numpy instead of raising.
 - No fastmath: every operation rounds as IEEE-754 (and numpy) does, with no
@@ -17,50 +18,112 @@
 from __future__ import annotations
 
 import hashlib
+import sys
+from functools import lru_cache
 from pathlib import Path
 
 import numba
+from numba.core import types
+from numba.core.caching import FunctionCache
 
-_HERE = Path(__file__).resolve().parent
-_PACKAGE = _HERE.parents[1]
-# Modules whose code or constants the kernels compile in: Numba's cache checks only the
-# file of each function itself, not what it calls or the globals it froze.
-_SOURCES = sorted(_HERE.glob("*.py")) + [_PACKAGE / "core" / "history.py", _PACKAGE / "control" / "plexe.py",
-                                          _PACKAGE / "vehicles" / "dynamics.py",
-                                          _PACKAGE / "vehicles" / "standstill.py"]
+_PACKAGE = Path(__file__).resolve().parents[2]
+
+
+@lru_cache(maxsize=None)
+def package_digest() -> str:
+    """SHA-256 of every Python source of the package: a kernel's machine code is valid
+    only for the sources it was compiled from, and a kernel compiles in what it calls
+    from other files (parts, constants), which Numba's own check (each function's file
+    alone) does not see: an edit of core/pcg64.py's ``_draw`` left ``fill_uniforms``
+    returning the old numbers."""
+    h = hashlib.sha256()
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        h.update(str(path.relative_to(_PACKAGE)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+@lru_cache(maxsize=None)
+def _module_digest(module: str) -> str:
+    """SHA-256 of a module outside the package (a component's kernels), "" if it has no file."""
+    path = getattr(sys.modules.get(module), "__file__", None)
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest() if path else ""
+    except OSError:
+        return ""
+
+
+def _foreign_modules(ty, found: set[str]) -> set[str]:
+    """Modules outside the package whose classes name the types in ``ty``: a component's
+    data tuple, whose class picks (and so compiles in) the component's kernels."""
+    cls = getattr(ty, "instance_class", None)
+    module = getattr(cls, "__module__", "") or ""
+    if cls is not None and module != "builtins" and module.split(".")[0] != "platoonlab":
+        found.add(module)
+    if isinstance(ty, types.BaseTuple):
+        for member in ty.types:
+            _foreign_modules(member, found)
+    return found
+
+
+class SourceKeyedCache(FunctionCache):
+    """Numba's on-disk cache, each entry keyed also on the sources it was compiled from: the
+    package's, and those of any component module whose classes appear in the signature. An
+    entry of other sources is never loaded; it is compiled again and stored beside it."""
+
+    def _index_key(self, sig, codegen):
+        foreign = sorted(_foreign_modules(types.Tuple(tuple(sig)) if sig else types.Tuple(()), set()))
+        sources = (package_digest(), tuple((m, _module_digest(m)) for m in foreign))
+        return (*super()._index_key(sig, codegen), sources)
+
+
+def _keyed(dispatcher):
+    dispatcher._cache = SourceKeyedCache(dispatcher.py_func)
+    return dispatcher
 
 
 def _cache_dirs() -> list[Path]:
-    """Where Numba keeps this package's machine code: ``__pycache__`` beside the sources,
-    or its folder under ``NUMBA_CACHE_DIR`` when that is set."""
+    """Where Numba keeps the package's machine code: ``__pycache__`` beside the sources,
+    or their folders under ``NUMBA_CACHE_DIR`` when that is set."""
+    folders = sorted({p.parent for p in _PACKAGE.rglob("*.py")})
     if numba.config.CACHE_DIR:
         from numba.core.caching import UserProvidedCacheLocator
 
-        sub = UserProvidedCacheLocator.get_suitable_cache_subpath(str(_HERE / "loop.py"))
-        return [Path(numba.config.CACHE_DIR) / sub]
-    return [_HERE / "__pycache__"]
+        return [Path(numba.config.CACHE_DIR) / UserProvidedCacheLocator.get_suitable_cache_subpath(str(f / "x.py"))
+                for f in folders]
+    return [f / "__pycache__" for f in folders]
 
 
 def _drop_stale_cache() -> None:
-    """Delete this package's cached machine code when any source above changed."""
-    digest = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES if p.is_file())).hexdigest()
-    for cache in _cache_dirs():
-        stamp = cache / "kernel-sources.sha256"
-        try:
-            if stamp.is_file() and stamp.read_text() == digest:
-                continue
+    """Delete the package's cached machine code when its sources changed. Entries of other
+    sources are never loaded (SourceKeyedCache); this only keeps them from piling up."""
+    digest = package_digest()
+    stamp = _cache_dirs()[0] / "kernel-sources.sha256"
+    try:
+        if stamp.is_file() and stamp.read_text() == digest:
+            return
+        for cache in _cache_dirs():
             for old in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
                 old.unlink(missing_ok=True)
-            cache.mkdir(parents=True, exist_ok=True)
-            stamp.write_text(digest)
-        except OSError:  # a read-only install: its sources do not change either
-            pass
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # a read-only install: its sources do not change either
+        pass
 
 
 _drop_stale_cache()
 
-kernel = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
-part = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False, inline="always")
+_OPTIONS = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
+
+
+def kernel(fn):
+    """A compiled function of the tick (module docstring)."""
+    return _keyed(numba.njit(**_OPTIONS)(fn))
+
+
+def part(fn):
+    """A piece of the tick, inlined into its caller (module docstring)."""
+    return _keyed(numba.njit(**_OPTIONS, inline="always")(fn))
 
 
 @kernel
