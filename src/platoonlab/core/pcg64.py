@@ -21,6 +21,7 @@ draws; without it :class:`~platoonlab.core.rng.RandomStream` keeps numpy's gener
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from llvmlite import ir
 from numba.core import types
@@ -111,6 +112,11 @@ def _mul_hi(typingctx, a, b):
         product = builder.mul(builder.zext(args[0], wide), builder.zext(args[1], wide))
         return builder.trunc(builder.lshr(product, ir.Constant(wide, 64)), ir.IntType(64))
     return types.uint64(types.uint64, types.uint64), codegen
+
+
+if numba.config.DISABLE_JIT:  # the kernels run as Python (debugging): the same product, in Python integers
+    def _mul_hi(a, b):  # noqa: F811
+        return np.uint64((int(a) * int(b)) >> 64)
 
 
 @part

@@ -92,27 +92,7 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         raise
     links = Links.from_adjacency(alpha)
 
-    if isinstance(sc.controller, S.DmpcSpec):
-        if sc.spacing is None:
-            raise InputError("required by the dmpc controller (constant-distance: the paper's d_0)", field="spacing")
-        controller = None  # built once the network and the attacks are known
-        desired_gap = _spacing(sc.spacing).desired_gap
-    elif isinstance(sc.controller, S.PlexeSpec):
-        if sc.spacing is not None:
-            raise InputError(f"the {sc.controller.type} controller defines its own spacing; remove [spacing]",
-                             field="spacing")
-        controller = _plexe_controller(sc.controller, links, vehicles, grid.dt)
-        desired_gap = controller.desired_gap
-    else:
-        if sc.spacing is None:
-            raise InputError(f"required by the {sc.controller.type} controller", field="spacing")
-        spacing = _spacing(sc.spacing)
-        terms = spacing.link_terms(links, vehicles.length)
-        if isinstance(sc.controller, S.ResilientSpec):
-            controller = _resilient_controller(sc.controller, links, *terms, grid.dt, vehicles.lag)
-        else:
-            controller = _adaptive_controller(sc.controller, links, *terms, grid.dt)
-        desired_gap = spacing.desired_gap
+    controller, desired_gap = _controller(sc, links, vehicles, grid.dt)
 
     initial = np.zeros((3, n))
     speed0 = v_ref[0] if sc.platoon.initial.speed is None else sc.platoon.initial.speed
@@ -152,6 +132,55 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         radar_noise=RadarNoise(sc.sensors.radar_gap_std, sc.sensors.radar_speed_std),
         attacks=attacks,
     )
+
+
+def _controller(sc: S.Scenario, links: Links, vehicles: VehicleParams, dt: float):
+    """(controller, desired gap of followers at their speeds) of the scenario's controller
+    spec; the DMPC's controller is None here (built once the network and attacks are known)."""
+    spec = sc.controller
+    build, spacing_use = _CONTROLLERS[type(spec)]
+    if spacing_use == "component":
+        spacing_use = "needs" if build_component_class(spec).uses_spacing else "own"
+    if spacing_use == "own" and sc.spacing is not None:
+        raise InputError(f"the {spec.type} controller defines its own spacing; remove [spacing]", field="spacing")
+    if spacing_use != "own" and sc.spacing is None:
+        why = " (constant-distance: the paper's d_0)" if spacing_use == "dmpc" else ""
+        raise InputError(f"required by the {spec.type} controller{why}", field="spacing")
+    spacing = None if sc.spacing is None else _spacing(sc.spacing)
+    controller = build(spec, links, vehicles, dt, spacing)
+    if controller is None:  # the DMPC
+        return None, spacing.desired_gap
+    return controller, controller.desired_gap if spacing_use == "own" else spacing.desired_gap
+
+
+def build_component_class(spec: S.ComponentControllerSpec):
+    from ..components import resolve
+
+    return resolve("controller", spec.type, spec.entry)
+
+
+def _component_controller(spec: S.ComponentControllerSpec, links: Links, vehicles: VehicleParams, dt: float,
+                          spacing: SpacingPolicy | None):
+    """A controller component (components/controller.py), from its validated params."""
+    from ..components import ControllerContext
+
+    cls = build_component_class(spec)
+    E = links.size
+    d_const, d_speed = spacing.link_terms(links, vehicles.length) if spacing is not None else (np.zeros(E),
+                                                                                                 np.zeros(E))
+    context = ControllerContext(links=links, vehicles=vehicles, dt=dt, d_const=d_const, d_speed=d_speed,
+                                spacing=spacing)
+    try:
+        return cls(cls.Params.model_validate(spec.params), context)
+    except ValueError as exc:  # the component refuses this platoon (a missing link ...)
+        raise InputError(str(exc), field="controller") from None
+
+
+def _spacing_terms(build):
+    """A builder of a law on the spacing policy's per-link terms (d_const, d_speed)."""
+    def on_terms(spec, links, vehicles, dt, spacing):
+        return build(spec, links, *spacing.link_terms(links, vehicles.length), dt, vehicles.lag)
+    return on_terms
 
 
 def _body(spec, n: int):
@@ -318,7 +347,7 @@ def formation(length: np.ndarray, gaps: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], -np.cumsum(length[:-1] + gaps)])
 
 
-def _plexe_controller(spec: S.PlexeSpec, links: Links, vehicles: VehicleParams, dt: float):
+def _plexe_controller(spec: S.PlexeSpec, links: Links, vehicles: VehicleParams, dt: float, spacing=None):
     params = {}
     for name, (default, _, _) in plexe.PARAMETER_DEFAULTS.items():
         value = getattr(spec, name)
@@ -361,7 +390,7 @@ def _resilient_controller(spec: S.ResilientSpec, links: Links, d_const, d_speed,
         raise InputError(str(exc), field="topology") from None
 
 
-def _adaptive_controller(spec: S.AdaptiveSyncSpec, links: Links, d_const, d_speed, dt: float):
+def _adaptive_controller(spec: S.AdaptiveSyncSpec, links: Links, d_const, d_speed, dt: float, lag=None):
     E = links.size
     gains = np.tile(np.asarray(spec.gains, dtype=float)[:, None], (1, E))
     zeta = np.tile(np.asarray(spec.zeta, dtype=float)[:, None], (1, E))
@@ -434,3 +463,16 @@ def _disturbances(specs: list, n: int, time: np.ndarray, base: Path) -> np.ndarr
         for vehicle, model in zip(spec.vehicles, models):
             w[:, vehicle] += model.evaluate(time)
     return w
+
+
+# Each controller spec: its builder (spec, links, vehicles, dt, spacing) -> controller, and
+# how it uses [spacing]: "needs" it, defines its "own", "dmpc" (needs constant distance), or
+# as its "component" class declares. A spec missing here fails loudly (KeyError), never
+# falls through to another law.
+_CONTROLLERS = {
+    S.AdaptiveSyncSpec: (_spacing_terms(_adaptive_controller), "needs"),
+    S.ResilientSpec: (_spacing_terms(_resilient_controller), "needs"),
+    S.PlexeSpec: (_plexe_controller, "own"),
+    S.DmpcSpec: (lambda spec, links, vehicles, dt, spacing: None, "dmpc"),
+    S.ComponentControllerSpec: (_component_controller, "component"),
+}

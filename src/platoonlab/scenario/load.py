@@ -107,7 +107,8 @@ def validate(data: dict, source: str):
                 field, message = f"{field}.{named.group(1)}" if field != "scenario" else named.group(1), named.group(2)
         elif err["type"] in ("union_tag_invalid", "union_tag_not_found"):
             ctx = err.get("ctx", {})
-            field = f"{field}.{ctx.get('discriminator', 'type')}".replace("'", "")
+            discriminator = ctx.get("discriminator", "type").replace("'", "")
+            field = f"{field}.{'type' if discriminator.endswith('()') else discriminator}"  # a function: on type
             expected = ctx.get("expected_tags", "")
             message = (f"unknown type {ctx.get('tag')!r}" if err["type"] == "union_tag_invalid"
                        else "required field is missing") + (f"; expected one of {expected}" if expected else "")
@@ -135,6 +136,9 @@ def _check_finite(node: Any, source: str, path: str = "", key: str = "") -> None
             raise InputError(f"must be a finite number (got {node})", source=source, field=path)
 
 
+# Tags of unions discriminated by a function (scenario/schema.py: Controller).
+_CALLABLE_TAGS = {"adaptive", "plexe", "resilient", "dmpc", "component"}
+
 # Labels pydantic puts in the location of an error inside one member of a plain union.
 _UNION_LABEL = re.compile(r"^(float|int|str|bool|none|literal\[.*\]|[a-z-]+\[.*\]|constrained-\w+)$")
 
@@ -147,6 +151,8 @@ def _field_path(data: Any, loc: tuple) -> str:
         if isinstance(item, str) and not (isinstance(node, dict) and item in node):
             if isinstance(node, dict) and node.get("type") == item:
                 continue  # a discriminated-union tag, not a key of the file
+            if isinstance(node, dict) and item in _CALLABLE_TAGS:
+                continue  # the tag of a union discriminated by a function (schema.Controller)
             if _UNION_LABEL.match(item):
                 continue  # the member of a plain union (float | list[float] ...) pydantic tried
         if isinstance(node, list) and isinstance(item, int):

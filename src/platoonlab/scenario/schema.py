@@ -7,9 +7,10 @@ scenario into the plain arrays the engine runs on.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, create_model, model_validator
+from pydantic import (Discriminator, Field, NonNegativeFloat, PositiveFloat, PositiveInt, Tag, ValidationError,
+                      create_model, model_validator)
 
 from .header import NonNeg, Prob, ScenarioHeader, Strict, TimeBlock  # noqa: F401 (re-exported to the kinds)
 
@@ -527,7 +528,62 @@ class DmpcSpec(Strict):
         return self
 
 
-Controller = Annotated[Union[AdaptiveSyncSpec, PlexeSpec, ResilientSpec, DmpcSpec], Field(discriminator="type")]
+def component_params(kind: str, type_name: str, entry: str | None, params: dict):
+    """(component class, its validated params) of a component spec; ValueError("field: why")
+    naming the spec's field that is wrong (the loader adds the spec's own path)."""
+    from ..components import ComponentLoadError, resolve
+
+    if type_name != "python" and entry is not None:
+        raise ValueError('entry: only with type = "python"')
+    try:
+        cls = resolve(kind, type_name, entry)
+    except ComponentLoadError as exc:
+        where = "entry" if type_name == "python" and entry else "type"
+        raise ValueError(f"{where}: {str(exc).removeprefix('entry: ')}") from None
+    try:
+        validated = cls.Params.model_validate(params)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(part) for part in err["loc"])
+        message = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+        if "input" in err and not isinstance(err["input"], (dict, list)) and err["type"] != "extra_forbidden":
+            message = f"{message} (got {err['input']!r})"
+        raise ValueError(f"params{'.' + loc if loc else ''}: {message}") from None
+    return cls, validated
+
+
+class ComponentControllerSpec(Strict):
+    """A controller component (docs/extending.md): a registered ``type``, or ``type = "python"``
+    with ``entry = "module:Class"``; ``params`` validated by the component's own schema."""
+
+    type: str = Field(description='a registered controller component, or "python" (with entry)')
+    entry: str | None = Field(None, description='"module:Class" of a KernelController (type = "python")')
+    params: dict[str, Any] = Field({}, description="the component's parameters (its own schema)")
+
+    @model_validator(mode="after")
+    def _resolved(self):
+        _, validated = component_params("controller", self.type, self.entry, self.params)
+        object.__setattr__(self, "params", validated.model_dump(mode="python"))  # every default filled in
+        return self
+
+
+_BUILTIN_CONTROLLERS = {"adaptive-sync": "adaptive", "linear-consensus": "adaptive", "acc": "plexe",
+                        "cacc": "plexe", "ploeg": "plexe", "flatbed": "plexe", "consensus": "plexe",
+                        "resilient-consensus": "resilient", "dmpc": "dmpc"}
+
+
+def _controller_tag(value) -> str | None:
+    """Which member validates a controller table: a built-in's, or the component spec."""
+    type_name = value.get("type") if isinstance(value, dict) else getattr(value, "type", None)
+    if type_name is None:
+        return None
+    return _BUILTIN_CONTROLLERS.get(type_name, "component")
+
+
+Controller = Annotated[Union[Annotated[AdaptiveSyncSpec, Tag("adaptive")], Annotated[PlexeSpec, Tag("plexe")],
+                             Annotated[ResilientSpec, Tag("resilient")], Annotated[DmpcSpec, Tag("dmpc")],
+                             Annotated[ComponentControllerSpec, Tag("component")]],
+                       Discriminator(_controller_tag)]
 
 
 # --------------------------------------------------------------------------- disturbances

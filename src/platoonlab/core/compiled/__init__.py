@@ -3,7 +3,8 @@ kernels, one module per concern (docs/engine.md):
 
 - :mod:`.plan`      numpy draws every random number, as the reference does, per block;
 - :mod:`.network`   beacons and channel decisions, prescribed delays, payload attacks;
-- :mod:`.adaptive`, :mod:`.resilient`, :mod:`.plexe`   the controllers;
+- :mod:`.adaptive`, :mod:`.resilient`, :mod:`.plexe`   the built-in controllers;
+- :mod:`.laws`      the slot of controller components (a researcher's own law);
 - :mod:`.plant`     leader command, saturation, integrators;
 - :mod:`.loop`      the tick itself, collisions and recording;
 - :mod:`.driver`    arrays in, blocks, threads, :class:`SimResult` out.
@@ -43,7 +44,8 @@ def numba_available() -> bool:
 
 
 def has_kernel(controller) -> bool:
-    return type(controller) in COMPILED_CONTROLLERS
+    """A built-in law with a kernel, or a controller component (components/controller.py)."""
+    return type(controller) in COMPILED_CONTROLLERS or hasattr(type(controller), "kernel_data")
 
 
 #: Integrators with a compiled kernel (rk4, the nonlinear model, runs on numpy).

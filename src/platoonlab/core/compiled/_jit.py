@@ -77,8 +77,38 @@ class SourceKeyedCache(FunctionCache):
         return (*super()._index_key(sig, codegen), sources)
 
 
+class SeparateIndexCache(SourceKeyedCache):
+    """A SourceKeyedCache with an index file of its own (``tag`` in its name): the entries of
+    a component's specialization, whose keys name the component's classes, stay out of the
+    index every other process loads (unpickling them needs the component's module)."""
+
+    def __init__(self, py_func, tag: str):
+        super().__init__(py_func)
+        from numba.core.caching import IndexDataCacheFile
+
+        self._cache_file = IndexDataCacheFile(cache_path=self._cache_path,
+                                              filename_base=f"{self._impl.filename_base}-{tag}",
+                                              source_stamp=self._impl.locator.get_source_stamp())
+
+
+_SEPARATE: dict[tuple, object] = {}
+
+
+def separately_cached(dispatcher, tag: str):
+    """The kernel ``dispatcher`` again, compiled and cached apart under ``tag`` (e.g. a
+    component's module and class): one dispatcher per (kernel, tag) in a process."""
+    key = (dispatcher.py_func, tag)
+    if key not in _SEPARATE:
+        copy = numba.njit(**_OPTIONS)(dispatcher.py_func)
+        if hasattr(copy, "py_func"):
+            copy._cache = SeparateIndexCache(copy.py_func, "".join(c if c.isalnum() else "_" for c in tag))
+        _SEPARATE[key] = copy
+    return _SEPARATE[key]
+
+
 def _keyed(dispatcher):
-    dispatcher._cache = SourceKeyedCache(dispatcher.py_func)
+    if hasattr(dispatcher, "py_func"):  # not under NUMBA_DISABLE_JIT (the kernels run as Python)
+        dispatcher._cache = SourceKeyedCache(dispatcher.py_func)
     return dispatcher
 
 

@@ -25,8 +25,9 @@ from ...network.prescribed import PrescribedDelays
 from ..collisions import CollisionEvent
 from ..engine import Model, SimResult
 from ..rng import RunKey
-from . import adaptive, plant, plexe, records, resilient
+from . import adaptive, laws, plant, plexe, records, resilient
 from ._arrays import owned
+from ._jit import separately_cached
 from .loop import Collisions, Recording, run_block
 from .network import FALSIFICATION, REPLAY, Beacons, LinkEnds, Payload, Prescribed, View
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
@@ -80,7 +81,8 @@ class CompiledRun:
                          changed, np.full((B, 1), E, np.int64))
 
         controller = model.controller
-        self.adaptive = self.resilient = self.plexe = None
+        self.tick = run_block  # a component's law gets a specialization cached apart
+        self.adaptive = self.resilient = self.plexe = self.law = None
         self.radar = None
         if type(controller) is adaptive.AdaptiveSync:
             self.adaptive = adaptive.pack(controller, B)
@@ -89,6 +91,12 @@ class CompiledRun:
         elif type(controller) in plexe.KINDS:
             self.plexe = plexe.pack(controller, B, veh.length, model.radar_noise)
             self.radar = Radar(veh.length, keys, model.radar_noise)
+        elif hasattr(controller, "kernel_data"):  # a controller component (components/controller.py)
+            self.law = self._law(controller, B, model)
+            cls = type(controller)
+            self.tick = separately_cached(run_block, f"{cls.__module__}.{cls.__qualname__}")
+            if controller.needs_radar:
+                self.radar = Radar(veh.length, keys, model.radar_noise)
         else:
             raise TypeError(f"no compiled kernel for {type(controller).__name__}: run it on the numpy engine")
         # Disturbance as u_eff = u + T w, plus the spoofing offsets (as the reference forms them).
@@ -120,10 +128,12 @@ class CompiledRun:
         # batch the page walks cost more than the tick (3 ms a run for 1000 runs here).
         # The buffers come from the records pool: a loop of simulations does not touch
         # fresh memory for every run.
+        self.vehicle_names = tuple(getattr(controller, "vehicle_records", ()))
         link_records = records.empty((B, R, len(self.record_names), E))
         self.recording = Recording(every=int(grid.record_every), states=records.empty((B, R, N, 4)),
                                    age=records.empty((B, R, E)), link_records=link_records,
-                                   link_flat=link_records.reshape(B, R, -1))
+                                   link_flat=link_records.reshape(B, R, -1),
+                                   vehicle_records=records.empty((B, R, len(self.vehicle_names), N)))
         self.next_step = np.zeros(B, np.int64)
         # Arrivals wait at the history slot of their arrival step (delays < history depth).
         beacons = self.beacon_plan is not None
@@ -135,6 +145,21 @@ class CompiledRun:
         self.radio_counts = (np.zeros((B, E), np.int64), np.zeros((B, E), np.int64), np.zeros((B, E)))
 
     # ------------------------------------------------------------------ set-up helpers
+    @staticmethod
+    def _law(controller, n_runs: int, model: Model) -> laws.Law:
+        """A controller component's arrays (core/compiled/laws.py), its kernels registered."""
+        from ...components.controller import context_arrays
+
+        laws.register(type(controller))
+        constants, state = controller.kernel_data(n_runs)
+        context = laws.LawContext(**context_arrays(controller), needs_radar=bool(controller.needs_radar))
+        N = model.vehicles.n
+        noise = model.radar_noise
+        noisy = controller.needs_radar and noise is not None and noise.active
+        return laws.Law(constants, state, context, np.full((n_runs, N), np.inf), np.zeros((n_runs, N)),
+                        np.zeros((n_runs, 0, N - 1)), np.zeros((n_runs, 0, N - 1)),
+                        float(noise.gap_std) if noisy else 0.0, float(noise.speed_std) if noisy else 0.0)
+
     def _noise_bound(self, payload: list, links) -> int:
         """Most copies one noisy falsification can corrupt in one run and block."""
         targeted = [int(np.isin(links.sender, a.targets).sum()) for a in payload
@@ -185,7 +210,7 @@ class CompiledRun:
         return self._result()
 
     def _block_inputs(self, k0: int, k1: int, pool=None) -> tuple:
-        beacons = prescribed = plexe_block = None
+        beacons = prescribed = plexe_block = law_block = None
         if self.beacon_plan is not None:
             plan = self.beacon_plan
             decisions, uniforms = plan.decisions(k0, k1, lambda work: self._over_runs(work, pool))
@@ -199,19 +224,26 @@ class CompiledRun:
             table = owned(d.table[:1]) if d.constant else d.table  # one row: constant in time
             prescribed = Prescribed(-1 if d.shift is None else int(d.shift), table, walk_column, d.walk,
                                     owned(d.walk_step), owned(d.walk_bound), walk_draws(d, k0, k1, self.n_runs))
-        if self.plexe is not None:
+        if self.radar is not None:
             gap_noise, speed_noise = radar_draws(self.radar, k0, k1, self.n_runs, self.model.vehicles.n - 1)
-            plexe_block = self.plexe._replace(gap_noise=gap_noise, speed_noise=speed_noise)
+            if self.plexe is not None:
+                plexe_block = self.plexe._replace(gap_noise=gap_noise, speed_noise=speed_noise)
+            else:
+                law_block = self.law._replace(gap_noise=gap_noise, speed_noise=speed_noise)
+        elif self.law is not None:
+            law_block = self.law
         self.noise.top_up()
-        return beacons, prescribed, plexe_block
+        return beacons, prescribed, plexe_block, law_block
 
     def _advance(self, k0: int, k1: int, inputs: tuple, pool) -> None:
-        beacons, prescribed, plexe_block = inputs
+        beacons, prescribed, plexe_block, law_block = inputs
+
+        tick = self.tick
 
         def work(first: int, last: int) -> None:
-            run_block(first, last, k0, k1, self.n_steps, self.dt, self.next_step, self.history, self.ends, self.view,
-                      beacons, prescribed, self.payload, self.adaptive, self.resilient, plexe_block, self.plant,
-                      self.zoh, self.lag, self.u, self.collisions, self.recording)
+            tick(first, last, k0, k1, self.n_steps, self.dt, self.next_step, self.history, self.ends, self.view,
+                      beacons, prescribed, self.payload, self.adaptive, self.resilient, plexe_block, law_block,
+                      self.plant, self.zoh, self.lag, self.u, self.collisions, self.recording)
 
         while True:
             self._over_runs(work, pool)
@@ -249,6 +281,8 @@ class CompiledRun:
                          age=rec.age.transpose(1, 0, 2),
                          link_records={name: rec.link_records[:, :, q].transpose(1, 0, 2)
                                        for q, name in enumerate(self.record_names)},
+                         vehicle_records={name: rec.vehicle_records[:, :, q].transpose(1, 0, 2)
+                                          for q, name in enumerate(self.vehicle_names)},
                          min_gap=self.collisions.min_gap, collisions=events, model=self.model, engine="compiled",
                          radio=self._radio_stats())
 

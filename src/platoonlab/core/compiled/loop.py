@@ -16,6 +16,7 @@ from collections import namedtuple
 
 from ..history import CTL
 from . import adaptive as adaptive_kernels
+from . import laws as law_kernels
 from . import plant as plant_kernels
 from . import plexe as plexe_kernels
 from . import resilient as resilient_kernels
@@ -24,8 +25,8 @@ from .network import (beacon_view, beacons_of_run, payload_of_run, prescribed_of
                       view_of_run)
 
 # every: recording period [steps]; states (B, R, N, 4), age (B, R, E), link_records (B, R, Q, E)
-# and link_flat, its (B, R, Q E) view.
-Recording = namedtuple("Recording", "every states age link_records link_flat")
+# and link_flat, its (B, R, Q E) view; vehicle_records (B, R, P, N).
+Recording = namedtuple("Recording", "every states age link_records link_flat vehicle_records")
 # Onsets of contact (bumper gap <= 0) of run b: count[b] of them in step/vehicle/gap[b, :].
 Collisions = namedtuple("Collisions", "length min_gap in_contact count step vehicle gap")
 
@@ -38,7 +39,8 @@ def collisions_of_run(col, b):
 
 @kernel
 def recording_of_run(rec, b):
-    return Recording(rec.every, rec.states[b], rec.age[b], rec.link_records[b], rec.link_flat[b])
+    return Recording(rec.every, rec.states[b], rec.age[b], rec.link_records[b], rec.link_flat[b],
+                     rec.vehicle_records[b])
 
 
 @part
@@ -70,7 +72,7 @@ def record(rec, state, view, u, row):
 
 @kernel
 def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, ends, view, beacons, prescribed,
-              payload, adaptive, resilient, plexe, plant, zoh, lag, u, collisions, recording):
+              payload, adaptive, resilient, plexe, law, plant, zoh, lag, u, collisions, recording):
     """Advance runs [first_run, last_run) from next_step[b] up to step ``stop`` (excluded).
 
     A run stops early, with next_step[b] at the step it did not start, when its collision
@@ -99,6 +101,8 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             resilient_b = resilient_kernels.of_run(resilient, b)
         if plexe is not None:
             plexe_b = plexe_kernels.of_run(plexe, b)
+        if law is not None:
+            law_b = law_kernels.of_run(law, b)
         k = next_step[b]
         slot = k % depth  # history slot of step k, then advanced without a division
         row = -(-k // every)  # next recording row, and its step
@@ -111,10 +115,10 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             if beacons is not None:
                 # The adaptive law reads no age: ages are computed only to be recorded.
                 beacon_view(beacons_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is None or k == next_record,
-                            adaptive is not None)
+                            adaptive is not None or law is not None)  # own copies: see View
             if prescribed is not None:
-                prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is not None,
-                                not direct)
+                prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v,
+                                adaptive is not None or law is not None, not direct)
             if adaptive is not None:
                 adaptive_kernels.command(adaptive_b, v, u_b, plant, zoh is not None)
             if resilient is not None:
@@ -123,6 +127,8 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
                 plexe_kernels.radar(plexe_b, state, k - k0)
                 snd = hist[ring_slot(max(k - shift, 0), k, slot, depth)] if direct else v.sender
                 plexe_kernels.command(plexe_b, ends, v, snd, direct, state, u_b)
+            if law is not None:
+                law_kernels.step(law_b, v, state, k, k - k0, dt, u_b)
             v.n_changed[0] = 0  # the controller has read this step's new copies
             plant_kernels.leader_command(plant, state, k, u_b)
             if zoh is not None:  # one of zoh and lag: each test prunes where its argument is None
@@ -139,6 +145,8 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
                     adaptive_kernels.record(adaptive_b, row, rec.link_flat)
                 if resilient is not None:
                     resilient_kernels.record(resilient_b, row, rec.link_records)
+                if law is not None:
+                    law_kernels.record_step(law_b, v, state, k, dt, row, rec.link_records, rec.vehicle_records)
                 row += 1
                 next_record += every
             if k < n_steps:

@@ -24,7 +24,7 @@ LinkEnds = namedtuple("LinkEnds", "sender receiver")  # (E,) int64 each
 # ran (the tick empties the list after it; the adaptive law recomputes its errors for
 # them alone, every other part reads the copies every step). At most 2E: the start
 # lists every link, and step 0 may add each again. ``own`` and ``changed`` are kept up to
-# date for the adaptive law only: no other law reads them.
+# date for the adaptive law and controller components only: no other law reads them.
 # Arrays of link indices (changed, Beacons.phase_links and queue) are unsigned: a link
 # indexes a dozen arrays in a step, and a signed index costs three more instructions
 # at each (the test for a negative, Python-style index).
