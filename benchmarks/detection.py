@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -58,32 +59,32 @@ CHUNK = 20  # runs per simulation call (memory: records every 0.01 s)
 
 class Calibration:
     """Collects (h, implied command change) of every new beacon on flaggable links while
-    the predictive detector runs (it only reads what the detector computes)."""
+    the predictive detector runs on the numpy engine (the kernel's calibration probe,
+    core/compiled/predictive.py: implied_changes, reads the arrays the detector is given)."""
 
     def __init__(self):
         self.samples: list[np.ndarray] = []
-        self._original = predictive.predictive_detection
+        self._original = predictive.PredictiveResilientConsensus.detect
 
     def __enter__(self):
         original = self._original
+        kernels = predictive._kernels()
 
-        def wrapped(claim, gen, lag, can_flag, state, t, params, resolution):
-            b, e = predictive.new_beacons(gen, state, resolution)
-            keep = can_flag[e]
-            b, e = b[keep], e[keep]
-            if b.size:
-                last, now = state.last[:, b, e], claim[:, b, e]
-                h = gen[b, e] - state.last_gen[b, e]
-                nu, centre, _ = predictive.innovation(now, last, h, lag[e], params)
-                implied = predictive.implied_command_change(h, nu, centre, now[3] - last[3], lag[e])
-                self.samples.append(np.stack([h, implied]))
-            return original(claim, gen, lag, can_flag, state, t, params, resolution)
+        def wrapped(controller, view, sensors, gamma, state):
+            h, implied = np.empty(state.last_gen.shape), np.empty(state.last_gen.shape)
+            kernels.implied_changes(controller.can_flag, controller.kernel_arrays(state),
+                                    np.moveaxis(view.sender, 0, -1), np.asarray(view.age, dtype=float), sensors.time,
+                                    h, implied)
+            seen = ~np.isnan(h)
+            if seen.any():
+                self.samples.append(np.stack([h[seen], implied[seen]]))
+            return original(controller, view, sensors, gamma, state)
 
-        predictive.predictive_detection = wrapped
+        predictive.PredictiveResilientConsensus.detect = wrapped
         return self
 
     def __exit__(self, *exc):
-        predictive.predictive_detection = self._original
+        predictive.PredictiveResilientConsensus.detect = self._original
 
     def table(self) -> list[dict]:
         h, d = np.concatenate(self.samples, axis=1) if self.samples else np.zeros((2, 0))
@@ -97,24 +98,25 @@ class Calibration:
         return rows
 
 
-def run_case(topo: str, attack: str, detector: str, runs: int, extra=()) -> dict:
+def run_case(topo: str, attack: str, detector: str, runs: int, extra=(), engine: str = "compiled") -> dict:
+    """engine "numpy" for the calibration (its probe wraps the numpy engine's detect)."""
     name, sets = ATTACKS[attack]
     sets = [TRAPEZOID, "simulation.record_period=0.01", f"controller.detector={detector}", *sets]
     if detector == "predictive":
         sets += list(extra)  # e.g. controller.predictive.command_rate=3.5
     loaded = load(name.format(topo=topo), sets)
-    model = build_model(loaded)
+    model = replace(build_model(loaded), engine=engine)
     keys = run_keys(loaded.scenario.seed, runs)
     acc = MetricsAccumulator(0.1)
-    engine = None
+    ran = None
     for first in range(0, runs, CHUNK):
         result = simulate(model, keys[first:first + CHUNK])
-        engine = result.engine
+        ran = result.engine
         acc.add(result)
         del result
     m = acc.finish()
     det = m["detection"]
-    row = {"topology": topo, "attack": attack, "detector": detector, "engine": engine, "runs": runs,
+    row = {"topology": topo, "attack": attack, "detector": detector, "engine": ran, "runs": runs,
            "false_alarm_runs": det["false_alarm_runs"], "false_positives": det["false_positives"],
            "false_positive_links": det["false_positive_links"],
            "collisions": m["overall"]["collisions"], "min_gap": m["overall"]["min_gap"],
@@ -142,7 +144,7 @@ def manoeuvre(runs: int, topologies=("lpf", "br"), attacks=tuple(ATTACKS), detec
                 start = time.perf_counter()
                 if detector == "predictive" and attack in HONEST:
                     with cal:
-                        row = run_case(topo, attack, detector, runs, extra)
+                        row = run_case(topo, attack, detector, runs, extra, engine="numpy")
                 else:
                     row = run_case(topo, attack, detector, runs, extra)
                 row["wall"] = time.perf_counter() - start

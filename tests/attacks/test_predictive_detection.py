@@ -8,7 +8,7 @@ import pytest
 from scipy.linalg import expm
 
 from platoonlab.analysis.metrics import compute_metrics
-from platoonlab.control.predictive_detection import gap_terms
+from platoonlab.core.compiled.predictive import Predictive, gap_terms, innovation
 from platoonlab.run.runner import execute
 from platoonlab.scenario.load import load
 
@@ -26,23 +26,27 @@ def detection(name, detector, *sets, runs=RUNS):
 
 
 def test_the_prediction_is_the_lag_models_exact_flow_for_a_held_command():
-    # x = (r, v, a), a' = (u - a) / T: the flow of the augmented system (x, u) by expm.
+    # x = (r, v, a), a' = (u - a) / T: the flow of the augmented system (x, u) by expm. A
+    # beacon on that flow, declaring the same command, has a zero innovation in the kernel.
     T, h, u = 0.7, 0.37, 1.3
     x0 = np.array([12.0, 21.0, -0.4])
     A = np.zeros((4, 4))
     A[0, 1] = A[1, 2] = 1.0
     A[2, 2], A[2, 3] = -1.0 / T, 1.0 / T
     exact = (expm(A * h) @ np.append(x0, u))[:3]
-    decay, g1, g2, g3 = gap_terms(np.array(h), np.array(T))
-    r, v, a = x0
-    predicted = [r + v * h + a * T * g2 + u * g3, v + a * T * g1 + u * g2, a * decay + u * g1]
-    assert np.allclose(predicted, exact, rtol=0, atol=1e-12)
+    decay, g1, g2, g3 = gap_terms(h, T)
+    assert np.isclose(decay, np.exp(-h / T), rtol=0, atol=1e-15)
+    p = Predictive(*(np.zeros(0),) * 3, np.zeros(0), np.array([0.1, 0.05, 0.1]), 0.8, 3.5, 0.5, 2.0, 0.005)
+    for f in range(3):
+        nu, centre, bound = innovation(np.append(exact, u), np.append(x0, u), h, T, p, f)
+        assert abs(nu) < 1e-12 and centre == 0.0
+        assert bound == pytest.approx((0.8 + 3.5 * h) * (g3, g2, g1)[f] + p.tolerance[f], rel=1e-15)
 
 
 @pytest.mark.parametrize("topology", ["lpf", "br"])
 def test_no_false_alarm_through_the_manoeuvre_and_the_seed_detector_does_false_alarm(topology):
     res, m = detection(f"resilient-nominal-{topology}", "predictive")
-    assert res.engine == "numpy"  # no compiled kernel: the numpy loop runs it (docs/engine.md)
+    assert res.engine == "compiled"  # the detector's kernel runs in the compiled tick (docs/engine.md)
     det = m["detection"]
     assert det["detector"] == "predictive"
     assert det["false_positives"] == 0 and det["false_alarm_runs"] == 0

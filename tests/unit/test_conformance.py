@@ -5,6 +5,8 @@ import pytest
 
 from platoonlab.control.adaptive_sync import AdaptiveSync
 from platoonlab.control.conformance import check_controller
+from platoonlab.control.predictive_detection import PredictiveParams, PredictiveResilientConsensus
+from platoonlab.control.resilient import ResilientConsensus
 from platoonlab.control.spacing import SpacingPolicy
 from platoonlab.network.topology import Links, adjacency
 
@@ -15,6 +17,12 @@ def controllers(kind: str):
     gains = np.tile([[1.0], [2.0], [0.5]], (1, links.size))
     yield links, AdaptiveSync(links, d_const, d_speed, gains, np.full((3, links.size), 0.1), 0.01, adaptive=True)
     yield links, AdaptiveSync(links, d_const, d_speed, gains, np.zeros((3, links.size)), 0.01, adaptive=False)
+    if (links.sender == 0).sum() == 4:  # the resilient law reads v0 from the leader's beacons
+        b, k = np.full(5, 3.0), np.full(links.size, 2.0)
+        yield links, ResilientConsensus(links, d_const, d_speed, b, k, 0.01, delta=0.5, sequential=True)
+        # Tight bounds: random views flag, so the state moves through every branch.
+        params = PredictiveParams(0.8, 3.5, 0.01, 0.01, 0.01, 0.5, 0.02, mitigation=True)
+        yield links, PredictiveResilientConsensus(links, d_const, d_speed, b, k, 0.01, np.full(5, 0.5), params)
 
 
 @pytest.mark.parametrize("kind", ["lpf", "pf", "blf", "br"])

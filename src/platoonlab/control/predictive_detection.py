@@ -53,10 +53,11 @@ stays distrusted. Hysteresis: a flagged j is re-admitted once its score stays be
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
-from ..core.history import ACC, CTL, FIELDS, POS, SPD
+from ..core.history import FIELDS
 from ..network.topology import Links
 from ..network.view import LinkView
 from .resilient import ResilientConsensus
@@ -82,99 +83,26 @@ class PredictiveState:
     first_flag: np.ndarray  # (B, E) time of the first flag [s] (nan: never)
     epsilon: np.ndarray  # (B, E) the score of the last beacon [-]
     calm: np.ndarray  # (B, E) time the score has stayed below readmit_score [s]
-    last: np.ndarray  # (F, B, E) the last beacon's claim (r, v, a, u)
+    last: np.ndarray  # (B, E, F) the last beacon's claim (r, v, a, u)
     last_gen: np.ndarray  # (B, E) its generation time [s] (nan: none yet)
-    offset: np.ndarray  # (3, B, E) o: the accumulated excess of the innovations (r, v, a)
+    offset: np.ndarray  # (B, E, 3) o: the accumulated excess of the innovations (r, v, a)
 
 
-def gap_terms(h: np.ndarray, lag: np.ndarray):
-    """e^{-h/T}, g1, g2, g3 of the module docstring for gaps h [s] and lags T [s]."""
-    g1 = -np.expm1(-h / lag)
-    return 1.0 - g1, g1, h - lag * g1, 0.5 * h * h - lag * h + lag * lag * g1
+@cache
+def _kernels():
+    """core/compiled/predictive.py, the detector's one statement (imports Numba if present)."""
+    from ..core.signals import signals_deferred
 
-
-def innovation_bounds(h: np.ndarray, du: np.ndarray, lag: np.ndarray, params: PredictiveParams):
-    """(3, ...) centre and half-width of an honest (nu_r, nu_v, nu_a) after a gap h [s] whose
-    declared command moved by du [m/s^2] (module docstring)."""
-    _, g1, g2, g3 = gap_terms(h, lag)
-    g = np.stack([g3, g2, g1])
-    allow = params.command_change + params.command_rate * h
-    tol = np.array([params.position_tolerance, params.speed_tolerance, params.acceleration_tolerance])
-    tol = tol.reshape((3,) + (1,) * np.ndim(h))
-    return 0.5 * du * g, 0.5 * np.abs(du) * g + allow * g + tol
-
-
-def innovation(claim: np.ndarray, last: np.ndarray, h: np.ndarray, lag: np.ndarray, params: PredictiveParams):
-    """The innovation nu (3, n) of n new beacons ``claim`` (F, n) after the previous ones
-    ``last`` (F, n), gaps h (n,) [s], sender lags (n,) [s], and its honest centre and
-    half-width (module docstring)."""
-    decay, g1, g2, g3 = gap_terms(h, lag)
-    r, v, a, u = last[POS], last[SPD], last[ACC], last[CTL]
-    predicted = np.stack([r + v * h + a * lag * g2 + u * g3, v + a * lag * g1 + u * g2, a * decay + u * g1])
-    centre, bound = innovation_bounds(h, claim[CTL] - u, lag, params)
-    return claim[:ACC + 1] - predicted, centre, bound
-
-
-def implied_command_change(h, nu, centre, du, lag) -> np.ndarray:
-    """The smallest D that makes an innovation consistent without tolerances: max over the
-    fields of (|nu_f - du g_f / 2| - |du| g_f / 2) / g_f [m/s^2] (calibration of D0 and J,
-    benchmarks/detection.py)."""
-    _, g1, g2, g3 = gap_terms(h, lag)
-    g = np.stack([g3, g2, g1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return ((np.abs(nu - centre) - 0.5 * np.abs(du) * g) / g).max(axis=0)
-
-
-def new_beacons(gen: np.ndarray, state: PredictiveState, resolution: float):
-    """(runs, links) indices of the links whose freshest beacon is newer than the last one
-    seen (generation times closer than ``resolution`` [s] are the same beacon)."""
-    return np.nonzero(gen > state.last_gen + resolution)  # NaN (none seen yet) compares False
-
-
-def predictive_detection(claim: np.ndarray, gen: np.ndarray, lag: np.ndarray, can_flag: np.ndarray,
-                         state: PredictiveState, t: float, params: PredictiveParams,
-                         resolution: float) -> PredictiveState:
-    """One step for every link at once.
-
-    claim: (F, B, E) the freshest delivered beacon's fields; gen: (B, E) its generation
-    time [s]; lag: (E,) the sender's engine lag [s]; can_flag: (E,) links that may be
-    flagged; resolution [s]: generation times closer than this are the same beacon (half a
-    step: t - age is recomputed every step). Only the links with a new beacon change.
-    """
-    state = PredictiveState(*(x.copy() for x in (state.flagged, state.first_flag, state.epsilon, state.calm,
-                                                   state.last, state.last_gen, state.offset)))
-    first_seen = np.isnan(state.last_gen)
-    state.last[:, first_seen] = claim[:, first_seen]
-    state.last_gen[first_seen] = gen[first_seen]
-    b, e = new_beacons(gen, state, resolution)
-    if b.size == 0:
-        return state
-    h = gen[b, e] - state.last_gen[b, e]
-    nu, centre, bound = innovation(claim[:, b, e], state.last[:, b, e], h, lag[e], params)
-    excess = nu - np.clip(nu, centre - bound, centre + bound)  # 0 for a consistent beacon
-    offset = state.offset[:, b, e] + excess
-    score = (np.abs(offset) / bound).max(axis=0)
-    flagged = state.flagged[b, e]
-    raise_flag = (score > 1.0) & can_flag[e] & ~flagged
-    flagged = flagged | raise_flag
-    first = state.first_flag[b, e]
-    first = np.where(raise_flag & np.isnan(first), t, first)
-    calm = np.where(flagged & (score < params.readmit_score), state.calm[b, e] + h, 0.0)
-    back = flagged & (calm >= params.readmit_after)
-
-    state.offset[:, b, e] = offset
-    state.epsilon[b, e] = score
-    state.flagged[b, e] = flagged & ~back
-    state.first_flag[b, e] = first
-    state.calm[b, e] = np.where(back, 0.0, calm)
-    state.last[:, b, e] = claim[:, b, e]
-    state.last_gen[b, e] = gen[b, e]
-    return state
+    with signals_deferred():
+        from ..core.compiled import predictive
+    return predictive
 
 
 class PredictiveResilientConsensus(ResilientConsensus):
     """The resilient law of :mod:`.resilient` with the predictive detector in place of
-    Algorithm 1 (runs on the numpy engine: no compiled kernel, docs/engine.md)."""
+    Algorithm 1. The detector's update is written once, as scalar code in
+    :mod:`platoonlab.core.compiled.predictive`: the compiled tick inlines it, and
+    :meth:`detect` runs it over the numpy engine's (B, E) arrays (docs/engine.md)."""
 
     detector = "predictive"
 
@@ -190,13 +118,24 @@ class PredictiveResilientConsensus(ResilientConsensus):
         return np.ones((len(FIELDS), self.links.size), bool)
 
     def init(self, n_runs: int) -> PredictiveState:
-        E = self.links.size
-        zeros = lambda *shape: np.zeros(shape)  # noqa: E731
-        return PredictiveState(np.zeros((n_runs, E), bool), np.full((n_runs, E), np.nan), zeros(n_runs, E),
-                               zeros(n_runs, E), zeros(len(FIELDS), n_runs, E), np.full((n_runs, E), np.nan),
-                               zeros(3, n_runs, E))
+        B, E = n_runs, self.links.size
+        return PredictiveState(np.zeros((B, E), bool), np.full((B, E), np.nan), np.zeros((B, E)), np.zeros((B, E)),
+                               np.zeros((B, E, len(FIELDS))), np.full((B, E), np.nan), np.zeros((B, E, 3)))
+
+    def kernel_arrays(self, state: PredictiveState):
+        """The kernels' :class:`~platoonlab.core.compiled.predictive.Predictive`: the state's
+        arrays (shared, not copied) and this detector's settings."""
+        p = self.predictive
+        tolerance = np.array([p.position_tolerance, p.speed_tolerance, p.acceleration_tolerance])
+        # Generation times closer than half a step are the same beacon (t - age is recomputed every step).
+        return _kernels().Predictive(state.last, state.last_gen, state.offset, self.sender_lag, tolerance,
+                                     float(p.command_change), float(p.command_rate), float(p.readmit_score),
+                                     float(p.readmit_after), 0.5 * self.dt)
 
     def detect(self, view: LinkView, sensors, gamma: np.ndarray, state: PredictiveState) -> PredictiveState:
-        gen = sensors.time - np.asarray(view.age)
-        return predictive_detection(view.sender, gen, self.sender_lag, self.can_flag, state, sensors.time,
-                                    self.predictive, 0.5 * self.dt)
+        """Every link with a new beacon, every run: the kernels' update on copies of the state."""
+        state = PredictiveState(*(x.copy() for x in vars(state).values()))
+        claim = np.moveaxis(view.sender, 0, -1)  # (B, E, F): the kernels' layout, a view
+        _kernels().detect_runs(state.flagged, state.first_flag, state.epsilon, state.calm, self.can_flag,
+                               self.kernel_arrays(state), claim, np.asarray(view.age, dtype=float), sensors.time)
+        return state

@@ -3,7 +3,8 @@ kernels, one module per concern (docs/engine.md):
 
 - :mod:`.plan`      numpy draws every random number, as the reference does, per block;
 - :mod:`.network`   beacons and channel decisions, prescribed delays, payload attacks;
-- :mod:`.adaptive`, :mod:`.resilient`, :mod:`.plexe`   the controllers;
+- :mod:`.adaptive`, :mod:`.resilient`, :mod:`.plexe`   the controllers (:mod:`.predictive`: the
+  predictive detector, also run by the numpy engine);
 - :mod:`.plant`     leader command, saturation, integrators;
 - :mod:`.loop`      the tick itself, collisions and recording;
 - :mod:`.driver`    arrays in, blocks, threads, :class:`SimResult` out.
@@ -17,11 +18,12 @@ import warnings
 
 from ...control import plexe as _plexe
 from ...control.adaptive_sync import AdaptiveSync
+from ...control.predictive_detection import PredictiveResilientConsensus
 from ...control.resilient import ResilientConsensus
 from ..signals import signals_deferred
 
 #: Controllers with a compiled kernel (exact types: a subclass may change ``step``).
-COMPILED_CONTROLLERS = (AdaptiveSync, ResilientConsensus, *_plexe.CONTROLLERS.values())
+COMPILED_CONTROLLERS = (AdaptiveSync, ResilientConsensus, PredictiveResilientConsensus, *_plexe.CONTROLLERS.values())
 
 _numba_missing: str | None = None
 _checked = False

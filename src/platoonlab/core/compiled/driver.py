@@ -84,7 +84,7 @@ class CompiledRun:
         self.radar = None
         if type(controller) is adaptive.AdaptiveSync:
             self.adaptive = adaptive.pack(controller, B)
-        elif type(controller) is resilient.ResilientConsensus:
+        elif type(controller) in resilient.KINDS:
             self.resilient = resilient.pack(controller, B)
         elif type(controller) in plexe.KINDS:
             self.plexe = plexe.pack(controller, B, veh.length, model.radar_noise)

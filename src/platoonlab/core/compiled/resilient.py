@@ -6,7 +6,9 @@ Strategy" and Algorithm 1):
     u_i      = -b (v_i - v0) - (1/Delta_i) sum_{j not in M_i} k_ij alpha_ij gamma_ij
 
 with neighbour j flagged into M_i once |d_bar_i - gamma_ij| > delta (the belief d_bar_i
-is the weighted mean of gamma over the links not yet flagged).
+is the weighted mean of gamma over the links not yet flagged), or, with the predictive
+detector (:mod:`platoonlab.control.predictive_detection`), once its beacons depart from
+its own lag model (:mod:`.predictive`, the one statement of that detector).
 """
 
 from __future__ import annotations
@@ -15,16 +17,32 @@ from collections import namedtuple
 
 import numpy as np
 
+from ...control.predictive_detection import PredictiveResilientConsensus
 from ...control.resilient import ResilientConsensus
-from ..history import POS, SPD
+from ..history import FIELDS, POS, SPD
+from . import predictive as predictive_kernels
 from ._arrays import owned
 from ._jit import kernel, part
+
+KINDS = (ResilientConsensus, PredictiveResilientConsensus)  # exact types, as COMPILED_CONTROLLERS
+SEED, PREDICTIVE = 0, 1  # Resilient.detector: Algorithm 1 or the predictive detector
 
 Resilient = namedtuple("Resilient", [
     "flagged", "first_flag", "epsilon", "calm",  # (B, E) detection state
     "gamma", "degree", "belief", "best",  # (B, E), (B, N) x 3: scratch
     "weight", "k", "b_gain", "d_const", "d_speed", "v0_link", "v0_vehicle", "can_flag",
-    "delta", "mitigation", "sequential", "readmit", "readmit_below", "readmit_after", "dt"])
+    "delta", "mitigation", "sequential", "readmit", "readmit_below", "readmit_after", "dt",
+    "detector", "predictive"])  # SEED or PREDICTIVE; predictive.Predictive (no links for SEED)
+
+
+def _predictive(controller, n_runs: int) -> predictive_kernels.Predictive:
+    """The predictive detector's state and settings (PredictiveResilientConsensus.init and
+    .detect: the same arrays, run first); an empty one (no links) for Algorithm 1."""
+    if type(controller) is PredictiveResilientConsensus:
+        return controller.kernel_arrays(controller.init(n_runs))
+    B, F = n_runs, len(FIELDS)
+    return predictive_kernels.Predictive(np.zeros((B, 0, F)), np.zeros((B, 0)), np.zeros((B, 0, 3)), np.zeros(0),
+                                         np.zeros(3), 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def pack(controller: ResilientConsensus, n_runs: int) -> Resilient:
@@ -45,14 +63,17 @@ def pack(controller: ResilientConsensus, n_runs: int) -> Resilient:
         delta=float(controller.delta), mitigation=bool(controller.mitigation),
         sequential=bool(controller.sequential), readmit=readmit,
         readmit_below=float(controller.readmit_below) if readmit else 0.0,
-        readmit_after=float(controller.readmit_after), dt=float(controller.dt))
+        readmit_after=float(controller.readmit_after), dt=float(controller.dt),
+        detector=PREDICTIVE if type(controller) is PredictiveResilientConsensus else SEED,
+        predictive=_predictive(controller, n_runs))
 
 
 @kernel
 def of_run(c, b):
     return Resilient(c.flagged[b], c.first_flag[b], c.epsilon[b], c.calm[b], c.gamma[b], c.degree[b], c.belief[b],
                      c.best[b], c.weight, c.k, c.b_gain, c.d_const, c.d_speed, c.v0_link, c.v0_vehicle, c.can_flag,
-                     c.delta, c.mitigation, c.sequential, c.readmit, c.readmit_below, c.readmit_after, c.dt)
+                     c.delta, c.mitigation, c.sequential, c.readmit, c.readmit_below, c.readmit_after, c.dt,
+                     c.detector, predictive_kernels.of_run(c.predictive, b))
 
 
 @kernel
@@ -91,14 +112,9 @@ def _flag(c, e, t):
 
 
 @part
-def command(c, ends, view, state, t, u):
-    """u of one run from its current own state ``state`` (N, 4) and its view; updates M_i."""
+def _algorithm_1(c, ends, t):
+    """Algorithm 1 on this step's gamma: eps, flags into M_i, re-admission."""
     n_links = ends.receiver.size
-    for e in range(n_links):
-        i = ends.receiver[e]
-        spacing = c.d_const[e] + c.d_speed[e] * state[i, SPD]
-        v0 = view.sender[c.v0_link[e], SPD]
-        c.gamma[e] = state[i, POS] - view.sender[e, POS] - spacing - view.age[e] * v0
     _belief(c, ends)
     if c.sequential and c.mitigation:
         # The worst candidate of each receiver first, then the belief again.
@@ -130,6 +146,22 @@ def command(c, ends, view, state, t, u):
             if c.flagged[e] and c.calm[e] >= c.readmit_after:
                 c.flagged[e] = False
                 c.calm[e] = 0.0
+
+
+@part
+def command(c, ends, view, state, t, u):
+    """u of one run from its current own state ``state`` (N, 4) and its view; updates M_i."""
+    n_links = ends.receiver.size
+    for e in range(n_links):
+        i = ends.receiver[e]
+        spacing = c.d_const[e] + c.d_speed[e] * state[i, SPD]
+        v0 = view.sender[c.v0_link[e], SPD]
+        c.gamma[e] = state[i, POS] - view.sender[e, POS] - spacing - view.age[e] * v0
+    if c.detector == PREDICTIVE:
+        predictive_kernels.detect(c.flagged, c.first_flag, c.epsilon, c.calm, c.can_flag, c.predictive, view.sender,
+                                  view.age, t)
+    else:
+        _algorithm_1(c, ends, t)
     # Consensus over the links still trusted: degree and sum k alpha gamma, link order.
     c.degree[:] = 0.0
     c.belief[:] = 0.0  # reused for the weighted sum
