@@ -166,3 +166,29 @@ def test_constant_prescribed_delays_held_as_one_row_agree_with_the_reference(del
     fast, reference = compiled.simulate(model, keys), simulate_numpy(model, keys)
     assert_engines_agree(fast, reference)
     assert np.allclose(fast.age[1:], delay)
+
+
+@pytest.mark.parametrize("mitigation", [True, False])
+def test_the_predictive_detector_runs_compiled_and_agrees_with_the_numpy_loop_under_attacks(mitigation):
+    # Its update is one piece of code run by both engines (core/compiled/predictive.py):
+    # this holds the rest together, the state's layout, the order of law and detector,
+    # and re-admission after the falsification stops (with mitigation on).
+    from platoonlab.scenario.build import build_model
+    from platoonlab.scenario.load import load
+
+    loaded = load("resilient-falsification-v4-lpf", [
+        "runs=3", "simulation.duration=20",
+        'attacks=[{type="falsification",targets=[4],field="position",offset=5.0,start=5.0,stop=9.0},'
+        '{type="spoofing",targets=[2],offset=3.0,start=12.0}]',
+        "controller.detector=predictive", "controller.predictive.readmit_after=1.0",
+        f"controller.mitigation={str(mitigation).lower()}"])
+    model = build_model(loaded)
+    assert compiled.can_run(model)
+    keys = run_keys(loaded.scenario.seed, 3)
+    fast, reference = compiled.simulate(model, keys), simulate_numpy(model, keys)
+    assert fast.engine == "compiled" and reference.engine == "numpy"
+    flagged = reference.link_records["flagged"] > 0.5
+    e4, e2 = model.links.index(5, 4), model.links.index(3, 2)
+    assert flagged[:, :, e4].any() and flagged[:, :, e2].any()  # both attacks were flagged ...
+    assert not flagged[reference.time > 11.5, :, e4].any()  # ... and the stopped lie re-admitted
+    assert_engines_agree(fast, reference)

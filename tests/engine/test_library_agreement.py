@@ -48,3 +48,6 @@ def test_the_compared_scenarios_have_every_compiled_controller():
     controllers = {load(name).scenario.controller.type for name in compiled_scenarios(kernel=True)}
     assert {"adaptive-sync", "linear-consensus", "resilient-consensus", "acc", "cacc", "ploeg", "flatbed",
             "consensus"} <= controllers
+    detectors = {load(name).scenario.controller.detector for name in compiled_scenarios(kernel=True)
+                 if load(name).scenario.controller.type == "resilient-consensus"}
+    assert detectors == {"seed", "predictive"}

@@ -20,8 +20,14 @@ def controller(draw, kind):
                                         draw(st.floats(0.1, 2.0))], "zeta": zeta}
     if kind == "resilient-consensus":
         spec = {"type": kind, "b": draw(st.floats(1.0, 4.0)), "k": draw(st.floats(0.5, 3.0)),
-                "delta": draw(st.floats(0.05, 1.0)), "mitigation": draw(st.booleans()),
-                "sequential": draw(st.booleans())}
+                "delta": draw(st.floats(0.05, 1.0)), "mitigation": draw(st.booleans())}
+        if draw(st.booleans()):  # the predictive detector, its bounds from tight (flags) to loose
+            spec["detector"] = "predictive"
+            spec["predictive"] = {"command_change": draw(st.floats(0.0, 1.0)), "command_rate": draw(st.floats(0.0, 4.0)),
+                                  "position_tolerance": draw(st.floats(0.01, 0.2)),
+                                  "readmit_score": draw(st.floats(0.1, 0.9)), "readmit_after": draw(st.floats(0.1, 1.0))}
+            return spec
+        spec["sequential"] = draw(st.booleans())
         if draw(st.booleans()):
             spec.update(readmit_below=draw(st.floats(0.05, 0.5)), readmit_after=draw(st.floats(0.1, 1.0)))
         return spec
