@@ -192,3 +192,38 @@ def test_the_predictive_detector_runs_compiled_and_agrees_with_the_numpy_loop_un
     assert flagged[:, :, e4].any() and flagged[:, :, e2].any()  # both attacks were flagged ...
     assert not flagged[reference.time > 11.5, :, e4].any()  # ... and the stopped lie re-admitted
     assert_engines_agree(fast, reference)
+
+
+PREDICTIVE_WITHOUT_NUMBA = """
+import sys, warnings
+sys.modules["numba"] = None  # import numba -> ImportError
+warnings.simplefilter("ignore")  # the warning that the numpy loop runs
+import numpy as np
+from platoonlab.core.engine import simulate
+from platoonlab.core.rng import run_keys
+from platoonlab.scenario.build import build_model
+from platoonlab.scenario.load import load
+loaded = load("resilient-falsification-v4-lpf", sys.argv[2:])
+result = simulate(build_model(loaded), run_keys(loaded.scenario.seed, loaded.scenario.runs))
+assert result.engine == "numpy"
+np.savez(sys.argv[1], states=result.states, flagged=result.link_records["flagged"],
+         epsilon=result.link_records["epsilon"])
+"""
+
+
+def test_without_numba_the_predictive_detector_runs_as_python_with_the_same_numbers(tmp_path):
+    import subprocess
+
+    from platoonlab.scenario.build import build_model
+    from platoonlab.scenario.load import load
+
+    overrides = ["runs=2", "simulation.duration=12", "attacks.0.start=5.0", "controller.detector=predictive"]
+    out = tmp_path / "python.npz"
+    subprocess.run([sys.executable, "-c", PREDICTIVE_WITHOUT_NUMBA, str(out), *overrides], check=True)
+    loaded = load("resilient-falsification-v4-lpf", overrides)
+    fast = compiled.simulate(build_model(loaded), run_keys(loaded.scenario.seed, 2))
+    python = np.load(out)
+    assert python["flagged"].any()  # the falsification was flagged: the detector's branches ran
+    np.testing.assert_array_equal(python["states"], fast.states)
+    np.testing.assert_array_equal(python["flagged"], fast.link_records["flagged"])
+    np.testing.assert_array_equal(python["epsilon"], fast.link_records["epsilon"])
