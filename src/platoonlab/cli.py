@@ -259,6 +259,8 @@ def run(
     set_: Optional[list[str]] = SetOption,
     force: bool = typer.Option(False, "--force", help="replace an existing run folder"),
     no_report: bool = typer.Option(False, "--no-report", help="skip plots and report.html"),
+    static: bool = typer.Option(False, "--static", help="also a PNG of every figure and the animation as a video "
+                                                          "(for papers and slides; the page draws its own)"),
     with_certificate: bool = typer.Option(False, "--certify",
                                           help="also certify the delay bounds (certificate/ and a report section)"),
 ):
@@ -293,7 +295,7 @@ def run(
             from .report.render import write_report
 
             with _Phase("drawing plots and report.html"):
-                write_report(tmp)
+                write_report(tmp, static=static)
     for line in execution.summary:
         typer.echo(line)
     typer.echo(f"  results: {out}" + ("" if no_report else f"  report: {out / 'report.html'}"))
@@ -566,12 +568,14 @@ def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write t
 
 @app.command()
 @_guard
-def report(run_dir: Path = typer.Argument(..., help="a run folder written by `platoonlab run`")):
+def report(run_dir: Path = typer.Argument(..., help="a run folder written by `platoonlab run`"),
+           static: bool = typer.Option(False, "--static", help="also a PNG of every figure and the animation as "
+                                                                 "a video (for papers and slides)")):
     """Re-render the plots and report.html of a run folder (of any kind) from its files."""
     from .report.render import write_report
 
     with _Phase("drawing plots and report.html"):
-        path = write_report(run_dir)
+        path = write_report(run_dir, static=static)
     typer.echo(f"report: {path}")
 
 

@@ -18,14 +18,33 @@ def test_seed_junction_runs_to_a_report_with_an_animation(tmp_path):
     result = runner.invoke(app, ["run", "junction-seed-5g", "--out", str(out)])
     assert result.exit_code == 0, result.output
     for name in ("scenario.toml", "manifest.json", "metrics.json", "timeseries.parquet", "report.html",
-                 "plots/animation.gif", "plots/distance_to_ca.png", "plots/occupancy.png", "plots/speeds.png",
-                 "plots/occupancy_baseline.png"):
+                 "plots/animation.json", "plots/occupancy.png", "plots/occupancy_baseline.png"):
         assert (out / name).is_file(), name
     metrics = json.loads((out / "metrics.json").read_text())["overall"]
     assert metrics["conflicts"] == 0 and metrics["conflicts_baseline"] > 0
     table = pq.read_table(out / "timeseries.parquet").to_pydict()
     assert set(table["route"]) == {"S-straight", "W-straight", "N-left"}
-    assert 'src="plots/animation.gif"' in (out / "report.html").read_text()
+    page = (out / "report.html").read_text()
+    assert '<canvas class="scene" id="scene-animation"' in page and "animation.gif" not in page  # no video unasked
+    scene = json.loads((out / "plots" / "animation.json").read_text())
+    # the three vehicles, one oriented rectangle (4 corners) each per frame, from before the
+    # cooperation zone to after the last exit
+    assert np.shape(scene["layers"][0]["polygons"]) == (len(scene["times"]), 3, 8)
+    assert scene["times"][0] < 5 and scene["times"][-1] > 20
+
+    # --static: the PNG of every figure and the same frames as a video, linked from the page
+    result = runner.invoke(app, ["report", str(out), "--static"])
+    assert result.exit_code == 0, result.output
+    for name in ("plots/distance_to_ca.png", "plots/speeds.png"):
+        assert (out / name).is_file(), name
+    videos = [p for p in (out / "plots").glob("animation.*") if p.suffix in (".gif", ".mp4")]
+    assert len(videos) == 1
+    if videos[0].suffix == ".gif":
+        from PIL import Image
+
+        with Image.open(videos[0]) as gif:
+            assert gif.n_frames == len(scene["times"])
+    assert f'href="plots/{videos[0].name}"' in (out / "report.html").read_text()
 
 
 def test_random_arrivals_monte_carlo_without_conflicts():

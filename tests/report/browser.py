@@ -33,7 +33,13 @@ FIGURES_JS = r"""
     src: img.getAttribute("src"), ok: img.complete && img.naturalWidth > 0, width: img.naturalWidth }));
   const videos = [...document.querySelectorAll("figure video")].map(v => ({
     src: v.getAttribute("src"), ready: v.readyState, width: v.videoWidth, error: v.error ? v.error.code : null }));
-  return JSON.stringify({plots, images, videos, figures: document.querySelectorAll("figure").length,
+  // the animations the page plays: frames drawn on the canvas, or why not
+  const scenes = [...document.querySelectorAll("canvas.scene")].map(c => ({
+    id: c.id, drawn: c.dataset.drawn === "1", frames: Number(c.dataset.frames || 0), error: c.dataset.error || null,
+    width: c.width, inked: (() => { const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+      const seen = new Set(); for (let i = 0; i < d.length; i += 4 * 97) seen.add(d[i] << 16 | d[i + 1] << 8 | d[i + 2]);
+      return seen.size; })() }));
+  return JSON.stringify({plots, images, videos, scenes, figures: document.querySelectorAll("figure").length,
                          drawn: document.body.dataset.figuresDrawn || null,
                          start: document.body.dataset.figuresStart || null,
                          drawError: document.body.dataset.figuresError || null,

@@ -1,7 +1,7 @@
 """The report of one built-in of every kind (a platoon, a DMPC platoon, an attacked Monte
 Carlo platoon, a junction), opened in headless Chromium over the DevTools protocol: the
 page loads with no console error, every figure drew (Plotly: its SVG holds trace marks;
-images and the animation decoded), and every request stays inside the run folder. A
+images decoded, the bird's-eye animation played on its canvas), and every request stays inside the run folder. A
 full-page screenshot of each is kept (path printed; see tests/report/browser.py)."""
 
 from __future__ import annotations
@@ -57,7 +57,13 @@ def test_the_report_draws_every_figure_offline_without_console_errors(case, brow
         assert image["ok"], image
     for video in figures["videos"]:
         assert video["error"] is None and video["ready"] >= 1 and video["width"] > 0, video
-    animations = [m["src"] for m in figures["images"] + figures["videos"] if "animation." in m["src"]]
-    assert len(animations) == 1, animations  # every platoon and junction run has its bird's-eye view
-    assert figures["figures"] == len(figures["plots"]) + len(figures["images"]) + len(figures["videos"])
+    # every platoon and junction run has its bird's-eye view, played by the page: every frame
+    # of the scene reached, and the canvas holds more than a background
+    (scene,) = figures["scenes"]
+    frames = len(json.loads((folder / "plots" / "animation.json").read_text())["times"])
+    assert scene["drawn"] and scene["error"] is None and scene["frames"] == frames > 1, scene
+    assert scene["inked"] >= 5, scene
+    assert not [m for m in figures["images"] + figures["videos"] if "animation." in m["src"]]  # no video unasked
+    assert figures["figures"] == (len(figures["plots"]) + len(figures["images"]) + len(figures["videos"])
+                                  + len(figures["scenes"]))
     assert shot.is_file() and shot.stat().st_size > 10_000

@@ -101,7 +101,7 @@ def test_every_figure_is_valid_for_plotly(tmp_path):
         {"settling_band": 0.1, "runs": 3, "per_run": {"spacing_error_max": [0.5, 0.7, None], "min_gap": [4, 4.5, 3]}}))
     figures = build_figures(folder.path, *read_series(folder.path))
     names = [f["name"] for f in figures]
-    assert names == ["spacing_errors", "speeds", "accelerations", "information_age", "link_statistics", "gains",
+    assert names == ["positions", "spacing_errors", "speeds", "accelerations", "information_age", "link_statistics", "gains",
                      "metric_distributions"]
     for fig in figures:
         go.Figure(ix.materialize(fig))  # raises on any property Plotly does not know or a wrong value
@@ -148,7 +148,7 @@ def test_without_plotly_the_page_shows_the_pngs_and_the_pip_command(tmp_path, mo
     if ix.plotly_available():
         monkeypatch.undo()
         page = write_report(folder).read_text()
-        assert page.count('class="plotly-figure"') == 6 and '<script src="report_assets/plotly.min.js"' in page
+        assert page.count('class="plotly-figure"') == 7 and '<script src="report_assets/plotly.min.js"' in page
         assert (folder / "report_assets" / "plotly.min.js").stat().st_size > 1_000_000
 
 
@@ -185,3 +185,35 @@ def test_animation_is_a_gif_without_ffmpeg_and_an_mp4_with_it(tmp_path, monkeypa
     stream = json.loads(probe.stdout)["streams"][0]
     assert (stream["codec_name"], int(stream["nb_read_frames"]), stream["width"], stream["height"]) == \
         ("h264", expected, 640, 208)
+
+
+def test_the_birdseye_scene_holds_the_recorded_gaps_and_link_ages(tmp_path):
+    """The scene the page plays, against the run's Parquet files read here: per frame the gap
+    ahead of each follower (front of the one ahead minus its length, minus own front) and
+    the style of each link's arc from its information age (fresh <= 1.5 beacon periods)."""
+    import pyarrow.parquet as pq
+
+    folder, _ = run_scenario(load("lpf-trapezoid-bernoulli", ["simulation.duration=6"]), tmp_path / "run")
+    scene = json.loads((folder / "plots" / "animation.json").read_text())
+    page = (folder / "report.html").read_text()
+    assert '<canvas class="scene" id="scene-animation"' in page
+    assert not list((folder / "plots").glob("animation.gif")) and not list((folder / "plots").glob("*.mp4"))
+
+    ts = pq.read_table(folder / "timeseries.parquet", columns=["time", "vehicle", "position"]).to_pydict()
+    n = 8
+    position = np.asarray(ts["position"]).reshape(-1, n)  # rows are (time, vehicle)
+    times = np.asarray(ts["time"]).reshape(-1, n)[:, 0]
+    frames = np.searchsorted(times, np.asarray(scene["times"]) - 1e-9)
+    assert np.allclose(times[frames], scene["times"], atol=1e-3)
+    length = 4.0  # the seed platoon's vehicle length [m]
+    expected_gap = position[frames, :-1] - length - position[frames, 1:]
+    gaps = next(layer for layer in scene["layers"] if "fill" in layer and isinstance(layer["fill"], dict))
+    assert np.allclose(np.asarray(gaps["rects"]["w"]), expected_gap, atol=0.011)
+
+    links = pq.read_table(folder / "links.parquet", columns=["time", "receiver", "sender", "age"]).to_pydict()
+    arcs = next(layer["arcs"] for layer in scene["layers"] if "arcs" in layer)
+    style = np.asarray(arcs["style"])
+    ages = np.asarray(links["age"]).reshape(times.size, -1)[frames]
+    assert style.shape == ages.shape
+    assert np.array_equal(style == 0, ages <= 0.15)  # green: fresh
+    assert (style == 2).any() or (ages <= 0.5).all()  # lost beacons (p = 1/6) make some arcs grey

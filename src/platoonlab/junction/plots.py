@@ -16,8 +16,7 @@ from ..report.style import FIGSIZE, new_figure, save_figure
 from .crossing import CrossingResult, CrossingVehicle
 from .geometry import Junction, Route, conflict_table
 from .metrics import occupancy
-
-ROUTE_COLOURS = {"straight": "#1f77b4", "right": "#2ca02c", "left": "#d62728"}
+from .scene import ROUTE_COLOURS
 
 
 def _figure(height=FIGSIZE[1]):
@@ -103,12 +102,17 @@ def detection_plot(path: Path, t: np.ndarray, epsilon: np.ndarray, flagged_all: 
     return save_figure(fig, path)
 
 
-def animation(folder: Path, res, title: str, fps: int = 8) -> list[Path]:
-    """Bird's-eye view of run 0: roads, CA, CZ circle, vehicles as oriented rectangles."""
-    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+def animation(folder: Path, res, title: str) -> list[Path]:
+    """Bird's-eye view of run 0 as a video (``--static``; the page plays the scene of
+    :mod:`platoonlab.junction.scene`, the same frames): roads, CA, CZ circle, vehicles as
+    oriented rectangles. The still parts are drawn once, each frame only the vehicles and the
+    time stamp; written as MP4 where ffmpeg is on PATH, else as GIF (as the platoon's)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle, Polygon, Rectangle
+
+    from ..report.birdseye import _write_gif, _write_mp4
+    from .scene import FPS, frame_indices, vehicle_corners  # noqa: I001 (the scene's frames)
 
     j = res.junction
     fig = Figure(figsize=(5, 5), dpi=72)
@@ -124,44 +128,52 @@ def animation(folder: Path, res, title: str, fps: int = 8) -> list[Path]:
     ax.add_patch(Rectangle((-w, -j.arm_length), 2 * w, 2 * j.arm_length, color="#bbbbbb"))
     ax.add_patch(Rectangle((-j.h, -j.h), j.ca_size, j.ca_size, color="#f4a6a6"))
     ax.add_patch(Circle((0, 0), j.cz_radius, fill=False, linestyle=":", color="0.4"))
-    patches = [ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, color=ROUTE_COLOURS[v.route.turn]))
+    patches = [ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, color=ROUTE_COLOURS[v.route.turn], animated=True))
                for v in res.vehicles]
-    stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9)
+    stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9, animated=True)
     ax.set_title(title, fontsize=9)
-    # Only the interesting part: from shortly before the CZ to shortly after the last exit.
-    occ = occupancy(res)[0]
-    in_cz = np.flatnonzero((res.p[:, 0] <= j.cz_radius).any(axis=1))
-    t0 = res.time[in_cz[0]] - 2.0 if in_cz.size else res.time[0]
-    t1 = np.nanmax(occ[:, 1]) + 4.0 if np.isfinite(occ[:, 1]).any() else res.time[-1]
-    step = max(1, int(round(1.0 / fps / np.diff(res.time[:2])[0]))) if res.time.size > 1 else 1
-    frames = [k for k in range(0, res.time.size, step) if t0 <= res.time[k] <= t1]
+    frames = frame_indices(res)
+    if frames.size == 0:
+        return []
+    corners = [vehicle_corners(v.route, res.s[frames, 0, i], v.length).reshape(-1, 4, 2)
+               for i, v in enumerate(res.vehicles)]
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    width_px, height_px = canvas.get_width_height()
 
-    def draw(k):
-        for i, (veh, patch) in enumerate(zip(res.vehicles, patches)):
-            s = res.s[k, 0, i]
-            front, back = veh.route.point(np.array([s, s - veh.length]))
-            d = front - back
-            n = np.array([-d[1], d[0]]) / (np.linalg.norm(d) + 1e-12) * 0.9
-            patch.set_xy([back - n, front - n, front + n, back + n])
-        stamp.set_text(f"t = {res.time[k]:.1f} s")
-        return patches
+    def frame(f: int) -> np.ndarray:
+        canvas.restore_region(background)
+        for patch, c in zip(patches, corners):
+            patch.set_xy(c[f])
+            ax.draw_artist(patch)
+        stamp.set_text(f"t = {res.time[frames[f]]:.1f} s")
+        ax.draw_artist(stamp)
+        return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
 
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    written = []
-    gif = folder / "animation.gif"
-    anim.save(gif, writer=PillowWriter(fps=fps))
-    written.append(gif)
-    if shutil.which("ffmpeg"):
-        mp4 = folder / "animation.mp4"
-        anim.save(mp4, writer=FFMpegWriter(fps=fps))
-        written.append(mp4)
-    return written
+    ffmpeg = shutil.which("ffmpeg")
+    mp4, gif = folder / "animation.mp4", folder / "animation.gif"
+    target = mp4 if ffmpeg else gif
+    tmp = target.with_name(target.stem + ".tmp" + target.suffix)
+    try:
+        if ffmpeg:
+            _write_mp4(ffmpeg, tmp, (frame(f) for f in range(frames.size)), width_px, height_px, fps=FPS)
+        else:
+            _write_gif(tmp, (frame(f) for f in range(frames.size)), fps=FPS)
+        tmp.replace(target)
+    finally:
+        tmp.unlink(missing_ok=True)
+        fig.clear()
+    (gif if ffmpeg else mp4).unlink(missing_ok=True)
+    return [target]
 
 
+ANIMATION_CAPTION = ("Bird's-eye view of run 0: vehicles coloured by their turn (blue straight, green right, red "
+                     "left); red square: the conflicting area; dotted circle: the cooperation zone.")
 #: Every file :func:`write_plots` can write under plots/, in page order, with its caption.
 CAPTIONS = {
-    "animation.gif": "Bird's-eye view: vehicles coloured by turn (blue straight, green right, red left); "
-                     "red square: conflicting area; dotted circle: cooperation zone.",
+    "animation.mp4": ANIMATION_CAPTION,
+    "animation.gif": ANIMATION_CAPTION,
     "distance_to_ca.png": "Distance of each vehicle to the conflicting area (negative: inside or past it).",
     "speeds.png": "Speed of each vehicle.",
     "occupancy.png": "When each vehicle occupies the conflicting area; hatched: overlaps a conflicting vehicle.",
@@ -219,9 +231,13 @@ def _read_detection(run_dir: Path):
     return cube("time")[:, 0], cube("epsilon"), cube("flagged") > 0, cube("lie_start")[0]
 
 
-def write_plots(run_dir: Path) -> list[Path]:
-    """Draw run 0 of the junction run folder ``run_dir`` into ``run_dir/plots``."""
+def write_plots(run_dir: Path, static: bool = False, page_draws: tuple[str, ...] = ()) -> list[Path]:
+    """Draw run 0 of the junction run folder ``run_dir`` into ``run_dir/plots``: the scene the
+    page animates, and the PNGs, but not those of ``page_draws`` (figures the page draws
+    itself) unless ``static``, which also writes the animation as a video."""
     from ..scenario.load import parse_toml, validate
+    from ..report.scene import write_scene
+    from .scene import junction_scene
 
     run_dir = Path(run_dir)
     toml = run_dir / "scenario.toml"
@@ -235,9 +251,13 @@ def write_plots(run_dir: Path) -> list[Path]:
     plots = run_dir / "plots"
     plots.mkdir(exist_ok=True)
     note = " (run 0)" if sc.runs > 1 else ""
-    written = [distance_plot(plots / "distance_to_ca.png", res, f"{sc.name}: distance to the CA{note}"),
-               speed_plot(plots / "speeds.png", res, f"{sc.name}: speeds{note}"),
-               occupancy_plot(plots / "occupancy.png", res, f"{sc.name}: CA occupancy{note}")]
+    skip = () if static else page_draws
+    written = []
+    if "distance_to_ca.png" not in skip:
+        written.append(distance_plot(plots / "distance_to_ca.png", res, f"{sc.name}: distance to the CA{note}"))
+    if "speeds.png" not in skip:
+        written.append(speed_plot(plots / "speeds.png", res, f"{sc.name}: speeds{note}"))
+    written.append(occupancy_plot(plots / "occupancy.png", res, f"{sc.name}: CA occupancy{note}"))
     if (run_dir / "baseline.parquet").is_file():
         base = _read_run(run_dir, "baseline.parquet", 0, junction, vehicles, False)
         written.append(occupancy_plot(plots / "occupancy_baseline.png", base,
@@ -246,10 +266,17 @@ def write_plots(run_dir: Path) -> list[Path]:
     if detection is not None:
         written.append(detection_plot(plots / "detection.png", *detection, sc.detection.delta,
                                       f"{sc.name}: collaborative detection{note}"))
-    if sc.animation:
+    scene = junction_scene(res, f"{sc.name}: bird's-eye view{note}") if sc.animation else None
+    if scene is not None:
+        written.append(write_scene(plots, scene))
+    else:
+        (plots / "animation.json").unlink(missing_ok=True)
+    if sc.animation and static:
         written += animation(plots, res, f"{sc.name}: bird's-eye view{note}")
     kept = {p.name for p in written}
     for stale in CAPTIONS:
-        if stale not in kept:
-            (plots / stale).unlink(missing_ok=True)
+        video = stale.startswith("animation.")
+        if stale in kept or stale in skip or (video and sc.animation and not static):
+            continue  # drawn now, or drawn only on request (a copy from an earlier --static is still valid)
+        (plots / stale).unlink(missing_ok=True)
     return written

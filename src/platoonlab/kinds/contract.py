@@ -121,8 +121,11 @@ class ScenarioKind(ABC):
         chunks of runs give the numbers of one batch. ``execution.per_run`` is filled."""
 
     @abstractmethod
-    def write_plots(self, run_dir: Path) -> list[Path]:
-        """Draw the kind's plots from the run folder's files alone, into ``run_dir``."""
+    def write_plots(self, run_dir: Path, static: bool = False, interactive: bool = True) -> list[Path]:
+        """Draw the kind's plots from the run folder's files alone, into ``run_dir``: each
+        figure once, by the page when it can (``interactive``: Plotly is there to draw the
+        interactive ones), else as a PNG; with ``static`` also a PNG of every figure and the
+        animation as a video (for papers and slides)."""
 
     @abstractmethod
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:

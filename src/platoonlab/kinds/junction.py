@@ -117,17 +117,20 @@ class JunctionKind(ScenarioKind):
         return Execution(manifest, metrics, {}, summary, output.elapsed, result=output,
                          per_run=per_run_values(metrics["per_run"]))
 
-    def write_plots(self, run_dir: Path) -> list[Path]:
-        """The PNGs and the animation, then the interactive figures (plots/figures.json)."""
+    def write_plots(self, run_dir: Path, static: bool = False, interactive: bool = True) -> list[Path]:
+        """The interactive figures (plots/figures.json), the animated scene, the PNGs the page
+        does not draw itself (all of them with ``static`` or when not ``interactive``), the video with ``static``."""
         from ..junction.plots import write_plots
         from ..report.interactive import write_figures
         from ..report.junction_figures import build_figures
         from ..report.page import load_json
         from ..report.plots import _scenario_name
 
-        written = write_plots(run_dir)
         runs = (load_json(Path(run_dir) / "manifest.json") or {}).get("runs")
-        written.append(write_figures(Path(run_dir) / "plots", build_figures(run_dir, _scenario_name(Path(run_dir)), runs)))
+        figures = build_figures(run_dir, _scenario_name(Path(run_dir)), runs)
+        written = [write_figures(Path(run_dir) / "plots", figures)]
+        page_draws = tuple(Path(f["png"]).name for f in figures if f.get("png")) if interactive else ()
+        written += write_plots(run_dir, static=static, page_draws=page_draws)
         return written
 
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
@@ -145,27 +148,28 @@ class JunctionKind(ScenarioKind):
         return out
 
     def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
-        """The animation (the GIF; the MP4 that ffmpeg wrote beside it named in its caption),
-        the interactive figures with their PNGs, then the other PNGs."""
-        from ..junction.plots import CAPTIONS
+        """The animation (the scene the page plays, its video linked when ``--static`` wrote
+        one), the interactive figures with their PNGs, then the other PNGs."""
+        from ..junction.plots import ANIMATION_CAPTION, CAPTIONS
         from ..report.page import Figure
         from ..report.platoon import interactive_figures
+        from ..report.scene import read_scene
 
         runs = manifest.get("runs")
         note = " Run 0 shown." if isinstance(runs, int) and runs > 1 else ""
         plots = run_dir / "plots"
-        out = []
-        for name, caption in CAPTIONS.items():
-            if not (plots / name).is_file():
-                continue
-            if name == "animation.gif" and (plots / "animation.mp4").is_file():
-                out.append(Figure("plots/animation.gif", caption + note + " Also as plots/animation.mp4."))
-            else:
-                out.append(Figure(f"plots/{name}", caption + note))
+        videos = [f"plots/{n}" for n in ("animation.mp4", "animation.gif") if (plots / n).is_file()]
+        scene = read_scene(run_dir)
+        animation = []
+        if scene is not None:
+            animation = [Figure(videos[0] if videos else None, ANIMATION_CAPTION + note, scene=scene, name="animation")]
+        elif videos:
+            animation = [Figure(videos[0], ANIMATION_CAPTION + note)]
         interactive = interactive_figures(run_dir)
         covered = {f.path for f in interactive if f.path}
-        animation = [f for f in out if Path(f.path).stem == "animation"]
-        return animation + interactive + [f for f in out if f not in animation and f.path not in covered]
+        out = [Figure(f"plots/{name}", caption + note) for name, caption in CAPTIONS.items()
+               if not name.startswith("animation.") and (plots / name).is_file() and f"plots/{name}" not in covered]
+        return animation + interactive + out
 
 
 KIND = JunctionKind()

@@ -235,22 +235,35 @@ class PlatoonKind(ScenarioKind):
         return Execution(manifest, metrics, {}, summary, elapsed, result=output if one_batch else None,
                          extra_dirs=dict(output.extra_dirs), keep=list(output._keep), per_run=per_run)
 
-    def write_plots(self, run_dir: Path) -> list[Path]:
-        """The PNGs, the interactive figures (plots/figures.json) and the bird's-eye animation,
-        from one batched read of the Parquet files; then the controller's own figures."""
+    def write_plots(self, run_dir: Path, static: bool = False, interactive: bool = True) -> list[Path]:
+        """From one batched read of the Parquet files: the interactive figures
+        (plots/figures.json), the bird's-eye scene the page animates, the PNGs the page does
+        not draw itself (all of them with ``static`` or when not ``interactive``), the video with
+        ``static``; then the controller's own figures."""
         from ..report.birdseye import write_animation
+        from ..report.birdseye_scene import platoon_scene
         from ..report.interactive import write_figures
         from ..report.page import load_json
         from ..report.platoon_figures import build_figures
-        from ..report.plots import _scenario_name, read_series, write_plots
+        from ..report.plots import PLOT_NAMES, _scenario_name, read_series, write_plots
+        from ..report.scene import SCENE_FILE, write_scene
 
         from ..network.radio.plot import write_pdr_plot
 
+        run_dir = Path(run_dir)
         series = read_series(run_dir)
-        written = write_plots(run_dir, series)
-        written.append(write_figures(run_dir / "plots", build_figures(run_dir, *series)))
-        if series[0] is not None:
-            written += write_animation(run_dir, series[0], series[1], f"{_scenario_name(run_dir)}: bird's-eye view")
+        figures = build_figures(run_dir, *series)
+        written = [write_figures(run_dir / "plots", figures)]
+        drawn_by_page = {f["name"] for f in figures} if interactive and not static else set()
+        written += write_plots(run_dir, series, names=[n for n in PLOT_NAMES if n not in drawn_by_page])
+        title = f"{_scenario_name(run_dir)}: bird's-eye view"
+        scene = platoon_scene(run_dir, series[0], series[1], title) if series[0] is not None else None
+        if scene is not None:
+            written.append(write_scene(run_dir / "plots", scene))
+        else:
+            (run_dir / "plots" / SCENE_FILE).unlink(missing_ok=True)
+        if static and series[0] is not None:
+            written += write_animation(run_dir, series[0], series[1], title)
         pdr = write_pdr_plot(run_dir)  # 802.11p channels: PDR against distance
         if pdr is not None:
             written.append(pdr)

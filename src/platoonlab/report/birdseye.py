@@ -234,7 +234,7 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
     return [target]
 
 
-def _write_gif(path: Path, frames) -> None:
+def _write_gif(path: Path, frames, fps: int = FPS) -> None:
     """A looping GIF, every frame on the first frame's palette (one quantization: fast and
     deterministic)."""
     from PIL import Image
@@ -247,18 +247,18 @@ def _write_gif(path: Path, frames) -> None:
             images.append(palette)
         else:
             images.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
-    images[0].save(path, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / FPS), loop=0,
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0,
                    optimize=False, disposal=1)
 
 
-def _write_mp4(ffmpeg: str, path: Path, frames, width: int, height: int) -> None:
+def _write_mp4(ffmpeg: str, path: Path, frames, width: int, height: int, fps: int = FPS) -> None:
     """H.264 in MP4 (yuv420p: what browsers play), frames piped to ffmpeg as raw RGB. The
     veryfast preset: 2/3 of the default's CPU time for these flat-coloured frames, at the
     same quality (constant rate factor 23) and a file no larger."""
     import subprocess
 
     command = [ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}",
-               "-r", str(FPS), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264",
+               "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264",
                "-preset", "veryfast", "-pix_fmt", "yuv420p", "-movflags", "+faststart", "-fflags", "+bitexact",
                "-flags:v", "+bitexact",
                "-map_metadata", "-1", "-f", "mp4", str(path)]

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..core.errors import InputError
+from .scene import SCENE_CSS
 
 CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; margin: 2em auto;
@@ -75,6 +76,7 @@ class Figure:
     caption: str
     plot: dict | None = None
     name: str | None = None  # the element id's stem when ``path`` is None
+    scene: dict | None = None  # an animation the page plays (platoonlab.report.scene); ``path`` its video
 
     @property
     def stem(self) -> str:
@@ -164,7 +166,9 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
                      f'then <code>platoonlab report DIR</code>.</p>')
     for fig in figures:
         stem = fig.stem
-        if interactive and fig.plot is not None:
+        if fig.scene is not None:
+            parts.append(_scene_figure(fig, stem))
+        elif interactive and fig.plot is not None:
             height = int(fig.plot.get("layout", {}).get("height", 430))
             link = f'<a href="{escape(fig.path)}">PNG</a>' if fig.path else ""
             parts.append(f'<figure id="plot-{escape(stem)}"><div class="plotly-figure" id="fig-{escape(stem)}" '
@@ -175,6 +179,27 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
             parts.append(f'<figure id="plot-{escape(stem)}">{_media(fig.path, stem)}'
                          f'<figcaption>{escape(fig.caption)}</figcaption></figure>')
     return Section(heading, "\n".join(parts))
+
+
+def _scene_figure(fig: Figure, stem: str) -> str:
+    """A canvas the player script animates, its controls, legend and caption."""
+    from .scene import legend_html
+
+    scene = fig.scene
+    title = escape(str(scene.get("title", "")))
+    link = f' <a href="{escape(fig.path)}">video</a>' if fig.path else ""
+    return (f'<figure class="scene" id="plot-{escape(stem)}"><div class="note">{title}</div>'
+            f'<canvas class="scene" id="scene-{escape(stem)}" aria-label="{title}"></canvas>'
+            f'<script type="application/json" id="scene-{escape(stem)}-data">{_embed(scene)}</script>'
+            '<div class="scene-controls"><button type="button">play</button><input type="range" min="0" value="0" '
+            f'aria-label="frame"></div>{legend_html(scene)}<figcaption>{escape(fig.caption)}{link}</figcaption>'
+            "</figure>")
+
+
+def _embed(value) -> str:
+    from .interactive import embed_json
+
+    return embed_json(value)
 
 
 def scenario_section(run_dir: Path) -> Section:
@@ -198,17 +223,22 @@ def render_page(run_dir: Path, manifest: dict, sections: list[Section], figures:
     description = manifest.get("description")
     out = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
            '<meta name="viewport" content="width=device-width, initial-scale=1">',
-           f"<title>{escape(name)} — platoonlab report</title>", f"<style>{CSS}</style>", "</head>", "<body>",
+           f"<title>{escape(name)} — platoonlab report</title>", f"<style>{CSS}{SCENE_CSS}</style>", "</head>", "<body>",
            f"<h1>{escape(name)}</h1>"]
     if description:
         out.append(f'<p class="description">{escape(str(description))}</p>')
     interactive = interactive and any(fig.plot is not None for fig in figures)
+    scenes = any(fig.scene is not None for fig in figures)
     shell = [manifest_section(manifest), *sections, figures_section(figures, interactive=interactive),
              scenario_section(Path(run_dir))]
     for section in shell:
         out += [f"<h2>{escape(section.heading)}</h2>", section.body]
     out.append(f"<footer>Rendered by platoonlab {escape(__version__)} from the files of this run folder."
                "</footer>")
+    if scenes:
+        from .scene import PLAYER_SCRIPT
+
+        out.append(f"<script>{PLAYER_SCRIPT}</script>")
     if interactive:
         from .interactive import ASSET_DIR, DRAW_SCRIPT, PLOTLY_JS
 

@@ -233,13 +233,16 @@ def interactive_figures(run_dir: Path) -> list[Figure]:
 
 
 def animation_figures(run_dir: Path) -> list[Figure]:
-    """The bird's-eye animation (MP4 or GIF), when it was drawn."""
+    """The bird's-eye animation: the scene the page plays (its video linked when ``--static``
+    wrote one), else the video alone."""
     from .birdseye import ANIMATION_CAPTION
+    from .scene import read_scene
 
-    for name in ("animation.mp4", "animation.gif"):
-        if (run_dir / "plots" / name).is_file():
-            return [Figure(f"plots/{name}", ANIMATION_CAPTION)]
-    return []
+    videos = [f"plots/{n}" for n in ("animation.mp4", "animation.gif") if (run_dir / "plots" / n).is_file()]
+    scene = read_scene(run_dir)
+    if scene is not None:
+        return [Figure(videos[0] if videos else None, ANIMATION_CAPTION, scene=scene, name="animation")]
+    return [Figure(videos[0], ANIMATION_CAPTION)] if videos else []
 
 
 def sections(run_dir: Path, metrics: dict | None) -> list[Section]:

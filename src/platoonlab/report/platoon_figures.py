@@ -273,6 +273,7 @@ def metric_distributions_figure(metrics: dict | None) -> dict | None:
 
 
 CAPTIONS = {
+    "positions": "Position of each vehicle.",
     "spacing_errors": "Spacing error of each follower (gap minus desired spacing); dotted lines: settling band"
                       "; shaded red: attack windows; x: where the detection flags a link. Click a vehicle in the "
                       "legend to hide it, double-click to show it alone; drag to zoom.",
@@ -307,6 +308,8 @@ def build_figures(run_dir: Path, vehicles: VehicleSeries | None, links: LinkSeri
     onsets = _flag_onsets(links)
     out = []
     if vehicles is not None:
+        out.append(vehicle_figure("positions", "position", "m", vehicles, "position", skip_leader=False,
+                                  windows=windows))
         out.append(vehicle_figure("spacing_errors", "spacing error", "m", vehicles, "spacing_error",
                                   skip_leader=True, windows=windows, settling_band=band, onsets=onsets))
         out.append(vehicle_figure("speeds", "speed", "m/s", vehicles, "speed", skip_leader=False, windows=windows))

@@ -21,6 +21,7 @@ first of these passes).
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -895,8 +896,10 @@ def read_series(run_dir: Path) -> tuple[VehicleSeries | None, LinkSeries | None]
     return vehicles, links
 
 
-def write_plots(run_dir: Path, series: tuple[VehicleSeries | None, LinkSeries | None] | None = None) -> list[Path]:
+def write_plots(run_dir: Path, series: tuple[VehicleSeries | None, LinkSeries | None] | None = None,
+                names: Iterable[str] | None = None) -> list[Path]:
     """Render ``run_dir``'s files into ``run_dir/plots/*.png``; return the written paths.
+    ``names``: only these of :data:`PLOT_NAMES` (default all; the page draws the others itself).
 
     Reads ``timeseries.parquet`` (required), ``links.parquet`` (optional: information age,
     adaptive gains, detection), ``manifest.json`` (scenario name, dt, attack windows) and
@@ -904,9 +907,10 @@ def write_plots(run_dir: Path, series: tuple[VehicleSeries | None, LinkSeries | 
     what :func:`read_series` returned). A missing required
     column or an unreadable Parquet file raises :class:`InputError` before anything is
     drawn. Plots of :data:`PLOT_NAMES` that the data do not support are not written, and a
-    stale copy of one from an earlier rendering is removed.
+    stale copy of one from an earlier rendering is removed (one outside ``names`` is kept).
     """
     run_dir = Path(run_dir)
+    want = frozenset(PLOT_NAMES if names is None else names)
     vehicles, links = read_series(run_dir) if series is None else series
 
     plots = run_dir / "plots"
@@ -916,39 +920,44 @@ def write_plots(run_dir: Path, series: tuple[VehicleSeries | None, LinkSeries | 
     n_vehicles = 1
     if vehicles is not None:
         n_vehicles = int(vehicles.vehicles.max()) + 1 if vehicles.vehicles.size else 1
-        written += _vehicle_plots(plots, name, vehicles, n_vehicles, run_dir)
+        written += _vehicle_plots(plots, name, vehicles, n_vehicles, run_dir, want)
     if links is not None:
-        written += _link_plots(plots, name, links, n_vehicles, run_dir)
-    roc = _roc_data(run_dir)
+        written += _link_plots(plots, name, links, n_vehicles, run_dir, want)
+    roc = _roc_data(run_dir) if "roc" in want else None
     if roc is not None:
         written.append(_roc_plot(plots / "roc.png", f"{name}: detection ROC over delta", roc))
 
     kept = {p.stem for p in written}
-    for stale in PLOT_NAMES:
+    for stale in want & set(PLOT_NAMES):
         if stale not in kept:
             (plots / f"{stale}.png").unlink(missing_ok=True)
     return written
 
 
-def _vehicle_plots(plots: Path, name: str, series: VehicleSeries, n_vehicles: int, run_dir: Path) -> list[Path]:
-    """Positions, spacing errors, speeds, accelerations."""
+def _vehicle_plots(plots: Path, name: str, series: VehicleSeries, n_vehicles: int, run_dir: Path,
+                   want: frozenset = frozenset(PLOT_NAMES)) -> list[Path]:
+    """Positions, spacing errors, speeds, accelerations (those in ``want``)."""
     colours, cmap = _colour_table(n_vehicles)
     t, keys, first, n_runs = series.times, series.vehicles, series.first_run, series.n_runs
     windows = _attack_windows(run_dir)
-    return [
-        _vehicle_plot(plots / "positions.png", f"{name}: positions", "position [m]", t, keys, first["position"],
-                      colours, cmap, n_runs),
-        _vehicle_plot(plots / "spacing_errors.png", f"{name}: spacing errors", "spacing error [m]", t, keys,
-                      first["spacing_error"], colours, cmap, n_runs, band=series.bands.get("spacing_error"),
-                      skip_leader=True, settling_band=_settling_band(run_dir), windows=windows),
-        _vehicle_plot(plots / "speeds.png", f"{name}: speeds", "speed [m/s]", t, keys, first["speed"], colours,
-                      cmap, n_runs, band=series.bands.get("speed"), windows=windows),
-        _accel_plot(plots / "accelerations.png", f"{name}: accelerations and control", t, keys,
-                    first["acceleration"], first.get("control"), colours, cmap, n_runs),
-    ]
+    draw = {
+        "positions": lambda: _vehicle_plot(plots / "positions.png", f"{name}: positions", "position [m]", t, keys,
+                                           first["position"], colours, cmap, n_runs),
+        "spacing_errors": lambda: _vehicle_plot(
+            plots / "spacing_errors.png", f"{name}: spacing errors", "spacing error [m]", t, keys,
+            first["spacing_error"], colours, cmap, n_runs, band=series.bands.get("spacing_error"), skip_leader=True,
+            settling_band=_settling_band(run_dir), windows=windows),
+        "speeds": lambda: _vehicle_plot(plots / "speeds.png", f"{name}: speeds", "speed [m/s]", t, keys,
+                                        first["speed"], colours, cmap, n_runs, band=series.bands.get("speed"),
+                                        windows=windows),
+        "accelerations": lambda: _accel_plot(plots / "accelerations.png", f"{name}: accelerations and control", t,
+                                             keys, first["acceleration"], first.get("control"), colours, cmap, n_runs),
+    }
+    return [fn() for key, fn in draw.items() if key in want]
 
 
-def _link_plots(plots: Path, name: str, links: LinkSeries, n_vehicles: int, run_dir: Path) -> list[Path]:
+def _link_plots(plots: Path, name: str, links: LinkSeries, n_vehicles: int, run_dir: Path,
+                want: frozenset = frozenset(PLOT_NAMES)) -> list[Path]:
     """Adaptive gains and information age of the shown links; detection over every link."""
     recv, send, shown, first = links.receivers, links.senders, links.shown, links.first_run
     n = max(n_vehicles, int(recv.max()) + 1, int(max(send.max(), 0)) + 1)
@@ -956,13 +965,14 @@ def _link_plots(plots: Path, name: str, links: LinkSeries, n_vehicles: int, run_
     styles = _link_styles(recv[shown], send[shown], colours)
     out = []
     gains = [g for g in GAINS if g in first and not np.isnan(first[g][shown]).all()]
-    if gains:
+    if gains and "gains" in want:
         out.append(_link_plot(plots / "gains.png", f"{name}: adaptive gains", links.times,
                               [f"{g} [{GAIN_UNITS[g]}]" for g in gains], [first[g][shown] for g in gains],
                               styles, colours, cmap, recv.size, links.n_runs))
-    out.append(_age_plot(plots / "information_age.png", f"{name}: information age", links.times,
-                         first["age"][shown], links.age, styles, recv.size))
-    if "flagged" in first:
+    if "information_age" in want:
+        out.append(_age_plot(plots / "information_age.png", f"{name}: information age", links.times,
+                             first["age"][shown], links.age, styles, recv.size))
+    if "flagged" in first and "detection" in want:
         out.append(_detection_plot(plots / "detection.png", f"{name}: detected vehicles", links.times,
                                    first["flagged"], recv, send, _attack_windows(run_dir)))
     return out

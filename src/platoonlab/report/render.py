@@ -30,20 +30,24 @@ def folder_kind(run_dir: Path):
     return kind, manifest
 
 
-def write_report(run_dir: Path, replot: bool = True) -> Path:
+def write_report(run_dir: Path, replot: bool = True, static: bool = False) -> Path:
     """Write ``run_dir/report.html`` (atomically) and return its path; the plots are drawn
-    again first when ``replot`` is true or ``run_dir/plots`` is missing."""
+    again first when ``replot`` is true or ``run_dir/plots`` is missing. Each figure is
+    drawn once: by the page (interactive, from plots/figures.json; the bird's-eye scene) or,
+    for figures the page cannot draw, as a PNG; ``static`` also writes a PNG of every
+    figure and the animation as a video."""
     run_dir = Path(run_dir)
     kind, manifest = folder_kind(run_dir)
     with signals_deferred():  # matplotlib's and pyarrow's native parts, whichever plot imports them first
         import matplotlib.backends.backend_agg  # noqa: F401
         import pyarrow.parquet  # noqa: F401
+    page_draws = plotly_available()  # the interactive figures: the page draws them, no PNG needed
     if replot or not (run_dir / "plots").is_dir():
-        kind.write_plots(run_dir)
+        kind.write_plots(run_dir, static=static, interactive=page_draws)
     metrics = load_json(run_dir / "metrics.json")
     metrics = metrics if isinstance(metrics, dict) else None
     figures = kind.report_figures(run_dir, manifest, metrics)
-    interactive = any(f.plot is not None for f in figures) and plotly_available()
+    interactive = any(f.plot is not None for f in figures) and page_draws
     if interactive:
         write_plotly_asset(run_dir)
     text = render_page(run_dir, manifest, kind.report_sections(run_dir, manifest, metrics), figures, interactive)
