@@ -164,12 +164,13 @@ class _LazyProgress:
 
     def __call__(self, done: int, total: int) -> None:
         if self.bar is None:
-            if time.perf_counter() - self.start < 1.0:
+            if time.perf_counter() - self.start < 1.0 or not sys.stderr.isatty():  # piped: the phase's line
                 return
+            from rich.console import Console
             from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
             self.bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                                TimeRemainingColumn(), transient=True)
+                                TimeRemainingColumn(), transient=True, console=Console(stderr=True))
             self.bar.start()
             self.task = self.bar.add_task(self.label, total=total)
         self.bar.update(self.task, completed=done, total=total)
@@ -180,13 +181,22 @@ class _LazyProgress:
 
 
 class _Phase:
-    """A spinner with the elapsed time for a phase without steps to count (plots, report,
-    certificates), shown on stderr only once the phase has taken more than a second."""
+    """A phase without steps to count (simulation, plots, report, certificates): on a terminal
+    a spinner with the elapsed time once it has taken more than a second (none with
+    ``spinner=False``: a progress bar shows the phase); piped, one line on stderr per phase,
+    "drawing ... 1.2 s": begun once the phase has taken a second (so that a long one says
+    what it is doing, and an input error found at once is still the only line), completed
+    with the duration. ``inline=False``: the phase prints lines of its own, so its start and
+    its duration are lines of their own."""
 
-    def __init__(self, label: str):
+    def __init__(self, label: str, spinner: bool = True, inline: bool = True):
         self.label = label
+        self.spinner = spinner
+        self.inline = inline
         self._status = None
         self._timer = None
+        self._start = 0.0
+        self._begun = False
 
     def _show(self) -> None:
         from rich.console import Console
@@ -194,20 +204,37 @@ class _Phase:
         self._status = Console(stderr=True).status(f"{self.label} ...")
         self._status.start()
 
+    def _begin(self) -> None:
+        self._begun = True
+        sys.stderr.write(f"{self.label} ... " if self.inline else f"{self.label} ...\n")
+        sys.stderr.flush()
+
     def __enter__(self) -> "_Phase":
         import threading
 
-        if sys.stderr.isatty():  # a spinner in a log file is noise
-            self._timer = threading.Timer(1.0, self._show)
-            self._timer.daemon = True
-            self._timer.start()
+        self._start = time.perf_counter()
+        tty = sys.stderr.isatty()
+        if tty and not self.spinner:  # a progress bar of its own
+            return self
+        self._timer = threading.Timer(1.0, self._show if tty else self._begin)
+        self._timer.daemon = True
+        self._timer.start()
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, kind, *exc) -> None:
         if self._timer is not None:
             self._timer.cancel()
+            self._timer.join()
         if self._status is not None:
             self._status.stop()
+        if sys.stderr.isatty() or (kind is not None and not self._begun):
+            return  # an error: its own line says what went wrong
+        took = "stopped" if kind is not None else f"{time.perf_counter() - self._start:.1f} s"
+        if not self._begun:
+            sys.stderr.write(f"{self.label} ... {took}\n")
+        else:
+            sys.stderr.write(f"{took}\n" if self.inline else f"{self.label}: {took}\n")
+        sys.stderr.flush()
 
 
 def _require_utf8(text, field: str) -> None:
@@ -280,14 +307,15 @@ def run(
     _require_utf8(out, "--out")
     failure = None
     with atomic_folder(out, force) as tmp:  # claimed now: a second run on --out is refused at once
-        progress = _LazyProgress(f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})")
+        label = f"{sc.name} ({sc.runs} run{'s' if sc.runs > 1 else ''})"
+        progress = _LazyProgress(label)
         try:
-            with ParquetSink(tmp) as sink:
+            with _Phase(f"simulating {label}", spinner=False), ParquetSink(tmp) as sink:
                 execution = execute(loaded, progress, sink, folder=tmp)
         finally:
             progress.close()
         if with_certificate:
-            with _Phase("certifying"):
+            with _Phase("certifying", inline=False):
                 failure = _certify_into(loaded, execution, tmp)
         with _Phase("writing the run folder"):
             write_into(tmp, loaded, execution, report=False)
@@ -342,7 +370,19 @@ def compare(
     if out is None:
         out = Path("runs") / f"{loaded.scenario.name}-compare-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     _require_utf8(out, "--out")
-    folder = run_compare(loaded, controller, out, force=force, progress=lambda name: typer.echo(f"  running {name}"))
+    phases = []
+
+    def progress(name: str) -> None:  # one phase per controller, then the comparison page
+        if phases:
+            phases[-1].__exit__(None, None, None)
+        phases.append(_Phase(f"running {name} and its report" if name != "report" else "drawing the comparison"))
+        phases[-1].__enter__()
+
+    try:
+        folder = run_compare(loaded, controller, out, force=force, progress=progress)
+    finally:
+        if phases:
+            phases[-1].__exit__(*sys.exc_info())
     typer.echo((folder / "compare.md").read_text(), nl=False)
     typer.echo(f"report: {folder / 'report.html'}")
 
@@ -445,8 +485,9 @@ def sweep(
     backend = make_backend(jobs, scheduler)
     progress = _UnitProgress(f"{len(campaign.points)} points x {campaign.runs} runs")
     try:
-        result = run_campaign(campaign, out, backend, force=force, resume=resume, progress=progress,
-                              plot_metrics=plot)
+        with _Phase(f"sweeping {len(campaign.points)} points x {campaign.runs} runs", spinner=False):
+            result = run_campaign(campaign, out, backend, force=force, resume=resume, progress=progress,
+                                  plot_metrics=plot)
     finally:
         progress.close()
         backend.close()
@@ -489,11 +530,13 @@ def certify(
     options = {"printed": printed, "empirical": empirical, "l2_bound": l2_bound, "progress": bar}
     try:
         if out is None:
-            result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo, **options)
+            with _Phase("certifying", spinner=False, inline=False):
+                result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo, **options)
         else:
             _require_utf8(out, "--out")
             with atomic_folder(out, force) as tmp:  # claimed before the computation, not after
-                result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo, **options)
+                with _Phase("certifying", spinner=False, inline=False):
+                    result = certify_scenario(loaded, tau, horizon, gains, grouping, say=typer.echo, **options)
                 write_certificate_files(result, tmp)
     finally:
         bar.close()

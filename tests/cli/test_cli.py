@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import tomllib
@@ -226,14 +227,22 @@ def test_run_writes_the_complete_folder_with_report(tmp: Path):
     assert "Traceback" not in result.output
     for name in (*DATA_FILES, "report.html"):
         assert (out / name).is_file(), name
-    assert list((out / "plots").glob("*.png")), "no plots/*.png"
+    figures = json.loads((out / "plots" / "figures.json").read_text())["figures"]
+    page = (out / "report.html").read_text()
+    assert figures and all(f'id="fig-{f["name"]}"' in page for f in figures)  # the page draws them
+    assert '<canvas class="scene"' in page and (out / "plots" / "animation.json").is_file()
     assert str(out) in result.stdout
+    # piped, one line per phase on stderr, each completed with its duration
+    assert re.fullmatch(r"(\S[^\n]* \.\.\. \d+\.\d s\n)+", result.stderr), result.stderr
+    assert [line.split(" ... ")[0] for line in result.stderr.splitlines()] == [
+        f"simulating {BUILTIN} (1 run)", "writing the run folder", "drawing plots and report.html"]
     no_leftovers(tmp, {"run"})
 
 
 def test_run_summary_on_stdout(short_run: Path, tmp: Path):
     result = ok("run", BUILTIN, "--out", str(tmp / "r"), "--no-report", *SHORT)
-    assert result.stderr == ""
+    assert [line.split(" ... ")[0] for line in result.stderr.splitlines()] == [
+        f"simulating {BUILTIN} (1 run)", "writing the run folder"]  # the phases, nothing else
     assert f"{BUILTIN}: simulated 1 x 200 steps" in result.stdout
     assert "results:" in result.stdout and "report:" not in result.stdout
 
@@ -332,11 +341,17 @@ def test_report_rerenders_a_run_folder(tmp: Path):
     assert not (out / "report.html").exists()
     result = cli("report", str(out))
     assert result.exit_code == 0, f"exit {result.exit_code}: {result.stderr}"
-    assert (out / "report.html").is_file()
-    assert list((out / "plots").glob("*.png"))
+    assert (out / "report.html").is_file() and (out / "plots" / "figures.json").is_file()
     first = (out / "report.html").stat().st_mtime_ns
-    assert cli("report", str(out)).exit_code == 0  # and again, over the existing report
+    assert cli("report", str(out), "--static").exit_code == 0  # and again, over the existing report
     assert (out / "report.html").stat().st_mtime_ns >= first
+    # --static: a PNG of every figure the page draws, linked from it, and the animation as a video
+    names = [f["name"] for f in json.loads((out / "plots" / "figures.json").read_text())["figures"]
+             if f.get("png")]
+    page = (out / "report.html").read_text()
+    for name in names:
+        assert (out / "plots" / f"{name}.png").stat().st_size > 1000 and f'href="plots/{name}.png"' in page
+    assert [p.name for p in (out / "plots").glob("animation.*") if p.suffix != ".json"]
 
 
 @pytest.mark.parametrize("make", ["empty folder", "missing folder", "a file", "half a run"])
@@ -406,7 +421,7 @@ def test_subprocess_run_exits_0(tmp: Path):
     out = tmp / "run"
     proc = _python("-m", "platoonlab.cli", "run", BUILTIN, "--out", str(out), "--no-report", *SHORT, cwd=tmp)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stderr == ""
+    assert re.fullmatch(r"(\S[^\n]* \.\.\. \d+\.\d s\n){2}", proc.stderr), proc.stderr  # the phases alone
     for name in DATA_FILES:
         assert (out / name).is_file()
 

@@ -12,32 +12,94 @@ from .platoon import METRIC_COLUMNS
 from .style import DPI, FIGSIZE, save_figure
 
 
-def write_compare_report(folder: Path, scenario: str, table: dict, outputs: dict) -> Path:
+def write_compare_report(folder: Path, scenario: str, table: dict, outputs: dict, verdict: str = "") -> Path:
+    """The comparison page: the table, then the overlaid figures, drawn by the page (Plotly,
+    plotly.js beside it) or, without Plotly, as PNGs."""
+    from .interactive import plotly_available, write_figures, write_plotly_asset
+    from .page import Figure, figures_section
+
     plots = folder / "plots"
-    written = [_overlay(plots / "last_follower_spacing_error.png", outputs, "spacing_error",
-                        "spacing error of the last follower [m]", f"{scenario}: last follower's spacing error"),
-               _overlay(plots / "worst_spacing_error.png", outputs, "worst",
-                        "max |spacing error| over followers [m]", f"{scenario}: worst spacing error"),
-               _overlay(plots / "last_follower_speed.png", outputs, "speed", "speed of the last vehicle [m/s]",
-                        f"{scenario}: last vehicle's speed"),
-               _bars(plots / "peak_spacing_error.png", outputs, scenario)]
+    specs = _figures(scenario, outputs)
+    interactive = plotly_available()
+    if interactive:
+        write_plotly_asset(folder)
+        write_figures(plots, specs)  # the figure data the page links to
+        figures = [Figure(None, spec["caption"], plot=spec, name=spec["name"]) for spec in specs]
+    else:
+        figures = [Figure(f"plots/{p.name}", spec["caption"]) for p, spec in zip(_pngs(plots, scenario, outputs), specs)]
     head = "".join(f"<th>{escape(label)}{f' [{unit}]' if unit else ''}</th>" for label, unit in METRIC_COLUMNS.values())
     rows = []
     for name, metrics in table.items():
         cells = "".join(f"<td>{'—' if metrics.get(k) is None else escape(fmt_number(metrics[k]))}</td>"
                         for k in METRIC_COLUMNS)
         rows.append(f'<tr><td class="row"><a href="runs/{escape(name)}/report.html">{escape(name)}</a></td>{cells}</tr>')
-    figures = "".join(f'<figure><img src="plots/{p.name}" alt="{escape(p.stem)}"></figure>' for p in written)
-    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{escape(scenario)} — comparison</title>"
+    section = figures_section(figures, interactive=interactive)
+    page = (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{escape(scenario)} — comparison</title>"
             f"<style>{CSS}</style></head><body><h1>{escape(scenario)}: controllers compared</h1>"
-            f"<p class='description'>Each controller's full run (report, data) is linked from its name. "
+            + (f"<div class='verdict'>{verdict}</div>" if verdict else "")
+            + f"<p class='description'>Each controller's full run (report, data) is linked from its name. "
             f"Metrics are worst cases over followers and runs.</p>"
             f"<table class='metrics'><tr><th class='row'>controller</th>{head}</tr>{''.join(rows)}</table>"
-            f"{figures}</body></html>\n")
+            f"{section.body}")
+    if interactive:
+        from .interactive import ASSET_DIR, DRAW_SCRIPT, PLOTLY_JS
+
+        page += f'<script src="{ASSET_DIR}/{PLOTLY_JS}" charset="utf-8"></script><script>{DRAW_SCRIPT}</script>'
+    page += "</body></html>\n"
     path = folder / "report.html"
-    path.write_text(page)
+    path.write_text(page, encoding="utf-8")
     (folder / "compare.md").write_text(_markdown(table))
     return path
+
+
+def _series(res, what: str) -> np.ndarray:
+    if what == "spacing_error":
+        return res.spacing_error[:, 0, -1]
+    if what == "worst":
+        return np.abs(res.spacing_error[:, 0]).max(axis=1)
+    return res.speed[:, 0, -1]
+
+
+OVERLAYS = (("last_follower_spacing_error", "spacing_error", "spacing error of the last follower [m]",
+             "last follower's spacing error", "m"),
+            ("worst_spacing_error", "worst", "max |spacing error| over followers [m]", "worst spacing error", "m"),
+            ("last_follower_speed", "speed", "speed of the last vehicle [m/s]", "last vehicle's speed", "m/s"))
+
+
+def _figures(scenario: str, outputs: dict) -> list[dict]:
+    """The overlays and the peak profile as Plotly specifications (run 0 of each controller)."""
+    from . import interactive as ix
+
+    palette = ix.colours(len(outputs))
+    out = []
+    for name, what, ylabel, title, unit in OVERLAYS:
+        data = []
+        for (controller, output), colour in zip(outputs.items(), palette):
+            res = output.result
+            grid = ix.PageGrid(res.time)
+            trace = ix.line(grid, _series(res, what), controller, colour, unit=unit)
+            trace.pop("xshared")
+            trace["x"] = ix.times(grid.x)
+            data.append(trace)
+        out.append(ix.spec(name, f"{title.capitalize()} of each controller (run 0).", data,
+                           ix.layout(f"{scenario}: {title} (run 0)", "time [s]", ylabel)))
+    data = []
+    for (controller, output), colour in zip(outputs.items(), palette):
+        peaks = np.abs(output.result.spacing_error[:, 0]).max(axis=0)
+        data.append({"type": "bar", "name": controller, "x": list(range(1, peaks.size + 1)), "y": ix.numbers(peaks),
+                     "marker": {"color": colour}})
+    lay = ix.layout(f"{scenario}: peak spacing error along the platoon (run 0)", "follower", "peak |spacing error| [m]")
+    lay["barmode"] = "group"
+    lay["xaxis"]["dtick"] = 1
+    out.append(ix.spec("peak_spacing_error", "Peak |spacing error| of each follower: growing along the platoon is "
+                       "string instability.", data, lay))
+    return out
+
+
+def _pngs(plots: Path, scenario: str, outputs: dict) -> list[Path]:
+    written = [_overlay(plots / f"{name}.png", outputs, what, ylabel, f"{scenario}: {title}")
+               for name, what, ylabel, title, _ in OVERLAYS]
+    return written + [_bars(plots / "peak_spacing_error.png", outputs, scenario)]
 
 
 def _markdown(table: dict) -> str:
@@ -63,14 +125,7 @@ def _figure():
 def _overlay(path: Path, outputs: dict, what: str, ylabel: str, title: str) -> Path:
     fig, ax = _figure()
     for name, out in outputs.items():
-        res = out.result
-        if what == "spacing_error":
-            y = res.spacing_error[:, 0, -1]
-        elif what == "worst":
-            y = np.abs(res.spacing_error[:, 0]).max(axis=1)
-        else:
-            y = res.speed[:, 0, -1]
-        ax.plot(res.time, y, linewidth=1.0, label=name)
+        ax.plot(out.result.time, _series(out.result, what), linewidth=1.0, label=name)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title + " (run 0)", fontsize="medium")

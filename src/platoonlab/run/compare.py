@@ -40,7 +40,8 @@ def variant(loaded: LoadedScenario, controller: str) -> LoadedScenario:
 
 def compare(loaded: LoadedScenario, controllers: list[str], out_dir: Path, force: bool = False,
             progress: Callable[[str], None] | None = None) -> Path:
-    """Run every variant, write ``out_dir`` (atomically) and return it."""
+    """Run every variant, write ``out_dir`` (atomically) and return it; ``progress(name)`` as
+    each controller starts, ``progress("report")`` as the comparison page is drawn."""
     if not controllers:
         raise InputError("give at least one --controller", field="--controller")
     variants = {c: variant(loaded, c) for c in controllers}  # validate all before running any
@@ -58,5 +59,7 @@ def compare(loaded: LoadedScenario, controllers: list[str], out_dir: Path, force
                                                      indent=2) + "\n")
         from ..report.compare import write_compare_report
 
+        if progress:
+            progress("report")
         write_compare_report(tmp, loaded.scenario.name, table, outputs)
     return Path(out_dir)
