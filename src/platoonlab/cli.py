@@ -326,9 +326,21 @@ def run(
                 write_report(tmp, static=static)
     for line in execution.summary:
         typer.echo(line)
+    for line in _verdict_lines(out):
+        typer.echo(line)
     typer.echo(f"  results: {out}" + ("" if no_report else f"  report: {out / 'report.html'}"))
     if failure is not None:  # the run folder is kept; the certificate's failure is the exit code
         raise failure
+
+
+def _verdict_lines(folder: Path) -> list[str]:
+    """What happened, as the page's verdict says it (from the folder's manifest and metrics)."""
+    from .report.page import load_json
+    from .report.verdict import verdict, verdict_lines
+
+    manifest = load_json(Path(folder) / "manifest.json")
+    return verdict_lines(verdict(manifest, load_json(Path(folder) / "metrics.json"))) if isinstance(manifest, dict) \
+        else []
 
 
 def _certify_into(loaded, execution, folder: Path):

@@ -10,6 +10,7 @@ metrics from :mod:`platoonlab.analysis.metrics`.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -106,6 +107,29 @@ def footprint(model) -> Footprint:
     return Footprint(memory_per_run=recorded + 2 * tables, table_bytes_per_run=tables, hint=hint)
 
 
+class LeaderTracking:
+    """How far the leader's speed strays from its profile over the runs, beside what the
+    profile asks of it (its acceleration against the leader's command limits): the report's
+    warning when the leader cannot do what the scenario describes (manifest ``leader``)."""
+
+    def __init__(self, model):
+        self.time = model.grid.time
+        self.v_ref, self.a_ref = model.leader_speed, model.leader_accel
+        self.limits = (float(model.vehicles.u_min[0]), float(model.vehicles.u_max[0]))
+        self.worst = 0.0
+
+    def add(self, result) -> None:
+        v_ref = np.interp(result.time, self.time, self.v_ref)
+        with np.errstate(invalid="ignore"):
+            error = np.nanmax(np.abs(result.speed[:, :, 0] - v_ref[:, None]), initial=0.0)
+        self.worst = max(self.worst, float(error) if np.isfinite(error) else math.inf)
+
+    def finish(self) -> dict:
+        return {"speed_error_max": self.worst, "profile_speed_range": [float(self.v_ref.min()), float(self.v_ref.max())],
+                "profile_accel_range": [float(self.a_ref.min()), float(self.a_ref.max())],
+                "command_limits": list(self.limits)}
+
+
 def _num(value) -> str:
     """A metric for the summary line; metrics.json holds null where the run gave NaN (diverged)."""
     return "n/a" if value is None else f"{value:.3f}"
@@ -187,6 +211,7 @@ class PlatoonKind(ScenarioKind):
         metrics = MetricsAccumulator(sc.metrics.settling_band, sc.metrics.string_amplification_floor)
         wanted = {name: sink.accepts(name) for name in ("timeseries", "links")}
         elapsed, output, radio = 0.0, None, None
+        leader = LeaderTracking(model)
         for first in range(0, len(keys), chunk):
             batch = keys[first:first + chunk]
             done = first // chunk * (steps + 1)
@@ -195,6 +220,7 @@ class PlatoonKind(ScenarioKind):
             output = execute_runs(loaded, model, batch, report)
             elapsed += output.elapsed
             metrics.add(output.result)
+            leader.add(output.result)
             part = getattr(output.result, "radio", None)  # an 802.11p channel's counts
             if part is not None:
                 radio = part if radio is None else radio.merge(part)
@@ -229,6 +255,7 @@ class PlatoonKind(ScenarioKind):
             "channel": _channel(model),
             "backend": sc.backend.type,
             "attack_windows": attack_windows(model),
+            "leader": leader.finish(),
             "runs_per_chunk": chunk,
         }
         one_batch = chunk == len(keys)

@@ -41,6 +41,10 @@ td.warn { color: #a85b00; }
          margin: 1em 0; border-radius: 4px; }
 .alert ul { margin: 0.3em 0; }
 .note { color: #666; font-size: 0.9em; }
+.verdict { border-left: 4px solid #2c6fbb; background: #f1f6fc; padding: 0.5em 1em; margin: 1em 0; }
+.verdict p { margin: 0.2em 0; font-size: 1.05em; }
+.verdict ul.warnings { color: #8a4b00; margin: 0.4em 0 0.2em; }
+.verdict ul.warnings li::marker { content: "⚠ "; }
 figure { margin: 1.2em 0; }
 figure img, figure video { max-width: 100%; height: auto; border: 1px solid #eee; }
 div.plotly-figure { width: 100%; border: 1px solid #eee; }
@@ -138,7 +142,8 @@ def manifest_section(manifest: dict) -> Section:
     items = {k: manifest[k] for k in keys if k != "description"}  # the description is under the title
     if not items:
         return Section("Run", '<p class="note">manifest.json is empty.</p>')
-    return Section("Run", kv_table(items, MANIFEST_UNITS, mono=("scenario_sha256", "source")))
+    return Section("Run", "<details><summary>How it was run (manifest.json: seeds, versions, engine ...)</summary>\n"
+                          + kv_table(items, MANIFEST_UNITS, mono=("scenario_sha256", "source")) + "</details>")
 
 
 def _media(path: str, stem: str) -> str:
@@ -215,8 +220,9 @@ def scenario_section(run_dir: Path) -> Section:
 
 
 def render_page(run_dir: Path, manifest: dict, sections: list[Section], figures: list[Figure],
-                interactive: bool = False) -> str:
-    """The whole page: title, description, Run, the kind's sections, Plots, Scenario. With
+                interactive: bool = False, verdict=None) -> str:
+    """The whole page: title, description, the verdict (what happened, warnings), the kind's
+    sections, Plots, then the run's metadata and the scenario, collapsed. With
     ``interactive`` the page loads ``report_assets/plotly.min.js`` (written beside it by
     :func:`platoonlab.report.interactive.write_plotly_asset`) and draws the Plotly figures."""
     name = str(manifest.get("scenario_name") or Path(run_dir).name)
@@ -227,9 +233,13 @@ def render_page(run_dir: Path, manifest: dict, sections: list[Section], figures:
            f"<h1>{escape(name)}</h1>"]
     if description:
         out.append(f'<p class="description">{escape(str(description))}</p>')
+    if verdict is not None:
+        from .verdict import verdict_html
+
+        out.append(verdict_html(verdict))
     interactive = interactive and any(fig.plot is not None for fig in figures)
     scenes = any(fig.scene is not None for fig in figures)
-    shell = [manifest_section(manifest), *sections, figures_section(figures, interactive=interactive),
+    shell = [*sections, figures_section(figures, interactive=interactive), manifest_section(manifest),
              scenario_section(Path(run_dir))]
     for section in shell:
         out += [f"<h2>{escape(section.heading)}</h2>", section.body]

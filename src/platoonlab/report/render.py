@@ -50,5 +50,8 @@ def write_report(run_dir: Path, replot: bool = True, static: bool = False) -> Pa
     interactive = any(f.plot is not None for f in figures) and page_draws
     if interactive:
         write_plotly_asset(run_dir)
-    text = render_page(run_dir, manifest, kind.report_sections(run_dir, manifest, metrics), figures, interactive)
+    from .verdict import verdict
+
+    text = render_page(run_dir, manifest, kind.report_sections(run_dir, manifest, metrics), figures, interactive,
+                       verdict=verdict(manifest, metrics))
     return write_text_atomically(run_dir / "report.html", text)
