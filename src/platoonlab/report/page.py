@@ -188,11 +188,11 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
 
 def _scene_figure(fig: Figure, stem: str) -> str:
     """A canvas the player script animates, its controls, legend and caption."""
-    from .scene import legend_html
+    from .scene import SCENE_FILE, legend_html
 
     scene = fig.scene
     title = escape(str(scene.get("title", "")))
-    link = f' <a href="{escape(fig.path)}">video</a>' if fig.path else ""
+    link = f' <a href="plots/{SCENE_FILE}">data</a>' + (f' <a href="{escape(fig.path)}">video</a>' if fig.path else "")
     return (f'<figure class="scene" id="plot-{escape(stem)}"><div class="note">{title}</div>'
             f'<canvas class="scene" id="scene-{escape(stem)}" aria-label="{title}"></canvas>'
             f'<script type="application/json" id="scene-{escape(stem)}-data">{_embed(scene)}</script>'
