@@ -10,6 +10,7 @@ metrics from :mod:`platoonlab.analysis.metrics`.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -106,6 +107,29 @@ def footprint(model) -> Footprint:
     return Footprint(memory_per_run=recorded + 2 * tables, table_bytes_per_run=tables, hint=hint)
 
 
+class LeaderTracking:
+    """How far the leader's speed strays from its profile over the runs, beside what the
+    profile asks of it (its acceleration against the leader's command limits): the report's
+    warning when the leader cannot do what the scenario describes (manifest ``leader``)."""
+
+    def __init__(self, model):
+        self.time = model.grid.time
+        self.v_ref, self.a_ref = model.leader_speed, model.leader_accel
+        self.limits = (float(model.vehicles.u_min[0]), float(model.vehicles.u_max[0]))
+        self.worst = 0.0
+
+    def add(self, result) -> None:
+        v_ref = np.interp(result.time, self.time, self.v_ref)
+        with np.errstate(invalid="ignore"):
+            error = np.nanmax(np.abs(result.speed[:, :, 0] - v_ref[:, None]), initial=0.0)
+        self.worst = max(self.worst, float(error) if np.isfinite(error) else math.inf)
+
+    def finish(self) -> dict:
+        return {"speed_error_max": self.worst, "profile_speed_range": [float(self.v_ref.min()), float(self.v_ref.max())],
+                "profile_accel_range": [float(self.a_ref.min()), float(self.a_ref.max())],
+                "command_limits": list(self.limits)}
+
+
 def _num(value) -> str:
     """A metric for the summary line; metrics.json holds null where the run gave NaN (diverged)."""
     return "n/a" if value is None else f"{value:.3f}"
@@ -187,6 +211,7 @@ class PlatoonKind(ScenarioKind):
         metrics = MetricsAccumulator(sc.metrics.settling_band, sc.metrics.string_amplification_floor)
         wanted = {name: sink.accepts(name) for name in ("timeseries", "links")}
         elapsed, output, radio = 0.0, None, None
+        leader = LeaderTracking(model)
         for first in range(0, len(keys), chunk):
             batch = keys[first:first + chunk]
             done = first // chunk * (steps + 1)
@@ -195,6 +220,7 @@ class PlatoonKind(ScenarioKind):
             output = execute_runs(loaded, model, batch, report)
             elapsed += output.elapsed
             metrics.add(output.result)
+            leader.add(output.result)
             part = getattr(output.result, "radio", None)  # an 802.11p channel's counts
             if part is not None:
                 radio = part if radio is None else radio.merge(part)
@@ -229,28 +255,42 @@ class PlatoonKind(ScenarioKind):
             "channel": _channel(model),
             "backend": sc.backend.type,
             "attack_windows": attack_windows(model),
+            "leader": leader.finish(),
             "runs_per_chunk": chunk,
         }
         one_batch = chunk == len(keys)
         return Execution(manifest, metrics, {}, summary, elapsed, result=output if one_batch else None,
                          extra_dirs=dict(output.extra_dirs), keep=list(output._keep), per_run=per_run)
 
-    def write_plots(self, run_dir: Path) -> list[Path]:
-        """The PNGs, the interactive figures (plots/figures.json) and the bird's-eye animation,
-        from one batched read of the Parquet files; then the controller's own figures."""
+    def write_plots(self, run_dir: Path, static: bool = False, interactive: bool = True) -> list[Path]:
+        """From one batched read of the Parquet files: the interactive figures
+        (plots/figures.json), the bird's-eye scene the page animates, the PNGs the page does
+        not draw itself (all of them with ``static`` or when not ``interactive``), the video with
+        ``static``; then the controller's own figures."""
         from ..report.birdseye import write_animation
+        from ..report.birdseye_scene import platoon_scene
         from ..report.interactive import write_figures
         from ..report.page import load_json
         from ..report.platoon_figures import build_figures
-        from ..report.plots import _scenario_name, read_series, write_plots
+        from ..report.plots import PLOT_NAMES, _scenario_name, read_series, write_plots
+        from ..report.scene import SCENE_FILE, write_scene
 
         from ..network.radio.plot import write_pdr_plot
 
+        run_dir = Path(run_dir)
         series = read_series(run_dir)
-        written = write_plots(run_dir, series)
-        written.append(write_figures(run_dir / "plots", build_figures(run_dir, *series)))
-        if series[0] is not None:
-            written += write_animation(run_dir, series[0], series[1], f"{_scenario_name(run_dir)}: bird's-eye view")
+        figures = build_figures(run_dir, *series)
+        written = [write_figures(run_dir / "plots", figures)]
+        drawn_by_page = {f["name"] for f in figures} if interactive and not static else set()
+        written += write_plots(run_dir, series, names=[n for n in PLOT_NAMES if n not in drawn_by_page])
+        title = f"{_scenario_name(run_dir)}: bird's-eye view"
+        scene = platoon_scene(run_dir, series[0], series[1], title) if series[0] is not None else None
+        if scene is not None:
+            written.append(write_scene(run_dir / "plots", scene))
+        else:
+            (run_dir / "plots" / SCENE_FILE).unlink(missing_ok=True)
+        if static and series[0] is not None:
+            written += write_animation(run_dir, series[0], series[1], title)
         pdr = write_pdr_plot(run_dir)  # 802.11p channels: PDR against distance
         if pdr is not None:
             written.append(pdr)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..core.errors import InputError
+from .scene import SCENE_CSS
 
 CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; margin: 2em auto;
@@ -40,6 +41,10 @@ td.warn { color: #a85b00; }
          margin: 1em 0; border-radius: 4px; }
 .alert ul { margin: 0.3em 0; }
 .note { color: #666; font-size: 0.9em; }
+.verdict { border-left: 4px solid #2c6fbb; background: #f1f6fc; padding: 0.5em 1em; margin: 1em 0; }
+.verdict p { margin: 0.2em 0; font-size: 1.05em; }
+.verdict ul.warnings { color: #8a4b00; margin: 0.4em 0 0.2em; }
+.verdict ul.warnings li::marker { content: "⚠ "; }
 figure { margin: 1.2em 0; }
 figure img, figure video { max-width: 100%; height: auto; border: 1px solid #eee; }
 div.plotly-figure { width: 100%; border: 1px solid #eee; }
@@ -75,6 +80,7 @@ class Figure:
     caption: str
     plot: dict | None = None
     name: str | None = None  # the element id's stem when ``path`` is None
+    scene: dict | None = None  # an animation the page plays (platoonlab.report.scene); ``path`` its video
 
     @property
     def stem(self) -> str:
@@ -136,7 +142,8 @@ def manifest_section(manifest: dict) -> Section:
     items = {k: manifest[k] for k in keys if k != "description"}  # the description is under the title
     if not items:
         return Section("Run", '<p class="note">manifest.json is empty.</p>')
-    return Section("Run", kv_table(items, MANIFEST_UNITS, mono=("scenario_sha256", "source")))
+    return Section("Run", "<details><summary>How it was run (manifest.json: seeds, versions, engine ...)</summary>\n"
+                          + kv_table(items, MANIFEST_UNITS, mono=("scenario_sha256", "source")) + "</details>")
 
 
 def _media(path: str, stem: str) -> str:
@@ -164,7 +171,9 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
                      f'then <code>platoonlab report DIR</code>.</p>')
     for fig in figures:
         stem = fig.stem
-        if interactive and fig.plot is not None:
+        if fig.scene is not None:
+            parts.append(_scene_figure(fig, stem))
+        elif interactive and fig.plot is not None:
             height = int(fig.plot.get("layout", {}).get("height", 430))
             link = f'<a href="{escape(fig.path)}">PNG</a>' if fig.path else ""
             parts.append(f'<figure id="plot-{escape(stem)}"><div class="plotly-figure" id="fig-{escape(stem)}" '
@@ -175,6 +184,27 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
             parts.append(f'<figure id="plot-{escape(stem)}">{_media(fig.path, stem)}'
                          f'<figcaption>{escape(fig.caption)}</figcaption></figure>')
     return Section(heading, "\n".join(parts))
+
+
+def _scene_figure(fig: Figure, stem: str) -> str:
+    """A canvas the player script animates, its controls, legend and caption."""
+    from .scene import SCENE_FILE, legend_html
+
+    scene = fig.scene
+    title = escape(str(scene.get("title", "")))
+    link = f' <a href="plots/{SCENE_FILE}">data</a>' + (f' <a href="{escape(fig.path)}">video</a>' if fig.path else "")
+    return (f'<figure class="scene" id="plot-{escape(stem)}"><div class="note">{title}</div>'
+            f'<canvas class="scene" id="scene-{escape(stem)}" aria-label="{title}"></canvas>'
+            f'<script type="application/json" id="scene-{escape(stem)}-data">{_embed(scene)}</script>'
+            '<div class="scene-controls"><button type="button">play</button><input type="range" min="0" value="0" '
+            f'aria-label="frame"></div>{legend_html(scene)}<figcaption>{escape(fig.caption)}{link}</figcaption>'
+            "</figure>")
+
+
+def _embed(value) -> str:
+    from .interactive import embed_json
+
+    return embed_json(value)
 
 
 def scenario_section(run_dir: Path) -> Section:
@@ -190,25 +220,35 @@ def scenario_section(run_dir: Path) -> Section:
 
 
 def render_page(run_dir: Path, manifest: dict, sections: list[Section], figures: list[Figure],
-                interactive: bool = False) -> str:
-    """The whole page: title, description, Run, the kind's sections, Plots, Scenario. With
+                interactive: bool = False, verdict=None) -> str:
+    """The whole page: title, description, the verdict (what happened, warnings), the kind's
+    sections, Plots, then the run's metadata and the scenario, collapsed. With
     ``interactive`` the page loads ``report_assets/plotly.min.js`` (written beside it by
     :func:`platoonlab.report.interactive.write_plotly_asset`) and draws the Plotly figures."""
     name = str(manifest.get("scenario_name") or Path(run_dir).name)
     description = manifest.get("description")
     out = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
            '<meta name="viewport" content="width=device-width, initial-scale=1">',
-           f"<title>{escape(name)} — platoonlab report</title>", f"<style>{CSS}</style>", "</head>", "<body>",
+           f"<title>{escape(name)} — platoonlab report</title>", f"<style>{CSS}{SCENE_CSS}</style>", "</head>", "<body>",
            f"<h1>{escape(name)}</h1>"]
     if description:
         out.append(f'<p class="description">{escape(str(description))}</p>')
+    if verdict is not None:
+        from .verdict import verdict_html
+
+        out.append(verdict_html(verdict))
     interactive = interactive and any(fig.plot is not None for fig in figures)
-    shell = [manifest_section(manifest), *sections, figures_section(figures, interactive=interactive),
+    scenes = any(fig.scene is not None for fig in figures)
+    shell = [*sections, figures_section(figures, interactive=interactive), manifest_section(manifest),
              scenario_section(Path(run_dir))]
     for section in shell:
         out += [f"<h2>{escape(section.heading)}</h2>", section.body]
     out.append(f"<footer>Rendered by platoonlab {escape(__version__)} from the files of this run folder."
                "</footer>")
+    if scenes:
+        from .scene import PLAYER_SCRIPT
+
+        out.append(f"<script>{PLAYER_SCRIPT}</script>")
     if interactive:
         from .interactive import ASSET_DIR, DRAW_SCRIPT, PLOTLY_JS
 
