@@ -38,8 +38,10 @@ $(VENV)/.report: $(VENV)/.base pyproject.toml
 	$(call install,-e ".[report]")
 	touch $@
 
-$(VENV)/.test: $(VENV)/.base pyproject.toml
-	$(call install,-e ".[test]")
+# The tests also install the example components of examples/ (docs/extending.md): they are
+# found, as any third party's, through their entry points.
+$(VENV)/.test: $(VENV)/.base pyproject.toml examples/platoonlab-examples/pyproject.toml
+	$(call install,-e ".[test]" -e examples/platoonlab-examples)
 	touch $@
 
 venv: $(VENV)/.core

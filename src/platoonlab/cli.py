@@ -583,8 +583,12 @@ def validate(
 
 @app.command("list")
 @_guard
-def list_():
-    """List the built-in scenarios with a one-line description."""
+def list_(components: bool = typer.Option(False, "--components",
+                                          help="list the registered components (built-in and installed) instead")):
+    """List the built-in scenarios with a one-line description (or the components)."""
+    if components:
+        _list_components()
+        return
     from .scenario.load import library_names, load
 
     names = library_names()
@@ -592,6 +596,28 @@ def list_():
     for name in names:
         sc = load(name).scenario
         typer.echo(f"{name:<{width}}  {sc.kind:<8}  {sc.description}")
+
+
+def _list_components() -> None:
+    """Every component kind: its registered types, where each comes from and where it runs."""
+    from .components import registry
+
+    for kind in registry.KINDS.values():
+        typer.echo(f"{kind.name} ({kind.field}; entry points: {kind.group}"
+                   + ("" if kind.open else "; built-ins only so far") + ")")
+        rows = registry.entries(kind.name)
+        width = max([len(e.type) for e in rows] + [4])
+        for entry in rows:
+            summary = entry.summary
+            if entry.origin != "built-in" and not summary:
+                try:  # an installed component says what it is itself
+                    summary = getattr(registry.load_target(entry.target), "summary", "") or entry.target
+                except registry.ComponentLoadError as exc:
+                    summary = f"cannot be loaded: {exc}"
+            typer.echo(f"  {entry.type:<{width}}  {entry.origin:<20}  {entry.engine:<8}  {summary}")
+        for entry in registry.shadowed(kind.name):
+            typer.echo(f"  {entry.type:<{width}}  {entry.origin:<20}  (not used: a built-in has this name)")
+    typer.echo('a scenario can also name one directly: type = "python", entry = "module:Class" (docs/extending.md)')
 
 
 @app.command()

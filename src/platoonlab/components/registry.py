@@ -91,7 +91,7 @@ BUILTINS: dict[str, list[Entry]] = {
                       "IEEE 802.11p: frame level (event model of the medium)", "numpy")],
     "detector": [Entry("detector", "seed", "platoonlab.control.resilient", _B, "Algorithm 1 as printed"),
                  Entry("detector", "predictive", "platoonlab.control.predictive_detection", _B,
-                       "each neighbour's beacons against its own lag model", "numpy")],
+                       "each neighbour's beacons against its own lag model")],
     "attack": [Entry("attack", t, "platoonlab.attacks", _B) for t in (
         "falsification", "replay", "spoofing", "dos", "burst", "delay-injection")],
     "plant": [Entry("plant", t, "platoonlab.vehicles.dynamics", _B) for t in (
@@ -106,7 +106,9 @@ def installed(kind: str) -> tuple[Entry, ...]:
     found = []
     for point in metadata.entry_points(group=KINDS[kind].group):
         origin = getattr(point.dist, "name", None) or "entry point"
-        found.append(Entry(kind, point.name, point.value, origin))
+        # A controller component runs compiled; a metric runs on the result, in Python.
+        found.append(Entry(kind, point.name, point.value, origin, engine="compiled" if kind == "controller"
+                           else "python"))
     return tuple(sorted(found, key=lambda e: e.type))
 
 

@@ -17,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 
 from ..analysis.metrics import MetricsAccumulator
+from ..components.metrics_run import ExtraMetrics
 from ..network.beacons import BeaconConfig
 from ..scenario.schema import Scenario, SumoBackendSpec
 from ..run.resources import Footprint, gib, runs_per_chunk
@@ -209,6 +210,7 @@ class PlatoonKind(ScenarioKind):
         whole = isinstance(sc.backend, SumoBackendSpec) or hasattr(model.controller, "extra_metrics")
         chunk = len(keys) if whole else runs_per_chunk(fp, len(keys))
         metrics = MetricsAccumulator(sc.metrics.settling_band, sc.metrics.string_amplification_floor)
+        extra_metrics = ExtraMetrics(sc.metrics.extra) if sc.metrics.extra else None
         wanted = {name: sink.accepts(name) for name in ("timeseries", "links")}
         elapsed, output, radio = 0.0, None, None
         leader = LeaderTracking(model)
@@ -220,6 +222,8 @@ class PlatoonKind(ScenarioKind):
             output = execute_runs(loaded, model, batch, report)
             elapsed += output.elapsed
             metrics.add(output.result)
+            if extra_metrics is not None:
+                extra_metrics.add(output.result)
             leader.add(output.result)
             part = getattr(output.result, "radio", None)  # an 802.11p channel's counts
             if part is not None:
@@ -231,6 +235,9 @@ class PlatoonKind(ScenarioKind):
         result = output.result
         per_run = metrics.per_run()
         metrics = metrics.finish()
+        if extra_metrics is not None:  # metric components (components/metric.py)
+            metrics["extra"], values = extra_metrics.finish()
+            per_run.update(values)
         extra = getattr(model.controller, "extra_metrics", None)
         if extra is not None:
             metrics["controller"] = extra(result)

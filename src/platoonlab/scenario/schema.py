@@ -707,7 +707,24 @@ class SensorsSpec(Strict):
 
 
 # --------------------------------------------------------------------------- metrics
+class MetricComponentSpec(Strict):
+    """A metric component (docs/extending.md): a registered ``type``, or ``type = "python"``
+    with ``entry = "module:Class"``; ``params`` validated by the component's own schema."""
+
+    type: str = Field(description='a registered metric component, or "python" (with entry)')
+    entry: str | None = Field(None, description='"module:Class" of a Metric (type = "python")')
+    params: dict[str, Any] = Field({}, description="the component's parameters (its own schema)")
+
+    @model_validator(mode="after")
+    def _resolved(self):
+        _, validated = component_params("metric", self.type, self.entry, self.params)
+        object.__setattr__(self, "params", validated.model_dump(mode="python"))
+        return self
+
+
 class MetricsSpec(Strict):
+    extra: list[MetricComponentSpec] = Field([], description="metric components: one value per run each, "
+                                                             "in metrics.json under extra")
     settling_band: PositiveFloat = Field(0.1, description="|spacing error| band for the settling time [m]")
     string_amplification_floor: PositiveFloat = Field(
         0.01, description="smallest predecessor peak spacing error a string amplification ratio is computed "

@@ -20,7 +20,13 @@ from numba.extending import overload
 
 from ..history import POS, SPD
 from ..inputs import StepInputs
-from ._jit import kernel, part
+from ._jit import part
+
+# Called from the tick (not inlined: see the note above ``inputs``), and not cached on their
+# own: their signatures name the component's classes, which the shared index files of other
+# processes could not unpickle; the tick's machine code, cached apart per component
+# (driver.py), holds them.
+_called = numba.njit(nogil=True, error_model="numpy", _nrt=False)
 
 # constants, state (each field (B, ...)), the context below; radar gap and rel_speed (B, N)
 # scratch; gap_noise / speed_noise (B, L, N-1) standard normals of the block (L = 0: none).
@@ -113,7 +119,7 @@ def _state_of_run(s, b):
     return impl
 
 
-@kernel
+@_called
 def of_run(law, b):
     return Law(law.constants, state_of_run(law.state, b), law.context, law.gap[b], law.rel_speed[b],
                law.gap_noise[b], law.speed_noise[b], law.gap_std, law.speed_std)
@@ -148,7 +154,7 @@ def inputs(law_run, link_view, now, k_step, step_length):
                       law_run.rel_speed, ctx.length, ctx.lag, ctx.u_min, ctx.u_max)
 
 
-@kernel
+@_called
 def step(law_run, link_view, now, k_step, step_in_block, step_length, commands):
     """The law's commands for one step of one run (commands[0] is the engine's)."""
     if law_run.context.needs_radar:
@@ -157,7 +163,7 @@ def step(law_run, link_view, now, k_step, step_in_block, step_length, commands):
     command(law_run.constants, law_run.state, inputs(law_run, link_view, now, k_step, step_length), commands)
 
 
-@kernel
+@_called
 def record_step(law_run, link_view, now, k_step, step_length, record_row, link_records, vehicle_records):
     record(law_run.constants, law_run.state, inputs(law_run, link_view, now, k_step, step_length), link_records[record_row],
            vehicle_records[record_row])

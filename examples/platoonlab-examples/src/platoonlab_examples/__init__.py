@@ -1,0 +1,1 @@
+"""Example components registered from outside platoonlab (docs/extending.md)."""

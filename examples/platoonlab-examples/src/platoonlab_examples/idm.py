@@ -1,0 +1,91 @@
+"""The Intelligent Driver Model as a platoonlab controller component, in one module.
+
+Treiber, Hennecke & Helbing, "Congested traffic states in empirical observations and
+microscopic simulations", Phys. Rev. E 62, 1805 (2000), eqs. (1)-(2): follower i with speed
+v, bumper gap s to its predecessor and approach rate dv = v - v_pred accelerates at
+
+    u = a [1 - (v / v0)^delta - (s*(v, dv) / s)^2],   s*(v, dv) = s0 + max(0, v T + v dv / (2 sqrt(a b)))
+
+with the paper's highway parameters v0 = 120 km/h, T = 1.6 s, s0 = 2 m, a = 0.73 m/s^2,
+b = 1.67 m/s^2, delta = 4 (Table 1). The gap s is the radar's; the predecessor's speed
+comes from its latest beacon (``approach = "beacon"``, delayed by the network: the
+cooperative reading) or from the radar (``"radar"``: the original, sensor-only model).
+At equilibrium (dv = 0, u = 0) the gap is s_e(v) = (s0 + v T) / sqrt(1 - (v / v0)^delta),
+the law's own spacing policy (``desired_gap``).
+
+One module and one registration (this package's pyproject.toml, entry point group
+``platoonlab.controllers``) make it a controller any scenario can name:
+``controller = { type = "idm", params = { time_headway = 1.2 } }``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from platoonlab.components import SPEED, KernelController
+
+
+class IdmParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    desired_speed: float = Field(120 / 3.6, gt=0, description="v0 [m/s]")
+    time_headway: float = Field(1.6, gt=0, description="T [s]")
+    standstill: float = Field(2.0, ge=0, description="s0 [m]")
+    max_acceleration: float = Field(0.73, gt=0, description="a [m/s^2]")
+    comfortable_deceleration: float = Field(1.67, gt=0, description="b [m/s^2]")
+    exponent: float = Field(4.0, gt=0, description="delta [-]")
+    approach: Literal["beacon", "radar"] = Field("beacon", description="the predecessor's speed from its beacon "
+                                                                       "(delayed) or from the radar (now)")
+
+
+# The namedtuples the compiled code refers to, at the module's top level under their own names.
+IdmConstants = namedtuple("IdmConstants", "v0 T s0 a b delta sqrt_ab from_beacon")
+IdmState = namedtuple("IdmState", "")
+
+
+class Idm(KernelController):
+    name = "idm"
+    summary = "Intelligent Driver Model (Treiber et al. 2000), predecessor's speed from its beacon"
+    Params = IdmParams
+    Constants = IdmConstants
+    State = IdmState
+    uses_spacing = False  # s*(v, dv) is the law's own
+    needs_radar = True
+
+    def __init__(self, params, context):
+        super().__init__(params, context)
+        if params.approach == "beacon":
+            missing = [i for i in range(1, self.links.n) if not np.any((self.links.receiver == i)
+                                                                      & (self.links.sender == i - 1))]
+            if missing:
+                raise ValueError(f"approach = \"beacon\" needs the predecessor link i <- i-1 for vehicle(s) "
+                                 f"{', '.join(map(str, missing))}; the topology lacks it")
+
+    def constants(self):
+        p = self.params
+        return IdmConstants(p.desired_speed, p.time_headway, p.standstill, p.max_acceleration,
+                            p.comfortable_deceleration, p.exponent,
+                            2.0 * math.sqrt(p.max_acceleration * p.comfortable_deceleration),
+                            p.approach == "beacon")
+
+    def desired_gap(self, speed):
+        p = self.params
+        ratio = np.minimum(np.asarray(speed) / p.desired_speed, 1.0 - 1e-12)
+        return (p.standstill + p.time_headway * np.asarray(speed)) / np.sqrt(1.0 - ratio ** p.exponent)
+
+    @staticmethod
+    def command(c, s, io, u):
+        for i in range(1, io.state.shape[0]):
+            v = io.state[i, SPEED]
+            if c.from_beacon:
+                dv = v - io.sender_state[io.front_link[i], SPEED]
+            else:
+                dv = -io.rel_speed[i]
+            wanted = c.s0 + max(0.0, v * c.T + v * dv / c.sqrt_ab)
+            gap = max(io.gap[i], 1e-3)  # a collision leaves no gap: brake as hard as the law says
+            u[i] = c.a * (1.0 - (v / c.v0) ** c.delta - (wanted / gap) ** 2)
