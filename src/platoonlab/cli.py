@@ -478,10 +478,9 @@ def sweep(
     for item in (vary or []) + (set_ or []):
         _require_utf8(item, "--vary")
     _require_utf8(target, "scenario")
-    with _Phase("checking every point"):
-        campaign = build_campaign(target, vary, zipped or None, runs, chunk, timeseries, set_ or [])
-    kind = get_kind(campaign.kind)
-    require_command(kind, "run", campaign.source)
+    # Options checked before the first phase: a bad one is then the only line printed.
+    if jobs is not None and scheduler is None and jobs < 1:
+        raise InputError("must be at least 1", field="--jobs")
     if plot:
         from .analysis.metrics import METRICS
         from .campaign.plots import DEFAULT_METRICS
@@ -491,6 +490,10 @@ def sweep(
         for name in plot:
             if name not in known:
                 raise InputError(f"unknown metric {name!r} (known: {', '.join(sorted(known))})", field="--plot")
+    with _Phase("checking every point"):
+        campaign = build_campaign(target, vary, zipped or None, runs, chunk, timeseries, set_ or [])
+    kind = get_kind(campaign.kind)
+    require_command(kind, "run", campaign.source)
     if out is None:
         out = Path("runs") / f"{campaign.base.get('name', 'campaign')}-sweep"
     _require_utf8(out, "--out")

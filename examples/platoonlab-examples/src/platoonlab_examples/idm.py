@@ -44,7 +44,8 @@ class IdmParams(BaseModel):
 
 
 # The namedtuples the compiled code refers to, at the module's top level under their own names.
-IdmConstants = namedtuple("IdmConstants", "v0 T s0 a b delta sqrt_ab from_beacon")
+# Reciprocals (1 / v0, 1 / (2 sqrt(a b))) turn two of the law's three divisions into products.
+IdmConstants = namedtuple("IdmConstants", "inv_v0 T s0 a delta inv_2sqrt_ab from_beacon")
 IdmState = namedtuple("IdmState", "")
 
 
@@ -68,9 +69,8 @@ class Idm(KernelController):
 
     def constants(self):
         p = self.params
-        return IdmConstants(p.desired_speed, p.time_headway, p.standstill, p.max_acceleration,
-                            p.comfortable_deceleration, p.exponent,
-                            2.0 * math.sqrt(p.max_acceleration * p.comfortable_deceleration),
+        return IdmConstants(1.0 / p.desired_speed, p.time_headway, p.standstill, p.max_acceleration, p.exponent,
+                            1.0 / (2.0 * math.sqrt(p.max_acceleration * p.comfortable_deceleration)),
                             p.approach == "beacon")
 
     def desired_gap(self, speed):
@@ -86,6 +86,13 @@ class Idm(KernelController):
                 dv = v - io.sender_state[io.front_link[i], SPEED]
             else:
                 dv = -io.rel_speed[i]
-            wanted = c.s0 + max(0.0, v * c.T + v * dv / c.sqrt_ab)
+            wanted = c.s0 + max(0.0, v * c.T + v * dv * c.inv_2sqrt_ab)
             gap = max(io.gap[i], 1e-3)  # a collision leaves no gap: brake as hard as the law says
-            u[i] = c.a * (1.0 - (v / c.v0) ** c.delta - (wanted / gap) ** 2)
+            ratio = v * c.inv_v0
+            if c.delta == 4.0:  # the paper's exponent: two products instead of a call to pow
+                ratio = ratio * ratio
+                free_road = ratio * ratio
+            else:
+                free_road = ratio ** c.delta
+            interaction = wanted / gap
+            u[i] = c.a * (1.0 - free_road - interaction * interaction)
