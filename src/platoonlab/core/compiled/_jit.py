@@ -25,20 +25,26 @@ _HERE = Path(__file__).resolve().parent
 _PACKAGE = _HERE.parents[1]
 # Modules whose code or constants the kernels compile in: Numba's cache checks only the
 # file of each function itself, not what it calls or the globals it froze.
+_RADIO = _PACKAGE / "network" / "radio"
 _SOURCES = sorted(_HERE.glob("*.py")) + [_PACKAGE / "core" / "history.py", _PACKAGE / "control" / "plexe.py",
                                           _PACKAGE / "vehicles" / "dynamics.py",
-                                          _PACKAGE / "vehicles" / "standstill.py"]
+                                          _PACKAGE / "vehicles" / "standstill.py", _PACKAGE / "core" / "jitable.py",
+                                          *(_RADIO / f"{name}.py" for name in ("frame", "medium", "phy", "pathloss",
+                                                                               "fading"))]
+# Folders whose cached kernels those sources reach: the tick's, and the frame level's
+# entry points (core/jitable.compiled, cached beside network/radio/frame.py and medium.py).
+_KERNEL_DIRS = (_HERE, _RADIO)
 
 
 def _cache_dirs() -> list[Path]:
     """Where Numba keeps this package's machine code: ``__pycache__`` beside the sources,
-    or its folder under ``NUMBA_CACHE_DIR`` when that is set."""
+    or their folders under ``NUMBA_CACHE_DIR`` when that is set."""
     if numba.config.CACHE_DIR:
         from numba.core.caching import UserProvidedCacheLocator
 
-        sub = UserProvidedCacheLocator.get_suitable_cache_subpath(str(_HERE / "loop.py"))
-        return [Path(numba.config.CACHE_DIR) / sub]
-    return [_HERE / "__pycache__"]
+        return [Path(numba.config.CACHE_DIR) / UserProvidedCacheLocator.get_suitable_cache_subpath(str(d / "x.py"))
+                for d in _KERNEL_DIRS]
+    return [d / "__pycache__" for d in _KERNEL_DIRS]
 
 
 def _drop_stale_cache() -> None:

@@ -3,7 +3,8 @@
 Unlike the stochastic channel, delivery depends on where the vehicles are when a beacon
 is generated, so nothing is planned ahead: at step k the links whose senders beacon now
 are decided from the distances at k (analytical level: uniform < PDR(d); frame level:
-the medium of :mod:`.frame`), their arrivals wait in ``pending`` at the arrival step's
+the medium of :mod:`.medium`, one step at a time by :func:`.frame.platoon_step`, which the
+compiled tick calls as well), their arrivals wait in ``pending`` at the arrival step's
 history slot, and the view takes the freshest beacon delivered by k. The compiled
 kernel (core/compiled/network.py, ``beacon_view``) makes the same decisions from the same
 numbers, one run at a time.
@@ -49,17 +50,13 @@ class RadioBeaconNetwork(BeaconNetwork):
             from .frame import PlatoonMedium
 
             self.groups = {}
-            self.medium = PlatoonMedium(radio, config.phase_steps, self.period, links, keys, dt, N)
+            self.medium = PlatoonMedium(radio, config.phase_steps, self.period, links, keys, dt, N, n_steps,
+                                        self.stats.sent, self.stats.delivered, self.stats.distance_sum)
 
     def _send(self, k: int, position: np.ndarray) -> None:
         """Decide the beacons generated at step k and queue their arrivals."""
         if self.medium is not None:
-            runs, edges, gen, arrival = self.medium.step(k, position, self.stats)
-            slots = arrival % self.history_depth
-            # Receptions of one link may land in one slot: the newest generation wins.
-            order = np.argsort(gen, kind="stable")
-            self.pending[runs[order], edges[order], slots[order]] = np.maximum(
-                self.pending[runs[order], edges[order], slots[order]], gen[order])
+            self.medium.step(k, position, self.pending)  # its arrivals straight into pending
         else:
             phase = k % self.period
             group = self.groups.get(phase)

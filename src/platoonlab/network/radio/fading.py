@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import gammaincc
 
+from ...core.jitable import jitable
 from .params import Radio80211p
 
 
@@ -27,10 +28,15 @@ def exceed_probability(radio: Radio80211p, mean_w, threshold_w, d) -> np.ndarray
     return gammaincc(m, m * threshold_w / mean_w)
 
 
-def draw_power(radio: Radio80211p, mean_w, d, rng: np.random.Generator) -> np.ndarray:
-    """One faded received power [W] per entry of mean_w (Gamma(m, mean / m))."""
-    mean_w = np.asarray(mean_w, dtype=float)
-    if not radio.m_bands:
-        return mean_w.copy()
-    m = radio.m_at(d)
+@jitable
+def faded_power(m_from, m_bands, mean_w, d, rng):
+    """One faded received power [W] of mean mean_w at distance d [m]: Gamma(m, mean / m),
+    m of the band d falls in (``m_from``, ``m_bands``: Radio80211p's, as arrays; none: no
+    fading), drawn as numpy's ``Generator.gamma`` draws it."""
+    if m_bands.size == 0:
+        return mean_w
+    m = m_bands[0]
+    for i in range(min(m_from.size, m_bands.size)):
+        if d >= m_from[i]:
+            m = m_bands[i]
     return rng.gamma(m, mean_w / m)

@@ -1,42 +1,30 @@
-"""The frame level: an event model of the shared medium (docs/network.md, "Frame level").
+"""The frame level in the platoon loop and in experiments (docs/network.md, "Frame level").
 
-Every station (each vehicle, each background transmitter) sends its frames over one
-medium, in continuous time:
+The medium itself is :mod:`.medium`. Here:
 
-- Access (IEEE 802.11-2016 10.3.4, DCF broadcast, no retransmission): a frame that finds
-  the medium idle is sent once the medium has stayed idle for AIFS from its arrival (as
-  ns-3 3.44 does: a backoff of 0 slots started at the arrival); one that finds it busy
-  draws a backoff of K ~ U{0..CW} slots, counted down only while the medium has been idle
-  for AIFS, frozen while busy. After each transmission the station draws a new backoff (post-backoff). A
-  station's queue holds one beacon: a beacon not yet sent when the next is generated is
-  dropped (Veins' beacons).
-- Carrier sense: a station finds the medium busy while it transmits, while it receives a
-  frame it locked on, and while a frame's power at it reaches ``cca_threshold_dbm``.
-- Reception: a station locks on a frame when it is neither transmitting nor already
-  receiving, the frame's power P clears the sensitivity and its SINR at the start clears
-  the preamble-detection threshold. The frame's power at each station is drawn once per
-  frame and station (path loss of :mod:`.pathloss` at the distance of the generation
-  instant, Nakagami-m fading). Its SINR over time is P / (N + the sum of every other
-  frame on the air at that station); it decodes when the SINR clears the threshold
-  throughout (threshold model), or with the product of the chunk probabilities (P-3) of
-  the SIGNAL field (BPSK 1/2) and the data (QPSK 1/2) over the intervals of constant
-  interference (NIST model). A station that starts transmitting loses what it receives.
-- Latency: from the beacon's generation to the end of its reception, plus propagation d / c.
+- :func:`platoon_step`: one step of one run's medium in the loop, written once for both
+  engines (the numpy engine calls it compiled through :class:`PlatoonMedium`, the
+  compiled tick from its loop): the beacons of the step handed to their MACs, the
+  background frames due, the medium run to the next step, each reception of a beacon an
+  arrival in ``pending`` and a latency sample;
+- :class:`PlatoonMedium`: the per-run arrays and draws of the platoon's medium, and the
+  numpy engine's loop over runs;
+- :class:`Medium`: one medium driven from Python (tests, :func:`line_experiment`).
 """
 
 from __future__ import annotations
 
-import heapq
+from collections import namedtuple
 
 import numpy as np
 
-from .analytical import decode_threshold_w, frame_bytes
-from .fading import draw_power
-from .params import SPEED_OF_LIGHT, Radio80211p
-from .pathloss import dbm_to_watt, mean_power
-from .phy import DATA_BITS_PER_SYMBOL, PREAMBLE, SIGNAL, SYMBOL, airtime, chunk_success
+from ...core.jitable import compiled, jitable
+from .analytical import frame_bytes
+from .medium import DONE, TABLE_FULL, new_state, phy_of, run_until, submit
+from .params import Radio80211p
+from .phy import airtime
 
-TIE = 1e-12  # [s] accesses this close start together (neither can sense the other)
+RNG_STREAM = "beacon/80211p-frame"  # the per-run stream of the medium's draws
 
 
 def max_latency(radio: Radio80211p, period: float) -> float:
@@ -45,275 +33,207 @@ def max_latency(radio: Radio80211p, period: float) -> float:
     return period + airtime(frame_bytes(radio)) + 1e-5
 
 
-class _Frame:
-    __slots__ = ("sender", "tag", "t_gen", "start", "end", "power", "distance", "sensed", "locked", "size")
+# What every run shares: the vehicles' beacon phases (N,) [steps] and period [steps], the
+# link of each (receiver, sender) pair of stations (-1: none), the beacon and background
+# frame sizes [bytes], the background's frame interval [s], and the step dt [s].
+Platoon = namedtuple("Platoon", "phase period link_of size bg_size bg_interval dt")
+# One run's own: the vehicles' hand-off offsets (N,) [s] within their step, the background's
+# next frame times (Q,) [s], the stations' coordinates (n,) x2 [m] (x of the vehicles
+# rewritten every step), the channel's counts per link (E,), and the latency samples:
+# sample_link/step/latency[:n_samples[0]] (the link, the step of the reception, [s]).
+Run = namedtuple("Run", "offsets bg_next x y sent delivered distance_sum sample_link sample_step sample_latency "
+                        "n_samples")
 
-    def __init__(self, sender, tag, t_gen, size):
-        self.sender, self.tag, self.t_gen, self.size = sender, tag, t_gen, size
+
+@jitable
+def platoon_step(m, phy, rng, pl, run, k, position, pending):
+    """Step k of one run's medium: the vehicles whose phase comes hand their beacon (the
+    state of step k, at ``position`` (N,) [m]) to their MAC at t_k + offset, then the
+    background frames due before t_{k+1}; the medium runs to t_{k+1}. Each reception of a
+    beacon on a link arrives at k_gen + ceil(latency / dt), latency from its state's
+    sampling, into ``pending`` (E, depth) at that step's slot (the newest generation
+    wins). Returns DONE, or TABLE_FULL (an internal fault: the table is sized by
+    :class:`PlatoonMedium`)."""
+    n_vehicles = position.size
+    t0, t1 = k * pl.dt, (k + 1) * pl.dt
+    for j in range(n_vehicles):
+        run.x[j] = position[j]
+    phase = k % pl.period
+    for j in range(n_vehicles):
+        if pl.phase[j] != phase:
+            continue
+        if submit(m, j, t0 + run.offsets[j], pl.size, k, run.x, run.y) != DONE:
+            return TABLE_FULL
+        for r in range(n_vehicles):
+            e = pl.link_of[r, j]
+            if e >= 0:
+                run.sent[e] += 1
+                run.distance_sum[e] += abs(position[j] - position[r])
+    for i in range(run.bg_next.size):
+        while run.bg_next[i] < t1:
+            if submit(m, n_vehicles + i, run.bg_next[i], pl.bg_size[i], -1, run.x, run.y) != DONE:
+                return TABLE_FULL
+            run.bg_next[i] += pl.bg_interval[i]
+    depth = pending.shape[1]
+    while True:
+        status = run_until(m, phy, rng, t1)
+        for q in range(m.n_log[0]):
+            tag = m.log_tag[q]
+            e = pl.link_of[m.log_receiver[q], m.log_sender[q]]
+            if tag < 0 or e < 0 or not m.log_ok[q]:
+                continue
+            t_rx = m.log_t_rx[q]
+            run.delivered[e] += 1
+            s = run.n_samples[0]
+            run.sample_link[s], run.sample_step[s], run.sample_latency[s] = e, k, t_rx - m.log_t_gen[q]
+            run.n_samples[0] = s + 1
+            arrival = tag + np.int64(np.ceil((t_rx - tag * pl.dt) / pl.dt - 1e-9))
+            slot = arrival % depth
+            if pending[e, slot] < tag:
+                pending[e, slot] = tag
+        m.n_log[0] = 0
+        if status == DONE:
+            return DONE
+
+
+class PlatoonMedium:
+    """The frame level's arrays for every run of a platoon: one medium per run, the
+    vehicles stations 0..N-1 on the road's axis, background transmitters after them.
+
+    At step k each vehicle whose phase comes hands its beacon to its MAC at t_k + o_j dt,
+    o_j ~ U[0, 1) drawn per run and vehicle once: the continuous beacon timers of PLEXE
+    that the step grid quantizes (without them, vehicles of one phase would all find the
+    medium idle at the same instant and always collide).
+    """
+
+    def __init__(self, radio: Radio80211p, phase_steps, period: int, links, keys, dt: float, n_vehicles: int,
+                 n_steps: int, sent: np.ndarray, delivered: np.ndarray, distance_sum: np.ndarray):
+        """``sent``, ``delivered``, ``distance_sum`` (B, E): the engine's counts, which the
+        medium adds to."""
+        N, B, E = n_vehicles, len(keys), links.size
+        background = radio.background
+        n = N + len(background)
+        self.n_vehicles, self.links = N, links
+        self.phy = phy_of(radio)
+        link_of = np.full((n, n), -1, np.int64)  # [receiver, sender] -> link
+        link_of[links.receiver, links.sender] = np.arange(E)
+        self.platoon = Platoon(np.asarray(phase_steps, np.int64) % period, int(period), link_of, frame_bytes(radio),
+                               np.array([bg.size + radio.mac_overhead_bytes for bg in background], np.int64),
+                               np.array([1.0 / bg.rate for bg in background]), float(dt))
+        # Frames alive at once: at most one queued and one on the air per station, those
+        # handed over in this step and any left from the last (a hand-off at exactly t_{k+1}).
+        per_step = N + sum(int(np.ceil(bg.rate * dt)) + 1 for bg in background)
+        capacity = 2 * n + 2 * per_step + 8
+        samples = E * (-(-(n_steps + 1) // period) + 1)  # at most one per beacon sent
+        self.rngs, self.states, self.runs = [], [], []
+        for b, key in enumerate(keys):
+            rng = np.random.Generator(np.random.PCG64(key.sequence(RNG_STREAM)))
+            offsets = rng.random(N) * dt
+            bg_next = np.array([rng.random() / bg.rate for bg in background])
+            x = np.zeros(n)
+            y = np.zeros(n)
+            for i, bg in enumerate(background):
+                x[N + i], y[N + i] = bg.x, bg.y
+            self.rngs.append(rng)
+            self.states.append(new_state(n, capacity, 4 * n))
+            self.runs.append(Run(offsets, bg_next, x, y, sent[b], delivered[b], distance_sum[b],
+                                 np.zeros(samples, np.int64), np.zeros(samples, np.int64), np.zeros(samples),
+                                 np.zeros(1, np.int64)))
+        self._step = None
+
+    def step(self, k: int, position: np.ndarray, pending: np.ndarray) -> None:
+        """The numpy engine's step k: every run's medium (positions (B, N) [m], pending (B, E, depth))."""
+        if self._step is None:
+            self._step = compiled(platoon_step)
+        for b in range(len(self.runs)):
+            status = self._step(self.states[b], self.phy, self.rngs[b], self.platoon, self.runs[b], k, position[b],
+                                pending[b])
+            check(status)
+
+    def busy_time(self) -> float:
+        """[s] the vehicles sensed the medium busy, summed over vehicles and runs."""
+        return float(sum(state.busy_time[:self.n_vehicles].sum() for state in self.states))
+
+    def latency_samples(self) -> list:
+        """Per link, the delivered beacons' latencies [s], step by step and run by run."""
+        count = [int(run.n_samples[0]) for run in self.runs]
+        link = np.concatenate([run.sample_link[:c] for run, c in zip(self.runs, count)])
+        step = np.concatenate([run.sample_step[:c] for run, c in zip(self.runs, count)])
+        latency = np.concatenate([run.sample_latency[:c] for run, c in zip(self.runs, count)])
+        order = np.argsort(step, kind="stable")  # runs in order within a step, receptions in order within a run
+        link, latency = link[order], latency[order]
+        return [latency[link == e] for e in range(self.links.size)]
+
+
+def check(status: int) -> None:
+    if status == TABLE_FULL:
+        raise RuntimeError("internal fault: the frame level's table of frames overflowed")
+
+
+Frame = namedtuple("Frame", "sender tag t_gen")  # what a reception says of its frame
 
 
 class Medium:
-    """One run's medium with ``n`` stations; positions are given with each frame."""
+    """One medium of ``n`` stations driven from Python: frames submitted with the
+    stations' positions, run to an instant; ``received`` lists (frame, receivers (R,),
+    success (R,), t_rx (R,) [s]) in the order the frames ended."""
 
-    def __init__(self, radio: Radio80211p, n: int, rng: np.random.Generator):
-        self.radio, self.n, self.rng = radio, n, rng
-        self.noise = float(dbm_to_watt(radio.noise_dbm))
-        self.sensitivity = float(dbm_to_watt(radio.sensitivity_dbm))
-        self.cca = float(dbm_to_watt(radio.cca_threshold_dbm))
-        self.snr_min = 10.0 ** (radio.snr_threshold_db / 10.0)
-        self.decode_floor = decode_threshold_w(radio)
-        self.aifs, self.slot, self.cw = radio.aifs, radio.slot, radio.cw_min
-        self.busy = np.zeros(n, np.int64)  # frames (and own transmission) a station senses
-        self.idle_since = np.zeros(n)
-        self.backoff = np.full(n, -1, np.int64)  # slots left, -1: none pending
-        self.access = np.full(n, np.inf)  # when the station transmits (or ends its post-backoff)
-        self.transmitting = np.zeros(n, bool)
-        self.receiving = np.zeros(n, bool)
-        self.rx_frame: list[_Frame | None] = [None] * n  # the frame a station is locked on
-        self.queued: list[_Frame | None] = [None] * n
-        self.has_queued = np.zeros(n, bool)
-        self.air: list[_Frame] = []  # frames on the medium
-        self.recent: list[_Frame] = []  # frames that may still overlap one on the air
-        self._ready: list = []  # heap of (time, seq, frame, positions)
-        self._seq = 0
-        self.busy_from = np.zeros(n)
-        self.busy_time = np.zeros(n)
-        self.dropped: list[_Frame] = []  # replaced in the queue before being sent
-        self.received: list[tuple] = []  # (frame, receivers (R,), success (R,), t_rx (R,))
+    def __init__(self, radio: Radio80211p, n: int, rng: np.random.Generator, capacity: int = 64):
+        self.phy, self.rng, self.n = phy_of(radio), rng, n
+        self.state = new_state(n, capacity, 4 * n)
+        self.received: list[tuple] = []
+        self._submit, self._run = compiled(submit), compiled(run_until)
 
-    # ------------------------------------------------------------------ input
-    def submit(self, sender: int, t: float, xy: np.ndarray, size: int, tag=None) -> None:
+    def submit(self, sender: int, t: float, xy: np.ndarray, size: int, tag: int | None = None) -> None:
         """A frame of ``size`` bytes (MAC overhead included) handed to ``sender``'s MAC at t,
-        the stations at ``xy`` (n, 2) [m] at that instant."""
-        frame = _Frame(sender, tag, t, size)
-        frame.distance = np.hypot(*(xy - xy[sender]).T)
-        heapq.heappush(self._ready, (t, self._seq, frame))
-        self._seq += 1
+        the stations at ``xy`` (n, 2) [m] at that instant (``tag``: a label >= 0, or None)."""
+        x, y = np.ascontiguousarray(xy[:, 0], dtype=float), np.ascontiguousarray(xy[:, 1], dtype=float)
+        while self._submit(self.state, sender, float(t), int(size), -1 if tag is None else int(tag), x, y) != DONE:
+            self.state = _grown(self.state)
 
-    # ------------------------------------------------------------------ the event loop
     def run_until(self, until: float) -> None:
         """Process every event before ``until`` [s]."""
         while True:
-            t_end = min((f.end for f in self.air), default=np.inf)
-            t_access = float(self.access.min())
-            t_ready = self._ready[0][0] if self._ready else np.inf
-            t = min(t_end, t_access, t_ready)
-            if t >= until:
+            status = self._run(self.state, self.phy, self.rng, float(until))
+            self._take_log()
+            if status == DONE:
                 return
-            if t_end <= t:  # ends first: a frame ending at t leaves the medium idle from t
-                self._end(next(f for f in self.air if f.end == t_end), t)
-            elif t_access <= t:
-                self._access(t)
-            else:
-                _, _, frame = heapq.heappop(self._ready)
-                self._arrive(frame, t)
 
-    def _arrive(self, frame: _Frame, t: float) -> None:
-        s = frame.sender
-        if self.queued[s] is not None:
-            self.dropped.append(self.queued[s])
-        self.queued[s] = frame
-        self.has_queued[s] = True
-        if self.backoff[s] >= 0 or self.transmitting[s]:
-            return  # the pending backoff (or post-backoff after this transmission) sends it
-        if self.busy[s] > 0:
-            self.backoff[s] = self.rng.integers(0, self.cw + 1)
-        else:
-            self.access[s] = max(t, self.idle_since[s]) + self.aifs
-
-    def _access(self, t: float) -> None:
-        due = np.flatnonzero(self.access <= t + TIE)
-        sending = [s for s in due if self.has_queued[s]]
-        done = due[~self.has_queued[due]]  # post-backoff over, nothing to send
-        self.backoff[done] = -1
-        self.access[done] = np.inf
-        if sending:
-            self._transmit(sending, t)
-
-    def _transmit(self, senders: list[int], t: float) -> None:
-        radio = self.radio
-        new = []
-        for s in senders:
-            frame = self.queued[s]
-            self.queued[s] = None
-            self.has_queued[s] = False
-            self.backoff[s], self.access[s] = -1, np.inf
-            self.transmitting[s] = True
-            if self.receiving[s]:  # a station that transmits loses what it was receiving
-                self.rx_frame[s].locked[s] = False
-                self.receiving[s], self.rx_frame[s] = False, None
-            frame.start, frame.end = t, t + airtime(frame.size)
-            d = frame.distance
-            frame.power = draw_power(radio, mean_power(radio, d), d, self.rng)
-            frame.power[s] = 0.0
-            frame.locked = np.zeros(self.n, bool)
-            new.append(frame)
-        self.air += new
-        self.recent += new
-        total = np.sum([f.power for f in self.air], axis=0)  # every frame on the air, at every station
-        for frame in new:
-            interference = total - frame.power
-            can = (~self.receiving & ~self.transmitting & (frame.power >= self.sensitivity)
-                   & (frame.power >= self.snr_min * (self.noise + interference)))
-            frame.locked = can
-            self.receiving |= can
-            for r in np.flatnonzero(can):
-                self.rx_frame[r] = frame
-            frame.sensed = can | (frame.power >= self.cca)
-            frame.sensed[frame.sender] = True  # its own transmission
-            self._busier(frame.sensed, t)
-
-    def _busier(self, mask: np.ndarray, t: float) -> None:
-        """Stations in ``mask`` sense one more frame from t: the idle ones freeze their backoff."""
-        starting = mask & (self.busy == 0)
-        self.busy += mask
-        self.busy_from[starting] = t
-        # Stations that transmit at t as well cannot have sensed this frame.
-        freeze = starting & (self.access > t + TIE)
-        counting = freeze & (self.backoff >= 0) & np.isfinite(self.access)
-        if counting.any():
-            slots = np.floor(np.maximum(t - (self.idle_since[counting] + self.aifs), 0.0) / self.slot)
-            self.backoff[counting] = np.maximum(self.backoff[counting] - slots.astype(np.int64), 0)
-        deferring = freeze & (self.backoff < 0) & self.has_queued  # waiting for AIFS: the medium turned busy
-        if deferring.any():
-            self.backoff[deferring] = self.rng.integers(0, self.cw + 1, int(deferring.sum()))
-        self.access[freeze] = np.inf
-
-    def _end(self, frame: _Frame, t: float) -> None:
-        self.air.remove(frame)
-        self.receiving &= ~frame.locked
-        s = frame.sender
-        self.transmitting[s] = False
-        self.backoff[s] = self.rng.integers(0, self.cw + 1)  # post-backoff
-        receivers = np.flatnonzero(frame.locked)
-        if receivers.size:
-            ok = self._decode(frame, receivers)
-            self.received.append((frame, receivers, ok, t + frame.distance[receivers] / SPEED_OF_LIGHT))
-        self.busy -= frame.sensed
-        idle = frame.sensed & (self.busy == 0)
-        self.idle_since[idle] = t
-        self.busy_time[idle] += t - self.busy_from[idle]
-        counting = idle & (self.backoff >= 0)
-        self.access[counting] = t + self.aifs + self.backoff[counting] * self.slot
-        waiting = idle & (self.backoff < 0) & self.has_queued
-        self.access[waiting] = t + self.aifs
-        first = min((f.start for f in self.air), default=t)
-        self.recent = [f for f in self.recent if f.end > first and f is not frame]
-
-    def _decode(self, frame: _Frame, receivers: np.ndarray) -> np.ndarray:
-        """Which locked receivers decode ``frame`` (SINR over its duration)."""
-        others = [g for g in self.recent if g is not frame and g.start < frame.end and g.end > frame.start]
-        p = frame.power[receivers]
-        # Intervals of constant interference: cut at every overlapping frame's start and end.
-        cuts = sorted({frame.start, frame.end, *(x for g in others for x in (g.start, g.end)
-                                                  if frame.start < x < frame.end)})
-        header = (frame.start + PREAMBLE, frame.start + PREAMBLE + SIGNAL)
-        nist = self.radio.error_model == "nist"
-        success = np.ones(receivers.size)
-        worst = np.full(receivers.size, np.inf)
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            interference = sum((g.power[receivers] for g in others if g.start < b and g.end > a), np.zeros(p.size))
-            sinr = p / (self.noise + interference)
-            worst = np.minimum(worst, sinr)
-            if nist:
-                h = max(0.0, min(b, header[1]) - max(a, header[0]))
-                dta = max(0.0, b - max(a, header[1]))
-                if h > 0:
-                    success *= chunk_success(sinr, h * 3e6, "bpsk")  # SIGNAL: 24 bits in 8 us
-                if dta > 0:
-                    success *= chunk_success(sinr, dta * DATA_BITS_PER_SYMBOL / SYMBOL, "qpsk")
-        if not nist:
-            return (worst >= self.snr_min) & (p >= self.decode_floor)
-        return self.rng.random(receivers.size) < success
+    def _take_log(self) -> None:
+        m = self.state
+        count = int(m.n_log[0])
+        m.n_log[0] = 0
+        if not count:
+            return
+        sender, tag, t_gen = m.log_sender[:count], m.log_tag[:count], m.log_t_gen[:count]
+        # One frame's receptions are consecutive rows (one sender and hand-off time per frame).
+        new = np.flatnonzero(np.r_[True, (sender[1:] != sender[:-1]) | (t_gen[1:] != t_gen[:-1])])
+        for a, b in zip(new, np.r_[new[1:], count]):
+            frame = Frame(int(sender[a]), None if tag[a] < 0 else int(tag[a]), float(t_gen[a]))
+            self.received.append((frame, m.log_receiver[a:b].copy(), m.log_ok[a:b].copy(), m.log_t_rx[a:b].copy()))
 
     def take_received(self) -> list[tuple]:
         out, self.received = self.received, []
         return out
 
-    def take_dropped(self) -> list[_Frame]:
-        out, self.dropped = self.dropped, []
-        return out
 
-
-class PlatoonMedium:
-    """The frame level in the platoon loop: one :class:`Medium` per run, the vehicles
-    stations 0..N-1 on the road's axis, background transmitters after them.
-
-    At step k each vehicle whose phase comes hands its beacon (the state of step k) to
-    its MAC at t_k + o_j dt, o_j ~ U[0, 1) drawn per run and vehicle once: the continuous
-    beacon timers of PLEXE that the step grid quantizes (without them, vehicles of one
-    phase would all find the medium idle at the same instant and always collide). The
-    medium then runs to t_{k+1}; each reception becomes an arrival at step
-    k_gen + ceil(latency / dt).
-    """
-
-    def __init__(self, radio: Radio80211p, phase_steps, period, links, keys, dt: float, n_vehicles: int):
-        self.radio, self.period, self.dt, self.links = radio, period, dt, links
-        self.n_vehicles = N = n_vehicles
-        self.phase = np.asarray(phase_steps) % period
-        self.background = radio.background
-        n = N + len(self.background)
-        self.link_of = np.full((n, n), -1, np.int64)  # [receiver, sender] -> link
-        self.link_of[links.receiver, links.sender] = np.arange(links.size)
-        self.mediums, self.offsets, self.next_bg = [], [], []
-        for key in keys:
-            rng = np.random.Generator(np.random.PCG64(key.sequence("beacon/80211p-frame")))
-            self.mediums.append(Medium(radio, n, rng))
-            self.offsets.append(rng.random(N) * dt)
-            self.next_bg.append(np.array([rng.random() / bg.rate for bg in self.background]))
-        self.xy = np.zeros((n, 2))
-        for i, bg in enumerate(self.background):
-            self.xy[N + i] = (bg.x, bg.y)
-        self.size = frame_bytes(radio)
-        self.samples = [[] for _ in range(links.size)]
-
-    def step(self, k: int, position: np.ndarray, stats) -> tuple:
-        """Beacons of step k in; arrivals out: (runs, links, generation steps, arrival steps),
-        every arrival at step k or later."""
-        t0, t1 = k * self.dt, (k + 1) * self.dt
-        sending = np.flatnonzero(self.phase == k % self.period)
-        out_runs, out_edges, out_gen, out_arrival = [], [], [], []
-        for b, medium in enumerate(self.mediums):
-            xy = self.xy.copy()
-            xy[:self.n_vehicles, 0] = position[b]
-            for j in sending:
-                medium.submit(j, t0 + self.offsets[b][j], xy, self.size, tag=k)
-                edges = self.link_of[:, j][self.link_of[:, j] >= 0]
-                stats.sent[b, edges] += 1
-                stats.distance_sum[b, edges] += np.abs(position[b, j] - position[b, self.links.receiver[edges]])
-            for i, bg in enumerate(self.background):
-                while self.next_bg[b][i] < t1:
-                    medium.submit(self.n_vehicles + i, self.next_bg[b][i], xy,
-                                  bg.size + self.radio.mac_overhead_bytes, tag=None)
-                    self.next_bg[b][i] += 1.0 / bg.rate
-            medium.run_until(t1)
-            medium.take_dropped()
-            for frame, receivers, ok, t_rx in medium.take_received():
-                if frame.tag is None:
-                    continue
-                edges = self.link_of[receivers, frame.sender]
-                keep = (edges >= 0) & ok
-                if not keep.any():
-                    continue
-                edges, t_rx = edges[keep], t_rx[keep]
-                latency = t_rx - frame.tag * self.dt  # from the state's sampling, for the loop
-                stats.delivered[b, edges] += 1
-                for e, lat in zip(edges, t_rx - frame.t_gen):  # the MAC's and PHY's part, for the metrics
-                    self.samples[e].append(lat)
-                out_runs.append(np.full(edges.size, b))
-                out_edges.append(edges)
-                out_gen.append(np.full(edges.size, frame.tag))
-                out_arrival.append(frame.tag + np.ceil(latency / self.dt - 1e-9).astype(np.int64))
-        if not out_runs:
-            empty = np.zeros(0, np.int64)
-            return empty, empty, empty, empty
-        return tuple(np.concatenate(x) for x in (out_runs, out_edges, out_gen, out_arrival))
-
-    def busy_time(self) -> float:
-        return float(sum(m.busy_time[:self.n_vehicles].sum() for m in self.mediums))
-
-    def latency_samples(self) -> list:
-        return [np.asarray(s) for s in self.samples]
+def _grown(m):
+    """The medium ``m`` with a frame table twice as large (the new slots free)."""
+    old = m.f_sender.size
+    bigger = new_state(m.busy.size, 2 * old, m.log_sender.size)
+    fields = {}
+    for name, value in m._asdict().items():
+        if name.startswith("f_") or name.startswith("heap_"):
+            grown = getattr(bigger, name)
+            grown[:old] = value
+            fields[name] = grown
+        else:
+            fields[name] = value
+    free = np.concatenate([np.arange(2 * old - 1, old - 1, -1), m.free[:m.n_free[0]]])
+    fields["free"] = bigger.free  # room for every slot
+    bigger.free[:free.size] = free
+    fields["n_free"] = np.array([free.size], np.int64)
+    return type(m)(**fields)
 
 
 def line_experiment(radio: Radio80211p, n: int, spacing: float, rate: float, duration: float, seed: int,
@@ -326,7 +246,6 @@ def line_experiment(radio: Radio80211p, n: int, spacing: float, rate: float, dur
     ``delivered`` (n, n) counts over the frames generated after ``warmup`` and at least
     one period before the end, and ``latency`` (list of delivered latencies [s])."""
     rng = np.random.Generator(np.random.PCG64(seed))
-    medium = Medium(radio, n, rng)
     xy = np.zeros((n, 2))
     xy[:, 0] = -spacing * np.arange(n)
     size = frame_bytes(radio)
@@ -337,8 +256,8 @@ def line_experiment(radio: Radio80211p, n: int, spacing: float, rate: float, dur
     bg_times = [(rng.random() / bg.rate + i / bg.rate, n + q) for q, bg in enumerate(radio.background)
                 for i in range(int(duration * bg.rate))]
     if radio.background:
-        medium = Medium(radio, n + len(radio.background), rng)
         xy = np.vstack([xy, [(bg.x, bg.y) for bg in radio.background]])
+    medium = Medium(radio, len(xy), rng, capacity=len(times) + len(bg_times) + 1)
     for t, j in times:
         medium.submit(j, t, xy, size, tag=j)
     for t, q in bg_times:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...core.jitable import jitable
 from .params import Radio80211p
 
 MIN_DISTANCE = 1.0  # [m]
@@ -36,17 +37,37 @@ def watt_to_dbm(w):
 
 
 def mean_power(radio: Radio80211p, d) -> np.ndarray:
-    """P_r(d) [W] at distance d [m], before fading."""
+    """P_r(d) [W] at distances d [m], before fading (the analytical level's tables)."""
     d = np.maximum(np.asarray(d, dtype=float), MIN_DISTANCE)
-    lam = radio.wavelength
     p_t = dbm_to_watt(radio.tx_power_dbm)
     if radio.pathloss == "free-space":
-        return p_t * lam**2 / (16.0 * np.pi**2 * d**radio.alpha)  # (PL-1)
-    h = radio.antenna_height
-    d_los = d  # equal heights: the direct ray is horizontal
-    d_ref = np.sqrt(d**2 + (2.0 * h) ** 2)
+        return free_space(p_t, radio.wavelength, radio.alpha, d)
+    return two_ray(p_t, radio.wavelength, radio.epsilon_r, radio.antenna_height, d)
+
+
+@jitable
+def mean_power_at(phy, d):
+    """P_r(d) [W] at one distance d [m] (the frame level's kernel; ``phy``: medium.Phy)."""
+    d = max(d, MIN_DISTANCE)
+    if phy.two_ray:
+        return two_ray(phy.p_t, phy.wavelength, phy.epsilon_r, phy.antenna_height, d)
+    return free_space(phy.p_t, phy.wavelength, phy.alpha, d)
+
+
+# The two laws, for arrays (numpy) and for one distance (compiled) alike: d >= MIN_DISTANCE.
+@jitable
+def free_space(p_t, wavelength, alpha, d):
+    """(PL-1). d * d for alpha 2, as numpy evaluates d ** 2.0 on an array."""
+    return p_t * wavelength ** 2.0 / (16.0 * np.pi ** 2.0 * (d * d if alpha == 2.0 else d ** alpha))
+
+
+@jitable
+def two_ray(p_t, wavelength, epsilon_r, h, d):
+    """(PL-2), antennas at equal heights h: the direct ray is horizontal."""
+    d_los = d
+    d_ref = np.sqrt(d ** 2 + (2.0 * h) ** 2)
     sin_t, cos_t = 2.0 * h / d_ref, d / d_ref
-    root = np.sqrt(radio.epsilon_r - cos_t**2 + 0j)
+    root = np.sqrt(epsilon_r - cos_t ** 2 + 0j)
     gamma = (sin_t - root) / (sin_t + root)
-    phi = 2.0 * np.pi * (d_ref - d_los) / lam
-    return p_t * (lam / (4.0 * np.pi * d)) ** 2 * np.abs(1.0 + gamma * np.exp(1j * phi)) ** 2  # (PL-2)
+    phi = 2.0 * np.pi * (d_ref - d_los) / wavelength
+    return p_t * (wavelength / (4.0 * np.pi * d)) ** 2 * np.abs(1.0 + gamma * np.exp(1j * phi)) ** 2

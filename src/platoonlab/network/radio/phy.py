@@ -22,35 +22,42 @@ is sent at BPSK 1/2, the data (N_sym x 48 bits) at QPSK 1/2.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.special import erfc
+
+from ...core.jitable import jitable
 
 PREAMBLE = 32e-6  # [s]
 SIGNAL = 8e-6  # [s]
 SYMBOL = 8e-6  # [s]
 DATA_BITS_PER_SYMBOL = 48  # 6 Mbit/s x 8 us
 HEADER_BITS = 24
-# (P-3): distance spectrum of the rate-1/2, K = 7 code, d = 10, 12, ..., 26.
-_SPECTRUM = ((10, 36.0), (12, 211.0), (14, 1404.0), (16, 11633.0), (18, 77433.0), (20, 502690.0),
-             (22, 3322763.0), (24, 21292910.0), (26, 134365911.0))
+# (P-3): distance spectrum a_d of the rate-1/2, K = 7 code, d = 10, 12, ..., 26.
+_SPECTRUM = (36.0, 211.0, 1404.0, 11633.0, 77433.0, 502690.0, 3322763.0, 21292910.0, 134365911.0)
 
 
+@jitable
 def data_symbols(frame_bytes: int) -> int:
     return -(-(16 + 8 * int(frame_bytes) + 6) // DATA_BITS_PER_SYMBOL)
 
 
+@jitable
 def airtime(frame_bytes: int) -> float:
     """(P-1) [s] of a frame of ``frame_bytes`` (MAC header and FCS included)."""
     return PREAMBLE + SIGNAL + SYMBOL * data_symbols(frame_bytes)
 
 
+@jitable
 def _coded_error(p):
-    """(P-3): the decoded bit error probability for an uncoded one p."""
+    """(P-3): the decoded bit error probability for an uncoded one p (an array, or one
+    number in compiled code)."""
     D2 = 4.0 * p * (1.0 - p)  # D^2
-    poly = np.zeros_like(D2)
-    for _, a in reversed(_SPECTRUM):  # Horner in D^2: D^10 (a_10 + D^2 (a_12 + ...))
-        poly = poly * D2 + a
-    pe = 0.5 * D2**5 * poly
+    poly = D2 * 0.0
+    for i in range(len(_SPECTRUM) - 1, -1, -1):  # Horner in D^2: D^10 (a_10 + D^2 (a_12 + ...))
+        poly = poly * D2 + _SPECTRUM[i]
+    pe = 0.5 * D2 ** 5.0 * poly
     return np.minimum(pe, 1.0)
 
 
@@ -59,6 +66,14 @@ def chunk_success(snr, bits, modulation: str) -> np.ndarray:
     snr = np.asarray(snr, dtype=float)
     p = 0.5 * erfc(np.sqrt(snr if modulation == "bpsk" else snr / 2.0))
     return np.where(p == 0.0, 1.0, (1.0 - _coded_error(p)) ** bits)
+
+
+@jitable
+def chunk_success_at(snr, bits, bpsk):
+    """chunk_success for one linear SNR (the frame level's kernel); erfc is the C
+    library's here, scipy's above (they may differ in the last bit)."""
+    p = 0.5 * math.erfc(math.sqrt(snr if bpsk else snr / 2.0))
+    return 1.0 if p == 0.0 else (1.0 - _coded_error(p)) ** bits
 
 
 def frame_success(snr, frame_bytes: int) -> np.ndarray:

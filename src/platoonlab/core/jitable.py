@@ -1,0 +1,89 @@
+"""Laws written once for both engines: plain Python in Numba's subset (docs/engine.md,
+"Written once").
+
+A function marked :func:`jitable` stays an ordinary Python function: the numpy engine
+(or a debugger) calls it as it is. When Numba imports, :func:`register` makes every
+marked function callable from compiled code (``numba.extending.register_jitable``, with
+the kernels' options of core/compiled/_jit.py), and :func:`compiled` gives the compiled
+entry point of one of them. Nothing here imports Numba until a kernel is asked for.
+
+Random numbers come from numpy's own ``Generator`` (Numba binds its bit generator's
+C functions, so a compiled draw advances the very same stream): ``rng.random()`` and
+``rng.gamma(shape, scale)`` are written as in numpy; ``Generator.integers`` allocates its
+result, which the kernels may not (no reference counting), so :func:`below` stands for
+``rng.integers(0, n)``.
+"""
+
+from __future__ import annotations
+
+_MARKED: list = []
+_registered = 0
+_compiled: dict = {}
+# As core/compiled/_jit.py's ``kernel``: IEEE arithmetic as numpy's (no fastmath), x / 0
+# gives inf, no reference counting, the GIL released.
+OPTIONS = dict(nogil=True, error_model="numpy", _nrt=False)
+
+
+def jitable(fn):
+    """Mark ``fn`` (Numba's subset, no allocation) as callable from compiled code."""
+    _MARKED.append(fn)
+    return fn
+
+
+def below(rng, n: int) -> int:
+    """``rng.integers(0, n)`` for 0 < n < 2**32: the same number from the same stream."""
+    return int(rng.integers(0, n))
+
+
+def register() -> None:
+    """Make every marked function (and :func:`below`) callable from Numba's nopython code."""
+    global _registered
+    from .signals import signals_deferred
+
+    with signals_deferred():
+        from numba.extending import overload, register_jitable
+    if _registered == 0:
+        overload(below, jit_options=OPTIONS)(_below_overload)
+    for fn in _MARKED[_registered:]:
+        register_jitable(**OPTIONS)(fn)
+    _registered = len(_MARKED)
+
+
+def _below_overload(rng, n):
+    """numpy's ``random_bounded_uint64_fill`` for a range below 2**32: Lemire's
+    multiply-and-reject on the bit generator's 32-bit outputs (``next_uint32``, which
+    keeps the second half of each 64-bit word for the next call, as numpy's PCG64 does).
+    tests/unit/test_jitable.py holds it to ``Generator.integers``."""
+    import numpy as np
+    from numba.np.random.generator_core import next_uint32
+
+    def impl(rng, n):
+        if n == 1:  # a range of one value: numpy draws nothing
+            return np.int64(0)
+        bits = rng.bit_generator
+        rng_excl = np.uint64(n)
+        m = np.uint64(next_uint32(bits)) * rng_excl
+        leftover = m & np.uint64(0xFFFFFFFF)
+        if leftover < rng_excl:
+            threshold = (np.uint64(0xFFFFFFFF) - (rng_excl - np.uint64(1))) % rng_excl
+            while leftover < threshold:
+                m = np.uint64(next_uint32(bits)) * rng_excl
+                leftover = m & np.uint64(0xFFFFFFFF)
+        return np.int64(m >> np.uint64(32))
+    return impl
+
+
+def compiled(fn, available: bool | None = None):
+    """``fn`` compiled by Numba (cached on disk), or ``fn`` itself when Numba is missing."""
+    if available is None:
+        from .compiled import numba_available
+
+        available = numba_available()
+    if not available:
+        return fn
+    if fn not in _compiled:
+        register()
+        from .compiled._jit import kernel
+
+        _compiled[fn] = kernel(fn)
+    return _compiled[fn]
