@@ -1,6 +1,6 @@
 """The 802.11p frame level: with one frame on the air at a time an isolated link delivers
 the closed-form fraction; simultaneous frames collide, carrier sense defers, and the
-platoon loop runs it on the numpy engine."""
+platoon loop runs it on the compiled engine, with the numpy engine's numbers."""
 
 from __future__ import annotations
 
@@ -13,7 +13,9 @@ from platoonlab.network.radio.analytical import pdr_exact
 from platoonlab.network.radio.frame import Medium, line_experiment
 from platoonlab.network.radio.params import Radio80211p
 from platoonlab.network.radio.phy import airtime
-from tests.helpers import run, scenario
+from platoonlab.core.rng import run_keys
+from tests.engine.agreement import assert_engines_agree, both_engines
+from tests.helpers import model_of, run, scenario
 
 
 def binomial_close(delivered: int, sent: int, p: float, k: float = 4.5) -> bool:
@@ -81,9 +83,9 @@ def test_a_hidden_station_collides_without_carrier_sense():
     assert got == {(1, 0): False}
 
 
-def test_platoon_frame_level_on_the_numpy_engine():
-    """The loop's frame level: an isolated link delivers the closed form, and the compiled
-    engine hands the scenario to numpy (docs/engine.md)."""
+def test_platoon_frame_level_on_the_compiled_engine():
+    """The loop's frame level: an isolated link delivers the closed form, on the compiled
+    engine (docs/engine.md)."""
     distance = 1900.0
     data = scenario(**{
         "runs": 2, "simulation": {"dt": 0.01, "duration": 60.0},
@@ -91,7 +93,7 @@ def test_platoon_frame_level_on_the_numpy_engine():
         "spacing": {"type": "constant-distance", "distance": distance - 4.0},
         "network": {"type": "beacon", "period": 0.1, "channel": {"type": "80211p", "level": "frame"}}})
     result = run(data)
-    assert result.engine == "numpy"
+    assert result.engine == "compiled"
     stats = result.radio
     expected = float(pdr_exact(Radio80211p(), np.array([distance]))[0])
     assert stats.sent[0] == 2 * 601
@@ -101,3 +103,34 @@ def test_platoon_frame_level_on_the_numpy_engine():
     assert np.allclose(lat, Radio80211p().aifs + airtime(236) + distance / 299_792_458.0, atol=1e-9)
     late = result.age[result.time > 1.0]
     assert late.min() == pytest.approx(0.01)  # a delivered beacon is used one step after generation
+
+
+def test_engines_agree_on_the_frame_level_with_contention_and_attacks():
+    """Six vehicles far enough apart to lose beacons, a background station that contends
+    and interferes, a noisy falsification (deliveries in link order) and the adaptive law
+    (which reads the receiver's own copy): both engines call the one medium, so every
+    state, age, count and latency sample is the same."""
+    data = scenario(**{
+        "runs": 2, "simulation": {"dt": 0.01, "duration": 20.0},
+        "platoon": {"followers": 5, "lag": 0.5, "length": 4.0, "u_min": -9.0, "u_max": 2.5},
+        "leader": {"type": "trapezoid", "v_initial": 20.0, "v_cruise": 30.0, "v_final": 20.0, "accel": 1.0,
+                   "decel": 1.0, "t_start": 2.0, "cruise_time": 5.0},
+        "spacing": {"type": "constant-headway", "standstill": 250.0, "headway": 15.0},
+        "network": {"type": "beacon", "period": 0.1, "channel": {
+            "type": "80211p", "level": "frame", "error_model": "nist",
+            "background": [{"x": 300.0, "y": 10.0, "rate": 200.0, "size": 400}]}},
+        "attacks": [{"type": "falsification", "targets": [1], "offset": 5.0, "noise_std": 0.5, "start": 5.0}]})
+    model = model_of(data)
+    fast, reference = both_engines(model, run_keys(3, 2))
+    assert_engines_agree(fast, reference)
+    np.testing.assert_array_equal(fast.states, reference.states)  # one medium: to the bit
+    a, b = fast.radio, reference.radio
+    assert a.level == b.level == "frame"
+    for name in ("sent", "delivered", "distance_sum"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.busy_time == b.busy_time and a.observed_time == b.observed_time
+    assert len(a.latency_samples) == len(b.latency_samples) == model.links.size
+    for x, y in zip(a.latency_samples, b.latency_samples):
+        np.testing.assert_array_equal(x, y)
+    pdr = a.delivered / a.sent
+    assert pdr.min() < 0.1 and pdr.max() > 0.7  # the case exercises delivery and loss

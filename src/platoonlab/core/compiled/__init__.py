@@ -51,11 +51,8 @@ COMPILED_INTEGRATORS = ("zoh", "zoh-linear", "euler", "plexe-euler", "plexe-ball
 
 
 def can_run(model) -> bool:
-    """The compiled tick can run ``model``: a compiled controller and integrator, no
-    frame-level 802.11p medium (an event model of its own, in numpy), and Numba importable."""
-    radio = getattr(model.network, "radio", None)
-    if radio is not None and radio.level == "frame":
-        return False
+    """The compiled tick can run ``model``: a compiled controller and integrator, and
+    Numba importable."""
     return has_kernel(model.controller) and model.integrator in COMPILED_INTEGRATORS and numba_available()
 
 

@@ -28,7 +28,7 @@ from ..rng import RunKey
 from . import adaptive, plant, plexe, records, resilient
 from ._arrays import owned
 from .loop import Collisions, Recording, run_block
-from .network import FALSIFICATION, REPLAY, Beacons, LinkEnds, Payload, Prescribed, View
+from .network import FALSIFICATION, REPLAY, Beacons, FrameRun, LinkEnds, Payload, Prescribed, View
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
 
 
@@ -133,6 +133,17 @@ class CompiledRun:
         self.fresh = np.zeros((B, E), np.int64)
         # 802.11p: beacons sent and delivered per link, and the distances they were sent over.
         self.radio_counts = (np.zeros((B, E), np.int64), np.zeros((B, E), np.int64), np.zeros((B, E)))
+        # The frame level: the numpy engine's medium arrays, one FrameRun per run (each has
+        # its own numpy Generator, so the kernel takes one run per call).
+        self.medium = self.frame_runs = None
+        if self.beacon_plan is not None and self.beacon_plan.frame:
+            from ...network.radio.frame import PlatoonMedium
+
+            config = model.network
+            self.medium = medium = PlatoonMedium(config.radio, config.phase_steps, config.period_steps, links, keys,
+                                                 dt, N, K, *self.radio_counts)
+            self.frame_runs = [FrameRun(medium.states[b], medium.phy, medium.rngs[b], medium.platoon, medium.runs[b],
+                                        np.zeros(1, np.int64)) for b in range(B)]
 
     # ------------------------------------------------------------------ set-up helpers
     def _noise_bound(self, payload: list, links) -> int:
@@ -209,15 +220,23 @@ class CompiledRun:
         beacons, prescribed, plexe_block = inputs
 
         def work(first: int, last: int) -> None:
-            run_block(first, last, k0, k1, self.n_steps, self.dt, self.next_step, self.history, self.ends, self.view,
-                      beacons, prescribed, self.payload, self.adaptive, self.resilient, plexe_block, self.plant,
-                      self.zoh, self.lag, self.u, self.collisions, self.recording)
+            for a, b, medium in self._calls(first, last):
+                run_block(a, b, k0, k1, self.n_steps, self.dt, self.next_step, self.history, self.ends, self.view,
+                          beacons, prescribed, self.payload, self.adaptive, self.resilient, plexe_block, self.plant,
+                          self.zoh, self.lag, self.u, self.collisions, self.recording, medium)
 
         while True:
             self._over_runs(work, pool)
             self._collect_collisions()
             if np.all(self.next_step >= k1):
                 return
+
+    def _calls(self, first: int, last: int) -> list:
+        """(first, last, medium) of each kernel call for runs [first, last): all at once,
+        or one run at a time with its medium at the frame level."""
+        if self.frame_runs is None:
+            return [(first, last, None)]
+        return [(b, b + 1, self.frame_runs[b]) for b in range(first, last)]
 
     def _over_runs(self, work: Callable[[int, int], None], pool) -> None:
         """work(first, last) over every run: in one call without a pool, else in several
@@ -256,10 +275,16 @@ class CompiledRun:
         plan = self.beacon_plan
         if plan is None or plan.radio is None:
             return None
+        from ...network.radio.frame import check
         from ...network.radio.stats import RadioStats
 
         sent, delivered, distance = self.radio_counts
         observed = (self.n_steps + 1) * self.dt * self.n_runs * self.model.vehicles.n
+        if self.medium is not None:
+            for run in self.frame_runs:
+                check(int(run.fault[0]))
+            return RadioStats("frame", sent.sum(0), delivered.sum(0), distance.sum(0), None,
+                              self.medium.latency_samples(), self.medium.busy_time(), observed)
         return RadioStats("analytical", sent.sum(0), delivered.sum(0), distance.sum(0), plan.latency_hist, [],
                           plan.rho * observed, observed)
 

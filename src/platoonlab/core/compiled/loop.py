@@ -20,8 +20,8 @@ from . import plant as plant_kernels
 from . import plexe as plexe_kernels
 from . import resilient as resilient_kernels
 from ._jit import kernel, minimum, part
-from .network import (beacon_view, beacons_of_run, payload_of_run, prescribed_of_run, prescribed_view, ring_slot,
-                      view_of_run)
+from .network import (beacon_view, beacons_of_run, frame_beacons, payload_of_run, prescribed_of_run, prescribed_view,
+                      ring_slot, view_of_run)
 
 # every: recording period [steps]; states (B, R, N, 4), age (B, R, E), link_records (B, R, Q, E)
 # and link_flat, its (B, R, Q E) view.
@@ -70,8 +70,10 @@ def record(rec, state, view, u, row):
 
 @kernel
 def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, ends, view, beacons, prescribed,
-              payload, adaptive, resilient, plexe, plant, zoh, lag, u, collisions, recording):
+              payload, adaptive, resilient, plexe, plant, zoh, lag, u, collisions, recording, medium):
     """Advance runs [first_run, last_run) from next_step[b] up to step ``stop`` (excluded).
+
+    ``medium``: the frame level's medium of the one run given (network.FrameRun), else None.
 
     A run stops early, with next_step[b] at the step it did not start, when its collision
     buffer could overflow during that step; the caller empties it and calls again.
@@ -108,6 +110,8 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
                 break
             following = slot + 1 if slot + 1 < depth else 0
             state = hist[slot]
+            if medium is not None:
+                frame_beacons(medium, beacons_b, state, k, slot)
             if beacons is not None:
                 # The adaptive law reads no age: ages are computed only to be recorded.
                 beacon_view(beacons_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is None or k == next_record,

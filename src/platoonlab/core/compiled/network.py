@@ -15,7 +15,11 @@ from collections import namedtuple
 
 import numpy as np
 
+from ...network.radio.frame import platoon_step
+from ..jitable import register
 from ._jit import kernel, maximum, minimum, part, round_half_even
+
+register()  # the frame level's law (network/radio/medium.py), callable from the tick
 
 FIELD_COUNT = 4  # position, speed, acceleration, control (core.history.FIELDS)
 
@@ -44,6 +48,10 @@ View = namedtuple("View", "sender own age changed n_changed")  # (B, E, 4) x2, (
 # delivered and distance_sum (B, E) count what the channel did. pdr.size == 0: no radio.
 Beacons = namedtuple("Beacons", "phase_start phase_links sending_phase beacon_index decisions pending queue "
                                 "queue_count fresh radio_u pdr pdr_inv_step sent delivered distance_sum")
+# 802.11p at the frame level, one run: the medium's arrays (network/radio/medium.State),
+# its radio (Phy), the run's numpy Generator, the platoon's and the run's arrays
+# (network/radio/frame.Platoon, Run); fault[0]: the medium's last fault (0: none).
+FrameRun = namedtuple("FrameRun", "state phy rng platoon run fault")
 # shift >= 0: every link delayed by exactly ``shift`` steps (a copy from history);
 # otherwise tau = table[k, e] (table[0, e] if it has one row: constant delays), or the
 # random walk walk[b, walk_column[e]] where >= 0, moved at step k by the uniforms
@@ -219,6 +227,23 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
     if need_age:
         for e in range(ends.sender.size):
             view.age[e] = (k - fresh[e]) * dt
+
+
+@part
+def frame_beacons(medium, beacons, state, k, slot_k):
+    """The frame level's step k: the medium takes the beacons of step k (the positions
+    of ``state``) and runs to t_{k+1}, writing its arrivals into ``pending``
+    (network/radio/frame.platoon_step, as in the numpy engine); the links with an arrival
+    at step k then join the slot's queue, in link order, for beacon_view to deliver."""
+    status = platoon_step(medium.state, medium.phy, medium.rng, medium.platoon, medium.run, k, state[:, 0],
+                          beacons.pending)
+    if status != 0:
+        medium.fault[0] = status
+    for e in range(beacons.pending.shape[0]):
+        if beacons.pending[e, slot_k] >= 0:
+            q = beacons.queue_count[slot_k]
+            beacons.queue[slot_k, q] = np.uint64(e)
+            beacons.queue_count[slot_k] = q + 1
 
 
 @part

@@ -46,11 +46,21 @@ class BeaconPlan:
         self.phase_links = owned(np.argsort(self.phase, kind="stable"), np.uint64)  # see network.View
         self.phase_start = owned(np.searchsorted(self.phase[self.phase_links], np.arange(self.period + 1)), np.int64)
         self.radio = config.radio
+        # 802.11p at the frame level: the medium decides each beacon as the tick runs
+        # (network/radio/frame.py, platoon_step), no link sends through the plan.
+        self.frame = self.radio is not None and self.radio.level == "frame"
+        if self.frame:
+            self.phase_links = np.zeros(0, np.uint64)
+            self.phase_start = np.zeros(self.period + 1, np.int64)
         # The common channel is drawn by one kernel per block (draws.py), any other by the
         # reference's LinkChannel objects, group by group.
         self.direct = None
         if self.radio is None and channel_attacks is None and direct(config.channel):
             self.direct = DirectDraws(config.channel, self.phase, keys, dt)
+            self.groups = []
+            self.pdr = np.zeros(0)
+            self.pdr_inv_step = 0.0
+        elif self.frame:
             self.groups = []
             self.pdr = np.zeros(0)
             self.pdr_inv_step = 0.0
@@ -86,6 +96,8 @@ class BeaconPlan:
         slices of the runs (the driver's threads), when it is given."""
         assert k0 % self.period == 0
         n_runs, n_links = self.shape
+        if self.frame:
+            return np.zeros((n_runs, 0, n_links), np.int32), np.empty((n_runs, 0, 0))
         shape = (n_runs, -(-(k1 - k0) // self.period), n_links)
         if self.direct is not None:
             if self._out.shape != shape:
