@@ -24,9 +24,17 @@ _compiled: dict = {}
 OPTIONS = dict(nogil=True, error_model="numpy", _nrt=False)
 
 
-def jitable(fn):
-    """Mark ``fn`` (Numba's subset, no allocation) as callable from compiled code."""
-    _MARKED.append(fn)
+def jitable(fn=None, *, inline: bool = False):
+    """Mark ``fn`` (Numba's subset, no allocation) as callable from compiled code;
+    ``inline``: inlined into its callers at Numba's IR level, as core/compiled/_jit.py's
+    ``part`` (a call passes every array of a namedtuple argument one by one: a helper
+    called per station or per heap level would cost more in the call than in its work).
+    An inlined function returns statements' values, not a conditional expression's
+    (``a if c else b``, ``x < y or ...``): Numba's inliner loses their phi nodes
+    (NumbaIRAssumptionWarning)."""
+    if fn is None:
+        return lambda f: jitable(f, inline=inline)
+    _MARKED.append((fn, inline))
     return fn
 
 
@@ -43,9 +51,9 @@ def register() -> None:
     with signals_deferred():
         from numba.extending import overload, register_jitable
     if _registered == 0:
-        overload(below, jit_options=OPTIONS)(_below_overload)
-    for fn in _MARKED[_registered:]:
-        register_jitable(**OPTIONS)(fn)
+        overload(below, jit_options=OPTIONS, inline="always")(_below_overload)
+    for fn, inline in _MARKED[_registered:]:
+        register_jitable(**OPTIONS, inline="always" if inline else "never")(fn)
     _registered = len(_MARKED)
 
 

@@ -28,7 +28,7 @@ def exceed_probability(radio: Radio80211p, mean_w, threshold_w, d) -> np.ndarray
     return gammaincc(m, m * threshold_w / mean_w)
 
 
-@jitable
+@jitable(inline=True)
 def faded_power(m_from, m_bands, mean_w, d, rng):
     """One faded received power [W] of mean mean_w at distance d [m]: Gamma(m, mean / m),
     m of the band d falls in (``m_from``, ``m_bands``: Radio80211p's, as arrays; none: no

@@ -105,7 +105,7 @@ def new_state(n: int, capacity: int, log_capacity: int) -> State:
 
 
 # ---------------------------------------------------------------------- input
-@jitable
+@jitable(inline=True)
 def submit(m, sender, t, size, tag, x, y):
     """A frame of ``size`` bytes (MAC overhead included) handed to ``sender``'s MAC at t,
     the stations at (x, y) (n,) [m] at that instant; TABLE_FULL (and nothing done) when
@@ -151,7 +151,7 @@ def run_until(m, phy, rng, until):
             _arrive(m, phy, rng, _heap_pop(m), t)
 
 
-@jitable
+@jitable(inline=True)
 def _arrive(m, phy, rng, f, t):
     s = m.f_sender[f]
     if m.queued[s] >= 0:  # replaced before it was sent: dropped
@@ -166,7 +166,7 @@ def _arrive(m, phy, rng, f, t):
         m.access[s] = max(t, m.idle_since[s]) + phy.aifs
 
 
-@jitable
+@jitable(inline=True)
 def _access(m, phy, rng, t):
     """Every station whose access is due (within TIE of t): those with a frame transmit
     it together, the others end their post-backoff."""
@@ -203,7 +203,7 @@ def _access(m, phy, rng, t):
         _busier(m, phy, rng, f, t)
 
 
-@jitable
+@jitable(inline=True)
 def _start(m, phy, rng, s, t):
     """Station s puts its queued frame on the air at t, with its faded power at every station."""
     f = m.queued[s]
@@ -223,7 +223,7 @@ def _start(m, phy, rng, s, t):
     m.n_air[0] += 1
 
 
-@jitable
+@jitable(inline=True)
 def _busier(m, phy, rng, f, t):
     """The stations frame f keeps busy sense one more frame from t: the idle ones freeze
     their backoff; those waiting for AIFS with a frame draw one."""
@@ -245,7 +245,7 @@ def _busier(m, phy, rng, f, t):
         m.access[s] = np.inf
 
 
-@jitable
+@jitable(inline=True)
 def _end(m, phy, rng, q, t):
     """The q-th frame on the air ends at t: its receptions are logged, the stations it kept
     busy may turn idle and resume their countdown."""
@@ -286,7 +286,7 @@ def _end(m, phy, rng, q, t):
     _release(m, f)
 
 
-@jitable
+@jitable(inline=True)
 def _decode(m, phy, rng, f, receivers):
     """Which of the first ``receivers`` of m.receivers decode frame f: success[i] 1 or 0.
 
@@ -334,13 +334,13 @@ def _decode(m, phy, rng, f, receivers):
 
 
 # ---------------------------------------------------------------------- tables
-@jitable
+@jitable(inline=True)
 def _release(m, f):
     m.free[m.n_free[0]] = f
     m.n_free[0] += 1
 
 
-@jitable
+@jitable(inline=True)
 def _sort_unique(values, n):
     """values[:n] sorted ascending without repeats (insertion sort: a handful of cuts);
     returns how many remain."""
@@ -359,20 +359,22 @@ def _sort_unique(values, n):
     return kept
 
 
-@jitable
+@jitable(inline=True)
 def _before(m, i, j):
     """Heap entry i goes before entry j: earlier time, then earlier submission."""
-    return m.heap_t[i] < m.heap_t[j] or (m.heap_t[i] == m.heap_t[j] and m.heap_seq[i] < m.heap_seq[j])
+    if m.heap_t[i] != m.heap_t[j]:  # (statements, not one expression: see core/jitable.py)
+        return m.heap_t[i] < m.heap_t[j]
+    return m.heap_seq[i] < m.heap_seq[j]
 
 
-@jitable
+@jitable(inline=True)
 def _swap(m, i, j):
     m.heap_t[i], m.heap_t[j] = m.heap_t[j], m.heap_t[i]
     m.heap_seq[i], m.heap_seq[j] = m.heap_seq[j], m.heap_seq[i]
     m.heap_frame[i], m.heap_frame[j] = m.heap_frame[j], m.heap_frame[i]
 
 
-@jitable
+@jitable(inline=True)
 def _heap_push(m, t, seq, f):
     i = m.n_heap[0]
     m.heap_t[i], m.heap_seq[i], m.heap_frame[i] = t, seq, f
@@ -385,7 +387,7 @@ def _heap_push(m, t, seq, f):
         i = parent
 
 
-@jitable
+@jitable(inline=True)
 def _heap_pop(m):
     """The frame of the earliest hand-off, removed from the heap."""
     f = m.heap_frame[0]

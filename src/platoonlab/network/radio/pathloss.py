@@ -45,7 +45,7 @@ def mean_power(radio: Radio80211p, d) -> np.ndarray:
     return two_ray(p_t, radio.wavelength, radio.epsilon_r, radio.antenna_height, d)
 
 
-@jitable
+@jitable(inline=True)
 def mean_power_at(phy, d):
     """P_r(d) [W] at one distance d [m] (the frame level's kernel; ``phy``: medium.Phy)."""
     d = max(d, MIN_DISTANCE)
@@ -55,13 +55,17 @@ def mean_power_at(phy, d):
 
 
 # The two laws, for arrays (numpy) and for one distance (compiled) alike: d >= MIN_DISTANCE.
-@jitable
+@jitable(inline=True)
 def free_space(p_t, wavelength, alpha, d):
     """(PL-1). d * d for alpha 2, as numpy evaluates d ** 2.0 on an array."""
-    return p_t * wavelength ** 2.0 / (16.0 * np.pi ** 2.0 * (d * d if alpha == 2.0 else d ** alpha))
+    if alpha == 2.0:
+        spread = d * d
+    else:
+        spread = d ** alpha
+    return p_t * wavelength ** 2.0 / (16.0 * np.pi ** 2.0 * spread)
 
 
-@jitable
+@jitable(inline=True)
 def two_ray(p_t, wavelength, epsilon_r, h, d):
     """(PL-2), antennas at equal heights h: the direct ray is horizontal."""
     d_los = d

@@ -38,18 +38,18 @@ HEADER_BITS = 24
 _SPECTRUM = (36.0, 211.0, 1404.0, 11633.0, 77433.0, 502690.0, 3322763.0, 21292910.0, 134365911.0)
 
 
-@jitable
+@jitable(inline=True)
 def data_symbols(frame_bytes: int) -> int:
     return -(-(16 + 8 * int(frame_bytes) + 6) // DATA_BITS_PER_SYMBOL)
 
 
-@jitable
+@jitable(inline=True)
 def airtime(frame_bytes: int) -> float:
     """(P-1) [s] of a frame of ``frame_bytes`` (MAC header and FCS included)."""
     return PREAMBLE + SIGNAL + SYMBOL * data_symbols(frame_bytes)
 
 
-@jitable
+@jitable(inline=True)
 def _coded_error(p):
     """(P-3): the decoded bit error probability for an uncoded one p (an array, or one
     number in compiled code)."""
@@ -70,10 +70,16 @@ def chunk_success(snr, bits, modulation: str) -> np.ndarray:
 
 @jitable
 def chunk_success_at(snr, bits, bpsk):
-    """chunk_success for one linear SNR (the frame level's kernel); erfc is the C
-    library's here, scipy's above (they may differ in the last bit)."""
-    p = 0.5 * math.erfc(math.sqrt(snr if bpsk else snr / 2.0))
-    return 1.0 if p == 0.0 else (1.0 - _coded_error(p)) ** bits
+    """chunk_success for one linear SNR (the frame level's kernel; a call: inlined, its
+    two branches lose a phi node, core/jitable.py); erfc is the C library's here,
+    scipy's above (they may differ in the last bit)."""
+    if bpsk:
+        p = 0.5 * math.erfc(math.sqrt(snr))
+    else:
+        p = 0.5 * math.erfc(math.sqrt(snr / 2.0))
+    if p == 0.0:
+        return 1.0
+    return (1.0 - _coded_error(p)) ** bits
 
 
 def frame_success(snr, frame_bytes: int) -> np.ndarray:
