@@ -16,10 +16,12 @@ from collections import namedtuple
 import numpy as np
 
 from ...network.radio.frame import platoon_step
-from ..jitable import register
+from ..jitable import compiled
 from ._jit import kernel, maximum, minimum, part, round_half_even
 
-register()  # the frame level's law (network/radio/medium.py), callable from the tick
+# The frame level's step (network/radio/frame.py): the numpy engine's entry point itself,
+# so the two engines share one compilation and one cache entry of the medium.
+frame_step = compiled(platoon_step, True)
 
 FIELD_COUNT = 4  # position, speed, acceleration, control (core.history.FIELDS)
 
@@ -233,9 +235,9 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
 def frame_beacons(medium, beacons, state, k, slot_k):
     """The frame level's step k: the medium takes the beacons of step k (the positions
     of ``state``) and runs to t_{k+1}, writing its arrivals into ``pending``
-    (network/radio/frame.platoon_step, as in the numpy engine); the links with an arrival
+    (network/radio/frame.platoon_step, as the numpy engine does); the links with an arrival
     at step k then join the slot's queue, in link order, for beacon_view to deliver."""
-    status = platoon_step(medium.state, medium.phy, medium.rng, medium.platoon, medium.run, k, state[:, 0],
+    status = frame_step(medium.state, medium.phy, medium.rng, medium.platoon, medium.run, k, state[:, 0],
                           beacons.pending)
     if status != 0:
         medium.fault[0] = status
