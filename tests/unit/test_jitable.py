@@ -59,3 +59,27 @@ def test_the_medium_as_python_and_compiled_decides_alike(monkeypatch):
     python, fast = receptions(False), receptions(True)
     assert len(python) > 30 and any(not all(ok) for _, _, ok, _ in python)  # losses as well as receptions
     assert python == fast
+
+
+def test_the_numpy_engine_runs_the_frame_level_as_python_with_the_compiled_numbers(monkeypatch):
+    """Without Numba the numpy engine calls platoon_step as Python: the same run as the
+    compiled engine's."""
+    import platoonlab.network.radio.frame as frame
+    from platoonlab.core import compiled as compiled_engine
+    from platoonlab.core.engine import simulate_numpy
+    from platoonlab.core.rng import run_keys
+    from tests.helpers import model_of, scenario
+
+    data = scenario(**{
+        "simulation": {"dt": 0.01, "duration": 3.0},
+        "platoon": {"followers": 2, "lag": 0.5, "length": 4.0, "u_min": -9.0, "u_max": 2.5},
+        "spacing": {"type": "constant-distance", "distance": 600.0},
+        "network": {"type": "beacon", "period": 0.1,
+                    "channel": {"type": "80211p", "level": "frame", "error_model": "nist"}}})
+    model, keys = model_of(data), run_keys(4, 1)
+    fast = compiled_engine.simulate(model, keys)
+    monkeypatch.setattr(frame, "compiled", lambda fn: fn)  # what jitable.compiled gives without Numba
+    python = simulate_numpy(model, keys)
+    np.testing.assert_array_equal(fast.states, python.states)
+    np.testing.assert_array_equal(fast.radio.delivered, python.radio.delivered)
+    assert 0 < python.radio.delivered.sum() < python.radio.sent.sum()  # 600 m: some beacons lost
