@@ -63,8 +63,9 @@ def main() -> None:
         rows = [pair(a, f, args.repeat) for a, f in PAIRS]
     env["load_average_1min_after"] = environment()["load_average_1min"]
     for r in rows:
-        print(f"{r['frame']}: compiled {1e3 * r['frame_s']:.1f} ms vs {r['analytical']} {1e3 * r['analytical_s']:.2f} ms"
-              f" = {r['ratio']:.1f}x; frame level on the numpy engine {r['frame_numpy_engine_s']:.2f} s")
+        print(f"{r['frame']}: compiled {1e3 * r['frame_s']:.1f} ms vs {r['analytical']} "
+              f"{1e3 * r['analytical_s']:.2f} ms = {r['ratio']:.1f}x; "
+              f"frame level on the numpy engine {r['frame_numpy_engine_s']:.2f} s")
     print(f"load average {env['load_average_1min']} -> {env['load_average_1min_after']}")
     OUT.write_text(json.dumps({"environment": env, "pairs": rows}, indent=1) + "\n")
 

@@ -17,7 +17,7 @@ medium, in continuous time:
   the preamble-detection threshold. The frame's power at each station is drawn once per
   frame and station (path loss of :mod:`.pathloss` at the distance of the hand-off to the
   MAC, Nakagami-m fading). At its end a locked station decodes it against the frames
-  still on the air (see "Interference" in docs/network.md): when the SINR clears the
+  still on the air (docs/network.md, "Interference, as implemented"): when the SINR clears the
   threshold throughout (threshold model), or with the product of the chunk probabilities
   (P-3) of the SIGNAL field (BPSK 1/2) and the data (QPSK 1/2) over the intervals of
   constant interference (NIST model). A station that starts transmitting loses what it
