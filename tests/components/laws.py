@@ -59,3 +59,37 @@ MisnamedConstants = namedtuple("SomethingElse", "kp")
 
 class Misnamed(PredecessorPd):
     Constants = MisnamedConstants
+
+
+LeaderWriterConstants = namedtuple("LeaderWriterConstants", "kp kd")
+
+
+class LeaderWriter(PredecessorPd):
+    """Breaks the contract: writes the leader's command."""
+
+    Constants = LeaderWriterConstants
+
+    def constants(self):
+        return LeaderWriterConstants(self.params.kp, self.params.kd)
+
+    @staticmethod
+    def command(c, s, io, u):
+        u[:] = 0.0
+
+
+MutatorConstants = namedtuple("MutatorConstants", "kp kd")
+
+
+class Mutator(PredecessorPd):
+    """Breaks the contract: changes the beacons it reads."""
+
+    Constants = MutatorConstants
+
+    def constants(self):
+        return MutatorConstants(self.params.kp, self.params.kd)
+
+    @staticmethod
+    def command(c, s, io, u):
+        io.sender_state[0, 0] += 1.0
+        for i in range(1, u.size):
+            u[i] = 0.0

@@ -121,3 +121,31 @@ def test_a_scenario_file_runs_the_installed_law_and_metric(tmp_path):
     jerks = [np.diff(accel[vehicle == i]) / np.diff(time[vehicle == i]) for i in range(1, 8)]
     expected = np.sqrt(np.mean(np.concatenate(jerks) ** 2))
     assert metrics["extra"]["jerk-rms"]["jerk_rms"]["runs"] == pytest.approx([expected], rel=1e-9)
+
+
+def _components():
+    """Every controller component: the installed ones (entry points) and the tests'."""
+    from platoonlab.components import load_component, registry
+
+    found = [load_component("controller", e.target) for e in registry.entries("controller")
+             if e.origin != "built-in"]
+    from tests.components.laws import PredecessorPd
+
+    return found + [PredecessorPd]
+
+
+@pytest.mark.parametrize("component", _components(), ids=lambda c: c.name)
+def test_every_component_passes_the_conformance_check(component):
+    from platoonlab.components.conformance import check_controller_component
+
+    check_controller_component(component)
+
+
+def test_the_conformance_check_catches_a_law_that_breaks_the_contract():
+    from platoonlab.components.conformance import check_controller_component
+    from tests.components.laws import LeaderWriter, Mutator
+
+    with pytest.raises(AssertionError, match="leader's command"):
+        check_controller_component(LeaderWriter, compiled=False)
+    with pytest.raises(AssertionError, match="changed its StepInputs"):
+        check_controller_component(Mutator, compiled=False)
