@@ -13,6 +13,10 @@ from tests.engine.agreement import assert_engines_agree, both_engines
 
 HORIZON = 100.0  # [s]: the WLTC scenarios (1800 s) are compared over their first 100 s
 RUNS = 2
+# Compared over their first 20 s: the 50-vehicle frame level with background stations, whose
+# medium both engines run as the same compiled code (network/radio/medium.py), and whose
+# numpy loop around it took 2 of the suite's CPU-minutes; the golden numbers hold its 100 s.
+SHORT = {"cacc-sinusoid-80211p-50-background": 20.0}
 
 
 def platoon_scenarios() -> list[str]:
@@ -35,8 +39,9 @@ def test_engines_agree_on_the_builtin_scenario(name):
     loaded = load(name)
     sc = loaded.scenario
     overrides = [f"runs={min(sc.runs, RUNS)}"]
-    if sc.simulation.duration > HORIZON:
-        overrides.append(f"simulation.duration={HORIZON}")
+    horizon = SHORT.get(name, HORIZON)
+    if sc.simulation.duration > horizon:
+        overrides.append(f"simulation.duration={horizon}")
     loaded = load(name, overrides)
     model = build_model(loaded)
     fast, reference = both_engines(model, run_keys(loaded.scenario.seed, loaded.scenario.runs))

@@ -577,6 +577,8 @@ def _controller_tag(value) -> str | None:
     type_name = value.get("type") if isinstance(value, dict) else getattr(value, "type", None)
     if type_name is None:
         return None
+    if not isinstance(type_name, str):  # the component spec says what a type must be
+        return "component"
     return _BUILTIN_CONTROLLERS.get(type_name, "component")
 
 
