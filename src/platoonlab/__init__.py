@@ -1,31 +1,43 @@
 """platoonlab: design, simulate, certify and attack-test cooperative driving controllers.
 
 Public API (explicit re-exports; importing platoonlab has no side effects and loads no
-plotting, solver or SUMO library).
+plotting, solver or SUMO library). The names load on first use (PEP 562), so that the
+command line starts, and answers Ctrl-C, before numpy is imported.
 """
 
-from ._version import __version__
-from .core.engine import Model, SimResult, simulate
-from .core.errors import InputError, PlatoonlabError
-from .core.rng import RunKey, run_keys
-from .kinds import build as build_model
-from .kinds import get_kind, kind_names
-from .run.pipeline import execute, run_scenario
-from .scenario.load import load
+from importlib import import_module
 
-__all__ = [
-    "__version__",
-    "InputError",
-    "Model",
-    "PlatoonlabError",
-    "RunKey",
-    "SimResult",
-    "build_model",
-    "execute",
-    "get_kind",
-    "kind_names",
-    "load",
-    "run_keys",
-    "run_scenario",
-    "simulate",
-]
+from ._version import __version__
+
+#: public name -> (module, attribute)
+_EXPORTS = {
+    "Model": (".core.engine", "Model"),
+    "SimResult": (".core.engine", "SimResult"),
+    "simulate": (".core.engine", "simulate"),
+    "InputError": (".core.errors", "InputError"),
+    "PlatoonlabError": (".core.errors", "PlatoonlabError"),
+    "RunKey": (".core.rng", "RunKey"),
+    "run_keys": (".core.rng", "run_keys"),
+    "build_model": (".kinds", "build"),
+    "get_kind": (".kinds", "get_kind"),
+    "kind_names": (".kinds", "kind_names"),
+    "execute": (".run.pipeline", "execute"),
+    "run_scenario": (".run.pipeline", "run_scenario"),
+    "load": (".scenario.load", "load"),
+}
+
+__all__ = ["__version__", *sorted(_EXPORTS)]
+
+
+def __getattr__(name: str):
+    try:
+        module, attr = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'platoonlab' has no attribute {name!r}") from None
+    value = getattr(import_module(module, __name__), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

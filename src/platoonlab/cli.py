@@ -46,6 +46,8 @@ class _OneLineErrors(TyperGroup):
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        global _said_why
+        _said_why = False
         try:
             code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except _click_exceptions.NoArgsIsHelpError as exc:  # the help has been printed already
@@ -57,6 +59,8 @@ class _OneLineErrors(TyperGroup):
         except typer.Abort:
             typer.echo("aborted", err=True)
             sys.exit(1)
+        if code == 130 and not _said_why:  # typer's own (silent) Exit(130): Ctrl-C while parsing the options
+            _stopped("interrupted")
         sys.exit(code if isinstance(code, int) else 0)
 
 
@@ -81,14 +85,34 @@ class _Terminated(BaseException):
         self.signum = signum
 
 
+#: The signal that stopped this command, once one has arrived: a library may wrap the
+#: KeyboardInterrupt it raised in an error of its own (pydantic-core builds its validators
+#: at import: "SchemaError: ... KeyboardInterrupt"); the CLI still reports the signal.
+_signalled: int | None = None
+
+
 def _on_signal(signum, frame):
+    global _signalled
+    _signalled = signum
     raise _Terminated(signum)
 
 
+def _on_interrupt(signum, frame):
+    global _signalled
+    _signalled = signum
+    raise KeyboardInterrupt
+
+
+_said_why = False  # whether _stopped has said it
+
+
 def _stopped(message: str) -> None:
-    """Say why the run stopped (an interrupt or a termination signal), quietly."""
+    """Say why the run stopped (an interrupt or a termination signal), quietly, once."""
+    global _said_why
     _quiet_llvm_finalizers()
-    typer.echo(message, err=True)
+    if not _said_why:
+        _said_why = True
+        typer.echo(message, err=True)
 
 
 def _quiet_llvm_finalizers() -> None:
@@ -140,6 +164,9 @@ def _guard(fn):
                 pass
             raise typer.Exit(1)
         except Exception as exc:  # noqa: BLE001 - the last line of defence
+            if _signalled is not None:  # the signal's exception, wrapped by a library
+                _stopped("interrupted" if _signalled == signal.SIGINT else f"terminated by signal {_signalled}")
+                raise typer.Exit(130 if _signalled == signal.SIGINT else 128 + _signalled) from None
             if os.environ.get("PLATOONLAB_DEBUG"):
                 raise
             if isinstance(getattr(exc, "__cause__", None), OSError) and exc.__cause__.errno in _USER_OS_ERRORS:
@@ -578,6 +605,8 @@ def report(run_dir: Path = typer.Argument(..., help="a run folder written by `pl
 def main() -> None:
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, _on_signal)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not where the caller ignores it
+        signal.signal(signal.SIGINT, _on_interrupt)
     try:
         app()
     except _Terminated as exc:  # between commands' guards (e.g. while importing)
@@ -586,6 +615,9 @@ def main() -> None:
     except KeyboardInterrupt:
         _stopped("interrupted")
         sys.exit(130)
+    finally:  # the command is over (its folder in place or removed): a signal now would only cut the exit
+        for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(signum, signal.SIG_IGN)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from platoonlab.cli import app
-from platoonlab.run.folders import INDEX
+from platoonlab.run.folders import INDEX, lock_path, partial_path
 
 RUN = ["run", "lpf-trapezoid", "--set", "simulation.duration=60"]  # ~2-4 s: simulate, write, plot
 
@@ -52,7 +52,7 @@ def test_a_signal_at_any_point_leaves_a_complete_folder_or_nothing(sig, at: floa
     out = runs / "r"
     proc = start(out, cwd=tmp_path)
     for _ in range(1200):  # the run has begun once it claimed --out (imports done, input checked)
-        if out.exists() or proc.poll() is not None:
+        if lock_path(out).exists() or proc.poll() is not None:
             break
         time.sleep(0.01)
     time.sleep(at)
@@ -63,9 +63,8 @@ def test_a_signal_at_any_point_leaves_a_complete_folder_or_nothing(sig, at: floa
     else:
         assert proc.returncode in (130, 128 + sig, -sig), (proc.returncode, stderr)
         assert "Traceback" not in stderr
-        if out.exists() and not ((out / INDEX).is_file() and complete(out)):  # complete: killed once in place
-            # Only possible as an empty claim (SIGKILL before the rename), never a partial-looking run folder.
-            assert sig == signal.SIGKILL and [p.name for p in out.iterdir()] == [".platoonlab-owner"]
+        if out.exists():  # killed once in place; --out never names a partial folder
+            assert complete(out)
         if sig != signal.SIGKILL:
             assert leftovers(runs, out) == [] if runs.exists() else True, leftovers(runs, out)
     # The next run on the same --out works and leaves nothing else behind.
@@ -94,37 +93,19 @@ def test_a_run_killed_outright_is_cleaned_up_by_the_next_one(tmp_path: Path):
     runs = tmp_path / "runs"
     victim = start(runs / "a", "--set", "simulation.duration=300", cwd=tmp_path)
     for _ in range(600):  # wait until its partial folder exists
-        if runs.exists() and any(".partial-" in p.name for p in runs.iterdir()):
+        if partial_path(runs / "a").exists():
             break
         time.sleep(0.05)
     victim.kill()
     victim.wait()
-    assert any(".partial-" in p.name for p in runs.iterdir())
+    assert partial_path(runs / "a").exists() and lock_path(runs / "a").exists()
     other = start(runs / "b", cwd=tmp_path)  # a run into the same parent folder
     _, stderr = other.communicate(timeout=120)
     assert other.returncode == 0, stderr
-    assert not any(".partial-" in p.name for p in runs.iterdir())
-    # The killed run's claim on runs/a is recognised as abandoned: a new run may take it.
+    assert sorted(p.name for p in runs.iterdir()) == ["b"]  # its partial folder and lock file are gone
+    # Nothing of the killed run's claim on runs/a is left: a new run takes it without --force.
     third = start(runs / "a", cwd=tmp_path)
     assert third.communicate(timeout=120) and third.returncode == 0
-
-
-def test_a_partial_folder_killed_before_its_owner_file_is_swept_by_the_pid_in_its_name(tmp_path: Path):
-    # The window the kill above can land in (CI, once): the partial folder made, its owner
-    # file not yet written, or half. The pid in the folder's name stands in for it.
-    from platoonlab.run.folders import OWNER, sweep_partials
-
-    gone = subprocess.Popen([sys.executable, "-c", "pass"])
-    gone.wait()
-    empty, half = tmp_path / f".a.partial-{gone.pid}", tmp_path / f".b.partial-{gone.pid}"
-    live = tmp_path / f".c.partial-{os.getpid()}"
-    written = tmp_path / f".d.partial-{gone.pid}"  # files but no owner: not judged by its name
-    for folder in (empty, half, live, written):
-        folder.mkdir()
-    (half / OWNER).write_text('{"pid": ', encoding="utf-8")
-    (written / "metrics.json").write_text("{}", encoding="utf-8")
-    assert sorted(sweep_partials(tmp_path)) == [empty, half]
-    assert live.is_dir() and written.is_dir()
 
 
 def _small_disk(path: Path) -> bool:

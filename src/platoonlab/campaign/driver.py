@@ -71,6 +71,7 @@ def run_campaign(campaign: Campaign, folder: Path, backend, force: bool = False,
             from .report import write_campaign_report
 
             plots = write_campaign_plots(campaign, rows, store.folder, plot_metrics)
+            store.record_plots([path for path, _ in plots])
             write_campaign_report(campaign, rows, store.folder, plots, plot_metrics)
         return CampaignResult(store.folder, len(pending), sum(u.stop - u.first for u in pending), skipped, elapsed,
                               rows, backend.description, plots)

@@ -10,26 +10,33 @@
 A unit's file is written under a temporary name, flushed to disk and renamed into place:
 it exists complete or not at all, whenever the driver or a worker is killed. Which units
 are done is read from the files alone, so a resumed sweep runs exactly the missing ones.
-While a driver works on DIR it holds DIR/.platoonlab-owner (pid, start time, host): a
-second driver is refused; the claim of a killed driver is taken over.
+While a driver works on DIR it holds the OS lock of .DIR.platoonlab-lock beside it
+(run/folders.py): a second driver is refused at once, a killed driver's lock is free.
+``--force`` clears only what platoonlab wrote: the files above by name, units/ and
+timeseries/ files by the unit names' pattern, plots/ by the list it keeps of them.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import time
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..run.folders import OWNER, _owner_alive, _read_owner, _write_owner
+from ..run.folders import claim, make_parents, remove_empty
 from .spec import Campaign, Unit, read_campaign_json
 
-#: What platoonlab writes into a campaign folder (``--force`` removes these and nothing else).
-OWN_FILES = ("campaign.json", "scenario.toml", "summary.parquet", "summary.csv", "report.html", OWNER)
+#: What platoonlab writes into a campaign folder (``--force`` removes these and nothing else);
+#: .platoonlab-owner: the claim of earlier versions.
+OWN_FILES = ("campaign.json", "scenario.toml", "summary.parquet", "summary.csv", "report.html", ".platoonlab-owner")
 OWN_DIRS = ("units", "timeseries", "plots")
 TMP = ".tmp-"
+PLOTS_INDEX = ".platoonlab"  # plots/.platoonlab: the figures platoonlab drew there
+#: A unit's file (units/) and its time series (timeseries/): p00003-r0000100-0000200[.links].parquet
+_UNIT_FILE = re.compile(r"(\.tmp-\d+-)?p\d{5}-r\d{7}-\d{7}(\.[a-z_]+)?\.parquet")
 
 
 def _fsync_replace(tmp: Path, path: Path) -> None:
@@ -78,51 +85,59 @@ class CampaignStore:
     @classmethod
     def open(cls, folder: Path, campaign: Campaign, force: bool = False, resume: bool = False) -> "CampaignStore":
         """Claim ``folder`` for ``campaign``: a new folder, the same campaign (resumed), or,
-        with ``force``, another campaign's folder emptied. InputError (exit 2) otherwise."""
+        with ``force``, another campaign's folder emptied. InputError (exit 2) otherwise;
+        a refused call leaves no folder it made."""
         folder = Path(folder)
         where = dict(field="--out", source=str(folder))
         if folder.name in ("", ".", ".."):
             raise InputError("must name a campaign folder, not . or ..", **where)
-        if folder.exists() and (folder.is_symlink() or not folder.is_dir()):
+        if os.path.lexists(folder) and (folder.is_symlink() or not folder.is_dir()):
             raise InputError("exists and is not a folder", **where)
+        if resume and not os.path.lexists(folder):
+            raise InputError("nothing to resume: no such folder", field="--resume", source=str(folder))
+        made = make_parents(folder)
+        lock = None
         try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"cannot create the folder: {exc.strerror or exc}", **where) from None
-        owner = _read_owner(folder)
-        if owner is not None and _owner_alive(owner):
-            raise InputError(f"is being written by another sweep (pid {owner.get('pid')}, host {owner.get('host')})",
-                             **where)
-        _write_owner(folder)  # ours now (a killed driver's claim is taken over)
-        store = cls(folder, campaign)
-        try:
+            lock = claim(folder, "sweep")
+            new = not os.path.lexists(folder)
+            try:
+                folder.mkdir(exist_ok=True)
+            except OSError as exc:
+                raise InputError(f"cannot create the folder: {exc.strerror or exc}", **where) from None
+            if new:
+                made.append(folder)
+            store = cls(folder, campaign)
+            store._lock = lock
             store._adopt(force, resume)
         except BaseException:
-            store.release()
+            if lock is not None:
+                if made and made[-1] == folder:
+                    shutil.rmtree(folder, ignore_errors=True)  # ours, made just now: nothing of a user's
+                lock.release()
+            remove_empty(made)
             raise
         return store
 
     def _adopt(self, force: bool, resume: bool) -> None:
         where = dict(field="--out", source=str(self.folder))
         existing = read_campaign_json(self.folder)
-        others = [p.name for p in self.folder.iterdir() if p.name != OWNER]
-        if existing is None and others:
-            if (self.folder / "campaign.json").exists():
-                raise InputError("campaign.json is unreadable; use --force to start this campaign anew", **where)
-            if not force or self._foreign():
-                raise InputError(f"is not a campaign folder (it holds {sorted(others)[0]}); choose another --out",
-                                 **where)
+        others = [p.name for p in self.folder.iterdir() if p.name != ".platoonlab-owner"]
         if existing is None and resume:
             raise InputError("nothing to resume: no campaign in this folder", field="--resume", source=str(self.folder))
-        if existing is not None and existing.get("identity_sha256") != self.campaign.identity_sha():
-            if not force:
-                raise InputError("holds another campaign (a different scenario, grid, runs or chunk); "
-                                 "use --force to replace it, or another --out", **where)
+        if existing is None and others and not force:
+            if (self.folder / "campaign.json").exists():
+                raise InputError("campaign.json is unreadable; use --force to start this campaign anew", **where)
+            raise InputError(f"is not a campaign folder (it holds {sorted(others)[0]}); choose another --out",
+                             **where)
+        replace = existing is None or existing.get("identity_sha256") != self.campaign.identity_sha()
+        if existing is not None and replace and not force:
+            raise InputError("holds another campaign (a different scenario, grid, runs or chunk); "
+                             "use --force to replace it, or another --out", **where)
+        if replace and others:
             foreign = self._foreign()
             if foreign is not None:
-                raise InputError(f"holds {foreign}, which platoonlab did not write; refusing to replace it", **where)
-            self._clear()
-        elif existing is None and force:
+                raise InputError(f"holds {foreign}, which platoonlab did not write; refusing to replace it "
+                                 "(move it away or choose another --out)", **where)
             self._clear()
         self.units_dir.mkdir(exist_ok=True)
         for leftover in list(self.units_dir.glob(f"{TMP}*")) + list(self.folder.glob(f"{TMP}*")):
@@ -136,18 +151,38 @@ class CampaignStore:
         self.write_status(force=True)
 
     def _foreign(self) -> str | None:
+        """The first entry of the folder that platoonlab did not write (None: all are its own)."""
         for path in sorted(self.folder.iterdir()):
             if path.name in OWN_FILES or path.name.startswith(TMP):
-                continue
+                if path.is_file() and not path.is_symlink():
+                    continue
+                return path.name
             if path.name in OWN_DIRS and path.is_dir() and not path.is_symlink():
+                inner = self._foreign_in(path)
+                if inner is not None:
+                    return inner
                 continue
             return path.name
         return None
 
+    def _foreign_in(self, folder: Path) -> str | None:
+        if folder.name == "plots":
+            try:
+                own = set(json.loads((folder / PLOTS_INDEX).read_text(encoding="utf-8")))
+            except (OSError, ValueError, TypeError):
+                own = set()
+            own.add(PLOTS_INDEX)
+            ok = lambda name: name in own or name.startswith(TMP)  # noqa: E731
+        else:
+            ok = _UNIT_FILE.fullmatch
+        for path in sorted(folder.iterdir()):
+            if path.is_symlink() or not path.is_file() or not ok(path.name):
+                return f"{folder.name}/{path.name}"
+        return None
+
     def _clear(self) -> None:
         for name in OWN_FILES:
-            if name != OWNER:
-                (self.folder / name).unlink(missing_ok=True)
+            (self.folder / name).unlink(missing_ok=True)
         for name in OWN_DIRS:
             shutil.rmtree(self.folder / name, ignore_errors=True)
 
@@ -182,7 +217,17 @@ class CampaignStore:
         write_json_atomically(self.folder / "campaign.json",
                               {**self.campaign.describe(), "status": status, "units": units})
 
+    def record_plots(self, paths: list[Path]) -> None:
+        """Say which files of plots/ platoonlab drew (so that ``--force`` may remove them)."""
+        plots = self.folder / "plots"
+        if plots.is_dir():
+            try:
+                known = set(json.loads((plots / PLOTS_INDEX).read_text(encoding="utf-8")))
+            except (OSError, ValueError, TypeError):
+                known = set()
+            write_json_atomically(plots / PLOTS_INDEX, sorted(known | {Path(p).name for p in paths}))
+
     def release(self) -> None:
-        owner = _read_owner(self.folder)
-        if owner is not None and owner.get("pid") == os.getpid():
-            (self.folder / OWNER).unlink(missing_ok=True)
+        lock = getattr(self, "_lock", None)
+        if lock is not None:
+            lock.release()

@@ -2,254 +2,382 @@
 nothing behind when a run is interrupted.
 
     with atomic_folder(out, force) as tmp:   # claims ``out`` now, before any work
-        ... write into tmp ...               # ``.NAME.partial-PID`` beside ``out``
-    # on success tmp is renamed to ``out``; on any exception (SIGTERM included, see cli) it is removed
+        ... write into tmp ...               # ``.NAME.partial`` beside ``out``
+    # on success tmp is renamed to ``out``; on any exception (SIGINT, SIGTERM) it is removed
 
-Claiming: ``out`` is created at entry with ``os.mkdir`` (atomic: of two runs on one ``out``
-the second is refused at once) and holds only an owner file until the complete folder is
-renamed over it. Every folder this module writes ends with an index (``.platoonlab``) of
-the files it wrote; ``--force`` replaces a folder only if it holds nothing else, so a file a
-user put there is never deleted. Partial folders and claims name their owner (pid, process
-start time, host); the next run removes those whose owner is gone (SIGKILL, OOM killer).
+Claiming: the run holds the OS lock (flock) of ``.NAME.platoonlab-lock`` beside ``out``
+from start to end: of any number of runs on one ``out``, with or without ``--force``,
+exactly one gets it and the others are refused at once. The kernel releases the lock when
+its holder dies, however it dies: whoever takes it next (a run on ``out``, or any run into
+the same parent folder, which sweeps them) finds what a killed holder left (its partial
+folder, the old folder of a replacement cut between two renames) and restores ``out``.
+
+Replacing (``--force``): every folder this module writes ends with an index
+(``.platoonlab``) of the files and folders it wrote (size, time, sha256); a folder is
+replaced only if it holds nothing else, unchanged, so a file a user put there or edited is
+never deleted. The new folder and the old swap names in one step (``renameat2``), or, where
+the file system cannot, by two renames that the next holder of the lock completes.
+Signals are held during each step (core.signals.signals_deferred), so Ctrl-C never cuts one.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
 import socket
 import tempfile
+import weakref
 from contextlib import contextmanager
 from pathlib import Path
 
 from .. import __version__
 from ..core.errors import InputError
+from ..core.signals import signals_deferred
+from .locks import Held, Lock
+from .renames import exchange
 
-INDEX = ".platoonlab"  # the files this folder holds, as written by platoonlab
-OWNER = ".platoonlab-owner"  # who is writing this claim / partial folder
-PARTIAL = ".partial-"
-#: What run folders of versions without an index hold: replaced by --force only if nothing else is there.
-_LEGACY = ("scenario.toml", "manifest.json", "metrics.json", "report.html", "compare.json", "compare.md",
-           "certificate.json")
-_LEGACY_DIRS = ("plots", "certificate", "sumo", "runs")
+INDEX = ".platoonlab"  # the files and folders this folder holds, as written by platoonlab
+LOCK = ".platoonlab-lock"  # .NAME.platoonlab-lock: held by the run writing NAME
+PARTIAL = ".partial"  # .NAME.partial: the folder being written
+OLD = ".partial-old"  # .NAME.partial-old: the replaced folder, between two renames
+_HASHED_UP_TO = 64 << 20  # [bytes] larger files (Parquet tables) are recognised by size and time
 
 
-# --------------------------------------------------------------------------- owners
-def _start_time(pid: int) -> str | None:
-    """The process's start time in clock ticks since boot (/proc), None where unknown."""
+def me() -> dict:
+    """Who holds a lock: for the message of the run that is refused."""
+    return {"pid": os.getpid(), "host": socket.gethostname(), "writer": f"platoonlab {__version__}"}
+
+
+def lock_path(out: Path) -> Path:
+    return out.parent / f".{out.name}{LOCK}"
+
+
+def partial_path(out: Path) -> Path:
+    return out.parent / f".{out.name}{PARTIAL}"
+
+
+def old_path(out: Path) -> Path:
+    return out.parent / f".{out.name}{OLD}"
+
+
+def claim(out: Path, what: str = "run") -> Lock:
+    """The lock of ``out``, or InputError (exit 2) at once if another process holds it."""
     try:
-        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[19]
-    except (OSError, IndexError):
+        return Lock.acquire(lock_path(out), me())
+    except Held as held:
+        who = held.note or {}
+        by = f" (pid {who['pid']} on {who.get('host')})" if "pid" in who else ""
+        raise InputError(f"is being written by another {what}{by}; choose another --out", field="--out",
+                         source=str(out)) from None
+    except OSError as exc:
+        raise InputError(f"cannot lock the folder: {exc.strerror or exc}", field="--out", source=str(out)) from None
+
+
+def _rmtree(path: Path) -> None:
+    if os.path.islink(path):
+        os.unlink(path)
+    else:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+def recover(out: Path) -> None:
+    """Holding the lock of ``out``: finish what a killed holder left. A replacement cut
+    between its two renames is completed (the new folder was complete) or undone."""
+    new, old = partial_path(out), old_path(out)
+    with signals_deferred():
+        if os.path.lexists(old) and not os.path.lexists(out):
+            os.rename(new if _indexed(new) else old, out)
+        _rmtree(new) if os.path.lexists(new) else None
+        _rmtree(old) if os.path.lexists(old) else None
+
+
+def _indexed(folder: Path) -> bool:
+    return folder.is_dir() and not folder.is_symlink() and (folder / INDEX).is_file()
+
+
+def _target_of(entry: str) -> str | None:
+    """``NAME`` of ``.NAME.partial``, ``.NAME.partial-old`` or ``.NAME.platoonlab-lock``."""
+    if not entry.startswith("."):
         return None
-
-
-def _me() -> dict:
-    return {"pid": os.getpid(), "start": _start_time(os.getpid()), "host": socket.gethostname(),
-            "writer": f"platoonlab {__version__}"}
-
-
-def _owner_alive(owner: dict) -> bool:
-    """Is the process that wrote ``owner`` still running? (Another host's: assume so.)"""
-    if owner.get("host") != socket.gethostname():
-        return True
-    pid = owner.get("pid")
-    if not isinstance(pid, int) or pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        pass  # someone else's live process
-    start = _start_time(pid)
-    return start is None or owner.get("start") in (None, start)  # a reused pid has another start time
-
-
-def _read_owner(folder: Path) -> dict | None:
-    try:
-        owner = json.loads((folder / OWNER).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return owner if isinstance(owner, dict) else None
-
-
-def _write_owner(folder: Path) -> None:
-    (folder / OWNER).write_text(json.dumps(_me()) + "\n", encoding="utf-8")
-
-
-def _abandoned(folder: Path) -> bool:
-    owner = _read_owner(folder)
-    if owner is None and _at_most_an_owner(folder):
-        # Killed between making the folder and writing its owner, or while writing it:
-        # the pid in the folder's name is its owner's (on this host; a live process of
-        # another host sharing the folder would only lose an empty folder and fail).
-        owner = _owner_named_by(folder.name)
-    return owner is not None and not _owner_alive(owner)
-
-
-def _at_most_an_owner(folder: Path) -> bool:
-    try:
-        return all(entry.name == OWNER for entry in folder.iterdir())
-    except OSError:
-        return False
-
-
-def _owner_named_by(name: str) -> dict | None:
-    """The owner a partial or scratch folder's name gives: ``...{PARTIAL}{pid}[-...]``."""
-    pid = name.rsplit(PARTIAL, 1)[-1].split("-", 1)[0]
-    return {"pid": int(pid), "start": None, "host": socket.gethostname()} if pid.isdigit() else None
-
-
-def sweep_partials(parent: Path) -> list[Path]:
-    """Remove the partial folders in ``parent`` whose owner is gone; return them."""
-    removed = []
-    try:
-        entries = list(Path(parent).iterdir())
-    except OSError:
-        return removed
-    for entry in entries:
-        if entry.name.startswith(".") and PARTIAL in entry.name and entry.is_dir() and not entry.is_symlink():
-            if _abandoned(entry):
-                shutil.rmtree(entry, ignore_errors=True)
-                removed.append(entry)
-    return removed
-
-
-# --------------------------------------------------------------------------- index
-def _files(folder: Path) -> dict[str, int]:
-    return {str(p.relative_to(folder)): p.stat().st_size for p in sorted(folder.rglob("*"))
-            if p.is_file() and not p.is_symlink() and p.name not in (INDEX, OWNER)}
-
-
-def _write_index(folder: Path) -> None:
-    files = _files(folder)
-    (folder / INDEX).write_text(json.dumps({"writer": f"platoonlab {__version__}", "files": files}, indent=1) + "\n",
-                                encoding="utf-8")
-
-
-def _foreign_file(folder: Path) -> str | None:
-    """The first file in ``folder`` that platoonlab did not write (None: all are its own)."""
-    try:
-        index = json.loads((folder / INDEX).read_text(encoding="utf-8"))
-        known = set(index["files"]) if isinstance(index, dict) and isinstance(index.get("files"), dict) else None
-    except (OSError, ValueError, KeyError):
-        known = None
-    for path in sorted(folder.rglob("*")):
-        if path.is_dir() and not path.is_symlink():
-            continue
-        rel = str(path.relative_to(folder))
-        if path.name in (INDEX, OWNER) and path.parent == folder:
-            continue
-        if path.is_symlink():
-            return rel
-        if known is not None:
-            if rel not in known:
-                return rel
-        elif not (rel in _LEGACY or rel.split(os.sep)[0] in _LEGACY_DIRS or rel.endswith(".parquet")):
-            return rel
+    for suffix in (LOCK, OLD, PARTIAL):
+        if entry.endswith(suffix) and len(entry) > len(suffix) + 1:
+            return entry[1:-len(suffix)]
     return None
 
 
-# --------------------------------------------------------------------------- claiming
-def _claim(out_dir: Path, force: bool) -> bool:
-    """Claim ``out_dir``: True if we created it (empty but for our owner file), False if an
-    existing folder is to be replaced (``force``). InputError when it may not be touched."""
-    where = dict(field="--out", source=str(out_dir))
-    for _ in range(2):
+def sweep_partials(parent: Path) -> list[Path]:
+    """Put right what killed runs left in ``parent`` (their locks are free); return the
+    folders whose leftovers were removed."""
+    try:
+        names = sorted({t for e in os.listdir(parent) if (t := _target_of(e)) is not None})
+    except OSError:
+        return []
+    swept = []
+    for name in names:
+        out = Path(parent) / name
         try:
-            os.mkdir(out_dir)
+            lock = Lock.acquire(lock_path(out), None, patient=False)
+        except (Held, OSError):
+            continue  # a live run's, or not ours to touch
+        try:
+            if os.path.lexists(partial_path(out)) or os.path.lexists(old_path(out)):
+                recover(out)
+                swept.append(out)
+        finally:
+            lock.release()
+    return swept
+
+
+# --------------------------------------------------------------------------- index
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while chunk := fh.read(1 << 20):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _entries(folder: Path):
+    """(relative path, path) of everything under ``folder`` but its own index, sorted."""
+    for path in sorted(folder.rglob("*")):
+        rel = path.relative_to(folder).as_posix()
+        if rel != INDEX:
+            yield rel, path
+
+
+def _write_index(folder: Path) -> None:
+    files, dirs = {}, []
+    for rel, path in _entries(folder):
+        if path.is_symlink():
+            continue
+        if path.is_dir():
+            dirs.append(rel)
+        elif path.is_file():
+            st = path.stat()
+            files[rel] = {"size": st.st_size, "mtime_ns": st.st_mtime_ns,
+                          "sha256": _sha256(path) if st.st_size <= _HASHED_UP_TO else None}
+    index = {"writer": f"platoonlab {__version__}", "files": files, "dirs": dirs}
+    (folder / INDEX).write_text(json.dumps(index, indent=1) + "\n", encoding="utf-8")
+
+
+def _read_index(folder: Path) -> tuple[dict, set] | None:
+    """(files, dirs) of the index, None when there is none or it is unreadable."""
+    try:
+        index = json.loads((folder / INDEX).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    files = index.get("files") if isinstance(index, dict) else None
+    if not isinstance(files, dict):
+        return None
+    # Indexes of earlier versions list files by size only, and no folders: a folder is known
+    # if a known file is in it.
+    files = {k: v if isinstance(v, dict) else {"size": v} for k, v in files.items()}
+    dirs = index.get("dirs")
+    if not isinstance(dirs, list):
+        dirs = {"/".join(Path(f).parts[:i]) for f in files for i in range(1, len(Path(f).parts))}
+    return files, set(dirs)
+
+
+def _unchanged(path: Path, record: dict) -> bool:
+    st = path.stat()
+    if st.st_size != record.get("size"):
+        return False
+    if record.get("mtime_ns") == st.st_mtime_ns:
+        return True
+    return record.get("sha256") is not None and _sha256(path) == record["sha256"]
+
+
+def foreign_entry(folder: Path) -> str | None:
+    """Why ``folder`` is not only what platoonlab wrote there (None: it is, or it is empty).
+    Files are named before folders: a user's file in a folder of its own names the file."""
+    entries = list(_entries(folder))
+    if not entries:
+        return None
+    index = _read_index(folder)
+    if index is None:
+        return f"holds {entries[0][0]} and no index of what platoonlab wrote ({INDEX})"
+    files, dirs = index
+    for rel, path in entries:
+        if path.is_symlink():
+            return f"holds {rel}, a link platoonlab did not make"
+        if path.is_dir():
+            continue
+        if rel not in files:
+            return f"holds {rel}, which platoonlab did not write"
+        if not _unchanged(path, files[rel]):
+            return f"holds {rel}, changed since platoonlab wrote it"
+    for rel, path in entries:
+        if path.is_dir() and rel not in dirs:
+            return f"holds the folder {rel}/, which platoonlab did not make"
+    return None
+
+
+# --------------------------------------------------------------------------- writing
+def _refuse_existing(out: Path, force: bool) -> bool:
+    """True if an existing ``out`` is to be replaced; InputError when it may not be."""
+    where = dict(field="--out", source=str(out))
+    if not os.path.lexists(out):
+        return False
+    if out.is_symlink() or not out.is_dir():
+        raise InputError("exists and is not a folder; refusing to replace it", **where)
+    if not force:
+        raise InputError("already exists (use --force to replace it)", **where)
+    foreign = foreign_entry(out)
+    if foreign is not None:
+        raise InputError(f"{foreign}; refusing to replace it (move it away or choose another --out)", **where)
+    return True
+
+
+def make_parents(folder: Path, field: str = "--out") -> list[Path]:
+    """Create the missing parents of ``folder``; return them (deepest last) to remove on failure."""
+    missing = []
+    parent = folder.parent
+    while not os.path.lexists(parent):
+        missing.insert(0, parent)
+        parent = parent.parent
+    for path in missing:
+        try:
+            path.mkdir()
         except FileExistsError:
             pass
         except OSError as exc:
-            raise InputError(f"cannot create the folder: {exc.strerror or exc}", **where) from None
-        else:
-            _write_owner(out_dir)
-            return True
-        if out_dir.is_symlink() or not out_dir.is_dir():
-            raise InputError("exists and is not a folder; refusing to replace it", **where)
-        owner = _read_owner(out_dir)
-        if owner is not None and _owner_alive(owner):
-            raise InputError(f"is being written by another run (pid {owner.get('pid')}); choose another --out",
-                             **where)
-        if owner is not None:  # a claim left by a killed run
-            (out_dir / OWNER).unlink(missing_ok=True)
-            if not any(out_dir.iterdir()):
-                out_dir.rmdir()
-                continue
-        break
-    if not force:
-        raise InputError("already exists (use --force to replace it)", **where)
-    foreign = _foreign_file(out_dir)
+            remove_empty(missing)
+            raise InputError(f"cannot create {path}: {exc.strerror or exc}", field=field,
+                             source=str(folder)) from None
+    return missing
+
+
+def remove_empty(folders: list[Path]) -> None:
+    for path in reversed(folders):
+        try:
+            path.rmdir()
+        except OSError:
+            break
+
+
+def _put_in_place(tmp: Path, out: Path, replace: bool) -> None:
+    """``tmp`` (complete) becomes ``out``; an old ``out`` is removed only once it is not needed."""
+    if not replace:
+        try:
+            os.rename(tmp, out)  # over nothing, or over an empty folder made meanwhile
+        except OSError as exc:
+            raise InputError(f"appeared while the run was writing it and is not empty ({exc.strerror}); "
+                             "the run's results were not kept", field="--out", source=str(out)) from None
+        return
+    foreign = foreign_entry(out)  # again: a file may have been put there during the run
     if foreign is not None:
-        raise InputError(f"holds {foreign}, which platoonlab did not write; refusing to replace it "
-                         "(move it away or choose another --out)", **where)
-    return False
+        raise InputError(f"{foreign} (since the run started); refusing to replace it, the run's results "
+                         "were not kept", field="--out", source=str(out))
+    if exchange(tmp, out):
+        _rmtree(tmp)  # the old folder, now under the partial name
+        return
+    old = old_path(out)
+    os.rename(out, old)  # a kill between these two: the next holder of the lock completes them
+    os.rename(tmp, out)
+    _rmtree(old)
 
 
 @contextmanager
 def atomic_folder(out_dir: Path, force: bool = False):
     """Claim ``out_dir``, yield a partial folder beside it, and put it in place on success."""
-    out_dir = Path(out_dir)
-    if out_dir.name in ("", ".", ".."):
+    out = Path(out_dir)
+    if out.name in ("", ".", ".."):
         raise InputError("must name a new folder, not . or ..", field="--out", source=str(out_dir))
+    made = make_parents(out)
+    lock = None
     try:
-        out_dir.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create {out_dir.parent}: {exc.strerror or exc}", field="--out",
-                         source=str(out_dir)) from None
-    sweep_partials(out_dir.parent)
-    claimed = _claim(out_dir, force)
-    tmp = out_dir.parent / f".{out_dir.name}{PARTIAL}{os.getpid()}"
-    try:
-        shutil.rmtree(tmp, ignore_errors=True)
+        sweep_partials(out.parent)
+        lock = claim(out)
+        recover(out)
+        replace = _refuse_existing(out, force)
+        tmp = partial_path(out)
         tmp.mkdir()
-        _write_owner(tmp)
-        yield tmp
-        (tmp / OWNER).unlink()
-        _write_index(tmp)
-        if claimed:
-            (out_dir / OWNER).unlink()
-            os.rename(tmp, out_dir)  # over our empty claim: atomic
-        else:
-            old = out_dir.parent / f".{out_dir.name}{PARTIAL}{os.getpid()}-old"
-            os.rename(out_dir, old)
-            os.rename(tmp, out_dir)
-            shutil.rmtree(old, ignore_errors=True)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if claimed and out_dir.is_dir() and _read_owner(out_dir) == _me():
-            (out_dir / OWNER).unlink(missing_ok=True)
-            try:
-                out_dir.rmdir()
-            except OSError:
-                pass
+        if lock is not None:
+            lock.release()
+        remove_empty(made)
+        raise
+    try:
+        yield tmp
+        with signals_deferred():  # from the index to the lock's release, one step for Ctrl-C
+            _write_index(tmp)
+            _put_in_place(tmp, out, replace)
+            lock.release()
+    except BaseException:
+        with signals_deferred():
+            _rmtree(tmp)
+            lock.release()
+            remove_empty(made)
         raise
 
 
+# --------------------------------------------------------------------------- scratch
+SCRATCH = "platoonlab-scratch-"
+
+
+def _scratch_lock(folder: Path) -> Path:
+    """Beside the folder, not in it: what the folder holds is copied into run folders."""
+    return folder.with_name(folder.name + LOCK)
+
+
+def _remove_scratch(path: Path, lock: Lock) -> None:
+    with signals_deferred():
+        shutil.rmtree(path, ignore_errors=True)
+        lock.release()
+
+
 def sweep_scratch() -> list[Path]:
-    """Remove the scratch folders of runs that are gone from the system's temporary folder."""
+    """Remove the scratch folders of runs that are gone from the system's temporary folder:
+    those whose lock is free (and those a kill left before their lock existed, after a minute)."""
+    import time
+
     removed = []
-    for entry in Path(tempfile.gettempdir()).glob(f"platoonlab-*{PARTIAL}*"):
-        if entry.is_dir() and not entry.is_symlink() and _abandoned(entry):
-            shutil.rmtree(entry, ignore_errors=True)
-            removed.append(entry)
+    for entry in Path(tempfile.gettempdir()).glob(f"{SCRATCH}*"):
+        if entry.name.endswith(LOCK):
+            if not os.path.lexists(str(entry)[:-len(LOCK)]):  # its folder removed, the lock left by a kill
+                try:
+                    Lock.acquire(entry, None, patient=False, create=False).release()
+                except (Held, OSError):
+                    pass
+            continue
+        if not entry.is_dir() or entry.is_symlink():
+            continue
+        try:
+            lock = Lock.acquire(_scratch_lock(entry), None, patient=False, create=False)
+        except Held:
+            continue
+        except OSError:  # no lock file: killed between making the folder and locking it, or now making it
+            try:
+                if time.time() - entry.stat().st_mtime > 60 and not any(entry.iterdir()):
+                    entry.rmdir()
+                    removed.append(entry)
+            except OSError:
+                pass
+            continue
+        _remove_scratch(entry, lock)
+        removed.append(entry)
     return removed
 
 
 class ScratchDir:
-    """A temporary folder that names its owner: removed by :meth:`cleanup` (or at exit,
-    SIGTERM included), and by the next run's :func:`sweep_scratch` if this one is killed."""
+    """A temporary folder locked by its owner: removed by :meth:`cleanup` (or when it is
+    collected, or at exit, SIGTERM included), and by the next run's :func:`sweep_scratch`
+    if this one is killed."""
 
     def __init__(self, label: str):
         sweep_scratch()
-        self._tmp = tempfile.TemporaryDirectory(prefix=f"platoonlab-{label}{PARTIAL}{os.getpid()}-")
-        self.path = Path(self._tmp.name)
-        _write_owner(self.path)
+        while True:
+            self.path = Path(tempfile.mkdtemp(prefix=f"{SCRATCH}{label}-"))
+            lock = Lock.acquire(_scratch_lock(self.path), me())
+            if self.path.is_dir():  # not swept in the microseconds before it was locked
+                break
+            lock.release()
+        self._finalizer = weakref.finalize(self, _remove_scratch, self.path, lock)
 
     def cleanup(self) -> None:
-        self._tmp.cleanup()
+        self._finalizer()
 
     def __enter__(self) -> Path:
         return self.path
