@@ -78,7 +78,7 @@ USER_CHANGES = {
                        "holds scenario.toml, changed since platoonlab wrote it"),
     "an empty folder": (lambda d: (d / "runs").mkdir(), "holds the folder runs/, which platoonlab did not make"),
     "a link": (lambda d: (d / "data").symlink_to("/etc"), "holds data, a link platoonlab did not make"),
-    "no index": (lambda d: (d / INDEX).unlink(), "holds plots and no index of what platoonlab wrote"),
+    "no index": (lambda d: (d / INDEX).unlink(), "holds plots, which platoonlab did not write (no index .platoonlab here)"),
 }
 
 

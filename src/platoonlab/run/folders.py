@@ -197,7 +197,7 @@ def foreign_entry(folder: Path) -> str | None:
         return None
     index = _read_index(folder)
     if index is None:
-        return f"holds {entries[0][0]} and no index of what platoonlab wrote ({INDEX})"
+        return f"holds {entries[0][0]}, which platoonlab did not write (no index {INDEX} here)"
     files, dirs = index
     for rel, path in entries:
         if path.is_symlink():
