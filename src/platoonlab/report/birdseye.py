@@ -29,6 +29,7 @@ DPI = 80
 ROAD_HALF_WIDTH = 1.9  # [m]
 CAR_HALF_WIDTH = 0.9  # [m]
 MARK_SPACING = 12.0  # [m] between lane-marking dashes (they move: the platoon is seen from a moving camera)
+MAX_MARKS = 64  # dashes across the view at most: a view wider than 64 x 12 m spaces them wider
 FRESH, STALE, LOST, FLAGGED = "#2ca02c", "#ff7f0e", "#9a9a9a", "#d62728"
 
 
@@ -101,8 +102,11 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
 
     rear = position - length[:, None]
     extent = np.nanmax(position[:, frames], axis=0) - np.nanmin(rear[:, frames], axis=0)
-    width = float(np.nanmax(extent)) if np.isfinite(extent).any() else 50.0
+    width = float(np.nanmax(extent[np.isfinite(extent)])) if np.isfinite(extent).any() else 50.0
     width = max(width, 20.0) * 1.12 + 8.0  # the whole platoon in every frame, with a margin
+    # Lane marks: at most ~MAX_MARKS dashes whatever the width (a platoon that went unstable
+    # spreads over 1e12 m: marks every 12 m would be an array of 27.9 GiB), the spacing doubled as needed.
+    mark_spacing = MARK_SPACING * 2.0 ** max(0, math.ceil(math.log2(2 * width / (MARK_SPACING * MAX_MARKS))))
     e_max = float(np.nanmax(np.abs(error[:, frames]))) if np.isfinite(error[:, frames]).any() else 0.0
     norm = Normalize(-max(e_max, 0.05), max(e_max, 0.05))
     cmap = colormaps["RdBu"]  # red: closer than desired (e < 0), blue: farther
@@ -162,10 +166,13 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
     def draw(f):
         k = frames[f]
         x, back = position[:, k], rear[:, k]
-        centre = 0.5 * (np.nanmax(x) + np.nanmin(back)) if np.isfinite(x).any() else 0.0
-        lo = math.floor((centre - width) / MARK_SPACING) * MARK_SPACING
-        xs = np.arange(lo, centre + width, MARK_SPACING) - centre
-        dashes = np.c_[xs, xs + 3.0, np.full(xs.size, np.nan)].ravel()
+        finite = np.isfinite(x) & np.isfinite(back)
+        centre = 0.5 * (np.max(x[finite]) + np.min(back[finite])) if finite.any() else 0.0
+        centre = centre if math.isfinite(centre) else 0.0
+        # The dashes' phase from the centre's remainder: exact where centre / spacing is huge.
+        xs = (np.arange(-MAX_MARKS // 2 - 1, MAX_MARKS // 2 + 2) * mark_spacing - math.fmod(centre, mark_spacing))
+        xs = xs[np.abs(xs) <= width + mark_spacing]
+        dashes = np.c_[xs, xs + 3.0 * mark_spacing / MARK_SPACING, np.full(xs.size, np.nan)].ravel()
         edge = ROAD_HALF_WIDTH - 0.25
         marks.set_data(np.r_[dashes, np.nan, dashes], np.r_[np.full(dashes.size, edge), np.nan,
                                                             np.full(dashes.size, -edge)])
@@ -212,7 +219,8 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
 
     def frame(f) -> np.ndarray:
         canvas.restore_region(background)
-        draw(f)
+        with np.errstate(invalid="ignore", over="ignore"):  # a diverged run's inf - inf: drawn as nothing
+            draw(f)
         for artist in moving:
             ax.draw_artist(artist)
         return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
