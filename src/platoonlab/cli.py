@@ -157,6 +157,11 @@ def _guard(fn):
             where = f"{exc.filename}: " if exc.filename else ""
             typer.echo(_one_line(f"error: {where}{exc.strerror or exc} (nothing was left half-written)"), err=True)
             raise typer.Exit(2)
+        except MemoryError as exc:  # a job larger than the estimates foresaw: the user's to shrink
+            if os.environ.get("PLATOONLAB_DEBUG"):
+                raise
+            typer.echo(_one_line(f"error: not enough memory: {exc} (nothing was left half-written)"), err=True)
+            raise typer.Exit(2)
         except BrokenPipeError:  # e.g. `platoonlab list | head -1`: the reader went away, not a fault
             try:
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -537,7 +542,10 @@ def validate(
     """Check a scenario (schema, links, data files, optional packages) without running it."""
     from .run.resources import check_resources
 
+    from .run.scale import check_scenario
+
     loaded, kind = _prepare(target, set_, "validate")
+    check_scenario(kind, loaded)
     kind.check(loaded)
     footprint = kind.footprint(loaded)
     if footprint is not None:  # what a run into the default folder (runs/) would refuse

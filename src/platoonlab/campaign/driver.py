@@ -9,6 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..run.resources import check_disk
 from .spec import Campaign, Unit
 from .store import CampaignStore
 from .unit import UnitTask
@@ -47,6 +48,7 @@ def run_campaign(campaign: Campaign, folder: Path, backend, force: bool = False,
     """Run what ``folder`` lacks of ``campaign`` on ``backend``; ``progress(done, total, note)``."""
     from .summary import summarize, write_summary
 
+    check_disk(campaign.disk_bytes, Path(folder), "--out")
     store = CampaignStore.open(folder, campaign, force=force, resume=resume)
     try:
         pending = store.pending()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,12 +22,17 @@ import numpy as np
 
 from .. import __version__
 from ..core.errors import InputError
+from ..run.scale import check_scenario, check_work
 from ..scenario.load import LoadedScenario, dump, read_data, set_key, validate
 from .grid import Axis, canonical, check_axes, label, make_axis, parse_vary, points
 
 #: Runs per work unit when not chosen: large enough that a unit's fixed costs (model build,
 #: process hop) vanish, small enough that a killed unit loses little and the bar moves.
 DEFAULT_CHUNK = 100
+#: The most points and units a campaign holds (each is an object in memory, a unit a file).
+MAX_POINTS = 100_000
+MAX_UNITS = 1_000_000
+UNIT_FILE_BYTES = 16 * 2**10  # [B] a unit's metrics file (~5-10 KB measured for 100 runs of a platoon)
 
 
 @dataclass(frozen=True)
@@ -57,6 +63,7 @@ class Campaign:
     seeds: list[int]
     base_toml: str  # the resolved base scenario
     units: list[Unit] = field(default_factory=list)
+    disk_bytes: int = 0  # [B] the folder's estimate: units' files and kept time series
 
     def point_data(self, p: int) -> dict:
         """The scenario data of point ``p``: the base with its values, its seed and runs."""
@@ -119,14 +126,24 @@ def build_campaign(target: str, vary: list[str] | None = None, zipped: bool | No
         check_axes(axes, zipped)
     except InputError as exc:
         raise exc.located(source=source) from None
+    n_points = min(len(a.values) for a in axes) if zipped else math.prod(len(a.values) for a in axes)
+    if n_points > MAX_POINTS:  # before the grid is made: each point is checked, then held in memory
+        raise InputError(f"{n_points:,} points: more than {MAX_POINTS:,}, the most a campaign holds", field="--vary",
+                         source=source)
     grid = points(axes, zipped)
     base, base_toml = _base(data, grid[0], axes, source)
     runs = runs if runs is not None else (sweep.runs if sweep is not None and sweep.runs else base.runs)
     if runs < 1:
         raise InputError("must be at least 1", field="--runs")
+    per_unit = min(chunk if chunk is not None and chunk >= 1 else DEFAULT_CHUNK, runs)
+    n_units = n_points * -(-runs // per_unit)
+    if n_units > MAX_UNITS:
+        raise InputError(f"{n_points:,} points x {runs:,} runs in chunks of {per_unit} "
+                         f"make {n_units:,} units, more than {MAX_UNITS:,}: fewer runs or a larger --chunk",
+                         field="--runs", source=source)
     if timeseries_period is None and sweep is not None:
         timeseries_period = sweep.timeseries_period
-    if timeseries_period is not None and timeseries_period <= 0:
+    if timeseries_period is not None and not (math.isfinite(timeseries_period) and timeseries_period > 0):
         raise InputError("must be a positive period [s]", field="--timeseries")
     if chunk is not None and chunk < 1:
         raise InputError("must be at least 1", field="--chunk")
@@ -136,15 +153,22 @@ def build_campaign(target: str, vary: list[str] | None = None, zipped: bool | No
                         points=grid, seeds=[point_seed(base.seed, p) for p in grid], base_toml=base_toml)
     from ..kinds import check_requirements
 
+    work = 0
     for p in range(len(grid)):
         loaded = campaign_point(campaign, p)
         try:
             check_requirements(kind.requirements(loaded.scenario), source)
+            scale = check_scenario(kind, loaded, runs, runs_field="--runs")
+            if scale is not None:
+                work += runs * scale.steps * scale.vehicles
+                check_work(work, f"{p + 1} of {len(grid)} points so far x {runs:,} runs", source, "--runs")
             kind.check(loaded)
         except InputError as exc:
             raise _at_point(exc, campaign, p) from None
         if timeseries_period is not None:
             _check_period(timeseries_period, loaded.scenario, source)
+            campaign.disk_bytes += _series_bytes(kind, loaded, runs, timeseries_period)
+    campaign.disk_bytes += n_units * UNIT_FILE_BYTES
     campaign.units = [Unit(p, first, min(first + campaign.chunk, runs))
                       for p in range(len(grid)) for first in range(0, runs, campaign.chunk)]
     return campaign
@@ -209,6 +233,18 @@ def located_at_point(exc: InputError, axes: list[Axis], point: dict, source: str
         if f and (f == axis.key or f.startswith((axis.key + ".", axis.key + "[")) or axis.key.startswith(f + ".")):
             return InputError(f"{exc.message}{where}", source=source, field=f"--vary {axis.key}")
     return InputError(f"{exc.message}{where}", source=exc.source or source, field=exc.field)
+
+
+def _series_bytes(kind, loaded, runs: int, period: float) -> int:
+    """[B] on disk of one point's kept time series: its rows at ``period`` instead of the record period."""
+    from ..run.resources import PARQUET_RATIO
+
+    fp = kind.footprint(loaded)
+    if fp is None:
+        return 0
+    sim = loaded.scenario.simulation
+    kept = (sim.record_period or sim.dt) / period
+    return int(fp.table_bytes_per_run * runs * kept * PARQUET_RATIO)
 
 
 def _check_period(period: float, scenario, source: str) -> None:

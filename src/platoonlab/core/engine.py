@@ -160,7 +160,7 @@ def simulate_numpy(model: Model, keys: list[RunKey], progress: Callable[[int], N
     radar = Radar(veh.length, keys, model.radar_noise)
     needs_radar = getattr(controller, "needs_radar", False)
     # Disturbance enters as u_eff = u + T w (dynamics module docstring).
-    lag_w = model.disturbance * veh.lag
+    lag_w = model.disturbance * veh.lag if model.disturbance.any() else np.zeros((1, n))  # (1, N): none
     if actuator:  # spoofing: an offset on the actuated acceleration command
         lag_w = lag_w + actuator_offsets(actuator, grid.time, n)
     has_disturbance = bool(np.any(lag_w))

@@ -106,6 +106,11 @@ class ScenarioKind(ABC):
         """Everything a run would refuse, refused now (``validate``)."""
         self.build(loaded)
 
+    def vehicle_count(self, scenario) -> int | None:
+        """Vehicles of one run, from the validated scenario alone (for run/scale.py's bounds,
+        checked before :meth:`build`); None: the kind's runs are small whatever the scenario."""
+        return None
+
     def footprint(self, loaded):
         """Memory and disk a run will need (a :class:`platoonlab.run.resources.Footprint`),
         or None when the kind's runs are small whatever the scenario."""

@@ -76,6 +76,27 @@ class JunctionKind(ScenarioKind):
 
         return JunctionScenario
 
+    def vehicle_count(self, scenario) -> int:
+        return len(scenario.vehicles) if scenario.arrivals is None else scenario.arrivals.vehicles
+
+    def footprint(self, loaded):
+        """Every run is held until the tables are made (junction/run.py): 5 recorded float
+        arrays per vehicle (s, p, v, a, rank), per link 3 more with detection, for the
+        coordinated crossing and its baseline; tidy rows of ~68 B (9 columns), built from
+        copies (twice while converting)."""
+        from ..run.resources import Footprint
+        from ..run.scale import Scale
+
+        sc = loaded.scenario
+        scale = Scale.of(sc.simulation, self.vehicle_count(sc))
+        n, rec = scale.vehicles, scale.recorded
+        crossings = 2 if sc.baseline and sc.control.type == "virtual-platoon" else 1
+        links = n * (n - 1) if sc.detection is not None and sc.detection.enabled else 0
+        recorded = rec * (5 * n * crossings + 3 * links) * 8
+        tables = rec * (68 * n * crossings + 40 * links)
+        return Footprint(memory_per_run=recorded + 2 * tables, table_bytes_per_run=tables, chunked=False,
+                         hint="fewer runs, or a larger simulation.record_period")
+
     def build(self, loaded):
         """Run 0's :class:`JunctionModel`, raising InputError located in the file."""
         from ..core.errors import InputError

@@ -167,6 +167,9 @@ class PlatoonKind(ScenarioKind):
 
         return build_model(loaded)
 
+    def vehicle_count(self, scenario) -> int:
+        return scenario.platoon.followers + 1
+
     def footprint(self, loaded) -> Footprint:
         return footprint(self.build(loaded))
 

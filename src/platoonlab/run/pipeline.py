@@ -27,6 +27,7 @@ from ..scenario.load import LoadedScenario, dump
 from ..core.errors import InputError
 from .folders import atomic_folder
 from .resources import check_resources
+from .scale import check_scenario
 from .sink import MemorySink, ParquetSink, key_columns
 
 
@@ -37,6 +38,7 @@ def execute(loaded: LoadedScenario, progress: Callable[[int, int], None] | None 
     kind = kind_of(loaded.scenario)
     require_command(kind, "run", loaded.source)
     check_requirements(kind.requirements(loaded.scenario), loaded.source)
+    check_scenario(kind, loaded)  # before the build: its arrays are sized by the scenario
     footprint = kind.footprint(loaded)
     if footprint is not None:
         try:

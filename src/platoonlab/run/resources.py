@@ -30,6 +30,7 @@ class Footprint:
     memory_per_run: int  # [B] recorded arrays and table building of one run
     table_bytes_per_run: int  # [B] uncompressed tidy rows of one run
     hint: str = ""  # what to change to need less (e.g. the record period)
+    chunked: bool = True  # runs simulated a chunk at a time (else all held in memory together)
 
 
 def gib(n: float) -> str:
@@ -59,9 +60,10 @@ def disk_estimate(footprint: Footprint, runs: int) -> int:
 def check_resources(footprint: Footprint, runs: int, folder: Path | None, field: str) -> None:
     """InputError when one run cannot fit in memory, or the run folder on the disk of ``folder``."""
     memory = available_memory()
-    one = footprint.memory_per_run
+    one = footprint.memory_per_run if footprint.chunked else footprint.memory_per_run * runs
     if memory is not None and one > memory:
-        raise InputError(f"one run needs ~{gib(one)} of memory, {gib(memory)} is available. {footprint.hint}",
+        what = "one run needs" if footprint.chunked else f"its {runs:,} runs (held in memory together) need"
+        raise InputError(f"{what} ~{gib(one)} of memory, {gib(memory)} is available. {footprint.hint}",
                          field=field)
     if folder is None:
         return
@@ -70,3 +72,18 @@ def check_resources(footprint: Footprint, runs: int, folder: Path | None, field:
     if need > free:
         raise InputError(f"the run folder would take ~{gib(need)} on the disk of {folder}, {gib(free)} is free. "
                          f"{footprint.hint}", field=field)
+
+
+def check_disk(need: int, folder: Path, field: str) -> None:
+    """InputError when ``need`` bytes do not fit on the disk where ``folder`` is (or would be made)."""
+    where = Path(folder).absolute()
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    try:
+        free = shutil.disk_usage(where).free
+    except OSError:
+        return
+    if need > free:
+        raise InputError(f"would take ~{gib(need)} on the disk of {where}, {gib(free)} is free "
+                         "(time series: a larger --timeseries period keeps fewer rows)", field=field,
+                         source=str(folder))

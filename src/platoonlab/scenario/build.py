@@ -411,6 +411,10 @@ def attack_models(specs: list, n: int, grid: TimeGrid) -> list:
 
 
 def _disturbances(specs: list, n: int, time: np.ndarray, base: Path) -> np.ndarray:
+    """w (K+1, N) [m/s^2]; without disturbances a read-only view of one zero row (no memory
+    sized by the scenario: 2000 followers over 1e5 s would otherwise take 149 GiB here)."""
+    if not specs:
+        return np.broadcast_to(np.zeros((1, n)), (time.size, n))
     w = np.zeros((time.size, n))
     for i, spec in enumerate(specs):
         field = f"disturbances[{i}]"

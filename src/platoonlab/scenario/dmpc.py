@@ -45,6 +45,19 @@ def _lag_field(sc: S.Scenario, i: int) -> str:
     return f"platoon.lag[{i}]" if isinstance(sc.platoon.lag, list) else "platoon.lag"
 
 
+def _check_horizon(N: int, n: int) -> None:
+    """Refuse, before any matrix is made, a horizon whose prediction matrices (a dense
+    (N + 1) x 3 x N block per follower, float64) cannot fit in memory. (A horizon longer than
+    the run is allowed: the leader's plan holds its reference's last value.)"""
+    from ..run.resources import available_memory, gib
+
+    need = 24 * (N + 1) * N * max(n - 1, 1)
+    memory = available_memory()
+    if memory is not None and need > memory:
+        raise InputError(f"a horizon of {N} periods needs ~{gib(need)} of prediction matrices, {gib(memory)} "
+                         "is available", field="controller.horizon")
+
+
 def build_dmpc(spec: S.DmpcSpec, sc: S.Scenario, links: Links, vehicles: VehicleParams, grid: TimeGrid,
                v_ref: np.ndarray, a_ref: np.ndarray, leader_gain: float, network, attacks: list,
                integrator: str) -> DmpcController:
@@ -52,6 +65,7 @@ def build_dmpc(spec: S.DmpcSpec, sc: S.Scenario, links: Links, vehicles: Vehicle
     dt, n = grid.dt, links.n
     every = to_steps(spec.period, dt, "controller.period", allow_zero=False)
     T, N = every * dt, spec.horizon
+    _check_horizon(N, n)
     if not isinstance(sc.spacing, S.ConstantDistance):
         raise InputError("the DMPC keeps the paper's constant distance d_0: use constant-distance",
                          field="spacing" if sc.spacing is None else "spacing.type")
