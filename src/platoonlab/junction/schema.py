@@ -114,5 +114,10 @@ class JunctionScenario(ScenarioHeader):
             raise ValueError("give either [[vehicles]] or [arrivals]")
         if self.detection is not None and self.detection.enabled and self.control.type != "virtual-platoon":
             raise ValueError("detection needs control.type = \"virtual-platoon\" (there is no platoon to check)")
+        from ..scenario.physical import junction_problems
+
+        problem = junction_problems(self, MODELS)
+        if problem is not None:
+            raise ValueError(problem)
         return self
 

@@ -74,6 +74,8 @@ def parse_toml(text: str, source: str) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"malformed TOML: {exc}", source=source) from None
+    except RecursionError:  # arrays or tables nested thousands deep: no scenario is
+        raise InputError("malformed TOML: nested too deeply", source=source) from None
 
 
 def validate(data: dict, source: str):
@@ -102,7 +104,7 @@ def validate(data: dict, source: str):
             message = "required field is missing"
         elif err["type"] == "value_error":
             message = message.removeprefix("Value error, ")
-            named = re.match(r"([A-Za-z_][\w.]*): (.+)$", message)
+            named = re.match(r"([A-Za-z_][\w.\[\]]*): (.+)$", message)
             if named:  # "lag: needs 8 values" raised by a model validator: name the field itself
                 field, message = f"{field}.{named.group(1)}" if field != "scenario" else named.group(1), named.group(2)
         elif err["type"] in ("union_tag_invalid", "union_tag_not_found"):
@@ -121,6 +123,9 @@ def validate(data: dict, source: str):
 # Times at which something starts or stops may be infinite ("never"); every other number must
 # be finite (inf/nan would otherwise fail deep inside the simulation, or silently give NaN).
 _MAY_BE_INFINITE = {"t_end", "t_start", "t_brake", "cruise_time"}
+#: Whole numbers beyond 2^53 are no count a scenario means (400 nines of runs overflowed
+#: deep inside); a seed may use numpy's 128 bits.
+_LARGEST = {"seed": 2**128}
 
 
 def _check_finite(node: Any, source: str, path: str = "", key: str = "") -> None:
@@ -133,6 +138,10 @@ def _check_finite(node: Any, source: str, path: str = "", key: str = "") -> None
     elif isinstance(node, float) and not math.isfinite(node):
         if math.isnan(node) or key not in _MAY_BE_INFINITE:
             raise InputError(f"must be a finite number (got {node})", source=source, field=path)
+    elif isinstance(node, int) and not isinstance(node, bool) and abs(node) > _LARGEST.get(key, 2**53):
+        digits = len(str(abs(node)))
+        raise InputError(f"is too large ({digits} digits; at most {_LARGEST.get(key, 2**53):.3g})", source=source,
+                         field=path)
 
 
 # Labels pydantic puts in the location of an error inside one member of a plain union.
@@ -168,6 +177,8 @@ def apply_override(data: dict, item: str) -> None:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw.strip()
+    except RecursionError:
+        raise InputError(f"the value of {key} is nested too deeply", field="--set") from None
     set_key(data, key, value, f"--set {key}")
 
 

@@ -678,3 +678,12 @@ class Scenario(ScenarioHeader):
                              description="who moves the vehicles: platoonlab (native) or SUMO (co-simulation)")
     sensors: SensorsSpec = SensorsSpec()
     metrics: MetricsSpec = MetricsSpec()
+
+    @model_validator(mode="after")
+    def _physical(self):
+        from .physical import platoon_problems
+
+        problem = platoon_problems(self)
+        if problem is not None:
+            raise ValueError(problem)
+        return self
