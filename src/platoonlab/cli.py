@@ -456,6 +456,10 @@ def sweep(
     for item in (vary or []) + (set_ or []):
         _require_utf8(item, "--vary")
     _require_utf8(target, "scenario")
+    if scheduler is not None:  # before the points are checked: a bad address is known in a second
+        from .campaign.backends import check_address
+
+        check_address(scheduler)
     with _Phase("checking every point"):
         campaign = build_campaign(target, vary, zipped or None, runs, chunk, timeseries, set_ or [])
     kind = get_kind(campaign.kind)

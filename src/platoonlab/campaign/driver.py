@@ -9,7 +9,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..core.errors import InputError
 from ..run.resources import check_disk
+from .backends import ClusterLost
 from .spec import Campaign, Unit
 from .store import CampaignStore
 from .unit import UnitTask
@@ -62,6 +64,10 @@ def run_campaign(campaign: Campaign, folder: Path, backend, force: bool = False,
                 store.save_unit(output)
                 if progress is not None:
                     progress(store.done_count(), total, backend.description)
+        except ClusterLost as exc:
+            raise InputError(f"{exc}: the {store.done_count()} finished units of {total} are kept in {store.folder}; "
+                             "run the same command again to resume (with --scheduler, or --jobs N locally)",
+                             field="--scheduler") from None
         finally:
             store.write_status(force=True)
         elapsed = time.perf_counter() - start
