@@ -100,11 +100,16 @@ def test_generated_scenario_files(data, tmp_path_factory):
     assert sorted(p.name for p in tmp.iterdir()) in (["s.toml"], ["out", "s.toml"])
 
 
-keys = st.one_of(st.sampled_from([".".join(p) for p in PATHS] + list(COSTLY)),
+keys = st.one_of(st.sampled_from([".".join(p) for p in PATHS] + list(COSTLY) + [
+    "platoon.u_max", "platoon.u_min", "leader.v_initial", "leader.accel", "platoon.initial.position_error",
+    "platoon.initial.speed", "controller.gains"]),
                  st.text(alphabet="abcdefghijklmnopqrstuvwxyz._0123456789[]", min_size=0, max_size=20))
 raw_values = st.one_of(st.text(max_size=30), st.sampled_from(
     ["1", "-1", "0", "nan", "inf", "1e308", "true", "[1, 2]", "{type=\"bernoulli\", p=2}", "\"x\"", "[", "{",
-     "'../../etc'", "1e-9", "99999999999999999999"]))
+     "'../../etc'", "1e-9", "99999999999999999999",
+     # issue 27: coerced strings and bools, absurd sizes and nesting, meaningless physics
+     "\"8\"", "\"0.01\"", "false", "9" * 400, "[" * 3000 + "]" * 3000, "-1e300", "1e300", "-0.0",
+     "[1e9, 0, 0, 0, 0, 0, 0]", "2.0"]))
 
 
 @pytest.mark.slow
