@@ -46,8 +46,8 @@ class _OneLineErrors(TyperGroup):
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        global _said_why
-        _said_why = False
+        global _said_why, _signalled
+        _said_why, _signalled = False, None
         try:
             code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except _click_exceptions.NoArgsIsHelpError as exc:  # the help has been printed already
@@ -545,7 +545,6 @@ def validate(
 ):
     """Check a scenario (schema, links, data files, optional packages) without running it."""
     from .run.resources import check_resources
-
     from .run.scale import check_scenario
 
     loaded, kind = _prepare(target, set_, "validate")

@@ -63,7 +63,7 @@ def test_a_junction_whose_runs_cannot_all_be_held_is_refused(tmp_path: Path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("horizon", ["1000000", "30000"])
+@pytest.mark.parametrize("horizon", ["1000000", "100000"])
 def test_a_dmpc_horizon_too_long_is_refused_before_any_matrix(horizon, tmp_path: Path):
     refused(["run", "dmpc-paper", "--set", f"controller.horizon={horizon}", "--set", "simulation.duration=4000",
              "--out", str(tmp_path / "r")], "controller.horizon", f"a horizon of {horizon} periods needs",

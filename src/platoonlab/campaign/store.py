@@ -113,6 +113,7 @@ class CampaignStore:
             if lock is not None:
                 if made and made[-1] == folder:
                     shutil.rmtree(folder, ignore_errors=True)  # ours, made just now: nothing of a user's
+                    made.pop()
                 lock.release()
             remove_empty(made)
             raise

@@ -88,9 +88,10 @@ def recover(out: Path) -> None:
     new, old = partial_path(out), old_path(out)
     with signals_deferred():
         if os.path.lexists(old) and not os.path.lexists(out):
-            os.rename(new if _indexed(new) else old, out)
-        _rmtree(new) if os.path.lexists(new) else None
-        _rmtree(old) if os.path.lexists(old) else None
+            os.rename(new if _indexed(new) else old, out)  # the new one is indexed before the renames
+        for leftover in (new, old):
+            if os.path.lexists(leftover):
+                _rmtree(leftover)
 
 
 def _indexed(folder: Path) -> bool:

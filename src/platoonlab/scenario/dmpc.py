@@ -45,13 +45,14 @@ def _lag_field(sc: S.Scenario, i: int) -> str:
     return f"platoon.lag[{i}]" if isinstance(sc.platoon.lag, list) else "platoon.lag"
 
 
-def _check_horizon(N: int, n: int) -> None:
-    """Refuse, before any matrix is made, a horizon whose prediction matrices (a dense
-    (N + 1) x 3 x N block per follower, float64) cannot fit in memory. (A horizon longer than
-    the run is allowed: the leader's plan holds its reference's last value.)"""
+def _check_horizon(N: int) -> None:
+    """Refuse, before any matrix is made, a horizon whose prediction matrices cannot fit in
+    memory: at least one dense (N + 1) x 3 x N float64 block (what horizon = 1e6 failed to
+    allocate: 21.8 TiB). (A horizon longer than the run is allowed: the leader's plan holds
+    its reference's last value.)"""
     from ..run.resources import available_memory, gib
 
-    need = 24 * (N + 1) * N * max(n - 1, 1)
+    need = 24 * (N + 1) * N
     memory = available_memory()
     if memory is not None and need > memory:
         raise InputError(f"a horizon of {N} periods needs ~{gib(need)} of prediction matrices, {gib(memory)} "
@@ -65,7 +66,7 @@ def build_dmpc(spec: S.DmpcSpec, sc: S.Scenario, links: Links, vehicles: Vehicle
     dt, n = grid.dt, links.n
     every = to_steps(spec.period, dt, "controller.period", allow_zero=False)
     T, N = every * dt, spec.horizon
-    _check_horizon(N, n)
+    _check_horizon(N)
     if not isinstance(sc.spacing, S.ConstantDistance):
         raise InputError("the DMPC keeps the paper's constant distance d_0: use constant-distance",
                          field="spacing" if sc.spacing is None else "spacing.type")
