@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import shutil
 import tomllib
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -101,7 +102,9 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
         return []
 
     rear = position - length[:, None]
-    extent = np.nanmax(position[:, frames], axis=0) - np.nanmin(rear[:, frames], axis=0)
+    with warnings.catch_warnings(), np.errstate(invalid="ignore"):  # a diverged run's all-nan frames
+        warnings.simplefilter("ignore", RuntimeWarning)
+        extent = np.nanmax(position[:, frames], axis=0) - np.nanmin(rear[:, frames], axis=0)
     width = float(np.nanmax(extent[np.isfinite(extent)])) if np.isfinite(extent).any() else 50.0
     width = max(width, 20.0) * 1.12 + 8.0  # the whole platoon in every frame, with a margin
     # Lane marks: at most ~MAX_MARKS dashes whatever the width (a platoon that went unstable
