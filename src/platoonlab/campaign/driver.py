@@ -9,6 +9,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..core.errors import InputError
+from ..run.resources import check_disk
+from .backends import ClusterLost
 from .spec import Campaign, Unit
 from .store import CampaignStore
 from .unit import UnitTask
@@ -47,6 +50,7 @@ def run_campaign(campaign: Campaign, folder: Path, backend, force: bool = False,
     """Run what ``folder`` lacks of ``campaign`` on ``backend``; ``progress(done, total, note)``."""
     from .summary import summarize, write_summary
 
+    check_disk(campaign.disk_bytes, Path(folder), "--out")
     store = CampaignStore.open(folder, campaign, force=force, resume=resume)
     try:
         pending = store.pending()
@@ -60,6 +64,10 @@ def run_campaign(campaign: Campaign, folder: Path, backend, force: bool = False,
                 store.save_unit(output)
                 if progress is not None:
                     progress(store.done_count(), total, backend.description)
+        except ClusterLost as exc:
+            raise InputError(f"{exc}: the {store.done_count()} finished units of {total} are kept in {store.folder}; "
+                             "run the same command again to resume (with --scheduler, or --jobs N locally)",
+                             field="--scheduler") from None
         finally:
             store.write_status(force=True)
         elapsed = time.perf_counter() - start
@@ -71,6 +79,7 @@ def run_campaign(campaign: Campaign, folder: Path, backend, force: bool = False,
             from .report import write_campaign_report
 
             plots = write_campaign_plots(campaign, rows, store.folder, plot_metrics)
+            store.record_plots([path for path, _ in plots])
             write_campaign_report(campaign, rows, store.folder, plots, plot_metrics)
         return CampaignResult(store.folder, len(pending), sum(u.stop - u.first for u in pending), skipped, elapsed,
                               rows, backend.description, plots)
