@@ -215,20 +215,19 @@ class _LazyProgress:
 class _Phase:
     """A phase without steps to count (simulation, plots, report, certificates): on a terminal
     a spinner with the elapsed time once it has taken more than a second (none with
-    ``spinner=False``: a progress bar shows the phase); piped, one line on stderr per phase,
-    "drawing ... 1.2 s": begun once the phase has taken a second (so that a long one says
-    what it is doing, and an input error found at once is still the only line), completed
-    with the duration. ``inline=False``: the phase prints lines of its own, so its start and
-    its duration are lines of their own."""
+    ``spinner=False``: a progress bar shows the phase); piped, one line on stderr for each
+    phase that took a second or more, written when it ends: "drawing ... 1.2 s". A shorter
+    phase, and one that fails or is interrupted, writes nothing, so that a bad input (found
+    after a phase) and an interrupt are still the only line (exit 2, exit 130)."""
+
+    LONG = 1.0  # [s] a phase worth a line of its own, piped
 
     def __init__(self, label: str, spinner: bool = True, inline: bool = True):
         self.label = label
         self.spinner = spinner
-        self.inline = inline
         self._status = None
         self._timer = None
         self._start = 0.0
-        self._begun = False
 
     def _show(self) -> None:
         from rich.console import Console
@@ -236,21 +235,14 @@ class _Phase:
         self._status = Console(stderr=True).status(f"{self.label} ...")
         self._status.start()
 
-    def _begin(self) -> None:
-        self._begun = True
-        sys.stderr.write(f"{self.label} ... " if self.inline else f"{self.label} ...\n")
-        sys.stderr.flush()
-
     def __enter__(self) -> "_Phase":
         import threading
 
         self._start = time.perf_counter()
-        tty = sys.stderr.isatty()
-        if tty and not self.spinner:  # a progress bar of its own
-            return self
-        self._timer = threading.Timer(1.0, self._show if tty else self._begin)
-        self._timer.daemon = True
-        self._timer.start()
+        if sys.stderr.isatty() and self.spinner:
+            self._timer = threading.Timer(self.LONG, self._show)
+            self._timer.daemon = True
+            self._timer.start()
         return self
 
     def __exit__(self, kind, *exc) -> None:
@@ -259,13 +251,10 @@ class _Phase:
             self._timer.join()
         if self._status is not None:
             self._status.stop()
-        if sys.stderr.isatty() or (kind is not None and not self._begun):
-            return  # an error: its own line says what went wrong
-        took = "stopped" if kind is not None else f"{time.perf_counter() - self._start:.1f} s"
-        if not self._begun:
-            sys.stderr.write(f"{self.label} ... {took}\n")
-        else:
-            sys.stderr.write(f"{took}\n" if self.inline else f"{self.label}: {took}\n")
+        took = time.perf_counter() - self._start
+        if sys.stderr.isatty() or kind is not None or took < self.LONG:
+            return
+        sys.stderr.write(f"{self.label} ... {took:.1f} s\n")
         sys.stderr.flush()
 
 

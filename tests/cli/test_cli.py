@@ -232,17 +232,18 @@ def test_run_writes_the_complete_folder_with_report(tmp: Path):
     assert figures and all(f'id="fig-{f["name"]}"' in page for f in figures)  # the page draws them
     assert '<canvas class="scene"' in page and (out / "plots" / "animation.json").is_file()
     assert str(out) in result.stdout
-    # piped, one line per phase on stderr, each completed with its duration
-    assert re.fullmatch(r"(\S[^\n]* \.\.\. \d+\.\d s\n)+", result.stderr), result.stderr
-    assert [line.split(" ... ")[0] for line in result.stderr.splitlines()] == [
-        f"simulating {BUILTIN} (1 run)", "writing the run folder", "drawing plots and report.html"]
+    # piped, one line on stderr for each phase that took a second or more, with its duration
+    assert re.fullmatch(r"(\S[^\n]* \.\.\. \d+\.\d s\n)*", result.stderr), result.stderr
+    phases = [f"simulating {BUILTIN} (1 run)", "writing the run folder", "drawing plots and report.html"]
+    said = [line.split(" ... ")[0] for line in result.stderr.splitlines()]
+    assert said == [p for p in phases if p in said]  # known phases, in their order
     no_leftovers(tmp, {"run"})
 
 
 def test_run_summary_on_stdout(short_run: Path, tmp: Path):
     result = ok("run", BUILTIN, "--out", str(tmp / "r"), "--no-report", *SHORT)
-    assert [line.split(" ... ")[0] for line in result.stderr.splitlines()] == [
-        f"simulating {BUILTIN} (1 run)", "writing the run folder"]  # the phases, nothing else
+    said = [line.split(" ... ")[0] for line in result.stderr.splitlines()]  # the long phases, nothing else
+    assert said == [p for p in (f"simulating {BUILTIN} (1 run)", "writing the run folder") if p in said]
     assert f"{BUILTIN}: simulated 1 x 200 steps" in result.stdout
     assert "results:" in result.stdout and "report:" not in result.stdout
 
@@ -421,7 +422,8 @@ def test_subprocess_run_exits_0(tmp: Path):
     out = tmp / "run"
     proc = _python("-m", "platoonlab.cli", "run", BUILTIN, "--out", str(out), "--no-report", *SHORT, cwd=tmp)
     assert proc.returncode == 0, proc.stderr
-    assert re.fullmatch(r"(\S[^\n]* \.\.\. \d+\.\d s\n){2}", proc.stderr), proc.stderr  # the phases alone
+    # the phases that took a second or more, alone (a short run may have none)
+    assert re.fullmatch(r"(\S[^\n]* \.\.\. \d+\.\d s\n){0,2}", proc.stderr), proc.stderr
     for name in DATA_FILES:
         assert (out / name).is_file()
 
