@@ -30,7 +30,7 @@ class PredecessorPd(KernelController):
     vehicle_records = ("updates",)
 
     def constants(self):
-        return PdConstants(self.params.kp, self.params.kd)
+        return self.Constants(self.params.kp, self.params.kd)  # the subclasses below have their own class
 
     def initial_state(self, n_runs):
         return PdState(np.zeros((n_runs, self.links.n)))
@@ -69,9 +69,6 @@ class LeaderWriter(PredecessorPd):
 
     Constants = LeaderWriterConstants
 
-    def constants(self):
-        return LeaderWriterConstants(self.params.kp, self.params.kd)
-
     @staticmethod
     def command(c, s, io, u):
         u[:] = 0.0
@@ -84,9 +81,6 @@ class Mutator(PredecessorPd):
     """Breaks the contract: changes the beacons it reads."""
 
     Constants = MutatorConstants
-
-    def constants(self):
-        return MutatorConstants(self.params.kp, self.params.kd)
 
     @staticmethod
     def command(c, s, io, u):

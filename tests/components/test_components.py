@@ -84,7 +84,7 @@ def test_idm_at_its_equilibrium_commands_nothing():
     """Treiber et al. 2000 eq. (1): at v with dv = 0 and the gap s_e(v) = (s0 + vT) / sqrt(1 - (v/v0)^4), u = 0."""
     from platoonlab_examples.idm import Idm, IdmParams
 
-    from platoonlab.components.controller import ControllerContext, context_arrays
+    from platoonlab.components.controller import ControllerContext
     from platoonlab.core.inputs import StepInputs
 
     links = pl.build_model(pl.load("pf-trapezoid")).links
@@ -99,7 +99,7 @@ def test_idm_at_its_equilibrium_commands_nothing():
     senders[:, 1] = v[links.sender]
     senders[:, 1] = v[links.receiver]  # dv = 0 on every link
     io = StepInputs(k=0, t=0.0, dt=0.01, state=state, sender_state=senders, own_state=senders, age=np.zeros(E),
-                    gap=gap, rel_speed=np.zeros(links.n), **context_arrays(law))
+                    gap=gap, rel_speed=np.zeros(links.n), **law.kernel_context())
     u = np.full(links.n, np.nan)
     Idm.command(law.constants(), law.initial_state(1), io, u)
     assert np.allclose(u[1:], 0.0, atol=1e-12)

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .controller import ControllerContext, KernelController, context_arrays
+from ..core.inputs import state_of_run
+from .controller import ControllerContext, KernelController
 
 TOPOLOGIES = ("lpf", "pf", "br")
 
@@ -57,7 +58,7 @@ def _inputs(law: KernelController, rng: np.random.Generator):
     rel = np.zeros(n)
     rel[1:] = state[:-1, 1] - state[1:, 1]
     return StepInputs(k=7, t=0.07, dt=law.dt, state=state, sender_state=sender, own_state=own,
-                      age=rng.uniform(0.0, 0.3, E), gap=gap, rel_speed=rel, **context_arrays(law))
+                      age=rng.uniform(0.0, 0.3, E), gap=gap, rel_speed=rel, **law.kernel_context())
 
 
 def _copy(values: tuple) -> tuple:
@@ -66,10 +67,6 @@ def _copy(values: tuple) -> tuple:
 
 def _same(a: tuple, b: tuple) -> bool:
     return all(np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y for x, y in zip(a, b))
-
-
-def _run_state(state: tuple, b: int) -> tuple:
-    return type(state)(*(field[b] for field in state))
 
 
 def check_controller_component(cls: type[KernelController], seed: int = 0, compiled: bool = True) -> None:
@@ -83,7 +80,7 @@ def check_controller_component(cls: type[KernelController], seed: int = 0, compi
 
     def python_step(state_copy):
         u = np.full(n, -12345.0)
-        cls.command(constants, _run_state(state_copy, 1), io, u)
+        cls.command(constants, state_of_run(state_copy, 1), io, u)
         return u
 
     state_a, state_b = _copy(state), _copy(state)
@@ -97,7 +94,7 @@ def check_controller_component(cls: type[KernelController], seed: int = 0, compi
         assert np.array_equal(new[0], old[0]), f"{cls.__name__}.command changed another run's State.{field}"
     links_out = np.full((len(cls.link_records), law.links.size), np.nan)
     vehicles_out = np.full((len(cls.vehicle_records), n), np.nan)
-    cls.record(constants, _run_state(state_a, 1), io, links_out, vehicles_out)
+    cls.record(constants, state_of_run(state_a, 1), io, links_out, vehicles_out)
     assert np.all(np.isfinite(links_out)) and np.all(np.isfinite(vehicles_out)), \
         f"{cls.__name__}.record left declared records unwritten or non-finite"
     if compiled:

@@ -35,7 +35,7 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import BaseModel
 
-from ..core.inputs import StepInputs
+from ..core.inputs import StepInputs, state_of_run
 
 #: Fields of the link copies and of ``state`` (core.history).
 POSITION, SPEED, ACCELERATION, CONTROL = range(4)
@@ -96,6 +96,22 @@ class KernelController:
         the scenario's spacing policy (a law with its own spacing overrides this)."""
         return self.context.spacing.desired_gap(speed)
 
+    def kernel_context(self) -> dict:
+        """The per-link and per-vehicle arrays of StepInputs that do not change in a run."""
+        ctx, links = self.context, self.links
+        leader_link = np.full(links.n, -1, np.int64)
+        front_link = np.full(links.n, -1, np.int64)
+        leader_link[links.receiver[links.sender == 0]] = np.flatnonzero(links.sender == 0)
+        front = links.sender == links.receiver - 1
+        front_link[links.receiver[front]] = np.flatnonzero(front)
+        veh = ctx.vehicles
+        owned = np.ascontiguousarray
+        return dict(sender=owned(links.sender, np.uint64), receiver=owned(links.receiver, np.uint64),
+                    weight=owned(links.weight, float), d_const=owned(ctx.d_const, float),
+                    d_speed=owned(ctx.d_speed, float), leader_link=leader_link, front_link=front_link,
+                    length=owned(veh.length, float), lag=owned(veh.lag, float), u_min=owned(veh.u_min, float),
+                    u_max=owned(veh.u_max, float))
+
     def kernel_data(self, n_runs: int) -> tuple[tuple, tuple]:
         """(constants, initial state) as the compiled tick takes them: arrays C-contiguous
         and writable (a read-only array is another Numba type, and slower)."""
@@ -106,8 +122,9 @@ class KernelController:
     def init(self, n_runs: int):
         constants, state = self.kernel_data(n_runs)
         self._constants = constants
-        self._context_arrays = context_arrays(self)
+        self._context_arrays = self.kernel_context()
         self._last_inputs: list = []
+        self._records = None
         return state
 
     def step(self, view, sensors, state):
@@ -115,9 +132,10 @@ class KernelController:
         u = np.zeros((n_runs, self.links.n))
         command = type(self).command
         self._last_inputs = []
+        self._records = None  # this step's, made when asked for
         for b in range(n_runs):
             io = _inputs_of_run(self, b, view, sensors)
-            command(self._constants, _state_of_run(state, b), io, u[b])
+            command(self._constants, state_of_run(state, b), io, u[b])
             self._last_inputs.append(io)
         return u, state
 
@@ -130,32 +148,17 @@ class KernelController:
         return self._recorded(state)[1]
 
     def _recorded(self, state):
-        n_runs, E, N = len(self._last_inputs), self.links.size, self.links.n
-        links_out = np.zeros((len(self.link_records), n_runs, E))
-        vehicles_out = np.zeros((len(self.vehicle_records), n_runs, N))
-        record = type(self).record
-        for b, io in enumerate(self._last_inputs):
-            record(self._constants, _state_of_run(state, b), io, links_out[:, b], vehicles_out[:, b])
-        return links_out, vehicles_out
-
-
-def context_arrays(controller: KernelController) -> dict:
-    """The per-link and per-vehicle arrays of StepInputs that do not change in a run."""
-    ctx, links = controller.context, controller.links
-    leader_link = np.full(links.n, -1, np.int64)
-    front_link = np.full(links.n, -1, np.int64)
-    for e, (i, j) in enumerate(zip(links.receiver, links.sender)):
-        if j == 0:
-            leader_link[i] = e
-        if j == i - 1:
-            front_link[i] = e
-    veh = ctx.vehicles
-    return dict(sender=np.ascontiguousarray(links.sender, np.uint64),
-                receiver=np.ascontiguousarray(links.receiver, np.uint64),
-                weight=np.ascontiguousarray(links.weight, float), d_const=np.ascontiguousarray(ctx.d_const, float),
-                d_speed=np.ascontiguousarray(ctx.d_speed, float), leader_link=leader_link, front_link=front_link,
-                length=np.ascontiguousarray(veh.length, float), lag=np.ascontiguousarray(veh.lag, float),
-                u_min=np.ascontiguousarray(veh.u_min, float), u_max=np.ascontiguousarray(veh.u_max, float))
+        """(link records, vehicle records) of this step: ``record`` once per run and step,
+        whichever of the two the engine asks for first."""
+        if self._records is None:
+            n_runs, E, N = len(self._last_inputs), self.links.size, self.links.n
+            links_out = np.zeros((len(self.link_records), n_runs, E))
+            vehicles_out = np.zeros((len(self.vehicle_records), n_runs, N))
+            record = type(self).record
+            for b, io in enumerate(self._last_inputs):
+                record(self._constants, state_of_run(state, b), io, links_out[:, b], vehicles_out[:, b])
+            self._records = links_out, vehicles_out
+        return self._records
 
 
 def _inputs_of_run(controller: KernelController, b: int, view, sensors) -> tuple:
@@ -171,7 +174,7 @@ def _owned_tuple(values: tuple, runs: int | None = None) -> tuple:
     """The tuple with its arrays copied C-contiguous and writable (floats and ints kept)."""
     fields = []
     for name, value in zip(values._fields, values):
-        if isinstance(value, np.ndarray) or isinstance(value, (list, tuple)):
+        if isinstance(value, (np.ndarray, list, tuple)):
             value = np.array(value, copy=True, order="C")
             if runs is not None and (value.ndim == 0 or value.shape[0] != runs):
                 raise ValueError(f"{type(values).__name__}.{name}: every State field has the run axis first "
@@ -180,10 +183,6 @@ def _owned_tuple(values: tuple, runs: int | None = None) -> tuple:
             raise ValueError(f"{type(values).__name__}.{name}: every State field is an array (B, ...)")
         fields.append(value)
     return type(values)(*fields)
-
-
-def _state_of_run(state: tuple, b: int) -> tuple:
-    return type(state)(*(field[b] for field in state))
 
 
 def check_named_at_top_level(cls: type, what: str) -> None:

@@ -17,6 +17,11 @@ Every array is read-only for the law. Scalars: k (step), t = k dt [s], dt [s].
 
 from collections import namedtuple
 
+def state_of_run(state: tuple, b: int) -> tuple:
+    """A component's State tuple of run b: every field's slice [b] (compiled: core/compiled/laws.py)."""
+    return type(state)(*(field[b] for field in state))
+
+
 StepInputs = namedtuple("StepInputs", [
     "k", "t", "dt", "state", "sender_state", "own_state", "age", "sender", "receiver", "weight", "d_const",
     "d_speed", "leader_link", "front_link", "gap", "rel_speed", "length", "lag", "u_min", "u_max"])

@@ -176,13 +176,6 @@ def _component_controller(spec: S.ComponentControllerSpec, links: Links, vehicle
         raise InputError(str(exc), field="controller") from None
 
 
-def _spacing_terms(build):
-    """A builder of a law on the spacing policy's per-link terms (d_const, d_speed)."""
-    def on_terms(spec, links, vehicles, dt, spacing):
-        return build(spec, links, *spacing.link_terms(links, vehicles.length), dt, vehicles.lag)
-    return on_terms
-
-
 def _body(spec, n: int):
     """The nonlinear model's parameters (Yan 2020 eqs. 1-7), or None for the lag model."""
     if not isinstance(spec, S.NonlinearDynamics):
@@ -347,7 +340,7 @@ def formation(length: np.ndarray, gaps: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], -np.cumsum(length[:-1] + gaps)])
 
 
-def _plexe_controller(spec: S.PlexeSpec, links: Links, vehicles: VehicleParams, dt: float, spacing=None):
+def _plexe_controller(spec: S.PlexeSpec, links: Links, vehicles: VehicleParams, dt: float):
     params = {}
     for name, (default, _, _) in plexe.PARAMETER_DEFAULTS.items():
         value = getattr(spec, name)
@@ -390,7 +383,7 @@ def _resilient_controller(spec: S.ResilientSpec, links: Links, d_const, d_speed,
         raise InputError(str(exc), field="topology") from None
 
 
-def _adaptive_controller(spec: S.AdaptiveSyncSpec, links: Links, d_const, d_speed, dt: float, lag=None):
+def _adaptive_controller(spec: S.AdaptiveSyncSpec, links: Links, d_const, d_speed, dt: float):
     E = links.size
     gains = np.tile(np.asarray(spec.gains, dtype=float)[:, None], (1, E))
     zeta = np.tile(np.asarray(spec.zeta, dtype=float)[:, None], (1, E))
@@ -474,9 +467,11 @@ def _disturbances(specs: list, n: int, time: np.ndarray, base: Path) -> np.ndarr
 # as its "component" class declares. A spec missing here fails loudly (KeyError), never
 # falls through to another law.
 _CONTROLLERS = {
-    S.AdaptiveSyncSpec: (_spacing_terms(_adaptive_controller), "needs"),
-    S.ResilientSpec: (_spacing_terms(_resilient_controller), "needs"),
-    S.PlexeSpec: (_plexe_controller, "own"),
-    S.DmpcSpec: (lambda spec, links, vehicles, dt, spacing: None, "dmpc"),
+    S.AdaptiveSyncSpec: (lambda spec, links, veh, dt, spacing: _adaptive_controller(
+        spec, links, *spacing.link_terms(links, veh.length), dt), "needs"),
+    S.ResilientSpec: (lambda spec, links, veh, dt, spacing: _resilient_controller(
+        spec, links, *spacing.link_terms(links, veh.length), dt, veh.lag), "needs"),
+    S.PlexeSpec: (lambda spec, links, veh, dt, spacing: _plexe_controller(spec, links, veh, dt), "own"),
+    S.DmpcSpec: (lambda spec, links, veh, dt, spacing: None, "dmpc"),
     S.ComponentControllerSpec: (_component_controller, "component"),
 }

@@ -7,7 +7,7 @@ scenario into the plain arrays the engine runs on.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import (Discriminator, Field, NonNegativeFloat, PositiveFloat, PositiveInt, Tag, ValidationError,
                       create_model, model_validator)
@@ -529,8 +529,8 @@ class DmpcSpec(Strict):
 
 
 def component_params(kind: str, type_name: str, entry: str | None, params: dict):
-    """(component class, its validated params) of a component spec; ValueError("field: why")
-    naming the spec's field that is wrong (the loader adds the spec's own path)."""
+    """The validated params of a component spec; ValueError("field: why") naming the spec's
+    field that is wrong (the loader adds the spec's own path)."""
     from ..components import ComponentLoadError, resolve
 
     if type_name != "python" and entry is not None:
@@ -549,22 +549,30 @@ def component_params(kind: str, type_name: str, entry: str | None, params: dict)
         if "input" in err and not isinstance(err["input"], (dict, list)) and err["type"] != "extra_forbidden":
             message = f"{message} (got {err['input']!r})"
         raise ValueError(f"params{'.' + loc if loc else ''}: {message}") from None
-    return cls, validated
+    return validated
 
 
-class ComponentControllerSpec(Strict):
-    """A controller component (docs/extending.md): a registered ``type``, or ``type = "python"``
-    with ``entry = "module:Class"``; ``params`` validated by the component's own schema."""
+class ComponentSpec(Strict):
+    """A component (docs/extending.md): a registered ``type``, or ``type = "python"`` with
+    ``entry = "module:Class"``; ``params`` validated by the component's own schema. A
+    subclass names the component kind (``_kind``)."""
 
-    type: str = Field(description='a registered controller component, or "python" (with entry)')
-    entry: str | None = Field(None, description='"module:Class" of a KernelController (type = "python")')
+    _kind: ClassVar[str]
+    type: str = Field(description='a registered component of this kind, or "python" (with entry)')
+    entry: str | None = Field(None, description='"module:Class" of the component (type = "python")')
     params: dict[str, Any] = Field({}, description="the component's parameters (its own schema)")
 
     @model_validator(mode="after")
     def _resolved(self):
-        _, validated = component_params("controller", self.type, self.entry, self.params)
+        validated = component_params(self._kind, self.type, self.entry, self.params)
         object.__setattr__(self, "params", validated.model_dump(mode="python"))  # every default filled in
         return self
+
+
+class ComponentControllerSpec(ComponentSpec):
+    """A controller component: a KernelController."""
+
+    _kind: ClassVar[str] = "controller"
 
 
 _BUILTIN_CONTROLLERS = {"adaptive-sync": "adaptive", "linear-consensus": "adaptive", "acc": "plexe",
@@ -709,19 +717,10 @@ class SensorsSpec(Strict):
 
 
 # --------------------------------------------------------------------------- metrics
-class MetricComponentSpec(Strict):
-    """A metric component (docs/extending.md): a registered ``type``, or ``type = "python"``
-    with ``entry = "module:Class"``; ``params`` validated by the component's own schema."""
+class MetricComponentSpec(ComponentSpec):
+    """A metric component: a Metric, one value per run."""
 
-    type: str = Field(description='a registered metric component, or "python" (with entry)')
-    entry: str | None = Field(None, description='"module:Class" of a Metric (type = "python")')
-    params: dict[str, Any] = Field({}, description="the component's parameters (its own schema)")
-
-    @model_validator(mode="after")
-    def _resolved(self):
-        _, validated = component_params("metric", self.type, self.entry, self.params)
-        object.__setattr__(self, "params", validated.model_dump(mode="python"))
-        return self
+    _kind: ClassVar[str] = "metric"
 
 
 class MetricsSpec(Strict):

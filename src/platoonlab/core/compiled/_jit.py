@@ -72,7 +72,10 @@ class SourceKeyedCache(FunctionCache):
     entry of other sources is never loaded; it is compiled again and stored beside it."""
 
     def _index_key(self, sig, codegen):
-        foreign = sorted(_foreign_modules(types.Tuple(tuple(sig)) if sig else types.Tuple(()), set()))
+        found: set[str] = set()
+        for ty in sig:
+            _foreign_modules(ty, found)
+        foreign = sorted(found)
         sources = (package_digest(), tuple((m, _module_digest(m)) for m in foreign))
         return (*super()._index_key(sig, codegen), sources)
 
@@ -128,11 +131,12 @@ def _drop_stale_cache() -> None:
     """Delete the package's cached machine code when its sources changed. Entries of other
     sources are never loaded (SourceKeyedCache); this only keeps them from piling up."""
     digest = package_digest()
-    stamp = _cache_dirs()[0] / "kernel-sources.sha256"
+    caches = _cache_dirs()
+    stamp = caches[0] / "kernel-sources.sha256"
     try:
         if stamp.is_file() and stamp.read_text() == digest:
             return
-        for cache in _cache_dirs():
+        for cache in caches:
             for old in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
                 old.unlink(missing_ok=True)
         stamp.parent.mkdir(parents=True, exist_ok=True)

@@ -159,17 +159,16 @@ class CompiledRun:
     @staticmethod
     def _law(controller, n_runs: int, model: Model) -> laws.Law:
         """A controller component's arrays (core/compiled/laws.py), its kernels registered."""
-        from ...components.controller import context_arrays
-
         laws.register(type(controller))
         constants, state = controller.kernel_data(n_runs)
-        context = laws.LawContext(**context_arrays(controller), needs_radar=bool(controller.needs_radar))
+        context = laws.LawContext(**controller.kernel_context(), needs_radar=bool(controller.needs_radar))
         N = model.vehicles.n
         noise = model.radar_noise
         noisy = controller.needs_radar and noise is not None and noise.active
         return laws.Law(constants, state, context, np.full((n_runs, N), np.inf), np.zeros((n_runs, N)),
                         np.zeros((n_runs, 0, N - 1)), np.zeros((n_runs, 0, N - 1)),
-                        float(noise.gap_std) if noisy else 0.0, float(noise.speed_std) if noisy else 0.0)
+                        float(noise.gap_std) if noisy else 0.0, float(noise.speed_std) if noisy else 0.0,
+                        context.length)
 
     def _noise_bound(self, payload: list, links) -> int:
         """Most copies one noisy falsification can corrupt in one run and block."""

@@ -2,13 +2,20 @@
 
 A component's kernels are chosen at compile time by the class of its ``Constants``
 tuple: :func:`command` and :func:`record` are Numba overloads that look the class up in
-:data:`_COMPONENTS` and inline the component's own functions into the tick. One machine
-code per component, cached on disk; the cache entry is keyed on the component module's
-source (``_jit.SourceKeyedCache``), so an edited law is compiled again.
+:data:`_COMPONENTS` and call the component's own functions. One machine code per
+component, cached on disk apart from the built-ins' (driver.py); the cache entry is keyed
+on the component module's source (``_jit.SourceKeyedCache``), so an edited law is
+compiled again.
 
 ``Law`` carries, for every run, the component's constants and state, the per-link and
 per-vehicle arrays of :class:`~platoonlab.core.inputs.StepInputs`, and the radar's
-scratch and noise (as the PLEXE kernels measure it: plexe.radar).
+scratch and noise, measured by the PLEXE kernels' radar (plexe.radar).
+
+The tick calls :func:`of_run`, :func:`step` and :func:`record_step`; they are not inlined
+into it at Numba's IR level. Inlined (``@part``), ``step`` wrote out of bounds under
+``NUMBA_BOUNDSCHECK=1`` (the next run sliced one run's arrays again), with its parameters
+named as the tick's variables and with them named apart alike; the cause is not found
+(Numba 0.68). LLVM may still inline the calls.
 """
 
 from __future__ import annotations
@@ -18,30 +25,26 @@ from collections import namedtuple
 import numba
 from numba.extending import overload
 
-from ..history import POS, SPD
-from ..inputs import StepInputs
+from ..inputs import StepInputs, state_of_run
+from . import plexe as plexe_kernels
 from ._jit import part
 
-# Called from the tick (not inlined: see the note above ``inputs``), and not cached on their
-# own: their signatures name the component's classes, which the shared index files of other
-# processes could not unpickle; the tick's machine code, cached apart per component
-# (driver.py), holds them.
+# The slot's functions and the component's own: called (module docstring), and not cached
+# on their own: their signatures name the component's classes, which the shared index
+# files of other processes could not unpickle; the tick's machine code, cached apart per
+# component (driver.py), holds them.
 _called = numba.njit(nogil=True, error_model="numpy", _nrt=False)
 
-# constants, state (each field (B, ...)), the context below; radar gap and rel_speed (B, N)
-# scratch; gap_noise / speed_noise (B, L, N-1) standard normals of the block (L = 0: none).
-Law = namedtuple("Law", "constants state context gap rel_speed gap_noise speed_noise gap_std speed_std")
+# constants, state (each field (B, ...)), the context below; for the radar (plexe.radar):
+# gap and rel_speed (B, N) scratch, gap_noise / speed_noise (B, L, N-1) standard normals of
+# the block (L = 0: none), their deviations, the vehicle lengths.
+Law = namedtuple("Law", "constants state context gap rel_speed gap_noise speed_noise gap_std speed_std length")
 LawContext = namedtuple("LawContext", "sender receiver weight d_const d_speed leader_link front_link length lag "
                                       "u_min u_max needs_radar")
 
 #: Constants class -> the component class whose kernels it selects.
 _COMPONENTS: dict[type, type] = {}
 _COMPILED: dict[tuple[type, str], object] = {}
-
-# The component's own functions: called from the tick (not inlined at the IR level: see the
-# note above ``inputs``); not cached on their own (they live in the component's module,
-# possibly read-only): the tick that calls them is.
-_inline = numba.njit(nogil=True, error_model="numpy", _nrt=False)
 
 
 def register(component: type) -> None:
@@ -60,7 +63,7 @@ def _compiled(constants_type, name: str):
         raise TypeError(f"no controller component registered for {cls.__qualname__}")
     key = (cls, name)
     if key not in _COMPILED:
-        _COMPILED[key] = _inline(getattr(component, name))
+        _COMPILED[key] = _called(getattr(component, name))
     return _COMPILED[key]
 
 
@@ -92,11 +95,6 @@ def _record(law_constants, law_state, law_inputs, links_out, vehicles_out):
     return impl
 
 
-def state_of_run(s, b):
-    """The State tuple of run b: every field's slice [b]."""
-    return type(s)(*(field[b] for field in s))
-
-
 _SLICERS: dict[type, object] = {}
 
 
@@ -106,11 +104,11 @@ def _slicer(cls: type):
         fields = ", ".join(f"s.{name}[b]" for name in cls._fields)
         namespace = {"cls": cls}
         exec(f"def slice_state(s, b):\n    return cls({fields})\n", namespace)
-        _SLICERS[cls] = numba.njit(nogil=True, error_model="numpy", _nrt=False)(namespace["slice_state"])
+        _SLICERS[cls] = _called(namespace["slice_state"])
     return _SLICERS[cls]
 
 
-@overload(state_of_run)
+@overload(state_of_run)  # core.inputs.state_of_run, compiled
 def _state_of_run(s, b):
     slicer = _slicer(s.instance_class)
 
@@ -122,48 +120,28 @@ def _state_of_run(s, b):
 @_called
 def of_run(law, b):
     return Law(law.constants, state_of_run(law.state, b), law.context, law.gap[b], law.rel_speed[b],
-               law.gap_noise[b], law.speed_noise[b], law.gap_std, law.speed_std)
+               law.gap_noise[b], law.speed_noise[b], law.gap_std, law.speed_std, law.length)
 
 
-@part
-def radar(law_run, now, step_in_block):
-    """The radar of plexe.radar: bumper gap and relative speed to the vehicle ahead, plus noise."""
-    noisy = law_run.gap_noise.shape[0] > 0
-    length = law_run.context.length
-    for i in range(1, now.shape[0]):
-        gap = now[i - 1, POS] - now[i, POS]
-        gap = gap - length[i - 1]
-        rel = now[i - 1, SPD] - now[i, SPD]
-        if noisy:
-            gap = gap + law_run.gap_std * law_run.gap_noise[step_in_block, i - 1]
-            rel = rel + law_run.speed_std * law_run.speed_noise[step_in_block, i - 1]
-        law_run.gap[i] = gap
-        law_run.rel_speed[i] = rel
-
-
-# The parts below are inlined into the tick at Numba's IR level, where a parameter becomes a
-# variable of the tick: a parameter named as one of the tick's (``law``, ``view``, ``u`` ...)
-# overwrote it (the next run then sliced one run's arrays again: out of bounds). So their
-# parameters are named apart from the tick's, and the component's own functions, whose
-# names platoonlab does not choose, are called, not inlined (LLVM may still inline them).
 @part
 def inputs(law_run, link_view, now, k_step, step_length):
     ctx = law_run.context
-    return StepInputs(k_step, k_step * step_length, step_length, now, link_view.sender, link_view.own, link_view.age, ctx.sender,
-                      ctx.receiver, ctx.weight, ctx.d_const, ctx.d_speed, ctx.leader_link, ctx.front_link, law_run.gap,
-                      law_run.rel_speed, ctx.length, ctx.lag, ctx.u_min, ctx.u_max)
+    return StepInputs(k_step, k_step * step_length, step_length, now, link_view.sender, link_view.own,
+                      link_view.age, ctx.sender, ctx.receiver, ctx.weight, ctx.d_const, ctx.d_speed,
+                      ctx.leader_link, ctx.front_link, law_run.gap, law_run.rel_speed, ctx.length, ctx.lag,
+                      ctx.u_min, ctx.u_max)
 
 
 @_called
 def step(law_run, link_view, now, k_step, step_in_block, step_length, commands):
     """The law's commands for one step of one run (commands[0] is the engine's)."""
     if law_run.context.needs_radar:
-        radar(law_run, now, step_in_block)
+        plexe_kernels.radar(law_run, now, step_in_block)
     commands[0] = 0.0
     command(law_run.constants, law_run.state, inputs(law_run, link_view, now, k_step, step_length), commands)
 
 
 @_called
 def record_step(law_run, link_view, now, k_step, step_length, record_row, link_records, vehicle_records):
-    record(law_run.constants, law_run.state, inputs(law_run, link_view, now, k_step, step_length), link_records[record_row],
-           vehicle_records[record_row])
+    record(law_run.constants, law_run.state, inputs(law_run, link_view, now, k_step, step_length),
+           link_records[record_row], vehicle_records[record_row])
