@@ -149,3 +149,18 @@ def test_the_conformance_check_catches_a_law_that_breaks_the_contract():
         check_controller_component(LeaderWriter, compiled=False)
     with pytest.raises(AssertionError, match="changed its StepInputs"):
         check_controller_component(Mutator, compiled=False)
+
+
+def test_the_slots_functions_are_compiled_always_inlined():
+    """The slot's functions carry LLVM's alwaysinline (docs/engine.md): called instead, a law
+    LLVM judged too large paid for StepInputs' arrays passed one by one, every step."""
+    from platoonlab.core.compiled import laws
+
+    def law(x):
+        return 2.0 * x
+
+    compiled = laws._called(law)
+    assert compiled(1.5) == 3.0
+    (overload,) = compiled.overloads.values()
+    (function,) = [f for f in overload.library._final_module.functions if f.name == overload.fndesc.mangled_name]
+    assert "alwaysinline" in str(function)

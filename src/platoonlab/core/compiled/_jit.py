@@ -13,6 +13,9 @@
   cost more than the tick's arithmetic (measured: 4-7x the run time).
 - ``part``: a piece of the tick, inlined into the loop at Numba's IR level; as a call
   each would receive every array of its tuples as separate arguments, every step.
+- ``AlwaysInlined``: a called function that LLVM inlines wherever it is called (the
+  components' slot, laws.py), with the meaning of the code kept, which Numba's IR
+  inlining did not always do there.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from pathlib import Path
 import numba
 from numba.core import types
 from numba.core.caching import FunctionCache
+from numba.core.compiler import CompilerBase, DefaultPassBuilder
+from numba.core.compiler_machinery import LoweringPass, register_pass
 
 _PACKAGE = Path(__file__).resolve().parents[2]
 
@@ -180,3 +185,33 @@ def round_half_even(x):
     if rest > 0.5 or (rest == 0.5 and int(low) % 2 != 0):
         return int(low) + 1
     return int(low)
+
+
+@register_pass(mutates_CFG=False, analysis_only=True)
+class _MarkAlwaysInline(LoweringPass):
+    """Give the compiled function LLVM's ``alwaysinline``: set on the library's final module,
+    it holds where a caller links the library in. Without it LLVM called a component's law
+    it judged too large, at ~400 ns a step: StepInputs' ~15 arrays were passed field by
+    field (the IDM example ran at 2.6x the built-in CACC's time; 1.03x inlined)."""
+
+    _name = "platoonlab_mark_always_inline"
+
+    def __init__(self):
+        LoweringPass.__init__(self)
+
+    def run_pass(self, state):
+        name = state.cr.fndesc.mangled_name if state.cr is not None else state.fndesc.mangled_name
+        for function in state.library._final_module.functions:
+            if function.name == name:
+                function.add_function_attribute("alwaysinline")
+        return False
+
+
+class AlwaysInlined(CompilerBase):
+    """Numba's nopython pipeline, its function marked always-inlined by LLVM (above)."""
+
+    def define_pipelines(self):
+        pipeline = DefaultPassBuilder.define_nopython_pipeline(self.state)
+        pipeline.add_pass(_MarkAlwaysInline, "mark the function always-inlined by LLVM")
+        pipeline.finalize()
+        return [pipeline]

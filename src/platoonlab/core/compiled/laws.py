@@ -11,11 +11,11 @@ compiled again.
 per-vehicle arrays of :class:`~platoonlab.core.inputs.StepInputs`, and the radar's
 scratch and noise, measured by the PLEXE kernels' radar (plexe.radar).
 
-The tick calls :func:`of_run`, :func:`step` and :func:`record_step`; they are not inlined
-into it at Numba's IR level. Inlined (``@part``), ``step`` wrote out of bounds under
-``NUMBA_BOUNDSCHECK=1`` (the next run sliced one run's arrays again), with its parameters
-named as the tick's variables and with them named apart alike; the cause is not found
-(Numba 0.68). LLVM may still inline the calls.
+The tick calls :func:`of_run`, :func:`step` and :func:`record_step`, and they call the
+component's functions: all compiled always-inlined by LLVM (``_jit.AlwaysInlined``), none
+inlined at Numba's IR level. Inlined there (``@part``, or a one-line overload wrapper),
+``step`` wrote out of bounds under ``NUMBA_BOUNDSCHECK=1`` (the next run sliced one run's
+arrays again); the cause is not found (Numba 0.68).
 """
 
 from __future__ import annotations
@@ -27,13 +27,13 @@ from numba.extending import overload
 
 from ..inputs import StepInputs, state_of_run
 from . import plexe as plexe_kernels
-from ._jit import part
+from ._jit import AlwaysInlined, part
 
 # The slot's functions and the component's own: called (module docstring), and not cached
 # on their own: their signatures name the component's classes, which the shared index
 # files of other processes could not unpickle; the tick's machine code, cached apart per
-# component (driver.py), holds them.
-_called = numba.njit(nogil=True, error_model="numpy", _nrt=False)
+# component (driver.py), holds them. LLVM always inlines them (_jit.AlwaysInlined).
+_called = numba.njit(nogil=True, error_model="numpy", _nrt=False, pipeline_class=AlwaysInlined)
 
 # constants, state (each field (B, ...)), the context below; for the radar (plexe.radar):
 # gap and rel_speed (B, N) scratch, gap_noise / speed_noise (B, L, N-1) standard normals of
