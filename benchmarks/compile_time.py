@@ -33,7 +33,7 @@ import json, sys, time
 t0 = time.perf_counter()
 import numba
 t_numba = time.perf_counter() - t0
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import load

@@ -20,11 +20,11 @@ import platoonlab.cli as cli  # noqa: E402
 
 TIMES = {"import cli": time.perf_counter() - START}
 # (module, function, phase): where the phase is looked up at call time
-PHASES = [("platoonlab.core.engine", "simulate", "simulate"),
+PHASES = [("platoonlab.engine", "simulate", "simulate"),
           ("platoonlab.report.plots", "write_plots", "PNG figures"),
           ("platoonlab.report.platoon_figures", "build_figures", "interactive figures"),
           ("platoonlab.report.birdseye", "write_animation", "animation"),
-          ("platoonlab.report.render", "write_report", "report (figures and page)")]
+          ("platoonlab.run.render", "write_report", "report (figures and page)")]
 
 
 def wrap(module: str, name: str, phase: str) -> None:

@@ -34,9 +34,9 @@ import numpy as np
 
 from platoonlab.analysis.metrics import MetricsAccumulator, compute_metrics
 from platoonlab.control import predictive_detection as predictive
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
-from platoonlab.run.runner import execute
+from platoonlab.platoon.run import execute
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import library_names, load
 
@@ -60,7 +60,7 @@ CHUNK = 20  # runs per simulation call (memory: records every 0.01 s)
 class Calibration:
     """Collects (h, implied command change) of every new beacon on flaggable links while
     the predictive detector runs on the numpy engine (the kernel's calibration probe,
-    core/compiled/predictive.py: implied_changes, reads the arrays the detector is given)."""
+    control/predictive_kernels.py: implied_changes, reads the arrays the detector is given)."""
 
     def __init__(self):
         self.samples: list[np.ndarray] = []

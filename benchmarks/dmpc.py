@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 import platoonlab
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import load

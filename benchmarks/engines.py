@@ -2,7 +2,7 @@
 
 Each figure is the median of repeated wall-clock measurements (time.perf_counter), after
 a warm-up run (imports, compiled kernels loaded from Numba's cache). "Simulation alone"
-is platoonlab.core.engine.simulate on a built model (platoonlab) or the stepping loop
+is platoonlab.engine.simulate on a built model (platoonlab) or the stepping loop
 (SUMO); "end to end" adds what a user waits for: the model built, the run folder written
 (manifest, Parquet time series, metrics; no HTML report) or SUMO's FCD output file.
 """
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import platoonlab
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.run.pipeline import run_scenario
 from platoonlab.scenario.build import build_model

@@ -21,7 +21,7 @@ from datetime import date
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-ONE_BATCH = ("import sys, platoonlab.run.resources as r; r.CHUNK_BYTES = 1 << 62; "
+ONE_BATCH = ("import sys, platoonlab.core.resources as r; r.CHUNK_BYTES = 1 << 62; "
              "from platoonlab.cli import main; sys.argv = ['platoonlab'] + sys.argv[1:]; main()")
 
 

@@ -200,7 +200,7 @@ def speed(repeat: int, runs: int) -> dict:
         "channel": None, "latency": S.UniformLatency(type="uniform", low=0.0004, high=0.001),
         "loss": S.BernoulliLoss(type="bernoulli", p=0.05)})
     stochastic = LoadedScenario(radio.scenario.model_copy(update={"network": net}), radio.source, radio.base_dir)
-    from platoonlab.core import compiled
+    from platoonlab.engine import compiled
 
     models = {label: build_model(loaded) for label, loaded in (("stochastic", stochastic), ("80211p-analytical", radio))}
     keys = run_keys(radio.scenario.seed, runs)

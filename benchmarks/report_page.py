@@ -25,7 +25,7 @@ from tests.report.browser import Chromium  # noqa: E402
 
 def static_copy(folder: Path, into: Path) -> Path:
     """The folder's page rendered without Plotly, in a copy holding only what it loads."""
-    import platoonlab.report.render as render
+    import platoonlab.run.render as render
 
     copy = into / folder.name
     copy.mkdir(parents=True)

@@ -11,9 +11,9 @@ from ._version import __version__
 
 #: public name -> (module, attribute)
 _EXPORTS = {
-    "Model": (".core.engine", "Model"),
-    "SimResult": (".core.engine", "SimResult"),
-    "simulate": (".core.engine", "simulate"),
+    "Model": (".core.model", "Model"),
+    "SimResult": (".core.model", "SimResult"),
+    "simulate": (".engine", "simulate"),
     "InputError": (".core.errors", "InputError"),
     "PlatoonlabError": (".core.errors", "PlatoonlabError"),
     "RunKey": (".core.rng", "RunKey"),

@@ -341,7 +341,7 @@ def run(
         with _Phase("writing the run folder"):
             write_into(tmp, loaded, execution, report=False)
         if not no_report:
-            from .report.render import write_report
+            from .run.render import write_report
 
             with _Phase("drawing plots and report.html"):
                 write_report(tmp, static=static)
@@ -593,8 +593,8 @@ def validate(
     set_: Optional[list[str]] = SetOption,
 ):
     """Check a scenario (schema, links, data files, optional packages) without running it."""
-    from .run.resources import check_resources
-    from .run.scale import check_scenario
+    from .core.resources import check_resources
+    from .core.scale import check_scenario
 
     loaded, kind = _prepare(target, set_, "validate")
     check_scenario(kind, loaded)
@@ -683,7 +683,7 @@ def report(run_dir: Path = typer.Argument(..., help="a run folder written by `pl
            static: bool = typer.Option(False, "--static", help="also a PNG of every figure and the animation as "
                                                                  "a video (for papers and slides)")):
     """Re-render the plots and report.html of a run folder (of any kind) from its files."""
-    from .report.render import write_report
+    from .run.render import write_report
 
     with _Phase("drawing plots and report.html"):
         path = write_report(run_dir, static=static)

@@ -2,7 +2,7 @@
 
 import pytest
 
-from platoonlab.analysis.delay_margin import converges, empirical_delay_margin
+from platoonlab.run.delay_margin import converges, empirical_delay_margin
 from tests.helpers import exact_delay_margin, scenario
 from platoonlab.scenario.load import LoadedScenario, validate
 
@@ -156,8 +156,8 @@ def _pf12_envelope(tau: float):
     the margin before it decays (non-normal), so it starts tiny to stay far from any limit."""
     import numpy as np
 
-    from platoonlab.analysis.delay_margin import prescribed_variant
-    from platoonlab.core.engine import simulate
+    from platoonlab.run.delay_margin import prescribed_variant
+    from platoonlab.engine import simulate
     from platoonlab.core.rng import run_keys
     from platoonlab.scenario.build import build_model
 

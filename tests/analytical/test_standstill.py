@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.special import lambertw
 
-from platoonlab.core.compiled.plant import standstill as compiled_standstill
-from platoonlab.core.engine import simulate
+from platoonlab.engine.compiled.plant import standstill as compiled_standstill
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import load

@@ -5,7 +5,7 @@ import pytest
 
 from platoonlab.analysis.metrics import STRING_AMPLIFICATION_FLOOR, compute_metrics
 from platoonlab.scenario.build import build_model
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.scenario.load import load
 from tests.helpers import run, scenario

@@ -7,7 +7,7 @@ import numpy as np
 
 from platoonlab.analysis.detection import attack_effects
 from platoonlab.analysis.metrics import compute_metrics
-from platoonlab.run.runner import execute
+from platoonlab.platoon.run import execute
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import load
 

@@ -8,8 +8,8 @@ import pytest
 from scipy.linalg import expm
 
 from platoonlab.analysis.metrics import compute_metrics
-from platoonlab.core.compiled.predictive import Predictive, gap_terms, innovation
-from platoonlab.run.runner import execute
+from platoonlab.control.predictive_kernels import Predictive, gap_terms, innovation
+from platoonlab.platoon.run import execute
 from platoonlab.scenario.load import load
 
 # The seed's trapezoid (1 m/s^2, 20 -> 30 -> 20 m/s) compressed in time: accelerating over

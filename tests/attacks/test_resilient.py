@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from platoonlab.analysis.metrics import compute_metrics
-from platoonlab.run.runner import execute
+from platoonlab.platoon.run import execute
 from platoonlab.scenario.load import load
 
 

@@ -373,7 +373,7 @@ def test_report_on_a_non_run_folder(make: str, tmp: Path, short_run: Path):
 
 # --------------------------------------------------------------------------- internal faults
 def test_internal_fault_exits_1_with_one_line(tmp: Path, monkeypatch):
-    import platoonlab.run.runner as runner_module
+    import platoonlab.platoon.run as runner_module
 
     def boom(*args, **kwargs):
         raise RuntimeError("simulated fault")
@@ -401,7 +401,7 @@ def test_fault_while_writing_leaves_no_folder(tmp: Path, monkeypatch):
 
 
 def test_debug_env_shows_the_exception(monkeypatch, tmp: Path):
-    import platoonlab.run.runner as runner_module
+    import platoonlab.platoon.run as runner_module
 
     def boom(*args, **kwargs):
         raise RuntimeError("simulated fault")
@@ -437,7 +437,7 @@ def test_subprocess_help_and_no_arguments(tmp: Path):
 
 
 def test_subprocess_internal_fault_exits_1_without_traceback(tmp: Path):
-    code = ("import sys, platoonlab.run.runner as r\n"
+    code = ("import sys, platoonlab.platoon.run as r\n"
             "def boom(*a, **k): raise RuntimeError('simulated fault')\n"
             "r.execute_runs = boom\n"
             "from platoonlab.cli import main\n"

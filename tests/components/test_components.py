@@ -154,7 +154,7 @@ def test_the_conformance_check_catches_a_law_that_breaks_the_contract():
 def test_the_slots_functions_are_compiled_always_inlined():
     """The slot's functions carry LLVM's alwaysinline (docs/engine.md): called instead, a law
     LLVM judged too large paid for StepInputs' arrays passed one by one, every step."""
-    from platoonlab.core.compiled import laws
+    from platoonlab.engine.compiled import laws
 
     def law(x):
         return 2.0 * x

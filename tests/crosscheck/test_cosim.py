@@ -10,7 +10,7 @@ import pytest
 from platoonlab.adapters.sumo.tools import binary
 from platoonlab.core.errors import InputError
 from platoonlab.run.pipeline import run_scenario
-from platoonlab.run.runner import execute
+from platoonlab.platoon.run import execute
 from platoonlab.scenario.load import load
 
 LOSSY = ["simulation.duration=15", "runs=2"]  # beacons at 10 Hz, 30 % losses, ACC fallback

@@ -19,7 +19,7 @@ from multiprocessing import get_context
 import numpy as np
 import pytest
 
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import LoadedScenario, validate

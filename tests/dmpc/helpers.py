@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from platoonlab.run.runner import execute
+from platoonlab.platoon.run import execute
 from platoonlab.scenario.load import load
 
 NO_DELAY = 'network.delay={ type = "constant", value = 0.0 }'

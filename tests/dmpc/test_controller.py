@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from platoonlab.control.conformance import check_controller
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import RunKey, run_keys
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import load

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from platoonlab.control.dmpc.controller import SOLVED, STORED
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.network.prescribed import StopAndWaitDelay
 from platoonlab.scenario.build import build_model

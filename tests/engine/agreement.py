@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from platoonlab.core import compiled
-from platoonlab.core.engine import simulate_numpy
+from platoonlab.engine import compiled
+from platoonlab.engine import simulate_numpy
 
 TOLERANCE = 1e-12  # [m], [m/s], [m/s^2], [s] and the controllers' per-link quantities
 

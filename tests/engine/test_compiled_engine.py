@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from platoonlab.control.adaptive_sync import AdaptiveSync
-from platoonlab.core import compiled
-from platoonlab.core.engine import simulate, simulate_numpy
+from platoonlab.engine import compiled
+from platoonlab.engine import simulate, simulate_numpy
 from platoonlab.core.rng import RunKey, run_keys
 from platoonlab.network.prescribed import PrescribedDelays
 from tests.engine.agreement import assert_engines_agree
@@ -48,7 +48,7 @@ def test_the_thread_count_changes_no_number():
 def test_short_planning_blocks_change_no_number(monkeypatch):
     # Blocks of one beacon period: the channel's and the attacks' draws cross many block
     # (and random-stream chunk) boundaries.
-    from platoonlab.core.compiled import plan
+    from platoonlab.engine.compiled import plan
 
     data = scenario(runs=2, **RANDOM)
     model, keys = model_of(data), run_keys(data["seed"], 2)
@@ -63,7 +63,7 @@ def test_the_adaptive_sums_clipped_in_registers_equal_the_sums_by_receiver_index
     # Under the ZOH plant the adaptive law clips each follower's sum as it leaves its
     # register (adaptive.link_runs: links in runs of one receiver); other link orders add
     # into u by receiver index and clip after. Same numbers, commands at both bounds too.
-    from platoonlab.core.compiled import adaptive
+    from platoonlab.engine.compiled import adaptive
 
     data = scenario(runs=2, **RANDOM, **{"platoon.u_min": -1.0, "platoon.u_max": 0.5})
     model, keys = model_of(data), run_keys(data["seed"], 2)
@@ -78,7 +78,7 @@ def test_the_adaptive_sums_clipped_in_registers_equal_the_sums_by_receiver_index
 
 
 def test_link_runs_only_where_every_follower_has_a_run_of_links():
-    from platoonlab.core.compiled.adaptive import link_runs
+    from platoonlab.engine.compiled.adaptive import link_runs
 
     np.testing.assert_array_equal(link_runs(np.array([1, 2, 2, 3, 3]), 4), [False, False, True, False, True])
     assert link_runs(np.array([2, 1, 3]), 4).size == 0  # out of receiver order
@@ -127,8 +127,10 @@ def test_a_subclass_of_a_compiled_controller_is_not_taken_for_it():
 
 def test_without_numba_the_numpy_loop_runs_with_a_warning(monkeypatch):
     monkeypatch.setitem(sys.modules, "numba", None)  # import numba -> ImportError
-    monkeypatch.setattr(compiled, "_checked", False)
-    monkeypatch.setattr(compiled, "_numba_missing", None)
+    from platoonlab.core import jitable
+
+    monkeypatch.setattr(jitable, "_checked", False)
+    monkeypatch.setattr(jitable, "_numba_missing", None)
     with pytest.warns(RuntimeWarning, match="numba is not available"):
         result = simulate(model_of(scenario()), run_keys(0, 1))
     assert result.engine == "numpy"
@@ -141,7 +143,7 @@ def test_many_collisions_are_all_reported_as_the_reference_reports_them(monkeypa
     # Followers 0.3 m apart, their actuators spoofed +2 then -2 m/s^2 every 4 s: contact
     # begins and ends every cycle. With room for 4 onsets per run the kernel stops and is
     # resumed many times to hand them over.
-    from platoonlab.core.compiled import driver
+    from platoonlab.engine.compiled import driver
 
     monkeypatch.setattr(driver, "COLLISION_BUFFER", 4)
     spoof = {"type": "spoofing", "targets": [1, 2], "period": 4.0, "duration": 2.0}
@@ -170,7 +172,7 @@ def test_constant_prescribed_delays_held_as_one_row_agree_with_the_reference(del
 
 @pytest.mark.parametrize("mitigation", [True, False])
 def test_the_predictive_detector_runs_compiled_and_agrees_with_the_numpy_loop_under_attacks(mitigation):
-    # Its update is one piece of code run by both engines (core/compiled/predictive.py):
+    # Its update is one piece of code run by both engines (control/predictive_kernels.py):
     # this holds the rest together, the state's layout, the order of law and detector,
     # and re-admission after the falsification stops (with mitigation on).
     from platoonlab.scenario.build import build_model
@@ -199,7 +201,7 @@ import sys, warnings
 sys.modules["numba"] = None  # import numba -> ImportError
 warnings.simplefilter("ignore")  # the warning that the numpy loop runs
 import numpy as np
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import load

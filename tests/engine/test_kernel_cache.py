@@ -1,12 +1,12 @@
 """The kernels' machine code is dropped when a source it was compiled from changed, in the
-package's __pycache__ or under NUMBA_CACHE_DIR (core/compiled/_jit.py)."""
+package's __pycache__ or under NUMBA_CACHE_DIR (core/jit.py)."""
 
 import os
 import subprocess
 import sys
 from pathlib import Path
 
-IMPORT = "import platoonlab.core.compiled._jit as j; print(j._cache_dirs()[0])"
+IMPORT = "import platoonlab.core.jit as j; print(j._cache_dirs()[0])"
 
 
 def cache_dir_of(env: dict) -> Path:
@@ -27,12 +27,12 @@ def test_stale_machine_code_under_numba_cache_dir_is_dropped(tmp_path):
     assert not stale.exists() and (cache / "kernel-sources.sha256").read_text() != "the digest of other sources"
 
 
-# Three latency draws of one link through core/compiled/draws.py's ``_fill``, which inlines
-# core/pcg64.py's ``_draw``: uniform latencies of 0-1 s on a 1e-6 s step, so each delay in
+# Three latency draws of one link through engine/compiled/draws.py's ``_fill``, which inlines
+# core/pcg64.py's ``draw``: uniform latencies of 0-1 s on a 1e-6 s step, so each delay in
 # steps shows its uniform.
 DRAWS = """
 import numpy as np
-from platoonlab.core.compiled.draws import _fill
+from platoonlab.engine.compiled.draws import _fill
 from platoonlab.core.pcg64 import pcg64_states
 one = lambda x, t=np.int64: np.array([x], t)
 states = pcg64_states([7], [(1,)])[None]
@@ -45,7 +45,7 @@ print(out.ravel().tolist())
 
 def test_an_edit_of_a_module_a_kernel_calls_into_is_compiled(tmp_path):
     """The fault this guards against: draws.py's ``_fill`` (cached) kept returning its cached
-    numbers after pcg64.py's ``_draw``, which it inlines, was edited to return 0."""
+    numbers after pcg64.py's ``draw``, which it inlines, was edited to return 0."""
     import shutil
 
     import platoonlab
@@ -61,7 +61,7 @@ def test_an_edit_of_a_module_a_kernel_calls_into_is_compiled(tmp_path):
 
     first = draws()
     assert draws() == first and all(0 < d <= 1e6 for d in first) and len(set(first)) == 3  # cached, loaded
-    assert any((copy / "core" / "compiled" / "__pycache__").glob("draws._fill-*.nbi"))
+    assert any((copy / "engine" / "compiled" / "__pycache__").glob("draws._fill-*.nbi"))
     source = copy / "core" / "pcg64.py"
     text = source.read_text()
     edited = text.replace("return s_hi, s_lo, float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)",
@@ -77,11 +77,11 @@ def test_a_component_module_outside_the_package_is_part_of_the_key(tmp_path):
     """A kernel specialized for a component's data tuple is keyed on that component's
     module too: an edit of the component is compiled, and the package's entries stay."""
     module = tmp_path / "mylaw.py"
-    program = ("import numpy as np, mylaw; from platoonlab.core.compiled._jit import kernel\n"
+    program = ("import numpy as np, mylaw; from platoonlab.core.jit import kernel\n"
                "@kernel\ndef apply(data, x):\n    return mylaw.gain(data, x)\n"
                "print(apply(mylaw.Data(2.0), 3.0))\n")
     (tmp_path / "main.py").write_text(program)
-    law = ("from collections import namedtuple\nfrom platoonlab.core.compiled._jit import part\n"
+    law = ("from collections import namedtuple\nfrom platoonlab.core.jit import part\n"
            "Data = namedtuple('Data', 'k')\n@part\ndef gain(data, x):\n    return data.k * x{}\n")
     env = {**os.environ, "PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
 

@@ -4,8 +4,8 @@ scenarios without a compiled kernel (the DMPC controller) run on the numpy loop.
 import numpy as np
 import pytest
 
-from platoonlab.core import compiled
-from platoonlab.core.engine import simulate
+from platoonlab.engine import compiled
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import library_names, load

@@ -1,12 +1,12 @@
-"""The compiled engine's record buffers, reused from run to run (core/compiled/records.py)."""
+"""The compiled engine's record buffers, reused from run to run (engine/compiled/records.py)."""
 
 import gc
 
 import numpy as np
 import pytest
 
-from platoonlab.core import compiled
-from platoonlab.core.compiled import records
+from platoonlab.engine import compiled
+from platoonlab.engine.compiled import records
 from platoonlab.core.rng import RunKey
 from tests.helpers import model_of, scenario
 

@@ -117,7 +117,7 @@ def _small_disk(path: Path) -> bool:
 
 
 def test_a_full_disk_exits_2_with_one_line_and_leaves_nothing(tmp_path: Path, monkeypatch):
-    import platoonlab.run.resources as resources
+    import platoonlab.core.resources as resources
 
     disk = tmp_path / "disk"
     mounted = _small_disk(disk)

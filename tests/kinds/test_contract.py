@@ -171,7 +171,7 @@ def test_a_missing_optional_package_exits_2_with_the_pip_command_before_any_work
     args, module, field, extra = MISSING[case]
     real = Requirement.missing
     monkeypatch.setattr(Requirement, "missing", lambda self: self.module == module or real(self))
-    import platoonlab.run.runner as runner
+    import platoonlab.platoon.run as runner
 
     def no_work(*a, **k):
         raise AssertionError("simulated before checking the requirements")

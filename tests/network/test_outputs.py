@@ -43,6 +43,6 @@ def test_a_stochastic_run_has_no_network_entry(tmp_path: Path):
     out = run_folder("lpf-trapezoid-bernoulli", tmp_path / "run", report=False)
     assert "network" not in json.loads((out / "metrics.json").read_text())
     assert json.loads((out / "manifest.json").read_text())["channel"] == "stochastic"
-    from platoonlab.network.radio.plot import write_pdr_plot
+    from platoonlab.report.radio import write_pdr_plot
 
     assert write_pdr_plot(out) is None and not (out / "plots" / "pdr.png").exists()

@@ -4,7 +4,7 @@
 import numpy as np
 import pytest
 
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import RunKey
 from tests.helpers import model_of, run, scenario
 

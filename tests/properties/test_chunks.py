@@ -7,8 +7,8 @@ import json
 import pyarrow.compute as pc
 
 import platoonlab as pl
-import platoonlab.run.resources as resources
-from platoonlab.kinds.platoon import footprint
+import platoonlab.core.resources as resources
+from platoonlab.platoon.kind import footprint
 
 
 def _execute(name: str, overrides: list[str], monkeypatch, runs_per_chunk: int | None):

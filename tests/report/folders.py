@@ -1,5 +1,5 @@
 """Synthetic platoon run folders for the plot tests, laid out as the run folder writer lays
-them out (kinds/platoon.py: rows ordered (run, time, vehicle) and (run, time, link), the
+them out (platoon/kind.py: rows ordered (run, time, vehicle) and (run, time, link), the
 leader's spacing error null), with the arrays they hold returned for expected values.
 
 Row groups are deliberately small and not a multiple of one run's rows, so no reader can

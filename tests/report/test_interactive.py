@@ -18,7 +18,7 @@ from platoonlab.report import birdseye
 from platoonlab.report import interactive as ix
 from platoonlab.report.platoon_figures import build_figures, loss_estimate
 from platoonlab.report.plots import read_series
-from platoonlab.report.render import write_report
+from platoonlab.run.render import write_report
 from platoonlab.run.pipeline import run_scenario
 from platoonlab.scenario.load import load
 
@@ -134,7 +134,7 @@ def test_beacon_losses_estimated_from_the_age_match_the_channel(tmp_path):
 
 
 def test_without_plotly_the_page_shows_the_pngs_and_the_pip_command(tmp_path, monkeypatch):
-    import platoonlab.report.render as render
+    import platoonlab.run.render as render
 
     folder, _ = run_scenario(load("lpf-trapezoid", ["simulation.duration=3"]), tmp_path / "run", report=False)
     monkeypatch.setattr(render, "plotly_available", lambda: False)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from platoonlab.run.runner import execute
+from platoonlab.platoon.run import execute
 from platoonlab.scenario.load import library_names, load
 
 NAMES = [n for n in library_names() if not n.startswith(("junction-", "dmpc-"))]  # tests/junction, tests/dmpc

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from platoonlab.run.runner import execute
+from platoonlab.platoon.run import execute
 from platoonlab.scenario.load import load
 
 pytestmark = pytest.mark.slow

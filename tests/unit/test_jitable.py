@@ -65,8 +65,8 @@ def test_the_numpy_engine_runs_the_frame_level_as_python_with_the_compiled_numbe
     """Without Numba the numpy engine calls platoon_step as Python: the same run as the
     compiled engine's."""
     import platoonlab.network.radio.frame as frame
-    from platoonlab.core import compiled as compiled_engine
-    from platoonlab.core.engine import simulate_numpy
+    from platoonlab.engine import compiled as compiled_engine
+    from platoonlab.engine import simulate_numpy
     from platoonlab.core.rng import run_keys
     from tests.helpers import model_of, scenario
 

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from platoonlab.analysis.metrics import compute_metrics
-from platoonlab.core.engine import CollisionEvent, SimResult
+from platoonlab.core.collisions import CollisionEvent
+from platoonlab.core.model import SimResult
 from tests.helpers import model_of, scenario
 
 

@@ -45,7 +45,7 @@ import numpy as np
 from ..attacks.actuator import Spoofing
 from ..attacks.channel import Burst, DelayInjection, DenialOfService
 from ..attacks.payload import Falsification, Replay
-from ..core.engine import SimResult
+from ..core.model import SimResult
 from ..core.history import ACC, FIELDS, POS, SPD
 
 CONTENT, MOTION, AVAILABILITY, NONE = "content", "motion", "availability", "none"

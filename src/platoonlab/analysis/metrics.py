@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.engine import SimResult
+from ..core.model import SimResult
 from .detection import (attack_effects, attack_starts, detection_runs, detector_of, false_positives,
                         summarize_detection)
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..run.resources import check_disk
+from ..core.resources import check_disk
 from .backends import ClusterLost
 from .spec import Campaign, Unit
 from .store import CampaignStore

@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import __version__
 from ..core.errors import InputError
-from ..run.scale import check_scenario, check_work
+from ..core.scale import check_scenario, check_work
 from ..scenario.load import LoadedScenario, dump, read_data, set_key, validate
 from .grid import Axis, canonical, check_axes, label, make_axis, parse_vary, points
 
@@ -237,7 +237,7 @@ def located_at_point(exc: InputError, axes: list[Axis], point: dict, source: str
 
 def _series_bytes(kind, loaded, runs: int, period: float) -> int:
     """[B] on disk of one point's kept time series: its rows at ``period`` instead of the record period."""
-    from ..run.resources import PARQUET_RATIO
+    from ..core.resources import PARQUET_RATIO
 
     fp = kind.footprint(loaded)
     if fp is None:

@@ -105,10 +105,10 @@ def check_controller_component(cls: type[KernelController], seed: int = 0, compi
 
 
 def _compiled_step(cls, constants, state, io, n):
-    """The component's command through the tick's slot (core/compiled/laws.py), compiled."""
+    """The component's command through the tick's slot (engine/compiled/laws.py), compiled."""
     import numba
 
-    from ..core.compiled import laws
+    from ..engine.compiled import laws
 
     laws.register(cls)
 

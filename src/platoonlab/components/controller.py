@@ -117,7 +117,7 @@ class KernelController:
         and writable (a read-only array is another Numba type, and slower)."""
         return _owned_tuple(self.constants()), _owned_tuple(self.initial_state(n_runs), runs=n_runs)
 
-    # The numpy engine's controller protocol (core/engine.py): the same kernels, uncompiled,
+    # The numpy engine's controller protocol (engine/numpy_loop.py): the same kernels, uncompiled,
     # run by run.
     def init(self, n_runs: int):
         constants, state = self.kernel_data(n_runs)

@@ -28,6 +28,6 @@ class Metric:
         self.params = params
 
     def per_run(self, result) -> dict[str, np.ndarray]:
-        """{value name: (B,) one value per run} of a :class:`~platoonlab.core.engine.SimResult`
+        """{value name: (B,) one value per run} of a :class:`~platoonlab.core.model.SimResult`
         (its runs only: a platoon is simulated in chunks of runs)."""
         raise NotImplementedError

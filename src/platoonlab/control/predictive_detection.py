@@ -90,18 +90,18 @@ class PredictiveState:
 
 @cache
 def _kernels():
-    """core/compiled/predictive.py, the detector's one statement (imports Numba if present)."""
+    """control/predictive_kernels.py, the detector's one statement (imports Numba if present)."""
     from ..core.signals import signals_deferred
 
     with signals_deferred():
-        from ..core.compiled import predictive
-    return predictive
+        from . import predictive_kernels
+    return predictive_kernels
 
 
 class PredictiveResilientConsensus(ResilientConsensus):
     """The resilient law of :mod:`.resilient` with the predictive detector in place of
     Algorithm 1. The detector's update is written once, as scalar code in
-    :mod:`platoonlab.core.compiled.predictive`: the compiled tick inlines it, and
+    :mod:`platoonlab.control.predictive_kernels`: the compiled tick inlines it, and
     :meth:`detect` runs it over the numpy engine's (B, E) arrays (docs/engine.md)."""
 
     detector = "predictive"
@@ -123,7 +123,7 @@ class PredictiveResilientConsensus(ResilientConsensus):
                                np.zeros((B, E, len(FIELDS))), np.full((B, E), np.nan), np.zeros((B, E, 3)))
 
     def kernel_arrays(self, state: PredictiveState):
-        """The kernels' :class:`~platoonlab.core.compiled.predictive.Predictive`: the state's
+        """The kernels' :class:`~platoonlab.control.predictive_kernels.Predictive`: the state's
         arrays (shared, not copied) and this detector's settings."""
         p = self.predictive
         tolerance = np.array([p.position_tolerance, p.speed_tolerance, p.acceleration_tolerance])

@@ -18,7 +18,7 @@ Every array is read-only for the law. Scalars: k (step), t = k dt [s], dt [s].
 from collections import namedtuple
 
 def state_of_run(state: tuple, b: int) -> tuple:
-    """A component's State tuple of run b: every field's slice [b] (compiled: core/compiled/laws.py)."""
+    """A component's State tuple of run b: every field's slice [b] (compiled: engine/compiled/laws.py)."""
     return type(state)(*(field[b] for field in state))
 
 

@@ -4,7 +4,7 @@
 A function marked :func:`jitable` stays an ordinary Python function: the numpy engine
 (or a debugger) calls it as it is. When Numba imports, :func:`register` makes every
 marked function callable from compiled code (``numba.extending.register_jitable``, with
-the kernels' options of core/compiled/_jit.py), and :func:`compiled` gives the compiled
+the kernels' options of core/jit.py), and :func:`compiled` gives the compiled
 entry point of one of them. Nothing here imports Numba until a kernel is asked for.
 
 Random numbers come from numpy's own ``Generator`` (Numba binds its bit generator's
@@ -16,17 +16,19 @@ result, which the kernels may not (no reference counting), so :func:`below` stan
 
 from __future__ import annotations
 
+import warnings
+
 _MARKED: list = []
 _registered = 0
 _compiled: dict = {}
-# As core/compiled/_jit.py's ``kernel``: IEEE arithmetic as numpy's (no fastmath), x / 0
+# As core/jit.py's ``kernel``: IEEE arithmetic as numpy's (no fastmath), x / 0
 # gives inf, no reference counting, the GIL released.
 OPTIONS = dict(nogil=True, error_model="numpy", _nrt=False)
 
 
 def jitable(fn=None, *, inline: bool = False):
     """Mark ``fn`` (Numba's subset, no allocation) as callable from compiled code;
-    ``inline``: inlined into its callers at Numba's IR level, as core/compiled/_jit.py's
+    ``inline``: inlined into its callers at Numba's IR level, as core/jit.py's
     ``part`` (a call passes every array of a namedtuple argument one by one: a helper
     called per station or per heap level would cost more in the call than in its work).
     An inlined function returns statements' values, not a conditional expression's
@@ -81,17 +83,36 @@ def _below_overload(rng, n):
     return impl
 
 
+_numba_missing: str | None = None
+_checked = False
+
+
+def numba_available() -> bool:
+    """Whether Numba imports; the first failure is reported once as a warning."""
+    global _checked, _numba_missing
+    if not _checked:
+        _checked = True
+        try:
+            from .signals import signals_deferred
+
+            with signals_deferred():
+                import numba  # noqa: F401
+        except ImportError as exc:
+            _numba_missing = str(exc)
+            warnings.warn(f"numba is not available ({exc}); the numpy engine runs instead "
+                          "(same numbers, slower; pip install numba)", RuntimeWarning, stacklevel=3)
+    return _numba_missing is None
+
+
 def compiled(fn, available: bool | None = None):
     """``fn`` compiled by Numba (cached on disk), or ``fn`` itself when Numba is missing."""
     if available is None:
-        from .compiled import numba_available
-
         available = numba_available()
     if not available:
         return fn
     if fn not in _compiled:
         register()
-        from .compiled._jit import kernel
+        from .jit import kernel
 
         _compiled[fn] = kernel(fn)
     return _compiled[fn]

@@ -27,7 +27,7 @@ from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic
 
-from .compiled._jit import kernel, part
+from .jit import kernel, part
 
 _MASK32 = 0xFFFFFFFF
 _INIT_A, _MULT_A = 0x43B0D7E5, 0x931E8875
@@ -188,7 +188,7 @@ def _seed_kernel(words, lengths, pool, state, out):
 
 
 @part
-def _draw(s_hi, s_lo, inc_hi, inc_lo):
+def draw(s_hi, s_lo, inc_hi, inc_lo):
     """(new state, the uniform it gives): one step of a stream held in registers."""
     s_hi, s_lo = _step(s_hi, s_lo, inc_hi, inc_lo)
     x = s_hi ^ s_lo
@@ -199,7 +199,7 @@ def _draw(s_hi, s_lo, inc_hi, inc_lo):
 
 @part
 def _next_double(states, k):
-    s_hi, s_lo, u = _draw(states[k, 0], states[k, 1], states[k, 2], states[k, 3])
+    s_hi, s_lo, u = draw(states[k, 0], states[k, 1], states[k, 2], states[k, 3])
     states[k, 0], states[k, 1] = s_hi, s_lo
     return u
 

@@ -14,7 +14,7 @@ from ..scenario.build import beacon_network
 from .crossing import CrossingVehicle, FiniteTimeGains
 from .detection import CrossingDetection
 from .geometry import ARMS, TURNS, Junction, Route
-from .schema import MODELS, JunctionScenario
+from ..scenario.junction import MODELS, JunctionScenario
 
 
 def junction_of(sc: JunctionScenario) -> Junction:

@@ -12,13 +12,13 @@ from __future__ import annotations
 import importlib
 
 from ..core.errors import InputError
+from ..scenario.kinds import DEFAULT_KIND
 from .contract import COMMANDS, Execution, Requirement, ScenarioKind, check_requirements
 
 REGISTRY: dict[str, str] = {
-    "platoon": "platoonlab.kinds.platoon:KIND",
-    "junction": "platoonlab.kinds.junction:KIND",
+    "platoon": "platoonlab.platoon.kind:KIND",
+    "junction": "platoonlab.junction.kind:KIND",
 }
-DEFAULT_KIND = "platoon"
 _LOADED: dict[str, ScenarioKind] = {}
 
 

@@ -107,12 +107,12 @@ class ScenarioKind(ABC):
         self.build(loaded)
 
     def vehicle_count(self, scenario) -> int | None:
-        """Vehicles of one run, from the validated scenario alone (for run/scale.py's bounds,
+        """Vehicles of one run, from the validated scenario alone (for core/scale.py's bounds,
         checked before :meth:`build`); None: the kind's runs are small whatever the scenario."""
         return None
 
     def footprint(self, loaded):
-        """Memory and disk a run will need (a :class:`platoonlab.run.resources.Footprint`),
+        """Memory and disk a run will need (a :class:`platoonlab.core.resources.Footprint`),
         or None when the kind's runs are small whatever the scenario."""
         return None
 

@@ -47,7 +47,7 @@ class LinkChannelParams:
     traces: dict[int, LatencyTrace] = field(default_factory=dict)
 
     # What a group of links (``edges``) draws: shared by LinkChannel and the compiled
-    # tick's direct draws (core/compiled/draws.py).
+    # tick's direct draws (engine/compiled/draws.py).
     def lossy_links(self) -> np.ndarray:
         """(E,) bool: the links that can lose a beacon."""
         return (self.loss_good > 0) | (self.loss_bad > 0)
@@ -78,7 +78,7 @@ def gilbert_elliott(bad, states, lossy, p, r, loss_good, loss_bad):
     loss draws (n, B, W) each; ``bad`` (B, W), the chains' states, is updated in place.
 
     The chain is sequential: one state update per beacon (a compiled twin of this loop
-    lives in platoonlab.core.compiled.channel, with the same comparisons)."""
+    lives in platoonlab.engine.compiled.channel, with the same comparisons)."""
     delivered = np.empty(lossy.shape, dtype=bool)
     for i in range(lossy.shape[0]):
         bad[...] = np.where(bad, states[i] >= r, states[i] < p)

@@ -17,7 +17,7 @@ controller, from the scenario's topology, lags and gains (docs/certificates.md):
    smaller of the two). Ratio bound / exact reported; a sound bound above it is a FINDING;
 3. simulations: by default two, just below and above the exact constant margin (the
    simulation must converge, then diverge); ``empirical=True``: the bisections of
-   analysis/delay_margin.py for the constant, sinusoid and sawtooth families;
+   run/delay_margin.py for the constant, sinusoid and sawtooth families;
 4. the L2 gain at constant delays <= ``tau`` (exact, frequency domain) and, on request, the
    reference LMI's bound over time-varying ones; string stability at ``tau``;
 5. ``printed=True`` only: the seed's Theorems 1-3 as transcribed (analysis/seed_theorems.py),
@@ -42,7 +42,7 @@ from ..analysis.certificates import (l2_gain_at_constant_delay, largest_certifie
                                      largest_certified_delay_over_vertices, largest_modal_certified_delay,
                                      reference_l2_gain, reference_stability)
 from ..analysis.closed_loop import GROUPINGS, box_vertices, consensus_closed_loop, resilient_closed_loop
-from ..analysis.delay_margin import converges, empirical_delay_margin, fixed_gain_controller, prescribed_variant
+from .delay_margin import converges, empirical_delay_margin, fixed_gain_controller, prescribed_variant
 from ..analysis.exact_margin import exact_delay_margin, sampled_data_margin
 from ..analysis.modal import shared_modal_form
 from ..analysis.seed_theorems import largest_theorem3_delay, theorem1_condition, theorem2
@@ -50,7 +50,7 @@ from ..analysis.spectrum import COLLOCATION_POINTS, roots_near
 from ..analysis.string_stability import peak_gains
 from ..control.adaptive_sync import AdaptiveSync
 from ..control.resilient import ResilientConsensus
-from ..core.engine import simulate
+from ..engine import simulate
 from ..core.errors import InputError
 from ..core.rng import run_keys
 from ..scenario.build import build_model

@@ -4,7 +4,7 @@
     DIR/manifest.json     kind, scenario identity, seeds, time grid, versions + the kind's entries
     DIR/metrics.json      the kind's metrics
     DIR/NAME.parquet      the kind's tidy tables (same column names for the same things)
-    DIR/plots/, report.html   drawn from the files above (:mod:`platoonlab.report.render`)
+    DIR/plots/, report.html   drawn from the files above (:mod:`platoonlab.run.render`)
 
 The folder appears only when complete (:func:`platoonlab.run.folders.atomic_folder`).
 """
@@ -26,8 +26,8 @@ from ..kinds import Execution, check_requirements, kind_of, require_command
 from ..scenario.load import LoadedScenario, dump
 from ..core.errors import InputError
 from .folders import atomic_folder
-from .resources import check_resources
-from .scale import check_scenario
+from ..core.resources import check_resources
+from ..core.scale import check_scenario
 from .sink import MemorySink, ParquetSink, key_columns
 
 
@@ -111,7 +111,7 @@ def write_into(folder: Path, loaded: LoadedScenario, execution: Execution, repor
     for name, extra in execution.extra_dirs.items():
         shutil.copytree(extra, folder / name)
     if report:
-        from ..report.render import write_report
+        from .render import write_report
 
         write_report(folder)
     return folder

@@ -1,4 +1,4 @@
-"""Turn a validated scenario into the engine's :class:`~platoonlab.core.engine.Model`.
+"""Turn a validated scenario into the engine's :class:`~platoonlab.core.model.Model`.
 
 Checks that need more than one field (links that exist, periods on the step grid,
 reachability of the leader, data files) happen here and raise InputError naming the field.
@@ -14,7 +14,7 @@ from ..control import plexe
 from ..control.adaptive_sync import AdaptiveSync
 from ..control.sensors import RadarNoise
 from ..control.spacing import SpacingPolicy
-from ..core.engine import Model, PrescribedConfig
+from ..core.model import Model, PrescribedConfig
 from ..core.errors import InputError
 from ..core.series import read_series
 from ..core.timegrid import TimeGrid, to_steps

@@ -50,7 +50,7 @@ def _check_horizon(N: int) -> None:
     memory: at least one dense (N + 1) x 3 x N float64 block (what horizon = 1e6 failed to
     allocate: 21.8 TiB). (A horizon longer than the run is allowed: the leader's plan holds
     its reference's last value.)"""
-    from ..run.resources import available_memory, gib
+    from ..core.resources import available_memory, gib
 
     need = 24 * (N + 1) * N
     memory = available_memory()

@@ -80,11 +80,11 @@ def parse_toml(text: str, source: str) -> dict:
 
 def validate(data: dict, source: str):
     """The validated scenario of the kind ``data`` names (``kind``, default platoon)."""
-    from ..kinds import DEFAULT_KIND, get_kind
+    from .kinds import DEFAULT_KIND, schema_of
 
     if not isinstance(data, dict):
         raise InputError("a scenario is a TOML table", source=source)
-    model = get_kind(data.get("kind", DEFAULT_KIND), field="kind", source=source).schema
+    model = schema_of(data.get("kind", DEFAULT_KIND), field="kind", source=source)
     try:
         scenario = model.model_validate(data)
     except ValidationError as exc:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...core.engine import Model
+from ...core.model import Model
 from ...vehicles.dynamics import PlexeEuler
 from .platoon import text, vehicle_ids, write_routes
 from .tools import straight_road
@@ -75,7 +75,7 @@ class SumoBackend:
 
 
 class SumoPlant:
-    """A plant for :func:`platoonlab.core.engine.simulate` (one run at a time)."""
+    """A plant for :func:`platoonlab.engine.simulate` (one run at a time)."""
 
     takes_raw_command = True
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ...core.engine import Model
+from ...core.model import Model
 
 SPEED_CAP = 100.0  # [m/s] vType maxSpeed: a cap that never binds here
 

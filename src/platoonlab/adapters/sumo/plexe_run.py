@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...core.engine import Model
+from ...core.model import Model
 from .platoon import text, vehicle_ids, write_routes
 from .tools import straight_road
 

@@ -71,7 +71,7 @@ class PdrTable:
     inv_step: float  # [1/m]
 
     def at(self, d: np.ndarray) -> np.ndarray:
-        """Linear interpolation, in the operations of the compiled twin (core/compiled/network.py)."""
+        """Linear interpolation, in the operations of the compiled twin (engine/compiled/network.py)."""
         x = np.asarray(d, dtype=float) * self.inv_step
         last = self.values.size - 1
         inside = x < last  # False for nan too

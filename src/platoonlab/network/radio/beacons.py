@@ -6,7 +6,7 @@ are decided from the distances at k (analytical level: uniform < PDR(d); frame l
 the medium of :mod:`.medium`, one step at a time by :func:`.frame.platoon_step`, which the
 compiled tick calls as well), their arrivals wait in ``pending`` at the arrival step's
 history slot, and the view takes the freshest beacon delivered by k. The compiled
-kernel (core/compiled/network.py, ``beacon_view``) makes the same decisions from the same
+kernel (engine/compiled/network.py, ``beacon_view``) makes the same decisions from the same
 numbers, one run at a time.
 """
 

@@ -1,4 +1,4 @@
-"""Runs a :class:`~platoonlab.core.engine.Model` on the compiled tick.
+"""Runs a :class:`~platoonlab.core.model.Model` on the compiled tick.
 
 Python prepares arrays (vehicles, links, controller, attacks) once, then for each block
 of steps draws the block's random numbers (:mod:`.plan`) and lets the kernel advance
@@ -22,12 +22,12 @@ from ...control.sensors import Radar
 from ...core.history import FIELDS
 from ...network.beacons import BeaconConfig
 from ...network.prescribed import PrescribedDelays
-from ..collisions import CollisionEvent
-from ..engine import Model, SimResult
-from ..rng import RunKey
+from ...core.collisions import CollisionEvent
+from ...core.model import Model, SimResult
+from ...core.rng import RunKey
 from . import adaptive, laws, plant, plexe, records, resilient
 from ._arrays import owned
-from ._jit import separately_cached
+from ...core.jit import separately_cached
 from .loop import Collisions, Recording, run_block
 from .network import FALSIFICATION, REPLAY, Beacons, FrameRun, LinkEnds, Payload, Prescribed, View
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
@@ -158,7 +158,7 @@ class CompiledRun:
     # ------------------------------------------------------------------ set-up helpers
     @staticmethod
     def _law(controller, n_runs: int, model: Model) -> laws.Law:
-        """A controller component's arrays (core/compiled/laws.py), its kernels registered."""
+        """A controller component's arrays (engine/compiled/laws.py), its kernels registered."""
         laws.register(type(controller))
         constants, state = controller.kernel_data(n_runs)
         context = laws.LawContext(**controller.kernel_context(), needs_radar=bool(controller.needs_radar))

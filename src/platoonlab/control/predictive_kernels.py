@@ -18,7 +18,7 @@ from collections import namedtuple
 import numpy as np
 
 try:
-    from ._jit import kernel, part
+    from ..core.jit import kernel, part
 except ImportError:  # no Numba: the numpy engine runs this code as Python (slow, same numbers)
     def kernel(f):
         return f

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import kernel
+from ...core.jit import kernel
 
 
 @kernel

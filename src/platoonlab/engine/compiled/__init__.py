@@ -1,9 +1,9 @@
-"""The compiled tick: the loop of :func:`platoonlab.core.engine.simulate_numpy` as Numba
+"""The compiled tick: the loop of :func:`platoonlab.engine.simulate_numpy` as Numba
 kernels, one module per concern (docs/engine.md):
 
 - :mod:`.plan`      numpy draws every random number, as the reference does, per block;
 - :mod:`.network`   beacons and channel decisions, prescribed delays, payload attacks;
-- :mod:`.adaptive`, :mod:`.resilient`, :mod:`.plexe`   the built-in controllers (:mod:`.predictive`:
+- :mod:`.adaptive`, :mod:`.resilient`, :mod:`.plexe`   the built-in controllers (:mod:`platoonlab.control.predictive_kernels`:
   the predictive detector, also run by the numpy engine);
 - :mod:`.laws`      the slot of controller components (a researcher's own law);
 - :mod:`.plant`     leader command, saturation, integrators;
@@ -15,34 +15,15 @@ Numba is imported only when a compiled run starts; without it the numpy loop run
 
 from __future__ import annotations
 
-import warnings
-
 from ...control import plexe as _plexe
 from ...control.adaptive_sync import AdaptiveSync
 from ...control.predictive_detection import PredictiveResilientConsensus
 from ...control.resilient import ResilientConsensus
-from ..signals import signals_deferred
+from ...core.jitable import numba_available
+from ...core.signals import signals_deferred
 
 #: Controllers with a compiled kernel (exact types: a subclass may change ``step``).
 COMPILED_CONTROLLERS = (AdaptiveSync, ResilientConsensus, PredictiveResilientConsensus, *_plexe.CONTROLLERS.values())
-
-_numba_missing: str | None = None
-_checked = False
-
-
-def numba_available() -> bool:
-    """Whether Numba imports; the first failure is reported once as a warning."""
-    global _checked, _numba_missing
-    if not _checked:
-        _checked = True
-        try:
-            with signals_deferred():
-                import numba  # noqa: F401
-        except ImportError as exc:
-            _numba_missing = str(exc)
-            warnings.warn(f"numba is not available ({exc}); the numpy engine runs instead "
-                          "(same numbers, slower; pip install numba)", RuntimeWarning, stacklevel=3)
-    return _numba_missing is None
 
 
 def has_kernel(controller) -> bool:
@@ -61,7 +42,7 @@ def can_run(model) -> bool:
 
 
 def simulate(model, keys, progress=None, threads: int | None = None):
-    """:func:`platoonlab.core.engine.simulate_numpy`'s result, computed by the kernels."""
+    """:func:`platoonlab.engine.simulate_numpy`'s result, computed by the kernels."""
     with signals_deferred():
         from .driver import simulate as run
 

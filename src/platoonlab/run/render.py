@@ -8,8 +8,8 @@ from pathlib import Path
 from ..core.errors import InputError
 from ..core.signals import signals_deferred
 from ..kinds import DEFAULT_KIND, get_kind, require_command
-from .interactive import plotly_available, write_plotly_asset
-from .page import load_json, render_page, write_text_atomically
+from ..report.interactive import plotly_available, write_plotly_asset
+from ..report.page import load_json, render_page, write_text_atomically
 
 
 def folder_kind(run_dir: Path):
@@ -50,7 +50,7 @@ def write_report(run_dir: Path, replot: bool = True, static: bool = False) -> Pa
     interactive = any(f.plot is not None for f in figures) and page_draws
     if interactive:
         write_plotly_asset(run_dir)
-    from .verdict import verdict
+    from ..report.verdict import verdict
 
     text = render_page(run_dir, manifest, kind.report_sections(run_dir, manifest, metrics), figures, interactive,
                        verdict=verdict(manifest, metrics))

@@ -13,7 +13,7 @@ numpy's PCG64 uniforms, ``beacon/phase<p>/loss`` and ``beacon/phase<p>/latency``
 Here the same streams (:mod:`platoonlab.core.pcg64`) are drawn in that order and mapped
 with the same operations, straight into the kernel's (B, M, E) layout, without a
 ``LinkChannel`` and its chunk buffers per group. Any other channel keeps the reference's
-objects (:class:`~platoonlab.core.compiled.plan.BeaconPlan`).
+objects (:class:`~platoonlab.engine.compiled.plan.BeaconPlan`).
 """
 
 from __future__ import annotations
@@ -22,10 +22,10 @@ import numpy as np
 
 from ...network.beacons import group_name
 from ...network.channel import LinkChannelParams
-from ..pcg64 import _draw
-from ..rng import RunKey, stream_states
+from ...core.pcg64 import draw
+from ...core.rng import RunKey, stream_states
 from ._arrays import owned
-from ._jit import kernel
+from ...core.jit import kernel
 
 
 def direct(params: LinkChannelParams) -> bool:
@@ -92,10 +92,10 @@ def _fill(first_run, last_run, k0, k1, period, group_phase, group_start, group_l
                     e = group_links[p]
                     delivered = True
                     if lossy[g]:
-                        l_hi, l_lo, u = _draw(l_hi, l_lo, l_inc_hi, l_inc_lo)
+                        l_hi, l_lo, u = draw(l_hi, l_lo, l_inc_hi, l_inc_lo)
                         delivered = u >= loss[e]
                     if random_latency[g]:
-                        t_hi, t_lo, u = _draw(t_hi, t_lo, t_inc_hi, t_inc_lo)
+                        t_hi, t_lo, u = draw(t_hi, t_lo, t_inc_hi, t_inc_lo)
                         latency = low[e] + (high[e] - low[e]) * u
                     else:
                         latency = low[e]

@@ -31,7 +31,7 @@ from numba.core.caching import FunctionCache
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
 from numba.core.compiler_machinery import LoweringPass, register_pass
 
-_PACKAGE = Path(__file__).resolve().parents[2]
+_PACKAGE = Path(__file__).resolve().parents[1]
 
 
 @lru_cache(maxsize=None)
@@ -39,7 +39,7 @@ def package_digest() -> str:
     """SHA-256 of every Python source of the package: a kernel's machine code is valid
     only for the sources it was compiled from, and a kernel compiles in what it calls
     from other files (parts, constants), which Numba's own check (each function's file
-    alone) does not see: an edit of core/pcg64.py's ``_draw`` left ``fill_uniforms``
+    alone) does not see: an edit of core/pcg64.py's ``draw`` left ``fill_uniforms``
     returning the old numbers."""
     h = hashlib.sha256()
     for path in sorted(_PACKAGE.rglob("*.py")):

@@ -22,7 +22,7 @@ def write_pdr_plot(run_dir: Path) -> Path | None:
     if not network or not network.get("links"):
         (run_dir / "plots" / "pdr.png").unlink(missing_ok=True)
         return None
-    from ...report.style import new_figure, save_figure
+    from .style import new_figure, save_figure
 
     links = [x for x in network["links"] if x["pdr"] is not None]
     d = np.array([x["distance_mean"] for x in links])
@@ -42,10 +42,10 @@ def write_pdr_plot(run_dir: Path) -> Path | None:
 
 
 def _model_curve(run_dir: Path, reach: float):
-    from ...core.errors import InputError
-    from ...scenario.build import radio_params
-    from ...scenario.load import load
-    from .analytical import pdr_exact
+    from ..core.errors import InputError
+    from ..scenario.build import radio_params
+    from ..scenario.load import load
+    from ..network.radio.analytical import pdr_exact
 
     try:
         channel = load(run_dir / "scenario.toml").scenario.network.channel

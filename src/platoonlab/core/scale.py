@@ -3,7 +3,7 @@ built or allocated: steps x vehicles x runs. A job whose time grid and one run's
 cannot fit in memory, or whose work is beyond any plausible intent, is refused (exit 2)
 with its figures, instead of failing later with a MemoryError or running for weeks.
 
-The exact estimate of a kind (run/resources.py: Footprint) follows once the model is built;
+The exact estimate of a kind (core/resources.py: Footprint) follows once the model is built;
 these bounds are lower bounds of it, so they never refuse a job the exact one would accept.
 """
 
@@ -13,7 +13,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from ..core.errors import InputError
+from .errors import InputError
 from .resources import available_memory, gib
 
 #: Vehicle-steps beyond which a job is taken for a mistake: ~28 h at the ~1e8 vehicle-steps/s

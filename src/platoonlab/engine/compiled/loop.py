@@ -1,4 +1,4 @@
-"""The compiled tick: the loop of :func:`platoonlab.core.engine.simulate_numpy`, one run
+"""The compiled tick: the loop of :func:`platoonlab.engine.simulate_numpy`, one run
 at a time, over a block of steps.
 
 Per step k of run b, in the reference's order: link view (beacons or prescribed delays,
@@ -14,13 +14,13 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-from ..history import CTL
+from ...core.history import CTL
 from . import adaptive as adaptive_kernels
 from . import laws as law_kernels
 from . import plant as plant_kernels
 from . import plexe as plexe_kernels
 from . import resilient as resilient_kernels
-from ._jit import kernel, minimum, part
+from ...core.jit import kernel, minimum, part
 from .network import (beacon_view, beacons_of_run, frame_beacons, payload_of_run, prescribed_of_run, prescribed_view,
                       ring_slot, view_of_run)
 

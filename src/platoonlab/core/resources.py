@@ -12,7 +12,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..core.errors import InputError
+from .errors import InputError
 
 #: Memory one chunk of runs may take while it is simulated and turned into tables. Larger
 #: chunks amortize the numpy engine's per-step overhead over more runs (200 runs of

@@ -11,9 +11,9 @@ from collections import namedtuple
 import numpy as np
 
 from ...control import plexe as reference
-from ..history import ACC, CTL, POS, SPD
+from ...core.history import ACC, CTL, POS, SPD
 from ._arrays import owned
-from ._jit import kernel, part, maximum, minimum
+from ...core.jit import kernel, part, maximum, minimum
 
 ACC_LAW, CACC, PLOEG, FLATBED, CONSENSUS = range(5)
 KINDS = {reference.Acc: ACC_LAW, reference.Cacc: CACC, reference.Ploeg: PLOEG, reference.Flatbed: FLATBED,

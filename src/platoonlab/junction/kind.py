@@ -13,7 +13,7 @@ from html import escape
 from pathlib import Path
 from typing import NamedTuple
 
-from .contract import Execution, ScenarioKind
+from ..kinds.contract import Execution, ScenarioKind
 
 
 class JunctionModel(NamedTuple):
@@ -72,7 +72,7 @@ class JunctionKind(ScenarioKind):
 
     @property
     def schema(self):
-        from ..junction.schema import JunctionScenario
+        from ..scenario.junction import JunctionScenario
 
         return JunctionScenario
 
@@ -84,8 +84,8 @@ class JunctionKind(ScenarioKind):
         arrays per vehicle (s, p, v, a, rank), per link 3 more with detection, for the
         coordinated crossing and its baseline; tidy rows of ~68 B (9 columns), built from
         copies (twice while converting)."""
-        from ..run.resources import Footprint
-        from ..run.scale import Scale
+        from ..core.resources import Footprint
+        from ..core.scale import Scale
 
         sc = loaded.scenario
         scale = Scale.of(sc.simulation, self.vehicle_count(sc))
@@ -101,7 +101,7 @@ class JunctionKind(ScenarioKind):
         """Run 0's :class:`JunctionModel`, raising InputError located in the file."""
         from ..core.errors import InputError
         from ..core.rng import run_keys
-        from ..junction.build import junction_of, network_of, vehicles_of
+        from .build import junction_of, network_of, vehicles_of
 
         sc = loaded.scenario
         try:
@@ -112,7 +112,7 @@ class JunctionKind(ScenarioKind):
             raise exc.located(source=loaded.source) from None
 
     def execute(self, loaded, progress=None, sink=None, runs: range | None = None) -> Execution:
-        from ..junction.run import crossing_table, detection_table, execute_junction, occupancy_rows, vehicles_table
+        from .run import crossing_table, detection_table, execute_junction, occupancy_rows, vehicles_table
 
         self.build(loaded)
         output = execute_junction(loaded, progress, runs)
@@ -141,7 +141,7 @@ class JunctionKind(ScenarioKind):
     def write_plots(self, run_dir: Path, static: bool = False, interactive: bool = True) -> list[Path]:
         """The interactive figures (plots/figures.json), the animated scene, the PNGs the page
         does not draw itself (all of them with ``static`` or when not ``interactive``), the video with ``static``."""
-        from ..junction.plots import write_plots
+        from .plots import write_plots
         from ..report.interactive import write_figures
         from ..report.junction_figures import build_figures
         from ..report.page import load_json
@@ -171,7 +171,7 @@ class JunctionKind(ScenarioKind):
     def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
         """The animation (the scene the page plays, its video linked when ``--static`` wrote
         one), the interactive figures with their PNGs, then the other PNGs."""
-        from ..junction.plots import ANIMATION_CAPTION, CAPTIONS
+        from .plots import ANIMATION_CAPTION, CAPTIONS
         from ..report.page import Figure
         from ..report.platoon import interactive_figures
         from ..report.scene import read_scene

@@ -6,8 +6,8 @@ from typing import Annotated, Literal
 
 from pydantic import Field, PositiveFloat, PositiveInt, model_validator
 
-from ..scenario.header import NonNeg, Prob, ScenarioHeader, Strict, TimeBlock
-from ..scenario.schema import Attack, BeaconNetworkSpec
+from .header import NonNeg, Prob, ScenarioHeader, Strict, TimeBlock
+from .schema import Attack, BeaconNetworkSpec
 
 # Documented vehicle models (the seed's experiment: a Volvo XC90, a Volvo S90, a Volvo FH16).
 # Masses and lengths: manufacturer figures (XC90 curb weight ~2,050 kg, 4.95 m; S90 ~1,850 kg,
@@ -114,7 +114,7 @@ class JunctionScenario(ScenarioHeader):
             raise ValueError("give either [[vehicles]] or [arrivals]")
         if self.detection is not None and self.detection.enabled and self.control.type != "virtual-platoon":
             raise ValueError("detection needs control.type = \"virtual-platoon\" (there is no platoon to check)")
-        from ..scenario.physical import junction_problems
+        from .physical import junction_problems
 
         problem = junction_problems(self, MODELS)
         if problem is not None:

@@ -9,13 +9,14 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.engine import Model, SimResult, simulate
+from ..core.model import Model, SimResult
+from ..engine import simulate
 from ..core.errors import InputError
 from ..core.rng import RunKey, run_keys
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario
 from ..scenario.schema import SumoBackendSpec
-from .folders import ScratchDir
+from ..run.folders import ScratchDir
 
 
 @dataclass

@@ -2,7 +2,7 @@
 
 A run's records are its largest arrays (8 vehicles recorded every step: 7.4 MB; a batch
 of 1000 runs recorded every 0.1 s: 670 MB), written once by the kernel and handed to the
-caller inside the :class:`~platoonlab.core.engine.SimResult`. Fresh memory costs its first
+caller inside the :class:`~platoonlab.core.model.SimResult`. Fresh memory costs its first
 touch: glibc maps blocks above its mmap threshold (at most 32 MB) afresh at each allocation
 and gives them back to the system when they are freed, so every batch paid page faults and
 zeroing for its records again; on this VM, memory the host took back meanwhile costs

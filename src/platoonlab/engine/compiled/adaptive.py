@@ -13,10 +13,10 @@ from collections import namedtuple
 import numpy as np
 
 from ...control.adaptive_sync import AdaptiveSync
-from ..history import ACC, POS, SPD
+from ...core.history import ACC, POS, SPD
 from ._arrays import owned
 from . import plant as plant_kernels
-from ._jit import kernel, part
+from ...core.jit import kernel, part
 
 # Fields first (structure of arrays): the per-link loops of a step run over contiguous
 # rows, which the compiler turns into vector instructions (each lane one link, every

@@ -17,7 +17,7 @@ from ...network.beacons import BeaconConfig, channel_groups, max_delay_steps
 from ...network.radio import draws as radio_draws
 from ...network.radio.analytical import pdr_table
 from ...network.topology import Links
-from ..rng import RunKey
+from ...core.rng import RunKey
 from . import records
 from ._arrays import owned
 from .channel import gilbert_elliott as compiled_chain

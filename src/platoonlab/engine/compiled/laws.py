@@ -25,9 +25,9 @@ from collections import namedtuple
 import numba
 from numba.extending import overload
 
-from ..inputs import StepInputs, state_of_run
+from ...core.inputs import StepInputs, state_of_run
 from . import plexe as plexe_kernels
-from ._jit import AlwaysInlined, part
+from ...core.jit import AlwaysInlined, part
 
 # The slot's functions and the component's own: called (module docstring), and not cached
 # on their own: their signatures name the component's classes, which the shared index

@@ -18,9 +18,9 @@ import numpy as np
 
 from ...vehicles.dynamics import ForwardEuler, PlexeEuler, make_integrator
 from ...vehicles.standstill import zoh_standstill
-from ..history import ACC, CTL, POS, SPD
+from ...core.history import ACC, CTL, POS, SPD
 from ._arrays import owned
-from ._jit import kernel, part, maximum, minimum
+from ...core.jit import kernel, part, maximum, minimum
 
 # The stop within a ZOH step: the numpy engine's own function, compiled as it is.
 standstill = kernel(zoh_standstill)

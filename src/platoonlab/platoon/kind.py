@@ -20,8 +20,8 @@ from ..analysis.metrics import MetricsAccumulator
 from ..components.metrics_run import ExtraMetrics
 from ..network.beacons import BeaconConfig
 from ..scenario.schema import Scenario, SumoBackendSpec
-from ..run.resources import Footprint, gib, runs_per_chunk
-from .contract import Execution, Requirement, ScenarioKind
+from ..core.resources import Footprint, gib, runs_per_chunk
+from ..kinds.contract import Execution, Requirement, ScenarioKind
 
 
 def _order(x: np.ndarray) -> np.ndarray:
@@ -202,7 +202,7 @@ class PlatoonKind(ScenarioKind):
         """Simulate in chunks of runs (batch == singles, bit for bit, so the chunking changes
         no number), each chunk's rows written to ``sink`` and reduced to metrics at once."""
         from ..core.rng import RunKey
-        from ..run.runner import execute_runs
+        from .run import execute_runs
 
         sc = loaded.scenario
         model = self.build(loaded)
@@ -285,7 +285,7 @@ class PlatoonKind(ScenarioKind):
         from ..report.plots import PLOT_NAMES, _scenario_name, read_series, write_plots
         from ..report.scene import SCENE_FILE, write_scene
 
-        from ..network.radio.plot import write_pdr_plot
+        from ..report.radio import write_pdr_plot
 
         run_dir = Path(run_dir)
         series = read_series(run_dir)
@@ -325,7 +325,7 @@ class PlatoonKind(ScenarioKind):
         out = animation_figures(run_dir) + interactive
         out += [f for f in figures(run_dir, (metrics or {}).get("runs", manifest.get("runs"))) if f.path not in covered]
         if (run_dir / "plots" / "pdr.png").is_file():
-            from ..network.radio.plot import CAPTION
+            from ..report.radio import CAPTION
 
             out.append(Figure("plots/pdr.png", CAPTION))
         extra = _controller_plots(manifest.get("controller"))

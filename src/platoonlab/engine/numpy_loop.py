@@ -1,4 +1,4 @@
-"""The closed-loop tick, vectorized over runs B and vehicles N.
+"""The numpy loop: the closed-loop tick vectorized over runs B and vehicles N.
 
 Each step k:  record state -> beacons/channel (or prescribed delays) -> link view ->
 controller -> leader command -> saturation -> collision check -> integrator.
@@ -7,14 +7,12 @@ step (the newest command a vehicle has actuated when it samples its beacon).
 
 Two implementations of this one specification (docs/engine.md): :func:`simulate_numpy`,
 the reference, written with numpy over (B, N) and (B, E) arrays, and the compiled tick
-(:mod:`platoonlab.core.compiled`, Numba), which runs the same arithmetic in the same
-order one run at a time. :func:`simulate` picks one (``Model.engine``) and records which
-ran in ``SimResult.engine``; tests hold the two together to 1e-12 m.
+(:mod:`platoonlab.engine.compiled`, Numba), which runs the same arithmetic in the same
+order one run at a time; tests hold the two together to 1e-12 m.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -23,112 +21,14 @@ from ..attacks import split_attacks
 from ..attacks.actuator import actuator_offsets
 from ..attacks.channel import ChannelAttacks
 from ..attacks.payload import PayloadAttacks
-from ..control.sensors import Radar, RadarNoise
+from ..control.sensors import Radar
+from ..core.collisions import CollisionMonitor
+from ..core.history import CTL, POS, SPD, StateHistory
+from ..core.model import Model, SimResult
+from ..core.rng import RunKey
 from ..network.beacons import BeaconConfig, BeaconNetwork
 from ..network.prescribed import PrescribedDelays
-from ..network.topology import Links
-from ..vehicles.dynamics import VehicleParams, make_integrator
-from .collisions import CollisionEvent, CollisionMonitor  # noqa: F401 (re-exported)
-from .history import ACC, CTL, POS, SPD, StateHistory
-from .rng import RunKey
-from .timegrid import TimeGrid
-
-
-@dataclass(frozen=True)
-class PrescribedConfig:
-    laws: list  # one delay law per link
-
-
-@dataclass(frozen=True)
-class Model:
-    """Everything the loop needs, as plain arrays (validated before it is built)."""
-
-    grid: TimeGrid
-    vehicles: VehicleParams
-    integrator: str
-    initial: np.ndarray  # (3, N): position [m], speed [m/s], acceleration [m/s^2]
-    leader_speed: np.ndarray  # (K+1,) v_ref [m/s]
-    leader_accel: np.ndarray  # (K+1,) a_ref [m/s^2]
-    leader_gain: float  # k_v [1/s]
-    disturbance: np.ndarray  # (K+1, N) w_i(t) on a_i'
-    links: Links
-    network: BeaconConfig | PrescribedConfig
-    controller: object
-    desired_gap: Callable[[np.ndarray], np.ndarray]  # follower speeds -> desired gaps [m]
-    radar_noise: RadarNoise | None = None
-    attacks: list = field(default_factory=list)  # platoonlab.attacks objects
-    engine: str = "compiled"  # "compiled" (falls back to "numpy" where it cannot run) or "numpy"
-
-
-@dataclass
-class SimResult:
-    """Recorded trajectories (R = number of recorded instants)."""
-
-    time: np.ndarray  # (R,)
-    states: np.ndarray  # (R, B, N, 4): position [m], speed [m/s], acceleration [m/s^2], control [m/s^2]
-    age: np.ndarray  # (R, B, E) information age [s]
-    link_records: dict[str, np.ndarray]  # per-link controller quantities (R, B, E), e.g. adaptive gains
-    min_gap: np.ndarray  # (B, N-1) smallest bumper gap over every step [m]
-    collisions: list[CollisionEvent] = field(default_factory=list)
-    model: Model | None = None
-    # Per-vehicle controller quantities (R, B, N), e.g. the DMPC's mode and cost; empty for
-    # controllers without ``vehicle_records``.
-    vehicle_records: dict[str, np.ndarray] = field(default_factory=dict)
-    engine: str = "numpy"  # which implementation ran: "compiled" or "numpy"
-    radio: object = None  # an 802.11p channel's per-link counts (network/radio/stats.py), else None
-
-    @property
-    def gains(self) -> np.ndarray | None:
-        """(R, B, E, 3) adaptive gains (rho, beta, gamma), if the controller has them."""
-        if not all(name in self.link_records for name in ("rho", "beta", "gamma")):
-            return None
-        return np.stack([self.link_records[name] for name in ("rho", "beta", "gamma")], axis=-1)
-
-    @property
-    def position(self) -> np.ndarray:
-        """(R, B, N) [m], front bumper."""
-        return self.states[..., POS]
-
-    @property
-    def speed(self) -> np.ndarray:
-        return self.states[..., SPD]
-
-    @property
-    def acceleration(self) -> np.ndarray:
-        return self.states[..., ACC]
-
-    @property
-    def control(self) -> np.ndarray:
-        """Command after saturation, held over the step that follows [m/s^2]."""
-        return self.states[..., CTL]
-
-    @property
-    def gap(self) -> np.ndarray:
-        """Bumper-to-bumper gap of each follower to its predecessor (R, B, N-1) [m]."""
-        length = self.model.vehicles.length
-        return self.position[:, :, :-1] - length[:-1] - self.position[:, :, 1:]
-
-    @property
-    def spacing_error(self) -> np.ndarray:
-        """gap - desired gap of each follower (R, B, N-1) [m]; positive = too far back."""
-        return self.gap - self.model.desired_gap(self.speed[:, :, 1:])
-
-
-def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,
-             plant=None) -> SimResult:
-    """Run the scenario for every replica in ``keys`` on the engine ``model.engine`` asks for.
-
-    The compiled tick runs when asked for and able to: Numba is importable, the
-    controller has a compiled kernel (a user's Python controller has none) and no
-    ``plant`` replaces the integrator. Otherwise the numpy loop runs; Numba missing is
-    said once as a warning. ``result.engine`` records which ran.
-    """
-    if model.engine == "compiled" and plant is None:
-        from . import compiled
-
-        if compiled.can_run(model):
-            return compiled.simulate(model, keys, progress)
-    return simulate_numpy(model, keys, progress, plant)
+from ..vehicles.dynamics import make_integrator
 
 
 def simulate_numpy(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,

@@ -19,10 +19,10 @@ import numpy as np
 
 from ...control.predictive_detection import PredictiveResilientConsensus
 from ...control.resilient import ResilientConsensus
-from ..history import FIELDS, POS, SPD
-from . import predictive as predictive_kernels
+from ...core.history import FIELDS, POS, SPD
+from ...control import predictive_kernels
 from ._arrays import owned
-from ._jit import kernel, part
+from ...core.jit import kernel, part
 
 KINDS = (ResilientConsensus, PredictiveResilientConsensus)  # exact types, as COMPILED_CONTROLLERS
 SEED, PREDICTIVE = 0, 1  # Resilient.detector: Algorithm 1 or the predictive detector

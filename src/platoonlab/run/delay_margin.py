@@ -25,7 +25,7 @@ import copy
 
 import numpy as np
 
-from ..core.engine import simulate
+from ..engine import simulate
 from ..core.rng import run_keys
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario, validate
