@@ -588,6 +588,52 @@ def certify(
 
 @app.command()
 @_guard
+def tune(
+    target: str = typer.Argument(..., help="scenario file or built-in name (a controller with a linear form)"),
+    out: Path = typer.Option(..., "--out", "-o", help="folder for tuned.toml, tune.json, report.html"),
+    objective: str = typer.Option("delay-margin", "--objective", help="delay-margin, string, tracking or pareto"),
+    params: Optional[str] = typer.Option(None, "--params", help="keys to tune, comma separated "
+                                                                "(default: every gain of the controller)"),
+    bounds: Optional[list[str]] = typer.Option(None, "--bounds", help="KEY=LOW:HIGH search bounds (repeat)"),
+    constraint: Optional[list[str]] = typer.Option(None, "--constraint", help="string-stable, tracking, u-max "
+                                                   "(repeat; default string-stable and tracking)"),
+    budget: float = typer.Option(60.0, "--budget", help="wall time of the search [s]"),
+    tau: Optional[float] = typer.Option(None, "--tau", help="nominal delay [s] (default: from the network)"),
+    runs: int = typer.Option(20, "--runs", help="Monte Carlo runs per gain set in the verification (0: none)"),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="local worker processes of the verification"),
+    set_: Optional[list[str]] = SetOption,
+    force: bool = typer.Option(False, "--force", help="replace an existing folder"),
+):
+    """Search gains for the exact delay margin and string stability, verify them (docs/tune.md)."""
+    from .campaign import make_backend
+    from .run.folders import atomic_folder
+    from .tune.run import check_options, tune_scenario, write_tune_folder
+
+    names = [p.strip() for p in params.split(",")] if params else None
+    check_options(objective, constraint or [], budget, tau, runs)
+    if jobs is not None and jobs < 1:
+        raise InputError("must be at least 1", field="--jobs")
+    _require_utf8(out, "--out")
+    loaded, _ = _prepare(target, set_, "run")
+    with atomic_folder(out, force) as tmp:
+        with _Phase("tuning", spinner=False):
+            result = tune_scenario(loaded, objective, names, bounds, constraint, budget, tau, say=typer.echo)
+        backend = make_backend(jobs, None) if runs > 0 else None
+        try:
+            with _Phase("verifying"):
+                write_tune_folder(result, loaded, tmp, runs, backend, say=typer.echo)
+        finally:
+            if backend is not None:
+                backend.close()
+    c = result["claims"]
+    typer.echo(f"  exact margin {c['exact_margin']:.4f} s (was {c['exact_margin_original']:.4f} s), string margin "
+               f"{c['string_margin']:.4f} s, amplification {c['string_amplification']:.4f} at "
+               f"{result['nominal_delay']:g} s")
+    typer.echo(f"  written: {out / 'tuned.toml'}  {out / 'tune.json'}  {out / 'report.html'}")
+
+
+@app.command()
+@_guard
 def validate(
     target: str = typer.Argument(..., help="scenario file or built-in name"),
     set_: Optional[list[str]] = SetOption,

@@ -1,0 +1,163 @@
+"""Which gains of a scenario's controller can be tuned, and its linear form at any values of them.
+
+A family maps the scenario's controller to linear_form.LinearForm as a function of named
+parameters, each a scenario key (``controller.gains.0``, ``controller.c1``,
+``controller.params.time_headway``) with default search bounds:
+
+- adaptive-sync / linear-consensus: (rho, beta, gamma) of every link (for adaptive-sync the
+  initial gains, the analysed fixed-gain form, as ``platoonlab certify --gains initial``);
+- cacc: C1, xi, omega_n; flatbed: k_a, k_v, k_p;
+- a controller component that implements ``linear_form`` (components/controller.py): its
+  numeric ``Params`` fields.
+
+Not covered, and why: ACC (its cruise-control override is a min), PLEXE's CONSENSUS
+(|P_i - P_j| in its law), PLOEG (a controller state, u' = ...: (1) of linear_form.py has
+none), resilient-consensus (tuned by certify's own closed loop: not here yet), DMPC.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..core.errors import InputError
+from .linear_form import LinearForm, cacc_form, consensus_form, flatbed_form
+
+
+@dataclass(frozen=True)
+class Parameter:
+    key: str  # scenario key, as --set takes it
+    low: float
+    high: float
+    initial: float
+    unit: str = ""
+
+
+@dataclass
+class Family:
+    name: str
+    parameters: list[Parameter]
+    form: Callable[[dict[str, float]], LinearForm]  # values by key -> linear form
+    notes: str = ""
+
+    def initial(self) -> dict[str, float]:
+        return {p.key: p.initial for p in self.parameters}
+
+
+def _uniform(values: np.ndarray, key: str) -> float:
+    followers = np.asarray(values, dtype=float)[1:]
+    if not np.allclose(followers, followers[0]):
+        raise InputError("tune sets one value for every follower; this scenario's differ", field=key)
+    return float(followers[0])
+
+
+def _consensus(spec, model) -> Family:
+    if spec.links:
+        raise InputError("tune sets the gains of every link; remove the per-link overrides", field="controller.links")
+    g = [float(x) for x in spec.gains]
+    keys = [("controller.gains.0", 0.05, 10.0, "1/s^2"), ("controller.gains.1", 0.05, 20.0, "1/s"),
+            ("controller.gains.2", 0.0, 10.0, "-")]
+    params = [Parameter(k, lo, hi, g[i], u) for i, (k, lo, hi, u) in enumerate(keys)]
+    links, lag = model.links, model.vehicles.lag
+
+    def form(values):
+        return consensus_form(links, lag, [values[k] for k, *_ in keys])
+
+    return Family("consensus", params, form, "fixed-gain seed protocol (rho, beta, gamma) on every link")
+
+
+def _plexe(spec, model) -> Family:
+    ctrl, links, lag = model.controller, model.links, model.vehicles.lag
+    if ctrl.fallback.kind != "none":
+        raise InputError("a fallback makes the law switch (not linear); tune covers fallback.kind = \"none\"",
+                         field="controller.fallback.kind")
+    p = ctrl.p
+    if spec.type == "cacc":
+        keys = [("c1", 0.05, 0.95, "-"), ("xi", 1.0, 3.0, "-"), ("omega_n", 0.05, 1.5, "rad/s")]
+        commanded = np.asarray(p["use_controller_acceleration"]) > 0.5
+
+        def form(values):
+            return cacc_form(links, lag, values["controller.c1"], values["controller.xi"],
+                             values["controller.omega_n"], commanded)
+    elif spec.type == "flatbed":
+        keys = [("flatbed_ka", 0.1, 10.0, "1/s"), ("flatbed_kv", 0.0, 5.0, "1/s"), ("flatbed_kp", 0.1, 30.0, "1/s^2")]
+        h = p["flatbed_h"]
+
+        def form(values):
+            return flatbed_form(links, lag, values["controller.flatbed_ka"], values["controller.flatbed_kv"],
+                                values["controller.flatbed_kp"], h)
+    else:
+        why = {"acc": "ACC's cruise-control override is a min", "ploeg": "PLOEG's law has a state (u' = ...), "
+               "which the linear form has not", "consensus": "PLEXE's CONSENSUS reads |P_i - P_j|"}[spec.type]
+        raise InputError(f"no linear form for {spec.type}: {why} (docs/tune.md)", field="controller.type")
+    params = [Parameter(f"controller.{k}", lo, hi, _uniform(p[k], f"controller.{k}"), u) for k, lo, hi, u in keys]
+    return Family(spec.type, params, form, "PLEXE " + spec.type.upper())
+
+
+def _component(spec, model) -> Family:
+    ctrl = model.controller
+    base = ctrl.params.model_dump()
+    speed = float(model.leader_speed[0])
+    if type(ctrl).linear_form(ctrl, speed) is None:
+        raise InputError(f"the component {spec.type!r} declares no linear form (KernelController.linear_form)",
+                         field="controller.type")
+    params = []
+    for name, info in type(ctrl.params).model_fields.items():
+        value = base[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        params.append(Parameter(f"controller.params.{name}", 0.25 * value if value > 0 else -1.0,
+                                4.0 * value if value > 0 else 1.0, float(value), info.description or ""))
+
+    def form(values):
+        new = {**base, **{k.rsplit(".", 1)[1]: v for k, v in values.items()}}
+        law = type(ctrl)(type(ctrl.params)(**new), ctrl.context)
+        return law.linear_form(speed)
+
+    return Family(spec.type, params, form, f"component {type(ctrl).__module__}:{type(ctrl).__qualname__}")
+
+
+def family_of(loaded, model) -> Family:
+    from ..scenario import schema as S
+
+    spec = loaded.scenario.controller
+    if isinstance(spec, S.AdaptiveSyncSpec):
+        return _consensus(spec, model)
+    if isinstance(spec, S.PlexeSpec):
+        return _plexe(spec, model)
+    if isinstance(spec, S.ComponentControllerSpec):
+        return _component(spec, model)
+    raise InputError(f"no linear form for controller.type = {spec.type!r} (docs/tune.md lists what tune covers)",
+                     field="controller.type")
+
+
+def choose(family: Family, names: list[str] | None, bounds: list[str] | None) -> list[Parameter]:
+    """The parameters --params names (all of the family's by default), with --bounds KEY=LO:HI."""
+    known = {p.key: p for p in family.parameters}
+    chosen = list(family.parameters)
+    if names:
+        chosen = []
+        for name in names:
+            if name not in known:
+                raise InputError(f"{name!r} is not a tunable parameter of {family.name} "
+                                 f"(known: {', '.join(known)})", field="--params")
+            chosen.append(known[name])
+    by_key = {p.key: p for p in chosen}
+    for item in bounds or []:
+        key, sep, rng = item.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        try:
+            low, high = float(lo), float(hi)
+        except ValueError:
+            low = high = math.nan
+        if not sep or not sep2 or not (math.isfinite(low) and math.isfinite(high)) or low >= high:
+            raise InputError(f"{item!r} is not KEY=LOW:HIGH with LOW < HIGH", field="--bounds")
+        if key.strip() not in by_key:
+            raise InputError(f"{key.strip()!r} is not among the tuned parameters ({', '.join(by_key)})",
+                             field="--bounds")
+        p = by_key[key.strip()]
+        by_key[p.key] = Parameter(p.key, low, high, p.initial, p.unit)
+    return [by_key[p.key] for p in chosen]
