@@ -83,6 +83,8 @@ def tune_scenario(loaded: LoadedScenario, objective: str = "delay-margin", param
                          "written): widen --bounds, drop a --constraint or raise --budget", field="--constraint")
     say(f"  search: {len(search['trials'])} trials in {time.perf_counter() - start:.1f} s, "
         f"{len(search['front'])} on the Pareto front")
+    timing = {"search": time.perf_counter() - start}
+    mark = time.perf_counter()
     # u-max: the best candidates by simulation of the scenario itself, until one does not saturate
     _, before = verify.nominal_run(loaded, None)
     best, u_checks = None, []
@@ -97,11 +99,18 @@ def tune_scenario(loaded: LoadedScenario, objective: str = "delay-margin", param
                          "leader profile (u-max): drop it or narrow --bounds", field="--constraint")
     values = best["values"]
     say("  chosen: " + ", ".join(f"{k} = {v:.4g}" for k, v in values.items()))
+    timing["engine runs (u-max)"] = time.perf_counter() - mark
+    mark = time.perf_counter()
     checks = {"string": verify.exact_string(problem, values), "u_max": u_checks[-1], "u_max_original": before}
+    timing["string stability, exact"] = time.perf_counter() - mark
+    mark = time.perf_counter()
     if family.name == "consensus":
         checks["cross_check"] = verify.consensus_cross_check(model, values)
         checks["cross_check_original"] = verify.consensus_cross_check(model, family.initial())
+        timing["exact margin cross-check and LMI"] = time.perf_counter() - mark
+        mark = time.perf_counter()
     checks["simulation"] = verify.simulate_near_margin(loaded, problem, values, best["margin"], horizon)
+    timing["simulations near the margin"] = time.perf_counter() - mark
     tuned_trial = problem.measure(values)
     result = {"scenario": loaded.scenario.name, "source": loaded.source, "family": family.name,
               "objective": objective, "constraints": constraints, "nominal_delay": tau_n, "cap": problem.cap,
@@ -112,6 +121,7 @@ def tune_scenario(loaded: LoadedScenario, objective: str = "delay-margin", param
               "front": [_public(problem, t) for t in search["front"]],
               "trials": [_public(problem, t) for t in search["trials"]]}
     result["claims"] = claims(result)
+    result["timing"] = timing
     return result
 
 
