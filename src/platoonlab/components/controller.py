@@ -90,6 +90,12 @@ class KernelController:
     def record(c, s, io, links_out, vehicles_out):
         pass
 
+    def linear_form(self, speed: float):
+        """Optional: the law linearized around the equilibrium at ``speed`` [m/s], a
+        :class:`platoonlab.tune.linear_form.LinearForm` (the coefficients of eq. (1) there);
+        ``platoonlab tune`` tunes a component that returns one. None: no linear form."""
+        return None
+
     # ------------------------------------------------------------ what the engine uses
     def desired_gap(self, speed: np.ndarray) -> np.ndarray:
         """Desired bumper gap [m] of followers at ``speed``, for the spacing-error metrics:

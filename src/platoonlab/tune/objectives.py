@@ -107,7 +107,8 @@ class LeaderProfile:
 
     The leader's command is u_0 = a_ref + k_v (v_ref - v_0) (core/engine.py) through its lag,
     so A_0 = (s + k_v) / (T_0 s^2 + s + k_v) A_ref in deviations from the start. a_ref is
-    averaged over steps of ``dt`` and zero-padded to N = 2^k samples covering the profile and
+    averaged over bins of ``dt``, each mean held over its bin (A_ref = DFT x (1 - e^{-s dt}) / s:
+    a step of the profile at a bin's edge stays there), zero-padded to N = 2^k samples covering the profile and
     ``settle`` seconds after it; a response R(jw) A_0(jw) comes back to time by numpy.fft.irfft
     (the responses must decay within the padding; a slower loop is misjudged)."""
 
@@ -115,7 +116,7 @@ class LeaderProfile:
         grid_dt = model.grid.dt
         per = max(1, int(round(dt / grid_dt)))
         a = np.asarray(model.leader_accel, dtype=float)
-        a = a[: a.size // per * per].reshape(-1, per).mean(axis=1)
+        a = a[: a.size // per * per].reshape(-1, per).mean(axis=1)  # the bins' means ...
         n = 1 << int(math.ceil(math.log2(a.size + settle / dt)))
         self.dt, self.n, self.duration = per * grid_dt, n, a.size * per * grid_dt
         omega = 2.0 * np.pi * np.fft.rfftfreq(n, self.dt)
@@ -123,7 +124,7 @@ class LeaderProfile:
         omega[0] = 1e-3 * omega[1]
         self.s = 1j * omega
         k, T0 = float(model.leader_gain), float(model.vehicles.lag[0])
-        a_ref = np.fft.rfft(a, n) * self.dt
+        a_ref = np.fft.rfft(a, n) * (1.0 - np.exp(-self.s * self.dt)) / self.s  # ... held over each bin
         self.A0 = a_ref * (self.s + k) / (T0 * self.s ** 2 + self.s + k)
         self.lag = np.asarray(model.vehicles.lag, dtype=float)
 

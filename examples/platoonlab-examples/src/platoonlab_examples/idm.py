@@ -73,6 +73,35 @@ class Idm(KernelController):
                             1.0 / (2.0 * math.sqrt(p.max_acceleration * p.comfortable_deceleration)),
                             p.approach == "beacon")
 
+    def linear_form(self, speed):
+        """The law linearized at the equilibrium speed v (dv = 0, gap s_e(v), u = 0), for
+        ``platoonlab tune`` (platoonlab.tune.linear_form, eq. (1)): with s* = s0 + v T,
+        u_s = 2 a s*^2 / s_e^3, u_v = -a delta v^(delta-1) / v0^delta - 2 a T s* / s_e^2,
+        u_dv = -a s* v / (s_e^2 sqrt(a b)) (the partial derivatives of eq. (1) of the paper;
+        max(0, .) is smooth there, its argument v T > 0), the deviation of u is
+        u_s (dx_{i-1} - dx_i) + u_v dv_i + u_dv (dv_i - dv_{i-1}), dv_{i-1} from the beacon (delayed)
+        or the radar (now)."""
+        from platoonlab.tune.linear_form import LinearForm
+
+        p, ctx = self.params, self.context
+        if speed <= 0 or speed >= p.desired_speed:
+            return None  # no equilibrium with a gap (s_e infinite at v0), or standstill
+        s_star = p.standstill + speed * p.time_headway
+        s_e = float(self.desired_gap(np.array([speed]))[0])
+        a = p.max_acceleration
+        u_s = 2.0 * a * s_star ** 2 / s_e ** 3
+        u_v = -a * p.exponent * speed ** (p.exponent - 1.0) / p.desired_speed ** p.exponent \
+            - 2.0 * a * p.time_headway * s_star / s_e ** 2
+        u_dv = -a * s_star * speed / (s_e ** 2 * math.sqrt(a * p.comfortable_deceleration))
+        form = LinearForm.zeros(ctx.vehicles.lag)
+        form.own_now[1:] = [-u_s, u_v + u_dv, 0.0]
+        form.front_now[1:, 0] = u_s
+        if p.approach == "beacon":
+            form.front_delayed[1:, 1] = -u_dv
+        else:
+            form.front_now[1:, 1] = -u_dv
+        return form
+
     def desired_gap(self, speed):
         p = self.params
         ratio = np.minimum(np.asarray(speed) / p.desired_speed, 1.0 - 1e-12)

@@ -1,0 +1,64 @@
+"""The linear forms against the engine: the responses of (2) along a leader profile are the
+simulated ones (fixed gains, a prescribed constant delay, no saturation reached)."""
+
+import numpy as np
+import pytest
+
+from platoonlab.components import KernelController
+from platoonlab.core.engine import simulate
+from platoonlab.core.rng import run_keys
+from platoonlab.scenario.build import build_model
+from platoonlab.scenario.load import load
+from platoonlab.tune.families import family_of
+from platoonlab.tune.objectives import LeaderProfile
+
+DELAY = 'network={type="prescribed",delay={type="constant",value=%g}}'
+
+
+def _compare(name, sets, tau, gap_of=None):
+    loaded = load(name, sets + [DELAY % tau, "simulation.record_period=0.1"])
+    model = build_model(loaded)
+    result = simulate(model, run_keys(0, 1))
+    profile = LeaderProfile(model)
+    e, u = profile.signals(family_of(loaded, model).form(family_of(loaded, model).initial()), tau)
+    k = np.round(result.time / profile.dt).astype(int)
+    pos = result.states[:, 0, :, 0]
+    simulated_gap_change = (pos[:, :-1] - pos[:, 1:]) - (pos[0, :-1] - pos[0, 1:])  # (R, N-1)
+    linear = e[:, k].T
+    scale = np.abs(simulated_gap_change).max()
+    return np.abs(simulated_gap_change - linear).max() / scale, scale, u[:, k].T, result.states[:, 0, 1:, 3]
+
+
+def test_consensus_form_predicts_the_engine_along_the_trapezoid():
+    err, scale, _, _ = _compare("lpf-trapezoid", ["controller.type=linear-consensus", "controller.zeta=[0,0,0]"], 0.15)
+    assert scale > 0.5 and err < 0.01
+
+
+def test_cacc_form_predicts_the_engine_along_the_sinusoid():
+    """At dt = 1 ms (at the scenario's 10 ms the engine's discrete loop, a command one step old
+    in the beacons, is 5 % off the continuous one)."""
+    err, scale, u_lin, u_sim = _compare("cacc-sinusoid", ["simulation.integrator=zoh", "simulation.dt=0.001"], 0.2)
+    assert scale > 0.5 and err < 0.01
+    # the commands too (u-max uses them), after the start: the leader's command jumps at t = 0 and
+    # the prediction, band-limited to pi / 0.1 s, rings around a jump
+    assert np.abs(u_lin - u_sim)[50:].max() < 0.05 * np.abs(u_sim).max()
+
+
+def test_idm_linear_form_predicts_a_small_manoeuvre():
+    """The IDM's linearization (examples/platoonlab-examples) behind a small speed step from 20 m/s,
+    0.1 s beacons' delay: the residual is the law's curvature, smaller for a smaller step."""
+    name = "examples/platoonlab-examples/scenarios/idm-trapezoid.toml"
+
+    def residual(step):
+        sets = [f"leader.v_cruise={20 + step}", f"leader.accel={step}", f"leader.decel={step}",
+                "leader.cruise_time=10.0"]
+        err, scale, _, _ = _compare(name, sets, 0.1)
+        assert scale > step  # the gaps do move
+        return err
+
+    big, small = residual(0.3), residual(0.1)
+    assert small < 0.04 and small < 0.6 * big
+
+
+def test_a_component_without_the_hook_has_no_linear_form():
+    assert KernelController.linear_form(object.__new__(KernelController), 20.0) is None
