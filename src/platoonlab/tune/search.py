@@ -1,8 +1,9 @@
 """The search: scipy.optimize.differential_evolution over the parameters' box, every trial kept.
 
 - delay-margin, string, tracking: one run of differential evolution on the score
-  (objectives.py; infeasible trials penalized), polished by L-BFGS-B off (the scores are not
-  smooth where the binding follower or crossing changes), seeded with the scenario's gains.
+  (objectives.py; infeasible trials penalized), the scenario's gains in its first population,
+  without the gradient polish (the scores have kinks where the binding follower or crossing
+  changes).
 - pareto: the epsilon-constraint method, one differential evolution per amplification
   bound eps_k on the peak: maximize the delay subject to peak <= eps_k (eps_k spread over
   [eps_min, 1]); the front is the non-dominated set of every trial of every run.
