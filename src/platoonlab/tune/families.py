@@ -107,7 +107,7 @@ def _component(spec, model) -> Family:
     params = []
     for name, info in type(ctrl.params).model_fields.items():
         value = base[name]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if not isinstance(value, float):  # ints, bools, strings: not searched over a continuum
             continue
         params.append(Parameter(f"controller.params.{name}", 0.25 * value if value > 0 else -1.0,
                                 4.0 * value if value > 0 else 1.0, float(value), info.description or ""))

@@ -50,7 +50,7 @@ def check_options(objective: str, constraints: list[str], budget: float, tau: fl
 
 
 def tune_scenario(loaded: LoadedScenario, objective: str = "delay-margin", params: list[str] | None = None,
-                  bounds: list[str] | None = None, constraints: list[str] | None = None, budget: float = 60.0,
+                  bounds: list[str] | None = None, constraints: list[str] | None = None, budget: float = 30.0,
                   tau: float | None = None, horizon: float = 200.0, say: Callable[[str], None] = lambda _: None,
                   seed: int = 0) -> dict:
     """The search and the checks of the chosen point (no file written)."""
@@ -190,14 +190,18 @@ def write_tune_folder(result: dict, loaded: LoadedScenario, folder: Path, runs: 
     tuned = verify.with_values(loaded, values)
     (folder / "tuned.toml").write_text(dump(tuned.scenario))
     (folder / "original.toml").write_text(dump(loaded.scenario))
+    mark = time.perf_counter()
     if runs > 0:
         result["verification"] = verification_campaign(folder, result, runs, backend)
+        result.setdefault("timing", {})["verification campaign"] = time.perf_counter() - mark
         v = result["verification"]
         say(f"  verification, {runs} runs each under the scenario's network: spacing-error p95 "
             f"{v['original']['spacing_error_max_p95']:.3f} m (original), {v['tuned']['spacing_error_max_p95']:.3f} m "
             f"(tuned)")
-    (folder / "tune.json").write_text(json.dumps(finite(result), indent=2) + "\n")
+    mark = time.perf_counter()
     write_tune_report(result, loaded, folder)
+    result.setdefault("timing", {})["report"] = time.perf_counter() - mark
+    (folder / "tune.json").write_text(json.dumps(finite(result), indent=2) + "\n")
     return result
 
 
