@@ -17,8 +17,10 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def lpf(tmp_path_factory):
+    """The search is stopped by differential evolution's iterations, not by --budget (600 s):
+    the same trials on any machine, whatever its load (seed 0)."""
     out = tmp_path_factory.mktemp("tune") / "lpf"
-    result = runner.invoke(app, ["tune", "lpf-trapezoid", "--out", str(out), "--budget", "12", "--runs", "2"])
+    result = runner.invoke(app, ["tune", "lpf-trapezoid", "--out", str(out), "--budget", "600", "--runs", "2"])
     assert result.exit_code == 0, result.output
     return out, json.loads((out / "tune.json").read_text())
 
@@ -78,7 +80,7 @@ def test_cacc_string_margin_is_at_least_one_and_a_half_times_the_built_in(tmp_pa
     """CACC: only beacons are delayed, the cascade is stable at every delay (margin inf); the delay
     objective is the largest delay keeping it string stable."""
     out = tmp_path / "cacc"
-    result = runner.invoke(app, ["tune", "cacc-sinusoid", "--out", str(out), "--budget", "8", "--runs", "0",
+    result = runner.invoke(app, ["tune", "cacc-sinusoid", "--out", str(out), "--budget", "600", "--runs", "0",
                                  "--tau", "0.2", "--constraint", "string-stable", "--constraint", "tracking",
                                  "--constraint", "u-max"])
     assert result.exit_code == 0, result.output

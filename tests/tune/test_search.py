@@ -28,13 +28,13 @@ def _problem(objective, constraints=("string-stable", "tracking")):
 @pytest.mark.parametrize("objective, key", [("string", "peak"), ("tracking", "tracking")])
 def test_an_objective_improves_on_the_scenario_gains(objective, key):
     problem, original = _problem(objective, constraints=())
-    best = optimize(problem, budget=5, maxiter=15)["best"]
+    best = optimize(problem, budget=1e9, maxiter=15)["best"]  # stopped by maxiter: deterministic
     assert problem.violation(best) == 0 and best[key] < original[key]
 
 
 def test_pareto_front_is_non_dominated_and_spans_the_trade_off():
     problem, _ = _problem("pareto")
-    search = pareto(problem, budget=20, levels=8, maxiter=8, popsize=6)
+    search = pareto(problem, budget=1e9, levels=8, maxiter=8, popsize=6)  # stopped by maxiter: deterministic
     front = search["front"]
     assert len(front) >= 5
     for a in front:
