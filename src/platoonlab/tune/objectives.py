@@ -1,7 +1,7 @@
 """What a trial measures, and the objectives and constraints built from it (docs/tune.md).
 
 For gains x, with the linear form's exact evaluations (exact.py) at the scenario's nominal
-delay tau_n (network.py):
+delay tau_n (run.nominal_delay, or --tau):
 
 - margin: tau* = the exact delay margin, one constant delay on every link (inf when the
   delay cannot destabilize the cascade: CACC, FLATBED, where only beacons are delayed);
@@ -44,8 +44,8 @@ class Problem:
     objective: str
     constraints: tuple[str, ...]
     tau_nominal: float  # [s]
+    profile: LeaderProfile  # the scenario's leader manoeuvre (tracking, commands)
     cap: float = 5.0  # [s] margins are searched up to this
-    profile: LeaderProfile | None = None
     u_limits: tuple[float, float] = (-math.inf, math.inf)  # [m/s^2] the followers' tightest limits
     tracking_limit: float = math.inf  # [m] the tracking constraint's bound (the scenario's gains')
 
