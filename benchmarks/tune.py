@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from platoonlab.analysis.delay_margin import converges
+from platoonlab.run.delay_margin import converges
 from platoonlab.campaign import make_backend
 from platoonlab.scenario.load import load
 from platoonlab.tune.run import finite, tune_scenario, write_tune_folder

@@ -7,7 +7,7 @@ import tomllib
 import pytest
 from typer.testing import CliRunner
 
-from platoonlab.analysis.delay_margin import converges, fixed_gain_controller
+from platoonlab.run.delay_margin import converges, fixed_gain_controller
 from platoonlab.cli import app
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import load

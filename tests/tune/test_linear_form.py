@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from platoonlab.components import KernelController
-from platoonlab.core.engine import simulate
+from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import load

@@ -74,7 +74,7 @@ def consensus_cross_check(model, values: dict) -> dict:
 
 def simulate_near_margin(loaded: LoadedScenario, problem, values: dict, margin: float, horizon: float) -> dict:
     """The engine just below and above the exact margin (linear loop, prescribed delay)."""
-    from ..analysis.delay_margin import converges, fixed_gain_controller
+    from ..run.delay_margin import converges, fixed_gain_controller
 
     tuned = with_values(loaded, values)
     controller = None
@@ -96,7 +96,7 @@ def simulate_near_margin(loaded: LoadedScenario, problem, values: dict, margin: 
 
 def nominal_run(loaded: LoadedScenario, values: dict | None):
     """One run of the scenario (its leader, network, limits) with these values: (result, u-max check)."""
-    from ..core.engine import simulate
+    from ..engine import simulate
     from ..core.rng import run_keys
     from ..scenario.build import build_model
 
