@@ -1,0 +1,473 @@
+"""Spawn one OS process per vehicle, run them on wall-clock time, collect their logs and
+write the standard run folder (docs/deploy.md).
+
+    DIR/timeseries.parquet, links.parquet   as `platoonlab run` writes them (ages measured)
+    DIR/metrics.json   the platoon's metrics, plus ``realtime`` (deadline misses, loop
+                       jitter, measured latency and loss per link, faults) and ``twin``
+    DIR/manifest.json, scenario.toml, report.html
+
+Every vehicle process is started, builds its controller and binds its socket, says
+``ready``; then all are given one start instant (CLOCK_REALTIME, 0.3 s ahead). Kill and
+freeze faults are signals the launcher sends at their times. Ctrl-C (or SIGTERM) stops
+every process; the folder is then written from what they logged, its metrics saying the run
+was interrupted and at which step. A vehicle whose process died has NaN rows from then on.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..core.errors import InputError
+from ..core.history import POS
+from ..network.beacons import BeaconConfig
+from .faults import Fault, late_senders, vehicle_faults
+from .transport import parse_address
+from .vehicle import PACKET_DTYPE, step_dtype
+
+START_AHEAD = 0.3  # [s] from the last ``ready`` to the common start
+READY_TIMEOUT = 120.0  # [s] for a process to import, build and bind (a busy machine)
+
+
+@dataclass
+class DeployOptions:
+    duration: float | None = None
+    plant: str = "sim"
+    vehicles: list[int] | None = None  # None: all
+    peers: Path | None = None
+    faults: list[Fault] = field(default_factory=list)
+    twin: bool = True
+    rt_priority: int = 0  # > 0: SCHED_FIFO at this priority for the vehicle processes
+
+
+def check_deployable(loaded, model) -> None:
+    """InputError for what a deployed run cannot do (yet)."""
+    sc = loaded.scenario
+    if getattr(sc, "kind", "platoon") != "platoon":
+        raise InputError("deploy runs platoon scenarios only", field="kind", source=loaded.source)
+    if not isinstance(model.network, BeaconConfig):
+        raise InputError("deploy needs a beacon network (delays come from real sockets, not prescribed)",
+                         field="network.type", source=loaded.source)
+    if model.network.radio is not None:
+        raise InputError("deploy does not emulate an 802.11p channel; use a stochastic latency and loss",
+                         field="network.latency", source=loaded.source)
+    if model.attacks:
+        raise InputError("deploy does not inject attacks yet (an attacker process is planned)", field="attacks",
+                         source=loaded.source)
+    if sc.controller.type == "dmpc":
+        raise InputError("deploy does not run the DMPC yet (its rounds exchange assumed trajectories)",
+                         field="controller.type", source=loaded.source)
+    if sc.backend.type != "native":
+        raise InputError("deploy moves the vehicles with --plant, not a back-end", field="backend.type",
+                         source=loaded.source)
+    if model.grid.record_every != 1:
+        raise InputError("deploy records every step: remove simulation.record_period", field="simulation.record_period",
+                         source=loaded.source)
+
+
+def read_peers(path: Path, n: int) -> tuple[list[tuple[str, int]], float | None]:
+    """(address of every vehicle, start_at epoch [s] or None) from a TOML peers file:
+
+        start_at = 1767225600.0          # optional: the common start, for several machines
+        [vehicles]
+        0 = "192.168.1.10:47000"
+        1 = "192.168.1.11:47000"
+    """
+    where = dict(source=str(path))
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the peers file: {exc}", field="--peers", **where) from None
+    table = data.get("vehicles")
+    if not isinstance(table, dict):
+        raise InputError("needs a [vehicles] table: index = \"host:port\"", field="vehicles", **where)
+    addresses = []
+    for i in range(n):
+        if str(i) not in table:
+            raise InputError(f"no address for vehicle {i}", field=f"vehicles.{i}", **where)
+        try:
+            addresses.append(parse_address(table[str(i)], f"vehicles.{i}"))
+        except ValueError as exc:
+            raise InputError(str(exc).split(": ", 1)[1], field=f"vehicles.{i}", **where) from None
+    unknown = set(table) - {str(i) for i in range(n)}
+    if unknown:
+        raise InputError(f"vehicle {sorted(unknown)[0]} is not in the platoon (0..{n - 1})",
+                         field=f"vehicles.{sorted(unknown)[0]}", **where)
+    start_at = data.get("start_at")
+    if start_at is not None and not isinstance(start_at, (int, float)):
+        raise InputError("must be a number (seconds since the epoch)", field="start_at", **where)
+    return addresses, start_at
+
+
+def free_loopback_ports(n: int) -> list[tuple[str, int]]:
+    """n free UDP ports on 127.0.0.1 (bound and released: the processes bind them next)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname() for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+# --------------------------------------------------------------------------- running
+class Fleet:
+    """The vehicle processes of this launcher."""
+
+    def __init__(self, target: str, overrides, model, addresses, vehicles, faults, log_dir: Path, seed: int,
+                 rt_priority: int = 0):
+        self.procs: dict[int, subprocess.Popen] = {}
+        self.vehicles = vehicles
+        self.log_dir = log_dir
+        late = late_senders(faults)
+        env = dict(os.environ, PYTHONDONTWRITEBYTECODE=os.environ.get("PYTHONDONTWRITEBYTECODE", ""))
+        for i in vehicles:
+            config = {"scenario": target,
+                      "overrides": overrides, "vehicle": i, "addresses": addresses, "log_dir": str(log_dir),
+                      "faults": vehicle_faults(faults, i), "late": late, "seed": seed,
+                      "rt_priority": rt_priority}
+            path = log_dir / f"vehicle{i}.config.json"
+            path.write_text(json.dumps(config))
+            err = open(log_dir / f"vehicle{i}.stderr", "wb")
+            # Its own process group: a terminal's Ctrl-C reaches the launcher, which stops them in order.
+            self.procs[i] = subprocess.Popen([sys.executable, "-m", "platoonlab.deploy.vehicle", str(path)],
+                                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, env=env,
+                                             start_new_session=True)
+            err.close()
+
+    def wait_ready(self) -> None:
+        deadline = time.monotonic() + READY_TIMEOUT
+        for i, p in self.procs.items():
+            line = b""
+            while time.monotonic() < deadline:
+                line = p.stdout.readline()
+                if line.strip() == b"ready" or not line:
+                    break
+            if line.strip() != b"ready":
+                self.stop_all()
+                why = (self.log_dir / f"vehicle{i}.stderr").read_text(errors="replace").strip().splitlines()
+                raise RuntimeError(f"vehicle {i}'s process did not start: {why[-1] if why else 'no output'}")
+
+    def start(self, start_ns: int) -> None:
+        for p in self.procs.values():
+            p.stdin.write(f"start {start_ns}\n".encode())
+            p.stdin.flush()
+
+    def signal(self, i: int, sig: int) -> None:
+        p = self.procs.get(i)
+        if p is not None and p.poll() is None:
+            os.kill(p.pid, sig)
+
+    def running(self) -> bool:
+        return any(p.poll() is None for p in self.procs.values())
+
+    def stop_all(self) -> None:
+        for i, p in self.procs.items():
+            if p.poll() is None:
+                try:
+                    os.kill(p.pid, signal.SIGCONT)  # a frozen one must run to stop
+                    os.kill(p.pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+def run_fleet(fleet: Fleet, faults: list[Fault], start_ns: int, duration: float) -> dict:
+    """Start, apply kill/freeze at their times, wait for the end; returns what happened."""
+    events = sorted([(f.at, "kill", f) for f in faults if f.kind == "kill"]
+                    + [(f.at, "stop", f) for f in faults if f.kind == "freeze"]
+                    + [(f.at + f.value, "cont", f) for f in faults if f.kind == "freeze"], key=lambda e: e[0])
+    applied, interrupted = [], False
+    fleet.start(start_ns)
+    sigs = {"kill": signal.SIGKILL, "stop": signal.SIGSTOP, "cont": signal.SIGCONT}
+    try:
+        while fleet.running():
+            now = (time.time_ns() - start_ns) * 1e-9
+            while events and events[0][0] <= now:
+                at, what, fault = events.pop(0)
+                fleet.signal(fault.vehicle, sigs[what])
+                applied.append({"fault": fault.text(), "signal": what, "at": round(now, 4)})
+            time.sleep(0.005 if events else 0.05)
+            if now > duration + 30.0:  # a process that does not end
+                break
+    except BaseException:  # Ctrl-C or SIGTERM (the CLI's handlers): stop all, keep what they logged
+        interrupted = True
+    finally:
+        fleet.stop_all()
+    return {"applied": applied, "interrupted": interrupted,
+            "exit_codes": {str(i): p.returncode for i, p in fleet.procs.items()}}
+
+
+# --------------------------------------------------------------------------- collecting
+def read_logs(log_dir: Path, i: int):
+    """(meta, step rows, packet rows) of vehicle i; a partial last record (a kill) is dropped."""
+    meta_path = log_dir / f"vehicle{i}.json"
+    if not meta_path.is_file():
+        return None, None, None
+    meta = json.loads(meta_path.read_text())
+    dtype = step_dtype(len(meta["in_links"]), len(meta["records"]))
+    def rows(name, dt):
+        path = log_dir / name
+        data = path.read_bytes() if path.is_file() else b""
+        return np.frombuffer(data[:len(data) // dt.itemsize * dt.itemsize], dtype=dt)
+    return meta, rows(f"vehicle{i}.steps.bin", dtype), rows(f"vehicle{i}.packets.bin", PACKET_DTYPE)
+
+
+def _percentiles(x: np.ndarray, scale: float = 1e3) -> dict:
+    """p50 / p99 / max of x [s] in [ms] (None when empty)."""
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"p50_ms": None, "p99_ms": None, "max_ms": None}
+    p50, p99 = np.percentile(x, [50, 99])
+    return {"p50_ms": float(p50 * scale), "p99_ms": float(p99 * scale), "max_ms": float(x.max() * scale)}
+
+
+@dataclass
+class Collected:
+    states: np.ndarray  # (K+1, N, 4), NaN where a vehicle's process did not log
+    ages: np.ndarray  # (K+1, E) measured age [s]
+    gen: np.ndarray  # (K+1, E) generation step used
+    records: dict  # name -> (K+1, E)
+    last_step: np.ndarray  # (N,) last step each vehicle logged (-1: none)
+    realtime: dict
+
+
+def collect(model, log_dir: Path, vehicles: list[int], start_ns: int) -> Collected:
+    K1, N, E = model.grid.n_steps + 1, model.vehicles.n, model.links.size
+    dt = model.grid.dt
+    names = tuple(getattr(model.controller, "link_records", ()))
+    states = np.full((K1, N, 4), np.nan)
+    ages = np.full((K1, E), np.nan)
+    gen = np.full((K1, E), -1, dtype=np.int64)
+    records = {name: np.full((K1, E), np.nan) for name in names}
+    last = np.full(N, -1)
+    per_vehicle, packets, sent = {}, {}, {}
+    lateness_all, misses_all, steps_all = [], 0, 0
+    for i in vehicles:
+        meta, steps, pk = read_logs(log_dir, i)
+        if meta is None or steps.size == 0:
+            per_vehicle[str(i)] = {"steps": 0}
+            continue
+        ok = steps["step"] < K1
+        steps = steps[ok]
+        k = steps["step"]
+        states[k, i] = steps["state"]
+        last[i] = int(k.max())
+        ins = np.asarray(meta["in_links"], dtype=int)
+        if ins.size:
+            ages[k[:, None], ins[None]] = steps["age"]
+            gen[k[:, None], ins[None]] = steps["gen"]
+            for q, name in enumerate(meta["records"]):
+                records[name][k[:, None], ins[None]] = steps["records"][:, q]
+        run = steps["skipped"] == 0
+        late = steps["lateness"][run]
+        lateness_all.append(late)
+        n_missed = int(steps["missed"].sum())
+        misses_all += n_missed
+        steps_all += int(steps.size)
+        miss_steps = k[steps["missed"] == 1]
+        per_vehicle[str(i)] = {
+            "scheduler": meta.get("scheduler"), "steps": int(steps.size), "last_step": int(k.max()), "deadline_misses": n_missed,
+            "skipped_steps": int(steps["skipped"].sum()), "missed_steps": miss_steps.tolist()[:1000],
+            "jitter": _percentiles(late), "busy": _percentiles(steps["busy"][run])}
+        period, phase = model.network.period_steps, int(model.network.phase_steps[i]) % model.network.period_steps
+        sent[i] = int(np.sum(((k[run] - phase) % period) == 0))
+        packets[i] = pk
+    links = {}
+    for e, (r, s) in enumerate(zip(model.links.receiver, model.links.sender)):
+        pk = packets.get(int(r))
+        if pk is None:
+            continue
+        mine = pk[pk["sender"] == s]
+        unique = np.unique(mine["sequence"]).size
+        latency = (mine["t_rx"] - mine["t_gen"]) * 1e-9
+        entry = {"received": int(mine.size), "unique": int(unique),
+                 "emulated_drops": int(mine["dropped"].sum()), "latency": _percentiles(latency),
+                 "min_one_way_delay_ms": float(latency.min() * 1e3) if latency.size else None}
+        if int(s) in sent:
+            entry["sent"] = sent[int(s)]
+            entry["loss"] = float(1 - unique / sent[int(s)]) if sent[int(s)] else None
+        age = ages[:, e]
+        entry["age"] = _percentiles(age[np.isfinite(age)])
+        links[f"{int(r)}<-{int(s)}"] = entry
+    lateness = np.concatenate(lateness_all) if lateness_all else np.empty(0)
+    all_latency = np.concatenate([(p["t_rx"] - p["t_gen"]) * 1e-9 for p in packets.values()]) if packets else np.empty(0)
+    realtime = {
+        "clock": "CLOCK_MONOTONIC schedule; timestamps CLOCK_REALTIME, clocks assumed synchronized",
+        "control_period_s": dt, "steps_logged": steps_all, "deadline_misses": misses_all,
+        "deadline_miss_fraction": misses_all / steps_all if steps_all else None,
+        "jitter": _percentiles(lateness), "beacon_latency": _percentiles(all_latency),
+        "vehicles": per_vehicle, "links": links}
+    return Collected(states, ages, gen, records, last, realtime)
+
+
+def running_collisions(model, states: np.ndarray) -> dict:
+    """Collisions among the vehicles whose process was running: consecutive live vehicles
+    (a dead one's neighbours become each other's) with bumper gap <= 0."""
+    length = model.vehicles.length
+    alive = np.isfinite(states[..., POS])  # (K+1, N)
+    smallest, hits = np.inf, []
+    for k in range(states.shape[0]):
+        idx = np.flatnonzero(alive[k])
+        if idx.size < 2:
+            continue
+        r = states[k, idx, POS]
+        gaps = r[:-1] - length[idx[:-1]] - r[1:]
+        smallest = min(smallest, float(gaps.min()))
+        for a, b, g in zip(idx[:-1], idx[1:], gaps):
+            if g <= 0 and (not hits or hits[-1][:2] != [int(a), int(b)]):
+                hits.append([int(a), int(b), k])
+    return {"collisions": len(hits), "events": [{"ahead": a, "behind": b, "step": k} for a, b, k in hits[:100]],
+            "min_gap": smallest if np.isfinite(smallest) else None}
+
+
+def _sim_result(model, col: Collected):
+    from ..core.collisions import CollisionMonitor
+    from ..core.engine import SimResult
+
+    states = col.states[:, None]  # (K+1, 1, N, 4): one run
+    monitor = CollisionMonitor(1, model.vehicles.length, model.grid.dt)
+    for k in range(states.shape[0]):
+        monitor.record(states[k, ..., POS])
+    monitor.flush()
+    link_records = {name: values[:, None] for name, values in col.records.items()}
+    link_records["generation_step"] = np.where(col.gen >= 0, col.gen, np.nan).astype(float)[:, None]
+    return SimResult(time=model.grid.time.copy(), states=states, age=col.ages[:, None], link_records=link_records,
+                     min_gap=monitor.min_gap, collisions=monitor.events, model=model, engine="deploy")
+
+
+def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] | None = None,
+           force: bool = False, report: bool = True, say=print) -> tuple[Path, dict]:
+    """Run the scenario deployed (one process per vehicle) and write its run folder."""
+    from ..kinds import Execution
+    from ..kinds.platoon import LeaderTracking, links_table, timeseries_table
+    from ..analysis.metrics import MetricsAccumulator
+    from ..run.folders import ScratchDir, atomic_folder
+    from ..run.pipeline import write_into
+    from ..scenario.build import build_model
+    from ..scenario.load import load
+
+    overrides = list(overrides or [])
+    if options.duration is not None:
+        if not options.duration > 0:
+            raise InputError("must be > 0 [s]", field="--duration")
+        overrides.append(f"simulation.duration={options.duration!r}")
+    if options.plant != "sim":
+        raise InputError(f"plant {options.plant!r} is not available yet; only 'sim' (software in the loop)",
+                         field="--plant")
+    loaded = load(target, overrides)
+    model = build_model(loaded)
+    check_deployable(loaded, model)
+    n = model.vehicles.n
+    vehicles = list(range(n)) if options.vehicles is None else sorted(set(options.vehicles))
+    bad = [v for v in vehicles if not 0 <= v < n]
+    if bad:
+        raise InputError(f"vehicle {bad[0]} is not in the platoon (0..{n - 1})", field="--vehicles")
+    for f in options.faults:
+        if f.vehicle not in vehicles:
+            raise InputError(f"{f.text()}: vehicle {f.vehicle} does not run here (--vehicles)", field="--fault")
+    start_at = None
+    if options.peers is not None:
+        addresses, start_at = read_peers(options.peers, n)
+    else:
+        addresses = free_loopback_ports(n)
+    duration = model.grid.n_steps * model.grid.dt
+    with atomic_folder(out, force) as tmp:
+        scratch = ScratchDir("deploy")
+        try:
+            log_dir = scratch.path
+            started = time.perf_counter()
+            fleet = Fleet(str(Path(target).resolve()) if Path(target).is_file() else target, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
+                          loaded.scenario.seed, options.rt_priority)
+            try:
+                fleet.wait_ready()
+            except RuntimeError as exc:
+                raise InputError(str(exc), field="deploy") from None
+            start_ns = (int(start_at * 1e9) if start_at is not None
+                        else time.time_ns() + int(START_AHEAD * 1e9))
+            say(f"{loaded.scenario.name}: {len(vehicles)} vehicle processes, {1 / model.grid.dt:g} Hz, {duration:g} s")
+            outcome = run_fleet(fleet, options.faults, start_ns, duration)
+            elapsed = time.perf_counter() - started
+            col = collect(model, log_dir, vehicles, start_ns)
+            for i in vehicles:
+                tail = (log_dir / f"vehicle{i}.stderr").read_text(errors="replace").strip()
+                if tail and fleet.procs[i].returncode not in (0, -signal.SIGKILL):
+                    say(f"  vehicle {i} (exit {fleet.procs[i].returncode}): {tail.splitlines()[-1]}")
+        except BaseException:
+            scratch.cleanup()
+            raise
+        result = _sim_result(model, col)
+        metrics_acc = MetricsAccumulator(loaded.scenario.metrics.settling_band,
+                                         loaded.scenario.metrics.string_amplification_floor)
+        metrics_acc.add(result)
+        metrics = metrics_acc.finish()
+        realtime = col.realtime
+        realtime.update(outcome)
+        realtime["faults"] = [f.text() for f in options.faults]
+        realtime["running"] = running_collisions(model, col.states)
+        realtime["completed_step"] = int(col.last_step[vehicles].max()) if vehicles else -1
+        metrics["realtime"] = realtime
+        whole = col.last_step == model.grid.n_steps
+        if options.twin and len(vehicles) == n and whole[0]:
+            gen = col.gen.copy()
+            for e in range(gen.shape[1]):  # a dead receiver's links: its last generation step held
+                gen[:, e] = np.maximum.accumulate(np.maximum(gen[:, e], 0))
+            twin = twin_check_folder(model, gen, col.states, whole, loaded.scenario.seed)
+            metrics["twin"] = twin
+        else:
+            metrics["twin"] = {"rms_gap_difference": None, "why": "not every vehicle ran here to the end"
+                               if len(vehicles) == n else "only a subset of vehicles ran here (--vehicles)"}
+        leader = LeaderTracking(model)
+        leader.add(result)
+        sc = loaded.scenario
+        manifest = {
+            "engine": "deploy", "integrator": model.integrator, "n_vehicles": n, "topology": sc.topology.type,
+            "controller": sc.controller.type, "network": "beacon", "channel": "udp + emulated",
+            "backend": "deploy", "attack_windows": [], "leader": leader.finish(), "runs_per_chunk": 1,
+            "deploy": {"plant": options.plant, "vehicles": vehicles,
+                       "addresses": [f"{h}:{p}" for h, p in addresses], "start_realtime_ns": start_ns,
+                       "clock": realtime["clock"], "faults": realtime["faults"]},
+        }
+        rt = realtime
+        summary = [f"{sc.name}: deployed {len(vehicles)} processes x {model.grid.n_steps} steps in {elapsed:.1f} s"
+                   + (" (interrupted)" if outcome["interrupted"] else ""),
+                   f"  deadline misses {rt['deadline_misses']} / {rt['steps_logged']}, jitter p50 "
+                   f"{_ms(rt['jitter']['p50_ms'])} p99 {_ms(rt['jitter']['p99_ms'])}, beacon latency p50 "
+                   f"{_ms(rt['beacon_latency']['p50_ms'])}",
+                   f"  collisions among running vehicles {rt['running']['collisions']}, twin RMS gap difference "
+                   + ("n/a" if metrics["twin"]["rms_gap_difference"] is None
+                      else f"{metrics['twin']['rms_gap_difference']:.3g} m")]
+        tables = {"timeseries": timeseries_table(result), "links": links_table(result, model.links)}
+        execution = Execution(manifest, metrics, tables, summary, elapsed, result=result,
+                              extra_dirs={"vehicles": log_dir})
+        write_into(tmp, loaded, execution, report=report)
+        scratch.cleanup()
+    return Path(out), {"metrics": metrics, "summary": summary, "interrupted": outcome["interrupted"]}
+
+
+def _ms(value) -> str:
+    return "n/a" if value is None else f"{value:.3f} ms"
+
+
+def twin_check_folder(model, gen, states, whole, seed) -> dict:
+    from .twin import twin_check
+
+    out = twin_check(model, gen, states, whole, seed)
+    out.pop("states")
+    return out

@@ -1,0 +1,149 @@
+"""Beacons over UDP, and the scenario's channel emulated at the receiver, in user space.
+
+Each vehicle owns one UDP socket bound to its address (``host:port``, loopback by default)
+and sends each beacon by unicast to the vehicles that listen to it (the receivers of its
+links). The kernel stamps each datagram's arrival (SO_TIMESTAMPNS, CLOCK_REALTIME), so the
+measured network latency ``t_rx - t_gen`` does not include how long the datagram waited in
+the socket for the receiver's next tick.
+
+Emulation (this kernel has no netem; it would also act on every link alike): the receiver
+gives each arriving beacon of link e the scenario's fate on that link, drawn from its own
+random stream: lost with the Gilbert-Elliott chain's probability (network/channel.py, the
+chain advanced once per beacon received), else usable from ``max(t_rx, t_gen + L)`` with
+L the scenario's latency (constant, uniform [low, high] per beacon, or the trace at the
+generation time). So the information age the controller sees follows the scenario's
+channel, while the real latency of the socket is still measured and reported.
+"""
+
+from __future__ import annotations
+
+import heapq
+import socket
+import struct
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import wire
+
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)  # Linux; Python 3.11 does not export it
+_TIMESPEC = struct.Struct("@qq")
+
+
+def parse_address(text: str, field_name: str = "peers") -> tuple[str, int]:
+    host, sep, port = str(text).rpartition(":")
+    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"{field_name}: {text!r} is not host:port")
+    return host or "127.0.0.1", int(port)
+
+
+class BeaconSocket:
+    """One vehicle's UDP socket: send to peers, receive with kernel timestamps."""
+
+    def __init__(self, address: tuple[str, int]):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.timestamps = True
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        except OSError:
+            self.timestamps = False  # then t_rx is the time the loop read the datagram
+        self.sock.bind(address)
+        self.sock.setblocking(False)
+        self.send_errors = 0
+
+    def send(self, datagram: bytes, peers: list[tuple[str, int]]) -> None:
+        for peer in peers:
+            try:
+                self.sock.sendto(datagram, peer)
+            except OSError:  # a peer not (yet / any more) listening: the beacon is simply lost
+                self.send_errors += 1
+
+    def receive_all(self, now_ns: int) -> list[tuple[bytes, int]]:
+        """Every datagram waiting, with its arrival time [ns, CLOCK_REALTIME]."""
+        out = []
+        while True:
+            try:
+                data, anc, _flags, _addr = self.sock.recvmsg(512, 64)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:  # e.g. ICMP port unreachable reported on a later call
+                continue
+            t_rx = now_ns
+            for level, kind, payload in anc:
+                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(payload) >= _TIMESPEC.size:
+                    sec, nsec = _TIMESPEC.unpack_from(payload)
+                    t_rx = sec * 1_000_000_000 + nsec
+            out.append((data, t_rx))
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@dataclass
+class LinkEmulator:
+    """The scenario's loss and latency on one incoming link (module docstring)."""
+
+    p: float
+    r: float
+    loss_good: float
+    loss_bad: float
+    latency_low: float  # [s]
+    latency_high: float  # [s]
+    trace: object = None  # network.channel.LatencyTrace, or None
+    rng: np.random.Generator = field(default_factory=np.random.default_rng)
+    extra_delay: float = 0.0  # [s], a "late packets" fault
+    bad: bool = False
+
+    def lost(self) -> bool:
+        if self.loss_good == 0.0 and self.loss_bad == 0.0:
+            return False
+        if self.loss_good != self.loss_bad:
+            self.bad = (self.rng.random() >= self.r) if self.bad else (self.rng.random() < self.p)
+        return bool(self.rng.random() < (self.loss_bad if self.bad else self.loss_good))
+
+    def latency(self, t_gen_run: float) -> float:
+        if self.trace is not None:
+            base = self.trace.at(t_gen_run)
+        elif self.latency_high > self.latency_low:
+            base = float(self.rng.uniform(self.latency_low, self.latency_high))
+        else:
+            base = self.latency_low
+        return base + self.extra_delay
+
+
+class Inbox:
+    """Received beacons waiting for their emulated delivery time, then the freshest per link."""
+
+    def __init__(self, emulators: dict[int, LinkEmulator], start_realtime_ns: int):
+        self.emulators = emulators  # sender -> its link's emulator
+        self.start_ns = start_realtime_ns
+        self._pending: list = []  # heap of (deliver_ns, counter, beacon, t_rx)
+        self._count = 0
+        self.rejected = 0  # datagrams that are not beacons, or from no incoming link
+
+    def accept(self, datagram: bytes, t_rx: int, key: bytes | None = None):
+        """Decode and schedule one datagram: (beacon, t_rx, dropped) or None if rejected."""
+        try:
+            beacon = wire.decode(datagram, key)
+        except wire.WireError:
+            self.rejected += 1
+            return None
+        emulator = self.emulators.get(beacon.sender)
+        if emulator is None:
+            self.rejected += 1
+            return None
+        if emulator.lost():
+            return beacon, t_rx, True
+        delay_ns = int(emulator.latency((beacon.t_gen_ns - self.start_ns) * 1e-9) * 1e9)
+        deliver = max(t_rx, beacon.t_gen_ns + delay_ns)
+        self._count += 1
+        heapq.heappush(self._pending, (deliver, self._count, beacon))
+        return beacon, t_rx, False
+
+    def due(self, now_ns: int) -> list[wire.Beacon]:
+        """The beacons whose delivery time has come, in delivery order."""
+        out = []
+        while self._pending and self._pending[0][0] <= now_ns:
+            out.append(heapq.heappop(self._pending)[2])
+        return out

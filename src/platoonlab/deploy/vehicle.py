@@ -1,0 +1,295 @@
+"""One vehicle's process: at every control step, receive, compute the information ages,
+step the controller, step the plant, send its beacon (docs/deploy.md).
+
+The controller is the scenario's own object, the one the numpy engine steps
+(core/engine.py), with a run axis of 1 and the platoon's state *as this vehicle knows it*:
+its own row is its plant's state, each neighbour's the freshest beacon received from it,
+and the link view (F, 1, E) holds, for each link into this vehicle, the sender's beacon
+state and this vehicle's own state at the beacon's generation step (from its own history),
+exactly as the engine's beacon view. Only this vehicle's row of the command is used; links
+into other vehicles keep the initial formation (every vehicle knows it at t = 0, as in
+the engine) and feed rows that are thrown away.
+
+Clock assumption: generation timestamps are CLOCK_REALTIME and clocks are synchronized
+(one host: the same clock; several hosts: PTP or NTP). The information age of link
+i <- j at step k is ``t_k - t_gen`` with t_k the step's scheduled instant on this vehicle's
+realtime clock. A clock offset shows as a shift of every age and of the measured latency of
+the link; the smallest measured one-way delay of each link, which a receiver logs, is an
+estimate of the sender's offset (plus the least latency). A vehicle running behind
+(catching up late steps) holds a beacon generated at a step it has not reached until it
+reaches it: its plant's time is its step count, and a beacon from its future would be a
+look-ahead the engine never has (and its own state at that step does not exist yet).
+
+Scheduling: ``rt_priority`` > 0 asks for SCHED_FIFO at that priority (root or
+CAP_SYS_NICE); refused, the process runs under the normal scheduler and logs which ran.
+
+Radar: the software-in-the-loop plant has no radar. A law that reads one (PLEXE family)
+gets the gap and relative speed computed from its predecessor's freshest beacon: a radar
+as old as that beacon (the engine's radar is undelayed; the twin check shows the
+difference).
+
+Run: ``python -m platoonlab.deploy.vehicle CONFIG.json``; it prints ``ready`` once built,
+reads ``start <realtime ns>`` from stdin, and logs into the config's folder as it runs
+(steps.bin, packets.bin: flushed every few steps, so a killed process leaves its log up
+to its last flush).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..control.sensors import Sensors
+from ..core.history import CTL, POS, SPD
+from ..network.view import LinkView
+from . import wire
+from .clock import Scheduler
+from .plant_sim import SimPlant
+from .transport import BeaconSocket, Inbox, LinkEmulator
+
+FLUSH_EVERY = 25  # steps between two flushes of the logs
+PACKET_DTYPE = np.dtype([("sender", "<i4"), ("sequence", "<i8"), ("t_gen", "<i8"), ("t_rx", "<i8"),
+                         ("dropped", "u1"), ("step", "<i8")])
+
+
+def step_dtype(n_in: int, n_records: int) -> np.dtype:
+    """One row per control step of a vehicle with n_in incoming links."""
+    fields = [("step", "<i8"), ("release", "<i8"), ("lateness", "<f8"), ("busy", "<f8"), ("missed", "u1"),
+              ("skipped", "u1"), ("state", "<f8", (4,))]
+    if n_in:
+        fields += [("gen", "<i8", (n_in,)), ("age", "<f8", (n_in,))]
+        if n_records:
+            fields += [("records", "<f8", (n_records, n_in))]
+    return np.dtype(fields)
+
+
+def build(config: dict):
+    from ..scenario.build import build_model
+    from ..scenario.load import load
+
+    loaded = load(config["scenario"], config.get("overrides", []))
+    return loaded, build_model(loaded)
+
+
+class VehicleProcess:
+    def __init__(self, config: dict):
+        self.config = config
+        self.i = i = int(config["vehicle"])
+        self.loaded, self.model = build(config)
+        m = self.model
+        self.dt, self.K = m.grid.dt, m.grid.n_steps
+        self.links = m.links
+        self.n = m.vehicles.n
+        self.in_links = np.flatnonzero(m.links.receiver == i)
+        self.in_senders = m.links.sender[self.in_links]
+        self.listeners = sorted({int(r) for r, s in zip(m.links.receiver, m.links.sender) if s == i})
+        self.addresses = [tuple(a) for a in config["addresses"]]
+        self.peers = [self.addresses[r] for r in self.listeners]
+        self.plant = SimPlant(m, i)
+        self.controller = m.controller
+        self.ctrl_state = self.controller.init(1)
+        self.records = tuple(getattr(self.controller, "link_records", ()))
+        # The platoon as this vehicle knows it: its row its own state, the others' their freshest beacon.
+        initial = np.zeros((self.n, 4))
+        initial[:, :3] = m.initial.T
+        self.known = initial.copy()
+        self.fresh = np.zeros(self.n, dtype=np.int64)  # generation step of each vehicle's freshest beacon
+        self.own_history = np.empty((self.K + 1, 4))
+        fields = np.moveaxis(initial[None], -1, 0)  # (F, 1, N)
+        self.view = LinkView(sender=fields[:, :, m.links.sender].copy(), own=fields[:, :, m.links.receiver].copy(),
+                             age=np.zeros((1, m.links.size)))
+        self.sensors = Sensors(own=initial[None].copy(), gap=np.full((1, self.n), np.inf), rel_speed=np.zeros((1, self.n)))
+        self.needs_radar = getattr(self.controller, "needs_radar", False)
+        self.leader_u = m.leader_accel + m.leader_gain * m.leader_speed
+        beacons = m.network
+        self.period, self.phase = beacons.period_steps, int(beacons.phase_steps[i]) % beacons.period_steps
+        faults = config.get("faults", {})
+        self.clock_offset_ns = int(round(float(faults.get("clock_offset", 0.0)) * 1e9))
+        self.duplicate = bool(faults.get("duplicate", False))
+        self.reorder = bool(faults.get("reorder", False))
+        self._held: bytes | None = None
+        self.socket = BeaconSocket(self.addresses[i])
+        ch = beacons.channel
+        late = {int(k): float(v) for k, v in config.get("late", {}).items()}  # sender -> extra delay [s]
+        seed = int(config.get("seed", 0))
+        self.emulators = {
+            int(j): LinkEmulator(float(ch.p[e]), float(ch.r[e]), float(ch.loss_good[e]), float(ch.loss_bad[e]),
+                                 float(ch.latency_low[e]), float(ch.latency_high[e]), ch.traces.get(int(e)),
+                                 np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7, int(e)))),
+                                 extra_delay=late.get(int(j), 0.0))
+            for e, j in zip(self.in_links, self.in_senders)}
+        self.stop = False
+        self.log_dir = Path(config["log_dir"])
+        self.dtype = step_dtype(self.in_links.size, len(self.records))
+        (self.log_dir / f"vehicle{i}.json").write_text(json.dumps({
+            "vehicle": i, "in_links": self.in_links.tolist(), "records": list(self.records),
+            "step_dtype": self.dtype.descr, "timestamps": self.socket.timestamps}, default=str))
+        self.steps_file = open(self.log_dir / f"vehicle{i}.steps.bin", "wb")
+        self.packets_file = open(self.log_dir / f"vehicle{i}.packets.bin", "wb")
+        self.rows = np.zeros(4 * FLUSH_EVERY, dtype=self.dtype)
+        self.n_rows = 0
+        self.packets: list = []
+        self.early: list = []
+
+    # ------------------------------------------------------------------ logs
+    def _flush(self) -> None:
+        self.rows[:self.n_rows].tofile(self.steps_file)
+        self.n_rows = 0
+        self.steps_file.flush()
+        if self.packets:
+            np.array(self.packets, dtype=PACKET_DTYPE).tofile(self.packets_file)
+            self.packets.clear()
+        self.packets_file.flush()
+
+    def _row(self):
+        if self.n_rows == self.rows.size:
+            self._flush()
+        row = self.rows[self.n_rows]
+        self.n_rows += 1
+        return row
+
+    # ------------------------------------------------------------------ one step
+    def receive(self, k: int, now_ns: int) -> None:
+        key = None
+        for datagram, t_rx in self.socket.receive_all(now_ns):
+            got = self.inbox.accept(datagram, t_rx, key)
+            if got is not None:
+                b, t_rx, dropped = got
+                self.packets.append((b.sender, b.sequence, b.t_gen_ns, t_rx, dropped, k))
+        due = self.inbox.due(now_ns)
+        if self.early:  # beacons from steps this vehicle had not reached when they came (it was behind)
+            due, self.early = self.early + due, []
+        for b in due:
+            if b.sequence > k:  # from this vehicle's future: held until its plant reaches that step
+                self.early.append(b)
+                continue
+            j = b.sender
+            if b.sequence >= self.fresh[j]:  # the freshest: a late, duplicated or reordered older one changes nothing
+                self.fresh[j] = b.sequence
+                self.known[j] = b.state
+                self.t_gen[j] = b.t_gen_ns
+
+    def control(self, k: int, t_k_ns: int) -> float:
+        """This vehicle's command at step k (before saturation)."""
+        i, own = self.i, self.plant.state[0, 0]
+        self.own_history[k] = own
+        if i == 0:
+            return float(self.leader_u[k] - self.model.leader_gain * own[SPD])
+        view = self.view
+        for e, j in zip(self.in_links, self.in_senders):
+            view.sender[:, 0, e] = self.known[j]
+            view.own[:, 0, e] = self.own_history[self.fresh[j]]
+            view.age[0, e] = (t_k_ns - self.t_gen[j]) * 1e-9
+        platoon = self.sensors.own[0]
+        platoon[:] = self.known
+        platoon[i] = own
+        self.sensors.time = k * self.dt
+        if self.needs_radar and i > 0:
+            ahead = platoon[i - 1]
+            self.sensors.gap[0, i] = ahead[POS] - self.model.vehicles.length[i - 1] - own[POS]
+            self.sensors.rel_speed[0, i] = ahead[SPD] - own[SPD]
+        u, self.ctrl_state = self.controller.step(view, self.sensors, self.ctrl_state)
+        return float(u[0, i])
+
+    def send(self, k: int, u_cmd: float) -> None:
+        if (k - self.phase) % self.period:
+            return
+        own = self.plant.state[0, 0]
+        beacon = wire.Beacon(self.i, k, time.time_ns() + self.clock_offset_ns, tuple(map(float, own)), u_cmd)
+        data = wire.encode(beacon)
+        if self.reorder:  # swap each pair of beacons: the older arrives after the newer
+            if self._held is None:
+                self._held = data
+                return
+            data, held = self._held, data
+            self.socket.send(held, self.peers)
+            self._held = None
+        self.socket.send(data, self.peers)
+        if self.duplicate:
+            self.socket.send(data, self.peers)
+
+    def run(self, start_realtime_ns: int) -> None:
+        i, dt = self.i, self.dt
+        mono_minus_real = time.monotonic_ns() - time.time_ns()
+        sched = Scheduler(start_realtime_ns + mono_minus_real, dt)
+        self.inbox = Inbox(self.emulators, start_realtime_ns)
+        self.t_gen = np.full(self.n, start_realtime_ns, dtype=np.int64)  # the initial formation: known at t = 0
+        held_u = 0.0
+        k = -1
+        while not self.stop and k < self.K:
+            tick = sched.next()
+            for s in range(k + 1, min(tick.step, self.K + 1)):  # skipped: the plant moves on under the held command
+                self.own_history[s] = self.plant.state[0, 0]
+                row = self._row()
+                row["step"], row["release"], row["skipped"], row["missed"] = s, sched.release_of(s), 1, 1
+                row["lateness"], row["busy"] = np.nan, np.nan
+                row["state"] = self.plant.state[0, 0, :3].tolist() + [held_u]
+                if self.in_links.size:
+                    row["gen"], row["age"] = self.fresh[self.in_senders], np.nan
+                if s < self.K:
+                    self.plant.advance(s, held_u, held_u)
+            k = tick.step
+            if k > self.K:
+                break
+            t_k = start_realtime_ns + k * int(round(dt * 1e9)) + self.clock_offset_ns
+            self.receive(k, time.time_ns())
+            u = self.control(k, t_k)
+            u_cmd = self.plant.command(u)
+            self.send(k, u_cmd)
+            row = self._row()
+            row["step"], row["release"], row["skipped"] = k, tick.release_ns, 0
+            row["state"] = self.plant.state[0, 0, :3].tolist() + [u_cmd]
+            if self.in_links.size:
+                row["gen"] = self.fresh[self.in_senders]
+                row["age"] = self.view.age[0, self.in_links]
+                if self.records:
+                    row["records"] = np.asarray(self.controller.link_values(self.ctrl_state))[:, 0, self.in_links]
+            if k < self.K:
+                self.plant.advance(k, u, u_cmd)
+            held_u = u_cmd
+            end = time.monotonic_ns()
+            row["lateness"], row["busy"] = (tick.woke_ns - tick.release_ns) * 1e-9, (end - tick.woke_ns) * 1e-9
+            row["missed"] = sched.missed(tick, end)
+            if k % FLUSH_EVERY == 0:
+                self._flush()
+        self._flush()
+        self.steps_file.close()
+        self.packets_file.close()
+        self.socket.close()
+
+
+def main(argv: list[str]) -> int:
+    config = json.loads(Path(argv[1]).read_text())
+    process = VehicleProcess(config)
+
+    policy = "SCHED_OTHER"
+    priority = int(config.get("rt_priority", 0))
+    if priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            policy = f"SCHED_FIFO {priority}"
+        except (OSError, AttributeError) as exc:
+            policy = f"SCHED_OTHER (SCHED_FIFO refused: {exc})"
+    meta = process.log_dir / f"vehicle{process.i}.json"
+    meta.write_text(json.dumps({**json.loads(meta.read_text()), "scheduler": policy}))
+
+    def stop(signum, frame):
+        process.stop = True
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    print("ready", flush=True)
+    line = sys.stdin.readline().split()
+    if len(line) != 2 or line[0] != "start":
+        return 1
+    process.run(int(line[1]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
