@@ -679,6 +679,60 @@ def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write t
 
 @app.command()
 @_guard
+def deploy(
+    target: str = typer.Argument(..., help="scenario file, or the name of a built-in scenario"),
+    out: Path = typer.Option(..., "--out", "-o", help="run folder to write"),
+    duration: Optional[float] = typer.Option(None, "--duration", help="run length [s] (default: the scenario's)"),
+    plant: str = typer.Option("sim", "--plant", help="what each vehicle drives: sim (its own model, in the loop)"),
+    vehicles: Optional[str] = typer.Option(None, "--vehicles", help="the vehicles run here, e.g. 0,1,2 (default all)"),
+    peers: Optional[Path] = typer.Option(None, "--peers", help="TOML file: [vehicles] index = \"host:port\", "
+                                                                "start_at (default: loopback, free ports)"),
+    fault: Optional[list[str]] = typer.Option(None, "--fault", help="kill:V@T, freeze:V@T+D, late:V+L, "
+                                                                    "duplicate:V, reorder:V, clock:V+X (repeatable)"),
+    rt_priority: int = typer.Option(0, "--rt-priority", help="SCHED_FIFO priority of the vehicle processes "
+                                                             "(needs root; 0: the normal scheduler)"),
+    set_: Optional[list[str]] = SetOption,
+    force: bool = typer.Option(False, "--force", help="replace an existing run folder"),
+    no_report: bool = typer.Option(False, "--no-report", help="skip plots and report.html"),
+):
+    """Run a scenario deployed: one OS process per vehicle on wall-clock time, beacons over UDP."""
+    from .deploy.faults import parse_fault
+    from .deploy.launcher import DeployOptions, deploy as run_deployed
+
+    loaded, kind = _prepare(target, set_, "run")
+    if kind.name != "platoon":
+        raise InputError("deploy runs platoon scenarios only", field="kind", source=loaded.source)
+    n = loaded.scenario.platoon.followers + 1
+    chosen = None
+    if vehicles is not None:
+        try:
+            chosen = [int(v) for v in vehicles.split(",") if v.strip()]
+        except ValueError:
+            raise InputError(f"{vehicles!r} is not a comma-separated list of vehicle indices",
+                             field="--vehicles") from None
+    faults = []
+    for text in fault or []:
+        try:
+            faults.append(parse_fault(text, n))
+        except ValueError as exc:
+            raise InputError(str(exc), field="--fault") from None
+    if not 0 <= rt_priority <= 99:
+        raise InputError("must be 0..99", field="--rt-priority")
+    _require_utf8(out, "--out")
+    options = DeployOptions(duration=duration, plant=plant, vehicles=chosen, peers=peers, faults=faults,
+                            rt_priority=rt_priority)
+    folder, outcome = run_deployed(target, out, options, overrides=set_, force=force, report=not no_report,
+                                   say=lambda line: typer.echo(line, err=True))
+    for line in outcome["summary"]:
+        typer.echo(line)
+    typer.echo(f"  results: {folder}" + ("" if no_report else f"  report: {folder / 'report.html'}"))
+    if outcome["interrupted"]:
+        _stopped("interrupted: the folder holds every step the vehicles logged")
+        raise typer.Exit(130)
+
+
+@app.command()
+@_guard
 def report(run_dir: Path = typer.Argument(..., help="a run folder written by `platoonlab run`"),
            static: bool = typer.Option(False, "--static", help="also a PNG of every figure and the animation as "
                                                                  "a video (for papers and slides)")):
