@@ -287,7 +287,7 @@ def collect(model, log_dir: Path, vehicles: list[int], start_ns: int) -> Collect
             "skipped_steps": int(steps["skipped"].sum()), "missed_steps": miss_steps.tolist()[:1000],
             "jitter": _percentiles(late), "busy": _percentiles(steps["busy"][run])}
         period, phase = model.network.period_steps, int(model.network.phase_steps[i]) % model.network.period_steps
-        sent[i] = int(np.sum(((k[run] - phase) % period) == 0))
+        sent[i] = k[run][((k[run] - phase) % period) == 0]  # the steps it sent a beacon at
         packets[i] = pk
     links = {}
     for e, (r, s) in enumerate(zip(model.links.receiver, model.links.sender)):
@@ -300,9 +300,11 @@ def collect(model, log_dir: Path, vehicles: list[int], start_ns: int) -> Collect
         entry = {"received": int(mine.size), "unique": int(unique),
                  "emulated_drops": int(mine["dropped"].sum()), "latency": _percentiles(latency),
                  "min_one_way_delay_ms": float(latency.min() * 1e3) if latency.size else None}
-        if int(s) in sent:
-            entry["sent"] = sent[int(s)]
-            entry["loss"] = float(1 - unique / sent[int(s)]) if sent[int(s)] else None
+        if int(s) in sent:  # sent while the receiver was running (a beacon of its last step may come too late)
+            n_sent = int(np.sum(sent[int(s)] < last[int(r)]))
+            got = int(np.unique(mine["sequence"][mine["sequence"] < last[int(r)]]).size)
+            entry["sent"] = n_sent
+            entry["loss"] = float(1 - got / n_sent) if n_sent else None
         age = ages[:, e]
         entry["age"] = _percentiles(age[np.isfinite(age)])
         links[f"{int(r)}<-{int(s)}"] = entry

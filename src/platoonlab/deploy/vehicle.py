@@ -12,8 +12,8 @@ the engine) and feed rows that are thrown away.
 
 Clock assumption: generation timestamps are CLOCK_REALTIME and clocks are synchronized
 (one host: the same clock; several hosts: PTP or NTP). The information age of link
-i <- j at step k is ``t_k - t_gen`` with t_k the step's scheduled instant on this vehicle's
-realtime clock. A clock offset shows as a shift of every age and of the measured latency of
+i <- j at step k is ``t - t_gen`` with t the instant this vehicle reads its inbox at that
+step, on its realtime clock (so a late tick sees older information, as it is). A clock offset shows as a shift of every age and of the measured latency of
 the link; the smallest measured one-way delay of each link, which a receiver logs, is an
 estimate of the sender's offset (plus the least latency). A vehicle running behind
 (catching up late steps) holds a beacon generated at a step it has not reached until it
@@ -237,9 +237,9 @@ class VehicleProcess:
             k = tick.step
             if k > self.K:
                 break
-            t_k = start_realtime_ns + k * int(round(dt * 1e9)) + self.clock_offset_ns
-            self.receive(k, time.time_ns())
-            u = self.control(k, t_k)
+            now = time.time_ns()
+            self.receive(k, now)
+            u = self.control(k, now + self.clock_offset_ns)
             u_cmd = self.plant.command(u)
             self.send(k, u_cmd)
             row = self._row()
