@@ -1,0 +1,79 @@
+"""Deployed run on loopback: 8 vehicle processes at 100 Hz for 60 s (issue 31's targets).
+
+    .venv/bin/python benchmarks/deploy.py [--duration 60] [--priorities 0,10]
+
+For each scheduler (0: the normal one; > 0: SCHED_FIFO at that priority, root only) it
+runs ``platoonlab deploy deploy-lpf-loopback`` and reads its metrics.json: deadline-miss
+fraction, loop jitter p50/p99 (wake-up after each release), beacon latency p50/p99 (kernel
+receive timestamp - generation timestamp), and the twin check's RMS gap difference.
+Reference, in the same run: one process alone sleeping to the same 10 ms releases for
+10 s (what this machine's timers and load give any process), and the load average.
+Results: benchmarks/results/deploy.json; figures in benchmarks/README.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from platoonlab.deploy.launcher import DeployOptions, deploy
+
+
+def sleep_reference(seconds: float = 10.0, period: float = 0.01) -> dict:
+    start = time.monotonic_ns() + 50_000_000
+    late = []
+    for k in range(int(seconds / period)):
+        release = start + k * int(period * 1e9)
+        wait = release - time.monotonic_ns()
+        if wait > 0:
+            time.sleep(wait * 1e-9)
+        late.append((time.monotonic_ns() - release) * 1e-6)
+    late = np.array(late)
+    return {"jitter_p50_ms": float(np.percentile(late, 50)), "jitter_p99_ms": float(np.percentile(late, 99)),
+            "late_over_period": float(np.mean(late > period * 1e3))}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--duration", type=float, default=60.0)
+    ap.add_argument("--priorities", default="0,10")
+    args = ap.parse_args()
+    out = {"duration_s": args.duration, "cpus": os.cpu_count(), "runs": []}
+    out["reference_before"] = sleep_reference()
+    for prio in [int(p) for p in args.priorities.split(",")]:
+        folder = Path(tempfile.mkdtemp()) / "run"
+        load_before = os.getloadavg()
+        t = time.perf_counter()
+        _, result = deploy("deploy-lpf-loopback", folder, DeployOptions(duration=args.duration, rt_priority=prio),
+                           report=False, say=lambda s: None)
+        m = result["metrics"]
+        rt = m["realtime"]
+        schedulers = sorted({v.get("scheduler") for v in rt["vehicles"].values()})
+        row = {"rt_priority": prio, "scheduler": schedulers, "wall_s": round(time.perf_counter() - t, 1),
+               "load_before": load_before, "load_after": os.getloadavg(),
+               "steps": rt["steps_logged"], "deadline_misses": rt["deadline_misses"],
+               "deadline_miss_fraction": rt["deadline_miss_fraction"],
+               "skipped_steps": sum(v["skipped_steps"] for v in rt["vehicles"].values()),
+               "jitter": rt["jitter"], "beacon_latency": rt["beacon_latency"],
+               "busy_p99_ms": max(v["busy"]["p99_ms"] for v in rt["vehicles"].values()),
+               "twin_rms_gap_difference_m": m["twin"]["rms_gap_difference"],
+               "twin_max_gap_difference_m": m["twin"]["max_gap_difference"],
+               "collisions": rt["running"]["collisions"]}
+        out["runs"].append(row)
+        print(json.dumps(row), flush=True)
+        shutil.rmtree(folder.parent, ignore_errors=True)
+    out["reference_after"] = sleep_reference()
+    print(json.dumps({k: out[k] for k in ("reference_before", "reference_after")}))
+    path = Path(__file__).parent / "results" / "deploy.json"
+    path.write_text(json.dumps(out, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
