@@ -36,6 +36,7 @@ to its last flush).
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import signal
@@ -283,6 +284,10 @@ def main(argv: list[str]) -> int:
         process.stop = True
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
+    # Everything built so far (the scenario, scipy, numpy ...) out of the collector's reach:
+    # a full collection of it took ~100 ms, every vehicle missing ~10 deadlines in a row.
+    gc.collect()
+    gc.freeze()
     print("ready", flush=True)
     line = sys.stdin.readline().split()
     if len(line) != 2 or line[0] != "start":
