@@ -1,6 +1,7 @@
 """Deployed run on loopback: 8 vehicle processes at 100 Hz for 60 s (issue 31's targets).
 
     .venv/bin/python benchmarks/deploy.py [--duration 60] [--priorities 0,10]
+    .venv/bin/python benchmarks/deploy.py --kill-trials 20
 
 For each scheduler (0: the normal one; > 0: SCHED_FIFO at that priority, root only) it
 runs ``platoonlab deploy deploy-lpf-loopback`` and reads its metrics.json: deadline-miss
@@ -40,11 +41,44 @@ def sleep_reference(seconds: float = 10.0, period: float = 0.01) -> dict:
             "late_over_period": float(np.mean(late > period * 1e3))}
 
 
+def kill_trials(trials: int) -> None:
+    """Issue 31's "killing one follower: no collision among the others in 20 trials, folder
+    complete": 8 vehicles, 6 s, the leader accelerating 20 -> 26 m/s at 2 m/s^2 from 1 s and
+    braking back from 4 s; follower V (drawn 1..7) SIGKILLed at T (drawn in [1, 5] s)."""
+    from platoonlab.deploy.faults import Fault
+
+    rng = np.random.default_rng(31)
+    rows = []
+    overrides = ["leader.t_start=1.0", "leader.v_cruise=26.0", "leader.accel=2.0", "leader.decel=2.0",
+                 "leader.cruise_time=0.0"]
+    for trial in range(trials):
+        victim, at = int(rng.integers(1, 8)), round(float(rng.uniform(1.0, 5.0)), 2)
+        folder = Path(tempfile.mkdtemp()) / "run"
+        _, result = deploy("deploy-lpf-loopback", folder, DeployOptions(duration=6.0, faults=[Fault("kill", victim, at)]),
+                           overrides=overrides, report=False, say=lambda s: None)
+        rt = result["metrics"]["realtime"]
+        complete = all((folder / f).is_file() for f in ("timeseries.parquet", "links.parquet", "metrics.json",
+                                                         "manifest.json", "scenario.toml"))
+        others_done = all(v["last_step"] == 600 for k, v in rt["vehicles"].items() if int(k) != victim)
+        row = {"trial": trial, "killed": victim, "at": at, "exit_code": rt["exit_codes"][str(victim)],
+               "collisions_among_running": rt["running"]["collisions"], "min_gap_running": rt["running"]["min_gap"],
+               "folder_complete": complete, "others_finished": others_done, "load": os.getloadavg()[0]}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+        shutil.rmtree(folder.parent, ignore_errors=True)
+    path = Path(__file__).parent / "results" / "deploy_kill.json"
+    path.write_text(json.dumps({"trials": rows}, indent=1) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--priorities", default="0,10")
+    ap.add_argument("--kill-trials", type=int, default=0, help="run only the kill trials, this many")
     args = ap.parse_args()
+    if args.kill_trials:
+        kill_trials(args.kill_trials)
+        return
     out = {"duration_s": args.duration, "cpus": os.cpu_count(), "runs": []}
     out["reference_before"] = sleep_reference()
     for prio in [int(p) for p in args.priorities.split(",")]:
