@@ -42,6 +42,7 @@ import os
 import signal
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -122,7 +123,8 @@ class VehicleProcess:
         self.emulators = {
             int(j): LinkEmulator(float(ch.p[e]), float(ch.r[e]), float(ch.loss_good[e]), float(ch.loss_bad[e]),
                                  float(ch.latency_low[e]), float(ch.latency_high[e]), ch.traces.get(int(e)),
-                                 np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7, int(e)))),
+                                 np.random.default_rng(np.random.SeedSequence(
+                                     seed, spawn_key=(0, zlib.crc32(f"deploy/emulation/link{int(e)}".encode())))),
                                  extra_delay=late.get(int(j), 0.0))
             for e, j in zip(self.in_links, self.in_senders)}
         self.stop = False
