@@ -75,13 +75,16 @@ def check_deployable(loaded, model) -> None:
                          source=loaded.source)
 
 
-def read_peers(path: Path, n: int) -> tuple[list[tuple[str, int]], float | None]:
-    """(address of every vehicle, start_at epoch [s] or None) from a TOML peers file:
+def read_peers(path: Path, n: int) -> tuple[list[tuple[str, int]], float | None, dict[int, str]]:
+    """(address of every vehicle, start_at epoch [s] or None, network namespace of each
+    vehicle run in one) from a TOML peers file:
 
         start_at = 1767225600.0          # optional: the common start, for several machines
         [vehicles]
         0 = "192.168.1.10:47000"
         1 = "192.168.1.11:47000"
+        [netns]                          # optional: run vehicle i in `ip netns exec NAME`
+        0 = "car0"
     """
     where = dict(source=str(path))
     try:
@@ -106,7 +109,15 @@ def read_peers(path: Path, n: int) -> tuple[list[tuple[str, int]], float | None]
     start_at = data.get("start_at")
     if start_at is not None and not isinstance(start_at, (int, float)):
         raise InputError("must be a number (seconds since the epoch)", field="start_at", **where)
-    return addresses, start_at
+    netns = data.get("netns", {})
+    if not isinstance(netns, dict):
+        raise InputError("must be a table: index = \"namespace\"", field="netns", **where)
+    for key, name in netns.items():
+        if key not in {str(i) for i in range(n)}:
+            raise InputError(f"vehicle {key} is not in the platoon (0..{n - 1})", field=f"netns.{key}", **where)
+        if not isinstance(name, str) or not name or "/" in name:
+            raise InputError("must be a network namespace's name", field=f"netns.{key}", **where)
+    return addresses, start_at, {int(k): v for k, v in netns.items()}
 
 
 def free_loopback_ports(n: int) -> list[tuple[str, int]]:
@@ -126,7 +137,7 @@ class Fleet:
     """The vehicle processes of this launcher."""
 
     def __init__(self, target: str, overrides, model, addresses, vehicles, faults, log_dir: Path, seed: int,
-                 rt_priority: int = 0):
+                 rt_priority: int = 0, netns: dict[int, str] | None = None):
         self.procs: dict[int, subprocess.Popen] = {}
         self.vehicles = vehicles
         self.log_dir = log_dir
@@ -141,7 +152,8 @@ class Fleet:
             path.write_text(json.dumps(config))
             err = open(log_dir / f"vehicle{i}.stderr", "wb")
             # Its own process group: a terminal's Ctrl-C reaches the launcher, which stops them in order.
-            self.procs[i] = subprocess.Popen([sys.executable, "-m", "platoonlab.deploy.vehicle", str(path)],
+            prefix = ["ip", "netns", "exec", netns[i]] if netns and i in netns else []
+            self.procs[i] = subprocess.Popen(prefix + [sys.executable, "-m", "platoonlab.deploy.vehicle", str(path)],
                                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, env=env,
                                              start_new_session=True)
             err.close()
@@ -384,9 +396,9 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
     for f in options.faults:
         if f.vehicle not in vehicles:
             raise InputError(f"{f.text()}: vehicle {f.vehicle} does not run here (--vehicles)", field="--fault")
-    start_at = None
+    start_at, netns = None, {}
     if options.peers is not None:
-        addresses, start_at = read_peers(options.peers, n)
+        addresses, start_at, netns = read_peers(options.peers, n)
     else:
         addresses = free_loopback_ports(n)
     duration = model.grid.n_steps * model.grid.dt
@@ -396,7 +408,7 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             log_dir = scratch.path
             started = time.perf_counter()
             fleet = Fleet(str(Path(target).resolve()) if Path(target).is_file() else target, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
-                          loaded.scenario.seed, options.rt_priority)
+                          loaded.scenario.seed, options.rt_priority, netns)
             try:
                 fleet.wait_ready()
             except RuntimeError as exc:
@@ -443,7 +455,8 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             "controller": sc.controller.type, "network": "beacon", "channel": "udp + emulated",
             "backend": "deploy", "attack_windows": [], "leader": leader.finish(), "runs_per_chunk": 1,
             "deploy": {"plant": options.plant, "vehicles": vehicles,
-                       "addresses": [f"{h}:{p}" for h, p in addresses], "start_realtime_ns": start_ns,
+                       "addresses": [f"{h}:{p}" for h, p in addresses], "netns": {str(k): v for k, v in netns.items()},
+                       "start_realtime_ns": start_ns,
                        "clock": realtime["clock"], "faults": realtime["faults"]},
         }
         rt = realtime
