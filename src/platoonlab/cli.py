@@ -682,11 +682,12 @@ def schema(out: Optional[Path] = typer.Option(None, "--out", "-o", help="write t
 def deploy(
     target: str = typer.Argument(..., help="scenario file, or the name of a built-in scenario"),
     out: Path = typer.Option(..., "--out", "-o", help="run folder to write"),
-    duration: Optional[float] = typer.Option(None, "--duration", help="run length [s] (default: the scenario's)"),
+    duration: Optional[float] = typer.Option(None, "--duration", help="run length in seconds (default: the scenario's)"),
     plant: str = typer.Option("sim", "--plant", help="what each vehicle drives: sim (its own model, in the loop)"),
     vehicles: Optional[str] = typer.Option(None, "--vehicles", help="the vehicles run here, e.g. 0,1,2 (default all)"),
-    peers: Optional[Path] = typer.Option(None, "--peers", help="TOML file: [vehicles] index = \"host:port\", "
-                                                                "start_at (default: loopback, free ports)"),
+    peers: Optional[Path] = typer.Option(None, "--peers", help="TOML file: a vehicles table (index = "
+                                                                "\"host:port\"), start_at, netns (default: "
+                                                                "loopback, free ports; docs/deploy.md)"),
     fault: Optional[list[str]] = typer.Option(None, "--fault", help="kill:V@T, freeze:V@T+D, late:V+L, "
                                                                     "duplicate:V, reorder:V, clock:V+X (repeatable)"),
     rt_priority: int = typer.Option(0, "--rt-priority", help="SCHED_FIFO priority of the vehicle processes "
