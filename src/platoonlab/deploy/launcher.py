@@ -407,7 +407,8 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         try:
             log_dir = scratch.path
             started = time.perf_counter()
-            fleet = Fleet(str(Path(target).resolve()) if Path(target).is_file() else target, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
+            source = str(Path(target).resolve()) if Path(target).is_file() else target  # a file, or a built-in
+            fleet = Fleet(source, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
                           loaded.scenario.seed, options.rt_priority, netns)
             try:
                 fleet.wait_ready()

@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from ..control.sensors import Sensors
-from ..core.history import CTL, POS, SPD
+from ..core.history import POS, SPD
 from ..network.view import LinkView
 from . import wire
 from .clock import Scheduler
