@@ -683,7 +683,9 @@ def deploy(
     target: str = typer.Argument(..., help="scenario file, or the name of a built-in scenario"),
     out: Path = typer.Option(..., "--out", "-o", help="run folder to write"),
     duration: Optional[float] = typer.Option(None, "--duration", help="run length in seconds (default: the scenario's)"),
-    plant: str = typer.Option("sim", "--plant", help="what each vehicle drives: sim (its own model, in the loop)"),
+    plant: str = typer.Option("sim", "--plant", help="what each vehicle drives: sim (its own model, in the loop), "
+                                                      "ros2 (a TurtleBot3 on the DDS domain $ROS_DOMAIN_ID), "
+                                                      "ros2-sim (the same, simulated robots started here)"),
     vehicles: Optional[str] = typer.Option(None, "--vehicles", help="the vehicles run here, e.g. 0,1,2 (default all)"),
     peers: Optional[Path] = typer.Option(None, "--peers", help="TOML file: a vehicles table (index = "
                                                                 "\"host:port\"), start_at, netns (default: "

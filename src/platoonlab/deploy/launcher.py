@@ -35,6 +35,9 @@ from .faults import Fault, late_senders, vehicle_faults
 from .transport import parse_address
 from .vehicle import PACKET_DTYPE, step_dtype
 
+#: sim: each process integrates its vehicle; ros2: a ROS 2 robot per vehicle on the DDS domain
+#: $ROS_DOMAIN_ID (namespaces tb3_<i>); ros2-sim: the same, with simulated TurtleBot3s started here.
+PLANTS = ("sim", "ros2", "ros2-sim")
 START_AHEAD = 0.3  # [s] from the last ``ready`` to the common start
 READY_TIMEOUT = 120.0  # [s] for a process to import, build and bind (a busy machine)
 
@@ -137,7 +140,8 @@ class Fleet:
     """The vehicle processes of this launcher."""
 
     def __init__(self, target: str, overrides, model, addresses, vehicles, faults, log_dir: Path, seed: int,
-                 rt_priority: int = 0, netns: dict[int, str] | None = None):
+                 rt_priority: int = 0, netns: dict[int, str] | None = None, plant: str = "sim",
+                 ros2_domain: int = 0):
         self.procs: dict[int, subprocess.Popen] = {}
         self.vehicles = vehicles
         self.log_dir = log_dir
@@ -147,7 +151,8 @@ class Fleet:
             config = {"scenario": target,
                       "overrides": overrides, "vehicle": i, "addresses": addresses, "log_dir": str(log_dir),
                       "faults": vehicle_faults(faults, i), "late": late, "seed": seed,
-                      "rt_priority": rt_priority}
+                      "rt_priority": rt_priority, "plant": "sim" if plant == "sim" else "ros2",
+                      "ros2_domain": ros2_domain}
             path = log_dir / f"vehicle{i}.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / f"vehicle{i}.stderr", "wb")
@@ -193,6 +198,38 @@ class Fleet:
                 except ProcessLookupError:
                     pass
         for p in self.procs.values():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+class SimulatedRobots:
+    """One simulated TurtleBot3 process per vehicle (ros2/turtlebot_sim.py), at the vehicle's
+    initial position and speed, odometry at the control rate."""
+
+    def __init__(self, model, vehicles, domain: int, log_dir: Path):
+        self.procs = []
+        for i in vehicles:
+            err = open(log_dir / f"robot{i}.stderr", "wb")
+            self.procs.append(subprocess.Popen(
+                [sys.executable, "-m", "platoonlab.deploy.ros2.turtlebot_sim", "--ns", f"tb3_{i}",
+                 "--x", repr(float(model.initial[0, i])), "--v", repr(float(model.initial[1, i])),
+                 "--rate", repr(1.0 / model.grid.dt), "--domain", str(domain)],
+                stdout=subprocess.PIPE, stderr=err, start_new_session=True))
+            err.close()
+        for i, p in zip(vehicles, self.procs):
+            if p.stdout.readline().strip() != b"ready":
+                self.stop()
+                raise InputError(f"the simulated TurtleBot3 of vehicle {i} did not start (robot{i}.stderr)",
+                                 field="--plant")
+
+    def stop(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs:
             try:
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:
@@ -382,9 +419,15 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         if not options.duration > 0:
             raise InputError("must be > 0 [s]", field="--duration")
         overrides.append(f"simulation.duration={options.duration!r}")
-    if options.plant != "sim":
-        raise InputError(f"plant {options.plant!r} is not available yet; only 'sim' (software in the loop)",
+    if options.plant not in PLANTS:
+        raise InputError(f"unknown plant {options.plant!r}; expected one of {', '.join(PLANTS)} (sumo: not yet)",
                          field="--plant")
+    if options.plant != "sim":
+        try:
+            import cyclonedds.domain  # noqa: F401
+        except ImportError:
+            raise InputError("the ros2 plants need Cyclone DDS: pip install 'platoonlab[deploy]'",
+                             field="--plant") from None
     loaded = load(target, overrides)
     model = build_model(loaded)
     check_deployable(loaded, model)
@@ -402,14 +445,18 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
     else:
         addresses = free_loopback_ports(n)
     duration = model.grid.n_steps * model.grid.dt
+    domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     with atomic_folder(out, force) as tmp:
         scratch = ScratchDir("deploy")
+        robots = None
         try:
             log_dir = scratch.path
+            if options.plant == "ros2-sim":
+                robots = SimulatedRobots(model, vehicles, domain, log_dir)
             started = time.perf_counter()
             source = str(Path(target).resolve()) if Path(target).is_file() else target  # a file, or a built-in
             fleet = Fleet(source, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
-                          loaded.scenario.seed, options.rt_priority, netns)
+                          loaded.scenario.seed, options.rt_priority, netns, options.plant, domain)
             try:
                 fleet.wait_ready()
             except RuntimeError as exc:
@@ -427,6 +474,9 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         except BaseException:
             scratch.cleanup()
             raise
+        finally:
+            if robots is not None:
+                robots.stop()
         result = _sim_result(model, col)
         metrics_acc = MetricsAccumulator(loaded.scenario.metrics.settling_band,
                                          loaded.scenario.metrics.string_amplification_floor)

@@ -93,7 +93,15 @@ class VehicleProcess:
         self.listeners = sorted({int(r) for r, s in zip(m.links.receiver, m.links.sender) if s == i})
         self.addresses = [tuple(a) for a in config["addresses"]]
         self.peers = [self.addresses[r] for r in self.listeners]
-        self.plant = SimPlant(m, i)
+        if config.get("plant", "sim") == "sim":
+            self.plant = SimPlant(m, i)
+        else:  # a ROS 2 robot (a TurtleBot3, real or simulated) on the DDS domain
+            from .plant_ros2 import RosPlant
+
+            self.plant = RosPlant(m, i, f"tb3_{i}", int(config.get("ros2_domain", 0)))
+            if not self.plant.wait_for_odometry():
+                raise RuntimeError(f"no odometry on /tb3_{i}/odom (ROS 2 domain {config.get('ros2_domain', 0)})")
+        self.sense = getattr(self.plant, "sense", None)
         self.controller = m.controller
         self.ctrl_state = self.controller.init(1)
         self.records = tuple(getattr(self.controller, "link_records", ()))
@@ -240,6 +248,8 @@ class VehicleProcess:
             k = tick.step
             if k > self.K:
                 break
+            if self.sense is not None:  # a robot: its newest odometry
+                self.sense()
             now = time.time_ns()
             self.receive(k, now)
             u = self.control(k, now + self.clock_offset_ns)
