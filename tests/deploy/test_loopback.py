@@ -99,3 +99,24 @@ def test_bad_input_exits_2_and_leaves_nothing(tmp_path):
         assert not out.exists() and not list(tmp_path.glob(".x*"))
     result = runner.invoke(app, ["deploy", "lpf-trapezoid-prescribed", "--out", str(out)])
     assert result.exit_code == 2 and "network.type" in result.output
+
+
+def test_broadcast_on_loopback(tmp_path):
+    """Every vehicle on one port, each beacon sent once to 127.255.255.255: the same run."""
+    import socket
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    peers = tmp_path / "peers.toml"
+    peers.write_text(f'broadcast = "127.255.255.255:{port}"\n')
+    out = tmp_path / "run"
+    deploy("deploy-lpf-loopback", out, DeployOptions(duration=1.5, peers=peers),
+           overrides=["platoon.followers=2", "leader.t_start=0.2", "leader.accel=2.0"], report=False)
+    metrics = json.loads((out / "metrics.json").read_text())
+    links = metrics["realtime"]["links"]
+    assert set(links) == {"1<-0", "2<-0", "2<-1"} and all(link["loss"] == 0.0 for link in links.values())
+    assert json.loads((out / "manifest.json").read_text())["deploy"]["broadcast"] == f"127.255.255.255:{port}"
+    if sum(v["skipped_steps"] for v in metrics["realtime"]["vehicles"].values()) == 0:
+        assert metrics["twin"]["max_gap_difference"] < 1e-9

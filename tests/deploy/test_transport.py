@@ -60,7 +60,7 @@ def test_inbox_delivers_at_generation_time_plus_latency_and_rejects_strangers():
     assert inbox.due(start + 89_999_999) == [] and inbox.due(start + 90_000_000) == [late]
     assert inbox.accept(wire.encode(wire.Beacon(2, 0, start, (0.0,) * 4, 0.0)), start) is None  # no link 2 -> me
     assert inbox.accept(b"garbage", start) is None
-    assert inbox.rejected == 2
+    assert inbox.rejected == 1 and inbox.ignored == 1
 
 
 def test_loopback_socket_carries_a_beacon_with_a_kernel_timestamp():
@@ -80,6 +80,28 @@ def test_loopback_socket_carries_a_beacon_with_a_kernel_timestamp():
     finally:
         rx.close()
         tx.close()
+
+
+def test_loopback_broadcast_reaches_every_vehicle_socket():
+    probe = BeaconSocket(("127.0.0.1", 0))
+    port = probe.sock.getsockname()[1]
+    probe.close()
+    socks = [BeaconSocket(("", port), broadcast=True) for _ in range(3)]
+    try:
+        b = wire.Beacon(1, 9, time.time_ns(), (1.0, 2.0, 3.0, 4.0), 5.0)
+        socks[1].send(wire.encode(b), [("127.255.255.255", port)])
+        got = {i: [] for i in range(3)}
+        for _ in range(200):
+            for i, s in enumerate(socks):
+                got[i] += s.receive_all(time.time_ns())
+            if all(got.values()):
+                break
+            time.sleep(0.005)
+        for i in range(3):  # one copy each, the sender's own included (its Inbox ignores it)
+            assert [wire.decode(d) for d, _ in got[i]] == [b]
+    finally:
+        for s in socks:
+            s.close()
 
 
 def test_parse_address():

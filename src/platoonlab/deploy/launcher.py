@@ -77,9 +77,16 @@ def check_deployable(loaded, model) -> None:
                          source=loaded.source)
 
 
-def read_peers(path: Path, n: int) -> tuple[list[tuple[str, int]], float | None, dict[int, str]]:
-    """(address of every vehicle, start_at epoch [s] or None, network namespace of each
-    vehicle run in one) from a TOML peers file:
+@dataclass
+class Peers:
+    addresses: list[tuple[str, int]]  # where each vehicle listens
+    start_at: float | None = None  # the common start [s since the epoch]
+    netns: dict[int, str] = field(default_factory=dict)  # vehicle -> network namespace
+    broadcast: tuple[str, int] | None = None  # every beacon sent once, to this address
+
+
+def read_peers(path: Path, n: int) -> Peers:
+    """The TOML peers file:
 
         start_at = 1767225600.0          # optional: the common start, for several machines
         [vehicles]
@@ -87,12 +94,24 @@ def read_peers(path: Path, n: int) -> tuple[list[tuple[str, int]], float | None,
         1 = "192.168.1.11:47000"
         [netns]                          # optional: run vehicle i in `ip netns exec NAME`
         0 = "car0"
+
+    or, instead of [vehicles], ``broadcast = "127.255.255.255:47000"``: every vehicle
+    listens on that port and sends each beacon once, to that address.
     """
     where = dict(source=str(path))
     try:
         data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read the peers file: {exc}", field="--peers", **where) from None
+    broadcast = None
+    if "broadcast" in data:
+        try:
+            broadcast = parse_address(data["broadcast"], "broadcast")
+        except ValueError as exc:
+            raise InputError(str(exc).split(": ", 1)[1], field="broadcast", **where) from None
+        if "vehicles" in data:
+            raise InputError("give either broadcast or a [vehicles] table, not both", field="broadcast", **where)
+        data = {**data, "vehicles": {str(i): f"0.0.0.0:{broadcast[1]}" for i in range(n)}}
     table = data.get("vehicles")
     if not isinstance(table, dict):
         raise InputError("needs a [vehicles] table: index = \"host:port\"", field="vehicles", **where)
@@ -119,7 +138,7 @@ def read_peers(path: Path, n: int) -> tuple[list[tuple[str, int]], float | None,
             raise InputError(f"vehicle {key} is not in the platoon (0..{n - 1})", field=f"netns.{key}", **where)
         if not isinstance(name, str) or not name or "/" in name:
             raise InputError("must be a network namespace's name", field=f"netns.{key}", **where)
-    return addresses, start_at, {int(k): v for k, v in netns.items()}
+    return Peers(addresses, start_at, {int(k): v for k, v in netns.items()}, broadcast)
 
 
 def free_loopback_ports(n: int) -> list[tuple[str, int]]:
@@ -140,7 +159,7 @@ class Fleet:
 
     def __init__(self, target: str, overrides, model, addresses, vehicles, faults, log_dir: Path, seed: int,
                  rt_priority: int = 0, netns: dict[int, str] | None = None, plant: str = "sim",
-                 ros2_domain: int = 0):
+                 ros2_domain: int = 0, broadcast: tuple[str, int] | None = None):
         self.procs: dict[int, subprocess.Popen] = {}
         self.vehicles = vehicles
         self.log_dir = log_dir
@@ -151,7 +170,7 @@ class Fleet:
                       "overrides": overrides, "vehicle": i, "addresses": addresses, "log_dir": str(log_dir),
                       "faults": vehicle_faults(faults, i), "late": late, "seed": seed,
                       "rt_priority": rt_priority, "plant": "sim" if plant == "sim" else "ros2",
-                      "ros2_domain": ros2_domain}
+                      "ros2_domain": ros2_domain, "broadcast": list(broadcast) if broadcast else None}
             path = log_dir / f"vehicle{i}.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / f"vehicle{i}.stderr", "wb")
@@ -298,11 +317,8 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
     for f in options.faults:
         if f.vehicle not in vehicles:
             raise InputError(f"{f.text()}: vehicle {f.vehicle} does not run here (--vehicles)", field="--fault")
-    start_at, netns = None, {}
-    if options.peers is not None:
-        addresses, start_at, netns = read_peers(options.peers, n)
-    else:
-        addresses = free_loopback_ports(n)
+    peers = read_peers(options.peers, n) if options.peers is not None else Peers(free_loopback_ports(n))
+    addresses, start_at, netns = peers.addresses, peers.start_at, peers.netns
     duration = model.grid.n_steps * model.grid.dt
     domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     with atomic_folder(out, force) as tmp:
@@ -315,7 +331,7 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             started = time.perf_counter()
             source = str(Path(target).resolve()) if Path(target).is_file() else target  # a file, or a built-in
             fleet = Fleet(source, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
-                          loaded.scenario.seed, options.rt_priority, netns, options.plant, domain)
+                          loaded.scenario.seed, options.rt_priority, netns, options.plant, domain, peers.broadcast)
             try:
                 fleet.wait_ready()
             except RuntimeError as exc:
@@ -366,6 +382,7 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             "backend": "deploy", "attack_windows": [], "leader": leader.finish(), "runs_per_chunk": 1,
             "deploy": {"plant": options.plant, "vehicles": vehicles,
                        "addresses": [f"{h}:{p}" for h, p in addresses], "netns": {str(k): v for k, v in netns.items()},
+                       "broadcast": None if peers.broadcast is None else "%s:%d" % peers.broadcast,
                        "start_realtime_ns": start_ns,
                        "clock": realtime["clock"], "faults": realtime["faults"]},
         }

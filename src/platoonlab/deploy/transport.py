@@ -2,7 +2,8 @@
 
 Each vehicle owns one UDP socket bound to its address (``host:port``, loopback by default)
 and sends each beacon by unicast to the vehicles that listen to it (the receivers of its
-links). The kernel stamps each datagram's arrival (SO_TIMESTAMPNS, CLOCK_REALTIME), so the
+links), or once to a broadcast address that every vehicle listens on (peers file
+``broadcast = "127.255.255.255:PORT"``). The kernel stamps each datagram's arrival (SO_TIMESTAMPNS, CLOCK_REALTIME), so the
 measured network latency ``t_rx - t_gen`` does not include how long the datagram waited in
 the socket for the receiver's next tick.
 
@@ -40,9 +41,16 @@ def parse_address(text: str, field_name: str = "peers") -> tuple[str, int]:
 class BeaconSocket:
     """One vehicle's UDP socket: send to peers, receive with kernel timestamps."""
 
-    def __init__(self, address: tuple[str, int]):
+    def __init__(self, address: tuple[str, int], broadcast: bool = False):
+        """broadcast: every vehicle binds the same port (SO_REUSEADDR) and sends to a
+        broadcast address (127.255.255.255 on loopback: the kernel's local broadcast route
+        delivers a copy to every socket bound to the port); receivers drop what is not
+        theirs (Inbox)."""
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        if broadcast:
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
         self.timestamps = True
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
@@ -120,7 +128,8 @@ class Inbox:
         self.start_ns = start_realtime_ns
         self._pending: list = []  # heap of (deliver_ns, counter, beacon, t_rx)
         self._count = 0
-        self.rejected = 0  # datagrams that are not beacons, or from no incoming link
+        self.rejected = 0  # datagrams that are not beacons
+        self.ignored = 0  # beacons from no incoming link (broadcast: everyone's, one's own included)
 
     def accept(self, datagram: bytes, t_rx: int, key: bytes | None = None):
         """Decode and schedule one datagram: (beacon, t_rx, dropped) or None if rejected."""
@@ -131,7 +140,7 @@ class Inbox:
             return None
         emulator = self.emulators.get(beacon.sender)
         if emulator is None:
-            self.rejected += 1
+            self.ignored += 1
             return None
         if emulator.lost():
             return beacon, t_rx, True

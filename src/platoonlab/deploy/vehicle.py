@@ -92,7 +92,8 @@ class VehicleProcess:
         self.in_senders = m.links.sender[self.in_links]
         self.listeners = sorted({int(r) for r, s in zip(m.links.receiver, m.links.sender) if s == i})
         self.addresses = [tuple(a) for a in config["addresses"]]
-        self.peers = [self.addresses[r] for r in self.listeners]
+        broadcast = config.get("broadcast")
+        self.peers = [tuple(broadcast)] if broadcast else [self.addresses[r] for r in self.listeners]
         if config.get("plant", "sim") == "sim":
             self.plant = SimPlant(m, i)
         else:  # a ROS 2 robot (a TurtleBot3, real or simulated) on the DDS domain
@@ -124,7 +125,7 @@ class VehicleProcess:
         self.duplicate = bool(faults.get("duplicate", False))
         self.reorder = bool(faults.get("reorder", False))
         self._held: bytes | None = None
-        self.socket = BeaconSocket(self.addresses[i])
+        self.socket = BeaconSocket(("", broadcast[1]) if broadcast else self.addresses[i], broadcast=bool(broadcast))
         ch = beacons.channel
         late = {int(k): float(v) for k, v in config.get("late", {}).items()}  # sender -> extra delay [s]
         seed = int(config.get("seed", 0))
