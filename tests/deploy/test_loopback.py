@@ -78,6 +78,7 @@ def test_realtime_accounts_for_every_step_and_miss(metrics):
     assert rt["steps_logged"] == N * (K + 1) and rt["completed_step"] == K and not rt["interrupted"]
     for v in rt["vehicles"].values():
         assert v["steps"] == K + 1
+        assert v["rejected_datagrams"] == 0 and v["ignored_beacons"] == 0 and v["send_errors"] == 0
         assert len(v["missed_steps"]) == min(v["deadline_misses"], 1000)
     assert rt["deadline_misses"] == sum(v["deadline_misses"] for v in rt["vehicles"].values())
     assert set(rt["links"]) == {"1<-0", "2<-0", "2<-1", "3<-0", "3<-2"}
@@ -117,6 +118,9 @@ def test_broadcast_on_loopback(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     links = metrics["realtime"]["links"]
     assert set(links) == {"1<-0", "2<-0", "2<-1"} and all(link["loss"] == 0.0 for link in links.values())
+    # everyone hears every broadcast: vehicle 0 listens to no one, 1 not to 2, 2 to all but itself
+    ignored = {v: d["ignored_beacons"] for v, d in metrics["realtime"]["vehicles"].items()}
+    assert ignored["0"] >= 3 * 140 and ignored["1"] >= 2 * 140 and ignored["2"] >= 140
     assert json.loads((out / "manifest.json").read_text())["deploy"]["broadcast"] == f"127.255.255.255:{port}"
     if sum(v["skipped_steps"] for v in metrics["realtime"]["vehicles"].values()) == 0:
         assert metrics["twin"]["max_gap_difference"] < 1e-9

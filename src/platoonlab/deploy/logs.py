@@ -86,7 +86,9 @@ def collect(model, log_dir: Path, vehicles: list[int], start_ns: int) -> Collect
         misses_all += n_missed
         steps_all += int(steps.size)
         miss_steps = k[steps["missed"] == 1]
+        end = log_dir / f"vehicle{i}.end.json"
         per_vehicle[str(i)] = {
+            **(json.loads(end.read_text()) if end.is_file() else {"ended": "without its summary (killed)"}),
             "scheduler": meta.get("scheduler"), "steps": int(steps.size), "last_step": int(k.max()), "deadline_misses": n_missed,
             "skipped_steps": int(steps["skipped"].sum()), "missed_steps": miss_steps.tolist()[:1000],
             "jitter": _percentiles(late), "busy": _percentiles(steps["busy"][run])}

@@ -276,6 +276,10 @@ class VehicleProcess:
         self.steps_file.close()
         self.packets_file.close()
         self.socket.close()
+        (self.log_dir / f"vehicle{i}.end.json").write_text(json.dumps({  # a killed process writes none
+            "rejected_datagrams": self.inbox.rejected, "ignored_beacons": self.inbox.ignored,
+            "send_errors": self.socket.send_errors,
+            "odometry_messages": getattr(self.plant, "odometry_messages", None)}))
 
 
 def main(argv: list[str]) -> int:
