@@ -69,8 +69,14 @@ def test_simulated_turtlebot_over_dds_follows_its_velocity_command():
         dp = DomainParticipant(DOMAIN)
         odom = DataReader(dp, Topic(dp, dds_topic("/tb3_test/odom"), Odometry))
         cmd = DataWriter(dp, Topic(dp, dds_topic("/tb3_test/cmd_vel"), Twist))
-        received = []
+        still = []
         end = time.monotonic() + 20
+        while time.monotonic() < end and len(still) < 10:  # no command yet: it stands at its initial pose
+            still += [s for s in odom.take(N=16) if isinstance(s, Odometry)]
+            time.sleep(0.02)
+        assert len(still) >= 10 and all(s.pose.pose.position.x == 0.4 and s.twist.twist.linear.x == 0.0
+                                        for s in still)
+        received = []
         command = Twist()
         command.linear.x = 0.5  # above the Burger's 0.22 m/s: clipped by the robot
         while time.monotonic() < end and len(received) < 100:
@@ -83,7 +89,7 @@ def test_simulated_turtlebot_over_dds_follows_its_velocity_command():
             assert msg.header.frame_id == "odom" and msg.child_frame_id == "base_footprint"
         speeds = np.array([s.twist.twist.linear.x for s in received])
         x = np.array([s.pose.pose.position.x for s in received])
-        assert received[0].pose.pose.position.x == pytest.approx(0.4)
+        assert 0.4 <= received[0].pose.pose.position.x < 0.41
         assert speeds.max() <= 0.22 + 1e-12 and speeds[-1] > 0.2  # lag 0.1 s: there within ~1 s
         assert (np.diff(x) >= 0).all() and x[-1] > 0.45
     finally:
