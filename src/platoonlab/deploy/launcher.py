@@ -1,0 +1,415 @@
+"""Spawn one OS process per vehicle, run them on wall-clock time, collect their logs and
+write the standard run folder (docs/deploy.md).
+
+    DIR/timeseries.parquet, links.parquet   as `platoonlab run` writes them (ages measured)
+    DIR/metrics.json   the platoon's metrics, plus ``realtime`` (deadline misses, loop
+                       jitter, measured latency and loss per link, faults) and ``twin``
+    DIR/manifest.json, scenario.toml, report.html
+
+Every vehicle process is started, builds its controller and binds its socket, says
+``ready``; then all are given one start instant (CLOCK_REALTIME, 0.3 s ahead). Kill and
+freeze faults are signals the launcher sends at their times. Ctrl-C (or SIGTERM) stops
+every process; the folder is then written from what they logged, its metrics saying the run
+was interrupted and at which step. A vehicle whose process died has NaN rows from then on.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..core.errors import InputError
+from ..network.beacons import BeaconConfig
+from .faults import Fault, late_senders, vehicle_faults
+from .logs import collect, running_collisions, sim_result
+from .transport import parse_address
+
+#: sim: each process integrates its vehicle; ros2: a ROS 2 robot per vehicle on the DDS domain
+#: $ROS_DOMAIN_ID (namespaces tb3_<i>); ros2-sim: the same, with simulated TurtleBot3s started here.
+PLANTS = ("sim", "ros2", "ros2-sim")
+START_AHEAD = 0.3  # [s] from the last ``ready`` to the common start
+READY_TIMEOUT = 120.0  # [s] for a process to import, build and bind (a busy machine)
+
+
+@dataclass
+class DeployOptions:
+    duration: float | None = None
+    plant: str = "sim"
+    vehicles: list[int] | None = None  # None: all
+    peers: Path | None = None
+    faults: list[Fault] = field(default_factory=list)
+    twin: bool = True
+    rt_priority: int = 0  # > 0: SCHED_FIFO at this priority for the vehicle processes
+
+
+def check_deployable(loaded, model) -> None:
+    """InputError for what a deployed run cannot do (yet)."""
+    sc = loaded.scenario
+    if getattr(sc, "kind", "platoon") != "platoon":
+        raise InputError("deploy runs platoon scenarios only", field="kind", source=loaded.source)
+    if not isinstance(model.network, BeaconConfig):
+        raise InputError("deploy needs a beacon network (delays come from real sockets, not prescribed)",
+                         field="network.type", source=loaded.source)
+    if model.network.radio is not None:
+        raise InputError("deploy does not emulate an 802.11p channel; use a stochastic latency and loss",
+                         field="network.latency", source=loaded.source)
+    if model.attacks:
+        raise InputError("deploy does not inject attacks yet (an attacker process is planned)", field="attacks",
+                         source=loaded.source)
+    if sc.controller.type == "dmpc":
+        raise InputError("deploy does not run the DMPC yet (its rounds exchange assumed trajectories)",
+                         field="controller.type", source=loaded.source)
+    if sc.backend.type != "native":
+        raise InputError("deploy moves the vehicles with --plant, not a back-end", field="backend.type",
+                         source=loaded.source)
+    if model.grid.record_every != 1:
+        raise InputError("deploy records every step: remove simulation.record_period", field="simulation.record_period",
+                         source=loaded.source)
+
+
+@dataclass
+class Peers:
+    addresses: list[tuple[str, int]]  # where each vehicle listens
+    start_at: float | None = None  # the common start [s since the epoch]
+    netns: dict[int, str] = field(default_factory=dict)  # vehicle -> network namespace
+    broadcast: tuple[str, int] | None = None  # every beacon sent once, to this address
+
+
+def read_peers(path: Path, n: int) -> Peers:
+    """The TOML peers file:
+
+        start_at = 1767225600.0          # optional: the common start, for several machines
+        [vehicles]
+        0 = "192.168.1.10:47000"
+        1 = "192.168.1.11:47000"
+        [netns]                          # optional: run vehicle i in `ip netns exec NAME`
+        0 = "car0"
+
+    or, instead of [vehicles], ``broadcast = "127.255.255.255:47000"``: every vehicle
+    listens on that port and sends each beacon once, to that address.
+    """
+    where = dict(source=str(path))
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the peers file: {exc}", field="--peers", **where) from None
+    broadcast = None
+    if "broadcast" in data:
+        try:
+            broadcast = parse_address(data["broadcast"], "broadcast")
+        except ValueError as exc:
+            raise InputError(str(exc).split(": ", 1)[1], field="broadcast", **where) from None
+        if "vehicles" in data:
+            raise InputError("give either broadcast or a [vehicles] table, not both", field="broadcast", **where)
+        data = {**data, "vehicles": {str(i): f"0.0.0.0:{broadcast[1]}" for i in range(n)}}
+    table = data.get("vehicles")
+    if not isinstance(table, dict):
+        raise InputError("needs a [vehicles] table: index = \"host:port\"", field="vehicles", **where)
+    addresses = []
+    for i in range(n):
+        if str(i) not in table:
+            raise InputError(f"no address for vehicle {i}", field=f"vehicles.{i}", **where)
+        try:
+            addresses.append(parse_address(table[str(i)], f"vehicles.{i}"))
+        except ValueError as exc:
+            raise InputError(str(exc).split(": ", 1)[1], field=f"vehicles.{i}", **where) from None
+    unknown = set(table) - {str(i) for i in range(n)}
+    if unknown:
+        raise InputError(f"vehicle {sorted(unknown)[0]} is not in the platoon (0..{n - 1})",
+                         field=f"vehicles.{sorted(unknown)[0]}", **where)
+    start_at = data.get("start_at")
+    if start_at is not None and not isinstance(start_at, (int, float)):
+        raise InputError("must be a number (seconds since the epoch)", field="start_at", **where)
+    netns = data.get("netns", {})
+    if not isinstance(netns, dict):
+        raise InputError("must be a table: index = \"namespace\"", field="netns", **where)
+    for key, name in netns.items():
+        if key not in {str(i) for i in range(n)}:
+            raise InputError(f"vehicle {key} is not in the platoon (0..{n - 1})", field=f"netns.{key}", **where)
+        if not isinstance(name, str) or not name or "/" in name:
+            raise InputError("must be a network namespace's name", field=f"netns.{key}", **where)
+    return Peers(addresses, start_at, {int(k): v for k, v in netns.items()}, broadcast)
+
+
+def free_loopback_ports(n: int) -> list[tuple[str, int]]:
+    """n free UDP ports on 127.0.0.1 (bound and released: the processes bind them next)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname() for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+# --------------------------------------------------------------------------- running
+class Fleet:
+    """The vehicle processes of this launcher."""
+
+    def __init__(self, target: str, overrides, model, addresses, vehicles, faults, log_dir: Path, seed: int,
+                 rt_priority: int = 0, netns: dict[int, str] | None = None, plant: str = "sim",
+                 ros2_domain: int = 0, broadcast: tuple[str, int] | None = None):
+        self.procs: dict[int, subprocess.Popen] = {}
+        self.vehicles = vehicles
+        self.log_dir = log_dir
+        late = late_senders(faults)
+        env = dict(os.environ, PYTHONDONTWRITEBYTECODE=os.environ.get("PYTHONDONTWRITEBYTECODE", ""))
+        for i in vehicles:
+            config = {"scenario": target,
+                      "overrides": overrides, "vehicle": i, "addresses": addresses, "log_dir": str(log_dir),
+                      "faults": vehicle_faults(faults, i), "late": late, "seed": seed,
+                      "rt_priority": rt_priority, "plant": "sim" if plant == "sim" else "ros2",
+                      "ros2_domain": ros2_domain, "broadcast": list(broadcast) if broadcast else None}
+            path = log_dir / f"vehicle{i}.config.json"
+            path.write_text(json.dumps(config))
+            err = open(log_dir / f"vehicle{i}.stderr", "wb")
+            # Its own process group: a terminal's Ctrl-C reaches the launcher, which stops them in order.
+            prefix = ["ip", "netns", "exec", netns[i]] if netns and i in netns else []
+            self.procs[i] = subprocess.Popen(prefix + [sys.executable, "-m", "platoonlab.deploy.vehicle", str(path)],
+                                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, env=env,
+                                             start_new_session=True)
+            err.close()
+
+    def wait_ready(self) -> None:
+        deadline = time.monotonic() + READY_TIMEOUT
+        for i, p in self.procs.items():
+            line = b""
+            while time.monotonic() < deadline:
+                line = p.stdout.readline()
+                if line.strip() == b"ready" or not line:
+                    break
+            if line.strip() != b"ready":
+                self.stop_all()
+                why = (self.log_dir / f"vehicle{i}.stderr").read_text(errors="replace").strip().splitlines()
+                raise RuntimeError(f"vehicle {i}'s process did not start: {why[-1] if why else 'no output'}")
+
+    def start(self, start_ns: int) -> None:
+        for p in self.procs.values():
+            p.stdin.write(f"start {start_ns}\n".encode())
+            p.stdin.flush()
+
+    def signal(self, i: int, sig: int) -> None:
+        p = self.procs.get(i)
+        if p is not None and p.poll() is None:
+            os.kill(p.pid, sig)
+
+    def running(self) -> bool:
+        return any(p.poll() is None for p in self.procs.values())
+
+    def stop_all(self) -> None:
+        for i, p in self.procs.items():
+            if p.poll() is None:
+                try:
+                    os.kill(p.pid, signal.SIGCONT)  # a frozen one must run to stop
+                    os.kill(p.pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+class SimulatedRobots:
+    """One simulated TurtleBot3 process per vehicle (ros2/turtlebot_sim.py), at the vehicle's
+    initial position and speed, odometry at the control rate."""
+
+    def __init__(self, model, vehicles, domain: int, log_dir: Path):
+        self.procs = []
+        for i in vehicles:
+            err = open(log_dir / f"robot{i}.stderr", "wb")
+            self.procs.append(subprocess.Popen(
+                [sys.executable, "-m", "platoonlab.deploy.ros2.turtlebot_sim", "--ns", f"tb3_{i}",
+                 "--x", repr(float(model.initial[0, i])), "--v", repr(float(model.initial[1, i])),
+                 "--rate", repr(1.0 / model.grid.dt), "--domain", str(domain)],
+                stdout=subprocess.PIPE, stderr=err, start_new_session=True))
+            err.close()
+        for i, p in zip(vehicles, self.procs):
+            if p.stdout.readline().strip() != b"ready":
+                self.stop()
+                raise InputError(f"the simulated TurtleBot3 of vehicle {i} did not start (robot{i}.stderr)",
+                                 field="--plant")
+
+    def stop(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+def run_fleet(fleet: Fleet, faults: list[Fault], start_ns: int, duration: float) -> dict:
+    """Start, apply kill/freeze at their times, wait for the end; returns what happened."""
+    events = sorted([(f.at, "kill", f) for f in faults if f.kind == "kill"]
+                    + [(f.at, "stop", f) for f in faults if f.kind == "freeze"]
+                    + [(f.at + f.value, "cont", f) for f in faults if f.kind == "freeze"], key=lambda e: e[0])
+    applied, interrupted = [], False
+    fleet.start(start_ns)
+    sigs = {"kill": signal.SIGKILL, "stop": signal.SIGSTOP, "cont": signal.SIGCONT}
+    try:
+        while fleet.running():
+            now = (time.time_ns() - start_ns) * 1e-9
+            while events and events[0][0] <= now:
+                at, what, fault = events.pop(0)
+                fleet.signal(fault.vehicle, sigs[what])
+                applied.append({"fault": fault.text(), "signal": what, "at": round(now, 4)})
+            time.sleep(0.005 if events else 0.05)
+            if now > duration + 30.0:  # a process that does not end
+                break
+    except BaseException:  # Ctrl-C or SIGTERM (the CLI's handlers): stop all, keep what they logged
+        interrupted = True
+    finally:
+        fleet.stop_all()
+    return {"applied": applied, "interrupted": interrupted,
+            "exit_codes": {str(i): p.returncode for i, p in fleet.procs.items()}}
+
+
+def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] | None = None,
+           force: bool = False, report: bool = True, say=print) -> tuple[Path, dict]:
+    """Run the scenario deployed (one process per vehicle) and write its run folder."""
+    from ..kinds import Execution
+    from ..kinds.platoon import LeaderTracking, links_table, timeseries_table
+    from ..analysis.metrics import MetricsAccumulator
+    from ..run.folders import ScratchDir, atomic_folder
+    from ..run.pipeline import write_into
+    from ..scenario.build import build_model
+    from ..scenario.load import load
+
+    overrides = list(overrides or [])
+    if options.duration is not None:
+        if not options.duration > 0:
+            raise InputError("must be > 0 [s]", field="--duration")
+        overrides.append(f"simulation.duration={options.duration!r}")
+    if options.plant not in PLANTS:
+        raise InputError(f"unknown plant {options.plant!r}; expected one of {', '.join(PLANTS)} (sumo: not yet)",
+                         field="--plant")
+    if options.plant != "sim":
+        try:
+            import cyclonedds.domain  # noqa: F401
+        except ImportError:
+            raise InputError("the ros2 plants need Cyclone DDS: pip install 'platoonlab[deploy]'",
+                             field="--plant") from None
+    loaded = load(target, overrides)
+    model = build_model(loaded)
+    check_deployable(loaded, model)
+    n = model.vehicles.n
+    vehicles = list(range(n)) if options.vehicles is None else sorted(set(options.vehicles))
+    bad = [v for v in vehicles if not 0 <= v < n]
+    if bad:
+        raise InputError(f"vehicle {bad[0]} is not in the platoon (0..{n - 1})", field="--vehicles")
+    for f in options.faults:
+        if f.vehicle not in vehicles:
+            raise InputError(f"{f.text()}: vehicle {f.vehicle} does not run here (--vehicles)", field="--fault")
+    peers = read_peers(options.peers, n) if options.peers is not None else Peers(free_loopback_ports(n))
+    addresses, start_at, netns = peers.addresses, peers.start_at, peers.netns
+    duration = model.grid.n_steps * model.grid.dt
+    domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    with atomic_folder(out, force) as tmp:
+        scratch = ScratchDir("deploy")
+        robots = None
+        try:
+            log_dir = scratch.path
+            if options.plant == "ros2-sim":
+                robots = SimulatedRobots(model, vehicles, domain, log_dir)
+            started = time.perf_counter()
+            source = str(Path(target).resolve()) if Path(target).is_file() else target  # a file, or a built-in
+            fleet = Fleet(source, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
+                          loaded.scenario.seed, options.rt_priority, netns, options.plant, domain, peers.broadcast)
+            try:
+                fleet.wait_ready()
+            except RuntimeError as exc:
+                raise InputError(str(exc), field="deploy") from None
+            start_ns = (int(start_at * 1e9) if start_at is not None
+                        else time.time_ns() + int(START_AHEAD * 1e9))
+            say(f"{loaded.scenario.name}: {len(vehicles)} vehicle processes, {1 / model.grid.dt:g} Hz, {duration:g} s")
+            outcome = run_fleet(fleet, options.faults, start_ns, duration)
+            elapsed = time.perf_counter() - started
+            col = collect(model, log_dir, vehicles, start_ns)
+            for i in vehicles:
+                tail = (log_dir / f"vehicle{i}.stderr").read_text(errors="replace").strip()
+                if tail and fleet.procs[i].returncode not in (0, -signal.SIGKILL):
+                    say(f"  vehicle {i} (exit {fleet.procs[i].returncode}): {tail.splitlines()[-1]}")
+        except BaseException:
+            scratch.cleanup()
+            raise
+        finally:
+            if robots is not None:
+                robots.stop()
+        result = sim_result(model, col)
+        metrics_acc = MetricsAccumulator(loaded.scenario.metrics.settling_band,
+                                         loaded.scenario.metrics.string_amplification_floor)
+        metrics_acc.add(result)
+        metrics = metrics_acc.finish()
+        realtime = col.realtime
+        realtime.update(outcome)
+        realtime["faults"] = [f.text() for f in options.faults]
+        realtime["running"] = running_collisions(model, col.states)
+        realtime["completed_step"] = int(col.last_step[vehicles].max()) if vehicles else -1
+        metrics["realtime"] = realtime
+        whole = col.last_step == model.grid.n_steps
+        if options.twin and len(vehicles) == n and whole[0]:
+            gen = col.gen.copy()
+            for e in range(gen.shape[1]):  # a dead receiver's links: its last generation step held
+                gen[:, e] = np.maximum.accumulate(np.maximum(gen[:, e], 0))
+            twin = twin_check_folder(model, gen, col.states, whole, loaded.scenario.seed)
+            metrics["twin"] = twin
+        else:
+            metrics["twin"] = {"rms_gap_difference": None, "why": "not every vehicle ran here to the end"
+                               if len(vehicles) == n else "only a subset of vehicles ran here (--vehicles)"}
+        leader = LeaderTracking(model)
+        leader.add(result)
+        sc = loaded.scenario
+        manifest = {
+            "engine": "deploy", "integrator": model.integrator, "n_vehicles": n, "topology": sc.topology.type,
+            "controller": sc.controller.type, "network": "beacon", "channel": "udp + emulated",
+            "backend": "deploy", "attack_windows": [], "leader": leader.finish(), "runs_per_chunk": 1,
+            "deploy": {"plant": options.plant, "vehicles": vehicles,
+                       "addresses": [f"{h}:{p}" for h, p in addresses], "netns": {str(k): v for k, v in netns.items()},
+                       "broadcast": None if peers.broadcast is None else "%s:%d" % peers.broadcast,
+                       "start_realtime_ns": start_ns,
+                       "clock": realtime["clock"], "faults": realtime["faults"]},
+        }
+        rt = realtime
+        summary = [f"{sc.name}: deployed {len(vehicles)} processes x {model.grid.n_steps} steps in {elapsed:.1f} s"
+                   + (" (interrupted)" if outcome["interrupted"] else ""),
+                   f"  deadline misses {rt['deadline_misses']} / {rt['steps_logged']}, jitter p50 "
+                   f"{_ms(rt['jitter']['p50_ms'])} p99 {_ms(rt['jitter']['p99_ms'])}, beacon latency p50 "
+                   f"{_ms(rt['beacon_latency']['p50_ms'])}",
+                   f"  collisions among running vehicles {rt['running']['collisions']}, twin RMS gap difference "
+                   + ("n/a" if metrics["twin"]["rms_gap_difference"] is None
+                      else f"{metrics['twin']['rms_gap_difference']:.3g} m")]
+        tables = {"timeseries": timeseries_table(result), "links": links_table(result, model.links)}
+        execution = Execution(manifest, metrics, tables, summary, elapsed, result=result,
+                              extra_dirs={"vehicles": log_dir})
+        write_into(tmp, loaded, execution, report=report)
+        scratch.cleanup()
+    return Path(out), {"metrics": metrics, "summary": summary, "interrupted": outcome["interrupted"]}
+
+
+def _ms(value) -> str:
+    return "n/a" if value is None else f"{value:.3f} ms"
+
+
+def twin_check_folder(model, gen, states, whole, seed) -> dict:
+    from .twin import twin_check
+
+    out = twin_check(model, gen, states, whole, seed)
+    out.pop("states")
+    return out
