@@ -285,7 +285,7 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
            force: bool = False, report: bool = True, say=print) -> tuple[Path, dict]:
     """Run the scenario deployed (one process per vehicle) and write its run folder."""
     from ..kinds import Execution
-    from ..kinds.platoon import LeaderTracking, links_table, timeseries_table
+    from ..platoon.kind import LeaderTracking, links_table, timeseries_table
     from ..analysis.metrics import MetricsAccumulator
     from ..run.folders import ScratchDir, atomic_folder
     from ..run.pipeline import write_into

@@ -148,7 +148,7 @@ def running_collisions(model, states: np.ndarray) -> dict:
 def sim_result(model, col: Collected):
     """The SimResult of the deployed run (one run), as the platoon kind's tables and metrics take it."""
     from ..core.collisions import CollisionMonitor
-    from ..core.engine import SimResult
+    from ..core.model import SimResult
 
     states = col.states[:, None]  # (K+1, 1, N, 4): one run
     monitor = CollisionMonitor(1, model.vehicles.length, model.grid.dt)

@@ -18,7 +18,8 @@ import dataclasses
 
 import numpy as np
 
-from ..core.engine import PrescribedConfig, simulate
+from ..core.model import PrescribedConfig
+from ..engine import simulate
 from ..core.rng import RunKey
 from ..network.prescribed import TraceDelay
 
