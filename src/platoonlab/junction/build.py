@@ -40,7 +40,8 @@ def _vehicle(junction: Junction, arm, turn, model, distance, v_des, **overrides)
     base = dict(MODELS.get(model, MODELS["xc90"]))
     base.update({k: v for k, v in overrides.items() if v is not None})
     return CrossingVehicle(route, base["mass"], base["length"], base["a_min"], base["a_max"], base["v_max"],
-                           v_des, s0=route.s_in - distance, v0=min(v_des, base["v_max"]))
+                           v_des, s0=route.s_in - distance, v0=min(v_des, base["v_max"]),
+                           model=model if model in MODELS else "custom")
 
 
 def vehicles_of(sc: JunctionScenario, junction: Junction, key: RunKey) -> list[CrossingVehicle]:

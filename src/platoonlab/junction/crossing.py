@@ -65,6 +65,7 @@ class CrossingVehicle:
     v_des: float  # [m/s] own cruise speed
     s0: float = 0.0  # [m] arc length at t = 0
     v0: float | None = None  # [m/s] speed at t = 0 (default v_des)
+    model: str = "custom"  # its name in junction.schema.MODELS (xc90, s90, fh16), for reports
 
 
 @dataclass(frozen=True)

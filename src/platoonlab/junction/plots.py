@@ -25,7 +25,9 @@ def _figure(height=FIGSIZE[1]):
 
 
 def _label(i, v) -> str:
-    return f"{i} {v.route.name}"
+    from .schema import vehicle_label
+
+    return vehicle_label(i, v.model, v.route.arm, v.route.turn)
 
 
 def distance_plot(path: Path, res, title: str) -> Path:
@@ -212,7 +214,8 @@ def _vehicles(run_dir: Path, junction: Junction, run: int) -> list[CrossingVehic
     rows.sort(key=lambda r: r["vehicle"])
     nan_none = lambda x: None if x is None or x != x else x  # noqa: E731
     return [CrossingVehicle(Route(junction, r["arm"], r["turn"]), r["mass"], r["length"], r["a_min"], r["a_max"],
-                            r["v_max"], r["v_des"], r["s0"], nan_none(r["v0"])) for r in rows]
+                            r["v_max"], r["v_des"], r["s0"], nan_none(r["v0"]), r.get("model") or "custom")
+            for r in rows]
 
 
 def _read_detection(run_dir: Path):

@@ -133,7 +133,7 @@ def detection_table(results: list[CrossingResult], first_run: int = 0) -> pa.Tab
     return pa.table({k: np.concatenate(v) for k, v in cols.items()})
 
 
-VEHICLE_COLUMNS = ("arm", "turn", "mass", "length", "a_min", "a_max", "v_max", "v_des", "s0", "v0")
+VEHICLE_COLUMNS = ("arm", "turn", "model", "mass", "length", "a_min", "a_max", "v_max", "v_des", "s0", "v0")
 
 
 def vehicles_table(results: list[CrossingResult], first_run: int = 0) -> pa.Table:
@@ -144,6 +144,8 @@ def vehicles_table(results: list[CrossingResult], first_run: int = 0) -> pa.Tabl
     for name in VEHICLE_COLUMNS:
         if name in ("arm", "turn"):
             table[name] = [getattr(v.route, name) for _, _, v in rows]
+        elif name == "model":
+            table[name] = [v.model for _, _, v in rows]
         else:
             table[name] = np.array([np.nan if getattr(v, name) is None else getattr(v, name) for _, _, v in rows],
                                    dtype=float)

@@ -19,6 +19,12 @@ MODELS = {
     "s90": {"mass": 1850.0, "length": 4.96, "a_min": -6.0, "a_max": 3.0, "v_max": 13.9},
     "fh16": {"mass": 9000.0, "length": 6.2, "a_min": -4.0, "a_max": 1.2, "v_max": 13.9},
 }
+MODEL_NAMES = {"xc90": "Volvo XC90", "s90": "Volvo S90", "fh16": "Volvo FH16", "custom": "custom vehicle"}
+
+
+def vehicle_label(index: int, model: str | None, arm: str, turn: str) -> str:
+    """How reports name a crossing vehicle: its index, model and route ("0 Volvo XC90, S straight")."""
+    return f"{index} {MODEL_NAMES.get(model or 'custom', model)}, {arm} {turn}"
 
 
 class JunctionGeometry(Strict):

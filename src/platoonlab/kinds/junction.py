@@ -155,15 +155,19 @@ class JunctionKind(ScenarioKind):
         return written
 
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
-        from ..report.page import Section, kv_table
+        from ..report.junction_tables import metrics_table, vehicles_table
+        from ..report.page import Section
 
         if metrics is None:
             return [Section("Metrics", '<p class="note">No metrics.json in this folder.</p>')]
         runs = metrics.get("runs")
         overall = metrics.get("overall") or {}
-        note = (f'<p class="note">Over {escape(str(runs))} run(s): conflicts and cleared vehicles summed, '
-                "min crossing gap the smallest, the others averaged.</p>")
-        out = [Section("Metrics", note + kv_table({k: v for k, v in overall.items() if not isinstance(v, dict)}))]
+        note = f'<p class="note">Over {escape(str(runs))} run(s); CA: the conflicting area.</p>'
+        out = [Section("Metrics", note + metrics_table(overall))]
+        vehicles = vehicles_table(run_dir, metrics.get("occupancy_run0"))
+        if vehicles:
+            out.append(Section("Vehicles", '<p class="note">Run 0: each vehicle by model and route (arm it '
+                                           'comes from, its turn).</p>' + vehicles))
         if isinstance(overall.get("detection"), dict):
             out.append(Section("Detection", _detection_table(overall["detection"])))
         return out

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import interactive as ix
+from .junction_tables import vehicle_names
 from .plots import _first_run, _Parquet
 
 CAPTIONS = {
@@ -29,11 +30,12 @@ def build_figures(run_dir: Path, name: str, runs) -> list[dict]:
     page = ix.PageGrid(grid.times)
     palette = ix.colours(int(grid.keys.max()) + 1)
     note = f" (run 0 of {runs})" if isinstance(runs, int) and runs > 1 else ""
+    names = vehicle_names(run_dir)
     out = []
     for column, fig, png, ylabel, unit in (("distance_to_ca", "distance_to_ca", "distance_to_ca.png",
                                             "distance to the conflicting area [m]", "m"),
                                            ("speed", "speeds", "speeds.png", "speed [m/s]", "m/s")):
-        data = [ix.line(page, first[column][k], f"vehicle {int(v)}", palette[int(v) % len(palette)], unit=unit)
+        data = [ix.line(page, first[column][k], names.get(int(v), f"vehicle {int(v)}"), palette[int(v) % len(palette)], unit=unit)
                 for k, v in enumerate(grid.keys) if not np.isnan(first[column][k]).all()]
         layout = ix.layout(f"{name}: {ylabel.split(' [')[0]}{note}", "time [s]", ylabel)
         if column == "distance_to_ca":

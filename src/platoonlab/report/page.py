@@ -31,6 +31,7 @@ th { background: #f4f4f4; }
 table.metrics td { text-align: right; font-variant-numeric: tabular-nums; }
 table.metrics th { text-align: center; }
 table.metrics th.row, table.metrics td.row { text-align: left; white-space: nowrap; }
+table.metrics td.meaning { text-align: left; color: #555; font-size: 0.92em; }
 table.metrics tr.overall td { font-weight: 600; background: #fafafa; }
 table.kv th { white-space: nowrap; font-family: ui-monospace, monospace; font-weight: normal; }
 td.na { color: #888; }
@@ -41,6 +42,7 @@ td.warn { color: #a85b00; }
          margin: 1em 0; border-radius: 4px; }
 .alert ul { margin: 0.3em 0; }
 .note { color: #666; font-size: 0.9em; }
+ul.columns { margin: 0.4em 0; padding-left: 1.2em; }
 .verdict { border-left: 4px solid #2c6fbb; background: #f1f6fc; padding: 0.5em 1em; margin: 1em 0; }
 .verdict p { margin: 0.2em 0; font-size: 1.05em; }
 .verdict ul.warnings { color: #8a4b00; margin: 0.4em 0 0.2em; }

@@ -23,6 +23,17 @@ METRIC_COLUMNS = {
     "speed_error_rms": ("speed error RMS", "m/s"),
     "string_amplification": ("string amplification", "-"),
 }
+#: What each column means (analysis/metrics.py), shown under the table; e_i = gap - desired spacing.
+METRIC_MEANINGS = {
+    "spacing_error_rms": "root mean square of the spacing error e_i (gap minus desired spacing) over the run",
+    "spacing_error_max": "largest |e_i| over the run",
+    "settling_time": "first instant after which |e_i| stays inside the settling band",
+    "min_gap": "smallest bumper-to-bumper gap to the vehicle ahead, over every simulation step",
+    "collisions": "times the gap reached 0 m",
+    "max_abs_jerk": "largest |da_i/dt| of the vehicle model",
+    "speed_error_rms": "root mean square of v_i - v_0 (speed relative to the leader)",
+    "string_amplification": "max |e_i| / max |e_(i-1)|: above 1, errors grow down the platoon",
+}
 _NULL_TITLE = {"settling_time": "not settled",
                "string_amplification": "n/a: the predecessor's peak spacing error is below the floor"}
 #: Text of an empty cell where "—" would read as missing data.
@@ -117,6 +128,10 @@ def _metrics_section(metrics: dict) -> str:
                         + "".join(_metric_cell(k, v.get(k)) for k in columns) + "</tr>")
         parts.append('<table class="metrics">\n<thead>' + head + "</thead>\n<tbody>\n"
                      + "\n".join(body) + "\n</tbody>\n</table>")
+        meanings = [f"<li><b>{escape(METRIC_COLUMNS[k][0])}</b>: {escape(METRIC_MEANINGS[k])}</li>"
+                    for k in columns if k in METRIC_MEANINGS]
+        if meanings:
+            parts.append('<ul class="note columns">' + "".join(meanings) + "</ul>")
 
     per_run = metrics.get("per_run")
     if isinstance(per_run, dict) and per_run:
@@ -245,10 +260,50 @@ def animation_figures(run_dir: Path) -> list[Figure]:
     return [Figure(videos[0], ANIMATION_CAPTION)] if videos else []
 
 
+def _range(low, high, unit: str) -> str:
+    if isinstance(low, list) or isinstance(high, list):
+        return f"per vehicle (scenario.toml) {unit}"
+    return f"[{fmt_number(low)}, {fmt_number(high)}] {unit}"
+
+
+def _per_vehicle(value, unit: str) -> str:
+    if isinstance(value, list):
+        return ", ".join(fmt_number(v) for v in value) + f" {unit} (leader first)"
+    return f"{fmt_number(value)} {unit}"
+
+
+def vehicles_note(run_dir: Path) -> str:
+    """One sentence naming the vehicle model and its parameters, from scenario.toml ("" without it)."""
+    import tomllib
+
+    try:
+        sc = tomllib.loads((Path(run_dir) / "scenario.toml").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return ""
+    p = sc.get("platoon")
+    if not isinstance(p, dict) or "followers" not in p:
+        return ""
+    dyn = (p.get("dynamics") or {}).get("type", "lag")
+    if dyn == "nonlinear":
+        d = p["dynamics"]
+        model = (f"nonlinear longitudinal model (Yan 2020 eqs. 1-7: engine lag, air drag, rolling resistance; "
+                 f"feedback-linearizing throttle), mass {_per_vehicle(d.get('mass', 1500.0), 'kg')}, "
+                 f"engine lag {_per_vehicle(p.get('lag', 0.5), 's')}")
+    else:
+        model = f"third-order lag model a' = (u - a)/T, T = {_per_vehicle(p.get('lag', 0.5), 's')}"
+    leader = (sc.get("leader") or {}).get("type", "?")
+    n = int(p["followers"])
+    return (f"Vehicles: 0 is the leader ({leader} profile), 1-{n} the followers; {model}; "
+            f"length {_per_vehicle(p.get('length', 4.0), 'm')}; acceleration command "
+            f"{_range(p.get('u_min', -8.0), p.get('u_max', 2.5), 'm/s²')}.")
+
+
 def sections(run_dir: Path, metrics: dict | None) -> list[Section]:
     """Metrics, Detection (when Algorithm 1 ran) and Certificate (when ``run --certify``)."""
-    out = [Section("Metrics", _metrics_section(metrics) if metrics is not None
-                   else '<p class="note">No metrics.json in this folder.</p>')]
+    note = vehicles_note(run_dir)
+    out = [Section("Metrics", (f'<p class="note">{escape(note)}</p>' if note else "")
+                   + (_metrics_section(metrics) if metrics is not None
+                      else '<p class="note">No metrics.json in this folder.</p>'))]
     if metrics is not None and isinstance(metrics.get("detection"), dict):
         out.append(Section("Detection", _detection_section(metrics["detection"])))
     certificate = load_json(run_dir / "certificate" / "certificate.json")
