@@ -75,6 +75,35 @@ def test_resilient_scenario_gets_the_reference_and_theorem3_on_request(tmp_path)
     th3 = next(b for b in cert["printed_conditions"] if b["condition"].startswith("theorem 3"))
     assert not th3["accepted"] and th3["value"] > 0
     assert _bound(cert, "reference", "constant")["accepted"]
+    # no exact margin brackets the search: its 2 s ceiling is said as a cap, never as tau* = 2.0000 s
+    for delays in ("constant", "sawtooth"):
+        assert _bound(cert, "reference", delays)["search_cap"] == 2.0
+    assert "tau* >= 2 s (search cap)" in result.output and "tau* = 2.0000" not in result.output
+    assert "exact margin, one constant delay on every link: none (stable at every delay)" in result.output
+    assert "q = 0, m = 1 (delay terms on leader links, on neighbour links)" in result.output
+    assert "tau* = " not in result.output and "LMI check" in result.output
+
+
+@pytest.mark.slow
+def test_no_string_stability_at_a_delay_where_the_loop_itself_is_unstable(tmp_path):
+    """br-trapezoid's loop is unstable above 0.098 s (exact margin); its beacons (0.1 s period,
+    latency up to 0.05 s, br-trapezoid.toml) give information up to 0.15 s old."""
+    out = tmp_path / "cert"
+    result = runner.invoke(app, ["certify", "br-trapezoid", "--horizon", "100", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    cert = json.loads((out / "certificate.json").read_text())
+    assert cert["exact"]["constant"]["value"] == pytest.approx(0.0983, abs=5e-4)
+    assert cert["scenario_delay"]["value"] == pytest.approx(0.15)
+    assert cert["string_stability"]["unstable"] and "peak_spacing_error_gain" not in cert["string_stability"]
+    assert "peak gains" not in result.output and "the loop itself is unstable" in result.output
+    assert "UNSTABLE there" in result.output
+    assert not (out / "plots" / "string_stability.png").exists() and (out / "plots" / "bounds.png").is_file()
+    from platoonlab.report.certificate import certificate_section
+
+    html = certificate_section(cert, "plots")
+    assert "string_stability.png" not in html and "<strong>unstable</strong> there" in html
+    header = html.split("<table>", 1)[1].split("</tr>", 1)[0]
+    assert "<th></th>" not in header and header.count("<th") == 10  # no empty column
 
 
 def test_bad_certify_options_name_the_option(tmp_path):

@@ -181,8 +181,8 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     result = {"scenario": loaded.scenario.name, "controller": kind, "gains": gain_record, "grouping": grouping,
               "q": loop.q, "m": loop.m, "states": loop.size, "printed": printed,
               "delay_free_abscissa": max(lp.delay_free_abscissa() for lp in loops)}
-    say(f"{loaded.scenario.name}: {kind} closed loop, {loop.size} states, q = {loop.q}, m = {loop.m}, "
-        f"{len(loops)} vertex(es), {gain_record['note']}")
+    say(f"{loaded.scenario.name}: {kind} closed loop, {loop.size} states, q = {loop.q}, m = {loop.m} "
+        f"(delay terms on leader links, on neighbour links), {len(loops)} vertex(es), {gain_record['note']}")
 
     steps.begin("exact margins")
     margins = [exact_delay_margin(lp) for lp in loops]
@@ -192,8 +192,17 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     result["exact"] = exact
     result["exact_constant"] = constant.value
     steps.end()
-    say(f"  exact margin, one constant delay on every link: {constant.value:.4f} s [{constant.method}]; "
-        f"sampled and held (t mod h): {sampled.value:.4f} s")
+    say(f"  exact margin, one constant delay on every link: {_margin_text(constant.value)} [{constant.method}]; "
+        f"sampled and held (t mod h): {_margin_text(sampled.value, exact['sampled'].get('at_least'))}")
+
+    delay = scenario_delay(loaded)
+    result["scenario_delay"] = delay
+    if delay is not None:
+        state = ("stable there" if delay["value"] < constant.value
+                 else "UNSTABLE there: above the exact margin")
+        say(f"  this scenario's delay: {delay['value']:.4f} s ({delay['how']}); with one constant delay on every "
+            f"link the loop is {state}")
+    say("  (LMI check: the largest eigenvalue of the LMIs recomputed at the solver's matrices; < 0: they hold)")
 
     steps.begin("collocation cross-check")
     result["collocation"] = _collocation(loops, margins)
@@ -209,8 +218,8 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     bounds, matrices = [], {}
     for delays, (d, label, _) in CLASSES.items():
         ref_value, ref_member = _class_reference(delays, exact)
-        cert = _reference_bound(loops, forms, d, ref_value, [m.details.get("modes") for m in margins])
-        entry = _entry(cert, delays, label, ref_value, ref_member)
+        cert, top = _reference_bound(loops, forms, d, ref_value, [m.details.get("modes") for m in margins])
+        entry = _entry(cert, delays, label, ref_value, ref_member, top)
         bounds.append(entry)
         _keep(matrices, cert, delays)
         say(_line(entry))
@@ -247,7 +256,12 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     steps.begin("L2 gain and string stability")
     if kind == "consensus" and len(loops) == 1:
         result["attenuation"] = _attenuation(loop, tau, constant.value, say, printed)
-        result["string_stability"] = _string_stability(loaded, gain_record, tau, simulated_laws[0], say)
+        if tau < constant.value:
+            result["string_stability"] = _string_stability(loaded, gain_record, tau, simulated_laws[0], say)
+        else:  # string stability of an unstable loop means nothing: say the loop is unstable instead
+            result["string_stability"] = {"tau": tau, "unstable": True, "exact_margin": constant.value}
+            say(f"  string stability at {tau:g} s: not assessed, the loop itself is unstable at that delay "
+                f"(exact margin {constant.value:.4f} s); try --tau below it")
     steps.end()
     if l2_bound and kind == "consensus" and len(loops) == 1:
         steps.begin("reference L2 gain (LMI)")
@@ -259,6 +273,43 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     result["matrices"] = matrices
     result["timing"] = steps.timing
     return result
+
+
+def _margin_text(value: float, at_least: bool = False) -> str:
+    """An exact margin, "none" when the loop is stable at every delay, ">= x" when the scan stopped at x."""
+    if not np.isfinite(value):
+        return "none (stable at every delay)"
+    return f">= {value:g} s (stable to the scan's end)" if at_least else f"{value:.4f} s"
+
+
+def scenario_delay(loaded: LoadedScenario) -> dict | None:
+    """The largest delay this scenario's network gives its links without losses [s], and how:
+    a beacon's information age is at most its period plus its latency (a lost beacon adds a
+    period each); a prescribed delay its own maximum. None when it has no such bound (a
+    latency trace, an 802.11p channel, a random walk)."""
+    net = loaded.scenario.network
+    kind = getattr(net, "type", None)
+    if kind == "beacon":
+        if getattr(net, "channel", None) is not None:
+            return None
+
+        def top(latency):
+            return {"constant": lambda x: x.value, "uniform": lambda x: x.high}.get(latency.type, lambda x: None)(latency)
+
+        tops = [top(net.latency)] + [top(o.latency) for o in net.links if getattr(o, "latency", None) is not None]
+        if any(t is None for t in tops):
+            return None
+        lossy = getattr(net.loss, "type", "none") != "none"
+        return {"value": float(net.period + max(tops)),
+                "how": "information age: beacon period + largest latency" + (", more when beacons are lost"
+                                                                              if lossy else "")}
+    bound = {"constant": lambda x: x.value, "sinusoid": lambda x: x.mean + x.amplitude,
+             "sawtooth": lambda x: x.high}
+    delays = [net.delay] + [o.delay for o in getattr(net, "links", []) if getattr(o, "delay", None) is not None]
+    if any(getattr(d, "type", None) not in bound for d in delays):
+        return None
+    return {"value": float(max(bound[d.type](d) for d in delays)), "how": f"prescribed {net.delay.type} delay, "
+                                                                            "its maximum over the links"}
 
 
 def _collocation(loops, margins) -> dict:
@@ -280,23 +331,27 @@ def _reference_bound(loops, forms, d, class_margin: float, mode_details):
     top = min(SEARCH_TOP if d is None or not callable(d) else 1.99, 1.05 * class_margin) \
         if np.isfinite(class_margin) else SEARCH_TOP
     resolution = max(1e-3, min(0.005, 0.01 * top))
+    cap = top if not np.isfinite(class_margin) else None  # no exact margin above: the ceiling is a cap
     if forms is not None:
         modes = mode_details[0] or []
         highs = [min(top, 1.05 * m["value"]) if np.isfinite(m["value"]) else top for m in modes] or None
         if highs is not None and len(highs) != len(forms[0].distinct()):
             highs = None
-        return largest_modal_certified_delay(forms, d, top, resolution, highs)
+        return largest_modal_certified_delay(forms, d, top, resolution, highs), cap
     if len(loops) == 1:
         return largest_certified_delay(reference_stability, loops, d, high=top, resolution=resolution,
-                                       first_guess=0.85 * top)
-    return largest_certified_delay_over_vertices(reference_stability, loops, d, high=top, resolution=resolution)
+                                       first_guess=0.85 * top), cap
+    return largest_certified_delay_over_vertices(reference_stability, loops, d, high=top, resolution=resolution), cap
 
 
-def _entry(cert, delays: str, label: str, ref_value: float, ref_member: str) -> dict:
+def _entry(cert, delays: str, label: str, ref_value: float, ref_member: str, cap: float | None = None) -> dict:
+    """The certificate's summary in its class; ``search_cap`` [s] when the bound reached the
+    search's ceiling with no exact margin above it (the true bound is at least that: a cap)."""
     entry = cert.summary()
     ratio = cert.value / ref_value if np.isfinite(ref_value) and ref_value > 0 else None
+    capped = cap is not None and cert.feasible and cert.value >= cap - 1e-9
     entry.update({"delays": delays, "class": label, "exact_of_class": ref_value, "exact_member": ref_member,
-                  "ratio": ratio,
+                  "ratio": ratio, "search_cap": cap if capped else None,
                   "exceeds_exact": bool(cert.feasible and np.isfinite(ref_value) and cert.value > ref_value + 1e-3)})
     return entry
 
@@ -314,14 +369,21 @@ def _keep(matrices: dict, cert, delays: str) -> None:
         matrices[f"{cert.condition} / {delays}"] = listed(cert.matrices)
 
 
+def bound_text(entry: dict) -> str:
+    """tau* as a number, or ">= cap (search cap)" when the search stopped at its ceiling."""
+    if entry.get("search_cap") is not None:
+        return f">= {entry['search_cap']:g} s (search cap)"
+    return "—" if entry["value"] is None else f"{entry['value']:.4f} s"
+
+
 def _line(entry: dict) -> str:
     ratio = "" if entry["ratio"] is None else f", {entry['ratio']:.2f} of the exact {entry['exact_of_class']:.4f} s"
     tag = "sound" if entry["sound"] else "NOT SOUND"
     verdict = "accepted" if entry["accepted"] else ("LMIs hold, not a certificate" if entry["lmis_hold"]
                                                     else "not certified")
     flag = "  ABOVE THE EXACT MARGIN" if entry["exceeds_exact"] else ""
-    return (f"  {entry['condition']:28s} {entry['delays']:8s} tau* = {entry['value']:.4f} s{ratio} [{tag}, "
-            f"{verdict}, {entry['solver']}, margin {entry['margin']:.1e}, {entry['solve_time']:.1f} s]{flag}")
+    return (f"  {entry['condition']:28s} {entry['delays']:8s} tau* {bound_text(entry)}{ratio} [{tag}, "
+            f"{verdict}, {entry['solver']}, LMI check {entry['margin']:.1e}, {entry['solve_time']:.1f} s]{flag}")
 
 
 def _printed(kind: str, loops, exact: dict, matrices: dict, say) -> list[dict]:
@@ -336,7 +398,8 @@ def _printed(kind: str, loops, exact: dict, matrices: dict, say) -> list[dict]:
             cert = search(theorem1_condition, loops, d, high=high)
         else:
             cert = largest_theorem3_delay(loops[0], d, high=high)
-        entry = _entry(cert, delays, CLASSES[delays][1], ref_value, ref_member)
+        entry = _entry(cert, delays, CLASSES[delays][1], ref_value, ref_member,
+                       high if not np.isfinite(ref_value) else None)
         out.append(entry)
         _keep(matrices, cert, delays)
         say(_line(entry))
