@@ -475,9 +475,9 @@ class _StepBar:
 @app.command()
 @_guard
 def sweep(
-    target: str = typer.Argument(..., help="scenario file or built-in name (its [sweep] table, or --vary)"),
+    target: str = typer.Argument(..., help="scenario file or built-in name (its \\[sweep] table, or --vary)"),
     vary: Optional[list[str]] = typer.Option(None, "--vary", help="KEY=V1,V2,... values as in --set (repeat; "
-                                                                 "replaces the file's [sweep] axes)"),
+                                                                 "replaces the file's \\[sweep] axes)"),
     zipped: bool = typer.Option(False, "--zip", help="the i-th values of every axis together (default: the grid)"),
     runs: Optional[int] = typer.Option(None, "--runs", help="Monte Carlo runs per point (default: the scenario's)"),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="campaign folder (default runs/NAME-sweep)"),
@@ -534,6 +534,11 @@ def sweep(
     rate = f", {result.runs_ran / result.elapsed:.0f} runs/s" if result.ran and result.elapsed > 0 else ""
     typer.echo(f"{len(campaign.points)} points x {campaign.runs} runs: {result.ran} units run, "
                f"{result.skipped} already done, in {result.elapsed:.1f} s on {result.backend}{rate}")
+    from .campaign.report import sweep_verdict
+    from .report.verdict import verdict_lines
+
+    for line in verdict_lines(sweep_verdict(campaign, result.rows, plot)):
+        typer.echo(line)
     typer.echo(f"  summary: {out / 'summary.csv'}  report: {out / 'report.html'}")
 
 
@@ -544,8 +549,8 @@ def certify(
                                            "resilient-consensus)"),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="folder for certificate.json and plots"),
     set_: Optional[list[str]] = SetOption,
-    tau: float = typer.Option(0.15, "--tau", help="delay bound for the L2 gain and string stability [s]"),
-    horizon: float = typer.Option(300.0, "--horizon", help="simulated horizon of the margin simulations [s]"),
+    tau: float = typer.Option(0.15, "--tau", help="delay bound for the L2 gain and string stability \\[s]"),
+    horizon: float = typer.Option(300.0, "--horizon", help="simulated horizon of the margin simulations \\[s]"),
     gains: str = typer.Option("initial", "--gains", help="initial, final (of a run) or box (initial..final)"),
     grouping: str = typer.Option("single", "--grouping",
                                  help="delays: single (one on every link), common (one per kind), per-link"),

@@ -22,6 +22,50 @@ DEFAULT_METRICS = ("spacing_error_max", "min_gap", "collided", "detected", "dete
 UNITS = {**{k: unit for k, (_, unit) in METRIC_COLUMNS.items() if unit not in ("", "-")},
          "detection_time": "s", "min_crossing_gap": "s", "mean_delay": "s"}
 MAX_LINES = 10
+#: A metric whose values over the grid spread by less than this share of their magnitude is
+#: flat: its axis is not zoomed into that noise but shows +-MIN_SPAN/2 of its magnitude.
+FLAT_RELATIVE = 1e-3
+MIN_SPAN = 0.1
+
+
+def spread(values) -> tuple[float, float, bool]:
+    """(lowest, highest, flat) of the finite values: flat when they spread by less than
+    FLAT_RELATIVE of their magnitude (or are all equal)."""
+    x = np.asarray([v for v in values if v is not None], dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return math.nan, math.nan, False
+    lo, hi = float(x.min()), float(x.max())
+    return lo, hi, hi - lo <= FLAT_RELATIVE * max(abs(lo), abs(hi))
+
+
+def _flatten(arrays: list) -> np.ndarray:
+    return np.concatenate([np.ravel(np.asarray(a, dtype=float)) for a in arrays]) if arrays else np.array([])
+
+
+def _sensible_ylim(ax, means: list, drawn: list) -> bool:
+    """Keep a flat metric's axis from zooming into its noise (the 4th decimal drawn as a
+    trend): when the means over the grid are flat (:func:`spread`), show +-MIN_SPAN/2 of
+    their magnitude (widened to every band and interval drawn). True when flat."""
+    ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+    lo, hi, flat = spread(_flatten(means))
+    if not flat:
+        return False
+    centre, half = 0.5 * (lo + hi), 0.5 * MIN_SPAN * max(abs(lo), abs(hi))
+    if half == 0.0:
+        half = 1.0  # every value 0: any range shows it
+    every = _flatten(drawn)
+    every = every[np.isfinite(every)]
+    low, high = centre - half, centre + half
+    if every.size:
+        low, high = min(low, float(every.min())), max(high, float(every.max()))
+    ax.set_ylim(low, high)
+    return True
+
+
+def integer_axis(axis) -> bool:
+    """Every value an integer (a follower count): drawn and written as 4, not 4.0."""
+    return all(isinstance(v, int) and not isinstance(v, bool) for v in axis.values)
 
 
 def available(rows: list[dict]) -> list[str]:
@@ -76,6 +120,7 @@ def _plot(campaign, rows, metric, axis, plots_dir):
         groups.setdefault(", ".join(f"{a.key}={label(values[a.key])}" for a in others), []).append(row)
     fig, (ax,) = new_figure()
     shown = list(groups.items())[:MAX_LINES]
+    drawn, means = [], []
     for i, (name, group) in enumerate(shown):
         def x_of(r):
             value = campaign.points[r["point"]][axis.key]
@@ -86,6 +131,8 @@ def _plot(campaign, rows, metric, axis, plots_dir):
         centre, low, high, band_low, band_high = (None if c is None else np.array(c, dtype=float)
                                                   for c in _series(group, metric))
         color = f"C{i % 10}"
+        drawn += [c for c in (centre, low, high, band_low, band_high) if c is not None]
+        means.append(centre)
         if band_low is not None and len(x) > 1:
             ax.fill_between(x, band_low, band_high, color=color, alpha=0.12, linewidth=0,
                             label="p5-p95 of runs" if i == 0 else None)
@@ -96,12 +143,17 @@ def _plot(campaign, rows, metric, axis, plots_dir):
     if not numeric:
         ax.set_xticks(range(len(labels)), labels, rotation=20 if max(len(s) for s in labels) > 8 else 0,
                       ha="right" if max(len(s) for s in labels) > 8 else "center")
+    elif integer_axis(axis):
+        ax.set_xticks([float(v) for v in axis.values], [str(v) for v in axis.values])
     title = RATES.get(metric, metric).replace("_", " ")
     unit = UNITS.get(metric)
     ax.set_ylabel(title + (f" [{unit}]" if unit else ""))
     ax.set_xlabel(axis.key)
+    flat = False
     if metric in RATES:
         ax.set_ylim(-0.03, 1.03)
+    else:
+        flat = _sensible_ylim(ax, means, drawn)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
     stem = f"{RATES.get(metric, metric)}-vs-{axis.key.replace('.', '_')}"
@@ -111,4 +163,7 @@ def _plot(campaign, rows, metric, axis, plots_dir):
             else "mean over runs with its 95 % confidence interval, band p5-p95 of runs")
     caption = f"{title} against {axis.key}: {what}" + (", one line per value of the other parameters" if others
                                                           else "") + more + "."
+    if flat:
+        caption += (f" Flat: the means agree within {FLAT_RELATIVE:.1%} of their value (no effect of the "
+                    f"parameters beyond noise), drawn on ±{MIN_SPAN / 2:.0%} of it, not zoomed into the noise.")
     return path, caption

@@ -8,7 +8,9 @@ from html import escape
 from pathlib import Path
 
 from ..report.page import Figure, Section, fmt_number, kv_table, render_page, write_text_atomically
-from .plots import UNITS, chosen_metrics
+from ..report.verdict import Verdict
+from .grid import label
+from .plots import FLAT_RELATIVE, UNITS, chosen_metrics, spread
 from .spec import Campaign
 from .summary import RATES
 
@@ -29,7 +31,8 @@ def _points_table(campaign: Campaign, rows: list[dict], metrics: list[str]) -> s
     body = []
     for row in rows:
         values = campaign.points[row["point"]]
-        cells = "".join(f"<td class='row'>{escape(str(row.get(a.key, values[a.key])))}</td>" for a in campaign.axes)
+        # the point's own values (TOML-typed: 4 followers, not the summary's 4.0)
+        cells = "".join(f"<td class='row'>{escape(label(values[a.key]))}</td>" for a in campaign.axes)
         cells += _cell(row["runs"])
         for m in metrics:
             if m in RATES:
@@ -69,7 +72,51 @@ def write_campaign_report(campaign: Campaign, rows: list[dict], folder: Path, pl
     sections = [Section("Grid", grid),
                 Section("Results per point", note + _points_table(campaign, rows, chosen_metrics(rows, metrics)))]
     figures = [Figure(str(path.relative_to(folder)), caption) for path, caption in plots]
-    return write_text_atomically(folder / "report.html", render_page(folder, manifest, sections, figures))
+    return write_text_atomically(folder / "report.html", render_page(folder, manifest, sections, figures,
+                                                                     verdict=sweep_verdict(campaign, rows, metrics)))
+
+
+def _range(axis) -> str:
+    labels = axis.labels()
+    return f"{axis.key} {labels[0]}" + (f" to {labels[-1]}" if len(labels) > 1 else "")
+
+
+def sweep_verdict(campaign: Campaign, rows: list[dict], metrics: list[str] | None = None) -> Verdict:
+    """What the sweep found, per chosen metric: its value at every point when flat (the means
+    within FLAT_RELATIVE of each other), else its range over the grid with the points where it
+    is lowest and highest; rates as events in runs. Warnings: missing runs, flat metrics."""
+    done = sum(r["runs"] for r in rows)
+    what = (f"{len(campaign.points)} points x {campaign.runs} runs of {campaign.base.get('name', 'a scenario')} "
+            f"over {', '.join(_range(a) for a in campaign.axes)}")
+    clauses, warnings = [], []
+    for m in chosen_metrics(rows, metrics):
+        title = RATES.get(m, m).replace("_", " ")
+        if m in RATES:
+            out = RATES[m]
+            events = sum(round(r.get(out, 0.0) * r.get(f"{out}_n", 0)) for r in rows
+                         if isinstance(r.get(out), (int, float)) and not math.isnan(r[out]))
+            runs = sum(r.get(f"{out}_n", 0) for r in rows)
+            noun = {"collided": "a collision", "detected": "an attack detected"}.get(m, m)
+            clauses.append(f"{noun} in {events} of {runs} runs")
+            continue
+        means = [r.get(f"{m}_mean") for r in rows]
+        lo, hi, flat = spread(means)
+        if math.isnan(lo):
+            continue
+        unit = UNITS.get(m, "")
+        unit = f" {unit}" if unit else ""
+        if flat:
+            clauses.append(f"{title} {fmt_number(float(f'{0.5 * (lo + hi):.4g}'))}{unit} at every point")
+            warnings.append(f"{title} does not change over the grid (the means agree within {FLAT_RELATIVE:.1%}): "
+                            "these parameters have no effect on it here")
+        else:
+            finite = [(v, r) for v, r in zip(means, rows) if isinstance(v, (int, float)) and not math.isnan(v)]
+            low_row, high_row = min(finite, key=lambda p: p[0])[1], max(finite, key=lambda p: p[0])[1]
+            clauses.append(f"{title} from {lo:.4g}{unit} ({low_row['label']}) to {hi:.4g}{unit} ({high_row['label']})")
+    missing = len(campaign.points) * campaign.runs - done
+    if missing > 0:
+        warnings.insert(0, f"{missing} runs are missing: the campaign is not finished")
+    return Verdict(f"{what}: " + ("; ".join(clauses) if clauses else "no metrics") + ".", tuple(warnings))
 
 
 def _name(campaign: Campaign) -> str:
