@@ -1,6 +1,8 @@
 """The SUMO co-simulation back-end: SUMO moves the vehicles, platoonlab does the rest."""
 
+import json
 import os
+import re
 import subprocess
 import sys
 
@@ -60,6 +62,11 @@ def test_run_folder_has_fcd_a_sumocfg_and_a_replay(tmp_path):
     for name in ("fcd.xml", "run.sumocfg", "platoon.rou.xml", "road.net.xml", "replay.py"):
         assert (sumo / name).is_file(), name
     assert (sumo / "fcd.xml").read_text().count("<timestep") == 201
+    # the manifest names the SUMO that ran: the libsumo fcd.xml's header says wrote it, and its
+    # eclipse-sumo of the same release (pyproject.toml pins both)
+    recorded = json.loads((folder / "manifest.json").read_text())["sumo"]
+    header = re.search(r"by Eclipse SUMO libsumo v?(\d+\.\d+\.\d+)", (sumo / "fcd.xml").read_text()[:2000])
+    assert header is not None and recorded["eclipse-sumo"] == header.group(1) == recorded["libsumo"]
     replay = subprocess.run([sys.executable, "replay.py"], cwd=sumo, capture_output=True, text=True,
                             env={**os.environ, "SUMO_BINARY": "sumo", "REPLAY_CHECK": "1"}, timeout=120)
     assert replay.returncode == 0, replay.stderr

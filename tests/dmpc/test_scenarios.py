@@ -130,7 +130,7 @@ def test_a_missing_solver_is_named_with_its_pip_command_before_any_work(monkeypa
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "daqp" else real(name, *a))
     with pytest.raises(InputError) as err:
         build_model(load("dmpc-paper"))
-    assert err.value.field == "controller.solver" and "pip install 'platoonlab[mpc]'" in str(err.value)
+    assert err.value.field == "controller.solver" and "-m pip install" in str(err.value) and "[mpc]" in str(err.value)
     out = tmp_path / "run"
     line = one_error_line(runner.invoke(app, ["run", "dmpc-paper", "--out", str(out)]))
     assert "daqp" in line and not out.exists()

@@ -180,5 +180,8 @@ def test_a_missing_optional_package_exits_2_with_the_pip_command_before_any_work
     out = tmp_path / "x"
     extra_args = ["--out", str(out)] if args[0] in ("run", "certify") else []
     line = one_line_exit_2(invoke(*args, *extra_args))
-    assert field in line and f"pip install 'platoonlab[{extra}]'" in line and module in line
+    assert field in line and module in line
+    from platoonlab.extras import install_command
+
+    assert install_command(extra) in line  # tests/unit/test_extras.py: the command for this environment
     assert not out.exists()

@@ -139,7 +139,7 @@ def test_without_plotly_the_page_shows_the_pngs_and_the_pip_command(tmp_path, mo
     folder, _ = run_scenario(load("lpf-trapezoid", ["simulation.duration=3"]), tmp_path / "run", report=False)
     monkeypatch.setattr(render, "plotly_available", lambda: False)
     page = write_report(folder).read_text()
-    assert "pip install &#x27;platoonlab[report]&#x27;" in page
+    assert "-m pip install" in page and "[report]" in page
     assert "plotly.min.js" not in page, page[page.find("plotly.min.js") - 300:page.find("plotly.min.js") + 60]
     assert 'class="plotly-figure"' not in page
     for name in ("spacing_errors", "speeds", "accelerations", "information_age", "gains"):

@@ -172,7 +172,9 @@ class DaskBackend:
         try:
             from distributed import Client
         except ImportError:
-            raise InputError("needs the optional package 'distributed': pip install 'platoonlab[dask]'",
+            from ..extras import install_command
+
+            raise InputError(f"needs the optional package 'distributed': {install_command('dask')}",
                              field="--scheduler") from None
         check_address(address)
         _quiet_distributed()

@@ -46,11 +46,13 @@ class Requirement:
 
 
 def check_requirements(requirements: Iterable[Requirement], source: str | None = None) -> None:
-    """InputError (exit 2) naming the field and the pip command for the first missing package."""
+    """InputError (exit 2) naming the field and the install command for the first missing package."""
+    from ..extras import install_command
+
     for req in requirements:
         if req.missing():
             raise InputError(f"{req.why} needs the optional package {req.module!r}: "
-                             f"pip install 'platoonlab[{req.extra}]'", source=source, field=req.field)
+                             f"{install_command(req.extra)}", source=source, field=req.field)
 
 
 @dataclass

@@ -27,7 +27,6 @@ SIGNIFICANT = 4  # digits kept per value in the page (the Parquet files keep the
 FIGURES_FILE = "figures.json"  # under plots/
 ASSET_DIR = "report_assets"
 PLOTLY_JS = "plotly.min.js"
-PIP_REPORT = "pip install 'platoonlab[report]'"
 ATTACK_FILL = "rgba(214,39,40,0.10)"
 #: Ten distinguishable colours (matplotlib's tab10, as the PNGs use).
 TAB10 = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",

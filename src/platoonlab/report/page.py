@@ -161,7 +161,8 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
     out, and a note says how to get the interactive page)."""
     if not figures:
         return Section(heading, '<p class="note">No plots.</p>')
-    from .interactive import FIGURES_FILE, PIP_REPORT, embed_json
+    from ..extras import install_command
+    from .interactive import FIGURES_FILE, embed_json
 
     parts = []
     if any(fig.plot is not None for fig in figures):
@@ -169,7 +170,7 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
                      f'plots/{FIGURES_FILE}</a>; at full resolution in the Parquet files.</p>')
     if not interactive and any(fig.plot is not None for fig in figures):
         parts.append(f'<p class="note">Static figures: the interactive ones (zoom, pan, values on hover, '
-                     f'vehicles toggled in the legend) need Plotly: <code>{escape(PIP_REPORT)}</code>, '
+                     f'vehicles toggled in the legend) need Plotly: <code>{escape(install_command("report"))}</code>, '
                      f'then <code>platoonlab report DIR</code>.</p>')
     for fig in figures:
         stem = fig.stem

@@ -77,6 +77,10 @@ def manifest(loaded: LoadedScenario, execution: Execution, resolved_toml: str) -
         "python": platform.python_version(),
         "numpy": np.__version__,
     }
+    if execution.manifest.get("backend") == "sumo":  # SUMO moved the vehicles: which SUMO
+        from ..adapters.sumo.tools import sumo_versions
+
+        tail["sumo"] = sumo_versions()
     return {**shared, **execution.manifest, **tail}
 
 

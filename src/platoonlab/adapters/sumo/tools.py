@@ -19,8 +19,23 @@ def sumo_home() -> Path:
     try:
         import sumo
     except ImportError:
-        raise SumoUnavailable("SUMO is not installed: pip install 'platoonlab[sumo]'") from None
+        from ...extras import install_command
+
+        raise SumoUnavailable(f"SUMO is not installed: {install_command('sumo')}") from None
     return Path(sumo.SUMO_HOME)
+
+
+def sumo_versions() -> dict[str, str]:
+    """The installed SUMO packages and their versions (for the manifest of a SUMO run)."""
+    from importlib import metadata
+
+    out = {}
+    for name in ("eclipse-sumo", "libsumo", "sumo-data"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
 
 
 def binary(name: str) -> Path:
