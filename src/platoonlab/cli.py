@@ -417,6 +417,12 @@ def compare(
         if phases:
             phases[-1].__exit__(*sys.exc_info())
     typer.echo((folder / "compare.md").read_text(), nl=False)
+    from .report.compare import compare_verdict
+    from .report.verdict import verdict_lines
+
+    summary = json.loads((folder / "compare.json").read_text())
+    for line in verdict_lines(compare_verdict(summary["scenario"], summary["metrics"])):
+        typer.echo(line)
     typer.echo(f"report: {folder / 'report.html'}")
 
 

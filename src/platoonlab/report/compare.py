@@ -12,9 +12,37 @@ from .platoon import METRIC_COLUMNS
 from .style import DPI, FIGSIZE, save_figure
 
 
-def write_compare_report(folder: Path, scenario: str, table: dict, outputs: dict, verdict: str = "") -> Path:
-    """The comparison page: the table, then the overlaid figures, drawn by the page (Plotly,
-    plotly.js beside it) or, without Plotly, as PNGs."""
+def compare_verdict(scenario: str, table: dict):
+    """Which controller did best and worst on the spacing error, the smallest gap, and the
+    collisions of each (table: controller -> overall metrics, as compare.json holds)."""
+    from .verdict import Verdict, _g
+
+    def pick(key, best):
+        have = [(m[key], name) for name, m in table.items() if isinstance(m.get(key), (int, float))]
+        return best(have) if have else None
+
+    what = f"{len(table)} controllers on {scenario}"
+    parts, warnings = [], []
+    low, high = pick("spacing_error_max", min), pick("spacing_error_max", max)
+    if low and high:
+        parts.append(f"spacing error up to {_g(low[0], 'm')} with {low[1]} (the smallest) and {_g(high[0], 'm')} "
+                     f"with {high[1]} (the largest)")
+    gap = pick("min_gap", min)
+    if gap:
+        parts.append(f"smallest gap {_g(gap[0], 'm')} ({gap[1]})")
+    crashed = {name: int(m["collisions"]) for name, m in table.items()
+               if isinstance(m.get("collisions"), (int, float)) and m["collisions"] > 0}
+    parts.append("no collision" if not crashed else
+                 "collisions: " + ", ".join(f"{n} {c}" for n, c in crashed.items()))
+    if crashed:
+        warnings.append(f"{', '.join(crashed)} collided")
+    return Verdict(f"{what}: " + "; ".join(parts) + " (worst over followers and runs).", tuple(warnings))
+
+
+def write_compare_report(folder: Path, scenario: str, table: dict, outputs: dict) -> Path:
+    """The comparison page: the verdict, the table, then the overlaid figures, drawn by the
+    page (Plotly, plotly.js beside it) or, without Plotly, as PNGs."""
+    from .verdict import verdict_html
     from .interactive import plotly_available, write_figures, write_plotly_asset
     from .page import Figure, figures_section
 
@@ -28,6 +56,11 @@ def write_compare_report(folder: Path, scenario: str, table: dict, outputs: dict
     else:
         figures = [Figure(f"plots/{p.name}", spec["caption"]) for p, spec in zip(_pngs(plots, scenario, outputs), specs)]
     head = "".join(f"<th>{escape(label)}{f' [{unit}]' if unit else ''}</th>" for label, unit in METRIC_COLUMNS.values())
+    from .platoon import METRIC_MEANINGS
+
+    meanings = ('<ul class="note columns">' + "".join(f"<li><b>{escape(METRIC_COLUMNS[k][0])}</b>: "
+                                                      f"{escape(METRIC_MEANINGS[k])}</li>" for k in METRIC_COLUMNS
+                                                      if k in METRIC_MEANINGS) + "</ul>")
     rows = []
     for name, metrics in table.items():
         cells = "".join(f"<td>{'—' if metrics.get(k) is None else escape(fmt_number(metrics[k]))}</td>"
@@ -36,10 +69,10 @@ def write_compare_report(folder: Path, scenario: str, table: dict, outputs: dict
     section = figures_section(figures, interactive=interactive)
     page = (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{escape(scenario)} — comparison</title>"
             f"<style>{CSS}</style></head><body><h1>{escape(scenario)}: controllers compared</h1>"
-            + (f"<div class='verdict'>{verdict}</div>" if verdict else "")
+            + verdict_html(compare_verdict(scenario, table))
             + f"<p class='description'>Each controller's full run (report, data) is linked from its name. "
             f"Metrics are worst cases over followers and runs.</p>"
-            f"<table class='metrics'><tr><th class='row'>controller</th>{head}</tr>{''.join(rows)}</table>"
+            f"<table class='metrics'><tr><th class='row'>controller</th>{head}</tr>{''.join(rows)}</table>{meanings}"
             f"{section.body}")
     if interactive:
         from .interactive import ASSET_DIR, DRAW_SCRIPT, PLOTLY_JS

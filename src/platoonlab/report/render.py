@@ -3,6 +3,7 @@ manifest names (folders written before manifests named their kind are platoon ru
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from ..core.errors import InputError
@@ -30,6 +31,41 @@ def folder_kind(run_dir: Path):
     return kind, manifest
 
 
+#: plots/.platoonlab: the files platoonlab drew into plots/ the last time (a JSON list of
+#: names, as a campaign's plots/ has), so that the next drawing removes those it no longer draws.
+PLOTS_INDEX = ".platoonlab"
+VIDEOS = ("animation.mp4", "animation.gif")
+
+
+def drawn_before(plots: Path) -> set[str] | None:
+    """The names platoonlab drew into ``plots`` last time, or None for a folder from before the index."""
+    try:
+        names = json.loads((plots / PLOTS_INDEX).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return {str(n) for n in names} if isinstance(names, list) else None
+
+
+def forget_stale(plots: Path, before: set[str] | None, written) -> None:
+    """Remove what platoonlab drew before and did not draw now (a PNG from an earlier
+    ``--static`` of a figure the page now draws itself: it would be linked beside data it
+    may no longer show), then record what it drew now. Files platoonlab did not write stay.
+    A folder without the index (older versions): the PNGs of the page's figures
+    (figures.json names them) and the videos are the ones platoonlab wrote."""
+    from .interactive import read_figures
+
+    plots = Path(plots)
+    now = {Path(p).name for p in written if Path(p).parent == plots}
+    if before is None:
+        before = {Path(f["png"]).name for f in read_figures(plots.parent) if isinstance(f.get("png"), str)}
+        before |= set(VIDEOS)
+    for name in before - now:
+        if Path(name).name == name and name != PLOTS_INDEX:  # a bare file name, never a path
+            (plots / name).unlink(missing_ok=True)
+    if plots.is_dir():
+        write_text_atomically(plots / PLOTS_INDEX, json.dumps(sorted(now)) + "\n")
+
+
 def write_report(run_dir: Path, replot: bool = True, static: bool = False) -> Path:
     """Write ``run_dir/report.html`` (atomically) and return its path; the plots are drawn
     again first when ``replot`` is true or ``run_dir/plots`` is missing. Each figure is
@@ -43,7 +79,9 @@ def write_report(run_dir: Path, replot: bool = True, static: bool = False) -> Pa
         import pyarrow.parquet  # noqa: F401
     page_draws = plotly_available()  # the interactive figures: the page draws them, no PNG needed
     if replot or not (run_dir / "plots").is_dir():
-        kind.write_plots(run_dir, static=static, interactive=page_draws)
+        before = drawn_before(run_dir / "plots")
+        written = kind.write_plots(run_dir, static=static, interactive=page_draws)
+        forget_stale(run_dir / "plots", before, written)
     metrics = load_json(run_dir / "metrics.json")
     metrics = metrics if isinstance(metrics, dict) else None
     figures = kind.report_figures(run_dir, manifest, metrics)
