@@ -69,11 +69,17 @@ def test_a_flat_metric_is_shown_on_a_sensible_range_and_said_flat(campaign, tmp_
     verdict = re.search(r'<div class="verdict" id="verdict"><p>(.*?)</p>', body).group(1)
     assert "spacing error max 0.9372 m at every point" in verdict
     assert "min gap from 4.52 m (platoon.followers=16, network.loss.p=0.3) to 5 m" in verdict
-    assert "a collision in 3 of 60 runs" in verdict  # 0.1 x 10 runs at each of the 3 lossy points
+    assert "3 of 60 runs collided" in verdict  # 0.1 x 10 runs at each of the 3 lossy points
     assert "no effect on it here" in body
     table = body.split("<h2>Results per point</h2>", 1)[1].split("</table>", 1)[0]
     first_cells = re.findall(r"<tr><td class='row'>([^<]*)</td>", table)
     assert first_cells[:3] == ["4", "4", "8"]  # 4, not 4.0
+
+
+def test_rounding_noise_around_zero_is_flat_not_a_trend(campaign):
+    rows = _rows(campaign, lambda v: 5e-13 * (1 + _noise(v) * 1e3), lambda v: 5.0 - v["network.loss.p"])
+    v = sweep_verdict(campaign, rows)
+    assert "spacing error max 0 m at every point" in v.sentence and "nothing excites it" in v.warnings[0]
 
 
 def test_no_warning_when_every_metric_moves(campaign):

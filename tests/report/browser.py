@@ -48,6 +48,30 @@ FIGURES_JS = r"""
 """
 
 
+#: What a reader sees first, and every file the page refers to (run in the page): the first
+#: element of the body after the title and description, the verdict's place against every
+#: section heading, figure and table, and every relative link (a, img, video, script).
+LAYOUT_JS = r"""
+(() => {
+  const skip = el => ["H1", "STYLE", "SCRIPT"].includes(el.tagName) || el.matches("p.description");
+  const first = [...document.body.children].find(el => !skip(el));
+  const verdict = document.getElementById("verdict");
+  const top = el => el.getBoundingClientRect().top + window.scrollY;
+  const others = [...document.querySelectorAll("h2, figure, table")].map(top);
+  const refs = [...document.querySelectorAll("a[href], img[src], video[src], script[src], link[href]")].map(
+    el => el.getAttribute(el.hasAttribute("href") ? "href" : "src"));
+  return JSON.stringify({
+    first: first ? (first.id || first.tagName.toLowerCase()) : null,
+    verdict: verdict ? verdict.innerText.trim() : null,
+    verdictTop: verdict ? top(verdict) : null,
+    verdictBottom: verdict ? top(verdict) + verdict.getBoundingClientRect().height : null,
+    firstOther: others.length ? Math.min(...others) : null,
+    refs: refs.filter(r => r && !/^(https?:|data:|#|mailto:|javascript:)/.test(r)),
+  });
+})()
+"""
+
+
 def chromium_binary() -> str | None:
     for name in ("chromium", "chromium-browser", "google-chrome", "chrome"):
         path = shutil.which(name)
@@ -63,6 +87,7 @@ class PageVisit:
     requests: list[str] = field(default_factory=list)
     failed: list[str] = field(default_factory=list)
     figures: dict = field(default_factory=dict)
+    layout: dict = field(default_factory=dict)  # LAYOUT_JS: what comes first, the relative links
     load_ms: float | None = None  # navigation start to the load event, in the page's clock
     drawn_ms: float | None = None  # navigation start to every figure drawn
     start_ms: float | None = None  # navigation start to plotly.js loaded (the figures start drawing)
@@ -119,8 +144,10 @@ class Chromium:
         with urllib.request.urlopen(request, timeout=30) as response:
             return json.loads(response.read().decode())
 
-    def visit(self, page: Path, screenshot: Path | None = None, timeout: float = 120.0) -> PageVisit:
-        """Open ``page`` (a file) in a new tab; wait until it loaded and its figures drew."""
+    def visit(self, page: Path, screenshot: Path | None = None, timeout: float = 120.0,
+              full_page: bool = True) -> PageVisit:
+        """Open ``page`` (a file) in a new tab; wait until it loaded and its figures drew.
+        ``full_page`` False: the screenshot is the first screen only (what a reader sees first)."""
         url = Path(page).resolve().as_uri()
         target = self._http("/json/new?about:blank", method="PUT")
         ws = self._websocket.create_connection(target["webSocketDebuggerUrl"], timeout=timeout, suppress_origin=True)
@@ -179,11 +206,19 @@ class Chromium:
                 time.sleep(0.05)
             time.sleep(0.3)  # late events (a video's metadata, a console message)
             visit.figures = json.loads(evaluate(FIGURES_JS))
+            visit.layout = json.loads(evaluate(LAYOUT_JS))
             timing = json.loads(evaluate("JSON.stringify(performance.getEntriesByType('navigation')[0])") or "{}")
             visit.load_ms = timing.get("loadEventEnd")
             visit.drawn_ms = float(visit.figures["drawn"]) if visit.figures.get("drawn") else None
             visit.start_ms = float(visit.figures["start"]) if visit.figures.get("start") else None
-            if screenshot is not None:
+            if screenshot is not None and not full_page:
+                import base64
+
+                shot = call("Page.captureScreenshot", format="png")
+                screenshot.parent.mkdir(parents=True, exist_ok=True)
+                screenshot.write_bytes(base64.b64decode(shot["data"]))
+                visit.screenshot = screenshot
+            elif screenshot is not None:
                 metrics = call("Page.getLayoutMetrics")
                 height = int(min(metrics["cssContentSize"]["height"], 16000))
                 call("Emulation.setDeviceMetricsOverride", width=self.width, height=height, deviceScaleFactor=1,
@@ -226,6 +261,15 @@ class Chromium:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def missing_files(visit: PageVisit, folder: Path) -> list[str]:
+    """The relative links of the page (LAYOUT_JS) that name no file under ``folder``."""
+    from urllib.parse import unquote, urlparse
+
+    root = Path(folder)
+    return [ref for ref in visit.layout.get("refs", [])
+            if not (root / unquote(urlparse(ref).path)).exists()]
 
 
 def outside(visit: PageVisit, folder: Path) -> list[str]:

@@ -26,17 +26,20 @@ MAX_LINES = 10
 #: flat: its axis is not zoomed into that noise but shows +-MIN_SPAN/2 of its magnitude.
 FLAT_RELATIVE = 1e-3
 MIN_SPAN = 0.1
+#: Below this magnitude (SI units: 1 nm, 1 ns) a value is rounding noise around zero: flat too.
+FLAT_ABSOLUTE = 1e-9
 
 
 def spread(values) -> tuple[float, float, bool]:
     """(lowest, highest, flat) of the finite values: flat when they spread by less than
-    FLAT_RELATIVE of their magnitude (or are all equal)."""
+    FLAT_RELATIVE of their magnitude (or are all equal), or all lie within FLAT_ABSOLUTE of 0."""
     x = np.asarray([v for v in values if v is not None], dtype=float)
     x = x[np.isfinite(x)]
     if x.size == 0:
         return math.nan, math.nan, False
     lo, hi = float(x.min()), float(x.max())
-    return lo, hi, hi - lo <= FLAT_RELATIVE * max(abs(lo), abs(hi))
+    magnitude = max(abs(lo), abs(hi))
+    return lo, hi, hi - lo <= FLAT_RELATIVE * magnitude or magnitude < FLAT_ABSOLUTE
 
 
 def _flatten(arrays: list) -> np.ndarray:
@@ -52,8 +55,8 @@ def _sensible_ylim(ax, means: list, drawn: list) -> bool:
     if not flat:
         return False
     centre, half = 0.5 * (lo + hi), 0.5 * MIN_SPAN * max(abs(lo), abs(hi))
-    if half == 0.0:
-        half = 1.0  # every value 0: any range shows it
+    if max(abs(lo), abs(hi)) < FLAT_ABSOLUTE:
+        centre, half = 0.0, 1.0  # rounding noise around 0: any range shows it as 0
     every = _flatten(drawn)
     every = every[np.isfinite(every)]
     low, high = centre - half, centre + half

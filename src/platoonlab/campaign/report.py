@@ -10,7 +10,7 @@ from pathlib import Path
 from ..report.page import Figure, Section, fmt_number, kv_table, render_page, write_text_atomically
 from ..report.verdict import Verdict
 from .grid import label
-from .plots import FLAT_RELATIVE, UNITS, chosen_metrics, spread
+from .plots import FLAT_ABSOLUTE, FLAT_RELATIVE, UNITS, chosen_metrics, spread
 from .spec import Campaign
 from .summary import RATES
 
@@ -96,8 +96,8 @@ def sweep_verdict(campaign: Campaign, rows: list[dict], metrics: list[str] | Non
             events = sum(round(r.get(out, 0.0) * r.get(f"{out}_n", 0)) for r in rows
                          if isinstance(r.get(out), (int, float)) and not math.isnan(r[out]))
             runs = sum(r.get(f"{out}_n", 0) for r in rows)
-            noun = {"collided": "a collision", "detected": "an attack detected"}.get(m, m)
-            clauses.append(f"{noun} in {events} of {runs} runs")
+            verb = {"collided": "collided", "detected": "detected an attack"}.get(m, m)
+            clauses.append(f"{events} of {runs} runs {verb}")
             continue
         means = [r.get(f"{m}_mean") for r in rows]
         lo, hi, flat = spread(means)
@@ -105,7 +105,10 @@ def sweep_verdict(campaign: Campaign, rows: list[dict], metrics: list[str] | Non
             continue
         unit = UNITS.get(m, "")
         unit = f" {unit}" if unit else ""
-        if flat:
+        if flat and max(abs(lo), abs(hi)) < FLAT_ABSOLUTE:
+            clauses.append(f"{title} 0{unit} at every point (below {FLAT_ABSOLUTE:g}: rounding noise)")
+            warnings.append(f"{title} is 0 at every point: nothing excites it in this scenario")
+        elif flat:
             clauses.append(f"{title} {fmt_number(float(f'{0.5 * (lo + hi):.4g}'))}{unit} at every point")
             warnings.append(f"{title} does not change over the grid (the means agree within {FLAT_RELATIVE:.1%}): "
                             "these parameters have no effect on it here")
