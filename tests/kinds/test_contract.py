@@ -78,7 +78,8 @@ def test_builtin_validates_runs_and_rerenders_from_its_files(name: str, tmp_path
     plots = sorted(p.name for p in (out / "plots").iterdir())
     assert plots, "no plots"
     page = (out / "report.html").read_text()
-    assert all(f"plots/{p}" in page for p in plots if not p.endswith(".tmp"))
+    # every figure is on the page (plots/.platoonlab: the list of what platoonlab drew there)
+    assert all(f"plots/{p}" in page for p in plots if not p.endswith(".tmp") and p != ".platoonlab")
     before = digests(out)
     assert invoke("report", str(out)).exit_code == 0
     assert digests(out) == before  # the same plot files, byte for byte, from the files alone

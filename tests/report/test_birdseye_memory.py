@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from platoonlab.report import birdseye
-from platoonlab.report.plots import VehicleSeries
+from platoonlab.report.reduce import VehicleSeries
 
 T, N = 401, 8
 

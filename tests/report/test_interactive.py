@@ -17,7 +17,7 @@ from hypothesis.extra.numpy import arrays
 from platoonlab.report import birdseye
 from platoonlab.report import interactive as ix
 from platoonlab.report.platoon_figures import build_figures, loss_estimate
-from platoonlab.report.plots import read_series
+from platoonlab.report.reduce import read_series
 from platoonlab.report.render import write_report
 from platoonlab.run.pipeline import run_scenario
 from platoonlab.scenario.load import load

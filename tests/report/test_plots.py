@@ -15,8 +15,9 @@ from typer.testing import CliRunner
 
 from platoonlab.cli import app
 from platoonlab.core.errors import InputError
-from platoonlab.report.plots import (AGE_BINS, ENVELOPE_QUANTITIES, SKETCH_BINS, accumulate_links,
-                                     accumulate_timeseries, write_plots)
+from platoonlab.report.plots import write_plots
+from platoonlab.report.reduce import (AGE_BINS, ENVELOPE_QUANTITIES, SKETCH_BINS, accumulate_links,
+                                      accumulate_timeseries)
 
 from .folders import DT, link_arrays, lpf_links, vehicle_arrays, write_folder, write_links, write_timeseries
 

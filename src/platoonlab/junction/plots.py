@@ -113,7 +113,7 @@ def animation(folder: Path, res, title: str) -> list[Path]:
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle, Polygon, Rectangle
 
-    from ..report.birdseye import _write_gif, _write_mp4
+    from ..report.birdseye import write_gif, write_mp4
     from .scene import FPS, frame_indices, vehicle_corners  # noqa: I001 (the scene's frames)
 
     j = res.junction
@@ -159,9 +159,9 @@ def animation(folder: Path, res, title: str) -> list[Path]:
     tmp = target.with_name(target.stem + ".tmp" + target.suffix)
     try:
         if ffmpeg:
-            _write_mp4(ffmpeg, tmp, (frame(f) for f in range(frames.size)), width_px, height_px, fps=FPS)
+            write_mp4(ffmpeg, tmp, (frame(f) for f in range(frames.size)), width_px, height_px, fps=FPS)
         else:
-            _write_gif(tmp, (frame(f) for f in range(frames.size)), fps=FPS)
+            write_gif(tmp, (frame(f) for f in range(frames.size)), fps=FPS)
         tmp.replace(target)
     finally:
         tmp.unlink(missing_ok=True)

@@ -145,10 +145,10 @@ class JunctionKind(ScenarioKind):
         from ..report.interactive import write_figures
         from ..report.junction_figures import build_figures
         from ..report.page import load_json
-        from ..report.plots import _scenario_name
+        from ..report.reduce import scenario_name
 
         runs = (load_json(Path(run_dir) / "manifest.json") or {}).get("runs")
-        figures = build_figures(run_dir, _scenario_name(Path(run_dir)), runs)
+        figures = build_figures(run_dir, scenario_name(Path(run_dir)), runs)
         written = [write_figures(Path(run_dir) / "plots", figures)]
         page_draws = tuple(Path(f["png"]).name for f in figures if f.get("png")) if interactive else ()
         written += write_plots(run_dir, static=static, page_draws=page_draws)

@@ -282,7 +282,8 @@ class PlatoonKind(ScenarioKind):
         from ..report.interactive import write_figures
         from ..report.page import load_json
         from ..report.platoon_figures import build_figures
-        from ..report.plots import PLOT_NAMES, _scenario_name, read_series, write_plots
+        from ..report.plots import PLOT_NAMES, write_plots
+        from ..report.reduce import read_series, scenario_name
         from ..report.scene import SCENE_FILE, write_scene
 
         from ..network.radio.plot import write_pdr_plot
@@ -293,7 +294,7 @@ class PlatoonKind(ScenarioKind):
         written = [write_figures(run_dir / "plots", figures)]
         drawn_by_page = {f["name"] for f in figures} if interactive and not static else set()
         written += write_plots(run_dir, series, names=[n for n in PLOT_NAMES if n not in drawn_by_page])
-        title = f"{_scenario_name(run_dir)}: bird's-eye view"
+        title = f"{scenario_name(run_dir)}: bird's-eye view"
         scene = platoon_scene(run_dir, series[0], series[1], title) if series[0] is not None else None
         if scene is not None:
             written.append(write_scene(run_dir / "plots", scene))

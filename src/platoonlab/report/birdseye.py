@@ -75,7 +75,7 @@ def _arc(x0: float, x1: float, height: float, points: int = 24) -> tuple[np.ndar
 
 
 def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int = MAX_FRAMES) -> list[Path]:
-    """Draw run 0 of ``vehicles`` (a :class:`platoonlab.report.plots.VehicleSeries`) and
+    """Draw run 0 of ``vehicles`` (a :class:`platoonlab.report.reduce.VehicleSeries`) and
     ``links`` (a LinkSeries, or None) into ``run_dir/plots/animation.{mp4,gif}``."""
     with signals_deferred():
         from matplotlib import colormaps
@@ -234,9 +234,9 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
     tmp = target.with_name(target.stem + ".tmp" + target.suffix)
     try:
         if ffmpeg:
-            _write_mp4(ffmpeg, tmp, (frame(f) for f in range(frames.size)), width_px, height_px)
+            write_mp4(ffmpeg, tmp, (frame(f) for f in range(frames.size)), width_px, height_px)
         else:
-            _write_gif(tmp, (frame(f) for f in range(frames.size)))
+            write_gif(tmp, (frame(f) for f in range(frames.size)))
         tmp.replace(target)
     finally:
         tmp.unlink(missing_ok=True)
@@ -245,7 +245,7 @@ def write_animation(run_dir: Path, vehicles, links, title: str, max_frames: int 
     return [target]
 
 
-def _write_gif(path: Path, frames, fps: int = FPS) -> None:
+def write_gif(path: Path, frames, fps: int = FPS) -> None:
     """A looping GIF, every frame on the first frame's palette (one quantization: fast and
     deterministic)."""
     from PIL import Image
@@ -262,7 +262,7 @@ def _write_gif(path: Path, frames, fps: int = FPS) -> None:
                    optimize=False, disposal=1)
 
 
-def _write_mp4(ffmpeg: str, path: Path, frames, width: int, height: int, fps: int = FPS) -> None:
+def write_mp4(ffmpeg: str, path: Path, frames, width: int, height: int, fps: int = FPS) -> None:
     """H.264 in MP4 (yuv420p: what browsers play), frames piped to ffmpeg as raw RGB. The
     veryfast preset: 2/3 of the default's CPU time for these flat-coloured frames, at the
     same quality (constant rate factor 23) and a file no larger."""

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import DPI, FIGSIZE
+from .style import DPI, FIGSIZE
 
 
 def _figure(height=FIGSIZE[1]):

@@ -10,7 +10,7 @@ import numpy as np
 
 from . import interactive as ix
 from .junction_tables import vehicle_names
-from .plots import _first_run, _Parquet
+from .reduce import ParquetColumns, first_run
 
 CAPTIONS = {
     "distance_to_ca": "Distance of each vehicle to the conflicting area ; shaded: below zero, inside or past "
@@ -23,8 +23,8 @@ CAPTIONS = {
 def build_figures(run_dir: Path, name: str, runs) -> list[dict]:
     """The junction's interactive figures (run 0), each paired with its PNG."""
     run_dir = Path(run_dir)
-    with _Parquet(run_dir / "timeseries.parquet", ("time", "vehicle", "distance_to_ca", "speed"), ("run",)) as parquet:
-        grid, first = _first_run(parquet, "vehicle", ("distance_to_ca", "speed"), "vehicles")
+    with ParquetColumns(run_dir / "timeseries.parquet", ("time", "vehicle", "distance_to_ca", "speed"), ("run",)) as parquet:
+        grid, first = first_run(parquet, "vehicle", ("distance_to_ca", "speed"), "vehicles")
     if grid is None:
         return []
     page = ix.PageGrid(grid.times)

@@ -1,5 +1,5 @@
 """The platoon kind's interactive figures (Plotly specifications, drawn by the page), built
-from what :func:`platoonlab.report.plots.read_series` read from the run folder in batches:
+from what :func:`platoonlab.report.reduce.read_series` read from the run folder in batches:
 
 - spacing errors, speeds (with more than one run: per vehicle the median, the 5th-95th
   percentile band and the min-max envelope over runs at each instant, run 0 on demand),
@@ -27,7 +27,7 @@ import numpy as np
 from . import interactive as ix
 from .page import load_json
 from .platoon import METRIC_COLUMNS
-from .plots import SKETCH_BINS, GAIN_UNITS, LinkSeries, VehicleSeries
+from .reduce import GAIN_UNITS, SKETCH_BINS, LinkSeries, VehicleSeries
 
 
 def _label(v: int) -> str:
