@@ -78,7 +78,8 @@ def test_builtin_validates_runs_and_rerenders_from_its_files(name: str, tmp_path
     plots = sorted(p.name for p in (out / "plots").iterdir())
     assert plots, "no plots"
     page = (out / "report.html").read_text()
-    assert all(f"plots/{p}" in page for p in plots if not p.endswith(".tmp"))
+    # every figure is on the page (plots/.platoonlab: the list of what platoonlab drew there)
+    assert all(f"plots/{p}" in page for p in plots if not p.endswith(".tmp") and p != ".platoonlab")
     before = digests(out)
     assert invoke("report", str(out)).exit_code == 0
     assert digests(out) == before  # the same plot files, byte for byte, from the files alone
@@ -180,5 +181,8 @@ def test_a_missing_optional_package_exits_2_with_the_pip_command_before_any_work
     out = tmp_path / "x"
     extra_args = ["--out", str(out)] if args[0] in ("run", "certify") else []
     line = one_line_exit_2(invoke(*args, *extra_args))
-    assert field in line and f"pip install 'platoonlab[{extra}]'" in line and module in line
+    assert field in line and module in line
+    from platoonlab.extras import install_command
+
+    assert install_command(extra) in line  # tests/unit/test_extras.py: the command for this environment
     assert not out.exists()

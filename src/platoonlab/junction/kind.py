@@ -145,25 +145,29 @@ class JunctionKind(ScenarioKind):
         from ..report.interactive import write_figures
         from ..report.junction_figures import build_figures
         from ..report.page import load_json
-        from ..report.plots import _scenario_name
+        from ..report.reduce import scenario_name
 
         runs = (load_json(Path(run_dir) / "manifest.json") or {}).get("runs")
-        figures = build_figures(run_dir, _scenario_name(Path(run_dir)), runs)
+        figures = build_figures(run_dir, scenario_name(Path(run_dir)), runs)
         written = [write_figures(Path(run_dir) / "plots", figures)]
         page_draws = tuple(Path(f["png"]).name for f in figures if f.get("png")) if interactive else ()
         written += write_plots(run_dir, static=static, page_draws=page_draws)
         return written
 
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
-        from ..report.page import Section, kv_table
+        from ..report.junction_tables import metrics_table, vehicles_table
+        from ..report.page import Section
 
         if metrics is None:
             return [Section("Metrics", '<p class="note">No metrics.json in this folder.</p>')]
         runs = metrics.get("runs")
         overall = metrics.get("overall") or {}
-        note = (f'<p class="note">Over {escape(str(runs))} run(s): conflicts and cleared vehicles summed, '
-                "min crossing gap the smallest, the others averaged.</p>")
-        out = [Section("Metrics", note + kv_table({k: v for k, v in overall.items() if not isinstance(v, dict)}))]
+        note = f'<p class="note">Over {escape(str(runs))} run(s); CA: the conflicting area.</p>'
+        out = [Section("Metrics", note + metrics_table(overall))]
+        vehicles = vehicles_table(run_dir, metrics.get("occupancy_run0"))
+        if vehicles:
+            out.append(Section("Vehicles", '<p class="note">Run 0: each vehicle by model and route (arm it '
+                                           'comes from, its turn).</p>' + vehicles))
         if isinstance(overall.get("detection"), dict):
             out.append(Section("Detection", _detection_table(overall["detection"])))
         return out

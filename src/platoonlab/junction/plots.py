@@ -25,7 +25,9 @@ def _figure(height=FIGSIZE[1]):
 
 
 def _label(i, v) -> str:
-    return f"{i} {v.route.name}"
+    from .schema import vehicle_label
+
+    return vehicle_label(i, v.model, v.route.arm, v.route.turn)
 
 
 def distance_plot(path: Path, res, title: str) -> Path:
@@ -111,7 +113,7 @@ def animation(folder: Path, res, title: str) -> list[Path]:
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle, Polygon, Rectangle
 
-    from ..report.birdseye import _write_gif, _write_mp4
+    from ..report.birdseye import write_gif, write_mp4
     from .scene import FPS, frame_indices, vehicle_corners  # noqa: I001 (the scene's frames)
 
     j = res.junction
@@ -157,9 +159,9 @@ def animation(folder: Path, res, title: str) -> list[Path]:
     tmp = target.with_name(target.stem + ".tmp" + target.suffix)
     try:
         if ffmpeg:
-            _write_mp4(ffmpeg, tmp, (frame(f) for f in range(frames.size)), width_px, height_px, fps=FPS)
+            write_mp4(ffmpeg, tmp, (frame(f) for f in range(frames.size)), width_px, height_px, fps=FPS)
         else:
-            _write_gif(tmp, (frame(f) for f in range(frames.size)), fps=FPS)
+            write_gif(tmp, (frame(f) for f in range(frames.size)), fps=FPS)
         tmp.replace(target)
     finally:
         tmp.unlink(missing_ok=True)
@@ -212,7 +214,8 @@ def _vehicles(run_dir: Path, junction: Junction, run: int) -> list[CrossingVehic
     rows.sort(key=lambda r: r["vehicle"])
     nan_none = lambda x: None if x is None or x != x else x  # noqa: E731
     return [CrossingVehicle(Route(junction, r["arm"], r["turn"]), r["mass"], r["length"], r["a_min"], r["a_max"],
-                            r["v_max"], r["v_des"], r["s0"], nan_none(r["v0"])) for r in rows]
+                            r["v_max"], r["v_des"], r["s0"], nan_none(r["v0"]), r.get("model") or "custom")
+            for r in rows]
 
 
 def _read_detection(run_dir: Path):

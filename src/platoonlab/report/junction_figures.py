@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from . import interactive as ix
-from .plots import _first_run, _Parquet
+from .junction_tables import vehicle_names
+from .reduce import ParquetColumns, first_run
 
 CAPTIONS = {
     "distance_to_ca": "Distance of each vehicle to the conflicting area ; shaded: below zero, inside or past "
@@ -22,18 +23,19 @@ CAPTIONS = {
 def build_figures(run_dir: Path, name: str, runs) -> list[dict]:
     """The junction's interactive figures (run 0), each paired with its PNG."""
     run_dir = Path(run_dir)
-    with _Parquet(run_dir / "timeseries.parquet", ("time", "vehicle", "distance_to_ca", "speed"), ("run",)) as parquet:
-        grid, first = _first_run(parquet, "vehicle", ("distance_to_ca", "speed"), "vehicles")
+    with ParquetColumns(run_dir / "timeseries.parquet", ("time", "vehicle", "distance_to_ca", "speed"), ("run",)) as parquet:
+        grid, first = first_run(parquet, "vehicle", ("distance_to_ca", "speed"), "vehicles")
     if grid is None:
         return []
     page = ix.PageGrid(grid.times)
     palette = ix.colours(int(grid.keys.max()) + 1)
     note = f" (run 0 of {runs})" if isinstance(runs, int) and runs > 1 else ""
+    names = vehicle_names(run_dir)
     out = []
     for column, fig, png, ylabel, unit in (("distance_to_ca", "distance_to_ca", "distance_to_ca.png",
                                             "distance to the conflicting area [m]", "m"),
                                            ("speed", "speeds", "speeds.png", "speed [m/s]", "m/s")):
-        data = [ix.line(page, first[column][k], f"vehicle {int(v)}", palette[int(v) % len(palette)], unit=unit)
+        data = [ix.line(page, first[column][k], names.get(int(v), f"vehicle {int(v)}"), palette[int(v) % len(palette)], unit=unit)
                 for k, v in enumerate(grid.keys) if not np.isnan(first[column][k]).all()]
         layout = ix.layout(f"{name}: {ylabel.split(' [')[0]}{note}", "time [s]", ylabel)
         if column == "distance_to_ca":

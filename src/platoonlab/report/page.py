@@ -31,6 +31,7 @@ th { background: #f4f4f4; }
 table.metrics td { text-align: right; font-variant-numeric: tabular-nums; }
 table.metrics th { text-align: center; }
 table.metrics th.row, table.metrics td.row { text-align: left; white-space: nowrap; }
+table.metrics td.meaning { text-align: left; color: #555; font-size: 0.92em; }
 table.metrics tr.overall td { font-weight: 600; background: #fafafa; }
 table.kv th { white-space: nowrap; font-family: ui-monospace, monospace; font-weight: normal; }
 td.na { color: #888; }
@@ -41,6 +42,7 @@ td.warn { color: #a85b00; }
          margin: 1em 0; border-radius: 4px; }
 .alert ul { margin: 0.3em 0; }
 .note { color: #666; font-size: 0.9em; }
+ul.columns { margin: 0.4em 0; padding-left: 1.2em; }
 .verdict { border-left: 4px solid #2c6fbb; background: #f1f6fc; padding: 0.5em 1em; margin: 1em 0; }
 .verdict p { margin: 0.2em 0; font-size: 1.05em; }
 .verdict ul.warnings { color: #8a4b00; margin: 0.4em 0 0.2em; }
@@ -159,7 +161,8 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
     out, and a note says how to get the interactive page)."""
     if not figures:
         return Section(heading, '<p class="note">No plots.</p>')
-    from .interactive import FIGURES_FILE, PIP_REPORT, embed_json
+    from ..extras import install_command
+    from .interactive import FIGURES_FILE, embed_json
 
     parts = []
     if any(fig.plot is not None for fig in figures):
@@ -167,7 +170,7 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
                      f'plots/{FIGURES_FILE}</a>; at full resolution in the Parquet files.</p>')
     if not interactive and any(fig.plot is not None for fig in figures):
         parts.append(f'<p class="note">Static figures: the interactive ones (zoom, pan, values on hover, '
-                     f'vehicles toggled in the legend) need Plotly: <code>{escape(PIP_REPORT)}</code>, '
+                     f'vehicles toggled in the legend) need Plotly: <code>{escape(install_command("report"))}</code>, '
                      f'then <code>platoonlab report DIR</code>.</p>')
     for fig in figures:
         stem = fig.stem
