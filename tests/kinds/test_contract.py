@@ -182,7 +182,7 @@ def test_a_missing_optional_package_exits_2_with_the_pip_command_before_any_work
     extra_args = ["--out", str(out)] if args[0] in ("run", "certify") else []
     line = one_line_exit_2(invoke(*args, *extra_args))
     assert field in line and module in line
-    from platoonlab.extras import install_command
+    from platoonlab.core.extras import install_command
 
     assert install_command(extra) in line  # tests/unit/test_extras.py: the command for this environment
     assert not out.exists()

@@ -10,7 +10,7 @@ import re
 
 import pytest
 
-from platoonlab.report.render import PLOTS_INDEX, write_report
+from platoonlab.run.render import PLOTS_INDEX, write_report
 from platoonlab.run.pipeline import run_scenario
 from platoonlab.scenario.load import load
 

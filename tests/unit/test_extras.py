@@ -7,7 +7,7 @@ import shlex
 import sys
 from pathlib import Path
 
-import platoonlab.extras as extras
+import platoonlab.core.extras as extras
 
 CHECKOUT = Path(__file__).resolve().parents[2]
 

@@ -172,7 +172,7 @@ class DaskBackend:
         try:
             from distributed import Client
         except ImportError:
-            from ..extras import install_command
+            from ..core.extras import install_command
 
             raise InputError(f"needs the optional package 'distributed': {install_command('dask')}",
                              field="--scheduler") from None

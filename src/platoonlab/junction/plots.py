@@ -25,7 +25,7 @@ def _figure(height=FIGSIZE[1]):
 
 
 def _label(i, v) -> str:
-    from .schema import vehicle_label
+    from ..scenario.junction import vehicle_label
 
     return vehicle_label(i, v.model, v.route.arm, v.route.turn)
 

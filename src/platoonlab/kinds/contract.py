@@ -47,7 +47,7 @@ class Requirement:
 
 def check_requirements(requirements: Iterable[Requirement], source: str | None = None) -> None:
     """InputError (exit 2) naming the field and the install command for the first missing package."""
-    from ..extras import install_command
+    from ..core.extras import install_command
 
     for req in requirements:
         if req.missing():

@@ -74,7 +74,7 @@ def _vehicle_rows(run_dir: Path) -> list[dict]:
 
 def vehicle_names(run_dir: Path) -> dict[int, str]:
     """vehicle index -> its name in run 0 ("0 Volvo XC90, S straight"); {} without vehicles.parquet."""
-    from ..junction.schema import vehicle_label
+    from ..scenario.junction import vehicle_label
 
     return {int(r["vehicle"]): vehicle_label(int(r["vehicle"]), r.get("model"), r["arm"], r["turn"])
             for r in _vehicle_rows(run_dir)}

@@ -161,7 +161,7 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
     out, and a note says how to get the interactive page)."""
     if not figures:
         return Section(heading, '<p class="note">No plots.</p>')
-    from ..extras import install_command
+    from ..core.extras import install_command
     from .interactive import FIGURES_FILE, embed_json
 
     parts = []

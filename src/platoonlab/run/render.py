@@ -52,7 +52,7 @@ def forget_stale(plots: Path, before: set[str] | None, written) -> None:
     may no longer show), then record what it drew now. Files platoonlab did not write stay.
     A folder without the index (older versions): the PNGs of the page's figures
     (figures.json names them) and the videos are the ones platoonlab wrote."""
-    from .interactive import read_figures
+    from ..report.interactive import read_figures
 
     plots = Path(plots)
     now = {Path(p).name for p in written if Path(p).parent == plots}

@@ -33,7 +33,7 @@ SOLVER_MODULES = {"fast": ("daqp", "clarabel"), "cvxpy": ("cvxpy", "clarabel")}
 def check_solver(solver: str) -> None:
     missing = [name for name in SOLVER_MODULES[solver] if importlib.util.find_spec(name) is None]
     if missing:
-        from ..extras import install_command
+        from ..core.extras import install_command
 
         raise InputError(f"the {solver} DMPC solver needs {', '.join(missing)}: {install_command('mpc')}",
                          field="controller.solver")

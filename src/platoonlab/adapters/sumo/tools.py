@@ -19,7 +19,7 @@ def sumo_home() -> Path:
     try:
         import sumo
     except ImportError:
-        from ...extras import install_command
+        from ...core.extras import install_command
 
         raise SumoUnavailable(f"SUMO is not installed: {install_command('sumo')}") from None
     return Path(sumo.SUMO_HOME)
