@@ -54,10 +54,13 @@ def shifted(traj: np.ndarray, q: np.ndarray, T: float, keep: np.ndarray, gain: n
             x_des: np.ndarray, u_des: np.ndarray) -> np.ndarray:
     """The assumed trajectory (23) at the current instant k from one made q periods earlier.
 
-    traj (M, 3, N+1) made at k - q T (0 <= q <= N); the result x^a(k + p | k), p = 0..N, is
+    traj (M, 3, N+1) made at k - q T (q >= 0); the result x^a(k + p | k), p = 0..N, is
     traj from column q on, continued for the last q periods by the owner's terminal law
     (keep, gain, K of the vehicle that made it), with x_des (M, 3, >= N+1) and u_des
-    (M, >= N+1) sampled at k + p T. So x^a(k | k) = x*(k | k - qT), as printed in (23)."""
+    (M, >= N+1) sampled at k + p T. So x^a(k | k) = x*(k | k - qT), as printed in (23).
+    Information older than the horizon (q > N: delays beyond Assumption 4, e.g. an injected
+    delay) is continued from traj's last sample for all of its q periods, of which the last
+    N + 1 are kept; the law's desired states before k, not sampled, are those at k."""
     M, _, n1 = traj.shape
     N = n1 - 1
     rows = np.arange(M)[:, None]
@@ -76,7 +79,8 @@ def shifted(traj: np.ndarray, q: np.ndarray, T: float, keep: np.ndarray, gain: n
                + ud[:, t])
         p_, v_, a_ = _advance(T, keep, gain, p_, v_, a_, law)
         cont[:, 0, t], cont[:, 1, t], cont[:, 2, t] = p_, v_, a_
-    live = np.arange(steps)[None, :] < q[:, None]  # pair m continues for q[m] periods
+    t = np.arange(steps)[None, :]
+    live = (t < q[:, None]) & (t >= q[:, None] - N - 1)  # pair m continues for q[m] periods, N + 1 kept
     pair, t = np.nonzero(live)
     out[pair, :, N - q[pair] + t + 1] = cont[pair, :, t]
     return out

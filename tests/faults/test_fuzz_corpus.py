@@ -1,0 +1,44 @@
+"""The faults the property test (tests/property/) found, each kept here as the command line
+that showed it: now exit 2 with one line that names the field and the reason (or exit 0
+with meaningful results), never an internal error."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from platoonlab.cli import app
+from tests.property.checks import result_faults
+
+runner = CliRunner()
+
+#: name -> (argv (given --out), exit code, what stderr's one line must hold)
+CORPUS = {
+    # property case 23: IndexError in the DMPC's assumed trajectories (23) older than their
+    # horizon (delays beyond Assumption 4: run, as the beacon mode always did, with stale links)
+    "a DMPC sweep over horizons shorter than the paper's delays": (
+        ["sweep", "dmpc-paper", "--set", "simulation.duration=2.0", "--vary", "controller.horizon=2,3,4", "--runs",
+         "2", "--jobs", "1"], 0, []),
+    "a DMPC horizon shorter than the paper's delays": (
+        ["run", "dmpc-paper", "--set", "controller.horizon=2", "--set", "simulation.duration=4", "--no-report"], 0, []),
+    "a DMPC horizon shorter than an injected delay": (
+        ["run", "dmpc-beacons-falsification", "--set", "controller.horizon=2", "--set", "simulation.duration=4",
+         "--set", 'attacks=[{type="delay-injection", targets=[2,3], extra=2.0, start=1.0}]', "--no-report"], 0, []),
+}
+
+
+@pytest.mark.parametrize("name", list(CORPUS))
+def test_a_case_the_property_test_found(name: str, tmp_path: Path):
+    argv, code, expect = CORPUS[name]
+    out = tmp_path / "out"
+    result = runner.invoke(app, [*argv, "--out", str(out)])
+    assert result.exit_code == code, (result.exit_code, result.output)
+    if code == 2:
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+        assert all(part in lines[0] for part in expect), lines[0]
+        assert list(tmp_path.iterdir()) == []
+    else:
+        assert not result_faults(argv[0], "platoon", out, argv)
