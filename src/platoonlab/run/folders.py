@@ -35,6 +35,7 @@ from pathlib import Path
 from .. import __version__
 from ..core.errors import InputError
 from ..core.signals import signals_deferred
+from .legacy import sweep_legacy
 from .locks import Held, Lock
 from .renames import exchange
 
@@ -109,13 +110,15 @@ def _target_of(entry: str) -> str | None:
 
 
 def sweep_partials(parent: Path) -> list[Path]:
-    """Put right what killed runs left in ``parent`` (their locks are free); return the
-    folders whose leftovers were removed."""
+    """Put right what killed runs left in ``parent`` (their locks are free), and the
+    pid-named leftovers of the protocol before the locks (run/legacy.py); return the folders
+    whose leftovers were removed."""
     try:
-        names = sorted({t for e in os.listdir(parent) if (t := _target_of(e)) is not None})
+        entries = os.listdir(parent)
     except OSError:
         return []
-    swept = []
+    names = sorted({t for e in entries if (t := _target_of(e)) is not None})
+    swept = sweep_legacy(Path(parent), entries)
     for name in names:
         out = Path(parent) / name
         try:
