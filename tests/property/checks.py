@@ -41,7 +41,8 @@ def exit_faults(result, took: float, out: Path | None, before: set[str], folder:
     if code == 2:
         lines = result.stderr.strip().splitlines()
         usage = not result.stdout.strip() and len(lines) == 1 and lines[0].startswith("error: ")
-        if not usage and not _certificate_failure(result, out):
+        helped = not lines and "Usage: " in result.stdout  # `platoonlab` alone: its help (typer's no_args_is_help)
+        if not usage and not helped and not _certificate_failure(result, out):
             faults.append(f"exit 2 with stderr {result.stderr[-600:]!r} (one 'error: ' line expected)")
         left = {p.relative_to(folder).as_posix() for p in folder.rglob("*")} - before
         kept = {"out"} if _certificate_failure(result, out) else set()

@@ -361,6 +361,7 @@ def case(index: int) -> Case:
         i = rng.randrange(len(c.argv))
         c.argv[i] = rng.choice(["--", "-", "--set", "--out", "--runs=", "\x00", "-x"])
         c.mutations.append(f"argv[{i}] broken")
+        c.out = None  # where it writes, if anywhere, is the broken line's: e.g. --out - writes ./-
     return c
 
 

@@ -12,6 +12,7 @@ selection; the rest are slow (CI runs them: `pytest -m slow -n 2 tests/property`
 from __future__ import annotations
 
 import faulthandler
+import os
 import signal
 import time
 from pathlib import Path
@@ -49,7 +50,8 @@ def run_case(index: int, folder: Path, monkeypatch) -> list[str]:
     before = {p.relative_to(folder).as_posix() for p in folder.rglob("*")}
     argv = [a.replace("{dir}", str(folder)) for a in c.argv]
     out = Path(c.out.replace("{dir}", str(folder))) if c.out else None
-    fresh_out = out is not None and not out.exists()
+    fresh_out = out is not None and not os.path.lexists(out)  # (False for a name too long: no fresh folder)
+    fresh_out = fresh_out and len(out.name.encode()) <= 255
     monkeypatch.chdir(folder)  # the default run folders (runs/...) land here too
     monkeypatch.setenv("PLATOONLAB_MAX_WORK", MAX_WORK)
     monkeypatch.delenv("PLATOONLAB_DEBUG", raising=False)
@@ -60,7 +62,8 @@ def run_case(index: int, folder: Path, monkeypatch) -> list[str]:
         signal.setitimer(signal.ITIMER_REAL, HANG)
         result = runner.invoke(app, argv)
     except Hung:
-        return [f"hung (> {HANG:.0f} s)"]
+        return [f"hung (> {HANG:.0f} s): case {index}: {c.kind} {c.base}, mutations {c.mutations}, argv "
+                f"{[a[:100] for a in argv]}"]
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         faulthandler.cancel_dump_traceback_later()
@@ -75,15 +78,31 @@ def run_case(index: int, folder: Path, monkeypatch) -> list[str]:
     return faults
 
 
+@pytest.fixture(scope="session")
+def compiled(tmp_path_factory):
+    """Every engine variant the cases meet compiled once, untimed: a first compilation
+    (5-8 s each on a quiet machine, minutes when 2 cores serve 10 jobs) is no hang, and an
+    alarm inside the compiler would leave numba's state broken for the cases after it."""
+    folder = tmp_path_factory.mktemp("warm")
+    from tests.property.generate import BASES
+
+    for name in [b for bases in BASES.values() for b in bases]:
+        runner.invoke(app, ["run", name, "--no-report", "--set", "simulation.duration=0.3", "--out",
+                            str(folder / name)])
+    runner.invoke(app, ["compare", "lpf-trapezoid", "--set", "simulation.duration=0.3", "--out",
+                        str(folder / "compare"), *[x for c in ("acc", "cacc", "ploeg", "flatbed", "consensus")
+                                                   for x in ("-c", c)]])
+
+
 @pytest.mark.parametrize("index", range(QUICK))
-def test_a_generated_command_line_behaves(index: int, tmp_path: Path, monkeypatch):
+def test_a_generated_command_line_behaves(index: int, tmp_path: Path, monkeypatch, compiled):
     faults = run_case(index, tmp_path, monkeypatch)
     assert not faults, "\n".join(faults)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("index", range(QUICK, TOTAL))
-def test_a_generated_command_line_behaves_slow(index: int, tmp_path: Path, monkeypatch):
+def test_a_generated_command_line_behaves_slow(index: int, tmp_path: Path, monkeypatch, compiled):
     faults = run_case(index, tmp_path, monkeypatch)
     assert not faults, "\n".join(faults)
 
