@@ -71,3 +71,12 @@ def exact_delay_margin(k: float, gains=(1.0, 2.0, 0.5), lag: float = 0.5) -> flo
             phase = np.angle(-plant(1j * w) / (k * p(1j * w)))
             taus.append(((-phase) % (2 * np.pi)) / w)
     return min(taus)
+
+
+def free_port() -> int:
+    """A TCP port of 127.0.0.1 that nothing listens on (now)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]

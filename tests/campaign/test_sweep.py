@@ -7,7 +7,6 @@ import json
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -217,49 +216,19 @@ def test_a_pool_worker_killed_mid_sweep_is_replaced_and_its_units_run_again(tmp_
     assert same_numbers(summary(out), summary(uninterrupted))
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.slow
-def test_dask_with_a_worker_killed_mid_sweep_gives_the_local_numbers(tmp_path: Path, uninterrupted: Path):
-    pytest.importorskip("distributed")
-    dask = Path(sys.executable).with_name("dask")
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    procs = []
-
-    def spawn(*args):
-        proc = subprocess.Popen([str(dask), *args], env=_env(), cwd=tmp_path, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)
-        procs.append(proc)
-        return proc
-
-    try:
-        spawn("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard")
-        workers = [spawn("worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard", "--name", f"w{i}")
-                   for i in range(2)]
-        from distributed import Client
-
-        with Client(address, timeout=60) as client:
-            client.wait_for_workers(2, timeout=120)
-        out = tmp_path / "dask"
-        cmd = [sys.executable, "-m", "platoonlab.cli", "sweep", *KILL_ARGS, "--scheduler", address, "--out", str(out)]
-        proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        before = _wait_for_units(out, 2, proc)
-        os.killpg(workers[0].pid, signal.SIGKILL)
-        stdout, stderr = proc.communicate(timeout=600)
-        assert proc.returncode == 0, stderr
-        assert before < 18, "the sweep ended before the worker was killed"
-        assert "on Dask at" in stdout
-    finally:
-        for p in procs:
-            try:
-                os.killpg(p.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            p.wait(timeout=30)
+def test_dask_with_a_worker_killed_mid_sweep_gives_the_local_numbers(tmp_path: Path, uninterrupted: Path,
+                                                                    dask_cluster):
+    cluster = dask_cluster(workers=2)
+    out = tmp_path / "dask"
+    cmd = [sys.executable, "-m", "platoonlab.cli", "sweep", *KILL_ARGS, "--scheduler", cluster.address, "--out",
+           str(out)]
+    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    before = _wait_for_units(out, 2, proc)
+    os.killpg(cluster.workers[0].pid, signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=600)
+    assert proc.returncode == 0, stderr
+    assert before < 18, "the sweep ended before the worker was killed"
+    assert "on Dask at" in stdout
     assert_same_units(out, uninterrupted)  # this process's numbers (the local pool's are the same: above)
     assert same_numbers(summary(out), summary(uninterrupted))

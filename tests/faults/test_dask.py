@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -18,6 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 from platoonlab.cli import app
+from tests.helpers import free_port
 
 pytest.importorskip("distributed")
 runner = CliRunner()
@@ -27,12 +27,6 @@ SWEEP = ["sweep", "lpf-trapezoid", "--vary", "network.period=0.1,0.2,0.3", "--ru
 
 def env() -> dict:
     return {k: v for k, v in os.environ.items() if k != "PLATOONLAB_DEBUG"}
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.mark.parametrize("address,expect", [("garbage", "is not a Dask scheduler address"),
@@ -73,42 +67,18 @@ def test_a_scheduler_without_workers_is_said_and_waited_for(monkeypatch):
 
 
 @pytest.mark.slow
-def test_the_scheduler_killed_mid_sweep_is_one_line_and_the_same_command_resumes(tmp_path: Path):
-    dask = Path(sys.executable).with_name("dask")
-    port = free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    procs = []
-
-    def spawn(*args):
-        proc = subprocess.Popen([str(dask), *args], env=env(), cwd=tmp_path, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)
-        procs.append(proc)
-        return proc
-
+def test_the_scheduler_killed_mid_sweep_is_one_line_and_the_same_command_resumes(tmp_path: Path, dask_cluster):
+    cluster = dask_cluster(workers=1)
     out = tmp_path / "c"
-    try:
-        scheduler = spawn("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard")
-        spawn("worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard")
-        from distributed import Client
-
-        with Client(address, timeout=60) as client:
-            client.wait_for_workers(1, timeout=120)
-        proc = subprocess.Popen([sys.executable, "-m", "platoonlab", *SWEEP, "--scheduler", address, "--out",
-                                 str(out)], env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        for _ in range(6000):  # hang guard only
-            done = len(list((out / "units").glob("p*.parquet"))) if (out / "units").is_dir() else 0
-            if done >= 2 or proc.poll() is not None:
-                break
-            time.sleep(0.02)
-        os.killpg(scheduler.pid, signal.SIGKILL)
-        _, stderr = proc.communicate(timeout=300)
-    finally:
-        for p in procs:
-            try:
-                os.killpg(p.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            p.wait(timeout=30)
+    proc = subprocess.Popen([sys.executable, "-m", "platoonlab", *SWEEP, "--scheduler", cluster.address, "--out",
+                             str(out)], env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for _ in range(6000):  # hang guard only
+        done = len(list((out / "units").glob("p*.parquet"))) if (out / "units").is_dir() else 0
+        if done >= 2 or proc.poll() is not None:
+            break
+        time.sleep(0.02)
+    os.killpg(cluster.scheduler.pid, signal.SIGKILL)
+    _, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 2, stderr
     errors = [line for line in stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "Traceback" not in stderr, stderr
