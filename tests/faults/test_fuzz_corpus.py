@@ -26,6 +26,13 @@ CORPUS = {
     "a DMPC horizon shorter than an injected delay": (
         ["run", "dmpc-beacons-falsification", "--set", "controller.horizon=2", "--set", "simulation.duration=4",
          "--set", 'attacks=[{type="delay-injection", targets=[2,3], extra=2.0, start=1.0}]', "--no-report"], 0, []),
+    # property case 1962: an engine lag of 1.8e308 s overflowed into NaN states; exit 0 with no metric
+    "an engine lag beyond any drive train": (
+        ["run", "resilient-falsification-v4-br", "--set", "platoon.lag=1.7976931348623157e+308", "--no-report"], 2,
+        ["platoon.lag", "is no engine lag"]),
+    "one vehicle's engine lag beyond any drive train": (
+        ["run", "dmpc-paper", "--set", "platoon.lag=[0.5, 0.5, 0.6, 0.4, 0.2, 1e200]", "--no-report"], 2,
+        ["platoon.lag", "1e+200 s is no engine lag"]),
 }
 
 

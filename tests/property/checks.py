@@ -131,6 +131,9 @@ def platoon_metric_faults(metrics: dict, manifest: dict) -> list[str]:
             faults.append(f"{where}: min_gap {gap} with {collisions} collisions")
     if metrics.get("runs", 0) < 1:
         faults.append(f"runs = {metrics.get('runs')!r}")
+    for name in ("spacing_error_max", "spacing_error_rms", "min_gap", "max_abs_jerk"):
+        if metrics["overall"].get(name) is None:  # n/a only where a metric has no value (settling, amplification)
+            faults.append(f"overall {name} is n/a: the states were not finite")
     return faults
 
 

@@ -16,6 +16,9 @@ MAX_SPEED = 150.0
 MAX_OFFSET = 1e4
 #: [m/s^2] about 5 g: beyond any tyre's grip.
 MAX_ACCEL = 50.0
+#: [s] an engine lag T_i beyond any drive train (PLEXE's 0.5 s, a loaded truck's ~1 s): 1.8e308
+#: overflowed the lag model's transition matrix into NaN states, and a run with no metric.
+MAX_LAG = 60.0
 
 
 def _values(value) -> list[float]:
@@ -35,6 +38,9 @@ def platoon_problems(sc) -> str | None:
         bad = next((x for x in values if not ok(x)), None)
         if bad is not None:
             return f"platoon.{name}: must be {what} (got {bad:g} m/s^2)"
+    bad = next((x for x in _values(p.lag) if x > MAX_LAG), None)
+    if bad is not None:
+        return f"platoon.lag: {bad:g} s is no engine lag (<= {MAX_LAG:g} s)"
     for name, values, bound, unit in (("position_error", p.initial.position_error, MAX_OFFSET, "m"),
                                       ("speed_error", p.initial.speed_error, MAX_SPEED, "m/s"),
                                       ("acceleration", p.initial.acceleration, MAX_ACCEL, "m/s^2")):
