@@ -6,6 +6,10 @@ same scenario in one batch (every run held in memory at once, as before chunking
 smaller size only (1000 runs in one batch would need ~30 GB).
 
     .venv/bin/python benchmarks/memory.py [--runs 200 1000] [--no-reference]
+    .venv/bin/python benchmarks/memory.py --runs 100 300 1000 --no-reference --report   # the README's figure
+
+With ``--report`` each run also draws its plots and report.html (as `platoonlab run` does by
+default), recorded in results/memory_report.json.
 """
 
 from __future__ import annotations
@@ -42,18 +46,20 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, nargs="+", default=[200, 1000])
     parser.add_argument("--no-reference", action="store_true")
+    parser.add_argument("--report", action="store_true", help="also the plots and report.html of each run")
     opts = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory(prefix="platoonlab-bench-") as tmp:
         for runs in opts.runs:
             for one_batch in ([False, True] if runs == min(opts.runs) and not opts.no_reference else [False]):
                 out = Path(tmp) / f"r{runs}-{one_batch}"
-                row = measure(runs, out, one_batch)
+                row = measure(runs, out, one_batch, report=opts.report)
                 rows.append(row)
                 print(json.dumps(row))
                 shutil.rmtree(out, ignore_errors=True)
     result = {"date": date.today().isoformat(), "scenario": "lpf-trapezoid, every step recorded", "cases": rows}
-    (HERE / "results" / "memory.json").write_text(json.dumps(result, indent=2) + "\n")
+    name = "memory_report.json" if opts.report else "memory.json"
+    (HERE / "results" / name).write_text(json.dumps(result, indent=2) + "\n")
 
 
 if __name__ == "__main__":
