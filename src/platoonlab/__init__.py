@@ -2,15 +2,13 @@
 
 Public API (explicit re-exports; importing platoonlab has no side effects and loads no
 plotting, solver or SUMO library). The names load on first use (PEP 562), so that the
-command line starts, and answers Ctrl-C, before numpy is imported.
+command line starts, and answers Ctrl-C, before numpy is imported; the version too, so that
+importing the package reads no other file before the command line's handlers are in place.
 """
-
-from importlib import import_module
-
-from ._version import __version__
 
 #: public name -> (module, attribute)
 _EXPORTS = {
+    "__version__": ("._version", "__version__"),
     "Model": (".core.engine", "Model"),
     "SimResult": (".core.engine", "SimResult"),
     "simulate": (".core.engine", "simulate"),
@@ -26,7 +24,7 @@ _EXPORTS = {
     "load": (".scenario.load", "load"),
 }
 
-__all__ = ["__version__", *sorted(_EXPORTS)]
+__all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name: str):
@@ -34,6 +32,8 @@ def __getattr__(name: str):
         module, attr = _EXPORTS[name]
     except KeyError:
         raise AttributeError(f"module 'platoonlab' has no attribute {name!r}") from None
+    from importlib import import_module  # here: the command line's first milliseconds import nothing more
+
     value = getattr(import_module(module, __name__), attr)
     globals()[name] = value
     return value
