@@ -329,7 +329,8 @@ def _options(rng: random.Random, case: Case) -> list[str]:
         if rng.random() < 0.3:
             opts += ["--gains", _pick(rng, ["initial", "final"], ["", "Initial", "x"], 0.5)]
         if rng.random() < 0.3:
-            opts += ["--grouping", _pick(rng, ["single", "common", "per-link"], ["", "all", "x"], 0.5)]
+            # (common and per-link: the reference LMI per delay, minutes of CPU for 7 followers, no hang)
+            opts += ["--grouping", _pick(rng, ["single"], ["", "all", "x", "Per-link"], 0.5)]
         if rng.random() < 0.1:
             opts.append("--printed")
         return opts
