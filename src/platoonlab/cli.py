@@ -608,8 +608,8 @@ def tune(
     bounds: Optional[list[str]] = typer.Option(None, "--bounds", help="KEY=LOW:HIGH search bounds (repeat)"),
     constraint: Optional[list[str]] = typer.Option(None, "--constraint", help="string-stable, tracking, u-max "
                                                    "(repeat; default string-stable and tracking)"),
-    budget: float = typer.Option(30.0, "--budget", help="wall time of the search [s]"),
-    tau: Optional[float] = typer.Option(None, "--tau", help="nominal delay [s] (default: from the network)"),
+    budget: float = typer.Option(30.0, "--budget", help="wall time of the search \\[s]"),
+    tau: Optional[float] = typer.Option(None, "--tau", help="nominal delay \\[s] (default: from the network)"),
     runs: int = typer.Option(20, "--runs", help="Monte Carlo runs per gain set in the verification (0: none)"),
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="local worker processes of the verification"),
     set_: Optional[list[str]] = SetOption,
