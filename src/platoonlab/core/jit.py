@@ -192,7 +192,7 @@ class _MarkAlwaysInline(LoweringPass):
     """Give the compiled function LLVM's ``alwaysinline``: set on the library's final module,
     it holds where a caller links the library in. Without it LLVM called a component's law
     it judged too large, at ~400 ns a step: StepInputs' ~15 arrays were passed field by
-    field (the IDM example ran at 2.6x the built-in CACC's time; 1.03x inlined)."""
+    field (the IDM example ran at 2.6x the built-in CACC's time; 1.1x inlined)."""
 
     _name = "platoonlab_mark_always_inline"
 

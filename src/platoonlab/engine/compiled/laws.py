@@ -4,7 +4,7 @@ A component's kernels are chosen at compile time by the class of its ``Constants
 tuple: :func:`command` and :func:`record` are Numba overloads that look the class up in
 :data:`_COMPONENTS` and call the component's own functions. One machine code per
 component, cached on disk apart from the built-ins' (driver.py); the cache entry is keyed
-on the component module's source (``_jit.SourceKeyedCache``), so an edited law is
+on the component module's source (``core.jit.SourceKeyedCache``), so an edited law is
 compiled again.
 
 ``Law`` carries, for every run, the component's constants and state, the per-link and
@@ -12,7 +12,7 @@ per-vehicle arrays of :class:`~platoonlab.core.inputs.StepInputs`, and the radar
 scratch and noise, measured by the PLEXE kernels' radar (plexe.radar).
 
 The tick calls :func:`of_run`, :func:`step` and :func:`record_step`, and they call the
-component's functions: all compiled always-inlined by LLVM (``_jit.AlwaysInlined``), none
+component's functions: all compiled always-inlined by LLVM (``core.jit.AlwaysInlined``), none
 inlined at Numba's IR level. Inlined there (``@part``, or a one-line overload wrapper),
 ``step`` wrote out of bounds under ``NUMBA_BOUNDSCHECK=1`` (the next run sliced one run's
 arrays again); the cause is not found (Numba 0.68).
@@ -32,7 +32,7 @@ from ...core.jit import AlwaysInlined, part
 # The slot's functions and the component's own: called (module docstring), and not cached
 # on their own: their signatures name the component's classes, which the shared index
 # files of other processes could not unpickle; the tick's machine code, cached apart per
-# component (driver.py), holds them. LLVM always inlines them (_jit.AlwaysInlined).
+# component (driver.py), holds them. LLVM always inlines them (core.jit.AlwaysInlined).
 _called = numba.njit(nogil=True, error_model="numpy", _nrt=False, pipeline_class=AlwaysInlined)
 
 # constants, state (each field (B, ...)), the context below; for the radar (plexe.radar):
