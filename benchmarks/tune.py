@@ -29,7 +29,8 @@ from pathlib import Path
 from platoonlab.run.delay_margin import converges
 from platoonlab.campaign import make_backend
 from platoonlab.scenario.load import load
-from platoonlab.tune.run import finite, tune_scenario, write_tune_folder
+from platoonlab.core.jsonvalues import finite
+from platoonlab.tune.run import tune_scenario, write_tune_folder
 from platoonlab.tune.verify import nominal_run
 
 

@@ -45,8 +45,8 @@ import numpy as np
 from ..attacks.actuator import Spoofing
 from ..attacks.channel import Burst, DelayInjection, DenialOfService
 from ..attacks.payload import Falsification, Replay
-from ..core.model import SimResult
 from ..core.history import ACC, FIELDS, POS, SPD
+from ..core.model import SimResult
 
 CONTENT, MOTION, AVAILABILITY, NONE = "content", "motion", "availability", "none"
 DETECTABLE = (CONTENT, MOTION)

@@ -196,11 +196,11 @@ class _MarkAlwaysInline(LoweringPass):
 
     _name = "platoonlab_mark_always_inline"
 
-    def __init__(self):
+    def __init__(self):  # abstract in Numba's pass classes
         LoweringPass.__init__(self)
 
     def run_pass(self, state):
-        name = state.cr.fndesc.mangled_name if state.cr is not None else state.fndesc.mangled_name
+        name = state.cr.fndesc.mangled_name  # the compile result, made by the pass before
         for function in state.library._final_module.functions:
             if function.name == name:
                 function.add_function_attribute("alwaysinline")

@@ -19,8 +19,8 @@ import dataclasses
 import numpy as np
 
 from ..core.model import PrescribedConfig
-from ..engine import simulate
 from ..core.rng import RunKey
+from ..engine import simulate
 from ..network.prescribed import TraceDelay
 
 

@@ -18,10 +18,10 @@ import pyarrow as pa
 
 from ..analysis.metrics import MetricsAccumulator
 from ..components.metrics_run import ExtraMetrics
-from ..network.beacons import BeaconConfig
-from ..scenario.schema import Scenario, SumoBackendSpec
 from ..core.resources import Footprint, gib, runs_per_chunk
 from ..kinds.contract import Execution, Requirement, ScenarioKind
+from ..network.beacons import BeaconConfig
+from ..scenario.schema import Scenario, SumoBackendSpec
 
 
 def _order(x: np.ndarray) -> np.ndarray:

@@ -9,14 +9,14 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.model import Model, SimResult
-from ..engine import simulate
 from ..core.errors import InputError
+from ..core.model import Model, SimResult
 from ..core.rng import RunKey, run_keys
+from ..engine import simulate
+from ..run.folders import ScratchDir
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario
 from ..scenario.schema import SumoBackendSpec
-from ..run.folders import ScratchDir
 
 
 @dataclass

@@ -42,7 +42,6 @@ from ..analysis.certificates import (l2_gain_at_constant_delay, largest_certifie
                                      largest_certified_delay_over_vertices, largest_modal_certified_delay,
                                      reference_l2_gain, reference_stability)
 from ..analysis.closed_loop import GROUPINGS, box_vertices, consensus_closed_loop, resilient_closed_loop
-from .delay_margin import converges, empirical_delay_margin, fixed_gain_controller, prescribed_variant
 from ..analysis.exact_margin import exact_delay_margin, sampled_data_margin
 from ..analysis.modal import shared_modal_form
 from ..analysis.seed_theorems import largest_theorem3_delay, theorem1_condition, theorem2
@@ -50,11 +49,13 @@ from ..analysis.spectrum import COLLOCATION_POINTS, roots_near
 from ..analysis.string_stability import peak_gains
 from ..control.adaptive_sync import AdaptiveSync
 from ..control.resilient import ResilientConsensus
-from ..engine import simulate
 from ..core.errors import InputError
+from ..core.jsonvalues import finite
 from ..core.rng import run_keys
+from ..engine import simulate
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario
+from .delay_margin import converges, empirical_delay_margin, fixed_gain_controller, prescribed_variant
 
 GAIN_CHOICES = ("initial", "final", "box")
 ETA_GRID = (0.1, 1.0, 10.0)
@@ -476,24 +477,11 @@ def _findings(result: dict) -> list[str]:
     return out
 
 
-def _finite(value):
-    """JSON has no inf/nan: they are written as null."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return float(value) if np.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
-
-
 def write_certificate_files(result: dict, folder: Path) -> Path:
     """certificate.json and plots/ into ``folder`` (not atomic: for a scratch folder)."""
     from ..report.certificate import write_certificate_plots
 
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "certificate.json").write_text(json.dumps(_finite(result), indent=2) + "\n")
+    (folder / "certificate.json").write_text(json.dumps(finite(result), indent=2) + "\n")
     write_certificate_plots(result, folder / "plots")
     return folder

@@ -25,8 +25,8 @@ import copy
 
 import numpy as np
 
-from ..engine import simulate
 from ..core.rng import run_keys
+from ..engine import simulate
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario, validate
 

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..core.errors import InputError
 from ..kinds import Execution, check_requirements, kind_of, require_command
 from ..scenario.load import LoadedScenario, dump
-from ..core.errors import InputError
 from .folders import atomic_folder
 from ..core.resources import check_resources
 from ..core.scale import check_scenario

@@ -14,8 +14,8 @@ from ..control import plexe
 from ..control.adaptive_sync import AdaptiveSync
 from ..control.sensors import RadarNoise
 from ..control.spacing import SpacingPolicy
-from ..core.model import Model, PrescribedConfig
 from ..core.errors import InputError
+from ..core.model import Model, PrescribedConfig
 from ..core.series import read_series
 from ..core.timegrid import TimeGrid, to_steps
 from ..network import prescribed as pd

@@ -9,6 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..core.errors import InputError
+from ..core.jsonvalues import finite
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario, dump
 from . import verify
@@ -165,19 +166,6 @@ def claims(result: dict) -> dict:
         if "lmi" in cross:
             out["lmi_bound"] = cross["lmi"]["value"]
     return out
-
-
-def finite(value):
-    """JSON has no inf/nan: written as null."""
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite(v) for v in value]
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if hasattr(value, "item"):
-        return finite(value.item())
-    return value
 
 
 def write_tune_folder(result: dict, loaded: LoadedScenario, folder: Path, runs: int = 20, backend=None,

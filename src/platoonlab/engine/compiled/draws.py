@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...network.beacons import group_name
-from ...network.channel import LinkChannelParams
 from ...core.pcg64 import draw
 from ...core.rng import RunKey, stream_states
+from ...network.beacons import group_name
+from ...network.channel import LinkChannelParams
 from ._arrays import owned
 from ...core.jit import kernel
 

@@ -19,12 +19,12 @@ from ...attacks.actuator import actuator_offsets
 from ...attacks.channel import ChannelAttacks
 from ...attacks.payload import Falsification, PayloadAttacks
 from ...control.sensors import Radar
-from ...core.history import FIELDS
-from ...network.beacons import BeaconConfig
-from ...network.prescribed import PrescribedDelays
 from ...core.collisions import CollisionEvent
+from ...core.history import FIELDS
 from ...core.model import Model, SimResult
 from ...core.rng import RunKey
+from ...network.beacons import BeaconConfig
+from ...network.prescribed import PrescribedDelays
 from . import adaptive, laws, plant, plexe, records, resilient
 from ._arrays import owned
 from ...core.jit import separately_cached

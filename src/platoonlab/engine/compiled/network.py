@@ -15,9 +15,9 @@ from collections import namedtuple
 
 import numpy as np
 
-from ...network.radio.frame import platoon_step
-from ...core.jitable import compiled
 from ...core.jit import kernel, maximum, minimum, part, round_half_even
+from ...core.jitable import compiled
+from ...network.radio.frame import platoon_step
 
 # The frame level's step (network/radio/frame.py): the numpy engine's entry point itself,
 # so the two engines share one compilation and one cache entry of the medium.

@@ -13,11 +13,11 @@ import functools
 
 import numpy as np
 
+from ...core.rng import RunKey
 from ...network.beacons import BeaconConfig, channel_groups, max_delay_steps
 from ...network.radio import draws as radio_draws
 from ...network.radio.analytical import pdr_table
 from ...network.topology import Links
-from ...core.rng import RunKey
 from . import records
 from ._arrays import owned
 from .channel import gilbert_elliott as compiled_chain

@@ -16,9 +16,9 @@ from collections import namedtuple
 
 import numpy as np
 
+from ...core.history import ACC, CTL, POS, SPD
 from ...vehicles.dynamics import ForwardEuler, PlexeEuler, make_integrator
 from ...vehicles.standstill import zoh_standstill
-from ...core.history import ACC, CTL, POS, SPD
 from ._arrays import owned
 from ...core.jit import kernel, part, maximum, minimum
 

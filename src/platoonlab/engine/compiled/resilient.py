@@ -17,10 +17,10 @@ from collections import namedtuple
 
 import numpy as np
 
+from ...control import predictive_kernels
 from ...control.predictive_detection import PredictiveResilientConsensus
 from ...control.resilient import ResilientConsensus
 from ...core.history import FIELDS, POS, SPD
-from ...control import predictive_kernels
 from ._arrays import owned
 from ...core.jit import kernel, part
 
