@@ -39,6 +39,7 @@ class ComponentCacc(KernelController):
     State = CaccState
     uses_spacing = False
     needs_radar = True
+    link_reads = frozenset({"sender_state"})  # as the built-in kernel: no own copies, no ages
 
     def constants(self):
         p = self.params

@@ -87,3 +87,28 @@ class Mutator(PredecessorPd):
         io.sender_state[0, 0] += 1.0
         for i in range(1, u.size):
             u[i] = 0.0
+
+
+LeanPdConstants = namedtuple("LeanPdConstants", "kp kd")
+
+
+class LeanPd(PredecessorPd):
+    """The same law, declaring that it reads only its links' copies (no own copies, no ages)."""
+
+    Constants = LeanPdConstants
+    link_reads = frozenset({"sender_state"})
+
+
+MisdeclaredConstants = namedtuple("MisdeclaredConstants", "kp kd")
+
+
+class Misdeclared(PredecessorPd):
+    """Breaks the contract: reads the information age it declares it does not read."""
+
+    Constants = MisdeclaredConstants
+    link_reads = frozenset({"sender_state"})
+
+    @staticmethod
+    def command(c, s, io, u):
+        for i in range(1, u.size):
+            u[i] = -c.kp * io.age[io.front_link[i]]

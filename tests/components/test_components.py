@@ -36,6 +36,22 @@ def test_a_python_entry_runs_compiled_with_the_numbers_of_its_uncompiled_kernel(
     assert np.array_equal(compiled.vehicle_records["updates"][:, :, 0], np.zeros((steps.size, 2)))
 
 
+def test_a_law_that_declares_fewer_link_reads_runs_with_the_same_numbers():
+    """link_reads = {sender_state}: the tick keeps no own copies and computes ages only on
+    recorded steps; the commands, states and recorded ages are those of the full-reads law."""
+    lean = PD.replace("PredecessorPd", "LeanPd")
+    overrides = ["runs=2", "simulation.duration=20", "simulation.record_period=0.07",
+                 'network={type="beacon", period=0.1, latency={type="constant", value=0.02}, '
+                 'loss={type="bernoulli", p=0.3}}']
+    keys = pl.run_keys(5, 2)
+    full = pl.simulate(_model([PD, *overrides]), keys)
+    lean_model = _model([lean, *overrides])
+    lean_compiled, lean_numpy = pl.simulate(lean_model, keys), pl.simulate(replace(lean_model, engine="numpy"), keys)
+    for result in (lean_compiled, lean_numpy):
+        assert np.array_equal(result.states, full.states)
+        assert np.array_equal(result.age, full.age)
+
+
 def test_the_law_follows_its_equation():
     """A predecessor PD on the lag plant: u of each follower, recomputed from the recorded
     states and the information the law read (its beacons), equals the recorded command."""
@@ -143,12 +159,25 @@ def test_every_component_passes_the_conformance_check(component):
 
 def test_the_conformance_check_catches_a_law_that_breaks_the_contract():
     from platoonlab.components.conformance import check_controller_component
-    from tests.components.laws import LeaderWriter, Mutator
+    from tests.components.laws import LeaderWriter, Misdeclared, Mutator
 
     with pytest.raises(AssertionError, match="leader's command"):
         check_controller_component(LeaderWriter, compiled=False)
     with pytest.raises(AssertionError, match="changed its StepInputs"):
         check_controller_component(Mutator, compiled=False)
+    with pytest.raises(AssertionError, match="reads age, which its link_reads leaves out"):
+        check_controller_component(Misdeclared, compiled=False)
+
+
+def test_link_reads_name_only_per_link_inputs():
+    from tests.components.laws import LeanPd
+
+    class Typo(LeanPd):
+        link_reads = frozenset({"sender_states"})
+
+    _model([PD.replace("PredecessorPd", "LeanPd")])  # the lean law itself builds
+    with pytest.raises(TypeError, match=r"link_reads names \['sender_states'\]"):
+        Typo(Typo.Params(), None)
 
 
 def test_the_slots_functions_are_compiled_always_inlined():

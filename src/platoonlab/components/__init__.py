@@ -10,11 +10,11 @@ and a registry keyed by the scenario's ``type`` (docs/extending.md).
 
 from __future__ import annotations
 
-from .controller import ACCELERATION, CONTROL, POSITION, SPEED, ControllerContext, KernelController
+from .controller import ACCELERATION, CONTROL, LINK_INPUTS, POSITION, SPEED, ControllerContext, KernelController
 from .metric import Metric
 from .registry import KINDS, ComponentLoadError, entries, find, load_target
 
-__all__ = ["ACCELERATION", "CONTROL", "KINDS", "POSITION", "SPEED", "ComponentLoadError", "ControllerContext",
+__all__ = ["ACCELERATION", "CONTROL", "KINDS", "LINK_INPUTS", "POSITION", "SPEED", "ComponentLoadError", "ControllerContext",
            "KernelController", "Metric", "entries", "find", "load_component", "load_target"]
 
 _CONTRACTS = {"controller": KernelController, "metric": Metric}

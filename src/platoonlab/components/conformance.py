@@ -5,6 +5,8 @@ contract of docs/extending.md.
 - it builds from its default parameters on a platoon it accepts (L-P-F, else P-F, else BR);
 - ``command`` writes a finite command for every follower and reads only what StepInputs
   holds: it changes none of its inputs, its constants, nor the leader's command;
+- it reads only the per-link inputs it declares (``link_reads``): with the others NaN it
+  gives the same commands;
 - it is deterministic: the same inputs and state give the same commands and the same new
   state, and a State it keeps is the one it is given (run by run);
 - compiled, it gives the numbers of its Python run, to the last bit;
@@ -16,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.inputs import state_of_run
-from .controller import ControllerContext, KernelController
+from .controller import LINK_INPUTS, ControllerContext, KernelController
 
 TOPOLOGIES = ("lpf", "pf", "br")
 
@@ -92,6 +94,11 @@ def check_controller_component(cls: type[KernelController], seed: int = 0, compi
     assert _same(constants, before_constants), f"{cls.__name__}.command changed its Constants"
     for field, (new, old) in zip(type(state)._fields, zip(state_a, before_state)):
         assert np.array_equal(new[0], old[0]), f"{cls.__name__}.command changed another run's State.{field}"
+    for name in sorted(LINK_INPUTS - set(cls.link_reads)):  # one at a time, to name the one it reads
+        u_declared = np.full(n, -12345.0)
+        garbage = io._replace(**{name: np.full_like(getattr(io, name), np.nan)})
+        cls.command(constants, state_of_run(_copy(state), 1), garbage, u_declared)
+        assert np.array_equal(u_declared, u_a), f"{cls.__name__}.command reads {name}, which its link_reads leaves out"
     links_out = np.full((len(cls.link_records), law.links.size), np.nan)
     vehicles_out = np.full((len(cls.vehicle_records), n), np.nan)
     cls.record(constants, state_of_run(state_a, 1), io, links_out, vehicles_out)

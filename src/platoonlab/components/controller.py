@@ -11,6 +11,11 @@ A controller component is a subclass of :class:`KernelController`. It declares
   ``Constants`` holds what the law reads and never changes (floats, ints, arrays);
   ``State`` what it keeps from one step to the next, every field an array whose first
   axis is the run (B, ...): the engine hands the kernel one run's slices;
+- optionally ``link_reads``: which per-link inputs of StepInputs it reads, a subset of
+  :data:`LINK_INPUTS` (default: all). The engine keeps only those up to date: a law that
+  declares it reads no ``own_state`` saves a copy of four fields per link and step, one that
+  reads no ``age`` its computation on the steps it is not recorded (the conformance check
+  verifies the declaration: the commands do not change when the others are garbage);
 - ``command(c, s, io, u)``: the law, Numba-compatible (no allocation, no Python objects):
   ``c`` the constants, ``s`` the run's state, ``io`` the step's :data:`~platoonlab.core.inputs.StepInputs`, and
   ``u`` (N,) the commands to write for vehicles 1..N-1 [m/s^2] (the leader's, u[0], is the
@@ -39,6 +44,8 @@ from ..core.inputs import StepInputs, state_of_run
 
 #: Fields of the link copies and of ``state`` (core.history).
 POSITION, SPEED, ACCELERATION, CONTROL = range(4)
+#: The per-link inputs of StepInputs the engine computes per step, for a law that reads them.
+LINK_INPUTS = frozenset({"sender_state", "own_state", "age"})
 
 
 @dataclass(frozen=True)
@@ -64,10 +71,15 @@ class KernelController:
     #: Whether it reads the scenario's [spacing] (d_const, d_speed); False: it defines its own.
     uses_spacing: ClassVar[bool] = True
     needs_radar: ClassVar[bool] = False
+    link_reads: ClassVar[frozenset[str]] = LINK_INPUTS
     link_records: ClassVar[tuple[str, ...]] = ()
     vehicle_records: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, params: BaseModel, context: ControllerContext):
+        unknown = set(self.link_reads) - LINK_INPUTS
+        if unknown:
+            raise TypeError(f"{type(self).__name__}.link_reads names {sorted(unknown)}: the per-link inputs are "
+                            f"{sorted(LINK_INPUTS)}")
         self.params = params
         self.context = context
         self.links = context.links
@@ -170,10 +182,19 @@ class KernelController:
 def _inputs_of_run(controller: KernelController, b: int, view, sensors) -> tuple:
     """StepInputs of run b from the numpy engine's link view (F, B, E) and sensors (B, N, ...)."""
     dt = controller.dt
+    reads = controller.link_reads
+    # An input the law declares it does not read is NaN here: the compiled engine does not
+    # keep it up to date, so a law that reads it anyway shows it on both engines.
     return StepInputs(k=int(round(sensors.time / dt)), t=sensors.time, dt=dt, state=sensors.own[b],
-                      sender_state=np.ascontiguousarray(view.sender[:, b].T),
-                      own_state=np.ascontiguousarray(view.own[:, b].T), age=np.asarray(view.age)[b],
+                      sender_state=_declared(view.sender[:, b].T, "sender_state" in reads),
+                      own_state=_declared(view.own[:, b].T, "own_state" in reads),
+                      age=_declared(np.asarray(view.age)[b], "age" in reads),
                       gap=sensors.gap[b], rel_speed=sensors.rel_speed[b], **controller._context_arrays)
+
+
+def _declared(values, read: bool) -> np.ndarray:
+    values = np.ascontiguousarray(values)
+    return values if read else np.full_like(values, np.nan)
 
 
 def _owned_tuple(values: tuple, runs: int | None = None) -> tuple:

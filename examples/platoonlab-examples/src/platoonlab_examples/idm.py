@@ -57,6 +57,7 @@ class Idm(KernelController):
     State = IdmState
     uses_spacing = False  # s*(v, dv) is the law's own
     needs_radar = True
+    link_reads = frozenset({"sender_state"})  # the predecessor's speed from its beacon; no ages
 
     def __init__(self, params, context):
         super().__init__(params, context)

@@ -161,7 +161,9 @@ class CompiledRun:
         """A controller component's arrays (engine/compiled/laws.py), its kernels registered."""
         laws.register(type(controller))
         constants, state = controller.kernel_data(n_runs)
-        context = laws.LawContext(**controller.kernel_context(), needs_radar=bool(controller.needs_radar))
+        reads = controller.link_reads
+        context = laws.LawContext(**controller.kernel_context(), needs_radar=bool(controller.needs_radar),
+                                  reads_own="own_state" in reads, reads_age="age" in reads)
         N = model.vehicles.n
         noise = model.radar_noise
         noisy = controller.needs_radar and noise is not None and noise.active

@@ -35,12 +35,13 @@ from ...core.jit import AlwaysInlined, part
 # component (driver.py), holds them. LLVM always inlines them (core.jit.AlwaysInlined).
 _called = numba.njit(nogil=True, error_model="numpy", _nrt=False, pipeline_class=AlwaysInlined)
 
-# constants, state (each field (B, ...)), the context below; for the radar (plexe.radar):
+# constants, state (each field (B, ...)), the context below (reads_own, reads_age: whether
+# the law reads StepInputs.own_state and .age, its link_reads: the tick keeps only those); for the radar (plexe.radar):
 # gap and rel_speed (B, N) scratch, gap_noise / speed_noise (B, L, N-1) standard normals of
 # the block (L = 0: none), their deviations, the vehicle lengths.
 Law = namedtuple("Law", "constants state context gap rel_speed gap_noise speed_noise gap_std speed_std length")
 LawContext = namedtuple("LawContext", "sender receiver weight d_const d_speed leader_link front_link length lag "
-                                      "u_min u_max needs_radar")
+                                      "u_min u_max needs_radar reads_own reads_age")
 
 #: Constants class -> the component class whose kernels it selects.
 _COMPONENTS: dict[type, type] = {}

@@ -103,8 +103,14 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             resilient_b = resilient_kernels.of_run(resilient, b)
         if plexe is not None:
             plexe_b = plexe_kernels.of_run(plexe, b)
+        # What the law reads besides its links' copies (see View): the adaptive law reads the
+        # receiver's own copies and no ages; a component says so (link_reads).
+        reads_age = adaptive is None
+        own_copies = adaptive is not None
         if law is not None:
             law_b = law_kernels.of_run(law, b)
+            reads_age = law.context.reads_age
+            own_copies = law.context.reads_own
         k = next_step[b]
         slot = k % depth  # history slot of step k, then advanced without a division
         row = -(-k // every)  # next recording row, and its step
@@ -117,12 +123,12 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             if medium is not None:
                 frame_beacons(medium, beacons_b, state, k, slot)
             if beacons is not None:
-                # The adaptive law reads no age: ages are computed only to be recorded.
-                beacon_view(beacons_b, attacks, ends, hist, k, k0, slot, dt, v, adaptive is None or k == next_record,
-                            adaptive is not None or law is not None)  # own copies: see View
+                # Ages are computed every step only for a law that reads them, else only to be recorded.
+                beacon_view(beacons_b, attacks, ends, hist, k, k0, slot, dt, v, reads_age or k == next_record,
+                            own_copies, adaptive is not None)
             if prescribed is not None:
-                prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v,
-                                adaptive is not None or law is not None, not direct)
+                prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v, own_copies, adaptive is not None,
+                                not direct)
             if adaptive is not None:
                 adaptive_kernels.command(adaptive_b, v, u_b, plant, zoh is not None)
             if resilient is not None:

@@ -29,8 +29,9 @@ LinkEnds = namedtuple("LinkEnds", "sender receiver")  # (E,) int64 each
 # changed[b, :n_changed[b, 0]]: the links whose copy was replaced since the controller last
 # ran (the tick empties the list after it; the adaptive law recomputes its errors for
 # them alone, every other part reads the copies every step). At most 2E: the start
-# lists every link, and step 0 may add each again. ``own`` and ``changed`` are kept up to
-# date for the adaptive law and controller components only: no other law reads them.
+# lists every link, and step 0 may add each again. ``own`` is kept up to date for the
+# adaptive law and the controller components that read it (own_copies), ``changed`` for
+# the adaptive law alone (changed_list): no other law reads them.
 # Arrays of link indices (changed, Beacons.phase_links and queue) are unsigned: a link
 # indexes a dozen arrays in a step, and a signed index costs three more instructions
 # at each (the test for a negative, Python-style index).
@@ -136,18 +137,19 @@ def mark_changed(view, e):
 
 
 @part
-def copy_link(history, ends, e, src, view, adaptive_law):
-    """Link e's copy of the sender's state held in history slot ``src``; for the adaptive
-    law also the receiver's own state of that step, and e in the changed links. (Rows are
-    taken once: indexed in the loop, the vehicle's index was loaded again for every field,
-    as a store to the copy might have changed it.)"""
+def copy_link(history, ends, e, src, view, own_copies, changed_list):
+    """Link e's copy of the sender's state held in history slot ``src``; with
+    ``own_copies`` also the receiver's own state of that step, with ``changed_list`` e in
+    the changed links. (Rows are taken once: indexed in the loop, the vehicle's index was
+    loaded again for every field, as a store to the copy might have changed it.)"""
     state, copy = history[src, ends.sender[e]], view.sender[e]
     for f in range(FIELD_COUNT):
         copy[f] = state[f]
-    if adaptive_law:
+    if own_copies:
         state, copy = history[src, ends.receiver[e]], view.own[e]
         for f in range(FIELD_COUNT):
             copy[f] = state[f]
+    if changed_list:
         mark_changed(view, e)
 
 
@@ -174,7 +176,7 @@ def corrupt(payload, history, ends, e, gen, t_gen, view):
 
 
 @part
-def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_age, adaptive_law):
+def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_age, own_copies, changed_list):
     """BeaconNetwork.step: send the beacons of step k, deliver those arriving at k; where a
     link's freshest generation step rises, copy sender's and receiver's states of that step.
 
@@ -183,8 +185,8 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
     before delivering gives the reference's per-link order; under payload attacks the
     deliveries go in link order (a noisy falsification draws its normals in that order).
     Sorting the queue costs a third of a 1000-vehicle run, so it is skipped without them.
-    The receiver's own copy and the list of changed links are kept for the adaptive law
-    alone (``adaptive_law``): no other law reads them."""
+    The receiver's own copy and the list of changed links are kept only for the laws that
+    read them (``own_copies``, ``changed_list``: see View)."""
     depth = history.shape[0]
     pending, fresh, queue, queue_count = beacons.pending, beacons.fresh, beacons.queue, beacons.queue_count
     sending = beacons.sending_phase[k - k0]
@@ -222,7 +224,7 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
         if arrived > fresh[e]:
             fresh[e] = arrived
             src = ring_slot(arrived, k, slot_k, depth)
-            copy_link(history, ends, e, src, view, adaptive_law)
+            copy_link(history, ends, e, src, view, own_copies, changed_list)
             if payload.kind.size:
                 corrupt(payload, history, ends, e, float(arrived), arrived * dt, view)
     queue_count[slot_k] = 0
@@ -249,10 +251,9 @@ def frame_beacons(medium, beacons, state, k, slot_k):
 
 
 @part
-def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view, adaptive_law, copies):
+def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view, own_copies, changed_list, copies):
     """PrescribedDelays.step: states at t - tau_ij(t), linearly interpolated in history
-    (the receiver's own copy and the changed links for the adaptive law alone, as in
-    beacon_view). A constant delay's ages are constant, set once at step 0; without
+    (the receiver's own copy and the changed links only where read, as in beacon_view). A constant delay's ages are constant, set once at step 0; without
     ``copies`` the controller reads the history's row itself (plexe.command)."""
     depth = history.shape[0]
     n_links = ends.sender.size
@@ -263,7 +264,7 @@ def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view, adapt
         if copies:
             src = ring_slot(max(k - pres.shift, 0), k, slot_k, depth)
             for e in range(n_links):
-                copy_link(history, ends, e, src, view, adaptive_law)
+                copy_link(history, ends, e, src, view, own_copies, changed_list)
     else:
         if k > 0:
             for w in range(pres.walk.size):
@@ -285,10 +286,11 @@ def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view, adapt
             for f in range(FIELD_COUNT):
                 a, c = history[s_lo, ends.sender[e], f], history[s_hi, ends.sender[e], f]
                 view.sender[e, f] = a + frac * (c - a)
-            if adaptive_law:
+            if own_copies:
                 for f in range(FIELD_COUNT):
                     a, c = history[s_lo, ends.receiver[e], f], history[s_hi, ends.receiver[e], f]
                     view.own[e, f] = a + frac * (c - a)
+            if changed_list:
                 mark_changed(view, e)
             view.age[e] = tau
     if payload.kind.size:
