@@ -76,7 +76,7 @@ def main() -> None:
     args = parser.parse_args()
 
     measure("fast", 0.3, 1)  # warm-up (imports, caches)
-    measure("cvxpy", 0.1, 1)
+    measure("cvxpy", 0.2, 1)  # (two steps: a run needs at least two)
     fast, run_fast = measure("fast", args.duration, args.repeat)
     ref, run_ref = measure("cvxpy", args.duration, args.repeat_cvxpy)
     agreement = float(np.abs(run_fast.states[..., :3] - run_ref.states[..., :3]).max())

@@ -346,12 +346,13 @@ class DmpcController:
         plan = np.full((runs.size, n, N), np.nan)
         mode = np.full((runs.size, n), np.nan)
         cost = np.full((runs.size, n), np.nan)
+        # Each pair's desired trajectory, (16): as computed above for the assumed ones.
+        x_des_of = x_des_i.reshape(runs.size, n - 1, 3, -1)
+        u_des_of = u_des_i.reshape(runs.size, n - 1, -1)
         for a, b in enumerate(runs):
             for i in followers:
                 x = np.array(own[b, i, :3], dtype=float)
-                x_des = s.leader_x[b, i].copy()
-                x_des[0] -= p.offset[i]
-                u_des = desired_input(p.varsigma[i:i + 1], p.varsigma[0], s.leader_x[b, i, 2][None], s.leader_u[b, i][None])[0]
+                x_des, u_des = x_des_of[a, i - 1], u_des_of[a, i - 1]
                 e = x - x_des[:, 0]
                 if e @ p.P[i] @ e <= p.eps[i] ** 2:
                     mode[a, i] = TERMINAL
@@ -386,10 +387,7 @@ class DmpcController:
         for a, b in enumerate(runs):
             for i in followers:
                 if mode[a, i] == SOLVED:
-                    x_des = s.leader_x[b, i].copy()
-                    x_des[0] -= p.offset[i]
-                    u_des = desired_input(p.varsigma[i:i + 1], p.varsigma[0], s.leader_x[b, i, 2][None],
-                                          s.leader_u[b, i][None])[0]
+                    x_des, u_des = x_des_of[a, i - 1], u_des_of[a, i - 1]
                     nb = [s.assumed[b, e_] for e_ in self.neighbour_links[i]]
                     offsets = [np.array([p.offset[p.links.sender[e_]] - p.offset[i], 0.0, 0.0])
                                for e_ in self.neighbour_links[i]]

@@ -6,11 +6,18 @@ Rollouts use the model (9)-(10), x(p+1) = A x(p) + B u(p), elementwise per pair 
 pair is computed alike, whatever the batch (a batch of runs equals the same runs one by one,
 bit for bit). Where no input is given (NaN) the
 terminal law of Lemma 1 applies, u = K (x - x_des) + u_des.
+
+The recursions run compiled (core/jit kernels: a DMPC round rolls ~20 periods for a handful
+of pairs, where numpy spent its time in the calls, not the arithmetic), one pair at a time
+with the numpy expressions' operations in their order: the same numbers, bit for bit.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from ...core.jit import kernel, maximum, minimum
+from ...vehicles.dynamics import ForwardEuler
 
 
 def desired_input(varsigma: np.ndarray, leader_varsigma: float, a0: np.ndarray, u0: np.ndarray) -> np.ndarray:
@@ -21,12 +28,6 @@ def desired_input(varsigma: np.ndarray, leader_varsigma: float, a0: np.ndarray, 
     return (1.0 - ratio) * a0 + ratio * u0
 
 
-def _advance(T: float, keep: np.ndarray, gain: np.ndarray, p_, v_, a_, u):
-    """One period of (9)-(10): p + T v, v + T a, (1 - T/varsigma) a + (T/varsigma) u (the rows
-    of A_i, B_i without their zeros: the same floating-point operations as the product)."""
-    return p_ + T * v_, v_ + T * a_, keep * a_ + gain * u
-
-
 def rollout(T: float, keep: np.ndarray, gain: np.ndarray, K: np.ndarray, x0: np.ndarray, u: np.ndarray,
             x_des: np.ndarray, u_des: np.ndarray) -> np.ndarray:
     """States (M, 3, L+1) from x0 (M, 3) under inputs u (M, L), NaN = terminal law.
@@ -35,19 +36,46 @@ def rollout(T: float, keep: np.ndarray, gain: np.ndarray, K: np.ndarray, x0: np.
     and u_des (M, >= L) are the desired trajectory at the same sample times."""
     M, L = u.shape
     out = np.empty((M, 3, L + 1))
-    out[:, :, 0] = x0
-    p_, v_, a_ = x0[:, 0].copy(), x0[:, 1].copy(), x0[:, 2].copy()
-    given = ~np.isnan(u)
-    for t in range(L):
-        if given[:, t].all():
-            ut = u[:, t]
-        else:
-            law = (K[:, 0] * (p_ - x_des[:, 0, t]) + K[:, 1] * (v_ - x_des[:, 1, t])
-                   + K[:, 2] * (a_ - x_des[:, 2, t]) + u_des[:, t])
-            ut = np.where(given[:, t], u[:, t], law)
-        p_, v_, a_ = _advance(T, keep, gain, p_, v_, a_, ut)
-        out[:, 0, t + 1], out[:, 1, t + 1], out[:, 2, t + 1] = p_, v_, a_
+    _rollout(float(T), _f64(keep), _f64(gain), _f64(K), _f64(x0), _f64(u), _f64(x_des), _f64(u_des), out)
     return out
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+@kernel
+def _terminal_law(K, m, p_, v_, a_, xd0, xd1, xd2, ud):
+    """Lemma 1's u = K (x - x_des) + u_des, summed as the numpy expression does."""
+    return ((K[m, 0] * (p_ - xd0) + K[m, 1] * (v_ - xd1)) + K[m, 2] * (a_ - xd2)) + ud
+
+
+@kernel
+def _rollout(T, keep, gain, K, x0, u, x_des, u_des, out):
+    M, L = u.shape
+    for m in range(M):
+        p_, v_, a_ = x0[m, 0], x0[m, 1], x0[m, 2]
+        out[m, 0, 0], out[m, 1, 0], out[m, 2, 0] = p_, v_, a_
+        for t in range(L):
+            ut = u[m, t]
+            if ut != ut:  # NaN: the terminal law
+                ut = _terminal_law(K, m, p_, v_, a_, x_des[m, 0, t], x_des[m, 1, t], x_des[m, 2, t], u_des[m, t])
+            # One period of (9)-(10): the rows of A_i, B_i without their zeros.
+            p_, v_, a_ = p_ + T * v_, v_ + T * a_, keep[m] * a_ + gain[m] * ut
+            out[m, 0, t + 1], out[m, 1, t + 1], out[m, 2, t + 1] = p_, v_, a_
+
+
+@kernel
+def _continue(T, keep, gain, K, start, xd, ud, cont):
+    """cont (M, 3, steps): each pair's terminal-law continuation from start (M, 3), the law
+    acting on xd (M, steps, 3), ud (M, steps) at each step (shifted)."""
+    M, steps = ud.shape
+    for m in range(M):
+        p_, v_, a_ = start[m, 0], start[m, 1], start[m, 2]
+        for t in range(steps):
+            law = _terminal_law(K, m, p_, v_, a_, xd[m, t, 0], xd[m, t, 1], xd[m, t, 2], ud[m, t])
+            p_, v_, a_ = p_ + T * v_, v_ + T * a_, keep[m] * a_ + gain[m] * law
+            cont[m, 0, t], cont[m, 1, t], cont[m, 2, t] = p_, v_, a_
 
 
 def shifted(traj: np.ndarray, q: np.ndarray, T: float, keep: np.ndarray, gain: np.ndarray, K: np.ndarray,
@@ -73,12 +101,7 @@ def shifted(traj: np.ndarray, q: np.ndarray, T: float, keep: np.ndarray, gain: n
     xd = x_des[rows, :, cols]  # (M, steps, 3)
     ud = u_des[rows, cols]
     cont = np.empty((M, 3, steps))
-    p_, v_, a_ = traj[:, 0, N].copy(), traj[:, 1, N].copy(), traj[:, 2, N].copy()
-    for t in range(steps):
-        law = (K[:, 0] * (p_ - xd[:, t, 0]) + K[:, 1] * (v_ - xd[:, t, 1]) + K[:, 2] * (a_ - xd[:, t, 2])
-               + ud[:, t])
-        p_, v_, a_ = _advance(T, keep, gain, p_, v_, a_, law)
-        cont[:, 0, t], cont[:, 1, t], cont[:, 2, t] = p_, v_, a_
+    _continue(float(T), _f64(keep), _f64(gain), _f64(K), _f64(traj[:, :, N]), _f64(xd), _f64(ud), cont)
     t = np.arange(steps)[None, :]
     live = (t < q[:, None]) & (t >= q[:, None] - N - 1)  # pair m continues for q[m] periods, N + 1 kept
     pair, t = np.nonzero(live)
@@ -105,6 +128,8 @@ class LeaderPlan:
 
     def sample(self, start: np.ndarray, gen: np.ndarray, k: int):
         """x_0 (M, 3, S) and u_0 (M, S) at k + p T, p = 0..S-1, from states (M, 3) at steps gen (M,) <= k."""
+        if type(self.integrator) is ForwardEuler:  # compiled: rolling a plan costs less than finding its twins
+            return self._sample(start, gen, k)
         # Followers that got the same leader beacon share its plan: roll each distinct one once.
         keys = np.concatenate([gen[:, None].astype(float), start], axis=1)
         unique, inverse = np.unique(keys, axis=0, return_inverse=True)
@@ -117,6 +142,13 @@ class LeaderPlan:
     def _sample(self, start: np.ndarray, gen: np.ndarray, k: int):
         M, S, m = start.shape[0], self.samples, self.every
         last = k + (S - 1) * m
+        if type(self.integrator) is ForwardEuler:  # the paper's plant (9)-(10): compiled
+            xs, us = np.empty((M, 3, S)), np.empty((M, S))
+            euler = self.integrator
+            _sample_euler(_f64(start), gen.astype(np.int64), int(k), int(m), int(last), _f64(self.feed),
+                          float(self.gain), float(euler.dt), float(euler.keep[0]), float(euler.gain[0]),
+                          float(euler.u_min[0]), float(euler.u_max[0]), xs, us)
+            return xs, us
         x = np.zeros((M, 1, 4))
         x[:, 0, :3] = start
         xs = np.empty((M, 3, S))
@@ -140,3 +172,23 @@ class LeaderPlan:
                 live = gen <= s
                 x[live, :, :3] = nxt[live]
         return xs, us
+
+
+@kernel
+def _sample_euler(start, gen, k, m, last, feed, k_v, dt, keep, gain, u_min, u_max, xs, us):
+    """LeaderPlan._sample under ForwardEuler, one plan at a time: plan j starts at step
+    gen[j] from start[j] and moves every step; the saturated command and Euler's step are
+    the integrator's own expressions (vehicles/dynamics.py)."""
+    top = feed.size - 1
+    for j in range(start.shape[0]):
+        r, v, a = start[j, 0], start[j, 1], start[j, 2]
+        for s in range(gen[j], last + 1):
+            u = feed[min(s, top)] - k_v * v
+            u = minimum(maximum(u, u_min), u_max)
+            if s >= k and (s - k) % m == 0:
+                p = (s - k) // m
+                xs[j, 0, p], xs[j, 1, p], xs[j, 2, p] = r, v, a
+                us[j, p] = u
+            if s == last:
+                break
+            r, v, a = r + dt * v, v + dt * a, keep * a + gain * u
