@@ -30,6 +30,8 @@ import numpy as np
 
 from ..core.errors import InputError
 from ..network.beacons import BeaconConfig
+from .attacker import outcome as attack_outcome
+from .attacker import unsupported
 from .faults import Fault, late_senders, vehicle_faults
 from .logs import collect, running_collisions, sim_result
 from .transport import parse_address
@@ -50,6 +52,7 @@ class DeployOptions:
     faults: list[Fault] = field(default_factory=list)
     twin: bool = True
     rt_priority: int = 0  # > 0: SCHED_FIFO at this priority for the vehicle processes
+    auth: bool = False  # sign and check every beacon (HMAC-SHA256 with a key of the run)
 
 
 def check_deployable(loaded, model) -> None:
@@ -63,9 +66,10 @@ def check_deployable(loaded, model) -> None:
     if model.network.radio is not None:
         raise InputError("deploy does not emulate an 802.11p channel; use a stochastic latency and loss",
                          field="network.latency", source=loaded.source)
-    if model.attacks:
-        raise InputError("deploy does not inject attacks yet (an attacker process is planned)", field="attacks",
-                         source=loaded.source)
+    missing = unsupported(model.attacks)
+    if missing:
+        raise InputError(f"the deployed attacker forges beacons (falsification, replay); it cannot make "
+                         f"{', '.join(missing)} on real sockets", field="attacks", source=loaded.source)
     if sc.controller.type == "dmpc":
         raise InputError("deploy does not run the DMPC yet (its rounds exchange assumed trajectories)",
                          field="controller.type", source=loaded.source)
@@ -83,6 +87,7 @@ class Peers:
     start_at: float | None = None  # the common start [s since the epoch]
     netns: dict[int, str] = field(default_factory=dict)  # vehicle -> network namespace
     broadcast: tuple[str, int] | None = None  # every beacon sent once, to this address
+    attacker: tuple[str, int] | None = None  # where the attacker listens (default: a free loopback port)
 
 
 def read_peers(path: Path, n: int) -> Peers:
@@ -96,7 +101,8 @@ def read_peers(path: Path, n: int) -> Peers:
         0 = "car0"
 
     or, instead of [vehicles], ``broadcast = "127.255.255.255:47000"``: every vehicle
-    listens on that port and sends each beacon once, to that address.
+    listens on that port and sends each beacon once, to that address. A scenario with
+    attacks may give ``attacker = "host:port"``: where the attacker process eavesdrops.
     """
     where = dict(source=str(path))
     try:
@@ -138,7 +144,13 @@ def read_peers(path: Path, n: int) -> Peers:
             raise InputError(f"vehicle {key} is not in the platoon (0..{n - 1})", field=f"netns.{key}", **where)
         if not isinstance(name, str) or not name or "/" in name:
             raise InputError("must be a network namespace's name", field=f"netns.{key}", **where)
-    return Peers(addresses, start_at, {int(k): v for k, v in netns.items()}, broadcast)
+    attacker = None
+    if "attacker" in data:
+        try:
+            attacker = parse_address(data["attacker"], "attacker")
+        except ValueError as exc:
+            raise InputError(str(exc).split(": ", 1)[1], field="attacker", **where) from None
+    return Peers(addresses, start_at, {int(k): v for k, v in netns.items()}, broadcast, attacker)
 
 
 def free_loopback_ports(n: int) -> list[tuple[str, int]]:
@@ -159,7 +171,10 @@ class Fleet:
 
     def __init__(self, target: str, overrides, model, addresses, vehicles, faults, log_dir: Path, seed: int,
                  rt_priority: int = 0, netns: dict[int, str] | None = None, plant: str = "sim",
-                 ros2_domain: int = 0, broadcast: tuple[str, int] | None = None):
+                 ros2_domain: int = 0, broadcast: tuple[str, int] | None = None,
+                 tap: tuple[str, int] | None = None, key: str | None = None):
+        """tap: the attacker's address (it eavesdrops there; None: no attacker); key: the
+        beacons' HMAC key in hex (None: unsigned)."""
         self.procs: dict[int, subprocess.Popen] = {}
         self.vehicles = vehicles
         self.log_dir = log_dir
@@ -170,7 +185,8 @@ class Fleet:
                       "overrides": overrides, "vehicle": i, "addresses": addresses, "log_dir": str(log_dir),
                       "faults": vehicle_faults(faults, i), "late": late, "seed": seed,
                       "rt_priority": rt_priority, "plant": "sim" if plant == "sim" else "ros2",
-                      "ros2_domain": ros2_domain, "broadcast": list(broadcast) if broadcast else None}
+                      "ros2_domain": ros2_domain, "broadcast": list(broadcast) if broadcast else None,
+                      "tap": list(tap) if tap else None, "key": key}
             path = log_dir / f"vehicle{i}.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / f"vehicle{i}.stderr", "wb")
@@ -180,10 +196,25 @@ class Fleet:
                                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, env=env,
                                              start_new_session=True)
             err.close()
+        self.attacker = None
+        if tap is not None:  # the attacker: no key, its own process on the same network
+            config = {"scenario": target, "overrides": overrides, "addresses": addresses, "log_dir": str(log_dir),
+                      "seed": seed, "tap": list(tap), "broadcast": list(broadcast) if broadcast else None}
+            path = log_dir / "attacker.config.json"
+            path.write_text(json.dumps(config))
+            err = open(log_dir / "attacker.stderr", "wb")
+            self.attacker = subprocess.Popen([sys.executable, "-m", "platoonlab.deploy.attacker", str(path)],
+                                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, env=env,
+                                             start_new_session=True)
+            err.close()
+
+    def _all(self) -> dict:
+        """The processes to start and stop: the vehicles', and the attacker's (key "attacker")."""
+        return {**self.procs, **({"attacker": self.attacker} if self.attacker is not None else {})}
 
     def wait_ready(self) -> None:
         deadline = time.monotonic() + READY_TIMEOUT
-        for i, p in self.procs.items():
+        for i, p in self._all().items():
             line = b""
             while time.monotonic() < deadline:
                 line = p.stdout.readline()
@@ -191,11 +222,13 @@ class Fleet:
                     break
             if line.strip() != b"ready":
                 self.stop_all()
-                why = (self.log_dir / f"vehicle{i}.stderr").read_text(errors="replace").strip().splitlines()
-                raise RuntimeError(f"vehicle {i}'s process did not start: {why[-1] if why else 'no output'}")
+                name = "attacker" if i == "attacker" else f"vehicle{i}"
+                why = (self.log_dir / f"{name}.stderr").read_text(errors="replace").strip().splitlines()
+                what = "the attacker's process" if i == "attacker" else f"vehicle {i}'s process"
+                raise RuntimeError(f"{what} did not start: {why[-1] if why else 'no output'}")
 
     def start(self, start_ns: int) -> None:
-        for p in self.procs.values():
+        for p in self._all().values():
             p.stdin.write(f"start {start_ns}\n".encode())
             p.stdin.flush()
 
@@ -208,14 +241,14 @@ class Fleet:
         return any(p.poll() is None for p in self.procs.values())
 
     def stop_all(self) -> None:
-        for i, p in self.procs.items():
+        for i, p in self._all().items():
             if p.poll() is None:
                 try:
                     os.kill(p.pid, signal.SIGCONT)  # a frozen one must run to stop
                     os.kill(p.pid, signal.SIGTERM)
                 except ProcessLookupError:
                     pass
-        for p in self.procs.values():
+        for p in self._all().values():
             try:
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:
@@ -319,6 +352,11 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             raise InputError(f"{f.text()}: vehicle {f.vehicle} does not run here (--vehicles)", field="--fault")
     peers = read_peers(options.peers, n) if options.peers is not None else Peers(free_loopback_ports(n))
     addresses, start_at, netns = peers.addresses, peers.start_at, peers.netns
+    tap = None
+    if model.attacks:  # the attacker's own address, where the vehicles' beacons also go (attacker.py)
+        tap = peers.attacker or (None if peers.broadcast else free_loopback_ports(1)[0])
+        tap = tap or ("0.0.0.0", peers.broadcast[1])
+    key = os.urandom(32).hex() if options.auth else None
     duration = model.grid.n_steps * model.grid.dt
     domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     with atomic_folder(out, force) as tmp:
@@ -331,7 +369,8 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             started = time.perf_counter()
             source = str(Path(target).resolve()) if Path(target).is_file() else target  # a file, or a built-in
             fleet = Fleet(source, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
-                          loaded.scenario.seed, options.rt_priority, netns, options.plant, domain, peers.broadcast)
+                          loaded.scenario.seed, options.rt_priority, netns, options.plant, domain, peers.broadcast,
+                          tap, key)
             try:
                 fleet.wait_ready()
             except RuntimeError as exc:
@@ -362,6 +401,9 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         realtime["faults"] = [f.text() for f in options.faults]
         realtime["running"] = running_collisions(model, col.states)
         realtime["completed_step"] = int(col.last_step[vehicles].max()) if vehicles else -1
+        realtime["authenticated"] = bool(options.auth)
+        if model.attacks:
+            realtime["attacker"] = attack_outcome(log_dir, vehicles)
         metrics["realtime"] = realtime
         whole = col.last_step == model.grid.n_steps
         if options.twin and len(vehicles) == n and whole[0]:
@@ -395,6 +437,11 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
                    f"  collisions among running vehicles {rt['running']['collisions']}, twin RMS gap difference "
                    + ("n/a" if metrics["twin"]["rms_gap_difference"] is None
                       else f"{metrics['twin']['rms_gap_difference']:.3g} m")]
+        if model.attacks:
+            att = realtime["attacker"]
+            summary.append(f"  attacker: {att.get('forged', 0)} forged beacons sent, {att.get('forged_accepted', 0)} "
+                           f"accepted, {att.get('rejected_datagrams', 0)} datagrams rejected"
+                           + (" (beacons signed: --auth)" if options.auth else ""))
         tables = {"timeseries": timeseries_table(result), "links": links_table(result, model.links)}
         execution = Execution(manifest, metrics, tables, summary, elapsed, result=result,
                               extra_dirs={"vehicles": log_dir})

@@ -94,6 +94,10 @@ class VehicleProcess:
         self.addresses = [tuple(a) for a in config["addresses"]]
         broadcast = config.get("broadcast")
         self.peers = [tuple(broadcast)] if broadcast else [self.addresses[r] for r in self.listeners]
+        if config.get("tap") and not broadcast:  # an attacker eavesdropping on the medium (attacker.py)
+            self.peers.append(tuple(config["tap"]))
+        # --auth: beacons signed and checked with the run's key (wire.py); None: unsigned
+        self.key = bytes.fromhex(config["key"]) if config.get("key") else None
         if config.get("plant", "sim") == "sim":
             self.plant = SimPlant(m, i)
         else:  # a ROS 2 robot (a TurtleBot3, real or simulated) on the DDS domain
@@ -168,9 +172,8 @@ class VehicleProcess:
 
     # ------------------------------------------------------------------ one step
     def receive(self, k: int, now_ns: int) -> None:
-        key = None
         for datagram, t_rx in self.socket.receive_all(now_ns):
-            got = self.inbox.accept(datagram, t_rx, key)
+            got = self.inbox.accept(datagram, t_rx, self.key)
             if got is not None:
                 b, t_rx, dropped = got
                 self.packets.append((b.sender, b.sequence, b.t_gen_ns, t_rx, dropped, k))
@@ -214,7 +217,7 @@ class VehicleProcess:
             return
         own = self.plant.state[0, 0]
         beacon = wire.Beacon(self.i, k, time.time_ns() + self.clock_offset_ns, tuple(map(float, own)), u_cmd)
-        data = wire.encode(beacon)
+        data = wire.encode(beacon, self.key)
         if self.reorder:  # swap each pair of beacons: the older arrives after the newer
             if self._held is None:
                 self._held = data

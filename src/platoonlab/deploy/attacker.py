@@ -1,0 +1,180 @@
+"""The attacker of a deployed run: the scenario's payload attacks, made on the real network
+by a process of their own (docs/deploy.md, "Attacks").
+
+The attacker eavesdrops on the beacons (wireless is a shared medium: every vehicle also
+sends its beacons to the attacker's address, or, with a broadcast peers file, the attacker
+listens on the broadcast port as everyone does). For each genuine beacon of a target j
+generated while an attack is on, it sends j's receivers a forged beacon in j's name:
+
+- falsification: j's state with ``field`` moved by ``offset + ramp (t_gen - start)`` (plus
+  Gaussian noise of ``noise_std``, a draw per forged beacon);
+- replay: j's state ``lag`` seconds before t_gen, as the attacker recorded it.
+
+The forgery carries the genuine beacon's sequence, so a receiver, which keeps a link's
+freshest beacon by sequence (``>=``: the last one of a step wins), takes it in place of
+the genuine one it follows by a few tens of microseconds; its t_gen is the genuine one
+plus 1 ns, the mark by which the launcher tells the forged beacons a receiver accepted
+(in its packet log) from the genuine. With ``--auth`` the vehicles sign their beacons
+(HMAC-SHA256, wire.py) and the attacker, who has no key, sends unsigned forgeries: every
+receiver rejects them. The sequence stops a plain re-send of a recorded datagram in
+either case (an older sequence changes nothing), so the replay attacker rewrites it, as
+an attacker who can forge must.
+
+Run: ``python -m platoonlab.deploy.attacker CONFIG.json``; as a vehicle process it prints
+``ready``, reads ``start <realtime ns>``, and stops at SIGTERM or at the run's end.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import select
+import signal
+import sys
+import time
+import zlib
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from ..attacks.payload import Falsification, Replay
+from ..core.history import FIELDS
+from . import wire
+from .transport import BeaconSocket
+
+FORGED_DTYPE = np.dtype([("sender", "<i4"), ("sequence", "<i8"), ("t_gen", "<i8"), ("receiver", "<i4"),
+                         ("kind", "u1")])
+KINDS = {Falsification: 0, Replay: 1}
+
+
+def unsupported(attacks: list) -> list[str]:
+    """The attacks a deployed run cannot make (the attacker forges beacons only)."""
+    return sorted({type(a).__name__ for a in attacks if type(a) not in KINDS})
+
+
+class Attacker:
+    def __init__(self, config: dict):
+        from .vehicle import build
+
+        self.config = config
+        _, self.model = build(config)
+        m = self.model
+        self.attacks = [a for a in m.attacks if type(a) in KINDS]
+        self.addresses = [tuple(a) for a in config["addresses"]]
+        broadcast = config.get("broadcast")
+        self.broadcast = tuple(broadcast) if broadcast else None
+        self.listeners = {j: sorted({int(r) for r, s in zip(m.links.receiver, m.links.sender) if s == j})
+                          for j in range(m.vehicles.n)}
+        self.socket = BeaconSocket(("", self.broadcast[1]) if self.broadcast else tuple(config["tap"]),
+                                   broadcast=bool(self.broadcast))
+        self.rng = np.random.default_rng(np.random.SeedSequence(int(config.get("seed", 0)),
+                                                                spawn_key=(zlib.crc32(b"deploy/attacker"),)))
+        self.duration_ns = int(m.grid.n_steps * m.grid.dt * 1e9)
+        self.recorded: dict[int, tuple[list, list]] = defaultdict(lambda: ([], []))  # j -> (t_gen, states)
+        self.forged: list = []
+        self.mine: set = set()  # (sender, t_gen) of its forgeries
+        self.heard = 0
+        self.stop = False
+        self.log_dir = Path(config["log_dir"])
+
+    def _forgery(self, attack, b: wire.Beacon, t_run: float):
+        """The state attack ``attack`` claims for beacon b, or None (not its target, not on, nothing to replay)."""
+        if b.sender not in attack.targets or not attack.schedule.active(t_run):
+            return None
+        state = list(b.state)
+        if isinstance(attack, Falsification):
+            change = attack.offset + attack.ramp * (t_run - attack.schedule.start)
+            if attack.noise_std > 0:
+                change += attack.noise_std * self.rng.standard_normal()
+            state[FIELDS.index(attack.field)] += change
+            return tuple(state)
+        times, states = self.recorded[b.sender]
+        at = bisect.bisect_right(times, b.t_gen_ns - int(attack.lag * 1e9)) - 1
+        return states[at] if at >= 0 else None
+
+    def handle(self, b: wire.Beacon, start_ns: int) -> None:
+        times, states = self.recorded[b.sender]
+        if not times or b.t_gen_ns > times[-1]:
+            times.append(b.t_gen_ns)
+            states.append(b.state)
+        t_run = (b.t_gen_ns - start_ns) * 1e-9
+        for attack in self.attacks:
+            state = self._forgery(attack, b, t_run)
+            if state is None:
+                continue
+            fake = wire.encode(wire.Beacon(b.sender, b.sequence, b.t_gen_ns + 1, state, b.command))
+            receivers = self.listeners[b.sender]
+            self.socket.send(fake, [self.broadcast] if self.broadcast else [self.addresses[r] for r in receivers])
+            kind = KINDS[type(attack)]
+            self.mine.add((b.sender, b.t_gen_ns + 1))
+            self.forged.extend((b.sender, b.sequence, b.t_gen_ns + 1, r, kind) for r in receivers)
+
+    def run(self, start_ns: int) -> None:
+        end_ns = start_ns + self.duration_ns + 2_000_000_000
+        while not self.stop and time.time_ns() < end_ns:
+            ready, _, _ = select.select([self.socket.sock], [], [], 0.05)
+            if not ready:
+                continue
+            for datagram, _t_rx in self.socket.receive_all(time.time_ns()):
+                try:
+                    b = wire.decode(datagram)  # a signed beacon decodes too: the attacker reads, cannot sign
+                except wire.WireError:
+                    continue
+                if b.sender >= self.model.vehicles.n or (b.sender, b.t_gen_ns) in self.mine:
+                    continue  # not a vehicle's, or its own forgery heard back on the broadcast port
+                self.heard += 1
+                self.handle(b, start_ns)
+        np.array(self.forged, dtype=FORGED_DTYPE).tofile(self.log_dir / "attacker.forged.bin")
+        (self.log_dir / "attacker.json").write_text(json.dumps({
+            "heard": self.heard, "forged": len(self.forged), "send_errors": self.socket.send_errors,
+            "attacks": [type(a).__name__.lower() for a in self.attacks]}))
+        self.socket.close()
+
+
+def main(argv: list[str]) -> int:
+    attacker = Attacker(json.loads(Path(argv[1]).read_text()))
+
+    def stop(signum, frame):
+        attacker.stop = True
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    print("ready", flush=True)
+    line = sys.stdin.readline().split()
+    if len(line) != 2 or line[0] != "start":
+        return 1
+    attacker.run(int(line[1]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
+
+
+def outcome(log_dir: Path, vehicles: list[int]) -> dict:
+    """What the attacker did and what the receivers made of it: forged beacons sent, and
+    per receiver how many reached it (in its packet log, by the forged t_gen mark), how many
+    its emulated channel dropped, and the datagrams it rejected (a bad or missing tag)."""
+    from .logs import read_logs
+
+    summary_file = log_dir / "attacker.json"
+    if not summary_file.is_file():
+        return {"ran": False}
+    summary = json.loads(summary_file.read_text())
+    forged = np.fromfile(log_dir / "attacker.forged.bin", dtype=FORGED_DTYPE)
+    receivers = {}
+    for r in vehicles:
+        _, _, packets = read_logs(log_dir, r)
+        mine = forged[forged["receiver"] == r]
+        if packets is None or mine.size == 0:
+            continue
+        sent = {(int(s), int(t)) for s, t in zip(mine["sender"], mine["t_gen"])}
+        got = np.array([(int(s), int(t)) in sent for s, t in zip(packets["sender"], packets["t_gen"])], bool)
+        end = log_dir / f"vehicle{r}.end.json"
+        rejected = json.loads(end.read_text()).get("rejected_datagrams") if end.is_file() else None
+        receivers[str(r)] = {"forged_sent": int(mine.size), "forged_received": int(got.sum()),
+                             "forged_dropped_by_channel": int(packets["dropped"][got].sum()),
+                             "rejected_datagrams": rejected}
+    return {"ran": True, **summary, "receivers": receivers,
+            "forged_accepted": sum(v["forged_received"] - v["forged_dropped_by_channel"] for v in receivers.values()),
+            "rejected_datagrams": sum(v["rejected_datagrams"] or 0 for v in receivers.values())}

@@ -1,0 +1,91 @@
+"""The scenario's falsification made on real sockets by an attacker process of its own
+(deploy/attacker.py): without authentication the forged beacons are taken and the platoon
+moves away from its attack-free twin; with --auth every forgery is rejected and the run is
+its twin again."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from platoonlab.core.errors import InputError
+from platoonlab.deploy.launcher import DeployOptions, deploy
+
+# 4 vehicles, 3 s; vehicle 1's position claimed 5 m ahead from t = 0.5 s, to its follower 2.
+ATTACK = 'attacks=[{ type = "falsification", targets = [1], field = "position", offset = 5.0, start = 0.5 }]'
+OVERRIDES = ["platoon.followers=3", "leader.t_start=0.3", "leader.v_cruise=22.0", "leader.accel=2.0", ATTACK]
+
+
+def _deployed(tmp_path, auth: bool) -> dict:
+    out = tmp_path / ("signed" if auth else "unsigned")
+    deploy("deploy-lpf-loopback", out, DeployOptions(duration=3.0, auth=auth), overrides=OVERRIDES, report=False)
+    return json.loads((out / "metrics.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def unsigned(tmp_path_factory) -> dict:
+    return _deployed(tmp_path_factory.mktemp("attack"), auth=False)
+
+
+@pytest.fixture(scope="module")
+def signed(tmp_path_factory) -> dict:
+    return _deployed(tmp_path_factory.mktemp("attack"), auth=True)
+
+
+def test_the_attacker_forges_every_beacon_of_its_target_in_the_window(unsigned):
+    att = unsigned["realtime"]["attacker"]
+    assert att["ran"] and att["attacks"] == ["falsification"]
+    # Vehicle 1 beacons at 100 Hz; from t = 0.5 s to the end (3 s) ~250 of them, each forged
+    # for its one listener (vehicle 2, L-P-F). The attacker hears every vehicle.
+    assert 200 <= att["forged"] <= 255
+    assert set(att["receivers"]) == {"2"}
+    assert att["heard"] >= 3 * att["forged"]
+
+
+def test_unsigned_forgeries_are_taken_and_move_the_platoon_away_from_its_twin(unsigned):
+    att = unsigned["realtime"]["attacker"]
+    assert att["forged_accepted"] >= att["forged"] - 5  # the last ones may come after the run's end
+    assert att["rejected_datagrams"] == 0
+    # The twin simulates the same information without the lie: vehicle 2 believed its
+    # predecessor 5 m further ahead and closed on it.
+    assert unsigned["twin"]["max_gap_difference"] > 0.5
+
+
+def test_signed_beacons_reject_every_forgery_and_the_run_is_its_twin(signed):
+    att = signed["realtime"]["attacker"]
+    assert signed["realtime"]["authenticated"]
+    assert att["forged"] >= 200 and att["forged_accepted"] == 0
+    assert att["rejected_datagrams"] >= att["forged"] - 5
+    assert signed["twin"]["rms_gap_difference"] <= 0.01
+
+
+def test_an_attack_the_attacker_cannot_make_is_refused_naming_the_field(tmp_path):
+    spoofing = 'attacks=[{ type = "spoofing", targets = [1], offset = 3.5 }]'
+    with pytest.raises(InputError, match="cannot make Spoofing") as err:
+        deploy("deploy-lpf-loopback", tmp_path / "x", DeployOptions(duration=1.0),
+               overrides=["platoon.followers=3", spoofing], report=False)
+    assert err.value.field == "attacks"
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_replay_forgery_carries_the_state_recorded_lag_seconds_before():
+    from collections import defaultdict
+
+    from platoonlab.attacks.payload import Replay
+    from platoonlab.attacks.schedule import Schedule
+    from platoonlab.deploy import wire
+    from platoonlab.deploy.attacker import Attacker
+
+    attacker = Attacker.__new__(Attacker)  # its forging alone: no process, no socket
+    attacker.recorded = defaultdict(lambda: ([], []))
+    replay = Replay(targets=(2,), schedule=Schedule(start=1.0), lag=0.5)
+    start = 10**18
+    for k in range(300):  # vehicle 2's beacons at 100 Hz, position = step
+        attacker.recorded[2][0].append(start + k * 10_000_000)
+        attacker.recorded[2][1].append((float(k), 20.0, 0.0, 0.0))
+    now = wire.Beacon(2, 150, start + 150 * 10_000_000, (150.0, 20.0, 0.0, 0.0), 0.0)
+    assert attacker._forgery(replay, now, 1.5) == (100.0, 20.0, 0.0, 0.0)  # 0.5 s = 50 steps before
+    assert attacker._forgery(replay, now, 0.9) is None  # before the attack's start
+    other = wire.Beacon(3, 150, now.t_gen_ns, now.state, 0.0)
+    assert attacker._forgery(replay, other, 1.5) is None  # not a target
