@@ -89,3 +89,44 @@ def test_a_replay_forgery_carries_the_state_recorded_lag_seconds_before():
     assert attacker._forgery(replay, now, 0.9) is None  # before the attack's start
     other = wire.Beacon(3, 150, now.t_gen_ns, now.state, 0.0)
     assert attacker._forgery(replay, other, 1.5) is None  # not a target
+
+
+def test_over_multicast_the_attacker_joins_the_group_and_signed_beacons_still_hold(tmp_path):
+    """Every vehicle and the attacker members of one group on loopback: the same forgeries,
+    and --auth rejects them all."""
+    import socket
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    peers = tmp_path / "peers.toml"
+    peers.write_text(f'multicast = "239.255.42.9:{port}"\ninterface = "127.0.0.1"\n')
+    out = tmp_path / "run"
+    overrides = ["platoon.followers=2", "leader.t_start=0.2", "leader.accel=2.0", ATTACK]
+    deploy("deploy-lpf-loopback", out, DeployOptions(duration=1.5, peers=peers, auth=True), overrides=overrides,
+           report=False)
+    metrics = json.loads((out / "metrics.json").read_text())
+    links = metrics["realtime"]["links"]
+    assert set(links) == {"1<-0", "2<-0", "2<-1"} and all(link["loss"] == 0.0 for link in links.values())
+    att = metrics["realtime"]["attacker"]
+    assert att["forged"] >= 90 and att["forged_accepted"] == 0 and att["rejected_datagrams"] >= att["forged"] - 5
+    manifest = json.loads((out / "manifest.json").read_text())["deploy"]
+    assert manifest["multicast"] == {"group": f"239.255.42.9:{port}", "interface": "127.0.0.1"}
+    assert manifest["broadcast"] is None
+
+
+@pytest.mark.parametrize("text, field", [
+    ('multicast = "10.0.0.1:47000"\n', "multicast"),
+    ('multicast = "239.1.1.1:47000"\nbroadcast = "127.255.255.255:47000"\n', "multicast"),
+    ('multicast = "239.1.1.1:47000"\ninterface = "lo"\n', "multicast"),
+    ('attacker = "nowhere"\n[vehicles]\n0 = "127.0.0.1:1"\n1 = "127.0.0.1:2"\n', "attacker"),
+])
+def test_a_bad_peers_file_names_its_field(tmp_path, text, field):
+    from platoonlab.deploy.launcher import read_peers
+
+    path = tmp_path / "peers.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        read_peers(path, 2)
+    assert err.value.field == field

@@ -104,6 +104,31 @@ def test_loopback_broadcast_reaches_every_vehicle_socket():
             s.close()
 
 
+def test_loopback_multicast_reaches_every_member_of_the_group():
+    probe = BeaconSocket(("127.0.0.1", 0))
+    port = probe.sock.getsockname()[1]
+    probe.close()
+    group = ("239.255.42.7", port)
+    socks = [BeaconSocket(("", port), multicast=(group[0], "127.0.0.1")) for _ in range(3)]
+    outsider = BeaconSocket(("127.0.0.1", 0))  # not a member: hears nothing
+    try:
+        b = wire.Beacon(2, 4, time.time_ns(), (1.0, 2.0, 3.0, 4.0), 5.0)
+        socks[2].send(wire.encode(b), [group])
+        got = {i: [] for i in range(3)}
+        for _ in range(200):
+            for i, s in enumerate(socks):
+                got[i] += s.receive_all(time.time_ns())
+            if all(got.values()):
+                break
+            time.sleep(0.005)
+        for i in range(3):  # one copy each, the sender's own looped back
+            assert [wire.decode(d) for d, _ in got[i]] == [b]
+        assert outsider.receive_all(time.time_ns()) == []
+    finally:
+        for s in socks + [outsider]:
+            s.close()
+
+
 def test_parse_address():
     assert parse_address("10.0.0.2:47000") == ("10.0.0.2", 47000)
     for bad in ("10.0.0.2", "host:0", "host:x", "host:70000"):

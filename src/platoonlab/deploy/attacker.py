@@ -2,8 +2,8 @@
 by a process of their own (docs/deploy.md, "Attacks").
 
 The attacker eavesdrops on the beacons (wireless is a shared medium: every vehicle also
-sends its beacons to the attacker's address, or, with a broadcast peers file, the attacker
-listens on the broadcast port as everyone does). For each genuine beacon of a target j
+sends its beacons to the attacker's address, or, with a broadcast or multicast peers file,
+the attacker listens on that port, a member of the group, as everyone does). For each genuine beacon of a target j
 generated while an attack is on, it sends j's receivers a forged beacon in j's name:
 
 - falsification: j's state with ``field`` moved by ``offset + ramp (t_gen - start)`` (plus
@@ -66,8 +66,10 @@ class Attacker:
         self.broadcast = tuple(broadcast) if broadcast else None
         self.listeners = {j: sorted({int(r) for r, s in zip(m.links.receiver, m.links.sender) if s == j})
                           for j in range(m.vehicles.n)}
+        multicast = config.get("multicast_interface")
         self.socket = BeaconSocket(("", self.broadcast[1]) if self.broadcast else tuple(config["tap"]),
-                                   broadcast=bool(self.broadcast))
+                                   broadcast=bool(self.broadcast) and not multicast,
+                                   multicast=(self.broadcast[0], multicast) if multicast else None)
         self.rng = np.random.default_rng(np.random.SeedSequence(int(config.get("seed", 0)),
                                                                 spawn_key=(zlib.crc32(b"deploy/attacker"),)))
         self.duration_ns = int(m.grid.n_steps * m.grid.dt * 1e9)

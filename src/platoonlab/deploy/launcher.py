@@ -88,6 +88,7 @@ class Peers:
     netns: dict[int, str] = field(default_factory=dict)  # vehicle -> network namespace
     broadcast: tuple[str, int] | None = None  # every beacon sent once, to this address
     attacker: tuple[str, int] | None = None  # where the attacker listens (default: a free loopback port)
+    multicast_interface: str | None = None  # broadcast is then a multicast group, joined on this interface
 
 
 def read_peers(path: Path, n: int) -> Peers:
@@ -101,7 +102,9 @@ def read_peers(path: Path, n: int) -> Peers:
         0 = "car0"
 
     or, instead of [vehicles], ``broadcast = "127.255.255.255:47000"``: every vehicle
-    listens on that port and sends each beacon once, to that address. A scenario with
+    listens on that port and sends each beacon once, to that address; or ``multicast =
+    "239.255.0.1:47000"`` with ``interface = "192.168.1.10"`` (this host's address on the
+    network; default 127.0.0.1): every vehicle joins the group there and sends to it. A scenario with
     attacks may give ``attacker = "host:port"``: where the attacker process eavesdrops.
     """
     where = dict(source=str(path))
@@ -109,14 +112,28 @@ def read_peers(path: Path, n: int) -> Peers:
         data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read the peers file: {exc}", field="--peers", **where) from None
-    broadcast = None
-    if "broadcast" in data:
+    broadcast, interface = None, None
+    if "broadcast" in data and "multicast" in data:
+        raise InputError("give either broadcast or multicast, not both", field="multicast", **where)
+    group_key = "multicast" if "multicast" in data else "broadcast"
+    if group_key in data:
         try:
-            broadcast = parse_address(data["broadcast"], "broadcast")
+            broadcast = parse_address(data[group_key], group_key)
         except ValueError as exc:
-            raise InputError(str(exc).split(": ", 1)[1], field="broadcast", **where) from None
+            raise InputError(str(exc).split(": ", 1)[1], field=group_key, **where) from None
         if "vehicles" in data:
-            raise InputError("give either broadcast or a [vehicles] table, not both", field="broadcast", **where)
+            raise InputError(f"give either {group_key} or a [vehicles] table, not both", field=group_key, **where)
+        if group_key == "multicast":
+            try:
+                first = int(socket.inet_aton(broadcast[0])[0])
+                socket.inet_aton(str(data.get("interface", "127.0.0.1")))
+            except OSError:
+                raise InputError("a multicast group and an interface are IPv4 addresses", field="multicast",
+                                 **where) from None
+            if not 224 <= first <= 239:
+                raise InputError(f"{broadcast[0]} is not a multicast group (224.0.0.0-239.255.255.255)",
+                                 field="multicast", **where)
+            interface = str(data.get("interface", "127.0.0.1"))
         data = {**data, "vehicles": {str(i): f"0.0.0.0:{broadcast[1]}" for i in range(n)}}
     table = data.get("vehicles")
     if not isinstance(table, dict):
@@ -150,7 +167,7 @@ def read_peers(path: Path, n: int) -> Peers:
             attacker = parse_address(data["attacker"], "attacker")
         except ValueError as exc:
             raise InputError(str(exc).split(": ", 1)[1], field="attacker", **where) from None
-    return Peers(addresses, start_at, {int(k): v for k, v in netns.items()}, broadcast, attacker)
+    return Peers(addresses, start_at, {int(k): v for k, v in netns.items()}, broadcast, attacker, interface)
 
 
 def free_loopback_ports(n: int) -> list[tuple[str, int]]:
@@ -172,7 +189,7 @@ class Fleet:
     def __init__(self, target: str, overrides, model, addresses, vehicles, faults, log_dir: Path, seed: int,
                  rt_priority: int = 0, netns: dict[int, str] | None = None, plant: str = "sim",
                  ros2_domain: int = 0, broadcast: tuple[str, int] | None = None,
-                 tap: tuple[str, int] | None = None, key: str | None = None):
+                 tap: tuple[str, int] | None = None, key: str | None = None, multicast_interface: str | None = None):
         """tap: the attacker's address (it eavesdrops there; None: no attacker); key: the
         beacons' HMAC key in hex (None: unsigned)."""
         self.procs: dict[int, subprocess.Popen] = {}
@@ -186,7 +203,7 @@ class Fleet:
                       "faults": vehicle_faults(faults, i), "late": late, "seed": seed,
                       "rt_priority": rt_priority, "plant": "sim" if plant == "sim" else "ros2",
                       "ros2_domain": ros2_domain, "broadcast": list(broadcast) if broadcast else None,
-                      "tap": list(tap) if tap else None, "key": key}
+                      "tap": list(tap) if tap else None, "key": key, "multicast_interface": multicast_interface}
             path = log_dir / f"vehicle{i}.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / f"vehicle{i}.stderr", "wb")
@@ -199,7 +216,8 @@ class Fleet:
         self.attacker = None
         if tap is not None:  # the attacker: no key, its own process on the same network
             config = {"scenario": target, "overrides": overrides, "addresses": addresses, "log_dir": str(log_dir),
-                      "seed": seed, "tap": list(tap), "broadcast": list(broadcast) if broadcast else None}
+                      "seed": seed, "tap": list(tap), "broadcast": list(broadcast) if broadcast else None,
+                      "multicast_interface": multicast_interface}
             path = log_dir / "attacker.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / "attacker.stderr", "wb")
@@ -370,7 +388,7 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             source = str(Path(target).resolve()) if Path(target).is_file() else target  # a file, or a built-in
             fleet = Fleet(source, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
                           loaded.scenario.seed, options.rt_priority, netns, options.plant, domain, peers.broadcast,
-                          tap, key)
+                          tap, key, peers.multicast_interface)
             try:
                 fleet.wait_ready()
             except RuntimeError as exc:
@@ -424,7 +442,10 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             "backend": "deploy", "attack_windows": [], "leader": leader.finish(), "runs_per_chunk": 1,
             "deploy": {"plant": options.plant, "vehicles": vehicles,
                        "addresses": [f"{h}:{p}" for h, p in addresses], "netns": {str(k): v for k, v in netns.items()},
-                       "broadcast": None if peers.broadcast is None else "%s:%d" % peers.broadcast,
+                       "broadcast": None if peers.broadcast is None or peers.multicast_interface
+                       else "%s:%d" % peers.broadcast,
+                       "multicast": None if peers.multicast_interface is None
+                       else {"group": "%s:%d" % peers.broadcast, "interface": peers.multicast_interface},
                        "start_realtime_ns": start_ns,
                        "clock": realtime["clock"], "faults": realtime["faults"]},
         }

@@ -3,7 +3,8 @@
 Each vehicle owns one UDP socket bound to its address (``host:port``, loopback by default)
 and sends each beacon by unicast to the vehicles that listen to it (the receivers of its
 links), or once to a broadcast address that every vehicle listens on (peers file
-``broadcast = "127.255.255.255:PORT"``). The kernel stamps each datagram's arrival (SO_TIMESTAMPNS, CLOCK_REALTIME), so the
+``broadcast = "127.255.255.255:PORT"``) or to a multicast group every vehicle joins
+(``multicast = "239.255.0.1:PORT"``, ``interface = "ADDRESS"``). The kernel stamps each datagram's arrival (SO_TIMESTAMPNS, CLOCK_REALTIME), so the
 measured network latency ``t_rx - t_gen`` does not include how long the datagram waited in
 the socket for the receiver's next tick.
 
@@ -41,16 +42,26 @@ def parse_address(text: str, field_name: str = "peers") -> tuple[str, int]:
 class BeaconSocket:
     """One vehicle's UDP socket: send to peers, receive with kernel timestamps."""
 
-    def __init__(self, address: tuple[str, int], broadcast: bool = False):
+    def __init__(self, address: tuple[str, int], broadcast: bool = False,
+                 multicast: tuple[str, str] | None = None):
         """broadcast: every vehicle binds the same port (SO_REUSEADDR) and sends to a
         broadcast address (127.255.255.255 on loopback: the kernel's local broadcast route
         delivers a copy to every socket bound to the port); receivers drop what is not
-        theirs (Inbox)."""
+        theirs (Inbox). multicast = (group, interface address): the same, the datagrams
+        sent to the group and the socket a member of it on that interface (TTL 1: one hop,
+        the local network; looped back, so vehicles on one host hear each other)."""
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        if broadcast:
+        if broadcast or multicast:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if broadcast:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
+        if multicast:
+            group, interface = (socket.inet_aton(a) for a in multicast)
+            self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, group + interface)
+            self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, interface)
+            self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+            self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
         self.timestamps = True
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)

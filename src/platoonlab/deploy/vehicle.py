@@ -129,7 +129,10 @@ class VehicleProcess:
         self.duplicate = bool(faults.get("duplicate", False))
         self.reorder = bool(faults.get("reorder", False))
         self._held: bytes | None = None
-        self.socket = BeaconSocket(("", broadcast[1]) if broadcast else self.addresses[i], broadcast=bool(broadcast))
+        multicast = config.get("multicast_interface")  # broadcast holds the group then
+        self.socket = BeaconSocket(("", broadcast[1]) if broadcast else self.addresses[i],
+                                   broadcast=bool(broadcast) and not multicast,
+                                   multicast=(broadcast[0], multicast) if multicast else None)
         ch = beacons.channel
         late = {int(k): float(v) for k, v in config.get("late", {}).items()}  # sender -> extra delay [s]
         seed = int(config.get("seed", 0))
