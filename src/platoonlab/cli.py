@@ -753,12 +753,14 @@ def deploy(
                                                              "(needs root; 0: the normal scheduler)"),
     auth: bool = typer.Option(False, "--auth", help="sign and check every beacon (HMAC-SHA256, a key of the run "
                                                     "the attacker does not have)"),
+    flood_rate: float = typer.Option(20000.0, "--flood-rate", help="a dos attack's datagrams per second and "
+                                                                   "target, sent by the attacker process"),
     set_: Optional[list[str]] = SetOption,
     force: bool = typer.Option(False, "--force", help="replace an existing run folder"),
     no_report: bool = typer.Option(False, "--no-report", help="skip plots and report.html"),
 ):
     """Run a scenario deployed: one OS process per vehicle on wall-clock time, beacons over UDP.
-    The scenario's falsification and replay attacks are made by an attacker process of their own."""
+    The scenario's falsification, replay and dos attacks are made by an attacker process of their own."""
     from .deploy.faults import parse_fault
     from .deploy.launcher import DeployOptions, deploy as run_deployed
 
@@ -783,7 +785,7 @@ def deploy(
         raise InputError("must be 0..99", field="--rt-priority")
     _require_utf8(out, "--out")
     options = DeployOptions(duration=duration, plant=plant, vehicles=chosen, peers=peers, faults=faults,
-                            rt_priority=rt_priority, auth=auth)
+                            rt_priority=rt_priority, auth=auth, flood_rate=flood_rate)
     folder, outcome = run_deployed(target, out, options, overrides=set_, force=force, report=not no_report,
                                    say=lambda line: typer.echo(line, err=True))
     for line in outcome["summary"]:

@@ -130,3 +130,25 @@ def test_a_bad_peers_file_names_its_field(tmp_path, text, field):
     with pytest.raises(InputError) as err:
         read_peers(path, 2)
     assert err.value.field == field
+
+
+def test_a_flood_is_read_up_to_the_limit_and_the_run_goes_on(tmp_path):
+    """A DoS on vehicle 2 from 0.5 s: the attacker floods its socket; vehicle 2 reads at most
+    READ_LIMIT datagrams a step, ignores the flood (no such sender), runs every step; the
+    vehicle not flooded never reaches the limit."""
+    from platoonlab.deploy.vehicle import READ_LIMIT
+
+    dos = 'attacks=[{ type = "dos", targets = [2], delivery = 0.5, start = 0.5 }]'
+    out = tmp_path / "run"
+    deploy("deploy-lpf-loopback", out, DeployOptions(duration=2.0, flood_rate=100_000.0),
+           overrides=["platoon.followers=2", "leader.t_start=0.2", dos], report=False)
+    metrics = json.loads((out / "metrics.json").read_text())
+    rt = metrics["realtime"]
+    att = rt["attacker"]
+    assert att["attacks"] == ["denialofservice"] and att["flood_rate"] == 100_000.0
+    assert att["flooded"]["2"] > READ_LIMIT * 10  # measured: what the attacker managed to send
+    assert att["receivers"]["2"]["read_limit_hits"] > 0
+    assert rt["vehicles"]["1"]["read_limit_hits"] == 0
+    assert rt["vehicles"]["2"]["ignored_beacons"] > READ_LIMIT * 10
+    assert rt["completed_step"] == 200 and not rt["interrupted"]
+    assert rt["running"]["collisions"] == 0

@@ -10,6 +10,14 @@ generated while an attack is on, it sends j's receivers a forged beacon in j's n
   Gaussian noise of ``noise_std``, a draw per forged beacon);
 - replay: j's state ``lag`` seconds before t_gen, as the attacker recorded it.
 
+A DoS floods its target receivers while it is on: ``flood_rate`` datagrams a second each
+(the scenario's ``delivery`` is the simulation's model of the effect; on sockets the effect
+is measured), every one a well-formed beacon from a sender outside the platoon, so that the
+receiver reads it, decodes it and checks its tag where signed before it ignores it (counted
+as ignored, or rejected when signed; never logged as a beacon).
+A vehicle reads at most vehicle.READ_LIMIT datagrams a step; the rest of a flood waits in
+its socket's buffer, which the kernel overflows, beacons and flood alike.
+
 The forgery carries the genuine beacon's sequence, so a receiver, which keeps a link's
 freshest beacon by sequence (``>=``: the last one of a step wins), takes it in place of
 the genuine one it follows by a few tens of microseconds; its t_gen is the genuine one
@@ -38,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..attacks.channel import DenialOfService
 from ..attacks.payload import Falsification, Replay
 from ..core.history import FIELDS
 from . import wire
@@ -45,7 +54,8 @@ from .transport import BeaconSocket
 
 FORGED_DTYPE = np.dtype([("sender", "<i4"), ("sequence", "<i8"), ("t_gen", "<i8"), ("receiver", "<i4"),
                          ("kind", "u1")])
-KINDS = {Falsification: 0, Replay: 1}
+KINDS = {Falsification: 0, Replay: 1, DenialOfService: 2}
+FLOOD_RATE = 20_000.0  # default datagrams per second and target receiver of a DoS (--flood-rate)
 
 
 def unsupported(attacks: list) -> list[str]:
@@ -75,6 +85,10 @@ class Attacker:
         self.duration_ns = int(m.grid.n_steps * m.grid.dt * 1e9)
         self.recorded: dict[int, tuple[list, list]] = defaultdict(lambda: ([], []))  # j -> (t_gen, states)
         self.forged: list = []
+        self.flood_rate = float(config.get("flood_rate", FLOOD_RATE))
+        self.flooded: dict[int, int] = defaultdict(int)  # target receiver -> datagrams sent
+        self.floods = [a for a in self.attacks if isinstance(a, DenialOfService)]
+        self.attacks = [a for a in self.attacks if not isinstance(a, DenialOfService)]
         self.mine: set = set()  # (sender, t_gen) of its forgeries
         self.heard = 0
         self.stop = False
@@ -112,10 +126,33 @@ class Attacker:
             self.mine.add((b.sender, b.t_gen_ns + 1))
             self.forged.extend((b.sender, b.sequence, b.t_gen_ns + 1, r, kind) for r in receivers)
 
+    def _flood_datagram(self) -> bytes:
+        outsider = self.model.vehicles.n  # no vehicle's index: decoded, then ignored
+        return wire.encode(wire.Beacon(outsider, 0, time.time_ns(), (0.0, 0.0, 0.0, 0.0), 0.0))
+
+    def flood(self, start_ns: int, since_ns: int, now_ns: int) -> None:
+        """The DoS datagrams due between since_ns and now_ns, to each active target."""
+        t_run = (now_ns - start_ns) * 1e-9
+        count = int(self.flood_rate * (now_ns - since_ns) * 1e-9)
+        for attack in self.floods:
+            if not attack.schedule.active(t_run):
+                continue
+            for r in attack.targets:
+                datagram, where = self._flood_datagram(), [self.broadcast or self.addresses[r]]
+                for _ in range(count):
+                    self.socket.send(datagram, where)
+                self.flooded[r] += count
+
     def run(self, start_ns: int) -> None:
         end_ns = start_ns + self.duration_ns + 2_000_000_000
+        last_flood = max(time.time_ns(), start_ns)
         while not self.stop and time.time_ns() < end_ns:
-            ready, _, _ = select.select([self.socket.sock], [], [], 0.05)
+            ready, _, _ = select.select([self.socket.sock], [], [], 0.001 if self.floods else 0.05)
+            if self.floods:
+                now = time.time_ns()
+                if now >= start_ns and now - last_flood >= 1_000_000:  # batches of >= 1 ms
+                    self.flood(start_ns, last_flood, now)
+                    last_flood = now
             if not ready:
                 continue
             for datagram, _t_rx in self.socket.receive_all(time.time_ns()):
@@ -130,7 +167,9 @@ class Attacker:
         np.array(self.forged, dtype=FORGED_DTYPE).tofile(self.log_dir / "attacker.forged.bin")
         (self.log_dir / "attacker.json").write_text(json.dumps({
             "heard": self.heard, "forged": len(self.forged), "send_errors": self.socket.send_errors,
-            "attacks": [type(a).__name__.lower() for a in self.attacks]}))
+            "attacks": [type(a).__name__.lower() for a in self.attacks + self.floods],
+            "flood_rate": self.flood_rate if self.floods else None,
+            "flooded": {str(r): n for r, n in sorted(self.flooded.items())}}))
         self.socket.close()
 
 
@@ -156,7 +195,8 @@ if __name__ == "__main__":
 def outcome(log_dir: Path, vehicles: list[int]) -> dict:
     """What the attacker did and what the receivers made of it: forged beacons sent, and
     per receiver how many reached it (in its packet log, by the forged t_gen mark), how many
-    its emulated channel dropped, and the datagrams it rejected (a bad or missing tag)."""
+    its emulated channel dropped, the datagrams it rejected (a bad or missing tag), the
+    flood it was sent and the steps it read its limit of datagrams."""
     from .logs import read_logs
 
     summary_file = log_dir / "attacker.json"
@@ -164,19 +204,21 @@ def outcome(log_dir: Path, vehicles: list[int]) -> dict:
         return {"ran": False}
     summary = json.loads(summary_file.read_text())
     forged = np.fromfile(log_dir / "attacker.forged.bin", dtype=FORGED_DTYPE)
+    flooded = summary.get("flooded", {})
     receivers = {}
     for r in vehicles:
         _, _, packets = read_logs(log_dir, r)
         mine = forged[forged["receiver"] == r]
-        if packets is None or mine.size == 0:
+        if packets is None or (mine.size == 0 and str(r) not in flooded):
             continue
         sent = {(int(s), int(t)) for s, t in zip(mine["sender"], mine["t_gen"])}
         got = np.array([(int(s), int(t)) in sent for s, t in zip(packets["sender"], packets["t_gen"])], bool)
         end = log_dir / f"vehicle{r}.end.json"
-        rejected = json.loads(end.read_text()).get("rejected_datagrams") if end.is_file() else None
+        ended = json.loads(end.read_text()) if end.is_file() else {}
         receivers[str(r)] = {"forged_sent": int(mine.size), "forged_received": int(got.sum()),
-                             "forged_dropped_by_channel": int(packets["dropped"][got].sum()),
-                             "rejected_datagrams": rejected}
+                             "forged_dropped_by_channel": int(packets["dropped"][got].sum()) if got.size else 0,
+                             "rejected_datagrams": ended.get("rejected_datagrams"),
+                             "flooded": int(flooded.get(str(r), 0)), "read_limit_hits": ended.get("read_limit_hits")}
     return {"ran": True, **summary, "receivers": receivers,
             "forged_accepted": sum(v["forged_received"] - v["forged_dropped_by_channel"] for v in receivers.values()),
             "rejected_datagrams": sum(v["rejected_datagrams"] or 0 for v in receivers.values())}

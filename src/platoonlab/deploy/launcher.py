@@ -53,6 +53,7 @@ class DeployOptions:
     twin: bool = True
     rt_priority: int = 0  # > 0: SCHED_FIFO at this priority for the vehicle processes
     auth: bool = False  # sign and check every beacon (HMAC-SHA256 with a key of the run)
+    flood_rate: float = 20_000.0  # a DoS attack's datagrams per second and target receiver
 
 
 def check_deployable(loaded, model) -> None:
@@ -68,8 +69,8 @@ def check_deployable(loaded, model) -> None:
                          field="network.latency", source=loaded.source)
     missing = unsupported(model.attacks)
     if missing:
-        raise InputError(f"the deployed attacker forges beacons (falsification, replay); it cannot make "
-                         f"{', '.join(missing)} on real sockets", field="attacks", source=loaded.source)
+        raise InputError(f"the deployed attacker forges beacons (falsification, replay) and floods (dos); it "
+                         f"cannot make {', '.join(missing)} on real sockets", field="attacks", source=loaded.source)
     if sc.controller.type == "dmpc":
         raise InputError("deploy does not run the DMPC yet (its rounds exchange assumed trajectories)",
                          field="controller.type", source=loaded.source)
@@ -189,7 +190,8 @@ class Fleet:
     def __init__(self, target: str, overrides, model, addresses, vehicles, faults, log_dir: Path, seed: int,
                  rt_priority: int = 0, netns: dict[int, str] | None = None, plant: str = "sim",
                  ros2_domain: int = 0, broadcast: tuple[str, int] | None = None,
-                 tap: tuple[str, int] | None = None, key: str | None = None, multicast_interface: str | None = None):
+                 tap: tuple[str, int] | None = None, key: str | None = None, multicast_interface: str | None = None,
+                 flood_rate: float = 20_000.0):
         """tap: the attacker's address (it eavesdrops there; None: no attacker); key: the
         beacons' HMAC key in hex (None: unsigned)."""
         self.procs: dict[int, subprocess.Popen] = {}
@@ -217,7 +219,7 @@ class Fleet:
         if tap is not None:  # the attacker: no key, its own process on the same network
             config = {"scenario": target, "overrides": overrides, "addresses": addresses, "log_dir": str(log_dir),
                       "seed": seed, "tap": list(tap), "broadcast": list(broadcast) if broadcast else None,
-                      "multicast_interface": multicast_interface}
+                      "multicast_interface": multicast_interface, "flood_rate": flood_rate}
             path = log_dir / "attacker.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / "attacker.stderr", "wb")
@@ -348,6 +350,8 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         if not options.duration > 0:
             raise InputError("must be > 0 [s]", field="--duration")
         overrides.append(f"simulation.duration={options.duration!r}")
+    if not options.flood_rate > 0:
+        raise InputError("must be > 0 [datagrams/s]", field="--flood-rate")
     if options.plant not in PLANTS:
         raise InputError(f"unknown plant {options.plant!r}; expected one of {', '.join(PLANTS)} (sumo: not yet)",
                          field="--plant")
@@ -388,7 +392,7 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             source = str(Path(target).resolve()) if Path(target).is_file() else target  # a file, or a built-in
             fleet = Fleet(source, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
                           loaded.scenario.seed, options.rt_priority, netns, options.plant, domain, peers.broadcast,
-                          tap, key, peers.multicast_interface)
+                          tap, key, peers.multicast_interface, options.flood_rate)
             try:
                 fleet.wait_ready()
             except RuntimeError as exc:
@@ -460,8 +464,10 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
                       else f"{metrics['twin']['rms_gap_difference']:.3g} m")]
         if model.attacks:
             att = realtime["attacker"]
+            flooded = sum(att.get("flooded", {}).values())
             summary.append(f"  attacker: {att.get('forged', 0)} forged beacons sent, {att.get('forged_accepted', 0)} "
                            f"accepted, {att.get('rejected_datagrams', 0)} datagrams rejected"
+                           + (f", {flooded} flood datagrams" if flooded else "")
                            + (" (beacons signed: --auth)" if options.auth else ""))
         tables = {"timeseries": timeseries_table(result), "links": links_table(result, model.links)}
         execution = Execution(manifest, metrics, tables, summary, elapsed, result=result,

@@ -78,10 +78,10 @@ class BeaconSocket:
             except OSError:  # a peer not (yet / any more) listening: the beacon is simply lost
                 self.send_errors += 1
 
-    def receive_all(self, now_ns: int) -> list[tuple[bytes, int]]:
-        """Every datagram waiting, with its arrival time [ns, CLOCK_REALTIME]."""
+    def receive_all(self, now_ns: int, limit: int | None = None) -> list[tuple[bytes, int]]:
+        """Every datagram waiting (at most ``limit``), with its arrival time [ns, CLOCK_REALTIME]."""
         out = []
-        while True:
+        while limit is None or len(out) < limit:
             try:
                 data, anc, _flags, _addr = self.sock.recvmsg(512, 64)
             except (BlockingIOError, InterruptedError):
@@ -94,6 +94,7 @@ class BeaconSocket:
                     sec, nsec = _TIMESPEC.unpack_from(payload)
                     t_rx = sec * 1_000_000_000 + nsec
             out.append((data, t_rx))
+        return out
 
     def close(self) -> None:
         self.sock.close()

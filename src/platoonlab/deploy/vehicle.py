@@ -56,6 +56,7 @@ from .plant_sim import SimPlant
 from .transport import BeaconSocket, Inbox, LinkEmulator
 
 FLUSH_EVERY = 25  # steps between two flushes of the logs
+READ_LIMIT = 256  # datagrams read per step at most (receive): ~30x a platoon's beacons at 100 Hz
 PACKET_DTYPE = np.dtype([("sender", "<i4"), ("sequence", "<i8"), ("t_gen", "<i8"), ("t_rx", "<i8"),
                          ("dropped", "u1"), ("step", "<i8")])
 
@@ -144,6 +145,7 @@ class VehicleProcess:
                                  extra_delay=late.get(int(j), 0.0))
             for e, j in zip(self.in_links, self.in_senders)}
         self.stop = False
+        self.read_limit_hits = 0  # steps that read READ_LIMIT datagrams (a flood)
         self.log_dir = Path(config["log_dir"])
         self.dtype = step_dtype(self.in_links.size, len(self.records))
         (self.log_dir / f"vehicle{i}.json").write_text(json.dumps({
@@ -175,7 +177,12 @@ class VehicleProcess:
 
     # ------------------------------------------------------------------ one step
     def receive(self, k: int, now_ns: int) -> None:
-        for datagram, t_rx in self.socket.receive_all(now_ns):
+        # At most READ_LIMIT datagrams a step: a flood (a DoS) then fills the socket's buffer
+        # and the kernel drops what does not fit, beacons included, instead of the loop
+        # spending its period reading it (its deadline missed step after step).
+        datagrams = self.socket.receive_all(now_ns, READ_LIMIT)
+        self.read_limit_hits += len(datagrams) == READ_LIMIT
+        for datagram, t_rx in datagrams:
             got = self.inbox.accept(datagram, t_rx, self.key)
             if got is not None:
                 b, t_rx, dropped = got
@@ -284,7 +291,7 @@ class VehicleProcess:
         self.socket.close()
         (self.log_dir / f"vehicle{i}.end.json").write_text(json.dumps({  # a killed process writes none
             "rejected_datagrams": self.inbox.rejected, "ignored_beacons": self.inbox.ignored,
-            "send_errors": self.socket.send_errors,
+            "send_errors": self.socket.send_errors, "read_limit_hits": self.read_limit_hits,
             "odometry_messages": getattr(self.plant, "odometry_messages", None)}))
 
 
