@@ -741,6 +741,7 @@ def deploy(
     out: Path = typer.Option(..., "--out", "-o", help="run folder to write"),
     duration: Optional[float] = typer.Option(None, "--duration", help="run length in seconds (default: the scenario's)"),
     plant: str = typer.Option("sim", "--plant", help="what each vehicle drives: sim (its own model, in the loop), "
+                                                      "sumo (its vehicle in one SUMO world, over TraCI), "
                                                       "ros2 (a TurtleBot3 on the DDS domain $ROS_DOMAIN_ID), "
                                                       "ros2-sim (the same, simulated robots started here)"),
     vehicles: Optional[str] = typer.Option(None, "--vehicles", help="the vehicles run here, e.g. 0,1,2 (default all)"),

@@ -36,9 +36,10 @@ from .faults import Fault, late_senders, vehicle_faults
 from .logs import collect, running_collisions, sim_result
 from .transport import parse_address
 
-#: sim: each process integrates its vehicle; ros2: a ROS 2 robot per vehicle on the DDS domain
-#: $ROS_DOMAIN_ID (namespaces tb3_<i>); ros2-sim: the same, with simulated TurtleBot3s started here.
-PLANTS = ("sim", "ros2", "ros2-sim")
+#: sim: each process integrates its vehicle; sumo: one SUMO server started here, each process
+#: a TraCI client moving its vehicle (plant_sumo.py); ros2: a ROS 2 robot per vehicle on the DDS
+#: domain $ROS_DOMAIN_ID (namespaces tb3_<i>); ros2-sim: the same, with simulated TurtleBot3s started here.
+PLANTS = ("sim", "sumo", "ros2", "ros2-sim")
 START_AHEAD = 0.3  # [s] from the last ``ready`` to the common start
 READY_TIMEOUT = 120.0  # [s] for a process to import, build and bind (a busy machine)
 
@@ -191,7 +192,7 @@ class Fleet:
                  rt_priority: int = 0, netns: dict[int, str] | None = None, plant: str = "sim",
                  ros2_domain: int = 0, broadcast: tuple[str, int] | None = None,
                  tap: tuple[str, int] | None = None, key: str | None = None, multicast_interface: str | None = None,
-                 flood_rate: float = 20_000.0):
+                 flood_rate: float = 20_000.0, sumo_port: int | None = None):
         """tap: the attacker's address (it eavesdrops there; None: no attacker); key: the
         beacons' HMAC key in hex (None: unsigned)."""
         self.procs: dict[int, subprocess.Popen] = {}
@@ -203,7 +204,8 @@ class Fleet:
             config = {"scenario": target,
                       "overrides": overrides, "vehicle": i, "addresses": addresses, "log_dir": str(log_dir),
                       "faults": vehicle_faults(faults, i), "late": late, "seed": seed,
-                      "rt_priority": rt_priority, "plant": "sim" if plant == "sim" else "ros2",
+                      "rt_priority": rt_priority, "plant": plant if plant in ("sim", "sumo") else "ros2",
+                      "sumo_port": sumo_port, "sumo_clients": len(vehicles),
                       "ros2_domain": ros2_domain, "broadcast": list(broadcast) if broadcast else None,
                       "tap": list(tap) if tap else None, "key": key, "multicast_interface": multicast_interface}
             path = log_dir / f"vehicle{i}.config.json"
@@ -353,9 +355,17 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
     if not options.flood_rate > 0:
         raise InputError("must be > 0 [datagrams/s]", field="--flood-rate")
     if options.plant not in PLANTS:
-        raise InputError(f"unknown plant {options.plant!r}; expected one of {', '.join(PLANTS)} (sumo: not yet)",
-                         field="--plant")
-    if options.plant != "sim":
+        raise InputError(f"unknown plant {options.plant!r}; expected one of {', '.join(PLANTS)}", field="--plant")
+    if options.plant == "sumo":
+        from ..adapters.sumo.tools import SumoUnavailable, binary
+
+        try:
+            binary("sumo")
+            import traci  # noqa: F401
+        except (SumoUnavailable, ImportError) as exc:
+            raise InputError(f"the sumo plant needs SUMO and TraCI: pip install 'platoonlab[sumo]' ({exc})",
+                             field="--plant") from None
+    if options.plant.startswith("ros2"):
         try:
             import cyclonedds.domain  # noqa: F401
         except ImportError:
@@ -369,6 +379,9 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
     bad = [v for v in vehicles if not 0 <= v < n]
     if bad:
         raise InputError(f"vehicle {bad[0]} is not in the platoon (0..{n - 1})", field="--vehicles")
+    if options.plant == "sumo" and len(vehicles) != n:
+        raise InputError("the sumo plant is one SUMO world for the whole platoon: run every vehicle here",
+                         field="--vehicles")
     for f in options.faults:
         if f.vehicle not in vehicles:
             raise InputError(f"{f.text()}: vehicle {f.vehicle} does not run here (--vehicles)", field="--fault")
@@ -383,16 +396,21 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
     domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     with atomic_folder(out, force) as tmp:
         scratch = ScratchDir("deploy")
-        robots = None
+        robots = world = None
         try:
             log_dir = scratch.path
             if options.plant == "ros2-sim":
                 robots = SimulatedRobots(model, vehicles, domain, log_dir)
+            if options.plant == "sumo":
+                from .plant_sumo import SumoWorld
+
+                world = SumoWorld(model, len(vehicles), log_dir / "sumo")
             started = time.perf_counter()
             source = str(Path(target).resolve()) if Path(target).is_file() else target  # a file, or a built-in
             fleet = Fleet(source, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
                           loaded.scenario.seed, options.rt_priority, netns, options.plant, domain, peers.broadcast,
-                          tap, key, peers.multicast_interface, options.flood_rate)
+                          tap, key, peers.multicast_interface, options.flood_rate,
+                          world.port if world is not None else None)
             try:
                 fleet.wait_ready()
             except RuntimeError as exc:
@@ -413,6 +431,8 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         finally:
             if robots is not None:
                 robots.stop()
+            if world is not None:
+                world.stop()
         result = sim_result(model, col)
         metrics_acc = MetricsAccumulator(loaded.scenario.metrics.settling_band,
                                          loaded.scenario.metrics.string_amplification_floor)

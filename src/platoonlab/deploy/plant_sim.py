@@ -14,7 +14,7 @@ import dataclasses
 import numpy as np
 
 from ..core.history import CTL
-from ..vehicles.dynamics import VehicleParams, make_integrator
+from ..vehicles.dynamics import PlexeEuler, VehicleParams, make_integrator
 
 
 def one_vehicle(vehicles: VehicleParams, i: int) -> VehicleParams:
@@ -38,6 +38,8 @@ class SimPlant:
     def __init__(self, model, i: int):
         self.i = i
         self.integrator = make_integrator(model.integrator, one_vehicle(model.vehicles, i), model.grid.dt)
+        if isinstance(self.integrator, PlexeEuler):  # its column 0 is this vehicle, a leader only if i == 0
+            self.integrator.first_is_leader = i == 0
         self.takes_raw = getattr(self.integrator, "takes_raw_command", False)
         self.state = np.zeros((1, 1, 4))
         self.state[0, 0, :3] = model.initial[:, i]

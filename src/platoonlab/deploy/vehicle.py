@@ -101,6 +101,10 @@ class VehicleProcess:
         self.key = bytes.fromhex(config["key"]) if config.get("key") else None
         if config.get("plant", "sim") == "sim":
             self.plant = SimPlant(m, i)
+        elif config["plant"] == "sumo":  # one TraCI client of the run's SUMO server (plant_sumo.py)
+            from .plant_sumo import SumoVehiclePlant
+
+            self.plant = SumoVehiclePlant(m, i, int(config["sumo_port"]), int(config["sumo_clients"]))
         else:  # a ROS 2 robot (a TurtleBot3, real or simulated) on the DDS domain
             from .plant_ros2 import RosPlant
 
@@ -289,6 +293,8 @@ class VehicleProcess:
         self.steps_file.close()
         self.packets_file.close()
         self.socket.close()
+        if hasattr(self.plant, "close"):
+            self.plant.close()
         (self.log_dir / f"vehicle{i}.end.json").write_text(json.dumps({  # a killed process writes none
             "rejected_datagrams": self.inbox.rejected, "ignored_beacons": self.inbox.ignored,
             "send_errors": self.socket.send_errors, "read_limit_hits": self.read_limit_hits,

@@ -208,8 +208,12 @@ class PlexeEuler(_Integrator):
 
     LEADER_FLOOR = 0.001  # [m/s] SUMO's NUMERICAL_EPS on the final edge of a route
 
-    def __init__(self, lag: np.ndarray, dt: float, u_min: np.ndarray, u_max: np.ndarray, ballistic: bool = False):
+    def __init__(self, lag: np.ndarray, dt: float, u_min: np.ndarray, u_max: np.ndarray, ballistic: bool = False,
+                 first_is_leader: bool = True):
+        """first_is_leader: column 0 is the platoon's leader (False for one follower's row
+        alone, as a deployed vehicle integrates it)."""
         lag = np.asarray(lag, dtype=float)
+        self.first_is_leader = first_is_leader
         self.alpha = dt / (lag + dt)
         self.keep = 1.0 - self.alpha
         self.dt = dt
@@ -220,7 +224,8 @@ class PlexeEuler(_Integrator):
     def command(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
         v = state[..., 1]
         v_cf = np.maximum(v + self.dt * u, 0.0)
-        v_cf[:, 0] = np.maximum(v_cf[:, 0], self.LEADER_FLOOR)
+        if self.first_is_leader:
+            v_cf[:, 0] = np.maximum(v_cf[:, 0], self.LEADER_FLOOR)
         v_pos = np.minimum(v + self.dt * self.u_max, v_cf)
         return (v_pos - v) / self.dt
 
