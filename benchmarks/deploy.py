@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/deploy.py [--duration 60] [--priorities 0,10]
     .venv/bin/python benchmarks/deploy.py --kill-trials 20
+    .venv/bin/python benchmarks/deploy.py --attacks
 
 For each scheduler (0: the normal one; > 0: SCHED_FIFO at that priority, root only) it
 runs ``platoonlab deploy deploy-lpf-loopback`` and reads its metrics.json: deadline-miss
@@ -70,12 +71,54 @@ def kill_trials(trials: int) -> None:
     path.write_text(json.dumps({"trials": rows}, indent=1) + "\n")
 
 
+def attacks() -> None:
+    """The attacker process on the sockets (docs/deploy.md, "Attacks"): the seed's
+    falsification (resilient-falsification-v4-lpf, 8 vehicles, 100 s) and what its detector
+    saw; a falsification with and without --auth (4 vehicles, 3 s); a DoS flood of vehicle 2
+    (3 vehicles, 2 s) at two rates. Each row with the load it ran under."""
+    rows = []
+    falsify = 'attacks=[{ type = "falsification", targets = [1], field = "position", offset = 5.0, start = 0.5 }]'
+    small = ["platoon.followers=3", "leader.t_start=0.3", "leader.v_cruise=22.0", "leader.accel=2.0", falsify]
+    dos = 'attacks=[{ type = "dos", targets = [2], delivery = 0.5, start = 0.5 }]'
+    cases = [("seed falsification", "resilient-falsification-v4-lpf", DeployOptions(), []),
+             ("falsification, unsigned", "deploy-lpf-loopback", DeployOptions(duration=3.0), small),
+             ("falsification, --auth", "deploy-lpf-loopback", DeployOptions(duration=3.0, auth=True), small)]
+    cases += [(f"dos {rate:g}/s", "deploy-lpf-loopback", DeployOptions(duration=2.0, flood_rate=rate),
+               ["platoon.followers=2", "leader.t_start=0.2", dos]) for rate in (20_000.0, 100_000.0)]
+    for name, target, options, overrides in cases:
+        folder = Path(tempfile.mkdtemp()) / "run"
+        load = os.getloadavg()[0]
+        _, result = deploy(target, folder, options, overrides=overrides, report=False, say=lambda s: None)
+        m = result["metrics"]
+        rt, att = m["realtime"], m["realtime"]["attacker"]
+        row = {"case": name, "load": round(load, 1), "forged": att["forged"], "forged_accepted": att["forged_accepted"],
+               "rejected": att["rejected_datagrams"], "flooded": att.get("flooded"),
+               "read_limit_hits": {r: v["read_limit_hits"] for r, v in att["receivers"].items()},
+               "deadline_misses": rt["deadline_misses"], "steps": rt["steps_logged"],
+               "loss": {k: v.get("loss") for k, v in rt["links"].items()},
+               "age_p99_ms": {k: v["age"]["p99_ms"] for k, v in rt["links"].items()},
+               "twin_max_gap_difference_m": m["twin"]["max_gap_difference"], "collisions": rt["running"]["collisions"]}
+        if "detection" in m:
+            det = m["detection"]
+            row["detection"] = {"false_positives": det["false_positives"],
+                                "attacked_links": {k: v["time_to_detect_max"] for k, v in det["attacked_links"].items()}}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+        shutil.rmtree(folder.parent, ignore_errors=True)
+    path = Path(__file__).parent / "results" / "deploy_attacks.json"
+    path.write_text(json.dumps({"cases": rows}, indent=1) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--priorities", default="0,10")
     ap.add_argument("--kill-trials", type=int, default=0, help="run only the kill trials, this many")
+    ap.add_argument("--attacks", action="store_true", help="run only the attack cases")
     args = ap.parse_args()
+    if args.attacks:
+        attacks()
+        return
     if args.kill_trials:
         kill_trials(args.kill_trials)
         return
