@@ -4,6 +4,7 @@ and a registry keyed by the scenario's ``type`` (docs/extending.md).
 - controllers: :class:`KernelController` (a law written once as a Numba-compatible
   kernel; the engine compiles it into the tick);
 - metrics: :class:`Metric` (one value per run);
+- loss models: :class:`LossModel` (which beacons a channel loses, in numpy, for both engines);
 - :mod:`.registry`: the built-ins, installed entry points and ``type = "python"`` entries
   of every kind; :func:`load_component` imports and checks one.
 """
@@ -11,13 +12,14 @@ and a registry keyed by the scenario's ``type`` (docs/extending.md).
 from __future__ import annotations
 
 from .controller import ACCELERATION, CONTROL, LINK_INPUTS, POSITION, SPEED, ControllerContext, KernelController
+from .loss import LossContext, LossModel
 from .metric import Metric
 from .registry import KINDS, ComponentLoadError, entries, find, load_target
 
 __all__ = ["ACCELERATION", "CONTROL", "KINDS", "LINK_INPUTS", "POSITION", "SPEED", "ComponentLoadError", "ControllerContext",
-           "KernelController", "Metric", "entries", "find", "load_component", "load_target"]
+           "KernelController", "LossContext", "LossModel", "Metric", "entries", "find", "load_component", "load_target"]
 
-_CONTRACTS = {"controller": KernelController, "metric": Metric}
+_CONTRACTS = {"controller": KernelController, "metric": Metric, "loss": LossModel}
 
 
 def load_component(kind: str, target: str) -> type:
@@ -31,6 +33,8 @@ def load_component(kind: str, target: str) -> type:
         missing += [name for name in ("Constants", "State") if not hasattr(cls, name)]
         if cls.command is KernelController.command:
             missing.append("command")
+    if kind == "loss" and cls.delivered is LossModel.delivered:
+        missing.append("delivered")
     if missing:
         raise ComponentLoadError(f"{target} does not define {', '.join(missing)} (docs/extending.md)")
     if kind == "controller":

@@ -126,3 +126,31 @@ def _compiled_step(cls, constants, state, io, n):
     u = np.full(n, -12345.0)
     one(constants, state, io, u)
     return u, state
+
+
+def check_loss_component(cls, seed: int = 0) -> None:
+    """A loss component's contract (components/loss.py): built from its default params on a
+    small platoon, ``delivered`` gives a bool array of its draws' shape, leaves the draws as
+    they were, and gives the same outcomes for the same draws and state."""
+    from ..network.topology import Links, adjacency
+    from .loss import LossContext
+
+    links = Links.from_adjacency(adjacency("lpf", 5, 1.0, None))
+    model = cls(cls.Params(), LossContext(links=links, dt=0.01, beacon_period=0.1))
+    edges = np.arange(links.size)
+    rng = np.random.default_rng(seed)
+    uniforms = rng.random((7, 2, edges.size))
+    t_gen = np.arange(7) * 0.1
+
+    def outcome():
+        state = model.initial_state(2, edges)
+        draws = uniforms.copy()
+        out = np.asarray(model.delivered(state, draws, t_gen, edges))
+        assert np.array_equal(draws, uniforms), f"{cls.__name__}.delivered changed its uniform draws"
+        return out
+
+    first = outcome()
+    assert first.dtype == bool and first.shape == uniforms.shape, (
+        f"{cls.__name__}.delivered returned {first.dtype} {first.shape}: a bool array {uniforms.shape} "
+        "(beacons, runs, links)")
+    assert np.array_equal(first, outcome()), f"{cls.__name__}.delivered is not deterministic"

@@ -41,7 +41,7 @@ KINDS = {kind.name: kind for kind in (
     ComponentKind("spacing", "platoonlab.spacing", "spacing", "scenario schema", False),
     ComponentKind("leader", "platoonlab.leaders", "leader", "scenario schema", False),
     ComponentKind("latency", "platoonlab.latency", "network.latency", "scenario schema", False),
-    ComponentKind("loss", "platoonlab.loss", "network.loss", "scenario schema", False),
+    ComponentKind("loss", "platoonlab.loss", "network.loss", "platoonlab.components.LossModel", True),
     ComponentKind("channel", "platoonlab.channels", "network.channel", "scenario schema", False),
     ComponentKind("detector", "platoonlab.detectors", "controller.detector", "scenario schema", False),
     ComponentKind("attack", "platoonlab.attacks", "attacks", "scenario schema", False),
@@ -106,9 +106,10 @@ def installed(kind: str) -> tuple[Entry, ...]:
     found = []
     for point in metadata.entry_points(group=KINDS[kind].group):
         origin = getattr(point.dist, "name", None) or "entry point"
-        # A controller component runs compiled; a metric runs on the result, in Python.
-        found.append(Entry(kind, point.name, point.value, origin, engine="compiled" if kind == "controller"
-                           else "python"))
+        # A controller component runs compiled; a loss model in numpy (vectorized, for both
+        # engines); a metric on the result, in Python.
+        engine = {"controller": "compiled", "loss": "numpy"}.get(kind, "python")
+        found.append(Entry(kind, point.name, point.value, origin, engine=engine))
     return tuple(sorted(found, key=lambda e: e.type))
 
 

@@ -68,6 +68,9 @@ def check_deployable(loaded, model) -> None:
     if model.network.radio is not None:
         raise InputError("deploy does not emulate an 802.11p channel; use a stochastic latency and loss",
                          field="network.latency", source=loaded.source)
+    if model.network.channel.loss_model is not None:
+        raise InputError("deploy emulates the built-in losses only (none, bernoulli, gilbert-elliott), not a loss "
+                         "component", field="network.loss", source=loaded.source)
     missing = unsupported(model.attacks)
     if missing:
         raise InputError(f"the deployed attacker forges beacons (falsification, replay) and floods (dos); it "

@@ -45,11 +45,16 @@ class LinkChannelParams:
     latency_high: np.ndarray  # [s]
     # Links whose latency follows a trace: link index -> trace.
     traces: dict[int, LatencyTrace] = field(default_factory=dict)
+    # A loss component (components/loss.py) deciding every link's losses, in place of p, r,
+    # loss_good and loss_bad; None: those.
+    loss_model: object = None
 
     # What a group of links (``edges``) draws: shared by LinkChannel and the compiled
     # tick's direct draws (engine/compiled/draws.py).
     def lossy_links(self) -> np.ndarray:
         """(E,) bool: the links that can lose a beacon."""
+        if self.loss_model is not None:
+            return np.ones(self.loss_good.shape, dtype=bool)
         return (self.loss_good > 0) | (self.loss_bad > 0)
 
     def random_latency_links(self) -> np.ndarray:
@@ -61,7 +66,8 @@ class LinkChannelParams:
 
     def markov(self, edges) -> bool:
         """A Gilbert-Elliott chain to follow: its two states lose differently."""
-        return self.has_losses(edges) and bool((self.loss_good[edges] != self.loss_bad[edges]).any())
+        return (self.loss_model is None and self.has_losses(edges)
+                and bool((self.loss_good[edges] != self.loss_bad[edges]).any()))
 
     def random_latency(self, edges) -> bool:
         return bool(self.random_latency_links()[edges].any())
@@ -108,8 +114,12 @@ class LinkChannel:
         width = edges.size
         self.bad = np.zeros((len(keys), width), dtype=bool)  # every chain starts in Good
         self._state_draws = RandomStream(keys, f"{name}/ge-state", width) if self.markov else None
+        self.loss_model = params.loss_model
+        self._model_state = None if self.loss_model is None else self.loss_model.initial_state(len(keys), edges)
         # Memoryless draws are turned into outcomes a chunk at a time.
-        if self.has_losses and not self.markov:
+        if self.loss_model is not None:  # its uniforms, its own outcomes
+            self._loss_draws = RandomStream(keys, f"{name}/loss", width)
+        elif self.has_losses and not self.markov:
             self._loss_draws = RandomStream(keys, f"{name}/loss", width, transform=lambda u: u >= self.loss_good)
         else:
             self._loss_draws = RandomStream(keys, f"{name}/loss", width) if self.has_losses else None
@@ -128,7 +138,13 @@ class LinkChannel:
         """
         t_gen = np.atleast_1d(np.asarray(t_gen, dtype=float))
         n = t_gen.size
-        if self.markov:
+        if self.loss_model is not None:
+            u = self._loss_draws.draw_many(n)
+            delivered = np.asarray(self.loss_model.delivered(self._model_state, u, t_gen, self.edges))
+            if delivered.shape != u.shape or delivered.dtype != bool:
+                raise TypeError(f"{type(self.loss_model).__name__}.delivered returned {delivered.dtype} "
+                                f"{delivered.shape}; a bool array {u.shape} (beacons, runs, links) is the contract")
+        elif self.markov:
             # The chain is sequential: one state update per beacon.
             states = self._state_draws.draw_many(n)
             lossy = self._loss_draws.draw_many(n)

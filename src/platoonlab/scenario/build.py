@@ -223,6 +223,17 @@ def _link_index(links: Links, ref: S.LinkRef, field: str) -> int:
         raise InputError(f"the topology has no link {ref.receiver} <- {ref.sender}", field=field) from None
 
 
+def _loss_component(spec: S.LossComponentSpec, links: Links, grid: TimeGrid, period: int):
+    """A loss component (components/loss.py), from its validated params."""
+    from ..components import LossContext, resolve
+
+    cls = resolve("loss", spec.type, spec.entry)
+    try:
+        return cls(cls.Params(**spec.params), LossContext(links=links, dt=grid.dt, beacon_period=period * grid.dt))
+    except ValueError as exc:  # the component refuses this platoon or these params together
+        raise InputError(str(exc), field="network.loss") from None
+
+
 def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base: Path) -> BeaconConfig:
     if spec.period > grid.n_steps * grid.dt:
         raise InputError(f"{spec.period:g} s is longer than the whole run ({grid.n_steps * grid.dt:g} s)",
@@ -269,12 +280,19 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
 
     everything = slice(None)
     set_latency(everything, spec.latency, "network.latency")
-    set_loss(everything, spec.loss)
+    loss_model = None
+    if isinstance(spec.loss, S.LossComponentSpec):  # every link's losses: the component's (components/loss.py)
+        loss_model = _loss_component(spec.loss, links, grid, period)
+    else:
+        set_loss(everything, spec.loss)
     for i, override in enumerate(spec.links):
         e = _link_index(links, override, f"network.links[{i}]")
         if override.latency is not None:
             set_latency(e, override.latency, f"network.links[{i}].latency")
         if override.loss is not None:
+            if loss_model is not None:
+                raise InputError("a loss component decides every link's losses: no per-link loss with it",
+                                 field=f"network.links[{i}].loss")
             set_loss(e, override.loss)
     radio = None if spec.channel is None else radio_params(spec.channel)
     if radio is not None:  # the radio's longest latency, for whoever sizes delay buffers from the channel
@@ -283,7 +301,7 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
 
         longest = max_latency(radio) if radio.level == "analytical" else frame_latency(radio, period * grid.dt)
         arrays["latency_low"][:] = arrays["latency_high"][:] = longest
-    channel = LinkChannelParams(traces=traces, **arrays)
+    channel = LinkChannelParams(traces=traces, loss_model=loss_model, **arrays)
     return BeaconConfig(period_steps=period, phase_steps=phase, channel=channel, radio=radio)
 
 

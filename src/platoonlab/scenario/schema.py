@@ -202,6 +202,49 @@ class TraceLatency(Strict):
 Latency = Annotated[Union[ConstantLatency, UniformLatency, TraceLatency], Field(discriminator="type")]
 
 
+# --------------------------------------------------------------------------- components
+def component_params(kind: str, type_name: str, entry: str | None, params: dict):
+    """The validated params of a component spec; ValueError("field: why") naming the spec's
+    field that is wrong (the loader adds the spec's own path)."""
+    from ..components import ComponentLoadError, resolve
+
+    if type_name != "python" and entry is not None:
+        raise ValueError('entry: only with type = "python"')
+    try:
+        cls = resolve(kind, type_name, entry)
+    except ComponentLoadError as exc:
+        where = "entry" if type_name == "python" and entry else "type"
+        raise ValueError(f"{where}: {str(exc).removeprefix('entry: ')}") from None
+    try:
+        validated = cls.Params.model_validate(params)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(part) for part in err["loc"])
+        message = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+        if "input" in err and not isinstance(err["input"], (dict, list)) and err["type"] != "extra_forbidden":
+            message = f"{message} (got {err['input']!r})"
+        raise ValueError(f"params{'.' + loc if loc else ''}: {message}") from None
+    return validated
+
+
+class ComponentSpec(Strict):
+    """A component (docs/extending.md): a registered ``type``, or ``type = "python"`` with
+    ``entry = "module:Class"``; ``params`` validated by the component's own schema. A
+    subclass names the component kind (``_kind``)."""
+
+    _kind: ClassVar[str]
+    type: str = Field(description='a registered component of this kind, or "python" (with entry)')
+    entry: str | None = Field(None, description='"module:Class" of the component (type = "python")')
+    params: dict[str, Any] = Field({}, description="the component's parameters (its own schema)")
+
+    @model_validator(mode="after")
+    def _resolved(self):
+        validated = component_params(self._kind, self.type, self.entry, self.params)
+        object.__setattr__(self, "params", validated.model_dump(mode="python"))  # every default filled in
+        return self
+
+
+# --------------------------------------------------------------------------- losses
 class NoLoss(Strict):
     type: Literal["none"]
 
@@ -219,7 +262,29 @@ class GilbertElliottLoss(Strict):
     loss_bad: Prob = Field(1.0, description="loss probability in Bad [-]")
 
 
-Loss = Annotated[Union[NoLoss, BernoulliLoss, GilbertElliottLoss], Field(discriminator="type")]
+BuiltinLoss = Annotated[Union[NoLoss, BernoulliLoss, GilbertElliottLoss], Field(discriminator="type")]
+
+
+class LossComponentSpec(ComponentSpec):
+    """A loss component (components/loss.py): a LossModel."""
+
+    _kind: ClassVar[str] = "loss"
+
+
+_BUILTIN_LOSSES = {"none": "none", "bernoulli": "bernoulli", "gilbert-elliott": "gilbert-elliott"}
+
+
+def _loss_tag(value) -> str | None:
+    """Which member validates a loss table: a built-in's, or the component spec."""
+    type_name = value.get("type") if isinstance(value, dict) else getattr(value, "type", None)
+    if type_name is None:
+        return None
+    return _BUILTIN_LOSSES.get(type_name, "component") if isinstance(type_name, str) else "component"
+
+
+Loss = Annotated[Union[Annotated[NoLoss, Tag("none")], Annotated[BernoulliLoss, Tag("bernoulli")],
+                       Annotated[GilbertElliottLoss, Tag("gilbert-elliott")],
+                       Annotated[LossComponentSpec, Tag("component")]], Discriminator(_loss_tag)]
 
 
 class LinkRef(Strict):
@@ -229,7 +294,7 @@ class LinkRef(Strict):
 
 class BeaconLinkOverride(LinkRef):
     latency: Latency | None = None
-    loss: Loss | None = None
+    loss: BuiltinLoss | None = None
 
 
 class FreeSpacePathloss(Strict):
@@ -525,47 +590,6 @@ class DmpcSpec(Strict):
             lo, hi = getattr(self, name)
             if not lo < hi:
                 raise ValueError(f"{name}: needs lower < upper")
-        return self
-
-
-def component_params(kind: str, type_name: str, entry: str | None, params: dict):
-    """The validated params of a component spec; ValueError("field: why") naming the spec's
-    field that is wrong (the loader adds the spec's own path)."""
-    from ..components import ComponentLoadError, resolve
-
-    if type_name != "python" and entry is not None:
-        raise ValueError('entry: only with type = "python"')
-    try:
-        cls = resolve(kind, type_name, entry)
-    except ComponentLoadError as exc:
-        where = "entry" if type_name == "python" and entry else "type"
-        raise ValueError(f"{where}: {str(exc).removeprefix('entry: ')}") from None
-    try:
-        validated = cls.Params.model_validate(params)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(part) for part in err["loc"])
-        message = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
-        if "input" in err and not isinstance(err["input"], (dict, list)) and err["type"] != "extra_forbidden":
-            message = f"{message} (got {err['input']!r})"
-        raise ValueError(f"params{'.' + loc if loc else ''}: {message}") from None
-    return validated
-
-
-class ComponentSpec(Strict):
-    """A component (docs/extending.md): a registered ``type``, or ``type = "python"`` with
-    ``entry = "module:Class"``; ``params`` validated by the component's own schema. A
-    subclass names the component kind (``_kind``)."""
-
-    _kind: ClassVar[str]
-    type: str = Field(description='a registered component of this kind, or "python" (with entry)')
-    entry: str | None = Field(None, description='"module:Class" of the component (type = "python")')
-    params: dict[str, Any] = Field({}, description="the component's parameters (its own schema)")
-
-    @model_validator(mode="after")
-    def _resolved(self):
-        validated = component_params(self._kind, self.type, self.entry, self.params)
-        object.__setattr__(self, "params", validated.model_dump(mode="python"))  # every default filled in
         return self
 
 

@@ -29,9 +29,9 @@ from ...core.jit import kernel
 
 
 def direct(params: LinkChannelParams) -> bool:
-    """Whether this channel's decisions can be drawn here: no Gilbert-Elliott chain and no
-    latency trace."""
-    return not params.traces and not params.markov(slice(None))
+    """Whether this channel's decisions can be drawn here: no Gilbert-Elliott chain, no
+    latency trace, no loss component (LinkChannel calls it)."""
+    return not params.traces and not params.markov(slice(None)) and params.loss_model is None
 
 
 class DirectDraws:
