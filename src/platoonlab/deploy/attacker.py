@@ -59,7 +59,7 @@ FLOOD_RATE = 20_000.0  # default datagrams per second and target receiver of a D
 
 
 def unsupported(attacks: list) -> list[str]:
-    """The attacks a deployed run cannot make (the attacker forges beacons only)."""
+    """The attacks a deployed run cannot make (the attacker forges beacons and floods receivers)."""
     return sorted({type(a).__name__ for a in attacks if type(a) not in KINDS})
 
 
