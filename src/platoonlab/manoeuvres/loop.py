@@ -1,0 +1,297 @@
+"""The manoeuvre loop: the closed-loop tick of engine/numpy_loop.py on a road with lanes,
+with membership that changes during the run (docs/manoeuvres.md), vectorized over runs.
+
+Per step k: messages of step k into the ring -> beacons (BeaconNetwork over the full
+graph) -> messages delivered, formation versions adopted -> supervisor -> lane changes ->
+laws selected per vehicle -> leader command, saturation -> collisions -> record ->
+integrator. The fixed-platoon engines are untouched by this module.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.history import CTL, POS, SPD, StateHistory
+from ..core.rng import RunKey
+from ..network.beacons import BeaconConfig, BeaconNetwork
+from ..network.channel import LinkChannelParams
+from ..network.topology import Links
+from ..vehicles.dynamics import ZeroOrderHold
+from . import laws
+from . import messages as msg
+from .lanes import bumper_gaps, lane_of, lateral_position, overlapping, radar, target_lane_safe
+from .membership import FormationTable
+from .protocol import J_APPROACH, J_IN_POSITION, X_LEFT, Supervisor
+from .setup import Setup
+
+NO_CHANGE, WAITING, MOVING, FINISHED = range(4)  # a vehicle's lane change
+
+
+@dataclass
+class ManoeuvreResult:
+    """Recorded every ``setup.record_every`` steps (R instants), runs B, vehicles N."""
+
+    time: np.ndarray  # (R,) [s]
+    states: np.ndarray  # (R, B, N, 4) r, v, a, u
+    y: np.ndarray  # (R, B, N) lateral position [m]
+    phase: np.ndarray  # (R, B, N) supervisor phase (protocol.PHASES)
+    pred: np.ndarray  # (R, B, N) predecessor each vehicle knows
+    lead: np.ndarray  # (R, B, N) leader each vehicle knows
+    min_gap: np.ndarray  # (B,) smallest bumper gap between laterally overlapping vehicles [m]
+    collisions: np.ndarray  # (B,) onsets of contact
+    done: np.ndarray  # (B, Q) step each manoeuvre completed, -1 if not
+    aborted: np.ndarray  # (B, Q) step each manoeuvre aborted, -1 if not
+    sent: np.ndarray  # (B, N) beacons sent carrying a manoeuvre message
+    setup: Setup
+
+
+def full_graph(n: int) -> tuple[Links, np.ndarray]:
+    """Every link i <- j (i != j), and the table link[i, j] of their indices (-1 on the diagonal)."""
+    links = Links.from_adjacency(np.ones((n, n)) - np.eye(n))
+    table = np.full((n, n), -1, np.int64)
+    table[links.receiver, links.sender] = np.arange(links.size)
+    return links, table
+
+
+def beacon_config(setup: Setup, n_links: int) -> BeaconConfig:
+    period = int(round(setup.beacon_period / setup.dt))
+    phase = (np.arange(setup.n) * period) // setup.n  # staggered senders
+    q, lat = np.full(n_links, setup.loss), np.full(n_links, setup.latency)
+    channel = LinkChannelParams(p=np.zeros(n_links), r=np.ones(n_links), loss_good=q, loss_bad=q.copy(),
+                                latency_low=lat, latency_high=lat.copy())
+    return BeaconConfig(period_steps=period, phase_steps=phase, channel=channel)
+
+
+class _Run:
+    """The loop's per-step state, and what the supervisor asks of it (protocol.Supervisor.step)."""
+
+    def __init__(self, setup: Setup, n_runs: int):
+        self.setup = setup
+        n = setup.n
+        road = setup.road
+        self.formations = FormationTable(n_runs, setup.pred0, setup.lead0, 1 + 2 * len(setup.manoeuvres))
+        self.version = np.zeros((n_runs, n), np.int64)
+        self.pred, self.lead = self.formations.rows(self.version)
+        self.old_lead = self.lead.copy()
+        self.new_leader = np.zeros((n_runs, n), bool)
+        self.y = np.broadcast_to(setup.lane * road.lane_width, (n_runs, n)).astype(float)
+        self.target_lane = np.broadcast_to(setup.lane, (n_runs, n)).copy()
+        self.change = np.zeros((n_runs, n), np.int64)
+        self.change_y0 = self.y.copy()
+        self.change_t0 = np.zeros((n_runs, n))
+        self.cruise = np.broadcast_to(setup.cruise, (n_runs, n)).astype(float)
+        self.approach_front = np.full((n_runs, n), -1, np.int64)
+        self.lead_since = np.zeros((n_runs, n))
+        self.lead_h0 = np.full((n_runs, n), setup.laws.split_headway)
+        self.vehicle = np.arange(n)[None, :]
+        self.distance = np.full((n_runs, n), np.inf)  # beacon distance to approach_front [m]
+        self.gap = np.full((n_runs, n), np.inf)
+
+    # What the supervisor reads.
+    def is_leader(self):
+        return self.lead == self.vehicle
+
+    def became_leader(self):
+        return self.new_leader
+
+    def in_position(self):
+        p = self.setup.laws
+        settled = (self.change == NO_CHANGE) | (self.change == FINISHED)
+        return settled & (lane_of(self.y, self.setup.road) == self.target_lane) & (
+            self.distance < p.spacing + p.approach_margin)
+
+    def out_of_lane(self):
+        return self.change == FINISHED
+
+    # What the supervisor tells.
+    def commit(self, b: int, by: int, pred: np.ndarray, lead: np.ndarray) -> None:
+        v = self.formations.commit(b, pred, lead)
+        self.version[b, by] = v
+        self.pred[b, by], self.lead[b, by] = pred[by], lead[by]
+
+    def approach_begins(self, where) -> None:
+        for b, i in zip(*np.nonzero(where)):
+            leader = self.lead_of_request(b, i)
+            pred, lead = self.formations.of(b, self.version[b, i])
+            from .membership import members
+
+            self.approach_front[b, i] = members(pred, lead, leader)[-1]
+            self.target_lane[b, i] = lane_of(self.y[b, leader], self.setup.road)
+            if self.target_lane[b, i] != lane_of(self.y[b, i], self.setup.road):
+                self.change[b, i] = WAITING
+
+    def lead_of_request(self, b, i) -> int:
+        return int(next(m.leader for m in self.setup.manoeuvres if m.vehicle == i))
+
+    def leave_begins(self, where) -> None:
+        road = self.setup.road
+        for b, i in zip(*np.nonzero(where)):
+            lane = int(lane_of(self.y[b, i], road))
+            self.target_lane[b, i] = lane + 1 if lane + 1 < road.lanes else lane - 1
+            self.change[b, i] = WAITING
+
+    def left_lane(self, where) -> None:
+        self.cruise[where] = np.maximum(self.speed[where] - self.setup.laws.leave_speed_drop, 0.0)
+
+    def aborts(self, where, phase) -> None:
+        self.approach_front[where] = -1
+
+    # The loop's own steps.
+    def adopt(self, heard: np.ndarray, k: int, state: np.ndarray) -> None:
+        """Formation versions heard this step: a vehicle adopts the highest (its own row)."""
+        self.speed = state[..., SPD]
+        newer = heard > self.version
+        self.new_leader[:] = False
+        if not newer.any():
+            return
+        self.old_lead = self.lead.copy()
+        np.maximum(self.version, heard, out=self.version)
+        self.pred, self.lead = self.formations.rows(self.version)
+        self.new_leader = newer & (self.lead == self.vehicle) & (self.old_lead != self.vehicle)
+        if self.new_leader.any():  # the split-off leader's time gap ramps from the one it has now
+            self.lead_since[self.new_leader] = k * self.setup.dt
+            v = np.maximum(state[..., SPD], 0.1)
+            h0 = (self.gap - 2.0) / v
+            self.lead_h0[self.new_leader] = np.clip(h0, 0.0, self.setup.laws.split_headway)[self.new_leader]
+
+    def lanes(self, k: int, state: np.ndarray) -> None:
+        """Start the lane changes whose target lane is safe (eq. 4); move the others along eq. (1)."""
+        road, t = self.setup.road, k * self.setup.dt
+        waiting = self.change == WAITING
+        for i in np.flatnonzero(waiting.any(axis=0)):
+            runs = np.flatnonzero(waiting[:, i])
+            ego = np.full(runs.size, i)
+            ok = target_lane_safe(ego, self.target_lane[runs, i], state[runs, :, POS], state[runs, :, SPD],
+                                  self.y[runs], self.setup.length, road)
+            go = runs[ok]
+            self.change[go, i] = MOVING
+            self.change_t0[go, i] = t
+            self.change_y0[go, i] = self.y[go, i]
+        moving = self.change == MOVING
+        if moving.any():
+            y1 = self.target_lane * road.lane_width
+            self.y = np.where(moving, lateral_position(self.change_y0, y1, self.change_t0, road.change_duration, t),
+                              self.y)
+            self.change[moving & (t >= self.change_t0 + road.change_duration)] = FINISHED
+
+    def command(self, k: int, state: np.ndarray, view, phase: np.ndarray, alpha) -> np.ndarray:
+        s, p = self.setup, self.setup.laws
+        n_runs = state.shape[0]
+        runs = np.arange(n_runs)[:, None]
+        r, v = state[..., POS], state[..., SPD]
+        self.speed = v
+        gap_r, v_ahead, seen = radar(r, v, self.y, s.length, s.road)
+        self.gap = gap_r
+
+        def received(of):
+            """(F, B, N) beacon fields of vehicle of[b, i] as i knows them, and their age (B, N)."""
+            e = self.link[self.vehicle, np.maximum(of, 0)]
+            e = np.maximum(e, 0)
+            return view.sender[:, runs, e], view.age[runs, e]
+
+        def beacon_distance(of, fields, age):
+            """Bumper distance to vehicle of[b, i] from its beacon, moved on by its speed over the age [m]."""
+            return fields[POS] + fields[SPD] * age - s.length[np.maximum(of, 0)] - r
+
+        front, front_age = received(self.pred)
+        leader, _ = received(self.lead)
+        # The radar's gap where it sees the predecessor; else (it is in another lane, or
+        # someone is between) the distance from the predecessor's beacon.
+        member_gap = np.where(seen == self.pred, gap_r, beacon_distance(self.pred, front, front_age))
+        u_member = laws.cacc(alpha, p.spacing, member_gap, v, front, leader)
+
+        target, age = received(self.approach_front)
+        self.distance = np.where(self.approach_front >= 0, beacon_distance(self.approach_front, target, age), np.inf)
+        approaching = (phase == J_APPROACH) | (phase == J_IN_POSITION)
+        u_join = np.inf
+        if approaching.any():
+            head, _ = received(np.where(approaching, self.lead_of_phase(approaching), 0))
+            u_join = np.minimum(laws.cacc(alpha, p.approach_spacing, self.distance, v, target, head),
+                                laws.cruise(p, v, head[SPD] + p.approach_extra_speed))
+
+        t = k * s.dt
+        ramp = np.clip((t - self.lead_since) / p.split_ramp, 0.0, 1.0)
+        headway = np.where(self.vehicle == 0, p.acc_headway, self.lead_h0 + (p.split_headway - self.lead_h0) * ramp)
+        u_leader = laws.acc(p, gap_r, v, v_ahead, self.cruise, np.maximum(headway, 0.05))
+        u_outside = laws.acc(p, gap_r, v, v_ahead, self.cruise, p.acc_headway)
+
+        is_member = (self.pred >= 0) & (phase != X_LEFT)
+        u = np.where(is_member, u_member, u_outside)
+        u = np.where(self.is_leader(), u_leader, u)
+        u = np.where(approaching & ~is_member, u_join, u)
+        return u
+
+    def lead_of_phase(self, where) -> np.ndarray:
+        out = np.zeros(where.shape, np.int64)
+        for b, i in zip(*np.nonzero(where)):
+            out[b, i] = self.lead_of_request(b, i)
+        return out
+
+
+def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
+    """Every replica in ``keys`` at once: the manoeuvres of ``setup`` over the lossy beacon channel."""
+    setup.validate()
+    n, n_runs, dt, K = setup.n, len(keys), setup.dt, setup.n_steps
+    links, table = full_graph(n)
+    config = beacon_config(setup, links.size)
+    state0 = np.zeros((n_runs, n, 4))
+    state0[..., POS], state0[..., SPD] = setup.position, setup.speed
+    network = BeaconNetwork(config, links, keys, dt, state0, K)
+    history = StateHistory(network.history_depth, state0)
+    ring = msg.MessageRing(network.history_depth, n_runs, n)
+    integrator = ZeroOrderHold(setup.lag, dt, setup.u_min, setup.u_max)
+    run = _Run(setup, n_runs)
+    run.link = table
+    sup = Supervisor(n_runs, n, setup.manoeuvres, dt, setup.timeouts)
+    alpha = laws.cacc_gains(setup.laws)
+    leader_u = setup.leader_accel + setup.leader_gain * setup.leader_speed
+
+    every = setup.record_every
+    rows = K // every + 1
+    rec = {name: np.empty((rows, n_runs, n) + extra, dtype)
+           for name, extra, dtype in (("states", (4,), float), ("y", (), float), ("phase", (), np.int64),
+                                      ("pred", (), np.int64), ("lead", (), np.int64))}
+    min_gap = np.full(n_runs, np.inf)
+    collisions = np.zeros(n_runs, np.int64)
+    in_contact = np.zeros((n_runs, n, n), bool)
+    upper = np.triu(np.ones((n, n), bool), 1)
+    previous_gen = np.zeros((n_runs, links.size), np.int64)
+    period, phase_steps = config.period_steps, config.phase_steps
+
+    state = history.slot(0)
+    for k in range(K + 1):
+        kind, to = sup.outgoing()
+        ring.write(k, kind, to, run.version)
+        sup.count_sent((k - phase_steps) % period == 0)
+        view = network.step(k, history)
+        arrived, carried = ring.delivered(view.gen_step, previous_gen, links.sender)
+        previous_gen = np.array(view.gen_step, np.int64)
+        box, heard = msg.inbox(arrived, carried, links.receiver, links.sender, n)
+        run.adopt(heard, k, state)
+        sup.step(k, box, run)
+        run.lanes(k, state)
+        u = run.command(k, state, view, sup.phase, alpha)
+        u[:, 0] = leader_u[k] - setup.leader_gain * state[:, 0, SPD]
+        u = integrator.command(state, u)
+
+        gaps = bumper_gaps(state[..., POS], setup.length)
+        over = overlapping(run.y, setup.road)
+        np.minimum(min_gap, np.where(over, gaps, np.inf).min(axis=(1, 2)), out=min_gap)
+        contact = over & (gaps <= 0.0) & upper
+        collisions += (contact & ~in_contact).sum(axis=(1, 2))
+        in_contact = contact
+        if k % every == 0:
+            row = k // every
+            rec["states"][row] = state
+            rec["states"][row, ..., CTL] = u
+            rec["y"][row], rec["phase"][row] = run.y, sup.phase
+            rec["pred"][row], rec["lead"][row] = run.pred, run.lead
+        if k < K:
+            following = history.slot(k + 1)
+            following[..., :3] = integrator.advance(state, u, u, None)
+            following[..., CTL] = u
+            state = following
+    return ManoeuvreResult(time=np.arange(rows) * every * dt, min_gap=min_gap, collisions=collisions,
+                           done=sup.done, aborted=sup.aborted, sent=sup.sent, setup=setup, **rec)

@@ -1,0 +1,49 @@
+"""Manoeuvre messages carried by the beacons (docs/manoeuvres.md, "Messages over the beacon channel").
+
+Each vehicle's beacon of step g carries the message it had at g: (type, addressee, the
+formation version it knows). The ring keeps those per step like the state history, so
+a beacon delivered late carries the message of its generation step, not the newest.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+NONE, REQUEST, ACCEPT, IN_POSITION, COMMIT, DONE, ABORT, LEAVE, LEFT, SPLIT = range(10)
+NAMES = ("none", "request", "accept", "in-position", "commit", "done", "abort", "leave", "left", "split")
+TYPE, TO, VERSION = range(3)
+
+
+class MessageRing:
+    """(depth, B, N, 3) messages of the last ``depth`` steps, written before each step's beacons."""
+
+    def __init__(self, depth: int, n_runs: int, n: int):
+        self.depth = depth
+        self.buffer = np.zeros((depth, n_runs, n, 3), np.int64)
+        self.buffer[..., TO] = -1
+
+    def write(self, k: int, kind: np.ndarray, to: np.ndarray, version: np.ndarray) -> None:
+        slot = self.buffer[k % self.depth]
+        slot[..., TYPE], slot[..., TO], slot[..., VERSION] = kind, to, version
+
+    def delivered(self, gen_step: np.ndarray, previous: np.ndarray, sender: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Messages of the beacons delivered this step: (B, E) bool 'a new beacon arrived on
+        link e' and (B, E, 3) the message it carries (meaningless where nothing arrived)."""
+        arrived = gen_step != previous
+        runs = np.arange(gen_step.shape[0])[:, None]
+        return arrived, self.buffer[gen_step % self.depth, runs, sender[None, :]]
+
+
+def inbox(arrived: np.ndarray, message: np.ndarray, receiver: np.ndarray, sender: np.ndarray,
+          n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(B, N, N) type of the message delivered this step from j to i and addressed to i
+    (NONE where none), and (B, N) the highest formation version each receiver heard (-1: none)."""
+    n_runs = arrived.shape[0]
+    box = np.zeros((n_runs, n, n), np.int64)
+    to_me = arrived & (message[..., TO] == receiver[None, :])
+    runs, edges = np.nonzero(to_me)
+    box[runs, receiver[edges], sender[edges]] = message[runs, edges, TYPE]
+    heard = np.full((n_runs, n), -1, np.int64)
+    version = np.where(arrived, message[..., VERSION], -1)
+    np.maximum.at(heard, (np.repeat(np.arange(n_runs), receiver.size), np.tile(receiver, n_runs)), version.ravel())
+    return box, heard

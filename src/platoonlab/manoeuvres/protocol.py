@@ -1,0 +1,170 @@
+"""The manoeuvre supervisor: one state machine per run and vehicle (docs/manoeuvres.md).
+
+Each step: the messages delivered this step (``inbox``) move the machines; a machine
+whose deadline passes aborts. A machine's phase decides the message its beacons carry
+(repeated in every beacon until the phase changes: the retransmission) and, in the
+loop, which law drives the vehicle. Commits (the formation's next version) happen in
+the few runs that reach one, one run at a time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import membership as fm
+from . import messages as msg
+
+# Phases. J_ joiner, L_ leader, X_ leaver, S_ the vehicle a platoon splits at.
+(IDLE, J_REQUEST, J_APPROACH, J_IN_POSITION, J_DONE, L_WAIT_POSITION, L_WAIT_DONE, ABORTING, X_REQUEST, X_CHANGING,
+ X_LEFT, L_WAIT_LEFT, L_SPLIT, S_DONE) = range(14)
+PHASES = ("idle", "j-request", "j-approach", "j-in-position", "j-done", "l-wait-position", "l-wait-done", "aborting",
+          "x-request", "x-changing", "x-left", "l-wait-left", "l-split", "s-done")
+# What each phase's beacons carry (addressed to the machine's peer).
+CARRIES = np.array([msg.NONE, msg.REQUEST, msg.NONE, msg.IN_POSITION, msg.DONE, msg.ACCEPT, msg.COMMIT, msg.ABORT,
+                    msg.LEAVE, msg.NONE, msg.LEFT, msg.ACCEPT, msg.SPLIT, msg.DONE])
+# Phases whose machine waits for its peer; the others end on their own deadline.
+LINGER = (J_DONE, ABORTING, S_DONE)
+
+
+class Supervisor:
+    """State per (run, vehicle): phase, peer (the vehicle the manoeuvre is with), deadline [step],
+    and per (run, manoeuvre) its outcome: done/abort step (-1 until then)."""
+
+    def __init__(self, n_runs: int, n: int, manoeuvres, dt: float, timeouts):
+        self.phase = np.zeros((n_runs, n), np.int64)
+        self.peer = np.full((n_runs, n), -1, np.int64)
+        self.deadline = np.zeros((n_runs, n), np.int64)
+        self.manoeuvres = manoeuvres
+        self.start = np.array([int(round(m.at / dt)) for m in manoeuvres], np.int64)
+        self.done = np.full((n_runs, len(manoeuvres)), -1, np.int64)
+        self.aborted = np.full((n_runs, len(manoeuvres)), -1, np.int64)
+        self.of_vehicle = {m.vehicle: q for q, m in enumerate(manoeuvres)}
+        self.steps = {name: int(round(getattr(timeouts, name) / dt)) for name in ("reply", "position", "join", "linger")}
+        self.sent = np.zeros((n_runs, n), np.int64)  # beacons sent carrying a manoeuvre message
+
+    def outgoing(self) -> tuple[np.ndarray, np.ndarray]:
+        kind = CARRIES[self.phase]
+        return kind, np.where(kind == msg.NONE, -1, self.peer)
+
+    def count_sent(self, sending: np.ndarray) -> None:
+        """``sending`` (N,) bool: the vehicles that beacon this step."""
+        self.sent += (CARRIES[self.phase] != msg.NONE) & sending[None, :]
+
+    def _go(self, where, phase, deadline_steps, k, peer=None):
+        self.phase[where] = phase
+        self.deadline[where] = k + deadline_steps
+        if peer is not None:
+            self.peer[where] = peer
+
+    def _outcome(self, runs, vehicles, table):
+        for b, i in zip(runs, vehicles):
+            q = self.of_vehicle.get(int(i))
+            if q is not None and self.done[b, q] < 0 and self.aborted[b, q] < 0:
+                table[b, q] = self._k
+
+    def step(self, k: int, box: np.ndarray, ctx) -> None:
+        """Advance every machine by one step. ``box`` (B, N, N): the type of the message
+        delivered this step from j to i; ``ctx``: the loop (formations, what vehicles know,
+        lane changes)."""
+        self._k = k
+        ph, peer = self.phase, self.peer
+        runs_n = np.arange(ph.shape[0])[:, None]
+        from_peer = box[runs_n, np.arange(ph.shape[1])[None, :], np.maximum(peer, 0)]
+        from_peer = np.where(peer >= 0, from_peer, msg.NONE)
+        s = self.steps
+
+        # Manoeuvres that start now.
+        for q, m in enumerate(self.manoeuvres):
+            if self.start[q] != k:
+                continue
+            if m.kind == "join-back":
+                self._go((slice(None), m.vehicle), J_REQUEST, s["reply"], k, m.leader)
+            elif m.kind == "leave":
+                self._go((slice(None), m.vehicle), X_REQUEST, s["reply"], k, m.leader)
+            else:  # split: the leader commits at once, then waits for S to confirm
+                for b in range(ph.shape[0]):
+                    ctx.commit(b, m.leader, *fm.split(*ctx.formations.of(b), m.vehicle))
+                self._go((slice(None), m.leader), L_SPLIT, s["reply"], k, m.vehicle)
+
+        abort_from_peer = from_peer == msg.ABORT
+
+        # Leaders: an idle leader accepts the first request or leave it hears.
+        idle_leader = (ph == IDLE) & ctx.is_leader()
+        for kind, phase in ((msg.REQUEST, L_WAIT_POSITION), (msg.LEAVE, L_WAIT_LEFT)):
+            asking = idle_leader & (box == kind).any(axis=2)
+            if asking.any():
+                b, i = np.nonzero(asking)
+                first = np.argmax(box[b, i] == kind, axis=1)
+                self._go((b, i), phase, s["position"], k, first)
+                idle_leader = idle_leader & ~asking
+
+        # Joiner.
+        w = (ph == J_REQUEST) & (from_peer == msg.ACCEPT)
+        if w.any():
+            self._go(w, J_APPROACH, s["position"], k)
+            ctx.approach_begins(w)
+        w = (ph == J_APPROACH) & ctx.in_position()
+        self._go(w, J_IN_POSITION, s["join"], k)
+        w = (ph == J_IN_POSITION) & (ctx.lead == peer)
+        self._go(w, J_DONE, s["linger"], k)
+
+        # Leader of a join.
+        w = (ph == L_WAIT_POSITION) & (from_peer == msg.IN_POSITION)
+        for b, i in zip(*np.nonzero(w)):
+            ctx.commit(b, i, *fm.join_back(*ctx.formations.of(b), peer[b, i], i))
+        self._go(w, L_WAIT_DONE, s["join"], k)
+        w = (ph == L_WAIT_DONE) & (from_peer == msg.DONE)
+        if w.any():
+            self._outcome(np.nonzero(w)[0], peer[w], self.done)
+        self._go(w, IDLE, 0, k)
+        w = (ph == L_WAIT_DONE) & abort_from_peer  # the joiner gave up after the commit: take it out
+        for b, i in zip(*np.nonzero(w)):
+            ctx.commit(b, i, *fm.leave(*ctx.formations.of(b), peer[b, i]))
+
+        # Leaver.
+        w = (ph == X_REQUEST) & (from_peer == msg.ACCEPT)
+        if w.any():
+            self._go(w, X_CHANGING, s["position"], k)
+            ctx.leave_begins(w)
+        w = (ph == X_CHANGING) & ctx.out_of_lane()
+        if w.any():
+            self._go(w, X_LEFT, s["position"], k)
+            ctx.left_lane(w)
+        w = (ph == X_LEFT) & (ctx.lead == -1)
+        self._go(w, IDLE, 0, k)
+        w = (ph == L_WAIT_LEFT) & (from_peer == msg.LEFT)
+        for b, i in zip(*np.nonzero(w)):
+            ctx.commit(b, i, *fm.leave(*ctx.formations.of(b), peer[b, i]))
+        if w.any():
+            self._outcome(np.nonzero(w)[0], peer[w], self.done)
+        self._go(w, IDLE, 0, k)
+
+        # Split: S confirms once it knows it leads; the leader ends on S's DONE.
+        w = (ph == IDLE) & ctx.became_leader()
+        if w.any():
+            b, i = np.nonzero(w)
+            self._go((b, i), S_DONE, s["linger"], k, ctx.old_lead[b, i])
+        w = (ph == L_SPLIT) & (from_peer == msg.DONE)
+        if w.any():
+            self._outcome(np.nonzero(w)[0], peer[w], self.done)
+        self._go(w, IDLE, 0, k)
+
+        # An abort heard from the peer ends a waiting machine; an expired one aborts (or,
+        # lingering, simply ends).
+        w = abort_from_peer & ~np.isin(ph, LINGER) & (ph != IDLE) & (ph != L_WAIT_DONE)
+        if w.any():
+            self._outcome(*np.nonzero(w), self.aborted)
+            b, i = np.nonzero(w)
+            self._outcome(b, peer[w], self.aborted)
+            self._go(w, IDLE, 0, k)
+        # Deadlines set this step lie ahead: only the machines that did not move can expire.
+        expired = (k >= self.deadline) & (ph != IDLE)
+        lingering = np.isin(ph, LINGER)
+        self._go(expired & lingering, IDLE, 0, k)
+        gives_up = expired & ~lingering & (ph != IDLE)
+        if gives_up.any():
+            b, i = np.nonzero(gives_up)
+            self._outcome(b, i, self.aborted)
+            self._outcome(b, peer[gives_up], self.aborted)
+            ctx.aborts(gives_up, ph.copy())
+            self._go(gives_up, ABORTING, s["linger"], k)

@@ -1,0 +1,120 @@
+"""What a manoeuvre run needs: the vehicles, the road, the channel and the manoeuvres."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .lanes import Road
+
+KINDS = ("join-back", "leave", "split")
+
+
+@dataclass(frozen=True)
+class Manoeuvre:
+    """kind: one of KINDS; at: when the initiating vehicle starts it [s]; vehicle: the
+    joiner, the leaver, or the vehicle the platoon splits at; leader: the platoon's leader
+    (join-back: the platoon to join)."""
+
+    kind: str
+    at: float
+    vehicle: int
+    leader: int = 0
+
+
+@dataclass(frozen=True)
+class Timeouts:
+    """[s]: the joiner/leaver waiting for the leader's answer; the leader waiting for the
+    joiner in position (or the leaver out of the lane); the joiner waiting for the
+    commit; how long a final message (DONE, ABORT) is repeated at most."""
+
+    reply: float = 5.0
+    position: float = 60.0
+    join: float = 10.0
+    linger: float = 3.0
+
+
+@dataclass(frozen=True)
+class Laws:
+    """CACC (Rajamani eq. 7.39) and ACC (eq. 6.18) parameters, SUMO CC's defaults
+    (docs/plexe.md), the join approach's (PLEXE JoinAtBack) and the split's."""
+
+    spacing: float = 5.0  # s [m]
+    c1: float = 0.5
+    xi: float = 1.0
+    omega_n: float = 0.2  # [rad/s]
+    acc_headway: float = 1.5  # [s]
+    acc_lambda: float = 0.1  # [1/s]
+    cc_kp: float = 1.0  # [1/s]
+    cc_accel: float = 1.5  # [m/s^2]
+    cc_decel: float = 1.5  # [m/s^2]
+    approach_spacing: float = 15.0  # PLEXE's faked-CACC spacing while approaching [m]
+    approach_margin: float = 11.0  # in position when d < s + margin (PLEXE) [m]
+    approach_extra_speed: float = 30.0 / 3.6  # PLEXE's approach cruise speed over the platoon's [m/s]
+    leave_speed_drop: float = 2.0  # a leaver's cruise speed under the platoon's, out of the lane [m/s]
+    split_headway: float = 1.2  # the split-off leader's ACC time gap [s]
+    split_ramp: float = 10.0  # its time gap ramps from the current one over this [s]
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Initial state per vehicle (N,), index 0 = platoon 0's leader (drives the profile).
+
+    pred0/lead0: the initial formation (membership.py); cruise: each vehicle's cruise
+    speed for the ACC/CC laws [m/s]; leader_speed: platoon 0's leader profile v_ref (K+1,)
+    [m/s], followed with u = a_ref + k_v (v_ref - v)."""
+
+    dt: float
+    duration: float
+    position: np.ndarray
+    speed: np.ndarray
+    lane: np.ndarray
+    pred0: np.ndarray
+    lead0: np.ndarray
+    cruise: np.ndarray
+    length: np.ndarray
+    lag: np.ndarray
+    u_min: np.ndarray
+    u_max: np.ndarray
+    leader_speed: np.ndarray
+    leader_accel: np.ndarray
+    leader_gain: float = 1.0
+    loss: float = 0.0  # Bernoulli loss per beacon and link
+    latency: float = 0.02  # [s] constant
+    beacon_period: float = 0.1  # [s]
+    manoeuvres: tuple[Manoeuvre, ...] = ()
+    road: Road = field(default_factory=Road)
+    laws: Laws = field(default_factory=Laws)
+    timeouts: Timeouts = field(default_factory=Timeouts)
+    record_every: int = 10  # [steps]
+
+    @property
+    def n(self) -> int:
+        return int(self.position.size)
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    def validate(self) -> None:
+        """Refuse what the loop cannot do, naming the field."""
+        from .membership import check
+
+        check(self.pred0, self.lead0)
+        for q, m in enumerate(self.manoeuvres):
+            where = f"manoeuvres[{q}]"
+            if m.kind not in KINDS:
+                raise ValueError(f"{where}.kind: {m.kind!r} is not one of {', '.join(KINDS)}")
+            if not 0 <= m.vehicle < self.n:
+                raise ValueError(f"{where}.vehicle: {m.vehicle} is not a vehicle (0..{self.n - 1})")
+            if not 0.0 <= m.at < self.duration:
+                raise ValueError(f"{where}.at: {m.at} s is outside the run (0..{self.duration} s)")
+            if self.lead0[m.leader] != m.leader:
+                raise ValueError(f"{where}.leader: vehicle {m.leader} leads no platoon")
+            if m.kind == "join-back" and self.lead0[m.vehicle] != -1:
+                raise ValueError(f"{where}.vehicle: vehicle {m.vehicle} is already in a platoon")
+            if m.kind in ("leave", "split") and (self.lead0[m.vehicle] != m.leader or m.vehicle == m.leader):
+                raise ValueError(f"{where}.vehicle: vehicle {m.vehicle} is not a follower of platoon {m.leader}")
+        if len({m.vehicle for m in self.manoeuvres} | {m.leader for m in self.manoeuvres}) < 2 * len(self.manoeuvres):
+            raise ValueError("manoeuvres: this first round runs one manoeuvre per platoon and vehicle")
