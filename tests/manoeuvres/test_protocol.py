@@ -1,0 +1,112 @@
+"""The supervisor's transitions: the nominal flows, the timeouts and the abort path under
+total loss, a message carried by the beacon of its generation step."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from platoonlab.core.rng import run_keys
+from platoonlab.manoeuvres import builtins, simulate
+from platoonlab.manoeuvres import messages as msg
+from platoonlab.manoeuvres.protocol import PHASES
+from platoonlab.manoeuvres.setup import Manoeuvre, Timeouts
+
+
+def _phases(result, b, i):
+    """The phases vehicle i went through in run b, in order, without repeats."""
+    seq = result.phase[:, b, i]
+    keep = np.concatenate([[True], np.diff(seq) != 0])
+    return [PHASES[p] for p in seq[keep]]
+
+
+def _short(setup, duration):
+    steps = int(round(duration / setup.dt))
+    return dataclasses.replace(setup, duration=duration, leader_speed=setup.leader_speed[:steps + 1],
+                               leader_accel=setup.leader_accel[:steps + 1])
+
+
+def test_join_back_goes_through_plexes_flow():
+    result = simulate(_short(builtins.join_back(), 36.0), run_keys(0, 1))
+    assert _phases(result, 0, 4) == ["idle", "j-request", "j-approach", "j-in-position", "j-done", "idle"]
+    assert _phases(result, 0, 0) == ["idle", "l-wait-position", "l-wait-done", "idle"]
+    assert result.done[0, 0] > 0 and result.aborted[0, 0] == -1
+    assert result.lead[-1, 0, 4] == 0 and result.pred[-1, 0, 4] == 3
+    assert result.y[-1, 0, 4] == 0.0  # moved to the platoon's lane
+
+
+def test_leave_and_split_flows():
+    leave = simulate(_short(builtins.leave_middle(), 15.0), run_keys(0, 1))
+    assert _phases(leave, 0, 2) == ["idle", "x-request", "x-changing", "x-left", "idle"]
+    assert _phases(leave, 0, 0) == ["idle", "l-wait-left", "idle"]
+    split = simulate(_short(builtins.split(), 10.0), run_keys(0, 1))
+    assert _phases(split, 0, 0) == ["idle", "l-split", "idle"]
+    assert _phases(split, 0, 3) == ["idle", "s-done", "idle"]
+
+
+def test_under_total_loss_the_joiner_times_out_aborts_and_the_platoon_never_changes():
+    setup = dataclasses.replace(_short(builtins.join_back(), 12.0), loss=1.0)
+    result = simulate(setup, run_keys(0, 2))
+    reply = int(round(setup.timeouts.reply / setup.dt))
+    start = int(round(setup.manoeuvres[0].at / setup.dt))
+    assert result.aborted[:, 0].tolist() == [start + reply] * 2 and result.done[:, 0].tolist() == [-1, -1]
+    assert _phases(result, 0, 4) == ["idle", "j-request", "aborting", "idle"]
+    assert _phases(result, 0, 0) == ["idle"]  # the leader never heard it
+    assert np.all(result.pred[:, :, 4] == -1) and np.all(result.lead[:, :, 4] == -1)
+    assert np.all(result.y[:, :, 4] == 3.5)  # stayed in its lane
+    assert result.collisions.sum() == 0
+
+
+def test_under_total_loss_a_leaver_stays_a_member():
+    setup = dataclasses.replace(_short(builtins.leave_middle(), 14.0), loss=1.0)
+    result = simulate(setup, run_keys(0, 1))
+    assert _phases(result, 0, 2) == ["idle", "x-request", "aborting", "idle"]
+    assert np.all(result.pred[:, 0] == result.pred[0, 0]) and np.all(result.y[:, 0] == 0.0)
+
+
+def test_the_leader_aborts_a_join_whose_joiner_is_never_in_position_and_the_joiner_hears_it():
+    # A joiner that cannot accelerate (u_max 0) never reaches the platoon; the leader's
+    # position timeout (5 s here) sends ABORT, which the joiner hears and stops on.
+    base = _short(builtins.join_back(), 16.0)
+    u_max = base.u_max.copy()
+    u_max[4] = 0.0
+    setup = dataclasses.replace(base, u_max=u_max, timeouts=Timeouts(position=5.0))
+    result = simulate(setup, run_keys(0, 1))
+    assert _phases(result, 0, 0) == ["idle", "l-wait-position", "aborting", "idle"]
+    assert _phases(result, 0, 4) == ["idle", "j-request", "j-approach", "idle"]
+    assert result.aborted[0, 0] > 0 and result.done[0, 0] == -1
+    assert result.lead[-1, 0, 4] == -1
+
+
+def test_a_join_at_ten_percent_loss_completes_without_collision():
+    setup = _short(builtins.join_back(builtins.LOSSY), 36.0)
+    result = simulate(setup, run_keys(11, 10))
+    assert np.all(result.done[:, 0] > 0) and np.all(result.aborted[:, 0] == -1)
+    assert result.collisions.sum() == 0 and result.min_gap.min() > 0.0
+    assert np.all(result.lead[-1, :, 4] == 0)
+
+
+def test_a_late_beacon_carries_the_message_of_its_generation_step():
+    ring = msg.MessageRing(depth=8, n_runs=1, n=2)
+    ring.write(3, np.array([[msg.REQUEST, msg.NONE]]), np.array([[1, -1]]), np.array([[0, 0]]))
+    ring.write(5, np.array([[msg.ABORT, msg.NONE]]), np.array([[1, -1]]), np.array([[0, 0]]))
+    sender, receiver = np.array([0, 1]), np.array([1, 0])
+    # At step 6 link 1 <- 0 delivers the beacon generated at step 3 (latency 3 steps).
+    arrived, carried = ring.delivered(np.array([[3, 0]]), np.array([[0, 0]]), sender)
+    box, heard = msg.inbox(arrived, carried, receiver, sender, 2)
+    assert arrived.tolist() == [[True, False]]
+    assert box[0, 1, 0] == msg.REQUEST and box[0, 0, 1] == msg.NONE
+    assert heard.tolist() == [[-1, 0]]
+
+
+@pytest.mark.parametrize("change, words", [
+    (dict(manoeuvres=(Manoeuvre("u-turn", 1.0, 4),)), r"manoeuvres\[0\]\.kind"),
+    (dict(manoeuvres=(Manoeuvre("join-back", 1.0, 9),)), r"manoeuvres\[0\]\.vehicle: 9"),
+    (dict(manoeuvres=(Manoeuvre("join-back", 99.0, 4),)), r"manoeuvres\[0\]\.at"),
+    (dict(manoeuvres=(Manoeuvre("join-back", 1.0, 2),)), "already in a platoon"),
+    (dict(manoeuvres=(Manoeuvre("leave", 1.0, 4),)), "not a follower"),
+    (dict(manoeuvres=(Manoeuvre("join-back", 1.0, 4, leader=2),)), r"manoeuvres\[0\]\.leader"),
+])
+def test_bad_manoeuvres_are_refused_naming_the_field(change, words):
+    with pytest.raises(ValueError, match=words):
+        simulate(dataclasses.replace(builtins.join_back(), **change), run_keys(0, 1))
