@@ -58,3 +58,20 @@ def test_every_recorded_formation_is_consistent_and_every_vehicle_ends_on_the_la
         assert fm.members(pred, lead, 0) == [0, 1, 3, 4, 5] and lead[2] == -1
     else:
         assert fm.members(pred, lead, 0) == [0, 1, 2] and fm.members(pred, lead, 3) == [3, 4, 5]
+
+
+def test_metrics_of_a_nominal_join():
+    from platoonlab.manoeuvres.metrics import manoeuvre_metrics
+
+    setup = builtins.join_back()
+    result = simulate(setup, run_keys(0, 1))
+    (m,) = manoeuvre_metrics(result)
+    assert m["success"][0] and m["duration"][0] == pytest.approx((result.done[0, 0] - 200) * setup.dt)
+    # Messages: the joiner's REQUEST until ACCEPT, IN_POSITION until the commit, DONE for
+    # T_linger; the leader's ACCEPT and COMMIT: at 10 beacons/s and no loss, each phase's
+    # length in beacons. The lingering DONE alone is 3 s = 30 beacons.
+    assert m["messages"][0] >= 30
+    # Nobody but the joiner moves relative to its predecessor: a constant-speed leader
+    # keeps the others at the spacing s (within 1 mm).
+    assert m["others_spacing_error"][0] < 1e-3
+    assert 0.0 < m["peak_decel"][0] < 6.0 and m["peak_jerk"][0] > 0.0

@@ -83,6 +83,7 @@ class _Run:
         self.change_t0 = np.zeros((n_runs, n))
         self.cruise = np.broadcast_to(setup.cruise, (n_runs, n)).astype(float)
         self.approach_front = np.full((n_runs, n), -1, np.int64)
+        self.approach_leader = np.zeros((n_runs, n), np.int64)  # the leader of the platoon approached
         self.lead_since = np.zeros((n_runs, n))
         self.lead_h0 = np.full((n_runs, n), setup.laws.split_headway)
         self.vehicle = np.arange(n)[None, :]
@@ -118,6 +119,7 @@ class _Run:
             from .membership import members
 
             self.approach_front[b, i] = members(pred, lead, leader)[-1]
+            self.approach_leader[b, i] = leader
             self.target_lane[b, i] = lane_of(self.y[b, leader], self.setup.road)
             if self.target_lane[b, i] != lane_of(self.y[b, i], self.setup.road):
                 self.change[b, i] = WAITING
@@ -180,6 +182,7 @@ class _Run:
         s, p = self.setup, self.setup.laws
         n_runs = state.shape[0]
         runs = np.arange(n_runs)[:, None]
+        ages = view.age  # (B, E), computed once
         r, v = state[..., POS], state[..., SPD]
         self.speed = v
         gap_r, v_ahead, seen = radar(r, v, self.y, s.length, s.road)
@@ -189,7 +192,7 @@ class _Run:
             """(F, B, N) beacon fields of vehicle of[b, i] as i knows them, and their age (B, N)."""
             e = self.link[self.vehicle, np.maximum(of, 0)]
             e = np.maximum(e, 0)
-            return view.sender[:, runs, e], view.age[runs, e]
+            return view.sender[:, runs, e], ages[runs, e]
 
         def beacon_distance(of, fields, age):
             """Bumper distance to vehicle of[b, i] from its beacon, moved on by its speed over the age [m]."""
@@ -207,7 +210,7 @@ class _Run:
         approaching = (phase == J_APPROACH) | (phase == J_IN_POSITION)
         u_join = np.inf
         if approaching.any():
-            head, _ = received(np.where(approaching, self.lead_of_phase(approaching), 0))
+            head, _ = received(self.approach_leader)
             u_join = np.minimum(laws.cacc(alpha, p.approach_spacing, self.distance, v, target, head),
                                 laws.cruise(p, v, head[SPD] + p.approach_extra_speed))
 
@@ -222,12 +225,6 @@ class _Run:
         u = np.where(self.is_leader(), u_leader, u)
         u = np.where(approaching & ~is_member, u_join, u)
         return u
-
-    def lead_of_phase(self, where) -> np.ndarray:
-        out = np.zeros(where.shape, np.int64)
-        for b, i in zip(*np.nonzero(where)):
-            out[b, i] = self.lead_of_request(b, i)
-        return out
 
 
 def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:

@@ -1,0 +1,47 @@
+"""Metrics per manoeuvre and run (docs/manoeuvres.md, "Metrics per manoeuvre")."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.history import ACC, POS
+from .loop import ManoeuvreResult
+
+
+def manoeuvre_metrics(result: ManoeuvreResult) -> list[dict[str, np.ndarray]]:
+    """One dict per manoeuvre of (B,) arrays: success, duration [s], messages, min_gap [m],
+    peak_decel [m/s^2], peak_jerk [m/s^3] (of the manoeuvring vehicle), others_spacing_error
+    [m] (largest |gap - s| of the members whose predecessor never changed, while the
+    manoeuvre was under way)."""
+    setup = result.setup
+    dt, every = setup.dt, setup.record_every
+    rec_dt = dt * every
+    steps = np.arange(result.time.size) * every
+    out = []
+    for q, m in enumerate(setup.manoeuvres):
+        start = int(round(m.at / dt))
+        done = result.done[:, q]
+        success = done >= 0
+        end = np.where(success, done, setup.n_steps)
+        accel = result.states[:, :, m.vehicle, ACC]
+        jerk = np.abs(np.diff(accel, axis=0)) / rec_dt
+        pred = result.pred
+        r = result.states[..., POS]
+        safe_pred = np.maximum(pred, 0)
+        ahead = np.take_along_axis(r, safe_pred, axis=2)
+        gap = ahead - setup.length[safe_pred] - r
+        steady = np.all(pred == pred[:1], axis=0) & (pred[0] >= 0)  # (B, N)
+        steady[:, m.vehicle] = False
+        window = (steps[:, None] >= start) & (steps[:, None] <= end[None, :])  # (R, B)
+        error = np.where(steady[None] & window[..., None], np.abs(gap - setup.laws.spacing), 0.0)
+        out.append({
+            "success": success,
+            "duration": np.where(success, (done - start) * dt, np.nan),
+            "messages": result.sent[:, m.vehicle] + result.sent[:, m.leader],
+            "min_gap": result.min_gap.copy(),
+            "collisions": result.collisions.copy(),
+            "peak_decel": np.maximum(-accel.min(axis=0), 0.0),
+            "peak_jerk": jerk.max(axis=0),
+            "others_spacing_error": error.max(axis=(0, 2)),
+        })
+    return out
