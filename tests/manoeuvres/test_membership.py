@@ -75,3 +75,23 @@ def test_metrics_of_a_nominal_join():
     # keeps the others at the spacing s (within 1 mm).
     assert m["others_spacing_error"][0] < 1e-3
     assert 0.0 < m["peak_decel"][0] < 6.0 and m["peak_jerk"][0] > 0.0
+    # The joiner closes from the approach's 15 m to s = 5 m after the commit: it settles
+    # within 0.1 m after the protocol ends and before the run does.
+    assert m["duration"][0] < m["settle_time"][0] < setup.duration - setup.manoeuvres[0].at
+
+
+def test_the_settle_time_waits_for_the_leavers_follower_to_close_the_gap():
+    from platoonlab.manoeuvres.metrics import manoeuvre_metrics
+
+    setup = builtins.leave_middle()
+    result = simulate(setup, run_keys(0, 1))
+    (m,) = manoeuvre_metrics(result)
+    rec_dt = setup.dt * setup.record_every
+    i = int(np.round((m["settle_time"][0] + setup.manoeuvres[0].at) / rec_dt))
+    assert i * setup.dt * setup.record_every > result.done[0, 0] * setup.dt + 10.0  # long after the protocol
+    r = result.states[:, 0, :, 0]
+    # The final platoon 0 -> 1 -> 3 -> 4 -> 5 (2 has left): every gap within 0.1 m of s
+    # from the settle instant on, and one not at the instant before.
+    error = np.stack([np.abs(r[:, a] - setup.length[a] - r[:, b] - setup.laws.spacing)
+                      for a, b in ((0, 1), (1, 3), (3, 4), (4, 5))])
+    assert np.all(error[:, i:] <= 0.1) and np.any(error[:, i - 1] > 0.1)

@@ -33,7 +33,7 @@ def _platoon(members: int, extra_position=(), extra_lane=(), duration=60.0, dt=0
 def join_back(loss: float = 0.0) -> Setup:
     """Vehicle 4 in lane 1, 60 m behind the last of a 4-vehicle platoon, joins at its back (t = 2 s)."""
     last = -3 * (SPACING + LENGTH)
-    return _platoon(4, extra_position=[last - 60.0], extra_lane=[1], loss=loss,
+    return _platoon(4, extra_position=[last - 60.0], extra_lane=[1], loss=loss, duration=80.0,
                     manoeuvres=[Manoeuvre("join-back", at=2.0, vehicle=4, leader=0)])
 
 

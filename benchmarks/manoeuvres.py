@@ -1,0 +1,105 @@
+"""Manoeuvre figures (issue 28): every manoeuvre built-in over many seeds, and the loop's speed.
+
+    .venv/bin/python benchmarks/manoeuvres.py [--runs 100] [--repeat 3]
+
+Part 1: per built-in (nominal and 10 % loss), how many runs complete the manoeuvre,
+abort, collide; the smallest gap; the duration; the manoeuvre messages sent; the peak
+deceleration and jerk of the manoeuvring vehicle; the others' largest spacing error.
+
+Part 2: speed of the manoeuvre loop (join-back-lossy: 5 vehicles, a join during the run)
+against references in the same process: the same loop without the manoeuvre, and the
+same 5 vehicles as one fixed L-P-F CACC platoon on both fixed engines (numpy reference and
+compiled), same beacons, loss and duration. Median wall time of ``--repeat`` runs after a
+warm-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from platoonlab.core.rng import run_keys
+from platoonlab.engine import simulate as simulate_fixed
+from platoonlab.manoeuvres import BUILTINS, simulate
+from platoonlab.manoeuvres.fixed import fixed_model
+from platoonlab.manoeuvres.metrics import manoeuvre_metrics
+
+
+def outcomes(runs: int) -> list[dict]:
+    rows = []
+    print("| built-in | runs | completed | aborted | collision runs | min gap [m] | duration [s] median (min-max) "
+          "| messages median | peak decel [m/s^2] | peak jerk [m/s^3] | others' spacing error [m] | wall [s] |")
+    print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|")
+    for name, make in BUILTINS.items():
+        start = time.perf_counter()
+        result = simulate(make(), run_keys(2028, runs))
+        wall = time.perf_counter() - start
+        (m,) = manoeuvre_metrics(result)
+        d = m["duration"][m["success"]]
+        row = {"builtin": name, "runs": runs, "completed": int(m["success"].sum()),
+               "aborted": int((result.aborted[:, 0] >= 0).sum()), "collision_runs": int((m["collisions"] > 0).sum()),
+               "min_gap": float(m["min_gap"].min()),
+               "duration": [float(np.median(d)), float(d.min()), float(d.max())] if d.size else None,
+               "messages_median": float(np.median(m["messages"])), "peak_decel": float(m["peak_decel"].max()),
+               "peak_jerk": float(m["peak_jerk"].max()), "others_spacing_error": float(m["others_spacing_error"].max()),
+               "wall_s": wall}
+        rows.append(row)
+        dur = "-" if row["duration"] is None else "{:.2f} ({:.2f}-{:.2f})".format(*row["duration"])
+        print(f"| {name} | {runs} | {row['completed']} | {row['aborted']} | {row['collision_runs']} | "
+              f"{row['min_gap']:.2f} | {dur} | {row['messages_median']:.0f} | {row['peak_decel']:.2f} | "
+              f"{row['peak_jerk']:.2f} | {row['others_spacing_error']:.3f} | {wall:.0f} |", flush=True)
+    return rows
+
+
+def _median_time(work, repeat: int) -> float:
+    work()  # warm-up (compilation, caches)
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        work()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def speed(runs: int, repeat: int) -> dict:
+    setup = BUILTINS["join-back-lossy"]()
+    keys = run_keys(2028, runs)
+    still = dataclasses.replace(setup, manoeuvres=())
+    cases = {
+        "manoeuvre loop, join during the run": lambda: simulate(setup, keys),
+        "manoeuvre loop, no manoeuvre": lambda: simulate(still, keys),
+        "fixed platoon, numpy engine": lambda: simulate_fixed(fixed_model(setup, "numpy"), keys),
+        "fixed platoon, compiled engine": lambda: simulate_fixed(fixed_model(setup, "compiled"), keys),
+    }
+    walls = {name: _median_time(work, repeat) for name, work in cases.items()}
+    base = walls["manoeuvre loop, join during the run"]
+    print(f"\n{setup.n} vehicles, {runs} runs, {setup.n_steps} steps, median of {repeat}:\n")
+    print("| case | wall [s] | join loop / case |")
+    print("|---|---:|---:|")
+    for name, wall in walls.items():
+        print(f"| {name} | {wall:.2f} | {base / wall:.2f} |")
+    return {"vehicles": setup.n, "runs": runs, "steps": setup.n_steps, "repeat": repeat, "wall_s": walls}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "manoeuvres.json")
+    args = parser.parse_args()
+    out = {"outcomes": outcomes(args.runs)}
+    if not args.skip_speed:
+        out["speed"] = speed(args.runs, args.repeat)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
