@@ -26,7 +26,7 @@ import numpy as np
 
 from platoonlab.core.rng import run_keys
 from platoonlab.engine import simulate as simulate_fixed
-from platoonlab.manoeuvres import BUILTINS, simulate
+from platoonlab.manoeuvres import NAMES, builtin, simulate
 from platoonlab.manoeuvres.fixed import fixed_model
 from platoonlab.manoeuvres.metrics import manoeuvre_metrics
 
@@ -36,9 +36,9 @@ def outcomes(runs: int) -> list[dict]:
     print("| built-in | runs | completed | aborted | collision runs | min gap [m] | duration [s] median (min-max) "
           "| messages median | peak decel [m/s^2] | peak jerk [m/s^3] | others' spacing error [m] | wall [s] |")
     print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|")
-    for name, make in BUILTINS.items():
+    for name in NAMES:
         start = time.perf_counter()
-        result = simulate(make(), run_keys(2028, runs))
+        result = simulate(builtin(name), run_keys(2028, runs))
         wall = time.perf_counter() - start
         (m,) = manoeuvre_metrics(result)
         d = m["duration"][m["success"]]
@@ -68,7 +68,7 @@ def _median_time(work, repeat: int) -> float:
 
 
 def speed(runs: int, repeat: int) -> dict:
-    setup = BUILTINS["join-back-lossy"]()
+    setup = builtin("join-back-lossy")
     keys = run_keys(2028, runs)
     still = dataclasses.replace(setup, manoeuvres=())
     cases = {

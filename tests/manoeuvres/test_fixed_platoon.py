@@ -9,16 +9,16 @@ import pytest
 
 from platoonlab.core.rng import run_keys
 from platoonlab.engine import simulate as simulate_fixed
-from platoonlab.manoeuvres import builtins, simulate
+from platoonlab.manoeuvres import builtin, simulate
 from platoonlab.manoeuvres.fixed import fixed_model
 
 
 @pytest.mark.parametrize("engine", ["numpy", "compiled"])
 def test_without_manoeuvres_the_loop_is_the_fixed_cacc_platoon(engine):
-    base = builtins.split()  # 6 vehicles; the leader brakes and recovers so that the platoon moves
+    base = builtin("split")  # 6 vehicles; the leader brakes and recovers so that the platoon moves
     steps = 2000
-    speed = np.full(steps + 1, builtins.SPEED)
-    speed[500:1000] = np.linspace(builtins.SPEED, 15.0, 500)
+    speed = np.full(steps + 1, base.speed[0])
+    speed[500:1000] = np.linspace(base.speed[0], 15.0, 500)
     speed[1000:] = 15.0
     accel = np.gradient(speed, base.dt)
     setup = dataclasses.replace(base, duration=steps * base.dt, manoeuvres=(), leader_speed=speed,

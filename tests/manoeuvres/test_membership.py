@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from platoonlab.core.rng import run_keys
-from platoonlab.manoeuvres import builtins, simulate
+from platoonlab.manoeuvres import builtin, simulate
 from platoonlab.manoeuvres import membership as fm
 
 PLATOON = (np.array([-1, 0, 1, 2, 3, -1]), np.array([0, 0, 0, 0, 0, -1]))  # 0..4 a platoon, 5 outside
@@ -39,9 +39,9 @@ def test_the_check_refuses_inconsistent_formations(pred, lead, words):
         fm.check(np.array(pred), np.array(lead))
 
 
-@pytest.mark.parametrize("make", [builtins.join_back, builtins.leave_middle, builtins.split])
-def test_every_recorded_formation_is_consistent_and_every_vehicle_ends_on_the_last(make):
-    setup = make(builtins.LOSSY)
+@pytest.mark.parametrize("name", ["join-back-lossy", "leave-middle-lossy", "split-lossy"])
+def test_every_recorded_formation_is_consistent_and_every_vehicle_ends_on_the_last(name):
+    setup = builtin(name)
     result = simulate(setup, run_keys(3, 3))
     for b in range(3):
         # Every vehicle's known rows at every recorded instant come from a consistent
@@ -63,7 +63,7 @@ def test_every_recorded_formation_is_consistent_and_every_vehicle_ends_on_the_la
 def test_metrics_of_a_nominal_join():
     from platoonlab.manoeuvres.metrics import manoeuvre_metrics
 
-    setup = builtins.join_back()
+    setup = builtin("join-back")
     result = simulate(setup, run_keys(0, 1))
     (m,) = manoeuvre_metrics(result)
     assert m["success"][0] and m["duration"][0] == pytest.approx((result.done[0, 0] - 200) * setup.dt)
@@ -83,7 +83,7 @@ def test_metrics_of_a_nominal_join():
 def test_the_settle_time_waits_for_the_leavers_follower_to_close_the_gap():
     from platoonlab.manoeuvres.metrics import manoeuvre_metrics
 
-    setup = builtins.leave_middle()
+    setup = builtin("leave-middle")
     result = simulate(setup, run_keys(0, 1))
     (m,) = manoeuvre_metrics(result)
     rec_dt = setup.dt * setup.record_every

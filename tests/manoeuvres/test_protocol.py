@@ -6,8 +6,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from platoonlab.core.errors import InputError
 from platoonlab.core.rng import run_keys
-from platoonlab.manoeuvres import builtins, simulate
+from platoonlab.manoeuvres import builtin, simulate
 from platoonlab.manoeuvres import messages as msg
 from platoonlab.manoeuvres.protocol import PHASES
 from platoonlab.manoeuvres.setup import Manoeuvre, Timeouts
@@ -27,7 +28,7 @@ def _short(setup, duration):
 
 
 def test_join_back_goes_through_plexes_flow():
-    result = simulate(_short(builtins.join_back(), 36.0), run_keys(0, 1))
+    result = simulate(_short(builtin("join-back"), 36.0), run_keys(0, 1))
     assert _phases(result, 0, 4) == ["idle", "j-request", "j-approach", "j-in-position", "j-done", "idle"]
     assert _phases(result, 0, 0) == ["idle", "l-wait-position", "l-wait-done", "idle"]
     assert result.done[0, 0] > 0 and result.aborted[0, 0] == -1
@@ -36,16 +37,16 @@ def test_join_back_goes_through_plexes_flow():
 
 
 def test_leave_and_split_flows():
-    leave = simulate(_short(builtins.leave_middle(), 15.0), run_keys(0, 1))
+    leave = simulate(_short(builtin("leave-middle"), 15.0), run_keys(0, 1))
     assert _phases(leave, 0, 2) == ["idle", "x-request", "x-changing", "x-left", "idle"]
     assert _phases(leave, 0, 0) == ["idle", "l-wait-left", "idle"]
-    split = simulate(_short(builtins.split(), 10.0), run_keys(0, 1))
+    split = simulate(_short(builtin("split"), 10.0), run_keys(0, 1))
     assert _phases(split, 0, 0) == ["idle", "l-split", "idle"]
     assert _phases(split, 0, 3) == ["idle", "s-done", "idle"]
 
 
 def test_under_total_loss_the_joiner_times_out_aborts_and_the_platoon_never_changes():
-    setup = dataclasses.replace(_short(builtins.join_back(), 12.0), loss=1.0)
+    setup = dataclasses.replace(_short(builtin("join-back"), 12.0), loss=1.0)
     result = simulate(setup, run_keys(0, 2))
     reply = int(round(setup.timeouts.reply / setup.dt))
     start = int(round(setup.manoeuvres[0].at / setup.dt))
@@ -58,7 +59,7 @@ def test_under_total_loss_the_joiner_times_out_aborts_and_the_platoon_never_chan
 
 
 def test_under_total_loss_a_leaver_stays_a_member():
-    setup = dataclasses.replace(_short(builtins.leave_middle(), 14.0), loss=1.0)
+    setup = dataclasses.replace(_short(builtin("leave-middle"), 14.0), loss=1.0)
     result = simulate(setup, run_keys(0, 1))
     assert _phases(result, 0, 2) == ["idle", "x-request", "aborting", "idle"]
     assert np.all(result.pred[:, 0] == result.pred[0, 0]) and np.all(result.y[:, 0] == 0.0)
@@ -67,7 +68,7 @@ def test_under_total_loss_a_leaver_stays_a_member():
 def test_the_leader_aborts_a_join_whose_joiner_is_never_in_position_and_the_joiner_hears_it():
     # A joiner that cannot accelerate (u_max 0) never reaches the platoon; the leader's
     # position timeout (5 s here) sends ABORT, which the joiner hears and stops on.
-    base = _short(builtins.join_back(), 16.0)
+    base = _short(builtin("join-back"), 16.0)
     u_max = base.u_max.copy()
     u_max[4] = 0.0
     setup = dataclasses.replace(base, u_max=u_max, timeouts=Timeouts(position=5.0))
@@ -79,7 +80,7 @@ def test_the_leader_aborts_a_join_whose_joiner_is_never_in_position_and_the_join
 
 
 def test_a_join_at_ten_percent_loss_completes_without_collision():
-    setup = _short(builtins.join_back(builtins.LOSSY), 36.0)
+    setup = _short(builtin("join-back-lossy"), 36.0)
     result = simulate(setup, run_keys(11, 10))
     assert np.all(result.done[:, 0] > 0) and np.all(result.aborted[:, 0] == -1)
     assert result.collisions.sum() == 0 and result.min_gap.min() > 0.0
@@ -100,7 +101,7 @@ def test_a_late_beacon_carries_the_message_of_its_generation_step():
 
 
 @pytest.mark.parametrize("change, words", [
-    (dict(manoeuvres=(Manoeuvre("u-turn", 1.0, 4),)), r"manoeuvres\[0\]\.kind"),
+    (dict(manoeuvres=(Manoeuvre("u-turn", 1.0, 4),)), r"manoeuvres\[0\]\.type"),
     (dict(manoeuvres=(Manoeuvre("join-back", 1.0, 9),)), r"manoeuvres\[0\]\.vehicle: 9"),
     (dict(manoeuvres=(Manoeuvre("join-back", 99.0, 4),)), r"manoeuvres\[0\]\.at"),
     (dict(manoeuvres=(Manoeuvre("join-back", 1.0, 2),)), "already in a platoon"),
@@ -108,5 +109,5 @@ def test_a_late_beacon_carries_the_message_of_its_generation_step():
     (dict(manoeuvres=(Manoeuvre("join-back", 1.0, 4, leader=2),)), r"manoeuvres\[0\]\.leader"),
 ])
 def test_bad_manoeuvres_are_refused_naming_the_field(change, words):
-    with pytest.raises(ValueError, match=words):
-        simulate(dataclasses.replace(builtins.join_back(), **change), run_keys(0, 1))
+    with pytest.raises(InputError, match=words):
+        simulate(dataclasses.replace(builtin("join-back"), **change), run_keys(0, 1))

@@ -18,6 +18,7 @@ from .contract import COMMANDS, Execution, Requirement, ScenarioKind, check_requ
 REGISTRY: dict[str, str] = {
     "platoon": "platoonlab.platoon.kind:KIND",
     "junction": "platoonlab.junction.kind:KIND",
+    "manoeuvre": "platoonlab.manoeuvres.kind:KIND",
 }
 _LOADED: dict[str, ScenarioKind] = {}
 

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core.errors import InputError
 from .lanes import Road
 
 KINDS = ("join-back", "leave", "split")
@@ -98,23 +99,27 @@ class Setup:
         return int(round(self.duration / self.dt))
 
     def validate(self) -> None:
-        """Refuse what the loop cannot do, naming the field."""
+        """Refuse what the loop cannot do: InputError naming the field (``manoeuvres[q].vehicle`` ...)."""
         from .membership import check
 
-        check(self.pred0, self.lead0)
+        try:
+            check(self.pred0, self.lead0)
+        except ValueError as exc:
+            raise InputError(str(exc), field="platoon") from None
         for q, m in enumerate(self.manoeuvres):
             where = f"manoeuvres[{q}]"
             if m.kind not in KINDS:
-                raise ValueError(f"{where}.kind: {m.kind!r} is not one of {', '.join(KINDS)}")
+                raise InputError(f"{m.kind!r} is not one of {', '.join(KINDS)}", field=f"{where}.type")
             if not 0 <= m.vehicle < self.n:
-                raise ValueError(f"{where}.vehicle: {m.vehicle} is not a vehicle (0..{self.n - 1})")
+                raise InputError(f"{m.vehicle} is not a vehicle (0..{self.n - 1})", field=f"{where}.vehicle")
             if not 0.0 <= m.at < self.duration:
-                raise ValueError(f"{where}.at: {m.at} s is outside the run (0..{self.duration} s)")
-            if self.lead0[m.leader] != m.leader:
-                raise ValueError(f"{where}.leader: vehicle {m.leader} leads no platoon")
+                raise InputError(f"{m.at} s is outside the run (0..{self.duration} s)", field=f"{where}.at")
+            if not 0 <= m.leader < self.n or self.lead0[m.leader] != m.leader:
+                raise InputError(f"vehicle {m.leader} leads no platoon", field=f"{where}.leader")
             if m.kind == "join-back" and self.lead0[m.vehicle] != -1:
-                raise ValueError(f"{where}.vehicle: vehicle {m.vehicle} is already in a platoon")
+                raise InputError(f"vehicle {m.vehicle} is already in a platoon", field=f"{where}.vehicle")
             if m.kind in ("leave", "split") and (self.lead0[m.vehicle] != m.leader or m.vehicle == m.leader):
-                raise ValueError(f"{where}.vehicle: vehicle {m.vehicle} is not a follower of platoon {m.leader}")
-        if len({m.vehicle for m in self.manoeuvres} | {m.leader for m in self.manoeuvres}) < 2 * len(self.manoeuvres):
-            raise ValueError("manoeuvres: this first round runs one manoeuvre per platoon and vehicle")
+                raise InputError(f"vehicle {m.vehicle} is not a follower of platoon {m.leader}",
+                                 field=f"{where}.vehicle")
+        if len({m.vehicle for m in self.manoeuvres}) < len(self.manoeuvres) or len(self.manoeuvres) > 1:
+            raise InputError("this first round runs one manoeuvre per scenario", field="manoeuvres")

@@ -1,7 +1,7 @@
 """The lane-by-lane bird's-eye view of a manoeuvre run (docs/manoeuvres.md): one panel per
 lane, each vehicle's position relative to platoon 0's leader against time, drawn where
-the vehicle's centre is in that lane; a last panel the lateral positions. One run (run 0
-by default) of a :class:`platoonlab.manoeuvres.ManoeuvreResult`; a static PNG."""
+the vehicle's centre is in that lane; a last panel the lateral positions. A static PNG,
+drawn from arrays (one run) or from a run folder's files alone."""
 
 from __future__ import annotations
 
@@ -9,41 +9,63 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.history import POS
-from ..manoeuvres.lanes import lane_of
 from .style import new_figure, save_figure
 
 
-def birdseye_lanes(result, path: Path, run: int = 0, title: str | None = None) -> Path:
-    setup = result.setup
-    road = setup.road
-    lanes = lane_of(result.y[:, run], road)  # (R, N)
-    relative = result.states[:, run, :, POS] - result.states[:, run, :1, POS]
-    fig, axes = new_figure(height=2.2 * (road.lanes + 1), nrows=road.lanes + 1)
+def birdseye_lanes(time, position, y, lanes: int, lane_width: float, path: Path, title: str = "",
+                   starts=(), ends=()) -> Path:
+    """time (R,) [s]; position, y (R, N) [m] of one run; ``starts``/``ends``: instants to mark [s]."""
     from matplotlib import colormaps
 
-    colours = colormaps["tab10"](np.arange(setup.n) % 10)
-    for panel, lane in enumerate(range(road.lanes - 1, -1, -1)):  # the leftmost lane on top
+    n = position.shape[1]
+    lane_of = np.rint(y / lane_width).astype(np.int64)
+    relative = position - position[:, :1]
+    fig, axes = new_figure(height=2.2 * (lanes + 1), nrows=lanes + 1)
+    colours = colormaps["tab10"](np.arange(n) % 10)
+    span = float(np.nanmax(relative) - np.nanmin(relative)) or 1.0
+    for panel, lane in enumerate(range(lanes - 1, -1, -1)):  # the leftmost lane on top
         ax = axes[panel]
-        for i in range(setup.n):
-            ax.plot(result.time, np.where(lanes[:, i] == lane, relative[:, i], np.nan), color=colours[i],
-                    linewidth=1.2, label=f"vehicle {i}" if panel == 0 else None)
+        for i in range(n):
+            ax.plot(time, np.where(lane_of[:, i] == lane, relative[:, i], np.nan), color=colours[i], linewidth=1.2,
+                    label=f"vehicle {i}" if panel == 0 else None)
         ax.set_ylabel(f"lane {lane}\nr - r_0 [m]")
-        span = np.nanmax(relative) - np.nanmin(relative)
         ax.set_ylim(np.nanmin(relative) - 0.05 * span, np.nanmax(relative) + 0.05 * span)  # one scale for all lanes
-    for m in setup.manoeuvres:
-        for ax in axes:
-            ax.axvline(m.at, color="0.4", linewidth=0.8, linestyle=":")
-        done = result.done[run, setup.manoeuvres.index(m)]
-        if done >= 0:
-            for ax in axes:
-                ax.axvline(done * setup.dt, color="0.2", linewidth=0.8, linestyle="--")
-    lateral = axes[-1]
-    for i in range(setup.n):
-        lateral.plot(result.time, result.y[:, run, i], color=colours[i], linewidth=1.2)
-    lateral.set_ylabel("y [m]")
-    lateral.set_xlabel("time [s]  (dotted: manoeuvre starts; dashed: completed)")
-    axes[0].legend(loc="upper right", fontsize=7, ncol=min(setup.n, 6))
-    kinds = ", ".join(f"{m.kind} (vehicle {m.vehicle})" for m in setup.manoeuvres) or "no manoeuvre"
-    axes[0].set_title(title or f"{kinds}, run {run}, loss {setup.loss:g}")
+    for ax in axes:
+        for t in starts:
+            ax.axvline(t, color="0.4", linewidth=0.8, linestyle=":")
+        for t in ends:
+            ax.axvline(t, color="0.2", linewidth=0.8, linestyle="--")
+    for i in range(n):
+        axes[-1].plot(time, y[:, i], color=colours[i], linewidth=1.2)
+    axes[-1].set_ylabel("y [m]")
+    axes[-1].set_xlabel("time [s]  (dotted: the manoeuvre starts; dashed: every supervisor idle again)")
+    axes[0].legend(loc="upper right", fontsize=7, ncol=min(n, 6))
+    axes[0].set_title(title)
     return save_figure(fig, path)
+
+
+def birdseye_lanes_from_folder(run_dir: Path, path: Path) -> Path:
+    """Run 0 of a manoeuvre run folder: timeseries.parquet, metrics.json, scenario.toml."""
+    import tomllib
+
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(run_dir / "timeseries.parquet", columns=["run", "time", "vehicle", "position", "y", "phase"],
+                          filters=[("run", "==", 0)])
+    time = np.unique(table["time"].to_numpy())
+    n = int(table["vehicle"].to_numpy().max()) + 1
+    position = table["position"].to_numpy().reshape(time.size, n)
+    y = table["y"].to_numpy().reshape(time.size, n)
+    scenario = tomllib.loads((run_dir / "scenario.toml").read_text(encoding="utf-8"))
+    road = scenario.get("road", {})
+    starts = [m["at"] for m in scenario.get("manoeuvres", [])]
+    # Completed: the instant every machine is idle again after the start (the recorded phases).
+    phase = table["phase"].to_numpy().reshape(time.size, n)
+    ends = []
+    for t0 in starts:
+        busy = np.flatnonzero((time >= t0) & phase.any(axis=1))
+        if busy.size:
+            ends.append(float(time[min(busy[-1] + 1, time.size - 1)]))
+    title = f"{scenario.get('name', '')}, run 0"
+    return birdseye_lanes(time, position, y, int(road.get("lanes", 2)), float(road.get("lane_width", 3.5)), path,
+                          title, starts, ends)

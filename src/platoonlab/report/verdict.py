@@ -140,7 +140,23 @@ def junction_verdict(manifest: dict, metrics: dict | None) -> Verdict:
     return Verdict(sentence, tuple(warnings))
 
 
-VERDICTS = {"platoon": platoon_verdict, "junction": junction_verdict}
+def manoeuvre_verdict(manifest: dict, metrics: dict | None) -> Verdict:
+    runs = manifest.get("runs")
+    what = f"{_plural(runs, 'run') if isinstance(runs, int) else 'a run'} of {', '.join(manifest.get('manoeuvres') or ['?'])}"
+    if not isinstance(metrics, dict) or not metrics.get("manoeuvres"):
+        return Verdict(f"{what}: no metrics.")
+    clauses = [f"{m.get('type')} of vehicle {m.get('vehicle')} completed in {m.get('completed')} of {m.get('runs')} runs"
+               f" (mean {_g(m.get('duration_mean'), 's')})" for m in metrics["manoeuvres"]]
+    collided = metrics.get("collision_runs")
+    sentence = (f"{what}: " + "; ".join(clauses) + f", {_plural(collided, 'collision run')}, smallest gap "
+                f"{_g(metrics.get('min_gap'), 'm')}.")
+    warnings = [f"{_plural(collided, 'run')} with a collision"] if isinstance(collided, int) and collided else []
+    warnings += [f"{m.get('type')} incomplete in {m['runs'] - m['completed']} run(s)" for m in metrics["manoeuvres"]
+                 if isinstance(m.get("runs"), int) and isinstance(m.get("completed"), int) and m["completed"] < m["runs"]]
+    return Verdict(sentence, tuple(warnings))
+
+
+VERDICTS = {"platoon": platoon_verdict, "junction": junction_verdict, "manoeuvre": manoeuvre_verdict}
 
 
 def verdict(manifest: dict, metrics: dict | None) -> Verdict:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from ..core.errors import InputError
 
 DEFAULT_KIND = "platoon"
-KIND_NAMES = ("platoon", "junction")
+KIND_NAMES = ("platoon", "junction", "manoeuvre")
 
 
 def schema_of(name, field: str = "kind", source: str | None = None) -> type:
@@ -20,6 +20,10 @@ def schema_of(name, field: str = "kind", source: str | None = None) -> type:
         from .junction import JunctionScenario
 
         return JunctionScenario
+    if name == "manoeuvre":
+        from .manoeuvre import ManoeuvreScenario
+
+        return ManoeuvreScenario
     from .schema import Scenario
 
     return Scenario

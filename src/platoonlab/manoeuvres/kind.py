@@ -1,0 +1,172 @@
+"""The manoeuvre kind: a platoon that changes during the run (docs/manoeuvres.md).
+
+Run folder: ``timeseries.parquet`` (run, time, vehicle, position, speed, acceleration,
+control, y, phase, pred, lead), metrics.json (per manoeuvre: runs completed, aborted,
+collision runs, durations, messages, minimum gap, peak deceleration and jerk, the
+others' spacing error, the settle time), ``plots/manoeuvre-lanes.png`` (run 0's
+lane-by-lane bird's-eye view).
+"""
+
+from __future__ import annotations
+
+import time
+from html import escape
+from pathlib import Path
+
+import numpy as np
+
+from ..kinds.contract import Execution, ScenarioKind
+
+PNG = "manoeuvre-lanes.png"
+CAPTION = ("Run 0, lane by lane: each vehicle's position relative to the platoon leader's where its centre is in "
+           "that lane, and the lateral positions (dotted: the manoeuvre starts; dashed: every vehicle's supervisor idle again).")
+
+
+def setup_of(sc):
+    """The loop's :class:`~platoonlab.manoeuvres.setup.Setup` of a validated scenario (InputError naming the field)."""
+    from ..core.errors import InputError
+    from .lanes import Road
+    from .setup import Laws, Manoeuvre, Setup, Timeouts
+
+    sim, p, veh = sc.simulation, sc.platoon, sc.vehicle
+    n_p = p.vehicles
+    gap = sc.controller.spacing + veh.length
+    position = np.concatenate([-np.arange(n_p) * gap, [o.position for o in sc.others]])
+    n = position.size
+    lane = np.concatenate([np.full(n_p, p.lane), [o.lane for o in sc.others]]).astype(np.int64)
+    for q, o in enumerate(sc.others):
+        if o.lane >= sc.road.lanes:
+            raise InputError(f"lane {o.lane} is not on a road of {sc.road.lanes} lanes", field=f"others[{q}].lane")
+    if p.lane >= sc.road.lanes:
+        raise InputError(f"lane {p.lane} is not on a road of {sc.road.lanes} lanes", field="platoon.lane")
+    speed = np.concatenate([np.full(n_p, p.speed), [o.speed for o in sc.others]])
+    pred = np.concatenate([np.arange(n_p) - 1, np.full(n - n_p, -1)])
+    lead = np.concatenate([np.zeros(n_p, np.int64), np.full(n - n_p, -1)])
+    dt = sim.dt
+    steps = int(round(sim.duration / dt))
+    every = 1 if sim.record_period is None else max(1, int(round(sim.record_period / dt)))
+    c = sc.controller
+    return Setup(
+        dt=dt, duration=steps * dt, position=position, speed=speed, lane=lane, pred0=pred, lead0=lead,
+        cruise=speed.copy(), length=np.full(n, veh.length), lag=np.full(n, veh.lag), u_min=np.full(n, veh.u_min),
+        u_max=np.full(n, veh.u_max), leader_speed=np.full(steps + 1, p.speed), leader_accel=np.zeros(steps + 1),
+        loss=sc.network.loss, latency=sc.network.latency, beacon_period=sc.network.period,
+        manoeuvres=tuple(Manoeuvre(m.type, m.at, m.vehicle, leader=0) for m in sc.manoeuvres),
+        road=Road(**sc.road.model_dump()), laws=Laws(spacing=c.spacing, c1=c.c1, xi=c.xi, omega_n=c.omega_n),
+        timeouts=Timeouts(**sc.timeouts.model_dump()), record_every=every)
+
+
+def summary_of(metrics_q: dict, runs: int) -> dict:
+    """One manoeuvre's metrics over the runs (metrics.manoeuvre_metrics' arrays) for metrics.json."""
+    ok = metrics_q["success"]
+    d = metrics_q["duration"][ok]
+    settle = metrics_q["settle_time"]
+
+    def stat(x, f):
+        return None if x.size == 0 or np.all(np.isnan(x)) else float(f(x))
+
+    return {
+        "runs": runs, "completed": int(ok.sum()), "collision_runs": int((metrics_q["collisions"] > 0).sum()),
+        "duration_mean": stat(d, np.mean), "duration_max": stat(d, np.max),
+        "messages_mean": float(np.mean(metrics_q["messages"])), "min_gap": float(np.min(metrics_q["min_gap"])),
+        "peak_decel": float(np.max(metrics_q["peak_decel"])), "peak_jerk": float(np.max(metrics_q["peak_jerk"])),
+        "others_spacing_error": float(np.max(metrics_q["others_spacing_error"])),
+        "settle_time_max": None if np.any(np.isnan(settle)) else float(np.max(settle)),
+        "settled_runs": int(np.sum(~np.isnan(settle))),
+    }
+
+
+def timeseries_table(result, first_run: int):
+    import pyarrow as pa
+
+    R, B, N = result.y.shape
+    shape = (R, B, N)
+    run = np.broadcast_to((first_run + np.arange(B))[None, :, None], shape)
+    t = np.broadcast_to(result.time[:, None, None], shape)
+    veh = np.broadcast_to(np.arange(N)[None, None, :], shape)
+    cols = {"run": run, "time": t, "vehicle": veh, "position": result.states[..., 0], "speed": result.states[..., 1],
+            "acceleration": result.states[..., 2], "control": result.states[..., 3], "y": result.y,
+            "phase": result.phase, "pred": result.pred, "lead": result.lead}
+    # Run-major rows, like the other kinds' tables.
+    return pa.table({k: np.ascontiguousarray(np.moveaxis(v, 1, 0)).ravel() for k, v in cols.items()})
+
+
+class ManoeuvreKind(ScenarioKind):
+    name = "manoeuvre"
+    summary = "a CACC platoon on a road with lanes that vehicles join, leave or split, over the beacon channel"
+    commands = frozenset({"run", "validate", "report"})
+    required_files = ("metrics.json", "timeseries.parquet", "scenario.toml")
+
+    @property
+    def schema(self):
+        from ..scenario.manoeuvre import ManoeuvreScenario
+
+        return ManoeuvreScenario
+
+    def vehicle_count(self, scenario) -> int:
+        return scenario.platoon.vehicles + len(scenario.others)
+
+    def build(self, loaded):
+        from ..core.errors import InputError
+
+        try:
+            setup = setup_of(loaded.scenario)
+            setup.validate()
+            return setup
+        except InputError as exc:
+            raise exc.located(source=loaded.source) from None
+
+    def execute(self, loaded, progress=None, sink=None, runs: range | None = None) -> Execution:
+        from ..core.rng import run_keys
+        from .loop import simulate
+        from .metrics import manoeuvre_metrics
+
+        setup = self.build(loaded)
+        sc = loaded.scenario
+        runs = range(sc.runs) if runs is None else runs
+        keys = run_keys(sc.seed, runs.stop)[runs.start:runs.stop]
+        start = time.perf_counter()
+        result = simulate(setup, keys)
+        elapsed = time.perf_counter() - start
+        per = manoeuvre_metrics(result)
+        metrics = {"runs": len(keys), "collision_runs": int((result.collisions > 0).sum()),
+                   "min_gap": float(result.min_gap.min()),
+                   "manoeuvres": [{"type": m.kind, "vehicle": m.vehicle, "at": m.at, **summary_of(q, len(keys))}
+                                  for m, q in zip(setup.manoeuvres, per)]}
+        if sink is not None and sink.accepts("timeseries"):
+            sink.write("timeseries", timeseries_table(result, runs.start))
+        first = metrics["manoeuvres"][0]
+        summary = [f"{sc.name}: {len(keys)} run{'s' if len(keys) > 1 else ''} in {elapsed:.2f} s",
+                   f"  {first['type']} of vehicle {first['vehicle']}: completed in {first['completed']}/{len(keys)}, "
+                   f"collision runs {metrics['collision_runs']}, min gap {metrics['min_gap']:.2f} m"]
+        per_run = {f"{k}": np.asarray(v, float) for k, v in per[0].items()}
+        return Execution({"manoeuvres": [m.kind for m in setup.manoeuvres], "n_vehicles": setup.n}, metrics, {},
+                         summary, elapsed, result=result, per_run=per_run)
+
+    def write_plots(self, run_dir: Path, static: bool = False, interactive: bool = True) -> list[Path]:
+        from ..report.manoeuvres import birdseye_lanes_from_folder
+
+        return [birdseye_lanes_from_folder(Path(run_dir), Path(run_dir) / "plots" / PNG)]
+
+    def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        from ..report.page import Section, fmt_number
+
+        if metrics is None:
+            return [Section("Metrics", '<p class="note">No metrics.json in this folder.</p>')]
+        rows = metrics.get("manoeuvres") or []
+        names = [k for k in (rows[0] if rows else {}) if k not in ("type",)]
+        head = "".join(f"<th>{escape(k.replace('_', ' '))}</th>" for k in names)
+        body = "".join("<tr><td class='row'>" + escape(str(r.get("type"))) + "</td>" + "".join(
+            f"<td>{'—' if r.get(k) is None else escape(fmt_number(r[k]))}</td>" for k in names) + "</tr>" for r in rows)
+        note = (f'<p class="note">Over {escape(str(metrics.get("runs")))} run(s); durations [s] from the start to the '
+                f'protocol\'s end; gaps [m]; the settle time [s] until every member is within 0.1 m of its spacing.</p>')
+        return [Section("Manoeuvres", note + f"<table class='metrics'><tr><th class='row'>manoeuvre</th>{head}</tr>"
+                                             f"{body}</table>")]
+
+    def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
+        from ..report.page import Figure
+
+        return [Figure(f"plots/{PNG}", CAPTION)] if (Path(run_dir) / "plots" / PNG).is_file() else []
+
+
+KIND = ManoeuvreKind()

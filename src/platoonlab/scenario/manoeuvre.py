@@ -1,0 +1,81 @@
+"""Manoeuvre scenarios (``kind = "manoeuvre"``): the pydantic schema (docs/manoeuvres.md).
+
+A CACC platoon on a road with lanes, other vehicles outside it, and the manoeuvres
+(join at the back, leave, split) that change it during the run.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, PositiveFloat, PositiveInt
+
+from .header import NonNeg, Prob, ScenarioHeader, Strict
+
+
+class RoadSpec(Strict):
+    lanes: PositiveInt = Field(2, description="lanes, numbered from 0 (the platoon's, by default)")
+    lane_width: PositiveFloat = Field(3.5, description="[m]")
+    vehicle_width: PositiveFloat = Field(1.8, description="laterally closer than this, two vehicles can touch [m]")
+    change_duration: PositiveFloat = Field(4.0, description="duration T of a lane change (eq. 1) [s]")
+    safe_standstill: NonNeg = Field(2.0, description="s0 of the target lane's check (eq. 4) [m]")
+    safe_time_gap: NonNeg = Field(1.0, description="h_lc of the target lane's check (eq. 4) [s]")
+
+
+class PlatoonSpec(Strict):
+    vehicles: int = Field(ge=2, description="vehicles of the platoon, leader first (numbered 0 ..)")
+    speed: PositiveFloat = Field(25.0, description="the leader's constant speed, everyone's at t = 0 [m/s]")
+    lane: int = Field(0, ge=0, description="its lane")
+
+
+class VehicleSpec(Strict):
+    length: PositiveFloat = Field(4.0, description="[m]")
+    lag: PositiveFloat = Field(0.5, description="first-order actuation lag [s]")
+    u_min: float = Field(-6.0, lt=0, description="[m/s^2]")
+    u_max: PositiveFloat = Field(2.5, description="[m/s^2]")
+
+
+class ControllerSpec(Strict):
+    """CACC (Rajamani eq. 7.39, SUMO CC's defaults: docs/plexe.md)."""
+
+    spacing: PositiveFloat = Field(5.0, description="s [m]")
+    c1: Prob = Field(0.5, description="C1 [-]")
+    xi: float = Field(1.0, ge=1.0, description="[-]")
+    omega_n: PositiveFloat = Field(0.2, description="[rad/s]")
+
+
+class OtherVehicle(Strict):
+    lane: int = Field(ge=0, description="its lane at t = 0")
+    position: float = Field(description="front bumper relative to the platoon leader's at t = 0 [m]")
+    speed: NonNeg = Field(description="[m/s]; also its cruise speed")
+
+
+class NetworkSpec(Strict):
+    period: PositiveFloat = Field(0.1, description="beacon period [s]")
+    latency: NonNeg = Field(0.02, description="constant latency [s]")
+    loss: Prob = Field(0.0, description="Bernoulli loss per beacon and link [-]")
+
+
+class ManoeuvreSpec(Strict):
+    type: Literal["join-back", "leave", "split"]
+    at: NonNeg = Field(description="when it starts [s]")
+    vehicle: int = Field(ge=0, description="the joiner, the leaver, or the vehicle the platoon splits at")
+
+
+class TimeoutSpec(Strict):
+    reply: PositiveFloat = Field(5.0, description="waiting for the leader's answer [s]")
+    position: PositiveFloat = Field(60.0, description="the leader waiting for the joiner in position / the leaver out [s]")
+    join: PositiveFloat = Field(10.0, description="the joiner waiting for the commit [s]")
+    linger: PositiveFloat = Field(3.0, description="a final message (DONE, ABORT) repeated for [s]")
+
+
+class ManoeuvreScenario(ScenarioHeader):
+    kind: Literal["manoeuvre"]
+    road: RoadSpec = Field(default_factory=RoadSpec)
+    platoon: PlatoonSpec
+    vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
+    controller: ControllerSpec = Field(default_factory=ControllerSpec)
+    others: list[OtherVehicle] = Field(default_factory=list, description="vehicles outside the platoon, numbered after it")
+    network: NetworkSpec = Field(default_factory=NetworkSpec)
+    manoeuvres: list[ManoeuvreSpec] = Field(min_length=1)
+    timeouts: TimeoutSpec = Field(default_factory=TimeoutSpec)

@@ -1,0 +1,73 @@
+"""The manoeuvre kind end to end: a built-in's run folder (metrics.json, timeseries, the
+bird's-eye PNG, the report), and bad scenario files refused in one line naming the file
+and the field, exit 2, no folder left."""
+
+import json
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from platoonlab.cli import app
+from platoonlab.scenario.load import library_names
+
+runner = CliRunner()
+
+
+def test_every_manoeuvre_builtin_is_in_the_library():
+    from platoonlab.manoeuvres import NAMES
+
+    assert set(NAMES) <= set(library_names())
+
+
+def test_a_split_run_folder(tmp_path):
+    out = tmp_path / "split"
+    result = runner.invoke(app, ["run", "split", "--set", "runs=2", "--set", "simulation.duration=12",
+                                 "--out", str(out)])
+    assert result.exit_code == 0, result.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    (split,) = metrics["manoeuvres"]
+    assert split["type"] == "split" and split["completed"] == 2 and metrics["collision_runs"] == 0
+    table = pq.read_table(out / "timeseries.parquet")
+    assert table.num_rows == 2 * 121 * 6  # runs x recorded instants (0.1 s over 12 s) x vehicles
+    last = table.filter((table["run"].to_numpy() == 1) & (table["time"].to_numpy() > 11.95))
+    assert last["lead"].to_pylist() == [0, 0, 0, 3, 3, 3]  # the split, as every vehicle knows it
+    png = (out / "plots" / "manoeuvre-lanes.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    page = (out / "report.html").read_text()
+    assert "manoeuvre-lanes.png" in page and "Manoeuvres" in page
+
+
+SCENARIO = """schema_version = 1
+kind = "manoeuvre"
+name = "bad"
+[simulation]
+duration = 10.0
+[platoon]
+vehicles = 3
+{others}
+[[manoeuvres]]
+type = "{type}"
+at = {at}
+vehicle = {vehicle}
+"""
+
+
+@pytest.mark.parametrize("fill, field", [
+    (dict(type="leave", at=2.0, vehicle=7, others=""), "manoeuvres[0].vehicle"),
+    (dict(type="leave", at=20.0, vehicle=1, others=""), "manoeuvres[0].at"),
+    (dict(type="u-turn", at=2.0, vehicle=1, others=""), "manoeuvres[0].type"),
+    (dict(type="join-back", at=2.0, vehicle=1, others=""), "manoeuvres[0].vehicle"),  # already a member
+    (dict(type="join-back", at=2.0, vehicle=3, others="[[others]]\nlane = 5\nposition = -50.0\nspeed = 20.0"),
+     "others[0].lane"),
+])
+def test_bad_manoeuvre_scenarios_exit_2_naming_the_field(tmp_path, fill, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(SCENARIO.format(**fill))
+    out = tmp_path / "runs" / "out"
+    result = runner.invoke(app, ["run", str(path), "--out", str(out)])
+    assert result.exit_code == 2
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and str(path) in lines[0] and field in lines[0], lines
+    assert not out.exists() and not (out.parent.exists() and list(out.parent.iterdir()))
