@@ -56,7 +56,7 @@ vehicle = {vehicle}
 
 @pytest.mark.parametrize("fill, field", [
     (dict(type="leave", at=2.0, vehicle=7, others=""), "manoeuvres[0].vehicle"),
-    (dict(type="leave", at=20.0, vehicle=1, others=""), "manoeuvres[0].at"),
+    (dict(type="leave", at=-1.0, vehicle=1, others=""), "manoeuvres[0].at"),
     (dict(type="u-turn", at=2.0, vehicle=1, others=""), "manoeuvres[0].type"),
     (dict(type="join-back", at=2.0, vehicle=1, others=""), "manoeuvres[0].vehicle"),  # already a member
     (dict(type="join-back", at=2.0, vehicle=3, others="[[others]]\nlane = 5\nposition = -50.0\nspeed = 20.0"),

@@ -103,7 +103,7 @@ def test_a_late_beacon_carries_the_message_of_its_generation_step():
 @pytest.mark.parametrize("change, words", [
     (dict(manoeuvres=(Manoeuvre("u-turn", 1.0, 4),)), r"manoeuvres\[0\]\.type"),
     (dict(manoeuvres=(Manoeuvre("join-back", 1.0, 9),)), r"manoeuvres\[0\]\.vehicle: 9"),
-    (dict(manoeuvres=(Manoeuvre("join-back", 99.0, 4),)), r"manoeuvres\[0\]\.at"),
+    (dict(manoeuvres=(Manoeuvre("join-back", -1.0, 4),)), r"manoeuvres\[0\]\.at"),
     (dict(manoeuvres=(Manoeuvre("join-back", 1.0, 2),)), "already in a platoon"),
     (dict(manoeuvres=(Manoeuvre("leave", 1.0, 4),)), "not a follower"),
     (dict(manoeuvres=(Manoeuvre("join-back", 1.0, 4, leader=2),)), r"manoeuvres\[0\]\.leader"),

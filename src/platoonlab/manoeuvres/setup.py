@@ -112,8 +112,8 @@ class Setup:
                 raise InputError(f"{m.kind!r} is not one of {', '.join(KINDS)}", field=f"{where}.type")
             if not 0 <= m.vehicle < self.n:
                 raise InputError(f"{m.vehicle} is not a vehicle (0..{self.n - 1})", field=f"{where}.vehicle")
-            if not 0.0 <= m.at < self.duration:
-                raise InputError(f"{m.at} s is outside the run (0..{self.duration} s)", field=f"{where}.at")
+            if m.at < 0.0:  # one at or after the run's end never starts (reported incomplete)
+                raise InputError(f"{m.at} s is before the run", field=f"{where}.at")
             if not 0 <= m.leader < self.n or self.lead0[m.leader] != m.leader:
                 raise InputError(f"vehicle {m.leader} leads no platoon", field=f"{where}.leader")
             if m.kind == "join-back" and self.lead0[m.vehicle] != -1:
