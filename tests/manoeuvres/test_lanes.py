@@ -80,3 +80,22 @@ def test_radar_sees_the_nearest_laterally_overlapping_vehicle_ahead():
     assert gap[0, 3] == pytest.approx(100.0 - 4.0 - 60.0)
     assert np.isinf(gap[0, 0]) and np.isinf(gap[0, 2])
     assert v_ahead[0, 1] == 23.0
+
+
+def test_a_leavers_lane_change_in_a_run_keeps_its_duration_and_lateral_acceleration():
+    import dataclasses
+
+    from platoonlab.core.rng import run_keys
+    from platoonlab.manoeuvres import builtin, simulate
+
+    setup = builtin("leave-middle", ["simulation.duration=12"])
+    setup = dataclasses.replace(setup, record_every=1)
+    result = simulate(setup, run_keys(0, 1))
+    y = result.y[:, 0, 2]
+    moving = np.flatnonzero((y > 0.0) & (y < setup.road.lane_width))
+    assert moving.size and y[-1] == setup.road.lane_width
+    duration = (moving[-1] - moving[0] + 2) * setup.dt  # from the last instant at 0 to the first at W
+    assert duration == pytest.approx(setup.road.change_duration, abs=1.5 * setup.dt)
+    accel = np.diff(y, 2) / setup.dt**2
+    bound = 10.0 / np.sqrt(3.0) * setup.road.lane_width / setup.road.change_duration**2
+    assert np.abs(accel).max() <= bound * 1.001 and np.abs(accel).max() > 0.99 * bound

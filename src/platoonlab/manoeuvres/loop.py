@@ -22,7 +22,7 @@ from ..vehicles.dynamics import ZeroOrderHold
 from . import laws
 from . import messages as msg
 from .lanes import bumper_gaps, lane_of, lateral_position, overlapping, radar, target_lane_safe
-from .membership import FormationTable
+from .membership import FormationTable, members
 from .protocol import J_APPROACH, J_IN_POSITION, X_LEFT, Supervisor
 from .setup import Setup
 
@@ -116,8 +116,6 @@ class _Run:
         for b, i in zip(*np.nonzero(where)):
             leader = self.lead_of_request(b, i)
             pred, lead = self.formations.of(b, self.version[b, i])
-            from .membership import members
-
             self.approach_front[b, i] = members(pred, lead, leader)[-1]
             self.approach_leader[b, i] = leader
             self.target_lane[b, i] = lane_of(self.y[b, leader], self.setup.road)
@@ -137,7 +135,8 @@ class _Run:
     def left_lane(self, where) -> None:
         self.cruise[where] = np.maximum(self.speed[where] - self.setup.laws.leave_speed_drop, 0.0)
 
-    def aborts(self, where, phase) -> None:
+    def aborts(self, where) -> None:
+        """A joiner that gives up stops approaching (it drives on its own lane and speed)."""
         self.approach_front[where] = -1
 
     # The loop's own steps.

@@ -65,7 +65,7 @@ def check(pred: np.ndarray, lead: np.ndarray) -> None:
         else:
             if pred[i] < 0 or lead[pred[i]] != lead[i]:
                 raise ValueError(f"vehicle {i} of platoon {lead[i]} follows {pred[i]}, not of its platoon")
-        if i >= 0 and np.count_nonzero(pred == i) > 1:
+        if np.count_nonzero(pred == i) > 1:
             raise ValueError(f"vehicle {i} is followed by {np.flatnonzero(pred == i).tolist()}")
     for leader in np.unique(lead[lead >= 0]):
         chain = members(pred, lead, int(leader))

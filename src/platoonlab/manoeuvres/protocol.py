@@ -166,5 +166,5 @@ class Supervisor:
             b, i = np.nonzero(gives_up)
             self._outcome(b, i, self.aborted)
             self._outcome(b, peer[gives_up], self.aborted)
-            ctx.aborts(gives_up, ph.copy())
+            ctx.aborts(gives_up)
             self._go(gives_up, ABORTING, s["linger"], k)
