@@ -9,8 +9,8 @@ deceleration and jerk of the manoeuvring vehicle; the others' largest spacing er
 Part 2: speed of the manoeuvre loop (join-back-lossy: 5 vehicles, a join during the run)
 against references in the same process: the same loop without the manoeuvre, and the
 same 5 vehicles as one fixed L-P-F CACC platoon on both fixed engines (numpy reference and
-compiled), same beacons, loss and duration. Median wall time of ``--repeat`` runs after a
-warm-up.
+compiled), same beacons, loss and duration. Median wall time of ``--repeat`` alternated
+rounds after a warm-up round.
 """
 
 from __future__ import annotations
@@ -34,8 +34,9 @@ from platoonlab.manoeuvres.metrics import manoeuvre_metrics
 def outcomes(runs: int) -> list[dict]:
     rows = []
     print("| built-in | runs | completed | aborted | collision runs | min gap [m] | duration [s] median (min-max) "
-          "| messages median | peak decel [m/s^2] | peak jerk [m/s^3] | others' spacing error [m] | wall [s] |")
-    print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|")
+          "| messages median | peak decel [m/s^2] | peak jerk [m/s^3] | others' spacing error [m] | settle [s] median (max) "
+          "| wall [s] |")
+    print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|---:|")
     for name in NAMES:
         start = time.perf_counter()
         result = simulate(builtin(name), run_keys(2028, runs))
@@ -48,23 +49,34 @@ def outcomes(runs: int) -> list[dict]:
                "duration": [float(np.median(d)), float(d.min()), float(d.max())] if d.size else None,
                "messages_median": float(np.median(m["messages"])), "peak_decel": float(m["peak_decel"].max()),
                "peak_jerk": float(m["peak_jerk"].max()), "others_spacing_error": float(m["others_spacing_error"].max()),
+               "settled_runs": int(np.sum(~np.isnan(m["settle_time"]))),
+               "settle_time": [float(np.nanmedian(m["settle_time"])), float(np.nanmax(m["settle_time"]))]
+               if np.any(~np.isnan(m["settle_time"])) else None,
                "wall_s": wall}
         rows.append(row)
         dur = "-" if row["duration"] is None else "{:.2f} ({:.2f}-{:.2f})".format(*row["duration"])
+        settle = "-" if row["settle_time"] is None else "{:.1f} ({:.1f})".format(*row["settle_time"])
+        if row["settle_time"] is not None and row["settled_runs"] < runs:
+            settle += f", {runs - row['settled_runs']} unsettled"
         print(f"| {name} | {runs} | {row['completed']} | {row['aborted']} | {row['collision_runs']} | "
               f"{row['min_gap']:.2f} | {dur} | {row['messages_median']:.0f} | {row['peak_decel']:.2f} | "
-              f"{row['peak_jerk']:.2f} | {row['others_spacing_error']:.3f} | {wall:.0f} |", flush=True)
+              f"{row['peak_jerk']:.2f} | {row['others_spacing_error']:.3f} | {settle} | {wall:.0f} |", flush=True)
     return rows
 
 
-def _median_time(work, repeat: int) -> float:
-    work()  # warm-up (compilation, caches)
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
+def _alternated(cases: dict, repeat: int) -> dict[str, float]:
+    """Median wall time of each case over ``repeat`` rounds, each round running every case
+    once in turn (a busy machine's speed drifts from minute to minute: every case sees the
+    same drift), after one warm-up round (compilation, caches)."""
+    for work in cases.values():
         work()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    times = {name: [] for name in cases}
+    for _ in range(repeat):
+        for name, work in cases.items():
+            start = time.perf_counter()
+            work()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(t) for name, t in times.items()}
 
 
 def speed(runs: int, repeat: int) -> dict:
@@ -77,9 +89,9 @@ def speed(runs: int, repeat: int) -> dict:
         "fixed platoon, numpy engine": lambda: simulate_fixed(fixed_model(setup, "numpy"), keys),
         "fixed platoon, compiled engine": lambda: simulate_fixed(fixed_model(setup, "compiled"), keys),
     }
-    walls = {name: _median_time(work, repeat) for name, work in cases.items()}
+    walls = _alternated(cases, repeat)
     base = walls["manoeuvre loop, join during the run"]
-    print(f"\n{setup.n} vehicles, {runs} runs, {setup.n_steps} steps, median of {repeat}:\n")
+    print(f"\n{setup.n} vehicles, {runs} runs, {setup.n_steps} steps, median of {repeat} alternated rounds:\n")
     print("| case | wall [s] | join loop / case |")
     print("|---|---:|---:|")
     for name, wall in walls.items():
@@ -92,9 +104,12 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument("--skip-outcomes", action="store_true")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "manoeuvres.json")
     args = parser.parse_args()
-    out = {"outcomes": outcomes(args.runs)}
+    out = json.loads(args.out.read_text()) if args.out.is_file() else {}  # a skipped part keeps its last figures
+    if not args.skip_outcomes:
+        out["outcomes"] = outcomes(args.runs)
     if not args.skip_speed:
         out["speed"] = speed(args.runs, args.repeat)
     args.out.parent.mkdir(parents=True, exist_ok=True)

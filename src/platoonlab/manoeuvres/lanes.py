@@ -69,10 +69,12 @@ def overlapping(y: np.ndarray, road: Road) -> np.ndarray:
 
 
 def radar(position: np.ndarray, speed: np.ndarray, y: np.ndarray, length: np.ndarray,
-          road: Road) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+          road: Road, over: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per vehicle, the nearest vehicle ahead whose lateral extent overlaps its own:
-    (gap [m], its speed [m/s], its index); gap = inf and index -1 where there is none."""
-    ahead = overlapping(y, road) & (position[..., None, :] > position[..., :, None])
+    (gap [m], its speed [m/s], its index); gap = inf and index -1 where there is none.
+    ``over``: :func:`overlapping` of ``y``, when the caller has it."""
+    over = overlapping(y, road) if over is None else over
+    ahead = over & (position[..., None, :] > position[..., :, None])
     gap = np.where(ahead, position[..., None, :] - length[None, :] - position[..., :, None], np.inf)
     nearest = np.argmin(gap, axis=-1)
     best = np.take_along_axis(gap, nearest[..., None], axis=-1)[..., 0]

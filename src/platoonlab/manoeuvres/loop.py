@@ -184,7 +184,8 @@ class _Run:
         ages = view.age  # (B, E), computed once
         r, v = state[..., POS], state[..., SPD]
         self.speed = v
-        gap_r, v_ahead, seen = radar(r, v, self.y, s.length, s.road)
+        self.over = overlapping(self.y, s.road)  # lateral overlap, also for the collision check
+        gap_r, v_ahead, seen = radar(r, v, self.y, s.length, s.road, self.over)
         self.gap = gap_r
 
         def received(of):
@@ -273,7 +274,7 @@ def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
         u = integrator.command(state, u)
 
         gaps = bumper_gaps(state[..., POS], setup.length)
-        over = overlapping(run.y, setup.road)
+        over = run.over
         np.minimum(min_gap, np.where(over, gaps, np.inf).min(axis=(1, 2)), out=min_gap)
         contact = over & (gaps <= 0.0) & upper
         collisions += (contact & ~in_contact).sum(axis=(1, 2))

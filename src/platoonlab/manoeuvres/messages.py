@@ -43,7 +43,11 @@ def inbox(arrived: np.ndarray, message: np.ndarray, receiver: np.ndarray, sender
     to_me = arrived & (message[..., TO] == receiver[None, :])
     runs, edges = np.nonzero(to_me)
     box[runs, receiver[edges], sender[edges]] = message[runs, edges, TYPE]
-    heard = np.full((n_runs, n), -1, np.int64)
     version = np.where(arrived, message[..., VERSION], -1)
-    np.maximum.at(heard, (np.repeat(np.arange(n_runs), receiver.size), np.tile(receiver, n_runs)), version.ravel())
+    if receiver.size == n * (n - 1) and np.array_equal(receiver, np.repeat(np.arange(n), n - 1)):
+        heard = version.reshape(n_runs, n, n - 1).max(axis=2)  # the full graph, receiver-major (loop.full_graph)
+    else:
+        heard = np.full((n_runs, n), -1, np.int64)
+        np.maximum.at(heard, (np.repeat(np.arange(n_runs), receiver.size), np.tile(receiver, n_runs)),
+                      version.ravel())
     return box, heard

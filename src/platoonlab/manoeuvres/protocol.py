@@ -24,6 +24,7 @@ CARRIES = np.array([msg.NONE, msg.REQUEST, msg.NONE, msg.IN_POSITION, msg.DONE, 
                     msg.LEAVE, msg.NONE, msg.LEFT, msg.ACCEPT, msg.SPLIT, msg.DONE])
 # Phases whose machine waits for its peer; the others end on their own deadline.
 LINGER = (J_DONE, ABORTING, S_DONE)
+IS_LINGER = np.isin(np.arange(len(PHASES)), LINGER)  # phase -> bool, a lookup instead of np.isin per step
 
 
 class Supervisor:
@@ -68,6 +69,8 @@ class Supervisor:
         lane changes)."""
         self._k = k
         ph, peer = self.phase, self.peer
+        if not (self.start == k).any() and not box.any() and not ph.any() and not ctx.new_leader.any():
+            return  # nothing starts, nothing heard, every machine idle: nothing can move
         runs_n = np.arange(ph.shape[0])[:, None]
         from_peer = box[runs_n, np.arange(ph.shape[1])[None, :], np.maximum(peer, 0)]
         from_peer = np.where(peer >= 0, from_peer, msg.NONE)
@@ -151,7 +154,7 @@ class Supervisor:
 
         # An abort heard from the peer ends a waiting machine; an expired one aborts (or,
         # lingering, simply ends).
-        w = abort_from_peer & ~np.isin(ph, LINGER) & (ph != IDLE) & (ph != L_WAIT_DONE)
+        w = abort_from_peer & ~IS_LINGER[ph] & (ph != IDLE) & (ph != L_WAIT_DONE)
         if w.any():
             self._outcome(*np.nonzero(w), self.aborted)
             b, i = np.nonzero(w)
@@ -159,7 +162,7 @@ class Supervisor:
             self._go(w, IDLE, 0, k)
         # Deadlines set this step lie ahead: only the machines that did not move can expire.
         expired = (k >= self.deadline) & (ph != IDLE)
-        lingering = np.isin(ph, LINGER)
+        lingering = IS_LINGER[ph]
         self._go(expired & lingering, IDLE, 0, k)
         gives_up = expired & ~lingering & (ph != IDLE)
         if gives_up.any():
