@@ -71,3 +71,12 @@ def test_bad_manoeuvre_scenarios_exit_2_naming_the_field(tmp_path, fill, field):
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and str(path) in lines[0] and field in lines[0], lines
     assert not out.exists() and not (out.parent.exists() and list(out.parent.iterdir()))
+
+
+def test_join_middle_needs_a_member_with_a_follower(tmp_path):
+    path = tmp_path / "bad.toml"
+    text = SCENARIO.format(type="join-middle", at=1.0, vehicle=3,
+                           others="[[others]]\nlane = 1\nposition = -50.0\nspeed = 25.0")
+    path.write_text(text + "behind = 2\n")  # vehicle 2 is the platoon's last
+    result = runner.invoke(app, ["run", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2 and "manoeuvres[0].behind" in result.stderr and "join-back" in result.stderr

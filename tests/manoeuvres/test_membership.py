@@ -95,3 +95,9 @@ def test_the_settle_time_waits_for_the_leavers_follower_to_close_the_gap():
     error = np.stack([np.abs(r[:, a] - setup.length[a] - r[:, b] - setup.laws.spacing)
                       for a, b in ((0, 1), (1, 3), (3, 4), (4, 5))])
     assert np.all(error[:, i:] <= 0.1) and np.any(error[:, i - 1] > 0.1)
+
+
+def test_join_middle_puts_the_joiner_between_the_vehicle_and_its_follower():
+    pred, lead = fm.join_middle(*PLATOON, joiner=5, behind=2)
+    assert pred.tolist() == [-1, 0, 1, 5, 3, 2] and lead.tolist() == [0] * 6
+    assert fm.members(pred, lead, 0) == [0, 1, 2, 5, 3, 4]

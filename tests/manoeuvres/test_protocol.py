@@ -45,6 +45,24 @@ def test_leave_and_split_flows():
     assert _phases(split, 0, 3) == ["idle", "s-done", "idle"]
 
 
+def test_join_middle_follows_plexes_joindemo_with_messages():
+    # The joiner alongside the gap, the vehicle behind opens it (following the joiner at
+    # JOIN_DISTANCE, its followers led by it meanwhile), the joiner changes lane into it.
+    setup = builtin("join-middle-lossy", ["simulation.duration=66"])
+    result = simulate(setup, run_keys(4, 4))
+    assert np.all(result.done[:, 0] > 0) and np.all(result.aborted[:, 0] == -1)
+    assert result.collisions.sum() == 0 and result.min_gap.min() > 4.0
+    assert _phases(result, 0, 8) == ["idle", "j-request", "j-approach", "j-in-position", "j-merging", "j-done", "idle"]
+    assert _phases(result, 0, 0) == ["idle", "l-wait-position", "l-open-gap", "l-wait-done", "idle"]
+    assert _phases(result, 0, 3) == ["idle", "f-opening", "f-ready", "idle"]
+    assert result.pred[-1, :, 8].tolist() == [2] * 4 and result.pred[-1, :, 3].tolist() == [8] * 4
+    # The gap was open (> 2 JOIN_DISTANCE + 2 = 22 m) when vehicle 3 said so.
+    r = result.states[:, 0, :, 0]
+    ready = np.flatnonzero(result.phase[:, 0, 3] == 16)[0]  # protocol.F_READY
+    assert r[ready, 2] - setup.length[2] - r[ready, 3] > 22.0
+    assert np.all(result.y[-1, :, 8] == 0.0)
+
+
 def test_under_total_loss_the_joiner_times_out_aborts_and_the_platoon_never_changes():
     setup = dataclasses.replace(_short(builtin("join-back"), 12.0), loss=1.0)
     result = simulate(setup, run_keys(0, 2))

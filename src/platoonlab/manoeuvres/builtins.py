@@ -3,7 +3,8 @@ loop set-ups: join-back, leave-middle, split, each nominal and at 10 % loss."""
 
 from __future__ import annotations
 
-NAMES = ("join-back", "join-back-lossy", "leave-middle", "leave-middle-lossy", "split", "split-lossy")
+NAMES = ("join-back", "join-back-lossy", "join-middle", "join-middle-lossy", "leave-middle", "leave-middle-lossy", "split",
+         "split-lossy")
 
 
 def builtin(name: str, overrides=()):

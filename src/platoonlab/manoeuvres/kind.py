@@ -51,8 +51,10 @@ def setup_of(sc):
         cruise=speed.copy(), length=np.full(n, veh.length), lag=np.full(n, veh.lag), u_min=np.full(n, veh.u_min),
         u_max=np.full(n, veh.u_max), leader_speed=np.full(steps + 1, p.speed), leader_accel=np.zeros(steps + 1),
         loss=sc.network.loss, latency=sc.network.latency, beacon_period=sc.network.period,
-        manoeuvres=tuple(Manoeuvre(m.type, m.at, m.vehicle, leader=0) for m in sc.manoeuvres),
-        road=Road(**sc.road.model_dump()), laws=Laws(spacing=c.spacing, c1=c.c1, xi=c.xi, omega_n=c.omega_n),
+        manoeuvres=tuple(Manoeuvre(m.type, m.at, m.vehicle, leader=0, behind=m.behind) for m in sc.manoeuvres),
+        road=Road(**sc.road.model_dump()), laws=Laws(spacing=c.spacing, c1=c.c1, xi=c.xi, omega_n=c.omega_n,
+                                                    approach_extra_speed=c.approach_extra_speed,
+                                                    join_distance=c.join_distance),
         timeouts=Timeouts(**sc.timeouts.model_dump()), record_every=every)
 
 

@@ -9,7 +9,7 @@ integrator. The fixed-platoon engines are untouched by this module.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -88,6 +88,16 @@ class _Run:
         self.lead_h0 = np.full((n_runs, n), setup.laws.split_headway)
         self.vehicle = np.arange(n)[None, :]
         self.distance = np.full((n_runs, n), np.inf)  # beacon distance to approach_front [m]
+        # Join in the middle (PLEXE joindemo): joiner -> the vehicle it will follow; the
+        # vehicle opening the gap follows its joiner meanwhile (-1: none).
+        self.middle = {m.vehicle: m.behind for m in setup.manoeuvres if m.kind == "join-middle"}
+        self.middle_joiner = np.isin(np.arange(n), list(self.middle))[None, :]
+        self.opening_joiner = np.full((n_runs, n), -1, np.int64)
+        # PLEXE joindemo's temporary platoon: the vehicles behind the opener take it as their
+        # leader while it opens the gap (their CACC would hold the leader's speed otherwise).
+        self.leader_override = np.full((n_runs, n), -1, np.int64)
+        self.cooperative = np.zeros((n_runs, n), bool)  # its lane change checks the target lane with h_lc = 0
+        self.pred_gap = np.full((n_runs, n), np.inf)
         self.gap = np.full((n_runs, n), np.inf)
 
     # What the supervisor reads.
@@ -100,11 +110,27 @@ class _Run:
     def in_position(self):
         p = self.setup.laws
         settled = (self.change == NO_CHANGE) | (self.change == FINISHED)
-        return settled & (lane_of(self.y, self.setup.road) == self.target_lane) & (
+        at_back = settled & (lane_of(self.y, self.setup.road) == self.target_lane) & (
             self.distance < p.spacing + p.approach_margin)
+        beside = self.distance < p.join_distance + 1.0  # PLEXE joindemo: alongside the gap, in its own lane
+        return np.where(self.middle_joiner, beside, at_back)
 
     def out_of_lane(self):
         return self.change == FINISHED
+
+    def joins_middle(self):
+        return np.broadcast_to(self.middle_joiner, self.lead.shape)
+
+    def gap_open(self):
+        """PLEXE joindemo's test: the opener's gap to the vehicle ahead of the gap > 2 JOIN_DISTANCE + 2 m."""
+        return self.pred_gap > 2.0 * self.setup.laws.join_distance + 2.0
+
+    def follows_joiner(self):
+        return (self.opening_joiner >= 0) & (self.pred == self.opening_joiner)
+
+    def follower_of(self, b: int, vehicle: int) -> int:
+        pred, lead = self.formations.of(b)
+        return int(np.flatnonzero((pred == vehicle) & (lead == lead[vehicle]))[0])
 
     # What the supervisor tells.
     def commit(self, b: int, by: int, pred: np.ndarray, lead: np.ndarray) -> None:
@@ -116,11 +142,32 @@ class _Run:
         for b, i in zip(*np.nonzero(where)):
             leader = self.lead_of_request(b, i)
             pred, lead = self.formations.of(b, self.version[b, i])
-            self.approach_front[b, i] = members(pred, lead, leader)[-1]
             self.approach_leader[b, i] = leader
+            if i in self.middle:  # alongside the gap first, in its own lane; into it on the commit
+                self.approach_front[b, i] = self.middle[i]
+                continue
+            self.approach_front[b, i] = members(pred, lead, leader)[-1]
             self.target_lane[b, i] = lane_of(self.y[b, leader], self.setup.road)
             if self.target_lane[b, i] != lane_of(self.y[b, i], self.setup.road):
                 self.change[b, i] = WAITING
+
+    def merge_begins(self, where) -> None:
+        for b, i in zip(*np.nonzero(where)):
+            self.target_lane[b, i] = lane_of(self.y[b, self.lead[b, i]], self.setup.road)
+            self.change[b, i] = WAITING
+            self.cooperative[b, i] = True
+            self.approach_front[b, i] = -1
+
+    def opening_begins(self, where) -> None:
+        for b, i in zip(*np.nonzero(where)):
+            self.opening_joiner[b, i] = next(j for j, p in self.middle.items() if p == self.pred[b, i])
+            chain = members(*self.formations.of(b, self.version[b, i]), int(self.lead[b, i]))
+            self.leader_override[b, chain[chain.index(i) + 1:]] = i
+
+    def opening_ends(self, where) -> None:
+        self.opening_joiner[where] = -1
+        for b, i in zip(*np.nonzero(where)):
+            self.leader_override[b][self.leader_override[b] == i] = -1
 
     def lead_of_request(self, b, i) -> int:
         return int(next(m.leader for m in self.setup.manoeuvres if m.vehicle == i))
@@ -136,8 +183,10 @@ class _Run:
         self.cruise[where] = np.maximum(self.speed[where] - self.setup.laws.leave_speed_drop, 0.0)
 
     def aborts(self, where) -> None:
-        """A joiner that gives up stops approaching (it drives on its own lane and speed)."""
+        """A joiner that gives up stops approaching (it drives on its own lane and speed); an
+        opener stops opening."""
         self.approach_front[where] = -1
+        self.opening_ends(where & (self.opening_joiner >= 0))
 
     # The loop's own steps.
     def adopt(self, heard: np.ndarray, k: int, state: np.ndarray) -> None:
@@ -164,8 +213,14 @@ class _Run:
         for i in np.flatnonzero(waiting.any(axis=0)):
             runs = np.flatnonzero(waiting[:, i])
             ego = np.full(runs.size, i)
-            ok = target_lane_safe(ego, self.target_lane[runs, i], state[runs, :, POS], state[runs, :, SPD],
-                                  self.y[runs], self.setup.length, road)
+            ok = np.empty(runs.size, bool)
+            # A joiner into a gap its platoon opened for it: no time gap to the cooperating vehicles.
+            for coop, check_road in ((False, road), (True, replace(road, safe_time_gap=0.0))):
+                part = self.cooperative[runs, i] == coop
+                if part.any():
+                    r = runs[part]
+                    ok[part] = target_lane_safe(ego[part], self.target_lane[r, i], state[r, :, POS],
+                                                state[r, :, SPD], self.y[r], self.setup.length, check_road)
             go = runs[ok]
             self.change[go, i] = MOVING
             self.change_t0[go, i] = t
@@ -199,11 +254,17 @@ class _Run:
             return fields[POS] + fields[SPD] * age - s.length[np.maximum(of, 0)] - r
 
         front, front_age = received(self.pred)
-        leader, _ = received(self.lead)
+        leader, _ = received(np.where(self.leader_override >= 0, self.leader_override, self.lead))
         # The radar's gap where it sees the predecessor; else (it is in another lane, or
         # someone is between) the distance from the predecessor's beacon.
         member_gap = np.where(seen == self.pred, gap_r, beacon_distance(self.pred, front, front_age))
+        self.pred_gap = np.where(self.pred >= 0, member_gap, np.inf)
         u_member = laws.cacc(alpha, p.spacing, member_gap, v, front, leader)
+        opening = self.opening_joiner >= 0
+        if opening.any():  # PLEXE joindemo: the opener follows the joiner at JOIN_DISTANCE (faked CACC)
+            joiner, joiner_age = received(self.opening_joiner)
+            d = beacon_distance(self.opening_joiner, joiner, joiner_age)
+            u_member = np.where(opening, laws.cacc(alpha, p.join_distance, d, v, joiner, leader), u_member)
 
         target, age = received(self.approach_front)
         self.distance = np.where(self.approach_front >= 0, beacon_distance(self.approach_front, target, age), np.inf)
@@ -211,7 +272,8 @@ class _Run:
         u_join = np.inf
         if approaching.any():
             head, _ = received(self.approach_leader)
-            u_join = np.minimum(laws.cacc(alpha, p.approach_spacing, self.distance, v, target, head),
+            spacing = np.where(self.middle_joiner, p.join_distance, p.approach_spacing)
+            u_join = np.minimum(laws.cacc(alpha, spacing, self.distance, v, target, head),
                                 laws.cruise(p, v, head[SPD] + p.approach_extra_speed))
 
         t = k * s.dt

@@ -80,6 +80,14 @@ def join_back(pred: np.ndarray, lead: np.ndarray, joiner: int, leader: int) -> t
     return pred, lead
 
 
+def join_middle(pred: np.ndarray, lead: np.ndarray, joiner: int, behind: int) -> tuple[np.ndarray, np.ndarray]:
+    """The joiner between ``behind`` and its follower (who now follows the joiner)."""
+    pred, lead = pred.copy(), lead.copy()
+    pred[(pred == behind) & (lead == lead[behind])] = joiner
+    pred[joiner], lead[joiner] = behind, lead[behind]
+    return pred, lead
+
+
 def leave(pred: np.ndarray, lead: np.ndarray, leaver: int) -> tuple[np.ndarray, np.ndarray]:
     """The leaver's follower now follows the leaver's predecessor; the leaver is outside."""
     pred, lead = pred.copy(), lead.copy()

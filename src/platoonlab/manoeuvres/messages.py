@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-NONE, REQUEST, ACCEPT, IN_POSITION, COMMIT, DONE, ABORT, LEAVE, LEFT, SPLIT = range(10)
-NAMES = ("none", "request", "accept", "in-position", "commit", "done", "abort", "leave", "left", "split")
+NONE, REQUEST, ACCEPT, IN_POSITION, COMMIT, DONE, ABORT, LEAVE, LEFT, SPLIT, OPEN_GAP, GAP_READY = range(12)
+NAMES = ("none", "request", "accept", "in-position", "commit", "done", "abort", "leave", "left", "split", "open-gap",
+         "gap-ready")
 TYPE, TO, VERSION = range(3)
 
 

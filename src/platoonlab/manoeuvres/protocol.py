@@ -16,12 +16,14 @@ from . import messages as msg
 
 # Phases. J_ joiner, L_ leader, X_ leaver, S_ the vehicle a platoon splits at.
 (IDLE, J_REQUEST, J_APPROACH, J_IN_POSITION, J_DONE, L_WAIT_POSITION, L_WAIT_DONE, ABORTING, X_REQUEST, X_CHANGING,
- X_LEFT, L_WAIT_LEFT, L_SPLIT, S_DONE) = range(14)
+ X_LEFT, L_WAIT_LEFT, L_SPLIT, S_DONE, L_OPEN_GAP, F_OPENING, F_READY, J_MERGING) = range(18)
 PHASES = ("idle", "j-request", "j-approach", "j-in-position", "j-done", "l-wait-position", "l-wait-done", "aborting",
-          "x-request", "x-changing", "x-left", "l-wait-left", "l-split", "s-done")
+          "x-request", "x-changing", "x-left", "l-wait-left", "l-split", "s-done", "l-open-gap", "f-opening", "f-ready",
+          "j-merging")
 # What each phase's beacons carry (addressed to the machine's peer).
 CARRIES = np.array([msg.NONE, msg.REQUEST, msg.NONE, msg.IN_POSITION, msg.DONE, msg.ACCEPT, msg.COMMIT, msg.ABORT,
-                    msg.LEAVE, msg.NONE, msg.LEFT, msg.ACCEPT, msg.SPLIT, msg.DONE])
+                    msg.LEAVE, msg.NONE, msg.LEFT, msg.ACCEPT, msg.SPLIT, msg.DONE, msg.OPEN_GAP, msg.NONE,
+                    msg.GAP_READY, msg.NONE])
 # Phases whose machine waits for its peer; the others end on their own deadline.
 LINGER = (J_DONE, ABORTING, S_DONE)
 IS_LINGER = np.isin(np.arange(len(PHASES)), LINGER)  # phase -> bool, a lookup instead of np.isin per step
@@ -40,6 +42,7 @@ class Supervisor:
         self.done = np.full((n_runs, len(manoeuvres)), -1, np.int64)
         self.aborted = np.full((n_runs, len(manoeuvres)), -1, np.int64)
         self.of_vehicle = {m.vehicle: q for q, m in enumerate(manoeuvres)}
+        self.middle = {m.vehicle: m.behind for m in manoeuvres if m.kind == "join-middle"}  # joiner -> behind
         self.steps = {name: int(round(getattr(timeouts, name) / dt)) for name in ("reply", "position", "join", "linger")}
         self.sent = np.zeros((n_runs, n), np.int64)  # beacons sent carrying a manoeuvre message
 
@@ -80,7 +83,7 @@ class Supervisor:
         for q, m in enumerate(self.manoeuvres):
             if self.start[q] != k:
                 continue
-            if m.kind == "join-back":
+            if m.kind in ("join-back", "join-middle"):
                 self._go((slice(None), m.vehicle), J_REQUEST, s["reply"], k, m.leader)
             elif m.kind == "leave":
                 self._go((slice(None), m.vehicle), X_REQUEST, s["reply"], k, m.leader)
@@ -107,14 +110,53 @@ class Supervisor:
             self._go(w, J_APPROACH, s["position"], k)
             ctx.approach_begins(w)
         w = (ph == J_APPROACH) & ctx.in_position()
-        self._go(w, J_IN_POSITION, s["join"], k)
+        # In the middle the commit waits for the gap to open: the position timeout, not T_join.
+        self._go(w & ~ctx.joins_middle(), J_IN_POSITION, s["join"], k)
+        self._go(w & ctx.joins_middle(), J_IN_POSITION, s["position"], k)
         w = (ph == J_IN_POSITION) & (ctx.lead == peer)
+        middle = ctx.joins_middle()
+        if (w & middle).any():  # in the formation: now into the gap
+            self._go(w & middle, J_MERGING, s["position"], k)
+            ctx.merge_begins(w & middle)
+        self._go(w & ~middle, J_DONE, s["linger"], k)
+        w = (ph == J_MERGING) & ctx.out_of_lane()  # its lane change has finished
         self._go(w, J_DONE, s["linger"], k)
 
-        # Leader of a join.
+        # Leader of a join: at the back it commits; in the middle it first has the gap opened.
         w = (ph == L_WAIT_POSITION) & (from_peer == msg.IN_POSITION)
         for b, i in zip(*np.nonzero(w)):
-            ctx.commit(b, i, *fm.join_back(*ctx.formations.of(b), peer[b, i], i))
+            joiner = int(peer[b, i])
+            if joiner in self.middle:
+                continue
+            ctx.commit(b, i, *fm.join_back(*ctx.formations.of(b), joiner, i))
+        if w.any():
+            b, i = np.nonzero(w)
+            to_middle = np.array([int(j) in self.middle for j in peer[w]])
+            if to_middle.any():  # L_OPEN_GAP: OPEN_GAP to the vehicle behind the join position
+                bm, im = b[to_middle], i[to_middle]
+                opener = np.array([ctx.follower_of(bb, self.middle[int(peer[bb, ii])]) for bb, ii in zip(bm, im)])
+                self.joiner_of = getattr(self, "joiner_of", {})
+                for bb, ii in zip(bm, im):
+                    self.joiner_of[(int(bb), int(ii))] = int(peer[bb, ii])
+                self._go((bm, im), L_OPEN_GAP, s["position"], k, opener)
+            self._go((b[~to_middle], i[~to_middle]), L_WAIT_DONE, s["join"], k)
+        # The vehicle behind the join position opens the gap, then says so.
+        opening = (ph == IDLE) & (box == msg.OPEN_GAP).any(axis=2)
+        if opening.any():
+            b, i = np.nonzero(opening)
+            self._go((b, i), F_OPENING, s["position"], k, np.argmax(box[b, i] == msg.OPEN_GAP, axis=1))
+            ctx.opening_begins(opening)
+        w = (ph == F_OPENING) & ctx.gap_open()
+        self._go(w, F_READY, s["position"], k)
+        w = ((ph == F_OPENING) | (ph == F_READY)) & ctx.follows_joiner()  # it knows the new formation
+        if w.any():
+            ctx.opening_ends(w)
+        self._go(w, IDLE, 0, k)
+        w = (ph == L_OPEN_GAP) & (from_peer == msg.GAP_READY)
+        for b, i in zip(*np.nonzero(w)):
+            joiner = self.joiner_of[(int(b), int(i))]
+            ctx.commit(b, i, *fm.join_middle(*ctx.formations.of(b), joiner, self.middle[joiner]))
+            peer[b, i] = joiner
         self._go(w, L_WAIT_DONE, s["join"], k)
         w = (ph == L_WAIT_DONE) & (from_peer == msg.DONE)
         if w.any():

@@ -9,19 +9,20 @@ import numpy as np
 from ..core.errors import InputError
 from .lanes import Road
 
-KINDS = ("join-back", "leave", "split")
+KINDS = ("join-back", "join-middle", "leave", "split")
 
 
 @dataclass(frozen=True)
 class Manoeuvre:
     """kind: one of KINDS; at: when the initiating vehicle starts it [s]; vehicle: the
     joiner, the leaver, or the vehicle the platoon splits at; leader: the platoon's leader
-    (join-back: the platoon to join)."""
+    (join-back: the platoon to join); behind: join-middle's vehicle the joiner is to follow."""
 
     kind: str
     at: float
     vehicle: int
     leader: int = 0
+    behind: int = -1
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,7 @@ class Laws:
     cc_accel: float = 1.5  # [m/s^2]
     cc_decel: float = 1.5  # [m/s^2]
     approach_spacing: float = 15.0  # PLEXE's faked-CACC spacing while approaching [m]
+    join_distance: float = 10.0  # join-middle: PLEXE joindemo's JOIN_DISTANCE (2 s) [m]
     approach_margin: float = 11.0  # in position when d < s + margin (PLEXE) [m]
     approach_extra_speed: float = 30.0 / 3.6  # PLEXE's approach cruise speed over the platoon's [m/s]
     leave_speed_drop: float = 2.0  # a leaver's cruise speed under the platoon's, out of the lane [m/s]
@@ -116,7 +118,13 @@ class Setup:
                 raise InputError(f"{m.at} s is before the run", field=f"{where}.at")
             if not 0 <= m.leader < self.n or self.lead0[m.leader] != m.leader:
                 raise InputError(f"vehicle {m.leader} leads no platoon", field=f"{where}.leader")
-            if m.kind == "join-back" and self.lead0[m.vehicle] != -1:
+            if m.kind == "join-middle":
+                if not 0 <= m.behind < self.n or self.lead0[m.behind] != m.leader:
+                    raise InputError(f"vehicle {m.behind} is not in platoon {m.leader}", field=f"{where}.behind")
+                if not np.any((self.pred0 == m.behind) & (self.lead0 == m.leader)):
+                    raise InputError(f"vehicle {m.behind} is the platoon's last: use join-back",
+                                     field=f"{where}.behind")
+            if m.kind in ("join-back", "join-middle") and self.lead0[m.vehicle] != -1:
                 raise InputError(f"vehicle {m.vehicle} is already in a platoon", field=f"{where}.vehicle")
             if m.kind in ("leave", "split") and (self.lead0[m.vehicle] != m.leader or m.vehicle == m.leader):
                 raise InputError(f"vehicle {m.vehicle} is not a follower of platoon {m.leader}",

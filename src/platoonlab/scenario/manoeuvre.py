@@ -42,6 +42,10 @@ class ControllerSpec(Strict):
     c1: Prob = Field(0.5, description="C1 [-]")
     xi: float = Field(1.0, ge=1.0, description="[-]")
     omega_n: PositiveFloat = Field(0.2, description="[rad/s]")
+    approach_extra_speed: NonNeg = Field(30.0 / 3.6, description="a joiner's cruise speed over the leader's while "
+                                         "it approaches (PLEXE JoinAtBack: 30 km/h) [m/s]")
+    join_distance: PositiveFloat = Field(10.0, description="join-middle: the joiner's and the opener's distance "
+                                         "while the gap opens (PLEXE joindemo: 2 x 5 m) [m]")
 
 
 class OtherVehicle(Strict):
@@ -57,9 +61,10 @@ class NetworkSpec(Strict):
 
 
 class ManoeuvreSpec(Strict):
-    type: Literal["join-back", "leave", "split"]
+    type: Literal["join-back", "join-middle", "leave", "split"]
     at: NonNeg = Field(description="when it starts [s]")
     vehicle: int = Field(ge=0, description="the joiner, the leaver, or the vehicle the platoon splits at")
+    behind: int = Field(-1, description="join-middle: the member the joiner is to follow")
 
 
 class TimeoutSpec(Strict):
