@@ -43,6 +43,7 @@ class Supervisor:
         self.aborted = np.full((n_runs, len(manoeuvres)), -1, np.int64)
         self.of_vehicle = {m.vehicle: q for q, m in enumerate(manoeuvres)}
         self.middle = {m.vehicle: m.behind for m in manoeuvres if m.kind == "join-middle"}  # joiner -> behind
+        self.joiner_of: dict[tuple[int, int], int] = {}  # (run, leader) -> the joiner whose gap opens
         self.steps = {name: int(round(getattr(timeouts, name) / dt)) for name in ("reply", "position", "join", "linger")}
         self.sent = np.zeros((n_runs, n), np.int64)  # beacons sent carrying a manoeuvre message
 
@@ -135,7 +136,6 @@ class Supervisor:
             if to_middle.any():  # L_OPEN_GAP: OPEN_GAP to the vehicle behind the join position
                 bm, im = b[to_middle], i[to_middle]
                 opener = np.array([ctx.follower_of(bb, self.middle[int(peer[bb, ii])]) for bb, ii in zip(bm, im)])
-                self.joiner_of = getattr(self, "joiner_of", {})
                 for bb, ii in zip(bm, im):
                     self.joiner_of[(int(bb), int(ii))] = int(peer[bb, ii])
                 self._go((bm, im), L_OPEN_GAP, s["position"], k, opener)

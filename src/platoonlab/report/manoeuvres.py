@@ -38,7 +38,7 @@ def birdseye_lanes(time, position, y, lanes: int, lane_width: float, path: Path,
     for i in range(n):
         axes[-1].plot(time, y[:, i], color=colours[i], linewidth=1.2)
     axes[-1].set_ylabel("y [m]")
-    axes[-1].set_xlabel("time [s]  (dotted: the manoeuvre starts; dashed: every supervisor idle again)")
+    axes[-1].set_xlabel("time [s]  (dotted: the manoeuvre starts; dashed: it ends)")
     axes[0].legend(loc="upper right", fontsize=7, ncol=min(n, 6))
     axes[0].set_title(title)
     return save_figure(fig, path)
