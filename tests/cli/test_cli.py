@@ -178,10 +178,10 @@ def test_schema_is_json_and_accepts_every_builtin(tmp: Path):
     assert "schema_version" in schema["properties"]
     assert "schema_version" in schema["required"]
     assert schema.get("additionalProperties") is False
-    junction = json.loads(ok("schema", "--kind", "junction").stdout)
+    kinds = {kind: json.loads(ok("schema", "--kind", kind).stdout) for kind in ("junction", "manoeuvre")}
     for name in library_names():
         data = tomllib.loads(library_text(name))
-        which = {"junction": junction}.get(data.get("kind"), schema)
+        which = kinds.get(data.get("kind"), schema)
         assert set(data) <= set(which["properties"]), name
         assert _schema_errors(data, which, which) == [], name
     # the checker itself refuses what the scenario loader refuses

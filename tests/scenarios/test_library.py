@@ -6,7 +6,8 @@ import pytest
 from platoonlab.platoon.run import execute
 from platoonlab.scenario.load import library_names, load
 
-NAMES = [n for n in library_names() if not n.startswith(("junction-", "dmpc-"))]  # tests/junction, tests/dmpc
+# The platoon kind's built-ins (tests/junction, tests/dmpc and tests/manoeuvres hold the others').
+NAMES = [n for n in library_names() if not n.startswith(("junction-", "dmpc-")) and load(n).scenario.kind == "platoon"]
 
 
 def test_the_library_covers_the_seed_numerical_analysis():
