@@ -1,0 +1,15 @@
+"""The built-in manoeuvre scenarios (scenario/library/*.toml, ``kind = "manoeuvre"``) as
+loop set-ups: join-back, leave-middle, split, each nominal and at 10 % loss."""
+
+from __future__ import annotations
+
+NAMES = ("join-back", "join-back-lossy", "join-middle", "join-middle-lossy", "leave-middle", "leave-middle-lossy", "split",
+         "split-lossy")
+
+
+def builtin(name: str, overrides=()):
+    """The :class:`~platoonlab.manoeuvres.setup.Setup` of built-in ``name``, with ``a.b=value`` overrides."""
+    from ..scenario.load import load
+    from .kind import setup_of
+
+    return setup_of(load(name, list(overrides)).scenario)
