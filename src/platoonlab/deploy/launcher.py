@@ -61,7 +61,7 @@ def check_deployable(loaded, model) -> None:
         raise InputError("deploy needs a beacon network (delays come from real sockets, not prescribed)",
                          field="network.type", source=loaded.source)
     if model.network.radio is not None:
-        raise InputError("deploy does not emulate an 802.11p channel; use a stochastic latency and loss",
+        raise InputError("deploy does not emulate a radio channel (802.11p, C-V2X); use a stochastic latency and loss",
                          field="network.latency", source=loaded.source)
     if model.attacks:
         raise InputError("deploy does not inject attacks yet (an attacker process is planned)", field="attacks",

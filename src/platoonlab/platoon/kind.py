@@ -156,7 +156,7 @@ def _channel(model) -> str | None:
     if not isinstance(model.network, BeaconConfig):
         return None
     radio = model.network.radio
-    return "stochastic" if radio is None else f"80211p {radio.level}"
+    return "stochastic" if radio is None else f"{getattr(radio, 'kind', '80211p')} {radio.level}"
 
 
 class PlatoonKind(ScenarioKind):
@@ -246,6 +246,10 @@ class PlatoonKind(ScenarioKind):
             metrics["controller"] = extra(result)
         if radio is not None:
             metrics["network"] = radio.links(model.links.receiver, model.links.sender)
+            if getattr(model.network.radio, "kind", "80211p") == "cv2x":
+                from ..network.cv2x.stats import annotate
+
+                annotate(metrics["network"], model.network.radio)
         overall = metrics["overall"]
         summary = [f"{sc.name}: simulated {sc.runs} x {steps} steps in {elapsed:.2f} s"
                    + (f" ({-(-len(keys) // chunk)} chunks of {chunk} runs)" if chunk < len(keys) else ""),

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 CAPTION = ("Beacon delivery ratio of each link against its mean sender-receiver distance, over the "
-           "802.11p channel's isolated-link PDR(d) (no interference)")
+           "channel's PDR(d): 802.11p's isolated link (no interference), or the C-V2X sidelink's model "
+           "(Gonzalez-Martin et al. 2019, its four error types at the channel's density)")
 
 
 def write_pdr_plot(run_dir: Path) -> Path | None:
@@ -30,13 +31,15 @@ def write_pdr_plot(run_dir: Path) -> Path | None:
     fig, (ax,) = new_figure()
     curve = _model_curve(run_dir, max(float(d.max(initial=1.0)) * 1.5, 100.0))
     if curve is not None:
-        ax.plot(*curve, color="0.4", linewidth=1.2, label="PDR(d), isolated link")
+        label = "PDR(d), model" if network.get("channel") == "cv2x" else "PDR(d), isolated link"
+        ax.plot(*curve, color="0.4", linewidth=1.2, label=label)
     ax.plot(d, pdr, "o", markersize=4, label=f"links ({network.get('level')} level)")
     ax.set_xlabel("mean distance [m]")
     ax.set_ylabel("packet delivery ratio [-]")
     ax.set_ylim(-0.02, 1.02)
     busy = network.get("busy_ratio")
-    ax.set_title("802.11p beacons" + ("" if busy is None else f", channel busy ratio {busy:.3f}"))
+    name = "LTE-V2X Mode 4 beacons" if network.get("channel") == "cv2x" else "802.11p beacons"
+    ax.set_title(name + ("" if busy is None else f", channel busy ratio {busy:.3f}"))
     ax.legend(loc="lower left")
     return save_figure(fig, run_dir / "plots" / "pdr.png")
 
@@ -48,10 +51,15 @@ def _model_curve(run_dir: Path, reach: float):
     from ..network.radio.analytical import pdr_exact
 
     try:
-        channel = load(run_dir / "scenario.toml").scenario.network.channel
+        network = load(run_dir / "scenario.toml").scenario.network
+        channel = network.channel
     except (InputError, OSError, AttributeError):
         return None
     if channel is None:
         return None
     d = np.linspace(1.0, reach, 400)
+    if channel.type == "cv2x":
+        from ..network.cv2x.analytical import errors
+
+        return d, errors(radio_params(channel, network.period), d).pdr
     return d, pdr_exact(radio_params(channel), d)

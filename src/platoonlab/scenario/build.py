@@ -276,7 +276,7 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
             set_latency(e, override.latency, f"network.links[{i}].latency")
         if override.loss is not None:
             set_loss(e, override.loss)
-    radio = None if spec.channel is None else radio_params(spec.channel)
+    radio = None if spec.channel is None else radio_params(spec.channel, period * grid.dt)
     if radio is not None:  # the radio's longest latency, for whoever sizes delay buffers from the channel
         from ..network.radio.analytical import max_latency
         from ..network.radio.frame import max_latency as frame_latency
@@ -287,8 +287,15 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
     return BeaconConfig(period_steps=period, phase_steps=phase, channel=channel, radio=radio)
 
 
-def radio_params(spec: S.Channel80211pSpec):
-    """The 802.11p channel's frozen parameters (network/radio/params.py)."""
+# Resource reservation intervals of LTE-V2X Mode 4 [ms] (3GPP TS 36.213 14.1.1.6: 20, 50, 100 x k).
+RRI_MS = (20, 50, 100, 200, 300, 400, 500, 600, 700, 800, 900, 1000)
+
+
+def radio_params(spec, period: float = 0.1):
+    """The channel's frozen parameters: 802.11p (network/radio/params.py) or C-V2X
+    (network/cv2x/params.py, its reservation interval the beacon period [s])."""
+    if isinstance(spec, S.ChannelCv2xSpec):
+        return sidelink_params(spec, period)
     from ..network.radio.params import Background, Radio80211p
 
     fading = spec.fading
@@ -307,6 +314,19 @@ def radio_params(spec: S.Channel80211pSpec):
         error_model=spec.error_model, beacon_bytes=spec.beacon_bytes, aifsn=spec.aifsn, cw_min=spec.cw_min,
         slot=spec.slot, cca_threshold_dbm=spec.cca_threshold_dbm,
         background=tuple(Background(b.x, b.y, b.rate, b.size) for b in spec.background))
+
+
+def sidelink_params(spec: S.ChannelCv2xSpec, period: float):
+    from ..network.cv2x.params import SidelinkMode4
+
+    ms = period * 1000.0
+    if not any(abs(ms - x) < 1e-6 for x in RRI_MS):
+        raise InputError(f"{period:g} s is no LTE-V2X reservation interval (one of "
+                         f"{', '.join(f'{x / 1000:g}' for x in RRI_MS)} s)", field="network.period")
+    return SidelinkMode4(level=spec.level, rri=round(ms) / 1000.0, tx_power_dbm=spec.tx_power_dbm,
+                         frequency_ghz=spec.frequency_ghz, pathloss=spec.pathloss, shadowing_db=spec.shadowing_db,
+                         sensing_dbm=spec.sensing_dbm, noise_10mhz_dbm=spec.noise_dbm, subchannels=spec.subchannels,
+                         density=spec.density / 1000.0, keep_probability=spec.keep_probability)
 
 
 def _delay_law(spec, base: Path, field: str):

@@ -300,6 +300,35 @@ class Channel80211pSpec(Strict):
     background: list[BackgroundSpec] = Field([], description="transmitters outside the platoon")
 
 
+class ChannelCv2xSpec(Strict):
+    """C-V2X sidelink beacons, LTE-V2X Mode 4 (docs/network.md, "C-V2X sidelink"); defaults as
+    Gonzalez-Martin et al., IEEE TVT 2019. The resource reservation interval is network.period."""
+
+    type: Literal["cv2x"]
+    mode: Literal["lte-mode4"] = Field("lte-mode4", description="LTE-V2X Mode 4 (sensing-based semi-persistent "
+                                                                "scheduling, 3GPP TS 36.213 14.1.1.6)")
+    level: Literal["analytical"] = Field(
+        "analytical", description="analytical: per-link PDR(d) and error types of the Gonzalez-Martin et al. model "
+                                  "(the event level runs on a highway, network/cv2x/event.py)")
+    tx_power_dbm: float = Field(20.0, ge=-10.0, le=33.0, description="transmit power [dBm]")
+    frequency_ghz: float = Field(5.91, gt=0.0, le=100.0, description="carrier [GHz]")
+    pathloss: Literal["winner-b1", "highway", "free-space"] = Field(
+        "winner-b1", description="WINNER+ B1 LOS, 3GPP TR 37.885 highway LOS, or free space [-]")
+    shadowing_db: float = Field(3.0, gt=0.0, le=20.0, description="log-normal shadowing standard deviation [dB]")
+    sensing_dbm: float = Field(-90.5, ge=-130.0, le=-30.0, description="weakest packet and SCI decoded [dBm]")
+    noise_dbm: float = Field(-95.0, ge=-130.0, le=-60.0, description="thermal noise in 10 MHz, 9 dB noise figure "
+                                                                     "[dBm]")
+    subchannels: Literal[2, 4] = Field(4, description="subchannels per subframe; 4: QPSK r 0.7 in 10 RBs, 2: QPSK "
+                                                      "r 0.5 in 12 RBs (190-byte packets)")
+    density: float = Field(100.0, gt=0.0, le=1000.0, description="vehicles per km sharing the channel around the "
+                                                                 "platoon [1/km]")
+    keep_probability: float = Field(0.0, ge=0.0, le=0.8, description="probability of keeping the resource when the "
+                                                                     "reselection counter expires [-]")
+
+
+Channel = Annotated[Union[Channel80211pSpec, ChannelCv2xSpec], Field(discriminator="type")]
+
+
 class BeaconNetworkSpec(Strict):
     type: Literal["beacon"]
     period: PositiveFloat = Field(0.1, description="beacon period [s], a multiple of dt")
@@ -309,7 +338,7 @@ class BeaconNetworkSpec(Strict):
     latency: Latency = ConstantLatency(type="constant", value=0.0)
     loss: Loss = NoLoss(type="none")
     links: list[BeaconLinkOverride] = Field([], description="per-link latency/loss overrides")
-    channel: Channel80211pSpec | None = Field(None, description="an 802.11p channel instead of latency and loss")
+    channel: Channel | None = Field(None, description="an 802.11p or C-V2X channel instead of latency and loss")
 
     @model_validator(mode="after")
     def _one_channel(self):
@@ -319,7 +348,7 @@ class BeaconNetworkSpec(Strict):
                                                 ("loss", NoLoss(type="none")), ("links", []))
                      if getattr(self, name) != default]
             if given:
-                raise ValueError(f"network.channel (802.11p) decides loss and latency: remove {', '.join(given)}")
+                raise ValueError(f"network.channel ({self.channel.type}) decides loss and latency: remove {', '.join(given)}")
         return self
 
 

@@ -82,9 +82,19 @@ class PdrTable:
         return np.where(inside, a + frac * (b - a), 0.0)
 
 
+def _sidelink(radio) -> bool:
+    """A C-V2X sidelink at its analytical level reads this module's functions too: they hand it to
+    network/cv2x/analytical.py (its PDR(d) table, busy ratio and access delay)."""
+    return getattr(radio, "kind", "80211p") == "cv2x"
+
+
 @lru_cache(maxsize=16)
 def pdr_table(radio: Radio80211p) -> PdrTable:
     """PDR on a uniform grid up to the first distance where it stays below PDR_FLOOR."""
+    if _sidelink(radio):
+        from ..cv2x.analytical import tables
+
+        return tables(radio).pdr
     step = TABLE_STEP[radio.error_model]
     coarse = np.geomspace(1.0, MAX_DISTANCE, 400)
     alive = np.flatnonzero(pdr_exact(radio, coarse) >= PDR_FLOOR)
@@ -102,6 +112,10 @@ def frame_bytes(radio: Radio80211p) -> int:
 def busy_ratio(radio: Radio80211p, n_vehicles: int, period: float) -> float:
     """rho of (A-3): the airtime of every vehicle's beacons and every background frame per
     second, all within carrier-sense range (at most 1)."""
+    if _sidelink(radio):  # the sidelink's CBR (its model's eq. 34)
+        from ..cv2x.analytical import tables
+
+        return float(tables(radio).errors.cbr)
     load = n_vehicles * airtime(frame_bytes(radio)) / period
     load += sum(bg.rate * airtime(bg.size + radio.mac_overhead_bytes) for bg in radio.background)
     return float(min(load, 1.0))
@@ -111,6 +125,10 @@ def access_latency(radio: Radio80211p, rho: float, u) -> np.ndarray:
     """(A-3) [s] from one uniform u per beacon: busy when u < rho; then v = u / rho is
     uniform on [0, 1), and so are its integer and fractional parts' sources, so
     K = floor(v (CW + 1)) and U = v (CW + 1) - K are independent draws of (A-3)."""
+    if _sidelink(radio):
+        from ..cv2x.analytical import access_latency as sidelink_latency
+
+        return sidelink_latency(radio, u)
     t_air = airtime(frame_bytes(radio))
     scaled = (u / rho if rho > 0 else u) * (radio.cw_min + 1)
     k = np.floor(scaled)
@@ -120,5 +138,9 @@ def access_latency(radio: Radio80211p, rho: float, u) -> np.ndarray:
 
 def max_latency(radio: Radio80211p) -> float:
     """The longest latency (A-3) can give [s]."""
+    if _sidelink(radio):
+        from ..cv2x.analytical import max_latency as sidelink_max
+
+        return sidelink_max(radio)
     t_air = airtime(frame_bytes(radio))
     return 2 * t_air + radio.aifs + radio.cw_min * radio.slot
