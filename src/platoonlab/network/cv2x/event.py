@@ -14,7 +14,8 @@ loses the packet, in this order, to
 
 with one uniform u per packet and receiver (BLER is monotone, so PRO implies a failure at any SINR). Every
 vehicle not transmitting senses: it decodes the SCI (the reservation) of each packet above P_sen, and
-measures each subchannel's S-RSSI, which feed its next resource selection.
+measures each subchannel's S-RSSI, which feed its next resource selection: the reservations heard in the
+last max(RRI, 100 ms) (those that reach into the selection window) and the S-RSSI of the last 1000 ms.
 """
 
 from __future__ import annotations
@@ -42,6 +43,9 @@ def highway_experiment(radio: SidelinkMode4, runs: int, duration: float, seed: i
     R = P * S
     K = max(1, int(round(radio.sensing_window / radio.rri)))  # occurrences of a resource in the window
     window = int(round(radio.sensing_window * 1000))
+    # An SCI heard at t_m reserves t_m + q P for q = 1..Q, Q = 100 / P below 100 ms and 1 from it
+    # (TS 36.213 14.1.1.6 step 6): only those of the last max(P, 100) subframes reach the selection window.
+    reserving = max(P, 100)
     offset = np.arange(V)
     gap = np.minimum(offset, V - offset) * (ring / V)  # ring distance of vehicles `offset` apart
     mean_by_offset = mean_rx_dbm(radio, gap)
@@ -117,7 +121,7 @@ def highway_experiment(radio: SidelinkMode4, runs: int, duration: float, seed: i
             counter[db, dv] = sps.new_counters(radio, rng, db.size)
             db, dv = db[~keep], dv[~keep]
             if db.size:
-                fresh = sensed_at[db, dv] > t - window
+                fresh = sensed_at[db, dv] > t - reserving
                 chosen = sps.select(radio, rsrp[db, dv], fresh, rssi[db, dv].mean(axis=1), resource[db, dv], rng)
                 resource[db, dv] = chosen
     del runs_v

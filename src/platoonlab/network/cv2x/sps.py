@@ -5,7 +5,8 @@ A vehicle transmits every RRI in its reserved resource (one subframe of the RRI,
 reselection counter C ~ U{5..15} (for a 100 ms RRI; TS 36.321 5.14.1.1) transmissions; when C reaches 0
 it keeps the resource with probability ``keep_probability`` (a new counter) or selects a new one in the
 selection window of the next RRI (every subframe x subchannel, N resources), from what it sensed in the
-sensing window (1000 ms):
+sensing window (1000 ms; the reservations it excludes are those that reach into the selection window:
+heard in the last max(RRI, 100 ms), TS 36.213 14.1.1.6 step 6):
 
 - Step 2: exclude the resources of the subframes it did not monitor (those it transmitted in: its
   current resource's subframe; half-duplex) and those where it decoded a reservation (an SCI received
