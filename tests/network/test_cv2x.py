@@ -184,3 +184,60 @@ def test_a_sidelink_run_writes_per_link_errors_and_the_pdr_plot(tmp_path: Path):
         assert set(link["errors"]) == {"half_duplex", "below_sensing", "propagation", "collision"}
         assert 0.002 <= link["latency_p50"] <= link["latency_p99"] <= 0.1015
     assert (out / "plots" / "pdr.png").is_file()
+
+
+# ------------------------------------------------------------------- the event level in the platoon loop
+def event_platoon(runs: int, duration: float = 4.0, **changes) -> dict:
+    return scenario(**{"runs": runs, "simulation": {"dt": 0.01, "duration": duration},
+                       "spacing": {"type": "constant-distance", "distance": 150.0},
+                       "network": {"type": "beacon", "period": 0.1,
+                                   "channel": {"type": "cv2x", "level": "event", "density": 100.0}}, **changes})
+
+
+def test_event_level_runs_on_the_numpy_loop_and_accounts_for_every_beacon():
+    result = run(event_platoon(runs=2))
+    assert result.engine == "numpy"  # asked for compiled: the sidelink's event level has no kernel
+    s = result.radio
+    np.testing.assert_array_equal(s.sent - s.delivered, s.errors.sum(axis=1))
+    assert s.sent.min() == 2 * 40 and (s.delivered > 0).all()
+    np.testing.assert_allclose(s.distance_sum / s.sent, [154.0, 308.0, 154.0, 462.0, 154.0])
+    assert s.errors[3, 1] > 0  # the 462 m link loses beacons below the sensing threshold
+    for lat in s.latency_samples:
+        assert lat.size and lat.min() >= 0.001 - 1e-12 and lat.max() <= 0.102 + 1e-12
+    assert 0.0 < s.busy_time / s.observed_time < 1.0
+
+
+def test_event_level_batch_equals_single_runs():
+    """Each run draws from its own stream: runs 0 and 1 of a batch are runs 0 and 1 alone."""
+    from dataclasses import replace
+
+    from platoonlab.engine import simulate
+
+    model = model_of(event_platoon(runs=2, duration=2.0))
+    keys = run_keys(3, 2)
+    both = simulate(model, keys)
+    one = [simulate(replace(model), [key]) for key in keys]
+    np.testing.assert_array_equal(both.radio.delivered, one[0].radio.delivered + one[1].radio.delivered)
+    np.testing.assert_array_equal(both.states, np.concatenate([one[0].states, one[1].states], axis=1))
+    np.testing.assert_array_equal(both.age, np.concatenate([one[0].age, one[1].age], axis=1))
+    assert (both.radio.delivered < both.radio.sent).any()  # losses happened
+
+
+def test_event_level_needs_whole_subframes():
+    data = event_platoon(runs=1)
+    data["simulation"]["dt"] = 0.0025
+    with pytest.raises(InputError, match=r"simulation.dt: 0.0025 s is not a whole number of 1 ms subframes"):
+        model_of(data)
+
+
+def test_an_event_level_run_folder_counts_each_error(tmp_path: Path):
+    out = tmp_path / "run"
+    result = CliRunner().invoke(app, ["run", "cacc-sinusoid-lte-mode4", "--out", str(out), "--no-report", "--set",
+                                      "simulation.duration=3", "--set", "network.channel.level=event"])
+    assert result.exit_code == 0, result.output
+    network = json.loads((out / "metrics.json").read_text())["network"]
+    assert json.loads((out / "manifest.json").read_text())["channel"] == "cv2x event"
+    assert network["level"] == "event" and network["errors_basis"] == "counted per beacon"
+    for link in network["links"]:
+        lost = link["beacons"] - round(link["beacons"] * link["pdr"])
+        assert sum(link["errors"].values()) == lost

@@ -69,7 +69,7 @@ def max_delay_steps(config: BeaconConfig, dt: float, channel_attacks=None) -> in
         from .radio.frame import max_latency as frame_latency
         from .radio.analytical import max_latency
 
-        longest = (max_latency(config.radio) if config.radio.level == "analytical"
+        longest = (max_latency(config.radio) if config.radio.level in ("analytical", "event")
                    else frame_latency(config.radio, config.period_steps * dt))
         steps = int(np.ceil(longest / dt - 1e-9))
     else:

@@ -249,7 +249,7 @@ class PlatoonKind(ScenarioKind):
             if getattr(model.network.radio, "kind", "80211p") == "cv2x":
                 from ..network.cv2x.stats import annotate
 
-                annotate(metrics["network"], model.network.radio)
+                annotate(metrics["network"], model.network.radio, radio)
         overall = metrics["overall"]
         summary = [f"{sc.name}: simulated {sc.runs} x {steps} steps in {elapsed:.2f} s"
                    + (f" ({-(-len(keys) // chunk)} chunks of {chunk} runs)" if chunk < len(keys) else ""),

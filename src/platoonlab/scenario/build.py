@@ -276,12 +276,13 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
             set_latency(e, override.latency, f"network.links[{i}].latency")
         if override.loss is not None:
             set_loss(e, override.loss)
-    radio = None if spec.channel is None else radio_params(spec.channel, period * grid.dt)
+    radio = None if spec.channel is None else radio_params(spec.channel, period * grid.dt, grid.dt)
     if radio is not None:  # the radio's longest latency, for whoever sizes delay buffers from the channel
         from ..network.radio.analytical import max_latency
         from ..network.radio.frame import max_latency as frame_latency
 
-        longest = max_latency(radio) if radio.level == "analytical" else frame_latency(radio, period * grid.dt)
+        longest = (max_latency(radio) if radio.level in ("analytical", "event")
+                   else frame_latency(radio, period * grid.dt))
         arrays["latency_low"][:] = arrays["latency_high"][:] = longest
     channel = LinkChannelParams(traces=traces, **arrays)
     return BeaconConfig(period_steps=period, phase_steps=phase, channel=channel, radio=radio)
@@ -291,11 +292,11 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
 RRI_MS = (20, 50, 100, 200, 300, 400, 500, 600, 700, 800, 900, 1000)
 
 
-def radio_params(spec, period: float = 0.1):
+def radio_params(spec, period: float = 0.1, dt: float | None = None):
     """The channel's frozen parameters: 802.11p (network/radio/params.py) or C-V2X
-    (network/cv2x/params.py, its reservation interval the beacon period [s])."""
+    (network/cv2x/params.py, its reservation interval the beacon period [s]; ``dt`` [s] the step)."""
     if isinstance(spec, S.ChannelCv2xSpec):
-        return sidelink_params(spec, period)
+        return sidelink_params(spec, period, dt)
     from ..network.radio.params import Background, Radio80211p
 
     fading = spec.fading
@@ -316,8 +317,12 @@ def radio_params(spec, period: float = 0.1):
         background=tuple(Background(b.x, b.y, b.rate, b.size) for b in spec.background))
 
 
-def sidelink_params(spec: S.ChannelCv2xSpec, period: float):
+def sidelink_params(spec: S.ChannelCv2xSpec, period: float, dt: float | None = None):
     from ..network.cv2x.params import SidelinkMode4
+
+    if spec.level == "event" and dt is not None and abs(dt * 1000.0 - round(dt * 1000.0)) > 1e-9:
+        raise InputError(f"{dt:g} s is not a whole number of 1 ms subframes (the sidelink's event level)",
+                         field="simulation.dt")
 
     ms = period * 1000.0
     if not any(abs(ms - x) < 1e-6 for x in RRI_MS):

@@ -307,9 +307,10 @@ class ChannelCv2xSpec(Strict):
     type: Literal["cv2x"]
     mode: Literal["lte-mode4"] = Field("lte-mode4", description="LTE-V2X Mode 4 (sensing-based semi-persistent "
                                                                 "scheduling, 3GPP TS 36.213 14.1.1.6)")
-    level: Literal["analytical"] = Field(
-        "analytical", description="analytical: per-link PDR(d) and error types of the Gonzalez-Martin et al. model "
-                                  "(the event level runs on a highway, network/cv2x/event.py)")
+    level: Literal["analytical", "event"] = Field(
+        "analytical", description="analytical: per-link PDR(d) of the Gonzalez-Martin et al. model; event: "
+                                  "semi-persistent scheduling subframe by subframe with background traffic at "
+                                  "`density` (numpy engine)")
     tx_power_dbm: float = Field(20.0, ge=-10.0, le=33.0, description="transmit power [dBm]")
     frequency_ghz: float = Field(5.91, gt=0.0, le=100.0, description="carrier [GHz]")
     pathloss: Literal["winner-b1", "highway", "free-space"] = Field(

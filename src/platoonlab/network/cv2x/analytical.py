@@ -176,4 +176,6 @@ def access_latency(radio: SidelinkMode4, u) -> np.ndarray:
 
 
 def max_latency(radio: SidelinkMode4) -> float:
-    return (radio.rri_subframes + 1.0) * 1e-3
+    """[s] (C-3)'s longest; at the event level a beacon waits less than an RRI for its subframe (a
+    newer one replaces it), plus the subframe and a subframe of margin."""
+    return (radio.rri_subframes + (1.0 if radio.level == "analytical" else 2.0)) * 1e-3

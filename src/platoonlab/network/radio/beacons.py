@@ -46,6 +46,12 @@ class RadioBeaconNetwork(BeaconNetwork):
             self.groups = dict(draws.groups(radio, config.phase_steps, self.period, links, keys, dt, N))
             self.stats.latency_hist = np.zeros((N, draws.latency_bins(radio)), np.int64)
             self.medium = None
+        elif radio.level == "event":  # the C-V2X sidelink's event level (network/cv2x/platoon.py)
+            from ..cv2x.platoon import PlatoonSidelink
+
+            self.groups = {}
+            self.medium = PlatoonSidelink(radio, config.phase_steps, self.period, links, keys, dt, N, n_steps,
+                                          self.stats.sent, self.stats.delivered, self.stats.distance_sum)
         else:
             from .frame import PlatoonMedium
 
@@ -105,5 +111,6 @@ class RadioBeaconNetwork(BeaconNetwork):
         else:
             busy, observed = self.medium.busy_time(), duration
             samples = self.medium.latency_samples()
+        errors = self.medium.error_counts() if hasattr(self.medium, "error_counts") else None
         return RadioStats(s.level, s.sent.sum(0), s.delivered.sum(0), s.distance_sum.sum(0), s.latency_hist,
-                          samples, busy, observed)
+                          samples, busy, observed, errors)

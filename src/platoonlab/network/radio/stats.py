@@ -26,13 +26,15 @@ class RadioStats:
     latency_samples: list = field(default_factory=list)  # frame: per link, arrays of delivered latencies [s]
     busy_time: float = 0.0  # [s] summed over vehicles and runs
     observed_time: float = 0.0  # [s] likewise
+    errors: np.ndarray | None = None  # (E, 5) C-V2X event level: lost to hd, sen, pro, col, never sent
 
     def merge(self, other: "RadioStats") -> "RadioStats":
         hist = None if self.latency_hist is None else self.latency_hist + other.latency_hist
         samples = [np.concatenate([a, b]) for a, b in zip(self.latency_samples, other.latency_samples)]
         return RadioStats(self.level, self.sent + other.sent, self.delivered + other.delivered,
                           self.distance_sum + other.distance_sum, hist, samples,
-                          self.busy_time + other.busy_time, self.observed_time + other.observed_time)
+                          self.busy_time + other.busy_time, self.observed_time + other.observed_time,
+                          None if self.errors is None else self.errors + other.errors)
 
     def links(self, receiver: np.ndarray, sender: np.ndarray) -> dict:
         """metrics.json ``network``: one entry per link and the channel busy ratio."""
