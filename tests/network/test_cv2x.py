@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from platoonlab.cli import app
 from platoonlab.core.errors import InputError
 from platoonlab.core.rng import run_keys
-from platoonlab.network.cv2x import sps
+from platoonlab.network.cv2x import kernel
 from platoonlab.network.cv2x.analytical import errors, tables
 from platoonlab.network.cv2x.params import SidelinkMode4
 from platoonlab.network.cv2x.propagation import pathloss_db
@@ -68,43 +68,52 @@ def test_collisions_grow_with_density_and_rate():
 
 
 # ------------------------------------------------------------------- semi-persistent scheduling
+def reselect(radio, rsrp, heard, rssi, own, picks=40, seed=5):
+    """kernel._select (run as Python) for one station at subframe 1000, ``picks`` times: rsrp (N,)
+    [dBm], heard (N,) whether the SCI came within the reservation window, rssi (N,) [mW]."""
+    rng = np.random.default_rng(seed)
+    p = kernel.params_of(radio)
+    m = kernel.new_state(p, 1, rng)
+    m.rsrp[0] = rsrp
+    m.sensed_at[0] = np.where(heard, 990, -1000)
+    m.rssi[0] = rssi[None, :]
+    m.resource[0] = own
+    return np.array([kernel._select(m, p, rng, 1000, 0) for _ in range(picks)])
+
+
 def test_selection_avoids_reserved_and_unmonitored_resources_and_picks_low_rssi():
-    rng = np.random.default_rng(5)
     radio = SidelinkMode4()  # 100 subframes x 4 subchannels
     n = radio.resources
-    m = 200
-    rsrp = np.full((m, n), -200.0)
-    fresh = np.zeros((m, n), bool)
-    fresh[:, :100] = True
-    rsrp[:, :100] = -80.0  # reserved above the threshold (-90.5 dBm)
-    rssi = np.tile(np.arange(n, dtype=float), (m, 1))  # higher index, higher RSSI
-    current = np.full(m, 150)  # subframe 37: resources 148..151 not monitored
-    chosen = sps.select(radio, rsrp, fresh, rssi, current, rng)
+    rsrp = np.full(n, -200.0)
+    rsrp[:100] = -80.0  # reserved above the threshold (-90.5 dBm)
+    heard = np.zeros(n, bool)
+    heard[:100] = True
+    heard[300:310] = True  # heard, but below the threshold: available
+    chosen = reselect(radio, rsrp, heard, np.arange(n, dtype=float), own=150)  # subframe 37 not monitored
     # 300 remain, 296 monitored: the 80 (20 % of 400) lowest-RSSI among them, each with equal chance
     allowed = [r for r in range(100, n) if r // 4 != 37][:80]
     assert set(chosen.tolist()) <= set(allowed)
-    assert len(set(chosen.tolist())) > 40
+    assert len(set(chosen.tolist())) > 20
+    stale = reselect(radio, np.full(n, -50.0), np.zeros(n, bool), np.arange(n, dtype=float), own=0)
+    assert set(stale.tolist()) <= set(range(4, 84))  # reservations not heard in the window: not excluded
 
 
 def test_selection_raises_the_threshold_until_20_percent_remain():
-    rng = np.random.default_rng(1)
     radio = SidelinkMode4()
     n = radio.resources
-    rsrp = np.tile(np.linspace(-89.0, -60.0, n), (50, 1))  # every resource reserved, -89 .. -60 dBm
-    fresh = np.ones((50, n), bool)
-    rssi = np.zeros((50, n))
-    chosen = sps.select(radio, rsrp, fresh, rssi, np.zeros(50, np.int64), rng)
-    # -90.5 + 3 k: the first k leaving >= 80 resources below the threshold
-    levels = np.linspace(-89.0, -60.0, n)
+    levels = np.linspace(-89.0, -60.0, n)  # every resource reserved, -89 .. -60 dBm
+    chosen = reselect(radio, levels, np.ones(n, bool), np.zeros(n), own=0)
+    # -90.5 + 3 k: the first k leaving >= 80 monitored resources at or below the threshold
     k = next(k for k in range(40) if (levels[4:] <= -90.5 + 3 * k).sum() >= 80)
-    assert (levels[chosen] <= -90.5 + 3 * k).all()
-    assert k >= 1
+    assert k >= 1 and (levels[chosen] <= -90.5 + 3 * k).all()
 
 
 def test_reselection_counters_follow_the_interval():
     rng = np.random.default_rng(0)
-    for rri, (low, high) in ((0.1, (5, 15)), (0.05, (10, 30)), (0.02, (25, 75))):
-        c = sps.new_counters(SidelinkMode4(rri=rri), rng, 20000)
+    for rri, (low, high) in ((0.1, (5, 15)), (0.05, (10, 30)), (0.02, (25, 75)), (0.5, (5, 15))):
+        p = kernel.params_of(SidelinkMode4(rri=rri))
+        assert (p.resel_low, p.resel_high) == (low, high)
+        c = np.concatenate([kernel.new_state(p, 200, rng).counter for _ in range(20)])
         assert c.min() == low and c.max() == high
 
 

@@ -5,6 +5,6 @@
 - :mod:`.bler`        block error rate against SINR of the paper's two MCS (190-byte packets)
 - :mod:`.analytical`  the analytical model of Gonzalez-Martin et al. (IEEE TVT 2019): PDR(d) and its four
                       error types, the channel busy ratio, the tables the engines read
-- :mod:`.sps`         sensing-based semi-persistent scheduling (3GPP TS 36.213 14.1.1.6): resource selection
+- :mod:`.kernel`      the event level's subframe and SB-SPS resource selection (3GPP TS 36.213 14.1.1.6), compiled
 - :mod:`.event`       the event level: subframe by subframe, every transmission's SINR, each packet's error type
 """

@@ -1,4 +1,5 @@
-"""The event level of the sidelink in the platoon loop (numpy engine; docs/network.md, "C-V2X event level").
+"""The event level of the sidelink in the platoon loop (numpy engine, the subframe compiled:
+kernel.py; docs/network.md, "C-V2X event level").
 
 One :class:`~.event.Sidelink` per run (its own random stream: a batch of runs equals the runs one by
 one), whose stations are the platoon's vehicles and background traffic: vehicles 1 / beta apart over
@@ -37,7 +38,7 @@ class PlatoonSidelink:
         count = int(round(2 * BACKGROUND_REACH * radio.density))
         self.offsets = -BACKGROUND_REACH + (np.arange(count) + 0.5) * (2 * BACKGROUND_REACH / max(count, 1))
         V = N + count
-        self.sidelinks = [Sidelink(radio, 1, V, np.random.Generator(np.random.PCG64(key.sequence(RNG_STREAM))))
+        self.sidelinks = [Sidelink(radio, V, np.random.Generator(np.random.PCG64(key.sequence(RNG_STREAM))))
                           for key in keys]
         self.sent, self.delivered, self.distance_sum = sent, delivered, distance_sum
         self.gen = np.full((B, N), -1, np.int64)  # the queued beacon's step, -1 none
@@ -55,7 +56,7 @@ class PlatoonSidelink:
         rx, col = np.nonzero(links >= 0)
         edges, tx = links[rx, col], senders[col]
         for b, link in enumerate(self.sidelinks):
-            x = np.concatenate([position[b], position[b].mean() + self.offsets])[None, :]
+            x = np.concatenate([position[b], position[b].mean() + self.offsets])
             replaced = self.gen[b, senders] >= 0  # a beacon never sent, replaced by the new one
             lost = edges[replaced[col]]
             np.add.at(self.errors[b, :, 4], lost, 1)
@@ -64,10 +65,10 @@ class PlatoonSidelink:
             np.add.at(self.sent[b], edges, 1)
             np.add.at(self.distance_sum[b], edges, np.abs(position[b, tx] - position[b, rx]))
             for t in range(k * self.per_step, (k + 1) * self.per_step):
-                out = link.subframe(t, x, self.active[b:b + 1])
+                out = link.subframe(t, x, self.active[b])
                 if out is None:
                     continue
-                _, tx_v, outcome = out
+                tx_v, outcome = out
                 for q in np.flatnonzero(tx_v < self.N):
                     j = tx_v[q]
                     g = self.gen[b, j]
