@@ -246,10 +246,13 @@ class PlatoonKind(ScenarioKind):
             metrics["controller"] = extra(result)
         if radio is not None:
             metrics["network"] = radio.links(model.links.receiver, model.links.sender)
-            if getattr(model.network.radio, "kind", "80211p") == "cv2x":
+            kind = getattr(model.network.radio, "kind", "80211p")
+            if kind == "cv2x":
                 from ..network.cv2x.stats import annotate
 
                 annotate(metrics["network"], model.network.radio, radio)
+            elif kind != "80211p":  # 4G/5G Uu: the same entries
+                metrics["network"]["channel"] = kind
         overall = metrics["overall"]
         summary = [f"{sc.name}: simulated {sc.runs} x {steps} steps in {elapsed:.2f} s"
                    + (f" ({-(-len(keys) // chunk)} chunks of {chunk} runs)" if chunk < len(keys) else ""),

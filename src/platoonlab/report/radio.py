@@ -38,7 +38,8 @@ def write_pdr_plot(run_dir: Path) -> Path | None:
     ax.set_ylabel("packet delivery ratio [-]")
     ax.set_ylim(-0.02, 1.02)
     busy = network.get("busy_ratio")
-    name = "LTE-V2X Mode 4 beacons" if network.get("channel") == "cv2x" else "802.11p beacons"
+    name = {"cv2x": "LTE-V2X Mode 4 beacons", "cellular-uu": "4G/5G Uu beacons"}.get(network.get("channel"),
+                                                                                 "802.11p beacons")
     ax.set_title(name + ("" if busy is None else f", channel busy ratio {busy:.3f}"))
     ax.legend(loc="lower left")
     return save_figure(fig, run_dir / "plots" / "pdr.png")
@@ -58,6 +59,10 @@ def _model_curve(run_dir: Path, reach: float):
     if channel is None:
         return None
     d = np.linspace(1.0, reach, 400)
+    if channel.type == "cellular-uu":  # (U-2): the same at every distance
+        from ..network.cellular.latency import law
+
+        return d, np.full(d.shape, law(radio_params(channel, network.period, base=run_dir)).pdr)
     if channel.type == "cv2x":
         from ..network.cv2x.analytical import errors
 

@@ -276,7 +276,7 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
             set_latency(e, override.latency, f"network.links[{i}].latency")
         if override.loss is not None:
             set_loss(e, override.loss)
-    radio = None if spec.channel is None else radio_params(spec.channel, period * grid.dt, grid.dt)
+    radio = None if spec.channel is None else radio_params(spec.channel, period * grid.dt, grid.dt, base)
     if radio is not None:  # the radio's longest latency, for whoever sizes delay buffers from the channel
         from ..network.radio.analytical import max_latency
         from ..network.radio.frame import max_latency as frame_latency
@@ -292,11 +292,14 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
 RRI_MS = (20, 50, 100, 200, 300, 400, 500, 600, 700, 800, 900, 1000)
 
 
-def radio_params(spec, period: float = 0.1, dt: float | None = None):
-    """The channel's frozen parameters: 802.11p (network/radio/params.py) or C-V2X
-    (network/cv2x/params.py, its reservation interval the beacon period [s]; ``dt`` [s] the step)."""
+def radio_params(spec, period: float = 0.1, dt: float | None = None, base: Path | None = None):
+    """The channel's frozen parameters: 802.11p (network/radio/params.py), C-V2X
+    (network/cv2x/params.py, its reservation interval the beacon period [s]; ``dt`` [s] the step) or
+    4G/5G Uu (network/cellular/params.py; ``base``: the folder its trace is read from)."""
     if isinstance(spec, S.ChannelCv2xSpec):
         return sidelink_params(spec, period, dt)
+    if isinstance(spec, S.ChannelCellularSpec):
+        return cellular_params(spec, base)
     from ..network.radio.params import Background, Radio80211p
 
     fading = spec.fading
@@ -315,6 +318,18 @@ def radio_params(spec, period: float = 0.1, dt: float | None = None):
         error_model=spec.error_model, beacon_bytes=spec.beacon_bytes, aifsn=spec.aifsn, cw_min=spec.cw_min,
         slot=spec.slot, cca_threshold_dbm=spec.cca_threshold_dbm,
         background=tuple(Background(b.x, b.y, b.rate, b.size) for b in spec.background))
+
+
+def cellular_params(spec: S.ChannelCellularSpec, base: Path | None):
+    from ..network.cellular.params import CellularUu
+
+    trace = ()
+    if spec.trace is not None:
+        _, x = read_series((base or Path(".")) / spec.trace, "latency", field="network.channel.trace",
+                           nonnegative=True)
+        trace = tuple(float(v) for v in x)
+    fields = spec.model_dump(exclude={"type", "trace"})
+    return CellularUu(trace=trace, **fields)
 
 
 def sidelink_params(spec: S.ChannelCv2xSpec, period: float, dt: float | None = None):

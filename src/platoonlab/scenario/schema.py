@@ -327,7 +327,28 @@ class ChannelCv2xSpec(Strict):
                                                                      "reselection counter expires [-]")
 
 
-Channel = Annotated[Union[Channel80211pSpec, ChannelCv2xSpec], Field(discriminator="type")]
+class ChannelCellularSpec(Strict):
+    """4G/5G beacons through the base station, analytical level (docs/network.md, "Cellular Uu");
+    defaults LTE FDD's. 5G NR: tti the slot, grant_delay / k2 / harq_rtt in its slots."""
+
+    type: Literal["cellular-uu"]
+    level: Literal["analytical"] = Field("analytical", description="end-to-end latency law and HARQ delivery")
+    sr_period: float = Field(0.01, gt=0.0, le=0.08, description="scheduling-request period [s]")
+    grant_delay: float = Field(0.004, ge=0.0, le=0.1, description="scheduling request to uplink grant [s]")
+    k2: float = Field(0.004, ge=0.0, le=0.1, description="uplink grant to PUSCH [s]")
+    tti: float = Field(0.001, gt=0.0, le=0.01, description="transmission time interval (slot) [s]")
+    harq_rtt: float = Field(0.008, ge=0.0, le=0.1, description="a HARQ retransmission's extra delay [s]")
+    bler: float = Field(0.1, ge=0.0, lt=1.0, description="uplink block error rate per transmission [-]")
+    dl_bler: float = Field(0.1, ge=0.0, lt=1.0, description="downlink block error rate per transmission [-]")
+    max_transmissions: int = Field(4, ge=1, le=32, description="HARQ transmissions at most [-]")
+    core_latency: float = Field(0.01, ge=0.0, le=1.0, description="base station to core and back [s]")
+    service: float = Field(0.001, ge=0.0, le=0.1, description="mean service time of the core's queue [s]")
+    load: float = Field(0.5, ge=0.0, lt=1.0, description="utilization of the core's queue [-]")
+    trace: str | None = Field(None, description="CSV of measured end-to-end latencies (t [s], latency [s]): "
+                                                "their empirical law replaces the model's")
+
+
+Channel = Annotated[Union[Channel80211pSpec, ChannelCv2xSpec, ChannelCellularSpec], Field(discriminator="type")]
 
 
 class BeaconNetworkSpec(Strict):
@@ -339,7 +360,8 @@ class BeaconNetworkSpec(Strict):
     latency: Latency = ConstantLatency(type="constant", value=0.0)
     loss: Loss = NoLoss(type="none")
     links: list[BeaconLinkOverride] = Field([], description="per-link latency/loss overrides")
-    channel: Channel | None = Field(None, description="an 802.11p or C-V2X channel instead of latency and loss")
+    channel: Channel | None = Field(None, description="an 802.11p, C-V2X or 4G/5G Uu channel instead of latency and "
+                                                       "loss")
 
     @model_validator(mode="after")
     def _one_channel(self):

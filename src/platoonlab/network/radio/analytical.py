@@ -88,6 +88,15 @@ def _sidelink(radio) -> bool:
     return getattr(radio, "kind", "80211p") == "cv2x"
 
 
+def _cellular(radio):
+    """The 4G/5G Uu channel's law (network/cellular/latency.py) when ``radio`` is one, else None."""
+    if getattr(radio, "kind", "80211p") != "cellular-uu":
+        return None
+    from ..cellular import latency
+
+    return latency
+
+
 @lru_cache(maxsize=16)
 def pdr_table(radio: Radio80211p) -> PdrTable:
     """PDR on a uniform grid up to the first distance where it stays below PDR_FLOOR."""
@@ -95,6 +104,8 @@ def pdr_table(radio: Radio80211p) -> PdrTable:
         from ..cv2x.analytical import tables
 
         return tables(radio).pdr
+    if _cellular(radio) is not None:
+        return _cellular(radio).pdr_table(radio)
     step = TABLE_STEP[radio.error_model]
     coarse = np.geomspace(1.0, MAX_DISTANCE, 400)
     alive = np.flatnonzero(pdr_exact(radio, coarse) >= PDR_FLOOR)
@@ -116,6 +127,8 @@ def busy_ratio(radio: Radio80211p, n_vehicles: int, period: float) -> float:
         from ..cv2x.analytical import tables
 
         return float(tables(radio).errors.cbr)
+    if _cellular(radio) is not None:  # the core queue's utilization
+        return _cellular(radio).busy_ratio(radio)
     load = n_vehicles * airtime(frame_bytes(radio)) / period
     load += sum(bg.rate * airtime(bg.size + radio.mac_overhead_bytes) for bg in radio.background)
     return float(min(load, 1.0))
@@ -129,6 +142,8 @@ def access_latency(radio: Radio80211p, rho: float, u) -> np.ndarray:
         from ..cv2x.analytical import access_latency as sidelink_latency
 
         return sidelink_latency(radio, u)
+    if _cellular(radio) is not None:
+        return _cellular(radio).access_latency(radio, u)
     t_air = airtime(frame_bytes(radio))
     scaled = (u / rho if rho > 0 else u) * (radio.cw_min + 1)
     k = np.floor(scaled)
@@ -142,5 +157,7 @@ def max_latency(radio: Radio80211p) -> float:
         from ..cv2x.analytical import max_latency as sidelink_max
 
         return sidelink_max(radio)
+    if _cellular(radio) is not None:
+        return _cellular(radio).max_latency(radio)
     t_air = airtime(frame_bytes(radio))
     return 2 * t_air + radio.aifs + radio.cw_min * radio.slot
