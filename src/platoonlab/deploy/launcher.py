@@ -61,8 +61,8 @@ def check_deployable(loaded, model) -> None:
         raise InputError("deploy needs a beacon network (delays come from real sockets, not prescribed)",
                          field="network.type", source=loaded.source)
     if model.network.radio is not None:
-        raise InputError("deploy does not emulate a radio channel (802.11p, C-V2X); use a stochastic latency and loss",
-                         field="network.latency", source=loaded.source)
+        raise InputError("deploy does not emulate a radio channel (802.11p, C-V2X, 4G/5G Uu); use a stochastic "
+                         "latency and loss", field="network.latency", source=loaded.source)
     if model.attacks:
         raise InputError("deploy does not inject attacks yet (an attacker process is planned)", field="attacks",
                          source=loaded.source)

@@ -11,7 +11,8 @@ import numpy as np
 
 CAPTION = ("Beacon delivery ratio of each link against its mean sender-receiver distance, over the "
            "channel's PDR(d): 802.11p's isolated link (no interference), or the C-V2X sidelink's model "
-           "(Gonzalez-Martin et al. 2019, its four error types at the channel's density)")
+           "(Gonzalez-Martin et al. 2019, its four error types at the channel's density), or the 4G/5G Uu "
+           "link's HARQ delivery (the same at every distance)")
 
 
 def write_pdr_plot(run_dir: Path) -> Path | None:
@@ -31,7 +32,7 @@ def write_pdr_plot(run_dir: Path) -> Path | None:
     fig, (ax,) = new_figure()
     curve = _model_curve(run_dir, max(float(d.max(initial=1.0)) * 1.5, 100.0))
     if curve is not None:
-        label = "PDR(d), model" if network.get("channel") == "cv2x" else "PDR(d), isolated link"
+        label = "PDR(d), isolated link" if network.get("channel", "80211p") == "80211p" else "PDR(d), model"
         ax.plot(*curve, color="0.4", linewidth=1.2, label=label)
     ax.plot(d, pdr, "o", markersize=4, label=f"links ({network.get('level')} level)")
     ax.set_xlabel("mean distance [m]")
@@ -62,7 +63,9 @@ def _model_curve(run_dir: Path, reach: float):
     if channel.type == "cellular-uu":  # (U-2): the same at every distance
         from ..network.cellular.latency import law
 
-        return d, np.full(d.shape, law(radio_params(channel, network.period, base=run_dir)).pdr)
+        from ..scenario.build import cellular_params
+
+        return d, np.full(d.shape, law(cellular_params(channel.model_copy(update={"trace": None}), None)).pdr)
     if channel.type == "cv2x":
         from ..network.cv2x.analytical import errors
 

@@ -371,7 +371,8 @@ class BeaconNetworkSpec(Strict):
                                                 ("loss", NoLoss(type="none")), ("links", []))
                      if getattr(self, name) != default]
             if given:
-                raise ValueError(f"network.channel ({self.channel.type}) decides loss and latency: remove {', '.join(given)}")
+                raise ValueError(f"network.channel ({self.channel.type}) decides loss and latency: "
+                                 f"remove {', '.join(given)}")
         return self
 
 

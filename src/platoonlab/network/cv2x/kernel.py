@@ -68,7 +68,8 @@ def new_state(p: Params, stations: int, rng: np.random.Generator) -> State:
     return State(resource.astype(np.int64), counter.astype(np.int64), np.full((V, R), -np.inf),
                  np.full((V, R), -10 * p.reserving, np.int64), np.full((V, p.K, R), p.noise_mw), np.zeros(1),
                  np.zeros(1, np.int64), np.zeros(V, np.int64), np.zeros(1, np.int64), np.zeros((V, V)),
-                 np.zeros((V, V), np.int8), np.zeros((V, p.S)), np.zeros(V, np.bool_), np.zeros(R), np.zeros(R, np.int64))
+                 np.zeros((V, V), np.int8), np.zeros((V, p.S)), np.zeros(V, np.bool_), np.zeros(R),
+                 np.zeros(R, np.int64))
 
 
 @jitable(inline=True)
