@@ -66,8 +66,8 @@ def check_deployable(loaded, model) -> None:
         raise InputError("deploy needs a beacon network (delays come from real sockets, not prescribed)",
                          field="network.type", source=loaded.source)
     if model.network.radio is not None:
-        raise InputError("deploy does not emulate an 802.11p channel; use a stochastic latency and loss",
-                         field="network.latency", source=loaded.source)
+        raise InputError("deploy does not emulate a radio channel (802.11p, C-V2X, 4G/5G Uu); use a stochastic "
+                         "latency and loss", field="network.latency", source=loaded.source)
     if model.network.channel.loss_model is not None:
         raise InputError("deploy emulates the built-in losses only (none, bernoulli, gilbert-elliott), not a loss "
                          "component", field="network.loss", source=loaded.source)

@@ -294,19 +294,30 @@ def beacon_network(spec: S.BeaconNetworkSpec, links: Links, grid: TimeGrid, base
                 raise InputError("a loss component decides every link's losses: no per-link loss with it",
                                  field=f"network.links[{i}].loss")
             set_loss(e, override.loss)
-    radio = None if spec.channel is None else radio_params(spec.channel)
+    radio = None if spec.channel is None else radio_params(spec.channel, period * grid.dt, grid.dt, base)
     if radio is not None:  # the radio's longest latency, for whoever sizes delay buffers from the channel
         from ..network.radio.analytical import max_latency
         from ..network.radio.frame import max_latency as frame_latency
 
-        longest = max_latency(radio) if radio.level == "analytical" else frame_latency(radio, period * grid.dt)
+        longest = (max_latency(radio) if radio.level in ("analytical", "event")
+                   else frame_latency(radio, period * grid.dt))
         arrays["latency_low"][:] = arrays["latency_high"][:] = longest
     channel = LinkChannelParams(traces=traces, loss_model=loss_model, **arrays)
     return BeaconConfig(period_steps=period, phase_steps=phase, channel=channel, radio=radio)
 
 
-def radio_params(spec: S.Channel80211pSpec):
-    """The 802.11p channel's frozen parameters (network/radio/params.py)."""
+# Resource reservation intervals of LTE-V2X Mode 4 [ms] (3GPP TS 36.213 14.1.1.6: 20, 50, 100 x k).
+RRI_MS = (20, 50, 100, 200, 300, 400, 500, 600, 700, 800, 900, 1000)
+
+
+def radio_params(spec, period: float = 0.1, dt: float | None = None, base: Path | None = None):
+    """The channel's frozen parameters: 802.11p (network/radio/params.py), C-V2X
+    (network/cv2x/params.py, its reservation interval the beacon period [s]; ``dt`` [s] the step) or
+    4G/5G Uu (network/cellular/params.py; ``base``: the folder its trace is read from)."""
+    if isinstance(spec, S.ChannelCv2xSpec):
+        return sidelink_params(spec, period, dt)
+    if isinstance(spec, S.ChannelCellularSpec):
+        return cellular_params(spec, base)
     from ..network.radio.params import Background, Radio80211p
 
     fading = spec.fading
@@ -325,6 +336,35 @@ def radio_params(spec: S.Channel80211pSpec):
         error_model=spec.error_model, beacon_bytes=spec.beacon_bytes, aifsn=spec.aifsn, cw_min=spec.cw_min,
         slot=spec.slot, cca_threshold_dbm=spec.cca_threshold_dbm,
         background=tuple(Background(b.x, b.y, b.rate, b.size) for b in spec.background))
+
+
+def cellular_params(spec: S.ChannelCellularSpec, base: Path | None):
+    from ..network.cellular.params import CellularUu
+
+    trace = ()
+    if spec.trace is not None:
+        _, x = read_series((base or Path(".")) / spec.trace, "latency", field="network.channel.trace",
+                           nonnegative=True)
+        trace = tuple(float(v) for v in x)
+    fields = spec.model_dump(exclude={"type", "trace"})
+    return CellularUu(trace=trace, **fields)
+
+
+def sidelink_params(spec: S.ChannelCv2xSpec, period: float, dt: float | None = None):
+    from ..network.cv2x.params import SidelinkMode4
+
+    if spec.level == "event" and dt is not None and abs(dt * 1000.0 - round(dt * 1000.0)) > 1e-9:
+        raise InputError(f"{dt:g} s is not a whole number of 1 ms subframes (the sidelink's event level)",
+                         field="simulation.dt")
+
+    ms = period * 1000.0
+    if not any(abs(ms - x) < 1e-6 for x in RRI_MS):
+        raise InputError(f"{period:g} s is no LTE-V2X reservation interval (one of "
+                         f"{', '.join(f'{x / 1000:g}' for x in RRI_MS)} s)", field="network.period")
+    return SidelinkMode4(level=spec.level, rri=round(ms) / 1000.0, tx_power_dbm=spec.tx_power_dbm,
+                         frequency_ghz=spec.frequency_ghz, pathloss=spec.pathloss, shadowing_db=spec.shadowing_db,
+                         sensing_dbm=spec.sensing_dbm, noise_10mhz_dbm=spec.noise_dbm, subchannels=spec.subchannels,
+                         density=spec.density / 1000.0, keep_probability=spec.keep_probability)
 
 
 def _delay_law(spec, base: Path, field: str):
