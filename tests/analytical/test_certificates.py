@@ -261,7 +261,7 @@ def test_per_eigenvalue_certificate_mapped_back_holds_for_the_original_platoon()
     assert modal_full_check([form], cert.value, 0.0, tampered, groups)[0] > 0
 
 
-def test_infeasible_inaccurate_is_not_sent_to_the_next_solver():
+def test_infeasible_inaccurate_is_not_sent_to_the_next_solver(monkeypatch):
     from platoonlab.analysis import lmi
 
     calls = []
@@ -272,6 +272,9 @@ def test_infeasible_inaccurate_is_not_sent_to_the_next_solver():
         def solve(self, solver):
             calls.append(solver)
             self.status = "infeasible_inaccurate"
+
+        def variables(self):  # small: solved in process
+            return []
 
     used, status, _ = lmi.solve(Stub())
     assert status == "infeasible_inaccurate" and calls == [lmi.solver_chain()[0]]

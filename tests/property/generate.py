@@ -329,8 +329,9 @@ def _options(rng: random.Random, case: Case) -> list[str]:
         if rng.random() < 0.3:
             opts += ["--gains", _pick(rng, ["initial", "final"], ["", "Initial", "x"], 0.5)]
         if rng.random() < 0.3:
-            # (common and per-link: the reference LMI per delay, minutes of CPU for 7 followers, no hang)
-            opts += ["--grouping", _pick(rng, ["single"], ["", "all", "x", "Per-link"], 0.5)]
+            # per-link: refused at once above the LMI size limit (run/certify.py), as on every
+            # 7-follower built-in; common stays out (11 min here for 7 followers: bounded, > 60 s)
+            opts += ["--grouping", _pick(rng, ["single", "per-link"], ["", "all", "x", "Per-link"], 0.5)]
         if rng.random() < 0.1:
             opts.append("--printed")
         return opts

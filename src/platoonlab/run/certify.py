@@ -68,6 +68,31 @@ CLASSES = {  # delay family -> (rate bound as a function of h, class, member mar
                  "delay <= h and t mod h", ("constant", "sampled")),
 }
 
+# The largest reference LMI certify solves (one functional over every vertex): interior-point
+# SDP solves grow steeply with it. Measured with Clarabel on this 2-core machine at load 6-8:
+# 1155 variables, 63 rows (common delays, 7 followers L-P-F): ~25 s a solve, 11 min for the
+# three classes; 6237 variables, 294 rows (per-link, 7 followers): 64-330 s a solve, most of an
+# hour in all. Above these sizes certify refuses at once rather than run for an hour.
+MAX_LMI_VARIABLES = 1200
+MAX_LMI_ROWS = 300
+
+
+def check_lmi_size(loops, grouping: str, modal: bool) -> dict:
+    """The reference LMI's size (decision variables P, Q_k, R_k; rows over every vertex); an
+    InputError naming --grouping when it is above the limits (the modal path is always small)."""
+    n, K = loops[0].size, len(loops[0].terms)
+    size = {"variables": (1 + 2 * K) * n * (n + 1) // 2, "rows": len(loops) * (K + 1) * n,
+            "delay_terms": K, "states": n, "vertices": len(loops), "modal": modal}
+    if not modal and (size["variables"] > MAX_LMI_VARIABLES or size["rows"] > MAX_LMI_ROWS):
+        vertices = f" x {len(loops)} vertices" if len(loops) > 1 else ""
+        raise InputError(
+            f"{grouping}: the reference LMI has {size['variables']} variables and {size['rows']} rows ({K} delay "
+            f"terms x {n} states{vertices}), above certify's limit of {MAX_LMI_VARIABLES} variables and "
+            f"{MAX_LMI_ROWS} rows (minutes to an hour per solve); use --grouping single or common, or fewer "
+            "followers", field="--grouping")
+    return size
+
+
 def _consensus_gains(loaded: LoadedScenario, model, choice: str) -> tuple[list[np.ndarray], dict]:
     ctrl = model.controller
     initial = ctrl.initial_gains.T  # (E, 3)
@@ -137,6 +162,17 @@ class _Steps:
         if self.progress:
             self.progress(self.done, self.total, label)
 
+    def noting(self, prefix: str):
+        """A reference condition that shows each solve's delay bound h in the step's label."""
+        count = [0]
+
+        def condition(loops, h, d, **kwargs):
+            count[0] += 1
+            if self.progress:
+                self.progress(self.done, self.total, f"{prefix}: solve {count[0]}, h = {h:.4f} s")
+            return reference_stability(loops, h, d, **kwargs)
+        return condition
+
     def end(self) -> None:
         self.timing[self._label] = time.perf_counter() - self._start
         self.done += 1
@@ -178,9 +214,11 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
                      progress: Callable[[int, int, str], None] | None = None) -> dict:
     kind, loops, gain_record, simulated_laws = closed_loops(loaded, gains, grouping)
     loop = loops[0]
+    forms = shared_modal_form(loops) if grouping == "single" else None
+    lmi_size = check_lmi_size(loops, grouping, forms is not None)
     steps = _Steps(5 + (1 if empirical else 0) + (1 if printed else 0) + (1 if l2_bound else 0), progress)
     result = {"scenario": loaded.scenario.name, "controller": kind, "gains": gain_record, "grouping": grouping,
-              "q": loop.q, "m": loop.m, "states": loop.size, "printed": printed,
+              "q": loop.q, "m": loop.m, "states": loop.size, "printed": printed, "lmi_size": lmi_size,
               "delay_free_abscissa": max(lp.delay_free_abscissa() for lp in loops)}
     say(f"{loaded.scenario.name}: {kind} closed loop, {loop.size} states, q = {loop.q}, m = {loop.m} "
         f"(delay terms on leader links, on neighbour links), {len(loops)} vertex(es), {gain_record['note']}")
@@ -215,11 +253,11 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
             + ("" if col["agrees"] else "  (disagrees: see docs/certificates.md, repeated roots)"))
 
     steps.begin("reference LMI")
-    forms = shared_modal_form(loops) if grouping == "single" else None
     bounds, matrices = [], {}
     for delays, (d, label, _) in CLASSES.items():
         ref_value, ref_member = _class_reference(delays, exact)
-        cert, top = _reference_bound(loops, forms, d, ref_value, [m.details.get("modes") for m in margins])
+        cert, top = _reference_bound(loops, forms, d, ref_value, [m.details.get("modes") for m in margins],
+                                     steps.noting(f"reference LMI, {delays} delays"))
         entry = _entry(cert, delays, label, ref_value, ref_member, top)
         bounds.append(entry)
         _keep(matrices, cert, delays)
@@ -326,7 +364,7 @@ def _collocation(loops, margins) -> dict:
             "agrees": bool(values[0] < 0 < values[1])}
 
 
-def _reference_bound(loops, forms, d, class_margin: float, mode_details):
+def _reference_bound(loops, forms, d, class_margin: float, mode_details, condition=reference_stability):
     """The reference bound, bracketed just above the exact margin of its class (a sound bound must
     stay below; the bracket's top is tried first, so one above it would show as a FINDING)."""
     top = min(SEARCH_TOP if d is None or not callable(d) else 1.99, 1.05 * class_margin) \
@@ -340,9 +378,9 @@ def _reference_bound(loops, forms, d, class_margin: float, mode_details):
             highs = None
         return largest_modal_certified_delay(forms, d, top, resolution, highs), cap
     if len(loops) == 1:
-        return largest_certified_delay(reference_stability, loops, d, high=top, resolution=resolution,
+        return largest_certified_delay(condition, loops, d, high=top, resolution=resolution,
                                        first_guess=0.85 * top), cap
-    return largest_certified_delay_over_vertices(reference_stability, loops, d, high=top, resolution=resolution), cap
+    return largest_certified_delay_over_vertices(condition, loops, d, high=top, resolution=resolution), cap
 
 
 def _entry(cert, delays: str, label: str, ref_value: float, ref_member: str, cap: float | None = None) -> dict:
