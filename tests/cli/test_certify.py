@@ -134,3 +134,15 @@ def test_certify_refuses_other_scenario_kinds():
     assert result.exit_code == 2 and "kind" in result.output
     result = runner.invoke(app, ["certify", "dmpc-paper"])  # a platoon scenario, with a controller it does not cover
     assert result.exit_code == 2 and "controller.type" in result.output
+
+
+def test_a_per_link_lmi_too_large_to_solve_is_refused_at_once_with_its_size(tmp_path):
+    """7 followers L-P-F: 13 delay terms x 21 states, (1 + 2 * 13) * 21 * 22 / 2 = 6237 variables and
+    14 * 21 = 294 rows (most of an hour of solves before the limit); nothing is written."""
+    out = tmp_path / "cert"
+    result = runner.invoke(app, ["certify", "lpf-trapezoid", "--grouping", "per-link", "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --grouping: per-link"), lines
+    assert "6237 variables and 294 rows" in lines[0] and "--grouping single or common" in lines[0]
+    assert not out.exists() and list(tmp_path.iterdir()) == []
