@@ -205,7 +205,24 @@ def set_key(data: dict, key: str, value: Any, field: str) -> None:
     if isinstance(node, list):
         node[_list_index(node, last, field)] = value
     else:
+        if last == "type" and node.get("type", value) != value:
+            _drop_other_types_keys(data, parts[:-1], node, value)
         node[last] = value
+
+
+def _drop_other_types_keys(data: dict, path: list[str], table: dict, new_type: Any) -> None:
+    """A table whose type changes keeps only the keys its new type declares (scenario/retype.py)."""
+    from .kinds import schema_of
+    from .retype import kept_keys
+
+    try:
+        root = schema_of(data.get("kind", "platoon"))
+    except InputError:
+        return  # an unknown kind: validation says so
+    keep = kept_keys(root, data, path, new_type)
+    if keep is not None:
+        for key in [k for k in table if k not in keep]:
+            del table[key]
 
 
 def _list_index(node: list, part: str, field: str) -> int:
