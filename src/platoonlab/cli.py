@@ -799,6 +799,10 @@ def report(run_dir: Path = typer.Argument(..., help="a run folder written by `pl
     """Re-render the plots and report.html of a run folder (of any kind) from its files."""
     from .run.render import write_report
 
+    if (run_dir / "campaign.json").is_file() and not (run_dir / "manifest.json").exists():
+        raise InputError(f"a sweep folder, not a run folder: its page {run_dir / 'report.html'} is the sweep's; "
+                         f"to draw it again run the same sweep command with --out {run_dir} (its finished units "
+                         "are not run again)", source=str(run_dir))
     with _Phase("drawing plots and report.html"):
         path = write_report(run_dir, static=static)
     typer.echo(f"report: {path}")

@@ -107,8 +107,14 @@ def test_the_same_command_again_resumes_and_another_grid_is_refused(tmp_path: Pa
     assert (out / "report.html").is_file() and (out / "summary.csv").is_file() and list((out / "plots").glob("*.png"))
     status = json.loads((out / "campaign.json").read_text())["status"]
     assert status["done"] == status["total"] == 2
+    (out / "report.html").unlink()
+    page = CliRunner().invoke(app, ["report", str(out)])  # a sweep folder: one line saying what redraws it
+    assert page.exit_code == 2 and len(page.stderr.strip().splitlines()) == 1, page.output
+    assert "a sweep folder" in page.stderr and "run the same sweep command" in page.stderr
+    assert not (out / "report.html").exists()
     again = CliRunner().invoke(app, args)
     assert again.exit_code == 0 and "0 units run, 2 already done" in again.output, again.output
+    assert (out / "report.html").is_file()  # as it said: the same command draws the page again
     other = [a if a != "network.period=0.1,0.2" else "network.period=0.1,0.3" for a in args]
     refused = CliRunner().invoke(app, other)
     assert refused.exit_code == 2 and "holds another campaign" in refused.output
