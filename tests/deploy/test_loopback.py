@@ -51,6 +51,22 @@ def test_folder_is_a_standard_run_folder_that_report_renders(folder):
     assert (folder / "report.html").is_file()
 
 
+def test_the_page_shows_the_realtime_section_with_metrics_json_s_numbers(folder, metrics):
+    from platoonlab.report.page import fmt_number
+
+    assert CliRunner().invoke(app, ["report", str(folder)]).exit_code == 0
+    page = (folder / "report.html").read_text()
+    section = page[page.index("Real time"):]
+    rt = metrics["realtime"]
+    assert f"{rt['deadline_misses']} of {rt['steps_logged']} steps" in section
+    assert f"{fmt_number(rt['jitter']['p50_ms'])} ms / {fmt_number(rt['jitter']['p99_ms'])} ms" in section
+    assert f"{fmt_number(rt['beacon_latency']['p50_ms'])} ms" in section
+    for name, link in rt["links"].items():  # one row per link: its name (escaped), sent, latency p50
+        row = section[section.index(f"<td>{name.replace('<', '&lt;')}</td>"):]
+        row = row[:row.index("</tr>")]
+        assert f"<td>{link['sent']}</td>" in row and f"{fmt_number(link['latency']['p50_ms'])} ms" in row
+
+
 def test_no_vehicle_used_information_from_its_future_and_emulated_latency_holds(folder):
     links = pq.read_table(folder / "links.parquet").to_pydict()
     time, gen = np.array(links["time"]), np.array(links["generation_step"])

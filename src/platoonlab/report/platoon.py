@@ -299,13 +299,18 @@ def vehicles_note(run_dir: Path) -> str:
 
 
 def sections(run_dir: Path, metrics: dict | None) -> list[Section]:
-    """Metrics, Detection (when Algorithm 1 ran) and Certificate (when ``run --certify``)."""
+    """Metrics, Detection (when Algorithm 1 ran), Real time (a deployed run) and Certificate (when
+    ``run --certify``)."""
     note = vehicles_note(run_dir)
     out = [Section("Metrics", (f'<p class="note">{escape(note)}</p>' if note else "")
                    + (_metrics_section(metrics) if metrics is not None
                       else '<p class="note">No metrics.json in this folder.</p>'))]
     if metrics is not None and isinstance(metrics.get("detection"), dict):
         out.append(Section("Detection", _detection_section(metrics["detection"])))
+    if metrics is not None and isinstance(metrics.get("realtime"), dict):  # a deployed run (platoonlab deploy)
+        from .realtime import realtime_section
+
+        out.append(Section("Real time", realtime_section(metrics["realtime"])))
     certificate = load_json(run_dir / "certificate" / "certificate.json")
     if isinstance(certificate, dict) and "bounds" in certificate:
         from .certificate import certificate_section
