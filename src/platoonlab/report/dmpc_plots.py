@@ -33,9 +33,13 @@ def _figure(panels: int):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(FIGSIZE[0], FIGSIZE[1] * (0.75 if panels == 2 else 1.0)), dpi=DPI, layout="constrained")
+    # Fixed margins, not layout="constrained": its tight-bbox passes over every tick label were
+    # 36 % of the drawing (cProfile of dmpc-paper's 7 figures: 4.4 of 12.2 s).
+    fig = Figure(figsize=(FIGSIZE[0], FIGSIZE[1] * (0.75 if panels == 2 else 1.0)), dpi=DPI)
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, panels, squeeze=False)[0]
+    fig.subplots_adjust(left=0.08 if panels == 2 else 0.09, right=0.98, bottom=0.14 if panels == 2 else 0.11,
+                        top=0.86 if panels == 2 else 0.92, wspace=0.25)
     for ax in axes:
         ax.grid(True, alpha=0.3, linewidth=0.6)
         ax.set_xlabel("time [s]")
