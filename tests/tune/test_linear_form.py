@@ -62,3 +62,40 @@ def test_idm_linear_form_predicts_a_small_manoeuvre():
 
 def test_a_component_without_the_hook_has_no_linear_form():
     assert KernelController.linear_form(object.__new__(KernelController), 20.0) is None
+
+
+SMALL = ["simulation.integrator=zoh", "simulation.dt=0.001", "leader.amplitude=0.5"]  # +-0.31 m/s^2: no limit
+
+
+def test_acc_form_predicts_the_engine_where_the_gap_law_applies():
+    """The leader's 0.1 Hz swing cut to +-0.5 m/s: the cruise-control override (a min, outside the
+    form) never applies, the radar law alone does (at the built-in's +-2.8 m/s it does: 25 % off)."""
+    err, scale, u_lin, u_sim = _compare("acc-sinusoid", SMALL, 0.1)
+    assert scale > 0.5 and err < 0.01
+    assert np.abs(u_lin - u_sim)[50:].max() < 0.01 * np.abs(u_sim).max()
+
+
+def test_ploeg_form_with_its_state_predicts_the_engine():
+    """PLOEG's h u' + u = ... (its state as (h s + 1) on the plant), the predecessor's acceleration
+    0.2 s old: the engine's responses within 1 % (0.1 % measured)."""
+    err, scale, u_lin, u_sim = _compare("ploeg-sinusoid", SMALL, 0.2)
+    assert scale > 0.2 and err < 0.01
+    assert np.abs(u_lin - u_sim)[50:].max() < 0.02 * np.abs(u_sim).max()
+
+
+def test_ploeg_and_acc_are_internally_stable_at_every_delay_and_consensus_is_refused():
+    """Their characteristic polynomials d_i have no delayed term (the beacon carries only the
+    predecessor's acceleration, into n_i): the exact margin is infinite, string stability is
+    what the delay decides. PLEXE's CONSENSUS is refused with its reason."""
+    from platoonlab.core.errors import InputError
+    from platoonlab.tune.exact import delay_margin
+
+    for name in ("ploeg-sinusoid", "acc-sinusoid"):
+        loaded = load(name)
+        family = family_of(loaded, build_model(loaded))
+        form = family.form(family.initial())
+        assert not any(np.any(form.polynomials(i)[1].coef) for i in range(1, form.n))  # d1 = 0
+        assert delay_margin(form)["value"] == float("inf")
+    loaded = load("consensus-sinusoid")
+    with pytest.raises(InputError, match="depend on the delay"):
+        family_of(loaded, build_model(loaded))

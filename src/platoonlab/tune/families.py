@@ -6,13 +6,15 @@ parameters, each a scenario key (``controller.gains.0``, ``controller.c1``,
 
 - adaptive-sync / linear-consensus: (rho, beta, gamma) of every link (for adaptive-sync the
   initial gains, the analysed fixed-gain form, as ``platoonlab certify --gains initial``);
-- cacc: C1, xi, omega_n; flatbed: k_a, k_v, k_p;
+- cacc: C1, xi, omega_n; flatbed: k_a, k_v, k_p; ploeg: h, k_p, k_d; acc: h, lambda (the gap
+  law; the cruise-control override, a min, is outside the form: tune.json says so);
 - a controller component that implements ``linear_form`` (components/controller.py): its
   numeric ``Params`` fields.
 
-Not covered, and why: ACC (its cruise-control override is a min), PLEXE's CONSENSUS
-(|P_i - P_j| in its law), PLOEG (a controller state, u' = ...: (1) of linear_form.py has
-none), resilient-consensus (tuned by certify's own closed loop: not here yet), DMPC.
+Not covered, and why: PLEXE's CONSENSUS (it predicts each neighbour's position over the
+beacon's age, x_j + (age + dt) v_j: its coefficients depend on the delay itself, which (1)
+of linear_form.py holds fixed), resilient-consensus (tuned by certify's own closed loop: not
+here yet), DMPC.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from typing import Callable
 import numpy as np
 
 from ..core.errors import InputError
-from .linear_form import LinearForm, cacc_form, consensus_form, flatbed_form
+from .linear_form import LinearForm, acc_form, cacc_form, consensus_form, flatbed_form, ploeg_form
 
 
 @dataclass(frozen=True)
@@ -89,9 +91,21 @@ def _plexe(spec, model) -> Family:
         def form(values):
             return flatbed_form(links, lag, values["controller.flatbed_ka"], values["controller.flatbed_kv"],
                                 values["controller.flatbed_kp"], h)
+    elif spec.type == "ploeg":
+        keys = [("ploeg_h", 0.1, 3.0, "s"), ("ploeg_kp", 0.01, 2.0, "1/s^2"), ("ploeg_kd", 0.01, 3.0, "1/s")]
+        commanded = np.asarray(p["use_controller_acceleration"]) > 0.5
+
+        def form(values):
+            return ploeg_form(links, lag, values["controller.ploeg_h"], values["controller.ploeg_kp"],
+                              values["controller.ploeg_kd"], commanded)
+    elif spec.type == "acc":
+        keys = [("acc_headway", 0.3, 3.0, "s"), ("acc_lambda", 0.01, 2.0, "1/s")]
+
+        def form(values):
+            return acc_form(links, lag, values["controller.acc_headway"], values["controller.acc_lambda"])
     else:
-        why = {"acc": "ACC's cruise-control override is a min", "ploeg": "PLOEG's law has a state (u' = ...), "
-               "which the linear form has not", "consensus": "PLEXE's CONSENSUS reads |P_i - P_j|"}[spec.type]
+        why = {"consensus": "PLEXE's CONSENSUS predicts each neighbour over the beacon's age: its coefficients "
+               "depend on the delay"}[spec.type]
         raise InputError(f"no linear form for {spec.type}: {why} (docs/tune.md)", field="controller.type")
     params = [Parameter(f"controller.{k}", lo, hi, _uniform(p[k], f"controller.{k}"), u) for k, lo, hi, u in keys]
     return Family(spec.type, params, form, "PLEXE " + spec.type.upper())

@@ -20,6 +20,10 @@ z = e^{-s tau}, polynomials in s written p(s) = p_0 + p_1 s + p_2 s^2 for a trip
     n_i = f_i(s) + z (f~_i(s) + c_i s^2 (T_{i-1} s + 1)),
     m_i = z (l~_i(s) + c^l_i s^2 (T_0 s + 1)).
 
+A law with a first-order state of its own, h_i u' + u = (right side of (1)) (PLOEG),
+multiplies the plant by (h_i s + 1): d_i = (h_i s + 1) s^2 (T_i s + 1) - o_i(s) - z o~_i(s),
+``filter_lag`` h_i (zero: no state, the laws above).
+
 Every follower reads itself, its predecessor and the leader only, so the platoon is a
 cascade: its characteristic function is prod_i d_i(s, e^{-s tau}) (internal stability:
 every d_i), and G_i = n_i / d_i is the transfer from the predecessor's motion to the
@@ -32,7 +36,7 @@ sup |G_i| <= 1 for every i >= 2 is the string-stability criterion of docs/tune.m
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.polynomial import Polynomial
@@ -53,6 +57,7 @@ class LinearForm:
     front_command: np.ndarray
     leader_delayed: np.ndarray
     leader_command: np.ndarray
+    filter_lag: np.ndarray | None = None  # (N,) h_i of a law with a state, h u' + u = (1): PLOEG
 
     @classmethod
     def zeros(cls, lag) -> "LinearForm":
@@ -70,6 +75,8 @@ class LinearForm:
             return Polynomial(np.asarray(c, dtype=float))
 
         plant_i = Polynomial([0.0, 0.0, 1.0, self.lag[i]])
+        if self.filter_lag is not None:
+            plant_i = plant_i * Polynomial([1.0, float(self.filter_lag[i])])
         plant_front = Polynomial([0.0, 0.0, 1.0, self.lag[i - 1]])
         d0 = plant_i - poly(self.own_now[i])
         d1 = -poly(self.own_delayed[i])
@@ -105,7 +112,8 @@ class LinearForm:
         for i in range(first, self.n):
             key = (self.lag[i], self.lag[i - 1], self.own_now[i].tobytes(), self.own_delayed[i].tobytes(),
                    self.front_now[i].tobytes(), self.front_delayed[i].tobytes(), float(self.front_command[i]),
-                   self.leader_delayed[i].tobytes(), float(self.leader_command[i]))
+                   self.leader_delayed[i].tobytes(), float(self.leader_command[i]),
+                   None if self.filter_lag is None else float(self.filter_lag[i]))
             groups.setdefault(key, []).append(i)
         return list(groups.values())
 
@@ -177,4 +185,33 @@ def flatbed_form(links, lag, ka, kv, kp, h) -> LinearForm:
         form.front_delayed[i] = [0.0, kv[i] + (kp[i] * h[i] if i == 1 else 0.0), 0.0]
         if i > 1:
             form.leader_delayed[i] = [0.0, kp[i] * h[i], 0.0]
+    return form
+
+
+def acc_form(links, lag, h, lam) -> LinearForm:
+    """ACC (control/plexe.py, Rajamani eq. 6.18) where the gap law applies: u = -(1/h) (v - v_p +
+    lambda (-gap + h v + 2)), the gap and v_p from the radar (now: no delayed term). Not covered:
+    the cruise-control override (u_cc when it is smaller, or beyond the radar's 250 m), a min."""
+    h, lam = (np.broadcast_to(np.asarray(x, dtype=float), (links.n,)) for x in (h, lam))
+    form = LinearForm.zeros(lag)
+    for i in range(1, links.n):
+        form.own_now[i] = [-lam[i] / h[i], -1.0 / h[i] - lam[i], 0.0]  # gap = dx_{i-1} - dx_i
+        form.front_now[i] = [lam[i] / h[i], 1.0 / h[i], 0.0]
+    return form
+
+
+def ploeg_form(links, lag, h, kp, kd, commanded) -> LinearForm:
+    """PLOEG (control/plexe.py; Ploeg et al. 2011): h u' + u = k_p (gap - 2 - h v) + k_d (v_p - v - h a)
+    + a_p, the gap and v_p from the radar, a_p from the predecessor's beacon (its command when
+    ``commanded``). Its state u enters as (h s + 1) on the plant (``filter_lag``). The engine
+    integrates u' over each step (u_k = u_{k-1} + dt u'): the continuous law as dt -> 0."""
+    require_cascade(links)
+    h, kp, kd = (np.broadcast_to(np.asarray(x, dtype=float), (links.n,)) for x in (h, kp, kd))
+    commanded = np.broadcast_to(np.asarray(commanded, dtype=bool), (links.n,))
+    form = replace(LinearForm.zeros(lag), filter_lag=np.array(h, dtype=float))
+    for i in range(1, links.n):
+        form.own_now[i] = [-kp[i], -kp[i] * h[i] - kd[i], -kd[i] * h[i]]
+        form.front_now[i] = [kp[i], kd[i], 0.0]
+        form.front_delayed[i] = [0.0, 0.0, 0.0 if commanded[i] else 1.0]
+        form.front_command[i] = 1.0 if commanded[i] else 0.0
     return form
