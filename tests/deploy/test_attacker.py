@@ -52,6 +52,16 @@ def test_unsigned_forgeries_are_taken_and_move_the_platoon_away_from_its_twin(un
     assert unsigned["twin"]["max_gap_difference"] > 0.5
 
 
+def test_the_page_says_what_the_attacker_did(unsigned):
+    from platoonlab.report.realtime import realtime_section
+
+    att = unsigned["realtime"]["attacker"]
+    html = realtime_section(unsigned["realtime"])
+    assert (f"falsification: {att['forged']} forged beacons sent, {att['forged_accepted']} taken by their receivers"
+            in html)
+    assert "beacons signed (--auth)" in html
+
+
 def test_signed_beacons_reject_every_forgery_and_the_run_is_its_twin(signed):
     att = signed["realtime"]["attacker"]
     assert signed["realtime"]["authenticated"]

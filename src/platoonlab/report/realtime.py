@@ -1,7 +1,8 @@
 """The "Real time" section of a deployed run's page (issue 31): what metrics.json ``realtime``
 measured (deploy/logs.py): deadline misses, loop jitter (how late each step started after
-its deadline on the monotonic schedule), beacon latency, and per link the beacons sent,
-received and lost with their latency and information age."""
+its deadline on the monotonic schedule), beacon latency, what an attacker process did
+(deploy/attacker.py), and per link the beacons sent, received and lost with their latency
+and information age."""
 
 from __future__ import annotations
 
@@ -43,6 +44,16 @@ def realtime_section(rt: dict) -> str:
         summary["injected faults"] = ", ".join(str(f) for f in rt["faults"])
     if rt.get("interrupted"):
         summary["interrupted"] = "yes: stopped before the scenario's end"
+    if "authenticated" in rt:
+        summary["beacons signed (--auth)"] = "yes" if rt["authenticated"] else "no"
+    attacker = rt.get("attacker")
+    if isinstance(attacker, dict) and attacker.get("ran"):
+        flooded = attacker.get("flooded") or {}
+        summary["attacker (its own process)"] = (
+            f"{', '.join(str(a) for a in attacker.get('attacks', []))}: {_count(attacker.get('forged'))} forged "
+            f"beacons sent, {_count(attacker.get('forged_accepted'))} taken by their receivers, "
+            f"{_count(attacker.get('rejected_datagrams'))} datagrams rejected"
+            + (f", {_count(sum(flooded.values()))} flood datagrams" if flooded else ""))
     parts = [kv_table(summary, units={"control period": "s"})]
     links = rt.get("links") or {}
     if isinstance(links, dict) and links:
