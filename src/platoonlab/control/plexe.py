@@ -45,11 +45,25 @@ class Fallback:
     """What to do when a link's information is older than ``max_age`` [s].
 
     kind: "none" (use it anyway), "acc" (the ACC law on the radar, with the controller's
-    ACC parameters), "hold" (keep the last applied command).
+    ACC parameters), "hold" (keep the last applied command), "acc-ramp" (graceful
+    degradation, docs/plexe.md "Graceful degradation"): ACC on a time gap h that starts at
+    the current gap's and grows at ``rate`` [s/s] up to acc_headway; when the links are
+    fresh again, the law's command capped by ACC on an h that shrinks at ``rejoin_rate``
+    [s/s] down to the law's own time gap, then the law alone.
     """
 
     kind: str = "none"
     max_age: float = np.inf
+    rate: float = 0.1
+    rejoin_rate: float = 0.05
+
+
+RAMP_MIN_HEADWAY = 0.1  # [s] smallest ramp time gap: ACC's 1/h gain with a 0.5 s lag stays damped
+RAMP_MIN_SPEED = 0.1  # [m/s] the current gap's time gap (gap - s0) / v needs v > 0
+# [m/s^2] the stale ramp adds the predecessor's radar-measured deceleration beyond this
+# (its own opening transients stay below; tuned on cacc-degradation-braking, 100 seeds:
+# deadband 0 -> min gap 0.03 m, 1 -> 0.52 m, 2 -> one collision run; benchmarks/README.md)
+RAMP_BRAKE_DEADBAND = 1.0
 
 
 def _per_link_index(links: Links, sender_of: np.ndarray) -> np.ndarray:
@@ -91,6 +105,12 @@ class _PlexeBase:
             self.linear = False
 
     def init(self, n_runs: int):
+        """acc-ramp: (2, B, N) the ramp's time gap h [s] (0 while the law drives alone) and the
+        radar's relative speed of the previous step [m/s] (NaN before the first)."""
+        if self.fallback.kind == "acc-ramp":
+            state = np.zeros((2, n_runs, self.links.n))
+            state[1] = np.nan
+            return state
         return None
 
     def _received(self, view: LinkView, role: str) -> np.ndarray:
@@ -116,21 +136,61 @@ class _PlexeBase:
             age = np.maximum(age, np.where(index < 0, 0.0, link_age))
         return age
 
-    def acc_law(self, sensors: Sensors) -> np.ndarray:
-        """Rajamani eq. 6.18 on the radar, with ACC's cruise-control override."""
+    def acc_law(self, sensors: Sensors, h: np.ndarray | None = None, h_gain: np.ndarray | None = None) -> np.ndarray:
+        """Rajamani eq. 6.18 on the radar, with ACC's cruise-control override; time gap
+        ``h`` [s] (B, N), by default acc_headway, and ``h_gain`` in its 1/h gain (default h)."""
         p = self.p
         v = sensors.own[..., SPD]
         v_ahead = v + sensors.rel_speed
-        h = p["acc_headway"]
+        h = p["acc_headway"] if h is None else h
+        h_gain = h if h_gain is None else h_gain
         gap = sensors.gap
         with np.errstate(invalid="ignore"):
-            u_acc = -1.0 / h * (v - v_ahead + p["acc_lambda"] * (-gap + h * v + STANDSTILL))
+            u_acc = -1.0 / h_gain * (v - v_ahead + p["acc_lambda"] * (-gap + h * v + STANDSTILL))
         u_cc = np.clip(-p["cc_kp"] * (v - p["cc_desired_speed"]), -p["cc_decel"], p["cc_accel"])
         return np.where((gap > RADAR_RANGE) | (u_cc < u_acc), u_cc, u_acc)
 
+    def law_headway(self, speed: np.ndarray) -> np.ndarray:
+        """(B, N) the law's time gap at ``speed``: (desired gap - s0) / v, the ramp's end on rejoin."""
+        desired = np.zeros_like(speed)
+        desired[:, 1:] = self.desired_gap(speed[:, 1:])
+        return (desired - STANDSTILL) / np.maximum(speed, RAMP_MIN_SPEED)
+
+    def ramp(self, u: np.ndarray, stale: np.ndarray, sensors: Sensors, state: np.ndarray):
+        """acc-ramp (docs/plexe.md "Graceful degradation"): the command and the next time gap h.
+
+        Stale: h starts (if 0) at the current gap's time gap, grows by rate dt up to
+        acc_headway, and ACC drives on it, with the 1/h gain of the current gap's time gap
+        (tight while close) plus the predecessor's braking (beyond RAMP_BRAKE_DEADBAND)
+        as the radar measures it. Fresh
+        with h > 0: h shrinks by rejoin_rate dt and the law's command is capped by ACC on h;
+        once h is down to the law's own time gap and the cap does not bind, h returns to 0."""
+        f, dt = self.fallback, self.dt
+        h, rel_prev = state
+        v = sensors.own[..., SPD]
+        h_acc = self.p["acc_headway"]
+        # The predecessor's acceleration from the radar: own acceleration + d(rel speed)/dt.
+        a_ahead = sensors.own[..., ACC] + np.where(np.isnan(rel_prev), 0.0, (sensors.rel_speed - rel_prev) / dt)
+        with np.errstate(invalid="ignore"):  # the leader's gap is inf
+            now = np.clip((sensors.gap - STANDSTILL) / np.maximum(v, RAMP_MIN_SPEED), RAMP_MIN_HEADWAY, h_acc)
+        h = np.where(stale & (h == 0.0), now, h)
+        h = np.where(stale, np.minimum(h + f.rate * dt, h_acc), h)
+        rejoining = ~stale & (h > 0.0)
+        h = np.where(rejoining, np.maximum(h - f.rejoin_rate * dt, RAMP_MIN_HEADWAY), h)
+        h_ref = np.where(h > 0.0, h, h_acc)
+        ramped = self.acc_law(sensors, h_ref, np.minimum(h_ref, now))
+        ramped = np.where(stale, ramped + np.minimum(a_ahead + RAMP_BRAKE_DEADBAND, 0.0), ramped)
+        joined = rejoining & (h <= np.maximum(self.law_headway(v), RAMP_MIN_HEADWAY)) & (ramped >= u)
+        u = np.where(stale, ramped, np.where(rejoining, np.minimum(u, ramped), u))
+        h = np.where(joined, 0.0, h)
+        h[:, 0] = 0.0
+        return u, np.stack([h, sensors.rel_speed])
+
     def step(self, view: LinkView, sensors: Sensors, state):
         u = self.law(view, sensors)
-        if self.fallback.kind != "none":
+        if self.fallback.kind == "acc-ramp":
+            u, state = self.ramp(u, self._age(view) > self.fallback.max_age, sensors, state)
+        elif self.fallback.kind != "none":
             stale = self._age(view) > self.fallback.max_age
             if stale.any():
                 backup = self.acc_law(sensors) if self.fallback.kind == "acc" else sensors.own[..., CTL]

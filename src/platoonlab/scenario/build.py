@@ -355,7 +355,8 @@ def _plexe_controller(spec: S.PlexeSpec, links: Links, vehicles: VehicleParams, 
             raise InputError("must be > 0", field=f"controller.{name}")
     params["use_controller_acceleration"] = params["use_controller_acceleration"] != 0
     params["vehicle_length"] = vehicles.length
-    fallback = plexe.Fallback(spec.fallback.kind, spec.fallback.max_age)
+    fallback = plexe.Fallback(spec.fallback.kind, spec.fallback.max_age, spec.fallback.rate,
+                              spec.fallback.rejoin_rate)
     try:
         return plexe.CONTROLLERS[spec.type](links, params, dt, fallback)
     except ValueError as exc:

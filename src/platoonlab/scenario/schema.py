@@ -409,10 +409,13 @@ class AdaptiveSyncSpec(Strict):
 
 
 class FallbackSpec(Strict):
-    kind: Literal["none", "acc", "hold"] = Field(
+    kind: Literal["none", "acc", "hold", "acc-ramp"] = Field(
         "none", description="when a link read by the controller is older than max_age: none (use it), "
-                            "acc (ACC on the radar), hold (keep the last command)")
+                            "acc (ACC on the radar), hold (keep the last command), acc-ramp (ACC on a time "
+                            "gap ramped from the current gap's to acc_headway, a gentle rejoin; docs/plexe.md)")
     max_age: PositiveFloat = Field(0.5, description="information age that triggers the fallback [s]")
+    rate: PositiveFloat = Field(0.1, description="acc-ramp: growth of the time gap while stale [s/s]")
+    rejoin_rate: PositiveFloat = Field(0.05, description="acc-ramp: its shrinking once fresh again [s/s]")
 
 
 def _plexe_fields() -> dict:

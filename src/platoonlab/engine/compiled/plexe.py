@@ -18,8 +18,8 @@ from ...core.jit import kernel, part, maximum, minimum
 ACC_LAW, CACC, PLOEG, FLATBED, CONSENSUS = range(5)
 KINDS = {reference.Acc: ACC_LAW, reference.Cacc: CACC, reference.Ploeg: PLOEG, reference.Flatbed: FLATBED,
          reference.Consensus: CONSENSUS}
-FALLBACK_NONE, FALLBACK_ACC, FALLBACK_HOLD = range(3)
-_FALLBACKS = {"none": FALLBACK_NONE, "acc": FALLBACK_ACC, "hold": FALLBACK_HOLD}
+FALLBACK_NONE, FALLBACK_ACC, FALLBACK_HOLD, FALLBACK_RAMP = range(4)
+_FALLBACKS = {"none": FALLBACK_NONE, "acc": FALLBACK_ACC, "hold": FALLBACK_HOLD, "acc-ramp": FALLBACK_RAMP}
 
 # p: (P, N) per-vehicle parameters, rows named by PARAM; alpha: (5, N) CACC gains;
 # per link (E,): consensus kl, sign, d_h, d_c; per vehicle (N,): links read (-1: none), degree.
@@ -29,7 +29,8 @@ Plexe = namedtuple("Plexe", [
     "kind", "p", "accel_field", "leader_link", "front_link", "uses_leader", "uses_front",
     "fallback", "max_age", "alpha", "kl", "sign", "d_h", "d_c", "degree", "sums",
     "gap", "rel_speed", "gap_noise", "speed_noise", "gap_std", "speed_std", "length", "dt",
-    "front_rows", "leader_rows", "reference_rows", "link_rows"])
+    "front_rows", "leader_rows", "reference_rows", "link_rows", "rate", "rejoin_rate", "ramp_h", "ramp_rel"])
+# acc-ramp: rate, rejoin_rate [s/s]; ramp_h, ramp_rel (B, N) its state (plexe._PlexeBase.init).
 # Radar(gap, rel_speed) (B, N) scratch; gap_noise / speed_noise (B, L, N-1) standard
 # normals of the block (empty without radar noise).
 
@@ -40,6 +41,8 @@ PARAM = ("cc_kp", "cc_accel", "cc_decel", "cc_desired_speed", "acc_headway", "ac
  FLATBED_KA, FLATBED_KV, FLATBED_KP, FLATBED_H, FLATBED_D, CONSENSUS_B) = range(len(PARAM))
 
 RADAR_RANGE, STANDSTILL = reference.RADAR_RANGE, reference.STANDSTILL
+RAMP_MIN_HEADWAY, RAMP_MIN_SPEED = reference.RAMP_MIN_HEADWAY, reference.RAMP_MIN_SPEED
+RAMP_BRAKE_DEADBAND = reference.RAMP_BRAKE_DEADBAND
 
 
 def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
@@ -75,7 +78,9 @@ def pack(controller, n_runs: int, length: np.ndarray, radar_noise) -> Plexe:
         speed_std=float(radar_noise.speed_std) if noisy else 0.0,
         length=owned(length), dt=float(controller.dt),
         front_rows=rows(controller.front_link), leader_rows=rows(controller.leader_link),
-        reference_rows=rows(controller.reference_link if consensus else np.zeros(N, np.int64)), link_rows=rows(np.arange(E)))
+        reference_rows=rows(controller.reference_link if consensus else np.zeros(N, np.int64)), link_rows=rows(np.arange(E)),
+        rate=float(controller.fallback.rate), rejoin_rate=float(controller.fallback.rejoin_rate),
+        ramp_h=np.zeros((n_runs, N)), ramp_rel=np.full((n_runs, N), np.nan))
 
 
 @kernel
@@ -83,7 +88,8 @@ def of_run(c, b):
     return Plexe(c.kind, c.p, c.accel_field, c.leader_link, c.front_link, c.uses_leader, c.uses_front, c.fallback,
                  c.max_age, c.alpha, c.kl, c.sign, c.d_h, c.d_c, c.degree, c.sums[b], c.gap[b],
                  c.rel_speed[b], c.gap_noise[b], c.speed_noise[b], c.gap_std, c.speed_std, c.length, c.dt,
-                 c.front_rows, c.leader_rows, c.reference_rows, c.link_rows)
+                 c.front_rows, c.leader_rows, c.reference_rows, c.link_rows, c.rate, c.rejoin_rate, c.ramp_h[b],
+                 c.ramp_rel[b])
 
 
 @part
@@ -103,12 +109,17 @@ def radar(c, state, step_in_block):
 
 @part
 def acc_law(c, state, i):
+    return acc_law_at(c, state, i, c.p[ACC_HEADWAY, i], c.p[ACC_HEADWAY, i])
+
+
+@part
+def acc_law_at(c, state, i, h, h_gain):
+    """ACC on time gap h with h_gain in its 1/h gain (plexe._PlexeBase.acc_law)."""
     p = c.p
     v = state[i, SPD]
     v_ahead = v + c.rel_speed[i]
-    h = p[ACC_HEADWAY, i]
     gap = c.gap[i]
-    u_acc = -1.0 / h * (v - v_ahead + p[ACC_LAMBDA, i] * (-gap + h * v + STANDSTILL))
+    u_acc = -1.0 / h_gain * (v - v_ahead + p[ACC_LAMBDA, i] * (-gap + h * v + STANDSTILL))
     u_cc = minimum(maximum(-p[CC_KP, i] * (v - p[CC_DESIRED_SPEED, i]), -p[CC_DECEL, i]), p[CC_ACCEL, i])
     return u_cc if (gap > RADAR_RANGE or u_cc < u_acc) else u_acc
 
@@ -172,6 +183,48 @@ def _oldest(c, view, i):
 
 
 @part
+def _law_headway(c, v, i):
+    """The law's time gap at speed v: (desired gap - s0) / v (plexe._PlexeBase.law_headway)."""
+    kind = c.kind
+    if kind == CACC:
+        desired = c.p[SPACING, i]
+    elif kind == PLOEG:
+        desired = STANDSTILL + c.p[PLOEG_H, i] * v
+    else:  # FLATBED (ACC and CONSENSUS read no link: no fallback)
+        desired = c.p[FLATBED_D, i]
+    return (desired - STANDSTILL) / maximum(v, RAMP_MIN_SPEED)
+
+
+@part
+def _ramp(c, state, i, u, stale):
+    """acc-ramp for follower i (plexe._PlexeBase.ramp, the same operations in order)."""
+    h, rel_prev, rel = c.ramp_h[i], c.ramp_rel[i], c.rel_speed[i]
+    v = state[i, SPD]
+    h_acc = c.p[ACC_HEADWAY, i]
+    a_ahead = state[i, ACC] + (0.0 if np.isnan(rel_prev) else (rel - rel_prev) / c.dt)
+    now = minimum(maximum((c.gap[i] - STANDSTILL) / maximum(v, RAMP_MIN_SPEED), RAMP_MIN_HEADWAY), h_acc)
+    if stale and h == 0.0:
+        h = now
+    if stale:
+        h = minimum(h + c.rate * c.dt, h_acc)
+    rejoining = not stale and h > 0.0
+    if rejoining:
+        h = maximum(h - c.rejoin_rate * c.dt, RAMP_MIN_HEADWAY)
+    h_ref = h if h > 0.0 else h_acc
+    ramped = acc_law_at(c, state, i, h_ref, minimum(h_ref, now))
+    if stale:
+        ramped = ramped + minimum(a_ahead + RAMP_BRAKE_DEADBAND, 0.0)
+    joined = rejoining and h <= maximum(_law_headway(c, v, i), RAMP_MIN_HEADWAY) and ramped >= u
+    if stale:
+        u = ramped
+    elif rejoining:
+        u = minimum(u, ramped)
+    c.ramp_h[i] = 0.0 if joined else h
+    c.ramp_rel[i] = rel
+    return u
+
+
+@part
 def command(c, ends, view, snd, direct, state, u):
     """u of every follower of one run (the leader's row 0, set by the engine afterwards).
     The links' copies are read from ``snd``: the view's (one row per link), or, when
@@ -185,6 +238,8 @@ def command(c, ends, view, snd, direct, state, u):
         return
     for i in range(1, u.size):
         value = _law(c, snd, side, state, i)
-        if c.fallback != FALLBACK_NONE and _oldest(c, view, i) > c.max_age:
+        if c.fallback == FALLBACK_RAMP:
+            value = _ramp(c, state, i, value, _oldest(c, view, i) > c.max_age)
+        elif c.fallback != FALLBACK_NONE and _oldest(c, view, i) > c.max_age:
             value = acc_law(c, state, i) if c.fallback == FALLBACK_ACC else state[i, CTL]
         u[i] = value
