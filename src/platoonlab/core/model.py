@@ -38,6 +38,7 @@ class Model:
     radar_noise: object = None  # control.sensors.RadarNoise, or None
     attacks: list = field(default_factory=list)  # platoonlab.attacks objects
     engine: str = "compiled"  # "compiled" (falls back to "numpy" where it cannot run) or "numpy"
+    envelope: object = None  # control.envelope.Envelope: a cap on every follower's command, or None
 
 
 @dataclass

@@ -1,7 +1,8 @@
 """The numpy loop: the closed-loop tick vectorized over runs B and vehicles N.
 
 Each step k:  record state -> beacons/channel (or prescribed delays) -> link view ->
-controller -> leader command -> saturation -> collision check -> integrator.
+controller -> safety envelope (if any) -> leader command -> saturation -> collision check
+-> integrator.
 The beacon of step k carries the state at t_k and the command applied over the previous
 step (the newest command a vehicle has actuated when it samples its beacon).
 
@@ -84,6 +85,8 @@ def simulate_numpy(model: Model, keys: list[RunKey], progress: Callable[[int], N
         view = network.step(k, history)
         sensors = radar.measure(state, k * dt) if needs_radar else radar.own_only(state, k * dt)
         u, ctrl_state = controller.step(view, sensors, ctrl_state)
+        if model.envelope is not None:  # the safety stage after the law (control/envelope.py)
+            model.envelope.apply(state, u)
         u[:, 0] = leader_u[k] - model.leader_gain * state[:, 0, SPD]
         u_raw = u.copy() if takes_raw else u  # only a plant with its own command path needs it
         u = integrator.command(state, u)  # saturation, as the integrator's vehicle applies it

@@ -130,8 +130,23 @@ def _build(sc: S.Scenario, base: Path) -> Model:
         disturbance=_disturbances(sc.disturbances, n, time, base),
         links=links, network=network, controller=controller, desired_gap=desired_gap,
         radar_noise=RadarNoise(sc.sensors.radar_gap_std, sc.sensors.radar_speed_std),
-        attacks=attacks,
+        attacks=attacks, envelope=_envelope(sc.safety, vehicles, grid.dt),
     )
+
+
+def _envelope(spec: S.SafetySpec | None, vehicles: VehicleParams, dt: float):
+    """The safety stage of ``[safety]`` (control/envelope.py), or None."""
+    if spec is None or spec.envelope == "none":
+        return None
+    from ..control.envelope import Envelope
+
+    decel = -vehicles.u_min
+    if np.any(decel <= 0):
+        raise InputError("the envelope needs every vehicle able to brake (u_min < 0)", field="platoon.u_min")
+    ahead = np.concatenate([[np.inf], decel[:-1]]) if spec.predecessor_decel is None else \
+        np.full(vehicles.n, spec.predecessor_decel)
+    return Envelope(standstill=spec.standstill, gain=spec.gain, lag=vehicles.lag, decel=decel, ahead_decel=ahead,
+                    length=vehicles.length, dt=dt)
 
 
 def _controller(sc: S.Scenario, links: Links, vehicles: VehicleParams, dt: float):
@@ -198,6 +213,8 @@ def _leader_profile(spec, base: Path):
         return profiles.Trapezoid(spec.v_initial, spec.v_cruise, spec.v_final, spec.accel, spec.decel,
                                   spec.t_start, spec.cruise_time)
     if isinstance(spec, S.SinusoidLeader):
+        if spec.t_brake is not None:
+            return profiles.Sinusoid(spec.mean, spec.amplitude, spec.frequency, spec.t_start, spec.t_brake, spec.decel)
         return profiles.Sinusoid(spec.mean, spec.amplitude, spec.frequency, spec.t_start)
     if isinstance(spec, S.BrakingLeader):
         if spec.v_final > spec.speed:

@@ -126,6 +126,14 @@ class SinusoidLeader(LeaderBase):
     amplitude: NonNeg = Field(10 / 3.6, description="speed amplitude [m/s] (PLEXE: 10 km/h)")
     frequency: PositiveFloat = Field(0.2, description="[Hz] (PLEXE: 0.2 Hz)")
     t_start: NonNeg = Field(0.0, description="[s]")
+    t_brake: NonNeg | None = Field(None, description="from then on, brake at ``decel`` down to 0 [s] (default: never)")
+    decel: PositiveFloat | None = Field(None, description="deceleration (positive) after t_brake [m/s^2]")
+
+    @model_validator(mode="after")
+    def _braking_pair(self):
+        if (self.t_brake is None) != (self.decel is None):
+            raise ValueError("t_brake and decel go together")
+        return self
 
 
 class BrakingLeader(LeaderBase):
@@ -389,6 +397,20 @@ class PrescribedNetworkSpec(Strict):
 
 
 Network = Annotated[Union[BeaconNetworkSpec, PrescribedNetworkSpec], Field(discriminator="type")]
+
+
+# --------------------------------------------------------------------------- safety
+class SafetySpec(Strict):
+    """The safety envelope (control/envelope.py, docs/safety.md): a cap on every follower's command."""
+
+    envelope: Literal["none", "stopping-distance"] = Field(
+        "stopping-distance", description="none, or stopping-distance: each follower can always stop behind "
+                                         "its predecessor braking at its worst")
+    standstill: NonNeg = Field(1.0, description="gap kept at the stop [m]")
+    gain: PositiveFloat = Field(10.0, description="k: the cap -b_i + k m starts (b_i + u_max_i) / k ahead of "
+                                                  "margin m = 0 [1/s^2]")
+    predecessor_decel: PositiveFloat | None = Field(
+        None, description="worst-case deceleration of every vehicle ahead [m/s^2] (default: its -u_min)")
 
 
 # --------------------------------------------------------------------------- controller
@@ -755,6 +777,7 @@ class Scenario(ScenarioHeader):
                              description="who moves the vehicles: platoonlab (native) or SUMO (co-simulation)")
     sensors: SensorsSpec = SensorsSpec()
     metrics: MetricsSpec = MetricsSpec()
+    safety: SafetySpec | None = Field(None, description="a safety stage after the controller (docs/safety.md)")
 
     @model_validator(mode="after")
     def _physical(self):

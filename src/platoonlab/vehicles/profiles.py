@@ -67,7 +67,8 @@ class Trapezoid:
 
 @dataclass(frozen=True)
 class Sinusoid:
-    """PLEXE's sinusoidal leader: v = mean + amplitude sin(2 pi f (t - t_start)) for t >= t_start.
+    """PLEXE's sinusoidal leader: v = mean + amplitude sin(2 pi f (t - t_start)) for t >= t_start;
+    from ``t_brake`` on (if finite), braking at ``decel`` [m/s^2] from the speed reached down to 0.
 
     Defaults are PLEXE's: 100 km/h +- 10 km/h at 0.2 Hz.
     """
@@ -76,6 +77,8 @@ class Sinusoid:
     amplitude: float = 10 * KMH
     frequency: float = 0.2
     t_start: float = 0.0
+    t_brake: float = np.inf
+    decel: float = 0.0
 
     def reference(self, time: np.ndarray):
         w = 2 * np.pi * self.frequency
@@ -83,6 +86,12 @@ class Sinusoid:
         phase = w * (time - self.t_start)
         v = self.mean + np.where(on, self.amplitude * np.sin(phase), 0.0)
         a = np.where(on, self.amplitude * w * np.cos(phase), 0.0)
+        if np.isfinite(self.t_brake):
+            t0 = self.t_brake
+            v0 = self.mean + (self.amplitude * np.sin(w * (t0 - self.t_start)) if t0 >= self.t_start else 0.0)
+            braking = time >= t0
+            v = np.where(braking, np.maximum(v0 - self.decel * (time - t0), 0.0), v)
+            a = np.where(braking & (v > 0.0), -self.decel, np.where(braking, 0.0, a))
         return v, a
 
 

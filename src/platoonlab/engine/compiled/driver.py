@@ -25,7 +25,7 @@ from ...core.model import Model, SimResult
 from ...core.rng import RunKey
 from ...network.beacons import BeaconConfig
 from ...network.prescribed import PrescribedDelays
-from . import adaptive, laws, plant, plexe, records, resilient
+from . import adaptive, envelope, laws, plant, plexe, records, resilient
 from ._arrays import owned
 from ...core.jit import separately_cached
 from .loop import Collisions, Recording, run_block
@@ -104,6 +104,7 @@ class CompiledRun:
         if actuator:
             lag_w = lag_w + actuator_offsets(actuator, grid.time, N)
         self.plant, self.zoh, self.lag = plant.pack(model, lag_w)
+        self.envelope = envelope.pack(model.envelope)
 
         noisy_radar = self.radar is not None and self.radar.noise is not None
         walks = 0 if self.delays is None else self.delays.walk.shape[1]
@@ -254,7 +255,7 @@ class CompiledRun:
             for a, b, medium in self._calls(first, last):
                 tick(a, b, k0, k1, self.n_steps, self.dt, self.next_step, self.history, self.ends, self.view,
                      beacons, prescribed, self.payload, self.adaptive, self.resilient, plexe_block, law_block,
-                     self.plant, self.zoh, self.lag, self.u, self.collisions, self.recording, medium)
+                     self.plant, self.zoh, self.lag, self.envelope, self.u, self.collisions, self.recording, medium)
 
         while True:
             self._over_runs(work, pool)

@@ -2,7 +2,7 @@
 at a time, over a block of steps.
 
 Per step k of run b, in the reference's order: link view (beacons or prescribed delays,
-payload attacks) -> controller -> leader command and saturation -> collision check ->
+payload attacks) -> controller -> safety envelope -> leader command and saturation -> collision check ->
 recording -> integrator into the history slot of step k+1.
 
 Arguments that do not apply are None (e.g. ``resilient`` for a CACC run, ``lag`` for the
@@ -16,6 +16,7 @@ from collections import namedtuple
 
 from ...core.history import CTL
 from . import adaptive as adaptive_kernels
+from . import envelope as envelope_kernels
 from . import laws as law_kernels
 from . import plant as plant_kernels
 from . import plexe as plexe_kernels
@@ -72,7 +73,7 @@ def record(rec, state, view, u, row):
 
 @kernel
 def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, ends, view, beacons, prescribed,
-              payload, adaptive, resilient, plexe, law, plant, zoh, lag, u, collisions, recording, medium):
+              payload, adaptive, resilient, plexe, law, plant, zoh, lag, envelope, u, collisions, recording, medium):
     """Advance runs [first_run, last_run) from next_step[b] up to step ``stop`` (excluded).
 
     ``medium``: the frame level's medium of the one run given (network.FrameRun), else None.
@@ -134,6 +135,8 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
             if law is not None:
                 law_kernels.step(law_b, v, state, k, k - k0, dt, u_b)
             v.n_changed[0] = 0  # the controller has read this step's new copies
+            if envelope is not None:  # the safety stage after the law
+                envelope_kernels.apply(envelope, state, u_b)
             plant_kernels.leader_command(plant, state, k, u_b)
             if zoh is not None:  # one of zoh and lag: each test prunes where its argument is None
                 if adaptive is None:
