@@ -12,6 +12,7 @@ from ..network.beacons import BeaconConfig
 from ..network.topology import Links
 from ..scenario.build import beacon_network
 from .crossing import CrossingVehicle, FiniteTimeGains
+from .guard import StaleGuard
 from .detection import CrossingDetection
 from .geometry import ARMS, TURNS, Junction, Route
 from ..scenario.junction import MODELS, JunctionScenario
@@ -25,6 +26,11 @@ def junction_of(sc: JunctionScenario) -> Junction:
 def gains_of(sc: JunctionScenario) -> FiniteTimeGains:
     c = sc.control
     return FiniteTimeGains(c.alpha, c.exponents, c.k_p, c.k_v, c.k_c, c.crossing_speed, c.margin)
+
+
+def guard_of(sc: JunctionScenario) -> StaleGuard | None:
+    g = sc.control.guard
+    return None if g is None else StaleGuard(g.stop_gap, g.share)
 
 
 def detection_of(sc: JunctionScenario) -> CrossingDetection | None:

@@ -51,7 +51,8 @@ from ..core.rng import RunKey
 from ..network.beacons import BeaconConfig, BeaconNetwork
 from ..network.topology import Links
 from .detection import CrossingDetection, VirtualPlatoonDetection
-from .geometry import Junction, Route
+from .geometry import Junction, Route, conflict_table
+from .guard import StaleGuard, guard_commands, safe_age
 
 
 @dataclass(frozen=True)
@@ -119,11 +120,12 @@ class CrossingResult:
 def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains: FiniteTimeGains, dt: float,
                       duration: float, beacons: BeaconConfig, keys: list[RunKey], coordinated: bool = True,
                       record_every: int = 1, attacks: list | None = None,
-                      detection: CrossingDetection | None = None) -> CrossingResult:
+                      detection: CrossingDetection | None = None, guard: StaleGuard | None = None) -> CrossingResult:
     """Simulate the crossing for the replicas ``keys``; ``attacks``: payload and channel
     attacks of :mod:`platoonlab.attacks` on the beacons (positions are x, speeds v);
     ``detection``: the members run Algorithm 1 on each other's beacons (junction/detection.py)
-    and, with mitigation, drop flagged members from the consensus (the virtual leader stays)."""
+    and, with mitigation, drop flagged members from the consensus (the virtual leader stays);
+    ``guard``: members stop before the CA on stale information (junction/guard.py)."""
     n, n_runs = len(vehicles), len(keys)
     K = int(round(duration / dt))
     s_in = np.array([v.route.s_in for v in vehicles])
@@ -132,6 +134,9 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
     a_min, a_max = np.array([v.a_min for v in vehicles]), np.array([v.a_max for v in vehicles])
     v_max, v_des = np.array([v.v_max for v in vehicles]), np.array([v.v_des for v in vehicles])
     slot = inside + length + gains.margin  # how far rank r+1 trails rank r
+    if guard is not None:
+        conflicts = conflict_table([veh.route for veh in vehicles])
+        tau_safe = safe_age(gains.margin, a_min, a_max)
 
     state = np.zeros((n_runs, n, 4))  # [x, v, a, u] with x relative to the CA entry
     state[..., 0] = np.array([v.s0 for v in vehicles]) - s_in
@@ -211,6 +216,9 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
             target = leader_x[:, None] - offset  # the virtual leader: no delay
             lead = gains.k_p * sig(x - target, exp_pos) + gains.k_v * sig(v - gains.crossing_speed, exp_vel)
             u = np.where(member, -(consensus + lead), u)
+            if guard is not None:
+                u = guard_commands(guard, u, x, v, member, rank, xj, vj, view.age, rec_i, snd_j, conflicts,
+                                   tau_safe, a_min, length, inside)
         u = np.clip(u, a_min, a_max)
         if k % record_every == 0:
             out["s"][row], out["v"][row], out["a"][row], out["rank"][row] = x + s_in, v, u, rank

@@ -12,7 +12,7 @@ from ..core.rng import RunKey
 from ..core.timegrid import TimeGrid
 from ..scenario.build import attack_models
 from ..scenario.load import LoadedScenario
-from .build import detection_of, gains_of, junction_of, network_of, vehicles_of
+from .build import detection_of, gains_of, guard_of, junction_of, network_of, vehicles_of
 from .crossing import CrossingResult, simulate_crossing
 from .metrics import aggregate_detection, crossing_metrics, liar_starts, occupancy
 
@@ -44,7 +44,7 @@ def execute_junction(loaded: LoadedScenario, progress=None, runs: range | None =
                  if getattr(a, "targets", None) == "all" else a for a in sc.attacks]
         attacks = attack_models(specs, len(vehicles), grid_of(sc))
         res = simulate_crossing(junction, vehicles, gains, sim.dt, sim.duration, net, [key], coordinated, every,
-                                attacks, detection_of(sc))
+                                attacks, detection_of(sc), guard_of(sc))
         base = None
         if sc.baseline and coordinated:
             base = simulate_crossing(junction, vehicles, gains, sim.dt, sim.duration, net, [key], False, every,

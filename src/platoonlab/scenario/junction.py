@@ -65,6 +65,14 @@ class RandomArrivals(Strict):
     turns: list[Prob] = Field([0.6, 0.2, 0.2], min_length=3, max_length=3, description="straight, right, left")
 
 
+class GuardSpec(Strict):
+    """The stale-information guard (junction/guard.py, docs/junction.md)."""
+
+    stop_gap: NonNeg = Field(1.0, description="stop line this far before the CA [m]")
+    share: Annotated[float, Field(gt=0, le=1)] = Field(0.5, description="brake once stopping at the line needs "
+                                                                       "this share of |a_min| [-]")
+
+
 class ControlSpec(Strict):
     type: Literal["virtual-platoon", "uncoordinated"]
     alpha: Annotated[float, Field(gt=0, lt=1)] = Field(0.6, description="finite-time exponent alpha in (0, 1)")
@@ -74,6 +82,8 @@ class ControlSpec(Strict):
     k_c: PositiveFloat = Field(0.5, description="cruise speed gain [1/s]")
     crossing_speed: PositiveFloat = Field(10.0, description="common speed v* of the virtual platoon [m/s]")
     margin: NonNeg = Field(4.0, description="between one vehicle clearing the CA and the next entering [m]")
+    guard: GuardSpec | None = Field(None, description="stop before the CA on stale information about a "
+                                                     "conflicting vehicle crossing first (docs/junction.md)")
 
 
 class DetectionSpec(Strict):
