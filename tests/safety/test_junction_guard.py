@@ -69,3 +69,21 @@ def test_guard_leaves_fresh_proven_or_non_conflicting_cases_alone():
     assert _pair(-12.0, 10.0, 3.0, 1.0, 2.0, rank_i=0, rank_j=1) == 0.0  # i crosses first
     assert _pair(-40.0, 10.0, 3.0, 1.0, 2.0) == 0.0  # far: stopping needs < share |a_min| yet
     assert _pair(-5.0, 10.0, 3.0, 1.0, 2.0) == 0.0  # cannot stop before the CA: committed
+
+
+@pytest.mark.slow
+def test_junction_stale_guard_removes_the_conflicts_of_junction_stale():
+    """Runs 25 and 30 of junction-stale conflict (found by a sweep of runs 0-33: 25, 30 and
+    33 do); with the guard neither does, and every vehicle still clears the CA."""
+    from platoonlab.junction.metrics import crossing_metrics
+    from platoonlab.junction.run import execute_junction
+    from platoonlab.scenario.load import load
+
+    runs = range(25, 31, 5)
+    plain = execute_junction(load("junction-stale", ["baseline=false"]), runs=runs).results
+    guarded = execute_junction(load("junction-stale-guard", ["baseline=false"]), runs=runs).results
+    for before, after in zip(plain, guarded):
+        assert crossing_metrics(before)["conflicts"] >= 1
+        m = crossing_metrics(after)
+        assert m["conflicts"] == 0
+        assert m["cleared"] == len(after.vehicles)
