@@ -5,7 +5,8 @@ graceful degradation (acc-ramp fallback) and the safety envelope.
 
 Junction rows (--junction-runs): conflicts (two conflicting vehicles in the CA at once),
 the smallest time between one vehicle leaving the CA and the next entering, the vehicles
-that cleared the CA within the run, the mean travel-time delay.
+that cleared the CA within the run, the mean time at which a vehicle leaves the CA (no
+uncoordinated baseline is run, so no travel-time delay).
 
 Each platoon row: the built-in (with its overrides), runs (seeds seed .. seed + runs - 1 of the
 scenario's seed), the runs with at least one collision, the collision events, the smallest
@@ -54,7 +55,16 @@ def measure_junction(name: str, runs: int) -> dict:
     m = out.metrics["overall"]
     return {"scenario": name, "runs": runs, "conflicts": m["conflicts"], "min_crossing_gap": m["min_crossing_gap"],
             "min_conflicting_gap": min_conflicting_gap(out.results), "cleared": m["cleared"],
-            "mean_delay": m.get("mean_delay"), "wall_s": time.perf_counter() - start}
+            "mean_exit": mean_exit(out.results), "wall_s": time.perf_counter() - start}
+
+
+def mean_exit(results) -> float:
+    """Mean time [s] at which a vehicle leaves the CA (the guard's cost: its waits)."""
+    import numpy as np
+
+    from platoonlab.junction.metrics import occupancy
+
+    return float(np.nanmean(np.concatenate([occupancy(res)[..., 1].ravel() for res in results])))
 
 
 def min_conflicting_gap(results) -> float:
@@ -91,13 +101,13 @@ def main() -> None:
               f"{row['min_gap']:.2f} | {row['peak_decel']:.2f} | {row['wall_s']:.1f} |", flush=True)
     if args.junction_runs:
         print("\n| scenario | runs | conflicts | min gap, conflicting pairs [s] | min gap, any pair [s] | vehicles cleared "
-              "| mean delay [s] | wall [s] |")
+              "| mean CA exit [s] | wall [s] |")
         print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for name in JUNCTION if args.junction_runs else []:
         row = measure_junction(name, args.junction_runs)
         rows.append(row)
         print(f"| {name} | {row['runs']} | {row['conflicts']} | {row['min_conflicting_gap']:.2f} | "
-              f"{row['min_crossing_gap']:.2f} | {row['cleared']} of {16 * row['runs']} | {row['mean_delay']:.1f} | "
+              f"{row['min_crossing_gap']:.2f} | {row['cleared']} of {16 * row['runs']} | {row['mean_exit']:.1f} | "
               f"{row['wall_s']:.0f} |", flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=2) + "\n")

@@ -124,6 +124,7 @@ def test_margin_of_a_hand_computed_state():
     state[0, :, 1] = 20.0
     assert env.margin(state)[0, 0] == pytest.approx(26.0 - 1.0 - 0.2 - 400 / 16 + 400 / 18)
     u = np.array([[0.0, 2.0]])
-    env.apply(state, u)
+    capped = env.apply(state, u)
     m = 26.0 - 1.0 - 0.2 - 400 / 16 + 400 / 18
-    assert u[0, 1] == pytest.approx(min(2.0, max(-8.0 + 10.0 * m, -8.0)))
+    assert capped[0, 1] == pytest.approx(min(2.0, max(-8.0 + 10.0 * m, -8.0)))
+    assert u[0, 1] == 2.0  # the law's array is left alone

@@ -59,11 +59,12 @@ class Envelope:
         return gap - self.standstill - v[:, 1:] * self.dt - own + ahead
 
     def apply(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Cap the (B, N) commands ``u`` in place (docs eq. S4); returns ``u``."""
+        """The (B, N) commands ``u`` capped (docs eq. S4), a new array: a law may keep ``u``."""
         b = self.decel[1:]
         cap = np.maximum(-b + self.gain * self.margin(state), -b)
-        np.minimum(u[:, 1:], cap, out=u[:, 1:])
-        return u
+        capped = u.copy()
+        np.minimum(capped[:, 1:], cap, out=capped[:, 1:])
+        return capped
 
 
 def _stop_terms(v, a, lag, b):

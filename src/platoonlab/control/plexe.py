@@ -3,7 +3,8 @@
 Equations and default parameters are those of SUMO's CC model (PLEXE); every gain is a
 per-vehicle array (heterogeneous platoons), any topology can feed the controllers that
 use several neighbours, and a link whose information is older than ``max_age`` makes the
-controller fall back (to ACC on the radar, or to holding its last command).
+controller fall back (to ACC on the radar, to holding its last command, or gracefully to
+ACC through a time-gap ramp: ``Fallback``, docs/plexe.md "Graceful degradation").
 
 Notation for follower i: v, a its speed and actual acceleration, u_prev its last applied
 command; gap and v_ahead = v + rel_speed from the radar (no network delay); v_p, a_p and
@@ -162,9 +163,9 @@ class _PlexeBase:
         Stale: h starts (if 0) at the current gap's time gap, grows by rate dt up to
         acc_headway, and ACC drives on it, with the 1/h gain of the current gap's time gap
         (tight while close) plus the predecessor's braking (beyond RAMP_BRAKE_DEADBAND)
-        as the radar measures it. Fresh
-        with h > 0: h shrinks by rejoin_rate dt and the law's command is capped by ACC on h;
-        once h is down to the law's own time gap and the cap does not bind, h returns to 0."""
+        as the radar measures it. Fresh with h > 0: h shrinks by rejoin_rate dt and the
+        law's command is capped by ACC on h; once h is down to the law's own time gap and
+        the cap does not bind, h returns to 0."""
         f, dt = self.fallback, self.dt
         h, rel_prev = state
         v = sensors.own[..., SPD]
@@ -172,13 +173,13 @@ class _PlexeBase:
         # The predecessor's acceleration from the radar: own acceleration + d(rel speed)/dt.
         a_ahead = sensors.own[..., ACC] + np.where(np.isnan(rel_prev), 0.0, (sensors.rel_speed - rel_prev) / dt)
         with np.errstate(invalid="ignore"):  # the leader's gap is inf
-            now = np.clip((sensors.gap - STANDSTILL) / np.maximum(v, RAMP_MIN_SPEED), RAMP_MIN_HEADWAY, h_acc)
-        h = np.where(stale & (h == 0.0), now, h)
+            h_gap = np.clip((sensors.gap - STANDSTILL) / np.maximum(v, RAMP_MIN_SPEED), RAMP_MIN_HEADWAY, h_acc)
+        h = np.where(stale & (h == 0.0), h_gap, h)
         h = np.where(stale, np.minimum(h + f.rate * dt, h_acc), h)
         rejoining = ~stale & (h > 0.0)
         h = np.where(rejoining, np.maximum(h - f.rejoin_rate * dt, RAMP_MIN_HEADWAY), h)
         h_ref = np.where(h > 0.0, h, h_acc)
-        ramped = self.acc_law(sensors, h_ref, np.minimum(h_ref, now))
+        ramped = self.acc_law(sensors, h_ref, np.minimum(h_ref, h_gap))
         ramped = np.where(stale, ramped + np.minimum(a_ahead + RAMP_BRAKE_DEADBAND, 0.0), ramped)
         joined = rejoining & (h <= np.maximum(self.law_headway(v), RAMP_MIN_HEADWAY)) & (ramped >= u)
         u = np.where(stale, ramped, np.where(rejoining, np.minimum(u, ramped), u))

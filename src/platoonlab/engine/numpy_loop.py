@@ -86,7 +86,7 @@ def simulate_numpy(model: Model, keys: list[RunKey], progress: Callable[[int], N
         sensors = radar.measure(state, k * dt) if needs_radar else radar.own_only(state, k * dt)
         u, ctrl_state = controller.step(view, sensors, ctrl_state)
         if model.envelope is not None:  # the safety stage after the law (control/envelope.py)
-            model.envelope.apply(state, u)
+            u = model.envelope.apply(state, u)
         u[:, 0] = leader_u[k] - model.leader_gain * state[:, 0, SPD]
         u_raw = u.copy() if takes_raw else u  # only a plant with its own command path needs it
         u = integrator.command(state, u)  # saturation, as the integrator's vehicle applies it

@@ -202,16 +202,16 @@ def _ramp(c, state, i, u, stale):
     v = state[i, SPD]
     h_acc = c.p[ACC_HEADWAY, i]
     a_ahead = state[i, ACC] + (0.0 if np.isnan(rel_prev) else (rel - rel_prev) / c.dt)
-    now = minimum(maximum((c.gap[i] - STANDSTILL) / maximum(v, RAMP_MIN_SPEED), RAMP_MIN_HEADWAY), h_acc)
+    h_gap = minimum(maximum((c.gap[i] - STANDSTILL) / maximum(v, RAMP_MIN_SPEED), RAMP_MIN_HEADWAY), h_acc)
     if stale and h == 0.0:
-        h = now
+        h = h_gap
     if stale:
         h = minimum(h + c.rate * c.dt, h_acc)
     rejoining = not stale and h > 0.0
     if rejoining:
         h = maximum(h - c.rejoin_rate * c.dt, RAMP_MIN_HEADWAY)
     h_ref = h if h > 0.0 else h_acc
-    ramped = acc_law_at(c, state, i, h_ref, minimum(h_ref, now))
+    ramped = acc_law_at(c, state, i, h_ref, minimum(h_ref, h_gap))
     if stale:
         ramped = ramped + minimum(a_ahead + RAMP_BRAKE_DEADBAND, 0.0)
     joined = rejoining and h <= maximum(_law_headway(c, v, i), RAMP_MIN_HEADWAY) and ramped >= u
