@@ -126,6 +126,14 @@ class SinusoidLeader(LeaderBase):
     amplitude: NonNeg = Field(10 / 3.6, description="speed amplitude [m/s] (PLEXE: 10 km/h)")
     frequency: PositiveFloat = Field(0.2, description="[Hz] (PLEXE: 0.2 Hz)")
     t_start: NonNeg = Field(0.0, description="[s]")
+    t_brake: NonNeg | None = Field(None, description="from then on, brake at ``decel`` down to 0 [s] (default: never)")
+    decel: PositiveFloat | None = Field(None, description="deceleration (positive) after t_brake [m/s^2]")
+
+    @model_validator(mode="after")
+    def _braking_pair(self):
+        if (self.t_brake is None) != (self.decel is None):
+            raise ValueError("t_brake and decel go together")
+        return self
 
 
 class BrakingLeader(LeaderBase):
@@ -509,6 +517,20 @@ class PrescribedNetworkSpec(Strict):
 Network = Annotated[Union[BeaconNetworkSpec, PrescribedNetworkSpec], Field(discriminator="type")]
 
 
+# --------------------------------------------------------------------------- safety
+class SafetySpec(Strict):
+    """The safety envelope (control/envelope.py, docs/safety.md): a cap on every follower's command."""
+
+    envelope: Literal["none", "stopping-distance"] = Field(
+        "stopping-distance", description="none, or stopping-distance: each follower can always stop behind "
+                                         "its predecessor braking at its worst")
+    standstill: NonNeg = Field(1.0, description="gap kept at the stop [m]")
+    gain: PositiveFloat = Field(10.0, description="k: the cap -b_i + k m starts (b_i + u_max_i) / k ahead of "
+                                                  "margin m = 0 [1/s^2]")
+    predecessor_decel: PositiveFloat | None = Field(
+        None, description="worst-case deceleration of every vehicle ahead [m/s^2] (default: its -u_min)")
+
+
 # --------------------------------------------------------------------------- controller
 Gains = Annotated[list[float], Field(min_length=3, max_length=3)]
 
@@ -527,10 +549,13 @@ class AdaptiveSyncSpec(Strict):
 
 
 class FallbackSpec(Strict):
-    kind: Literal["none", "acc", "hold"] = Field(
+    kind: Literal["none", "acc", "hold", "acc-ramp"] = Field(
         "none", description="when a link read by the controller is older than max_age: none (use it), "
-                            "acc (ACC on the radar), hold (keep the last command)")
+                            "acc (ACC on the radar), hold (keep the last command), acc-ramp (ACC on a time "
+                            "gap ramped from the current gap's to acc_headway, a gentle rejoin; docs/plexe.md)")
     max_age: PositiveFloat = Field(0.5, description="information age that triggers the fallback [s]")
+    rate: PositiveFloat = Field(0.1, description="acc-ramp: growth of the time gap while stale [s/s]")
+    rejoin_rate: PositiveFloat = Field(0.05, description="acc-ramp: its shrinking once fresh again [s/s]")
 
 
 def _plexe_fields() -> dict:
@@ -829,6 +854,7 @@ class Scenario(ScenarioHeader):
                              description="who moves the vehicles: platoonlab (native) or SUMO (co-simulation)")
     sensors: SensorsSpec = SensorsSpec()
     metrics: MetricsSpec = MetricsSpec()
+    safety: SafetySpec | None = Field(None, description="a safety stage after the controller (docs/safety.md)")
 
     @model_validator(mode="after")
     def _physical(self):
