@@ -13,8 +13,13 @@ from platoonlab.core.errors import InputError
 from platoonlab.deploy.launcher import DeployOptions, deploy
 
 # 4 vehicles, 3 s; vehicle 1's position claimed 5 m ahead from t = 0.5 s, to its follower 2.
+# A 20 ms emulated latency: the genuine beacon and its forgery (t_gen + 1 ns) are delivered
+# in that order at the same step, whatever the processes' order on the cores. (Without it
+# the forgery races the genuine beacon: a receiver that read before the forgery came uses
+# the genuine one, then the next genuine one; under load that is most steps.)
 ATTACK = 'attacks=[{ type = "falsification", targets = [1], field = "position", offset = 5.0, start = 0.5 }]'
-OVERRIDES = ["platoon.followers=3", "leader.t_start=0.3", "leader.v_cruise=22.0", "leader.accel=2.0", ATTACK]
+OVERRIDES = ["platoon.followers=3", "leader.t_start=0.3", "leader.v_cruise=22.0", "leader.accel=2.0", ATTACK,
+             'network.latency={ type = "constant", value = 0.02 }']
 
 
 def _deployed(tmp_path, auth: bool) -> dict:
