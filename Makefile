@@ -51,8 +51,10 @@ demo: $(VENV)/.report
 	$(WRITE_BYTECODE) $(BIN)/platoonlab run lpf-trapezoid --out $(DEMO_OUT)
 	@echo "report: $(DEMO_OUT)/report.html"
 
+# Three workers on two cores: a fifth of the suite waits on wall-clock time (deployed runs
+# on real sockets, SUMO servers, subprocesses), and a third worker fills those waits.
 test: $(VENV)/.test
-	$(WRITE_BYTECODE) $(BIN)/python -m pytest -n 2 --durations=15
+	$(WRITE_BYTECODE) $(BIN)/python -m pytest -n 3 --durations=15
 
 bench: $(VENV)/.test
 	$(WRITE_BYTECODE) $(BIN)/python benchmarks/throughput.py
