@@ -109,12 +109,9 @@ def test_a_replay_forgery_carries_the_state_recorded_lag_seconds_before():
 def test_over_multicast_the_attacker_joins_the_group_and_signed_beacons_still_hold(tmp_path):
     """Every vehicle and the attacker members of one group on loopback: the same forgeries,
     and --auth rejects them all."""
-    import socket
+    from platoonlab.deploy.launcher import free_loopback_ports
 
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    (_, port), = free_loopback_ports(1)
     peers = tmp_path / "peers.toml"
     peers.write_text(f'multicast = "239.255.42.9:{port}"\ninterface = "127.0.0.1"\n')
     out = tmp_path / "run"

@@ -82,6 +82,18 @@ def test_loopback_socket_carries_a_beacon_with_a_kernel_timestamp():
         tx.close()
 
 
+def _until_each_received(socks, tries: int = 200) -> dict[int, list]:
+    """What each socket received, polled until every one has something (or ~1 s passed)."""
+    got = {i: [] for i in range(len(socks))}
+    for _ in range(tries):
+        for i, s in enumerate(socks):
+            got[i] += s.receive_all(time.time_ns())
+        if all(got.values()):
+            break
+        time.sleep(0.005)
+    return got
+
+
 def test_loopback_broadcast_reaches_every_vehicle_socket():
     probe = BeaconSocket(("127.0.0.1", 0))
     port = probe.sock.getsockname()[1]
@@ -90,13 +102,7 @@ def test_loopback_broadcast_reaches_every_vehicle_socket():
     try:
         b = wire.Beacon(1, 9, time.time_ns(), (1.0, 2.0, 3.0, 4.0), 5.0)
         socks[1].send(wire.encode(b), [("127.255.255.255", port)])
-        got = {i: [] for i in range(3)}
-        for _ in range(200):
-            for i, s in enumerate(socks):
-                got[i] += s.receive_all(time.time_ns())
-            if all(got.values()):
-                break
-            time.sleep(0.005)
+        got = _until_each_received(socks)
         for i in range(3):  # one copy each, the sender's own included (its Inbox ignores it)
             assert [wire.decode(d) for d, _ in got[i]] == [b]
     finally:
@@ -114,13 +120,7 @@ def test_loopback_multicast_reaches_every_member_of_the_group():
     try:
         b = wire.Beacon(2, 4, time.time_ns(), (1.0, 2.0, 3.0, 4.0), 5.0)
         socks[2].send(wire.encode(b), [group])
-        got = {i: [] for i in range(3)}
-        for _ in range(200):
-            for i, s in enumerate(socks):
-                got[i] += s.receive_all(time.time_ns())
-            if all(got.values()):
-                break
-            time.sleep(0.005)
+        got = _until_each_received(socks)
         for i in range(3):  # one copy each, the sender's own looped back
             assert [wire.decode(d) for d, _ in got[i]] == [b]
         assert outsider.receive_all(time.time_ns()) == []

@@ -211,8 +211,9 @@ def outcome(log_dir: Path, vehicles: list[int]) -> dict:
         mine = forged[forged["receiver"] == r]
         if packets is None or (mine.size == 0 and str(r) not in flooded):
             continue
-        sent = {(int(s), int(t)) for s, t in zip(mine["sender"], mine["t_gen"])}
-        got = np.array([(int(s), int(t)) in sent for s, t in zip(packets["sender"], packets["t_gen"])], bool)
+        got = np.zeros(packets.size, bool)  # the packets that are forgeries sent to r: by sender, then t_gen mark
+        for sender in np.unique(mine["sender"]):
+            got |= (packets["sender"] == sender) & np.isin(packets["t_gen"], mine["t_gen"][mine["sender"] == sender])
         end = log_dir / f"vehicle{r}.end.json"
         ended = json.loads(end.read_text()) if end.is_file() else {}
         receivers[str(r)] = {"forged_sent": int(mine.size), "forged_received": int(got.sum()),
