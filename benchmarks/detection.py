@@ -64,13 +64,13 @@ class Calibration:
 
     def __init__(self):
         self.samples: list[np.ndarray] = []
-        self._original = predictive.PredictiveResilientConsensus.detect
+        self._original = predictive.PredictiveResilientConsensus.step
 
     def __enter__(self):
         original = self._original
         kernels = predictive._kernels()
 
-        def wrapped(controller, view, sensors, gamma, state):
+        def wrapped(controller, view, sensors, state):
             h, implied = np.empty(state.last_gen.shape), np.empty(state.last_gen.shape)
             kernels.implied_changes(controller.can_flag, controller.kernel_arrays(state),
                                     np.moveaxis(view.sender, 0, -1), np.asarray(view.age, dtype=float), sensors.time,
@@ -78,13 +78,13 @@ class Calibration:
             seen = ~np.isnan(h)
             if seen.any():
                 self.samples.append(np.stack([h[seen], implied[seen]]))
-            return original(controller, view, sensors, gamma, state)
+            return original(controller, view, sensors, state)
 
-        predictive.PredictiveResilientConsensus.detect = wrapped
+        predictive.PredictiveResilientConsensus.step = wrapped
         return self
 
     def __exit__(self, *exc):
-        predictive.PredictiveResilientConsensus.detect = self._original
+        predictive.PredictiveResilientConsensus.step = self._original
 
     def table(self) -> list[dict]:
         h, d = np.concatenate(self.samples, axis=1) if self.samples else np.zeros((2, 0))

@@ -33,7 +33,7 @@ def test_without_manoeuvres_the_loop_is_the_fixed_cacc_platoon(engine):
 
 
 def test_the_fixed_model_gives_every_row_the_compiled_kernel_packs():
-    from platoonlab.engine.compiled.plexe import PARAM
+    from platoonlab.control.plexe_kernels import PARAM
     from platoonlab.manoeuvres import fixed
 
     assert set(fixed._UNUSED) | {"spacing"} == set(PARAM)

@@ -31,36 +31,42 @@ def _gaps(result):
 
 
 def test_ramp_time_gap_starts_at_the_gap_grows_at_rate_and_stops_at_acc_headway():
-    """Drive the numpy reference's ramp by hand: stale from step 0 at the CACC gap."""
+    """Drive the controller by hand: every link stale from step 0 at the CACC gap, then fresh."""
     model, _ = _run(["simulation.duration=1"], engine="numpy")
     ctl = model.controller
     from platoonlab.control.sensors import Sensors
+    from platoonlab.network.view import LinkView
 
-    n = model.vehicles.n
+    n, E = model.vehicles.n, model.links.size
     own = np.zeros((1, n, 4))
     own[..., 1] = 25.0
     sensors = Sensors(own=own, gap=np.full((1, n), 5.0), rel_speed=np.zeros((1, n)))
     sensors.gap[:, 0] = np.inf
+    copies = np.zeros((4, 1, E))
+    copies[1] = 25.0  # the neighbours' beacons: 25 m/s, no acceleration
+
+    def view(age):
+        return LinkView(sender=copies, own=copies.copy(), age=np.full((1, E), age))
+
+    stale, fresh = view(10.0 * ctl.fallback.max_age), view(0.0)
     state = ctl.init(1)
-    stale = np.ones((1, n), bool)
     rate, dt, h_acc = ctl.fallback.rate, ctl.dt, ctl.p["acc_headway"][1]
     history = []
     for _ in range(1000):
-        u, state = ctl.ramp(np.zeros((1, n)), stale, sensors, state)
-        history.append(state[0, 0, 1])
+        _, state = ctl.step(stale, sensors, state)
+        history.append(state.h[0, 1])
     h = np.array(history)
     assert h[0] == pytest.approx((5.0 - STANDSTILL) / 25.0 + rate * dt)
     assert np.all(np.diff(h) <= rate * dt + 1e-15) and np.all(np.diff(h) >= 0.0)
     assert h[-1] == pytest.approx(h_acc)
     # fresh again: h shrinks at rejoin_rate, never below the floor, then returns to 0
-    fresh = np.zeros((1, n), bool)
     sensors.gap[:, 1:] = 30.0  # the gap has opened: the law's cap does not bind
     steps = 0
-    while state[0, 0, 1] > 0.0:
-        before = state[0, 0, 1]
-        u, state = ctl.ramp(np.zeros((1, n)), fresh, sensors, state)
-        assert state[0, 0, 1] == 0.0 or before - state[0, 0, 1] == pytest.approx(ctl.fallback.rejoin_rate * dt)
-        assert state[0, 0, 1] == 0.0 or state[0, 0, 1] >= RAMP_MIN_HEADWAY
+    while state.h[0, 1] > 0.0:
+        before = state.h[0, 1]
+        _, state = ctl.step(fresh, sensors, state)
+        assert state.h[0, 1] == 0.0 or before - state.h[0, 1] == pytest.approx(ctl.fallback.rejoin_rate * dt)
+        assert state.h[0, 1] == 0.0 or state.h[0, 1] >= RAMP_MIN_HEADWAY
         steps += 1
     law_h = (5.0 - STANDSTILL) / 25.0
     assert steps == pytest.approx((h_acc - max(law_h, RAMP_MIN_HEADWAY)) / (ctl.fallback.rejoin_rate * dt), abs=2)

@@ -13,6 +13,9 @@ t - tau_ij(t) (the generation time of the freshest information from j):
 integrated by forward Euler on the simulation step (the delayed errors are constant
 between beacon arrivals, where Euler is exact). With ``adaptive = False`` the gains stay
 at their initial values: the same law as a linear consensus baseline with fixed gains.
+
+The law is written once, as the scalar kernels of :mod:`.adaptive_kernels`; the class
+here holds its settings, and its ``step`` (the numpy engine's protocol) runs them.
 """
 
 from __future__ import annotations
@@ -21,7 +24,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.history import ACC, POS, SPD
 from ..network.topology import Links
 from ..network.view import LinkView
 
@@ -51,31 +53,28 @@ class AdaptiveSync:
         self.linear = not adaptive
         self.name = "adaptive-sync" if adaptive else "linear-consensus"
         self.neg_weight = -links.weight  # (E,) the -alpha_ij of the law
+        self._packed: dict[int, tuple] = {}  # the kernels' arrays (adaptive_kernels.pack), per run count
 
     def init(self, n_runs: int) -> AdaptiveSyncState:
         return AdaptiveSyncState(gains=np.repeat(self.initial_gains[:, None, :], n_runs, axis=1))
-
-    def errors(self, view: LinkView) -> np.ndarray:
-        """Delayed errors (3, B, E): position (minus d_ij), speed, acceleration."""
-        err = view.own[POS:ACC + 1] - view.sender[POS:ACC + 1]
-        if self.speed_dependent:
-            err[POS] -= self.d_const + self.d_speed * view.own[SPD]
-        else:
-            err[POS] -= self.d_const
-        return err
 
     def link_values(self, state: AdaptiveSyncState) -> np.ndarray:
         """The recorded per-link quantities (len(link_records), B, E)."""
         return state.gains
 
     def step(self, view: LinkView, sensors, state: AdaptiveSyncState):
-        """Only delayed information is used: ``sensors`` (own state now, radar) are not."""
-        err = self.errors(view)
-        gains = state.gains
-        # k_ij^T e_ij summed over f in order, then -alpha_ij times it summed over each
-        # receiver's links in link order (Links.receiver_sum): batch-size independent.
-        dot = (gains[0] * err[0] + gains[1] * err[1]) + gains[2] * err[2]
-        u = self.links.receiver_sum(dot * self.neg_weight)
-        if self.adaptive:
-            gains = gains + self.zeta_dt * err * err
-        return u, AdaptiveSyncState(gains=gains)
+        """The kernels' terms (adaptive_kernels.command_runs) for every run, on copies. Only
+        delayed information is used: ``sensors`` (own state now, radar) are not."""
+        from . import adaptive_kernels
+
+        n_runs = state.gains.shape[1]
+        packed = self._packed.get(n_runs)
+        if packed is None:
+            packed = self._packed[n_runs] = adaptive_kernels.pack(self, n_runs)
+        np.copyto(packed.gains, state.gains.transpose(1, 0, 2))
+        u = np.zeros((n_runs, self.links.n))
+        E = self.links.size
+        adaptive_kernels.command_runs(packed, np.ascontiguousarray(np.moveaxis(view.sender, 0, -1)),
+                                      np.ascontiguousarray(np.moveaxis(view.own, 0, -1)), np.arange(E, dtype=np.uint64),
+                                      np.array([E]), u)
+        return u, AdaptiveSyncState(gains=np.ascontiguousarray(packed.gains.transpose(1, 0, 2)))

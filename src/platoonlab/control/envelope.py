@@ -25,17 +25,17 @@ reaches -b_i before m reaches 0. Nominal following (m large) is left untouched.
 
 The envelope reads the true gap and the predecessor's speed and acceleration (an ideal
 on-board radar, no noise and no network): its guarantee does not depend on beacons.
+
+Written once, as the scalar kernels of :mod:`.envelope_kernels`, which both engines run.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
-from ..core.history import ACC, POS, SPD
-
-TINY = 1e-300  # [m/s] keeps v / (b tau) defined at tau = 0
 
 
 @dataclass(frozen=True)
@@ -52,37 +52,34 @@ class Envelope:
 
     def margin(self, state: np.ndarray) -> np.ndarray:
         """(B, N-1) margin m of every follower [m] (docs eq. S3)."""
-        r, v, a = state[..., POS], state[..., SPD], state[..., ACC]
-        gap = r[:, :-1] - r[:, 1:] - self.length[:-1]
-        own = stopping_upper(v[:, 1:], a[:, 1:], self.lag[1:], self.decel[1:])
-        ahead = stopping_lower(v[:, :-1], a[:, :-1], self.lag[:-1], self.ahead_decel[1:])
-        return gap - self.standstill - v[:, 1:] * self.dt - own + ahead
+        kernels = _kernels()
+        out = np.zeros((state.shape[0], state.shape[1] - 1))
+        kernels.margin_runs(kernels.pack(self), np.ascontiguousarray(state, dtype=float), out)
+        return out
 
     def apply(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The (B, N) commands ``u`` capped (docs eq. S4), a new array: a law may keep ``u``."""
-        b = self.decel[1:]
-        cap = np.maximum(-b + self.gain * self.margin(state), -b)
-        capped = u.copy()
-        np.minimum(capped[:, 1:], cap, out=capped[:, 1:])
+        kernels = _kernels()
+        capped = np.array(u, dtype=float, order="C", copy=True)
+        kernels.apply_runs(kernels.pack(self), np.ascontiguousarray(state, dtype=float), capped)
         return capped
 
 
-def _stop_terms(v, a, lag, b):
-    """D_inf and c of docs eq. S2 (a clipped to >= -b: the lag cannot brake harder)."""
-    v = np.maximum(v, 0.0)
-    excess = np.maximum(a, -b) + b
-    reach = v + excess * lag
-    decay = np.exp(-v / np.maximum(b * lag, TINY))  # lag 0: c = 0
-    return reach * reach / (2.0 * b) - excess * lag * lag, excess * lag * decay
+@cache
+def _kernels():
+    """control/envelope_kernels.py, the envelope's one statement (imports Numba if present)."""
+    from ..core.signals import signals_deferred
+
+    with signals_deferred():
+        from . import envelope_kernels
+    return envelope_kernels
 
 
-def stopping_upper(v, a, lag, b):
+def stopping_upper(v: float, a: float, lag: float, b: float) -> float:
     """Largest stopping distance [m] of a vehicle (v, a) commanding -b through the lag (eq. S2)."""
-    d_inf, c = _stop_terms(v, a, lag, b)
-    return d_inf + c * lag
+    return float(_kernels().stopping_upper(float(v), float(a), float(lag), float(b)))
 
 
-def stopping_lower(v, a, lag, b):
+def stopping_lower(v: float, a: float, lag: float, b: float) -> float:
     """Smallest stopping distance [m] of a vehicle (v, a) that brakes at most b through the lag (eq. S2)."""
-    d_inf, c = _stop_terms(v, a, lag, b)
-    return np.maximum(d_inf - c * c / (2.0 * b), 0.0)
+    return float(_kernels().stopping_lower(float(v), float(a), float(lag), float(b)))

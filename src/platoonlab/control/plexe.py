@@ -24,15 +24,19 @@ step.
       u = u_prev + (dt/h) (-u_prev + k_p (gap - (2 + h v)) + k_d (v_ahead - v - h a) + a_p)
 - FLATBED: u = -k_a a + k_v (v_p - v) + k_p (gap - d - h (v - v_l))
 - CONSENSUS (Santini et al., IEEE TVT 2017): see :class:`Consensus`; any topology.
+
+The laws are written once, as the scalar kernels of :mod:`.plexe_kernels`; the classes
+here hold each law's coefficients and parameters, and their ``step`` (the numpy engine's
+protocol) runs those kernels over every run.
 """
 
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.history import ACC, CTL, POS, SPD
 from ..network.topology import Links
 from ..network.view import LinkView
 from .sensors import Sensors
@@ -67,6 +71,10 @@ RAMP_MIN_SPEED = 0.1  # [m/s] the current gap's time gap (gap - s0) / v needs v 
 RAMP_BRAKE_DEADBAND = 1.0
 
 
+# Each link's two ends, as the kernels read them (CONSENSUS sums over every link).
+_Ends = namedtuple("_Ends", "sender receiver")
+
+
 def _per_link_index(links: Links, sender_of: np.ndarray) -> np.ndarray:
     """For each vehicle i, the index of link i <- sender_of[i] (-1 if absent)."""
     index = np.full(links.n, -1, dtype=np.int64)
@@ -90,10 +98,6 @@ class _PlexeBase:
         n = links.n
         self.leader_link = _per_link_index(links, np.zeros(n, dtype=np.int64))
         self.front_link = _per_link_index(links, np.arange(n) - 1)
-        self._leader_gather = np.maximum(self.leader_link, 0)
-        self._front_gather = np.maximum(self.front_link, 0)
-        use_ctl = np.asarray(params.get("use_controller_acceleration", True), dtype=bool)
-        self._accel_field = CTL if use_ctl.all() else (ACC if not use_ctl.any() else None)
         for role in self.uses:
             index = self.leader_link if role == "leader" else self.front_link
             missing = np.flatnonzero(index[1:] < 0) + 1
@@ -104,100 +108,45 @@ class _PlexeBase:
             self.fallback = Fallback()  # nothing received, nothing to fall back from
         if self.fallback.kind != "none":
             self.linear = False
+        self._ends = _Ends(np.ascontiguousarray(links.sender, np.int64), np.ascontiguousarray(links.receiver, np.int64))
+        self._packed: dict[int, tuple] = {}  # the kernels' arrays (plexe_kernels.pack), per run count
 
-    def init(self, n_runs: int):
-        """acc-ramp: (2, B, N) the ramp's time gap h [s] (0 while the law drives alone) and the
-        radar's relative speed of the previous step [m/s] (NaN before the first)."""
+    def init(self, n_runs: int) -> "RampState | None":
+        """acc-ramp: the ramp's time gap h [s] (0 while the law drives alone) and the radar's
+        relative speed of the previous step [m/s] (NaN before the first), (B, N) each."""
         if self.fallback.kind == "acc-ramp":
-            state = np.zeros((2, n_runs, self.links.n))
-            state[1] = np.nan
-            return state
+            return RampState(h=np.zeros((n_runs, self.links.n)), rel_prev=np.full((n_runs, self.links.n), np.nan))
         return None
 
-    def _received(self, view: LinkView, role: str) -> np.ndarray:
-        """(F, B, N) fields of the leader's or the predecessor's freshest beacon per follower.
+    def step(self, view: LinkView, sensors: Sensors, state: "RampState | None"):
+        """The kernels' command (plexe_kernels.command) for every run, on copies: the view,
+        the sensors and ``state`` are left as they were."""
+        from . import plexe_kernels
 
-        Vehicles without that link (only the leader: the others are checked at
-        construction) get link 0's data; the engine overwrites the leader's command."""
-        index = self._leader_gather if role == "leader" else self._front_gather
-        return view.sender[:, :, index]
-
-    def _accel(self, received: np.ndarray) -> np.ndarray:
-        """A neighbour's commanded or actual acceleration (B, N), per follower's setting."""
-        if self._accel_field is not None:
-            return received[self._accel_field]
-        return np.where(self.p["use_controller_acceleration"], received[CTL], received[ACC])
-
-    def _age(self, view: LinkView) -> np.ndarray:
-        """(B, N) age of the oldest link the controller reads per follower."""
-        age = np.zeros((view.sender.shape[1], self.links.n))
-        for role in self.uses:
-            index = self.leader_link if role == "leader" else self.front_link
-            link_age = np.asarray(view.age)[:, np.maximum(index, 0)]
-            age = np.maximum(age, np.where(index < 0, 0.0, link_age))
-        return age
-
-    def acc_law(self, sensors: Sensors, h: np.ndarray | None = None, h_gain: np.ndarray | None = None) -> np.ndarray:
-        """Rajamani eq. 6.18 on the radar, with ACC's cruise-control override; time gap
-        ``h`` [s] (B, N), by default acc_headway, and ``h_gain`` in its 1/h gain (default h)."""
-        p = self.p
-        v = sensors.own[..., SPD]
-        v_ahead = v + sensors.rel_speed
-        h = p["acc_headway"] if h is None else h
-        h_gain = h if h_gain is None else h_gain
-        gap = sensors.gap
-        with np.errstate(invalid="ignore"):
-            u_acc = -1.0 / h_gain * (v - v_ahead + p["acc_lambda"] * (-gap + h * v + STANDSTILL))
-        u_cc = np.clip(-p["cc_kp"] * (v - p["cc_desired_speed"]), -p["cc_decel"], p["cc_accel"])
-        return np.where((gap > RADAR_RANGE) | (u_cc < u_acc), u_cc, u_acc)
-
-    def law_headway(self, speed: np.ndarray) -> np.ndarray:
-        """(B, N) the law's time gap at ``speed``: (desired gap - s0) / v, the ramp's end on rejoin."""
-        desired = np.zeros_like(speed)
-        desired[:, 1:] = self.desired_gap(speed[:, 1:])
-        return (desired - STANDSTILL) / np.maximum(speed, RAMP_MIN_SPEED)
-
-    def ramp(self, u: np.ndarray, stale: np.ndarray, sensors: Sensors, state: np.ndarray):
-        """acc-ramp (docs/plexe.md "Graceful degradation"): the command and the next time gap h.
-
-        Stale: h starts (if 0) at the current gap's time gap, grows by rate dt up to
-        acc_headway, and ACC drives on it, with the 1/h gain of the current gap's time gap
-        (tight while close) plus the predecessor's braking (beyond RAMP_BRAKE_DEADBAND)
-        as the radar measures it. Fresh with h > 0: h shrinks by rejoin_rate dt and the
-        law's command is capped by ACC on h; once h is down to the law's own time gap and
-        the cap does not bind, h returns to 0."""
-        f, dt = self.fallback, self.dt
-        h, rel_prev = state
-        v = sensors.own[..., SPD]
-        h_acc = self.p["acc_headway"]
-        # The predecessor's acceleration from the radar: own acceleration + d(rel speed)/dt.
-        a_ahead = sensors.own[..., ACC] + np.where(np.isnan(rel_prev), 0.0, (sensors.rel_speed - rel_prev) / dt)
-        with np.errstate(invalid="ignore"):  # the leader's gap is inf
-            h_gap = np.clip((sensors.gap - STANDSTILL) / np.maximum(v, RAMP_MIN_SPEED), RAMP_MIN_HEADWAY, h_acc)
-        h = np.where(stale & (h == 0.0), h_gap, h)
-        h = np.where(stale, np.minimum(h + f.rate * dt, h_acc), h)
-        rejoining = ~stale & (h > 0.0)
-        h = np.where(rejoining, np.maximum(h - f.rejoin_rate * dt, RAMP_MIN_HEADWAY), h)
-        h_ref = np.where(h > 0.0, h, h_acc)
-        ramped = self.acc_law(sensors, h_ref, np.minimum(h_ref, h_gap))
-        ramped = np.where(stale, ramped + np.minimum(a_ahead + RAMP_BRAKE_DEADBAND, 0.0), ramped)
-        joined = rejoining & (h <= np.maximum(self.law_headway(v), RAMP_MIN_HEADWAY)) & (ramped >= u)
-        u = np.where(stale, ramped, np.where(rejoining, np.minimum(u, ramped), u))
-        h = np.where(joined, 0.0, h)
-        h[:, 0] = 0.0
-        return u, np.stack([h, sensors.rel_speed])
-
-    def step(self, view: LinkView, sensors: Sensors, state):
-        u = self.law(view, sensors)
-        if self.fallback.kind == "acc-ramp":
-            u, state = self.ramp(u, self._age(view) > self.fallback.max_age, sensors, state)
-        elif self.fallback.kind != "none":
-            stale = self._age(view) > self.fallback.max_age
-            if stale.any():
-                backup = self.acc_law(sensors) if self.fallback.kind == "acc" else sensors.own[..., CTL]
-                u = np.where(stale, backup, u)
-        u[:, 0] = 0.0
+        n_runs = sensors.own.shape[0]
+        packed = self._packed.get(n_runs)
+        if packed is None:
+            packed = self._packed[n_runs] = plexe_kernels.pack(self, n_runs, np.zeros(self.links.n), None)
+        np.copyto(packed.gap, sensors.gap)
+        np.copyto(packed.rel_speed, sensors.rel_speed)
+        if state is not None:
+            np.copyto(packed.ramp_h, state.h)
+            np.copyto(packed.ramp_rel, state.rel_prev)
+        u = np.zeros((n_runs, self.links.n))
+        age = np.ascontiguousarray(np.broadcast_to(view.age, (n_runs, self.links.size)), dtype=float)
+        plexe_kernels.command_runs(packed, self._ends, np.ascontiguousarray(view.sender.transpose(1, 2, 0)), age,
+                                   np.ascontiguousarray(sensors.own, dtype=float), u)
+        if state is not None:
+            state = RampState(h=packed.ramp_h.copy(), rel_prev=packed.ramp_rel.copy())
         return u, state
+
+
+@dataclass
+class RampState:
+    """The acc-ramp fallback's state (docs/plexe.md "Graceful degradation"), (B, N) each."""
+
+    h: np.ndarray  # [s] the ramp's time gap, 0 while the law drives alone
+    rel_prev: np.ndarray  # [m/s] the radar's relative speed of the previous step (NaN: none yet)
 
 
 class Acc(_PlexeBase):
@@ -205,9 +154,6 @@ class Acc(_PlexeBase):
 
     name = "acc"
     linear = False  # the cruise-control override is a min
-
-    def law(self, view, sensors):
-        return self.acc_law(sensors)
 
     def desired_gap(self, speed: np.ndarray) -> np.ndarray:
         return STANDSTILL + self.p["acc_headway"][1:] * speed
@@ -228,32 +174,12 @@ class Cacc(_PlexeBase):
     def desired_gap(self, speed: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.p["spacing"][1:], speed.shape)
 
-    def law(self, view, sensors):
-        front, leader = self._received(view, "front"), self._received(view, "leader")
-        v = sensors.own[..., SPD]
-        a1, a2, a3, a4, a5 = self.alpha
-        eps = self.p["spacing"] - sensors.gap
-        eps_dot = v - front[SPD]
-        return a1 * self._accel(front) + a2 * self._accel(leader) + a3 * eps_dot + a4 * (v - leader[SPD]) + a5 * eps
-
 
 class Ploeg(_PlexeBase):
     """PLOEG: constant time-headway CACC, the predecessor's acceleration from its beacon."""
 
     name = "ploeg"
     uses = ("front",)
-
-    def law(self, view, sensors):
-        p = self.p
-        front = self._received(view, "front")
-        own = sensors.own
-        v, a, u_prev = own[..., SPD], own[..., ACC], own[..., CTL]
-        v_ahead = v + sensors.rel_speed
-        h = p["ploeg_h"]
-        with np.errstate(invalid="ignore"):  # the leader's gap is inf
-            du = (1.0 / h) * (-u_prev + p["ploeg_kp"] * (sensors.gap - (STANDSTILL + h * v))
-                              + p["ploeg_kd"] * (v_ahead - v - h * a) + self._accel(front))
-        return u_prev + du * self.dt
 
     def desired_gap(self, speed: np.ndarray) -> np.ndarray:
         return STANDSTILL + self.p["ploeg_h"][1:] * speed
@@ -268,15 +194,6 @@ class Flatbed(_PlexeBase):
     def desired_gap(self, speed: np.ndarray) -> np.ndarray:
         """Steady state (every speed equal): gap = d."""
         return np.broadcast_to(self.p["flatbed_d"][1:], speed.shape)
-
-    def law(self, view, sensors):
-        p = self.p
-        front, leader = self._received(view, "front"), self._received(view, "leader")
-        own = sensors.own
-        v, a = own[..., SPD], own[..., ACC]
-        with np.errstate(invalid="ignore"):
-            return (-p["flatbed_ka"] * a + p["flatbed_kv"] * (front[SPD] - v)
-                    + p["flatbed_kp"] * (sensors.gap - p["flatbed_d"] - p["flatbed_h"] * (v - leader[SPD])))
 
 
 class Consensus(_PlexeBase):
@@ -328,24 +245,6 @@ class Consensus(_PlexeBase):
     def desired_gap(self, speed: np.ndarray) -> np.ndarray:
         """Steady state (all at the leader's speed): s0 + h_{i-1} v."""
         return self.p["consensus_standstill"][1:] + self.p["consensus_h"][:-1] * speed
-
-    def law(self, view, sensors):
-        p = self.p
-        rec = self.links.receiver
-        own = sensors.own
-        v, x = own[..., SPD], own[..., POS]
-        ref = view.sender[SPD][:, np.maximum(self.reference_link, 0)]  # (B, N) v_0 as each follower knows it
-        v0_link = ref[:, rec]  # (B, E)
-        age = np.asarray(view.age)
-        predicted_j = view.sender[POS] + (age + self.dt) * view.sender[SPD]
-        predicted_i = (x + v * self.dt)[:, rec]
-        desired = self.d_h * v0_link + self.d_c
-        actual = self.sign * np.abs(predicted_i - predicted_j)
-        per_link = self.kl * (desired + actual)
-        sums = self.links.receiver_sum(per_link)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            u = (-p["consensus_b"] * (v - ref) - sums / self.degree) * self.SCALE
-        return u
 
 
 PARAMETER_DEFAULTS = {

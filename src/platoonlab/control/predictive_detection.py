@@ -59,7 +59,6 @@ import numpy as np
 
 from ..core.history import FIELDS
 from ..network.topology import Links
-from ..network.view import LinkView
 from .resilient import ResilientConsensus
 
 
@@ -101,8 +100,8 @@ def _kernels():
 class PredictiveResilientConsensus(ResilientConsensus):
     """The resilient law of :mod:`.resilient` with the predictive detector in place of
     Algorithm 1. The detector's update is written once, as scalar code in
-    :mod:`platoonlab.control.predictive_kernels`: the compiled tick inlines it, and
-    :meth:`detect` runs it over the numpy engine's (B, E) arrays (docs/engine.md)."""
+    :mod:`platoonlab.control.predictive_kernels`, which the law's kernel
+    (:mod:`.resilient_kernels`) calls on both engines (docs/engine.md)."""
 
     detector = "predictive"
 
@@ -131,11 +130,3 @@ class PredictiveResilientConsensus(ResilientConsensus):
         return _kernels().Predictive(state.last, state.last_gen, state.offset, self.sender_lag, tolerance,
                                      float(p.command_change), float(p.command_rate), float(p.readmit_score),
                                      float(p.readmit_after), 0.5 * self.dt)
-
-    def detect(self, view: LinkView, sensors, gamma: np.ndarray, state: PredictiveState) -> PredictiveState:
-        """Every link with a new beacon, every run: the kernels' update on copies of the state."""
-        state = PredictiveState(*(x.copy() for x in vars(state).values()))
-        claim = np.moveaxis(view.sender, 0, -1)  # (B, E, F): the kernels' layout, a view
-        _kernels().detect_runs(state.flagged, state.first_flag, state.epsilon, state.calm, self.can_flag,
-                               self.kernel_arrays(state), claim, np.asarray(view.age, dtype=float), sensors.time)
-        return state

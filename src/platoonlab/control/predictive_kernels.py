@@ -1,10 +1,9 @@
 """The predictive detector's update of one link, written once (its equations are in
 :mod:`platoonlab.control.predictive_detection`; docs/attacks.md, "Predictive detection").
 
-Scalar code that Numba compiles: the compiled tick inlines :func:`detect` in the resilient
-kernel's step (:mod:`.resilient`), and the numpy engine's
-``PredictiveResilientConsensus.detect`` runs the same :func:`detect` over its (B, E)
-arrays through :func:`detect_runs`. Without Numba the same functions run as Python.
+Scalar code that Numba compiles: the resilient law's kernel (:mod:`.resilient_kernels`)
+calls :func:`detect` in place of Algorithm 1, on both engines. Without Numba the same
+functions run as Python.
 
 Every expression keeps the operand order of the numpy statement it was written from
 (``r + v h + a T g2 + u g3`` is ``((r + v h) + (a T) g2) + u g3``), so that both engines,
@@ -17,13 +16,7 @@ from collections import namedtuple
 
 import numpy as np
 
-try:
-    from ..core.jit import kernel, part
-except ImportError:  # no Numba: the numpy engine runs this code as Python (slow, same numbers)
-    def kernel(f):
-        return f
-
-    part = kernel
+from ..core.kernels import kernel, part
 
 # State of every run, run first: last (B, E, 4) the last beacon's claim (r, v, a, u);
 # last_gen (B, E) its generation time [s] (nan: none yet); offset (B, E, 3) o, the
@@ -144,16 +137,8 @@ def detect(flagged, first_flag, epsilon, calm, can_flag, p, claim, age, t):
 
 
 @kernel
-def detect_runs(flagged, first_flag, epsilon, calm, can_flag, p, claim, age, t):
-    """:func:`detect` for every run b: (B, E) flags, clocks and scores, claim (B, E, 4), age
-    (B, E) [s] at time t [s] (the numpy engine's arrays; updated in place)."""
-    for b in range(age.shape[0]):
-        detect(flagged[b], first_flag[b], epsilon[b], calm[b], can_flag, of_run(p, b), claim[b], age[b], t)
-
-
-@kernel
 def implied_changes(can_flag, p, claim, age, t, h, implied):
-    """For the calibration of D0 and J (benchmarks/detection.py), before :func:`detect_runs`
+    """For the calibration of D0 and J (benchmarks/detection.py), before :func:`detect`
     sees the same arrays: h[b, e] [s] the gap and implied[b, e] [m/s^2] the
     :func:`implied_command_change` of each new beacon on a link that may be flagged, nan
     elsewhere."""

@@ -14,6 +14,10 @@ d_bar_i = (1/Delta_i) sum_j alpha_ij gamma_ij, and every follower j (the leader 
 trusted) with eps_ij = |d_bar_i - gamma_ij| > delta is added to M_i; from then on its
 information is discarded (``mitigation``; off: flags are recorded, nothing discarded).
 
+The law and Algorithm 1 are written once, as the scalar kernels of
+:mod:`.resilient_kernels`; the class here holds the settings, and its ``step`` (the
+numpy engine's protocol) runs those kernels over every run.
+
 Choices where the seed is silent (documented):
 - Delta_i and the belief run over the links not yet in M_i (a discarded neighbour stops
   corrupting the belief and the normalization keeps the consensus gain);
@@ -27,12 +31,14 @@ Choices where the seed is silent (documented):
 
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
 from ..core.history import FIELDS, POS, SPD
-from ..network.topology import Links, sum_by_receiver
+from ..network.topology import Links
 from ..network.view import LinkView
 
 
@@ -56,57 +62,39 @@ class DetectionParams:
     dt: float  # step [s]
 
 
-def per_receiver(x: np.ndarray, to_receiver: np.ndarray) -> np.ndarray:
-    """Sum (B, E) link values into (B, N) receivers (to_receiver: (E, N), one 1 per row),
-    each receiver's links in link order (network.topology.sum_by_receiver: batch-invariant,
-    and the compiled engine's order)."""
-    return sum_by_receiver(x, to_receiver.argmax(axis=1), to_receiver.shape[1])
+@cache
+def _kernels():
+    """control/resilient_kernels.py, the law's and Algorithm 1's one statement (imports Numba if present)."""
+    from ..core.signals import signals_deferred
+
+    with signals_deferred():
+        from . import resilient_kernels
+    return resilient_kernels
 
 
-def _belief(gamma, weight, active, to_receiver):
-    w = weight * active
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return per_receiver(w * gamma, to_receiver) / per_receiver(w, to_receiver)
+# Each link's two ends, as the kernels read them.
+_Ends = namedtuple("_Ends", "sender receiver")
 
 
 def collaborative_detection(gamma: np.ndarray, weight: np.ndarray, can_flag: np.ndarray, receiver: np.ndarray,
-                            to_receiver: np.ndarray, state: DetectionState, t: float,
+                            n_receivers: int, state: DetectionState, t: float,
                             params: DetectionParams) -> DetectionState:
-    """One step of Algorithm 1 for every receiver at once.
+    """One step of Algorithm 1 for every receiver at once (the kernels' ``_algorithm_1``).
 
     gamma: (B, E) the delay-compensated spacing error each receiver reads on each link [m];
     weight: (E,) or (B, E) a_ij (0: the link takes no part); can_flag: (E,) or (B, E) links
-    that may be flagged (the leader's may not); receiver: (E,); to_receiver: (E, N) one-hot.
-    Returns the new flags, first-flag times, eps [m] and re-admission clocks.
+    that may be flagged (the leader's may not); receiver: (E,) of n_receivers.
+    Returns the new flags, first-flag times, eps [m] and re-admission clocks (``state`` is kept).
     """
-    flagged = state.flagged.copy()
-    first = state.first_flag.copy()
-    active = ~flagged if params.mitigation else np.ones_like(flagged)
-    belief = _belief(gamma, weight, active, to_receiver)
-    eps = np.abs(belief[:, receiver] - gamma)
-    candidates = (eps > params.delta) & can_flag & ~flagged
-    if params.sequential and params.mitigation:
-        while candidates.any():
-            # Worst neighbour of each receiver first, then recompute the belief.
-            worst = np.where(candidates, eps, -np.inf)
-            best = np.full((worst.shape[0], to_receiver.shape[1]), -np.inf)
-            np.maximum.at(best, (slice(None), receiver), worst)
-            pick = candidates & (worst == best[:, receiver])
-            flagged |= pick
-            first = np.where(pick & np.isnan(first), t, first)
-            belief = _belief(gamma, weight, ~flagged, to_receiver)
-            eps = np.abs(belief[:, receiver] - gamma)
-            candidates = (eps > params.delta) & can_flag & ~flagged
-    else:
-        flagged |= candidates
-        first = np.where(candidates & np.isnan(first), t, first)
-    calm = state.calm
-    if params.readmit_below is not None:
-        calm = np.where(flagged & (eps < params.readmit_below), calm + params.dt, 0.0)
-        back = flagged & (calm >= params.readmit_after)
-        flagged &= ~back
-        calm = np.where(back, 0.0, calm)
-    return DetectionState(flagged, first, eps, calm)
+    B, E = gamma.shape
+    new = DetectionState(*(np.array(x, copy=True, order="C") for x in (
+        state.flagged, state.first_flag, state.epsilon, state.calm)))
+    kernels = _kernels()
+    arrays = kernels.detection_arrays(new, np.ascontiguousarray(gamma, dtype=float), n_receivers, params)
+    ends = _Ends(np.zeros(E, np.int64), np.ascontiguousarray(receiver, np.int64))
+    kernels.detection_runs(arrays, ends, np.ascontiguousarray(np.broadcast_to(weight, (B, E)), dtype=float),
+                           np.ascontiguousarray(np.broadcast_to(can_flag, (B, E)), dtype=np.bool_), t)
+    return new
 
 
 class ResilientConsensus:
@@ -135,9 +123,9 @@ class ResilientConsensus:
                              f"{', '.join(map(str, missing))} lack the link i <- 0")
         self.v0_link = np.maximum(leader_link, 0)[rec]  # (E,) the leader link of each link's receiver
         self.v0_vehicle = np.maximum(leader_link, 0)  # (N,)
-        self.to_receiver = np.zeros((links.size, links.n))
-        self.to_receiver[np.arange(links.size), rec] = 1.0
         self.can_flag = snd != 0
+        self._ends = _Ends(np.ascontiguousarray(snd, np.int64), np.ascontiguousarray(rec, np.int64))
+        self._packed: dict[int, tuple] = {}  # the kernels' arrays (resilient_kernels.pack), per run count
 
     def init(self, n_runs: int) -> DetectionState:
         E = self.links.size
@@ -156,28 +144,18 @@ class ResilientConsensus:
         reads[SPD, self.v0_link] = True
         return reads
 
-    def detect(self, view: LinkView, sensors, gamma: np.ndarray, state):
-        """Algorithm 1 as printed (``detector = "seed"``)."""
-        return collaborative_detection(gamma, self.links.weight, self.can_flag, self.links.receiver,
-                                       self.to_receiver, state, sensors.time, self.params)
-
     def step(self, view: LinkView, sensors, state: DetectionState):
-        links = self.links
-        rec = links.receiver
-        own = sensors.own
-        r_i, v_i = own[..., POS], own[..., SPD]
-        tau = np.asarray(view.age)
-        v0_links = view.sender[SPD][:, self.v0_link]  # (B, E)
-        spacing = self.d_const + self.d_speed * v_i[:, rec]
-        gamma = r_i[:, rec] - view.sender[POS] - spacing - tau * v0_links
-        state = self.detect(view, sensors, gamma, state)
-        flagged = state.flagged
-        active = ~flagged if self.mitigation else np.ones_like(flagged)
-        w = links.weight * active
-        degree = per_receiver(w, self.to_receiver)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            consensus = np.where(degree > 0, per_receiver(self.k * w * gamma, self.to_receiver) / degree, 0.0)
-        v0 = view.sender[SPD][:, self.v0_vehicle]  # (B, N) leader speed known by each follower
-        u = -self.b * (v_i - v0) - consensus
-        u[:, 0] = 0.0
-        return u, state
+        """The kernels' command (resilient_kernels.command) for every run, on copies: the view,
+        the sensors and ``state`` are left as they were."""
+        kernels = _kernels()
+        n_runs = sensors.own.shape[0]
+        packed = self._packed.get(n_runs)
+        if packed is None:
+            packed = self._packed[n_runs] = kernels.pack(self, n_runs)
+        new = type(state)(*(np.array(x, copy=True, order="C") for x in vars(state).values()))
+        packed = kernels.with_state(packed, new)
+        u = np.zeros((n_runs, self.links.n))
+        age = np.ascontiguousarray(np.broadcast_to(view.age, (n_runs, self.links.size)), dtype=float)
+        kernels.command_runs(packed, self._ends, np.ascontiguousarray(np.moveaxis(view.sender, 0, -1)), age,
+                             np.ascontiguousarray(sensors.own, dtype=float), float(sensors.time), u)
+        return u, new

@@ -57,11 +57,9 @@ class CrossingDetectionState:
 class VirtualPlatoonDetection:
     def __init__(self, links: Links, settings: CrossingDetection):
         self.links, self.settings = links, settings
-        n, E = links.n, links.size
+        n = links.n
         # The virtual leader enters Algorithm 1 as N extra links i <- L, after the E member links.
         self.receiver = np.concatenate([links.receiver, np.arange(n)])
-        self.to_receiver = np.zeros((E + n, n))
-        self.to_receiver[np.arange(E + n), self.receiver] = 1.0
         self.engage_steps = max(1, math.ceil(settings.engage_after / settings.params.dt - 1e-9))
 
     def init(self, n_runs: int) -> CrossingDetectionState:
@@ -85,7 +83,7 @@ class VirtualPlatoonDetection:
         tested = pair & state.engaged
         weight = np.concatenate([tested, member], axis=1).astype(float)
         can_flag = np.concatenate([tested, np.zeros_like(member)], axis=1)
-        algorithm = collaborative_detection(gamma_all, weight, can_flag, self.receiver, self.to_receiver,
+        algorithm = collaborative_detection(gamma_all, weight, can_flag, self.receiver, self.links.n,
                                             state.algorithm, t, self.settings.params)
         eps = algorithm.epsilon[:, :self.links.size]
         calm = pair & ~state.engaged & (eps <= self.settings.params.delta)

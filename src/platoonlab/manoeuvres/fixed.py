@@ -14,7 +14,7 @@ from ..vehicles.dynamics import VehicleParams
 from .loop import beacon_config
 from .setup import Setup
 
-# The rows every PLEXE law's compiled kernel packs (engine/compiled/plexe.py PARAM); CACC
+# The rows every PLEXE law's compiled kernel packs (control/plexe_kernels.py PARAM); CACC
 # without a fall-back reads none but its own.
 _UNUSED = ("cc_kp", "cc_accel", "cc_decel", "cc_desired_speed", "acc_headway", "acc_lambda", "ploeg_h", "ploeg_kp",
            "ploeg_kd", "flatbed_ka", "flatbed_kv", "flatbed_kp", "flatbed_h", "flatbed_d", "consensus_b")

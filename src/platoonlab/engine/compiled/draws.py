@@ -24,7 +24,7 @@ from ...core.pcg64 import draw
 from ...core.rng import RunKey, stream_states
 from ...network.beacons import group_name
 from ...network.channel import LinkChannelParams
-from ._arrays import owned
+from ...core.arrays import owned
 from ...core.jit import kernel
 
 

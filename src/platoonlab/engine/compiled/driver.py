@@ -18,16 +18,20 @@ from ...attacks import split_attacks
 from ...attacks.actuator import actuator_offsets
 from ...attacks.channel import ChannelAttacks
 from ...attacks.payload import Falsification, PayloadAttacks
+from ...control import adaptive_kernels as adaptive
+from ...control import envelope_kernels as envelope
+from ...control import plexe_kernels as plexe
+from ...control import resilient_kernels as resilient
 from ...control.sensors import Radar
+from ...core.arrays import owned
 from ...core.collisions import CollisionEvent
 from ...core.history import FIELDS
 from ...core.model import Model, SimResult
 from ...core.rng import RunKey
 from ...network.beacons import BeaconConfig
 from ...network.prescribed import PrescribedDelays
-from . import adaptive, envelope, laws, plant, plexe, records, resilient
-from ._arrays import owned
 from ...core.jit import separately_cached
+from . import laws, plant, records
 from .loop import Collisions, Recording, run_block
 from .network import FALSIFICATION, REPLAY, Beacons, FrameRun, LinkEnds, Payload, Prescribed, View
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws

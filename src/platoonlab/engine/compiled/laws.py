@@ -26,7 +26,7 @@ import numba
 from numba.extending import overload
 
 from ...core.inputs import StepInputs, state_of_run
-from . import plexe as plexe_kernels
+from ...control import plexe_kernels
 from ...core.jit import AlwaysInlined, part
 
 # The slot's functions and the component's own: called (module docstring), and not cached

@@ -14,14 +14,12 @@ from __future__ import annotations
 
 from collections import namedtuple
 
+from ...control import adaptive_kernels, envelope_kernels, plexe_kernels, resilient_kernels
 from ...core.history import CTL
-from . import adaptive as adaptive_kernels
-from . import envelope as envelope_kernels
+from ...core.jit import kernel, minimum, part
+from . import adaptive as adaptive_commands
 from . import laws as law_kernels
 from . import plant as plant_kernels
-from . import plexe as plexe_kernels
-from . import resilient as resilient_kernels
-from ...core.jit import kernel, minimum, part
 from .network import (beacon_view, beacons_of_run, frame_beacons, payload_of_run, prescribed_of_run, prescribed_view,
                       ring_slot, view_of_run)
 
@@ -131,7 +129,7 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
                 prescribed_view(prescribed_b, attacks, ends, hist, k, k0, slot, dt, v, own_copies, adaptive is not None,
                                 not direct)
             if adaptive is not None:
-                adaptive_kernels.command(adaptive_b, v, u_b, plant, zoh is not None)
+                adaptive_commands.command(adaptive_b, v, u_b, plant, zoh is not None)
             if resilient is not None:
                 resilient_kernels.command(resilient_b, ends, v, state, k * dt, u_b)
             if plexe is not None:

@@ -19,7 +19,7 @@ from ...network.radio import draws as radio_draws
 from ...network.radio.analytical import pdr_table
 from ...network.topology import Links
 from . import records
-from ._arrays import owned
+from ...core.arrays import owned
 from .channel import gilbert_elliott as compiled_chain
 from .draws import DirectDraws, direct
 

@@ -19,7 +19,7 @@ import numpy as np
 from ...core.history import ACC, CTL, POS, SPD
 from ...vehicles.dynamics import ForwardEuler, PlexeEuler, make_integrator
 from ...vehicles.standstill import zoh_standstill
-from ._arrays import owned
+from ...core.arrays import owned
 from ...core.jit import kernel, part, maximum, minimum
 
 # The stop within a ZOH step: the numpy engine's own function, compiled as it is.

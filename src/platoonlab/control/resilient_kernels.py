@@ -1,6 +1,6 @@
-"""Kernel of the resilient consensus with collaborative detection
-(:mod:`platoonlab.control.resilient`; Petrillo 2018 seed, "Resilient Cooperative Control
-Strategy" and Algorithm 1):
+"""The resilient consensus with collaborative detection, written once
+(:mod:`platoonlab.control.resilient` has the equations and the settings; Petrillo 2018
+seed, "Resilient Cooperative Control Strategy" and Algorithm 1):
 
     gamma_ij = r_i(t) - r_j(t - tau_ij) - s_ij - tau_ij v0
     u_i      = -b (v_i - v0) - (1/Delta_i) sum_{j not in M_i} k_ij alpha_ij gamma_ij
@@ -8,7 +8,12 @@ Strategy" and Algorithm 1):
 with neighbour j flagged into M_i once |d_bar_i - gamma_ij| > delta (the belief d_bar_i
 is the weighted mean of gamma over the links not yet flagged), or, with the predictive
 detector (:mod:`platoonlab.control.predictive_detection`), once its beacons depart from
-its own lag model (:mod:`.predictive`, the one statement of that detector).
+its own lag model (:mod:`.predictive_kernels`, the one statement of that detector).
+
+Scalar Numba code for one run: the compiled tick inlines :func:`command` and
+:func:`record`; the numpy engine's controllers run the same :func:`command` over their
+(B, ...) arrays through :func:`command_runs`, and the junction's detection runs
+Algorithm 1 through :func:`detection_runs` (docs/engine.md, "Written once").
 """
 
 from __future__ import annotations
@@ -17,12 +22,12 @@ from collections import namedtuple
 
 import numpy as np
 
-from ...control import predictive_kernels
-from ...control.predictive_detection import PredictiveResilientConsensus
-from ...control.resilient import ResilientConsensus
-from ...core.history import FIELDS, POS, SPD
-from ._arrays import owned
-from ...core.jit import kernel, part
+from . import predictive_kernels
+from .predictive_detection import PredictiveResilientConsensus
+from .resilient import ResilientConsensus
+from ..core.arrays import owned
+from ..core.history import FIELDS, POS, SPD
+from ..core.kernels import kernel, part
 
 KINDS = (ResilientConsensus, PredictiveResilientConsensus)  # exact types, as COMPILED_CONTROLLERS
 SEED, PREDICTIVE = 0, 1  # Resilient.detector: Algorithm 1 or the predictive detector
@@ -40,6 +45,11 @@ def _predictive(controller, n_runs: int) -> predictive_kernels.Predictive:
     .detect: the same arrays, run first); an empty one (no links) for Algorithm 1."""
     if type(controller) is PredictiveResilientConsensus:
         return controller.kernel_arrays(controller.init(n_runs))
+    return _no_predictive(n_runs)
+
+
+def _no_predictive(n_runs: int) -> predictive_kernels.Predictive:
+    """The predictive detector's arrays for no link: Algorithm 1 runs."""
     B, F = n_runs, len(FIELDS)
     return predictive_kernels.Predictive(np.zeros((B, 0, F)), np.zeros((B, 0)), np.zeros((B, 0, 3)), np.zeros(0),
                                          np.zeros(3), 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -66,6 +76,33 @@ def pack(controller: ResilientConsensus, n_runs: int) -> Resilient:
         readmit_after=float(controller.readmit_after), dt=float(controller.dt),
         detector=PREDICTIVE if type(controller) is PredictiveResilientConsensus else SEED,
         predictive=_predictive(controller, n_runs))
+
+
+def with_state(c: Resilient, state) -> Resilient:
+    """``c`` reading and writing the arrays of a numpy engine's ``state`` (DetectionState, or
+    PredictiveState with the predictive detector's own arrays)."""
+    c = c._replace(flagged=state.flagged, first_flag=state.first_flag, epsilon=state.epsilon, calm=state.calm)
+    if c.detector == PREDICTIVE:
+        c = c._replace(predictive=c.predictive._replace(last=state.last, last_gen=state.last_gen,
+                                                        offset=state.offset))
+    return c
+
+
+def detection_arrays(state, gamma: np.ndarray, n_receivers: int, params) -> Resilient:
+    """Algorithm 1's arrays alone (no law) over ``state``'s (B, E) arrays and this step's gamma;
+    params: resilient.DetectionParams. The weights and can_flag come per run (detection_runs)."""
+    B, E = gamma.shape
+    zeros_e, zeros_n = np.zeros(E), np.zeros(n_receivers)
+    readmit = params.readmit_below is not None
+    return Resilient(
+        flagged=state.flagged, first_flag=state.first_flag, epsilon=state.epsilon, calm=state.calm, gamma=gamma,
+        degree=np.zeros((B, n_receivers)), belief=np.zeros((B, n_receivers)), best=np.zeros((B, n_receivers)),
+        weight=zeros_e, k=zeros_e, b_gain=zeros_n, d_const=zeros_e, d_speed=zeros_e,
+        v0_link=np.zeros(E, np.int64), v0_vehicle=np.zeros(n_receivers, np.int64), can_flag=np.zeros(E, np.bool_),
+        delta=float(params.delta), mitigation=bool(params.mitigation), sequential=bool(params.sequential),
+        readmit=readmit, readmit_below=float(params.readmit_below) if readmit else 0.0,
+        readmit_after=float(params.readmit_after), dt=float(params.dt), detector=SEED,
+        predictive=_no_predictive(B))
 
 
 @kernel
@@ -183,3 +220,29 @@ def record(c, row, link_records):
     for e in range(c.epsilon.size):
         link_records[row, 0, e] = c.epsilon[e]
         link_records[row, 1, e] = 1.0 if c.flagged[e] else 0.0
+
+
+# What command reads of the view: the links' copies (E, 4) and ages (E,).
+_View = namedtuple("_View", "sender age")
+
+
+@kernel
+def command_runs(c, ends, sender, age, state, t, u):
+    """command for every run b of the numpy engine: sender (B, E, 4) the links' copies, age
+    (B, E) [s], state (B, N, 4) the own states at t [s]; u (B, N) written, c's detection
+    state updated."""
+    for b in range(u.shape[0]):
+        command(of_run(c, b), ends, _View(sender[b], age[b]), state[b], t, u[b])
+
+
+@kernel
+def detection_runs(c, ends, weight, can_flag, t):
+    """Algorithm 1 alone for every run b, on c.gamma (B, E) as filled by the caller, with a
+    weight and can_flag (B, E) of each run's own (the junction's members change): c's
+    flagged, first_flag, epsilon and calm updated."""
+    for b in range(c.gamma.shape[0]):
+        run = Resilient(c.flagged[b], c.first_flag[b], c.epsilon[b], c.calm[b], c.gamma[b], c.degree[b], c.belief[b],
+                        c.best[b], weight[b], c.k, c.b_gain, c.d_const, c.d_speed, c.v0_link, c.v0_vehicle,
+                        can_flag[b], c.delta, c.mitigation, c.sequential, c.readmit, c.readmit_below,
+                        c.readmit_after, c.dt, c.detector, predictive_kernels.of_run(c.predictive, b))
+        _algorithm_1(run, ends, t)

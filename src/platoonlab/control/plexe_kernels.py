@@ -1,7 +1,14 @@
-"""Kernels of the PLEXE controllers (:mod:`platoonlab.control.plexe`, SUMO's CC model):
-the radar, ACC (Rajamani eq. 6.18) with its cruise-control override, CACC (Rajamani eq.
-7.39), PLOEG, FLATBED, CONSENSUS (Santini et al. 2017), and the fallback on stale links.
-The equations are in that module's docstring; each line below keeps its operation order.
+"""The PLEXE controllers of SUMO's CC model, written once (:mod:`platoonlab.control.plexe`
+has the equations and builds their coefficients): the radar, ACC (Rajamani eq. 6.18)
+with its cruise-control override, CACC (Rajamani eq. 7.39), PLOEG, FLATBED, CONSENSUS
+(Santini et al. 2017), and the fallback on stale links.
+
+Scalar Numba code for one run: the compiled tick inlines :func:`radar` and
+:func:`command` (engine/compiled/loop.py), and the numpy engine's controllers call the
+same :func:`command` over their (B, ...) arrays through :func:`command_runs`, as the
+predictive detector does (docs/engine.md, "Written once"). The numbers the laws gave as
+numpy statements are the golden numbers of tests/golden: every line keeps the operand
+order of the statement it was written from.
 """
 
 from __future__ import annotations
@@ -10,10 +17,10 @@ from collections import namedtuple
 
 import numpy as np
 
-from ...control import plexe as reference
-from ...core.history import ACC, CTL, POS, SPD
-from ._arrays import owned
-from ...core.jit import kernel, part, maximum, minimum
+from . import plexe as reference
+from ..core.arrays import owned
+from ..core.history import ACC, CTL, POS, SPD
+from ..core.kernels import kernel, maximum, minimum, part
 
 ACC_LAW, CACC, PLOEG, FLATBED, CONSENSUS = range(5)
 KINDS = {reference.Acc: ACC_LAW, reference.Cacc: CACC, reference.Ploeg: PLOEG, reference.Flatbed: FLATBED,
@@ -243,3 +250,16 @@ def command(c, ends, view, snd, direct, state, u):
         elif c.fallback != FALLBACK_NONE and _oldest(c, view, i) > c.max_age:
             value = acc_law(c, state, i) if c.fallback == FALLBACK_ACC else state[i, CTL]
         u[i] = value
+
+
+# What command reads of the view besides the copies: each link's age (E,).
+_Ages = namedtuple("_Ages", "age")
+
+
+@kernel
+def command_runs(c, ends, sender, age, state, u):
+    """command for every run b of the numpy engine: sender (B, E, 4) the links' copies,
+    age (B, E) [s], state (B, N, 4), and c.gap, c.rel_speed (B, N) the radar's, as filled
+    by the caller; u (B, N) written."""
+    for b in range(u.shape[0]):
+        command(of_run(c, b), ends, _Ages(age[b]), sender[b], False, state[b], u[b])
