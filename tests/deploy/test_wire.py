@@ -44,7 +44,7 @@ def test_authenticated_round_trip_and_forgery():
 
 @pytest.mark.parametrize("corrupt, message", [
     (lambda d: b"XXXX" + d[4:], "magic"),
-    (lambda d: d[:4] + bytes([2]) + d[5:], "version"),
+    (lambda d: d[:4] + bytes([3]) + d[5:], "version"),
     (lambda d: d[:-1], "at least"),
     (lambda d: d + b"\0", "length"),
     (lambda d: d[:60] + bytes([4]) + b"abc", "length"),  # tag_len says 4, 3 follow
@@ -60,3 +60,41 @@ def test_encode_refuses_oversized_tags():
         wire.encode(wire.Beacon(0, 0, 0, (0.0,) * 4, 0.0, tag=b"x" * 33))
     with pytest.raises(ValueError):
         wire.encode(BEACON, key=b"k", tag_len=0)
+
+
+# Version 2: the beacon with a DMPC trajectory (horizon 5: 6 samples of p, v, a).
+TRAJ = tuple(float(x) for x in [0.4 + 0.01 * p for p in range(6)] + [0.05 + 0.001 * p for p in range(6)]
+             + [-0.125 * p for p in range(6)])
+BEACON_V2 = wire.Beacon(sender=2, sequence=41, t_gen_ns=1_767_225_600_987_654_321, state=(0.4, 0.05, 0.0, 0.01),
+                        command=0.02, trajectory=TRAJ, made=40)
+
+
+def test_version2_round_trip_and_layout():
+    data = wire.encode(BEACON_V2)
+    assert len(data) == wire.datagram_size(5) == 66 + 24 * 6 + 1
+    assert data[4] == 2 and data[:4] == b"PLTB"
+    assert struct.unpack_from("<iH", data, 60) == (40, 5)
+    assert struct.unpack_from("<6d", data, 66) == TRAJ[:6]  # positions first
+    assert struct.unpack_from("<6d", data, 66 + 96) == TRAJ[12:]  # accelerations last
+    assert data[66 + 144] == 0  # tag_len
+    back = wire.decode(data, horizon=5)
+    assert back == BEACON_V2 and back.horizon == 5
+    assert wire.decode(wire.encode(BEACON)).trajectory is None  # version 1 still decodes
+
+
+def test_version2_checks_horizon_length_and_tag():
+    data = wire.encode(BEACON_V2)
+    with pytest.raises(wire.WireError, match="horizon 5"):
+        wire.decode(data, horizon=20)
+    for bad in (data[:-2], data + b"\0", data[:64] + struct.pack("<H", 6) + data[66:]):
+        with pytest.raises(wire.WireError, match="length|does not hold"):
+            wire.decode(bad)
+    key = b"k" * 32
+    signed = wire.encode(BEACON_V2, key=key)
+    assert wire.decode(signed, key=key, horizon=5).trajectory == TRAJ
+    forged = bytearray(signed)
+    forged[66 + 8] ^= 0x01  # one bit of the second predicted position
+    with pytest.raises(wire.WireError, match="tag"):
+        wire.decode(bytes(forged), key=key)
+    with pytest.raises(ValueError):
+        wire.encode(wire.Beacon(0, 0, 0, (0.0,) * 4, 0.0, trajectory=(0.0,) * 7))

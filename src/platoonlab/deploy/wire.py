@@ -1,11 +1,11 @@
-"""The beacon's wire format, version 1 (docs/deploy.md, "Wire format").
+"""The beacon's wire format, versions 1 and 2 (docs/deploy.md, "Wire format").
 
-One UDP datagram per beacon, little-endian, fixed header then an optional tag:
+One UDP datagram per beacon, little-endian. Version 1, the beacon alone:
 
     offset size  field
          0    4  magic      b"PLTB"
          4    1  version    1
-         5    1  flags      bit 0: the tag is an HMAC-SHA256 of bytes [0, 61) (truncated)
+         5    1  flags      bit 0: the tag is an HMAC-SHA256 of every byte before it (truncated)
          6    2  sender     vehicle index (uint16)
          8    4  sequence   the sender's control step k of generation (uint32)
         12    8  t_gen      generation time, CLOCK_REALTIME [ns] (int64)
@@ -16,8 +16,20 @@ One UDP datagram per beacon, little-endian, fixed header then an optional tag:
         60    1  tag_len    bytes of tag that follow (0..32)
         61    n  tag
 
+Version 2, the beacon and the sender's predicted trajectory (the DMPC's x*_i(.|k_r),
+docs/dmpc.md): bytes 0..59 as version 1 (version byte 2), then
+
+        60    4  made       the step k_r at which the trajectory was computed (int32; -1: the
+                            assumption before the first optimization instant)
+        64    2  horizon    N [periods T] (uint16); the trajectory has N + 1 samples
+        66  24(N+1)         position [m] x N+1, speed [m/s] x N+1, acceleration [m/s^2] x N+1
+                            (float64), sample p at k_r + p T
+        66 + 24(N+1)  1     tag_len
+        67 + 24(N+1)  n     tag
+
 The sequence is the generation step: a receiver keeps a link's freshest beacon (largest
-sequence), so a duplicated or reordered datagram changes nothing, as in the engine.
+sequence), so a duplicated or reordered datagram changes nothing, as in the engine. A
+receiver that knows the horizon rejects a trajectory of another length.
 """
 
 from __future__ import annotations
@@ -28,15 +40,20 @@ import struct
 from dataclasses import dataclass
 
 MAGIC = b"PLTB"
-VERSION = 1
+VERSION = 1  # the beacon
+VERSION_TRAJECTORY = 2  # the beacon with a predicted trajectory
 FLAG_HMAC = 0x01
 MAX_TAG = 32
+MAX_HORIZON = 2000  # 48 kB of trajectory: a datagram stays below UDP's 65 507 bytes
+_COMMON = struct.Struct("<4sBBHIq4dd")  # bytes 0..59 of both versions
+_TRAJECTORY = struct.Struct("<iH")  # made, horizon
 _HEADER = struct.Struct("<4sBBHIq4ddB")
-HEADER_SIZE = _HEADER.size  # 61
+HEADER_SIZE = _HEADER.size  # 61: version 1 without its tag
+TRAJECTORY_HEADER_SIZE = _COMMON.size + _TRAJECTORY.size  # 66
 
 
 class WireError(ValueError):
-    """A datagram that is not a beacon of this version (counted by the receiver, never used)."""
+    """A datagram that is not a beacon of these versions (counted by the receiver, never used)."""
 
 
 @dataclass(frozen=True)
@@ -47,10 +64,22 @@ class Beacon:
     state: tuple[float, float, float, float]  # r, v, a, u_{k-1}
     command: float  # u_k declared [m/s^2]
     tag: bytes = b""
+    trajectory: tuple[float, ...] | None = None  # version 2: 3 (N + 1) values, positions then speeds then accelerations
+    made: int = -1  # version 2: the step the trajectory was computed at
+
+    @property
+    def horizon(self) -> int | None:
+        return None if self.trajectory is None else len(self.trajectory) // 3 - 1
+
+
+def datagram_size(horizon: int | None, tag_len: int = 0) -> int:
+    """Bytes of a beacon (horizon None: version 1) with a tag of tag_len bytes."""
+    return (HEADER_SIZE if horizon is None else TRAJECTORY_HEADER_SIZE + 24 * (horizon + 1) + 1) + tag_len
 
 
 def encode(beacon: Beacon, key: bytes | None = None, tag_len: int = 16) -> bytes:
-    """The datagram of ``beacon``; with ``key`` its tag is HMAC-SHA256(key, header)[:tag_len]."""
+    """The datagram of ``beacon`` (version 2 if it carries a trajectory); with ``key`` its tag
+    is HMAC-SHA256(key, every byte before the tag)[:tag_len]."""
     if key is None:
         tag, flags = beacon.tag, 0
     else:
@@ -59,29 +88,52 @@ def encode(beacon: Beacon, key: bytes | None = None, tag_len: int = 16) -> bytes
         tag, flags = b"\0" * tag_len, FLAG_HMAC
     if len(tag) > MAX_TAG:
         raise ValueError(f"a tag has at most {MAX_TAG} bytes, got {len(tag)}")
-    header = _HEADER.pack(MAGIC, VERSION, flags, beacon.sender, beacon.sequence, beacon.t_gen_ns, *beacon.state,
-                          beacon.command, len(tag))
+    traj = beacon.trajectory
+    version = VERSION if traj is None else VERSION_TRAJECTORY
+    body = _COMMON.pack(MAGIC, version, flags, beacon.sender, beacon.sequence, beacon.t_gen_ns, *beacon.state,
+                        beacon.command)
+    if traj is not None:
+        if len(traj) % 3 or not 1 <= len(traj) // 3 <= MAX_HORIZON + 1:
+            raise ValueError(f"a trajectory has 3 (N + 1) values, N = 0..{MAX_HORIZON}; got {len(traj)}")
+        body += _TRAJECTORY.pack(beacon.made, len(traj) // 3 - 1) + struct.pack(f"<{len(traj)}d", *traj)
+    body += bytes([len(tag)])
     if key is not None:
-        tag = hmac.new(key, header, hashlib.sha256).digest()[:tag_len]
-    return header + tag
+        tag = hmac.new(key, body, hashlib.sha256).digest()[:tag_len]
+    return body + tag
 
 
-def decode(datagram: bytes, key: bytes | None = None) -> Beacon:
-    """The beacon in ``datagram``; WireError for a wrong magic, version, length or tag."""
+def decode(datagram: bytes, key: bytes | None = None, horizon: int | None = None) -> Beacon:
+    """The beacon in ``datagram``; WireError for a wrong magic, version, length or tag, and,
+    given ``horizon``, for a trajectory of another horizon."""
     if len(datagram) < HEADER_SIZE:
         raise WireError(f"datagram of {len(datagram)} bytes, a beacon has at least {HEADER_SIZE}")
-    magic, version, flags, sender, seq, t_gen, r, v, a, u, command, tag_len = _HEADER.unpack_from(datagram)
+    magic, version, flags, sender, seq, t_gen, r, v, a, u, command = _COMMON.unpack_from(datagram)
     if magic != MAGIC:
         raise WireError(f"bad magic {magic!r}")
-    if version != VERSION:
-        raise WireError(f"unsupported version {version} (this is version {VERSION})")
-    if tag_len > MAX_TAG or len(datagram) != HEADER_SIZE + tag_len:
-        raise WireError(f"length {len(datagram)} does not match the header ({HEADER_SIZE} + tag {tag_len})")
-    tag = bytes(datagram[HEADER_SIZE:])
+    trajectory, made = None, -1
+    if version == VERSION:
+        body = HEADER_SIZE
+    elif version == VERSION_TRAJECTORY:
+        if len(datagram) < TRAJECTORY_HEADER_SIZE + 1:
+            raise WireError(f"datagram of {len(datagram)} bytes, a version 2 beacon has at least "
+                            f"{TRAJECTORY_HEADER_SIZE + 1}")
+        made, n = _TRAJECTORY.unpack_from(datagram, _COMMON.size)
+        if horizon is not None and n != horizon:
+            raise WireError(f"a trajectory of horizon {n}, this receiver's is {horizon}")
+        body = TRAJECTORY_HEADER_SIZE + 24 * (n + 1) + 1
+        if len(datagram) < body:
+            raise WireError(f"length {len(datagram)} does not hold a trajectory of horizon {n} ({body} + tag)")
+        trajectory = struct.unpack_from(f"<{3 * (n + 1)}d", datagram, TRAJECTORY_HEADER_SIZE)
+    else:
+        raise WireError(f"unsupported version {version} (this is versions {VERSION} and {VERSION_TRAJECTORY})")
+    tag_len = datagram[body - 1]
+    if tag_len > MAX_TAG or len(datagram) != body + tag_len:
+        raise WireError(f"length {len(datagram)} does not match the header ({body} + tag {tag_len})")
+    tag = bytes(datagram[body:])
     if key is not None:
         if not flags & FLAG_HMAC:
             raise WireError("unauthenticated beacon where a tag is required")
-        want = hmac.new(key, bytes(datagram[:HEADER_SIZE]), hashlib.sha256).digest()[:tag_len]
+        want = hmac.new(key, bytes(datagram[:body]), hashlib.sha256).digest()[:tag_len]
         if not hmac.compare_digest(want, tag):
             raise WireError("authentication tag does not match")
-    return Beacon(sender, seq, t_gen, (r, v, a, u), command, tag)
+    return Beacon(sender, seq, t_gen, (r, v, a, u), command, tag, trajectory, made)
