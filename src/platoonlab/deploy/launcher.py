@@ -76,8 +76,14 @@ def check_deployable(loaded, model) -> None:
         raise InputError(f"the deployed attacker forges beacons (falsification, replay) and floods (dos); it "
                          f"cannot make {', '.join(missing)} on real sockets", field="attacks", source=loaded.source)
     if sc.controller.type == "dmpc":
-        raise InputError("deploy does not run the DMPC yet (its rounds exchange assumed trajectories)",
-                         field="controller.type", source=loaded.source)
+        from .wire import MAX_HORIZON
+
+        if model.attacks:  # a forged beacon would have to forge the trajectory too: not built
+            raise InputError("the deployed attacker does not forge DMPC trajectories: deploy the DMPC without "
+                             "attacks", field="attacks", source=loaded.source)
+        if sc.controller.horizon > MAX_HORIZON:
+            raise InputError(f"a deployed DMPC's trajectory travels in one datagram: horizon <= {MAX_HORIZON}",
+                             field="controller.horizon", source=loaded.source)
     if sc.backend.type != "native":
         raise InputError("deploy moves the vehicles with --plant, not a back-end", field="backend.type",
                          source=loaded.source)
@@ -292,7 +298,8 @@ class SimulatedRobots:
             self.procs.append(subprocess.Popen(
                 [sys.executable, "-m", "platoonlab.deploy.ros2.turtlebot_sim", "--ns", f"tb3_{i}",
                  "--x", repr(float(model.initial[0, i])), "--v", repr(float(model.initial[1, i])),
-                 "--rate", repr(1.0 / model.grid.dt), "--domain", str(domain)],
+                 "--rate", repr(1.0 / model.grid.dt), "--domain", str(domain),
+                 "--lag", repr(float(model.vehicles.lag[i]))],
                 stdout=subprocess.PIPE, stderr=err, start_new_session=True))
             err.close()
         for i, p in zip(vehicles, self.procs):
@@ -450,6 +457,8 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         if model.attacks:
             realtime["attacker"] = attack_outcome(log_dir, vehicles)
         metrics["realtime"] = realtime
+        if hasattr(model.controller, "beacon_trajectory"):  # the DMPC's metrics, its solves those of the processes
+            metrics["controller"] = dmpc_metrics_of(model, result, realtime["vehicles"])
         whole = col.last_step == model.grid.n_steps
         if options.twin and len(vehicles) == n and whole[0]:
             gen = col.gen.copy()
@@ -507,6 +516,28 @@ def _ms(value) -> str:
 def twin_check_folder(model, gen, states, whole, seed) -> dict:
     from .twin import twin_check
 
-    out = twin_check(model, gen, states, whole, seed)
+    try:
+        out = twin_check(model, gen, states, whole, seed)
+    except RuntimeError as exc:  # the DMPC's log cannot reach back to a link as old as measured (a dead sender)
+        return {"rms_gap_difference": None, "why": str(exc)}
     out.pop("states")
     return out
+
+
+def dmpc_metrics_of(model, result, per_vehicle: dict) -> dict:
+    """controller.extra_metrics of the deployed run: records from the logs, solve times and
+    outcomes gathered from each follower's process (each solves its own Problem 1 only)."""
+    from collections import Counter
+
+    controller = model.controller
+    times, outcomes = [], Counter()
+    for summary in per_vehicle.values():
+        times += summary.pop("solve_times", [])
+        for solver, status, count in summary.pop("solver_outcomes", []):
+            outcomes[(solver, status)] += count
+    kept = controller.solve_times, controller.outcomes
+    controller.solve_times, controller.outcomes = times, outcomes
+    try:
+        return controller.extra_metrics(result)
+    finally:
+        controller.solve_times, controller.outcomes = kept

@@ -10,7 +10,7 @@ A killed process leaves its files up to its last flush; a partial last record is
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +25,7 @@ def read_logs(log_dir: Path, i: int):
     if not meta_path.is_file():
         return None, None, None
     meta = json.loads(meta_path.read_text())
-    dtype = step_dtype(len(meta["in_links"]), len(meta["records"]))
+    dtype = step_dtype(len(meta["in_links"]), len(meta["records"]), len(meta.get("vehicle_records", [])))
     def rows(name, dt):
         path = log_dir / name
         data = path.read_bytes() if path.is_file() else b""
@@ -50,6 +50,7 @@ class Collected:
     records: dict  # name -> (K+1, E)
     last_step: np.ndarray  # (N,) last step each vehicle logged (-1: none)
     realtime: dict
+    vehicle_records: dict = field(default_factory=dict)  # name -> (K+1, N), each vehicle its own column (DMPC)
 
 
 def collect(model, log_dir: Path, vehicles: list[int], start_ns: int) -> Collected:
@@ -60,6 +61,7 @@ def collect(model, log_dir: Path, vehicles: list[int], start_ns: int) -> Collect
     ages = np.full((K1, E), np.nan)
     gen = np.full((K1, E), -1, dtype=np.int64)
     records = {name: np.full((K1, E), np.nan) for name in names}
+    vehicle_records = {name: np.full((K1, N), np.nan) for name in getattr(model.controller, "vehicle_records", ())}
     last = np.full(N, -1)
     per_vehicle, packets, sent = {}, {}, {}
     lateness_all, misses_all, steps_all = [], 0, 0
@@ -79,6 +81,8 @@ def collect(model, log_dir: Path, vehicles: list[int], start_ns: int) -> Collect
             gen[k[:, None], ins[None]] = steps["gen"]
             for q, name in enumerate(meta["records"]):
                 records[name][k[:, None], ins[None]] = steps["records"][:, q]
+        for q, name in enumerate(meta.get("vehicle_records", [])):
+            vehicle_records[name][k, i] = steps["vrec"][:, q]
         run = steps["skipped"] == 0
         late = steps["lateness"][run]
         lateness_all.append(late)
@@ -122,7 +126,8 @@ def collect(model, log_dir: Path, vehicles: list[int], start_ns: int) -> Collect
         "deadline_miss_fraction": misses_all / steps_all if steps_all else None,
         "jitter": _percentiles(lateness), "beacon_latency": _percentiles(all_latency),
         "vehicles": per_vehicle, "links": links}
-    return Collected(states, ages, gen, records, last, realtime)
+    return Collected(states, ages, gen, records, last, realtime,
+                     {name: v for name, v in vehicle_records.items() if np.isfinite(v).any()})
 
 
 def running_collisions(model, states: np.ndarray) -> dict:
@@ -158,4 +163,5 @@ def sim_result(model, col: Collected):
     link_records = {name: values[:, None] for name, values in col.records.items()}
     link_records["generation_step"] = np.where(col.gen >= 0, col.gen, np.nan).astype(float)[:, None]
     return SimResult(time=model.grid.time.copy(), states=states, age=col.ages[:, None], link_records=link_records,
-                     min_gap=monitor.min_gap, collisions=monitor.events, model=model, engine="deploy")
+                     min_gap=monitor.min_gap, collisions=monitor.events, model=model, engine="deploy",
+                     vehicle_records={name: values[:, None] for name, values in col.vehicle_records.items()})

@@ -135,8 +135,12 @@ class LinkEmulator:
 class Inbox:
     """Received beacons waiting for their emulated delivery time, then the freshest per link."""
 
-    def __init__(self, emulators: dict[int, LinkEmulator], start_realtime_ns: int):
+    def __init__(self, emulators: dict[int, LinkEmulator], start_realtime_ns: int, horizon: int | None = None,
+                 trajectory_from: set[int] = frozenset()):
+        """horizon: a trajectory (wire version 2) of another horizon is rejected;
+        trajectory_from: senders whose beacons must carry one (a DMPC follower's)."""
         self.emulators = emulators  # sender -> its link's emulator
+        self.horizon, self.trajectory_from = horizon, trajectory_from
         self.start_ns = start_realtime_ns
         self._pending: list = []  # heap of (deliver_ns, counter, beacon, t_rx)
         self._count = 0
@@ -146,8 +150,11 @@ class Inbox:
     def accept(self, datagram: bytes, t_rx: int, key: bytes | None = None):
         """Decode and schedule one datagram: (beacon, t_rx, dropped) or None if rejected."""
         try:
-            beacon = wire.decode(datagram, key)
+            beacon = wire.decode(datagram, key, self.horizon)
         except wire.WireError:
+            self.rejected += 1
+            return None
+        if beacon.trajectory is None and beacon.sender in self.trajectory_from:
             self.rejected += 1
             return None
         emulator = self.emulators.get(beacon.sender)

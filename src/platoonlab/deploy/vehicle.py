@@ -61,10 +61,13 @@ PACKET_DTYPE = np.dtype([("sender", "<i4"), ("sequence", "<i8"), ("t_gen", "<i8"
                          ("dropped", "u1"), ("step", "<i8")])
 
 
-def step_dtype(n_in: int, n_records: int) -> np.dtype:
-    """One row per control step of a vehicle with n_in incoming links."""
+def step_dtype(n_in: int, n_records: int, n_vehicle_records: int = 0) -> np.dtype:
+    """One row per control step of a vehicle with n_in incoming links (and its own row of
+    the controller's vehicle records, the DMPC's modes and counters)."""
     fields = [("step", "<i8"), ("release", "<i8"), ("lateness", "<f8"), ("busy", "<f8"), ("missed", "u1"),
               ("skipped", "u1"), ("state", "<f8", (4,))]
+    if n_vehicle_records:
+        fields += [("vrec", "<f8", (n_vehicle_records,))]
     if n_in:
         fields += [("gen", "<i8", (n_in,)), ("age", "<f8", (n_in,))]
         if n_records:
@@ -115,6 +118,15 @@ class VehicleProcess:
         self.controller = m.controller
         self.ctrl_state = self.controller.init(1)
         self.records = tuple(getattr(self.controller, "link_records", ()))
+        # The DMPC exchanges predicted trajectories (wire version 2): each follower sends its
+        # own with every beacon and steps the controller with the ones it received; its own
+        # row of the DMPC's records (modes, counters) is logged for the run's metrics.
+        self.dmpc = hasattr(self.controller, "beacon_trajectory")
+        self.vehicle_records = tuple(self.controller.vehicle_records) if self.dmpc and i > 0 else ()
+        self.horizon = self.controller.p.horizon if self.dmpc else None
+        self.trajectories: dict[int, tuple] = {}  # sender -> (generation step, made, (3, N+1)) received
+        if self.dmpc:
+            self.controller.solve_only = i
         # The platoon as this vehicle knows it: its row its own state, the others' their freshest beacon.
         initial = np.zeros((self.n, 4))
         initial[:, :3] = m.initial.T
@@ -126,6 +138,8 @@ class VehicleProcess:
                              age=np.zeros((1, m.links.size)))
         self.sensors = Sensors(own=initial[None].copy(), gap=np.full((1, self.n), np.inf), rel_speed=np.zeros((1, self.n)))
         self.needs_radar = getattr(self.controller, "needs_radar", False)
+        if self.dmpc and i > 0:
+            self._warm_up()
         self.leader_u = m.leader_accel + m.leader_gain * m.leader_speed
         beacons = m.network
         self.period, self.phase = beacons.period_steps, int(beacons.phase_steps[i]) % beacons.period_steps
@@ -151,9 +165,10 @@ class VehicleProcess:
         self.stop = False
         self.read_limit_hits = 0  # steps that read READ_LIMIT datagrams (a flood)
         self.log_dir = Path(config["log_dir"])
-        self.dtype = step_dtype(self.in_links.size, len(self.records))
+        self.dtype = step_dtype(self.in_links.size, len(self.records), len(self.vehicle_records))
         (self.log_dir / f"vehicle{i}.json").write_text(json.dumps({
             "vehicle": i, "in_links": self.in_links.tolist(), "records": list(self.records),
+            "vehicle_records": list(self.vehicle_records),
             "step_dtype": self.dtype.descr, "timestamps": self.socket.timestamps}, default=str))
         self.steps_file = open(self.log_dir / f"vehicle{i}.steps.bin", "wb")
         self.packets_file = open(self.log_dir / f"vehicle{i}.packets.bin", "wb")
@@ -203,6 +218,8 @@ class VehicleProcess:
                 self.fresh[j] = b.sequence
                 self.known[j] = b.state
                 self.t_gen[j] = b.t_gen_ns
+                if b.trajectory is not None:
+                    self.trajectories[j] = (b.sequence, b.made, np.reshape(b.trajectory, (3, -1)))
 
     def control(self, k: int, t_k_ns: int) -> float:
         """This vehicle's command at step k (before saturation)."""
@@ -219,6 +236,8 @@ class VehicleProcess:
         platoon[:] = self.known
         platoon[i] = own
         self.sensors.time = k * self.dt
+        if self.dmpc:
+            self._dmpc_information(k)
         if self.needs_radar and i > 0:
             ahead = platoon[i - 1]
             self.sensors.gap[0, i] = ahead[POS] - self.model.vehicles.length[i - 1] - own[POS]
@@ -226,11 +245,43 @@ class VehicleProcess:
         u, self.ctrl_state = self.controller.step(view, self.sensors, self.ctrl_state)
         return float(u[0, i])
 
+    def _warm_up(self) -> None:
+        """Two throw-away control instants before ``ready``: the solvers' and the compiled
+        kernels' first calls (the second instant's shift of a trajectory, eq. 23, is another
+        kernel) took 1.7-2.9 s, 35-60 periods missed at the start."""
+        view = LinkView(sender=self.view.sender.copy(), own=self.view.own.copy(), age=self.view.age.copy())
+        sensors = Sensors(own=self.sensors.own.copy(), gap=self.sensors.gap.copy(),
+                          rel_speed=self.sensors.rel_speed.copy())
+        state = self.controller.init(1)
+        for k in range(2 * self.controller.p.every + 1):
+            view.gen_step = np.full((1, self.links.size), k, dtype=np.int64)
+            _, state = self.controller.step(view, sensors, state)
+        self.controller.solve_times.clear()
+        self.controller.outcomes.clear()
+
+    def _dmpc_information(self, k: int) -> None:
+        """The DMPC's view of the network: exact generation steps (the waiting mechanism and
+        the leader's plan count in steps, not in measured seconds) and, on each link from a
+        follower, the trajectory that came with its freshest beacon. Links into the other
+        vehicles look fresh (generation step k): their rows are thrown away, and the rounds
+        wait for this vehicle's own links only (docs/deploy.md, "The DMPC")."""
+        gen = np.full((1, self.links.size), k, dtype=np.int64)
+        gen[0, self.in_links] = self.fresh[self.in_senders]
+        self.view.gen_step = gen
+        for e, j in zip(self.in_links, self.in_senders):
+            got = self.trajectories.get(int(j))
+            if got is not None and got[0] != self.ctrl_state.held_gen[0, e]:
+                self.ctrl_state = self.controller.with_received(self.ctrl_state, int(e), *got)
+
     def send(self, k: int, u_cmd: float) -> None:
         if (k - self.phase) % self.period:
             return
         own = self.plant.state[0, 0]
-        beacon = wire.Beacon(self.i, k, time.time_ns() + self.clock_offset_ns, tuple(map(float, own)), u_cmd)
+        extra = {}
+        if self.dmpc and self.i > 0:  # x*_i as of the newest instant before k, as the engine's beacon of step k
+            made, traj = self.controller.beacon_trajectory(self.ctrl_state, self.i, k)
+            extra = {"made": made, "trajectory": tuple(map(float, np.ravel(traj)))}
+        beacon = wire.Beacon(self.i, k, time.time_ns() + self.clock_offset_ns, tuple(map(float, own)), u_cmd, **extra)
         data = wire.encode(beacon, self.key)
         if self.reorder:  # swap each pair of beacons: the older arrives after the newer
             if self._held is None:
@@ -243,11 +294,16 @@ class VehicleProcess:
         if self.duplicate:
             self.socket.send(data, self.peers)
 
+    def _vehicle_row(self, row) -> None:
+        if self.vehicle_records:
+            row["vrec"] = np.asarray(self.controller.vehicle_values(self.ctrl_state))[:, 0, self.i]
+
     def run(self, start_realtime_ns: int) -> None:
         i, dt = self.i, self.dt
         mono_minus_real = time.monotonic_ns() - time.time_ns()
         sched = Scheduler(start_realtime_ns + mono_minus_real, dt)
-        self.inbox = Inbox(self.emulators, start_realtime_ns)
+        self.inbox = Inbox(self.emulators, start_realtime_ns, horizon=self.horizon,
+                           trajectory_from={int(j) for j in self.in_senders if j != 0} if self.dmpc else set())
         self.t_gen = np.full(self.n, start_realtime_ns, dtype=np.int64)  # the initial formation: known at t = 0
         held_u = 0.0
         k = -1
@@ -261,6 +317,9 @@ class VehicleProcess:
                 row["state"] = self.plant.state[0, 0, :3].tolist() + [held_u]
                 if self.in_links.size:
                     row["gen"], row["age"] = self.fresh[self.in_senders], np.nan
+                if self.dmpc and i > 0:  # its rounds and log of trajectories go on, the command is not applied
+                    self.control(s, time.time_ns() + self.clock_offset_ns)
+                    self._vehicle_row(row)
                 if s < self.K:
                     self.plant.advance(s, held_u, held_u)
             k = tick.step
@@ -281,6 +340,8 @@ class VehicleProcess:
                 row["age"] = self.view.age[0, self.in_links]
                 if self.records:
                     row["records"] = np.asarray(self.controller.link_values(self.ctrl_state))[:, 0, self.in_links]
+            if i > 0:
+                self._vehicle_row(row)
             if k < self.K:
                 self.plant.advance(k, u, u_cmd)
             held_u = u_cmd
@@ -298,7 +359,10 @@ class VehicleProcess:
         (self.log_dir / f"vehicle{i}.end.json").write_text(json.dumps({  # a killed process writes none
             "rejected_datagrams": self.inbox.rejected, "ignored_beacons": self.inbox.ignored,
             "send_errors": self.socket.send_errors, "read_limit_hits": self.read_limit_hits,
-            "odometry_messages": getattr(self.plant, "odometry_messages", None)}))
+            "odometry_messages": getattr(self.plant, "odometry_messages", None),
+            **({"solve_times": self.controller.solve_times,
+                "solver_outcomes": [[s, st, c] for (s, st), c in self.controller.outcomes.items()]}
+               if self.dmpc else {})}))
 
 
 def main(argv: list[str]) -> int:

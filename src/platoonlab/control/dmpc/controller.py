@@ -152,6 +152,9 @@ class DmpcController:
         self.make_problem = make_problem
         self.relaxed: dict = {}
         self.solver = solver
+        # A deployed vehicle's process (deploy/vehicle.py) solves its own Problem 1 only;
+        # the other followers' rows, which it throws away, take the terminal law. None: all.
+        self.solve_only: int | None = None
         self.solve_times: list[float] = []  # diagnostics: wall time of every solve [s]
         self.outcomes: Counter = Counter()  # (solver, status) -> count
         links = params.links
@@ -218,6 +221,24 @@ class DmpcController:
         log = (s.log + (Entry(k // p.every, s.published, s.made),))[-(p.depth // p.every + 3):]
         s = replace(s, log=log)
         return s.u.copy(), s
+
+    # -- deployed: one vehicle's process, trajectories over the wire (deploy/vehicle.py) ---
+    def beacon_trajectory(self, state: DmpcState, vehicle: int, k: int) -> tuple[int, np.ndarray]:
+        """(made, x (3, N+1)) that ``vehicle``'s beacon of step k carries (run 0): its
+        trajectory as of instant (k - 1) // every, the newest made before k, which is what
+        :meth:`_receive` reads from the log for a beacon generated at k."""
+        instant = (k - 1) // self.p.every
+        entry = state.log[instant - state.log[0].instant]
+        return int(entry.made[0, vehicle]), entry.traj[0, vehicle]
+
+    def with_received(self, state: DmpcState, edge: int, gen: int, made: int, traj: np.ndarray) -> DmpcState:
+        """The state with link ``edge`` holding the trajectory received with its freshest
+        beacon (generation step gen), where the engine's :meth:`_receive` takes the sender's
+        from the log every vehicle shares; its generation step marked as held, :meth:`_receive`
+        leaves that link alone."""
+        held, held_made, held_gen = state.held.copy(), state.held_made.copy(), state.held_gen.copy()
+        held[0, edge], held_made[0, edge], held_gen[0, edge] = traj, made, gen
+        return replace(state, held=held, held_made=held_made, held_gen=held_gen)
 
     # -- the parts of a control instant ---------------------------------------------------
     def _leader_plans(self, view, gen, runs: np.ndarray, k: int):
@@ -354,7 +375,7 @@ class DmpcController:
                 x = np.array(own[b, i, :3], dtype=float)
                 x_des, u_des = x_des_of[a, i - 1], u_des_of[a, i - 1]
                 e = x - x_des[:, 0]
-                if e @ p.P[i] @ e <= p.eps[i] ** 2:
+                if e @ p.P[i] @ e <= p.eps[i] ** 2 or (self.solve_only is not None and i != self.solve_only):
                     mode[a, i] = TERMINAL
                     continue
                 nb = [s.assumed[b, e_] for e_ in self.neighbour_links[i]]
