@@ -1,0 +1,113 @@
+"""The DMPC deployed (turtlebot3-dmpc): each follower's process sends its predicted
+trajectory with its beacons (wire version 2) and steps the controller with the ones it
+received. Short runs: 3 robots, a few seconds at 20 Hz."""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from platoonlab.core.errors import InputError
+from platoonlab.deploy import wire
+from platoonlab.deploy.launcher import DeployOptions, deploy
+from platoonlab.deploy.transport import Inbox
+
+
+def test_the_inbox_rejects_a_trajectory_of_another_horizon_and_a_follower_without_one():
+    inbox = Inbox({1: None, 0: None}, 0, horizon=5, trajectory_from={1})
+    plain = wire.Beacon(1, 3, 10, (0.0, 0.0, 0.0, 0.0), 0.0)
+    longer = wire.Beacon(1, 3, 10, (0.0,) * 4, 0.0, trajectory=(0.0,) * 3 * 8, made=0)
+    assert inbox.accept(wire.encode(plain), 10) is None and inbox.accept(wire.encode(longer), 10) is None
+    assert inbox.rejected == 2
+
+
+def test_a_deployed_dmpc_with_attacks_is_refused_naming_the_field(tmp_path):
+    attack = 'attacks=[{type="falsification", targets=[1], field="position", offset=1.0, start=1.0}]'
+    with pytest.raises(InputError, match="trajectories") as err:
+        deploy("turtlebot3-dmpc", tmp_path / "run", DeployOptions(duration=1.0), overrides=[attack], report=False)
+    assert err.value.field == "attacks" and not (tmp_path / "run").exists()
+
+
+@pytest.fixture(scope="module")
+def sim_folder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dmpc") / "run"
+    deploy("turtlebot3-dmpc", out, DeployOptions(duration=5.0), report=False)
+    return out
+
+
+def test_deployed_dmpc_equals_its_twin_to_the_last_bit(sim_folder):
+    """Every follower solved its own Problem 1 with the trajectories it received; the twin,
+    the engine's DMPC on the same generation steps, used the ones every vehicle shares in
+    the engine. Equal states mean equal trajectories (ignoring the received ones and
+    solving with this process's own guesses was measured at 5e-6 m: the weights a_ij are
+    0.01). Holds while no process stalls 3 steps (150 ms) at an instant: then its rounds
+    wait and the twin's, global, would wait for all."""
+    metrics = json.loads((sim_folder / "metrics.json").read_text())
+    rt = metrics["realtime"]
+    assert all(v.get("rejected_datagrams") == 0 for v in rt["vehicles"].values())
+    assert rt["links"]["2<-1"]["received"] >= 100  # 5 s of 20 Hz beacons with trajectories
+    assert metrics["twin"]["followers_compared"] == [1, 2]
+    assert metrics["twin"]["max_gap_difference"] == 0.0
+
+
+def test_deployed_dmpc_metrics_and_records(sim_folder):
+    metrics = json.loads((sim_folder / "metrics.json").read_text())
+    c = metrics["controller"]
+    assert c["constraint_violation_max"] == {"input": 0.0, "speed": 0.0, "acceleration": 0.0, "jerk": 0.0}
+    assert c["rounds"] == 26 and c["stale_links"] == 0  # every T = 0.2 s of 5 s, rounds 0..25: no wait
+    assert c["solves"] > 0 and sum(c["solver_outcomes"].values()) >= c["solves"]
+    ts = pq.read_table(sim_folder / "timeseries.parquet").to_pydict()
+    mode = np.array(ts["dmpc_mode"], dtype=float).reshape(-1, 3)
+    assert np.isnan(mode[:, 0]).all() and np.isfinite(mode[:, 1:]).all()
+
+
+def test_turtlebot3_dmpc_over_ros2_converges_and_every_cmd_vel_decodes(tmp_path, monkeypatch):
+    pytest.importorskip("cyclonedds")
+    pytest.importorskip("rosbags")
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+    from rosbags.typesys import Stores, get_typestore
+
+    from platoonlab.deploy.ros2.messages import Twist, dds_topic
+
+    domain = 200 + os.getpid() % 30
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    dp = DomainParticipant(domain)
+    readers = {i: DataReader(dp, Topic(dp, dds_topic(f"/tb3_{i}/cmd_vel"), Twist)) for i in range(3)}
+    got = {i: [] for i in range(3)}
+    done = threading.Event()
+
+    def listen():
+        while not done.is_set():
+            for i, r in readers.items():
+                got[i] += [s.serialize() for s in r.take(N=64) if isinstance(s, Twist)]
+            done.wait(0.005)
+
+    listener = threading.Thread(target=listen)
+    listener.start()
+    out = tmp_path / "run"
+    try:
+        deploy("turtlebot3-dmpc", out, DeployOptions(duration=10.0, plant="ros2-sim"), report=False)
+    finally:
+        done.set()
+        listener.join()
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+    for i in range(3):
+        assert len(got[i]) >= 0.9 * 200  # one command a step (20 Hz for 10 s), most of them heard here
+        speeds = [typestore.deserialize_cdr(raw, "geometry_msgs/msg/Twist").linear.x for raw in got[i]]
+        assert min(speeds) >= 0.0 and max(speeds) <= 0.22
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["controller"]["constraint_violation_max"]["speed"] == 0.0
+    ts = pq.read_table(out / "timeseries.parquet").to_pydict()
+    speed = np.array(ts["speed"]).reshape(-1, 3)
+    centre = np.array(ts["gap"], dtype=float).reshape(-1, 3)[:, 1:] + 0.138
+    # The seed's Figures 10-11: speeds at 0.05 m/s, 0.25 m between centres (here by 9 s)
+    assert np.abs(speed[-20:] - 0.05).max() < 0.005 and np.abs(centre[-20:] - 0.25).max() < 0.01
+    # The robot is an exact lag of its velocity command, the twin's plant Euler's: 1 cm allowed
+    assert metrics["twin"]["rms_gap_difference"] <= 0.01
