@@ -111,3 +111,21 @@ def test_turtlebot3_dmpc_over_ros2_converges_and_every_cmd_vel_decodes(tmp_path,
     assert np.abs(speed[-20:] - 0.05).max() < 0.005 and np.abs(centre[-20:] - 0.25).max() < 0.01
     # The robot is an exact lag of its velocity command, the twin's plant Euler's: 1 cm allowed
     assert metrics["twin"]["rms_gap_difference"] <= 0.01
+
+
+def test_turtlebot3_dmpc_holds_the_seed_s_numbers_and_converges_simulated():
+    """Yan 2020 Section 5.2 / Table 1: T = 0.2 s, N = 5, d0 = 0.25 m between centres, robots
+    at rest at 0.90 / 0.40 / 0 m, the leader at 0.05 m/s, at most 0.22 m/s."""
+    from platoonlab.platoon.run import execute
+    from platoonlab.scenario.load import load
+
+    out = execute(load("turtlebot3-dmpc", ["simulation.duration=20"]))
+    m, res = out.model, out.result
+    p = m.controller.p
+    assert (p.every * m.grid.dt, p.horizon) == (pytest.approx(0.2), 5)
+    assert p.offset.tolist() == pytest.approx([0.0, 0.25, 0.5])
+    assert (m.initial[0] - m.initial[0, -1]).tolist() == pytest.approx([0.9, 0.4, 0.0])
+    assert m.initial[1].tolist() == [0.05, 0.0, 0.0] and list(m.controller.spec.speed) == [0.0, 0.22]
+    assert res.speed.max() <= 0.22 and res.speed.min() >= 0.0
+    centre = res.position[:, 0, :-1] - res.position[:, 0, 1:]
+    assert np.abs(centre[-1] - 0.25).max() < 1e-3 and np.abs(res.speed[-1, 0] - 0.05).max() < 1e-3
