@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/deploy.py [--duration 60] [--priorities 0,10]
     .venv/bin/python benchmarks/deploy.py --kill-trials 20
     .venv/bin/python benchmarks/deploy.py --attacks
+    .venv/bin/python benchmarks/deploy.py --dmpc [--duration 40]
 
 For each scheduler (0: the normal one; > 0: SCHED_FIFO at that priority, root only) it
 runs ``platoonlab deploy deploy-lpf-loopback`` and reads its metrics.json: deadline-miss
@@ -10,7 +11,10 @@ fraction, loop jitter p50/p99 (wake-up after each release), beacon latency p50/p
 receive timestamp - generation timestamp), and the twin check's RMS gap difference.
 Reference, in the same run: one process alone sleeping to the same 10 ms releases for
 10 s (what this machine's timers and load give any process), and the load average.
-Results: benchmarks/results/deploy.json; figures in benchmarks/README.md.
+Results: benchmarks/results/deploy.json; figures in benchmarks/README.md. ``--dmpc``:
+turtlebot3-dmpc (3 DMPC processes at 20 Hz, trajectories over UDP) with the sim plant and
+with simulated TurtleBot3s over ROS 2 (ros2-sim), the reference sleeping to 50 ms releases;
+results/deploy_dmpc.json.
 """
 
 from __future__ import annotations
@@ -109,13 +113,56 @@ def attacks() -> None:
     path.write_text(json.dumps({"cases": rows}, indent=1) + "\n")
 
 
+def dmpc(duration: float) -> None:
+    """turtlebot3-dmpc deployed: deadline misses, jitter, busy time (a follower's step with
+    its Problem 1), the twin check, the DMPC's convergence and constraint violations."""
+    rows = []
+    reference = sleep_reference(period=0.05)
+    plants = ["sim"]
+    try:
+        import cyclonedds.domain  # noqa: F401
+
+        plants.append("ros2-sim")
+    except ImportError:
+        pass
+    for plant in plants:
+        folder = Path(tempfile.mkdtemp()) / "run"
+        load = os.getloadavg()[0]
+        _, result = deploy("turtlebot3-dmpc", folder, DeployOptions(duration=duration, plant=plant), report=False,
+                           say=lambda s: None)
+        m = result["metrics"]
+        rt, c = m["realtime"], m["controller"]
+        row = {"plant": plant, "duration_s": duration, "load": round(load, 1), "steps": rt["steps_logged"],
+               "deadline_misses": rt["deadline_misses"], "skipped_steps": sum(v["skipped_steps"]
+                                                                             for v in rt["vehicles"].values()),
+               "jitter": rt["jitter"], "beacon_latency": rt["beacon_latency"],
+               "busy_ms": {k: v["busy"] for k, v in rt["vehicles"].items()},
+               "twin_rms_gap_difference_m": m["twin"]["rms_gap_difference"],
+               "twin_max_gap_difference_m": m["twin"]["max_gap_difference"],
+               "convergence_time_s": c["convergence_time"], "final_error_max": c["final_error_max"],
+               "constraint_violation_max": c["constraint_violation_max"], "solves": c["solves"],
+               "solve_time_median_ms": c["solve_time_median"] * 1e3, "solve_time_p99_ms": c["solve_time_p99"] * 1e3,
+               "rounds": c["rounds"], "stale_links": c["stale_links"], "collisions": rt["running"]["collisions"]}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+        shutil.rmtree(folder.parent, ignore_errors=True)
+    out = {"reference_before": reference, "runs": rows, "reference_after": sleep_reference(period=0.05)}
+    print(json.dumps({k: out[k] for k in ("reference_before", "reference_after")}))
+    path = Path(__file__).parent / "results" / "deploy_dmpc.json"
+    path.write_text(json.dumps(out, indent=1) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--priorities", default="0,10")
     ap.add_argument("--kill-trials", type=int, default=0, help="run only the kill trials, this many")
     ap.add_argument("--attacks", action="store_true", help="run only the attack cases")
+    ap.add_argument("--dmpc", action="store_true", help="run only turtlebot3-dmpc (sim and ros2-sim plants)")
     args = ap.parse_args()
+    if args.dmpc:
+        dmpc(args.duration if args.duration != 60.0 else 40.0)
+        return
     if args.attacks:
         attacks()
         return
