@@ -129,3 +129,20 @@ def test_turtlebot3_dmpc_holds_the_seed_s_numbers_and_converges_simulated():
     assert res.speed.max() <= 0.22 and res.speed.min() >= 0.0
     centre = res.position[:, 0, :-1] - res.position[:, 0, 1:]
     assert np.abs(centre[-1] - 0.25).max() < 1e-3 and np.abs(res.speed[-1, 0] - 0.05).max() < 1e-3
+
+
+def test_killing_follower_1_leaves_follower_2_running_on_its_stale_link(tmp_path):
+    """Follower 2's link from follower 1 goes silent: its rounds wait out the horizon and
+    shift the last trajectory received (Assumption 4's fallback); it keeps following."""
+    from platoonlab.deploy.faults import Fault
+
+    out = tmp_path / "run"
+    deploy("turtlebot3-dmpc", out, DeployOptions(duration=4.0, faults=[Fault("kill", 1, 1.5)]), report=False)
+    metrics = json.loads((out / "metrics.json").read_text())
+    rt = metrics["realtime"]
+    assert rt["vehicles"]["2"]["last_step"] == 80 and rt["vehicles"]["1"]["last_step"] < 40
+    assert rt["running"]["collisions"] == 0
+    assert "did not run to the end" in metrics["controller"]["why"]
+    ts = pq.read_table(out / "timeseries.parquet").to_pydict()
+    stale = np.array(ts["dmpc_stale"], dtype=float).reshape(-1, 3)[:, 2]
+    assert stale[-1] > 0  # follower 2 counted rounds whose link from 1 was stale

@@ -457,9 +457,9 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         if model.attacks:
             realtime["attacker"] = attack_outcome(log_dir, vehicles)
         metrics["realtime"] = realtime
-        if hasattr(model.controller, "beacon_trajectory"):  # the DMPC's metrics, its solves those of the processes
-            metrics["controller"] = dmpc_metrics_of(model, result, realtime["vehicles"])
         whole = col.last_step == model.grid.n_steps
+        if hasattr(model.controller, "beacon_trajectory"):  # the DMPC's metrics, its solves those of the processes
+            metrics["controller"] = dmpc_metrics_of(model, result, realtime["vehicles"], whole)
         if options.twin and len(vehicles) == n and whole[0]:
             gen = col.gen.copy()
             for e in range(gen.shape[1]):  # a dead receiver's links: its last generation step held
@@ -524,11 +524,16 @@ def twin_check_folder(model, gen, states, whole, seed) -> dict:
     return out
 
 
-def dmpc_metrics_of(model, result, per_vehicle: dict) -> dict:
+def dmpc_metrics_of(model, result, per_vehicle: dict, whole: np.ndarray) -> dict:
     """controller.extra_metrics of the deployed run: records from the logs, solve times and
-    outcomes gathered from each follower's process (each solves its own Problem 1 only)."""
+    outcomes gathered from each follower's process (each solves its own Problem 1 only).
+    Over the whole platoon only: a follower that died leaves NaN states and counters."""
     from collections import Counter
 
+    lost = [int(i) for i in np.flatnonzero(~whole)]
+    if lost:
+        return {"why": f"vehicle(s) {', '.join(map(str, lost))} did not run to the end: the DMPC's metrics "
+                       "need every vehicle's whole run"}
     controller = model.controller
     times, outcomes = [], Counter()
     for summary in per_vehicle.values():
