@@ -36,7 +36,7 @@ def test_a_deployed_dmpc_with_attacks_is_refused_naming_the_field(tmp_path):
 @pytest.fixture(scope="module")
 def sim_folder(tmp_path_factory):
     out = tmp_path_factory.mktemp("dmpc") / "run"
-    deploy("turtlebot3-dmpc", out, DeployOptions(duration=5.0), report=False)
+    deploy("turtlebot3-dmpc", out, DeployOptions(duration=5.0, auth=True), report=False)  # signed: the tag covers the trajectory
     return out
 
 
@@ -49,7 +49,7 @@ def test_deployed_dmpc_equals_its_twin_to_the_last_bit(sim_folder):
     wait and the twin's, global, would wait for all."""
     metrics = json.loads((sim_folder / "metrics.json").read_text())
     rt = metrics["realtime"]
-    assert all(v.get("rejected_datagrams") == 0 for v in rt["vehicles"].values())
+    assert rt["authenticated"] and all(v.get("rejected_datagrams") == 0 for v in rt["vehicles"].values())
     assert rt["links"]["2<-1"]["received"] >= 100  # 5 s of 20 Hz beacons with trajectories
     assert metrics["twin"]["followers_compared"] == [1, 2]
     assert metrics["twin"]["max_gap_difference"] == 0.0
