@@ -76,11 +76,12 @@ def check_deployable(loaded, model) -> None:
         raise InputError(f"the deployed attacker forges beacons (falsification, replay) and floods (dos); it "
                          f"cannot make {', '.join(missing)} on real sockets", field="attacks", source=loaded.source)
     if sc.controller.type == "dmpc":
+        from ..attacks.payload import Falsification, Replay
         from .wire import MAX_HORIZON
 
-        if model.attacks:  # a forged beacon would have to forge the trajectory too: not built
+        if any(isinstance(a, (Falsification, Replay)) for a in model.attacks):  # the forgery would need a trajectory
             raise InputError("the deployed attacker does not forge DMPC trajectories: deploy the DMPC without "
-                             "attacks", field="attacks", source=loaded.source)
+                             "falsification or replay (a dos flood is made)", field="attacks", source=loaded.source)
         if sc.controller.horizon > MAX_HORIZON:
             raise InputError(f"a deployed DMPC's trajectory travels in one datagram: horizon <= {MAX_HORIZON}",
                              field="controller.horizon", source=loaded.source)
