@@ -533,8 +533,8 @@ def dmpc_metrics_of(model, result, per_vehicle: dict, whole: np.ndarray) -> dict
 
     lost = [int(i) for i in np.flatnonzero(~whole)]
     if lost:
-        return {"why": f"vehicle(s) {', '.join(map(str, lost))} did not run to the end: the DMPC's metrics "
-                       "need every vehicle's whole run"}
+        return {"why": f"vehicle(s) {', '.join(map(str, lost))} did not run here to the end (killed, or on "
+                       "another machine): the DMPC's metrics need every vehicle's whole run"}
     controller = model.controller
     times, outcomes = [], Counter()
     for summary in per_vehicle.values():
