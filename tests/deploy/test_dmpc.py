@@ -64,6 +64,13 @@ def test_deployed_dmpc_metrics_and_records(sim_folder):
     ts = pq.read_table(sim_folder / "timeseries.parquet").to_pydict()
     mode = np.array(ts["dmpc_mode"], dtype=float).reshape(-1, 3)
     assert np.isnan(mode[:, 0]).all() and np.isfinite(mode[:, 1:]).all()
+    from typer.testing import CliRunner
+
+    from platoonlab.cli import app
+
+    result = CliRunner().invoke(app, ["report", str(sim_folder)])
+    assert result.exit_code == 0, result.output
+    assert (sim_folder / "plots" / "dmpc_speeds.png").is_file()  # the DMPC's figures from the deployed records
 
 
 def test_turtlebot3_dmpc_over_ros2_converges_and_every_cmd_vel_decodes(tmp_path, monkeypatch):
