@@ -7,7 +7,9 @@ delay network (network/prescribed.py) and one trace law per link, tau_e(k dt) =
 at step g[k, e] from its history (an exact read: tau is a whole number of steps), which is
 what the deployed vehicle used. What remains between the two is what the deployment did
 differently from the engine: steps a vehicle skipped (held command), a radar read from
-beacons instead of the true state, a vehicle that died. The figure is the RMS over
+beacons instead of the true state, a vehicle that died, a plant that is not the model (a
+robot), a DMPC round that waited in one process and not in the others (the engine's
+rounds wait for every follower). The figure is the RMS over
 steps and followers of the difference of the bumper gaps, gap_deploy - gap_twin [m],
 over the followers whose process ran the whole run.
 """
