@@ -149,7 +149,7 @@ def test_killing_follower_1_leaves_follower_2_running_on_its_stale_link(tmp_path
     rt = metrics["realtime"]
     assert rt["vehicles"]["2"]["last_step"] == 80 and rt["vehicles"]["1"]["last_step"] < 40
     assert rt["running"]["collisions"] == 0
-    assert "did not run to the end" in metrics["controller"]["why"]
+    assert "vehicle(s) 1 did not run here to the end" in metrics["controller"]["why"]
     ts = pq.read_table(out / "timeseries.parquet").to_pydict()
     stale = np.array(ts["dmpc_stale"], dtype=float).reshape(-1, 3)[:, 2]
     assert stale[-1] > 0  # follower 2 counted rounds whose link from 1 was stale
