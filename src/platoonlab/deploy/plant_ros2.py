@@ -2,7 +2,9 @@
 
 Each step the vehicle reads the robot's newest ``/NS/odom`` (nav_msgs/Odometry): position r
 = pose.position.x (the robots drive along x), speed v = twist.linear.x, acceleration a =
-the change of v over the last step. The controller's acceleration command u (saturated as
+the change of v between the last two odometry messages over the time between their
+header stamps (not over the control step: the robot publishes on its own clock, so a step
+may see no new message and the next two periods' worth; dividing by dt then doubled a). The controller's acceleration command u (saturated as
 the scenario's integrator does) becomes the velocity command the robot takes,
 v_cmd(k+1) = clip(v_cmd(k) + u dt, 0, 0.22 m/s), published on ``/NS/cmd_vel``
 (geometry_msgs/Twist, linear.x). Topics and types are ROS 2's (ros2/messages.py), so the
@@ -41,6 +43,7 @@ class RosPlant:
         self.v_cmd = float(model.initial[1, i])
         self.odometry_messages = 0
         self.has_odometry = False
+        self._last = None  # (stamp [s], v) of the newest odometry message
 
     def wait_for_odometry(self, timeout: float = 30.0) -> bool:
         import time
@@ -64,7 +67,12 @@ class RosPlant:
             return
         own = self.state[0, 0]
         v = float(newest.twist.twist.linear.x)
-        own[ACC] = (v - own[SPD]) / self.dt if self.has_odometry else 0.0
+        t = newest.header.stamp.sec + 1e-9 * newest.header.stamp.nanosec
+        if self._last is None:
+            own[ACC] = 0.0
+        elif t > self._last[0]:
+            own[ACC] = (v - self._last[1]) / (t - self._last[0])
+        self._last = (t, v)
         own[POS], own[SPD] = float(newest.pose.pose.position.x), v
         self.has_odometry = True
 
