@@ -110,7 +110,9 @@ def test_turtlebot3_dmpc_over_ros2_converges_and_every_cmd_vel_decodes(tmp_path,
         speeds = [typestore.deserialize_cdr(raw, "geometry_msgs/msg/Twist").linear.x for raw in got[i]]
         assert min(speeds) >= 0.0 and max(speeds) <= 0.22
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["controller"]["constraint_violation_max"]["speed"] == 0.0
+    # Issue 31: no constraint violated (the acceleration from the odometry's stamps: plant_ros2.py)
+    assert metrics["controller"]["constraint_violation_max"] == {"input": 0.0, "speed": 0.0, "acceleration": 0.0,
+                                                                  "jerk": 0.0}
     ts = pq.read_table(out / "timeseries.parquet").to_pydict()
     speed = np.array(ts["speed"]).reshape(-1, 3)
     centre = np.array(ts["gap"], dtype=float).reshape(-1, 3)[:, 1:] + 0.138
