@@ -117,3 +117,34 @@ def test_three_simulated_turtlebots_deployed_over_ros2(tmp_path, monkeypatch):
     assert np.abs(gap - 0.25).max() < 0.05 and metrics["realtime"]["running"]["collisions"] == 0
     # The robot is the platoon's model (same lag): the twin differs by odometry sampling only
     assert metrics["twin"]["rms_gap_difference"] <= 0.01
+
+
+def test_the_acceleration_is_taken_over_the_odometry_stamps_not_the_control_step():
+    """A step that finds no new odometry keeps its state; the next, finding a message two
+    periods on, divides the speed change by the stamps' 0.1 s, not by dt = 0.05 s."""
+    from platoonlab.deploy.plant_ros2 import RosPlant
+
+    def odom(t_ns: int, x: float, v: float) -> Odometry:
+        msg = Odometry(header=Header(stamp=stamp(t_ns), frame_id="odom"), child_frame_id="base_footprint")
+        msg.pose.pose.position.x, msg.twist.twist.linear.x = x, v
+        return msg
+
+    class Reader:
+        def __init__(self, batches):
+            self.batches = list(batches)
+
+        def take(self, N):
+            return self.batches.pop(0)
+
+    t0 = 1_767_225_600_000_000_000
+    plant = object.__new__(RosPlant)
+    plant.dt, plant._Odometry, plant.state = 0.05, Odometry, np.zeros((1, 1, 4))
+    plant.has_odometry, plant._last, plant.odometry_messages = False, None, 0
+    plant.odom = Reader([[odom(t0, 0.0, 0.10)], [], [odom(t0 + 50_000_000, 0.005, 0.11), odom(t0 + 100_000_000, 0.011, 0.12)]])
+    plant.sense()
+    assert plant.state[0, 0, :3].tolist() == [0.0, 0.10, 0.0]
+    plant.sense()  # nothing new: the state is kept
+    assert plant.state[0, 0, :3].tolist() == [0.0, 0.10, 0.0]
+    plant.sense()  # the newest of two: (0.12 - 0.10) / 0.1 s
+    assert plant.state[0, 0, 0] == 0.011 and plant.state[0, 0, 1] == 0.12
+    assert plant.state[0, 0, 2] == pytest.approx(0.2, rel=1e-9) and plant.odometry_messages == 3

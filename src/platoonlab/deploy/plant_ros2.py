@@ -43,7 +43,7 @@ class RosPlant:
         self.v_cmd = float(model.initial[1, i])
         self.odometry_messages = 0
         self.has_odometry = False
-        self._last = None  # (stamp [s], v) of the newest odometry message
+        self._last = None  # (stamp [ns], v) of the newest odometry message
 
     def wait_for_odometry(self, timeout: float = 30.0) -> bool:
         import time
@@ -67,11 +67,11 @@ class RosPlant:
             return
         own = self.state[0, 0]
         v = float(newest.twist.twist.linear.x)
-        t = newest.header.stamp.sec + 1e-9 * newest.header.stamp.nanosec
+        t = newest.header.stamp.sec * 1_000_000_000 + newest.header.stamp.nanosec  # [ns]: exact differences
         if self._last is None:
             own[ACC] = 0.0
         elif t > self._last[0]:
-            own[ACC] = (v - self._last[1]) / (t - self._last[0])
+            own[ACC] = (v - self._last[1]) / ((t - self._last[0]) * 1e-9)
         self._last = (t, v)
         own[POS], own[SPD] = float(newest.pose.pose.position.x), v
         self.has_odometry = True
