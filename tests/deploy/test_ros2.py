@@ -121,7 +121,8 @@ def test_three_simulated_turtlebots_deployed_over_ros2(tmp_path, monkeypatch):
 
 def test_the_acceleration_is_taken_over_the_odometry_stamps_not_the_control_step():
     """A step that finds no new odometry keeps its state; the next, finding a message two
-    periods on, divides the speed change by the stamps' 0.1 s, not by dt = 0.05 s."""
+    periods on, divides the speed change by the stamps' 0.1 s, not by dt = 0.05 s. The
+    odometry's x starts at 0 where the robot stands, at the scenario's initial position."""
     from platoonlab.deploy.plant_ros2 import RosPlant
 
     def odom(t_ns: int, x: float, v: float) -> Odometry:
@@ -139,12 +140,13 @@ def test_the_acceleration_is_taken_over_the_odometry_stamps_not_the_control_step
     t0 = 1_767_225_600_000_000_000
     plant = object.__new__(RosPlant)
     plant.dt, plant._Odometry, plant.state = 0.05, Odometry, np.zeros((1, 1, 4))
-    plant.has_odometry, plant._last, plant.odometry_messages = False, None, 0
+    plant.has_odometry, plant._last, plant.odometry_messages, plant.origin = False, None, 0, None
     plant.odom = Reader([[odom(t0, 0.0, 0.10)], [], [odom(t0 + 50_000_000, 0.005, 0.11), odom(t0 + 100_000_000, 0.011, 0.12)]])
+    plant.state[0, 0, 0] = -0.5  # the scenario's initial position; the robot's odometry starts at 0
     plant.sense()
-    assert plant.state[0, 0, :3].tolist() == [0.0, 0.10, 0.0]
+    assert plant.state[0, 0, :3].tolist() == [-0.5, 0.10, 0.0]
     plant.sense()  # nothing new: the state is kept
-    assert plant.state[0, 0, :3].tolist() == [0.0, 0.10, 0.0]
-    plant.sense()  # the newest of two: (0.12 - 0.10) / 0.1 s
-    assert plant.state[0, 0, 0] == 0.011 and plant.state[0, 0, 1] == 0.12
+    assert plant.state[0, 0, :3].tolist() == [-0.5, 0.10, 0.0]
+    plant.sense()  # the newest of two: (0.12 - 0.10) / 0.1 s; positions from the first message's origin
+    assert plant.state[0, 0, 0] == pytest.approx(-0.489, abs=1e-15) and plant.state[0, 0, 1] == 0.12
     assert plant.state[0, 0, 2] == pytest.approx(0.2, rel=1e-9) and plant.odometry_messages == 3

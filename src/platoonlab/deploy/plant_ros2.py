@@ -1,10 +1,14 @@
 """The ``ros2`` plant: the vehicle is a ROS 2 robot driven as a TurtleBot3 is, over DDS.
 
 Each step the vehicle reads the robot's newest ``/NS/odom`` (nav_msgs/Odometry): position r
-= pose.position.x (the robots drive along x), speed v = twist.linear.x, acceleration a =
-the change of v between the last two odometry messages over the time between their
-header stamps (not over the control step: the robot publishes on its own clock, so a step
-may see no new message and the next two periods' worth; dividing by dt then doubled a). The controller's acceleration command u (saturated as
+= pose.position.x + an origin (the robots drive along x), speed v = twist.linear.x,
+acceleration a = the change of v between the last two odometry messages over the time
+between their header stamps (not over the control step: the robot publishes on its own
+clock, so a step may see no new message and the next two periods' worth; dividing by dt
+then doubled a). The origin is set by the first message: a TurtleBot3's odometry starts
+where the robot stands (ROBOTIS' bringup), and the robot stands at the scenario's initial
+position, so origin = initial r - first x (0 for the simulated robot, which publishes its
+position in the platoon's frame). The controller's acceleration command u (saturated as
 the scenario's integrator does) becomes the velocity command the robot takes,
 v_cmd(k+1) = clip(v_cmd(k) + u dt, 0, 0.22 m/s), published on ``/NS/cmd_vel``
 (geometry_msgs/Twist, linear.x). Topics and types are ROS 2's (ros2/messages.py), so the
@@ -44,6 +48,7 @@ class RosPlant:
         self.odometry_messages = 0
         self.has_odometry = False
         self._last = None  # (stamp [ns], v) of the newest odometry message
+        self.origin = None  # [m] added to the odometry's x, set by the first message
 
     def wait_for_odometry(self, timeout: float = 30.0) -> bool:
         import time
@@ -73,7 +78,10 @@ class RosPlant:
         elif t > self._last[0]:
             own[ACC] = (v - self._last[1]) / ((t - self._last[0]) * 1e-9)
         self._last = (t, v)
-        own[POS], own[SPD] = float(newest.pose.pose.position.x), v
+        x = float(newest.pose.pose.position.x)
+        if self.origin is None:
+            self.origin = float(own[POS]) - x  # own[POS] is the scenario's initial position until now
+        own[POS], own[SPD] = x + self.origin, v
         self.has_odometry = True
 
     def command(self, u: float) -> float:
