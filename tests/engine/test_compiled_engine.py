@@ -61,16 +61,16 @@ def test_short_planning_blocks_change_no_number(monkeypatch):
 
 def test_the_adaptive_sums_clipped_in_registers_equal_the_sums_by_receiver_index(monkeypatch):
     # Under the ZOH plant the adaptive law clips each follower's sum as it leaves its
-    # register (adaptive.link_runs: links in runs of one receiver); other link orders add
+    # register (adaptive_kernels.link_runs: links in runs of one receiver); other link orders add
     # into u by receiver index and clip after. Same numbers, commands at both bounds too.
-    from platoonlab.engine.compiled import adaptive
+    from platoonlab.control import adaptive_kernels
 
     data = scenario(runs=2, **RANDOM, **{"platoon.u_min": -1.0, "platoon.u_max": 0.5})
     model, keys = model_of(data), run_keys(data["seed"], 2)
     in_registers = compiled.simulate(model, keys)
     u = in_registers.states[..., 1:, 3]  # the followers' applied commands
     assert (u == 0.5).any() and (u == -1.0).any()
-    monkeypatch.setattr(adaptive, "link_runs", lambda receiver, n_vehicles: np.zeros(0, np.bool_))
+    monkeypatch.setattr(adaptive_kernels, "link_runs", lambda receiver, n_vehicles: np.zeros(0, np.bool_))
     by_index = compiled.simulate(model, keys)
     np.testing.assert_array_equal(in_registers.states, by_index.states)
     np.testing.assert_array_equal(in_registers.gains, by_index.gains)
@@ -78,7 +78,7 @@ def test_the_adaptive_sums_clipped_in_registers_equal_the_sums_by_receiver_index
 
 
 def test_link_runs_only_where_every_follower_has_a_run_of_links():
-    from platoonlab.engine.compiled.adaptive import link_runs
+    from platoonlab.control.adaptive_kernels import link_runs
 
     np.testing.assert_array_equal(link_runs(np.array([1, 2, 2, 3, 3]), 4), [False, False, True, False, True])
     assert link_runs(np.array([2, 1, 3]), 4).size == 0  # out of receiver order

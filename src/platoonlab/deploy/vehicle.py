@@ -140,6 +140,8 @@ class VehicleProcess:
         self.needs_radar = getattr(self.controller, "needs_radar", False)
         if self.dmpc and i > 0:
             self._warm_up()
+        else:
+            self._warm_up_kernels()
         self.leader_u = m.leader_accel + m.leader_gain * m.leader_speed
         beacons = m.network
         self.period, self.phase = beacons.period_steps, int(beacons.phase_steps[i]) % beacons.period_steps
@@ -258,6 +260,21 @@ class VehicleProcess:
             _, state = self.controller.step(view, sensors, state)
         self.controller.solve_times.clear()
         self.controller.outcomes.clear()
+
+    def _warm_up_kernels(self) -> None:
+        """One throw-away step of the law and of the plant's integrator before ``ready``: both
+        run compiled kernels (control/*_kernels.py, vehicles/plant_kernels.py), loaded from
+        the disk cache or compiled at their first call; at the first real step that took
+        seconds, every period of it missed and the platoon's beacons with it."""
+        view = LinkView(sender=self.view.sender.copy(), own=self.view.own.copy(), age=self.view.age.copy())
+        sensors = Sensors(own=self.sensors.own.copy(), gap=self.sensors.gap.copy(),
+                          rel_speed=self.sensors.rel_speed.copy())
+        self.controller.step(view, sensors, self.controller.init(1))
+        integrator = getattr(self.plant, "integrator", None) or getattr(self.plant, "saturation", None)
+        if integrator is not None:
+            state = self.plant.state.copy()
+            u = integrator.command(state, np.zeros((1, 1)))
+            integrator.advance(state, u.copy(), u, None)
 
     def _dmpc_information(self, k: int) -> None:
         """The DMPC's view of the network: exact generation steps (the waiting mechanism and

@@ -3,8 +3,9 @@ kernels, one module per concern (docs/engine.md):
 
 - :mod:`.plan`      numpy draws every random number, as the reference does, per block;
 - :mod:`.network`   beacons and channel decisions, prescribed delays, payload attacks;
-- :mod:`.adaptive`, :mod:`.resilient`, :mod:`.plexe`   the built-in controllers (:mod:`platoonlab.control.predictive_kernels`:
-  the predictive detector, also run by the numpy engine);
+- the built-in laws are written once, in ``platoonlab.control.*_kernels`` (plexe,
+  adaptive, resilient, predictive, envelope), and inlined here; :mod:`.adaptive` sums the
+  adaptive law's terms with the ZOH's saturation;
 - :mod:`.laws`      the slot of controller components (a researcher's own law);
 - :mod:`.plant`     leader command, saturation, integrators;
 - :mod:`.loop`      the tick itself, collisions and recording;
