@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.special import lambertw
 
-from platoonlab.engine.compiled.plant import standstill as compiled_standstill
+from platoonlab.vehicles.plant_kernels import standstill as compiled_standstill
 from platoonlab.engine import simulate
 from platoonlab.core.rng import run_keys
 from platoonlab.scenario.build import build_model

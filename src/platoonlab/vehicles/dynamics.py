@@ -12,7 +12,9 @@ nonlinear longitudinal model of Yan et al. 2020 (integrator ``rk4``) is in
 
 Each integrator has two parts: ``command`` turns the controller's u into the command the
 vehicle actuates and records (the saturation, in the integrator's own order), and
-``step`` advances the state under it.
+``step`` advances the state under it. Both are written once, as the scalar kernels of
+:mod:`.plant_kernels` that the compiled tick inlines and the numpy integrators here run
+over their runs; the classes compute the coefficients (phi, alpha) they use.
 
 The leader has the same model; its command comes from the leader profile
 (:mod:`platoonlab.vehicles.profiles`), which is the seed's a_0' = -a_0 / T plus a command.
@@ -21,11 +23,10 @@ The leader has the same model; its command comes from the leader profile
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 from typing import TYPE_CHECKING
 
 import numpy as np
-
-from .standstill import zoh_standstill
 
 if TYPE_CHECKING:
     from .nonlinear import BodyParams
@@ -59,6 +60,35 @@ class _Integrator:
     """
 
     _drive: np.ndarray | None = None
+    _arrays: tuple | None = None
+
+    def kernel_arrays(self) -> tuple:
+        """(plant, zoh, lag) of vehicles.plant_kernels for this integrator (made once)."""
+        if self._arrays is None:
+            kernels = plant_kernels()
+            n = np.size(self.u_min)
+            zoh, lag = kernels.integrator_arrays(self, n) if self.kernel_steps else (None, None)
+            self._arrays = (kernels.bare_plant(self, n), zoh, lag)
+        return self._arrays
+
+    #: Whether ``step`` is the kernels' (rk4 steps in numpy: it has no kernel).
+    kernel_steps = True
+
+    def command(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The actuator's saturation: u clipped to [u_min, u_max] (in place)."""
+        plant, _, _ = self.kernel_arrays()
+        return _in_place(u, lambda out: plant_kernels().command_runs(plant, None, _runs_first(state), out))
+
+    def step(self, state: np.ndarray) -> np.ndarray:
+        """Next (..., N, 3) kinematic state from the (..., N, 4) state [r, v, a, u], u held [m/s^2]."""
+        return self._kernel_step(state, *self.kernel_arrays())
+
+    @staticmethod
+    def _kernel_step(state: np.ndarray, plant, zoh, lag) -> np.ndarray:
+        runs = _runs_first(state)
+        following = np.empty_like(runs)
+        plant_kernels().advance_runs(plant, zoh, lag, runs, following)
+        return following.reshape(state.shape)[..., :3]
 
     def advance(self, state: np.ndarray, u_raw: np.ndarray, u_cmd: np.ndarray, lag_w) -> np.ndarray:
         if self._drive is None or self._drive.shape != state.shape:
@@ -114,48 +144,12 @@ class ZeroOrderHold(_Integrator):
         self.phi = phi
         self.dt = dt
         self.lag = lag
-        # The non-trivial entries of phi as contiguous vectors, for step().
-        self._r_v, self._r_a, self._r_u = (np.ascontiguousarray(phi[:, 0, c]) for c in (1, 2, 3))
-        self._v_a, self._v_u = np.ascontiguousarray(phi[:, 1, 2]), np.ascontiguousarray(phi[:, 1, 3])
-        self._a_a, self._a_u = np.ascontiguousarray(phi[:, 2, 2]), np.ascontiguousarray(phi[:, 2, 3])
-
-    def command(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The actuator's saturation: u clipped to [u_min, u_max] (in place)."""
-        return np.minimum(np.maximum(u, self.u_min, out=u), self.u_max, out=u)
 
     def linear_step(self, state: np.ndarray) -> np.ndarray:
-        """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held
+        """Next (..., N, 3) kinematic state from the (..., N, 4) state [r, v, a, u], u held
         [m/s^2], by the linear map alone (speeds may turn negative)."""
-        r, v, a, u = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
-        out = np.empty(state.shape[:-1] + (3,))
-        out[..., 0] = r + self._r_v * v + self._r_a * a + self._r_u * u
-        out[..., 1] = v + self._v_a * a + self._v_u * u
-        out[..., 2] = self._a_a * a + self._a_u * u
-        return out
-
-    def step(self, state: np.ndarray) -> np.ndarray:
-        """Next (B, N, 3) kinematic state from the (B, N, 4) state [r, v, a, u], u held
-        [m/s^2]: ``linear_step`` with the stops within the step handled exactly."""
-        out = self.linear_step(state)
-        if not self.standstill:
-            return out
-        v, a = state[..., 1], state[..., 2]
-        negative, low = out[..., 1] < 0.0, v + a * self.dt < 0.0
-        if not (negative.any() or low.any()):  # the usual step: nobody near standstill
-            return out
-        stops = (v >= 0.0) & (negative | ((a < 0.0) & (out[..., 2] > 0.0) & low))
-        if stops.any():
-            # At rest and held there (the common case through a stop), without the scalar call.
-            held = stops & (v == 0.0) & (a <= 0.0) & (state[..., 3] <= 0.0)
-            out[held, 1:] = 0.0
-            out[held, 0] = state[held, 0]
-            lag, dt = self.lag, self.dt
-            for at in map(tuple, np.argwhere(stops & ~held)):  # (..., vehicle)
-                r_, v_, a_, u_ = (float(x) for x in state[at][:4])
-                lin = out[at]
-                lin[0], lin[1], lin[2], _ = zoh_standstill(r_, v_, a_, u_, float(lag[at[-1]]), dt,
-                                                           float(lin[0]), float(lin[1]), float(lin[2]))
-        return out
+        plant, zoh, _ = self.kernel_arrays()
+        return self._kernel_step(state, plant, zoh._replace(standstill=False), None)
 
 
 class ForwardEuler(_Integrator):
@@ -171,7 +165,6 @@ class ForwardEuler(_Integrator):
     """
 
     name = "euler"
-    command = ZeroOrderHold.command
 
     def __init__(self, lag: np.ndarray, dt: float, u_min: np.ndarray, u_max: np.ndarray):
         lag = np.asarray(lag, dtype=float)
@@ -179,13 +172,6 @@ class ForwardEuler(_Integrator):
         self.gain = dt / lag  # B_i[2] of (10)
         self.dt = dt
         self.u_min, self.u_max = u_min, u_max
-
-    def step(self, state: np.ndarray) -> np.ndarray:
-        out = np.empty(state.shape[:-1] + (3,))
-        out[..., 0] = state[..., 0] + self.dt * state[..., 1]
-        out[..., 1] = state[..., 1] + self.dt * state[..., 2]
-        out[..., 2] = self.keep * state[..., 2] + self.gain * state[..., 3]
-        return out
 
 
 class PlexeEuler(_Integrator):
@@ -222,26 +208,35 @@ class PlexeEuler(_Integrator):
         self.name = "plexe-ballistic" if ballistic else "plexe-euler"
 
     def command(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
-        v = state[..., 1]
-        v_cf = np.maximum(v + self.dt * u, 0.0)
-        if self.first_is_leader:
-            v_cf[:, 0] = np.maximum(v_cf[:, 0], self.LEADER_FLOOR)
-        v_pos = np.minimum(v + self.dt * self.u_max, v_cf)
-        return (v_pos - v) / self.dt
-
-    def step(self, state: np.ndarray) -> np.ndarray:
-        r, v, a, u = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
-        out = np.empty(state.shape[:-1] + (3,))
-        engine = np.minimum(np.maximum(self.alpha * u + self.keep * a, self.u_min), self.u_max)
-        v_next = np.maximum(v + engine * self.dt, 0.0)
-        v_next[v_next < 1e-4 * self.dt] = 0.0  # SUMO's NUMERICAL_EPS_SPEED (v_next >= 0 here)
-        out[..., 1] = v_next
-        out[..., 2] = (v_next - v) / self.dt
-        if self.ballistic:
-            out[..., 0] = r + (v + 0.5 * ((v_next - v) / self.dt) * self.dt) * self.dt
-        else:
-            out[..., 0] = r + v_next * self.dt
+        """The speed-planned command (a new array)."""
+        plant, _, lag = self.kernel_arrays()
+        out = np.array(u, dtype=float, order="C", copy=True)
+        plant_kernels().command_runs(plant, lag, _runs_first(state), out)
         return out
+
+
+def _runs_first(state: np.ndarray) -> np.ndarray:
+    """A (..., N, 4) state as the kernels take it: (B, N, 4), C-ordered floats."""
+    return np.ascontiguousarray(state, dtype=float).reshape((-1,) + state.shape[-2:])
+
+
+def _in_place(u: np.ndarray, fill) -> np.ndarray:
+    """fill(out) with out (B, N) C-ordered floats holding u, then u holds the result."""
+    out = np.ascontiguousarray(u, dtype=float).reshape((-1, u.shape[-1]))
+    fill(out)
+    if not np.shares_memory(out, u):
+        u[...] = out.reshape(u.shape)
+    return u
+
+
+@cache
+def plant_kernels():
+    """vehicles/plant_kernels.py, the integrators' one statement (imports Numba if present)."""
+    from ..core.signals import signals_deferred
+
+    with signals_deferred():
+        from . import plant_kernels as kernels
+    return kernels
 
 
 INTEGRATORS = ("zoh", "zoh-linear", "euler", "plexe-euler", "plexe-ballistic", "rk4")

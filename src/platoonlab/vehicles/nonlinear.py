@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import ZeroOrderHold, _Integrator
+from .dynamics import _Integrator
 
 GRAVITY = 9.81  # g [m/s^2]
 AIR_DENSITY = 1.2  # rho [kg/m^3]
@@ -57,7 +57,7 @@ class NonlinearLongitudinal(_Integrator):
     """Eqs. (5)-(7) under a held command, RK4; saturation as the zero-order hold's."""
 
     name = "rk4"
-    command = ZeroOrderHold.command
+    kernel_steps = False  # its own step, below (the saturation is the kernels' clip)
 
     def __init__(self, lag: np.ndarray, body: BodyParams, dt: float, u_min: np.ndarray, u_max: np.ndarray):
         if body.substeps < 1:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from ...control.adaptive_kernels import link_terms
 from ...core.jit import part
-from . import plant as plant_kernels
+from ...vehicles import plant_kernels
 
 
 @part

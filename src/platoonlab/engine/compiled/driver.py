@@ -26,12 +26,13 @@ from ...control.sensors import Radar
 from ...core.arrays import owned
 from ...core.collisions import CollisionEvent
 from ...core.history import FIELDS
+from ...core.jit import separately_cached
 from ...core.model import Model, SimResult
 from ...core.rng import RunKey
 from ...network.beacons import BeaconConfig
 from ...network.prescribed import PrescribedDelays
-from ...core.jit import separately_cached
-from . import laws, plant, records
+from ...vehicles import plant_kernels as plant
+from . import laws, records
 from .loop import Collisions, Recording, run_block
 from .network import FALSIFICATION, REPLAY, Beacons, FrameRun, LinkEnds, Payload, Prescribed, View
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws

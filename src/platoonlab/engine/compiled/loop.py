@@ -17,9 +17,9 @@ from collections import namedtuple
 from ...control import adaptive_kernels, envelope_kernels, plexe_kernels, resilient_kernels
 from ...core.history import CTL
 from ...core.jit import kernel, minimum, part
+from ...vehicles import plant_kernels
 from . import adaptive as adaptive_commands
 from . import laws as law_kernels
-from . import plant as plant_kernels
 from .network import (beacon_view, beacons_of_run, frame_beacons, payload_of_run, prescribed_of_run, prescribed_view,
                       ring_slot, view_of_run)
 

@@ -1,8 +1,10 @@
-"""Kernels of the vehicles (:mod:`platoonlab.vehicles.dynamics`): the leader's command,
-the actuator's saturation (``command``) and one step of the integrator (``advance``).
+"""The vehicles' integrators, written once (:mod:`platoonlab.vehicles.dynamics` has the
+equations and computes their coefficients): the leader's command, the actuator's
+saturation (``command``) and one step of the integrator (``advance``).
 
-Coefficients come from the numpy integrators themselves (their ``phi``, ``alpha``), so
-both engines multiply by the very same numbers.
+Scalar Numba code for one run: the compiled tick inlines the parts (engine/compiled/loop.py);
+the numpy integrators' ``command`` and ``step`` run the same parts over their runs through
+:func:`command_runs` and :func:`advance_runs` (docs/engine.md, "Written once").
 
 The integrator comes in one of two arguments, the other None: ``zoh`` (the exact
 discretization) or ``lag`` (the forward-Euler lags: PLEXE's and Yan et al.'s). The loop
@@ -16,11 +18,11 @@ from collections import namedtuple
 
 import numpy as np
 
-from ...core.history import ACC, CTL, POS, SPD
-from ...vehicles.dynamics import ForwardEuler, PlexeEuler, make_integrator
-from ...vehicles.standstill import zoh_standstill
-from ...core.arrays import owned
-from ...core.jit import kernel, part, maximum, minimum
+from ..core.arrays import owned
+from ..core.history import ACC, CTL, POS, SPD
+from ..core.kernels import kernel, maximum, minimum, part
+from .dynamics import ForwardEuler, PlexeEuler, make_integrator
+from .standstill import zoh_standstill
 
 # The stop within a ZOH step: the numpy engine's own function, compiled as it is.
 standstill = kernel(zoh_standstill)
@@ -35,30 +37,41 @@ Plant = namedtuple("Plant", "dt u_min u_max leader_u leader_gain lag_w disturbed
 # standstill: whether a stop within a step is handled exactly.
 Zoh = namedtuple("Zoh", "phi lag standstill")
 # kind PLEXE_EULER, PLEXE_BALLISTIC or EULER; the lag a' = alpha u + keep a (forward Euler:
-# alpha = dt/T, keep = 1 - dt/T).
-Lag = namedtuple("Lag", "kind alpha keep")
+# alpha = dt/T, keep = 1 - dt/T); floor_leader: column 0 is a platoon's leader (SUMO's speed floor).
+Lag = namedtuple("Lag", "kind alpha keep floor_leader")
 
 
 def pack(model, lag_w: np.ndarray) -> tuple[Plant, Zoh | None, Lag | None]:
     """(plant, zoh, lag), one of zoh and lag None."""
     integrator = make_integrator(model.integrator, model.vehicles, model.grid.dt)
-    n = model.vehicles.n
-    zoh = lag = None
-    if isinstance(integrator, PlexeEuler):
-        lag = Lag(PLEXE_BALLISTIC if integrator.ballistic else PLEXE_EULER, owned(integrator.alpha * np.ones(n)),
-                  owned(integrator.keep * np.ones(n)))
-    elif isinstance(integrator, ForwardEuler):
-        lag = Lag(EULER, owned(integrator.gain * np.ones(n)), owned(integrator.keep * np.ones(n)))
-    else:
-        phi = integrator.phi
-        zoh = Zoh(owned(phi[:, [0, 0, 0, 1, 1, 2, 2], [1, 2, 3, 2, 3, 2, 3]]), owned(integrator.lag),
-                  bool(getattr(integrator, "standstill", False)))
+    zoh, lag = integrator_arrays(integrator, model.vehicles.n)
     disturbed = bool(np.any(lag_w))
     plant = Plant(dt=float(model.grid.dt), u_min=owned(integrator.u_min), u_max=owned(integrator.u_max),
                   leader_u=owned(model.leader_accel + model.leader_gain * model.leader_speed),
-                  leader_gain=float(model.leader_gain), lag_w=owned(lag_w if disturbed else np.zeros((1, n))),
-                  disturbed=disturbed)
+                  leader_gain=float(model.leader_gain),
+                  lag_w=owned(lag_w if disturbed else np.zeros((1, model.vehicles.n))), disturbed=disturbed)
     return plant, zoh, lag
+
+
+def integrator_arrays(integrator, n: int) -> tuple[Zoh | None, Lag | None]:
+    """(zoh, lag) of a numpy integrator of n vehicles, one of them None."""
+    if isinstance(integrator, PlexeEuler):
+        return None, Lag(PLEXE_BALLISTIC if integrator.ballistic else PLEXE_EULER,
+                         owned(integrator.alpha * np.ones(n)), owned(integrator.keep * np.ones(n)),
+                         bool(integrator.first_is_leader))
+    if isinstance(integrator, ForwardEuler):
+        return None, Lag(EULER, owned(integrator.gain * np.ones(n)), owned(integrator.keep * np.ones(n)), True)
+    phi = integrator.phi
+    return Zoh(owned(phi[:, [0, 0, 0, 1, 1, 2, 2], [1, 2, 3, 2, 3, 2, 3]]), owned(integrator.lag),
+               bool(getattr(integrator, "standstill", False))), None
+
+
+def bare_plant(integrator, n: int) -> Plant:
+    """The Plant of a numpy integrator alone: its bounds and step, no leader law, no disturbance
+    (the numpy engine adds T w into the command it hands over)."""
+    full = lambda x: owned(np.broadcast_to(np.asarray(x, dtype=float), (n,)))  # noqa: E731
+    return Plant(dt=float(integrator.dt), u_min=full(integrator.u_min), u_max=full(integrator.u_max),
+                 leader_u=np.zeros(1), leader_gain=0.0, lag_w=np.zeros((1, n)), disturbed=False)
 
 
 @part
@@ -96,7 +109,7 @@ def lag_command(plant, lag, state, u):
     for i in range(u.size):
         v = state[i, SPD]
         v_cf = maximum(v + dt * u[i], 0.0)
-        if i == 0:
+        if i == 0 and lag.floor_leader:
             v_cf = maximum(v_cf, LEADER_FLOOR)
         v_pos = minimum(v + dt * plant.u_max[i], v_cf)
         u[i] = (v_pos - v) / dt
@@ -153,3 +166,26 @@ def lag_advance(plant, lag, state, k, u, following):
         else:
             r_next = r + v_next * dt
         store(following, i, r_next, v_next, (v_next - v) / dt, u[i])
+
+
+@kernel
+def command_runs(plant, lag, state, u):
+    """The numpy integrators' ``command``: u (B, N) as every run's vehicles apply it, in
+    place (clipped, or SUMO's speed-planned one with ``lag``; lag None: clipped)."""
+    for b in range(u.shape[0]):
+        if lag is None:
+            clip(plant, u[b])
+        else:
+            lag_command(plant, lag, state[b], u[b])
+
+
+@kernel
+def advance_runs(plant, zoh, lag, state, following):
+    """The numpy integrators' ``step``: following (B, N, 4) from state (B, N, 4) [r, v, a,
+    u] with u the command held over the step; one of zoh and lag None."""
+    for b in range(state.shape[0]):
+        u = state[b, :, CTL]
+        if zoh is not None:
+            zoh_advance(plant, zoh, state[b], 0, u, following[b])
+        if lag is not None:
+            lag_advance(plant, lag, state[b], 0, u, following[b])
