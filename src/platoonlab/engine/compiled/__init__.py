@@ -7,7 +7,7 @@ kernels, one module per concern (docs/engine.md):
   adaptive, resilient, predictive, envelope), and inlined here; :mod:`.adaptive` sums the
   adaptive law's terms with the ZOH's saturation;
 - :mod:`.laws`      the slot of controller components (a researcher's own law);
-- :mod:`.plant`     leader command, saturation, integrators;
+- the integrators are written once too, in ``platoonlab.vehicles.plant_kernels``;
 - :mod:`.loop`      the tick itself, collisions and recording;
 - :mod:`.driver`    arrays in, blocks, threads, :class:`SimResult` out.
 
