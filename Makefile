@@ -52,8 +52,11 @@ demo: $(VENV)/.report
 	@echo "report: $(DEMO_OUT)/report.html"
 
 # Three workers on two cores: a fifth of the suite waits on wall-clock time (deployed runs
-# on real sockets, SUMO servers, subprocesses), and a third worker fills those waits.
+# on real sockets, SUMO servers, subprocesses), and a third worker fills those waits. The
+# kernels are compiled first, by two processes (tests/warm_kernels.py): the workers would
+# otherwise compile the same ones at once.
 test: $(VENV)/.test
+	$(WRITE_BYTECODE) $(BIN)/python tests/warm_kernels.py
 	$(WRITE_BYTECODE) $(BIN)/python -m pytest -n 3 --durations=15
 
 bench: $(VENV)/.test

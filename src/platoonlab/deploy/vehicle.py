@@ -270,11 +270,12 @@ class VehicleProcess:
         sensors = Sensors(own=self.sensors.own.copy(), gap=self.sensors.gap.copy(),
                           rel_speed=self.sensors.rel_speed.copy())
         self.controller.step(view, sensors, self.controller.init(1))
-        integrator = getattr(self.plant, "integrator", None) or getattr(self.plant, "saturation", None)
-        if integrator is not None:
-            state = self.plant.state.copy()
-            u = integrator.command(state, np.zeros((1, 1)))
-            integrator.advance(state, u.copy(), u, None)
+        for role in ("integrator", "saturation", "reference"):  # SimPlant's, RosPlant's, SumoVehiclePlant's
+            integrator = getattr(self.plant, role, None)
+            if integrator is not None:
+                state = self.plant.state.copy()
+                u = integrator.command(state, np.zeros((1, 1)))
+                integrator.advance(state, u.copy(), u, None)
 
     def _dmpc_information(self, k: int) -> None:
         """The DMPC's view of the network: exact generation steps (the waiting mechanism and
