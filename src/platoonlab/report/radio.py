@@ -41,6 +41,8 @@ def write_pdr_plot(run_dir: Path) -> Path | None:
     busy = network.get("busy_ratio")
     name = {"cv2x": "LTE-V2X Mode 4 beacons", "cellular-uu": "4G/5G Uu beacons"}.get(network.get("channel"),
                                                                                  "802.11p beacons")
+    if network.get("mode") == "nr-mode2":
+        name = "NR-V2X Mode 2 beacons"
     ax.set_title(name + ("" if busy is None else f", channel busy ratio {busy:.3f}"))
     ax.legend(loc="lower left")
     return save_figure(fig, run_dir / "plots" / "pdr.png")

@@ -370,18 +370,51 @@ def cellular_params(spec: S.ChannelCellularSpec, base: Path | None):
 def sidelink_params(spec: S.ChannelCv2xSpec, period: float, dt: float | None = None):
     from ..network.cv2x.params import SidelinkMode4
 
-    if spec.level == "event" and dt is not None and abs(dt * 1000.0 - round(dt * 1000.0)) > 1e-9:
-        raise InputError(f"{dt:g} s is not a whole number of 1 ms subframes (the sidelink's event level)",
-                         field="simulation.dt")
-
+    nr = spec.mode == "nr-mode2"
     ms = period * 1000.0
-    if not any(abs(ms - x) < 1e-6 for x in RRI_MS):
+    if nr:  # sl-ResourceReservePeriod: 1..99 ms and 100, 200, ..., 1000 ms (TS 38.331)
+        allowed = abs(ms - round(ms)) < 1e-6 and (1 <= round(ms) <= 99 or round(ms) in RRI_MS)
+        if not allowed:
+            raise InputError(f"{period:g} s is no NR-V2X reservation period (a whole number of ms from 0.001 to "
+                             "0.099 s, or 0.1, 0.2, ..., 1 s)", field="network.period")
+    elif not any(abs(ms - x) < 1e-6 for x in RRI_MS):
         raise InputError(f"{period:g} s is no LTE-V2X reservation interval (one of "
                          f"{', '.join(f'{x / 1000:g}' for x in RRI_MS)} s)", field="network.period")
-    return SidelinkMode4(level=spec.level, rri=round(ms) / 1000.0, tx_power_dbm=spec.tx_power_dbm,
-                         frequency_ghz=spec.frequency_ghz, pathloss=spec.pathloss, shadowing_db=spec.shadowing_db,
-                         sensing_dbm=spec.sensing_dbm, noise_10mhz_dbm=spec.noise_dbm, subchannels=spec.subchannels,
-                         density=spec.density / 1000.0, keep_probability=spec.keep_probability)
+    common = dict(level=spec.level, rri=round(ms) / 1000.0, tx_power_dbm=spec.tx_power_dbm,
+                  frequency_ghz=spec.frequency_ghz, pathloss=spec.pathloss, shadowing_db=spec.shadowing_db,
+                  sensing_dbm=spec.sensing_dbm, noise_10mhz_dbm=spec.noise_dbm, density=spec.density / 1000.0,
+                  keep_probability=spec.keep_probability)
+    if nr:
+        radio = _nr_params(spec, common)
+    else:
+        radio = SidelinkMode4(subchannels=spec.subchannels or 4, **common)
+    if spec.level == "event" and dt is not None:
+        slots = dt / radio.slot
+        if abs(slots - round(slots)) > 1e-9:
+            unit = "1 ms subframes" if not nr else f"{radio.slot * 1e3:g} ms slots"
+            raise InputError(f"{dt:g} s is not a whole number of {unit} (the sidelink's event level)",
+                             field="simulation.dt")
+    return radio
+
+
+def _nr_params(spec: S.ChannelCv2xSpec, common: dict):
+    from ..network.cv2x import nr
+
+    scs = spec.scs_khz or 30
+    bandwidth = spec.bandwidth_mhz or 10
+    prbs = spec.subchannel_prbs or 10
+    if (bandwidth, scs) not in nr.N_RB:
+        raise InputError(f"{bandwidth} MHz at {scs} kHz is no FR1 channel here", field="network.channel.bandwidth_mhz")
+    subchannels = spec.subchannels or nr.fitting_subchannels(bandwidth, scs, prbs)
+    if subchannels < 1:
+        raise InputError(f"no sub-channel of {prbs} PRBs fits {bandwidth} MHz at {scs} kHz "
+                         f"({nr.N_RB[(bandwidth, scs)]} PRBs)", field="network.channel.subchannel_prbs")
+    radio = nr.SidelinkNrMode2(subchannels=subchannels, scs_khz=scs, bandwidth_mhz=bandwidth, subchannel_prbs=prbs,
+                               t1=spec.t1 or 1, t2=spec.t2, min_candidates=spec.candidate_share or 0.2, **common)
+    problem = nr.problem(radio)
+    if problem is not None:
+        raise InputError(problem[1], field=f"network.channel.{problem[0]}")
+    return radio
 
 
 def _delay_law(spec, base: Path, field: str):

@@ -374,15 +374,17 @@ class Channel80211pSpec(Strict):
 
 
 class ChannelCv2xSpec(Strict):
-    """C-V2X sidelink beacons, LTE-V2X Mode 4 (docs/network.md, "C-V2X sidelink"); defaults as
-    Gonzalez-Martin et al., IEEE TVT 2019. The resource reservation interval is network.period."""
+    """C-V2X sidelink beacons, LTE-V2X Mode 4 or NR-V2X Mode 2 (docs/network.md, "C-V2X sidelink", "NR-V2X
+    Mode 2"); defaults as Gonzalez-Martin et al., IEEE TVT 2019. The resource reservation interval is
+    network.period."""
 
     type: Literal["cv2x"]
-    mode: Literal["lte-mode4"] = Field("lte-mode4", description="LTE-V2X Mode 4 (sensing-based semi-persistent "
-                                                                "scheduling, 3GPP TS 36.213 14.1.1.6)")
+    mode: Literal["lte-mode4", "nr-mode2"] = Field(
+        "lte-mode4", description="LTE-V2X Mode 4 (sensing-based semi-persistent scheduling, 3GPP TS 36.213 "
+                                 "14.1.1.6) or NR-V2X Mode 2 (TS 38.214 8.1.4)")
     level: Literal["analytical", "event"] = Field(
         "analytical", description="analytical: per-link PDR(d) of the Gonzalez-Martin et al. model; event: "
-                                  "semi-persistent scheduling subframe by subframe with background traffic at "
+                                  "semi-persistent scheduling slot by slot with background traffic at "
                                   "`density` (numpy engine)")
     tx_power_dbm: float = Field(20.0, ge=-10.0, le=33.0, description="transmit power [dBm]")
     frequency_ghz: float = Field(5.91, gt=0.0, le=100.0, description="carrier [GHz]")
@@ -392,12 +394,38 @@ class ChannelCv2xSpec(Strict):
     sensing_dbm: float = Field(-90.5, ge=-130.0, le=-30.0, description="weakest packet and SCI decoded [dBm]")
     noise_dbm: float = Field(-95.0, ge=-130.0, le=-60.0, description="thermal noise in 10 MHz, 9 dB noise figure "
                                                                      "[dBm]")
-    subchannels: Literal[2, 4] = Field(4, description="subchannels per subframe; 4: QPSK r 0.7 in 10 RBs, 2: QPSK "
-                                                      "r 0.5 in 12 RBs (190-byte packets)")
+    subchannels: int | None = Field(
+        None, ge=1, le=100, description="subchannels per slot; LTE: 4 (QPSK r 0.7 in 10 RBs, default) or 2 (QPSK "
+                                        "r 0.5 in 12 RBs); NR: at most what the bandwidth holds (default: as many "
+                                        "as it holds)")
     density: float = Field(100.0, gt=0.0, le=1000.0, description="vehicles per km sharing the channel around the "
                                                                  "platoon [1/km]")
     keep_probability: float = Field(0.0, ge=0.0, le=0.8, description="probability of keeping the resource when the "
                                                                      "reselection counter expires [-]")
+    # NR-V2X Mode 2 only (network/cv2x/nr.py)
+    scs_khz: Literal[15, 30, 60] | None = Field(None, description="NR: sub-carrier spacing [kHz] (slot 1, 0.5, "
+                                                                   "0.25 ms; TS 38.211 4.2), default 30")
+    bandwidth_mhz: Literal[10, 20, 40] | None = Field(None, description="NR: channel bandwidth [MHz], default 10")
+    subchannel_prbs: Literal[10, 12] | None = Field(None, description="NR: PRBs per sub-channel (sl-SubchannelSize; "
+                                                                       "the packet's BLER curve: LTE's of as many "
+                                                                       "RBs), default 10")
+    t1: int | None = Field(None, ge=1, le=9, description="NR: selection window start T1 [slots], at most T_proc,1 "
+                                                         "(3, 5, 9 at 15, 30, 60 kHz), default 1")
+    t2: float | None = Field(None, gt=0.0, le=1.0, description="NR: selection window end T2 [s], at most the "
+                                                               "reservation period (default: it)")
+    candidate_share: Literal[0.2, 0.35, 0.5] | None = Field(
+        None, description="NR: share X of the window's resources left after exclusion (sl-xPercentage), default 0.2")
+
+    @model_validator(mode="after")
+    def _mode_fields(self):
+        nr_only = ("scs_khz", "bandwidth_mhz", "subchannel_prbs", "t1", "t2", "candidate_share")
+        if self.mode == "lte-mode4":
+            for name in nr_only:
+                if getattr(self, name) is not None:
+                    raise ValueError(f'{name}: only for mode = "nr-mode2"')
+            if self.subchannels not in (None, 2, 4):
+                raise ValueError("subchannels: Input should be 2 or 4 (LTE-V2X Mode 4)")
+        return self
 
 
 class ChannelCellularSpec(Strict):

@@ -4,7 +4,7 @@ TVT 2019, arXiv 1807.06508; equation numbers are the paper's; docs/network.md, "
 A packet sent over distance d is lost to the first of four errors (eq. 6):
 
     PDR(d) = 1 - dHD - dSEN(d) - dPRO(d) - dCOL(d)
-    dHD = lambda / 1000                                    the receiver sends in the same subframe  (7)
+    dHD = lambda / 1000 (lambda x slot)                    the receiver sends in the same slot      (7)
     dSEN = (1 - dHD) Q_sen(d),   Q_sen(d) = 1/2 (1 - erf((P_t - PL(d) - P_sen) / (sigma sqrt 2)))    (10)
     dPRO = (1 - dHD)(1 - Q_sen) E[BLER(SNR)]     over the power above P_sen, no interference        (13)
     dCOL = (1 - dHD)(1 - Q_sen)(1 - p_pro) [a COL2 + (1 - a) COL3]                                   (21)
@@ -12,7 +12,7 @@ A packet sent over distance d is lost to the first of four errors (eq. 6):
     p_int = (E[BLER(SINR_i)] - p_pro) / (1 - p_pro)                                                 (17, 18)
     p_sim = p_s Cc(d_ti) / Nc^2,  p_s = 1 - (1 - 1/lambda) PSR(d_ti)                          (23, 24, 31)
 
-with PSR(d) = 1 - Q_sen(d) (11), N = S 1000 / lambda resources, Nc = 0.2 N candidates (28), the resources
+with PSR(d) = 1 - Q_sen(d) (11), N = S 1000 / lambda resources (the selection window's), Nc = 0.2 N candidates (28), the resources
 a vehicle excludes Ne = S_psr/2 + sum_{k=1}^{S_psr/2} max(1 - k / (N - S_psr/2), 0), S_psr = beta sum PSR
 (29), those two vehicles d apart both exclude Ce(d) = R(d)/R(0) (beta Ne R(0) / S_psr - Ne^2/N) + Ne^2/N,
 R the autocorrelation of PSR (30), Ca = N - 2 Ne + Ce (27), Cc = Ca (Nc / Na)^2 (26), the channel busy
@@ -87,7 +87,7 @@ def errors(radio: SidelinkMode4, d) -> Errors:
     lam, beta = radio.rate, radio.density
     n = float(radio.resources)
     nc = radio.min_candidates * n
-    hd = np.full(d.shape, lam / 1000.0)  # (7)
+    hd = np.full(d.shape, radio.half_duplex)  # (7): lambda x slot
     sen = 1.0 - sensed(radio, d)  # (10)
     levels, weight = _power_grid(radio, d)
     p_pro = (weight * bler(radio.mcs, levels - radio.noise_dbm)[None, :]).sum(axis=1)  # (13)
@@ -167,15 +167,15 @@ def error_shares(radio: SidelinkMode4, d: float) -> dict:
     return {k: (v / total if total > 0 else 0.0) for k, v in parts.items()}
 
 
-# The access delay of the analytical level: a packet waits for its reserved subframe, k ms after its
-# generation, k uniform over the selection window [1, RRI] ms (the resource the SPS picks is uniform
-# over it), and takes the subframe itself:  L = (k + 1) ms.                                        (C-3)
+# The access delay of the analytical level: a packet waits for its reserved slot, k slots after its
+# generation, k uniform over [1, P] (the beacon's phase is independent of the resource the SPS picked),
+# and takes the slot itself:  L = (k + 1) slot  (LTE: 1 ms subframes; NR: 1 / 2^mu ms).           (C-3)
 def access_latency(radio: SidelinkMode4, u) -> np.ndarray:
-    k = 1.0 + np.floor(np.asarray(u) * radio.rri_subframes)
-    return (k + 1.0) * 1e-3
+    k = 1.0 + np.floor(np.asarray(u) * radio.rri_slots)
+    return (k + 1.0) * radio.slot
 
 
 def max_latency(radio: SidelinkMode4) -> float:
-    """[s] (C-3)'s longest; at the event level a beacon waits less than an RRI for its subframe (a
-    newer one replaces it), plus the subframe and a subframe of margin."""
-    return (radio.rri_subframes + (1.0 if radio.level == "analytical" else 2.0)) * 1e-3
+    """[s] (C-3)'s longest; at the event level a beacon waits less than an RRI for its slot (a
+    newer one replaces it), plus the slot and a slot of margin."""
+    return (radio.rri_slots + (1.0 if radio.level == "analytical" else 2.0)) * radio.slot

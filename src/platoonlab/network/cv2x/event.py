@@ -1,4 +1,5 @@
-"""The event level of LTE-V2X Mode 4 (docs/network.md, "C-V2X event level").
+"""The event level of LTE-V2X Mode 4 and NR-V2X Mode 2 (docs/network.md, "C-V2X event level"; NR's
+slots, window and selection: nr.py).
 
 A :class:`Sidelink` holds one run's stations (vehicles on a road, positions given each subframe) and
 steps them one subframe at a time with the compiled kernel of :mod:`.kernel`: every station whose
@@ -69,10 +70,10 @@ def highway_experiment(radio: SidelinkMode4, runs: int, duration: float, seed: i
     """Simulate ``duration`` [s] after ``warmup`` [s] in each of ``runs`` runs (run b's stream:
     SeedSequence(seed).spawn(runs)[b]); return per distance bin (centres ``distance`` [m]) the
     counts of each outcome (``counts`` (5, D), in OUTCOMES order), the channel busy ratio (mean over
-    runs) and the delivered packets' latency histogram (1 ms bins, ``latency_ms`` counts from 0;
-    each vehicle generates its packet in a subframe of the RRI drawn once)."""
+    runs) and the delivered packets' latency histogram (bins of one slot, ``latency_slots`` counts from
+    0, ``slot`` [s]; each vehicle generates its packet in a slot of the RRI drawn once)."""
     V = int(round(ring * radio.density))
-    P = radio.rri_subframes
+    P = radio.rri_slots
     x = np.arange(V) * (ring / V)
     offset = np.arange(V)
     gap = np.minimum(offset, V - offset) * (ring / V)  # ring distance of stations `offset` apart
@@ -80,14 +81,14 @@ def highway_experiment(radio: SidelinkMode4, runs: int, duration: float, seed: i
     bin_of_offset = np.where(gap < bins * bin_width, np.floor(gap / bin_width).astype(np.int64), bins)
     bin_of_offset[0] = bins  # the sender itself: not counted
     counts = np.zeros((len(OUTCOMES), bins + 1), np.int64)
-    latency_ms = np.zeros(P + 2, np.int64)
-    first = int(round(warmup * 1000))
+    latency = np.zeros(P + 2, np.int64)
+    first = int(round(warmup / radio.slot))
     busy = []
     for sequence in np.random.SeedSequence(seed).spawn(runs):
         rng = np.random.Generator(np.random.PCG64(sequence))
         link = Sidelink(radio, V, rng, ring=ring)
         generated = rng.integers(0, P, size=V)  # subframe of the RRI each vehicle generates its packet
-        for t in range(first + int(round(duration * 1000))):
+        for t in range(first + int(round(duration / radio.slot))):
             measure = t >= first
             step = link.subframe(t, x, measure=measure)
             if step is None or not measure:
@@ -96,13 +97,13 @@ def highway_experiment(radio: SidelinkMode4, runs: int, duration: float, seed: i
             b = bin_of_offset[(offset[None, :] - tx[:, None]) % V]
             counts += np.bincount((outcome.astype(np.int64) * (bins + 1) + b).ravel(),
                                   minlength=len(OUTCOMES) * (bins + 1)).reshape(len(OUTCOMES), bins + 1)
-            wait = (t % P - generated[tx] - 1) % P + 1  # subframes from generation to sending
+            wait = (t % P - generated[tx] - 1) % P + 1  # slots from generation to sending
             delivered = ((outcome == OK) & (b < bins)).sum(axis=1)
-            latency_ms += np.bincount(np.repeat(wait + 1, delivered), minlength=P + 2)[:P + 2]
+            latency += np.bincount(np.repeat(wait + 1, delivered), minlength=P + 2)[:P + 2]
         busy.append(link.busy_ratio)
     centres = (np.arange(bins) + 0.5) * bin_width
     return {"distance": centres, "counts": counts[:, :bins], "busy_ratio": float(np.mean(busy)),
-            "latency_ms": latency_ms}
+            "latency_slots": latency, "slot": radio.slot}
 
 
 def error_rates(result: dict) -> dict:

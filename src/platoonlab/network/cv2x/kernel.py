@@ -2,7 +2,8 @@
 compiled when Numba imports, plain Python otherwise. The law is :mod:`.event`'s (its docstring),
 the resource selection :func:`_select`'s; one run per :class:`State`, no allocation inside.
 Reselection counters: U{5..15} for an RRI of 100 ms or more, U{10..30} for 50 ms, U{25..75} for
-20 ms (3GPP TS 36.321 5.14.1.1; params.RESELECTION).
+20 ms (3GPP TS 36.321 5.14.1.1, TS 38.321 5.22.1.1; params.SidelinkMode4.reselection). Time is in
+slots: LTE's 1 ms subframes, NR's 1 / 2^mu ms (nr.py).
 
 Random numbers per subframe, in this order: a standard normal per (transmitter, station) pair
 (shadowing), a uniform per pair (the BLER draw); per sender whose counter expires a uniform (keep),
@@ -27,7 +28,8 @@ PATHLOSS = {"winner-b1": 0, "highway": 1, "free-space": 2}
 # linear between: within 0.003 dB of (C-1)/(C-2)), beyond it the exact law.
 TABLE_STEP, TABLE_REACH = 0.1, 5000.0  # [m]
 Params = namedtuple("Params", "P S K reserving noise_mw sense_mw noise_dbm sensing_dbm sigma keep needed step_db "
-                              "resel_low resel_high bler_x bler_y pathloss f_ghz h tx_dbm ring mean_dbm")
+                              "resel_low resel_high bler_x bler_y pathloss f_ghz h tx_dbm ring mean_dbm "
+                              "t1 t2 rank")
 State = namedtuple("State", "resource counter rsrp sensed_at rssi busy observed tx n_tx power outcome on_channel "
                             "sending score chosen")
 
@@ -35,13 +37,14 @@ State = namedtuple("State", "resource counter rsrp sensed_at rssi busy observed 
 def params_of(radio: SidelinkMode4, ring: float = 0.0) -> Params:
     x, y = CURVES[radio.mcs]
     low, high = radio.reselection
-    return Params(radio.rri_subframes, radio.subchannels, max(1, int(round(radio.sensing_window / radio.rri))),
-                  max(radio.rri_subframes, 100), 10.0 ** (radio.noise_dbm / 10.0),
+    t1, t2 = radio.window
+    return Params(radio.rri_slots, radio.subchannels, radio.rssi_occasions if radio.rank_by_rssi else 1,
+                  radio.reservation_horizon, 10.0 ** (radio.noise_dbm / 10.0),
                   10.0 ** (radio.sensing_dbm / 10.0), radio.noise_dbm, radio.sensing_dbm, radio.shadowing_db,
                   radio.keep_probability, int(np.ceil(radio.min_candidates * radio.resources)),
                   radio.threshold_step_db, low, high, np.ascontiguousarray(x), np.ascontiguousarray(y),
                   PATHLOSS[radio.pathloss], radio.frequency_ghz, radio.antenna_height, radio.tx_power_dbm,
-                  float(ring), _mean_table(radio))
+                  float(ring), _mean_table(radio), int(t1), int(t2), bool(radio.rank_by_rssi))
 
 
 def _mean_table(radio: SidelinkMode4) -> np.ndarray:
@@ -192,43 +195,57 @@ def subframe(m, p, rng, t, x, active, measure):
 
 @jitable
 def _select(m, p, rng, t, s):
-    """A new resource for station s reselecting at subframe t (index subframe * S + subchannel).
+    """A new resource for station s reselecting at slot t (index slot * S + subchannel).
 
-    SB-SPS, 3GPP TS 36.213 14.1.1.6: Step 2 excludes the subframe s did not monitor (its own, where
-    it transmitted: step 5) and the resources whose reservation, an SCI decoded in the last
-    max(RRI, 100 ms) (step 6), has an RSRP above the threshold (P_sen), raising the threshold by
-    3 dB while fewer than 20 % of the N resources remain; Step 3 picks uniformly among the 20 % of
-    N with the lowest S-RSSI averaged over the 1000 ms sensing window."""
+    SB-SPS, 3GPP TS 36.213 14.1.1.6 / TS 38.214 8.1.4: candidates are the resources of the slots
+    t + T1 .. t + T2 (LTE: the whole next RRI); Step 2 excludes the slot s did not monitor (its own,
+    where it transmitted: step 5) and the resources whose reservation, an SCI decoded in the last
+    ``reserving`` slots (LTE: max(RRI, 100 ms), step 6; NR: the sensing window), has an RSRP above
+    the threshold (P_sen), raising the threshold by 3 dB while fewer than X (20 %) of the window's N
+    resources remain; LTE's Step 3 picks uniformly among the 20 % of N with the lowest S-RSSI averaged
+    over the 1000 ms sensing window, NR's MAC among all that remain (TS 38.321 5.22.1.1)."""
     R = p.P * p.S
     own = m.resource[s] // p.S
     threshold = p.sensing_dbm
-    for _ in range(40):  # Step 2, the threshold raised by step_db while < 20 % remain
+    for _ in range(40):  # Step 2, the threshold raised by step_db while < X remain
         count = 0
         for r in range(R):
             reserved = m.sensed_at[s, r] > t - p.reserving and m.rsrp[s, r] > threshold
-            if r // p.S != own and not reserved:
+            if r // p.S != own and not reserved and _in_window(p, t, r):
                 count += 1
         if count >= p.needed:
             break
         threshold += p.step_db
+    n = 0
     for r in range(R):  # Step 3: average S-RSSI of the available ones, inf for the others
         reserved = m.sensed_at[s, r] > t - p.reserving and m.rsrp[s, r] > threshold
-        if r // p.S == own or reserved:
+        if r // p.S == own or reserved or not _in_window(p, t, r):
             m.score[r] = np.inf
-        else:
+        elif p.rank:
             total = 0.0
             for k in range(p.K):
                 total += m.rssi[s, k, r]
             m.score[r] = total / p.K
-    # The `needed` lowest (ties by index), one of them at random.
-    for i in range(p.needed):
-        best = -1
-        for r in range(R):
-            if m.score[r] < np.inf and (best < 0 or m.score[r] < m.score[best]):
-                best = r
-        m.chosen[i] = best
-        m.score[best] = np.inf
-    return m.chosen[below(rng, p.needed)]
+        else:
+            m.chosen[n] = r
+            n += 1
+    if p.rank:  # LTE: the `needed` lowest (ties by index); NR: the n left
+        for i in range(p.needed):
+            best = -1
+            for r in range(R):
+                if m.score[r] < np.inf and (best < 0 or m.score[r] < m.score[best]):
+                    best = r
+            m.chosen[i] = best
+            m.score[best] = np.inf
+        n = p.needed
+    return m.chosen[below(rng, n)]  # one of them at random
+
+
+@jitable
+def _in_window(p, t, r):
+    """Resource r's slot lies in [t + T1, t + T2] (modulo the reservation period P)."""
+    delta = (r // p.S - t - 1) % p.P + 1
+    return p.t1 <= delta <= p.t2
 
 
 def subframe_kernel():

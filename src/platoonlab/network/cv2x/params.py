@@ -1,4 +1,6 @@
-"""Parameters of an LTE-V2X Mode 4 sidelink (``network.channel = { type = "cv2x", mode = "lte-mode4" }``).
+"""Parameters of an LTE-V2X Mode 4 sidelink (``network.channel = { type = "cv2x", mode = "lte-mode4" }``),
+and what every sensing-based SPS sidelink exposes to the engines (slot, window, resources): NR-V2X Mode 2
+(network/cv2x/nr.py) is this with NR's numerology.
 
 Defaults are those of Gonzalez-Martin, Sepulcre, Molina-Masegosa, Gozalvez, "Analytical Models of the
 Performance of C-V2X Mode 4 Vehicular Communications", IEEE TVT 68(2), 2019 (arXiv 1807.06508), Section VI:
@@ -9,16 +11,16 @@ figure). docs/network.md lists each with its source.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 # (subchannels) -> (MCS name, resource blocks of a 190-byte packet's data), the paper's Section VI.
 MCS_OF_SUBCHANNELS = {4: ("qpsk-r0.7", 10), 2: ("qpsk-r0.5", 12)}
 TOTAL_RBS = 50  # resource blocks in 10 MHz
 SUBFRAME = 1e-3  # [s]
-# Reselection counter ranges per resource reservation interval (3GPP TS 36.321 5.14.1.1):
-# [5, 15] for 100 ms and longer, [10, 30] for 50 ms, [25, 75] for 20 ms.
-RESELECTION = {20: (25, 75), 50: (10, 30)}
-RESELECTION_DEFAULT = (5, 15)
+# Reselection counter ranges per resource reservation interval P (3GPP TS 36.321 5.14.1.1, TS 38.321
+# 5.22.1.1): [5, 15] for P >= 100 ms, else [5 x 100 / max(20, P), 15 x 100 / max(20, P)]: [10, 30] for
+# 50 ms, [25, 75] for 20 ms.
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,42 @@ class SidelinkMode4:
         return "cv2x"
 
     @property
+    def mode(self) -> str:
+        return "lte-mode4"
+
+    @property
+    def slot(self) -> float:
+        """[s] one subframe: LTE's scheduling unit (TS 36.211 4.1)."""
+        return SUBFRAME
+
+    @property
+    def window(self) -> tuple[int, int]:
+        """[T1, T2] in slots after the reselection: LTE's whole next RRI (TS 36.213 14.1.1.6 with
+        T1 = 1, T2 = the RRI; the subframe of the reselection itself, own, is excluded as unmonitored)."""
+        return 1, self.rri_slots
+
+    @property
+    def rank_by_rssi(self) -> bool:
+        """Step 3 of TS 36.213 14.1.1.6: the 20 % with the lowest S-RSSI, one of them at random."""
+        return True
+
+    @property
+    def reservation_horizon(self) -> int:
+        """[slots] SCIs heard this recently reserve their resource: max(RRI, 100 ms) (TS 36.213
+        14.1.1.6 step 6, Q = 100 / P for P < 100 ms)."""
+        return max(self.rri_slots, int(round(0.1 / self.slot)))
+
+    @property
+    def rssi_occasions(self) -> int:
+        """Occurrences of a resource in the sensing window averaged for its S-RSSI (1000 ms / RRI)."""
+        return max(1, int(round(self.sensing_window / self.rri)))
+
+    @property
+    def half_duplex(self) -> float:
+        """dHD (GM eq. 7): P(the receiver sends in the packet's slot) = lambda x slot."""
+        return self.rate * self.slot
+
+    @property
     def mcs(self) -> str:
         return MCS_OF_SUBCHANNELS[self.subchannels][0]
 
@@ -54,13 +92,12 @@ class SidelinkMode4:
     @property
     def noise_dbm(self) -> float:
         """Noise over the packet's resource blocks [dBm]: -95 - 10 log10(50 / RBs) (the paper, Sec. VI)."""
-        import math
-
         return self.noise_10mhz_dbm - 10.0 * math.log10(TOTAL_RBS / self.rbs)
 
     @property
-    def rri_subframes(self) -> int:
-        return int(round(self.rri / SUBFRAME))
+    def rri_slots(self) -> int:
+        """P: slots per resource reservation interval."""
+        return int(round(self.rri / self.slot))
 
     @property
     def rate(self) -> float:
@@ -69,9 +106,14 @@ class SidelinkMode4:
 
     @property
     def resources(self) -> int:
-        """N: resources in a selection window of one RRI, subframes x subchannels (eq. 28)."""
-        return self.rri_subframes * self.subchannels
+        """N: resources in the selection window, its slots x subchannels (GM eq. 28: one RRI's)."""
+        t1, t2 = self.window
+        return (t2 - t1 + 1) * self.subchannels
 
     @property
     def reselection(self) -> tuple[int, int]:
-        return RESELECTION.get(self.rri_subframes, RESELECTION_DEFAULT)
+        ms = self.rri * 1000.0
+        if ms >= 100.0 - 1e-9:
+            return 5, 15
+        scale = 100.0 / max(20.0, ms)
+        return int(math.ceil(5 * scale - 1e-9)), int(math.floor(15 * scale + 1e-9))

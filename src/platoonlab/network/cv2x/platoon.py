@@ -4,7 +4,8 @@ kernel.py; docs/network.md, "C-V2X event level").
 One :class:`~.event.Sidelink` per run (its own random stream: a batch of runs equals the runs one by
 one), whose stations are the platoon's vehicles and background traffic: vehicles 1 / beta apart over
 +-``BACKGROUND_REACH`` around the platoon's centre, moving with it, always with a packet to send (the
-density the analytical level assumes). Each step of dt covers dt / 1 ms subframes. A vehicle whose
+density the analytical level assumes). Each step of dt covers dt / slot slots (LTE's 1 ms subframes,
+NR's 1 / 2^mu ms). A vehicle whose
 phase comes generates a beacon (the state of step k) at t_k; it waits in its one-packet queue for the
 vehicle's reserved subframe (a newer beacon replaces one not yet sent: counted ``unsent``, as those
 still queued when the run ends); a beacon
@@ -17,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .event import OK, Sidelink
-from .params import SUBFRAME, SidelinkMode4
+from .params import SidelinkMode4
 
 RNG_STREAM = "beacon/cv2x-event"
 BACKGROUND_REACH = 1000.0  # [m] each side of the platoon's centre
@@ -30,7 +31,8 @@ class PlatoonSidelink:
         """``sent``, ``delivered``, ``distance_sum`` (B, E): the engine's counts, which this adds to."""
         N, B, E = n_vehicles, len(keys), links.size
         self.radio, self.N, self.dt, self.period = radio, N, dt, int(period)
-        self.per_step = int(round(dt / SUBFRAME))
+        self.slot = radio.slot
+        self.per_step = int(round(dt / self.slot))
         self.phase = np.asarray(phase_steps, np.int64) % self.period
         self.link_of = np.full((N, N), -1, np.int64)  # [receiver, sender] -> link
         self.link_of[links.receiver, links.sender] = np.arange(E)
@@ -81,7 +83,7 @@ class PlatoonSidelink:
                     np.add.at(self.errors[b], (e[~good], result[~good].astype(np.int64) - 1), 1)
                     if not good.any():
                         continue
-                    latency = (t + 1) * SUBFRAME - g * self.dt
+                    latency = (t + 1) * self.slot - g * self.dt
                     arrival = g + int(np.ceil(latency / self.dt - 1e-9))
                     for edge in e[good]:
                         self.delivered[b, edge] += 1

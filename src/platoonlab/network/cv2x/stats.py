@@ -19,7 +19,7 @@ def annotate(network: dict, radio: SidelinkMode4, stats=None) -> dict:
     """Turn the 802.11p-shaped ``network`` entry (radio/stats.RadioStats.links) into the sidelink's;
     ``stats``: the RadioStats, whose ``errors`` the event level fills."""
     network["channel"] = "cv2x"
-    network["mode"] = "lte-mode4"
+    network["mode"] = radio.mode
     counted = stats is not None and stats.errors is not None
     if not counted:
         network["busy_ratio"] = float(tables(radio).errors.cbr)
