@@ -123,7 +123,13 @@ def subframe(m, p, rng, t, x, active, measure):
             n += 1
             m.sending[v] = True
     m.n_tx[0] = n
-    if n == 0:
+    if n == 0:  # an idle slot: every station measures noise alone (S-RSSI, CBR's denominator)
+        occ = (t // P) % p.K
+        for v in range(V):
+            for c in range(S):
+                m.rssi[v, occ, slot * S + c] = p.noise_mw
+        if measure:
+            m.observed[0] += V * S
         return
     for v in range(V):
         for c in range(S):
