@@ -512,17 +512,21 @@ def sweep(
         from .campaign.backends import check_address
 
         check_address(scheduler)
-    if plot:
-        from .analysis.metrics import METRICS
-        from .campaign.plots import DEFAULT_METRICS
+    from .analysis.metrics import METRICS
+    from .campaign.plots import DEFAULT_METRICS
 
-        known = set(DEFAULT_METRICS) | set(METRICS) | {"false_positives", "energy", "cleared", "conflicts_baseline",
-                                                       "energy_baseline", "settled_before_first_entry"}
-        for name in plot:
-            if name not in known:
-                raise InputError(f"unknown metric {name!r} (known: {', '.join(sorted(known))})", field="--plot")
+    known = set(DEFAULT_METRICS) | set(METRICS) | {"false_positives", "energy", "cleared", "conflicts_baseline",
+                                                   "energy_baseline", "settled_before_first_entry", "pdr"}
+    for name in plot or []:
+        if name not in known:
+            raise InputError(f"unknown metric {name!r} (known: {', '.join(sorted(known))})", field="--plot")
     with _Phase("checking every point"):
         campaign = build_campaign(target, vary, zipped or None, runs, chunk, timeseries, set_ or [])
+    for name in campaign.plot_metrics or []:
+        if name not in known:
+            raise InputError(f"unknown metric {name!r} (known: {', '.join(sorted(known))})", field="sweep.plot",
+                             source=campaign.source)
+    plot = plot or campaign.plot_metrics
     kind = get_kind(campaign.kind)
     require_command(kind, "run", campaign.source)
     if out is None:

@@ -116,9 +116,14 @@ def check_axes(axes: list[Axis], zipped: bool) -> None:
     for i, key in enumerate(keys):
         if key in keys[:i]:
             raise InputError("the key is varied twice", field=f"--vary {key}")
-        for other in keys[:i]:  # a.b and a.b.c: the second overrides part of the first's values
-            if key.startswith(other + ".") or other.startswith(key + "."):
-                raise InputError(f"overlaps --vary {other}", field=f"--vary {key}")
+        for j, other in enumerate(keys[:i]):  # a.b and a.b.c: the second overrides part of the first's values
+            inside = key.startswith(other + ".")
+            if inside and all(isinstance(v, dict) for v in axes[j].values):
+                continue  # tables first, then a key set in each (a channel's type x its density)
+            if inside or other.startswith(key + "."):
+                raise InputError(f"overlaps --vary {other}" + (" (a key inside an axis of tables comes after it)"
+                                                               if other.startswith(key + ".") else ""),
+                                 field=f"--vary {key}")
     if zipped and len({len(a.values) for a in axes}) > 1:
         sizes = ", ".join(f"{a.key} has {len(a.values)}" for a in axes)
         raise InputError(f"zipped axes need the same number of values ({sizes})", field="--zip")

@@ -20,7 +20,12 @@ DEFAULT_METRICS = ("spacing_error_max", "min_gap", "collided", "detected", "dete
                    "conflicts", "mean_delay")
 #: Units of the per-run metrics: the platoon report's, and those only campaigns plot.
 UNITS = {**{k: unit for k, (_, unit) in METRIC_COLUMNS.items() if unit not in ("", "-")},
-         "detection_time": "s", "min_crossing_gap": "s", "mean_delay": "s"}
+         "detection_time": "s", "min_crossing_gap": "s", "mean_delay": "s", "pdr": "-"}
+#: Units of the parameters a figure's x axis may carry (the schema's, for the keys sweeps vary).
+AXIS_UNITS = {"network.channel.density": "vehicles/km", "network.period": "s", "network.loss.p": "-",
+              "platoon.followers": "-", "simulation.dt": "s"}
+#: Names of the metrics on a figure's y axis where the per-run name says too little.
+TITLES = {"pdr": "packet delivery ratio, beacons delivered / sent"}
 MAX_LINES = 10
 #: A metric whose values over the grid spread by less than this share of their magnitude is
 #: flat: its axis is not zoomed into that noise but shows +-MIN_SPAN/2 of its magnitude.
@@ -101,6 +106,13 @@ def _series(rows, metric):
             [g(r, "p5") for r in rows], [g(r, "p95") for r in rows])
 
 
+def _line_name(axis, value) -> str:
+    """A line's legend: key=value; a channel's table by what it is (type, mode, level)."""
+    if isinstance(value, dict) and "type" in value:
+        return " ".join(str(value[k]) for k in ("type", "mode", "level") if k in value)
+    return f"{axis.key}={label(value)}"
+
+
 def write_campaign_plots(campaign: Campaign, rows: list[dict], folder: Path,
                          metrics: list[str] | None = None) -> list[tuple[Path, str]]:
     """PNG figures into folder/plots: [(path, caption)]."""
@@ -120,7 +132,7 @@ def _plot(campaign, rows, metric, axis, plots_dir):
     groups: dict[str, list[dict]] = {}
     for row in rows:
         values = campaign.points[row["point"]]
-        groups.setdefault(", ".join(f"{a.key}={label(values[a.key])}" for a in others), []).append(row)
+        groups.setdefault(", ".join(_line_name(a, values[a.key]) for a in others), []).append(row)
     fig, (ax,) = new_figure()
     shown = list(groups.items())[:MAX_LINES]
     drawn, means = [], []
@@ -150,8 +162,8 @@ def _plot(campaign, rows, metric, axis, plots_dir):
         ax.set_xticks([float(v) for v in axis.values], [str(v) for v in axis.values])
     title = RATES.get(metric, metric).replace("_", " ")
     unit = UNITS.get(metric)
-    ax.set_ylabel(title + (f" [{unit}]" if unit else ""))
-    ax.set_xlabel(axis.key)
+    ax.set_ylabel(TITLES.get(metric, title) + (f" [{unit}]" if unit else ""))
+    ax.set_xlabel(axis.key + (f" [{AXIS_UNITS[axis.key]}]" if axis.key in AXIS_UNITS else ""))
     flat = False
     if metric in RATES:
         ax.set_ylim(-0.03, 1.03)

@@ -64,6 +64,7 @@ class Campaign:
     base_toml: str  # the resolved base scenario
     units: list[Unit] = field(default_factory=list)
     disk_bytes: int = 0  # [B] the folder's estimate: units' files and kept time series
+    plot_metrics: list[str] | None = None  # the [sweep] table's plot (--plot replaces it)
 
     def point_data(self, p: int) -> dict:
         """The scenario data of point ``p``: the base with its values, its seed and runs."""
@@ -169,6 +170,8 @@ def build_campaign(target: str, vary: list[str] | None = None, zipped: bool | No
             _check_period(timeseries_period, loaded.scenario, source)
             campaign.disk_bytes += _series_bytes(kind, loaded, runs, timeseries_period)
     campaign.disk_bytes += n_units * UNIT_FILE_BYTES
+    if sweep is not None and sweep.plot:
+        campaign.plot_metrics = list(sweep.plot)
     campaign.units = [Unit(p, first, min(first + campaign.chunk, runs))
                       for p in range(len(grid)) for first in range(0, runs, campaign.chunk)]
     return campaign

@@ -237,6 +237,8 @@ class PlatoonKind(ScenarioKind):
                 sink.write("links", links_table(output.result, model.links, batch[0].index))
         result = output.result
         per_run = metrics.per_run()
+        if radio is not None and radio.run_pdr is not None:  # a radio channel's beacons delivered / sent
+            per_run["pdr"] = radio.run_pdr
         metrics = metrics.finish()
         if extra_metrics is not None:  # metric components (components/metric.py)
             metrics["extra"], values = extra_metrics.finish()

@@ -352,7 +352,24 @@ def radio_params(spec, period: float = 0.1, dt: float | None = None, base: Path 
         sensitivity_dbm=spec.sensitivity_dbm, noise_dbm=spec.noise_dbm, snr_threshold_db=spec.snr_threshold_db,
         error_model=spec.error_model, beacon_bytes=spec.beacon_bytes, aifsn=spec.aifsn, cw_min=spec.cw_min,
         slot=spec.slot, cca_threshold_dbm=spec.cca_threshold_dbm,
-        background=tuple(Background(b.x, b.y, b.rate, b.size) for b in spec.background))
+        background=tuple(Background(b.x, b.y, b.rate, b.size) for b in spec.background)
+        + traffic(spec.density, spec.traffic_span, period, spec.beacon_bytes))
+
+
+TRAFFIC_LANE = 4.0  # [m] the background vehicles' lateral offset: the next lane
+
+
+def traffic(density: float, span: tuple[float, float], period: float, size: int) -> tuple:
+    """802.11p background vehicles at ``density`` [1/km]: one every 1000 / density m over ``span`` [m]
+    (the first half a spacing in), in the next lane, beaconing every ``period`` [s] with the platoon's
+    beacon size; fixed on the road (docs/network.md, "Background traffic")."""
+    from ..network.radio.params import Background
+
+    if density <= 0:
+        return ()
+    spacing = 1000.0 / density
+    count = int((span[1] - span[0]) // spacing)
+    return tuple(Background(span[0] + (i + 0.5) * spacing, TRAFFIC_LANE, 1.0 / period, size) for i in range(count))
 
 
 def cellular_params(spec: S.ChannelCellularSpec, base: Path | None):

@@ -44,6 +44,8 @@ class SweepTable(Strict):
     runs: Annotated[int, Field(ge=1, strict=True)] | None = Field(None, description="runs per point (default: runs)")
     timeseries_period: PositiveFloat | None = Field(
         None, description="also keep each run's time series, every this many seconds [s] (default: metrics only)")
+    plot: list[str] | None = Field(None, description="per-run metrics to plot against each parameter, as --plot "
+                                                     "(default: spacing error, min gap, collisions ...)")
 
 
 class ScenarioHeader(Strict):

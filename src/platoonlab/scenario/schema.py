@@ -371,6 +371,21 @@ class Channel80211pSpec(Strict):
     slot: PositiveFloat = Field(13e-6, description="slot time [s]")
     cca_threshold_dbm: float = Field(-62.0, description="energy that makes the medium busy without a preamble [dBm]")
     background: list[BackgroundSpec] = Field([], description="transmitters outside the platoon")
+    density: float = Field(0.0, ge=0.0, le=1000.0, description="background vehicles per km on the road section "
+                                                               "traffic_span, each beaconing as the platoon "
+                                                               "(network.period, beacon_bytes); frame level only "
+                                                               "[1/km]")
+    traffic_span: tuple[float, float] = Field((-1000.0, 2000.0), description="the road section [from, to] the "
+                                                                             "background vehicles stand on [m]")
+
+    @model_validator(mode="after")
+    def _traffic(self):
+        if self.density > 0 and self.level != "frame":
+            raise ValueError('density: background vehicles need level = "frame" (the analytical level has no '
+                             "interference)")
+        if not self.traffic_span[0] < self.traffic_span[1]:
+            raise ValueError("traffic_span: must be [from, to] with from < to")
+        return self
 
 
 class ChannelCv2xSpec(Strict):

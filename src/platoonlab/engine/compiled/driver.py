@@ -312,7 +312,7 @@ class CompiledRun:
         if plan is None or plan.radio is None:
             return None
         from ...network.radio.frame import check
-        from ...network.radio.stats import RadioStats
+        from ...network.radio.stats import RadioStats, pdr_of_runs
 
         sent, delivered, distance = self.radio_counts
         observed = (self.n_steps + 1) * self.dt * self.n_runs * self.model.vehicles.n
@@ -320,9 +320,10 @@ class CompiledRun:
             for run in self.frame_runs:
                 check(int(run.fault[0]))
             return RadioStats("frame", sent.sum(0), delivered.sum(0), distance.sum(0), None,
-                              self.medium.latency_samples(), self.medium.busy_time(), observed)
+                              self.medium.latency_samples(), self.medium.busy_time(), observed,
+                              run_pdr=pdr_of_runs(sent, delivered))
         return RadioStats("analytical", sent.sum(0), delivered.sum(0), distance.sum(0), plan.latency_hist, [],
-                          plan.rho * observed, observed)
+                          plan.rho * observed, observed, run_pdr=pdr_of_runs(sent, delivered))
 
 
 def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,

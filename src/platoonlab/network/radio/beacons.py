@@ -19,7 +19,7 @@ from ..beacons import BeaconNetwork, max_delay_steps
 from ..view import BeaconView
 from . import draws
 from .analytical import pdr_table
-from .stats import RadioStats
+from .stats import RadioStats, pdr_of_runs
 
 
 class RadioBeaconNetwork(BeaconNetwork):
@@ -113,4 +113,4 @@ class RadioBeaconNetwork(BeaconNetwork):
             samples = self.medium.latency_samples()
         errors = self.medium.error_counts() if hasattr(self.medium, "error_counts") else None
         return RadioStats(s.level, s.sent.sum(0), s.delivered.sum(0), s.distance_sum.sum(0), s.latency_hist,
-                          samples, busy, observed, errors)
+                          samples, busy, observed, errors, pdr_of_runs(s.sent, s.delivered))

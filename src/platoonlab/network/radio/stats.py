@@ -27,6 +27,7 @@ class RadioStats:
     busy_time: float = 0.0  # [s] summed over vehicles and runs
     observed_time: float = 0.0  # [s] likewise
     errors: np.ndarray | None = None  # (E, 5) C-V2X event level: lost to hd, sen, pro, col, never sent
+    run_pdr: np.ndarray | None = None  # (B,) each run's beacons delivered / sent over every link (runs in order)
 
     def merge(self, other: "RadioStats") -> "RadioStats":
         hist = None if self.latency_hist is None else self.latency_hist + other.latency_hist
@@ -34,7 +35,8 @@ class RadioStats:
         return RadioStats(self.level, self.sent + other.sent, self.delivered + other.delivered,
                           self.distance_sum + other.distance_sum, hist, samples,
                           self.busy_time + other.busy_time, self.observed_time + other.observed_time,
-                          None if self.errors is None else self.errors + other.errors)
+                          None if self.errors is None else self.errors + other.errors,
+                          None if self.run_pdr is None else np.concatenate([self.run_pdr, other.run_pdr]))
 
     def links(self, receiver: np.ndarray, sender: np.ndarray) -> dict:
         """metrics.json ``network``: one entry per link and the channel busy ratio."""
@@ -52,6 +54,13 @@ class RadioStats:
                         "latency_p50": p50, "latency_p99": p99})
         busy = self.busy_time / self.observed_time if self.observed_time > 0 else None
         return {"channel": "80211p", "level": self.level, "busy_ratio": busy, "links": out}
+
+
+def pdr_of_runs(sent: np.ndarray, delivered: np.ndarray) -> np.ndarray:
+    """(B,) from per-run, per-link counts (B, E): delivered / sent over the run's links (NaN: none sent)."""
+    total = sent.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, delivered.sum(axis=1) / np.maximum(total, 1), np.nan)
 
 
 def _hist_quantiles(hist: np.ndarray, qs) -> tuple:
