@@ -228,11 +228,21 @@ def nr_channel(**channel) -> dict:
     ({"subchannel_prbs": 12, "scs_khz": 60}, "subchannel_prbs", "no sub-channel of 12 PRBs fits"),
     ({"t1": 6}, "t1", "T_proc,1 = 5 slots"),
     ({"t2": 0.2}, "t2", "within the reservation period"),
+    ({"t2": 0.001, "scs_khz": 15}, "t2", "must end after T1"),
     ({"candidate_share": 0.3}, "candidate_share", "Input should be"),
     ({"bandwidth_mhz": 15}, "bandwidth_mhz", "Input should be")])
 def test_bad_nr_fields_are_named(channel, field, says):
     with pytest.raises(InputError, match=f"test.toml: network.channel.{field}: .*{says}"):
         model_of(nr_channel(**channel))
+
+
+def test_a_window_of_its_own_slot_only_is_refused():
+    """A 1 ms period at 15 kHz: the window [n + 1, n + 1] is the slot n + P, the station's own, unmonitored."""
+    data = nr_channel(scs_khz=15)
+    data["simulation"] = {"dt": 0.001, "duration": 1.0}
+    data["network"]["period"] = 0.001
+    with pytest.raises(InputError, match="network.channel.t2: the window .* holds 0 monitored resources"):
+        model_of(data)
 
 
 def test_nr_fields_are_refused_in_lte_mode():

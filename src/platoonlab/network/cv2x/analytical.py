@@ -12,8 +12,9 @@ A packet sent over distance d is lost to the first of four errors (eq. 6):
     p_int = (E[BLER(SINR_i)] - p_pro) / (1 - p_pro)                                                 (17, 18)
     p_sim = p_s Cc(d_ti) / Nc^2,  p_s = 1 - (1 - 1/lambda) PSR(d_ti)                          (23, 24, 31)
 
-with PSR(d) = 1 - Q_sen(d) (11), N = S 1000 / lambda resources (the selection window's), Nc = 0.2 N candidates (28), the resources
-a vehicle excludes Ne = S_psr/2 + sum_{k=1}^{S_psr/2} max(1 - k / (N - S_psr/2), 0), S_psr = beta sum PSR
+with PSR(d) = 1 - Q_sen(d) (11), N = S 1000 / lambda resources (the selection window's: NR's (N-3)),
+Nc = 0.2 N candidates (28), the resources a vehicle excludes Ne = S_psr/2 + sum_{k=1}^{S_psr/2}
+max(1 - k / (N - S_psr/2), 0), S_psr = beta sum PSR
 (29), those two vehicles d apart both exclude Ce(d) = R(d)/R(0) (beta Ne R(0) / S_psr - Ne^2/N) + Ne^2/N,
 R the autocorrelation of PSR (30), Ca = N - 2 Ne + Ce (27), Cc = Ca (Nc / Na)^2 (26), the channel busy
 ratio CBR = Ne / N (34), Step 3 repeated with the sensing threshold raised until Na >= Nc (32, 33), and

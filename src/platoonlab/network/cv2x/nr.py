@@ -32,7 +32,6 @@ from dataclasses import dataclass
 
 from .params import SUBFRAME, SidelinkMode4
 
-SCS_KHZ = (15, 30, 60)
 T_PROC_1 = {15: 3, 30: 5, 60: 9}  # [slots] TS 38.214 Table 8.1.4-2
 # N_RB of a channel (MHz, SCS kHz) in FR1, TS 38.101-1 Table 5.3.2-1.
 N_RB = {(10, 15): 52, (10, 30): 24, (10, 60): 11, (20, 15): 106, (20, 30): 51, (20, 60): 24,
@@ -40,7 +39,6 @@ N_RB = {(10, 15): 52, (10, 30): 24, (10, 60): 11, (20, 15): 106, (20, 30): 51, (
 # The BLER curve of a 190-byte packet in one sub-channel: Mode 4's curve of as many RBs (bler.py; an
 # approximation: no NR link-level curve is in the seeds, and NR's PSCCH / DMRS overhead is not modelled).
 MCS_OF_PRBS = {10: "qpsk-r0.7", 12: "qpsk-r0.5"}
-CANDIDATE_SHARES = (0.2, 0.35, 0.5)  # X of step 7
 
 
 @dataclass(frozen=True)
@@ -97,9 +95,8 @@ def fitting_subchannels(bandwidth_mhz: int, scs_khz: int, prbs: int) -> int:
 
 
 def problem(radio: SidelinkNrMode2) -> tuple[str, str] | None:
-    """(field, message) of the first parameter NR's tables do not allow, else None."""
-    if (radio.bandwidth_mhz, radio.scs_khz) not in N_RB:
-        return "bandwidth_mhz", f"{radio.bandwidth_mhz} MHz at {radio.scs_khz} kHz is no FR1 channel here"
+    """(field, message) of the first parameter NR's tables do not allow, else None (the carrier,
+    (bandwidth, SCS), one of N_RB's)."""
     n_rb = N_RB[(radio.bandwidth_mhz, radio.scs_khz)]
     if radio.subchannels * radio.subchannel_prbs > n_rb:
         return "subchannels", (f"{radio.subchannels} sub-channels of {radio.subchannel_prbs} PRBs need "
@@ -111,4 +108,8 @@ def problem(radio: SidelinkNrMode2) -> tuple[str, str] | None:
     if radio.t2 is not None and not (t1 < t2 <= radio.rri_slots):
         return "t2", (f"{radio.t2:g} s: the window [n + T1, n + T2] must end after T1 ({t1} slots) and within "
                       f"the reservation period ({radio.rri:g} s)")
+    monitored = (t2 - t1 + 1 - (1 if t2 == radio.rri_slots else 0)) * radio.subchannels  # own slot: not monitored
+    if monitored < math.ceil(radio.min_candidates * radio.resources):
+        return "t2", (f"the window [n + {t1}, n + {t2}] slots holds {monitored} monitored resources, fewer than "
+                      f"X = {radio.min_candidates:g} of its {radio.resources}: a longer window or period")
     return None
