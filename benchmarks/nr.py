@@ -2,9 +2,10 @@
 analytical level, and the full density sweep.
 
 - In one process pinned to one core (engines.one_core): one run (8 vehicles, 100 s, compiled engine,
-  analytical level) of lpf-trapezoid-nr-mode2 against lpf-trapezoid-80211p and of cacc-sinusoid-lte-mode4
-  with network.channel.mode=nr-mode2 against cacc-sinusoid-80211p, alternated call by call after a
-  warm-up, medians of ``--repeat``: the issue's target, within 3x;
+  analytical level) of lpf-trapezoid-80211p, lpf-trapezoid-lte-mode4 and lpf-trapezoid-nr-mode2, and of
+  cacc-sinusoid-80211p, cacc-sinusoid-lte-mode4 and the latter with network.channel.mode=nr-mode2, the
+  three of a family alternated call by call after a warm-up, medians of ``--repeat``: the issue's
+  target, a sidelink within 3x of 802.11p;
 - the event level (network/cv2x/event.py, 2 runs x 8 s after 2 s on the 2 km ring) against the analytical
   level (network/cv2x/analytical.py) at 100 / 200 vehicles/km and 10 / 20 Hz (30 kHz, 2 sub-channels of
   10 PRBs), and at 15 and 60 kHz: mean and max absolute deviation of PDR(d) over 0-500 m (25 m bins) [points];
@@ -13,7 +14,7 @@ analytical level, and the full density sweep.
 
 Writes benchmarks/results/nr.json.
 
-    cd benchmarks && PYTHONPATH=../src:.. ../.venv/bin/python nr.py [--repeat 7] [--sweep]
+    cd benchmarks && PYTHONPATH=../src:.. ../.venv/bin/python nr.py [--repeat 7] [--sweep] [--no-agreement]
 """
 
 from __future__ import annotations
@@ -32,8 +33,10 @@ import numpy as np
 from engines import environment, one_core, simulation
 
 OUT = Path(__file__).resolve().parent / "results" / "nr.json"
-PAIRS = [("lpf-trapezoid-80211p", [], "lpf-trapezoid-nr-mode2", []),
-         ("cacc-sinusoid-80211p", [], "cacc-sinusoid-lte-mode4", ["network.channel.mode=nr-mode2"])]
+# (reference, its overrides, [(sidelink, overrides), ...]) run alternated call by call
+FAMILIES = [("lpf-trapezoid-80211p", [], [("lpf-trapezoid-lte-mode4", []), ("lpf-trapezoid-nr-mode2", [])]),
+            ("cacc-sinusoid-80211p", [], [("cacc-sinusoid-lte-mode4", []),
+                                          ("cacc-sinusoid-lte-mode4", ["network.channel.mode=nr-mode2"])])]
 
 
 def timed(fn) -> float:
@@ -44,19 +47,20 @@ def timed(fn) -> float:
 
 def platoon(repeat: int) -> list[dict]:
     rows = []
-    for ref_name, ref_set, nr_name, nr_set in PAIRS:
+    for ref_name, ref_set, sidelinks in FAMILIES:
         reference, _ = simulation(ref_name, ["runs=1", *ref_set], "compiled")
-        sidelink, _ = simulation(nr_name, ["runs=1", *nr_set], "compiled")
-        reference(), sidelink()  # warm-up (kernels, the sidelink's tables)
-        a, s = [], []
+        measured = [simulation(name, ["runs=1", *overrides], "compiled")[0] for name, overrides in sidelinks]
+        for fn in [reference, *measured]:  # warm-up (kernels, the sidelinks' tables)
+            fn()
+        walls = [[] for _ in range(len(measured) + 1)]
         for _ in range(repeat):
-            a.append(timed(reference))
-            s.append(timed(sidelink))
-        row = {"reference": ref_name, "sidelink": " ".join([nr_name, *nr_set]),
-               "reference_s": statistics.median(a), "sidelink_s": statistics.median(s),
-               "reference_all_s": a, "sidelink_all_s": s}
-        row["ratio"] = row["sidelink_s"] / row["reference_s"]
-        rows.append(row)
+            for wall, fn in zip(walls, [reference, *measured]):
+                wall.append(timed(fn))
+        ref_s = statistics.median(walls[0])
+        for (name, overrides), wall in zip(sidelinks, walls[1:]):
+            rows.append({"reference": ref_name, "sidelink": " ".join([name, *overrides]), "reference_s": ref_s,
+                         "sidelink_s": statistics.median(wall), "reference_all_s": walls[0], "sidelink_all_s": wall,
+                         "ratio": statistics.median(wall) / ref_s})
     return rows
 
 
@@ -107,6 +111,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--sweep", action="store_true")
+    parser.add_argument("--no-agreement", action="store_true", help="the platoon runs only (and --sweep)")
     args = parser.parse_args()
     env = environment()
     with one_core():
@@ -114,7 +119,7 @@ def main() -> None:
         for row in rows:
             print(f"{row['sidelink']}: {1e3 * row['sidelink_s']:.2f} ms vs {row['reference']} "
                   f"{1e3 * row['reference_s']:.2f} ms = {row['ratio']:.2f}x", flush=True)
-        agree = agreement()
+        agree = [] if args.no_agreement else agreement()
     out = {"environment": env, "platoon": rows, "event_vs_analytical": agree}
     if args.sweep:
         out["density_sweep"] = sweep()
@@ -124,6 +129,11 @@ def main() -> None:
                   f"spacing error max {r['spacing_error_max']:.3f} m")
     env["load_average_1min_after"] = environment()["load_average_1min"]
     print(f"load average {env['load_average_1min']} -> {env['load_average_1min_after']}")
+    if args.no_agreement and OUT.exists():  # keep the agreement (and sweep) measured before
+        before = json.loads(OUT.read_text())
+        out["event_vs_analytical"] = before.get("event_vs_analytical", [])
+        out.setdefault("density_sweep", before.get("density_sweep"))
+        out["environment_before"] = before.get("environment")
     OUT.write_text(json.dumps(out, indent=1) + "\n")
 
 
