@@ -62,10 +62,11 @@ def test_model_of_nr_at_lte_numerology_is_lte_model():
 
 
 def test_model_pdr_decreases_with_distance_and_density():
-    near, far = errors(SidelinkNrMode2(density=0.1), np.arange(0.0, 1001.0, 10.0)), None
-    assert (np.diff(near.pdr) <= 1e-12).all() and near.pdr[0] > 0.95 > 0.1 > near.pdr[-1]
-    far = errors(SidelinkNrMode2(density=0.3), np.arange(0.0, 1001.0, 10.0))
-    assert (far.col[1:] > near.col[1:]).all() and far.cbr > near.cbr
+    light = errors(SidelinkNrMode2(density=0.1), np.arange(0.0, 1001.0, 10.0))
+    assert (np.diff(light.pdr) <= 1e-12).all() and light.pdr[0] > 0.95 > 0.1 > light.pdr[-1]
+    dense = errors(SidelinkNrMode2(density=0.3), np.arange(0.0, 1001.0, 10.0))
+    assert (dense.col[1:] > light.col[1:]).all() and dense.cbr > light.cbr
+    assert (dense.pdr[1:50] < light.pdr[1:50]).all()  # 10-490 m
 
 
 def test_a_smaller_window_collides_more():
@@ -301,3 +302,18 @@ def test_nr_event_level_in_the_platoon_accounts_for_every_beacon():
     assert (s.delivered > 0).all()
     for lat in s.latency_samples:  # 2..400 slots of 0.25 ms, plus the slot
         assert lat.size and lat.min() >= 0.25e-3 - 1e-12 and lat.max() <= 0.1 + 0.5e-3 + 1e-12
+
+
+def test_an_nr_run_folder(tmp_path: Path):
+    import json
+
+    out = tmp_path / "run"
+    result = CliRunner().invoke(app, ["run", "lpf-trapezoid-nr-mode2", "--out", str(out), "--no-report", "--set",
+                                      "simulation.duration=10"])
+    assert result.exit_code == 0, result.output
+    network = json.loads((out / "metrics.json").read_text())["network"]
+    assert network["channel"] == "cv2x" and network["mode"] == "nr-mode2"
+    assert network["busy_ratio"] == pytest.approx(errors(SidelinkNrMode2(density=0.1), [0.0]).cbr)
+    for link in network["links"]:  # (C-3) at 0.5 ms slots: 1 .. 100.5 ms
+        assert 0.001 - 1e-6 <= link["latency_p50"] <= link["latency_p99"] <= 0.1005 + 1e-6
+        assert sum(link["errors"].values()) == pytest.approx(link["beacons"] * (1 - link["pdr"]), abs=1e-9)
