@@ -289,6 +289,10 @@ def test_engines_agree_on_nr_beacons():
         np.testing.assert_array_equal(getattr(fast.radio, name), getattr(reference.radio, name))
     pdr = fast.radio.delivered / fast.radio.sent
     assert pdr.min() < 0.85 < pdr.max()
+    # the per-run metric pdr (campaigns): each run sends as many beacons, so its mean is the pooled ratio
+    np.testing.assert_array_equal(fast.radio.run_pdr, reference.radio.run_pdr)
+    assert fast.radio.run_pdr.shape == (3,) and np.unique(fast.radio.run_pdr).size == 3
+    assert fast.radio.run_pdr.mean() == pytest.approx(fast.radio.delivered.sum() / fast.radio.sent.sum(), rel=1e-12)
 
 
 def test_nr_event_level_in_the_platoon_accounts_for_every_beacon():
