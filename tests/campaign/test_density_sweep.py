@@ -62,3 +62,15 @@ def test_background_traffic_of_a_density():
     data["network"]["channel"]["level"] = "analytical"
     with pytest.raises(InputError, match=r"test.toml: network.channel.density: background vehicles need level"):
         model_of(data)
+
+
+def test_an_unknown_metric_to_plot_in_the_sweep_table_exits_2(tmp_path: Path):
+    import tomli_w
+
+    data = scenario(**{"runs": 1, "simulation.duration": 1.0})
+    data["sweep"] = {"vary": {"network.period": [0.1, 0.2]}, "plot": ["pdr", "nope"]}
+    path = tmp_path / "s.toml"
+    path.write_text(tomli_w.dumps(data))
+    result = CliRunner().invoke(app, ["sweep", str(path), "--out", str(tmp_path / "out"), "--jobs", "1"])
+    assert result.exit_code == 2 and "sweep.plot: unknown metric 'nope'" in result.output, result.output
+    assert not (tmp_path / "out").exists()
