@@ -48,12 +48,12 @@ def warm(names: list[str], frame_experiment: bool) -> None:
                             offsets=[0.0, 0.05])
     for name in names:
         sets = ["runs=1", "simulation.duration=1"]
-        engines = [[]]
-        if type(load(name, sets).scenario).__name__ == "Scenario":  # a platoon: both engines
-            engines.append(["simulation.engine=numpy"])
-        for extra in engines:
+        for extra in ([], ["simulation.engine=numpy"]):
             try:
-                execute(load(name, sets + extra))
+                loaded = load(name, sets + extra)
+                if extra and type(loaded.scenario).__name__ != "Scenario":
+                    continue  # the numpy loop is the platoon kind's only
+                execute(loaded)
             except (Exception, SystemExit) as exc:  # the suite reports it; warming goes on
                 print(f"warm_kernels: {name} {' '.join(extra)}: {type(exc).__name__}: {exc}", file=sys.stderr)
 
