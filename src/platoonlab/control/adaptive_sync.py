@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.jitable import FirstTypes
 from ..network.topology import Links
 from ..network.view import LinkView
 
@@ -71,10 +72,11 @@ class AdaptiveSync:
         packed = self._packed.get(n_runs)
         if packed is None:
             packed = self._packed[n_runs] = adaptive_kernels.pack(self, n_runs)
+            self._command = FirstTypes(adaptive_kernels.command_runs)
         np.copyto(packed.gains, state.gains.transpose(1, 0, 2))
         u = np.zeros((n_runs, self.links.n))
         E = self.links.size
-        adaptive_kernels.command_runs(packed, np.ascontiguousarray(np.moveaxis(view.sender, 0, -1)),
+        self._command(packed, np.ascontiguousarray(np.moveaxis(view.sender, 0, -1)),
                                       np.ascontiguousarray(np.moveaxis(view.own, 0, -1)), np.arange(E, dtype=np.uint64),
                                       np.array([E]), u)
         return u, AdaptiveSyncState(gains=np.ascontiguousarray(packed.gains.transpose(1, 0, 2)))

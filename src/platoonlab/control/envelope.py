@@ -32,9 +32,11 @@ Written once, as the scalar kernels of :mod:`.envelope_kernels`, which both engi
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 
 import numpy as np
+
+from ..core.jitable import FirstTypes
 
 
 
@@ -52,17 +54,21 @@ class Envelope:
 
     def margin(self, state: np.ndarray) -> np.ndarray:
         """(B, N-1) margin m of every follower [m] (docs eq. S3)."""
-        kernels = _kernels()
         out = np.zeros((state.shape[0], state.shape[1] - 1))
-        kernels.margin_runs(kernels.pack(self), np.ascontiguousarray(state, dtype=float), out)
+        self._kernels[2](self._kernels[0], np.ascontiguousarray(state, dtype=float), out)
         return out
 
     def apply(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The (B, N) commands ``u`` capped (docs eq. S4), a new array: a law may keep ``u``."""
-        kernels = _kernels()
         capped = np.array(u, dtype=float, order="C", copy=True)
-        kernels.apply_runs(kernels.pack(self), np.ascontiguousarray(state, dtype=float), capped)
+        self._kernels[1](self._kernels[0], np.ascontiguousarray(state, dtype=float), capped)
         return capped
+
+    @cached_property
+    def _kernels(self) -> tuple:
+        """(the kernels' arrays, apply_runs, margin_runs), made once."""
+        kernels = _kernels()
+        return kernels.pack(self), FirstTypes(kernels.apply_runs), FirstTypes(kernels.margin_runs)
 
 
 @cache

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.jitable import FirstTypes
 from ..network.topology import Links
 from ..network.view import LinkView
 from .sensors import Sensors
@@ -127,6 +128,7 @@ class _PlexeBase:
         packed = self._packed.get(n_runs)
         if packed is None:
             packed = self._packed[n_runs] = plexe_kernels.pack(self, n_runs, np.zeros(self.links.n), None)
+            self._command = FirstTypes(plexe_kernels.command_runs)
         np.copyto(packed.gap, sensors.gap)
         np.copyto(packed.rel_speed, sensors.rel_speed)
         if state is not None:
@@ -134,7 +136,7 @@ class _PlexeBase:
             np.copyto(packed.ramp_rel, state.rel_prev)
         u = np.zeros((n_runs, self.links.n))
         age = np.ascontiguousarray(np.broadcast_to(view.age, (n_runs, self.links.size)), dtype=float)
-        plexe_kernels.command_runs(packed, self._ends, np.ascontiguousarray(view.sender.transpose(1, 2, 0)), age,
+        self._command(packed, self._ends, np.ascontiguousarray(view.sender.transpose(1, 2, 0)), age,
                                    np.ascontiguousarray(sensors.own, dtype=float), u)
         if state is not None:
             state = RampState(h=packed.ramp_h.copy(), rel_prev=packed.ramp_rel.copy())

@@ -38,6 +38,7 @@ from functools import cache
 import numpy as np
 
 from ..core.history import FIELDS, POS, SPD
+from ..core.jitable import FirstTypes
 from ..network.topology import Links
 from ..network.view import LinkView
 
@@ -152,10 +153,11 @@ class ResilientConsensus:
         packed = self._packed.get(n_runs)
         if packed is None:
             packed = self._packed[n_runs] = kernels.pack(self, n_runs)
+            self._command = FirstTypes(kernels.command_runs)
         new = type(state)(*(np.array(x, copy=True, order="C") for x in vars(state).values()))
         packed = kernels.with_state(packed, new)
         u = np.zeros((n_runs, self.links.n))
         age = np.ascontiguousarray(np.broadcast_to(view.age, (n_runs, self.links.size)), dtype=float)
-        kernels.command_runs(packed, self._ends, np.ascontiguousarray(np.moveaxis(view.sender, 0, -1)), age,
+        self._command(packed, self._ends, np.ascontiguousarray(np.moveaxis(view.sender, 0, -1)), age,
                              np.ascontiguousarray(sensors.own, dtype=float), float(sensors.time), u)
         return u, new

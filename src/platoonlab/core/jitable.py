@@ -116,3 +116,28 @@ def compiled(fn, available: bool | None = None):
 
         _compiled[fn] = kernel(fn)
     return _compiled[fn]
+
+
+class FirstTypes:
+    """A kernel called always with arguments of the types of its first call (a numpy
+    engine's controller or integrator: its arrays are made by itself, step after step),
+    without Numba's typing at every call: a namedtuple of arrays is typed in Python, ~20
+    us per array, and the resilient law's 27 arrays took 0.5 ms a step, 3x the numpy
+    statement it replaced. Without Numba: the function itself."""
+
+    def __init__(self, dispatcher):
+        self.dispatcher = dispatcher
+        self.entry = None
+
+    def __reduce__(self):  # the entry point is this process's machine code
+        return FirstTypes, (self.dispatcher,)
+
+    def __call__(self, *args):
+        if self.entry is not None:
+            return self.entry(*args)
+        result = self.dispatcher(*args)  # compiled, or loaded from the disk cache
+        overloads = getattr(self.dispatcher, "overloads", None)
+        if overloads is not None:
+            found = overloads.get(tuple(self.dispatcher.typeof_pyval(a) for a in args))
+            self.entry = None if found is None else found.entry_point
+        return result

@@ -21,3 +21,4 @@ except ImportError:  # no Numba
         return a if (a <= b or a != a) else b
 
 __all__ = ["kernel", "maximum", "minimum", "part"]
+

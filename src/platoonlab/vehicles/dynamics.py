@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..core.jitable import FirstTypes
+
 if TYPE_CHECKING:
     from .nonlinear import BodyParams
 
@@ -69,6 +71,8 @@ class _Integrator:
             n = np.size(self.u_min)
             zoh, lag = kernels.integrator_arrays(self, n) if self.kernel_steps else (None, None)
             self._arrays = (kernels.bare_plant(self, n), zoh, lag)
+            self._command_runs = FirstTypes(kernels.command_runs)
+            self._advance_runs = FirstTypes(kernels.advance_runs)
         return self._arrays
 
     #: Whether ``step`` is the kernels' (rk4 steps in numpy: it has no kernel).
@@ -77,17 +81,17 @@ class _Integrator:
     def command(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The actuator's saturation: u clipped to [u_min, u_max] (in place)."""
         plant, _, _ = self.kernel_arrays()
-        return _in_place(u, lambda out: plant_kernels().command_runs(plant, None, _runs_first(state), out))
+        return _in_place(u, lambda out: self._command_runs(plant, None, _runs_first(state), out))
 
     def step(self, state: np.ndarray) -> np.ndarray:
         """Next (..., N, 3) kinematic state from the (..., N, 4) state [r, v, a, u], u held [m/s^2]."""
-        return self._kernel_step(state, *self.kernel_arrays())
+        return self._kernel_step(state, self._advance_runs, *self.kernel_arrays())
 
     @staticmethod
-    def _kernel_step(state: np.ndarray, plant, zoh, lag) -> np.ndarray:
+    def _kernel_step(state: np.ndarray, advance_runs, plant, zoh, lag) -> np.ndarray:
         runs = _runs_first(state)
         following = np.empty_like(runs)
-        plant_kernels().advance_runs(plant, zoh, lag, runs, following)
+        advance_runs(plant, zoh, lag, runs, following)
         return following.reshape(state.shape)[..., :3]
 
     def advance(self, state: np.ndarray, u_raw: np.ndarray, u_cmd: np.ndarray, lag_w) -> np.ndarray:
@@ -149,7 +153,7 @@ class ZeroOrderHold(_Integrator):
         """Next (..., N, 3) kinematic state from the (..., N, 4) state [r, v, a, u], u held
         [m/s^2], by the linear map alone (speeds may turn negative)."""
         plant, zoh, _ = self.kernel_arrays()
-        return self._kernel_step(state, plant, zoh._replace(standstill=False), None)
+        return self._kernel_step(state, plant_kernels().advance_runs, plant, zoh._replace(standstill=False), None)
 
 
 class ForwardEuler(_Integrator):
@@ -211,7 +215,7 @@ class PlexeEuler(_Integrator):
         """The speed-planned command (a new array)."""
         plant, _, lag = self.kernel_arrays()
         out = np.array(u, dtype=float, order="C", copy=True)
-        plant_kernels().command_runs(plant, lag, _runs_first(state), out)
+        self._command_runs(plant, lag, _runs_first(state), out)
         return out
 
 
