@@ -48,14 +48,14 @@ def warm(names: list[str], frame_experiment: bool) -> None:
                             offsets=[0.0, 0.05])
     for name in names:
         sets = ["runs=1", "simulation.duration=1"]
-        for extra in ([], ["simulation.engine=numpy"]):
-            try:
-                loaded = load(name, sets + extra)
-                if extra and type(loaded.scenario).__name__ != "Scenario":
-                    continue  # the numpy loop is the platoon kind's only
-                execute(loaded)
-            except (Exception, SystemExit) as exc:  # the suite reports it; warming goes on
-                print(f"warm_kernels: {name} {' '.join(extra)}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        try:
+            loaded = [load(name, sets)]
+            if type(loaded[0].scenario).__name__ == "Scenario":  # a platoon: the numpy loop too
+                loaded.append(load(name, sets + ["simulation.engine=numpy"]))
+            for one in loaded:
+                execute(one)
+        except (Exception, SystemExit) as exc:  # the suite reports it; warming goes on
+            print(f"warm_kernels: {name}: {type(exc).__name__}: {exc}", file=sys.stderr)
 
 
 def main() -> int:
