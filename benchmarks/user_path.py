@@ -3,10 +3,12 @@ each as a user types it (a fresh process, output piped), against the simulation 
 same process reports (the run's manifest ``elapsed_seconds``: the reference measured in the
 same run). What the issue-26 target bounds is the rest: import, folder, figures, page.
 
-    .venv/bin/python benchmarks/user_path.py [--names a,b,...] [--repeat 1] [--out results/user_path.json]
+    .venv/bin/python benchmarks/user_path.py [--names a,b,...|all] [--repeat 1] [--out results/user_path.json]
 
 Per command: wall time, simulation time, and overhead = wall - simulation (for compare:
 the sum of its runs' simulation times). The load average is recorded beside them.
+``--names all`` runs every built-in; one that fails is recorded with its error and the
+rest go on. With ``--repeat`` > 1 the summary sorts the built-ins by median overhead.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -26,13 +29,17 @@ DEFAULT = ("lpf-trapezoid", "cacc-sinusoid", "resilient-falsification-v4-br", "j
 COMPARE = ("cacc-sinusoid", ("acc", "cacc", "ploeg"))
 
 
+class CommandFailed(RuntimeError):
+    pass
+
+
 def _timed(args: list[str]) -> tuple[float, str]:
     env = {**os.environ, "PYTHONDONTWRITEBYTECODE": ""}
     start = time.perf_counter()
     done = subprocess.run(CLI + args, capture_output=True, text=True, env=env, cwd=ROOT)
     wall = time.perf_counter() - start
     if done.returncode:
-        raise SystemExit(f"{' '.join(args)} failed ({done.returncode}): {done.stderr[-800:]}")
+        raise CommandFailed(f"{' '.join(args)} failed ({done.returncode}): {done.stderr.strip()[-300:]}")
     return wall, done.stdout + done.stderr
 
 
@@ -47,15 +54,25 @@ def main() -> None:
     parser.add_argument("--no-compare", action="store_true")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
+    names = [n for n in args.names.split(",") if n]
+    if names == ["all"]:
+        from platoonlab.scenario.load import library_names
+
+        names = library_names()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         _timed(["run", "lpf-trapezoid", "--out", str(tmp / "warm"), "--set", "simulation.duration=2"])  # caches
-        for name in [n for n in args.names.split(",") if n]:
+        for name in names:
             for _ in range(args.repeat):
                 folder = tmp / name
                 load = os.getloadavg()[0]
-                wall, _ = _timed(["run", name, "--out", str(folder), "--force"])
+                try:
+                    wall, _ = _timed(["run", name, "--out", str(folder), "--force"])
+                except CommandFailed as failed:
+                    rows.append({"command": f"run {name}", "error": str(failed), "load": round(load, 2)})
+                    print(json.dumps(rows[-1]), flush=True)
+                    break
                 sim = _elapsed(folder)
                 rows.append({"command": f"run {name}", "wall": round(wall, 2), "simulation": round(sim, 2),
                              "overhead": round(wall - sim, 2), "load": round(load, 2)})
@@ -72,9 +89,29 @@ def main() -> None:
                              "wall": round(wall, 2), "simulation": round(sim, 2), "overhead": round(wall - sim, 2),
                              "load": round(load, 2)})
                 print(json.dumps(rows[-1]), flush=True)
+    _summary(rows)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"rows": rows, "cpus": os.cpu_count()}, indent=1) + "\n")
+
+
+def _summary(rows: list[dict]) -> None:
+    """Min / median overhead per command, largest median first (stderr, beside the JSON rows)."""
+    by_command: dict[str, list[dict]] = {}
+    for row in rows:
+        if "overhead" in row:
+            by_command.setdefault(row["command"], []).append(row)
+    table = []
+    for command, runs in by_command.items():
+        over = sorted(r["overhead"] for r in runs)
+        sim = sorted(r["simulation"] for r in runs)
+        table.append((statistics.median(over), over[0], statistics.median(sim), len(runs), command))
+    print("median / min overhead [s], median simulation [s], repeats, command", file=sys.stderr)
+    for median, low, sim, count, command in sorted(table, reverse=True):
+        print(f"{median:6.2f} {low:6.2f} {sim:7.2f} {count:2d}  {command}", file=sys.stderr)
+    for row in rows:
+        if "error" in row:
+            print(f"failed: {row['error']}", file=sys.stderr)
 
 
 if __name__ == "__main__":
