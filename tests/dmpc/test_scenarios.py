@@ -43,17 +43,39 @@ def test_dmpc_paper_keeps_the_results_of_section_5_1(paper):
     assert m["solve_time_median"] > 0 and m["solve_time_p99"] >= m["solve_time_median"]
 
 
-def test_the_run_folder_gives_the_papers_figures_and_metrics(tmp_path):
+def test_the_run_folder_gives_the_papers_figures_and_metrics(paper, tmp_path):
     import json
 
     import pyarrow.parquet as pq
 
+    from platoonlab.report.interactive import materialize, numbers
     from platoonlab.run.pipeline import run_scenario
+    from platoonlab.run.render import write_report
 
     folder, _ = run_scenario(load("dmpc-paper"), tmp_path / "paper")
     metrics = json.loads((folder / "metrics.json").read_text())["controller"]
     assert metrics["solves"] == 15 and metrics["cost_increases"] == 0
     assert {"dmpc_mode", "dmpc_rounds"} <= set(pq.read_schema(folder / "timeseries.parquet").names)
+    # The page draws the paper's figures (no PNG unless asked), in the order of CAPTIONS.
+    specs = [f for f in json.loads((folder / "plots" / "figures.json").read_text())["figures"]
+             if f["name"].startswith("dmpc_")]
+    assert [f"{f['name']}.png" for f in specs] == list(CAPTIONS)
+    assert not any((folder / "plots" / name).exists() for name in CAPTIONS)
+    page = (folder / "report.html").read_text()
+    assert all(f'id="fig-{f["name"]}"' in page for f in specs)
+    # Fig. 2 (b), the tracking errors, holds the simulated errors (here from the model's states).
+    traces = materialize(specs[0])["data"]
+    panel_b = [tr for tr in traces if tr.get("xaxis") == "x2"]
+    _, res, _ = paper
+    e = errors(res)[..., 0]
+    assert [tr["name"] for tr in panel_b] == [f"F{i}" for i in range(1, 6)]
+    for i, trace in enumerate(panel_b):
+        assert trace["x"] == pytest.approx(res.time.tolist(), abs=1e-6)
+        np.testing.assert_allclose(np.array(trace["y"], dtype=float), numbers(e[:, i]), atol=1e-12)
+    # Fig. 5's bounds are the scenario's jerk bounds, dashed.
+    jerk_bounds = sorted(sh["y0"] for sh in specs[3]["layout"]["shapes"] if sh["line"]["dash"] == "dash")
+    assert jerk_bounds == sorted(load("dmpc-paper").scenario.controller.jerk)
+    write_report(folder, static=True)  # PNGs when asked, from the files alone, linked by the page
     assert all((folder / "plots" / name).stat().st_size > 10_000 for name in CAPTIONS)
     page = (folder / "report.html").read_text()
     assert all(f"plots/{name}" in page for name in CAPTIONS)

@@ -136,19 +136,18 @@ def _num(value) -> str:
     return "n/a" if value is None else f"{value:.3f}"
 
 
-#: Controllers with figures of their own, drawn after the platoon's: type -> "module:function:CAPTIONS".
-CONTROLLER_PLOTS = {"dmpc": "platoonlab.report.dmpc_plots:write_dmpc_plots:CAPTIONS"}
+#: Controllers with figures of their own, after the platoon's: type -> module with
+#: ``controller_figures(run_dir, pngs) -> (Plotly specs, PNGs written)`` and ``PNG_CAPTIONS``.
+CONTROLLER_PLOTS = {"dmpc": "platoonlab.report.dmpc_figures"}
 
 
 def _controller_plots(controller: str | None):
-    """(write_plots(run_dir), captions) of a controller with its own figures, else None."""
+    """The figures module of a controller with its own figures, else None."""
     if controller not in CONTROLLER_PLOTS:
         return None
     import importlib
 
-    module, function, captions = CONTROLLER_PLOTS[controller].split(":")
-    mod = importlib.import_module(module)
-    return getattr(mod, function), getattr(mod, captions)
+    return importlib.import_module(CONTROLLER_PLOTS[controller])
 
 
 def _channel(model) -> str | None:
@@ -298,6 +297,11 @@ class PlatoonKind(ScenarioKind):
         run_dir = Path(run_dir)
         series = read_series(run_dir)
         figures = build_figures(run_dir, *series)
+        extra = _controller_plots((load_json(run_dir / "manifest.json") or {}).get("controller"))
+        extra_written = []
+        if extra is not None:  # the controller's figures follow the platoon's, drawn by the page too
+            specs, extra_written = extra.controller_figures(run_dir, pngs=static or not interactive)
+            figures += specs
         written = [write_figures(run_dir / "plots", figures)]
         drawn_by_page = {f["name"] for f in figures} if interactive and not static else set()
         written += write_plots(run_dir, series, names=[n for n in PLOT_NAMES if n not in drawn_by_page])
@@ -312,10 +316,7 @@ class PlatoonKind(ScenarioKind):
         pdr = write_pdr_plot(run_dir)  # 802.11p channels: PDR against distance
         if pdr is not None:
             written.append(pdr)
-        extra = _controller_plots((load_json(run_dir / "manifest.json") or {}).get("controller"))
-        if extra is not None:
-            written += extra[0](run_dir)
-        return written
+        return written + extra_written
 
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
         from ..report.platoon import sections
@@ -337,11 +338,10 @@ class PlatoonKind(ScenarioKind):
 
             out.append(Figure("plots/pdr.png", CAPTION))
         extra = _controller_plots(manifest.get("controller"))
-        if extra is not None:  # the controller's own figures replace the generic ones' place in the list
-            names = set(extra[1])
-            out = [f for f in out if Path(f.path or "").name not in names]
-            out += [Figure(f"plots/{name}", caption) for name, caption in extra[1].items()
-                    if (run_dir / "plots" / name).is_file()]
+        if extra is not None:  # PNGs without a figure of figures.json: a folder from before them
+            drawn = {f.stem for f in interactive}
+            out += [Figure(f"plots/{name}", caption) for name, caption in extra.PNG_CAPTIONS.items()
+                    if Path(name).stem not in drawn and (run_dir / "plots" / name).is_file()]
         return out
 
 
