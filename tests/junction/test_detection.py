@@ -101,9 +101,19 @@ def test_run_folder_has_the_detection_metrics_plot_and_table(tmp_path):
     assert result.exit_code == 0, result.output
     d = json.loads((out / "metrics.json").read_text())["overall"]["detection"]
     assert d["delta"] == 0.5 and d["runs"] == 1 and d["attacked_links"]["2<-1"]["detected_runs"] == 1
-    assert (out / "plots" / "detection.png").is_file()
+    # The page draws eps_ij: the lying sender's links red, above delta once flagged, the threshold dashed.
+    figures = json.loads((out / "plots" / "figures.json").read_text())["figures"]
+    (figure,) = [f for f in figures if f["name"] == "detection"]
+    lying = [tr for tr in figure["data"] if tr.get("legendgroup") == "lying"]
+    assert lying and all(tr["line"]["color"] == "#d62728" for tr in lying)
+    (flags,) = [tr for tr in figure["data"] if tr["name"] == "first flagged"]
+    assert flags["y"] and min(flags["y"]) > 0.5
+    assert [sh["y0"] for sh in figure["layout"]["shapes"] if sh["line"]["dash"] == "dash"] == [0.5]
     page = (out / "report.html").read_text()
     assert "<h2>Detection</h2>" in page and "delta = 0.5 m" in page and "2&lt;-1" in page
+    assert 'id="fig-detection"' in page and not (out / "plots" / "detection.png").exists()
+    assert runner.invoke(app, ["report", str(out), "--static"]).exit_code == 0
+    assert (out / "plots" / "detection.png").is_file()  # the PNG when asked
 
 
 def test_a_lie_told_before_the_platoon_engaged_is_never_trusted():

@@ -18,10 +18,23 @@ def test_seed_junction_runs_to_a_report_with_an_animation(tmp_path):
     result = runner.invoke(app, ["run", "junction-seed-5g", "--out", str(out)])
     assert result.exit_code == 0, result.output
     for name in ("scenario.toml", "manifest.json", "metrics.json", "timeseries.parquet", "report.html",
-                 "plots/animation.json", "plots/occupancy.png", "plots/occupancy_baseline.png"):
+                 "plots/animation.json", "plots/figures.json"):
         assert (out / name).is_file(), name
+    assert not list((out / "plots").glob("*.png"))  # the page draws every figure; PNGs with --static
     metrics = json.loads((out / "metrics.json").read_text())["overall"]
     assert metrics["conflicts"] == 0 and metrics["conflicts_baseline"] > 0
+    # The occupancy timelines: one bar per vehicle from its first recorded instant inside the
+    # conflicting area to the first outside (within a record period, 0.05 s, of the exact
+    # times the simulation found), hatched only where conflicting vehicles overlap: never
+    # with coordination, somewhere without it.
+    figures = {f["name"]: f for f in json.loads((out / "plots" / "figures.json").read_text())["figures"]}
+    (bars,) = figures["occupancy"]["data"]
+    exact = json.loads((out / "metrics.json").read_text())["occupancy_run0"]
+    assert len(bars["base"]) == len(exact) == 3
+    for start, width, v in zip(bars["base"], bars["x"], exact):
+        assert 0 <= start - v["ca_entry"] <= 0.05 + 1e-9 and 0 <= start + width - v["ca_exit"] <= 0.05 + 1e-9
+    assert set(bars["marker"]["pattern"]["shape"]) == {""}
+    assert "/" in figures["occupancy_baseline"]["data"][0]["marker"]["pattern"]["shape"]
     table = pq.read_table(out / "timeseries.parquet").to_pydict()
     assert set(table["route"]) == {"S-straight", "W-straight", "N-left"}
     page = (out / "report.html").read_text()
@@ -35,7 +48,7 @@ def test_seed_junction_runs_to_a_report_with_an_animation(tmp_path):
     # --static: the PNG of every figure and the same frames as a video, linked from the page
     result = runner.invoke(app, ["report", str(out), "--static"])
     assert result.exit_code == 0, result.output
-    for name in ("plots/distance_to_ca.png", "plots/speeds.png"):
+    for name in ("plots/distance_to_ca.png", "plots/speeds.png", "plots/occupancy.png", "plots/occupancy_baseline.png"):
         assert (out / name).is_file(), name
     videos = [p for p in (out / "plots").glob("animation.*") if p.suffix in (".gif", ".mp4")]
     assert len(videos) == 1

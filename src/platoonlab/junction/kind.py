@@ -141,17 +141,19 @@ class JunctionKind(ScenarioKind):
     def write_plots(self, run_dir: Path, static: bool = False, interactive: bool = True) -> list[Path]:
         """The interactive figures (plots/figures.json), the animated scene, the PNGs the page
         does not draw itself (all of them with ``static`` or when not ``interactive``), the video with ``static``."""
-        from .plots import write_plots
+        from .figures import crossing_figures
+        from .plots import read_crossing, write_plots
         from ..report.interactive import write_figures
         from ..report.junction_figures import build_figures
         from ..report.page import load_json
         from ..report.reduce import scenario_name
 
         runs = (load_json(Path(run_dir) / "manifest.json") or {}).get("runs")
-        figures = build_figures(run_dir, scenario_name(Path(run_dir)), runs)
+        crossing = read_crossing(run_dir)
+        figures = build_figures(run_dir, scenario_name(Path(run_dir)), runs) + crossing_figures(crossing)
         written = [write_figures(Path(run_dir) / "plots", figures)]
         page_draws = tuple(Path(f["png"]).name for f in figures if f.get("png")) if interactive else ()
-        written += write_plots(run_dir, static=static, page_draws=page_draws)
+        written += write_plots(run_dir, static=static, page_draws=page_draws, crossing=crossing)
         return written
 
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:

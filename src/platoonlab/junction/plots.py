@@ -7,6 +7,7 @@ eps_ij and flags, if it ran) and scenario.toml (geometry)."""
 from __future__ import annotations
 
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +15,7 @@ import numpy as np
 from ..core.errors import InputError
 from ..report.style import FIGSIZE, new_figure, save_figure
 from .crossing import CrossingResult, CrossingVehicle
-from .geometry import Junction, Route, conflict_table
-from .metrics import occupancy
+from .geometry import Junction, Route
 from .scene import ROUTE_COLOURS
 
 
@@ -57,18 +57,12 @@ def speed_plot(path: Path, res, title: str) -> Path:
 
 
 def occupancy_plot(path: Path, res, title: str) -> Path:
-    occ = occupancy(res)[0]
-    table = conflict_table([v.route for v in res.vehicles])
+    from .figures import occupancy_intervals
+
     fig, ax = _figure(height=max(2.5, 1.0 + 0.3 * len(res.vehicles)))
-    for i, v in enumerate(res.vehicles):
-        a, b = occ[i]
-        if np.isnan(a):
-            continue
-        b = res.time[-1] if np.isnan(b) else b
-        clash = any(table[i, k] and not np.isnan(occ[k, 0]) and occ[k, 0] < b and a < (
-            res.time[-1] if np.isnan(occ[k, 1]) else occ[k, 1]) for k in range(len(res.vehicles)) if k != i)
-        ax.barh(i, b - a, left=a, color=ROUTE_COLOURS[v.route.turn], edgecolor="black" if clash else "none",
-                hatch="//" if clash else None)
+    for i, a, b, clash in occupancy_intervals(res):
+        ax.barh(i, b - a, left=a, color=ROUTE_COLOURS[res.vehicles[i].route.turn],
+                edgecolor="black" if clash else "none", hatch="//" if clash else None)
     ax.set_yticks(range(len(res.vehicles)), [_label(i, v) for i, v in enumerate(res.vehicles)], fontsize="small")
     ax.invert_yaxis()
     ax.set_xlabel("time [s]")
@@ -234,40 +228,60 @@ def _read_detection(run_dir: Path):
     return cube("time")[:, 0], cube("epsilon"), cube("flagged") > 0, cube("lie_start")[0]
 
 
-def write_plots(run_dir: Path, static: bool = False, page_draws: tuple[str, ...] = ()) -> list[Path]:
-    """Draw run 0 of the junction run folder ``run_dir`` into ``run_dir/plots``: the scene the
-    page animates, and the PNGs, but not those of ``page_draws`` (figures the page draws
-    itself) unless ``static``, which also writes the animation as a video."""
+@dataclass
+class Crossing:
+    """Run 0 of a junction run folder, as the figures draw it."""
+
+    scenario: object  # the validated scenario.toml
+    result: CrossingResult
+    baseline: CrossingResult | None  # the uncoordinated baseline, if it ran
+    detection: tuple | None  # (time, eps, flagged, lie start) when Algorithm 1 ran
+    note: str  # " (run 0)" with several runs
+
+
+def read_crossing(run_dir: Path) -> Crossing:
     from ..scenario.load import parse_toml, validate
-    from ..report.scene import write_scene
-    from .scene import junction_scene
+    from .build import junction_of
 
     run_dir = Path(run_dir)
     toml = run_dir / "scenario.toml"
     sc = validate(parse_toml(toml.read_text(encoding="utf-8"), str(toml)), str(toml))
-    from .build import junction_of
-
     junction = junction_of(sc)
     vehicles = _vehicles(run_dir, junction, 0)
     coordinated = sc.control.type == "virtual-platoon"
     res = _read_run(run_dir, "timeseries.parquet", 0, junction, vehicles, coordinated)
+    base = (_read_run(run_dir, "baseline.parquet", 0, junction, vehicles, False)
+            if (run_dir / "baseline.parquet").is_file() else None)
+    return Crossing(sc, res, base, _read_detection(run_dir), " (run 0)" if sc.runs > 1 else "")
+
+
+def write_plots(run_dir: Path, static: bool = False, page_draws: tuple[str, ...] = (),
+                crossing: Crossing | None = None) -> list[Path]:
+    """Draw run 0 of the junction run folder ``run_dir`` into ``run_dir/plots``: the scene the
+    page animates, and the PNGs, but not those of ``page_draws`` (figures the page draws
+    itself) unless ``static``, which also writes the animation as a video. ``crossing``: the
+    folder's :func:`read_crossing`, when already read."""
+    from ..report.scene import write_scene
+    from .scene import junction_scene
+
+    run_dir = Path(run_dir)
+    crossing = read_crossing(run_dir) if crossing is None else crossing
+    sc, res, note = crossing.scenario, crossing.result, crossing.note
     plots = run_dir / "plots"
     plots.mkdir(exist_ok=True)
-    note = " (run 0)" if sc.runs > 1 else ""
     skip = () if static else page_draws
     written = []
     if "distance_to_ca.png" not in skip:
         written.append(distance_plot(plots / "distance_to_ca.png", res, f"{sc.name}: distance to the CA{note}"))
     if "speeds.png" not in skip:
         written.append(speed_plot(plots / "speeds.png", res, f"{sc.name}: speeds{note}"))
-    written.append(occupancy_plot(plots / "occupancy.png", res, f"{sc.name}: CA occupancy{note}"))
-    if (run_dir / "baseline.parquet").is_file():
-        base = _read_run(run_dir, "baseline.parquet", 0, junction, vehicles, False)
-        written.append(occupancy_plot(plots / "occupancy_baseline.png", base,
+    if "occupancy.png" not in skip:
+        written.append(occupancy_plot(plots / "occupancy.png", res, f"{sc.name}: CA occupancy{note}"))
+    if crossing.baseline is not None and "occupancy_baseline.png" not in skip:
+        written.append(occupancy_plot(plots / "occupancy_baseline.png", crossing.baseline,
                                       f"{sc.name}: CA occupancy without coordination{note}"))
-    detection = _read_detection(run_dir)
-    if detection is not None:
-        written.append(detection_plot(plots / "detection.png", *detection, sc.detection.delta,
+    if crossing.detection is not None and "detection.png" not in skip:
+        written.append(detection_plot(plots / "detection.png", *crossing.detection, sc.detection.delta,
                                       f"{sc.name}: collaborative detection{note}"))
     scene = junction_scene(res, f"{sc.name}: bird's-eye view{note}") if sc.animation else None
     if scene is not None:
