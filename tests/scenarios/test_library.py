@@ -30,6 +30,18 @@ def test_builtin_scenario_runs(name):
     assert res.position.shape[2] == n
 
 
+def test_every_builtins_resolved_scenario_loads_back_unchanged(tmp_path):
+    """A run folder's scenario.toml (every default written out) runs again as it is: the
+    default Nakagami bands of the 802.11p built-ins were refused ("a valid tuple")."""
+    from platoonlab.scenario.load import dump
+
+    for name in library_names():
+        text = dump(load(name).scenario)
+        path = tmp_path / f"{name}.toml"
+        path.write_text(text, encoding="utf-8")
+        assert dump(load(path).scenario) == text, name
+
+
 def test_seed_platoon_sizes_and_disturbance_amplitudes():
     for name in NAMES:
         sc = load(name).scenario

@@ -319,10 +319,15 @@ class TwoRayPathloss(Strict):
 Pathloss = Annotated[Union[FreeSpacePathloss, TwoRayPathloss], Field(discriminator="type")]
 
 
+#: A fading band [from_distance [m], m]: a list, as TOML gives it back (a strict tuple type
+#: refused the resolved scenario.toml of every 802.11p built-in with the default bands).
+FadingBand = Annotated[list[float], Field(min_length=2, max_length=2)]
+
+
 class NakagamiFading(Strict):
     type: Literal["nakagami"]
-    m: PositiveFloat | list[tuple[NonNeg, PositiveFloat]] = Field(
-        [(0.0, 1.5), (80.0, 0.75)],
+    m: PositiveFloat | list[FadingBand] = Field(
+        [[0.0, 1.5], [80.0, 0.75]],
         description="shape m [-], or bands [[from_distance [m], m], ...] from 0 m, increasing (PLEXE: 1.5 below 80 m, "
                     "0.75 beyond)")
 
@@ -332,6 +337,8 @@ class NakagamiFading(Strict):
             starts = [a for a, _ in self.m]
             if not starts or starts[0] != 0.0 or any(b <= a for a, b in zip(starts, starts[1:])):
                 raise ValueError("m bands must start at 0 m and increase")
+            if any(m <= 0 for _, m in self.m):
+                raise ValueError("m of every band must be > 0")
         return self
 
 
