@@ -93,4 +93,5 @@ def test_a_cellular_run_folder(tmp_path: Path):
     assert json.loads((out / "manifest.json").read_text())["channel"] == "cellular-uu analytical"
     assert network["channel"] == "cellular-uu" and network["busy_ratio"] == 0.5
     assert all(0.02 <= x["latency_p50"] <= x["latency_p99"] < 0.1 for x in network["links"])
-    assert (out / "plots" / "pdr.png").is_file()
+    figures = json.loads((out / "plots" / "figures.json").read_text())["figures"]
+    assert [f["name"] for f in figures].count("pdr") == 1  # the page draws PDR(d); pdr.png with --static

@@ -192,7 +192,8 @@ def test_a_sidelink_run_writes_per_link_errors_and_the_pdr_plot(tmp_path: Path):
         assert sum(link["errors"].values()) == pytest.approx(lost, abs=1e-9)
         assert set(link["errors"]) == {"half_duplex", "below_sensing", "propagation", "collision"}
         assert 0.002 <= link["latency_p50"] <= link["latency_p99"] <= 0.1015
-    assert (out / "plots" / "pdr.png").is_file()
+    figures = json.loads((out / "plots" / "figures.json").read_text())["figures"]
+    assert [f["name"] for f in figures].count("pdr") == 1  # the page draws PDR(d); pdr.png with --static
 
 
 # ------------------------------------------------------------------- the event level in the platoon loop

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import InputError
-from ..report.style import FIGSIZE, new_figure, save_figure
+from ..report.style import FIGSIZE, load_matplotlib, new_figure, save_figure
 from .crossing import CrossingResult, CrossingVehicle
 from .geometry import Junction, Route
 from .scene import ROUTE_COLOURS
@@ -103,6 +103,7 @@ def animation(folder: Path, res, title: str) -> list[Path]:
     :mod:`platoonlab.junction.scene`, the same frames): roads, CA, CZ circle, vehicles as
     oriented rectangles. The still parts are drawn once, each frame only the vehicles and the
     time stamp; written as MP4 where ffmpeg is on PATH, else as GIF (as the platoon's)."""
+    load_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle, Polygon, Rectangle

@@ -292,11 +292,13 @@ class PlatoonKind(ScenarioKind):
         from ..report.reduce import read_series, scenario_name
         from ..report.scene import SCENE_FILE, write_scene
 
-        from ..report.radio import write_pdr_plot
+        from ..report.radio import pdr_figure, write_pdr_plot
 
         run_dir = Path(run_dir)
         series = read_series(run_dir)
         figures = build_figures(run_dir, *series)
+        pdr = pdr_figure(run_dir)  # radio channels: PDR against distance
+        figures += [pdr] if pdr is not None else []
         extra = _controller_plots((load_json(run_dir / "manifest.json") or {}).get("controller"))
         extra_written = []
         if extra is not None:  # the controller's figures follow the platoon's, drawn by the page too
@@ -313,9 +315,9 @@ class PlatoonKind(ScenarioKind):
             (run_dir / "plots" / SCENE_FILE).unlink(missing_ok=True)
         if static and series[0] is not None:
             written += write_animation(run_dir, series[0], series[1], title)
-        pdr = write_pdr_plot(run_dir)  # 802.11p channels: PDR against distance
-        if pdr is not None:
-            written.append(pdr)
+        if pdr is None or static or not interactive:
+            png = write_pdr_plot(run_dir)  # also removes a stale one
+            written += [png] if png is not None else []
         return written + extra_written
 
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
@@ -333,7 +335,7 @@ class PlatoonKind(ScenarioKind):
         covered = {f.path for f in interactive if f.path}
         out = animation_figures(run_dir) + interactive
         out += [f for f in figures(run_dir, (metrics or {}).get("runs", manifest.get("runs"))) if f.path not in covered]
-        if (run_dir / "plots" / "pdr.png").is_file():
+        if (run_dir / "plots" / "pdr.png").is_file() and "plots/pdr.png" not in covered:
             from ..report.radio import CAPTION
 
             out.append(Figure("plots/pdr.png", CAPTION))

@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .style import DPI, FIGSIZE
+from .style import DPI, FIGSIZE, load_matplotlib
 
 
 def _figure(height=FIGSIZE[1]):
+    load_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

@@ -145,6 +145,9 @@ def _markdown(table: dict) -> str:
 
 
 def _figure():
+    from .style import load_matplotlib
+
+    load_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

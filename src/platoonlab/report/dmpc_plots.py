@@ -10,13 +10,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from .dmpc_data import CAPTIONS as _BY_STEM, MODE_NAMES, DmpcSeries, read_dmpc_series
-from .style import DPI, FIGSIZE, save_figure as _save
+from .style import DPI, FIGSIZE, load_matplotlib, save_figure as _save
 
 #: PNG file name -> caption.
 CAPTIONS = {f"{stem}.png": caption for stem, caption in _BY_STEM.items()}
 
 
 def _figure(panels: int):
+    load_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

@@ -120,6 +120,9 @@ def colours(n: int) -> list[str]:
     """Colour of index 0..n-1: tab10 up to ten, viridis beyond (as the PNGs)."""
     if n <= len(TAB10):
         return list(TAB10[:max(n, 1)])
+    from .style import load_matplotlib
+
+    load_matplotlib()
     from matplotlib import colormaps
     from matplotlib.colors import to_hex
 

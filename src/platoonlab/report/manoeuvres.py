@@ -9,12 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .style import new_figure, save_figure
+from .style import load_matplotlib, new_figure, save_figure
 
 
 def birdseye_lanes(time, position, y, lanes: int, lane_width: float, path: Path, title: str = "",
                    starts=(), ends=()) -> Path:
     """time (R,) [s]; position, y (R, N) [m] of one run; ``starts``/``ends``: instants to mark [s]."""
+    load_matplotlib()
     from matplotlib import colormaps
 
     n = position.shape[1]

@@ -22,7 +22,7 @@ import numpy as np
 
 from .reduce import (GAIN_UNITS, GAINS, SKETCH_BINS, AgeStats, Band, LinkSeries, VehicleSeries, attack_windows,
                      read_series, scenario_name, settling_band)
-from .style import DPI, FIGSIZE, new_figure, save_figure
+from .style import DPI, FIGSIZE, load_matplotlib, new_figure, save_figure
 
 #: Every plot this module can write, in report order.
 PLOT_NAMES = ("positions", "spacing_errors", "speeds", "accelerations", "gains", "information_age", "detection",
@@ -103,6 +103,7 @@ def _new_figure(height: float = FIGSIZE[1], nrows: int = 1):
 
 def _colour_table(n: int):
     """Colour of vehicle index 0..n-1."""
+    load_matplotlib()
     from matplotlib import colormaps
 
     if n <= 10:
@@ -168,6 +169,7 @@ def _band_legend(band: Band | None) -> list:
     """Grey legend entries for what the shading and the dashed lines of a band mean."""
     if band is None:
         return []
+    load_matplotlib()
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -305,6 +307,7 @@ def _age_plot(path, title, t, age, stats: AgeStats, styles, n_links_total, windo
     information gets (right: ``stats``, mean, 95th percentile and maximum over all runs
     and times). ``age`` (links, T) is run 0's.
     """
+    load_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -433,6 +436,8 @@ def write_plots(run_dir: Path, series: tuple[VehicleSeries | None, LinkSeries | 
 def _vehicle_plots(plots: Path, name: str, series: VehicleSeries, n_vehicles: int, run_dir: Path,
                    want: frozenset = frozenset(PLOT_NAMES)) -> list[Path]:
     """Positions, spacing errors, speeds, accelerations (those in ``want``)."""
+    if not want & {"positions", "spacing_errors", "speeds", "accelerations"}:
+        return []  # the page draws them all: no matplotlib
     colours, cmap = _colour_table(n_vehicles)
     t, keys, first, n_runs = series.times, series.vehicles, series.first_run, series.n_runs
     windows = attack_windows(run_dir)
@@ -456,11 +461,13 @@ def _link_plots(plots: Path, name: str, links: LinkSeries, n_vehicles: int, run_
                 want: frozenset = frozenset(PLOT_NAMES)) -> list[Path]:
     """Adaptive gains and information age of the shown links; detection over every link."""
     recv, send, shown, first = links.receivers, links.senders, links.shown, links.first_run
+    gains = [g for g in GAINS if g in first and not np.isnan(first[g][shown]).all()]
+    if not ((gains and "gains" in want) or "information_age" in want or ("flagged" in first and "detection" in want)):
+        return []  # nothing to draw (the page draws them): no matplotlib
     n = max(n_vehicles, int(recv.max()) + 1, int(max(send.max(), 0)) + 1)
     colours, cmap = _colour_table(n)
     styles = _link_styles(recv[shown], send[shown], colours)
     out = []
-    gains = [g for g in GAINS if g in first and not np.isnan(first[g][shown]).all()]
     if gains and "gains" in want:
         out.append(_link_plot(plots / "gains.png", f"{name}: adaptive gains", links.times,
                               [f"{g} [{GAIN_UNITS[g]}]" for g in gains], [first[g][shown] for g in gains],

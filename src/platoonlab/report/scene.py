@@ -48,8 +48,19 @@ def coords(values, decimals: int = 2) -> list:
     return clean(out)
 
 
+#: matplotlib's colour maps at 11 even stops, as :func:`scale_colours` gives them, written out
+#: so that a page's scene needs no matplotlib (tests/report check them against matplotlib).
+SCALES = {"RdBu": ["#67001f", "#b1182b", "#d6604d", "#f3a481", "#fddbc7", "#f6f7f7", "#d1e5f0", "#90c4dd",
+                   "#4393c3", "#2065ab", "#053061"]}
+
+
 def scale_colours(cmap_name: str, stops: int = 11) -> list[str]:
     """``stops`` evenly spaced colours of a matplotlib colour map, as hex (the page interpolates)."""
+    if stops == 11 and cmap_name in SCALES:
+        return list(SCALES[cmap_name])
+    from .style import load_matplotlib
+
+    load_matplotlib()
     from matplotlib import colormaps
     from matplotlib.colors import to_hex
 

@@ -16,11 +16,20 @@ FIGSIZE = (9.0, 4.5)  # [in]
 DPI = 110
 
 
+def load_matplotlib() -> None:
+    """Import matplotlib and its Agg backend with interrupts held (core/signals.py: a signal
+    during a native module's initialization leaves it half-made). Every function that uses
+    matplotlib calls this first; a report whose figures the page draws never imports it
+    (~0.3 s of CPU, ~1 s at load 8)."""
+    with signals_deferred():
+        import matplotlib.backends.backend_agg  # noqa: F401
+
+
 def new_figure(height: float = FIGSIZE[1], nrows: int = 1, width: float = FIGSIZE[0], layout: str | None = None):
     """A figure with ``nrows`` stacked axes sharing x, each with a light grid: (fig, [axes])."""
-    with signals_deferred():
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+    load_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     fig = Figure(figsize=(width, height), dpi=DPI, layout=layout)
     FigureCanvasAgg(fig)

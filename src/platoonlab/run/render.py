@@ -74,8 +74,7 @@ def write_report(run_dir: Path, replot: bool = True, static: bool = False) -> Pa
     figure and the animation as a video."""
     run_dir = Path(run_dir)
     kind, manifest = folder_kind(run_dir)
-    with signals_deferred():  # matplotlib's and pyarrow's native parts, whichever plot imports them first
-        import matplotlib.backends.backend_agg  # noqa: F401
+    with signals_deferred():  # pyarrow's native parts (matplotlib's: report.style.load_matplotlib, when a PNG is drawn)
         import pyarrow.parquet  # noqa: F401
     page_draws = plotly_available()  # the interactive figures: the page draws them, no PNG needed
     if replot or not (run_dir / "plots").is_dir():

@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.special import erf
 
 from ..radio.analytical import PdrTable
 from .bler import bler
@@ -60,6 +59,8 @@ class Errors:
 
 def sensed(radio: SidelinkMode4, d, threshold_dbm=None) -> np.ndarray:
     """PSR(d) (eq. 11): P(a packet from d [m] is received above the threshold)."""
+    from scipy.special import erf  # here, not at import (scipy.special: ~0.2 s CPU)
+
     threshold = radio.sensing_dbm if threshold_dbm is None else threshold_dbm
     return 0.5 * (1.0 + erf((mean_rx_dbm(radio, d) - threshold) / (radio.shadowing_db * np.sqrt(2.0))))
 

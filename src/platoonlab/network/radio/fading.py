@@ -13,7 +13,6 @@ change with distance (PLEXE/Veins: 1.5 below 80 m, 0.75 beyond).
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import gammaincc
 
 from ...core.jitable import jitable
 from .params import Radio80211p
@@ -24,6 +23,8 @@ def exceed_probability(radio: Radio80211p, mean_w, threshold_w, d) -> np.ndarray
     mean_w = np.asarray(mean_w, dtype=float)
     if not radio.m_bands:  # no fading: the mean is the power
         return (mean_w >= threshold_w).astype(float)
+    from scipy.special import gammaincc  # here, not at import: every run imports this module, few need it
+
     m = radio.m_at(d)
     return gammaincc(m, m * threshold_w / mean_w)
 

@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import erfc
 
 from ...core.jitable import jitable
 
@@ -63,6 +62,8 @@ def _coded_error(p):
 
 def chunk_success(snr, bits, modulation: str) -> np.ndarray:
     """P(a chunk of ``bits`` bits decodes) at linear SNR ``snr`` ((P-2), (P-3))."""
+    from scipy.special import erfc  # here, not at import: every run imports this module, few need it
+
     snr = np.asarray(snr, dtype=float)
     p = 0.5 * erfc(np.sqrt(snr if modulation == "bpsk" else snr / 2.0))
     return np.where(p == 0.0, 1.0, (1.0 - _coded_error(p)) ** bits)
