@@ -9,6 +9,9 @@ Per command: wall time, simulation time, and overhead = wall - simulation (for c
 the sum of its runs' simulation times). The load average is recorded beside them.
 ``--names all`` runs every built-in; one that fails is recorded with its error and the
 rest go on. With ``--repeat`` > 1 the summary sorts the built-ins by median overhead.
+``--baseline SRC`` (another checkout's ``src/``, e.g. from ``git archive``) alternates it
+with this one, command by command, so that both meet the same load; each row says which
+(``variant``) and the child's CPU time (user + sys, ``cpu``) beside its wall time.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -33,14 +37,19 @@ class CommandFailed(RuntimeError):
     pass
 
 
-def _timed(args: list[str]) -> tuple[float, str]:
+def _timed(args: list[str], src: str | None = None) -> tuple[float, float]:
+    """(wall, CPU user + sys) of one fresh process; ``src``: a checkout's src/ put first on the path."""
     env = {**os.environ, "PYTHONDONTWRITEBYTECODE": ""}
+    if src is not None:
+        env["PYTHONPATH"] = src
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(CLI + args, capture_output=True, text=True, env=env, cwd=ROOT)
     wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode:
         raise CommandFailed(f"{' '.join(args)} failed ({done.returncode}): {done.stderr.strip()[-300:]}")
-    return wall, done.stdout + done.stderr
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def _elapsed(folder: Path) -> float:
@@ -53,6 +62,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1)
     parser.add_argument("--no-compare", action="store_true")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--baseline", default=None, help="another checkout's src/, alternated with this one")
     args = parser.parse_args()
     names = [n for n in args.names.split(",") if n]
     if names == ["all"]:
@@ -62,33 +72,39 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        _timed(["run", "lpf-trapezoid", "--out", str(tmp / "warm"), "--set", "simulation.duration=2"])  # caches
+        variants = [("current", None)] + ([("baseline", args.baseline)] if args.baseline else [])
+        for _, src in variants:  # caches (Numba's is per source file: one per checkout)
+            _timed(["run", "lpf-trapezoid", "--out", str(tmp / "warm"), "--force", "--set", "simulation.duration=2"], src)
         for name in names:
             for _ in range(args.repeat):
-                folder = tmp / name
-                load = os.getloadavg()[0]
-                try:
-                    wall, _ = _timed(["run", name, "--out", str(folder), "--force"])
-                except CommandFailed as failed:
-                    rows.append({"command": f"run {name}", "error": str(failed), "load": round(load, 2)})
+                for variant, src in variants:
+                    folder = tmp / name
+                    load = os.getloadavg()[0]
+                    try:
+                        wall, cpu = _timed(["run", name, "--out", str(folder), "--force"], src)
+                    except CommandFailed as failed:
+                        rows.append({"command": f"run {name}", "variant": variant, "error": str(failed),
+                                     "load": round(load, 2)})
+                        print(json.dumps(rows[-1]), flush=True)
+                        continue
+                    sim = _elapsed(folder)
+                    rows.append({"command": f"run {name}", "variant": variant, "wall": round(wall, 2),
+                                 "cpu": round(cpu, 2), "simulation": round(sim, 2), "overhead": round(wall - sim, 2),
+                                 "load": round(load, 2)})
                     print(json.dumps(rows[-1]), flush=True)
-                    break
-                sim = _elapsed(folder)
-                rows.append({"command": f"run {name}", "wall": round(wall, 2), "simulation": round(sim, 2),
-                             "overhead": round(wall - sim, 2), "load": round(load, 2)})
-                print(json.dumps(rows[-1]), flush=True)
         if not args.no_compare:
             name, controllers = COMPARE
             for _ in range(args.repeat):
-                folder = tmp / "compare"
-                load = os.getloadavg()[0]
-                wall, _ = _timed(["compare", name, "--out", str(folder), "--force"]
-                                 + [a for c in controllers for a in ("-c", c)])
-                sim = sum(_elapsed(folder / "runs" / c) for c in controllers)
-                rows.append({"command": f"compare {name} " + " ".join(f"-c {c}" for c in controllers),
-                             "wall": round(wall, 2), "simulation": round(sim, 2), "overhead": round(wall - sim, 2),
-                             "load": round(load, 2)})
-                print(json.dumps(rows[-1]), flush=True)
+                for variant, src in variants:
+                    folder = tmp / "compare"
+                    load = os.getloadavg()[0]
+                    wall, cpu = _timed(["compare", name, "--out", str(folder), "--force"]
+                                       + [a for c in controllers for a in ("-c", c)], src)
+                    sim = sum(_elapsed(folder / "runs" / c) for c in controllers)
+                    rows.append({"command": f"compare {name} " + " ".join(f"-c {c}" for c in controllers),
+                                 "variant": variant, "wall": round(wall, 2), "cpu": round(cpu, 2),
+                                 "simulation": round(sim, 2), "overhead": round(wall - sim, 2), "load": round(load, 2)})
+                    print(json.dumps(rows[-1]), flush=True)
     _summary(rows)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -100,7 +116,7 @@ def _summary(rows: list[dict]) -> None:
     by_command: dict[str, list[dict]] = {}
     for row in rows:
         if "overhead" in row:
-            by_command.setdefault(row["command"], []).append(row)
+            by_command.setdefault(f"{row['command']} [{row.get('variant', 'current')}]", []).append(row)
     table = []
     for command, runs in by_command.items():
         over = sorted(r["overhead"] for r in runs)

@@ -86,8 +86,7 @@ def test_the_report_shows_detection_the_detected_set_and_the_roc(tmp_path):
     folder, _ = run_scenario(load("resilient-falsification-v4-lpf", ["simulation.duration=75"]), tmp_path / "run")
     html = (folder / "report.html").read_text()
     assert "<h2>Detection</h2>" in html and "5&lt;-4" in html
-    assert (folder / "plots" / "roc.png").is_file() and "plots/roc.png" in html  # a PNG: the page has no ROC of its own
-    for plot in ("detection", "spacing_errors"):  # drawn by the page (Plotly), or PNGs without it
+    for plot in ("detection", "spacing_errors", "roc"):  # drawn by the page (Plotly), or PNGs without it
         from platoonlab.report.interactive import plotly_available
 
         assert f'id="fig-{plot}"' in html if plotly_available() else (folder / "plots" / f"{plot}.png").is_file()

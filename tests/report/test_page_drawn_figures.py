@@ -1,5 +1,5 @@
 """The figures that were matplotlib PNGs on every page and that the page now draws itself
-(the DMPC's Yan 2020 figures, the junction's occupancy and detection, PDR(d)): valid for Plotly,
+(the DMPC's Yan 2020 figures, the junction's occupancy and detection, PDR(d), the ROC): valid for Plotly,
 PNGs only when asked or without Plotly, and a page whose figures are all drawn by the
 browser never imports matplotlib (~0.3 s of CPU per report)."""
 
@@ -19,10 +19,12 @@ from platoonlab.scenario.load import load
 CASES = {"dmpc": ("dmpc-paper", ["simulation.duration=5"]),
          "junction": ("junction-falsification-v1", ["runs=1", "simulation.duration=20", "animation=false"]),
          "platoon": ("lpf-trapezoid", ["simulation.duration=5"]),
-         "radio": ("cacc-sinusoid-80211p", ["simulation.duration=5"])}
+         "radio": ("cacc-sinusoid-80211p", ["simulation.duration=5"]),
+         "detection": ("resilient-falsification-v4-br", ["simulation.duration=80"])}  # the lie starts at 70 s
 PAGE_DRAWN = {"dmpc": ["dmpc_positions", "dmpc_speeds", "dmpc_accelerations", "dmpc_jerks", "dmpc_inputs",
                        "dmpc_delays", "dmpc_modes"],
-              "junction": ["occupancy", "occupancy_baseline", "detection"], "radio": ["pdr"]}
+              "junction": ["occupancy", "occupancy_baseline", "detection"], "radio": ["pdr"],
+              "detection": ["roc"]}
 
 
 @pytest.fixture(scope="module")
@@ -65,6 +67,16 @@ def test_the_figures_are_valid_for_plotly_and_pngs_come_when_asked(case, folders
     page = write_report(folder).read_text()  # without Plotly: the PNGs, shown
     for name in PAGE_DRAWN[case]:
         assert f'<img src="plots/{name}.png"' in page
+
+
+def test_the_roc_figure_holds_the_detection_metrics(folders):
+    folder = folders["detection"]
+    write_report(folder)
+    roc = json.loads((folder / "metrics.json").read_text())["detection"]["roc"]
+    (figure,) = [f for f in json.loads((folder / "plots" / "figures.json").read_text())["figures"] if f["name"] == "roc"]
+    curve = figure["data"][0]
+    assert curve["x"] == ix.numbers(roc["false_alarm_rate"]) and curve["y"] == ix.numbers(roc["detection_rate"])
+    assert curve["customdata"] == ix.numbers(roc["delta"]) and max(curve["y"]) == 1.0  # the liar is caught at some delta
 
 
 def test_the_written_out_colour_scales_are_matplotlibs():

@@ -287,6 +287,8 @@ CAPTIONS = {
     "detection": "Collaborative detection (Algorithm 1): a bar while observer i has flagged j, a triangle where "
                  "it starts; shaded red: attack windows.",
     "metric_distributions": "How each run's metric (worst over the vehicles) is distributed over the runs.",
+    "roc": "Detection rate of attacked links against false-alarm rate of honest links as the threshold δ varies "
+           "(largest ε per run and link); dotted: chance.",
 }
 
 
@@ -294,6 +296,33 @@ def _band_note(n_runs: int) -> str:
     return (f" Over {n_runs} runs at each instant: median (line), 5th–95th percentile (darker band) and min–max "
             f"(light band); the percentiles come from a {SKETCH_BINS}-bin histogram per vehicle and instant "
             f"(each within 1/{SKETCH_BINS} of that instant's spread). Run 0 appears when clicked in the legend.")
+
+
+def roc_figure(metrics: dict | None) -> dict | None:
+    """Algorithm 1's ROC over the threshold delta (metrics.json ``detection.roc``), the seed's
+    delta = 0.5 m and a cautious 2 m marked, as the PNG (plots.py) marks them."""
+    roc = (metrics or {}).get("detection", {}).get("roc") if isinstance((metrics or {}).get("detection"), dict) else None
+    if not roc or all(x is None for x in roc["detection_rate"]):
+        return None
+    fpr = np.array([np.nan if x is None else x for x in roc["false_alarm_rate"]], dtype=float)
+    tpr = np.array([np.nan if x is None else x for x in roc["detection_rate"]], dtype=float)
+    delta = np.asarray(roc["delta"], dtype=float)
+    data = [{"type": "scatter", "mode": "lines+markers", "name": "Algorithm 1", "x": ix.numbers(fpr),
+             "y": ix.numbers(tpr), "customdata": ix.numbers(delta), "line": {"color": ix.TAB10[0], "width": 1.5},
+             "marker": {"size": 5}, "hovertemplate": "δ = %{customdata:.3g} m<br>false alarms %{x:.3g}<br>"
+                                                      "detected %{y:.3g}<extra></extra>"},
+            {"type": "scatter", "mode": "lines", "name": "chance", "x": [0, 1], "y": [0, 1], "hoverinfo": "skip",
+             "line": {"color": "#999", "width": 1, "dash": "dot"}}]
+    notes = []
+    for d in (0.5, 2.0):  # the seed's delta, and a cautious one
+        k = int(np.argmin(np.abs(delta - d)))
+        if np.isfinite(fpr[k]) and np.isfinite(tpr[k]):
+            notes.append({"x": float(fpr[k]), "y": float(tpr[k]), "text": f"δ = {delta[k]:g} m", "showarrow": True,
+                          "arrowhead": 0, "ax": 30, "ay": 20 if d < 1 else -20, "font": {"size": 11}})
+    lay = ix.layout("detection ROC over δ", "false-alarm rate (honest links)", "detection rate (attacked links)",
+                    annotations=notes)
+    lay["xaxis"]["range"] = lay["yaxis"]["range"] = [-0.02, 1.02]
+    return ix.spec("roc", "", data, lay, png="plots/roc.png")
 
 
 def build_figures(run_dir: Path, vehicles: VehicleSeries | None, links: LinkSeries | None) -> list[dict]:
@@ -320,6 +349,7 @@ def build_figures(run_dir: Path, vehicles: VehicleSeries | None, links: LinkSeri
         out.append(gains_figure(links, windows))
         out.append(detection_figure(links, windows))
     out.append(metric_distributions_figure(metrics))
+    out.append(roc_figure(metrics))
     out = [f for f in out if f is not None]
     n_runs = vehicles.n_runs if vehicles is not None else 1
     for f in out:
