@@ -75,7 +75,10 @@ def test_deployed_dmpc_metrics_and_records(sim_folder):
 
     result = CliRunner().invoke(app, ["report", str(sim_folder)])
     assert result.exit_code == 0, result.output
-    assert (sim_folder / "plots" / "dmpc_speeds.png").is_file()  # the DMPC's figures from the deployed records
+    # The DMPC's figures, drawn by the page from the deployed records (PNGs only with --static).
+    figures = json.loads((sim_folder / "plots" / "figures.json").read_text())["figures"]
+    (speeds,) = [f for f in figures if f["name"] == "dmpc_speeds"]
+    assert len(speeds["data"]) >= 3 and all(len(trace["y"]) > 10 for trace in speeds["data"][:3])
 
 
 def test_turtlebot3_dmpc_over_ros2_converges_and_every_cmd_vel_decodes(tmp_path, monkeypatch):

@@ -382,8 +382,9 @@ class Channel80211pSpec(Strict):
                                                                "traffic_span, each beaconing as the platoon "
                                                                "(network.period, beacon_bytes); frame level only "
                                                                "[1/km]")
-    traffic_span: tuple[float, float] = Field((-1000.0, 2000.0), description="the road section [from, to] the "
-                                                                             "background vehicles stand on [m]")
+    # A list, as TOML gives it back (a strict tuple type refused the resolved scenario.toml).
+    traffic_span: Annotated[list[float], Field(min_length=2, max_length=2)] = Field(
+        [-1000.0, 2000.0], description="the road section [from, to] the background vehicles stand on [m]")
 
     @model_validator(mode="after")
     def _traffic(self):

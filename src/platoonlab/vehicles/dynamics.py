@@ -85,7 +85,8 @@ class _Integrator:
 
     def step(self, state: np.ndarray) -> np.ndarray:
         """Next (..., N, 3) kinematic state from the (..., N, 4) state [r, v, a, u], u held [m/s^2]."""
-        return self._kernel_step(state, self._advance_runs, *self.kernel_arrays())
+        arrays = self.kernel_arrays()
+        return self._kernel_step(state, self._advance_runs, *arrays)
 
     @staticmethod
     def _kernel_step(state: np.ndarray, advance_runs, plant, zoh, lag) -> np.ndarray:
