@@ -119,16 +119,42 @@ def acc_law(c, state, i):
     return acc_law_at(c, state, i, c.p[ACC_HEADWAY, i], c.p[ACC_HEADWAY, i])
 
 
+# The three PLEXE formulas on plain numbers, written once: the laws below and the
+# manoeuvre loop's (manoeuvres/laws.py) call them.
+
+@part
+def cruise_value(v, v_des, kp, decel, accel):
+    """Cruise control, Rajamani eq. 5.5 without its integral term, saturated to
+    [-ccDecel, ccAccel]: clip(-k_p (v - v_des), -decel, accel) (docs/plexe.md)."""
+    return minimum(maximum(-kp * (v - v_des), -decel), accel)
+
+
+@part
+def acc_value(v, v_ahead, gap, h, h_gain, lam, u_cc):
+    """ACC, Rajamani eq. 6.18 with SUMO's 2 m standstill, on time gap h with h_gain in its
+    1/h gain, and its cruise override: the cruise command u_cc where the radar sees nothing
+    (gap beyond its range) or where u_cc is the smaller (docs/plexe.md)."""
+    u_acc = -1.0 / h_gain * (v - v_ahead + lam * (-gap + h * v + STANDSTILL))
+    return u_cc if (gap > RADAR_RANGE or u_cc < u_acc) else u_acc
+
+
+@part
+def cacc_value(alpha, front_acc, leader_acc, front_speed, leader_speed, v, spacing, gap):
+    """CACC, Rajamani eq. 7.39: alpha = (alpha1, ..., alpha5) (plexe.Cacc), the accelerations
+    and speeds of the vehicle ahead and of the leader, the radar's gap to a spacing."""
+    eps = spacing - gap
+    eps_dot = v - front_speed
+    return (alpha[0] * front_acc + alpha[1] * leader_acc
+            + alpha[2] * eps_dot + alpha[3] * (v - leader_speed) + alpha[4] * eps)
+
+
 @part
 def acc_law_at(c, state, i, h, h_gain):
     """ACC on time gap h with h_gain in its 1/h gain (plexe._PlexeBase.acc_law)."""
     p = c.p
     v = state[i, SPD]
-    v_ahead = v + c.rel_speed[i]
-    gap = c.gap[i]
-    u_acc = -1.0 / h_gain * (v - v_ahead + p[ACC_LAMBDA, i] * (-gap + h * v + STANDSTILL))
-    u_cc = minimum(maximum(-p[CC_KP, i] * (v - p[CC_DESIRED_SPEED, i]), -p[CC_DECEL, i]), p[CC_ACCEL, i])
-    return u_cc if (gap > RADAR_RANGE or u_cc < u_acc) else u_acc
+    u_cc = cruise_value(v, p[CC_DESIRED_SPEED, i], p[CC_KP, i], p[CC_DECEL, i], p[CC_ACCEL, i])
+    return acc_value(v, v + c.rel_speed[i], c.gap[i], h, h_gain, p[ACC_LAMBDA, i], u_cc)
 
 
 @part
@@ -142,10 +168,9 @@ def _law(c, snd, side, state, i):
     front, leader = c.front_rows[side, i], c.leader_rows[side, i]
     if kind == CACC:
         al = c.alpha
-        eps = p[SPACING, i] - c.gap[i]
-        eps_dot = v - snd[front, SPD]
-        return (al[0, i] * snd[front, c.accel_field[i]] + al[1, i] * snd[leader, c.accel_field[i]]
-                + al[2, i] * eps_dot + al[3, i] * (v - snd[leader, SPD]) + al[4, i] * eps)
+        return cacc_value((al[0, i], al[1, i], al[2, i], al[3, i], al[4, i]), snd[front, c.accel_field[i]],
+                          snd[leader, c.accel_field[i]], snd[front, SPD], snd[leader, SPD], v, p[SPACING, i],
+                          c.gap[i])
     if kind == PLOEG:
         a, u_prev = state[i, ACC], state[i, CTL]
         v_ahead = v + c.rel_speed[i]

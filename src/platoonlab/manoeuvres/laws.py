@@ -1,16 +1,18 @@
 """The longitudinal laws a manoeuvre run selects from, per vehicle and step (docs/manoeuvres.md, "Laws").
 
-The same equations as control/plexe.py (SUMO's CC model, docs/plexe.md), written for
-per-(run, vehicle) neighbours: the fixed platoon's controllers read fixed links, these
-read the neighbour each vehicle's formation names.
+The PLEXE formulas themselves exist once, in control/plexe_kernels.py (``cacc_value``,
+``acc_value``, ``cruise_value``; docs/engine.md, "Written once"): the fixed platoon's
+controllers apply them to fixed links, the kernels here to each (run, vehicle) of (B, N)
+arrays, with the neighbour each vehicle's formation names.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..control.plexe_kernels import acc_value, cacc_value, cruise_value
 from ..core.history import CTL, SPD
-from ..control.plexe import RADAR_RANGE, STANDSTILL
+from ..core.kernels import kernel
 from .setup import Laws
 
 
@@ -21,23 +23,60 @@ def cacc_gains(p: Laws) -> tuple[float, float, float, float, float]:
             -(p.xi + root) * p.omega_n * p.c1, -p.omega_n * p.omega_n)
 
 
+@kernel
+def _cacc_each(alpha, spacing, gap, v, front_acc, leader_acc, front_speed, leader_speed, out):
+    for b in range(out.shape[0]):
+        for i in range(out.shape[1]):
+            out[b, i] = cacc_value(alpha, front_acc[b, i], leader_acc[b, i], front_speed[b, i], leader_speed[b, i],
+                                   v[b, i], spacing[b, i], gap[b, i])
+
+
+@kernel
+def _cruise_each(v, v_des, kp, decel, accel, out):
+    for b in range(out.shape[0]):
+        for i in range(out.shape[1]):
+            out[b, i] = cruise_value(v[b, i], v_des[b, i], kp, decel, accel)
+
+
+@kernel
+def _acc_each(gap, v, v_ahead, v_des, headway, lam, kp, decel, accel, out):
+    for b in range(out.shape[0]):
+        for i in range(out.shape[1]):
+            u_cc = cruise_value(v[b, i], v_des[b, i], kp, decel, accel)
+            h = headway[b, i]
+            out[b, i] = acc_value(v[b, i], v_ahead[b, i], gap[b, i], h, h, lam, u_cc)
+
+
+def _each(x, shape) -> np.ndarray:
+    """x as a (B, N) float array (a read-only view: a scalar is broadcast, not copied)."""
+    return np.broadcast_to(np.asarray(x, dtype=float), shape)
+
+
 def cacc(alpha, spacing, gap, v, front: np.ndarray, leader: np.ndarray) -> np.ndarray:
-    """Rajamani eq. 7.39: front/leader are (F, B, N) beacon fields of each vehicle's
-    predecessor and leader (their commanded acceleration, SUMO's default)."""
-    a1, a2, a3, a4, a5 = alpha
-    with np.errstate(invalid="ignore"):
-        return (a1 * front[CTL] + a2 * leader[CTL] + a3 * (v - front[SPD]) + a4 * (v - leader[SPD])
-                + a5 * (spacing - gap))
+    """Rajamani eq. 7.39 for every (run, vehicle): front/leader are (F, B, N) beacon fields
+    of each vehicle's predecessor and leader (their commanded acceleration, SUMO's default);
+    spacing a scalar or (B, N)."""
+    shape = np.shape(gap)
+    out = np.empty(shape)
+    _cacc_each(tuple(float(a) for a in alpha), _each(spacing, shape), _each(gap, shape), _each(v, shape),
+               _each(front[CTL], shape), _each(leader[CTL], shape), _each(front[SPD], shape),
+               _each(leader[SPD], shape), out)
+    return out
 
 
 def cruise(p: Laws, v, v_des) -> np.ndarray:
     """Rajamani eq. 5.5 without the integral term: clip(-k_p (v - v_des), -ccDecel, ccAccel)."""
-    return np.clip(-p.cc_kp * (v - v_des), -p.cc_decel, p.cc_accel)
+    shape = np.shape(v)
+    out = np.empty(shape)
+    _cruise_each(_each(v, shape), _each(v_des, shape), float(p.cc_kp), float(p.cc_decel), float(p.cc_accel), out)
+    return out
 
 
 def acc(p: Laws, gap, v, v_ahead, v_des, headway) -> np.ndarray:
-    """Rajamani eq. 6.18 with SUMO's 2 m standstill, and its cruise override (docs/plexe.md)."""
-    with np.errstate(invalid="ignore"):
-        u_acc = -1.0 / headway * (v - v_ahead + p.acc_lambda * (-gap + headway * v + STANDSTILL))
-    u_cc = cruise(p, v, v_des)
-    return np.where((gap > RADAR_RANGE) | (u_cc < u_acc), u_cc, u_acc)
+    """Rajamani eq. 6.18 with SUMO's 2 m standstill, and its cruise override (docs/plexe.md);
+    v_des and headway scalars or (B, N)."""
+    shape = np.shape(gap)
+    out = np.empty(shape)
+    _acc_each(_each(gap, shape), _each(v, shape), _each(v_ahead, shape), _each(v_des, shape),
+              _each(headway, shape), float(p.acc_lambda), float(p.cc_kp), float(p.cc_decel), float(p.cc_accel), out)
+    return out
