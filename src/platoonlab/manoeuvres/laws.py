@@ -19,15 +19,15 @@ from .setup import Laws
 def cacc_gains(p: Laws) -> tuple[float, float, float, float, float]:
     """alpha1..alpha5 of Rajamani eq. 7.39 (docs/plexe.md)."""
     root = np.sqrt(p.xi * p.xi - 1.0)
-    return (1.0 - p.c1, p.c1, -(2.0 * p.xi - p.c1 * (p.xi + root)) * p.omega_n,
-            -(p.xi + root) * p.omega_n * p.c1, -p.omega_n * p.omega_n)
+    return tuple(float(a) for a in (1.0 - p.c1, p.c1, -(2.0 * p.xi - p.c1 * (p.xi + root)) * p.omega_n,
+                                    -(p.xi + root) * p.omega_n * p.c1, -p.omega_n * p.omega_n))
 
 
 @kernel
-def _cacc_each(alpha, spacing, gap, v, front_acc, leader_acc, front_speed, leader_speed, out):
+def _cacc_each(alpha, spacing, gap, v, front, leader, out):
     for b in range(out.shape[0]):
         for i in range(out.shape[1]):
-            out[b, i] = cacc_value(alpha, front_acc[b, i], leader_acc[b, i], front_speed[b, i], leader_speed[b, i],
+            out[b, i] = cacc_value(alpha, front[CTL, b, i], leader[CTL, b, i], front[SPD, b, i], leader[SPD, b, i],
                                    v[b, i], spacing[b, i], gap[b, i])
 
 
@@ -48,8 +48,11 @@ def _acc_each(gap, v, v_ahead, v_des, headway, lam, kp, decel, accel, out):
 
 
 def _each(x, shape) -> np.ndarray:
-    """x as a (B, N) float array (a read-only view: a scalar is broadcast, not copied)."""
-    return np.broadcast_to(np.asarray(x, dtype=float), shape)
+    """x as a (B, N) float array: an array of that shape as it is, a scalar filled in. Not
+    np.broadcast_to: Numba types a read-only array on its slow path, ~3 us an argument."""
+    if isinstance(x, np.ndarray) and x.shape == shape and x.dtype == np.float64:
+        return x
+    return np.full(shape, x, dtype=float)
 
 
 def cacc(alpha, spacing, gap, v, front: np.ndarray, leader: np.ndarray) -> np.ndarray:
@@ -58,9 +61,7 @@ def cacc(alpha, spacing, gap, v, front: np.ndarray, leader: np.ndarray) -> np.nd
     spacing a scalar or (B, N)."""
     shape = np.shape(gap)
     out = np.empty(shape)
-    _cacc_each(tuple(float(a) for a in alpha), _each(spacing, shape), _each(gap, shape), _each(v, shape),
-               _each(front[CTL], shape), _each(leader[CTL], shape), _each(front[SPD], shape),
-               _each(leader[SPD], shape), out)
+    _cacc_each(alpha, _each(spacing, shape), _each(gap, shape), _each(v, shape), front, leader, out)
     return out
 
 
