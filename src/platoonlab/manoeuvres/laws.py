@@ -23,6 +23,9 @@ def cacc_gains(p: Laws) -> tuple[float, float, float, float, float]:
                                     -(p.xi + root) * p.omega_n * p.c1, -p.omega_n * p.omega_n))
 
 
+# One loop per law over (B, N), the law's part inlined; out is made by the caller (the
+# kernels allocate nothing: core/jit.py).
+
 @kernel
 def _cacc_each(alpha, spacing, gap, v, front, leader, out):
     for b in range(out.shape[0]):
