@@ -6,10 +6,11 @@ controller -> safety envelope (if any) -> leader command -> saturation -> collis
 The beacon of step k carries the state at t_k and the command applied over the previous
 step (the newest command a vehicle has actuated when it samples its beacon).
 
-Two implementations of this one specification (docs/engine.md): :func:`simulate_numpy`,
-the reference, written with numpy over (B, N) and (B, E) arrays, and the compiled tick
-(:mod:`platoonlab.engine.compiled`, Numba), which runs the same arithmetic in the same
-order one run at a time; tests hold the two together to 1e-12 m.
+Two loops over this one specification (docs/engine.md): :func:`simulate_numpy`, with
+numpy over (B, N) and (B, E) arrays, and the compiled tick (:mod:`platoonlab.engine.compiled`,
+Numba), one run at a time. Both run the same law and integrator kernels (control/*_kernels.py,
+vehicles/plant_kernels.py); the network, radar and recording around them are written in each,
+in the same order, and tests hold the two together to the last bit.
 """
 
 from __future__ import annotations
