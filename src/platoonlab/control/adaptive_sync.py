@@ -77,6 +77,5 @@ class AdaptiveSync:
         u = np.zeros((n_runs, self.links.n))
         E = self.links.size
         self._command(packed, np.ascontiguousarray(np.moveaxis(view.sender, 0, -1)),
-                                      np.ascontiguousarray(np.moveaxis(view.own, 0, -1)), np.arange(E, dtype=np.uint64),
-                                      np.array([E]), u)
+                      np.ascontiguousarray(np.moveaxis(view.own, 0, -1)), np.arange(E, dtype=np.uint64), np.array([E]), u)
         return u, AdaptiveSyncState(gains=np.ascontiguousarray(packed.gains.transpose(1, 0, 2)))

@@ -137,7 +137,7 @@ class _PlexeBase:
         u = np.zeros((n_runs, self.links.n))
         age = np.ascontiguousarray(np.broadcast_to(view.age, (n_runs, self.links.size)), dtype=float)
         self._command(packed, self._ends, np.ascontiguousarray(view.sender.transpose(1, 2, 0)), age,
-                                   np.ascontiguousarray(sensors.own, dtype=float), u)
+                      np.ascontiguousarray(sensors.own, dtype=float), u)
         if state is not None:
             state = RampState(h=packed.ramp_h.copy(), rel_prev=packed.ramp_rel.copy())
         return u, state

@@ -159,5 +159,5 @@ class ResilientConsensus:
         u = np.zeros((n_runs, self.links.n))
         age = np.ascontiguousarray(np.broadcast_to(view.age, (n_runs, self.links.size)), dtype=float)
         self._command(packed, self._ends, np.ascontiguousarray(np.moveaxis(view.sender, 0, -1)), age,
-                             np.ascontiguousarray(sensors.own, dtype=float), float(sensors.time), u)
+                      np.ascontiguousarray(sensors.own, dtype=float), float(sensors.time), u)
         return u, new
