@@ -119,25 +119,34 @@ def compiled(fn, available: bool | None = None):
 
 
 class FirstTypes:
-    """A kernel called always with arguments of the types of its first call (a numpy
-    engine's controller or integrator: its arrays are made by itself, step after step),
-    without Numba's typing at every call: a namedtuple of arrays is typed in Python, ~20
-    us per array, and the resilient law's 27 arrays took 0.5 ms a step, 3x the numpy
-    statement it replaced. Without Numba: the function itself."""
+    """A kernel called with arguments of the types of its first call (a numpy engine's
+    controller or integrator: its arrays are made by itself, step after step), without
+    Numba's typing at every call: a namedtuple of arrays is typed in Python, ~20 us per
+    array, and the resilient law's 27 arrays took 0.5 ms a step, 3x the numpy statement it
+    replaced. The plain arguments (arrays, numbers) are checked at every call (dtype, ndim,
+    layout, writable: ~1 us an array); one that differs goes through Numba's typing again.
+    The namedtuples are the caller's own, of fixed types. Without Numba: the function."""
 
     def __init__(self, dispatcher):
         self.dispatcher = dispatcher
         self.entry = None
+        self.key = None
 
     def __reduce__(self):  # the entry point is this process's machine code
         return FirstTypes, (self.dispatcher,)
 
+    @staticmethod
+    def _key(args) -> tuple:
+        return tuple((a.dtype, a.ndim, a.flags.c_contiguous, a.flags.writeable) if hasattr(a, "flags")
+                     else type(a) for a in args if not isinstance(a, tuple))
+
     def __call__(self, *args):
-        if self.entry is not None:
+        if self.entry is not None and self._key(args) == self.key:
             return self.entry(*args)
         result = self.dispatcher(*args)  # compiled, or loaded from the disk cache
         overloads = getattr(self.dispatcher, "overloads", None)
         if overloads is not None:
             found = overloads.get(tuple(self.dispatcher.typeof_pyval(a) for a in args))
             self.entry = None if found is None else found.entry_point
+            self.key = self._key(args)
         return result
