@@ -319,14 +319,14 @@ class TwoRayPathloss(Strict):
 Pathloss = Annotated[Union[FreeSpacePathloss, TwoRayPathloss], Field(discriminator="type")]
 
 
-#: A fading band [from_distance [m], m]: a list, as TOML gives it back (a strict tuple type
-#: refused the resolved scenario.toml of every 802.11p built-in with the default bands).
-FadingBand = Annotated[list[float], Field(min_length=2, max_length=2)]
+#: Two numbers [a, b]: a list, as TOML gives it back (a strict tuple type refused the resolved
+#: scenario.toml of every 802.11p built-in: the fading bands, the traffic span).
+Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
 
 
 class NakagamiFading(Strict):
     type: Literal["nakagami"]
-    m: PositiveFloat | list[FadingBand] = Field(
+    m: PositiveFloat | list[Pair] = Field(
         [[0.0, 1.5], [80.0, 0.75]],
         description="shape m [-], or bands [[from_distance [m], m], ...] from 0 m, increasing (PLEXE: 1.5 below 80 m, "
                     "0.75 beyond)")
@@ -382,8 +382,7 @@ class Channel80211pSpec(Strict):
                                                                "traffic_span, each beaconing as the platoon "
                                                                "(network.period, beacon_bytes); frame level only "
                                                                "[1/km]")
-    # A list, as TOML gives it back (a strict tuple type refused the resolved scenario.toml).
-    traffic_span: Annotated[list[float], Field(min_length=2, max_length=2)] = Field(
+    traffic_span: Pair = Field(
         [-1000.0, 2000.0], description="the road section [from, to] the background vehicles stand on [m]")
 
     @model_validator(mode="after")
@@ -673,7 +672,6 @@ class ResilientSpec(Strict):
         return self
 
 
-Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
 DmpcWeight = Union[PositiveFloat, Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]]
 
 
