@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.jitable import FirstTypes
+from ..core.jitable import FirstTypes, kernel_module
 from ..network.topology import Links
 from ..network.view import LinkView
 
@@ -66,8 +66,7 @@ class AdaptiveSync:
     def step(self, view: LinkView, sensors, state: AdaptiveSyncState):
         """The kernels' terms (adaptive_kernels.command_runs) for every run, on copies. Only
         delayed information is used: ``sensors`` (own state now, radar) are not."""
-        from . import adaptive_kernels
-
+        adaptive_kernels = kernel_module("platoonlab.control.adaptive_kernels")
         n_runs = state.gains.shape[1]
         packed = self._packed.get(n_runs)
         if packed is None:

@@ -32,11 +32,11 @@ Written once, as the scalar kernels of :mod:`.envelope_kernels`, which both engi
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache, cached_property
+from functools import cached_property
 
 import numpy as np
 
-from ..core.jitable import FirstTypes
+from ..core.jitable import FirstTypes, kernel_module
 
 
 
@@ -71,14 +71,9 @@ class Envelope:
         return kernels.pack(self), FirstTypes(kernels.apply_runs), FirstTypes(kernels.margin_runs)
 
 
-@cache
 def _kernels():
     """control/envelope_kernels.py, the envelope's one statement (imports Numba if present)."""
-    from ..core.signals import signals_deferred
-
-    with signals_deferred():
-        from . import envelope_kernels
-    return envelope_kernels
+    return kernel_module("platoonlab.control.envelope_kernels")
 
 
 def stopping_upper(v: float, a: float, lag: float, b: float) -> float:

@@ -32,12 +32,12 @@ protocol) runs those kernels over every run.
 
 from __future__ import annotations
 
-from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.jitable import FirstTypes
+from ..core.arrays import link_ends
+from ..core.jitable import FirstTypes, kernel_module
 from ..network.topology import Links
 from ..network.view import LinkView
 from .sensors import Sensors
@@ -70,10 +70,6 @@ RAMP_MIN_SPEED = 0.1  # [m/s] the current gap's time gap (gap - s0) / v needs v 
 # (its own opening transients stay below; tuned on cacc-degradation-braking, 100 seeds:
 # deadband 0 -> min gap 0.03 m, 1 -> 0.52 m, 2 -> one collision run; benchmarks/README.md)
 RAMP_BRAKE_DEADBAND = 1.0
-
-
-# Each link's two ends, as the kernels read them (CONSENSUS sums over every link).
-_Ends = namedtuple("_Ends", "sender receiver")
 
 
 def _per_link_index(links: Links, sender_of: np.ndarray) -> np.ndarray:
@@ -109,7 +105,7 @@ class _PlexeBase:
             self.fallback = Fallback()  # nothing received, nothing to fall back from
         if self.fallback.kind != "none":
             self.linear = False
-        self._ends = _Ends(np.ascontiguousarray(links.sender, np.int64), np.ascontiguousarray(links.receiver, np.int64))
+        self._ends = link_ends(links)  # CONSENSUS sums over every link
         self._packed: dict[int, tuple] = {}  # the kernels' arrays (plexe_kernels.pack), per run count
 
     def init(self, n_runs: int) -> "RampState | None":
@@ -122,8 +118,7 @@ class _PlexeBase:
     def step(self, view: LinkView, sensors: Sensors, state: "RampState | None"):
         """The kernels' command (plexe_kernels.command) for every run, on copies: the view,
         the sensors and ``state`` are left as they were."""
-        from . import plexe_kernels
-
+        plexe_kernels = kernel_module("platoonlab.control.plexe_kernels")
         n_runs = sensors.own.shape[0]
         packed = self._packed.get(n_runs)
         if packed is None:

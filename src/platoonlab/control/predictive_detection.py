@@ -53,11 +53,11 @@ stays distrusted. Hysteresis: a flagged j is re-admitted once its score stays be
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
 
 import numpy as np
 
 from ..core.history import FIELDS
+from ..core.jitable import kernel_module
 from ..network.topology import Links
 from .resilient import ResilientConsensus
 
@@ -87,14 +87,9 @@ class PredictiveState:
     offset: np.ndarray  # (B, E, 3) o: the accumulated excess of the innovations (r, v, a)
 
 
-@cache
 def _kernels():
     """control/predictive_kernels.py, the detector's one statement (imports Numba if present)."""
-    from ..core.signals import signals_deferred
-
-    with signals_deferred():
-        from . import predictive_kernels
-    return predictive_kernels
+    return kernel_module("platoonlab.control.predictive_kernels")
 
 
 class PredictiveResilientConsensus(ResilientConsensus):

@@ -31,14 +31,13 @@ Choices where the seed is silent (documented):
 
 from __future__ import annotations
 
-from collections import namedtuple
 from dataclasses import dataclass
-from functools import cache
 
 import numpy as np
 
+from ..core.arrays import LinkEnds, link_ends
 from ..core.history import FIELDS, POS, SPD
-from ..core.jitable import FirstTypes
+from ..core.jitable import FirstTypes, kernel_module
 from ..network.topology import Links
 from ..network.view import LinkView
 
@@ -63,18 +62,9 @@ class DetectionParams:
     dt: float  # step [s]
 
 
-@cache
 def _kernels():
     """control/resilient_kernels.py, the law's and Algorithm 1's one statement (imports Numba if present)."""
-    from ..core.signals import signals_deferred
-
-    with signals_deferred():
-        from . import resilient_kernels
-    return resilient_kernels
-
-
-# Each link's two ends, as the kernels read them.
-_Ends = namedtuple("_Ends", "sender receiver")
+    return kernel_module("platoonlab.control.resilient_kernels")
 
 
 def collaborative_detection(gamma: np.ndarray, weight: np.ndarray, can_flag: np.ndarray, receiver: np.ndarray,
@@ -92,7 +82,7 @@ def collaborative_detection(gamma: np.ndarray, weight: np.ndarray, can_flag: np.
         state.flagged, state.first_flag, state.epsilon, state.calm)))
     kernels = _kernels()
     arrays = kernels.detection_arrays(new, np.ascontiguousarray(gamma, dtype=float), n_receivers, params)
-    ends = _Ends(np.zeros(E, np.int64), np.ascontiguousarray(receiver, np.int64))
+    ends = LinkEnds(np.zeros(E, np.int64), np.ascontiguousarray(receiver, np.int64))
     kernels.detection_runs(arrays, ends, np.ascontiguousarray(np.broadcast_to(weight, (B, E)), dtype=float),
                            np.ascontiguousarray(np.broadcast_to(can_flag, (B, E)), dtype=np.bool_), t)
     return new
@@ -125,7 +115,7 @@ class ResilientConsensus:
         self.v0_link = np.maximum(leader_link, 0)[rec]  # (E,) the leader link of each link's receiver
         self.v0_vehicle = np.maximum(leader_link, 0)  # (N,)
         self.can_flag = snd != 0
-        self._ends = _Ends(np.ascontiguousarray(snd, np.int64), np.ascontiguousarray(rec, np.int64))
+        self._ends = link_ends(links)
         self._packed: dict[int, tuple] = {}  # the kernels' arrays (resilient_kernels.pack), per run count
 
     def init(self, n_runs: int) -> DetectionState:

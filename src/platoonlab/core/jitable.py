@@ -16,7 +16,9 @@ result, which the kernels may not (no reference counting), so :func:`below` stan
 
 from __future__ import annotations
 
+import importlib
 import warnings
+from functools import cache
 
 _MARKED: list = []
 _registered = 0
@@ -38,6 +40,16 @@ def jitable(fn=None, *, inline: bool = False):
         return lambda f: jitable(f, inline=inline)
     _MARKED.append((fn, inline))
     return fn
+
+
+@cache
+def kernel_module(name: str):
+    """The module ``name`` of a law's kernels (control/*_kernels.py ...), imported once, with
+    interrupts held while Numba imports (core/signals.py)."""
+    from .signals import signals_deferred
+
+    with signals_deferred():
+        return importlib.import_module(name)
 
 
 def below(rng, n: int) -> int:

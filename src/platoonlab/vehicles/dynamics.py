@@ -23,12 +23,11 @@ The leader has the same model; its command comes from the leader profile
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.jitable import FirstTypes
+from ..core.jitable import FirstTypes, kernel_module
 
 if TYPE_CHECKING:
     from .nonlinear import BodyParams
@@ -234,14 +233,9 @@ def _in_place(u: np.ndarray, fill) -> np.ndarray:
     return u
 
 
-@cache
 def plant_kernels():
     """vehicles/plant_kernels.py, the integrators' one statement (imports Numba if present)."""
-    from ..core.signals import signals_deferred
-
-    with signals_deferred():
-        from . import plant_kernels as kernels
-    return kernels
+    return kernel_module("platoonlab.vehicles.plant_kernels")
 
 
 INTEGRATORS = ("zoh", "zoh-linear", "euler", "plexe-euler", "plexe-ballistic", "rk4")

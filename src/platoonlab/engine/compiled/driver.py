@@ -23,7 +23,7 @@ from ...control import envelope_kernels as envelope
 from ...control import plexe_kernels as plexe
 from ...control import resilient_kernels as resilient
 from ...control.sensors import Radar
-from ...core.arrays import owned
+from ...core.arrays import link_ends, owned
 from ...core.collisions import CollisionEvent
 from ...core.history import FIELDS
 from ...core.jit import separately_cached
@@ -34,7 +34,7 @@ from ...network.prescribed import PrescribedDelays
 from ...vehicles import plant_kernels as plant
 from . import laws, records
 from .loop import Collisions, Recording, run_block
-from .network import FALSIFICATION, REPLAY, Beacons, FrameRun, LinkEnds, Payload, Prescribed, View
+from .network import FALSIFICATION, REPLAY, Beacons, FrameRun, Payload, Prescribed, View
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
 
 
@@ -63,7 +63,7 @@ class CompiledRun:
         B, N, E, K, dt = len(keys), veh.n, links.size, grid.n_steps, grid.dt
         self.n_runs, self.n_steps, self.dt = B, K, dt
         self.threads = max(1, min(threads or cores(), B))
-        self.ends = LinkEnds(owned(links.sender, np.int64), owned(links.receiver, np.int64))
+        self.ends = link_ends(links)
         initial = np.zeros((B, N, 4))
         initial[..., :3] = model.initial.T
 

@@ -25,7 +25,6 @@ frame_step = compiled(platoon_step, True)
 
 FIELD_COUNT = 4  # position, speed, acceleration, control (core.history.FIELDS)
 
-LinkEnds = namedtuple("LinkEnds", "sender receiver")  # (E,) int64 each
 # changed[b, :n_changed[b, 0]]: the links whose copy was replaced since the controller last
 # ran (the tick empties the list after it; the adaptive law recomputes its errors for
 # them alone, every other part reads the copies every step). At most 2E: the start
