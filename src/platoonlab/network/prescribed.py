@@ -28,6 +28,7 @@ import numpy as np
 
 from ..core.history import StateHistory
 from ..core.rng import RunKey, RandomStream
+from .delay_kernels import read_delayed
 from .topology import Links
 from .view import LinkView
 
@@ -146,9 +147,8 @@ class PrescribedDelays:
         self.payload_attacks = payload_attacks
         replay = 0 if payload_attacks is None else payload_attacks.max_lag_steps
         self.history_depth = int(np.ceil(bound / dt)) + 2 + replay
-        self._runs = np.broadcast_to(np.arange(self.n_runs)[:, None], (self.n_runs, links.size))
-        self._senders = np.broadcast_to(links.sender, (self.n_runs, links.size))
-        self._receivers = np.broadcast_to(links.receiver, (self.n_runs, links.size))
+        self._sender_index = np.ascontiguousarray(links.sender, dtype=np.int64)
+        self._receiver_index = np.ascontiguousarray(links.receiver, dtype=np.int64)
         self._has_walk = bool(walks)
         # Fast path: one constant delay, a whole number of steps, on every link (e.g. the
         # undelayed "auto-fed" information of SUMO's PLEXE): a plain copy from history.
@@ -188,17 +188,8 @@ class PrescribedDelays:
             # must be a view of it (on the transposed gather it was a copy, and attacks were lost).
             return LinkView(sender=np.ascontiguousarray(past[:, :, self.links.sender]),
                             own=np.ascontiguousarray(past[:, :, self.links.receiver]), age=self._age)
-        tau = self.delays(k)
-        back = k - tau / self.dt
-        low = np.floor(back + 1e-9)
-        frac = back - low
-        low = low.astype(np.int64)
-        high = np.minimum(low + 1, k)
-        s_lo = history.at_steps(low, self._runs, self._senders)
-        s_hi = history.at_steps(high, self._runs, self._senders)
-        o_lo = history.at_steps(low, self._runs, self._receivers)
-        o_hi = history.at_steps(high, self._runs, self._receivers)
-        frac = np.where(low < 0, 0.0, frac)[..., None]  # before t = 0: the initial state
-        sender = np.moveaxis(s_lo + frac * (s_hi - s_lo), -1, 0)
-        own = np.moveaxis(o_lo + frac * (o_hi - o_lo), -1, 0)
-        return LinkView(sender=np.ascontiguousarray(sender), own=np.ascontiguousarray(own), age=np.array(tau))
+        tau = np.ascontiguousarray(self.delays(k), dtype=np.float64)
+        F = history.buffer.shape[-1]
+        sender, own = np.empty((F,) + tau.shape), np.empty((F,) + tau.shape)
+        read_delayed(history.buffer, k, tau, self.dt, self._sender_index, self._receiver_index, sender, own)
+        return LinkView(sender=sender, own=own, age=tau)

@@ -38,10 +38,11 @@ from __future__ import annotations
 import time
 import warnings
 from collections import Counter
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
+from ...core.kernels import kernel
 from ...network.topology import Links
 from .problem import objective
 from .trajectories import LeaderPlan, desired_input, rollout, shifted
@@ -165,6 +166,11 @@ class DmpcController:
         self.leader_link = np.full(n, -1)
         self.leader_link[links.receiver[self.from_leader]] = np.flatnonzero(self.from_leader)
         self.neighbour_links = {i: neighbour_links(links, i) for i in range(1, n)}
+        # Each neighbour's desired offset (p_j - p_i, 0, 0) and weight in (22), per follower.
+        self.neighbour_terms = {i: ([np.array([params.offset[links.sender[e]] - params.offset[i], 0.0, 0.0])
+                                     for e in self.neighbour_links[i]],
+                                    [float(links.weight[e]) for e in self.neighbour_links[i]])
+                                for i in range(1, n)}
         self.problems = {i: make_problem(i, float(params.eps[i])) for i in range(1, n)}
         self.follower_links = np.flatnonzero(~self.from_leader)
         # The leader's plan covers the horizon (the paper's leader sends 2N, Remark 5; only N
@@ -188,10 +194,11 @@ class DmpcController:
 
     def vehicle_values(self, state: DmpcState) -> np.ndarray:
         """(len(vehicle_records), B, n); the leader's column is nan."""
-        n_runs, n = state.u.shape
-        c = state.counts
-        out = np.stack([state.mode, state.now[0], state.now[1], state.now[2], c[0], c[1], c[2], c[3], c[4], c[5],
-                        np.repeat(state.cost_increases[:, None], n, axis=1)])
+        out = np.empty((len(VEHICLE_RECORDS),) + state.u.shape)
+        out[0] = state.mode
+        out[1:4] = state.now
+        out[4:10] = state.counts
+        out[10] = state.cost_increases[:, None]
         out[:, :, 0] = np.nan
         return out
 
@@ -208,9 +215,9 @@ class DmpcController:
         if p.payload_attacks:
             truth = (truth + (np.array(own[..., :3]),))[-(p.depth + 2):]
         if k % p.every:
-            return state.u.copy(), replace(state, step=k + 1, truth=truth, now=_nan_like(state.now))
+            return state.u.copy(), _evolve(state, step=k + 1, truth=truth, now=_nan_like(state.now))
         gen = generation_steps(view, k, p.dt)
-        s = replace(state, step=k + 1, truth=truth, now=_nan_like(state.now))
+        s = _evolve(state, step=k + 1, truth=truth, now=_nan_like(state.now))
         if k == 0:
             s = self._start(view, own, gen, s)
         s = self._receive(view, gen, s)
@@ -219,7 +226,7 @@ class DmpcController:
             s = self._round(k, view, own, gen, np.flatnonzero(due), s)
         s = self._apply(k, own, due, s)
         log = (s.log + (Entry(k // p.every, s.published, s.made),))[-(p.depth // p.every + 3):]
-        s = replace(s, log=log)
+        s = _evolve(s, log=log)
         return s.u.copy(), s
 
     # -- deployed: one vehicle's process, trajectories over the wire (deploy/vehicle.py) ---
@@ -238,7 +245,7 @@ class DmpcController:
         leaves that link alone."""
         held, held_made, held_gen = state.held.copy(), state.held_made.copy(), state.held_gen.copy()
         held[0, edge], held_made[0, edge], held_gen[0, edge] = traj, made, gen
-        return replace(state, held=held, held_made=held_made, held_gen=held_gen)
+        return _evolve(state, held=held, held_made=held_made, held_gen=held_gen)
 
     # -- the parts of a control instant ---------------------------------------------------
     def _leader_plans(self, view, gen, runs: np.ndarray, k: int):
@@ -277,7 +284,7 @@ class DmpcController:
         # Made "at step -1": older than anything computed at step 0, anchored at step 0.
         made = np.full_like(s.made, -1)
         assumed = published[:, p.links.sender]
-        return replace(s, published=published, made=made, leader_x=lx, leader_u=lu, assumed=assumed,
+        return _evolve(s, published=published, made=made, leader_x=lx, leader_u=lu, assumed=assumed,
                        assumed_info=np.full_like(s.assumed_info, -1), log=(Entry(-1, published, made),))
 
     def _receive(self, view, gen, s: DmpcState) -> DmpcState:
@@ -309,7 +316,7 @@ class DmpcController:
             delta = view.sender[:3, runs, edges].T - true
             held[runs, edges] += delta[:, :, None]
         held_gen[runs, edges] = gen[runs, edges]
-        return replace(s, held=held, held_made=held_made, held_gen=held_gen)
+        return _evolve(s, held=held, held_made=held_made, held_gen=held_gen)
 
     def _due_runs(self, k: int, gen, s: DmpcState) -> np.ndarray:
         """(B,) runs whose next optimization instant is k; updates ``ready_at`` in place on s's own copy."""
@@ -325,7 +332,7 @@ class DmpcController:
     def _round(self, k: int, view, own, gen, runs: np.ndarray, s: DmpcState) -> DmpcState:
         p, n, N, m = self.p, self.p.links.n, self.p.horizon, self.p.every
         E = p.links.size
-        s = replace(s, plan_u=s.plan_u.copy(), mode=s.mode.copy(), published=s.published.copy(), made=s.made.copy(),
+        s = _evolve(s, plan_u=s.plan_u.copy(), mode=s.mode.copy(), published=s.published.copy(), made=s.made.copy(),
                     assumed=s.assumed.copy(), assumed_info=s.assumed_info.copy(), counts=s.counts.copy(),
                     cost_increases=s.cost_increases.copy(), leader_x=s.leader_x.copy(), leader_u=s.leader_u.copy(),
                     last_cost=s.last_cost.copy(), now=s.now.copy(), ready_at=s.ready_at.copy(),
@@ -410,9 +417,7 @@ class DmpcController:
                 if mode[a, i] == SOLVED:
                     x_des, u_des = x_des_of[a, i - 1], u_des_of[a, i - 1]
                     nb = [s.assumed[b, e_] for e_ in self.neighbour_links[i]]
-                    offsets = [np.array([p.offset[p.links.sender[e_]] - p.offset[i], 0.0, 0.0])
-                               for e_ in self.neighbour_links[i]]
-                    weights = [float(p.links.weight[e_]) for e_ in self.neighbour_links[i]]
+                    offsets, weights = self.neighbour_terms[i]
                     cost[a, i] = objective(plan[a, i], traj[a, i - 1], x_des[:, :N + 1], u_des[:N + 1],
                                            own_assumed[a, i - 1], nb, p.Q, p.R, p.M, p.Nw, weights, offsets, p.P[i])
         # Theorem 2: the sum of J* over the followers that solved at both instants.
@@ -443,30 +448,57 @@ class DmpcController:
     def _apply(self, k: int, own, due: np.ndarray, s: DmpcState) -> DmpcState:
         """The command of every follower at this control instant: the stored input
         u*(k | k_r), or the terminal law on the round's desired trajectory."""
-        p, n = self.p, self.p.links.n
+        p = self.p
         index = (k - s.round_step) // p.every  # (B,) periods since the round's instant
-        rows = np.arange(s.u.shape[0])
-        stored = s.plan_u[rows, :, index] if p.horizon > 0 else None  # (B, n)
-        x_des = s.leader_x[rows, :, :, index]  # (B, n, 3)
-        ii = np.arange(n)
-        xd = x_des.copy()
-        xd[:, :, 0] -= p.offset[None, :]
-        u_des = desired_input(np.tile(p.varsigma, rows.size), p.varsigma[0], x_des[:, :, 2].reshape(-1, 1),
-                              s.leader_u[rows, :, index].reshape(-1, 1)).reshape(rows.size, n)
-        K = p.K[ii]
-        law = (K[:, 0] * (own[..., 0] - xd[..., 0]) + K[:, 1] * (own[..., 1] - xd[..., 1])
-               + K[:, 2] * (own[..., 2] - xd[..., 2]) + u_des)
-        u = np.where(np.isnan(stored), law, stored)
-        u[:, 0] = 0.0
-        mode = np.where(np.isnan(stored), float(TERMINAL), float(STORED))
-        mode = np.where(due[:, None], s.mode, mode)
-        mode[:, 0] = np.nan
-        return replace(s, u=u, mode=mode)
+        u, mode = np.empty(s.u.shape), np.empty(s.mode.shape)
+        _apply_commands(index, s.plan_u, s.leader_x, s.leader_u, _f64(p.offset), _f64(p.varsigma), _f64(p.K),
+                        np.ascontiguousarray(own, dtype=np.float64), due, s.mode, u, mode)
+        return _evolve(s, u=u, mode=mode)
+
+
+@kernel
+def _apply_commands(index, plan_u, leader_x, leader_u, offset, varsigma, K, own, due, previous_mode, u, mode):
+    """Per run b and follower i: u*(k | k_r) where the round's plan has one (mode "stored"),
+    else Lemma 1's terminal law on the leader's plan shifted by the offset, with u_des by
+    (16) (mode "terminal"); a follower that solved at this instant keeps its round's mode.
+    The leader's column is 0 (its command is the engine's) and its mode nan. The
+    expressions are those of the numpy form this replaced, in their order."""
+    n_runs, n = u.shape
+    horizon = plan_u.shape[2]
+    for b in range(n_runs):
+        j = index[b]
+        for i in range(n):
+            stored = plan_u[b, i, j] if horizon > 0 else np.nan
+            if stored == stored:
+                u[b, i], mode[b, i] = stored, STORED
+            else:
+                ratio = varsigma[i] / varsigma[0]
+                u_des = (1.0 - ratio) * leader_x[b, i, 2, j] + ratio * leader_u[b, i, j]
+                xd0 = leader_x[b, i, 0, j] - offset[i]
+                u[b, i] = ((K[i, 0] * (own[b, i, 0] - xd0) + K[i, 1] * (own[b, i, 1] - leader_x[b, i, 1, j]))
+                           + K[i, 2] * (own[b, i, 2] - leader_x[b, i, 2, j])) + u_des
+                mode[b, i] = TERMINAL
+            if due[b]:
+                mode[b, i] = previous_mode[b, i]
+        u[b, 0] = 0.0
+        mode[b, 0] = np.nan
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 def neighbour_links(links: Links, i: int) -> list[int]:
     """The links i <- j of follower i from other followers j (N_i of the paper), in link order."""
     return [int(e) for e in np.flatnonzero((links.receiver == i) & (links.sender != 0))]
+
+
+def _evolve(state: DmpcState, **changes) -> DmpcState:
+    """``dataclasses.replace`` without its __init__ and field checks: a state is evolved
+    a few times every step, and replace cost a tenth of a DMPC run."""
+    new = object.__new__(DmpcState)
+    new.__dict__.update(state.__dict__, **changes)
+    return new
 
 
 def _nan_like(a: np.ndarray) -> np.ndarray:

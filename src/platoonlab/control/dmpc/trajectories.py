@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...core.jit import kernel, maximum, minimum
+from ...core.kernels import kernel, maximum, minimum
 from ...vehicles.dynamics import ForwardEuler
 
 
@@ -65,19 +65,6 @@ def _rollout(T, keep, gain, K, x0, u, x_des, u_des, out):
             out[m, 0, t + 1], out[m, 1, t + 1], out[m, 2, t + 1] = p_, v_, a_
 
 
-@kernel
-def _continue(T, keep, gain, K, start, xd, ud, cont):
-    """cont (M, 3, steps): each pair's terminal-law continuation from start (M, 3), the law
-    acting on xd (M, steps, 3), ud (M, steps) at each step (shifted)."""
-    M, steps = ud.shape
-    for m in range(M):
-        p_, v_, a_ = start[m, 0], start[m, 1], start[m, 2]
-        for t in range(steps):
-            law = _terminal_law(K, m, p_, v_, a_, xd[m, t, 0], xd[m, t, 1], xd[m, t, 2], ud[m, t])
-            p_, v_, a_ = p_ + T * v_, v_ + T * a_, keep[m] * a_ + gain[m] * law
-            cont[m, 0, t], cont[m, 1, t], cont[m, 2, t] = p_, v_, a_
-
-
 def shifted(traj: np.ndarray, q: np.ndarray, T: float, keep: np.ndarray, gain: np.ndarray, K: np.ndarray,
             x_des: np.ndarray, u_des: np.ndarray) -> np.ndarray:
     """The assumed trajectory (23) at the current instant k from one made q periods earlier.
@@ -89,24 +76,32 @@ def shifted(traj: np.ndarray, q: np.ndarray, T: float, keep: np.ndarray, gain: n
     Information older than the horizon (q > N: delays beyond Assumption 4, e.g. an injected
     delay) is continued from traj's last sample for all of its q periods, of which the last
     N + 1 are kept; the law's desired states before k, not sampled, are those at k."""
+    out = np.empty(traj.shape)
+    _shift(float(T), _f64(keep), _f64(gain), _f64(K), _f64(traj), np.ascontiguousarray(q, dtype=np.int64),
+           _f64(x_des), _f64(u_des), out)
+    return out
+
+
+@kernel
+def _shift(T, keep, gain, K, traj, q, x_des, u_des, out):
+    """shifted, one pair at a time: columns q.. of traj, then the terminal law's
+    continuation from traj's last column for q periods, the law acting at period t on the
+    desired sample clip(N - q + t, 0, N); of the continuation the last N + 1 are kept."""
     M, _, n1 = traj.shape
     N = n1 - 1
-    rows = np.arange(M)[:, None]
-    source = np.minimum(q[:, None] + np.arange(n1), N)  # out[:, :, c] = traj[:, :, q + c] while q + c <= N
-    out = np.ascontiguousarray(traj[rows, :, source].transpose(0, 2, 1))
-    steps = int(q.max()) if q.size else 0
-    if steps == 0:
-        return out
-    cols = np.clip(N - q[:, None] + np.arange(steps), 0, N)  # the sample the law acts on at each step
-    xd = x_des[rows, :, cols]  # (M, steps, 3)
-    ud = u_des[rows, cols]
-    cont = np.empty((M, 3, steps))
-    _continue(float(T), _f64(keep), _f64(gain), _f64(K), _f64(traj[:, :, N]), _f64(xd), _f64(ud), cont)
-    t = np.arange(steps)[None, :]
-    live = (t < q[:, None]) & (t >= q[:, None] - N - 1)  # pair m continues for q[m] periods, N + 1 kept
-    pair, t = np.nonzero(live)
-    out[pair, :, N - q[pair] + t + 1] = cont[pair, :, t]
-    return out
+    for m in range(M):
+        qm = q[m]
+        for c in range(n1):
+            src = min(qm + c, N)
+            out[m, 0, c], out[m, 1, c], out[m, 2, c] = traj[m, 0, src], traj[m, 1, src], traj[m, 2, src]
+        p_, v_, a_ = traj[m, 0, N], traj[m, 1, N], traj[m, 2, N]
+        for t in range(qm):
+            col = min(max(N - qm + t, 0), N)
+            law = _terminal_law(K, m, p_, v_, a_, x_des[m, 0, col], x_des[m, 1, col], x_des[m, 2, col], u_des[m, col])
+            p_, v_, a_ = p_ + T * v_, v_ + T * a_, keep[m] * a_ + gain[m] * law
+            if t >= qm - N - 1:
+                c = N - qm + t + 1
+                out[m, 0, c], out[m, 1, c], out[m, 2, c] = p_, v_, a_
 
 
 class LeaderPlan:

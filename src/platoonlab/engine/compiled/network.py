@@ -17,6 +17,7 @@ import numpy as np
 
 from ...core.jit import kernel, maximum, minimum, part, round_half_even
 from ...core.jitable import compiled
+from ...network.delay_kernels import delayed_point
 from ...network.radio.frame import platoon_step
 
 # The frame level's step (network/radio/frame.py): the numpy engine's entry point itself,
@@ -273,13 +274,7 @@ def prescribed_view(pres, payload, ends, history, k, k0, slot_k, dt, view, own_c
         for e in range(n_links):
             column = pres.walk_column[e]
             tau = pres.table[row, e] if column < 0 else pres.walk[column]
-            back = k - tau / dt
-            low = np.floor(back + 1e-9)
-            frac = back - low
-            lo = int(low)
-            hi = min(lo + 1, k)
-            if lo < 0:
-                frac = 0.0
+            lo, hi, frac = delayed_point(k, tau, dt)
             s_lo = ring_slot(max(lo, 0), k, slot_k, depth)
             s_hi = ring_slot(max(hi, 0), k, slot_k, depth)
             for f in range(FIELD_COUNT):
