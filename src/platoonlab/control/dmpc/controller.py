@@ -173,6 +173,7 @@ class DmpcController:
                                 for i in range(1, n)}
         self.problems = {i: make_problem(i, float(params.eps[i])) for i in range(1, n)}
         self.follower_links = np.flatnonzero(~self.from_leader)
+        self._terminal_constants = (_f64(params.offset), _f64(params.varsigma), _f64(params.K))  # of _apply
         # The leader's plan covers the horizon (the paper's leader sends 2N, Remark 5; only N
         # periods ahead of an optimization instant are ever read).
         self.samples = params.leader_plan.samples
@@ -451,7 +452,7 @@ class DmpcController:
         p = self.p
         index = (k - s.round_step) // p.every  # (B,) periods since the round's instant
         u, mode = np.empty(s.u.shape), np.empty(s.mode.shape)
-        _apply_commands(index, s.plan_u, s.leader_x, s.leader_u, _f64(p.offset), _f64(p.varsigma), _f64(p.K),
+        _apply_commands(index, s.plan_u, s.leader_x, s.leader_u, *self._terminal_constants,
                         np.ascontiguousarray(own, dtype=np.float64), due, s.mode, u, mode)
         return _evolve(s, u=u, mode=mode)
 
