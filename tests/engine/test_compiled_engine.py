@@ -142,10 +142,10 @@ def test_without_numba_the_numpy_loop_runs_with_a_warning(monkeypatch):
 def test_many_collisions_are_all_reported_as_the_reference_reports_them(monkeypatch):
     # Followers 0.3 m apart, their actuators spoofed +2 then -2 m/s^2 every 4 s: contact
     # begins and ends every cycle. With room for 4 onsets per run the kernel stops and is
-    # resumed many times to hand them over.
-    from platoonlab.engine.compiled import driver
+    # resumed many times to hand them over (and the numpy loop drains its buffers as often).
+    from platoonlab.core import collisions
 
-    monkeypatch.setattr(driver, "COLLISION_BUFFER", 4)
+    monkeypatch.setattr(collisions, "COLLISION_BUFFER", 4)
     spoof = {"type": "spoofing", "targets": [1, 2], "period": 4.0, "duration": 2.0}
     data = scenario(runs=2, **{"platoon.followers": 2, "spacing.distance": 0.3, "simulation.duration": 60.0,
                                "network.latency": {"type": "constant", "value": 0.0},

@@ -102,16 +102,35 @@ def of_run(c, b):
 @part
 def radar(c, state, step_in_block):
     """Sensors: bumper gap and relative speed to the vehicle ahead, plus noise."""
-    noisy = c.gap_noise.shape[0] > 0
+    radar_into(c.gap, c.rel_speed, c.length, state, c.gap_noise, c.speed_noise, step_in_block, c.gap_std,
+               c.speed_std)
+
+
+@part
+def radar_into(gap, rel_speed, length, state, gap_noise, speed_noise, row, gap_std, speed_std):
+    """The radar of control/sensors.py, written once: vehicle i's bumper gap
+    r_{i-1} - r_i - L_{i-1} and relative speed v_{i-1} - v_i, plus the noise draws of
+    ``row`` (none when the draws are empty), into gap / rel_speed (N,), the leader's left."""
+    noisy = gap_noise.shape[0] > 0
     for i in range(1, state.shape[0]):
-        gap = state[i - 1, POS] - state[i, POS]
-        gap = gap - c.length[i - 1]
+        g = state[i - 1, POS] - state[i, POS]
+        g = g - length[i - 1]
         rel = state[i - 1, SPD] - state[i, SPD]
         if noisy:
-            gap = gap + c.gap_std * c.gap_noise[step_in_block, i - 1]
-            rel = rel + c.speed_std * c.speed_noise[step_in_block, i - 1]
-        c.gap[i] = gap
-        c.rel_speed[i] = rel
+            g = g + gap_std * gap_noise[row, i - 1]
+            rel = rel + speed_std * speed_noise[row, i - 1]
+        gap[i] = g
+        rel_speed[i] = rel
+
+
+@kernel
+def radar_runs(gap, rel_speed, length, states, gap_noise, speed_noise, gap_std, speed_std):
+    """radar_into for every run b of states (B, N, 4), with run b's draws gap_noise[b],
+    speed_noise[b] (B, N - 1), or none where they are empty (0, 0): the numpy engine's radar."""
+    noisy = gap_noise.shape[0] > 0
+    for b in range(states.shape[0]):
+        row = b if noisy else 0
+        radar_into(gap[b], rel_speed[b], length, states[b], gap_noise, speed_noise, row, gap_std, speed_std)
 
 
 @part

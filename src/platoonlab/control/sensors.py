@@ -11,8 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.history import POS, SPD
+from ..core.jitable import FirstTypes, kernel_module
 from ..core.rng import RunKey, RandomStream
+
+NO_DRAWS = np.zeros((0, 0))  # the radar kernel's noise draws of a radar without noise
 
 
 @dataclass(frozen=True)
@@ -38,7 +40,8 @@ class Radar:
 
     def __init__(self, length: np.ndarray, keys: list[RunKey], noise: RadarNoise | None = None):
         n_runs, n = len(keys), length.size
-        self.length_ahead = length[:-1]
+        self.length = np.ascontiguousarray(length, dtype=float)
+        self._measure = None
         self.sensors = Sensors(own=np.zeros((n_runs, n, 4)), gap=np.full((n_runs, n), np.inf),
                                rel_speed=np.zeros((n_runs, n)))
         self.noise = noise if noise is not None and noise.active else None
@@ -53,14 +56,19 @@ class Radar:
         return self.sensors
 
     def measure(self, state: np.ndarray, time: float) -> Sensors:
+        """The radar kernel (plexe_kernels.radar_into, the compiled tick's) on every run."""
         s = self.sensors
         s.own = state
         s.time = time
-        r, v = state[..., POS], state[..., SPD]
-        np.subtract(r[:, :-1], r[:, 1:], out=s.gap[:, 1:])
-        s.gap[:, 1:] -= self.length_ahead
-        np.subtract(v[:, :-1], v[:, 1:], out=s.rel_speed[:, 1:])
+        if self._measure is None:
+            self._measure = FirstTypes(kernel_module("platoonlab.control.plexe_kernels").radar_runs)
         if self.noise is not None:
-            s.gap[:, 1:] += self.noise.gap_std * self.gap_draws.draw()
-            s.rel_speed[:, 1:] += self.noise.speed_std * self.speed_draws.draw()
+            gap_noise, speed_noise = self.gap_draws.draw(), self.speed_draws.draw()
+            gap_std, speed_std = float(self.noise.gap_std), float(self.noise.speed_std)
+        else:
+            gap_noise = speed_noise = NO_DRAWS
+            gap_std = speed_std = 0.0
+        self._measure(s.gap, s.rel_speed, self.length, np.ascontiguousarray(state, dtype=float),
+                      np.ascontiguousarray(gap_noise, dtype=float), np.ascontiguousarray(speed_noise, dtype=float),
+                      gap_std, speed_std)
         return s

@@ -1,9 +1,8 @@
-"""Collision monitoring: bumper gaps every step, checked a block of steps at a time.
+"""Collision monitoring for the numpy engine and a deployed run's log: every step, the
+kernel that the compiled tick inlines (core/collision_kernels.py) checks every run.
 
-Follower i's gap is r_{i-1} - L_{i-1} - r_i; a gap <= 0 is a collision. Gaps are written
-each step into a block buffer (one subtraction) and the block is scanned when full, so
-the smallest gap and every collision onset are exact to the step while the loop does
-no reductions.
+Follower i's gap is r_{i-1} - L_{i-1} - r_i; a gap <= 0 is a collision, reported once at
+its onset; the smallest gap of each follower is kept.
 """
 
 from __future__ import annotations
@@ -12,7 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-BLOCK = 256
+from .collision_kernels import Collisions
+from .jitable import FirstTypes, kernel_module
+
+# Contact onsets a run holds before they are handed over (at least one step's worth).
+COLLISION_BUFFER = 64
 
 
 @dataclass
@@ -23,38 +26,58 @@ class CollisionEvent:
     gap: float  # [m] bumper gap at detection (<= 0)
 
 
-class CollisionMonitor:
-    def __init__(self, n_runs: int, length: np.ndarray, dt: float):
-        self.length_ahead = length[:-1]
-        self.dt = dt
-        self.gaps = np.empty((BLOCK, n_runs, length.size - 1))
-        self.filled = 0
-        self.first_step = 0
-        self.min_gap = np.full((n_runs, length.size - 1), np.inf)  # (B, N-1) [m]
-        self.in_contact = np.zeros((n_runs, length.size - 1), dtype=bool)
-        self.events: list[CollisionEvent] = []
+def empty_collisions(n_runs: int, length: np.ndarray) -> Collisions:
+    """The arrays of :class:`~.collision_kernels.Collisions` for n_runs runs of len(length) vehicles."""
+    n = length.size
+    capacity = max(COLLISION_BUFFER, 2 * (n - 1))
+    return Collisions(length=np.ascontiguousarray(length, dtype=float), min_gap=np.full((n_runs, n - 1), np.inf),
+                      in_contact=np.zeros((n_runs, n - 1), np.bool_), count=np.zeros(n_runs, np.int64),
+                      step=np.zeros((n_runs, capacity), np.int64), vehicle=np.zeros((n_runs, capacity), np.int64),
+                      gap=np.zeros((n_runs, capacity)))
 
-    def record(self, position: np.ndarray) -> None:
-        """Gaps of the (B, N) front positions of the next step."""
-        gap = self.gaps[self.filled]
-        np.subtract(position[:, :-1], position[:, 1:], out=gap)
-        gap -= self.length_ahead
-        self.filled += 1
-        if self.filled == BLOCK:
-            self.flush()
+
+def drain(col: Collisions, onsets: list) -> None:
+    """Move the onsets held in ``col`` to ``onsets`` as (step, run, vehicle, gap), emptying the buffers."""
+    for b in np.flatnonzero(col.count):
+        n = col.count[b]
+        onsets += [(int(s), int(b), int(i), float(g)) for s, i, g in zip(col.step[b, :n], col.vehicle[b, :n],
+                                                                          col.gap[b, :n])]
+        col.count[b] = 0
+
+
+def collision_events(onsets: list, dt: float) -> list[CollisionEvent]:
+    """The events of (step, run, vehicle, gap) onsets, in order of step, run and vehicle."""
+    return [CollisionEvent(run, vehicle, step * dt, gap) for step, run, vehicle, gap in sorted(onsets)]
+
+
+class CollisionMonitor:
+    """Checks every run at every recorded step (``record``, steps 0, 1, ...); ``flush``
+    at the end, then ``min_gap`` (B, N-1) [m] and ``events``."""
+
+    def __init__(self, n_runs: int, length: np.ndarray, dt: float):
+        self.dt = dt
+        self.col = empty_collisions(n_runs, length)
+        self.step = 0
+        self._onsets: list = []
+        self._check = None
+
+    @property
+    def min_gap(self) -> np.ndarray:
+        return self.col.min_gap
+
+    @property
+    def events(self) -> list[CollisionEvent]:
+        return collision_events(self._onsets, self.dt)
+
+    def record(self, state: np.ndarray) -> None:
+        """The (B, N, F) state of the next step (position first)."""
+        col = self.col
+        if col.count.size and col.count.max() + col.min_gap.shape[1] > col.step.shape[1]:
+            drain(col, self._onsets)
+        if self._check is None:
+            self._check = FirstTypes(kernel_module("platoonlab.core.collision_kernels").check_runs)
+        self._check(col, np.ascontiguousarray(state, dtype=float), self.step)
+        self.step += 1
 
     def flush(self) -> None:
-        """Scan the recorded steps: update the minimum gap and collect collision onsets."""
-        if not self.filled:
-            return
-        block = self.gaps[: self.filled]
-        np.minimum(self.min_gap, block.min(axis=0), out=self.min_gap)
-        contact = block <= 0.0
-        if contact.any():
-            before = np.concatenate([self.in_contact[None], contact[:-1]])
-            for s, b, i in zip(*np.nonzero(contact & ~before)):
-                self.events.append(CollisionEvent(int(b), int(i) + 1, (self.first_step + s) * self.dt,
-                                                  float(block[s, b, i])))
-        self.in_contact = contact[-1].copy()
-        self.first_step += self.filled
-        self.filled = 0
+        drain(self.col, self._onsets)

@@ -158,7 +158,7 @@ def sim_result(model, col: Collected):
     states = col.states[:, None]  # (K+1, 1, N, 4): one run
     monitor = CollisionMonitor(1, model.vehicles.length, model.grid.dt)
     for k in range(states.shape[0]):
-        monitor.record(states[k, ..., POS])
+        monitor.record(states[k])
     monitor.flush()
     link_records = {name: values[:, None] for name, values in col.records.items()}
     link_records["generation_step"] = np.where(col.gen >= 0, col.gen, np.nan).astype(float)[:, None]

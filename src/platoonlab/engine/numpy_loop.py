@@ -9,8 +9,9 @@ step (the newest command a vehicle has actuated when it samples its beacon).
 Two loops over this one specification (docs/engine.md): :func:`simulate_numpy`, with
 numpy over (B, N) and (B, E) arrays, and the compiled tick (:mod:`platoonlab.engine.compiled`,
 Numba), one run at a time. Both run the same law and integrator kernels (control/*_kernels.py,
-vehicles/plant_kernels.py); the network, radar and recording around them are written in each,
-in the same order, and tests hold the two together to the last bit.
+vehicles/plant_kernels.py), radar, prescribed-delay read and collision check; the beacon
+view, payload attacks and recording are written in each, in the same order, and tests hold
+the two together to the last bit.
 """
 
 from __future__ import annotations
@@ -92,7 +93,7 @@ def simulate_numpy(model: Model, keys: list[RunKey], progress: Callable[[int], N
         u_raw = u.copy() if takes_raw else u  # only a plant with its own command path needs it
         u = integrator.command(state, u)  # saturation, as the integrator's vehicle applies it
 
-        collisions.record(state[..., POS])
+        collisions.record(state)
         if k % every == 0:
             row = k // every
             states[row] = state

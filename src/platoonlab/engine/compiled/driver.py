@@ -24,7 +24,7 @@ from ...control import plexe_kernels as plexe
 from ...control import resilient_kernels as resilient
 from ...control.sensors import Radar
 from ...core.arrays import link_ends, owned
-from ...core.collisions import CollisionEvent
+from ...core.collisions import collision_events, drain, empty_collisions
 from ...core.history import FIELDS
 from ...core.jit import separately_cached
 from ...core.model import Model, SimResult
@@ -33,13 +33,12 @@ from ...network.beacons import BeaconConfig
 from ...network.prescribed import PrescribedDelays
 from ...vehicles import plant_kernels as plant
 from . import laws, records
-from .loop import Collisions, Recording, run_block
+from .loop import Recording, run_block
 from .network import FALSIFICATION, REPLAY, Beacons, FrameRun, Payload, Prescribed, View
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
 
 
 SLICES_PER_THREAD = 8  # of a batch's runs, for each block
-COLLISION_BUFFER = 64  # contact onsets a run holds before the kernel stops to hand them over
 
 
 def cores() -> int:
@@ -120,12 +119,7 @@ class CompiledRun:
         self.payload = self._payload(payload, links)
 
         self.u = np.zeros((B, N))
-        capacity = max(COLLISION_BUFFER, 2 * (N - 1))  # at least one step's worth of onsets
-        self.collisions = Collisions(
-            length=owned(veh.length), min_gap=np.full((B, N - 1), np.inf),
-            in_contact=np.zeros((B, N - 1), np.bool_), count=np.zeros(B, np.int64),
-            step=np.zeros((B, capacity), np.int64), vehicle=np.zeros((B, capacity), np.int64),
-            gap=np.zeros((B, capacity)))
+        self.collisions = empty_collisions(B, veh.length)
         self.events: list[tuple[int, int, int, float]] = []
         R = grid.record_steps.size
         self.record_names = tuple(getattr(controller, "link_records", ()))
@@ -291,16 +285,11 @@ class CompiledRun:
             done.result()
 
     def _collect_collisions(self) -> None:
-        col = self.collisions
-        for b in np.flatnonzero(col.count):
-            n = col.count[b]
-            self.events += [(int(s), int(b), int(i), float(g))
-                            for s, i, g in zip(col.step[b, :n], col.vehicle[b, :n], col.gap[b, :n])]
-            col.count[b] = 0
+        drain(self.collisions, self.events)
 
     def _result(self) -> SimResult:
         grid = self.model.grid
-        events = [CollisionEvent(run, vehicle, step * self.dt, gap) for step, run, vehicle, gap in sorted(self.events)]
+        events = collision_events(self.events, self.dt)
         rec = self.recording
         # The result's axes are (time, run, ...): views of the run-first recording.
         return SimResult(time=grid.record_steps * self.dt, states=rec.states.transpose(1, 0, 2, 3),

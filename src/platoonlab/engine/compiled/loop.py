@@ -15,8 +15,9 @@ from __future__ import annotations
 from collections import namedtuple
 
 from ...control import adaptive_kernels, envelope_kernels, plexe_kernels, resilient_kernels
+from ...core.collision_kernels import check_collisions, collisions_of_run
 from ...core.history import CTL
-from ...core.jit import kernel, minimum, part
+from ...core.jit import kernel, part
 from ...vehicles import plant_kernels
 from . import adaptive as adaptive_commands
 from . import laws as law_kernels
@@ -26,35 +27,10 @@ from .network import (beacon_view, beacons_of_run, frame_beacons, payload_of_run
 # every: recording period [steps]; states (B, R, N, 4), age (B, R, E), link_records (B, R, Q, E)
 # and link_flat, its (B, R, Q E) view; vehicle_records (B, R, P, N).
 Recording = namedtuple("Recording", "every states age link_records link_flat vehicle_records")
-# Onsets of contact (bumper gap <= 0) of run b: count[b] of them in step/vehicle/gap[b, :].
-Collisions = namedtuple("Collisions", "length min_gap in_contact count step vehicle gap")
-
-
-@kernel
-def collisions_of_run(col, b):
-    return Collisions(col.length, col.min_gap[b], col.in_contact[b], col.count[b:b + 1], col.step[b],
-                      col.vehicle[b], col.gap[b])
-
-
 @kernel
 def recording_of_run(rec, b):
     return Recording(rec.every, rec.states[b], rec.age[b], rec.link_records[b], rec.link_flat[b],
                      rec.vehicle_records[b])
-
-
-@part
-def check_collisions(col, state, k):
-    """CollisionMonitor.record for one step of one run: smallest gap and each onset of contact."""
-    for i in range(1, state.shape[0]):
-        gap = state[i - 1, 0] - state[i, 0]
-        gap = gap - col.length[i - 1]
-        col.min_gap[i - 1] = minimum(col.min_gap[i - 1], gap)
-        contact = gap <= 0.0
-        if contact and not col.in_contact[i - 1]:
-            n = col.count[0]
-            col.step[n], col.vehicle[n], col.gap[n] = k, i, gap
-            col.count[0] = n + 1
-        col.in_contact[i - 1] = contact
 
 
 @part
