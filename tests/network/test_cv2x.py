@@ -204,9 +204,9 @@ def event_platoon(runs: int, duration: float = 4.0, **changes) -> dict:
                                    "channel": {"type": "cv2x", "level": "event", "density": 100.0}}, **changes})
 
 
-def test_event_level_runs_on_the_numpy_loop_and_accounts_for_every_beacon():
+def test_event_level_runs_on_the_compiled_tick_and_accounts_for_every_beacon():
     result = run(event_platoon(runs=2))
-    assert result.engine == "numpy"  # asked for compiled: the sidelink's event level has no kernel
+    assert result.engine == "compiled"  # network/cv2x/platoon.platoon_step, called from the tick
     s = result.radio
     np.testing.assert_array_equal(s.sent - s.delivered, s.errors.sum(axis=1))
     assert s.sent.min() == 2 * 40 and (s.delivered > 0).all()
@@ -231,6 +231,27 @@ def test_event_level_batch_equals_single_runs():
     np.testing.assert_array_equal(both.states, np.concatenate([one[0].states, one[1].states], axis=1))
     np.testing.assert_array_equal(both.age, np.concatenate([one[0].age, one[1].age], axis=1))
     assert (both.radio.delivered < both.radio.sent).any()  # losses happened
+
+
+@pytest.mark.parametrize("channel", [{}, {"mode": "nr-mode2", "scs_khz": 60}])
+def test_event_level_compiled_equals_the_numpy_loop(channel):
+    """One statement of the event level (cv2x/platoon.platoon_step), both engines: the same states,
+    ages, counts, errors and latency samples to the last bit, with losses of every kind."""
+    data = event_platoon(runs=2, duration=3.0)
+    data["network"]["channel"].update(channel, density=200.0)
+    compiled = run(data)
+    data["simulation"]["engine"] = "numpy"
+    reference = run(data)
+    assert (compiled.engine, reference.engine) == ("compiled", "numpy")
+    np.testing.assert_array_equal(compiled.states, reference.states)
+    np.testing.assert_array_equal(compiled.age, reference.age)
+    a, b = compiled.radio, reference.radio
+    for name in ("sent", "delivered", "distance_sum", "errors", "run_pdr"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.busy_time == b.busy_time and a.level == b.level == "event"
+    for x, y in zip(a.latency_samples, b.latency_samples):
+        np.testing.assert_array_equal(x, y)
+    assert (a.errors[:, :4].sum(axis=0) > 0).sum() >= 3  # half-duplex, sensing, collisions ... happened
 
 
 def test_event_level_needs_whole_subframes():

@@ -38,11 +38,8 @@ COMPILED_INTEGRATORS = ("zoh", "zoh-linear", "euler", "plexe-euler", "plexe-ball
 
 def can_run(model) -> bool:
     """The compiled tick can run ``model``: a compiled controller and integrator, and
-    Numba importable (and no channel that runs on the numpy loop only: the C-V2X sidelink's
-    event level)."""
-    radio = getattr(model.network, "radio", None)
-    if radio is not None and getattr(radio, "kind", "80211p") == "cv2x" and radio.level == "event":
-        return False
+    Numba importable (every channel runs on it, the 802.11p frame level and the C-V2X
+    sidelink's event level included)."""
     return has_kernel(model.controller) and model.integrator in COMPILED_INTEGRATORS and numba_available()
 
 

@@ -34,7 +34,7 @@ from ...network.prescribed import PrescribedDelays
 from ...vehicles import plant_kernels as plant
 from . import laws, records
 from .loop import Collisions, Recording, run_block
-from .network import FALSIFICATION, REPLAY, Beacons, FrameRun, Payload, Prescribed, View
+from .network import FALSIFICATION, REPLAY, Beacons, FrameRun, Payload, Prescribed, SidelinkRun, View
 from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
 
 
@@ -149,17 +149,26 @@ class CompiledRun:
         self.fresh = np.zeros((B, E), np.int64)
         # 802.11p: beacons sent and delivered per link, and the distances they were sent over.
         self.radio_counts = (np.zeros((B, E), np.int64), np.zeros((B, E), np.int64), np.zeros((B, E)))
-        # The frame level: the numpy engine's medium arrays, one FrameRun per run (each has
-        # its own numpy Generator, so the kernel takes one run per call).
+        # The frame level (802.11p) or the event level (C-V2X sidelink): the numpy engine's
+        # medium arrays, one FrameRun or SidelinkRun per run (each has its own numpy
+        # Generator, so the kernel takes one run per call).
         self.medium = self.frame_runs = None
         if self.beacon_plan is not None and self.beacon_plan.frame:
-            from ...network.radio.frame import PlatoonMedium
-
             config = model.network
-            self.medium = medium = PlatoonMedium(config.radio, config.phase_steps, config.period_steps, links, keys,
-                                                 dt, N, K, *self.radio_counts)
-            self.frame_runs = [FrameRun(medium.states[b], medium.phy, medium.rngs[b], medium.platoon, medium.runs[b],
-                                        np.zeros(1, np.int64)) for b in range(B)]
+            if config.radio.level == "event":
+                from ...network.cv2x.platoon import PlatoonSidelink
+
+                self.medium = medium = PlatoonSidelink(config.radio, config.phase_steps, config.period_steps, links,
+                                                       keys, dt, N, K, *self.radio_counts)
+                self.frame_runs = [SidelinkRun(medium.states[b], medium.params, medium.rngs[b], medium.platoon,
+                                               medium.runs[b], np.zeros(1, np.int64)) for b in range(B)]
+            else:
+                from ...network.radio.frame import PlatoonMedium
+
+                self.medium = medium = PlatoonMedium(config.radio, config.phase_steps, config.period_steps, links,
+                                                     keys, dt, N, K, *self.radio_counts)
+                self.frame_runs = [FrameRun(medium.states[b], medium.phy, medium.rngs[b], medium.platoon,
+                                            medium.runs[b], np.zeros(1, np.int64)) for b in range(B)]
 
     # ------------------------------------------------------------------ set-up helpers
     @staticmethod
@@ -324,8 +333,9 @@ class CompiledRun:
         if self.medium is not None:
             for run in self.frame_runs:
                 check(int(run.fault[0]))
-            return RadioStats("frame", sent.sum(0), delivered.sum(0), distance.sum(0), None,
-                              self.medium.latency_samples(), self.medium.busy_time(), observed,
+            errors = self.medium.error_counts() if hasattr(self.medium, "error_counts") else None
+            return RadioStats(plan.radio.level, sent.sum(0), delivered.sum(0), distance.sum(0), None,
+                              self.medium.latency_samples(), self.medium.busy_time(), observed, errors,
                               run_pdr=pdr_of_runs(sent, delivered))
         return RadioStats("analytical", sent.sum(0), delivered.sum(0), distance.sum(0), plan.latency_hist, [],
                           plan.rho * observed, observed, run_pdr=pdr_of_runs(sent, delivered))

@@ -74,7 +74,8 @@ def run_block(first_run, last_run, k0, stop, n_steps, dt, next_step, history, en
               payload, adaptive, resilient, plexe, law, plant, zoh, lag, envelope, u, collisions, recording, medium):
     """Advance runs [first_run, last_run) from next_step[b] up to step ``stop`` (excluded).
 
-    ``medium``: the frame level's medium of the one run given (network.FrameRun), else None.
+    ``medium``: the medium of the one run given (network.FrameRun: 802.11p's frame level;
+    network.SidelinkRun: the C-V2X event level), else None.
 
     A run stops early, with next_step[b] at the step it did not start, when its collision
     buffer could overflow during that step; the caller empties it and calls again.

@@ -15,13 +15,18 @@ from collections import namedtuple
 
 import numpy as np
 
+from numba.extending import overload
+
 from ...core.jit import kernel, maximum, minimum, part, round_half_even
 from ...core.jitable import compiled
+from ...network.cv2x.platoon import platoon_step as sidelink_platoon_step
 from ...network.radio.frame import platoon_step
 
-# The frame level's step (network/radio/frame.py): the numpy engine's entry point itself,
-# so the two engines share one compilation and one cache entry of the medium.
+# The frame level's step (network/radio/frame.py) and the sidelink event level's
+# (network/cv2x/platoon.py): the numpy engine's entry points themselves, so the two engines
+# share one compilation and one cache entry of each medium.
 frame_step = compiled(platoon_step, True)
+sidelink_step = compiled(sidelink_platoon_step, True)
 
 FIELD_COUNT = 4  # position, speed, acceleration, control (core.history.FIELDS)
 
@@ -54,6 +59,9 @@ Beacons = namedtuple("Beacons", "phase_start phase_links sending_phase beacon_in
 # its radio (Phy), the run's numpy Generator, the platoon's and the run's arrays
 # (network/radio/frame.Platoon, Run); fault[0]: the medium's last fault (0: none).
 FrameRun = namedtuple("FrameRun", "state phy rng platoon run fault")
+# The C-V2X sidelink at the event level, one run: its kernel.State, kernel.Params, the run's
+# numpy Generator, the platoon's and the run's arrays (network/cv2x/platoon.Platoon, Run).
+SidelinkRun = namedtuple("SidelinkRun", "state params rng platoon run fault")
 # shift >= 0: every link delayed by exactly ``shift`` steps (a copy from history);
 # otherwise tau = table[k, e] (table[0, e] if it has one row: constant delays), or the
 # random walk walk[b, walk_column[e]] where >= 0, moved at step k by the uniforms
@@ -232,14 +240,36 @@ def beacon_view(beacons, payload, ends, history, k, k0, slot_k, dt, view, need_a
             view.age[e] = (k - fresh[e]) * dt
 
 
+def medium_step(medium, k, position, pending):
+    """Step k of one run's medium, chosen by its class (as Python: NUMBA_DISABLE_JIT); 0 or a fault."""
+    if isinstance(medium, SidelinkRun):
+        sidelink_step(medium.state, medium.params, medium.rng, medium.platoon, medium.run, k, position, pending)
+        return 0
+    return frame_step(medium.state, medium.phy, medium.rng, medium.platoon, medium.run, k, position, pending)
+
+
+@overload(medium_step)
+def _medium_step(medium, k, position, pending):
+    """medium_step compiled: the class of the medium's tuple picks the step at compile time."""
+    if medium.instance_class is SidelinkRun:
+        def impl(medium, k, position, pending):
+            sidelink_step(medium.state, medium.params, medium.rng, medium.platoon, medium.run, k, position, pending)
+            return 0
+        return impl
+
+    def impl(medium, k, position, pending):
+        return frame_step(medium.state, medium.phy, medium.rng, medium.platoon, medium.run, k, position, pending)
+    return impl
+
+
 @part
 def frame_beacons(medium, beacons, state, k, slot_k):
-    """The frame level's step k: the medium takes the beacons of step k (the positions
-    of ``state``) and runs to t_{k+1}, writing its arrivals into ``pending``
-    (network/radio/frame.platoon_step, as the numpy engine does); the links with an arrival
-    at step k then join the slot's queue, in link order, for beacon_view to deliver."""
-    status = frame_step(medium.state, medium.phy, medium.rng, medium.platoon, medium.run, k, state[:, 0],
-                          beacons.pending)
+    """The medium's step k (802.11p's frame level, the sidelink's event level): it takes the
+    beacons of step k (the positions of ``state``) and runs to t_{k+1}, writing its arrivals
+    into ``pending`` (network/radio/frame.platoon_step, network/cv2x/platoon.platoon_step, as
+    the numpy engine does); the links with an arrival at step k then join the slot's queue,
+    in link order, for beacon_view to deliver."""
+    status = medium_step(medium, k, state[:, 0], beacons.pending)
     if status != 0:
         medium.fault[0] = status
     for e in range(beacons.pending.shape[0]):

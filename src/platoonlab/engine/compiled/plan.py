@@ -46,9 +46,10 @@ class BeaconPlan:
         self.phase_links = owned(np.argsort(self.phase, kind="stable"), np.uint64)  # see network.View
         self.phase_start = owned(np.searchsorted(self.phase[self.phase_links], np.arange(self.period + 1)), np.int64)
         self.radio = config.radio
-        # 802.11p at the frame level: the medium decides each beacon as the tick runs
-        # (network/radio/frame.py, platoon_step), no link sends through the plan.
-        self.frame = self.radio is not None and self.radio.level == "frame"
+        # 802.11p at the frame level and the C-V2X sidelink's event level: the medium decides
+        # each beacon as the tick runs (network/radio/frame.py, network/cv2x/platoon.py:
+        # platoon_step), no link sends through the plan.
+        self.frame = self.radio is not None and self.radio.level in ("frame", "event")
         if self.frame:
             self.phase_links = np.zeros(0, np.uint64)
             self.phase_start = np.zeros(self.period + 1, np.int64)
