@@ -83,9 +83,15 @@ def network_of(sc: JunctionScenario, n: int, base) -> BeaconConfig:
     grid = TimeGrid.build(sc.simulation.dt, sc.simulation.duration, sc.simulation.record_period)
     links = Links.from_adjacency(np.ones((n, n)) - np.eye(n))
     try:
-        return beacon_network(sc.network, links, grid, base)
+        config = beacon_network(sc.network, links, grid, base)
     except InputError as exc:
         raise exc.located(field="network") from None
+    if config.radio is not None and config.radio.level in ("frame", "event"):
+        # The medium's stations (and the sidelink's background traffic) stand on one road; the
+        # junction's vehicles drive on four (their distances: junction/crossing.route_points).
+        raise InputError(f"the junction runs a radio channel at its analytical level only, not "
+                         f"\"{config.radio.level}\" (its vehicles are on crossing roads)", field="network.channel.level")
+    return config
 
 
 def check_junction(loaded) -> None:

@@ -105,6 +105,7 @@ class CrossingResult:
     flagged: np.ndarray | None = None  # (R, B, E) j in M_i
     engaged: np.ndarray | None = None  # (R, B, E) link i <- j has engaged (junction/detection.py)
     ca_times: np.ndarray | None = None  # (B, N, 2) CA entry and exit [s], exact between steps (nan: never)
+    radio: object = None  # a radio channel's counts (network/radio/stats.RadioStats), None without one
 
     @property
     def x(self) -> np.ndarray:
@@ -146,7 +147,8 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
     payload, channel, _ = split_attacks(attacks or [])
     network = BeaconNetwork(beacons, links, keys, dt, state, K,
                             PayloadAttacks(payload, links.sender, keys, dt) if payload else None,
-                            ChannelAttacks(channel, links.receiver, keys, dt, K) if channel else None)
+                            ChannelAttacks(channel, links.receiver, keys, dt, K) if channel else None,
+                            coordinates=route_points([veh.route for veh in vehicles], s_in))
     history = StateHistory(network.history_depth, state)
     state = history.slot(0)
 
@@ -240,7 +242,17 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
     return CrossingResult(np.array(rec) * dt, out["s"], out["v"], out["a"], out["rank"].astype(int), vehicles,
                           junction, coordinated, links, list(attacks or []),
                           detection if detector is not None else None, out.get("epsilon"), out.get("flagged"),
-                          out.get("engaged"), ca_times)
+                          out.get("engaged"), ca_times,
+                          network.radio_stats() if hasattr(network, "radio_stats") else None)
+
+
+def route_points(routes: list[Route], s_in: np.ndarray):
+    """x (B, N) relative to each vehicle's CA entry -> its point on its route (B, N, 2) [m]: where a
+    radio channel takes the distance between two vehicles on different arms."""
+    def points(x: np.ndarray) -> np.ndarray:
+        s = x + s_in
+        return np.stack([route.point(s[:, i]) for i, route in enumerate(routes)], axis=1)
+    return points
 
 
 def _crossings(ca_times, t, dt, x, v, x_new, v_new, thresholds) -> None:

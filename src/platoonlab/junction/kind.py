@@ -114,7 +114,7 @@ class JunctionKind(ScenarioKind):
     def execute(self, loaded, progress=None, sink=None, runs: range | None = None) -> Execution:
         from .run import crossing_table, detection_table, execute_junction, occupancy_rows, vehicles_table
 
-        self.build(loaded)
+        radio = self.build(loaded).network.radio
         output = execute_junction(loaded, progress, runs)
         sc = loaded.scenario
         first = 0 if runs is None else runs.start
@@ -134,7 +134,12 @@ class JunctionKind(ScenarioKind):
                    f"  conflicts {m['conflicts']}, min crossing gap {_num(m.get('min_crossing_gap'))} s, "
                    f"mean delay {_num(m.get('mean_delay'))} s"]
         manifest = {"control": sc.control.type, "n_vehicles": [len(r.vehicles) for r in output.results],
-                    "baseline": "baseline" in tables}
+                    "baseline": "baseline" in tables,
+                    "channel": "stochastic" if radio is None else f"{getattr(radio, 'kind', '80211p')} {radio.level}"}
+        if "network" in metrics:
+            pdr = [link["pdr"] for link in metrics["network"]["links"] if link["pdr"] is not None]
+            summary.append(f"  beacons delivered: {min(pdr):.3f}-{max(pdr):.3f} per link, channel busy ratio "
+                           f"{_num(metrics['network']['busy_ratio'])}")
         return Execution(manifest, metrics, {}, summary, output.elapsed, result=output,
                          per_run=per_run_values(metrics["per_run"]))
 
@@ -150,10 +155,17 @@ class JunctionKind(ScenarioKind):
 
         runs = (load_json(Path(run_dir) / "manifest.json") or {}).get("runs")
         crossing = read_crossing(run_dir)
+        from ..report.radio import pdr_figure, write_pdr_plot
+
         figures = build_figures(run_dir, scenario_name(Path(run_dir)), runs) + crossing_figures(crossing)
+        pdr = pdr_figure(Path(run_dir))  # a radio channel's PDR against distance
+        figures += [pdr] if pdr is not None else []
         written = [write_figures(Path(run_dir) / "plots", figures)]
         page_draws = tuple(Path(f["png"]).name for f in figures if f.get("png")) if interactive else ()
         written += write_plots(run_dir, static=static, page_draws=page_draws, crossing=crossing)
+        if pdr is None or static or not interactive:
+            png = write_pdr_plot(Path(run_dir))  # also removes a stale one
+            written += [png] if png is not None else []
         return written
 
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
@@ -196,6 +208,10 @@ class JunctionKind(ScenarioKind):
         covered = {f.path for f in interactive if f.path}
         out = [Figure(f"plots/{name}", caption + note) for name, caption in CAPTIONS.items()
                if not name.startswith("animation.") and (plots / name).is_file() and f"plots/{name}" not in covered]
+        if (plots / "pdr.png").is_file() and "plots/pdr.png" not in covered:
+            from ..report.radio import CAPTION
+
+            out.append(Figure("plots/pdr.png", CAPTION))
         return animation + interactive + out
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pyarrow as pa
 
 from ..core.rng import RunKey
+from ..network.outputs import network_metrics
 from ..core.timegrid import TimeGrid
 from ..scenario.build import attack_models
 from ..scenario.load import LoadedScenario
@@ -35,6 +36,7 @@ def execute_junction(loaded: LoadedScenario, progress=None, runs: range | None =
     every = max(1, int(round(sim.record_period / sim.dt)))
     start = time.perf_counter()
     results, baselines, per_run = [], [], []
+    radio = None
     keys = [RunKey(sc.seed, b) for b in (range(sc.runs) if runs is None else runs)]
     for done, key in enumerate(keys, 1):
         vehicles = vehicles_of(sc, junction, key)
@@ -52,9 +54,14 @@ def execute_junction(loaded: LoadedScenario, progress=None, runs: range | None =
         results.append(res)
         baselines.append(base)
         per_run.append(crossing_metrics(res, base))
+        if res.radio is not None:  # beacons delivered / sent over every link of the run (a campaign's pdr)
+            per_run[-1]["pdr"] = float(res.radio.run_pdr[0])
+            radio = res.radio if radio is None else radio.merge(res.radio)
         if progress is not None:
             progress(done, len(keys))
     metrics = _aggregate(per_run)
+    if radio is not None:  # the coordinated crossings' channel (the baseline's beacons steer nothing)
+        metrics["network"] = network_metrics(radio, net.radio, results[0].links.receiver, results[0].links.sender)
     return JunctionOutput(loaded, results, baselines, metrics, time.perf_counter() - start)
 
 

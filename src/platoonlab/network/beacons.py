@@ -92,11 +92,13 @@ class BeaconNetwork:
         return super().__new__(cls)
 
     def __init__(self, config: BeaconConfig, links: Links, keys: list[RunKey], dt: float, initial: np.ndarray,
-                 n_steps: int, payload_attacks=None, channel_attacks=None):
+                 n_steps: int, payload_attacks=None, channel_attacks=None, coordinates=None):
         """initial: (B, N, F) state at step 0, which every receiver knows at start.
 
         payload_attacks / channel_attacks: :mod:`platoonlab.attacks` applied to the copies
-        received / to the channel's decisions."""
+        received / to the channel's decisions. ``coordinates``: positions (B, N) [m] -> points
+        (B, N, 2) [m] where the vehicles are not on one line (the junction's roads); a radio
+        channel then takes distances between those points (without it: |x_j - x_i|)."""
         self.links = links
         self.dt = dt
         self.period = config.period_steps

@@ -246,14 +246,9 @@ class PlatoonKind(ScenarioKind):
         if extra is not None:
             metrics["controller"] = extra(result)
         if radio is not None:
-            metrics["network"] = radio.links(model.links.receiver, model.links.sender)
-            kind = getattr(model.network.radio, "kind", "80211p")
-            if kind == "cv2x":
-                from ..network.cv2x.stats import annotate
+            from ..network.outputs import network_metrics
 
-                annotate(metrics["network"], model.network.radio, radio)
-            elif kind != "80211p":  # 4G/5G Uu: the same entries
-                metrics["network"]["channel"] = kind
+            metrics["network"] = network_metrics(radio, model.network.radio, model.links.receiver, model.links.sender)
         overall = metrics["overall"]
         summary = [f"{sc.name}: simulated {sc.runs} x {steps} steps in {elapsed:.2f} s"
                    + (f" ({-(-len(keys) // chunk)} chunks of {chunk} runs)" if chunk < len(keys) else ""),

@@ -23,8 +23,10 @@ from .stats import RadioStats, pdr_of_runs
 
 
 class RadioBeaconNetwork(BeaconNetwork):
-    def __init__(self, config, links, keys, dt, initial, n_steps, payload_attacks=None, channel_attacks=None):
+    def __init__(self, config, links, keys, dt, initial, n_steps, payload_attacks=None, channel_attacks=None,
+                 coordinates=None):
         radio = config.radio
+        self.coordinates = coordinates
         self.radio, self.links, self.dt, self.n_steps = radio, links, dt, n_steps
         self.period = config.period_steps
         self.payload_attacks, self.channel_attacks = payload_attacks, channel_attacks
@@ -46,6 +48,8 @@ class RadioBeaconNetwork(BeaconNetwork):
             self.groups = dict(draws.groups(radio, config.phase_steps, self.period, links, keys, dt, N))
             self.stats.latency_hist = np.zeros((N, draws.latency_bins(radio)), np.int64)
             self.medium = None
+        elif coordinates is not None:  # the medium's stations stand on one line
+            raise ValueError(f"the {radio.level} level needs vehicles on one road (no coordinates)")
         elif radio.level == "event":  # the C-V2X sidelink's event level (network/cv2x/platoon.py)
             from ..cv2x.platoon import PlatoonSidelink
 
@@ -73,7 +77,7 @@ class RadioBeaconNetwork(BeaconNetwork):
             delivered = np.ones(delay.shape, dtype=bool)
             if self.channel_attacks is not None:
                 delivered, delay = self.channel_attacks.apply(delivered, delay, np.array([k]), edges, f"phase{phase}")
-            distance = np.abs(position[:, self.links.sender[edges]] - position[:, self.links.receiver[edges]])
+            distance = self._distances(position, edges)
             ok = delivered[0] & (u[0] < self.table.at(distance))
             self.stats.sent[:, edges] += 1
             self.stats.distance_sum[:, edges] += distance
@@ -81,6 +85,14 @@ class RadioBeaconNetwork(BeaconNetwork):
             draws.add_latencies(self.stats.latency_hist, group.senders, latency)
             runs, cols = np.nonzero(ok)
             self.pending[runs, edges[cols], (k + delay[0][runs, cols]) % self.history_depth] = k
+
+    def _distances(self, position: np.ndarray, edges: np.ndarray) -> np.ndarray:
+        """(B, len(edges)) [m] between each link's sender and receiver at ``position`` (B, N)."""
+        sender, receiver = self.links.sender[edges], self.links.receiver[edges]
+        if self.coordinates is None:
+            return np.abs(position[:, sender] - position[:, receiver])
+        xy = self.coordinates(position)
+        return np.hypot(*np.moveaxis(xy[:, sender] - xy[:, receiver], -1, 0))
 
     def step(self, k: int, history: StateHistory) -> BeaconView:
         self._send(k, history.slot(k)[..., POS])
