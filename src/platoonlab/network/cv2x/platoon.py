@@ -23,7 +23,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ...core.jitable import compiled, jitable
+from ...core.jitable import FirstTypes, compiled, jitable
 from . import kernel
 from .kernel import OK, subframe
 from .params import SidelinkMode4
@@ -133,8 +133,8 @@ class PlatoonSidelink:
 
     def step(self, k: int, position: np.ndarray, pending: np.ndarray) -> None:
         """The numpy engine's step k: every run's sidelink (positions (B, N) [m], pending (B, E, depth))."""
-        if self._step is None:
-            self._step = compiled(platoon_step)
+        if self._step is None:  # typed once: its namedtuples hold ~40 arrays (core/jitable.FirstTypes)
+            self._step = FirstTypes(compiled(platoon_step))
         for b in range(len(self.runs)):
             self._step(self.states[b], self.params, self.rngs[b], self.platoon, self.runs[b], k,
                        np.ascontiguousarray(position[b]), pending[b])
