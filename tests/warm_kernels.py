@@ -6,8 +6,8 @@ three workers (and the subprocesses of the CLI and golden tests) would each comp
 same kernels at the same time, since none finds another's on disk before it is written:
 the medium of the 802.11p frame level alone took ~90 s in three workers at once. Here two
 processes (one per core) compile them apart: every built-in for one second of simulated
-time on each engine it runs on, and the frame level's stand-alone experiment; the tests
-then load the machine code from disk.
+time on each engine it runs on, the frame level's stand-alone experiment and the C-V2X
+sidelink's event level (no built-in runs it); the tests then load the machine code from disk.
 
 Not a test: a built-in that fails here is reported on one line and left to the suite.
 """
@@ -24,6 +24,9 @@ SHARES = 2
 # Built-ins whose kernels take longest to compile (the frame-level medium): one process
 # takes them first, so the two do not compile the same medium at once.
 HEAVY = ("cacc-sinusoid-80211p-frame", "cacc-sinusoid-80211p-50-background")
+# Kernels no built-in compiles: the sidelink's event level (its medium in the tick, and the step
+# the numpy loop calls), warmed by the other process.
+EXTRA = (("cacc-sinusoid-lte-mode4", ["network.channel.level=event"]),)
 
 
 def shares(names: list[str]) -> list[list[str]]:
@@ -35,7 +38,7 @@ def shares(names: list[str]) -> list[list[str]]:
     return out
 
 
-def warm(names: list[str], frame_experiment: bool) -> None:
+def warm(names: list[str], frame_experiment: bool, extra=()) -> None:
     from platoonlab.run.pipeline import execute
     from platoonlab.scenario.load import load
 
@@ -46,8 +49,8 @@ def warm(names: list[str], frame_experiment: bool) -> None:
         for model in ("threshold", "nist"):
             line_experiment(Radio80211p(level="frame", error_model=model), 2, 700.0, 10.0, 1.0, seed=7,
                             offsets=[0.0, 0.05])
-    for name in names:
-        sets = ["runs=1", "simulation.duration=1"]
+    for name, more in [(n, []) for n in names] + list(extra):
+        sets = ["runs=1", "simulation.duration=1", *more]
         try:
             loaded = [load(name, sets)]
             if type(loaded[0].scenario).__name__ == "Scenario":  # a platoon: the numpy loop too
@@ -61,7 +64,7 @@ def warm(names: list[str], frame_experiment: bool) -> None:
 def main() -> int:
     if sys.argv[1:2] == ["--share"]:
         share = int(sys.argv[2])
-        warm(sys.argv[3:], frame_experiment=share == 0)
+        warm(sys.argv[3:], frame_experiment=share == 0, extra=EXTRA if share == 1 else ())
         return 0
     sys.path.insert(0, str(ROOT))
     from platoonlab.scenario.load import library_names

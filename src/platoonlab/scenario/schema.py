@@ -407,7 +407,7 @@ class ChannelCv2xSpec(Strict):
     level: Literal["analytical", "event"] = Field(
         "analytical", description="analytical: per-link PDR(d) of the Gonzalez-Martin et al. model; event: "
                                   "semi-persistent scheduling slot by slot with background traffic at "
-                                  "`density` (numpy engine)")
+                                  "`density` (both engines; platoons only)")
     tx_power_dbm: float = Field(20.0, ge=-10.0, le=33.0, description="transmit power [dBm]")
     frequency_ghz: float = Field(5.91, gt=0.0, le=100.0, description="carrier [GHz]")
     pathloss: Literal["winner-b1", "highway", "free-space"] = Field(

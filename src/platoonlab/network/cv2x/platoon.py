@@ -3,7 +3,7 @@
 
 :func:`platoon_step` is one step of one run: the numpy engine calls it compiled, run by run, from
 :class:`PlatoonSidelink`; the compiled tick calls the same entry point from its loop
-(engine/compiled/network.py, ``medium_beacons``). Each run has its own numpy Generator (stream
+(engine/compiled/network.py, ``medium_step``). Each run has its own numpy Generator (stream
 ``beacon/cv2x-event``: a batch of runs equals the runs one by one), drawn from by the subframe kernel
 (kernel.py) in its documented order; nothing else here draws.
 
