@@ -151,12 +151,11 @@ class JunctionKind(ScenarioKind):
         from ..report.interactive import write_figures
         from ..report.junction_figures import build_figures
         from ..report.page import load_json
+        from ..report.radio import pdr_figure, write_pdr_plot
         from ..report.reduce import scenario_name
 
         runs = (load_json(Path(run_dir) / "manifest.json") or {}).get("runs")
         crossing = read_crossing(run_dir)
-        from ..report.radio import pdr_figure, write_pdr_plot
-
         figures = build_figures(run_dir, scenario_name(Path(run_dir)), runs) + crossing_figures(crossing)
         pdr = pdr_figure(Path(run_dir))  # a radio channel's PDR against distance
         figures += [pdr] if pdr is not None else []
