@@ -1,10 +1,11 @@
 """The built-in manoeuvre scenarios (scenario/library/*.toml, ``kind = "manoeuvre"``) as
-loop set-ups: join-back, leave-middle, split, each nominal and at 10 % loss."""
+loop set-ups: join-back, join-middle, leave-middle, split, merge, platoon-lane-change, each
+nominal and at 10 % loss."""
 
 from __future__ import annotations
 
 NAMES = ("join-back", "join-back-lossy", "join-middle", "join-middle-lossy", "leave-middle", "leave-middle-lossy", "split",
-         "split-lossy")
+         "split-lossy", "merge", "merge-lossy", "platoon-lane-change", "platoon-lane-change-lossy")
 
 
 def builtin(name: str, overrides=()):

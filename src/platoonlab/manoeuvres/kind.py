@@ -31,17 +31,32 @@ def setup_of(sc):
     sim, p, veh = sc.simulation, sc.platoon, sc.vehicle
     n_p = p.vehicles
     gap = sc.controller.spacing + veh.length
-    position = np.concatenate([-np.arange(n_p) * gap, [o.position for o in sc.others]])
+    # Platoon 0, then the further platoons (each a chain from its leader), then the others.
+    position, lane, speed = [-np.arange(n_p) * gap], [np.full(n_p, p.lane)], [np.full(n_p, p.speed)]
+    pred, lead = [np.arange(n_p) - 1], [np.zeros(n_p, np.int64)]
+    first = n_p
+    for q, rp in enumerate(sc.platoons):
+        if rp.lane >= sc.road.lanes:
+            raise InputError(f"lane {rp.lane} is not on a road of {sc.road.lanes} lanes", field=f"platoons[{q}].lane")
+        m = rp.vehicles
+        position.append(rp.position - np.arange(m) * gap)
+        lane.append(np.full(m, rp.lane))
+        speed.append(np.full(m, rp.speed))
+        pred.append(np.concatenate([[-1], first + np.arange(m - 1)]))
+        lead.append(np.full(m, first, np.int64))
+        first += m
+    n_o = len(sc.others)
+    position = np.concatenate(position + [np.array([o.position for o in sc.others], float)])
     n = position.size
-    lane = np.concatenate([np.full(n_p, p.lane), [o.lane for o in sc.others]]).astype(np.int64)
+    lane = np.concatenate(lane + [np.array([o.lane for o in sc.others], np.int64)]).astype(np.int64)
     for q, o in enumerate(sc.others):
         if o.lane >= sc.road.lanes:
             raise InputError(f"lane {o.lane} is not on a road of {sc.road.lanes} lanes", field=f"others[{q}].lane")
     if p.lane >= sc.road.lanes:
         raise InputError(f"lane {p.lane} is not on a road of {sc.road.lanes} lanes", field="platoon.lane")
-    speed = np.concatenate([np.full(n_p, p.speed), [o.speed for o in sc.others]])
-    pred = np.concatenate([np.arange(n_p) - 1, np.full(n - n_p, -1)])
-    lead = np.concatenate([np.zeros(n_p, np.int64), np.full(n - n_p, -1)])
+    speed = np.concatenate(speed + [np.array([o.speed for o in sc.others], float)])
+    pred = np.concatenate(pred + [np.full(n_o, -1)]).astype(np.int64)
+    lead = np.concatenate(lead + [np.full(n_o, -1)]).astype(np.int64)
     dt = sim.dt
     steps = int(round(sim.duration / dt))
     every = 1 if sim.record_period is None else max(1, int(round(sim.record_period / dt)))
@@ -51,7 +66,8 @@ def setup_of(sc):
         cruise=speed.copy(), length=np.full(n, veh.length), lag=np.full(n, veh.lag), u_min=np.full(n, veh.u_min),
         u_max=np.full(n, veh.u_max), leader_speed=np.full(steps + 1, p.speed), leader_accel=np.zeros(steps + 1),
         loss=sc.network.loss, latency=sc.network.latency, beacon_period=sc.network.period,
-        manoeuvres=tuple(Manoeuvre(m.type, m.at, m.vehicle, leader=0, behind=m.behind) for m in sc.manoeuvres),
+        manoeuvres=tuple(Manoeuvre(m.type, m.at, m.vehicle, leader=m.vehicle if m.type == "lane-change" else 0,
+                                               behind=m.behind, lane=m.lane) for m in sc.manoeuvres),
         road=Road(**sc.road.model_dump()), laws=Laws(spacing=c.spacing, c1=c.c1, xi=c.xi, omega_n=c.omega_n,
                                                     approach_extra_speed=c.approach_extra_speed,
                                                     join_distance=c.join_distance),
@@ -95,7 +111,8 @@ def timeseries_table(result, first_run: int):
 
 class ManoeuvreKind(ScenarioKind):
     name = "manoeuvre"
-    summary = "a CACC platoon on a road with lanes that vehicles join, leave or split, over the beacon channel"
+    summary = ("a CACC platoon on a road with lanes that vehicles join, leave or split, that merges or changes lane, "
+               "over the beacon channel")
     commands = frozenset({"run", "validate", "report"})
     required_files = ("metrics.json", "timeseries.parquet", "scenario.toml")
 

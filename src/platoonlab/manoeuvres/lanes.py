@@ -84,12 +84,14 @@ def radar(position: np.ndarray, speed: np.ndarray, y: np.ndarray, length: np.nda
 
 
 def target_lane_safe(ego: np.ndarray, target: np.ndarray, position: np.ndarray, speed: np.ndarray,
-                     y: np.ndarray, length: np.ndarray, road: Road) -> np.ndarray:
+                     y: np.ndarray, length: np.ndarray, road: Road, coop_with: np.ndarray | None = None) -> np.ndarray:
     """Eq. (4) of docs/manoeuvres.md, for the (B,) ego vehicles moving into the (B,) target lanes.
 
     Every vehicle j != ego whose lateral extent overlaps the target lane's centre band is
     checked: ahead, gap >= s0 + h_lc v_ego and no closing below s0 within T at constant
-    speeds; behind, gap >= s0 + h_lc v_j and the same. Returns (B,) bool.
+    speeds; behind, gap >= s0 + h_lc v_j and the same. ``coop_with`` (B, N) bool: the
+    vehicles j checked with h_lc = 0 (the ego's own platoon, whose CACC keeps the gap).
+    Returns (B,) bool.
     """
     runs = np.arange(position.shape[0])
     r_i, v_i = position[runs, ego], speed[runs, ego]
@@ -99,6 +101,8 @@ def target_lane_safe(ego: np.ndarray, target: np.ndarray, position: np.ndarray, 
     gap_ahead = position - length[None, :] - r_i[:, None]
     gap_behind = r_i[:, None] - length[ego][:, None] - position
     s0, h, T = road.safe_standstill, road.safe_time_gap, road.change_duration
+    if coop_with is not None:
+        h = np.where(coop_with, 0.0, h)
     ok_ahead = (gap_ahead >= s0 + h * v_i[:, None]) & (gap_ahead + (speed - v_i[:, None]) * T >= s0)
     ok_behind = (gap_behind >= s0 + h * speed) & (gap_behind + (v_i[:, None] - speed) * T >= s0)
     ok = np.where(ahead, ok_ahead, ok_behind)

@@ -97,6 +97,9 @@ class _Run:
         # leader while it opens the gap (their CACC would hold the leader's speed otherwise).
         self.leader_override = np.full((n_runs, n), -1, np.int64)
         self.cooperative = np.zeros((n_runs, n), bool)  # its lane change checks the target lane with h_lc = 0
+        # A vehicle of a platoon changing lane as a whole: h_lc = 0 to its own platoon only.
+        self.platoon_change = np.zeros((n_runs, n), bool)
+        self.lane_orders = {m.leader: m.lane for m in setup.manoeuvres if m.kind == "lane-change"}
         self.pred_gap = np.full((n_runs, n), np.inf)
         self.gap = np.full((n_runs, n), np.inf)
 
@@ -128,6 +131,22 @@ class _Run:
     def follows_joiner(self):
         return (self.opening_joiner >= 0) & (self.pred == self.opening_joiner)
 
+    def follower_of_known(self, b: int, vehicle: int) -> int:
+        """The vehicle that follows ``vehicle`` in the formation ``vehicle`` knows (-1: none)."""
+        pred, lead = self.formations.of(b, self.version[b, vehicle])
+        behind = np.flatnonzero((pred == vehicle) & (lead == lead[vehicle]))
+        return int(behind[0]) if behind.size else -1
+
+    def last_member(self, b: int, leader: int) -> int:
+        return members(*self.formations.of(b, self.version[b, leader]), leader)[-1]
+
+    def ordered_lane(self, b, i) -> np.ndarray:
+        """The target lane of the lane change of each (b, i)'s platoon."""
+        return np.array([self.lane_orders[int(self.lead[bb, ii])] for bb, ii in zip(b, i)], np.int64)
+
+    def lane_change_started(self):
+        return self.platoon_change & ((self.change == MOVING) | (self.change == FINISHED))
+
     def follower_of(self, b: int, vehicle: int) -> int:
         pred, lead = self.formations.of(b)
         return int(np.flatnonzero((pred == vehicle) & (lead == lead[vehicle]))[0])
@@ -158,6 +177,12 @@ class _Run:
             self.cooperative[b, i] = True
             self.approach_front[b, i] = -1
 
+    def platoon_change_begins(self, where, lane) -> None:
+        """Vehicles of a platoon changing lane: into ``lane`` once eq. (4) holds."""
+        self.target_lane[where] = lane
+        self.change[where] = WAITING
+        self.platoon_change[where] = True
+
     def opening_begins(self, where) -> None:
         for b, i in zip(*np.nonzero(where)):
             self.opening_joiner[b, i] = next(j for j, p in self.middle.items() if p == self.pred[b, i])
@@ -187,6 +212,10 @@ class _Run:
         opener stops opening."""
         self.approach_front[where] = -1
         self.opening_ends(where & (self.opening_joiner >= 0))
+        stays = where & self.platoon_change & (self.change == WAITING)  # a lane change not begun: cancelled
+        if stays.any():
+            self.change[stays] = NO_CHANGE
+            self.target_lane[stays] = lane_of(self.y[stays], self.setup.road)
 
     # The loop's own steps.
     def adopt(self, heard: np.ndarray, k: int, state: np.ndarray) -> None:
@@ -215,12 +244,18 @@ class _Run:
             ego = np.full(runs.size, i)
             ok = np.empty(runs.size, bool)
             # A joiner into a gap its platoon opened for it: no time gap to the cooperating vehicles.
+            whole = self.platoon_change[runs, i]
             for coop, check_road in ((False, road), (True, replace(road, safe_time_gap=0.0))):
-                part = self.cooperative[runs, i] == coop
+                part = (self.cooperative[runs, i] == coop) & ~whole
                 if part.any():
                     r = runs[part]
                     ok[part] = target_lane_safe(ego[part], self.target_lane[r, i], state[r, :, POS],
                                                 state[r, :, SPD], self.y[r], self.setup.length, check_road)
+            if whole.any():
+                r = runs[whole]
+                own = self.lead[r] == self.lead[r, i][:, None]
+                ok[whole] = target_lane_safe(ego[whole], self.target_lane[r, i], state[r, :, POS], state[r, :, SPD],
+                                             self.y[r], self.setup.length, road, coop_with=own)
             go = runs[ok]
             self.change[go, i] = MOVING
             self.change_t0[go, i] = t

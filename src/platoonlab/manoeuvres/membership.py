@@ -104,3 +104,13 @@ def split(pred: np.ndarray, lead: np.ndarray, at: int) -> tuple[np.ndarray, np.n
     lead[behind] = at
     pred[at] = -1
     return pred, lead
+
+
+def merge(pred: np.ndarray, lead: np.ndarray, rear: int, leader: int) -> tuple[np.ndarray, np.ndarray]:
+    """The platoon led by ``rear`` behind the last member of ``leader``'s, as one platoon of
+    ``leader`` (PLEXE MergeAtBack's new formation: the front's, then the rear's in order)."""
+    pred, lead = pred.copy(), lead.copy()
+    last = members(pred, lead, leader)[-1]
+    lead[lead == rear] = leader
+    pred[rear] = last
+    return pred, lead

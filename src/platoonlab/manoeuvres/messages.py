@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-NONE, REQUEST, ACCEPT, IN_POSITION, COMMIT, DONE, ABORT, LEAVE, LEFT, SPLIT, OPEN_GAP, GAP_READY = range(12)
+NONE, REQUEST, ACCEPT, IN_POSITION, COMMIT, DONE, ABORT, LEAVE, LEFT, SPLIT, OPEN_GAP, GAP_READY, LANE_CHANGE = range(13)
 NAMES = ("none", "request", "accept", "in-position", "commit", "done", "abort", "leave", "left", "split", "open-gap",
-         "gap-ready")
+         "gap-ready", "lane-change")
 TYPE, TO, VERSION = range(3)
 
 

@@ -45,7 +45,7 @@ def manoeuvre_metrics(result: ManoeuvreResult, band: float = 0.1) -> list[dict[s
         out.append({
             "success": success,
             "duration": np.where(success, (done - start) * dt, np.nan),
-            "messages": result.sent[:, m.vehicle] + result.sent[:, m.leader],
+            "messages": result.sent[:, m.vehicle] + (result.sent[:, m.leader] if m.leader != m.vehicle else 0),
             "min_gap": result.min_gap.copy(),
             "collisions": result.collisions.copy(),
             "peak_decel": np.maximum(-accel.min(axis=0), 0.0),

@@ -14,18 +14,20 @@ import numpy as np
 from . import membership as fm
 from . import messages as msg
 
-# Phases. J_ joiner, L_ leader, X_ leaver, S_ the vehicle a platoon splits at.
+# Phases. J_ joiner (a merge's rear leader too), L_ leader, X_ leaver, S_ the vehicle a
+# platoon splits at, F_ the vehicle opening a gap, P_ a vehicle of a platoon changing lane.
 (IDLE, J_REQUEST, J_APPROACH, J_IN_POSITION, J_DONE, L_WAIT_POSITION, L_WAIT_DONE, ABORTING, X_REQUEST, X_CHANGING,
- X_LEFT, L_WAIT_LEFT, L_SPLIT, S_DONE, L_OPEN_GAP, F_OPENING, F_READY, J_MERGING) = range(18)
+ X_LEFT, L_WAIT_LEFT, L_SPLIT, S_DONE, L_OPEN_GAP, F_OPENING, F_READY, J_MERGING, P_WAIT, P_ORDER, P_LAST, P_DONE,
+ L_WAIT_LANES) = range(23)
 PHASES = ("idle", "j-request", "j-approach", "j-in-position", "j-done", "l-wait-position", "l-wait-done", "aborting",
           "x-request", "x-changing", "x-left", "l-wait-left", "l-split", "s-done", "l-open-gap", "f-opening", "f-ready",
-          "j-merging")
+          "j-merging", "p-wait", "p-order", "p-last", "p-done", "l-wait-lanes")
 # What each phase's beacons carry (addressed to the machine's peer).
 CARRIES = np.array([msg.NONE, msg.REQUEST, msg.NONE, msg.IN_POSITION, msg.DONE, msg.ACCEPT, msg.COMMIT, msg.ABORT,
                     msg.LEAVE, msg.NONE, msg.LEFT, msg.ACCEPT, msg.SPLIT, msg.DONE, msg.OPEN_GAP, msg.NONE,
-                    msg.GAP_READY, msg.NONE])
+                    msg.GAP_READY, msg.NONE, msg.NONE, msg.LANE_CHANGE, msg.NONE, msg.DONE, msg.NONE])
 # Phases whose machine waits for its peer; the others end on their own deadline.
-LINGER = (J_DONE, ABORTING, S_DONE)
+LINGER = (J_DONE, ABORTING, S_DONE, P_DONE)
 IS_LINGER = np.isin(np.arange(len(PHASES)), LINGER)  # phase -> bool, a lookup instead of np.isin per step
 
 
@@ -43,6 +45,7 @@ class Supervisor:
         self.aborted = np.full((n_runs, len(manoeuvres)), -1, np.int64)
         self.of_vehicle = {m.vehicle: q for q, m in enumerate(manoeuvres)}
         self.middle = {m.vehicle: m.behind for m in manoeuvres if m.kind == "join-middle"}  # joiner -> behind
+        self.merging = {m.vehicle for m in manoeuvres if m.kind == "merge"}  # rear platoons' leaders
         self.joiner_of: dict[tuple[int, int], int] = {}  # (run, leader) -> the joiner whose gap opens
         self.steps = {name: int(round(getattr(timeouts, name) / dt)) for name in ("reply", "position", "join", "linger")}
         self.sent = np.zeros((n_runs, n), np.int64)  # beacons sent carrying a manoeuvre message
@@ -84,10 +87,14 @@ class Supervisor:
         for q, m in enumerate(self.manoeuvres):
             if self.start[q] != k:
                 continue
-            if m.kind in ("join-back", "join-middle"):
+            if m.kind in ("join-back", "join-middle", "merge"):
                 self._go((slice(None), m.vehicle), J_REQUEST, s["reply"], k, m.leader)
             elif m.kind == "leave":
                 self._go((slice(None), m.vehicle), X_REQUEST, s["reply"], k, m.leader)
+            elif m.kind == "lane-change":  # the leader first, each follower on its predecessor's order
+                for b in range(ph.shape[0]):
+                    self._go((b, m.vehicle), P_WAIT, s["position"], k, ctx.follower_of_known(b, m.vehicle))
+                ctx.platoon_change_begins((slice(None), m.vehicle), m.lane)
             else:  # split: the leader commits at once, then waits for S to confirm
                 for b in range(ph.shape[0]):
                     ctx.commit(b, m.leader, *fm.split(*ctx.formations.of(b), m.vehicle))
@@ -129,7 +136,8 @@ class Supervisor:
             joiner = int(peer[b, i])
             if joiner in self.middle:
                 continue
-            ctx.commit(b, i, *fm.join_back(*ctx.formations.of(b), joiner, i))
+            formed = fm.merge if joiner in self.merging else fm.join_back
+            ctx.commit(b, i, *formed(*ctx.formations.of(b), joiner, i))
         if w.any():
             b, i = np.nonzero(w)
             to_middle = np.array([int(j) in self.middle for j in peer[w]])
@@ -192,6 +200,37 @@ class Supervisor:
         w = (ph == L_SPLIT) & (from_peer == msg.DONE)
         if w.any():
             self._outcome(np.nonzero(w)[0], peer[w], self.done)
+        self._go(w, IDLE, 0, k)
+
+        # Whole-platoon lane change, front to back: a vehicle whose lateral move has begun
+        # orders its follower (LANE_CHANGE in every beacon until its move ends); the last one
+        # tells the leader (DONE), who ends the manoeuvre.
+        ordered = (ph == IDLE) & (box[runs_n, np.arange(ph.shape[1])[None, :], np.maximum(ctx.pred, 0)]
+                                  == msg.LANE_CHANGE) & (ctx.pred >= 0)
+        if ordered.any():
+            b, i = np.nonzero(ordered)
+            self._go((b, i), P_WAIT, s["position"], k, ctx.lead[b, i])
+            ctx.platoon_change_begins((b, i), ctx.ordered_lane(b, i))
+        w = (ph == P_WAIT) & ctx.lane_change_started()
+        if w.any():
+            b, i = np.nonzero(w)
+            follower = np.array([ctx.follower_of_known(bb, ii) for bb, ii in zip(b, i)], np.int64)
+            last = follower < 0
+            self._go((b[~last], i[~last]), P_ORDER, s["position"], k, follower[~last])
+            self._go((b[last], i[last]), P_LAST, s["position"], k, ctx.lead[b[last], i[last]])
+        done_moving = ctx.out_of_lane()
+        w = (ph == P_ORDER) & done_moving
+        if w.any():
+            leading = w & ctx.is_leader()
+            self._go(w & ~leading, IDLE, 0, k)
+            b, i = np.nonzero(leading)  # the leader waits for the last vehicle's DONE
+            self._go((b, i), L_WAIT_LANES, s["position"], k,
+                     np.array([ctx.last_member(bb, ii) for bb, ii in zip(b, i)], np.int64))
+        w = (ph == P_LAST) & done_moving
+        self._go(w, P_DONE, s["linger"], k)
+        w = (ph == L_WAIT_LANES) & (from_peer == msg.DONE)
+        if w.any():
+            self._outcome(*np.nonzero(w), self.done)
         self._go(w, IDLE, 0, k)
 
         # An abort heard from the peer ends a waiting machine; an expired one aborts (or,

@@ -9,20 +9,23 @@ import numpy as np
 from ..core.errors import InputError
 from .lanes import Road
 
-KINDS = ("join-back", "join-middle", "leave", "split")
+KINDS = ("join-back", "join-middle", "leave", "split", "merge", "lane-change")
 
 
 @dataclass(frozen=True)
 class Manoeuvre:
     """kind: one of KINDS; at: when the initiating vehicle starts it [s]; vehicle: the
-    joiner, the leaver, or the vehicle the platoon splits at; leader: the platoon's leader
-    (join-back: the platoon to join); behind: join-middle's vehicle the joiner is to follow."""
+    joiner, the leaver, the vehicle the platoon splits at, the rear platoon's leader (merge)
+    or the leader of the platoon changing lane; leader: the platoon's leader (join, merge:
+    the platoon to join; lane-change: ``vehicle`` itself); behind: join-middle's vehicle the
+    joiner is to follow; lane: lane-change's target lane."""
 
     kind: str
     at: float
     vehicle: int
     leader: int = 0
     behind: int = -1
+    lane: int = -1
 
 
 @dataclass(frozen=True)
@@ -126,6 +129,15 @@ class Setup:
                                      field=f"{where}.behind")
             if m.kind in ("join-back", "join-middle") and self.lead0[m.vehicle] != -1:
                 raise InputError(f"vehicle {m.vehicle} is already in a platoon", field=f"{where}.vehicle")
+            if m.kind == "merge" and (self.lead0[m.vehicle] != m.vehicle or m.vehicle == m.leader):
+                raise InputError(f"vehicle {m.vehicle} leads no platoon behind platoon {m.leader}",
+                                 field=f"{where}.vehicle")
+            if m.kind == "lane-change":
+                if self.lead0[m.vehicle] != m.vehicle or np.count_nonzero(self.lead0 == m.vehicle) < 2:
+                    raise InputError(f"vehicle {m.vehicle} leads no platoon of two or more", field=f"{where}.vehicle")
+                if not 0 <= m.lane < self.road.lanes or m.lane == self.lane[m.vehicle]:
+                    raise InputError(f"lane {m.lane} is not another lane of a road of {self.road.lanes} lanes",
+                                     field=f"{where}.lane")
             if m.kind in ("leave", "split") and (self.lead0[m.vehicle] != m.leader or m.vehicle == m.leader):
                 raise InputError(f"vehicle {m.vehicle} is not a follower of platoon {m.leader}",
                                  field=f"{where}.vehicle")

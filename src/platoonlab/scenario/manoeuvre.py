@@ -1,7 +1,8 @@
 """Manoeuvre scenarios (``kind = "manoeuvre"``): the pydantic schema (docs/manoeuvres.md).
 
-A CACC platoon on a road with lanes, other vehicles outside it, and the manoeuvres
-(join at the back, leave, split) that change it during the run.
+A CACC platoon on a road with lanes, further platoons behind it, other vehicles outside
+any platoon, and the manoeuvres (join at the back or in the middle, leave, split, merge,
+whole-platoon lane change) that change it during the run.
 """
 
 from __future__ import annotations
@@ -48,6 +49,14 @@ class ControllerSpec(Strict):
                                          "while the gap opens (PLEXE joindemo: 2 x 5 m) [m]")
 
 
+class RearPlatoonSpec(Strict):
+    vehicles: int = Field(ge=1, description="vehicles of this platoon, its leader first, numbered after the "
+                          "platoons before it")
+    position: float = Field(description="its leader's front bumper relative to platoon 0's leader's at t = 0 [m]")
+    speed: PositiveFloat = Field(description="everyone's speed at t = 0, and its leader's cruise speed [m/s]")
+    lane: int = Field(0, ge=0, description="its lane")
+
+
 class OtherVehicle(Strict):
     lane: int = Field(ge=0, description="its lane at t = 0")
     position: float = Field(description="front bumper relative to the platoon leader's at t = 0 [m]")
@@ -61,10 +70,12 @@ class NetworkSpec(Strict):
 
 
 class ManoeuvreSpec(Strict):
-    type: Literal["join-back", "join-middle", "leave", "split"]
+    type: Literal["join-back", "join-middle", "leave", "split", "merge", "lane-change"]
     at: NonNeg = Field(description="when it starts [s]")
-    vehicle: int = Field(ge=0, description="the joiner, the leaver, or the vehicle the platoon splits at")
+    vehicle: int = Field(ge=0, description="the joiner, the leaver, the vehicle the platoon splits at, the leader "
+                         "of the rear platoon that merges, or the leader of the platoon that changes lane")
     behind: int = Field(-1, description="join-middle: the member the joiner is to follow")
+    lane: int = Field(-1, description="lane-change: the platoon's target lane")
 
 
 class TimeoutSpec(Strict):
@@ -80,7 +91,10 @@ class ManoeuvreScenario(ScenarioHeader):
     platoon: PlatoonSpec
     vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
-    others: list[OtherVehicle] = Field(default_factory=list, description="vehicles outside the platoon, numbered after it")
+    platoons: list[RearPlatoonSpec] = Field(default_factory=list, description="further platoons (a merge's rear "
+                                            "one), numbered after platoon 0, their leaders on ACC at their cruise speed")
+    others: list[OtherVehicle] = Field(default_factory=list, description="vehicles outside any platoon, numbered "
+                                       "after the platoons")
     network: NetworkSpec = Field(default_factory=NetworkSpec)
     manoeuvres: list[ManoeuvreSpec] = Field(min_length=1)
     timeouts: TimeoutSpec = Field(default_factory=TimeoutSpec)
