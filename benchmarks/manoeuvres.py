@@ -1,6 +1,6 @@
 """Manoeuvre figures (issue 28): every manoeuvre built-in over many seeds, and the loop's speed.
 
-    .venv/bin/python benchmarks/manoeuvres.py [--runs 100] [--repeat 3]
+    .venv/bin/python benchmarks/manoeuvres.py [--runs 100] [--repeat 3] [--only NAME ...]
 
 Part 1: per built-in (nominal and 10 % loss), how many runs complete the manoeuvre,
 abort, collide; the smallest gap; the duration; the manoeuvre messages sent; the peak
@@ -31,13 +31,13 @@ from platoonlab.manoeuvres.fixed import fixed_model
 from platoonlab.manoeuvres.metrics import manoeuvre_metrics
 
 
-def outcomes(runs: int) -> list[dict]:
+def outcomes(runs: int, names=NAMES) -> list[dict]:
     rows = []
     print("| built-in | runs | completed | aborted | collision runs | min gap [m] | duration [s] median (min-max) "
           "| messages median | peak decel [m/s^2] | peak jerk [m/s^3] | others' spacing error [m] | settle [s] median (max) "
           "| wall [s] |")
     print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|---:|")
-    for name in NAMES:
+    for name in names:
         start = time.perf_counter()
         result = simulate(builtin(name), run_keys(2028, runs))
         wall = time.perf_counter() - start
@@ -105,11 +105,15 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--skip-speed", action="store_true")
     parser.add_argument("--skip-outcomes", action="store_true")
+    parser.add_argument("--only", nargs="+", choices=NAMES, help="these built-ins' outcomes (the others' are kept)")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "manoeuvres.json")
     args = parser.parse_args()
     out = json.loads(args.out.read_text()) if args.out.is_file() else {}  # a skipped part keeps its last figures
     if not args.skip_outcomes:
-        out["outcomes"] = outcomes(args.runs)
+        rows = outcomes(args.runs, args.only or NAMES)
+        fresh = {row["builtin"] for row in rows}
+        kept = [row for row in out.get("outcomes", []) if row["builtin"] not in fresh]
+        out["outcomes"] = sorted(kept + rows, key=lambda row: NAMES.index(row["builtin"]))
     if not args.skip_speed:
         out["speed"] = speed(args.runs, args.repeat)
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -80,3 +80,18 @@ def test_join_middle_needs_a_member_with_a_follower(tmp_path):
     path.write_text(text + "behind = 2\n")  # vehicle 2 is the platoon's last
     result = runner.invoke(app, ["run", str(path), "--out", str(tmp_path / "out")])
     assert result.exit_code == 2 and "manoeuvres[0].behind" in result.stderr and "join-back" in result.stderr
+
+
+@pytest.mark.parametrize("extra, tail, field", [
+    ("", "lane = 5\n", "manoeuvres[0].lane"),  # lane-change off the road
+    ("[[platoons]]\nvehicles = 2\nposition = -60.0\nspeed = 25.0\nlane = 3\n", "lane = 1\n", "platoons[0].lane"),
+])
+def test_bad_lane_changes_and_platoons_exit_2_naming_the_field(tmp_path, extra, tail, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(SCENARIO.format(type="lane-change", at=1.0, vehicle=0, others=extra) + tail)
+    out = tmp_path / "runs" / "out"
+    result = runner.invoke(app, ["run", str(path), "--out", str(out)])
+    assert result.exit_code == 2
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and field in lines[0], lines
+    assert not out.exists()
