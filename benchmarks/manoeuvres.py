@@ -6,6 +6,10 @@ Part 1: per built-in (nominal and 10 % loss), how many runs complete the manoeuv
 abort, collide; the smallest gap; the duration; the manoeuvre messages sent; the peak
 deceleration and jerk of the manoeuvring vehicle; the others' largest spacing error.
 
+Part 1b (``--attacks``): every attack built-in (forged manoeuvre messages), with the
+protocol's checks on and off: runs in which a forged message was refused, the manoeuvre's
+outcome, collision runs, the smallest gap.
+
 Part 2: speed of the manoeuvre loop (join-back-lossy: 5 vehicles, a join during the run)
 against references in the same process: the same loop without the manoeuvre, and the
 same 5 vehicles as one fixed L-P-F CACC platoon on both fixed engines (numpy reference and
@@ -26,7 +30,8 @@ import numpy as np
 
 from platoonlab.core.rng import run_keys
 from platoonlab.engine import simulate as simulate_fixed
-from platoonlab.manoeuvres import NAMES, builtin, simulate
+from platoonlab.manoeuvres import ATTACK_NAMES, NAMES, builtin, simulate
+from platoonlab.manoeuvres.setup import Defenses
 from platoonlab.manoeuvres.fixed import fixed_model
 from platoonlab.manoeuvres.metrics import manoeuvre_metrics
 
@@ -61,6 +66,31 @@ def outcomes(runs: int, names=NAMES) -> list[dict]:
         print(f"| {name} | {runs} | {row['completed']} | {row['aborted']} | {row['collision_runs']} | "
               f"{row['min_gap']:.2f} | {dur} | {row['messages_median']:.0f} | {row['peak_decel']:.2f} | "
               f"{row['peak_jerk']:.2f} | {row['others_spacing_error']:.3f} | {settle} | {wall:.0f} |", flush=True)
+    return rows
+
+
+def attacks(runs: int) -> list[dict]:
+    rows = []
+    print("| built-in | checks | runs | forged refused (runs) | refused per run (mean) | completed | aborted "
+          "| collision runs | min gap [m] | wall [s] |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name in ATTACK_NAMES:
+        for checks in (True, False):
+            setup = dataclasses.replace(builtin(name), defenses=dataclasses.replace(builtin(name).defenses,
+                                                                                     checks=checks))
+            start = time.perf_counter()
+            result = simulate(setup, run_keys(2028, runs))
+            wall = time.perf_counter() - start
+            row = {"builtin": name, "checks": checks, "runs": runs,
+                   "refused_runs": int((result.first_rejected >= 0).sum()),
+                   "refused_mean": float(result.rejected.mean()), "completed": int((result.done[:, 0] >= 0).sum()),
+                   "aborted": int((result.aborted[:, 0] >= 0).sum()),
+                   "collision_runs": int((result.collisions > 0).sum()), "min_gap": float(result.min_gap.min()),
+                   "wall_s": wall}
+            rows.append(row)
+            print(f"| {name} | {'on' if checks else 'off'} | {runs} | {row['refused_runs']} | {row['refused_mean']:.1f} "
+                  f"| {row['completed']} | {row['aborted']} | {row['collision_runs']} | {row['min_gap']:.2f} "
+                  f"| {wall:.0f} |", flush=True)
     return rows
 
 
@@ -105,16 +135,19 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--skip-speed", action="store_true")
     parser.add_argument("--skip-outcomes", action="store_true")
+    parser.add_argument("--attacks", action="store_true", help="part 1b only: the attack built-ins")
     parser.add_argument("--only", nargs="+", choices=NAMES, help="these built-ins' outcomes (the others' are kept)")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "manoeuvres.json")
     args = parser.parse_args()
     out = json.loads(args.out.read_text()) if args.out.is_file() else {}  # a skipped part keeps its last figures
-    if not args.skip_outcomes:
+    if args.attacks:
+        out["attacks"] = attacks(args.runs)
+    elif not args.skip_outcomes:
         rows = outcomes(args.runs, args.only or NAMES)
         fresh = {row["builtin"] for row in rows}
         kept = [row for row in out.get("outcomes", []) if row["builtin"] not in fresh]
         out["outcomes"] = sorted(kept + rows, key=lambda row: NAMES.index(row["builtin"]))
-    if not args.skip_speed:
+    if not args.skip_speed and not args.attacks:
         out["speed"] = speed(args.runs, args.repeat)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2) + "\n")

@@ -16,9 +16,9 @@ runner = CliRunner()
 
 
 def test_every_manoeuvre_builtin_is_in_the_library():
-    from platoonlab.manoeuvres import NAMES
+    from platoonlab.manoeuvres import ATTACK_NAMES, NAMES
 
-    assert set(NAMES) <= set(library_names())
+    assert set(NAMES) | set(ATTACK_NAMES) <= set(library_names())
 
 
 def test_a_split_run_folder(tmp_path):

@@ -112,7 +112,7 @@ def test_a_late_beacon_carries_the_message_of_its_generation_step():
     sender, receiver = np.array([0, 1]), np.array([1, 0])
     # At step 6 link 1 <- 0 delivers the beacon generated at step 3 (latency 3 steps).
     arrived, carried = ring.delivered(np.array([[3, 0]]), np.array([[0, 0]]), sender)
-    box, heard = msg.inbox(arrived, carried, receiver, sender, 2)
+    box, nonce, heard = msg.inbox(arrived, carried, receiver, sender, 2)
     assert arrived.tolist() == [[True, False]]
     assert box[0, 1, 0] == msg.REQUEST and box[0, 0, 1] == msg.NONE
     assert heard.tolist() == [[-1, 0]]

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 NAMES = ("join-back", "join-back-lossy", "join-middle", "join-middle-lossy", "leave-middle", "leave-middle-lossy", "split",
          "split-lossy", "merge", "merge-lossy", "platoon-lane-change", "platoon-lane-change-lossy")
+# Forged manoeuvre messages, each refused by a check of the protocol (docs/manoeuvres.md).
+ATTACK_NAMES = ("attack-fake-join-request", "attack-replayed-accept", "attack-fake-gap-ready")
 
 
 def builtin(name: str, overrides=()):

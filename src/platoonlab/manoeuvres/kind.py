@@ -26,7 +26,7 @@ def setup_of(sc):
     """The loop's :class:`~platoonlab.manoeuvres.setup.Setup` of a validated scenario (InputError naming the field)."""
     from ..core.errors import InputError
     from .lanes import Road
-    from .setup import Laws, Manoeuvre, Setup, Timeouts
+    from .setup import Defenses, ForgedMessages, Laws, Manoeuvre, Setup, Timeouts
 
     sim, p, veh = sc.simulation, sc.platoon, sc.vehicle
     n_p = p.vehicles
@@ -71,7 +71,9 @@ def setup_of(sc):
         road=Road(**sc.road.model_dump()), laws=Laws(spacing=c.spacing, c1=c.c1, xi=c.xi, omega_n=c.omega_n,
                                                     approach_extra_speed=c.approach_extra_speed,
                                                     join_distance=c.join_distance),
-        timeouts=Timeouts(**sc.timeouts.model_dump()), record_every=every)
+        timeouts=Timeouts(**sc.timeouts.model_dump()), record_every=every,
+        attacks=tuple(ForgedMessages(a.type, a.sender, a.to, a.start, a.stop) for a in sc.attacks),
+        defenses=Defenses(**sc.defenses.model_dump()), max_members=p.max_vehicles or 0)
 
 
 def summary_of(metrics_q: dict, runs: int) -> dict:
@@ -152,12 +154,20 @@ class ManoeuvreKind(ScenarioKind):
                    "min_gap": float(result.min_gap.min()),
                    "manoeuvres": [{"type": m.kind, "vehicle": m.vehicle, "at": m.at, **summary_of(q, len(keys))}
                                   for m, q in zip(setup.manoeuvres, per)]}
+        if setup.attacks:  # the protocol's checks against forged manoeuvre messages
+            seen = result.first_rejected >= 0
+            metrics["attacks"] = {"types": [x.kind for x in setup.attacks], "checks": setup.defenses.checks,
+                                  "rejected_runs": int(seen.sum()), "rejected_mean": float(result.rejected.mean()),
+                                  "first_rejected_max": float(result.first_rejected[seen].max() * setup.dt)
+                                  if seen.any() else None}
         if sink is not None and sink.accepts("timeseries"):
             sink.write("timeseries", timeseries_table(result, runs.start))
         first = metrics["manoeuvres"][0]
         summary = [f"{sc.name}: {len(keys)} run{'s' if len(keys) > 1 else ''} in {elapsed:.2f} s",
                    f"  {first['type']} of vehicle {first['vehicle']}: completed in {first['completed']}/{len(keys)}, "
                    f"collision runs {metrics['collision_runs']}, min gap {metrics['min_gap']:.2f} m"]
+        if setup.attacks:
+            summary.append(f"  forged messages refused in {metrics['attacks']['rejected_runs']}/{len(keys)} runs")
         per_run = {f"{k}": np.asarray(v, float) for k, v in per[0].items()}
         return Execution({"manoeuvres": [m.kind for m in setup.manoeuvres], "n_vehicles": setup.n}, metrics, {},
                          summary, elapsed, result=result, per_run=per_run)

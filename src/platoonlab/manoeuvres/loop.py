@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core.history import CTL, POS, SPD, StateHistory
+from ..attacks.schedule import Schedule
 from ..core.rng import RunKey
 from ..network.beacons import BeaconConfig, BeaconNetwork
 from ..network.channel import LinkChannelParams
@@ -27,6 +28,7 @@ from .protocol import J_APPROACH, J_IN_POSITION, X_LEFT, Supervisor
 from .setup import Setup
 
 NO_CHANGE, WAITING, MOVING, FINISHED = range(4)  # a vehicle's lane change
+FORGED_TYPE = {"fake-join-request": msg.REQUEST, "fake-gap-ready": msg.GAP_READY, "replayed-accept": msg.ACCEPT}
 
 
 @dataclass
@@ -45,6 +47,8 @@ class ManoeuvreResult:
     aborted: np.ndarray  # (B, Q) step each manoeuvre aborted, -1 if not
     sent: np.ndarray  # (B, N) beacons sent carrying a manoeuvre message
     setup: Setup
+    rejected: np.ndarray | None = None  # (B,) manoeuvre messages the protocol's checks refused
+    first_rejected: np.ndarray | None = None  # (B,) the step of the first, -1 if none
 
 
 def full_graph(n: int) -> tuple[Links, np.ndarray]:
@@ -130,6 +134,21 @@ class _Run:
 
     def follows_joiner(self):
         return (self.opening_joiner >= 0) & (self.pred == self.opening_joiner)
+
+    def beacon_range(self) -> np.ndarray:
+        """(B, N, N) |r_j - r_i| with r_j where i's freshest beacon of j puts it now (moved on
+        by its speed over the age): how far i believes j to be [m]."""
+        e = np.maximum(self.link, 0)
+        f, age = self.view.sender, self.view.age
+        there = f[POS][:, e] + f[SPD][:, e] * age[:, e]
+        return np.abs(there - self.r[:, :, None])
+
+    def beacon_gap(self, b: int, i: int, front: int, back: int) -> float:
+        """The gap between ``front`` and ``back`` as vehicle i's beacons of the two put it [m]."""
+        def at(j):
+            e = self.link[i, j]
+            return self.view.sender[POS, b, e] + self.view.sender[SPD, b, e] * self.view.age[b, e]
+        return float(at(front) - self.setup.length[front] - at(back))
 
     def follower_of_known(self, b: int, vehicle: int) -> int:
         """The vehicle that follows ``vehicle`` in the formation ``vehicle`` knows (-1: none)."""
@@ -221,6 +240,7 @@ class _Run:
     def adopt(self, heard: np.ndarray, k: int, state: np.ndarray) -> None:
         """Formation versions heard this step: a vehicle adopts the highest (its own row)."""
         self.speed = state[..., SPD]
+        self.r = state[..., POS]
         newer = heard > self.version
         self.new_leader[:] = False
         if not newer.any():
@@ -338,7 +358,8 @@ def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
     integrator = ZeroOrderHold(setup.lag, dt, setup.u_min, setup.u_max)
     run = _Run(setup, n_runs)
     run.link = table
-    sup = Supervisor(n_runs, n, setup.manoeuvres, dt, setup.timeouts)
+    sup = Supervisor(n_runs, n, setup.manoeuvres, dt, setup.timeouts, setup.defenses, setup.max_members)
+    forged = [(Schedule(a.start, a.stop), a, FORGED_TYPE[a.kind]) for a in setup.attacks]
     alpha = laws.cacc_gains(setup.laws)
     leader_u = setup.leader_accel + setup.leader_gain * setup.leader_speed
 
@@ -356,15 +377,19 @@ def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
 
     state = history.slot(0)
     for k in range(K + 1):
-        kind, to = sup.outgoing()
-        ring.write(k, kind, to, run.version)
+        kind, to, nonce = sup.outgoing()
+        for schedule, a, carried_type in forged:  # the attacks' messages replace the sender's own
+            if schedule.active(k * dt):
+                kind[:, a.sender], to[:, a.sender], nonce[:, a.sender] = carried_type, a.to, a.nonce
+        ring.write(k, kind, to, run.version, nonce)
         sup.count_sent((k - phase_steps) % period == 0)
         view = network.step(k, history)
         arrived, carried = ring.delivered(view.gen_step, previous_gen, links.sender)
         previous_gen = np.array(view.gen_step, np.int64)
-        box, heard = msg.inbox(arrived, carried, links.receiver, links.sender, n)
+        box, nonce_box, heard = msg.inbox(arrived, carried, links.receiver, links.sender, n)
         run.adopt(heard, k, state)
-        sup.step(k, box, run)
+        run.view = view
+        sup.step(k, box, run, nonce_box)
         run.lanes(k, state)
         u = run.command(k, state, view, sup.phase, alpha)
         u[:, 0] = leader_u[k] - setup.leader_gain * state[:, 0, SPD]
@@ -388,4 +413,5 @@ def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
             following[..., CTL] = u
             state = following
     return ManoeuvreResult(time=np.arange(rows) * every * dt, min_gap=min_gap, collisions=collisions,
-                           done=sup.done, aborted=sup.aborted, sent=sup.sent, setup=setup, **rec)
+                           done=sup.done, aborted=sup.aborted, sent=sup.sent, setup=setup, rejected=sup.rejected,
+                           first_rejected=sup.first_rejected, **rec)

@@ -18,16 +18,16 @@ from . import messages as msg
 # platoon splits at, F_ the vehicle opening a gap, P_ a vehicle of a platoon changing lane.
 (IDLE, J_REQUEST, J_APPROACH, J_IN_POSITION, J_DONE, L_WAIT_POSITION, L_WAIT_DONE, ABORTING, X_REQUEST, X_CHANGING,
  X_LEFT, L_WAIT_LEFT, L_SPLIT, S_DONE, L_OPEN_GAP, F_OPENING, F_READY, J_MERGING, P_WAIT, P_ORDER, P_LAST, P_DONE,
- L_WAIT_LANES) = range(23)
+ L_WAIT_LANES, L_REFUSING) = range(24)
 PHASES = ("idle", "j-request", "j-approach", "j-in-position", "j-done", "l-wait-position", "l-wait-done", "aborting",
           "x-request", "x-changing", "x-left", "l-wait-left", "l-split", "s-done", "l-open-gap", "f-opening", "f-ready",
-          "j-merging", "p-wait", "p-order", "p-last", "p-done", "l-wait-lanes")
+          "j-merging", "p-wait", "p-order", "p-last", "p-done", "l-wait-lanes", "l-refusing")
 # What each phase's beacons carry (addressed to the machine's peer).
 CARRIES = np.array([msg.NONE, msg.REQUEST, msg.NONE, msg.IN_POSITION, msg.DONE, msg.ACCEPT, msg.COMMIT, msg.ABORT,
                     msg.LEAVE, msg.NONE, msg.LEFT, msg.ACCEPT, msg.SPLIT, msg.DONE, msg.OPEN_GAP, msg.NONE,
-                    msg.GAP_READY, msg.NONE, msg.NONE, msg.LANE_CHANGE, msg.NONE, msg.DONE, msg.NONE])
+                    msg.GAP_READY, msg.NONE, msg.NONE, msg.LANE_CHANGE, msg.NONE, msg.DONE, msg.NONE, msg.REJECT])
 # Phases whose machine waits for its peer; the others end on their own deadline.
-LINGER = (J_DONE, ABORTING, S_DONE, P_DONE)
+LINGER = (J_DONE, ABORTING, S_DONE, P_DONE, L_REFUSING)
 IS_LINGER = np.isin(np.arange(len(PHASES)), LINGER)  # phase -> bool, a lookup instead of np.isin per step
 
 
@@ -35,7 +35,7 @@ class Supervisor:
     """State per (run, vehicle): phase, peer (the vehicle the manoeuvre is with), deadline [step],
     and per (run, manoeuvre) its outcome: done/abort step (-1 until then)."""
 
-    def __init__(self, n_runs: int, n: int, manoeuvres, dt: float, timeouts):
+    def __init__(self, n_runs: int, n: int, manoeuvres, dt: float, timeouts, defenses=None, max_members: int = 0):
         self.phase = np.zeros((n_runs, n), np.int64)
         self.peer = np.full((n_runs, n), -1, np.int64)
         self.deadline = np.zeros((n_runs, n), np.int64)
@@ -49,10 +49,23 @@ class Supervisor:
         self.joiner_of: dict[tuple[int, int], int] = {}  # (run, leader) -> the joiner whose gap opens
         self.steps = {name: int(round(getattr(timeouts, name) / dt)) for name in ("reply", "position", "join", "linger")}
         self.sent = np.zeros((n_runs, n), np.int64)  # beacons sent carrying a manoeuvre message
+        # A request's nonce (its machine's start step + 1), echoed by the leader's answer.
+        self.nonce = np.zeros((n_runs, n), np.int64)
+        self.defenses, self.max_members = defenses, max_members
+        self.checks = defenses is not None and defenses.checks
+        self.rejected = np.zeros(n_runs, np.int64)  # manoeuvre messages the checks refused
+        self.first_rejected = np.full(n_runs, -1, np.int64)  # the step of the first [step]
 
-    def outgoing(self) -> tuple[np.ndarray, np.ndarray]:
+    def outgoing(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(B, N) type, addressee and nonce of the message each vehicle's beacon carries now."""
         kind = CARRIES[self.phase]
-        return kind, np.where(kind == msg.NONE, -1, self.peer)
+        return kind, np.where(kind == msg.NONE, -1, self.peer), self.nonce.copy()
+
+    def _reject(self, where: np.ndarray) -> None:
+        """Messages refused by a check (``where``: any shape with the runs first)."""
+        count = where.reshape(where.shape[0], -1).sum(axis=1)
+        self.first_rejected[(count > 0) & (self.first_rejected < 0)] = self._k
+        self.rejected += count
 
     def count_sent(self, sending: np.ndarray) -> None:
         """``sending`` (N,) bool: the vehicles that beacon this step."""
@@ -70,10 +83,10 @@ class Supervisor:
             if q is not None and self.done[b, q] < 0 and self.aborted[b, q] < 0:
                 table[b, q] = self._k
 
-    def step(self, k: int, box: np.ndarray, ctx) -> None:
+    def step(self, k: int, box: np.ndarray, ctx, nonce_box: np.ndarray | None = None) -> None:
         """Advance every machine by one step. ``box`` (B, N, N): the type of the message
-        delivered this step from j to i; ``ctx``: the loop (formations, what vehicles know,
-        lane changes)."""
+        delivered this step from j to i, ``nonce_box`` its nonce; ``ctx``: the loop
+        (formations, what vehicles know, lane changes, the beacon view)."""
         self._k = k
         ph, peer = self.phase, self.peer
         if not (self.start == k).any() and not box.any() and not ph.any() and not ctx.new_leader.any():
@@ -81,6 +94,9 @@ class Supervisor:
         runs_n = np.arange(ph.shape[0])[:, None]
         from_peer = box[runs_n, np.arange(ph.shape[1])[None, :], np.maximum(peer, 0)]
         from_peer = np.where(peer >= 0, from_peer, msg.NONE)
+        if nonce_box is None:
+            nonce_box = np.zeros_like(box)
+        nonce_from_peer = nonce_box[runs_n, np.arange(ph.shape[1])[None, :], np.maximum(peer, 0)]
         s = self.steps
 
         # Manoeuvres that start now.
@@ -89,8 +105,10 @@ class Supervisor:
                 continue
             if m.kind in ("join-back", "join-middle", "merge"):
                 self._go((slice(None), m.vehicle), J_REQUEST, s["reply"], k, m.leader)
+                self.nonce[:, m.vehicle] = k + 1
             elif m.kind == "leave":
                 self._go((slice(None), m.vehicle), X_REQUEST, s["reply"], k, m.leader)
+                self.nonce[:, m.vehicle] = k + 1
             elif m.kind == "lane-change":  # the leader first, each follower on its predecessor's order
                 for b in range(ph.shape[0]):
                     self._go((b, m.vehicle), P_WAIT, s["position"], k, ctx.follower_of_known(b, m.vehicle))
@@ -102,18 +120,39 @@ class Supervisor:
 
         abort_from_peer = from_peer == msg.ABORT
 
-        # Leaders: an idle leader accepts the first request or leave it hears.
+        # Leaders: an idle leader accepts the first request or leave it hears (a request
+        # only from a sender its beacons put within range; beyond the platoon's size, REJECT).
         idle_leader = (ph == IDLE) & ctx.is_leader()
         for kind, phase in ((msg.REQUEST, L_WAIT_POSITION), (msg.LEAVE, L_WAIT_LEFT)):
             asking = idle_leader & (box == kind).any(axis=2)
             if asking.any():
+                hear = box == kind
+                if kind == msg.REQUEST and self.checks:
+                    far = hear & idle_leader[..., None] & (ctx.beacon_range() > self.defenses.request_range)
+                    self._reject(far)
+                    hear = hear & ~far
+                    asking = idle_leader & hear.any(axis=2)
                 b, i = np.nonzero(asking)
-                first = np.argmax(box[b, i] == kind, axis=1)
+                first = np.argmax(hear[b, i], axis=1)
+                self.nonce[b, i] = nonce_box[b, i, first]
+                if kind == msg.REQUEST and self.max_members:
+                    full = np.array([len(fm.members(*ctx.formations.of(bb), int(ii))) >= self.max_members
+                                     for bb, ii in zip(b, i)], bool)
+                    self._go((b[full], i[full]), L_REFUSING, s["linger"], k, first[full])
+                    b, i, first = b[~full], i[~full], first[~full]
                 self._go((b, i), phase, s["position"], k, first)
                 idle_leader = idle_leader & ~asking
 
-        # Joiner.
+        # Joiner: an ACCEPT counts only with the nonce of its own request (a replayed one does not).
         w = (ph == J_REQUEST) & (from_peer == msg.ACCEPT)
+        if self.checks and w.any():
+            stale = w & (nonce_from_peer != self.nonce)
+            self._reject(stale)
+            w = w & ~stale
+        refused = (ph == J_REQUEST) & (from_peer == msg.REJECT)
+        if refused.any():
+            self._outcome(*np.nonzero(refused), self.aborted)
+            self._go(refused, IDLE, 0, k)
         if w.any():
             self._go(w, J_APPROACH, s["position"], k)
             ctx.approach_begins(w)
@@ -161,6 +200,13 @@ class Supervisor:
             ctx.opening_ends(w)
         self._go(w, IDLE, 0, k)
         w = (ph == L_OPEN_GAP) & (from_peer == msg.GAP_READY)
+        if self.checks and w.any():  # believed only if the beacons of the two vehicles agree
+            need = 2.0 * ctx.setup.laws.join_distance + 2.0 - self.defenses.gap_tolerance
+            for b, i in zip(*np.nonzero(w)):
+                joiner = self.joiner_of[(int(b), int(i))]
+                if ctx.beacon_gap(b, i, self.middle[joiner], int(peer[b, i])) < need:
+                    w[b, i] = False
+                    self._reject(np.eye(ph.shape[0], dtype=bool)[b][:, None])
         for b, i in zip(*np.nonzero(w)):
             joiner = self.joiner_of[(int(b), int(i))]
             ctx.commit(b, i, *fm.join_middle(*ctx.formations.of(b), joiner, self.middle[joiner]))
@@ -176,6 +222,10 @@ class Supervisor:
 
         # Leaver.
         w = (ph == X_REQUEST) & (from_peer == msg.ACCEPT)
+        if self.checks and w.any():
+            stale = w & (nonce_from_peer != self.nonce)
+            self._reject(stale)
+            w = w & ~stale
         if w.any():
             self._go(w, X_CHANGING, s["position"], k)
             ctx.leave_begins(w)
@@ -248,6 +298,9 @@ class Supervisor:
         gives_up = expired & ~lingering & (ph != IDLE)
         if gives_up.any():
             b, i = np.nonzero(gives_up)
+            for bb, ii in zip(b, i):  # a leader that committed a join but never heard DONE takes the joiner out
+                if ph[bb, ii] == L_WAIT_DONE and int(peer[bb, ii]) not in self.merging:
+                    ctx.commit(bb, ii, *fm.leave(*ctx.formations.of(bb), peer[bb, ii]))
             self._outcome(b, i, self.aborted)
             self._outcome(b, peer[gives_up], self.aborted)
             ctx.aborts(gives_up)

@@ -28,6 +28,37 @@ class Manoeuvre:
     lane: int = -1
 
 
+ATTACKS = ("fake-join-request", "fake-gap-ready", "replayed-accept")
+
+
+@dataclass(frozen=True)
+class ForgedMessages:
+    """An attack on the manoeuvre messages (docs/manoeuvres.md, "Attacks on manoeuvres"):
+    from ``start`` to ``stop`` [s], the beacons of identity ``sender`` carry the forged
+    message (a REQUEST, a GAP_READY, or an ACCEPT replayed with the ``nonce`` of the
+    request it once answered) addressed to ``to``, in place of the sender's own message
+    (the payload attack point, docs/attacks.md)."""
+
+    kind: str
+    sender: int
+    to: int
+    start: float
+    stop: float
+    nonce: int = 0  # requests number their nonces from 1: 0 answers no request of the run
+
+
+@dataclass(frozen=True)
+class Defenses:
+    """The protocol's checks of what it hears. checks: on (off only to measure an attack's
+    effect); request_range: a leader answers a request only from a sender whose beacon puts
+    it this near [m]; gap_tolerance: a GAP_READY is believed when the gap the leader
+    computes from the two vehicles' beacons exceeds the opened gap less this [m]."""
+
+    checks: bool = True
+    request_range: float = 300.0
+    gap_tolerance: float = 0.5
+
+
 @dataclass(frozen=True)
 class Timeouts:
     """[s]: the joiner/leaver waiting for the leader's answer; the leader waiting for the
@@ -94,6 +125,9 @@ class Setup:
     laws: Laws = field(default_factory=Laws)
     timeouts: Timeouts = field(default_factory=Timeouts)
     record_every: int = 10  # [steps]
+    attacks: tuple[ForgedMessages, ...] = ()
+    defenses: Defenses = field(default_factory=Defenses)
+    max_members: int = 0  # a leader refuses a join that would make its platoon longer (0: no limit)
 
     @property
     def n(self) -> int:
@@ -141,5 +175,14 @@ class Setup:
             if m.kind in ("leave", "split") and (self.lead0[m.vehicle] != m.leader or m.vehicle == m.leader):
                 raise InputError(f"vehicle {m.vehicle} is not a follower of platoon {m.leader}",
                                  field=f"{where}.vehicle")
+        for q, a in enumerate(self.attacks):
+            where = f"attacks[{q}]"
+            if a.kind not in ATTACKS:
+                raise InputError(f"{a.kind!r} is not one of {', '.join(ATTACKS)}", field=f"{where}.type")
+            for name in ("sender", "to"):
+                if not 0 <= getattr(a, name) < self.n:
+                    raise InputError(f"{getattr(a, name)} is not a vehicle (0..{self.n - 1})", field=f"{where}.{name}")
+            if not a.stop > a.start:
+                raise InputError(f"stop {a.stop} s is not after start {a.start} s", field=f"{where}.stop")
         if len({m.vehicle for m in self.manoeuvres}) < len(self.manoeuvres) or len(self.manoeuvres) > 1:
             raise InputError("this first round runs one manoeuvre per scenario", field="manoeuvres")

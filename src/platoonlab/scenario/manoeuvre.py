@@ -27,6 +27,7 @@ class PlatoonSpec(Strict):
     vehicles: int = Field(ge=2, description="vehicles of the platoon, leader first (numbered 0 ..)")
     speed: PositiveFloat = Field(25.0, description="the leader's constant speed, everyone's at t = 0 [m/s]")
     lane: int = Field(0, ge=0, description="its lane")
+    max_vehicles: int | None = Field(None, ge=1, description="its leader refuses a join beyond this many (REJECT)")
 
 
 class VehicleSpec(Strict):
@@ -78,6 +79,25 @@ class ManoeuvreSpec(Strict):
     lane: int = Field(-1, description="lane-change: the platoon's target lane")
 
 
+class ManoeuvreAttackSpec(Strict):
+    """Forged manoeuvre messages in the beacons of identity ``sender`` (docs/manoeuvres.md)."""
+
+    type: Literal["fake-join-request", "fake-gap-ready", "replayed-accept"]
+    sender: int = Field(ge=0, description="the identity the forged messages go out under: the attacker's own "
+                        "vehicle, or the vehicle it impersonates")
+    to: int = Field(ge=0, description="the vehicle they are addressed to")
+    start: NonNeg = Field(description="[s]")
+    stop: PositiveFloat = Field(description="[s]")
+
+
+class DefenseSpec(Strict):
+    checks: bool = Field(True, description="the protocol's checks of what it hears (off: to measure an attack)")
+    request_range: PositiveFloat = Field(300.0, description="a leader answers requests only from a sender whose "
+                                         "beacon puts it this near [m]")
+    gap_tolerance: NonNeg = Field(0.5, description="GAP_READY believed when the beacons' gap exceeds the opened "
+                                  "gap less this [m]")
+
+
 class TimeoutSpec(Strict):
     reply: PositiveFloat = Field(5.0, description="waiting for the leader's answer [s]")
     position: PositiveFloat = Field(60.0, description="the leader waiting for the joiner in position / the leaver out [s]")
@@ -98,3 +118,5 @@ class ManoeuvreScenario(ScenarioHeader):
     network: NetworkSpec = Field(default_factory=NetworkSpec)
     manoeuvres: list[ManoeuvreSpec] = Field(min_length=1)
     timeouts: TimeoutSpec = Field(default_factory=TimeoutSpec)
+    attacks: list[ManoeuvreAttackSpec] = Field(default_factory=list, description="forged manoeuvre messages")
+    defenses: DefenseSpec = Field(default_factory=DefenseSpec)
