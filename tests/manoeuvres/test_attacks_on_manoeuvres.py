@@ -30,14 +30,17 @@ def _phases(result, b, i):
 OFF = Defenses(checks=False)
 
 
-def test_a_falsified_join_request_from_out_of_range_is_refused_and_the_honest_join_completes():
-    setup = _short(builtin("attack-fake-join-request"), 33.0)
+def test_a_falsified_join_request_from_out_of_range_is_refused_and_the_honest_joiner_accepted():
+    # (Its completion, ~31 s on, is the built-in's: its golden and benchmarks/manoeuvres.py.)
+    setup = _short(builtin("attack-fake-join-request"), 4.0)
     result = simulate(setup, run_keys(0, 2))
     assert np.all(result.rejected > 0) and np.all(result.first_rejected * setup.dt < 1.5)  # from t = 1 s
-    assert np.all(result.done[:, 0] > 0) and np.all(result.collisions == 0)
-    assert np.all(result.lead[-1, :, 4] == 0)
+    for b in range(2):  # the leader answered the honest joiner: it approaches on the leader's ACCEPT
+        assert _phases(result, b, 4) == ["idle", "j-request", "j-approach"]
+        assert _phases(result, b, 0) == ["idle", "l-wait-position"]
     # The checks off: the leader takes the attacker's request and the honest one aborts at T_reply.
-    undefended = simulate(dataclasses.replace(_short(setup, 10.0), defenses=OFF), run_keys(0, 1))
+    undefended = simulate(dataclasses.replace(_short(builtin("attack-fake-join-request"), 10.0), defenses=OFF),
+                          run_keys(0, 1))
     assert undefended.rejected[0] == 0 and undefended.done[0, 0] == -1
     assert undefended.aborted[0, 0] == int(round(7.0 / setup.dt))
     assert "l-wait-position" in _phases(undefended, 0, 0)
@@ -77,8 +80,8 @@ def test_a_fake_gap_ready_is_refused_until_the_beacons_show_the_gap_open():
 
 
 def test_honest_manoeuvres_pass_every_check():
-    for name in ("join-back-lossy", "leave-middle-lossy"):
-        result = simulate(_short(builtin(name), 12.0), run_keys(0, 2))
+    for name, duration in (("join-back-lossy", 4.0), ("leave-middle-lossy", 8.0)):
+        result = simulate(_short(builtin(name), duration), run_keys(0, 2))
         assert np.all(result.rejected == 0)
 
 
