@@ -134,3 +134,12 @@ def test_bad_merges_and_lane_changes_are_refused_naming_the_field(change, words)
     base = builtin("merge") if change["manoeuvres"][0].kind == "merge" else builtin("platoon-lane-change")
     with pytest.raises(InputError, match=words):
         simulate(dataclasses.replace(base, **change), run_keys(0, 1))
+
+
+def test_a_merge_that_would_exceed_the_platoons_size_is_refused():
+    # 4 + 4 vehicles against a limit of 7: the front leader answers REJECT, the rear stays apart.
+    setup = dataclasses.replace(_short(builtin("merge"), 6.0), max_members=7)
+    result = simulate(setup, run_keys(0, 1))
+    assert _phases(result, 0, 0) == ["idle", "l-refusing", "idle"]
+    assert _phases(result, 0, 4) == ["idle", "j-request", "idle"] and result.aborted[0, 0] > 0
+    assert result.lead[-1, 0].tolist() == [0, 0, 0, 0, 4, 4, 4, 4]

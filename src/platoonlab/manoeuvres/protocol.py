@@ -67,6 +67,14 @@ class Supervisor:
         self.first_rejected[(count > 0) & (self.first_rejected < 0)] = self._k
         self.rejected += count
 
+    @staticmethod
+    def _size_after(ctx, b, leader, requester) -> int:
+        """Vehicles in ``leader``'s platoon once ``requester`` (a joiner, or a rear platoon's
+        leader with its members) is in."""
+        pred, lead = ctx.formations.of(b)
+        theirs = fm.members(pred, lead, int(requester)) if lead[requester] == requester else [requester]
+        return len(fm.members(pred, lead, int(leader))) + len(theirs)
+
     def count_sent(self, sending: np.ndarray) -> None:
         """``sending`` (N,) bool: the vehicles that beacon this step."""
         self.sent += (CARRIES[self.phase] != msg.NONE) & sending[None, :]
@@ -136,8 +144,8 @@ class Supervisor:
                 first = np.argmax(hear[b, i], axis=1)
                 self.nonce[b, i] = nonce_box[b, i, first]
                 if kind == msg.REQUEST and self.max_members:
-                    full = np.array([len(fm.members(*ctx.formations.of(bb), int(ii))) >= self.max_members
-                                     for bb, ii in zip(b, i)], bool)
+                    full = np.array([self._size_after(ctx, bb, ii, jj) > self.max_members
+                                     for bb, ii, jj in zip(b, i, first)], bool)
                     self._go((b[full], i[full]), L_REFUSING, s["linger"], k, first[full])
                     b, i, first = b[~full], i[~full], first[~full]
                 self._go((b, i), phase, s["position"], k, first)
