@@ -1,10 +1,13 @@
 """The built-in manoeuvre scenarios (scenario/library/*.toml, ``kind = "manoeuvre"``) as
-loop set-ups: join-back, leave-middle, split, each nominal and at 10 % loss."""
+loop set-ups: join-back, join-middle, leave-middle, split, merge, platoon-lane-change, each
+nominal and at 10 % loss."""
 
 from __future__ import annotations
 
 NAMES = ("join-back", "join-back-lossy", "join-middle", "join-middle-lossy", "leave-middle", "leave-middle-lossy", "split",
-         "split-lossy")
+         "split-lossy", "merge", "merge-lossy", "platoon-lane-change", "platoon-lane-change-lossy")
+# Forged manoeuvre messages, each refused by a check of the protocol (docs/manoeuvres.md).
+ATTACK_NAMES = ("attack-fake-join-request", "attack-replayed-accept", "attack-fake-gap-ready")
 
 
 def builtin(name: str, overrides=()):

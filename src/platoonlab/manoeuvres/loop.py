@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core.history import CTL, POS, SPD, StateHistory
+from ..attacks.schedule import Schedule
 from ..core.rng import RunKey
 from ..network.beacons import BeaconConfig, BeaconNetwork
 from ..network.channel import LinkChannelParams
@@ -27,6 +28,7 @@ from .protocol import J_APPROACH, J_IN_POSITION, X_LEFT, Supervisor
 from .setup import Setup
 
 NO_CHANGE, WAITING, MOVING, FINISHED = range(4)  # a vehicle's lane change
+FORGED_TYPE = {"fake-join-request": msg.REQUEST, "fake-gap-ready": msg.GAP_READY, "replayed-accept": msg.ACCEPT}
 
 
 @dataclass
@@ -45,6 +47,8 @@ class ManoeuvreResult:
     aborted: np.ndarray  # (B, Q) step each manoeuvre aborted, -1 if not
     sent: np.ndarray  # (B, N) beacons sent carrying a manoeuvre message
     setup: Setup
+    rejected: np.ndarray | None = None  # (B,) manoeuvre messages the protocol's checks refused
+    first_rejected: np.ndarray | None = None  # (B,) the step of the first, -1 if none
 
 
 def full_graph(n: int) -> tuple[Links, np.ndarray]:
@@ -97,6 +101,9 @@ class _Run:
         # leader while it opens the gap (their CACC would hold the leader's speed otherwise).
         self.leader_override = np.full((n_runs, n), -1, np.int64)
         self.cooperative = np.zeros((n_runs, n), bool)  # its lane change checks the target lane with h_lc = 0
+        # A vehicle of a platoon changing lane as a whole: h_lc = 0 to its own platoon only.
+        self.platoon_change = np.zeros((n_runs, n), bool)
+        self.lane_orders = {m.leader: m.lane for m in setup.manoeuvres if m.kind == "lane-change"}
         self.pred_gap = np.full((n_runs, n), np.inf)
         self.gap = np.full((n_runs, n), np.inf)
 
@@ -128,6 +135,37 @@ class _Run:
     def follows_joiner(self):
         return (self.opening_joiner >= 0) & (self.pred == self.opening_joiner)
 
+    def beacon_range(self) -> np.ndarray:
+        """(B, N, N) |r_j - r_i| with r_j where i's freshest beacon of j puts it now (moved on
+        by its speed over the age): how far i believes j to be [m]."""
+        e = np.maximum(self.link, 0)
+        f, age = self.view.sender, self.view.age
+        there = f[POS][:, e] + f[SPD][:, e] * age[:, e]
+        return np.abs(there - self.r[:, :, None])
+
+    def beacon_gap(self, b: int, i: int, front: int, back: int) -> float:
+        """The gap between ``front`` and ``back`` as vehicle i's beacons of the two put it [m]."""
+        def at(j):
+            e = self.link[i, j]
+            return self.view.sender[POS, b, e] + self.view.sender[SPD, b, e] * self.view.age[b, e]
+        return float(at(front) - self.setup.length[front] - at(back))
+
+    def follower_of_known(self, b: int, vehicle: int) -> int:
+        """The vehicle that follows ``vehicle`` in the formation ``vehicle`` knows (-1: none)."""
+        pred, lead = self.formations.of(b, self.version[b, vehicle])
+        behind = np.flatnonzero((pred == vehicle) & (lead == lead[vehicle]))
+        return int(behind[0]) if behind.size else -1
+
+    def last_member(self, b: int, leader: int) -> int:
+        return members(*self.formations.of(b, self.version[b, leader]), leader)[-1]
+
+    def ordered_lane(self, b, i) -> np.ndarray:
+        """The target lane of the lane change of each (b, i)'s platoon."""
+        return np.array([self.lane_orders[int(self.lead[bb, ii])] for bb, ii in zip(b, i)], np.int64)
+
+    def lane_change_started(self):
+        return self.platoon_change & ((self.change == MOVING) | (self.change == FINISHED))
+
     def follower_of(self, b: int, vehicle: int) -> int:
         pred, lead = self.formations.of(b)
         return int(np.flatnonzero((pred == vehicle) & (lead == lead[vehicle]))[0])
@@ -158,6 +196,12 @@ class _Run:
             self.cooperative[b, i] = True
             self.approach_front[b, i] = -1
 
+    def platoon_change_begins(self, where, lane) -> None:
+        """Vehicles of a platoon changing lane: into ``lane`` once eq. (4) holds."""
+        self.target_lane[where] = lane
+        self.change[where] = WAITING
+        self.platoon_change[where] = True
+
     def opening_begins(self, where) -> None:
         for b, i in zip(*np.nonzero(where)):
             self.opening_joiner[b, i] = next(j for j, p in self.middle.items() if p == self.pred[b, i])
@@ -187,11 +231,16 @@ class _Run:
         opener stops opening."""
         self.approach_front[where] = -1
         self.opening_ends(where & (self.opening_joiner >= 0))
+        stays = where & self.platoon_change & (self.change == WAITING)  # a lane change not begun: cancelled
+        if stays.any():
+            self.change[stays] = NO_CHANGE
+            self.target_lane[stays] = lane_of(self.y[stays], self.setup.road)
 
     # The loop's own steps.
     def adopt(self, heard: np.ndarray, k: int, state: np.ndarray) -> None:
         """Formation versions heard this step: a vehicle adopts the highest (its own row)."""
         self.speed = state[..., SPD]
+        self.r = state[..., POS]
         newer = heard > self.version
         self.new_leader[:] = False
         if not newer.any():
@@ -215,12 +264,18 @@ class _Run:
             ego = np.full(runs.size, i)
             ok = np.empty(runs.size, bool)
             # A joiner into a gap its platoon opened for it: no time gap to the cooperating vehicles.
+            whole = self.platoon_change[runs, i]
             for coop, check_road in ((False, road), (True, replace(road, safe_time_gap=0.0))):
-                part = self.cooperative[runs, i] == coop
+                part = (self.cooperative[runs, i] == coop) & ~whole
                 if part.any():
                     r = runs[part]
                     ok[part] = target_lane_safe(ego[part], self.target_lane[r, i], state[r, :, POS],
                                                 state[r, :, SPD], self.y[r], self.setup.length, check_road)
+            if whole.any():
+                r = runs[whole]
+                own = self.lead[r] == self.lead[r, i][:, None]
+                ok[whole] = target_lane_safe(ego[whole], self.target_lane[r, i], state[r, :, POS], state[r, :, SPD],
+                                             self.y[r], self.setup.length, road, coop_with=own)
             go = runs[ok]
             self.change[go, i] = MOVING
             self.change_t0[go, i] = t
@@ -303,7 +358,8 @@ def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
     integrator = ZeroOrderHold(setup.lag, dt, setup.u_min, setup.u_max)
     run = _Run(setup, n_runs)
     run.link = table
-    sup = Supervisor(n_runs, n, setup.manoeuvres, dt, setup.timeouts)
+    sup = Supervisor(n_runs, n, setup.manoeuvres, dt, setup.timeouts, setup.defenses, setup.max_members)
+    forged = [(Schedule(a.start, a.stop), a, FORGED_TYPE[a.kind]) for a in setup.attacks]
     alpha = laws.cacc_gains(setup.laws)
     leader_u = setup.leader_accel + setup.leader_gain * setup.leader_speed
 
@@ -321,15 +377,19 @@ def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
 
     state = history.slot(0)
     for k in range(K + 1):
-        kind, to = sup.outgoing()
-        ring.write(k, kind, to, run.version)
+        kind, to, nonce = sup.outgoing()
+        for schedule, a, carried_type in forged:  # the attacks' messages replace the sender's own
+            if schedule.active(k * dt):
+                kind[:, a.sender], to[:, a.sender], nonce[:, a.sender] = carried_type, a.to, a.nonce
+        ring.write(k, kind, to, run.version, nonce)
         sup.count_sent((k - phase_steps) % period == 0)
         view = network.step(k, history)
         arrived, carried = ring.delivered(view.gen_step, previous_gen, links.sender)
         previous_gen = np.array(view.gen_step, np.int64)
-        box, heard = msg.inbox(arrived, carried, links.receiver, links.sender, n)
+        box, nonce_box, heard = msg.inbox(arrived, carried, links.receiver, links.sender, n)
         run.adopt(heard, k, state)
-        sup.step(k, box, run)
+        run.view = view
+        sup.step(k, box, run, nonce_box)
         run.lanes(k, state)
         u = run.command(k, state, view, sup.phase, alpha)
         u[:, 0] = leader_u[k] - setup.leader_gain * state[:, 0, SPD]
@@ -353,4 +413,5 @@ def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
             following[..., CTL] = u
             state = following
     return ManoeuvreResult(time=np.arange(rows) * every * dt, min_gap=min_gap, collisions=collisions,
-                           done=sup.done, aborted=sup.aborted, sent=sup.sent, setup=setup, **rec)
+                           done=sup.done, aborted=sup.aborted, sent=sup.sent, setup=setup, rejected=sup.rejected,
+                           first_rejected=sup.first_rejected, **rec)

@@ -9,20 +9,54 @@ import numpy as np
 from ..core.errors import InputError
 from .lanes import Road
 
-KINDS = ("join-back", "join-middle", "leave", "split")
+KINDS = ("join-back", "join-middle", "leave", "split", "merge", "lane-change")
 
 
 @dataclass(frozen=True)
 class Manoeuvre:
     """kind: one of KINDS; at: when the initiating vehicle starts it [s]; vehicle: the
-    joiner, the leaver, or the vehicle the platoon splits at; leader: the platoon's leader
-    (join-back: the platoon to join); behind: join-middle's vehicle the joiner is to follow."""
+    joiner, the leaver, the vehicle the platoon splits at, the rear platoon's leader (merge)
+    or the leader of the platoon changing lane; leader: the platoon's leader (join, merge:
+    the platoon to join; lane-change: ``vehicle`` itself); behind: join-middle's vehicle the
+    joiner is to follow; lane: lane-change's target lane."""
 
     kind: str
     at: float
     vehicle: int
     leader: int = 0
     behind: int = -1
+    lane: int = -1
+
+
+ATTACKS = ("fake-join-request", "fake-gap-ready", "replayed-accept")
+
+
+@dataclass(frozen=True)
+class ForgedMessages:
+    """An attack on the manoeuvre messages (docs/manoeuvres.md, "Attacks on manoeuvres"):
+    from ``start`` to ``stop`` [s], the beacons of identity ``sender`` carry the forged
+    message (a REQUEST, a GAP_READY, or an ACCEPT replayed with the ``nonce`` of the
+    request it once answered) addressed to ``to``, in place of the sender's own message
+    (the payload attack point, docs/attacks.md)."""
+
+    kind: str
+    sender: int
+    to: int
+    start: float
+    stop: float
+    nonce: int = 0  # requests number their nonces from 1: 0 answers no request of the run
+
+
+@dataclass(frozen=True)
+class Defenses:
+    """The protocol's checks of what it hears. checks: on (off only to measure an attack's
+    effect); request_range: a leader answers a request only from a sender whose beacon puts
+    it this near [m]; gap_tolerance: a GAP_READY is believed when the gap the leader
+    computes from the two vehicles' beacons exceeds the opened gap less this [m]."""
+
+    checks: bool = True
+    request_range: float = 300.0
+    gap_tolerance: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -91,6 +125,9 @@ class Setup:
     laws: Laws = field(default_factory=Laws)
     timeouts: Timeouts = field(default_factory=Timeouts)
     record_every: int = 10  # [steps]
+    attacks: tuple[ForgedMessages, ...] = ()
+    defenses: Defenses = field(default_factory=Defenses)
+    max_members: int = 0  # a leader refuses a join that would make its platoon longer (0: no limit)
 
     @property
     def n(self) -> int:
@@ -126,8 +163,26 @@ class Setup:
                                      field=f"{where}.behind")
             if m.kind in ("join-back", "join-middle") and self.lead0[m.vehicle] != -1:
                 raise InputError(f"vehicle {m.vehicle} is already in a platoon", field=f"{where}.vehicle")
+            if m.kind == "merge" and (self.lead0[m.vehicle] != m.vehicle or m.vehicle == m.leader):
+                raise InputError(f"vehicle {m.vehicle} leads no platoon behind platoon {m.leader}",
+                                 field=f"{where}.vehicle")
+            if m.kind == "lane-change":
+                if self.lead0[m.vehicle] != m.vehicle or np.count_nonzero(self.lead0 == m.vehicle) < 2:
+                    raise InputError(f"vehicle {m.vehicle} leads no platoon of two or more", field=f"{where}.vehicle")
+                if not 0 <= m.lane < self.road.lanes or m.lane == self.lane[m.vehicle]:
+                    raise InputError(f"lane {m.lane} is not another lane of a road of {self.road.lanes} lanes",
+                                     field=f"{where}.lane")
             if m.kind in ("leave", "split") and (self.lead0[m.vehicle] != m.leader or m.vehicle == m.leader):
                 raise InputError(f"vehicle {m.vehicle} is not a follower of platoon {m.leader}",
                                  field=f"{where}.vehicle")
+        for q, a in enumerate(self.attacks):
+            where = f"attacks[{q}]"
+            if a.kind not in ATTACKS:
+                raise InputError(f"{a.kind!r} is not one of {', '.join(ATTACKS)}", field=f"{where}.type")
+            for name in ("sender", "to"):
+                if not 0 <= getattr(a, name) < self.n:
+                    raise InputError(f"{getattr(a, name)} is not a vehicle (0..{self.n - 1})", field=f"{where}.{name}")
+            if not a.stop > a.start:
+                raise InputError(f"stop {a.stop} s is not after start {a.start} s", field=f"{where}.stop")
         if len({m.vehicle for m in self.manoeuvres}) < len(self.manoeuvres) or len(self.manoeuvres) > 1:
             raise InputError("this first round runs one manoeuvre per scenario", field="manoeuvres")
