@@ -770,9 +770,9 @@ def deploy(
     from .deploy.launcher import DeployOptions, deploy as run_deployed
 
     loaded, kind = _prepare(target, set_, "run")
-    if kind.name != "platoon":
-        raise InputError("deploy runs platoon scenarios only", field="kind", source=loaded.source)
-    n = loaded.scenario.platoon.followers + 1
+    if kind.name not in ("platoon", "junction"):
+        raise InputError("deploy runs platoon and junction scenarios only", field="kind", source=loaded.source)
+    n = loaded.scenario.platoon.followers + 1 if kind.name == "platoon" else kind.vehicle_count(loaded.scenario)
     chosen = None
     if vehicles is not None:
         try:

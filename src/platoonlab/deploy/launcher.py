@@ -61,7 +61,7 @@ def check_deployable(loaded, model) -> None:
     """InputError for what a deployed run cannot do (yet)."""
     sc = loaded.scenario
     if getattr(sc, "kind", "platoon") != "platoon":
-        raise InputError("deploy runs platoon scenarios only", field="kind", source=loaded.source)
+        raise InputError("deploy runs platoon and junction scenarios only", field="kind", source=loaded.source)
     if not isinstance(model.network, BeaconConfig):
         raise InputError("deploy needs a beacon network (delays come from real sockets, not prescribed)",
                          field="network.type", source=loaded.source)
@@ -202,9 +202,13 @@ class Fleet:
                  rt_priority: int = 0, netns: dict[int, str] | None = None, plant: str = "sim",
                  ros2_domain: int = 0, broadcast: tuple[str, int] | None = None,
                  tap: tuple[str, int] | None = None, key: str | None = None, multicast_interface: str | None = None,
-                 flood_rate: float = 20_000.0, sumo_port: int | None = None):
+                 flood_rate: float = 20_000.0, sumo_port: int | None = None,
+                 module: str = "platoonlab.deploy.vehicle", extra: dict | None = None,
+                 coordinator: dict | None = None):
         """tap: the attacker's address (it eavesdrops there; None: no attacker); key: the
-        beacons' HMAC key in hex (None: unsigned)."""
+        beacons' HMAC key in hex (None: unsigned); module: the vehicles' program (the
+        junction's: deploy/junction_vehicle.py) and extra, added to each one's config;
+        coordinator: the config of a junction's coordinator process (deploy/coordinator.py)."""
         self.procs: dict[int, subprocess.Popen] = {}
         self.vehicles = vehicles
         self.log_dir = log_dir
@@ -217,13 +221,14 @@ class Fleet:
                       "rt_priority": rt_priority, "plant": plant if plant in ("sim", "sumo") else "ros2",
                       "sumo_port": sumo_port, "sumo_clients": len(vehicles),
                       "ros2_domain": ros2_domain, "broadcast": list(broadcast) if broadcast else None,
-                      "tap": list(tap) if tap else None, "key": key, "multicast_interface": multicast_interface}
+                      "tap": list(tap) if tap else None, "key": key, "multicast_interface": multicast_interface,
+                      **(extra or {})}
             path = log_dir / f"vehicle{i}.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / f"vehicle{i}.stderr", "wb")
             # Its own process group: a terminal's Ctrl-C reaches the launcher, which stops them in order.
             prefix = ["ip", "netns", "exec", netns[i]] if netns and i in netns else []
-            self.procs[i] = subprocess.Popen(prefix + [sys.executable, "-m", "platoonlab.deploy.vehicle", str(path)],
+            self.procs[i] = subprocess.Popen(prefix + [sys.executable, "-m", module, str(path)],
                                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, env=env,
                                              start_new_session=True)
             err.close()
@@ -240,9 +245,21 @@ class Fleet:
                                              start_new_session=True)
             err.close()
 
+        self.coordinator = None
+        if coordinator is not None:  # the junction's edge server, on the same network
+            path = log_dir / "coordinator.config.json"
+            path.write_text(json.dumps({**coordinator, "key": key, "seed": seed, "log_dir": str(log_dir)}))
+            err = open(log_dir / "coordinator.stderr", "wb")
+            self.coordinator = subprocess.Popen([sys.executable, "-m", "platoonlab.deploy.coordinator", str(path)],
+                                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, env=env,
+                                                start_new_session=True)
+            err.close()
+
     def _all(self) -> dict:
-        """The processes to start and stop: the vehicles', and the attacker's (key "attacker")."""
-        return {**self.procs, **({"attacker": self.attacker} if self.attacker is not None else {})}
+        """The processes to start and stop: the vehicles', the attacker's (key "attacker") and
+        the coordinator's (key "coordinator")."""
+        return {**self.procs, **({"attacker": self.attacker} if self.attacker is not None else {}),
+                **({"coordinator": self.coordinator} if self.coordinator is not None else {})}
 
     def wait_ready(self) -> None:
         deadline = time.monotonic() + READY_TIMEOUT
@@ -254,9 +271,9 @@ class Fleet:
                     break
             if line.strip() != b"ready":
                 self.stop_all()
-                name = "attacker" if i == "attacker" else f"vehicle{i}"
+                name = i if isinstance(i, str) else f"vehicle{i}"
                 why = (self.log_dir / f"{name}.stderr").read_text(errors="replace").strip().splitlines()
-                what = "the attacker's process" if i == "attacker" else f"vehicle {i}'s process"
+                what = f"the {i}'s process" if isinstance(i, str) else f"vehicle {i}'s process"
                 raise RuntimeError(f"{what} did not start: {why[-1] if why else 'no output'}")
 
     def start(self, start_ns: int) -> None:
@@ -383,6 +400,10 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             raise InputError("the ros2 plants need Cyclone DDS: pip install 'platoonlab[deploy]'",
                              field="--plant") from None
     loaded = load(target, overrides)
+    if getattr(loaded.scenario, "kind", "platoon") == "junction":
+        from .junction_launcher import deploy_junction
+
+        return deploy_junction(loaded, target, out, options, overrides, force, report, say)
     model = build_model(loaded)
     check_deployable(loaded, model)
     n = model.vehicles.n

@@ -137,3 +137,73 @@ def decode(datagram: bytes, key: bytes | None = None, horizon: int | None = None
         if not hmac.compare_digest(want, tag):
             raise WireError("authentication tag does not match")
     return Beacon(sender, seq, t_gen, (r, v, a, u), command, tag, trajectory, made)
+
+
+# --------------------------------------------------------------------------- the junction's order
+# The coordinator's virtual-platoon order (deploy/coordinator.py, docs/deploy.md "The junction"),
+# one UDP datagram, little-endian:
+#
+#     offset size  field
+#          0    4  magic      b"PLTO"
+#          4    1  version    1
+#          5    1  flags      bit 0: HMAC-SHA256 tag, as the beacon's
+#          6    2  members    M (uint16)
+#          8    4  order      the order's version q (uint32): one more at every join
+#         12    4  sent_step  the coordinator's control step when it sent it (uint32)
+#         16    4  leader_step k_0, the step the virtual leader starts at (int32)
+#         20    8  t_gen      CLOCK_REALTIME [ns] when sent (int64)
+#         28    8  leader_x   x_L(k_0) [m], the virtual leader's position at k_0 (float64); it
+#                             moves at the crossing speed v*: x_L(k) = x_L(k_0) + v* (k - k_0) dt
+#         36   12M per member: vehicle (uint16), rank (uint16), slot D [m] behind the leader (float64)
+#    36 + 12M   1  tag_len
+#    37 + 12M   n  tag
+ORDER_MAGIC = b"PLTO"
+ORDER_VERSION = 1
+_ORDER = struct.Struct("<4sBBHIIiqd")
+_MEMBER = struct.Struct("<HHd")
+ORDER_HEADER_SIZE = _ORDER.size  # 36
+
+
+@dataclass(frozen=True)
+class Order:
+    version: int  # q: the number of joins so far
+    sent_step: int
+    leader_step: int  # k_0
+    t_gen_ns: int
+    leader_x: float  # x_L(k_0) [m]
+    members: tuple[tuple[int, int, float], ...]  # (vehicle, rank, D [m])
+
+
+def is_order(datagram: bytes) -> bool:
+    return bytes(datagram[:4]) == ORDER_MAGIC
+
+
+def encode_order(order: Order, key: bytes | None = None, tag_len: int = 16) -> bytes:
+    body = _ORDER.pack(ORDER_MAGIC, ORDER_VERSION, FLAG_HMAC if key is not None else 0, len(order.members),
+                       order.version, order.sent_step, order.leader_step, order.t_gen_ns, order.leader_x)
+    body += b"".join(_MEMBER.pack(v, r, d) for v, r, d in order.members)
+    if key is None:
+        return body + b"\0"
+    body += bytes([tag_len])
+    return body + hmac.new(key, body, hashlib.sha256).digest()[:tag_len]
+
+
+def decode_order(datagram: bytes, key: bytes | None = None) -> Order:
+    """The order in ``datagram``; WireError for a wrong magic, version, length or tag."""
+    if len(datagram) < ORDER_HEADER_SIZE + 1:
+        raise WireError(f"datagram of {len(datagram)} bytes, an order has at least {ORDER_HEADER_SIZE + 1}")
+    magic, version, flags, m, q, sent, k0, t_gen, x0 = _ORDER.unpack_from(datagram)
+    if magic != ORDER_MAGIC or version != ORDER_VERSION:
+        raise WireError(f"not an order of version {ORDER_VERSION} (magic {magic!r}, version {version})")
+    body = ORDER_HEADER_SIZE + _MEMBER.size * m + 1
+    if len(datagram) < body or len(datagram) != body + datagram[body - 1]:
+        raise WireError(f"length {len(datagram)} does not match an order of {m} members")
+    tag = bytes(datagram[body:])
+    if key is not None:
+        if not flags & FLAG_HMAC:
+            raise WireError("unauthenticated order where a tag is required")
+        if not hmac.compare_digest(hmac.new(key, bytes(datagram[:body]), hashlib.sha256).digest()[:len(tag)], tag) \
+                or not tag:
+            raise WireError("authentication tag does not match")
+    members = tuple(_MEMBER.unpack_from(datagram, ORDER_HEADER_SIZE + _MEMBER.size * p) for p in range(m))
+    return Order(q, sent, k0, t_gen, x0, members)

@@ -53,6 +53,7 @@ from ..network.topology import Links
 from .detection import CrossingDetection, VirtualPlatoonDetection
 from .geometry import Junction, Route, conflict_table
 from .guard import StaleGuard, guard_commands, safe_age
+from .law import advance, cruise_command, exponents, member_of, sig, virtual_platoon_command  # noqa: F401 (sig: re-exported)
 
 
 @dataclass(frozen=True)
@@ -82,10 +83,6 @@ class FiniteTimeGains:
     k_c: float = 0.5  # [1/s] cruise
     crossing_speed: float = 10.0  # v* [m/s]
     margin: float = 4.0  # [m] between one vehicle leaving the CA and the next entering
-
-
-def sig(z: np.ndarray, a: float) -> np.ndarray:
-    return np.sign(z) * np.abs(z) ** a
 
 
 @dataclass
@@ -156,11 +153,7 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
     next_rank = np.zeros(n_runs, dtype=int)
     tail = np.zeros(n_runs)  # D of the last slot given
     last_slot = np.zeros(n_runs)  # what the last member needs to clear the CA [m]
-    other = 2 * gains.alpha / (1 + gains.alpha)
-    if gains.exponents == "seed":
-        exp_pos, exp_vel = other, gains.alpha
-    else:
-        exp_pos, exp_vel = gains.alpha, other
+    exps = exponents(gains)
     rec = list(range(0, K + 1, record_every))
     out = {k: np.empty((len(rec), n_runs, n)) for k in ("s", "v", "a", "rank")}
     detector = VirtualPlatoonDetection(links, detection) if coordinated and detection is not None else None
@@ -192,11 +185,11 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
                     tail[b], last_slot[b] = offset[b, i], slot[i]
                     rank[b, i] = next_rank[b]
                     next_rank[b] += 1
-        member = (rank >= 0) & (x - length <= inside)  # in the platoon until it has cleared the CA
+        member = member_of(rank, x, length, inside)  # in the platoon until it has cleared the CA
         if detector is not None:
             checks = detector.step(k * dt, x, view.sender[0], view.age, member, offset, leader_x,
                                    gains.crossing_speed, checks)
-        u = gains.k_c * (v_des - v)
+        u = cruise_command(gains, v_des, v)
         if coordinated and member.any():
             xj, vj = view.sender[0], view.sender[1]  # (B, E) delayed beacons
             rec_i, snd_j = links.receiver, links.sender
@@ -204,18 +197,12 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
             if detector is not None and discard:
                 # Mitigation: i counts j's beacons once the link has engaged and until j is flagged.
                 both = both & checks.engaged & ~checks.flagged
-            e_pos = x[:, rec_i] - xj - (offset[:, snd_j] - offset[:, rec_i])
-            if detector is not None:
-                # The seed's resilient law acts on gamma_ij = d_ij - tau_ij v0, the quantity
-                # Algorithm 1 checks; uncompensated, the formation trails the virtual leader.
-                e_pos = e_pos - view.age * gains.crossing_speed
-            e_vel = v[:, rec_i] - vj
-            terms = np.where(both, gains.k_p * sig(e_pos, exp_pos) + gains.k_v * sig(e_vel, exp_vel), 0.0)
-            consensus = np.zeros((n_runs, n))
-            np.add.at(consensus, (slice(None), rec_i), terms)
+            # With the detector, the seed's resilient law acts on gamma_ij = d_ij - tau_ij v0, the
+            # quantity Algorithm 1 checks; uncompensated, the formation trails the virtual leader.
+            compensation = view.age * gains.crossing_speed if detector is not None else None
             target = leader_x[:, None] - offset  # the virtual leader: no delay
-            lead = gains.k_p * sig(x - target, exp_pos) + gains.k_v * sig(v - gains.crossing_speed, exp_vel)
-            u = np.where(member, -(consensus + lead), u)
+            u = np.where(member, virtual_platoon_command(gains, exps, x, v, xj, vj, offset[:, snd_j] - offset[:, rec_i],
+                                                         both, rec_i, target, compensation), u)
             if guard is not None:
                 u = guard_commands(guard, u, x, v, member, rank, xj, vj, view.age, rec_i, snd_j, conflicts,
                                    tau_safe, a_min, length, inside)
@@ -228,9 +215,8 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
             row += 1
         if k < K:
             nxt = history.slot(k + 1)
-            v_new = np.clip(v + u * dt, 0.0, v_max)
-            x_new = x + 0.5 * (v + v_new) * dt
-            _crossings(ca_times, k * dt, dt, x, v, x_new, v_new, thresholds)  # before nxt may overwrite x
+            x_new, v_new = advance(x, v, u, dt, v_max)
+            ca_crossings(ca_times, k * dt, dt, x, v, x_new, v_new, thresholds)  # before nxt may overwrite x
             nxt[..., 2] = (v_new - v) / dt
             nxt[..., 0] = x_new
             nxt[..., 1] = v_new
@@ -243,7 +229,7 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
                           out.get("engaged"), ca_times)
 
 
-def _crossings(ca_times, t, dt, x, v, x_new, v_new, thresholds) -> None:
+def ca_crossings(ca_times, t, dt, x, v, x_new, v_new, thresholds) -> None:
     """Fill the CA entry (column 0) and exit (column 1) times first reached in the step
     [t, t + dt] from x to x_new (module docstring: the root of the within-step quadratic)."""
     for col, strict in ((0, False), (1, True)):

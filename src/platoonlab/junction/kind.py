@@ -172,6 +172,10 @@ class JunctionKind(ScenarioKind):
                                            'comes from, its turn).</p>' + vehicles))
         if isinstance(overall.get("detection"), dict):
             out.append(Section("Detection", _detection_table(overall["detection"])))
+        if isinstance(metrics.get("realtime"), dict):  # a deployed run (platoonlab deploy, docs/deploy.md)
+            from ..report.realtime import realtime_section
+
+            out.append(Section("Real time", realtime_section(metrics["realtime"])))
         return out
 
     def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:

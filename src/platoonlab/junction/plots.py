@@ -219,7 +219,7 @@ def _read_detection(run_dir: Path):
     import pyarrow.parquet as pq
 
     path = run_dir / "links.parquet"
-    if not path.is_file():
+    if not path.is_file() or "epsilon" not in pq.read_schema(path).names:  # a deployed run's links: ages only
         return None
     data = pq.read_table(path, columns=["run", "time", "receiver", "sender", "epsilon", "flagged", "lie_start"])
     data = data.filter(pc.equal(data["run"], 0))

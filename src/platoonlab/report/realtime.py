@@ -54,6 +54,13 @@ def realtime_section(rt: dict) -> str:
             f"beacons sent, {_count(attacker.get('forged_accepted'))} taken by their receivers, "
             f"{_count(attacker.get('rejected_datagrams'))} datagrams rejected"
             + (f", {_count(sum(flooded.values()))} flood datagrams" if flooded else ""))
+    coordinator = rt.get("coordinator")
+    if isinstance(coordinator, dict):  # a deployed junction's edge server (deploy/coordinator.py)
+        orders = coordinator.get("orders") or []
+        last = orders[-1]["members"] if orders and isinstance(orders[-1], dict) else []
+        summary["coordinator (virtual-platoon order)"] = (
+            f"{len(orders)} version(s), {_count(coordinator.get('orders_sent'))} sent; crossing order "
+            + (" → ".join(f"vehicle {m[0]}" for m in last) if last else "none"))
     parts = [kv_table(summary, units={"control period": "s"})]
     links = rt.get("links") or {}
     if isinstance(links, dict) and links:
