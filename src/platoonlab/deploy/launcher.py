@@ -287,7 +287,10 @@ class Fleet:
             os.kill(p.pid, sig)
 
     def running(self) -> bool:
-        return any(p.poll() is None for p in self.procs.values())
+        """A vehicle, or the coordinator (it ends at the run's last step too: a SIGTERM that
+        came while it was exiting would end it with -15), is still running."""
+        procs = list(self.procs.values()) + ([self.coordinator] if self.coordinator is not None else [])
+        return any(p.poll() is None for p in procs)
 
     def stop_all(self) -> None:
         for i, p in self._all().items():
