@@ -98,3 +98,33 @@ def test_version2_checks_horizon_length_and_tag():
         wire.decode(bytes(forged), key=key)
     with pytest.raises(ValueError):
         wire.encode(wire.Beacon(0, 0, 0, (0.0,) * 4, 0.0, trajectory=(0.0,) * 7))
+
+
+ORDER = wire.Order(version=3, sent_step=271, leader_step=250, t_gen_ns=1_767_225_600_987_654_321,
+                   leader_x=-149.99999999999886, members=((0, 0, 0.0), (2, 1, 15.95), (1, 2, 34.396680715673206)))
+
+
+def test_order_round_trip_and_layout():
+    data = wire.encode_order(ORDER)
+    assert len(data) == wire.ORDER_HEADER_SIZE + 12 * 3 + 1 == 73
+    assert wire.is_order(data) and not wire.is_order(wire.encode(BEACON))
+    assert wire.decode_order(data) == ORDER
+    assert data[:4] == b"PLTO" and data[4] == 1 and struct.unpack_from("<H", data, 6)[0] == 3
+    assert struct.unpack_from("<IIiqd", data, 8) == (3, 271, 250, ORDER.t_gen_ns, ORDER.leader_x)
+    assert struct.unpack_from("<HHd", data, 36 + 12) == (2, 1, 15.95)
+
+
+def test_order_checks_length_and_tag():
+    key = b"k" * 32
+    signed = wire.encode_order(ORDER, key)
+    assert wire.decode_order(signed, key) == ORDER
+    with pytest.raises(wire.WireError, match="tag does not match"):
+        wire.decode_order(signed, b"x" * 32)
+    with pytest.raises(wire.WireError, match="unauthenticated"):
+        wire.decode_order(wire.encode_order(ORDER), key)
+    with pytest.raises(wire.WireError, match="does not match an order"):
+        wire.decode_order(wire.encode_order(ORDER)[:-13])
+    forged = bytearray(signed)
+    forged[36 + 12 + 4] ^= 1  # another slot for vehicle 2
+    with pytest.raises(wire.WireError, match="tag does not match"):
+        wire.decode_order(bytes(forged), key)
