@@ -4,6 +4,7 @@
     .venv/bin/python benchmarks/deploy.py --kill-trials 20
     .venv/bin/python benchmarks/deploy.py --attacks
     .venv/bin/python benchmarks/deploy.py --dmpc [--duration 40]
+    .venv/bin/python benchmarks/deploy.py --junction [--duration 40] [--kill-trials 5]
 
 For each scheduler (0: the normal one; > 0: SCHED_FIFO at that priority, root only) it
 runs ``platoonlab deploy deploy-lpf-loopback`` and reads its metrics.json: deadline-miss
@@ -14,7 +15,11 @@ Reference, in the same run: one process alone sleeping to the same 10 ms release
 Results: benchmarks/results/deploy.json; figures in benchmarks/README.md. ``--dmpc``:
 turtlebot3-dmpc (3 DMPC processes at 20 Hz, trajectories over UDP) with the sim plant and
 with simulated TurtleBot3s over ROS 2 (ros2-sim), the reference sleeping to 50 ms releases;
-results/deploy_dmpc.json.
+results/deploy_dmpc.json. ``--junction``: deploy-junction-5g (3 vehicle processes and the
+coordinator at 100 Hz, 5G-like latency and loss emulated), against the same scenario
+simulated (`platoonlab run`) in the same run; with ``--kill-trials`` also that many runs of
+a shorter crossing (the vehicles at 70 m, CZ 60 m, 14 s) with one vehicle killed at a drawn
+instant; results/deploy_junction.json.
 """
 
 from __future__ import annotations
@@ -152,6 +157,73 @@ def dmpc(duration: float) -> None:
     path.write_text(json.dumps(out, indent=1) + "\n")
 
 
+def junction(duration: float, trials: int) -> None:
+    """deploy-junction-5g deployed, and simulated in the same run: deadline misses, jitter,
+    latency, the orders' delay, the twin check, the crossing's metrics side by side."""
+    from platoonlab.deploy.faults import Fault
+    from platoonlab.junction.run import execute_junction
+    from platoonlab.scenario.load import load
+
+    overrides = [f"simulation.duration={duration!r}"]
+    sim_start = time.perf_counter()
+    simulated = execute_junction(load("deploy-junction-5g", overrides)).metrics["overall"]
+    sim_wall = time.perf_counter() - sim_start
+    keys = ("conflicts", "min_crossing_gap", "mean_delay", "cleared", "settled_before_first_entry")
+    out = {"duration_s": duration, "reference_before": sleep_reference(),
+           "simulated": {**{k: simulated.get(k) for k in keys}, "wall_s": round(sim_wall, 2)}}
+    folder = Path(tempfile.mkdtemp()) / "run"
+    load_before = os.getloadavg()
+    t = time.perf_counter()
+    _, result = deploy("deploy-junction-5g", folder, DeployOptions(duration=duration), report=False,
+                       say=lambda s: None)
+    m = result["metrics"]
+    rt = m["realtime"]
+    ages = [v["age"] for v in rt["links"].values()]
+    out["deployed"] = {
+        "wall_s": round(time.perf_counter() - t, 1), "load_before": load_before, "load_after": os.getloadavg(),
+        "steps": rt["steps_logged"], "deadline_misses": rt["deadline_misses"],
+        "deadline_miss_fraction": rt["deadline_miss_fraction"],
+        "skipped_steps": sum(v["skipped_steps"] for v in rt["vehicles"].values()),
+        "jitter": rt["jitter"], "beacon_latency": rt["beacon_latency"],
+        "busy_p99_ms": max(v["busy"]["p99_ms"] for v in rt["vehicles"].values()),
+        "age_p50_ms": [a["p50_ms"] for a in ages], "age_p99_ms": [a["p99_ms"] for a in ages],
+        "emulated_drops": {k: v["emulated_drops"] for k, v in rt["links"].items()},
+        "received": {k: v["received"] for k, v in rt["links"].items()},
+        "orders": [{"version": o["version"], "step": o["step"], "joined": o["joined"]}
+                   for o in rt["coordinator"]["orders"]],
+        "crossing_order": [mm[0] for mm in rt["coordinator"]["orders"][-1]["members"]],
+        "order_delay_s": {k: v["order_delay_s"] for k, v in rt["coordinator"]["per_vehicle"].items()},
+        **{k: m["overall"].get(k) for k in keys},
+        "twin_rms_position_difference_m": m["twin"]["rms_position_difference"],
+        "twin_max_position_difference_m": m["twin"]["max_position_difference"]}
+    print(json.dumps(out["deployed"]), flush=True)
+    shutil.rmtree(folder.parent, ignore_errors=True)
+    rng = np.random.default_rng(31)
+    short = [f"vehicles.{i}.distance=70.0" for i in range(3)] + ["junction.cz_radius=60.0"]
+    out["kill_trials"] = []
+    for trial in range(trials):
+        victim, at = int(rng.integers(0, 3)), round(float(rng.uniform(2.0, 9.0)), 2)
+        folder = Path(tempfile.mkdtemp()) / "run"
+        _, result = deploy("deploy-junction-5g", folder, DeployOptions(duration=14.0, faults=[Fault("kill", victim, at)]),
+                           overrides=short, report=False, say=lambda s: None)
+        m = result["metrics"]
+        rt = m["realtime"]
+        complete = all((folder / f).is_file() for f in ("timeseries.parquet", "vehicles.parquet", "links.parquet",
+                                                         "metrics.json", "manifest.json", "scenario.toml"))
+        crossed = [o["vehicle"] for o in m["occupancy_run0"] if o["ca_exit"] is not None]
+        row = {"trial": trial, "killed": victim, "at": at, "exit_code": rt["exit_codes"][str(victim)],
+               "conflicts_among_running": m["overall"]["conflicts"], "min_crossing_gap": m["overall"]["min_crossing_gap"],
+               "crossed": crossed, "ran_to_the_end": rt["running"]["vehicles_to_the_end"], "folder_complete": complete,
+               "twin_rms_position_difference_m": m["twin"]["rms_position_difference"], "load": os.getloadavg()[0]}
+        out["kill_trials"].append(row)
+        print(json.dumps(row), flush=True)
+        shutil.rmtree(folder.parent, ignore_errors=True)
+    out["reference_after"] = sleep_reference()
+    print(json.dumps({k: out[k] for k in ("simulated", "reference_before", "reference_after")}))
+    path = Path(__file__).parent / "results" / "deploy_junction.json"
+    path.write_text(json.dumps(out, indent=1) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60.0)
@@ -159,7 +231,11 @@ def main() -> None:
     ap.add_argument("--kill-trials", type=int, default=0, help="run only the kill trials, this many")
     ap.add_argument("--attacks", action="store_true", help="run only the attack cases")
     ap.add_argument("--dmpc", action="store_true", help="run only turtlebot3-dmpc (sim and ros2-sim plants)")
+    ap.add_argument("--junction", action="store_true", help="run only deploy-junction-5g (and its kill trials)")
     args = ap.parse_args()
+    if args.junction:
+        junction(args.duration if args.duration != 60.0 else 40.0, args.kill_trials)
+        return
     if args.dmpc:
         dmpc(args.duration if args.duration != 60.0 else 40.0)
         return

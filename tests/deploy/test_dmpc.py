@@ -12,7 +12,6 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from platoonlab.core.errors import InputError
 from platoonlab.deploy import wire
 from platoonlab.deploy.launcher import DeployOptions, deploy
 from platoonlab.deploy.transport import Inbox
@@ -26,11 +25,27 @@ def test_the_inbox_rejects_a_trajectory_of_another_horizon_and_a_follower_withou
     assert inbox.rejected == 2
 
 
-def test_a_deployed_dmpc_with_attacks_is_refused_naming_the_field(tmp_path):
-    attack = 'attacks=[{type="falsification", targets=[1], field="position", offset=1.0, start=1.0}]'
-    with pytest.raises(InputError, match="trajectories") as err:
-        deploy("turtlebot3-dmpc", tmp_path / "run", DeployOptions(duration=1.0), overrides=[attack], report=False)
-    assert err.value.field == "attacks" and not (tmp_path / "run").exists()
+def test_the_attacker_forges_dmpc_trajectories_as_the_engine_falsifies_them(tmp_path):
+    """Follower 1's position +0.1 m from 1 s, 20 ms emulated latency (the forgery, 1 ns after
+    the genuine beacon, is then always the one used): every forgery carries a trajectory moved
+    as the engine's attack moves it (control/dmpc/controller.py), so the twin that keeps the
+    attack is the deployed run; the twin without it shows what the lie did (micrometres:
+    a_ij = 0.01, and from ~4 s the followers are in their terminal mode, solving nothing)."""
+    attack = 'attacks=[{type="falsification", targets=[1], field="position", offset=0.1, start=1.0}]'
+    latency = 'network.latency={type="constant", value=0.02}'
+    out = tmp_path / "run"
+    deploy("turtlebot3-dmpc", out, DeployOptions(duration=6.0), overrides=[attack, latency], report=False)
+    metrics = json.loads((out / "metrics.json").read_text())
+    att, c, twin = metrics["realtime"]["attacker"], metrics["controller"], metrics["twin"]
+    assert att["forged"] >= 90 and att["forged_accepted"] >= att["forged"] - 2  # to follower 2, from 1 s at 20 Hz
+    assert att["rejected_datagrams"] == 0  # a forgery without a trajectory would have been rejected
+    assert all(v == 0.0 for v in c["constraint_violation_max"].values())
+    skipped = sum(v["skipped_steps"] for v in metrics["realtime"]["vehicles"].values())
+    if c["stale_links"] == 0 and c["delay_steps_max"] == 0 and skipped == 0:
+        assert twin["with_attacks"]["max_gap_difference"] == 0.0
+    else:
+        assert twin["with_attacks"]["max_gap_difference"] < 5e-3
+    assert twin["max_gap_difference"] > 1e-7  # the lie acted
 
 
 @pytest.fixture(scope="module")

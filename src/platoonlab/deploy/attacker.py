@@ -18,6 +18,13 @@ as ignored, or rejected when signed; never logged as a beacon).
 A vehicle reads at most vehicle.READ_LIMIT datagrams a step; the rest of a flood waits in
 its socket's buffer, which the kernel overflows, beacons and flood alike.
 
+A DMPC follower's beacon carries its predicted trajectory (wire version 2), and the
+forgery carries one too, made as the engine's payload attack moves it
+(control/dmpc/controller.py): a falsified position, speed or acceleration shifts that row
+of the whole trajectory by the same change (a falsified control leaves it), a replay sends
+the trajectory (and its ``made`` step) that came with the replayed beacon. Without one the
+receiver would reject the forgery (a follower's beacon must carry a trajectory).
+
 The forgery carries the genuine beacon's sequence, so a receiver, which keeps a link's
 freshest beacon by sequence (``>=``: the last one of a step wins), takes it in place of
 the genuine one it follows by a few tens of microseconds; its t_gen is the genuine one
@@ -83,7 +90,8 @@ class Attacker:
         self.rng = np.random.default_rng(np.random.SeedSequence(int(config.get("seed", 0)),
                                                                 spawn_key=(zlib.crc32(b"deploy/attacker"),)))
         self.duration_ns = int(m.grid.n_steps * m.grid.dt * 1e9)
-        self.recorded: dict[int, tuple[list, list]] = defaultdict(lambda: ([], []))  # j -> (t_gen, states)
+        # j -> (t_gen, (state, trajectory, made)) of every beacon heard
+        self.recorded: dict[int, tuple[list, list]] = defaultdict(lambda: ([], []))
         self.forged: list = []
         self.flood_rate = float(config.get("flood_rate", FLOOD_RATE))
         self.flooded: dict[int, int] = defaultdict(int)  # target receiver -> datagrams sent
@@ -95,7 +103,8 @@ class Attacker:
         self.log_dir = Path(config["log_dir"])
 
     def _forgery(self, attack, b: wire.Beacon, t_run: float):
-        """The state attack ``attack`` claims for beacon b, or None (not its target, not on, nothing to replay)."""
+        """(state, trajectory, made) attack ``attack`` claims for beacon b, or None (not its
+        target, not on, nothing to replay); trajectory None for a beacon without one."""
         if b.sender not in attack.targets or not attack.schedule.active(t_run):
             return None
         state = list(b.state)
@@ -103,8 +112,14 @@ class Attacker:
             change = attack.offset + attack.ramp * (t_run - attack.schedule.start)
             if attack.noise_std > 0:
                 change += attack.noise_std * self.rng.standard_normal()
-            state[FIELDS.index(attack.field)] += change
-            return tuple(state)
+            row = FIELDS.index(attack.field)
+            state[row] += change
+            trajectory = b.trajectory
+            if trajectory is not None and row < 3:  # rows: positions, speeds, accelerations (wire v2)
+                samples = len(trajectory) // 3
+                trajectory = tuple(value + change if row * samples <= q < (row + 1) * samples else value
+                                   for q, value in enumerate(trajectory))
+            return tuple(state), trajectory, b.made
         times, states = self.recorded[b.sender]
         at = bisect.bisect_right(times, b.t_gen_ns - int(attack.lag * 1e9)) - 1
         return states[at] if at >= 0 else None
@@ -113,13 +128,15 @@ class Attacker:
         times, states = self.recorded[b.sender]
         if not times or b.t_gen_ns > times[-1]:
             times.append(b.t_gen_ns)
-            states.append(b.state)
+            states.append((b.state, b.trajectory, b.made))
         t_run = (b.t_gen_ns - start_ns) * 1e-9
         for attack in self.attacks:
-            state = self._forgery(attack, b, t_run)
-            if state is None:
+            forged = self._forgery(attack, b, t_run)
+            if forged is None:
                 continue
-            fake = wire.encode(wire.Beacon(b.sender, b.sequence, b.t_gen_ns + 1, state, b.command))
+            state, trajectory, made = forged
+            fake = wire.encode(wire.Beacon(b.sender, b.sequence, b.t_gen_ns + 1, state, b.command,
+                                           trajectory=trajectory, made=made))
             receivers = self.listeners[b.sender]
             self.socket.send(fake, [self.broadcast] if self.broadcast else [self.addresses[r] for r in receivers])
             kind = KINDS[type(attack)]

@@ -76,12 +76,8 @@ def check_deployable(loaded, model) -> None:
         raise InputError(f"the deployed attacker forges beacons (falsification, replay) and floods (dos); it "
                          f"cannot make {', '.join(missing)} on real sockets", field="attacks", source=loaded.source)
     if sc.controller.type == "dmpc":
-        from ..attacks.payload import Falsification, Replay
         from .wire import MAX_HORIZON
 
-        if any(isinstance(a, (Falsification, Replay)) for a in model.attacks):  # the forgery would need a trajectory
-            raise InputError("the deployed attacker does not forge DMPC trajectories: deploy the DMPC without "
-                             "falsification or replay (a dos flood is made)", field="attacks", source=loaded.source)
         if sc.controller.horizon > MAX_HORIZON:
             raise InputError(f"a deployed DMPC's trajectory travels in one datagram: horizon <= {MAX_HORIZON}",
                              field="controller.horizon", source=loaded.source)
@@ -490,6 +486,10 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             for e in range(gen.shape[1]):  # a dead receiver's links: its last generation step held
                 gen[:, e] = np.maximum.accumulate(np.maximum(gen[:, e], 0))
             twin = twin_check_folder(model, gen, col.states, whole, loaded.scenario.seed)
+            if realtime.get("attacker", {}).get("forged"):  # the forgeries against the engine's own attack
+                attacked = twin_check_folder(model, gen, col.states, whole, loaded.scenario.seed, attacks=True)
+                twin["with_attacks"] = {k: attacked.get(k) for k in ("rms_gap_difference", "max_gap_difference", "why")
+                                        if k in attacked}
             metrics["twin"] = twin
         else:
             metrics["twin"] = {"rms_gap_difference": None, "why": "not every vehicle ran here to the end"
@@ -538,11 +538,11 @@ def _ms(value) -> str:
     return "n/a" if value is None else f"{value:.3f} ms"
 
 
-def twin_check_folder(model, gen, states, whole, seed) -> dict:
+def twin_check_folder(model, gen, states, whole, seed, attacks: bool = False) -> dict:
     from .twin import twin_check
 
     try:
-        out = twin_check(model, gen, states, whole, seed)
+        out = twin_check(model, gen, states, whole, seed, attacks)
     except RuntimeError as exc:  # the DMPC's log cannot reach back to a link as old as measured (a dead sender)
         return {"rms_gap_difference": None, "why": str(exc)}
     out.pop("states")

@@ -11,7 +11,10 @@ beacons instead of the true state, a vehicle that died, a plant that is not the 
 robot), a DMPC round that waited in one process and not in the others (the engine's
 rounds wait for every follower). The figure is the RMS over
 steps and followers of the difference of the bumper gaps, gap_deploy - gap_twin [m],
-over the followers whose process ran the whole run.
+over the followers whose process ran the whole run. With the attacker's forgeries, a second
+twin keeps the scenario's falsification or replay (the engine's, on the beacons the
+receivers used): its difference from the deployed run is what the forgeries did otherwise
+than the simulated attack.
 """
 
 from __future__ import annotations
@@ -20,25 +23,30 @@ import dataclasses
 
 import numpy as np
 
+from ..attacks.payload import Falsification, Replay
 from ..core.model import PrescribedConfig
 from ..core.rng import RunKey
 from ..engine import simulate
 from ..network.prescribed import TraceDelay
 
 
-def twin_model(model, gen_steps: np.ndarray):
-    """The model with each link's delay the measured age in steps; gen_steps (K+1, E)."""
+def twin_model(model, gen_steps: np.ndarray, attacks: bool = False):
+    """The model with each link's delay the measured age in steps; gen_steps (K+1, E).
+    attacks: keep the scenario's payload attacks (the engine's falsification or replay of the
+    beacons the receivers used: what the attacker process's forgeries should have done)."""
     K1, E = gen_steps.shape
     time = np.arange(K1) * model.grid.dt
     laws = [TraceDelay(time=time, delay=(np.arange(K1) - gen_steps[:, e]) * model.grid.dt) for e in range(E)]
-    return dataclasses.replace(model, network=PrescribedConfig(laws=laws), attacks=[])
+    kept = [a for a in model.attacks if isinstance(a, (Falsification, Replay))] if attacks else []
+    return dataclasses.replace(model, network=PrescribedConfig(laws=laws), attacks=kept)
 
 
-def twin_check(model, gen_steps: np.ndarray, deployed_states: np.ndarray, whole: np.ndarray, seed: int = 0) -> dict:
+def twin_check(model, gen_steps: np.ndarray, deployed_states: np.ndarray, whole: np.ndarray, seed: int = 0,
+               attacks: bool = False) -> dict:
     """deployed_states (K+1, N, 4) every step; whole (N,) bool: the process ran every step.
 
     Returns the RMS and max |gap difference| [m] and the twin's states (K+1, N, 4)."""
-    twin = simulate(twin_model(model, gen_steps), [RunKey(seed, 0)])
+    twin = simulate(twin_model(model, gen_steps, attacks), [RunKey(seed, 0)])
     if twin.states.shape[0] != deployed_states.shape[0]:
         raise ValueError("the twin check needs every step recorded (simulation.record_period = dt)")
     length = model.vehicles.length
