@@ -5,6 +5,7 @@
     .venv/bin/python benchmarks/deploy.py --attacks
     .venv/bin/python benchmarks/deploy.py --dmpc [--duration 40]
     .venv/bin/python benchmarks/deploy.py --junction [--duration 40] [--kill-trials 5]
+    .venv/bin/python benchmarks/deploy.py --dmpc-attacks [--duration 20]
 
 For each scheduler (0: the normal one; > 0: SCHED_FIFO at that priority, root only) it
 runs ``platoonlab deploy deploy-lpf-loopback`` and reads its metrics.json: deadline-miss
@@ -19,7 +20,9 @@ results/deploy_dmpc.json. ``--junction``: deploy-junction-5g (3 vehicle processe
 coordinator at 100 Hz, 5G-like latency and loss emulated), against the same scenario
 simulated (`platoonlab run`) in the same run; with ``--kill-trials`` also that many runs of
 a shorter crossing (the vehicles at 70 m, CZ 60 m, 14 s) with one vehicle killed at a drawn
-instant; results/deploy_junction.json.
+instant; results/deploy_junction.json. ``--dmpc-attacks``: turtlebot3-dmpc with the attacker
+forging follower 1's trajectories (falsified position, replay; unsigned and with --auth),
+20 ms emulated latency; results/deploy_dmpc_attacks.json.
 """
 
 from __future__ import annotations
@@ -224,6 +227,40 @@ def junction(duration: float, trials: int) -> None:
     path.write_text(json.dumps(out, indent=1) + "\n")
 
 
+def dmpc_attacks(duration: float) -> None:
+    """What forged DMPC trajectories do to the followers: forgeries taken or rejected, the twin
+    with the engine's attack (did the forgeries act as the simulated attack?) and without it
+    (what the lie did), constraint violations, the smallest gap, the fallbacks."""
+    latency = 'network.latency={type="constant", value=0.02}'
+    falsify = 'attacks=[{type="falsification", targets=[1], field="position", offset=0.1, start=1.0}]'
+    replay = 'attacks=[{type="replay", targets=[1], lag=1.0, start=2.0}]'
+    cases = [("falsification +0.1 m, a_ij 0.01", [falsify], False),
+             ("falsification +0.1 m, a_ij 1.0", [falsify, "topology.weight=1.0"], False),
+             ("replay 1 s", [replay], False), ("falsification +0.1 m, --auth", [falsify], True)]
+    rows = []
+    for name, overrides, auth in cases:
+        folder = Path(tempfile.mkdtemp()) / "run"
+        load = os.getloadavg()[0]
+        _, result = deploy("turtlebot3-dmpc", folder, DeployOptions(duration=duration, auth=auth),
+                           overrides=overrides + [latency], report=False, say=lambda s: None)
+        m = result["metrics"]
+        rt, att, c, twin = m["realtime"], m["realtime"]["attacker"], m["controller"], m["twin"]
+        row = {"case": name, "duration_s": duration, "load": round(load, 1), "forged": att["forged"],
+               "forged_accepted": att["forged_accepted"], "rejected": att["rejected_datagrams"],
+               "twin_without_attack_max_m": twin["max_gap_difference"],
+               "twin_without_attack_rms_m": twin["rms_gap_difference"],
+               "twin_with_attack_max_m": (twin.get("with_attacks") or {}).get("max_gap_difference"),
+               "min_gap_m": m["overall"]["min_gap"], "constraint_violation_max": c["constraint_violation_max"],
+               "fallbacks": c["fallbacks"], "terminal_mode_steps": c["terminal_mode_steps"],
+               "convergence_time_s": c["convergence_time"], "collisions": rt["running"]["collisions"],
+               "deadline_misses": rt["deadline_misses"], "steps": rt["steps_logged"]}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+        shutil.rmtree(folder.parent, ignore_errors=True)
+    path = Path(__file__).parent / "results" / "deploy_dmpc_attacks.json"
+    path.write_text(json.dumps({"cases": rows}, indent=1) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60.0)
@@ -232,7 +269,11 @@ def main() -> None:
     ap.add_argument("--attacks", action="store_true", help="run only the attack cases")
     ap.add_argument("--dmpc", action="store_true", help="run only turtlebot3-dmpc (sim and ros2-sim plants)")
     ap.add_argument("--junction", action="store_true", help="run only deploy-junction-5g (and its kill trials)")
+    ap.add_argument("--dmpc-attacks", action="store_true", help="run only turtlebot3-dmpc with forged trajectories")
     args = ap.parse_args()
+    if args.dmpc_attacks:
+        dmpc_attacks(args.duration if args.duration != 60.0 else 20.0)
+        return
     if args.junction:
         junction(args.duration if args.duration != 60.0 else 40.0, args.kill_trials)
         return
