@@ -26,7 +26,7 @@ import numpy as np
 import pyarrow as pa
 
 from ..core.errors import InputError
-from .junction_vehicle import COORDINATOR, VEHICLE_RECORDS
+from .junction_vehicle import VEHICLE_RECORDS
 
 #: The faults a junction vehicle's process can be given (reorder is the platoon's only).
 JUNCTION_FAULTS = ("kill", "freeze", "late", "duplicate", "clock")
@@ -121,18 +121,18 @@ def links_table(setup, col) -> pa.Table:
                      "age": col.ages.ravel(), "generation_step": gen.ravel()})
 
 
-def order_delivery(setup, col, coordinator: dict, start_ns: int, log_dir: Path) -> dict:
+def order_delivery(setup, col, coordinator: dict) -> dict:
     """Per vehicle: the step its rank was decided and the first step it used an order with it."""
     made = {}
     for o in coordinator.get("orders", []):
         for j in o["joined"]:
             made[int(j)] = o["step"]
-    versions = col.vehicle_records.get("rank")
+    ranks = col.vehicle_records.get("rank")
     out = {}
     for i in range(setup.n):
         used = None
-        if versions is not None:
-            has = np.flatnonzero(np.nan_to_num(versions[:, i], nan=-1) >= 0)
+        if ranks is not None:
+            has = np.flatnonzero(np.nan_to_num(ranks[:, i], nan=-1) >= 0)
             used = int(has[0]) if has.size else None
         out[str(i)] = {"ranked_at_step": made.get(i), "rank_used_from_step": used,
                        "order_delay_s": None if used is None or i not in made else (used - made[i]) * setup.dt}
@@ -207,7 +207,7 @@ def deploy_junction(loaded, target: str, out: Path, options, overrides, force: b
             "exit_code": None if fleet.coordinator is None else fleet.coordinator.returncode,
             "orders": coord.get("orders", []), "orders_sent": coord.get("orders_sent"),
             "beacons_received": coord.get("beacons_received"), "rejected_datagrams": coord.get("rejected_datagrams"),
-            "per_vehicle": order_delivery(setup, col, coord, start_ns, log_dir)}
+            "per_vehicle": order_delivery(setup, col, coord)}
         metrics["realtime"] = realtime
         versions = np.nan_to_num(col.vehicle_records.get("order_version", np.full((K + 1, n), np.nan)), nan=-2.0)
         if whole.any():
@@ -250,5 +250,3 @@ def _ms(value) -> str:
 def _num(value) -> str:
     return "n/a" if value is None else f"{value:.3g}"
 
-
-__all__ = ["deploy_junction", "check_junction_deployable", "COORDINATOR"]
