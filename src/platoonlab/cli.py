@@ -758,6 +758,10 @@ def deploy(
                                                              "(needs root; 0: the normal scheduler)"),
     auth: bool = typer.Option(False, "--auth", help="sign and check every beacon (HMAC-SHA256, a key of the run "
                                                     "the attacker does not have)"),
+    sign: bool = typer.Option(False, "--sign", help="per-sender keys: every beacon signed with its sender's own "
+                                                    "Ed25519 key and checked against it (needs cryptography)"),
+    stolen_key: Optional[int] = typer.Option(None, "--stolen-key", help="with --sign: the attacker process holds "
+                                                                        "this vehicle's private key"),
     flood_rate: float = typer.Option(20000.0, "--flood-rate", help="a dos attack's datagrams per second and "
                                                                    "target, sent by the attacker process"),
     set_: Optional[list[str]] = SetOption,
@@ -790,7 +794,8 @@ def deploy(
         raise InputError("must be 0..99", field="--rt-priority")
     _require_utf8(out, "--out")
     options = DeployOptions(duration=duration, plant=plant, vehicles=chosen, peers=peers, faults=faults,
-                            rt_priority=rt_priority, auth=auth, flood_rate=flood_rate)
+                            rt_priority=rt_priority, auth=auth, flood_rate=flood_rate, sign=sign,
+                            stolen_key=stolen_key)
     folder, outcome = run_deployed(target, out, options, overrides=set_, force=force, report=not no_report,
                                    say=lambda line: typer.echo(line, err=True))
     for line in outcome["summary"]:

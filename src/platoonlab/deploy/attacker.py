@@ -101,6 +101,15 @@ class Attacker:
         self.heard = 0
         self.stop = False
         self.log_dir = Path(config["log_dir"])
+        # --sign --stolen-key V: the attacker holds vehicle V's private key and signs forgeries in
+        # V's name with it; every other forgery goes unsigned (it has no other key).
+        signing = config.get("signing") or {}
+        self.stolen_vehicle = signing.get("vehicle")
+        self.stolen = None
+        if signing.get("private"):
+            from .keys import SenderKeys
+
+            self.stolen = SenderKeys(signing["private"], {})
 
     def _forgery(self, attack, b: wire.Beacon, t_run: float):
         """(state, trajectory, made) attack ``attack`` claims for beacon b, or None (not its
@@ -136,7 +145,8 @@ class Attacker:
                 continue
             state, trajectory, made = forged
             fake = wire.encode(wire.Beacon(b.sender, b.sequence, b.t_gen_ns + 1, state, b.command,
-                                           trajectory=trajectory, made=made))
+                                           trajectory=trajectory, made=made),
+                               self.stolen if b.sender == self.stolen_vehicle else None)
             receivers = self.listeners[b.sender]
             self.socket.send(fake, [self.broadcast] if self.broadcast else [self.addresses[r] for r in receivers])
             kind = KINDS[type(attack)]

@@ -61,6 +61,8 @@ def check_junction_deployable(loaded, setup, options) -> None:
         raise InputError("a junction vehicle deploys on the sim plant only (its route model)", field="--plant")
     if options.vehicles is not None and sorted(set(options.vehicles)) != list(range(setup.n)):
         raise InputError("the junction runs every vehicle and its coordinator here", field="--vehicles")
+    if options.sign:
+        raise InputError("the deployed junction signs with the run's key only (--auth)", field="--sign")
     if options.peers is not None:
         raise InputError("the junction deploys on loopback only (no peers file yet)", field="--peers")
     for f in options.faults:

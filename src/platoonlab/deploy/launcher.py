@@ -55,6 +55,8 @@ class DeployOptions:
     rt_priority: int = 0  # > 0: SCHED_FIFO at this priority for the vehicle processes
     auth: bool = False  # sign and check every beacon (HMAC-SHA256 with a key of the run)
     flood_rate: float = 20_000.0  # a DoS attack's datagrams per second and target receiver
+    sign: bool = False  # per-sender Ed25519 keys: each beacon signed by its sender (keys.py)
+    stolen_key: int | None = None  # with sign: the attacker holds this vehicle's private key
 
 
 def check_deployable(loaded, model) -> None:
@@ -200,11 +202,14 @@ class Fleet:
                  tap: tuple[str, int] | None = None, key: str | None = None, multicast_interface: str | None = None,
                  flood_rate: float = 20_000.0, sumo_port: int | None = None,
                  module: str = "platoonlab.deploy.vehicle", extra: dict | None = None,
-                 coordinator: dict | None = None):
+                 coordinator: dict | None = None, signing: dict | None = None):
         """tap: the attacker's address (it eavesdrops there; None: no attacker); key: the
         beacons' HMAC key in hex (None: unsigned); module: the vehicles' program (the
         junction's: deploy/junction_vehicle.py) and extra, added to each one's config;
-        coordinator: the config of a junction's coordinator process (deploy/coordinator.py)."""
+        coordinator: the config of a junction's coordinator process (deploy/coordinator.py);
+        signing: per-sender keys {"private": [hex per vehicle], "public": {i: hex}, "stolen":
+        vehicle or None}: each vehicle gets its own private key and every public key, the
+        attacker the stolen vehicle's private key only (keys.py)."""
         self.procs: dict[int, subprocess.Popen] = {}
         self.vehicles = vehicles
         self.log_dir = log_dir
@@ -219,6 +224,8 @@ class Fleet:
                       "ros2_domain": ros2_domain, "broadcast": list(broadcast) if broadcast else None,
                       "tap": list(tap) if tap else None, "key": key, "multicast_interface": multicast_interface,
                       **(extra or {})}
+            if signing is not None:
+                config["signing"] = {"private": signing["private"][i], "public": signing["public"]}
             path = log_dir / f"vehicle{i}.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / f"vehicle{i}.stderr", "wb")
@@ -233,6 +240,10 @@ class Fleet:
             config = {"scenario": target, "overrides": overrides, "addresses": addresses, "log_dir": str(log_dir),
                       "seed": seed, "tap": list(tap), "broadcast": list(broadcast) if broadcast else None,
                       "multicast_interface": multicast_interface, "flood_rate": flood_rate}
+            if signing is not None:
+                stolen = signing.get("stolen")
+                config["signing"] = {"private": None if stolen is None else signing["private"][stolen],
+                                     "public": signing["public"], "vehicle": stolen}
             path = log_dir / "attacker.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / "attacker.stderr", "wb")
@@ -381,6 +392,16 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         overrides.append(f"simulation.duration={options.duration!r}")
     if not options.flood_rate > 0:
         raise InputError("must be > 0 [datagrams/s]", field="--flood-rate")
+    if options.sign and options.auth:
+        raise InputError("give --auth (the run's key) or --sign (per-sender keys), not both", field="--sign")
+    if options.stolen_key is not None and not options.sign:
+        raise InputError("a stolen key is a vehicle's private key: it needs --sign", field="--stolen-key")
+    if options.sign:
+        from .keys import available
+
+        if not available():
+            raise InputError("per-sender signatures need the cryptography package: pip install 'platoonlab[deploy]'",
+                             field="--sign")
     if options.plant not in PLANTS:
         raise InputError(f"unknown plant {options.plant!r}; expected one of {', '.join(PLANTS)}", field="--plant")
     if options.plant == "sumo":
@@ -423,6 +444,14 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         tap = peers.attacker or (None if peers.broadcast else free_loopback_ports(1)[0])
         tap = tap or ("0.0.0.0", peers.broadcast[1])
     key = os.urandom(32).hex() if options.auth else None
+    signing = None
+    if options.sign:
+        if options.stolen_key is not None and not 0 <= options.stolen_key < n:
+            raise InputError(f"vehicle {options.stolen_key} is not in the platoon (0..{n - 1})", field="--stolen-key")
+        from .keys import generate
+
+        private, public = generate(n)
+        signing = {"private": private, "public": public, "stolen": options.stolen_key}
     duration = model.grid.n_steps * model.grid.dt
     domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     with atomic_folder(out, force) as tmp:
@@ -441,7 +470,7 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             fleet = Fleet(source, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
                           loaded.scenario.seed, options.rt_priority, netns, options.plant, domain, peers.broadcast,
                           tap, key, peers.multicast_interface, options.flood_rate,
-                          world.port if world is not None else None)
+                          world.port if world is not None else None, signing=signing)
             try:
                 fleet.wait_ready()
             except RuntimeError as exc:
@@ -475,6 +504,9 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         realtime["running"] = running_collisions(model, col.states)
         realtime["completed_step"] = int(col.last_step[vehicles].max()) if vehicles else -1
         realtime["authenticated"] = bool(options.auth)
+        realtime["signed"] = bool(options.sign)
+        if options.sign:
+            realtime["stolen_key"] = options.stolen_key
         if model.attacks:
             realtime["attacker"] = attack_outcome(log_dir, vehicles)
         metrics["realtime"] = realtime

@@ -102,6 +102,10 @@ class VehicleProcess:
             self.peers.append(tuple(config["tap"]))
         # --auth: beacons signed and checked with the run's key (wire.py); None: unsigned
         self.key = bytes.fromhex(config["key"]) if config.get("key") else None
+        if config.get("signing"):  # --sign: its own private key, every sender's public key (keys.py)
+            from .keys import SenderKeys
+
+            self.key = SenderKeys(config["signing"]["private"], config["signing"]["public"])
         if config.get("plant", "sim") == "sim":
             self.plant = SimPlant(m, i)
         elif config["plant"] == "sumo":  # one TraCI client of the run's SUMO server (plant_sumo.py)

@@ -5,7 +5,9 @@ One UDP datagram per beacon, little-endian. Version 1, the beacon alone:
     offset size  field
          0    4  magic      b"PLTB"
          4    1  version    1
-         5    1  flags      bit 0: the tag is an HMAC-SHA256 of every byte before it (truncated)
+         5    1  flags      bit 0: the tag is an HMAC-SHA256 of every byte before it (truncated);
+                            bit 1: the tag is the sender's Ed25519 signature of every byte
+                            before it (64 bytes; per-sender keys, keys.py)
          6    2  sender     vehicle index (uint16)
          8    4  sequence   the sender's control step k of generation (uint32)
         12    8  t_gen      generation time, CLOCK_REALTIME [ns] (int64)
@@ -43,7 +45,9 @@ MAGIC = b"PLTB"
 VERSION = 1  # the beacon
 VERSION_TRAJECTORY = 2  # the beacon with a predicted trajectory
 FLAG_HMAC = 0x01
-MAX_TAG = 32
+FLAG_SIGNED = 0x02
+MAX_TAG = 32  # an HMAC tag
+SIGNATURE_TAG = 64  # an Ed25519 signature
 MAX_HORIZON = 2000  # 48 kB of trajectory: a datagram stays below UDP's 65 507 bytes
 _COMMON = struct.Struct("<4sBBHIq4dd")  # bytes 0..59 of both versions
 _TRAJECTORY = struct.Struct("<iH")  # made, horizon
@@ -77,16 +81,24 @@ def datagram_size(horizon: int | None, tag_len: int = 0) -> int:
     return (HEADER_SIZE if horizon is None else TRAJECTORY_HEADER_SIZE + 24 * (horizon + 1) + 1) + tag_len
 
 
-def encode(beacon: Beacon, key: bytes | None = None, tag_len: int = 16) -> bytes:
-    """The datagram of ``beacon`` (version 2 if it carries a trajectory); with ``key`` its tag
-    is HMAC-SHA256(key, every byte before the tag)[:tag_len]."""
-    if key is None:
+def _signs(key) -> bool:
+    """key is a keys.SenderKeys (per-sender signatures), not an HMAC key (bytes)."""
+    return key is not None and not isinstance(key, (bytes, bytearray))
+
+
+def encode(beacon: Beacon, key=None, tag_len: int = 16) -> bytes:
+    """The datagram of ``beacon`` (version 2 if it carries a trajectory); with ``key`` (bytes)
+    its tag is HMAC-SHA256(key, every byte before the tag)[:tag_len]; with a keys.SenderKeys
+    that can sign, the tag is its Ed25519 signature of every byte before it."""
+    if _signs(key):
+        tag, flags = b"\0" * SIGNATURE_TAG, FLAG_SIGNED
+    elif key is None:
         tag, flags = beacon.tag, 0
     else:
         if not 1 <= tag_len <= MAX_TAG:
             raise ValueError(f"tag_len must be 1..{MAX_TAG}, got {tag_len}")
         tag, flags = b"\0" * tag_len, FLAG_HMAC
-    if len(tag) > MAX_TAG:
+    if len(tag) > (SIGNATURE_TAG if flags & FLAG_SIGNED else MAX_TAG):
         raise ValueError(f"a tag has at most {MAX_TAG} bytes, got {len(tag)}")
     traj = beacon.trajectory
     version = VERSION if traj is None else VERSION_TRAJECTORY
@@ -97,14 +109,17 @@ def encode(beacon: Beacon, key: bytes | None = None, tag_len: int = 16) -> bytes
             raise ValueError(f"a trajectory has 3 (N + 1) values, N = 0..{MAX_HORIZON}; got {len(traj)}")
         body += _TRAJECTORY.pack(beacon.made, len(traj) // 3 - 1) + struct.pack(f"<{len(traj)}d", *traj)
     body += bytes([len(tag)])
-    if key is not None:
+    if _signs(key):
+        tag = key.sign(body)
+    elif key is not None:
         tag = hmac.new(key, body, hashlib.sha256).digest()[:tag_len]
     return body + tag
 
 
-def decode(datagram: bytes, key: bytes | None = None, horizon: int | None = None) -> Beacon:
+def decode(datagram: bytes, key=None, horizon: int | None = None) -> Beacon:
     """The beacon in ``datagram``; WireError for a wrong magic, version, length or tag, and,
-    given ``horizon``, for a trajectory of another horizon."""
+    given ``horizon``, for a trajectory of another horizon. ``key``: the run's HMAC key
+    (bytes), or a keys.SenderKeys (the tag must be the claimed sender's signature)."""
     if len(datagram) < HEADER_SIZE:
         raise WireError(f"datagram of {len(datagram)} bytes, a beacon has at least {HEADER_SIZE}")
     magic, version, flags, sender, seq, t_gen, r, v, a, u, command = _COMMON.unpack_from(datagram)
@@ -127,10 +142,15 @@ def decode(datagram: bytes, key: bytes | None = None, horizon: int | None = None
     else:
         raise WireError(f"unsupported version {version} (this is versions {VERSION} and {VERSION_TRAJECTORY})")
     tag_len = datagram[body - 1]
-    if tag_len > MAX_TAG or len(datagram) != body + tag_len:
+    if tag_len > (SIGNATURE_TAG if flags & FLAG_SIGNED else MAX_TAG) or len(datagram) != body + tag_len:
         raise WireError(f"length {len(datagram)} does not match the header ({body} + tag {tag_len})")
     tag = bytes(datagram[body:])
-    if key is not None:
+    if _signs(key):
+        if not flags & FLAG_SIGNED:
+            raise WireError("unsigned beacon where the sender's signature is required")
+        if not key.verify(sender, bytes(datagram[:body]), tag):
+            raise WireError(f"signature does not match sender {sender}'s key")
+    elif key is not None:
         if not flags & FLAG_HMAC:
             raise WireError("unauthenticated beacon where a tag is required")
         want = hmac.new(key, bytes(datagram[:body]), hashlib.sha256).digest()[:tag_len]
