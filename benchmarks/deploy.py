@@ -6,6 +6,7 @@
     .venv/bin/python benchmarks/deploy.py --dmpc [--duration 40]
     .venv/bin/python benchmarks/deploy.py --junction [--duration 40] [--kill-trials 5]
     .venv/bin/python benchmarks/deploy.py --dmpc-attacks [--duration 20]
+    .venv/bin/python benchmarks/deploy.py --keys [--duration 20]
 
 For each scheduler (0: the normal one; > 0: SCHED_FIFO at that priority, root only) it
 runs ``platoonlab deploy deploy-lpf-loopback`` and reads its metrics.json: deadline-miss
@@ -22,7 +23,10 @@ simulated (`platoonlab run`) in the same run; with ``--kill-trials`` also that m
 a shorter crossing (the vehicles at 70 m, CZ 60 m, 14 s) with one vehicle killed at a drawn
 instant; results/deploy_junction.json. ``--dmpc-attacks``: turtlebot3-dmpc with the attacker
 forging follower 1's trajectories (falsified position, replay; unsigned and with --auth),
-20 ms emulated latency; results/deploy_dmpc_attacks.json.
+20 ms emulated latency; results/deploy_dmpc_attacks.json. ``--keys``: the cost of a beacon
+signed with the run's HMAC key (--auth) and with its sender's Ed25519 key (--sign), encoded
+and decoded in this process against the unsigned beacon, then deploy-lpf-loopback deployed
+with each; results/deploy_keys.json.
 """
 
 from __future__ import annotations
@@ -261,6 +265,49 @@ def dmpc_attacks(duration: float) -> None:
     path.write_text(json.dumps({"cases": rows}, indent=1) + "\n")
 
 
+def keys(duration: float) -> None:
+    """Per-sender signatures against the run's HMAC key and no tag: microseconds to encode and
+    decode one beacon (median of 5 batches of 2000), and a deployed run with each."""
+    from platoonlab.deploy import wire
+    from platoonlab.deploy.keys import SenderKeys, generate
+
+    private, public = generate(2)
+    signer = SenderKeys(private[1], public)
+    beacon = wire.Beacon(1, 42, time.time_ns(), (10.0, 20.0, 0.5, 0.25), 0.125)
+    out = {"load_before": os.getloadavg(), "per_beacon_us": {}, "runs": []}
+    for name, key in (("unsigned", None), ("hmac (--auth)", os.urandom(32)), ("ed25519 (--sign)", signer)):
+        data = wire.encode(beacon, key)
+        times = {"encode": [], "decode": []}
+        for _ in range(5):
+            t = time.perf_counter()
+            for _ in range(2000):
+                wire.encode(beacon, key)
+            times["encode"].append((time.perf_counter() - t) / 2000 * 1e6)
+            t = time.perf_counter()
+            for _ in range(2000):
+                wire.decode(data, key)
+            times["decode"].append((time.perf_counter() - t) / 2000 * 1e6)
+        out["per_beacon_us"][name] = {k: float(np.median(v)) for k, v in times.items()} | {"bytes": len(data)}
+    print(json.dumps(out["per_beacon_us"]), flush=True)
+    for name, options in (("--auth", DeployOptions(duration=duration, auth=True)),
+                          ("--sign", DeployOptions(duration=duration, sign=True))):
+        folder = Path(tempfile.mkdtemp()) / "run"
+        load = os.getloadavg()[0]
+        _, result = deploy("deploy-lpf-loopback", folder, options, report=False, say=lambda s: None)
+        rt = result["metrics"]["realtime"]
+        row = {"case": name, "duration_s": duration, "load": round(load, 1), "steps": rt["steps_logged"],
+               "deadline_misses": rt["deadline_misses"], "jitter": rt["jitter"],
+               "busy_p50_ms": float(np.median([v["busy"]["p50_ms"] for v in rt["vehicles"].values()])),
+               "busy_p99_ms": max(v["busy"]["p99_ms"] for v in rt["vehicles"].values()),
+               "rejected": sum(v.get("rejected_datagrams") or 0 for v in rt["vehicles"].values()),
+               "twin_rms_gap_difference_m": result["metrics"]["twin"]["rms_gap_difference"]}
+        out["runs"].append(row)
+        print(json.dumps(row), flush=True)
+        shutil.rmtree(folder.parent, ignore_errors=True)
+    path = Path(__file__).parent / "results" / "deploy_keys.json"
+    path.write_text(json.dumps(out, indent=1) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60.0)
@@ -270,7 +317,11 @@ def main() -> None:
     ap.add_argument("--dmpc", action="store_true", help="run only turtlebot3-dmpc (sim and ros2-sim plants)")
     ap.add_argument("--junction", action="store_true", help="run only deploy-junction-5g (and its kill trials)")
     ap.add_argument("--dmpc-attacks", action="store_true", help="run only turtlebot3-dmpc with forged trajectories")
+    ap.add_argument("--keys", action="store_true", help="run only the signature costs (--auth, --sign)")
     args = ap.parse_args()
+    if args.keys:
+        keys(args.duration if args.duration != 60.0 else 20.0)
+        return
     if args.dmpc_attacks:
         dmpc_attacks(args.duration if args.duration != 60.0 else 20.0)
         return
