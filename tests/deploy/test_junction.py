@@ -112,7 +112,8 @@ def test_killing_a_vehicle_mid_crossing_leaves_the_others_crossing(tmp_path):
     ts = pq.read_table(out / "timeseries.parquet").to_pydict()
     x = np.array(ts["distance_to_ca"]).reshape(-1, N)
     last = rt["vehicles"]["2"]["last_step"]
-    assert last < 400 and np.isnan(x[last + 1:, 2]).all() and np.isfinite(x[:, :2]).all()
+    assert 300 < last <= 410  # killed at 4 s: its log ends at its last flush (every 25 steps) around then
+    assert np.isnan(x[last + 1:, 2]).all() and np.isfinite(x[:, :2]).all()
     assert metrics["twin"]["vehicles_compared"] == [0, 1] and metrics["twin"]["rms_position_difference"] is not None
 
 
