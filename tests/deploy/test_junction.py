@@ -124,7 +124,10 @@ def test_what_the_junction_cannot_deploy_is_refused_naming_the_field(tmp_path):
              ("deploy-junction-5g", [], DeployOptions(faults=[parse_fault("reorder:1", N)]), "--fault"),
              ("deploy-junction-5g", [], DeployOptions(vehicles=[0, 1]), "--vehicles"),
              ("deploy-junction-5g", ["detection={delta=0.5}"], DeployOptions(), "detection"),
-             ("deploy-junction-5g", ["control.type=\"uncoordinated\""], DeployOptions(), "control.type")]
+             ("deploy-junction-5g", ["control.type=\"uncoordinated\""], DeployOptions(), "control.type"),
+             ("deploy-junction-5g", ["vehicles=[{arm=\"S\", turn=\"straight\", distance=100.0}]"], DeployOptions(),
+              "vehicles"),
+             ("deploy-junction-5g", [], DeployOptions(sign=True), "--sign")]
     for name, overrides, options, field in cases:
         with pytest.raises(InputError) as exc:
             deploy(name, out, options, overrides=overrides, report=False)

@@ -35,6 +35,8 @@ JUNCTION_FAULTS = ("kill", "freeze", "late", "duplicate", "clock")
 def check_junction_deployable(loaded, setup, options) -> None:
     """InputError for what a deployed junction cannot do (yet), naming the field."""
     sc, where = loaded.scenario, dict(source=loaded.source)
+    if setup.n < 2:
+        raise InputError("a deployed junction needs two vehicles or more", field="vehicles", **where)
     if sc.control.type != "virtual-platoon":
         raise InputError("deploy runs the virtual platoon (its coordinator orders it); the uncoordinated "
                          "crossing needs no network", field="control.type", **where)
