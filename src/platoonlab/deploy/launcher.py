@@ -55,13 +55,15 @@ class DeployOptions:
     rt_priority: int = 0  # > 0: SCHED_FIFO at this priority for the vehicle processes
     auth: bool = False  # sign and check every beacon (HMAC-SHA256 with a key of the run)
     flood_rate: float = 20_000.0  # a DoS attack's datagrams per second and target receiver
+    sign: bool = False  # per-sender Ed25519 keys: each beacon signed by its sender (keys.py)
+    stolen_key: int | None = None  # with sign: the attacker holds this vehicle's private key
 
 
 def check_deployable(loaded, model) -> None:
     """InputError for what a deployed run cannot do (yet)."""
     sc = loaded.scenario
     if getattr(sc, "kind", "platoon") != "platoon":
-        raise InputError("deploy runs platoon scenarios only", field="kind", source=loaded.source)
+        raise InputError("deploy runs platoon and junction scenarios only", field="kind", source=loaded.source)
     if not isinstance(model.network, BeaconConfig):
         raise InputError("deploy needs a beacon network (delays come from real sockets, not prescribed)",
                          field="network.type", source=loaded.source)
@@ -76,12 +78,8 @@ def check_deployable(loaded, model) -> None:
         raise InputError(f"the deployed attacker forges beacons (falsification, replay) and floods (dos); it "
                          f"cannot make {', '.join(missing)} on real sockets", field="attacks", source=loaded.source)
     if sc.controller.type == "dmpc":
-        from ..attacks.payload import Falsification, Replay
         from .wire import MAX_HORIZON
 
-        if any(isinstance(a, (Falsification, Replay)) for a in model.attacks):  # the forgery would need a trajectory
-            raise InputError("the deployed attacker does not forge DMPC trajectories: deploy the DMPC without "
-                             "falsification or replay (a dos flood is made)", field="attacks", source=loaded.source)
         if sc.controller.horizon > MAX_HORIZON:
             raise InputError(f"a deployed DMPC's trajectory travels in one datagram: horizon <= {MAX_HORIZON}",
                              field="controller.horizon", source=loaded.source)
@@ -202,9 +200,16 @@ class Fleet:
                  rt_priority: int = 0, netns: dict[int, str] | None = None, plant: str = "sim",
                  ros2_domain: int = 0, broadcast: tuple[str, int] | None = None,
                  tap: tuple[str, int] | None = None, key: str | None = None, multicast_interface: str | None = None,
-                 flood_rate: float = 20_000.0, sumo_port: int | None = None):
+                 flood_rate: float = 20_000.0, sumo_port: int | None = None,
+                 module: str = "platoonlab.deploy.vehicle", extra: dict | None = None,
+                 coordinator: dict | None = None, signing: dict | None = None):
         """tap: the attacker's address (it eavesdrops there; None: no attacker); key: the
-        beacons' HMAC key in hex (None: unsigned)."""
+        beacons' HMAC key in hex (None: unsigned); module: the vehicles' program (the
+        junction's: deploy/junction_vehicle.py) and extra, added to each one's config;
+        coordinator: the config of a junction's coordinator process (deploy/coordinator.py);
+        signing: per-sender keys {"private": [hex per vehicle], "public": {i: hex}, "stolen":
+        vehicle or None}: each vehicle gets its own private key and every public key, the
+        attacker the stolen vehicle's private key only (keys.py)."""
         self.procs: dict[int, subprocess.Popen] = {}
         self.vehicles = vehicles
         self.log_dir = log_dir
@@ -217,13 +222,16 @@ class Fleet:
                       "rt_priority": rt_priority, "plant": plant if plant in ("sim", "sumo") else "ros2",
                       "sumo_port": sumo_port, "sumo_clients": len(vehicles),
                       "ros2_domain": ros2_domain, "broadcast": list(broadcast) if broadcast else None,
-                      "tap": list(tap) if tap else None, "key": key, "multicast_interface": multicast_interface}
+                      "tap": list(tap) if tap else None, "key": key, "multicast_interface": multicast_interface,
+                      **(extra or {})}
+            if signing is not None:
+                config["signing"] = {"private": signing["private"][i], "public": signing["public"]}
             path = log_dir / f"vehicle{i}.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / f"vehicle{i}.stderr", "wb")
             # Its own process group: a terminal's Ctrl-C reaches the launcher, which stops them in order.
             prefix = ["ip", "netns", "exec", netns[i]] if netns and i in netns else []
-            self.procs[i] = subprocess.Popen(prefix + [sys.executable, "-m", "platoonlab.deploy.vehicle", str(path)],
+            self.procs[i] = subprocess.Popen(prefix + [sys.executable, "-m", module, str(path)],
                                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, env=env,
                                              start_new_session=True)
             err.close()
@@ -232,6 +240,10 @@ class Fleet:
             config = {"scenario": target, "overrides": overrides, "addresses": addresses, "log_dir": str(log_dir),
                       "seed": seed, "tap": list(tap), "broadcast": list(broadcast) if broadcast else None,
                       "multicast_interface": multicast_interface, "flood_rate": flood_rate}
+            if signing is not None:
+                stolen = signing.get("stolen")
+                config["signing"] = {"private": None if stolen is None else signing["private"][stolen],
+                                     "public": signing["public"], "vehicle": stolen}
             path = log_dir / "attacker.config.json"
             path.write_text(json.dumps(config))
             err = open(log_dir / "attacker.stderr", "wb")
@@ -240,9 +252,21 @@ class Fleet:
                                              start_new_session=True)
             err.close()
 
+        self.coordinator = None
+        if coordinator is not None:  # the junction's edge server, on the same network
+            path = log_dir / "coordinator.config.json"
+            path.write_text(json.dumps({**coordinator, "key": key, "seed": seed, "log_dir": str(log_dir)}))
+            err = open(log_dir / "coordinator.stderr", "wb")
+            self.coordinator = subprocess.Popen([sys.executable, "-m", "platoonlab.deploy.coordinator", str(path)],
+                                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, env=env,
+                                                start_new_session=True)
+            err.close()
+
     def _all(self) -> dict:
-        """The processes to start and stop: the vehicles', and the attacker's (key "attacker")."""
-        return {**self.procs, **({"attacker": self.attacker} if self.attacker is not None else {})}
+        """The processes to start and stop: the vehicles', the attacker's (key "attacker") and
+        the coordinator's (key "coordinator")."""
+        return {**self.procs, **({"attacker": self.attacker} if self.attacker is not None else {}),
+                **({"coordinator": self.coordinator} if self.coordinator is not None else {})}
 
     def wait_ready(self) -> None:
         deadline = time.monotonic() + READY_TIMEOUT
@@ -254,9 +278,9 @@ class Fleet:
                     break
             if line.strip() != b"ready":
                 self.stop_all()
-                name = "attacker" if i == "attacker" else f"vehicle{i}"
+                name = i if isinstance(i, str) else f"vehicle{i}"
                 why = (self.log_dir / f"{name}.stderr").read_text(errors="replace").strip().splitlines()
-                what = "the attacker's process" if i == "attacker" else f"vehicle {i}'s process"
+                what = f"the {i}'s process" if isinstance(i, str) else f"vehicle {i}'s process"
                 raise RuntimeError(f"{what} did not start: {why[-1] if why else 'no output'}")
 
     def start(self, start_ns: int) -> None:
@@ -270,7 +294,10 @@ class Fleet:
             os.kill(p.pid, sig)
 
     def running(self) -> bool:
-        return any(p.poll() is None for p in self.procs.values())
+        """A vehicle, or the coordinator (it ends at the run's last step too: a SIGTERM that
+        came while it was exiting would end it with -15), is still running."""
+        procs = list(self.procs.values()) + ([self.coordinator] if self.coordinator is not None else [])
+        return any(p.poll() is None for p in procs)
 
     def stop_all(self) -> None:
         for i, p in self._all().items():
@@ -365,6 +392,16 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         overrides.append(f"simulation.duration={options.duration!r}")
     if not options.flood_rate > 0:
         raise InputError("must be > 0 [datagrams/s]", field="--flood-rate")
+    if options.sign and options.auth:
+        raise InputError("give --auth (the run's key) or --sign (per-sender keys), not both", field="--sign")
+    if options.stolen_key is not None and not options.sign:
+        raise InputError("a stolen key is a vehicle's private key: it needs --sign", field="--stolen-key")
+    if options.sign:
+        from .keys import available
+
+        if not available():
+            raise InputError("per-sender signatures need the cryptography package: pip install 'platoonlab[deploy]'",
+                             field="--sign")
     if options.plant not in PLANTS:
         raise InputError(f"unknown plant {options.plant!r}; expected one of {', '.join(PLANTS)}", field="--plant")
     if options.plant == "sumo":
@@ -383,6 +420,10 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             raise InputError("the ros2 plants need Cyclone DDS: pip install 'platoonlab[deploy]'",
                              field="--plant") from None
     loaded = load(target, overrides)
+    if getattr(loaded.scenario, "kind", "platoon") == "junction":
+        from .junction_launcher import deploy_junction
+
+        return deploy_junction(loaded, target, out, options, overrides, force, report, say)
     model = build_model(loaded)
     check_deployable(loaded, model)
     n = model.vehicles.n
@@ -403,6 +444,14 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         tap = peers.attacker or (None if peers.broadcast else free_loopback_ports(1)[0])
         tap = tap or ("0.0.0.0", peers.broadcast[1])
     key = os.urandom(32).hex() if options.auth else None
+    signing = None
+    if options.sign:
+        if options.stolen_key is not None and not 0 <= options.stolen_key < n:
+            raise InputError(f"vehicle {options.stolen_key} is not in the platoon (0..{n - 1})", field="--stolen-key")
+        from .keys import generate
+
+        private, public = generate(n)
+        signing = {"private": private, "public": public, "stolen": options.stolen_key}
     duration = model.grid.n_steps * model.grid.dt
     domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     with atomic_folder(out, force) as tmp:
@@ -421,7 +470,7 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             fleet = Fleet(source, overrides, model, [list(a) for a in addresses], vehicles, options.faults, log_dir,
                           loaded.scenario.seed, options.rt_priority, netns, options.plant, domain, peers.broadcast,
                           tap, key, peers.multicast_interface, options.flood_rate,
-                          world.port if world is not None else None)
+                          world.port if world is not None else None, signing=signing)
             try:
                 fleet.wait_ready()
             except RuntimeError as exc:
@@ -455,6 +504,9 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         realtime["running"] = running_collisions(model, col.states)
         realtime["completed_step"] = int(col.last_step[vehicles].max()) if vehicles else -1
         realtime["authenticated"] = bool(options.auth)
+        realtime["signed"] = bool(options.sign)
+        if options.sign:
+            realtime["stolen_key"] = options.stolen_key
         if model.attacks:
             realtime["attacker"] = attack_outcome(log_dir, vehicles)
         metrics["realtime"] = realtime
@@ -466,6 +518,10 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             for e in range(gen.shape[1]):  # a dead receiver's links: its last generation step held
                 gen[:, e] = np.maximum.accumulate(np.maximum(gen[:, e], 0))
             twin = twin_check_folder(model, gen, col.states, whole, loaded.scenario.seed)
+            if realtime.get("attacker", {}).get("forged"):  # the forgeries against the engine's own attack
+                attacked = twin_check_folder(model, gen, col.states, whole, loaded.scenario.seed, attacks=True)
+                twin["with_attacks"] = {k: attacked.get(k) for k in ("rms_gap_difference", "max_gap_difference", "why")
+                                        if k in attacked}
             metrics["twin"] = twin
         else:
             metrics["twin"] = {"rms_gap_difference": None, "why": "not every vehicle ran here to the end"
@@ -514,11 +570,11 @@ def _ms(value) -> str:
     return "n/a" if value is None else f"{value:.3f} ms"
 
 
-def twin_check_folder(model, gen, states, whole, seed) -> dict:
+def twin_check_folder(model, gen, states, whole, seed, attacks: bool = False) -> dict:
     from .twin import twin_check
 
     try:
-        out = twin_check(model, gen, states, whole, seed)
+        out = twin_check(model, gen, states, whole, seed, attacks)
     except RuntimeError as exc:  # the DMPC's log cannot reach back to a link as old as measured (a dead sender)
         return {"rms_gap_difference": None, "why": str(exc)}
     out.pop("states")
