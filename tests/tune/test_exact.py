@@ -1,4 +1,4 @@
-"""The exact evaluations against closed forms and against independent code (tune/exact.py)."""
+"""The exact evaluations against closed forms and against independent code (analysis/cascade.py)."""
 
 import math
 
@@ -9,8 +9,8 @@ from numpy.polynomial import Polynomial as P
 from platoonlab.analysis.closed_loop import consensus_closed_loop
 from platoonlab.analysis.exact_margin import exact_delay_margin
 from platoonlab.network.topology import Links, adjacency
-from platoonlab.tune.exact import follower_margin, string_certificate, string_check, delay_margin, _gain
-from platoonlab.tune.linear_form import consensus_form
+from platoonlab.analysis.cascade import follower_margin, string_certificate, string_check, delay_margin, _gain
+from platoonlab.analysis.linear_form import consensus_form
 
 
 def build_links(kind, n):

@@ -83,19 +83,80 @@ def test_ploeg_form_with_its_state_predicts_the_engine():
     assert np.abs(u_lin - u_sim)[50:].max() < 0.02 * np.abs(u_sim).max()
 
 
-def test_ploeg_and_acc_are_internally_stable_at_every_delay_and_consensus_is_refused():
-    """Their characteristic polynomials d_i have no delayed term (the beacon carries only the
-    predecessor's acceleration, into n_i): the exact margin is infinite, string stability is
-    what the delay decides. PLEXE's CONSENSUS is refused with its reason."""
-    from platoonlab.core.errors import InputError
-    from platoonlab.tune.exact import delay_margin
+def test_ploeg_acc_flatbed_consensus_are_internally_stable_at_every_delay():
+    """Their characteristic polynomials d_i have no delayed term (the beacons carry only the
+    neighbours' motion, into n_i and m_i): the exact margin is infinite, string stability is
+    what the delay decides."""
+    from platoonlab.analysis.cascade import delay_margin
 
-    for name in ("ploeg-sinusoid", "acc-sinusoid"):
+    for name in ("ploeg-sinusoid", "acc-sinusoid", "flatbed-sinusoid", "consensus-sinusoid"):
         loaded = load(name)
         family = family_of(loaded, build_model(loaded))
         form = family.form(family.initial())
-        assert not any(np.any(form.polynomials(i)[1].coef) for i in range(1, form.n))  # d1 = 0
+        assert not any(np.any(form.polynomials(i, 0.3)[1].coef) for i in range(1, form.n))  # d1 = 0
         assert delay_margin(form)["value"] == float("inf")
+
+
+def test_flatbed_form_predicts_the_engine():
+    err, scale, u_lin, u_sim = _compare("flatbed-sinusoid", SMALL, 0.2)
+    assert scale > 0.1 and err < 0.01  # 0.06 % measured
+    assert np.abs(u_lin - u_sim)[50:].max() < 0.01 * np.abs(u_sim).max()
+
+
+def _gap_changes(name, sets, tau):
+    loaded = load(name, sets + [DELAY % tau, "simulation.record_period=0.1"])
+    model = build_model(loaded)
+    result = simulate(model, run_keys(0, 1))
+    pos = result.states[:, 0, :, 0]
+    return loaded, model, result.time, (pos[:, :-1] - pos[:, 1:]) - (pos[0, :-1] - pos[0, 1:])
+
+
+def test_consensus_form_with_its_age_prediction_predicts_the_engine():
+    """PLEXE's CONSENSUS predicts each neighbour over its beacon's age, x_j + (tau + dt) v_j: the
+    form's coefficients depend on the delay ((2a)). Every link 0.2 s old along a small sinusoid:
+    the engine's gap changes within 1 % (0.09 % measured) of the form's at tau, while the form
+    without the age term is 13 % off. The engine's history before t = 0 is the initial state
+    standing still (the prediction over the age then overshoots by v tau): that transient, the
+    same without the sinusoid, is subtracted (the loop is linear)."""
+    from dataclasses import replace
+
+    tau = 0.2
+    loaded, model, time, moving = _gap_changes("consensus-sinusoid", SMALL, tau)
+    _, _, _, still = _gap_changes("consensus-sinusoid", SMALL + ["leader.amplitude=0.0"], tau)
+    response = moving - still
+    profile = LeaderProfile(model)
+    family = family_of(loaded, model)
+    form = family.form(family.initial())
+    k = np.round(time / profile.dt).astype(int)
+    scale = np.abs(response).max()
+
+    def error(f):
+        return np.abs(response - profile.signals(f, tau)[0][:, k].T).max() / scale
+
+    assert form.age_dependent and scale > 0.3
+    assert error(form) < 0.01
+    assert error(replace(form, front_age=None, leader_age=None)) > 0.05
+
+
+def test_consensus_string_gain_closed_forms():
+    """L-P-F: G_i(0) = K_n / (K_n + K_l) for i >= 2 (the leader link's share of the position term),
+    whatever the delay. P-F (deg 1, w = K/1000, B = b/1000): near w = 0,
+    |d|^2 - |n|^2 = w^2 [(B + w dt)^2 - (B + w (dt + tau - h))^2 - 2 w] + O(w^4), so the low
+    frequencies lose string stability at tau_lf = h - dt + (sqrt((B + w dt)^2 - 2 w) - B) / w."""
+    from platoonlab.analysis.cascade import _gain
+
     loaded = load("consensus-sinusoid")
-    with pytest.raises(InputError, match="depend on the delay"):
-        family_of(loaded, build_model(loaded))
+    model = build_model(loaded)
+    family = family_of(loaded, model)
+    form = family.form(family.initial())
+    for tau in (0.0, 0.3, 1.0):
+        assert _gain(*form.polynomials(3, tau), tau, np.array([0.0]))[0] == pytest.approx(860 / 940, rel=1e-12)
+    loaded = load("consensus-sinusoid", ["topology.type=pf"])
+    model = build_model(loaded)
+    family = family_of(loaded, model)
+    form = family.form(family.initial())
+    B, w, dt, h = 1.8, 0.86, float(model.controller.dt), 0.8
+    tau_lf = h - dt + (np.sqrt((B + w * dt) ** 2 - 2 * w) - B) / w
+    low = np.array([1e-3])
+    assert _gain(*form.polynomials(3, tau_lf - 0.01), tau_lf - 0.01, low)[0] < 1.0
+    assert _gain(*form.polynomials(3, tau_lf + 0.01), tau_lf + 0.01, low)[0] > 1.0

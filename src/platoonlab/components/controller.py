@@ -104,7 +104,7 @@ class KernelController:
 
     def linear_form(self, speed: float):
         """Optional: the law linearized around the equilibrium at ``speed`` [m/s], a
-        :class:`platoonlab.tune.linear_form.LinearForm` (the coefficients of eq. (1) there);
+        :class:`platoonlab.analysis.linear_form.LinearForm` (the coefficients of eq. (1) there);
         ``platoonlab tune`` tunes a component that returns one. None: no linear form."""
         return None
 

@@ -6,6 +6,6 @@ trial measures), search (scipy's differential evolution, the Pareto front), veri
 independent checks), report (the page), run (the command's pipeline).
 """
 
-from .linear_form import LinearForm
+from ..analysis.linear_form import LinearForm
 
 __all__ = ["LinearForm"]

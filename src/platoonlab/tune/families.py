@@ -8,13 +8,12 @@ parameters, each a scenario key (``controller.gains.0``, ``controller.c1``,
   initial gains, the analysed fixed-gain form, as ``platoonlab certify --gains initial``);
 - cacc: C1, xi, omega_n; flatbed: k_a, k_v, k_p; ploeg: h, k_p, k_d; acc: h, lambda (the gap
   law; the cruise-control override, a min, is outside the form: tune.json says so);
+  consensus (PLEXE's): b, h, K (first, leader, neighbour), its form depending on the delay
+  (analysis/linear_form.py, (2a));
 - a controller component that implements ``linear_form`` (components/controller.py): its
   numeric ``Params`` fields.
 
-Not covered, and why: PLEXE's CONSENSUS (it predicts each neighbour's position over the
-beacon's age, x_j + (age + dt) v_j: its coefficients depend on the delay itself, which (1)
-of linear_form.py holds fixed), resilient-consensus (tuned by certify's own closed loop: not
-here yet), DMPC.
+Not covered: resilient-consensus (tuned by certify's own closed loop: not here yet), DMPC.
 """
 
 from __future__ import annotations
@@ -26,7 +25,8 @@ from typing import Callable
 import numpy as np
 
 from ..core.errors import InputError
-from .linear_form import LinearForm, acc_form, cacc_form, consensus_form, flatbed_form, ploeg_form
+from ..analysis.linear_form import (LinearForm, acc_form, cacc_form, consensus_form, flatbed_form,
+                                    plexe_consensus_form, ploeg_form)
 
 
 @dataclass(frozen=True)
@@ -103,10 +103,21 @@ def _plexe(spec, model) -> Family:
 
         def form(values):
             return acc_form(links, lag, values["controller.acc_headway"], values["controller.acc_lambda"])
+    elif spec.type == "consensus":
+        keys = [("consensus_b", 200.0, 6000.0, "1/s x 1000"), ("consensus_h", 0.1, 3.0, "s"),
+                ("consensus_k_first", 50.0, 3000.0, "1/s^2 x 1000"),
+                ("consensus_k_leader", 0.0, 1000.0, "1/s^2 x 1000"),
+                ("consensus_k_neighbour", 50.0, 3000.0, "1/s^2 x 1000")]
+        if not np.any((links.sender == 0) & (links.receiver > 1)):  # P-F: no follower but vehicle 1 reads the leader
+            keys = [k for k in keys if k[0] != "consensus_k_leader"]
+        fixed = {k: p[k] for k, *_ in keys}
+
+        def form(values):
+            v = {k: values.get(f"controller.{k}", fixed[k]) for k in fixed}
+            return plexe_consensus_form(links, lag, v["consensus_b"], v["consensus_h"], v["consensus_k_first"],
+                                        v.get("consensus_k_leader", 0.0), v["consensus_k_neighbour"], ctrl.dt)
     else:
-        why = {"consensus": "PLEXE's CONSENSUS predicts each neighbour over the beacon's age: its coefficients "
-               "depend on the delay"}[spec.type]
-        raise InputError(f"no linear form for {spec.type}: {why} (docs/tune.md)", field="controller.type")
+        raise InputError(f"no linear form for {spec.type} (docs/tune.md)", field="controller.type")
     params = [Parameter(f"controller.{k}", lo, hi, _uniform(p[k], f"controller.{k}"), u) for k, lo, hi, u in keys]
     return Family(spec.type, params, form, "PLEXE " + spec.type.upper())
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exact import delay_margin, peak_gain, string_margin
+from ..analysis.cascade import delay_margin, peak_gain, string_margin
 from .families import Family, Parameter
 
 OBJECTIVES = ("delay-margin", "string", "tracking", "pareto")

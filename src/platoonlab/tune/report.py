@@ -19,7 +19,7 @@ def _plots(result: dict, loaded, folder: Path) -> list[Figure]:
     import matplotlib.pyplot as plt
 
     from ..scenario.build import build_model
-    from .exact import STRING_FIRST, _gain
+    from ..analysis.cascade import STRING_FIRST, _gain
     from .families import family_of
     from .verify import nominal_run
 
@@ -56,7 +56,7 @@ def _plots(result: dict, loaded, folder: Path) -> list[Figure]:
         form = family.form(result[who]["values"])
         if result[who]["margin"] > result["nominal_delay"]:
             for group in form.distinct_followers(STRING_FIRST):
-                g = _gain(*form.polynomials(group[0]), result["nominal_delay"], omega)
+                g = _gain(*form.polynomials(group[0], result["nominal_delay"]), result["nominal_delay"], omega)
                 ax.semilogx(omega, g, ls, label=f"{who}, followers {group[0]}..{group[-1]}")
     ax.axhline(1.0, color="k", lw=0.6, ls=":")
     ax.set_xlabel("w [rad/s]")

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ..scenario.load import LoadedScenario, set_key, validate
-from .exact import string_check, string_margin
+from ..analysis.cascade import string_check, string_margin
 
 NEAR = {"displacement": 1e-9, "growth_limit": 1e15}  # as run/certify.py: room for a cascade's transient
 

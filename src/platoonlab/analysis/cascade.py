@@ -200,7 +200,7 @@ def string_check(form: LinearForm, tau: float) -> dict:
     """Every distinct follower's (4) at delay tau: proved, disproved (witness) or undecided."""
     out = []
     for group in form.distinct_followers(STRING_FIRST):
-        c = string_certificate(*form.polynomials(group[0]), tau)
+        c = string_certificate(*form.polynomials(group[0], tau), tau)
         out.append({"followers": group, "verdict": c.verdict, "witness": c.witness, "intervals": c.intervals})
     verdicts = {g["verdict"] for g in out}
     verdict = "unstable" if "unstable" in verdicts else ("undecided" if "undecided" in verdicts else "stable")
@@ -213,7 +213,7 @@ def peak_gain(form: LinearForm, tau: float, omega: np.ndarray | None = None) -> 
     omega = DEFAULT_GRID if omega is None else omega
     best = 0.0
     for group in form.distinct_followers(STRING_FIRST):
-        d0, d1, n0, n1 = form.polynomials(group[0])
+        d0, d1, n0, n1 = form.polynomials(group[0], tau)
         best = max(best, _peak(d0, d1, n0, n1, tau, omega))
     return best
 
