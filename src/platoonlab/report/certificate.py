@@ -116,6 +116,10 @@ def _eta_grid(result: dict):
 
 
 def write_certificate_plots(result: dict, folder: Path) -> list[Path]:
+    if result.get("loop") == "cascade":  # a PLEXE loop
+        from .certificate_cascade import write_cascade_plots
+
+        return write_cascade_plots(result, folder)
     folder.mkdir(parents=True, exist_ok=True)
     paths = [_bounds_plot(result, folder / "bounds.png")]
     if _eta_grid(result):
@@ -145,6 +149,10 @@ def _bound(b: dict) -> str:
 
 def certificate_section(result: dict, plots_prefix: str | None = None) -> str:
     """HTML: the bounds table (sound conditions, then the printed ones if computed), the findings, the plots."""
+    if result.get("loop") == "cascade":
+        from .certificate_cascade import cascade_section
+
+        return cascade_section(result, plots_prefix)
     rows_ = _rows(result)
     above = any(b["exceeds_exact"] for b in rows_)
 

@@ -1,6 +1,7 @@
 """`platoonlab certify`: every applicable delay bound of a scenario, each against the exact
 margin of its own delay class.
 
+For the PLEXE laws (CACC, PLOEG, FLATBED, ACC, CONSENSUS): their cascade, run/certify_cascade.py.
 For the seed's protocol (``adaptive-sync`` / ``linear-consensus``) and the resilient
 controller, from the scenario's topology, lags and gains (docs/certificates.md):
 
@@ -55,6 +56,7 @@ from ..core.rng import run_keys
 from ..engine import simulate
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario
+from .certify_cascade import certify_cascade, is_plexe
 from .delay_margin import converges, empirical_delay_margin, fixed_gain_controller, prescribed_variant
 
 GAIN_CHOICES = ("initial", "final", "box")
@@ -138,8 +140,9 @@ def closed_loops(loaded: LoadedScenario, gains: str = "initial", grouping: str =
         loop = resilient_closed_loop(links, lag, ctrl.b, ctrl.k, grouping)
         return "resilient", [loop], {"at": "fixed", "note": "b and k of the scenario",
                                      "b": np.asarray(ctrl.b).tolist(), "k": np.asarray(ctrl.k).tolist()}, [None]
-    raise InputError("certificates cover the seed's protocol (adaptive-sync / linear-consensus) and "
-                     "resilient-consensus", field="controller.type")
+    raise InputError("certificates cover the seed's protocol (adaptive-sync / linear-consensus), "
+                     "resilient-consensus and the PLEXE laws (cacc, ploeg, flatbed, acc, consensus)",
+                     field="controller.type")
 
 
 def time_domain_peaks(loaded: LoadedScenario, tau: float, controller: dict | None = None) -> list[float]:
@@ -212,6 +215,9 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
                      grouping: str = "single", say: Callable[[str], None] = lambda _: None, printed: bool = False,
                      empirical: bool = False, l2_bound: bool = False,
                      progress: Callable[[int, int, str], None] | None = None) -> dict:
+    if getattr(loaded.scenario, "kind", "platoon") == "platoon" and is_plexe(build_model(loaded)):
+        _plexe_options(gains, grouping, printed, empirical, l2_bound)
+        return certify_cascade(loaded, tau, horizon, scenario_delay(loaded), say, progress)
     kind, loops, gain_record, simulated_laws = closed_loops(loaded, gains, grouping)
     loop = loops[0]
     forms = shared_modal_form(loops) if grouping == "single" else None
@@ -312,6 +318,20 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
     result["matrices"] = matrices
     result["timing"] = steps.timing
     return result
+
+
+def _plexe_options(gains: str, grouping: str, printed: bool, empirical: bool, l2_bound: bool) -> None:
+    """What certify_cascade does not take: one line naming the option (the PLEXE laws' gains are
+    fixed, one delay on every link, and the seed's theorems and LMIs are the consensus family's)."""
+    for flag, given in (("--printed", printed), ("--empirical", empirical), ("--l2-bound", l2_bound)):
+        if given:
+            raise InputError("is for the seed's protocol and the resilient controller, not the PLEXE laws "
+                             "(docs/certificates.md, \"PLEXE loops\")", field=flag)
+    if gains != "initial":
+        raise InputError("the PLEXE laws' gains are fixed: only initial applies", field="--gains")
+    if grouping != "single":
+        raise InputError("the PLEXE loops are certified with one delay on every link: only single applies",
+                         field="--grouping")
 
 
 def _margin_text(value: float, at_least: bool = False) -> str:

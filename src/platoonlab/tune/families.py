@@ -25,8 +25,8 @@ from typing import Callable
 import numpy as np
 
 from ..core.errors import InputError
-from ..analysis.linear_form import (LinearForm, acc_form, cacc_form, consensus_form, flatbed_form,
-                                    plexe_consensus_form, ploeg_form)
+from ..analysis.linear_form import LinearForm, consensus_form
+from ..analysis.plexe_forms import plexe_form
 
 
 @dataclass(frozen=True)
@@ -77,47 +77,25 @@ def _plexe(spec, model) -> Family:
         raise InputError("a fallback makes the law switch (not linear); tune covers fallback.kind = \"none\"",
                          field="controller.fallback.kind")
     p = ctrl.p
-    if spec.type == "cacc":
-        keys = [("c1", 0.05, 0.95, "-"), ("xi", 1.0, 3.0, "-"), ("omega_n", 0.05, 1.5, "rad/s")]
-        commanded = np.asarray(p["use_controller_acceleration"]) > 0.5
-
-        def form(values):
-            return cacc_form(links, lag, values["controller.c1"], values["controller.xi"],
-                             values["controller.omega_n"], commanded)
-    elif spec.type == "flatbed":
-        keys = [("flatbed_ka", 0.1, 10.0, "1/s"), ("flatbed_kv", 0.0, 5.0, "1/s"), ("flatbed_kp", 0.1, 30.0, "1/s^2")]
-        h = p["flatbed_h"]
-
-        def form(values):
-            return flatbed_form(links, lag, values["controller.flatbed_ka"], values["controller.flatbed_kv"],
-                                values["controller.flatbed_kp"], h)
-    elif spec.type == "ploeg":
-        keys = [("ploeg_h", 0.1, 3.0, "s"), ("ploeg_kp", 0.01, 2.0, "1/s^2"), ("ploeg_kd", 0.01, 3.0, "1/s")]
-        commanded = np.asarray(p["use_controller_acceleration"]) > 0.5
-
-        def form(values):
-            return ploeg_form(links, lag, values["controller.ploeg_h"], values["controller.ploeg_kp"],
-                              values["controller.ploeg_kd"], commanded)
-    elif spec.type == "acc":
-        keys = [("acc_headway", 0.3, 3.0, "s"), ("acc_lambda", 0.01, 2.0, "1/s")]
-
-        def form(values):
-            return acc_form(links, lag, values["controller.acc_headway"], values["controller.acc_lambda"])
-    elif spec.type == "consensus":
-        keys = [("consensus_b", 200.0, 6000.0, "1/s x 1000"), ("consensus_h", 0.1, 3.0, "s"),
-                ("consensus_k_first", 50.0, 3000.0, "1/s^2 x 1000"),
-                ("consensus_k_leader", 0.0, 1000.0, "1/s^2 x 1000"),
-                ("consensus_k_neighbour", 50.0, 3000.0, "1/s^2 x 1000")]
-        if not np.any((links.sender == 0) & (links.receiver > 1)):  # P-F: no follower but vehicle 1 reads the leader
-            keys = [k for k in keys if k[0] != "consensus_k_leader"]
-        fixed = {k: p[k] for k, *_ in keys}
-
-        def form(values):
-            v = {k: values.get(f"controller.{k}", fixed[k]) for k in fixed}
-            return plexe_consensus_form(links, lag, v["consensus_b"], v["consensus_h"], v["consensus_k_first"],
-                                        v.get("consensus_k_leader", 0.0), v["consensus_k_neighbour"], ctrl.dt)
-    else:
+    keys = {
+        "cacc": [("c1", 0.05, 0.95, "-"), ("xi", 1.0, 3.0, "-"), ("omega_n", 0.05, 1.5, "rad/s")],
+        "flatbed": [("flatbed_ka", 0.1, 10.0, "1/s"), ("flatbed_kv", 0.0, 5.0, "1/s"),
+                    ("flatbed_kp", 0.1, 30.0, "1/s^2")],
+        "ploeg": [("ploeg_h", 0.1, 3.0, "s"), ("ploeg_kp", 0.01, 2.0, "1/s^2"), ("ploeg_kd", 0.01, 3.0, "1/s")],
+        "acc": [("acc_headway", 0.3, 3.0, "s"), ("acc_lambda", 0.01, 2.0, "1/s")],
+        "consensus": [("consensus_b", 200.0, 6000.0, "1/s x 1000"), ("consensus_h", 0.1, 3.0, "s"),
+                      ("consensus_k_first", 50.0, 3000.0, "1/s^2 x 1000"),
+                      ("consensus_k_leader", 0.0, 1000.0, "1/s^2 x 1000"),
+                      ("consensus_k_neighbour", 50.0, 3000.0, "1/s^2 x 1000")],
+    }.get(spec.type)
+    if keys is None:
         raise InputError(f"no linear form for {spec.type} (docs/tune.md)", field="controller.type")
+    if spec.type == "consensus" and not np.any((links.sender == 0) & (links.receiver > 1)):
+        keys = [k for k in keys if k[0] != "consensus_k_leader"]  # P-F: only vehicle 1 reads the leader
+
+    def form(values):
+        return plexe_form(spec.type, {**p, **{k.removeprefix("controller."): v for k, v in values.items()}},
+                          links, lag, ctrl.dt)
     params = [Parameter(f"controller.{k}", lo, hi, _uniform(p[k], f"controller.{k}"), u) for k, lo, hi, u in keys]
     return Family(spec.type, params, form, "PLEXE " + spec.type.upper())
 

@@ -84,8 +84,11 @@ def simulate_near_margin(loaded: LoadedScenario, problem, values: dict, margin: 
         gains = np.array([values[f"controller.gains.{k}"] for k in range(3)])
         links = build_model(tuned).links
         controller = fixed_gain_controller(links, np.tile(gains, (links.size, 1)))
-    if not math.isfinite(margin):
-        ok = converges(tuned, problem.cap, "constant", horizon, controller, **NEAR)
+    if not math.isfinite(margin):  # the linear loop, as certify checks it (run/certify_cascade.py)
+        from ..run.certify_cascade import linear_variant
+
+        standing = problem.family.form(values).age_dependent
+        ok = converges(linear_variant(tuned, standing), problem.cap, "constant", horizon, controller, **NEAR)
         return {"at": problem.cap, "converges": ok, "agrees": ok, "horizon": horizon}
     below, above = 0.95 * margin, 1.05 * margin
     conv = converges(tuned, below, "constant", horizon, controller, **NEAR)

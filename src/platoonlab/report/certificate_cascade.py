@@ -1,0 +1,61 @@
+"""A PLEXE loop's certificate (run/certify_cascade.py): ``string_gain.png`` (sup_i |G_i(jw)| at
+--tau and at 0.95 / 1.05 x the string margin) and its report section."""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+from .style import DPI, FIGSIZE, load_matplotlib
+
+
+def write_cascade_plots(result: dict, folder: Path) -> list[Path]:
+    load_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    folder.mkdir(parents=True, exist_ok=True)
+    fig = Figure(figsize=FIGSIZE, dpi=DPI)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    curves = result["string_stability"]["curves"]
+    for tau, gain in curves["delays"].items():
+        ax.semilogx(curves["omega"], gain, label=f"tau = {tau} s")
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xlabel("w [rad/s]")
+    ax.set_ylabel("max_i |G_i(jw)|, i >= 2")
+    ax.set_title(f"{result['scenario']}: string gain, string margin {result['string_margin']['value']:.4f} s")
+    ax.legend()
+    fig.tight_layout()
+    path = folder / "string_gain.png"
+    fig.savefig(path)
+    return [path]
+
+
+def cascade_section(result: dict, plots_prefix: str | None = None) -> str:
+    exact = result["exact_constant"]
+    margin = "none (stable at every constant delay)" if exact is None else f"{exact:.4f} s"
+    routh = result["internal_stability"]
+    near = result["simulation_near_exact"]
+    sm = result["string_margin"]
+    sweep = sm["sweep"]
+    out = ["<h2>Delay certificates</h2>",
+           f"<p>PLEXE {html.escape(result['controller'].upper())}, a cascade of {result['states'] // 3} followers. "
+           f"Exact margin, one constant delay on every link: {margin} (eq. (3)); Routh-Hurwitz on every d_i: "
+           f"{'stable' if routh['stable_at_every_delay'] else 'not confirmed'}; the engine with every link "
+           f"delayed {near['below']:g} s: {'converges' if near['converges_below'] else 'does not converge'}.</p>",
+           f"<p>String margin (stable and |G_i| &le; 1 up to it, grid-free): {sm['value']:.4f} s"
+           + (" (the search's cap)" if sweep["at_cap"] else "")
+           + f"; frequency sweep: peak {sweep['peak_below']:.6f} at 0.95 tau_c"
+           + ("" if sweep["at_cap"] else f", {sweep['peak_above']:.6f} at 1.05 tau_c") + ".</p>"]
+    for key in ("tau", "scenario_delay"):
+        s = result["string_stability"].get(key)
+        if s:
+            out.append(f"<p>String stability at {s['tau']:g} s: {html.escape(s['verdict'])} "
+                       f"(sup |G_i| = {s['sweep_peak']:.6f}).</p>")
+    out.append(f"<p class=\"note\">{html.escape(result['lmi'])}</p>")
+    if result.get("findings"):
+        out.append("<ul>" + "".join(f"<li>{html.escape(f)}</li>" for f in result["findings"]) + "</ul>")
+    if plots_prefix is not None:
+        out.append(f'<img src="{plots_prefix}/string_gain.png" alt="string gain">')
+    return "\n".join(out)
