@@ -114,8 +114,9 @@ def test_bad_certify_options_name_the_option(tmp_path):
 
 
 def test_certify_refuses_controllers_it_does_not_cover(tmp_path):
-    result = runner.invoke(app, ["certify", "cacc-sinusoid"])
-    assert result.exit_code == 2 and "controller.type" in result.output
+    # a PLEXE law with a fallback switches law on stale links: no linear form (PLEXE loops: test_certify_plexe.py)
+    result = runner.invoke(app, ["certify", "cacc-braking-lossy"])
+    assert result.exit_code == 2 and "controller.fallback.kind" in result.output
 
 
 def test_certify_refuses_an_existing_out_before_computing(tmp_path):

@@ -111,8 +111,6 @@ def test_bad_options_exit_2_with_one_line_and_write_nothing(tmp_path, args, fiel
 
 
 def test_a_controller_without_a_linear_form_is_refused(tmp_path):
-    # (PLOEG had none until its state entered the form: PLEXE's CONSENSUS is the refused one now)
-    result = runner.invoke(app, ["tune", "consensus-sinusoid", "--out", str(tmp_path / "t")])
-    assert result.exit_code == 2 and "controller.type" in result.output and "CONSENSUS" in result.output
-    assert "depend on the delay" in result.output
+    result = runner.invoke(app, ["tune", "resilient-nominal-lpf", "--out", str(tmp_path / "t")])
+    assert result.exit_code == 2 and "controller.type" in result.output, result.output
     assert not (tmp_path / "t").exists()

@@ -51,8 +51,8 @@ def cascade_section(result: dict, plots_prefix: str | None = None) -> str:
     for key in ("tau", "scenario_delay"):
         s = result["string_stability"].get(key)
         if s:
-            out.append(f"<p>String stability at {s['tau']:g} s: {html.escape(s['verdict'])} "
-                       f"(sup |G_i| = {s['sweep_peak']:.6f}).</p>")
+            peak = "" if s["sweep_peak"] is None else f" (sup |G_i| = {s['sweep_peak']:.6f})"
+            out.append(f"<p>String stability at {s['tau']:g} s: {html.escape(s['verdict'])}{peak}.</p>")
     out.append(f"<p class=\"note\">{html.escape(result['lmi'])}</p>")
     if result.get("findings"):
         out.append("<ul>" + "".join(f"<li>{html.escape(f)}</li>" for f in result["findings"]) + "</ul>")

@@ -93,6 +93,8 @@ def certify_cascade(loaded: LoadedScenario, tau: float, horizon: float, scenario
                     say: Callable[[str], None] = lambda _: None,
                     progress: Callable[[int, int, str], None] | None = None) -> dict:
     """certificate.json's content for a PLEXE loop (module docstring)."""
+    if not np.isfinite(tau):
+        raise InputError("must be a finite delay [s]", field="--tau")
     model = build_model(loaded)
     form = plexe_linear_form(model)
     name = model.controller.name
@@ -158,20 +160,25 @@ def certify_cascade(loaded: LoadedScenario, tau: float, horizon: float, scenario
         if scenario_delay is not None:
             delays["scenario_delay"] = float(scenario_delay["value"])
         for key, t in delays.items():
+            if t > CAP:  # the grid-free test's intervals shrink as 1/tau: beyond the cap, not assessed
+                out[key] = {"tau": t, "verdict": "not assessed (above the search's cap)", "per_follower": [],
+                            "sweep_peak": None, "sweep_frequency": None}
+                continue
             check = string_check(form, t)
             peak, w = sweep_peak(form, t)
             out[key] = {"tau": t, "verdict": check["verdict"], "per_follower": check["per_follower"],
                         "sweep_peak": peak, "sweep_frequency": w}
         out["curves"] = {"omega": CURVE.tolist(), "delays": {f"{t:.4g}": _curve(form, t) for t in
-                                                              sorted({tau, 0.95 * tau_c, 1.05 * tau_c})}}
+                                                              sorted({min(tau, CAP), 0.95 * tau_c, 1.05 * tau_c})}}
         return out
 
     result["string_stability"] = step("string stability", strings)
     for key in ("tau", "scenario_delay"):
         if key in result["string_stability"]:
             s = result["string_stability"][key]
+            peak = "" if s["sweep_peak"] is None else f"; sweep peak sup |G_i| = {s['sweep_peak']:.6f}"
             say(f"  string stability at {s['tau']:g} s ({'--tau' if key == 'tau' else 'this scenario'}): "
-                f"{s['verdict']} (grid-free (4)); sweep peak sup |G_i| = {s['sweep_peak']:.6f}")
+                f"{s['verdict']} (grid-free (4)){peak}")
     result["findings"] = _findings(result)
     result["timing"] = timing
     result["sweep_points"] = int(SWEEP.size)
@@ -192,7 +199,7 @@ def _findings(result: dict) -> list[str]:
                    f"sweep: {sm['sweep']})")
     for key in ("tau", "scenario_delay"):
         s = result["string_stability"].get(key)
-        if s and (s["verdict"] == "stable") != (s["sweep_peak"] <= 1.0 + 1e-9):
+        if s and s["sweep_peak"] is not None and (s["verdict"] == "stable") != (s["sweep_peak"] <= 1.0 + 1e-9):
             out.append(f"at {s['tau']:g} s the grid-free test says {s['verdict']} and the sweep's peak is "
                        f"{s['sweep_peak']:.6f}")
     return out
