@@ -12,6 +12,11 @@
    string-stable, tracking and u-max; the string margin tuned / built-in (its exact margin is
    infinite: only feed-forward terms are delayed).
 3. The Pareto front of lpf-trapezoid (budget 240 s): its number of points and the wall time.
+4. consensus-sinusoid (PLEXE's CONSENSUS, its form depending on the delay) with every beacon
+   0.2 s old (``--tau 0.2``): the string margin tuned / built-in.
+For the PLEXE cases (cacc, consensus) `platoonlab certify tuned.toml` runs after the tune
+(certify_scenario at the same --tau): its wall time and whether it confirms every claim.
+``--cases`` picks some of lpf, cacc, front, consensus (default all), ``--output`` the results file.
 Each tune runs through the library (tune_scenario + write_tune_folder, the code behind the
 command) after one warm-up run of the engine, so that Numba's compile is not counted.
 """
@@ -26,6 +31,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from platoonlab.run.certify import certify_scenario
 from platoonlab.run.delay_margin import converges
 from platoonlab.campaign import make_backend
 from platoonlab.scenario.load import load
@@ -59,22 +65,44 @@ def _tune(name, sets, out, budget, runs, **options):
            "original": result["original"], "chosen": result["chosen"], "claims": c}
     if "verification" in result:
         row["verification"] = result["verification"]
+    if result["family"] in ("cacc", "ploeg", "flatbed", "acc", "plexe-consensus"):  # certify tuned.toml
+        start = time.perf_counter()
+        cert = certify_scenario(load(str(out / "tuned.toml")), tau=result["nominal_delay"], horizon=200.0)
+        row["certify"] = {"wall": time.perf_counter() - start, "findings": cert["findings"],
+                          "string_margin": cert["string_margin"]["value"],
+                          "string_margin_confirmed": cert["string_margin"]["confirmed"],
+                          "sweep": cert["string_margin"]["sweep"],
+                          "stable_at_every_delay": cert["internal_stability"]["stable_at_every_delay"],
+                          "engine_at_cap": cert["simulation_near_exact"]["converges_below"],
+                          "verdict_at_tau": cert["string_stability"]["tau"]["verdict"],
+                          "agrees_with_tune": bool(abs(cert["string_margin"]["value"] - c["string_margin"]) <= 1e-3
+                                                   and not cert["findings"])}
     return row
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true", help="smaller budgets (a smoke run, not the figures)")
+    parser.add_argument("--cases", default="lpf,cacc,front,consensus",
+                        help="comma separated: lpf, cacc, front, consensus")
+    parser.add_argument("--output", default="tune.json", help="file name in benchmarks/results/")
     args = parser.parse_args()
     scale = 0.25 if args.quick else 1.0
+    cases = set(args.cases.split(","))
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        rows.append(_tune("lpf-trapezoid", [], tmp / "lpf", 30 * scale, 20))
-        rows.append(_tune("cacc-sinusoid", [], tmp / "cacc", 30 * scale, 20, tau=0.2,
-                          constraints=["string-stable", "tracking", "u-max"]))
-        rows.append(_tune("lpf-trapezoid", [], tmp / "front", 240 * scale, 0, objective="pareto"))
-    out = Path(__file__).with_name("results") / "tune.json"
+        if "lpf" in cases:
+            rows.append(_tune("lpf-trapezoid", [], tmp / "lpf", 30 * scale, 20))
+        if "cacc" in cases:
+            rows.append(_tune("cacc-sinusoid", [], tmp / "cacc", 30 * scale, 20, tau=0.2,
+                              constraints=["string-stable", "tracking", "u-max"]))
+        if "front" in cases:
+            rows.append(_tune("lpf-trapezoid", [], tmp / "front", 240 * scale, 0, objective="pareto"))
+        if "consensus" in cases:
+            rows.append(_tune("consensus-sinusoid", [], tmp / "consensus", 30 * scale, 20, tau=0.2,
+                              constraints=["string-stable", "tracking", "u-max"]))
+    out = Path(__file__).with_name("results") / args.output
     out.write_text(json.dumps(finite({"machine": os.uname().nodename, "cpus": os.cpu_count(),
                                       "python": sys.version.split()[0], "rows": rows}), indent=2) + "\n")
     for r in rows:
@@ -84,6 +112,10 @@ def main() -> None:
               f"{c['exact_margin']} (was {c['exact_margin_original']}), string margin {c['string_margin']:.3f} s "
               f"(was {r['original'].get('string_margin')}), string stable {c['string_stable_at_nominal']}, "
               f"simulation {c['simulation_agrees']}")
+        if "certify" in r:
+            k = r["certify"]
+            print(f"  certify tuned.toml: {k['wall']:.1f} s, string margin {k['string_margin']:.4f} s confirmed "
+                  f"{k['string_margin_confirmed']}, agrees with tune {k['agrees_with_tune']}")
         if "verification" in r:
             v = r["verification"]
             print(f"  campaign p95 spacing error: {v['original']['spacing_error_max_p95']:.4f} m -> "

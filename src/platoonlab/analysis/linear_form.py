@@ -149,8 +149,8 @@ def require_cascade(links, field: str = "topology.type") -> None:
     """(1) covers laws reading the predecessor and the leader only (P-F, L-P-F)."""
     for i, j in zip(links.receiver, links.sender):
         if i != 0 and j not in (0, i - 1):
-            raise InputError(f"the linear form covers predecessor and leader links only (P-F, L-P-F); this topology has "
-                             f"the link {int(i)} <- {int(j)}", field=field)
+            raise InputError(f"the linear form covers predecessor and leader links only (P-F, L-P-F); this "
+                             f"topology has the link {int(i)} <- {int(j)}", field=field)
 
 
 def consensus_form(links, lag, gains) -> LinearForm:

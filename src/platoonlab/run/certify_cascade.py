@@ -116,13 +116,16 @@ def certify_cascade(loaded: LoadedScenario, tau: float, horizon: float, scenario
               "bounds": [], "lmi": "not computed: every delay of a PLEXE loop is feed-forward in the cascade "
                                    "(the bound would be of an infinite margin), and a beacon's command is a "
                                    "neutral term outside the reference LMI"}
+    aged = "; coefficients depending on the delay, (2a)" if form.age_dependent else ""
     say(f"{loaded.scenario.name}: PLEXE {name.upper()}, a cascade of {form.n - 1} followers "
-        f"(analysis/linear_form.py, eq. (2)){'; coefficients depending on the delay, (2a)' if form.age_dependent else ''}")
+        f"(analysis/linear_form.py, eq. (2)){aged}")
 
     def margins():
         exact = delay_margin(form)
         routh = internal_stability(form)
-        sim = converges(linear_variant(loaded, form.age_dependent), CAP, "constant", horizon, None, **NEAR) if routh["stable_at_every_delay"] else None
+        sim = None
+        if routh["stable_at_every_delay"]:
+            sim = converges(linear_variant(loaded, form.age_dependent), CAP, "constant", horizon, None, **NEAR)
         return exact, routh, sim
 
     exact, routh, sim = step("exact margin", margins)
@@ -149,7 +152,8 @@ def certify_cascade(loaded: LoadedScenario, tau: float, horizon: float, scenario
                                "confirmed_by_4": all(v == "stable" for v in verdicts), "sweep": sweep,
                                "confirmed": bool(all(v == "stable" for v in verdicts) and sweep["confirmed"])}
     at_cap = " (the search's cap: at least)" if sweep["at_cap"] else ""
-    above = "" if sweep["at_cap"] else f", {sweep['peak_above']:.6f} at 1.05 tau_c ({sweep['frequency_above']:.3g} rad/s)"
+    above = ("" if sweep["at_cap"] else
+             f", {sweep['peak_above']:.6f} at 1.05 tau_c ({sweep['frequency_above']:.3g} rad/s)")
     say(f"  string margin tau_c (stable and |G_i| <= 1 up to it, grid-free (4)): {tau_c:.4f} s{at_cap}; "
         f"(4) at 8 delays in [0, tau_c]: {'all stable' if result['string_margin']['confirmed_by_4'] else verdicts}; "
         f"sweep: peak {sweep['peak_below']:.6f} at 0.95 tau_c{above}")

@@ -97,7 +97,8 @@ def _plexe(spec, model) -> Family:
         return plexe_form(spec.type, {**p, **{k.removeprefix("controller."): v for k, v in values.items()}},
                           links, lag, ctrl.dt)
     params = [Parameter(f"controller.{k}", lo, hi, _uniform(p[k], f"controller.{k}"), u) for k, lo, hi, u in keys]
-    return Family(spec.type, params, form, "PLEXE " + spec.type.upper())
+    name = "plexe-consensus" if spec.type == "consensus" else spec.type  # "consensus" is the seed's protocol
+    return Family(name, params, form, "PLEXE " + spec.type.upper())
 
 
 def _component(spec, model) -> Family:
