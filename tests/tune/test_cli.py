@@ -114,3 +114,15 @@ def test_a_controller_without_a_linear_form_is_refused(tmp_path):
     result = runner.invoke(app, ["tune", "resilient-nominal-lpf", "--out", str(tmp_path / "t")])
     assert result.exit_code == 2 and "controller.type" in result.output, result.output
     assert not (tmp_path / "t").exists()
+
+
+def test_a_subset_of_the_parameters_is_verified_by_the_campaign(tmp_path):
+    """--params: the untuned parameters keep their value, and the campaign varies only the tuned ones
+    (it refused a value given twice)."""
+    out = tmp_path / "t"
+    result = runner.invoke(app, ["tune", "cacc-sinusoid", "--out", str(out), "--params", "controller.c1",
+                                 "--budget", "2", "--runs", "2", "--tau", "0.2"])
+    assert result.exit_code == 0, result.output
+    tune = json.loads((out / "tune.json").read_text())
+    assert tune["chosen"]["values"]["controller.xi"] == tune["original"]["values"]["controller.xi"]
+    assert tune["verification"]["tuned"]["runs"] == 2

@@ -199,7 +199,11 @@ def verification_campaign(folder: Path, result: dict, runs: int, backend) -> dic
 
     original = result["original"]["values"]
     tuned = result["chosen"]["values"]
-    vary = [f"{k}={original[k]!r},{tuned[k]!r}" for k in tuned]
+    # the parameters that moved (with --params the others keep their value: a point twice is refused)
+    vary = [f"{k}={original[k]!r},{tuned[k]!r}" for k in tuned if original[k] != tuned[k]]
+    if not vary:
+        raise InputError("the chosen values are the scenario's own: nothing to verify (give --runs 0)",
+                         field="--runs")
     campaign = build_campaign(str(folder / "original.toml"), vary, True, runs, runs)
     own = backend is None
     backend = make_backend(None, None) if own else backend
