@@ -23,7 +23,11 @@ def _compare(name, sets, tau, gap_of=None):
     e, u = profile.signals(family_of(loaded, model).form(family_of(loaded, model).initial()), tau)
     k = np.round(result.time / profile.dt).astype(int)
     pos = result.states[:, 0, :, 0]
-    simulated_gap_change = (pos[:, :-1] - pos[:, 1:]) - (pos[0, :-1] - pos[0, 1:])  # (R, N-1)
+    form = family_of(loaded, model).form(family_of(loaded, model).initial())
+    if form.headway is None:
+        simulated_gap_change = (pos[:, :-1] - pos[:, 1:]) - (pos[0, :-1] - pos[0, 1:])  # (R, N-1)
+    else:  # a speed-dependent desired gap: the form's e is the engine's spacing error
+        simulated_gap_change = result.spacing_error[:, 0] - result.spacing_error[0, 0]
     linear = e[:, k].T
     scale = np.abs(simulated_gap_change).max()
     return np.abs(simulated_gap_change - linear).max() / scale, scale, u[:, k].T, result.states[:, 0, 1:, 3]
@@ -71,7 +75,7 @@ def test_acc_form_predicts_the_engine_where_the_gap_law_applies():
     """The leader's 0.1 Hz swing cut to +-0.5 m/s: the cruise-control override (a min, outside the
     form) never applies, the radar law alone does (at the built-in's +-2.8 m/s it does: 25 % off)."""
     err, scale, u_lin, u_sim = _compare("acc-sinusoid", SMALL, 0.1)
-    assert scale > 0.5 and err < 0.01
+    assert scale > 0.2 and err < 0.01  # its spacing error gap - (2 + h v): 0.24 m, 0.2 % off
     assert np.abs(u_lin - u_sim)[50:].max() < 0.01 * np.abs(u_sim).max()
 
 
@@ -107,8 +111,7 @@ def _gap_changes(name, sets, tau):
     loaded = load(name, sets + [DELAY % tau, "simulation.record_period=0.1"])
     model = build_model(loaded)
     result = simulate(model, run_keys(0, 1))
-    pos = result.states[:, 0, :, 0]
-    return loaded, model, result.time, (pos[:, :-1] - pos[:, 1:]) - (pos[0, :-1] - pos[0, 1:])
+    return loaded, model, result.time, result.spacing_error[:, 0] - result.spacing_error[0, 0]
 
 
 def test_consensus_form_with_its_age_prediction_predicts_the_engine():

@@ -70,6 +70,9 @@ class LinearForm:
     leader_command: np.ndarray
     filter_lag: np.ndarray | None = None  # (N,) h_i of a law with a state, h u' + u = (1): PLOEG
     front_age: np.ndarray | None = None  # (N, 3) g_i of (2a), times the beacon's age tau [s]: CONSENSUS
+    # (N,) [s] the desired gap's speed coefficient, the spacing error's deviation being
+    # d(gap) - headway_i dv_i (ACC, PLOEG: h_i; CONSENSUS: h_{i-1}); None: a constant spacing
+    headway: np.ndarray | None = None
     leader_age: np.ndarray | None = None  # (N, 3) g^l_i of (2a)
 
     @classmethod
@@ -220,7 +223,7 @@ def acc_form(links, lag, h, lam) -> LinearForm:
     lambda (-gap + h v + 2)), the gap and v_p from the radar (now: no delayed term). Not covered:
     the cruise-control override (u_cc when it is smaller, or beyond the radar's 250 m), a min."""
     h, lam = (np.broadcast_to(np.asarray(x, dtype=float), (links.n,)) for x in (h, lam))
-    form = LinearForm.zeros(lag)
+    form = replace(LinearForm.zeros(lag), headway=np.array(h, dtype=float))
     for i in range(1, links.n):
         form.own_now[i] = [-lam[i] / h[i], -1.0 / h[i] - lam[i], 0.0]  # gap = dx_{i-1} - dx_i
         form.front_now[i] = [lam[i] / h[i], 1.0 / h[i], 0.0]
@@ -235,7 +238,7 @@ def ploeg_form(links, lag, h, kp, kd, commanded) -> LinearForm:
     require_cascade(links)
     h, kp, kd = (np.broadcast_to(np.asarray(x, dtype=float), (links.n,)) for x in (h, kp, kd))
     commanded = np.broadcast_to(np.asarray(commanded, dtype=bool), (links.n,))
-    form = replace(LinearForm.zeros(lag), filter_lag=np.array(h, dtype=float))
+    form = replace(LinearForm.zeros(lag), filter_lag=np.array(h, dtype=float), headway=np.array(h, dtype=float))
     for i in range(1, links.n):
         form.own_now[i] = [-kp[i], -kp[i] * h[i] - kd[i], -kd[i] * h[i]]
         form.front_now[i] = [kp[i], kd[i], 0.0]
@@ -264,7 +267,8 @@ def plexe_consensus_form(links, lag, b, h, k_first, k_leader, k_neighbour, dt) -
     require_cascade(links)
     b, h, k_first, k_leader, k_neighbour = (np.broadcast_to(np.asarray(x, dtype=float), (links.n,))
                                             for x in (b, h, k_first, k_leader, k_neighbour))
-    form = replace(LinearForm.zeros(lag), front_age=np.zeros((links.n, 3)), leader_age=np.zeros((links.n, 3)))
+    form = replace(LinearForm.zeros(lag), front_age=np.zeros((links.n, 3)), leader_age=np.zeros((links.n, 3)),
+                   headway=np.concatenate([[0.0], h[:-1]]))  # the steady gap s0 + h_{i-1} v
     degree = np.bincount(links.receiver, weights=links.weight, minlength=links.n)
     has_leader = np.zeros(links.n, dtype=bool)
     has_leader[links.receiver[links.sender == 0]] = True

@@ -129,9 +129,13 @@ class LeaderProfile:
         self.lag = np.asarray(model.vehicles.lag, dtype=float)
 
     def signals(self, form, tau: float) -> tuple[np.ndarray, np.ndarray]:
-        """(spacing errors X_{i-1} - X_i, commands s^2 (T_i s + 1) X_i) of followers 1.. over time, (N-1, n) each."""
+        """(spacing errors X_{i-1} - X_i - h_i s X_i, commands s^2 (T_i s + 1) X_i) of followers 1.. over
+        time, (N-1, n) each; h_i the form's headway (the desired gap's speed coefficient, 0 without)."""
         x = form.responses(self.s, tau) * self.A0 / (self.s * self.s)  # positions in deviation
-        e = np.fft.irfft(x[:-1] - x[1:], self.n, axis=1) / self.dt
+        gap = x[:-1] - x[1:]
+        if form.headway is not None:
+            gap = gap - np.asarray(form.headway, dtype=float)[1:, None] * self.s * x[1:]
+        e = np.fft.irfft(gap, self.n, axis=1) / self.dt
         u = np.fft.irfft(x[1:] * self.s ** 2 * (self.lag[1:, None] * self.s + 1.0), self.n, axis=1) / self.dt
         return e, u
 
