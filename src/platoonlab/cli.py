@@ -556,7 +556,7 @@ def sweep(
 @_guard
 def certify(
     target: str = typer.Argument(..., help="scenario file or built-in name (adaptive-sync, linear-consensus, "
-                                           "resilient-consensus)"),
+                                           "resilient-consensus, the PLEXE laws)"),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="folder for certificate.json and plots"),
     set_: Optional[list[str]] = SetOption,
     tau: float = typer.Option(0.15, "--tau", help="delay bound for the L2 gain and string stability \\[s]"),
