@@ -32,6 +32,7 @@ import time
 from pathlib import Path
 
 from platoonlab.run.certify import certify_scenario
+from platoonlab.run.certify_cascade import linear_variant
 from platoonlab.run.delay_margin import converges
 from platoonlab.campaign import make_backend
 from platoonlab.scenario.load import load
@@ -45,6 +46,7 @@ def _tune(name, sets, out, budget, runs, **options):
     out.mkdir()
     nominal_run(loaded, None)  # warm-up: the engine's compiles (the scenario, the linear prescribed-delay
     converges(loaded, 0.1, "constant", 10.0)  # variant of the margin checks) are not the tune's
+    converges(linear_variant(loaded), 0.1, "constant", 10.0)  # (the linear plant of a cascade's check at the cap)
     start = time.perf_counter()
     _, _ = nominal_run(loaded, None)
     reference = time.perf_counter() - start

@@ -141,6 +141,23 @@ def test_consensus_form_with_its_age_prediction_predicts_the_engine():
     assert error(replace(form, front_age=None, leader_age=None)) > 0.05
 
 
+def test_consensus_form_holds_at_a_delay_near_its_string_margin():
+    """Every link 3 s old (the string margin is 3.0145 s): around a standing equilibrium on the
+    linear plant (the form does not depend on the speed; at 27.8 m/s the start's prediction is
+    83 m off and vehicles swap places in |P_i - P_j|, outside the form) the engine's spacing
+    errors are within 1 % of the form's (0.13 % measured)."""
+    tau = 3.0
+    sets = ["simulation.integrator=zoh-linear", "simulation.dt=0.001", "leader.amplitude=0.5", "leader.mean=0.0"]
+    loaded, model, time, moving = _gap_changes("consensus-sinusoid", sets, tau)
+    _, _, _, still = _gap_changes("consensus-sinusoid", sets + ["leader.amplitude=0.0"], tau)
+    assert np.abs(still).max() == 0.0  # standing: no start-up transient
+    profile = LeaderProfile(model)
+    family = family_of(loaded, model)
+    k = np.round(time / profile.dt).astype(int)
+    linear = profile.signals(family.form(family.initial()), tau)[0][:, k].T
+    assert np.abs(moving).max() > 1.0 and np.abs(moving - linear).max() < 0.01 * np.abs(moving).max()
+
+
 def test_consensus_string_gain_closed_forms():
     """L-P-F: G_i(0) = K_n / (K_n + K_l) for i >= 2 (the leader link's share of the position term),
     whatever the delay. P-F (deg 1, w = K/1000, B = b/1000): near w = 0,
