@@ -18,6 +18,8 @@ def write_cascade_plots(result: dict, folder: Path) -> list[Path]:
     fig = Figure(figsize=FIGSIZE, dpi=DPI)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
+    if result["string_margin"] is None:  # unstable without delay: nothing to draw
+        return []
     curves = result["string_stability"]["curves"]
     for tau, gain in curves["delays"].items():
         ax.semilogx(curves["omega"], gain, label=f"tau = {tau} s")
@@ -38,6 +40,9 @@ def cascade_section(result: dict, plots_prefix: str | None = None) -> str:
     routh = result["internal_stability"]
     near = result["simulation_near_exact"]
     sm = result["string_margin"]
+    if sm is None:  # unstable without delay
+        return "\n".join(["<h2>Delay certificates</h2>", "<p>The loop is <strong>unstable</strong> without delay.</p>"]
+                         + [f"<p>{html.escape(f)}</p>" for f in result.get("findings", [])])
     sweep = sm["sweep"]
     out = ["<h2>Delay certificates</h2>",
            f"<p>PLEXE {html.escape(result['controller'].upper())}, a cascade of {result['states'] // 3} followers. "

@@ -140,6 +140,13 @@ def certify_cascade(loaded: LoadedScenario, tau: float, horizon: float, scenario
         f"{'stable' if routh['stable_at_every_delay'] else 'NOT confirmed'}; engine, every link delayed "
         f"{CAP:g} s: {'converges' if sim else 'does not converge' if sim is not None else 'not run'}")
 
+    if exact["value"] <= 0.0:  # unstable without any delay: no string stability to speak of
+        say("  the loop is UNSTABLE without delay (a d_i has a root in Re s >= 0): string stability not assessed")
+        result.update({"string_margin": None, "string_stability": {}, "timing": timing,
+                       "findings": [f"the loop is unstable without delay (Routh-Hurwitz: "
+                                    f"{routh['stable_at_every_delay']})"]})
+        return result
+
     def margin_of_strings():
         top = min(exact["value"], CAP)
         tau_c = string_margin(form, high=top * (1 - 1e-6), resolution=1e-3, fast=False)
