@@ -16,7 +16,12 @@
    0.2 s old (``--tau 0.2``): the string margin tuned / built-in.
 For the PLEXE cases (cacc, consensus) `platoonlab certify tuned.toml` runs after the tune
 (certify_scenario at the same --tau): its wall time and whether it confirms every claim.
-``--cases`` picks some of lpf, cacc, front, consensus (default all), ``--output`` the results file.
+5. consensus-pf: on P-F (``topology.type=pf``), where SUMO's gains are string stable at no delay,
+   with every link 0.2 s old in the scenario itself (``network.delay.value=0.2``): the campaign
+   then runs at the delay the tune is for (the other cases' campaigns run their built-in's
+   undelayed network).
+``--cases`` picks some of lpf, cacc, front, consensus, consensus-pf (default all but consensus-pf),
+``--output`` the results file.
 Each tune runs through the library (tune_scenario + write_tune_folder, the code behind the
 command) after one warm-up run of the engine, so that Numba's compile is not counted.
 """
@@ -86,7 +91,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true", help="smaller budgets (a smoke run, not the figures)")
     parser.add_argument("--cases", default="lpf,cacc,front,consensus",
-                        help="comma separated: lpf, cacc, front, consensus")
+                        help="comma separated: lpf, cacc, front, consensus, consensus-pf")
     parser.add_argument("--output", default="tune.json", help="file name in benchmarks/results/")
     args = parser.parse_args()
     scale = 0.25 if args.quick else 1.0
@@ -101,6 +106,11 @@ def main() -> None:
                               constraints=["string-stable", "tracking", "u-max"]))
         if "front" in cases:
             rows.append(_tune("lpf-trapezoid", [], tmp / "front", 240 * scale, 0, objective="pareto"))
+        if "consensus-pf" in cases:  # P-F: not string stable at any delay with SUMO's gains; every link
+            # 0.2 s old in the scenario itself, so that the campaign runs at the delay tuned for
+            sets = ["topology.type=pf", "network.delay.value=0.2"]
+            rows.append(_tune("consensus-sinusoid", sets, tmp / "consensus-pf", 30 * scale, 20,
+                              constraints=["string-stable", "tracking", "u-max"]))
         if "consensus" in cases:
             rows.append(_tune("consensus-sinusoid", [], tmp / "consensus", 30 * scale, 20, tau=0.2,
                               constraints=["string-stable", "tracking", "u-max"]))
