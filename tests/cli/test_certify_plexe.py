@@ -12,7 +12,7 @@ from platoonlab.analysis.cascade import string_check, string_margin
 from platoonlab.analysis.cascade_checks import confirm_string_margin, routh_hurwitz, sweep_peak
 from platoonlab.cli import app
 from platoonlab.run.certify import certify_scenario
-from platoonlab.run.certify_cascade import plexe_linear_form
+from platoonlab.run.certify_cascade import cascade_form
 from platoonlab.scenario.build import build_model
 from platoonlab.scenario.load import load
 
@@ -36,7 +36,7 @@ def test_routh_hurwitz_against_the_roots_and_the_third_order_closed_form():
 
 @pytest.mark.parametrize("name, tau_c", [("cacc-sinusoid", 1.25), ("consensus-sinusoid", 3.0145)])
 def test_the_sweep_sees_the_crossing_that_the_grid_free_test_finds(name, tau_c):
-    form = plexe_linear_form(build_model(load(name)))
+    form = cascade_form(build_model(load(name)))
     found = string_margin(form, high=5.0 * (1 - 1e-6), resolution=1e-3, fast=False)
     assert found == pytest.approx(tau_c, abs=1e-3)
     check = confirm_string_margin(form, found, 5.0)
@@ -97,3 +97,23 @@ def test_certify_tuned_toml_confirms_what_tune_claims_for_a_cacc(tmp_path):
     assert cert["string_margin"]["confirmed"]
     assert claims["string_stable_at_nominal"] == (cert["string_stability"]["tau"]["verdict"] == "stable")
     assert cert["string_stability"]["tau"]["sweep_peak"] == pytest.approx(claims["string_amplification"], abs=1e-3)
+
+
+def test_certify_a_component_with_a_linear_form(tmp_path):
+    """The IDM of examples/ (a third party's component): certified through its own linear form,
+    as `tune` tunes it. Its delays are feed-forward (no margin); string unstable already
+    without delay, which the grid-free test and the frequency sweep both say."""
+    from pathlib import Path
+
+    scenario = Path(__file__).resolve().parents[2] / "examples/platoonlab-examples/scenarios/idm-trapezoid.toml"
+    out = tmp_path / "cert"
+    result = runner.invoke(app, ["certify", str(scenario), "--tau", "0.15", "--horizon", "100", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    cert = json.loads((out / "certificate.json").read_text())
+    assert cert["loop"] == "cascade" and cert["law"] == "component" and cert["controller"] == "idm"
+    assert cert["exact_constant"] is None and cert["internal_stability"]["stable_at_every_delay"]
+    assert cert["simulation_near_exact"]["converges_below"]
+    sm = cert["string_margin"]
+    assert sm["none"] and sm["verdict_at_zero"] == "unstable" and sm["sweep_peak_at_zero"] > 1.0 and sm["confirmed"]
+    assert not cert["findings"]
+    assert (out / "plots" / "string_gain.png").is_file()

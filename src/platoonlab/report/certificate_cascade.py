@@ -26,7 +26,9 @@ def write_cascade_plots(result: dict, folder: Path) -> list[Path]:
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xlabel("w [rad/s]")
     ax.set_ylabel("max_i |G_i(jw)|, i >= 2")
-    ax.set_title(f"{result['scenario']}: string gain, string margin {result['string_margin']['value']:.4f} s")
+    sm = result["string_margin"]
+    title = "string unstable without delay" if sm.get("none") else f"string margin {sm['value']:.4f} s"
+    ax.set_title(f"{result['scenario']}: string gain, {title}")
     ax.legend()
     fig.tight_layout()
     path = folder / "string_gain.png"
@@ -43,16 +45,23 @@ def cascade_section(result: dict, plots_prefix: str | None = None) -> str:
     if sm is None:  # unstable without delay
         return "\n".join(["<h2>Delay certificates</h2>", "<p>The loop is <strong>unstable</strong> without delay.</p>"]
                          + [f"<p>{html.escape(f)}</p>" for f in result.get("findings", [])])
-    sweep = sm["sweep"]
+    law = (f"PLEXE {html.escape(result['controller'].upper())}" if result.get("law", "plexe") == "plexe"
+           else f"The component {html.escape(result['controller'])} (its linear form)")
     out = ["<h2>Delay certificates</h2>",
-           f"<p>PLEXE {html.escape(result['controller'].upper())}, a cascade of {result['states'] // 3} followers. "
+           f"<p>{law}, a cascade of {result['states'] // 3} followers. "
            f"Exact margin, one constant delay on every link: {margin} (eq. (3)); Routh-Hurwitz on every d_i: "
            f"{'stable' if routh['stable_at_every_delay'] else 'not confirmed'}; the engine with every link "
-           f"delayed {near['below']:g} s: {'converges' if near['converges_below'] else 'does not converge'}.</p>",
-           f"<p>String margin (stable and |G_i| &le; 1 up to it, grid-free): {sm['value']:.4f} s"
-           + (" (the search's cap)" if sweep["at_cap"] else "")
-           + f"; frequency sweep: peak {sweep['peak_below']:.6f} at 0.95 tau_c"
-           + ("" if sweep["at_cap"] else f", {sweep['peak_above']:.6f} at 1.05 tau_c") + ".</p>"]
+           f"delayed {near['below']:g} s: {'converges' if near['converges_below'] else 'does not converge'}.</p>"]
+    if sm.get("none"):
+        out.append(f"<p>String margin: none, the loop is string unstable without delay (grid-free: "
+                   f"{html.escape(sm['verdict_at_zero'])}; frequency sweep: peak {sm['sweep_peak_at_zero']:.6f} at "
+                   f"{sm['sweep_frequency_at_zero']:.3g} rad/s).</p>")
+    else:
+        sweep = sm["sweep"]
+        out.append(f"<p>String margin (stable and |G_i| &le; 1 up to it, grid-free): {sm['value']:.4f} s"
+                   + (" (the search's cap)" if sweep["at_cap"] else "")
+                   + f"; frequency sweep: peak {sweep['peak_below']:.6f} at 0.95 tau_c"
+                   + ("" if sweep["at_cap"] else f", {sweep['peak_above']:.6f} at 1.05 tau_c") + ".</p>")
     for key in ("tau", "scenario_delay"):
         s = result["string_stability"].get(key)
         if s:

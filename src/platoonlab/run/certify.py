@@ -56,7 +56,7 @@ from ..core.rng import run_keys
 from ..engine import simulate
 from ..scenario.build import build_model
 from ..scenario.load import LoadedScenario
-from .certify_cascade import certify_cascade, is_plexe
+from .certify_cascade import certify_cascade, is_cascade
 from .delay_margin import converges, empirical_delay_margin, fixed_gain_controller, prescribed_variant
 
 GAIN_CHOICES = ("initial", "final", "box")
@@ -215,7 +215,7 @@ def certify_scenario(loaded: LoadedScenario, tau: float = 0.15, horizon: float =
                      grouping: str = "single", say: Callable[[str], None] = lambda _: None, printed: bool = False,
                      empirical: bool = False, l2_bound: bool = False,
                      progress: Callable[[int, int, str], None] | None = None) -> dict:
-    if getattr(loaded.scenario, "kind", "platoon") == "platoon" and is_plexe(build_model(loaded)):
+    if getattr(loaded.scenario, "kind", "platoon") == "platoon" and is_cascade(build_model(loaded)):
         _plexe_options(gains, grouping, printed, empirical, l2_bound)
         return certify_cascade(loaded, tau, horizon, scenario_delay(loaded), say, progress)
     kind, loops, gain_record, simulated_laws = closed_loops(loaded, gains, grouping)

@@ -1,4 +1,5 @@
-"""`platoonlab certify` for the PLEXE loops (CACC, PLOEG, FLATBED, ACC, CONSENSUS): a cascade
+"""`platoonlab certify` for the PLEXE loops (CACC, PLOEG, FLATBED, ACC, CONSENSUS) and a controller
+component that declares its linear form (KernelController.linear_form): a cascade
 (docs/certificates.md, "PLEXE loops").
 
 Each follower reads itself, its predecessor and the leader (P-F, L-P-F), so the platoon is the
@@ -30,7 +31,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..analysis.cascade import delay_margin, string_check, string_margin
-from ..analysis.cascade_checks import SWEEP, confirm_string_margin, internal_stability, sweep_peak
+from ..analysis.cascade_checks import SWEEP, TOLERANCE as STRING_TOLERANCE, confirm_string_margin, internal_stability, sweep_peak
 from ..analysis.linear_form import require_cascade
 from ..analysis.plexe_forms import plexe_form
 from ..control.plexe import _PlexeBase
@@ -48,8 +49,28 @@ def is_plexe(model) -> bool:
     return isinstance(model.controller, _PlexeBase)
 
 
-def plexe_linear_form(model):
-    """The PLEXE law's linear form at the scenario's parameters (InputError where it has none)."""
+def component_form(model):
+    """A controller component's own linear form at the leader's initial speed (the
+    equilibrium `tune` linearizes it around, tune/families.py), or None: not a component,
+    or one that declares none (KernelController.linear_form)."""
+    ctrl = model.controller
+    declared = getattr(type(ctrl), "linear_form", None)
+    if declared is None or not hasattr(ctrl, "kernel_data"):
+        return None
+    return declared(ctrl, float(model.leader_speed[0]))
+
+
+def is_cascade(model) -> bool:
+    """The loops certified here: the PLEXE laws, and any component with a linear form."""
+    return is_plexe(model) or component_form(model) is not None
+
+
+def cascade_form(model):
+    """The loop's linear form at the scenario's parameters (InputError where it has none)."""
+    form = component_form(model)
+    if form is not None:
+        require_cascade(model.links)
+        return form
     ctrl = model.controller
     if ctrl.fallback.kind != "none":
         raise InputError("a fallback makes the law switch on stale links (not linear): certify covers "
@@ -96,8 +117,9 @@ def certify_cascade(loaded: LoadedScenario, tau: float, horizon: float, scenario
     if not np.isfinite(tau):
         raise InputError("must be a finite delay [s]", field="--tau")
     model = build_model(loaded)
-    form = plexe_linear_form(model)
-    name = model.controller.name
+    form = cascade_form(model)
+    component = not is_plexe(model)
+    name = loaded.scenario.controller.type if component else model.controller.name
     timing, total, done = {}, 3, [0]
 
     def step(label, fn):
@@ -111,13 +133,15 @@ def certify_cascade(loaded: LoadedScenario, tau: float, horizon: float, scenario
             progress(done[0], total, label)
         return out
 
-    result = {"scenario": loaded.scenario.name, "controller": name, "loop": "cascade",
+    result = {"scenario": loaded.scenario.name, "controller": name, "law": "component" if component else "plexe",
+              "loop": "cascade",
               "states": 3 * (form.n - 1), "age_dependent": form.age_dependent, "scenario_delay": scenario_delay,
               "bounds": [], "lmi": "not computed: every delay of a PLEXE loop is feed-forward in the cascade "
                                    "(the bound would be of an infinite margin), and a beacon's command is a "
                                    "neutral term outside the reference LMI"}
     aged = "; coefficients depending on the delay, (2a)" if form.age_dependent else ""
-    say(f"{loaded.scenario.name}: PLEXE {name.upper()}, a cascade of {form.n - 1} followers "
+    law = f"the component {name!r} (its linear_form)" if component else f"PLEXE {name.upper()}"
+    say(f"{loaded.scenario.name}: {law}, a cascade of {form.n - 1} followers "
         f"(analysis/linear_form.py, eq. (2)){aged}")
 
     def margins():
@@ -155,15 +179,26 @@ def certify_cascade(loaded: LoadedScenario, tau: float, horizon: float, scenario
         return tau_c, probes, verdicts, confirm_string_margin(form, tau_c, top)
 
     tau_c, probes, verdicts, sweep = step("string margin", margin_of_strings)
-    result["string_margin"] = {"value": tau_c, "cap": CAP, "probes": probes, "verdicts": verdicts,
-                               "confirmed_by_4": all(v == "stable" for v in verdicts), "sweep": sweep,
-                               "confirmed": bool(all(v == "stable" for v in verdicts) and sweep["confirmed"])}
-    at_cap = " (the search's cap: at least)" if sweep["at_cap"] else ""
-    above = ("" if sweep["at_cap"] else
-             f", {sweep['peak_above']:.6f} at 1.05 tau_c ({sweep['frequency_above']:.3g} rad/s)")
-    say(f"  string margin tau_c (stable and |G_i| <= 1 up to it, grid-free (4)): {tau_c:.4f} s{at_cap}; "
-        f"(4) at 8 delays in [0, tau_c]: {'all stable' if result['string_margin']['confirmed_by_4'] else verdicts}; "
-        f"sweep: peak {sweep['peak_below']:.6f} at 0.95 tau_c{above}")
+    if tau_c == 0.0 and verdicts[0] != "stable":
+        # String unstable without delay (e.g. the IDM: |G_i(jw)| > 1 at low frequency): no
+        # margin; the two methods confirm it at tau = 0 ((4)'s verdict, the sweep's peak > 1).
+        result["string_margin"] = {"value": 0.0, "none": True, "cap": CAP, "verdict_at_zero": verdicts[0],
+                                   "sweep_peak_at_zero": sweep["peak_below"],
+                                   "sweep_frequency_at_zero": sweep["frequency_below"],
+                                   "confirmed": bool(sweep["peak_below"] > 1.0 + STRING_TOLERANCE)}
+        say(f"  string margin: none, string unstable without delay (grid-free (4): {verdicts[0]}; sweep peak "
+            f"{sweep['peak_below']:.6f} at {sweep['frequency_below']:.3g} rad/s)")
+    else:
+        result["string_margin"] = {"value": tau_c, "none": False, "cap": CAP, "probes": probes, "verdicts": verdicts,
+                                   "confirmed_by_4": all(v == "stable" for v in verdicts), "sweep": sweep,
+                                   "confirmed": bool(all(v == "stable" for v in verdicts) and sweep["confirmed"])}
+        at_cap = " (the search's cap: at least)" if sweep["at_cap"] else ""
+        above = ("" if sweep["at_cap"] else
+                 f", {sweep['peak_above']:.6f} at 1.05 tau_c ({sweep['frequency_above']:.3g} rad/s)")
+        say(f"  string margin tau_c (stable and |G_i| <= 1 up to it, grid-free (4)): {tau_c:.4f} s{at_cap}; "
+            f"(4) at 8 delays in [0, tau_c]: "
+            f"{'all stable' if result['string_margin']['confirmed_by_4'] else verdicts}; "
+            f"sweep: peak {sweep['peak_below']:.6f} at 0.95 tau_c{above}")
 
     def strings():
         out = {}
@@ -205,7 +240,10 @@ def _findings(result: dict) -> list[str]:
     if near["agrees"] is False:
         out.append(f"the engine does not converge with every link delayed {near['below']:g} s")
     sm = result["string_margin"]
-    if not sm["confirmed"]:
+    if sm["none"] and not sm["confirmed"]:
+        out.append(f"(4) says {sm['verdict_at_zero']} without delay, but the sweep's peak there is "
+                   f"{sm['sweep_peak_at_zero']:.6f}")
+    elif not sm["none"] and not sm["confirmed"]:
         out.append(f"the string margin {sm['value']:.4f} s is not confirmed (4 at [0, tau_c]: {sm['verdicts']}; "
                    f"sweep: {sm['sweep']})")
     for key in ("tau", "scenario_delay"):
