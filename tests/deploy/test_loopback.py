@@ -118,6 +118,33 @@ def test_bad_input_exits_2_and_leaves_nothing(tmp_path):
     assert result.exit_code == 2 and "network.type" in result.output
 
 
+def test_bad_options_are_refused_before_the_model_is_built(tmp_path, monkeypatch):
+    """Options checked against the loaded scenario: no model is built (nor robots awaited) for them."""
+    import platoonlab.scenario.build as build
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the model was built before a bad option was refused")
+
+    monkeypatch.setattr(build, "build_model", forbidden)
+    runner = CliRunner()
+    out = tmp_path / "x"
+    for extra, field in ((["--vehicles", "0,9"], "--vehicles"), (["--fault", "kill:2@1", "--vehicles", "0,1"], "--fault"),
+                         (["--peers", str(tmp_path / "missing.toml")], "missing.toml")):
+        result = runner.invoke(app, ["deploy", "deploy-lpf-loopback", "--out", str(out), "--set",
+                                     "platoon.followers=2", *extra])
+        lines = result.stderr.strip().splitlines()
+        assert result.exit_code == 2 and len(lines) == 1 and field in lines[0], (extra, result.output)
+
+
+def test_a_ros2_plant_refuses_speeds_no_turtlebot_drives_at_once(tmp_path):
+    result = CliRunner().invoke(app, ["deploy", "deploy-lpf-loopback", "--out", str(tmp_path / "x"), "--plant",
+                                      "ros2", "--set", "platoon.followers=2"])
+    assert result.exit_code == 2, result.output
+    line = result.stderr.strip()
+    assert line.startswith("error: --plant") and "at most 0.22 m/s" in line and "reach 30 m/s" in line, line  # the trapezoid cruises at 30
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_broadcast_on_loopback(tmp_path):
     """Every vehicle on one port, each beacon sent once to 127.255.255.255: the same run."""
     import socket

@@ -93,6 +93,18 @@ def check_deployable(loaded, model) -> None:
                          source=loaded.source)
 
 
+def check_turtlebot_speeds(model) -> None:
+    """InputError when the scenario asks for speeds a TurtleBot3 cannot drive (plant_ros2.V_MAX):
+    refused at once, rather than after the robots' start-up (or, with none on the domain, the
+    wait for their odometry)."""
+    from .plant_ros2 import V_MAX
+
+    top = max(float(np.max(model.leader_speed)), float(np.max(model.initial[1])))
+    if top > V_MAX:
+        raise InputError(f"the ros2 plants drive TurtleBot3s, at most {V_MAX} m/s; this scenario's speeds reach "
+                         f"{top:.3g} m/s (leader profile or initial speeds)", field="--plant")
+
+
 @dataclass
 class Peers:
     addresses: list[tuple[str, int]]  # where each vehicle listens
@@ -383,9 +395,11 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             raise InputError("the ros2 plants need Cyclone DDS: pip install 'platoonlab[deploy]'",
                              field="--plant") from None
     loaded = load(target, overrides)
-    model = build_model(loaded)
-    check_deployable(loaded, model)
-    n = model.vehicles.n
+    if getattr(loaded.scenario, "kind", "platoon") != "platoon":
+        raise InputError("deploy runs platoon scenarios only", field="kind", source=loaded.source)
+    # The options are checked against the scenario before its model is built: a bad option is
+    # refused in the time the scenario takes to load.
+    n = loaded.scenario.platoon.followers + 1
     vehicles = list(range(n)) if options.vehicles is None else sorted(set(options.vehicles))
     bad = [v for v in vehicles if not 0 <= v < n]
     if bad:
@@ -397,6 +411,10 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         if f.vehicle not in vehicles:
             raise InputError(f"{f.text()}: vehicle {f.vehicle} does not run here (--vehicles)", field="--fault")
     peers = read_peers(options.peers, n) if options.peers is not None else Peers(free_loopback_ports(n))
+    model = build_model(loaded)
+    check_deployable(loaded, model)
+    if options.plant.startswith("ros2"):
+        check_turtlebot_speeds(model)
     addresses, start_at, netns = peers.addresses, peers.start_at, peers.netns
     tap = None
     if model.attacks:  # the attacker's own address, where the vehicles' beacons also go (attacker.py)
