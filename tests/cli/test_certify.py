@@ -144,5 +144,20 @@ def test_a_per_link_lmi_too_large_to_solve_is_refused_at_once_with_its_size(tmp_
     assert result.exit_code == 2, result.output
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: --grouping: per-link"), lines
-    assert "6237 variables and 294 rows" in lines[0] and "--grouping single or common" in lines[0]
+    assert "6237 variables and 294 rows" in lines[0] and "use --grouping single or common or fewer followers" in lines[0]
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("extra,size", [([], "1155 variables and 63 rows"),
+                                        (["--set", "platoon.followers=3", "--gains", "box"],
+                                         "225 variables and 216 rows (2 delay terms x 9 states x 8 vertices)")])
+def test_a_common_lmi_too_large_to_solve_within_a_minute_is_refused_at_once(extra, size, tmp_path):
+    """7 followers: 11 min of solves; 3 followers over the 8 vertices of the gain box: 3 min
+    (run/certify.py's measured sizes). Refused before any solve; nothing is written."""
+    out = tmp_path / "cert"
+    result = runner.invoke(app, ["certify", "lpf-trapezoid", "--grouping", "common", *extra, "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --grouping: common"), lines
+    assert size in lines[0] and "limit of 400 variables and 40 rows" in lines[0], lines[0]
     assert not out.exists() and list(tmp_path.iterdir()) == []

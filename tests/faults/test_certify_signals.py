@@ -73,12 +73,13 @@ def test_a_signal_kills_the_solving_child_and_reaches_the_caller(monkeypatch):
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
 def test_certify_stopped_inside_the_reference_lmi_leaves_no_folder(sig, tmp_path: Path):
-    """common delays on lpf-trapezoid: 63-row LMIs, ~10-25 s a solve here; the signal arrives
-    two seconds into the reference LMI step (after the collocation line)."""
+    """common delays on lpf-trapezoid with 4 followers (the largest common LMI certify accepts:
+    390 variables, 36 rows, ~20 s for the whole step here); the signal arrives two seconds into
+    the reference LMI step (after the collocation line)."""
     out = tmp_path / "certs" / "c"
     env = {k: v for k, v in os.environ.items() if k != "PLATOONLAB_DEBUG"}
     proc = subprocess.Popen([sys.executable, "-m", "platoonlab.cli", "certify", "lpf-trapezoid", "--grouping",
-                             "common", "--horizon", "20", "--out", str(out)], cwd=tmp_path, env=env,
+                             "common", "--set", "platoon.followers=4", "--horizon", "20", "--out", str(out)], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     seen = []
     for line in proc.stdout:

@@ -69,12 +69,15 @@ CLASSES = {  # delay family -> (rate bound as a function of h, class, member mar
 }
 
 # The largest reference LMI certify solves (one functional over every vertex): interior-point
-# SDP solves grow steeply with it. Measured with Clarabel on this 2-core machine at load 6-8:
-# 1155 variables, 63 rows (common delays, 7 followers L-P-F): ~25 s a solve, 11 min for the
-# three classes; 6237 variables, 294 rows (per-link, 7 followers): 64-330 s a solve, most of an
-# hour in all. Above these sizes certify refuses at once rather than run for an hour.
-MAX_LMI_VARIABLES = 1200
-MAX_LMI_ROWS = 300
+# SDP solves grow steeply with it, and certify runs ~25-30 of them (a bisection per delay
+# class). Measured with Clarabel on this 2-core machine, `--grouping common` on lpf-trapezoid
+# (the whole reference-LMI step, load 2-4): 2 followers (105 variables, 18 rows) 1.9 s,
+# 3 (225, 27) 4.8 s, 4 (390, 36) 20 s, 5 (600, 45) 166 s, 7 (1155, 63) 11 min; 3 followers
+# with --gains box (8 vertices: 225 variables, 216 rows) 187 s; per-link, 7 followers (6237,
+# 294) most of an hour. Above these limits certify refuses at once: whatever it accepts ends
+# within a minute (benchmarks/hostile.py).
+MAX_LMI_VARIABLES = 400
+MAX_LMI_ROWS = 40
 
 
 def check_lmi_size(loops, grouping: str, modal: bool) -> dict:
@@ -85,11 +88,14 @@ def check_lmi_size(loops, grouping: str, modal: bool) -> dict:
             "delay_terms": K, "states": n, "vertices": len(loops), "modal": modal}
     if not modal and (size["variables"] > MAX_LMI_VARIABLES or size["rows"] > MAX_LMI_ROWS):
         vertices = f" x {len(loops)} vertices" if len(loops) > 1 else ""
+        others = {"single": "identical vehicles (their LMI splits into modes)",
+                  "common": "--grouping single", "per-link": "--grouping single or common"}[grouping]
+        ways = [others, "fewer followers"] + (["--gains initial"] if len(loops) > 1 else [])
         raise InputError(
             f"{grouping}: the reference LMI has {size['variables']} variables and {size['rows']} rows ({K} delay "
             f"terms x {n} states{vertices}), above certify's limit of {MAX_LMI_VARIABLES} variables and "
-            f"{MAX_LMI_ROWS} rows (minutes to an hour per solve); use --grouping single or common, or fewer "
-            "followers", field="--grouping")
+            f"{MAX_LMI_ROWS} rows (certify would not end within a minute: 600 variables took 3 min, 1155 took "
+            f"11); use {' or '.join(ways)}", field="--grouping")
     return size
 
 
