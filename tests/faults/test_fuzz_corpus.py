@@ -33,6 +33,14 @@ CORPUS = {
     "one vehicle's engine lag beyond any drive train": (
         ["run", "dmpc-paper", "--set", "platoon.lag=[0.5, 0.5, 0.6, 0.4, 0.2, 1e200]", "--no-report"], 2,
         ["platoon.lag", "1e+200 s is no engine lag"]),
+    # property case 32 (manoeuvre kind): a record period of 2**63 s overflowed the recorded
+    # times' array: OverflowError, exit 1
+    "a manoeuvre's record period beyond any number of steps": (
+        ["run", "split", "--set", "simulation.record_period=9223372036854775808", "--set", "runs=1", "--no-report"],
+        2, ["simulation.record_period", "not a usable number of steps"]),
+    "a manoeuvre's record period longer than its run": (
+        ["run", "split", "--set", "simulation.record_period=100.0", "--set", "runs=1", "--no-report"],
+        2, ["simulation.record_period", "longer than the run"]),
 }
 
 

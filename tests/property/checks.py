@@ -77,7 +77,8 @@ def result_faults(command: str, kind: str, out: Path | None, argv: list[str]) ->
         if command == "run":
             metrics = _strict_json(out / "metrics.json")
             manifest = _strict_json(out / "manifest.json")
-            check = junction_metric_faults if kind == "junction" else platoon_metric_faults
+            check = {"junction": junction_metric_faults, "manoeuvre": manoeuvre_metric_faults}.get(
+                kind, platoon_metric_faults)
             faults += check(metrics, manifest)
         elif command == "sweep":
             faults += summary_faults(out / "summary.csv", argv)
@@ -154,6 +155,37 @@ def junction_metric_faults(metrics: dict, manifest: dict) -> list[str]:
             _number(row.get(name), f"{where} {name}", faults, -math.inf)
         if cleared == 0 and row.get("mean_delay") is not None:
             faults.append(f"{where}: a mean delay {row['mean_delay']} with no vehicle across")
+    return faults
+
+
+def manoeuvre_metric_faults(metrics: dict, manifest: dict) -> list[str]:
+    """Counts are counts of at most the runs, a contact only at a gap <= 0 (manoeuvres/loop.py
+    counts a collision where overlapping vehicles' gap is <= 0, and min_gap is the least of
+    those gaps), a duration only for a manoeuvre that completed, peaks >= 0, settling within
+    the run (manoeuvres/metrics.py)."""
+    faults: list[str] = []
+    duration = manifest.get("scenario", {}).get("simulation", {}).get("duration", math.inf)
+    runs = _number(metrics.get("runs"), "runs", faults, 1, math.inf, integer=True) or 0
+    collided = _number(metrics.get("collision_runs"), "collision_runs", faults, 0, runs, integer=True)
+    gap = _number(metrics.get("min_gap"), "min_gap", faults, -math.inf)
+    if isinstance(collided, int) and collided > 0 and isinstance(gap, (int, float)) and gap > 0:
+        faults.append(f"{collided} collision runs with min_gap {gap}")
+    for q, row in enumerate(metrics.get("manoeuvres", [])):
+        where = f"manoeuvre {q} ({row.get('type')})"
+        done = _number(row.get("completed"), f"{where} completed", faults, 0, runs, integer=True)
+        for name in ("collision_runs", "settled_runs"):
+            _number(row.get(name), f"{where} {name}", faults, 0, runs, integer=True)
+        for name in ("messages_mean", "peak_decel", "peak_jerk", "others_spacing_error"):
+            _number(row.get(name), f"{where} {name}", faults)
+        mean = _number(row.get("duration_mean"), f"{where} duration_mean", faults, 0.0, duration + 1e-9)
+        top = _number(row.get("duration_max"), f"{where} duration_max", faults, 0.0, duration + 1e-9)
+        _number(row.get("settle_time_max"), f"{where} settle_time_max", faults, 0.0, duration + 1e-9)
+        if (mean is None) != (done == 0):
+            faults.append(f"{where}: duration_mean {mean} with {done} completed")
+        if isinstance(mean, (int, float)) and isinstance(top, (int, float)) and mean > top * (1 + 1e-9) + 1e-12:
+            faults.append(f"{where}: duration_mean {mean} > duration_max {top}")
+    if not metrics.get("manoeuvres"):
+        faults.append("no manoeuvre metrics")
     return faults
 
 

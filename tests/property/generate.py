@@ -1,6 +1,6 @@
 """A seeded generator of hostile command lines: case ``i`` is the same on every machine.
 
-Each case starts from a built-in scenario of one kind (platoon, DMPC platoon, junction),
+Each case starts from a built-in scenario of one kind (platoon, DMPC platoon, junction, manoeuvre),
 shortened so that a run takes a fraction of a second, mutates 1-4 of its fields (types,
 signs, magnitudes, NaN/inf, huge and deeply nested values, unknown keys, deleted keys),
 hands it over as a file or as ``--set`` values, and picks a command (run, sweep, certify,
@@ -31,15 +31,17 @@ BASES = {
                 "cacc-sinusoid-80211p"],
     "dmpc": ["dmpc-paper", "dmpc-turtlebot", "dmpc-beacons-falsification"],
     "junction": ["junction-seed-5g", "junction-random", "junction-falsification-v1", "junction-seed-uncoordinated"],
+    "manoeuvre": ["join-back", "join-middle-lossy", "leave-middle", "split"],
 }
 #: [s] a duration short enough for the property test (a junction needs time to cross).
-SHORT = {"platoon": 3.0, "dmpc": 2.0, "junction": 25.0}
+SHORT = {"platoon": 3.0, "dmpc": 2.0, "junction": 25.0, "manoeuvre": 8.0}
 #: Axes a sweep varies (some of them meaningless for the kind: refused with exit 2).
 AXES = {
     "platoon": ["network.period", "platoon.lag", "controller.gains", "seed", "network.loss.p", "platoon.u_max",
                 "leader.v_cruise", "spacing.distance", "simulation.dt"],
     "dmpc": ["controller.eps", "controller.horizon", "platoon.u_max", "controller.weights.Q", "network.delay.interval"],
     "junction": ["network.period", "network.loss.p", "vehicles.0.distance", "junction.ca_size", "control.type"],
+    "manoeuvre": ["network.loss", "platoon.speed", "platoon.vehicles", "seed", "manoeuvres.0.at", "simulation.dt"],
 }
 CONTROLLERS = ["acc", "cacc", "ploeg", "flatbed", "consensus", "scenario", "dmpc", "", "CACC", "x" * 300]
 METRICS = ["min_gap", "collisions", "spacing_error_max", "conflicts", "energy", "nonsense", ""]
@@ -51,7 +53,7 @@ WORDS = ["lpf", "pf", "br", "beacon", "prescribed", "bernoulli", "constant", "tr
 @dataclass
 class Case:
     index: int
-    kind: str  # platoon, dmpc, junction
+    kind: str  # platoon, dmpc, junction, manoeuvre
     base: str  # the built-in scenario mutated
     command: str
     argv: list[str]  # {dir} stands for the case's folder
@@ -329,9 +331,9 @@ def _options(rng: random.Random, case: Case) -> list[str]:
         if rng.random() < 0.3:
             opts += ["--gains", _pick(rng, ["initial", "final"], ["", "Initial", "x"], 0.5)]
         if rng.random() < 0.3:
-            # per-link: refused at once above the LMI size limit (run/certify.py), as on every
-            # 7-follower built-in; common stays out (11 min here for 7 followers: bounded, > 60 s)
-            opts += ["--grouping", _pick(rng, ["single", "per-link"], ["", "all", "x", "Per-link"], 0.5)]
+            # common and per-link: refused at once above the LMI size limit (run/certify.py), as
+            # on every 7-follower built-in; a platoon mutated smaller is certified within a minute
+            opts += ["--grouping", _pick(rng, ["single", "common", "per-link"], ["", "all", "x", "Per-link"], 0.5)]
         if rng.random() < 0.1:
             opts.append("--printed")
         return opts
@@ -346,7 +348,7 @@ def _options(rng: random.Random, case: Case) -> list[str]:
 def case(index: int) -> Case:
     """Case ``index`` (the same on every machine: seeded by its index)."""
     rng = random.Random(f"platoonlab-property-{index}")
-    kind = rng.choices(list(BASES), weights=[0.55, 0.2, 0.25])[0]
+    kind = rng.choices(list(BASES), weights=[0.45, 0.17, 0.2, 0.18])[0]
     command = rng.choices(["run", "sweep", "validate", "certify", "compare", "other"],
                           weights=[0.47, 0.2, 0.15, 0.06, 0.04, 0.08])[0]
     c = Case(index, kind, rng.choice(BASES[kind]), command, [])

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import faulthandler
 import os
+import random
 import signal
 import time
 from pathlib import Path
@@ -22,7 +23,7 @@ from typer.testing import CliRunner
 
 from platoonlab.cli import app
 from tests.property.checks import HANG, exit_faults, result_faults
-from tests.property.generate import case
+from tests.property.generate import Case, _options, case
 
 QUICK = 40
 TOTAL = 2100
@@ -110,9 +111,14 @@ def test_a_generated_command_line_behaves_slow(index: int, tmp_path: Path, monke
 def test_the_cases_cover_every_kind_and_command():
     """The generator reaches what the issue asks for, in the slow selection's proportions."""
     cases = [case(i) for i in range(0, TOTAL, 7)]
-    assert {c.kind for c in cases} == {"platoon", "dmpc", "junction"}
+    assert {c.kind for c in cases} == {"platoon", "dmpc", "junction", "manoeuvre"}
     commands = {c.command for c in cases}
     assert {"run", "sweep", "certify", "compare", "validate"} <= commands
-    assert {(c.kind, c.command) for c in cases} >= {(k, "sweep") for k in ("platoon", "dmpc", "junction")}
+    assert {(c.kind, c.command) for c in cases} >= {(k, "sweep") for k in ("platoon", "dmpc", "junction", "manoeuvre")}
+    rng, groupings = random.Random(0), set()
+    for i in range(300):  # certify's option strings alone (few cases are certify's)
+        opts = _options(rng, Case(i, "platoon", "lpf-trapezoid", "certify", []))
+        groupings |= {opts[opts.index("--grouping") + 1]} if "--grouping" in opts else set()
+    assert {"single", "common", "per-link"} <= groupings
     assert sum(bool(c.mutations) for c in cases) > 0.8 * len(cases)
     assert case(123).argv == case(123).argv  # seeded: the same case every time

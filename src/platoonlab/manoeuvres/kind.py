@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.timegrid import TimeGrid
 from ..kinds.contract import Execution, ScenarioKind
 
 PNG = "manoeuvre-lanes.png"
@@ -43,8 +44,10 @@ def setup_of(sc):
     pred = np.concatenate([np.arange(n_p) - 1, np.full(n - n_p, -1)])
     lead = np.concatenate([np.zeros(n_p, np.int64), np.full(n - n_p, -1)])
     dt = sim.dt
-    steps = int(round(sim.duration / dt))
-    every = 1 if sim.record_period is None else max(1, int(round(sim.record_period / dt)))
+    # The platoon kind's grid checks: whole steps, a record period within the run (a period of
+    # 2**63 s overflowed the recorded times' array).
+    grid = TimeGrid.build(dt, sim.duration, sim.record_period)
+    steps, every = grid.n_steps, grid.record_every
     c = sc.controller
     return Setup(
         dt=dt, duration=steps * dt, position=position, speed=speed, lane=lane, pred0=pred, lead0=lead,
