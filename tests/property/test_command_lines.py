@@ -6,7 +6,8 @@ metrics are non-finite or meaningless (tests/property/checks.py says which).
 
 The cases are tests/property/generate.py's, seeded by their index: a failure names its case,
 and `python -m tests.property.generate N` shows it. The first QUICK run in the default
-selection; the rest are slow (CI runs them: `pytest -m slow -n 2 tests/property`).
+selection, up to IN_SUITE as slow tests (CI runs them); all TOTAL (>= 2000) are run by
+`benchmarks/hostile.py --property`, which reports how many behaved and how long they took.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ from tests.property.checks import HANG, exit_faults, result_faults
 from tests.property.generate import Case, _options, case
 
 QUICK = 40
+#: The suite runs the first IN_SUITE (the rest of them slow); benchmarks/hostile.py --property
+#: runs all TOTAL and reports the counts and the time (the suite's budget: ~1 s a case).
+IN_SUITE = 240
 TOTAL = 2100
 #: [vehicle-steps] the sanity bound during the test: a mutation that makes a job huge is refused
 #: up front (exit 2) instead of running for minutes (run/scale.py: PLATOONLAB_MAX_WORK).
@@ -79,20 +83,23 @@ def run_case(index: int, folder: Path, monkeypatch) -> list[str]:
     return faults
 
 
-@pytest.fixture(scope="session")
-def compiled(tmp_path_factory):
+def warm_up(folder: Path) -> None:
     """Every engine variant the cases meet compiled once, untimed: a first compilation
     (5-8 s each on a quiet machine, minutes when 2 cores serve 10 jobs) is no hang, and an
     alarm inside the compiler would leave numba's state broken for the cases after it."""
-    folder = tmp_path_factory.mktemp("warm")
     from tests.property.generate import BASES
 
     for name in [b for bases in BASES.values() for b in bases]:
-        runner.invoke(app, ["run", name, "--no-report", "--set", "simulation.duration=0.3", "--out",
-                            str(folder / name)])
+        runner.invoke(app, ["run", name, "--no-report", "--set", "simulation.duration=0.3", "--set", "runs=1",
+                            "--out", str(folder / name)])
     runner.invoke(app, ["compare", "lpf-trapezoid", "--set", "simulation.duration=0.3", "--out",
                         str(folder / "compare"), *[x for c in ("acc", "cacc", "ploeg", "flatbed", "consensus")
                                                    for x in ("-c", c)]])
+
+
+@pytest.fixture(scope="session")
+def compiled(tmp_path_factory):
+    warm_up(tmp_path_factory.mktemp("warm"))
 
 
 @pytest.mark.parametrize("index", range(QUICK))
@@ -102,7 +109,7 @@ def test_a_generated_command_line_behaves(index: int, tmp_path: Path, monkeypatc
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("index", range(QUICK, TOTAL))
+@pytest.mark.parametrize("index", range(QUICK, IN_SUITE))
 def test_a_generated_command_line_behaves_slow(index: int, tmp_path: Path, monkeypatch, compiled):
     faults = run_case(index, tmp_path, monkeypatch)
     assert not faults, "\n".join(faults)
