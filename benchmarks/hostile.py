@@ -117,8 +117,11 @@ class Proc:
 
     def __init__(self, args: list[str], cwd: Path, **kw):
         self.start = time.perf_counter()
+        # SIGINT as a terminal's Ctrl-C finds it: a shell starts background jobs with SIGINT
+        # ignored, and Python keeps an ignored SIGINT ignored (this script may run under nohup &).
         self.p = subprocess.Popen([*console(), *args], cwd=cwd, env=kw.pop("env", env()), stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE, text=True, start_new_session=True, **kw)
+                                  stderr=subprocess.PIPE, text=True, start_new_session=True,
+                                  preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), **kw)
         self.peak = 0
         self._watch = threading.Thread(target=self._sample, daemon=True)
         self._watch.start()
@@ -263,6 +266,23 @@ def force_indexed(w: Path):
     return faults, "; ".join(said)
 
 
+@trial("2d force-replaces-platoonlab-folders")
+def force_replaces(w: Path):
+    """--force still replaces what platoonlab wrote: a run, a compare and a sweep folder."""
+    faults, said = [], []
+    cases = {"run": [*RUN, "--set", "simulation.duration=2"],
+             "compare": ["compare", "lpf-trapezoid", "-c", "acc", "-c", "cacc", "--set", "simulation.duration=2"],
+             "sweep": SWEEP}
+    for name, args in cases.items():
+        out = w / name
+        first = cli([*args, "--out", str(out)], w)
+        again = cli([*args, "--out", str(out), "--force"], w)
+        if first.code != 0 or again.code != 0:
+            faults.append(f"{name}: exit {first.code} then {again.code} with --force: {again.err.strip()[-200:]}")
+        said.append(f"{name}: {first.code} then --force {again.code}")
+    return faults, "; ".join(said)
+
+
 def _start_and_signal(w: Path, args: list[str], at: float, sig: int) -> Proc:
     p = Proc(args, w)
     time.sleep(at)
@@ -347,7 +367,10 @@ def sigint_any_moment(w: Path):
         p = _start_and_signal(w, [*RUN, "--set", "simulation.duration=100", "--out", str(out)], at, signal.SIGINT)
         codes[p.code] += 1
         lines = p.err.strip().splitlines()
-        if p.code not in (130, 0) or "Traceback" in p.err or len(lines) > 1:
+        # -SIGINT with nothing said: the interpreter's default action, before any code of ours
+        # runs (its start-up's first milliseconds); a shell reports it as 130
+        silent = p.code == -signal.SIGINT and not lines
+        if (p.code not in (130, 0) and not silent) or "Traceback" in p.err or len(lines) > 1:
             faults.append(f"SIGINT at {at:.3f} s: exit {p.code}, {len(lines)} lines: {p.err.strip()[-200:]!r}")
         left = [x for x in (listing(w / "runs") if (w / "runs").exists() else []) if f"i{i}" in x.split("/")[0]]
         if p.code != 0 and left:
@@ -416,6 +439,7 @@ def small_disk(w: Path):
 @trial("5 unstable-platoon-report-memory")
 def unstable_report(w: Path):
     unstable = ["--set", 'controller.type="linear-consensus"', "--set", "controller.gains=[1.0, 4.0, 2.0]",
+                "--set", "controller.zeta=[0.0, 0.0, 0.0]",
                 "--set", 'network={type="prescribed", delay={type="constant", value=0.25}}',
                 "--set", "platoon.u_min=-40.0", "--set", "platoon.u_max=40.0", "--set", 'safety.envelope="none"',
                 "--set", "simulation.duration=300"]
@@ -491,7 +515,9 @@ def dask_lost(w: Path):
     again = cli([*DASK_SWEEP, "--jobs", "1", "--out", str(out)], w)
     if again.code != 0 or f"{kept} already done" not in again.out:
         faults.append(f"resume: exit {again.code}: {again.out[-200:]} {again.err[-200:]}")
-    return faults, f"exit {p.code}, {len(p.err.strip().splitlines())} stderr line(s): {line[:200]}; resume exit {again.code}"
+    others = [x for x in p.err.strip().splitlines() if not x.startswith("error:")]
+    return faults, (f"exit {p.code}, {len(p.err.strip().splitlines())} stderr line(s): {line[:300]}; the others: "
+                    f"{others}; resume exit {again.code}")
 
 
 @trial("6b dask-no-workers")
@@ -575,14 +601,15 @@ def bad_inputs(w: Path):
     deep = w / "deep.toml"
     deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
     p = cli(["run", str(deep), "--out", str(w / "r")], w)
-    f = one_line(p, 2, "nested too deeply")
-    faults += [f"TOML nested 5000 deep: {x}" for x in f]
+    deep_faults = one_line(p, 2, "nested too deeply")
+    faults += [f"TOML nested 5000 deep: {x}" for x in deep_faults]
+    said.append(f"TOML array nested 5000 deep: {'FAULT' if deep_faults else 'ok'} (exit {p.code} in {p.took:.1f} s)")
     deep.unlink()
     new = w / "a" / "b" / "NEW"
     p = cli([*SWEEP, "--resume", "--out", str(new)], w)
-    f = one_line(p, 2, "--resume") + ([f"created {listing(w)}"] if (w / "a").exists() else [])
-    faults += [f"sweep --resume --out NEW: {x}" for x in f]
-    said.append(f"TOML 5000 deep, sweep --resume --out NEW: {'ok' if not faults[-len(f):] or not f else 'FAULT'}")
+    new_faults = one_line(p, 2, "--resume") + ([f"created {listing(w)}"] if (w / "a").exists() else [])
+    faults += [f"sweep --resume --out NEW: {x}" for x in new_faults]
+    said.append(f"sweep --resume --out NEW: {'FAULT' if new_faults else 'ok'} (exit {p.code}, nothing created)")
     return faults, "; ".join(said)
 
 

@@ -103,6 +103,39 @@ def _on_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def _deliver_again_if_dropped(unraisable) -> bool:
+    """Whether ``unraisable`` is a signal's exception the interpreter dropped, now sent again.
+
+    A handler's exception raised inside a callback from C is printed ("Exception ignored on
+    calling ctypes callback function") and dropped: LLVM calls numba's object-cache hook
+    through ctypes while a kernel compiles, so a Ctrl-C landing there was lost, the run went
+    on to exit 0 with a traceback (benchmarks/hostile.py, 2 of 30 SIGINTs). The same signal
+    is sent again once the callback has returned (50 ms later, from a helper thread: the
+    handler always runs in the main thread), and the dropped one is not printed."""
+    kind = unraisable.exc_type
+    if kind is None or not issubclass(kind, (KeyboardInterrupt, _Terminated)):
+        return False
+    signum = getattr(unraisable.exc_value, "signum", None) or _signalled or signal.SIGINT
+
+    def again() -> None:
+        time.sleep(0.05)
+        os.kill(os.getpid(), signum)
+
+    import threading
+
+    threading.Thread(target=again, daemon=True).start()
+    return True
+
+
+def _keep_dropped_signals() -> None:
+    default = sys.unraisablehook
+
+    def hook(unraisable):
+        if not _deliver_again_if_dropped(unraisable):
+            default(unraisable)
+    sys.unraisablehook = hook
+
+
 _said_why = False  # whether _stopped has said it
 
 
@@ -823,6 +856,7 @@ def main() -> None:
         signal.signal(signum, _on_signal)
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not where the caller ignores it
         signal.signal(signal.SIGINT, _on_interrupt)
+    _keep_dropped_signals()
     try:
         app()
     except _Terminated as exc:  # between commands' guards (e.g. while importing)
