@@ -55,7 +55,7 @@ def property_run(count: int, start: int = 0) -> dict:
         warm_up(Path(warm))
     warm_s = time.perf_counter() - began
     print(f"warm-up (every base once, 0.3 s): {warm_s:.1f} s", flush=True)
-    kinds, commands, faults, times = Counter(), Counter(), [], []
+    kinds, commands, exits, faults, times = Counter(), Counter(), Counter(), [], []
     loads = []
     t0 = time.perf_counter()
     for index in range(start, start + count):
@@ -63,8 +63,9 @@ def property_run(count: int, start: int = 0) -> dict:
         kinds[c.kind] += 1
         commands[c.command] += 1
         with tempfile.TemporaryDirectory(prefix="hostile-case-") as folder, pytest.MonkeyPatch.context() as mp:
-            t = time.perf_counter()
-            found = run_case(index, Path(folder), mp)
+            t, seen = time.perf_counter(), {}
+            found = run_case(index, Path(folder), mp, seen)
+            exits[(c.command, seen.get("exit", "hung"))] += 1
             times.append((time.perf_counter() - t, index, c.kind, c.command))
         if found:
             faults.append({"case": index, "faults": found})
@@ -77,7 +78,10 @@ def property_run(count: int, start: int = 0) -> dict:
     hangs = [f for f in faults if any("hung" in x or "a hang" in x for x in f["faults"])]
     tracebacks = [f for f in faults if any("traceback" in x or "raised" in x for x in f["faults"])]
     times.sort(reverse=True)
+    ran = sum(n for (cmd, code), n in exits.items() if code == 0 and cmd in ("run", "sweep", "certify", "compare"))
     return {"cases": count, "first": start, "kinds": dict(kinds), "commands": dict(commands),
+            "exit_codes": {f"{cmd} {code}": n for (cmd, code), n in sorted(exits.items(), key=str)},
+            "ran_to_exit_0": ran,
             "with_faults": len(faults), "hangs": len(hangs), "tracebacks": len(tracebacks),
             "seconds": round(took, 1), "seconds_per_case": round(took / max(count, 1), 3),
             "warm_up_seconds": round(warm_s, 1), "load_min_max": [min(loads, default=None), max(loads, default=None)],
@@ -438,30 +442,34 @@ def small_disk(w: Path):
 
 @trial("5 unstable-platoon-report-memory")
 def unstable_report(w: Path):
-    unstable = ["--set", 'controller.type="linear-consensus"', "--set", "controller.gains=[1.0, 4.0, 2.0]",
+    """The issue's platoon (linear consensus [1, 4, 2], a constant delay, limits lifted to
+    1e6 m/s^2, 300 s, report drawn) at the issue's 0.25 s and at 0.6 s (beyond any margin:
+    it diverges here), against the stable built-in: peak memory of the process."""
+    def unstable(delay):
+        return ["--set", 'controller.type="linear-consensus"', "--set", "controller.gains=[1.0, 4.0, 2.0]",
                 "--set", "controller.zeta=[0.0, 0.0, 0.0]",
-                "--set", 'network={type="prescribed", delay={type="constant", value=0.25}}',
-                "--set", "platoon.u_min=-40.0", "--set", "platoon.u_max=40.0", "--set", 'safety.envelope="none"',
+                "--set", f'network={{type="prescribed", delay={{type="constant", value={delay}}}}}',
+                "--set", "platoon.u_min=-1e6", "--set", "platoon.u_max=1e6", "--set", 'safety.envelope="none"',
                 "--set", "simulation.duration=300"]
-    stable = ["--set", "simulation.duration=300"]
-    got = {}
-    faults = []
-    for name, sets in (("stable", stable), ("unstable", unstable)):
-        p = cli(["run", "lpf-trapezoid", *sets, "--out", str(w / name)], w, timeout=900)
+    got, faults, spread = {}, [], {}
+    for name, sets in (("stable", ["--set", "simulation.duration=300"]), ("0.25 s", unstable(0.25)),
+                       ("0.6 s", unstable(0.6))):
+        out = w / name.replace(" ", "")
+        p = cli(["run", "lpf-trapezoid", *sets, "--out", str(out)], w, timeout=900)
         got[name] = p
         if p.code != 0:
             faults.append(f"{name}: exit {p.code}: {p.err.strip()[-300:]}")
-    spread = None
-    try:
-        m = json.loads((w / "unstable" / "metrics.json").read_text())["overall"]
-        spread = m.get("spacing_error_max")
-    except (OSError, ValueError, KeyError):
-        pass
-    s, u = got["stable"].peak, got["unstable"].peak
-    if u > 1.25 * s + (100 << 20):
-        faults.append(f"unstable peak {u / 2**20:.0f} MiB vs stable {s / 2**20:.0f} MiB")
-    return faults, (f"300 s with report: stable peak {s / 2**20:.0f} MiB ({got['stable'].took:.0f} s), unstable "
-                    f"{u / 2**20:.0f} MiB ({got['unstable'].took:.0f} s, spacing error max {spread})")
+        try:
+            spread[name] = json.loads((out / "metrics.json").read_text())["overall"].get("spacing_error_max")
+        except (OSError, ValueError, KeyError):
+            spread[name] = None
+    s = got["stable"].peak
+    for name in ("0.25 s", "0.6 s"):
+        if got[name].peak > 1.25 * s + (100 << 20):
+            faults.append(f"{name}: peak {got[name].peak / 2**20:.0f} MiB vs stable {s / 2**20:.0f} MiB")
+    return faults, "300 s with report: " + ", ".join(
+        f"{n}: peak {p.peak / 2**20:.0f} MiB in {p.took:.0f} s, spacing error max {spread[n]:.3g} m"
+        if spread[n] is not None else f"{n}: exit {p.code}" for n, p in got.items())
 
 
 def _dask(*args: str) -> subprocess.Popen:
@@ -653,6 +661,7 @@ def main() -> None:
         (RESULTS / "hostile_property.json").write_text(json.dumps({**stamp, **result}, indent=1) + "\n")
         print(f"{result['cases']} cases in {result['seconds']} s ({result['seconds_per_case']} s a case): "
               f"{result['with_faults']} with faults, {result['hangs']} hangs, {result['tracebacks']} tracebacks; "
+              f"{result['ran_to_exit_0']} run/sweep/certify/compare cases exited 0 (their results checked); "
               f"kinds {result['kinds']}, commands {result['commands']}")
 
 

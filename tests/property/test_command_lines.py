@@ -46,8 +46,8 @@ def _alarm(signum, frame):
     raise Hung()
 
 
-def run_case(index: int, folder: Path, monkeypatch) -> list[str]:
-    """Case ``index`` run in ``folder``: its faults (empty: it behaved)."""
+def run_case(index: int, folder: Path, monkeypatch, seen: dict | None = None) -> list[str]:
+    """Case ``index`` run in ``folder``: its faults (empty: it behaved); ``seen`` gets its exit code."""
     c = case(index)
     for name, data in c.files.items():
         (folder / name).parent.mkdir(parents=True, exist_ok=True)
@@ -74,6 +74,8 @@ def run_case(index: int, folder: Path, monkeypatch) -> list[str]:
         faulthandler.cancel_dump_traceback_later()
         signal.signal(signal.SIGALRM, previous)
     took = time.perf_counter() - start
+    if seen is not None:
+        seen["exit"] = result.exit_code
     faults = exit_faults(result, took, out if fresh_out else None, before, folder)
     if result.exit_code == 0 and fresh_out:
         faults += result_faults(c.command, c.kind, out, argv)
