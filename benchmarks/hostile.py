@@ -375,7 +375,12 @@ def sigint_any_moment(w: Path):
         # runs (its start-up's first milliseconds); a shell reports it as 130
         silent = p.code == -signal.SIGINT and not lines
         if (p.code not in (130, 0) and not silent) or "Traceback" in p.err or len(lines) > 1:
-            faults.append(f"SIGINT at {at:.3f} s: exit {p.code}, {len(lines)} lines: {p.err.strip()[-200:]!r}")
+            # a traceback with no frame of platoonlab's: the interpreter's start-up (site, its
+            # .pth files, os), before the entry point's first statement
+            ours = "platoonlab" in p.err.replace("platoonlab/__main__.py", "")
+            where = "in platoonlab" if ours else "in the interpreter's start-up, no platoonlab frame"
+            faults.append(f"SIGINT at {at:.3f} s ({where}): exit {p.code}, {len(lines)} lines: "
+                          f"{p.err.strip()[-200:]!r}")
         left = [x for x in (listing(w / "runs") if (w / "runs").exists() else []) if f"i{i}" in x.split("/")[0]]
         if p.code != 0 and left:
             faults.append(f"SIGINT at {at:.3f} s left {left}")
