@@ -377,7 +377,7 @@ def sigint_any_moment(w: Path):
         if (p.code not in (130, 0) and not silent) or "Traceback" in p.err or len(lines) > 1:
             # a traceback with no frame of platoonlab's: the interpreter's start-up (site, its
             # .pth files, os), before the entry point's first statement
-            ours = "platoonlab" in p.err.replace("platoonlab/__main__.py", "")
+            ours = "/platoonlab/" in p.err
             where = "in platoonlab" if ours else "in the interpreter's start-up, no platoonlab frame"
             faults.append(f"SIGINT at {at:.3f} s ({where}): exit {p.code}, {len(lines)} lines: "
                           f"{p.err.strip()[-200:]!r}")
