@@ -43,6 +43,9 @@ AXES = {
     "junction": ["network.period", "network.loss.p", "vehicles.0.distance", "junction.ca_size", "control.type"],
     "manoeuvre": ["network.loss", "platoon.speed", "platoon.vehicles", "seed", "manoeuvres.0.at", "simulation.dt"],
 }
+#: The share of benign cases: most hostile cases are refused (exit 2), and the checks of a
+#: result (finite, meaningful metrics) need cases that run.
+BENIGN = 0.15
 CONTROLLERS = ["acc", "cacc", "ploeg", "flatbed", "consensus", "scenario", "dmpc", "", "CACC", "x" * 300]
 METRICS = ["min_gap", "collisions", "spacing_error_max", "conflicts", "energy", "nonsense", ""]
 WORDS = ["lpf", "pf", "br", "beacon", "prescribed", "bernoulli", "constant", "trapezoid", "adaptive-sync",
@@ -60,6 +63,7 @@ class Case:
     files: dict[str, bytes] = field(default_factory=dict)  # written into {dir} before the call
     out: str | None = None  # the folder the command may write ({dir}/...), None if none
     mutations: list[str] = field(default_factory=list)  # what was changed, for the failure message
+    benign: bool = False  # values nudged, options good: a case meant to run, whose results are checked
 
 
 def _number(rng: random.Random, like: float | int | None = None):
@@ -170,6 +174,20 @@ def _mutate(rng: random.Random, data: dict, done: list[str]) -> None:
         done.append(f"{_dotted(path)}=<huge {type(value).__name__}>")
 
 
+def _nudge(rng: random.Random, data: dict, done: list[str]) -> None:
+    """One number of ``data`` scaled by 0.5-2 (an integer stays an integer, >= 1 if it was)."""
+    leaves = [p for p in _paths(data) if p[0] != "schema_version" and isinstance(_get(data, p), (int, float))
+              and not isinstance(_get(data, p), bool)]
+    if not leaves:
+        return
+    path = rng.choice(leaves)
+    parent = _get(data, path[:-1])
+    old, factor = parent[path[-1]], rng.choice([0.5, 0.8, 0.9, 1.1, 1.25, 2.0])
+    new = max(int(round(old * factor)), min(old, 1)) if isinstance(old, int) else old * factor
+    parent[path[-1]] = new
+    done.append(f"{_dotted(path)}={new!r} (nudged)")
+
+
 def _dotted(path) -> str:
     return ".".join(str(p) for p in path)
 
@@ -222,17 +240,21 @@ def _scenario(rng: random.Random, case: Case, kind: str) -> tuple[str, list[str]
     built-in's name with the mutations as --set values (or both kinds of breakage)."""
     data = _shortened(kind, case.base)
     pristine = copy.deepcopy(data)
-    if rng.random() < 0.08:  # an unmutated scenario: the command's options alone are tested
+    if case.benign:  # 1-2 numbers nudged: a scenario that should run, and mean something
+        for _ in range(rng.randint(1, 2)):
+            _nudge(rng, data, case.mutations)
+        count = None
+    elif rng.random() < 0.08:  # an unmutated scenario: the command's options alone are tested
         count = 0
     else:
         count = rng.randint(1, 4)
-    for _ in range(count):
+    for _ in range(count or 0):
         _mutate(rng, data, case.mutations)
     sets: list[str] = []
     roll = rng.random()
     if roll < 0.55:
         text = toml_file(data).encode()
-        breakage = rng.random()
+        breakage = 1.0 if case.benign else rng.random()
         if breakage < 0.03:
             text = text[: rng.randrange(max(1, len(text)))]
             case.mutations.append("truncated file")
@@ -252,11 +274,11 @@ def _scenario(rng: random.Random, case: Case, kind: str) -> tuple[str, list[str]
         for key in ("simulation.duration", "runs"):
             sets += ["--set", f"{key}={toml_inline(_get(pristine, key.split('.')))}"]
         sets += _changes(data, pristine)
-        if rng.random() < 0.1:
+        if not case.benign and rng.random() < 0.1:
             sets += ["--set", rng.choice(["=", "noequals", "a..b=1", ".=2", "x=" + "[" * 5000,
                                           "runs=" + "9" * 400, "platoon.followers=\"8\"", "=1"])]
             case.mutations.append(f"--set {sets[-1][:40]}")
-    if rng.random() < 0.01:
+    if not case.benign and rng.random() < 0.01:
         target = rng.choice(["{dir}/missing.toml", "no-such-scenario", "", "{dir}", "../etc/passwd"])
         case.mutations.append(f"target {target}")
     return target, sets
@@ -264,7 +286,7 @@ def _scenario(rng: random.Random, case: Case, kind: str) -> tuple[str, list[str]
 
 def _out(rng: random.Random, case: Case) -> list[str]:
     """--out: a new folder mostly; else an existing file, a user's folder, odd names."""
-    roll = rng.random()
+    roll = 0.0 if case.benign else rng.random()
     if roll < 0.85:
         case.out = "{dir}/out"
     elif roll < 0.9:
@@ -280,8 +302,9 @@ def _out(rng: random.Random, case: Case) -> list[str]:
     return ["--out", case.out]
 
 
-def _pick(rng: random.Random, good, bad, p_bad: float = 0.15):
-    return rng.choice(bad) if rng.random() < p_bad else rng.choice(good)
+def _pick(rng: random.Random, case: Case, good, bad, p_bad: float = 0.15):
+    hostile = rng.random() < p_bad and not case.benign
+    return rng.choice(bad) if hostile else rng.choice(good)
 
 
 def _options(rng: random.Random, case: Case) -> list[str]:
@@ -299,20 +322,20 @@ def _options(rng: random.Random, case: Case) -> list[str]:
         axes = AXES[case.kind]
         opts = _out(rng, case)
         for _ in range(rng.choice([0, 1, 1, 2])):
-            axis = _pick(rng, axes, ["", "nope.key", "runs", "kind", "name"], 0.1)
-            values = _pick(rng, ["0.1,0.2", "1,2", "0.5", "2,3,4", "[1.0, 4.0, 2.0],[1.0, 3.0, 2.0]"],
+            axis = _pick(rng, case, axes, ["", "nope.key", "runs", "kind", "name"], 0.1)
+            values = _pick(rng, case, ["0.1,0.2", "1,2", "0.5", "2,3,4", "[1.0, 4.0, 2.0],[1.0, 3.0, 2.0]"],
                            ["", ",", "nan,1", "inf", "-1,-2", "1e300", "\"a\",\"b\"", "1,,2", ",".join(["1"] * 500)],
                            0.25)
             opts += ["--vary", f"{axis}={values}"]
         if rng.random() < 0.2:
             opts.append("--zip")
-        opts += ["--runs", _pick(rng, ["1", "2", "3"], ["0", "-1", "x", "1e9", "1000000000", "9" * 30, "2.5"])]
-        jobs = _pick(rng, ["1"], ["0", "-3", "two", ""], 0.05)
+        opts += ["--runs", _pick(rng, case, ["1", "2", "3"], ["0", "-1", "x", "1e9", "1000000000", "9" * 30, "2.5"])]
+        jobs = _pick(rng, case, ["1"], ["0", "-3", "two", ""], 0.05)
         opts += ["--jobs", jobs]
         if rng.random() < 0.3:
-            opts += ["--chunk", _pick(rng, ["1", "2", "100"], ["0", "-1", "1000000000000", "x"], 0.4)]
+            opts += ["--chunk", _pick(rng, case, ["1", "2", "100"], ["0", "-1", "1000000000000", "x"], 0.4)]
         if rng.random() < 0.2:
-            opts += ["--timeseries", _pick(rng, ["0.5", "0.1"], ["nan", "inf", "-1", "0", "1e-9", "-inf", "x"], 0.6)]
+            opts += ["--timeseries", _pick(rng, case, ["0.5", "0.1"], ["nan", "inf", "-1", "0", "1e-9", "-inf", "x"], 0.6)]
         if rng.random() < 0.15:
             opts += ["--plot", rng.choice(METRICS)]
         if rng.random() < 0.05:
@@ -325,22 +348,22 @@ def _options(rng: random.Random, case: Case) -> list[str]:
         return opts
     if cmd == "certify":
         opts = _out(rng, case) if rng.random() < 0.7 else []
-        opts += ["--horizon", _pick(rng, ["20", "30"], ["0", "-5", "nan", "inf", "1e300", "1e-300", "x"], 0.4)]
+        opts += ["--horizon", _pick(rng, case, ["20", "30"], ["0", "-5", "nan", "inf", "1e300", "1e-300", "x"], 0.4)]
         if rng.random() < 0.4:
-            opts += ["--tau", _pick(rng, ["0.15", "0.3"], ["0", "-1", "nan", "inf", "1e300", "1e-300"], 0.5)]
+            opts += ["--tau", _pick(rng, case, ["0.15", "0.3"], ["0", "-1", "nan", "inf", "1e300", "1e-300"], 0.5)]
         if rng.random() < 0.3:
-            opts += ["--gains", _pick(rng, ["initial", "final"], ["", "Initial", "x"], 0.5)]
+            opts += ["--gains", _pick(rng, case, ["initial", "final"], ["", "Initial", "x"], 0.5)]
         if rng.random() < 0.3:
             # common and per-link: refused at once above the LMI size limit (run/certify.py), as
             # on every 7-follower built-in; a platoon mutated smaller is certified within a minute
-            opts += ["--grouping", _pick(rng, ["single", "common", "per-link"], ["", "all", "x", "Per-link"], 0.5)]
+            opts += ["--grouping", _pick(rng, case, ["single", "common", "per-link"], ["", "all", "x", "Per-link"], 0.5)]
         if rng.random() < 0.1:
             opts.append("--printed")
         return opts
     if cmd == "compare":
         opts = _out(rng, case)
         for _ in range(rng.randint(0, 3)):
-            opts += ["-c", _pick(rng, CONTROLLERS[:6], CONTROLLERS[6:], 0.3)]
+            opts += ["-c", _pick(rng, case, CONTROLLERS[:6], CONTROLLERS[6:], 0.3)]
         return opts
     return []
 
@@ -352,6 +375,8 @@ def case(index: int) -> Case:
     command = rng.choices(["run", "sweep", "validate", "certify", "compare", "other"],
                           weights=[0.47, 0.2, 0.15, 0.06, 0.04, 0.08])[0]
     c = Case(index, kind, rng.choice(BASES[kind]), command, [])
+    # its own stream, so that the hostile cases stay what they were (the corpus names them)
+    c.benign = command != "other" and random.Random(f"platoonlab-benign-{index}").random() < BENIGN
     if command == "other":
         c.argv = rng.choice([["show", rng.choice(["lpf-trapezoid", "nope", "", "../x"])],
                              ["schema", "--kind", rng.choice(["platoon", "junction", "dmpc", "x", ""])],
@@ -361,7 +386,7 @@ def case(index: int) -> Case:
         return c
     target, sets = _scenario(rng, c, kind)
     c.argv = [command, target, *sets, *_options(rng, c)]
-    if rng.random() < 0.03:  # an option string broken in place
+    if not c.benign and rng.random() < 0.03:  # an option string broken in place
         i = rng.randrange(len(c.argv))
         c.argv[i] = rng.choice(["--", "-", "--set", "--out", "--runs=", "\x00", "-x"])
         c.mutations.append(f"argv[{i}] broken")

@@ -29,7 +29,7 @@ from tests.property.generate import Case, _options, case
 QUICK = 40
 #: The suite runs the first IN_SUITE (the rest of them slow); benchmarks/hostile.py --property
 #: runs all TOTAL and reports the counts and the time (the suite's budget: ~1 s a case).
-IN_SUITE = 240
+IN_SUITE = 200
 TOTAL = 2100
 #: [vehicle-steps] the sanity bound during the test: a mutation that makes a job huge is refused
 #: up front (exit 2) instead of running for minutes (run/scale.py: PLATOONLAB_MAX_WORK).
