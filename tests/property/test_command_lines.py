@@ -1,5 +1,5 @@
 """The property test of issue 27: thousands of generated scenarios and option strings, every
-kind (platoon, DMPC platoon, junction) and command (run, sweep, certify, compare, validate,
+kind (platoon, DMPC platoon, junction, manoeuvre) and command (run, sweep, certify, compare, validate,
 the others), run in-process through the command line: 0 internal errors, 0 tracebacks,
 0 hangs (60 s), exit 2 with one line and nothing half-written, and no exit-0 run whose
 metrics are non-finite or meaningless (tests/property/checks.py says which).
