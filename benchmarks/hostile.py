@@ -304,23 +304,25 @@ def kill_leftovers(w: Path):
     faults, said = [], []
     parent = w / "runs" / "kill"
     for at in (0.8, 1.5, 2.5, 4.0):
-        p = _start_and_signal(w, [*RUN, "--set", "simulation.duration=200", "--out", str(parent / "k")], at,
+        p = _start_and_signal(w, [*RUN, "--set", "simulation.duration=2000", "--out", str(parent / f"k{at}")], at,
                               signal.SIGKILL)
         left = listing(parent) if parent.exists() else []
         other = cli([*RUN, "--set", "simulation.duration=1", "--out", str(parent / f"other{at}")], w)
-        after = [x for x in listing(parent) if not x.startswith(f"other{at}")]
-        after = [x for x in after if not x.startswith("other")]
+        after = [x for x in listing(parent) if f"k{at}" in x.split("/")[0]]  # what is left of this run
         if other.code != 0:
             faults.append(f"the next run exit {other.code}")
-        if after:
+        if after and p.code != 0:  # (exit 0: the run had ended, its folder is complete)
             faults.append(f"kill -9 at {at} s: left {after} after the next run")
-        said.append(f"at {at}s: {len(left)} entries left, 0 after the next run" if not after else f"at {at}s: {after}")
+        said.append(f"at {at}s: the run had ended (exit 0), its folder complete" if p.code == 0 else
+                    f"at {at}s: {len(left)} entries left, {len(after)} after the next run")
     for sig in (signal.SIGTERM, signal.SIGINT):
         for at in (0.3, 1.0, 2.5):
             out = w / "runs" / f"sig{sig}-{at}"
-            p = _start_and_signal(w, [*RUN, "--set", "simulation.duration=200", "--out", str(out)], at, sig)
+            p = _start_and_signal(w, [*RUN, "--set", "simulation.duration=2000", "--out", str(out)], at, sig)
             expect = 130 if sig == signal.SIGINT else 128 + sig
             left = [x for x in listing(w / "runs") if x.startswith(f"sig{sig}-{at}") or x.startswith(f".sig{sig}-{at}")]
+            if p.code == 0:  # the run had ended before the signal: a complete folder is right
+                continue
             if p.code not in (expect, -sig) or "Traceback" in p.err or len(p.err.strip().splitlines()) > 1:
                 faults.append(f"{signal.Signals(sig).name} at {at} s: exit {p.code}, stderr {p.err.strip()[-200:]!r}")
             if left:
