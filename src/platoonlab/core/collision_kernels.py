@@ -1,6 +1,6 @@
 """Collision checking, written once for both engines: the compiled tick inlines
-:func:`check_collisions` for its run, the numpy engine calls :func:`check_runs` for every
-run of a step (core/collisions.CollisionMonitor).
+:func:`check_collisions` for its run, the numpy engine calls :func:`check_block` for every
+run over a block of recorded steps (core/collisions.CollisionMonitor).
 
 Follower i's bumper gap is r_{i-1} - L_{i-1} - r_i; a gap <= 0 is contact. Per run the
 smallest gap of each follower is kept, and each onset of contact (a step in contact after
@@ -40,7 +40,17 @@ def check_collisions(col, state, k):
 
 
 @kernel
-def check_runs(col, states, k):
-    """check_collisions for every run b of states (B, N, 4) at step k."""
-    for b in range(states.shape[0]):
-        check_collisions(collisions_of_run(col, b), states[b], k)
+def check_block(col, block, first):
+    """check_collisions for every run at the steps first, first + 1, ... of ``block``
+    (S, B, N, 1): positions, recorded a block at a time by the numpy engine. Returns the
+    steps checked: all S, or fewer where a run's buffer could overflow (the caller empties
+    it and calls again with the rest)."""
+    steps, runs, n = block.shape[0], block.shape[1], block.shape[2]
+    capacity = col.step.shape[1]
+    for s in range(steps):
+        for b in range(runs):
+            if col.count[b] + n - 1 > capacity:
+                return s
+        for b in range(runs):
+            check_collisions(collisions_of_run(col, b), block[s, b], first + s)
+    return steps

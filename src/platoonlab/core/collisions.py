@@ -16,6 +16,7 @@ from .jitable import FirstTypes, kernel_module
 
 # Contact onsets a run holds before they are handed over (at least one step's worth).
 COLLISION_BUFFER = 64
+BLOCK = 256  # steps of positions the numpy engine checks at once
 
 
 @dataclass
@@ -52,12 +53,16 @@ def collision_events(onsets: list, dt: float) -> list[CollisionEvent]:
 
 class CollisionMonitor:
     """Checks every run at every recorded step (``record``, steps 0, 1, ...); ``flush``
-    at the end, then ``min_gap`` (B, N-1) [m] and ``events``."""
+    at the end, then ``min_gap`` (B, N-1) [m] and ``events``. Positions are kept for a
+    block of steps and checked by one kernel call per block (a call per step cost more
+    than the numpy loop's whole step for a small platoon)."""
 
     def __init__(self, n_runs: int, length: np.ndarray, dt: float):
         self.dt = dt
         self.col = empty_collisions(n_runs, length)
-        self.step = 0
+        self.block = np.empty((BLOCK, n_runs, length.size, 1))
+        self.filled = 0
+        self.first_step = 0
         self._onsets: list = []
         self._check = None
 
@@ -71,13 +76,21 @@ class CollisionMonitor:
 
     def record(self, state: np.ndarray) -> None:
         """The (B, N, F) state of the next step (position first)."""
-        col = self.col
-        if col.count.size and col.count.max() + col.min_gap.shape[1] > col.step.shape[1]:
-            drain(col, self._onsets)
-        if self._check is None:
-            self._check = FirstTypes(kernel_module("platoonlab.core.collision_kernels").check_runs)
-        self._check(col, np.ascontiguousarray(state, dtype=float), self.step)
-        self.step += 1
+        self.block[self.filled, :, :, 0] = state[..., 0]
+        self.filled += 1
+        if self.filled == BLOCK:
+            self._check_block()
 
     def flush(self) -> None:
+        self._check_block()
         drain(self.col, self._onsets)
+
+    def _check_block(self) -> None:
+        if self._check is None:
+            self._check = FirstTypes(kernel_module("platoonlab.core.collision_kernels").check_block)
+        done = 0
+        while done < self.filled:
+            done += self._check(self.col, self.block[done:self.filled], self.first_step + done)
+            drain(self.col, self._onsets)
+        self.first_step += self.filled
+        self.filled = 0
