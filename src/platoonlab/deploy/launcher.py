@@ -227,8 +227,13 @@ class Fleet:
         self.log_dir = log_dir
         late = late_senders(faults)
         env = dict(os.environ, PYTHONDONTWRITEBYTECODE=os.environ.get("PYTHONDONTWRITEBYTECODE", ""))
-        for i in vehicles:
-            config = {"scenario": target,
+        for position, i in enumerate(vehicles):
+            # Releases staggered over the period (vehicle position p of the P here at k dt + p dt / P):
+            # released at one instant, the processes queued for the two cores and the last woke
+            # 2.4-2.6 ms late at p99 on a quiet machine; real vehicles' clocks are not in phase either.
+            # Not with SUMO: its clients' simulationStep calls wait for one another every step.
+            stagger = 0.0 if plant == "sumo" else position / len(vehicles)
+            config = {"scenario": target, "release_offset": stagger,
                       "overrides": overrides, "vehicle": i, "addresses": addresses, "log_dir": str(log_dir),
                       "faults": vehicle_faults(faults, i), "late": late, "seed": seed,
                       "rt_priority": rt_priority, "plant": plant if plant in ("sim", "sumo") else "ros2",

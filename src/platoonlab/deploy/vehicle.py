@@ -323,7 +323,8 @@ class VehicleProcess:
     def run(self, start_realtime_ns: int) -> None:
         i, dt = self.i, self.dt
         mono_minus_real = time.monotonic_ns() - time.time_ns()
-        sched = Scheduler(start_realtime_ns + mono_minus_real, dt)
+        offset_ns = int(round(float(self.config.get("release_offset", 0.0)) * dt * 1e9))  # launcher.Fleet
+        sched = Scheduler(start_realtime_ns + mono_minus_real + offset_ns, dt)
         self.inbox = Inbox(self.emulators, start_realtime_ns, horizon=self.horizon,
                            trajectory_from={int(j) for j in self.in_senders if j != 0} if self.dmpc else set())
         self.t_gen = np.full(self.n, start_realtime_ns, dtype=np.int64)  # the initial formation: known at t = 0
