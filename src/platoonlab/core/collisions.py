@@ -1,5 +1,5 @@
-"""Collision monitoring for the numpy engine and a deployed run's log: every step, the
-kernel that the compiled tick inlines (core/collision_kernels.py) checks every run.
+"""Collision monitoring for the numpy engine and a deployed run's log: the check the compiled
+tick inlines (core/collision_kernels.py), run over every run a block of recorded steps at a time.
 
 Follower i's gap is r_{i-1} - L_{i-1} - r_i; a gap <= 0 is a collision, reported once at
 its onset; the smallest gap of each follower is kept.
