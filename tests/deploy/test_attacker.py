@@ -148,7 +148,7 @@ def test_a_flood_is_read_up_to_the_limit_and_the_run_goes_on(tmp_path):
     """A DoS on vehicle 2 from 0.5 s: the attacker floods its socket; vehicle 2 reads at most
     READ_LIMIT datagrams a step, ignores the flood (no such sender), runs every step; the
     vehicle not flooded never reaches the limit."""
-    from platoonlab.deploy.vehicle import READ_LIMIT
+    from platoonlab.deploy.transport import READ_LIMIT
 
     dos = 'attacks=[{ type = "dos", targets = [2], delivery = 0.5, start = 0.5 }]'
     out = tmp_path / "run"

@@ -15,7 +15,7 @@ A DoS floods its target receivers while it is on: ``flood_rate`` datagrams a sec
 is measured), every one a well-formed beacon from a sender outside the platoon, so that the
 receiver reads it, decodes it and checks its tag where signed before it ignores it (counted
 as ignored, or rejected when signed; never logged as a beacon).
-A vehicle reads at most vehicle.READ_LIMIT datagrams a step; the rest of a flood waits in
+A vehicle reads at most transport.READ_LIMIT datagrams a step; the rest of a flood waits in
 its socket's buffer, which the kernel overflows, beacons and flood alike.
 
 A DMPC follower's beacon carries its predicted trajectory (wire version 2), and the
@@ -44,7 +44,6 @@ from __future__ import annotations
 import bisect
 import json
 import select
-import signal
 import sys
 import time
 import zlib
@@ -57,6 +56,7 @@ from ..attacks.channel import DenialOfService
 from ..attacks.payload import Falsification, Replay
 from ..core.history import FIELDS
 from . import wire
+from .process import serve
 from .transport import BeaconSocket
 
 FORGED_DTYPE = np.dtype([("sender", "<i4"), ("sequence", "<i8"), ("t_gen", "<i8"), ("receiver", "<i4"),
@@ -201,18 +201,7 @@ class Attacker:
 
 
 def main(argv: list[str]) -> int:
-    attacker = Attacker(json.loads(Path(argv[1]).read_text()))
-
-    def stop(signum, frame):
-        attacker.stop = True
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
-    print("ready", flush=True)
-    line = sys.stdin.readline().split()
-    if len(line) != 2 or line[0] != "start":
-        return 1
-    attacker.run(int(line[1]))
-    return 0
+    return serve(Attacker(json.loads(Path(argv[1]).read_text())))
 
 
 if __name__ == "__main__":

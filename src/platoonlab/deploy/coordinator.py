@@ -30,7 +30,6 @@ Run: ``python -m platoonlab.deploy.coordinator CONFIG.json`` (``ready``, then ``
 from __future__ import annotations
 
 import json
-import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -40,9 +39,9 @@ import numpy as np
 
 from . import wire
 from .clock import Scheduler
-from .junction_vehicle import emulator, load_setup
-from .transport import BeaconSocket, Inbox
-from .vehicle import PACKET_DTYPE, READ_LIMIT
+from .junction_vehicle import load_setup
+from .process import PACKET_DTYPE, serve
+from .transport import READ_LIMIT, BeaconSocket, Inbox, link_emulator
 
 
 @dataclass
@@ -92,7 +91,7 @@ class CoordinatorProcess:
         seed = int(config.get("seed", 0))
         ch, links = s.network.channel, s.links
         # Uplink j -> coordinator: the channel of j's first outgoing link, its own stream.
-        self.emulators = {j: emulator(ch, int(np.flatnonzero(links.sender == j)[0]), seed,
+        self.emulators = {j: link_emulator(ch, int(np.flatnonzero(links.sender == j)[0]), seed,
                                       f"deploy/emulation/coordinator{j}") for j in range(self.n)}
         self.period = s.network.period_steps
         self.socket = BeaconSocket(tuple(config["address"]))
@@ -139,18 +138,7 @@ class CoordinatorProcess:
 
 
 def main(argv: list[str]) -> int:
-    process = CoordinatorProcess(json.loads(Path(argv[1]).read_text()))
-
-    def stop(signum, frame):
-        process.stop = True
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
-    print("ready", flush=True)
-    line = sys.stdin.readline().split()
-    if len(line) != 2 or line[0] != "start":
-        return 1
-    process.run(int(line[1]))
-    return 0
+    return serve(CoordinatorProcess(json.loads(Path(argv[1]).read_text())))
 
 
 if __name__ == "__main__":

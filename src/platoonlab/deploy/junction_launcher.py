@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -153,7 +152,7 @@ def deploy_junction(loaded, target: str, out: Path, options, overrides, force: b
     from ..run.folders import ScratchDir, atomic_folder
     from ..run.pipeline import write_into
     from .junction_twin import twin_check
-    from .launcher import Fleet, free_loopback_ports, run_fleet
+    from .launcher import Fleet, free_loopback_ports, realtime_line, run_fleet
     from .logs import collect
 
     setup = setup_of(loaded)
@@ -185,10 +184,7 @@ def deploy_junction(loaded, target: str, out: Path, options, overrides, force: b
             elapsed = time.perf_counter() - started
             col = collect(_logged_view(setup), log_dir, vehicles, start_ns)
             orders, coord = orders_of(log_dir, n)
-            for i in vehicles:
-                tail = (log_dir / f"vehicle{i}.stderr").read_text(errors="replace").strip()
-                if tail and fleet.procs[i].returncode not in (0, -signal.SIGKILL):
-                    say(f"  vehicle {i} (exit {fleet.procs[i].returncode}): {tail.splitlines()[-1]}")
+            fleet.say_failures(say)
         except BaseException:
             scratch.cleanup()
             raise
@@ -230,9 +226,7 @@ def deploy_junction(loaded, target: str, out: Path, options, overrides, force: b
         m, rt, tw = metrics["overall"], realtime, metrics["twin"]
         summary = [f"{sc.name}: deployed {n} vehicle processes and a coordinator x {K} steps in {elapsed:.1f} s"
                    + (" (interrupted)" if outcome["interrupted"] else ""),
-                   f"  deadline misses {rt['deadline_misses']} / {rt['steps_logged']}, jitter p50 "
-                   f"{_ms(rt['jitter']['p50_ms'])} p99 {_ms(rt['jitter']['p99_ms'])}, beacon latency p50 "
-                   f"{_ms(rt['beacon_latency']['p50_ms'])}",
+                   realtime_line(rt),
                    f"  conflicts {m['conflicts']}, min crossing gap {_num(m.get('min_crossing_gap'))} s, "
                    f"{len(orders)} order version(s), twin RMS position difference "
                    + ("n/a" if tw.get("rms_position_difference") is None else f"{tw['rms_position_difference']:.3g} m")]
@@ -245,10 +239,6 @@ def deploy_junction(loaded, target: str, out: Path, options, overrides, force: b
         write_into(tmp, loaded, execution, report=report)
         scratch.cleanup()
     return Path(out), {"metrics": metrics, "summary": summary, "interrupted": outcome["interrupted"]}
-
-
-def _ms(value) -> str:
-    return "n/a" if value is None else f"{value:.3f} ms"
 
 
 def _num(value) -> str:

@@ -17,13 +17,9 @@ Run: ``python -m platoonlab.deploy.junction_vehicle CONFIG.json`` (``ready``, th
 
 from __future__ import annotations
 
-import gc
 import json
-import os
-import signal
 import sys
 import time
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -31,20 +27,12 @@ import numpy as np
 from ..junction.agent import Membership, RoutePlant, VirtualPlatoonAgent, setup_of
 from . import wire
 from .clock import Scheduler
-from .transport import BeaconSocket, Inbox, LinkEmulator
-from .vehicle import FLUSH_EVERY, PACKET_DTYPE, READ_LIMIT, step_dtype
+from .process import FLUSH_EVERY, StepLog, release_offset_ns, step_dtype, vehicle_main
+from .transport import READ_LIMIT, BeaconSocket, Inbox, link_emulator
 
 #: The per-step records of a junction vehicle (the ``vrec`` of its step rows).
 VEHICLE_RECORDS = ("order_version", "rank")
 COORDINATOR = -1  # the coordinator's index in a packet log (its orders)
-
-
-def emulator(channel, e: int, seed: int, name: str, extra_delay: float = 0.0) -> LinkEmulator:
-    """The scenario's channel of link e, from its own named random stream."""
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0, zlib.crc32(name.encode()))))
-    return LinkEmulator(float(channel.p[e]), float(channel.r[e]), float(channel.loss_good[e]),
-                        float(channel.loss_bad[e]), float(channel.latency_low[e]), float(channel.latency_high[e]),
-                        channel.traces.get(int(e)), rng, extra_delay=extra_delay)
 
 
 def load_setup(config: dict):
@@ -55,6 +43,7 @@ def load_setup(config: dict):
 
 class JunctionVehicleProcess:
     def __init__(self, config: dict):
+        self.config = config
         self.i = i = int(config["vehicle"])
         self.setup = s = load_setup(config)
         self.dt, self.K, self.n = s.dt, s.n_steps, s.n
@@ -72,11 +61,11 @@ class JunctionVehicleProcess:
         self.period, self.phase = net.period_steps, int(net.phase_steps[i]) % net.period_steps
         late = {int(k): float(v) for k, v in config.get("late", {}).items()}
         seed = int(config.get("seed", 0))
-        self.emulators = {int(j): emulator(net.channel, int(e), seed, f"deploy/emulation/link{int(e)}",
+        self.emulators = {int(j): link_emulator(net.channel, int(e), seed, f"deploy/emulation/link{int(e)}",
                                            late.get(int(j), 0.0))
                           for e, j in zip(self.in_links, self.in_senders)}
         # The order's downlink: the channel of this vehicle's first incoming link, its own stream.
-        self.order_link = emulator(net.channel, int(self.in_links[0]), seed, f"deploy/emulation/order{i}")
+        self.order_link = link_emulator(net.channel, int(self.in_links[0]), seed, f"deploy/emulation/order{i}")
         self.known = s.initial()  # the initial formation: every vehicle knows it at t = 0
         self.fresh = np.zeros(self.n, dtype=np.int64)
         self.order: Membership | None = None
@@ -92,32 +81,11 @@ class JunctionVehicleProcess:
             "vehicle": i, "in_links": self.in_links.tolist(), "records": [],
             "vehicle_records": list(VEHICLE_RECORDS), "step_dtype": self.dtype.descr,
             "timestamps": self.socket.timestamps}, default=str))
-        self.steps_file = open(self.log_dir / f"vehicle{i}.steps.bin", "wb")
-        self.packets_file = open(self.log_dir / f"vehicle{i}.packets.bin", "wb")
-        self.rows = np.zeros(4 * FLUSH_EVERY, dtype=self.dtype)
-        self.n_rows = 0
-        self.packets: list = []
+        self.log = StepLog(self.log_dir, i, self.dtype)
         self.early: list = []
         # A throw-away step of the law (numpy's first calls) before ``ready``.
         probe = Membership.of(self.n, 0, 0, 0.0, [(j, j, 0.0) for j in range(self.n)])
         self.agent.command(0, self.plant.state, self.known, probe)
-
-    # ------------------------------------------------------------------ logs
-    def _flush(self) -> None:
-        self.rows[:self.n_rows].tofile(self.steps_file)
-        self.n_rows = 0
-        self.steps_file.flush()
-        if self.packets:
-            np.array(self.packets, dtype=PACKET_DTYPE).tofile(self.packets_file)
-            self.packets.clear()
-        self.packets_file.flush()
-
-    def _row(self):
-        if self.n_rows == self.rows.size:
-            self._flush()
-        row = self.rows[self.n_rows]
-        self.n_rows += 1
-        return row
 
     # ------------------------------------------------------------------ one step
     def receive(self, k: int, now_ns: int) -> None:
@@ -130,7 +98,7 @@ class JunctionVehicleProcess:
             got = self.inbox.accept(datagram, t_rx, self.key)
             if got is not None:
                 b, t_rx, dropped = got
-                self.packets.append((b.sender, b.sequence, b.t_gen_ns, t_rx, dropped, k))
+                self.log.packets.append((b.sender, b.sequence, b.t_gen_ns, t_rx, dropped, k))
         if self.pending_orders:
             ready = [o for t, o in self.pending_orders if t <= now_ns]
             self.pending_orders = [(t, o) for t, o in self.pending_orders if t > now_ns]
@@ -157,7 +125,7 @@ class JunctionVehicleProcess:
             return
         self.orders_received += 1
         dropped = self.order_link.lost()
-        self.packets.append((COORDINATOR, order.version, order.t_gen_ns, t_rx, dropped, k))
+        self.log.packets.append((COORDINATOR, order.version, order.t_gen_ns, t_rx, dropped, k))
         if not dropped:
             delay = int(self.order_link.latency((order.t_gen_ns - self.inbox.start_ns) * 1e-9) * 1e9)
             self.pending_orders.append((max(t_rx, order.t_gen_ns + delay), order))
@@ -182,14 +150,15 @@ class JunctionVehicleProcess:
             row["age"] = np.nan if t_read_ns is None else (t_read_ns - self.t_gen[self.in_senders]) * 1e-9
 
     def run(self, start_realtime_ns: int) -> None:
-        sched = Scheduler(start_realtime_ns + time.monotonic_ns() - time.time_ns(), self.dt)
+        sched = Scheduler(start_realtime_ns + time.monotonic_ns() - time.time_ns()
+                          + release_offset_ns(self.config, self.dt), self.dt)
         self.inbox = Inbox(self.emulators, start_realtime_ns)
         self.t_gen = np.full(self.n, start_realtime_ns, dtype=np.int64)
         held_u, k = 0.0, -1
         while not self.stop and k < self.K:
             tick = sched.next()
             for s in range(k + 1, min(tick.step, self.K + 1)):  # skipped: the vehicle moves under its held command
-                row = self._row()
+                row = self.log.row()
                 self._log(row, s, sched.release_of(s), True, held_u, None)
                 row["missed"], row["lateness"], row["busy"] = 1, np.nan, np.nan
                 if s < self.K:
@@ -200,7 +169,7 @@ class JunctionVehicleProcess:
             now = time.time_ns()
             self.receive(k, now)
             u = self.agent.command(k, self.plant.state, self.known, self.order)
-            row = self._row()
+            row = self.log.row()
             self._log(row, k, tick.release_ns, False, u, now + self.clock_offset_ns)
             self.send(k, u)
             if k < self.K:
@@ -210,10 +179,8 @@ class JunctionVehicleProcess:
             row["lateness"], row["busy"] = (tick.woke_ns - tick.release_ns) * 1e-9, (end - tick.woke_ns) * 1e-9
             row["missed"] = sched.missed(tick, end)
             if k % FLUSH_EVERY == 0:
-                self._flush()
-        self._flush()
-        self.steps_file.close()
-        self.packets_file.close()
+                self.log.flush()
+        self.log.close()
         self.socket.close()
         (self.log_dir / f"vehicle{self.i}.end.json").write_text(json.dumps({
             "rejected_datagrams": self.inbox.rejected + self.rejected_orders, "ignored_beacons": self.inbox.ignored,
@@ -221,36 +188,8 @@ class JunctionVehicleProcess:
             "read_limit_hits": self.read_limit_hits}))
 
 
-def scheduler(config: dict) -> str:
-    """SCHED_FIFO at config's rt_priority if asked and allowed (as vehicle.py), else the normal one."""
-    priority = int(config.get("rt_priority", 0))
-    if priority <= 0:
-        return "SCHED_OTHER"
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        return f"SCHED_FIFO {priority}"
-    except (OSError, AttributeError) as exc:
-        return f"SCHED_OTHER (SCHED_FIFO refused: {exc})"
-
-
 def main(argv: list[str]) -> int:
-    config = json.loads(Path(argv[1]).read_text())
-    process = JunctionVehicleProcess(config)
-    meta = process.log_dir / f"vehicle{process.i}.json"
-    meta.write_text(json.dumps({**json.loads(meta.read_text()), "scheduler": scheduler(config)}))
-
-    def stop(signum, frame):
-        process.stop = True
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
-    gc.collect()
-    gc.freeze()  # the scenario and the libraries out of the collector's reach (vehicle.py)
-    print("ready", flush=True)
-    line = sys.stdin.readline().split()
-    if len(line) != 2 or line[0] != "start":
-        return 1
-    process.run(int(line[1]))
-    return 0
+    return vehicle_main(JunctionVehicleProcess, argv)
 
 
 if __name__ == "__main__":

@@ -316,6 +316,13 @@ class Fleet:
         procs = list(self.procs.values()) + ([self.coordinator] if self.coordinator is not None else [])
         return any(p.poll() is None for p in procs)
 
+    def say_failures(self, say) -> None:
+        """The last stderr line of each vehicle process that ended neither well nor killed."""
+        for i, p in self.procs.items():
+            tail = (self.log_dir / f"vehicle{i}.stderr").read_text(errors="replace").strip()
+            if tail and p.returncode not in (0, -signal.SIGKILL):
+                say(f"  vehicle {i} (exit {p.returncode}): {tail.splitlines()[-1]}")
+
     def stop_all(self) -> None:
         for i, p in self._all().items():
             if p.poll() is None:
@@ -505,10 +512,7 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
             outcome = run_fleet(fleet, options.faults, start_ns, duration)
             elapsed = time.perf_counter() - started
             col = collect(model, log_dir, vehicles, start_ns)
-            for i in vehicles:
-                tail = (log_dir / f"vehicle{i}.stderr").read_text(errors="replace").strip()
-                if tail and fleet.procs[i].returncode not in (0, -signal.SIGKILL):
-                    say(f"  vehicle {i} (exit {fleet.procs[i].returncode}): {tail.splitlines()[-1]}")
+            fleet.say_failures(say)
         except BaseException:
             scratch.cleanup()
             raise
@@ -569,9 +573,7 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         rt = realtime
         summary = [f"{sc.name}: deployed {len(vehicles)} processes x {model.grid.n_steps} steps in {elapsed:.1f} s"
                    + (" (interrupted)" if outcome["interrupted"] else ""),
-                   f"  deadline misses {rt['deadline_misses']} / {rt['steps_logged']}, jitter p50 "
-                   f"{_ms(rt['jitter']['p50_ms'])} p99 {_ms(rt['jitter']['p99_ms'])}, beacon latency p50 "
-                   f"{_ms(rt['beacon_latency']['p50_ms'])}",
+                   realtime_line(rt),
                    f"  collisions among running vehicles {rt['running']['collisions']}, twin RMS gap difference "
                    + ("n/a" if metrics["twin"]["rms_gap_difference"] is None
                       else f"{metrics['twin']['rms_gap_difference']:.3g} m")]
@@ -588,6 +590,13 @@ def deploy(target: str, out: Path, options: DeployOptions, overrides: list[str] 
         write_into(tmp, loaded, execution, report=report)
         scratch.cleanup()
     return Path(out), {"metrics": metrics, "summary": summary, "interrupted": outcome["interrupted"]}
+
+
+def realtime_line(rt: dict) -> str:
+    """The terminal summary's line of a deployed run's realtime figures (metrics.json ``realtime``)."""
+    return (f"  deadline misses {rt['deadline_misses']} / {rt['steps_logged']}, jitter p50 "
+            f"{_ms(rt['jitter']['p50_ms'])} p99 {_ms(rt['jitter']['p99_ms'])}, beacon latency p50 "
+            f"{_ms(rt['beacon_latency']['p50_ms'])}")
 
 
 def _ms(value) -> str:

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.history import POS
-from .vehicle import PACKET_DTYPE, step_dtype
+from .process import PACKET_DTYPE, step_dtype
 
 
 def read_logs(log_dir: Path, i: int):

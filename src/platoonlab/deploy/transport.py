@@ -22,12 +22,14 @@ from __future__ import annotations
 import heapq
 import socket
 import struct
+import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import wire
 
+READ_LIMIT = 256  # datagrams read per step at most: ~30x a platoon's beacons at 100 Hz
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)  # Linux; Python 3.11 does not export it
 _TIMESPEC = struct.Struct("@qq")
 
@@ -130,6 +132,15 @@ class LinkEmulator:
         else:
             base = self.latency_low
         return base + self.extra_delay
+
+
+def link_emulator(channel, e: int, seed: int, name: str, extra_delay: float = 0.0) -> LinkEmulator:
+    """The scenario's channel (network/channel.LinkChannelParams) of link e, from the random
+    stream ``name`` of the run's seed; extra_delay [s]: a "late packets" fault."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0, zlib.crc32(name.encode()))))
+    return LinkEmulator(float(channel.p[e]), float(channel.r[e]), float(channel.loss_good[e]),
+                        float(channel.loss_bad[e]), float(channel.latency_low[e]), float(channel.latency_high[e]),
+                        channel.traces.get(int(e)), rng, extra_delay=extra_delay)
 
 
 class Inbox:

@@ -36,13 +36,9 @@ to its last flush).
 
 from __future__ import annotations
 
-import gc
 import json
-import os
-import signal
 import sys
 import time
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -53,27 +49,8 @@ from ..network.view import LinkView
 from . import wire
 from .clock import Scheduler
 from .plant_sim import SimPlant
-from .transport import BeaconSocket, Inbox, LinkEmulator
-
-FLUSH_EVERY = 25  # steps between two flushes of the logs
-READ_LIMIT = 256  # datagrams read per step at most (receive): ~30x a platoon's beacons at 100 Hz
-PACKET_DTYPE = np.dtype([("sender", "<i4"), ("sequence", "<i8"), ("t_gen", "<i8"), ("t_rx", "<i8"),
-                         ("dropped", "u1"), ("step", "<i8")])
-
-
-def step_dtype(n_in: int, n_records: int, n_vehicle_records: int = 0) -> np.dtype:
-    """One row per control step of a vehicle with n_in incoming links (and its own row of
-    the controller's vehicle records, the DMPC's modes and counters)."""
-    fields = [("step", "<i8"), ("release", "<i8"), ("lateness", "<f8"), ("busy", "<f8"), ("missed", "u1"),
-              ("skipped", "u1"), ("state", "<f8", (4,))]
-    if n_vehicle_records:
-        fields += [("vrec", "<f8", (n_vehicle_records,))]
-    if n_in:
-        fields += [("gen", "<i8", (n_in,)), ("age", "<f8", (n_in,))]
-        if n_records:
-            fields += [("records", "<f8", (n_records, n_in))]
-    return np.dtype(fields)
-
+from .process import FLUSH_EVERY, StepLog, release_offset_ns, step_dtype, vehicle_main
+from .transport import READ_LIMIT, BeaconSocket, Inbox, link_emulator
 
 def build(config: dict):
     from ..scenario.build import build_model
@@ -161,13 +138,8 @@ class VehicleProcess:
         ch = beacons.channel
         late = {int(k): float(v) for k, v in config.get("late", {}).items()}  # sender -> extra delay [s]
         seed = int(config.get("seed", 0))
-        self.emulators = {
-            int(j): LinkEmulator(float(ch.p[e]), float(ch.r[e]), float(ch.loss_good[e]), float(ch.loss_bad[e]),
-                                 float(ch.latency_low[e]), float(ch.latency_high[e]), ch.traces.get(int(e)),
-                                 np.random.default_rng(np.random.SeedSequence(
-                                     seed, spawn_key=(0, zlib.crc32(f"deploy/emulation/link{int(e)}".encode())))),
-                                 extra_delay=late.get(int(j), 0.0))
-            for e, j in zip(self.in_links, self.in_senders)}
+        self.emulators = {int(j): link_emulator(ch, int(e), seed, f"deploy/emulation/link{int(e)}", late.get(int(j), 0.0))
+                          for e, j in zip(self.in_links, self.in_senders)}
         self.stop = False
         self.read_limit_hits = 0  # steps that read READ_LIMIT datagrams (a flood)
         self.log_dir = Path(config["log_dir"])
@@ -176,29 +148,8 @@ class VehicleProcess:
             "vehicle": i, "in_links": self.in_links.tolist(), "records": list(self.records),
             "vehicle_records": list(self.vehicle_records),
             "step_dtype": self.dtype.descr, "timestamps": self.socket.timestamps}, default=str))
-        self.steps_file = open(self.log_dir / f"vehicle{i}.steps.bin", "wb")
-        self.packets_file = open(self.log_dir / f"vehicle{i}.packets.bin", "wb")
-        self.rows = np.zeros(4 * FLUSH_EVERY, dtype=self.dtype)
-        self.n_rows = 0
-        self.packets: list = []
+        self.log = StepLog(self.log_dir, i, self.dtype)
         self.early: list = []
-
-    # ------------------------------------------------------------------ logs
-    def _flush(self) -> None:
-        self.rows[:self.n_rows].tofile(self.steps_file)
-        self.n_rows = 0
-        self.steps_file.flush()
-        if self.packets:
-            np.array(self.packets, dtype=PACKET_DTYPE).tofile(self.packets_file)
-            self.packets.clear()
-        self.packets_file.flush()
-
-    def _row(self):
-        if self.n_rows == self.rows.size:
-            self._flush()
-        row = self.rows[self.n_rows]
-        self.n_rows += 1
-        return row
 
     # ------------------------------------------------------------------ one step
     def receive(self, k: int, now_ns: int) -> None:
@@ -211,7 +162,7 @@ class VehicleProcess:
             got = self.inbox.accept(datagram, t_rx, self.key)
             if got is not None:
                 b, t_rx, dropped = got
-                self.packets.append((b.sender, b.sequence, b.t_gen_ns, t_rx, dropped, k))
+                self.log.packets.append((b.sender, b.sequence, b.t_gen_ns, t_rx, dropped, k))
         due = self.inbox.due(now_ns)
         if self.early:  # beacons from steps this vehicle had not reached when they came (it was behind)
             due, self.early = self.early + due, []
@@ -323,8 +274,7 @@ class VehicleProcess:
     def run(self, start_realtime_ns: int) -> None:
         i, dt = self.i, self.dt
         mono_minus_real = time.monotonic_ns() - time.time_ns()
-        offset_ns = int(round(float(self.config.get("release_offset", 0.0)) * dt * 1e9))  # launcher.Fleet
-        sched = Scheduler(start_realtime_ns + mono_minus_real + offset_ns, dt)
+        sched = Scheduler(start_realtime_ns + mono_minus_real + release_offset_ns(self.config, dt), dt)
         self.inbox = Inbox(self.emulators, start_realtime_ns, horizon=self.horizon,
                            trajectory_from={int(j) for j in self.in_senders if j != 0} if self.dmpc else set())
         self.t_gen = np.full(self.n, start_realtime_ns, dtype=np.int64)  # the initial formation: known at t = 0
@@ -334,7 +284,7 @@ class VehicleProcess:
             tick = sched.next()
             for s in range(k + 1, min(tick.step, self.K + 1)):  # skipped: the plant moves on under the held command
                 self.own_history[s] = self.plant.state[0, 0]
-                row = self._row()
+                row = self.log.row()
                 row["step"], row["release"], row["skipped"], row["missed"] = s, sched.release_of(s), 1, 1
                 row["lateness"], row["busy"] = np.nan, np.nan
                 row["state"] = self.plant.state[0, 0, :3].tolist() + [held_u]
@@ -355,7 +305,7 @@ class VehicleProcess:
             u = self.control(k, now + self.clock_offset_ns)
             u_cmd = self.plant.command(u)
             self.send(k, u_cmd)
-            row = self._row()
+            row = self.log.row()
             row["step"], row["release"], row["skipped"] = k, tick.release_ns, 0
             row["state"] = self.plant.state[0, 0, :3].tolist() + [u_cmd]
             if self.in_links.size:
@@ -372,10 +322,8 @@ class VehicleProcess:
             row["lateness"], row["busy"] = (tick.woke_ns - tick.release_ns) * 1e-9, (end - tick.woke_ns) * 1e-9
             row["missed"] = sched.missed(tick, end)
             if k % FLUSH_EVERY == 0:
-                self._flush()
-        self._flush()
-        self.steps_file.close()
-        self.packets_file.close()
+                self.log.flush()
+        self.log.close()
         self.socket.close()
         if hasattr(self.plant, "close"):
             self.plant.close()
@@ -389,34 +337,7 @@ class VehicleProcess:
 
 
 def main(argv: list[str]) -> int:
-    config = json.loads(Path(argv[1]).read_text())
-    process = VehicleProcess(config)
-
-    policy = "SCHED_OTHER"
-    priority = int(config.get("rt_priority", 0))
-    if priority > 0:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            policy = f"SCHED_FIFO {priority}"
-        except (OSError, AttributeError) as exc:
-            policy = f"SCHED_OTHER (SCHED_FIFO refused: {exc})"
-    meta = process.log_dir / f"vehicle{process.i}.json"
-    meta.write_text(json.dumps({**json.loads(meta.read_text()), "scheduler": policy}))
-
-    def stop(signum, frame):
-        process.stop = True
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
-    # Everything built so far (the scenario, scipy, numpy ...) out of the collector's reach:
-    # a full collection of it took ~100 ms, every vehicle missing ~10 deadlines in a row.
-    gc.collect()
-    gc.freeze()
-    print("ready", flush=True)
-    line = sys.stdin.readline().split()
-    if len(line) != 2 or line[0] != "start":
-        return 1
-    process.run(int(line[1]))
-    return 0
+    return vehicle_main(VehicleProcess, argv)
 
 
 if __name__ == "__main__":

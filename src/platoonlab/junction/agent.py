@@ -57,18 +57,11 @@ class JunctionSetup:
 
 def setup_of(loaded) -> JunctionSetup:
     """The JunctionSetup of a loaded junction scenario (InputError located in the file)."""
-    from ..core.errors import InputError
-    from ..core.rng import run_keys
     from ..network.topology import Links
-    from .build import gains_of, junction_of, network_of, vehicles_of
+    from .build import gains_of, run0_of
 
     sc = loaded.scenario
-    try:
-        junction = junction_of(sc)
-        vehicles = vehicles_of(sc, junction, run_keys(sc.seed, 1)[0])
-        network = network_of(sc, len(vehicles), loaded.base_dir)
-    except InputError as exc:
-        raise exc.located(source=loaded.source) from None
+    junction, vehicles, network = run0_of(loaded)
     n = len(vehicles)
     return JunctionSetup(junction, vehicles, gains_of(sc), network, Links.from_adjacency(np.ones((n, n)) - np.eye(n)),
                          sc.simulation.dt, int(round(sc.simulation.duration / sc.simulation.dt)))

@@ -94,14 +94,19 @@ def network_of(sc: JunctionScenario, n: int, base) -> BeaconConfig:
     return config
 
 
-def check_junction(loaded) -> None:
-    """Build what a run would build (vehicles and network of run 0), raising InputError."""
+def run0_of(loaded):
+    """(junction, vehicles, network) as run 0 builds them, InputError located in the file."""
     from ..core.rng import run_keys
 
     sc = loaded.scenario
     try:
         junction = junction_of(sc)
         vehicles = vehicles_of(sc, junction, run_keys(sc.seed, 1)[0])
-        network_of(sc, len(vehicles), loaded.base_dir)
+        return junction, vehicles, network_of(sc, len(vehicles), loaded.base_dir)
     except InputError as exc:
         raise exc.located(source=loaded.source) from None
+
+
+def check_junction(loaded) -> None:
+    """Build what a run would build (vehicles and network of run 0), raising InputError."""
+    run0_of(loaded)
