@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -190,5 +191,9 @@ def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(at: float, tmp_path: Path
     _, stderr = proc.communicate(timeout=120)
     if proc.returncode == 0:
         return
-    assert proc.returncode == 130 and stderr.strip() == "interrupted", (proc.returncode, stderr)
+    # One line for the interrupt; before it, piped, only the lines of the phases that had
+    # ended ("simulating lpf-trapezoid (1 run) ... 1.1 s": cli.py, one line per long phase).
+    lines = stderr.strip().splitlines()
+    assert proc.returncode == 130 and lines[-1:] == ["interrupted"], (proc.returncode, stderr)
+    assert all(re.fullmatch(r".+ \.\.\. \d+\.\d s", line) for line in lines[:-1]), stderr
     assert not (tmp_path / "runs").exists() or list((tmp_path / "runs").iterdir()) == []
