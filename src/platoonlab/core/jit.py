@@ -31,6 +31,8 @@ from numba.core.caching import FunctionCache
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
 from numba.core.compiler_machinery import LoweringPass, register_pass
 
+from . import scalar
+
 _PACKAGE = Path(__file__).resolve().parents[1]
 
 
@@ -165,26 +167,9 @@ def part(fn):
     return _keyed(numba.njit(**_OPTIONS, inline="always")(fn))
 
 
-@kernel
-def maximum(a, b):
-    """np.maximum of two floats: nan if either is nan."""
-    return a if (a >= b or a != a) else b
-
-
-@kernel
-def minimum(a, b):
-    """np.minimum of two floats: nan if either is nan."""
-    return a if (a <= b or a != a) else b
-
-
-@kernel
-def round_half_even(x):
-    """np.round(x) as an integer (ties to even), for finite x."""
-    low = float(int(x // 1.0))
-    rest = x - low
-    if rest > 0.5 or (rest == 0.5 and int(low) % 2 != 0):
-        return int(low) + 1
-    return int(low)
+maximum = kernel(scalar.maximum)
+minimum = kernel(scalar.minimum)
+round_half_even = kernel(scalar.round_half_even)
 
 
 @register_pass(mutates_CFG=False, analysis_only=True)

@@ -5,20 +5,13 @@ laws' code uncompiled (slow, the same numbers)."""
 from __future__ import annotations
 
 try:
-    from .jit import kernel, maximum, minimum, part
+    from .jit import kernel, maximum, minimum, part, round_half_even
 except ImportError:  # no Numba
+    from .scalar import maximum, minimum, round_half_even
+
     def kernel(fn):
         return fn
 
     part = kernel
 
-    def maximum(a, b):
-        """np.maximum of two floats: nan if either is nan."""
-        return a if (a >= b or a != a) else b
-
-    def minimum(a, b):
-        """np.minimum of two floats: nan if either is nan."""
-        return a if (a <= b or a != a) else b
-
-__all__ = ["kernel", "maximum", "minimum", "part"]
-
+__all__ = ["kernel", "maximum", "minimum", "part", "round_half_even"]

@@ -9,9 +9,9 @@ step (the newest command a vehicle has actuated when it samples its beacon).
 Two loops over this one specification (docs/engine.md): :func:`simulate_numpy`, with
 numpy over (B, N) and (B, E) arrays, and the compiled tick (:mod:`platoonlab.engine.compiled`,
 Numba), one run at a time. Both run the same law and integrator kernels (control/*_kernels.py,
-vehicles/plant_kernels.py), radar, prescribed-delay read and collision check; the beacon
-view, payload attacks and recording are written in each, in the same order, and tests hold
-the two together to the last bit.
+vehicles/plant_kernels.py), radar, prescribed-delay read, payload attacks
+(attacks/payload_kernels.py) and collision check; the beacon view and recording are written
+in each, in the same order, and tests hold the two together to the last bit.
 """
 
 from __future__ import annotations

@@ -25,7 +25,6 @@ from ...control import resilient_kernels as resilient
 from ...control.sensors import Radar
 from ...core.arrays import link_ends, owned
 from ...core.collisions import collision_events, drain, empty_collisions
-from ...core.history import FIELDS
 from ...core.jit import separately_cached
 from ...core.model import Model, SimResult
 from ...core.rng import RunKey
@@ -34,8 +33,8 @@ from ...network.prescribed import PrescribedDelays
 from ...vehicles import plant_kernels as plant
 from . import laws, records
 from .loop import Recording, run_block
-from .network import FALSIFICATION, REPLAY, Beacons, FrameRun, Payload, Prescribed, SidelinkRun, View
-from .plan import BeaconPlan, FalsificationNoise, block_length, radar_draws, walk_draws
+from .network import Beacons, FrameRun, Prescribed, SidelinkRun, View
+from .plan import BeaconPlan, block_length, radar_draws, walk_draws
 
 
 SLICES_PER_THREAD = 8  # of a batch's runs, for each block
@@ -115,8 +114,9 @@ class CompiledRun:
         radio = self.beacon_plan is not None and self.beacon_plan.radio is not None
         bytes_per_step = (E * (12 if radio else 4) / period) + (16 * (N - 1) if noisy_radar else 0) + 8 * walks
         self.block = block_length(B, period, bytes_per_step, K)
-        self.noise = FalsificationNoise(payload_attacks, B, self._noise_bound(payload, links))
-        self.payload = self._payload(payload, links)
+        attacks = payload_attacks or PayloadAttacks([], links.sender, keys, dt)  # none: empty arrays
+        self.noise = attacks.noise(self._noise_bound(payload, links))
+        self.payload = attacks.packed(self.noise)
 
         self.u = np.zeros((B, N))
         self.collisions = empty_collisions(B, veh.length)
@@ -192,29 +192,6 @@ class CompiledRun:
         else:  # one copy per step
             per_link = self.block
         return max(targeted) * per_link
-
-    def _payload(self, attacks: list, links) -> Payload:
-        A = len(attacks)
-        kind = np.zeros(A, np.int64)
-        targeted = np.zeros((A, links.size), np.bool_)
-        window = np.zeros((A, 4))
-        field, lag, slot = (np.zeros(A, np.int64) for _ in range(3))
-        offset, ramp, noise_std = np.zeros(A), np.zeros(A), np.zeros(A)
-        for a, attack in enumerate(attacks):
-            s = attack.schedule
-            window[a] = (s.start, s.stop, 0.0 if s.period is None else s.period,
-                         0.0 if s.duration is None else s.duration)
-            targeted[a] = np.isin(links.sender, attack.targets)
-            slot[a] = self.noise.slot_of(a)
-            if isinstance(attack, Falsification):
-                kind[a] = FALSIFICATION
-                field[a] = FIELDS.index(attack.field)
-                offset[a], ramp[a], noise_std[a] = attack.offset, attack.ramp, attack.noise_std
-            else:
-                kind[a] = REPLAY
-                lag[a] = int(round(attack.lag / self.dt))
-        return Payload(kind, targeted, window, field, offset, ramp, noise_std, lag, slot, self.noise.buffer,
-                       self.noise.next)
 
     # ------------------------------------------------------------------ the loop
     def run(self, progress: Callable[[int], None] | None = None) -> SimResult:

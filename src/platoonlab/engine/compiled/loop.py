@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections import namedtuple
 
+from ...attacks.payload_kernels import payload_of_run
 from ...control import adaptive_kernels, envelope_kernels, plexe_kernels, resilient_kernels
 from ...core.collision_kernels import check_collisions, collisions_of_run
 from ...core.history import CTL
@@ -21,7 +22,7 @@ from ...core.jit import kernel, part
 from ...vehicles import plant_kernels
 from . import adaptive as adaptive_commands
 from . import laws as law_kernels
-from .network import (beacon_view, beacons_of_run, frame_beacons, payload_of_run, prescribed_of_run, prescribed_view,
+from .network import (beacon_view, beacons_of_run, frame_beacons, prescribed_of_run, prescribed_view,
                       ring_slot, view_of_run)
 
 # every: recording period [steps]; states (B, R, N, 4), age (B, R, E), link_records (B, R, Q, E)

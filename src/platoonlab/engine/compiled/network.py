@@ -1,7 +1,7 @@
 """Kernels of the information model: the link view of one run at step k.
 
-Mirrors :mod:`platoonlab.network.beacons`, :mod:`platoonlab.network.prescribed` and
-:mod:`platoonlab.attacks.payload` (the numpy reference). Everything random (loss and
+Mirrors :mod:`platoonlab.network.beacons` and :mod:`platoonlab.network.prescribed` (the
+numpy reference); the payload attacks are :mod:`platoonlab.attacks.payload_kernels`'s. Everything random (loss and
 latency of each beacon, channel attacks, random-walk delays, falsification noise) is
 drawn by numpy beforehand (:mod:`.plan`); these kernels do the deterministic part.
 
@@ -17,7 +17,8 @@ import numpy as np
 
 from numba.extending import overload
 
-from ...core.jit import kernel, maximum, minimum, part, round_half_even
+from ...attacks.payload_kernels import corrupt_copy
+from ...core.jit import kernel, maximum, minimum, part
 from ...core.jitable import compiled
 from ...network.cv2x.platoon import platoon_step as sidelink_platoon_step
 from ...network.delay_kernels import delayed_point
@@ -68,13 +69,6 @@ SidelinkRun = namedtuple("SidelinkRun", "state params rng platoon run fault")
 # random walk walk[b, walk_column[e]] where >= 0, moved at step k by the uniforms
 # walk_draws[b, k - k0].
 Prescribed = namedtuple("Prescribed", "shift table walk_column walk walk_step walk_bound walk_draws")
-# Payload attacks, one row each (kind 0 falsification, 1 replay); window = (start, stop,
-# period or 0, duration); noise[b, slot, :] pre-drawn normals consumed from noise_next[b, slot].
-Payload = namedtuple("Payload", "kind targeted window field offset ramp noise_std lag_steps noise_slot noise noise_next")
-
-FALSIFICATION, REPLAY = 0, 1
-
-
 @kernel
 def view_of_run(view, b):
     return View(view.sender[b], view.own[b], view.age[b], view.changed[b], view.n_changed[b])
@@ -107,21 +101,6 @@ def pdr_at(table, inv_step, d):
 def prescribed_of_run(pres, b):
     return Prescribed(pres.shift, pres.table, pres.walk_column, pres.walk[b], pres.walk_step, pres.walk_bound,
                       pres.walk_draws[b])
-
-
-@kernel
-def payload_of_run(payload, b):
-    return Payload(payload.kind, payload.targeted, payload.window, payload.field, payload.offset, payload.ramp,
-                   payload.noise_std, payload.lag_steps, payload.noise_slot, payload.noise[b], payload.noise_next[b])
-
-
-@kernel
-def attack_active(t, window, a):
-    """Schedule.active(t) of attack a (its row of ``window``) for one instant t [s]."""
-    on = t >= window[a, 0] and t < window[a, 1]
-    if window[a, 2] > 0.0:
-        on = on and ((t - window[a, 0]) % window[a, 2]) < window[a, 3]
-    return on
 
 
 @kernel
@@ -163,24 +142,9 @@ def copy_link(history, ends, e, src, view, own_copies, changed_list):
 
 @part
 def corrupt(payload, history, ends, e, gen, t_gen, view):
-    """PayloadAttacks.apply to link e's copy, generated at step ``gen`` (a float in
-    prescribed mode) at t_gen [s]: attacks in order, each on the result of the last."""
-    depth = history.shape[0]
-    for a in range(payload.kind.size):
-        if not payload.targeted[a, e] or not attack_active(t_gen, payload.window, a):
-            continue
-        if payload.kind[a] == REPLAY:
-            past = max(round_half_even(gen) - payload.lag_steps[a], 0) % depth
-            for f in range(FIELD_COUNT):
-                view.sender[e, f] = history[past, ends.sender[e], f]
-            continue
-        change = payload.offset[a] + payload.ramp[a] * (t_gen - payload.window[a, 0])
-        slot = payload.noise_slot[a]
-        if slot >= 0:
-            draw = payload.noise[slot, payload.noise_next[slot]]
-            payload.noise_next[slot] += 1
-            change = change + payload.noise_std[a] * draw
-        view.sender[e, payload.field[a]] += change
+    """The payload attacks on link e's copy, generated at step ``gen`` (a float in
+    prescribed mode) at t_gen [s] (attacks/payload_kernels.py)."""
+    corrupt_copy(payload, history[:, ends.sender[e]], view.sender[e], e, gen, t_gen)
 
 
 @part

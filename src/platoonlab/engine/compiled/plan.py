@@ -160,36 +160,3 @@ def radar_draws(radar, k0: int, k1: int, n_runs: int, width: int) -> tuple[np.nd
     if radar.noise is None:
         return np.zeros((n_runs, 0, width)), np.zeros((n_runs, 0, width))
     return tuple(owned(stream.draw_many(k1 - k0).transpose(1, 0, 2)) for stream in (radar.gap_draws, radar.speed_draws))
-
-
-class FalsificationNoise:
-    """Pre-drawn normals of the noisy falsifications, per attack slot and run.
-
-    The reference draws one normal per corrupted copy, as it goes, from the run's own
-    generator. Before each block this tops each run's buffer up to an upper bound of the
-    copies the block can corrupt; the kernel consumes them in order from ``next``.
-    """
-
-    def __init__(self, payload_attacks, n_runs: int, bound: int):
-        generators = {} if payload_attacks is None else payload_attacks.noise_generators
-        self.attacks = sorted(generators)
-        self.generators = [generators[a] for a in self.attacks]
-        self.bound = bound
-        self.buffer = np.zeros((n_runs, len(self.attacks), bound if self.attacks else 0))  # (B, S, bound)
-        self.next = np.zeros((n_runs, len(self.attacks)), np.int64)
-        self.filled = np.zeros((n_runs, len(self.attacks)), np.int64)
-
-    def slot_of(self, attack: int) -> int:
-        return self.attacks.index(attack) if attack in self.attacks else -1
-
-    def top_up(self) -> None:
-        for s, generators in enumerate(self.generators):
-            for b, gen in enumerate(generators):
-                start, stop = self.next[b, s], self.filled[b, s]
-                left = stop - start
-                self.buffer[b, s, :left] = self.buffer[b, s, start:stop]
-                need = self.bound - left
-                if need > 0:
-                    self.buffer[b, s, left:self.bound] = gen.standard_normal(need)
-                self.filled[b, s] = max(left, self.bound)
-                self.next[b, s] = 0
