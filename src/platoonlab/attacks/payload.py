@@ -64,6 +64,17 @@ class PayloadAttacks:
         """Buffers of ``bound`` normals per run and noisy attack, drawn from this batch's generators."""
         return FalsificationNoise(self.noise_generators, self.n_runs, bound)
 
+    def noise_bound(self, block: int, period: int | None = None, max_delay: int = 0) -> int:
+        """Most copies one noisy falsification can corrupt in one run over ``block`` steps:
+        one per link and step (prescribed delays), or, with beacons every ``period`` steps
+        delayed by at most ``max_delay``, one per beacon that can arrive in the block."""
+        targeted = [int(np.isin(self.senders, a.targets).sum()) for a in self.attacks
+                    if isinstance(a, Falsification) and a.noise_std > 0]
+        if not targeted:
+            return 0
+        per_link = block if period is None else -(-(block + max_delay) // period) + 1
+        return max(targeted) * per_link
+
     def packed(self, noise: FalsificationNoise) -> Payload:
         """The attacks as the kernels read them, their normals taken from ``noise``."""
         A = len(self.attacks)

@@ -29,9 +29,10 @@ from ..core.collisions import CollisionMonitor
 from ..core.history import CTL, POS, SPD, StateHistory
 from ..core.model import Model, SimResult
 from ..core.rng import RunKey
-from ..network.beacons import BeaconConfig, BeaconNetwork
+from ..network.beacons import BeaconConfig
 from ..network.prescribed import PrescribedDelays
 from ..vehicles.dynamics import make_integrator
+from .beacon_network import BeaconNetwork
 
 
 def simulate_numpy(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,

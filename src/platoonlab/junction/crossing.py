@@ -48,7 +48,8 @@ from ..attacks.channel import ChannelAttacks
 from ..attacks.payload import PayloadAttacks
 from ..core.history import StateHistory
 from ..core.rng import RunKey
-from ..network.beacons import BeaconConfig, BeaconNetwork
+from ..engine.beacon_network import BeaconNetwork
+from ..network.beacons import BeaconConfig
 from ..network.topology import Links
 from .detection import CrossingDetection, VirtualPlatoonDetection
 from .geometry import Junction, Route, conflict_table

@@ -16,7 +16,8 @@ import numpy as np
 from ..core.history import CTL, POS, SPD, StateHistory
 from ..attacks.schedule import Schedule
 from ..core.rng import RunKey
-from ..network.beacons import BeaconConfig, BeaconNetwork
+from ..engine.beacon_network import BeaconNetwork
+from ..network.beacons import BeaconConfig
 from ..network.channel import LinkChannelParams
 from ..network.topology import Links
 from ..vehicles.dynamics import ZeroOrderHold

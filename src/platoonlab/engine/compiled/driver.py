@@ -17,7 +17,7 @@ import numpy as np
 from ...attacks import split_attacks
 from ...attacks.actuator import actuator_offsets
 from ...attacks.channel import ChannelAttacks
-from ...attacks.payload import Falsification, PayloadAttacks
+from ...attacks.payload import PayloadAttacks
 from ...control import adaptive_kernels as adaptive
 from ...control import envelope_kernels as envelope
 from ...control import plexe_kernels as plexe
@@ -33,7 +33,8 @@ from ...network.prescribed import PrescribedDelays
 from ...vehicles import plant_kernels as plant
 from . import laws, records
 from .loop import Recording, run_block
-from .network import Beacons, FrameRun, Prescribed, SidelinkRun, View
+from ...network.beacon_kernels import Beacons, View
+from .network import FrameRun, Prescribed, SidelinkRun
 from .plan import BeaconPlan, block_length, radar_draws, walk_draws
 
 
@@ -115,7 +116,9 @@ class CompiledRun:
         bytes_per_step = (E * (12 if radio else 4) / period) + (16 * (N - 1) if noisy_radar else 0) + 8 * walks
         self.block = block_length(B, period, bytes_per_step, K)
         attacks = payload_attacks or PayloadAttacks([], links.sender, keys, dt)  # none: empty arrays
-        self.noise = attacks.noise(self._noise_bound(payload, links))
+        plan = self.beacon_plan
+        self.noise = attacks.noise(attacks.noise_bound(self.block) if plan is None else
+                                   attacks.noise_bound(self.block, plan.period, plan.max_delay))
         self.payload = attacks.packed(self.noise)
 
         self.u = np.zeros((B, N))
@@ -141,6 +144,7 @@ class CompiledRun:
         self.queue = np.zeros((B, depth, E) if beacons else (B, 0, 0), np.uint64)
         self.queue_count = np.zeros((B, depth) if beacons else (B, 0), np.int64)
         self.fresh = np.zeros((B, E), np.int64)
+        self.on_one_line = np.zeros((B, 0))  # Beacons.distance: the vehicles stand on one road
         # 802.11p: beacons sent and delivered per link, and the distances they were sent over.
         self.radio_counts = (np.zeros((B, E), np.int64), np.zeros((B, E), np.int64), np.zeros((B, E)))
         # The frame level (802.11p) or the event level (C-V2X sidelink): the numpy engine's
@@ -181,18 +185,6 @@ class CompiledRun:
                         float(noise.gap_std) if noisy else 0.0, float(noise.speed_std) if noisy else 0.0,
                         context.length)
 
-    def _noise_bound(self, payload: list, links) -> int:
-        """Most copies one noisy falsification can corrupt in one run and block."""
-        targeted = [int(np.isin(links.sender, a.targets).sum()) for a in payload
-                    if isinstance(a, Falsification) and a.noise_std > 0]
-        if not targeted:
-            return 0
-        if self.beacon_plan is not None:  # one copy per beacon that can arrive in the block
-            per_link = -(-(self.block + self.beacon_plan.max_delay) // self.beacon_plan.period) + 1
-        else:  # one copy per step
-            per_link = self.block
-        return max(targeted) * per_link
-
     # ------------------------------------------------------------------ the loop
     def run(self, progress: Callable[[int], None] | None = None) -> SimResult:
         pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
@@ -214,7 +206,7 @@ class CompiledRun:
             decisions, uniforms = plan.decisions(k0, k1, lambda work: self._over_runs(work, pool))
             beacons = Beacons(plan.phase_start, plan.phase_links, *plan.sending(k0, k1), decisions, self.pending,
                               self.queue, self.queue_count, self.fresh, uniforms, plan.pdr, plan.pdr_inv_step,
-                              *self.radio_counts)
+                              *self.radio_counts, self.on_one_line)
         else:
             d = self.delays
             walk_column = np.full(self.model.links.size, -1, np.int64)
@@ -292,19 +284,14 @@ class CompiledRun:
         if plan is None or plan.radio is None:
             return None
         from ...network.radio.frame import check
-        from ...network.radio.stats import RadioStats, pdr_of_runs
+        from ...network.radio.stats import of_beacons
 
-        sent, delivered, distance = self.radio_counts
-        observed = (self.n_steps + 1) * self.dt * self.n_runs * self.model.vehicles.n
         if self.medium is not None:
             for run in self.frame_runs:
                 check(int(run.fault[0]))
-            errors = self.medium.error_counts() if hasattr(self.medium, "error_counts") else None
-            return RadioStats(plan.radio.level, sent.sum(0), delivered.sum(0), distance.sum(0), None,
-                              self.medium.latency_samples(), self.medium.busy_time(), observed, errors,
-                              run_pdr=pdr_of_runs(sent, delivered))
-        return RadioStats("analytical", sent.sum(0), delivered.sum(0), distance.sum(0), plan.latency_hist, [],
-                          plan.rho * observed, observed, run_pdr=pdr_of_runs(sent, delivered))
+        observed = (self.n_steps + 1) * self.dt * self.n_runs * self.model.vehicles.n
+        return of_beacons(plan.radio.level, *self.radio_counts, observed, getattr(plan, "latency_hist", None),
+                          getattr(plan, "rho", 0.0), self.medium)
 
 
 def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,

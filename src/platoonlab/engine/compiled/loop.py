@@ -22,8 +22,8 @@ from ...core.jit import kernel, part
 from ...vehicles import plant_kernels
 from . import adaptive as adaptive_commands
 from . import laws as law_kernels
-from .network import (beacon_view, beacons_of_run, frame_beacons, prescribed_of_run, prescribed_view,
-                      ring_slot, view_of_run)
+from ...network.beacon_kernels import beacon_view, beacons_of_run, ring_slot, view_of_run
+from .network import frame_beacons, prescribed_of_run, prescribed_view
 
 # every: recording period [steps]; states (B, R, N, 4), age (B, R, E), link_records (B, R, Q, E)
 # and link_flat, its (B, R, Q E) view; vehicle_records (B, R, P, N).

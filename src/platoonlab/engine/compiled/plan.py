@@ -20,8 +20,7 @@ from ...network.radio.analytical import pdr_table
 from ...network.topology import Links
 from . import records
 from ...core.arrays import owned
-from .channel import gilbert_elliott as compiled_chain
-from .draws import DirectDraws, direct
+from ...core.jitable import numba_available
 
 BLOCK_BYTES = 32 * 2**20  # per-block planning memory, all runs together
 BLOCK_STEPS = 2**15  # at most, so that a long run reports progress between blocks
@@ -53,10 +52,13 @@ class BeaconPlan:
         if self.frame:
             self.phase_links = np.zeros(0, np.uint64)
             self.phase_start = np.zeros(self.period + 1, np.int64)
-        # The common channel is drawn by one kernel per block (draws.py), any other by the
-        # reference's LinkChannel objects, group by group.
+        # The common channel is drawn by one kernel per block (draws.py), any other (and
+        # any, without Numba) by the reference's LinkChannel objects, group by group.
         self.direct = None
-        if self.radio is None and channel_attacks is None and direct(config.channel):
+        compiled = numba_available()
+        if compiled:
+            from .draws import DirectDraws, direct
+        if compiled and self.radio is None and channel_attacks is None and direct(config.channel):
             self.direct = DirectDraws(config.channel, self.phase, keys, dt)
             self.groups = []
             self.pdr = np.zeros(0)
@@ -74,8 +76,11 @@ class BeaconPlan:
             self.rho = self.groups[0][1].rho if self.groups else 0.0
         else:
             self.groups = channel_groups(config, links, keys, dt)
-            for _, channel in self.groups:
-                channel.chain = compiled_chain
+            if compiled:
+                from .channel import gilbert_elliott as compiled_chain
+
+                for _, channel in self.groups:
+                    channel.chain = compiled_chain
             self.pdr = np.zeros(0)
             self.pdr_inv_step = 0.0
         self.channel_attacks = channel_attacks

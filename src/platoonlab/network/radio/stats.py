@@ -69,3 +69,17 @@ def _hist_quantiles(hist: np.ndarray, qs) -> tuple:
         return tuple(None for _ in qs)
     cum = np.cumsum(hist)
     return tuple(float((np.searchsorted(cum, q * total) + 0.5) * LATENCY_BIN) for q in qs)
+
+
+def of_beacons(level: str, sent: np.ndarray, delivered: np.ndarray, distance_sum: np.ndarray, observed: float,
+               latency_hist: np.ndarray | None = None, rho: float = 0.0, medium=None) -> RadioStats:
+    """What the channel did over a batch, from its per-run counts (B, E): a medium's
+    (frame level, sidelink event level) own latencies, busy time and error types, or the
+    analytical level's latency histogram and busy ratio rho, over ``observed`` vehicle-seconds."""
+    run_pdr = pdr_of_runs(sent, delivered)
+    if medium is not None:
+        errors = medium.error_counts() if hasattr(medium, "error_counts") else None
+        return RadioStats(level, sent.sum(0), delivered.sum(0), distance_sum.sum(0), None, medium.latency_samples(),
+                          medium.busy_time(), observed, errors, run_pdr=run_pdr)
+    return RadioStats("analytical", sent.sum(0), delivered.sum(0), distance_sum.sum(0), latency_hist, [],
+                      rho * observed, observed, run_pdr=run_pdr)
