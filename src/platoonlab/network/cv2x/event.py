@@ -17,7 +17,7 @@ every station with power P = P_t - PL(d) + X, X ~ N(0, sigma^2) drawn per packet
 with one uniform u per packet and receiver (BLER is monotone, so PRO implies a failure at any SINR).
 Every station not transmitting senses: it decodes the SCI (the reservation) of each packet above
 P_sen and measures each subchannel's S-RSSI, which feed its next resource selection: the
-reservations heard in the last max(RRI, 100 ms) (those that reach into the selection window) and
+reservations heard in the last RRI (those that reach into the selection window, TS 36.213 step 6) and
 the S-RSSI of the last 1000 ms.
 
 :func:`highway_experiment` runs it on the paper's highway (vehicles 1 / beta apart on a ring road:

@@ -206,7 +206,7 @@ def _select(m, p, rng, t, s):
     SB-SPS, 3GPP TS 36.213 14.1.1.6 / TS 38.214 8.1.4: candidates are the resources of the slots
     t + T1 .. t + T2 (LTE: the whole next RRI); Step 2 excludes the slot s did not monitor (its own,
     where it transmitted: step 5) and the resources whose reservation, an SCI decoded in the last
-    ``reserving`` slots (LTE: max(RRI, 100 ms), step 6; NR: the sensing window), has an RSRP above
+    ``reserving`` slots (the last period, step 6's Q rule; NR: at most the sensing window), has an RSRP above
     the threshold (P_sen), raising the threshold by 3 dB while fewer than X (20 %) of the window's N
     resources remain; LTE's Step 3 picks uniformly among the 20 % of N with the lowest S-RSSI averaged
     over the 1000 ms sensing window, NR's MAC among all that remain (TS 38.321 5.22.1.1)."""

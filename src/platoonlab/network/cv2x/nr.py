@@ -71,11 +71,6 @@ class SidelinkNrMode2(SidelinkMode4):
         return False
 
     @property
-    def reservation_horizon(self) -> int:
-        """[slots] the sensing window T0 (at least the reservation period)."""
-        return max(self.rri_slots, int(round(self.sensing_window / self.slot)))
-
-    @property
     def mcs(self) -> str:
         return MCS_OF_PRBS[self.subchannel_prbs]
 

@@ -67,9 +67,12 @@ class SidelinkMode4:
 
     @property
     def reservation_horizon(self) -> int:
-        """[slots] SCIs heard this recently reserve their resource: max(RRI, 100 ms) (TS 36.213
-        14.1.1.6 step 6, Q = 100 / P for P < 100 ms)."""
-        return max(self.rri_slots, int(round(0.1 / self.slot)))
+        """[slots] SCIs heard this recently reserve a resource of the selection window: the last P (every
+        vehicle's period is the RRI). TS 36.213 14.1.1.6 step 6 projects an SCI of subframe t_m to
+        t_m + q P_step P_rsvp_RX, q = 1..Q, with Q = 1 / P_rsvp_RX (P < 100 ms) only if n - t_m <= P, else
+        Q = 1: an SCI older than one period reserves a subframe already past (TS 38.214 8.1.4 step 6 alike,
+        with Q from T_scal). Bounded by the sensing window (LTE's 1000 ms; NR's T0)."""
+        return min(self.rri_slots, max(1, int(round(self.sensing_window / self.slot))))
 
     @property
     def rssi_occasions(self) -> int:
