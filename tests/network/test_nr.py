@@ -6,6 +6,7 @@ against LTE where the model says they agree, and the mode's bad input."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from platoonlab.core.errors import InputError
 from platoonlab.core.rng import run_keys
 from platoonlab.network.cv2x import kernel
 from platoonlab.network.cv2x.analytical import errors
+from platoonlab.network.cv2x.bler import CURVES
 from platoonlab.network.cv2x.event import error_rates, highway_experiment
 from platoonlab.network.cv2x.nr import SidelinkNrMode2
 from platoonlab.network.cv2x.params import SidelinkMode4
@@ -24,6 +26,16 @@ from tests.engine.agreement import assert_engines_agree, both_engines
 from tests.helpers import model_of, run, scenario
 
 DISTANCES = np.arange(0.0, 501.0, 25.0)
+
+
+@dataclass(frozen=True)
+class NrOnLteCurve(SidelinkNrMode2):
+    """NR Mode 2 with LTE's BLER curve of 10 RBs (QPSK r 0.7) instead of its LDPC one (nr_link.py): what
+    remains are the numerology, the resources and the pick."""
+
+    @property
+    def bler_curve(self) -> tuple:
+        return CURVES["qpsk-r0.7"]
 
 
 # ------------------------------------------------------------------- numerology and the model
@@ -52,13 +64,16 @@ def test_half_duplex_is_the_rate_times_the_slot():
 def test_model_of_nr_at_lte_numerology_is_lte_model():
     """GM's collision term p_sim = p_s Cc / Nc^2 with Cc = Ca (Nc / Na)^2 (eq. 23, 26) is p_s Ca / Na^2: the
     model's pick is uniform over the available resources, NR's rule (and LTE's approximated). At 15 kHz with
-    LTE's 4 sub-channels of 10 PRBs (noise, slot, N equal) the two modes' models are one."""
+    LTE's 4 sub-channels of 10 PRBs (noise, slot, N equal) and LTE's BLER curve the two modes' models are one;
+    with its own LDPC curve NR's propagation errors differ."""
     for beta, rri in ((0.1, 0.1), (0.2, 0.05)):
-        nr = errors(SidelinkNrMode2(density=beta, rri=rri, scs_khz=15, subchannels=4), DISTANCES)
+        own = errors(SidelinkNrMode2(density=beta, rri=rri, scs_khz=15, subchannels=4), DISTANCES)
+        nr = errors(NrOnLteCurve(density=beta, rri=rri, scs_khz=15, subchannels=4), DISTANCES)
         lte = errors(SidelinkMode4(density=beta, rri=rri), DISTANCES)
         for name in ("hd", "sen", "pro", "col"):
             np.testing.assert_allclose(getattr(nr, name), getattr(lte, name), rtol=1e-12, atol=1e-15)
-        assert nr.cbr == lte.cbr
+        assert nr.cbr == lte.cbr == own.cbr
+        assert np.abs(own.pro - lte.pro).max() > 0.005
 
 
 def test_model_pdr_decreases_with_distance_and_density():
@@ -188,12 +203,12 @@ def test_analytical_level_latency_drops_with_the_slot():
 
 @pytest.mark.slow
 def test_event_nr_at_lte_numerology_delivers_as_lte():
-    """15 kHz, 4 sub-channels: LTE's slot, resources and noise; only the pick differs (LTE: the 20 % lowest
+    """15 kHz, 4 sub-channels and LTE's BLER curve: LTE's slot, resources and noise; only the pick differs (LTE: the 20 % lowest
     S-RSSI; NR: any left). 200 veh/km at 20 Hz (the loaded case), 2 runs x 6 s: the PDR within 1 point in
     the mean over 0-500 m and 2 at every bin (measured 0.1 and 0.3; at 100 veh/km, 10 Hz the ranking
     matters more: 1.3 and 2.6, docs/network.md)."""
     lte = error_rates(highway_experiment(SidelinkMode4(density=0.2, rri=0.05), runs=2, duration=6.0, seed=11))
-    nr = error_rates(highway_experiment(SidelinkNrMode2(density=0.2, rri=0.05, scs_khz=15, subchannels=4),
+    nr = error_rates(highway_experiment(NrOnLteCurve(density=0.2, rri=0.05, scs_khz=15, subchannels=4),
                                         runs=2, duration=6.0, seed=11))
     deviation = 100 * np.abs(lte["pdr"] - nr["pdr"])
     assert deviation.mean() <= 1.0 and deviation.max() <= 2.0, deviation.round(2)

@@ -92,7 +92,7 @@ def errors(radio: SidelinkMode4, d) -> Errors:
     hd = np.full(d.shape, radio.half_duplex)  # (7): lambda x slot
     sen = 1.0 - sensed(radio, d)  # (10)
     levels, weight = _power_grid(radio, d)
-    p_pro = (weight * bler(radio.mcs, levels - radio.noise_dbm)[None, :]).sum(axis=1)  # (13)
+    p_pro = (weight * bler(radio.bler_curve, levels - radio.noise_dbm)[None, :]).sum(axis=1)  # (13)
 
     # Interferers 1 / beta apart on both sides of the receiver (its own place excluded).
     reach = round(INTERFERER_REACH * beta) / beta
@@ -105,7 +105,7 @@ def errors(radio: SidelinkMode4, d) -> Errors:
     g /= g.sum(axis=1, keepdims=True)
     noise = 10.0 ** (radio.noise_dbm / 10.0)
     i_plus_n = 10.0 * np.log10(10.0 ** (i_levels / 10.0) + noise)
-    fail = bler(radio.mcs, levels[None, :] - i_plus_n[:, None])  # (I levels, P levels)
+    fail = bler(radio.bler_curve, levels[None, :] - i_plus_n[:, None])  # (I levels, P levels)
     h = g @ fail  # (I, P): P(fail | received level) against each interferer
     p_sinr = weight @ h.T  # (17)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -1,8 +1,9 @@
 """Block error rate of a 190-byte packet against its SINR (docs/network.md, "C-V2X BLER").
 
-The curves the paper uses (Gonzalez-Martin et al. 2019, Section VI, from 3GPP R1-160284, "DMRS
-enhancement of V2V", relative speed 280 km/h), piecewise linear in dB: BLER 1 below the first point,
-1e-4 beyond 20 dB.
+LTE's curves are those the paper uses (Gonzalez-Martin et al. 2019, Section VI, from 3GPP R1-160284,
+"DMRS enhancement of V2V", relative speed 280 km/h): 1e-4 beyond 20 dB. NR's are its LDPC code's
+(nr_link.py). Every curve is (SINR [dB], BLER) points, piecewise linear in dB: BLER 1 below the first
+point, its last value beyond the last.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ CURVES = {
 }
 
 
-def bler(mcs: str, sinr_db) -> np.ndarray:
-    """P(the packet fails) at SINR ``sinr_db`` [dB]."""
-    x, y = CURVES[mcs]
-    return np.interp(np.asarray(sinr_db, dtype=float), x, y, left=1.0, right=1e-4)
+def bler(curve, sinr_db) -> np.ndarray:
+    """P(the packet fails) at SINR ``sinr_db`` [dB] on ``curve`` = (SINR points [dB], BLER)."""
+    x, y = curve
+    return np.interp(np.asarray(sinr_db, dtype=float), x, y, left=1.0, right=y[-1])

@@ -18,7 +18,6 @@ from collections import namedtuple
 import numpy as np
 
 from ...core.jitable import below, compiled, jitable
-from .bler import CURVES
 from .params import SidelinkMode4
 
 OK, HD, SEN, PRO, COL = 0, 1, 2, 3, 4
@@ -35,7 +34,7 @@ State = namedtuple("State", "resource counter rsrp sensed_at rssi busy observed 
 
 
 def params_of(radio: SidelinkMode4, ring: float = 0.0) -> Params:
-    x, y = CURVES[radio.mcs]
+    x, y = radio.bler_curve
     low, high = radio.reselection
     t1, t2 = radio.window
     return Params(radio.rri_slots, radio.subchannels, radio.rssi_occasions if radio.rank_by_rssi else 1,
@@ -94,12 +93,12 @@ def pathloss_at(p, d):
 
 @jitable(inline=True)
 def bler_at(p, sinr):
-    """bler.bler for one SINR [dB] (np.interp's rule: 1 below the first point, 1e-4 beyond)."""
+    """bler.bler for one SINR [dB] (np.interp's rule: 1 below the first point, the last value beyond)."""
     x, y = p.bler_x, p.bler_y
     if sinr < x[0]:
         return 1.0
     if sinr > x[x.size - 1]:
-        return 1e-4
+        return y[y.size - 1]
     for i in range(x.size - 1):
         if sinr <= x[i + 1]:
             if x[i + 1] == x[i]:

@@ -30,15 +30,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from . import nr_link
 from .params import SUBFRAME, SidelinkMode4
 
 T_PROC_1 = {15: 3, 30: 5, 60: 9}  # [slots] TS 38.214 Table 8.1.4-2
 # N_RB of a channel (MHz, SCS kHz) in FR1, TS 38.101-1 Table 5.3.2-1.
 N_RB = {(10, 15): 52, (10, 30): 24, (10, 60): 11, (20, 15): 106, (20, 30): 51, (20, 60): 24,
         (40, 15): 216, (40, 30): 106, (40, 60): 51}
-# The BLER curve of a 190-byte packet in one sub-channel: Mode 4's curve of as many RBs (bler.py; an
-# approximation: no NR link-level curve is in the seeds, and NR's PSCCH / DMRS overhead is not modelled).
-MCS_OF_PRBS = {10: "qpsk-r0.7", 12: "qpsk-r0.5"}
+PACKET_BYTES = 190  # the paper's packet (params.py)
 
 
 @dataclass(frozen=True)
@@ -72,7 +71,14 @@ class SidelinkNrMode2(SidelinkMode4):
 
     @property
     def mcs(self) -> str:
-        return MCS_OF_PRBS[self.subchannel_prbs]
+        """The MCS of Table 5.1.3.1-1 that carries the packet in one sub-channel (nr_link.py, L-1 to L-3)."""
+        return f"nr-mcs{nr_link.link(PACKET_BYTES, self.subchannel_prbs)['mcs']}"
+
+    @property
+    def bler_curve(self) -> tuple:
+        """That MCS's LDPC curve (5G-LENA's base graph 2 table, nr_link.py)."""
+        link = nr_link.link(PACKET_BYTES, self.subchannel_prbs)
+        return link["x"], link["y"]
 
     @property
     def rbs(self) -> int:

@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .bler import CURVES
+
 # (subchannels) -> (MCS name, resource blocks of a 190-byte packet's data), the paper's Section VI.
 MCS_OF_SUBCHANNELS = {4: ("qpsk-r0.7", 10), 2: ("qpsk-r0.5", 12)}
 TOTAL_RBS = 50  # resource blocks in 10 MHz
@@ -87,6 +89,11 @@ class SidelinkMode4:
     @property
     def mcs(self) -> str:
         return MCS_OF_SUBCHANNELS[self.subchannels][0]
+
+    @property
+    def bler_curve(self) -> tuple:
+        """(SINR [dB], BLER) points of the packet's curve (bler.py)."""
+        return CURVES[self.mcs]
 
     @property
     def rbs(self) -> int:
