@@ -6,8 +6,10 @@ threshold -90.5 dBm, WINNER+ B1 with 3 dB shadowing, at two of its densities (10
 and two of its rates (10 and 20 packets/s): each error type and the PDR over 0-500 m (25 m bins),
 measured by the paper's mean absolute deviation (eq. 35), within 3 points; the largest deviation
 of half-duplex, sensing and propagation errors within 3 points at every distance, of collisions
-within 6 (the event level sums every co-channel interferer and models the sensing per SCI: at
-200 vehicles/km it collides 3-6 points more than the model at 250-400 m; docs/network.md).
+within 6: at 200 vehicles/km and 20 Hz the event level collides up to 5.1 points more than the model
+at 300-450 m (4 runs x 8 s, benchmarks/cv2x_agreement.py; 3 points or less in the other cases), the
+model's own approximation: its eq. 14-15 take the interferers as independent where sensing makes the
+reuse of a resource regular (docs/network.md, "Validation").
 """
 
 from __future__ import annotations
