@@ -98,6 +98,25 @@ def test_selection_avoids_reserved_and_unmonitored_resources_and_picks_low_rssi(
     assert set(stale.tolist()) <= set(range(4, 84))  # reservations not heard in the window: not excluded
 
 
+def test_only_scis_of_the_last_period_reserve():
+    """TS 36.213 14.1.1.6 step 6 at a 50 ms RRI: an SCI heard in t_m reserves t_m + 50 q, q = 1..Q, Q = 2
+    only if it came in the last 50 ms (else 1, a subframe already past): at subframe 1000 those of 951-999
+    exclude their resource, those of 901-950 (a neighbour that has reselected since) do not."""
+    radio = SidelinkMode4(rri=0.05)  # 50 subframes x 4 subchannels, 40 candidates needed
+    assert radio.reservation_horizon == 50
+    p = kernel.params_of(radio)
+    rng = np.random.default_rng(3)
+    m = kernel.new_state(p, 1, rng)
+    n = radio.resources
+    m.rsrp[0] = -60.0  # every SCI above the threshold
+    m.sensed_at[0] = 920  # 80 ms ago: stale
+    m.sensed_at[0, :80] = 960  # subframes 0-19: heard 40 ms ago, reserved
+    m.rssi[0] = np.arange(n, dtype=float)[None, :]
+    m.resource[0] = n - 1  # own subframe 49: not monitored
+    chosen = {kernel._select(m, p, rng, 1000, 0) for _ in range(60)}
+    assert chosen <= set(range(80, 120))  # the 40 lowest-RSSI of subframes 20-48, none excluded before
+
+
 def test_selection_raises_the_threshold_until_20_percent_remain():
     radio = SidelinkMode4()
     n = radio.resources

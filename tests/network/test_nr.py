@@ -219,8 +219,9 @@ def test_event_nr_at_lte_numerology_delivers_as_lte():
 @pytest.mark.parametrize("beta, lam", [(0.2, 10), (0.1, 20)])
 def test_event_level_matches_the_model(beta, lam):
     """30 kHz, 2 sub-channels of 10 PRBs (10 MHz): PDR(d) and each error within 3 points in the mean over
-    0-500 m (GM eq. 35's measure), HD, SEN, PRO within 3 at every bin, COL and PDR within 6 (measured:
-    COL 1.6 / 3.1 and 1.7 / 4.0 mean / max, PDR 2.0 / 3.4 and 2.3 / 4.6; docs/network.md)."""
+    0-500 m (GM eq. 35's measure), HD, SEN, PRO within 3 at every bin, COL and PDR within 6 (measured with
+    NR's LDPC curve, 2 runs x 8 s, benchmarks/nr.py: COL 1.84 / 3.39 and 1.24 / 2.65 mean / max, PDR
+    1.95 / 3.53 and 1.47 / 3.18; docs/network.md)."""
     radio = SidelinkNrMode2(density=beta, rri=1.0 / lam)
     result = highway_experiment(radio, runs=2, duration=6.0, seed=11)
     measured, model = error_rates(result), errors(radio, result["distance"])
