@@ -12,7 +12,8 @@ the carrier's N_RB (TS 38.101-1 Table 5.3.2-1); a 190-byte packet fills one sub-
     N = N_10MHz + 10 log10(n_subCH x 12 x SCS / 9 MHz)                                          (N-2)
 
 (Mode 4's -95 - 10 log10(50 / RBs) at 15 kHz: a sub-channel twice as wide for half as long carries the
-packet with half the energy). Resource selection (TS 38.214 8.1.4, TS 38.321 5.22.1.1):
+packet with half the energy), in the MCS whose transport block holds it, with that MCS's LDPC BLER curve
+(nr_link.py). Resource selection (TS 38.214 8.1.4, TS 38.321 5.22.1.1):
 
 - the selection window [n + T1, n + T2], 1 <= T1 <= T_proc,1 (Table 8.1.4-2: 3, 5, 9 slots at
   mu = 0, 1, 2), T2 at most the reservation period (the packet delay budget, here the beacon period):

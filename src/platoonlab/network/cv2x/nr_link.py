@@ -24,9 +24,9 @@ block not above K (5G-LENA's lookup), from the tables of 5G-LENA's NR error mode
 module, model/nr-eesm-t1.cc, ``BlerForSinr1``, MCS Table 1; Lagen, Wanuga, Elkotby, Goyal, Patriciello,
 Giupponi, "New Radio Physical Layer Abstraction for System-Level Simulations of 5G Networks", IEEE ICC
 2020), stored in data/nr-bler-5g-lena-t1-bg2.csv, linear in BLER between its SINR points, 1 below the
-first, the last value (0) beyond the last. 5G-LENA applies them to the effective SINR (EESM) of a fading
+first, its last value (0 or 1e-4) beyond the last. 5G-LENA applies them to the effective SINR (EESM) of a fading
 channel's resource blocks; here the SINR is the wideband one of the path loss and shadowing alone (no
-fast fading, as for LTE's curves, which include it: docs/network.md).
+fast fading; LTE's curves have the fading of 280 km/h in them: docs/network.md).
 """
 
 from __future__ import annotations
