@@ -130,16 +130,18 @@ def main() -> None:
     print("| veh/km, Hz | " + " | ".join(n.upper() for n in NAMES) + " | CBR event / model |")
     for r in rows:
         cells = [f"{r[n]['mean']:.2f} / {r[n]['max']:.2f}" for n in NAMES]
-        print(f"| {r['veh_per_km']}, {r['hz']} | " + " | ".join(cells) + f" | {r['cbr_event']:.3f} / {r['cbr_model']:.3f} |")
+        cbr = f"{r['cbr_event']:.3f} / {r['cbr_model']:.3f}"
+        print(f"| {r['veh_per_km']}, {r['hz']} | " + " | ".join(cells) + f" | {cbr} |")
     for r in rows:
         print(f"{r['veh_per_km']}, {r['hz']}: COL worst at {r['col']['worst_at_m']:g} m (signed mean "
-              f"{r['col']['signed_mean']:+.2f}, binomial se {r['col']['worst_binomial_se']:.2f}), {r['wall_s']:.0f} s wall")
+              f"{r['col']['signed_mean']:+.2f}, binomial se {r['col']['worst_binomial_se']:.2f}), "
+              f"{r['wall_s']:.0f} s wall")
     print("against the paper's own simulation, 25-475 m, mean / max [points]: event level | model")
     for r in rows:
         sim = r["against_paper_simulation"]
-        print(f"| {r['veh_per_km']}, {r['hz']} | " + " | ".join(
-            f"{sim[n]['event_mean']:.2f} / {sim[n]['event_max']:.2f} vs {sim[n]['model_mean']:.2f} / {sim[n]['model_max']:.2f}"
-            for n in ("hd", "sen", "pro", "col")) + " |")
+        cells = [f"{sim[n]['event_mean']:.2f} / {sim[n]['event_max']:.2f} vs "
+                 f"{sim[n]['model_mean']:.2f} / {sim[n]['model_max']:.2f}" for n in ("hd", "sen", "pro", "col")]
+        print(f"| {r['veh_per_km']}, {r['hz']} | " + " | ".join(cells) + " |")
     for u in reuse:
         print(f"{u['veh_per_km']}, {u['hz']}: vehicles sharing the resource 512-1000 m ahead: mean {u['mean']:.3f}, "
               f"var {u['var']:.3f}, P(>= 1) {u['p_at_least_one']:.3f} (independent: {u['independent']:.3f})")
