@@ -18,7 +18,6 @@ from collections import namedtuple
 import numpy as np
 
 from ...core.jitable import below, compiled, jitable
-from .bler import CURVES
 from .params import SidelinkMode4
 
 OK, HD, SEN, PRO, COL = 0, 1, 2, 3, 4
@@ -35,7 +34,7 @@ State = namedtuple("State", "resource counter rsrp sensed_at rssi busy observed 
 
 
 def params_of(radio: SidelinkMode4, ring: float = 0.0) -> Params:
-    x, y = CURVES[radio.mcs]
+    x, y = radio.bler_curve
     low, high = radio.reselection
     t1, t2 = radio.window
     return Params(radio.rri_slots, radio.subchannels, radio.rssi_occasions if radio.rank_by_rssi else 1,
@@ -94,12 +93,12 @@ def pathloss_at(p, d):
 
 @jitable(inline=True)
 def bler_at(p, sinr):
-    """bler.bler for one SINR [dB] (np.interp's rule: 1 below the first point, 1e-4 beyond)."""
+    """bler.bler for one SINR [dB] (np.interp's rule: 1 below the first point, the last value beyond)."""
     x, y = p.bler_x, p.bler_y
     if sinr < x[0]:
         return 1.0
     if sinr > x[x.size - 1]:
-        return 1e-4
+        return y[y.size - 1]
     for i in range(x.size - 1):
         if sinr <= x[i + 1]:
             if x[i + 1] == x[i]:
@@ -206,7 +205,7 @@ def _select(m, p, rng, t, s):
     SB-SPS, 3GPP TS 36.213 14.1.1.6 / TS 38.214 8.1.4: candidates are the resources of the slots
     t + T1 .. t + T2 (LTE: the whole next RRI); Step 2 excludes the slot s did not monitor (its own,
     where it transmitted: step 5) and the resources whose reservation, an SCI decoded in the last
-    ``reserving`` slots (LTE: max(RRI, 100 ms), step 6; NR: the sensing window), has an RSRP above
+    ``reserving`` slots (the last period, step 6's Q rule; NR: at most the sensing window), has an RSRP above
     the threshold (P_sen), raising the threshold by 3 dB while fewer than X (20 %) of the window's N
     resources remain; LTE's Step 3 picks uniformly among the 20 % of N with the lowest S-RSSI averaged
     over the 1000 ms sensing window, NR's MAC among all that remain (TS 38.321 5.22.1.1)."""
