@@ -2,7 +2,8 @@
 
 Lane k is centred at y = k W. A lane change is the minimum-jerk quintic of
 docs/manoeuvres.md eq. (1); its peak lateral speed and acceleration are eqs. (2)-(3).
-Everything is vectorized over any leading shape (runs, vehicles).
+Each formula is written once, as a scalar part the compiled manoeuvre tick inlines
+(manoeuvres/tick.py); the array functions below run the same parts over arrays.
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..core.kernels import kernel, maximum, minimum, part
 
 PEAK_SPEED = 15.0 / 8.0  # max |y'| T / |y1 - y0|, eq. (2)
 PEAK_ACCEL = 10.0 / np.sqrt(3.0)  # max |y''| T^2 / |y1 - y0|, eq. (3)
@@ -28,15 +31,41 @@ class Road:
     safe_time_gap: float = 1.0
 
 
-def quintic(s: np.ndarray) -> np.ndarray:
+@part
+def quintic_at(s):
     """The normalized profile 10 s^3 - 15 s^4 + 6 s^5 of eq. (1), s clipped to [0, 1]."""
-    s = np.clip(s, 0.0, 1.0)
+    s = minimum(maximum(s, 0.0), 1.0)
     return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
-def lateral_position(y0, y1, t0, duration: float, t) -> np.ndarray:
+@part
+def lateral_at(y0, y1, t0, duration, t):
     """y(t) of eq. (1): y0 before t0, y1 after t0 + duration [m]."""
-    return y0 + (y1 - y0) * quintic((np.asarray(t) - t0) / duration)
+    return y0 + (y1 - y0) * quintic_at((t - t0) / duration)
+
+
+@kernel
+def _lateral_each(y0, y1, t0, duration, t, out):
+    for q in range(out.size):
+        out[q] = lateral_at(y0[q], y1[q], t0[q], duration, t[q])
+
+
+def _flat(*arrays) -> list[np.ndarray]:
+    return [np.ascontiguousarray(a, dtype=float).ravel() for a in np.broadcast_arrays(*arrays)]
+
+
+def quintic(s: np.ndarray) -> np.ndarray:
+    """:func:`quintic_at` over an array: y(s) of a move from 0 to 1 over [0, 1]."""
+    return lateral_position(0.0, 1.0, 0.0, 1.0, s)
+
+
+def lateral_position(y0, y1, t0, duration: float, t) -> np.ndarray:
+    """:func:`lateral_at` over arrays (broadcast) [m]."""
+    shape = np.broadcast_shapes(np.shape(y0), np.shape(y1), np.shape(t0), np.shape(t))
+    y0, y1, t0, t = _flat(y0, y1, t0, t)
+    out = np.empty(y0.size)
+    _lateral_each(y0, y1, t0, float(duration), t, out)
+    return out.reshape(shape)
 
 
 def shortest_duration(distance: float, max_lateral_accel: float) -> float:
@@ -49,61 +78,91 @@ def lane_of(y: np.ndarray, road: Road) -> np.ndarray:
     return np.rint(np.asarray(y) / road.lane_width).astype(np.int64)
 
 
-def bumper_gaps(position: np.ndarray, length: np.ndarray) -> np.ndarray:
-    """(..., N, N) longitudinal clearance between i and j: max(r_j - L_j - r_i, r_i - L_i - r_j) [m]
-    (<= 0: their longitudinal extents overlap); the diagonal is +inf."""
-    r = position[..., :, None]
-    rj = position[..., None, :]
-    gap = np.maximum(rj - length[None, :] - r, r - length[:, None] - rj)
-    n = position.shape[-1]
-    gap[..., np.arange(n), np.arange(n)] = np.inf
-    return gap
+@part
+def overlap(y, i, j, width):
+    """The lateral extents of vehicles i and j (i != j) overlap: |y_i - y_j| < vehicle width."""
+    return abs(y[i] - y[j]) < width
 
 
-def overlapping(y: np.ndarray, road: Road) -> np.ndarray:
-    """(..., N, N) bool: lateral extents of i and j overlap (the diagonal is False)."""
-    over = np.abs(y[..., :, None] - y[..., None, :]) < road.vehicle_width
-    n = y.shape[-1]
-    over[..., np.arange(n), np.arange(n)] = False
-    return over
+@part
+def bumper_gap(position, length, i, j):
+    """Longitudinal clearance between i and j: max(r_j - L_j - r_i, r_i - L_i - r_j) [m]
+    (<= 0: their longitudinal extents overlap)."""
+    return maximum(position[j] - length[j] - position[i], position[i] - length[i] - position[j])
+
+
+@part
+def radar_at(position, speed, y, length, width, i):
+    """Vehicle i's radar: the nearest vehicle ahead whose lateral extent overlaps its own,
+    as (gap [m], its speed [m/s], its index); (inf, v_i, -1) where there is none."""
+    best, seen = np.inf, -1
+    for j in range(position.size):
+        if j != i and overlap(y, i, j, width) and position[j] > position[i]:
+            gap = position[j] - length[j] - position[i]
+            if gap < best:
+                best, seen = gap, j
+    if not np.isfinite(best):
+        return best, speed[i], -1
+    return best, speed[seen], seen
+
+
+@kernel
+def _radar_each(position, speed, y, length, width, gap, v_ahead, seen):
+    for b in range(gap.shape[0]):
+        for i in range(gap.shape[1]):
+            gap[b, i], v_ahead[b, i], seen[b, i] = radar_at(position[b], speed[b], y[b], length, width, i)
 
 
 def radar(position: np.ndarray, speed: np.ndarray, y: np.ndarray, length: np.ndarray,
-          road: Road, over: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per vehicle, the nearest vehicle ahead whose lateral extent overlaps its own:
-    (gap [m], its speed [m/s], its index); gap = inf and index -1 where there is none.
-    ``over``: :func:`overlapping` of ``y``, when the caller has it."""
-    over = overlapping(y, road) if over is None else over
-    ahead = over & (position[..., None, :] > position[..., :, None])
-    gap = np.where(ahead, position[..., None, :] - length[None, :] - position[..., :, None], np.inf)
-    nearest = np.argmin(gap, axis=-1)
-    best = np.take_along_axis(gap, nearest[..., None], axis=-1)[..., 0]
-    found = np.isfinite(best)
-    v_ahead = np.where(found, np.take_along_axis(speed, nearest, axis=-1), speed)
-    return best, v_ahead, np.where(found, nearest, -1)
+          road: Road) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`radar_at` for every (run, vehicle) of (B, N) arrays: gap, speed ahead, index."""
+    shape = np.shape(position)
+    gap, v_ahead, seen = np.empty(shape), np.empty(shape), np.empty(shape, np.int64)
+    _radar_each(*(np.ascontiguousarray(a, dtype=float) for a in (position, speed, y, length)),
+                float(road.vehicle_width), gap, v_ahead, seen)
+    return gap, v_ahead, seen
+
+
+@part
+def lane_safe(ego, target, position, speed, y, length, lane_width, width, s0, h, duration, coop):
+    """Eq. (4) of docs/manoeuvres.md for vehicle ``ego`` moving into lane ``target``.
+
+    Every vehicle j != ego whose lateral extent overlaps the target lane's centre band is
+    checked: ahead, gap >= s0 + h v_ego and no closing below s0 within T at constant
+    speeds; behind, gap >= s0 + h v_j and the same; h = 0 for the j with coop[j] (the
+    ego's own platoon, whose CACC keeps the gap)."""
+    r_i, v_i = position[ego], speed[ego]
+    centre = target * lane_width
+    for j in range(position.size):
+        if j == ego or not abs(y[j] - centre) < width:
+            continue
+        h_j = 0.0 if coop[j] else h
+        if position[j] > r_i:
+            gap = position[j] - length[j] - r_i
+            ok = gap >= s0 + h_j * v_i and gap + (speed[j] - v_i) * duration >= s0
+        else:
+            gap = r_i - length[ego] - position[j]
+            ok = gap >= s0 + h_j * speed[j] and gap + (v_i - speed[j]) * duration >= s0
+        if not ok:
+            return False
+    return True
+
+
+@kernel
+def _safe_each(ego, target, position, speed, y, length, lane_width, width, s0, h, duration, coop, out):
+    for b in range(ego.size):
+        out[b] = lane_safe(ego[b], target[b], position[b], speed[b], y[b], length, lane_width, width, s0, h, duration,
+                           coop[b])
 
 
 def target_lane_safe(ego: np.ndarray, target: np.ndarray, position: np.ndarray, speed: np.ndarray,
                      y: np.ndarray, length: np.ndarray, road: Road, coop_with: np.ndarray | None = None) -> np.ndarray:
-    """Eq. (4) of docs/manoeuvres.md, for the (B,) ego vehicles moving into the (B,) target lanes.
-
-    Every vehicle j != ego whose lateral extent overlaps the target lane's centre band is
-    checked: ahead, gap >= s0 + h_lc v_ego and no closing below s0 within T at constant
-    speeds; behind, gap >= s0 + h_lc v_j and the same. ``coop_with`` (B, N) bool: the
-    vehicles j checked with h_lc = 0 (the ego's own platoon, whose CACC keeps the gap).
-    Returns (B,) bool.
-    """
-    runs = np.arange(position.shape[0])
-    r_i, v_i = position[runs, ego], speed[runs, ego]
-    in_target = np.abs(y - (target * road.lane_width)[:, None]) < road.vehicle_width
-    in_target[runs, ego] = False
-    ahead = position > r_i[:, None]
-    gap_ahead = position - length[None, :] - r_i[:, None]
-    gap_behind = r_i[:, None] - length[ego][:, None] - position
-    s0, h, T = road.safe_standstill, road.safe_time_gap, road.change_duration
-    if coop_with is not None:
-        h = np.where(coop_with, 0.0, h)
-    ok_ahead = (gap_ahead >= s0 + h * v_i[:, None]) & (gap_ahead + (speed - v_i[:, None]) * T >= s0)
-    ok_behind = (gap_behind >= s0 + h * speed) & (gap_behind + (v_i[:, None] - speed) * T >= s0)
-    ok = np.where(ahead, ok_ahead, ok_behind)
-    return np.all(ok | ~in_target, axis=1)
+    """:func:`lane_safe` for the (B,) ego vehicles moving into the (B,) target lanes, runs
+    first; ``coop_with`` (B, N) bool: the vehicles checked with h_lc = 0. Returns (B,) bool."""
+    coop = np.zeros(np.shape(position), bool) if coop_with is None else np.ascontiguousarray(coop_with, bool)
+    out = np.empty(np.size(ego), bool)
+    _safe_each(np.asarray(ego, np.int64), np.asarray(target, np.int64),
+               *(np.ascontiguousarray(a, dtype=float) for a in (position, speed, y, length)), float(road.lane_width),
+               float(road.vehicle_width), float(road.safe_standstill), float(road.safe_time_gap),
+               float(road.change_duration), coop, out)
+    return out

@@ -1,33 +1,35 @@
-"""The manoeuvre loop: the closed-loop tick of engine/numpy_loop.py on a road with lanes,
-with membership that changes during the run (docs/manoeuvres.md), vectorized over runs.
+"""The manoeuvre loop: the closed-loop tick on a road with lanes, with membership that
+changes during the run (docs/manoeuvres.md), for every run at once.
 
-Per step k: messages of step k into the ring -> beacons (BeaconNetwork over the full
-graph) -> messages delivered, formation versions adopted -> supervisor -> lane changes ->
-laws selected per vehicle -> leader command, saturation -> collisions -> record ->
-integrator. The fixed-platoon engines are untouched by this module.
+Per step k: messages of step k into the ring -> beacons over the full graph -> messages
+delivered, formation versions adopted -> supervisor -> lane changes -> laws selected per
+vehicle -> leader command, saturation -> collisions -> record -> integrator. Everything
+but the supervisor (protocol.py, numpy over the runs) is the compiled tick of tick.py,
+which runs the steps in between, block by block of the channel's decisions (drawn as the
+fixed platoon's compiled engine draws them: engine/compiled/plan.BeaconPlan).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.history import CTL, POS, SPD, StateHistory
-from ..attacks.schedule import Schedule
+from ..core.arrays import link_ends, owned
+from ..core.history import POS, SPD
 from ..core.rng import RunKey
-from ..network.beacons import BeaconConfig, BeaconNetwork
+from ..network.beacons import BeaconConfig
 from ..network.channel import LinkChannelParams
 from ..network.topology import Links
 from ..vehicles.dynamics import ZeroOrderHold
 from . import laws
 from . import messages as msg
-from .lanes import bumper_gaps, lane_of, lateral_position, overlapping, radar, target_lane_safe
+from . import tick
+from .lanes import lane_of
 from .membership import FormationTable, members
-from .protocol import J_APPROACH, J_IN_POSITION, X_LEFT, Supervisor
+from .protocol import CARRIES, J_APPROACH, J_IN_POSITION, X_LEFT, Supervisor
 from .setup import Setup
-
-NO_CHANGE, WAITING, MOVING, FINISHED = range(4)  # a vehicle's lane change
+from .tick import FINISHED, MOVING, NO_CHANGE, WAITING
 FORGED_TYPE = {"fake-join-request": msg.REQUEST, "fake-gap-ready": msg.GAP_READY, "replayed-accept": msg.ACCEPT}
 
 
@@ -81,7 +83,7 @@ class _Run:
         self.old_lead = self.lead.copy()
         self.new_leader = np.zeros((n_runs, n), bool)
         self.y = np.broadcast_to(setup.lane * road.lane_width, (n_runs, n)).astype(float)
-        self.target_lane = np.broadcast_to(setup.lane, (n_runs, n)).copy()
+        self.target_lane = np.broadcast_to(setup.lane, (n_runs, n)).astype(np.int64)
         self.change = np.zeros((n_runs, n), np.int64)
         self.change_y0 = self.y.copy()
         self.change_t0 = np.zeros((n_runs, n))
@@ -96,6 +98,7 @@ class _Run:
         # vehicle opening the gap follows its joiner meanwhile (-1: none).
         self.middle = {m.vehicle: m.behind for m in setup.manoeuvres if m.kind == "join-middle"}
         self.middle_joiner = np.isin(np.arange(n), list(self.middle))[None, :]
+        self.coop = np.zeros((n_runs, n), bool)  # the lane check's scratch (tick.lanes)
         self.opening_joiner = np.full((n_runs, n), -1, np.int64)
         # PLEXE joindemo's temporary platoon: the vehicles behind the opener take it as their
         # leader while it opens the gap (their CACC would hold the leader's speed otherwise).
@@ -140,14 +143,14 @@ class _Run:
         by its speed over the age): how far i believes j to be [m]."""
         e = np.maximum(self.link, 0)
         f, age = self.view.sender, self.view.age
-        there = f[POS][:, e] + f[SPD][:, e] * age[:, e]
+        there = f[:, e, POS] + f[:, e, SPD] * age[:, e]
         return np.abs(there - self.r[:, :, None])
 
     def beacon_gap(self, b: int, i: int, front: int, back: int) -> float:
         """The gap between ``front`` and ``back`` as vehicle i's beacons of the two put it [m]."""
         def at(j):
             e = self.link[i, j]
-            return self.view.sender[POS, b, e] + self.view.sender[SPD, b, e] * self.view.age[b, e]
+            return self.view.sender[b, e, POS] + self.view.sender[b, e, SPD] * self.view.age[b, e]
         return float(at(front) - self.setup.length[front] - at(back))
 
     def follower_of_known(self, b: int, vehicle: int) -> int:
@@ -236,182 +239,90 @@ class _Run:
             self.change[stays] = NO_CHANGE
             self.target_lane[stays] = lane_of(self.y[stays], self.setup.road)
 
-    # The loop's own steps.
-    def adopt(self, heard: np.ndarray, k: int, state: np.ndarray) -> None:
-        """Formation versions heard this step: a vehicle adopts the highest (its own row)."""
-        self.speed = state[..., SPD]
-        self.r = state[..., POS]
-        newer = heard > self.version
-        self.new_leader[:] = False
-        if not newer.any():
-            return
-        self.old_lead = self.lead.copy()
-        np.maximum(self.version, heard, out=self.version)
-        self.pred, self.lead = self.formations.rows(self.version)
-        self.new_leader = newer & (self.lead == self.vehicle) & (self.old_lead != self.vehicle)
-        if self.new_leader.any():  # the split-off leader's time gap ramps from the one it has now
-            self.lead_since[self.new_leader] = k * self.setup.dt
-            v = np.maximum(state[..., SPD], 0.1)
-            h0 = (self.gap - 2.0) / v
-            self.lead_h0[self.new_leader] = np.clip(h0, 0.0, self.setup.laws.split_headway)[self.new_leader]
-
-    def lanes(self, k: int, state: np.ndarray) -> None:
-        """Start the lane changes whose target lane is safe (eq. 4); move the others along eq. (1)."""
-        road, t = self.setup.road, k * self.setup.dt
-        waiting = self.change == WAITING
-        for i in np.flatnonzero(waiting.any(axis=0)):
-            runs = np.flatnonzero(waiting[:, i])
-            ego = np.full(runs.size, i)
-            ok = np.empty(runs.size, bool)
-            # A joiner into a gap its platoon opened for it: no time gap to the cooperating vehicles.
-            whole = self.platoon_change[runs, i]
-            for coop, check_road in ((False, road), (True, replace(road, safe_time_gap=0.0))):
-                part = (self.cooperative[runs, i] == coop) & ~whole
-                if part.any():
-                    r = runs[part]
-                    ok[part] = target_lane_safe(ego[part], self.target_lane[r, i], state[r, :, POS],
-                                                state[r, :, SPD], self.y[r], self.setup.length, check_road)
-            if whole.any():
-                r = runs[whole]
-                own = self.lead[r] == self.lead[r, i][:, None]
-                ok[whole] = target_lane_safe(ego[whole], self.target_lane[r, i], state[r, :, POS], state[r, :, SPD],
-                                             self.y[r], self.setup.length, road, coop_with=own)
-            go = runs[ok]
-            self.change[go, i] = MOVING
-            self.change_t0[go, i] = t
-            self.change_y0[go, i] = self.y[go, i]
-        moving = self.change == MOVING
-        if moving.any():
-            y1 = self.target_lane * road.lane_width
-            self.y = np.where(moving, lateral_position(self.change_y0, y1, self.change_t0, road.change_duration, t),
-                              self.y)
-            self.change[moving & (t >= self.change_t0 + road.change_duration)] = FINISHED
-
-    def command(self, k: int, state: np.ndarray, view, phase: np.ndarray, alpha) -> np.ndarray:
-        s, p = self.setup, self.setup.laws
-        n_runs = state.shape[0]
-        runs = np.arange(n_runs)[:, None]
-        ages = view.age  # (B, E), computed once
-        r, v = state[..., POS], state[..., SPD]
-        self.speed = v
-        self.over = overlapping(self.y, s.road)  # lateral overlap, also for the collision check
-        gap_r, v_ahead, seen = radar(r, v, self.y, s.length, s.road, self.over)
-        self.gap = gap_r
-
-        def received(of):
-            """(F, B, N) beacon fields of vehicle of[b, i] as i knows them, and their age (B, N)."""
-            e = self.link[self.vehicle, np.maximum(of, 0)]
-            e = np.maximum(e, 0)
-            return view.sender[:, runs, e], ages[runs, e]
-
-        def beacon_distance(of, fields, age):
-            """Bumper distance to vehicle of[b, i] from its beacon, moved on by its speed over the age [m]."""
-            return fields[POS] + fields[SPD] * age - s.length[np.maximum(of, 0)] - r
-
-        front, front_age = received(self.pred)
-        leader, _ = received(np.where(self.leader_override >= 0, self.leader_override, self.lead))
-        # The radar's gap where it sees the predecessor; else (it is in another lane, or
-        # someone is between) the distance from the predecessor's beacon.
-        member_gap = np.where(seen == self.pred, gap_r, beacon_distance(self.pred, front, front_age))
-        self.pred_gap = np.where(self.pred >= 0, member_gap, np.inf)
-        u_member = laws.cacc(alpha, p.spacing, member_gap, v, front, leader)
-        opening = self.opening_joiner >= 0
-        if opening.any():  # PLEXE joindemo: the opener follows the joiner at JOIN_DISTANCE (faked CACC)
-            joiner, joiner_age = received(self.opening_joiner)
-            d = beacon_distance(self.opening_joiner, joiner, joiner_age)
-            u_member = np.where(opening, laws.cacc(alpha, p.join_distance, d, v, joiner, leader), u_member)
-
-        target, age = received(self.approach_front)
-        self.distance = np.where(self.approach_front >= 0, beacon_distance(self.approach_front, target, age), np.inf)
-        approaching = (phase == J_APPROACH) | (phase == J_IN_POSITION)
-        u_join = np.inf
-        if approaching.any():
-            head, _ = received(self.approach_leader)
-            spacing = np.where(self.middle_joiner, p.join_distance, p.approach_spacing)
-            u_join = np.minimum(laws.cacc(alpha, spacing, self.distance, v, target, head),
-                                laws.cruise(p, v, head[SPD] + p.approach_extra_speed))
-
-        t = k * s.dt
-        ramp = np.clip((t - self.lead_since) / p.split_ramp, 0.0, 1.0)
-        headway = np.where(self.vehicle == 0, p.acc_headway, self.lead_h0 + (p.split_headway - self.lead_h0) * ramp)
-        u_leader = laws.acc(p, gap_r, v, v_ahead, self.cruise, np.maximum(headway, 0.05))
-        u_outside = laws.acc(p, gap_r, v, v_ahead, self.cruise, p.acc_headway)
-
-        is_member = (self.pred >= 0) & (phase != X_LEFT)
-        u = np.where(is_member, u_member, u_outside)
-        u = np.where(self.is_leader(), u_leader, u)
-        u = np.where(approaching & ~is_member, u_join, u)
-        return u
-
 
 def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
     """Every replica in ``keys`` at once: the manoeuvres of ``setup`` over the lossy beacon channel."""
+    from ..engine.compiled.network import Beacons, Payload, View
+    from ..engine.compiled.plan import BeaconPlan, block_length
+
     setup.validate()
     n, n_runs, dt, K = setup.n, len(keys), setup.dt, setup.n_steps
     links, table = full_graph(n)
-    config = beacon_config(setup, links.size)
+    E = links.size
+    config = beacon_config(setup, E)
+    plan = BeaconPlan(config, links, keys, dt)
+    depth = plan.max_delay + 1
     state0 = np.zeros((n_runs, n, 4))
     state0[..., POS], state0[..., SPD] = setup.position, setup.speed
-    network = BeaconNetwork(config, links, keys, dt, state0, K)
-    history = StateHistory(network.history_depth, state0)
-    ring = msg.MessageRing(network.history_depth, n_runs, n)
-    integrator = ZeroOrderHold(setup.lag, dt, setup.u_min, setup.u_max)
+    history = owned(np.repeat(state0[:, None], depth, axis=1))  # (B, depth, N, 4), step k in slot k % depth
+    view = View(owned(state0[:, links.sender]), owned(state0[:, links.receiver]), np.zeros((n_runs, E)),
+                np.zeros((n_runs, 2 * E), np.uint64), np.zeros((n_runs, 1), np.int64))
+    pending = np.full((n_runs, E, depth), -1, np.int64)
+    queue, queue_count = np.zeros((n_runs, depth, E), np.uint64), np.zeros((n_runs, depth), np.int64)
+    fresh = np.zeros((n_runs, E), np.int64)
+    radio = (np.zeros((n_runs, E), np.int64), np.zeros((n_runs, E), np.int64), np.zeros((n_runs, E)))
+    no_attack = Payload(np.zeros(0, np.int64), np.zeros((0, E), np.bool_), np.zeros((0, 4)), np.zeros(0, np.int64),
+                        np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, np.int64),
+                        np.zeros((n_runs, 0, 0)), np.zeros((n_runs, 0), np.int64))
+
     run = _Run(setup, n_runs)
     run.link = table
     sup = Supervisor(n_runs, n, setup.manoeuvres, dt, setup.timeouts, setup.defenses, setup.max_members)
-    forged = [(Schedule(a.start, a.stop), a, FORGED_TYPE[a.kind]) for a in setup.attacks]
-    alpha = laws.cacc_gains(setup.laws)
-    leader_u = setup.leader_accel + setup.leader_gain * setup.leader_speed
+    forged = setup.attacks
+    messages = tick.Messages(
+        msg.empty_ring(depth, n_runs, n), owned(CARRIES, np.int64), owned(config.phase_steps, np.int64),
+        int(config.period_steps), owned([a.sender for a in forged], np.int64), owned([a.to for a in forged], np.int64),
+        owned([FORGED_TYPE[a.kind] for a in forged], np.int64), owned([a.nonce for a in forged], np.int64),
+        owned([(a.start, a.stop, 0.0, 0.0) for a in forged]).reshape(-1, 4), np.zeros((n_runs, n, n), np.int64),
+        np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n), np.int64), sup.sent)
+    machines = tick.Machines(sup.phase, sup.peer, sup.nonce, sup.start)
+    f = run.formations
+    formations = tick.Formations(f.pred, f.lead, run.version, run.pred, run.lead, run.old_lead, run.new_leader,
+                                 run.lead_since, run.lead_h0)
+    lane_changes = tick.Lanes(run.y, run.target_lane, run.change, run.change_y0, run.change_t0, run.cooperative,
+                              run.platoon_change, run.coop)
+    drive = tick.Drive(table, owned(setup.length), run.cruise, run.approach_front, run.approach_leader,
+                       run.opening_joiner, run.leader_override, owned(run.middle_joiner[0], np.bool_), run.gap,
+                       run.distance, run.pred_gap)
+    p, road = setup.laws, setup.road
+    params = tick.Params(laws.cacc_gains(p), float(p.spacing), float(p.join_distance), float(p.approach_spacing),
+                         float(p.approach_extra_speed), float(p.acc_headway), float(p.split_headway),
+                         float(p.split_ramp), float(p.acc_lambda), float(p.cc_kp), float(p.cc_decel),
+                         float(p.cc_accel), float(road.lane_width), float(road.vehicle_width),
+                         float(road.change_duration), float(road.safe_standstill), float(road.safe_time_gap),
+                         J_APPROACH, J_IN_POSITION, X_LEFT)
+    plant, zoh, _ = ZeroOrderHold(setup.lag, dt, setup.u_min, setup.u_max).kernel_arrays()
+    leader_u = owned(setup.leader_accel + setup.leader_gain * setup.leader_speed)
 
     every = setup.record_every
     rows = K // every + 1
-    rec = {name: np.empty((rows, n_runs, n) + extra, dtype)
-           for name, extra, dtype in (("states", (4,), float), ("y", (), float), ("phase", (), np.int64),
-                                      ("pred", (), np.int64), ("lead", (), np.int64))}
-    min_gap = np.full(n_runs, np.inf)
-    collisions = np.zeros(n_runs, np.int64)
-    in_contact = np.zeros((n_runs, n, n), bool)
-    upper = np.triu(np.ones((n, n), bool), 1)
-    previous_gen = np.zeros((n_runs, links.size), np.int64)
-    period, phase_steps = config.period_steps, config.phase_steps
+    outcome = tick.Outcome(np.full(n_runs, np.inf), np.zeros(n_runs, np.int64), np.zeros((n_runs, n, n), bool), every,
+                           np.empty((rows, n_runs, n, 4)), np.empty((rows, n_runs, n)),
+                           np.empty((rows, n_runs, n), np.int64), np.empty((rows, n_runs, n), np.int64),
+                           np.empty((rows, n_runs, n), np.int64))
+    u = np.zeros((n_runs, n))
+    block = block_length(n_runs, plan.period, E * 4 / plan.period, K)
+    ends = link_ends(links)
 
-    state = history.slot(0)
-    for k in range(K + 1):
-        kind, to, nonce = sup.outgoing()
-        for schedule, a, carried_type in forged:  # the attacks' messages replace the sender's own
-            if schedule.active(k * dt):
-                kind[:, a.sender], to[:, a.sender], nonce[:, a.sender] = carried_type, a.to, a.nonce
-        ring.write(k, kind, to, run.version, nonce)
-        sup.count_sent((k - phase_steps) % period == 0)
-        view = network.step(k, history)
-        arrived, carried = ring.delivered(view.gen_step, previous_gen, links.sender)
-        previous_gen = np.array(view.gen_step, np.int64)
-        box, nonce_box, heard = msg.inbox(arrived, carried, links.receiver, links.sender, n)
-        run.adopt(heard, k, state)
-        run.view = view
-        sup.step(k, box, run, nonce_box)
-        run.lanes(k, state)
-        u = run.command(k, state, view, sup.phase, alpha)
-        u[:, 0] = leader_u[k] - setup.leader_gain * state[:, 0, SPD]
-        u = integrator.command(state, u)
-
-        gaps = bumper_gaps(state[..., POS], setup.length)
-        over = run.over
-        np.minimum(min_gap, np.where(over, gaps, np.inf).min(axis=(1, 2)), out=min_gap)
-        contact = over & (gaps <= 0.0) & upper
-        collisions += (contact & ~in_contact).sum(axis=(1, 2))
-        in_contact = contact
-        if k % every == 0:
-            row = k // every
-            rec["states"][row] = state
-            rec["states"][row, ..., CTL] = u
-            rec["y"][row], rec["phase"][row] = run.y, sup.phase
-            rec["pred"][row], rec["lead"][row] = run.pred, run.lead
-        if k < K:
-            following = history.slot(k + 1)
-            following[..., :3] = integrator.advance(state, u, u, None)
-            following[..., CTL] = u
-            state = following
-    return ManoeuvreResult(time=np.arange(rows) * every * dt, min_gap=min_gap, collisions=collisions,
-                           done=sup.done, aborted=sup.aborted, sent=sup.sent, setup=setup, rejected=sup.rejected,
-                           first_rejected=sup.first_rejected, **rec)
+    k, k0, k1, drive_first = 0, 0, 0, False
+    while True:
+        if k == k1:  # the channel's decisions of the next block
+            k0, k1 = k, min(k + block, K + 1)
+            decisions, uniforms = plan.decisions(k0, k1)
+            beacons = Beacons(plan.phase_start, plan.phase_links, *plan.sending(k0, k1), decisions, pending, queue,
+                              queue_count, fresh, uniforms, plan.pdr, plan.pdr_inv_step, *radio)
+        k, why = tick.advance(k, k0, k1, K, drive_first, dt, history, ends, view, beacons, no_attack,
+                              messages, machines, formations, lane_changes, drive, params, leader_u,
+                              float(setup.leader_gain), plant, zoh, u, outcome)
+        if why == tick.FINISHED_RUN:
+            break
+        drive_first = why == tick.NEED_SUPERVISOR
+        if drive_first:
+            state = history[:, k % depth]
+            run.view, run.r, run.speed = view, state[..., POS], state[..., SPD]
+            sup.step(k, messages.box, run, messages.nonce_box)
+            k += 1
+    return ManoeuvreResult(time=np.arange(rows) * every * dt, states=outcome.states, y=outcome.y, phase=outcome.phase,
+                           pred=outcome.pred, lead=outcome.lead, min_gap=outcome.min_gap,
+                           collisions=outcome.collisions, done=sup.done, aborted=sup.aborted, sent=sup.sent,
+                           setup=setup, rejected=sup.rejected, first_rejected=sup.first_rejected)

@@ -4,11 +4,17 @@ Each vehicle's beacon of step g carries the message it had at g: (type, addresse
 formation version it knows, a nonce: a request's own, echoed by the answer to it, so a
 replayed answer to an earlier request is told apart). The ring keeps those per step like the state history, so
 a beacon delivered late carries the message of its generation step, not the newest.
+
+The ring of one run is (depth, N, 4), slot g % depth holding step g's messages (as the
+state history holds step g's states); the compiled tick (manoeuvres/tick.py) writes it
+and reads it with the parts below.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from ..core.kernels import kernel, part
 
 (NONE, REQUEST, ACCEPT, IN_POSITION, COMMIT, DONE, ABORT, LEAVE, LEFT, SPLIT, OPEN_GAP, GAP_READY, LANE_CHANGE,
  REJECT) = range(14)
@@ -17,43 +23,42 @@ NAMES = ("none", "request", "accept", "in-position", "commit", "done", "abort", 
 TYPE, TO, VERSION, NONCE = range(4)
 
 
-class MessageRing:
-    """(depth, B, N, 4) messages of the last ``depth`` steps, written before each step's beacons."""
-
-    def __init__(self, depth: int, n_runs: int, n: int):
-        self.depth = depth
-        self.buffer = np.zeros((depth, n_runs, n, 4), np.int64)
-        self.buffer[..., TO] = -1
-
-    def write(self, k: int, kind: np.ndarray, to: np.ndarray, version: np.ndarray, nonce=0) -> None:
-        slot = self.buffer[k % self.depth]
-        slot[..., TYPE], slot[..., TO], slot[..., VERSION], slot[..., NONCE] = kind, to, version, nonce
-
-    def delivered(self, gen_step: np.ndarray, previous: np.ndarray, sender: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Messages of the beacons delivered this step: (B, E) bool 'a new beacon arrived on
-        link e' and (B, E, 4) the message it carries (meaningless where nothing arrived)."""
-        arrived = gen_step != previous
-        runs = np.arange(gen_step.shape[0])[:, None]
-        return arrived, self.buffer[gen_step % self.depth, runs, sender[None, :]]
+@part
+def write(ring, slot, i, kind, to, version, nonce):
+    """Vehicle i's message of the step held in ``slot``."""
+    m = ring[slot, i]
+    m[TYPE], m[TO], m[VERSION], m[NONCE] = kind, to, version, nonce
 
 
-def inbox(arrived: np.ndarray, message: np.ndarray, receiver: np.ndarray, sender: np.ndarray,
-          n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(B, N, N) type of the message delivered this step from j to i and addressed to i
-    (NONE where none), (B, N, N) its nonce, and (B, N) the highest formation version each
-    receiver heard (-1: none)."""
-    n_runs = arrived.shape[0]
-    box = np.zeros((n_runs, n, n), np.int64)
-    nonce = np.zeros((n_runs, n, n), np.int64)
-    to_me = arrived & (message[..., TO] == receiver[None, :])
-    runs, edges = np.nonzero(to_me)
-    box[runs, receiver[edges], sender[edges]] = message[runs, edges, TYPE]
-    nonce[runs, receiver[edges], sender[edges]] = message[runs, edges, NONCE]
-    version = np.where(arrived, message[..., VERSION], -1)
-    if receiver.size == n * (n - 1) and np.array_equal(receiver, np.repeat(np.arange(n), n - 1)):
-        heard = version.reshape(n_runs, n, n - 1).max(axis=2)  # the full graph, receiver-major (loop.full_graph)
-    else:
-        heard = np.full((n_runs, n), -1, np.int64)
-        np.maximum.at(heard, (np.repeat(np.arange(n_runs), receiver.size), np.tile(receiver, n_runs)),
-                      version.ravel())
-    return box, nonce, heard
+@part
+def receive(ring, slot, sender, receiver, box, nonce_box, heard):
+    """A beacon of ``sender`` generated at the step in ``slot`` reaches ``receiver``: the
+    message it carries lands in box[receiver, sender] (its type) and nonce_box if it is
+    addressed to the receiver, and the formation version it names raises heard[receiver]
+    (-1: none heard). Returns whether a message (not NONE) landed."""
+    m = ring[slot, sender]
+    if m[VERSION] > heard[receiver]:
+        heard[receiver] = m[VERSION]
+    if m[TO] != receiver:
+        return False
+    box[receiver, sender] = m[TYPE]
+    nonce_box[receiver, sender] = m[NONCE]
+    return m[TYPE] != NONE
+
+
+@kernel
+def inbox(ring, gen_step, sender, receiver, arrived, box, nonce_box, heard):
+    """One run's messages delivered this step: for each link e with ``arrived[e]``, the
+    beacon of generation step gen_step[e] (box, nonce_box (N, N) zeroed, heard (N,) -1 by
+    the caller)."""
+    depth = ring.shape[0]
+    for e in range(sender.size):
+        if arrived[e]:
+            receive(ring, gen_step[e] % depth, sender[e], receiver[e], box, nonce_box, heard)
+
+
+def empty_ring(depth: int, n_runs: int, n: int) -> np.ndarray:
+    """(B, depth, N, 4) rings, no message (addressed to nobody, -1)."""
+    ring = np.zeros((n_runs, depth, n, 4), np.int64)
+    ring[..., TO] = -1
+    return ring

@@ -56,11 +56,6 @@ class Supervisor:
         self.rejected = np.zeros(n_runs, np.int64)  # manoeuvre messages the checks refused
         self.first_rejected = np.full(n_runs, -1, np.int64)  # the step of the first [step]
 
-    def outgoing(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(B, N) type, addressee and nonce of the message each vehicle's beacon carries now."""
-        kind = CARRIES[self.phase]
-        return kind, np.where(kind == msg.NONE, -1, self.peer), self.nonce.copy()
-
     def _reject(self, where: np.ndarray) -> None:
         """Messages refused by a check (``where``: any shape with the runs first)."""
         count = where.reshape(where.shape[0], -1).sum(axis=1)
@@ -74,10 +69,6 @@ class Supervisor:
         pred, lead = ctx.formations.of(b)
         theirs = fm.members(pred, lead, int(requester)) if lead[requester] == requester else [requester]
         return len(fm.members(pred, lead, int(leader))) + len(theirs)
-
-    def count_sent(self, sending: np.ndarray) -> None:
-        """``sending`` (N,) bool: the vehicles that beacon this step."""
-        self.sent += (CARRIES[self.phase] != msg.NONE) & sending[None, :]
 
     def _go(self, where, phase, deadline_steps, k, peer=None):
         self.phase[where] = phase

@@ -1,0 +1,330 @@
+"""The compiled tick of the manoeuvre loop (docs/manoeuvres.md, "The compiled tick").
+
+Per step k of run b, in the order of the numpy loop it replaced: the messages of step k
+into the ring (forged ones in place of their sender's) -> the beacons of the full graph
+(engine/compiled/network.beacon_view, the fixed platoon's own part) -> the messages they
+carry, formation versions adopted -> [the supervisor, protocol.py, in Python] -> lane
+changes -> radar and laws -> leader command, saturation -> collisions -> record ->
+integrator into the history slot of step k+1.
+
+:func:`advance` runs these steps over all runs until the supervisor has something to
+do (a manoeuvre starts, a message is delivered, a machine is not idle, a vehicle became
+a leader: where none holds, Supervisor.step changes nothing), or until the end of the
+block of channel decisions. Each formula is a part written once: the laws in
+control/plexe_kernels.py, the road's in lanes.py, the messages' in messages.py, the
+integrator in vehicles/plant_kernels.py.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from ..control.plexe_kernels import acc_value, cacc_value, cruise_value
+from ..core.history import CTL, POS, SPD
+from ..core.jit import kernel, maximum, minimum, part
+from ..engine.compiled.network import attack_active, beacon_view, beacons_of_run, payload_of_run, view_of_run
+from ..vehicles.plant_kernels import clip, zoh_advance
+from . import messages as msg
+from .lanes import bumper_gap, lane_safe, lateral_at, overlap, radar_at
+
+NO_CHANGE, WAITING, MOVING, FINISHED = range(4)  # a vehicle's lane change
+NEED_SUPERVISOR, NEED_BLOCK, FINISHED_RUN = range(3)  # why advance returned
+
+# Constants of the laws and the road (setup.Laws, lanes.Road), alpha: Rajamani eq. 7.39's gains.
+Params = namedtuple("Params", "alpha spacing join_distance approach_spacing approach_extra acc_headway split_headway "
+                              "split_ramp acc_lambda cc_kp cc_decel cc_accel lane_width vehicle_width change_duration "
+                              "safe_standstill safe_time_gap j_approach j_in_position x_left")
+# The messages: ring (B, D, N, 4); carries (phases,) what each phase's beacons carry; the
+# beacon instants (k - phase_steps[i]) % period == 0; forged messages per attack (A,);
+# box, nonce_box (B, N, N) and heard (B, N): what step k delivered; sent (B, N).
+Messages = namedtuple("Messages", "ring carries phase_steps period f_sender f_to f_kind f_nonce f_window box nonce_box "
+                                  "heard sent")
+# The supervisor's state the tick reads: phase, peer, nonce (B, N); start (Q,) [step].
+Machines = namedtuple("Machines", "phase peer nonce start")
+# Formations (membership.FormationTable: table_pred, table_lead (B, V, N)), each vehicle's
+# version and its rows pred, lead (B, N); old_lead, new_leader, lead_since, lead_h0 (B, N).
+Formations = namedtuple("Formations", "table_pred table_lead version pred lead old_lead new_leader lead_since lead_h0")
+# Lane changes (B, N): lateral position y, target lane, change (NO_CHANGE ... FINISHED), its
+# start y0 and t0, cooperative (h_lc = 0), platoon_change (h_lc = 0 to its own platoon);
+# coop (B, N) scratch: the vehicles checked with h_lc = 0.
+Lanes = namedtuple("Lanes", "y target change y0 t0 cooperative platoon_change coop")
+# What the laws read (B, N) besides the beacons: link[i, j] (N, N), length (N,), middle_joiner
+# (N,); what command leaves for the supervisor: gap (radar), distance, pred_gap.
+Drive = namedtuple("Drive", "link length cruise approach_front approach_leader opening_joiner leader_override "
+                            "middle_joiner gap distance pred_gap")
+# Collisions: min_gap (B,), collisions (B,), in_contact (B, N, N); recording every `every`
+# steps: states (R, B, N, 4), y, phase, pred, lead (R, B, N).
+Outcome = namedtuple("Outcome", "min_gap collisions in_contact every states y phase pred lead")
+
+
+@part
+def outgoing(m, machines, form, k, dt, slot, i):
+    """Vehicle i's message of step k into the ring (an active attack's in place of its own),
+    and the count of beacons sent carrying one (its own, as the protocol sends it)."""
+    kind = m.carries[machines.phase[i]]
+    to = -1 if kind == msg.NONE else machines.peer[i]
+    nonce = machines.nonce[i]
+    if kind != msg.NONE and (k - m.phase_steps[i]) % m.period == 0:
+        m.sent[i] += 1
+    for a in range(m.f_sender.size):
+        if m.f_sender[a] == i and attack_active(k * dt, m.f_window, a):
+            kind, to, nonce = m.f_kind[a], m.f_to[a], m.f_nonce[a]
+    msg.write(m.ring, slot, i, kind, to, form.version[i], nonce)
+
+
+@part
+def adopt(form, heard, state, gap, split_headway, t):
+    """Formation versions heard this step: a vehicle adopts the highest (its own row); one
+    that now leads a platoon it did not lead ramps its time gap from the one it has.
+    Returns whether a vehicle became a leader."""
+    became = False
+    for i in range(heard.size):
+        form.new_leader[i] = False
+    newer = False
+    for i in range(heard.size):
+        newer = newer or heard[i] > form.version[i]
+    if not newer:
+        return False
+    for i in range(heard.size):
+        form.old_lead[i] = form.lead[i]
+        if heard[i] > form.version[i]:
+            v = heard[i]
+            form.version[i] = v
+            form.pred[i], form.lead[i] = form.table_pred[v, i], form.table_lead[v, i]
+            if form.lead[i] == i and form.old_lead[i] != i:
+                became = True
+                form.new_leader[i] = True
+                form.lead_since[i] = t
+                h0 = (gap[i] - 2.0) / maximum(state[i, SPD], 0.1)
+                form.lead_h0[i] = minimum(maximum(h0, 0.0), split_headway)
+    return became
+
+
+@part
+def exchange(m, machines, form, payload, beacons, view, ends, hist, k, k0, slot, dt, split_headway, gap):
+    """Step k's messages sent, beacons delivered, versions adopted (one run); whether the
+    supervisor has something to do in this run."""
+    n = form.version.size
+    for i in range(n):
+        outgoing(m, machines, form, k, dt, slot, i)
+    beacon_view(beacons, payload, ends, hist, k, k0, slot, dt, view, True, False, True)
+    for i in range(n):
+        m.heard[i] = -1
+        for j in range(n):
+            m.box[i, j] = msg.NONE
+            m.nonce_box[i, j] = 0
+    depth = hist.shape[0]
+    busy = False
+    for q in range(view.n_changed[0]):
+        e = view.changed[q]
+        if msg.receive(m.ring, beacons.fresh[e] % depth, ends.sender[e], ends.receiver[e], m.box, m.nonce_box,
+                       m.heard):
+            busy = True
+    view.n_changed[0] = 0
+    if adopt(form, m.heard, hist[slot], gap, split_headway, k * dt):
+        busy = True
+    for i in range(n):
+        busy = busy or machines.phase[i] != 0
+    return busy
+
+
+@part
+def lanes(ln, form, p, length, state, t):
+    """Start the lane changes whose target lane is safe (eq. 4); move the others along eq. (1)."""
+    n = ln.y.size
+    position, speed = state[:, POS], state[:, SPD]
+    for i in range(n):
+        if ln.change[i] != WAITING:
+            continue
+        whole = ln.platoon_change[i]
+        for j in range(n):  # a whole platoon's change: h_lc = 0 to its own platoon only
+            ln.coop[j] = whole and form.lead[j] == form.lead[i]
+        # A joiner into a gap its platoon opened for it: no time gap to anyone.
+        h = 0.0 if ln.cooperative[i] and not whole else p.safe_time_gap
+        if lane_safe(i, ln.target[i], position, speed, ln.y, length, p.lane_width, p.vehicle_width,
+                     p.safe_standstill, h, p.change_duration, ln.coop):
+            ln.change[i] = MOVING
+            ln.t0[i] = t
+            ln.y0[i] = ln.y[i]
+    for i in range(n):
+        if ln.change[i] == MOVING:
+            ln.y[i] = lateral_at(ln.y0[i], ln.target[i] * p.lane_width, ln.t0[i], p.change_duration, t)
+            if t >= ln.t0[i] + p.change_duration:
+                ln.change[i] = FINISHED
+
+
+@part
+def beacon_of(d, i, j):
+    """The link i <- j's copy index (j < 0: vehicle 0's, the diagonal: link 0; read only
+    where a law is selected, as the numpy loop's gather did)."""
+    return max(d.link[i, max(j, 0)], 0)
+
+
+@part
+def beacon_distance(d, view, state, i, j):
+    """Bumper distance from i to vehicle j by i's beacon of j, moved on by its speed over the age [m]."""
+    e = beacon_of(d, i, j)
+    f = view.sender[e]
+    return f[POS] + f[SPD] * view.age[e] - d.length[max(j, 0)] - state[i, POS]
+
+
+@part
+def cacc_to(p, d, view, state, i, spacing, gap, front, leader):
+    """Rajamani eq. 7.39 for vehicle i with the beacons of ``front`` and ``leader``."""
+    f = view.sender[beacon_of(d, i, front)]
+    ld = view.sender[beacon_of(d, i, leader)]
+    return cacc_value(p.alpha, f[CTL], ld[CTL], f[SPD], ld[SPD], state[i, SPD], spacing, gap)
+
+
+@part
+def command(p, d, form, ln, phase, view, state, t, u):
+    """Each vehicle's law, selected by its role (docs/manoeuvres.md, "Laws"): CACC to its
+    predecessor, the opener's faked CACC to its joiner, the joiner's approach, ACC for a
+    leader and for a vehicle outside any platoon."""
+    position, speed = state[:, POS], state[:, SPD]
+    for i in range(u.size):
+        v = speed[i]
+        gap_r, v_ahead, seen = radar_at(position, speed, ln.y, d.length, p.vehicle_width, i)
+        d.gap[i] = gap_r
+        pred = form.pred[i]
+        # The radar's gap where it sees the predecessor; else (it is in another lane, or
+        # someone is between) the distance from the predecessor's beacon.
+        member_gap = gap_r if seen == pred else beacon_distance(d, view, state, i, pred)
+        d.pred_gap[i] = member_gap if pred >= 0 else np.inf
+        leader = d.leader_override[i] if d.leader_override[i] >= 0 else form.lead[i]
+        front = d.approach_front[i]
+        d.distance[i] = beacon_distance(d, view, state, i, front) if front >= 0 else np.inf
+        approaching = phase[i] == p.j_approach or phase[i] == p.j_in_position
+        is_member = pred >= 0 and phase[i] != p.x_left
+        u_cc = cruise_value(v, d.cruise[i], p.cc_kp, p.cc_decel, p.cc_accel)
+        if approaching and not is_member:  # PLEXE's faked CACC, capped by the approach's cruise speed
+            head = view.sender[beacon_of(d, i, d.approach_leader[i])]
+            spacing = p.join_distance if d.middle_joiner[i] else p.approach_spacing
+            u[i] = minimum(cacc_to(p, d, view, state, i, spacing, d.distance[i], front, d.approach_leader[i]),
+                           cruise_value(v, head[SPD] + p.approach_extra, p.cc_kp, p.cc_decel, p.cc_accel))
+        elif form.lead[i] == i:  # a leader: ACC at its (ramping) time gap
+            if i == 0:
+                h = p.acc_headway
+            else:
+                ramp = minimum(maximum((t - form.lead_since[i]) / p.split_ramp, 0.0), 1.0)
+                h = form.lead_h0[i] + (p.split_headway - form.lead_h0[i]) * ramp
+            h = maximum(h, 0.05)
+            u[i] = acc_value(v, v_ahead, gap_r, h, h, p.acc_lambda, u_cc)
+        elif is_member:
+            joiner = d.opening_joiner[i]
+            if joiner >= 0:  # PLEXE joindemo: the opener follows the joiner at JOIN_DISTANCE
+                u[i] = cacc_to(p, d, view, state, i, p.join_distance, beacon_distance(d, view, state, i, joiner),
+                               joiner, leader)
+            else:
+                u[i] = cacc_to(p, d, view, state, i, p.spacing, member_gap, pred, leader)
+        else:
+            u[i] = acc_value(v, v_ahead, gap_r, p.acc_headway, p.acc_headway, p.acc_lambda, u_cc)
+
+
+@part
+def collide(out, b, state, y, length, width):
+    """The smallest bumper gap between laterally overlapping vehicles, and onsets of contact."""
+    position = state[:, POS]
+    n = position.size
+    contact = out.in_contact[b]
+    for i in range(n):
+        for j in range(i + 1, n):
+            touching = False
+            if overlap(y, i, j, width):
+                g = bumper_gap(position, length, i, j)
+                if g < out.min_gap[b]:
+                    out.min_gap[b] = g
+                touching = g <= 0.0
+            if touching and not contact[i, j]:
+                out.collisions[b] += 1
+            contact[i, j] = touching
+
+
+@part
+def record(out, b, row, state, u, y, phase, form):
+    for i in range(u.size):
+        for f in range(CTL):
+            out.states[row, b, i, f] = state[i, f]
+        out.states[row, b, i, CTL] = u[i]
+        out.y[row, b, i] = y[i]
+        out.phase[row, b, i] = phase[i]
+        out.pred[row, b, i] = form.pred[i]
+        out.lead[row, b, i] = form.lead[i]
+
+
+@kernel
+def advance(k, k0, k1, n_steps, drive_first, dt, history, ends, view, beacons, payload, messages, machines,
+            formations, lane_changes, drive, params, leader_u, leader_gain, plant, zoh, u, outcome):
+    """From step k (its drive first, if ``drive_first``: the supervisor has run for k - 1)
+    to the first step whose supervisor has something to do, the end of the block [k0, k1)
+    or of the run. Returns (step, why): NEED_SUPERVISOR at ``step`` (its exchange done),
+    NEED_BLOCK (its exchange not), FINISHED_RUN."""
+    depth = history.shape[1]
+    n_runs = history.shape[0]
+    while True:
+        if drive_first:
+            kd = k - 1
+            slot = kd % depth
+            following = slot + 1 if slot + 1 < depth else 0
+            t = kd * dt
+            for b in range(n_runs):
+                hist, form, ln, d = history[b], _form(formations, b), _lanes(lane_changes, b), _drive(drive, b)
+                state, u_b = hist[slot], u[b]
+                lanes(ln, form, params, d.length, state, t)
+                command(params, d, form, ln, machines.phase[b], view_of_run(view, b), state, t, u_b)
+                u_b[0] = leader_u[kd] - leader_gain * state[0, SPD]
+                clip(plant, u_b)
+                collide(outcome, b, state, ln.y, d.length, params.vehicle_width)
+                if kd % outcome.every == 0:
+                    record(outcome, b, kd // outcome.every, state, u_b, ln.y, machines.phase[b], form)
+                if kd < n_steps:
+                    zoh_advance(plant, zoh, state, 0, u_b, hist[following])
+        if k > n_steps:
+            return k, FINISHED_RUN
+        if k == k1:
+            return k, NEED_BLOCK
+        busy = False
+        for q in range(machines.start.size):
+            busy = busy or machines.start[q] == k
+        slot = k % depth
+        for b in range(n_runs):
+            m = _messages(messages, b)
+            if exchange(m, _machines(machines, b), _form(formations, b), payload_of_run(payload, b),
+                        beacons_of_run(beacons, b), view_of_run(view, b), ends, history[b], k, k0, slot, dt,
+                        params.split_headway, drive.gap[b]):
+                busy = True
+        if busy:
+            return k, NEED_SUPERVISOR
+        drive_first = True
+        k += 1
+
+
+@kernel
+def _messages(m, b):
+    return Messages(m.ring[b], m.carries, m.phase_steps, m.period, m.f_sender, m.f_to, m.f_kind, m.f_nonce, m.f_window,
+                    m.box[b], m.nonce_box[b], m.heard[b], m.sent[b])
+
+
+@kernel
+def _machines(s, b):
+    return Machines(s.phase[b], s.peer[b], s.nonce[b], s.start)
+
+
+@kernel
+def _form(f, b):
+    return Formations(f.table_pred[b], f.table_lead[b], f.version[b], f.pred[b], f.lead[b], f.old_lead[b],
+                      f.new_leader[b], f.lead_since[b], f.lead_h0[b])
+
+
+@kernel
+def _lanes(ln, b):
+    return Lanes(ln.y[b], ln.target[b], ln.change[b], ln.y0[b], ln.t0[b], ln.cooperative[b], ln.platoon_change[b],
+                 ln.coop[b])
+
+
+@kernel
+def _drive(d, b):
+    return Drive(d.link, d.length, d.cruise[b], d.approach_front[b], d.approach_leader[b], d.opening_joiner[b],
+                 d.leader_override[b], d.middle_joiner, d.gap[b], d.distance[b], d.pred_gap[b])
