@@ -14,6 +14,7 @@ import numpy as np
 
 from ..core.kernels import kernel, maximum, minimum, part
 
+NO_CHANGE, WAITING, MOVING, FINISHED = range(4)  # a vehicle's lane change
 PEAK_SPEED = 15.0 / 8.0  # max |y'| T / |y1 - y0|, eq. (2)
 PEAK_ACCEL = 10.0 / np.sqrt(3.0)  # max |y''| T^2 / |y1 - y0|, eq. (3)
 

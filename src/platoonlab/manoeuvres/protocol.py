@@ -1,18 +1,28 @@
 """The manoeuvre supervisor: one state machine per run and vehicle (docs/manoeuvres.md).
 
-Each step: the messages delivered this step (``inbox``) move the machines; a machine
+Each step: the messages delivered this step (the inbox) move the machines; a machine
 whose deadline passes aborts. A machine's phase decides the message its beacons carry
 (repeated in every beacon until the phase changes: the retransmission) and, in the
-loop, which law drives the vehicle. Commits (the formation's next version) happen in
-the few runs that reach one, one run at a time.
+loop, which law drives the vehicle. Commits write the formation's next version.
+
+:func:`supervise` is one run's step, a part of the compiled tick (tick.py). Its stages
+run in a fixed order, each over the vehicles, and a machine moved by one stage is seen
+in its new phase by the next (a joiner accepted at step k may be in position at k).
 """
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 
+from ..core.arrays import owned
+from ..core.history import POS, SPD
+from ..core.jit import round_half_even
+from ..core.kernels import maximum, part
 from . import membership as fm
 from . import messages as msg
+from .lanes import FINISHED, MOVING, NO_CHANGE, WAITING
 
 # Phases. J_ joiner (a merge's rear leader too), L_ leader, X_ leaver, S_ the vehicle a
 # platoon splits at, F_ the vehicle opening a gap, P_ a vehicle of a platoon changing lane.
@@ -28,279 +38,464 @@ CARRIES = np.array([msg.NONE, msg.REQUEST, msg.NONE, msg.IN_POSITION, msg.DONE, 
                     msg.GAP_READY, msg.NONE, msg.NONE, msg.LANE_CHANGE, msg.NONE, msg.DONE, msg.NONE, msg.REJECT])
 # Phases whose machine waits for its peer; the others end on their own deadline.
 LINGER = (J_DONE, ABORTING, S_DONE, P_DONE, L_REFUSING)
-IS_LINGER = np.isin(np.arange(len(PHASES)), LINGER)  # phase -> bool, a lookup instead of np.isin per step
+IS_LINGER = np.isin(np.arange(len(PHASES)), LINGER)  # phase -> bool
+JOIN_BACK, JOIN_MIDDLE, LEAVE, SPLIT, MERGE, LANE_CHANGE = range(6)  # setup.KINDS
+KIND_CODES = {"join-back": JOIN_BACK, "join-middle": JOIN_MIDDLE, "leave": LEAVE, "split": SPLIT, "merge": MERGE,
+              "lane-change": LANE_CHANGE}
+NO_FAULT, TABLE_FULL, INCONSISTENT = range(3)  # Machines.fault
+
+# Per (run, vehicle): phase, peer (the vehicle the manoeuvre is with), deadline [step],
+# nonce (a request's: its machine's start step + 1, echoed by the leader's answer),
+# sent (beacons sent carrying a manoeuvre message), joiner_of (a leader's joiner whose gap
+# opens); per (run, manoeuvre) done/aborted (its step, -1 until then); per run rejected
+# (messages the checks refused), first_rejected (its step), top (the formation table's
+# newest version), fault (NO_FAULT, or what stopped the run); scratch (B, N): from_peer,
+# nonce_from_peer (what the peer delivered this step), mark, mark2 (a stage's vehicles).
+Machines = namedtuple("Machines", "phase peer deadline nonce sent joiner_of done aborted rejected first_rejected top "
+                                  "fault from_peer nonce_from_peer mark mark2")
+# The manoeuvres (Q,): start [step], kind (KIND_CODES), vehicle, leader, behind, lane; per
+# vehicle (N,): of_vehicle (its manoeuvre, -1), middle (a join-middle joiner's vehicle to
+# follow, -1), merging (a merge's rear leader), lane_order (a lane change's leader: its
+# target lane, -1); timeouts [steps]; the checks (setup.Defenses); the laws' lengths.
+Plan = namedtuple("Plan", "start kind vehicle leader behind lane of_vehicle middle merging lane_order reply position "
+                          "join linger checks request_range gap_tolerance max_members join_distance spacing "
+                          "approach_margin leave_speed_drop lanes lane_width is_linger")
 
 
-class Supervisor:
-    """State per (run, vehicle): phase, peer (the vehicle the manoeuvre is with), deadline [step],
-    and per (run, manoeuvre) its outcome: done/abort step (-1 until then)."""
 
-    def __init__(self, n_runs: int, n: int, manoeuvres, dt: float, timeouts, defenses=None, max_members: int = 0):
-        self.phase = np.zeros((n_runs, n), np.int64)
-        self.peer = np.full((n_runs, n), -1, np.int64)
-        self.deadline = np.zeros((n_runs, n), np.int64)
-        self.manoeuvres = manoeuvres
-        self.start = np.array([int(round(m.at / dt)) for m in manoeuvres], np.int64)
-        self.done = np.full((n_runs, len(manoeuvres)), -1, np.int64)
-        self.aborted = np.full((n_runs, len(manoeuvres)), -1, np.int64)
-        self.of_vehicle = {m.vehicle: q for q, m in enumerate(manoeuvres)}
-        self.middle = {m.vehicle: m.behind for m in manoeuvres if m.kind == "join-middle"}  # joiner -> behind
-        self.merging = {m.vehicle for m in manoeuvres if m.kind == "merge"}  # rear platoons' leaders
-        self.joiner_of: dict[tuple[int, int], int] = {}  # (run, leader) -> the joiner whose gap opens
-        self.steps = {name: int(round(getattr(timeouts, name) / dt)) for name in ("reply", "position", "join", "linger")}
-        self.sent = np.zeros((n_runs, n), np.int64)  # beacons sent carrying a manoeuvre message
-        # A request's nonce (its machine's start step + 1), echoed by the leader's answer.
-        self.nonce = np.zeros((n_runs, n), np.int64)
-        self.defenses, self.max_members = defenses, max_members
-        self.checks = defenses is not None and defenses.checks
-        self.rejected = np.zeros(n_runs, np.int64)  # manoeuvre messages the checks refused
-        self.first_rejected = np.full(n_runs, -1, np.int64)  # the step of the first [step]
 
-    def _reject(self, where: np.ndarray) -> None:
-        """Messages refused by a check (``where``: any shape with the runs first)."""
-        count = where.reshape(where.shape[0], -1).sum(axis=1)
-        self.first_rejected[(count > 0) & (self.first_rejected < 0)] = self._k
-        self.rejected += count
+def plan_of(setup) -> Plan:
+    """The supervisor's constants from a Setup."""
+    n, ms, dt = setup.n, setup.manoeuvres, setup.dt
+    of_vehicle, middle, lane_order = np.full(n, -1, np.int64), np.full(n, -1, np.int64), np.full(n, -1, np.int64)
+    merging = np.zeros(n, np.bool_)
+    for q, m in enumerate(ms):
+        of_vehicle[m.vehicle] = q
+        if m.kind == "join-middle":
+            middle[m.vehicle] = m.behind
+        if m.kind == "merge":
+            merging[m.vehicle] = True
+        if m.kind == "lane-change":
+            lane_order[m.leader] = m.lane
+    steps = [int(round(getattr(setup.timeouts, name) / dt)) for name in ("reply", "position", "join", "linger")]
+    column = lambda f: owned([f(m) for m in ms], np.int64)  # noqa: E731
+    d, p = setup.defenses, setup.laws
+    return Plan(column(lambda m: int(round(m.at / dt))), column(lambda m: KIND_CODES[m.kind]),
+                column(lambda m: m.vehicle), column(lambda m: m.leader), column(lambda m: m.behind),
+                column(lambda m: m.lane), of_vehicle, middle, merging, lane_order, *steps,
+                bool(d is not None and d.checks), float(d.request_range), float(d.gap_tolerance),
+                int(setup.max_members), float(p.join_distance), float(p.spacing), float(p.approach_margin),
+                float(p.leave_speed_drop), int(setup.road.lanes), float(setup.road.lane_width),
+                owned(IS_LINGER, np.bool_))
 
-    @staticmethod
-    def _size_after(ctx, b, leader, requester) -> int:
-        """Vehicles in ``leader``'s platoon once ``requester`` (a joiner, or a rear platoon's
-        leader with its members) is in."""
-        pred, lead = ctx.formations.of(b)
-        theirs = fm.members(pred, lead, int(requester)) if lead[requester] == requester else [requester]
-        return len(fm.members(pred, lead, int(leader))) + len(theirs)
 
-    def _go(self, where, phase, deadline_steps, k, peer=None):
-        self.phase[where] = phase
-        self.deadline[where] = k + deadline_steps
-        if peer is not None:
-            self.peer[where] = peer
+def machines(n_runs: int, n: int, n_manoeuvres: int) -> Machines:
+    """Every machine idle, no outcome yet."""
+    full = lambda shape, x: np.full(shape, x, np.int64)  # noqa: E731
+    return Machines(full((n_runs, n), IDLE), full((n_runs, n), -1), full((n_runs, n), 0), full((n_runs, n), 0),
+                    full((n_runs, n), 0), full((n_runs, n), -1), full((n_runs, n_manoeuvres), -1),
+                    full((n_runs, n_manoeuvres), -1), full(n_runs, 0), full(n_runs, -1), full(n_runs, 0),
+                    full(n_runs, NO_FAULT), full((n_runs, n), 0), full((n_runs, n), 0), np.zeros((n_runs, n), np.bool_),
+                    np.zeros((n_runs, n), np.bool_))
 
-    def _outcome(self, runs, vehicles, table):
-        for b, i in zip(runs, vehicles):
-            q = self.of_vehicle.get(int(i))
-            if q is not None and self.done[b, q] < 0 and self.aborted[b, q] < 0:
-                table[b, q] = self._k
 
-    def step(self, k: int, box: np.ndarray, ctx, nonce_box: np.ndarray | None = None) -> None:
-        """Advance every machine by one step. ``box`` (B, N, N): the type of the message
-        delivered this step from j to i, ``nonce_box`` its nonce; ``ctx``: the loop
-        (formations, what vehicles know, lane changes, the beacon view)."""
-        self._k = k
-        ph, peer = self.phase, self.peer
-        if not (self.start == k).any() and not box.any() and not ph.any() and not ctx.new_leader.any():
-            return  # nothing starts, nothing heard, every machine idle: nothing can move
-        runs_n = np.arange(ph.shape[0])[:, None]
-        from_peer = box[runs_n, np.arange(ph.shape[1])[None, :], np.maximum(peer, 0)]
-        from_peer = np.where(peer >= 0, from_peer, msg.NONE)
-        if nonce_box is None:
-            nonce_box = np.zeros_like(box)
-        nonce_from_peer = nonce_box[runs_n, np.arange(ph.shape[1])[None, :], np.maximum(peer, 0)]
-        s = self.steps
+@part
+def go(s, i, phase, steps, k):
+    s.phase[i] = phase
+    s.deadline[i] = k + steps
 
-        # Manoeuvres that start now.
-        for q, m in enumerate(self.manoeuvres):
-            if self.start[q] != k:
+
+@part
+def go_to(s, i, phase, steps, k, peer):
+    go(s, i, phase, steps, k)
+    s.peer[i] = peer
+
+
+@part
+def outcome(s, plan, i, table, k):
+    """The end (done or aborted: ``table``) of vehicle i's manoeuvre, if it has one and it has not ended."""
+    q = plan.of_vehicle[i] if i >= 0 else -1
+    if q >= 0 and s.done[q] < 0 and s.aborted[q] < 0:
+        table[q] = k
+
+
+@part
+def reject(s, count, k):
+    """``count`` messages refused by a check."""
+    if count > 0 and s.first_rejected[0] < 0:
+        s.first_rejected[0] = k
+    s.rejected[0] += count
+
+
+@part
+def lane_at(y, width):
+    """lanes.lane_of of one lateral position: the lane its centre is in."""
+    return round_half_even(y / width)
+
+
+@part
+def known(form, vehicle):
+    """The formation ``vehicle`` knows: its version's (pred, lead) rows."""
+    v = form.version[vehicle]
+    return form.table_pred[v], form.table_lead[v]
+
+
+@part
+def newest(s, form):
+    return form.table_pred[s.top[0]], form.table_lead[s.top[0]]
+
+
+@part
+def begin_commit(s, form):
+    """The next version, a copy of the newest to be changed in place; -1 if the table is full."""
+    v = s.top[0] + 1
+    if v >= form.table_pred.shape[0]:
+        s.fault[0] = TABLE_FULL
+        return -1
+    for j in range(form.table_pred.shape[1]):
+        form.table_pred[v, j] = form.table_pred[v - 1, j]
+        form.table_lead[v, j] = form.table_lead[v - 1, j]
+    return v
+
+
+@part
+def end_commit(s, form, v, by):
+    """Version v written (after checking it) and known by the vehicle that committed it."""
+    code, _, _ = fm.formation_fault(form.table_pred[v], form.table_lead[v])
+    if code != fm.FINE:
+        s.fault[0] = INCONSISTENT
+        return
+    s.top[0] = v
+    form.version[by] = v
+    form.pred[by], form.lead[by] = form.table_pred[v, by], form.table_lead[v, by]
+
+
+@part
+def commit_leave(s, form, by, leaver):
+    v = begin_commit(s, form)
+    if v >= 0:
+        fm.leave_into(form.table_pred[v], form.table_lead[v], leaver)
+        end_commit(s, form, v, by)
+
+
+@part
+def beacon_position(d, view, i, j):
+    """Where i's freshest beacon of j puts j now (moved on by its speed over the age) [m]."""
+    e = d.link[i, j]
+    if e < 0:  # the diagonal: the last link, as a numpy index of -1 read it
+        e += view.age.size
+    f = view.sender[e]
+    return f[POS] + f[SPD] * view.age[e]
+
+
+@part
+def in_position(plan, ln, d, i):
+    """A joiner at the back: its lane change done, in the platoon's lane, within s + 11 m of
+    the last member (PLEXE); in the middle: alongside the gap, d < JOIN_DISTANCE + 1 m."""
+    if d.middle_joiner[i]:
+        return d.distance[i] < plan.join_distance + 1.0
+    settled = ln.change[i] == NO_CHANGE or ln.change[i] == FINISHED
+    return (settled and lane_at(ln.y[i], plan.lane_width) == ln.target[i]
+            and d.distance[i] < plan.spacing + plan.approach_margin)
+
+
+@part
+def approach_begins(s, plan, form, ln, d, i):
+    """A joiner accepted: it approaches its platoon's last member (in the middle: the
+    vehicle it will follow, alongside, in its own lane), changing lane first if needed."""
+    leader = plan.leader[plan.of_vehicle[i]]
+    pred, lead = known(form, i)
+    d.approach_leader[i] = leader
+    if plan.middle[i] >= 0:
+        d.approach_front[i] = plan.middle[i]
+        return
+    d.approach_front[i] = fm.last_member(pred, lead, leader)
+    ln.target[i] = lane_at(ln.y[leader], plan.lane_width)
+    if ln.target[i] != lane_at(ln.y[i], plan.lane_width):
+        ln.change[i] = WAITING
+
+
+@part
+def opening_ends(d, i):
+    d.opening_joiner[i] = -1
+    for j in range(d.leader_override.size):
+        if d.leader_override[j] == i:
+            d.leader_override[j] = -1
+
+
+@part
+def aborts(plan, ln, d, i):
+    """A joiner that gives up stops approaching (it drives on its own lane and speed); an
+    opener stops opening; a whole-platoon lane change not begun is cancelled."""
+    d.approach_front[i] = -1
+    if d.opening_joiner[i] >= 0:
+        opening_ends(d, i)
+    if ln.platoon_change[i] and ln.change[i] == WAITING:
+        ln.change[i] = NO_CHANGE
+        ln.target[i] = lane_at(ln.y[i], plan.lane_width)
+
+
+@part
+def supervise(s, plan, form, ln, d, view, state, box, nonce_box, k):
+    """Advance one run's machines by one step (box, nonce_box (N, N): the type and nonce of
+    the message delivered this step from j to i; ``form``, ``ln``, ``d``: the tick's
+    formations, lane changes and laws' state)."""
+    n = s.phase.size
+    ph, peer = s.phase, s.peer
+    for i in range(n):
+        p = peer[i]
+        s.from_peer[i] = box[i, max(p, 0)] if p >= 0 else msg.NONE
+        s.nonce_from_peer[i] = nonce_box[i, max(p, 0)]
+    from_peer, nonce_from_peer = s.from_peer, s.nonce_from_peer
+
+    # Manoeuvres that start now.
+    for q in range(plan.start.size):
+        if plan.start[q] != k:
+            continue
+        kind, v = plan.kind[q], plan.vehicle[q]
+        if kind == JOIN_BACK or kind == JOIN_MIDDLE or kind == MERGE:
+            go_to(s, v, J_REQUEST, plan.reply, k, plan.leader[q])
+            s.nonce[v] = k + 1
+        elif kind == LEAVE:
+            go_to(s, v, X_REQUEST, plan.reply, k, plan.leader[q])
+            s.nonce[v] = k + 1
+        elif kind == LANE_CHANGE:  # the leader first, each follower on its predecessor's order
+            pred, lead = known(form, v)
+            go_to(s, v, P_WAIT, plan.position, k, fm.follower(pred, lead, v))
+            ln.target[v] = plan.lane[q]
+            ln.change[v] = WAITING
+            ln.platoon_change[v] = True
+        else:  # split: the leader commits at once, then waits for S to confirm
+            version = begin_commit(s, form)
+            if version >= 0:
+                fm.split_into(form.table_pred[version], form.table_lead[version], v)
+                end_commit(s, form, version, plan.leader[q])
+            go_to(s, plan.leader[q], L_SPLIT, plan.reply, k, v)
+
+    # Leaders: an idle leader accepts the first request or leave it hears (a request
+    # only from a sender its beacons put within range; beyond the platoon's size, REJECT).
+    idle_leader = s.mark
+    for i in range(n):
+        idle_leader[i] = ph[i] == IDLE and form.lead[i] == i
+    for kind in (msg.REQUEST, msg.LEAVE):
+        far = 0
+        for i in range(n):
+            if not idle_leader[i]:
                 continue
-            if m.kind in ("join-back", "join-middle", "merge"):
-                self._go((slice(None), m.vehicle), J_REQUEST, s["reply"], k, m.leader)
-                self.nonce[:, m.vehicle] = k + 1
-            elif m.kind == "leave":
-                self._go((slice(None), m.vehicle), X_REQUEST, s["reply"], k, m.leader)
-                self.nonce[:, m.vehicle] = k + 1
-            elif m.kind == "lane-change":  # the leader first, each follower on its predecessor's order
-                for b in range(ph.shape[0]):
-                    self._go((b, m.vehicle), P_WAIT, s["position"], k, ctx.follower_of_known(b, m.vehicle))
-                ctx.platoon_change_begins((slice(None), m.vehicle), m.lane)
-            else:  # split: the leader commits at once, then waits for S to confirm
-                for b in range(ph.shape[0]):
-                    ctx.commit(b, m.leader, *fm.split(*ctx.formations.of(b), m.vehicle))
-                self._go((slice(None), m.leader), L_SPLIT, s["reply"], k, m.vehicle)
-
-        abort_from_peer = from_peer == msg.ABORT
-
-        # Leaders: an idle leader accepts the first request or leave it hears (a request
-        # only from a sender its beacons put within range; beyond the platoon's size, REJECT).
-        idle_leader = (ph == IDLE) & ctx.is_leader()
-        for kind, phase in ((msg.REQUEST, L_WAIT_POSITION), (msg.LEAVE, L_WAIT_LEFT)):
-            asking = idle_leader & (box == kind).any(axis=2)
-            if asking.any():
-                hear = box == kind
-                if kind == msg.REQUEST and self.checks:
-                    far = hear & idle_leader[..., None] & (ctx.beacon_range() > self.defenses.request_range)
-                    self._reject(far)
-                    hear = hear & ~far
-                    asking = idle_leader & hear.any(axis=2)
-                b, i = np.nonzero(asking)
-                first = np.argmax(hear[b, i], axis=1)
-                self.nonce[b, i] = nonce_box[b, i, first]
-                if kind == msg.REQUEST and self.max_members:
-                    full = np.array([self._size_after(ctx, bb, ii, jj) > self.max_members
-                                     for bb, ii, jj in zip(b, i, first)], bool)
-                    self._go((b[full], i[full]), L_REFUSING, s["linger"], k, first[full])
-                    b, i, first = b[~full], i[~full], first[~full]
-                self._go((b, i), phase, s["position"], k, first)
-                idle_leader = idle_leader & ~asking
-
-        # Joiner: an ACCEPT counts only with the nonce of its own request (a replayed one does not).
-        w = (ph == J_REQUEST) & (from_peer == msg.ACCEPT)
-        if self.checks and w.any():
-            stale = w & (nonce_from_peer != self.nonce)
-            self._reject(stale)
-            w = w & ~stale
-        refused = (ph == J_REQUEST) & (from_peer == msg.REJECT)
-        if refused.any():
-            self._outcome(*np.nonzero(refused), self.aborted)
-            self._go(refused, IDLE, 0, k)
-        if w.any():
-            self._go(w, J_APPROACH, s["position"], k)
-            ctx.approach_begins(w)
-        w = (ph == J_APPROACH) & ctx.in_position()
-        # In the middle the commit waits for the gap to open: the position timeout, not T_join.
-        self._go(w & ~ctx.joins_middle(), J_IN_POSITION, s["join"], k)
-        self._go(w & ctx.joins_middle(), J_IN_POSITION, s["position"], k)
-        w = (ph == J_IN_POSITION) & (ctx.lead == peer)
-        middle = ctx.joins_middle()
-        if (w & middle).any():  # in the formation: now into the gap
-            self._go(w & middle, J_MERGING, s["position"], k)
-            ctx.merge_begins(w & middle)
-        self._go(w & ~middle, J_DONE, s["linger"], k)
-        w = (ph == J_MERGING) & ctx.out_of_lane()  # its lane change has finished
-        self._go(w, J_DONE, s["linger"], k)
-
-        # Leader of a join: at the back it commits; in the middle it first has the gap opened.
-        w = (ph == L_WAIT_POSITION) & (from_peer == msg.IN_POSITION)
-        for b, i in zip(*np.nonzero(w)):
-            joiner = int(peer[b, i])
-            if joiner in self.middle:
+            first = -1
+            for j in range(n):
+                if box[i, j] != kind:
+                    continue
+                if kind == msg.REQUEST and plan.checks and abs(beacon_position(d, view, i, j) - state[i, POS]) > \
+                        plan.request_range:
+                    far += 1
+                    continue
+                if first < 0:
+                    first = j
+            if first < 0:
                 continue
-            formed = fm.merge if joiner in self.merging else fm.join_back
-            ctx.commit(b, i, *formed(*ctx.formations.of(b), joiner, i))
-        if w.any():
-            b, i = np.nonzero(w)
-            to_middle = np.array([int(j) in self.middle for j in peer[w]])
-            if to_middle.any():  # L_OPEN_GAP: OPEN_GAP to the vehicle behind the join position
-                bm, im = b[to_middle], i[to_middle]
-                opener = np.array([ctx.follower_of(bb, self.middle[int(peer[bb, ii])]) for bb, ii in zip(bm, im)])
-                for bb, ii in zip(bm, im):
-                    self.joiner_of[(int(bb), int(ii))] = int(peer[bb, ii])
-                self._go((bm, im), L_OPEN_GAP, s["position"], k, opener)
-            self._go((b[~to_middle], i[~to_middle]), L_WAIT_DONE, s["join"], k)
-        # The vehicle behind the join position opens the gap, then says so.
-        opening = (ph == IDLE) & (box == msg.OPEN_GAP).any(axis=2)
-        if opening.any():
-            b, i = np.nonzero(opening)
-            self._go((b, i), F_OPENING, s["position"], k, np.argmax(box[b, i] == msg.OPEN_GAP, axis=1))
-            ctx.opening_begins(opening)
-        w = (ph == F_OPENING) & ctx.gap_open()
-        self._go(w, F_READY, s["position"], k)
-        w = ((ph == F_OPENING) | (ph == F_READY)) & ctx.follows_joiner()  # it knows the new formation
-        if w.any():
-            ctx.opening_ends(w)
-        self._go(w, IDLE, 0, k)
-        w = (ph == L_OPEN_GAP) & (from_peer == msg.GAP_READY)
-        if self.checks and w.any():  # believed only if the beacons of the two vehicles agree
-            need = 2.0 * ctx.setup.laws.join_distance + 2.0 - self.defenses.gap_tolerance
-            for b, i in zip(*np.nonzero(w)):
-                joiner = self.joiner_of[(int(b), int(i))]
-                if ctx.beacon_gap(b, i, self.middle[joiner], int(peer[b, i])) < need:
-                    w[b, i] = False
-                    self._reject(np.eye(ph.shape[0], dtype=bool)[b][:, None])
-        for b, i in zip(*np.nonzero(w)):
-            joiner = self.joiner_of[(int(b), int(i))]
-            ctx.commit(b, i, *fm.join_middle(*ctx.formations.of(b), joiner, self.middle[joiner]))
-            peer[b, i] = joiner
-        self._go(w, L_WAIT_DONE, s["join"], k)
-        w = (ph == L_WAIT_DONE) & (from_peer == msg.DONE)
-        if w.any():
-            self._outcome(np.nonzero(w)[0], peer[w], self.done)
-        self._go(w, IDLE, 0, k)
-        w = (ph == L_WAIT_DONE) & abort_from_peer  # the joiner gave up after the commit: take it out
-        for b, i in zip(*np.nonzero(w)):
-            ctx.commit(b, i, *fm.leave(*ctx.formations.of(b), peer[b, i]))
+            s.nonce[i] = nonce_box[i, first]
+            idle_leader[i] = False
+            if kind == msg.REQUEST and plan.max_members > 0:
+                pred, lead = newest(s, form)
+                theirs = fm.size_of(pred, lead, first) if lead[first] == first else 1
+                if fm.size_of(pred, lead, i) + theirs > plan.max_members:
+                    go_to(s, i, L_REFUSING, plan.linger, k, first)
+                    continue
+            go_to(s, i, L_WAIT_POSITION if kind == msg.REQUEST else L_WAIT_LEFT, plan.position, k, first)
+        reject(s, far, k)
 
-        # Leaver.
-        w = (ph == X_REQUEST) & (from_peer == msg.ACCEPT)
-        if self.checks and w.any():
-            stale = w & (nonce_from_peer != self.nonce)
-            self._reject(stale)
-            w = w & ~stale
-        if w.any():
-            self._go(w, X_CHANGING, s["position"], k)
-            ctx.leave_begins(w)
-        w = (ph == X_CHANGING) & ctx.out_of_lane()
-        if w.any():
-            self._go(w, X_LEFT, s["position"], k)
-            ctx.left_lane(w)
-        w = (ph == X_LEFT) & (ctx.lead == -1)
-        self._go(w, IDLE, 0, k)
-        w = (ph == L_WAIT_LEFT) & (from_peer == msg.LEFT)
-        for b, i in zip(*np.nonzero(w)):
-            ctx.commit(b, i, *fm.leave(*ctx.formations.of(b), peer[b, i]))
-        if w.any():
-            self._outcome(np.nonzero(w)[0], peer[w], self.done)
-        self._go(w, IDLE, 0, k)
+    # Joiner: an ACCEPT counts only with the nonce of its own request (a replayed one does not).
+    stale = 0
+    for i in range(n):
+        if ph[i] != J_REQUEST:
+            continue
+        if from_peer[i] == msg.REJECT:
+            outcome(s, plan, i, s.aborted, k)
+            go(s, i, IDLE, 0, k)
+        elif from_peer[i] == msg.ACCEPT:
+            if plan.checks and nonce_from_peer[i] != s.nonce[i]:
+                stale += 1
+                continue
+            go(s, i, J_APPROACH, plan.position, k)
+            approach_begins(s, plan, form, ln, d, i)
+    reject(s, stale, k)
+    for i in range(n):
+        if ph[i] == J_APPROACH and in_position(plan, ln, d, i):
+            # In the middle the commit waits for the gap to open: the position timeout, not T_join.
+            go(s, i, J_IN_POSITION, plan.position if d.middle_joiner[i] else plan.join, k)
+    for i in range(n):
+        if ph[i] == J_IN_POSITION and form.lead[i] == peer[i]:
+            if d.middle_joiner[i]:  # in the formation: now into the gap
+                go(s, i, J_MERGING, plan.position, k)
+                ln.target[i] = lane_at(ln.y[form.lead[i]], plan.lane_width)
+                ln.change[i] = WAITING
+                ln.cooperative[i] = True
+                d.approach_front[i] = -1
+            else:
+                go(s, i, J_DONE, plan.linger, k)
+    for i in range(n):
+        if ph[i] == J_MERGING and ln.change[i] == FINISHED:  # its lane change has finished
+            go(s, i, J_DONE, plan.linger, k)
 
-        # Split: S confirms once it knows it leads; the leader ends on S's DONE.
-        w = (ph == IDLE) & ctx.became_leader()
-        if w.any():
-            b, i = np.nonzero(w)
-            self._go((b, i), S_DONE, s["linger"], k, ctx.old_lead[b, i])
-        w = (ph == L_SPLIT) & (from_peer == msg.DONE)
-        if w.any():
-            self._outcome(np.nonzero(w)[0], peer[w], self.done)
-        self._go(w, IDLE, 0, k)
+    # Leader of a join: at the back it commits; in the middle it first has the gap opened.
+    for i in range(n):
+        if ph[i] != L_WAIT_POSITION or from_peer[i] != msg.IN_POSITION:
+            continue
+        joiner = peer[i]
+        if plan.middle[joiner] >= 0:  # L_OPEN_GAP: OPEN_GAP to the vehicle behind the join position
+            pred, lead = newest(s, form)
+            s.joiner_of[i] = joiner
+            go_to(s, i, L_OPEN_GAP, plan.position, k, fm.follower(pred, lead, plan.middle[joiner]))
+            continue
+        version = begin_commit(s, form)
+        if version >= 0:
+            if plan.merging[joiner]:
+                fm.merge_into(form.table_pred[version], form.table_lead[version], joiner, i)
+            else:
+                fm.join_back_into(form.table_pred[version], form.table_lead[version], joiner, i)
+            end_commit(s, form, version, i)
+        go(s, i, L_WAIT_DONE, plan.join, k)
+    # The vehicle behind the join position opens the gap, then says so.
+    for i in range(n):
+        if ph[i] != IDLE:
+            continue
+        asked = -1
+        for j in range(n):
+            if box[i, j] == msg.OPEN_GAP:
+                asked = j
+                break
+        if asked < 0:
+            continue
+        go_to(s, i, F_OPENING, plan.position, k, asked)
+        for q in range(plan.start.size):  # its joiner: the first that is to follow its predecessor
+            if plan.kind[q] == JOIN_MIDDLE and plan.behind[q] == form.pred[i]:
+                d.opening_joiner[i] = plan.vehicle[q]
+                break
+        # PLEXE joindemo's temporary platoon: the vehicles behind the opener follow it as leader.
+        pred, lead = known(form, i)
+        behind = fm.follower_in(pred, lead, i, form.lead[i])
+        while behind >= 0:
+            d.leader_override[behind] = i
+            behind = fm.follower_in(pred, lead, behind, form.lead[i])
+    for i in range(n):
+        if ph[i] == F_OPENING and d.pred_gap[i] > 2.0 * plan.join_distance + 2.0:
+            go(s, i, F_READY, plan.position, k)
+    for i in range(n):  # it knows the new formation: it follows its joiner
+        if (ph[i] == F_OPENING or ph[i] == F_READY) and d.opening_joiner[i] >= 0 and \
+                form.pred[i] == d.opening_joiner[i]:
+            opening_ends(d, i)
+            go(s, i, IDLE, 0, k)
+    for i in range(n):
+        if ph[i] != L_OPEN_GAP or from_peer[i] != msg.GAP_READY:
+            continue
+        joiner = s.joiner_of[i]
+        if plan.checks:  # believed only if the beacons of the two vehicles agree
+            front = plan.middle[joiner]
+            gap = beacon_position(d, view, i, front) - d.length[front] - beacon_position(d, view, i, peer[i])
+            if gap < 2.0 * plan.join_distance + 2.0 - plan.gap_tolerance:
+                reject(s, 1, k)
+                continue
+        version = begin_commit(s, form)
+        if version >= 0:
+            fm.join_middle_into(form.table_pred[version], form.table_lead[version], joiner, plan.middle[joiner])
+            end_commit(s, form, version, i)
+        peer[i] = joiner
+        go(s, i, L_WAIT_DONE, plan.join, k)
+    for i in range(n):
+        if ph[i] == L_WAIT_DONE and from_peer[i] == msg.DONE:
+            outcome(s, plan, peer[i], s.done, k)
+            go(s, i, IDLE, 0, k)
+        elif ph[i] == L_WAIT_DONE and from_peer[i] == msg.ABORT:  # the joiner gave up after the commit: take it out
+            commit_leave(s, form, i, peer[i])
 
-        # Whole-platoon lane change, front to back: a vehicle whose lateral move has begun
-        # orders its follower (LANE_CHANGE in every beacon until its move ends); the last one
-        # tells the leader (DONE), who ends the manoeuvre.
-        ordered = (ph == IDLE) & (box[runs_n, np.arange(ph.shape[1])[None, :], np.maximum(ctx.pred, 0)]
-                                  == msg.LANE_CHANGE) & (ctx.pred >= 0)
-        if ordered.any():
-            b, i = np.nonzero(ordered)
-            self._go((b, i), P_WAIT, s["position"], k, ctx.lead[b, i])
-            ctx.platoon_change_begins((b, i), ctx.ordered_lane(b, i))
-        w = (ph == P_WAIT) & ctx.lane_change_started()
-        if w.any():
-            b, i = np.nonzero(w)
-            follower = np.array([ctx.follower_of_known(bb, ii) for bb, ii in zip(b, i)], np.int64)
-            last = follower < 0
-            self._go((b[~last], i[~last]), P_ORDER, s["position"], k, follower[~last])
-            self._go((b[last], i[last]), P_LAST, s["position"], k, ctx.lead[b[last], i[last]])
-        done_moving = ctx.out_of_lane()
-        w = (ph == P_ORDER) & done_moving
-        if w.any():
-            leading = w & ctx.is_leader()
-            self._go(w & ~leading, IDLE, 0, k)
-            b, i = np.nonzero(leading)  # the leader waits for the last vehicle's DONE
-            self._go((b, i), L_WAIT_LANES, s["position"], k,
-                     np.array([ctx.last_member(bb, ii) for bb, ii in zip(b, i)], np.int64))
-        w = (ph == P_LAST) & done_moving
-        self._go(w, P_DONE, s["linger"], k)
-        w = (ph == L_WAIT_LANES) & (from_peer == msg.DONE)
-        if w.any():
-            self._outcome(*np.nonzero(w), self.done)
-        self._go(w, IDLE, 0, k)
+    # Leaver.
+    stale = 0
+    for i in range(n):
+        if ph[i] == X_REQUEST and from_peer[i] == msg.ACCEPT:
+            if plan.checks and nonce_from_peer[i] != s.nonce[i]:
+                stale += 1
+                continue
+            go(s, i, X_CHANGING, plan.position, k)
+            lane = lane_at(ln.y[i], plan.lane_width)
+            ln.target[i] = lane + 1 if lane + 1 < plan.lanes else lane - 1
+            ln.change[i] = WAITING
+    reject(s, stale, k)
+    for i in range(n):
+        if ph[i] == X_CHANGING and ln.change[i] == FINISHED:
+            go(s, i, X_LEFT, plan.position, k)
+            d.cruise[i] = maximum(state[i, SPD] - plan.leave_speed_drop, 0.0)
+    for i in range(n):
+        if ph[i] == X_LEFT and form.lead[i] == -1:
+            go(s, i, IDLE, 0, k)
+    for i in range(n):
+        if ph[i] == L_WAIT_LEFT and from_peer[i] == msg.LEFT:
+            commit_leave(s, form, i, peer[i])
+            outcome(s, plan, peer[i], s.done, k)
+            go(s, i, IDLE, 0, k)
 
-        # An abort heard from the peer ends a waiting machine; an expired one aborts (or,
-        # lingering, simply ends).
-        w = abort_from_peer & ~IS_LINGER[ph] & (ph != IDLE) & (ph != L_WAIT_DONE)
-        if w.any():
-            self._outcome(*np.nonzero(w), self.aborted)
-            b, i = np.nonzero(w)
-            self._outcome(b, peer[w], self.aborted)
-            self._go(w, IDLE, 0, k)
-        # Deadlines set this step lie ahead: only the machines that did not move can expire.
-        expired = (k >= self.deadline) & (ph != IDLE)
-        lingering = IS_LINGER[ph]
-        self._go(expired & lingering, IDLE, 0, k)
-        gives_up = expired & ~lingering & (ph != IDLE)
-        if gives_up.any():
-            b, i = np.nonzero(gives_up)
-            for bb, ii in zip(b, i):  # a leader that committed a join but never heard DONE takes the joiner out
-                if ph[bb, ii] == L_WAIT_DONE and int(peer[bb, ii]) not in self.merging:
-                    ctx.commit(bb, ii, *fm.leave(*ctx.formations.of(bb), peer[bb, ii]))
-            self._outcome(b, i, self.aborted)
-            self._outcome(b, peer[gives_up], self.aborted)
-            ctx.aborts(gives_up)
-            self._go(gives_up, ABORTING, s["linger"], k)
+    # Split: S confirms once it knows it leads; the leader ends on S's DONE.
+    for i in range(n):
+        if ph[i] == IDLE and form.new_leader[i]:
+            go_to(s, i, S_DONE, plan.linger, k, form.old_lead[i])
+    for i in range(n):
+        if ph[i] == L_SPLIT and from_peer[i] == msg.DONE:
+            outcome(s, plan, peer[i], s.done, k)
+            go(s, i, IDLE, 0, k)
+
+    # Whole-platoon lane change, front to back: a vehicle whose lateral move has begun
+    # orders its follower (LANE_CHANGE in every beacon until its move ends); the last one
+    # tells the leader (DONE), who ends the manoeuvre.
+    for i in range(n):
+        p = form.pred[i]
+        if ph[i] == IDLE and p >= 0 and box[i, p] == msg.LANE_CHANGE:
+            go_to(s, i, P_WAIT, plan.position, k, form.lead[i])
+            ln.target[i] = plan.lane_order[form.lead[i]]
+            ln.change[i] = WAITING
+            ln.platoon_change[i] = True
+    for i in range(n):
+        if ph[i] == P_WAIT and ln.platoon_change[i] and (ln.change[i] == MOVING or ln.change[i] == FINISHED):
+            pred, lead = known(form, i)
+            behind = fm.follower(pred, lead, i)
+            if behind >= 0:
+                go_to(s, i, P_ORDER, plan.position, k, behind)
+            else:
+                go_to(s, i, P_LAST, plan.position, k, form.lead[i])
+    done_moving = s.mark2
+    for i in range(n):
+        done_moving[i] = ln.change[i] == FINISHED
+    for i in range(n):
+        if ph[i] == P_ORDER and done_moving[i]:
+            if form.lead[i] == i:  # the leader waits for the last vehicle's DONE
+                pred, lead = known(form, i)
+                go_to(s, i, L_WAIT_LANES, plan.position, k, fm.last_member(pred, lead, i))
+            else:
+                go(s, i, IDLE, 0, k)
+    for i in range(n):
+        if ph[i] == P_LAST and done_moving[i]:
+            go(s, i, P_DONE, plan.linger, k)
+    for i in range(n):
+        if ph[i] == L_WAIT_LANES and from_peer[i] == msg.DONE:
+            outcome(s, plan, i, s.done, k)
+            go(s, i, IDLE, 0, k)
+
+    # An abort heard from the peer ends a waiting machine; an expired one aborts (or,
+    # lingering, simply ends).
+    for i in range(n):
+        if from_peer[i] == msg.ABORT and not plan.is_linger[ph[i]] and ph[i] != IDLE and ph[i] != L_WAIT_DONE:
+            outcome(s, plan, i, s.aborted, k)
+            outcome(s, plan, peer[i], s.aborted, k)
+            go(s, i, IDLE, 0, k)
+    # Deadlines set this step lie ahead: only the machines that did not move can expire.
+    for i in range(n):
+        if k < s.deadline[i] or ph[i] == IDLE:
+            continue
+        if plan.is_linger[ph[i]]:
+            go(s, i, IDLE, 0, k)
+            continue
+        if ph[i] == L_WAIT_DONE and not plan.merging[peer[i]]:  # a committed join never confirmed: take it out
+            commit_leave(s, form, i, peer[i])
+        outcome(s, plan, i, s.aborted, k)
+        outcome(s, plan, peer[i], s.aborted, k)
+        aborts(plan, ln, d, i)
+        go(s, i, ABORTING, plan.linger, k)

@@ -3,16 +3,16 @@
 Per step k of run b, in the order of the numpy loop it replaced: the messages of step k
 into the ring (forged ones in place of their sender's) -> the beacons of the full graph
 (engine/compiled/network.beacon_view, the fixed platoon's own part) -> the messages they
-carry, formation versions adopted -> [the supervisor, protocol.py, in Python] -> lane
+carry, formation versions adopted -> the supervisor (protocol.supervise) -> lane
 changes -> radar and laws -> leader command, saturation -> collisions -> record ->
 integrator into the history slot of step k+1.
 
-:func:`advance` runs these steps over all runs until the supervisor has something to
-do (a manoeuvre starts, a message is delivered, a machine is not idle, a vehicle became
-a leader: where none holds, Supervisor.step changes nothing), or until the end of the
-block of channel decisions. Each formula is a part written once: the laws in
-control/plexe_kernels.py, the road's in lanes.py, the messages' in messages.py, the
-integrator in vehicles/plant_kernels.py.
+:func:`advance` runs a block of steps of a slice of the runs (the block of the channel's
+decisions, engine/compiled/plan.BeaconPlan). The supervisor's step is skipped where it
+has nothing to do (no manoeuvre starts, no message is delivered, every machine idle, no
+vehicle became a leader: there it changes nothing). Each formula is a part written once:
+the laws in control/plexe_kernels.py, the road's in lanes.py, the messages' in
+messages.py, the formations' in membership.py, the integrator in vehicles/plant_kernels.py.
 """
 
 from __future__ import annotations
@@ -27,10 +27,8 @@ from ..core.jit import kernel, maximum, minimum, part
 from ..engine.compiled.network import attack_active, beacon_view, beacons_of_run, payload_of_run, view_of_run
 from ..vehicles.plant_kernels import clip, zoh_advance
 from . import messages as msg
-from .lanes import bumper_gap, lane_safe, lateral_at, overlap, radar_at
-
-NO_CHANGE, WAITING, MOVING, FINISHED = range(4)  # a vehicle's lane change
-NEED_SUPERVISOR, NEED_BLOCK, FINISHED_RUN = range(3)  # why advance returned
+from . import protocol
+from .lanes import FINISHED, MOVING, WAITING, bumper_gap, lane_safe, lateral_at, overlap, radar_at
 
 # Constants of the laws and the road (setup.Laws, lanes.Road), alpha: Rajamani eq. 7.39's gains.
 Params = namedtuple("Params", "alpha spacing join_distance approach_spacing approach_extra acc_headway split_headway "
@@ -38,11 +36,9 @@ Params = namedtuple("Params", "alpha spacing join_distance approach_spacing appr
                               "safe_standstill safe_time_gap j_approach j_in_position x_left")
 # The messages: ring (B, D, N, 4); carries (phases,) what each phase's beacons carry; the
 # beacon instants (k - phase_steps[i]) % period == 0; forged messages per attack (A,);
-# box, nonce_box (B, N, N) and heard (B, N): what step k delivered; sent (B, N).
+# box, nonce_box (B, N, N) and heard (B, N): what step k delivered.
 Messages = namedtuple("Messages", "ring carries phase_steps period f_sender f_to f_kind f_nonce f_window box nonce_box "
-                                  "heard sent")
-# The supervisor's state the tick reads: phase, peer, nonce (B, N); start (Q,) [step].
-Machines = namedtuple("Machines", "phase peer nonce start")
+                                  "heard")
 # Formations (membership.FormationTable: table_pred, table_lead (B, V, N)), each vehicle's
 # version and its rows pred, lead (B, N); old_lead, new_leader, lead_since, lead_h0 (B, N).
 Formations = namedtuple("Formations", "table_pred table_lead version pred lead old_lead new_leader lead_since lead_h0")
@@ -67,7 +63,7 @@ def outgoing(m, machines, form, k, dt, slot, i):
     to = -1 if kind == msg.NONE else machines.peer[i]
     nonce = machines.nonce[i]
     if kind != msg.NONE and (k - m.phase_steps[i]) % m.period == 0:
-        m.sent[i] += 1
+        machines.sent[i] += 1
     for a in range(m.f_sender.size):
         if m.f_sender[a] == i and attack_active(k * dt, m.f_window, a):
             kind, to, nonce = m.f_kind[a], m.f_to[a], m.f_nonce[a]
@@ -126,7 +122,7 @@ def exchange(m, machines, form, payload, beacons, view, ends, hist, k, k0, slot,
     if adopt(form, m.heard, hist[slot], gap, split_headway, k * dt):
         busy = True
     for i in range(n):
-        busy = busy or machines.phase[i] != 0
+        busy = busy or machines.phase[i] != protocol.IDLE
     return busy
 
 
@@ -255,61 +251,48 @@ def record(out, b, row, state, u, y, phase, form):
 
 
 @kernel
-def advance(k, k0, k1, n_steps, drive_first, dt, history, ends, view, beacons, payload, messages, machines,
+def advance(first_run, last_run, k0, k1, n_steps, dt, history, ends, view, beacons, payload, messages, machines, plan,
             formations, lane_changes, drive, params, leader_u, leader_gain, plant, zoh, u, outcome):
-    """From step k (its drive first, if ``drive_first``: the supervisor has run for k - 1)
-    to the first step whose supervisor has something to do, the end of the block [k0, k1)
-    or of the run. Returns (step, why): NEED_SUPERVISOR at ``step`` (its exchange done),
-    NEED_BLOCK (its exchange not), FINISHED_RUN."""
+    """Steps [k0, k1) of runs [first_run, last_run)."""
     depth = history.shape[1]
-    n_runs = history.shape[0]
-    while True:
-        if drive_first:
-            kd = k - 1
-            slot = kd % depth
+    every = outcome.every
+    for b in range(first_run, last_run):
+        hist, form, ln, d = history[b], _form(formations, b), _lanes(lane_changes, b), _drive(drive, b)
+        m, s, v = _messages(messages, b), _machines(machines, b), view_of_run(view, b)
+        beacons_b, payload_b, u_b = beacons_of_run(beacons, b), payload_of_run(payload, b), u[b]
+        slot = k0 % depth
+        for k in range(k0, k1):
             following = slot + 1 if slot + 1 < depth else 0
-            t = kd * dt
-            for b in range(n_runs):
-                hist, form, ln, d = history[b], _form(formations, b), _lanes(lane_changes, b), _drive(drive, b)
-                state, u_b = hist[slot], u[b]
-                lanes(ln, form, params, d.length, state, t)
-                command(params, d, form, ln, machines.phase[b], view_of_run(view, b), state, t, u_b)
-                u_b[0] = leader_u[kd] - leader_gain * state[0, SPD]
-                clip(plant, u_b)
-                collide(outcome, b, state, ln.y, d.length, params.vehicle_width)
-                if kd % outcome.every == 0:
-                    record(outcome, b, kd // outcome.every, state, u_b, ln.y, machines.phase[b], form)
-                if kd < n_steps:
-                    zoh_advance(plant, zoh, state, 0, u_b, hist[following])
-        if k > n_steps:
-            return k, FINISHED_RUN
-        if k == k1:
-            return k, NEED_BLOCK
-        busy = False
-        for q in range(machines.start.size):
-            busy = busy or machines.start[q] == k
-        slot = k % depth
-        for b in range(n_runs):
-            m = _messages(messages, b)
-            if exchange(m, _machines(machines, b), _form(formations, b), payload_of_run(payload, b),
-                        beacons_of_run(beacons, b), view_of_run(view, b), ends, history[b], k, k0, slot, dt,
-                        params.split_headway, drive.gap[b]):
-                busy = True
-        if busy:
-            return k, NEED_SUPERVISOR
-        drive_first = True
-        k += 1
+            state = hist[slot]
+            t = k * dt
+            busy = exchange(m, s, form, payload_b, beacons_b, v, ends, hist, k, k0, slot, dt, params.split_headway, d.gap)
+            for q in range(plan.start.size):
+                busy = busy or plan.start[q] == k
+            if busy:
+                protocol.supervise(s, plan, form, ln, d, v, state, m.box, m.nonce_box, k)
+            lanes(ln, form, params, d.length, state, t)
+            command(params, d, form, ln, s.phase, v, state, t, u_b)
+            u_b[0] = leader_u[k] - leader_gain * state[0, SPD]
+            clip(plant, u_b)
+            collide(outcome, b, state, ln.y, d.length, params.vehicle_width)
+            if k % every == 0:
+                record(outcome, b, k // every, state, u_b, ln.y, s.phase, form)
+            if k < n_steps:
+                zoh_advance(plant, zoh, state, 0, u_b, hist[following])
+            slot = following
 
 
 @kernel
 def _messages(m, b):
     return Messages(m.ring[b], m.carries, m.phase_steps, m.period, m.f_sender, m.f_to, m.f_kind, m.f_nonce, m.f_window,
-                    m.box[b], m.nonce_box[b], m.heard[b], m.sent[b])
+                    m.box[b], m.nonce_box[b], m.heard[b])
 
 
 @kernel
 def _machines(s, b):
-    return Machines(s.phase[b], s.peer[b], s.nonce[b], s.start)
+    return protocol.Machines(s.phase[b], s.peer[b], s.deadline[b], s.nonce[b], s.sent[b], s.joiner_of[b], s.done[b],
+                             s.aborted[b], s.rejected[b:b + 1], s.first_rejected[b:b + 1], s.top[b:b + 1],
+                             s.fault[b:b + 1], s.from_peer[b], s.nonce_from_peer[b], s.mark[b], s.mark2[b])
 
 
 @kernel

@@ -53,6 +53,20 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
+def over_runs(work: Callable[[int, int], None], n_runs: int, threads: int, pool) -> None:
+    """work(first, last) over every run: in one call without a pool, else in several
+    slices per thread, taken in turn by whichever thread is free, so that a core that
+    runs slower (another job, a busy hypervisor: this VM's second vCPU intermittently
+    runs at ~60 %) does not hold the whole batch back."""
+    if pool is None:
+        work(0, n_runs)
+        return
+    slices = min(n_runs, threads * SLICES_PER_THREAD)
+    bounds = np.linspace(0, n_runs, slices + 1).astype(int)
+    for done in [pool.submit(work, a, b) for a, b in zip(bounds[:-1], bounds[1:])]:
+        done.result()
+
+
 class CompiledRun:
     """The arrays of one simulation on the compiled tick, for every run of ``keys``."""
 
@@ -281,17 +295,7 @@ class CompiledRun:
         return [(b, b + 1, self.frame_runs[b]) for b in range(first, last)]
 
     def _over_runs(self, work: Callable[[int, int], None], pool) -> None:
-        """work(first, last) over every run: in one call without a pool, else in several
-        slices per thread, taken in turn by whichever thread is free, so that a core that
-        runs slower (another job, a busy hypervisor: this VM's second vCPU intermittently
-        runs at ~60 %) does not hold the whole batch back."""
-        if pool is None:
-            work(0, self.n_runs)
-            return
-        slices = min(self.n_runs, self.threads * SLICES_PER_THREAD)
-        bounds = np.linspace(0, self.n_runs, slices + 1).astype(int)
-        for done in [pool.submit(work, a, b) for a, b in zip(bounds[:-1], bounds[1:])]:
-            done.result()
+        over_runs(work, self.n_runs, self.threads, pool)
 
     def _collect_collisions(self) -> None:
         drain(self.collisions, self.events)
