@@ -10,11 +10,14 @@ Part 1b (``--attacks``): every attack built-in (forged manoeuvre messages), with
 protocol's checks on and off: runs in which a forged message was refused, the manoeuvre's
 outcome, collision runs, the smallest gap.
 
-Part 2: speed of the manoeuvre loop (join-back-lossy: 5 vehicles, a join during the run)
-against references in the same process: the same loop without the manoeuvre, and the
-same 5 vehicles as one fixed L-P-F CACC platoon on both fixed engines (numpy reference and
-compiled), same beacons, loss and duration. Median wall time of ``--repeat`` alternated
-rounds after a warm-up round.
+Part 2: speed of the manoeuvre loop, its compiled tick (join-back-lossy: 5 vehicles, a
+join during the run) against references in the same process: the same loop without the
+manoeuvre, and the same 5 vehicles as one fixed L-P-F CACC platoon on both fixed engines
+(numpy reference and compiled), same beacons, loss and duration; the compiled ones on
+every core this process may use and on one thread (PLATOONLAB_THREADS=1). Median wall
+time of ``--repeat`` alternated rounds after a warm-up round; the ratio is each case's
+time over the fixed platoon's on the compiled engine with the same threads (issue 28's
+target: at most 1.5).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import statistics
 import time
 from pathlib import Path
@@ -109,24 +113,47 @@ def _alternated(cases: dict, repeat: int) -> dict[str, float]:
     return {name: statistics.median(t) for name, t in times.items()}
 
 
+def _threads(count: int | None, work):
+    """work run with PLATOONLAB_THREADS=count (None: as the environment has it)."""
+    def run():
+        before = os.environ.get("PLATOONLAB_THREADS")
+        if count is not None:
+            os.environ["PLATOONLAB_THREADS"] = str(count)
+        try:
+            work()
+        finally:
+            if before is None:
+                os.environ.pop("PLATOONLAB_THREADS", None)
+            else:
+                os.environ["PLATOONLAB_THREADS"] = before
+    return run
+
+
 def speed(runs: int, repeat: int) -> dict:
     setup = builtin("join-back-lossy")
     keys = run_keys(2028, runs)
     still = dataclasses.replace(setup, manoeuvres=())
+    compiled = fixed_model(setup, "compiled")
     cases = {
-        "manoeuvre loop, join during the run": lambda: simulate(setup, keys),
-        "manoeuvre loop, no manoeuvre": lambda: simulate(still, keys),
-        "fixed platoon, numpy engine": lambda: simulate_fixed(fixed_model(setup, "numpy"), keys),
-        "fixed platoon, compiled engine": lambda: simulate_fixed(fixed_model(setup, "compiled"), keys),
+        "manoeuvre loop, join during the run": (_threads(None, lambda: simulate(setup, keys)), "all"),
+        "manoeuvre loop, no manoeuvre": (_threads(None, lambda: simulate(still, keys)), "all"),
+        "fixed platoon, compiled engine": (_threads(None, lambda: simulate_fixed(compiled, keys)), "all"),
+        "manoeuvre loop, join during the run, 1 thread": (_threads(1, lambda: simulate(setup, keys)), "one"),
+        "fixed platoon, compiled engine, 1 thread": (_threads(1, lambda: simulate_fixed(compiled, keys)), "one"),
+        "fixed platoon, numpy engine": (lambda: simulate_fixed(fixed_model(setup, "numpy"), keys), "all"),
     }
-    walls = _alternated(cases, repeat)
-    base = walls["manoeuvre loop, join during the run"]
-    print(f"\n{setup.n} vehicles, {runs} runs, {setup.n_steps} steps, median of {repeat} alternated rounds:\n")
-    print("| case | wall [s] | join loop / case |")
+    walls = _alternated({name: work for name, (work, _) in cases.items()}, repeat)
+    reference = {"all": walls["fixed platoon, compiled engine"], "one": walls["fixed platoon, compiled engine, 1 thread"]}
+    print(f"\n{setup.n} vehicles, {runs} runs, {setup.n_steps} steps, {os.cpu_count()} cores, load "
+          f"{os.getloadavg()[0]:.1f}, median of {repeat} alternated rounds:\n")
+    print("| case | wall [s] | case / fixed platoon on the compiled engine, same threads |")
     print("|---|---:|---:|")
+    ratios = {}
     for name, wall in walls.items():
-        print(f"| {name} | {wall:.2f} | {base / wall:.2f} |")
-    return {"vehicles": setup.n, "runs": runs, "steps": setup.n_steps, "repeat": repeat, "wall_s": walls}
+        ratios[name] = wall / reference[cases[name][1]]
+        print(f"| {name} | {wall:.3f} | {ratios[name]:.2f} |")
+    return {"vehicles": setup.n, "runs": runs, "steps": setup.n_steps, "repeat": repeat, "wall_s": walls,
+            "ratio_to_fixed_compiled": ratios}
 
 
 def main() -> None:

@@ -106,16 +106,15 @@ def test_a_join_at_ten_percent_loss_completes_without_collision():
 
 
 def test_a_late_beacon_carries_the_message_of_its_generation_step():
-    ring = msg.MessageRing(depth=8, n_runs=1, n=2)
-    ring.write(3, np.array([[msg.REQUEST, msg.NONE]]), np.array([[1, -1]]), np.array([[0, 0]]))
-    ring.write(5, np.array([[msg.ABORT, msg.NONE]]), np.array([[1, -1]]), np.array([[0, 0]]))
+    ring = msg.empty_ring(depth=8, n_runs=1, n=2)[0]
+    msg.write(ring, 3 % 8, 0, msg.REQUEST, 1, 0, 0)
+    msg.write(ring, 5 % 8, 0, msg.ABORT, 1, 0, 0)
     sender, receiver = np.array([0, 1]), np.array([1, 0])
+    box, nonce, heard = np.zeros((2, 2), np.int64), np.zeros((2, 2), np.int64), np.full(2, -1, np.int64)
     # At step 6 link 1 <- 0 delivers the beacon generated at step 3 (latency 3 steps).
-    arrived, carried = ring.delivered(np.array([[3, 0]]), np.array([[0, 0]]), sender)
-    box, nonce, heard = msg.inbox(arrived, carried, receiver, sender, 2)
-    assert arrived.tolist() == [[True, False]]
-    assert box[0, 1, 0] == msg.REQUEST and box[0, 0, 1] == msg.NONE
-    assert heard.tolist() == [[-1, 0]]
+    msg.inbox(ring, np.array([3, 0]), sender, receiver, np.array([True, False]), box, nonce, heard)
+    assert box[1, 0] == msg.REQUEST and box[0, 1] == msg.NONE
+    assert heard.tolist() == [-1, 0]
 
 
 @pytest.mark.parametrize("change, words", [

@@ -139,7 +139,7 @@ def acc_law(c, state, i):
 
 
 # The three PLEXE formulas on plain numbers, written once: the laws below and the
-# manoeuvre loop's (manoeuvres/laws.py) call them.
+# manoeuvre tick (manoeuvres/tick.py) call them.
 
 @part
 def cruise_value(v, v_des, kp, decel, accel):
