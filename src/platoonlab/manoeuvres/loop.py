@@ -101,7 +101,7 @@ def _messages(setup: Setup, config: BeaconConfig, depth: int, n_runs: int) -> ti
         int(config.period_steps), owned([a.sender for a in forged], np.int64), owned([a.to for a in forged], np.int64),
         owned([FORGED_TYPE[a.kind] for a in forged], np.int64), owned([a.nonce for a in forged], np.int64),
         owned([(a.start, a.stop, 0.0, 0.0) for a in forged]).reshape(-1, 4), np.zeros((n_runs, n, n), np.int64),
-        np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n), np.int64))
+        np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n), np.int64), np.zeros((n_runs, n), np.int64))
 
 
 def _params(setup: Setup) -> tick.Params:

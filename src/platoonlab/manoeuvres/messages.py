@@ -31,11 +31,11 @@ def write(ring, slot, i, kind, to, version, nonce):
 
 
 @part
-def receive(ring, slot, sender, receiver, box, nonce_box, heard):
+def receive(ring, slot, sender, receiver, box, nonce_box, got, heard):
     """A beacon of ``sender`` generated at the step in ``slot`` reaches ``receiver``: the
     message it carries lands in box[receiver, sender] (its type) and nonce_box if it is
-    addressed to the receiver, and the formation version it names raises heard[receiver]
-    (-1: none heard). Returns whether a message (not NONE) landed."""
+    addressed to the receiver (counted in got[receiver]), and the formation version it
+    names raises heard[receiver] (-1: none heard). Returns whether a message (not NONE) landed."""
     m = ring[slot, sender]
     if m[VERSION] > heard[receiver]:
         heard[receiver] = m[VERSION]
@@ -43,18 +43,19 @@ def receive(ring, slot, sender, receiver, box, nonce_box, heard):
         return False
     box[receiver, sender] = m[TYPE]
     nonce_box[receiver, sender] = m[NONCE]
+    got[receiver] += 1
     return m[TYPE] != NONE
 
 
 @kernel
-def inbox(ring, gen_step, sender, receiver, arrived, box, nonce_box, heard):
+def inbox(ring, gen_step, sender, receiver, arrived, box, nonce_box, got, heard):
     """One run's messages delivered this step: for each link e with ``arrived[e]``, the
-    beacon of generation step gen_step[e] (box, nonce_box (N, N) zeroed, heard (N,) -1 by
-    the caller)."""
+    beacon of generation step gen_step[e] (box, nonce_box (N, N) and got (N,) zeroed,
+    heard (N,) -1 by the caller)."""
     depth = ring.shape[0]
     for e in range(sender.size):
         if arrived[e]:
-            receive(ring, gen_step[e] % depth, sender[e], receiver[e], box, nonce_box, heard)
+            receive(ring, gen_step[e] % depth, sender[e], receiver[e], box, nonce_box, got, heard)
 
 
 def empty_ring(depth: int, n_runs: int, n: int) -> np.ndarray:

@@ -179,13 +179,20 @@ def commit_leave(s, form, by, leaver):
 
 
 @part
-def beacon_position(d, view, i, j):
-    """Where i's freshest beacon of j puts j now (moved on by its speed over the age) [m]."""
-    e = d.link[i, j]
-    if e < 0:  # the diagonal: the last link, as a numpy index of -1 read it
-        e += view.age.size
+def link_of(d, view, i, j):
+    """Link i <- j's copy (j < 0: vehicle 0's; the diagonal, which a join behind the leader
+    reads in the gap check: the last link, as the numpy loop's index of -1 read it)."""
+    e = d.link[i, max(j, 0)]
+    return e + view.sender.shape[0] if e < 0 else e
+
+
+@part
+def beacon_position(d, view, fresh, k, dt, i, j):
+    """Where i's freshest beacon of j puts j at step k (moved on by its speed over the
+    age (k - generation step) dt) [m]."""
+    e = link_of(d, view, i, j)
     f = view.sender[e]
-    return f[POS] + f[SPD] * view.age[e]
+    return f[POS] + f[SPD] * ((k - fresh[e]) * dt)
 
 
 @part
@@ -236,10 +243,11 @@ def aborts(plan, ln, d, i):
 
 
 @part
-def supervise(s, plan, form, ln, d, view, state, box, nonce_box, k):
+def supervise(s, plan, form, ln, d, view, fresh, state, box, nonce_box, got, k, dt):
     """Advance one run's machines by one step (box, nonce_box (N, N): the type and nonce of
-    the message delivered this step from j to i; ``form``, ``ln``, ``d``: the tick's
-    formations, lane changes and laws' state)."""
+    the message delivered this step from j to i, got (N,) how many each received; ``form``,
+    ``ln``, ``d``: the tick's formations, lane changes and laws' state; ``view`` and
+    ``fresh``: the beacons' copies and their generation steps)."""
     n = s.phase.size
     ph, peer = s.phase, s.peer
     for i in range(n):
@@ -280,13 +288,13 @@ def supervise(s, plan, form, ln, d, view, state, box, nonce_box, k):
     for kind in (msg.REQUEST, msg.LEAVE):
         far = 0
         for i in range(n):
-            if not idle_leader[i]:
+            if not idle_leader[i] or got[i] == 0:
                 continue
             first = -1
             for j in range(n):
                 if box[i, j] != kind:
                     continue
-                if kind == msg.REQUEST and plan.checks and abs(beacon_position(d, view, i, j) - state[i, POS]) > \
+                if kind == msg.REQUEST and plan.checks and abs(beacon_position(d, view, fresh, k, dt, i, j) - state[i, POS]) > \
                         plan.request_range:
                     far += 1
                     continue
@@ -358,7 +366,7 @@ def supervise(s, plan, form, ln, d, view, state, box, nonce_box, k):
         go(s, i, L_WAIT_DONE, plan.join, k)
     # The vehicle behind the join position opens the gap, then says so.
     for i in range(n):
-        if ph[i] != IDLE:
+        if ph[i] != IDLE or got[i] == 0:
             continue
         asked = -1
         for j in range(n):
@@ -392,7 +400,8 @@ def supervise(s, plan, form, ln, d, view, state, box, nonce_box, k):
         joiner = s.joiner_of[i]
         if plan.checks:  # believed only if the beacons of the two vehicles agree
             front = plan.middle[joiner]
-            gap = beacon_position(d, view, i, front) - d.length[front] - beacon_position(d, view, i, peer[i])
+            gap = (beacon_position(d, view, fresh, k, dt, i, front) - d.length[front]
+                   - beacon_position(d, view, fresh, k, dt, i, peer[i]))
             if gap < 2.0 * plan.join_distance + 2.0 - plan.gap_tolerance:
                 reject(s, 1, k)
                 continue

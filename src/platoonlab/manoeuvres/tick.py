@@ -36,9 +36,10 @@ Params = namedtuple("Params", "alpha spacing join_distance approach_spacing appr
                               "safe_standstill safe_time_gap j_approach j_in_position x_left")
 # The messages: ring (B, D, N, 4); carries (phases,) what each phase's beacons carry; the
 # beacon instants (k - phase_steps[i]) % period == 0; forged messages per attack (A,);
-# box, nonce_box (B, N, N) and heard (B, N): what step k delivered.
+# box, nonce_box (B, N, N), got and heard (B, N): what step k delivered (box rows of
+# vehicles that got nothing are all NONE: only the others are cleared each step).
 Messages = namedtuple("Messages", "ring carries phase_steps period f_sender f_to f_kind f_nonce f_window box nonce_box "
-                                  "heard")
+                                  "got heard")
 # Formations (membership.FormationTable: table_pred, table_lead (B, V, N)), each vehicle's
 # version and its rows pred, lead (B, N); old_lead, new_leader, lead_since, lead_h0 (B, N).
 Formations = namedtuple("Formations", "table_pred table_lead version pred lead old_lead new_leader lead_since lead_h0")
@@ -105,17 +106,20 @@ def exchange(m, machines, form, payload, beacons, view, ends, hist, k, k0, slot,
     n = form.version.size
     for i in range(n):
         outgoing(m, machines, form, k, dt, slot, i)
-    beacon_view(beacons, payload, ends, hist, k, k0, slot, dt, view, True, False, True)
+    # The ages are not kept: what reads one takes it from the generation step (beacon_position).
+    beacon_view(beacons, payload, ends, hist, k, k0, slot, dt, view, False, False, True)
     for i in range(n):
         m.heard[i] = -1
-        for j in range(n):
-            m.box[i, j] = msg.NONE
-            m.nonce_box[i, j] = 0
+        if m.got[i] > 0:
+            m.got[i] = 0
+            for j in range(n):
+                m.box[i, j] = msg.NONE
+                m.nonce_box[i, j] = 0
     depth = hist.shape[0]
     busy = False
     for q in range(view.n_changed[0]):
         e = view.changed[q]
-        if msg.receive(m.ring, beacons.fresh[e] % depth, ends.sender[e], ends.receiver[e], m.box, m.nonce_box,
+        if msg.receive(m.ring, beacons.fresh[e] % depth, ends.sender[e], ends.receiver[e], m.box, m.nonce_box, m.got,
                        m.heard):
             busy = True
     view.n_changed[0] = 0
@@ -152,30 +156,21 @@ def lanes(ln, form, p, length, state, t):
 
 
 @part
-def beacon_of(d, i, j):
-    """The link i <- j's copy index (j < 0: vehicle 0's, the diagonal: link 0; read only
-    where a law is selected, as the numpy loop's gather did)."""
-    return max(d.link[i, max(j, 0)], 0)
-
-
-@part
-def beacon_distance(d, view, state, i, j):
+def beacon_distance(d, view, fresh, k, dt, state, i, j):
     """Bumper distance from i to vehicle j by i's beacon of j, moved on by its speed over the age [m]."""
-    e = beacon_of(d, i, j)
-    f = view.sender[e]
-    return f[POS] + f[SPD] * view.age[e] - d.length[max(j, 0)] - state[i, POS]
+    return protocol.beacon_position(d, view, fresh, k, dt, i, j) - d.length[max(j, 0)] - state[i, POS]
 
 
 @part
 def cacc_to(p, d, view, state, i, spacing, gap, front, leader):
     """Rajamani eq. 7.39 for vehicle i with the beacons of ``front`` and ``leader``."""
-    f = view.sender[beacon_of(d, i, front)]
-    ld = view.sender[beacon_of(d, i, leader)]
+    f = view.sender[protocol.link_of(d, view, i, front)]
+    ld = view.sender[protocol.link_of(d, view, i, leader)]
     return cacc_value(p.alpha, f[CTL], ld[CTL], f[SPD], ld[SPD], state[i, SPD], spacing, gap)
 
 
 @part
-def command(p, d, form, ln, phase, view, state, t, u):
+def command(p, d, form, ln, phase, view, fresh, k, dt, state, t, u):
     """Each vehicle's law, selected by its role (docs/manoeuvres.md, "Laws"): CACC to its
     predecessor, the opener's faked CACC to its joiner, the joiner's approach, ACC for a
     leader and for a vehicle outside any platoon."""
@@ -187,16 +182,16 @@ def command(p, d, form, ln, phase, view, state, t, u):
         pred = form.pred[i]
         # The radar's gap where it sees the predecessor; else (it is in another lane, or
         # someone is between) the distance from the predecessor's beacon.
-        member_gap = gap_r if seen == pred else beacon_distance(d, view, state, i, pred)
+        member_gap = gap_r if seen == pred else beacon_distance(d, view, fresh, k, dt, state, i, pred)
         d.pred_gap[i] = member_gap if pred >= 0 else np.inf
         leader = d.leader_override[i] if d.leader_override[i] >= 0 else form.lead[i]
         front = d.approach_front[i]
-        d.distance[i] = beacon_distance(d, view, state, i, front) if front >= 0 else np.inf
+        d.distance[i] = beacon_distance(d, view, fresh, k, dt, state, i, front) if front >= 0 else np.inf
         approaching = phase[i] == p.j_approach or phase[i] == p.j_in_position
         is_member = pred >= 0 and phase[i] != p.x_left
         u_cc = cruise_value(v, d.cruise[i], p.cc_kp, p.cc_decel, p.cc_accel)
         if approaching and not is_member:  # PLEXE's faked CACC, capped by the approach's cruise speed
-            head = view.sender[beacon_of(d, i, d.approach_leader[i])]
+            head = view.sender[protocol.link_of(d, view, i, d.approach_leader[i])]
             spacing = p.join_distance if d.middle_joiner[i] else p.approach_spacing
             u[i] = minimum(cacc_to(p, d, view, state, i, spacing, d.distance[i], front, d.approach_leader[i]),
                            cruise_value(v, head[SPD] + p.approach_extra, p.cc_kp, p.cc_decel, p.cc_accel))
@@ -211,7 +206,7 @@ def command(p, d, form, ln, phase, view, state, t, u):
         elif is_member:
             joiner = d.opening_joiner[i]
             if joiner >= 0:  # PLEXE joindemo: the opener follows the joiner at JOIN_DISTANCE
-                u[i] = cacc_to(p, d, view, state, i, p.join_distance, beacon_distance(d, view, state, i, joiner),
+                u[i] = cacc_to(p, d, view, state, i, p.join_distance, beacon_distance(d, view, fresh, k, dt, state, i, joiner),
                                joiner, leader)
             else:
                 u[i] = cacc_to(p, d, view, state, i, p.spacing, member_gap, pred, leader)
@@ -269,9 +264,9 @@ def advance(first_run, last_run, k0, k1, n_steps, dt, history, ends, view, beaco
             for q in range(plan.start.size):
                 busy = busy or plan.start[q] == k
             if busy:
-                protocol.supervise(s, plan, form, ln, d, v, state, m.box, m.nonce_box, k)
+                protocol.supervise(s, plan, form, ln, d, v, beacons_b.fresh, state, m.box, m.nonce_box, m.got, k, dt)
             lanes(ln, form, params, d.length, state, t)
-            command(params, d, form, ln, s.phase, v, state, t, u_b)
+            command(params, d, form, ln, s.phase, v, beacons_b.fresh, k, dt, state, t, u_b)
             u_b[0] = leader_u[k] - leader_gain * state[0, SPD]
             clip(plant, u_b)
             collide(outcome, b, state, ln.y, d.length, params.vehicle_width)
@@ -285,7 +280,7 @@ def advance(first_run, last_run, k0, k1, n_steps, dt, history, ends, view, beaco
 @kernel
 def _messages(m, b):
     return Messages(m.ring[b], m.carries, m.phase_steps, m.period, m.f_sender, m.f_to, m.f_kind, m.f_nonce, m.f_window,
-                    m.box[b], m.nonce_box[b], m.heard[b])
+                    m.box[b], m.nonce_box[b], m.got[b], m.heard[b])
 
 
 @kernel
