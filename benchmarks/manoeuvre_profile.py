@@ -1,81 +1,65 @@
-"""Where the manoeuvre loop's time goes (issue 28): each stage of manoeuvres/loop.simulate
-timed by wrapping it (perf_counter around every call; the wrappers add ~1 us a call),
-join-back-lossy as in manoeuvres.py's speed part; shares of the same run's wall time.
+"""Where the compiled manoeuvre loop's time goes (issue 28): join-back-lossy on one thread,
+per run and step, against the same 5 vehicles as a fixed L-P-F CACC platoon on the
+compiled engine, in the same process (alternated rounds, the median of each).
 
-    .venv/bin/python benchmarks/manoeuvre_profile.py [--runs 100]
+    .venv/bin/python benchmarks/manoeuvre_profile.py [--runs 100] [--repeat 5]
 
-Indented rows are inside ``command`` (the radar, the lateral overlap, the laws).
+The tick is one kernel, so its stages cannot be timed apart by wrapping them: the rows
+are differences of whole runs. "no manoeuvre" is the loop's floor (the full graph's 20
+links, the radar and collision check over lanes, the message ring and inbox, every step);
+the join adds the supervisor's step where it has something to do (the share of steps
+with a machine not idle, from the recorded phases) and the approach and lane change.
 """
 
 from __future__ import annotations
 
 import argparse
-import collections
+import dataclasses
+import os
+import statistics
 import time
 
+import numpy as np
+
 from platoonlab.core.rng import run_keys
-from platoonlab.manoeuvres import builtin, laws, loop, simulate
-from platoonlab.manoeuvres import messages as msg
-from platoonlab.manoeuvres.protocol import Supervisor
-from platoonlab.network.beacons import BeaconNetwork
-from platoonlab.vehicles.dynamics import ZeroOrderHold
-
-SPENT, CALLS = collections.Counter(), collections.Counter()
-STAGES = [
-    (BeaconNetwork, "step", "beacons: BeaconNetwork.step"),
-    (msg.MessageRing, "write", "messages: ring.write"),
-    (msg.MessageRing, "delivered", "messages: ring.delivered"),
-    (msg, "inbox", "messages: inbox"),
-    (loop._Run, "adopt", "formations: adopt"),
-    (Supervisor, "outgoing", "supervisor: outgoing"),
-    (Supervisor, "count_sent", "supervisor: count_sent"),
-    (Supervisor, "step", "supervisor: step"),
-    (loop._Run, "lanes", "lane changes: lanes"),
-    (loop._Run, "command", "command (all, incl. radar and laws)"),
-    (loop, "radar", "  of which radar (lanes.radar)"),
-    (loop, "overlapping", "  of which lateral overlap"),
-    (laws, "cacc", "  of which laws.cacc"),
-    (laws, "acc", "  of which laws.acc"),
-    (laws, "cruise", "  of which laws.cruise"),
-    (ZeroOrderHold, "command", "integrator: saturation"),
-    (ZeroOrderHold, "advance", "integrator: advance"),
-    (loop, "bumper_gaps", "collisions: bumper_gaps"),
-]
-
-
-def timed(owner, name: str, label: str) -> None:
-    fn = getattr(owner, name)
-
-    def wrapper(*args, **kwargs):
-        start = time.perf_counter()
-        try:
-            return fn(*args, **kwargs)
-        finally:
-            SPENT[label] += time.perf_counter() - start
-            CALLS[label] += 1
-    setattr(owner, name, wrapper)
+from platoonlab.engine import simulate as simulate_fixed
+from platoonlab.manoeuvres import builtin, simulate
+from platoonlab.manoeuvres.fixed import fixed_model
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
-    for stage in STAGES:
-        timed(*stage)
+    os.environ["PLATOONLAB_THREADS"] = "1"
     setup = builtin("join-back-lossy")
-    simulate(setup, run_keys(2028, 2))  # compiles the kernels
-    SPENT.clear()
-    CALLS.clear()
-    start = time.perf_counter()
-    simulate(setup, run_keys(2028, args.runs))
-    wall = time.perf_counter() - start
-    print(f"join-back-lossy, {args.runs} runs, {setup.n_steps + 1} steps: wall {wall:.2f} s (wrapped)\n")
-    print("| stage | s | share | us per call |")
+    keys = run_keys(2028, args.runs)
+    model = fixed_model(setup, "compiled")
+    cases = {"fixed platoon, compiled engine": lambda: simulate_fixed(model, keys),
+             "manoeuvre loop, no manoeuvre": lambda: simulate(dataclasses.replace(setup, manoeuvres=()), keys),
+             "manoeuvre loop, join during the run": lambda: simulate(setup, keys)}
+    busy = float(np.mean((simulate(setup, keys).phase != 0).any(axis=2)))  # also compiles
+    for work in cases.values():
+        work()
+    times = {name: [] for name in cases}
+    for _ in range(args.repeat):
+        for name, work in cases.items():
+            start = time.perf_counter()
+            work()
+            times[name].append(time.perf_counter() - start)
+    wall = {name: statistics.median(t) for name, t in times.items()}
+    run_steps = args.runs * (setup.n_steps + 1)
+    per = {name: 1e9 * w / run_steps for name, w in wall.items()}
+    fixed, still, join = per.values()
+    print(f"join-back-lossy, {args.runs} runs, {setup.n_steps + 1} steps, 1 thread, load "
+          f"{os.getloadavg()[0]:.1f}, median of {args.repeat} alternated rounds\n")
+    print("| case | wall [s] | ns per run and step | / fixed |")
     print("|---|---:|---:|---:|")
-    for _, _, label in STAGES:
-        print(f"| {label} | {SPENT[label]:.2f} | {SPENT[label] / wall:.1%} | {1e6 * SPENT[label] / CALLS[label]:.0f} |")
-    rest = wall - sum(s for label, s in SPENT.items() if not label.startswith("  "))
-    print(f"| rest of the loop body (collision masks, recording, history) | {rest:.2f} | {rest / wall:.1%} | |")
+    for name in cases:
+        print(f"| {name} | {wall[name]:.3f} | {per[name]:.0f} | {per[name] / fixed:.2f} |")
+    print(f"\nsteps with a machine not idle: {busy:.1%}; the join's extra per such step: "
+          f"{(join - still) / busy:.0f} ns; the floor's extra over the fixed platoon: {still - fixed:.0f} ns a step")
 
 
 if __name__ == "__main__":
