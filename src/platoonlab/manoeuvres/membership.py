@@ -6,15 +6,15 @@ for a leader, -1 outside). Version v of run b is kept in ``pred[b, v]``, ``lead[
 the committing vehicle writes v + 1 = top[b] + 1, and each vehicle reads its own row of
 the version it knows.
 
-The operations are scalar parts on one formation, in place, that the compiled
-supervisor (protocol.py) inlines; the functions at the end return changed copies.
+The operations are scalar kernels on one formation, in place, that the compiled
+supervisor (protocol.py) calls; the functions at the end return changed copies.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..core.kernels import kernel, part
+from ..core.kernels import kernel
 
 # What check() finds wrong: (code, i, j) of formation_fault.
 FINE, OUTSIDE_FOLLOWS, LEADER_FOLLOWS, FOLLOWS_STRANGER, FOLLOWED_TWICE, NOT_ONE_CHAIN = range(6)
@@ -35,7 +35,7 @@ class FormationTable:
         return self.pred[runs, version, veh], self.lead[runs, version, veh]
 
 
-@part
+@kernel
 def follower_in(pred, lead, vehicle, platoon):
     """The vehicle of ``platoon`` (its leader) that follows ``vehicle`` (the lowest index), -1 if none."""
     for j in range(pred.size):
@@ -44,13 +44,13 @@ def follower_in(pred, lead, vehicle, platoon):
     return -1
 
 
-@part
+@kernel
 def follower(pred, lead, vehicle):
     """The vehicle that follows ``vehicle`` in its own platoon, -1 if none."""
     return follower_in(pred, lead, vehicle, lead[vehicle])
 
 
-@part
+@kernel
 def last_member(pred, lead, leader):
     """The last vehicle of ``leader``'s platoon, following the pred chain."""
     last = leader
@@ -61,7 +61,7 @@ def last_member(pred, lead, leader):
     return last
 
 
-@part
+@kernel
 def size_of(pred, lead, leader):
     """Vehicles in ``leader``'s chain."""
     count = 1
@@ -72,14 +72,14 @@ def size_of(pred, lead, leader):
     return count
 
 
-@part
+@kernel
 def join_back_into(pred, lead, joiner, leader):
     """The joiner behind the last member of ``leader``'s platoon."""
     pred[joiner] = last_member(pred, lead, leader)
     lead[joiner] = leader
 
 
-@part
+@kernel
 def join_middle_into(pred, lead, joiner, behind):
     """The joiner between ``behind`` and its follower (who now follows the joiner)."""
     platoon = lead[behind]
@@ -89,7 +89,7 @@ def join_middle_into(pred, lead, joiner, behind):
     pred[joiner], lead[joiner] = behind, platoon
 
 
-@part
+@kernel
 def leave_into(pred, lead, leaver):
     """The leaver's follower now follows the leaver's predecessor; the leaver is outside."""
     ahead, platoon = pred[leaver], lead[leaver]
@@ -99,7 +99,7 @@ def leave_into(pred, lead, leaver):
     pred[leaver], lead[leaver] = -1, -1
 
 
-@part
+@kernel
 def split_into(pred, lead, at):
     """``at`` leads itself and every member behind it."""
     platoon, x = lead[at], at
@@ -110,7 +110,7 @@ def split_into(pred, lead, at):
     pred[at] = -1
 
 
-@part
+@kernel
 def merge_into(pred, lead, rear, leader):
     """The platoon led by ``rear`` behind the last member of ``leader``'s, as one platoon of
     ``leader`` (PLEXE MergeAtBack's new formation: the front's, then the rear's in order)."""
@@ -121,7 +121,7 @@ def merge_into(pred, lead, rear, leader):
     pred[rear] = last
 
 
-@part
+@kernel
 def formation_fault(pred, lead):
     """(code, i, j) of the first inconsistency (FINE, 0, 0 if none): every platoon is one
     chain from its leader (no vehicle followed by two, no cycle), pred and lead agree,

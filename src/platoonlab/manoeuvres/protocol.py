@@ -7,7 +7,10 @@ loop, which law drives the vehicle. Commits write the formation's next version.
 
 :func:`supervise` is one run's step, a part of the compiled tick (tick.py). Its stages
 run in a fixed order, each over the vehicles, and a machine moved by one stage is seen
-in its new phase by the next (a joiner accepted at step k may be in position at k).
+in its new phase by the next (a joiner accepted at step k may be in position at k). The
+helpers it calls at many places are kernels, not parts: compiled once and inlined by
+LLVM, not copied into the tick at each call by Numba (which made the tick's compilation
+take 3 GB and ~110 s of CPU).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 from ..core.arrays import owned
 from ..core.history import POS, SPD
 from ..core.jit import round_half_even
-from ..core.kernels import maximum, part
+from ..core.kernels import kernel, maximum, part
 from . import membership as fm
 from . import messages as msg
 from .lanes import FINISHED, MOVING, NO_CHANGE, WAITING
@@ -99,19 +102,19 @@ def machines(n_runs: int, n: int, n_manoeuvres: int) -> Machines:
                     np.zeros((n_runs, n), np.bool_))
 
 
-@part
+@kernel
 def go(s, i, phase, steps, k):
     s.phase[i] = phase
     s.deadline[i] = k + steps
 
 
-@part
+@kernel
 def go_to(s, i, phase, steps, k, peer):
     go(s, i, phase, steps, k)
     s.peer[i] = peer
 
 
-@part
+@kernel
 def outcome(s, plan, i, table, k):
     """The end (done or aborted: ``table``) of vehicle i's manoeuvre, if it has one and it has not ended."""
     q = plan.of_vehicle[i] if i >= 0 else -1
@@ -119,7 +122,7 @@ def outcome(s, plan, i, table, k):
         table[q] = k
 
 
-@part
+@kernel
 def reject(s, count, k):
     """``count`` messages refused by a check."""
     if count > 0 and s.first_rejected[0] < 0:
@@ -127,25 +130,25 @@ def reject(s, count, k):
     s.rejected[0] += count
 
 
-@part
+@kernel
 def lane_at(y, width):
     """lanes.lane_of of one lateral position: the lane its centre is in."""
     return round_half_even(y / width)
 
 
-@part
+@kernel
 def known(form, vehicle):
     """The formation ``vehicle`` knows: its version's (pred, lead) rows."""
     v = form.version[vehicle]
     return form.table_pred[v], form.table_lead[v]
 
 
-@part
+@kernel
 def newest(s, form):
     return form.table_pred[s.top[0]], form.table_lead[s.top[0]]
 
 
-@part
+@kernel
 def begin_commit(s, form):
     """The next version, a copy of the newest to be changed in place; -1 if the table is full."""
     v = s.top[0] + 1
@@ -158,7 +161,7 @@ def begin_commit(s, form):
     return v
 
 
-@part
+@kernel
 def end_commit(s, form, v, by):
     """Version v written (after checking it) and known by the vehicle that committed it."""
     code, _, _ = fm.formation_fault(form.table_pred[v], form.table_lead[v])
@@ -170,7 +173,7 @@ def end_commit(s, form, v, by):
     form.pred[by], form.lead[by] = form.table_pred[v, by], form.table_lead[v, by]
 
 
-@part
+@kernel
 def commit_leave(s, form, by, leaver):
     v = begin_commit(s, form)
     if v >= 0:
@@ -178,7 +181,7 @@ def commit_leave(s, form, by, leaver):
         end_commit(s, form, v, by)
 
 
-@part
+@kernel
 def link_of(d, view, i, j):
     """Link i <- j's copy (j < 0: vehicle 0's; the diagonal, which a join behind the leader
     reads in the gap check: the last link, as the numpy loop's index of -1 read it)."""
@@ -186,7 +189,7 @@ def link_of(d, view, i, j):
     return e + view.sender.shape[0] if e < 0 else e
 
 
-@part
+@kernel
 def beacon_position(d, view, fresh, k, dt, i, j):
     """Where i's freshest beacon of j puts j at step k (moved on by its speed over the
     age (k - generation step) dt) [m]."""
@@ -195,7 +198,7 @@ def beacon_position(d, view, fresh, k, dt, i, j):
     return f[POS] + f[SPD] * ((k - fresh[e]) * dt)
 
 
-@part
+@kernel
 def in_position(plan, ln, d, i):
     """A joiner at the back: its lane change done, in the platoon's lane, within s + 11 m of
     the last member (PLEXE); in the middle: alongside the gap, d < JOIN_DISTANCE + 1 m."""
@@ -206,7 +209,7 @@ def in_position(plan, ln, d, i):
             and d.distance[i] < plan.spacing + plan.approach_margin)
 
 
-@part
+@kernel
 def approach_begins(s, plan, form, ln, d, i):
     """A joiner accepted: it approaches its platoon's last member (in the middle: the
     vehicle it will follow, alongside, in its own lane), changing lane first if needed."""
@@ -222,7 +225,7 @@ def approach_begins(s, plan, form, ln, d, i):
         ln.change[i] = WAITING
 
 
-@part
+@kernel
 def opening_ends(d, i):
     d.opening_joiner[i] = -1
     for j in range(d.leader_override.size):
@@ -230,7 +233,7 @@ def opening_ends(d, i):
             d.leader_override[j] = -1
 
 
-@part
+@kernel
 def aborts(plan, ln, d, i):
     """A joiner that gives up stops approaching (it drives on its own lane and speed); an
     opener stops opening; a whole-platoon lane change not begun is cancelled."""
