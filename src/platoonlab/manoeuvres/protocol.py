@@ -52,10 +52,11 @@ NO_FAULT, TABLE_FULL, INCONSISTENT = range(3)  # Machines.fault
 # sent (beacons sent carrying a manoeuvre message), joiner_of (a leader's joiner whose gap
 # opens); per (run, manoeuvre) done/aborted (its step, -1 until then); per run rejected
 # (messages the checks refused), first_rejected (its step), top (the formation table's
-# newest version), fault (NO_FAULT, or what stopped the run); scratch (B, N): from_peer,
-# nonce_from_peer (what the peer delivered this step), mark, mark2 (a stage's vehicles).
+# newest version), fault (NO_FAULT, or what stopped the run), present (the phases a step
+# may find, a bit each); scratch (B, N): from_peer, nonce_from_peer (what the peer
+# delivered this step), mark, mark2 (a stage's vehicles).
 Machines = namedtuple("Machines", "phase peer deadline nonce sent joiner_of done aborted rejected first_rejected top "
-                                  "fault from_peer nonce_from_peer mark mark2")
+                                  "fault present from_peer nonce_from_peer mark mark2")
 # The manoeuvres (Q,): start [step], kind (KIND_CODES), vehicle, leader, behind, lane; per
 # vehicle (N,): of_vehicle (its manoeuvre, -1), middle (a join-middle joiner's vehicle to
 # follow, -1), merging (a merge's rear leader), lane_order (a lane change's leader: its
@@ -98,7 +99,8 @@ def machines(n_runs: int, n: int, n_manoeuvres: int) -> Machines:
     return Machines(full((n_runs, n), IDLE), full((n_runs, n), -1), full((n_runs, n), 0), full((n_runs, n), 0),
                     full((n_runs, n), 0), full((n_runs, n), -1), full((n_runs, n_manoeuvres), -1),
                     full((n_runs, n_manoeuvres), -1), full(n_runs, 0), full(n_runs, -1), full(n_runs, 0),
-                    full(n_runs, NO_FAULT), full((n_runs, n), 0), full((n_runs, n), 0), np.zeros((n_runs, n), np.bool_),
+                    full(n_runs, NO_FAULT), full(n_runs, 0), full((n_runs, n), 0), full((n_runs, n), 0),
+                    np.zeros((n_runs, n), np.bool_),
                     np.zeros((n_runs, n), np.bool_))
 
 
@@ -106,6 +108,13 @@ def machines(n_runs: int, n: int, n_manoeuvres: int) -> Machines:
 def go(s, i, phase, steps, k):
     s.phase[i] = phase
     s.deadline[i] = k + steps
+    s.present[0] |= 1 << phase
+
+
+@kernel
+def has(s, phase):
+    """A machine may be in ``phase`` (supervise's bits of the phases present)."""
+    return (s.present[0] >> phase) & 1 != 0
 
 
 @kernel
@@ -258,6 +267,14 @@ def supervise(s, plan, form, ln, d, view, fresh, state, box, nonce_box, got, k, 
         s.from_peer[i] = box[i, max(p, 0)] if p >= 0 else msg.NONE
         s.nonce_from_peer[i] = nonce_box[i, max(p, 0)]
     from_peer, nonce_from_peer = s.from_peer, s.nonce_from_peer
+    # A stage moves only the machines in its phases: it is skipped where none is (the
+    # phases present, a bit each, grow as machines move: go sets its phase's bit).
+    present, any_got, any_new = 0, False, False
+    for i in range(n):
+        present |= 1 << ph[i]
+        any_got = any_got or got[i] > 0
+        any_new = any_new or form.new_leader[i]
+    s.present[0] = present
 
     # Manoeuvres that start now.
     for q in range(plan.start.size):
@@ -286,218 +303,242 @@ def supervise(s, plan, form, ln, d, view, fresh, state, box, nonce_box, got, k, 
     # Leaders: an idle leader accepts the first request or leave it hears (a request
     # only from a sender its beacons put within range; beyond the platoon's size, REJECT).
     idle_leader = s.mark
-    for i in range(n):
-        idle_leader[i] = ph[i] == IDLE and form.lead[i] == i
-    for kind in (msg.REQUEST, msg.LEAVE):
-        far = 0
+    if any_got:
         for i in range(n):
-            if not idle_leader[i] or got[i] == 0:
-                continue
-            first = -1
-            for j in range(n):
-                if box[i, j] != kind:
+            idle_leader[i] = ph[i] == IDLE and form.lead[i] == i
+        for kind in (msg.REQUEST, msg.LEAVE):
+            far = 0
+            for i in range(n):
+                if not idle_leader[i] or got[i] == 0:
                     continue
-                if kind == msg.REQUEST and plan.checks and abs(beacon_position(d, view, fresh, k, dt, i, j) - state[i, POS]) > \
-                        plan.request_range:
-                    far += 1
-                    continue
+                first = -1
+                for j in range(n):
+                    if box[i, j] != kind:
+                        continue
+                    if kind == msg.REQUEST and plan.checks and \
+                            abs(beacon_position(d, view, fresh, k, dt, i, j) - state[i, POS]) > plan.request_range:
+                        far += 1
+                        continue
+                    if first < 0:
+                        first = j
                 if first < 0:
-                    first = j
-            if first < 0:
-                continue
-            s.nonce[i] = nonce_box[i, first]
-            idle_leader[i] = False
-            if kind == msg.REQUEST and plan.max_members > 0:
-                pred, lead = newest(s, form)
-                theirs = fm.size_of(pred, lead, first) if lead[first] == first else 1
-                if fm.size_of(pred, lead, i) + theirs > plan.max_members:
-                    go_to(s, i, L_REFUSING, plan.linger, k, first)
                     continue
-            go_to(s, i, L_WAIT_POSITION if kind == msg.REQUEST else L_WAIT_LEFT, plan.position, k, first)
-        reject(s, far, k)
+                s.nonce[i] = nonce_box[i, first]
+                idle_leader[i] = False
+                if kind == msg.REQUEST and plan.max_members > 0:
+                    pred, lead = newest(s, form)
+                    theirs = fm.size_of(pred, lead, first) if lead[first] == first else 1
+                    if fm.size_of(pred, lead, i) + theirs > plan.max_members:
+                        go_to(s, i, L_REFUSING, plan.linger, k, first)
+                        continue
+                go_to(s, i, L_WAIT_POSITION if kind == msg.REQUEST else L_WAIT_LEFT, plan.position, k, first)
+            reject(s, far, k)
 
     # Joiner: an ACCEPT counts only with the nonce of its own request (a replayed one does not).
     stale = 0
-    for i in range(n):
-        if ph[i] != J_REQUEST:
-            continue
-        if from_peer[i] == msg.REJECT:
-            outcome(s, plan, i, s.aborted, k)
-            go(s, i, IDLE, 0, k)
-        elif from_peer[i] == msg.ACCEPT:
-            if plan.checks and nonce_from_peer[i] != s.nonce[i]:
-                stale += 1
+    if has(s, J_REQUEST):
+        for i in range(n):
+            if ph[i] != J_REQUEST:
                 continue
-            go(s, i, J_APPROACH, plan.position, k)
-            approach_begins(s, plan, form, ln, d, i)
+            if from_peer[i] == msg.REJECT:
+                outcome(s, plan, i, s.aborted, k)
+                go(s, i, IDLE, 0, k)
+            elif from_peer[i] == msg.ACCEPT:
+                if plan.checks and nonce_from_peer[i] != s.nonce[i]:
+                    stale += 1
+                    continue
+                go(s, i, J_APPROACH, plan.position, k)
+                approach_begins(s, plan, form, ln, d, i)
     reject(s, stale, k)
-    for i in range(n):
-        if ph[i] == J_APPROACH and in_position(plan, ln, d, i):
-            # In the middle the commit waits for the gap to open: the position timeout, not T_join.
-            go(s, i, J_IN_POSITION, plan.position if d.middle_joiner[i] else plan.join, k)
-    for i in range(n):
-        if ph[i] == J_IN_POSITION and form.lead[i] == peer[i]:
-            if d.middle_joiner[i]:  # in the formation: now into the gap
-                go(s, i, J_MERGING, plan.position, k)
-                ln.target[i] = lane_at(ln.y[form.lead[i]], plan.lane_width)
-                ln.change[i] = WAITING
-                ln.cooperative[i] = True
-                d.approach_front[i] = -1
-            else:
+    if has(s, J_APPROACH):
+        for i in range(n):
+            if ph[i] == J_APPROACH and in_position(plan, ln, d, i):
+                # In the middle the commit waits for the gap to open: the position timeout, not T_join.
+                go(s, i, J_IN_POSITION, plan.position if d.middle_joiner[i] else plan.join, k)
+    if has(s, J_IN_POSITION):
+        for i in range(n):
+            if ph[i] == J_IN_POSITION and form.lead[i] == peer[i]:
+                if d.middle_joiner[i]:  # in the formation: now into the gap
+                    go(s, i, J_MERGING, plan.position, k)
+                    ln.target[i] = lane_at(ln.y[form.lead[i]], plan.lane_width)
+                    ln.change[i] = WAITING
+                    ln.cooperative[i] = True
+                    d.approach_front[i] = -1
+                else:
+                    go(s, i, J_DONE, plan.linger, k)
+    if has(s, J_MERGING):
+        for i in range(n):
+            if ph[i] == J_MERGING and ln.change[i] == FINISHED:  # its lane change has finished
                 go(s, i, J_DONE, plan.linger, k)
-    for i in range(n):
-        if ph[i] == J_MERGING and ln.change[i] == FINISHED:  # its lane change has finished
-            go(s, i, J_DONE, plan.linger, k)
 
     # Leader of a join: at the back it commits; in the middle it first has the gap opened.
-    for i in range(n):
-        if ph[i] != L_WAIT_POSITION or from_peer[i] != msg.IN_POSITION:
-            continue
-        joiner = peer[i]
-        if plan.middle[joiner] >= 0:  # L_OPEN_GAP: OPEN_GAP to the vehicle behind the join position
-            pred, lead = newest(s, form)
-            s.joiner_of[i] = joiner
-            go_to(s, i, L_OPEN_GAP, plan.position, k, fm.follower(pred, lead, plan.middle[joiner]))
-            continue
-        version = begin_commit(s, form)
-        if version >= 0:
-            if plan.merging[joiner]:
-                fm.merge_into(form.table_pred[version], form.table_lead[version], joiner, i)
-            else:
-                fm.join_back_into(form.table_pred[version], form.table_lead[version], joiner, i)
-            end_commit(s, form, version, i)
-        go(s, i, L_WAIT_DONE, plan.join, k)
-    # The vehicle behind the join position opens the gap, then says so.
-    for i in range(n):
-        if ph[i] != IDLE or got[i] == 0:
-            continue
-        asked = -1
-        for j in range(n):
-            if box[i, j] == msg.OPEN_GAP:
-                asked = j
-                break
-        if asked < 0:
-            continue
-        go_to(s, i, F_OPENING, plan.position, k, asked)
-        for q in range(plan.start.size):  # its joiner: the first that is to follow its predecessor
-            if plan.kind[q] == JOIN_MIDDLE and plan.behind[q] == form.pred[i]:
-                d.opening_joiner[i] = plan.vehicle[q]
-                break
-        # PLEXE joindemo's temporary platoon: the vehicles behind the opener follow it as leader.
-        pred, lead = known(form, i)
-        behind = fm.follower_in(pred, lead, i, form.lead[i])
-        while behind >= 0:
-            d.leader_override[behind] = i
-            behind = fm.follower_in(pred, lead, behind, form.lead[i])
-    for i in range(n):
-        if ph[i] == F_OPENING and d.pred_gap[i] > 2.0 * plan.join_distance + 2.0:
-            go(s, i, F_READY, plan.position, k)
-    for i in range(n):  # it knows the new formation: it follows its joiner
-        if (ph[i] == F_OPENING or ph[i] == F_READY) and d.opening_joiner[i] >= 0 and \
-                form.pred[i] == d.opening_joiner[i]:
-            opening_ends(d, i)
-            go(s, i, IDLE, 0, k)
-    for i in range(n):
-        if ph[i] != L_OPEN_GAP or from_peer[i] != msg.GAP_READY:
-            continue
-        joiner = s.joiner_of[i]
-        if plan.checks:  # believed only if the beacons of the two vehicles agree
-            front = plan.middle[joiner]
-            gap = (beacon_position(d, view, fresh, k, dt, i, front) - d.length[front]
-                   - beacon_position(d, view, fresh, k, dt, i, peer[i]))
-            if gap < 2.0 * plan.join_distance + 2.0 - plan.gap_tolerance:
-                reject(s, 1, k)
+    if has(s, L_WAIT_POSITION):
+        for i in range(n):
+            if ph[i] != L_WAIT_POSITION or from_peer[i] != msg.IN_POSITION:
                 continue
-        version = begin_commit(s, form)
-        if version >= 0:
-            fm.join_middle_into(form.table_pred[version], form.table_lead[version], joiner, plan.middle[joiner])
-            end_commit(s, form, version, i)
-        peer[i] = joiner
-        go(s, i, L_WAIT_DONE, plan.join, k)
-    for i in range(n):
-        if ph[i] == L_WAIT_DONE and from_peer[i] == msg.DONE:
-            outcome(s, plan, peer[i], s.done, k)
-            go(s, i, IDLE, 0, k)
-        elif ph[i] == L_WAIT_DONE and from_peer[i] == msg.ABORT:  # the joiner gave up after the commit: take it out
-            commit_leave(s, form, i, peer[i])
+            joiner = peer[i]
+            if plan.middle[joiner] >= 0:  # L_OPEN_GAP: OPEN_GAP to the vehicle behind the join position
+                pred, lead = newest(s, form)
+                s.joiner_of[i] = joiner
+                go_to(s, i, L_OPEN_GAP, plan.position, k, fm.follower(pred, lead, plan.middle[joiner]))
+                continue
+            version = begin_commit(s, form)
+            if version >= 0:
+                if plan.merging[joiner]:
+                    fm.merge_into(form.table_pred[version], form.table_lead[version], joiner, i)
+                else:
+                    fm.join_back_into(form.table_pred[version], form.table_lead[version], joiner, i)
+                end_commit(s, form, version, i)
+            go(s, i, L_WAIT_DONE, plan.join, k)
+    # The vehicle behind the join position opens the gap, then says so.
+    if any_got:
+        for i in range(n):
+            if ph[i] != IDLE or got[i] == 0:
+                continue
+            asked = -1
+            for j in range(n):
+                if box[i, j] == msg.OPEN_GAP:
+                    asked = j
+                    break
+            if asked < 0:
+                continue
+            go_to(s, i, F_OPENING, plan.position, k, asked)
+            for q in range(plan.start.size):  # its joiner: the first that is to follow its predecessor
+                if plan.kind[q] == JOIN_MIDDLE and plan.behind[q] == form.pred[i]:
+                    d.opening_joiner[i] = plan.vehicle[q]
+                    break
+            # PLEXE joindemo's temporary platoon: the vehicles behind the opener follow it as leader.
+            pred, lead = known(form, i)
+            behind = fm.follower_in(pred, lead, i, form.lead[i])
+            while behind >= 0:
+                d.leader_override[behind] = i
+                behind = fm.follower_in(pred, lead, behind, form.lead[i])
+    if has(s, F_OPENING):
+        for i in range(n):
+            if ph[i] == F_OPENING and d.pred_gap[i] > 2.0 * plan.join_distance + 2.0:
+                go(s, i, F_READY, plan.position, k)
+    if has(s, F_OPENING) or has(s, F_READY):
+        for i in range(n):  # it knows the new formation: it follows its joiner
+            if (ph[i] == F_OPENING or ph[i] == F_READY) and d.opening_joiner[i] >= 0 and \
+                    form.pred[i] == d.opening_joiner[i]:
+                opening_ends(d, i)
+                go(s, i, IDLE, 0, k)
+    if has(s, L_OPEN_GAP):
+        for i in range(n):
+            if ph[i] != L_OPEN_GAP or from_peer[i] != msg.GAP_READY:
+                continue
+            joiner = s.joiner_of[i]
+            if plan.checks:  # believed only if the beacons of the two vehicles agree
+                front = plan.middle[joiner]
+                gap = (beacon_position(d, view, fresh, k, dt, i, front) - d.length[front]
+                       - beacon_position(d, view, fresh, k, dt, i, peer[i]))
+                if gap < 2.0 * plan.join_distance + 2.0 - plan.gap_tolerance:
+                    reject(s, 1, k)
+                    continue
+            version = begin_commit(s, form)
+            if version >= 0:
+                fm.join_middle_into(form.table_pred[version], form.table_lead[version], joiner, plan.middle[joiner])
+                end_commit(s, form, version, i)
+            peer[i] = joiner
+            go(s, i, L_WAIT_DONE, plan.join, k)
+    if has(s, L_WAIT_DONE):
+        for i in range(n):
+            if ph[i] == L_WAIT_DONE and from_peer[i] == msg.DONE:
+                outcome(s, plan, peer[i], s.done, k)
+                go(s, i, IDLE, 0, k)
+            elif ph[i] == L_WAIT_DONE and from_peer[i] == msg.ABORT:  # the joiner gave up after the commit: take it out
+                commit_leave(s, form, i, peer[i])
 
     # Leaver.
     stale = 0
-    for i in range(n):
-        if ph[i] == X_REQUEST and from_peer[i] == msg.ACCEPT:
-            if plan.checks and nonce_from_peer[i] != s.nonce[i]:
-                stale += 1
-                continue
-            go(s, i, X_CHANGING, plan.position, k)
-            lane = lane_at(ln.y[i], plan.lane_width)
-            ln.target[i] = lane + 1 if lane + 1 < plan.lanes else lane - 1
-            ln.change[i] = WAITING
+    if has(s, X_REQUEST):
+        for i in range(n):
+            if ph[i] == X_REQUEST and from_peer[i] == msg.ACCEPT:
+                if plan.checks and nonce_from_peer[i] != s.nonce[i]:
+                    stale += 1
+                    continue
+                go(s, i, X_CHANGING, plan.position, k)
+                lane = lane_at(ln.y[i], plan.lane_width)
+                ln.target[i] = lane + 1 if lane + 1 < plan.lanes else lane - 1
+                ln.change[i] = WAITING
     reject(s, stale, k)
-    for i in range(n):
-        if ph[i] == X_CHANGING and ln.change[i] == FINISHED:
-            go(s, i, X_LEFT, plan.position, k)
-            d.cruise[i] = maximum(state[i, SPD] - plan.leave_speed_drop, 0.0)
-    for i in range(n):
-        if ph[i] == X_LEFT and form.lead[i] == -1:
-            go(s, i, IDLE, 0, k)
-    for i in range(n):
-        if ph[i] == L_WAIT_LEFT and from_peer[i] == msg.LEFT:
-            commit_leave(s, form, i, peer[i])
-            outcome(s, plan, peer[i], s.done, k)
-            go(s, i, IDLE, 0, k)
+    if has(s, X_CHANGING):
+        for i in range(n):
+            if ph[i] == X_CHANGING and ln.change[i] == FINISHED:
+                go(s, i, X_LEFT, plan.position, k)
+                d.cruise[i] = maximum(state[i, SPD] - plan.leave_speed_drop, 0.0)
+    if has(s, X_LEFT):
+        for i in range(n):
+            if ph[i] == X_LEFT and form.lead[i] == -1:
+                go(s, i, IDLE, 0, k)
+    if has(s, L_WAIT_LEFT):
+        for i in range(n):
+            if ph[i] == L_WAIT_LEFT and from_peer[i] == msg.LEFT:
+                commit_leave(s, form, i, peer[i])
+                outcome(s, plan, peer[i], s.done, k)
+                go(s, i, IDLE, 0, k)
 
     # Split: S confirms once it knows it leads; the leader ends on S's DONE.
-    for i in range(n):
-        if ph[i] == IDLE and form.new_leader[i]:
-            go_to(s, i, S_DONE, plan.linger, k, form.old_lead[i])
-    for i in range(n):
-        if ph[i] == L_SPLIT and from_peer[i] == msg.DONE:
-            outcome(s, plan, peer[i], s.done, k)
-            go(s, i, IDLE, 0, k)
+    if any_new:
+        for i in range(n):
+            if ph[i] == IDLE and form.new_leader[i]:
+                go_to(s, i, S_DONE, plan.linger, k, form.old_lead[i])
+    if has(s, L_SPLIT):
+        for i in range(n):
+            if ph[i] == L_SPLIT and from_peer[i] == msg.DONE:
+                outcome(s, plan, peer[i], s.done, k)
+                go(s, i, IDLE, 0, k)
 
     # Whole-platoon lane change, front to back: a vehicle whose lateral move has begun
     # orders its follower (LANE_CHANGE in every beacon until its move ends); the last one
     # tells the leader (DONE), who ends the manoeuvre.
-    for i in range(n):
-        p = form.pred[i]
-        if ph[i] == IDLE and p >= 0 and box[i, p] == msg.LANE_CHANGE:
-            go_to(s, i, P_WAIT, plan.position, k, form.lead[i])
-            ln.target[i] = plan.lane_order[form.lead[i]]
-            ln.change[i] = WAITING
-            ln.platoon_change[i] = True
-    for i in range(n):
-        if ph[i] == P_WAIT and ln.platoon_change[i] and (ln.change[i] == MOVING or ln.change[i] == FINISHED):
-            pred, lead = known(form, i)
-            behind = fm.follower(pred, lead, i)
-            if behind >= 0:
-                go_to(s, i, P_ORDER, plan.position, k, behind)
-            else:
-                go_to(s, i, P_LAST, plan.position, k, form.lead[i])
-    done_moving = s.mark2
-    for i in range(n):
-        done_moving[i] = ln.change[i] == FINISHED
-    for i in range(n):
-        if ph[i] == P_ORDER and done_moving[i]:
-            if form.lead[i] == i:  # the leader waits for the last vehicle's DONE
+    if any_got:
+        for i in range(n):
+            p = form.pred[i]
+            if ph[i] == IDLE and p >= 0 and box[i, p] == msg.LANE_CHANGE:
+                go_to(s, i, P_WAIT, plan.position, k, form.lead[i])
+                ln.target[i] = plan.lane_order[form.lead[i]]
+                ln.change[i] = WAITING
+                ln.platoon_change[i] = True
+    if has(s, P_WAIT):
+        for i in range(n):
+            if ph[i] == P_WAIT and ln.platoon_change[i] and (ln.change[i] == MOVING or ln.change[i] == FINISHED):
                 pred, lead = known(form, i)
-                go_to(s, i, L_WAIT_LANES, plan.position, k, fm.last_member(pred, lead, i))
-            else:
+                behind = fm.follower(pred, lead, i)
+                if behind >= 0:
+                    go_to(s, i, P_ORDER, plan.position, k, behind)
+                else:
+                    go_to(s, i, P_LAST, plan.position, k, form.lead[i])
+    done_moving = s.mark2
+    if has(s, P_ORDER) or has(s, P_LAST):
+        for i in range(n):
+            done_moving[i] = ln.change[i] == FINISHED
+    if has(s, P_ORDER):
+        for i in range(n):
+            if ph[i] == P_ORDER and done_moving[i]:
+                if form.lead[i] == i:  # the leader waits for the last vehicle's DONE
+                    pred, lead = known(form, i)
+                    go_to(s, i, L_WAIT_LANES, plan.position, k, fm.last_member(pred, lead, i))
+                else:
+                    go(s, i, IDLE, 0, k)
+    if has(s, P_LAST):
+        for i in range(n):
+            if ph[i] == P_LAST and done_moving[i]:
+                go(s, i, P_DONE, plan.linger, k)
+    if has(s, L_WAIT_LANES):
+        for i in range(n):
+            if ph[i] == L_WAIT_LANES and from_peer[i] == msg.DONE:
+                outcome(s, plan, i, s.done, k)
                 go(s, i, IDLE, 0, k)
-    for i in range(n):
-        if ph[i] == P_LAST and done_moving[i]:
-            go(s, i, P_DONE, plan.linger, k)
-    for i in range(n):
-        if ph[i] == L_WAIT_LANES and from_peer[i] == msg.DONE:
-            outcome(s, plan, i, s.done, k)
-            go(s, i, IDLE, 0, k)
 
     # An abort heard from the peer ends a waiting machine; an expired one aborts (or,
     # lingering, simply ends).
-    for i in range(n):
-        if from_peer[i] == msg.ABORT and not plan.is_linger[ph[i]] and ph[i] != IDLE and ph[i] != L_WAIT_DONE:
-            outcome(s, plan, i, s.aborted, k)
-            outcome(s, plan, peer[i], s.aborted, k)
-            go(s, i, IDLE, 0, k)
+    if any_got:
+        for i in range(n):
+            if from_peer[i] == msg.ABORT and not plan.is_linger[ph[i]] and ph[i] != IDLE and ph[i] != L_WAIT_DONE:
+                outcome(s, plan, i, s.aborted, k)
+                outcome(s, plan, peer[i], s.aborted, k)
+                go(s, i, IDLE, 0, k)
     # Deadlines set this step lie ahead: only the machines that did not move can expire.
     for i in range(n):
         if k < s.deadline[i] or ph[i] == IDLE:

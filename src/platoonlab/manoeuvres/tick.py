@@ -287,7 +287,7 @@ def _messages(m, b):
 def _machines(s, b):
     return protocol.Machines(s.phase[b], s.peer[b], s.deadline[b], s.nonce[b], s.sent[b], s.joiner_of[b], s.done[b],
                              s.aborted[b], s.rejected[b:b + 1], s.first_rejected[b:b + 1], s.top[b:b + 1],
-                             s.fault[b:b + 1], s.from_peer[b], s.nonce_from_peer[b], s.mark[b], s.mark2[b])
+                             s.fault[b:b + 1], s.present[b:b + 1], s.from_peer[b], s.nonce_from_peer[b], s.mark[b], s.mark2[b])
 
 
 @kernel
