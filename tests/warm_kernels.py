@@ -24,6 +24,10 @@ SHARES = 2
 # Built-ins whose kernels take longest to compile (the frame-level medium): one process
 # takes them first, so the two do not compile the same medium at once.
 HEAVY = ("cacc-sinusoid-80211p-frame", "cacc-sinusoid-80211p-50-background")
+# The manoeuvre tick (manoeuvres/tick.py: one kernel for every manoeuvre built-in, ~45 s of
+# CPU): the other process takes it first, so that neither meets a manoeuvre built-in before
+# its kernel is on disk.
+SECOND_FIRST = ("join-back",)
 # Kernels no built-in compiles: the sidelink's event level (its medium in the tick, and the step
 # the numpy loop calls), warmed by the other process.
 EXTRA = (("cacc-sinusoid-lte-mode4", ["network.channel.level=event"]),)
@@ -31,8 +35,9 @@ EXTRA = (("cacc-sinusoid-lte-mode4", ["network.channel.level=event"]),)
 
 def shares(names: list[str]) -> list[list[str]]:
     heavy = [n for n in HEAVY if n in names]
-    rest = [n for n in names if n not in heavy]
-    out = [list(heavy)] + [[] for _ in range(SHARES - 1)]
+    second = [n for n in SECOND_FIRST if n in names]
+    rest = [n for n in names if n not in heavy and n not in second]
+    out = [list(heavy), list(second)] + [[] for _ in range(SHARES - 2)]
     for i, name in enumerate(rest):
         out[(i + 1) % SHARES].append(name)
     return out
