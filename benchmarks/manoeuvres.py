@@ -143,7 +143,8 @@ def speed(runs: int, repeat: int) -> dict:
         "fixed platoon, numpy engine": (lambda: simulate_fixed(fixed_model(setup, "numpy"), keys), "all"),
     }
     walls = _alternated({name: work for name, (work, _) in cases.items()}, repeat)
-    reference = {"all": walls["fixed platoon, compiled engine"], "one": walls["fixed platoon, compiled engine, 1 thread"]}
+    reference = {"all": walls["fixed platoon, compiled engine"],
+                 "one": walls["fixed platoon, compiled engine, 1 thread"]}
     print(f"\n{setup.n} vehicles, {runs} runs, {setup.n_steps} steps, {os.cpu_count()} cores, load "
           f"{os.getloadavg()[0]:.1f}, median of {repeat} alternated rounds:\n")
     print("| case | wall [s] | case / fixed platoon on the compiled engine, same threads |")

@@ -10,9 +10,11 @@ integrator into the history slot of step k+1.
 :func:`advance` runs a block of steps of a slice of the runs (the block of the channel's
 decisions, engine/compiled/plan.BeaconPlan). The supervisor's step is skipped where it
 has nothing to do (no manoeuvre starts, no message is delivered, every machine idle, no
-vehicle became a leader: there it changes nothing). Each formula is a part written once:
-the laws in control/plexe_kernels.py, the road's in lanes.py, the messages' in
-messages.py, the formations' in membership.py, the integrator in vehicles/plant_kernels.py.
+vehicle became a leader: there it changes nothing). Each formula is written once, as a
+part or a kernel this module calls: the laws in control/plexe_kernels.py, the road's in
+lanes.py (the collision check over lanes too: core/collision_kernels checks one lane's
+neighbours), the messages' in messages.py, the formations' in membership.py, the
+integrator in vehicles/plant_kernels.py.
 """
 
 from __future__ import annotations
@@ -206,8 +208,8 @@ def command(p, d, form, ln, phase, view, fresh, k, dt, state, t, u):
         elif is_member:
             joiner = d.opening_joiner[i]
             if joiner >= 0:  # PLEXE joindemo: the opener follows the joiner at JOIN_DISTANCE
-                u[i] = cacc_to(p, d, view, state, i, p.join_distance, beacon_distance(d, view, fresh, k, dt, state, i, joiner),
-                               joiner, leader)
+                gap = beacon_distance(d, view, fresh, k, dt, state, i, joiner)
+                u[i] = cacc_to(p, d, view, state, i, p.join_distance, gap, joiner, leader)
             else:
                 u[i] = cacc_to(p, d, view, state, i, p.spacing, member_gap, pred, leader)
         else:
@@ -260,7 +262,8 @@ def advance(first_run, last_run, k0, k1, n_steps, dt, history, ends, view, beaco
             following = slot + 1 if slot + 1 < depth else 0
             state = hist[slot]
             t = k * dt
-            busy = exchange(m, s, form, payload_b, beacons_b, v, ends, hist, k, k0, slot, dt, params.split_headway, d.gap)
+            busy = exchange(m, s, form, payload_b, beacons_b, v, ends, hist, k, k0, slot, dt, params.split_headway,
+                            d.gap)
             for q in range(plan.start.size):
                 busy = busy or plan.start[q] == k
             if busy:
@@ -287,7 +290,8 @@ def _messages(m, b):
 def _machines(s, b):
     return protocol.Machines(s.phase[b], s.peer[b], s.deadline[b], s.nonce[b], s.sent[b], s.joiner_of[b], s.done[b],
                              s.aborted[b], s.rejected[b:b + 1], s.first_rejected[b:b + 1], s.top[b:b + 1],
-                             s.fault[b:b + 1], s.present[b:b + 1], s.from_peer[b], s.nonce_from_peer[b], s.mark[b], s.mark2[b])
+                             s.fault[b:b + 1], s.present[b:b + 1], s.from_peer[b], s.nonce_from_peer[b], s.mark[b],
+                             s.mark2[b])
 
 
 @kernel
