@@ -162,7 +162,7 @@ def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None) -> Ma
     try:
         for k0 in range(0, K + 1, block):
             k1 = min(k0 + block, K + 1)
-            decisions, uniforms = plan.decisions(k0, k1)
+            decisions, uniforms = plan.decisions(k0, k1, lambda fill: over_runs(fill, n_runs, threads, pool))
             beacons = Beacons(plan.phase_start, plan.phase_links, *plan.sending(k0, k1), decisions, pending, queue,
                               queue_count, fresh, uniforms, plan.pdr, plan.pdr_inv_step, *radio)
 
