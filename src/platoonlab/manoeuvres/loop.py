@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..attacks.schedule import Schedule, schedule_window
 from ..core.arrays import link_ends, owned
 from ..core.history import POS, SPD
 from ..core.rng import RunKey
@@ -100,8 +101,9 @@ def _messages(setup: Setup, config: BeaconConfig, depth: int, n_runs: int) -> ti
         msg.empty_ring(depth, n_runs, n), owned(protocol.CARRIES, np.int64), owned(config.phase_steps, np.int64),
         int(config.period_steps), owned([a.sender for a in forged], np.int64), owned([a.to for a in forged], np.int64),
         owned([FORGED_TYPE[a.kind] for a in forged], np.int64), owned([a.nonce for a in forged], np.int64),
-        owned([(a.start, a.stop, 0.0, 0.0) for a in forged]).reshape(-1, 4), np.zeros((n_runs, n, n), np.int64),
-        np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n), np.int64), np.zeros((n_runs, n), np.int64))
+        owned([schedule_window(Schedule(a.start, a.stop)) for a in forged]).reshape(-1, 4),
+        np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n), np.int64),
+        np.zeros((n_runs, n), np.int64))
 
 
 def _params(setup: Setup) -> tick.Params:
@@ -118,7 +120,8 @@ def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None) -> Ma
     """Every replica in ``keys``: the manoeuvres of ``setup`` over the lossy beacon channel,
     the runs spread over ``threads`` (default: every core this process may use)."""
     from ..engine.compiled.driver import cores, over_runs
-    from ..engine.compiled.network import Beacons, Payload, View
+    from ..attacks.payload_kernels import Payload
+    from ..engine.compiled.network import Beacons, View
     from ..engine.compiled.plan import BeaconPlan, block_length
 
     setup.validate()

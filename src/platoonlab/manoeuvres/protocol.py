@@ -21,8 +21,7 @@ import numpy as np
 
 from ..core.arrays import owned
 from ..core.history import POS, SPD
-from ..core.jit import round_half_even
-from ..core.kernels import kernel, maximum, part
+from ..core.kernels import kernel, maximum, part, round_half_even
 from . import membership as fm
 from . import messages as msg
 from .lanes import FINISHED, MOVING, NO_CHANGE, WAITING

@@ -23,10 +23,12 @@ from collections import namedtuple
 
 import numpy as np
 
+from ..attacks.payload_kernels import payload_of_run
+from ..attacks.schedule import attack_active
 from ..control.plexe_kernels import acc_value, cacc_value, cruise_value
 from ..core.history import CTL, POS, SPD
 from ..core.jit import kernel, maximum, minimum, part
-from ..engine.compiled.network import attack_active, beacon_view, beacons_of_run, payload_of_run, view_of_run
+from ..engine.compiled.network import beacon_view, beacons_of_run, view_of_run
 from ..vehicles.plant_kernels import clip, zoh_advance
 from . import messages as msg
 from . import protocol
