@@ -344,8 +344,13 @@ class _Run:
         return u
 
 
-def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
-    """Every replica in ``keys`` at once: the manoeuvres of ``setup`` over the lossy beacon channel."""
+def simulate(setup: Setup, keys: list[RunKey], plant=None) -> ManoeuvreResult:
+    """Every replica in ``keys`` at once: the manoeuvres of ``setup`` over the lossy beacon channel.
+
+    ``plant``: what moves the vehicles instead of the exact lag model (``command`` and
+    ``advance`` as the integrators of vehicles/dynamics.py); one with a ``steer(k, run)``
+    method also moves them across the road: called after the lane changes of step k are
+    decided, it may set ``run.y`` (the SUMO co-simulation, manoeuvres/sumo.py)."""
     setup.validate()
     n, n_runs, dt, K = setup.n, len(keys), setup.dt, setup.n_steps
     links, table = full_graph(n)
@@ -355,7 +360,8 @@ def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
     network = BeaconNetwork(config, links, keys, dt, state0, K)
     history = StateHistory(network.history_depth, state0)
     ring = msg.MessageRing(network.history_depth, n_runs, n)
-    integrator = ZeroOrderHold(setup.lag, dt, setup.u_min, setup.u_max)
+    integrator = ZeroOrderHold(setup.lag, dt, setup.u_min, setup.u_max) if plant is None else plant
+    steer = getattr(integrator, "steer", None)
     run = _Run(setup, n_runs)
     run.link = table
     sup = Supervisor(n_runs, n, setup.manoeuvres, dt, setup.timeouts, setup.defenses, setup.max_members)
@@ -391,6 +397,8 @@ def simulate(setup: Setup, keys: list[RunKey]) -> ManoeuvreResult:
         run.view = view
         sup.step(k, box, run, nonce_box)
         run.lanes(k, state)
+        if steer is not None:
+            steer(k, run)
         u = run.command(k, state, view, sup.phase, alpha)
         u[:, 0] = leader_u[k] - setup.leader_gain * state[:, 0, SPD]
         u = integrator.command(state, u)

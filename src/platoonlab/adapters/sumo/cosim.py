@@ -67,6 +67,30 @@ print(f"replayed {len(steps)} steps" + (f", max position deviation {deviation:.3
 '''
 
 
+def start_recorded(libsumo, folder: Path, net: Path, routes: Path, dt: float, ballistic: bool, ids: list[str],
+                   processing: dict[str, str] | None = None) -> None:
+    """Start SUMO on ``run.sumocfg`` written in ``folder`` (net, routes, step, ``processing``
+    options; default: no collision handling), with FCD output and the replay script beside
+    it, and take the insertion step: the vehicles ``ids`` appear where platoonlab starts them."""
+    processing = {"collision.action": "none", **(processing or {})}
+    processing["step-method.ballistic"] = "true" if ballistic else "false"
+    config = folder / "run.sumocfg"
+    config.write_text(
+        '<configuration>\n'
+        f'  <input>\n    <net-file value="{net.name}"/>\n    <route-files value="{routes.name}"/>\n  </input>\n'
+        f'  <time>\n    <step-length value="{text(dt)}"/>\n  </time>\n'
+        '  <processing>\n' + "".join(f'    <{k} value="{v}"/>\n' for k, v in processing.items())
+        + '  </processing>\n</configuration>\n')
+    (folder / "replay.py").write_text(REPLAY)
+    libsumo.start(["sumo", "-c", str(config), "--no-step-log", "--no-warnings", "--duration-log.disable",
+                   "--fcd-output", str(folder / "fcd.xml")])
+    libsumo.simulationStep()  # insertion: the vehicles appear where platoonlab starts them
+    missing = set(ids) - set(libsumo.vehicle.getIDList())
+    if missing:
+        libsumo.close()
+        raise RuntimeError(f"SUMO did not insert {sorted(missing)}: check the route and the start positions")
+
+
 @dataclass(frozen=True)
 class SumoBackend:
     net: Path | None = None  # a user's network, or None for the generated straight road
@@ -103,25 +127,7 @@ class SumoPlant:
         dt = model.grid.dt
         self.ids = vehicle_ids(model.vehicles.n)
         self.reference = PlexeEuler(model.vehicles.lag, dt, model.vehicles.u_min, model.vehicles.u_max, ballistic)
-        options = ["--step-length", text(dt), "--collision.action", "none"]
-        if ballistic:
-            options += ["--step-method.ballistic", "true"]
-        config = folder / "run.sumocfg"
-        config.write_text(
-            '<configuration>\n'
-            f'  <input>\n    <net-file value="{net.name}"/>\n    <route-files value="{routes.name}"/>\n  </input>\n'
-            f'  <time>\n    <step-length value="{text(dt)}"/>\n  </time>\n'
-            '  <processing>\n    <collision.action value="none"/>\n'
-            f'    <step-method.ballistic value="{"true" if ballistic else "false"}"/>\n  </processing>\n'
-            '</configuration>\n')
-        (folder / "replay.py").write_text(REPLAY)
-        libsumo.start(["sumo", "-c", str(config), "--no-step-log", "--no-warnings", "--duration-log.disable",
-                       "--fcd-output", str(folder / "fcd.xml")])
-        libsumo.simulationStep()  # insertion: the vehicles appear where platoonlab starts them
-        missing = set(self.ids) - set(libsumo.vehicle.getIDList())
-        if missing:
-            libsumo.close()
-            raise RuntimeError(f"SUMO did not insert {sorted(missing)}: check the route and the start positions")
+        start_recorded(libsumo, folder, net, routes, dt, ballistic, self.ids)
         for vid in self.ids:
             libsumo.vehicle.setParameter(vid, "carFollowModel.ccac", "1")  # a CC controller: ccfa applies
         self._start = [libsumo.vehicle.getDistance(v) for v in self.ids]

@@ -45,12 +45,16 @@ def binary(name: str) -> Path:
     return path
 
 
-def straight_road(folder: Path, length: float = ROAD_LENGTH, speed: float = ROAD_SPEED, lanes: int = 1) -> Path:
-    """A straight edge ``road`` of ``lanes`` lanes from x = 0 to x = length, built with netconvert."""
+def straight_road(folder: Path, length: float = ROAD_LENGTH, speed: float = ROAD_SPEED, lanes: int = 1,
+                  lane_width: float | None = None) -> Path:
+    """A straight edge ``road`` of ``lanes`` lanes (of ``lane_width`` [m]; default SUMO's
+    3.2 m) from x = 0 to x = length, built with netconvert."""
     folder.mkdir(parents=True, exist_ok=True)
     nodes, edges, net = folder / "road.nod.xml", folder / "road.edg.xml", folder / "road.net.xml"
     nodes.write_text(f'<nodes>\n  <node id="a" x="0" y="0"/>\n  <node id="b" x="{length:.1f}" y="0"/>\n</nodes>\n')
-    edges.write_text(f'<edges>\n  <edge id="road" from="a" to="b" numLanes="{lanes}" speed="{speed:.1f}"/>\n</edges>\n')
+    width = "" if lane_width is None else f' width="{lane_width!r}"'
+    edges.write_text(f'<edges>\n  <edge id="road" from="a" to="b" numLanes="{lanes}" speed="{speed:.1f}"{width}/>\n'
+                     '</edges>\n')
     subprocess.run([str(binary("netconvert")), "-n", str(nodes), "-e", str(edges), "-o", str(net),
                     "--no-warnings", "--no-turnarounds"], check=True, capture_output=True)
     return net
