@@ -45,6 +45,11 @@ class Requirement:
             return True
 
 
+#: What ``backend.type = "sumo"`` needs, whatever the kind.
+SUMO_BACKEND = (Requirement("libsumo", "sumo", "backend.type", "the SUMO back-end"),
+                Requirement("sumo", "sumo", "backend.type", "the SUMO back-end"))
+
+
 def check_requirements(requirements: Iterable[Requirement], source: str | None = None) -> None:
     """InputError (exit 2) naming the field and the install command for the first missing package."""
     from ..core.extras import install_command

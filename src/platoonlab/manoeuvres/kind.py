@@ -127,6 +127,11 @@ class ManoeuvreKind(ScenarioKind):
 
         return ManoeuvreScenario
 
+    def requirements(self, scenario) -> list:
+        from ..kinds.contract import SUMO_BACKEND
+
+        return list(SUMO_BACKEND) if scenario.backend.type == "sumo" else []
+
     def vehicle_count(self, scenario) -> int:
         return scenario.platoon.vehicles + len(scenario.others)
 
@@ -136,6 +141,10 @@ class ManoeuvreKind(ScenarioKind):
         try:
             setup = setup_of(loaded.scenario)
             setup.validate()
+            backend = loaded.scenario.backend
+            if backend.type == "sumo" and (backend.net is not None or backend.route):
+                raise InputError("a manoeuvre runs in SUMO on the generated straight road of [road]'s lanes only",
+                                 field="backend.net" if backend.net is not None else "backend.route")
             return setup
         except InputError as exc:
             raise exc.located(source=loaded.source) from None
@@ -150,7 +159,8 @@ class ManoeuvreKind(ScenarioKind):
         runs = range(sc.runs) if runs is None else runs
         keys = run_keys(sc.seed, runs.stop)[runs.start:runs.stop]
         start = time.perf_counter()
-        result = simulate(setup, keys)
+        cosim = _in_sumo(setup, keys, sc.backend) if sc.backend.type == "sumo" else None
+        result = simulate(setup, keys) if cosim is None else cosim[0]
         elapsed = time.perf_counter() - start
         per = manoeuvre_metrics(result)
         metrics = {"runs": len(keys), "collision_runs": int((result.collisions > 0).sum()),
@@ -163,6 +173,8 @@ class ManoeuvreKind(ScenarioKind):
                                   "rejected_runs": int(seen.sum()), "rejected_mean": float(result.rejected.mean()),
                                   "first_rejected_max": float(result.first_rejected[seen].max() * setup.dt)
                                   if seen.any() else None}
+        if cosim is not None:
+            metrics["sumo"] = cosim[1]
         if sink is not None and sink.accepts("timeseries"):
             sink.write("timeseries", timeseries_table(result, runs.start))
         first = metrics["manoeuvres"][0]
@@ -171,9 +183,19 @@ class ManoeuvreKind(ScenarioKind):
                    f"collision runs {metrics['collision_runs']}, min gap {metrics['min_gap']:.2f} m"]
         if setup.attacks:
             summary.append(f"  forged messages refused in {metrics['attacks']['rejected_runs']}/{len(keys)} runs")
+        manifest = {"manoeuvres": [m.kind for m in setup.manoeuvres], "n_vehicles": setup.n,
+                    "backend": sc.backend.type}
+        extra_dirs, keep = {}, []
+        if cosim is not None:
+            v = metrics["sumo"]
+            summary.append(f"  SUMO moved the vehicles: {v['sumo_collision_runs']} collision runs in SUMO's check; "
+                           f"beside the native loop on SUMO's update: max |position| difference "
+                           f"{v['position_max']:.2g} m, lateral {v['lateral_max']:.2f} m")
+            manifest["vehicle_update"] = "sumo"
+            extra_dirs, keep = {"sumo": cosim[2].path}, [cosim[2]]
         per_run = {f"{k}": np.asarray(v, float) for k, v in per[0].items()}
-        return Execution({"manoeuvres": [m.kind for m in setup.manoeuvres], "n_vehicles": setup.n}, metrics, {},
-                         summary, elapsed, result=result, per_run=per_run)
+        return Execution(manifest, metrics, {}, summary, elapsed, result=result, per_run=per_run,
+                         extra_dirs=extra_dirs, keep=keep)
 
     def write_plots(self, run_dir: Path, static: bool = False, interactive: bool = True) -> list[Path]:
         from ..report.manoeuvres import birdseye_lanes_from_folder
@@ -199,6 +221,19 @@ class ManoeuvreKind(ScenarioKind):
         from ..report.page import Figure
 
         return [Figure(f"plots/{PNG}", CAPTION)] if (Path(run_dir) / "plots" / PNG).is_file() else []
+
+
+def _in_sumo(setup, keys, backend):
+    """The runs co-simulated with SUMO (one SUMO instance each), SUMO's files in a scratch
+    folder, and their deviations from the same runs natively on SUMO's vehicle update."""
+    from ..run.folders import ScratchDir
+    from .loop import simulate
+    from .sumo import cosimulate, sumo_update
+    from .sumo_compare import deviations
+
+    tmp = ScratchDir("cosim")
+    cosim = cosimulate(setup, keys, tmp.path, backend.depart_offset)
+    return cosim.result, deviations(cosim, simulate(setup, keys, plant=sumo_update(setup))), tmp
 
 
 KIND = ManoeuvreKind()

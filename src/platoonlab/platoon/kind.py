@@ -19,7 +19,7 @@ import pyarrow as pa
 from ..analysis.metrics import MetricsAccumulator
 from ..components.metrics_run import ExtraMetrics
 from ..core.resources import Footprint, gib, runs_per_chunk
-from ..kinds.contract import Execution, Requirement, ScenarioKind
+from ..kinds.contract import SUMO_BACKEND, Execution, Requirement, ScenarioKind
 from ..network.beacons import BeaconConfig
 from ..scenario.schema import Scenario, SumoBackendSpec
 
@@ -171,8 +171,7 @@ class PlatoonKind(ScenarioKind):
     def requirements(self, scenario) -> list[Requirement]:
         out = []
         if isinstance(scenario.backend, SumoBackendSpec):
-            out += [Requirement("libsumo", "sumo", "backend.type", "the SUMO back-end"),
-                    Requirement("sumo", "sumo", "backend.type", "the SUMO back-end")]
+            out += list(SUMO_BACKEND)
         solver = getattr(scenario.controller, "solver", None)
         if scenario.controller.type == "dmpc" and solver is not None:
             from ..scenario.dmpc import SOLVER_MODULES

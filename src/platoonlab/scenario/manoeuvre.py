@@ -12,6 +12,7 @@ from typing import Literal
 from pydantic import Field, PositiveFloat, PositiveInt
 
 from .header import NonNeg, Prob, ScenarioHeader, Strict
+from .schema import Backend, NativeBackendSpec
 
 
 class RoadSpec(Strict):
@@ -120,3 +121,6 @@ class ManoeuvreScenario(ScenarioHeader):
     timeouts: TimeoutSpec = Field(default_factory=TimeoutSpec)
     attacks: list[ManoeuvreAttackSpec] = Field(default_factory=list, description="forged manoeuvre messages")
     defenses: DefenseSpec = Field(default_factory=DefenseSpec)
+    backend: Backend = Field(NativeBackendSpec(type="native"),
+                             description='who moves the vehicles: platoonlab ("native") or SUMO ("sumo": a generated '
+                                         'straight road of the road\'s lanes, platoonlab deciding)')
