@@ -130,21 +130,23 @@ class Cosimulated:
         return sum(1 for c in self.collisions if c)
 
 
-def cosimulate(setup: Setup, keys: list[RunKey], folder: Path, depart_offset: float | None = None,
-               progress=None) -> Cosimulated:
+def cosimulate(setup: Setup, keys: list[RunKey], folder: Path, depart_offset: float | None = None) -> Cosimulated:
     """One SUMO instance per run, one after the other (SUMO's files under ``folder/run<b>``)."""
-    results, lanes, collisions = [], [], []
-    for key in keys:
-        plant = SumoLanes(setup, folder / f"run{key.index}", depart_offset)
-        try:
-            results.append(simulate(setup, [key], plant=plant))
-        finally:
-            plant.close()
-        lanes.append(plant.lanes[::setup.record_every][:, None])
-        collisions.append(plant.collisions)
-        if progress is not None:
-            progress(len(results), len(keys))
-    return Cosimulated(stack(results), np.concatenate(lanes, axis=1), collisions)
+    return joined([cosimulate_one(setup, key, folder, depart_offset) for key in keys])
+
+
+def cosimulate_one(setup: Setup, key: RunKey, folder: Path, depart_offset: float | None = None) -> Cosimulated:
+    plant = SumoLanes(setup, folder / f"run{key.index}", depart_offset)
+    try:
+        result = simulate(setup, [key], plant=plant)
+    finally:
+        plant.close()
+    return Cosimulated(result, plant.lanes[::setup.record_every][:, None], [plant.collisions])
+
+
+def joined(runs: list[Cosimulated]) -> Cosimulated:
+    return Cosimulated(stack([c.result for c in runs]), np.concatenate([c.lanes for c in runs], axis=1),
+                       [events for c in runs for events in c.collisions])
 
 
 def stack(results: list[ManoeuvreResult]) -> ManoeuvreResult:
