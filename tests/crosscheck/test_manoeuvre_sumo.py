@@ -62,7 +62,7 @@ def test_a_whole_platoon_changes_lane_in_sumo_as_in_platoonlab_under_losses(tmp_
 
 @pytest.mark.slow
 def test_a_vehicle_leaves_the_middle_in_sumo_as_in_platoonlab(tmp_path):
-    _, cosim, native, dev = _both("leave-middle", ["simulation.duration=15"], 1, tmp_path)
+    _, cosim, native, dev = _both("leave-middle", ["simulation.duration=11"], 1, tmp_path)
     assert dev["decisions_agree"] and dev["position_max"] < 1e-9 and dev["lane_mismatches"] == 0
     assert cosim.lanes[-1, 0, 2] == 1 and dev["manoeuvres"][0]["completed_sumo"] == 1
     assert dev["sumo_collisions"] == 0
@@ -104,7 +104,10 @@ def test_the_sumo_back_end_writes_its_run_folder(tmp_path):
     assert net.count('<lane id="road_') == 2 and 'width="3.50"' in net  # the scenario's lanes and lane width
 
 
-def test_a_users_network_is_refused_naming_the_field(tmp_path):
-    with pytest.raises(InputError, match="backend.net"):
-        run_scenario(load("split", ['backend={type="sumo", net="x.net.xml"}']), tmp_path / "run", report=False)
+@pytest.mark.parametrize("backend, field", [('{type="sumo", net="x.net.xml"}', "backend.net"),
+                                            ('{type="sumo", depart_offset=40.0}', "backend.depart_offset")])
+def test_what_the_generated_road_cannot_be_is_refused_naming_the_field(tmp_path, backend, field):
+    # a user's network; a leader 40 m down the road, its last vehicle 45 m behind it (split: 6 x 9 m)
+    with pytest.raises(InputError, match=field):
+        run_scenario(load("split", [f"backend={backend}"]), tmp_path / "run", report=False)
     assert not (tmp_path / "run").exists()

@@ -145,6 +145,10 @@ class ManoeuvreKind(ScenarioKind):
             if backend.type == "sumo" and (backend.net is not None or backend.route):
                 raise InputError("a manoeuvre runs in SUMO on the generated straight road of [road]'s lanes only",
                                  field="backend.net" if backend.net is not None else "backend.route")
+            if backend.type == "sumo" and backend.depart_offset is not None and (
+                    backend.depart_offset + setup.position.min() - setup.length.max() < 0.0):
+                raise InputError(f"{backend.depart_offset} m puts vehicles before the road's start: at least "
+                                 f"{setup.length.max() - setup.position.min():g} m", field="backend.depart_offset")
             return setup
         except InputError as exc:
             raise exc.located(source=loaded.source) from None

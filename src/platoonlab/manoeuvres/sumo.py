@@ -23,7 +23,7 @@ import numpy as np
 
 from ..adapters.sumo.cosim import ROAD_OFFSET, start_recorded
 from ..adapters.sumo.platoon import text, vehicle_ids, write_vehicles
-from ..adapters.sumo.tools import straight_road
+from ..adapters.sumo.tools import ROAD_LENGTH, straight_road
 from ..core.rng import RunKey
 from ..vehicles.dynamics import PlexeEuler
 from .loop import MOVING, ManoeuvreResult, simulate
@@ -34,6 +34,14 @@ def sumo_update(setup: Setup) -> PlexeEuler:
     """SUMO's CC vehicle update (docs/plexe.md) for the native loop: the reference a
     co-simulated run is compared with (the same command path, engine and Euler step)."""
     return PlexeEuler(setup.lag, setup.dt, setup.u_min, setup.u_max)
+
+
+def road_length(setup: Setup, offset: float) -> float:
+    """A road no vehicle reaches the end of [m]: the front-most start, then the whole run at
+    the fastest speed any law here aims for (a joiner's approach is the fastest) + 20 m/s."""
+    top = float(max(setup.speed.max(), setup.cruise.max(), setup.leader_speed.max()))
+    return max(ROAD_LENGTH, offset + float(setup.position.max()) + setup.duration * (
+        top + setup.laws.approach_extra_speed + 20.0) + 1000.0)
 
 
 @dataclass(frozen=True)
@@ -55,9 +63,10 @@ class SumoLanes:
         self.setup = setup
         road, n = setup.road, setup.n
         folder.mkdir(parents=True, exist_ok=True)
-        net = straight_road(folder, lanes=road.lanes, lane_width=road.lane_width)
         # Lane position of platoon 0's leader at t = 0: everyone behind it on the road.
         self.offset = ROAD_OFFSET - min(0.0, float(setup.position.min())) if depart_offset is None else depart_offset
+        net = straight_road(folder, length=road_length(setup, self.offset), lanes=road.lanes,
+                            lane_width=road.lane_width)
         width = [{"width": road.vehicle_width}] * n  # SUMO's lateral contact = platoonlab's overlap
         routes = write_vehicles(folder / "platoon.rou.xml", ["road"], self.offset, setup.lag, setup.u_min, setup.u_max,
                                 setup.length, setup.position, setup.speed, width, lane=setup.lane, lanes=road.lanes)
