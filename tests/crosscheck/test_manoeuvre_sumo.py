@@ -11,6 +11,7 @@ import pytest
 from platoonlab.core.errors import InputError
 from platoonlab.core.rng import run_keys
 from platoonlab.manoeuvres.builtins import builtin
+from platoonlab.manoeuvres.kind import KIND
 from platoonlab.manoeuvres.loop import MOVING, NO_CHANGE, simulate
 from platoonlab.manoeuvres.sumo import SumoLanes, cosimulate, sumo_update
 from platoonlab.manoeuvres.sumo_compare import LATERAL_PEAK, deviations
@@ -102,6 +103,8 @@ def test_the_sumo_back_end_writes_its_run_folder(tmp_path):
     assert (sumo / "fcd.xml").read_text().count("<timestep") == 801 and (sumo / "run.sumocfg").is_file()
     net = (sumo / "road.net.xml").read_text()
     assert net.count('<lane id="road_') == 2 and 'width="3.50"' in net  # the scenario's lanes and lane width
+    (section,) = [s for s in KIND.report_sections(folder, manifest, metrics) if s.heading == "SUMO co-simulation"]
+    assert "collision runs in SUMO" in section.body
 
 
 @pytest.mark.parametrize("backend, field", [('{type="sumo", net="x.net.xml"}', "backend.net"),

@@ -218,8 +218,23 @@ class ManoeuvreKind(ScenarioKind):
             f"<td>{'—' if r.get(k) is None else escape(fmt_number(r[k]))}</td>" for k in names) + "</tr>" for r in rows)
         note = (f'<p class="note">Over {escape(str(metrics.get("runs")))} run(s); durations [s] from the start to the '
                 f'protocol\'s end; gaps [m]; the settle time [s] until every member is within 0.1 m of its spacing.</p>')
-        return [Section("Manoeuvres", note + f"<table class='metrics'><tr><th class='row'>manoeuvre</th>{head}</tr>"
-                                             f"{body}</table>")]
+        sections = [Section("Manoeuvres", note + f"<table class='metrics'><tr><th class='row'>manoeuvre</th>{head}</tr>"
+                                                 f"{body}</table>")]
+        sumo = metrics.get("sumo")
+        if sumo:  # SUMO moved the vehicles: how far from the same runs natively on SUMO's update
+            rows = [("largest position difference [m]", sumo["position_max"]),
+                    ("largest speed difference [m/s]", sumo["speed_max"]),
+                    ("largest lateral difference [m] (eq. 5 bound)", f"{fmt_number(sumo['lateral_max'])} "
+                                                                      f"({fmt_number(sumo['lateral_bound'])})"),
+                    ("recorded instants with another lane in SUMO", sumo["lane_mismatches"]),
+                    ("same phases and formations", sumo["decisions_agree"]),
+                    ("collision runs in SUMO's own check", sumo["sumo_collision_runs"])]
+            body = "".join(f"<tr><td class='row'>{escape(k)}</td><td>{escape(v if isinstance(v, str) else fmt_number(v))}"
+                           f"</td></tr>" for k, v in rows)
+            sections.append(Section("SUMO co-simulation", '<p class="note">SUMO moved the vehicles (docs/manoeuvres.md, '
+                                    '"SUMO co-simulation"); the same runs natively on SUMO\'s vehicle update beside '
+                                    f"them.</p><table class='metrics'>{body}</table>"))
+        return sections
 
     def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
         from ..report.page import Figure
