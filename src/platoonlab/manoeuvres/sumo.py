@@ -111,6 +111,8 @@ class SumoLanes:
         return self.reference.command(state, u)
 
     def advance(self, state, u_raw, u_cmd, lag_w) -> np.ndarray:
+        """SUMO's step under the controller's output kept by :meth:`command` (the loop passes
+        the recorded command, which SUMO would take through its command path a second time)."""
         ls = self.ls
         for i, vid in enumerate(self.ids):
             ls.vehicle.setParameter(vid, "carFollowModel.ccfa", f"1:{text(self._u[0, i])}")
