@@ -25,8 +25,9 @@ SHARES = 2
 # takes them first, so the two do not compile the same medium at once.
 HEAVY = ("cacc-sinusoid-80211p-frame", "cacc-sinusoid-80211p-50-background")
 # Kernels no built-in compiles: the sidelink's event level (its medium in the tick, and the step
-# the numpy loop calls), warmed by the other process.
-EXTRA = (("cacc-sinusoid-lte-mode4", ["network.channel.level=event"]),)
+# the numpy loop calls) and the manoeuvre tick on SUMO's vehicle update (a manoeuvre in SUMO),
+# warmed by the other process.
+EXTRA = (("cacc-sinusoid-lte-mode4", ["network.channel.level=event"]), ("split", ["backend.type=sumo"]))
 
 
 def shares(names: list[str]) -> list[list[str]]:

@@ -3,7 +3,6 @@ the vehicles (docs/manoeuvres.md, "SUMO co-simulation")."""
 
 import json
 from dataclasses import replace
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,7 +11,8 @@ from platoonlab.core.errors import InputError
 from platoonlab.core.rng import run_keys
 from platoonlab.manoeuvres.builtins import builtin
 from platoonlab.manoeuvres.kind import KIND
-from platoonlab.manoeuvres.loop import MOVING, NO_CHANGE, simulate
+from platoonlab.manoeuvres.lanes import MOVING, NO_CHANGE
+from platoonlab.manoeuvres.loop import simulate
 from platoonlab.manoeuvres.sumo import SumoLanes, cosimulate, sumo_update
 from platoonlab.manoeuvres.sumo_compare import LATERAL_PEAK, deviations
 from platoonlab.run.pipeline import run_scenario
@@ -77,18 +77,17 @@ def test_sumo_reports_a_lane_change_into_a_vehicle_alongside(tmp_path):
     setup = replace(setup, position=position, speed=speed)
     plant = SumoLanes(setup, tmp_path)
     try:
-        run = SimpleNamespace(change=np.full((1, setup.n), NO_CHANGE), target_lane=setup.lane[None].copy(), y=None)
-        run.change[0, 0], run.target_lane[0, 0] = MOVING, 1  # the leader, alongside vehicle 5 in lane 1
-        state = np.zeros((1, setup.n, 4))
-        for k in range(250):
-            plant.steer(k, run)
-            state[..., :3] = plant.advance(state, plant.command(state, np.zeros((1, setup.n))), None, None)
+        change, target = np.full(setup.n, NO_CHANGE), setup.lane.copy()
+        change[0], target[0] = MOVING, 1  # the leader, alongside vehicle 5 in lane 1
+        for _ in range(250):
+            plant.steer(change, target)
+            plant.step(np.zeros(setup.n))
     finally:
         plant.close()
     assert (plant.collisions[0].collider, plant.collisions[0].victim) in ((0, 5), (5, 0))
     # where platoonlab's overlap begins too: |y_0 - y_5| < vehicle width 1.8 m at 3.5 (1 - s) < 1.8
     assert plant.collisions[0].step == int(np.ceil((1 - 1.8 / 3.5) * 400))  # step 195
-    assert 0 < run.y[0, 0] < setup.road.lane_width  # still on its way, 2.5 s into a 4 s change
+    assert 0 < plant.y[0] < setup.road.lane_width  # still on its way, 2.5 s into a 4 s change
 
 
 @pytest.mark.slow

@@ -7,17 +7,23 @@ vehicle -> leader command, saturation -> collisions -> record -> integrator: the
 tick of tick.py. Python here makes the arrays, draws the channel's decisions block by
 block (as the fixed platoon's compiled engine draws them: engine/compiled/plan.BeaconPlan)
 and spreads the runs over the cores as that engine does (engine/compiled/driver.over_runs).
+
+A plant outside the tick (SUMO, manoeuvres/sumo.py) moves the vehicles of one run: the
+tick then runs one step per call, and between calls the plant is told the lane changes
+the tick started and the laws' commands, and its motion replaces the tick's in the
+history slot of the next step (:class:`Mover`).
 """
 
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from ..core.arrays import link_ends, owned
-from ..core.history import POS, SPD
+from ..core.history import CTL, POS, SPD
 from ..core.rng import RunKey
 from ..network.beacons import BeaconConfig
 from ..network.channel import LinkChannelParams
@@ -114,15 +120,37 @@ def _params(setup: Setup) -> tick.Params:
                        protocol.J_IN_POSITION, protocol.X_LEFT)
 
 
-def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None) -> ManoeuvreResult:
+class Mover(Protocol):
+    """What moves the vehicles of one run instead of the tick's integrator (the SUMO plant)."""
+
+    integrator: object  # a vehicles/dynamics integrator: the command path the tick applies and records
+    y: np.ndarray  # (N,) the lateral positions the plant has at the current step [m]
+
+    def steer(self, change: np.ndarray, target: np.ndarray) -> None:
+        """After a step: the lane changes (N,) lanes.NO_CHANGE ... FINISHED, towards ``target``."""
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        """One step under the laws' commands u (N,) [m/s^2]: the next (N, 3) r, v, a."""
+
+
+def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None, plant=None) -> ManoeuvreResult:
     """Every replica in ``keys``: the manoeuvres of ``setup`` over the lossy beacon channel,
-    the runs spread over ``threads`` (default: every core this process may use)."""
+    the runs spread over ``threads`` (default: every core this process may use).
+
+    ``plant``: None (the exact lag model, ZOH), another integrator of vehicles/dynamics.py
+    whose kernels the tick runs (e.g. SUMO's vehicle update, sumo.sumo_update), or a
+    :class:`Mover` of one run that moves the vehicles along and across the road."""
     from ..engine.compiled.driver import cores, over_runs
     from ..engine.compiled.network import Beacons, Payload, View
     from ..engine.compiled.plan import BeaconPlan, block_length
 
     setup.validate()
     n, n_runs, dt, K = setup.n, len(keys), setup.dt, setup.n_steps
+    mover = plant if hasattr(plant, "steer") else None
+    if mover is not None and n_runs != 1:
+        raise ValueError("a plant outside the tick moves one run")
+    integrator = ZeroOrderHold(setup.lag, dt, setup.u_min, setup.u_max) if plant is None else \
+        (plant if mover is None else mover.integrator)
     links, table = full_graph(n)
     E = links.size
     config = beacon_config(setup, E)
@@ -146,7 +174,8 @@ def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None) -> Ma
     messages = _messages(setup, config, depth, n_runs)
     formations, lane_changes, drive = _formations(setup, n_runs), _lanes(setup, n_runs), _drive(setup, n_runs, table)
     params = _params(setup)
-    plant, zoh, _ = ZeroOrderHold(setup.lag, dt, setup.u_min, setup.u_max).kernel_arrays()
+    vehicle, zoh, lag = integrator.kernel_arrays()
+    given_y, raw_u = np.zeros((n_runs, n)), np.zeros((n_runs, n))
     leader_u = owned(setup.leader_accel + setup.leader_gain * setup.leader_speed)
     every = setup.record_every
     rows = K // every + 1
@@ -166,12 +195,20 @@ def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None) -> Ma
             beacons = Beacons(plan.phase_start, plan.phase_links, *plan.sending(k0, k1), decisions, pending, queue,
                               queue_count, fresh, uniforms, plan.pdr, plan.pdr_inv_step, *radio)
 
-            def work(first: int, last: int) -> None:
-                tick.advance(first, last, k0, k1, K, dt, history, ends, view, beacons, no_attack, messages, machines,
-                             supervisor, formations, lane_changes, drive, params, leader_u, float(setup.leader_gain),
-                             plant, zoh, u, outcome)
+            def work(first: int, last: int, k_first: int = k0, k_end: int = k1) -> None:
+                tick.advance(first, last, k0, k_first, k_end, K, dt, history, ends, view, beacons, no_attack, messages,
+                             machines, supervisor, formations, lane_changes, drive, params, leader_u,
+                             float(setup.leader_gain), vehicle, zoh, lag, mover is not None, given_y, raw_u, u, outcome)
 
-            over_runs(work, n_runs, threads, pool)
+            if mover is None:
+                over_runs(work, n_runs, threads, pool)
+            else:
+                for k in range(k0, k1):  # the plant's motion into the slot of step k+1, step by step
+                    given_y[0] = mover.y
+                    work(0, 1, k, k + 1)
+                    mover.steer(lane_changes.change[0], lane_changes.target[0])
+                    if k < K:
+                        history[0, (k + 1) % depth, :, :CTL] = mover.step(raw_u[0])
             faulty = np.flatnonzero(machines.fault != protocol.NO_FAULT)
             if faulty.size:
                 b = int(faulty[0])

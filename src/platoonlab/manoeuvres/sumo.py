@@ -10,7 +10,9 @@ lane-change mode 0 (no change of its own; a TraCI request executed without SUMO'
 safety check: platoonlab's eq. (4) already checked it) and ``changeLane`` at the step the
 loop's lane change starts, over ``--lanechange.duration`` = the road's change_duration
 (SUMO's continuous lane change: a constant lateral speed W / T). The lateral positions
-the loop reads (radar, overlap, the target lane's check, collisions) are SUMO's. SUMO's own
+the loop reads (radar, overlap, the target lane's check, collisions) are SUMO's. The loop
+is the compiled tick, stepped one step at a time: SUMO's position, speed and acceleration
+replace the tick's in the history slot of the next step. SUMO's own
 collision check runs too (``--collision.action warn``, contact at a gap below 0).
 """
 
@@ -26,7 +28,8 @@ from ..adapters.sumo.platoon import text, vehicle_ids, write_vehicles
 from ..adapters.sumo.tools import ROAD_LENGTH, straight_road
 from ..core.rng import RunKey
 from ..vehicles.dynamics import PlexeEuler
-from .loop import MOVING, ManoeuvreResult, simulate
+from .lanes import MOVING
+from .loop import ManoeuvreResult, simulate
 from .setup import Setup
 
 
@@ -53,8 +56,8 @@ class SumoCollision:
 
 
 class SumoLanes:
-    """A plant for :func:`platoonlab.manoeuvres.loop.simulate` (one run): SUMO moves the
-    vehicles along the road (``command``, ``advance``) and across it (``steer``)."""
+    """A plant for :func:`platoonlab.manoeuvres.loop.simulate` (one run, a ``loop.Mover``):
+    SUMO moves the vehicles along the road (``step``) and across it (``steer``, ``y``)."""
 
     def __init__(self, setup: Setup, folder: Path, depart_offset: float | None = None):
         import libsumo
@@ -78,7 +81,9 @@ class SumoLanes:
             libsumo.vehicle.setParameter(vid, "carFollowModel.ccac", "1")  # a CC controller: ccfa applies
             libsumo.vehicle.setLaneChangeMode(vid, 0)  # no change of its own; requests obeyed unchecked
         self.y_lane0 = libsumo.lane.getShape("road_0")[0][1]  # platoonlab's y = 0: lane 0's centre
-        self.reference = sumo_update(setup)
+        # The tick applies and records SUMO's command path (SUMO applies it again to the
+        # laws' commands it is given: the same numbers).
+        self.integrator = sumo_update(setup)
         self.asked = np.asarray(setup.lane, np.int64).copy()  # the lane each vehicle was last told to take
         self.hold = setup.duration + 1.0  # [s] how long SUMO keeps a vehicle in the lane it was told
         self.lanes = np.empty((setup.n_steps + 1, n), np.int64)  # SUMO's lane index per step
@@ -89,33 +94,26 @@ class SumoLanes:
 
     def _read(self) -> None:
         ls, n = self.ls, self.setup.n
-        self.state = np.empty((1, n, 3))
-        self.y = np.empty((1, n))
+        self.state = np.empty((n, 3))
+        self.y = np.empty(n)
         for i, vid in enumerate(self.ids):
-            self.state[0, i] = ls.vehicle.getLanePosition(vid) - self.offset, ls.vehicle.getSpeed(vid), \
+            self.state[i] = ls.vehicle.getLanePosition(vid) - self.offset, ls.vehicle.getSpeed(vid), \
                 ls.vehicle.getAcceleration(vid)
-            self.y[0, i] = ls.vehicle.getPosition(vid)[1] - self.y_lane0
+            self.y[i] = ls.vehicle.getPosition(vid)[1] - self.y_lane0
             self.lanes[self._k, i] = ls.vehicle.getLaneIndex(vid)
 
-    def steer(self, k: int, run) -> None:
-        """Lane changes the loop started this step, asked of SUMO; the lateral positions SUMO
-        has at step k for the loop to read."""
-        moving = run.change[0] == MOVING
-        for i in np.flatnonzero(moving & (run.target_lane[0] != self.asked)):
-            self.ls.vehicle.changeLane(self.ids[i], int(run.target_lane[0, i]), self.hold)
-            self.asked[i] = run.target_lane[0, i]
-        run.y = self.y.copy()
+    def steer(self, change: np.ndarray, target: np.ndarray) -> None:
+        """The lane changes the loop started this step, asked of SUMO."""
+        for i in np.flatnonzero((change == MOVING) & (target != self.asked)):
+            self.ls.vehicle.changeLane(self.ids[i], int(target[i]), self.hold)
+            self.asked[i] = target[i]
 
-    def command(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
-        self._u = np.array(u, dtype=float)  # the controller's output: SUMO applies its own command path
-        return self.reference.command(state, u)
-
-    def advance(self, state, u_raw, u_cmd, lag_w) -> np.ndarray:
-        """SUMO's step under the controller's output kept by :meth:`command` (the loop passes
-        the recorded command, which SUMO would take through its command path a second time)."""
+    def step(self, u: np.ndarray) -> np.ndarray:
+        """SUMO's step under the laws' commands u (N,), each a fixed acceleration (ccfa)
+        that SUMO takes through its own command path; the next (N, 3) r, v, a."""
         ls = self.ls
         for i, vid in enumerate(self.ids):
-            ls.vehicle.setParameter(vid, "carFollowModel.ccfa", f"1:{text(self._u[0, i])}")
+            ls.vehicle.setParameter(vid, "carFollowModel.ccfa", f"1:{text(u[i])}")
         ls.simulationStep()
         self._k += 1
         self._read()

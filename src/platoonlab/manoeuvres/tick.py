@@ -8,7 +8,8 @@ changes -> radar and laws -> leader command, saturation -> collisions -> record 
 integrator into the history slot of step k+1.
 
 :func:`advance` runs a block of steps of a slice of the runs (the block of the channel's
-decisions, engine/compiled/plan.BeaconPlan). The supervisor's step is skipped where it
+decisions, engine/compiled/plan.BeaconPlan), or one step of it when a plant outside the
+tick moves the vehicles (SUMO: loop.simulate). The supervisor's step is skipped where it
 has nothing to do (no manoeuvre starts, no message is delivered, every machine idle, no
 vehicle became a leader: there it changes nothing). Each formula is a part written once:
 the laws in control/plexe_kernels.py, the road's in lanes.py, the messages' in
@@ -25,7 +26,7 @@ from ..control.plexe_kernels import acc_value, cacc_value, cruise_value
 from ..core.history import CTL, POS, SPD
 from ..core.jit import kernel, maximum, minimum, part
 from ..engine.compiled.network import attack_active, beacon_view, beacons_of_run, payload_of_run, view_of_run
-from ..vehicles.plant_kernels import clip, zoh_advance
+from ..vehicles.plant_kernels import clip, lag_advance, lag_command, zoh_advance
 from . import messages as msg
 from . import protocol
 from .lanes import FINISHED, MOVING, WAITING, bumper_gap, lane_safe, lateral_at, overlap, radar_at
@@ -246,17 +247,24 @@ def record(out, b, row, state, u, y, phase, form):
 
 
 @kernel
-def advance(first_run, last_run, k0, k1, n_steps, dt, history, ends, view, beacons, payload, messages, machines, plan,
-            formations, lane_changes, drive, params, leader_u, leader_gain, plant, zoh, u, outcome):
-    """Steps [k0, k1) of runs [first_run, last_run)."""
+def advance(first_run, last_run, k0, k_first, k1, n_steps, dt, history, ends, view, beacons, payload, messages, machines,
+            plan, formations, lane_changes, drive, params, leader_u, leader_gain, plant, zoh, lag, steered, given_y,
+            raw_u, u, outcome):
+    """Steps [k_first, k1) of runs [first_run, last_run), in the block of the channel's
+    decisions that starts at step k0. The integrator is one of ``zoh`` and ``lag``, the
+    other None (Numba compiles only the one given). ``raw_u`` (B, N) receives the laws'
+    commands before the vehicle's command path (what a plant outside, SUMO, is fed);
+    ``steered``: that plant's lateral positions at step k_first, ``given_y`` (B, N),
+    replace the tick's own once its lane changes are decided (a flag, not None, so that
+    SUMO's runs and their native reference on SUMO's update share one specialization)."""
     depth = history.shape[1]
     every = outcome.every
     for b in range(first_run, last_run):
         hist, form, ln, d = history[b], _form(formations, b), _lanes(lane_changes, b), _drive(drive, b)
         m, s, v = _messages(messages, b), _machines(machines, b), view_of_run(view, b)
         beacons_b, payload_b, u_b = beacons_of_run(beacons, b), payload_of_run(payload, b), u[b]
-        slot = k0 % depth
-        for k in range(k0, k1):
+        slot = k_first % depth
+        for k in range(k_first, k1):
             following = slot + 1 if slot + 1 < depth else 0
             state = hist[slot]
             t = k * dt
@@ -266,14 +274,25 @@ def advance(first_run, last_run, k0, k1, n_steps, dt, history, ends, view, beaco
             if busy:
                 protocol.supervise(s, plan, form, ln, d, v, beacons_b.fresh, state, m.box, m.nonce_box, m.got, k, dt)
             lanes(ln, form, params, d.length, state, t)
+            if steered:  # the plant's lateral positions, read by the radar, overlap and record
+                for i in range(u_b.size):
+                    ln.y[i] = given_y[b, i]
             command(params, d, form, ln, s.phase, v, beacons_b.fresh, k, dt, state, t, u_b)
             u_b[0] = leader_u[k] - leader_gain * state[0, SPD]
-            clip(plant, u_b)
+            for i in range(u_b.size):
+                raw_u[b, i] = u_b[i]
+            if lag is None:
+                clip(plant, u_b)
+            else:
+                lag_command(plant, lag, state, u_b)
             collide(outcome, b, state, ln.y, d.length, params.vehicle_width)
             if k % every == 0:
                 record(outcome, b, k // every, state, u_b, ln.y, s.phase, form)
             if k < n_steps:
-                zoh_advance(plant, zoh, state, 0, u_b, hist[following])
+                if zoh is not None:
+                    zoh_advance(plant, zoh, state, 0, u_b, hist[following])
+                if lag is not None:
+                    lag_advance(plant, lag, state, 0, u_b, hist[following])
             slot = following
 
 
