@@ -1,6 +1,7 @@
 """The manoeuvre built-ins co-simulated with SUMO 1.28 (issue 28): deviations and run time.
 
     .venv/bin/python benchmarks/manoeuvre_sumo.py [--runs 2] [--only NAME ...]
+    .venv/bin/python benchmarks/manoeuvre_sumo.py --where join-middle
 
 Per built-in (nominal and 10 % loss), the same runs (same keys: the same beacon losses)
 three ways: platoonlab's loop as shipped (the exact lag model, ZOH), the loop on SUMO's CC
@@ -11,7 +12,9 @@ Reported: the largest |position| and |speed| difference SUMO vs the loop on SUMO
 when both changes start at the same step), SUMO's lane index against the native lane,
 completions and the largest duration difference, SUMO's own collision check; and the wall
 time of one run in SUMO against one run of the shipped loop, alternated run by run in
-this process (the ratio is what counts under load).
+this process (the ratio is what counts under load). ``--where NAME``: where one run's time
+in SUMO goes (SUMO's start, its steps, the lane-change requests, the compiled tick), each
+part timed in place.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import numpy as np
 from platoonlab.core.history import POS
 from platoonlab.core.rng import run_keys
 from platoonlab.manoeuvres import NAMES, builtin, simulate
+from platoonlab.manoeuvres import sumo, tick
 from platoonlab.manoeuvres.sumo import cosimulate_one, joined, stack, sumo_update
 from platoonlab.manoeuvres.sumo_compare import deviations
 
@@ -60,13 +64,51 @@ def one(name: str, runs: int) -> dict:
             "wall_native_s": float(np.median(wall_native)), "wall_sumo_s": float(np.median(wall_sumo))}
 
 
+def where(name: str) -> dict:
+    """Seconds spent in each part of one co-simulated run (run 0 of SEED), timed in place."""
+    spent = {"start": 0.0, "sumo_steps": 0.0, "lane_requests": 0.0, "tick": 0.0}
+    parts = {"start": (sumo.SumoLanes, "__init__"), "sumo_steps": (sumo.SumoLanes, "step"),
+             "lane_requests": (sumo.SumoLanes, "steer"), "tick": (tick, "advance")}
+    originals = {key: getattr(owner, attr) for key, (owner, attr) in parts.items()}
+
+    def timed(key, f):
+        def call(*args):
+            start = time.perf_counter()
+            out = f(*args)
+            spent[key] += time.perf_counter() - start
+            return out
+        return call
+
+    setup = builtin(name)
+    for key, (owner, attr) in parts.items():
+        setattr(owner, attr, timed(key, originals[key]))
+    try:
+        with tempfile.TemporaryDirectory(prefix="platoonlab-bench-") as tmp:
+            start = time.perf_counter()
+            cosimulate_one(setup, run_keys(SEED, 1)[0], Path(tmp))
+            total = time.perf_counter() - start
+    finally:
+        for key, (owner, attr) in parts.items():
+            setattr(owner, attr, originals[key])
+    return {"builtin": name, "steps": setup.n_steps, "vehicles": setup.n, "total_s": total, **spent}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=2)
     parser.add_argument("--only", nargs="*", default=None)
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "manoeuvre_sumo.json")
+    parser.add_argument("--where", metavar="NAME", default=None)
     args = parser.parse_args()
-    simulate(builtin("split", ["simulation.duration=1"]), run_keys(SEED, 1))  # compile the laws' kernels first
+    warm = builtin("split", ["simulation.duration=1"])  # the tick's two specializations compiled first
+    simulate(warm, run_keys(SEED, 1))
+    simulate(warm, run_keys(SEED, 1), plant=sumo_update(warm))
+    if args.where:
+        r = where(args.where)
+        print(f"{r['builtin']}: one run in SUMO {r['total_s']:.2f} s, {r['steps']} steps, {r['vehicles']} vehicles: "
+              f"start {r['start']:.2f} s, " + ", ".join(f"{k} {r[k]:.2f} s ({r[k] / r['steps'] * 1e6:.0f} us a step)"
+                                                        for k in ("sumo_steps", "tick", "lane_requests")))
+        return
     rows = []
     print("| built-in | runs | max \\|dr\\| [m] vs loop on SUMO's update | max \\|dv\\| [m/s] | max \\|dr\\| [m] vs shipped loop "
           "| lateral max [m] (eq. 5) | lane mismatches | completed SUMO / native | duration diff. [s] "
