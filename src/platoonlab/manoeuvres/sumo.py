@@ -12,8 +12,8 @@ loop's lane change starts, over ``--lanechange.duration`` = the road's change_du
 (SUMO's continuous lane change: a constant lateral speed W / T). The lateral positions
 the loop reads (radar, overlap, the target lane's check, collisions) are SUMO's. The loop
 is the compiled tick, stepped one step at a time: SUMO's position, speed and acceleration
-replace the tick's in the history slot of the next step. SUMO's own
-collision check runs too (``--collision.action warn``, contact at a gap below 0).
+replace the tick's in the history slot of the next step. SUMO's own collision check runs
+too (``--collision.action warn``, contact at a gap below 0).
 """
 
 from __future__ import annotations
@@ -81,8 +81,8 @@ class SumoLanes:
             libsumo.vehicle.setParameter(vid, "carFollowModel.ccac", "1")  # a CC controller: ccfa applies
             libsumo.vehicle.setLaneChangeMode(vid, 0)  # no change of its own; requests obeyed unchecked
         self.y_lane0 = libsumo.lane.getShape("road_0")[0][1]  # platoonlab's y = 0: lane 0's centre
-        # The tick applies and records SUMO's command path (SUMO applies it again to the
-        # laws' commands it is given: the same numbers).
+        # The command path the tick applies and records: SUMO's, which SUMO itself applies
+        # to the raw commands it is fed (the same numbers).
         self.integrator = sumo_update(setup)
         self.asked = np.asarray(setup.lane, np.int64).copy()  # the lane each vehicle was last told to take
         self.hold = setup.duration + 1.0  # [s] how long SUMO keeps a vehicle in the lane it was told

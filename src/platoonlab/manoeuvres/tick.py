@@ -247,9 +247,9 @@ def record(out, b, row, state, u, y, phase, form):
 
 
 @kernel
-def advance(first_run, last_run, k0, k_first, k1, n_steps, dt, history, ends, view, beacons, payload, messages, machines,
-            plan, formations, lane_changes, drive, params, leader_u, leader_gain, plant, zoh, lag, steered, given_y,
-            raw_u, u, outcome):
+def advance(first_run, last_run, k0, k_first, k1, n_steps, dt, history, ends, view, beacons, payload, messages,
+            machines, plan, formations, lane_changes, drive, params, leader_u, leader_gain, plant, zoh, lag, steered,
+            given_y, raw_u, u, outcome):
     """Steps [k_first, k1) of runs [first_run, last_run), in the block of the channel's
     decisions that starts at step k0. The integrator is one of ``zoh`` and ``lag``, the
     other None (Numba compiles only the one given). ``raw_u`` (B, N) receives the laws'
