@@ -1,6 +1,11 @@
 """The manoeuvre built-ins co-simulated with SUMO 1.28 (issue 28): deviations and run time.
 
     .venv/bin/python benchmarks/manoeuvre_sumo.py [--runs 2] [--only NAME ...]
+    .venv/bin/python benchmarks/manoeuvre_sumo.py --where leave-middle
+
+``--where NAME``: one co-simulated run of NAME, the time inside SUMO (the plant's
+``advance``: the fixed accelerations set, SUMO's step with its FCD output, the states read
+back) against the whole run.
 
 Per built-in (nominal and 10 % loss), the same runs (same keys: the same beacon losses)
 three ways: platoonlab's loop as shipped (the exact lag model, ZOH), the loop on SUMO's CC
@@ -60,13 +65,38 @@ def one(name: str, runs: int) -> dict:
             "wall_native_s": float(np.median(wall_native)), "wall_sumo_s": float(np.median(wall_sumo))}
 
 
+def where(name: str) -> None:
+    from platoonlab.manoeuvres import sumo
+
+    setup, spent = builtin(name), [0.0, 0]
+    advance = sumo.SumoLanes.advance
+
+    def timed(self, *args):
+        start = time.perf_counter()
+        out = advance(self, *args)
+        spent[0] += time.perf_counter() - start
+        spent[1] += 1
+        return out
+
+    sumo.SumoLanes.advance = timed
+    with tempfile.TemporaryDirectory(prefix="platoonlab-bench-") as tmp:
+        start = time.perf_counter()
+        cosimulate_one(setup, run_keys(SEED, 1)[0], Path(tmp))
+        whole = time.perf_counter() - start
+    print(f"{name}: {spent[1]} steps, {setup.n} vehicles: {whole:.2f} s, of which in SUMO {spent[0]:.2f} s "
+          f"({1e3 * spent[0] / spent[1]:.2f} ms a step), the rest {1e3 * (whole - spent[0]) / spent[1]:.2f} ms a step")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=2)
     parser.add_argument("--only", nargs="*", default=None)
+    parser.add_argument("--where", default=None, help="time SUMO's share of one run of this built-in")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "manoeuvre_sumo.json")
     args = parser.parse_args()
     simulate(builtin("split", ["simulation.duration=1"]), run_keys(SEED, 1))  # compile the laws' kernels first
+    if args.where:
+        return where(args.where)
     rows = []
     print("| built-in | runs | max \\|dr\\| [m] vs loop on SUMO's update | max \\|dv\\| [m/s] | max \\|dr\\| [m] vs shipped loop "
           "| lateral max [m] (eq. 5) | lane mismatches | completed SUMO / native | duration diff. [s] "
