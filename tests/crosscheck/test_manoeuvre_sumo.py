@@ -50,14 +50,13 @@ def test_a_whole_platoon_changes_lane_in_sumo_as_in_platoonlab_under_losses(tmp_
     assert dev["lateral_bound"] - 0.005 < dev["lateral_max"] <= dev["lateral_bound"] + 1e-12
     # ... exactly the ramp W (t - t0) / T, from the step t0 its change began in platoonlab.
     W, T = setup.road.lane_width, setup.road.change_duration
-    for b in range(1):
-        for i in range(5):
-            mid = (co.y[:, b, i] > 0) & (co.y[:, b, i] < W)
-            t0 = co.time[mid] - co.y[mid, b, i] * T / W
-            assert mid.sum() >= 30 and np.ptp(t0) < 1e-9
-            assert abs(t0[0] / setup.dt - round(t0[0] / setup.dt)) < 1e-6  # on the step grid
-            s = (co.time[mid] - t0[0]) / T  # native: the quintic of eq. (1) from the same instant
-            np.testing.assert_allclose(native.y[mid, b, i], W * (10 * s**3 - 15 * s**4 + 6 * s**5), atol=1e-9)
+    for i in range(5):
+        mid = (co.y[:, 0, i] > 0) & (co.y[:, 0, i] < W)
+        t0 = co.time[mid] - co.y[mid, 0, i] * T / W
+        assert mid.sum() >= 30 and np.ptp(t0) < 1e-9
+        assert abs(t0[0] / setup.dt - round(t0[0] / setup.dt)) < 1e-6  # on the step grid
+        s = (co.time[mid] - t0[0]) / T  # native: the quintic of eq. (1) from the same instant
+        np.testing.assert_allclose(native.y[mid, 0, i], W * (10 * s**3 - 15 * s**4 + 6 * s**5), atol=1e-9)
     assert dev["sumo_collision_runs"] == 0 and (co.collisions == 0).all()
 
 
