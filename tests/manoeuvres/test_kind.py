@@ -33,10 +33,28 @@ def test_a_split_run_folder(tmp_path):
     assert table.num_rows == 2 * 121 * 6  # runs x recorded instants (0.1 s over 12 s) x vehicles
     last = table.filter((table["run"].to_numpy() == 1) & (table["time"].to_numpy() > 11.95))
     assert last["lead"].to_pylist() == [0, 0, 0, 3, 3, 3]  # the split, as every vehicle knows it
+    page = (out / "report.html").read_text()
+    assert "Manoeuvres" in page and 'id="fig-manoeuvre-lanes"' in page  # the page draws the lane figure
+    assert not (out / "plots" / "manoeuvre-lanes.png").exists()  # no PNG unless asked (--static)
+    (figure,) = json.loads((out / "plots" / "figures.json").read_text())["figures"]
+    run0 = table.filter(table["run"].to_numpy() == 0)
+    n, instants = 6, 121
+    position = run0["position"].to_numpy().reshape(instants, n)
+    lateral = run0["y"].to_numpy().reshape(instants, n)
+    lanes = 2
+    assert len(figure["data"]) == (lanes + 1) * n and figure["x"] == [round(0.1 * k, 6) for k in range(instants)]
+    for i in range(n):  # each instant in exactly one lane's panel, at the position relative to the leader
+        panels = [figure["data"][p * n + i]["y"] for p in range(lanes)]
+        assert all(sum(v is not None for v in at) == 1 for at in zip(*panels))
+        shown = [next(v for v in at if v is not None) for at in zip(*panels)]
+        relative = position[:, i] - position[:, 0]  # the page keeps 4 significant digits of each trace's largest
+        assert shown == pytest.approx(relative, abs=1e-3 * abs(relative).max() + 1e-12)
+        assert figure["data"][lanes * n + i]["y"] == pytest.approx(lateral[:, i], abs=1e-3 * abs(lateral[:, i]).max() + 1e-12)
+    result = runner.invoke(app, ["report", str(out), "--static"])
+    assert result.exit_code == 0, result.stderr
     png = (out / "plots" / "manoeuvre-lanes.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    page = (out / "report.html").read_text()
-    assert "manoeuvre-lanes.png" in page and "Manoeuvres" in page
+    assert 'href="plots/manoeuvre-lanes.png"' in (out / "report.html").read_text()  # linked beside the figure
 
 
 SCENARIO = """schema_version = 1

@@ -1,12 +1,12 @@
 """One short report page of each kind, built into a folder: a platoon run, a junction, a
-DMPC platoon, a sweep and a comparison of three controllers (what the browser check opens
+DMPC platoon, a sweep, a comparison of three controllers and a manoeuvre (what the browser check opens
 and docs/report.md shows)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-KINDS = ("platoon", "junction", "dmpc", "sweep", "compare")
+KINDS = ("platoon", "junction", "dmpc", "sweep", "compare", "manoeuvre")
 
 
 def build_page(kind: str, root: Path) -> Path:
@@ -32,4 +32,6 @@ def build_page(kind: str, root: Path) -> Path:
         from platoonlab.run.compare import compare
 
         return compare(load("cacc-sinusoid", ["simulation.duration=10"]), ["cacc", "ploeg", "acc"], root / kind)
+    if kind == "manoeuvre":  # a vehicle leaves the middle of the platoon at 5 s, changing lanes
+        return run_scenario(load("leave-middle", ["runs=1", "simulation.duration=25"]), root / kind)[0]
     raise ValueError(kind)

@@ -1,4 +1,4 @@
-"""Each kind's page (platoon, junction, DMPC, sweep, compare) opened in headless Chromium:
+"""Each kind's page (platoon, junction, DMPC, sweep, compare, manoeuvre) opened in headless Chromium:
 the verdict is the first thing shown (the first element after the title and description,
 above every section, figure and table, on the first screen), no figure is missing (images
 decoded, Plotly figures drew marks) and every relative link names a file of the folder.

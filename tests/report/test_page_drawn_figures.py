@@ -89,3 +89,5 @@ def test_the_written_out_colour_scales_are_matplotlibs():
         assert table == [to_hex(colormaps[name](i / 10)) for i in range(11)]
         assert scale_colours(name) == table
     assert scale_colours("viridis", 3) == [to_hex(colormaps["viridis"](x)) for x in (0.0, 0.5, 1.0)]
+    for n in (11, 50, 64, 257):  # beyond ten vehicles: viridis from its written-out table, as the PNGs draw it
+        assert ix.colours(n) == [to_hex(colormaps["viridis"](i / (n - 1))) for i in range(n)]

@@ -3,8 +3,8 @@
 Run folder: ``timeseries.parquet`` (run, time, vehicle, position, speed, acceleration,
 control, y, phase, pred, lead), metrics.json (per manoeuvre: runs completed, aborted,
 collision runs, durations, messages, minimum gap, peak deceleration and jerk, the
-others' spacing error, the settle time), ``plots/manoeuvre-lanes.png`` (run 0's
-lane-by-lane bird's-eye view).
+others' spacing error, the settle time), run 0's lane-by-lane bird's-eye view drawn by the
+page from ``plots/figures.json`` (``plots/manoeuvre-lanes.png`` with ``--static``).
 """
 
 from __future__ import annotations
@@ -176,9 +176,9 @@ class ManoeuvreKind(ScenarioKind):
                          summary, elapsed, result=result, per_run=per_run)
 
     def write_plots(self, run_dir: Path, static: bool = False, interactive: bool = True) -> list[Path]:
-        from ..report.manoeuvres import birdseye_lanes_from_folder
+        from ..report.manoeuvres import write_lane_plots
 
-        return [birdseye_lanes_from_folder(Path(run_dir), Path(run_dir) / "plots" / PNG)]
+        return write_lane_plots(Path(run_dir), PNG, CAPTION, static=static, interactive=interactive)
 
     def report_sections(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
         from ..report.page import Section, fmt_number
@@ -196,9 +196,9 @@ class ManoeuvreKind(ScenarioKind):
                                              f"{body}</table>")]
 
     def report_figures(self, run_dir: Path, manifest: dict, metrics: dict | None) -> list:
-        from ..report.page import Figure
+        from ..report.manoeuvres import lane_figures
 
-        return [Figure(f"plots/{PNG}", CAPTION)] if (Path(run_dir) / "plots" / PNG).is_file() else []
+        return lane_figures(Path(run_dir), PNG, CAPTION)
 
 
 KIND = ManoeuvreKind()

@@ -106,9 +106,18 @@ def numbers(values, significant: int = SIGNIFICANT) -> list:
         steps = np.round(a / 10.0 ** exponent)
     if exponent >= 0:
         scale = 10 ** exponent
-        return [int(q) * scale if ok else None for q, ok in zip(steps.tolist(), finite.tolist())]
-    divisor = 10 ** -exponent  # q / 10^d: the shortest float that prints as the rounded value
-    return [q / divisor if ok else None for q, ok in zip(steps.tolist(), finite.tolist())]
+        if exponent > 14:  # beyond int64 (|q| <= 10^4): Python's integers
+            return [int(q) * scale if ok else None for q, ok in zip(steps.tolist(), finite.tolist())]
+        out = (np.where(finite, steps, 0.0).astype(np.int64) * scale).tolist()
+    else:
+        # q / 10^d: the shortest float that prints as the rounded value. Divided in numpy, as
+        # Python's float / int does it (float(10^d) the divisor): the same IEEE quotients.
+        with np.errstate(invalid="ignore"):
+            out = (steps / float(10 ** -exponent)).tolist()
+    if not finite.all():
+        for i in np.flatnonzero(~finite).tolist():
+            out[i] = None
+    return out
 
 
 def times(values) -> list:
@@ -120,14 +129,9 @@ def colours(n: int) -> list[str]:
     """Colour of index 0..n-1: tab10 up to ten, viridis beyond (as the PNGs)."""
     if n <= len(TAB10):
         return list(TAB10[:max(n, 1)])
-    from .style import load_matplotlib
+    from .scene import scale_colours  # viridis written out: importing matplotlib took ~1 s of a 50-vehicle report
 
-    load_matplotlib()
-    from matplotlib import colormaps
-    from matplotlib.colors import to_hex
-
-    cmap = colormaps["viridis"]
-    return [to_hex(cmap(i / (n - 1))) for i in range(n)]
+    return scale_colours("viridis", n)
 
 
 def rgba(hex_colour: str, alpha: float) -> str:
@@ -214,23 +218,58 @@ def materialize(figure: dict) -> dict:
     return {"data": data, "layout": figure["layout"]}
 
 
+#: The figures.json this process wrote last: its path, file signature, figures and each
+#: figure's JSON text. The page embeds those texts, and reading that file back returns those
+#: figures: a 50-vehicle run's ~3.5 MB were otherwise decoded and encoded again (~0.4 s).
+_written: tuple | None = None
+
+
+def _signature(path: Path) -> tuple[int, int, int]:
+    st = path.stat()
+    return st.st_ino, st.st_mtime_ns, st.st_size
+
+
 def write_figures(plots_dir: Path, figures: list[dict]) -> Path:
-    """``plots/figures.json`` (deterministic: the same files give the same bytes)."""
+    """``plots/figures.json`` (deterministic: the same files give the same bytes), each figure
+    encoded once (the bytes of encoding the whole document at once)."""
+    global _written
     from .style import write_bytes_atomically
 
-    text = json.dumps({"version": 1, "figures": figures}, separators=(",", ":"), allow_nan=False)
-    return write_bytes_atomically(Path(plots_dir) / FIGURES_FILE, text.encode("utf-8"))
+    texts = [json.dumps(f, separators=(",", ":"), allow_nan=False) for f in figures]
+    text = '{"version":1,"figures":[' + ",".join(texts) + "]}"
+    path = write_bytes_atomically(Path(plots_dir) / FIGURES_FILE, text.encode("utf-8"))
+    _written = (path.resolve(), _signature(path), list(figures), texts)
+    return path
 
 
 def read_figures(run_dir: Path) -> list[dict]:
-    """The figures of ``run_dir/plots/figures.json`` ([] when absent or unreadable)."""
+    """The figures of ``run_dir/plots/figures.json`` ([] when absent or unreadable); those this
+    process has just written there, unchanged since, are returned as they are (not decoded)."""
     path = Path(run_dir) / "plots" / FIGURES_FILE
+    if _written is not None:
+        try:
+            fresh = path.resolve() == _written[0] and _signature(path) == _written[1]
+        except OSError:
+            fresh = False
+        if fresh:
+            return [f for f in _written[2] if isinstance(f, dict) and "data" in f]
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return []
     figures = doc.get("figures") if isinstance(doc, dict) else None
     return [f for f in figures if isinstance(f, dict) and "data" in f] if isinstance(figures, list) else []
+
+
+def embed_figure(figure: dict) -> str:
+    """``figure`` as JSON for the page's <script> element: the text write_figures wrote for
+    this very object when it did, else encoded now (the same text either way)."""
+    text = None
+    if _written is not None:
+        text = next((t for f, t in zip(_written[2], _written[3]) if f is figure), None)
+    if text is None:
+        text = json.dumps(figure, separators=(",", ":"), allow_nan=False)
+    return text.replace("</", "<\\/")
 
 
 # --------------------------------------------------------------------------- page

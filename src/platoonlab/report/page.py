@@ -162,7 +162,7 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
     if not figures:
         return Section(heading, '<p class="note">No plots.</p>')
     from ..core.extras import install_command
-    from .interactive import FIGURES_FILE, embed_json
+    from .interactive import FIGURES_FILE, embed_figure
 
     parts = []
     if any(fig.plot is not None for fig in figures):
@@ -181,7 +181,7 @@ def figures_section(figures: list[Figure], heading: str = "Plots", interactive: 
             link = f'<a href="{escape(fig.path)}">PNG</a>' if fig.path else ""
             parts.append(f'<figure id="plot-{escape(stem)}"><div class="plotly-figure" id="fig-{escape(stem)}" '
                          f'style="height:{height}px"></div>\n<script type="application/json" '
-                         f'id="fig-{escape(stem)}-data">{embed_json({k: fig.plot[k] for k in ("data", "layout", "x") if k in fig.plot})}'
+                         f'id="fig-{escape(stem)}-data">{embed_figure(fig.plot)}'
                          f'</script><figcaption>{escape(fig.caption)}{link}</figcaption></figure>')
         elif fig.path:
             parts.append(f'<figure id="plot-{escape(stem)}">{_media(fig.path, stem)}'

@@ -90,6 +90,24 @@ class ParquetColumns:
     def __exit__(self, *exc):
         self._file.close()
 
+    def single_run(self) -> bool:
+        """Does the file hold one run only (no ``run`` column, or the run column's statistics
+        say min == max over every row group)? Then run 0's arrays are all the runs, and the
+        passes over every run need not read the file again (without statistics: False)."""
+        if "run" not in self.columns:
+            return True
+        meta = self._file.metadata
+        lows, highs = [], []
+        for g in range(meta.num_row_groups):
+            group = meta.row_group(g)
+            column = next(group.column(j) for j in range(group.num_columns) if group.column(j).path_in_schema == "run")
+            stats = column.statistics
+            if stats is None or not stats.has_min_max:
+                return False
+            lows.append(stats.min)
+            highs.append(stats.max)
+        return bool(lows) and min(lows) == max(highs)
+
     def batches(self, columns, batch_rows: int = BATCH_ROWS):
         """Record batches of ``columns`` as numpy arrays: keys int64, time and values float64
         (null values become NaN)."""
@@ -378,6 +396,8 @@ def accumulate_timeseries(path: Path, batch_rows: int = BATCH_ROWS) -> VehicleSe
         grid, first = first_run(parquet, "vehicle", values, "vehicles", batch_rows)
         if grid is None:
             return None
+        if parquet.single_run():  # no bands to draw: the file is not read again
+            return VehicleSeries(grid.times, grid.keys, 1, first)
         extremes = {c: _Extremes(grid.shape) for c in ENVELOPE_QUANTITIES}
         n_runs = 0
         for _, _, arrays in _placed_runs(parquet, "vehicle", ENVELOPE_QUANTITIES, "vehicles", grid, batch_rows):
@@ -457,13 +477,22 @@ def accumulate_links(path: Path, dt: float | None = None, max_links: int = MAX_L
         if grid is None:
             return None
         shown = _shown_links(grid.keys.size, max_links)
+        single = parquet.single_run()
+
+        def ages():  # each run's ages, (links, instants); one run: the first run's, not read again
+            if single:
+                yield first["age"]
+                return
+            for _, _, arrays in _placed_runs(keys, "link", ("age",), "links", grid, batch_rows):
+                yield arrays["age"]
+
         summary, n_runs = _AgeSummary(shown.size, dt), 0
-        for _, _, arrays in _placed_runs(keys, "link", ("age",), "links", grid, batch_rows):
-            summary.add(arrays["age"][shown])
+        for age in ages():
+            summary.add(age[shown])
             n_runs += 1
         histogram = summary.histogram()
-        for _, _, arrays in _placed_runs(keys, "link", ("age",), "links", grid, batch_rows):
-            histogram.add_along_rows(arrays["age"][shown])
+        for age in ages():
+            histogram.add_along_rows(age[shown])
         (p95,) = histogram.quantiles((0.95,))
         with np.errstate(all="ignore"):
             mean = summary.total / summary.count

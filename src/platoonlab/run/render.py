@@ -39,6 +39,8 @@ VIDEOS = ("animation.mp4", "animation.gif")
 
 def drawn_before(plots: Path) -> set[str] | None:
     """The names platoonlab drew into ``plots`` last time, or None for a folder from before the index."""
+    if not plots.is_dir():  # a new folder: nothing drawn before (and figures.json not read back)
+        return set()
     try:
         names = json.loads((plots / PLOTS_INDEX).read_text(encoding="utf-8"))
     except (OSError, ValueError):
