@@ -12,6 +12,8 @@ rest go on. With ``--repeat`` > 1 the summary sorts the built-ins by median over
 ``--baseline SRC`` (another checkout's ``src/``, e.g. from ``git archive``) alternates it
 with this one, command by command, so that both meet the same load; each row says which
 (``variant``) and the child's CPU time (user + sys, ``cpu``) beside its wall time.
+``--current SRC`` runs this variant from a snapshot too (a run of every built-in takes long,
+and an edit of the checkout meanwhile would invalidate its Numba cache mid-run).
 """
 
 from __future__ import annotations
@@ -63,6 +65,8 @@ def main() -> None:
     parser.add_argument("--no-compare", action="store_true")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--baseline", default=None, help="another checkout's src/, alternated with this one")
+    parser.add_argument("--current", default=None,
+                        help="this variant's src/ (e.g. `git archive HEAD src`: edits during a long run do not reach it)")
     args = parser.parse_args()
     names = [n for n in args.names.split(",") if n]
     if names == ["all"]:
@@ -72,7 +76,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        variants = [("current", None)] + ([("baseline", args.baseline)] if args.baseline else [])
+        variants = [("current", args.current)] + ([("baseline", args.baseline)] if args.baseline else [])
         for _, src in variants:  # caches (Numba's is per source file: one per checkout)
             _timed(["run", "lpf-trapezoid", "--out", str(tmp / "warm"), "--force", "--set", "simulation.duration=2"], src)
         for name in names:
