@@ -24,9 +24,17 @@ install = if [ "$(INSTALLER)" = uv ] && [ -x $(BIN)/uv ] && $(BIN)/uv pip instal
 
 .PHONY: demo test venv bench clean
 
+# The venv is made without pip, then uv is installed into it by the interpreter's own pip
+# (`pip --python`, pip >= 22.3) and uv installs the venv's pip (for the `.venv/bin/python -m
+# pip` commands the docs and messages give): ensurepip alone took 4.4 s of CPU, a fifth of a
+# fresh clone's `make demo` (benchmarks/README.md). Where that fails (no pip beside the
+# interpreter, an old one, INSTALLER=pip), ensurepip makes the venv's pip as before.
 $(VENV)/.base:
-	$(PYTHON) -m venv $(VENV)
-	$(if $(filter uv,$(INSTALLER)),$(PIP) install --quiet uv || echo "note: uv not installed: pip installs" >&2)
+	$(PYTHON) -m venv --without-pip $(VENV)
+	if [ "$(INSTALLER)" = uv ] && $(PYTHON) -m pip --python $(BIN)/python install --quiet --disable-pip-version-check uv 2>/dev/null \
+		&& $(BIN)/uv pip install --quiet --python $(BIN)/python pip; then :; \
+	else $(BIN)/python -m ensurepip --default-pip >/dev/null \
+		&& { [ "$(INSTALLER)" != uv ] || $(PIP) install --quiet uv || echo "note: uv not installed: pip installs" >&2; }; fi
 	touch $@
 
 $(VENV)/.core: $(VENV)/.base pyproject.toml
