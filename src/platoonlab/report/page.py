@@ -28,6 +28,7 @@ p.description { color: #444; margin-top: 0; }
 table { border-collapse: collapse; font-size: 0.9em; }
 th, td { border: 1px solid #ddd; padding: 0.3em 0.6em; text-align: left; vertical-align: top; }
 th { background: #f4f4f4; }
+table.metrics { display: block; overflow-x: auto; max-width: 100%; }  /* a wide table scrolls, not the page */
 table.metrics td { text-align: right; font-variant-numeric: tabular-nums; }
 table.metrics th { text-align: center; }
 table.metrics th.row, table.metrics td.row { text-align: left; white-space: nowrap; }
