@@ -126,6 +126,8 @@ class ParquetColumns:
                 raise InputError(f"column {name!r} has null values", source=str(self.path), field=name)
             dtype = np.int64 if name in _KEY_COLUMNS else np.float64
             return np.asarray(array.to_numpy(zero_copy_only=False), dtype=dtype)
+        if pa.types.is_floating(array.type):  # nulls become NaN; no cast, whose pyarrow.compute import took ~0.1 s
+            return np.asarray(array.to_numpy(zero_copy_only=False), dtype=np.float64)
         return array.cast(pa.float64()).to_numpy(zero_copy_only=False)
 
 
