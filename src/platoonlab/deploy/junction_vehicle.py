@@ -27,7 +27,7 @@ import numpy as np
 from ..junction.agent import Membership, RoutePlant, VirtualPlatoonAgent, setup_of
 from . import wire
 from .clock import Scheduler
-from .process import FLUSH_EVERY, StepLog, release_offset_ns, step_dtype, vehicle_main
+from .process import StepLog, release_offset_ns, step_dtype, vehicle_main
 from .transport import READ_LIMIT, BeaconSocket, Inbox, link_emulator
 
 #: The per-step records of a junction vehicle (the ``vrec`` of its step rows).
@@ -175,11 +175,7 @@ class JunctionVehicleProcess:
             if k < self.K:
                 self.plant.advance(u)
             held_u = u
-            end = time.monotonic_ns()
-            row["lateness"], row["busy"] = (tick.woke_ns - tick.release_ns) * 1e-9, (end - tick.woke_ns) * 1e-9
-            row["missed"] = sched.missed(tick, end)
-            if k % FLUSH_EVERY == 0:
-                self.log.flush()
+            self.log.end_step(row, k, tick, sched)
         self.log.close()
         self.socket.close()
         (self.log_dir / f"vehicle{self.i}.end.json").write_text(json.dumps({

@@ -14,6 +14,7 @@ import json
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +56,16 @@ class StepLog:
         row = self.rows[self.n_rows]
         self.n_rows += 1
         return row
+
+    def end_step(self, row, k: int, tick, schedule) -> None:
+        """Step k's timing into its row (how late it woke, how long it ran, whether it
+        ended after the next release), now that its work is done; the logs flushed every
+        FLUSH_EVERY steps."""
+        end = time.monotonic_ns()
+        row["lateness"], row["busy"] = (tick.woke_ns - tick.release_ns) * 1e-9, (end - tick.woke_ns) * 1e-9
+        row["missed"] = schedule.missed(tick, end)
+        if k % FLUSH_EVERY == 0:
+            self.flush()
 
     def flush(self) -> None:
         self.rows[:self.n_rows].tofile(self.steps_file)

@@ -49,7 +49,7 @@ from ..network.view import LinkView
 from . import wire
 from .clock import Scheduler
 from .plant_sim import SimPlant
-from .process import FLUSH_EVERY, StepLog, release_offset_ns, step_dtype, vehicle_main
+from .process import StepLog, release_offset_ns, step_dtype, vehicle_main
 from .transport import READ_LIMIT, BeaconSocket, Inbox, link_emulator
 
 def build(config: dict):
@@ -318,11 +318,7 @@ class VehicleProcess:
             if k < self.K:
                 self.plant.advance(k, u, u_cmd)
             held_u = u_cmd
-            end = time.monotonic_ns()
-            row["lateness"], row["busy"] = (tick.woke_ns - tick.release_ns) * 1e-9, (end - tick.woke_ns) * 1e-9
-            row["missed"] = sched.missed(tick, end)
-            if k % FLUSH_EVERY == 0:
-                self.log.flush()
+            self.log.end_step(row, k, tick, sched)
         self.log.close()
         self.socket.close()
         if hasattr(self.plant, "close"):

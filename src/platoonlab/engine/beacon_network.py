@@ -19,7 +19,7 @@ from ..attacks.payload import PayloadAttacks
 from ..core.arrays import link_ends
 from ..core.history import POS, StateHistory
 from ..core.rng import RunKey
-from ..network.beacon_kernels import Beacons, View, deliver_runs
+from ..network.beacon_kernels import View, deliver_runs, delivery_arrays
 from ..network.beacons import BeaconConfig
 from ..network.topology import Links
 from ..network.view import BeaconView
@@ -40,16 +40,12 @@ class BeaconNetwork:
         replay = 0 if payload_attacks is None else payload_attacks.max_lag_steps
         self.history_depth = depth = plan.max_delay + 1 + replay
         self.ends = link_ends(links)
-        self.pending = np.full((B, E, depth), -1, np.int64)
-        self.queue, self.queue_count = np.zeros((B, depth, E), np.uint64), np.zeros((B, depth), np.int64)
-        self.fresh = np.zeros((B, E), np.int64)  # platoon engaged at t = 0
-        self.radio_counts = (np.zeros((B, E), np.int64), np.zeros((B, E), np.int64), np.zeros((B, E)))
+        self.coordinates = coordinates if plan.radio is not None else None
+        self.delivery = delivery_arrays(B, E, depth, distances=self.coordinates is not None)
         fields_first = np.moveaxis(initial, -1, 0)
         self.view = BeaconView(fields_first[:, :, links.sender].copy(), fields_first[:, :, links.receiver].copy(),
-                               self.fresh, dt)
+                               self.delivery.fresh, dt)
         self._scratch = View(None, None, np.zeros((B, 1)), np.zeros((B, 1), np.uint64), np.zeros((B, 1), np.int64))
-        self.coordinates = coordinates if plan.radio is not None else None
-        self.distance = np.zeros((B, E) if self.coordinates is not None else (B, 0))
         self.medium = self._medium(config, links, keys, dt, N, n_steps) if plan.frame else None
         if self.medium is not None and coordinates is not None:
             raise ValueError(f"the {plan.radio.level} level needs vehicles on one road (no coordinates)")
@@ -66,15 +62,14 @@ class BeaconNetwork:
             from ..network.cv2x.platoon import PlatoonSidelink as Medium
         else:
             from ..network.radio.frame import PlatoonMedium as Medium
-        return Medium(radio, config.phase_steps, config.period_steps, links, keys, dt, n, n_steps, *self.radio_counts)
+        return Medium(radio, config.phase_steps, config.period_steps, links, keys, dt, n, n_steps,
+                      *self.delivery.counts)
 
     def _plan_block(self, k0: int) -> None:
         plan = self.plan
         self._k0, self._k1 = k0, min(k0 + self.block, self.n_steps + 1)
         decisions, uniforms = plan.decisions(self._k0, self._k1)
-        self._beacons = Beacons(plan.phase_start, plan.phase_links, *plan.sending(self._k0, self._k1), decisions,
-                                self.pending, self.queue, self.queue_count, self.fresh, uniforms, plan.pdr,
-                                plan.pdr_inv_step, *self.radio_counts, self.distance)
+        self._beacons = plan.beacons(self._k0, self._k1, decisions, uniforms, self.delivery)
         if self.noise.attacks:
             self.noise.top_up()
 
@@ -84,11 +79,11 @@ class BeaconNetwork:
             self._plan_block(k)
         position = history.slot(k)[..., POS]
         if self.medium is not None:
-            self.medium.step(k, position, self.pending)  # its arrivals straight into pending
+            self.medium.step(k, position, self.delivery.pending)  # its arrivals straight into pending
         elif self.coordinates is not None:
             xy = self.coordinates(position)
             sender, receiver = self.links.sender, self.links.receiver
-            self.distance[...] = np.hypot(*np.moveaxis(xy[:, sender] - xy[:, receiver], -1, 0))
+            self.delivery.distance[...] = np.hypot(*np.moveaxis(xy[:, sender] - xy[:, receiver], -1, 0))
         deliver_runs(self._beacons, self.payload, self.ends, history.buffer, k, self._k0, k % self.history_depth,
                      self.dt, self.view.sender, self.view.own, self._scratch, self.medium is not None)
         self.view.step = k
@@ -99,8 +94,5 @@ class BeaconNetwork:
         plan = self.plan
         if plan.radio is None:
             return None
-        from ..network.radio.stats import of_beacons
-
         observed = (self.n_steps + 1) * self.dt * self.n_runs * self.n_vehicles
-        return of_beacons(plan.radio.level, *self.radio_counts, observed, getattr(plan, "latency_hist", None),
-                          getattr(plan, "rho", 0.0), self.medium)
+        return plan.radio_stats(self.delivery, observed, self.medium)

@@ -144,7 +144,7 @@ def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None, plant
     :class:`Mover` of one run that moves the vehicles along and across the road."""
     from ..engine.compiled.driver import cores, over_runs
     from ..attacks.payload import PayloadAttacks
-    from ..network.beacon_kernels import Beacons, View
+    from ..network.beacon_kernels import View, delivery_arrays
     from ..engine.compiled.plan import BeaconPlan, block_length
 
     setup.validate()
@@ -164,10 +164,7 @@ def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None, plant
     history = owned(np.repeat(state0[:, None], depth, axis=1))  # (B, depth, N, 4), step k in slot k % depth
     view = View(owned(state0[:, links.sender]), owned(state0[:, links.receiver]), np.zeros((n_runs, E)),
                 np.zeros((n_runs, 2 * E), np.uint64), np.zeros((n_runs, 1), np.int64))
-    pending = np.full((n_runs, E, depth), -1, np.int64)
-    queue, queue_count = np.zeros((n_runs, depth, E), np.uint64), np.zeros((n_runs, depth), np.int64)
-    fresh = np.zeros((n_runs, E), np.int64)
-    radio = (np.zeros((n_runs, E), np.int64), np.zeros((n_runs, E), np.int64), np.zeros((n_runs, E)))
+    delivery = delivery_arrays(n_runs, E, depth)
     unattacked = PayloadAttacks([], links.sender, keys, dt)  # forged messages are the tick's own (Messages)
     no_attack = unattacked.packed(unattacked.noise(0))
 
@@ -187,7 +184,6 @@ def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None, plant
                            np.empty((rows, n_runs, n), np.int64))
     u = np.zeros((n_runs, n))
     ends = link_ends(links)
-    on_one_road = np.zeros((n_runs, 0))  # Beacons.distance: |x_j - x_i|
     block = block_length(n_runs, plan.period, E * 4 / plan.period, K)
     threads = max(1, min(threads or cores(), n_runs))
     pool = ThreadPoolExecutor(threads) if threads > 1 else None
@@ -195,8 +191,7 @@ def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None, plant
         for k0 in range(0, K + 1, block):
             k1 = min(k0 + block, K + 1)
             decisions, uniforms = plan.decisions(k0, k1, lambda fill: over_runs(fill, n_runs, threads, pool))
-            beacons = Beacons(plan.phase_start, plan.phase_links, *plan.sending(k0, k1), decisions, pending, queue,
-                              queue_count, fresh, uniforms, plan.pdr, plan.pdr_inv_step, *radio, on_one_road)
+            beacons = plan.beacons(k0, k1, decisions, uniforms, delivery)
 
             def work(first: int, last: int, k_first: int = k0, k_end: int = k1) -> None:
                 tick.advance(first, last, k0, k_first, k_end, K, dt, history, ends, view, beacons, no_attack, messages,

@@ -46,6 +46,24 @@ View = namedtuple("View", "sender own age changed n_changed")  # (B, E, 4) x2, (
 # (the junction's roads: set by the caller before the step); (B, 0): |x_j - x_i|.
 Beacons = namedtuple("Beacons", "phase_start phase_links sending_phase beacon_index decisions pending queue "
                                 "queue_count fresh radio_u pdr pdr_inv_step sent delivered distance_sum distance")
+# What the delivery keeps from step to step, every run: the fields of Beacons that are not
+# the block's plan (engine/compiled/plan.BeaconPlan.beacons puts the two together).
+class Delivery(namedtuple("Delivery", "pending queue queue_count fresh sent delivered distance_sum distance")):
+    __slots__ = ()
+
+    @property
+    def counts(self) -> tuple:
+        """(sent, delivered, distance_sum) per run and link: what the channel did."""
+        return self.sent, self.delivered, self.distance_sum
+
+
+def delivery_arrays(n_runs: int, n_links: int, depth: int, distances: bool = False) -> Delivery:
+    """Nothing pending, every link's information from step 0, no beacon counted; ``distances``:
+    room for the caller's per-link distances (vehicles not on one road), else (B, 0)."""
+    B, E = n_runs, n_links
+    return Delivery(np.full((B, E, depth), -1, np.int64), np.zeros((B, depth, E), np.uint64),
+                    np.zeros((B, depth), np.int64), np.zeros((B, E), np.int64), np.zeros((B, E), np.int64),
+                    np.zeros((B, E), np.int64), np.zeros((B, E)), np.zeros((B, E) if distances else (B, 0)))
 
 
 @kernel

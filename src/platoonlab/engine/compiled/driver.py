@@ -33,7 +33,7 @@ from ...network.prescribed import PrescribedDelays
 from ...vehicles import plant_kernels as plant
 from . import laws, records
 from .loop import Recording, run_block
-from ...network.beacon_kernels import Beacons, View
+from ...network.beacon_kernels import View, delivery_arrays
 from .network import FrameRun, Prescribed, SidelinkRun
 from .plan import BeaconPlan, block_length, radar_draws, walk_draws
 
@@ -154,13 +154,9 @@ class CompiledRun:
         self.next_step = np.zeros(B, np.int64)
         # Arrivals wait at the history slot of their arrival step (delays < history depth).
         beacons = self.beacon_plan is not None
-        self.pending = np.full((B, E, depth), -1, np.int64) if beacons else None
-        self.queue = np.zeros((B, depth, E) if beacons else (B, 0, 0), np.uint64)
-        self.queue_count = np.zeros((B, depth) if beacons else (B, 0), np.int64)
-        self.fresh = np.zeros((B, E), np.int64)
-        self.on_one_line = np.zeros((B, 0))  # Beacons.distance: the vehicles stand on one road
-        # 802.11p: beacons sent and delivered per link, and the distances they were sent over.
-        self.radio_counts = (np.zeros((B, E), np.int64), np.zeros((B, E), np.int64), np.zeros((B, E)))
+        # Arrivals, freshest generation steps and (802.11p) the beacons sent and delivered per
+        # link with the distances they were sent over.
+        self.delivery = delivery_arrays(B, E, depth) if beacons else None
         # The frame level (802.11p) or the event level (C-V2X sidelink): the numpy engine's
         # medium arrays, one FrameRun or SidelinkRun per run (each has its own numpy
         # Generator, so the kernel takes one run per call).
@@ -171,14 +167,14 @@ class CompiledRun:
                 from ...network.cv2x.platoon import PlatoonSidelink
 
                 self.medium = medium = PlatoonSidelink(config.radio, config.phase_steps, config.period_steps, links,
-                                                       keys, dt, N, K, *self.radio_counts)
+                                                       keys, dt, N, K, *self.delivery.counts)
                 self.frame_runs = [SidelinkRun(medium.states[b], medium.params, medium.rngs[b], medium.platoon,
                                                medium.runs[b], np.zeros(1, np.int64)) for b in range(B)]
             else:
                 from ...network.radio.frame import PlatoonMedium
 
                 self.medium = medium = PlatoonMedium(config.radio, config.phase_steps, config.period_steps, links,
-                                                     keys, dt, N, K, *self.radio_counts)
+                                                     keys, dt, N, K, *self.delivery.counts)
                 self.frame_runs = [FrameRun(medium.states[b], medium.phy, medium.rngs[b], medium.platoon,
                                             medium.runs[b], np.zeros(1, np.int64)) for b in range(B)]
 
@@ -218,9 +214,7 @@ class CompiledRun:
         if self.beacon_plan is not None:
             plan = self.beacon_plan
             decisions, uniforms = plan.decisions(k0, k1, lambda work: self._over_runs(work, pool))
-            beacons = Beacons(plan.phase_start, plan.phase_links, *plan.sending(k0, k1), decisions, self.pending,
-                              self.queue, self.queue_count, self.fresh, uniforms, plan.pdr, plan.pdr_inv_step,
-                              *self.radio_counts, self.on_one_line)
+            beacons = plan.beacons(k0, k1, decisions, uniforms, self.delivery)
         else:
             d = self.delays
             walk_column = np.full(self.model.links.size, -1, np.int64)
@@ -288,14 +282,12 @@ class CompiledRun:
         if plan is None or plan.radio is None:
             return None
         from ...network.radio.frame import check
-        from ...network.radio.stats import of_beacons
 
         if self.medium is not None:
             for run in self.frame_runs:
                 check(int(run.fault[0]))
         observed = (self.n_steps + 1) * self.dt * self.n_runs * self.model.vehicles.n
-        return of_beacons(plan.radio.level, *self.radio_counts, observed, getattr(plan, "latency_hist", None),
-                          getattr(plan, "rho", 0.0), self.medium)
+        return plan.radio_stats(self.delivery, observed, self.medium)
 
 
 def simulate(model: Model, keys: list[RunKey], progress: Callable[[int], None] | None = None,

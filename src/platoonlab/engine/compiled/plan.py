@@ -14,6 +14,7 @@ import functools
 import numpy as np
 
 from ...core.rng import RunKey
+from ...network.beacon_kernels import Beacons, Delivery
 from ...network.beacons import BeaconConfig, channel_groups, max_delay_steps
 from ...network.radio import draws as radio_draws
 from ...network.radio.analytical import pdr_table
@@ -88,6 +89,22 @@ class BeaconPlan:
         self.dt = dt
         self.shape = (len(keys), links.size)
         self._out = np.empty((0, 0, 0), np.int32)  # the decisions' buffer, kept from block to block
+
+    def beacons(self, k0: int, k1: int, decisions: np.ndarray, uniforms: np.ndarray, delivery: Delivery) -> Beacons:
+        """What beacon_view reads for the block [k0, k1): its decisions (from ``decisions``)
+        and the delivery's arrays."""
+        d = delivery
+        return Beacons(self.phase_start, self.phase_links, *self.sending(k0, k1), decisions, d.pending, d.queue,
+                       d.queue_count, d.fresh, uniforms, self.pdr, self.pdr_inv_step, d.sent, d.delivered,
+                       d.distance_sum, d.distance)
+
+    def radio_stats(self, delivery: Delivery, observed: float, medium=None):
+        """What the radio did over the batch (network/radio/stats.of_beacons): ``observed``
+        vehicle-seconds, the counts of ``delivery``, the medium's own figures where it has one."""
+        from ...network.radio.stats import of_beacons
+
+        return of_beacons(self.radio.level, *delivery.counts, observed, getattr(self, "latency_hist", None),
+                          getattr(self, "rho", 0.0), medium)
 
     def sending(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
         """Per step of [k0, k1): the phase whose links send, and the index of their beacon
