@@ -6,8 +6,10 @@ from __future__ import annotations
 
 NAMES = ("join-back", "join-back-lossy", "join-middle", "join-middle-lossy", "leave-middle", "leave-middle-lossy", "split",
          "split-lossy", "merge", "merge-lossy", "platoon-lane-change", "platoon-lane-change-lossy")
-# Forged manoeuvre messages, each refused by a check of the protocol (docs/manoeuvres.md).
-ATTACK_NAMES = ("attack-fake-join-request", "attack-replayed-accept", "attack-fake-gap-ready")
+# Forged manoeuvre messages, each refused by a check of the protocol or discarded by the
+# detector's isolation of its sender (docs/manoeuvres.md).
+ATTACK_NAMES = ("attack-fake-join-request", "attack-replayed-accept", "attack-fake-gap-ready",
+                "attack-request-after-split")
 
 
 def builtin(name: str, overrides=()):

@@ -99,6 +99,19 @@ def summary_of(metrics_q: dict, runs: int) -> dict:
     }
 
 
+def detection_summary(result) -> dict:
+    """The detector of forged manoeuvre messages over the runs (docs/manoeuvres.md, "Detecting
+    forged manoeuvre messages"), for metrics.json's attack section."""
+    dt = result.setup.dt
+    found = result.first_detected >= 0
+    isolated = result.isolated.any(axis=1)  # (B, N): some vehicle isolates identity j
+    return {"detected_runs": int(found.sum()),
+            "first_detected_max": float(result.first_detected[found].max() * dt) if found.any() else None,
+            "alarms_mean": float(result.alarms.mean()), "false_alarms": int(result.false_alarms.sum()),
+            "discarded_mean": float(result.discarded.mean()),
+            "isolated_runs": {str(j): int(isolated[:, j].sum()) for j in np.flatnonzero(isolated.any(axis=0))}}
+
+
 def timeseries_table(result, first_run: int):
     import pyarrow as pa
 
@@ -171,12 +184,12 @@ class ManoeuvreKind(ScenarioKind):
                    "min_gap": float(result.min_gap.min()),
                    "manoeuvres": [{"type": m.kind, "vehicle": m.vehicle, "at": m.at, **summary_of(q, len(keys))}
                                   for m, q in zip(setup.manoeuvres, per)]}
-        if setup.attacks:  # the protocol's checks against forged manoeuvre messages
+        if setup.attacks:  # the protocol's checks and the detector against forged manoeuvre messages
             seen = result.first_rejected >= 0
             metrics["attacks"] = {"types": [x.kind for x in setup.attacks], "checks": setup.defenses.checks,
                                   "rejected_runs": int(seen.sum()), "rejected_mean": float(result.rejected.mean()),
                                   "first_rejected_max": float(result.first_rejected[seen].max() * setup.dt)
-                                  if seen.any() else None}
+                                  if seen.any() else None, **detection_summary(result)}
         if cosim is not None:
             metrics["sumo"] = cosim[1]
         if sink is not None and sink.accepts("timeseries"):
@@ -186,7 +199,10 @@ class ManoeuvreKind(ScenarioKind):
                    f"  {first['type']} of vehicle {first['vehicle']}: completed in {first['completed']}/{len(keys)}, "
                    f"collision runs {metrics['collision_runs']}, min gap {metrics['min_gap']:.2f} m"]
         if setup.attacks:
-            summary.append(f"  forged messages refused in {metrics['attacks']['rejected_runs']}/{len(keys)} runs")
+            a = metrics["attacks"]
+            isolated = ", ".join(f"vehicle {j} in {r}" for j, r in a["isolated_runs"].items()) or "nobody"
+            summary.append(f"  forged messages refused in {a['rejected_runs']}/{len(keys)} runs, detected in "
+                           f"{a['detected_runs']}/{len(keys)} (false alarms {a['false_alarms']}); isolated: {isolated}")
         manifest = {"manoeuvres": [m.kind for m in setup.manoeuvres], "n_vehicles": setup.n,
                     "backend": sc.backend.type}
         extra_dirs, keep = {}, []

@@ -56,6 +56,21 @@ class ManoeuvreResult:
     setup: Setup
     rejected: np.ndarray | None = None  # (B,) manoeuvre messages the protocol's checks refused
     first_rejected: np.ndarray | None = None  # (B,) the step of the first, -1 if none
+    # The detector of forged manoeuvre messages (detection.py), on with the checks:
+    alarms: np.ndarray | None = None  # (B,) messages whose residual exceeded its threshold
+    false_alarms: np.ndarray | None = None  # (B,) of those, the ones no attack forged
+    first_detected: np.ndarray | None = None  # (B,) the step of the first alarm on a forged message, -1 if none
+    discarded: np.ndarray | None = None  # (B,) messages discarded as from an isolated identity
+    accused: np.ndarray | None = None  # (B, N) each vehicle's set M at the end, a bit per identity
+
+    @property
+    def isolated(self) -> np.ndarray:
+        """(B, N, N) bool: [b, i, j] vehicle i isolates identity j at the run's end."""
+        from .detection import BITS
+
+        n = self.accused.shape[1]
+        j = np.arange(n)
+        return ((self.accused[:, :, None] >> np.minimum(j, BITS - 1)) & 1 == 1) & (j < BITS)
 
 
 def full_graph(n: int) -> tuple[Links, np.ndarray]:
@@ -109,7 +124,7 @@ def _messages(setup: Setup, config: BeaconConfig, depth: int, n_runs: int) -> ti
         owned([FORGED_TYPE[a.kind] for a in forged], np.int64), owned([a.nonce for a in forged], np.int64),
         owned([schedule_window(Schedule(a.start, a.stop)) for a in forged]).reshape(-1, 4),
         np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n), np.int64),
-        np.zeros((n_runs, n), np.int64))
+        np.zeros((n_runs, n), np.int64), np.zeros((n_runs, n, n), np.int64))
 
 
 def _params(setup: Setup) -> tick.Params:
@@ -220,4 +235,6 @@ def simulate(setup: Setup, keys: list[RunKey], threads: int | None = None, plant
                            pred=outcome.pred, lead=outcome.lead, min_gap=outcome.min_gap,
                            collisions=outcome.collisions, done=machines.done, aborted=machines.aborted,
                            sent=machines.sent, setup=setup, rejected=machines.rejected,
-                           first_rejected=machines.first_rejected)
+                           first_rejected=machines.first_rejected, alarms=machines.alarms,
+                           false_alarms=machines.false_alarms, first_detected=machines.first_detected,
+                           discarded=machines.discarded, accused=machines.accused)

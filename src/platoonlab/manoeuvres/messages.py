@@ -2,10 +2,13 @@
 
 Each vehicle's beacon of step g carries the message it had at g: (type, addressee, the
 formation version it knows, a nonce: a request's own, echoed by the answer to it, so a
-replayed answer to an earlier request is told apart). The ring keeps those per step like the state history, so
-a beacon delivered late carries the message of its generation step, not the newest.
+replayed answer to an earlier request is told apart), and the identities its sender
+accuses of forging (its set M, a bit per vehicle: detection.py). The ring keeps those per
+step like the state history, so a beacon delivered late carries the message of its
+generation step, not the newest. FORGED marks a message an attack put in place of its
+sender's: the simulation's ground truth, read only to score the detector's alarms.
 
-The ring of one run is (depth, N, 4), slot g % depth holding step g's messages (as the
+The ring of one run is (depth, N, 6), slot g % depth holding step g's messages (as the
 state history holds step g's states); the compiled tick (manoeuvres/tick.py) writes it
 and reads it with the parts below.
 """
@@ -20,25 +23,28 @@ from ..core.kernels import kernel, part
  REJECT) = range(14)
 NAMES = ("none", "request", "accept", "in-position", "commit", "done", "abort", "leave", "left", "split", "open-gap",
          "gap-ready", "lane-change", "reject")
-TYPE, TO, VERSION, NONCE = range(4)
+TYPE, TO, VERSION, NONCE, ACCUSED, FORGED = range(6)
 
 
 @part
-def write(ring, slot, i, kind, to, version, nonce):
+def write(ring, slot, i, kind, to, version, nonce, accused, forged):
     """Vehicle i's message of the step held in ``slot``."""
     m = ring[slot, i]
-    m[TYPE], m[TO], m[VERSION], m[NONCE] = kind, to, version, nonce
+    m[TYPE], m[TO], m[VERSION], m[NONCE], m[ACCUSED], m[FORGED] = kind, to, version, nonce, accused, forged
 
 
 @part
-def receive(ring, slot, sender, receiver, box, nonce_box, got, heard):
+def receive(ring, slot, sender, receiver, box, nonce_box, got, heard, accusations):
     """A beacon of ``sender`` generated at the step in ``slot`` reaches ``receiver``: the
     message it carries lands in box[receiver, sender] (its type) and nonce_box if it is
-    addressed to the receiver (counted in got[receiver]), and the formation version it
-    names raises heard[receiver] (-1: none heard). Returns whether a message (not NONE) landed."""
+    addressed to the receiver (counted in got[receiver]), the formation version it names
+    raises heard[receiver] (-1: none heard), and the sender's accusations replace
+    accusations[receiver, sender] (every beacon carries them, whoever it is addressed to).
+    Returns whether a message (not NONE) landed."""
     m = ring[slot, sender]
     if m[VERSION] > heard[receiver]:
         heard[receiver] = m[VERSION]
+    accusations[receiver, sender] = m[ACCUSED]
     if m[TO] != receiver:
         return False
     box[receiver, sender] = m[TYPE]
@@ -48,18 +54,18 @@ def receive(ring, slot, sender, receiver, box, nonce_box, got, heard):
 
 
 @kernel
-def inbox(ring, gen_step, sender, receiver, arrived, box, nonce_box, got, heard):
+def inbox(ring, gen_step, sender, receiver, arrived, box, nonce_box, got, heard, accusations):
     """One run's messages delivered this step: for each link e with ``arrived[e]``, the
     beacon of generation step gen_step[e] (box, nonce_box (N, N) and got (N,) zeroed,
     heard (N,) -1 by the caller)."""
     depth = ring.shape[0]
     for e in range(sender.size):
         if arrived[e]:
-            receive(ring, gen_step[e] % depth, sender[e], receiver[e], box, nonce_box, got, heard)
+            receive(ring, gen_step[e] % depth, sender[e], receiver[e], box, nonce_box, got, heard, accusations)
 
 
 def empty_ring(depth: int, n_runs: int, n: int) -> np.ndarray:
-    """(B, depth, N, 4) rings, no message (addressed to nobody, -1)."""
-    ring = np.zeros((n_runs, depth, n, 4), np.int64)
+    """(B, depth, N, 6) rings, no message (addressed to nobody, -1), no accusation."""
+    ring = np.zeros((n_runs, depth, n, 6), np.int64)
     ring[..., TO] = -1
     return ring

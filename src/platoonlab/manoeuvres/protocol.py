@@ -25,6 +25,7 @@ from ..core.kernels import kernel, maximum, part, round_half_even
 from . import membership as fm
 from . import messages as msg
 from .lanes import FINISHED, MOVING, NO_CHANGE, WAITING
+from .residuals import gap_residual, nonce_residual, request_residual
 
 # Phases. J_ joiner (a merge's rear leader too), L_ leader, X_ leaver, S_ the vehicle a
 # platoon splits at, F_ the vehicle opening a gap, P_ a vehicle of a platoon changing lane.
@@ -53,16 +54,20 @@ NO_FAULT, TABLE_FULL, INCONSISTENT = range(3)  # Machines.fault
 # (messages the checks refused), first_rejected (its step), top (the formation table's
 # newest version), fault (NO_FAULT, or what stopped the run), present (the phases a step
 # may find, a bit each); scratch (B, N): from_peer, nonce_from_peer (what the peer
-# delivered this step), mark, mark2 (a stage's vehicles).
+# delivered this step), mark, mark2 (a stage's vehicles); the detector's (detection.py):
+# accused (B, N) each vehicle's set M, a bit per identity; per run alarms, false_alarms (on
+# messages no attack forged), first_detected (the step of the first alarm on a forged one,
+# -1), discarded (messages from an isolated identity).
 Machines = namedtuple("Machines", "phase peer deadline nonce sent joiner_of done aborted rejected first_rejected top "
-                                  "fault present from_peer nonce_from_peer mark mark2")
+                                  "fault present from_peer nonce_from_peer mark mark2 accused alarms false_alarms "
+                                  "first_detected discarded")
 # The manoeuvres (Q,): start [step], kind (KIND_CODES), vehicle, leader, behind, lane; per
 # vehicle (N,): of_vehicle (its manoeuvre, -1), middle (a join-middle joiner's vehicle to
 # follow, -1), merging (a merge's rear leader), lane_order (a lane change's leader: its
 # target lane, -1); timeouts [steps]; the checks (setup.Defenses); the laws' lengths.
 Plan = namedtuple("Plan", "start kind vehicle leader behind lane of_vehicle middle merging lane_order reply position "
                           "join linger checks request_range gap_tolerance max_members join_distance spacing "
-                          "approach_margin leave_speed_drop lanes lane_width is_linger")
+                          "approach_margin leave_speed_drop lanes lane_width vehicle_width is_linger")
 
 
 
@@ -89,7 +94,7 @@ def plan_of(setup) -> Plan:
                 bool(d is not None and d.checks), float(d.request_range), float(d.gap_tolerance),
                 int(setup.max_members), float(p.join_distance), float(p.spacing), float(p.approach_margin),
                 float(p.leave_speed_drop), int(setup.road.lanes), float(setup.road.lane_width),
-                owned(IS_LINGER, np.bool_))
+                float(setup.road.vehicle_width), owned(IS_LINGER, np.bool_))
 
 
 def machines(n_runs: int, n: int, n_manoeuvres: int) -> Machines:
@@ -100,7 +105,8 @@ def machines(n_runs: int, n: int, n_manoeuvres: int) -> Machines:
                     full((n_runs, n_manoeuvres), -1), full(n_runs, 0), full(n_runs, -1), full(n_runs, 0),
                     full(n_runs, NO_FAULT), full(n_runs, 0), full((n_runs, n), 0), full((n_runs, n), 0),
                     np.zeros((n_runs, n), np.bool_),
-                    np.zeros((n_runs, n), np.bool_))
+                    np.zeros((n_runs, n), np.bool_), full((n_runs, n), 0), full(n_runs, 0), full(n_runs, 0),
+                    full(n_runs, -1), full(n_runs, 0))
 
 
 @kernel
@@ -136,6 +142,12 @@ def reject(s, count, k):
     if count > 0 and s.first_rejected[0] < 0:
         s.first_rejected[0] = k
     s.rejected[0] += count
+
+
+@kernel
+def opened_gap(plan):
+    """The gap an opener opens before GAP_READY, 2 JOIN_DISTANCE + 2 m (PLEXE joindemo) [m]."""
+    return 2.0 * plan.join_distance + 2.0
 
 
 @kernel
@@ -314,8 +326,8 @@ def supervise(s, plan, form, ln, d, view, fresh, state, box, nonce_box, got, k, 
                 for j in range(n):
                     if box[i, j] != kind:
                         continue
-                    if kind == msg.REQUEST and plan.checks and \
-                            abs(beacon_position(d, view, fresh, k, dt, i, j) - state[i, POS]) > plan.request_range:
+                    if kind == msg.REQUEST and plan.checks and request_residual(
+                            beacon_position(d, view, fresh, k, dt, i, j), state[i, POS]) > plan.request_range:
                         far += 1
                         continue
                     if first < 0:
@@ -343,7 +355,7 @@ def supervise(s, plan, form, ln, d, view, fresh, state, box, nonce_box, got, k, 
                 outcome(s, plan, i, s.aborted, k)
                 go(s, i, IDLE, 0, k)
             elif from_peer[i] == msg.ACCEPT:
-                if plan.checks and nonce_from_peer[i] != s.nonce[i]:
+                if plan.checks and nonce_residual(nonce_from_peer[i], s.nonce[i]) > 0.0:
                     stale += 1
                     continue
                 go(s, i, J_APPROACH, plan.position, k)
@@ -414,7 +426,7 @@ def supervise(s, plan, form, ln, d, view, fresh, state, box, nonce_box, got, k, 
                 behind = fm.follower_in(pred, lead, behind, form.lead[i])
     if has(s, F_OPENING):
         for i in range(n):
-            if ph[i] == F_OPENING and d.pred_gap[i] > 2.0 * plan.join_distance + 2.0:
+            if ph[i] == F_OPENING and d.pred_gap[i] > opened_gap(plan):
                 go(s, i, F_READY, plan.position, k)
     if has(s, F_OPENING) or has(s, F_READY):
         for i in range(n):  # it knows the new formation: it follows its joiner
@@ -429,9 +441,9 @@ def supervise(s, plan, form, ln, d, view, fresh, state, box, nonce_box, got, k, 
             joiner = s.joiner_of[i]
             if plan.checks:  # believed only if the beacons of the two vehicles agree
                 front = plan.middle[joiner]
-                gap = (beacon_position(d, view, fresh, k, dt, i, front) - d.length[front]
-                       - beacon_position(d, view, fresh, k, dt, i, peer[i]))
-                if gap < 2.0 * plan.join_distance + 2.0 - plan.gap_tolerance:
+                if gap_residual(beacon_position(d, view, fresh, k, dt, i, front), d.length[front],
+                                beacon_position(d, view, fresh, k, dt, i, peer[i]),
+                                opened_gap(plan)) > plan.gap_tolerance:
                     reject(s, 1, k)
                     continue
             version = begin_commit(s, form)
@@ -453,7 +465,7 @@ def supervise(s, plan, form, ln, d, view, fresh, state, box, nonce_box, got, k, 
     if has(s, X_REQUEST):
         for i in range(n):
             if ph[i] == X_REQUEST and from_peer[i] == msg.ACCEPT:
-                if plan.checks and nonce_from_peer[i] != s.nonce[i]:
+                if plan.checks and nonce_residual(nonce_from_peer[i], s.nonce[i]) > 0.0:
                     stale += 1
                     continue
                 go(s, i, X_CHANGING, plan.position, k)

@@ -3,7 +3,8 @@
 Per step k of run b, in the order of the numpy loop it replaced: the messages of step k
 into the ring (forged ones in place of their sender's) -> the beacons of the full graph
 (engine/compiled/network.beacon_view, the fixed platoon's own part) -> the messages they
-carry, formation versions adopted -> the supervisor (protocol.supervise) -> lane
+carry, formation versions adopted -> the detector's screening of them (detection.screen)
+-> the supervisor (protocol.supervise) -> lane
 changes -> radar and laws -> leader command, saturation -> collisions -> record ->
 integrator into the history slot of step k+1.
 
@@ -31,6 +32,7 @@ from ..core.history import CTL, POS, SPD
 from ..core.jit import kernel, maximum, minimum, part
 from ..network.beacon_kernels import beacon_view, beacons_of_run, view_of_run
 from ..vehicles.plant_kernels import clip, lag_advance, lag_command, zoh_advance
+from . import detection
 from . import messages as msg
 from . import protocol
 from .lanes import FINISHED, MOVING, WAITING, bumper_gap, lane_safe, lateral_at, overlap, radar_at
@@ -42,9 +44,10 @@ Params = namedtuple("Params", "alpha spacing join_distance approach_spacing appr
 # The messages: ring (B, D, N, 4); carries (phases,) what each phase's beacons carry; the
 # beacon instants (k - phase_steps[i]) % period == 0; forged messages per attack (A,);
 # box, nonce_box (B, N, N), got and heard (B, N): what step k delivered (box rows of
-# vehicles that got nothing are all NONE: only the others are cleared each step).
+# vehicles that got nothing are all NONE: only the others are cleared each step);
+# accusations (B, N, N): the set M the freshest beacon of j delivered to i carried.
 Messages = namedtuple("Messages", "ring carries phase_steps period f_sender f_to f_kind f_nonce f_window box nonce_box "
-                                  "got heard")
+                                  "got heard accusations")
 # Formations (membership.FormationTable: table_pred, table_lead (B, V, N)), each vehicle's
 # version and its rows pred, lead (B, N); old_lead, new_leader, lead_since, lead_h0 (B, N).
 Formations = namedtuple("Formations", "table_pred table_lead version pred lead old_lead new_leader lead_since lead_h0")
@@ -70,10 +73,11 @@ def outgoing(m, machines, form, k, dt, slot, i):
     nonce = machines.nonce[i]
     if kind != msg.NONE and (k - m.phase_steps[i]) % m.period == 0:
         machines.sent[i] += 1
+    forged = 0
     for a in range(m.f_sender.size):
         if m.f_sender[a] == i and attack_active(k * dt, m.f_window, a):
-            kind, to, nonce = m.f_kind[a], m.f_to[a], m.f_nonce[a]
-    msg.write(m.ring, slot, i, kind, to, form.version[i], nonce)
+            kind, to, nonce, forged = m.f_kind[a], m.f_to[a], m.f_nonce[a], 1
+    msg.write(m.ring, slot, i, kind, to, form.version[i], nonce, machines.accused[i], forged)
 
 
 @part
@@ -125,7 +129,7 @@ def exchange(m, machines, form, payload, beacons, view, ends, hist, k, k0, slot,
     for q in range(view.n_changed[0]):
         e = view.changed[q]
         if msg.receive(m.ring, beacons.fresh[e] % depth, ends.sender[e], ends.receiver[e], m.box, m.nonce_box, m.got,
-                       m.heard):
+                       m.heard, m.accusations):
             busy = True
     view.n_changed[0] = 0
     if adopt(form, m.heard, hist[slot], gap, split_headway, k * dt):
@@ -277,6 +281,8 @@ def advance(first_run, last_run, k0, k_first, k1, n_steps, dt, history, ends, vi
             for q in range(plan.start.size):
                 busy = busy or plan.start[q] == k
             if busy:
+                detection.screen(s, plan, form, ln, d, v, beacons_b.fresh, state, m.ring, m.box, m.nonce_box, m.got,
+                                 m.accusations, k, dt)
                 protocol.supervise(s, plan, form, ln, d, v, beacons_b.fresh, state, m.box, m.nonce_box, m.got, k, dt)
             lanes(ln, form, params, d.length, state, t)
             if steered:  # the plant's lateral positions, read by the radar, overlap and record
@@ -304,7 +310,7 @@ def advance(first_run, last_run, k0, k_first, k1, n_steps, dt, history, ends, vi
 @kernel
 def _messages(m, b):
     return Messages(m.ring[b], m.carries, m.phase_steps, m.period, m.f_sender, m.f_to, m.f_kind, m.f_nonce, m.f_window,
-                    m.box[b], m.nonce_box[b], m.got[b], m.heard[b])
+                    m.box[b], m.nonce_box[b], m.got[b], m.heard[b], m.accusations[b])
 
 
 @kernel
@@ -312,7 +318,8 @@ def _machines(s, b):
     return protocol.Machines(s.phase[b], s.peer[b], s.deadline[b], s.nonce[b], s.sent[b], s.joiner_of[b], s.done[b],
                              s.aborted[b], s.rejected[b:b + 1], s.first_rejected[b:b + 1], s.top[b:b + 1],
                              s.fault[b:b + 1], s.present[b:b + 1], s.from_peer[b], s.nonce_from_peer[b], s.mark[b],
-                             s.mark2[b])
+                             s.mark2[b], s.accused[b], s.alarms[b:b + 1], s.false_alarms[b:b + 1],
+                             s.first_detected[b:b + 1], s.discarded[b:b + 1])
 
 
 @kernel
