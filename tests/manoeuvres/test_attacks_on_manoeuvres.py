@@ -79,10 +79,10 @@ def test_a_fake_gap_ready_is_refused_until_the_beacons_show_the_gap_open():
     assert early.size and undefended.states[early[0], 0, 2, 0] - 4.0 - undefended.states[early[0], 0, 3, 0] < 10.0
 
 
-def test_honest_manoeuvres_pass_every_check():
+def test_honest_manoeuvres_pass_every_check_and_raise_no_alarm():
     for name, duration in (("join-back-lossy", 4.0), ("leave-middle-lossy", 8.0)):
         result = simulate(_short(builtin(name), duration), run_keys(0, 2))
-        assert np.all(result.rejected == 0)
+        assert np.all(result.rejected == 0) and np.all(result.alarms == 0) and np.all(result.accused == 0)
 
 
 @pytest.mark.parametrize("attack, words", [

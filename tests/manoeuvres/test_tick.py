@@ -13,7 +13,7 @@ from platoonlab.manoeuvres.lanes import NO_CHANGE
 from platoonlab.vehicles.dynamics import ZeroOrderHold
 
 ARRAYS = ("states", "y", "phase", "pred", "lead", "min_gap", "collisions", "done", "aborted", "sent", "rejected",
-          "first_rejected")
+          "first_rejected", "alarms", "false_alarms", "first_detected", "discarded", "accused")
 
 
 def _short(setup, duration):

@@ -106,7 +106,7 @@ def excess(s, plan, form, ln, d, view, fresh, k, dt, state, nonce_box, kind, i, 
         return request_residual(beacon_position(d, view, fresh, k, dt, i, j), state[i, POS]) - plan.request_range
     if kind == msg.GAP_READY:
         return gap_ready_excess(s, plan, form, ln, d, view, fresh, k, dt, state, i, j)
-    if kind == msg.ACCEPT:
+    if kind == msg.ACCEPT and s.nonce[i] > 0:  # one to a vehicle that never requested moves nothing
         return nonce_residual(nonce_box[i, j], s.nonce[i])
     return -np.inf
 

@@ -236,6 +236,9 @@ class ManoeuvreKind(ScenarioKind):
                 f'protocol\'s end; gaps [m]; the settle time [s] until every member is within 0.1 m of its spacing.</p>')
         sections = [Section("Manoeuvres", note + f"<table class='metrics'><tr><th class='row'>manoeuvre</th>{head}</tr>"
                                                  f"{body}</table>")]
+        attacks = metrics.get("attacks")
+        if attacks:
+            sections.append(attack_section(attacks, metrics.get("runs")))
         sumo = metrics.get("sumo")
         if sumo:  # SUMO moved the vehicles: how far from the same runs natively on SUMO's update
             rows = [("largest position difference [m]", sumo["position_max"]),
@@ -256,6 +259,32 @@ class ManoeuvreKind(ScenarioKind):
         from ..report.manoeuvres import lane_figures
 
         return lane_figures(Path(run_dir), PNG, CAPTION)
+
+
+def attack_section(attacks: dict, runs):
+    """The forged messages' table: what the protocol's checks refused beside what the detector found."""
+    from ..report.page import Section, fmt_number
+
+    def when(x):
+        return "—" if x is None else f"{fmt_number(x)} s"
+
+    isolated = ", ".join(f"vehicle {j} in {r} run(s)" for j, r in attacks.get("isolated_runs", {}).items()) or "nobody"
+    rows = [("forged messages", ", ".join(attacks["types"])), ("checks and detector", "on" if attacks["checks"] else "off"),
+            ("runs with a message refused by a check", f"{attacks['rejected_runs']}/{runs}"),
+            ("refused per run (mean)", fmt_number(attacks["rejected_mean"])),
+            ("latest first refusal", when(attacks["first_rejected_max"]))]
+    if "detected_runs" in attacks:  # run folders written before the detector have none
+        rows += [
+            ("runs with a forged message detected", f"{attacks['detected_runs']}/{runs}"),
+            ("latest first detection", when(attacks["first_detected_max"])),
+            ("alarms per run (mean)", fmt_number(attacks["alarms_mean"])),
+            ("false alarms (all runs)", fmt_number(attacks["false_alarms"])),
+            ("isolated identities", isolated),
+            ("messages discarded from isolated identities per run (mean)", fmt_number(attacks["discarded_mean"]))]
+    body = "".join(f"<tr><td class='row'>{escape(k)}</td><td>{escape(str(v))}</td></tr>" for k, v in rows)
+    return Section("Forged manoeuvre messages", '<p class="note">The protocol\'s checks and the collaborative '
+                   'detector (docs/manoeuvres.md, "Attacks on manoeuvres", "Detecting forged manoeuvre messages").</p>'
+                   f"<table class='metrics'>{body}</table>")
 
 
 def _in_sumo(setup, keys, backend):

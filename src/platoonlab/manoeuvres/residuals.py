@@ -7,8 +7,6 @@ threshold (protocol.supervise), and the detector raises an alarm on the same res
 
 from __future__ import annotations
 
-import numpy as np
-
 from ..core.kernels import kernel
 
 
@@ -30,9 +28,6 @@ def gap_residual(front, front_length, back, opened):
 
 @kernel
 def nonce_residual(answer, request):
-    """Eq. (8): 0 when an answer carries the nonce of its receiver's request, the nonces'
-    difference when it does not, inf when the receiver never requested (nonce 0);
-    threshold: 0 (nonces are integers, an honest answer echoes its request's exactly)."""
-    if request <= 0:
-        return np.inf
+    """Eq. (8): the difference between an answer's nonce and its receiver's request's (0:
+    the echo); threshold: 0 (nonces are integers, an honest answer echoes its request's exactly)."""
     return float(abs(answer - request))
