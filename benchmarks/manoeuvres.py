@@ -7,8 +7,10 @@ abort, collide; the smallest gap; the duration; the manoeuvre messages sent; the
 deceleration and jerk of the manoeuvring vehicle; the others' largest spacing error.
 
 Part 1b (``--attacks``): every attack built-in (forged manoeuvre messages), with the
-protocol's checks on and off: runs in which a forged message was refused, the manoeuvre's
-outcome, collision runs, the smallest gap.
+protocol's checks (and the detector of forged messages) on and off: runs in which a forged
+message was refused, detected, either; the first detection; alarms and false alarms; the
+identities isolated; the manoeuvre's outcome, collision runs, the smallest gap. Part 1
+counts the detector's alarms in the honest built-ins too (every one a false alarm).
 
 Part 2: speed of the manoeuvre loop, its compiled tick (join-back-lossy: 5 vehicles, a
 join during the run) against references in the same process: the same loop without the
@@ -44,8 +46,8 @@ def outcomes(runs: int, names=NAMES) -> list[dict]:
     rows = []
     print("| built-in | runs | completed | aborted | collision runs | min gap [m] | duration [s] median (min-max) "
           "| messages median | peak decel [m/s^2] | peak jerk [m/s^3] | others' spacing error [m] | settle [s] median (max) "
-          "| wall [s] |")
-    print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|---:|")
+          "| detector's alarms | wall [s] |")
+    print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|---:|---:|")
     for name in names:
         start = time.perf_counter()
         result = simulate(builtin(name), run_keys(2028, runs))
@@ -61,7 +63,7 @@ def outcomes(runs: int, names=NAMES) -> list[dict]:
                "settled_runs": int(np.sum(~np.isnan(m["settle_time"]))),
                "settle_time": [float(np.nanmedian(m["settle_time"])), float(np.nanmax(m["settle_time"]))]
                if np.any(~np.isnan(m["settle_time"])) else None,
-               "wall_s": wall}
+               "alarms": int(result.alarms.sum()), "wall_s": wall}
         rows.append(row)
         dur = "-" if row["duration"] is None else "{:.2f} ({:.2f}-{:.2f})".format(*row["duration"])
         settle = "-" if row["settle_time"] is None else "{:.1f} ({:.1f})".format(*row["settle_time"])
@@ -69,15 +71,18 @@ def outcomes(runs: int, names=NAMES) -> list[dict]:
             settle += f", {runs - row['settled_runs']} unsettled"
         print(f"| {name} | {runs} | {row['completed']} | {row['aborted']} | {row['collision_runs']} | "
               f"{row['min_gap']:.2f} | {dur} | {row['messages_median']:.0f} | {row['peak_decel']:.2f} | "
-              f"{row['peak_jerk']:.2f} | {row['others_spacing_error']:.3f} | {settle} | {wall:.0f} |", flush=True)
+              f"{row['peak_jerk']:.2f} | {row['others_spacing_error']:.3f} | {settle} | {row['alarms']} | {wall:.0f} |",
+              flush=True)
     return rows
 
 
 def attacks(runs: int) -> list[dict]:
     rows = []
-    print("| built-in | checks | runs | forged refused (runs) | refused per run (mean) | completed | aborted "
-          "| collision runs | min gap [m] | wall [s] |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("| built-in | checks | runs | forged refused (runs) | refused per run (mean) | detected (runs) "
+          "| detected or refused (runs) | first detection, latest [s] | alarms per run (mean) | false alarms "
+          "| isolated (identity: runs) | discarded per run (mean) | completed | aborted | collision runs | min gap [m] "
+          "| wall [s] |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|")
     for name in ATTACK_NAMES:
         for checks in (True, False):
             setup = dataclasses.replace(builtin(name), defenses=dataclasses.replace(builtin(name).defenses,
@@ -85,16 +90,27 @@ def attacks(runs: int) -> list[dict]:
             start = time.perf_counter()
             result = simulate(setup, run_keys(2028, runs))
             wall = time.perf_counter() - start
-            row = {"builtin": name, "checks": checks, "runs": runs,
-                   "refused_runs": int((result.first_rejected >= 0).sum()),
-                   "refused_mean": float(result.rejected.mean()), "completed": int((result.done[:, 0] >= 0).sum()),
+            detected, refused = result.first_detected >= 0, result.first_rejected >= 0
+            isolated = result.isolated.any(axis=1)
+            row = {"builtin": name, "checks": checks, "runs": runs, "refused_runs": int(refused.sum()),
+                   "refused_mean": float(result.rejected.mean()), "detected_runs": int(detected.sum()),
+                   "detected_or_refused_runs": int((detected | refused).sum()),
+                   "first_detected_max": float(result.first_detected[detected].max() * setup.dt)
+                   if detected.any() else None,
+                   "alarms_mean": float(result.alarms.mean()), "false_alarms": int(result.false_alarms.sum()),
+                   "isolated_runs": {str(j): int(isolated[:, j].sum()) for j in np.flatnonzero(isolated.any(axis=0))},
+                   "discarded_mean": float(result.discarded.mean()),
+                   "completed": int((result.done[:, 0] >= 0).sum()),
                    "aborted": int((result.aborted[:, 0] >= 0).sum()),
                    "collision_runs": int((result.collisions > 0).sum()), "min_gap": float(result.min_gap.min()),
                    "wall_s": wall}
             rows.append(row)
+            first = "-" if row["first_detected_max"] is None else f"{row['first_detected_max']:.2f}"
+            isolated = ", ".join(f"{j}: {r}" for j, r in row["isolated_runs"].items()) or "-"
             print(f"| {name} | {'on' if checks else 'off'} | {runs} | {row['refused_runs']} | {row['refused_mean']:.1f} "
-                  f"| {row['completed']} | {row['aborted']} | {row['collision_runs']} | {row['min_gap']:.2f} "
-                  f"| {wall:.0f} |", flush=True)
+                  f"| {row['detected_runs']} | {row['detected_or_refused_runs']} | {first} | {row['alarms_mean']:.1f} "
+                  f"| {row['false_alarms']} | {isolated} | {row['discarded_mean']:.1f} | {row['completed']} "
+                  f"| {row['aborted']} | {row['collision_runs']} | {row['min_gap']:.2f} | {wall:.0f} |", flush=True)
     return rows
 
 

@@ -200,7 +200,7 @@ class ManoeuvreKind(ScenarioKind):
                    f"collision runs {metrics['collision_runs']}, min gap {metrics['min_gap']:.2f} m"]
         if setup.attacks:
             a = metrics["attacks"]
-            isolated = ", ".join(f"vehicle {j} in {r}" for j, r in a["isolated_runs"].items()) or "nobody"
+            isolated = ", ".join(f"vehicle {j} in {r} runs" for j, r in a["isolated_runs"].items()) or "nobody"
             summary.append(f"  forged messages refused in {a['rejected_runs']}/{len(keys)} runs, detected in "
                            f"{a['detected_runs']}/{len(keys)} (false alarms {a['false_alarms']}); isolated: {isolated}")
         manifest = {"manoeuvres": [m.kind for m in setup.manoeuvres], "n_vehicles": setup.n,
