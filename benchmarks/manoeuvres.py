@@ -9,8 +9,10 @@ deceleration and jerk of the manoeuvring vehicle; the others' largest spacing er
 Part 1b (``--attacks``): every attack built-in (forged manoeuvre messages), with the
 protocol's checks (and the detector of forged messages) on and off: runs in which a forged
 message was refused, detected, either; the first detection; alarms and false alarms; the
-identities isolated; the manoeuvre's outcome, collision runs, the smallest gap. Part 1
-counts the detector's alarms in the honest built-ins too (every one a false alarm).
+identities isolated; the manoeuvre's outcome, collision runs, the smallest gap; and
+attack-request-after-split with and without the old leader's accusation (its first
+attack): the runs in which the split-off leader took the forger's request. Part 1 counts
+the detector's alarms in the honest built-ins too (every one a false alarm).
 
 Part 2: speed of the manoeuvre loop, its compiled tick (join-back-lossy: 5 vehicles, a
 join during the run) against references in the same process: the same loop without the
@@ -39,6 +41,7 @@ from platoonlab.engine import simulate as simulate_fixed
 from platoonlab.manoeuvres import ATTACK_NAMES, NAMES, builtin, simulate
 from platoonlab.manoeuvres.setup import Defenses
 from platoonlab.manoeuvres.fixed import fixed_model
+from platoonlab.manoeuvres.kind import detection_summary
 from platoonlab.manoeuvres.metrics import manoeuvre_metrics
 
 
@@ -90,16 +93,10 @@ def attacks(runs: int) -> list[dict]:
             start = time.perf_counter()
             result = simulate(setup, run_keys(2028, runs))
             wall = time.perf_counter() - start
-            detected, refused = result.first_detected >= 0, result.first_rejected >= 0
-            isolated = result.isolated.any(axis=1)
+            refused = result.first_rejected >= 0
             row = {"builtin": name, "checks": checks, "runs": runs, "refused_runs": int(refused.sum()),
-                   "refused_mean": float(result.rejected.mean()), "detected_runs": int(detected.sum()),
-                   "detected_or_refused_runs": int((detected | refused).sum()),
-                   "first_detected_max": float(result.first_detected[detected].max() * setup.dt)
-                   if detected.any() else None,
-                   "alarms_mean": float(result.alarms.mean()), "false_alarms": int(result.false_alarms.sum()),
-                   "isolated_runs": {str(j): int(isolated[:, j].sum()) for j in np.flatnonzero(isolated.any(axis=0))},
-                   "discarded_mean": float(result.discarded.mean()),
+                   "refused_mean": float(result.rejected.mean()), **detection_summary(result),
+                   "detected_or_refused_runs": int((refused | (result.first_detected >= 0)).sum()),
                    "completed": int((result.done[:, 0] >= 0).sum()),
                    "aborted": int((result.aborted[:, 0] >= 0).sum()),
                    "collision_runs": int((result.collisions > 0).sum()), "min_gap": float(result.min_gap.min()),
@@ -111,6 +108,30 @@ def attacks(runs: int) -> list[dict]:
                   f"| {row['detected_runs']} | {row['detected_or_refused_runs']} | {first} | {row['alarms_mean']:.1f} "
                   f"| {row['false_alarms']} | {isolated} | {row['discarded_mean']:.1f} | {row['completed']} "
                   f"| {row['aborted']} | {row['collision_runs']} | {row['min_gap']:.2f} | {wall:.0f} |", flush=True)
+    return rows
+
+
+def inherited_accusation(runs: int) -> list[dict]:
+    """attack-request-after-split: does the split-off leader (vehicle 3) take the forger's
+    in-range request when it inherited its old leader's accusation, and when there was none?"""
+    from platoonlab.manoeuvres.protocol import L_WAIT_POSITION
+
+    setup = builtin("attack-request-after-split")
+    leader, forger = setup.attacks[1].to, setup.attacks[1].sender
+    rows = []
+    print("\n| attack-request-after-split | runs | old leader's accusation | split-off leader isolates the forger (runs) "
+          "| split-off leader took the forged request (runs) | discarded per run (mean) |")
+    print("|---|---:|---|---:|---:|---:|")
+    for label, attacks in (("both attacks", setup.attacks), ("only the requests to the split-off leader",
+                                                             setup.attacks[1:])):
+        result = simulate(dataclasses.replace(setup, attacks=attacks), run_keys(2028, runs))
+        row = {"case": label, "runs": runs, "accused_by_old_leader": bool(len(attacks) > 1),
+               "isolating_runs": int(result.isolated[:, leader, forger].sum()),
+               "taken_runs": int((result.phase[:, :, leader] == L_WAIT_POSITION).any(axis=0).sum()),
+               "discarded_mean": float(result.discarded.mean())}
+        rows.append(row)
+        print(f"| {label} | {runs} | {'yes' if row['accused_by_old_leader'] else 'none'} | {row['isolating_runs']} "
+              f"| {row['taken_runs']} | {row['discarded_mean']:.1f} |", flush=True)
     return rows
 
 
@@ -186,6 +207,7 @@ def main() -> None:
     out = json.loads(args.out.read_text()) if args.out.is_file() else {}  # a skipped part keeps its last figures
     if args.attacks:
         out["attacks"] = attacks(args.runs)
+        out["inherited_accusation"] = inherited_accusation(args.runs)
     elif not args.skip_outcomes:
         rows = outcomes(args.runs, args.only or NAMES)
         fresh = {row["builtin"] for row in rows}

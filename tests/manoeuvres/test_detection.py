@@ -12,21 +12,10 @@ import pytest
 
 from platoonlab.core.rng import run_keys
 from platoonlab.manoeuvres import builtin, simulate
-from platoonlab.manoeuvres.protocol import PHASES, beacon_position
+from platoonlab.manoeuvres.protocol import beacon_position
 from platoonlab.manoeuvres.residuals import gap_residual, nonce_residual, request_residual
 from platoonlab.manoeuvres.setup import Defenses, ForgedMessages
-
-
-def _short(setup, duration):
-    steps = int(round(duration / setup.dt))
-    return dataclasses.replace(setup, duration=duration, leader_speed=setup.leader_speed[:steps + 1],
-                               leader_accel=setup.leader_accel[:steps + 1])
-
-
-def _phases(result, b, i):
-    seq = result.phase[:, b, i]
-    keep = np.concatenate([[True], np.diff(seq) != 0])
-    return [PHASES[p] for p in seq[keep]]
+from tests.manoeuvres.runs import phases, shortened
 
 
 Links = namedtuple("Links", "link length")
@@ -53,7 +42,7 @@ def test_the_residuals_worked_by_hand():
 
 
 def test_an_alarm_on_a_forger_outside_the_platoon_isolates_it_and_discards_its_later_requests():
-    setup = _short(builtin("attack-fake-join-request"), 6.0)
+    setup = shortened(builtin("attack-fake-join-request"), 6.0)
     result = simulate(setup, run_keys(0, 2))
     # The first forged request (1.5 km out, over the range) is both refused and an alarm ...
     assert np.all(result.alarms == 1) and np.all(result.first_detected == result.first_rejected)
@@ -63,13 +52,13 @@ def test_an_alarm_on_a_forger_outside_the_platoon_isolates_it_and_discards_its_l
     assert np.all(result.isolated[:, 1:4, 5])  # its members adopted the accusation from its beacons
     assert not result.isolated[:, :, :5].any()  # nobody isolates an honest vehicle
     for b in range(2):  # the honest joiner is answered as before
-        assert _phases(result, b, 4) == ["idle", "j-request", "j-approach"]
+        assert phases(result, b, 4) == ["idle", "j-request", "j-approach"]
     off = simulate(dataclasses.replace(setup, defenses=Defenses(checks=False)), run_keys(0, 1))
     assert off.alarms[0] == 0 and off.discarded[0] == 0 and off.accused[0].sum() == 0  # the detector is off too
 
 
 def test_an_accusation_reaches_a_platoon_that_never_heard_the_forger():
-    setup = _short(builtin("attack-request-after-split"), 20.0)
+    setup = shortened(builtin("attack-request-after-split"), 20.0)
     result = simulate(setup, run_keys(0, 2))
     # Only the old leader raised an alarm (the forger's requests before the split were
     # addressed to it); vehicle 3, leading since the split, isolates the forger all the same
@@ -77,22 +66,22 @@ def test_an_accusation_reaches_a_platoon_that_never_heard_the_forger():
     assert np.all(result.alarms == 1) and np.all(result.done[:, 0] > 0)
     assert np.all(result.isolated[:, 3:6, 6]) and np.all(result.discarded > 20)
     for b in range(2):
-        assert "l-wait-position" not in _phases(result, b, 3)
+        assert "l-wait-position" not in phases(result, b, 3)
     # Without the old leader's accusation (only the requests to vehicle 3), the range check
     # alone lets the forger in: vehicle 3 accepts it and waits for a joiner that never comes.
     alone = dataclasses.replace(setup, attacks=setup.attacks[1:])
     unwarned = simulate(alone, run_keys(0, 1))
     assert unwarned.alarms[0] == 0 and not unwarned.isolated[0, 3, 6]
-    assert "l-wait-position" in _phases(unwarned, 0, 3)
+    assert "l-wait-position" in phases(unwarned, 0, 3)
 
 
 def test_a_replayed_accept_under_the_leaders_identity_is_flagged_not_isolating_the_leader():
-    setup = _short(builtin("attack-replayed-accept"), 8.0)
+    setup = shortened(builtin("attack-replayed-accept"), 8.0)
     result = simulate(setup, run_keys(0, 2))
     assert np.all(result.alarms > 0) and np.all(result.alarms == result.rejected)
     assert not result.isolated.any() and result.discarded.sum() == 0
     # The joiner still hears its leader: it takes the REJECT and ends (not on its timeout).
-    assert _phases(result, 0, 4) == ["idle", "j-request", "idle"]
+    assert phases(result, 0, 4) == ["idle", "j-request", "idle"]
     assert np.all(result.aborted[:, 0] < int(round(7.0 / setup.dt)))
 
 
@@ -124,8 +113,8 @@ def test_a_merged_platoon_adopts_the_front_leaders_accusation_at_the_commit():
     # join before the rear leader's request: only the front leader hears it and accuses it.
     setup = _with_vehicle(builtin("merge-lossy"), -1500.0, 1)
     setup = dataclasses.replace(setup, attacks=(ForgedMessages("fake-join-request", 8, 0, 0.5, 1.5),))
-    before = simulate(_short(setup, 10.0), run_keys(0, 2))  # the rear platoon still apart
+    before = simulate(shortened(setup, 10.0), run_keys(0, 2))  # the rear platoon still apart
     assert np.all(before.isolated[:, :4, 8]) and not before.isolated[:, 4:, 8].any()
-    merged = simulate(_short(setup, 40.0), run_keys(0, 2))
+    merged = simulate(shortened(setup, 40.0), run_keys(0, 2))
     assert np.all(merged.done[:, 0] > 0) and np.all(merged.alarms == 1)
     assert np.all(merged.isolated[:, :8, 8])  # the rear leader 4 and its members too, after the commit

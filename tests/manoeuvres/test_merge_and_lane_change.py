@@ -12,14 +12,8 @@ from platoonlab.core.rng import run_keys
 from platoonlab.manoeuvres import builtin, simulate
 from platoonlab.manoeuvres import membership as fm
 from platoonlab.manoeuvres.lanes import Road, target_lane_safe
-from platoonlab.manoeuvres.protocol import PHASES
 from platoonlab.manoeuvres.setup import Manoeuvre, Timeouts
-
-
-def _phases(result, b, i):
-    seq = result.phase[:, b, i]
-    keep = np.concatenate([[True], np.diff(seq) != 0])
-    return [PHASES[p] for p in seq[keep]]
+from tests.manoeuvres.runs import phases, shortened
 
 
 def _stranger(setup, position, speed):
@@ -27,12 +21,6 @@ def _stranger(setup, position, speed):
     pos, v = setup.position.copy(), setup.speed.copy()
     pos[5], v[5] = position, speed
     return dataclasses.replace(setup, position=pos, speed=v, cruise=v.copy())
-
-
-def _short(setup, duration):
-    steps = int(round(duration / setup.dt))
-    return dataclasses.replace(setup, duration=duration, leader_speed=setup.leader_speed[:steps + 1],
-                               leader_accel=setup.leader_accel[:steps + 1])
 
 
 def test_merge_puts_the_rear_platoon_behind_the_front_one_in_order():
@@ -44,9 +32,9 @@ def test_merge_puts_the_rear_platoon_behind_the_front_one_in_order():
 
 
 def test_merge_goes_through_plexes_merge_at_back_flow():
-    result = simulate(_short(builtin("merge"), 40.0), run_keys(0, 1))
-    assert _phases(result, 0, 4) == ["idle", "j-request", "j-approach", "j-in-position", "j-done", "idle"]
-    assert _phases(result, 0, 0) == ["idle", "l-wait-position", "l-wait-done", "idle"]
+    result = simulate(shortened(builtin("merge"), 40.0), run_keys(0, 1))
+    assert phases(result, 0, 4) == ["idle", "j-request", "j-approach", "j-in-position", "j-done", "idle"]
+    assert phases(result, 0, 0) == ["idle", "l-wait-position", "l-wait-done", "idle"]
     assert result.done[0, 0] > 0 and result.aborted[0, 0] == -1
     # Before: two platoons; after: one, the rear members led by vehicle 0 (they followed
     # their own leader all along, so their predecessors never changed).
@@ -65,7 +53,7 @@ def test_merge_goes_through_plexes_merge_at_back_flow():
 
 
 def test_under_total_loss_the_rear_platoon_stays_a_platoon_of_its_own():
-    setup = dataclasses.replace(_short(builtin("merge"), 12.0), loss=1.0)
+    setup = dataclasses.replace(shortened(builtin("merge"), 12.0), loss=1.0)
     result = simulate(setup, run_keys(0, 1))
     assert result.done[0, 0] == -1 and result.aborted[0, 0] >= 0  # T_reply (5 s) after the request
     assert result.lead[-1, 0].tolist() == [0, 0, 0, 0, 4, 4, 4, 4]
@@ -87,7 +75,7 @@ def test_the_check_with_the_own_platoon_needs_only_s0():
 
 def test_the_platoon_changes_lane_front_to_back_once_the_overtaker_is_far_enough_ahead():
     setup = builtin("platoon-lane-change")
-    result = simulate(_short(setup, 26.0), run_keys(0, 1))
+    result = simulate(shortened(setup, 26.0), run_keys(0, 1))
     y = result.y[:, 0]
     t = result.time
     # Eq. (4) for the leader against the overtaker (front at -20 + 28 t, the leader's at
@@ -100,15 +88,15 @@ def test_the_platoon_changes_lane_front_to_back_once_the_overtaker_is_far_enough
     assert y[np.searchsorted(t, 19.0 - 1e-9), 0] == pytest.approx(1.75, abs=1.64 * 0.011)
     assert np.all(np.diff(starts) > 0.0)  # each follower after its predecessor's order
     assert np.all(y[-1, :5] == 3.5) and y[-1, 5] == 3.5
-    assert _phases(result, 0, 0) == ["idle", "p-wait", "p-order", "l-wait-lanes", "idle"]
-    assert _phases(result, 0, 4) == ["idle", "p-last", "p-done", "idle"]
+    assert phases(result, 0, 0) == ["idle", "p-wait", "p-order", "l-wait-lanes", "idle"]
+    assert phases(result, 0, 4) == ["idle", "p-last", "p-done", "idle"]
     assert result.done[0, 0] > 0 and result.collisions[0] == 0
     assert result.min_gap[0] >= 2.0
 
 
 def test_with_the_target_lane_free_the_leader_moves_at_once():
     setup = _stranger(builtin("platoon-lane-change"), 200.0, 28.0)
-    result = simulate(_short(setup, 10.0), run_keys(0, 1))
+    result = simulate(shortened(setup, 10.0), run_keys(0, 1))
     first = result.time[np.argmax(result.y[:, 0, 0] > 0.0)]
     assert first == pytest.approx(2.0 + setup.dt * setup.record_every, abs=1e-9)  # started at t = 2 s
 
@@ -117,11 +105,11 @@ def test_a_lane_that_stays_blocked_aborts_and_nobody_moves():
     # The stranger beside the leader at its speed: eq. (4) never holds; after T_position the
     # leader gives up (ABORT), nobody left the lane.
     setup = _stranger(builtin("platoon-lane-change"), 0.0, 25.0)
-    setup = dataclasses.replace(_short(setup, 12.0), timeouts=Timeouts(position=5.0))
+    setup = dataclasses.replace(shortened(setup, 12.0), timeouts=Timeouts(position=5.0))
     result = simulate(setup, run_keys(0, 1))
     assert result.done[0, 0] == -1 and result.aborted[0, 0] == int(round(7.0 / setup.dt))
     assert np.all(result.y[:, 0, :5] == 0.0) and result.collisions[0] == 0
-    assert "aborting" in _phases(result, 0, 0)
+    assert "aborting" in phases(result, 0, 0)
 
 
 @pytest.mark.parametrize("change, words", [
@@ -138,8 +126,8 @@ def test_bad_merges_and_lane_changes_are_refused_naming_the_field(change, words)
 
 def test_a_merge_that_would_exceed_the_platoons_size_is_refused():
     # 4 + 4 vehicles against a limit of 7: the front leader answers REJECT, the rear stays apart.
-    setup = dataclasses.replace(_short(builtin("merge"), 6.0), max_members=7)
+    setup = dataclasses.replace(shortened(builtin("merge"), 6.0), max_members=7)
     result = simulate(setup, run_keys(0, 1))
-    assert _phases(result, 0, 0) == ["idle", "l-refusing", "idle"]
-    assert _phases(result, 0, 4) == ["idle", "j-request", "idle"] and result.aborted[0, 0] > 0
+    assert phases(result, 0, 0) == ["idle", "l-refusing", "idle"]
+    assert phases(result, 0, 4) == ["idle", "j-request", "idle"] and result.aborted[0, 0] > 0
     assert result.lead[-1, 0].tolist() == [0, 0, 0, 0, 4, 4, 4, 4]

@@ -3,27 +3,20 @@ spread over threads cannot change a number; a run's outcome does not depend on i
 stepping it one step per call for a plant outside it (SUMO's path) changes nothing when the
 plant moves the vehicles as the tick does."""
 
-import dataclasses
-
 import numpy as np
 
 from platoonlab.core.rng import run_keys
 from platoonlab.manoeuvres import builtin, simulate
 from platoonlab.manoeuvres.lanes import NO_CHANGE
 from platoonlab.vehicles.dynamics import ZeroOrderHold
+from tests.manoeuvres.runs import shortened
 
 ARRAYS = ("states", "y", "phase", "pred", "lead", "min_gap", "collisions", "done", "aborted", "sent", "rejected",
           "first_rejected", "alarms", "false_alarms", "first_detected", "discarded", "accused")
 
 
-def _short(setup, duration):
-    steps = int(round(duration / setup.dt))
-    return dataclasses.replace(setup, duration=duration, leader_speed=setup.leader_speed[:steps + 1],
-                               leader_accel=setup.leader_accel[:steps + 1])
-
-
 def test_the_thread_count_and_the_batch_change_no_number():
-    setup = _short(builtin("join-back-lossy"), 36.0)
+    setup = shortened(builtin("join-back-lossy"), 36.0)
     keys = run_keys(5, 6)
     one, two = simulate(setup, keys, threads=1), simulate(setup, keys, threads=2)
     alone = simulate(setup, keys[4:5], threads=1)  # run 4 by itself
@@ -58,7 +51,7 @@ class _SameMotion:
 def test_a_plant_stepped_one_step_per_call_changes_no_number():
     # split-lossy: beacons lost (the block's channel decisions indexed from its start, not
     # from the step a call begins), the split-off leader's ramp, nobody changes lane.
-    setup = _short(builtin("split-lossy"), 30.0)
+    setup = shortened(builtin("split-lossy"), 30.0)
     keys = run_keys(3, 1)
     native, plant = simulate(setup, keys), _SameMotion(setup)
     stepped = simulate(setup, keys, plant=plant)
