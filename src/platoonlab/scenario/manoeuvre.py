@@ -92,7 +92,8 @@ class ManoeuvreAttackSpec(Strict):
 
 
 class DefenseSpec(Strict):
-    checks: bool = Field(True, description="the protocol's checks of what it hears (off: to measure an attack)")
+    checks: bool = Field(True, description="the protocol's checks of what it hears and the detector of "
+                                          "forged messages (off: to measure an attack)")
     request_range: PositiveFloat = Field(300.0, description="a leader answers requests only from a sender whose "
                                          "beacon puts it this near [m]")
     gap_tolerance: NonNeg = Field(0.5, description="GAP_READY believed when the beacons' gap exceeds the opened "
