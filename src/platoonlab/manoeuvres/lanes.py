@@ -86,37 +86,58 @@ def overlap(y, i, j, width):
 
 
 @part
-def bumper_gap(position, length, i, j):
-    """Longitudinal clearance between i and j: max(r_j - L_j - r_i, r_i - L_i - r_j) [m]
-    (<= 0: their longitudinal extents overlap)."""
-    return maximum(position[j] - length[j] - position[i], position[i] - length[i] - position[j])
+def sense(position, speed, y, length, width, gap, v_ahead, seen, contact):
+    """One pass over the pairs of vehicles whose lateral extents overlap: each vehicle's
+    radar, the nearest vehicle ahead (gap [m], its speed [m/s], its index, or (inf, v_i,
+    -1) where there is none: gap, v_ahead, seen (N,)), and their contacts. ``contact``
+    (N, N), upper triangle: the pairs in contact at the previous call, updated. Returns
+    (the smallest bumper gap of an overlapping pair or inf, the contacts that began).
 
-
-@part
-def radar_at(position, speed, y, length, width, i):
-    """Vehicle i's radar: the nearest vehicle ahead whose lateral extent overlaps its own,
-    as (gap [m], its speed [m/s], its index); (inf, v_i, -1) where there is none."""
-    best, seen = np.inf, -1
-    for j in range(position.size):
-        if j != i and overlap(y, i, j, width) and position[j] > position[i]:
-            gap = position[j] - length[j] - position[i]
-            if gap < best:
-                best, seen = gap, j
-    if not np.isfinite(best):
-        return best, speed[i], -1
-    return best, speed[seen], seen
+    For each vehicle i the pairs reach its candidates ahead in increasing index j, as a
+    loop over j would, so a tie keeps the lowest j."""
+    n = position.size
+    for i in range(n):
+        gap[i] = np.inf
+        seen[i] = -1
+    smallest, onsets = np.inf, 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            touching = False
+            if overlap(y, i, j, width):
+                ahead_of_i = position[j] - length[j] - position[i]
+                ahead_of_j = position[i] - length[i] - position[j]
+                if position[j] > position[i]:
+                    if ahead_of_i < gap[i]:
+                        gap[i], seen[i] = ahead_of_i, j
+                elif position[i] > position[j]:
+                    if ahead_of_j < gap[j]:
+                        gap[j], seen[j] = ahead_of_j, i
+                # The longitudinal clearance (<= 0: their longitudinal extents overlap).
+                g = maximum(ahead_of_i, ahead_of_j)
+                if g < smallest:
+                    smallest = g
+                touching = g <= 0.0
+            if touching and not contact[i, j]:
+                onsets += 1
+            contact[i, j] = touching
+    for i in range(n):
+        if np.isfinite(gap[i]):
+            v_ahead[i] = speed[seen[i]]
+        else:
+            v_ahead[i], seen[i] = speed[i], -1
+    return smallest, onsets
 
 
 @kernel
 def _radar_each(position, speed, y, length, width, gap, v_ahead, seen):
+    contact = np.zeros((gap.shape[1], gap.shape[1]), np.bool_)
     for b in range(gap.shape[0]):
-        for i in range(gap.shape[1]):
-            gap[b, i], v_ahead[b, i], seen[b, i] = radar_at(position[b], speed[b], y[b], length, width, i)
+        sense(position[b], speed[b], y[b], length, width, gap[b], v_ahead[b], seen[b], contact)
 
 
 def radar(position: np.ndarray, speed: np.ndarray, y: np.ndarray, length: np.ndarray,
           road: Road) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`radar_at` for every (run, vehicle) of (B, N) arrays: gap, speed ahead, index."""
+    """:func:`sense`'s radar for every (run, vehicle) of (B, N) arrays: gap, speed ahead, index."""
     shape = np.shape(position)
     gap, v_ahead, seen = np.empty(shape), np.empty(shape), np.empty(shape, np.int64)
     _radar_each(*(np.ascontiguousarray(a, dtype=float) for a in (position, speed, y, length)),

@@ -98,14 +98,14 @@ def _drive(setup: Setup, n_runs: int, table: np.ndarray) -> tick.Drive:
     return tick.Drive(table, owned(setup.length), owned(np.broadcast_to(setup.cruise, shape)),
                       np.full(shape, -1, np.int64), np.zeros(shape, np.int64), np.full(shape, -1, np.int64),
                       np.full(shape, -1, np.int64), owned(middle, np.bool_), np.full(shape, np.inf),
-                      np.full(shape, np.inf), np.full(shape, np.inf))
+                      np.zeros(shape), np.full(shape, -1, np.int64), np.full(shape, np.inf), np.full(shape, np.inf))
 
 
 def _messages(setup: Setup, config: BeaconConfig, depth: int, n_runs: int) -> tick.Messages:
     n, forged = setup.n, setup.attacks
     return tick.Messages(
-        msg.empty_ring(depth, n_runs, n), owned(protocol.CARRIES, np.int64), owned(config.phase_steps, np.int64),
-        int(config.period_steps), owned([a.sender for a in forged], np.int64), owned([a.to for a in forged], np.int64),
+        msg.empty_ring(depth, n_runs, n), owned(protocol.CARRIES, np.int64),
+        owned(config.phase_steps % config.period_steps, np.int64), owned([a.sender for a in forged], np.int64), owned([a.to for a in forged], np.int64),
         owned([FORGED_TYPE[a.kind] for a in forged], np.int64), owned([a.nonce for a in forged], np.int64),
         owned([schedule_window(Schedule(a.start, a.stop)) for a in forged]).reshape(-1, 4),
         np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n), np.int64),

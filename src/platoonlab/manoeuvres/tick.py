@@ -29,21 +29,22 @@ from ..attacks.schedule import attack_active
 from ..control.plexe_kernels import acc_value, cacc_value, cruise_value
 from ..core.history import CTL, POS, SPD
 from ..core.jit import kernel, maximum, minimum, part
-from ..network.beacon_kernels import beacon_view, beacons_of_run, view_of_run
+from ..network.beacon_kernels import beacon_view, beacons_of_run, ring_slot, view_of_run
 from ..vehicles.plant_kernels import clip, lag_advance, lag_command, zoh_advance
 from . import messages as msg
 from . import protocol
-from .lanes import FINISHED, MOVING, WAITING, bumper_gap, lane_safe, lateral_at, overlap, radar_at
+from .lanes import FINISHED, MOVING, WAITING, lane_safe, lateral_at, sense
 
 # Constants of the laws and the road (setup.Laws, lanes.Road), alpha: Rajamani eq. 7.39's gains.
 Params = namedtuple("Params", "alpha spacing join_distance approach_spacing approach_extra acc_headway split_headway "
                               "split_ramp acc_lambda cc_kp cc_decel cc_accel lane_width vehicle_width change_duration "
                               "safe_standstill safe_time_gap j_approach j_in_position x_left")
-# The messages: ring (B, D, N, 4); carries (phases,) what each phase's beacons carry; the
-# beacon instants (k - phase_steps[i]) % period == 0; forged messages per attack (A,);
+# The messages: ring (B, D, N, 4); carries (phases,) what each phase's beacons carry;
+# beacon_phase (N,): vehicle i beacons at the steps k with k % period == beacon_phase[i]
+# (Beacons.sending_phase); forged messages per attack (A,);
 # box, nonce_box (B, N, N), got and heard (B, N): what step k delivered (box rows of
 # vehicles that got nothing are all NONE: only the others are cleared each step).
-Messages = namedtuple("Messages", "ring carries phase_steps period f_sender f_to f_kind f_nonce f_window box nonce_box "
+Messages = namedtuple("Messages", "ring carries beacon_phase f_sender f_to f_kind f_nonce f_window box nonce_box "
                                   "got heard")
 # Formations (membership.FormationTable: table_pred, table_lead (B, V, N)), each vehicle's
 # version and its rows pred, lead (B, N); old_lead, new_leader, lead_since, lead_h0 (B, N).
@@ -53,9 +54,10 @@ Formations = namedtuple("Formations", "table_pred table_lead version pred lead o
 # coop (B, N) scratch: the vehicles checked with h_lc = 0.
 Lanes = namedtuple("Lanes", "y target change y0 t0 cooperative platoon_change coop")
 # What the laws read (B, N) besides the beacons: link[i, j] (N, N), length (N,), middle_joiner
-# (N,); what command leaves for the supervisor: gap (radar), distance, pred_gap.
+# (N,), the radar (lanes.sense): gap, ahead_speed, ahead; what command leaves for the
+# supervisor: gap (radar), distance, pred_gap.
 Drive = namedtuple("Drive", "link length cruise approach_front approach_leader opening_joiner leader_override "
-                            "middle_joiner gap distance pred_gap")
+                            "middle_joiner gap ahead_speed ahead distance pred_gap")
 # Collisions: min_gap (B,), collisions (B,), in_contact (B, N, N); recording every `every`
 # steps: states (R, B, N, 4), y, phase, pred, lead (R, B, N).
 Outcome = namedtuple("Outcome", "min_gap collisions in_contact every states y phase pred lead")
@@ -63,12 +65,13 @@ Outcome = namedtuple("Outcome", "min_gap collisions in_contact every states y ph
 
 @part
 def outgoing(m, machines, form, k, dt, slot, i):
-    """Vehicle i's message of step k into the ring (an active attack's in place of its own),
-    and the count of beacons sent carrying one (its own, as the protocol sends it)."""
+    """Vehicle i's message of its beacon of step k into the ring (an active attack's in
+    place of its own), and the count of beacons sent carrying one (its own, as the
+    protocol sends it). Only beacons carry messages: the ring's other steps are never read."""
     kind = m.carries[machines.phase[i]]
     to = -1 if kind == msg.NONE else machines.peer[i]
     nonce = machines.nonce[i]
-    if kind != msg.NONE and (k - m.phase_steps[i]) % m.period == 0:
+    if kind != msg.NONE:
         machines.sent[i] += 1
     for a in range(m.f_sender.size):
         if m.f_sender[a] == i and attack_active(k * dt, m.f_window, a):
@@ -78,17 +81,11 @@ def outgoing(m, machines, form, k, dt, slot, i):
 
 @part
 def adopt(form, heard, state, gap, split_headway, t):
-    """Formation versions heard this step: a vehicle adopts the highest (its own row); one
-    that now leads a platoon it did not lead ramps its time gap from the one it has.
+    """Formation versions heard this step, some newer than their receiver's: a vehicle
+    adopts the highest (its own row); one that now leads a platoon it did not lead ramps
+    its time gap from the one it has (new_leader[i], cleared after the supervisor read it).
     Returns whether a vehicle became a leader."""
     became = False
-    for i in range(heard.size):
-        form.new_leader[i] = False
-    newer = False
-    for i in range(heard.size):
-        newer = newer or heard[i] > form.version[i]
-    if not newer:
-        return False
     for i in range(heard.size):
         form.old_lead[i] = form.lead[i]
         if heard[i] > form.version[i]:
@@ -109,8 +106,10 @@ def exchange(m, machines, form, payload, beacons, view, ends, hist, k, k0, slot,
     """Step k's messages sent, beacons delivered, versions adopted (one run); whether the
     supervisor has something to do in this run."""
     n = form.version.size
+    sending = beacons.sending_phase[k - k0]
     for i in range(n):
-        outgoing(m, machines, form, k, dt, slot, i)
+        if m.beacon_phase[i] == sending:
+            outgoing(m, machines, form, k, dt, slot, i)
     # The ages are not kept: what reads one takes it from the generation step (beacon_position).
     beacon_view(beacons, payload, ends, hist, k, k0, slot, dt, view, False, False, True)
     for i in range(n):
@@ -121,14 +120,16 @@ def exchange(m, machines, form, payload, beacons, view, ends, hist, k, k0, slot,
                 m.box[i, j] = msg.NONE
                 m.nonce_box[i, j] = 0
     depth = hist.shape[0]
-    busy = False
+    busy = newer = False
     for q in range(view.n_changed[0]):
         e = view.changed[q]
-        if msg.receive(m.ring, beacons.fresh[e] % depth, ends.sender[e], ends.receiver[e], m.box, m.nonce_box, m.got,
-                       m.heard):
+        receiver = ends.receiver[e]
+        if msg.receive(m.ring, ring_slot(beacons.fresh[e], k, slot, depth), ends.sender[e], receiver, m.box,
+                       m.nonce_box, m.got, m.heard):
             busy = True
+        newer = newer or m.heard[receiver] > form.version[receiver]
     view.n_changed[0] = 0
-    if adopt(form, m.heard, hist[slot], gap, split_headway, k * dt):
+    if newer and adopt(form, m.heard, hist[slot], gap, split_headway, k * dt):
         busy = True
     for i in range(n):
         busy = busy or machines.phase[i] != protocol.IDLE
@@ -182,8 +183,7 @@ def command(p, d, form, ln, phase, view, fresh, k, dt, state, t, u):
     position, speed = state[:, POS], state[:, SPD]
     for i in range(u.size):
         v = speed[i]
-        gap_r, v_ahead, seen = radar_at(position, speed, ln.y, d.length, p.vehicle_width, i)
-        d.gap[i] = gap_r
+        gap_r, v_ahead, seen = d.gap[i], d.ahead_speed[i], d.ahead[i]
         pred = form.pred[i]
         # The radar's gap where it sees the predecessor; else (it is in another lane, or
         # someone is between) the distance from the predecessor's beacon.
@@ -220,25 +220,6 @@ def command(p, d, form, ln, phase, view, fresh, k, dt, state, t, u):
 
 
 @part
-def collide(out, b, state, y, length, width):
-    """The smallest bumper gap between laterally overlapping vehicles, and onsets of contact."""
-    position = state[:, POS]
-    n = position.size
-    contact = out.in_contact[b]
-    for i in range(n):
-        for j in range(i + 1, n):
-            touching = False
-            if overlap(y, i, j, width):
-                g = bumper_gap(position, length, i, j)
-                if g < out.min_gap[b]:
-                    out.min_gap[b] = g
-                touching = g <= 0.0
-            if touching and not contact[i, j]:
-                out.collisions[b] += 1
-            contact[i, j] = touching
-
-
-@part
 def record(out, b, row, state, u, y, phase, form):
     for i in range(u.size):
         for f in range(CTL):
@@ -268,6 +249,8 @@ def advance(first_run, last_run, k0, k_first, k1, n_steps, dt, history, ends, vi
         m, s, v = _messages(messages, b), _machines(machines, b), view_of_run(view, b)
         beacons_b, payload_b, u_b = beacons_of_run(beacons, b), payload_of_run(payload, b), u[b]
         slot = k_first % depth
+        row = -(-k_first // every)  # the next recording row, and its step
+        next_record = row * every
         for k in range(k_first, k1):
             following = slot + 1 if slot + 1 < depth else 0
             state = hist[slot]
@@ -278,10 +261,18 @@ def advance(first_run, last_run, k0, k_first, k1, n_steps, dt, history, ends, vi
                 busy = busy or plan.start[q] == k
             if busy:
                 protocol.supervise(s, plan, form, ln, d, v, beacons_b.fresh, state, m.box, m.nonce_box, m.got, k, dt)
+                for i in range(u_b.size):  # read (adopt's new leaders of this step)
+                    form.new_leader[i] = False
             lanes(ln, form, params, d.length, state, t)
             if steered:  # the plant's lateral positions, read by the radar, overlap and record
                 for i in range(u_b.size):
                     ln.y[i] = given_y[b, i]
+            # The radar and the collision check: the state and lateral positions the laws see.
+            smallest, onsets = sense(state[:, POS], state[:, SPD], ln.y, d.length, params.vehicle_width, d.gap,
+                                     d.ahead_speed, d.ahead, outcome.in_contact[b])
+            if smallest < outcome.min_gap[b]:
+                outcome.min_gap[b] = smallest
+            outcome.collisions[b] += onsets
             command(params, d, form, ln, s.phase, v, beacons_b.fresh, k, dt, state, t, u_b)
             u_b[0] = leader_u[k] - leader_gain * state[0, SPD]
             for i in range(u_b.size):
@@ -290,9 +281,10 @@ def advance(first_run, last_run, k0, k_first, k1, n_steps, dt, history, ends, vi
                 clip(plant, u_b)
             else:
                 lag_command(plant, lag, state, u_b)
-            collide(outcome, b, state, ln.y, d.length, params.vehicle_width)
-            if k % every == 0:
-                record(outcome, b, k // every, state, u_b, ln.y, s.phase, form)
+            if k == next_record:
+                record(outcome, b, row, state, u_b, ln.y, s.phase, form)
+                row += 1
+                next_record += every
             if k < n_steps:
                 if zoh is not None:
                     zoh_advance(plant, zoh, state, 0, u_b, hist[following])
@@ -303,7 +295,7 @@ def advance(first_run, last_run, k0, k_first, k1, n_steps, dt, history, ends, vi
 
 @kernel
 def _messages(m, b):
-    return Messages(m.ring[b], m.carries, m.phase_steps, m.period, m.f_sender, m.f_to, m.f_kind, m.f_nonce, m.f_window,
+    return Messages(m.ring[b], m.carries, m.beacon_phase, m.f_sender, m.f_to, m.f_kind, m.f_nonce, m.f_window,
                     m.box[b], m.nonce_box[b], m.got[b], m.heard[b])
 
 
@@ -330,4 +322,5 @@ def _lanes(ln, b):
 @kernel
 def _drive(d, b):
     return Drive(d.link, d.length, d.cruise[b], d.approach_front[b], d.approach_leader[b], d.opening_joiner[b],
-                 d.leader_override[b], d.middle_joiner, d.gap[b], d.distance[b], d.pred_gap[b])
+                 d.leader_override[b], d.middle_joiner, d.gap[b], d.ahead_speed[b], d.ahead[b], d.distance[b],
+                 d.pred_gap[b])
