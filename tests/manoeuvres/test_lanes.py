@@ -99,3 +99,40 @@ def test_a_leavers_lane_change_in_a_run_keeps_its_duration_and_lateral_accelerat
     accel = np.diff(y, 2) / setup.dt**2
     bound = 10.0 / np.sqrt(3.0) * setup.road.lane_width / setup.road.change_duration**2
     assert np.abs(accel).max() <= bound * 1.001 and np.abs(accel).max() > 0.99 * bound
+
+
+def _radar_by_definition(r, v, y, length, width):
+    """The nearest vehicle ahead (r_j > r_i) whose lateral extent overlaps, by its gap
+    r_j - L_j - r_i, the lowest index on a tie."""
+    n = r.size
+    out = []
+    for i in range(n):
+        ahead = [(r[j] - length[j] - r[i], j) for j in range(n)
+                 if j != i and abs(y[i] - y[j]) < width and r[j] > r[i]]
+        out.append(min(ahead) if ahead else (np.inf, -1))
+    return out
+
+
+def test_one_pass_over_pairs_gives_every_radar_and_contact_by_their_definitions():
+    from platoonlab.manoeuvres.lanes import sense
+
+    rng = np.random.default_rng(7)
+    width = Road().vehicle_width
+    for _ in range(300):
+        n = int(rng.integers(2, 9))
+        r = rng.integers(0, 12, n) * 2.0  # a coarse grid: equal positions and equal gaps occur
+        length = rng.choice([2.0, 4.0, 6.0], n)
+        y = rng.choice([0.0, 1.0, 3.5], n)
+        v = rng.uniform(10.0, 30.0, n)
+        gap, v_ahead, seen = np.empty(n), np.empty(n), np.empty(n, np.int64)
+        before = rng.random((n, n)) < 0.3
+        contact = before.copy()
+        smallest, onsets = sense(r, v, y, length, width, gap, v_ahead, seen, contact)
+        for i, (g, j) in enumerate(_radar_by_definition(r, v, y, length, width)):
+            assert (gap[i], seen[i], v_ahead[i]) == (g, j, v[j] if j >= 0 else v[i])
+        pairs = [(i, j) for i in range(n) for j in range(i + 1, n) if abs(y[i] - y[j]) < width]
+        clearance = {(i, j): max(r[j] - length[j] - r[i], r[i] - length[i] - r[j]) for i, j in pairs}
+        touching = {p for p, g in clearance.items() if g <= 0.0}
+        assert smallest == min(clearance.values(), default=np.inf)
+        assert onsets == sum(1 for p in touching if not before[p])
+        assert all(contact[i, j] == ((i, j) in touching) for i in range(n) for j in range(i + 1, n))

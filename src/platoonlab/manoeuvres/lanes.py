@@ -129,8 +129,7 @@ def sense(position, speed, y, length, width, gap, v_ahead, seen, contact):
 
 
 @kernel
-def _radar_each(position, speed, y, length, width, gap, v_ahead, seen):
-    contact = np.zeros((gap.shape[1], gap.shape[1]), np.bool_)
+def _radar_each(position, speed, y, length, width, gap, v_ahead, seen, contact):
     for b in range(gap.shape[0]):
         sense(position[b], speed[b], y[b], length, width, gap[b], v_ahead[b], seen[b], contact)
 
@@ -141,7 +140,7 @@ def radar(position: np.ndarray, speed: np.ndarray, y: np.ndarray, length: np.nda
     shape = np.shape(position)
     gap, v_ahead, seen = np.empty(shape), np.empty(shape), np.empty(shape, np.int64)
     _radar_each(*(np.ascontiguousarray(a, dtype=float) for a in (position, speed, y, length)),
-                float(road.vehicle_width), gap, v_ahead, seen)
+                float(road.vehicle_width), gap, v_ahead, seen, np.zeros((shape[-1], shape[-1]), np.bool_))
     return gap, v_ahead, seen
 
 
