@@ -1,11 +1,11 @@
 """The compiled tick of the manoeuvre loop (docs/manoeuvres.md, "The compiled tick").
 
-Per step k of run b, in the order of the numpy loop it replaced: the messages of step k
-into the ring (forged ones in place of their sender's) -> the beacons of the full graph
-(engine/compiled/network.beacon_view, the fixed platoon's own part) -> the messages they
+Per step k of run b: the messages of the beacons of step k into the ring (forged ones
+in place of their sender's) -> the beacons of the full graph
+(network/beacon_kernels.beacon_view, the fixed platoon's own part) -> the messages they
 carry, formation versions adopted -> the supervisor (protocol.supervise) -> lane
-changes -> radar and laws -> leader command, saturation -> collisions -> record ->
-integrator into the history slot of step k+1.
+changes -> radar and collision check (lanes.sense) -> laws -> leader command,
+saturation -> record -> integrator into the history slot of step k+1.
 
 :func:`advance` runs a block of steps of a slice of the runs (the block of the channel's
 decisions, engine/compiled/plan.BeaconPlan), or one step of it when a plant outside the
@@ -13,9 +13,9 @@ tick moves the vehicles (SUMO: loop.simulate). The supervisor's step is skipped 
 has nothing to do (no manoeuvre starts, no message is delivered, every machine idle, no
 vehicle became a leader: there it changes nothing). Each formula is written once, as a
 part or a kernel this module calls: the laws in control/plexe_kernels.py, the road's in
-lanes.py (the collision check over lanes too: core/collision_kernels checks one lane's
-neighbours), the messages' in messages.py, the formations' in membership.py, the
-integrator in vehicles/plant_kernels.py.
+lanes.py (the collision check over lanes too, in the radar's pass over pairs:
+core/collision_kernels checks one lane's neighbours), the messages' in messages.py, the
+formations' in membership.py, the integrator in vehicles/plant_kernels.py.
 """
 
 from __future__ import annotations
