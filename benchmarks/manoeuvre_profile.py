@@ -36,7 +36,9 @@ def main() -> None:
     setup = builtin("join-back-lossy")
     keys = run_keys(2028, args.runs)
     model = fixed_model(setup, "compiled")
+    full = fixed_model(setup, "compiled", graph="full")
     cases = {"fixed platoon, compiled engine": lambda: simulate_fixed(model, keys),
+             "fixed platoon, every link's beacons": lambda: simulate_fixed(full, keys),
              "manoeuvre loop, no manoeuvre": lambda: simulate(dataclasses.replace(setup, manoeuvres=()), keys),
              "manoeuvre loop, join during the run": lambda: simulate(setup, keys)}
     busy = float(np.mean((simulate(setup, keys).phase != 0).any(axis=2)))  # also compiles
@@ -51,7 +53,7 @@ def main() -> None:
     wall = {name: statistics.median(t) for name, t in times.items()}
     run_steps = args.runs * (setup.n_steps + 1)
     per = {name: 1e9 * w / run_steps for name, w in wall.items()}
-    fixed, still, join = per.values()
+    fixed, graph, still, join = per.values()
     print(f"join-back-lossy, {args.runs} runs, {setup.n_steps + 1} steps, 1 thread, load "
           f"{os.getloadavg()[0]:.1f}, median of {args.repeat} alternated rounds\n")
     print("| case | wall [s] | ns per run and step | / fixed |")
@@ -59,7 +61,8 @@ def main() -> None:
     for name in cases:
         print(f"| {name} | {wall[name]:.3f} | {per[name]:.0f} | {per[name] / fixed:.2f} |")
     print(f"\nsteps with a machine not idle: {busy:.1%}; the join's extra per such step: "
-          f"{(join - still) / busy:.0f} ns; the floor's extra over the fixed platoon: {still - fixed:.0f} ns a step")
+          f"{(join - still) / busy:.0f} ns; the floor's extra over the fixed platoon: {still - fixed:.0f} ns a step, "
+          f"of which the full graph's beacons {graph - fixed:.0f} ns")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,9 @@ outcome, collision runs, the smallest gap.
 Part 2: speed of the manoeuvre loop, its compiled tick (join-back-lossy: 5 vehicles, a
 join during the run) against references in the same process: the same loop without the
 manoeuvre, and the same 5 vehicles as one fixed L-P-F CACC platoon on both fixed engines
-(numpy reference and compiled), same beacons, loss and duration; the compiled ones on
+(numpy reference and compiled), same beacons, loss and duration, and on the compiled
+engine with every link's beacons delivered, as the manoeuvre loop's full graph has them
+(how much of the ratio is the graph); the compiled ones on
 every core this process may use and on one thread (PLATOONLAB_THREADS=1). Median wall
 time of ``--repeat`` alternated rounds after a warm-up round; the ratio is each case's
 time over the fixed platoon's on the compiled engine with the same threads (issue 28's
@@ -134,10 +136,13 @@ def speed(runs: int, repeat: int) -> dict:
     keys = run_keys(2028, runs)
     still = dataclasses.replace(setup, manoeuvres=())
     compiled = fixed_model(setup, "compiled")
+    full = fixed_model(setup, "compiled", graph="full")
     cases = {
         "manoeuvre loop, join during the run": (_threads(None, lambda: simulate(setup, keys)), "all"),
         "manoeuvre loop, no manoeuvre": (_threads(None, lambda: simulate(still, keys)), "all"),
         "fixed platoon, compiled engine": (_threads(None, lambda: simulate_fixed(compiled, keys)), "all"),
+        "fixed platoon, compiled engine, every link's beacons (the loop's full graph)":
+            (_threads(None, lambda: simulate_fixed(full, keys)), "all"),
         "manoeuvre loop, join during the run, 1 thread": (_threads(1, lambda: simulate(setup, keys)), "one"),
         "fixed platoon, compiled engine, 1 thread": (_threads(1, lambda: simulate_fixed(compiled, keys)), "one"),
         "fixed platoon, numpy engine": (lambda: simulate_fixed(fixed_model(setup, "numpy"), keys), "all"),

@@ -11,7 +11,7 @@ from ..core.model import Model
 from ..core.timegrid import TimeGrid
 from ..network.topology import Links, adjacency
 from ..vehicles.dynamics import VehicleParams
-from .loop import beacon_config
+from .loop import beacon_config, full_graph
 from .setup import Setup
 
 # The rows every PLEXE law's compiled kernel packs (control/plexe_kernels.py PARAM); CACC
@@ -20,11 +20,13 @@ _UNUSED = ("cc_kp", "cc_accel", "cc_decel", "cc_desired_speed", "acc_headway", "
            "ploeg_kd", "flatbed_ka", "flatbed_kv", "flatbed_kp", "flatbed_h", "flatbed_d", "consensus_b")
 
 
-def fixed_model(setup: Setup, engine: str = "compiled") -> Model:
+def fixed_model(setup: Setup, engine: str = "compiled", graph: str = "lpf") -> Model:
     """Every vehicle of ``setup`` as one L-P-F CACC platoon in one lane, the same beacons
-    (period, phases, loss, latency) and vehicles; no manoeuvre."""
+    (period, phases, loss, latency) and vehicles; no manoeuvre. ``graph``: the beacons of
+    the L-P-F links only ("lpf"), or of every link, as the manoeuvre loop delivers them
+    ("full"; the CACC still reads its predecessor's and leader's: a speed reference)."""
     n = setup.n
-    links = Links.from_adjacency(adjacency("lpf", n))
+    links = full_graph(n)[0] if graph == "full" else Links.from_adjacency(adjacency("lpf", n))
     laws = setup.laws
     params = {name: np.full(n, float(getattr(laws, name))) for name in ("spacing", "c1", "xi", "omega_n")}
     params.update({name: np.ones(n) for name in _UNUSED})
