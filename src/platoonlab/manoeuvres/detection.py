@@ -22,10 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.history import POS, SPD
+from ..core.history import POS
 from ..core.kernels import kernel, part
 from . import messages as msg
-from .lanes import radar_at
 from .protocol import IDLE, beacon_position, known, link_of, opened_gap
 from .residuals import gap_residual, nonce_residual, request_residual
 
@@ -71,16 +70,17 @@ def adopt_from_leader(s, plan, form, accusations, i):
 
 
 @kernel
-def seen_position(d, view, fresh, k, dt, state, gap, seen, i, j):
-    """Where i knows vehicle j now [m]: by its radar if the radar sees j (``gap``, ``seen``:
-    lanes.radar_at's), else by its beacon of j moved on by the age."""
-    if seen == j:
-        return state[i, POS] + gap + d.length[j]
+def seen_position(d, view, fresh, k, dt, state, i, j):
+    """Where i knows vehicle j now [m]: by its radar if its last reading (lanes.sense, a
+    step old: the tick's radar runs after the supervisor) saw j, else by its beacon of j
+    moved on by the age."""
+    if d.ahead[i] == j:
+        return state[i, POS] + d.gap[i] + d.length[j]
     return beacon_position(d, view, fresh, k, dt, i, j)
 
 
 @kernel
-def gap_ready_excess(s, plan, form, ln, d, view, fresh, k, dt, state, i, j):
+def gap_ready_excess(s, plan, form, d, view, fresh, k, dt, state, i, j):
     """Eq. (7) less its threshold for a GAP_READY from j to i: the gap claimed open ahead of
     j is the one before the vehicle i's join in the middle is to follow (or, with no such
     join, before j's predecessor as i knows the formation); none there: implausible."""
@@ -92,20 +92,18 @@ def gap_ready_excess(s, plan, form, ln, d, view, fresh, k, dt, state, i, j):
         front = pred[j]
     if front < 0:
         return np.inf
-    gap, _, seen = radar_at(state[:, POS], state[:, SPD], ln.y, d.length, plan.vehicle_width, i)
-    return gap_residual(seen_position(d, view, fresh, k, dt, state, gap, seen, i, front), d.length[front],
-                        seen_position(d, view, fresh, k, dt, state, gap, seen, i, j),
-                        opened_gap(plan)) - plan.gap_tolerance
+    return gap_residual(seen_position(d, view, fresh, k, dt, state, i, front), d.length[front],
+                        seen_position(d, view, fresh, k, dt, state, i, j), opened_gap(plan)) - plan.gap_tolerance
 
 
 @kernel
-def excess(s, plan, form, ln, d, view, fresh, k, dt, state, nonce_box, kind, i, j):
+def excess(s, plan, form, d, view, fresh, k, dt, state, nonce_box, kind, i, j):
     """How far the residual of j's message to i (of type ``kind``) exceeds its threshold
     (> 0: an alarm); -inf for a message with no residual."""
     if kind == msg.REQUEST:
         return request_residual(beacon_position(d, view, fresh, k, dt, i, j), state[i, POS]) - plan.request_range
     if kind == msg.GAP_READY:
-        return gap_ready_excess(s, plan, form, ln, d, view, fresh, k, dt, state, i, j)
+        return gap_ready_excess(s, plan, form, d, view, fresh, k, dt, state, i, j)
     if kind == msg.ACCEPT and s.nonce[i] > 0:  # one to a vehicle that never requested moves nothing
         return nonce_residual(nonce_box[i, j], s.nonce[i])
     return -np.inf
@@ -124,7 +122,7 @@ def alarm(s, plan, form, forged, i, j, k):
 
 
 @part
-def screen(s, plan, form, ln, d, view, fresh, state, ring, box, nonce_box, got, accusations, k, dt):
+def screen(s, plan, form, d, view, fresh, state, ring, box, nonce_box, got, accusations, k, dt):
     """One run's step of the detector, before the supervisor (protocol.supervise) reads
     ``box``: the leaders' accusations adopted, isolated senders' messages discarded (their
     box entries NONE), the others' residuals checked."""
@@ -144,6 +142,6 @@ def screen(s, plan, form, ln, d, view, fresh, state, ring, box, nonce_box, got, 
                 box[i, j] = msg.NONE
                 s.discarded[0] += 1
                 continue
-            if excess(s, plan, form, ln, d, view, fresh, k, dt, state, nonce_box, kind, i, j) > 0.0:
+            if excess(s, plan, form, d, view, fresh, k, dt, state, nonce_box, kind, i, j) > 0.0:
                 forged = ring[fresh[link_of(d, view, i, j)] % depth, j, msg.FORGED] != 0
                 alarm(s, plan, form, forged, i, j, k)

@@ -67,7 +67,7 @@ Machines = namedtuple("Machines", "phase peer deadline nonce sent joiner_of done
 # target lane, -1); timeouts [steps]; the checks (setup.Defenses); the laws' lengths.
 Plan = namedtuple("Plan", "start kind vehicle leader behind lane of_vehicle middle merging lane_order reply position "
                           "join linger checks request_range gap_tolerance max_members join_distance spacing "
-                          "approach_margin leave_speed_drop lanes lane_width vehicle_width is_linger")
+                          "approach_margin leave_speed_drop lanes lane_width is_linger")
 
 
 
@@ -94,7 +94,7 @@ def plan_of(setup) -> Plan:
                 bool(d is not None and d.checks), float(d.request_range), float(d.gap_tolerance),
                 int(setup.max_members), float(p.join_distance), float(p.spacing), float(p.approach_margin),
                 float(p.leave_speed_drop), int(setup.road.lanes), float(setup.road.lane_width),
-                float(setup.road.vehicle_width), owned(IS_LINGER, np.bool_))
+                owned(IS_LINGER, np.bool_))
 
 
 def machines(n_runs: int, n: int, n_manoeuvres: int) -> Machines:

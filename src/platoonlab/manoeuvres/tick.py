@@ -264,7 +264,7 @@ def advance(first_run, last_run, k0, k_first, k1, n_steps, dt, history, ends, vi
             for q in range(plan.start.size):
                 busy = busy or plan.start[q] == k
             if busy:
-                detection.screen(s, plan, form, ln, d, v, beacons_b.fresh, state, m.ring, m.box, m.nonce_box, m.got,
+                detection.screen(s, plan, form, d, v, beacons_b.fresh, state, m.ring, m.box, m.nonce_box, m.got,
                                  m.accusations, k, dt)
                 protocol.supervise(s, plan, form, ln, d, v, beacons_b.fresh, state, m.box, m.nonce_box, m.got, k, dt)
                 for i in range(u_b.size):  # read (adopt's new leaders of this step)
