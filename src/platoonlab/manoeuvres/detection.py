@@ -130,8 +130,11 @@ def screen(s, plan, form, d, view, fresh, state, ring, box, nonce_box, got, accu
         return
     depth = ring.shape[0]
     n = s.accused.size
+    # Accusations come only from alarms: before this run's first, every beacon's set is empty.
+    adopting = s.alarms[0] > 0
     for i in range(n):
-        adopt_from_leader(s, plan, form, accusations, i)
+        if adopting:
+            adopt_from_leader(s, plan, form, accusations, i)
         if got[i] == 0:
             continue
         for j in range(n):
