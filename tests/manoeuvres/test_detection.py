@@ -118,3 +118,33 @@ def test_a_merged_platoon_adopts_the_front_leaders_accusation_at_the_commit():
     merged = simulate(shortened(setup, 40.0), run_keys(0, 2))
     assert np.all(merged.done[:, 0] > 0) and np.all(merged.alarms == 1)
     assert np.all(merged.isolated[:, :8, 8])  # the rear leader 4 and its members too, after the commit
+
+
+UNCOMPILED = """
+import sys
+import numpy as np
+from platoonlab.core.rng import run_keys
+from platoonlab.manoeuvres import builtin, simulate
+from tests.manoeuvres.runs import shortened
+r = simulate(shortened(builtin("attack-request-after-split"), 14.0), run_keys(3, 1), threads=1)
+np.savez(sys.argv[1], **{f: getattr(r, f) for f in sys.argv[2:]})
+"""
+
+
+def test_the_detector_uncompiled_gives_the_same_bytes(tmp_path):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    fields = ("states", "phase", "rejected", "alarms", "false_alarms", "first_detected", "discarded", "accused")
+    out = tmp_path / "uncompiled.npz"
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run([sys.executable, "-c", UNCOMPILED, str(out), *fields], capture_output=True, text=True,
+                          cwd=root, env={**os.environ, "NUMBA_DISABLE_JIT": "1", "PYTHONPATH": str(root)})
+    assert done.returncode == 0, done.stderr[-2000:]
+    compiled = simulate(shortened(builtin("attack-request-after-split"), 14.0), run_keys(3, 1), threads=1)
+    assert compiled.discarded[0] > 0 and compiled.isolated[0, 3, 6]  # the run exercises the detector
+    uncompiled = np.load(out)
+    for f in fields:
+        assert getattr(compiled, f).tobytes() == uncompiled[f].tobytes(), f
