@@ -269,7 +269,8 @@ def attack_section(attacks: dict, runs):
         return "—" if x is None else f"{fmt_number(x)} s"
 
     isolated = ", ".join(f"vehicle {j} in {r} run(s)" for j, r in attacks.get("isolated_runs", {}).items()) or "nobody"
-    rows = [("forged messages", ", ".join(attacks["types"])), ("checks and detector", "on" if attacks["checks"] else "off"),
+    rows = [("forged messages", ", ".join(attacks["types"])),
+            ("checks and detector", "on" if attacks["checks"] else "off"),
             ("runs with a message refused by a check", f"{attacks['rejected_runs']}/{runs}"),
             ("refused per run (mean)", fmt_number(attacks["rejected_mean"])),
             ("latest first refusal", when(attacks["first_rejected_max"]))]

@@ -120,7 +120,8 @@ def _messages(setup: Setup, config: BeaconConfig, depth: int, n_runs: int) -> ti
     n, forged = setup.n, setup.attacks
     return tick.Messages(
         msg.empty_ring(depth, n_runs, n), owned(protocol.CARRIES, np.int64),
-        owned(config.phase_steps % config.period_steps, np.int64), owned([a.sender for a in forged], np.int64), owned([a.to for a in forged], np.int64),
+        owned(config.phase_steps % config.period_steps, np.int64), owned([a.sender for a in forged], np.int64),
+        owned([a.to for a in forged], np.int64),
         owned([FORGED_TYPE[a.kind] for a in forged], np.int64), owned([a.nonce for a in forged], np.int64),
         owned([schedule_window(Schedule(a.start, a.stop)) for a in forged]).reshape(-1, 4),
         np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n, n), np.int64), np.zeros((n_runs, n), np.int64),

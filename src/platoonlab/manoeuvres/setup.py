@@ -50,9 +50,10 @@ class ForgedMessages:
 @dataclass(frozen=True)
 class Defenses:
     """The protocol's checks of what it hears. checks: on, with the detector of forged
-    messages (detection.py; off only to measure an attack's effect); request_range: a leader answers a request only from a sender whose beacon puts
-    it this near [m]; gap_tolerance: a GAP_READY is believed when the gap the leader
-    computes from the two vehicles' beacons exceeds the opened gap less this [m]."""
+    messages (detection.py; off only to measure an attack's effect); request_range: a
+    leader answers a request only from a sender whose beacon puts it this near [m];
+    gap_tolerance: a GAP_READY is believed when the gap the leader computes from the two
+    vehicles' beacons exceeds the opened gap less this [m]."""
 
     checks: bool = True
     request_range: float = 300.0
