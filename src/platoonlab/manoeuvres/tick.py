@@ -41,7 +41,7 @@ from .lanes import FINISHED, MOVING, WAITING, lane_safe, lateral_at, sense
 Params = namedtuple("Params", "alpha spacing join_distance approach_spacing approach_extra acc_headway split_headway "
                               "split_ramp acc_lambda cc_kp cc_decel cc_accel lane_width vehicle_width change_duration "
                               "safe_standstill safe_time_gap j_approach j_in_position x_left")
-# The messages: ring (B, D, N, 4); carries (phases,) what each phase's beacons carry;
+# The messages: ring (B, D, N, 6) (messages.py); carries (phases,) what each phase's beacons carry;
 # beacon_phase (N,): vehicle i beacons at the steps k with k % period == beacon_phase[i]
 # (Beacons.sending_phase); forged messages per attack (A,);
 # box, nonce_box (B, N, N), got and heard (B, N): what step k delivered (box rows of
