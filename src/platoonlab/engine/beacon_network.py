@@ -96,3 +96,19 @@ class BeaconNetwork:
             return None
         observed = (self.n_steps + 1) * self.dt * self.n_runs * self.n_vehicles
         return plan.radio_stats(self.delivery, observed, self.medium)
+
+    def run_radio_stats(self) -> list | None:
+        """Each run's channel counts as a batch of that run alone gives them (None without a
+        radio); without a latency histogram, which the plan keeps over the batch only. The
+        analytical level's: a medium's figures are the batch's."""
+        plan = self.plan
+        if plan.radio is None:
+            return None
+        if self.medium is not None:
+            raise ValueError(f"the {plan.radio.level} level counts its channel over the batch only")
+        from ..network.radio.stats import of_beacons
+
+        observed = (self.n_steps + 1) * self.dt * 1 * self.n_vehicles  # one run's vehicle-seconds, as radio_stats
+        rho = getattr(plan, "rho", 0.0)
+        return [of_beacons(plan.radio.level, *(count[b:b + 1] for count in self.delivery.counts), observed, None, rho)
+                for b in range(self.n_runs)]
