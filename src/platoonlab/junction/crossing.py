@@ -120,33 +120,90 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
                       duration: float, beacons: BeaconConfig, keys: list[RunKey], coordinated: bool = True,
                       record_every: int = 1, attacks: list | None = None,
                       detection: CrossingDetection | None = None, guard: StaleGuard | None = None) -> CrossingResult:
-    """Simulate the crossing for the replicas ``keys``; ``attacks``: payload and channel
-    attacks of :mod:`platoonlab.attacks` on the beacons (positions are x, speeds v);
-    ``detection``: the members run Algorithm 1 on each other's beacons (junction/detection.py)
-    and, with mitigation, drop flagged members from the consensus (the virtual leader stays);
-    ``guard``: members stop before the CA on stale information (junction/guard.py)."""
-    n, n_runs = len(vehicles), len(keys)
+    """Simulate the crossing of ``vehicles`` (the same in every run) for the replicas ``keys``;
+    ``attacks``: payload and channel attacks of :mod:`platoonlab.attacks` on the beacons
+    (positions are x, speeds v); ``detection``: the members run Algorithm 1 on each other's
+    beacons (junction/detection.py) and, with mitigation, drop flagged members from the
+    consensus (the virtual leader stays); ``guard``: members stop before the CA on stale
+    information (junction/guard.py)."""
+    batch = _simulate(junction, [vehicles] * len(keys), gains, dt, duration, beacons, keys, coordinated, record_every,
+                      attacks, detection, guard)
+    return batch.result(vehicles, batch.network.radio_stats())
+
+
+def simulate_crossings(junction: Junction, fleets: list[list[CrossingVehicle]], gains: FiniteTimeGains, dt: float,
+                       duration: float, beacons: BeaconConfig, keys: list[RunKey], coordinated: bool = True,
+                       record_every: int = 1, attacks: list | None = None, detection: CrossingDetection | None = None,
+                       guard: StaleGuard | None = None) -> tuple[list[CrossingResult], object]:
+    """The runs ``keys`` together, run b with its own vehicles ``fleets[b]`` (the same number in
+    every run): one CrossingResult per run, each as :func:`simulate_crossing` gives it for that
+    run alone, and the channel's counts over the batch (RadioStats, None without a radio; its
+    latency histogram is the batch's, the runs' own counts have none)."""
+    batch = _simulate(junction, fleets, gains, dt, duration, beacons, keys, coordinated, record_every, attacks,
+                      detection, guard)
+    runs = batch.network.run_radio_stats()
+    return [batch.result(fleet, runs[b] if runs else None, b) for b, fleet in enumerate(fleets)], \
+        batch.network.radio_stats()
+
+
+def _column(fleets: list[list[CrossingVehicle]], read) -> np.ndarray:
+    """(B, N) of ``read(vehicle)`` over every run's vehicles."""
+    return np.array([[read(veh) for veh in fleet] for fleet in fleets], dtype=float)
+
+
+@dataclass
+class _Batch:
+    """What the loop leaves: the records (R, B, .) over every run, for CrossingResult."""
+
+    time: np.ndarray
+    out: dict
+    ca_times: np.ndarray
+    junction: Junction
+    coordinated: bool
+    links: Links
+    attacks: list
+    detection: CrossingDetection | None
+    network: BeaconNetwork
+
+    def result(self, vehicles: list[CrossingVehicle], radio, run: int | None = None) -> CrossingResult:
+        """The CrossingResult of every run (run None) or of run ``run`` alone: its own
+        contiguous copies, laid out as a batch of one run's would be."""
+        def of_run(a):
+            return a if a is None or run is None else np.ascontiguousarray(a[:, run:run + 1])
+
+        out = self.out
+        ca = self.ca_times if run is None else self.ca_times[run:run + 1].copy()
+        return CrossingResult(self.time, of_run(out["s"]), of_run(out["v"]), of_run(out["a"]), of_run(out["rank"]),
+                              vehicles, self.junction, self.coordinated, self.links, list(self.attacks),
+                              self.detection, of_run(out.get("epsilon")), of_run(out.get("flagged")),
+                              of_run(out.get("engaged")), ca, radio)
+
+
+def _simulate(junction: Junction, fleets: list[list[CrossingVehicle]], gains: FiniteTimeGains, dt: float,
+              duration: float, beacons: BeaconConfig, keys: list[RunKey], coordinated: bool, record_every: int,
+              attacks: list | None, detection: CrossingDetection | None, guard: StaleGuard | None) -> _Batch:
+    """The crossing loop over the runs ``keys``, run b with the vehicles ``fleets[b]``."""
+    n, n_runs = len(fleets[0]), len(keys)
     K = int(round(duration / dt))
-    s_in = np.array([v.route.s_in for v in vehicles])
-    inside = np.array([v.route.inside for v in vehicles])
-    length = np.array([v.length for v in vehicles])
-    a_min, a_max = np.array([v.a_min for v in vehicles]), np.array([v.a_max for v in vehicles])
-    v_max, v_des = np.array([v.v_max for v in vehicles]), np.array([v.v_des for v in vehicles])
+    # Per run and vehicle (B, N): each run drives its own vehicles.
+    s_in, inside = _column(fleets, lambda veh: veh.route.s_in), _column(fleets, lambda veh: veh.route.inside)
+    length, v_max, v_des = (_column(fleets, lambda veh, f=f: getattr(veh, f)) for f in ("length", "v_max", "v_des"))
+    a_min, a_max = _column(fleets, lambda veh: veh.a_min), _column(fleets, lambda veh: veh.a_max)
     slot = inside + length + gains.margin  # how far rank r+1 trails rank r
     if guard is not None:
-        conflicts = conflict_table([veh.route for veh in vehicles])
+        conflicts = np.stack([conflict_table([veh.route for veh in fleet]) for fleet in fleets])  # (B, N, N)
         tau_safe = safe_age(gains.margin, a_min, a_max)
 
     state = np.zeros((n_runs, n, 4))  # [x, v, a, u] with x relative to the CA entry
-    state[..., 0] = np.array([v.s0 for v in vehicles]) - s_in
-    state[..., 1] = [v_des[i] if veh.v0 is None else veh.v0 for i, veh in enumerate(vehicles)]
+    state[..., 0] = _column(fleets, lambda veh: veh.s0) - s_in
+    state[..., 1] = _column(fleets, lambda veh: veh.v_des if veh.v0 is None else veh.v0)
     alpha = np.ones((n, n)) - np.eye(n)
     links = Links.from_adjacency(alpha)  # every vehicle hears every other (cellular)
     payload, channel, _ = split_attacks(attacks or [])
     network = BeaconNetwork(beacons, links, keys, dt, state, K,
                             PayloadAttacks(payload, links.sender, keys, dt) if payload else None,
                             ChannelAttacks(channel, links.receiver, keys, dt, K) if channel else None,
-                            coordinates=route_points([veh.route for veh in vehicles], s_in))
+                            coordinates=route_points([[veh.route for veh in fleet] for fleet in fleets], s_in))
     history = StateHistory(network.history_depth, state)
     state = history.slot(0)
 
@@ -167,7 +224,7 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
         out["flagged"] = np.empty((len(rec), n_runs, links.size), bool)
         out["engaged"] = np.empty((len(rec), n_runs, links.size), bool)
     ca_times = np.full((n_runs, n, 2), np.nan)
-    thresholds = np.stack([np.zeros(n), inside + length])  # x at the CA entry, and at its exit
+    thresholds = np.stack([np.zeros((n_runs, n)), inside + length])  # x at the CA entry, and at its exit
     ca_times[..., 0] = np.where(state[..., 0] >= thresholds[0], 0.0, np.nan)
     ca_times[..., 1] = np.where(state[..., 0] > thresholds[1], 0.0, np.nan)
     row = 0
@@ -185,7 +242,7 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
                     else:  # behind the previous tail by what that one needs to clear the CA, or,
                         # for a latecomer already further back, where it is (no catching up)
                         offset[b, i] = max(tail[b] + last_slot[b], leader_x[b] - x[b, i])
-                    tail[b], last_slot[b] = offset[b, i], slot[i]
+                    tail[b], last_slot[b] = offset[b, i], slot[b, i]
                     rank[b, i] = next_rank[b]
                     next_rank[b] += 1
         member = member_of(rank, x, length, inside)  # in the platoon until it has cleared the CA
@@ -226,25 +283,31 @@ def simulate_crossing(junction: Junction, vehicles: list[CrossingVehicle], gains
             nxt[..., 3] = u
             state = nxt
             leader_x = leader_x + gains.crossing_speed * dt
-    return CrossingResult(np.array(rec) * dt, out["s"], out["v"], out["a"], out["rank"].astype(int), vehicles,
-                          junction, coordinated, links, list(attacks or []),
-                          detection if detector is not None else None, out.get("epsilon"), out.get("flagged"),
-                          out.get("engaged"), ca_times,
-                          network.radio_stats() if hasattr(network, "radio_stats") else None)
+    out["rank"] = out["rank"].astype(int)
+    return _Batch(np.array(rec) * dt, out, ca_times, junction, coordinated, links, list(attacks or []),
+                  detection if detector is not None else None, network)
 
 
-def route_points(routes: list[Route], s_in: np.ndarray):
+def route_points(routes: list[list[Route]], s_in: np.ndarray):
     """x (B, N) relative to each vehicle's CA entry -> its point on its route (B, N, 2) [m]: where a
-    radio channel takes the distance between two vehicles on different arms."""
+    radio channel takes the distance between two vehicles on different arms. ``routes[b][i]``: run
+    b's vehicle i; the vehicles on one route (of the junction's twelve) are placed together."""
+    flat = [route for fleet in routes for route in fleet]
+    on_route = {route: np.flatnonzero([r == route for r in flat]) for route in dict.fromkeys(flat)}
+
     def points(x: np.ndarray) -> np.ndarray:
-        s = x + s_in
-        return np.stack([route.point(s[:, i]) for i, route in enumerate(routes)], axis=1)
+        s = (x + s_in).ravel()
+        out = np.empty((s.size, 2))
+        for route, where in on_route.items():
+            out[where] = route.point(s[where])
+        return out.reshape(*x.shape, 2)
     return points
 
 
 def ca_crossings(ca_times, t, dt, x, v, x_new, v_new, thresholds) -> None:
     """Fill the CA entry (column 0) and exit (column 1) times first reached in the step
-    [t, t + dt] from x to x_new (module docstring: the root of the within-step quadratic)."""
+    [t, t + dt] from x to x_new (module docstring: the root of the within-step quadratic);
+    thresholds (2, N), or (2, B, N) where each run has its own vehicles."""
     for col, strict in ((0, False), (1, True)):
         X = thresholds[col]
         crossed = (x_new > X) if strict else (x_new >= X)
@@ -252,7 +315,7 @@ def ca_crossings(ca_times, t, dt, x, v, x_new, v_new, thresholds) -> None:
         if not hit.any():
             continue
         b, i = np.nonzero(hit)
-        d = X[i] - x[b, i]  # > 0 (not yet crossed at t), <= the step's advance
+        d = np.broadcast_to(X, x.shape)[b, i] - x[b, i]  # > 0 (not yet crossed at t), <= the step's advance
         v0 = v[b, i]
         c = (v_new[b, i] - v0) / dt
         root = np.sqrt(np.maximum(v0 * v0 + 2.0 * c * d, 0.0))

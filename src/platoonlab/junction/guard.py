@@ -53,11 +53,14 @@ def least_advance(v: np.ndarray, age: np.ndarray, a_min: np.ndarray) -> np.ndarr
 def guard_commands(guard: StaleGuard, u, x, v, member, rank, view_x, view_v, age, receiver, sender, conflicts,
                    tau_safe, a_min, length, inside):
     """The commands (B, N) with the guard's cap where it acts (eq. J4); arrays as in
-    junction/crossing.py: x, v (B, N) relative to each CA entry; view_x, view_v, age (B, E)."""
+    junction/crossing.py: x, v (B, N) relative to each CA entry; view_x, view_v, age (B, E);
+    the vehicles' tau_safe, a_min, length, inside (N,) and conflicts (N, N), or (B, N) and
+    (B, N, N) where each run has its own vehicles."""
     before = (rank[:, sender] >= 0) & (rank[:, sender] < rank[:, receiver]) & member[:, receiver]
-    stale = age > tau_safe[sender]
-    cleared = view_x + least_advance(view_v, age, a_min[sender]) - length[sender] > inside[sender]
-    waits_on = before & conflicts[receiver, sender] & stale & ~cleared  # (B, E)
+    stale = age > tau_safe[..., sender]
+    cleared = (view_x + least_advance(view_v, age, a_min[..., sender]) - length[..., sender]
+               > inside[..., sender])
+    waits_on = before & conflicts[..., receiver, sender] & stale & ~cleared  # (B, E)
     count = np.zeros(u.shape)
     np.add.at(count, (slice(None), receiver), waits_on)
     d = np.maximum(-x - guard.stop_gap, 0.0)
