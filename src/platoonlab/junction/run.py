@@ -3,19 +3,23 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import partial, reduce
 
 import numpy as np
 import pyarrow as pa
 
 from ..core.rng import RunKey
 from ..network.outputs import network_metrics
+from ..network.radio.stats import RadioStats
 from ..core.timegrid import TimeGrid
 from ..scenario.build import attack_models
 from ..scenario.load import LoadedScenario
 from .build import detection_of, gains_of, guard_of, junction_of, network_of, vehicles_of
-from .crossing import CrossingResult, simulate_crossing
+from .crossing import CrossingResult, simulate_crossings
 from .metrics import aggregate_detection, crossing_metrics, liar_starts, occupancy
+
+RECORD_BYTES = 256 * 2**20  # a batch's records, so that many runs do not need them all at once
 
 
 @dataclass
@@ -27,42 +31,68 @@ class JunctionOutput:
     elapsed: float
 
 
-def execute_junction(loaded: LoadedScenario, progress=None, runs: range | None = None) -> JunctionOutput:
-    """Every run's crossing (or those of ``runs``); ``progress(done, total)`` after each run."""
+def execute_junction(loaded: LoadedScenario, progress=None, runs: range | None = None,
+                     batch: int | None = None) -> JunctionOutput:
+    """Every run's crossing (or those of ``runs``), simulated ``batch`` runs at a time (by
+    default as many as RECORD_BYTES hold), each run with its own vehicles; ``progress(done,
+    total)`` after each batch."""
     sc = loaded.scenario
-    junction, gains = junction_of(sc), gains_of(sc)
+    junction = junction_of(sc)
     coordinated = sc.control.type == "virtual-platoon"
-    sim = sc.simulation
-    every = max(1, int(round(sim.record_period / sim.dt)))
     start = time.perf_counter()
-    results, baselines, per_run = [], [], []
-    radio = None
     keys = [RunKey(sc.seed, b) for b in (range(sc.runs) if runs is None else runs)]
-    for done, key in enumerate(keys, 1):
-        vehicles = vehicles_of(sc, junction, key)
-        net = network_of(sc, len(vehicles), loaded.base_dir)
-        # "all" targets every vehicle here (there is no leader to spare).
-        specs = [a.model_copy(update={"targets": list(range(len(vehicles)))})
-                 if getattr(a, "targets", None) == "all" else a for a in sc.attacks]
-        attacks = attack_models(specs, len(vehicles), grid_of(sc))
-        res = simulate_crossing(junction, vehicles, gains, sim.dt, sim.duration, net, [key], coordinated, every,
-                                attacks, detection_of(sc), guard_of(sc))
-        base = None
-        if sc.baseline and coordinated:
-            base = simulate_crossing(junction, vehicles, gains, sim.dt, sim.duration, net, [key], False, every,
-                                     attacks)
-        results.append(res)
-        baselines.append(base)
-        per_run.append(crossing_metrics(res, base))
-        if res.radio is not None:  # beacons delivered / sent over every link of the run (a campaign's pdr)
-            per_run[-1]["pdr"] = float(res.radio.run_pdr[0])
-            radio = res.radio if radio is None else radio.merge(res.radio)
+    fleets = [vehicles_of(sc, junction, key) for key in keys]
+    n = len(fleets[0])  # the same in every run
+    net = network_of(sc, n, loaded.base_dir)
+    # "all" targets every vehicle here (there is no leader to spare).
+    specs = [a.model_copy(update={"targets": list(range(n))}) if getattr(a, "targets", None) == "all" else a
+             for a in sc.attacks]
+    crossing = partial(simulate_crossings, junction, gains=gains_of(sc), dt=sc.simulation.dt,
+                       duration=sc.simulation.duration, beacons=net, record_every=steps_per_record(sc),
+                       attacks=attack_models(specs, n, grid_of(sc)))
+    size = batch or runs_per_batch(sc, n)
+    results, baselines, channels = [], [], []
+    for first in range(0, len(keys), size):
+        chunk = slice(first, first + size)
+        done, channel = crossing(fleets[chunk], keys=keys[chunk], coordinated=coordinated,
+                                 detection=detection_of(sc), guard=guard_of(sc))
+        results += done
+        channels.append(channel)
+        with_baseline = sc.baseline and coordinated
+        baselines += crossing(fleets[chunk], keys=keys[chunk], coordinated=False)[0] if with_baseline \
+            else [None] * len(done)
         if progress is not None:
-            progress(done, len(keys))
+            progress(len(results), len(keys))
+    per_run = [crossing_metrics(res, base) for res, base in zip(results, baselines)]
+    for metrics_of_run, res in zip(per_run, results):
+        if res.radio is not None:  # beacons delivered / sent over every link of the run (a campaign's pdr)
+            metrics_of_run["pdr"] = float(res.radio.run_pdr[0])
     metrics = _aggregate(per_run)
-    if radio is not None:  # the coordinated crossings' channel (the baseline's beacons steer nothing)
+    if channels[0] is not None:  # the coordinated crossings' channel (the baseline's beacons steer nothing)
+        radio = channel_totals([res.radio for res in results], channels)
         metrics["network"] = network_metrics(radio, net.radio, results[0].links.receiver, results[0].links.sender)
     return JunctionOutput(loaded, results, baselines, metrics, time.perf_counter() - start)
+
+
+def steps_per_record(sc) -> int:
+    return max(1, int(round(sc.simulation.record_period / sc.simulation.dt)))
+
+
+def runs_per_batch(sc, n: int) -> int:
+    """How many runs one batch simulates: their records (R, B, .) of the N vehicles and the
+    N (N - 1) links, and the runs' own copies of them, within RECORD_BYTES."""
+    records = int(round(sc.simulation.duration / sc.simulation.dt)) // steps_per_record(sc) + 1
+    per_run = 2 * records * 8 * (4 * n + 3 * n * (n - 1)) * (2 if sc.baseline else 1)
+    return max(1, RECORD_BYTES // per_run)
+
+
+def channel_totals(run_channels: list, batch_channels: list):
+    """The channel's counts over every run (radio/stats.RadioStats): the runs' own, summed in
+    run order as one run at a time sums them, with the batches' latency histograms (a run's
+    own has none)."""
+    total = reduce(RadioStats.merge, run_channels)
+    hists = [channel.latency_hist for channel in batch_channels]
+    return replace(total, latency_hist=None if hists[0] is None else sum(hists[1:], hists[0]))
 
 
 def grid_of(sc) -> TimeGrid:
