@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .law import receiver_sums
+
 
 @dataclass(frozen=True)
 class StaleGuard:
@@ -61,8 +63,7 @@ def guard_commands(guard: StaleGuard, u, x, v, member, rank, view_x, view_v, age
     cleared = (view_x + least_advance(view_v, age, a_min[..., sender]) - length[..., sender]
                > inside[..., sender])
     waits_on = before & conflicts[..., receiver, sender] & stale & ~cleared  # (B, E)
-    count = np.zeros(u.shape)
-    np.add.at(count, (slice(None), receiver), waits_on)
+    count = receiver_sums(waits_on, receiver, u.shape[1])
     d = np.maximum(-x - guard.stop_gap, 0.0)
     can_stop = v * v <= 2.0 * (-a_min) * np.maximum(-x, 0.0)  # before the CA itself: the line has a buffer
     # on or past the stopping profile: the constant deceleration that stops at the line

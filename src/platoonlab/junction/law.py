@@ -48,10 +48,17 @@ def virtual_platoon_command(gains, exps: tuple[float, float], x: np.ndarray, v: 
         e_pos = e_pos - compensation
     e_vel = v[:, receiver] - vj
     terms = np.where(both, gains.k_p * sig(e_pos, exp_pos) + gains.k_v * sig(e_vel, exp_vel), 0.0)
-    consensus = np.zeros(x.shape)
-    np.add.at(consensus, (slice(None), receiver), terms)
+    consensus = receiver_sums(terms, receiver, x.shape[1])
     lead = gains.k_p * sig(x - target, exp_pos) + gains.k_v * sig(v - gains.crossing_speed, exp_vel)
     return -(consensus + lead)
+
+
+def receiver_sums(values: np.ndarray, receiver: np.ndarray, n: int) -> np.ndarray:
+    """(B, n): per row, the sum of values (B, E) over the links of each receiver, added in
+    link order from 0.0 (np.add.at's order, so its rounding, at a fraction of its cost)."""
+    rows = values.shape[0]
+    index = (np.arange(rows)[:, None] * n + receiver).ravel()
+    return np.bincount(index, weights=values.ravel(), minlength=rows * n).reshape(rows, n)
 
 
 def advance(x: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float, v_max: np.ndarray):
