@@ -40,6 +40,7 @@ flagged; the virtual leader term is unchanged. Without it the loop is untouched.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from operator import attrgetter
 
 import numpy as np
 
@@ -186,16 +187,16 @@ def _simulate(junction: Junction, fleets: list[list[CrossingVehicle]], gains: Fi
     n, n_runs = len(fleets[0]), len(keys)
     K = int(round(duration / dt))
     # Per run and vehicle (B, N): each run drives its own vehicles.
-    s_in, inside = _column(fleets, lambda veh: veh.route.s_in), _column(fleets, lambda veh: veh.route.inside)
-    length, v_max, v_des = (_column(fleets, lambda veh, f=f: getattr(veh, f)) for f in ("length", "v_max", "v_des"))
-    a_min, a_max = _column(fleets, lambda veh: veh.a_min), _column(fleets, lambda veh: veh.a_max)
+    s_in, inside, length, a_min, a_max, v_max, v_des = (
+        _column(fleets, attrgetter(name))
+        for name in ("route.s_in", "route.inside", "length", "a_min", "a_max", "v_max", "v_des"))
     slot = inside + length + gains.margin  # how far rank r+1 trails rank r
     if guard is not None:
         conflicts = np.stack([conflict_table([veh.route for veh in fleet]) for fleet in fleets])  # (B, N, N)
         tau_safe = safe_age(gains.margin, a_min, a_max)
 
     state = np.zeros((n_runs, n, 4))  # [x, v, a, u] with x relative to the CA entry
-    state[..., 0] = _column(fleets, lambda veh: veh.s0) - s_in
+    state[..., 0] = _column(fleets, attrgetter("s0")) - s_in
     state[..., 1] = _column(fleets, lambda veh: veh.v_des if veh.v0 is None else veh.v0)
     alpha = np.ones((n, n)) - np.eye(n)
     links = Links.from_adjacency(alpha)  # every vehicle hears every other (cellular)
