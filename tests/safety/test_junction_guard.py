@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from platoonlab.junction.guard import StaleGuard, guard_commands, least_advance, safe_age
+from platoonlab.junction.guard import GuardLinks, StaleGuard, guard_commands, least_advance, safe_age
 
 
 def test_least_advance_is_the_full_brake_over_the_age():
@@ -50,8 +50,10 @@ def _pair(x_i, v_i, x_j, v_j, age, rank_i=1, rank_j=0, conflict=True):
     ages = np.array([[age, age]])
     conflicts = np.array([[False, conflict], [conflict, False]])
     a_min, a_max = np.full(n, -6.0), np.full(n, 3.0)
-    return guard_commands(StaleGuard(1.0, 0.5), u, x, v, member, rank, view_x, view_v, ages, receiver, sender,
-                          conflicts, safe_age(4.0, a_min, a_max), a_min, np.full(n, 5.0), np.full(n, 7.0))[0, 0]
+    links = GuardLinks.of(receiver, sender, conflicts, safe_age(4.0, a_min, a_max), a_min, np.full(n, 5.0),
+                          np.full(n, 7.0))
+    return guard_commands(StaleGuard(1.0, 0.5), u, x, v, member, rank, view_x, view_v, ages, receiver, sender, links,
+                          a_min)[0, 0]
 
 
 def test_guard_brakes_to_the_stop_line_on_stale_unproven_information():

@@ -54,7 +54,7 @@ from ..network.beacons import BeaconConfig
 from ..network.topology import Links
 from .detection import CrossingDetection, VirtualPlatoonDetection
 from .geometry import Junction, Route, conflict_table
-from .guard import StaleGuard, guard_commands, safe_age
+from .guard import GuardLinks, StaleGuard, guard_commands, safe_age
 from .law import advance, cruise_command, exponents, member_of, sig, virtual_platoon_command  # noqa: F401 (sig: re-exported)
 
 
@@ -191,15 +191,16 @@ def _simulate(junction: Junction, fleets: list[list[CrossingVehicle]], gains: Fi
         _column(fleets, attrgetter(name))
         for name in ("route.s_in", "route.inside", "length", "a_min", "a_max", "v_max", "v_des"))
     slot = inside + length + gains.margin  # how far rank r+1 trails rank r
-    if guard is not None:
-        conflicts = np.stack([conflict_table([veh.route for veh in fleet]) for fleet in fleets])  # (B, N, N)
-        tau_safe = safe_age(gains.margin, a_min, a_max)
 
     state = np.zeros((n_runs, n, 4))  # [x, v, a, u] with x relative to the CA entry
     state[..., 0] = _column(fleets, attrgetter("s0")) - s_in
     state[..., 1] = _column(fleets, lambda veh: veh.v_des if veh.v0 is None else veh.v0)
     alpha = np.ones((n, n)) - np.eye(n)
     links = Links.from_adjacency(alpha)  # every vehicle hears every other (cellular)
+    if guard is not None:
+        conflicts = np.stack([conflict_table([veh.route for veh in fleet]) for fleet in fleets])  # (B, N, N)
+        guard_links = GuardLinks.of(links.receiver, links.sender, conflicts, safe_age(gains.margin, a_min, a_max),
+                                    a_min, length, inside)
     payload, channel, _ = split_attacks(attacks or [])
     network = BeaconNetwork(beacons, links, keys, dt, state, K,
                             PayloadAttacks(payload, links.sender, keys, dt) if payload else None,
@@ -265,8 +266,7 @@ def _simulate(junction: Junction, fleets: list[list[CrossingVehicle]], gains: Fi
             u = np.where(member, virtual_platoon_command(gains, exps, x, v, xj, vj, offset[:, snd_j] - offset[:, rec_i],
                                                          both, rec_i, target, compensation), u)
             if guard is not None:
-                u = guard_commands(guard, u, x, v, member, rank, xj, vj, view.age, rec_i, snd_j, conflicts,
-                                   tau_safe, a_min, length, inside)
+                u = guard_commands(guard, u, x, v, member, rank, xj, vj, view.age, rec_i, snd_j, guard_links, a_min)
         u = np.clip(u, a_min, a_max)
         if k % record_every == 0:
             out["s"][row], out["v"][row], out["a"][row], out["rank"][row] = x + s_in, v, u, rank

@@ -52,17 +52,35 @@ def least_advance(v: np.ndarray, age: np.ndarray, a_min: np.ndarray) -> np.ndarr
     return np.where(v >= b * age, running, v * v / (2.0 * b))
 
 
-def guard_commands(guard: StaleGuard, u, x, v, member, rank, view_x, view_v, age, receiver, sender, conflicts,
-                   tau_safe, a_min, length, inside):
+@dataclass(frozen=True)
+class GuardLinks:
+    """What the guard reads of each link i <- j that no step changes: whether i's and j's
+    routes conflict, and j's tau_safe, a_min, length and inside; (E,), or (B, E) where each
+    run has its own vehicles."""
+
+    conflicts: np.ndarray
+    tau_safe: np.ndarray
+    a_min: np.ndarray
+    length: np.ndarray
+    inside: np.ndarray
+
+    @classmethod
+    def of(cls, receiver, sender, conflicts, tau_safe, a_min, length, inside) -> "GuardLinks":
+        """From the vehicles' tau_safe, a_min, length, inside (N,) and conflicts (N, N), or
+        (B, N) and (B, N, N)."""
+        return cls(conflicts[..., receiver, sender], *(a[..., sender] for a in (tau_safe, a_min, length, inside)))
+
+
+def guard_commands(guard: StaleGuard, u, x, v, member, rank, view_x, view_v, age, receiver, sender,
+                   links: GuardLinks, a_min):
     """The commands (B, N) with the guard's cap where it acts (eq. J4); arrays as in
     junction/crossing.py: x, v (B, N) relative to each CA entry; view_x, view_v, age (B, E);
-    the vehicles' tau_safe, a_min, length, inside (N,) and conflicts (N, N), or (B, N) and
-    (B, N, N) where each run has its own vehicles."""
-    before = (rank[:, sender] >= 0) & (rank[:, sender] < rank[:, receiver]) & member[:, receiver]
-    stale = age > tau_safe[..., sender]
-    cleared = (view_x + least_advance(view_v, age, a_min[..., sender]) - length[..., sender]
-               > inside[..., sender])
-    waits_on = before & conflicts[..., receiver, sender] & stale & ~cleared  # (B, E)
+    a_min the vehicles' (N,) or (B, N)."""
+    rank_sender = rank[:, sender]
+    before = (rank_sender >= 0) & (rank_sender < rank[:, receiver]) & member[:, receiver]
+    stale = age > links.tau_safe
+    cleared = view_x + least_advance(view_v, age, links.a_min) - links.length > links.inside
+    waits_on = before & links.conflicts & stale & ~cleared  # (B, E)
     count = receiver_sums(waits_on, receiver, u.shape[1])
     d = np.maximum(-x - guard.stop_gap, 0.0)
     can_stop = v * v <= 2.0 * (-a_min) * np.maximum(-x, 0.0)  # before the CA itself: the line has a buffer

@@ -37,30 +37,17 @@ def execute_junction(loaded: LoadedScenario, progress=None, runs: range | None =
     default as many as RECORD_BYTES hold), each run with its own vehicles; ``progress(done,
     total)`` after each batch."""
     sc = loaded.scenario
-    junction = junction_of(sc)
-    coordinated = sc.control.type == "virtual-platoon"
     start = time.perf_counter()
+    junction = junction_of(sc)
     keys = [RunKey(sc.seed, b) for b in (range(sc.runs) if runs is None else runs)]
     fleets = [vehicles_of(sc, junction, key) for key in keys]
     n = len(fleets[0])  # the same in every run
     net = network_of(sc, n, loaded.base_dir)
-    # "all" targets every vehicle here (there is no leader to spare).
-    specs = [a.model_copy(update={"targets": list(range(n))}) if getattr(a, "targets", None) == "all" else a
-             for a in sc.attacks]
-    crossing = partial(simulate_crossings, junction, gains=gains_of(sc), dt=sc.simulation.dt,
-                       duration=sc.simulation.duration, beacons=net, record_every=steps_per_record(sc),
-                       attacks=attack_models(specs, n, grid_of(sc)))
-    size = batch or runs_per_batch(sc, n)
     results, baselines, channels = [], [], []
-    for first in range(0, len(keys), size):
-        chunk = slice(first, first + size)
-        done, channel = crossing(fleets[chunk], keys=keys[chunk], coordinated=coordinated,
-                                 detection=detection_of(sc), guard=guard_of(sc))
+    for done, base, channel in _batches(sc, junction, net, fleets, keys, batch or runs_per_batch(sc, n)):
         results += done
+        baselines += base
         channels.append(channel)
-        with_baseline = sc.baseline and coordinated
-        baselines += crossing(fleets[chunk], keys=keys[chunk], coordinated=False)[0] if with_baseline \
-            else [None] * len(done)
         if progress is not None:
             progress(len(results), len(keys))
     per_run = [crossing_metrics(res, base) for res, base in zip(results, baselines)]
@@ -72,6 +59,23 @@ def execute_junction(loaded: LoadedScenario, progress=None, runs: range | None =
         radio = channel_totals([res.radio for res in results], channels)
         metrics["network"] = network_metrics(radio, net.radio, results[0].links.receiver, results[0].links.sender)
     return JunctionOutput(loaded, results, baselines, metrics, time.perf_counter() - start)
+
+
+def _batches(sc, junction, net, fleets: list, keys: list[RunKey], size: int):
+    """(coordinated crossings, baselines or Nones, the batch's channel counts) of ``size`` runs at a time."""
+    n = len(fleets[0])
+    # "all" targets every vehicle here (there is no leader to spare).
+    specs = [a.model_copy(update={"targets": list(range(n))}) if getattr(a, "targets", None) == "all" else a
+             for a in sc.attacks]
+    crossing = partial(simulate_crossings, junction, gains=gains_of(sc), dt=sc.simulation.dt,
+                       duration=sc.simulation.duration, beacons=net, record_every=steps_per_record(sc),
+                       attacks=attack_models(specs, n, grid_of(sc)))
+    coordinated = sc.control.type == "virtual-platoon"
+    for first in range(0, len(keys), size):
+        runs = {"fleets": fleets[first:first + size], "keys": keys[first:first + size]}
+        done, channel = crossing(**runs, coordinated=coordinated, detection=detection_of(sc), guard=guard_of(sc))
+        base = crossing(**runs, coordinated=False)[0] if sc.baseline and coordinated else [None] * len(done)
+        yield done, base, channel
 
 
 def steps_per_record(sc) -> int:
