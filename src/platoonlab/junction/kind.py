@@ -83,7 +83,8 @@ class JunctionKind(ScenarioKind):
         """Every run is held until the tables are made (junction/run.py): 5 recorded float
         arrays per vehicle (s, p, v, a, rank), per link 3 more with detection, for the
         coordinated crossing and its baseline; tidy rows of ~68 B (9 columns), built from
-        copies (twice while converting)."""
+        copies (twice while converting). A batch's records, while it is split into its runs'
+        copies, are held twice (within run.RECORD_BYTES, below the tables' peak)."""
         from ..core.resources import Footprint
         from ..core.scale import Scale
 
