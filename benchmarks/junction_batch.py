@@ -34,7 +34,8 @@ def timed(loaded, batch: int | None):
 
 
 def split_cost(loaded) -> tuple[float, float]:
-    """(seconds to simulate every run of the coordinated crossing in one batch, seconds to split it)."""
+    """(seconds to simulate every run of the coordinated crossing in one batch, seconds to split it
+    into per-run results); without the attacks, which do not change what is split."""
     sc = loaded.scenario
     junction = junction_of(sc)
     keys = [RunKey(sc.seed, b) for b in range(sc.runs)]
@@ -49,32 +50,34 @@ def split_cost(loaded) -> tuple[float, float]:
     return simulated, time.perf_counter() - start
 
 
+def measure(name: str, rounds: int) -> dict:
+    """One built-in's wall times, one run per call and every run in one, alternated."""
+    loaded = load(name)
+    execute_junction(loaded, runs=range(1))  # compile the kernels outside the timings
+    single, batched = [], []
+    for _ in range(rounds):
+        wall, one_by_one = timed(loaded, 1)
+        single.append(wall)
+        wall, together = timed(loaded, None)
+        batched.append(wall)
+        assert json.dumps(one_by_one, default=repr) == json.dumps(together, default=repr), name
+    return {"name": name, "runs": loaded.scenario.runs, "single_s": statistics.median(single),
+            "batched_s": statistics.median(batched), "single_rounds": single, "batched_rounds": batched,
+            "split_s": split_cost(loaded)[1]}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", default=list(NAMES))
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "junction_batch.json")
     args = parser.parse_args()
-    rows = []
     print("| built-in | runs | one run per call [s] | all runs in one call [s] | speed-up | split [ms] |")
     print("|---|---:|---:|---:|---:|---:|")
-    for name in args.names:
-        loaded = load(name)
-        execute_junction(loaded, runs=range(1))  # compile the kernels outside the timings
-        single, batched = [], []
-        for _ in range(args.rounds):
-            wall, one_by_one = timed(loaded, 1)
-            single.append(wall)
-            wall, together = timed(loaded, None)
-            batched.append(wall)
-            assert json.dumps(one_by_one, default=repr) == json.dumps(together, default=repr), name
-        _, split = split_cost(loaded)
-        row = {"name": name, "runs": loaded.scenario.runs, "single_s": statistics.median(single),
-               "batched_s": statistics.median(batched), "single_rounds": single, "batched_rounds": batched,
-               "split_s": split}
-        rows.append(row)
-        print(f"| {name} | {row['runs']} | {row['single_s']:.2f} | {row['batched_s']:.2f} | "
-              f"{row['single_s'] / row['batched_s']:.1f}x | {1e3 * split:.1f} |", flush=True)
+    rows = [measure(name, args.rounds) for name in args.names]
+    for r in rows:
+        print(f"| {r['name']} | {r['runs']} | {r['single_s']:.2f} | {r['batched_s']:.2f} | "
+              f"{r['single_s'] / r['batched_s']:.1f}x | {1e3 * r['split_s']:.1f} |")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=2) + "\n")
 
