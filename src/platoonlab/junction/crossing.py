@@ -142,9 +142,9 @@ def simulate_crossings(junction: Junction, fleets: list[list[CrossingVehicle]], 
     latency histogram is the batch's, the runs' own counts have none)."""
     batch = _simulate(junction, fleets, gains, dt, duration, beacons, keys, coordinated, record_every, attacks,
                       detection, guard)
-    runs = batch.network.run_radio_stats()
-    return [batch.result(fleet, runs[b] if runs else None, b) for b, fleet in enumerate(fleets)], \
-        batch.network.radio_stats()
+    run_radio = batch.network.run_radio_stats() or [None] * len(fleets)
+    results = [batch.result(fleet, run_radio[b], b) for b, fleet in enumerate(fleets)]
+    return results, batch.network.radio_stats()
 
 
 def _column(fleets: list[list[CrossingVehicle]], read) -> np.ndarray:
@@ -167,8 +167,8 @@ class _Batch:
     network: BeaconNetwork
 
     def result(self, vehicles: list[CrossingVehicle], radio, run: int | None = None) -> CrossingResult:
-        """The CrossingResult of every run (run None) or of run ``run`` alone: its own
-        contiguous copies, laid out as a batch of one run's would be."""
+        """The CrossingResult of every run (run None: the batch's records) or of run ``run``
+        alone (copies of its records, contiguous as a batch of that run alone lays them out)."""
         def of_run(a):
             return a if a is None or run is None else np.ascontiguousarray(a[:, run:run + 1])
 
