@@ -83,10 +83,11 @@ def steps_per_record(sc) -> int:
 
 
 def runs_per_batch(sc, n: int) -> int:
-    """How many runs one batch simulates: their records (R, B, .) of the N vehicles and the
-    N (N - 1) links, and the runs' own copies of them, within RECORD_BYTES."""
+    """How many runs one batch simulates: their records (R, B, .) of the N vehicles and, with
+    the detector, the N (N - 1) links, and the runs' own copies of them, within RECORD_BYTES."""
     records = int(round(sc.simulation.duration / sc.simulation.dt)) // steps_per_record(sc) + 1
-    per_run = 2 * records * 8 * (4 * n + 3 * n * (n - 1)) * (2 if sc.baseline else 1)
+    links = n * (n - 1) if detection_of(sc) is not None else 0
+    per_run = 2 * records * 8 * (4 * n + 3 * links) * (2 if sc.baseline else 1)
     return max(1, RECORD_BYTES // per_run)
 
 
