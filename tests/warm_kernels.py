@@ -28,10 +28,11 @@ HEAVY = ("cacc-sinusoid-80211p-frame", "cacc-sinusoid-80211p-50-background")
 # CPU): the other process takes it first, so that neither meets a manoeuvre built-in before
 # its kernel is on disk.
 SECOND_FIRST = ("join-back",)
-# Kernels no built-in compiles: the sidelink's event level (its medium in the tick, and the step
-# the numpy loop calls) and the manoeuvre tick on SUMO's vehicle update (a manoeuvre in SUMO),
-# warmed by the other process.
-EXTRA = (("cacc-sinusoid-lte-mode4", ["network.channel.level=event"]), ("split", ["backend.type=sumo"]))
+# Kernels no built-in compiles, per process (each share's last): the sidelink's event level
+# (its medium in the tick, and the step the numpy loop calls; ~23 s) and the manoeuvre tick
+# on SUMO's vehicle update (a manoeuvre in SUMO; ~34 s), each where it evens the two
+# processes out (measured cold: 134 s and 178 s with both in the second).
+EXTRA = ((("cacc-sinusoid-lte-mode4", ["network.channel.level=event"]),), (("split", ["backend.type=sumo"]),))
 
 
 def shares(names: list[str]) -> list[list[str]]:
@@ -70,7 +71,7 @@ def warm(names: list[str], frame_experiment: bool, extra=()) -> None:
 def main() -> int:
     if sys.argv[1:2] == ["--share"]:
         share = int(sys.argv[2])
-        warm(sys.argv[3:], frame_experiment=share == 0, extra=EXTRA if share == 1 else ())
+        warm(sys.argv[3:], frame_experiment=share == 0, extra=EXTRA[share])
         return 0
     sys.path.insert(0, str(ROOT))
     from platoonlab.scenario.load import library_names
