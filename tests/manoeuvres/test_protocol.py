@@ -100,8 +100,7 @@ def test_a_late_beacon_carries_the_message_of_its_generation_step():
     box, nonce, got, heard = np.zeros((2, 2), np.int64), np.zeros((2, 2), np.int64), np.zeros(2, np.int64), \
         np.full(2, -1, np.int64)
     # At step 6 link 1 <- 0 delivers the beacon generated at step 3 (latency 3 steps).
-    msg.inbox(ring, np.array([3, 0]), sender, receiver, np.array([True, False]), box, nonce, got, heard,
-              np.zeros((2, 2), np.int64))
+    msg.receive(ring, 3 % 8, sender[0], receiver[0], box, nonce, got, heard, np.zeros((2, 2), np.int64))
     assert box[1, 0] == msg.REQUEST and box[0, 1] == msg.NONE and got.tolist() == [0, 1]
     assert heard.tolist() == [-1, 0]
 

@@ -106,9 +106,5 @@ class BeaconNetwork:
             return None
         if self.medium is not None:
             raise ValueError(f"the {plan.radio.level} level counts its channel over the batch only")
-        from ..network.radio.stats import of_beacons
-
-        observed = (self.n_steps + 1) * self.dt * 1 * self.n_vehicles  # one run's vehicle-seconds, as radio_stats
-        rho = getattr(plan, "rho", 0.0)
-        return [of_beacons(plan.radio.level, *(count[b:b + 1] for count in self.delivery.counts), observed, None, rho)
-                for b in range(self.n_runs)]
+        observed = (self.n_steps + 1) * self.dt * self.n_vehicles  # one run's vehicle-seconds
+        return [plan.radio_stats(self.delivery, observed, run=b) for b in range(self.n_runs)]

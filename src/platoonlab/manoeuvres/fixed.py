@@ -25,6 +25,8 @@ def fixed_model(setup: Setup, engine: str = "compiled", graph: str = "lpf") -> M
     (period, phases, loss, latency) and vehicles; no manoeuvre. ``graph``: the beacons of
     the L-P-F links only ("lpf"), or of every link, as the manoeuvre loop delivers them
     ("full"; the CACC still reads its predecessor's and leader's: a speed reference)."""
+    if graph not in ("lpf", "full"):
+        raise ValueError(f"graph must be 'lpf' or 'full', not {graph!r}")
     n = setup.n
     links = full_graph(n)[0] if graph == "full" else Links.from_adjacency(adjacency("lpf", n))
     laws = setup.laws

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.kernels import kernel, part
+from ..core.kernels import part
 
 (NONE, REQUEST, ACCEPT, IN_POSITION, COMMIT, DONE, ABORT, LEAVE, LEFT, SPLIT, OPEN_GAP, GAP_READY, LANE_CHANGE,
  REJECT) = range(14)
@@ -51,17 +51,6 @@ def receive(ring, slot, sender, receiver, box, nonce_box, got, heard, accusation
     nonce_box[receiver, sender] = m[NONCE]
     got[receiver] += 1
     return m[TYPE] != NONE
-
-
-@kernel
-def inbox(ring, gen_step, sender, receiver, arrived, box, nonce_box, got, heard, accusations):
-    """One run's messages delivered this step: for each link e with ``arrived[e]``, the
-    beacon of generation step gen_step[e] (box, nonce_box (N, N) and got (N,) zeroed,
-    heard (N,) -1 by the caller)."""
-    depth = ring.shape[0]
-    for e in range(sender.size):
-        if arrived[e]:
-            receive(ring, gen_step[e] % depth, sender[e], receiver[e], box, nonce_box, got, heard, accusations)
 
 
 def empty_ring(depth: int, n_runs: int, n: int) -> np.ndarray:

@@ -98,13 +98,16 @@ class BeaconPlan:
                        d.queue_count, d.fresh, uniforms, self.pdr, self.pdr_inv_step, d.sent, d.delivered,
                        d.distance_sum, d.distance)
 
-    def radio_stats(self, delivery: Delivery, observed: float, medium=None):
+    def radio_stats(self, delivery: Delivery, observed: float, medium=None, run: int | None = None):
         """What the radio did over the batch (network/radio/stats.of_beacons): ``observed``
-        vehicle-seconds, the counts of ``delivery``, the medium's own figures where it has one."""
+        vehicle-seconds, the counts of ``delivery``, the medium's own figures where it has one;
+        with ``run``, that run's counts alone, without the latency histogram (kept over the
+        batch only)."""
         from ...network.radio.stats import of_beacons
 
-        return of_beacons(self.radio.level, *delivery.counts, observed, getattr(self, "latency_hist", None),
-                          getattr(self, "rho", 0.0), medium)
+        counts = delivery.counts if run is None else tuple(count[run:run + 1] for count in delivery.counts)
+        latency = getattr(self, "latency_hist", None) if run is None else None
+        return of_beacons(self.radio.level, *counts, observed, latency, getattr(self, "rho", 0.0), medium)
 
     def sending(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
         """Per step of [k0, k1): the phase whose links send, and the index of their beacon
